@@ -1,0 +1,79 @@
+"""Shared plumbing of the command-line tools: one-line errors, progress, atomic writes."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from .errors import ThinkheadError
+
+
+def main_guard(main):
+    """Run `main(argv)`; print a ThinkheadError as one line and exit non-zero, no traceback."""
+
+    def wrapped(argv=None):
+        try:
+            code = main(argv)
+        except ThinkheadError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print("error: interrupted", file=sys.stderr)
+            return 130
+        return 0 if code is None else int(code)
+
+    return wrapped
+
+
+@contextlib.contextmanager
+def atomic_output(path, suffix: str | None = None):
+    """Yield a temporary path beside `path`; rename it onto `path` only if the block succeeds.
+
+    An interrupted or failed write leaves the old file intact and no partial one.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix or ".tmp",
+                               dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+
+
+class Progress:
+    """A minimal progress bar on stderr (only drawn when stderr is a terminal or forced)."""
+
+    def __init__(self, total: int, label: str, stream=None, enabled: bool | None = None):
+        self.total = max(int(total), 1)
+        self.label = label
+        self.done = 0
+        self.stream = stream or sys.stderr
+        self.enabled = self.stream.isatty() if enabled is None else enabled
+        self._last = -1
+
+    def update(self, n: int = 1, note: str = "") -> None:
+        self.done += n
+        pct = int(100 * self.done / self.total)
+        if self.enabled and (pct != self._last or self.done == self.total):
+            self._last = pct
+            width = 30
+            fill = int(width * self.done / self.total)
+            bar = "#" * fill + "-" * (width - fill)
+            self.stream.write(f"\r{self.label} [{bar}] {self.done}/{self.total} {note[:30]:<30}")
+            if self.done >= self.total:
+                self.stream.write("\n")
+            self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled and self.done < self.total:
+            self.stream.write("\n")
+            self.stream.flush()

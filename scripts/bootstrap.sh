@@ -1,0 +1,68 @@
+#!/usr/bin/env bash
+# Idempotent set-up of a checkout: Debian packages, a virtual environment in .venv,
+# and the package built from source (editable). Each step is skipped when already
+# done; the C++ build is redone (incrementally) only when its sources change.
+#
+#   scripts/bootstrap.sh            what the main job needs
+#   scripts/bootstrap.sh test       plus what the tests need (mediapipe, xvfb, ...)
+set -euo pipefail
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$ROOT"
+PROFILE=${1:-run}
+
+APT_RUN=(festival festvox-kallpc16k festvox-us-slt-hts festlex-cmu libosmesa6-dev libglfw3-dev
+         libglm-dev ffmpeg espeak-ng)
+APT_TEST=(xvfb)
+EXTRAS="window,align"
+if [ "$PROFILE" = test ]; then
+  APT_RUN+=("${APT_TEST[@]}")
+  EXTRAS="window,align,build,eval,test"
+fi
+
+say() { printf '[setup] %s\n' "$*" >&2; }
+
+# One set-up at a time per checkout (helpers and terminals may race).
+exec 9>"$ROOT/.bootstrap.lock"
+flock 9
+
+# 1. Debian packages.
+missing=()
+for p in "${APT_RUN[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ! python3 -c 'import venv, ensurepip' 2>/dev/null; then missing+=(python3-venv python3-dev); fi
+if [ ${#missing[@]} -gt 0 ]; then
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  say "installing Debian packages: ${missing[*]}"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+# 2. The virtual environment.
+if [ ! -x .venv/bin/python ]; then
+  say "creating .venv"
+  python3 -m venv .venv
+  .venv/bin/python -m pip install -q --upgrade pip
+fi
+PY=.venv/bin/python
+
+# 3. The package (editable) with its extras. Redone only when the C++/build inputs
+#    change or extras are asked for that are not installed yet (a test set-up serves
+#    the main job too).
+build_stamp=$( { cat pyproject.toml CMakeLists.txt; find cpp -type f | sort | xargs cat; } | sha256sum | cut -d' ' -f1)
+have_stamp=$(cat .venv/.thinkhead-build-stamp 2>/dev/null || true)
+have_extras=$(cat .venv/.thinkhead-extras 2>/dev/null || true)
+need_extras=no
+for e in ${EXTRAS//,/ }; do
+  case ",$have_extras," in *",$e,"*) ;; *) need_extras=yes ;; esac
+done
+if [ "$build_stamp" = "$have_stamp" ] && [ $need_extras = no ] && $PY -c 'import thinkhead_native._core' 2>/dev/null; then
+  exit 0
+fi
+[ $need_extras = no ] && EXTRAS=$have_extras
+say "building thinkhead-native (C++ core), installing Python dependencies [$EXTRAS]"
+$PY -m pip install -q scikit-build-core pybind11 ninja cmake
+$PY -m pip install -q --no-build-isolation -e ".[$EXTRAS]"
+echo "$build_stamp" > .venv/.thinkhead-build-stamp
+echo "$EXTRAS" > .venv/.thinkhead-extras
