@@ -13,10 +13,10 @@ option(THINKHEAD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSani
 find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 CONFIG REQUIRED)
 
-# The kernels: plain C++17, no Python. One static library shared by every module.
-add_library(thinkhead_kernels STATIC
-  cpp/spline_resample.cpp
-)
+# The kernels: plain C++17, no Python: every cpp/*.cpp but the bindings.
+file(GLOB THINKHEAD_KERNEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/*.cpp)
+list(REMOVE_ITEM THINKHEAD_KERNEL_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings.cpp)
+add_library(thinkhead_kernels STATIC ${THINKHEAD_KERNEL_SOURCES})
 target_include_directories(thinkhead_kernels PUBLIC cpp)
 target_compile_options(thinkhead_kernels PRIVATE -Wall -Wextra)
 
@@ -29,3 +29,8 @@ endif()
 pybind11_add_module(_core MODULE WITH_SOABI cpp/bindings.cpp)
 target_link_libraries(_core PRIVATE thinkhead_kernels)
 install(TARGETS _core DESTINATION thinkhead_native)
+
+# The renderer (cpp/renderer/): a module of its own, so that the kernels never link GL.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/renderer/CMakeLists.txt)
+  add_subdirectory(cpp/renderer)
+endif()
