@@ -1,0 +1,284 @@
+"""The phoneme-to-face-motion database: PCA face model, PC trajectories, timed phones, segments.
+
+What one database holds (all sentences of one speaker, concatenated):
+
+- the PCA face model: ``mean`` (D,) and ``basis`` (K, D) with D = 3 x points, in mm,
+  face-local (x right, y up, z toward the viewer); ``variance`` (K,) of each PC;
+  points = mean + pcs @ basis.
+- the mesh: ``triangles`` (T, 3) over the points (empty for marker sets without a mesh),
+  ``point_ids`` (P,) the MediaPipe landmark of each point, and optionally the speaker's
+  ``texture`` (H, W, 3) uint8 with per-point ``uv`` (P, 2).
+- the motion: ``pcs_src`` (frames, K), each sentence's PC trajectory at the tracked rate
+  (``source_rate``, 25 Hz for GRID), sentence s in rows ``src_offsets[s]:src_offsets[s+1]``.
+  Loading upsamples it with the C++ second-order spline kernel to ``rate`` (300 Hz):
+  ``pcs`` (frames300, K), sentence s in rows ``offsets[s]:offsets[s+1]``. The file keeps
+  the tracked rate because the 300 Hz samples add no information and would make the
+  shipped file twelve times larger.
+- the timed phones: ``phone_id`` (Q,) canonical ids (phones.PHONES), ``phone_start`` and
+  ``phone_end`` (Q,) seconds from the start of their sentence, sentence s owning phones
+  ``phone_offsets[s]:phone_offsets[s+1]``; every sentence starts and ends with SIL.
+- the segments, as the original defines them: every run of 1, 2 or 3 consecutive phones
+  of one sentence is a monophone, diphone or triphone entry: ``seg_level`` (E,) 1..3,
+  ``seg_first`` (E,) the global index of its first phone, and ``seg_vector`` (E, 3) its
+  onset-duration vector (seconds, unused components 0):
+  monophone (duration); diphone (onset of the 2nd phone, duration);
+  triphone (onset of the 2nd phone, onset of the 3rd phone, duration), onsets measured from
+  the segment's start.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from . import dbfile, phones
+from .errors import InputError
+
+DEFAULT_RATE = 300.0
+DEFAULT_NAME = "grid-s1.thdb"
+
+
+def default_database_path() -> Path:
+    return Path(str(resources.files("thinkhead_native").joinpath("data", DEFAULT_NAME)))
+
+
+def segment_table(phone_id: np.ndarray, phone_start: np.ndarray, phone_end: np.ndarray,
+                  phone_offsets: np.ndarray):
+    """All mono-, di- and triphone entries of the given sentences: (level, first, vector)."""
+    levels, firsts, vectors = [], [], []
+    for level in (1, 2, 3):
+        for s in range(len(phone_offsets) - 1):
+            a, b = int(phone_offsets[s]), int(phone_offsets[s + 1])
+            n = b - a - level + 1
+            if n <= 0:
+                continue
+            first = np.arange(a, a + n)
+            t0 = phone_start[first]
+            vec = np.zeros((n, 3), np.float32)
+            for j in range(1, level):
+                vec[:, j - 1] = phone_start[first + j] - t0
+            vec[:, level - 1] = phone_end[first + level - 1] - t0
+            levels.append(np.full(n, level, np.uint8))
+            firsts.append(first.astype(np.int32))
+            vectors.append(vec)
+    if not levels:
+        return np.zeros(0, np.uint8), np.zeros(0, np.int32), np.zeros((0, 3), np.float32)
+    return np.concatenate(levels), np.concatenate(firsts), np.concatenate(vectors)
+
+
+_REQUIRED = {
+    "mean": "f4", "basis": "f4", "variance": "f4", "triangles": "i4", "point_ids": "i4",
+    "pcs_src": "f4", "src_offsets": "i8", "phone_id": "u1", "phone_start": "f4", "phone_end": "f4",
+    "phone_offsets": "i8", "seg_level": "u1", "seg_first": "i4", "seg_vector": "f4",
+}
+_OPTIONAL = {"texture": "u1", "uv": "f4"}
+
+
+@dataclass
+class MotionDatabase:
+    mean: np.ndarray
+    basis: np.ndarray
+    variance: np.ndarray
+    triangles: np.ndarray
+    point_ids: np.ndarray
+    pcs_src: np.ndarray
+    src_offsets: np.ndarray
+    source_rate: float
+    phone_id: np.ndarray
+    phone_start: np.ndarray
+    phone_end: np.ndarray
+    phone_offsets: np.ndarray
+    sentence_ids: list[str]
+    seg_level: np.ndarray | None = None
+    seg_first: np.ndarray | None = None
+    seg_vector: np.ndarray | None = None
+    texture: np.ndarray | None = None
+    uv: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+    rate: float = DEFAULT_RATE
+    path: Path | None = None
+    # Filled by `upsample()` (called by load and by the builder).
+    pcs: np.ndarray | None = None
+    offsets: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.seg_level is None:
+            self.seg_level, self.seg_first, self.seg_vector = segment_table(
+                self.phone_id, self.phone_start, self.phone_end, self.phone_offsets)
+
+    # -- derived sizes ---------------------------------------------------------------
+    @property
+    def n_pcs(self) -> int:
+        return int(self.basis.shape[0])
+
+    @property
+    def n_points(self) -> int:
+        return int(self.mean.shape[0] // 3)
+
+    @property
+    def n_sentences(self) -> int:
+        return len(self.sentence_ids)
+
+    @property
+    def phones_present(self) -> set[str]:
+        return {phones.PHONES[i] for i in np.unique(self.phone_id)}
+
+    def level_counts(self) -> dict[str, int]:
+        names = {1: "monophones", 2: "diphones", 3: "triphones"}
+        return {names[k]: int((self.seg_level == k).sum()) for k in (1, 2, 3)}
+
+    def phone_sentence(self) -> np.ndarray:
+        """(Q,) sentence index of every phone."""
+        return np.repeat(np.arange(self.n_sentences), np.diff(self.phone_offsets))
+
+    def phone_frames(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Q,) first and one-past-last row in `pcs` (300 Hz) of every phone."""
+        assert self.offsets is not None, "call upsample() first"
+        base = self.offsets[:-1][self.phone_sentence()]
+        last = self.offsets[1:][self.phone_sentence()]
+        start = base + np.rint(self.phone_start * self.rate).astype(np.int64)
+        end = base + np.rint(self.phone_end * self.rate).astype(np.int64)
+        return np.minimum(start, last - 1), np.minimum(end, last)
+
+    def points(self, pcs: np.ndarray) -> np.ndarray:
+        """Face points (frames, P, 3) from PC trajectories (frames, K): the inverse PCA."""
+        pcs = np.asarray(pcs, np.float32)
+        return (self.mean + pcs @ self.basis).reshape(pcs.shape[0], self.n_points, 3)
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """PC trajectories (frames, K) of face points (frames, P, 3)."""
+        flat = np.asarray(points, np.float32).reshape(len(points), -1)
+        return (flat - self.mean) @ self.basis.T
+
+    # -- 300 Hz motion -----------------------------------------------------------------
+    def upsample(self) -> None:
+        """Upsample every sentence's PC trajectory to `rate` with the C++ spline kernel."""
+        from . import _core
+
+        n_src = np.diff(self.src_offsets)
+        lens = np.array([_core.resampled_length(int(n), self.source_rate, self.rate) for n in n_src])
+        self.offsets = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
+        self.pcs = np.empty((int(self.offsets[-1]), self.n_pcs), np.float32)
+        for s in range(self.n_sentences):
+            a, b = self.src_offsets[s], self.src_offsets[s + 1]
+            self.pcs[self.offsets[s]:self.offsets[s + 1]] = _core.spline_resample(
+                self.pcs_src[a:b], self.source_rate, self.rate)
+
+    # -- file I/O ------------------------------------------------------------------------
+    def save(self, path) -> None:
+        arrays = {k: getattr(self, k) for k in _REQUIRED}
+        for k in _OPTIONAL:
+            if getattr(self, k) is not None:
+                arrays[k] = getattr(self, k)
+        arrays = {k: np.asarray(v).astype(_REQUIRED.get(k) or _OPTIONAL[k], copy=False)
+                  for k, v in arrays.items()}
+        meta = dict(self.meta)
+        meta.update({"source_rate": float(self.source_rate), "rate": float(self.rate),
+                     "sentence_ids": list(self.sentence_ids), "phone_set": list(phones.PHONES)})
+        dbfile.write_container(path, arrays, meta)
+
+    @classmethod
+    def load(cls, path=None) -> "MotionDatabase":
+        """Load and check a database file (the shipped default when `path` is None)."""
+        path = Path(path) if path is not None else default_database_path()
+        if not path.exists() and path == default_database_path():
+            raise InputError(f"the default database {path} is not built yet: run "
+                             "`python -m thinkhead_native.build_db CORPUS -o {path}`")
+        arrays, meta = dbfile.read_container(path)
+        missing = [k for k in _REQUIRED if k not in arrays]
+        if missing:
+            raise InputError(f"{path}: not a motion database (missing {', '.join(missing)})")
+        try:
+            if list(meta["phone_set"]) != list(phones.PHONES):
+                raise ValueError("its phone set differs from this version's")
+            db = cls(**{k: arrays[k] for k in _REQUIRED}, **{k: arrays.get(k) for k in _OPTIONAL},
+                     source_rate=float(meta["source_rate"]), rate=float(meta["rate"]),
+                     sentence_ids=list(meta["sentence_ids"]), meta=meta, path=path)
+            db.validate()
+        except (ValueError, KeyError, TypeError) as exc:
+            raise InputError(f"{path}: inconsistent database ({exc})") from None
+        db.upsample()
+        return db
+
+    def validate(self) -> None:
+        """Check that the arrays agree with each other; raises ValueError saying what does not."""
+        K, D = self.basis.shape
+        S = len(self.sentence_ids)
+        checks = [
+            (self.mean.shape == (D,) and D % 3 == 0, "mean/basis sizes"),
+            (self.variance.shape == (K,), "variance size"),
+            (self.point_ids.shape == (D // 3,), "point_ids size"),
+            (self.triangles.ndim == 2 and self.triangles.shape[1] == 3, "triangles shape"),
+            (self.triangles.size == 0 or (0 <= self.triangles.min() and self.triangles.max() < D // 3),
+             "triangle indices"),
+            (self.pcs_src.ndim == 2 and self.pcs_src.shape[1] == K, "pcs_src shape"),
+            (self.src_offsets.shape == (S + 1,) and self.src_offsets[0] == 0
+             and self.src_offsets[-1] == len(self.pcs_src) and (np.diff(self.src_offsets) >= 3).all(),
+             "src_offsets"),
+            (self.phone_offsets.shape == (S + 1,) and self.phone_offsets[0] == 0
+             and self.phone_offsets[-1] == len(self.phone_id) and (np.diff(self.phone_offsets) >= 1).all(),
+             "phone_offsets"),
+            (self.phone_id.size == 0 or int(self.phone_id.max()) < len(phones.PHONES), "phone ids"),
+            (self.phone_start.shape == self.phone_end.shape == self.phone_id.shape, "phone times"),
+            (bool((self.phone_end > self.phone_start).all()), "phone durations"),
+            (self.seg_level.shape == self.seg_first.shape == (len(self.seg_vector),), "segment table"),
+            (self.seg_first.size == 0 or (0 <= self.seg_first.min()
+                                          and self.seg_first.max() < len(self.phone_id)), "segment phones"),
+            (self.source_rate > 0 and self.rate > 0, "rates"),
+        ]
+        for arr in (self.mean, self.basis, self.pcs_src, self.phone_start, self.phone_end, self.seg_vector):
+            checks.append((bool(np.isfinite(arr).all()), "non-finite values"))
+        if (self.texture is None) != (self.uv is None):
+            checks.append((False, "texture without uv or uv without texture"))
+        if self.uv is not None:
+            checks.append((self.uv.shape == (D // 3, 2), "uv size"))
+        for ok, what in checks:
+            if not ok:
+                raise ValueError(what)
+
+    def summary(self) -> dict:
+        var = np.asarray(self.variance, np.float64)
+        total = float(self.meta.get("total_variance", var.sum()))
+        dur = float(sum(self.phone_end[self.phone_offsets[s + 1] - 1] for s in range(self.n_sentences)))
+        return {
+            "path": str(self.path) if self.path else None,
+            "sentences": self.n_sentences,
+            "duration_s": round(dur, 2),
+            "points": self.n_points,
+            "marker_set": self.meta.get("marker_set"),
+            "triangles": int(len(self.triangles)),
+            "pcs": self.n_pcs,
+            "variance_explained": [round(float(v / total), 5) for v in var],
+            "variance_explained_total": round(float(var.sum() / total), 5),
+            "source_rate_hz": self.source_rate,
+            "rate_hz": self.rate,
+            "entries": self.level_counts(),
+            "distinct": {
+                "monophones": int(len(np.unique(self.phone_id))),
+                "diphones": _distinct(self, 2),
+                "triphones": _distinct(self, 3),
+            },
+            "phones_covered": sorted(self.phones_present),
+            "phones_missing": sorted(set(phones.PHONES) - self.phones_present),
+            "texture": None if self.texture is None else list(self.texture.shape),
+            "source": self.meta.get("source"),
+            "attribution": self.meta.get("attribution"),
+        }
+
+
+def _distinct(db: MotionDatabase, level: int) -> int:
+    sel = db.seg_first[db.seg_level == level]
+    keys = np.zeros(len(sel), np.int64)
+    for j in range(level):
+        keys = keys * 64 + db.phone_id[sel + j]
+    return int(len(np.unique(keys)))
+
+
+def timed_load(path=None) -> tuple[MotionDatabase, float]:
+    t0 = time.perf_counter()
+    db = MotionDatabase.load(path)
+    return db, time.perf_counter() - t0
