@@ -26,21 +26,23 @@ PHONE_ID = {p: i for i, p in enumerate(PHONES)}
 
 VOWELS = frozenset("AA AE AH AO AW AY EH ER EY IH IY OW OY UH UW".split())
 
-# Symbols of other phone sets -> canonical. Keys are matched case-sensitively first
-# (SAMPA distinguishes case), then lower-cased. ARPAbet itself maps to itself,
-# with or without a stress digit.
+# Symbols of other phone sets -> canonical, matched lower-cased after ARPAbet itself:
+# silence and non-speech (Festival, HTK/TIMIT, pocketsphinx, MBROLA, Praat), and the
+# allophones of Festival's radio phone set and TIMIT.
 _ALIASES = {
-    # silence and non-speech, from Festival, HTK/TIMIT, pocketsphinx, MBROLA, Praat
     "pau": SIL, "sil": SIL, "sp": SIL, "h#": SIL, "#": SIL, "brth": SIL, "pause": SIL,
-    "_": SIL, "": SIL, "<sil>": SIL, "+NSN+": SIL, "+SPN+": SIL, "+BREATH+": SIL,
-    "+COUGH+": SIL, "+UM+": SIL, "+UH+": SIL, "[SIL]": SIL, "NSN": SIL, "SPN": SIL,
+    "_": SIL, "": SIL, "<sil>": SIL, "+nsn+": SIL, "+spn+": SIL, "+breath+": SIL,
+    "+cough+": SIL, "+um+": SIL, "+uh+": SIL, "[sil]": SIL, "nsn": SIL, "spn": SIL,
     "epi": SIL, "bcl": SIL, "dcl": SIL, "gcl": SIL, "pcl": SIL, "tcl": SIL, "kcl": SIL,
-    # Festival radio / TIMIT allophones
     "ax": "AH", "axh": "AH", "ix": "IH", "ux": "UW", "axr": "ER", "dx": "D", "nx": "N",
     "el": "L", "em": "M", "en": "N", "eng": "NG", "hv": "HH", "q": "T",
-    # SAMPA (MBROLA us1/us2/us3, espeak-ng's phoneme output)
-    "@": "AH", "V": "AH", "{": "AE", "A": "AA", "A:": "AA", "O": "AO", "O:": "AO",
-    "E": "EH", "I": "IH", "i": "IY", "i:": "IY", "U": "UH", "u": "UW", "u:": "UW",
+}
+
+# SAMPA (MBROLA us1/us2/us3 .pho files, espeak-ng): case-sensitive, and it clashes with
+# ARPAbet ("T" is TH in SAMPA, T in ARPAbet), so it is used only when asked for.
+_SAMPA = {
+    "_": SIL, "#": SIL, "@": "AH", "V": "AH", "{": "AE", "A": "AA", "A:": "AA", "O": "AO",
+    "O:": "AO", "E": "EH", "I": "IH", "i": "IY", "i:": "IY", "U": "UH", "u": "UW", "u:": "UW",
     "3`": "ER", "@`": "ER", "3:": "ER", "r=": "ER", "aI": "AY", "aU": "AW", "OI": "OY",
     "eI": "EY", "@U": "OW", "oU": "OW", "tS": "CH", "dZ": "JH", "T": "TH", "D": "DH",
     "S": "SH", "Z": "ZH", "N": "NG", "h": "HH", "j": "Y", "r\\": "R", "r": "R",
@@ -48,6 +50,8 @@ _ALIASES = {
     "p": "P", "s": "S", "t": "T", "v": "V", "w": "W", "z": "Z", "4": "D", "?": "T",
     "l=": "L", "n=": "N", "m=": "M", "e": "EH", "o": "OW", "a": "AA", "6": "AH",
 }
+
+PHONE_SETS = ("arpabet", "sampa")
 
 # Viseme classes: phones whose lip shapes look alike, most typical first.
 VISEME_CLASSES: dict[str, tuple[str, ...]] = {
@@ -83,21 +87,27 @@ _NEIGHBOUR_CLASSES = {
 assert set(VISEME_OF) == set(PHONES), "every canonical phone needs a viseme class"
 
 
-def canonical(symbol: str) -> str:
-    """Map a phone symbol of any supported phone set to the canonical set.
+def canonical(symbol: str, phoneset: str = "arpabet") -> str:
+    """Map a phone symbol to the canonical set.
 
-    Raises InputError for a symbol no table knows.
+    phoneset "arpabet" (default) takes CMU ARPAbet with or without stress digits, in either
+    case, Festival's radio phone set, TIMIT/HTK labels and silence marks; "sampa" takes the
+    case-sensitive SAMPA of MBROLA and espeak-ng. Raises InputError for a symbol neither knows.
     """
     s = symbol.strip()
-    if s in _ALIASES:
-        return _ALIASES[s]
+    if phoneset == "sampa":
+        if s in _SAMPA:
+            return _SAMPA[s]
+        raise InputError(f"unknown SAMPA phone {symbol!r}")
+    if phoneset != "arpabet":
+        raise InputError(f"unknown phone set {phoneset!r}; choose one of {', '.join(PHONE_SETS)}")
     up = s.upper().rstrip("012")
     if up in PHONE_ID:
         return up
     low = s.lower()
     if low in _ALIASES:
         return _ALIASES[low]
-    raise InputError(f"unknown phone {symbol!r} (not ARPAbet, Festival radio, TIMIT or SAMPA)")
+    raise InputError(f"unknown phone {symbol!r} (not ARPAbet, Festival radio or TIMIT)")
 
 
 def is_silence(phone: str) -> bool:
