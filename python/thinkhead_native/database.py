@@ -8,6 +8,8 @@ What one database holds (all sentences of one speaker, concatenated):
 - the mesh: ``triangles`` (T, 3) over the points (empty for marker sets without a mesh),
   ``point_ids`` (P,) the MediaPipe landmark of each point, and optionally the speaker's
   ``texture`` (H, W, 3) uint8 with per-point ``uv`` (P, 2).
+- the capture reference: ``ref_stable`` (the stable points' mean shape, mm) and
+  ``meta["mm_per_px"]``, so that new recordings of the speaker land in the same coordinates.
 - the motion: ``pcs_src`` (frames, K), each sentence's PC trajectory at the tracked rate
   (``source_rate``, 25 Hz for GRID), sentence s in rows ``src_offsets[s]:src_offsets[s+1]``.
   Loading upsamples it with the C++ second-order spline kernel to ``rate`` (300 Hz):
@@ -75,7 +77,7 @@ _REQUIRED = {
     "pcs_src": "f4", "src_offsets": "i8", "phone_id": "u1", "phone_start": "f4", "phone_end": "f4",
     "phone_offsets": "i8", "seg_level": "u1", "seg_first": "i4", "seg_vector": "f4",
 }
-_OPTIONAL = {"texture": "u1", "uv": "f4"}
+_OPTIONAL = {"texture": "u1", "uv": "f4", "ref_stable": "f4"}
 
 
 @dataclass
@@ -98,6 +100,9 @@ class MotionDatabase:
     seg_vector: np.ndarray | None = None
     texture: np.ndarray | None = None
     uv: np.ndarray | None = None
+    # The speaker reference of the capture (stable points, mm): new recordings of the same
+    # speaker are put into this database's coordinates with it (and meta["mm_per_px"]).
+    ref_stable: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
     rate: float = DEFAULT_RATE
     path: Path | None = None
