@@ -1,0 +1,459 @@
+"""Phone labels for the database builder: forced alignment of recorded speech with its transcript.
+
+`force_align` runs pocketsphinx (5.x, its shipped US-English acoustic model) in alignment mode
+over the transcript's words and returns canonical phones (`phones.canonical`; ``SIL`` for
+silence) with start/end times in seconds at pocketsphinx's 10 ms frame resolution. The segments
+cover the audio from 0 to its end without gaps or overlaps: silence pocketsphinx puts before,
+between or after words is ``SIL``, and any frame it leaves unlabelled (its last frames) is SIL too.
+
+Pronunciations: one per word, so that the aligner cannot pick an odd variant: `GRID_LETTERS`
+(spelled letters as GRID's speakers say them: "a" = EY, "z" = "zed" Z EH D), then the first
+entry of pocketsphinx's cmudict. A word found in neither raises InputError naming it.
+
+The initial/final phone rule (a known pocketsphinx fault)
+---------------------------------------------------------
+pocketsphinx lets a sentence-initial /b/ or /p/ (any first phone, in fact) swallow the leading
+silence: a stop's closure is silent, so the model cannot tell where it began, and the "p" may last
+0.7 s. The same can happen at the end. The fix uses an energy-based speech detector
+(`speech_span`: 25 ms frames every 10 ms on the pre-emphasised signal, energy in dB; speech is
+`ONSET_FRAMES` (5, 50 ms) consecutive frames above ``max(p95 - ONSET_BELOW_PEAK_DB, p10 +
+ONSET_MIN_DB)``, p95/p10 the 95th/10th percentiles of the sentence's frame energies: about 12 dB
+below the loud vowels, so that clicks, breaths and lip smacks before the sentence do not count).
+Then:
+
+* the first speech phone may start at most `LEAD_STOP_S` (0.10 s; stops B P D T K G: a silent
+  closure and a burst too short for the detector), `LEAD_WEAK_S` (0.20 s; fricatives, affricates,
+  /h/: weak noise the detector may miss) or `LEAD_S` (0.06 s; other phones) before the detected
+  onset; an earlier start is moved to that point,
+* the last speech phone may end at most `TAIL_VOWEL_S` (0.12 s, vowels) or `TAIL_S` (0.20 s, other
+  phones: final nasals, fricatives and stop releases are weak) after the detected offset,
+
+and the cut part goes to the neighbouring SIL. A cut never leaves the phone shorter than
+`MIN_PHONE_S`. When the detector finds no speech, nothing is cut.
+
+After this, an alignment is *implausible* (InputError with the reason) when any non-silence phone
+lasts more than `MAX_PHONE_S` (0.5 s), or the decoder gives no alignment at all.
+
+GRID word alignments (``.align``: ``start end word`` in 1/25000 s) are read by `read_grid_align`.
+Alignments of corpus sentences are cached like the face tracking: ``$THINKHEAD_CACHE/align/``
+``<id>-<key>.json`` (key over the video's and .align's path, size, mtime and `ALIGN_VERSION`),
+holding ``{"phones": [[phone, start_s, end_s], ...]}`` or ``{"error": reason}``.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp_
+import shutil
+import subprocess
+import tempfile
+import wave
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from . import phones as ph
+from .cli import Progress, atomic_output
+from .errors import InputError, ToolError
+
+ALIGN_VERSION = 1
+RATE = 16000
+FRAME_S = 0.01
+GRID_UNITS_PER_S = 25000.0
+
+MAX_PHONE_S = 0.5
+MIN_PHONE_S = 0.03
+#: How long before the detected speech onset the first phone may start: stops (silent closure,
+#: a burst too short for the detector), fricatives and /h/ (weak, may be below the threshold), others.
+LEAD_STOP_S = 0.10
+LEAD_WEAK_S = 0.20
+LEAD_S = 0.06
+#: How long after the detected offset the last phone may end: vowels, other phones.
+TAIL_VOWEL_S = 0.12
+TAIL_S = 0.20
+ONSET_BELOW_PEAK_DB = 12.0
+ONSET_MIN_DB = 10.0
+ONSET_FRAMES = 5
+STOPS = frozenset("B P D T K G".split())
+WEAK = frozenset("F V TH DH S Z SH ZH HH CH JH".split())
+
+#: Spelled letters as spoken in GRID (British English: "z" is "zed"). GRID has no "w".
+GRID_LETTERS = {
+    "a": "EY", "b": "B IY", "c": "S IY", "d": "D IY", "e": "IY", "f": "EH F", "g": "JH IY",
+    "h": "EY CH", "i": "AY", "j": "JH EY", "k": "K EY", "l": "EH L", "m": "EH M", "n": "EH N",
+    "o": "OW", "p": "P IY", "q": "K Y UW", "r": "AA R", "s": "EH S", "t": "T IY", "u": "Y UW",
+    "v": "V IY", "w": "D AH B AH L Y UW", "x": "EH K S", "y": "W AY", "z": "Z EH D",
+}
+
+
+# ----------------------------------------------------------------------------------------------
+# audio
+
+
+def _ffmpeg() -> str:
+    exe = shutil.which("ffmpeg")
+    if exe is None:
+        raise ToolError("ffmpeg is not installed (needed to read audio from video): apt install ffmpeg")
+    return exe
+
+
+def audio_from_video(path, rate: int = RATE) -> np.ndarray:
+    """The sound track of a video (or any file ffmpeg reads) as int16 mono samples at `rate` Hz."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{path}: no such file")
+    try:
+        run = subprocess.run([_ffmpeg(), "-nostdin", "-v", "error", "-i", str(p), "-vn", "-ac", "1",
+                              "-ar", str(int(rate)), "-f", "s16le", "-"], capture_output=True)
+    except OSError as exc:  # pragma: no cover
+        raise ToolError(f"ffmpeg could not be run: {exc}") from None
+    if run.returncode != 0:
+        msg = run.stderr.decode(errors="replace").strip().splitlines()
+        raise InputError(f"{path}: ffmpeg cannot read its audio ({msg[-1] if msg else 'no reason'})")
+    a = np.frombuffer(run.stdout, np.int16).copy()
+    if a.size == 0:
+        raise InputError(f"{path}: the file has no audio")
+    return a
+
+
+def load_wav(path):
+    """A PCM .wav file -> (samples int16 mono, rate). Several channels are averaged."""
+    try:
+        with wave.open(str(path), "rb") as w:
+            nch, width, rate, n = w.getnchannels(), w.getsampwidth(), w.getframerate(), w.getnframes()
+            raw = w.readframes(n)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except (wave.Error, EOFError) as exc:
+        raise InputError(f"{path}: not a PCM wav file ({exc})") from None
+    if width == 2:
+        a = np.frombuffer(raw, "<i2").astype(np.float64)
+    elif width == 1:
+        a = (np.frombuffer(raw, np.uint8).astype(np.float64) - 128.0) * 256.0
+    elif width == 4:
+        a = np.frombuffer(raw, "<i4").astype(np.float64) / 65536.0
+    else:
+        raise InputError(f"{path}: {8 * width}-bit samples are not supported (16-bit PCM expected)")
+    a = a.reshape(-1, nch).mean(axis=1)
+    return np.clip(np.round(a), -32768, 32767).astype(np.int16), int(rate)
+
+
+def resample(samples: np.ndarray, rate: int, new_rate: int = RATE) -> np.ndarray:
+    """Band-limited (FFT) resampling of a mono int16 signal."""
+    if rate == new_rate:
+        return np.asarray(samples, np.int16)
+    x = np.asarray(samples, np.float64)
+    n_new = int(round(x.size * new_rate / rate))
+    spec = np.fft.rfft(x)
+    keep = n_new // 2 + 1
+    spec = spec[:keep] if spec.size >= keep else np.concatenate([spec, np.zeros(keep - spec.size)])
+    y = np.fft.irfft(spec, n_new) * (n_new / x.size)
+    return np.clip(np.round(y), -32768, 32767).astype(np.int16)
+
+
+def speech_span(samples: np.ndarray, rate: int):
+    """(onset_s, offset_s) of speech by frame energy (see the module docstring), or None."""
+    x = np.asarray(samples, np.float64)
+    x = np.append(x[0], x[1:] - 0.97 * x[:-1]) if x.size > 1 else x
+    win, hop = int(0.025 * rate), int(FRAME_S * rate)
+    if x.size < win + 3 * hop:
+        return None
+    nfr = 1 + (x.size - win) // hop
+    idx = np.arange(win)[None, :] + hop * np.arange(nfr)[:, None]
+    e = 10 * np.log10(np.mean(x[idx] ** 2, axis=1) + 1.0)
+    floor, peak = np.percentile(e, 10), np.percentile(e, 95)
+    thr = max(peak - ONSET_BELOW_PEAK_DB, floor + ONSET_MIN_DB)
+    above = e > thr
+    k = ONSET_FRAMES
+    run = np.convolve(above.astype(int), np.ones(k, int), "valid") == k  # k consecutive frames
+    hits = np.flatnonzero(run)
+    if hits.size == 0:
+        return None
+    onset = hits[0] * hop / rate
+    # the offset with the lower threshold: sentence-final sounds fade out (a falling diphthong,
+    # a final nasal); frames after the last loud stretch that are still clearly above the floor
+    low = e > floor + ONSET_MIN_DB
+    run_low = np.convolve(low.astype(int), np.ones(k, int), "valid") == k
+    tail = np.flatnonzero(run_low[hits[-1]:])
+    last = hits[-1] + (tail[-1] if tail.size else 0)
+    offset = ((last + k - 1) * hop + win) / rate
+    return onset, offset
+
+
+# ----------------------------------------------------------------------------------------------
+# lexicon
+
+
+@lru_cache(maxsize=1)
+def _cmudict() -> dict:
+    from pocketsphinx import get_model_path
+
+    d = {}
+    with open(Path(get_model_path()) / "en-us" / "cmudict-en-us.dict", encoding="utf-8") as f:
+        for line in f:
+            parts = line.split()
+            if len(parts) >= 2 and "(" not in parts[0]:  # first pronunciation only
+                d.setdefault(parts[0].lower(), " ".join(parts[1:]))
+    return d
+
+
+def pronunciation(word: str, letters: dict | None = GRID_LETTERS) -> list:
+    """Canonical phones of one word: spelled letter (GRID_LETTERS), else cmudict's first entry."""
+    w = word.strip().lower()
+    if letters and w in letters:
+        pron = letters[w]
+    else:
+        pron = _cmudict().get(w)
+    if pron is None:
+        raise InputError(f"unknown word {word!r}: not in the pronunciation dictionary")
+    return [_arpabet(p) for p in pron.split()]
+
+
+def _arpabet(symbol: str) -> str:
+    """pocketsphinx/cmudict phone -> canonical. ARPAbet is matched first: `phones.canonical` reads
+    single upper-case letters as SAMPA ("S" -> SH, "T" -> TH), which is wrong for ARPAbet input."""
+    up = symbol.strip().upper().rstrip("012")
+    return up if up in ph.PHONE_ID else ph.canonical(symbol)
+
+
+# ----------------------------------------------------------------------------------------------
+# alignment
+
+
+def _decode(samples16: np.ndarray, words: list, prons: list):
+    try:
+        from pocketsphinx import Decoder
+    except ImportError:  # pragma: no cover
+        raise ToolError("pocketsphinx is not installed: pip install 'thinkhead-native[align]'") from None
+    with tempfile.TemporaryDirectory(prefix="thinkhead-align-") as tmp:
+        dic = Path(tmp) / "words.dict"
+        # one pronunciation per distinct word; the decoder sees no alternates
+        seen = {}
+        for w, p in zip(words, prons):
+            seen.setdefault(w, p)
+        dic.write_text("".join(f"{w} {' '.join(p)}\n" for w, p in seen.items()))
+        dec = Decoder(samprate=RATE, bestpath=False, dict=str(dic), loglevel="FATAL")
+    raw = np.ascontiguousarray(samples16, np.int16).tobytes()
+    dec.set_align_text(" ".join(words))
+    dec.start_utt()
+    dec.process_raw(raw, full_utt=True)
+    dec.end_utt()
+    dec.set_alignment()
+    dec.start_utt()
+    dec.process_raw(raw, full_utt=True)
+    dec.end_utt()
+    al = dec.get_alignment()
+    if al is None:
+        return None
+    out = []
+    for w in al:
+        for p in w:
+            out.append((p.name, p.start, p.start + p.duration))
+    return out
+
+
+def _merge(segs):
+    """Join neighbouring SIL segments and drop empty ones."""
+    out = []
+    for p, s, e in segs:
+        if e <= s + 1e-9:
+            continue
+        if out and p == ph.SIL and out[-1][0] == ph.SIL:
+            out[-1] = (ph.SIL, out[-1][1], e)
+        else:
+            out.append((p, s, e))
+    return out
+
+
+def _fix_edges(segs, span):
+    """The initial/final phone rule of the module docstring; returns new segments."""
+    if span is None:
+        return segs
+    onset, offset = span
+    segs = list(segs)
+    speech = [i for i, (p, _, _) in enumerate(segs) if p != ph.SIL]
+    if not speech:
+        return segs
+    i = speech[0]
+    p, s, e = segs[i]
+    allow = LEAD_STOP_S if p in STOPS else LEAD_WEAK_S if p in WEAK else LEAD_S
+    new_s = round(min(max(s, onset - allow), e - MIN_PHONE_S) / FRAME_S) * FRAME_S
+    if new_s > s + 1e-9:
+        segs[i] = (p, new_s, e)
+        segs.insert(i, (ph.SIL, s, new_s))
+    speech = [i for i, (p, _, _) in enumerate(segs) if p != ph.SIL]
+    j = speech[-1]
+    p, s, e = segs[j]
+    tail = TAIL_VOWEL_S if p in ph.VOWELS else TAIL_S
+    new_e = round(max(min(e, offset + tail), s + MIN_PHONE_S) / FRAME_S) * FRAME_S
+    if new_e < e - 1e-9:
+        segs[j] = (p, s, new_e)
+        segs.insert(j + 1, (ph.SIL, new_e, e))
+    return _merge(segs)
+
+
+def force_align(samples, rate: int, words, fix_edges: bool = True):
+    """Align speech `samples` (int16 mono at `rate` Hz) with `words` -> [(phone, start_s, end_s)].
+
+    Canonical phones, 10 ms resolution, covering [0, len/rate] without gaps (SIL where no word).
+    Raises InputError for an unknown word, empty input, or a failed or implausible alignment.
+    """
+    words = [str(w).strip().lower() for w in words if str(w).strip()]
+    words = [w for w in words if w not in ("sil", "sp", "<sil>")]
+    if not words:
+        raise InputError("nothing to align: the transcript has no words")
+    samples = np.asarray(samples)
+    if samples.ndim != 1 or samples.size == 0:
+        raise InputError("nothing to align: the audio is empty or not mono")
+    prons = [pronunciation(w) for w in words]
+    x16 = resample(samples, int(rate), RATE)
+    dur = x16.size / RATE
+    raw = _decode(x16, words, prons)
+    if not raw:
+        raise InputError(f"alignment failed: pocketsphinx found no alignment of {' '.join(words)!r}")
+    segs, t = [], 0.0
+    for name, fs, fe in raw:
+        s, e = fs * FRAME_S, min(fe * FRAME_S, dur)
+        if s > t + 1e-9:
+            segs.append((ph.SIL, t, s))
+        segs.append((_arpabet(name), s, e))
+        t = e
+    if t < dur - 1e-9:
+        segs.append((ph.SIL, t, dur))
+    segs = _merge(segs)
+    if fix_edges:
+        segs = _fix_edges(segs, speech_span(x16, RATE))
+    # the end is exact (the audio's length), everything else on the 10 ms grid
+    segs[-1] = (segs[-1][0], segs[-1][1], dur)
+    got = [p for p, _, _ in segs if p != ph.SIL]
+    want = [p for pr in prons for p in pr]
+    if got != want:
+        raise InputError(f"alignment failed: phones {' '.join(got)} do not match the transcript's "
+                         f"{' '.join(want)}")
+    for p, s, e in segs:
+        if p != ph.SIL and e - s > MAX_PHONE_S:
+            raise InputError(f"implausible alignment: {p} lasts {e - s:.2f} s at {s:.2f} s "
+                             f"(more than {MAX_PHONE_S} s)")
+    return [(p, float(round(s, 6)), float(round(e, 6))) for p, s, e in segs]
+
+
+# ----------------------------------------------------------------------------------------------
+# GRID .align files
+
+
+def read_grid_align(path):
+    """A GRID word alignment (``start end word`` a line, 1/25000 s) -> [(start_s, end_s, word)]."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such alignment file") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text file") from None
+    out = []
+    for lineno, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        f = line.split()
+        if len(f) != 3:
+            raise InputError(f"{path}:{lineno}: expected 'start end word', got {line.strip()!r}")
+        try:
+            s, e = int(f[0]), int(f[1])
+        except ValueError:
+            raise InputError(f"{path}:{lineno}: start and end must be integers (1/25000 s), "
+                             f"got {f[0]!r} {f[1]!r}") from None
+        if s < 0 or e < s:
+            raise InputError(f"{path}:{lineno}: end {e} before start {s} (or negative time)")
+        if out and s < round(out[-1][1] * GRID_UNITS_PER_S):
+            raise InputError(f"{path}:{lineno}: starts at {s}, before the previous word ends")
+        out.append((s / GRID_UNITS_PER_S, e / GRID_UNITS_PER_S, f[2]))
+    if not out:
+        raise InputError(f"{path}: no words")
+    return out
+
+
+def transcript(words_align) -> list:
+    """The words of a GRID alignment without ``sil`` and ``sp``."""
+    return [w for _, _, w in words_align if w not in ("sil", "sp")]
+
+
+# ----------------------------------------------------------------------------------------------
+# corpus, cached
+
+
+def _cache_path(video, align_file) -> Path:
+    from .capture import cache_dir, cache_key
+
+    key = cache_key(video, "align", ALIGN_VERSION, cache_key(align_file))
+    return cache_dir() / "align" / f"{Path(video).stem}-{key}.json"
+
+
+def align_sentence(video, align_file, use_cache: bool = True):
+    """Phones of one corpus sentence: its audio aligned with its .align transcript (cached)."""
+    cpath = _cache_path(video, align_file)
+    if use_cache and cpath.is_file():
+        try:
+            d = json.loads(cpath.read_text())
+            if "error" in d:
+                raise InputError(d["error"])
+            return [(str(p), float(s), float(e)) for p, s, e in d["phones"]]
+        except (ValueError, KeyError, TypeError) as exc:
+            if isinstance(exc, InputError):
+                raise
+    try:
+        segs = force_align(audio_from_video(video), RATE, transcript(read_grid_align(align_file)))
+        d = {"phones": [list(x) for x in segs]}
+    except InputError as exc:
+        segs, d = None, {"error": f"{Path(video).stem}: {exc}"}
+    if use_cache:
+        with atomic_output(cpath) as tmp:
+            tmp.write_text(json.dumps(d))
+    if segs is None:
+        raise InputError(d["error"])
+    return segs
+
+
+def _align_worker(args):
+    sid, video, al = args
+    try:
+        return sid, align_sentence(video, al), None
+    except (InputError, ToolError) as exc:
+        return sid, None, str(exc)
+
+
+@dataclass
+class CorpusAlignment:
+    """Result of `align_corpus`: id -> phones for the aligned sentences, id -> reason for failures."""
+
+    phones: dict
+    failed: dict
+
+
+def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True) -> CorpusAlignment:
+    """Align (or read from the cache) every sentence of a GRID-layout corpus, in `jobs` processes."""
+    corpus = Path(corpus_dir)
+    if ids is None:
+        idf = corpus / "ids.txt"
+        if not idf.is_file():
+            raise InputError(f"{idf}: no ids.txt in the corpus directory")
+        ids = idf.read_text().split()
+    tasks = [(i, str(corpus / "video" / f"{i}.mp4"), str(corpus / "align" / f"{i}.align"))
+             for i in ids]
+    bar = Progress(len(tasks), "aligning", enabled=None if progress else False)
+    got, failed = {}, {}
+    if jobs > 1 and len(tasks) > 1:
+        with mp_.get_context("spawn").Pool(min(jobs, len(tasks))) as pool:
+            results = pool.imap_unordered(_align_worker, tasks)
+            for sid, segs, err in results:
+                (got.__setitem__(sid, segs) if err is None else failed.__setitem__(sid, err))
+                bar.update(1, sid)
+    else:
+        for t in tasks:
+            sid, segs, err = _align_worker(t)
+            (got.__setitem__(sid, segs) if err is None else failed.__setitem__(sid, err))
+            bar.update(1, sid)
+    bar.close()
+    ordered = {i: got[i] for i in ids if i in got}
+    return CorpusAlignment(ordered, {i: failed[i] for i in ids if i in failed})
