@@ -1,0 +1,201 @@
+// pybind11 bindings of the renderer: module thinkhead_native._render.
+//
+// The module links neither libGL nor libOSMesa: GL entry points come from a get-proc-address
+// callable of whatever context is current (an OSMesaContext here, or glfw.get_proc_address),
+// and libOSMesa is dlopen()ed only when an OSMesaContext is made.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cstdint>
+#include <string>
+#include <tuple>
+#include <vector>
+
+#include "face_mesh.h"
+#include "face_renderer.h"
+#include "osmesa_context.h"
+
+namespace py = pybind11;
+using namespace pybind11::literals;
+using thinkhead::osmesa::Context;
+using thinkhead::render::Cap;
+using thinkhead::render::FaceRenderer;
+
+namespace {
+
+using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
+using IntArray = py::array_t<std::int32_t, py::array::c_style | py::array::forcecast>;
+using ByteArray = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>;
+
+std::string shape_of(const py::array& a) {
+  std::string s = "(";
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
+  return s + (a.ndim() == 1 ? ",)" : ")");
+}
+
+void need_shape(const py::array& a, const char* name, std::initializer_list<py::ssize_t> shape,
+                const char* expected) {
+  bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
+  py::ssize_t i = 0;
+  for (py::ssize_t s : shape) {
+    if (ok && s >= 0 && a.shape(i) != s) ok = false;
+    ++i;
+  }
+  if (!ok) throw py::value_error(std::string(name) + " must have shape " + expected + ", got " + shape_of(a));
+}
+
+void* proc_from_python(const char* name, void* user) {
+  py::object& f = *static_cast<py::object*>(user);
+  py::object r = f(name);
+  if (r.is_none()) return nullptr;
+  return reinterpret_cast<void*>(r.cast<std::uintptr_t>());
+}
+
+void* proc_from_osmesa(const char* name, void* user) { return static_cast<Context*>(user)->proc_address(name); }
+
+// A caller's (H, W, 3) uint8 C-contiguous buffer, or a new one.
+py::array_t<std::uint8_t> output_image(const py::object& out, int w, int h) {
+  if (out.is_none()) return py::array_t<std::uint8_t>({h, w, 3});
+  if (!py::isinstance<py::array_t<std::uint8_t>>(out))
+    throw py::value_error("out must be a numpy uint8 array of shape (height, width, 3)");
+  auto a = py::reinterpret_borrow<py::array_t<std::uint8_t>>(out);
+  if (!(a.flags() & py::array::c_style) || !a.writeable())
+    throw py::value_error("out must be a writable C-contiguous uint8 array");
+  need_shape(a, "out", {h, w, 3}, ("(" + std::to_string(h) + ", " + std::to_string(w) + ", 3)").c_str());
+  return a;
+}
+
+std::unique_ptr<FaceRenderer> make_renderer(py::object get_proc_address, const IntArray& triangles, int n_points,
+                                            const std::vector<std::tuple<IntArray, int, float>>& caps, int width,
+                                            int height, int samples, std::array<float, 3> background,
+                                            std::array<float, 3> skin) {
+  need_shape(triangles, "triangles", {-1, 3}, "(n, 3)");
+  if (n_points < 1) throw py::value_error("n_points must be positive");
+  std::vector<Cap> cs;
+  for (const auto& [loop, material, depth] : caps) {
+    if (loop.ndim() != 1) throw py::value_error("a cap loop must be 1-D");
+    if (material != 1 && material != 2) throw py::value_error("cap material must be 1 (mouth) or 2 (eye)");
+    cs.push_back(Cap{std::vector<std::int32_t>(loop.data(), loop.data() + loop.shape(0)), material, depth});
+  }
+  thinkhead::render::Options opt;
+  opt.width = width;
+  opt.height = height;
+  opt.samples = samples;
+  opt.background = background;
+  opt.skin = skin;
+  const auto n_tris = static_cast<std::size_t>(triangles.shape(0));
+  if (py::isinstance<Context>(get_proc_address)) {
+    Context* ctx = get_proc_address.cast<Context*>();
+    ctx->make_current();
+    return std::make_unique<FaceRenderer>(proc_from_osmesa, ctx, triangles.data(), n_tris,
+                                          static_cast<std::size_t>(n_points), std::move(cs), opt);
+  }
+  return std::make_unique<FaceRenderer>(proc_from_python, &get_proc_address, triangles.data(), n_tris,
+                                        static_cast<std::size_t>(n_points), std::move(cs), opt);
+}
+
+py::array_t<float> mat(const glm::mat4& m) {
+  py::array_t<float> a({4, 4});
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) a.mutable_at(r, c) = m[c][r];  // GLM is column-major
+  return a;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_render, m) {
+  m.doc() = "OpenGL face renderer (GL loaded at run time; OSMesa dlopen()ed on demand).";
+
+  m.def("osmesa_load_error", &thinkhead::osmesa::load_error,
+        "'' if libOSMesa can be opened, else why not (opens it on first call).");
+  m.def("osmesa_library", &thinkhead::osmesa::library_name, "The libOSMesa file that was opened.");
+
+  py::class_<Context>(m, "OSMesaContext", "An offscreen OSMesa OpenGL 3.3 context (current once made).")
+      .def(py::init<int, int>(), "width"_a = 1, "height"_a = 1)
+      .def("make_current", &Context::make_current)
+      .def("is_current", &Context::is_current)
+      .def("get_proc_address",
+           [](const Context& c, const std::string& name) {
+             return reinterpret_cast<std::uintptr_t>(c.proc_address(name.c_str()));
+           }, "name"_a)
+      .def_property_readonly("profile", &Context::profile);
+
+  m.def("vertex_normals",
+        [](const FloatArray& points, const IntArray& triangles, float sign) {
+          need_shape(points, "points", {-1, 3}, "(n, 3)");
+          need_shape(triangles, "triangles", {-1, 3}, "(m, 3)");
+          const auto n = static_cast<std::size_t>(points.shape(0));
+          const std::int32_t* t = triangles.data();
+          for (py::ssize_t i = 0; i < triangles.size(); ++i)
+            if (t[i] < 0 || static_cast<std::size_t>(t[i]) >= n) throw py::value_error("triangle index out of range");
+          py::array_t<float> out({static_cast<py::ssize_t>(n), py::ssize_t{3}});
+          float* o = out.mutable_data();
+          {
+            py::gil_scoped_release release;
+            thinkhead::render::vertex_normals(points.data(), n, t, static_cast<std::size_t>(triangles.shape(0)),
+                                              sign, o);
+          }
+          return out;
+        },
+        "points"_a, "triangles"_a, "sign"_a = 1.0f, "Area-weighted unit vertex normals (n, 3).");
+
+  py::class_<FaceRenderer>(m, "FaceRenderer",
+                           "Renders the face mesh into an offscreen framebuffer of the current context.")
+      .def(py::init(&make_renderer), "get_proc_address"_a, "triangles"_a, "n_points"_a, "caps"_a, "width"_a,
+           "height"_a, "samples"_a = 4, "background"_a = std::array<float, 3>{0.10f, 0.11f, 0.13f},
+           "skin"_a = std::array<float, 3>{0.86f, 0.64f, 0.53f})
+      .def("fit_camera",
+           [](FaceRenderer& r, const FloatArray& points) {
+             need_shape(points, "points", {static_cast<py::ssize_t>(r.n_points()), 3},
+                        ("(" + std::to_string(r.n_points()) + ", 3)").c_str());
+             r.fit_camera(points.data());
+           }, "points"_a)
+      .def("set_texture",
+           [](FaceRenderer& r, const ByteArray& image, const FloatArray& uv) {
+             need_shape(image, "texture", {-1, -1, 3}, "(height, width, 3)");
+             need_shape(uv, "uv", {static_cast<py::ssize_t>(r.n_points()), 2},
+                        ("(" + std::to_string(r.n_points()) + ", 2)").c_str());
+             r.set_texture(image.data(), static_cast<int>(image.shape(1)), static_cast<int>(image.shape(0)),
+                           uv.data());
+           }, "image"_a, "uv"_a)
+      .def("clear_texture", &FaceRenderer::clear_texture)
+      .def("render",
+           [](FaceRenderer& r, const FloatArray& points, const py::object& out) {
+             need_shape(points, "points", {static_cast<py::ssize_t>(r.n_points()), 3},
+                        ("(" + std::to_string(r.n_points()) + ", 3)").c_str());
+             auto img = output_image(out, r.width(), r.height());
+             std::uint8_t* o = img.mutable_data();
+             {
+               py::gil_scoped_release release;
+               r.render(points.data(), o);
+             }
+             return img;
+           }, "points"_a, "out"_a = py::none(), "Draw a frame; read it into out (H, W, 3) uint8, top row first.")
+      .def("render_only",
+           [](FaceRenderer& r, const FloatArray& points) {
+             need_shape(points, "points", {static_cast<py::ssize_t>(r.n_points()), 3},
+                        ("(" + std::to_string(r.n_points()) + ", 3)").c_str());
+             py::gil_scoped_release release;
+             r.render(points.data(), nullptr);
+           }, "points"_a, "Draw a frame without reading it back (for a window).")
+      .def("draw_flat",
+           [](FaceRenderer& r, const FloatArray& xy, std::array<float, 3> rgb, const py::object& out) {
+             need_shape(xy, "xy", {-1, 3, 2}, "(n, 3, 2)");
+             auto img = output_image(out, r.width(), r.height());
+             r.draw_flat(xy.data(), static_cast<std::size_t>(xy.shape(0)), rgb, img.mutable_data());
+             return img;
+           }, "xy"_a, "rgb"_a, "out"_a = py::none(),
+           "Debug scene: flat triangles (n, 3, 2) in pixels (x right, y down) of one colour over the background.")
+      .def("present", &FaceRenderer::present, "fb_width"_a, "fb_height"_a)
+      .def("release", &FaceRenderer::release)
+      .def_property_readonly("width", &FaceRenderer::width)
+      .def_property_readonly("height", &FaceRenderer::height)
+      .def_property_readonly("samples", &FaceRenderer::samples)
+      .def_property_readonly("n_points", &FaceRenderer::n_points)
+      .def_property_readonly("has_camera", &FaceRenderer::has_camera)
+      .def_property_readonly("gl_version", &FaceRenderer::gl_version)
+      .def_property_readonly("gl_renderer", &FaceRenderer::gl_renderer)
+      .def_property_readonly("view", [](const FaceRenderer& r) { return mat(r.camera().view); })
+      .def_property_readonly("projection", [](const FaceRenderer& r) { return mat(r.camera().proj); });
+}

@@ -1,0 +1,103 @@
+// The face renderer: a deforming triangle mesh drawn with per-vertex normals recomputed each
+// frame, two-light Blinn-Phong shading (or an RGB texture modulated by the lighting), dark
+// caps in the mouth and eye holes, into an offscreen framebuffer object (MSAA when the context
+// allows) that is read back top row first (the projection is flipped, so no row flip is needed).
+//
+// The caller owns the GL context and must make it current around every call, including
+// release(); the destructor makes no GL calls (the context may already be gone).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "face_mesh.h"
+#include "gl_table.h"
+
+namespace thinkhead::render {
+
+struct Options {
+  int width = 640, height = 480;
+  int samples = 4;  // MSAA samples; clamped to GL_MAX_SAMPLES, <= 1 for none
+  std::array<float, 3> background{0.10f, 0.11f, 0.13f};
+  std::array<float, 3> skin{0.86f, 0.64f, 0.53f};
+  std::array<float, 3> mouth{0.33f, 0.07f, 0.08f};
+  std::array<float, 3> eye{0.20f, 0.15f, 0.13f};
+  float fovy_deg = 24.0f, margin = 1.12f;
+};
+
+class FaceRenderer {
+ public:
+  FaceRenderer(gl::GetProcAddress get, void* user, const std::int32_t* tris, std::size_t n_tris,
+               std::size_t n_points, std::vector<Cap> caps, const Options& opt);
+  FaceRenderer(const FaceRenderer&) = delete;
+  FaceRenderer& operator=(const FaceRenderer&) = delete;
+
+  // Frame the face: the camera fits these points' bounding box; also fixes which way the
+  // triangles' winding faces (the normals point toward the camera on average).
+  void fit_camera(const float* points);
+  bool has_camera() const { return has_camera_; }
+
+  // An RGB texture (rows top first) and per-point uv (u right, v down, in [0, 1]).
+  void set_texture(const std::uint8_t* rgb, int tex_width, int tex_height, const float* uv);
+  void clear_texture();
+
+  // Draw one frame of `points` (n_points x 3, float32); read the image (height x width x 3
+  // RGB, top row first) into `out` if it is not null.
+  void render(const float* points, std::uint8_t* out);
+
+  // Debug/test scene: clear to the background and draw flat triangles of one colour, given
+  // in pixel coordinates (x right, y down from the top-left corner), no depth, no lighting.
+  void draw_flat(const float* xy, std::size_t n_tris, const std::array<float, 3>& rgb, std::uint8_t* out);
+
+  // Copy the last frame to the default framebuffer (a window's back buffer) of that size.
+  void present(int fb_width, int fb_height);
+
+  // Delete the GL objects (the context must be current). Idempotent.
+  void release();
+
+  int width() const { return opt_.width; }
+  int height() const { return opt_.height; }
+  int samples() const { return samples_; }
+  std::size_t n_points() const { return n_points_; }
+  const Camera& camera() const { return cam_; }
+  std::string gl_version() const { return version_; }
+  std::string gl_renderer() const { return renderer_; }
+
+ private:
+  void build_programs();
+  void build_framebuffers();
+  void build_buffers();
+  void resolve_and_read(std::uint8_t* out);
+
+  gl::Table gl_;
+  Options opt_;
+  std::size_t n_points_;
+  std::vector<std::int32_t> tris_;
+  std::vector<Cap> caps_;
+  std::size_t n_skin_idx_ = 0, n_cap_idx_ = 0;
+  std::vector<std::size_t> cap_first_, cap_count_;
+  std::vector<float> dynamic_;  // per vertex: position xyz, normal xyz
+  std::vector<float> normals_;
+  std::vector<float> apex_;
+  std::vector<float> uv_;
+  int samples_ = 0;
+  bool has_camera_ = false, textured_ = false, released_ = false;
+  float normal_sign_ = 1.0f;
+  Camera cam_;
+  std::string version_, renderer_;
+
+  GLuint prog_ = 0, flat_prog_ = 0;
+  GLuint vao_ = 0, vbo_dynamic_ = 0, vbo_static_ = 0, ebo_ = 0;
+  GLuint flat_vao_ = 0, flat_vbo_ = 0;
+  GLuint fbo_ms_ = 0, rb_ms_color_ = 0, rb_ms_depth_ = 0;
+  GLuint fbo_ = 0, rb_color_ = 0, rb_depth_ = 0;
+  GLuint tex_ = 0;
+  struct {
+    GLint view, proj, material, textured, tex, skin, mouth, eye;
+  } loc_{};
+  GLint flat_size_ = -1, flat_color_ = -1;
+};
+
+}  // namespace thinkhead::render
