@@ -1,0 +1,212 @@
+"""Exports of the generated face motion for other animation systems.
+
+- `write_glb`: glTF 2.0 binary, the face mesh with one morph target per PC (or per named shape)
+  and an animation of the morph weights;
+- `write_fap`: MPEG-4 facial animation parameters, classic ASCII .fap;
+- `write_blendshapes_csv` / `write_blendshapes_json`: per-frame weights of the named shapes of a
+  face description (data/face_description.json by default), solved by non-negative least squares;
+- `write_points_csv` / `write_pcs_csv`: the face points and the PC trajectories as CSV.
+
+`export_all(motion, targets, description=None)` writes any of them in one call (for the CLI).
+Every file states its frame rate and units; every file is written atomically.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import facemesh as fm
+from ..errors import InputError
+from .description import FaceDescription, as_description, load_description
+
+__all__ = ["FaceMotion", "export_all", "load_description", "FaceDescription", "EXPORT_KINDS",
+           "write_glb", "write_fap", "write_blendshapes_csv", "write_blendshapes_json",
+           "write_points_csv", "write_pcs_csv", "solve_blendshape_weights", "nnls", "nnls_gram",
+           "resample_motion", "fap_values", "fapu_mm"]
+
+
+@dataclass
+class FaceMotion:
+    """Face motion as the generator produces it.
+
+    pcs:       (F, K) PC trajectories at `fps` Hz, frame 0 at time 0
+    fps:       frames per second of `pcs`
+    mean:      (N*3,) mean face, mm, point-major (x0 y0 z0 x1 ...)
+    basis:     (K, N*3) PCA basis rows; points = mean + pcs @ basis
+    triangles: (T, 3) int triangles over the N points (None/empty: no surface, e.g. markers)
+    point_ids: (N,) indices of the points in the 468-point MediaPipe mesh (None: 0..N-1)
+    variance:  (K,) variance of each PC over the database (None: measured on `pcs`); scales the
+               glTF morph targets so that weights are in units of standard deviations
+    neutral:   (N, 3) rest face in mm that FAPs and blendshape weights are measured from
+               (None: the mean face)
+    points:    (F, N, 3) face points, mm (None: computed from the PCA)
+    """
+
+    pcs: np.ndarray
+    fps: float
+    mean: np.ndarray
+    basis: np.ndarray
+    triangles: np.ndarray | None = None
+    point_ids: np.ndarray | None = None
+    variance: np.ndarray | None = None
+    neutral: np.ndarray | None = None
+    points: np.ndarray | None = None
+    name: str = "thinkhead"
+
+    def __post_init__(self):
+        self.pcs = np.ascontiguousarray(self.pcs, dtype=np.float32)
+        if self.pcs.ndim != 2 or self.pcs.shape[0] < 1 or self.pcs.shape[1] < 1:
+            raise InputError(f"motion pcs must be (frames, K) with at least one frame and PC, got {self.pcs.shape}")
+        self.fps = float(self.fps)
+        if not np.isfinite(self.fps) or self.fps <= 0:
+            raise InputError(f"motion fps must be positive, got {self.fps}")
+        k = self.pcs.shape[1]
+        self.basis = np.ascontiguousarray(self.basis, dtype=np.float32)
+        self.mean = np.ascontiguousarray(self.mean, dtype=np.float32).reshape(-1)
+        if self.basis.ndim != 2 or self.basis.shape[0] != k:
+            raise InputError(f"motion basis must be ({k}, N*3) for {k} PCs, got {self.basis.shape}")
+        if self.mean.size != self.basis.shape[1] or self.mean.size % 3:
+            raise InputError(f"motion mean has {self.mean.size} values, basis rows {self.basis.shape[1]} (need N*3)")
+        n = self.n_points
+        if self.point_ids is None:
+            self.point_ids = np.arange(n)
+        self.point_ids = np.asarray(self.point_ids, dtype=np.int64).reshape(-1)
+        if self.point_ids.size != n:
+            raise InputError(f"motion point_ids has {self.point_ids.size} entries for {n} points")
+        if self.triangles is not None:
+            self.triangles = np.asarray(self.triangles, dtype=np.int64).reshape(-1, 3)
+            if self.triangles.size and (self.triangles.min() < 0 or self.triangles.max() >= n):
+                raise InputError(f"motion triangles index points outside 0..{n - 1}")
+        if self.variance is not None:
+            self.variance = np.asarray(self.variance, dtype=np.float64).reshape(-1)
+            if self.variance.size != k:
+                raise InputError(f"motion variance has {self.variance.size} entries for {k} PCs")
+        if self.neutral is not None:
+            self.neutral = np.asarray(self.neutral, dtype=np.float64).reshape(n, 3)
+        if self.points is None:
+            self.points = (self.mean + self.pcs @ self.basis).reshape(-1, n, 3)
+        self.points = np.ascontiguousarray(self.points, dtype=np.float32)
+        if self.points.shape != (self.n_frames, n, 3):
+            raise InputError(f"motion points must be ({self.n_frames}, {n}, 3), got {self.points.shape}")
+
+    @property
+    def n_frames(self) -> int:
+        return self.pcs.shape[0]
+
+    @property
+    def n_points(self) -> int:
+        return self.mean.size // 3
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.arange(self.n_frames, dtype=np.float64) / self.fps
+
+    @property
+    def mean_points(self) -> np.ndarray:
+        return self.mean.reshape(-1, 3)
+
+    @property
+    def rest(self) -> np.ndarray:
+        """The neutral face (N, 3) mm: `neutral` if given, else the mean."""
+        return self.mean_points.astype(np.float64) if self.neutral is None else self.neutral
+
+    def mesh_points(self, arr: np.ndarray, fill: np.ndarray | None = None) -> np.ndarray:
+        """Scatter (..., N, 3) motion points onto the 468-point mesh (missing points from `fill` or 0)."""
+        out = np.zeros(arr.shape[:-2] + (fm.N_POINTS, 3), dtype=np.float64)
+        if fill is not None:
+            out[...] = fill
+        out[..., self.point_ids, :] = arr
+        return out
+
+
+def resample_motion(motion: FaceMotion, fps: float) -> FaceMotion:
+    """The same motion at `fps` Hz (quadratic spline through the PCs, linear if < 3 frames).
+
+    Frame 0 stays at time 0; the last output frame is the last one at or before the input's end.
+    """
+    fps = float(fps)
+    if not np.isfinite(fps) or fps <= 0:
+        raise InputError(f"export frame rate must be positive, got {fps}")
+    if abs(fps - motion.fps) < 1e-9:
+        return motion
+    duration = (motion.n_frames - 1) / motion.fps
+    times = np.arange(int(np.floor(duration * fps + 1e-6)) + 1) / fps
+    if motion.n_frames >= 3:
+        from ..resample import spline_at_times
+
+        pcs = spline_at_times(motion.pcs, motion.fps, times)
+    else:
+        src = motion.times
+        pcs = np.stack([np.interp(times, src, motion.pcs[:, j]) for j in range(motion.pcs.shape[1])], axis=1)
+    return FaceMotion(pcs=pcs, fps=fps, mean=motion.mean, basis=motion.basis, triangles=motion.triangles,
+                      point_ids=motion.point_ids, variance=motion.variance, neutral=motion.neutral,
+                      name=motion.name)
+
+
+from .blendshapes import (nnls, nnls_gram, solve_blendshape_weights, write_blendshapes_csv,  # noqa: E402
+                          write_blendshapes_json)
+from .csvout import write_pcs_csv, write_points_csv  # noqa: E402
+from .fap import fap_values, fapu_mm, write_fap  # noqa: E402
+from .gltf import write_glb  # noqa: E402
+
+# Target keys export_all understands -> what is written there.
+EXPORT_KINDS = {
+    "glb": "glTF 2.0 binary: mesh, morph targets per PC, morph-weight animation",
+    "glb_shapes": "glTF 2.0 binary with one morph target per named shape of the description",
+    "fap": "MPEG-4 FAP (ASCII .fap)",
+    "blendshapes": "blendshape weights per frame; .json suffix: JSON, else CSV",
+    "blendshapes_csv": "blendshape weights per frame, CSV",
+    "blendshapes_json": "blendshape weights per frame, JSON",
+    "csv": "face points CSV; the PC trajectories beside it as <stem>.pcs.csv",
+    "points_csv": "face points CSV",
+    "pcs_csv": "PC trajectories CSV",
+}
+
+
+def export_all(motion: FaceMotion, targets: dict, description=None, fps: float | None = None) -> dict:
+    """Write every export named in `targets` ({kind: path}, kinds in EXPORT_KINDS; None paths skipped).
+
+    `description`: a face description (path, dict, FaceDescription or None for the default).
+    `fps`: export frame rate; None = the description's `fps`, or the motion's own rate if that
+    is null. Returns {kind: Path written} (the "csv" kind also adds "pcs_csv").
+    """
+    targets = {k: v for k, v in targets.items() if v is not None}
+    unknown = sorted(set(targets) - set(EXPORT_KINDS))
+    if unknown:
+        raise InputError(f"unknown export kind(s) {', '.join(unknown)}; known: {', '.join(EXPORT_KINDS)}")
+    desc = as_description(description)
+    rate = fps if fps is not None else desc.fps
+    m = resample_motion(motion, rate) if rate is not None else motion
+    written = {}
+    weights = None
+
+    def blend_weights():
+        nonlocal weights
+        if weights is None:
+            weights = solve_blendshape_weights(m, desc)
+        return weights
+
+    for kind, path in targets.items():
+        path = Path(path)
+        if kind == "glb":
+            write_glb(path, m)
+        elif kind == "glb_shapes":
+            write_glb(path, m, morphs="shapes", description=desc, weights=blend_weights())
+        elif kind == "fap":
+            write_fap(path, m, desc)
+        elif kind in ("blendshapes", "blendshapes_csv", "blendshapes_json"):
+            as_json = kind == "blendshapes_json" or (kind == "blendshapes" and path.suffix.lower() == ".json")
+            (write_blendshapes_json if as_json else write_blendshapes_csv)(path, m, desc, blend_weights())
+        elif kind in ("csv", "points_csv"):
+            write_points_csv(path, m)
+            if kind == "csv":
+                pcs_path = path.with_name(path.stem + ".pcs.csv")
+                write_pcs_csv(pcs_path, m)
+                written["pcs_csv"] = pcs_path
+        elif kind == "pcs_csv":
+            write_pcs_csv(path, m)
+        written[kind] = path
+    return written
