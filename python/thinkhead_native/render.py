@@ -529,6 +529,9 @@ def write_png(path, image: np.ndarray) -> None:
            + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
     with atomic_output(path) as tmp:
         Path(tmp).write_bytes(png)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp made it 0600
 
 
 _SAMPLE_DIR = Path(__file__).resolve().parents[2] / "tests" / "data"

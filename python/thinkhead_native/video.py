@@ -1,0 +1,229 @@
+"""MP4 writing: raw RGB frames piped into ffmpeg (H.264, yuv420p) with the speech as AAC.
+
+    with VideoWriter("out.mp4", 640, 480, fps=25, audio_wav="speech.wav") as vw:
+        for img in frames:              # (480, 640, 3) uint8 RGB, top row first
+            vw.write(img)
+
+Frame i is shown from i / fps seconds: the first frame at time 0, the audio from time 0 too.
+The output is written under a temporary name beside `path` and renamed onto it only when
+ffmpeg succeeds, so an error or an interruption leaves no partial file.
+
+Duration: no ``-shortest``; the video lasts as long as the audio to within one frame when the
+caller supplies `frames_needed` = ceil(audio duration x fps) frames. If fewer are written,
+`close()` repeats the last frame up to that count (the face holds still to the end of the
+sound); more frames are kept (the picture then outlasts the sound).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+import wave
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from .cli import atomic_output
+from .errors import InputError, ToolError
+
+
+def wav_duration(path) -> float:
+    """Duration (s) of a wav file; InputError naming the file if it is not one."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such audio file")
+    try:
+        with wave.open(str(path), "rb") as w:
+            rate, n = w.getframerate(), w.getnframes()
+    except (wave.Error, EOFError) as exc:
+        # wave knows PCM only; let ffprobe try (float wav, other containers).
+        dur = _probe_duration(path)
+        if dur is None:
+            raise InputError(f"{path}: not a readable wav file ({exc})") from None
+        return dur
+    if rate <= 0:
+        raise InputError(f"{path}: wav header gives a sample rate of {rate}")
+    return n / rate
+
+
+def _probe_duration(path: Path) -> float | None:
+    if not shutil.which("ffprobe"):
+        return None
+    res = subprocess.run(["ffprobe", "-v", "error", "-show_entries", "format=duration", "-of", "csv=p=0",
+                          str(path)], capture_output=True, text=True)
+    try:
+        return float(res.stdout.strip()) if res.returncode == 0 else None
+    except ValueError:
+        return None
+
+
+def _readable(path) -> None:
+    """Give a temporary file (mkstemp makes it 0600) the usual umask-based mode."""
+    umask = os.umask(0)
+    os.umask(umask)
+    with contextlib.suppress(OSError):
+        os.chmod(path, 0o666 & ~umask)
+
+
+def _ffmpeg() -> str:
+    exe = shutil.which("ffmpeg")
+    if not exe:
+        raise ToolError("ffmpeg not found on PATH; install the Debian package ffmpeg")
+    return exe
+
+
+class VideoWriter:
+    """Pipe (height, width, 3) uint8 RGB frames into an H.264 MP4, with optional wav audio as AAC.
+
+    width and height must be even (yuv420p). fps may be fractional (29.97). Use as a context
+    manager, or call `close()` to finish (rename into place) and `abort()` to give up.
+    """
+
+    def __init__(self, path, width: int, height: int, fps: float, audio_wav=None, *, crf: int = 18,
+                 preset: str = "medium", audio_bitrate: str = "128k"):
+        for name, v in (("width", width), ("height", height)):
+            if not isinstance(v, (int, np.integer)) or v < 2 or v % 2:
+                raise InputError(f"video {name} must be a positive even integer (H.264 yuv420p), got {v!r}")
+        try:
+            fps_f = float(fps)
+        except (TypeError, ValueError):
+            raise InputError(f"fps must be a number, got {fps!r}") from None
+        if not (math.isfinite(fps_f) and 0 < fps_f <= 1000):
+            raise InputError(f"fps must be in (0, 1000], got {fps!r}")
+        self.path = Path(path)
+        self.width, self.height, self.fps = int(width), int(height), fps_f
+        self.audio_wav = None if audio_wav is None else Path(audio_wav)
+        self.audio_duration = None if self.audio_wav is None else wav_duration(self.audio_wav)
+        self.frames_written = 0
+        self._last = None
+        exe = _ffmpeg()
+        rate = Fraction(fps_f).limit_denominator(1001)
+        self._atomic = atomic_output(self.path, suffix=".mp4")
+        self._tmp = self._atomic.__enter__()
+        self._log = tempfile.TemporaryFile()
+        cmd = [exe, "-hide_banner", "-nostats", "-loglevel", "error", "-y",
+               "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{self.width}x{self.height}",
+               "-framerate", f"{rate.numerator}/{rate.denominator}", "-i", "pipe:0"]
+        if self.audio_wav is not None:
+            cmd += ["-i", str(self.audio_wav), "-map", "0:v:0", "-map", "1:a:0"]
+        cmd += ["-c:v", "libx264", "-preset", preset, "-crf", str(int(crf)), "-pix_fmt", "yuv420p"]
+        if self.audio_wav is not None:
+            cmd += ["-c:a", "aac", "-b:a", audio_bitrate]
+        cmd += ["-movflags", "+faststart", "-f", "mp4", str(self._tmp)]
+        try:
+            self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self._log)
+        except OSError as exc:
+            self._fail(ToolError(f"cannot start ffmpeg: {exc}"))
+        self._open = True
+
+    @property
+    def frames_needed(self) -> int | None:
+        """Frames that make the video as long as the audio (ceil(duration x fps)); None without audio."""
+        if self.audio_duration is None:
+            return None
+        return max(1, math.ceil(self.audio_duration * self.fps - 1e-6))
+
+    def write(self, frame) -> None:
+        """Append one (height, width, 3) uint8 RGB frame (top row first)."""
+        if not self._open:
+            raise InputError(f"{self.path}: the video writer is closed")
+        f = np.asarray(frame)
+        if f.shape != (self.height, self.width, 3) or f.dtype != np.uint8:
+            raise InputError(f"{self.path}: frame {self.frames_written} must be ({self.height}, {self.width}, 3) "
+                             f"uint8 RGB, got {f.shape} {f.dtype}")
+        f = np.ascontiguousarray(f)
+        try:
+            self._proc.stdin.write(memoryview(f).cast("B"))
+        except (BrokenPipeError, ValueError, OSError):
+            self._fail(ToolError(f"ffmpeg stopped while writing {self.path}: {self._stderr_tail()}"))
+        self._last = f
+        self.frames_written += 1
+
+    def close(self) -> Path:
+        """Finish the file: pad to `frames_needed`, wait for ffmpeg, rename into place."""
+        if not self._open:
+            return self.path
+        if self.frames_written == 0:
+            self._fail(InputError(f"{self.path}: no frames were written"))
+        need = self.frames_needed
+        while need is not None and self.frames_written < need:
+            self.write(self._last)
+        try:
+            self._proc.stdin.close()
+        except (BrokenPipeError, OSError):
+            pass
+        rc = self._proc.wait()
+        if rc != 0:
+            self._fail(ToolError(f"ffmpeg failed (exit {rc}) writing {self.path}: {self._stderr_tail()}"))
+        self._open = False
+        self._log.close()
+        _readable(self._tmp)
+        atomic, self._atomic = self._atomic, None
+        atomic.__exit__(None, None, None)  # rename onto the real name
+        return self.path
+
+    def abort(self, exc: BaseException | None = None) -> None:
+        """Stop ffmpeg and remove the temporary file; nothing is left at `path`."""
+        if not getattr(self, "_open", False) and getattr(self, "_atomic", None) is None:
+            return
+        self._open = False
+        proc = getattr(self, "_proc", None)
+        if proc is not None:
+            if proc.poll() is None:
+                proc.kill()
+            with contextlib.suppress(BrokenPipeError, OSError):
+                proc.stdin.close()
+            proc.wait()
+        with contextlib.suppress(Exception):
+            self._log.close()
+        atomic, self._atomic = self._atomic, None
+        if atomic is not None:
+            exc = exc if exc is not None else InputError("aborted")
+            atomic.__exit__(type(exc), exc, None)  # deletes the temporary file
+
+    def _fail(self, exc: BaseException):
+        self.abort(exc)
+        raise exc
+
+    def _stderr_tail(self) -> str:
+        try:
+            self._log.seek(0)
+            lines = self._log.read().decode(errors="replace").strip().splitlines()
+            return lines[-1] if lines else "no message"
+        except (OSError, ValueError):
+            return "no message"
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, typ, val, tb) -> None:
+        if typ is None:
+            self.close()
+        else:
+            self.abort(val)
+
+    def __del__(self):
+        with contextlib.suppress(Exception):
+            if getattr(self, "_open", False):
+                self.abort()
+
+
+def write_video(path, frames, fps: float, audio_wav=None, **kw) -> Path:
+    """Write an iterable of (H, W, 3) uint8 frames (size from the first) as an MP4."""
+    it = iter(frames)
+    try:
+        first = np.asarray(next(it))
+    except StopIteration:
+        raise InputError(f"{path}: no frames to write") from None
+    if first.ndim != 3:
+        raise InputError(f"{path}: frames must be (H, W, 3) uint8, got {first.shape}")
+    with VideoWriter(path, first.shape[1], first.shape[0], fps, audio_wav, **kw) as vw:
+        vw.write(first)
+        for f in it:
+            vw.write(f)
+    return Path(path)

@@ -1,0 +1,182 @@
+"""VideoWriter: H.264 MP4 through ffmpeg, duration, AAC audio, nothing left behind on failure."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import wave
+
+import numpy as np
+import pytest
+
+from thinkhead_native import video
+from thinkhead_native.errors import InputError, ToolError
+
+from conftest import have
+
+pytestmark = pytest.mark.skipif(not (have("ffmpeg") and have("ffprobe")), reason="needs ffmpeg/ffprobe")
+
+
+def probe(path) -> dict:
+    res = subprocess.run(["ffprobe", "-v", "error", "-show_entries",
+                          "stream=codec_type,codec_name,pix_fmt,width,height,start_time,duration,nb_frames"
+                          ":format=duration", "-of", "json", str(path)], capture_output=True, text=True, check=True)
+    info = json.loads(res.stdout)
+    return {"format": info["format"], **{s["codec_type"]: s for s in info["streams"]}}
+
+
+def make_wav(path, seconds: float, rate: int = 16000) -> None:
+    t = np.arange(int(round(seconds * rate))) / rate
+    pcm = (0.3 * np.sin(2 * np.pi * 440 * t) * 32767).astype("<i2")
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(rate)
+        w.writeframes(pcm.tobytes())
+
+
+def frame(i: int, w: int = 64, h: int = 48) -> np.ndarray:
+    f = np.zeros((h, w, 3), np.uint8)
+    f[..., 0] = (37 * i) % 256
+    f[..., 1] = 255 - (37 * i) % 256
+    f[..., 2] = 128
+    return f
+
+
+def decoded(path, w=64, h=48) -> np.ndarray:
+    """All frames, decoded: (F, h, w, 3)."""
+    res = subprocess.run(["ffmpeg", "-v", "error", "-i", str(path), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
+                         capture_output=True, check=True)
+    return np.frombuffer(res.stdout, np.uint8).reshape(-1, h, w, 3)
+
+
+def frame_times(path) -> np.ndarray:
+    res = subprocess.run(["ffprobe", "-v", "error", "-select_streams", "v:0", "-show_entries",
+                          "frame=best_effort_timestamp_time", "-of", "csv=p=0", str(path)],
+                         capture_output=True, text=True, check=True)
+    return np.array([float(t.strip(",")) for t in res.stdout.split()])
+
+
+def leftovers(d):
+    return sorted(p.name for p in d.iterdir())
+
+
+def test_duration_is_frames_over_fps_and_first_frame_at_zero(tmp_path):
+    out = tmp_path / "v.mp4"
+    with video.VideoWriter(out, 64, 48, fps=10) as vw:
+        assert vw.frames_needed is None
+        for i in range(20):
+            vw.write(frame(i))
+    info = probe(out)
+    assert "audio" not in info
+    v = info["video"]
+    assert (v["codec_name"], v["pix_fmt"], v["width"], v["height"]) == ("h264", "yuv420p", 64, 48)
+    assert int(v["nb_frames"]) == 20
+    assert float(v["duration"]) == pytest.approx(2.0, abs=1e-3)
+    assert float(v["start_time"]) == pytest.approx(0.0, abs=1e-3)
+    # Frame i is shown at i / fps, the first at t = 0, in order (H.264 at CRF 18: close, not exact).
+    np.testing.assert_allclose(frame_times(out), np.arange(20) / 10, atol=1e-3)
+    frames = decoded(out)
+    assert len(frames) == 20
+    for i in (0, 5, 19):
+        assert np.abs(frames[i].astype(int) - frame(i)).mean() < 4
+    assert leftovers(tmp_path) == ["v.mp4"]
+
+
+def test_audio_is_aac_and_video_lasts_as_long_as_the_audio(tmp_path):
+    wav = tmp_path / "speech.wav"
+    make_wav(wav, 1.23)
+    out = tmp_path / "talk.mp4"
+    with video.VideoWriter(out, 64, 48, fps=25, audio_wav=wav) as vw:
+        assert vw.frames_needed == 31  # ceil(1.23 * 25)
+        for i in range(vw.frames_needed):
+            vw.write(frame(i))
+    info = probe(out)
+    assert info["audio"]["codec_name"] == "aac"
+    assert float(info["audio"]["duration"]) == pytest.approx(1.23, abs=0.03)
+    assert int(info["video"]["nb_frames"]) == 31
+    assert float(info["video"]["duration"]) == pytest.approx(31 / 25, abs=1e-3)
+    # Within one frame of the audio, and no -shortest: the format lasts as long as both.
+    assert abs(float(info["video"]["duration"]) - 1.23) <= 1 / 25
+    assert float(info["format"]["duration"]) >= 1.23 - 1e-3
+
+
+def test_too_few_frames_are_padded_to_the_audio(tmp_path):
+    wav = tmp_path / "a.wav"
+    make_wav(wav, 0.5)
+    out = tmp_path / "v.mp4"
+    with video.VideoWriter(out, 64, 48, fps=20, audio_wav=wav) as vw:
+        for i in range(3):
+            vw.write(frame(i))
+    assert vw.frames_written == 10
+    assert int(probe(out)["video"]["nb_frames"]) == 10
+
+
+def test_exception_inside_the_block_leaves_no_file(tmp_path):
+    out = tmp_path / "v.mp4"
+    with pytest.raises(KeyboardInterrupt):
+        with video.VideoWriter(out, 64, 48, fps=25) as vw:
+            vw.write(frame(0))
+            raise KeyboardInterrupt
+    assert leftovers(tmp_path) == []
+
+
+def test_failing_ffmpeg_leaves_no_file_and_keeps_the_old_one(tmp_path):
+    out = tmp_path / "v.mp4"
+    out.write_bytes(b"old")
+    with pytest.raises(ToolError, match="ffmpeg"):
+        with video.VideoWriter(out, 64, 48, fps=25) as vw:
+            vw.write(frame(0))
+            vw._proc.kill()  # ffmpeg dies mid-way
+            vw._proc.wait()
+            for i in range(200):
+                vw.write(frame(i))
+    assert leftovers(tmp_path) == ["v.mp4"] and out.read_bytes() == b"old"
+
+
+def test_bad_frames_and_sizes(tmp_path):
+    with pytest.raises(InputError, match="even"):
+        video.VideoWriter(tmp_path / "v.mp4", 63, 48, fps=25)
+    with pytest.raises(InputError, match="fps"):
+        video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=0)
+    with pytest.raises(InputError, match=r"frame 1 must be \(48, 64, 3\) uint8"):
+        with video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25) as vw:
+            vw.write(frame(0))
+            vw.write(frame(1).astype(np.float32))
+    with pytest.raises(InputError, match="no frames"):
+        with video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25):
+            pass
+    assert leftovers(tmp_path) == []
+
+
+def test_bad_audio_names_the_file(tmp_path):
+    bad = tmp_path / "not.wav"
+    bad.write_bytes(b"RIFF....garbage")
+    with pytest.raises(InputError, match="not.wav"):
+        video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25, audio_wav=bad)
+    with pytest.raises(InputError, match="missing.wav"):
+        video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25, audio_wav=tmp_path / "missing.wav")
+    assert leftovers(tmp_path) == ["not.wav"]
+
+
+def test_missing_ffmpeg_is_a_tool_error(tmp_path, monkeypatch):
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(ToolError, match="install the Debian package ffmpeg"):
+        video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25)
+    assert leftovers(tmp_path) == []
+
+
+def test_rendered_face_to_video(tmp_path):
+    from pathlib import Path
+
+    from thinkhead_native import facemesh, render
+
+    data = Path(__file__).parent / "data"
+    faces = [np.load(data / f"face_bbaf2n_{k}.npy") for k in ("closed", "open")]
+    out = tmp_path / "face.mp4"
+    img = np.empty((120, 160, 3), np.uint8)
+    with render.Renderer(facemesh.triangles(), 160, 120, mean_points=faces[0]) as r, \
+            video.VideoWriter(out, 160, 120, fps=25) as vw:
+        for i in range(10):
+            vw.write(r.render(faces[i % 2], out=img))
+    assert int(probe(out)["video"]["nb_frames"]) == 10
