@@ -5,18 +5,22 @@ Pipeline of one sentence
 1. `track_video`: every frame of the video, decoded with OpenCV, goes through MediaPipe Face Mesh
    (legacy ``mp.solutions.face_mesh.FaceMesh``, tracking mode, 468 points, no iris refinement).
    Landmarks are converted to pixels: ``(x*W, y*H, z*W)`` (image axes: x right, y down, z away from
-   the camera, the MediaPipe convention). A frame without a face is flagged and holds NaN.
+   the camera, the MediaPipe convention; x and z are multiplied by the file's sample aspect ratio
+   when it declares non-square pixels: GRID's declare 1:1). A frame without a face is flagged and holds NaN.
    The raw tracking is cached (see *Cache*): a rebuild never tracks again.
 2. `speaker_reference`: ONE reference for a speaker (a whole corpus): the mean shape of the
    `facemesh.STABLE` points (forehead, nose bridge, eye corners, temples: points speech does not
-   move) over all good sentences given, found by generalised Procrustes (rotation + translation).
-   The mean over many sentences is used rather than one sentence's first frame because it is
-   sharper (tracking noise averages out) and does not depend on which sentence comes first; it
-   depends only on the speaker's sentences given. The same reference also fixes ONE scale:
-   millimetres per pixel = ``BIOCULAR_WIDTH_MM / |EYE_OUTER_LEFT - EYE_OUTER_RIGHT|`` of the
-   reference, i.e. the speaker's mean outer eye-corner distance (exocanthion to exocanthion) is
-   `facemesh.BIOCULAR_WIDTH_MM` (90 mm, a typical adult value). GRID's speakers sit at a fixed
-   distance from the camera, so one scale per speaker keeps sentences comparable.
+   move) over the good sentences given (up to 200), by generalised Procrustes, scaled so that its
+   outer eye corners (`facemesh.EYE_OUTER_RIGHT/LEFT`, exocanthion to exocanthion) are
+   `facemesh.BIOCULAR_WIDTH_MM` (90 mm, a typical adult value) apart. The mean over many
+   sentences is used rather than one sentence's frame because it is sharper (tracking noise
+   averages out) and does not depend on which sentence comes first.
+   Scale: each sentence gets ONE factor (mm per pixel, `sentence_scale`): the similarity-Procrustes
+   scale that best fits the sentence's median stable shape onto the reference, i.e. the
+   sentence's mean face is the reference's size and its biocular width about 90 mm. One factor
+   per speaker is not enough: in GRID s1, 27 sentences were filmed closer (biocular width
+   75 px instead of 66 px), and a single factor leaves them 13% too big (6-7 mm rms misfit of
+   the stable points instead of 1 mm). Within a sentence the scale is fixed.
 3. `motion_from_tracking`: per frame a rigid fit (Kabsch: rotation + translation, no scale) of the
    frame's scaled STABLE points onto the reference; the fitted transform is applied to all 468
    points, which removes head motion.
@@ -31,15 +35,18 @@ the nose bridge, between the eyes). So a frontal face looks at +z, as in OpenGL.
 
 Missing and damaged frames
 --------------------------
-A frame is a *gap* when Face Mesh found no face or the frame is judged garbage (smeared video):
-its stable-point fit residual is far above the sentence's usual value (> ``median + K*robust std``,
-and above an absolute floor), or the mouth points jump away and back (a spike far above the
-sentence's usual frame-to-frame motion). Interior gaps of at most `MAX_INTERIOR_GAP` frames are
-linearly interpolated between the tracked frames on either side. A leading (trailing) gap is
-filled by holding the first (last) tracked frame when it ends before the first word starts
-(begins after the last word ends), by the GRID ``.align`` word times when given; otherwise the
-sentence is *left out* with a reason string (`SentenceMotion.left_out_reason`). A longer interior
-gap also leaves the sentence out.
+A frame is a *gap* when Face Mesh found no face or the frame is judged garbage: its stable-point
+fit residual is far above the sentence's usual value (median + max(6 robust std, 1.5 mm); in GRID
+s1 these are the first frames after grey ones, while the face fades in) or its mouth points jump
+away from both neighbours by more than 5 mm on average (more than any real speech movement at
+25 fps in GRID s1: bilabial closures reach 3-4 mm). Interior gaps of at most `MAX_INTERIOR_GAP`
+(6) frames are linearly interpolated between the tracked frames on either side; a longer one
+leaves the sentence out. A leading (trailing) gap is filled by holding the first (last) tracked
+frame when it ends before the first word starts (begins after the last word ends), by the GRID
+``.align`` word times when given (without them: when it is at most 6 frames); otherwise the
+sentence is *left out* with a reason string (`SentenceMotion.left_out_reason`). A sentence whose
+median stable-point residual is above 2 mm is left out too: smeared video (GRID s1's pbio7a) still
+yields a "face", but a wrong one (its residual is 3.1 mm; every other sentence's is below 1.6 mm).
 
 Cache
 -----
@@ -69,11 +76,15 @@ CAPTURE_VERSION = 1
 
 #: Interior gaps up to this many frames are linearly interpolated.
 MAX_INTERIOR_GAP = 6
-#: Garbage detection: a frame is an outlier above median + K * robust std ...
+#: Garbage detection (values from GRID s1, see the module docstring): a frame is garbage when
+#: its stable-point rms residual exceeds the sentence's median by more than max(K * robust std,
+#: RESIDUAL_JUMP_MM), or its mouth points jump away from both neighbours by more than
+#: max(median + K * robust std, MOUTH_SPIKE_MM) on average; a sentence whose median residual
+#: exceeds RESIDUAL_SENTENCE_MM is left out (a damaged video: smeared frames still give a "face").
 OUTLIER_K = 6.0
-#: ... and above these absolute floors (mm): stable-point rms residual, mouth jump.
-RESIDUAL_FLOOR_MM = 1.0
-MOUTH_JUMP_FLOOR_MM = 3.0
+RESIDUAL_JUMP_MM = 1.5
+MOUTH_SPIKE_MM = 5.0
+RESIDUAL_SENTENCE_MM = 2.0
 
 
 # ----------------------------------------------------------------------------------------------
@@ -161,6 +172,10 @@ def _face_mesh(static: bool):
 def _track_uncached(path) -> Tracking:
     cv2, cap = _open_video(path)
     fps = float(cap.get(cv2.CAP_PROP_FPS)) or 25.0
+    # non-square pixels (a sample aspect ratio in the file): x (and z, which is in x's units)
+    # are stretched by it so that the points have true proportions
+    num, den = cap.get(cv2.CAP_PROP_SAR_NUM), cap.get(cv2.CAP_PROP_SAR_DEN)
+    sar = num / den if num > 0 and den > 0 else 1.0
     pts, found = [], []
     w = h = 0
     with _face_mesh(static=False) as fm:
@@ -172,7 +187,7 @@ def _track_uncached(path) -> Tracking:
             res = fm.process(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
             if res.multi_face_landmarks:
                 lm = res.multi_face_landmarks[0].landmark
-                a = np.array([(q.x * w, q.y * h, q.z * w) for q in lm], dtype=np.float32)
+                a = np.array([(q.x * w * sar, q.y * h, q.z * w * sar) for q in lm], dtype=np.float32)
                 pts.append(a[: facemesh.N_POINTS])
                 found.append(True)
             else:
@@ -186,6 +201,8 @@ def _track_uncached(path) -> Tracking:
 
 def track_video(path, use_cache: bool = True) -> Tracking:
     """Track every frame of `path` with MediaPipe Face Mesh (cached; see the module docstring)."""
+    if not Path(path).is_file():
+        raise InputError(f"{path}: no such video file")
     cpath = _tracking_cache_path(path)
     if use_cache and cpath.is_file():
         try:
@@ -277,33 +294,61 @@ def _procrustes_mean(shapes: np.ndarray, iterations: int = 5) -> np.ndarray:
     return mean
 
 
-def speaker_reference(trackings, max_sentences: int = 200, min_found: float = 0.9) -> SpeakerReference:
-    """ONE reference (and scale) for a speaker from its sentences' trackings (see module docstring).
+def _sentence_stable_shape(tr: Tracking) -> np.ndarray:
+    """A sentence's stable-point shape (y-up pixels): per-frame rigid alignment, then the
+    per-point median over the frames with a face (robust to a few bad frames)."""
+    sp = _to_y_up(tr.points[tr.found][:, _STABLE])
+    base = _orient(np.median(sp, axis=0))
+    al = []
+    for fr in sp:
+        rot, t = kabsch(fr, base)
+        al.append(fr @ rot.T + t)
+    return np.median(np.array(al), axis=0)
 
-    Uses each sentence's per-point median stable shape (frames with a face), for up to
-    `max_sentences` sentences with a face in at least `min_found` of their frames.
+
+def similarity_scale(src: np.ndarray, dst: np.ndarray) -> float:
+    """The scale s of the best similarity fit s*R@src+t ~ dst (least squares)."""
+    rot, _ = kabsch(src, dst)
+    a = (np.asarray(src, np.float64) - np.mean(src, 0)) @ rot.T
+    b = np.asarray(dst, np.float64) - np.mean(dst, 0)
+    return float(np.sum(a * b) / np.sum(a * a))
+
+
+def _biocular(shape: np.ndarray) -> float:
+    return float(np.linalg.norm(shape[_S_EYE_L] - shape[_S_EYE_R]))
+
+
+def speaker_reference(trackings, max_sentences: int = 200, min_found: float = 0.9) -> SpeakerReference:
+    """ONE reference shape for a speaker from its sentences' trackings (see module docstring).
+
+    Each sentence (up to `max_sentences` with a face in at least `min_found` of their frames)
+    gives its median stable shape, scaled to the biocular width; the reference is their
+    Procrustes mean, scaled so its outer eye corners are BIOCULAR_WIDTH_MM apart.
+    `mm_per_px` is the median of the sentences' own scales (for information: each sentence is
+    scaled on its own, `sentence_scale`).
     """
-    shapes = []
+    shapes, scales = [], []
     for tr in trackings:
         if tr is None or tr.found.sum() < 2 or tr.found.mean() < min_found:
             continue
-        sp = _to_y_up(tr.points[tr.found][:, _STABLE])
-        # per-sentence rigid alignment first, then the median over frames (robust to bad frames)
-        base = _orient(np.median(sp, axis=0))
-        al = []
-        for fr in sp:
-            rot, t = kabsch(fr, base)
-            al.append(fr @ rot.T + t)
-        shapes.append(np.median(np.array(al), axis=0))
+        sh = _sentence_stable_shape(tr)
+        k = facemesh.BIOCULAR_WIDTH_MM / _biocular(sh)
+        shapes.append(sh * k)
+        scales.append(k)
         if len(shapes) >= max_sentences:
             break
     if not shapes:
         raise InputError(f"no sentence has a face tracked in at least {min_found:.0%} of its "
                          "frames: cannot build the speaker reference")
-    mean_px = _procrustes_mean(np.array(shapes))
-    biocular_px = float(np.linalg.norm(mean_px[_S_EYE_L] - mean_px[_S_EYE_R]))
-    scale = facemesh.BIOCULAR_WIDTH_MM / biocular_px
-    return SpeakerReference(mean_px * scale, scale, len(shapes))
+    mean = _procrustes_mean(np.array(shapes))
+    mean *= facemesh.BIOCULAR_WIDTH_MM / _biocular(mean)
+    return SpeakerReference(mean, float(np.median(scales)), len(shapes))
+
+
+def sentence_scale(tr: Tracking, reference: SpeakerReference) -> float:
+    """Millimetres per pixel for one sentence: the scale that best fits its median stable shape
+    onto the reference (similarity Procrustes over all STABLE points)."""
+    return similarity_scale(_sentence_stable_shape(tr), reference.stable)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -330,6 +375,7 @@ class SentenceMotion:
     rotation: np.ndarray = field(default=None, repr=False)  # (F,3,3) head rotation removed
     translation: np.ndarray = field(default=None, repr=False)  # (F,3) mm
     video: str | None = None
+    mm_per_px: float = float("nan")  # the sentence's scale (see `sentence_scale`)
 
     @property
     def n_frames(self) -> int:
@@ -365,19 +411,20 @@ def rigid_remove(points_mm: np.ndarray, reference_stable: np.ndarray, present=No
     return out, rots, trans, res
 
 
-def _robust_outliers(x: np.ndarray, floor: float, k: float = OUTLIER_K) -> np.ndarray:
+def _robust_outliers(x: np.ndarray, floor: float, k: float = OUTLIER_K, relative: bool = False):
+    """x > max(median + k*robust std, floor); with `relative`, x > median + max(k*std, floor)."""
     ok = np.isfinite(x)
     if ok.sum() < 5:
         return np.zeros(x.shape, bool)
     med = np.median(x[ok])
     sigma = 1.4826 * np.median(np.abs(x[ok] - med))
-    thr = max(med + k * sigma, floor)
+    thr = med + max(k * sigma, floor) if relative else max(med + k * sigma, floor)
     return ok & (x > thr)
 
 
 def garbage_frames(local: np.ndarray, residual: np.ndarray) -> np.ndarray:
     """Frames judged smeared/garbage: fit residual outliers and mouth spikes (see module docstring)."""
-    bad = _robust_outliers(residual, RESIDUAL_FLOOR_MM)
+    bad = _robust_outliers(residual, RESIDUAL_JUMP_MM, relative=True)
     lips = local[:, list(facemesh.LIPS)]
     f = local.shape[0]
     # spike: the mouth jumps away from BOTH neighbours (an isolated wrong frame)
@@ -387,8 +434,12 @@ def garbage_frames(local: np.ndarray, residual: np.ndarray) -> np.ndarray:
         if np.isfinite(a).all() and np.isfinite(b).all() and np.isfinite(c).all():
             mid = 0.5 * (a + c)
             jump[i] = float(np.mean(np.linalg.norm(b - mid, axis=1)))
-    bad |= _robust_outliers(jump, MOUTH_JUMP_FLOOR_MM)
-    return bad
+    spike = _robust_outliers(jump, MOUTH_SPIKE_MM)
+    # a spike also makes its neighbours look half as bad: keep only the local maxima
+    j = np.nan_to_num(jump, nan=0.0)
+    left = np.concatenate([[0.0], j[:-1]])
+    right = np.concatenate([j[1:], [0.0]])
+    return bad | (spike & (j >= left) & (j >= right))
 
 
 def _runs(mask: np.ndarray):
@@ -461,18 +512,19 @@ def motion_from_tracking(tr: Tracking, reference: SpeakerReference | None = None
         return empty
     if reference is None:
         reference = speaker_reference([tr], min_found=0.0)
-    pts = _to_y_up(tr.points) * reference.mm_per_px
+    scale = sentence_scale(tr, reference)
+    pts = _to_y_up(tr.points) * scale
     local, rots, trans, res = rigid_remove(pts, reference.stable, tr.found)
     bad = garbage_frames(local, res)
     valid = tr.found & ~bad
     filled, n, reason = fill_gaps(local, valid, tr.fps, speech)
-    if reason is None and bad.any():
-        # a garbage frame counts as a gap, but a sentence that is mostly garbage is not usable
-        if bad.sum() > 0.2 * f:
-            reason = f"{int(bad.sum())} of {f} frames look smeared (tracking outliers)"
+    med = float(np.nanmedian(res))
+    if reason is None and med > RESIDUAL_SENTENCE_MM:
+        reason = (f"the stable points fit badly (median rms residual {med:.1f} mm > "
+                  f"{RESIDUAL_SENTENCE_MM} mm): smeared or damaged video")
     return SentenceMotion(sid, tr.fps, filled.astype(np.float32), valid, n, reason,
                           res.astype(np.float32), rots.astype(np.float32), trans.astype(np.float32),
-                          tr.path)
+                          tr.path, scale)
 
 
 # ----------------------------------------------------------------------------------------------
