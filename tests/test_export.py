@@ -368,3 +368,19 @@ def test_face_motion_checks_shapes(neutral):
         FaceMotion(pcs=np.zeros((3, 2)), fps=25, mean=neutral.reshape(-1), basis=np.zeros((3, neutral.size)))
     with pytest.raises(InputError, match="fps"):
         FaceMotion(pcs=np.zeros((3, 1)), fps=0, mean=neutral.reshape(-1), basis=np.zeros((1, neutral.size)))
+
+
+def test_description_fps_sets_the_export_rate_and_variance_scales_glb_weights(tmp_path, rng, neutral):
+    pygltflib = pytest.importorskip("pygltflib")
+    m = synthetic_motion(rng, neutral, frames=31, k=3, fps=30.0)
+    m.variance = np.array([4.0, 1.0, 0.25])
+    data = generate_description(neutral, include_neutral=False)
+    data["fps"] = 10
+    out = export_all(m, {"glb": tmp_path / "a.glb", "pcs_csv": tmp_path / "c.csv"}, description=data)
+    times, pcs = read_pcs_csv(out["pcs_csv"])
+    np.testing.assert_allclose(times, np.arange(11) / 10.0, atol=1e-6)
+    g = pygltflib.GLTF2().load(str(out["glb"]))
+    s = g.animations[0].samplers[0]
+    w = _accessor(g, g.binary_blob(), s.output).reshape(11, 3)
+    np.testing.assert_allclose(w, pcs / np.array([2.0, 1.0, 0.5]), rtol=1e-4, atol=1e-5)
+    assert g.asset.extras["fps"] == 10
