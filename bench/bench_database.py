@@ -1,0 +1,68 @@
+"""Database load time: read + verify + 300 Hz upsampling with the C++ kernel, against the
+same load with the numpy reference upsampling. Uses the shipped default database, or a
+synthetic one of GRID's size when none is built yet."""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from _util import best_time
+
+from thinkhead_native import dbfile
+from thinkhead_native.database import MotionDatabase, default_database_path
+from thinkhead_native.reference import spline as ref
+
+
+def _synthetic(path: Path, sentences=900, frames=75, k=16):
+    sys_path = Path(__file__).resolve().parents[1] / "tests"
+    import sys
+
+    sys.path.insert(0, str(sys_path))
+    from synth import make_db
+
+    rng = np.random.default_rng(0)
+    seqs = []
+    for _ in range(sentences):
+        n = 20
+        seq = ["SIL"] + list(rng.choice(["B", "IH", "N", "L", "UW", "AE", "T", "EH", "F", "S"], n - 2)) + ["SIL"]
+        seqs.append((seq, [0.5] + [0.09] * (n - 2) + [(frames - 1) / 25 - 0.5 - 0.09 * (n - 2)]))
+    make_db(seqs, k=k, points=468).save(path)
+
+
+def _numpy_upsample(db: MotionDatabase) -> None:
+    out = []
+    for s in range(db.n_sentences):
+        a, b = db.src_offsets[s], db.src_offsets[s + 1]
+        out.append(ref.spline_resample(db.pcs_src[a:b], db.source_rate, db.rate))
+    np.concatenate(out)
+
+
+def run() -> list[dict]:
+    path = default_database_path()
+    label = "default database"
+    tmp = None
+    if not path.exists():
+        tmp = tempfile.TemporaryDirectory()
+        path = Path(tmp.name) / "synthetic.thdb"
+        _synthetic(path)
+        label = "synthetic GRID-size database"
+    size_mb = path.stat().st_size / 1e6
+    load = best_time(lambda: MotionDatabase.load(path), repeat=5, min_time=0.2)
+    arrays, meta = dbfile.read_container(path)
+    read = best_time(lambda: dbfile.read_container(path), repeat=5, min_time=0.2)
+    db = MotionDatabase.load(path)
+    t0 = time.perf_counter()
+    _numpy_upsample(db)
+    numpy_up = time.perf_counter() - t0
+    cpp_up = best_time(db.upsample, repeat=5, min_time=0.2)
+    rows = [
+        {"name": f"load {label} ({size_mb:.1f} MB), total", "cpp_s": load, "numpy_s": load - cpp_up + numpy_up},
+        {"name": "  of which read + verify checksum", "cpp_s": read, "numpy_s": None},
+        {"name": "  of which 300 Hz upsampling", "cpp_s": cpp_up, "numpy_s": numpy_up},
+    ]
+    if tmp:
+        tmp.cleanup()
+    return rows
