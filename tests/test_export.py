@@ -242,6 +242,10 @@ def test_fap_open_jaw_from_a_synthetic_jaw_opening(tmp_path, neutral, desc):
     assert ivals[-1, 2] == round(d / mns * 1024) and ivals[0, 2] == 0
     assert mask[0].sum() == len(desc.faps)
     assert any("MNS = " in ln for ln in text if ln.startswith("#"))
+    write_fap(path, m, desc, name="jaw", comments=False)
+    bare = path.read_text().splitlines()
+    assert bare[0] == "2.1 jaw 25 11" and len(bare) == 1 + 2 * 11
+    assert bare[1:] == [ln for ln in text if not ln.startswith("#")][1:]
 
 
 def test_fap_signs_of_lip_corners_and_upper_lip(neutral, desc):

@@ -67,29 +67,35 @@ def fap_values(motion, description):
     return faps, np.stack(cols, axis=1), units
 
 
-def write_fap(path, motion, description, name: str | None = None):
-    """Write the .fap file; returns the path."""
+def write_fap(path, motion, description, name: str | None = None, comments: bool = True):
+    """Write the .fap file; returns the path. `comments=False` leaves out the '#' lines (for
+    readers that expect the header on the first line)."""
     faps, values, units = fap_values(motion, description)
     ints = np.rint(values).astype(np.int64)
     mask = np.zeros(N_FAPS, dtype=int)
     mask[[f.fap - 1 for f in faps]] = 1
     mask_line = " ".join(map(str, mask))
     name = name or motion.name
-    axis_name = "xyz"
     with atomic_output(path) as tmp, open(tmp, "w", encoding="ascii", newline="\n") as f:
-        f.write(f"# thinkhead-native MPEG-4 FAP file; fps {motion.fps:g}; frames {motion.n_frames}\n")
-        f.write("# units: FAPU = distance on the neutral face / 1024; " +
-                ", ".join(f"{u} = {mm:.3f} mm/1024" for u, mm in units.items()) + "\n")
-        f.write("# FAPs (number name feature-point axis sign unit): value = sign * displacement / FAPU" +
-                "; 'rel' = minus the jaw's (2.1) displacement\n")
-        for fd in faps:
-            rel = f" rel {fd.relative_to}" if fd.relative_to else ""
-            f.write(f"#   {fd.fap} {fd.name} {fd.feature_point} {axis_name[fd.axis]} {fd.sign:+d} {fd.fapu}{rel}\n")
+        if comments:
+            _comments(f, motion, faps, units)
         f.write(f"2.1 {name.replace(' ', '_')} {motion.fps:g} {motion.n_frames}\n")
         for k in range(motion.n_frames):
             f.write(mask_line + "\n")
             f.write(f"{k} " + " ".join(map(str, ints[k])) + "\n")
     return path
+
+
+def _comments(f, motion, faps, units):
+    """The '#' lines before the header: frame rate, FAPU in mm, the FAPs and their signs."""
+    f.write(f"# thinkhead-native MPEG-4 FAP file; fps {motion.fps:g}; frames {motion.n_frames}\n")
+    f.write("# units: FAPU = distance on the neutral face / 1024; " +
+            ", ".join(f"{u} = {mm:.3f} mm/1024" for u, mm in units.items()) + "\n")
+    f.write("# FAPs (number name feature-point axis sign unit): value = sign * displacement / FAPU" +
+            "; 'rel' = minus the jaw's (2.1) displacement\n")
+    for fd in faps:
+        rel = f" rel {fd.relative_to}" if fd.relative_to else ""
+        f.write(f"#   {fd.fap} {fd.name} {fd.feature_point} {'xyz'[fd.axis]} {fd.sign:+d} {fd.fapu}{rel}\n")
 
 
 def read_fap(path):
