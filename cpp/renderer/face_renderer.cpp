@@ -58,7 +58,16 @@ void main() {
   vec3 n = normalize(v_normal);
   vec3 v = normalize(-v_pos);
   if (dot(n, v) < 0.0) n = -n;  // two-sided: the mesh is open
-  vec3 base = u_material == 2 ? u_eye : (u_textured == 1 ? texture(u_tex, v_uv).rgb : u_skin);
+  vec3 base = u_textured == 1 ? texture(u_tex, v_uv).rgb : u_skin;
+  if (u_material == 2 && u_textured == 0) {
+    // Eye: v_shade runs from 0 at the centre of the opening to 1 at the lids: a dark iris and
+    // pupil in the middle, a dimmed white around it, a shadow under the lids.
+    float r = v_shade;  // 0 at the centre, 1 at the lids
+    vec3 sclera = vec3(0.64, 0.60, 0.57);
+    base = mix(u_eye * 0.35, u_eye, smoothstep(0.14, 0.2, r));
+    base = mix(base, sclera, smoothstep(0.42, 0.5, r));
+    base = mix(base, sclera * 0.4, smoothstep(0.7, 1.0, r));
+  }
   float dk = max(dot(n, KEY_DIR), 0.0), df = max(dot(n, FILL_DIR), 0.0);
   vec3 diffuse = AMBIENT + KEY * dk + FILL * df;
   float shininess = u_material == 2 ? 60.0 : 22.0;
@@ -279,14 +288,20 @@ void FaceRenderer::set_texture(const std::uint8_t* rgb, int tw, int th, const fl
   gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
   gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
   gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-  // The uv live in the static buffer (apexes keep uv 0: caps are not textured).
+  // The uv live in the static buffer. An apex takes the mean uv of its loop: textured eyes
+  // show the speaker's own eyes (the mouth interior stays dark: it is not textured).
   std::vector<float> st(3 * (n_points_ + caps_.size()), 0.0f);
-  for (std::size_t v = 0; v < n_points_ + caps_.size(); ++v) {
-    if (v < n_points_) {
-      st[3 * v] = uv_[2 * v];
-      st[3 * v + 1] = uv_[2 * v + 1];
+  for (std::size_t v = 0; v < n_points_; ++v) {
+    st[3 * v] = uv_[2 * v];
+    st[3 * v + 1] = uv_[2 * v + 1];
+    st[3 * v + 2] = 1.0f;
+  }
+  for (std::size_t k = 0; k < caps_.size(); ++k) {
+    float* a = st.data() + 3 * (n_points_ + k);
+    for (std::int32_t i : caps_[k].loop) {
+      a[0] += uv_[2 * i] / static_cast<float>(caps_[k].loop.size());
+      a[1] += uv_[2 * i + 1] / static_cast<float>(caps_[k].loop.size());
     }
-    st[3 * v + 2] = v < n_points_ ? 1.0f : 0.0f;
   }
   gl_.BindBuffer(GL_ARRAY_BUFFER, vbo_static_);
   gl_.BufferSubData(GL_ARRAY_BUFFER, 0, static_cast<GLsizeiptr>(st.size() * sizeof(float)), st.data());

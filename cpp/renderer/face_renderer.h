@@ -23,7 +23,7 @@ struct Options {
   std::array<float, 3> background{0.10f, 0.11f, 0.13f};
   std::array<float, 3> skin{0.86f, 0.64f, 0.53f};
   std::array<float, 3> mouth{0.33f, 0.07f, 0.08f};
-  std::array<float, 3> eye{0.20f, 0.15f, 0.13f};
+  std::array<float, 3> eye{0.30f, 0.20f, 0.14f};  // iris
   float fovy_deg = 24.0f, margin = 1.12f;
 };
 
