@@ -338,3 +338,21 @@ def test_window_show_and_play(display, tri, faces):
     assert stats["shown"] + stats["dropped"] == len(frames) and stats["shown"] >= 1
     with render.Renderer(tri, 160, 120, mean_points=frames.mean(axis=0)) as off:
         assert np.abs(off.render(frames[1]).astype(int) - out).max() <= 2
+
+
+def test_window_play_with_sound(display, tri, faces, tmp_path):
+    import wave
+
+    if not (shutil.which("ffplay") or shutil.which("aplay")):
+        pytest.skip("no ffplay/aplay")
+    wav = tmp_path / "s.wav"
+    with wave.open(str(wav), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(16000)
+        w.writeframes(np.zeros(1600, "<i2").tobytes())
+    frames = np.stack([faces["closed"], faces["open"]] * 2)
+    with pytest.raises(InputError, match="no such audio"):
+        render.play(tri, frames, 40.0, audio=tmp_path / "missing.wav", width=64, height=48)
+    stats = render.play(tri, frames, 40.0, audio=wav, width=64, height=48)
+    assert stats["audio"] and stats["shown"] + stats["dropped"] == len(frames)

@@ -453,6 +453,10 @@ class Window(Renderer):
             audio = Path(audio)
             if not audio.is_file():
                 raise InputError(f"{audio}: no such audio file")
+        if len(frames) == 0:
+            return {"shown": 0, "dropped": 0, "audio": False}
+        self.show(frames[0])  # warm up (first-draw costs) before the clock starts
+        if audio is not None:
             player = _start_audio(audio)
         shown = dropped = 0
         period = 1.0 / float(fps)

@@ -6,7 +6,7 @@ Tracks video/bbaf2n.mp4 of speaker s1 with MediaPipe Face Mesh (468 points) and 
 face-local points (x right, y up, z toward the viewer, millimetres, biocular width 90 mm,
 centred on the nose bridge, roll removed) of two frames:
 
-- face_bbaf2n_f30.npy     frame 30 (the mouth open in "blue"/"at")
+- face_bbaf2n_f30.npy     frame 30 (mouth nearly closed; its uv goes with the frame as a texture)
 - face_bbaf2n_closed.npy  the frame of the sentence with the smallest inner-lip gap
 - face_bbaf2n_open.npy    the frame with the largest inner-lip gap
 - face_bbaf2n_uv.npy      uv (468, 2) of frame 30 in the video image (u right, v down, 0..1)
