@@ -5,10 +5,17 @@
 // themselves live in plain C++ files beside it and know nothing of Python.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
 
+#include <memory>
 #include <string>
+#include <vector>
 
+#include "generator.h"
+#include "segment_index.h"
+#include "selection.h"
 #include "spline_resample.h"
+#include "warp_blend.h"
 
 namespace py = pybind11;
 using namespace pybind11::literals;
@@ -17,6 +24,24 @@ namespace {
 
 using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
 using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+using U8Array = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>;
+using I32Array = py::array_t<std::int32_t, py::array::c_style | py::array::forcecast>;
+using I64Array = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>;
+
+template <typename T>
+py::array_t<T> to_numpy(const std::vector<T>& v) {
+  py::array_t<T> a(static_cast<py::ssize_t>(v.size()));
+  std::copy(v.begin(), v.end(), a.mutable_data());
+  return a;
+}
+
+void need_1d(const py::array& a, const char* name, py::ssize_t n = -1) {
+  if (a.ndim() != 1) throw py::value_error(std::string(name) + " must be 1-D");
+  if (n >= 0 && a.shape(0) != n) {
+    throw py::value_error(std::string(name) + " must have " + std::to_string(n) + " values, got " +
+                          std::to_string(a.shape(0)));
+  }
+}
 
 // (frames, channels) view of a 1-D or 2-D trajectory.
 struct Traj {
@@ -65,6 +90,281 @@ FloatArray spline_at_times(const FloatArray& traj, double rate_in, const DoubleA
   return out;
 }
 
+// The segment index over a database's arrays. It keeps the (already contiguous, correctly
+// typed) numpy arrays alive as members instead of copying them: the C++ index points into them.
+class PySegmentIndex {
+ public:
+  PySegmentIndex(U8Array phone_id, FloatArray phone_start, FloatArray phone_end, I64Array phone_offsets,
+                 U8Array seg_level, I32Array seg_first, FloatArray seg_vector, FloatArray pcs, I64Array offsets,
+                 FloatArray variance, double rate, py::object exclude)
+      : phone_id_(phone_id), phone_start_(phone_start), phone_end_(phone_end), phone_offsets_(phone_offsets),
+        seg_level_(seg_level), seg_first_(seg_first), seg_vector_(seg_vector), pcs_(pcs), offsets_(offsets),
+        variance_(variance) {
+    need_1d(phone_id_, "phone_id");
+    const py::ssize_t Q = phone_id_.shape(0);
+    need_1d(phone_start_, "phone_start", Q);
+    need_1d(phone_end_, "phone_end", Q);
+    need_1d(phone_offsets_, "phone_offsets");
+    if (phone_offsets_.shape(0) < 2) throw py::value_error("phone_offsets needs at least 2 values");
+    const py::ssize_t S = phone_offsets_.shape(0) - 1;
+    need_1d(offsets_, "offsets", S + 1);
+    need_1d(seg_level_, "seg_level");
+    const py::ssize_t E = seg_level_.shape(0);
+    need_1d(seg_first_, "seg_first", E);
+    if (seg_vector_.ndim() != 2 || seg_vector_.shape(0) != E || seg_vector_.shape(1) != 3) {
+      throw py::value_error("seg_vector must be (entries, 3)");
+    }
+    if (pcs_.ndim() != 2) throw py::value_error("pcs must be (frames, K)");
+    const py::ssize_t K = pcs_.shape(1);
+    need_1d(variance_, "variance", K);
+    std::vector<std::uint8_t> ex;
+    if (!exclude.is_none()) {
+      U8Array e = U8Array::ensure(exclude);
+      if (!e) throw py::value_error("exclude must be an array of sentence flags");
+      need_1d(e, "exclude", S);
+      ex.assign(e.data(), e.data() + S);
+    }
+    thinkhead::MotionDbView v;
+    v.phone_id = phone_id_.data();
+    v.phone_start = phone_start_.data();
+    v.phone_end = phone_end_.data();
+    v.n_phones = static_cast<std::size_t>(Q);
+    v.phone_offsets = phone_offsets_.data();
+    v.n_sentences = static_cast<std::size_t>(S);
+    v.seg_level = seg_level_.data();
+    v.seg_first = seg_first_.data();
+    v.seg_vector = seg_vector_.data();
+    v.n_entries = static_cast<std::size_t>(E);
+    v.pcs = pcs_.data();
+    v.n_frames = static_cast<std::size_t>(pcs_.shape(0));
+    v.n_pcs = static_cast<std::size_t>(K);
+    v.offsets = offsets_.data();
+    v.variance = variance_.data();
+    v.rate = rate;
+    {
+      py::gil_scoped_release release;
+      index_ = std::make_unique<thinkhead::SegmentIndex>(v, ex.empty() ? nullptr : ex.data());
+    }
+  }
+
+  const thinkhead::SegmentIndex& index() const { return *index_; }
+
+  std::vector<std::uint8_t> key_ids(int level, const U8Array& ids) const {
+    if (level < 1 || level > 3) throw py::value_error("level must be 1, 2 or 3");
+    need_1d(ids, "ids", level);
+    return std::vector<std::uint8_t>(ids.data(), ids.data() + level);
+  }
+
+  std::vector<double> target(int level, const DoubleArray& vec) const {
+    need_1d(vec, "vector");
+    if (vec.shape(0) < level) throw py::value_error("vector needs at least `level` components");
+    return std::vector<double>(vec.data(), vec.data() + level);
+  }
+
+  py::array_t<std::int32_t> lookup(int level, const U8Array& ids) const {
+    const auto k = key_ids(level, ids);
+    const thinkhead::EntrySpan s = index_->lookup(level, k.data());
+    return to_numpy(std::vector<std::int32_t>(s.data, s.data + s.size));
+  }
+
+  py::array_t<std::int32_t> within(int level, const U8Array& ids, const DoubleArray& vec, double tol) const {
+    const auto k = key_ids(level, ids);
+    const auto tv = target(level, vec);
+    std::vector<std::int32_t> out;
+    index_->within(level, index_->lookup(level, k.data()), tv.data(), tol, out);
+    return to_numpy(out);
+  }
+
+  py::tuple nearest(int level, const U8Array& ids, const DoubleArray& vec, double tau, int cap) const {
+    const auto k = key_ids(level, ids);
+    const auto tv = target(level, vec);
+    if (cap < 1) throw py::value_error("cap must be at least 1");
+    if (!(tau > 0.0)) throw py::value_error("tau must be > 0");
+    std::vector<std::int32_t> out;
+    std::vector<std::int64_t> costs;
+    std::vector<std::pair<std::int64_t, std::int32_t>> scratch;
+    index_->nearest(level, index_->lookup(level, k.data()), tv.data(), tau, static_cast<std::size_t>(cap), out,
+                    costs, scratch);
+    return py::make_tuple(to_numpy(out), to_numpy(costs));
+  }
+
+  py::array_t<bool> present() const {
+    py::array_t<bool> a(thinkhead::kNumPhones);
+    for (int i = 0; i < thinkhead::kNumPhones; ++i) a.mutable_data()[i] = index_->present(i);
+    return a;
+  }
+
+  py::dict generate(const U8Array& phones, const DoubleArray& bounds, const U8Array& substitute, int selection,
+                    int warp, double smooth_hz, int k, int cap, double exact_tol, double tau, double w_cont,
+                    double w_join) const {
+    need_1d(phones, "phones");
+    const py::ssize_t N = phones.shape(0);
+    if (N == 0) throw py::value_error("the phone sequence is empty");
+    need_1d(bounds, "bounds", N + 1);
+    need_1d(substitute, "substitute", thinkhead::kNumPhones);
+    thinkhead::GeneratorJob job;
+    job.index = index_.get();
+    job.phones = phones.data();
+    job.n_phones = static_cast<std::size_t>(N);
+    job.bounds = bounds.data();
+    job.substitute = substitute.data();
+    job.options.selection = selection;
+    job.options.warp = warp;
+    job.options.smooth_hz = smooth_hz;
+    job.options.k = k;
+    job.options.cap = cap;
+    job.options.exact_tol = exact_tol;
+    job.options.tau = tau;
+    job.options.w_cont = w_cont;
+    job.options.w_join = w_join;
+    const std::size_t F = thinkhead::output_frames(bounds.data(), job.n_phones, index_->db().rate);
+    FloatArray out({static_cast<py::ssize_t>(F), static_cast<py::ssize_t>(index_->db().n_pcs)});
+    job.out = out.mutable_data();
+    job.out_frames = F;
+    thinkhead::GeneratorResult res;
+    job.result = &res;
+    {
+      py::gil_scoped_release release;
+      job.Run();
+    }
+    py::dict d;
+    d["pcs"] = out;
+    d["phone_level"] = to_numpy(res.phone_level);
+    d["piece_first"] = to_numpy(res.piece_first);
+    d["piece_len"] = to_numpy(res.piece_len);
+    d["piece_unit"] = to_numpy(res.piece_unit);
+    d["piece_level"] = to_numpy(res.piece_level);
+    d["piece_candidates"] = to_numpy(res.piece_candidates);
+    d["chosen"] = to_numpy(res.chosen);
+    d["chosen_offsets"] = to_numpy(res.chosen_offsets);
+    return d;
+  }
+
+  std::size_t n_keys() const { return index_->n_keys(); }
+  std::size_t n_indexed() const { return index_->n_indexed(); }
+  std::size_t n_skipped() const { return index_->n_skipped(); }
+
+ private:
+  U8Array phone_id_;
+  FloatArray phone_start_, phone_end_;
+  I64Array phone_offsets_;
+  U8Array seg_level_;
+  I32Array seg_first_;
+  FloatArray seg_vector_, pcs_;
+  I64Array offsets_;
+  FloatArray variance_;
+  std::unique_ptr<thinkhead::SegmentIndex> index_;
+};
+
+py::array_t<double> warp(int kind, const DoubleArray& x, const DoubleArray& y, const DoubleArray& t) {
+  need_1d(x, "x");
+  need_1d(y, "y", x.shape(0));
+  need_1d(t, "t");
+  py::array_t<double> out(t.shape(0));
+  double* o = out.mutable_data();
+  {
+    py::gil_scoped_release release;
+    thinkhead::warp_many(kind, x.data(), y.data(), static_cast<std::size_t>(x.shape(0)), t.data(),
+                         static_cast<std::size_t>(t.shape(0)), o);
+  }
+  return out;
+}
+
+py::array_t<double> fc_slopes(const DoubleArray& x, const DoubleArray& y) {
+  need_1d(x, "x");
+  need_1d(y, "y", x.shape(0));
+  const auto n = static_cast<std::size_t>(x.shape(0));
+  thinkhead::check_knots(x.data(), y.data(), n);
+  py::array_t<double> out(x.shape(0));
+  thinkhead::fc_slopes(x.data(), y.data(), static_cast<int>(n), out.mutable_data());
+  return out;
+}
+
+std::size_t output_frames(const DoubleArray& bounds, double rate) {
+  need_1d(bounds, "bounds");
+  if (bounds.shape(0) < 2) throw py::value_error("bounds need at least 2 values");
+  return thinkhead::output_frames(bounds.data(), static_cast<std::size_t>(bounds.shape(0) - 1), rate);
+}
+
+py::array_t<double> blend(const DoubleArray& bounds, double rate, const I32Array& first, const I32Array& len,
+                          const U8Array& codes, const py::list& trajs) {
+  need_1d(bounds, "bounds");
+  if (bounds.shape(0) < 2) throw py::value_error("bounds need at least 2 values");
+  need_1d(first, "first");
+  const py::ssize_t P = first.shape(0);
+  need_1d(len, "len", P);
+  if (codes.ndim() != 2 || codes.shape(0) != P || codes.shape(1) != 3) throw py::value_error("codes must be (P, 3)");
+  if (static_cast<py::ssize_t>(trajs.size()) != P) throw py::value_error("one trajectory per segment");
+  if (P == 0) throw py::value_error("blend needs at least one segment");
+  const auto N = static_cast<std::size_t>(bounds.shape(0) - 1);
+  std::vector<DoubleArray> ts;
+  for (auto& o : trajs) ts.push_back(DoubleArray::ensure(o));
+  const py::ssize_t K = ts[0].ndim() == 2 ? ts[0].shape(1) : 0;
+  thinkhead::Blender bl(bounds.data(), N, rate, static_cast<std::size_t>(K));
+  for (py::ssize_t p = 0; p < P; ++p) {
+    const int f = first.data()[p], l = len.data()[p];
+    if (f < 0 || l < 1 || l > 3 || static_cast<std::size_t>(f + l) > N) throw py::value_error("segment phones out of range");
+    const auto need = static_cast<py::ssize_t>(bl.lo(static_cast<std::size_t>(f + l)) - bl.lo(static_cast<std::size_t>(f)));
+    if (!ts[p] || ts[p].ndim() != 2 || ts[p].shape(0) != need || ts[p].shape(1) != K) {
+      throw py::value_error("trajectory " + std::to_string(p) + " must be (" + std::to_string(need) + ", " +
+                            std::to_string(K) + ")");
+    }
+    bl.add(static_cast<std::size_t>(f), static_cast<std::size_t>(l), codes.data() + 3 * p, ts[p].data());
+  }
+  py::array_t<double> out({static_cast<py::ssize_t>(bl.frames()), K});
+  bl.finish(out.mutable_data());
+  return out;
+}
+
+py::array_t<double> min_jerk(const DoubleArray& x, double lam) {
+  if (x.ndim() != 2) throw py::value_error("x must be (frames, channels)");
+  py::array_t<double> out({x.shape(0), x.shape(1)});
+  double* o = out.mutable_data();
+  {
+    py::gil_scoped_release release;
+    thinkhead::min_jerk_smooth(x.data(), static_cast<std::size_t>(x.shape(0)), static_cast<std::size_t>(x.shape(1)),
+                               lam, o);
+  }
+  return out;
+}
+
+py::array_t<std::int32_t> viterbi(const I64Array& unary, const I32Array& counts, const I64Array& pairwise) {
+  need_1d(unary, "unary");
+  need_1d(counts, "counts");
+  need_1d(pairwise, "pairwise");
+  const py::ssize_t n = counts.shape(0);
+  py::ssize_t total = 0, pairs = 0;
+  for (py::ssize_t j = 0; j < n; ++j) {
+    if (counts.data()[j] < 1) throw py::value_error("every link needs at least one candidate");
+    total += counts.data()[j];
+    if (j) pairs += static_cast<py::ssize_t>(counts.data()[j - 1]) * counts.data()[j];
+  }
+  if (unary.shape(0) != total) throw py::value_error("unary must hold sum(counts) costs");
+  if (pairwise.shape(0) != pairs) throw py::value_error("pairwise must hold sum(counts[j-1] * counts[j]) costs");
+  py::array_t<std::int32_t> out(n);
+  thinkhead::viterbi(unary.data(), counts.data(), static_cast<std::size_t>(n), pairwise.data(), out.mutable_data());
+  return out;
+}
+
+py::array_t<std::int64_t> join_costs(const DoubleArray& a, const DoubleArray& b, double scale) {
+  if (a.ndim() != 2 || b.ndim() != 2 || a.shape(1) != b.shape(1)) throw py::value_error("a (ca, d) and b (cb, d)");
+  const auto ca = static_cast<std::size_t>(a.shape(0)), cb = static_cast<std::size_t>(b.shape(0));
+  const auto d = static_cast<std::size_t>(a.shape(1));
+  std::vector<double> bt(d * cb), acc(cb);
+  for (std::size_t i = 0; i < cb; ++i) {
+    for (std::size_t j = 0; j < d; ++j) bt[j * cb + i] = b.data()[i * d + j];
+  }
+  py::array_t<std::int64_t> out({a.shape(0), b.shape(0)});
+  thinkhead::join_costs(a.data(), ca, bt.data(), cb, d, scale, out.mutable_data(), acc.data());
+  return out;
+}
+
+py::array_t<std::int64_t> quantise_costs(const DoubleArray& c) {
+  py::array_t<std::int64_t> out(c.size());
+  for (py::ssize_t i = 0; i < c.size(); ++i) out.mutable_data()[i] = thinkhead::quantise_cost(c.data()[i]);
+  return out;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
@@ -74,4 +374,35 @@ PYBIND11_MODULE(_core, m) {
   m.def("spline_at_times", &spline_at_times, "traj"_a, "rate_in"_a, "times"_a,
         "Evaluate the quadratic B-spline through `traj` at the given times (s).");
   m.def("resampled_length", &thinkhead::resampled_length, "n"_a, "rate_in"_a, "rate_out"_a);
+
+  // The generator (issue 4): segment index, warps, blend, smoothing, selection.
+  py::class_<PySegmentIndex>(m, "SegmentIndex",
+                             "Segment index of a motion database; keeps references to its arrays.")
+      .def(py::init<U8Array, FloatArray, FloatArray, I64Array, U8Array, I32Array, FloatArray, FloatArray, I64Array,
+                    FloatArray, double, py::object>(),
+           "phone_id"_a, "phone_start"_a, "phone_end"_a, "phone_offsets"_a, "seg_level"_a, "seg_first"_a,
+           "seg_vector"_a, "pcs"_a, "offsets"_a, "variance"_a, "rate"_a, "exclude"_a = py::none())
+      .def("lookup", &PySegmentIndex::lookup, "level"_a, "ids"_a)
+      .def("within", &PySegmentIndex::within, "level"_a, "ids"_a, "vector"_a, "tol"_a)
+      .def("nearest", &PySegmentIndex::nearest, "level"_a, "ids"_a, "vector"_a, "tau"_a, "cap"_a)
+      .def("present", &PySegmentIndex::present)
+      .def("generate", &PySegmentIndex::generate, "phones"_a, "bounds"_a, "substitute"_a, "selection"_a, "warp"_a,
+           "smooth_hz"_a, "k"_a, "cap"_a, "exact_tol"_a, "tau"_a, "w_cont"_a, "w_join"_a)
+      .def_property_readonly("n_keys", &PySegmentIndex::n_keys)
+      .def_property_readonly("n_indexed", &PySegmentIndex::n_indexed)
+      .def_property_readonly("n_skipped", &PySegmentIndex::n_skipped);
+  m.def("warp", &warp, "kind"_a, "x"_a, "y"_a, "t"_a, "Time warp (0 C0, 1 C1) through knots x -> y at t.");
+  m.def("fc_slopes", &fc_slopes, "x"_a, "y"_a);
+  m.def("output_frames", &output_frames, "bounds"_a, "rate"_a);
+  m.def("blend", &blend, "bounds"_a, "rate"_a, "first"_a, "len"_a, "codes"_a, "trajs"_a);
+  m.def("min_jerk", &min_jerk, "x"_a, "lam"_a);
+  m.def("min_jerk_lambda", &thinkhead::min_jerk_lambda, "cutoff_hz"_a, "rate"_a);
+  m.def("viterbi", &viterbi, "unary"_a, "counts"_a, "pairwise"_a);
+  m.def("join_costs", &join_costs, "a"_a, "b"_a, "scale"_a);
+  m.def("quantise_costs", &quantise_costs, "costs"_a);
+  m.def("phone_names", []() {
+    std::vector<std::string> v;
+    for (int i = 0; i < thinkhead::kNumPhones; ++i) v.emplace_back(thinkhead::phone_name(i));
+    return v;
+  });
 }

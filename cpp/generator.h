@@ -1,0 +1,80 @@
+// The generator: timed phones -> 300 Hz PC trajectories from a motion database, in one call.
+//
+// Pipeline (all in Run(), no allocation per frame, no std::map):
+//  1. Units: with N phones and L = min(3, N), units u = 0..N-L cover phones u..u+L-1
+//     (triphones pau-hh+aw, hh-aw+d, ...; one diphone or monophone for N = 2 or 1).
+//     Query ids: each phone replaced by `substitute[id]` (the viseme-class stand-in of a phone
+//     the database never saw; the identity otherwise).
+//  2. Query cascade per unit, as the original: entries of the same phones whose onset-duration
+//     vector is within `exact_tol` in every component ("exact"); else all entries of those
+//     phones; else a triphone splits into its two diphones, a diphone into its two monophones,
+//     each looked up the same way. Every piece keeps the `cap` candidates of lowest target
+//     cost ((dv / tau)^2 summed over the vector), best first.
+//  3. Selection over the chain of pieces (in the order the units emit them):
+//     original: greedy, left to right: target cost + w_cont * (mean over PCs of the
+//               variance-normalised squared difference between the candidate's first frame of
+//               its second phone (its first, for a monophone) and the previously selected
+//               piece at that target time);
+//     dp:       Viterbi minimising sum of target costs + w_join * join costs, the join cost of
+//               consecutive pieces being the mean over PCs and 3 points of the variance-
+//               normalised squared difference of their warped trajectories at 1/6, 1/2, 5/6
+//               of their shared target interval;
+//     kbest:    the k candidates of lowest target cost, averaged after warping.
+//  4. Warp (C0 or C1, warp_blend.h) of each chosen segment onto the target boundaries, source
+//     frames sampled by linear interpolation of the 300 Hz rows of its sentence.
+//  5. Blend (warp_blend.h windows): a unit's pieces take the unit's windows (RISE, FLAT, FALL);
+//     a split triphone's diphones get (RISE, FALL) each, so that they sum to the triphone's.
+//  6. Optional minimum-jerk smoothing (smooth_hz > 0: the cutoff, see min_jerk_lambda).
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "segment_index.h"
+
+namespace thinkhead {
+
+enum SelectionKind : int { kSelectOriginal = 0, kSelectDp = 1, kSelectKBest = 2 };
+// Per piece / per phone: which query level served it.
+enum LevelCode : std::int8_t {
+  kTriphoneExact = 0, kTriphone = 1, kDiphoneExact = 2, kDiphone = 3, kMonophoneExact = 4, kMonophone = 5
+};
+
+const char* phone_name(int id);  // the canonical phone set (phones.PHONES)
+
+struct GeneratorOptions {
+  int selection = kSelectDp;
+  int warp = 1;            // WarpKind: 0 C0, 1 C1
+  double smooth_hz = 0.0;  // minimum-jerk cutoff; 0 = off
+  int k = 5;               // kbest
+  int cap = 40;            // candidates kept per piece
+  double exact_tol = 0.010;  // s, every vector component
+  double tau = 0.020;        // s, target cost scale
+  double w_cont = 1.0;       // original: continuity weight
+  double w_join = 1.0;       // dp: join cost weight
+};
+
+struct GeneratorResult {
+  std::vector<std::int8_t> phone_level;  // (N,) LevelCode of the phone's own unit
+  std::vector<std::int32_t> piece_first, piece_len, piece_unit, piece_level, piece_candidates;
+  std::vector<std::int32_t> chosen, chosen_offsets;  // entries of piece p: chosen[off[p]:off[p+1]]
+};
+
+struct GeneratorJob {
+  const SegmentIndex* index = nullptr;
+  const std::uint8_t* phones = nullptr;  // (N,) canonical ids
+  std::size_t n_phones = 0;
+  const double* bounds = nullptr;        // (N+1,) s, strictly increasing
+  const std::uint8_t* substitute = nullptr;  // (kNumPhones,) query id of each phone id
+  GeneratorOptions options;
+  float* out = nullptr;  // (out_frames, K), out_frames = output_frames(bounds, N, db.rate)
+  std::size_t out_frames = 0;
+  GeneratorResult* result = nullptr;  // optional
+
+  // Throws std::invalid_argument with a message naming the bad input.
+  void Validate() const;
+  // Validates, then runs the pipeline.
+  void Run() const;
+};
+
+}  // namespace thinkhead

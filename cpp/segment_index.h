@@ -1,0 +1,105 @@
+// The segment index of a motion database: lookup of mono-, di- and triphone entries by
+// phone names, and search of an entry list by onset-duration vector.
+//
+// The index does not own or copy the database: it keeps pointers into the caller's arrays
+// (the bindings keep the numpy arrays alive). Building it is O(entries): one pass packs
+// each entry's phone ids into a key, an open-addressing hash map (power-of-two capacity,
+// linear probing) maps key -> group, and a counting scatter lays every group's entries out
+// contiguously in entry order. Lookups are one hash probe; no std::map anywhere.
+//
+// Keys: level << 18 | p0 << 12 | p1 << 6 | p2 (6 bits a phone: 40 canonical phones),
+// unused phone slots 0.
+//
+// Costs are compared as integers: a cost c >= 0 (double) is clamped to kCostClamp and
+// rounded to multiples of kCostQuantum (quantise_cost). Sums of quantised costs are exact,
+// so the C++ kernels and their numpy twins make the same choices (ties go to the lower
+// candidate rank, then the lower entry index) although their floating-point sums differ in
+// the last bits.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+namespace thinkhead {
+
+constexpr int kNumPhones = 40;  // thinkhead_native.phones.PHONES (SIL + 39 ARPAbet)
+constexpr double kCostClamp = 1e4;
+constexpr double kCostQuantum = 1.0 / 1073741824.0;  // 2^-30
+
+std::int64_t quantise_cost(double c);
+
+// Non-owning view of a MotionDatabase's arrays (all C-contiguous).
+struct MotionDbView {
+  const std::uint8_t* phone_id = nullptr;  // (Q,)
+  const float* phone_start = nullptr;      // (Q,) s from the start of its sentence
+  const float* phone_end = nullptr;        // (Q,)
+  std::size_t n_phones = 0;
+  const std::int64_t* phone_offsets = nullptr;  // (S+1,)
+  std::size_t n_sentences = 0;
+  const std::uint8_t* seg_level = nullptr;  // (E,) 1..3
+  const std::int32_t* seg_first = nullptr;  // (E,)
+  const float* seg_vector = nullptr;        // (E, 3)
+  std::size_t n_entries = 0;
+  const float* pcs = nullptr;           // (F, K) at `rate`
+  std::size_t n_frames = 0, n_pcs = 0;
+  const std::int64_t* offsets = nullptr;  // (S+1,) rows of pcs
+  const float* variance = nullptr;        // (K,)
+  double rate = 300.0;
+};
+
+// Throws std::invalid_argument naming the first inconsistency.
+void validate_db_view(const MotionDbView& db);
+
+std::uint32_t pack_key(int level, const std::uint8_t* ids);
+
+// Target cost of entry vector `ev` against target vector `tv`: sum over the first `level`
+// components of ((ev[j] - tv[j]) / tau)^2.
+double target_cost(int level, const float* ev, const double* tv, double tau);
+
+struct EntrySpan {
+  const std::int32_t* data = nullptr;
+  std::size_t size = 0;
+};
+
+class SegmentIndex {
+ public:
+  // `exclude` (n_sentences flags, or null): sentences whose entries are left out.
+  SegmentIndex(const MotionDbView& db, const std::uint8_t* exclude);
+
+  const MotionDbView& db() const { return db_; }
+  // All indexed entries with these phone ids, in entry order (empty span when none).
+  EntrySpan lookup(int level, const std::uint8_t* ids) const;
+  // Whether the phone has a monophone entry (i.e. the indexed sentences contain it).
+  bool present(int phone) const { return phone >= 0 && phone < kNumPhones && present_[phone]; }
+  std::int32_t sentence_of_phone(std::size_t q) const { return phone_sentence_[q]; }
+  std::size_t n_keys() const { return group_begin_.size() ? group_begin_.size() - 1 : 0; }
+  std::size_t n_indexed() const { return entries_.size(); }
+  std::size_t n_skipped() const { return skipped_; }
+
+  // Entries of `span` whose vector is within `tol` of `tv` in each of the first `level`
+  // components, in span order, appended to `out`. Returns the number appended.
+  std::size_t within(int level, EntrySpan span, const double* tv, double tol,
+                     std::vector<std::int32_t>& out) const;
+  // The `cap` entries of `span` with the lowest quantised target cost (ties: lower entry
+  // index), best first, appended to `out` (and their costs to `costs`). Returns the number.
+  // `scratch` is the caller's (so that one index serves several threads).
+  std::size_t nearest(int level, EntrySpan span, const double* tv, double tau, std::size_t cap,
+                      std::vector<std::int32_t>& out, std::vector<std::int64_t>& costs,
+                      std::vector<std::pair<std::int64_t, std::int32_t>>& scratch) const;
+
+ private:
+  std::size_t find_group(std::uint32_t key) const;
+
+  MotionDbView db_;
+  std::vector<std::int32_t> phone_sentence_;
+  std::vector<std::uint32_t> table_key_;   // hash slots: key or kEmpty
+  std::vector<std::uint32_t> table_group_;
+  std::uint32_t mask_ = 0;
+  std::vector<std::uint32_t> group_begin_;  // groups + 1
+  std::vector<std::int32_t> entries_;
+  bool present_[kNumPhones] = {};
+  std::size_t skipped_ = 0;
+};
+
+}  // namespace thinkhead

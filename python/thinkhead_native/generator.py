@@ -1,0 +1,384 @@
+"""The generator: timed phones -> face motion from the phoneme-to-face-motion database.
+
+    gen = Generator(db)                                  # builds the segment index once (C++)
+    motion = gen.generate([("SIL", 0.0, 0.3), ("B", 0.3, 0.38), ...])
+    motion.pcs300            # (F, K) float32 PC trajectories at 300 Hz, frame f at t0 + f / 300
+    motion.at_fps(25)        # (N, K) at 25 fps, frames at k / 25 s from time 0
+    motion.points(25)        # (N, P, 3) face points (inverse PCA)
+    motion.coverage          # per phone: level that served it, substitute, entries used
+
+The whole per-utterance pipeline is one C++ call (cpp/generator.h) with the GIL released;
+python/thinkhead_native/reference/generator.py is its numpy twin.
+
+The algorithm and its constants:
+
+- Input: canonical phones (or any symbol phones.canonical maps) with start and end times in
+  seconds, contiguous (each phone starts where the previous ends, within
+  CONTIGUITY_TOLERANCE_S = 1 ms; the boundaries used are the starts plus the last end), every
+  phone longer than zero, the first starting at >= 0.
+- Units: for N >= 3 phones the triphones centred on phones 1..N-2 ("pau hh aw d uw" gives
+  pau-hh+aw, hh-aw+d, aw-d+uw), each with the onset-duration vector (onset of the 2nd phone,
+  onset of the 3rd, duration) from its start; N = 2 gives one diphone (onset of the 2nd,
+  duration), N = 1 one monophone (duration). See `units()`.
+- Phones the database never saw are replaced by phones.substitute(phone, present) (the nearest
+  phone of the viseme class, then of the neighbouring classes, never SIL for speech) before
+  the lookup; their coverage level is "viseme" with the substitute's name.
+- Query cascade (the original's): an entry of the same phones whose vector is within
+  EXACT_TOLERANCE_S = 10 ms in every component ("-exact"); else every entry of those phones;
+  else the triphone splits into its two diphones, a diphone into its two monophones, each
+  looked up the same way. The CANDIDATE_CAP = 40 candidates of lowest target cost are kept.
+- Target cost: sum over the vector components of (difference / TARGET_SCALE_S)^2 with
+  TARGET_SCALE_S = 20 ms (a 20 ms error in one component costs 1).
+- Selection (costs compared as integers after rounding to 2^-30, clamped at 1e4, so that the
+  C++ and numpy versions choose the same on ties: the lower rank, then entry, wins):
+  "original": greedy left to right, target cost + CONTINUITY_WEIGHT (1.0) x the mean over PCs
+  of (candidate's first frame of its 2nd phone - the previously selected segment there)^2 /
+  PC variance;
+  "dp": Viterbi over the sentence, target costs + JOIN_WEIGHT (1.0) x join costs, a join cost
+  being the mean over PCs and 3 points (1/6, 1/2, 5/6 of the consecutive segments' shared
+  target interval) of their variance-normalised squared difference after warping;
+  "kbest": the mean of the k (default 5) candidates of lowest target cost, after warping.
+- Warps onto the target boundaries: "c0" piecewise linear (the original), "c1" monotone cubic
+  Hermite (Fritsch-Carlson) through the boundary knots, velocity continuous. Source frames
+  are linear interpolations of the database's 300 Hz rows.
+- Blend: a triphone's window is RISE (raised cosine 0 -> 1), FLAT (1), FALL (1 -> 0) over its
+  three phones, a split triphone's diphones get (RISE, FALL) each; a RISE on the first phone
+  of the utterance and a FALL on the last are FLAT; frames are normalised by the weight sum.
+  So every inner phone is made of the three triphones containing it, the edge phones of two
+  or one.
+- Smoothing (optional, smooth=f_c Hz): minimum jerk, (I + lam D3^T D3) y = x per PC at
+  300 Hz with lam = (2 sin(pi f_c / 300))^-6, the frequency where the gain is 1/2.
+- Output: F = floor((end - t0) * 300 + 1e-9) + 1 frames at t0 + f / 300 (t0 = the first
+  phone's start). At a frame rate fps: N = max(1, ceil(end * fps - 1e-6)) frames at k / fps,
+  k = 0..N-1 (time 0 to the end; before t0 the first frame holds), evaluated with the
+  quadratic spline kernel. So N / fps >= end > (N - 1) / fps: a video of N frames lasts as
+  long as the audio (to within one frame, never shorter), and its last frame is at or after
+  the last phone's end minus one frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _core, phones
+from .errors import InputError
+
+#: The default selection; the evaluation (issue 6) decides it.
+DEFAULT = "dp"
+DEFAULT_WARP = "c1"
+DEFAULT_K = 5
+SELECTIONS = {"original": 0, "dp": 1, "kbest": 2}
+WARPS = {"c0": 0, "c1": 1}
+EXACT_TOLERANCE_S = 0.010
+TARGET_SCALE_S = 0.020
+CANDIDATE_CAP = 40
+CONTINUITY_WEIGHT = 1.0
+JOIN_WEIGHT = 1.0
+CONTIGUITY_TOLERANCE_S = 1e-3
+
+#: Query levels, by the code the C++ generator reports.
+LEVELS = ("triphone-exact", "triphone", "diphone-exact", "diphone", "monophone-exact", "monophone")
+VISEME = "viseme"
+
+
+# -- input -------------------------------------------------------------------------------------
+
+def _phone_id(symbol, i: int) -> int:
+    if not isinstance(symbol, str):
+        raise InputError(f"phone {i}: expected a phone name, got {symbol!r}")
+    if symbol in phones.PHONE_ID:
+        return phones.PHONE_ID[symbol]
+    try:
+        return phones.PHONE_ID[phones.canonical(symbol)]
+    except InputError:
+        raise InputError(f"phone {i}: unknown phone {symbol!r} (expected a canonical phone: "
+                         f"ARPAbet without stress or SIL)") from None
+
+
+def parse_timing(timing) -> tuple[np.ndarray, np.ndarray]:
+    """Validate [(phone, start_s, end_s), ...] -> (ids uint8 (N,), boundaries float64 (N+1,))."""
+    try:
+        items = list(timing)
+    except TypeError:
+        raise InputError("the phone timing must be a sequence of (phone, start_s, end_s)") from None
+    if not items:
+        raise InputError("the phone sequence is empty")
+    ids = np.empty(len(items), np.uint8)
+    starts = np.empty(len(items))
+    ends = np.empty(len(items))
+    for i, item in enumerate(items):
+        try:
+            ph, a, b = item
+            a, b = float(a), float(b)
+        except (TypeError, ValueError):
+            raise InputError(f"phone {i}: expected (phone, start_s, end_s), got {item!r}") from None
+        ids[i] = _phone_id(ph, i)
+        name = phones.PHONES[ids[i]]
+        if not (math.isfinite(a) and math.isfinite(b)):
+            raise InputError(f"phone {i} ({name}): start and end must be finite numbers, got {a}, {b}")
+        if not b > a:
+            raise InputError(f"phone {i} ({name}): ends at {b:.4f} s, not after its start {a:.4f} s "
+                             "(times must increase)")
+        if i == 0 and a < 0:
+            raise InputError(f"phone 0 ({name}): starts at {a:.4f} s, before time 0")
+        if i > 0 and abs(a - ends[i - 1]) > CONTIGUITY_TOLERANCE_S:
+            raise InputError(f"phone {i} ({name}) starts at {a:.4f} s but phone {i - 1} ends at "
+                             f"{ends[i - 1]:.4f} s (phones must be contiguous and in time order)")
+        starts[i], ends[i] = a, b
+    bounds = np.append(starts, ends[-1])
+    bad = np.flatnonzero(np.diff(bounds) <= 0)
+    if len(bad):
+        i = int(bad[0])
+        raise InputError(f"phone {i} ({phones.PHONES[ids[i]]}): has no duration after joining its "
+                         "neighbours (times must increase)")
+    return ids, bounds
+
+
+def units(timing) -> list[tuple[str, tuple[float, ...]]]:
+    """The triphones (or the diphone / monophone of a 1-2 phone sequence) of a timing, as
+    ("pau-hh+aw"-style name, onset-duration vector) pairs, in order."""
+    ids, b = parse_timing(timing)
+    names = [phones.PHONES[i] for i in ids]
+    n = len(names)
+    L = min(3, n)
+    out = []
+    for u in range(n - L + 1):
+        vec = tuple(float(b[u + j] - b[u]) for j in range(1, L)) + (float(b[u + L] - b[u]),)
+        if L == 3:
+            label = f"{names[u]}-{names[u + 1]}+{names[u + 2]}"
+        elif L == 2:
+            label = f"{names[u]}-{names[u + 1]}"
+        else:
+            label = names[u]
+        out.append((label, vec))
+    return out
+
+
+# -- index -------------------------------------------------------------------------------------
+
+def _exclude_mask(db, exclude) -> np.ndarray | None:
+    if exclude is None:
+        return None
+    mask = np.zeros(db.n_sentences, np.uint8)
+    where = {sid: i for i, sid in enumerate(db.sentence_ids)}
+    for s in exclude:
+        if isinstance(s, str):
+            if s not in where:
+                raise InputError(f"exclude: no sentence {s!r} in the database")
+            mask[where[s]] = 1
+        else:
+            s = int(s)
+            if not 0 <= s < db.n_sentences:
+                raise InputError(f"exclude: sentence index {s} out of range 0..{db.n_sentences - 1}")
+            mask[s] = 1
+    if mask.all():
+        raise InputError("exclude: every sentence of the database is excluded")
+    return mask
+
+
+def build_index(db, exclude=None) -> "_core.SegmentIndex":
+    """The C++ segment index over `db`'s arrays (no copies); `exclude`: sentence indices or ids."""
+    if db.pcs is None or db.offsets is None:
+        raise InputError("the database has no 300 Hz motion: call db.upsample() first")
+    return _core.SegmentIndex(
+        np.ascontiguousarray(db.phone_id, np.uint8), np.ascontiguousarray(db.phone_start, np.float32),
+        np.ascontiguousarray(db.phone_end, np.float32), np.ascontiguousarray(db.phone_offsets, np.int64),
+        np.ascontiguousarray(db.seg_level, np.uint8), np.ascontiguousarray(db.seg_first, np.int32),
+        np.ascontiguousarray(db.seg_vector, np.float32), np.ascontiguousarray(db.pcs, np.float32),
+        np.ascontiguousarray(db.offsets, np.int64), np.ascontiguousarray(db.variance, np.float32),
+        float(db.rate), _exclude_mask(db, exclude))
+
+
+def _identity(db) -> tuple:
+    return tuple(id(getattr(db, k)) for k in ("phone_id", "phone_start", "phone_end", "phone_offsets",
+                                                "seg_level", "seg_first", "seg_vector", "pcs", "offsets",
+                                                "variance"))
+
+
+def segment_index(db) -> "_core.SegmentIndex":
+    """The index of the whole database, built once and kept on the database object."""
+    cached = getattr(db, "_generator_index", None)
+    if cached is not None and cached[0] == _identity(db):
+        return cached[1]
+    index = build_index(db)
+    db._generator_index = (_identity(db), index)
+    return index
+
+
+def substitute_table(present) -> np.ndarray:
+    """(40,) uint8: the query id of every phone id (itself when present, else phones.substitute)."""
+    avail = {phones.PHONES[i] for i in np.flatnonzero(present)}
+    if not avail:
+        raise InputError("the database holds no phones")
+    table = np.arange(len(phones.PHONES), dtype=np.uint8)
+    for i, p in enumerate(phones.PHONES):
+        if p not in avail:
+            try:
+                table[i] = phones.PHONE_ID[phones.substitute(p, avail)]
+            except InputError:
+                table[i] = 255  # no stand-in (SIL missing): the C++ check names the phone
+    return table
+
+
+# -- output ------------------------------------------------------------------------------------
+
+@dataclass
+class PhoneCoverage:
+    phone: str
+    start: float
+    end: float
+    level: str                # one of LEVELS, or "viseme" for a substituted phone
+    substitute: str | None    # the phone that stood in for it
+    served_by: str            # the query level that served it (for a substitute: its level)
+    entries: list[int]        # database entries (seg_* rows) used for it
+
+
+@dataclass
+class Motion:
+    pcs300: np.ndarray        # (F, K) float32
+    rate: float               # 300
+    t0: float                 # time of frame 0 (the first phone's start)
+    end: float                # the last phone's end (s)
+    phones: list[str]
+    bounds: np.ndarray        # (N+1,) phone boundaries
+    query_phones: list[str]   # after viseme substitution
+    raw: dict = field(repr=False, default_factory=dict)
+    _points_fn: object = field(repr=False, default=None)
+    _coverage: list | None = field(repr=False, default=None)
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.t0
+
+    @property
+    def coverage(self) -> list[PhoneCoverage]:
+        if self._coverage is None:
+            used: list[list[int]] = [[] for _ in self.phones]
+            r = self.raw
+            for p in range(len(r["piece_first"])):
+                ents = r["chosen"][r["chosen_offsets"][p]:r["chosen_offsets"][p + 1]].tolist()
+                for i in range(r["piece_first"][p], r["piece_first"][p] + r["piece_len"][p]):
+                    used[i] += [e for e in ents if e not in used[i]]
+            cov = []
+            for i, ph in enumerate(self.phones):
+                served = LEVELS[int(r["phone_level"][i])]
+                sub = self.query_phones[i] if self.query_phones[i] != ph else None
+                cov.append(PhoneCoverage(ph, float(self.bounds[i]), float(self.bounds[i + 1]),
+                                         VISEME if sub else served, sub, served, used[i]))
+            self._coverage = cov
+        return self._coverage
+
+    def level_share(self, level: str) -> float:
+        """Share of phones served at `level`; "triphone" includes "triphone-exact" (and so on)."""
+        cov = self.coverage
+        return sum(c.level == level or c.level.startswith(level + "-") for c in cov) / len(cov)
+
+    def level_counts(self) -> dict[str, int]:
+        out = {k: 0 for k in (*LEVELS, VISEME)}
+        for c in self.coverage:
+            out[c.level] += 1
+        return out
+
+    def n_frames(self, fps: float) -> int:
+        """Frames at `fps` covering time 0 to the end: max(1, ceil(end * fps - 1e-6))."""
+        fps = _check_fps(fps)
+        return max(1, int(math.ceil(self.end * fps - 1e-6)))
+
+    def frame_times(self, fps: float) -> np.ndarray:
+        return np.arange(self.n_frames(fps)) / _check_fps(fps)
+
+    def at_fps(self, fps: float) -> np.ndarray:
+        """(N, K) float32 PC trajectories at frames k / fps (spline of the 300 Hz output)."""
+        from .resample import spline_at_times
+
+        y = self.pcs300
+        if len(y) < 3:
+            y = np.concatenate([y, np.repeat(y[-1:], 3 - len(y), 0)])
+        return spline_at_times(y, self.rate, self.frame_times(fps) - self.t0)
+
+    def points(self, fps: float) -> np.ndarray:
+        """(N, P, 3) face points at `fps` (the database's inverse PCA)."""
+        return self._points_fn(self.at_fps(fps))
+
+
+def _check_fps(fps) -> float:
+    fps = float(fps)
+    if not math.isfinite(fps) or fps <= 0:
+        raise InputError(f"fps must be a positive number, got {fps}")
+    return fps
+
+
+# -- the generator ------------------------------------------------------------------------------
+
+class Generator:
+    """Synthesises face motion for timed phones from a MotionDatabase.
+
+    selection: "original" | "dp" | "kbest" (DEFAULT); warp: "c0" | "c1"; smooth: None or the
+    minimum-jerk cutoff in Hz; k: candidates averaged by "kbest"; cap: candidates kept per
+    segment; exact_tol: the "exact" vector tolerance (s); exclude: sentence indices or ids to
+    leave out of the index (held-out evaluation).
+    """
+
+    def __init__(self, db, selection: str = DEFAULT, warp: str = DEFAULT_WARP, smooth: float | None = None,
+                 k: int = DEFAULT_K, cap: int = CANDIDATE_CAP, exact_tol: float = EXACT_TOLERANCE_S,
+                 tau: float = TARGET_SCALE_S, w_cont: float = CONTINUITY_WEIGHT, w_join: float = JOIN_WEIGHT,
+                 exclude=None):
+        if selection not in SELECTIONS:
+            raise InputError(f"selection must be one of {', '.join(SELECTIONS)}, got {selection!r}")
+        if warp not in WARPS:
+            raise InputError(f"warp must be one of {', '.join(WARPS)}, got {warp!r}")
+        if smooth is not None:
+            smooth = float(smooth)
+            if not (0 < smooth < db.rate / 2):
+                raise InputError(f"smooth must be a cutoff in Hz between 0 and {db.rate / 2:g}, got {smooth}")
+        if int(k) < 1 or int(cap) < 1:
+            raise InputError(f"k and cap must be at least 1, got k={k}, cap={cap}")
+        for name, v, pos in (("exact_tol", exact_tol, False), ("tau", tau, True), ("w_cont", w_cont, False),
+                             ("w_join", w_join, False)):
+            v = float(v)
+            if not math.isfinite(v) or v < 0 or (pos and v == 0):
+                raise InputError(f"{name} must be a {'positive' if pos else 'non-negative'} number, got {v}")
+        self.db = db
+        self.selection, self.warp, self.smooth = selection, warp, smooth
+        self.k, self.cap = int(k), int(cap)
+        self.exact_tol, self.tau, self.w_cont, self.w_join = float(exact_tol), float(tau), float(w_cont), float(w_join)
+        self.index = segment_index(db) if exclude is None else build_index(db, exclude)
+        self.present = self.index.present()
+        self.substitute = substitute_table(self.present)
+
+    @property
+    def phones_present(self) -> set[str]:
+        return {phones.PHONES[i] for i in np.flatnonzero(self.present)}
+
+    def options(self) -> dict:
+        """The keyword arguments of reference.generator.generate for this generator."""
+        return {"selection": SELECTIONS[self.selection], "warp_kind": WARPS[self.warp],
+                "smooth_hz": self.smooth or 0.0, "k": self.k, "cap": self.cap, "exact_tol": self.exact_tol,
+                "tau": self.tau, "w_cont": self.w_cont, "w_join": self.w_join}
+
+    def generate(self, timing) -> Motion:
+        """Motion for [(phone, start_s, end_s), ...] (contiguous canonical phones)."""
+        ids, bounds = parse_timing(timing)
+        return self.generate_arrays(ids, bounds)
+
+    def generate_arrays(self, ids, bounds) -> Motion:
+        """Motion for phone ids (N,) and boundaries (N+1,) already validated."""
+        ids = np.ascontiguousarray(ids, np.uint8)
+        bounds = np.ascontiguousarray(bounds, np.float64)
+        sub = self.substitute
+        for i in np.flatnonzero(sub[ids] == 255):
+            raise InputError(f"phone {i} ({phones.PHONES[ids[i]]}): the database has no phone to stand in for it")
+        o = self.options()
+        raw = self.index.generate(ids, bounds, sub, o["selection"], o["warp_kind"], o["smooth_hz"], o["k"],
+                                  o["cap"], o["exact_tol"], o["tau"], o["w_cont"], o["w_join"])
+        return Motion(pcs300=raw.pop("pcs"), rate=float(self.db.rate), t0=float(bounds[0]), end=float(bounds[-1]),
+                      phones=[phones.PHONES[i] for i in ids], bounds=bounds,
+                      query_phones=[phones.PHONES[i] for i in sub[ids]], raw=raw, _points_fn=self.db.points)
+
+
+def generate(db, timing, **options) -> Motion:
+    """One-shot: Generator(db, **options).generate(timing)."""
+    return Generator(db, **options).generate(timing)

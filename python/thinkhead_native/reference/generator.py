@@ -1,0 +1,436 @@
+"""The generator in numpy: reference of cpp/segment_index, cpp/warp_blend, cpp/selection and
+cpp/generator (same algorithm, same constants, written for clarity; see those headers and
+thinkhead_native.generator for the documentation of each step)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+N_PHONES = 40
+COST_CLAMP = 1e4
+COST_QUANTUM = 2.0**-30
+JOIN_FRAC = (1.0 / 6.0, 0.5, 5.0 / 6.0)
+FLAT, RISE, FALL = 0, 1, 2
+ORIGINAL, DP, KBEST = 0, 1, 2
+C0, C1 = 0, 1
+
+
+def quantise(c) -> np.ndarray:
+    c = np.asarray(c, np.float64)
+    c = np.where(np.isnan(c), COST_CLAMP, np.clip(c, 0.0, COST_CLAMP))
+    return np.floor(c / COST_QUANTUM + 0.5).astype(np.int64)
+
+
+def pack_key(level: int, ids) -> int:
+    key = level << 18
+    for j in range(level):
+        key |= int(ids[j]) << (12 - 6 * j)
+    return key
+
+
+def target_costs(level: int, ev: np.ndarray, tv, tau: float) -> np.ndarray:
+    """Sum over the first `level` components of ((ev - tv) / tau)^2; ev (n, 3) float32."""
+    c = np.zeros(len(ev))
+    for j in range(level):
+        d = (ev[:, j].astype(np.float64) - tv[j]) / tau
+        c = c + d * d
+    return c
+
+
+# -- index ----------------------------------------------------------------------------------
+
+class Index:
+    """Entries of a database grouped by phone key (a dict), as SegmentIndex builds them."""
+
+    def __init__(self, db, exclude=None):
+        self.db = db
+        self.rate = float(db.rate)
+        self.pcs = np.asarray(db.pcs, np.float32)
+        self.offsets = np.asarray(db.offsets, np.int64)
+        self.phone_start = np.asarray(db.phone_start, np.float32)
+        self.phone_end = np.asarray(db.phone_end, np.float32)
+        self.seg_vector = np.asarray(db.seg_vector, np.float32)
+        self.seg_first = np.asarray(db.seg_first, np.int64)
+        self.seg_level = np.asarray(db.seg_level, np.int64)
+        pid = np.asarray(db.phone_id, np.int64)
+        off = np.asarray(db.phone_offsets, np.int64)
+        self.phone_sentence = np.repeat(np.arange(len(off) - 1), np.diff(off))
+        self.variance = np.asarray(db.variance, np.float32)
+        ex = np.zeros(len(off) - 1, bool) if exclude is None else np.asarray(exclude, bool)
+        self.groups: dict[int, list[int]] = {}
+        self.present = np.zeros(N_PHONES, bool)
+        self.skipped = 0
+        for e in range(len(self.seg_level)):
+            level, first = int(self.seg_level[e]), int(self.seg_first[e])
+            if ex[self.phone_sentence[first]]:
+                continue
+            knots = self.source_knots(e)
+            if not (np.diff(knots) > 0).all():
+                self.skipped += 1
+                continue
+            ids = pid[first:first + level]
+            self.groups.setdefault(pack_key(level, ids), []).append(e)
+            if level == 1:
+                self.present[ids[0]] = True
+        self.groups = {k: np.array(v, np.int32) for k, v in self.groups.items()}
+
+    def source_knots(self, e: int) -> np.ndarray:
+        level, first = int(self.seg_level[e]), int(self.seg_first[e])
+        y = np.empty(level + 1)
+        y[:level] = self.phone_start[first:first + level]
+        y[level] = self.phone_end[first + level - 1]
+        return y
+
+    def lookup(self, level: int, ids) -> np.ndarray:
+        return self.groups.get(pack_key(level, ids), np.zeros(0, np.int32))
+
+    def within(self, level: int, entries: np.ndarray, tv, tol: float) -> np.ndarray:
+        ev = self.seg_vector[entries].astype(np.float64)
+        ok = np.ones(len(entries), bool)
+        for j in range(level):
+            ok &= np.abs(ev[:, j] - tv[j]) <= tol
+        return entries[ok]
+
+    def nearest(self, level: int, entries: np.ndarray, tv, tau: float, cap: int):
+        q = quantise(target_costs(level, self.seg_vector[entries], tv, tau))
+        order = np.lexsort((entries, q))[:cap]
+        return entries[order].astype(np.int32), q[order]
+
+
+# -- warps ------------------------------------------------------------------------------------
+
+def fc_slopes(x, y) -> np.ndarray:
+    x = np.asarray(x, np.float64)
+    y = np.asarray(y, np.float64)
+    n = len(x)
+    d = np.diff(y) / np.diff(x)
+    m = np.empty(n)
+    m[0], m[-1] = d[0], d[-1]
+    m[1:-1] = 0.5 * (d[:-1] + d[1:])
+    for i in range(n - 1):
+        a, b = m[i] / d[i], m[i + 1] / d[i]
+        r = a * a + b * b
+        if r > 9.0:
+            t = 3.0 / np.sqrt(r)
+            m[i], m[i + 1] = t * a * d[i], t * b * d[i]
+    return m
+
+
+def warp(kind: int, x, y, t, m=None) -> np.ndarray:
+    """Target time t -> source time through knots x -> y: C0 piecewise linear, C1 monotone cubic."""
+    x = np.asarray(x, np.float64)
+    y = np.asarray(y, np.float64)
+    t = np.asarray(t, np.float64)
+    n = len(x)
+    k = np.clip(np.searchsorted(x, t, side="right") - 1, 0, n - 2)
+    h = x[k + 1] - x[k]
+    u = (t - x[k]) / h
+    if kind == C0:
+        s = y[k] + u * (y[k + 1] - y[k])
+    else:
+        m = fc_slopes(x, y) if m is None else m
+        u2 = u * u
+        u3 = u2 * u
+        s = ((2 * u3 - 3 * u2 + 1) * y[k] + (u3 - 2 * u2 + u) * h * m[k]
+             + (-2 * u3 + 3 * u2) * y[k + 1] + (u3 - u2) * h * m[k + 1])
+    s = np.where(t <= x[0], y[0], s)
+    return np.where(t >= x[-1], y[-1], s)
+
+
+# -- blend ------------------------------------------------------------------------------------
+
+def output_frames(bounds, rate: float) -> int:
+    b = np.asarray(bounds, np.float64)
+    return int(np.floor((b[-1] - b[0]) * rate + 1e-9)) + 1
+
+
+def frame_ranges(bounds, rate: float) -> np.ndarray:
+    """lo (N+1,): phone i owns output frames lo[i]:lo[i+1]."""
+    b = np.asarray(bounds, np.float64)
+    F = output_frames(b, rate)
+    lo = np.empty(len(b), np.int64)
+    lo[0], lo[-1] = 0, F
+    lo[1:-1] = np.clip(np.ceil((b[1:-1] - b[0]) * rate - 1e-9), 0, F)
+    return lo
+
+
+def window(code: int, u) -> np.ndarray:
+    u = np.clip(np.asarray(u, np.float64), 0.0, 1.0)
+    if code == FLAT:
+        return np.ones_like(u)
+    c = np.cos(np.pi * u)
+    return 0.5 - 0.5 * c if code == RISE else 0.5 + 0.5 * c
+
+
+def blend(bounds, rate: float, first, length, codes, trajs) -> np.ndarray:
+    """Weight-normalised sum of segments; trajs[p] holds segment p at its phones' frames."""
+    b = np.asarray(bounds, np.float64)
+    n = len(b) - 1
+    lo = frame_ranges(b, rate)
+    F = int(lo[-1])
+    K = np.asarray(trajs[0]).shape[1]
+    t = b[0] + np.arange(F) / rate
+    acc = np.zeros((F, K))
+    wsum = np.zeros(F)
+    for p in range(len(first)):
+        f0 = lo[first[p]]
+        tr = np.asarray(trajs[p], np.float64)
+        for j in range(length[p]):
+            i = first[p] + j
+            code = int(codes[p][j])
+            if (code == RISE and i == 0) or (code == FALL and i == n - 1):
+                code = FLAT
+            fr = np.arange(lo[i], lo[i + 1])
+            w = window(code, (t[fr] - b[i]) * (1.0 / (b[i + 1] - b[i])))
+            acc[fr] += w[:, None] * tr[fr - f0]
+            wsum[fr] += w
+    out = np.zeros((F, K))
+    for f in range(F):  # an uncovered frame repeats the previous one
+        out[f] = acc[f] / wsum[f] if wsum[f] > 0 else (out[f - 1] if f else 0.0)
+    return out
+
+
+# -- smoothing ----------------------------------------------------------------------------------
+
+def min_jerk_lambda(cutoff_hz: float, rate: float) -> float:
+    return float((2.0 * np.sin(np.pi * cutoff_hz / rate)) ** -6.0)
+
+
+def jerk_matrix_bands(F: int, lam: float) -> np.ndarray:
+    """band[i, d] = A(i, i + d) of A = I + lam D3^T D3."""
+    c = np.array([-1.0, 3.0, -3.0, 1.0])
+    band = np.zeros((F, 4))
+    for r in range(F - 3):
+        for a in range(4):
+            for bb in range(a, 4):
+                band[r + a, bb - a] += lam * c[a] * c[bb]
+    band[:, 0] += 1.0
+    return band
+
+
+def min_jerk(x, lam: float) -> np.ndarray:
+    """(I + lam D3^T D3)^-1 x per channel, by banded Cholesky (bandwidth 3)."""
+    x = np.asarray(x, np.float64)
+    F = x.shape[0]
+    if F < 4 or lam == 0:
+        return x.copy()
+    band = jerk_matrix_bands(F, lam)
+    L = np.zeros((F, 4))  # L[i, d] = L(i, i - d)
+    for i in range(F):
+        dmax = min(3, i)
+        for d in range(dmax, -1, -1):
+            j = i - d
+            s = band[j, d]
+            for k in range(i - dmax, j):
+                s -= L[i, i - k] * L[j, j - k]
+            L[i, d] = np.sqrt(s) if d == 0 else s / L[j, 0]
+    y = np.zeros_like(x)
+    for i in range(F):
+        s = x[i].copy()
+        for d in range(1, min(3, i) + 1):
+            s -= L[i, d] * y[i - d]
+        y[i] = s / L[i, 0]
+    for i in range(F - 1, -1, -1):
+        s = y[i].copy()
+        for d in range(1, 4):
+            if i + d < F:
+                s -= L[i + d, d] * y[i + d]
+        y[i] = s / L[i, 0]
+    return y
+
+
+def min_jerk_dense(x, lam: float) -> np.ndarray:
+    x = np.asarray(x, np.float64)
+    F = x.shape[0]
+    if F < 4:
+        return x.copy()
+    D = np.zeros((F - 3, F))
+    for r in range(F - 3):
+        D[r, r:r + 4] = [-1, 3, -3, 1]
+    return np.linalg.solve(np.eye(F) + lam * D.T @ D, x)
+
+
+# -- selection ----------------------------------------------------------------------------------
+
+def join_costs(a, b, scale: float) -> np.ndarray:
+    a = np.asarray(a, np.float64)
+    b = np.asarray(b, np.float64)
+    return quantise(scale * ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1))
+
+
+def viterbi_step(prev, pair, unary):
+    tot = prev[:, None] + pair
+    back = np.argmin(tot, axis=0)
+    return unary + tot[back, np.arange(tot.shape[1])], back
+
+
+def viterbi(unary_list, pair_list) -> np.ndarray:
+    """unary_list[j] (C_j,) int64, pair_list[j-1] (C_{j-1}, C_j) int64 -> chosen index per link."""
+    D = np.asarray(unary_list[0], np.int64)
+    backs = []
+    for j in range(1, len(unary_list)):
+        D, back = viterbi_step(D, np.asarray(pair_list[j - 1], np.int64), np.asarray(unary_list[j], np.int64))
+        backs.append(back)
+    choice = np.zeros(len(unary_list), np.int64)
+    choice[-1] = int(np.argmin(D))
+    for j in range(len(unary_list) - 1, 0, -1):
+        choice[j - 1] = backs[j - 1][choice[j]]
+    return choice
+
+
+# -- the generator --------------------------------------------------------------------------------
+
+@dataclass
+class Piece:
+    first: int
+    len: int
+    unit: int
+    level: int
+    codes: tuple
+    cands: np.ndarray
+    costs: np.ndarray
+
+
+@dataclass
+class Map:
+    x: np.ndarray
+    y: np.ndarray
+    m: np.ndarray | None
+    base: int
+    rows: int
+
+
+def make_map(ix: Index, bounds, piece: Piece, e: int, kind: int) -> Map:
+    x = np.asarray(bounds[piece.first:piece.first + piece.len + 1], np.float64)
+    y = ix.source_knots(int(e))
+    s = ix.phone_sentence[ix.seg_first[e]]
+    return Map(x, y, fc_slopes(x, y) if kind == C1 else None, int(ix.offsets[s]),
+               int(ix.offsets[s + 1] - ix.offsets[s]))
+
+
+def sample(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
+    """(len(t), K) PCs of the mapped segment at target times t (clamped into its span)."""
+    s = warp(kind, mp.x, mp.y, np.atleast_1d(t), mp.m)
+    r = np.clip(s * ix.rate, 0.0, mp.rows - 1)
+    i0 = np.minimum(np.floor(r), max(mp.rows - 2, 0)).astype(np.int64)
+    frac = r - i0
+    i1 = np.minimum(i0 + 1, mp.rows - 1)
+    x0 = ix.pcs[mp.base + i0].astype(np.float64)
+    x1 = ix.pcs[mp.base + i1].astype(np.float64)
+    return x0 + frac[:, None] * (x1 - x0)
+
+
+def _pieces(ix: Index, qids, bounds, cap, exact_tol, tau) -> list[Piece]:
+    N = len(qids)
+    L = min(3, N)
+    out: list[Piece] = []
+
+    def request(level, first, codes, unit):
+        ids = qids[first:first + level]
+        allv = ix.lookup(level, ids)
+        if len(allv):
+            tv = [bounds[first + j] - bounds[first] for j in range(1, level)]
+            tv.append(bounds[first + level] - bounds[first])
+            ex = ix.within(level, allv, tv, exact_tol)
+            pool = ex if len(ex) else allv
+            cands, costs = ix.nearest(level, pool, tv, tau, cap)
+            out.append(Piece(first, level, unit, 2 * (3 - level) + (0 if len(ex) else 1), tuple(codes),
+                             cands, costs))
+        elif level == 3:
+            request(2, first, (codes[0], FALL), unit)
+            request(2, first + 1, (RISE, codes[2]), unit)
+        elif level == 2:
+            request(1, first, (codes[0],), unit)
+            request(1, first + 1, (codes[1],), unit)
+        else:
+            raise ValueError(f"the database has no entry for phone id {ids[0]}")
+
+    codes = (FLAT,) if L == 1 else ((RISE, FLAT, FALL) if L == 3 else (RISE, FALL))
+    for u in range(N - L + 1):
+        request(L, u, codes, u)
+    return out
+
+
+def generate(ix: Index, phones, bounds, substitute, selection=DP, warp_kind=C1, smooth_hz=0.0, k=5, cap=40,
+             exact_tol=0.010, tau=0.020, w_cont=1.0, w_join=1.0) -> dict:
+    """The whole generator; returns the same dict as _core.SegmentIndex.generate."""
+    phones = np.asarray(phones, np.int64)
+    bounds = np.asarray(bounds, np.float64)
+    N = len(phones)
+    K = ix.pcs.shape[1]
+    qids = np.asarray(substitute, np.int64)[phones]
+    pieces = _pieces(ix, qids, bounds, cap, exact_tol, tau)
+    P = len(pieces)
+    inv_sd = 1.0 / np.sqrt(np.maximum(1e-12, ix.variance.astype(np.float64)))
+
+    def maps(p):
+        return [make_map(ix, bounds, p, e, warp_kind) for e in p.cands]
+
+    def norm_sample(mp, t):
+        return sample(ix, mp, t, warp_kind) * inv_sd
+
+    if selection == KBEST:
+        ranks = [list(range(min(k, len(p.cands)))) for p in pieces]
+    elif selection == ORIGINAL:
+        ranks = [[0]]
+        prev = make_map(ix, bounds, pieces[0], pieces[0].cands[0], warp_kind)
+        for p in pieces[1:]:
+            t = bounds[p.first + (1 if p.len >= 2 else 0)]
+            y = norm_sample(prev, [t])[0]
+            ms = maps(p)
+            xs = np.stack([norm_sample(mp, [t])[0] for mp in ms])
+            total = p.costs + quantise((w_cont / K) * ((xs - y) ** 2).sum(1))
+            best = int(np.argmin(total))
+            ranks.append([best])
+            prev = ms[best]
+    else:
+        D = len(JOIN_FRAC) * K
+
+        def join_times(a, b):
+            lo = max(bounds[a.first], bounds[b.first])
+            hi = min(bounds[a.first + a.len], bounds[b.first + b.len])
+            return np.array([lo + f * (hi - lo) for f in JOIN_FRAC])
+
+        unary = [p.costs for p in pieces]
+        pairs = []
+        for j in range(1, P):
+            t = join_times(pieces[j - 1], pieces[j])
+            A = np.stack([norm_sample(mp, t).reshape(-1) for mp in maps(pieces[j - 1])])
+            B = np.stack([norm_sample(mp, t).reshape(-1) for mp in maps(pieces[j])])
+            pairs.append(join_costs(A, B, w_join / D))
+        ranks = [[int(c)] for c in viterbi(unary, pairs)]
+
+    lo = frame_ranges(bounds, ix.rate)
+    F = int(lo[-1])
+    t_all = bounds[0] + np.arange(F) / ix.rate
+    trajs = []
+    for p, rk in zip(pieces, ranks):
+        fr = np.arange(lo[p.first], lo[p.first + p.len])
+        segs = [sample(ix, make_map(ix, bounds, p, p.cands[r], warp_kind), t_all[fr], warp_kind) for r in rk]
+        trajs.append(np.sum(segs, axis=0) / len(segs) if len(segs) > 1 else segs[0])
+    codes = np.array([list(p.codes) + [0] * (3 - p.len) for p in pieces], np.uint8)
+    out = blend(bounds, ix.rate, [p.first for p in pieces], [p.len for p in pieces], codes, trajs)
+    if smooth_hz and smooth_hz > 0:
+        out = min_jerk(out, min_jerk_lambda(smooth_hz, ix.rate))
+
+    L = min(3, N)
+    level = np.full(N, -1, np.int8)
+    for p in pieces:
+        for i in range(p.first, p.first + p.len):
+            own = min(max(i - 1, 0), N - 3) if L == 3 else 0
+            if own == p.unit:
+                level[i] = max(level[i], p.level)
+    chosen = [int(p.cands[r]) for p, rk in zip(pieces, ranks) for r in rk]
+    return {
+        "pcs": out.astype(np.float32),
+        "phone_level": level,
+        "piece_first": np.array([p.first for p in pieces], np.int32),
+        "piece_len": np.array([p.len for p in pieces], np.int32),
+        "piece_unit": np.array([p.unit for p in pieces], np.int32),
+        "piece_level": np.array([p.level for p in pieces], np.int32),
+        "piece_candidates": np.array([len(p.cands) for p in pieces], np.int32),
+        "chosen": np.array(chosen, np.int32),
+        "chosen_offsets": np.concatenate([[0], np.cumsum([len(r) for r in ranks])]).astype(np.int32),
+    }
