@@ -90,6 +90,31 @@ FloatArray spline_at_times(const FloatArray& traj, double rate_in, const DoubleA
   return out;
 }
 
+// Upsamples every trajectory of a database in one call, into the caller's `out`.
+void spline_resample_batch(const FloatArray& y, const I64Array& src_offsets, double rate_in, double rate_out,
+                           py::array_t<float, py::array::c_style> out, const I64Array& out_offsets) {
+  if (y.ndim() != 2 || out.ndim() != 2 || out.shape(1) != y.shape(1)) {
+    throw py::value_error("y and out must be 2-D (frames, channels) with the same channels");
+  }
+  if (src_offsets.ndim() != 1 || out_offsets.ndim() != 1 || src_offsets.shape(0) != out_offsets.shape(0) ||
+      src_offsets.shape(0) < 1) {
+    throw py::value_error("src_offsets and out_offsets must be 1-D of the same length S + 1");
+  }
+  const auto S = static_cast<std::size_t>(src_offsets.shape(0) - 1);
+  const std::int64_t* so = src_offsets.data();
+  const std::int64_t* oo = out_offsets.data();
+  for (std::size_t s = 0; s < S; ++s) {
+    if (so[s] < 0 || so[s + 1] < so[s] || so[s + 1] > y.shape(0) || oo[s] < 0 || oo[s + 1] < oo[s] ||
+        oo[s + 1] > out.shape(0)) {
+      throw py::value_error("offsets out of range at trajectory " + std::to_string(s));
+    }
+  }
+  const auto ch = static_cast<std::size_t>(y.shape(1));
+  float* o = out.mutable_data();
+  py::gil_scoped_release release;
+  thinkhead::quadratic_spline_resample_batch(y.data(), so, S, ch, rate_in, rate_out, o, oo);
+}
+
 // The segment index over a database's arrays. It keeps the (already contiguous, correctly
 // typed) numpy arrays alive as members instead of copying them: the C++ index points into them.
 class PySegmentIndex {
@@ -374,6 +399,8 @@ PYBIND11_MODULE(_core, m) {
   m.def("spline_at_times", &spline_at_times, "traj"_a, "rate_in"_a, "times"_a,
         "Evaluate the quadratic B-spline through `traj` at the given times (s).");
   m.def("resampled_length", &thinkhead::resampled_length, "n"_a, "rate_in"_a, "rate_out"_a);
+  m.def("spline_resample_batch", &spline_resample_batch, "y"_a, "src_offsets"_a, "rate_in"_a, "rate_out"_a,
+        "out"_a, "out_offsets"_a, "Resample trajectories stored back to back into `out` (one call).");
 
   // The generator (issue 4): segment index, warps, blend, smoothing, selection.
   py::class_<PySegmentIndex>(m, "SegmentIndex",

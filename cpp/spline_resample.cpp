@@ -106,6 +106,74 @@ void quadratic_spline_resample(const float* y, std::size_t n, std::size_t ch, do
   quadratic_spline_eval(coef.data(), n, ch, x.data(), m, out);
 }
 
+void quadratic_spline_resample_batch(const float* y, const std::int64_t* src_offsets, std::size_t S,
+                                     std::size_t ch, double rate_in, double rate_out, float* out,
+                                     const std::int64_t* out_offsets) {
+  const double ratio = rate_out / rate_in;
+  const long long r = static_cast<long long>(std::llround(ratio));
+  const bool integer_ratio = r >= 1 && std::fabs(ratio - static_cast<double>(r)) < 1e-9;
+  // Validate every trajectory before writing anything.
+  for (std::size_t s = 0; s < S; ++s) {
+    const long long n = src_offsets[s + 1] - src_offsets[s];
+    if (n < 3) {
+      throw std::invalid_argument("trajectory " + std::to_string(s) + " has " + std::to_string(n) +
+                                  " samples; spline resampling needs at least 3");
+    }
+    const auto m = static_cast<long long>(resampled_length(static_cast<std::size_t>(n), rate_in, rate_out));
+    if (out_offsets[s + 1] - out_offsets[s] != m) {
+      throw std::invalid_argument("output rows of trajectory " + std::to_string(s) +
+                                  " do not match its resampled length");
+    }
+  }
+  if (!integer_ratio) {
+    for (std::size_t s = 0; s < S; ++s) {
+      quadratic_spline_resample(y + src_offsets[s] * ch, static_cast<std::size_t>(src_offsets[s + 1] - src_offsets[s]),
+                                ch, rate_in, rate_out, out + out_offsets[s] * ch);
+    }
+    return;
+  }
+  // Phase p of an input interval sits at x = j + p / r: its centre tap and three weights.
+  std::vector<float> wl(r), wc(r), wr(r);
+  std::vector<int> centre(r);
+  for (long long p = 0; p < r; ++p) {
+    const double f = static_cast<double>(p) / static_cast<double>(r);
+    const int c = f < 0.5 ? 0 : 1;
+    const double d = f - c;
+    centre[p] = c;
+    wl[p] = static_cast<float>(0.5 * (0.5 - d) * (0.5 - d));
+    wc[p] = static_cast<float>(0.75 - d * d);
+    wr[p] = static_cast<float>(0.5 * (0.5 + d) * (0.5 + d));
+  }
+  std::vector<double> coef;
+  std::vector<float> cf;
+  for (std::size_t s = 0; s < S; ++s) {
+    const auto n = static_cast<std::size_t>(src_offsets[s + 1] - src_offsets[s]);
+    coef.resize(n * ch);
+    quadratic_spline_coefficients(y + src_offsets[s] * ch, n, ch, coef.data());
+    // Mirrored padding of one coefficient row each side, so the taps need no index checks.
+    cf.resize((n + 2) * ch);
+    for (std::size_t c = 0; c < ch; ++c) {
+      cf[c] = static_cast<float>(coef[1 * ch + c]);
+      cf[(n + 1) * ch + c] = static_cast<float>(coef[(n - 2) * ch + c]);
+    }
+    for (std::size_t k = 0; k < n * ch; ++k) cf[ch + k] = static_cast<float>(coef[k]);
+    float* o = out + out_offsets[s] * ch;
+    const std::size_t m = static_cast<std::size_t>(out_offsets[s + 1] - out_offsets[s]);
+    std::size_t k = 0;
+    for (std::size_t j = 0; k < m; ++j) {
+      for (long long p = 0; p < r && k < m; ++p, ++k) {
+        const std::size_t kc = j + static_cast<std::size_t>(centre[p]);  // centre tap (unpadded)
+        const float* cl = cf.data() + kc * ch;                           // padded row kc-1
+        const float* cc = cl + ch;
+        const float* cr = cc + ch;
+        const float a = wl[p], b = wc[p], c2 = wr[p];
+        float* row = o + k * ch;
+        for (std::size_t c = 0; c < ch; ++c) row[c] = a * cl[c] + b * cc[c] + c2 * cr[c];
+      }
+    }
+  }
+}
+
 void quadratic_spline_at_times(const float* y, std::size_t n, std::size_t ch, double rate_in,
                                const double* times, std::size_t m, float* out) {
   check_rate(rate_in, "rate_in");

@@ -10,6 +10,7 @@
 // Layout: row-major (frames x channels), float32 in and out, double inside.
 #pragma once
 #include <cstddef>
+#include <cstdint>
 
 namespace thinkhead {
 
@@ -34,5 +35,14 @@ void quadratic_spline_resample(const float* y, std::size_t n, std::size_t ch,
 // Evaluates the spline through `y` at arbitrary times (seconds) into `out` (m x ch).
 void quadratic_spline_at_times(const float* y, std::size_t n, std::size_t ch, double rate_in,
                                const double* times, std::size_t m, float* out);
+
+// Resamples S trajectories stored back to back: trajectory s is rows
+// src_offsets[s]..src_offsets[s+1] of `y` (ch channels) and goes to rows
+// out_offsets[s]..out_offsets[s+1] of `out`, where each output length must equal
+// resampled_length(). One call for a whole database; an integer rate ratio (25 -> 300 Hz)
+// takes a fast path with the tap weights of each phase computed once.
+void quadratic_spline_resample_batch(const float* y, const std::int64_t* src_offsets, std::size_t S,
+                                     std::size_t ch, double rate_in, double rate_out, float* out,
+                                     const std::int64_t* out_offsets);
 
 }  // namespace thinkhead

@@ -95,3 +95,28 @@ def test_core_checks_again_without_python_layer():
         _core.spline_resample(np.zeros(5, np.float32), 25.0, 0.0)
     with pytest.raises(ValueError, match="1-D"):
         _core.spline_resample(np.zeros((3, 3, 3), np.float32), 25.0, 300.0)
+
+
+@pytest.mark.parametrize("rate_out", [300.0, 100.0, 62.5])
+def test_batch_matches_one_by_one(rng, rate_out):
+    lens = [3, 10, 75, 74]
+    y = rng.normal(size=(sum(lens), 5)).astype(np.float32)
+    src = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
+    out_lens = [_core.resampled_length(n, 25.0, rate_out) for n in lens]
+    dst = np.concatenate([[0], np.cumsum(out_lens)]).astype(np.int64)
+    out = np.full((dst[-1], 5), np.nan, np.float32)
+    _core.spline_resample_batch(y, src, 25.0, rate_out, out, dst)
+    for s in range(len(lens)):
+        want = ref.spline_resample(y[src[s]:src[s + 1]], 25.0, rate_out)
+        np.testing.assert_allclose(out[dst[s]:dst[s + 1]], want, rtol=1e-5, atol=1e-5)
+
+
+def test_batch_refuses_mismatched_offsets(rng):
+    y = rng.normal(size=(10, 2)).astype(np.float32)
+    out = np.zeros((50, 2), np.float32)
+    with pytest.raises(ValueError, match="resampled length"):
+        _core.spline_resample_batch(y, np.array([0, 10]), 25.0, 300.0, out, np.array([0, 50]))
+    with pytest.raises(ValueError, match="out of range"):
+        _core.spline_resample_batch(y, np.array([0, 11]), 25.0, 300.0, out, np.array([0, 50]))
+    with pytest.raises(ValueError, match="at least 3"):
+        _core.spline_resample_batch(y, np.array([0, 2, 10]), 25.0, 300.0, out, np.array([0, 13, 50]))

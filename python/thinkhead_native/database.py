@@ -165,13 +165,13 @@ class MotionDatabase:
         from . import _core
 
         n_src = np.diff(self.src_offsets)
-        lens = np.array([_core.resampled_length(int(n), self.source_rate, self.rate) for n in n_src])
+        ratio = self.rate / self.source_rate
+        # resampled_length() of every sentence (the same rule as the kernel's).
+        lens = np.floor((n_src - 1) * ratio + 1e-9).astype(np.int64) + 1
         self.offsets = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
         self.pcs = np.empty((int(self.offsets[-1]), self.n_pcs), np.float32)
-        for s in range(self.n_sentences):
-            a, b = self.src_offsets[s], self.src_offsets[s + 1]
-            self.pcs[self.offsets[s]:self.offsets[s + 1]] = _core.spline_resample(
-                self.pcs_src[a:b], self.source_rate, self.rate)
+        _core.spline_resample_batch(self.pcs_src, self.src_offsets, self.source_rate, self.rate,
+                                    self.pcs, self.offsets)
 
     # -- file I/O ------------------------------------------------------------------------
     def save(self, path) -> None:
