@@ -17,7 +17,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _util import report  # noqa: E402
 
-BENCHMARKS = ["bench_spline", "bench_database", "bench_render"]
+BENCHMARKS = ["bench_spline", "bench_database", "bench_render", "bench_generator"]
 
 
 def main() -> None:

@@ -1,0 +1,139 @@
+"""The generator (issue 4): C++ kernels and the whole one-call pipeline against the numpy
+reference, on a synthetic database of realistic size (900 GRID-grammar sentences, ~20k phones,
+20 PCs). Targets: a 10 s utterance in < 5 ms in C++, >= 30x the reference."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from _util import best_time
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+import synth  # noqa: E402
+
+from thinkhead_native import _core  # noqa: E402
+from thinkhead_native import generator as G  # noqa: E402
+from thinkhead_native.reference import generator as R  # noqa: E402
+
+
+def utterance(seconds: float, seed: int) -> list[tuple[str, float, float]]:
+    """GRID-grammar speech of about `seconds`, a pause between sentences."""
+    rng = np.random.default_rng(seed)
+    seq, durs = ["SIL"], [0.3]
+    while sum(durs) < seconds - 0.3:
+        s, d = synth.grid_sentences(1, seed=int(rng.integers(1 << 30)))[0]
+        seq += s[1:-1] + ["SIL"]
+        durs += d[1:-1] + [0.25]
+    durs[-1] = 0.3
+    return synth.timing_of(seq, durs)
+
+
+def _pieces_and_ranks(gen, ix_ref, timing):
+    """What the selection and warp stages see: the pieces and their chosen candidates."""
+    ids, b = G.parse_timing(timing)
+    o = gen.options()
+    pieces = R._pieces(ix_ref, gen.substitute[ids].astype(np.int64), b, o["cap"], o["exact_tol"], o["tau"])
+    return ids, b, pieces
+
+
+def run() -> list[dict]:
+    db = synth.make_db(synth.grid_sentences(900, seed=9), k=20, points=30, noise=0.01)
+    rows = []
+    n_ph = len(db.phone_id)
+
+    cpp = best_time(lambda: G.build_index(db), repeat=5)
+    num = best_time(lambda: R.Index(db), repeat=1, min_time=0.0)
+    rows.append({"name": f"index build ({db.n_sentences} sentences, {n_ph} phones)", "cpp_s": cpp, "numpy_s": num})
+
+    gen = G.Generator(db)
+    ix, ref_ix = gen.index, R.Index(db)
+    minute = utterance(60.0, 1)
+    ids, b, pieces = _pieces_and_ranks(gen, ref_ix, minute)
+    qids = gen.substitute[ids]
+    tri = [(u, qids[u:u + 3].copy()) for u in range(len(ids) - 2)]
+    vecs = [np.array([b[u + 1] - b[u], b[u + 2] - b[u], b[u + 3] - b[u]]) for u, _ in tri]
+
+    def cpp_lookup():
+        for (u, key), v in zip(tri, vecs):
+            ix.nearest(3, key, v, 0.02, 40)
+
+    def num_lookup():
+        for (u, key), v in zip(tri, vecs):
+            e = ref_ix.lookup(3, key)
+            if len(e):
+                ref_ix.nearest(3, e, v, 0.02, 40)
+
+    rows.append({"name": f"index lookup + nearest, {len(tri)} triphones", "cpp_s": best_time(cpp_lookup),
+                 "numpy_s": best_time(num_lookup, repeat=3)})
+
+    # Selection: Viterbi with join costs over the one-minute chain (the sizes the generator sees).
+    rng = np.random.default_rng(0)
+    K = db.n_pcs
+    samples = [rng.normal(size=(len(p.cands), 3 * K)) for p in pieces]
+    unary = [p.costs for p in pieces]
+
+    def cpp_select():
+        pairs = [_core.join_costs(samples[j - 1], samples[j], 1.0 / (3 * K)).ravel() for j in range(1, len(pieces))]
+        _core.viterbi(np.concatenate(unary), np.array([len(u) for u in unary], np.int32), np.concatenate(pairs))
+
+    def num_select():
+        pairs = [R.join_costs(samples[j - 1], samples[j], 1.0 / (3 * K)) for j in range(1, len(pieces))]
+        R.viterbi(unary, pairs)
+
+    rows.append({"name": f"selection: join costs + Viterbi, {len(pieces)} segments", "cpp_s": best_time(cpp_select),
+                 "numpy_s": best_time(num_select, repeat=3)})
+
+    # Warping: every chosen segment's C1 warp at its output frames.
+    lo = R.frame_ranges(b, 300.0)
+    t_all = b[0] + np.arange(lo[-1]) / 300.0
+    jobs = []
+    for p in pieces:
+        x = b[p.first:p.first + p.len + 1]
+        y = ref_ix.source_knots(int(p.cands[0]))
+        jobs.append((x, y, t_all[lo[p.first]:lo[p.first + p.len]]))
+
+    def cpp_warp():
+        for x, y, t in jobs:
+            _core.warp(1, x, y, t)
+
+    def num_warp():
+        for x, y, t in jobs:
+            R.warp(1, x, y, t)
+
+    rows.append({"name": f"warping (C1), {len(jobs)} segments, 1 min", "cpp_s": best_time(cpp_warp),
+                 "numpy_s": best_time(num_warp, repeat=3)})
+
+    # Blending.
+    first = np.array([p.first for p in pieces], np.int32)
+    length = np.array([p.len for p in pieces], np.int32)
+    codes = np.array([list(p.codes) + [0] * (3 - p.len) for p in pieces], np.uint8)
+    trajs = [rng.normal(size=(lo[f + n] - lo[f], K)) for f, n in zip(first, length)]
+    rows.append({"name": f"blending, {len(pieces)} segments, 1 min, {K} PCs",
+                 "cpp_s": best_time(lambda: _core.blend(b, 300.0, first, length, codes, trajs)),
+                 "numpy_s": best_time(lambda: R.blend(b, 300.0, first, length, codes, trajs), repeat=2)})
+
+    x = rng.normal(size=(int(lo[-1]), K))
+    lam = _core.min_jerk_lambda(12.0, 300.0)
+    rows.append({"name": "minimum-jerk smoothing, 1 min, 20 PCs", "cpp_s": best_time(lambda: _core.min_jerk(x, lam)),
+                 "numpy_s": best_time(lambda: R.min_jerk(x, lam), repeat=1, min_time=0.0)})
+
+    # The whole generator, one C++ call.
+    for label, timing, options in [("one sentence (3 s)", utterance(3.0, 2), {}),
+                                   ("10 s", utterance(10.0, 3), {}),
+                                   ("one minute", minute, {}),
+                                   ("one minute, original c0", minute, {"selection": "original", "warp": "c0"}),
+                                   ("one minute, kbest k=5 + smoothing", minute, {"selection": "kbest", "smooth": 12.0})]:
+        g = G.Generator(db, **options)
+        ids, b = G.parse_timing(timing)
+        o = g.options()
+        cpp = best_time(lambda: g.generate_arrays(ids, b))
+        big = timing is minute
+        num = best_time(lambda: R.generate(ref_ix, ids, b, g.substitute, **o), repeat=1 if big else 3,
+                        min_time=0.0 if big else 0.05)
+        sel = options.get("selection", G.DEFAULT)
+        rows.append({"name": f"generator {sel}, {label}, {len(ids)} phones", "cpp_s": cpp, "numpy_s": num})
+    return rows

@@ -1,0 +1,284 @@
+"""The generator: triphone conversion, the query cascade and its coverage report, selection,
+output sizes, input validation, and the C++ pipeline against the numpy reference."""
+
+import numpy as np
+import pytest
+
+import synth
+from thinkhead_native import InputError, phones
+from thinkhead_native import generator as G
+from thinkhead_native.reference import generator as R
+
+QUERY = ("SIL P L EY S SIL".split(), [0.3, 0.08, 0.08, 0.1, 0.08, 0.3])
+
+
+def _timing(seq, durs, t0=0.0):
+    return synth.timing_of(seq, durs, t0)
+
+
+def _sent(text, durs=None):
+    seq = text.split()
+    return seq, durs or [synth.phone_duration(p) for p in seq]
+
+
+def _check_reference(gen, timing):
+    """The C++ generator and the numpy reference agree on everything for this timing."""
+    motion = gen.generate(timing)
+    ids, b = G.parse_timing(timing)
+    ref = R.generate(R.Index(gen.db), ids, b, gen.substitute, **gen.options())
+    for key, val in motion.raw.items():
+        np.testing.assert_array_equal(val, ref[key], err_msg=key)
+    np.testing.assert_allclose(motion.pcs300, ref["pcs"], rtol=1e-5, atol=1e-5)
+    return motion
+
+
+def _levels(motion):
+    return [c.level for c in motion.coverage]
+
+
+# -- triphone conversion ---------------------------------------------------------------------------
+
+def test_units_are_the_triphones_with_their_vectors():
+    timing = [("SIL", 0.0, 0.2), ("HH", 0.2, 0.25), ("AW", 0.25, 0.4), ("D", 0.4, 0.45), ("UW", 0.45, 0.6)]
+    u = G.units(timing)
+    assert [n for n, _ in u] == ["SIL-HH+AW", "HH-AW+D", "AW-D+UW"]
+    np.testing.assert_allclose(u[0][1], (0.2, 0.25, 0.4))
+    np.testing.assert_allclose(u[1][1], (0.05, 0.2, 0.25))
+    np.testing.assert_allclose(u[2][1], (0.15, 0.2, 0.35))
+    assert G.units(timing[:2]) == [("SIL-HH", (0.2, 0.25))]
+    assert G.units(timing[:1]) == [("SIL", (0.2,))]
+
+
+def test_aliases_are_mapped_to_canonical_phones():
+    ids, b = G.parse_timing([("pau", 0, 0.2), ("hh", 0.2, 0.3), ("ax", 0.3, 0.4)])
+    assert [phones.PHONES[i] for i in ids] == ["SIL", "HH", "AH"]
+    np.testing.assert_allclose(b, [0, 0.2, 0.3, 0.4])
+
+
+# -- the query cascade, each level reached ----------------------------------------------------------
+
+def test_exact_triphones_when_the_database_has_the_sentence():
+    db = synth.make_db([QUERY, _sent("SIL B IH N SIL")])
+    m = _check_reference(G.Generator(db), synth.db_timing(db, 0))  # the recorded timing
+    assert _levels(m) == ["triphone-exact"] * 6
+    # The same sentence, same timing: the synthesis is its recording.
+    rec = db.pcs[db.offsets[0]:db.offsets[1]]
+    n = min(len(rec), len(m.pcs300))
+    np.testing.assert_allclose(m.pcs300[:n], rec[:n], atol=1e-4)
+
+
+def test_triphone_level_when_the_vectors_differ():
+    slow = (QUERY[0], [d * 1.5 for d in QUERY[1]])
+    db = synth.make_db([slow, _sent("SIL B IH N SIL")])
+    m = _check_reference(G.Generator(db), _timing(*QUERY))
+    assert _levels(m) == ["triphone"] * 6
+    assert m.level_share("triphone") == 1.0 and m.level_share("triphone-exact") == 0.0
+
+
+def test_diphone_level_when_the_triphone_is_missing():
+    db = synth.make_db([_sent("SIL P L AA SIL"), _sent("SIL B L EY S SIL"), _sent("SIL P AA SIL")])
+    m = _check_reference(G.Generator(db), _timing(*QUERY))
+    cov = {c.phone: c for c in m.coverage}
+    assert cov["L"].level in ("diphone", "diphone-exact")
+    assert cov["EY"].level.startswith("triphone")  # L-EY+S is in the database
+    pieces = m.raw["piece_len"]
+    assert sorted(pieces.tolist()) == [2, 2, 3, 3, 3]
+
+
+def test_monophone_level_when_the_diphones_are_missing():
+    db = synth.make_db([_sent("SIL P AA SIL"), _sent("SIL AA L AA SIL"), _sent("SIL EY S SIL")])
+    m = _check_reference(G.Generator(db, selection="original"), _timing(*QUERY))
+    cov = {c.phone: c for c in m.coverage}
+    assert cov["L"].level in ("monophone", "monophone-exact")
+    assert cov["P"].served_by.startswith("diphone") or cov["P"].served_by.startswith("monophone")
+    assert all(c.entries for c in m.coverage)
+
+
+def test_viseme_substitute_for_a_phone_the_database_never_saw():
+    db = synth.make_db([_sent("SIL P L IY S SIL"), _sent("SIL B IH N SIL")])
+    gen = G.Generator(db)
+    assert "EY" not in gen.phones_present
+    m = _check_reference(gen, _timing(*QUERY))
+    cov = {c.phone: c for c in m.coverage}
+    assert cov["EY"].level == "viseme" and cov["EY"].substitute == "IY"
+    # With EY replaced by IY the whole sentence is in the database.
+    assert cov["EY"].served_by.startswith("triphone")
+    assert m.level_counts()["viseme"] == 1
+
+
+def test_viseme_substitute_is_never_silence():
+    db = synth.make_db([_sent("SIL AA B AA SIL"), _sent("SIL B AA SIL")])
+    gen = G.Generator(db)
+    speech = [p for p in phones.ARPABET]
+    timing = _timing(["SIL"] + speech + ["SIL"], [0.3] + [0.08] * len(speech) + [0.3])
+    m = gen.generate(timing)
+    for c in m.coverage[1:-1]:
+        assert c.substitute != "SIL" and c.level != "triphone-exact"
+        if c.phone not in ("AA", "B"):
+            assert c.level == "viseme" and c.substitute in ("AA", "B")
+    assert np.isfinite(m.pcs300).all()
+    table = G.substitute_table(gen.present)
+    assert all(table[phones.PHONE_ID[p]] != phones.PHONE_ID["SIL"] for p in speech)
+
+
+def test_every_level_reported_and_reference_agrees_on_a_mixed_database():
+    db = synth.make_db(synth.grid_sentences(30, seed=11), k=5, noise=0.02)
+    gen = G.Generator(db)
+    rng = np.random.default_rng(2)
+    speech = [p for p in phones.ARPABET if p in gen.phones_present]
+    seq = ["SIL"] + list(rng.choice(speech, size=25)) + ["ZH", "AA", "SIL"]
+    durs = [0.3] + list(rng.uniform(0.05, 0.15, size=len(seq) - 2)) + [0.3]
+    m = _check_reference(gen, _timing(seq, durs))
+    levels = set(_levels(m))
+    assert "viseme" in levels and levels & {"monophone", "monophone-exact"}
+    assert len(m.coverage) == len(seq)
+
+
+# -- C++ equals numpy for every option --------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def noisy_db():
+    return synth.make_db(synth.grid_sentences(40, seed=4), k=6, noise=0.02)
+
+
+@pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
+@pytest.mark.parametrize("warp", ["c0", "c1"])
+@pytest.mark.parametrize("smooth", [None, 12.0])
+def test_cpp_equals_reference_for_each_option(noisy_db, selection, warp, smooth):
+    gen = G.Generator(noisy_db, selection=selection, warp=warp, smooth=smooth, k=3, cap=7)
+    seq, durs = synth.grid_sentences(1, seed=101)[0]
+    _check_reference(gen, _timing(seq, durs, t0=0.05))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+@pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
+def test_short_sequences(noisy_db, n, selection):
+    seq = ["SIL", "B", "IH"][:n]
+    m = _check_reference(G.Generator(noisy_db, selection=selection), _timing(seq, [0.2, 0.07, 0.1][:n]))
+    want = {1: ["monophone"], 2: ["diphone"], 3: ["triphone"]}[n]
+    assert {c.level.split("-")[0] for c in m.coverage} == set(want)
+    assert m.pcs300.shape == (G._core.output_frames(m.bounds, 300.0), noisy_db.n_pcs)
+
+
+def test_selections_differ_and_are_deterministic(noisy_db):
+    seq, durs = synth.grid_sentences(1, seed=102)[0]
+    timing = _timing(seq, durs)
+    outs = {s: G.Generator(noisy_db, selection=s).generate(timing).pcs300 for s in G.SELECTIONS}
+    assert not np.array_equal(outs["dp"], outs["kbest"])
+    np.testing.assert_array_equal(outs["dp"], G.Generator(noisy_db).generate(timing).pcs300)
+    assert G.DEFAULT in G.SELECTIONS
+
+
+def test_kbest_uses_k_entries(noisy_db):
+    seq, durs = synth.grid_sentences(1, seed=103)[0]
+    m = G.Generator(noisy_db, selection="kbest", k=4).generate(_timing(seq, durs))
+    counts = np.diff(m.raw["chosen_offsets"])
+    np.testing.assert_array_equal(counts, np.minimum(4, m.raw["piece_candidates"]))
+
+
+def test_smoothing_lowers_jerk(noisy_db):
+    seq, durs = synth.grid_sentences(1, seed=104)[0]
+    timing = _timing(seq, durs)
+    raw = G.Generator(noisy_db, warp="c0").generate(timing).pcs300
+    smooth = G.Generator(noisy_db, warp="c0", smooth=8.0).generate(timing).pcs300
+    assert np.abs(np.diff(smooth, 3, 0)).mean() < 0.5 * np.abs(np.diff(raw, 3, 0)).mean()
+
+
+# -- synthesis of held-out sentences ------------------------------------------------------------------
+
+@pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
+def test_held_out_sentence_correlates_with_its_recording(selection):
+    db = synth.make_db(synth.grid_sentences(150, seed=21), k=4)
+    rs = []
+    for s in range(5):
+        gen = G.Generator(db, selection=selection, exclude=[s])
+        m = gen.generate(synth.db_timing(db, s))
+        rec = db.pcs[db.offsets[s]:db.offsets[s + 1], 0]
+        n = min(len(rec), len(m.pcs300))
+        rs.append(np.corrcoef(m.pcs300[:n, 0], rec[:n])[0, 1])
+        assert m.level_share("triphone") > 0.5
+    assert min(rs) > 0.9, rs
+
+
+def test_excluding_a_sentence_removes_its_exact_match():
+    db = synth.make_db([QUERY, _sent("SIL P L EY S SIL", [0.45, 0.12, 0.12, 0.15, 0.12, 0.45])])
+    timing = _timing(*QUERY)
+    assert _levels(G.Generator(db).generate(timing))[2] == "triphone-exact"
+    held = G.Generator(db, exclude=[0]).generate(timing)
+    assert _levels(held)[2] == "triphone"
+    s1 = set(range(int(db.phone_offsets[1]), int(db.phone_offsets[2])))
+    assert all(int(db.seg_first[e]) in s1 for c in held.coverage for e in c.entries)
+
+
+# -- output sizes ---------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("end,fps,n", [(1.0, 25, 25), (1.02, 25, 26), (0.999, 25, 25), (2.5, 30, 75),
+                                       (2.51, 29.97, 76), (0.01, 25, 1)])
+def test_output_length_at_fps_matches_the_rule(noisy_db, end, fps, n):
+    timing = [("SIL", 0.0, end * 0.4), ("B", end * 0.4, end * 0.7), ("SIL", end * 0.7, end)]
+    m = G.Generator(noisy_db).generate(timing)
+    assert m.n_frames(fps) == n
+    assert n / fps >= end - 1e-6 and (n - 1) / fps < end
+    assert m.at_fps(fps).shape == (n, noisy_db.n_pcs)
+    assert m.points(fps).shape == (n, noisy_db.n_points, 3)
+    F = len(m.pcs300)
+    assert F == int(np.floor(end * 300 + 1e-9)) + 1 and m.rate == 300 and m.duration == pytest.approx(end)
+
+
+def test_at_fps_samples_the_300hz_output_and_holds_before_t0(noisy_db):
+    seq, durs = synth.grid_sentences(1, seed=105)[0]
+    m = G.Generator(noisy_db).generate(_timing(seq, durs, t0=0.5))
+    assert m.t0 == 0.5
+    y = m.at_fps(300)
+    np.testing.assert_allclose(y[150:150 + len(m.pcs300) - 1], m.pcs300[:-1], atol=1e-4)
+    np.testing.assert_allclose(y[:150], np.repeat(m.pcs300[:1], 150, 0), atol=1e-5)
+    np.testing.assert_allclose(m.points(25), noisy_db.points(m.at_fps(25)), rtol=1e-6)
+
+
+# -- bad input ---------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("timing,match", [
+    ([], "empty"),
+    ([("SIL", 0, 0.2), ("B", 0.2, 0.2)], r"phone 1 \(B\).*not after its start"),
+    ([("SIL", 0, 0.2), ("B", 0.3, 0.4)], r"phone 1 \(B\) starts at 0.3000 s but phone 0 ends"),
+    ([("SIL", 0, 0.2), ("B", 0.1, 0.4)], "contiguous"),
+    ([("SIL", 0, 0.2), ("B", 0.2, float("nan"))], r"phone 1 \(B\).*finite"),
+    ([("SIL", 0, 0.2), ("QQ", 0.2, 0.3)], r"phone 1: unknown phone 'QQ'"),
+    ([("SIL", 0, 0.2), ("B", 0.2)], r"phone 1: expected \(phone, start_s, end_s\)"),
+    ([("SIL", -0.1, 0.2)], "before time 0"),
+    ([(3, 0, 0.2)], "phone 0: expected a phone name"),
+])
+def test_bad_timing_raises_input_error(noisy_db, timing, match):
+    with pytest.raises(InputError, match=match):
+        G.Generator(noisy_db).generate(timing)
+
+
+def test_bad_options_raise_input_error(noisy_db):
+    for kw, match in [({"selection": "best"}, "selection must be"), ({"warp": "c2"}, "warp must be"),
+                      ({"smooth": 0}, "smooth must be"), ({"smooth": 200}, "smooth must be"),
+                      ({"k": 0}, "at least 1"), ({"tau": 0}, "tau must be")]:
+        with pytest.raises(InputError, match=match):
+            G.Generator(noisy_db, **kw)
+
+
+def test_cpp_validates_again(noisy_db):
+    gen = G.Generator(noisy_db)
+    ix, sub = gen.index, gen.substitute
+    ids = np.array([0, 7, 0], np.uint8)
+    args = (1, 1, 0.0, 5, 40, 0.01, 0.02, 1.0, 1.0)
+    with pytest.raises(ValueError, match="phone 1 does not end after it starts"):
+        ix.generate(ids, np.array([0, 0.2, 0.2, 0.5]), sub, *args)
+    with pytest.raises(ValueError, match="boundary 2 is not finite"):
+        ix.generate(ids, np.array([0, 0.2, np.nan, 0.5]), sub, *args)
+    with pytest.raises(ValueError, match="phone 1 has an unknown id 77"):
+        ix.generate(np.array([0, 77, 0], np.uint8), np.array([0, 0.2, 0.3, 0.5]), sub, *args)
+    no_sub = sub.copy()
+    no_sub[7] = 255
+    with pytest.raises(ValueError, match=r"phone 1 \(B\) has no entry in the database"):
+        ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), no_sub, *args)
+    with pytest.raises(ValueError, match="empty"):
+        ix.generate(np.zeros(0, np.uint8), np.array([0.0]), sub, *args)
+    with pytest.raises(ValueError, match="selection must be"):
+        ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), sub, 5, *args[1:])
+    with pytest.raises(ValueError, match="bounds must have 4"):
+        ix.generate(ids, np.array([0, 0.2, 0.5]), sub, *args)
