@@ -67,10 +67,21 @@ def run() -> list[dict]:
             if len(e):
                 ref_ix.nearest(3, e, v, 0.02, 40)
 
-    rows.append({"name": f"index lookup + nearest, {len(tri)} triphones", "cpp_s": best_time(cpp_lookup),
+    rows.append({"name": f"index lookup + nearest, {len(tri)} calls from Python", "cpp_s": best_time(cpp_lookup),
                  "numpy_s": best_time(num_lookup, repeat=3)})
 
-    # Selection: Viterbi with join costs over the one-minute chain (the sizes the generator sees).
+    # The generator's own stages on the one-minute input: the query cascade (lookup, exact
+    # match, nearest by vector), then the query plus the selection (one C++ call each).
+    o = gen.options()
+    args = (o["selection"], o["warp_kind"], o["smooth_hz"], o["k"], o["cap"], o["exact_tol"], o["tau"],
+            o["w_cont"], o["w_join"])
+    for stage, label in [(1, "query cascade"), (2, "query + selection (dp)")]:
+        cpp = best_time(lambda: ix.generate(ids, b, gen.substitute, *args, last_stage=stage))
+        num = best_time(lambda: R.generate(ref_ix, ids, b, gen.substitute, **o, last_stage=stage), repeat=1,
+                        min_time=0.0)
+        rows.append({"name": f"{label}, 1 min, {len(pieces)} segments", "cpp_s": cpp, "numpy_s": num})
+
+    # Selection kernels alone (join costs + Viterbi) through their bindings.
     rng = np.random.default_rng(0)
     K = db.n_pcs
     samples = [rng.normal(size=(len(p.cands), 3 * K)) for p in pieces]
@@ -84,7 +95,7 @@ def run() -> list[dict]:
         pairs = [R.join_costs(samples[j - 1], samples[j], 1.0 / (3 * K)) for j in range(1, len(pieces))]
         R.viterbi(unary, pairs)
 
-    rows.append({"name": f"selection: join costs + Viterbi, {len(pieces)} segments", "cpp_s": best_time(cpp_select),
+    rows.append({"name": f"join costs + Viterbi kernels, {len(pieces)} segments", "cpp_s": best_time(cpp_select),
                  "numpy_s": best_time(num_select, repeat=3)})
 
     # Warping: every chosen segment's C1 warp at its output frames.

@@ -221,7 +221,7 @@ class PySegmentIndex {
 
   py::dict generate(const U8Array& phones, const DoubleArray& bounds, const U8Array& substitute, int selection,
                     int warp, double smooth_hz, int k, int cap, double exact_tol, double tau, double w_cont,
-                    double w_join) const {
+                    double w_join, int last_stage) const {
     need_1d(phones, "phones");
     const py::ssize_t N = phones.shape(0);
     if (N == 0) throw py::value_error("the phone sequence is empty");
@@ -242,9 +242,10 @@ class PySegmentIndex {
     job.options.tau = tau;
     job.options.w_cont = w_cont;
     job.options.w_join = w_join;
-    const std::size_t F = thinkhead::output_frames(bounds.data(), job.n_phones, index_->db().rate);
+    job.last_stage = last_stage;
+    const std::size_t F = last_stage == 3 ? thinkhead::output_frames(bounds.data(), job.n_phones, index_->db().rate) : 0;
     FloatArray out({static_cast<py::ssize_t>(F), static_cast<py::ssize_t>(index_->db().n_pcs)});
-    job.out = out.mutable_data();
+    job.out = F ? out.mutable_data() : nullptr;
     job.out_frames = F;
     thinkhead::GeneratorResult res;
     job.result = &res;
@@ -253,7 +254,7 @@ class PySegmentIndex {
       job.Run();
     }
     py::dict d;
-    d["pcs"] = out;
+    if (last_stage == 3) d["pcs"] = out;
     d["phone_level"] = to_numpy(res.phone_level);
     d["piece_first"] = to_numpy(res.piece_first);
     d["piece_len"] = to_numpy(res.piece_len);
@@ -414,7 +415,8 @@ PYBIND11_MODULE(_core, m) {
       .def("nearest", &PySegmentIndex::nearest, "level"_a, "ids"_a, "vector"_a, "tau"_a, "cap"_a)
       .def("present", &PySegmentIndex::present)
       .def("generate", &PySegmentIndex::generate, "phones"_a, "bounds"_a, "substitute"_a, "selection"_a, "warp"_a,
-           "smooth_hz"_a, "k"_a, "cap"_a, "exact_tol"_a, "tau"_a, "w_cont"_a, "w_join"_a)
+           "smooth_hz"_a, "k"_a, "cap"_a, "exact_tol"_a, "tau"_a, "w_cont"_a, "w_join"_a, "last_stage"_a = 3,
+           "The whole generator in one call (GIL released); last_stage 1 or 2 stops after the query or the selection.")
       .def_property_readonly("n_keys", &PySegmentIndex::n_keys)
       .def_property_readonly("n_indexed", &PySegmentIndex::n_indexed)
       .def_property_readonly("n_skipped", &PySegmentIndex::n_skipped);

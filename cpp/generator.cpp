@@ -159,6 +159,8 @@ void GeneratorJob::Validate() const {
   const double rate = index->db().rate;
   if (!(o.smooth_hz >= 0.0)) throw std::invalid_argument("smooth_hz must be >= 0");
   if (o.smooth_hz > 0.0) min_jerk_lambda(o.smooth_hz, rate);  // throws when out of range
+  if (last_stage < 1 || last_stage > 3) throw std::invalid_argument("last_stage must be 1, 2 or 3");
+  if (last_stage < 3) return;
   if (!out) throw std::invalid_argument("generator: no output buffer");
   if (out_frames != output_frames(bounds, n_phones, rate)) {
     throw std::invalid_argument("generator: output buffer has " + std::to_string(out_frames) + " frames, needs " +
@@ -194,6 +196,39 @@ void GeneratorJob::Run() const {
   for (int u = 0; u < units; ++u) bld.request(L, u, unit_codes, u);
   const std::vector<Piece>& pieces = bld.pieces;
   const std::size_t P = pieces.size();
+  // The result tables (ranks: chosen candidate ranks per piece, empty after stage 1).
+  auto fill_result = [&](const std::vector<std::int32_t>& rank_off, const std::vector<std::int32_t>& ranks) {
+    if (!result) return;
+    GeneratorResult& R = *result;
+    R.phone_level.assign(N, -1);
+    R.piece_first.resize(P);
+    R.piece_len.resize(P);
+    R.piece_unit.resize(P);
+    R.piece_level.resize(P);
+    R.piece_candidates.resize(P);
+    R.chosen.resize(ranks.size());
+    R.chosen_offsets.assign(rank_off.begin(), rank_off.end());
+    for (std::size_t p = 0; p < P; ++p) {
+      const Piece& pc = pieces[p];
+      R.piece_first[p] = pc.first;
+      R.piece_len[p] = pc.len;
+      R.piece_unit[p] = pc.unit;
+      R.piece_level[p] = pc.level;
+      R.piece_candidates[p] = static_cast<std::int32_t>(pc.cand_count);
+      for (std::int32_t s = rank_off[p]; s < rank_off[p + 1]; ++s) {
+        R.chosen[static_cast<std::size_t>(s)] = bld.cands[pc.cand_begin + static_cast<std::size_t>(ranks[s])];
+      }
+      for (int j = 0; j < pc.len; ++j) {
+        const int i = pc.first + j;
+        const int own = L == 3 ? std::min(std::max(i - 1, 0), static_cast<int>(N) - 3) : 0;
+        if (own == pc.unit) R.phone_level[i] = std::max<std::int8_t>(R.phone_level[i], static_cast<std::int8_t>(pc.level));
+      }
+    }
+  };
+  if (last_stage == 1) {
+    fill_result(std::vector<std::int32_t>(P + 1, 0), {});
+    return;
+  }
 
   // 3. Selection: chosen[off[p]..off[p+1]) are candidate ranks within piece p.
   std::vector<std::int32_t> rank_off(P + 1, 0), ranks;
@@ -302,6 +337,11 @@ void GeneratorJob::Run() const {
     }
   }
 
+  if (last_stage == 2) {
+    fill_result(rank_off, ranks);
+    return;
+  }
+
   // 4-5. Warp and blend.
   Blender blend(bounds, N, db.rate, K);
   std::vector<double> seg, x(K);
@@ -338,32 +378,7 @@ void GeneratorJob::Run() const {
   }
   for (std::size_t i = 0; i < res.size(); ++i) out[i] = static_cast<float>(res[i]);
 
-  if (!result) return;
-  GeneratorResult& R = *result;
-  R.phone_level.assign(N, -1);
-  R.piece_first.resize(P);
-  R.piece_len.resize(P);
-  R.piece_unit.resize(P);
-  R.piece_level.resize(P);
-  R.piece_candidates.resize(P);
-  R.chosen.resize(ranks.size());
-  R.chosen_offsets.assign(rank_off.begin(), rank_off.end());
-  for (std::size_t p = 0; p < P; ++p) {
-    const Piece& pc = pieces[p];
-    R.piece_first[p] = pc.first;
-    R.piece_len[p] = pc.len;
-    R.piece_unit[p] = pc.unit;
-    R.piece_level[p] = pc.level;
-    R.piece_candidates[p] = static_cast<std::int32_t>(pc.cand_count);
-    for (std::int32_t s = rank_off[p]; s < rank_off[p + 1]; ++s) {
-      R.chosen[static_cast<std::size_t>(s)] = bld.cands[pc.cand_begin + static_cast<std::size_t>(ranks[s])];
-    }
-    for (int j = 0; j < pc.len; ++j) {
-      const int i = pc.first + j;
-      const int own = L == 3 ? std::min(std::max(i - 1, 0), static_cast<int>(N) - 3) : 0;
-      if (own == pc.unit) R.phone_level[i] = std::max<std::int8_t>(R.phone_level[i], static_cast<std::int8_t>(pc.level));
-    }
-  }
+  fill_result(rank_off, ranks);
 }
 
 }  // namespace thinkhead

@@ -70,6 +70,9 @@ struct GeneratorJob {
   float* out = nullptr;  // (out_frames, K), out_frames = output_frames(bounds, N, db.rate)
   std::size_t out_frames = 0;
   GeneratorResult* result = nullptr;  // optional
+  // Stop after stage 1 (the query cascade: pieces and candidates) or 2 (selection) instead of
+  // 3 (the output); for benchmarks and inspection. `out` is needed only for stage 3.
+  int last_stage = 3;
 
   // Throws std::invalid_argument with a message naming the bad input.
   void Validate() const;

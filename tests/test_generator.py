@@ -150,6 +150,29 @@ def test_cpp_equals_reference_for_each_option(noisy_db, selection, warp, smooth)
     _check_reference(gen, _timing(seq, durs, t0=0.05))
 
 
+@pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
+def test_stages_stop_after_query_and_selection(noisy_db, selection):
+    gen = G.Generator(noisy_db, selection=selection, cap=9)
+    seq, durs = synth.grid_sentences(1, seed=106)[0]
+    ids, b = G.parse_timing(_timing(seq, durs))
+    full = gen.generate_arrays(ids, b).raw
+    o = gen.options()
+    args = (o["selection"], o["warp_kind"], o["smooth_hz"], o["k"], o["cap"], o["exact_tol"], o["tau"],
+            o["w_cont"], o["w_join"])
+    ix = R.Index(noisy_db)
+    for stage in (1, 2):
+        got = gen.index.generate(ids, b, gen.substitute, *args, last_stage=stage)
+        want = R.generate(ix, ids, b, gen.substitute, **o, last_stage=stage)
+        assert "pcs" not in got and set(got) == set(want)
+        for key in got:
+            np.testing.assert_array_equal(got[key], want[key], err_msg=key)
+            if stage == 2 or not key.startswith("chosen"):
+                np.testing.assert_array_equal(got[key], full[key], err_msg=key)
+    assert len(gen.index.generate(ids, b, gen.substitute, *args, last_stage=1)["chosen"]) == 0
+    with pytest.raises(ValueError, match="last_stage"):
+        gen.index.generate(ids, b, gen.substitute, *args, last_stage=4)
+
+
 @pytest.mark.parametrize("n", [1, 2, 3])
 @pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
 def test_short_sequences(noisy_db, n, selection):

@@ -353,9 +353,31 @@ def _pieces(ix: Index, qids, bounds, cap, exact_tol, tau) -> list[Piece]:
     return out
 
 
+def _result(pieces: list[Piece], ranks, N: int) -> dict:
+    L = min(3, N)
+    level = np.full(N, -1, np.int8)
+    for p in pieces:
+        for i in range(p.first, p.first + p.len):
+            own = min(max(i - 1, 0), N - 3) if L == 3 else 0
+            if own == p.unit:
+                level[i] = max(level[i], p.level)
+    chosen = [int(p.cands[r]) for p, rk in zip(pieces, ranks) for r in rk]
+    return {
+        "phone_level": level,
+        "piece_first": np.array([p.first for p in pieces], np.int32),
+        "piece_len": np.array([p.len for p in pieces], np.int32),
+        "piece_unit": np.array([p.unit for p in pieces], np.int32),
+        "piece_level": np.array([p.level for p in pieces], np.int32),
+        "piece_candidates": np.array([len(p.cands) for p in pieces], np.int32),
+        "chosen": np.array(chosen, np.int32),
+        "chosen_offsets": np.concatenate([[0], np.cumsum([len(r) for r in ranks])]).astype(np.int32),
+    }
+
+
 def generate(ix: Index, phones, bounds, substitute, selection=DP, warp_kind=C1, smooth_hz=0.0, k=5, cap=40,
-             exact_tol=0.010, tau=0.020, w_cont=1.0, w_join=1.0) -> dict:
-    """The whole generator; returns the same dict as _core.SegmentIndex.generate."""
+             exact_tol=0.010, tau=0.020, w_cont=1.0, w_join=1.0, last_stage=3) -> dict:
+    """The whole generator; returns the same dict as _core.SegmentIndex.generate (stopping
+    after the query (last_stage 1) or the selection (2) as it does)."""
     phones = np.asarray(phones, np.int64)
     bounds = np.asarray(bounds, np.float64)
     N = len(phones)
@@ -363,6 +385,8 @@ def generate(ix: Index, phones, bounds, substitute, selection=DP, warp_kind=C1, 
     qids = np.asarray(substitute, np.int64)[phones]
     pieces = _pieces(ix, qids, bounds, cap, exact_tol, tau)
     P = len(pieces)
+    if last_stage == 1:
+        return _result(pieces, [[] for _ in pieces], N)
     inv_sd = 1.0 / np.sqrt(np.maximum(1e-12, ix.variance.astype(np.float64)))
 
     def maps(p):
@@ -401,6 +425,8 @@ def generate(ix: Index, phones, bounds, substitute, selection=DP, warp_kind=C1, 
             B = np.stack([norm_sample(mp, t).reshape(-1) for mp in maps(pieces[j])])
             pairs.append(join_costs(A, B, w_join / D))
         ranks = [[int(c)] for c in viterbi(unary, pairs)]
+    if last_stage == 2:
+        return _result(pieces, ranks, N)
 
     lo = frame_ranges(bounds, ix.rate)
     F = int(lo[-1])
@@ -414,23 +440,4 @@ def generate(ix: Index, phones, bounds, substitute, selection=DP, warp_kind=C1, 
     out = blend(bounds, ix.rate, [p.first for p in pieces], [p.len for p in pieces], codes, trajs)
     if smooth_hz and smooth_hz > 0:
         out = min_jerk(out, min_jerk_lambda(smooth_hz, ix.rate))
-
-    L = min(3, N)
-    level = np.full(N, -1, np.int8)
-    for p in pieces:
-        for i in range(p.first, p.first + p.len):
-            own = min(max(i - 1, 0), N - 3) if L == 3 else 0
-            if own == p.unit:
-                level[i] = max(level[i], p.level)
-    chosen = [int(p.cands[r]) for p, rk in zip(pieces, ranks) for r in rk]
-    return {
-        "pcs": out.astype(np.float32),
-        "phone_level": level,
-        "piece_first": np.array([p.first for p in pieces], np.int32),
-        "piece_len": np.array([p.len for p in pieces], np.int32),
-        "piece_unit": np.array([p.unit for p in pieces], np.int32),
-        "piece_level": np.array([p.level for p in pieces], np.int32),
-        "piece_candidates": np.array([len(p.cands) for p in pieces], np.int32),
-        "chosen": np.array(chosen, np.int32),
-        "chosen_offsets": np.concatenate([[0], np.cumsum([len(r) for r in ranks])]).astype(np.int32),
-    }
+    return {"pcs": out.astype(np.float32), **_result(pieces, ranks, N)}
