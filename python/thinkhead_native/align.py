@@ -432,7 +432,11 @@ class CorpusAlignment:
 
 
 def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True) -> CorpusAlignment:
-    """Align (or read from the cache) every sentence of a GRID-layout corpus, in `jobs` processes."""
+    """Align (or read from the cache) every sentence of a GRID-layout corpus, in `jobs` processes.
+
+    The processes are started with "spawn": a script that calls this needs the usual
+    ``if __name__ == "__main__":`` guard (not needed when everything is cached or jobs=1).
+    """
     corpus = Path(corpus_dir)
     if ids is None:
         idf = corpus / "ids.txt"
@@ -443,6 +447,15 @@ def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True) -> 
              for i in ids]
     bar = Progress(len(tasks), "aligning", enabled=None if progress else False)
     got, failed = {}, {}
+    todo = []
+    for t in tasks:  # cached results are read here, without starting processes
+        if Path(t[1]).is_file() and Path(t[2]).is_file() and _cache_path(t[1], t[2]).is_file():
+            sid, segs, err = _align_worker(t)
+            (got.__setitem__(sid, segs) if err is None else failed.__setitem__(sid, err))
+            bar.update(1, sid)
+        else:
+            todo.append(t)
+    tasks = todo
     if jobs > 1 and len(tasks) > 1:
         with mp_.get_context("spawn").Pool(min(jobs, len(tasks))) as pool:
             results = pool.imap_unordered(_align_worker, tasks)

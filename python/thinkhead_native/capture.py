@@ -689,7 +689,8 @@ def track_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True,
     """Track (or read from the cache) every sentence and turn it into face-local motion.
 
     corpus_dir holds ``video/<id>.mp4`` and (optionally) ``align/<id>.align``; ids default to
-    ``ids.txt``. Tracking runs in `jobs` processes (spawn; each makes its own FaceMesh).
+    ``ids.txt``. Tracking runs in `jobs` processes (spawn; each makes its own FaceMesh), so a
+    script calling this needs the ``if __name__ == "__main__":`` guard unless all is cached.
     One `SpeakerReference` is built from all the sentences given unless one is passed.
     """
     corpus = Path(corpus_dir)
