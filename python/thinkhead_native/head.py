@@ -1,0 +1,222 @@
+"""The warm talking head: load the database once, keep the TTS warm, turn text into sound and motion.
+
+    head = TalkingHead()                       # shipped database, Festival kal voice
+    utt = head.say("Bin blue at f two now.")   # speech + timing + face motion
+    head.write_video(utt, "hello.mp4")         # rendered face with the speech
+    pts = utt.motion.points(25.0)              # (frames, 468, 3) mm, for your own engine
+
+Everything expensive happens once per object: the database load and its segment index,
+the Festival process, the GL context. Per sentence only synthesis, the one-call C++
+generator and (if asked) rendering and encoding remain.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import phones
+from .database import MotionDatabase
+from .errors import InputError
+from .generator import Generator, Motion
+
+DEFAULT_FPS = 25.0
+DEFAULT_SIZE = (640, 480)
+
+
+@dataclass
+class Utterance:
+    """One spoken sentence: its text, sound, phone timing and face motion."""
+
+    text: str | None
+    timing: object                 # timing.PhoneTiming or a list of (phone, start_s, end_s)
+    motion: Motion
+    samples: np.ndarray | None = None   # int16 mono
+    rate: int | None = None
+    wav_path: Path | None = None
+    seconds: dict = field(default_factory=dict)  # stage -> seconds spent
+
+    @property
+    def duration(self) -> float:
+        audio = len(self.samples) / self.rate if self.samples is not None and self.rate else 0.0
+        return max(audio, float(self.motion.end))
+
+    def summary(self, fps: float = DEFAULT_FPS) -> dict:
+        counts = self.motion.level_counts()
+        n = sum(counts.values())
+        tri = self.motion.level_share("triphone")
+        frames = max(self.motion.n_frames(fps), math.ceil(self.duration * fps - 1e-6))
+        return {"duration_s": round(self.duration, 3), "frames": frames,
+                "fps": fps, "phones": n, "triphone_share": round(tri, 3), "levels": counts,
+                "seconds": {k: round(v, 4) for k, v in self.seconds.items()}}
+
+
+def neutral_pose(db: MotionDatabase) -> np.ndarray:
+    """The rest face (P, 3): mean of the middle thirds of the database's silences."""
+    start, end = db.phone_frames()
+    sil = db.phone_id == phones.PHONE_ID[phones.SIL]
+    rows = [db.pcs[a + (b - a) // 3: b - (b - a) // 3] for a, b in zip(start[sil], end[sil]) if b - a >= 3]
+    pcs = np.concatenate(rows).mean(0, keepdims=True) if rows else np.zeros((1, db.n_pcs), np.float32)
+    return db.points(pcs)[0]
+
+
+class TalkingHead:
+    """A warm text-to-talking-face pipeline (see the module docstring).
+
+    db: a MotionDatabase, a path, or None for the shipped one. voice: Festival voice
+    ('kal' or 'slt'); tts: 'festival' or 'espeak'. Generator options (selection, warp,
+    smooth, ...) pass through to `Generator`.
+    """
+
+    def __init__(self, db=None, voice: str = "kal", tts: str = "festival", **generator_options):
+        t0 = time.perf_counter()
+        self.db = db if isinstance(db, MotionDatabase) else MotionDatabase.load(db)
+        self.generator = Generator(self.db, **{k: v for k, v in generator_options.items() if v is not None})
+        self.load_seconds = time.perf_counter() - t0
+        if tts not in ("festival", "espeak"):
+            raise InputError(f"unknown TTS engine {tts!r}; choose festival or espeak")
+        self.voice, self.tts_name = voice, tts
+        self._tts = None
+        self._renderers: dict = {}
+        self._tmp = tempfile.TemporaryDirectory(prefix="thinkhead-")
+        self._count = 0
+
+    # -- speech -----------------------------------------------------------------------------
+    @property
+    def tts(self):
+        """The TTS engine, started on first use and kept warm."""
+        if self._tts is None:
+            from . import tts
+
+            self._tts = tts.Festival(self.voice) if self.tts_name == "festival" else tts.Espeak(self.voice)
+        return self._tts
+
+    def _from_speech(self, speech, seconds: dict) -> Utterance:
+        t0 = time.perf_counter()
+        motion = self.generator.generate(speech.timing)
+        seconds["motion"] = time.perf_counter() - t0
+        self._count += 1
+        wav = Path(self._tmp.name) / f"utt{self._count}.wav"
+        speech.write_wav(wav)
+        return Utterance(speech.text, speech.timing, motion, speech.samples, speech.rate, wav, seconds)
+
+    def say(self, text: str) -> Utterance:
+        """Text -> sound, phone timing and face motion (one utterance, however long)."""
+        t0 = time.perf_counter()
+        speech = self.tts.synthesize(text)
+        return self._from_speech(speech, {"tts": time.perf_counter() - t0})
+
+    def say_sentences(self, text: str):
+        """Text of any length -> one Utterance per sentence, made as they are consumed
+        (bounded memory for a paragraph of minutes)."""
+        t0 = time.perf_counter()
+        for speech in self.tts.synthesize_sentences(text):
+            yield self._from_speech(speech, {"tts": time.perf_counter() - t0})
+            t0 = time.perf_counter()
+
+    def from_recording(self, wav_path, transcript: str) -> Utterance:
+        """A person's own recorded voice (and its transcript) animates the face ("Wizard of Oz")."""
+        from . import tts
+
+        t0 = time.perf_counter()
+        speech = tts.speech_from_recording(wav_path, transcript)
+        return self._from_speech(speech, {"alignment": time.perf_counter() - t0})
+
+    def from_timing(self, timing, wav_path=None, text: str | None = None) -> Utterance:
+        """Given phone timing (a timing file's path or a sequence) and optionally its sound."""
+        from . import timing as timing_mod
+
+        if isinstance(timing, (str, Path)):
+            timing = timing_mod.read_timing(timing)
+        t0 = time.perf_counter()
+        motion = self.generator.generate(timing)
+        samples = rate = None
+        if wav_path is not None:
+            from .align import load_wav
+
+            samples, rate = load_wav(wav_path)
+        return Utterance(text, timing, motion, samples, rate, None if wav_path is None else Path(wav_path),
+                         {"motion": time.perf_counter() - t0})
+
+    # -- pictures -------------------------------------------------------------------------------
+    def renderer(self, size=DEFAULT_SIZE, backend: str | None = None, texture: bool = True):
+        """A renderer of this database's face (cached per size, backend and texture)."""
+        from .render import Renderer
+
+        if len(self.db.triangles) == 0:
+            raise InputError(f"{self.db.path}: this database has no face mesh (marker set "
+                             f"{self.db.meta.get('marker_set')!r}); it can be exported but not rendered")
+        key = (tuple(size), backend, texture)
+        if key not in self._renderers:
+            use_tex = texture and self.db.texture is not None
+            self._renderers[key] = Renderer(
+                self.db.triangles, int(size[0]), int(size[1]), backend=backend,
+                texture=self.db.texture if use_tex else None, uv=self.db.uv if use_tex else None,
+                mean_points=self.db.mean.reshape(-1, 3))
+        return self._renderers[key]
+
+    def frames(self, utt: Utterance, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, backend=None,
+               texture: bool = True):
+        """Rendered frames (H, W, 3) uint8 of an utterance, one buffer reused for every frame."""
+        r = self.renderer(size, backend, texture)
+        buf = np.empty((int(size[1]), int(size[0]), 3), np.uint8)
+        for pts in utt.motion.points(fps):
+            yield r.render(pts, out=buf)
+
+    def write_video(self, utt: Utterance, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
+                    backend: str | None = None, texture: bool = True) -> Path:
+        """Render the utterance and mux it with its sound into an H.264/AAC MP4 (atomically)."""
+        from .video import VideoWriter
+
+        t0 = time.perf_counter()
+        with VideoWriter(path, int(size[0]), int(size[1]), fps, audio_wav=utt.wav_path) as vw:
+            for frame in self.frames(utt, fps, size, backend, texture):
+                vw.write(frame)
+        utt.seconds["render+encode"] = time.perf_counter() - t0
+        return Path(path)
+
+    def play(self, utt: Utterance, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE) -> dict:
+        """Play the utterance live in a GLFW window (needs a display), with its sound."""
+        from .render import play
+
+        use_tex = self.db.texture is not None
+        return play(self.db.triangles, utt.motion.points(fps), fps, audio=utt.wav_path,
+                    width=int(size[0]), height=int(size[1]),
+                    texture=self.db.texture if use_tex else None, uv=self.db.uv if use_tex else None,
+                    mean_points=self.db.mean.reshape(-1, 3))
+
+    # -- exports --------------------------------------------------------------------------------
+    def face_motion(self, utt: Utterance, fps: float = DEFAULT_FPS):
+        """The utterance as an export.FaceMotion (for glTF, FAP, blendshapes, CSV)."""
+        from .export import FaceMotion
+
+        return FaceMotion(pcs=utt.motion.at_fps(fps), fps=fps, mean=self.db.mean, basis=self.db.basis,
+                          triangles=self.db.triangles if len(self.db.triangles) else None,
+                          point_ids=self.db.point_ids, variance=self.db.variance,
+                          neutral=neutral_pose(self.db))
+
+    def export(self, utt: Utterance, targets: dict, fps: float = DEFAULT_FPS, description=None) -> dict:
+        from .export import export_all
+
+        return export_all(self.face_motion(utt, fps), targets, description=description, fps=fps)
+
+    # -- life cycle -------------------------------------------------------------------------------
+    def close(self) -> None:
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
+        if self._tts is not None and hasattr(self._tts, "close"):
+            self._tts.close()
+        self._tts = None
+        self._tmp.cleanup()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

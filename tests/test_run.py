@@ -1,0 +1,102 @@
+"""The `run` command end to end: timing file + sound -> MP4, and its errors."""
+
+import json
+import subprocess
+import sys
+import wave
+
+import numpy as np
+import pytest
+
+from conftest import have
+from thinkhead_native.run import main
+
+SEG = """#
+0.30 100 pau
+0.38 100 b
+0.45 100 ih
+0.52 100 n
+0.60 100 b
+0.66 100 l
+0.80 100 uw
+1.20 100 pau
+"""
+
+
+def _wav(path, seconds=1.2, rate=16000):
+    t = np.arange(int(seconds * rate)) / rate
+    x = (3000 * np.sin(2 * np.pi * 180 * t)).astype("<i2")
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(rate)
+        w.writeframes(x.tobytes())
+
+
+@pytest.fixture
+def seg_and_wav(tmp_path):
+    seg = tmp_path / "utt.seg"
+    seg.write_text(SEG)
+    wav = tmp_path / "utt.wav"
+    _wav(wav)
+    return seg, wav
+
+
+def _probe(path):
+    r = subprocess.run(["ffprobe", "-v", "error", "-show_entries", "stream=codec_name,codec_type,nb_frames,duration",
+                        "-show_entries", "format=duration", "-of", "json", str(path)],
+                       capture_output=True, text=True, check=True)
+    return json.loads(r.stdout)
+
+
+@pytest.mark.skipif(not have("ffmpeg"), reason="needs ffmpeg")
+def test_timing_and_audio_to_video(seg_and_wav, tmp_path, capsys):
+    seg, wav = seg_and_wav
+    out = tmp_path / "out.mp4"
+    assert main(["--timing", str(seg), "--audio", str(wav), "-o", str(out), "--size", "320x240"]) == 0
+    info = _probe(out)
+    streams = {s["codec_type"]: s for s in info["streams"]}
+    assert streams["video"]["codec_name"] == "h264" and streams["audio"]["codec_name"] == "aac"
+    frames = int(streams["video"]["nb_frames"])
+    # The video lasts as long as the sound to within one frame (25 fps).
+    assert abs(frames / 25.0 - 1.2) <= 1 / 25.0 + 1e-6
+    err = capsys.readouterr().err
+    assert "served by triphones" in err and f"{frames} frames" in err
+
+
+@pytest.mark.skipif(not have("ffmpeg"), reason="needs ffmpeg")
+def test_exports_only(seg_and_wav, tmp_path):
+    seg, wav = seg_and_wav
+    glb, fap = tmp_path / "x.glb", tmp_path / "x.fap"
+    assert main(["--timing", str(seg), "--audio", str(wav), "--export-glb", str(glb),
+                 "--export-fap", str(fap), "-q"]) == 0
+    assert glb.read_bytes()[:4] == b"glTF"
+    assert "2.1" in fap.read_text()
+    assert not (tmp_path / "thinkhead.mp4").exists()
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--timing", "x.seg"], "--timing needs --audio"),
+        (["--text", "hello"], "--text needs --audio"),
+        (["hello", "-o", "x.avi"], "must be an .mp4"),
+    ],
+)
+def test_argument_errors_are_one_line(argv, message, capsys, tmp_path):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_bad_timing_file_leaves_no_video(tmp_path, seg_and_wav):
+    _, wav = seg_and_wav
+    bad = tmp_path / "bad.seg"
+    bad.write_text("#\n0.3 100 pau\n0.2 100 b\n")
+    out = tmp_path / "out.mp4"
+    r = subprocess.run([sys.executable, "-m", "thinkhead_native.run", "--timing", str(bad), "--audio", str(wav),
+                        "-o", str(out)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "bad.seg" in r.stderr
+    assert not out.exists() and list(tmp_path.glob("*.mp4*")) == []
