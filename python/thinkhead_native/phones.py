@@ -36,6 +36,11 @@ _ALIASES = {
     "epi": SIL, "bcl": SIL, "dcl": SIL, "gcl": SIL, "pcl": SIL, "tcl": SIL, "kcl": SIL,
     "ax": "AH", "axh": "AH", "ix": "IH", "ux": "UW", "axr": "ER", "dx": "D", "nx": "N",
     "el": "L", "em": "M", "en": "N", "eng": "NG", "hv": "HH", "q": "T",
+    # MOCHA-TIMIT (British, MRPA-like) labels that do not clash with ARPAbet; MOCHA's "uh"
+    # (the STRUT vowel) stays ARPAbet UH.
+    "breath": SIL, "@": "AH", "@@": "ER", "ii": "IY", "uu": "UW", "oo": "AO", "ou": "OW",
+    "@u": "OW", "ei": "EY", "ai": "AY", "oi": "OY", "au": "AW", "i@": "IH", "e@": "EH",
+    "u@": "UH", "a": "AE", "e": "EH", "i": "IH", "o": "AA", "u": "UH", "h": "HH",
 }
 
 # SAMPA (MBROLA us1/us2/us3 .pho files, espeak-ng): case-sensitive, and it clashes with
