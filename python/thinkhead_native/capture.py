@@ -362,7 +362,9 @@ class SentenceMotion:
     points: (F, 468, 3) float32, mm, face-local (x right, y up, z toward the viewer, origin at the
     reference's stable-point centroid), gaps filled; valid: (F,) bool, True where the frame was
     tracked and accepted (False = interpolated or held); n_interpolated = number of filled frames;
-    left_out_reason: None when usable, else one line why the builder must skip it.
+    left_out_reason: None when usable, else one line why the builder must skip it (its points may
+    then hold NaN). Frame i is at time i / fps (GRID: 25 fps; a few videos have 74 frames, so
+    use n_frames, not the audio length).
     """
 
     id: str
