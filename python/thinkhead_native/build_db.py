@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import re
 import sys
 import time
 from dataclasses import dataclass, field
@@ -59,9 +60,10 @@ class BuildReport:
     seconds: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
+        # Group the reasons by their wording, numbers and sentence ids left out.
         reasons: dict[str, int] = {}
-        for r in self.left_out.values():
-            key = r.split(":")[0] if len(r) > 60 else r
+        for sid, r in self.left_out.items():
+            key = re.sub(r"\d+(\.\d+)?", "N", r.replace(f"{sid}: ", ""))
             reasons[key] = reasons.get(key, 0) + 1
         return {"sentences_used": len(self.used), "sentences_left_out": len(self.left_out),
                 "left_out": self.left_out, "left_out_by_reason": reasons, "pcs": self.pcs,
