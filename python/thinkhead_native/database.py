@@ -192,7 +192,7 @@ class MotionDatabase:
         path = Path(path) if path is not None else default_database_path()
         if not path.exists() and path == default_database_path():
             raise InputError(f"the default database {path} is not built yet: run "
-                             "`python -m thinkhead_native.build_db CORPUS -o {path}`")
+                             f"`python -m thinkhead_native.build_db CORPUS -o {path}`")
         arrays, meta = dbfile.read_container(path)
         missing = [k for k in _REQUIRED if k not in arrays]
         if missing:
