@@ -282,11 +282,13 @@ def test_pictures_command(tmp_path):
 
     assert render.main(["--pictures", str(tmp_path), "--size", "160x120"]) == 0
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == ["face_closed.png", "face_open.png"]
+    assert names == ["face_closed.png", "face_open.png", "face_textured_closed.png", "face_textured_open.png"]
     closed = np.asarray(Image.open(tmp_path / "face_closed.png").convert("RGB"))
     opened = np.asarray(Image.open(tmp_path / "face_open.png").convert("RGB"))
     assert closed.shape == (120, 160, 3) and tuple(closed[0, 0]) == BG
-    assert (closed != opened).any()
+    # The open mouth of the shipped database shows its dark interior; the rest pose barely does.
+    dark = lambda img: int((img[40:110, 50:110].max(axis=2) < 50).sum())  # noqa: E731
+    assert dark(opened) > dark(closed) + 10
 
 
 # ------------------------------------------------------------------ GLFW window under Xvfb

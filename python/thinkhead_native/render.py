@@ -538,59 +538,52 @@ def write_png(path, image: np.ndarray) -> None:
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp made it 0600
 
 
-_SAMPLE_DIR = Path(__file__).resolve().parents[2] / "tests" / "data"
-_SAMPLE_VIDEO = Path(__file__).resolve().parents[3] / "shared" / "corpus" / "grid-s1" / "video" / "bbaf2n.mp4"
+def database_faces(db) -> tuple[np.ndarray, np.ndarray]:
+    """A closed-mouth and an open-mouth face (P, 3) of a motion database: its rest pose (the
+    mean of its silences) and the frame at the 99.5th percentile of lip aperture."""
+    from .head import neutral_pose
+
+    pts = db.points(db.pcs_src)
+    ids = {int(p): i for i, p in enumerate(db.point_ids)}
+    gap = np.linalg.norm(pts[:, ids[facemesh.UPPER_LIP_INNER]] - pts[:, ids[facemesh.LOWER_LIP_INNER]], axis=1)
+    target = np.percentile(gap, 99.5)
+    return neutral_pose(db), pts[int(np.argmin(np.abs(gap - target)))]
 
 
-def _video_frame(video: Path, index: int, fps: float = 25.0) -> np.ndarray:
-    """One RGB frame of a video, decoded by ffmpeg."""
-    if not shutil.which("ffmpeg") or not shutil.which("ffprobe"):
-        raise ToolError("ffmpeg/ffprobe not found; install the Debian package ffmpeg")
-    probe = subprocess.run(["ffprobe", "-v", "error", "-select_streams", "v:0", "-show_entries",
-                            "stream=width,height", "-of", "csv=p=0", str(video)],
-                           capture_output=True, text=True)
-    if probe.returncode != 0:
-        raise InputError(f"{video}: not a readable video ({probe.stderr.strip().splitlines()[-1:]})")
-    w, h = (int(v) for v in probe.stdout.strip().split(",")[:2])
-    res = subprocess.run(["ffmpeg", "-v", "error", "-i", str(video), "-vf", f"select=eq(n\\,{index})",
-                          "-frames:v", "1", "-f", "rawvideo", "-pix_fmt", "rgb24", "-"], capture_output=True)
-    if res.returncode != 0 or len(res.stdout) != w * h * 3:
-        raise ToolError(f"ffmpeg could not decode frame {index} of {video}")
-    return np.frombuffer(res.stdout, np.uint8).reshape(h, w, 3)
+def render_pictures(out_dir, width: int = 640, height: int = 480, db=None, closed=None, opened=None,
+                    backend: str | None = None) -> list[Path]:
+    """Render the face with the mouth closed and open: face_closed.png, face_open.png, and,
+    where the database carries the speaker's texture, face_textured_closed/open.png.
 
-
-def render_pictures(out_dir, width: int = 640, height: int = 480, closed=None, opened=None,
-                    backend: str | None = None, texture_video=None) -> list[Path]:
-    """Render the face with the mouth closed and open to face_closed.png / face_open.png.
-
-    closed/opened: (468, 3) face points (default: frames tracked from GRID s1 bbaf2n in
-    tests/data). Both frames are framed by the same camera (their mean). With texture_video
-    (GRID's bbaf2n.mp4), a third picture face_textured.png maps its frame 30 onto the mesh.
+    db: a MotionDatabase or its path (default: the shipped one). closed/opened: (P, 3)
+    points (or .npy paths) to draw instead of the database's rest and open-mouth faces.
     """
-    def load(p, name):
-        if p is None:
-            f = _SAMPLE_DIR / name
-            if not f.is_file():
-                raise InputError(f"{f}: sample face points not found; pass points explicitly")
-            return np.load(f)
-        return np.load(p) if isinstance(p, (str, Path)) else np.asarray(p)
+    from .database import MotionDatabase
 
-    closed = _as_points(load(closed, "face_bbaf2n_closed.npy"), facemesh.N_POINTS, "closed-mouth points")
-    opened = _as_points(load(opened, "face_bbaf2n_open.npy"), facemesh.N_POINTS, "open-mouth points")
+    if not isinstance(db, MotionDatabase):
+        db = MotionDatabase.load(db)
+    if len(db.triangles) == 0:
+        raise InputError(f"{db.path}: this database has no face mesh to render")
+    d_closed, d_open = database_faces(db)
+
+    def load(p, default, what):
+        if p is None:
+            return default
+        return _as_points(np.load(p) if isinstance(p, (str, Path)) else p, db.n_points, what)
+
+    closed = load(closed, d_closed, "closed-mouth points")
+    opened = load(opened, d_open, "open-mouth points")
+    mean = db.mean.reshape(-1, 3)
     out_dir = Path(out_dir)
-    tri = facemesh.triangles()
     written = []
-    with Renderer(tri, width, height, backend=backend, mean_points=(closed + opened) / 2) as r:
-        for name, pts in (("face_closed.png", closed), ("face_open.png", opened)):
-            write_png(out_dir / name, r.render(pts))
-            written.append(out_dir / name)
-    if texture_video is not None:
-        pts = _as_points(np.load(_SAMPLE_DIR / "face_bbaf2n_f30.npy"), facemesh.N_POINTS)
-        uv = np.load(_SAMPLE_DIR / "face_bbaf2n_uv.npy")
-        frame = _video_frame(Path(texture_video), 30)
-        with Renderer(tri, width, height, backend=backend, texture=frame, uv=uv, mean_points=pts) as r:
-            write_png(out_dir / "face_textured.png", r.render(pts))
-            written.append(out_dir / "face_textured.png")
+    looks = [("face", None, None)]
+    if db.texture is not None:
+        looks.append(("face_textured", db.texture, db.uv))
+    for stem, tex, uv in looks:
+        with Renderer(db.triangles, width, height, backend=backend, texture=tex, uv=uv, mean_points=mean) as r:
+            for name, pts in ((f"{stem}_closed.png", closed), (f"{stem}_open.png", opened)):
+                write_png(out_dir / name, r.render(pts))
+                written.append(out_dir / name)
     return written
 
 
@@ -605,16 +598,15 @@ def _size(text: str) -> tuple[int, int]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m thinkhead_native.render",
                                  description="Render pictures of the face (mouth closed and open).")
-    ap.add_argument("--pictures", metavar="DIR", required=True, help="write face_closed.png, face_open.png here")
+    ap.add_argument("--pictures", metavar="DIR", required=True, help="write the PNGs here")
+    ap.add_argument("--db", help="motion database (default: the shipped one)")
     ap.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)")
-    ap.add_argument("--closed", help="(468, 3) .npy of closed-mouth points (default: tests/data sample)")
-    ap.add_argument("--open", dest="opened", help="(468, 3) .npy of open-mouth points (default: tests/data sample)")
-    ap.add_argument("--texture-video", nargs="?", const=str(_SAMPLE_VIDEO), default=None,
-                    help="also write face_textured.png from frame 30 of this video (default: GRID s1 bbaf2n.mp4)")
+    ap.add_argument("--closed", help="(P, 3) .npy of closed-mouth points (default: the database's rest pose)")
+    ap.add_argument("--open", dest="opened", help="(P, 3) .npy of open-mouth points (default: from the database)")
     ap.add_argument("--backend", choices=BACKENDS, help=f"GL backend (default: ${ENV_VAR} or osmesa)")
     args = ap.parse_args(argv)
-    for p in render_pictures(args.pictures, *args.size, closed=args.closed, opened=args.opened,
-                             backend=args.backend, texture_video=args.texture_video):
+    for p in render_pictures(args.pictures, *args.size, db=args.db, closed=args.closed, opened=args.opened,
+                             backend=args.backend):
         print(p)
     return 0
 
