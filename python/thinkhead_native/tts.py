@@ -1,0 +1,585 @@
+"""Text to speech with phone timing: Festival (warm process), espeak-ng and recorded speech.
+
+`Festival(voice)` keeps one ``festival --pipe`` process running and synthesises each text
+with Scheme along the lines of ``(utt.synth (Utterance Text ...))``, ``utt.save.wave`` and
+``utt.save.segs``; the ``.seg`` is read with `timing.read_timing` and fitted to the audio
+length (the last SIL padded or cut), so ``speech.timing.end == len(samples) / rate``.
+
+How text reaches Festival (why it cannot run code)
+--------------------------------------------------
+The text is never put into Scheme source. It is cleaned (`clean_text`: Unicode folded to
+ASCII, control characters and anything else outside printable ASCII replaced by spaces),
+written as bytes to a file in a private temporary directory (``mkdtemp``, mode 0700), and a
+Scheme function defined once at start-up reads that file into a string object with
+``fopen``/``fread`` and builds the utterance from the string *datum*:
+``(eval (list 'Utterance 'Text text))`` -- ``eval`` sees a list whose third element is an
+already-made string, not text to parse, so quotes, brackets, backslashes, ``(system ...)`` or
+``(quit)`` in the text are only words to say. The only things ever interpolated into Scheme
+source are our own temporary paths (checked against ``[A-Za-z0-9_./-]``) and integers.
+Festival's ``Utterance Text`` does no markup processing (no SABLE/SSML: that is only in
+``tts_file`` modes). The end-of-request marker carries a random nonce, so nothing Festival
+prints about the text can be mistaken for it. Pipes (not ``festival --server``) are used so
+that no port is opened that another local user could send Scheme to.
+
+Festival crashes on some inputs (it segfaults on text with no words, e.g. ``"?!"``, which is
+therefore refused up front as InputError); a crash or a hang restarts the process once and
+retries, then raises ToolError. Long text: `Festival.synthesize_sentences` yields one `Speech`
+per sentence (`split_sentences`), so memory stays bounded; `Festival.synthesize` joins them.
+
+`Espeak(voice)` runs espeak-ng (text on standard input, never on the command line) and gets
+the timing by forced alignment (`align.force_align`, pocketsphinx). `speech_from_recording`
+does the same for a person's own recorded voice ("Wizard of Oz").
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import re
+import secrets
+import select
+import shutil
+import subprocess
+import tempfile
+import threading
+import time
+import unicodedata
+import wave
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, ToolError
+from .timing import PhoneTiming, read_timing
+
+#: Festival voices: short name -> (Scheme voice function, Debian package).
+FESTIVAL_VOICES = {
+    "kal": ("voice_kal_diphone", "festvox-kallpc16k"),
+    "slt": ("voice_cmu_us_slt_arctic_hts", "festvox-us-slt-hts"),
+}
+#: Sentences longer than this are split at commas/semicolons/spaces before synthesis.
+MAX_SENTENCE_CHARS = 400
+#: `synthesize` refuses more text than this (about an hour of speech); stream it instead.
+MAX_TEXT_CHARS = 50_000
+#: The .seg may end this much after the audio (the last SIL is cut) or before it (padded).
+MAX_TIMING_MISMATCH_S = 0.25
+#: Allowed difference between a Speech's timing end and its audio length.
+SPEECH_END_TOLERANCE_S = 0.010
+
+_SAFE_PATH = re.compile(r"[A-Za-z0-9_./-]+")
+_PUNCT_MAP = {
+    "\u2018": "'", "\u2019": "'", "\u201a": "'", "\u201b": "'", "\u2032": "'",
+    "\u201c": '"', "\u201d": '"', "\u201e": '"', "\u2033": '"', "\u00ab": '"', "\u00bb": '"',
+    "\u2013": "-", "\u2014": " - ", "\u2212": "-", "\u2026": "...", "\u00a0": " ",
+}
+
+
+# ----------------------------------------------------------------------------------
+# text
+
+def clean_text(text) -> str:
+    """Text as Festival/espeak get it: printable ASCII, single spaces, no control characters.
+
+    Accents are dropped (``café`` -> ``cafe``), typographic quotes and dashes become ASCII,
+    other characters outside printable ASCII (including all control and format characters,
+    newlines and tabs) become spaces. Raises InputError for a non-string.
+    """
+    if not isinstance(text, str):
+        raise InputError(f"expected text as a string, got {type(text).__name__}")
+    text = "".join(_PUNCT_MAP.get(c, c) for c in text)
+    text = unicodedata.normalize("NFKD", text)
+    out = []
+    for c in text:
+        if " " <= c <= "~":
+            out.append(c)
+        elif unicodedata.combining(c):
+            continue
+        else:
+            out.append(" ")
+    return " ".join("".join(out).split())
+
+
+def _require_speakable(cleaned: str, original: str) -> None:
+    if not re.search(r"[A-Za-z0-9]", cleaned):
+        what = "empty text" if not original.strip() else f"text {original[:40]!r}"
+        raise InputError(f"{what}: nothing to say (expected at least one letter or digit)")
+
+
+_SENT_END = re.compile(r"""(?<=[.!?])["')\]]*\s+(?=\S)""")
+
+
+def split_sentences(text: str, max_chars: int = MAX_SENTENCE_CHARS) -> Iterator[str]:
+    """Cleaned sentences of `text`, lazily: split after ``. ! ?`` followed by space; a
+    sentence longer than `max_chars` is split at the last ``, ; :`` or space before the limit.
+    Pieces with nothing to say (no letter or digit) are dropped."""
+    cleaned = clean_text(text)
+    start = 0
+    for m in _SENT_END.finditer(cleaned):
+        yield from _chunks(cleaned[start:m.start() + len(m.group().rstrip())].strip(), max_chars)
+        start = m.end()
+    yield from _chunks(cleaned[start:].strip(), max_chars)
+
+
+def _chunks(sentence: str, max_chars: int) -> Iterator[str]:
+    while len(sentence) > max_chars:
+        cut = max(sentence.rfind(p, 0, max_chars) for p in (",", ";", ":"))
+        cut = cut + 1 if cut > max_chars // 4 else sentence.rfind(" ", 0, max_chars)
+        if cut <= 0:
+            cut = max_chars
+        piece, sentence = sentence[:cut].strip(), sentence[cut:].strip()
+        if re.search(r"[A-Za-z0-9]", piece):
+            yield piece
+    if re.search(r"[A-Za-z0-9]", sentence):
+        yield sentence
+
+
+def words_of(transcript: str) -> list[str]:
+    """The words of a transcript for forced alignment: lower case, letters, digits, apostrophes."""
+    return [w.strip("'") for w in re.findall(r"[a-z0-9']+", clean_text(transcript).lower())
+            if w.strip("'")]
+
+
+# ----------------------------------------------------------------------------------
+# Speech
+
+@dataclass(frozen=True)
+class Speech:
+    """Mono speech samples (int16 or float32 in [-1, 1]) at `rate` Hz with its phone timing."""
+
+    samples: np.ndarray
+    rate: int
+    timing: PhoneTiming
+    text: str = ""
+    meta: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        s = np.asarray(self.samples)
+        if s.ndim != 1 or s.dtype not in (np.int16, np.float32):
+            raise InputError(f"Speech samples must be 1-D int16 or float32, got {s.dtype} "
+                             f"with shape {s.shape}")
+        if int(self.rate) <= 0:
+            raise InputError(f"Speech rate must be positive, got {self.rate}")
+        object.__setattr__(self, "samples", s)
+        object.__setattr__(self, "rate", int(self.rate))
+        if not isinstance(self.timing, PhoneTiming):
+            raise InputError("Speech timing must be a PhoneTiming")
+        if abs(self.timing.end - self.duration) > SPEECH_END_TOLERANCE_S:
+            raise InputError(f"the timing ends at {self.timing.end:.3f} s but the audio lasts "
+                             f"{self.duration:.3f} s")
+
+    @property
+    def duration(self) -> float:
+        return self.samples.size / self.rate
+
+    def as_int16(self) -> np.ndarray:
+        if self.samples.dtype == np.int16:
+            return self.samples
+        return np.clip(np.round(self.samples * 32767.0), -32768, 32767).astype(np.int16)
+
+    def as_float32(self) -> np.ndarray:
+        if self.samples.dtype == np.float32:
+            return self.samples
+        return (self.samples.astype(np.float32) / 32768.0).astype(np.float32)
+
+    def write_wav(self, path) -> None:
+        """Write a 16-bit PCM mono .wav, atomically."""
+        from .cli import atomic_output
+
+        with atomic_output(path, suffix=".wav") as tmp:
+            with wave.open(str(tmp), "wb") as w:
+                w.setnchannels(1)
+                w.setsampwidth(2)
+                w.setframerate(self.rate)
+                w.writeframes(self.as_int16().astype("<i2").tobytes())
+
+    @classmethod
+    def concatenate(cls, parts: Sequence[Speech]) -> Speech:
+        """One Speech of several, end to end (same rate)."""
+        parts = list(parts)
+        if not parts:
+            raise InputError("nothing to join: no speech")
+        if len(parts) == 1:
+            return parts[0]
+        rates = {p.rate for p in parts}
+        if len(rates) != 1:
+            raise InputError(f"cannot join speech at different rates {sorted(rates)}")
+        rate = rates.pop()
+        if all(p.samples.dtype == np.int16 for p in parts):
+            samples = np.concatenate([p.samples for p in parts])
+        else:
+            samples = np.concatenate([p.as_float32() for p in parts])
+        offsets = np.cumsum([0] + [p.samples.size for p in parts[:-1]]) / rate
+        timing = PhoneTiming.concatenate([p.timing for p in parts], offsets.tolist())
+        timing = timing.fitted_to(samples.size / rate, max_trim_s=SPEECH_END_TOLERANCE_S)
+        return cls(samples, rate, timing, " ".join(p.text for p in parts if p.text))
+
+
+def _read_wav16(path: Path, what: str) -> tuple[np.ndarray, int]:
+    try:
+        with wave.open(str(path), "rb") as w:
+            nch, width, rate, n = w.getnchannels(), w.getsampwidth(), w.getframerate(), w.getnframes()
+            raw = w.readframes(n)
+    except (OSError, wave.Error, EOFError) as exc:
+        raise ToolError(f"{what} wrote an unreadable wav {path}: {exc}") from None
+    if width != 2 or nch < 1:
+        raise ToolError(f"{what} wrote {8 * width}-bit {nch}-channel audio; expected 16-bit")
+    a = np.frombuffer(raw, "<i2")
+    if nch > 1:
+        a = np.round(a.reshape(-1, nch).mean(axis=1))
+    return a.astype(np.int16), int(rate)
+
+
+def _fit_timing(timing: PhoneTiming, n_samples: int, rate: int, what: str) -> PhoneTiming:
+    dur = n_samples / rate
+    if abs(timing.end - dur) > MAX_TIMING_MISMATCH_S:
+        raise ToolError(f"{what}: the phone timing ends at {timing.end:.3f} s but the audio "
+                        f"lasts {dur:.3f} s")
+    try:
+        return timing.fitted_to(dur, max_trim_s=MAX_TIMING_MISMATCH_S)
+    except InputError as exc:
+        raise ToolError(f"{what}: {exc}") from None
+
+
+# ----------------------------------------------------------------------------------
+# Festival
+
+class _Crash(Exception):
+    """The festival process died or did not answer in time."""
+
+
+_PRELUDE = """\
+(define (thinkhead_synth infile nbytes wavfile segfile)
+  (let ((fd (fopen infile "rb")) (text nil) (utt nil))
+    (set! text (fread nbytes fd))
+    (fclose fd)
+    (set! utt (utt.synth (eval (list 'Utterance 'Text text))))
+    (utt.save.wave utt wavfile 'riff)
+    (utt.save.segs utt segfile)
+    t))
+"""
+
+
+class Festival:
+    """A warm Festival process (``festival --pipe``) for one voice.
+
+    ``voice``: ``"kal"`` (voice_kal_diphone, 16 kHz) or ``"slt"`` (voice_cmu_us_slt_arctic_hts).
+    The process starts in the constructor (so a missing program or voice fails early) and is
+    reused for every call; use as a context manager or call `close`.
+    """
+
+    def __init__(self, voice: str = "kal", *, timeout: float = 60.0, binary: str = "festival"):
+        if voice not in FESTIVAL_VOICES:
+            raise InputError(f"unknown Festival voice {voice!r}; choose one of "
+                             f"{', '.join(sorted(FESTIVAL_VOICES))}")
+        self.voice = voice
+        self._voice_fn, self._package = FESTIVAL_VOICES[voice]
+        self.timeout = float(timeout)
+        exe = shutil.which(binary)
+        if exe is None:
+            raise ToolError(f"festival is not installed ({binary!r} not found): "
+                            f"apt-get install festival {self._package}")
+        self._exe = exe
+        self._dir = Path(tempfile.mkdtemp(prefix="thinkhead-festival-"))
+        if not _SAFE_PATH.fullmatch(str(self._dir)):
+            shutil.rmtree(self._dir, ignore_errors=True)
+            raise ToolError(f"the temporary directory {str(self._dir)!r} has characters that are "
+                            "unsafe in Scheme source; set TMPDIR to a plain path")
+        self._nonce = secrets.token_hex(8)
+        self._proc: subprocess.Popen | None = None
+        self._stderr: collections.deque = collections.deque(maxlen=200)
+        self._out = b""
+        self._count = 0
+        self.starts = 0  # processes started so far (a restart increments it)
+        self._lock = threading.Lock()
+        self._start()
+
+    # -- process management ---------------------------------------------------------
+    @property
+    def pid(self) -> int | None:
+        return self._proc.pid if self._proc is not None else None
+
+    def _start(self) -> None:
+        self._kill()
+        try:
+            proc = subprocess.Popen([self._exe, "--pipe"], stdin=subprocess.PIPE,
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, bufsize=0,
+                                    cwd=self._dir)
+        except OSError as exc:
+            raise ToolError(f"festival could not be started: {exc}") from None
+        self._proc = proc
+        self._out = b""
+        self._stderr.clear()
+        self.starts += 1
+        threading.Thread(target=self._drain, args=(proc, self._stderr), daemon=True).start()
+        ready = f"thinkhead-ready-{self._nonce}-{self.starts}"
+        novoice = f"thinkhead-novoice-{self._nonce}-{self.starts}"
+        fn = self._voice_fn
+        try:
+            self._send(_PRELUDE + f"(if (symbol-bound? '{fn}) (begin ({fn}) (print \"{ready}\")) "
+                       f"(print \"{novoice}\"))\n(fflush nil)\n")
+            got = self._wait((ready, novoice), self.timeout)
+        except _Crash as exc:
+            self._kill()
+            raise ToolError(f"festival did not start: {exc}") from None
+        if got == novoice:
+            self._kill()
+            raise ToolError(f"the Festival voice {self.voice!r} ({fn}) is not installed: "
+                            f"apt-get install {self._package}")
+
+    @staticmethod
+    def _drain(proc, sink) -> None:
+        """Collect festival's stderr (in a thread, so that a full pipe never blocks it)."""
+        try:
+            for line in iter(proc.stderr.readline, b""):
+                sink.append(line.decode("latin-1").rstrip())
+        except (OSError, ValueError):  # pragma: no cover - the pipe went away
+            pass
+        finally:
+            try:
+                proc.stderr.close()
+            except OSError:  # pragma: no cover
+                pass
+
+    def _send(self, scheme: str) -> None:
+        try:
+            self._proc.stdin.write(scheme.encode("ascii"))
+            self._proc.stdin.flush()
+        except (BrokenPipeError, OSError, ValueError) as exc:
+            raise _Crash(f"festival exited (exit code {self._proc.poll()}): {exc}") from None
+
+    def _wait(self, markers, timeout: float) -> str:
+        """Read stdout until a line is one of `markers` (printed by Scheme `print`); return it."""
+        markers = (markers,) if isinstance(markers, str) else tuple(markers)
+        want = {f'"{m}"'.encode(): m for m in markers}
+        deadline = time.monotonic() + timeout
+        fd = self._proc.stdout.fileno()
+        while True:
+            lines = self._out.split(b"\n")
+            for i, line in enumerate(lines[:-1]):
+                if line.strip() in want:
+                    self._out = b"\n".join(lines[i + 1:])
+                    return want[line.strip()]
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise _Crash(f"no answer within {timeout:g} s")
+            ready, _, _ = select.select([fd], [], [], left)
+            if ready:
+                chunk = os.read(fd, 65536)
+                if not chunk:
+                    try:
+                        self._proc.wait(timeout=5)
+                    except subprocess.TimeoutExpired:
+                        pass
+                    raise _Crash(f"festival exited (exit code {self._proc.returncode})"
+                                 + (f": {self._errors()}" if self._errors() else ""))
+                self._out = (self._out + chunk)[-65536:]
+
+    def _errors(self) -> str:
+        errs = [ln for ln in self._stderr if "ERROR" in ln or "rror" in ln]
+        return "; ".join(errs[-3:])[:300]
+
+    def _kill(self) -> None:
+        proc, self._proc = self._proc, None
+        if proc is None:
+            return
+        if proc.poll() is None:
+            proc.kill()
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:  # pragma: no cover
+            pass
+        for f in (proc.stdin, proc.stdout):  # stderr is closed by its reader thread
+            try:
+                f.close()
+            except OSError:  # pragma: no cover
+                pass
+
+    def close(self) -> None:
+        """Stop the festival process and remove the temporary directory."""
+        proc = self._proc
+        if proc is not None and proc.poll() is None:
+            try:
+                proc.stdin.write(b"(quit)\n")
+                proc.stdin.flush()
+                proc.wait(timeout=2)
+            except (OSError, ValueError, subprocess.TimeoutExpired):
+                pass
+        self._kill()
+        shutil.rmtree(self._dir, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # pragma: no cover - interpreter shutdown
+            pass
+
+    # -- synthesis --------------------------------------------------------------------
+    def _request(self, text: str) -> tuple[Path, Path]:
+        self._count += 1
+        n = self._count
+        src, wav, seg = (self._dir / f"{n}.{ext}" for ext in ("txt", "wav", "seg"))
+        for p in (wav, seg):
+            p.unlink(missing_ok=True)
+        data = text.encode("ascii")
+        src.write_bytes(data)
+        marker = f"thinkhead-done-{self._nonce}-{n}"
+        self._stderr.clear()
+        self._send(f'(thinkhead_synth "{src}" {len(data)} "{wav}" "{seg}")\n'
+                   f'(print "{marker}")\n(fflush nil)\n')
+        try:
+            self._wait(marker, self.timeout)
+        finally:
+            src.unlink(missing_ok=True)
+        return wav, seg
+
+    def synthesize_sentence(self, sentence: str) -> Speech:
+        """One utterance (no sentence splitting): the text as Festival's ``Utterance Text``."""
+        cleaned = clean_text(sentence)
+        _require_speakable(cleaned, sentence)
+        if len(cleaned) > 4 * MAX_SENTENCE_CHARS:
+            raise InputError(f"a sentence of {len(cleaned)} characters; use synthesize or "
+                             "synthesize_sentences for long text")
+        with self._lock:
+            last = None
+            for _ in range(2):  # a crash or hang: restart once and retry
+                try:
+                    if self._proc is None or self._proc.poll() is not None:
+                        self._start()
+                    wav, seg = self._request(cleaned)
+                    break
+                except _Crash as exc:
+                    last = exc
+                    self._kill()
+            else:
+                raise ToolError(f"festival failed twice on {cleaned[:40]!r}: {last}")
+            if not (wav.is_file() and seg.is_file()):
+                time.sleep(0.05)  # let the stderr reader catch up
+                raise ToolError(f"festival could not synthesise {cleaned[:40]!r}: "
+                                f"{self._errors() or 'no output'}")
+            try:
+                samples, rate = _read_wav16(wav, "festival")
+                try:
+                    timing = read_timing(seg, "seg")
+                except InputError as exc:
+                    raise ToolError(f"festival wrote phone timings that cannot be read: {exc}") \
+                        from None
+            finally:
+                wav.unlink(missing_ok=True)
+                seg.unlink(missing_ok=True)
+        if samples.size == 0:
+            raise ToolError(f"festival produced no audio for {cleaned[:40]!r}")
+        timing = _fit_timing(timing, samples.size, rate, "festival")
+        return Speech(samples, rate, timing, cleaned, {"engine": "festival", "voice": self.voice})
+
+    def synthesize_sentences(self, text: str) -> Iterator[Speech]:
+        """One `Speech` per sentence of `text` (see `split_sentences`), lazily."""
+        _require_speakable(clean_text(text), text)
+        for sentence in split_sentences(text):
+            yield self.synthesize_sentence(sentence)
+
+    def synthesize(self, text: str) -> Speech:
+        """Speech for the whole text (sentence by sentence, joined)."""
+        cleaned = clean_text(text)
+        _require_speakable(cleaned, text)
+        if len(cleaned) > MAX_TEXT_CHARS:
+            raise InputError(f"{len(cleaned)} characters of text; synthesize takes at most "
+                             f"{MAX_TEXT_CHARS}, use synthesize_sentences to stream longer text")
+        return Speech.concatenate(list(self.synthesize_sentences(text)))
+
+
+# ----------------------------------------------------------------------------------
+# espeak-ng and recorded speech (timing by forced alignment)
+
+def _force_align():
+    try:
+        from .align import force_align
+    except ModuleNotFoundError as exc:
+        if exc.name in ("thinkhead_native.align", "pocketsphinx"):
+            raise ToolError(f"forced alignment is not available ({exc.name} is missing): "
+                            "pip install 'thinkhead-native[align]'") from None
+        raise
+    return force_align
+
+
+def _aligned(samples: np.ndarray, rate: int, transcript: str, what: str) -> PhoneTiming:
+    words = words_of(transcript)
+    if not words:
+        raise InputError(f"{what}: the transcript has no words to align")
+    segs = _force_align()(samples, rate, words)
+    timing = PhoneTiming(segs, source=what)
+    return timing.fitted_to(samples.size / rate, max_trim_s=MAX_TIMING_MISMATCH_S)
+
+
+class Espeak:
+    """espeak-ng speech; its phone timing comes from forced alignment of its own audio."""
+
+    def __init__(self, voice: str = "en", *, binary: str = "espeak-ng", timeout: float = 120.0):
+        exe = shutil.which(binary)
+        if exe is None:
+            raise ToolError(f"espeak-ng is not installed ({binary!r} not found): "
+                            "apt-get install espeak-ng")
+        if not re.fullmatch(r"[A-Za-z0-9_+\-]+", voice or ""):
+            raise InputError(f"bad espeak-ng voice name {voice!r}; expected e.g. en, en-us, en+f3")
+        self._exe, self.voice, self.timeout = exe, voice, float(timeout)
+
+    def synthesize_audio(self, text: str) -> tuple[np.ndarray, int]:
+        """espeak-ng's audio for `text` -> (int16 samples, rate). The text goes in on stdin."""
+        cleaned = clean_text(text)
+        _require_speakable(cleaned, text)
+        cleaned = cleaned.replace("[[", "[ [")  # no espeak phoneme-mnemonic input
+        with tempfile.TemporaryDirectory(prefix="thinkhead-espeak-") as tmp:
+            wav = Path(tmp) / "out.wav"
+            try:
+                run = subprocess.run([self._exe, "-v", self.voice, "-w", str(wav), "--stdin"],
+                                     input=cleaned.encode("ascii"), capture_output=True,
+                                     timeout=self.timeout)
+            except subprocess.TimeoutExpired:
+                raise ToolError(f"espeak-ng did not finish within {self.timeout:g} s") from None
+            except OSError as exc:
+                raise ToolError(f"espeak-ng could not be run: {exc}") from None
+            msg = run.stderr.decode(errors="replace").strip()
+            if run.returncode != 0 or not wav.is_file():
+                if "voice does not exist" in msg:
+                    raise InputError(f"unknown espeak-ng voice {self.voice!r} (espeak-ng --voices "
+                                     "lists them)")
+                raise ToolError(f"espeak-ng failed (exit code {run.returncode}): "
+                                f"{msg.splitlines()[-1] if msg else 'no message'}")
+            samples, rate = _read_wav16(wav, "espeak-ng")
+        if samples.size == 0:
+            raise ToolError(f"espeak-ng produced no audio for {cleaned[:40]!r}")
+        return samples, rate
+
+    def synthesize(self, text: str) -> Speech:
+        samples, rate = self.synthesize_audio(text)
+        timing = _aligned(samples, rate, text, "espeak-ng speech")
+        return Speech(samples, rate, timing, clean_text(text),
+                      {"engine": "espeak-ng", "voice": self.voice})
+
+    def synthesize_sentences(self, text: str) -> Iterator[Speech]:
+        _require_speakable(clean_text(text), text)
+        for sentence in split_sentences(text):
+            yield self.synthesize(sentence)
+
+
+def speech_from_recording(wav_path, transcript: str) -> Speech:
+    """A person's recorded speech (a PCM .wav) with its transcript -> Speech, by forced alignment."""
+    from .align import load_wav
+
+    samples, rate = load_wav(wav_path)
+    if samples.size == 0:
+        raise InputError(f"{wav_path}: the recording has no samples")
+    if samples.size / rate > 3600:
+        raise InputError(f"{wav_path}: {samples.size / rate:.0f} s of audio; refusing more "
+                         "than an hour")
+    cleaned = clean_text(transcript)
+    _require_speakable(cleaned, transcript)
+    timing = _aligned(samples, rate, transcript, str(wav_path))
+    return Speech(samples, rate, timing, cleaned, {"engine": "recording", "path": str(wav_path)})
