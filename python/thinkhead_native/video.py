@@ -85,7 +85,7 @@ class VideoWriter:
     """
 
     def __init__(self, path, width: int, height: int, fps: float, audio_wav=None, *, crf: int = 18,
-                 preset: str = "medium", audio_bitrate: str = "128k"):
+                 preset: str = "veryfast", audio_bitrate: str = "128k"):
         for name, v in (("width", width), ("height", height)):
             if not isinstance(v, (int, np.integer)) or v < 2 or v % 2:
                 raise InputError(f"video {name} must be a positive even integer (H.264 yuv420p), got {v!r}")
