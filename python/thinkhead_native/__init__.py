@@ -1,18 +1,34 @@
 """thinkhead-native: text to a talking face (speech plus 3D face motion), C++ core.
 
-This module only re-exports the public API; the work is done in the submodules
-and the C++ extension `_core`. Nothing here imports a windowing toolkit or GL.
+    from thinkhead_native import TalkingHead
+    with TalkingHead() as head:                    # shipped database, Festival kept warm
+        utt = head.say("Bin blue at f two now.")
+        head.write_video(utt, "hello.mp4")
+
+This module only re-exports the public API; the work is done in the submodules and the
+C++ extension `_core`. Nothing imported here loads a windowing toolkit, GL or mediapipe.
 """
 
+from .database import MotionDatabase
 from .errors import InputError, ThinkheadError, ToolError
+from .generator import Generator, Motion
+from .head import TalkingHead, Utterance
 from .resample import spline_at_times, spline_resample
+from .timing import PhoneTiming, read_timing
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Generator",
     "InputError",
+    "Motion",
+    "MotionDatabase",
+    "PhoneTiming",
+    "TalkingHead",
     "ThinkheadError",
     "ToolError",
+    "Utterance",
+    "read_timing",
     "spline_at_times",
     "spline_resample",
     "__version__",
