@@ -15,6 +15,7 @@
 #include "segment_index.h"
 #include "selection.h"
 #include "spline_resample.h"
+#include "stream.h"
 #include "warp_blend.h"
 
 namespace py = pybind11;
@@ -282,6 +283,56 @@ class PySegmentIndex {
   std::unique_ptr<thinkhead::SegmentIndex> index_;
 };
 
+// The streaming generator (cpp/stream.h); keeps its segment index alive.
+class PyGeneratorStream {
+ public:
+  PyGeneratorStream(py::object index, const U8Array& substitute, int selection, int warp, int k, int cap,
+                    double exact_tol, double tau, double w_cont, double w_join, int dp_lag)
+      : owner_(index) {
+    need_1d(substitute, "substitute", thinkhead::kNumPhones);
+    const PySegmentIndex& ix = index.cast<const PySegmentIndex&>();
+    thinkhead::GeneratorOptions o;
+    o.selection = selection;
+    o.warp = warp;
+    o.k = k;
+    o.cap = cap;
+    o.exact_tol = exact_tol;
+    o.tau = tau;
+    o.w_cont = w_cont;
+    o.w_join = w_join;
+    stream_ = std::make_unique<thinkhead::GeneratorStream>(&ix.index(), substitute.data(), o, dp_lag);
+  }
+
+  void push_first(int phone, double start, double end) { stream_->push(as_id(phone), start, end); }
+  void push(int phone, double end) { stream_->push(as_id(phone), end); }
+  void push_many(const U8Array& phones, const DoubleArray& ends) {
+    need_1d(phones, "phones");
+    need_1d(ends, "ends", phones.shape(0));
+    py::gil_scoped_release release;
+    for (py::ssize_t i = 0; i < phones.shape(0); ++i) stream_->push(phones.data()[i], ends.data()[i]);
+  }
+  void finish() {
+    py::gil_scoped_release release;
+    stream_->finish();
+  }
+  FloatArray take() {
+    std::vector<float> v;
+    const std::size_t n = stream_->take(v);
+    FloatArray out({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(stream_->n_pcs())});
+    std::copy(v.begin(), v.end(), out.mutable_data());
+    return out;
+  }
+  const thinkhead::GeneratorStream& s() const { return *stream_; }
+
+ private:
+  static std::uint8_t as_id(int phone) {
+    if (phone < 0 || phone > 255) throw py::value_error("phone id out of range");
+    return static_cast<std::uint8_t>(phone);
+  }
+  py::object owner_;
+  std::unique_ptr<thinkhead::GeneratorStream> stream_;
+};
+
 py::array_t<double> warp(int kind, const DoubleArray& x, const DoubleArray& y, const DoubleArray& t) {
   need_1d(x, "x");
   need_1d(y, "y", x.shape(0));
@@ -420,6 +471,25 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("n_keys", &PySegmentIndex::n_keys)
       .def_property_readonly("n_indexed", &PySegmentIndex::n_indexed)
       .def_property_readonly("n_skipped", &PySegmentIndex::n_skipped);
+  py::class_<PyGeneratorStream>(m, "GeneratorStream",
+                                 "The generator fed phone by phone; 300 Hz frames as soon as they are final.")
+      .def(py::init<py::object, U8Array, int, int, int, int, double, double, double, double, int>(), "index"_a,
+           "substitute"_a, "selection"_a, "warp"_a, "k"_a, "cap"_a, "exact_tol"_a, "tau"_a, "w_cont"_a, "w_join"_a,
+           "dp_lag"_a)
+      .def("push_first", &PyGeneratorStream::push_first, "phone"_a, "start"_a, "end"_a)
+      .def("push", &PyGeneratorStream::push, "phone"_a, "end"_a)
+      .def("push_many", &PyGeneratorStream::push_many, "phones"_a, "ends"_a)
+      .def("finish", &PyGeneratorStream::finish)
+      .def("take", &PyGeneratorStream::take, "Newly final 300 Hz frames (n, K) float32.")
+      .def_property_readonly("n_phones", [](const PyGeneratorStream& p) { return p.s().n_phones(); })
+      .def_property_readonly("frames_final", [](const PyGeneratorStream& p) { return p.s().frames_final(); })
+      .def_property_readonly("frames_taken", [](const PyGeneratorStream& p) { return p.s().frames_taken(); })
+      .def_property_readonly("finished", [](const PyGeneratorStream& p) { return p.s().finished(); })
+      .def_property_readonly("forced", [](const PyGeneratorStream& p) { return p.s().forced(); })
+      .def_property_readonly("pieces", [](const PyGeneratorStream& p) { return p.s().pieces(); })
+      .def_property_readonly("held", [](const PyGeneratorStream& p) {
+        return py::make_tuple(p.s().held_pieces(), p.s().held_candidates(), p.s().held_frames());
+      });
   m.def("warp", &warp, "kind"_a, "x"_a, "y"_a, "t"_a, "Time warp (0 C0, 1 C1) through knots x -> y at t.");
   m.def("fc_slopes", &fc_slopes, "x"_a, "y"_a);
   m.def("output_frames", &output_frames, "bounds"_a, "rate"_a);

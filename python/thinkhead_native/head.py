@@ -119,6 +119,24 @@ class TalkingHead:
             yield self._from_speech(speech, {"tts": time.perf_counter() - t0})
             t0 = time.perf_counter()
 
+    def stream(self, text: str, fps: float = DEFAULT_FPS, points: bool = False):
+        """Text of any length -> `stream.SentenceFrames` one sentence at a time: its Utterance
+        (sound, timing, motion) and its frames at `fps` (PCs, or face points with points=True),
+        so that playback or encoding starts after the first sentence while the rest is still
+        being synthesised. Festival gives a sentence's timing at once, so each sentence's
+        motion is the offline generator's (every option, smoothing included); one sentence is
+        held at a time. For phones arriving one by one use `motion_stream`."""
+        from .stream import stream_utterances
+
+        return stream_utterances(self.say_sentences(text), fps, points)
+
+    def motion_stream(self, fps: float = DEFAULT_FPS, points: bool = False, dp_lag: int | None = None):
+        """A `stream.MotionStream` on this head's generator: push phones as an aligner or a
+        recogniser delivers them, get frames as soon as they are final."""
+        from .stream import DEFAULT_DP_LAG, MotionStream
+
+        return MotionStream(self, fps, points, DEFAULT_DP_LAG if dp_lag is None else dp_lag)
+
     def from_recording(self, wav_path, transcript: str) -> Utterance:
         """A person's own recorded voice (and its transcript) animates the face ("Wizard of Oz")."""
         from . import tts

@@ -1,0 +1,311 @@
+"""Streaming face motion: phones in as they become known, frames out as soon as they are final.
+
+    s = MotionStream(head, fps=25)                # or MotionStream(generator, fps=25)
+    for phone, start, end in phones_as_they_arrive:   # an aligner, a TTS, a live recogniser
+        chunk = s.push(phone, start, end)          # Chunk: frames start..start+len-1 at 25 fps
+        play(chunk.frames)
+    play(s.finish().frames)                        # the rest, once no more phones come
+
+    for part in head.stream("A paragraph of several minutes ..."):   # text, sentence by sentence
+        play(part.utterance.samples, part.frames)
+
+What a frame waits for (the look-ahead)
+---------------------------------------
+The motion inside phone i is the blend of the three triphone units that contain it (centred
+on phones i-1, i and i+1, see generator.py); the last of them needs phone i+2 and its end.
+So, at 300 Hz, **the frames of phone i are final once phone i+2 has been pushed: a look-ahead
+of two phones** (LOOKAHEAD_PHONES). The first frames of an utterance come after its third
+phone, long before its last. The last two phones are settled by `finish()` (the very last
+phone's window is flat, which is only known when nothing follows).
+
+On top of that, per selection:
+
+- "original" (greedy) and "kbest" are causal: nothing more. The frames are the offline
+  generator's, bit for bit, at 300 Hz.
+- "dp" (Viterbi, the default) decides a segment once every surviving path through the newest
+  segment passes through one candidate of it (the survivors coalesce): that is the offline
+  choice, exactly, and it usually happens within a few segments. If they have not coalesced
+  within `dp_lag` segments (DEFAULT_DP_LAG = 16, about as many phones), the best path so far
+  decides the oldest open segment and the survivors that disagree are dropped: an
+  approximation, counted in `forced`. With `dp_lag=0` nothing is forced (always exact; the
+  latency is then bounded only by the utterance). So the dp look-ahead is two phones plus
+  the coalescence delay, at most `dp_lag` segments. (Measured on the shipped database, a
+  minute of GRID-style speech: the survivors coalesce 1.3 phones after the two-phone bound on
+  average, at most 5; nothing was forced with the default lag.)
+- Minimum-jerk smoothing is a whole-utterance solve: a stream refuses it (InputError).
+
+At the output rate (`fps`), a frame is the quadratic spline of the 300 Hz frames (as
+`Motion.at_fps`), evaluated here on a window that reaches SPLINE_MARGIN = 12 frames (40 ms)
+beyond it: the spline's prefilter decays as 0.172^distance, so the window's answer differs
+from the whole utterance's by < 1e-9 of the signal, below float32 rounding. A frame at time t
+therefore waits for the 300 Hz frames up to t + 40 ms. Stated tolerance against the offline
+`Generator.generate(timing).at_fps(fps)`: |difference| <= 1e-5 x (1 + |value|) (float32
+rounding); 300 Hz frames are identical.
+
+Boundaries: phone i spans [start of phone 0 ... end of phone i]: each phone's end is its
+boundary with the next (the offline parser takes the next phone's start; the two agree when
+the timing is contiguous, as Festival's and the aligners' are, and differ by at most
+CONTIGUITY_TOLERANCE_S otherwise).
+
+Memory: a stream keeps only what is still open (a few segments' candidates and the frames
+not yet final), plus 9 bytes a phone; `TalkingHead.stream` holds one sentence at a time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core, phones
+from .errors import InputError
+from .generator import CONTIGUITY_TOLERANCE_S, SELECTIONS, Generator, _check_fps, _phone_id
+
+LOOKAHEAD_PHONES = 2
+SPLINE_MARGIN = 12          # 300 Hz frames beyond an output frame that its spline window reaches
+DEFAULT_DP_LAG = 16         # dp segments left open before the oldest is forced
+
+
+@dataclass
+class Chunk:
+    """Frames start .. start + len - 1 at `fps` (frame k at k / fps s from time 0)."""
+
+    start: int
+    frames: np.ndarray      # (n, K) PCs, or (n, P, 3) face points
+    fps: float
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    @property
+    def end(self) -> int:
+        return self.start + len(self.frames)
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.arange(self.start, self.end) / self.fps
+
+
+def _generator(source) -> Generator:
+    gen = getattr(source, "generator", source)
+    if not isinstance(gen, Generator):
+        raise InputError(f"MotionStream needs a Generator or a TalkingHead, got {type(source).__name__}")
+    return gen
+
+
+class MotionStream:
+    """Face motion for phones pushed one at a time (see the module docstring).
+
+    source: a Generator or a TalkingHead (its generator and options are used). fps: output
+    frame rate; points=True gives face points (n, P, 3) instead of PCs (n, K). dp_lag: see
+    the module docstring (dp selection only).
+    """
+
+    lookahead_phones = LOOKAHEAD_PHONES
+
+    def __init__(self, source, fps: float = 25.0, points: bool = False, dp_lag: int = DEFAULT_DP_LAG):
+        self.generator = gen = _generator(source)
+        if gen.smooth:
+            raise InputError("a stream cannot smooth (minimum jerk solves over the whole utterance): "
+                             "use a generator without smooth=")
+        if int(dp_lag) < 0:
+            raise InputError(f"dp_lag must be >= 0, got {dp_lag}")
+        self.fps = _check_fps(fps)
+        self.points = bool(points)
+        self.dp_lag = int(dp_lag)
+        o = gen.options()
+        self._s = _core.GeneratorStream(gen.index, gen.substitute, SELECTIONS[gen.selection], o["warp_kind"],
+                                        o["k"], o["cap"], o["exact_tol"], o["tau"], o["w_cont"], o["w_join"],
+                                        self.dp_lag)
+        self.rate = float(gen.db.rate)
+        self._K = gen.db.n_pcs
+        self._buf = np.empty((0, self._K), np.float32)   # 300 Hz rows buf0 .. buf0 + len - 1
+        self._buf0 = 0
+        self._n300 = 0            # 300 Hz frames final so far
+        self._next = 0            # next output frame
+        self._t0: float | None = None
+        self._end: float | None = None
+        self._names: list[str] = []
+        self._done = False
+
+    # -- state ---------------------------------------------------------------------------------
+    @property
+    def n_phones(self) -> int:
+        return len(self._names)
+
+    @property
+    def frames_out(self) -> int:
+        """Output frames delivered so far."""
+        return self._next
+
+    @property
+    def frames_300(self) -> int:
+        """300 Hz frames final so far."""
+        return self._n300
+
+    @property
+    def forced(self) -> int:
+        """dp segments decided by the lag limit rather than by the survivors' coalescence."""
+        return int(self._s.forced)
+
+    @property
+    def finished(self) -> bool:
+        return self._done
+
+    def held(self) -> dict:
+        """What the stream holds right now (segments, candidates, 300 Hz frames open or buffered)."""
+        p, c, f = self._s.held
+        return {"segments": int(p), "candidates": int(c), "frames_open": int(f), "frames_buffered": len(self._buf)}
+
+    # -- input ---------------------------------------------------------------------------------
+    def push(self, phone, start: float, end: float) -> Chunk:
+        """One more phone (canonical or any phone set phones.canonical maps), start and end in s.
+        Returns the output frames that became final (often none)."""
+        self._push_one(phone, start, end)
+        return self._emit()
+
+    def push_timing(self, timing) -> Chunk:
+        """Several phones at once ((phone, start, end) items or a PhoneTiming); not the end of
+        the stream. Returns the frames that became final."""
+        items = list(timing)
+        if not items:
+            return self._emit()
+        ids, ends = [], []
+        for item in items:
+            try:
+                ph, a, b = item
+            except (TypeError, ValueError):
+                raise InputError(f"phone {self.n_phones + len(ids)}: expected (phone, start_s, end_s), "
+                                 f"got {item!r}") from None
+            if self._t0 is None and not ids:
+                self._push_one(ph, a, b)
+                continue
+            pid, b = self._check(ph, a, b, self.n_phones + len(ids), ends[-1] if ends else self._end)
+            ids.append(pid)
+            ends.append(b)
+        if ids:
+            try:
+                self._s.push_many(np.array(ids, np.uint8), np.array(ends, np.float64))
+            except ValueError as exc:
+                raise InputError(str(exc)) from None
+            self._names += [phones.PHONES[i] for i in ids]
+            self._end = ends[-1]
+        return self._emit()
+
+    def finish(self) -> Chunk:
+        """No more phones: the rest of the frames (the last two phones and what waited on them)."""
+        if not self._done:
+            if self._t0 is None:
+                raise InputError("the phone sequence is empty")
+            self._s.finish()
+            self._done = True
+        return self._emit()
+
+    def _check(self, phone, start, end, i: int, prev_end):
+        if self._done:
+            raise InputError("the stream is finished: no more phones")
+        pid = _phone_id(phone, i)
+        name = phones.PHONES[pid]
+        try:
+            a, b = float(start), float(end)
+        except (TypeError, ValueError):
+            raise InputError(f"phone {i} ({name}): start and end must be numbers, got {start!r}, {end!r}") from None
+        if not (math.isfinite(a) and math.isfinite(b)):
+            raise InputError(f"phone {i} ({name}): start and end must be finite numbers, got {a}, {b}")
+        if not b > a:
+            raise InputError(f"phone {i} ({name}): ends at {b:.4f} s, not after its start {a:.4f} s "
+                             "(times must increase)")
+        if prev_end is None:
+            if a < 0:
+                raise InputError(f"phone 0 ({name}): starts at {a:.4f} s, before time 0")
+        elif abs(a - prev_end) > CONTIGUITY_TOLERANCE_S:
+            raise InputError(f"phone {i} ({name}) starts at {a:.4f} s but phone {i - 1} ends at {prev_end:.4f} s "
+                             "(phones must be contiguous and in time order)")
+        elif not b > prev_end:
+            raise InputError(f"phone {i} ({name}): ends at {b:.4f} s, not after the previous phone's end")
+        return pid, b
+
+    def _push_one(self, phone, start, end) -> None:
+        i = self.n_phones
+        pid, b = self._check(phone, start, end, i, self._end)
+        try:
+            if self._t0 is None:
+                self._s.push_first(pid, float(start), b)
+            else:
+                self._s.push(pid, b)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        if self._t0 is None:
+            self._t0 = float(start)
+        self._names.append(phones.PHONES[pid])
+        self._end = b
+
+    # -- output --------------------------------------------------------------------------------
+    def _emit(self) -> Chunk:
+        new = self._s.take()
+        if len(new):
+            self._buf = np.concatenate([self._buf, new]) if len(self._buf) else new
+            self._n300 += len(new)
+        fps, rate, M = self.fps, self.rate, SPLINE_MARGIN
+        k0 = self._next
+        if self._done:
+            k1 = max(1, int(math.ceil(self._end * fps - 1e-6)))
+        elif self._t0 is None or self._n300 == 0:
+            k1 = k0
+        else:
+            # frame k is final when floor((k / fps - t0) * rate) + M + 2 <= frames final
+            ok = lambda k: math.floor((k / fps - self._t0) * rate) + M + 2 <= self._n300  # noqa: E731
+            k1 = max(k0, int(math.floor((self._t0 + (self._n300 - M - 2) / rate) * fps)) - 1)
+            while k1 > k0 and not ok(k1 - 1):
+                k1 -= 1
+            while ok(k1):
+                k1 += 1
+        if k1 <= k0:
+            return Chunk(k0, self._shape(np.empty((0, self._K), np.float32)), fps)
+        times = np.arange(k0, k1) / fps - self._t0
+        x0 = math.floor(times[0] * rate)
+        x1 = math.floor(times[-1] * rate)
+        w0 = max(0, x0 - M)
+        w1 = min(self._n300, x1 + M + 2)
+        if w1 - w0 < 3:
+            w0 = max(0, w1 - 3)
+        y = self._buf[w0 - self._buf0:w1 - self._buf0]
+        if len(y) < 3:  # an utterance of < 3 frames at 300 Hz: as Motion.at_fps
+            y = np.concatenate([y, np.repeat(y[-1:], 3 - len(y), 0)])
+        out = _core.spline_at_times(np.ascontiguousarray(y), rate, times - w0 / rate)
+        self._next = k1
+        # keep what later frames' windows reach
+        keep = max(0, min(math.floor((k1 / fps - self._t0) * rate) - M - 1, self._n300 - 3)) if not self._done else w1
+        if keep > self._buf0:
+            self._buf = self._buf[keep - self._buf0:]
+            self._buf0 = keep
+        return Chunk(k0, self._shape(out), fps)
+
+    def _shape(self, pcs: np.ndarray) -> np.ndarray:
+        if not self.points:
+            return pcs
+        if len(pcs) == 0:
+            return np.empty((0, len(self.generator.db.mean) // 3, 3), np.float32)
+        return self.generator.db.points(pcs)
+
+
+@dataclass
+class SentenceFrames:
+    """One sentence of a `TalkingHead.stream`: its utterance, its frames, where it starts."""
+
+    index: int
+    utterance: object       # head.Utterance (sound, timing, motion)
+    offset_s: float         # start of this sentence in the whole text's audio
+    frames: np.ndarray      # (n, K) PCs or (n, P, 3) points at fps, from the sentence's time 0
+    fps: float
+
+
+def stream_utterances(utterances, fps: float = 25.0, points: bool = False):
+    """Utterances (an iterator, consumed lazily) -> SentenceFrames, one at a time."""
+    fps = _check_fps(fps)
+    offset = 0.0
+    for i, utt in enumerate(utterances):
+        frames = utt.motion.points(fps) if points else utt.motion.at_fps(fps)
+        yield SentenceFrames(i, utt, offset, frames, fps)
+        offset += utt.duration
