@@ -99,3 +99,32 @@ def test_build_from_real_sentences(corpus_dir, tmp_path):
     assert s["sentences"] == len(db.sentence_ids) and s["entries"]["triphones"] > 0
     assert 0.99 <= s["variance_explained_total"] <= 1.0
     assert phones.SIL in s["phones_covered"]
+
+
+@pytest.mark.corpus
+def test_build_from_motion_capture_markers(corpus_dir, tmp_path):
+    """Marker CSV files (time, x y z per marker) enter at the marker-trajectory step; the
+    sound comes from audio/<id>.wav and the transcript from align/<id>.align."""
+    ids = corpus_dir.joinpath("ids.txt").read_text().split()[:2]
+    corpus = tmp_path / "mocap"
+    for d in ("markers", "audio", "align"):
+        (corpus / d).mkdir(parents=True)
+    rng = np.random.default_rng(3)
+    for sid in ids:
+        subprocess.run(["ffmpeg", "-v", "error", "-i", str(corpus_dir / "video" / f"{sid}.mp4"), "-ac", "1",
+                        "-ar", "16000", str(corpus / "audio" / f"{sid}.wav")], check=True)
+        (corpus / "align" / f"{sid}.align").write_bytes((corpus_dir / "align" / f"{sid}.align").read_bytes())
+        t = np.arange(75) / 25.0
+        base = rng.normal(size=(10, 3)) * 20
+        motion = np.sin(2 * np.pi * 3 * t)[:, None, None] * rng.normal(size=(1, 10, 3))
+        pts = base + motion
+        rows = ["time," + ",".join(f"m{j}_{a}" for j in range(10) for a in "xyz")]
+        rows += [f"{ti:.4f}," + ",".join(f"{v:.4f}" for v in p.ravel()) for ti, p in zip(t, pts)]
+        (corpus / "markers" / f"{sid}.csv").write_text("\n".join(rows) + "\n")
+    (corpus / "ids.txt").write_text("\n".join(ids) + "\n")
+    out = tmp_path / "mocap.thdb"
+    assert main([str(corpus), "-o", str(out), "--jobs", "1"]) == 0
+    db = MotionDatabase.load(out)
+    assert db.n_points == 10 and len(db.triangles) == 0 and db.meta["marker_set"] == "custom"
+    assert db.n_sentences == 2 and db.texture is None
+    assert db.level_counts()["triphones"] > 0

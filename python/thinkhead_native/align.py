@@ -431,8 +431,11 @@ class CorpusAlignment:
     failed: dict
 
 
-def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True) -> CorpusAlignment:
+def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True, media=None) -> CorpusAlignment:
     """Align (or read from the cache) every sentence of a GRID-layout corpus, in `jobs` processes.
+
+    The sound of sentence `id` is ``video/<id>.mp4``, or ``media[id]`` (any file ffmpeg reads,
+    e.g. ``audio/<id>.wav`` beside motion-capture markers) when `media` maps it.
 
     The processes are started with "spawn": a script that calls this needs the usual
     ``if __name__ == "__main__":`` guard (not needed when everything is cached or jobs=1).
@@ -443,7 +446,8 @@ def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True) -> 
         if not idf.is_file():
             raise InputError(f"{idf}: no ids.txt in the corpus directory")
         ids = idf.read_text().split()
-    tasks = [(i, str(corpus / "video" / f"{i}.mp4"), str(corpus / "align" / f"{i}.align"))
+    media = media or {}
+    tasks = [(i, str(media.get(i, corpus / "video" / f"{i}.mp4")), str(corpus / "align" / f"{i}.align"))
              for i in ids]
     bar = Progress(len(tasks), "aligning", enabled=None if progress else False)
     got, failed = {}, {}

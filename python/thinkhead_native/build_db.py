@@ -111,13 +111,17 @@ def assemble(sentences: list[SentenceInput], marker_set: str = "mesh", share: fl
     """PCA, segment table and database object from prepared sentences (no I/O)."""
     if not sentences:
         raise InputError("no usable sentences to build a database from")
-    if marker_set not in facemesh.MARKER_SETS:
+    if marker_set != "custom" and marker_set not in facemesh.MARKER_SETS:
         raise InputError(f"unknown marker set {marker_set!r}; choose one of {', '.join(facemesh.MARKER_SETS)}")
     rates = {s.fps for s in sentences}
     if len(rates) != 1:
         raise InputError(f"sentences have different frame rates: {sorted(rates)}")
     fps = rates.pop()
-    sel = np.asarray(facemesh.MARKER_SETS[marker_set])
+    # "custom": motion-capture markers, used as they are (their own count and order).
+    n_points = {s.points.shape[1] for s in sentences}
+    if len(n_points) != 1:
+        raise InputError(f"sentences have different numbers of points: {sorted(n_points)}")
+    sel = np.arange(n_points.pop()) if marker_set == "custom" else np.asarray(facemesh.MARKER_SETS[marker_set])
     flat = [np.ascontiguousarray(s.points[:, sel, :], np.float32).reshape(len(s.points), -1)
             for s in sentences]
     fit_frames = np.concatenate([f[s.valid] for f, s in zip(flat, sentences)])
@@ -217,12 +221,18 @@ def prepare_corpus(corpus_dir, ids=None, exclude=None, jobs: int = 2, progress: 
     left: dict[str, str] = {}
     motions: dict = {}
     points: dict[str, tuple] = {}
+    media = {}
     if use_csv:
         for i in ids:
             f = csv_dir / f"{i}.csv"
+            sound = [p for p in (corpus / "audio" / f"{i}.wav", corpus / "video" / f"{i}.mp4") if p.is_file()]
             if not f.is_file():
                 left[i] = f"no marker file {f.name}"
                 continue
+            if not sound:
+                left[i] = f"no sound for the markers (audio/{i}.wav or video/{i}.mp4)"
+                continue
+            media[i] = sound[0]
             times, pts = capture.load_marker_csv(f)
             points[i] = (_uniform_rate(times, f), pts, np.ones(len(pts), bool))
     else:
@@ -237,7 +247,7 @@ def prepare_corpus(corpus_dir, ids=None, exclude=None, jobs: int = 2, progress: 
             if m.ok:
                 points[i] = (m.fps, m.points, m.valid)
     todo = [i for i in ids if i in points]
-    aligned = align.align_corpus(corpus, todo, jobs=jobs, progress=progress)
+    aligned = align.align_corpus(corpus, todo, jobs=jobs, progress=progress, media=media)
     for i, reason in aligned.failed.items():
         left[i] = f"alignment failed: {reason}"
     sentences = {}
