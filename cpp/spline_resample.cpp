@@ -36,6 +36,11 @@ std::size_t resampled_length(std::size_t n, double rate_in, double rate_out) {
   check_rate(rate_out, "rate_out");
   if (n == 0) return 0;
   const double last = static_cast<double>(n - 1) * rate_out / rate_in;
+  // A limit against absurd rates or sizes (the result would not fit in memory, or in size_t).
+  if (!(last < kMaxResampledFrames)) {
+    throw std::invalid_argument("resampling " + std::to_string(n) + " frames from " + std::to_string(rate_in) +
+                                " Hz to " + std::to_string(rate_out) + " Hz gives too many frames (limit 1e8)");
+  }
   // The small tolerance keeps an exact multiple (e.g. 74 * 12) from losing its last frame.
   return static_cast<std::size_t>(std::floor(last + 1e-9)) + 1;
 }

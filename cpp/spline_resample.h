@@ -16,6 +16,9 @@ namespace thinkhead {
 
 // Number of output frames when resampling n frames from rate_in to rate_out,
 // keeping frame 0 at time 0 and never extrapolating past the last input frame.
+// Throws std::invalid_argument for rates that are not positive and finite, and when the
+// result would exceed kMaxResampledFrames.
+constexpr double kMaxResampledFrames = 1e8;
 std::size_t resampled_length(std::size_t n, double rate_in, double rate_out);
 
 // Interpolating coefficients of `y` (n x ch) into `coef` (n x ch, double).

@@ -25,3 +25,39 @@ def rng():
 
 def have(tool: str) -> bool:
     return shutil.which(tool) is not None
+
+
+# ---------------------------------------------------------------- fuzzing (tests/test_fuzz.py)
+# Hypothesis profiles: "fuzz-ci" runs a fixed, reproducible number of cases per test
+# (derandomize: the same cases every run); THINKHEAD_FUZZ_EXAMPLES=N selects "fuzz-long" with
+# N random cases per test. The number of cases each fuzz test ran is counted in FUZZ_CASES and
+# reported at the end of the session.
+FUZZ_CASES: dict = {}
+
+
+def _register_fuzz_profiles():
+    from hypothesis import HealthCheck, settings
+
+    common = dict(deadline=None, database=None, print_blob=True,
+                  suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
+                                         HealthCheck.data_too_large, HealthCheck.filter_too_much])
+    settings.register_profile("fuzz-ci", max_examples=200, derandomize=True, **common)
+    n = int(os.environ.get("THINKHEAD_FUZZ_EXAMPLES", "0") or 0)
+    settings.register_profile("fuzz-long", max_examples=max(n, 1), derandomize=False, **common)
+
+
+_register_fuzz_profiles()
+
+
+def fuzz_profile():
+    from hypothesis import settings
+
+    return settings.get_profile("fuzz-long" if os.environ.get("THINKHEAD_FUZZ_EXAMPLES") else "fuzz-ci")
+
+
+def pytest_terminal_summary(terminalreporter):
+    if FUZZ_CASES:
+        total = sum(FUZZ_CASES.values())
+        terminalreporter.write_line(f"fuzz: {total} cases in {len(FUZZ_CASES)} fuzz tests")
+        for name, n in sorted(FUZZ_CASES.items()):
+            terminalreporter.write_line(f"  {n:6d}  {name}")

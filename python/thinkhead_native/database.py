@@ -41,6 +41,8 @@ from . import dbfile, phones
 from .errors import InputError
 
 DEFAULT_RATE = 300.0
+#: Tracked and upsampled rates above this (Hz) are refused as damage.
+MAX_RATE = 10000.0
 DEFAULT_NAME = "grid-s1.thdb"
 
 
@@ -197,6 +199,10 @@ class MotionDatabase:
         missing = [k for k in _REQUIRED if k not in arrays]
         if missing:
             raise InputError(f"{path}: not a motion database (missing {', '.join(missing)})")
+        for k, a in arrays.items():
+            want = _REQUIRED.get(k) or _OPTIONAL.get(k)
+            if want is not None and a.dtype != np.dtype(want):
+                raise InputError(f"{path}: inconsistent database (array {k} is {a.dtype}, expected {np.dtype(want)})")
         try:
             if list(meta["phone_set"]) != list(phones.PHONES):
                 raise ValueError("its phone set differs from this version's")
@@ -204,7 +210,7 @@ class MotionDatabase:
                      source_rate=float(meta["source_rate"]), rate=float(meta["rate"]),
                      sentence_ids=list(meta["sentence_ids"]), meta=meta, path=path)
             db.validate()
-        except (ValueError, KeyError, TypeError) as exc:
+        except (ValueError, KeyError, TypeError, IndexError, OverflowError) as exc:
             raise InputError(f"{path}: inconsistent database ({exc})") from None
         db.upsample()
         return db
@@ -233,9 +239,11 @@ class MotionDatabase:
             (self.seg_level.shape == self.seg_first.shape == (len(self.seg_vector),), "segment table"),
             (self.seg_first.size == 0 or (0 <= self.seg_first.min()
                                           and self.seg_first.max() < len(self.phone_id)), "segment phones"),
-            (self.source_rate > 0 and self.rate > 0, "rates"),
+            (bool(np.isin(self.seg_level, (1, 2, 3)).all()), "segment levels"),
+            (0 < self.source_rate <= MAX_RATE and 0 < self.rate <= MAX_RATE, "rates"),
         ]
-        for arr in (self.mean, self.basis, self.pcs_src, self.phone_start, self.phone_end, self.seg_vector):
+        for arr in (self.mean, self.basis, self.variance, self.pcs_src, self.phone_start, self.phone_end,
+                    self.seg_vector):
             checks.append((bool(np.isfinite(arr).all()), "non-finite values"))
         if (self.texture is None) != (self.uv is None):
             checks.append((False, "texture without uv or uv without texture"))
@@ -244,6 +252,13 @@ class MotionDatabase:
         for ok, what in checks:
             if not ok:
                 raise ValueError(what)
+        # Every segment's phones lie inside one sentence (the checks above make this safe to index).
+        last = self.seg_first.astype(np.int64) + self.seg_level.astype(np.int64) - 1
+        if last.size and last.max() >= len(self.phone_id):
+            raise ValueError("segment phones")
+        sent = self.phone_sentence()
+        if not (sent[self.seg_first] == sent[last]).all():
+            raise ValueError("segments cross sentences")
 
     def summary(self) -> dict:
         var = np.asarray(self.variance, np.float64)

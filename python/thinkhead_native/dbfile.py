@@ -18,6 +18,7 @@ newer file is refused with one line saying which.
 from __future__ import annotations
 
 import json
+import math
 import struct
 import zlib
 from pathlib import Path
@@ -115,21 +116,29 @@ def read_container(path) -> tuple[dict[str, np.ndarray], dict]:
         raise InputError(f"{path}: damaged database file (checksum mismatch)")
     start = len(MAGIC) + 8
     try:
+        if start + hlen > len(data) - _TRAILER_LEN:
+            raise ValueError("header length beyond the end of the file")
         header = json.loads(data[start:start + hlen].decode())
-        if header.get("format") != FORMAT_NAME:
+        if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
             raise ValueError("format name")
+        if not isinstance(header.get("arrays"), dict) or not isinstance(header.get("meta"), dict):
+            raise ValueError("arrays and meta must be tables")
         arrays = {}
         for name, d in header["arrays"].items():
             dtype = np.dtype(d["dtype"])
+            if dtype.kind not in "biuf" or dtype.byteorder == ">":
+                raise ValueError(f"array {name} has an unsupported dtype {dtype}")
             shape = tuple(int(s) for s in d["shape"])
             off, nbytes = int(d["offset"]), int(d["nbytes"])
+            if any(s < 0 for s in shape) or nbytes < 0:
+                raise ValueError(f"array {name} has a negative size")
             if off < start + hlen or off + nbytes > len(data) - _TRAILER_LEN:
                 raise ValueError(f"array {name} out of bounds")
-            count = int(np.prod(shape)) if shape else 1
+            count = math.prod(shape)  # Python integers: no overflow
             if count * dtype.itemsize != nbytes:
                 raise ValueError(f"array {name} size")
             arrays[name] = np.frombuffer(data, dtype=dtype, count=count, offset=off).reshape(shape)
         meta = header["meta"]
-    except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+    except (ValueError, KeyError, TypeError, AttributeError, OverflowError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: damaged database header ({exc})") from None
     return arrays, meta

@@ -158,6 +158,9 @@ class PhoneTiming(Sequence):
                 raise InputError(f"{loc(i)}starts at {_fmt_t(start)} s, before the previous "
                                  f"segment ends ({_fmt_t(prev_end)} s); expected times in order "
                                  "without overlaps")
+            if end <= prev_end:  # within the overlap tolerance, but it would end before it starts
+                raise InputError(f"{loc(i)}ends at {_fmt_t(end)} s, not after the previous segment's end "
+                                 f"({_fmt_t(prev_end)} s); expected times in order without overlaps")
             if start > prev_end + TOLERANCE_S:
                 if start - prev_end > MAX_PHONE_S:
                     raise InputError(f"{loc(i)}a gap of {_fmt_t(start - prev_end)} s before this "
