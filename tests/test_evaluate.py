@@ -180,19 +180,26 @@ def test_a_database_containing_the_sentences_is_refused():
         E.evaluate_with_db(db, prep, [E.Options()])
 
 
-def test_triphone_shares_exact_and_inexact():
+def test_triphone_coverage_exact_and_inexact():
     db = synth.make_db([synth.GRIDLIKE[0], synth.GRIDLIKE[1]])
-    gen = G.Generator(db)
-    exact = gen.generate(synth.db_timing(db, 0))
-    assert E.triphone_shares(exact) == (1.0, 1.0)
     seq, durs = synth.GRIDLIKE[0]
-    slow = gen.generate(synth.timing_of(seq, [d * 1.5 for d in durs]))
-    assert E.triphone_shares(slow) == (0.0, 1.0)
+    for opts in ({}, {"exact_tol": 0.0, "selection": "kbest"}):  # independent of the options
+        gen = G.Generator(db, **opts)
+        assert E.triphone_coverage(gen, synth.db_timing(db, 0)) == (1.0, 1.0)
+        assert E.triphone_coverage(gen, synth.timing_of(seq, [d * 1.5 for d in durs])) == (0.0, 1.0)
+    # 17 phones, 15 triphones; the last two (N-AW+OW, AW-OW+SIL) are not in the database.
+    other = synth.timing_of(seq[:-1] + ["OW", "SIL"], durs[:-1] + [0.1, 0.5])
+    exact, anyv = E.triphone_coverage(G.Generator(db), other)
+    assert exact == pytest.approx(13 / 15) and anyv == pytest.approx(13 / 15)
+    # The cascade of a generator agrees when it does use the 10 ms tolerance.
+    m = G.Generator(db).generate(synth.db_timing(db, 0))
+    assert m.level_share("triphone-exact") == 1.0
 
 
 def test_options_kwargs_and_labels():
     assert E.Options().kwargs() == {} and E.Options().label == "default"
     assert E.Options(smooth=0).kwargs() == {"smooth": None}  # 0 turns smoothing off
+    assert E.Options(smooth=0).label == "smooth=off"
     o = E.Options(selection="kbest", k=10, smooth=8.0)
     assert o.kwargs() == {"selection": "kbest", "k": 10, "smooth": 8.0}
     assert o.label == "selection=kbest smooth=8 k=10"

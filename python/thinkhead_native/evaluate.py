@@ -29,7 +29,8 @@ points 13-14) and of the mouth width (corners 61-291), each over the whole sente
 its speech alone (the frames from the first to the last phone that is not silence; keys
 ``*_speech``); RMSE (mm) of the lip points and of all points against the tracked points
 themselves (so the PCA truncation counts); the share of triphones found with their exact
-onset-duration vector (``triphone_exact_share``) and with any vector (``triphone_share``);
+onset-duration vector within 10 ms, the original's tolerance (``triphone_exact_share``), and
+with any vector (``triphone_share``), in the database used (whatever the options);
 and ``jerk_ratio``, the RMS jerk (third derivative, mm/s^3, in the PCA space) of the
 synthesised motion over that of the recorded one, both at the recording's frame rate.
 Frames the tracker did not see (gap-filled) are left out of R and RMSE.
@@ -62,6 +63,8 @@ from .errors import InputError
 
 ORIGINAL_PC1_R = 0.84
 N_PC_METRICS = 5
+#: "Exact" triphone for the coverage report: every vector component within 10 ms (the original's).
+EXACT_TRIPHONE_TOL_S = 0.010
 #: Rows of the printed table, in order.
 TABLE_KEYS = ("pc1_r", "pc1_r_speech", "pc2_r", "pc2_r_speech", "pc3_r", "pc3_r_speech",
               "pc4_r", "pc5_r", "lip_aperture_r", "lip_aperture_r_speech", "mouth_width_r",
@@ -237,6 +240,8 @@ class Options:
         if self.name:
             return self.name
         kw = {k: v for k, v in asdict(self).items() if v is not None and k != "name"}
+        if "smooth" in kw and not kw["smooth"]:
+            kw["smooth"] = "off"
         return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in kw.items()) or "default"
 
 
@@ -264,15 +269,26 @@ def synthesise(gen, rec: Recording):
     return spline_at_times(y, motion.rate, times), motion
 
 
-def triphone_shares(motion) -> tuple[float, float]:
-    """Shares of the triphone units served by an exact entry, and by any entry of the triphone."""
-    r = motion.raw
-    n_units = len(motion.phones) - 2
+def triphone_coverage(gen, timing, tol: float = EXACT_TRIPHONE_TOL_S) -> tuple[float, float]:
+    """Shares of the sentence's triphones that `gen`'s database holds with an onset-duration
+    vector within `tol` in every component ("exact", the original's 10 ms), and with any vector.
+
+    A property of the database and the timing, not of the options (a generator with
+    exact_tol = 0 still finds these triphones; it just does not prefer the close ones)."""
+    from .generator import parse_timing
+
+    ids, b = parse_timing(timing)
+    q = gen.substitute[ids]
+    n_units = len(ids) - 2
     if n_units < 1:
         return float("nan"), float("nan")
-    unit, level = np.asarray(r["piece_unit"]), np.asarray(r["piece_level"])
-    exact = len(np.unique(unit[level == 0]))
-    anyv = len(np.unique(unit[level <= 1]))
+    exact = anyv = 0
+    for u in range(n_units):
+        key = np.ascontiguousarray(q[u:u + 3])
+        if len(gen.index.lookup(3, key)):
+            anyv += 1
+            vec = np.array([b[u + 1] - b[u], b[u + 2] - b[u], b[u + 3] - b[u]])
+            exact += len(gen.index.within(3, key, vec, tol)) > 0
     return exact / n_units, anyv / n_units
 
 
@@ -328,10 +344,11 @@ def evaluate_fold(db: MotionDatabase, sentences, evaluations: list[Evaluation], 
         base_metrics = compare(db, base, rec)
         base_metrics["triphone_exact_share"] = 0.0
         base_metrics["triphone_share"] = 0.0
+        coverage = triphone_coverage(gens[0], rec.timing)
         for ev, gen in zip(evaluations, gens):
-            synth, motion = synthesise(gen, rec)
+            synth, _ = synthesise(gen, rec)
             m = compare(db, synth, rec)
-            m["triphone_exact_share"], m["triphone_share"] = triphone_shares(motion)
+            m["triphone_exact_share"], m["triphone_share"] = coverage
             row = {"id": rec.id, "frames": rec.n_frames, "phones": len(rec.timing),
                    "speech_frames": rec.speech.stop - rec.speech.start, "method": m, "baseline": base_metrics}
             if fold is not None:
