@@ -57,23 +57,89 @@ WarpMap make_map(const Context& cx, const Piece& p, std::int32_t entry) {
   return w;
 }
 
-// The segment's PCs at target time t (clamped into its span); `k` = knot interval hint or -1.
-inline void sample(const Context& cx, const WarpMap& w, double t, int k, double* out) {
-  const double s = warp_at(cx.warp, w.x, w.y, w.m, w.n, t, k);
+// warp_at (warp_blend.cpp) split in two: what depends only on the target knots x and the
+// time t (the clamping, the knot interval, the Hermite basis) is computed once per frame and
+// shared by every candidate of a piece (they differ only in y and m). eval() then does the
+// very operations of warp_at, in its order, so the values are identical.
+struct WarpBasis {
+  int mode = 0;  // 0: before the first knot (y[0]); 1: after the last (y[n-1]); 2: inside interval k
+  int k = 0;
+  double u = 0, h10h = 0, h11h = 0, h00 = 0, h01 = 0;
+
+  WarpBasis() = default;
+  WarpBasis(int kind, const double* x, int n, double t, int k_hint) {
+    k = 0;
+    u = h10h = h11h = h00 = h01 = 0.0;
+    if (!(t > x[0])) {
+      mode = 0;
+      return;
+    }
+    if (!(t < x[n - 1])) {
+      mode = 1;
+      return;
+    }
+    mode = 2;
+    k = k_hint;
+    if (k < 0 || k > n - 2 || t < x[k] || t > x[k + 1]) {
+      k = 0;
+      while (k < n - 2 && t >= x[k + 1]) ++k;
+    }
+    const double h = x[k + 1] - x[k];
+    u = (t - x[k]) / h;
+    if (kind == kWarpC0) return;
+    const double u2 = u * u, u3 = u2 * u;
+    h00 = 2.0 * u3 - 3.0 * u2 + 1.0;
+    h10h = (u3 - 2.0 * u2 + u) * h;
+    h01 = -2.0 * u3 + 3.0 * u2;
+    h11h = (u3 - u2) * h;
+  }
+
+  double eval(int kind, const double* y, const double* m, int n) const {
+    if (mode == 0) return y[0];
+    if (mode == 1) return y[n - 1];
+    if (kind == kWarpC0) return y[k] + u * (y[k + 1] - y[k]);
+    return h00 * y[k] + h10h * m[k] + h01 * y[k + 1] + h11h * m[k + 1];
+  }
+};
+
+// Where the segment is sampled at target time t: rows i0, i1 of its sentence, weight frac.
+struct SamplePos {
+  const float* a;
+  const float* b;
+  double frac;
+};
+
+inline SamplePos position_at(const Context& cx, const WarpMap& w, double s) {
   double r = s * cx.db.rate;
   const double last = static_cast<double>(w.rows - 1);
   if (!(r > 0.0)) r = 0.0;
   if (r > last) r = last;
-  std::int64_t i0 = static_cast<std::int64_t>(std::floor(r));
+  std::int64_t i0 = static_cast<std::int64_t>(r);  // == floor(r): r >= 0 here
   if (i0 > w.rows - 2) i0 = std::max<std::int64_t>(w.rows - 2, 0);
   const double frac = r - static_cast<double>(i0);
   const std::int64_t i1 = std::min<std::int64_t>(i0 + 1, w.rows - 1);
-  const float* a = w.base + static_cast<std::size_t>(i0) * cx.K;
-  const float* b = w.base + static_cast<std::size_t>(i1) * cx.K;
+  return {w.base + static_cast<std::size_t>(i0) * cx.K, w.base + static_cast<std::size_t>(i1) * cx.K, frac};
+}
+
+inline SamplePos position(const Context& cx, const WarpMap& w, double t, int k) {
+  return position_at(cx, w, warp_at(cx.warp, w.x, w.y, w.m, w.n, t, k));
+}
+
+inline void gather(const Context& cx, const SamplePos& p, double* out) {
   for (std::size_t c = 0; c < cx.K; ++c) {
-    const double x0 = a[c];
-    out[c] = x0 + frac * (static_cast<double>(b[c]) - x0);
+    const double x0 = p.a[c];
+    out[c] = x0 + p.frac * (static_cast<double>(p.b[c]) - x0);
   }
+}
+
+inline void prefetch(const Context& cx, const SamplePos& p) {
+  __builtin_prefetch(p.a);
+  __builtin_prefetch(p.b + cx.K - 1);
+}
+
+// The segment's PCs at target time t (clamped into its span); `k` = knot interval hint or -1.
+inline void sample(const Context& cx, const WarpMap& w, double t, int k, double* out) {
+  gather(cx, position(cx, w, t, k), out);
 }
 
 inline void sample_normalised(const Context& cx, const WarpMap& w, double t, double* out) {
@@ -278,6 +344,7 @@ void GeneratorJob::Run() const {
     std::vector<std::int64_t> cost_prev, cost_cur, pair;
     std::vector<std::int32_t> back(bld.cands.size(), 0);
     std::vector<double> tmp(K);
+    std::vector<SamplePos> pos;
     const double scale = opt.w_join / static_cast<double>(D);
     auto join_times = [&](const Piece& a, const Piece& b, double* t) {
       double a0, a1, b0, b1;
@@ -297,15 +364,36 @@ void GeneratorJob::Run() const {
       if (has_next) join_times(pc, pieces[p + 1], tr);
       left.assign(has_prev ? D * C : 0, 0.0);
       right_cur.assign(has_next ? C * D : 0, 0.0);
+      // Two passes: every candidate's sample positions first, their rows prefetched (they lie
+      // all over the database), then the samples (the same arithmetic as sample_normalised).
+      pos.resize(C * 2 * kJoinPoints);
+      const int nk = pc.len + 1;
+      double xk[4];
+      for (int j = 0; j < nk; ++j) xk[j] = bounds[pc.first + j];
+      WarpBasis bl[kJoinPoints], br[kJoinPoints];  // shared by the candidates (same target knots)
+      for (int j = 0; j < kJoinPoints; ++j) {
+        bl[j] = WarpBasis(opt.warp, xk, nk, has_prev ? tl[j] : xk[0], -1);
+        br[j] = WarpBasis(opt.warp, xk, nk, has_next ? tr[j] : xk[0], -1);
+      }
       for (std::size_t r = 0; r < C; ++r) {
         const WarpMap w = make_map(cx, pc, bld.cands[pc.cand_begin + r]);
+        SamplePos* pr = pos.data() + r * 2 * kJoinPoints;
+        for (int j = 0; j < kJoinPoints; ++j) {
+          if (has_prev) prefetch(cx, pr[j] = position_at(cx, w, bl[j].eval(opt.warp, w.y, w.m, nk)));
+          if (has_next) prefetch(cx, pr[kJoinPoints + j] = position_at(cx, w, br[j].eval(opt.warp, w.y, w.m, nk)));
+        }
+      }
+      for (std::size_t r = 0; r < C; ++r) {
+        const SamplePos* pr = pos.data() + r * 2 * kJoinPoints;
         for (int j = 0; j < kJoinPoints; ++j) {
           if (has_prev) {
-            sample_normalised(cx, w, tl[j], tmp.data());
-            for (std::size_t c = 0; c < K; ++c) left[(j * K + c) * C + r] = tmp[c];  // transposed
+            gather(cx, pr[j], tmp.data());
+            for (std::size_t c = 0; c < K; ++c) left[(j * K + c) * C + r] = tmp[c] * cx.inv_sd[c];  // transposed
           }
           if (has_next) {
-            sample_normalised(cx, w, tr[j], right_cur.data() + r * D + j * K);
+            double* o = right_cur.data() + r * D + j * K;
+            gather(cx, pr[kJoinPoints + j], o);
+            for (std::size_t c = 0; c < K; ++c) o[c] *= cx.inv_sd[c];
           }
         }
       }
@@ -344,22 +432,58 @@ void GeneratorJob::Run() const {
 
   // 4-5. Warp and blend.
   Blender blend(bounds, N, db.rate, K);
-  std::vector<double> seg, x(K);
+  std::vector<double> seg;
+  std::vector<WarpMap> maps;
   for (std::size_t p = 0; p < P; ++p) {
     const Piece& pc = pieces[p];
     const std::size_t f0 = blend.lo(static_cast<std::size_t>(pc.first));
     const std::size_t f1 = blend.lo(static_cast<std::size_t>(pc.first + pc.len));
     seg.assign((f1 - f0) * K, 0.0);
     const std::int32_t n_sel = rank_off[p + 1] - rank_off[p];
+    // The source rows of the selections are prefetched first (kbest reads k segments from all
+    // over the database for every frame).
+    auto prefetch_rows = [&](std::int32_t s) {
+      const auto e = bld.cands[pc.cand_begin + static_cast<std::size_t>(ranks[s])];
+      const auto q = static_cast<std::size_t>(db.seg_first[e]);
+      const auto sent = static_cast<std::size_t>(index->sentence_of_phone(q));
+      const float* base = db.pcs + static_cast<std::size_t>(db.offsets[sent]) * K;
+      const std::int64_t rows = db.offsets[sent + 1] - db.offsets[sent];
+      const auto r0 = std::clamp<std::int64_t>(static_cast<std::int64_t>(db.phone_start[q] * db.rate), 0, rows - 1);
+      const auto r1 = std::clamp<std::int64_t>(
+          static_cast<std::int64_t>(db.phone_end[q + static_cast<std::size_t>(pc.len) - 1] * db.rate) + 2, 0, rows);
+      const char* c0 = reinterpret_cast<const char*>(base + static_cast<std::size_t>(r0) * K);
+      const char* c1 = reinterpret_cast<const char*>(base + static_cast<std::size_t>(r1) * K);
+      for (; c0 < c1; c0 += 64) __builtin_prefetch(c0);
+    };
+    for (std::int32_t s = rank_off[p]; s < rank_off[p + 1]; ++s) prefetch_rows(s);
+    maps.clear();
     for (std::int32_t s = rank_off[p]; s < rank_off[p + 1]; ++s) {
-      const WarpMap w = make_map(cx, pc, bld.cands[pc.cand_begin + static_cast<std::size_t>(ranks[s])]);
-      for (int j = 0; j < pc.len; ++j) {
-        const std::size_t a = blend.lo(static_cast<std::size_t>(pc.first + j));
-        const std::size_t b = blend.lo(static_cast<std::size_t>(pc.first + j + 1));
-        for (std::size_t f = a; f < b; ++f) {
-          sample(cx, w, blend.frame_time(f), j, x.data());
-          double* o = seg.data() + (f - f0) * K;
-          for (std::size_t c = 0; c < K; ++c) o[c] += x[c];
+      maps.push_back(make_map(cx, pc, bld.cands[pc.cand_begin + static_cast<std::size_t>(ranks[s])]));
+    }
+    const int nk = pc.len + 1;
+    for (int j = 0; j < pc.len; ++j) {
+      const std::size_t a = blend.lo(static_cast<std::size_t>(pc.first + j));
+      const std::size_t b = blend.lo(static_cast<std::size_t>(pc.first + j + 1));
+      for (std::size_t f = a; f < b; ++f) {
+        // sample() for every selection and their sum, in selection order: the same arithmetic
+        // (the basis shared, no FMA contraction on the x86-64 baseline).
+        const WarpBasis wb(cx.warp, maps[0].x, nk, blend.frame_time(f), j);
+        double* o = seg.data() + (f - f0) * K;
+        for (const WarpMap& w : maps) {
+          double r = wb.eval(cx.warp, w.y, w.m, nk) * db.rate;
+          const double last = static_cast<double>(w.rows - 1);
+          if (!(r > 0.0)) r = 0.0;
+          if (r > last) r = last;
+          std::int64_t i0 = static_cast<std::int64_t>(r);
+          if (i0 > w.rows - 2) i0 = std::max<std::int64_t>(w.rows - 2, 0);
+          const double frac = r - static_cast<double>(i0);
+          const std::int64_t i1 = std::min<std::int64_t>(i0 + 1, w.rows - 1);
+          const float* ra = w.base + static_cast<std::size_t>(i0) * K;
+          const float* rb = w.base + static_cast<std::size_t>(i1) * K;
+          for (std::size_t c = 0; c < K; ++c) {
+            const double x0 = ra[c];
+            o[c] += x0 + frac * (static_cast<double>(rb[c]) - x0);
+          }
         }
       }
     }

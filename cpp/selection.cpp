@@ -1,5 +1,6 @@
 #include "selection.h"
 
+#include <cmath>
 #include <stdexcept>
 #include <vector>
 
@@ -58,21 +59,79 @@ void viterbi(const std::int64_t* unary, const std::int32_t* counts, std::size_t 
   }
 }
 
+namespace {
+
+// quantise_cost (segment_index.cpp), inlined for the join-cost loop.
+inline std::int64_t quantise_inline(double c) {
+  if (!(c >= 0.0)) c = (c < 0.0) ? 0.0 : kCostClamp;
+  if (c > kCostClamp) c = kCostClamp;
+  return static_cast<std::int64_t>(std::floor(c / kCostQuantum + 0.5));
+}
+
+}  // namespace
+
+// Register-blocked: 2 rows of A x 4 columns of Bt at a time, each sum taken over d in order
+// 0..dim-1 exactly as the plain loop does (so the results are bit-identical to it); the
+// blocks keep the 8 sums in registers and use every loaded value 2 or 4 times.
 void join_costs(const double* A, std::size_t ca, const double* Bt, std::size_t cb, std::size_t dim,
                 double scale, std::int64_t* out, double* acc) {
-  for (std::size_t a = 0; a < ca; ++a) {
-    for (std::size_t b = 0; b < cb; ++b) acc[b] = 0.0;
-    const double* ar = A + a * dim;
-    for (std::size_t d = 0; d < dim; ++d) {
-      const double v = ar[d];
-      const double* br = Bt + d * cb;
-      for (std::size_t b = 0; b < cb; ++b) {
-        const double diff = v - br[b];
-        acc[b] += diff * diff;
+  (void)acc;
+  std::size_t a = 0;
+  for (; a + 2 <= ca; a += 2) {
+    const double* a0 = A + a * dim;
+    const double* a1 = a0 + dim;
+    std::int64_t* o0 = out + a * cb;
+    std::int64_t* o1 = o0 + cb;
+    std::size_t b = 0;
+    for (; b + 4 <= cb; b += 4) {
+      double s00 = 0, s01 = 0, s02 = 0, s03 = 0, s10 = 0, s11 = 0, s12 = 0, s13 = 0;
+      const double* br = Bt + b;
+      for (std::size_t d = 0; d < dim; ++d, br += cb) {
+        const double v0 = a0[d], v1 = a1[d];
+        const double b0 = br[0], b1 = br[1], b2 = br[2], b3 = br[3];
+        double t;
+        t = v0 - b0; s00 += t * t;
+        t = v0 - b1; s01 += t * t;
+        t = v0 - b2; s02 += t * t;
+        t = v0 - b3; s03 += t * t;
+        t = v1 - b0; s10 += t * t;
+        t = v1 - b1; s11 += t * t;
+        t = v1 - b2; s12 += t * t;
+        t = v1 - b3; s13 += t * t;
       }
+      o0[b] = quantise_inline(scale * s00);
+      o0[b + 1] = quantise_inline(scale * s01);
+      o0[b + 2] = quantise_inline(scale * s02);
+      o0[b + 3] = quantise_inline(scale * s03);
+      o1[b] = quantise_inline(scale * s10);
+      o1[b + 1] = quantise_inline(scale * s11);
+      o1[b + 2] = quantise_inline(scale * s12);
+      o1[b + 3] = quantise_inline(scale * s13);
     }
+    for (; b < cb; ++b) {
+      double s0 = 0, s1 = 0;
+      for (std::size_t d = 0; d < dim; ++d) {
+        const double x = Bt[d * cb + b];
+        double t = a0[d] - x;
+        s0 += t * t;
+        t = a1[d] - x;
+        s1 += t * t;
+      }
+      o0[b] = quantise_inline(scale * s0);
+      o1[b] = quantise_inline(scale * s1);
+    }
+  }
+  for (; a < ca; ++a) {
+    const double* ar = A + a * dim;
     std::int64_t* o = out + a * cb;
-    for (std::size_t b = 0; b < cb; ++b) o[b] = quantise_cost(scale * acc[b]);
+    for (std::size_t b = 0; b < cb; ++b) {
+      double s0 = 0;
+      for (std::size_t d = 0; d < dim; ++d) {
+        const double t = ar[d] - Bt[d * cb + b];
+        s0 += t * t;
+      }
+      o[b] = quantise_inline(scale * s0);
+    }
   }
 }
 

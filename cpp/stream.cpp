@@ -129,7 +129,7 @@ void GeneratorStream::sample(const Map& w, double t, int k, double* out) const {
   const double last = static_cast<double>(w.rows - 1);
   if (!(r > 0.0)) r = 0.0;
   if (r > last) r = last;
-  std::int64_t i0 = static_cast<std::int64_t>(std::floor(r));
+  std::int64_t i0 = static_cast<std::int64_t>(r);  // == floor(r): r >= 0 here
   if (i0 > w.rows - 2) i0 = std::max<std::int64_t>(w.rows - 2, 0);
   const double frac = r - static_cast<double>(i0);
   const std::int64_t i1 = std::min<std::int64_t>(i0 + 1, w.rows - 1);
