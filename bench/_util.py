@@ -1,13 +1,23 @@
-"""Shared timing helpers for the benchmarks: best-of-N wall time, ratio printing, JSON."""
+"""Shared helpers for the benchmarks: best-of-N wall time, the table, the target checks, JSON.
+
+Rows are dicts: {"name", "cpp_s", "numpy_s"} for a C++-against-numpy ratio, or {"name",
+"value", "unit"} for a plain measurement (latency, memory, fps). A row may carry an "id"
+by which the target checks (bench/run.py) find it.
+"""
 
 from __future__ import annotations
 
 import json
 import time
 
+#: Set by `run.py --quick` (a smoke run for tests): one round of one call each.
+QUICK = False
+
 
 def best_time(fn, repeat: int = 7, min_time: float = 0.05) -> float:
     """Best per-call time (s) of `fn` over `repeat` rounds of enough calls to last `min_time`."""
+    if QUICK:
+        repeat, min_time = 1, 0.0
     fn()
     n = 1
     while True:
@@ -27,15 +37,56 @@ def best_time(fn, repeat: int = 7, min_time: float = 0.05) -> float:
     return best
 
 
-def report(rows: list[dict], json_path: str | None = None) -> None:
-    """Print rows {name, cpp_s, numpy_s} with their ratio; optionally write them as JSON."""
-    print(f"{'benchmark':<44} {'C++':>12} {'numpy':>12} {'ratio':>9}")
-    for r in rows:
-        cpp, ref = r.get("cpp_s"), r.get("numpy_s")
-        ratio = (ref / cpp) if (cpp and ref) else None
-        r["ratio"] = ratio
-        fmt = lambda v: f"{v * 1e3:9.3f} ms" if v is not None else "         -"
-        print(f"{r['name']:<44} {fmt(cpp):>12} {fmt(ref):>12} {(f'{ratio:8.1f}x' if ratio else '-'):>9}")
+def best_of(fn, repeat: int = 5) -> tuple[float, object]:
+    """Best wall time (s) of single calls of `fn` (for slow, stateful steps) and the last result."""
+    if QUICK:
+        repeat = 1
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def _ms(v) -> str:
+    return f"{v * 1e3:9.3f} ms" if v is not None else "         -"
+
+
+def _value(r) -> str:
+    v, unit = r["value"], r.get("unit", "")
+    if v is None:
+        return "-"
+    if unit == "s":
+        return f"{v * 1e3:.2f} ms"
+    if isinstance(v, float):
+        return f"{v:.4g} {unit}".strip()
+    return f"{v} {unit}".strip()
+
+
+def report(rows: list[dict], json_path: str | None = None, targets: list[dict] | None = None,
+           meta: dict | None = None) -> None:
+    """Print the ratio rows and the measurement rows (and the target checks); optionally JSON."""
+    ratio_rows = [r for r in rows if "value" not in r]
+    value_rows = [r for r in rows if "value" in r]
+    if ratio_rows:
+        print(f"{'benchmark':<60} {'C++':>12} {'numpy':>12} {'ratio':>9}")
+        for r in ratio_rows:
+            cpp, ref = r.get("cpp_s"), r.get("numpy_s")
+            ratio = (ref / cpp) if (cpp and ref) else None
+            r["ratio"] = ratio
+            print(f"{r['name']:<60} {_ms(cpp):>12} {_ms(ref):>12} {(f'{ratio:8.1f}x' if ratio else '-'):>9}")
+    if value_rows:
+        print()
+        print(f"{'measurement':<60} {'value':>24}")
+        for r in value_rows:
+            print(f"{r['name']:<60} {_value(r):>24}")
+    if targets:
+        print()
+        print("targets (one core):")
+        for t in targets:
+            mark = {True: "MET   ", False: "MISSED", None: "n/a   "}[t["met"]]
+            print(f"  [{mark}] {t['target']:<44} {t['measured']}")
     if json_path:
         with open(json_path, "w") as f:
-            json.dump(rows, f, indent=2)
+            json.dump({"meta": meta or {}, "rows": rows, "targets": targets or []}, f, indent=2, default=float)

@@ -22,7 +22,7 @@ On top of that, per selection:
 
 - "original" (greedy) and "kbest" are causal: nothing more. The frames are the offline
   generator's, bit for bit, at 300 Hz.
-- "dp" (Viterbi, the default) decides a segment once every surviving path through the newest
+- "dp" (Viterbi) decides a segment once every surviving path through the newest
   segment passes through one candidate of it (the survivors coalesce): that is the offline
   choice, exactly, and it usually happens within a few segments. If they have not coalesced
   within `dp_lag` segments (DEFAULT_DP_LAG = 16, about as many phones), the best path so far

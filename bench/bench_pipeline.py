@@ -1,0 +1,328 @@
+"""Text to finished video, stage by stage, on the shipped database with Festival kept warm.
+
+- the generator on the shipped database (10 s of speech, dp) against its numpy reference;
+- one sentence: TTS (Festival warm), motion (generator + 25 fps + face points), rendering
+  (640x480, OSMesa), encoding (ffmpeg H.264 + AAC), and the whole of it end to end; espeak-ng
+  + forced alignment (pocketsphinx) as the other TTS path;
+- text to first frame with Festival warm (`TalkingHead.stream`: the first sentence's sound,
+  motion and first rendered frame), and the motion's share of it; motion to the first frame
+  when phones arrive one by one (`MotionStream`);
+- the warm object's cost per sentence beyond Festival's own synthesis (`say` - `synthesize`);
+- peak memory (ru_maxrss) of a warm process, measured in a fresh subprocess so that this
+  benchmark's own arrays do not count, and Festival's own peak (VmHWM);
+- long input: a paragraph of several minutes through `TalkingHead.stream` in a subprocess,
+  ru_maxrss after the first sentence and after the last (bounded memory: the two stay close).
+
+    python bench/run.py --only pipeline      # or: python bench/bench_pipeline.py
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import _util  # noqa: E402
+from _util import best_of, best_time  # noqa: E402
+
+SENTENCE = "Please put the red ball on the table by the window."
+SHORT = "Bin blue at f two now."
+PARAGRAPH = [
+    "The history of the talking head begins with simple cartoons.",
+    "Early systems moved the jaw with the loudness of the voice.",
+    "Later work used recordings of real faces to learn how the lips move.",
+    "Each sound of speech shapes the mouth in its own way.",
+    "A database of short pieces of motion can be joined to make new sentences.",
+    "The pieces are chosen so that they fit the timing of the new speech.",
+    "Then they are stretched in time and blended where they overlap.",
+    "The result is a smooth path through the space of face shapes.",
+    "Place the green box at the end of the shelf please.",
+    "Set white with p seven soon.",
+    "Lay red by j nine again.",
+    "Nobody knows how long the meeting will last this afternoon.",
+]
+MB = 1024.0  # ru_maxrss is in KiB on Linux
+
+
+def _rss_mb() -> float:
+    """Peak resident memory of this process so far (ru_maxrss). The probes run as a
+    grandchild (see _probe): Linux carries ru_maxrss over an exec, so a child exec'd straight
+    from this benchmark would report the benchmark's own peak."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / MB
+
+
+def _hwm_mb(pid) -> float | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / MB
+    except OSError:
+        return None
+    return None
+
+
+def _row(name, value, unit="s", id=None, **extra):
+    r = {"name": name, "value": value, "unit": unit, **extra}
+    if id:
+        r["id"] = id
+    return r
+
+
+def _paragraph(sentences: int) -> str:
+    return " ".join(PARAGRAPH[i % len(PARAGRAPH)] for i in range(sentences))
+
+
+# -- subprocess probes (fresh processes: nothing of the benchmark counts) ---------------------------
+
+def probe_warm() -> dict:
+    """A warm process: database, generator, Festival, renderer; one sentence to video."""
+    base = _rss_mb()
+    from thinkhead_native.head import TalkingHead
+
+    with TalkingHead() as head:
+        loaded = _rss_mb()
+        utt = head.say(SENTENCE)
+        spoken = _rss_mb()
+        with tempfile.TemporaryDirectory() as tmp:
+            head.write_video(utt, Path(tmp) / "a.mp4")
+        return {"python_numpy_mb": base, "loaded_mb": loaded, "after_say_mb": spoken, "after_video_mb": _rss_mb(),
+                "festival_hwm_mb": _hwm_mb(head.tts.pid)}
+
+
+def probe_long(sentences: int) -> dict:
+    """A paragraph through TalkingHead.stream, frames (face points at 25 fps) made and dropped."""
+    from thinkhead_native.head import TalkingHead
+
+    text = _paragraph(sentences)
+    with TalkingHead() as head:
+        head.tts.synthesize_sentence("Warm up.")
+        t0 = time.perf_counter()
+        rss, audio, frames, first = [], 0.0, 0, None
+        for part in head.stream(text, fps=25.0, points=True):
+            audio += part.utterance.duration
+            frames += len(part.frames)
+            if first is None:
+                first = time.perf_counter() - t0
+            rss.append(_rss_mb())
+        total = time.perf_counter() - t0
+    return {"sentences": len(rss), "audio_s": audio, "frames": frames, "rss_first_mb": rss[0],
+            "rss_last_mb": rss[-1], "rss_max_growth_mb": rss[-1] - rss[0], "seconds": total,
+            "first_sentence_s": first, "chars": len(text)}
+
+
+def _probe(kind: str, *args) -> dict | None:
+    # sh forks the probe (the command is not its last), so the probe starts with a fresh
+    # ru_maxrss instead of inheriting this process's peak across the exec.
+    cmd = ["sh", "-c", '"$@"; exit $?', "sh", sys.executable, __file__, f"--probe-{kind}", *map(str, args)]
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=HERE, timeout=900)
+    if res.returncode != 0:
+        print(f"bench_pipeline: the {kind} probe failed: {res.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
+        return None
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+# -- in-process measurements -----------------------------------------------------------------------
+
+def _generator_rows(db) -> list[dict]:
+    sys.path.insert(0, str(HERE.parent / "tests"))
+    from bench_generator import utterance
+
+    from thinkhead_native import generator as G
+    from thinkhead_native.reference import generator as R
+
+    rows = []
+    ref_ix = R.Index(db)
+    for label, seconds, seed, options, rid in [("10 s (default options)", 10.0, 3, {}, "motion_10s_shipped"),
+                                               ("one minute (default options)", 60.0, 1, {}, None),
+                                               ("10 s", 10.0, 3, {"selection": "dp"}, None),
+                                               ("10 s, c0", 10.0, 3, {"selection": "original", "warp": "c0"},
+                                                None)]:
+        g = G.Generator(db, **options)
+        ids, b = G.parse_timing(utterance(seconds, seed))
+        o = g.options()
+        cpp = best_time(lambda: g.generate_arrays(ids, b))
+        num = best_time(lambda: R.generate(ref_ix, ids, b, g.substitute, **o), repeat=1, min_time=0.0)
+        sel = g.selection + (f" k={g.k}" if g.selection == "kbest" else "")
+        r = {"name": f"generator {sel}, {label}, shipped db, {len(ids)} phones",
+             "cpp_s": cpp, "numpy_s": num}
+        if rid:
+            r["id"] = rid
+        rows.append(r)
+    return rows
+
+
+def run() -> list[dict]:
+    from thinkhead_native import tts as tts_mod
+    from thinkhead_native.database import default_database_path
+    from thinkhead_native.head import TalkingHead
+    from thinkhead_native.stream import MotionStream
+    from thinkhead_native.video import VideoWriter
+
+    if not default_database_path().exists():
+        return [_row("pipeline: skipped (no shipped database)", None, "")]
+    rows: list[dict] = []
+    fps, size = 25.0, (640, 480)
+    head = TalkingHead()
+    try:
+        rows += _generator_rows(head.db)
+        if shutil.which("festival") is None:
+            return rows + [_row("pipeline: Festival not installed, TTS stages skipped", None, "")]
+        tts = head.tts
+        tts.synthesize_sentence("Warm up.")  # the process is started and its voice loaded once
+        r = head.renderer(size)
+        buf = np.empty((size[1], size[0], 3), np.uint8)
+        r.render(head.db.mean.reshape(-1, 3), out=buf)
+
+        # One sentence, stage by stage.
+        t_tts, speech = best_of(lambda: tts.synthesize_sentence(SENTENCE))
+        gen = head.generator
+        t_gen = best_time(lambda: gen.generate(speech.timing))
+        motion = gen.generate(speech.timing)
+        t_fps = best_time(lambda: motion.points(fps))
+        pts = motion.points(fps)
+
+        def render_all():
+            return [r.render(p, out=np.empty_like(buf)) for p in pts]
+
+        t_render, frames = best_of(render_all, 3)
+        tmp = tempfile.TemporaryDirectory()
+        wav = Path(tmp.name) / "s.wav"
+        speech.write_wav(wav)
+
+        def encode():
+            with VideoWriter(Path(tmp.name) / "s.mp4", size[0], size[1], fps, audio_wav=wav) as vw:
+                for f in frames:
+                    vw.write(f)
+
+        t_enc, _ = best_of(encode, 3)
+
+        def end_to_end():
+            utt = head.say(SENTENCE)
+            head.write_video(utt, Path(tmp.name) / "e.mp4", fps=fps, size=size)
+
+        t_e2e, _ = best_of(end_to_end, 3)
+        n, dur = len(frames), speech.duration
+        what = f"one sentence ({dur:.2f} s of speech, {n} frames at {fps:g} fps, {size[0]}x{size[1]})"
+        rows += [
+            _row(f"text to video, {what}: TTS (Festival warm)", t_tts, id="stage_tts"),
+            _row("  motion: generator (300 Hz PCs)", t_gen, id="stage_motion"),
+            _row("  motion: 25 fps + face points", t_fps, id="stage_points"),
+            _row(f"  rendering ({n / t_render:.0f} fps)", t_render, id="stage_render"),
+            _row("  encoding (ffmpeg H.264 + AAC, mux)", t_enc, id="stage_encode"),
+            _row("  sum of the stages", t_tts + t_gen + t_fps + t_render + t_enc),
+            _row("  end to end (say + write_video)", t_e2e, id="text_to_video"),
+            _row("  real-time factor (speech seconds / end-to-end seconds)", dur / t_e2e, "x"),
+        ]
+
+        # espeak-ng + forced alignment.
+        if shutil.which("espeak-ng"):
+            try:
+                es = tts_mod.Espeak("en")
+                t_es, (samples, rate) = best_of(lambda: es.synthesize_audio(SENTENCE), 3)
+                t_al, _ = best_of(lambda: tts_mod._aligned(samples, rate, SENTENCE, "bench"), 2)
+                rows += [_row("  espeak-ng synthesis (instead of Festival)", t_es, id="stage_espeak"),
+                         _row("  forced alignment of its audio (pocketsphinx)", t_al, id="stage_alignment")]
+            except Exception as exc:  # pocketsphinx missing, say
+                rows.append(_row(f"  espeak-ng + alignment: skipped ({type(exc).__name__}: {exc})", None, ""))
+
+        # Text to first frame, Festival warm: the first sentence's sound and motion, its first frame.
+        text = f"{SHORT} {SENTENCE} {PARAGRAPH[0]}"
+
+        def first_frame():
+            t0 = time.perf_counter()
+            parts = head.stream(text, fps=fps, points=True)
+            part = next(parts)
+            t1 = time.perf_counter()
+            r.render(part.frames[0], out=buf)
+            t2 = time.perf_counter()
+            parts.close()
+            return t1 - t0, t2 - t1, part.utterance.seconds
+
+        best = None
+        for _ in range(1 if _util.QUICK else 7):
+            a, b, secs = first_frame()
+            if best is None or a + b < best[0] + best[1]:
+                best = (a, b, secs)
+        a, b, secs = best
+        short_speech = tts.synthesize_sentence(SHORT)
+        t_motion = best_time(lambda: gen.generate(short_speech.timing).points(fps))
+        rows += [
+            _row(f"text to first frame ({SHORT!r} first of 3 sentences, Festival warm)", a + b, id="first_frame"),
+            _row("  TTS of the first sentence", secs.get("tts"), id="first_frame_tts"),
+            _row("  face motion of the first sentence (generator + 25 fps points)", t_motion,
+                 id="first_frame_motion"),
+            _row("  first frame rendered", b, id="first_frame_render"),
+        ]
+        # Phones one by one (an aligner or a recogniser): motion until the first frame is out.
+        timing = list(short_speech.timing)
+
+        def live():
+            s = MotionStream(head, fps=fps, points=True)
+            for i, (ph, st, en) in enumerate(timing):
+                if len(s.push(ph, st, en)):
+                    return i + 1
+            return len(timing)
+
+        t_live = best_time(live)
+        rows.append(_row(f"  phone by phone: motion to the first frame (after {live()} of {len(timing)} phones)",
+                         t_live, id="stream_first_frame_motion"))
+
+        def stream_all():
+            s = MotionStream(head, fps=fps)
+            for ph, st, en in timing:
+                s.push(ph, st, en)
+            s.finish()
+
+        rows.append(_row(f"  phone by phone: the whole sentence streamed ({len(timing)} pushes)",
+                         best_time(stream_all), id="stream_sentence"))
+
+        # The warm object's cost per sentence beyond Festival's own synthesis.
+        t_syn, _ = best_of(lambda: tts.synthesize(SENTENCE), 7)
+        t_say, utt = best_of(lambda: head.say(SENTENCE), 7)
+        # What say() adds to the synthesis, measured directly (the difference of two Festival
+        # timings is mostly Festival's own jitter): motion, the wav for the video, the Utterance.
+        t_extra = best_time(lambda: head._from_speech(speech, {}))
+        rows += [_row("warm object: say(sentence)", t_say, id="say"),
+                 _row("  Festival's own synthesize(sentence)", t_syn),
+                 _row("  cost per sentence beyond Festival (motion + wav + Utterance)", t_extra, id="say_overhead")]
+        tmp.cleanup()
+    finally:
+        head.close()
+
+    warm = _probe("warm")
+    if warm:
+        rows += [_row("peak memory (ru_maxrss) of a warm process after one video", warm["after_video_mb"], "MB",
+                      id="rss_warm"),
+                 _row("  python + numpy alone", warm["python_numpy_mb"], "MB"),
+                 _row("  database + generator loaded", warm["loaded_mb"], "MB"),
+                 _row("  after one say()", warm["after_say_mb"], "MB"),
+                 _row("  Festival's own process (VmHWM)", warm["festival_hwm_mb"], "MB")]
+    n = 6 if _util.QUICK else 72
+    long = _probe("long", n)
+    if long:
+        rows += [_row(f"long input: {long['sentences']} sentences, {long['audio_s'] / 60:.1f} min of speech, "
+                      f"{long['frames']} frames", long["seconds"], id="long_seconds"),
+                 _row("  ru_maxrss after the first sentence", long["rss_first_mb"], "MB", id="rss_long_first"),
+                 _row(f"  ru_maxrss after all {long['sentences']}", long["rss_last_mb"], "MB", id="rss_long_last"),
+                 _row("  real-time factor (speech s / wall s, TTS + motion + points)",
+                      long["audio_s"] / long["seconds"], "x")]
+    return rows
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--probe-warm":
+        print(json.dumps(probe_warm()))
+    elif len(sys.argv) > 1 and sys.argv[1] == "--probe-long":
+        print(json.dumps(probe_long(int(sys.argv[2]))))
+    else:
+        _util.report(run())

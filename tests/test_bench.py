@@ -1,0 +1,60 @@
+"""The benchmarks run: every module imports, and `bench/run.py --quick --json` writes the rows
+and the target checks as valid JSON (a smoke run: nothing here measures speed)."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+
+
+@pytest.fixture(autouse=True)
+def _bench_path(monkeypatch):
+    monkeypatch.syspath_prepend(str(BENCH))
+
+
+def test_every_benchmark_module_imports_and_has_run():
+    run = importlib.import_module("run")
+    assert "bench_pipeline" in run.BENCHMARKS
+    for name in run.BENCHMARKS:
+        assert callable(importlib.import_module(name).run), name
+
+
+def test_run_writes_json_with_ratios_and_targets(tmp_path):
+    out = tmp_path / "bench.json"
+    res = subprocess.run([sys.executable, str(BENCH / "run.py"), "--only", "spline", "--quick", "--json", str(out)],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    data = json.loads(out.read_text())
+    rows = data["rows"]
+    assert len(rows) == 3 and all(r["bench"] == "bench_spline" for r in rows)
+    for r in rows:
+        assert r["cpp_s"] > 0 and r["numpy_s"] > 0 and r["ratio"] == pytest.approx(r["numpy_s"] / r["cpp_s"])
+    targets = {t["target"]: t for t in data["targets"]}
+    assert len(targets) == 5
+    assert all(t["met"] is None for t in targets.values())  # nothing of them measured by the spline run
+    assert data["meta"]["threads_env"]["OPENBLAS_NUM_THREADS"] == "1" and data["meta"]["quick"] is True
+    assert "ratio" in res.stdout and "targets (one core)" in res.stdout
+
+
+def test_targets_are_checked_from_the_rows():
+    run = importlib.import_module("run")
+    rows = [{"name": "generator kbest, 10 s", "cpp_s": 0.002, "numpy_s": 0.1, "id": "motion_10s_shipped"},
+            {"name": "generator dp, one minute", "cpp_s": 0.02, "numpy_s": 0.5},
+            {"name": "load default database (9 MB), total", "cpp_s": 0.06, "numpy_s": 0.2},
+            {"name": "first", "value": 0.1, "unit": "s", "id": "first_frame"},
+            {"name": "motion", "value": 0.012, "unit": "s", "id": "first_frame_motion"}]
+    met = [t["met"] for t in run.targets(rows)]
+    assert met == [False, True, False, True, False]   # 25x < 30x; 2 ms; 60 ms; 100 ms; 12 ms
+
+
+def test_unknown_benchmark_is_refused():
+    res = subprocess.run([sys.executable, str(BENCH / "run.py"), "--only", "nonsense"], capture_output=True,
+                         text=True, timeout=60)
+    assert res.returncode != 0 and "unknown benchmark" in res.stderr
