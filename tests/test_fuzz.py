@@ -199,8 +199,10 @@ _JSON_VALUES = st.recursive(
 def _header_edit(draw, header):
     """A path into the header (arrays table or meta) and a new value for it."""
     where = draw(st.sampled_from(["array", "meta", "top"]))
-    if where == "array" and isinstance(header.get("arrays"), dict) and header["arrays"]:
-        name = draw(st.sampled_from(sorted(header["arrays"])))
+    tables = header.get("arrays") if isinstance(header.get("arrays"), dict) else {}
+    tables = sorted(k for k, v in tables.items() if isinstance(v, dict))
+    if where == "array" and tables:
+        name = draw(st.sampled_from(tables))
         key = draw(st.sampled_from(["dtype", "shape", "offset", "nbytes"]))
         special = {"dtype": st.sampled_from(["<f8", "<i2", "|u1", "<c8", "O", "|b1", "<U4", "x", "<f4", "<V3"]),
                    "shape": st.lists(st.integers(-3, 10**12), max_size=4),
@@ -383,7 +385,8 @@ def _generate_args(draw):
     ids = draw(st.lists(st.one_of(st.integers(0, len(phones.PHONES) - 1), st.sampled_from([40, 255])),
                         min_size=n, max_size=n))
     steps = draw(st.lists(st.one_of(st.floats(0.01, 0.3), _FLOATS), min_size=n, max_size=n))
-    bounds = np.concatenate([[draw(st.sampled_from([0.0, 0.5, -0.1]))], np.cumsum(np.array(steps, np.float64))])
+    with np.errstate(all="ignore"):
+        bounds = np.concatenate([[draw(st.sampled_from([0.0, 0.5, -0.1]))], np.cumsum(np.array(steps, np.float64))])
     if draw(st.booleans()):
         bounds = draw(_arrays(st.just(np.float64), max_dims=1, max_side=10))
     sub = np.arange(len(phones.PHONES), dtype=np.uint8)

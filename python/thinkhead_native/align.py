@@ -111,6 +111,8 @@ def audio_from_video(path, rate: int = RATE) -> np.ndarray:
         raise ToolError(f"ffmpeg could not be run: {exc}") from None
     if run.returncode != 0:
         msg = run.stderr.decode(errors="replace").strip().splitlines()
+        if any("does not contain any stream" in m or "matches no streams" in m for m in msg):
+            raise InputError(f"{path}: the file has no sound (no audio stream)")
         raise InputError(f"{path}: ffmpeg cannot read its audio ({msg[-1] if msg else 'no reason'})")
     a = np.frombuffer(run.stdout, np.int16).copy()
     if a.size == 0:
@@ -236,15 +238,19 @@ def _decode(samples16: np.ndarray, words: list, prons: list):
         dic.write_text("".join(f"{w} {' '.join(p)}\n" for w, p in seen.items()))
         dec = Decoder(samprate=RATE, bestpath=False, dict=str(dic), loglevel="FATAL")
     raw = np.ascontiguousarray(samples16, np.int16).tobytes()
-    dec.set_align_text(" ".join(words))
-    dec.start_utt()
-    dec.process_raw(raw, full_utt=True)
-    dec.end_utt()
-    dec.set_alignment()
-    dec.start_utt()
-    dec.process_raw(raw, full_utt=True)
-    dec.end_utt()
-    al = dec.get_alignment()
+    try:
+        dec.set_align_text(" ".join(words))
+        dec.start_utt()
+        dec.process_raw(raw, full_utt=True)
+        dec.end_utt()
+        # Fails ("Failed to set up sub-word alignment") when the words do not fit the audio.
+        dec.set_alignment()
+        dec.start_utt()
+        dec.process_raw(raw, full_utt=True)
+        dec.end_utt()
+        al = dec.get_alignment()
+    except RuntimeError:
+        return None
     if al is None:
         return None
     out = []
@@ -312,7 +318,10 @@ def force_align(samples, rate: int, words, fix_edges: bool = True):
     dur = x16.size / RATE
     raw = _decode(x16, words, prons)
     if not raw:
-        raise InputError(f"alignment failed: pocketsphinx found no alignment of {' '.join(words)!r}")
+        text = " ".join(words)
+        text = text if len(text) <= 60 else text[:57] + "..."
+        raise InputError(f"alignment failed: pocketsphinx found no alignment of {text!r} "
+                         "(does the transcript match the speech?)")
     segs, t = [], 0.0
     for name, fs, fe in raw:
         s, e = fs * FRAME_S, min(fe * FRAME_S, dur)

@@ -249,7 +249,7 @@ def prepare_corpus(corpus_dir, ids=None, exclude=None, jobs: int = 2, progress: 
     todo = [i for i in ids if i in points]
     aligned = align.align_corpus(corpus, todo, jobs=jobs, progress=progress, media=media)
     for i, reason in aligned.failed.items():
-        left[i] = f"alignment failed: {reason}"
+        left[i] = reason if "alignment failed" in reason else f"alignment failed: {reason}"
     sentences = {}
     for i in todo:
         if i not in aligned.phones:
@@ -311,6 +311,11 @@ def build(corpus_dir, out, ids=None, exclude=None, marker_set: str = "mesh", sha
     if prep.reference is not None:
         meta["mm_per_px"] = float(prep.reference.mm_per_px)
     sents = [prep.sentences[i] for i in prep.sentences]
+    if not sents:
+        first = next(iter(prep.left_out.items()), None)
+        why = f"; {first[0]}: {first[1]}" if first else ""
+        raise InputError(" ".join(f"{corpus}: no usable sentences to build a database from "
+                                  f"({len(prep.left_out)} left out{why})".split()))
     db = assemble(sents, marker_set, share, texture=(tex[0], tex[1]) if tex else None, meta=meta,
                   report=report)
     if prep.reference is not None:

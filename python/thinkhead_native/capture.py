@@ -60,9 +60,12 @@ Motion-capture markers enter with `load_marker_csv`.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import multiprocessing as mp_
 import os
+import sys
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -159,14 +162,35 @@ def _open_video(path):
     return cv2, cap
 
 
+@contextlib.contextmanager
+def _native_stderr_quiet():
+    """Send what native code writes to file descriptor 2 (mediapipe's TFLite and absl log lines:
+    "INFO: Created TensorFlow Lite XNNPACK delegate", "W0000 ...") to a scratch file, so that a
+    command's error stays the one line on stderr."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with tempfile.TemporaryFile() as log:
+            os.dup2(log.fileno(), 2)
+            try:
+                yield
+            finally:
+                sys.stderr.flush()
+                os.dup2(saved, 2)
+    finally:
+        os.close(saved)
+
+
+@contextlib.contextmanager
 def _face_mesh(static: bool):
     try:
         import mediapipe as mp
     except ImportError:  # pragma: no cover
         raise ToolError("mediapipe is not installed: pip install 'thinkhead-native[build]'") from None
-    return mp.solutions.face_mesh.FaceMesh(static_image_mode=static, max_num_faces=1,
-                                           refine_landmarks=False, min_detection_confidence=0.5,
-                                           min_tracking_confidence=0.5)
+    with _native_stderr_quiet(), mp.solutions.face_mesh.FaceMesh(
+            static_image_mode=static, max_num_faces=1, refine_landmarks=False,
+            min_detection_confidence=0.5, min_tracking_confidence=0.5) as fm:
+        yield fm
 
 
 def _track_uncached(path) -> Tracking:
@@ -728,7 +752,11 @@ def track_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True,
                 bar.update(1, by_path[p])
     bar.close()
     if reference is None:
-        reference = speaker_reference([trackings.get(i) for i in ids])
+        try:
+            reference = speaker_reference([trackings.get(i) for i in ids])
+        except InputError as exc:
+            raise InputError(f"{corpus}: {exc} ({len(ids)} sentence{'s' if len(ids) != 1 else ''} "
+                             f"tried{'; ' + next(iter(errors.values())) if any(errors.values()) else ''})") from None
     motions, left = {}, {}
     for i in ids:
         tr = trackings.get(i)

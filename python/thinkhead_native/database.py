@@ -41,8 +41,10 @@ from . import dbfile, phones
 from .errors import InputError
 
 DEFAULT_RATE = 300.0
-#: Tracked and upsampled rates above this (Hz) are refused as damage.
+#: Tracked and upsampled rates outside 1..MAX_RATE Hz, or upsampling by more than
+#: MAX_UPSAMPLING times, are refused as damage.
 MAX_RATE = 10000.0
+MAX_UPSAMPLING = 100.0
 DEFAULT_NAME = "grid-s1.thdb"
 
 
@@ -240,7 +242,8 @@ class MotionDatabase:
             (self.seg_first.size == 0 or (0 <= self.seg_first.min()
                                           and self.seg_first.max() < len(self.phone_id)), "segment phones"),
             (bool(np.isin(self.seg_level, (1, 2, 3)).all()), "segment levels"),
-            (0 < self.source_rate <= MAX_RATE and 0 < self.rate <= MAX_RATE, "rates"),
+            (1 <= self.source_rate <= MAX_RATE and 1 <= self.rate <= MAX_RATE
+             and self.rate <= MAX_UPSAMPLING * self.source_rate, "rates"),
         ]
         for arr in (self.mean, self.basis, self.variance, self.pcs_src, self.phone_start, self.phone_end,
                     self.seg_vector):

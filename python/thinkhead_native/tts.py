@@ -513,7 +513,10 @@ def _aligned(samples: np.ndarray, rate: int, transcript: str, what: str) -> Phon
     words = words_of(transcript)
     if not words:
         raise InputError(f"{what}: the transcript has no words to align")
-    segs = _force_align()(samples, rate, words)
+    try:
+        segs = _force_align()(samples, rate, words)
+    except InputError as exc:
+        raise InputError(f"{what}: {exc}") from None
     timing = PhoneTiming(segs, source=what)
     return timing.fitted_to(samples.size / rate, max_trim_s=MAX_TIMING_MISMATCH_S)
 
