@@ -412,3 +412,199 @@ def test_transcript_that_does_not_match_the_audio(corpus_dir, tmp_path):
     r = cli("run", "--audio", speech, "--text", "hello", "-o", tmp_path / "o.mp4")
     assert_one_line_error(r, "speech.wav: implausible alignment")
     assert not list(tmp_path.glob("o.mp4*")) and not list(tmp_path.glob(".o.mp4*"))
+
+
+# ------------------------------------------------------------------------------ interrupted writes
+# An interruption (Ctrl-C, SIGTERM) in the middle of writing an output leaves the old file as it
+# was and no partial or temporary file beside it.
+
+
+def _long_timing(tmp_path, seconds=20.0):
+    seq = "pau b ih n b l uw ae t eh f t uw n aw".split()
+    t, rows = 0.0, ["#"]
+    while t + 0.08 * len(seq) < seconds - 0.5:
+        for p in seq:
+            t += 0.08
+            rows.append(f"{t:.3f} 100 {p}")
+    rows.append(f"{seconds:.3f} 100 pau")
+    seg = tmp_path / "long.seg"
+    seg.write_text("\n".join(rows) + "\n")
+    return seg, write_wav(tmp_path / "long.wav", seconds=seconds)
+
+
+def _procs_mentioning(text: str) -> list:
+    found = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if text.encode() in (d / "cmdline").read_bytes():
+                    found.append(int(d.name))
+            except OSError:
+                pass
+    return found
+
+
+@needs_ffmpeg
+@pytest.mark.parametrize("sig, code", [(15, 143), (2, 130)], ids=["SIGTERM", "SIGINT"])
+def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
+    import signal
+    import time
+
+    seg, wav = _long_timing(tmp_path)
+    outdir = tmp_path / "out"
+    outdir.mkdir()
+    out = outdir / "o.mp4"
+    out.write_bytes(b"the old video")
+    proc = subprocess.Popen([PY, "-m", "thinkhead_native.run", "--timing", str(seg), "--audio", str(wav),
+                             "-o", str(out)], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        tmp = []
+        while time.monotonic() < deadline and proc.poll() is None:
+            tmp = [p for p in outdir.iterdir() if p.name.startswith(".o.mp4.") and p.stat().st_size > 0]
+            if tmp:
+                break
+            time.sleep(0.05)
+        assert tmp, "the run ended before it wrote anything"
+        time.sleep(0.3)  # well inside the writing (20 s of video take several seconds)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    err = err.decode()
+    assert proc.returncode == code, err
+    assert "Traceback" not in err and err.strip().splitlines() == [
+        "error: interrupted (terminated)" if sig == 15 else "error: interrupted"]
+    assert out.read_bytes() == b"the old video"
+    assert sorted(p.name for p in outdir.iterdir()) == ["o.mp4"]
+    assert _procs_mentioning(str(tmp[0])) == []  # ffmpeg stopped too
+
+
+class _Interrupting:
+    """A file whose writes stop with KeyboardInterrupt once `after` bytes are written."""
+
+    def __init__(self, f, after):
+        self._f, self._left = f, after
+
+    def write(self, b):
+        if self._left <= 0:
+            raise KeyboardInterrupt
+        self._left -= len(b)
+        return self._f.write(b)
+
+    def __getattr__(self, name):
+        return getattr(self._f, name)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._f.close()
+
+
+def _interrupting_open(after=100):
+    import builtins
+
+    def fake_open(file, mode="r", *a, **kw):
+        f = builtins.open(file, mode, *a, **kw)
+        return _Interrupting(f, after) if "w" in mode else f
+
+    return fake_open
+
+
+@pytest.fixture
+def face_motion():
+    import synth
+    from thinkhead_native.export import FaceMotion
+    from thinkhead_native.generator import Generator
+    from thinkhead_native.head import neutral_pose
+
+    db = synth.make_db(synth.grid_sentences(6, seed=5), k=3, points=468)
+    db.triangles = np.array([[0, 1, 2], [2, 3, 4]], np.int32)
+    m = Generator(db).generate([("SIL", 0.0, 0.3), ("B", 0.3, 0.4), ("IH", 0.4, 0.5), ("SIL", 0.5, 0.9)])
+    return db, FaceMotion(pcs=m.at_fps(25.0), fps=25.0, mean=db.mean, basis=db.basis, triangles=db.triangles,
+                          point_ids=db.point_ids, variance=db.variance, neutral=neutral_pose(db))
+
+
+@pytest.mark.parametrize("kind, module", [("glb", "gltf"), ("fap", "fap"), ("csv", "csvout"),
+                                          ("blendshapes", "blendshapes")])
+def test_interrupted_export_leaves_the_old_file(tmp_path, monkeypatch, face_motion, kind, module):
+    import importlib
+
+    from thinkhead_native.export import export_all
+
+    _, motion = face_motion
+    ext = {"glb": ".glb", "fap": ".fap", "csv": ".csv", "blendshapes": ".csv"}[kind]
+    out = tmp_path / f"old{ext}"
+    out.write_bytes(b"old contents")
+    mod = importlib.import_module(f"thinkhead_native.export.{module}")
+    monkeypatch.setattr(mod, "open", _interrupting_open(), raising=False)
+    with pytest.raises(KeyboardInterrupt):
+        export_all(motion, {kind: out}, fps=25.0)
+    assert out.read_bytes() == b"old contents"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [out.name]
+    monkeypatch.undo()
+    export_all(motion, {kind: out}, fps=25.0)  # and uninterrupted, the new file replaces it
+    assert out.read_bytes() != b"old contents"
+
+
+def test_interrupted_database_write_leaves_the_old_file(tmp_path, monkeypatch, face_motion):
+    from thinkhead_native import dbfile
+    from thinkhead_native.database import MotionDatabase
+
+    db, _ = face_motion
+    out = tmp_path / "db.thdb"
+    db.save(out)
+    before = out.read_bytes()
+    db.meta["changed"] = True
+    monkeypatch.setattr(dbfile, "open", _interrupting_open(5000), raising=False)
+    with pytest.raises(KeyboardInterrupt):
+        db.save(out)
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["db.thdb"]
+    monkeypatch.undo()
+    db.save(out)
+    assert MotionDatabase.load(out).meta["changed"] is True
+
+
+def test_interrupted_json_write_leaves_the_old_file(tmp_path, monkeypatch):
+    """evaluate --json, timing writers: Path.write_text inside atomic_output."""
+    import pathlib
+
+    from thinkhead_native import timing as tm
+
+    out = tmp_path / "t.json"
+    out.write_text("old")
+    real = pathlib.Path.write_text
+
+    def write_half(self, data, *a, **kw):
+        real(self, data[: len(data) // 2], *a, **kw)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pathlib.Path, "write_text", write_half)
+    t = tm.PhoneTiming([("SIL", 0.0, 0.3), ("B", 0.3, 0.4), ("SIL", 0.4, 0.8)])
+    with pytest.raises(KeyboardInterrupt):
+        tm.write_json(t, out)
+    assert out.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.json"]
+
+
+def test_sigterm_handler_only_while_the_command_runs():
+    import signal
+
+    from thinkhead_native.cli import Terminated, main_guard
+
+    seen = {}
+
+    @main_guard
+    def main(argv):
+        seen["handler"] = signal.getsignal(signal.SIGTERM)
+        raise Terminated(signal.SIGTERM)
+
+    before = signal.getsignal(signal.SIGTERM)
+    assert main([]) == 143
+    assert signal.getsignal(signal.SIGTERM) == before
+    if before == signal.SIG_DFL:
+        assert seen["handler"] not in (signal.SIG_DFL, before)

@@ -362,7 +362,10 @@ def _index_args(draw, db):
             i = draw(st.integers(0, a.size - 1))
             flat = a.reshape(-1).copy()
             if a.dtype.kind == "f":
-                flat[i] = draw(st.one_of(_FLOATS, st.sampled_from([-1.0, 0.0, 1e9])))
+                with np.errstate(all="ignore"):
+                    flat[i] = draw(st.one_of(_FLOATS, st.sampled_from([-1.0, 0.0, 1e9])))
+            elif a.dtype.kind == "b":
+                flat[i] = not flat[i]
             else:
                 info = np.iinfo(a.dtype)
                 special = [v for v in (0, -1, 1, 40, 63, 64, 255, info.max, info.min) if info.min <= v <= info.max]
@@ -371,9 +374,10 @@ def _index_args(draw, db):
         elif how == "shape":
             args[k] = draw(_arrays(st.just(a.dtype), max_dims=3, max_side=5))
         elif how == "empty":
-            args[k] = a[:0]
+            args[k] = a.reshape(-1)[:0]
         else:
-            args[k] = a.astype(draw(_DTYPES))
+            with np.errstate(all="ignore"):
+                args[k] = a.astype(draw(_DTYPES))
     rate = draw(st.one_of(st.just(float(db.rate)), _RATES))
     exclude = draw(st.one_of(st.none(), st.lists(st.integers(0, 1), max_size=8).map(lambda v: np.array(v, np.uint8))))
     return [args[k] for k in _DB_FIELDS] + [rate, exclude]

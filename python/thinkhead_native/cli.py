@@ -4,22 +4,61 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 from .errors import ThinkheadError
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (or SIGHUP) arrived: raised like Ctrl-C so that `atomic_output` and the `with`
+    blocks clean up (temporary files removed, ffmpeg and Festival stopped) before exiting."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """While the block runs, SIGTERM and SIGHUP raise `Terminated` (only where Python's default
+    action would kill the process without cleanup, and only in the main thread)."""
+    saved = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+            if sig is not None and signal.getsignal(sig) == signal.SIG_DFL:
+                saved[sig] = signal.signal(sig, _raise_terminated)
+    try:
+        yield
+    finally:
+        for sig, old in saved.items():
+            signal.signal(sig, old)
+
+
 def main_guard(main):
-    """Run `main(argv)`; print a ThinkheadError as one line and exit non-zero, no traceback."""
+    """Run `main(argv)`; print a ThinkheadError as one line and exit non-zero, no traceback.
+
+    Ctrl-C and SIGTERM/SIGHUP print "error: interrupted" and exit 128 + the signal number,
+    after the outputs' temporary files are removed (see `atomic_output`).
+    """
 
     def wrapped(argv=None):
         try:
-            code = main(argv)
+            with _terminate_as_interrupt():
+                code = main(argv)
         except ThinkheadError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+        except Terminated as exc:
+            print("error: interrupted (terminated)", file=sys.stderr)
+            return 128 + exc.signum
         except KeyboardInterrupt:
             print("error: interrupted", file=sys.stderr)
             return 130
