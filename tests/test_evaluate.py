@@ -264,10 +264,10 @@ def test_two_folds_end_to_end_json_and_pictures(corpus_dir, tmp_path, capsys):
     out = tmp_path / "ev.json"
     plots = tmp_path / "plots"
     rc = E.main(["--corpus", str(corpus_dir), "--ids", _ids_file(tmp_path / "ids.txt", ids), "--folds", "2",
-                 "--json", str(out), "--plots", str(plots), "--jobs", "1"])
+                 "--json", str(out), "--plots", str(plots), "--jobs", "1", "--compare-options"])
     assert rc == 0
     text = capsys.readouterr().out
-    assert "pc1_r_speech" in text and "baseline" in text and "2-fold" in text
+    assert "pc1_r_speech" in text and "baseline" in text and "2-fold" in text and "option comparison" in text
     doc = json.loads(out.read_text())
     for which in ("method", "baseline"):
         for k in REQUIRED_SUMMARY:
@@ -277,6 +277,10 @@ def test_two_folds_end_to_end_json_and_pictures(corpus_dir, tmp_path, capsys):
     assert {r["fold"] for r in rows} == {0, 1}
     assert all(-1 <= r["method"]["pc1_r"] <= 1 for r in rows)
     assert doc["folds"] == 2 and doc["options"]["selection"] == G.DEFAULT
+    comp = doc["comparison"]
+    assert len(comp) == len(E.OPTION_GRID) and comp[0]["label"] == "default"
+    assert comp[0]["summary"]["pc1_r_mean"] == doc["summary"]["method"]["pc1_r_mean"]
+    assert {c["options"]["selection"] for c in comp} == set(G.SELECTIONS)
     pngs = sorted(p.name for p in plots.glob("*.png"))
     assert "r_distribution.png" in pngs and sum(p.startswith("pc1_") for p in pngs) == 3
     for p in plots.glob("*.png"):

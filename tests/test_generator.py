@@ -188,7 +188,7 @@ def test_selections_differ_and_are_deterministic(noisy_db):
     timing = _timing(seq, durs)
     outs = {s: G.Generator(noisy_db, selection=s).generate(timing).pcs300 for s in G.SELECTIONS}
     assert not np.array_equal(outs["dp"], outs["kbest"])
-    np.testing.assert_array_equal(outs["dp"], G.Generator(noisy_db).generate(timing).pcs300)
+    np.testing.assert_array_equal(outs[G.DEFAULT], G.Generator(noisy_db).generate(timing).pcs300)
     assert G.DEFAULT in G.SELECTIONS
 
 
@@ -226,8 +226,8 @@ def test_held_out_sentence_correlates_with_its_recording(selection):
 def test_excluding_a_sentence_removes_its_exact_match():
     db = synth.make_db([QUERY, _sent("SIL P L EY S SIL", [0.45, 0.12, 0.12, 0.15, 0.12, 0.45])])
     timing = _timing(*QUERY)
-    assert _levels(G.Generator(db).generate(timing))[2] == "triphone-exact"
-    held = G.Generator(db, exclude=[0]).generate(timing)
+    assert _levels(G.Generator(db, exact_tol=0.010).generate(timing))[2] == "triphone-exact"
+    held = G.Generator(db, exclude=[0], exact_tol=0.010).generate(timing)
     assert _levels(held)[2] == "triphone"
     s1 = set(range(int(db.phone_offsets[1]), int(db.phone_offsets[2])))
     assert all(int(db.seg_first[e]) in s1 for c in held.coverage for e in c.entries)

@@ -3,7 +3,7 @@
     python -m thinkhead_native.evaluate --corpus DIR [--ids FILE] [--db DB | --folds K]
         [--json OUT] [--plots DIR] [--plot-ids ID ...]
         [--selection dp|original|kbest] [--warp c0|c1] [--smooth HZ] [--k K] [--cap N]
-        [--tau S] [--exact-tol S] [--w-cont W] [--w-join W]
+        [--tau S] [--exact-tol S] [--w-cont W] [--w-join W] [--compare-options]
 
 Every sentence is synthesised from its own forced-aligned phone timing with a database that
 does not contain it, and compared with its own tracked motion projected onto that database's
@@ -245,6 +245,27 @@ class Options:
         return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in kw.items()) or "default"
 
 
+#: The comparison of docs/evaluation.md (--compare-options): each option against the defaults.
+OPTION_GRID = (
+    [Options(name="default")]
+    + [Options(selection="original", warp="c0", exact_tol=0.010, name="original's: greedy, c0, exact 10 ms")]
+    + [Options(selection=s, warp=w, exact_tol=e) for s in ("original", "dp") for w in ("c0", "c1")
+       for e in (0.010, 0.0) if (s, w, e) != ("original", "c0", 0.010)]
+    + [Options(selection="kbest", k=k) for k in (1, 3, 5, 10, 40)]
+    + [Options(selection="kbest", k=k, exact_tol=0.010) for k in (5, 20)]
+    + [Options(selection="kbest", exact_tol=e) for e in (0.005, 0.02, 0.04)]
+    + [Options(selection="kbest", warp="c0")]
+    + [Options(selection="kbest", smooth=f) for f in (4, 6, 8, 10, 15)]
+    + [Options(selection="dp", smooth=f) for f in (6, 10)]
+    + [Options(selection="dp", tau=t) for t in (0.01, 0.04)]
+    + [Options(selection="kbest", tau=0.04)]
+    + [Options(selection="dp", cap=c) for c in (10, 100)]
+    + [Options(selection="kbest", cap=10), Options(selection="kbest", k=40, cap=100)]
+    + [Options(selection="dp", w_join=w) for w in (0.3, 3.0)]
+    + [Options(selection="original", w_cont=w) for w in (0.3, 3.0)]
+)
+
+
 def generator_for(db: MotionDatabase, opts: Options):
     from .generator import Generator
 
@@ -426,19 +447,20 @@ def evaluate_with_db(db: MotionDatabase, prep, options: list[Options], progress:
     return evals
 
 
-def run_evaluation(corpus, ids=None, db_path=None, folds: int | None = None, options: Options | None = None,
-                   progress: bool = True, jobs: int = 2, log=None) -> Evaluation:
-    """The command's work: prepare the corpus, then --folds or --db (default: the shipped database)."""
+def run_evaluation(corpus, ids=None, db_path=None, folds: int | None = None, options=None,
+                   progress: bool = True, jobs: int = 2, log=None) -> list[Evaluation]:
+    """The command's work: prepare the corpus, then --folds or --db (default: the shipped database).
+
+    options: an Options or a list of them (all run on the same databases); one Evaluation each."""
     from .build_db import corpus_ids, prepare_corpus
 
-    options = options or Options()
+    options = [options or Options()] if options is None or isinstance(options, Options) else list(options)
     corpus = Path(corpus)
     ids = corpus_ids(corpus, ids)
     if folds is not None:
         folds_of(ids, folds)  # check K before the (long) preparation
         prep = prepare_corpus(corpus, ids, jobs=jobs, progress=progress)
-        ev = evaluate_options(prep, folds_of(list(prep.sentences), folds), [options], progress, log)[0]
-        return ev
+        return evaluate_options(prep, folds_of(list(prep.sentences), folds), options, progress, log)
     db = MotionDatabase.load(db_path)
     known = set(db.sentence_ids)
     skipped = [i for i in ids if i in known]
@@ -452,9 +474,10 @@ def run_evaluation(corpus, ids=None, db_path=None, folds: int | None = None, opt
     prep = prepare_corpus(corpus, todo, jobs=jobs, progress=progress, reference=ref)
     if not prep.sentences:
         raise InputError(f"{corpus}: none of the {len(todo)} sentences to evaluate could be prepared")
-    ev = evaluate_with_db(db, prep, [options], progress)[0]
-    ev.skipped = skipped
-    return ev
+    evs = evaluate_with_db(db, prep, options, progress)
+    for ev in evs:
+        ev.skipped = skipped
+    return evs
 
 
 # -- reporting --------------------------------------------------------------------------------
@@ -504,16 +527,15 @@ OPTION_COLUMNS = (("pc1_r", "PC1 R"), ("pc1_r_speech", "PC1 R sp"), ("lip_apertu
 
 def format_options_table(evals: list[Evaluation], markdown: bool = False) -> str:
     """One line per option (means over sentences), the baseline last."""
-    head = ["options", *[h for _, h in OPTION_COLUMNS], "tri exact"]
-    rows = []
-    for ev in evals:
-        s = ev.summary()["method"]
-        rows.append([ev.options.label, *[f"{s.get(k + '_mean', float('nan')):.3f}" for k, _ in OPTION_COLUMNS],
-                     f"{s['triphone_exact_share']:.3f}"])
+    head = ["options", *[h for _, h in OPTION_COLUMNS], f"R>={ORIGINAL_PC1_R}"]
+
+    def cells(s):
+        return [*[f"{s.get(k + '_mean', float('nan')):.3f}" for k, _ in OPTION_COLUMNS],
+                f"{s.get('pc1_r_share_above_original', float('nan')):.3f}"]
+
+    rows = [[ev.options.label, *cells(ev.summary()["method"])] for ev in evals]
     if evals:
-        b = evals[0].summary()["baseline"]
-        rows.append(["baseline (phone means)", *[f"{b.get(k + '_mean', float('nan')):.3f}" for k, _ in OPTION_COLUMNS],
-                     "-"])
+        rows.append(["baseline (phone means)", *cells(evals[0].summary()["baseline"])])
     if markdown:
         out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         out += ["| " + " | ".join(r) + " |" for r in rows]
@@ -679,6 +701,9 @@ def main(argv=None):
     ap.add_argument("--exact-tol", type=_non_negative, help="tolerance (s) of an exact vector match")
     ap.add_argument("--w-cont", type=_non_negative, help="continuity weight of the original selection")
     ap.add_argument("--w-join", type=_non_negative, help="join cost weight of the dp selection")
+    ap.add_argument("--compare-options", action="store_true",
+                    help="also run the option comparison of docs/evaluation.md (OPTION_GRID) on the same "
+                         "databases and print its table (and put it in the JSON under \"comparison\")")
     ap.add_argument("--jobs", type=_positive(int), default=2, help="processes for tracking and alignment")
     args = ap.parse_args(argv)
     ids = _read_ids(args.ids) if args.ids else None
@@ -690,7 +715,9 @@ def main(argv=None):
     def log(msg):
         print(msg, file=sys.stderr, flush=True)
 
-    ev = run_evaluation(args.corpus, ids, args.db, args.folds, opts, progress=True, jobs=args.jobs, log=log)
+    grid = [opts, *OPTION_GRID[1:]] if args.compare_options else [opts]
+    evs = run_evaluation(args.corpus, ids, args.db, args.folds, grid, progress=True, jobs=args.jobs, log=log)
+    ev = evs[0]
     where = f"{args.folds}-fold cross-validation" if args.folds else f"database {ev.database}"
     print(f"{len(ev.rows)} sentences, {where}; options: "
           + ", ".join(f"{k}={v}" for k, v in ev.generator.items()))
@@ -700,12 +727,19 @@ def main(argv=None):
               + (" ..." if len(ev.left_out) > 8 else ""))
     if ev.skipped:
         print(f"skipped {len(ev.skipped)} sentences that the database contains")
+    if args.compare_options:
+        print("\noption comparison (means over sentences; the first line is the options above):")
+        print(format_options_table(evs))
     if args.plots:
         files = write_plots(ev, args.plots, args.plot_ids)
         print(f"pictures: {', '.join(str(f) for f in files)}")
     if args.json:
+        doc = ev.to_json()
+        if args.compare_options:
+            doc["comparison"] = _finite([{"label": e.options.label, "options": e.generator,
+                                          "summary": e.summary()["method"]} for e in evs])
         with atomic_output(args.json) as tmp:
-            Path(tmp).write_text(json.dumps(ev.to_json(), indent=1))
+            Path(tmp).write_text(json.dumps(doc, indent=1, allow_nan=False))
         print(f"JSON written to {args.json}")
     return 0
 

@@ -24,9 +24,12 @@ The algorithm and its constants:
   phone of the viseme class, then of the neighbouring classes, never SIL for speech) before
   the lookup; their coverage level is "viseme" with the substitute's name.
 - Query cascade (the original's): an entry of the same phones whose vector is within
-  EXACT_TOLERANCE_S = 10 ms in every component ("-exact"); else every entry of those phones;
+  EXACT_TOLERANCE_S in every component ("-exact"); else every entry of those phones;
   else the triphone splits into its two diphones, a diphone into its two monophones, each
   looked up the same way. The CANDIDATE_CAP = 40 candidates of lowest target cost are kept.
+  The original's tolerance is 10 ms; the default is 0 (the exact level practically off), because
+  on held-out GRID sentences the exact level, by keeping only the few entries within 10 ms,
+  starves kbest of candidates (docs/evaluation.md: mean PC1 R 0.894 at 10 ms, 0.909 at 0).
 - Target cost: sum over the vector components of (difference / TARGET_SCALE_S)^2 with
   TARGET_SCALE_S = 20 ms (a 20 ms error in one component costs 1).
 - Selection (costs compared as integers after rounding to 2^-30, clamped at 1e4, so that the
@@ -37,7 +40,8 @@ The algorithm and its constants:
   "dp": Viterbi over the sentence, target costs + JOIN_WEIGHT (1.0) x join costs, a join cost
   being the mean over PCs and 3 points (1/6, 1/2, 5/6 of the consecutive segments' shared
   target interval) of their variance-normalised squared difference after warping;
-  "kbest": the mean of the k (default 5) candidates of lowest target cost, after warping.
+  "kbest" (the default): the mean of the k (DEFAULT_K = 20) candidates of lowest target cost,
+  after warping.
 - Warps onto the target boundaries: "c0" piecewise linear (the original), "c1" monotone cubic
   Hermite (Fritsch-Carlson) through the boundary knots, velocity continuous. Source frames
   are linear interpolations of the database's 300 Hz rows.
@@ -66,13 +70,16 @@ import numpy as np
 from . import _core, phones
 from .errors import InputError
 
-#: The default selection; the evaluation (issue 6) decides it.
-DEFAULT = "dp"
+#: The defaults, chosen by the held-out evaluation (docs/evaluation.md: 896 GRID s1 sentences,
+#: 10 folds): kbest averaging beats dp and the original's greedy selection by ~0.05 in PC1 R;
+#: k = 20 is the plateau; c0/c1, tau, cap and the weights change R by <= 0.003; smoothing
+#: (off here) adds <= 0.001 and a stream cannot do it.
+DEFAULT = "kbest"
 DEFAULT_WARP = "c1"
-DEFAULT_K = 5
+DEFAULT_K = 20
 SELECTIONS = {"original": 0, "dp": 1, "kbest": 2}
 WARPS = {"c0": 0, "c1": 1}
-EXACT_TOLERANCE_S = 0.010
+EXACT_TOLERANCE_S = 0.0
 TARGET_SCALE_S = 0.020
 CANDIDATE_CAP = 40
 CONTINUITY_WEIGHT = 1.0
