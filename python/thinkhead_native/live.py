@@ -57,6 +57,7 @@ RESTART_SIL_S = 0.5        # emitted silence after which the decoder's utterance
 MAX_UTT_S = 20.0           # longest decoder utterance without a pause
 SIL_PIECE_FRAMES = 5       # an ongoing silence is emitted in pieces of at least this many frames
 MAX_CHUNK_S = 60.0
+REST_RAMP_S = 0.2          # a silence relaxes the face to rest over this time (LiveHead)
 
 
 def _decoder(lw: float, cmninit: str | None = None):
@@ -319,19 +320,56 @@ class LiveHead:
     push(samples) -> stream.Chunk of the frames now final (PCs, or points with points=True, at
     `fps`); finish() -> the rest, to the end of the audio. `phones` is the LivePhones object,
     `stats` the latency of every frame delivered before finish().
+
+    Silence: an ongoing silence reaches the motion stream in pieces (SIL, SIL, ...), which the
+    generator would animate like short pauses inside a sentence (lips half open). So inside a
+    run of silence the frames are blended towards the database's rest face (`rest_pcs`), with
+    weight min((t - run start) / REST_RAMP_S, (run end - t) / REST_RAMP_S) clipped to [0, 1]
+    (1 from the very start of the audio and up to its end): a pause of a few hundred ms relaxes
+    the face, the stream's own motion is kept at the edges, where lips leave or prepare speech.
+    The run's end is the latest SIL known when the frame comes out (2 phones ahead, see stream.py).
     """
 
     def __init__(self, head, fps: float = 25.0, points: bool = False, **phone_options):
         self.head = head
         self.phones = LivePhones(**phone_options)
-        self.stream = head.motion_stream(fps, points)
+        self.stream = head.motion_stream(fps, False)
+        self.points = bool(points)
         self.fps = self.stream.fps
+        self.rest = rest_pcs(head.db)
         self.stats = LiveStats()
         self._finished = False
 
+    def _relax(self, chunk):
+        from .stream import Chunk
+
+        n = len(chunk)
+        pcs = chunk.frames
+        if n:
+            known = self.phones.phones
+            ends = np.array([e for _, _, e in known])
+            sil = np.array([p == ph.SIL for p, _, _ in known])
+            t = np.arange(chunk.start, chunk.end) / self.fps
+            j = np.minimum(np.searchsorted(ends, t, side="right"), len(known) - 1)
+            w = np.zeros(n)
+            for i in np.flatnonzero(sil[j]):
+                a = b = j[i]
+                while a > 0 and sil[a - 1]:
+                    a -= 1
+                while b + 1 < len(known) and sil[b + 1]:
+                    b += 1
+                lead = math.inf if a == 0 else t[i] - known[a][1]
+                tail = math.inf if (self._finished and b == len(known) - 1) else ends[b] - t[i]
+                w[i] = min(1.0, max(0.0, min(lead, tail) / REST_RAMP_S))
+            if w.any():
+                pcs = pcs + w[:, None].astype(np.float32) * (self.rest[None, :] - pcs)
+        if self.points:
+            pcs = self.head.db.points(pcs) if n else np.empty((0, len(self.head.db.mean) // 3, 3), np.float32)
+        return Chunk(chunk.start, pcs, chunk.fps)
+
     def push(self, samples):
         new = self.phones.push(samples)
-        chunk = self.stream.push_timing(new)
+        chunk = self._relax(self.stream.push_timing(new))
         now, t = time.perf_counter(), self.phones.time
         for k in range(chunk.start, chunk.end):
             self.stats.frame.append(k)
@@ -340,16 +378,25 @@ class LiveHead:
         return chunk
 
     def finish(self):
-        if self.phones.time == 0:
-            raise InputError("no audio was pushed: nothing to animate")
         from .stream import Chunk
 
+        if self.phones.time == 0:
+            raise InputError("no audio was pushed: nothing to animate")
         if self._finished:
-            return self.stream.finish()
-        self._finished = True
+            return self._relax(self.stream.finish())
         a = self.stream.push_timing(self.phones.finish())
+        self._finished = True
         b = self.stream.finish()
-        return Chunk(a.start, np.concatenate([a.frames, b.frames]), a.fps)
+        return self._relax(Chunk(a.start, np.concatenate([a.frames, b.frames]), a.fps))
+
+
+def rest_pcs(db) -> np.ndarray:
+    """The rest face in PCs (K,): mean of the middle thirds of the database's silences
+    (as head.neutral_pose, which gives the points)."""
+    start, end = db.phone_frames()
+    sil = db.phone_id == ph.PHONE_ID[ph.SIL]
+    rows = [db.pcs[a + (b - a) // 3: b - (b - a) // 3] for a, b in zip(start[sil], end[sil]) if b - a >= 3]
+    return (np.concatenate(rows).mean(0) if rows else np.zeros(db.n_pcs)).astype(np.float32)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -493,6 +540,10 @@ def evaluate(corpus_dir, n: int = 20, chunk_s: float = 0.16, warm: bool = False,
 def _row(sid, mine, ref, dur, pc_live, pc_ref) -> dict:
     r = {"id": sid, **{k: round(v, 4) for k, v in agreement(mine, ref, dur).items()}}
     r["pc1_r"] = round(_pearson(pc_live, pc_ref), 4)
+    sp = [(s, e) for p, s, e in ref if p != ph.SIL]
+    if sp:  # the same, inside the reference's speech only (first to last speech phone)
+        k0, k1 = int(math.floor(sp[0][0] * 25)), int(math.ceil(sp[-1][1] * 25))
+        r["pc1_r_speech"] = round(_pearson(pc_live[k0:k1], pc_ref[k0:k1]), 4)
     r["phones_live"] = sum(p != ph.SIL for p, _, _ in mine)
     r["phones_ref"] = sum(p != ph.SIL for p, _, _ in ref)
     return r
@@ -571,7 +622,7 @@ def main(argv=None):
             print(f"{r['sentences']} sentences ({'one session' if r['warm'] else 'fresh session each'}): "
                   f"viseme agreement {100 * m['viseme_all']:.1f}% of frames, {100 * m['viseme_speech']:.1f}% "
                   f"of speech frames (chance {100 * m['chance_speech']:.1f}%), phone {100 * m['phone_speech']:.1f}%; "
-                  f"PC1 R {m['pc1_r']:.3f}; phones {m['phones_live']} live / {m['phones_ref']} aligned; "
+                  f"PC1 R {m['pc1_r']:.3f} ({m.get('pc1_r_speech', float('nan')):.3f} inside speech); phones {m['phones_live']} live / {m['phones_ref']} aligned; "
                   f"latency mean {1e3 * lat['mean_s']:.0f} ms, p95 {1e3 * lat['p95_s']:.0f} ms, "
                   f"max {1e3 * lat['max_s']:.0f} ms")
             return 0
