@@ -84,14 +84,14 @@ def as_int16(samples, rate: int | None = None, expected_rate: int = RATE) -> np.
     if rate is not None and int(rate) != expected_rate:
         raise InputError(f"audio at {rate} Hz: live input must be {expected_rate} Hz mono (resample it first)")
     a = np.asarray(samples)
+    if a.dtype not in (np.int16, np.float32, np.float64):
+        raise InputError(f"audio chunk must be int16 or float32 samples, got {a.dtype}")
     if a.ndim == 2 and 1 in a.shape:
         a = a.reshape(-1)
     if a.ndim != 1:
         raise InputError(f"audio chunk must be 1-D mono samples, got shape {a.shape}")
     if a.dtype == np.int16:
         return a
-    if a.dtype not in (np.float32, np.float64):
-        raise InputError(f"audio chunk must be int16 or float32 samples, got {a.dtype}")
     if a.size and not np.all(np.isfinite(a)):
         bad = int(np.flatnonzero(~np.isfinite(a))[0])
         raise InputError(f"audio chunk has a non-finite sample ({a[bad]}) at index {bad}")
@@ -430,6 +430,19 @@ def agreement(live_phones, ref_phones, duration_s: float) -> dict:
     return out
 
 
+def phone_error_rate(live_phones, ref_phones) -> float:
+    """Edit distance (substitutions, insertions, deletions) between the two speech-phone
+    sequences (SIL left out), over the reference's number of phones."""
+    a = [p for p, _, _ in live_phones if p != ph.SIL]
+    b = [p for p, _, _ in ref_phones if p != ph.SIL]
+    row = list(range(len(b) + 1))
+    for i, x in enumerate(a, 1):
+        prev, row[0] = row[0], i
+        for j, y in enumerate(b, 1):
+            prev, row[j] = row[j], min(row[j] + 1, row[j - 1] + 1, prev + (x != y))
+    return row[-1] / max(1, len(b))
+
+
 def _pearson(x, y) -> float:
     x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
     n = min(len(x), len(y))
@@ -539,6 +552,7 @@ def evaluate(corpus_dir, n: int = 20, chunk_s: float = 0.16, warm: bool = False,
 
 def _row(sid, mine, ref, dur, pc_live, pc_ref) -> dict:
     r = {"id": sid, **{k: round(v, 4) for k, v in agreement(mine, ref, dur).items()}}
+    r["per"] = round(phone_error_rate(mine, ref), 4)
     r["pc1_r"] = round(_pearson(pc_live, pc_ref), 4)
     sp = [(s, e) for p, s, e in ref if p != ph.SIL]
     if sp:  # the same, inside the reference's speech only (first to last speech phone)
@@ -621,7 +635,8 @@ def main(argv=None):
             m, lat = r["mean"], r["latency"]
             print(f"{r['sentences']} sentences ({'one session' if r['warm'] else 'fresh session each'}): "
                   f"viseme agreement {100 * m['viseme_all']:.1f}% of frames, {100 * m['viseme_speech']:.1f}% "
-                  f"of speech frames (chance {100 * m['chance_speech']:.1f}%), phone {100 * m['phone_speech']:.1f}%; "
+                  f"of speech frames (chance {100 * m['chance_speech']:.1f}%), phone {100 * m['phone_speech']:.1f}%, "
+                  f"phone error rate {100 * m['per']:.1f}%; "
                   f"PC1 R {m['pc1_r']:.3f} ({m.get('pc1_r_speech', float('nan')):.3f} inside speech); phones {m['phones_live']} live / {m['phones_ref']} aligned; "
                   f"latency mean {1e3 * lat['mean_s']:.0f} ms, p95 {1e3 * lat['p95_s']:.0f} ms, "
                   f"max {1e3 * lat['max_s']:.0f} ms")
