@@ -222,9 +222,14 @@ def test_open_mouth_is_dark_between_the_lips_closed_mouth_is_not(face_images):
     # Open: a dark mouth of a few hundred pixels; closed: at most a thin lip line.
     assert dark_near_mouth["open"] > 100 and dark_near_mouth["closed"] <= 3, dark_near_mouth
     # Dark in the open mouth, skin with the mouth closed: the mouth, in the lower half of the
-    # picture (the image is not upside down).
-    dark = ((imgs["open"].max(axis=2) < 50) & (imgs["closed"].max(axis=2) > 120)
-            & (imgs["open"] != BG).any(axis=2))
+    # picture (the image is not upside down). Inside the face only: the anti-aliased outline
+    # (two pixels wide) blends skin into the background.
+    face = (imgs["open"] != BG).any(axis=2)
+    inside = face.copy()
+    for dy in (-2, 0, 2):
+        for dx in (-2, 0, 2):
+            inside &= np.roll(face, (dy, dx), axis=(0, 1))
+    dark = (imgs["open"].max(axis=2) < 50) & (imgs["closed"].max(axis=2) > 120) & inside
     rows = np.nonzero(dark)[0]
     assert rows.size > 50 and (rows > 140).mean() > 0.9
 

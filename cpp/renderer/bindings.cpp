@@ -69,7 +69,7 @@ py::array_t<std::uint8_t> output_image(const py::object& out, int w, int h) {
 std::unique_ptr<FaceRenderer> make_renderer(py::object get_proc_address, const IntArray& triangles, int n_points,
                                             const std::vector<std::tuple<IntArray, int, float>>& caps, int width,
                                             int height, int samples, std::array<float, 3> background,
-                                            std::array<float, 3> skin) {
+                                            std::array<float, 3> skin, bool edge_aa) {
   need_shape(triangles, "triangles", {-1, 3}, "(n, 3)");
   if (n_points < 1) throw py::value_error("n_points must be positive");
   std::vector<Cap> cs;
@@ -84,6 +84,7 @@ std::unique_ptr<FaceRenderer> make_renderer(py::object get_proc_address, const I
   opt.samples = samples;
   opt.background = background;
   opt.skin = skin;
+  opt.edge_aa = edge_aa;
   const auto n_tris = static_cast<std::size_t>(triangles.shape(0));
   if (py::isinstance<Context>(get_proc_address)) {
     Context* ctx = get_proc_address.cast<Context*>();
@@ -143,8 +144,8 @@ PYBIND11_MODULE(_render, m) {
   py::class_<FaceRenderer>(m, "FaceRenderer",
                            "Renders the face mesh into an offscreen framebuffer of the current context.")
       .def(py::init(&make_renderer), "get_proc_address"_a, "triangles"_a, "n_points"_a, "caps"_a, "width"_a,
-           "height"_a, "samples"_a = 4, "background"_a = std::array<float, 3>{0.10f, 0.11f, 0.13f},
-           "skin"_a = std::array<float, 3>{0.86f, 0.64f, 0.53f})
+           "height"_a, "samples"_a = 0, "background"_a = std::array<float, 3>{0.10f, 0.11f, 0.13f},
+           "skin"_a = std::array<float, 3>{0.86f, 0.64f, 0.53f}, "edge_aa"_a = true)
       .def("fit_camera",
            [](FaceRenderer& r, const FloatArray& points) {
              need_shape(points, "points", {static_cast<py::ssize_t>(r.n_points()), 3},
@@ -192,6 +193,7 @@ PYBIND11_MODULE(_render, m) {
       .def_property_readonly("width", &FaceRenderer::width)
       .def_property_readonly("height", &FaceRenderer::height)
       .def_property_readonly("samples", &FaceRenderer::samples)
+      .def_property_readonly("edge_aa", &FaceRenderer::edge_aa)
       .def_property_readonly("n_points", &FaceRenderer::n_points)
       .def_property_readonly("has_camera", &FaceRenderer::has_camera)
       .def_property_readonly("gl_version", &FaceRenderer::gl_version)

@@ -71,3 +71,84 @@ Camera fit_camera(const float* points, std::size_t n_points, float aspect, float
 }
 
 }  // namespace thinkhead::render
+
+namespace thinkhead::render {
+
+std::vector<std::array<std::int32_t, 3>> boundary_edges(const std::int32_t* tris, std::size_t n_tris) {
+  // Sort the undirected edges; an edge that occurs once is on the boundary.
+  struct E {
+    std::int32_t lo, hi, a, b, c;
+  };
+  std::vector<E> es;
+  es.reserve(3 * n_tris);
+  for (std::size_t t = 0; t < n_tris; ++t)
+    for (int k = 0; k < 3; ++k) {
+      const std::int32_t a = tris[3 * t + k], b = tris[3 * t + (k + 1) % 3], c = tris[3 * t + (k + 2) % 3];
+      es.push_back(E{std::min(a, b), std::max(a, b), a, b, c});
+    }
+  std::sort(es.begin(), es.end(), [](const E& x, const E& y) { return x.lo != y.lo ? x.lo < y.lo : x.hi < y.hi; });
+  std::vector<std::array<std::int32_t, 3>> out;
+  for (std::size_t i = 0; i < es.size();) {
+    std::size_t j = i + 1;
+    while (j < es.size() && es[j].lo == es[i].lo && es[j].hi == es[i].hi) ++j;
+    if (j - i == 1 && es[i].a != es[i].b) out.push_back({es[i].a, es[i].b, es[i].c});
+    i = j;
+  }
+  return out;
+}
+
+bool edge_offsets(const float* points, const std::vector<std::int32_t>& verts,
+                  const std::vector<std::array<std::int32_t, 3>>& edges, const glm::mat4& mvp, int width,
+                  int height, float px, float* offsets_out) {
+  const std::size_t nv = verts.size();
+  std::fill(offsets_out, offsets_out + 3 * nv, 0.0f);
+  const float hw = 0.5f * static_cast<float>(width), hh = 0.5f * static_cast<float>(height);
+  auto screen = [&](std::int32_t i, glm::vec2& s) {
+    const glm::vec4 c = mvp * glm::vec4(points[3 * i], points[3 * i + 1], points[3 * i + 2], 1.0f);
+    if (!(c.w > 1e-6f) || !std::isfinite(c.x) || !std::isfinite(c.y) || !std::isfinite(c.w)) return false;
+    s = glm::vec2(c.x / c.w * hw, c.y / c.w * hh);
+    return std::isfinite(s.x) && std::isfinite(s.y) && std::abs(s.x) < 1e6f && std::abs(s.y) < 1e6f;
+  };
+  std::vector<glm::vec2> sv(nv), sum(nv, glm::vec2(0.0f));
+  std::vector<glm::vec2> normals(edges.size());
+  for (std::size_t v = 0; v < nv; ++v)
+    if (!screen(verts[v], sv[v])) return false;
+  for (std::size_t k = 0; k < edges.size(); ++k) {
+    const auto& e = edges[k];
+    glm::vec2 sc;
+    if (!screen(e[2], sc)) return false;
+    const glm::vec2 sa = sv[e[0]], d = sv[e[1]] - sa;
+    const float len = std::sqrt(d.x * d.x + d.y * d.y);
+    glm::vec2 n(0.0f);
+    if (len > 1e-6f) {
+      n = glm::vec2(d.y, -d.x) / len;
+      if (glm::dot(n, sc - sa) > 0.0f) n = -n;  // away from the triangle
+    }
+    normals[k] = n;
+    sum[e[0]] += n;
+    sum[e[1]] += n;
+  }
+  // Mitre: the offset's component along each incident edge normal should be px.
+  std::vector<float> min_dot(nv, 1.0f);
+  std::vector<glm::vec2> dir(nv, glm::vec2(0.0f));
+  for (std::size_t v = 0; v < nv; ++v) {
+    const float l = std::sqrt(sum[v].x * sum[v].x + sum[v].y * sum[v].y);
+    if (l > 1e-6f) dir[v] = sum[v] / l;
+  }
+  for (std::size_t k = 0; k < edges.size(); ++k)
+    for (int end = 0; end < 2; ++end) {
+      const std::int32_t v = edges[k][end];
+      min_dot[v] = std::min(min_dot[v], glm::dot(dir[v], normals[k]));
+    }
+  for (std::size_t v = 0; v < nv; ++v) {
+    const float scale = px / std::max(min_dot[v], 0.8f);
+    offsets_out[3 * v] = dir[v].x * scale / hw;  // back to NDC units
+    offsets_out[3 * v + 1] = dir[v].y * scale / hh;
+    // Sharp corners (a slit's ends) are not pulled in: that would open the slit wider.
+    const float t = std::clamp((min_dot[v] - 0.3f) / 0.4f, 0.0f, 1.0f);
+    offsets_out[3 * v + 2] = t * t * (3.0f - 2.0f * t);
+  }
+  return true;
+}
+
+}  // namespace thinkhead::render

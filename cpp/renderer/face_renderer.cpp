@@ -1,6 +1,7 @@
 #include "face_renderer.h"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include <glm/gtc/matrix_transform.hpp>
@@ -9,17 +10,27 @@
 namespace thinkhead::render {
 namespace {
 
-const char* kVertex = R"(#version 330 core
+// The shaders are specialised by MATERIAL (0 skin, 1 mouth interior, 2 eye), TEXTURED (0/1)
+// and EDGE (1: the anti-aliasing fringe, which carries its coverage in a_edge.z), prepended
+// as #defines. Every vertex is moved by a_edge.xy (NDC) after projection: edge anti-aliasing
+// pulls the mesh's boundary points half a pixel in and lays the fringe from there to half a
+// pixel out, so that a pixel centre at distance t outside the true edge gets coverage
+// 0.5 - t, as a box filter would give it; without edge anti-aliasing a_edge is zero.
+const char* kVertex = R"(
 layout(location = 0) in vec3 a_pos;
 layout(location = 1) in vec3 a_normal;
 layout(location = 2) in vec2 a_uv;
 layout(location = 3) in float a_shade;
+layout(location = 4) in vec3 a_edge;
 uniform mat4 u_view;
 uniform mat4 u_proj;
 out vec3 v_pos;
 out vec3 v_normal;
 out vec2 v_uv;
 out float v_shade;
+#if EDGE
+noperspective out float v_cover;
+#endif
 void main() {
   vec4 p = u_view * vec4(a_pos, 1.0);
   v_pos = p.xyz;
@@ -27,18 +38,25 @@ void main() {
   v_uv = a_uv;
   v_shade = a_shade;
   gl_Position = u_proj * p;
+  gl_Position.xy += a_edge.xy * gl_Position.w;
+#if EDGE
+  v_cover = a_edge.z;
+#endif
 }
 )";
 
 // Lights are in view space (the camera looks down -z): a key light above and to the
-// viewer's left, a weaker fill from the right and below, and an ambient term.
-const char* kFragment = R"(#version 330 core
+// viewer's left, a weaker fill from the right and below, and an ambient term. The specular
+// powers (22 skin, 60 eyes) are products of squarings: exact, and far cheaper than pow()'s
+// exp2(log2) on llvmpipe.
+const char* kFragment = R"(
 in vec3 v_pos;
 in vec3 v_normal;
 in vec2 v_uv;
 in float v_shade;
-uniform int u_material;   // 0 skin, 1 mouth interior, 2 eye
-uniform int u_textured;
+#if EDGE
+noperspective in float v_cover;
+#endif
 uniform sampler2D u_tex;
 uniform vec3 u_skin;
 uniform vec3 u_mouth;
@@ -49,33 +67,53 @@ const vec3 FILL_DIR = normalize(vec3(0.7, -0.15, 0.8));
 const vec3 KEY = vec3(0.78, 0.76, 0.72);
 const vec3 FILL = vec3(0.26, 0.28, 0.33);
 const vec3 AMBIENT = vec3(0.20, 0.20, 0.22);
+float spec_power(float x) {
+  float x2 = x * x, x4 = x2 * x2, x8 = x4 * x4, x16 = x8 * x8;
+#if MATERIAL == 2
+  return x16 * x16 * x16 * x8 * x4;  // x^60
+#else
+  return x16 * x4 * x2;              // x^22
+#endif
+}
 void main() {
-  if (u_material == 1) {
-    // Mouth interior: unlit, from a dark red at the lips to black deep inside.
-    frag = vec4(u_mouth * v_shade * v_shade, 1.0);
-    return;
-  }
+#if MATERIAL == 1
+  // Mouth interior: unlit, from a dark red at the lips to black deep inside.
+  frag = vec4(u_mouth * v_shade * v_shade, 1.0);
+#else
   vec3 n = normalize(v_normal);
   vec3 v = normalize(-v_pos);
   if (dot(n, v) < 0.0) n = -n;  // two-sided: the mesh is open
-  vec3 base = u_textured == 1 ? texture(u_tex, v_uv).rgb : u_skin;
-  if (u_material == 2 && u_textured == 0) {
-    // Eye: v_shade runs from 0 at the centre of the opening to 1 at the lids: a dark iris and
-    // pupil in the middle, a dimmed white around it, a shadow under the lids.
-    float r = v_shade;  // 0 at the centre, 1 at the lids
-    vec3 sclera = vec3(0.64, 0.60, 0.57);
-    base = mix(u_eye * 0.35, u_eye, smoothstep(0.14, 0.2, r));
-    base = mix(base, sclera, smoothstep(0.42, 0.5, r));
-    base = mix(base, sclera * 0.4, smoothstep(0.7, 1.0, r));
-  }
+#if TEXTURED
+  vec3 base = texture(u_tex, v_uv).rgb;
+#elif MATERIAL == 2
+  // Eye: v_shade runs from 0 at the centre of the opening to 1 at the lids: a dark iris and
+  // pupil in the middle, a dimmed white around it, a shadow under the lids.
+  float r = v_shade;
+  vec3 sclera = vec3(0.64, 0.60, 0.57);
+  vec3 base = mix(u_eye * 0.35, u_eye, smoothstep(0.14, 0.2, r));
+  base = mix(base, sclera, smoothstep(0.42, 0.5, r));
+  base = mix(base, sclera * 0.4, smoothstep(0.7, 1.0, r));
+#else
+  vec3 base = u_skin;
+#endif
   float dk = max(dot(n, KEY_DIR), 0.0), df = max(dot(n, FILL_DIR), 0.0);
   vec3 diffuse = AMBIENT + KEY * dk + FILL * df;
-  float shininess = u_material == 2 ? 60.0 : 22.0;
-  float strength = u_material == 2 ? 0.35 : (u_textured == 1 ? 0.06 : 0.12);
-  float sk = dk > 0.0 ? pow(max(dot(n, normalize(KEY_DIR + v)), 0.0), shininess) : 0.0;
-  float sf = df > 0.0 ? pow(max(dot(n, normalize(FILL_DIR + v)), 0.0), shininess) : 0.0;
+#if MATERIAL == 2
+  const float strength = 0.35;
+#elif TEXTURED
+  const float strength = 0.06;
+#else
+  const float strength = 0.12;
+#endif
+  float sk = dk > 0.0 ? spec_power(max(dot(n, normalize(KEY_DIR + v)), 0.0)) : 0.0;
+  float sf = df > 0.0 ? spec_power(max(dot(n, normalize(FILL_DIR + v)), 0.0)) : 0.0;
   vec3 spec = strength * (KEY * sk + FILL * sf);
+#if EDGE
+  frag = vec4(clamp(base * diffuse + spec, 0.0, 1.0), v_cover);
+#else
   frag = vec4(clamp(base * diffuse + spec, 0.0, 1.0), 1.0);
+#endif
+#endif
 }
 )";
 
@@ -106,8 +144,8 @@ GLuint compile(const gl::Table& gl, GLenum type, const char* src) {
   return s;
 }
 
-GLuint link(const gl::Table& gl, const char* vs, const char* fs) {
-  const GLuint v = compile(gl, GL_VERTEX_SHADER, vs), f = compile(gl, GL_FRAGMENT_SHADER, fs);
+GLuint link(const gl::Table& gl, const std::string& vs, const std::string& fs) {
+  const GLuint v = compile(gl, GL_VERTEX_SHADER, vs.c_str()), f = compile(gl, GL_FRAGMENT_SHADER, fs.c_str());
   const GLuint p = gl.CreateProgram();
   gl.AttachShader(p, v);
   gl.AttachShader(p, f);
@@ -124,6 +162,9 @@ GLuint link(const gl::Table& gl, const char* vs, const char* fs) {
   }
   return p;
 }
+
+constexpr std::size_t kDynamicStride = 8;  // pos 3, normal 3, edge shift 2
+constexpr std::size_t kFringeStride = 11;  // pos 3, normal 3, uv 2, edge 3
 
 }  // namespace
 
@@ -150,24 +191,65 @@ FaceRenderer::FaceRenderer(gl::GetProcAddress get, void* user, const std::int32_
   gl_.GetError();  // start clean
   normals_.assign(3 * n_points_, 0.0f);
   apex_.assign(3 * caps_.size(), 0.0f);
-  dynamic_.assign(6 * (n_points_ + caps_.size()), 0.0f);
+  dynamic_.assign(kDynamicStride * (n_points_ + caps_.size()), 0.0f);
   uv_.assign(2 * n_points_, 0.0f);
+  // Boundary edges, their points renumbered locally for the fringe.
+  std::vector<std::int32_t> local(n_points_, -1);
+  for (const auto& e : boundary_edges(tris_.data(), tris_.size() / 3)) {
+    std::array<std::int32_t, 3> le{0, 0, e[2]};
+    for (int k = 0; k < 2; ++k) {
+      if (local[e[k]] < 0) {
+        local[e[k]] = static_cast<std::int32_t>(bverts_.size());
+        bverts_.push_back(e[k]);
+      }
+      le[k] = local[e[k]];
+    }
+    bedges_.push_back(le);
+  }
+  boffsets_.assign(3 * bverts_.size(), 0.0f);
+  fringe_.assign(6 * kFringeStride * bedges_.size(), 0.0f);
+  box_ = {0, 0, opt_.width, opt_.height};
   build_programs();
   build_framebuffers();
   build_buffers();
   gl_.check("renderer set-up");
 }
 
+FaceRenderer::Program& FaceRenderer::program(int material, bool textured, bool edge) {
+  if (material == 1) textured = edge = false;  // the mouth is never textured, has no fringe
+  Program& p = progs_[material][textured ? 1 : 0][edge ? 1 : 0];
+  if (p.id) return p;
+  const std::string defs = "#version 330 core\n#define MATERIAL " + std::to_string(material) +
+                           "\n#define TEXTURED " + (textured ? "1" : "0") + "\n#define EDGE " + (edge ? "1" : "0") +
+                           "\n";
+  p.id = link(gl_, defs + kVertex, defs + kFragment);
+  p.view = gl_.GetUniformLocation(p.id, "u_view");
+  p.proj = gl_.GetUniformLocation(p.id, "u_proj");
+  p.tex = gl_.GetUniformLocation(p.id, "u_tex");
+  p.skin = gl_.GetUniformLocation(p.id, "u_skin");
+  p.mouth = gl_.GetUniformLocation(p.id, "u_mouth");
+  p.eye = gl_.GetUniformLocation(p.id, "u_eye");
+  return p;
+}
+
+void FaceRenderer::use(Program& p) {
+  // Uniforms that a specialisation compiled out have location -1 (ignored by GL).
+  gl_.UseProgram(p.id);
+  gl_.UniformMatrix4fv(p.view, 1, GL_FALSE, glm::value_ptr(cam_.view));
+  gl_.UniformMatrix4fv(p.proj, 1, GL_FALSE, glm::value_ptr(proj_flipped_));
+  gl_.Uniform3fv(p.skin, 1, opt_.skin.data());
+  gl_.Uniform3fv(p.mouth, 1, opt_.mouth.data());
+  gl_.Uniform3fv(p.eye, 1, opt_.eye.data());
+  gl_.Uniform1i(p.tex, 0);
+}
+
 void FaceRenderer::build_programs() {
-  prog_ = link(gl_, kVertex, kFragment);
-  loc_.view = gl_.GetUniformLocation(prog_, "u_view");
-  loc_.proj = gl_.GetUniformLocation(prog_, "u_proj");
-  loc_.material = gl_.GetUniformLocation(prog_, "u_material");
-  loc_.textured = gl_.GetUniformLocation(prog_, "u_textured");
-  loc_.tex = gl_.GetUniformLocation(prog_, "u_tex");
-  loc_.skin = gl_.GetUniformLocation(prog_, "u_skin");
-  loc_.mouth = gl_.GetUniformLocation(prog_, "u_mouth");
-  loc_.eye = gl_.GetUniformLocation(prog_, "u_eye");
+  // The untextured ones now (a broken driver fails here, not on the first frame); the
+  // textured ones when a texture is set.
+  program(0, false, false);
+  program(1, false, false);
+  program(2, false, false);
+  if (opt_.edge_aa) program(0, false, true);
   flat_prog_ = link(gl_, kFlatVertex, kFlatFragment);
   flat_size_ = gl_.GetUniformLocation(flat_prog_, "u_size");
   flat_color_ = gl_.GetUniformLocation(flat_prog_, "u_color");
@@ -233,10 +315,13 @@ void FaceRenderer::build_buffers() {
   gl_.BindBuffer(GL_ARRAY_BUFFER, vbo_dynamic_);
   gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(dynamic_.size() * sizeof(float)), nullptr,
                  GL_DYNAMIC_DRAW);
-  gl_.VertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), nullptr);
+  const GLsizei ds = kDynamicStride * sizeof(float);
+  gl_.VertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, ds, nullptr);
   gl_.EnableVertexAttribArray(0);
-  gl_.VertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), reinterpret_cast<void*>(3 * sizeof(float)));
+  gl_.VertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, ds, reinterpret_cast<void*>(3 * sizeof(float)));
   gl_.EnableVertexAttribArray(1);
+  gl_.VertexAttribPointer(4, 2, GL_FLOAT, GL_FALSE, ds, reinterpret_cast<void*>(6 * sizeof(float)));
+  gl_.EnableVertexAttribArray(4);
 
   gl_.GenBuffers(1, &vbo_static_);
   gl_.BindBuffer(GL_ARRAY_BUFFER, vbo_static_);
@@ -254,6 +339,23 @@ void FaceRenderer::build_buffers() {
                  GL_STATIC_DRAW);
   gl_.BindVertexArray(0);
 
+  // The fringe: its own interleaved stream, rebuilt each frame (a few hundred vertices).
+  gl_.GenVertexArrays(1, &fringe_vao_);
+  gl_.BindVertexArray(fringe_vao_);
+  gl_.GenBuffers(1, &fringe_vbo_);
+  gl_.BindBuffer(GL_ARRAY_BUFFER, fringe_vbo_);
+  gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(std::max<std::size_t>(fringe_.size(), 1) * sizeof(float)),
+                 nullptr, GL_STREAM_DRAW);
+  const GLsizei fs = kFringeStride * sizeof(float);
+  const std::size_t fo[] = {0, 3, 6, 8};
+  const GLint fn[] = {3, 3, 2, 3};
+  const GLuint fl[] = {0, 1, 2, 4};
+  for (int k = 0; k < 4; ++k) {
+    gl_.VertexAttribPointer(fl[k], fn[k], GL_FLOAT, GL_FALSE, fs, reinterpret_cast<void*>(fo[k] * sizeof(float)));
+    gl_.EnableVertexAttribArray(fl[k]);
+  }
+  gl_.BindVertexArray(0);
+
   gl_.GenVertexArrays(1, &flat_vao_);
   gl_.BindVertexArray(flat_vao_);
   gl_.GenBuffers(1, &flat_vbo_);
@@ -264,6 +366,7 @@ void FaceRenderer::build_buffers() {
 }
 
 void FaceRenderer::fit_camera(const float* points) {
+  mean_.assign(points, points + 3 * n_points_);
   cam_ = render::fit_camera(points, n_points_, static_cast<float>(opt_.width) / opt_.height, opt_.fovy_deg,
                             opt_.margin);
   // Which way does the winding face? Make the normals point toward the camera on average.
@@ -272,6 +375,26 @@ void FaceRenderer::fit_camera(const float* points) {
   for (std::size_t v = 0; v < n_points_; ++v) z += normals_[3 * v + 2];
   normal_sign_ = z < 0.0 ? -1.0f : 1.0f;
   has_camera_ = true;
+  filter_dirty_ = true;
+}
+
+void FaceRenderer::choose_filter(const glm::mat4& mvp) {
+  // Trilinear filtering costs llvmpipe a level of detail per pixel quad; where the texture
+  // is magnified everywhere (the usual case: a small texture of the speaker's face), GL uses
+  // the magnification filter anyway, and GL_LINEAR as the minification filter gives the same
+  // picture for less.
+  filter_dirty_ = false;
+  float lo[4] = {1e30f, 1e30f, 1e30f, 1e30f}, hi[4] = {-1e30f, -1e30f, -1e30f, -1e30f};
+  for (std::size_t v = 0; v < n_points_; ++v) {
+    const glm::vec4 c = mvp * glm::vec4(mean_[3 * v], mean_[3 * v + 1], mean_[3 * v + 2], 1.0f);
+    const float q[4] = {c.x / c.w * 0.5f * opt_.width, c.y / c.w * 0.5f * opt_.height,
+                        uv_[2 * v] * tex_size_[0], uv_[2 * v + 1] * tex_size_[1]};
+    for (int k = 0; k < 4; ++k) lo[k] = std::min(lo[k], q[k]), hi[k] = std::max(hi[k], q[k]);
+  }
+  const float rx = (hi[2] - lo[2]) / std::max(hi[0] - lo[0], 1e-3f), ry = (hi[3] - lo[3]) / std::max(hi[1] - lo[1], 1e-3f);
+  const bool magnified = rx < 0.75f && ry < 0.75f;  // texels per pixel, with room for foreshortening
+  gl_.BindTexture(GL_TEXTURE_2D, tex_);
+  gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, magnified ? GL_LINEAR : GL_LINEAR_MIPMAP_LINEAR);
 }
 
 void FaceRenderer::set_texture(const std::uint8_t* rgb, int tw, int th, const float* uv) {
@@ -284,7 +407,6 @@ void FaceRenderer::set_texture(const std::uint8_t* rgb, int tw, int th, const fl
   // Rows top first: texture coordinate t = v then samples the right row without a flip.
   gl_.TexImage2D(GL_TEXTURE_2D, 0, GL_RGB8, tw, th, 0, GL_RGB, GL_UNSIGNED_BYTE, rgb);
   gl_.GenerateMipmap(GL_TEXTURE_2D);
-  gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
   gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
   gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
   gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
@@ -305,29 +427,106 @@ void FaceRenderer::set_texture(const std::uint8_t* rgb, int tw, int th, const fl
   }
   gl_.BindBuffer(GL_ARRAY_BUFFER, vbo_static_);
   gl_.BufferSubData(GL_ARRAY_BUFFER, 0, static_cast<GLsizeiptr>(st.size() * sizeof(float)), st.data());
+  tex_size_ = {tw, th};
+  filter_dirty_ = true;
+  program(0, true, false);
+  program(2, true, false);
+  if (opt_.edge_aa) program(0, true, true);
   textured_ = true;
   gl_.check("set_texture");
 }
 
 void FaceRenderer::clear_texture() { textured_ = false; }
 
+void FaceRenderer::update_fringe(const float* points, const glm::mat4& mvp) {
+  n_fringe_ = 0;
+  if (bedges_.empty() ||
+      !edge_offsets(points, bverts_, bedges_, mvp, opt_.width, opt_.height, 1.0f, boffsets_.data()))
+    return;
+  // The mesh's boundary points half a pixel in.
+  for (std::size_t i = 0; i < bverts_.size(); ++i) {
+    float* d = dynamic_.data() + kDynamicStride * bverts_[i];
+    const float* o = boffsets_.data() + 3 * i;
+    d[6] = -0.5f * o[2] * o[0];
+    d[7] = -0.5f * o[2] * o[1];
+  }
+  float* f = fringe_.data();
+  auto put = [&](std::int32_t local, bool outer) {
+    const std::int32_t v = bverts_[local];
+    std::copy(points + 3 * v, points + 3 * v + 3, f);
+    std::copy(normals_.data() + 3 * v, normals_.data() + 3 * v + 3, f + 3);
+    f[6] = uv_[2 * v];
+    f[7] = uv_[2 * v + 1];
+    // Inner vertex at the pulled-in point (-pull/2 px, coverage 0.5 + pull/2), outer half a
+    // pixel out (coverage 0): the ramp is 0.5 - t at distance t from the true edge.
+    const float* o = boffsets_.data() + 3 * local;
+    const float k = outer ? 0.5f : -0.5f * o[2];
+    f[8] = k * o[0];
+    f[9] = k * o[1];
+    f[10] = outer ? 0.0f : 0.5f + 0.5f * o[2];
+    f += kFringeStride;
+  };
+  for (const auto& e : bedges_) {  // the quad a, b, b', a' as two triangles
+    put(e[0], false), put(e[1], false), put(e[1], true);
+    put(e[0], false), put(e[1], true), put(e[0], true);
+  }
+  n_fringe_ = 6 * bedges_.size();
+}
+
+void FaceRenderer::face_box(const float* points, const glm::mat4& mvp) {
+  // The face's pixels (and a margin for the fringe and rounding), for MSAA's clear and resolve.
+  float lo[2] = {1e30f, 1e30f}, hi[2] = {-1e30f, -1e30f};
+  bool ok = true;
+  auto add = [&](const float* p) {
+    const glm::vec4 c = mvp * glm::vec4(p[0], p[1], p[2], 1.0f);
+    if (!(c.w > 1e-6f)) {
+      ok = false;
+      return;
+    }
+    const float x = (c.x / c.w + 1.0f) * 0.5f * opt_.width, y = (c.y / c.w + 1.0f) * 0.5f * opt_.height;
+    if (!(std::abs(x) < 1e6f && std::abs(y) < 1e6f)) {  // also false for NaN
+      ok = false;
+      return;
+    }
+    lo[0] = std::min(lo[0], x), hi[0] = std::max(hi[0], x);
+    lo[1] = std::min(lo[1], y), hi[1] = std::max(hi[1], y);
+  };
+  for (std::size_t v = 0; v < n_points_ && ok; ++v) add(points + 3 * v);
+  for (std::size_t k = 0; k < caps_.size() && ok; ++k) add(apex_.data() + 3 * k);
+  if (!ok) {
+    box_ = {0, 0, opt_.width, opt_.height};
+    return;
+  }
+  const int m = 3;
+  const int x0 = std::clamp(static_cast<int>(std::floor(lo[0])) - m, 0, opt_.width);
+  const int y0 = std::clamp(static_cast<int>(std::floor(lo[1])) - m, 0, opt_.height);
+  const int x1 = std::clamp(static_cast<int>(std::ceil(hi[0])) + m, 0, opt_.width);
+  const int y1 = std::clamp(static_cast<int>(std::ceil(hi[1])) + m, 0, opt_.height);
+  box_ = {x0, y0, std::max(x1 - x0, 0), std::max(y1 - y0, 0)};
+}
+
 void FaceRenderer::render(const float* points, std::uint8_t* out) {
   if (released_) throw std::runtime_error("the renderer was released");
   if (!has_camera_) fit_camera(points);
   vertex_normals(points, n_points_, tris_.data(), tris_.size() / 3, normal_sign_, normals_.data());
   cap_apexes(points, caps_, apex_.data());
-  for (std::size_t v = 0; v < n_points_; ++v) {
-    std::copy(points + 3 * v, points + 3 * v + 3, dynamic_.begin() + 6 * v);
-    std::copy(normals_.begin() + 3 * v, normals_.begin() + 3 * v + 3, dynamic_.begin() + 6 * v + 3);
+  float* d = dynamic_.data();
+  for (std::size_t v = 0; v < n_points_; ++v, d += kDynamicStride) {
+    d[0] = points[3 * v], d[1] = points[3 * v + 1], d[2] = points[3 * v + 2];
+    d[3] = normals_[3 * v], d[4] = normals_[3 * v + 1], d[5] = normals_[3 * v + 2];
+    d[6] = d[7] = 0.0f;  // update_fringe shifts the boundary points
   }
-  for (std::size_t k = 0; k < caps_.size(); ++k) {
-    float* d = dynamic_.data() + 6 * (n_points_ + k);
-    std::copy(apex_.begin() + 3 * k, apex_.begin() + 3 * k + 3, d);
-    d[3] = 0.0f;
-    d[4] = 0.0f;
-    d[5] = 1.0f;
+  for (std::size_t k = 0; k < caps_.size(); ++k, d += kDynamicStride) {
+    d[0] = apex_[3 * k], d[1] = apex_[3 * k + 1], d[2] = apex_[3 * k + 2];
+    d[3] = 0.0f, d[4] = 0.0f, d[5] = 1.0f;
   }
+  // Flip y in clip space: the first row glReadPixels returns is then the top of the image.
+  proj_flipped_ = glm::scale(glm::mat4(1.0f), glm::vec3(1.0f, -1.0f, 1.0f)) * cam_.proj;
+  const glm::mat4 mvp = proj_flipped_ * cam_.view;
+  if (opt_.edge_aa) update_fringe(points, mvp);
 
+  // MSAA pays per sample for the clear, the depth test and the resolve: confine it to the face.
+  if (samples_) face_box(points, mvp);
   gl_.BindFramebuffer(GL_FRAMEBUFFER, samples_ ? fbo_ms_ : fbo_);
   gl_.Viewport(0, 0, opt_.width, opt_.height);
   gl_.ClearColor(opt_.background[0], opt_.background[1], opt_.background[2], 1.0f);
@@ -335,34 +534,47 @@ void FaceRenderer::render(const float* points, std::uint8_t* out) {
   gl_.DepthMask(GL_TRUE);
   gl_.DepthFunc(GL_LESS);
   gl_.Disable(GL_CULL_FACE);
+  gl_.Disable(GL_BLEND);
+  if (samples_) {
+    gl_.Enable(GL_SCISSOR_TEST);
+    gl_.Scissor(box_[0], box_[1], box_[2], box_[3]);
+  }
   gl_.Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-
-  gl_.UseProgram(prog_);
-  // Flip y in clip space: the first row glReadPixels returns is then the top of the image.
-  const glm::mat4 proj = glm::scale(glm::mat4(1.0f), glm::vec3(1.0f, -1.0f, 1.0f)) * cam_.proj;
-  gl_.UniformMatrix4fv(loc_.view, 1, GL_FALSE, glm::value_ptr(cam_.view));
-  gl_.UniformMatrix4fv(loc_.proj, 1, GL_FALSE, glm::value_ptr(proj));
-  gl_.Uniform3fv(loc_.skin, 1, opt_.skin.data());
-  gl_.Uniform3fv(loc_.mouth, 1, opt_.mouth.data());
-  gl_.Uniform3fv(loc_.eye, 1, opt_.eye.data());
-  gl_.Uniform1i(loc_.tex, 0);
-  gl_.Uniform1i(loc_.textured, textured_ ? 1 : 0);
   if (textured_) {
     gl_.ActiveTexture(GL_TEXTURE0);
     gl_.BindTexture(GL_TEXTURE_2D, tex_);
+    if (filter_dirty_) choose_filter(mvp);
   }
 
   gl_.BindVertexArray(vao_);
   gl_.BindBuffer(GL_ARRAY_BUFFER, vbo_dynamic_);
-  gl_.BufferSubData(GL_ARRAY_BUFFER, 0, static_cast<GLsizeiptr>(dynamic_.size() * sizeof(float)), dynamic_.data());
-  gl_.Uniform1i(loc_.material, 0);
+  // Orphan the buffer (a fresh one if the driver still reads the last), then fill it.
+  gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(dynamic_.size() * sizeof(float)), dynamic_.data(),
+                 GL_STREAM_DRAW);
+  use(program(0, textured_, false));
   gl_.DrawElements(GL_TRIANGLES, static_cast<GLsizei>(n_skin_idx_), GL_UNSIGNED_INT, nullptr);
   for (std::size_t k = 0; k < caps_.size(); ++k) {
-    gl_.Uniform1i(loc_.material, caps_[k].material);
+    use(program(caps_[k].material, textured_, false));
     gl_.DrawElements(GL_TRIANGLES, static_cast<GLsizei>(cap_count_[k]), GL_UNSIGNED_INT,
                      reinterpret_cast<void*>(cap_first_[k] * sizeof(std::uint32_t)));
   }
+  if (n_fringe_) {
+    // Last, over whatever lies outside each boundary edge, without writing depth.
+    gl_.BindVertexArray(fringe_vao_);
+    gl_.BindBuffer(GL_ARRAY_BUFFER, fringe_vbo_);
+    gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(n_fringe_ * kFringeStride * sizeof(float)),
+                   fringe_.data(), GL_STREAM_DRAW);
+    use(program(0, textured_, true));
+    gl_.Enable(GL_BLEND);
+    gl_.BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+    gl_.DepthMask(GL_FALSE);
+    gl_.DepthFunc(GL_LEQUAL);
+    gl_.DrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(n_fringe_));
+    gl_.Disable(GL_BLEND);
+    gl_.DepthMask(GL_TRUE);
+  }
   gl_.BindVertexArray(0);
+  if (samples_) gl_.Disable(GL_SCISSOR_TEST);
   resolve_and_read(out);
   gl_.check("render");
 }
@@ -370,9 +582,12 @@ void FaceRenderer::render(const float* points, std::uint8_t* out) {
 void FaceRenderer::draw_flat(const float* xy, std::size_t n_tris, const std::array<float, 3>& rgb,
                              std::uint8_t* out) {
   if (released_) throw std::runtime_error("the renderer was released");
+  box_ = {0, 0, opt_.width, opt_.height};
   gl_.BindFramebuffer(GL_FRAMEBUFFER, samples_ ? fbo_ms_ : fbo_);
   gl_.Viewport(0, 0, opt_.width, opt_.height);
   gl_.ClearColor(opt_.background[0], opt_.background[1], opt_.background[2], 1.0f);
+  gl_.Disable(GL_SCISSOR_TEST);
+  gl_.Disable(GL_BLEND);
   gl_.Disable(GL_DEPTH_TEST);
   gl_.Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   if (n_tris) {
@@ -392,10 +607,16 @@ void FaceRenderer::draw_flat(const float* xy, std::size_t n_tris, const std::arr
 
 void FaceRenderer::resolve_and_read(std::uint8_t* out) {
   if (samples_) {
-    gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo_ms_);
-    gl_.BindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo_);
-    gl_.BlitFramebuffer(0, 0, opt_.width, opt_.height, 0, 0, opt_.width, opt_.height, GL_COLOR_BUFFER_BIT,
-                        GL_NEAREST);
+    // Outside the box the picture is the background: clear the resolved image, resolve the box.
+    gl_.BindFramebuffer(GL_FRAMEBUFFER, fbo_);
+    gl_.ClearColor(opt_.background[0], opt_.background[1], opt_.background[2], 1.0f);
+    gl_.Clear(GL_COLOR_BUFFER_BIT);
+    const auto [x, y, w, h] = box_;
+    if (w > 0 && h > 0) {
+      gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo_ms_);
+      gl_.BindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo_);
+      gl_.BlitFramebuffer(x, y, x + w, y + h, x, y, x + w, y + h, GL_COLOR_BUFFER_BIT, GL_NEAREST);
+    }
   }
   if (out) {
     gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
@@ -420,12 +641,15 @@ void FaceRenderer::present(int fb_width, int fb_height) {
 void FaceRenderer::release() {
   if (released_) return;
   released_ = true;
-  gl_.DeleteProgram(prog_);
+  for (auto& m : progs_)
+    for (auto& t : m)
+      for (Program& p : t)
+        if (p.id) gl_.DeleteProgram(p.id);
   gl_.DeleteProgram(flat_prog_);
-  GLuint bufs[] = {vbo_dynamic_, vbo_static_, ebo_, flat_vbo_};
-  gl_.DeleteBuffers(4, bufs);
-  GLuint vaos[] = {vao_, flat_vao_};
-  gl_.DeleteVertexArrays(2, vaos);
+  GLuint bufs[] = {vbo_dynamic_, vbo_static_, ebo_, flat_vbo_, fringe_vbo_};
+  gl_.DeleteBuffers(5, bufs);
+  GLuint vaos[] = {vao_, flat_vao_, fringe_vao_};
+  gl_.DeleteVertexArrays(3, vaos);
   GLuint fbos[] = {fbo_ms_, fbo_};
   gl_.DeleteFramebuffers(2, fbos);
   GLuint rbs[] = {rb_ms_color_, rb_ms_depth_, rb_color_, rb_depth_};

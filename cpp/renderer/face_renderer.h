@@ -1,7 +1,17 @@
 // The face renderer: a deforming triangle mesh drawn with per-vertex normals recomputed each
-// frame, two-light Blinn-Phong shading (or an RGB texture modulated by the lighting), dark
-// caps in the mouth and eye holes, into an offscreen framebuffer object (MSAA when the context
-// allows) that is read back top row first (the projection is flipped, so no row flip is needed).
+// frame, two-light per-pixel Blinn-Phong shading (or an RGB texture modulated by the lighting),
+// dark caps in the mouth and eye holes, into an offscreen framebuffer object that is read back
+// top row first (the projection is flipped, so no row flip is needed).
+//
+// Anti-aliasing: the only hard edges of the picture are the mesh's boundary loops (the outline
+// against the background, the lips against the mouth, the lids against the eyes); the rest is
+// smoothly shaded. `edge_aa` draws a fringe about a pixel wide outside every boundary edge,
+// shaded like the skin and blended by its analytic coverage, which costs a few hundred thin
+// triangles instead of MSAA's per-sample depth, clear and resolve (4x or more slower on
+// llvmpipe). MSAA (`samples`) remains available; it is confined to the face's bounding box.
+//
+// Each material (skin, mouth, eye) x texturing is its own shader program, specialised at
+// compile time (llvmpipe runs every side of a branch, uniform or not).
 //
 // The caller owns the GL context and must make it current around every call, including
 // release(); the destructor makes no GL calls (the context may already be gone).
@@ -19,7 +29,8 @@ namespace thinkhead::render {
 
 struct Options {
   int width = 640, height = 480;
-  int samples = 4;  // MSAA samples; clamped to GL_MAX_SAMPLES, <= 1 for none
+  int samples = 0;     // MSAA samples; clamped to GL_MAX_SAMPLES, <= 1 for none
+  bool edge_aa = true;  // analytic anti-aliasing of the boundary edges (see above)
   std::array<float, 3> background{0.10f, 0.11f, 0.13f};
   std::array<float, 3> skin{0.86f, 0.64f, 0.53f};
   std::array<float, 3> mouth{0.33f, 0.07f, 0.08f};
@@ -60,13 +71,24 @@ class FaceRenderer {
   int width() const { return opt_.width; }
   int height() const { return opt_.height; }
   int samples() const { return samples_; }
+  bool edge_aa() const { return opt_.edge_aa; }
   std::size_t n_points() const { return n_points_; }
   const Camera& camera() const { return cam_; }
   std::string gl_version() const { return version_; }
   std::string gl_renderer() const { return renderer_; }
 
  private:
+  struct Program {
+    GLuint id = 0;
+    GLint view = -1, proj = -1, tex = -1, skin = -1, mouth = -1, eye = -1;
+  };
+  Program& program(int material, bool textured, bool edge);
+  void use(Program& p);
   void build_programs();
+  void build_fringe();
+  void update_fringe(const float* points, const glm::mat4& mvp);
+  void face_box(const float* points, const glm::mat4& mvp);
+  void choose_filter(const glm::mat4& mvp);
   void build_framebuffers();
   void build_buffers();
   void resolve_and_read(std::uint8_t* out);
@@ -82,21 +104,30 @@ class FaceRenderer {
   std::vector<float> normals_;
   std::vector<float> apex_;
   std::vector<float> uv_;
+  std::vector<float> mean_;  // the points the camera frames
+  std::array<int, 2> tex_size_{0, 0};
+  bool filter_dirty_ = false;
+  // Edge anti-aliasing: boundary points, edges (local i, local j, third point), per-frame offsets
+  // and the fringe's vertices (pos, normal, uv, NDC offset, coverage).
+  std::vector<std::int32_t> bverts_;
+  std::vector<std::array<std::int32_t, 3>> bedges_;
+  std::vector<float> boffsets_, fringe_;
+  std::size_t n_fringe_ = 0;
+  std::array<int, 4> box_{0, 0, 0, 0};  // the face's pixels (x, y, w, h) for MSAA
   int samples_ = 0;
   bool has_camera_ = false, textured_ = false, released_ = false;
   float normal_sign_ = 1.0f;
   Camera cam_;
   std::string version_, renderer_;
 
-  GLuint prog_ = 0, flat_prog_ = 0;
+  Program progs_[3][2][2];  // [material][textured][edge]
+  glm::mat4 proj_flipped_{1.0f};
+  GLuint flat_prog_ = 0;
   GLuint vao_ = 0, vbo_dynamic_ = 0, vbo_static_ = 0, ebo_ = 0;
-  GLuint flat_vao_ = 0, flat_vbo_ = 0;
+  GLuint flat_vao_ = 0, flat_vbo_ = 0, fringe_vao_ = 0, fringe_vbo_ = 0;
   GLuint fbo_ms_ = 0, rb_ms_color_ = 0, rb_ms_depth_ = 0;
   GLuint fbo_ = 0, rb_color_ = 0, rb_depth_ = 0;
   GLuint tex_ = 0;
-  struct {
-    GLint view, proj, material, textured, tex, skin, mouth, eye;
-  } loc_{};
   GLint flat_size_ = -1, flat_color_ = -1;
 };
 

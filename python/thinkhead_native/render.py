@@ -6,10 +6,17 @@
             r.render(pts, out=img)    # glReadPixels straight into img, top row first
 
 The drawing is done in C++ (`thinkhead_native._render`): the mesh is deformed per frame with
-its vertex normals recomputed, lit by a key and a fill light (Blinn-Phong) in a skin colour or
-an RGB texture (the speaker's own face, per-point uv) modulated by the lighting; the mouth and
-eye holes of the mesh are closed by dark caps set back into the head, so an open mouth reads as
-open. The camera frames the bounding box of `mean_points` (else of the first frame drawn).
+its vertex normals recomputed, lit by a key and a fill light (per-pixel Blinn-Phong) in a skin
+colour or an RGB texture (the speaker's own face, per-point uv) modulated by the lighting; the
+mouth and eye holes of the mesh are closed by dark caps set back into the head, so an open mouth
+reads as open. The camera frames the bounding box of `mean_points` (else of the first frame drawn).
+
+Anti-aliasing (default: edge anti-aliasing, no MSAA): the picture's only hard edges are the
+mesh's boundary loops (the outline, the lips against the mouth, the lids against the eyes), so a
+fringe of a pixel drawn across each boundary edge with its box-filter coverage smooths them as
+well as 4x MSAA does (mean error against a 64-sample reference at the edges: 6.7-7.6 levels, MSAA
+7.5-7.7, none 22), at a twentieth of MSAA's extra cost on llvmpipe. ``samples=4`` gives MSAA
+instead (llvmpipe offers 4x only), confined to the face's bounding box.
 
 GL backends (one validated environment variable, THINKHEAD_GL, or the `backend` argument):
 
@@ -247,16 +254,17 @@ class Renderer:
     normalised landmarks); both or neither. mean_points: (N, 3) face the camera frames (default:
     the first frame rendered). backend: 'osmesa' or 'glfw' (default: $THINKHEAD_GL or 'osmesa').
     samples: MSAA samples (0 for none). caps: 'auto' closes the Face Mesh's mouth and eye holes,
-    None leaves every hole open.
+    None leaves every hole open. edge_aa: anti-alias the mesh's boundary edges (default: on
+    unless MSAA is used).
 
     The GL context is the renderer's own; it is made current on each call. Use `close()` or a
     `with` block to free it.
     """
 
     def __init__(self, triangles, width: int = 640, height: int = 480, backend: str | None = None,
-                 texture=None, uv=None, mean_points=None, *, samples: int = 4,
-                 background=BACKGROUND, skin=SKIN, caps="auto", _visible: bool = False,
-                 _title: str = "thinkhead"):
+                 texture=None, uv=None, mean_points=None, *, samples: int = 0,
+                 background=BACKGROUND, skin=SKIN, caps="auto", edge_aa: bool | None = None,
+                 _visible: bool = False, _title: str = "thinkhead"):
         tri = np.asarray(triangles)
         if tri.ndim != 2 or tri.shape[1] != 3 or tri.shape[0] == 0 or not np.issubdtype(tri.dtype, np.integer):
             raise InputError(f"triangles must be a non-empty (M, 3) integer array, got {tri.shape} {tri.dtype}")
@@ -303,7 +311,8 @@ class Renderer:
         try:
             self._ctx.make_current()
             self._r = _render_module().FaceRenderer(self._ctx.proc, tri, n, cap_list, self.width, self.height,
-                                                    int(samples), bg, tuple(float(c) for c in skin))
+                                                    int(samples), bg, tuple(float(c) for c in skin),
+                                                    bool(int(samples) <= 1 if edge_aa is None else edge_aa))
             if mean is not None:
                 self._r.fit_camera(mean)
             if texture is not None:
@@ -320,6 +329,11 @@ class Renderer:
     def samples(self) -> int:
         """MSAA samples in use (0: none)."""
         return self._live().samples
+
+    @property
+    def edge_aa(self) -> bool:
+        """Whether the boundary edges are anti-aliased by a coverage fringe."""
+        return self._live().edge_aa
 
     @property
     def gl_version(self) -> str:
@@ -405,10 +419,11 @@ class Window(Renderer):
     """A visible GLFW window showing the face: `show(points)` one frame, `play(frames, fps)`."""
 
     def __init__(self, triangles, width: int = 640, height: int = 480, texture=None, uv=None, mean_points=None,
-                 *, title: str = "thinkhead", samples: int = 4, background=BACKGROUND, skin=SKIN, caps="auto"):
+                 *, title: str = "thinkhead", samples: int = 0, background=BACKGROUND, skin=SKIN, caps="auto",
+                 edge_aa: bool | None = None):
         super().__init__(triangles, width, height, backend="glfw", texture=texture, uv=uv,
                          mean_points=mean_points, samples=samples, background=background, skin=skin, caps=caps,
-                         _visible=True, _title=title)
+                         edge_aa=edge_aa, _visible=True, _title=title)
 
     @property
     def should_close(self) -> bool:
