@@ -74,7 +74,7 @@ def test_grid_sentence_phones_cover_the_audio_and_agree_with_alignment(grid):
         assert 0.5 * 14 <= n_speech <= 2 * 20  # a GRID sentence: six words, about 15-20 phones
         rows.append(live.agreement(got, ref, dur))
     m = {k: np.mean([r[k] for r in rows]) for k in rows[0]}
-    # measured on these four (cold start, 160 ms chunks): about 0.69 / 0.55 / 0.21
+    # measured on these four (cold start, 160 ms chunks): 0.77 / 0.58 / 0.21
     assert m["viseme_all"] > 0.5
     assert m["viseme_speech"] > 0.4
     assert m["viseme_speech"] > 1.6 * m["chance_speech"]
@@ -88,7 +88,7 @@ def test_live_motion_correlates_with_aligned_motion(grid, head):
         want = head.generator.generate(ref).at_fps(25.0)
         assert frames.shape == want.shape
         rs.append(live._pearson(frames[:, 0], want[:, 0]))
-    assert np.mean(rs) > 0.5  # measured about 0.75 on these four
+    assert np.mean(rs) > 0.5  # measured 0.79 on these four
 
 
 @pytest.mark.corpus
