@@ -7,6 +7,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -418,6 +419,18 @@ py::array_t<std::int32_t> viterbi(const I64Array& unary, const I32Array& counts,
   }
   if (unary.shape(0) != total) throw py::value_error("unary must hold sum(counts) costs");
   if (pairwise.shape(0) != pairs) throw py::value_error("pairwise must hold sum(counts[j-1] * counts[j]) costs");
+  // Quantised costs only (0..quantise_cost(kCostClamp)), and a chain short enough that no path
+  // sum can overflow int64 (found by the fuzzer under UBSan: arbitrary int64 costs overflowed).
+  const std::int64_t cmax = thinkhead::quantise_cost(thinkhead::kCostClamp);
+  if (n > static_cast<py::ssize_t>(std::numeric_limits<std::int64_t>::max() / (2 * cmax) - 1)) {
+    throw py::value_error("the chain is too long");
+  }
+  for (const I64Array* a : {&unary, &pairwise}) {
+    for (py::ssize_t i = 0; i < a->shape(0); ++i) {
+      const std::int64_t v = a->data()[i];
+      if (v < 0 || v > cmax) throw py::value_error("costs must be quantised costs 0.." + std::to_string(cmax));
+    }
+  }
   py::array_t<std::int32_t> out(n);
   thinkhead::viterbi(unary.data(), counts.data(), static_cast<std::size_t>(n), pairwise.data(), out.mutable_data());
   return out;

@@ -478,7 +478,9 @@ def test_min_jerk(x, lam, cut, rate):
     kernel("_core.min_jerk_lambda", _core.min_jerk_lambda, cut, rate)
 
 
-_COSTS = st.one_of(st.integers(-2**63, 2**63 - 1), st.sampled_from([0, 1, -1, 2**62, 2**63 - 1, -2**63]))
+_MAX_COST = int(_core.quantise_costs(np.array([1e300]))[0])  # quantise_cost(kCostClamp)
+_COSTS = st.one_of(st.integers(0, _MAX_COST), st.integers(0, _MAX_COST), st.integers(-2**63, 2**63 - 1),
+                   st.sampled_from([0, 1, -1, _MAX_COST, _MAX_COST + 1, 2**62, 2**63 - 1, -2**63]))
 
 
 @FUZZ
@@ -583,3 +585,14 @@ def test_a_phone_inside_the_overlap_tolerance_is_refused(tmp_path):
         tm.read_timing(p)
     with pytest.raises(InputError, match="not after the previous segment's end"):
         tm.PhoneTiming([("SIL", 0.0, 1.3e-255), ("B", 0.0, 1.3e-255)])
+
+
+def test_viterbi_refuses_costs_that_could_overflow():
+    """Found by the fuzzer under UBSan: int64 costs outside the quantised range overflowed the sums."""
+    counts = np.array([1, 1], np.int32)
+    with pytest.raises(ValueError, match="quantised costs"):
+        _core.viterbi(np.array([-2**63, 0], np.int64), counts, np.array([-2**31], np.int64))
+    with pytest.raises(ValueError, match="quantised costs"):
+        _core.viterbi(np.array([0, 0], np.int64), counts, np.array([_MAX_COST + 1], np.int64))
+    got = _core.viterbi(np.array([_MAX_COST, _MAX_COST], np.int64), counts, np.array([_MAX_COST], np.int64))
+    assert list(got) == [0, 0]
