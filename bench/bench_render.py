@@ -1,13 +1,24 @@
-"""Face rendering at 640x480 on OSMesa with read-back: the C++ renderer against PyOpenGL.
+"""Face rendering at 640x480 on OSMesa (llvmpipe) with read-back: the C++ renderer against PyOpenGL.
 
-Rows are per-frame times (s): 'cpp_s' is thinkhead_native.render.Renderer.render(points, out)
-(normals recomputed in C++, shaders, MSAA resolve, glReadPixels into a numpy buffer); 'numpy_s'
-is a straightforward PyOpenGL drawing of the same mesh: normals in numpy, fixed-function
-two-light lighting, vertex arrays + glDrawElements, glReadPixels and a row flip. The baseline
-runs in a subprocess (PYOPENGL_PLATFORM=osmesa; PyOpenGL and our module each drive their own
-OSMesa context, which is easier to keep apart in two processes). Both draw the same frames
-(the tracked face moving between mouth closed and open) on the same machine in the same run.
-fps = 1 / time; the ratio column is how many times faster the C++ path is.
+Rows are per-frame times (s) of drawing a frame and reading it into a numpy array:
+
+- 'cpp_s': thinkhead_native.render.Renderer.render(points, out) (normals recomputed in C++,
+  per-pixel Blinn-Phong, mouth and eye caps, glReadPixels into the caller's buffer);
+- 'numpy_s': a straightforward PyOpenGL drawing of the same mesh: normals in numpy,
+  fixed-function two-light per-vertex lighting (less work per pixel than ours, no caps),
+  vertex arrays + glDrawElements, glReadPixels into a new numpy array and a row flip; with
+  MSAA into a 4x multisample framebuffer object resolved by glBlitFramebuffer.
+
+Matching settings are on one row: no anti-aliasing against no anti-aliasing, 4x MSAA against
+4x MSAA (llvmpipe offers no other sample count); the C++ default (edge anti-aliasing, about
+as good as 4x MSAA at the edges) is compared with the baseline's no-AA drawing, which is the
+cheapest picture the baseline can make. The textured row is what text-to-video draws (the
+shipped database's texture); it has no baseline. The baseline runs in a subprocess
+(PYOPENGL_PLATFORM=osmesa; PyOpenGL and our module each drive their own OSMesa context).
+
+bench/run.py pins the process (and the baseline's) to one core; llvmpipe's rasteriser
+threads (LP_NUM_THREADS, default one per CPU) then share that core. The 'unpinned' rows run
+the C++ renderer in a subprocess allowed every CPU of the machine, LP_NUM_THREADS as set.
 
     python bench/run.py --only render        # or: python bench/bench_render.py
 """
@@ -44,7 +55,7 @@ def _cycle(fn, seq):
     return step
 
 
-def pyopengl_baseline() -> float:
+def pyopengl_baseline(samples: int = 0) -> float:
     """Per-frame time of the PyOpenGL drawing (run with PYOPENGL_PLATFORM=osmesa)."""
     from OpenGL import GL as gl
     from OpenGL import arrays, osmesa
@@ -58,6 +69,22 @@ def pyopengl_baseline() -> float:
     buf = arrays.GLubyteArray.zeros((H, W, 4))
     if not osmesa.OSMesaMakeCurrent(ctx, buf, gl.GL_UNSIGNED_BYTE, W, H):
         raise RuntimeError("OSMesaMakeCurrent failed")
+    if samples:
+        ms, resolved = gl.glGenFramebuffers(2)
+        rbs = gl.glGenRenderbuffers(3)
+        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, ms)
+        for rb, fmt, att in ((rbs[0], gl.GL_RGBA8, gl.GL_COLOR_ATTACHMENT0),
+                             (rbs[1], gl.GL_DEPTH_COMPONENT24, gl.GL_DEPTH_ATTACHMENT)):
+            gl.glBindRenderbuffer(gl.GL_RENDERBUFFER, rb)
+            gl.glRenderbufferStorageMultisample(gl.GL_RENDERBUFFER, samples, fmt, W, H)
+            gl.glFramebufferRenderbuffer(gl.GL_FRAMEBUFFER, att, gl.GL_RENDERBUFFER, rb)
+        assert gl.glCheckFramebufferStatus(gl.GL_FRAMEBUFFER) == gl.GL_FRAMEBUFFER_COMPLETE
+        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, resolved)
+        gl.glBindRenderbuffer(gl.GL_RENDERBUFFER, rbs[2])
+        gl.glRenderbufferStorage(gl.GL_RENDERBUFFER, gl.GL_RGBA8, W, H)
+        gl.glFramebufferRenderbuffer(gl.GL_FRAMEBUFFER, gl.GL_COLOR_ATTACHMENT0, gl.GL_RENDERBUFFER, rbs[2])
+        assert gl.glCheckFramebufferStatus(gl.GL_FRAMEBUFFER) == gl.GL_FRAMEBUFFER_COMPLETE
+        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, ms)
     tri = facemesh.triangles().astype(np.uint32)
     seq = frames()
     mean = seq.mean(axis=0)
@@ -107,7 +134,14 @@ def pyopengl_baseline() -> float:
         gl.glVertexPointer(3, gl.GL_FLOAT, 0, p)
         gl.glNormalPointer(gl.GL_FLOAT, 0, n)
         gl.glDrawElements(gl.GL_TRIANGLES, tri.size, gl.GL_UNSIGNED_INT, tri)
+        if samples:
+            gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, ms)
+            gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, resolved)
+            gl.glBlitFramebuffer(0, 0, W, H, 0, 0, W, H, gl.GL_COLOR_BUFFER_BIT, gl.GL_NEAREST)
+            gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, resolved)
         img = gl.glReadPixels(0, 0, W, H, gl.GL_RGB, gl.GL_UNSIGNED_BYTE)
+        if samples:
+            gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, ms)
         return np.frombuffer(img, np.uint8).reshape(H, W, 3)[::-1].copy()
 
     img = draw(seq[0])
@@ -117,40 +151,83 @@ def pyopengl_baseline() -> float:
     return t
 
 
-def run() -> list[dict]:
+#: (label, Renderer keywords, textured, baseline samples or None)
+CONFIGS = [
+    ("no AA", dict(samples=0, edge_aa=False), False, 0),
+    ("edge AA, the default", dict(samples=0), False, 0),
+    ("MSAA 4x", dict(samples=4), False, 4),
+    ("textured, edge AA (text-to-video)", dict(samples=0), True, None),
+]
+
+
+def cpp_times(configs=CONFIGS) -> dict:
+    """Per-frame time of each configuration of the C++ renderer (in this process)."""
     from _util import best_time
     from thinkhead_native import facemesh, render
+    from thinkhead_native.database import MotionDatabase
 
     seq = frames()
     out = np.empty((H, W, 3), np.uint8)
-    rows_cpp = {}
-    for samples in (4, 0):
+    db = None
+    times = {}
+    for label, kw, textured, _ in configs:
+        tex = {}
+        if textured:
+            db = db or MotionDatabase.load(None)
+            if db.texture is None or len(db.triangles) != len(facemesh.triangles()):
+                continue
+            tex = dict(texture=db.texture, uv=db.uv)
         with render.Renderer(facemesh.triangles(), W, H, backend="osmesa", mean_points=seq.mean(axis=0),
-                             samples=samples) as r:
-            rows_cpp[r.samples] = best_time(_cycle(lambda p: r.render(p, out=out), seq), repeat=5, min_time=0.3)
+                             **kw, **tex) as r:
+            times[label] = best_time(_cycle(lambda p: r.render(p, out=out), seq), repeat=5, min_time=0.3)
+    return times
 
+
+def _subprocess(flag: str, env=None) -> dict | None:
+    res = subprocess.run([sys.executable, __file__, flag], env=env, capture_output=True, text=True, cwd=HERE)
+    if res.returncode != 0:
+        print(f"{flag} failed: {res.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
+        return None
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def run() -> list[dict]:
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+    lp = os.environ.get("LP_NUM_THREADS", "default")
+    cpp = cpp_times()
     env = dict(os.environ, PYOPENGL_PLATFORM="osmesa")
     env.pop("DISPLAY", None)
-    res = subprocess.run([sys.executable, __file__, "--pyopengl-baseline"], env=env, capture_output=True, text=True,
-                         cwd=HERE)
-    if res.returncode != 0:
-        print(f"PyOpenGL baseline failed: {res.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
-        base = None
-    else:
-        base = json.loads(res.stdout.strip().splitlines()[-1])["frame_s"]
+    base = {}
+    for samples in (0, 4):
+        got = _subprocess(f"--pyopengl-baseline={samples}", env)
+        base[samples] = got["frame_s"] if got else None
+    unpinned = _subprocess("--unpinned") if cpus == 1 else None
+
     rows = []
-    for samples, t in rows_cpp.items():
-        aa = f"MSAA {samples}x" if samples else "no MSAA"
-        fps_b = f"{1 / base:.0f}" if base else "-"
-        rows.append({"name": f"render+readback 640x480 ({aa}): fps {1 / t:.0f} vs PyOpenGL {fps_b}",
-                     "cpp_s": t, "numpy_s": base, "cpp_fps": 1 / t, "pyopengl_fps": (1 / base) if base else None})
+    where = f"{cpus} CPU{'s' if cpus != 1 else ''}, LP_NUM_THREADS={lp}"
+    for label, _, _, bs in CONFIGS:
+        t = cpp.get(label)
+        if t is None:
+            continue
+        b = base.get(bs) if bs is not None else None
+        vs = f" vs PyOpenGL {'MSAA 4x' if bs else 'no AA'} {1 / b:.0f}" if b else ""
+        rows.append({"name": f"render+readback 640x480 {label}: fps {1 / t:.0f}{vs}", "cpp_s": t, "numpy_s": b,
+                     "cpp_fps": 1 / t, "pyopengl_fps": (1 / b) if b else None, "cpus": cpus})
+    if unpinned:
+        for label, t in unpinned["times"].items():
+            rows.append({"name": f"unpinned ({unpinned['cpus']} CPUs) C++ {label}", "value": 1 / t, "unit": "fps"})
+    rows.append({"name": f"set-up of the rows above: {where}", "value": None, "unit": ""})
     return rows
 
 
 if __name__ == "__main__":
     sys.path.insert(0, str(HERE))
-    if "--pyopengl-baseline" in sys.argv:
-        print(json.dumps({"frame_s": pyopengl_baseline()}))
+    flag = sys.argv[1] if len(sys.argv) > 1 else ""
+    if flag.startswith("--pyopengl-baseline"):
+        print(json.dumps({"frame_s": pyopengl_baseline(int(flag.partition("=")[2] or 0))}))
+    elif flag == "--unpinned":
+        os.sched_setaffinity(0, range(os.cpu_count() or 1))
+        print(json.dumps({"cpus": len(os.sched_getaffinity(0)), "times": cpp_times()}))
     else:
         from _util import report
 
