@@ -251,6 +251,105 @@ def test_texture_is_mapped_by_uv(tri, faces):
     assert top[1] > 3 * max(top[0], top[2], 1)
 
 
+def test_edge_aa_is_about_as_good_as_msaa_at_the_edges(tri, faces):
+    """Against a 64-sample reference (4x4 supersampled 4x MSAA), at the pixels where aliasing
+    shows: the default edge anti-aliasing is far better than none and close to 4x MSAA, and
+    leaves the rest of the picture alone."""
+    mean, pts = faces["closed"], faces["open"]
+    imgs = {}
+    for name, kw, size in (("none", dict(edge_aa=False), 1), ("edge", {}, 1), ("msaa", dict(samples=4), 1),
+                           ("ref", dict(samples=4, edge_aa=False), 4)):
+        with render.Renderer(tri, 320 * size, 240 * size, mean_points=mean, **kw) as r:
+            imgs[name] = r.render(pts).astype(float)
+            if name == "edge":
+                assert r.edge_aa and r.samples == 0
+            if name == "msaa":
+                assert not r.edge_aa
+    ref = imgs.pop("ref").reshape(240, 4, 320, 4, 3).mean(axis=(1, 3))
+    band = np.abs(imgs["none"] - ref).max(axis=2) > 8  # the aliased pixels of the plain drawing
+    assert band.sum() > 200
+    err = {k: np.abs(v - ref).mean(axis=2)[band].mean() for k, v in imgs.items()}
+    assert err["edge"] < 0.5 * err["none"] and err["edge"] < 1.25 * err["msaa"], err
+    # The rest of the picture is left alone: pixels change (much) only next to an aliased one
+    # (the fringe is a pixel or two wide).
+    diff = np.abs(imgs["edge"] - imgs["none"]).max(axis=2)
+    near = band.copy()
+    for dy in (-2, -1, 0, 1, 2):
+        for dx in (-2, -1, 0, 1, 2):
+            near |= np.roll(band, (dy, dx), axis=(0, 1))
+    assert (diff > 1).sum() > 200 and (diff[~near] > 1).mean() < 0.002 and diff[~near].max() < 16
+    for k in ("edge", "msaa"):  # outside the face's box: exactly the background
+        assert (imgs[k][:, :3] == BG).all() and (imgs[k][:, -3:] == BG).all()
+
+
+def _flat_frames(n, h=48, w=64):
+    return [np.full((h, w, 3), 20 + 9 * k, np.uint8) for k in range(n)]
+
+
+def test_write_rendered_overlaps_drawing_and_writing_in_order(tmp_path):
+    from thinkhead_native import video
+
+    if not shutil.which("ffmpeg"):
+        pytest.skip("needs ffmpeg")
+    want = _flat_frames(24)
+    seen = []
+
+    def draw(k, out):
+        seen.append(out.__array_interface__["data"][0])
+        out[:] = want[k]
+
+    with video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25) as vw:
+        assert vw.write_rendered(draw, range(24)) == 24
+    assert len(set(seen)) == 2  # two buffers take turns
+    res = subprocess.run(["ffmpeg", "-v", "error", "-i", str(tmp_path / "v.mp4"), "-f", "rawvideo", "-pix_fmt",
+                          "rgb24", "-"], capture_output=True, check=True)
+    got = np.frombuffer(res.stdout, np.uint8).reshape(-1, 48, 64, 3).astype(int)
+    assert len(got) == 24
+    for k, g in enumerate(got):  # each frame whole (no half-overwritten buffer) and in its place
+        assert abs(g.mean() - want[k].mean()) < 2.5 and g.std() < 2.0, (k, g.mean(), g.std())
+
+
+def test_write_rendered_raises_the_drawing_error_and_leaves_no_file(tmp_path):
+    from thinkhead_native import video
+
+    if not shutil.which("ffmpeg"):
+        pytest.skip("needs ffmpeg")
+
+    def draw(k, out):
+        if k == 5:
+            raise InputError("frame 5 is bad")
+        out[:] = 100
+
+    with pytest.raises(InputError, match="frame 5"):
+        with video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25) as vw:
+            vw.write_rendered(draw, range(10))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_talking_head_video_frames_match_the_renderer(tmp_path):
+    """write_video (drawing overlapped with the pipe) gives the frames `frames` gives."""
+    from thinkhead_native.head import TalkingHead
+
+    if not shutil.which("ffmpeg"):
+        pytest.skip("needs ffmpeg")
+    try:
+        head = TalkingHead()
+    except Exception as exc:  # noqa: BLE001 - no shipped database in this checkout
+        pytest.skip(f"no default database: {exc}")
+    with head:
+        utt = head.from_timing([("SIL", 0.0, 0.1), ("B", 0.1, 0.2), ("AA", 0.2, 0.45), ("SIL", 0.45, 0.6)])
+        size = (160, 120)
+        frames = np.stack([f.copy() for f in head.frames(utt, size=size)])
+        out = head.write_video(utt, tmp_path / "u.mp4", size=size)
+        res = subprocess.run(["ffmpeg", "-v", "error", "-i", str(out), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
+                             capture_output=True, check=True)
+    got = np.frombuffer(res.stdout, np.uint8).reshape(-1, 120, 160, 3).astype(float)
+    assert len(got) == len(frames)
+    err = np.abs(got - frames).mean(axis=(1, 2, 3))
+    assert err.max() < 3.0, err  # H.264 at CRF 18; a frame out of place would be far off
+    assert np.abs(frames[1:] - frames[:-1]).mean() > 0  # the face moves
+
+
 def test_bad_inputs(tri, faces):
     with pytest.raises(InputError, match="triangles"):
         render.Renderer(np.zeros((3, 2), int))

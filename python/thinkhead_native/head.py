@@ -192,9 +192,10 @@ class TalkingHead:
         from .video import VideoWriter
 
         t0 = time.perf_counter()
+        r = self.renderer(size, backend, texture)
         with VideoWriter(path, int(size[0]), int(size[1]), fps, audio_wav=utt.wav_path) as vw:
-            for frame in self.frames(utt, fps, size, backend, texture):
-                vw.write(frame)
+            # Frame k+1 is drawn while frame k is piped to ffmpeg (two buffers, a writer thread).
+            vw.write_rendered(lambda pts, out: r.render(pts, out=out), utt.motion.points(fps))
         utt.seconds["render+encode"] = time.perf_counter() - t0
         return Path(path)
 

@@ -144,6 +144,36 @@ class VideoWriter:
         self._last = f
         self.frames_written += 1
 
+    def write_rendered(self, render, items) -> int:
+        """Draw and append a frame per item, drawing frame k+1 while frame k goes down the pipe.
+
+        `render(item, out)` draws an item into `out`, a (height, width, 3) uint8 buffer. Two
+        buffers take turns; one writer thread feeds ffmpeg. Drawing (C++, GIL released) and the
+        pipe write (GIL released) then overlap on two cores instead of taking turns. An error of
+        either side is raised here after the other has stopped. Returns the frames written.
+        """
+        from concurrent.futures import ThreadPoolExecutor
+
+        bufs = [np.empty((self.height, self.width, 3), np.uint8) for _ in range(2)]
+        n, pending = 0, None
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="video-writer") as pool:
+            try:
+                for item in items:
+                    buf = bufs[n % 2]  # its previous write (frame n - 2) has finished: waited below
+                    render(item, buf)
+                    if pending is not None:
+                        pending.result()
+                    pending = pool.submit(self.write, buf)
+                    n += 1
+            except BaseException:
+                if pending is not None:  # let the write finish; the drawing's error is the one raised
+                    with contextlib.suppress(Exception):
+                        pending.result()
+                raise
+            if pending is not None:
+                pending.result()
+        return n
+
     def close(self) -> Path:
         """Finish the file: pad to `frames_needed`, wait for ffmpeg, rename into place."""
         if not self._open:
