@@ -249,6 +249,7 @@ def prepare_corpus(corpus_dir, ids=None, exclude=None, jobs: int = 2, progress: 
     todo = [i for i in ids if i in points]
     aligned = align.align_corpus(corpus, todo, jobs=jobs, progress=progress, media=media)
     for i, reason in aligned.failed.items():
+        reason = reason.removeprefix(f"{i}: ")  # the report is keyed by id already
         left[i] = reason if "alignment failed" in reason else f"alignment failed: {reason}"
     sentences = {}
     for i in todo:
