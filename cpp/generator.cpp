@@ -157,37 +157,19 @@ struct Builder {
   std::vector<std::pair<std::int64_t, std::int32_t>> scratch;
 
   void request(int level, int first, const std::uint8_t* codes, int unit) {
-    const EntrySpan all = cx.index.lookup(level, qids + first);
-    if (all.size > 0) {
-      double tv[3];
-      for (int j = 1; j < level; ++j) tv[j - 1] = cx.bounds[first + j] - cx.bounds[first];
-      tv[level - 1] = cx.bounds[first + level] - cx.bounds[first];
-      exact.clear();
-      const std::size_t n_exact = cx.index.within(level, all, tv, opt.exact_tol, exact);
-      const EntrySpan pool = n_exact ? EntrySpan{exact.data(), exact.size()} : all;
-      Piece p;
-      p.first = first;
-      p.len = level;
-      p.unit = unit;
-      p.level = 2 * (3 - level) + (n_exact ? 0 : 1);
-      for (int j = 0; j < level; ++j) p.codes[j] = codes[j];
-      p.cand_begin = cands.size();
-      p.cand_count = cx.index.nearest(level, pool, tv, opt.tau, static_cast<std::size_t>(opt.cap), cands,
-                                      costs, scratch);
-      pieces.push_back(p);
-      return;
-    }
-    if (level == 3) {
-      const std::uint8_t left[2] = {codes[0], kFall}, right[2] = {kRise, codes[2]};
-      request(2, first, left, unit);
-      request(2, first + 1, right, unit);
-    } else if (level == 2) {
-      request(1, first, codes, unit);
-      request(1, first + 1, codes + 1, unit);
-    } else {
-      throw std::invalid_argument(std::string("the database has no entry for phone ") +
-                                  kPhoneNames[qids[first]]);
-    }
+    query_cascade(cx.index, qids, cx.bounds, opt.exact_tol, level, first, codes, exact,
+                  [&](int lev, int fst, const std::uint8_t* cds, int level_code, EntrySpan pool, const double* tv) {
+                    Piece p;
+                    p.first = fst;
+                    p.len = lev;
+                    p.unit = unit;
+                    p.level = level_code;
+                    for (int j = 0; j < lev; ++j) p.codes[j] = cds[j];
+                    p.cand_begin = cands.size();
+                    p.cand_count = cx.index.nearest(lev, pool, tv, opt.tau, static_cast<std::size_t>(opt.cap),
+                                                    cands, costs, scratch);
+                    pieces.push_back(p);
+                  });
   }
 };
 

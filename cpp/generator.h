@@ -28,9 +28,12 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "segment_index.h"
+#include "warp_blend.h"
 
 namespace thinkhead {
 
@@ -41,6 +44,40 @@ enum LevelCode : std::int8_t {
 };
 
 const char* phone_name(int id);  // the canonical phone set (phones.PHONES)
+
+// The query cascade of one unit, shared by the one-call generator and the stream: the span of
+// `level` phones starting at `first` is looked up by its phones; entries whose onset-duration
+// vector is within exact_tol of the target's form the pool if there are any, else all entries
+// do; `found(level, first, codes, level_code, pool, tv)` then gets the pool and the target
+// vector tv. A span the index lacks splits in two (a triphone into two diphones whose windows
+// rise then fall, a diphone into monophones), down to a phone the index lacks, which throws.
+// `exact` is scratch storage that must outlive the call of `found`.
+template <class Found>
+void query_cascade(const SegmentIndex& index, const std::uint8_t* qids, const double* bounds, double exact_tol,
+                   int level, int first, const std::uint8_t* codes, std::vector<std::int32_t>& exact,
+                   Found&& found) {
+  const EntrySpan all = index.lookup(level, qids + first);
+  if (all.size > 0) {
+    double tv[3];
+    for (int j = 1; j < level; ++j) tv[j - 1] = bounds[first + j] - bounds[first];
+    tv[level - 1] = bounds[first + level] - bounds[first];
+    exact.clear();
+    const std::size_t n_exact = index.within(level, all, tv, exact_tol, exact);
+    const EntrySpan pool = n_exact ? EntrySpan{exact.data(), exact.size()} : all;
+    found(level, first, codes, 2 * (3 - level) + (n_exact ? 0 : 1), pool, tv);
+    return;
+  }
+  if (level == 3) {
+    const std::uint8_t left[2] = {codes[0], kFall}, right[2] = {kRise, codes[2]};
+    query_cascade(index, qids, bounds, exact_tol, 2, first, left, exact, found);
+    query_cascade(index, qids, bounds, exact_tol, 2, first + 1, right, exact, found);
+  } else if (level == 2) {
+    query_cascade(index, qids, bounds, exact_tol, 1, first, codes, exact, found);
+    query_cascade(index, qids, bounds, exact_tol, 1, first + 1, codes + 1, exact, found);
+  } else {
+    throw std::invalid_argument(std::string("the database has no entry for phone ") + phone_name(qids[first]));
+  }
+}
 
 struct GeneratorOptions {
   int selection = kSelectDp;

@@ -147,40 +147,22 @@ void GeneratorStream::sample_normalised(const Map& w, double t, double* out) con
 }
 
 void GeneratorStream::request(int level, int first, const std::uint8_t* codes, int unit) {
-  const EntrySpan all = index_->lookup(level, qids_.data() + first);
-  if (all.size > 0) {
-    double tv[3];
-    const double* bb = b_.data();
-    for (int j = 1; j < level; ++j) tv[j - 1] = bb[first + j] - bb[first];
-    tv[level - 1] = bb[first + level] - bb[first];
-    exact_.clear();
-    const std::size_t n_exact = index_->within(level, all, tv, opt_.exact_tol, exact_);
-    const EntrySpan pool = n_exact ? EntrySpan{exact_.data(), exact_.size()} : all;
-    Piece p;
-    p.first = first;
-    p.len = level;
-    p.unit = unit;
-    p.level = 2 * (3 - level) + (n_exact ? 0 : 1);
-    for (int j = 0; j < level; ++j) p.codes[j] = codes[j];
-    p.cand_begin = cand_base_ + cands_.size();
-    p.cand_count = index_->nearest(level, pool, tv, opt_.tau, static_cast<std::size_t>(opt_.cap), cands_, costs_,
-                                   scratch_);
-    p.next_phone = first;
-    back_.resize(cands_.size(), 0);
-    pieces_.push_back(p);
-    select(piece_base_ + pieces_.size() - 1);
-    return;
-  }
-  if (level == 3) {
-    const std::uint8_t left[2] = {codes[0], kFall}, right[2] = {kRise, codes[2]};
-    request(2, first, left, unit);
-    request(2, first + 1, right, unit);
-  } else if (level == 2) {
-    request(1, first, codes, unit);
-    request(1, first + 1, codes + 1, unit);
-  } else {
-    throw std::invalid_argument(std::string("the database has no entry for phone ") + phone_name(qids_[first]));
-  }
+  query_cascade(*index_, qids_.data(), b_.data(), opt_.exact_tol, level, first, codes, exact_,
+                [&](int lev, int fst, const std::uint8_t* cds, int level_code, EntrySpan pool, const double* tv) {
+                  Piece p;
+                  p.first = fst;
+                  p.len = lev;
+                  p.unit = unit;
+                  p.level = level_code;
+                  for (int j = 0; j < lev; ++j) p.codes[j] = cds[j];
+                  p.cand_begin = cand_base_ + cands_.size();
+                  p.cand_count = index_->nearest(lev, pool, tv, opt_.tau, static_cast<std::size_t>(opt_.cap),
+                                                 cands_, costs_, scratch_);
+                  p.next_phone = fst;
+                  back_.resize(cands_.size(), 0);
+                  pieces_.push_back(p);
+                  select(piece_base_ + pieces_.size() - 1);
+                });
 }
 
 void GeneratorStream::add_unit(int u) {
