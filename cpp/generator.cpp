@@ -177,6 +177,20 @@ struct Builder {
 
 const char* phone_name(int id) { return (id >= 0 && id < kNumPhones) ? kPhoneNames[id] : "?"; }
 
+void validate_options(const GeneratorOptions& o) {
+  if (o.selection < kSelectOriginal || o.selection > kSelectKBest) {
+    throw std::invalid_argument("selection must be 0 (original), 1 (dp) or 2 (kbest)");
+  }
+  if (o.warp != kWarpC0 && o.warp != kWarpC1) throw std::invalid_argument("warp must be 0 (C0) or 1 (C1)");
+  if (o.k < 1) throw std::invalid_argument("k must be at least 1");
+  if (o.cap < 1) throw std::invalid_argument("cap must be at least 1");
+  if (!(o.exact_tol >= 0.0) || !std::isfinite(o.exact_tol)) throw std::invalid_argument("exact_tol must be >= 0");
+  if (!(o.tau > 0.0) || !std::isfinite(o.tau)) throw std::invalid_argument("tau must be > 0");
+  if (!(o.w_cont >= 0.0) || !std::isfinite(o.w_cont) || !(o.w_join >= 0.0) || !std::isfinite(o.w_join)) {
+    throw std::invalid_argument("cost weights must be finite and >= 0");
+  }
+}
+
 void GeneratorJob::Validate() const {
   if (!index) throw std::invalid_argument("generator: no segment index");
   if (!phones || !bounds || n_phones == 0) throw std::invalid_argument("the phone sequence is empty");
@@ -193,17 +207,7 @@ void GeneratorJob::Validate() const {
     }
   }
   const GeneratorOptions& o = options;
-  if (o.selection < kSelectOriginal || o.selection > kSelectKBest) {
-    throw std::invalid_argument("selection must be 0 (original), 1 (dp) or 2 (kbest)");
-  }
-  if (o.warp != kWarpC0 && o.warp != kWarpC1) throw std::invalid_argument("warp must be 0 (C0) or 1 (C1)");
-  if (o.k < 1) throw std::invalid_argument("k must be at least 1");
-  if (o.cap < 1) throw std::invalid_argument("cap must be at least 1");
-  if (!(o.exact_tol >= 0.0) || !std::isfinite(o.exact_tol)) throw std::invalid_argument("exact_tol must be >= 0");
-  if (!(o.tau > 0.0) || !std::isfinite(o.tau)) throw std::invalid_argument("tau must be > 0");
-  if (!(o.w_cont >= 0.0) || !std::isfinite(o.w_cont) || !(o.w_join >= 0.0) || !std::isfinite(o.w_join)) {
-    throw std::invalid_argument("cost weights must be finite and >= 0");
-  }
+  validate_options(o);
   const double rate = index->db().rate;
   if (!(o.smooth_hz >= 0.0)) throw std::invalid_argument("smooth_hz must be >= 0");
   if (o.smooth_hz > 0.0) min_jerk_lambda(o.smooth_hz, rate);  // throws when out of range

@@ -91,6 +91,10 @@ struct GeneratorOptions {
   double w_join = 1.0;       // dp: join cost weight
 };
 
+// Throws std::invalid_argument naming the first option out of range (smoothing is checked
+// where the rate is known).
+void validate_options(const GeneratorOptions& o);
+
 struct GeneratorResult {
   std::vector<std::int8_t> phone_level;  // (N,) LevelCode of the phone's own unit
   std::vector<std::int32_t> piece_first, piece_len, piece_unit, piece_level, piece_candidates;

@@ -34,17 +34,7 @@ GeneratorStream::GeneratorStream(const SegmentIndex* index, const std::uint8_t* 
   if (!index_) throw std::invalid_argument("stream: no segment index");
   if (!substitute) throw std::invalid_argument("stream: no substitute table");
   std::copy(substitute, substitute + kNumPhones, sub_);
-  if (o.selection < kSelectOriginal || o.selection > kSelectKBest) {
-    throw std::invalid_argument("selection must be 0 (original), 1 (dp) or 2 (kbest)");
-  }
-  if (o.warp != kWarpC0 && o.warp != kWarpC1) throw std::invalid_argument("warp must be 0 (C0) or 1 (C1)");
-  if (o.k < 1) throw std::invalid_argument("k must be at least 1");
-  if (o.cap < 1) throw std::invalid_argument("cap must be at least 1");
-  if (!(o.exact_tol >= 0.0) || !std::isfinite(o.exact_tol)) throw std::invalid_argument("exact_tol must be >= 0");
-  if (!(o.tau > 0.0) || !std::isfinite(o.tau)) throw std::invalid_argument("tau must be > 0");
-  if (!(o.w_cont >= 0.0) || !std::isfinite(o.w_cont) || !(o.w_join >= 0.0) || !std::isfinite(o.w_join)) {
-    throw std::invalid_argument("cost weights must be finite and >= 0");
-  }
+  validate_options(o);
   if (o.smooth_hz != 0.0) {
     throw std::invalid_argument("the stream has no smoothing (minimum jerk is a whole-utterance solve)");
   }
