@@ -1,5 +1,6 @@
 import os
 import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -61,3 +62,30 @@ def pytest_terminal_summary(terminalreporter):
         terminalreporter.write_line(f"fuzz: {total} cases in {len(FUZZ_CASES)} fuzz tests")
         for name, n in sorted(FUZZ_CASES.items()):
             terminalreporter.write_line(f"  {n:6d}  {name}")
+
+
+@pytest.fixture(scope="session")
+def display():
+    """A display for GLFW: $DISPLAY if set, else a private Xvfb we start (and stop)."""
+    if os.environ.get("DISPLAY"):
+        yield os.environ["DISPLAY"]
+        return
+    if not shutil.which("Xvfb"):
+        pytest.skip("no DISPLAY and no Xvfb (Debian package xvfb)")
+    r, w = os.pipe()
+    proc = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", "640x480x24", "-nolisten", "tcp"],
+                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(w)
+    with os.fdopen(r) as f:
+        number = f.readline().strip()
+    if not number:
+        proc.kill()
+        proc.wait()
+        pytest.skip("Xvfb did not start")
+    os.environ["DISPLAY"] = f":{number}"
+    try:
+        yield os.environ["DISPLAY"]
+    finally:
+        del os.environ["DISPLAY"]
+        proc.terminate()
+        proc.wait()

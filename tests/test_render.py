@@ -398,33 +398,6 @@ def test_pictures_command(tmp_path):
 # ------------------------------------------------------------------ GLFW window under Xvfb
 
 
-@pytest.fixture(scope="module")
-def display():
-    """A display for GLFW: $DISPLAY if set, else a private Xvfb we start (and stop)."""
-    if os.environ.get("DISPLAY"):
-        yield os.environ["DISPLAY"]
-        return
-    if not shutil.which("Xvfb"):
-        pytest.skip("no DISPLAY and no Xvfb (Debian package xvfb)")
-    r, w = os.pipe()
-    proc = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", "640x480x24", "-nolisten", "tcp"],
-                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    os.close(w)
-    with os.fdopen(r) as f:
-        number = f.readline().strip()
-    if not number:
-        proc.kill()
-        proc.wait()
-        pytest.skip("Xvfb did not start")
-    os.environ["DISPLAY"] = f":{number}"
-    try:
-        yield os.environ["DISPLAY"]
-    finally:
-        del os.environ["DISPLAY"]
-        proc.terminate()
-        proc.wait()
-
-
 def test_glfw_backend_matches_osmesa(display, tri, faces):
     p = faces["open"]
     with render.Renderer(tri, 160, 120, mean_points=p) as off:

@@ -100,3 +100,12 @@ def test_bad_timing_file_leaves_no_video(tmp_path, seg_and_wav):
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert "bad.seg" in r.stderr
     assert not out.exists() and list(tmp_path.glob("*.mp4*")) == []
+
+
+@pytest.mark.skipif(not have("ffmpeg"), reason="needs ffmpeg")
+def test_window_playback(display, seg_and_wav, capsys):
+    """--window plays the face live in a GLFW window (here on Xvfb), with no video file."""
+    seg, wav = seg_and_wav
+    assert main(["--timing", str(seg), "--audio", str(wav), "--window", "--size", "320x240"]) == 0
+    err = capsys.readouterr().err
+    assert "served by triphones" in err and "wrote" not in err
