@@ -153,6 +153,17 @@ class MotionDatabase:
         end = base + np.rint(self.phone_end * self.rate).astype(np.int64)
         return np.minimum(start, last - 1), np.minimum(end, last)
 
+    def rest_pcs(self) -> np.ndarray:
+        """The rest face in PCs (K,): the mean of the middle thirds of the silences (cached)."""
+        if getattr(self, "_rest_pcs", None) is None:
+            start, end = self.phone_frames()
+            sil = self.phone_id == phones.PHONE_ID[phones.SIL]
+            rows = [self.pcs[a + (b - a) // 3: b - (b - a) // 3]
+                    for a, b in zip(start[sil], end[sil]) if b - a >= 3]
+            rest = np.concatenate(rows).mean(0) if rows else np.zeros(self.n_pcs)
+            self._rest_pcs = rest.astype(np.float32)
+        return self._rest_pcs
+
     def points(self, pcs: np.ndarray) -> np.ndarray:
         """Face points (frames, P, 3) from PC trajectories (frames, K): the inverse PCA."""
         pcs = np.asarray(pcs, np.float32)
@@ -168,6 +179,7 @@ class MotionDatabase:
         """Upsample every sentence's PC trajectory to `rate` with the C++ spline kernel."""
         from . import _core
 
+        self._rest_pcs = None
         n_src = np.diff(self.src_offsets)
         ratio = self.rate / self.source_rate
         # resampled_length() of every sentence (the same rule as the kernel's).

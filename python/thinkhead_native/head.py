@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 
-from . import phones
 from .database import MotionDatabase
 from .errors import InputError
 from .generator import Generator, Motion
@@ -57,12 +56,8 @@ class Utterance:
 
 
 def neutral_pose(db: MotionDatabase) -> np.ndarray:
-    """The rest face (P, 3): mean of the middle thirds of the database's silences."""
-    start, end = db.phone_frames()
-    sil = db.phone_id == phones.PHONE_ID[phones.SIL]
-    rows = [db.pcs[a + (b - a) // 3: b - (b - a) // 3] for a, b in zip(start[sil], end[sil]) if b - a >= 3]
-    pcs = np.concatenate(rows).mean(0, keepdims=True) if rows else np.zeros((1, db.n_pcs), np.float32)
-    return db.points(pcs)[0]
+    """The rest face (P, 3): the database's mean pose in its silences."""
+    return db.points(db.rest_pcs()[None])[0]
 
 
 class TalkingHead:

@@ -323,7 +323,7 @@ class LiveHead:
 
     Silence: an ongoing silence reaches the motion stream in pieces (SIL, SIL, ...), which the
     generator would animate like short pauses inside a sentence (lips half open). So inside a
-    run of silence the frames are blended towards the database's rest face (`rest_pcs`), with
+    run of silence the frames are blended towards the database's rest face (`MotionDatabase.rest_pcs`), with
     weight min((t - run start) / REST_RAMP_S, (run end - t) / REST_RAMP_S) clipped to [0, 1]
     (1 from the very start of the audio and up to its end): a pause of a few hundred ms relaxes
     the face, the stream's own motion is kept at the edges, where lips leave or prepare speech.
@@ -336,7 +336,7 @@ class LiveHead:
         self.stream = head.motion_stream(fps, False)
         self.points = bool(points)
         self.fps = self.stream.fps
-        self.rest = rest_pcs(head.db)
+        self.rest = head.db.rest_pcs()
         self.stats = LiveStats()
         self._finished = False
 
@@ -388,15 +388,6 @@ class LiveHead:
         self._finished = True
         b = self.stream.finish()
         return self._relax(Chunk(a.start, np.concatenate([a.frames, b.frames]), a.fps))
-
-
-def rest_pcs(db) -> np.ndarray:
-    """The rest face in PCs (K,): mean of the middle thirds of the database's silences
-    (as head.neutral_pose, which gives the points)."""
-    start, end = db.phone_frames()
-    sil = db.phone_id == ph.PHONE_ID[ph.SIL]
-    rows = [db.pcs[a + (b - a) // 3: b - (b - a) // 3] for a, b in zip(start[sil], end[sil]) if b - a >= 3]
-    return (np.concatenate(rows).mean(0) if rows else np.zeros(db.n_pcs)).astype(np.float32)
 
 
 # ----------------------------------------------------------------------------------------------
