@@ -157,7 +157,7 @@ def test_no_speech_is_silence_and_a_face_at_rest(head, kind):
     assert {p for p, _, _ in lh.phones.phones} == {P.SIL}
     _check_contiguous(lh.phones.phones, 2.0)
     assert frames.shape == (50, head.db.n_pcs)
-    np.testing.assert_allclose(frames, np.broadcast_to(live.rest_pcs(head.db), frames.shape), atol=1e-3)
+    np.testing.assert_allclose(frames, np.broadcast_to(head.db.rest_pcs(), frames.shape), atol=1e-3)
 
 
 def test_a_short_chunk_and_points(head):
