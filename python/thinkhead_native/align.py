@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import json
 import multiprocessing as mp_
-import shutil
 import subprocess
 import tempfile
 import wave
@@ -55,7 +54,7 @@ from pathlib import Path
 import numpy as np
 
 from . import phones as ph
-from .cli import Progress, atomic_output
+from .cli import Progress, atomic_output, find_program
 from .errors import InputError, ToolError
 
 ALIGN_VERSION = 1
@@ -92,20 +91,13 @@ GRID_LETTERS = {
 # audio
 
 
-def _ffmpeg() -> str:
-    exe = shutil.which("ffmpeg")
-    if exe is None:
-        raise ToolError("ffmpeg is not installed (needed to read audio from video): apt install ffmpeg")
-    return exe
-
-
 def audio_from_video(path, rate: int = RATE) -> np.ndarray:
     """The sound track of a video (or any file ffmpeg reads) as int16 mono samples at `rate` Hz."""
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{path}: no such file")
     try:
-        run = subprocess.run([_ffmpeg(), "-nostdin", "-v", "error", "-i", str(p), "-vn", "-ac", "1",
+        run = subprocess.run([find_program("ffmpeg", "ffmpeg", "needed to read audio from video"), "-nostdin", "-v", "error", "-i", str(p), "-vn", "-ac", "1",
                               "-ar", str(int(rate)), "-f", "s16le", "-"], capture_output=True)
     except OSError as exc:  # pragma: no cover
         raise ToolError(f"ffmpeg could not be run: {exc}") from None

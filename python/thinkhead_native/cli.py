@@ -10,7 +10,7 @@ import tempfile
 import threading
 from pathlib import Path
 
-from .errors import ThinkheadError
+from .errors import ThinkheadError, ToolError
 
 
 class Terminated(KeyboardInterrupt):
@@ -120,3 +120,13 @@ class Progress:
         if self.enabled and self.done < self.total:
             self.stream.write("\n")
             self.stream.flush()
+
+
+def find_program(name: str, package: str, why: str) -> str:
+    """The path of an external program, or a ToolError naming the Debian package that has it."""
+    import shutil
+
+    exe = shutil.which(name)
+    if not exe:
+        raise ToolError(f"{name} not found on PATH ({why}); install the Debian package {package}")
+    return exe

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import atomic_output
+from .cli import atomic_output, find_program
 from .errors import InputError, ToolError
 
 
@@ -70,13 +70,6 @@ def _readable(path) -> None:
         os.chmod(path, 0o666 & ~umask)
 
 
-def _ffmpeg() -> str:
-    exe = shutil.which("ffmpeg")
-    if not exe:
-        raise ToolError("ffmpeg not found on PATH; install the Debian package ffmpeg")
-    return exe
-
-
 class VideoWriter:
     """Pipe (height, width, 3) uint8 RGB frames into an H.264 MP4, with optional wav audio as AAC.
 
@@ -101,7 +94,7 @@ class VideoWriter:
         self.audio_duration = None if self.audio_wav is None else wav_duration(self.audio_wav)
         self.frames_written = 0
         self._last = None
-        exe = _ffmpeg()
+        exe = find_program("ffmpeg", "ffmpeg", "needed to encode the video")
         rate = Fraction(fps_f).limit_denominator(1001)
         self._atomic = atomic_output(self.path, suffix=".mp4")
         self._tmp = self._atomic.__enter__()
