@@ -99,7 +99,7 @@ def test_load_wav_and_resample(tmp_path):
 def test_missing_ffmpeg_is_a_tool_error(tmp_path, monkeypatch):
     v = tmp_path / "v.mp4"
     v.write_bytes(b"x")
-    monkeypatch.setattr(align.shutil, "which", lambda name: None)
+    monkeypatch.setenv("PATH", str(tmp_path))  # no ffmpeg there
     with pytest.raises(ToolError, match="ffmpeg not found on PATH"):
         align.audio_from_video(v)
 
