@@ -110,15 +110,8 @@ struct SamplePos {
 };
 
 inline SamplePos position_at(const Context& cx, const WarpMap& w, double s) {
-  double r = s * cx.db.rate;
-  const double last = static_cast<double>(w.rows - 1);
-  if (!(r > 0.0)) r = 0.0;
-  if (r > last) r = last;
-  std::int64_t i0 = static_cast<std::int64_t>(r);  // == floor(r): r >= 0 here
-  if (i0 > w.rows - 2) i0 = std::max<std::int64_t>(w.rows - 2, 0);
-  const double frac = r - static_cast<double>(i0);
-  const std::int64_t i1 = std::min<std::int64_t>(i0 + 1, w.rows - 1);
-  return {w.base + static_cast<std::size_t>(i0) * cx.K, w.base + static_cast<std::size_t>(i1) * cx.K, frac};
+  const RowPos r = row_position(s, cx.db.rate, w.rows);
+  return {w.base + static_cast<std::size_t>(r.i0) * cx.K, w.base + static_cast<std::size_t>(r.i1) * cx.K, r.frac};
 }
 
 inline SamplePos position(const Context& cx, const WarpMap& w, double t, int k) {

@@ -114,20 +114,12 @@ GeneratorStream::Map GeneratorStream::make_map(const Piece& p, std::int32_t entr
 }
 
 void GeneratorStream::sample(const Map& w, double t, int k, double* out) const {
-  const double s = warp_at(opt_.warp, w.x, w.y, w.m, w.n, t, k);
-  double r = s * rate_;
-  const double last = static_cast<double>(w.rows - 1);
-  if (!(r > 0.0)) r = 0.0;
-  if (r > last) r = last;
-  std::int64_t i0 = static_cast<std::int64_t>(r);  // == floor(r): r >= 0 here
-  if (i0 > w.rows - 2) i0 = std::max<std::int64_t>(w.rows - 2, 0);
-  const double frac = r - static_cast<double>(i0);
-  const std::int64_t i1 = std::min<std::int64_t>(i0 + 1, w.rows - 1);
-  const float* a = w.base + static_cast<std::size_t>(i0) * K_;
-  const float* b = w.base + static_cast<std::size_t>(i1) * K_;
+  const RowPos r = row_position(warp_at(opt_.warp, w.x, w.y, w.m, w.n, t, k), rate_, w.rows);
+  const float* a = w.base + static_cast<std::size_t>(r.i0) * K_;
+  const float* b = w.base + static_cast<std::size_t>(r.i1) * K_;
   for (std::size_t c = 0; c < K_; ++c) {
     const double x0 = a[c];
-    out[c] = x0 + frac * (static_cast<double>(b[c]) - x0);
+    out[c] = x0 + r.frac * (static_cast<double>(b[c]) - x0);
   }
 }
 

@@ -46,6 +46,23 @@ void fc_slopes(const double* x, const double* y, int n, double* m);
 // `k` is the knot interval holding t when the caller knows it, else -1.
 double warp_at(int kind, const double* x, const double* y, const double* m, int n, double t, int k = -1);
 
+// Where source time s (seconds) falls in a trajectory of `rows` rows sampled at `rate`:
+// clamped into it, between rows i0 and i1 with weight frac (read by linear interpolation).
+struct RowPos {
+  std::int64_t i0, i1;
+  double frac;
+};
+inline RowPos row_position(double s, double rate, std::int64_t rows) {
+  double r = s * rate;
+  const double last = static_cast<double>(rows - 1);
+  if (!(r > 0.0)) r = 0.0;
+  if (r > last) r = last;
+  std::int64_t i0 = static_cast<std::int64_t>(r);  // == floor(r): r >= 0 here
+  if (i0 > rows - 2) i0 = rows - 2 > 0 ? rows - 2 : 0;
+  const std::int64_t i1 = i0 + 1 < rows - 1 ? i0 + 1 : rows - 1;
+  return {i0, i1, r - static_cast<double>(i0)};
+}
+
 // Checked batch evaluation (bindings, tests).
 void warp_many(int kind, const double* x, const double* y, std::size_t n, const double* t,
                std::size_t count, double* out);
