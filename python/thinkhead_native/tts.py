@@ -490,8 +490,9 @@ class Festival:
         cleaned = clean_text(text)
         _require_speakable(cleaned, text)
         if len(cleaned) > MAX_TEXT_CHARS:
-            raise InputError(f"{len(cleaned)} characters of text; synthesize takes at most "
-                             f"{MAX_TEXT_CHARS}, use synthesize_sentences to stream longer text")
+            raise InputError(f"{len(cleaned)} characters of text; one utterance takes at most "
+                             f"{MAX_TEXT_CHARS} (about 50 minutes of speech): split the text, or "
+                             "stream it sentence by sentence (TalkingHead.stream)")
         return Speech.concatenate(list(self.synthesize_sentences(text)))
 
 
