@@ -150,7 +150,7 @@ struct Builder {
   std::vector<std::pair<std::int64_t, std::int32_t>> scratch;
 
   void request(int level, int first, const std::uint8_t* codes, int unit) {
-    query_cascade(cx.index, qids, cx.bounds, opt.exact_tol, level, first, codes, exact,
+    query_cascade(cx.index, qids, cx.bounds, opt.exact_tol, opt.max_level, level, first, codes, exact,
                   [&](int lev, int fst, const std::uint8_t* cds, int level_code, EntrySpan pool, const double* tv) {
                     Piece p;
                     p.first = fst;
@@ -182,6 +182,7 @@ void validate_options(const GeneratorOptions& o) {
   if (!(o.w_cont >= 0.0) || !std::isfinite(o.w_cont) || !(o.w_join >= 0.0) || !std::isfinite(o.w_join)) {
     throw std::invalid_argument("cost weights must be finite and >= 0");
   }
+  if (o.max_level < 1 || o.max_level > 3) throw std::invalid_argument("max_level must be 1, 2 or 3");
 }
 
 void GeneratorJob::Validate() const {

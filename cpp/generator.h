@@ -8,8 +8,9 @@
 //  2. Query cascade per unit, as the original: entries of the same phones whose onset-duration
 //     vector is within `exact_tol` in every component ("exact"); else all entries of those
 //     phones; else a triphone splits into its two diphones, a diphone into its two monophones,
-//     each looked up the same way. Every piece keeps the `cap` candidates of lowest target
-//     cost ((dv / tau)^2 summed over the vector), best first.
+//     each looked up the same way (spans longer than `max_level` phones split without a
+//     lookup: the ablation of a database without triphones or diphones). Every piece keeps
+//     the `cap` candidates of lowest target cost ((dv / tau)^2 summed over the vector), best first.
 //  3. Selection over the chain of pieces (in the order the units emit them):
 //     original: greedy, left to right: target cost + w_cont * (mean over PCs of the
 //               variance-normalised squared difference between the candidate's first frame of
@@ -54,9 +55,9 @@ const char* phone_name(int id);  // the canonical phone set (phones.PHONES)
 // `exact` is scratch storage that must outlive the call of `found`.
 template <class Found>
 void query_cascade(const SegmentIndex& index, const std::uint8_t* qids, const double* bounds, double exact_tol,
-                   int level, int first, const std::uint8_t* codes, std::vector<std::int32_t>& exact,
-                   Found&& found) {
-  const EntrySpan all = index.lookup(level, qids + first);
+                   int max_level, int level, int first, const std::uint8_t* codes,
+                   std::vector<std::int32_t>& exact, Found&& found) {
+  const EntrySpan all = level <= max_level ? index.lookup(level, qids + first) : EntrySpan{nullptr, 0};
   if (all.size > 0) {
     double tv[3];
     for (int j = 1; j < level; ++j) tv[j - 1] = bounds[first + j] - bounds[first];
@@ -69,11 +70,11 @@ void query_cascade(const SegmentIndex& index, const std::uint8_t* qids, const do
   }
   if (level == 3) {
     const std::uint8_t left[2] = {codes[0], kFall}, right[2] = {kRise, codes[2]};
-    query_cascade(index, qids, bounds, exact_tol, 2, first, left, exact, found);
-    query_cascade(index, qids, bounds, exact_tol, 2, first + 1, right, exact, found);
+    query_cascade(index, qids, bounds, exact_tol, max_level, 2, first, left, exact, found);
+    query_cascade(index, qids, bounds, exact_tol, max_level, 2, first + 1, right, exact, found);
   } else if (level == 2) {
-    query_cascade(index, qids, bounds, exact_tol, 1, first, codes, exact, found);
-    query_cascade(index, qids, bounds, exact_tol, 1, first + 1, codes + 1, exact, found);
+    query_cascade(index, qids, bounds, exact_tol, max_level, 1, first, codes, exact, found);
+    query_cascade(index, qids, bounds, exact_tol, max_level, 1, first + 1, codes + 1, exact, found);
   } else {
     throw std::invalid_argument(std::string("the database has no entry for phone ") + phone_name(qids[first]));
   }
@@ -89,6 +90,7 @@ struct GeneratorOptions {
   double tau = 0.020;        // s, target cost scale
   double w_cont = 1.0;       // original: continuity weight
   double w_join = 1.0;       // dp: join cost weight
+  int max_level = 3;         // longest span looked up: 3 triphones (full cascade), 2 diphones, 1 monophones
 };
 
 // Throws std::invalid_argument naming the first option out of range (smoothing is checked

@@ -129,7 +129,7 @@ void GeneratorStream::sample_normalised(const Map& w, double t, double* out) con
 }
 
 void GeneratorStream::request(int level, int first, const std::uint8_t* codes, int unit) {
-  query_cascade(*index_, qids_.data(), b_.data(), opt_.exact_tol, level, first, codes, exact_,
+  query_cascade(*index_, qids_.data(), b_.data(), opt_.exact_tol, opt_.max_level, level, first, codes, exact_,
                 [&](int lev, int fst, const std::uint8_t* cds, int level_code, EntrySpan pool, const double* tv) {
                   Piece p;
                   p.first = fst;

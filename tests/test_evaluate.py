@@ -164,6 +164,14 @@ def test_held_out_synthesis_beats_chance_and_reports_every_sentence():
         assert set(ev.curves) == set(prep.sentences)
     assert evs[1].generator["selection"] == "kbest" and evs[1].generator["smooth"] == 8.0
     assert evs[0].generator["selection"] == G.DEFAULT
+    assert s["method"]["served_triphone_mean"] > 0.5  # (evs[1]'s)
+    # Without triphone entries every phone is served by diphones (or monophones), and it is reported.
+    di = E.evaluate_with_db(db, prep, [E.Options(max_level=2)])[0]
+    assert di.generator["max_level"] == 2 and evs[0].generator["max_level"] == 3
+    sd = di.summary()["method"]
+    assert sd["served_triphone_mean"] == 0
+    assert sd["served_diphone_mean"] + sd["served_monophone_mean"] == pytest.approx(1)
+    assert "served_diphone" in E.format_table(di.summary())
     # The baseline is the same in every option's rows.
     assert evs[0].rows[0]["baseline"] == evs[1].rows[0]["baseline"]
     # Synthesis misaligned by 0.2 s correlates worse: the comparison is sensitive to timing.
@@ -204,6 +212,8 @@ def test_options_kwargs_and_labels():
     assert o.kwargs() == {"selection": "kbest", "k": 10, "smooth": 8.0}
     assert o.label == "selection=kbest smooth=8 k=10"
     assert E.Options(selection="dp", name="x").label == "x"
+    assert E.Options(selection="original", max_level=2).kwargs() == {"selection": "original", "max_level": 2}
+    assert E.Options(selection="original", max_level=2).label == "selection=original max_level=2"
 
 
 def test_json_has_no_nan():
@@ -229,6 +239,7 @@ def _err_lines(capsys):
     (["--corpus", "{c}", "--smooth", "-1"], "expected a number >= 0"),
     (["--corpus", "{c}", "--k", "0"], "expected a positive number"),
     (["--corpus", "{c}", "--selection", "best"], "invalid choice"),
+    (["--corpus", "{c}", "--max-level", "4"], "invalid choice"),
     (["--corpus", "{c}", "--plot-ids", "a"], "--plot-ids needs --plots"),
     (["--corpus", "{c}", "--ids", "{c}/none.txt", "--folds", "2"], "no such id list"),
     (["--corpus", "{c}/nowhere", "--folds", "2"], "no such corpus directory"),

@@ -94,6 +94,19 @@ def test_monophone_level_when_the_diphones_are_missing():
     assert all(c.entries for c in m.coverage)
 
 
+def test_max_level_ignores_the_longer_entries_the_database_has():
+    db = synth.make_db([QUERY, _sent("SIL B IH N SIL")])
+    timing = synth.db_timing(db, 0)  # every triphone of it is in the database, exactly
+    assert _levels(_check_reference(G.Generator(db, max_level=3), timing)) == ["triphone-exact"] * 6
+    di = _check_reference(G.Generator(db, max_level=2, selection="dp"), timing)
+    assert _levels(di) == ["diphone-exact"] * 6 and sorted(set(di.raw["piece_len"].tolist())) == [2]
+    assert len(di.raw["piece_len"]) == 2 * 4  # each of the 4 triphones split into its 2 diphones
+    assert di.level_share("triphone") == 0.0 and di.level_share("diphone") == 1.0
+    mono = _check_reference(G.Generator(db, max_level=1), timing)
+    assert _levels(mono) == ["monophone-exact"] * 6 and set(mono.raw["piece_len"].tolist()) == {1}
+    assert all(c.entries for c in mono.coverage)
+
+
 def test_viseme_substitute_for_a_phone_the_database_never_saw():
     db = synth.make_db([_sent("SIL P L IY S SIL"), _sent("SIL B IH N SIL")])
     gen = G.Generator(db)
@@ -144,15 +157,17 @@ def noisy_db():
 @pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
 @pytest.mark.parametrize("warp", ["c0", "c1"])
 @pytest.mark.parametrize("smooth", [None, 12.0])
-def test_cpp_equals_reference_for_each_option(noisy_db, selection, warp, smooth):
-    gen = G.Generator(noisy_db, selection=selection, warp=warp, smooth=smooth, k=3, cap=7)
+@pytest.mark.parametrize("max_level", [3, 2, 1])
+def test_cpp_equals_reference_for_each_option(noisy_db, selection, warp, smooth, max_level):
+    gen = G.Generator(noisy_db, selection=selection, warp=warp, smooth=smooth, k=3, cap=7, max_level=max_level)
     seq, durs = synth.grid_sentences(1, seed=101)[0]
     _check_reference(gen, _timing(seq, durs, t0=0.05))
 
 
 @pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
-def test_stages_stop_after_query_and_selection(noisy_db, selection):
-    gen = G.Generator(noisy_db, selection=selection, cap=9)
+@pytest.mark.parametrize("max_level", [3, 2, 1])
+def test_stages_stop_after_query_and_selection(noisy_db, selection, max_level):
+    gen = G.Generator(noisy_db, selection=selection, cap=9, max_level=max_level)
     seq, durs = synth.grid_sentences(1, seed=106)[0]
     ids, b = G.parse_timing(_timing(seq, durs))
     full = gen.generate_arrays(ids, b).raw
@@ -161,7 +176,7 @@ def test_stages_stop_after_query_and_selection(noisy_db, selection):
             o["w_cont"], o["w_join"])
     ix = R.Index(noisy_db)
     for stage in (1, 2):
-        got = gen.index.generate(ids, b, gen.substitute, *args, last_stage=stage)
+        got = gen.index.generate(ids, b, gen.substitute, *args, last_stage=stage, max_level=max_level)
         want = R.generate(ix, ids, b, gen.substitute, **o, last_stage=stage)
         assert "pcs" not in got and set(got) == set(want)
         for key in got:
@@ -175,10 +190,12 @@ def test_stages_stop_after_query_and_selection(noisy_db, selection):
 
 @pytest.mark.parametrize("n", [1, 2, 3])
 @pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
-def test_short_sequences(noisy_db, n, selection):
+@pytest.mark.parametrize("max_level", [3, 2, 1])
+def test_short_sequences(noisy_db, n, selection, max_level):
     seq = ["SIL", "B", "IH"][:n]
-    m = _check_reference(G.Generator(noisy_db, selection=selection), _timing(seq, [0.2, 0.07, 0.1][:n]))
-    want = {1: ["monophone"], 2: ["diphone"], 3: ["triphone"]}[n]
+    m = _check_reference(G.Generator(noisy_db, selection=selection, max_level=max_level),
+                         _timing(seq, [0.2, 0.07, 0.1][:n]))
+    want = {1: ["monophone"], 2: ["diphone"], 3: ["triphone"]}[min(n, max_level)]
     assert {c.level.split("-")[0] for c in m.coverage} == set(want)
     assert m.pcs300.shape == (G._core.output_frames(m.bounds, 300.0), noisy_db.n_pcs)
 
@@ -279,7 +296,9 @@ def test_bad_timing_raises_input_error(noisy_db, timing, match):
 def test_bad_options_raise_input_error(noisy_db):
     for kw, match in [({"selection": "best"}, "selection must be"), ({"warp": "c2"}, "warp must be"),
                       ({"smooth": 0}, "smooth must be"), ({"smooth": 200}, "smooth must be"),
-                      ({"k": 0}, "at least 1"), ({"tau": 0}, "tau must be")]:
+                      ({"k": 0}, "at least 1"), ({"tau": 0}, "tau must be"),
+                      ({"max_level": 0}, "max_level must be"), ({"max_level": 4}, "max_level must be"),
+                      ({"max_level": "2"}, "max_level must be"), ({"max_level": True}, "max_level must be")]:
         with pytest.raises(InputError, match=match):
             G.Generator(noisy_db, **kw)
 
@@ -305,3 +324,8 @@ def test_cpp_validates_again(noisy_db):
         ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), sub, 5, *args[1:])
     with pytest.raises(ValueError, match="bounds must have 4"):
         ix.generate(ids, np.array([0, 0.2, 0.5]), sub, *args)
+    for bad in (0, 4):
+        with pytest.raises(ValueError, match="max_level must be 1, 2 or 3"):
+            ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), sub, *args, max_level=bad)
+        with pytest.raises(ValueError, match="max_level must be 1, 2 or 3"):
+            G._core.GeneratorStream(ix, sub, *args[:2], *args[3:], 0, max_level=bad)

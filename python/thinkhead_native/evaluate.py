@@ -3,7 +3,7 @@
     python -m thinkhead_native.evaluate --corpus DIR [--ids FILE] [--db DB | --folds K]
         [--json OUT] [--plots DIR] [--plot-ids ID ...]
         [--selection dp|original|kbest] [--warp c0|c1] [--smooth HZ] [--k K] [--cap N]
-        [--tau S] [--exact-tol S] [--w-cont W] [--w-join W] [--compare-options]
+        [--tau S] [--exact-tol S] [--w-cont W] [--w-join W] [--max-level 1|2|3] [--compare-options]
 
 Every sentence is synthesised from its own forced-aligned phone timing with a database that
 does not contain it, and compared with its own tracked motion projected onto that database's
@@ -30,7 +30,10 @@ its speech alone (the frames from the first to the last phone that is not silenc
 ``*_speech``); RMSE (mm) of the lip points and of all points against the tracked points
 themselves (so the PCA truncation counts); the share of triphones found with their exact
 onset-duration vector within 10 ms, the original's tolerance (``triphone_exact_share``), and
-with any vector (``triphone_share``), in the database used (whatever the options);
+with any vector (``triphone_share``), in the database used (whatever the options); the shares
+of phones that the generator served by a triphone, a diphone and a monophone entry
+(``served_triphone``, ``served_diphone``, ``served_monophone``: these do follow the options,
+e.g. ``--max-level 2`` serves none by triphones);
 and ``jerk_ratio``, the RMS jerk (third derivative, mm/s^3, in the PCA space) of the
 synthesised motion over that of the recorded one, both at the recording's frame rate.
 Frames the tracker did not see (gap-filled) are left out of R and RMSE.
@@ -69,6 +72,7 @@ EXACT_TRIPHONE_TOL_S = 0.010
 TABLE_KEYS = ("pc1_r", "pc1_r_speech", "pc2_r", "pc2_r_speech", "pc3_r", "pc3_r_speech",
               "pc4_r", "pc5_r", "lip_aperture_r", "lip_aperture_r_speech", "mouth_width_r",
               "mouth_width_r_speech", "lip_rmse_mm", "all_rmse_mm", "jerk_ratio")
+SERVED_KEYS = ("served_triphone", "served_diphone", "served_monophone")
 _DISTANCES = {"lip_aperture": (facemesh.UPPER_LIP_INNER, facemesh.LOWER_LIP_INNER),
               "mouth_width": (facemesh.MOUTH_CORNER_RIGHT, facemesh.MOUTH_CORNER_LEFT)}
 
@@ -227,6 +231,7 @@ class Options:
     tau: float | None = None
     w_cont: float | None = None
     w_join: float | None = None
+    max_level: int | None = None
     name: str | None = field(default=None, compare=False)
 
     def kwargs(self) -> dict:
@@ -275,7 +280,8 @@ def generator_for(db: MotionDatabase, opts: Options):
 def resolved_options(gen) -> dict:
     """The options a Generator really runs with."""
     return {"selection": gen.selection, "warp": gen.warp, "smooth": gen.smooth, "k": gen.k, "cap": gen.cap,
-            "exact_tol": gen.exact_tol, "tau": gen.tau, "w_cont": gen.w_cont, "w_join": gen.w_join}
+            "exact_tol": gen.exact_tol, "tau": gen.tau, "w_cont": gen.w_cont, "w_join": gen.w_join,
+            "max_level": gen.max_level}
 
 
 def synthesise(gen, rec: Recording):
@@ -288,6 +294,13 @@ def synthesise(gen, rec: Recording):
         y = np.concatenate([y, np.repeat(y[-1:], 3 - len(y), 0)])
     times = np.arange(rec.n_frames) / rec.fps - motion.t0
     return spline_at_times(y, motion.rate, times), motion
+
+
+def served_shares(motion) -> dict:
+    """Shares of the phones served (by their own unit) at the triphone, diphone and monophone
+    levels (exact or not; a viseme substitute counts at the level that served it)."""
+    lev = np.asarray(motion.raw["phone_level"]) // 2  # LEVELS codes: 0-1 tri, 2-3 di, 4-5 mono
+    return {f"served_{name}": float(np.mean(lev == i)) for i, name in enumerate(("triphone", "diphone", "monophone"))}
 
 
 def triphone_coverage(gen, timing, tol: float = EXACT_TRIPHONE_TOL_S) -> tuple[float, float]:
@@ -367,9 +380,10 @@ def evaluate_fold(db: MotionDatabase, sentences, evaluations: list[Evaluation], 
         base_metrics["triphone_share"] = 0.0
         coverage = triphone_coverage(gens[0], rec.timing)
         for ev, gen in zip(evaluations, gens):
-            synth, _ = synthesise(gen, rec)
+            synth, motion = synthesise(gen, rec)
             m = compare(db, synth, rec)
             m["triphone_exact_share"], m["triphone_share"] = coverage
+            m.update(served_shares(motion))
             row = {"id": rec.id, "frames": rec.n_frames, "phones": len(rec.timing),
                    "speech_frames": rec.speech.stop - rec.speech.start, "method": m, "baseline": base_metrics}
             if fold is not None:
@@ -509,9 +523,10 @@ def format_table(summary: dict) -> str:
 
     lines = [f"{'metric':<24}{'method':>19}{'baseline':>19}",
              f"{'':<24}{'mean':>9} {'median':>9}{'mean':>9} {'median':>9}"]
-    for k in (*TABLE_KEYS, "triphone_exact_share", "triphone_share"):
+    for k in (*TABLE_KEYS, "triphone_exact_share", "triphone_share", *SERVED_KEYS):
         if f"{k}_mean" in m:
-            bm = (cell(b, f"{k}_mean"), cell(b, f"{k}_median")) if not k.startswith("triphone") else ("-".rjust(9),) * 2
+            bm = ((cell(b, f"{k}_mean"), cell(b, f"{k}_median")) if not k.startswith(("triphone", "served"))
+                  else ("-".rjust(9),) * 2)
             lines.append(f"{k:<24}{cell(m, f'{k}_mean')} {cell(m, f'{k}_median')}{bm[0]} {bm[1]}")
     lines.append(f"share of sentences with PC1 R >= {ORIGINAL_PC1_R}: "
                  f"method {m.get('pc1_r_share_above_original', 0):.3f}, "
@@ -701,6 +716,9 @@ def main(argv=None):
     ap.add_argument("--exact-tol", type=_non_negative, help="tolerance (s) of an exact vector match")
     ap.add_argument("--w-cont", type=_non_negative, help="continuity weight of the original selection")
     ap.add_argument("--w-join", type=_non_negative, help="join cost weight of the dp selection")
+    ap.add_argument("--max-level", type=int, choices=[1, 2, 3],
+                    help="longest unit looked up: 3 triphones (default), 2 diphones (no triphone entries), "
+                         "1 monophones only")
     ap.add_argument("--compare-options", action="store_true",
                     help="also run the option comparison of docs/evaluation.md (OPTION_GRID) on the same "
                          "databases and print its table (and put it in the JSON under \"comparison\")")
@@ -710,7 +728,7 @@ def main(argv=None):
     if args.plot_ids and not args.plots:
         raise InputError("--plot-ids needs --plots DIR")
     opts = Options(args.selection, args.warp, args.smooth, args.k, args.cap, args.exact_tol, args.tau,
-                   args.w_cont, args.w_join)
+                   args.w_cont, args.w_join, max_level=args.max_level)
 
     def log(msg):
         print(msg, file=sys.stderr, flush=True)

@@ -27,6 +27,9 @@ The algorithm and its constants:
   EXACT_TOLERANCE_S in every component ("-exact"); else every entry of those phones;
   else the triphone splits into its two diphones, a diphone into its two monophones, each
   looked up the same way. The CANDIDATE_CAP = 40 candidates of lowest target cost are kept.
+  max_level (MAX_LEVELS: 3, the default, the full cascade) caps the span looked up: at 2 every
+  triphone splits into its two diphones without a lookup, as if the database lacked it; at 1
+  only monophones are used (the ablation of docs/evaluation.md, "When triphones are missing").
   The original's tolerance is 10 ms; the default is 0 (the exact level practically off), because
   on held-out GRID sentences the exact level, by keeping only the few entries within 10 ms,
   starves kbest of candidates (docs/evaluation.md: mean PC1 R 0.894 at 10 ms, 0.909 at 0).
@@ -85,6 +88,8 @@ CANDIDATE_CAP = 40
 CONTINUITY_WEIGHT = 1.0
 JOIN_WEIGHT = 1.0
 CONTIGUITY_TOLERANCE_S = 1e-3
+#: max_level: the longest span the cascade looks up (3 triphones, 2 diphones, 1 monophones).
+MAX_LEVELS = (1, 2, 3)
 
 #: Query levels, by the code the C++ generator reports.
 LEVELS = ("triphone-exact", "triphone", "diphone-exact", "diphone", "monophone-exact", "monophone")
@@ -325,14 +330,15 @@ class Generator:
 
     selection: "original" | "dp" | "kbest" (DEFAULT); warp: "c0" | "c1"; smooth: None or the
     minimum-jerk cutoff in Hz; k: candidates averaged by "kbest"; cap: candidates kept per
-    segment; exact_tol: the "exact" vector tolerance (s); exclude: sentence indices or ids to
-    leave out of the index (held-out evaluation).
+    segment; exact_tol: the "exact" vector tolerance (s); max_level: 3 (the full cascade), 2 (never
+    use triphone entries: each triphone is served by its two diphones) or 1 (monophones only);
+    exclude: sentence indices or ids to leave out of the index (held-out evaluation).
     """
 
     def __init__(self, db, selection: str = DEFAULT, warp: str = DEFAULT_WARP, smooth: float | None = None,
                  k: int = DEFAULT_K, cap: int = CANDIDATE_CAP, exact_tol: float = EXACT_TOLERANCE_S,
                  tau: float = TARGET_SCALE_S, w_cont: float = CONTINUITY_WEIGHT, w_join: float = JOIN_WEIGHT,
-                 exclude=None):
+                 max_level: int = 3, exclude=None):
         if selection not in SELECTIONS:
             raise InputError(f"selection must be one of {', '.join(SELECTIONS)}, got {selection!r}")
         if warp not in WARPS:
@@ -348,7 +354,10 @@ class Generator:
             v = float(v)
             if not math.isfinite(v) or v < 0 or (pos and v == 0):
                 raise InputError(f"{name} must be a {'positive' if pos else 'non-negative'} number, got {v}")
+        if isinstance(max_level, bool) or max_level not in MAX_LEVELS:
+            raise InputError(f"max_level must be 1 (monophones), 2 (diphones) or 3 (triphones), got {max_level!r}")
         self.db = db
+        self.max_level = int(max_level)
         self.selection, self.warp, self.smooth = selection, warp, smooth
         self.k, self.cap = int(k), int(cap)
         self.exact_tol, self.tau, self.w_cont, self.w_join = float(exact_tol), float(tau), float(w_cont), float(w_join)
@@ -364,7 +373,7 @@ class Generator:
         """The keyword arguments of reference.generator.generate for this generator."""
         return {"selection": SELECTIONS[self.selection], "warp_kind": WARPS[self.warp],
                 "smooth_hz": self.smooth or 0.0, "k": self.k, "cap": self.cap, "exact_tol": self.exact_tol,
-                "tau": self.tau, "w_cont": self.w_cont, "w_join": self.w_join}
+                "tau": self.tau, "w_cont": self.w_cont, "w_join": self.w_join, "max_level": self.max_level}
 
     def generate(self, timing) -> Motion:
         """Motion for [(phone, start_s, end_s), ...] (contiguous canonical phones)."""
@@ -380,7 +389,8 @@ class Generator:
             raise InputError(f"phone {i} ({phones.PHONES[ids[i]]}): the database has no phone to stand in for it")
         o = self.options()
         raw = self.index.generate(ids, bounds, sub, o["selection"], o["warp_kind"], o["smooth_hz"], o["k"],
-                                  o["cap"], o["exact_tol"], o["tau"], o["w_cont"], o["w_join"])
+                                  o["cap"], o["exact_tol"], o["tau"], o["w_cont"], o["w_join"],
+                                  max_level=o["max_level"])
         return Motion(pcs300=raw.pop("pcs"), rate=float(self.db.rate), t0=float(bounds[0]), end=float(bounds[-1]),
                       phones=[phones.PHONES[i] for i in ids], bounds=bounds,
                       query_phones=[phones.PHONES[i] for i in sub[ids]], raw=raw, _points_fn=self.db.points)

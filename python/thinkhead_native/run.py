@@ -67,6 +67,8 @@ def parser() -> argparse.ArgumentParser:
     mot.add_argument("--selection", choices=["dp", "original", "kbest"], help="candidate selection")
     mot.add_argument("--warp", choices=["c0", "c1"], help="time warp: piecewise linear or smooth")
     mot.add_argument("--smooth", type=float, help="minimum-jerk smoothing cutoff in Hz (0: off)")
+    mot.add_argument("--max-level", type=int, choices=[1, 2, 3],
+                     help="longest unit looked up: 3 triphones (default), 2 diphones, 1 monophones only")
     out = p.add_argument_group("output")
     out.add_argument("--fps", type=_fps, default=25.0, help="frames per second (default 25)")
     out.add_argument("--size", type=_size, default=(640, 480), help="video size WxH (default 640x480)")
@@ -117,7 +119,7 @@ def main(argv=None):
     voice = args.voice or ("kal" if args.tts == "festival" else "en")
     t0 = time.perf_counter()
     with TalkingHead(args.db, voice=voice, tts=args.tts, selection=args.selection, warp=args.warp,
-                     smooth=args.smooth) as head:
+                     smooth=args.smooth, max_level=args.max_level) as head:
         if args.timing:
             utt = head.from_timing(args.timing, args.audio)
         elif args.audio:

@@ -117,7 +117,7 @@ class MotionStream:
         o = gen.options()
         self._s = _core.GeneratorStream(gen.index, gen.substitute, SELECTIONS[gen.selection], o["warp_kind"],
                                         o["k"], o["cap"], o["exact_tol"], o["tau"], o["w_cont"], o["w_join"],
-                                        self.dp_lag)
+                                        self.dp_lag, max_level=o["max_level"])
         self.rate = float(gen.db.rate)
         self._K = gen.db.n_pcs
         self._buf = np.empty((0, self._K), np.float32)   # 300 Hz rows buf0 .. buf0 + len - 1

@@ -322,14 +322,14 @@ def sample(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
     return x0 + frac[:, None] * (x1 - x0)
 
 
-def _pieces(ix: Index, qids, bounds, cap, exact_tol, tau) -> list[Piece]:
+def _pieces(ix: Index, qids, bounds, cap, exact_tol, tau, max_level=3) -> list[Piece]:
     N = len(qids)
     L = min(3, N)
     out: list[Piece] = []
 
     def request(level, first, codes, unit):
         ids = qids[first:first + level]
-        allv = ix.lookup(level, ids)
+        allv = ix.lookup(level, ids) if level <= max_level else np.zeros(0, np.int32)
         if len(allv):
             tv = [bounds[first + j] - bounds[first] for j in range(1, level)]
             tv.append(bounds[first + level] - bounds[first])
@@ -375,15 +375,18 @@ def _result(pieces: list[Piece], ranks, N: int) -> dict:
 
 
 def generate(ix: Index, phones, bounds, substitute, selection=DP, warp_kind=C1, smooth_hz=0.0, k=5, cap=40,
-             exact_tol=0.010, tau=0.020, w_cont=1.0, w_join=1.0, last_stage=3) -> dict:
+             exact_tol=0.010, tau=0.020, w_cont=1.0, w_join=1.0, last_stage=3, max_level=3) -> dict:
     """The whole generator; returns the same dict as _core.SegmentIndex.generate (stopping
-    after the query (last_stage 1) or the selection (2) as it does)."""
+    after the query (last_stage 1) or the selection (2) as it does; spans longer than
+    max_level phones split without a lookup)."""
     phones = np.asarray(phones, np.int64)
     bounds = np.asarray(bounds, np.float64)
     N = len(phones)
     K = ix.pcs.shape[1]
     qids = np.asarray(substitute, np.int64)[phones]
-    pieces = _pieces(ix, qids, bounds, cap, exact_tol, tau)
+    if max_level not in (1, 2, 3):
+        raise ValueError("max_level must be 1, 2 or 3")
+    pieces = _pieces(ix, qids, bounds, cap, exact_tol, tau, max_level)
     P = len(pieces)
     if last_stage == 1:
         return _result(pieces, [[] for _ in pieces], N)
