@@ -1,9 +1,19 @@
+import atexit
 import os
 import shutil
 import subprocess
+import tempfile
 from pathlib import Path
 
 import pytest
+
+# The tests track and align into a cache of their own (removed at exit), not the user's
+# ~/.cache/thinkhead-native: a run never depends on, or changes, what a user has cached.
+# THINKHEAD_CACHE set by the caller wins (e.g. to reuse a filled cache).
+if "THINKHEAD_CACHE" not in os.environ:
+    _cache = tempfile.mkdtemp(prefix="thinkhead-test-cache-")
+    os.environ["THINKHEAD_CACHE"] = _cache
+    atexit.register(shutil.rmtree, _cache, ignore_errors=True)
 
 REPO = Path(__file__).resolve().parents[1]
 # The shared corpus lives beside the checkout (../shared/corpus); THINKHEAD_CORPUS overrides.
