@@ -9,6 +9,7 @@
 
 #include <limits>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -223,7 +224,8 @@ class PySegmentIndex {
 
   py::dict generate(const U8Array& phones, const DoubleArray& bounds, const U8Array& substitute, int selection,
                     int warp, double smooth_hz, int k, int cap, double exact_tol, double tau, double w_cont,
-                    double w_join, int last_stage, int max_level) const {
+                    double w_join, int last_stage, int max_level, double w_context,
+                    const std::optional<U8Array>& viseme) const {
     need_1d(phones, "phones");
     const py::ssize_t N = phones.shape(0);
     if (N == 0) throw py::value_error("the phone sequence is empty");
@@ -245,6 +247,11 @@ class PySegmentIndex {
     job.options.w_cont = w_cont;
     job.options.w_join = w_join;
     job.options.max_level = max_level;
+    job.options.w_context = w_context;
+    if (viseme) {
+      need_1d(*viseme, "viseme", thinkhead::kNumPhones);
+      job.viseme = viseme->data();
+    }
     job.last_stage = last_stage;
     const std::size_t F = last_stage == 3 ? thinkhead::output_frames(bounds.data(), job.n_phones, index_->db().rate) : 0;
     FloatArray out({static_cast<py::ssize_t>(F), static_cast<py::ssize_t>(index_->db().n_pcs)});
@@ -289,7 +296,8 @@ class PySegmentIndex {
 class PyGeneratorStream {
  public:
   PyGeneratorStream(py::object index, const U8Array& substitute, int selection, int warp, int k, int cap,
-                    double exact_tol, double tau, double w_cont, double w_join, int dp_lag, int max_level)
+                    double exact_tol, double tau, double w_cont, double w_join, int dp_lag, int max_level,
+                    double w_context, const std::optional<U8Array>& viseme)
       : owner_(index) {
     need_1d(substitute, "substitute", thinkhead::kNumPhones);
     const PySegmentIndex& ix = index.cast<const PySegmentIndex&>();
@@ -303,7 +311,10 @@ class PyGeneratorStream {
     o.w_cont = w_cont;
     o.w_join = w_join;
     o.max_level = max_level;
-    stream_ = std::make_unique<thinkhead::GeneratorStream>(&ix.index(), substitute.data(), o, dp_lag);
+    o.w_context = w_context;
+    if (viseme) need_1d(*viseme, "viseme", thinkhead::kNumPhones);
+    stream_ = std::make_unique<thinkhead::GeneratorStream>(&ix.index(), substitute.data(), o, dp_lag,
+                                                           viseme ? viseme->data() : nullptr);
   }
 
   void push_first(int phone, double start, double end) { stream_->push(as_id(phone), start, end); }
@@ -482,17 +493,19 @@ PYBIND11_MODULE(_core, m) {
       .def("present", &PySegmentIndex::present)
       .def("generate", &PySegmentIndex::generate, "phones"_a, "bounds"_a, "substitute"_a, "selection"_a, "warp"_a,
            "smooth_hz"_a, "k"_a, "cap"_a, "exact_tol"_a, "tau"_a, "w_cont"_a, "w_join"_a, "last_stage"_a = 3,
-           "max_level"_a = 3,
+           "max_level"_a = 3, "w_context"_a = 0.0, "viseme"_a = py::none(),
            "The whole generator in one call (GIL released); last_stage 1 or 2 stops after the query or the selection; "
-           "max_level 2 or 1 looks up no triphones, or only monophones.")
+           "max_level 2 or 1 looks up no triphones, or only monophones; w_context > 0 (with the (40,) viseme "
+           "class table) adds the context cost to diphone and monophone pieces.")
       .def_property_readonly("n_keys", &PySegmentIndex::n_keys)
       .def_property_readonly("n_indexed", &PySegmentIndex::n_indexed)
       .def_property_readonly("n_skipped", &PySegmentIndex::n_skipped);
   py::class_<PyGeneratorStream>(m, "GeneratorStream",
                                  "The generator fed phone by phone; 300 Hz frames as soon as they are final.")
-      .def(py::init<py::object, U8Array, int, int, int, int, double, double, double, double, int, int>(), "index"_a,
-           "substitute"_a, "selection"_a, "warp"_a, "k"_a, "cap"_a, "exact_tol"_a, "tau"_a, "w_cont"_a, "w_join"_a,
-           "dp_lag"_a, "max_level"_a = 3)
+      .def(py::init<py::object, U8Array, int, int, int, int, double, double, double, double, int, int, double,
+                    std::optional<U8Array>>(),
+           "index"_a, "substitute"_a, "selection"_a, "warp"_a, "k"_a, "cap"_a, "exact_tol"_a, "tau"_a, "w_cont"_a,
+           "w_join"_a, "dp_lag"_a, "max_level"_a = 3, "w_context"_a = 0.0, "viseme"_a = py::none())
       .def("push_first", &PyGeneratorStream::push_first, "phone"_a, "start"_a, "end"_a)
       .def("push", &PyGeneratorStream::push, "phone"_a, "end"_a)
       .def("push_many", &PyGeneratorStream::push_many, "phones"_a, "ends"_a)

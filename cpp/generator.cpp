@@ -144,6 +144,7 @@ struct Builder {
   const Context& cx;
   const GeneratorOptions& opt;
   const std::uint8_t* qids;
+  const std::uint8_t* viseme;
   std::vector<Piece> pieces;
   std::vector<std::int32_t> cands, exact;
   std::vector<std::int64_t> costs;
@@ -159,8 +160,9 @@ struct Builder {
                     p.level = level_code;
                     for (int j = 0; j < lev; ++j) p.codes[j] = cds[j];
                     p.cand_begin = cands.size();
+                    const ContextTerm ctx = piece_context(opt, viseme, qids, fst, lev, first + level);
                     p.cand_count = cx.index.nearest(lev, pool, tv, opt.tau, static_cast<std::size_t>(opt.cap),
-                                                    cands, costs, scratch);
+                                                    cands, costs, scratch, &ctx);
                     pieces.push_back(p);
                   });
   }
@@ -183,6 +185,17 @@ void validate_options(const GeneratorOptions& o) {
     throw std::invalid_argument("cost weights must be finite and >= 0");
   }
   if (o.max_level < 1 || o.max_level > 3) throw std::invalid_argument("max_level must be 1, 2 or 3");
+  if (!(o.w_context >= 0.0) || !std::isfinite(o.w_context)) {
+    throw std::invalid_argument("w_context must be finite and >= 0");
+  }
+}
+
+void validate_viseme(const std::uint8_t* viseme, const GeneratorOptions& o) {
+  if (!(o.w_context > 0.0)) return;
+  if (!viseme) throw std::invalid_argument("generator: w_context > 0 needs a viseme table");
+  for (int i = 0; i < kNumPhones; ++i) {
+    if (viseme[i] >= kNumPhones) throw std::invalid_argument("viseme class out of range for phone " + std::to_string(i));
+  }
 }
 
 void GeneratorJob::Validate() const {
@@ -202,6 +215,7 @@ void GeneratorJob::Validate() const {
   }
   const GeneratorOptions& o = options;
   validate_options(o);
+  validate_viseme(viseme, o);
   const double rate = index->db().rate;
   if (!(o.smooth_hz >= 0.0)) throw std::invalid_argument("smooth_hz must be >= 0");
   if (o.smooth_hz > 0.0) min_jerk_lambda(o.smooth_hz, rate);  // throws when out of range
@@ -227,7 +241,7 @@ void GeneratorJob::Run() const {
   for (std::size_t i = 0; i < N; ++i) qids[i] = substitute[phones[i]];
   const int L = static_cast<int>(std::min<std::size_t>(3, N));
   const int units = static_cast<int>(N) - L + 1;
-  Builder bld{cx, opt, qids.data(), {}, {}, {}, {}, {}};
+  Builder bld{cx, opt, qids.data(), viseme, {}, {}, {}, {}, {}};
   bld.pieces.reserve(static_cast<std::size_t>(units) * 2 + 4);
   bld.cands.reserve(static_cast<std::size_t>(units) * static_cast<std::size_t>(opt.cap));
   bld.costs.reserve(bld.cands.capacity());

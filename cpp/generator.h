@@ -91,11 +91,36 @@ struct GeneratorOptions {
   double w_cont = 1.0;       // original: continuity weight
   double w_join = 1.0;       // dp: join cost weight
   int max_level = 3;         // longest span looked up: 3 triphones (full cascade), 2 diphones, 1 monophones
+  // Context cost of diphone and monophone pieces (triphone pieces have none): w_context per
+  // outer neighbour of the piece whose viseme class differs between the entry's source
+  // sentence (SIL beyond its edges) and the target's query phones. The neighbours: the phone
+  // before the piece (SIL before the utterance) and the phone after it if that lies inside the
+  // piece's unit (a split triphone's inner boundary); the phone after the unit is not counted,
+  // so that a unit needs no phone beyond it (the stream's look-ahead stays two phones).
+  // 0 = off (then no viseme table is needed).
+  double w_context = 0.0;
 };
+
+// The ContextTerm of a piece of `len` phones starting at `first` of the query ids `qids`, in
+// the unit whose phones end before `unit_end`: the target's neighbours' viseme classes (right
+// -1, not counted, at or beyond unit_end); weight 0 (no term) when w_context is 0, the piece
+// is a triphone or there is no table.
+inline ContextTerm piece_context(const GeneratorOptions& o, const std::uint8_t* viseme, const std::uint8_t* qids,
+                                 int first, int len, int unit_end) {
+  ContextTerm c;
+  if (!(o.w_context > 0.0) || !viseme || len >= 3) return c;
+  c.viseme = viseme;
+  c.weight = o.w_context;
+  c.left = first > 0 ? viseme[qids[first - 1]] : viseme[0];
+  c.right = first + len < unit_end ? viseme[qids[first + len]] : -1;
+  return c;
+}
 
 // Throws std::invalid_argument naming the first option out of range (smoothing is checked
 // where the rate is known).
 void validate_options(const GeneratorOptions& o);
+// Throws when o.w_context > 0 and `viseme` is null or holds an id >= kNumPhones.
+void validate_viseme(const std::uint8_t* viseme, const GeneratorOptions& o);
 
 struct GeneratorResult {
   std::vector<std::int8_t> phone_level;  // (N,) LevelCode of the phone's own unit
@@ -109,6 +134,7 @@ struct GeneratorJob {
   std::size_t n_phones = 0;
   const double* bounds = nullptr;        // (N+1,) s, strictly increasing
   const std::uint8_t* substitute = nullptr;  // (kNumPhones,) query id of each phone id
+  const std::uint8_t* viseme = nullptr;      // (kNumPhones,) viseme class ids; needed when w_context > 0
   GeneratorOptions options;
   float* out = nullptr;  // (out_frames, K), out_frames = output_frames(bounds, N, db.rate)
   std::size_t out_frames = 0;

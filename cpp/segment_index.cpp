@@ -169,12 +169,20 @@ std::size_t SegmentIndex::within(int level, EntrySpan span, const double* tv, do
 std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, double tau,
                                   std::size_t cap, std::vector<std::int32_t>& out,
                                   std::vector<std::int64_t>& costs,
-                                  std::vector<std::pair<std::int64_t, std::int32_t>>& scratch) const {
+                                  std::vector<std::pair<std::int64_t, std::int32_t>>& scratch,
+                                  const ContextTerm* context) const {
   scratch.clear();
+  const bool ctx = context && context->viseme && context->weight > 0.0;
+  std::int64_t qc[3] = {0, 0, 0};
+  if (ctx) {
+    for (int m = 0; m < 3; ++m) qc[m] = quantise_cost(context->weight * m);
+  }
   for (std::size_t i = 0; i < span.size; ++i) {
     const std::int32_t e = span.data[i];
     const double c = target_cost(level, db_.seg_vector + 3 * static_cast<std::size_t>(e), tv, tau);
-    scratch.emplace_back(quantise_cost(c), e);
+    std::int64_t q = quantise_cost(c);
+    if (ctx) q += qc[context_mismatches(e, *context)];
+    scratch.emplace_back(q, e);
   }
   const std::size_t n = std::min(cap, scratch.size());
   if (n < scratch.size()) {
@@ -187,6 +195,16 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
     out.push_back(scratch[i].second);
   }
   return n;
+}
+
+int SegmentIndex::context_mismatches(std::int32_t entry, const ContextTerm& context) const {
+  const auto f = static_cast<std::int64_t>(db_.seg_first[entry]);
+  const std::int64_t last = f + db_.seg_level[entry] - 1;
+  const auto s = static_cast<std::size_t>(phone_sentence_[static_cast<std::size_t>(f)]);
+  const std::uint8_t* vis = context.viseme;
+  const int left = f > db_.phone_offsets[s] ? vis[db_.phone_id[f - 1]] : vis[0];
+  const int right = last + 1 < db_.phone_offsets[s + 1] ? vis[db_.phone_id[last + 1]] : vis[0];
+  return (context.left >= 0 && left != context.left ? 1 : 0) + (context.right >= 0 && right != context.right ? 1 : 0);
 }
 
 }  // namespace thinkhead

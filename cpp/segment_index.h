@@ -57,6 +57,16 @@ std::uint32_t pack_key(int level, const std::uint8_t* ids);
 // components of ((ev[j] - tv[j]) / tau)^2.
 double target_cost(int level, const float* ev, const double* tv, double tau);
 
+// The context term of the target cost (unit selection's "context" cost): an entry whose
+// source neighbours (the phone before its first and after its last, SIL at a sentence edge)
+// are in another viseme class than the target's costs `weight` per such neighbour, added
+// (quantised on its own) to the quantised vector cost before the ranking.
+struct ContextTerm {
+  const std::uint8_t* viseme = nullptr;  // (kNumPhones,) viseme class of each phone id
+  double weight = 0.0;
+  int left = 0, right = 0;  // viseme classes of the target's outer neighbours; -1: not counted
+};
+
 struct EntrySpan {
   const std::int32_t* data = nullptr;
   std::size_t size = 0;
@@ -83,10 +93,15 @@ class SegmentIndex {
                      std::vector<std::int32_t>& out) const;
   // The `cap` entries of `span` with the lowest quantised target cost (ties: lower entry
   // index), best first, appended to `out` (and their costs to `costs`). Returns the number.
-  // `scratch` is the caller's (so that one index serves several threads).
+  // `scratch` is the caller's (so that one index serves several threads). `context`
+  // (optional): the context term added to each entry's cost.
   std::size_t nearest(int level, EntrySpan span, const double* tv, double tau, std::size_t cap,
                       std::vector<std::int32_t>& out, std::vector<std::int64_t>& costs,
-                      std::vector<std::pair<std::int64_t, std::int32_t>>& scratch) const;
+                      std::vector<std::pair<std::int64_t, std::int32_t>>& scratch,
+                      const ContextTerm* context = nullptr) const;
+  // Number (0..2) of the entry's source outer neighbours whose viseme class differs from
+  // the target's (context.left, context.right; a side of -1 is not counted).
+  int context_mismatches(std::int32_t entry, const ContextTerm& context) const;
 
  private:
   std::size_t find_group(std::uint32_t key) const;

@@ -29,12 +29,15 @@ std::string num(double v) {
 }  // namespace
 
 GeneratorStream::GeneratorStream(const SegmentIndex* index, const std::uint8_t* substitute,
-                                 const GeneratorOptions& o, int dp_lag)
+                                 const GeneratorOptions& o, int dp_lag, const std::uint8_t* viseme)
     : index_(index), db_(index ? &index->db() : nullptr), opt_(o), dp_lag_(dp_lag) {
   if (!index_) throw std::invalid_argument("stream: no segment index");
   if (!substitute) throw std::invalid_argument("stream: no substitute table");
   std::copy(substitute, substitute + kNumPhones, sub_);
   validate_options(o);
+  validate_viseme(viseme, o);
+  context_ = o.w_context > 0.0;
+  if (context_) std::copy(viseme, viseme + kNumPhones, vis_);
   if (o.smooth_hz != 0.0) {
     throw std::invalid_argument("the stream has no smoothing (minimum jerk is a whole-utterance solve)");
   }
@@ -138,8 +141,10 @@ void GeneratorStream::request(int level, int first, const std::uint8_t* codes, i
                   p.level = level_code;
                   for (int j = 0; j < lev; ++j) p.codes[j] = cds[j];
                   p.cand_begin = cand_base_ + cands_.size();
+                  const ContextTerm ctx =
+                      piece_context(opt_, context_ ? vis_ : nullptr, qids_.data(), fst, lev, first + level);
                   p.cand_count = index_->nearest(lev, pool, tv, opt_.tau, static_cast<std::size_t>(opt_.cap),
-                                                 cands_, costs_, scratch_);
+                                                 cands_, costs_, scratch_, &ctx);
                   p.next_phone = fst;
                   back_.resize(cands_.size(), 0);
                   pieces_.push_back(p);
@@ -406,6 +411,7 @@ void GeneratorStream::finish() {
     job.n_phones = N;
     job.bounds = b_.data();
     job.substitute = sub_;
+    job.viseme = context_ ? vis_ : nullptr;
     job.options = opt_;
     job.out = out.data();
     job.out_frames = total_frames_;

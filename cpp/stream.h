@@ -32,9 +32,10 @@ namespace thinkhead {
 
 class GeneratorStream {
  public:
-  // `substitute`: kNumPhones query ids (copied). options.smooth_hz must be 0.
+  // `substitute`: kNumPhones query ids (copied). options.smooth_hz must be 0. `viseme`:
+  // kNumPhones viseme class ids (copied), needed when options.w_context > 0.
   GeneratorStream(const SegmentIndex* index, const std::uint8_t* substitute, const GeneratorOptions& options,
-                  int dp_lag);
+                  int dp_lag, const std::uint8_t* viseme = nullptr);
 
   // The first phone: its start (>= 0) and end. Later phones: their end only (they start where
   // the previous one ended). Throws std::invalid_argument on bad input (nothing changes then).
@@ -94,6 +95,8 @@ class GeneratorStream {
   const SegmentIndex* index_;
   const MotionDbView* db_;
   std::uint8_t sub_[kNumPhones];
+  std::uint8_t vis_[kNumPhones] = {};
+  bool context_ = false;  // w_context > 0 (vis_ filled)
   GeneratorOptions opt_;
   int dp_lag_;
   std::size_t K_;

@@ -172,6 +172,8 @@ def test_held_out_synthesis_beats_chance_and_reports_every_sentence():
     assert sd["served_triphone_mean"] == 0
     assert sd["served_diphone_mean"] + sd["served_monophone_mean"] == pytest.approx(1)
     assert "served_diphone" in E.format_table(di.summary())
+    ctx = E.evaluate_with_db(db, prep, [E.Options(max_level=1, w_context=1.0)])[0]
+    assert ctx.generator["w_context"] == 1.0 and evs[0].generator["w_context"] == G.CONTEXT_WEIGHT
     # The baseline is the same in every option's rows.
     assert evs[0].rows[0]["baseline"] == evs[1].rows[0]["baseline"]
     # Synthesis misaligned by 0.2 s correlates worse: the comparison is sensitive to timing.
@@ -214,6 +216,8 @@ def test_options_kwargs_and_labels():
     assert E.Options(selection="dp", name="x").label == "x"
     assert E.Options(selection="original", max_level=2).kwargs() == {"selection": "original", "max_level": 2}
     assert E.Options(selection="original", max_level=2).label == "selection=original max_level=2"
+    assert E.Options(max_level=1, w_context=2.0).kwargs() == {"max_level": 1, "w_context": 2.0}
+    assert E.Options(max_level=1, w_context=2.0).label == "max_level=1 w_context=2"
 
 
 def test_json_has_no_nan():
@@ -240,6 +244,7 @@ def _err_lines(capsys):
     (["--corpus", "{c}", "--k", "0"], "expected a positive number"),
     (["--corpus", "{c}", "--selection", "best"], "invalid choice"),
     (["--corpus", "{c}", "--max-level", "4"], "invalid choice"),
+    (["--corpus", "{c}", "--w-context", "-1"], "expected a number >= 0"),
     (["--corpus", "{c}", "--plot-ids", "a"], "--plot-ids needs --plots"),
     (["--corpus", "{c}", "--ids", "{c}/none.txt", "--folds", "2"], "no such id list"),
     (["--corpus", "{c}/nowhere", "--folds", "2"], "no such corpus directory"),

@@ -166,6 +166,68 @@ def test_cpp_equals_reference_for_each_option(noisy_db, selection, warp, smooth,
 
 @pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
 @pytest.mark.parametrize("max_level", [3, 2, 1])
+def test_cpp_equals_reference_with_the_context_cost(noisy_db, selection, max_level):
+    seq, durs = synth.grid_sentences(1, seed=101)[0]
+    timing = _timing(seq, durs, t0=0.05)
+    base = G.Generator(noisy_db, selection=selection, k=3, cap=7, max_level=max_level, w_context=0.0)
+    gen = G.Generator(noisy_db, selection=selection, k=3, cap=7, max_level=max_level, w_context=2.0)
+    m = _check_reference(gen, timing)
+    m0 = base.generate(timing)
+    split = m0.raw["piece_len"] < 3
+    if max_level < 3:  # the context cost changes the candidates of the split pieces
+        assert split.all() and not np.array_equal(m.raw["chosen"], m0.raw["chosen"])
+    # triphone pieces have no context term: kbest's candidates stay
+    off0, off1 = m0.raw["chosen_offsets"], m.raw["chosen_offsets"]
+    for p in np.flatnonzero(~split) if selection == "kbest" else []:
+        np.testing.assert_array_equal(m.raw["chosen"][off1[p]:off1[p + 1]], m0.raw["chosen"][off0[p]:off0[p + 1]])
+
+
+def test_context_cost_prefers_the_entry_with_matching_neighbour_visemes():
+    # AA after K and before K, its duration the target's (vector cost 0), against AA between
+    # B and T, 20 ms longer (vector cost 1); the target's AA is between P (bilabial) and
+    # D (alveolar): two mismatches (cost 2 w) against none, in the monophone piece of AA's own
+    # unit P-AA+D (both its neighbours inside the unit).
+    db = synth.make_db([_sent("SIL K AA K SIL", [0.2, 0.08, 0.15, 0.08, 0.2]),
+                        _sent("SIL B AA T SIL", [0.2, 0.08, 0.17, 0.08, 0.2])])
+    ix = R.Index(db)
+
+    def sentence_of_piece(timing, unit, first, **kw):
+        """The source sentence chosen for the monophone pieces at `first` in `unit`."""
+        m = _check_reference(G.Generator(db, max_level=1, k=1, **{"w_context": 0.0, **kw}), timing)
+        r = m.raw
+        ps = np.flatnonzero((r["piece_unit"] == unit) & (r["piece_first"] == first))
+        (s,) = {int(ix.phone_sentence[db.seg_first[r["chosen"][r["chosen_offsets"][p]]]]) for p in ps}
+        return s
+
+    timing = _timing("SIL P AA D SIL".split(), [0.2, 0.08, 0.15, 0.08, 0.2])
+    assert sentence_of_piece(timing, 1, 2) == 0
+    assert sentence_of_piece(timing, 1, 2, w_context=0.4) == 0   # 0.8 < 1
+    assert sentence_of_piece(timing, 1, 2, w_context=1.0) == 1   # 2 > 1
+    # The edges are SIL: the utterance's first SIL (nothing before it, B after it) matches the
+    # sentence-initial SIL before B (both sides), not the one before K (all vector costs 0).
+    timing = _timing("SIL B".split(), [0.2, 0.08])
+    assert sentence_of_piece(timing, 0, 0) == 0  # the tie goes to the lower entry
+    assert sentence_of_piece(timing, 0, 0, w_context=1.0) == 1
+
+
+def test_context_cost_zero_is_bit_identical_to_no_context_cost(noisy_db):
+    assert G.Generator(noisy_db).w_context == G.CONTEXT_WEIGHT > 0
+    seq, durs = synth.grid_sentences(1, seed=103)[0]
+    ids, b = G.parse_timing(_timing(seq, durs))
+    gen = G.Generator(noisy_db, max_level=1)
+    o = gen.options()
+    args = (o["selection"], o["warp_kind"], o["smooth_hz"], o["k"], o["cap"], o["exact_tol"], o["tau"],
+            o["w_cont"], o["w_join"])
+    plain = gen.index.generate(ids, b, gen.substitute, *args, max_level=1)
+    off = gen.index.generate(ids, b, gen.substitute, *args, max_level=1, w_context=0.0, viseme=G.VISEME_TABLE)
+    for key in plain:
+        np.testing.assert_array_equal(plain[key], off[key], err_msg=key)
+    assert G.VISEME_TABLE[phones.PHONE_ID["P"]] == G.VISEME_TABLE[phones.PHONE_ID["M"]]
+    assert G.VISEME_TABLE[phones.PHONE_ID["P"]] != G.VISEME_TABLE[phones.PHONE_ID["F"]]
+
+
+@pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
+@pytest.mark.parametrize("max_level", [3, 2, 1])
 def test_stages_stop_after_query_and_selection(noisy_db, selection, max_level):
     gen = G.Generator(noisy_db, selection=selection, cap=9, max_level=max_level)
     seq, durs = synth.grid_sentences(1, seed=106)[0]
@@ -176,7 +238,8 @@ def test_stages_stop_after_query_and_selection(noisy_db, selection, max_level):
             o["w_cont"], o["w_join"])
     ix = R.Index(noisy_db)
     for stage in (1, 2):
-        got = gen.index.generate(ids, b, gen.substitute, *args, last_stage=stage, max_level=max_level)
+        got = gen.index.generate(ids, b, gen.substitute, *args, last_stage=stage, max_level=max_level,
+                                 w_context=o["w_context"], viseme=G.VISEME_TABLE)
         want = R.generate(ix, ids, b, gen.substitute, **o, last_stage=stage)
         assert "pcs" not in got and set(got) == set(want)
         for key in got:
@@ -298,7 +361,9 @@ def test_bad_options_raise_input_error(noisy_db):
                       ({"smooth": 0}, "smooth must be"), ({"smooth": 200}, "smooth must be"),
                       ({"k": 0}, "at least 1"), ({"tau": 0}, "tau must be"),
                       ({"max_level": 0}, "max_level must be"), ({"max_level": 4}, "max_level must be"),
-                      ({"max_level": "2"}, "max_level must be"), ({"max_level": True}, "max_level must be")]:
+                      ({"max_level": "2"}, "max_level must be"), ({"max_level": True}, "max_level must be"),
+                      ({"w_context": -1}, "w_context must be"), ({"w_context": float("inf")}, "w_context must be"),
+                      ({"w_context": "x"}, "w_context must be")]:
         with pytest.raises(InputError, match=match):
             G.Generator(noisy_db, **kw)
 
@@ -329,3 +394,13 @@ def test_cpp_validates_again(noisy_db):
             ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), sub, *args, max_level=bad)
         with pytest.raises(ValueError, match="max_level must be 1, 2 or 3"):
             G._core.GeneratorStream(ix, sub, *args[:2], *args[3:], 0, max_level=bad)
+    with pytest.raises(ValueError, match="w_context must be"):
+        ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), sub, *args, w_context=-1.0, viseme=G.VISEME_TABLE)
+    with pytest.raises(ValueError, match="needs a viseme table"):
+        ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), sub, *args, w_context=1.0)
+    with pytest.raises(ValueError, match="needs a viseme table"):
+        G._core.GeneratorStream(ix, sub, *args[:2], *args[3:], 0, w_context=1.0)
+    bad_vis = G.VISEME_TABLE.copy()
+    bad_vis[3] = 200
+    with pytest.raises(ValueError, match="viseme class out of range"):
+        ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), sub, *args, w_context=1.0, viseme=bad_vis)

@@ -66,6 +66,24 @@ def test_300hz_frames_equal_the_offline_generator(db, selection, lag, warp):
         assert s.forced == 0
 
 
+@pytest.mark.parametrize("selection,lag", [("original", 16), ("kbest", 16), ("dp", 0)])
+@pytest.mark.parametrize("max_level", [2, 1])
+def test_300hz_frames_equal_the_offline_generator_with_the_context_cost(db, selection, lag, max_level):
+    gen = G.Generator(db, selection=selection, k=3, cap=7, max_level=max_level, w_context=1.0)
+    timing = _speech(4, seed=11, t0=0.05)
+    off = gen.generate(timing)
+    assert not np.array_equal(off.pcs300, G.Generator(db, selection=selection, k=3, cap=7, max_level=max_level,
+                                                      w_context=0.0).generate(timing).pcs300)
+    s = MotionStream(gen, fps=300.0, dp_lag=lag)
+    got = []
+    for p in timing:
+        s._push_one(*p)
+        got.append(s._s.take())
+    s._s.finish()
+    got.append(s._s.take())
+    np.testing.assert_array_equal(np.concatenate(got), off.pcs300)
+
+
 @pytest.mark.parametrize("selection", ["original", "kbest", "dp"])
 @pytest.mark.parametrize("fps", [25.0, 29.97, 60.0])
 def test_frames_at_fps_match_offline_within_tolerance(db, selection, fps):

@@ -232,6 +232,7 @@ class Options:
     w_cont: float | None = None
     w_join: float | None = None
     max_level: int | None = None
+    w_context: float | None = None
     name: str | None = field(default=None, compare=False)
 
     def kwargs(self) -> dict:
@@ -281,7 +282,7 @@ def resolved_options(gen) -> dict:
     """The options a Generator really runs with."""
     return {"selection": gen.selection, "warp": gen.warp, "smooth": gen.smooth, "k": gen.k, "cap": gen.cap,
             "exact_tol": gen.exact_tol, "tau": gen.tau, "w_cont": gen.w_cont, "w_join": gen.w_join,
-            "max_level": gen.max_level}
+            "max_level": gen.max_level, "w_context": gen.w_context}
 
 
 def synthesise(gen, rec: Recording):
@@ -719,6 +720,9 @@ def main(argv=None):
     ap.add_argument("--max-level", type=int, choices=[1, 2, 3],
                     help="longest unit looked up: 3 triphones (default), 2 diphones (no triphone entries), "
                          "1 monophones only")
+    ap.add_argument("--w-context", type=_non_negative,
+                    help="context cost weight of diphone and monophone pieces (viseme classes of their outer "
+                         "neighbours; 0 = off, the default)")
     ap.add_argument("--compare-options", action="store_true",
                     help="also run the option comparison of docs/evaluation.md (OPTION_GRID) on the same "
                          "databases and print its table (and put it in the JSON under \"comparison\")")
@@ -728,7 +732,7 @@ def main(argv=None):
     if args.plot_ids and not args.plots:
         raise InputError("--plot-ids needs --plots DIR")
     opts = Options(args.selection, args.warp, args.smooth, args.k, args.cap, args.exact_tol, args.tau,
-                   args.w_cont, args.w_join, max_level=args.max_level)
+                   args.w_cont, args.w_join, max_level=args.max_level, w_context=args.w_context)
 
     def log(msg):
         print(msg, file=sys.stderr, flush=True)

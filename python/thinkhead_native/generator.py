@@ -34,7 +34,18 @@ The algorithm and its constants:
   on held-out GRID sentences the exact level, by keeping only the few entries within 10 ms,
   starves kbest of candidates (docs/evaluation.md: mean PC1 R 0.894 at 10 ms, 0.909 at 0).
 - Target cost: sum over the vector components of (difference / TARGET_SCALE_S)^2 with
-  TARGET_SCALE_S = 20 ms (a 20 ms error in one component costs 1).
+  TARGET_SCALE_S = 20 ms (a 20 ms error in one component costs 1). Context cost (w_context,
+  CONTEXT_WEIGHT = 4): a diphone or monophone piece's candidate costs w_context more for
+  each outer neighbour whose viseme class (phones.VISEME_CLASSES, passed to C++ as
+  VISEME_TABLE) differs between its source sentence (SIL beyond the sentence's edges) and the
+  target (the query phones). The neighbours: the phone before the piece (SIL before the
+  utterance) and the phone after it when that is inside the piece's unit (the triphone the
+  piece was split from); the phone after the unit is not looked at, so a unit still needs no
+  phone beyond it and the stream's look-ahead stays two phones. Triphone pieces have no
+  context term. It is added before the cap and the ranking. On held-out GRID sentences it
+  lifts speech PC1 R from 0.703 to 0.811 with monophones only and from 0.828 to 0.840 with
+  diphones, and changes nothing with the full cascade (docs/evaluation.md, "A context cost
+  for the fallback levels").
 - Selection (costs compared as integers after rounding to 2^-30, clamped at 1e4, so that the
   C++ and numpy versions choose the same on ties: the lower rank, then entry, wins):
   "original": greedy left to right, target cost + CONTINUITY_WEIGHT (1.0) x the mean over PCs
@@ -90,6 +101,13 @@ JOIN_WEIGHT = 1.0
 CONTIGUITY_TOLERANCE_S = 1e-3
 #: max_level: the longest span the cascade looks up (3 triphones, 2 diphones, 1 monophones).
 MAX_LEVELS = (1, 2, 3)
+#: Context cost weight of diphone and monophone pieces, per mismatched neighbour, in units of
+#: the vector cost (4 = the cost of a 40 ms error in one component). 4 and 8 measure the same
+#: (+-0.001); the smaller leaves the duration match more say where matching contexts are scarce.
+CONTEXT_WEIGHT = 4.0
+#: (40,) uint8: the viseme class (index into phones.VISEME_CLASSES) of every phone id; the one
+#: table the C++ context cost uses.
+VISEME_TABLE = np.array([list(phones.VISEME_CLASSES).index(phones.VISEME_OF[p]) for p in phones.PHONES], np.uint8)
 
 #: Query levels, by the code the C++ generator reports.
 LEVELS = ("triphone-exact", "triphone", "diphone-exact", "diphone", "monophone-exact", "monophone")
@@ -332,13 +350,14 @@ class Generator:
     minimum-jerk cutoff in Hz; k: candidates averaged by "kbest"; cap: candidates kept per
     segment; exact_tol: the "exact" vector tolerance (s); max_level: 3 (the full cascade), 2 (never
     use triphone entries: each triphone is served by its two diphones) or 1 (monophones only);
+    w_context: the context cost weight of diphone and monophone pieces (0 = off);
     exclude: sentence indices or ids to leave out of the index (held-out evaluation).
     """
 
     def __init__(self, db, selection: str = DEFAULT, warp: str = DEFAULT_WARP, smooth: float | None = None,
                  k: int = DEFAULT_K, cap: int = CANDIDATE_CAP, exact_tol: float = EXACT_TOLERANCE_S,
                  tau: float = TARGET_SCALE_S, w_cont: float = CONTINUITY_WEIGHT, w_join: float = JOIN_WEIGHT,
-                 max_level: int = 3, exclude=None):
+                 max_level: int = 3, exclude=None, w_context: float = CONTEXT_WEIGHT):
         if selection not in SELECTIONS:
             raise InputError(f"selection must be one of {', '.join(SELECTIONS)}, got {selection!r}")
         if warp not in WARPS:
@@ -350,14 +369,18 @@ class Generator:
         if int(k) < 1 or int(cap) < 1:
             raise InputError(f"k and cap must be at least 1, got k={k}, cap={cap}")
         for name, v, pos in (("exact_tol", exact_tol, False), ("tau", tau, True), ("w_cont", w_cont, False),
-                             ("w_join", w_join, False)):
-            v = float(v)
+                             ("w_join", w_join, False), ("w_context", w_context, False)):
+            try:
+                v = float(v)
+            except (TypeError, ValueError):
+                raise InputError(f"{name} must be a number, got {v!r}") from None
             if not math.isfinite(v) or v < 0 or (pos and v == 0):
                 raise InputError(f"{name} must be a {'positive' if pos else 'non-negative'} number, got {v}")
         if isinstance(max_level, bool) or max_level not in MAX_LEVELS:
             raise InputError(f"max_level must be 1 (monophones), 2 (diphones) or 3 (triphones), got {max_level!r}")
         self.db = db
         self.max_level = int(max_level)
+        self.w_context = float(w_context)
         self.selection, self.warp, self.smooth = selection, warp, smooth
         self.k, self.cap = int(k), int(cap)
         self.exact_tol, self.tau, self.w_cont, self.w_join = float(exact_tol), float(tau), float(w_cont), float(w_join)
@@ -373,7 +396,8 @@ class Generator:
         """The keyword arguments of reference.generator.generate for this generator."""
         return {"selection": SELECTIONS[self.selection], "warp_kind": WARPS[self.warp],
                 "smooth_hz": self.smooth or 0.0, "k": self.k, "cap": self.cap, "exact_tol": self.exact_tol,
-                "tau": self.tau, "w_cont": self.w_cont, "w_join": self.w_join, "max_level": self.max_level}
+                "tau": self.tau, "w_cont": self.w_cont, "w_join": self.w_join, "max_level": self.max_level,
+                "w_context": self.w_context}
 
     def generate(self, timing) -> Motion:
         """Motion for [(phone, start_s, end_s), ...] (contiguous canonical phones)."""
@@ -390,7 +414,7 @@ class Generator:
         o = self.options()
         raw = self.index.generate(ids, bounds, sub, o["selection"], o["warp_kind"], o["smooth_hz"], o["k"],
                                   o["cap"], o["exact_tol"], o["tau"], o["w_cont"], o["w_join"],
-                                  max_level=o["max_level"])
+                                  max_level=o["max_level"], w_context=o["w_context"], viseme=VISEME_TABLE)
         return Motion(pcs300=raw.pop("pcs"), rate=float(self.db.rate), t0=float(bounds[0]), end=float(bounds[-1]),
                       phones=[phones.PHONES[i] for i in ids], bounds=bounds,
                       query_phones=[phones.PHONES[i] for i in sub[ids]], raw=raw, _points_fn=self.db.points)

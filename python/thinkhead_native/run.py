@@ -69,6 +69,7 @@ def parser() -> argparse.ArgumentParser:
     mot.add_argument("--smooth", type=float, help="minimum-jerk smoothing cutoff in Hz (0: off)")
     mot.add_argument("--max-level", type=int, choices=[1, 2, 3],
                      help="longest unit looked up: 3 triphones (default), 2 diphones, 1 monophones only")
+    mot.add_argument("--w-context", type=float, help="context cost weight of diphone and monophone pieces (0: off)")
     out = p.add_argument_group("output")
     out.add_argument("--fps", type=_fps, default=25.0, help="frames per second (default 25)")
     out.add_argument("--size", type=_size, default=(640, 480), help="video size WxH (default 640x480)")
@@ -119,7 +120,7 @@ def main(argv=None):
     voice = args.voice or ("kal" if args.tts == "festival" else "en")
     t0 = time.perf_counter()
     with TalkingHead(args.db, voice=voice, tts=args.tts, selection=args.selection, warp=args.warp,
-                     smooth=args.smooth, max_level=args.max_level) as head:
+                     smooth=args.smooth, max_level=args.max_level, w_context=args.w_context) as head:
         if args.timing:
             utt = head.from_timing(args.timing, args.audio)
         elif args.audio:

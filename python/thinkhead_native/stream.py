@@ -16,7 +16,8 @@ on phones i-1, i and i+1, see generator.py); the last of them needs phone i+2 an
 So, at 300 Hz, **the frames of phone i are final once phone i+2 has been pushed: a look-ahead
 of two phones** (LOOKAHEAD_PHONES). The first frames of an utterance come after its third
 phone, long before its last. The last two phones are settled by `finish()` (the very last
-phone's window is flat, which is only known when nothing follows).
+phone's window is flat, which is only known when nothing follows). The context cost
+(w_context) looks at no phone beyond a unit, so it adds no look-ahead.
 
 On top of that, per selection:
 
@@ -60,7 +61,7 @@ import numpy as np
 
 from . import _core, phones
 from .errors import InputError
-from .generator import CONTIGUITY_TOLERANCE_S, SELECTIONS, Generator, _check_fps, _phone_id
+from .generator import CONTIGUITY_TOLERANCE_S, SELECTIONS, VISEME_TABLE, Generator, _check_fps, _phone_id
 
 LOOKAHEAD_PHONES = 2
 SPLINE_MARGIN = 12          # 300 Hz frames beyond an output frame that its spline window reaches
@@ -117,7 +118,8 @@ class MotionStream:
         o = gen.options()
         self._s = _core.GeneratorStream(gen.index, gen.substitute, SELECTIONS[gen.selection], o["warp_kind"],
                                         o["k"], o["cap"], o["exact_tol"], o["tau"], o["w_cont"], o["w_join"],
-                                        self.dp_lag, max_level=o["max_level"])
+                                        self.dp_lag, max_level=o["max_level"], w_context=o["w_context"],
+                                        viseme=VISEME_TABLE)
         self.rate = float(gen.db.rate)
         self._K = gen.db.n_pcs
         self._buf = np.empty((0, self._K), np.float32)   # 300 Hz rows buf0 .. buf0 + len - 1

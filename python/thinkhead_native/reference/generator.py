@@ -93,8 +93,25 @@ class Index:
             ok &= np.abs(ev[:, j] - tv[j]) <= tol
         return entries[ok]
 
-    def nearest(self, level: int, entries: np.ndarray, tv, tau: float, cap: int):
+    def context_mismatches(self, entries: np.ndarray, viseme, left: int, right: int) -> np.ndarray:
+        """Per entry: how many of its source outer neighbours (SIL at a sentence edge) are in
+        another viseme class than the target's `left` / `right` (-1: that side not counted)."""
+        pid = np.asarray(self.db.phone_id, np.int64)
+        off = np.asarray(self.db.phone_offsets, np.int64)
+        vis = np.asarray(viseme, np.int64)
+        f = self.seg_first[entries].astype(np.int64)
+        last = f + self.seg_level[entries] - 1
+        s = self.phone_sentence[f]
+        lc = np.where(f > off[s], vis[pid[np.maximum(f - 1, 0)]], vis[0])
+        rc = np.where(last + 1 < off[s + 1], vis[pid[np.minimum(last + 1, len(pid) - 1)]], vis[0])
+        return (left >= 0) * (lc != left).astype(np.int64) + (right >= 0) * (rc != right).astype(np.int64)
+
+    def nearest(self, level: int, entries: np.ndarray, tv, tau: float, cap: int, context=None):
+        """context: None or (viseme table, weight, left class, right class)."""
         q = quantise(target_costs(level, self.seg_vector[entries], tv, tau))
+        if context is not None and context[1] > 0:
+            vis, w, left, right = context
+            q = q + quantise(w * np.arange(3.0))[self.context_mismatches(entries, vis, left, right)]
         order = np.lexsort((entries, q))[:cap]
         return entries[order].astype(np.int32), q[order]
 
@@ -322,8 +339,18 @@ def sample(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
     return x0 + frac[:, None] * (x1 - x0)
 
 
-def _pieces(ix: Index, qids, bounds, cap, exact_tol, tau, max_level=3) -> list[Piece]:
+def _pieces(ix: Index, qids, bounds, cap, exact_tol, tau, max_level=3, w_context=0.0, viseme=None) -> list[Piece]:
     N = len(qids)
+
+    def context(level, first, unit_end):
+        # the right neighbour counts only inside the piece's unit (generator.h, w_context)
+        if not w_context > 0 or level >= 3:
+            return None
+        vis = np.asarray(viseme, np.int64)
+        left = vis[qids[first - 1]] if first > 0 else vis[0]
+        right = vis[qids[first + level]] if first + level < unit_end else -1
+        return vis, w_context, int(left), int(right)
+
     L = min(3, N)
     out: list[Piece] = []
 
@@ -335,7 +362,7 @@ def _pieces(ix: Index, qids, bounds, cap, exact_tol, tau, max_level=3) -> list[P
             tv.append(bounds[first + level] - bounds[first])
             ex = ix.within(level, allv, tv, exact_tol)
             pool = ex if len(ex) else allv
-            cands, costs = ix.nearest(level, pool, tv, tau, cap)
+            cands, costs = ix.nearest(level, pool, tv, tau, cap, context(level, first, unit + L))
             out.append(Piece(first, level, unit, 2 * (3 - level) + (0 if len(ex) else 1), tuple(codes),
                              cands, costs))
         elif level == 3:
@@ -375,10 +402,13 @@ def _result(pieces: list[Piece], ranks, N: int) -> dict:
 
 
 def generate(ix: Index, phones, bounds, substitute, selection=DP, warp_kind=C1, smooth_hz=0.0, k=5, cap=40,
-             exact_tol=0.010, tau=0.020, w_cont=1.0, w_join=1.0, last_stage=3, max_level=3) -> dict:
+             exact_tol=0.010, tau=0.020, w_cont=1.0, w_join=1.0, last_stage=3, max_level=3, w_context=0.0,
+             viseme=None) -> dict:
     """The whole generator; returns the same dict as _core.SegmentIndex.generate (stopping
     after the query (last_stage 1) or the selection (2) as it does; spans longer than
-    max_level phones split without a lookup)."""
+    max_level phones split without a lookup; w_context > 0: the context cost of diphone and
+    monophone pieces with the (40,) viseme class table `viseme`, by default
+    generator.VISEME_TABLE)."""
     phones = np.asarray(phones, np.int64)
     bounds = np.asarray(bounds, np.float64)
     N = len(phones)
@@ -386,7 +416,9 @@ def generate(ix: Index, phones, bounds, substitute, selection=DP, warp_kind=C1, 
     qids = np.asarray(substitute, np.int64)[phones]
     if max_level not in (1, 2, 3):
         raise ValueError("max_level must be 1, 2 or 3")
-    pieces = _pieces(ix, qids, bounds, cap, exact_tol, tau, max_level)
+    if w_context > 0 and viseme is None:
+        from ..generator import VISEME_TABLE as viseme
+    pieces = _pieces(ix, qids, bounds, cap, exact_tol, tau, max_level, w_context, viseme)
     P = len(pieces)
     if last_stage == 1:
         return _result(pieces, [[] for _ in pieces], N)
