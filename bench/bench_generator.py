@@ -75,8 +75,10 @@ def run() -> list[dict]:
     o = gen.options()
     args = (o["selection"], o["warp_kind"], o["smooth_hz"], o["k"], o["cap"], o["exact_tol"], o["tau"],
             o["w_cont"], o["w_join"])
-    for stage, label in [(1, "query cascade"), (2, "query + selection (dp)")]:
-        cpp = best_time(lambda: ix.generate(ids, b, gen.substitute, *args, last_stage=stage))
+    # The same options on both sides (the context cost included).
+    kw = {"max_level": o["max_level"], "w_context": o["w_context"], "viseme": G.VISEME_TABLE}
+    for stage, label in [(1, "query cascade"), (2, f"query + selection ({G.DEFAULT})")]:
+        cpp = best_time(lambda: ix.generate(ids, b, gen.substitute, *args, last_stage=stage, **kw))
         num = best_time(lambda: R.generate(ref_ix, ids, b, gen.substitute, **o, last_stage=stage), repeat=1,
                         min_time=0.0)
         rows.append({"name": f"{label}, 1 min, {len(pieces)} segments", "cpp_s": cpp, "numpy_s": num})
