@@ -21,6 +21,7 @@ import sys
 import time
 from pathlib import Path
 
+from . import generator
 from .cli import main_guard
 from .errors import InputError
 
@@ -64,12 +65,14 @@ def parser() -> argparse.ArgumentParser:
     src.add_argument("--text", dest="transcript", help="transcript of the --audio recording")
     mot = p.add_argument_group("motion")
     mot.add_argument("--db", help="motion database (default: the shipped GRID s1 database)")
-    mot.add_argument("--selection", choices=["dp", "original", "kbest"], help="candidate selection")
+    mot.add_argument("--selection", choices=["dp", "original", "kbest"],
+                     help=f"candidate selection (default {generator.DEFAULT}, k = {generator.DEFAULT_K})")
     mot.add_argument("--warp", choices=["c0", "c1"], help="time warp: piecewise linear or smooth")
     mot.add_argument("--smooth", type=float, help="minimum-jerk smoothing cutoff in Hz (0: off)")
     mot.add_argument("--max-level", type=int, choices=[1, 2, 3],
                      help="longest unit looked up: 3 triphones (default), 2 diphones, 1 monophones only")
-    mot.add_argument("--w-context", type=float, help="context cost weight of diphone and monophone pieces (0: off)")
+    mot.add_argument("--w-context", type=float, help=f"context cost weight of diphone and monophone pieces "
+                     f"(default {generator.CONTEXT_WEIGHT:g}; 0: off)")
     out = p.add_argument_group("output")
     out.add_argument("--fps", type=_fps, default=25.0, help="frames per second (default 25)")
     out.add_argument("--size", type=_size, default=(640, 480), help="video size WxH (default 640x480)")
