@@ -48,12 +48,8 @@ def _lo(timing, rate=300.0):
 
 # -- equal to the offline generator --------------------------------------------------------------
 
-@pytest.mark.parametrize("selection,lag", [("original", 16), ("kbest", 16), ("dp", 0), ("dp", 16)])
-@pytest.mark.parametrize("warp", ["c0", "c1"])
-def test_300hz_frames_equal_the_offline_generator(db, selection, lag, warp):
-    gen = G.Generator(db, selection=selection, warp=warp, k=3, cap=7)
-    timing = _speech(4, seed=11, t0=0.05)
-    off = gen.generate(timing)
+def _stream_300hz(gen, timing, lag):
+    """Push `timing` phone by phone into a 300 Hz stream: (the stream, all its frames)."""
     s = MotionStream(gen, fps=300.0, dp_lag=lag)
     got = []
     for p in timing:
@@ -61,7 +57,17 @@ def test_300hz_frames_equal_the_offline_generator(db, selection, lag, warp):
         got.append(s._s.take())
     s._s.finish()
     got.append(s._s.take())
-    np.testing.assert_array_equal(np.concatenate(got), off.pcs300)
+    return s, np.concatenate(got)
+
+
+@pytest.mark.parametrize("selection,lag", [("original", 16), ("kbest", 16), ("dp", 0), ("dp", 16)])
+@pytest.mark.parametrize("warp", ["c0", "c1"])
+def test_300hz_frames_equal_the_offline_generator(db, selection, lag, warp):
+    gen = G.Generator(db, selection=selection, warp=warp, k=3, cap=7)
+    timing = _speech(4, seed=11, t0=0.05)
+    off = gen.generate(timing)
+    s, frames = _stream_300hz(gen, timing, lag)
+    np.testing.assert_array_equal(frames, off.pcs300)
     if lag == 0:
         assert s.forced == 0
 
@@ -74,14 +80,8 @@ def test_300hz_frames_equal_the_offline_generator_with_the_context_cost(db, sele
     off = gen.generate(timing)
     assert not np.array_equal(off.pcs300, G.Generator(db, selection=selection, k=3, cap=7, max_level=max_level,
                                                       w_context=0.0).generate(timing).pcs300)
-    s = MotionStream(gen, fps=300.0, dp_lag=lag)
-    got = []
-    for p in timing:
-        s._push_one(*p)
-        got.append(s._s.take())
-    s._s.finish()
-    got.append(s._s.take())
-    np.testing.assert_array_equal(np.concatenate(got), off.pcs300)
+    s, frames = _stream_300hz(gen, timing, lag)
+    np.testing.assert_array_equal(frames, off.pcs300)
 
 
 @pytest.mark.parametrize("selection", ["original", "kbest", "dp"])
