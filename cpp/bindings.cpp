@@ -118,6 +118,25 @@ void spline_resample_batch(const FloatArray& y, const I64Array& src_offsets, dou
   thinkhead::quadratic_spline_resample_batch(y.data(), so, S, ch, rate_in, rate_out, o, oo);
 }
 
+// The generator's options from the bindings' positional arguments (one place for both the
+// one-call generator and the stream).
+thinkhead::GeneratorOptions make_options(int selection, int warp, double smooth_hz, int k, int cap, double exact_tol,
+                                         double tau, double w_cont, double w_join, int max_level, double w_context) {
+  thinkhead::GeneratorOptions o;
+  o.selection = selection;
+  o.warp = warp;
+  o.smooth_hz = smooth_hz;
+  o.k = k;
+  o.cap = cap;
+  o.exact_tol = exact_tol;
+  o.tau = tau;
+  o.w_cont = w_cont;
+  o.w_join = w_join;
+  o.max_level = max_level;
+  o.w_context = w_context;
+  return o;
+}
+
 // The segment index over a database's arrays. It keeps the (already contiguous, correctly
 // typed) numpy arrays alive as members instead of copying them: the C++ index points into them.
 class PySegmentIndex {
@@ -237,17 +256,8 @@ class PySegmentIndex {
     job.n_phones = static_cast<std::size_t>(N);
     job.bounds = bounds.data();
     job.substitute = substitute.data();
-    job.options.selection = selection;
-    job.options.warp = warp;
-    job.options.smooth_hz = smooth_hz;
-    job.options.k = k;
-    job.options.cap = cap;
-    job.options.exact_tol = exact_tol;
-    job.options.tau = tau;
-    job.options.w_cont = w_cont;
-    job.options.w_join = w_join;
-    job.options.max_level = max_level;
-    job.options.w_context = w_context;
+    job.options = make_options(selection, warp, smooth_hz, k, cap, exact_tol, tau, w_cont, w_join, max_level,
+                               w_context);
     if (viseme) {
       need_1d(*viseme, "viseme", thinkhead::kNumPhones);
       job.viseme = viseme->data();
@@ -301,17 +311,9 @@ class PyGeneratorStream {
       : owner_(index) {
     need_1d(substitute, "substitute", thinkhead::kNumPhones);
     const PySegmentIndex& ix = index.cast<const PySegmentIndex&>();
-    thinkhead::GeneratorOptions o;
-    o.selection = selection;
-    o.warp = warp;
-    o.k = k;
-    o.cap = cap;
-    o.exact_tol = exact_tol;
-    o.tau = tau;
-    o.w_cont = w_cont;
-    o.w_join = w_join;
-    o.max_level = max_level;
-    o.w_context = w_context;
+    // No smoothing in a stream (GeneratorStream refuses it): smooth_hz 0.
+    const thinkhead::GeneratorOptions o =
+        make_options(selection, warp, 0.0, k, cap, exact_tol, tau, w_cont, w_join, max_level, w_context);
     if (viseme) need_1d(*viseme, "viseme", thinkhead::kNumPhones);
     stream_ = std::make_unique<thinkhead::GeneratorStream>(&ix.index(), substitute.data(), o, dp_lag,
                                                            viseme ? viseme->data() : nullptr);
