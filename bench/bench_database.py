@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 from _util import best_time
 
-from thinkhead_native import dbfile
-from thinkhead_native.database import MotionDatabase, default_database_path
+from thinkhead_native.motion import dbfile
+from thinkhead_native.motion.database import MotionDatabase, default_database_path
 from thinkhead_native.reference import spline as ref
 
 

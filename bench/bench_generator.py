@@ -16,7 +16,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import synth  # noqa: E402
 
 from thinkhead_native import _core  # noqa: E402
-from thinkhead_native import generator as G  # noqa: E402
+from thinkhead_native.motion import generator as G  # noqa: E402
 from thinkhead_native.reference import generator as R  # noqa: E402
 
 

@@ -137,7 +137,7 @@ def _generator_rows(db) -> list[dict]:
     sys.path.insert(0, str(HERE.parent / "tests"))
     from bench_generator import utterance
 
-    from thinkhead_native import generator as G
+    from thinkhead_native.motion import generator as G
     from thinkhead_native.reference import generator as R
 
     rows = []
@@ -162,11 +162,11 @@ def _generator_rows(db) -> list[dict]:
 
 
 def run() -> list[dict]:
-    from thinkhead_native import tts as tts_mod
-    from thinkhead_native.database import default_database_path
+    from thinkhead_native.speech import tts as tts_mod
+    from thinkhead_native.motion.database import default_database_path
     from thinkhead_native.head import TalkingHead
-    from thinkhead_native.stream import MotionStream
-    from thinkhead_native.video import VideoWriter
+    from thinkhead_native.motion.stream import MotionStream
+    from thinkhead_native.face.video import VideoWriter
 
     if not default_database_path().exists():
         return [_row("pipeline: skipped (no shipped database)", None, "")]

@@ -2,7 +2,7 @@
 
 Rows are per-frame times (s) of drawing a frame and reading it into a numpy array:
 
-- 'cpp_s': thinkhead_native.render.Renderer.render(points, out) (normals recomputed in C++,
+- 'cpp_s': thinkhead_native.face.render.Renderer.render(points, out) (normals recomputed in C++,
   per-pixel Blinn-Phong, mouth and eye caps, glReadPixels into the caller's buffer);
 - 'numpy_s': a straightforward PyOpenGL drawing of the same mesh: normals in numpy,
   fixed-function two-light per-vertex lighting (less work per pixel than ours, no caps),
@@ -163,8 +163,9 @@ CONFIGS = [
 def cpp_times(configs=CONFIGS) -> dict:
     """Per-frame time of each configuration of the C++ renderer (in this process)."""
     from _util import best_time
-    from thinkhead_native import facemesh, render
-    from thinkhead_native.database import MotionDatabase
+    from thinkhead_native import facemesh
+    from thinkhead_native.face.render import renderer as render
+    from thinkhead_native.motion.database import MotionDatabase
 
     seq = frames()
     out = np.empty((H, W, 3), np.uint8)

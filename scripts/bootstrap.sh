@@ -48,9 +48,10 @@ fi
 PY=.venv/bin/python
 
 # 3. The package (editable) with its extras. Redone only when the C++/build inputs
-#    change or extras are asked for that are not installed yet (a test set-up serves
-#    the main job too).
-build_stamp=$( { cat pyproject.toml CMakeLists.txt; find cpp -type f | sort | xargs cat; } | sha256sum | cut -d' ' -f1)
+#    change, a Python module is added, moved or removed (the editable install maps each
+#    module's path), or extras are asked for that are not installed yet (a test set-up
+#    serves the main job too).
+build_stamp=$( { cat pyproject.toml CMakeLists.txt; find cpp -type f | sort | xargs cat; find python -name '*.py' | sort; } | sha256sum | cut -d' ' -f1)
 have_stamp=$(cat .venv/.thinkhead-build-stamp 2>/dev/null || true)
 have_extras=$(cat .venv/.thinkhead-extras 2>/dev/null || true)
 need_extras=no

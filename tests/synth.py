@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from thinkhead_native import phones
-from thinkhead_native.database import MotionDatabase
+from thinkhead_native.motion.database import MotionDatabase
 
 
 def phone_targets(k: int, seed: int = 7) -> np.ndarray:

@@ -3,7 +3,8 @@ import wave
 import numpy as np
 import pytest
 
-from thinkhead_native import align, phones
+from thinkhead_native import phones
+from thinkhead_native.speech import align
 from thinkhead_native.errors import InputError, ToolError
 
 import shutil

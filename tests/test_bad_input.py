@@ -363,7 +363,7 @@ def test_faceless_and_soundless_videos_are_left_out_with_reasons(corpus_dir, tmp
     out = tmp_path / "db.thdb"
     r = build_db(corpus, out, tmp_path)
     assert r.returncode == 0, r.stderr.decode()[-2000:]
-    from thinkhead_native.database import MotionDatabase
+    from thinkhead_native.motion.database import MotionDatabase
 
     db = MotionDatabase.load(out)
     assert db.sentence_ids == ["good"]
@@ -517,8 +517,8 @@ def _interrupting_open(after=100):
 @pytest.fixture
 def face_motion():
     import synth
-    from thinkhead_native.export import FaceMotion
-    from thinkhead_native.generator import Generator
+    from thinkhead_native.face.export import FaceMotion
+    from thinkhead_native.motion.generator import Generator
     from thinkhead_native.head import neutral_pose
 
     db = synth.make_db(synth.grid_sentences(6, seed=5), k=3, points=468)
@@ -533,13 +533,13 @@ def face_motion():
 def test_interrupted_export_leaves_the_old_file(tmp_path, monkeypatch, face_motion, kind, module):
     import importlib
 
-    from thinkhead_native.export import export_all
+    from thinkhead_native.face.export import export_all
 
     _, motion = face_motion
     ext = {"glb": ".glb", "fap": ".fap", "csv": ".csv", "blendshapes": ".csv"}[kind]
     out = tmp_path / f"old{ext}"
     out.write_bytes(b"old contents")
-    mod = importlib.import_module(f"thinkhead_native.export.{module}")
+    mod = importlib.import_module(f"thinkhead_native.face.export.{module}")
     monkeypatch.setattr(mod, "open", _interrupting_open(), raising=False)
     with pytest.raises(KeyboardInterrupt):
         export_all(motion, {kind: out}, fps=25.0)
@@ -551,8 +551,8 @@ def test_interrupted_export_leaves_the_old_file(tmp_path, monkeypatch, face_moti
 
 
 def test_interrupted_database_write_leaves_the_old_file(tmp_path, monkeypatch, face_motion):
-    from thinkhead_native import dbfile
-    from thinkhead_native.database import MotionDatabase
+    from thinkhead_native.motion import dbfile
+    from thinkhead_native.motion.database import MotionDatabase
 
     db, _ = face_motion
     out = tmp_path / "db.thdb"
@@ -573,7 +573,7 @@ def test_interrupted_json_write_leaves_the_old_file(tmp_path, monkeypatch):
     """evaluate --json, timing writers: Path.write_text inside atomic_output."""
     import pathlib
 
-    from thinkhead_native import timing as tm
+    from thinkhead_native.speech import timing as tm
 
     out = tmp_path / "t.json"
     out.write_text("old")

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from thinkhead_native import facemesh, phones
-from thinkhead_native.build_db import SentenceInput, assemble, main, tidy_phones
-from thinkhead_native.database import MotionDatabase
+from thinkhead_native.build.builder import SentenceInput, assemble, main, tidy_phones
+from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.errors import InputError
 
 

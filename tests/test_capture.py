@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from thinkhead_native import capture, facemesh
+from thinkhead_native import facemesh
+from thinkhead_native.build.capture import tracking as capture
 from thinkhead_native.errors import InputError
 
 cv2 = pytest.importorskip("cv2")

@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
 
-from thinkhead_native import dbfile, phones
-from thinkhead_native.database import MotionDatabase, segment_table
+from thinkhead_native import phones
+from thinkhead_native.motion import dbfile
+from thinkhead_native.motion.database import MotionDatabase, segment_table
 from thinkhead_native.errors import InputError
 from synth import GRIDLIKE, make_db
 

@@ -8,10 +8,10 @@ import pytest
 
 import synth
 from thinkhead_native import InputError, phones
-from thinkhead_native import evaluate as E
-from thinkhead_native import generator as G
-from thinkhead_native.build_db import PreparedCorpus, SentenceInput
-from thinkhead_native.database import default_database_path
+from thinkhead_native.evaluate import protocol as E
+from thinkhead_native.motion import generator as G
+from thinkhead_native.build.builder import PreparedCorpus, SentenceInput
+from thinkhead_native.motion.database import default_database_path
 
 REQUIRED_SUMMARY = ("pc1_r_mean", "pc1_r_median", "pc1_r_speech_mean", "lip_aperture_r_mean",
                     "lip_aperture_r_speech_mean", "lip_rmse_mm_mean", "triphone_exact_share")

@@ -7,12 +7,12 @@ import pytest
 
 from thinkhead_native import facemesh as fm
 from thinkhead_native.errors import InputError
-from thinkhead_native.export import (FaceMotion, export_all, load_description, nnls, nnls_gram,
+from thinkhead_native.face.export import (FaceMotion, export_all, load_description, nnls, nnls_gram,
                                      solve_blendshape_weights, write_glb)
-from thinkhead_native.export.csvout import read_pcs_csv, read_points_csv
-from thinkhead_native.export.description import (DEFAULT_RULES, derive_shape, generate_description,
+from thinkhead_native.face.export.csvout import read_pcs_csv, read_points_csv
+from thinkhead_native.face.export.description import (DEFAULT_RULES, derive_shape, generate_description,
                                                  parse_description)
-from thinkhead_native.export.fap import fap_values, fapu_mm, read_fap
+from thinkhead_native.face.export.fap import fap_values, fapu_mm, read_fap
 
 ARKIT_MOUTH = ["jawOpen", "mouthClose", "mouthFunnel", "mouthPucker", "mouthSmileLeft", "mouthSmileRight",
                "mouthStretchLeft", "mouthStretchRight", "mouthRollLower", "mouthRollUpper",
@@ -138,7 +138,7 @@ def test_description_bad_json_and_missing_file(tmp_path):
 
 
 def test_description_cli_regenerates_and_checks(tmp_path, neutral, capsys):
-    from thinkhead_native.export.__main__ import main
+    from thinkhead_native.export import main
 
     np.save(tmp_path / "n.npy", neutral)
     out = tmp_path / "d.json"
@@ -231,7 +231,7 @@ def test_fap_open_jaw_from_a_synthetic_jaw_opening(tmp_path, neutral, desc):
     assert np.abs(vals[:, col[4]]).max() < 1e-3               # upper lip does not move
 
     path = tmp_path / "jaw.fap"
-    from thinkhead_native.export.fap import write_fap
+    from thinkhead_native.face.export.fap import write_fap
     write_fap(path, m, desc, name="jaw test")
     text = path.read_text().splitlines()
     header = [ln for ln in text if not ln.startswith("#")][0]

@@ -31,10 +31,11 @@ from hypothesis.extra import numpy as hnp
 
 import synth
 from conftest import FUZZ_CASES, fuzz_profile
-from thinkhead_native import _core, dbfile, phones
-from thinkhead_native import generator as G
-from thinkhead_native import timing as tm
-from thinkhead_native.database import MotionDatabase
+from thinkhead_native import _core, phones
+from thinkhead_native.motion import dbfile
+from thinkhead_native.motion import generator as G
+from thinkhead_native.speech import timing as tm
+from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.errors import InputError
 
 FUZZ = fuzz_profile()
@@ -514,7 +515,7 @@ def test_join_and_quantise_costs(a, b, scale, c):
 
 @pytest.fixture(scope="module")
 def small_renderer():
-    from thinkhead_native import render
+    from thinkhead_native.face.render import renderer as render
 
     tri = np.array([[0, 1, 2], [0, 2, 3]], np.int32)
     mean = np.array([[0, 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 1]], np.float32)

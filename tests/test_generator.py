@@ -6,7 +6,7 @@ import pytest
 
 import synth
 from thinkhead_native import InputError, phones
-from thinkhead_native import generator as G
+from thinkhead_native.motion import generator as G
 from thinkhead_native.reference import generator as R
 
 QUERY = ("SIL P L EY S SIL".split(), [0.3, 0.08, 0.08, 0.1, 0.08, 0.3])

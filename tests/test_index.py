@@ -8,7 +8,7 @@ import pytest
 
 import synth
 from thinkhead_native import _core, phones
-from thinkhead_native import generator as G
+from thinkhead_native.motion import generator as G
 from thinkhead_native.reference import generator as R
 
 

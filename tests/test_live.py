@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from conftest import have
-from thinkhead_native import align, live
+from thinkhead_native.live import head as live
+from thinkhead_native.speech import align
 from thinkhead_native import phones as P
 from thinkhead_native.errors import InputError
 from thinkhead_native.head import TalkingHead

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from thinkhead_native.errors import InputError
-from thinkhead_native.pca import fit_pca
+from thinkhead_native.build.pca import fit_pca
 
 
 def test_recovers_a_low_rank_model(rng):

@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from thinkhead_native import facemesh, render
+from thinkhead_native import facemesh
+from thinkhead_native.face.render import renderer as render
 from thinkhead_native.errors import InputError, ToolError
 
 DATA = Path(__file__).parent / "data"
@@ -51,7 +52,7 @@ def at(img, xy):
 
 def test_import_needs_no_display_nor_gl():
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", render.ENV_VAR)}
-    code = ("import sys, thinkhead_native, thinkhead_native.render, thinkhead_native.video;"
+    code = ("import sys, thinkhead_native, thinkhead_native.face.render, thinkhead_native.face.video;"
             "bad = [m for m in ('glfw', 'OpenGL') if m in sys.modules];"
             "assert not bad, bad")
     res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
@@ -287,7 +288,7 @@ def _flat_frames(n, h=48, w=64):
 
 
 def test_write_rendered_overlaps_drawing_and_writing_in_order(tmp_path):
-    from thinkhead_native import video
+    from thinkhead_native.face import video
 
     if not shutil.which("ffmpeg"):
         pytest.skip("needs ffmpeg")
@@ -310,7 +311,7 @@ def test_write_rendered_overlaps_drawing_and_writing_in_order(tmp_path):
 
 
 def test_write_rendered_raises_the_drawing_error_and_leaves_no_file(tmp_path):
-    from thinkhead_native import video
+    from thinkhead_native.face import video
 
     if not shutil.which("ffmpeg"):
         pytest.skip("needs ffmpeg")

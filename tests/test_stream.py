@@ -1,4 +1,4 @@
-"""Streaming motion (thinkhead_native.stream): equal to the offline generator, look-ahead
+"""Streaming motion (thinkhead_native.motion.stream): equal to the offline generator, look-ahead
 respected, bounded memory, sentence-by-sentence text."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import synth
-from thinkhead_native import generator as G
+from thinkhead_native.motion import generator as G
 from thinkhead_native.errors import InputError
-from thinkhead_native.stream import LOOKAHEAD_PHONES, MotionStream, stream_utterances
+from thinkhead_native.motion.stream import LOOKAHEAD_PHONES, MotionStream, stream_utterances
 
 
 @pytest.fixture(scope="module")
@@ -225,8 +225,8 @@ def test_sentences_are_made_one_at_a_time(db):
 
 def test_talking_head_stream_is_lazy(db):
     from thinkhead_native.head import TalkingHead
-    from thinkhead_native.timing import PhoneTiming
-    from thinkhead_native.tts import Speech
+    from thinkhead_native.speech.timing import PhoneTiming
+    from thinkhead_native.speech.tts import Speech
 
     asked = []
 

@@ -11,9 +11,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from thinkhead_native import timing as tm
+from thinkhead_native.speech import timing as tm
 from thinkhead_native.errors import InputError
-from thinkhead_native.timing import PhoneTiming, read_timing
+from thinkhead_native.speech.timing import PhoneTiming, read_timing
 
 DATA = Path(__file__).parent / "data" / "timing"
 HELLO = ("SIL", "HH", "AH", "L", "OW", "W", "ER", "L", "D", "SIL")

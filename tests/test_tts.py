@@ -9,10 +9,11 @@ import wave
 import numpy as np
 import pytest
 
-from thinkhead_native import phones, tts
+from thinkhead_native import phones
+from thinkhead_native.speech import tts
 from thinkhead_native.errors import InputError, ToolError
-from thinkhead_native.timing import PhoneTiming
-from thinkhead_native.tts import Espeak, Festival, Speech, clean_text, split_sentences
+from thinkhead_native.speech.timing import PhoneTiming
+from thinkhead_native.speech.tts import Espeak, Festival, Speech, clean_text, split_sentences
 
 needs_festival = pytest.mark.skipif(shutil.which("festival") is None,
                                     reason="festival is not installed")
@@ -24,14 +25,14 @@ def _has_align():
     try:
         import pocketsphinx  # noqa: F401
 
-        from thinkhead_native import align  # noqa: F401
+        from thinkhead_native.speech import align  # noqa: F401
     except ModuleNotFoundError:
         return False
     return True
 
 
 needs_align = pytest.mark.skipif(not _has_align(),
-                                 reason="thinkhead_native.align or pocketsphinx is missing")
+                                 reason="thinkhead_native.speech.align or pocketsphinx is missing")
 
 
 # ---------------------------------------------------------------- text

@@ -9,7 +9,7 @@ import wave
 import numpy as np
 import pytest
 
-from thinkhead_native import video
+from thinkhead_native.face import video
 from thinkhead_native.errors import InputError, ToolError
 
 from conftest import have
@@ -169,7 +169,8 @@ def test_missing_ffmpeg_is_a_tool_error(tmp_path, monkeypatch):
 def test_rendered_face_to_video(tmp_path):
     from pathlib import Path
 
-    from thinkhead_native import facemesh, render
+    from thinkhead_native import facemesh
+    from thinkhead_native.face.render import renderer as render
 
     data = Path(__file__).parent / "data"
     faces = [np.load(data / f"face_bbaf2n_{k}.npy") for k in ("closed", "open")]

@@ -9,12 +9,12 @@ This module only re-exports the public API; the work is done in the submodules a
 C++ extension `_core`. Nothing imported here loads a windowing toolkit, GL or mediapipe.
 """
 
-from .database import MotionDatabase
+from .motion.database import MotionDatabase
 from .errors import InputError, ThinkheadError, ToolError
-from .generator import Generator, Motion
+from .motion.generator import Generator, Motion
 from .head import TalkingHead, Utterance
-from .resample import spline_at_times, spline_resample
-from .timing import PhoneTiming, read_timing
+from .motion.resample import spline_at_times, spline_resample
+from .speech.timing import PhoneTiming, read_timing
 
 __version__ = "0.1.0"
 

@@ -10,7 +10,7 @@ import json
 import sys
 
 from .cli import main_guard
-from .database import timed_load
+from .motion.database import timed_load
 
 
 def format_summary(s: dict, load_ms: float | None = None) -> str:

@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import generator
+from .motion import generator
 from .cli import main_guard
 from .errors import InputError
 

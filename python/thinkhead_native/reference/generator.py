@@ -417,7 +417,7 @@ def generate(ix: Index, phones, bounds, substitute, selection=DP, warp_kind=C1, 
     if max_level not in (1, 2, 3):
         raise ValueError("max_level must be 1, 2 or 3")
     if w_context > 0 and viseme is None:
-        from ..generator import VISEME_TABLE as viseme
+        from ..motion.generator import VISEME_TABLE as viseme
     pieces = _pieces(ix, qids, bounds, cap, exact_tol, tau, max_level, w_context, viseme)
     P = len(pieces)
     if last_stage == 1:

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import facemesh as fm
-from ..errors import InputError
+from ... import facemesh as fm
+from ...errors import InputError
 from .description import FaceDescription, as_description, load_description
 
 __all__ = ["FaceMotion", "export_all", "load_description", "FaceDescription", "EXPORT_KINDS",
@@ -135,7 +135,7 @@ def resample_motion(motion: FaceMotion, fps: float) -> FaceMotion:
     duration = (motion.n_frames - 1) / motion.fps
     times = np.arange(int(np.floor(duration * fps + 1e-6)) + 1) / fps
     if motion.n_frames >= 3:
-        from ..resample import spline_at_times
+        from ...motion.resample import spline_at_times
 
         pcs = spline_at_times(motion.pcs, motion.fps, times)
     else:

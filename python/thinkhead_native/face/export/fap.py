@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..cli import atomic_output
-from ..errors import InputError
+from ...cli import atomic_output
+from ...errors import InputError
 
 N_FAPS = 68
 

@@ -53,9 +53,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import phones as ph
-from .cli import Progress, atomic_output, find_program
-from .errors import InputError, ToolError
+from .. import phones as ph
+from ..cli import Progress, atomic_output, find_program
+from ..errors import InputError, ToolError
 
 ALIGN_VERSION = 1
 RATE = 16000
@@ -385,7 +385,7 @@ def transcript(words_align) -> list:
 
 
 def _cache_path(video, align_file) -> Path:
-    from .capture import cache_dir, cache_key
+    from ..build.capture.tracking import cache_dir, cache_key
 
     key = cache_key(video, "align", ALIGN_VERSION, cache_key(align_file))
     return cache_dir() / "align" / f"{Path(video).stem}-{key}.json"

@@ -59,8 +59,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _core, phones
-from .errors import InputError
+from .. import _core, phones
+from ..errors import InputError
 from .generator import CONTIGUITY_TOLERANCE_S, SELECTIONS, VISEME_TABLE, Generator, _check_fps, _phone_id
 
 LOOKAHEAD_PHONES = 2

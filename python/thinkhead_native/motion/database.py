@@ -37,8 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import dbfile, phones
-from .errors import InputError
+from .. import phones
+from . import dbfile
+from ..errors import InputError
 
 DEFAULT_RATE = 300.0
 #: Tracked and upsampled rates outside 1..MAX_RATE Hz, or upsampling by more than
@@ -177,7 +178,7 @@ class MotionDatabase:
     # -- 300 Hz motion -----------------------------------------------------------------
     def upsample(self) -> None:
         """Upsample every sentence's PC trajectory to `rate` with the C++ spline kernel."""
-        from . import _core
+        from .. import _core
 
         self._rest_pcs = None
         n_src = np.diff(self.src_offsets)

@@ -27,8 +27,8 @@ import struct
 
 import numpy as np
 
-from ..cli import atomic_output
-from ..errors import InputError
+from ...cli import atomic_output
+from ...errors import InputError
 
 FLOAT, UINT16, UINT32 = 5126, 5123, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963

@@ -44,8 +44,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import phones as ph
-from .errors import InputError, ToolError
+from .. import phones as ph
+from ..errors import InputError, ToolError
 
 RATE = 16000
 FRAME_S = 0.01
@@ -341,7 +341,7 @@ class LiveHead:
         self._finished = False
 
     def _relax(self, chunk):
-        from .stream import Chunk
+        from ..motion.stream import Chunk
 
         n = len(chunk)
         pcs = chunk.frames
@@ -378,7 +378,7 @@ class LiveHead:
         return chunk
 
     def finish(self):
-        from .stream import Chunk
+        from ..motion.stream import Chunk
 
         if self.phones.time == 0:
             raise InputError("no audio was pushed: nothing to animate")
@@ -481,9 +481,9 @@ def evaluate(corpus_dir, n: int = 20, chunk_s: float = 0.16, warm: bool = False,
     """
     from pathlib import Path
 
-    from . import align
-    from .cli import Progress
-    from .head import TalkingHead
+    from ..speech import align
+    from ..cli import Progress
+    from ..head import TalkingHead
 
     corpus = Path(corpus_dir)
     idf = corpus / "ids.txt"
@@ -584,7 +584,7 @@ def _parser():
 def _read_audio(path):
     from pathlib import Path
 
-    from . import align
+    from ..speech import align
 
     if not Path(path).is_file():
         raise InputError(f"{path}: no such file")
@@ -606,13 +606,13 @@ def main(argv=None):
     import wave
     from pathlib import Path
 
-    from .cli import main_guard
+    from ..cli import main_guard
 
     @main_guard
     def run(argv):
         args = _parser().parse_args(argv)
         say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
-        from .head import TalkingHead
+        from ..head import TalkingHead
 
         if args.evaluate:
             with TalkingHead(args.db) as head:
@@ -657,7 +657,7 @@ def main(argv=None):
             renderer = head.renderer((w, h)) if args.output else None
             win = None
             if args.window:
-                from .render import Window
+                from ..face.render.renderer import Window
 
                 db = head.db
                 tex = db.texture is not None
@@ -666,7 +666,7 @@ def main(argv=None):
             buf = np.empty((h, w, 3), np.uint8)
             vw = None
             if args.output:
-                from .video import VideoWriter
+                from ..face.video import VideoWriter
 
                 vw = VideoWriter(args.output, w, h, args.fps, audio_wav=wav)
 
@@ -679,7 +679,7 @@ def main(argv=None):
 
             try:
                 if win is not None and args.realtime:
-                    from .render import _start_audio
+                    from ..face.render.renderer import _start_audio
 
                     _start_audio(wav)
                 lh, frames = run_live(head, samples, args.chunk_ms / 1000, args.fps, points=True,

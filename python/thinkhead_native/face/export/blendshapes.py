@@ -18,8 +18,8 @@ import json
 
 import numpy as np
 
-from ..cli import atomic_output
-from ..errors import InputError
+from ...cli import atomic_output
+from ...errors import InputError
 
 
 def _solve_passive(G, C, P):
@@ -104,7 +104,7 @@ def nnls(A, B, max_iter: int | None = None) -> np.ndarray:
 
 def shape_matrix(motion, description):
     """(S, N, 3) shape fields restricted to the motion's points, and the rest face (N, 3)."""
-    from .. import facemesh as fm
+    from ... import facemesh as fm
 
     rest = motion.rest
     if description.n_points != fm.N_POINTS and description.n_points != motion.n_points:

@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import atomic_output
-from .errors import InputError
+from ..cli import atomic_output
+from ..errors import InputError
 
 MAGIC = b"THDB\x00\x01\r\n"
 TRAILER = b"THDBEND\x00"

@@ -71,9 +71,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import facemesh
-from .cli import Progress, atomic_output
-from .errors import InputError, ToolError
+from ... import facemesh
+from ...cli import Progress, atomic_output
+from ...errors import InputError, ToolError
 
 CAPTURE_VERSION = 1
 
@@ -689,7 +689,7 @@ def _speech_span(align_path: Path):
     """(first word start, last word end) in seconds from a GRID .align file, or None."""
     if not align_path.is_file():
         return None
-    from .align import read_grid_align
+    from ...speech.align import read_grid_align
 
     words = [w for w in read_grid_align(align_path) if w[2] not in ("sil", "sp")]
     if not words:

@@ -59,10 +59,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import facemesh, phones
-from .cli import Progress, atomic_output, main_guard
-from .database import MotionDatabase
-from .errors import InputError
+from .. import facemesh, phones
+from ..cli import Progress, atomic_output, main_guard
+from ..motion.database import MotionDatabase
+from ..errors import InputError
 
 ORIGINAL_PC1_R = 0.84
 N_PC_METRICS = 5
@@ -144,7 +144,7 @@ def recording(db: MotionDatabase, sentence) -> Recording:
 
     Its points are either all the tracked points (the database's are picked by their ids,
     e.g. the 18 markers of a marker-set database) or already the database's points."""
-    from .build_db import tidy_phones
+    from ..build.builder import tidy_phones
 
     n = len(sentence.points)
     timing = tidy_phones(sentence.phones, (n - 1) / sentence.fps)
@@ -273,7 +273,7 @@ OPTION_GRID = (
 
 
 def generator_for(db: MotionDatabase, opts: Options):
-    from .generator import Generator
+    from ..motion.generator import Generator
 
     return Generator(db, **opts.kwargs())
 
@@ -287,7 +287,7 @@ def resolved_options(gen) -> dict:
 
 def synthesise(gen, rec: Recording):
     """(synthesised PCs at the recording's frame times (F, K), the generator's Motion)."""
-    from .resample import spline_at_times
+    from ..motion.resample import spline_at_times
 
     motion = gen.generate(rec.timing)
     y = motion.pcs300
@@ -310,7 +310,7 @@ def triphone_coverage(gen, timing, tol: float = EXACT_TRIPHONE_TOL_S) -> tuple[f
 
     A property of the database and the timing, not of the options (a generator with
     exact_tol = 0 still finds these triphones; it just does not prefer the close ones)."""
-    from .generator import parse_timing
+    from ..motion.generator import parse_timing
 
     ids, b = parse_timing(timing)
     q = gen.substitute[ids]
@@ -409,7 +409,7 @@ def folds_of(ids: list[str], k: int, seed: int = 0) -> list[list[str]]:
 
 def fold_database(prep, held: set, share: float = 0.99) -> MotionDatabase:
     """The database of every prepared sentence not in `held`, with its own PCA."""
-    from .build_db import assemble
+    from ..build.builder import assemble
 
     if prep.marker_source != "mesh":
         raise InputError("--folds needs a corpus tracked from video (marker CSV corpora: build a database "
@@ -467,7 +467,7 @@ def run_evaluation(corpus, ids=None, db_path=None, folds: int | None = None, opt
     """The command's work: prepare the corpus, then --folds or --db (default: the shipped database).
 
     options: an Options or a list of them (all run on the same databases); one Evaluation each."""
-    from .build_db import corpus_ids, prepare_corpus
+    from ..build.builder import corpus_ids, prepare_corpus
 
     options = [options or Options()] if options is None or isinstance(options, Options) else list(options)
     corpus = Path(corpus)
@@ -660,7 +660,7 @@ def write_plots(ev: Evaluation, out, ids=None) -> list[Path]:
 # -- command line -----------------------------------------------------------------------------
 
 def _read_ids(path) -> list[str]:
-    from .build_db import _read_ids_file
+    from ..build.builder import _read_ids_file
 
     return _read_ids_file(Path(path))
 

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import facemesh as fm
-from ..cli import atomic_output, main_guard
-from ..errors import InputError
-from .description import dump_description, generate_description, load_description
+from . import facemesh as fm
+from .cli import atomic_output, main_guard
+from .errors import InputError
+from .face.export.description import dump_description, generate_description, load_description
 
 
 def _load_neutral(path: str) -> np.ndarray:

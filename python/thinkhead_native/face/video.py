@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import atomic_output, find_program
-from .errors import InputError, ToolError
+from ..cli import atomic_output, find_program
+from ..errors import InputError, ToolError
 
 
 def wav_duration(path) -> float:

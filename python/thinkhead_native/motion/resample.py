@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _core
-from .errors import InputError
+from .. import _core
+from ..errors import InputError
 
 
 def _as_trajectory(traj, name: str = "traj") -> np.ndarray:

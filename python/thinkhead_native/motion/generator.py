@@ -81,8 +81,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _core, phones
-from .errors import InputError
+from .. import _core, phones
+from ..errors import InputError
 
 #: The defaults, chosen by the held-out evaluation (docs/evaluation.md: 896 GRID s1 sentences,
 #: 10 folds): kbest averaging beats dp and the original's greedy selection by ~0.05 in PC1 R;

@@ -14,9 +14,9 @@ import csv
 
 import numpy as np
 
-from .. import facemesh as fm
-from ..cli import atomic_output
-from ..errors import InputError
+from ... import facemesh as fm
+from ...cli import atomic_output
+from ...errors import InputError
 
 POINT_NAMES = {v: k.lower() for k, v in vars(fm).items()
                if k.isupper() and isinstance(v, int) and k not in ("N_POINTS",) and not k.endswith("_MM")}

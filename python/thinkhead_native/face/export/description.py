@@ -30,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import facemesh as fm
-from ..errors import InputError
+from ... import facemesh as fm
+from ...errors import InputError
 
 FORMAT = "thinkhead-face-description"
 VERSION = 1

@@ -51,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, ToolError
+from ..errors import InputError, ToolError
 from .timing import PhoneTiming, read_timing
 
 #: Festival voices: short name -> (Scheme voice function, Debian package).
@@ -185,7 +185,7 @@ class Speech:
 
     def write_wav(self, path) -> None:
         """Write a 16-bit PCM mono .wav, atomically."""
-        from .cli import atomic_output
+        from ..cli import atomic_output
 
         with atomic_output(path, suffix=".wav") as tmp:
             with wave.open(str(tmp), "wb") as w:

@@ -1,0 +1,1 @@
+"""Evaluation against recorded motion: held-out sentences, metrics, a baseline, tables, plots."""

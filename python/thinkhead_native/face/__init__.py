@@ -1,0 +1,1 @@
+"""Face: rendering (OpenGL), video files, exports of the face motion for other engines."""

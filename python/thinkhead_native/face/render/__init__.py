@@ -1,0 +1,1 @@
+"""The face renderer: face points -> RGB images, offscreen (OSMesa) or in a window (GLFW)."""

@@ -1,0 +1,1 @@
+"""Speech: text to sound with phone timing (TTS), timing files, forced alignment, live phone recognition."""
