@@ -1,16 +1,16 @@
-"""Shared plumbing of the command-line tools: one-line errors, progress, atomic writes."""
+"""Shared plumbing of the command-line tools: one-line errors, interruption, progress, argument types.
+
+File writing (atomic outputs) and external programs are in `files`.
+"""
 
 from __future__ import annotations
 
 import contextlib
-import os
 import signal
 import sys
-import tempfile
 import threading
-from pathlib import Path
 
-from .errors import ThinkheadError, ToolError
+from .errors import ThinkheadError
 
 
 class Terminated(KeyboardInterrupt):
@@ -67,31 +67,6 @@ def main_guard(main):
     return wrapped
 
 
-@contextlib.contextmanager
-def atomic_output(path, suffix: str | None = None):
-    """Yield a temporary path beside `path`; rename it onto `path` only if the block succeeds.
-
-    An interrupted or failed write leaves the old file intact and no partial one.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix or ".tmp",
-                               dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp)
-    # mkstemp makes the file private (0600); give the output the usual umask permissions.
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
-
-
 class Progress:
     """A minimal progress bar on stderr (only drawn when stderr is a terminal or forced)."""
 
@@ -120,13 +95,3 @@ class Progress:
         if self.enabled and self.done < self.total:
             self.stream.write("\n")
             self.stream.flush()
-
-
-def find_program(name: str, package: str, why: str) -> str:
-    """The path of an external program, or a ToolError naming the Debian package that has it."""
-    import shutil
-
-    exe = shutil.which(name)
-    if not exe:
-        raise ToolError(f"{name} not found on PATH ({why}); install the Debian package {package}")
-    return exe

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from . import facemesh as fm
-from .cli import atomic_output, main_guard
+from .cli import main_guard
+from .files import atomic_output
 from .errors import InputError
 from .face.export.description import dump_description, generate_description, load_description
 

@@ -60,7 +60,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import facemesh, phones
-from ..cli import Progress, atomic_output, main_guard
+from ..cli import Progress, main_guard
+from ..files import atomic_output
 from ..motion.database import MotionDatabase
 from ..errors import InputError
 

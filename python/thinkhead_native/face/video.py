@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import shutil
 import subprocess
 import tempfile
@@ -28,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import atomic_output, find_program
+from ..files import atomic_output, find_program
 from ..errors import InputError, ToolError
 
 
@@ -60,14 +59,6 @@ def _probe_duration(path: Path) -> float | None:
         return float(res.stdout.strip()) if res.returncode == 0 else None
     except ValueError:
         return None
-
-
-def _readable(path) -> None:
-    """Give a temporary file (mkstemp makes it 0600) the usual umask-based mode."""
-    umask = os.umask(0)
-    os.umask(umask)
-    with contextlib.suppress(OSError):
-        os.chmod(path, 0o666 & ~umask)
 
 
 class VideoWriter:
@@ -185,7 +176,6 @@ class VideoWriter:
             self._fail(ToolError(f"ffmpeg failed (exit {rc}) writing {self.path}: {self._stderr_tail()}"))
         self._open = False
         self._log.close()
-        _readable(self._tmp)
         atomic, self._atomic = self._atomic, None
         atomic.__exit__(None, None, None)  # rename onto the real name
         return self.path

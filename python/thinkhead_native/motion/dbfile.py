@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import atomic_output
+from ..files import atomic_output
 from ..errors import InputError
 
 MAGIC = b"THDB\x00\x01\r\n"

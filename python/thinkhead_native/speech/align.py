@@ -54,7 +54,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import phones as ph
-from ..cli import Progress, atomic_output, find_program
+from ..cli import Progress
+from ..files import atomic_output, find_program
 from ..errors import InputError, ToolError
 
 ALIGN_VERSION = 1

@@ -751,7 +751,7 @@ def read_json(path) -> PhoneTiming:
 
 def write_seg(timing: PhoneTiming, path) -> None:
     """Write a Festival-style ``.seg`` (``#`` then ``END 125 PHONE``), canonical phone names."""
-    from ..cli import atomic_output
+    from ..files import atomic_output
 
     lines = ["#"] + [f"{e:.6f} 125 {p}" for p, _, e in timing]
     with atomic_output(path) as tmp:
@@ -760,7 +760,7 @@ def write_seg(timing: PhoneTiming, path) -> None:
 
 def write_json(timing: PhoneTiming, path) -> None:
     """Write ``{"phones": [{"phone", "start", "end"}, ...]}`` (seconds, canonical phones)."""
-    from ..cli import atomic_output
+    from ..files import atomic_output
 
     doc = {"format": "thinkhead-phone-timing", "version": 1,
            "phones": [{"phone": p, "start": s, "end": e} for p, s, e in timing]}

@@ -185,7 +185,7 @@ class Speech:
 
     def write_wav(self, path) -> None:
         """Write a 16-bit PCM mono .wav, atomically."""
-        from ..cli import atomic_output
+        from ..files import atomic_output
 
         with atomic_output(path, suffix=".wav") as tmp:
             with wave.open(str(tmp), "wb") as w:

@@ -72,7 +72,8 @@ from pathlib import Path
 import numpy as np
 
 from ... import facemesh
-from ...cli import Progress, atomic_output
+from ...cli import Progress
+from ...files import atomic_output
 from ...errors import InputError, ToolError
 
 CAPTURE_VERSION = 1

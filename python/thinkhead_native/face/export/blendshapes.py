@@ -18,7 +18,7 @@ import json
 
 import numpy as np
 
-from ...cli import atomic_output
+from ...files import atomic_output
 from ...errors import InputError
 
 

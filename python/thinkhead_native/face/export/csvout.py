@@ -15,7 +15,7 @@ import csv
 import numpy as np
 
 from ... import facemesh as fm
-from ...cli import atomic_output
+from ...files import atomic_output
 from ...errors import InputError
 
 POINT_NAMES = {v: k.lower() for k, v in vars(fm).items()

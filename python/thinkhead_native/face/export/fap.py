@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...cli import atomic_output
+from ...files import atomic_output
 from ...errors import InputError
 
 N_FAPS = 68

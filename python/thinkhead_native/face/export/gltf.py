@@ -27,7 +27,7 @@ import struct
 
 import numpy as np
 
-from ...cli import atomic_output
+from ...files import atomic_output
 from ...errors import InputError
 
 FLOAT, UINT16, UINT32 = 5126, 5123, 5125

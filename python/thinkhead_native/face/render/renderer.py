@@ -533,7 +533,7 @@ def play(triangles, frames_points, fps: float, audio=None, width: int = 640, hei
 
 def write_png(path, image: np.ndarray) -> None:
     """Write an (H, W, 3) uint8 RGB image as a PNG (zlib only), atomically."""
-    from ...cli import atomic_output
+    from ...files import atomic_output
 
     img = np.ascontiguousarray(image, dtype=np.uint8)
     if img.ndim != 3 or img.shape[2] != 3:
@@ -548,9 +548,6 @@ def write_png(path, image: np.ndarray) -> None:
            + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
     with atomic_output(path) as tmp:
         Path(tmp).write_bytes(png)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp made it 0600
 
 
 def database_faces(db) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,55 @@
+"""File plumbing shared by every writer and by the callers of external programs.
+
+`atomic_output` is how the package writes any output: to a temporary file beside the
+target, renamed onto it only when the write succeeded, so an error or an interruption
+leaves the old file (or none), never half a file. `find_program` finds an external program
+or names the Debian package that has it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from .errors import ToolError
+
+
+def make_readable(path) -> None:
+    """Give a file the permissions the umask allows (mkstemp makes temporary files 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    with contextlib.suppress(OSError):
+        os.chmod(path, 0o666 & ~umask)
+
+
+@contextlib.contextmanager
+def atomic_output(path, suffix: str | None = None):
+    """Yield a temporary path beside `path`; rename it onto `path` only if the block succeeds.
+
+    An interrupted or failed write leaves the old file intact and no partial one.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix or ".tmp",
+                               dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp)
+    make_readable(tmp)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+
+
+def find_program(name: str, package: str, why: str) -> str:
+    """The path of an external program, or a ToolError naming the Debian package that has it."""
+    exe = shutil.which(name)
+    if not exe:
+        raise ToolError(f"{name} not found on PATH ({why}); install the Debian package {package}")
+    return exe
