@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from thinkhead_native import phones
+from thinkhead_native.build import alignment, corpus
 from thinkhead_native.speech import align
 from thinkhead_native.errors import InputError, ToolError
 
@@ -26,9 +27,9 @@ def tmp_cache(tmp_path, monkeypatch):
 def test_read_grid_align(tmp_path):
     p = tmp_path / "s.align"
     p.write_text("0 23750 sil\n23750 29500 bin\n29500 34000 blue\n34000 74500 sil\n")
-    w = align.read_grid_align(p)
+    w = corpus.read_grid_align(p)
     assert w[1] == (0.95, 1.18, "bin") and w[-1][1] == pytest.approx(2.98)
-    assert align.transcript(w) == ["bin", "blue"]
+    assert corpus.transcript(w) == ["bin", "blue"]
 
 
 @pytest.mark.parametrize("text, line, what", [
@@ -41,7 +42,7 @@ def test_malformed_align_lines_name_file_and_line(tmp_path, text, line, what):
     p = tmp_path / "bad.align"
     p.write_text(text)
     with pytest.raises(InputError, match=f"bad.align:{line}: .*{what}"):
-        align.read_grid_align(p)
+        corpus.read_grid_align(p)
 
 
 # ---- pronunciations
@@ -151,8 +152,8 @@ def test_align_grid_sentence(corpus_dir):
         pytest.skip("ffmpeg not installed")
     audio = align.audio_from_video(corpus_dir / "video" / "bbaf2n.mp4")
     assert audio.dtype == np.int16 and 2.9 < audio.size / 16000 < 3.1
-    grid = align.read_grid_align(corpus_dir / "align" / "bbaf2n.align")
-    words = align.transcript(grid)
+    grid = corpus.read_grid_align(corpus_dir / "align" / "bbaf2n.align")
+    words = corpus.transcript(grid)
     assert words == ["bin", "blue", "at", "f", "two", "now"]
     segs = align.force_align(audio, 16000, words)
     check_segments(segs, audio.size / 16000, words)
@@ -171,18 +172,18 @@ def test_initial_plosive_does_not_swallow_the_silence(corpus_dir, tmp_cache, mon
         pytest.skip("ffmpeg not installed")
     video, al = corpus_dir / "video" / "pwix2p.mp4", corpus_dir / "align" / "pwix2p.align"
     audio = align.audio_from_video(video)
-    words = align.transcript(align.read_grid_align(al))
+    words = corpus.transcript(corpus.read_grid_align(al))
     with pytest.raises(InputError, match="implausible alignment: P lasts"):
         align.force_align(audio, 16000, words, fix_edges=False)
-    segs = align.align_sentence(video, al)
+    segs = alignment.align_sentence(video, al)
     check_segments(segs, audio.size / 16000, words)
     assert segs[0][0] == phones.SIL and segs[0][2] > 0.45
     assert segs[1][0] == "P" and segs[1][2] - segs[1][1] < 0.2
     # a second call reads the cache
     monkeypatch.setattr(align, "force_align", lambda *a, **k: pytest.fail("aligned again"))
-    assert align.align_sentence(video, al) == segs
+    assert alignment.align_sentence(video, al) == segs
     assert len(list((tmp_cache / "align").glob("pwix2p-*.json"))) == 1
-    res = align.align_corpus(corpus_dir, ["pwix2p"], jobs=1, progress=False)
+    res = alignment.align_corpus(corpus_dir, ["pwix2p"], jobs=1, progress=False)
     assert res.phones == {"pwix2p": segs} and res.failed == {}
 
 
@@ -196,5 +197,5 @@ def test_failed_alignment_is_reported_not_raised(corpus_dir, tmp_path):
     (corpus / "align").mkdir()
     (corpus / "video" / "x1.mp4").symlink_to(corpus_dir / "video" / "bbaf2n.mp4")
     (corpus / "align" / "x1.align").write_text("0 20000 sil\n20000 30000 unknownword\n")
-    res = align.align_corpus(corpus, ["x1"], jobs=1, progress=False)
+    res = alignment.align_corpus(corpus, ["x1"], jobs=1, progress=False)
     assert res.phones == {} and "x1" in res.failed and "unknownword" in res.failed["x1"]

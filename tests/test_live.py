@@ -11,6 +11,7 @@ import pytest
 
 from conftest import have
 from thinkhead_native.live import head as live
+from thinkhead_native.build import alignment
 from thinkhead_native.speech import align
 from thinkhead_native import phones as P
 from thinkhead_native.errors import InputError
@@ -32,7 +33,7 @@ def grid(corpus_dir):
     out = {}
     for sid in SENTENCES:
         video, al = corpus_dir / "video" / f"{sid}.mp4", corpus_dir / "align" / f"{sid}.align"
-        out[sid] = (align.audio_from_video(video), align.align_sentence(video, al))
+        out[sid] = (align.audio_from_video(video), alignment.align_sentence(video, al))
     return out
 
 

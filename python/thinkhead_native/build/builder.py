@@ -32,13 +32,11 @@ from .. import __version__, facemesh, phones
 from ..cli import main_guard
 from ..motion.database import MotionDatabase
 from ..errors import InputError
+from .alignment import align_corpus
+from .capture import tracking as capture
+from .corpus import (GRID_ATTRIBUTION, audio_path, corpus_ids, marker_path, read_ids_file,
+                     video_path)
 from .pca import fit_pca
-
-GRID_ATTRIBUTION = (
-    "Built from the GRID audiovisual sentence corpus (Cooke, Barker, Cunningham and Shao, 2006, "
-    "'An audio-visual corpus for speech perception and automatic speech recognition', "
-    "J. Acoust. Soc. Am. 120(5), 2421-2424), licensed CC BY 4.0.")
-
 
 @dataclass
 class SentenceInput:
@@ -174,27 +172,6 @@ class PreparedCorpus:
     marker_source: str = "mesh"  # "mesh" (Face Mesh tracking) or "csv" (markers/<id>.csv)
 
 
-def _read_ids_file(path: Path) -> list[str]:
-    if not path.is_file():
-        raise InputError(f"{path}: no such id list")
-    ids = [s.strip() for s in path.read_text(errors="replace").split() if s.strip()]
-    if not ids:
-        raise InputError(f"{path}: the id list is empty")
-    return ids
-
-
-def corpus_ids(corpus: Path, ids=None, exclude=None) -> list[str]:
-    if not corpus.is_dir():
-        raise InputError(f"{corpus}: no such corpus directory")
-    ids = list(ids) if ids is not None else _read_ids_file(corpus / "ids.txt")
-    if exclude:
-        drop = set(exclude)
-        ids = [i for i in ids if i not in drop]
-    if not ids:
-        raise InputError(f"{corpus}: no sentences left to use")
-    return ids
-
-
 def _uniform_rate(times: np.ndarray, path) -> float:
     dt = np.diff(times)
     if len(dt) < 2:
@@ -212,21 +189,17 @@ def prepare_corpus(corpus_dir, ids=None, exclude=None, jobs: int = 2, progress: 
     `reference`: a (stable points, mm per px) pair or capture.SpeakerReference to put the
     faces in the same coordinates as an existing database (evaluation with --db).
     """
-    from ..speech import align
-    from .capture import tracking as capture
-
     corpus = Path(corpus_dir)
     ids = corpus_ids(corpus, ids, exclude)
-    csv_dir = corpus / "markers"
-    use_csv = csv_dir.is_dir() and any((csv_dir / f"{i}.csv").is_file() for i in ids)
+    use_csv = (corpus / "markers").is_dir() and any(marker_path(corpus, i).is_file() for i in ids)
     left: dict[str, str] = {}
     motions: dict = {}
     points: dict[str, tuple] = {}
     media = {}
     if use_csv:
         for i in ids:
-            f = csv_dir / f"{i}.csv"
-            sound = [p for p in (corpus / "audio" / f"{i}.wav", corpus / "video" / f"{i}.mp4") if p.is_file()]
+            f = marker_path(corpus, i)
+            sound = [p for p in (audio_path(corpus, i), video_path(corpus, i)) if p.is_file()]
             if not f.is_file():
                 left[i] = f"no marker file {f.name}"
                 continue
@@ -248,7 +221,7 @@ def prepare_corpus(corpus_dir, ids=None, exclude=None, jobs: int = 2, progress: 
             if m.ok:
                 points[i] = (m.fps, m.points, m.valid)
     todo = [i for i in ids if i in points]
-    aligned = align.align_corpus(corpus, todo, jobs=jobs, progress=progress, media=media)
+    aligned = align_corpus(corpus, todo, jobs=jobs, progress=progress, media=media)
     for i, reason in aligned.failed.items():
         reason = reason.removeprefix(f"{i}: ")  # the report is keyed by id already
         left[i] = reason if "alignment failed" in reason else f"alignment failed: {reason}"
@@ -272,14 +245,12 @@ def texture_from(prep: PreparedCorpus, corpus: Path, margin: float = 0.08):
 
     Returns (image (H, W, 3) uint8, uv (468, 2) float32, v pointing down the image) or None.
     """
-    from .capture import tracking as capture
-
     for sid, m in prep.motions.items():
         if not m.ok:
             continue
         try:
             idx = capture.pick_texture_frame(m)
-            img, uv = capture.texture_frame(corpus / "video" / f"{sid}.mp4", idx)
+            img, uv = capture.texture_frame(video_path(corpus, sid), idx)
         except InputError:
             continue
         h, w = img.shape[:2]
@@ -342,8 +313,8 @@ def main(argv=None):
     ap.add_argument("--share", type=float, default=0.99, help="variance the kept PCs cover (default 0.99)")
     ap.add_argument("--jobs", type=int, default=2, help="processes for tracking and alignment")
     args = ap.parse_args(argv)
-    ids = _read_ids_file(Path(args.ids)) if args.ids else None
-    exclude = _read_ids_file(Path(args.exclude)) if args.exclude else None
+    ids = read_ids_file(args.ids) if args.ids else None
+    exclude = read_ids_file(args.exclude) if args.exclude else None
     from ..db_info import format_summary
 
     db, report = build(args.corpus, args.output, ids, exclude, args.markers, args.share, args.jobs)

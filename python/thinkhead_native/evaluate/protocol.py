@@ -468,7 +468,8 @@ def run_evaluation(corpus, ids=None, db_path=None, folds: int | None = None, opt
     """The command's work: prepare the corpus, then --folds or --db (default: the shipped database).
 
     options: an Options or a list of them (all run on the same databases); one Evaluation each."""
-    from ..build.builder import corpus_ids, prepare_corpus
+    from ..build.builder import prepare_corpus
+    from ..build.corpus import corpus_ids
 
     options = [options or Options()] if options is None or isinstance(options, Options) else list(options)
     corpus = Path(corpus)
@@ -661,9 +662,9 @@ def write_plots(ev: Evaluation, out, ids=None) -> list[Path]:
 # -- command line -----------------------------------------------------------------------------
 
 def _read_ids(path) -> list[str]:
-    from ..build.builder import _read_ids_file
+    from ..build.corpus import read_ids_file
 
-    return _read_ids_file(Path(path))
+    return read_ids_file(path)
 
 
 def _positive(kind):

@@ -471,7 +471,7 @@ def run_live(head, samples, chunk_s: float = 0.16, fps: float = 25.0, points: bo
 
 def evaluate(corpus_dir, n: int = 20, chunk_s: float = 0.16, warm: bool = False, head=None,
              progress: bool = True, **phone_options) -> dict:
-    """Live phones against the forced alignment (align.align_sentence with the .align
+    """Live phones against the forced alignment (build.alignment.align_sentence with the .align
     transcript) on `n` GRID sentences spread over the corpus (every len/n-th id of ids.txt).
 
     Each sentence is a fresh session (cold cepstral mean) unless warm=True: then all n are one
@@ -481,15 +481,14 @@ def evaluate(corpus_dir, n: int = 20, chunk_s: float = 0.16, warm: bool = False,
     """
     from pathlib import Path
 
-    from ..speech import align
+    from ..build.alignment import align_sentence
+    from ..build.corpus import align_path, corpus_ids, video_path
     from ..cli import Progress
     from ..head import TalkingHead
+    from ..speech import align
 
     corpus = Path(corpus_dir)
-    idf = corpus / "ids.txt"
-    if not idf.is_file():
-        raise InputError(f"{idf}: no ids.txt in the corpus directory")
-    ids = idf.read_text().split()
+    ids = corpus_ids(corpus)
     if not 1 <= int(n) <= len(ids):
         raise InputError(f"--sentences must be between 1 and {len(ids)}, got {n}")
     picked = ids[::max(1, len(ids) // int(n))][:int(n)]
@@ -497,9 +496,9 @@ def evaluate(corpus_dir, n: int = 20, chunk_s: float = 0.16, warm: bool = False,
     bar = Progress(len(picked), "live", enabled=None if progress else False)
     sents = []
     for sid in picked:
-        video, al = corpus / "video" / f"{sid}.mp4", corpus / "align" / f"{sid}.align"
+        video, al = video_path(corpus, sid), align_path(corpus, sid)
         try:
-            ref = align.align_sentence(video, al)
+            ref = align_sentence(video, al)
         except InputError:
             bar.update(1, sid)
             continue  # the aligner left it out (as the database builder does)

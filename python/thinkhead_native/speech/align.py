@@ -42,26 +42,20 @@ holding ``{"phones": [[phone, start_s, end_s], ...]}`` or ``{"error": reason}``.
 
 from __future__ import annotations
 
-import json
-import multiprocessing as mp_
 import subprocess
 import tempfile
 import wave
-from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from .. import phones as ph
-from ..cli import Progress
-from ..files import atomic_output, find_program
+from ..files import find_program
 from ..errors import InputError, ToolError
 
-ALIGN_VERSION = 1
 RATE = 16000
 FRAME_S = 0.01
-GRID_UNITS_PER_S = 25000.0
 
 MAX_PHONE_S = 0.5
 MIN_PHONE_S = 0.03
@@ -339,140 +333,3 @@ def force_align(samples, rate: int, words, fix_edges: bool = True):
             raise InputError(f"implausible alignment: {p} lasts {e - s:.2f} s at {s:.2f} s "
                              f"(more than {MAX_PHONE_S} s)")
     return [(p, float(round(s, 6)), float(round(e, 6))) for p, s, e in segs]
-
-
-# ----------------------------------------------------------------------------------------------
-# GRID .align files
-
-
-def read_grid_align(path):
-    """A GRID word alignment (``start end word`` a line, 1/25000 s) -> [(start_s, end_s, word)]."""
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such alignment file") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text file") from None
-    out = []
-    for lineno, line in enumerate(text.splitlines(), 1):
-        if not line.strip():
-            continue
-        f = line.split()
-        if len(f) != 3:
-            raise InputError(f"{path}:{lineno}: expected 'start end word', got {line.strip()!r}")
-        try:
-            s, e = int(f[0]), int(f[1])
-        except ValueError:
-            raise InputError(f"{path}:{lineno}: start and end must be integers (1/25000 s), "
-                             f"got {f[0]!r} {f[1]!r}") from None
-        if s < 0 or e < s:
-            raise InputError(f"{path}:{lineno}: end {e} before start {s} (or negative time)")
-        if out and s < round(out[-1][1] * GRID_UNITS_PER_S):
-            raise InputError(f"{path}:{lineno}: starts at {s}, before the previous word ends")
-        out.append((s / GRID_UNITS_PER_S, e / GRID_UNITS_PER_S, f[2]))
-    if not out:
-        raise InputError(f"{path}: no words")
-    return out
-
-
-def transcript(words_align) -> list:
-    """The words of a GRID alignment without ``sil`` and ``sp``."""
-    return [w for _, _, w in words_align if w not in ("sil", "sp")]
-
-
-# ----------------------------------------------------------------------------------------------
-# corpus, cached
-
-
-def _cache_path(video, align_file) -> Path:
-    from ..build.capture.tracking import cache_dir, cache_key
-
-    key = cache_key(video, "align", ALIGN_VERSION, cache_key(align_file))
-    return cache_dir() / "align" / f"{Path(video).stem}-{key}.json"
-
-
-def align_sentence(video, align_file, use_cache: bool = True):
-    """Phones of one corpus sentence: its audio aligned with its .align transcript (cached)."""
-    cpath = _cache_path(video, align_file)
-    if use_cache and cpath.is_file():
-        try:
-            d = json.loads(cpath.read_text())
-            if "error" in d:
-                raise InputError(d["error"])
-            return [(str(p), float(s), float(e)) for p, s, e in d["phones"]]
-        except (ValueError, KeyError, TypeError) as exc:
-            if isinstance(exc, InputError):
-                raise
-    try:
-        segs = force_align(audio_from_video(video), RATE, transcript(read_grid_align(align_file)))
-        d = {"phones": [list(x) for x in segs]}
-    except InputError as exc:
-        segs, d = None, {"error": f"{Path(video).stem}: {exc}"}
-    if use_cache:
-        with atomic_output(cpath) as tmp:
-            tmp.write_text(json.dumps(d))
-    if segs is None:
-        raise InputError(d["error"])
-    return segs
-
-
-def _align_worker(args):
-    sid, video, al = args
-    try:
-        return sid, align_sentence(video, al), None
-    except (InputError, ToolError) as exc:
-        return sid, None, str(exc)
-
-
-@dataclass
-class CorpusAlignment:
-    """Result of `align_corpus`: id -> phones for the aligned sentences, id -> reason for failures."""
-
-    phones: dict
-    failed: dict
-
-
-def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True, media=None) -> CorpusAlignment:
-    """Align (or read from the cache) every sentence of a GRID-layout corpus, in `jobs` processes.
-
-    The sound of sentence `id` is ``video/<id>.mp4``, or ``media[id]`` (any file ffmpeg reads,
-    e.g. ``audio/<id>.wav`` beside motion-capture markers) when `media` maps it.
-
-    The processes are started with "spawn": a script that calls this needs the usual
-    ``if __name__ == "__main__":`` guard (not needed when everything is cached or jobs=1).
-    """
-    corpus = Path(corpus_dir)
-    if ids is None:
-        idf = corpus / "ids.txt"
-        if not idf.is_file():
-            raise InputError(f"{idf}: no ids.txt in the corpus directory")
-        ids = idf.read_text().split()
-    media = media or {}
-    tasks = [(i, str(media.get(i, corpus / "video" / f"{i}.mp4")), str(corpus / "align" / f"{i}.align"))
-             for i in ids]
-    bar = Progress(len(tasks), "aligning", enabled=None if progress else False)
-    got, failed = {}, {}
-    todo = []
-    for t in tasks:  # cached results are read here, without starting processes
-        if Path(t[1]).is_file() and Path(t[2]).is_file() and _cache_path(t[1], t[2]).is_file():
-            sid, segs, err = _align_worker(t)
-            (got.__setitem__(sid, segs) if err is None else failed.__setitem__(sid, err))
-            bar.update(1, sid)
-        else:
-            todo.append(t)
-    tasks = todo
-    if jobs > 1 and len(tasks) > 1:
-        with mp_.get_context("spawn").Pool(min(jobs, len(tasks))) as pool:
-            results = pool.imap_unordered(_align_worker, tasks)
-            for sid, segs, err in results:
-                (got.__setitem__(sid, segs) if err is None else failed.__setitem__(sid, err))
-                bar.update(1, sid)
-    else:
-        for t in tasks:
-            sid, segs, err = _align_worker(t)
-            (got.__setitem__(sid, segs) if err is None else failed.__setitem__(sid, err))
-            bar.update(1, sid)
-    bar.close()
-    ordered = {i: got[i] for i in ids if i in got}
-    return CorpusAlignment(ordered, {i: failed[i] for i in ids if i in failed})

@@ -61,20 +61,22 @@ Motion-capture markers enter with `load_marker_csv`.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import multiprocessing as mp_
 import os
 import sys
 import tempfile
 from dataclasses import dataclass, field
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
 
 from ... import facemesh
+from ...cache import cache_file, cache_key
 from ...cli import Progress
 from ...files import atomic_output
 from ...errors import InputError, ToolError
+from ..corpus import align_path, corpus_ids, video_path, word_span
 
 CAPTURE_VERSION = 1
 
@@ -95,38 +97,18 @@ RESIDUAL_SENTENCE_MM = 2.0
 # cache
 
 
-def cache_dir() -> Path:
-    """The cache root: $THINKHEAD_CACHE or ~/.cache/thinkhead-native."""
-    env = os.environ.get("THINKHEAD_CACHE")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "thinkhead-native"
-
-
-def _mediapipe_version() -> str:
+def mediapipe_version() -> str:
+    """The installed mediapipe's version ("none" without it): part of the tracking cache key."""
     try:
-        from importlib.metadata import version
-
         return version("mediapipe")
-    except Exception:  # pragma: no cover - not installed
+    except PackageNotFoundError:  # pragma: no cover - not installed
         return "none"
 
 
-def cache_key(path, *parts) -> str:
-    """sha1 over a file's absolute path, size and mtime and `parts` (versions)."""
-    p = Path(path).resolve()
-    try:
-        st = p.stat()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read the file ({exc.strerror})") from None
-    h = hashlib.sha1()
-    for item in (str(p), st.st_size, st.st_mtime_ns, *parts):
-        h.update(repr(item).encode())
-        h.update(b"\0")
-    return h.hexdigest()[:16]
-
-
-def _tracking_cache_path(path) -> Path:
-    key = cache_key(path, "capture", CAPTURE_VERSION, _mediapipe_version())
-    return cache_dir() / "capture" / f"{Path(path).stem}-{key}.npz"
+def tracking_cache_path(path) -> Path:
+    """The cache entry of one video's raw tracking."""
+    key = cache_key(path, "capture", CAPTURE_VERSION, mediapipe_version())
+    return cache_file("capture", path, key, ".npz")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -228,7 +210,7 @@ def track_video(path, use_cache: bool = True) -> Tracking:
     """Track every frame of `path` with MediaPipe Face Mesh (cached; see the module docstring)."""
     if not Path(path).is_file():
         raise InputError(f"{path}: no such video file")
-    cpath = _tracking_cache_path(path)
+    cpath = tracking_cache_path(path)
     if use_cache and cpath.is_file():
         try:
             with np.load(cpath) as z:
@@ -686,18 +668,6 @@ def _track_worker(path: str):
         return path, None, str(exc)
 
 
-def _speech_span(align_path: Path):
-    """(first word start, last word end) in seconds from a GRID .align file, or None."""
-    if not align_path.is_file():
-        return None
-    from ...speech.align import read_grid_align
-
-    words = [w for w in read_grid_align(align_path) if w[2] not in ("sil", "sp")]
-    if not words:
-        return None
-    return words[0][0], words[-1][1]
-
-
 @dataclass
 class CorpusMotion:
     """Result of `track_corpus`: usable sentences, left-out ones with reasons, the reference."""
@@ -721,18 +691,13 @@ def track_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True,
     One `SpeakerReference` is built from all the sentences given unless one is passed.
     """
     corpus = Path(corpus_dir)
-    if ids is None:
-        idf = corpus / "ids.txt"
-        if not idf.is_file():
-            raise InputError(f"{idf}: no ids.txt in the corpus directory")
-        ids = [s.strip() for s in idf.read_text().split() if s.strip()]
-    ids = list(ids)
-    paths = [str(corpus / "video" / f"{i}.mp4") for i in ids]
+    ids = corpus_ids(corpus) if ids is None else list(ids)
+    paths = [str(video_path(corpus, i)) for i in ids]
     bar = Progress(len(ids), "tracking", enabled=None if progress else False)
     trackings, errors = {}, {}
     todo = []
     for i, p in zip(ids, paths):
-        c = _tracking_cache_path(p) if Path(p).is_file() else None
+        c = tracking_cache_path(p) if Path(p).is_file() else None
         if c is not None and c.is_file():
             trackings[i] = track_video(p)
             bar.update(1, i)
@@ -765,7 +730,7 @@ def track_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True,
             left[i] = errors.get(i) or "not tracked"
             continue
         try:
-            speech = _speech_span(corpus / "align" / f"{i}.align")
+            speech = word_span(align_path(corpus, i))
         except InputError as exc:
             left[i] = str(exc)
             continue
