@@ -1,12 +1,11 @@
-import wave
-
 import numpy as np
 import pytest
 
 from thinkhead_native import phones
+from thinkhead_native.audio import decode_audio
 from thinkhead_native.build import alignment, corpus
 from thinkhead_native.speech import align
-from thinkhead_native.errors import InputError, ToolError
+from thinkhead_native.errors import InputError
 
 import shutil
 
@@ -73,39 +72,6 @@ def test_nothing_to_align():
         align.force_align(np.zeros(0, np.int16), 16000, ["bin"])
 
 
-# ---- audio
-
-
-def test_load_wav_and_resample(tmp_path):
-    p = tmp_path / "a.wav"
-    t = np.arange(8000) / 8000.0
-    left = (8000 * np.sin(2 * np.pi * 440 * t)).astype(np.int16)
-    with wave.open(str(p), "wb") as w:
-        w.setnchannels(2)
-        w.setsampwidth(2)
-        w.setframerate(8000)
-        w.writeframes(np.stack([left, left], axis=1).tobytes())
-    x, rate = align.load_wav(p)
-    assert rate == 8000 and x.dtype == np.int16 and x.shape == (8000,)
-    np.testing.assert_array_equal(x, left)
-    y = align.resample(x, 8000, 16000)
-    assert y.shape == (16000,)
-    t16 = np.arange(16000) / 16000.0
-    np.testing.assert_allclose(y[100:-100], 8000 * np.sin(2 * np.pi * 440 * t16[100:-100]), atol=30)
-    bad = tmp_path / "b.wav"
-    bad.write_text("RIFF nonsense")
-    with pytest.raises(InputError, match="b.wav: not a PCM wav"):
-        align.load_wav(bad)
-
-
-def test_missing_ffmpeg_is_a_tool_error(tmp_path, monkeypatch):
-    v = tmp_path / "v.mp4"
-    v.write_bytes(b"x")
-    monkeypatch.setenv("PATH", str(tmp_path))  # no ffmpeg there
-    with pytest.raises(ToolError, match="ffmpeg not found on PATH"):
-        align.audio_from_video(v)
-
-
 def test_speech_span_finds_a_tone_in_noise(rng):
     rate = 16000
     x = rng.normal(scale=30, size=3 * rate)
@@ -150,7 +116,7 @@ def check_segments(segs, duration, words):
 def test_align_grid_sentence(corpus_dir):
     if not have("ffmpeg"):
         pytest.skip("ffmpeg not installed")
-    audio = align.audio_from_video(corpus_dir / "video" / "bbaf2n.mp4")
+    audio = decode_audio(corpus_dir / "video" / "bbaf2n.mp4", 16000)
     assert audio.dtype == np.int16 and 2.9 < audio.size / 16000 < 3.1
     grid = corpus.read_grid_align(corpus_dir / "align" / "bbaf2n.align")
     words = corpus.transcript(grid)
@@ -171,7 +137,7 @@ def test_initial_plosive_does_not_swallow_the_silence(corpus_dir, tmp_cache, mon
     if not have("ffmpeg"):
         pytest.skip("ffmpeg not installed")
     video, al = corpus_dir / "video" / "pwix2p.mp4", corpus_dir / "align" / "pwix2p.align"
-    audio = align.audio_from_video(video)
+    audio = decode_audio(video, 16000)
     words = corpus.transcript(corpus.read_grid_align(al))
     with pytest.raises(InputError, match="implausible alignment: P lasts"):
         align.force_align(audio, 16000, words, fix_edges=False)

@@ -11,8 +11,8 @@ import pytest
 
 from conftest import have
 from thinkhead_native.live import head as live
+from thinkhead_native.audio import decode_audio
 from thinkhead_native.build import alignment
-from thinkhead_native.speech import align
 from thinkhead_native import phones as P
 from thinkhead_native.errors import InputError
 from thinkhead_native.head import TalkingHead
@@ -33,7 +33,7 @@ def grid(corpus_dir):
     out = {}
     for sid in SENTENCES:
         video, al = corpus_dir / "video" / f"{sid}.mp4", corpus_dir / "align" / f"{sid}.align"
-        out[sid] = (align.audio_from_video(video), alignment.align_sentence(video, al))
+        out[sid] = (decode_audio(video, 16000), alignment.align_sentence(video, al))
     return out
 
 

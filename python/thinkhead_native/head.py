@@ -150,9 +150,9 @@ class TalkingHead:
         motion = self.generator.generate(timing)
         samples = rate = None
         if wav_path is not None:
-            from .speech.align import load_wav
+            from .audio import read_wav
 
-            samples, rate = load_wav(wav_path)
+            samples, rate = read_wav(wav_path)
         return Utterance(text, timing, motion, samples, rate, None if wav_path is None else Path(wav_path),
                          {"motion": time.perf_counter() - t0})
 

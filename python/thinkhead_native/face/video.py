@@ -18,47 +18,16 @@ from __future__ import annotations
 
 import contextlib
 import math
-import shutil
 import subprocess
 import tempfile
-import wave
 from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 
 from ..files import atomic_output, find_program
+from ..audio import wav_duration
 from ..errors import InputError, ToolError
-
-
-def wav_duration(path) -> float:
-    """Duration (s) of a wav file; InputError naming the file if it is not one."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such audio file")
-    try:
-        with wave.open(str(path), "rb") as w:
-            rate, n = w.getframerate(), w.getnframes()
-    except (wave.Error, EOFError) as exc:
-        # wave knows PCM only; let ffprobe try (float wav, other containers).
-        dur = _probe_duration(path)
-        if dur is None:
-            raise InputError(f"{path}: not a readable wav file ({exc})") from None
-        return dur
-    if rate <= 0:
-        raise InputError(f"{path}: wav header gives a sample rate of {rate}")
-    return n / rate
-
-
-def _probe_duration(path: Path) -> float | None:
-    if not shutil.which("ffprobe"):
-        return None
-    res = subprocess.run(["ffprobe", "-v", "error", "-show_entries", "format=duration", "-of", "csv=p=0",
-                          str(path)], capture_output=True, text=True)
-    try:
-        return float(res.stdout.strip()) if res.returncode == 0 else None
-    except ValueError:
-        return None
 
 
 class VideoWriter:

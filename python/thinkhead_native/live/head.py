@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import audio
 from .. import phones as ph
 from ..errors import InputError, ToolError
 
@@ -485,7 +486,6 @@ def evaluate(corpus_dir, n: int = 20, chunk_s: float = 0.16, warm: bool = False,
     from ..build.corpus import align_path, corpus_ids, video_path
     from ..cli import Progress
     from ..head import TalkingHead
-    from ..speech import align
 
     corpus = Path(corpus_dir)
     ids = corpus_ids(corpus)
@@ -502,7 +502,7 @@ def evaluate(corpus_dir, n: int = 20, chunk_s: float = 0.16, warm: bool = False,
         except InputError:
             bar.update(1, sid)
             continue  # the aligner left it out (as the database builder does)
-        sents.append((sid, align.audio_from_video(video), ref))
+        sents.append((sid, audio.decode_audio(video, RATE), ref))
         bar.update(1, sid)
     bar.close()
     if not sents:
@@ -580,29 +580,10 @@ def _parser():
     return p
 
 
-def _read_audio(path):
-    from pathlib import Path
-
-    from ..speech import align
-
-    if not Path(path).is_file():
-        raise InputError(f"{path}: no such file")
-    try:
-        samples, rate = align.load_wav(path)
-    except InputError:
-        samples, rate = align.audio_from_video(path), RATE  # not a PCM wav: let ffmpeg read it
-    if samples.size == 0:
-        raise InputError(f"{path}: the recording has no samples")
-    if samples.size / rate > 3600:
-        raise InputError(f"{path}: {samples.size / rate:.0f} s of audio; refusing more than an hour")
-    return align.resample(samples, rate, RATE)
-
-
 def main(argv=None):
     import json
     import sys
     import tempfile
-    import wave
     from pathlib import Path
 
     from ..cli import main_guard
@@ -645,14 +626,10 @@ def main(argv=None):
             raise InputError(f"--size must be even and between 16 and 4096 pixels, got {args.size!r}")
         if not 1 <= args.fps <= 240:
             raise InputError(f"--fps must be between 1 and 240, got {args.fps:g}")
-        samples = _read_audio(args.wav)
+        samples = audio.read_audio(args.wav, RATE)
         with TalkingHead(args.db) as head, tempfile.TemporaryDirectory(prefix="thinkhead-live-") as tmp:
             wav = Path(tmp) / "audio.wav"
-            with wave.open(str(wav), "wb") as f:
-                f.setnchannels(1)
-                f.setsampwidth(2)
-                f.setframerate(RATE)
-                f.writeframes(samples.tobytes())
+            audio.write_wav(wav, samples, RATE)
             renderer = head.renderer((w, h)) if args.output else None
             win = None
             if args.window:

@@ -42,16 +42,14 @@ holding ``{"phones": [[phone, start_s, end_s], ...]}`` or ``{"error": reason}``.
 
 from __future__ import annotations
 
-import subprocess
 import tempfile
-import wave
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from .. import audio
 from .. import phones as ph
-from ..files import find_program
 from ..errors import InputError, ToolError
 
 RATE = 16000
@@ -84,62 +82,6 @@ GRID_LETTERS = {
 
 # ----------------------------------------------------------------------------------------------
 # audio
-
-
-def audio_from_video(path, rate: int = RATE) -> np.ndarray:
-    """The sound track of a video (or any file ffmpeg reads) as int16 mono samples at `rate` Hz."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{path}: no such file")
-    try:
-        run = subprocess.run([find_program("ffmpeg", "ffmpeg", "needed to read audio from video"), "-nostdin", "-v", "error", "-i", str(p), "-vn", "-ac", "1",
-                              "-ar", str(int(rate)), "-f", "s16le", "-"], capture_output=True)
-    except OSError as exc:  # pragma: no cover
-        raise ToolError(f"ffmpeg could not be run: {exc}") from None
-    if run.returncode != 0:
-        msg = run.stderr.decode(errors="replace").strip().splitlines()
-        if any("does not contain any stream" in m or "matches no streams" in m for m in msg):
-            raise InputError(f"{path}: the file has no sound (no audio stream)")
-        raise InputError(f"{path}: ffmpeg cannot read its audio ({msg[-1] if msg else 'no reason'})")
-    a = np.frombuffer(run.stdout, np.int16).copy()
-    if a.size == 0:
-        raise InputError(f"{path}: the file has no audio")
-    return a
-
-
-def load_wav(path):
-    """A PCM .wav file -> (samples int16 mono, rate). Several channels are averaged."""
-    try:
-        with wave.open(str(path), "rb") as w:
-            nch, width, rate, n = w.getnchannels(), w.getsampwidth(), w.getframerate(), w.getnframes()
-            raw = w.readframes(n)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except (wave.Error, EOFError) as exc:
-        raise InputError(f"{path}: not a PCM wav file ({exc})") from None
-    if width == 2:
-        a = np.frombuffer(raw, "<i2").astype(np.float64)
-    elif width == 1:
-        a = (np.frombuffer(raw, np.uint8).astype(np.float64) - 128.0) * 256.0
-    elif width == 4:
-        a = np.frombuffer(raw, "<i4").astype(np.float64) / 65536.0
-    else:
-        raise InputError(f"{path}: {8 * width}-bit samples are not supported (16-bit PCM expected)")
-    a = a.reshape(-1, nch).mean(axis=1)
-    return np.clip(np.round(a), -32768, 32767).astype(np.int16), int(rate)
-
-
-def resample(samples: np.ndarray, rate: int, new_rate: int = RATE) -> np.ndarray:
-    """Band-limited (FFT) resampling of a mono int16 signal."""
-    if rate == new_rate:
-        return np.asarray(samples, np.int16)
-    x = np.asarray(samples, np.float64)
-    n_new = int(round(x.size * new_rate / rate))
-    spec = np.fft.rfft(x)
-    keep = n_new // 2 + 1
-    spec = spec[:keep] if spec.size >= keep else np.concatenate([spec, np.zeros(keep - spec.size)])
-    y = np.fft.irfft(spec, n_new) * (n_new / x.size)
-    return np.clip(np.round(y), -32768, 32767).astype(np.int16)
 
 
 def speech_span(samples: np.ndarray, rate: int):
@@ -301,7 +243,7 @@ def force_align(samples, rate: int, words, fix_edges: bool = True):
     if samples.ndim != 1 or samples.size == 0:
         raise InputError("nothing to align: the audio is empty or not mono")
     prons = [pronunciation(w) for w in words]
-    x16 = resample(samples, int(rate), RATE)
+    x16 = audio.resample(samples, int(rate), RATE)
     dur = x16.size / RATE
     raw = _decode(x16, words, prons)
     if not raw:

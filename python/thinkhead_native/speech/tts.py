@@ -44,13 +44,13 @@ import tempfile
 import threading
 import time
 import unicodedata
-import wave
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .. import audio
 from ..errors import InputError, ToolError
 from .timing import PhoneTiming, read_timing
 
@@ -185,14 +185,7 @@ class Speech:
 
     def write_wav(self, path) -> None:
         """Write a 16-bit PCM mono .wav, atomically."""
-        from ..files import atomic_output
-
-        with atomic_output(path, suffix=".wav") as tmp:
-            with wave.open(str(tmp), "wb") as w:
-                w.setnchannels(1)
-                w.setsampwidth(2)
-                w.setframerate(self.rate)
-                w.writeframes(self.as_int16().astype("<i2").tobytes())
+        audio.write_wav(path, self.as_int16(), self.rate)
 
     @classmethod
     def concatenate(cls, parts: Sequence[Speech]) -> Speech:
@@ -216,19 +209,12 @@ class Speech:
         return cls(samples, rate, timing, " ".join(p.text for p in parts if p.text))
 
 
-def _read_wav16(path: Path, what: str) -> tuple[np.ndarray, int]:
+def _read_tool_wav(path: Path, what: str) -> tuple[np.ndarray, int]:
+    """The wav an external program wrote (its fault, a ToolError, if it cannot be read)."""
     try:
-        with wave.open(str(path), "rb") as w:
-            nch, width, rate, n = w.getnchannels(), w.getsampwidth(), w.getframerate(), w.getnframes()
-            raw = w.readframes(n)
-    except (OSError, wave.Error, EOFError) as exc:
-        raise ToolError(f"{what} wrote an unreadable wav {path}: {exc}") from None
-    if width != 2 or nch < 1:
-        raise ToolError(f"{what} wrote {8 * width}-bit {nch}-channel audio; expected 16-bit")
-    a = np.frombuffer(raw, "<i2")
-    if nch > 1:
-        a = np.round(a.reshape(-1, nch).mean(axis=1))
-    return a.astype(np.int16), int(rate)
+        return audio.read_wav(path)
+    except InputError as exc:
+        raise ToolError(f"{what} wrote an unreadable wav: {exc}") from None
 
 
 def _fit_timing(timing: PhoneTiming, n_samples: int, rate: int, what: str) -> PhoneTiming:
@@ -465,7 +451,7 @@ class Festival:
                 raise ToolError(f"festival could not synthesise {cleaned[:40]!r}: "
                                 f"{self._errors() or 'no output'}")
             try:
-                samples, rate = _read_wav16(wav, "festival")
+                samples, rate = _read_tool_wav(wav, "festival")
                 try:
                     timing = read_timing(seg, "seg")
                 except InputError as exc:
@@ -556,7 +542,7 @@ class Espeak:
                                      "lists them)")
                 raise ToolError(f"espeak-ng failed (exit code {run.returncode}): "
                                 f"{msg.splitlines()[-1] if msg else 'no message'}")
-            samples, rate = _read_wav16(wav, "espeak-ng")
+            samples, rate = _read_tool_wav(wav, "espeak-ng")
         if samples.size == 0:
             raise ToolError(f"espeak-ng produced no audio for {cleaned[:40]!r}")
         return samples, rate
@@ -575,14 +561,8 @@ class Espeak:
 
 def speech_from_recording(wav_path, transcript: str) -> Speech:
     """A person's recorded speech (a PCM .wav) with its transcript -> Speech, by forced alignment."""
-    from .align import load_wav
-
-    samples, rate = load_wav(wav_path)
-    if samples.size == 0:
-        raise InputError(f"{wav_path}: the recording has no samples")
-    if samples.size / rate > 3600:
-        raise InputError(f"{wav_path}: {samples.size / rate:.0f} s of audio; refusing more "
-                         "than an hour")
+    samples, rate = audio.read_wav(wav_path)
+    audio.check_recording(samples, rate, wav_path)
     cleaned = clean_text(transcript)
     _require_speakable(cleaned, transcript)
     timing = _aligned(samples, rate, transcript, str(wav_path))
