@@ -519,13 +519,12 @@ def face_motion():
     import synth
     from thinkhead_native.face.export import FaceMotion
     from thinkhead_native.motion.generator import Generator
-    from thinkhead_native.head import neutral_pose
 
     db = synth.make_db(synth.grid_sentences(6, seed=5), k=3, points=468)
     db.triangles = np.array([[0, 1, 2], [2, 3, 4]], np.int32)
     m = Generator(db).generate([("SIL", 0.0, 0.3), ("B", 0.3, 0.4), ("IH", 0.4, 0.5), ("SIL", 0.5, 0.9)])
     return db, FaceMotion(pcs=m.at_fps(25.0), fps=25.0, mean=db.mean, basis=db.basis, triangles=db.triangles,
-                          point_ids=db.point_ids, variance=db.variance, neutral=neutral_pose(db))
+                          point_ids=db.point_ids, variance=db.variance, neutral=db.rest_points())
 
 
 @pytest.mark.parametrize("kind, module", [("glb", "gltf"), ("fap", "fap"), ("csv", "csvout"),

@@ -55,11 +55,6 @@ class Utterance:
                 "seconds": {k: round(v, 4) for k, v in self.seconds.items()}}
 
 
-def neutral_pose(db: MotionDatabase) -> np.ndarray:
-    """The rest face (P, 3): the database's mean pose in its silences."""
-    return db.points(db.rest_pcs()[None])[0]
-
-
 class TalkingHead:
     """A warm text-to-talking-face pipeline (see the module docstring).
 
@@ -212,7 +207,7 @@ class TalkingHead:
         return FaceMotion(pcs=utt.motion.at_fps(fps), fps=fps, mean=self.db.mean, basis=self.db.basis,
                           triangles=self.db.triangles if len(self.db.triangles) else None,
                           point_ids=self.db.point_ids, variance=self.db.variance,
-                          neutral=neutral_pose(self.db))
+                          neutral=self.db.rest_points())
 
     def export(self, utt: Utterance, targets: dict, fps: float = DEFAULT_FPS, description=None) -> dict:
         from .face.export import export_all

@@ -30,7 +30,7 @@ import numpy as np
 
 from .. import __version__, facemesh, phones
 from ..cli import main_guard
-from ..motion.database import MotionDatabase
+from ..motion.database import MotionDatabase, format_summary
 from ..errors import InputError
 from .alignment import align_corpus
 from .capture import tracking as capture
@@ -315,8 +315,6 @@ def main(argv=None):
     args = ap.parse_args(argv)
     ids = read_ids_file(args.ids) if args.ids else None
     exclude = read_ids_file(args.exclude) if args.exclude else None
-    from ..db_info import format_summary
-
     db, report = build(args.corpus, args.output, ids, exclude, args.markers, args.share, args.jobs)
     r = report.as_dict()
     print(f"built {args.output}: {r['sentences_used']} sentences used, {r['sentences_left_out']} left out"

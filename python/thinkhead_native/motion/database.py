@@ -165,6 +165,10 @@ class MotionDatabase:
             self._rest_pcs = rest.astype(np.float32)
         return self._rest_pcs
 
+    def rest_points(self) -> np.ndarray:
+        """The rest face (P, 3) in mm: the points of `rest_pcs`, the mean pose of the silences."""
+        return self.points(self.rest_pcs()[None])[0]
+
     def points(self, pcs: np.ndarray) -> np.ndarray:
         """Face points (frames, P, 3) from PC trajectories (frames, K): the inverse PCA."""
         pcs = np.asarray(pcs, np.float32)
@@ -314,7 +318,32 @@ def _distinct(db: MotionDatabase, level: int) -> int:
     return int(len(np.unique(keys)))
 
 
+def format_summary(s: dict, load_ms: float | None = None) -> str:
+    """A `MotionDatabase.summary` as the lines `db_info` and `build_db` print."""
+    lines = [
+        f"database     {s['path']}",
+        f"source       {s['source'] or '-'}",
+        f"sentences    {s['sentences']}  ({s['duration_s'] / 60:.1f} min of speech and pauses)",
+        f"points       {s['points']} ({s['marker_set']}), {s['triangles']} triangles"
+        + (f", texture {s['texture'][1]}x{s['texture'][0]}" if s["texture"] else ""),
+        f"rates        tracked {s['source_rate_hz']:g} Hz, upsampled to {s['rate_hz']:g} Hz",
+        f"PCs          {s['pcs']} kept, {100 * s['variance_explained_total']:.2f}% of the variance",
+        "             " + " ".join(f"PC{i + 1} {100 * v:.1f}%" for i, v in enumerate(s["variance_explained"][:8]))
+        + (" ..." if s["pcs"] > 8 else ""),
+        "entries      " + ", ".join(f"{v} {k}" for k, v in s["entries"].items()),
+        "distinct     " + ", ".join(f"{v} {k}" for k, v in s["distinct"].items()),
+        f"phones       {len(s['phones_covered'])} covered: {' '.join(s['phones_covered'])}",
+        f"missing      {' '.join(s['phones_missing']) or 'none'} (served by their viseme class)",
+    ]
+    if load_ms is not None:
+        lines.append(f"load time    {load_ms:.1f} ms")
+    if s.get("attribution"):
+        lines.append(f"attribution  {s['attribution']}")
+    return "\n".join(lines)
+
+
 def timed_load(path=None) -> tuple[MotionDatabase, float]:
+    """`MotionDatabase.load` and the seconds it took."""
     t0 = time.perf_counter()
     db = MotionDatabase.load(path)
     return db, time.perf_counter() - t0

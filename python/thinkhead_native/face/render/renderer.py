@@ -553,13 +553,11 @@ def write_png(path, image: np.ndarray) -> None:
 def database_faces(db) -> tuple[np.ndarray, np.ndarray]:
     """A closed-mouth and an open-mouth face (P, 3) of a motion database: its rest pose (the
     mean of its silences) and the frame at the 99.5th percentile of lip aperture."""
-    from ...head import neutral_pose
-
     pts = db.points(db.pcs_src)
     ids = {int(p): i for i, p in enumerate(db.point_ids)}
     gap = np.linalg.norm(pts[:, ids[facemesh.UPPER_LIP_INNER]] - pts[:, ids[facemesh.LOWER_LIP_INNER]], axis=1)
     target = np.percentile(gap, 99.5)
-    return neutral_pose(db), pts[int(np.argmin(np.abs(gap - target)))]
+    return db.rest_points(), pts[int(np.argmin(np.abs(gap - target)))]
 
 
 def render_pictures(out_dir, width: int = 640, height: int = 480, db=None, closed=None, opened=None,
