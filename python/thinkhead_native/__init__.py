@@ -15,8 +15,7 @@ from .motion.generator import Generator, Motion
 from .head import TalkingHead, Utterance
 from .motion.resample import spline_at_times, spline_resample
 from .speech.timing import PhoneTiming, read_timing
-
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "Generator",

@@ -91,6 +91,10 @@ _NEIGHBOUR_CLASSES = {
 
 assert set(VISEME_OF) == set(PHONES), "every canonical phone needs a viseme class"
 
+#: The viseme class (its index in VISEME_CLASSES) of every phone id: the table the generator's
+#: context cost compares (C++ and numpy alike).
+VISEME_CLASS_IDS: tuple[int, ...] = tuple(list(VISEME_CLASSES).index(VISEME_OF[p]) for p in PHONES)
+
 
 def canonical(symbol: str, phoneset: str = "arpabet") -> str:
     """Map a phone symbol to the canonical set.

@@ -28,10 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__, facemesh, phones
+from .. import facemesh, phones
 from ..cli import main_guard
 from ..motion.database import MotionDatabase, format_summary
 from ..errors import InputError
+from ..version import __version__
 from .alignment import align_corpus
 from .capture import tracking as capture
 from .corpus import (GRID_ATTRIBUTION, audio_path, corpus_ids, marker_path, read_ids_file,

@@ -107,7 +107,7 @@ MAX_LEVELS = (1, 2, 3)
 CONTEXT_WEIGHT = 4.0
 #: (40,) uint8: the viseme class (index into phones.VISEME_CLASSES) of every phone id; the one
 #: table the C++ context cost uses.
-VISEME_TABLE = np.array([list(phones.VISEME_CLASSES).index(phones.VISEME_OF[p]) for p in phones.PHONES], np.uint8)
+VISEME_TABLE = np.array(phones.VISEME_CLASS_IDS, np.uint8)
 
 #: Query levels, by the code the C++ generator reports.
 LEVELS = ("triphone-exact", "triphone", "diphone-exact", "diphone", "monophone-exact", "monophone")

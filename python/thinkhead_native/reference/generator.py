@@ -1,12 +1,14 @@
 """The generator in numpy: reference of cpp/segment_index, cpp/warp_blend, cpp/selection and
 cpp/generator (same algorithm, same constants, written for clarity; see those headers and
-thinkhead_native.generator for the documentation of each step)."""
+thinkhead_native.motion.generator for the documentation of each step)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..phones import VISEME_CLASS_IDS
 
 N_PHONES = 40
 COST_CLAMP = 1e4
@@ -408,7 +410,7 @@ def generate(ix: Index, phones, bounds, substitute, selection=DP, warp_kind=C1, 
     after the query (last_stage 1) or the selection (2) as it does; spans longer than
     max_level phones split without a lookup; w_context > 0: the context cost of diphone and
     monophone pieces with the (40,) viseme class table `viseme`, by default
-    generator.VISEME_TABLE)."""
+    phones.VISEME_CLASS_IDS, as the C++ generator is given it)."""
     phones = np.asarray(phones, np.int64)
     bounds = np.asarray(bounds, np.float64)
     N = len(phones)
@@ -417,7 +419,7 @@ def generate(ix: Index, phones, bounds, substitute, selection=DP, warp_kind=C1, 
     if max_level not in (1, 2, 3):
         raise ValueError("max_level must be 1, 2 or 3")
     if w_context > 0 and viseme is None:
-        from ..motion.generator import VISEME_TABLE as viseme
+        viseme = VISEME_CLASS_IDS
     pieces = _pieces(ix, qids, bounds, cap, exact_tol, tau, max_level, w_context, viseme)
     P = len(pieces)
     if last_stage == 1:
