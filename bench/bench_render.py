@@ -164,7 +164,7 @@ def cpp_times(configs=CONFIGS) -> dict:
     """Per-frame time of each configuration of the C++ renderer (in this process)."""
     from _util import best_time
     from thinkhead_native import facemesh
-    from thinkhead_native.face.render import renderer as render
+    from thinkhead_native.face import render
     from thinkhead_native.motion.database import MotionDatabase
 
     seq = frames()

@@ -515,7 +515,7 @@ def test_join_and_quantise_costs(a, b, scale, c):
 
 @pytest.fixture(scope="module")
 def small_renderer():
-    from thinkhead_native.face.render import renderer as render
+    from thinkhead_native.face import render
 
     tri = np.array([[0, 1, 2], [0, 2, 3]], np.int32)
     mean = np.array([[0, 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 1]], np.float32)
@@ -538,8 +538,8 @@ _POINTS = st.one_of(st.floats(-1e3, 1e3, width=32, allow_subnormal=False),
        xy=_arrays(st.just(np.float32), max_dims=3, max_side=4, elements=_POINTS),
        rgb=st.tuples(_FLOATS, _FLOATS, _FLOATS))
 def test_renderer_with_random_points(small_renderer, pts, good, use_good, xy, rgb):
-    r = small_renderer._r
-    small_renderer._ctx.make_current()
+    r = small_renderer.native()
+    small_renderer.context.make_current()
     p = good if use_good else pts
     img = kernel("_render.FaceRenderer.render", r.render, p)
     if img is not None:
@@ -570,7 +570,7 @@ def test_vertex_normals(pts, tri, sign):
 def test_face_renderer_construction(small_renderer, tri, n, caps, w, h, samples):
     from thinkhead_native import _render
 
-    ctx = small_renderer._ctx
+    ctx = small_renderer.context
     ctx.make_current()
     r = kernel("_render.FaceRenderer()", _render.FaceRenderer, ctx.proc, tri, n, caps, w, h, samples)
     if r is not None:

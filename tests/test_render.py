@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from thinkhead_native import facemesh
-from thinkhead_native.face.render import renderer as render
+from thinkhead_native.face import render
 from thinkhead_native.errors import InputError, ToolError
 
 DATA = Path(__file__).parent / "data"
@@ -37,7 +37,7 @@ def _default_backend(monkeypatch):
 
 def project(r: render.Renderer, pts: np.ndarray) -> np.ndarray:
     """Pixel coordinates (x right, y down; pixel centres at +0.5) of points, by the renderer's camera."""
-    m = r._r.projection @ r._r.view
+    m = r.native().projection @ r.native().view
     h = np.c_[pts, np.ones(len(pts))] @ m.T
     ndc = h[:, :3] / h[:, 3:]
     return np.c_[(ndc[:, 0] + 1) / 2 * r.width, (1 - ndc[:, 1]) / 2 * r.height]
@@ -385,7 +385,9 @@ def test_two_renderers_interleaved_keep_their_own_context(tri, faces):
 def test_pictures_command(tmp_path):
     from PIL import Image
 
-    assert render.main(["--pictures", str(tmp_path), "--size", "160x120"]) == 0
+    from thinkhead_native.render import main
+
+    assert main(["--pictures", str(tmp_path), "--size", "160x120"]) == 0
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == ["face_closed.png", "face_open.png", "face_textured_closed.png", "face_textured_open.png"]
     closed = np.asarray(Image.open(tmp_path / "face_closed.png").convert("RGB"))

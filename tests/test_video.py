@@ -170,7 +170,7 @@ def test_rendered_face_to_video(tmp_path):
     from pathlib import Path
 
     from thinkhead_native import facemesh
-    from thinkhead_native.face.render import renderer as render
+    from thinkhead_native.face import render
 
     data = Path(__file__).parent / "data"
     faces = [np.load(data / f"face_bbaf2n_{k}.npy") for k in ("closed", "open")]

@@ -154,7 +154,7 @@ class TalkingHead:
     # -- pictures -------------------------------------------------------------------------------
     def renderer(self, size=DEFAULT_SIZE, backend: str | None = None, texture: bool = True):
         """A renderer of this database's face (cached per size, backend and texture)."""
-        from .face.render.renderer import Renderer
+        from .face.render import Renderer
 
         if len(self.db.triangles) == 0:
             raise InputError(f"{self.db.path}: this database has no face mesh (marker set "
@@ -191,7 +191,7 @@ class TalkingHead:
 
     def play(self, utt: Utterance, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE) -> dict:
         """Play the utterance live in a GLFW window (needs a display), with its sound."""
-        from .face.render.renderer import play
+        from .face.render import play
 
         use_tex = self.db.texture is not None
         return play(self.db.triangles, utt.motion.points(fps), fps, audio=utt.wav_path,

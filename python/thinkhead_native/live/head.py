@@ -633,7 +633,7 @@ def main(argv=None):
             renderer = head.renderer((w, h)) if args.output else None
             win = None
             if args.window:
-                from ..face.render.renderer import Window
+                from ..face.render import Window
 
                 db = head.db
                 tex = db.texture is not None
@@ -655,9 +655,9 @@ def main(argv=None):
 
             try:
                 if win is not None and args.realtime:
-                    from ..face.render.renderer import _start_audio
+                    from ..face.render import start_audio
 
-                    _start_audio(wav)
+                    start_audio(wav)
                 lh, frames = run_live(head, samples, args.chunk_ms / 1000, args.fps, points=True,
                                       realtime=args.realtime, on_frames=show, lag_frames=args.lag_frames)
                 if vw is not None:
