@@ -511,8 +511,8 @@ def evaluate(corpus_dir, n: int = 20, chunk_s: float = 0.16, warm: bool = False,
     rows = []
     lat = []
     if warm:
-        audio = np.concatenate([a for _, a, _ in sents])
-        lh, frames = run_live(head, audio, chunk_s, **phone_options)
+        session = np.concatenate([a for _, a, _ in sents])
+        lh, frames = run_live(head, session, chunk_s, **phone_options)
         lat = lh.stats.audio_s
         t = 0.0
         for sid, a, ref in sents:
