@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from thinkhead_native import facemesh
-from thinkhead_native.build.capture import tracking as capture
+from thinkhead_native.build import capture
+from thinkhead_native.build.capture import tracking
 from thinkhead_native.errors import InputError
 
 cv2 = pytest.importorskip("cv2")
@@ -219,13 +220,13 @@ def test_tracking_cache_is_used(tmp_path, monkeypatch):
     v.write_bytes(b"not really a video")
     tr = capture.Tracking(str(v), 25.0, 10, 10, np.array([True, False]),
                           np.zeros((2, facemesh.N_POINTS, 3), np.float32))
-    monkeypatch.setattr(capture, "_track_uncached", lambda p: tr)
+    monkeypatch.setattr(tracking, "track_uncached", lambda p: tr)
     capture.track_video(v)
 
     def boom(p):
         raise AssertionError("tracked again")
 
-    monkeypatch.setattr(capture, "_track_uncached", boom)
+    monkeypatch.setattr(tracking, "track_uncached", boom)
     again = capture.track_video(v)
     np.testing.assert_array_equal(again.found, tr.found)
     assert again.fps == 25.0

@@ -34,7 +34,7 @@ from ..motion.database import MotionDatabase, format_summary
 from ..errors import InputError
 from ..version import __version__
 from .alignment import align_corpus
-from .capture import tracking as capture
+from . import capture
 from .corpus import (GRID_ATTRIBUTION, audio_path, corpus_ids, marker_path, read_ids_file,
                      video_path)
 from .pca import fit_pca
