@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from conftest import have
-from thinkhead_native.live import head as live
+from thinkhead_native import live
+from thinkhead_native.live.__main__ import main as live_main
 from thinkhead_native.audio import decode_audio
 from thinkhead_native.build import alignment
 from thinkhead_native import phones as P
@@ -89,7 +90,7 @@ def test_live_motion_correlates_with_aligned_motion(grid, head):
         lh, frames = live.run_live(head, a)
         want = head.generator.generate(ref).at_fps(25.0)
         assert frames.shape == want.shape
-        rs.append(live._pearson(frames[:, 0], want[:, 0]))
+        rs.append(live.pearson_common(frames[:, 0], want[:, 0]))
     assert np.mean(rs) > 0.5  # measured 0.79 on these four
 
 
@@ -221,7 +222,7 @@ def test_cli_end_to_end(grid, tmp_path, capsys):
     a, _ = grid["bbaf2n"]
     wav, out = tmp_path / "speech.wav", tmp_path / "face.mp4"
     _write_wav(wav, a[8000:40000])  # 2 s from the middle of the sentence
-    assert live.main([str(wav), "-o", str(out), "--size", "160x120"]) == 0
+    assert live_main([str(wav), "-o", str(out), "--size", "160x120"]) == 0
     s = _probe(out)
     assert s["video"]["codec_name"] == "h264" and s["audio"]["codec_name"] == "aac"
     assert int(s["video"]["nb_frames"]) == 50
@@ -233,11 +234,11 @@ def test_cli_end_to_end(grid, tmp_path, capsys):
 def test_cli_no_speech_and_errors(tmp_path, capsys):
     wav, out = tmp_path / "quiet.wav", tmp_path / "quiet.mp4"
     _write_wav(wav, np.zeros(16000, np.int16), rate=22050)  # another rate is resampled
-    assert live.main([str(wav), "-o", str(out), "--size", "160x120", "-q"]) == 0
+    assert live_main([str(wav), "-o", str(out), "--size", "160x120", "-q"]) == 0
     assert int(_probe(out)["video"]["nb_frames"]) == int(np.ceil(16000 / 22050 * 25))
-    assert live.main([str(tmp_path / "missing.wav"), "-o", str(out)]) == 2
-    assert live.main([str(wav), "-o", str(tmp_path / "x.avi")]) == 2
-    assert live.main([str(wav)]) == 2
+    assert live_main([str(tmp_path / "missing.wav"), "-o", str(out)]) == 2
+    assert live_main([str(wav), "-o", str(tmp_path / "x.avi")]) == 2
+    assert live_main([str(wav)]) == 2
     err = capsys.readouterr().err
     assert "no such file" in err and ".mp4" in err and "nothing to do" in err
 
