@@ -8,10 +8,11 @@ import pytest
 
 import synth
 from thinkhead_native import InputError, phones
-from thinkhead_native.evaluate import protocol as E
+from thinkhead_native import evaluate as E
+from thinkhead_native.evaluate.__main__ import main as evaluate_main
 from thinkhead_native.motion import generator as G
 from thinkhead_native.build.builder import PreparedCorpus, SentenceInput
-from thinkhead_native.motion.database import default_database_path
+from thinkhead_native.motion.database import MotionDatabase, default_database_path
 
 REQUIRED_SUMMARY = ("pc1_r_mean", "pc1_r_median", "pc1_r_speech_mean", "lip_aperture_r_mean",
                     "lip_aperture_r_speech_mean", "lip_rmse_mm_mean", "triphone_exact_share")
@@ -253,7 +254,7 @@ def _err_lines(capsys):
 def test_bad_arguments_are_one_line_and_exit_2(tmp_path, capsys, args, says):
     (tmp_path / "ids.txt").write_text("a\nb\nc\n")
     args = [a.replace("{c}", str(tmp_path)) for a in args]
-    assert E.main(args) == 2
+    assert evaluate_main(args) == 2
     err = _err_lines(capsys)
     assert len(err) == 1 and err[0].startswith("error:") and says in err[0], err
 
@@ -261,9 +262,9 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path, capsys, args, says):
 def test_shipped_database_refuses_its_own_sentences(tmp_path, capsys):
     if not default_database_path().exists():
         pytest.skip("the default database is not built")
-    db = E.MotionDatabase.load()
+    db = MotionDatabase.load()
     (tmp_path / "ids.txt").write_text("\n".join(db.sentence_ids[:3]))
-    assert E.main(["--corpus", str(tmp_path)]) == 2
+    assert evaluate_main(["--corpus", str(tmp_path)]) == 2
     err = _err_lines(capsys)
     assert len(err) == 1 and "contains all 3 sentences" in err[0] and "--folds" in err[0]
 
@@ -279,7 +280,7 @@ def test_two_folds_end_to_end_json_and_pictures(corpus_dir, tmp_path, capsys):
     ids = corpus_dir.joinpath("ids.txt").read_text().split()[:8]
     out = tmp_path / "ev.json"
     plots = tmp_path / "plots"
-    rc = E.main(["--corpus", str(corpus_dir), "--ids", _ids_file(tmp_path / "ids.txt", ids), "--folds", "2",
+    rc = evaluate_main(["--corpus", str(corpus_dir), "--ids", _ids_file(tmp_path / "ids.txt", ids), "--folds", "2",
                  "--json", str(out), "--plots", str(plots), "--jobs", "1", "--compare-options"])
     assert rc == 0
     text = capsys.readouterr().out
@@ -315,7 +316,7 @@ def test_db_built_with_exclude_evaluates_only_the_held_out(corpus_dir, tmp_path,
     assert build_db.main([str(corpus_dir), "-o", str(db_path), "--ids", all_ids, "--exclude", test_ids,
                           "--jobs", "1"]) == 0
     out = tmp_path / "ev.json"
-    rc = E.main(["--corpus", str(corpus_dir), "--ids", all_ids, "--db", str(db_path), "--json", str(out),
+    rc = evaluate_main(["--corpus", str(corpus_dir), "--ids", all_ids, "--db", str(db_path), "--json", str(out),
                  "--plots", str(tmp_path / "p"), "--plot-ids", ids[1]])
     assert rc == 0
     cap = capsys.readouterr()
@@ -325,7 +326,7 @@ def test_db_built_with_exclude_evaluates_only_the_held_out(corpus_dir, tmp_path,
     assert sorted(doc["skipped"]) == sorted(ids[2:]) and doc["database"] == str(db_path)
     assert (tmp_path / "p" / f"pc1_{ids[1]}.png").is_file()
     # Only sentences the database contains: refused, one line.
-    assert E.main(["--corpus", str(corpus_dir), "--ids", _ids_file(tmp_path / "in.txt", ids[2:5]),
+    assert evaluate_main(["--corpus", str(corpus_dir), "--ids", _ids_file(tmp_path / "in.txt", ids[2:5]),
                    "--db", str(db_path)]) == 2
     err = _err_lines(capsys)
     assert len(err) == 1 and "contains all 3 sentences" in err[0]

@@ -1,5 +1,148 @@
+"""Evaluation against recorded motion: held-out sentences, metrics, a baseline, pictures.
+
+    python -m thinkhead_native.evaluate --corpus DIR [--ids FILE] [--db DB | --folds K]
+        [--json OUT] [--plots DIR] [--plot-ids ID ...]
+        [--selection dp|original|kbest] [--warp c0|c1] [--smooth HZ] [--k K] [--cap N]
+        [--tau S] [--exact-tol S] [--w-cont W] [--w-join W] [--max-level 1|2|3] [--compare-options]
+
+Every sentence is synthesised from its own forced-aligned phone timing with a database that
+does not contain it, and compared with its own tracked motion projected onto that database's
+PCA basis (section 3 of the original, which held out sentences and reported R = 0.84 on PC1).
+
+- ``--folds K``: K-fold cross-validation over the sentences of DIR (or of FILE): K databases,
+  each built, with its own PCA, from the other folds. K = the number of sentences is
+  leave-one-out (one database build per sentence: slow).
+- ``--db DB``: every sentence is synthesised with DB. Sentences that DB contains (by id) are
+  skipped and listed as such (they would be found exactly); if none is left, it is an error.
+  The natural held-out check is a DB built with ``build_db --exclude TEST`` and evaluated on
+  the full corpus (only TEST is evaluated) or with ``--ids TEST``.
+- neither: the shipped default database, with the same rule. It contains all GRID s1
+  sentences, so this mode is for corpora of new recordings of the same speaker; for GRID s1
+  itself use ``--folds``.
+
+The recorded faces are put into the database's coordinates with its speaker reference
+(``--db``); in ``--folds`` one reference is made from all sentences of DIR (it fixes only the
+stable upper-face points and the mm scale, not the mouth).
+
+The metrics, the baseline, the JSON and the pictures are described in docs/evaluation.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
 import sys
+from pathlib import Path
 
-from .protocol import main
+from ..build.corpus import read_ids_file
+from ..cli import main_guard
+from ..errors import InputError
+from ..files import atomic_output
+from .plots import write_plots
+from .protocol import OPTION_GRID, Options, run_evaluation
+from .report import finite, format_options_table, format_table
 
-sys.exit(main())
+
+def _positive(kind):
+    def parse(s):
+        try:
+            v = kind(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {s!r}") from None
+        if not v > 0:
+            raise argparse.ArgumentTypeError(f"expected a positive number, got {s!r}")
+        return v
+    return parse
+
+
+def _non_negative(s):
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {s!r}") from None
+    if not v >= 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {s!r}")
+    return v
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with the tools' one-line error convention (exit 2)."""
+
+    def error(self, message):
+        raise InputError(f"{self.prog}: {message}")
+
+
+@main_guard
+def main(argv=None):
+    ap = _Parser(prog="python -m thinkhead_native.evaluate", description=__doc__,
+                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--corpus", required=True, help="corpus directory (GRID layout: video/, align/, ids.txt)")
+    ap.add_argument("--ids", help="file of sentence ids to evaluate (default: the corpus's ids.txt)")
+    g = ap.add_mutually_exclusive_group()
+    g.add_argument("--db", help="database to synthesise with (sentences it contains are skipped); "
+                                "default: the shipped database")
+    g.add_argument("--folds", type=int, help="K-fold cross-validation over the corpus (K databases)")
+    ap.add_argument("--json", help="write the summary and the per-sentence rows here")
+    ap.add_argument("--plots", help="directory for the PNG figures")
+    ap.add_argument("--plot-ids", nargs="+", metavar="ID",
+                    help="sentences to draw (default: those of median, best and worst PC1 R)")
+    ap.add_argument("--selection", choices=["dp", "original", "kbest"], help="generator selection")
+    ap.add_argument("--warp", choices=["c0", "c1"], help="generator time warp")
+    ap.add_argument("--smooth", type=_non_negative, help="minimum-jerk smoothing cutoff in Hz (0 = off)")
+    ap.add_argument("--k", type=_positive(int), help="candidates averaged by kbest")
+    ap.add_argument("--cap", type=_positive(int), help="candidates kept per segment")
+    ap.add_argument("--tau", type=_positive(float), help="target cost scale (s)")
+    ap.add_argument("--exact-tol", type=_non_negative, help="tolerance (s) of an exact vector match")
+    ap.add_argument("--w-cont", type=_non_negative, help="continuity weight of the original selection")
+    ap.add_argument("--w-join", type=_non_negative, help="join cost weight of the dp selection")
+    ap.add_argument("--max-level", type=int, choices=[1, 2, 3],
+                    help="longest unit looked up: 3 triphones (default), 2 diphones (no triphone entries), "
+                         "1 monophones only")
+    ap.add_argument("--w-context", type=_non_negative,
+                    help="context cost weight of diphone and monophone pieces (viseme classes of their outer "
+                         "neighbours; 0 = off, the default)")
+    ap.add_argument("--compare-options", action="store_true",
+                    help="also run the option comparison of docs/evaluation.md (OPTION_GRID) on the same "
+                         "databases and print its table (and put it in the JSON under \"comparison\")")
+    ap.add_argument("--jobs", type=_positive(int), default=2, help="processes for tracking and alignment")
+    args = ap.parse_args(argv)
+    ids = read_ids_file(args.ids) if args.ids else None
+    if args.plot_ids and not args.plots:
+        raise InputError("--plot-ids needs --plots DIR")
+    opts = Options(args.selection, args.warp, args.smooth, args.k, args.cap, args.exact_tol, args.tau,
+                   args.w_cont, args.w_join, max_level=args.max_level, w_context=args.w_context)
+
+    def log(msg):
+        print(msg, file=sys.stderr, flush=True)
+
+    grid = [opts, *OPTION_GRID[1:]] if args.compare_options else [opts]
+    evs = run_evaluation(args.corpus, ids, args.db, args.folds, grid, progress=True, jobs=args.jobs, log=log)
+    ev = evs[0]
+    where = f"{args.folds}-fold cross-validation" if args.folds else f"database {ev.database}"
+    print(f"{len(ev.rows)} sentences, {where}; options: "
+          + ", ".join(f"{k}={v}" for k, v in ev.generator.items()))
+    print(format_table(ev.summary()))
+    if ev.left_out:
+        print(f"left out {len(ev.left_out)} sentences (tracking/alignment): {', '.join(sorted(ev.left_out)[:8])}"
+              + (" ..." if len(ev.left_out) > 8 else ""))
+    if ev.skipped:
+        print(f"skipped {len(ev.skipped)} sentences that the database contains")
+    if args.compare_options:
+        print("\noption comparison (means over sentences; the first line is the options above):")
+        print(format_options_table(evs))
+    if args.plots:
+        files = write_plots(ev, args.plots, args.plot_ids)
+        print(f"pictures: {', '.join(str(f) for f in files)}")
+    if args.json:
+        doc = ev.to_json()
+        if args.compare_options:
+            doc["comparison"] = finite([{"label": e.options.label, "options": e.generator,
+                                          "summary": e.summary()["method"]} for e in evs])
+        with atomic_output(args.json) as tmp:
+            Path(tmp).write_text(json.dumps(doc, indent=1, allow_nan=False))
+        print(f"JSON written to {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
