@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from thinkhead_native import facemesh, phones
-from thinkhead_native.build.builder import SentenceInput, assemble, main, tidy_phones
+from thinkhead_native.build.builder import SentenceInput, assemble, tidy_phones
+from thinkhead_native.build_db import main
 from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.errors import InputError
 

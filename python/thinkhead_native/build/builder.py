@@ -1,27 +1,14 @@
-"""Build a phoneme-to-face-motion database from recordings of one speaker.
+"""The database build: every sentence of a corpus prepared (tracked or read from markers, aligned),
+then PCA, the 300 Hz motion and the segment table assembled into one MotionDatabase.
 
-    python -m thinkhead_native.build_db CORPUS_DIR -o OUT.thdb [--exclude IDS_FILE]
-        [--ids IDS_FILE] [--markers mesh|18] [--jobs N] [--share 0.99]
-
-CORPUS_DIR has the layout of the GRID corpus: ``video/<id>.mp4`` (video with sound),
-``align/<id>.align`` (word alignment; its words are the transcript) and ``ids.txt``.
-Motion-capture users put ``markers/<id>.csv`` (see `capture.load_marker_csv`) beside or
-instead of the videos: those markers are used in place of face tracking, with the sound
-from ``audio/<id>.wav`` or the video.
-
-The stages (section 2.1 of the original system): face tracking (cached), head-motion
-removal and mm scaling, forced alignment of the audio with its transcript (cached),
-PCA keeping the PCs that reach the variance share, 300 Hz spline upsampling, and the
-segment table of tri-, di- and monophones with their onset-duration vectors. The
-output is written atomically; a build report says what was used and left out, and why.
+The stages follow section 2.1 of the original system; `build` runs them and writes the file
+with a report of what was used and left out, and why. The command is ``build_db``.
 """
 
 from __future__ import annotations
 
-import argparse
 import datetime
 import re
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,14 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from .. import facemesh, phones
-from ..cli import main_guard
-from ..motion.database import MotionDatabase, format_summary
+from ..motion.database import MotionDatabase
 from ..errors import InputError
 from ..version import __version__
 from .alignment import align_corpus
 from . import capture
-from .corpus import (GRID_ATTRIBUTION, audio_path, corpus_ids, marker_path, read_ids_file,
-                     video_path)
+from .corpus import GRID_ATTRIBUTION, audio_path, corpus_ids, marker_path, video_path
 from .pca import fit_pca
 
 @dataclass
@@ -299,33 +284,3 @@ def build(corpus_dir, out, ids=None, exclude=None, marker_set: str = "mesh", sha
     db.meta["build_report"] = report.as_dict()
     db.save(out)
     return db, report
-
-
-@main_guard
-def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m thinkhead_native.build_db", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("corpus", help="corpus directory: video/<id>.mp4, align/<id>.align, ids.txt")
-    ap.add_argument("-o", "--output", required=True, help="database file to write (.thdb)")
-    ap.add_argument("--ids", help="use only the sentences listed in this file")
-    ap.add_argument("--exclude", help="leave out the sentences listed in this file (held-out sets)")
-    ap.add_argument("--markers", choices=sorted(facemesh.MARKER_SETS), default="mesh",
-                    help="full face mesh (468 points, default) or the 18-point marker set")
-    ap.add_argument("--share", type=float, default=0.99, help="variance the kept PCs cover (default 0.99)")
-    ap.add_argument("--jobs", type=int, default=2, help="processes for tracking and alignment")
-    args = ap.parse_args(argv)
-    ids = read_ids_file(args.ids) if args.ids else None
-    exclude = read_ids_file(args.exclude) if args.exclude else None
-    db, report = build(args.corpus, args.output, ids, exclude, args.markers, args.share, args.jobs)
-    r = report.as_dict()
-    print(f"built {args.output}: {r['sentences_used']} sentences used, {r['sentences_left_out']} left out"
-          f" ({r['seconds']['total']} s)")
-    for reason, n in sorted(r["left_out_by_reason"].items(), key=lambda x: -x[1]):
-        print(f"  left out {n:4d}: {reason}")
-    db.path = Path(args.output)
-    print(format_summary(db.summary()))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
