@@ -20,9 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .motion.database import MotionDatabase
+from .audio import read_wav
 from .errors import InputError
+from .face.export import FaceMotion, export_all
+from .face.render import Renderer, play
+from .face.video import VideoWriter
+from .motion.database import MotionDatabase
 from .motion.generator import Generator, Motion
+from .motion.stream import DEFAULT_DP_LAG, MotionStream, stream_utterances
+from .speech import tts
+from .speech.timing import read_timing
 
 DEFAULT_FPS = 25.0
 DEFAULT_SIZE = (640, 480)
@@ -81,8 +88,6 @@ class TalkingHead:
     def tts(self):
         """The TTS engine, started on first use and kept warm."""
         if self._tts is None:
-            from .speech import tts
-
             self._tts = tts.Festival(self.voice) if self.tts_name == "festival" else tts.Espeak(self.voice)
         return self._tts
 
@@ -116,37 +121,27 @@ class TalkingHead:
         being synthesised. Festival gives a sentence's timing at once, so each sentence's
         motion is the offline generator's (every option, smoothing included); one sentence is
         held at a time. For phones arriving one by one use `motion_stream`."""
-        from .motion.stream import stream_utterances
-
         return stream_utterances(self.say_sentences(text), fps, points)
 
     def motion_stream(self, fps: float = DEFAULT_FPS, points: bool = False, dp_lag: int | None = None):
         """A `stream.MotionStream` on this head's generator: push phones as an aligner or a
         recogniser delivers them, get frames as soon as they are final."""
-        from .motion.stream import DEFAULT_DP_LAG, MotionStream
-
         return MotionStream(self, fps, points, DEFAULT_DP_LAG if dp_lag is None else dp_lag)
 
     def from_recording(self, wav_path, transcript: str) -> Utterance:
         """A person's own recorded voice (and its transcript) animates the face ("Wizard of Oz")."""
-        from .speech import tts
-
         t0 = time.perf_counter()
         speech = tts.speech_from_recording(wav_path, transcript)
         return self._from_speech(speech, {"alignment": time.perf_counter() - t0})
 
     def from_timing(self, timing, wav_path=None, text: str | None = None) -> Utterance:
         """Given phone timing (a timing file's path or a sequence) and optionally its sound."""
-        from .speech import timing as timing_mod
-
         if isinstance(timing, (str, Path)):
-            timing = timing_mod.read_timing(timing)
+            timing = read_timing(timing)
         t0 = time.perf_counter()
         motion = self.generator.generate(timing)
         samples = rate = None
         if wav_path is not None:
-            from .audio import read_wav
-
             samples, rate = read_wav(wav_path)
         return Utterance(text, timing, motion, samples, rate, None if wav_path is None else Path(wav_path),
                          {"motion": time.perf_counter() - t0})
@@ -154,8 +149,6 @@ class TalkingHead:
     # -- pictures -------------------------------------------------------------------------------
     def renderer(self, size=DEFAULT_SIZE, backend: str | None = None, texture: bool = True):
         """A renderer of this database's face (cached per size, backend and texture)."""
-        from .face.render import Renderer
-
         if len(self.db.triangles) == 0:
             raise InputError(f"{self.db.path}: this database has no face mesh (marker set "
                              f"{self.db.meta.get('marker_set')!r}); it can be exported but not rendered")
@@ -179,8 +172,6 @@ class TalkingHead:
     def write_video(self, utt: Utterance, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
                     backend: str | None = None, texture: bool = True) -> Path:
         """Render the utterance and mux it with its sound into an H.264/AAC MP4 (atomically)."""
-        from .face.video import VideoWriter
-
         t0 = time.perf_counter()
         r = self.renderer(size, backend, texture)
         with VideoWriter(path, int(size[0]), int(size[1]), fps, audio_wav=utt.wav_path) as vw:
@@ -191,8 +182,6 @@ class TalkingHead:
 
     def play(self, utt: Utterance, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE) -> dict:
         """Play the utterance live in a GLFW window (needs a display), with its sound."""
-        from .face.render import play
-
         use_tex = self.db.texture is not None
         return play(self.db.triangles, utt.motion.points(fps), fps, audio=utt.wav_path,
                     width=int(size[0]), height=int(size[1]),
@@ -202,16 +191,12 @@ class TalkingHead:
     # -- exports --------------------------------------------------------------------------------
     def face_motion(self, utt: Utterance, fps: float = DEFAULT_FPS):
         """The utterance as an export.FaceMotion (for glTF, FAP, blendshapes, CSV)."""
-        from .face.export import FaceMotion
-
         return FaceMotion(pcs=utt.motion.at_fps(fps), fps=fps, mean=self.db.mean, basis=self.db.basis,
                           triangles=self.db.triangles if len(self.db.triangles) else None,
                           point_ids=self.db.point_ids, variance=self.db.variance,
                           neutral=self.db.rest_points())
 
     def export(self, utt: Utterance, targets: dict, fps: float = DEFAULT_FPS, description=None) -> dict:
-        from .face.export import export_all
-
         return export_all(self.face_motion(utt, fps), targets, description=description, fps=fps)
 
     # -- life cycle -------------------------------------------------------------------------------

@@ -24,6 +24,7 @@ from pathlib import Path
 from .motion import generator
 from .cli import main_guard
 from .errors import InputError
+from .head import TalkingHead
 
 EXPORTS = {"glb": "glTF 2.0 binary: the mesh, one morph target per PC, animated weights",
            "fap": "MPEG-4 facial animation parameters (.fap)",
@@ -117,8 +118,6 @@ def main(argv=None):
     exports = {k: getattr(args, f"export_{k}") for k in EXPORTS if getattr(args, f"export_{k}")}
     output = args.output or (None if (exports or args.window) else "thinkhead.mp4")
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
-
-    from .head import TalkingHead
 
     voice = args.voice or ("kal" if args.tts == "festival" else "en")
     t0 = time.perf_counter()

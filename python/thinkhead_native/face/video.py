@@ -20,6 +20,7 @@ import contextlib
 import math
 import subprocess
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from fractions import Fraction
 from pathlib import Path
 
@@ -105,8 +106,6 @@ class VideoWriter:
         pipe write (GIL released) then overlap on two cores instead of taking turns. An error of
         either side is raised here after the other has stopped. Returns the frames written.
         """
-        from concurrent.futures import ThreadPoolExecutor
-
         bufs = [np.empty((self.height, self.width, 3), np.uint8) for _ in range(2)]
         n, pending = 0, None
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="video-writer") as pool:

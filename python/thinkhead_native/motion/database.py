@@ -37,9 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import phones
-from . import dbfile
+from .. import _core, phones
 from ..errors import InputError
+from . import dbfile
 
 DEFAULT_RATE = 300.0
 #: Tracked and upsampled rates outside 1..MAX_RATE Hz, or upsampling by more than
@@ -182,8 +182,6 @@ class MotionDatabase:
     # -- 300 Hz motion -----------------------------------------------------------------
     def upsample(self) -> None:
         """Upsample every sentence's PC trajectory to `rate` with the C++ spline kernel."""
-        from .. import _core
-
         self._rest_pcs = None
         n_src = np.diff(self.src_offsets)
         ratio = self.rate / self.source_rate

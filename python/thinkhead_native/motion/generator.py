@@ -83,6 +83,7 @@ import numpy as np
 
 from .. import _core, phones
 from ..errors import InputError
+from .resample import spline_at_times
 
 #: The defaults, chosen by the held-out evaluation (docs/evaluation.md: 896 GRID s1 sentences,
 #: 10 folds): kbest averaging beats dp and the original's greedy selection by ~0.05 in PC1 R;
@@ -322,8 +323,6 @@ class Motion:
 
     def at_fps(self, fps: float) -> np.ndarray:
         """(N, K) float32 PC trajectories at frames k / fps (spline of the 300 Hz output)."""
-        from .resample import spline_at_times
-
         y = self.pcs300
         if len(y) < 3:
             y = np.concatenate([y, np.repeat(y[-1:], 3 - len(y), 0)])

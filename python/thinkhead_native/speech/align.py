@@ -117,12 +117,19 @@ def speech_span(samples: np.ndarray, rate: int):
 # lexicon
 
 
+def pocketsphinx():
+    """The pocketsphinx package (the ``align`` extra), imported on first use: a ToolError without it."""
+    try:
+        import pocketsphinx
+    except ImportError:
+        raise ToolError("pocketsphinx is not installed: pip install 'thinkhead-native[align]'") from None
+    return pocketsphinx
+
+
 @lru_cache(maxsize=1)
 def _cmudict() -> dict:
-    from pocketsphinx import get_model_path
-
     d = {}
-    with open(Path(get_model_path()) / "en-us" / "cmudict-en-us.dict", encoding="utf-8") as f:
+    with open(Path(pocketsphinx().get_model_path()) / "en-us" / "cmudict-en-us.dict", encoding="utf-8") as f:
         for line in f:
             parts = line.split()
             if len(parts) >= 2 and "(" not in parts[0]:  # first pronunciation only
@@ -154,10 +161,7 @@ def _arpabet(symbol: str) -> str:
 
 
 def _decode(samples16: np.ndarray, words: list, prons: list):
-    try:
-        from pocketsphinx import Decoder
-    except ImportError:  # pragma: no cover
-        raise ToolError("pocketsphinx is not installed: pip install 'thinkhead-native[align]'") from None
+    Decoder = pocketsphinx().Decoder
     with tempfile.TemporaryDirectory(prefix="thinkhead-align-") as tmp:
         dic = Path(tmp) / "words.dict"
         # one pronunciation per distinct word; the decoder sees no alternates

@@ -37,7 +37,7 @@ MAX_CHUNK_S = 60.0
 
 def decoder(lw: float, cmninit: str | None = None):
     try:
-        from pocketsphinx import Decoder, get_model_path
+        from pocketsphinx import Decoder, get_model_path  # the align extra: imported when first used
     except ImportError:  # pragma: no cover
         raise ToolError("pocketsphinx is not installed: pip install 'thinkhead-native[align]'") from None
     mp = Path(get_model_path())

@@ -63,6 +63,7 @@ import numpy as np
 
 from .. import phones as _phones
 from ..errors import InputError
+from ..files import atomic_output
 
 SIL = _phones.SIL
 
@@ -751,8 +752,6 @@ def read_json(path) -> PhoneTiming:
 
 def write_seg(timing: PhoneTiming, path) -> None:
     """Write a Festival-style ``.seg`` (``#`` then ``END 125 PHONE``), canonical phone names."""
-    from ..files import atomic_output
-
     lines = ["#"] + [f"{e:.6f} 125 {p}" for p, _, e in timing]
     with atomic_output(path) as tmp:
         tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -760,8 +759,6 @@ def write_seg(timing: PhoneTiming, path) -> None:
 
 def write_json(timing: PhoneTiming, path) -> None:
     """Write ``{"phones": [{"phone", "start", "end"}, ...]}`` (seconds, canonical phones)."""
-    from ..files import atomic_output
-
     doc = {"format": "thinkhead-phone-timing", "version": 1,
            "phones": [{"phone": p, "start": s, "end": e} for p, s, e in timing]}
     with atomic_output(path) as tmp:

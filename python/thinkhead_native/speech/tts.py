@@ -52,6 +52,7 @@ import numpy as np
 
 from .. import audio
 from ..errors import InputError, ToolError
+from .align import force_align
 from .timing import PhoneTiming, read_timing
 
 #: Festival voices: short name -> (Scheme voice function, Debian package).
@@ -485,23 +486,12 @@ class Festival:
 # ----------------------------------------------------------------------------------
 # espeak-ng and recorded speech (timing by forced alignment)
 
-def _force_align():
-    try:
-        from .align import force_align
-    except ModuleNotFoundError as exc:
-        if exc.name in ("thinkhead_native.align", "pocketsphinx"):
-            raise ToolError(f"forced alignment is not available ({exc.name} is missing): "
-                            "pip install 'thinkhead-native[align]'") from None
-        raise
-    return force_align
-
-
 def _aligned(samples: np.ndarray, rate: int, transcript: str, what: str) -> PhoneTiming:
     words = words_of(transcript)
     if not words:
         raise InputError(f"{what}: the transcript has no words to align")
     try:
-        segs = _force_align()(samples, rate, words)
+        segs = force_align(samples, rate, words)
     except InputError as exc:
         raise InputError(f"{what}: {exc}") from None
     timing = PhoneTiming(segs, source=what)

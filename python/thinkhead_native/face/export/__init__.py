@@ -20,7 +20,12 @@ import numpy as np
 
 from ... import facemesh as fm
 from ...errors import InputError
+from ...motion.resample import spline_at_times
+from .blendshapes import nnls, nnls_gram, solve_blendshape_weights, write_blendshapes_csv, write_blendshapes_json
+from .csvout import write_pcs_csv, write_points_csv
 from .description import FaceDescription, as_description, load_description
+from .fap import fap_values, fapu_mm, write_fap
+from .gltf import write_glb
 
 __all__ = ["FaceMotion", "export_all", "load_description", "FaceDescription", "EXPORT_KINDS",
            "write_glb", "write_fap", "write_blendshapes_csv", "write_blendshapes_json",
@@ -135,8 +140,6 @@ def resample_motion(motion: FaceMotion, fps: float) -> FaceMotion:
     duration = (motion.n_frames - 1) / motion.fps
     times = np.arange(int(np.floor(duration * fps + 1e-6)) + 1) / fps
     if motion.n_frames >= 3:
-        from ...motion.resample import spline_at_times
-
         pcs = spline_at_times(motion.pcs, motion.fps, times)
     else:
         src = motion.times
@@ -145,12 +148,6 @@ def resample_motion(motion: FaceMotion, fps: float) -> FaceMotion:
                       point_ids=motion.point_ids, variance=motion.variance, neutral=motion.neutral,
                       name=motion.name)
 
-
-from .blendshapes import (nnls, nnls_gram, solve_blendshape_weights, write_blendshapes_csv,  # noqa: E402
-                          write_blendshapes_json)
-from .csvout import write_pcs_csv, write_points_csv  # noqa: E402
-from .fap import fap_values, fapu_mm, write_fap  # noqa: E402
-from .gltf import write_glb  # noqa: E402
 
 # Target keys export_all understands -> what is written there.
 EXPORT_KINDS = {

@@ -18,8 +18,9 @@ import json
 
 import numpy as np
 
-from ...files import atomic_output
+from ... import facemesh as fm
 from ...errors import InputError
+from ...files import atomic_output
 
 
 def _solve_passive(G, C, P):
@@ -104,8 +105,6 @@ def nnls(A, B, max_iter: int | None = None) -> np.ndarray:
 
 def shape_matrix(motion, description):
     """(S, N, 3) shape fields restricted to the motion's points, and the rest face (N, 3)."""
-    from ... import facemesh as fm
-
     rest = motion.rest
     if description.n_points != fm.N_POINTS and description.n_points != motion.n_points:
         raise InputError(f"{description.path}: n_points {description.n_points} matches neither the "

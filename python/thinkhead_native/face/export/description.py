@@ -24,6 +24,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -589,8 +590,6 @@ def dump_description(desc: dict) -> str:
     """JSON text of a description: one shape point / displacement / neutral point per line."""
     text = json.dumps(desc, indent=1)
     # Collapse the innermost number lists ([x, y, z] and index lists) onto one line each.
-    import re
-
     return re.sub(r"\[\s*([-0-9.e, \n]+?)\s*\]",
                   lambda m: "[" + ", ".join(v.strip() for v in m.group(1).split(",")) + "]", text) + "\n"
 

@@ -27,8 +27,10 @@ import struct
 
 import numpy as np
 
-from ...files import atomic_output
 from ...errors import InputError
+from ...files import atomic_output
+from .blendshapes import shape_matrix, solve_blendshape_weights
+from .description import as_description
 
 FLOAT, UINT16, UINT32 = 5126, 5123, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
@@ -98,9 +100,6 @@ def write_glb(path, motion, morphs: str = "pcs", description=None, weights=None)
         names = [f"pc{j + 1}" for j in range(len(targets))]
         convention = "weight_k = pc_k / s_k, target_k = basis_k * s_k, s_k = sqrt(PC variance)"
     elif morphs == "shapes":
-        from .blendshapes import shape_matrix, solve_blendshape_weights
-        from .description import as_description
-
         desc = as_description(description)
         fields, rest = shape_matrix(motion, desc)
         base = rest.astype(np.float32)
