@@ -85,7 +85,7 @@ def test_speech_span_finds_a_tone_in_noise(rng):
 
 def test_edge_rule_cuts_a_swallowed_silence():
     segs = [("P", 0.0, 0.68), ("L", 0.68, 0.72), ("EY", 0.72, 2.5), ("SIL", 2.5, 3.0)]
-    out = align._fix_edges(segs, (0.65, 1.85))
+    out = align.trim_edges(segs, (0.65, 1.85))
     assert out[0] == ("SIL", 0.0, pytest.approx(0.55))
     assert out[1] == ("P", pytest.approx(0.55), 0.68)
     # the final vowel may end at most 0.12 s after the detected offset
@@ -93,9 +93,9 @@ def test_edge_rule_cuts_a_swallowed_silence():
     assert out[4] == ("SIL", pytest.approx(1.97), 3.0) and len(out) == 5
     # within the allowances: unchanged
     ok = [("SIL", 0.0, 0.6), ("P", 0.6, 0.68), ("EY", 0.68, 1.9), ("SIL", 1.9, 3.0)]
-    assert align._fix_edges(ok, (0.65, 1.85)) == ok
+    assert align.trim_edges(ok, (0.65, 1.85)) == ok
     # no speech detected: unchanged
-    assert align._fix_edges(segs, None) == segs
+    assert align.trim_edges(segs, None) == segs
 
 
 # ---- real GRID sentences

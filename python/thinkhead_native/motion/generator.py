@@ -117,7 +117,9 @@ VISEME = "viseme"
 
 # -- input -------------------------------------------------------------------------------------
 
-def _phone_id(symbol, i: int) -> int:
+def phone_id(symbol, i: int) -> int:
+    """The canonical phone id of phone `i`'s symbol (any phone set `phones.canonical` maps), or an
+    InputError naming the phone's position."""
     if not isinstance(symbol, str):
         raise InputError(f"phone {i}: expected a phone name, got {symbol!r}")
     if symbol in phones.PHONE_ID:
@@ -146,7 +148,7 @@ def parse_timing(timing) -> tuple[np.ndarray, np.ndarray]:
             a, b = float(a), float(b)
         except (TypeError, ValueError):
             raise InputError(f"phone {i}: expected (phone, start_s, end_s), got {item!r}") from None
-        ids[i] = _phone_id(ph, i)
+        ids[i] = phone_id(ph, i)
         name = phones.PHONES[ids[i]]
         if not (math.isfinite(a) and math.isfinite(b)):
             raise InputError(f"phone {i} ({name}): start and end must be finite numbers, got {a}, {b}")
@@ -315,11 +317,11 @@ class Motion:
 
     def n_frames(self, fps: float) -> int:
         """Frames at `fps` covering time 0 to the end: max(1, ceil(end * fps - 1e-6))."""
-        fps = _check_fps(fps)
+        fps = check_fps(fps)
         return max(1, int(math.ceil(self.end * fps - 1e-6)))
 
     def frame_times(self, fps: float) -> np.ndarray:
-        return np.arange(self.n_frames(fps)) / _check_fps(fps)
+        return np.arange(self.n_frames(fps)) / check_fps(fps)
 
     def at_fps(self, fps: float) -> np.ndarray:
         """(N, K) float32 PC trajectories at frames k / fps (spline of the 300 Hz output)."""
@@ -333,7 +335,8 @@ class Motion:
         return self._points_fn(self.at_fps(fps))
 
 
-def _check_fps(fps) -> float:
+def check_fps(fps) -> float:
+    """`fps` as a float, or an InputError unless it is a positive finite number."""
     fps = float(fps)
     if not math.isfinite(fps) or fps <= 0:
         raise InputError(f"fps must be a positive number, got {fps}")

@@ -61,7 +61,7 @@ import numpy as np
 
 from .. import _core, phones
 from ..errors import InputError
-from .generator import CONTIGUITY_TOLERANCE_S, SELECTIONS, VISEME_TABLE, Generator, _check_fps, _phone_id
+from .generator import CONTIGUITY_TOLERANCE_S, SELECTIONS, VISEME_TABLE, Generator, check_fps, phone_id
 
 LOOKAHEAD_PHONES = 2
 SPLINE_MARGIN = 12          # 300 Hz frames beyond an output frame that its spline window reaches
@@ -112,7 +112,7 @@ class MotionStream:
                              "use a generator without smooth=")
         if int(dp_lag) < 0:
             raise InputError(f"dp_lag must be >= 0, got {dp_lag}")
-        self.fps = _check_fps(fps)
+        self.fps = check_fps(fps)
         self.points = bool(points)
         self.dp_lag = int(dp_lag)
         o = gen.options()
@@ -207,7 +207,7 @@ class MotionStream:
     def _check(self, phone, start, end, i: int, prev_end):
         if self._done:
             raise InputError("the stream is finished: no more phones")
-        pid = _phone_id(phone, i)
+        pid = phone_id(phone, i)
         name = phones.PHONES[pid]
         try:
             a, b = float(start), float(end)
@@ -305,7 +305,7 @@ class SentenceFrames:
 
 def stream_utterances(utterances, fps: float = 25.0, points: bool = False):
     """Utterances (an iterator, consumed lazily) -> SentenceFrames, one at a time."""
-    fps = _check_fps(fps)
+    fps = check_fps(fps)
     offset = 0.0
     for i, utt in enumerate(utterances):
         frames = utt.motion.points(fps) if points else utt.motion.at_fps(fps)

@@ -206,8 +206,9 @@ def _merge(segs):
     return out
 
 
-def _fix_edges(segs, span):
-    """The initial/final phone rule of the module docstring; returns new segments."""
+def trim_edges(segs, span):
+    """The initial/final phone rule (docs/alignment.md): the first and last speech phones cut back to
+    the detected speech `span` (onset_s, offset_s) within their allowances; returns new segments."""
     if span is None:
         return segs
     onset, offset = span
@@ -266,7 +267,7 @@ def force_align(samples, rate: int, words, fix_edges: bool = True):
         segs.append((ph.SIL, t, dur))
     segs = _merge(segs)
     if fix_edges:
-        segs = _fix_edges(segs, speech_span(x16, RATE))
+        segs = trim_edges(segs, speech_span(x16, RATE))
     # the end is exact (the audio's length), everything else on the 10 ms grid
     segs[-1] = (segs[-1][0], segs[-1][1], dur)
     got = [p for p, _, _ in segs if p != ph.SIL]
