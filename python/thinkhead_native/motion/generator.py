@@ -8,70 +8,8 @@
     motion.coverage          # per phone: level that served it, substitute, entries used
 
 The whole per-utterance pipeline is one C++ call (cpp/generator.h) with the GIL released;
-python/thinkhead_native/reference/generator.py is its numpy twin.
-
-The algorithm and its constants:
-
-- Input: canonical phones (or any symbol phones.canonical maps) with start and end times in
-  seconds, contiguous (each phone starts where the previous ends, within
-  CONTIGUITY_TOLERANCE_S = 1 ms; the boundaries used are the starts plus the last end), every
-  phone longer than zero, the first starting at >= 0.
-- Units: for N >= 3 phones the triphones centred on phones 1..N-2 ("pau hh aw d uw" gives
-  pau-hh+aw, hh-aw+d, aw-d+uw), each with the onset-duration vector (onset of the 2nd phone,
-  onset of the 3rd, duration) from its start; N = 2 gives one diphone (onset of the 2nd,
-  duration), N = 1 one monophone (duration). See `units()`.
-- Phones the database never saw are replaced by phones.substitute(phone, present) (the nearest
-  phone of the viseme class, then of the neighbouring classes, never SIL for speech) before
-  the lookup; their coverage level is "viseme" with the substitute's name.
-- Query cascade (the original's): an entry of the same phones whose vector is within
-  EXACT_TOLERANCE_S in every component ("-exact"); else every entry of those phones;
-  else the triphone splits into its two diphones, a diphone into its two monophones, each
-  looked up the same way. The CANDIDATE_CAP = 40 candidates of lowest target cost are kept.
-  max_level (MAX_LEVELS: 3, the default, the full cascade) caps the span looked up: at 2 every
-  triphone splits into its two diphones without a lookup, as if the database lacked it; at 1
-  only monophones are used (the ablation of docs/evaluation.md, "When triphones are missing").
-  The original's tolerance is 10 ms; the default is 0 (the exact level practically off), because
-  on held-out GRID sentences the exact level, by keeping only the few entries within 10 ms,
-  starves kbest of candidates (docs/evaluation.md: mean PC1 R 0.894 at 10 ms, 0.909 at 0).
-- Target cost: sum over the vector components of (difference / TARGET_SCALE_S)^2 with
-  TARGET_SCALE_S = 20 ms (a 20 ms error in one component costs 1). Context cost (w_context,
-  CONTEXT_WEIGHT = 4): a diphone or monophone piece's candidate costs w_context more for
-  each outer neighbour whose viseme class (phones.VISEME_CLASSES, passed to C++ as
-  VISEME_TABLE) differs between its source sentence (SIL beyond the sentence's edges) and the
-  target (the query phones). The neighbours: the phone before the piece (SIL before the
-  utterance) and the phone after it when that is inside the piece's unit (the triphone the
-  piece was split from); the phone after the unit is not looked at, so a unit still needs no
-  phone beyond it and the stream's look-ahead stays two phones. Triphone pieces have no
-  context term. It is added before the cap and the ranking. On held-out GRID sentences it
-  lifts speech PC1 R from 0.703 to 0.811 with monophones only and from 0.828 to 0.840 with
-  diphones, and changes nothing with the full cascade (docs/evaluation.md, "A context cost
-  for the fallback levels").
-- Selection (costs compared as integers after rounding to 2^-30, clamped at 1e4, so that the
-  C++ and numpy versions choose the same on ties: the lower rank, then entry, wins):
-  "original": greedy left to right, target cost + CONTINUITY_WEIGHT (1.0) x the mean over PCs
-  of (candidate's first frame of its 2nd phone - the previously selected segment there)^2 /
-  PC variance;
-  "dp": Viterbi over the sentence, target costs + JOIN_WEIGHT (1.0) x join costs, a join cost
-  being the mean over PCs and 3 points (1/6, 1/2, 5/6 of the consecutive segments' shared
-  target interval) of their variance-normalised squared difference after warping;
-  "kbest" (the default): the mean of the k (DEFAULT_K = 20) candidates of lowest target cost,
-  after warping.
-- Warps onto the target boundaries: "c0" piecewise linear (the original), "c1" monotone cubic
-  Hermite (Fritsch-Carlson) through the boundary knots, velocity continuous. Source frames
-  are linear interpolations of the database's 300 Hz rows.
-- Blend: a triphone's window is RISE (raised cosine 0 -> 1), FLAT (1), FALL (1 -> 0) over its
-  three phones, a split triphone's diphones get (RISE, FALL) each; a RISE on the first phone
-  of the utterance and a FALL on the last are FLAT; frames are normalised by the weight sum.
-  So every inner phone is made of the three triphones containing it, the edge phones of two
-  or one.
-- Smoothing (optional, smooth=f_c Hz): minimum jerk, (I + lam D3^T D3) y = x per PC at
-  300 Hz with lam = (2 sin(pi f_c / 300))^-6, the frequency where the gain is 1/2.
-- Output: F = floor((end - t0) * 300 + 1e-9) + 1 frames at t0 + f / 300 (t0 = the first
-  phone's start). At a frame rate fps: N = max(1, ceil(end * fps - 1e-6)) frames at k / fps,
-  k = 0..N-1 (time 0 to the end; before t0 the first frame holds), evaluated with the
-  quadratic spline kernel. So N / fps >= end > (N - 1) / fps: a video of N frames lasts as
-  long as the audio (to within one frame, never shorter), and its last frame is at or after
-  the last phone's end minus one frame.
+python/thinkhead_native/reference/generator.py is its numpy twin. The algorithm, its constants
+and how they were chosen: docs/generator.md.
 """
 
 from __future__ import annotations

@@ -9,47 +9,10 @@
     for part in head.stream("A paragraph of several minutes ..."):   # text, sentence by sentence
         play(part.utterance.samples, part.frames)
 
-What a frame waits for (the look-ahead)
----------------------------------------
-The motion inside phone i is the blend of the three triphone units that contain it (centred
-on phones i-1, i and i+1, see generator.py); the last of them needs phone i+2 and its end.
-So, at 300 Hz, **the frames of phone i are final once phone i+2 has been pushed: a look-ahead
-of two phones** (LOOKAHEAD_PHONES). The first frames of an utterance come after its third
-phone, long before its last. The last two phones are settled by `finish()` (the very last
-phone's window is flat, which is only known when nothing follows). The context cost
-(w_context) looks at no phone beyond a unit, so it adds no look-ahead.
-
-On top of that, per selection:
-
-- "original" (greedy) and "kbest" are causal: nothing more. The frames are the offline
-  generator's, bit for bit, at 300 Hz.
-- "dp" (Viterbi) decides a segment once every surviving path through the newest
-  segment passes through one candidate of it (the survivors coalesce): that is the offline
-  choice, exactly, and it usually happens within a few segments. If they have not coalesced
-  within `dp_lag` segments (DEFAULT_DP_LAG = 16, about as many phones), the best path so far
-  decides the oldest open segment and the survivors that disagree are dropped: an
-  approximation, counted in `forced`. With `dp_lag=0` nothing is forced (always exact; the
-  latency is then bounded only by the utterance). So the dp look-ahead is two phones plus
-  the coalescence delay, at most `dp_lag` segments. (Measured on the shipped database, a
-  minute of GRID-style speech: the survivors coalesce 1.3 phones after the two-phone bound on
-  average, at most 5; nothing was forced with the default lag.)
-- Minimum-jerk smoothing is a whole-utterance solve: a stream refuses it (InputError).
-
-At the output rate (`fps`), a frame is the quadratic spline of the 300 Hz frames (as
-`Motion.at_fps`), evaluated here on a window that reaches SPLINE_MARGIN = 12 frames (40 ms)
-beyond it: the spline's prefilter decays as 0.172^distance, so the window's answer differs
-from the whole utterance's by < 1e-9 of the signal, below float32 rounding. A frame at time t
-therefore waits for the 300 Hz frames up to t + 40 ms. Stated tolerance against the offline
-`Generator.generate(timing).at_fps(fps)`: |difference| <= 1e-5 x (1 + |value|) (float32
-rounding); 300 Hz frames are identical.
-
-Boundaries: phone i spans [start of phone 0 ... end of phone i]: each phone's end is its
-boundary with the next (the offline parser takes the next phone's start; the two agree when
-the timing is contiguous, as Festival's and the aligners' are, and differ by at most
-CONTIGUITY_TOLERANCE_S otherwise).
-
-Memory: a stream keeps only what is still open (a few segments' candidates and the frames
-not yet final), plus 9 bytes a phone; `TalkingHead.stream` holds one sentence at a time.
+The frames of phone i are final once phone i + 2 has been pushed (LOOKAHEAD_PHONES), plus the
+coalescence delay of dp and the spline window at the output rate; they equal the offline
+generator's (300 Hz: bit for bit; at fps: to float32 rounding). docs/generator.md gives the
+look-ahead, the tolerances and the memory used.
 """
 
 from __future__ import annotations
@@ -96,11 +59,11 @@ def _generator(source) -> Generator:
 
 
 class MotionStream:
-    """Face motion for phones pushed one at a time (see the module docstring).
+    """Face motion for phones pushed one at a time (see docs/generator.md, "The stream").
 
     source: a Generator or a TalkingHead (its generator and options are used). fps: output
     frame rate; points=True gives face points (n, P, 3) instead of PCs (n, K). dp_lag: see
-    the module docstring (dp selection only).
+    docs/generator.md (dp selection only).
     """
 
     lookahead_phones = LOOKAHEAD_PHONES

@@ -1,43 +1,10 @@
-"""Phone labels for the database builder: forced alignment of recorded speech with its transcript.
+"""Forced alignment of recorded speech with its transcript: canonical phones with their times.
 
-`force_align` runs pocketsphinx (5.x, its shipped US-English acoustic model) in alignment mode
-over the transcript's words and returns canonical phones (`phones.canonical`; ``SIL`` for
-silence) with start/end times in seconds at pocketsphinx's 10 ms frame resolution. The segments
-cover the audio from 0 to its end without gaps or overlaps: silence pocketsphinx puts before,
-between or after words is ``SIL``, and any frame it leaves unlabelled (its last frames) is SIL too.
-
-Pronunciations: one per word, so that the aligner cannot pick an odd variant: `GRID_LETTERS`
-(spelled letters as GRID's speakers say them: "a" = EY, "z" = "zed" Z EH D), then the first
-entry of pocketsphinx's cmudict. A word found in neither raises InputError naming it.
-
-The initial/final phone rule (a known pocketsphinx fault)
----------------------------------------------------------
-pocketsphinx lets a sentence-initial /b/ or /p/ (any first phone, in fact) swallow the leading
-silence: a stop's closure is silent, so the model cannot tell where it began, and the "p" may last
-0.7 s. The same can happen at the end. The fix uses an energy-based speech detector
-(`speech_span`: 25 ms frames every 10 ms on the pre-emphasised signal, energy in dB; speech is
-`ONSET_FRAMES` (5, 50 ms) consecutive frames above ``max(p95 - ONSET_BELOW_PEAK_DB, p10 +
-ONSET_MIN_DB)``, p95/p10 the 95th/10th percentiles of the sentence's frame energies: about 12 dB
-below the loud vowels, so that clicks, breaths and lip smacks before the sentence do not count).
-Then:
-
-* the first speech phone may start at most `LEAD_STOP_S` (0.10 s; stops B P D T K G: a silent
-  closure and a burst too short for the detector), `LEAD_WEAK_S` (0.20 s; fricatives, affricates,
-  /h/: weak noise the detector may miss) or `LEAD_S` (0.06 s; other phones) before the detected
-  onset; an earlier start is moved to that point,
-* the last speech phone may end at most `TAIL_VOWEL_S` (0.12 s, vowels) or `TAIL_S` (0.20 s, other
-  phones: final nasals, fricatives and stop releases are weak) after the detected offset,
-
-and the cut part goes to the neighbouring SIL. A cut never leaves the phone shorter than
-`MIN_PHONE_S`. When the detector finds no speech, nothing is cut.
-
-After this, an alignment is *implausible* (InputError with the reason) when any non-silence phone
-lasts more than `MAX_PHONE_S` (0.5 s), or the decoder gives no alignment at all.
-
-GRID word alignments (``.align``: ``start end word`` in 1/25000 s) are read by `read_grid_align`.
-Alignments of corpus sentences are cached like the face tracking: ``$THINKHEAD_CACHE/align/``
-``<id>-<key>.json`` (key over the video's and .align's path, size, mtime and `ALIGN_VERSION`),
-holding ``{"phones": [[phone, start_s, end_s], ...]}`` or ``{"error": reason}``.
+`force_align` runs pocketsphinx (the ``align`` extra, imported on first use) in alignment mode
+over the transcript's words: phones at 10 ms resolution covering the audio from 0 to its end,
+SIL where no word is. Pronunciations, the rule that stops the first and last phones from
+swallowing the silence around them, and the plausibility checks are described in
+docs/alignment.md.
 """
 
 from __future__ import annotations
@@ -85,7 +52,7 @@ GRID_LETTERS = {
 
 
 def speech_span(samples: np.ndarray, rate: int):
-    """(onset_s, offset_s) of speech by frame energy (see the module docstring), or None."""
+    """(onset_s, offset_s) of speech by frame energy (docs/alignment.md), or None."""
     x = np.asarray(samples, np.float64)
     x = np.append(x[0], x[1:] - 0.97 * x[:-1]) if x.size > 1 else x
     win, hop = int(0.025 * rate), int(FRAME_S * rate)

@@ -85,7 +85,7 @@ def frame_db(x: np.ndarray) -> np.ndarray:
 
 
 class LivePhones:
-    """Phones of live speech, as soon as they are final (see the module docstring).
+    """Phones of live speech, as soon as they are final (docs/live.md, "How it works").
 
     push(samples) -> [(phone, start_s, end_s), ...] newly final; finish() -> the rest.
     lag_frames: the finality rule's lag (10 ms frames); gate_db: the energy gate (None: off);

@@ -1,34 +1,10 @@
 """Text to speech with phone timing: Festival (warm process), espeak-ng and recorded speech.
 
-`Festival(voice)` keeps one ``festival --pipe`` process running and synthesises each text
-with Scheme along the lines of ``(utt.synth (Utterance Text ...))``, ``utt.save.wave`` and
-``utt.save.segs``; the ``.seg`` is read with `timing.read_timing` and fitted to the audio
-length (the last SIL padded or cut), so ``speech.timing.end == len(samples) / rate``.
-
-How text reaches Festival (why it cannot run code)
---------------------------------------------------
-The text is never put into Scheme source. It is cleaned (`clean_text`: Unicode folded to
-ASCII, control characters and anything else outside printable ASCII replaced by spaces),
-written as bytes to a file in a private temporary directory (``mkdtemp``, mode 0700), and a
-Scheme function defined once at start-up reads that file into a string object with
-``fopen``/``fread`` and builds the utterance from the string *datum*:
-``(eval (list 'Utterance 'Text text))`` -- ``eval`` sees a list whose third element is an
-already-made string, not text to parse, so quotes, brackets, backslashes, ``(system ...)`` or
-``(quit)`` in the text are only words to say. The only things ever interpolated into Scheme
-source are our own temporary paths (checked against ``[A-Za-z0-9_./-]``) and integers.
-Festival's ``Utterance Text`` does no markup processing (no SABLE/SSML: that is only in
-``tts_file`` modes). The end-of-request marker carries a random nonce, so nothing Festival
-prints about the text can be mistaken for it. Pipes (not ``festival --server``) are used so
-that no port is opened that another local user could send Scheme to.
-
-Festival crashes on some inputs (it segfaults on text with no words, e.g. ``"?!"``, which is
-therefore refused up front as InputError); a crash or a hang restarts the process once and
-retries, then raises ToolError. Long text: `Festival.synthesize_sentences` yields one `Speech`
-per sentence (`split_sentences`), so memory stays bounded; `Festival.synthesize` joins them.
-
-`Espeak(voice)` runs espeak-ng (text on standard input, never on the command line) and gets
-the timing by forced alignment (`align.force_align`, pocketsphinx). `speech_from_recording`
-does the same for a person's own recorded voice ("Wizard of Oz").
+`Festival(voice)` keeps one ``festival --pipe`` process and reads each utterance's ``.seg``
+timing; `Espeak(voice)` and `speech_from_recording` get their timing by forced alignment.
+The text never enters Scheme source (it reaches Festival as a string datum read from a private
+file): docs/tts.md explains why that keeps text from running code, and how crashes and long
+text are handled.
 """
 
 from __future__ import annotations

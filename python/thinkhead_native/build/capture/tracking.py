@@ -132,7 +132,7 @@ def track_uncached(path) -> Tracking:
 
 
 def track_video(path, use_cache: bool = True) -> Tracking:
-    """Track every frame of `path` with MediaPipe Face Mesh (cached; see the module docstring)."""
+    """Track every frame of `path` with MediaPipe Face Mesh (cached; docs/capture.md)."""
     if not Path(path).is_file():
         raise InputError(f"{path}: no such video file")
     cpath = tracking_cache_path(path)
