@@ -1,4 +1,4 @@
-"""The generator (issue 4): C++ kernels and the whole one-call pipeline against the numpy
+"""The generator: C++ kernels and the whole one-call pipeline against the numpy
 reference, on a synthetic database of realistic size (900 GRID-grammar sentences, ~20k phones,
 20 PCs). Targets: a 10 s utterance in < 5 ms in C++, >= 30x the reference."""
 

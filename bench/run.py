@@ -13,7 +13,7 @@ The ratios are measured in one run, so they hold on a noisy machine where absolu
 not. --quick runs every measurement once (a smoke test, not a benchmark). --json writes the
 rows, the target checks and the machine set-up.
 
-Targets (issue 9), all on one core: the C++ generator >= 30x its numpy reference; face
+The speed targets, all on one core: the C++ generator >= 30x its numpy reference; face
 motion for a 10 s utterance < 5 ms; the default database loaded in < 50 ms; text to first
 frame < 150 ms for a short sentence with Festival warm, of which the face motion < 10 ms.
 """

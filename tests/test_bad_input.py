@@ -1,4 +1,4 @@
-"""Bad input through the real command-line tools (issue 10).
+"""Bad input through the real command-line tools.
 
 Every case runs `python -m thinkhead_native.<tool>` as a subprocess and checks what a user
 sees: a non-zero exit (2 for an input error or a missing tool), exactly one line on stderr
