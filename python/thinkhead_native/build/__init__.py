@@ -1,0 +1,1 @@
+"""Building a motion database from recordings of one speaker: capture, alignment, PCA, assembly."""
