@@ -5,12 +5,13 @@ File writing (atomic outputs) and external programs are in `files`.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import signal
 import sys
 import threading
 
-from .errors import ThinkheadError
+from .errors import InputError, ThinkheadError
 
 
 class Terminated(KeyboardInterrupt):
@@ -95,3 +96,68 @@ class Progress:
         if self.enabled and self.done < self.total:
             self.stream.write("\n")
             self.stream.flush()
+
+
+# -- argument types and parsers ----------------------------------------------------------------
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse with the tools' one-line error convention (exit 2 through `main_guard`)."""
+
+    def error(self, message):
+        raise InputError(f"{self.prog}: {message}")
+
+
+def video_size(text: str) -> tuple[int, int]:
+    """WIDTHxHEIGHT of a video: even (H.264 yuv420p) and 16..4096 pixels."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT, e.g. 640x480, got {text!r}") from None
+    if not (16 <= w <= 4096 and 16 <= h <= 4096) or w % 2 or h % 2:
+        raise argparse.ArgumentTypeError(f"size must be even and between 16 and 4096 pixels, got {text!r}")
+    return w, h
+
+
+def image_size(text: str) -> tuple[int, int]:
+    """WIDTHxHEIGHT of a picture (any size the renderer takes)."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
+    return w, h
+
+
+def frame_rate(text: str) -> float:
+    """Frames per second of a video, 1..240."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"fps must be a number, got {text!r}") from None
+    if not 1 <= v <= 240:
+        raise argparse.ArgumentTypeError(f"fps must be between 1 and 240, got {text!r}")
+    return v
+
+
+def positive(kind):
+    """An argument type: a number of `kind` (int or float) greater than 0."""
+    def parse(s):
+        try:
+            v = kind(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {s!r}") from None
+        if not v > 0:
+            raise argparse.ArgumentTypeError(f"expected a positive number, got {s!r}")
+        return v
+    return parse
+
+
+def non_negative(s) -> float:
+    """An argument type: a number >= 0."""
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {s!r}") from None
+    if not v >= 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {s!r}")
+    return v
+

@@ -8,16 +8,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .cli import main_guard
+from .cli import image_size, main_guard
 from .face.render import BACKENDS, ENV_VAR, render_pictures
-
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
-    return w, h
 
 
 @main_guard
@@ -26,7 +18,7 @@ def main(argv=None) -> int:
                                  description="Render pictures of the face (mouth closed and open).")
     ap.add_argument("--pictures", metavar="DIR", required=True, help="write the PNGs here")
     ap.add_argument("--db", help="motion database (default: the shipped one)")
-    ap.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)")
+    ap.add_argument("--size", type=image_size, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)")
     ap.add_argument("--closed", help="(P, 3) .npy of closed-mouth points (default: the database's rest pose)")
     ap.add_argument("--open", dest="opened", help="(P, 3) .npy of open-mouth points (default: from the database)")
     ap.add_argument("--backend", choices=BACKENDS, help=f"GL backend (default: ${ENV_VAR} or osmesa)")

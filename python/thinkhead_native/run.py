@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from .motion import generator
-from .cli import main_guard
+from .cli import frame_rate, main_guard, video_size
 from .errors import InputError
 from .head import TalkingHead
 
@@ -30,26 +30,6 @@ EXPORTS = {"glb": "glTF 2.0 binary: the mesh, one morph target per PC, animated 
            "fap": "MPEG-4 facial animation parameters (.fap)",
            "blendshapes": "per-frame blendshape weights of the description's shapes (.csv or .json)",
            "csv": "face points and PC trajectories as CSV (FILE and FILE's stem + .pcs.csv)"}
-
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT, e.g. 640x480, got {text!r}") from None
-    if not (16 <= w <= 4096 and 16 <= h <= 4096) or w % 2 or h % 2:
-        raise argparse.ArgumentTypeError(f"size must be even and between 16 and 4096 pixels, got {text!r}")
-    return w, h
-
-
-def _fps(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"fps must be a number, got {text!r}") from None
-    if not 1 <= v <= 240:
-        raise argparse.ArgumentTypeError(f"fps must be between 1 and 240, got {text!r}")
-    return v
 
 
 def parser() -> argparse.ArgumentParser:
@@ -75,8 +55,8 @@ def parser() -> argparse.ArgumentParser:
     mot.add_argument("--w-context", type=float, help=f"context cost weight of diphone and monophone pieces "
                      f"(default {generator.CONTEXT_WEIGHT:g}; 0: off)")
     out = p.add_argument_group("output")
-    out.add_argument("--fps", type=_fps, default=25.0, help="frames per second (default 25)")
-    out.add_argument("--size", type=_size, default=(640, 480), help="video size WxH (default 640x480)")
+    out.add_argument("--fps", type=frame_rate, default=25.0, help="frames per second (default 25)")
+    out.add_argument("--size", type=video_size, default=(640, 480), help="video size WxH (default 640x480)")
     out.add_argument("--no-texture", action="store_true", help="plain skin instead of the speaker's face")
     out.add_argument("--window", action="store_true", help="play it live in a GLFW window (needs a display)")
     for kind, what in EXPORTS.items():

@@ -35,7 +35,7 @@ import sys
 from pathlib import Path
 
 from ..build.corpus import read_ids_file
-from ..cli import main_guard
+from ..cli import ArgumentParser, main_guard, non_negative, positive
 from ..errors import InputError
 from ..files import atomic_output
 from .plots import write_plots
@@ -43,38 +43,9 @@ from .protocol import OPTION_GRID, Options, run_evaluation
 from .report import finite, format_options_table, format_table
 
 
-def _positive(kind):
-    def parse(s):
-        try:
-            v = kind(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {s!r}") from None
-        if not v > 0:
-            raise argparse.ArgumentTypeError(f"expected a positive number, got {s!r}")
-        return v
-    return parse
-
-
-def _non_negative(s):
-    try:
-        v = float(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {s!r}") from None
-    if not v >= 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {s!r}")
-    return v
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with the tools' one-line error convention (exit 2)."""
-
-    def error(self, message):
-        raise InputError(f"{self.prog}: {message}")
-
-
 @main_guard
 def main(argv=None):
-    ap = _Parser(prog="python -m thinkhead_native.evaluate", description=__doc__,
+    ap = ArgumentParser(prog="python -m thinkhead_native.evaluate", description=__doc__,
                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--corpus", required=True, help="corpus directory (GRID layout: video/, align/, ids.txt)")
     ap.add_argument("--ids", help="file of sentence ids to evaluate (default: the corpus's ids.txt)")
@@ -88,23 +59,23 @@ def main(argv=None):
                     help="sentences to draw (default: those of median, best and worst PC1 R)")
     ap.add_argument("--selection", choices=["dp", "original", "kbest"], help="generator selection")
     ap.add_argument("--warp", choices=["c0", "c1"], help="generator time warp")
-    ap.add_argument("--smooth", type=_non_negative, help="minimum-jerk smoothing cutoff in Hz (0 = off)")
-    ap.add_argument("--k", type=_positive(int), help="candidates averaged by kbest")
-    ap.add_argument("--cap", type=_positive(int), help="candidates kept per segment")
-    ap.add_argument("--tau", type=_positive(float), help="target cost scale (s)")
-    ap.add_argument("--exact-tol", type=_non_negative, help="tolerance (s) of an exact vector match")
-    ap.add_argument("--w-cont", type=_non_negative, help="continuity weight of the original selection")
-    ap.add_argument("--w-join", type=_non_negative, help="join cost weight of the dp selection")
+    ap.add_argument("--smooth", type=non_negative, help="minimum-jerk smoothing cutoff in Hz (0 = off)")
+    ap.add_argument("--k", type=positive(int), help="candidates averaged by kbest")
+    ap.add_argument("--cap", type=positive(int), help="candidates kept per segment")
+    ap.add_argument("--tau", type=positive(float), help="target cost scale (s)")
+    ap.add_argument("--exact-tol", type=non_negative, help="tolerance (s) of an exact vector match")
+    ap.add_argument("--w-cont", type=non_negative, help="continuity weight of the original selection")
+    ap.add_argument("--w-join", type=non_negative, help="join cost weight of the dp selection")
     ap.add_argument("--max-level", type=int, choices=[1, 2, 3],
                     help="longest unit looked up: 3 triphones (default), 2 diphones (no triphone entries), "
                          "1 monophones only")
-    ap.add_argument("--w-context", type=_non_negative,
+    ap.add_argument("--w-context", type=non_negative,
                     help="context cost weight of diphone and monophone pieces (viseme classes of their outer "
                          "neighbours; 0 = off, the default)")
     ap.add_argument("--compare-options", action="store_true",
                     help="also run the option comparison of docs/evaluation.md (OPTION_GRID) on the same "
                          "databases and print its table (and put it in the JSON under \"comparison\")")
-    ap.add_argument("--jobs", type=_positive(int), default=2, help="processes for tracking and alignment")
+    ap.add_argument("--jobs", type=positive(int), default=2, help="processes for tracking and alignment")
     args = ap.parse_args(argv)
     ids = read_ids_file(args.ids) if args.ids else None
     if args.plot_ids and not args.plots:

@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import audio
 from .. import phones as ph
-from ..cli import main_guard
+from ..cli import main_guard, video_size
 from ..errors import InputError
 from ..face.render import Window, start_audio
 from ..face.video import VideoWriter
@@ -80,11 +80,9 @@ def main(argv=None):
     if args.output and Path(args.output).suffix.lower() != ".mp4":
         raise InputError(f"{args.output}: the video output must be an .mp4 file")
     try:
-        w, h = (int(v) for v in args.size.lower().split("x"))
-    except ValueError:
-        raise InputError(f"--size must be WIDTHxHEIGHT, e.g. 640x480, got {args.size!r}") from None
-    if not (16 <= w <= 4096 and 16 <= h <= 4096) or w % 2 or h % 2:
-        raise InputError(f"--size must be even and between 16 and 4096 pixels, got {args.size!r}")
+        w, h = video_size(args.size)
+    except argparse.ArgumentTypeError as exc:
+        raise InputError(f"--{exc}") from None
     if not 1 <= args.fps <= 240:
         raise InputError(f"--fps must be between 1 and 240, got {args.fps:g}")
     samples = audio.read_audio(args.wav, RATE)
