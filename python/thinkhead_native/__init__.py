@@ -9,10 +9,10 @@ This module only re-exports the public API; the work is done in the submodules a
 C++ extension `_core`. Nothing imported here loads a windowing toolkit, GL or mediapipe.
 """
 
-from .motion.database import MotionDatabase
 from .errors import InputError, ThinkheadError, ToolError
-from .motion.generator import Generator, Motion
 from .head import TalkingHead, Utterance
+from .motion.database import MotionDatabase
+from .motion.generator import Generator, Motion
 from .motion.resample import spline_at_times, spline_resample
 from .speech.timing import PhoneTiming, read_timing
 from .version import __version__

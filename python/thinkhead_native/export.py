@@ -16,9 +16,9 @@ import numpy as np
 
 from . import facemesh as fm
 from .cli import main_guard
-from .files import atomic_output
 from .errors import InputError
 from .face.export.description import dump_description, generate_description, load_description
+from .files import atomic_output
 
 
 def _load_neutral(path: str) -> np.ndarray:

@@ -21,10 +21,10 @@ import sys
 import time
 from pathlib import Path
 
-from .motion import generator
 from .cli import frame_rate, main_guard, video_size
 from .errors import InputError
 from .head import TalkingHead
+from .motion import generator
 
 EXPORTS = {"glb": "glTF 2.0 binary: the mesh, one morph target per PC, animated weights",
            "fap": "MPEG-4 facial animation parameters (.fap)",

@@ -16,13 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from .. import facemesh, phones
-from ..motion.database import MotionDatabase
 from ..errors import InputError
+from ..motion.database import MotionDatabase
 from ..version import __version__
-from .alignment import align_corpus
 from . import capture
+from .alignment import align_corpus
 from .corpus import GRID_ATTRIBUTION, audio_path, corpus_ids, marker_path, video_path
 from .pca import fit_pca
+
 
 @dataclass
 class SentenceInput:

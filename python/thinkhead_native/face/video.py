@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import atomic_output, find_program
 from ..audio import wav_duration
 from ..errors import InputError, ToolError
+from ..files import atomic_output, find_program
 
 
 class VideoWriter:

@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import atomic_output
 from ..errors import InputError
+from ..files import atomic_output
 
 MAGIC = b"THDB\x00\x01\r\n"
 TRAILER = b"THDBEND\x00"

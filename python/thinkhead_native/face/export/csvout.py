@@ -15,8 +15,8 @@ import csv
 import numpy as np
 
 from ... import facemesh as fm
-from ...files import atomic_output
 from ...errors import InputError
+from ...files import atomic_output
 
 POINT_NAMES = {v: k.lower() for k, v in vars(fm).items()
                if k.isupper() and isinstance(v, int) and k not in ("N_POINTS",) and not k.endswith("_MM")}

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...files import atomic_output
 from ...errors import InputError
+from ...files import atomic_output
 
 N_FAPS = 68
 
