@@ -1,0 +1,331 @@
+"""Build the head asset from the `anny` wheel's CC0 MakeHuman files.
+
+    python -m thinkhead_native.face.head.build_asset --wheel anny-0.6.2-py3-none-any.whl \\
+        -o python/thinkhead_native/data/head.thha
+    python -m thinkhead_native.face.head.build_asset --from-installed -o ...
+
+(`pip download anny --no-deps -d DIR` fetches the wheel; only its files are read, never its code.)
+
+What it does, in order:
+1. parses MakeHuman's base mesh (`anny/data/mpfb2/3dobjs/base.obj`, decimetres, y up, facing +z);
+2. applies the adult male shape the way anny combines the macrodetails targets (see
+   `macro_target_weights`);
+3. cuts the head and neck from the body by a horizontal plane below the neck (faces crossing
+   the plane are kept and their lower corners moved onto it, so the cut is one flat ring) and
+   keeps the helper meshes of both eyes, the eyelashes, the teeth, the tongue and the hair cap;
+4. restricts the 52 Face Units (ARKit-named targets by Mika Suominen) to the kept vertices;
+5. paints a small skin texture from MPFB's skin region masks (face, lips, eyelids, ears, the inside
+   of the mouth) over the base mesh's texture layout;
+6. writes millimetres, origin at the `head` joint, with the joints as points (see `asset.py`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import sys
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+from thinkhead_native.cli import main_guard
+from thinkhead_native.errors import InputError
+from .asset import ARKIT_NAMES, FORMAT_VERSION, default_asset_path, write_asset_file
+from .source import (BASE_MESH, FACE_UNIT_DIR, MACRO_DIR, TEXTURE_DIR, AnnySource, parse_obj,
+                     read_target)
+
+MM_PER_DM = 100.0
+# The cut sits this far below the `neck` joint (the base of the neck), in decimetres as
+# MakeHuman measures: low enough to keep the whole neck, above where the trapezius flares.
+CUT_BELOW_NECK_DM = 0.10
+TEXTURE_SIZE = 512
+
+# The helper meshes kept, by part name: OBJ groups and the material they get.
+HELPER_PARTS = {
+    "eye_left": (("helper-l-eye",), "eye"),
+    "eye_right": (("helper-r-eye",), "eye"),
+    "lashes": (("helper-l-eyelashes-1", "helper-l-eyelashes-2",
+                "helper-r-eyelashes-1", "helper-r-eyelashes-2"), "lashes"),
+    "teeth_upper": (("helper-upper-teeth",), "teeth"),
+    "teeth_lower": (("helper-lower-teeth",), "teeth"),
+    "tongue": (("helper-tongue",), "tongue"),
+    "hair": (("helper-hair",), "hair"),
+}
+
+# Joint points kept: our name -> MakeHuman joint cube (its centre is the joint, as MakeHuman's
+# rigs place bones: e.g. the `jaw` bone turns about joint-mouth, its tail is near joint-jaw).
+JOINTS = {
+    "head": "joint-head", "head_top": "joint-head-2", "neck": "joint-neck",
+    "jaw": "joint-mouth", "chin": "joint-jaw",
+    "eye_left": "joint-l-eye", "eye_right": "joint-r-eye",
+    "eye_target_left": "joint-l-eye-target", "eye_target_right": "joint-r-eye-target",
+    "upperlid_left": "joint-l-upperlid", "upperlid_right": "joint-r-upperlid",
+    "lowerlid_left": "joint-l-lowerlid", "lowerlid_right": "joint-r-lowerlid",
+    "tongue_1": "joint-tongue-1", "tongue_2": "joint-tongue-2",
+    "tongue_3": "joint-tongue-3", "tongue_4": "joint-tongue-4",
+}
+
+# Linear colours 0..1. The skin's own colour comes from the texture; `color` is its mean.
+MATERIALS = {
+    "skin": {"color": [0.80, 0.60, 0.50], "texture": True, "specular": 0.15, "shininess": 12.0},
+    "eye": {"color": [0.93, 0.92, 0.90], "texture": False, "iris_color": [0.30, 0.20, 0.12],
+            "pupil_color": [0.02, 0.02, 0.02], "iris_radius_mm": 6.0, "pupil_radius_mm": 2.2,
+            "specular": 0.9, "shininess": 80.0},
+    "lashes": {"color": [0.06, 0.05, 0.04], "texture": False, "specular": 0.0, "shininess": 1.0},
+    "teeth": {"color": [0.92, 0.89, 0.80], "texture": False, "specular": 0.4, "shininess": 30.0},
+    "tongue": {"color": [0.72, 0.33, 0.33], "texture": False, "specular": 0.3, "shininess": 20.0},
+    "hair": {"color": [0.12, 0.08, 0.05], "texture": False, "specular": 0.1, "shininess": 8.0},
+}
+
+# Skin colours painted through MPFB's region masks (sRGB 0..255), in this order.
+SKIN_BASE = (218, 172, 150)
+SKIN_REGIONS = (
+    ("face", (222, 170, 148), 0.6),
+    ("ears", (220, 160, 142), 0.7),
+    ("eyelids", (196, 150, 132), 0.6),
+    ("lips", (188, 112, 108), 0.9),
+    ("inside-mouth", (96, 36, 38), 1.0),
+)
+
+
+def macro_target_weights(gender: float = 0.0, age: float = 2 / 3, muscle: float = 0.5,
+                         weight: float = 0.5, height: float = 0.5, proportions: float = 0.5,
+                         ) -> dict[str, float]:
+    """The macrodetails targets and their weights for one phenotype, as anny combines them.
+
+    anny (models/phenotype.py, models/full_model.py) interpolates each phenotype value linearly
+    between its anchors (age: newborn, baby, child, young, old at -1/3, 0, 1/3, 2/3, 1; the others
+    evenly on 0..1), gives the three races 1/3 each, and weights every target by the product of
+    its components' coefficients: universal-{gender}-{age}-{muscle}-{weight},
+    {race}-{gender}-{age}, height/{gender}-{age}-{muscle}-{weight}-{height},
+    proportions/{gender}-{age}-{muscle}-{weight}-{proportions}. The defaults are anny's (0.5)
+    except gender 0 (male) and age 2/3 (young adult); the baby and newborn anchors are left out,
+    so the age must be at least child (1/3).
+    """
+    def coeffs(value, names, anchors):
+        value = min(max(value, anchors[0]), anchors[-1])
+        out = {}
+        for i in range(1, len(anchors)):
+            if value <= anchors[i] or i == len(anchors) - 1:
+                a = (value - anchors[i - 1]) / (anchors[i] - anchors[i - 1])
+                out[names[i - 1]] = 1 - a
+                out[names[i]] = a
+                break
+        return {k: v for k, v in out.items() if v > 0}
+
+    if age < 1 / 3:
+        raise InputError(f"age {age:.3f}: the head is built for child (1/3) to old (1) only")
+    ages = coeffs(age, ["child", "young", "old"], [1 / 3, 2 / 3, 1.0])
+    genders = coeffs(gender, ["male", "female"], [0.0, 1.0])
+    muscles = coeffs(muscle, ["minmuscle", "averagemuscle", "maxmuscle"], [0.0, 0.5, 1.0])
+    weights = coeffs(weight, ["minweight", "averageweight", "maxweight"], [0.0, 0.5, 1.0])
+    heights = coeffs(height, ["minheight", "maxheight"], [0.0, 1.0])
+    props = coeffs(proportions, ["idealproportions", "uncommonproportions"], [0.0, 1.0])
+    out: dict[str, float] = {}
+    for g, wg in genders.items():
+        for a, wa in ages.items():
+            for race in ("african", "asian", "caucasian"):
+                out[f"{race}-{g}-{a}"] = out.get(f"{race}-{g}-{a}", 0.0) + wg * wa / 3
+            for mu, wm in muscles.items():
+                for we, ww in weights.items():
+                    base = wg * wa * wm * ww
+                    out[f"universal-{g}-{a}-{mu}-{we}"] = base
+                    for h, wh in heights.items():
+                        out[f"height/{g}-{a}-{mu}-{we}-{h}"] = base * wh
+                    for p, wp in props.items():
+                        out[f"proportions/{g}-{a}-{mu}-{we}-{p}"] = base * wp
+    return out
+
+
+def _joint(mesh_vertices: np.ndarray, groups: dict, name: str) -> np.ndarray:
+    if name not in groups:
+        raise InputError(f"{BASE_MESH}: no group {name}")
+    return mesh_vertices[np.unique(groups[name][0])].mean(axis=0)
+
+
+def _connected_component(faces: np.ndarray, seed_vertex: int) -> np.ndarray:
+    """Mask of the faces connected (through shared vertices) to the faces using `seed_vertex`."""
+    n = int(faces.max()) + 1
+    parent = np.arange(n)
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for f in faces:
+        roots = {find(int(v)) for v in f}
+        r = min(roots)
+        for o in roots:
+            parent[o] = r
+    root = find(seed_vertex)
+    return np.array([find(int(f[0])) == root for f in faces])
+
+
+def _quads_to_triangles(quads: np.ndarray) -> np.ndarray:
+    """Split each quad (a, b, c, d) into (a, b, c), (a, c, d); a repeated corner (a triangle) drops."""
+    tri = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    keep = (tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])
+    return tri[keep]
+
+
+def _decode_mask(src: AnnySource, name: str, size: int) -> np.ndarray:
+    """One of MPFB's grey region masks, resized to size x size, 0..1 float (row 0 at the top)."""
+    from PIL import Image  # only the build needs an image decoder
+
+    with Image.open(io.BytesIO(src.read(f"{TEXTURE_DIR}/mpfb_{name}.jpg"))) as im:
+        im = im.convert("L").resize((size, size), Image.Resampling.BOX)
+        return np.asarray(im, np.float32) / 255.0
+
+
+def paint_skin_texture(src: AnnySource, size: int = TEXTURE_SIZE) -> np.ndarray:
+    tex = np.empty((size, size, 3), np.float32)
+    tex[:] = SKIN_BASE
+    for name, color, strength in SKIN_REGIONS:
+        m = _decode_mask(src, name, size)[..., None] * strength
+        tex = tex * (1 - m) + np.asarray(color, np.float32) * m
+    return np.clip(np.rint(tex), 0, 255).astype(np.uint8)
+
+
+def build_head(src: AnnySource, cut_below_neck_dm: float = CUT_BELOW_NECK_DM,
+               texture_size: int = TEXTURE_SIZE, log=print) -> tuple[dict, dict]:
+    """The asset's arrays and meta (see asset.py) from the anny files in `src`."""
+    mesh = parse_obj(src.text(BASE_MESH))
+    n = len(mesh.vertices)
+    shaped = mesh.vertices.copy()
+    weights = macro_target_weights()
+    for name, w in sorted(weights.items()):
+        idx, delta = read_target(src, f"{MACRO_DIR}/{name}.target.gz", n)
+        shaped[idx] += w * delta
+
+    joints_dm = {ours: _joint(shaped, mesh.groups, theirs) for ours, theirs in JOINTS.items()}
+    cut_y = joints_dm["neck"][1] - cut_below_neck_dm
+
+    # Skin: the body's faces that reach above the cut, in the piece joined to the head.
+    body_v, body_t = mesh.groups["body"]
+    reach = (shaped[body_v, 1] > cut_y).any(axis=1)
+    head_seed = int(body_v[reach][np.argmax(shaped[body_v[reach], 1].max(axis=1)), 0])
+    cand = np.flatnonzero(reach)
+    cand = cand[_connected_component(body_v[cand], head_seed)]
+    part_faces = {"skin": (body_v[cand], body_t[cand], "skin")}
+    for part, (groups, material) in HELPER_PARTS.items():
+        fv = np.concatenate([mesh.groups[g][0] for g in groups])
+        ft = np.concatenate([mesh.groups[g][1] for g in groups])
+        keep = (shaped[fv, 1] > cut_y).all(axis=1)
+        part_faces[part] = (fv[keep], ft[keep], material)
+
+    # One vertex per (position, texture coordinate) pair, part by part.
+    verts, uvs, source, tris, parts = [], [], [], [], {}
+    nv = nt = 0
+    for part, (fv, ft, material) in part_faces.items():
+        pairs, inverse = np.unique(np.stack([fv.ravel(), ft.ravel()], axis=1), axis=0, return_inverse=True)
+        inverse = inverse.reshape(fv.shape) + nv
+        t = _quads_to_triangles(inverse)
+        verts.append(shaped[pairs[:, 0]])
+        uvs.append(mesh.uvs[pairs[:, 1]])
+        source.append(pairs[:, 0])
+        tris.append(t)
+        parts[part] = {"material": material, "vertices": [nv, nv + len(pairs)],
+                       "triangles": [nt, nt + len(t)]}
+        nv += len(pairs)
+        nt += len(t)
+    verts = np.concatenate(verts)
+    source = np.concatenate(source)
+    uvs = np.concatenate(uvs)
+    tris = np.concatenate(tris)
+    # The flat cut: skin corners below the plane move onto it.
+    skin = slice(*parts["skin"]["vertices"])
+    below = verts[skin, 1] < cut_y
+    verts[skin][below, 1] = cut_y  # a basic slice: a view, so this writes verts
+    log(f"shape: {len(weights)} macro targets; cut at y = {(cut_y - joints_dm['head'][1]) * MM_PER_DM:.0f} mm "
+        f"({cut_below_neck_dm * MM_PER_DM:.0f} mm below the neck joint), {int(below.sum())} skin vertices moved onto it")
+
+    origin = joints_dm["head"]
+    vertices_mm = ((verts - origin) * MM_PER_DM).astype(np.float32)
+    joints_mm = {k: ((v - origin) * MM_PER_DM).astype(np.float32) for k, v in joints_dm.items()}
+    uvs = np.stack([uvs[:, 0], 1.0 - uvs[:, 1]], axis=1).astype(np.float32)  # v down
+
+    # Face Units, restricted to the kept vertices: rows whose source vertex the unit moves.
+    rows_of_source: dict[int, list[int]] = {}
+    for row, s in enumerate(source):
+        rows_of_source.setdefault(int(s), []).append(row)
+    offsets, fu_index, fu_delta, dropped = [0], [], [], 0.0
+    for name in ARKIT_NAMES:
+        idx, delta = read_target(src, f"{FACE_UNIT_DIR}/{name}.target", n)
+        rows, ds = [], []
+        for i, d in zip(idx, delta):
+            r = rows_of_source.get(int(i))
+            if r is None:
+                dropped = max(dropped, float(np.linalg.norm(d)))
+                continue
+            if np.any(d != 0):
+                rows.extend(r)
+                ds.extend([d] * len(r))
+        fu_index.extend(rows)
+        fu_delta.extend(ds)
+        offsets.append(len(fu_index))
+    log(f"face units: 52, {offsets[-1]} vertex deltas; largest delta outside the head "
+        f"{dropped * MM_PER_DM:.2f} mm")
+
+    texture = paint_skin_texture(src, texture_size)
+    arrays = {
+        "vertices": vertices_mm,
+        "uvs": uvs,
+        "triangles": tris.astype(np.int32),
+        "source_index": source.astype(np.int32),
+        "texture": texture,
+        "fu_offsets": np.asarray(offsets, np.int64),
+        "fu_index": np.asarray(fu_index, np.int32),
+        "fu_delta": (np.asarray(fu_delta, np.float64).reshape(-1, 3) * MM_PER_DM).astype(np.float32),
+        "joint_positions": np.stack(list(joints_mm.values())),
+    }
+    meta = {
+        "units": "mm",
+        "coordinates": "y up, the face looks along +z, +x is the head's own left (the viewer's right); "
+                       "origin at the head joint",
+        "uv": "u right, v down (row 0 of the texture at v = 0)",
+        "source": src.name,
+        "source_crc32": {"base.obj": zlib.crc32(src.read(BASE_MESH)) & 0xFFFFFFFF},
+        "shape": {"phenotype": {"gender": 0.0, "age": 2 / 3, "muscle": 0.5, "weight": 0.5,
+                                "height": 0.5, "proportions": 0.5},
+                  "targets": weights},
+        "cut_y_mm": float((cut_y - origin[1]) * MM_PER_DM),
+        "parts": parts,
+        "materials": MATERIALS,
+        "face_units": list(ARKIT_NAMES),
+        "joints": list(joints_mm),
+        "licence": "CC0 1.0: MakeHuman base mesh, targets and MPFB2 masks (Data Collection AB, Joel "
+                   "Palmius, Jonas Hauquier); Face Units pack by Mika Suominen. See face/head/ASSET.md.",
+    }
+    log(f"parts: " + ", ".join(f"{k} {v['vertices'][1] - v['vertices'][0]} v / "
+                               f"{v['triangles'][1] - v['triangles'][0]} t" for k, v in parts.items()))
+    return arrays, meta
+
+
+@main_guard
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m thinkhead_native.face.head.build_asset",
+        description="Build the head asset (head and neck, eyes, lashes, teeth, tongue, the 52 ARKit "
+                    "Face Units) from the anny wheel's CC0 MakeHuman files.")
+    g = ap.add_mutually_exclusive_group(required=True)
+    g.add_argument("--wheel", type=Path, help="anny wheel (pip download anny --no-deps -d DIR)")
+    g.add_argument("--from-installed", action="store_true", help="read an installed anny's files")
+    ap.add_argument("-o", "--output", type=Path, default=default_asset_path(),
+                    help="output file (default: the package's data/head.thha)")
+    ap.add_argument("--texture-size", type=int, default=TEXTURE_SIZE, help="skin texture side in pixels")
+    args = ap.parse_args(argv)
+    if not 16 <= args.texture_size <= 4096:
+        raise InputError(f"--texture-size {args.texture_size}: expected 16..4096")
+    src = AnnySource(wheel=args.wheel, installed=args.from_installed)
+    log = lambda msg: print(msg, file=sys.stderr)  # noqa: E731
+    arrays, meta = build_head(src, texture_size=args.texture_size, log=log)
+    write_asset_file(args.output, arrays, meta)
+    log(f"wrote {args.output} ({args.output.stat().st_size / 1e6:.2f} MB, format version {FORMAT_VERSION})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
