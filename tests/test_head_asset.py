@@ -13,7 +13,8 @@ import pytest
 from thinkhead_native.errors import InputError
 from thinkhead_native.face.head import ARKIT_NAMES, load_head_asset
 from thinkhead_native.face.head import asset as asset_mod
-from thinkhead_native.face.head.build_asset import build_head, macro_target_weights, main as build_main
+from thinkhead_native.database import MotionDatabase
+from thinkhead_native.face.head.build_asset import add_registration, build_head, macro_target_weights, main as build_main
 from thinkhead_native.face.head.source import AnnySource, parse_obj, parse_target
 
 SHIPPED = asset_mod.default_asset_path()
@@ -232,7 +233,10 @@ def _anny_wheel():
 @pytest.mark.skipif(_anny_wheel() is None, reason="set THINKHEAD_ANNY_WHEEL to an anny wheel to rebuild")
 def test_the_build_reproduces_the_shipped_arrays():
     arrays, meta = build_head(AnnySource(wheel=_anny_wheel()), log=lambda m: None)
+    add_registration(arrays, meta, MotionDatabase.load(), log=lambda m: None)
     shipped, shipped_meta = asset_mod.read_asset_file(SHIPPED)
+    assert set(arrays) == set(shipped)
     for name, a in arrays.items():
         np.testing.assert_array_equal(a, shipped[name], err_msg=name)
     assert meta["parts"] == shipped_meta["parts"]
+    assert meta["registration"]["report"] == shipped_meta["registration"]["report"]

@@ -184,12 +184,12 @@ class HeadPart:
 @dataclass(frozen=True)
 class Registration:
     """The 468 MediaPipe points on the head's skin: point i lies at the barycentric combination
-    `bary[i]` of the corners of skin triangle `triangle[i]` (a row of `HeadAsset.triangles`), moved
-    along that triangle's normal by `offset[i]` mm (the residual of the fit)."""
+    `bary[i]` of the corners of skin triangle `triangle[i]` (a row of `HeadAsset.triangles`).
+    `residual[i]` is the distance (mm) from the database's rest point, similarity-fitted, to it."""
 
     triangle: np.ndarray      # (468,) int32
     bary: np.ndarray          # (468, 3) float32
-    offset: np.ndarray        # (468,) float32, mm along the triangle normal
+    residual: np.ndarray      # (468,) float32 mm
     scale: float              # database face-local mm -> head mm (similarity fit)
     rotation: np.ndarray      # (3, 3) float32
     translation: np.ndarray   # (3,) float32: head = scale * rotation @ db + translation
@@ -267,12 +267,9 @@ class HeadAsset:
 
 
 def surface_points(vertices: np.ndarray, triangles: np.ndarray, reg: Registration) -> np.ndarray:
-    """Points at barycentric coordinates on triangles, pushed along the triangle normal by the offset."""
+    """The registered points on `vertices` (rest or deformed): barycentric combinations of corners."""
     corners = vertices[triangles[reg.triangle]]              # (P, 3, 3)
-    p = np.einsum("pk,pkd->pd", reg.bary, corners)
-    n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-    return (p + reg.offset[:, None] * n).astype(np.float32)
+    return np.einsum("pk,pkd->pd", reg.bary, corners).astype(np.float32)
 
 
 _REQUIRED = {"vertices": ("f", 2, 3), "uvs": ("f", 2, 2), "triangles": ("i", 2, 3),
@@ -284,7 +281,11 @@ def load_head_asset(path=None) -> HeadAsset:
     """Load the head asset (default: the one shipped in the package) and check it is whole."""
     path = default_asset_path() if path is None else Path(path)
     arrays, meta = read_asset_file(path)
+    return asset_from_arrays(arrays, meta, path)
 
+
+def asset_from_arrays(arrays: dict, meta: dict, path="head asset") -> HeadAsset:
+    """A HeadAsset from a file's arrays and meta, checking they agree (errors name `path`)."""
     def bad(what: str):
         return InputError(f"{path}: damaged head asset ({what})")
 
@@ -328,12 +329,12 @@ def load_head_asset(path=None) -> HeadAsset:
     if "reg_triangle" in arrays:
         try:
             r = meta["registration"]
-            reg = Registration(arrays["reg_triangle"], arrays["reg_bary"], arrays["reg_offset"],
+            reg = Registration(arrays["reg_triangle"], arrays["reg_bary"], arrays["reg_residual"],
                                float(r["scale"]), np.asarray(r["rotation"], np.float32),
                                np.asarray(r["translation"], np.float32), dict(r))
         except (KeyError, TypeError, ValueError) as exc:
             raise bad(f"registration: {exc}") from None
-        if reg.triangle.shape != (468,) or reg.bary.shape != (468, 3) or reg.offset.shape != (468,) \
+        if reg.triangle.shape != (468,) or reg.bary.shape != (468, 3) or reg.residual.shape != (468,) \
                 or reg.triangle.min() < 0 or reg.triangle.max() >= tri.shape[0] or reg.rotation.shape != (3, 3):
             raise bad("registration arrays")
     return HeadAsset(

@@ -16,7 +16,9 @@ What it does, in order:
 4. restricts the 52 Face Units (ARKit-named targets by Mika Suominen) to the kept vertices;
 5. paints a small skin texture from MPFB's skin region masks (face, lips, eyelids, ears, the inside
    of the mouth) over the base mesh's texture layout;
-6. writes millimetres, origin at the `head` joint, with the joints as points (see `asset.py`).
+6. writes millimetres, origin at the `head` joint, with the joints as points (see `asset.py`);
+7. registers the motion database's rest face (the 468 MediaPipe points) to the skin and stores the
+   correspondences (see `registration.py`; `--database` picks the database, default the shipped one).
 """
 
 from __future__ import annotations
@@ -31,7 +33,9 @@ import numpy as np
 
 from thinkhead_native.cli import main_guard
 from thinkhead_native.errors import InputError
-from .asset import ARKIT_NAMES, FORMAT_VERSION, default_asset_path, write_asset_file
+from thinkhead_native.database import MotionDatabase
+from .asset import ARKIT_NAMES, FORMAT_VERSION, asset_from_arrays, default_asset_path, write_asset_file
+from .registration import register
 from .source import (BASE_MESH, FACE_UNIT_DIR, MACRO_DIR, TEXTURE_DIR, AnnySource, parse_obj,
                      read_target)
 
@@ -304,6 +308,28 @@ def build_head(src: AnnySource, cut_below_neck_dm: float = CUT_BELOW_NECK_DM,
     return arrays, meta
 
 
+def add_registration(arrays: dict, meta: dict, db, log=print) -> dict:
+    """Register the database's rest face (468 points) to the head; adds the reg_* arrays and
+    meta["registration"]; returns the fit report."""
+    head = asset_from_arrays(arrays, meta)
+    rest = db.points(db.rest_pcs()[None])[0]
+    reg, report = register(head, rest)
+    arrays["reg_triangle"] = reg.triangle
+    arrays["reg_bary"] = reg.bary
+    arrays["reg_residual"] = reg.residual
+    meta["registration"] = {
+        "scale": reg.scale, "rotation": reg.rotation.tolist(), "translation": reg.translation.tolist(),
+        "mapping": "head mm = scale * rotation @ database face-local mm + translation",
+        "database": {"file": db.path.name if db.path else None, "sentences": db.n_sentences,
+                     "rest_crc32": zlib.crc32(np.ascontiguousarray(rest, np.float32).tobytes()) & 0xFFFFFFFF},
+        "report": report,
+    }
+    r = report["residual_mm"]
+    log(f"registration: scale {reg.scale:.4f}, residual at the 468 points mean {r['mean']:.2f} mm, "
+        f"p95 {r['p95']:.2f} mm, max {r['max']:.2f} mm")
+    return report
+
+
 @main_guard
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
@@ -316,12 +342,15 @@ def main(argv=None) -> int:
     ap.add_argument("-o", "--output", type=Path, default=default_asset_path(),
                     help="output file (default: the package's data/head.thha)")
     ap.add_argument("--texture-size", type=int, default=TEXTURE_SIZE, help="skin texture side in pixels")
+    ap.add_argument("--database", type=Path, default=None,
+                    help="motion database whose rest face is registered to the head (default: the shipped one)")
     args = ap.parse_args(argv)
     if not 16 <= args.texture_size <= 4096:
         raise InputError(f"--texture-size {args.texture_size}: expected 16..4096")
     src = AnnySource(wheel=args.wheel, installed=args.from_installed)
     log = lambda msg: print(msg, file=sys.stderr)  # noqa: E731
     arrays, meta = build_head(src, texture_size=args.texture_size, log=log)
+    add_registration(arrays, meta, MotionDatabase.load(args.database), log=log)
     write_asset_file(args.output, arrays, meta)
     log(f"wrote {args.output} ({args.output.stat().st_size / 1e6:.2f} MB, format version {FORMAT_VERSION})")
     return 0

@@ -1,0 +1,192 @@
+"""Registration of the 468 MediaPipe face points to the head's skin, fitted once.
+
+1. Landmarks: the database's rest face (the mean of its silences) and the head are both face-local
+   (y up, looking along +z, +x the face's own left), so the rotation starts at identity; the scale
+   starts from the outer eye corners' distance and the translation from the nose tips.
+2. A similarity ICP (Umeyama) of the stable points (forehead, nose bridge, eye corners, temples:
+   `facemesh.STABLE`) plus the nose tip and mouth corners to their closest points on the skin.
+3. Non-rigid: a few rounds of moving every fitted point part of the way to its closest skin point,
+   the moves smoothed over the MediaPipe mesh's neighbours (so neighbouring points stay neighbours),
+   then a final closest-point projection giving each point a skin triangle and barycentric
+   coordinates.
+
+The residual reported is the distance from each similarity-fitted rest point to its final surface
+point: how far the speaker's face shape differs from the head's where the points land.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from thinkhead_native import facemesh
+from .asset import HeadAsset, Registration
+
+NON_RIGID_ROUNDS = 5
+NON_RIGID_STEP = 0.6
+SMOOTHING_PASSES = 3
+
+
+def closest_points_on_triangles(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray,
+                                candidates: int = 16) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each point its closest point on the mesh: (triangle rows (P,), barycentric (P, 3),
+    closest points (P, 3)). Candidates are the triangles around the `candidates` nearest vertices
+    (exact for surfaces whose triangles are small next to their curvature, as a head's are)."""
+    points = np.asarray(points, np.float64)
+    v = np.asarray(vertices, np.float64)
+    used = np.unique(triangles)
+    d2 = ((points[:, None, :] - v[used][None, :, :]) ** 2).sum(-1)
+    k = min(candidates, len(used))
+    near = used[np.argpartition(d2, k - 1, axis=1)[:, :k]]            # (P, k) vertex rows
+    # Vertex -> triangles incidence (CSR).
+    flat = triangles.ravel()
+    order = np.argsort(flat, kind="stable")
+    starts = np.searchsorted(flat[order], np.arange(len(v) + 1))
+    best_t = np.empty(len(points), np.int64)
+    best_b = np.empty((len(points), 3))
+    best_p = np.empty((len(points), 3))
+    for i, p in enumerate(points):
+        tris = np.unique(np.concatenate([order[starts[j]:starts[j + 1]] // 3 for j in near[i]]))
+        c, b = _closest_on_triangles(p, v[triangles[tris]])
+        j = int(np.argmin(((c - p) ** 2).sum(1)))
+        best_t[i], best_b[i], best_p[i] = tris[j], b[j], c[j]
+    return best_t, best_b, best_p
+
+
+def _closest_on_triangles(p: np.ndarray, corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Closest points to `p` on each triangle (T, 3, 3) and their barycentric coordinates
+    (Ericson, Real-Time Collision Detection, 5.1.5), vectorised over the triangles."""
+    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = (ab * ap).sum(1), (ac * ap).sum(1)
+    bp = p - b
+    d3, d4 = (ab * bp).sum(1), (ac * bp).sum(1)
+    cp = p - c
+    d5, d6 = (ab * cp).sum(1), (ac * cp).sum(1)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    bary = np.empty((len(a), 3))
+    denom = va + vb + vc
+    safe = np.where(np.abs(denom) > 1e-18, denom, 1.0)
+    bary[:] = np.stack([va, vb, vc], 1) / safe[:, None]           # interior by default
+
+    def put(mask, w):
+        bary[mask] = w[mask]
+
+    e = np.zeros_like(d1)
+    # Edge regions, then vertex regions (which take precedence).
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        m = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
+        put(m, np.stack([e, 1 - t_bc, t_bc], 1))
+        t_ac = d2 / (d2 - d6)
+        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+        put(m, np.stack([1 - t_ac, e, t_ac], 1))
+        t_ab = d1 / (d1 - d3)
+        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+        put(m, np.stack([1 - t_ab, t_ab, e], 1))
+    one, zero = np.ones_like(d1), np.zeros_like(d1)
+    put((d6 >= 0) & (d5 <= d6), np.stack([zero, zero, one], 1))
+    put((d3 >= 0) & (d4 <= d3), np.stack([zero, one, zero], 1))
+    put((d1 <= 0) & (d2 <= 0), np.stack([one, zero, zero], 1))
+    bary = np.nan_to_num(bary)
+    closest = np.einsum("tk,tkd->td", bary, corners)
+    return closest, bary
+
+
+def umeyama(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Similarity (s, R, t) minimising sum |s R src + t - dst|^2 (Umeyama 1991)."""
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    u, sig, vt = np.linalg.svd(b.T @ a / len(src))
+    d = np.ones(3)
+    if np.linalg.det(u) * np.linalg.det(vt) < 0:
+        d[-1] = -1
+    r = u @ np.diag(d) @ vt
+    s = float((sig * d).sum() / (a ** 2).sum() * len(src))
+    return s, r, mu_d - s * r @ mu_s
+
+
+def head_landmarks(head: HeadAsset) -> dict[str, np.ndarray]:
+    """Nose tip and outer eye corners on the head's skin, found from its geometry."""
+    skin = head.vertices[head.part("skin").vertex_slice].astype(np.float64)
+    mid = skin[np.abs(skin[:, 0]) < 3]
+    out = {"nose_tip": mid[np.argmax(mid[:, 2])]}
+    for side, sign in (("left", 1), ("right", -1)):
+        eye = head.vertices[head.part(f"eye_{side}").vertex_slice].astype(np.float64)
+        c = eye.mean(0)
+        r = np.linalg.norm(eye - c, axis=1).max()
+        d = np.linalg.norm(skin - c, axis=1)
+        # The lid margin: skin lying on the front of the eyeball; its outermost point is the corner.
+        lid = skin[(d < r + 2.5) & (skin[:, 2] > c[2] + 0.3 * r)]
+        out[f"eye_outer_{side}"] = lid[np.argmax(sign * lid[:, 0])]
+    return out
+
+
+def _neighbours(n: int) -> list[np.ndarray]:
+    tri = facemesh.triangles()
+    nb: list[set] = [set() for _ in range(n)]
+    for a, b, c in tri:
+        nb[a].update((b, c)); nb[b].update((a, c)); nb[c].update((a, b))
+    return [np.fromiter(s, np.int64) if s else np.array([i]) for i, s in enumerate(nb)]
+
+
+def _smooth(field: np.ndarray, nb: list[np.ndarray], passes: int) -> np.ndarray:
+    for _ in range(passes):
+        field = np.stack([0.5 * field[i] + 0.5 * field[nb[i]].mean(0) for i in range(len(field))])
+    return field
+
+
+def register(head: HeadAsset, rest_points: np.ndarray, icp_rounds: int = 60) -> tuple[Registration, dict]:
+    """Fit the (468, 3) database rest face to the head; returns the registration and a report."""
+    rest = np.asarray(rest_points, np.float64).reshape(-1, 3)
+    if rest.shape != (facemesh.N_POINTS, 3):
+        raise ValueError(f"expected {facemesh.N_POINTS} points, got {rest.shape}")
+    skin_part = head.part("skin")
+    tri_rows = np.arange(skin_part.triangle_start, skin_part.triangle_stop)
+    tris = head.triangles[tri_rows]
+    v = head.vertices.astype(np.float64)
+    lm = head_landmarks(head)
+
+    # 1. Start: identity rotation, scale by the eye corners, nose tips together.
+    width_db = np.linalg.norm(rest[facemesh.EYE_OUTER_LEFT] - rest[facemesh.EYE_OUTER_RIGHT])
+    width_head = np.linalg.norm(lm["eye_outer_left"] - lm["eye_outer_right"])
+    s, r = width_head / width_db, np.eye(3)
+    t = lm["nose_tip"] - s * rest[facemesh.NOSE_TIP]
+
+    # 2. Similarity ICP on the points whose place on a face varies least between faces.
+    anchor = np.array(sorted(set(facemesh.STABLE) | {facemesh.NOSE_TIP, facemesh.MOUTH_CORNER_LEFT,
+                                                     facemesh.MOUTH_CORNER_RIGHT}))
+    for _ in range(icp_rounds):
+        fitted = s * rest[anchor] @ r.T + t
+        _, _, target = closest_points_on_triangles(fitted, v, tris)
+        s, r, t = umeyama(rest[anchor], target)
+    fitted = s * rest @ r.T + t
+    _, _, first = closest_points_on_triangles(fitted, v, tris)
+    rigid_residual = np.linalg.norm(first - fitted, axis=1)
+
+    # 3. Non-rigid: smoothed moves towards the surface, then the final projection.
+    nb = _neighbours(len(rest))
+    moving = fitted.copy()
+    for _ in range(NON_RIGID_ROUNDS):
+        _, _, target = closest_points_on_triangles(moving, v, tris)
+        moving += NON_RIGID_STEP * _smooth(target - moving, nb, SMOOTHING_PASSES)
+    tri_local, bary, final = closest_points_on_triangles(moving, v, tris)
+    residual = np.linalg.norm(final - fitted, axis=1)
+    reg = Registration(
+        triangle=tri_rows[tri_local].astype(np.int32), bary=bary.astype(np.float32),
+        residual=residual.astype(np.float32), scale=float(s), rotation=r.astype(np.float32),
+        translation=t.astype(np.float32))
+    report = {
+        "scale": float(s),
+        "rotation_deg": float(np.degrees(np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1)))),
+        "similarity_residual_mm": _stats(rigid_residual),
+        "residual_mm": _stats(residual),
+        "surface_gap_after_nonrigid_mm": _stats(np.linalg.norm(final - moving, axis=1)),
+    }
+    return reg, report
+
+
+def _stats(x: np.ndarray) -> dict:
+    return {"mean": round(float(np.mean(x)), 3), "p95": round(float(np.percentile(x, 95)), 3),
+            "max": round(float(np.max(x)), 3)}
