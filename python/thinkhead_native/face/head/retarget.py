@@ -1,0 +1,312 @@
+"""Retargeting the 468-point face motion onto the head, per frame, three ways.
+
+The motion enters as displacements of the 468 points from the database's rest face, carried into
+the head's frame by the registration's similarity (`delta = scale * R @ (p - p_rest)`); the head
+must move its skin so that its 468 correspondences (fixed barycentric points on the skin) move
+by the same amounts.
+
+(a) `weights`: ARKit weights w in [0, 1] by bounded least squares on the Face Units' displacements
+    at the correspondences, min |B w - delta|^2 + l2 |w|^2 + l1 sum(w) (the L1 term is exact
+    for w >= 0: it is a linear term, folded into the reduced 52-row problem, see `_bounded_fit`). Opposed pairs (mouthLeft and
+    mouthRight, ...) are never both active: the weaker is pinned to 0 and the fit redone. At
+    rest (delta = 0) every weight is exactly 0.
+(b) `direct`: displacements of the skin's face region, least squares on the correspondences'
+    barycentric rows plus a Laplacian smoothness term, the region's rim held still.
+(c) `combined`: (a) first, then (b) on what (a) leaves.
+
+`evaluate` measures all three on held-out recorded motion of the database (see ASSET.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import lsq_linear
+from scipy.sparse.linalg import factorized
+
+from thinkhead_native.cli import main_guard
+from thinkhead_native.errors import InputError
+from .asset import HeadAsset, load_head_asset
+
+# Pairs that pull the same features opposite ways: at most one of each is active.
+OPPOSED_PAIRS = (
+    ("mouthLeft", "mouthRight"), ("jawLeft", "jawRight"),
+    ("mouthSmileLeft", "mouthFrownLeft"), ("mouthSmileRight", "mouthFrownRight"),
+    ("browDownLeft", "browOuterUpLeft"), ("browDownRight", "browOuterUpRight"),
+    ("eyeBlinkLeft", "eyeWideLeft"), ("eyeBlinkRight", "eyeWideRight"),
+    ("eyeLookUpLeft", "eyeLookDownLeft"), ("eyeLookUpRight", "eyeLookDownRight"),
+    ("eyeLookInLeft", "eyeLookOutLeft"), ("eyeLookInRight", "eyeLookOutRight"),
+    ("mouthRollUpper", "mouthShrugUpper"), ("mouthRollLower", "mouthShrugLower"),
+    ("mouthPucker", "mouthStretchLeft"), ("mouthPucker", "mouthStretchRight"),
+)
+# Chosen on sentences of another seed than the evaluation's (ASSET.md): L1 50 halves the active
+# weights (21 -> 11 a frame) for 4 % more residual.
+L2 = 1.0            # per unit weight^2, against the data term in mm^2
+L1 = 50.0           # per unit weight, mm^2
+SMOOTHNESS = 0.05   # Laplacian weight of the direct deformation, against the data term
+REGION_MM = 12.0    # skin within this distance of a correspondence belongs to the face region
+METHODS = ("weights", "direct", "combined")
+
+
+@dataclass
+class Frame:
+    """One retargeted frame: the weights (52,) and the head's vertices (N, 3) mm."""
+
+    weights: np.ndarray
+    vertices: np.ndarray
+
+
+class Retargeter:
+    """Per-frame retargeting of 468-point displacements onto `head` (its registration)."""
+
+    def __init__(self, head: HeadAsset, l2: float = L2, l1: float = L1,
+                 smoothness: float = SMOOTHNESS, region_mm: float = REGION_MM):
+        if head.registration is None:
+            raise InputError("the head asset carries no registration of the 468 face points")
+        self.head = head
+        reg = head.registration
+        self.scale, self.rotation = reg.scale, reg.rotation.astype(np.float64)
+        self.rest_corr = head.registered_points().astype(np.float64)
+        corners = head.triangles[reg.triangle]                        # (P, 3) vertex rows
+        self._corners, self._bary = corners, reg.bary.astype(np.float64)
+        # B: each Face Unit's displacement at the correspondences, (3P, 52).
+        cols = []
+        for name in head.face_unit_names:
+            d = head.face_unit_dense(name).astype(np.float64)
+            cols.append(np.einsum("pk,pkd->pd", self._bary, d[corners]).ravel())
+        self.basis = np.stack(cols, axis=1)
+        self.names = head.face_unit_names
+        self._active = np.linalg.norm(self.basis, axis=0) > 1e-6       # units that move the points
+        self.l2, self.l1 = float(l2), float(l1)
+        self._pairs = [(self.names.index(a), self.names.index(b)) for a, b in OPPOSED_PAIRS]
+        self._normal_cache: dict = {}
+        self._setup_direct(smoothness, region_mm)
+
+    # -- the motion in the head's frame ---------------------------------------------------------
+    def displacements(self, points, rest_points) -> np.ndarray:
+        """(frames, 468, 3) database points and the (468, 3) rest face -> head-frame displacements."""
+        p = np.asarray(points, np.float64)
+        if p.ndim == 2:
+            p = p[None]
+        if p.shape[1:] != (468, 3):
+            raise InputError(f"expected face points of shape (frames, 468, 3), got {p.shape}")
+        return self.scale * (p - np.asarray(rest_points, np.float64)) @ self.rotation.T
+
+    # -- (a) weights ------------------------------------------------------------------------------
+    def weights(self, delta, point_mask=None) -> np.ndarray:
+        """ARKit weights (52,) for one frame's displacements (468, 3)."""
+        b = np.asarray(delta, np.float64).reshape(-1)
+        if point_mask is None:
+            a = self.basis
+        else:
+            rows = np.repeat(np.asarray(point_mask, bool), 3)
+            a, b = self.basis[rows], b[rows]
+        key = None if point_mask is None else np.asarray(point_mask, bool).tobytes()
+        chol = self._normal_cache.get(key)
+        if chol is None:
+            chol = self._normal_cache[key] = self._reduced(a)
+        rhs = a.T @ b - 0.5 * self.l1                                  # the L1 term, exact for w >= 0
+        upper = self._active.astype(np.float64)
+        w = np.zeros(len(self.names))
+        for _ in range(len(self._pairs) + 1):
+            use = upper > 0
+            w[:] = 0
+            w[use] = self._bounded_fit(chol, rhs, use, upper[use])
+            clash = [(i, j) for i, j in self._pairs if w[i] > 0 and w[j] > 0]
+            if not clash:
+                break
+            for i, j in clash:
+                upper[j if w[i] >= w[j] else i] = 0.0
+        return w
+
+    def _reduced(self, a: np.ndarray) -> np.ndarray:
+        """The normal matrix a^T a + l2 I of the active units (the others are pinned to 0)."""
+        g = a.T @ a
+        g[np.diag_indices_from(g)] += self.l2
+        return g
+
+    @staticmethod
+    def _bounded_fit(g: np.ndarray, rhs: np.ndarray, use: np.ndarray, upper: np.ndarray) -> np.ndarray:
+        """min w^T g w - 2 w^T rhs over 0 <= w <= upper, as the equivalent small least squares
+        |L^T w - L^-1 rhs|^2 (g = L L^T): 52 rows instead of 1404."""
+        gu = g[np.ix_(use, use)]
+        low = np.linalg.cholesky(gu)
+        target = np.linalg.solve(low, rhs[use])
+        res = lsq_linear(low.T, target, bounds=(np.zeros(len(upper)), upper), method="bvls")
+        return np.clip(res.x, 0.0, upper)
+
+    # -- (b) direct -------------------------------------------------------------------------------
+    def _setup_direct(self, smoothness: float, region_mm: float) -> None:
+        head = self.head
+        skin = head.part("skin")
+        rows = np.arange(skin.vertex_start, skin.vertex_stop)
+        # Weld the rows split at texture seams: one unknown per base-mesh vertex.
+        src = head.source_index[rows]
+        uniq, weld = np.unique(src, return_inverse=True)
+        pos = np.zeros((len(uniq), 3))
+        pos[weld] = head.vertices[rows]
+        d = np.min(np.linalg.norm(pos[:, None, :] - self.rest_corr[None, :, :], axis=2), axis=1)
+        region = d < region_mm
+        unknown = -np.ones(len(uniq), np.int64)
+        unknown[region] = np.arange(region.sum())
+        self._row_unknown = np.full(head.n_vertices, -1, np.int64)
+        self._row_unknown[rows] = unknown[weld]
+        n = int(region.sum())
+        # Data rows: each correspondence is a barycentric mix of (welded) vertices.
+        corner_unknown = self._row_unknown[self._corners]             # (P, 3)
+        r = np.repeat(np.arange(len(corner_unknown)), 3)
+        c = corner_unknown.ravel()
+        v = self._bary.ravel()
+        keep = c >= 0
+        data = sp.csr_matrix((v[keep], (r[keep], c[keep])), shape=(len(corner_unknown), n))
+        # Uniform Laplacian over the welded skin edges; neighbours outside the region are still.
+        tri = weld[head.triangles[skin.triangle_slice] - skin.vertex_start]
+        e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+        e = np.unique(np.sort(e, axis=1), axis=0)
+        e = np.concatenate([e, e[:, ::-1]])
+        e = e[region[e[:, 0]]]
+        deg = np.bincount(e[:, 0], minlength=len(uniq)).astype(np.float64)
+        li, lj = unknown[e[:, 0]], unknown[e[:, 1]]
+        inside = lj >= 0
+        lap = sp.csr_matrix((-1.0 / deg[e[inside, 0]], (li[inside], lj[inside])), shape=(n, n)) + sp.eye(n)
+        self._data = data
+        self._normal = (data.T @ data + smoothness * (lap.T @ lap)).tocsc()
+        self._solve = factorized(self._normal)
+        self._masked_solvers: dict = {}
+        self.region_vertices = n
+        self._smoothness = smoothness
+        self._lap = lap
+
+    def direct(self, delta, point_mask=None) -> np.ndarray:
+        """(N, 3) skin displacements for one frame's (468, 3) displacements."""
+        delta = np.asarray(delta, np.float64).reshape(-1, 3)
+        if point_mask is None:
+            data, solve = self._data, self._solve
+        else:
+            mask = np.asarray(point_mask, bool)
+            key = mask.tobytes()
+            if key not in self._masked_solvers:
+                dm = self._data[np.flatnonzero(mask)]
+                self._masked_solvers[key] = (dm, factorized(
+                    (dm.T @ dm + self._smoothness * (self._lap.T @ self._lap)).tocsc()))
+            data, solve = self._masked_solvers[key]
+            delta = delta[mask]
+        rhs = data.T @ delta
+        x = np.stack([solve(rhs[:, k]) for k in range(3)], axis=1)
+        out = np.zeros((self.head.n_vertices, 3))
+        has = self._row_unknown >= 0
+        out[has] = x[self._row_unknown[has]]
+        return out
+
+    # -- one frame, any method ----------------------------------------------------------------------
+    def frame(self, delta, method: str = "combined", point_mask=None, weights=None) -> Frame:
+        """The head for one frame's displacements; `weights` reuses weights already fitted."""
+        if method not in METHODS:
+            raise InputError(f"unknown retargeting method {method!r} (expected one of {', '.join(METHODS)})")
+        delta = np.asarray(delta, np.float64).reshape(-1, 3)
+        w = np.zeros(len(self.names))
+        verts = self.head.vertices.astype(np.float64)
+        if method in ("weights", "combined"):
+            w = self.weights(delta, point_mask) if weights is None else np.asarray(weights, np.float64)
+            verts = self.head.deform(w).astype(np.float64)
+        if method in ("direct", "combined"):
+            left = delta - (self.basis @ w).reshape(-1, 3)
+            verts = verts + self.direct(left, point_mask)
+        return Frame(weights=w, vertices=verts)
+
+    def correspondence_motion(self, vertices) -> np.ndarray:
+        """The correspondences' displacements (468, 3) on deformed `vertices`."""
+        v = np.asarray(vertices, np.float64)
+        return np.einsum("pk,pkd->pd", self._bary, v[self._corners]) - self.rest_corr
+
+
+def held_out_sentences(db, n: int = 50, seed: int = 0) -> np.ndarray:
+    """`n` sentence indices of the database chosen by a fixed seed."""
+    rng = np.random.default_rng(seed)
+    return np.sort(rng.choice(db.n_sentences, size=min(n, db.n_sentences), replace=False))
+
+
+def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_step: int = 10,
+             holdout_every: int = 10, progress=None) -> dict:
+    """Residual (mm) between the head's correspondences and the recorded points' motion, per method.
+
+    Frames: every `frame_step`-th 300 Hz frame of `n_sentences` sentences chosen by `seed` (the
+    motion is recorded, never fitted: the only fit is the registration to the rest face).
+    "all points": the fit uses all 468 points and the residual is measured at them. "held-out
+    points": every `holdout_every`-th point is left out of the fit and the residual measured there.
+    """
+    rt = Retargeter(head)
+    rest = db.points(db.rest_pcs()[None])[0]
+    idx = held_out_sentences(db, n_sentences, seed)
+    mask = np.ones(468, bool)
+    mask[::holdout_every] = False
+    res = {m: {"all": [], "held_out": []} for m in METHODS}
+    active = {"weights": []}
+    frames = 0
+    for k, s in enumerate(idx):
+        pcs = db.pcs[db.offsets[s]:db.offsets[s + 1]][::frame_step]
+        deltas = rt.displacements(db.points(pcs), rest)
+        for delta in deltas:
+            frames += 1
+            w_all, w_held = rt.weights(delta), rt.weights(delta, mask)
+            active["weights"].append(int((w_all > 1e-3).sum()))
+            for m in METHODS:
+                f = rt.frame(delta, m, weights=w_all)
+                err = np.linalg.norm(rt.correspondence_motion(f.vertices) - delta, axis=1)
+                res[m]["all"].append(err)
+                f = rt.frame(delta, m, point_mask=mask, weights=w_held)
+                err = np.linalg.norm(rt.correspondence_motion(f.vertices) - delta, axis=1)
+                res[m]["held_out"].append(err[~mask])
+        if progress is not None:
+            progress(k + 1, len(idx))
+    motion = []
+    for s in idx:
+        pcs = db.pcs[db.offsets[s]:db.offsets[s + 1]][::frame_step]
+        motion.append(np.linalg.norm(rt.displacements(db.points(pcs), rest), axis=2).ravel())
+    motion = np.concatenate(motion)
+    out = {"sentences": [db.sentence_ids[i] for i in idx], "frames": frames, "seed": seed,
+           "frame_step": frame_step, "region_vertices": rt.region_vertices,
+           "motion_mm": {"mean": float(motion.mean()), "p95": float(np.percentile(motion, 95))}}
+    for m in METHODS:
+        out[m] = {}
+        for which in ("all", "held_out"):
+            e = np.concatenate(res[m][which])
+            out[m][which] = {"mean": round(float(e.mean()), 3), "p95": round(float(np.percentile(e, 95)), 3)}
+        if m in active:
+            out[m]["active_weights_mean"] = round(float(np.mean(active[m])), 2)
+    return out
+
+
+@main_guard
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m thinkhead_native.face.head.retarget",
+                                 description="Measure the three ways of retargeting the face motion onto the head.")
+    ap.add_argument("--database", default=None, help="motion database (default: the shipped one)")
+    ap.add_argument("--head", default=None, help="head asset (default: the shipped one)")
+    ap.add_argument("--sentences", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--frame-step", type=int, default=10, help="use every n-th 300 Hz frame (10: 30 fps)")
+    args = ap.parse_args(argv)
+    from thinkhead_native.cli import Progress
+    from thinkhead_native.database import MotionDatabase
+
+    db = MotionDatabase.load(args.database)
+    head = load_head_asset(args.head)
+    bar = Progress(args.sentences, "retarget")
+
+    def progress(done, total):
+        bar.update(done - bar.done)
+
+    out = evaluate(head, db, args.sentences, args.seed, args.frame_step, progress=progress)
+    bar.close()
+    print(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

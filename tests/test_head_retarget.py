@@ -1,0 +1,101 @@
+"""Retargeting the 468-point face motion onto the head: ARKit weights, direct deformation, both."""
+
+import numpy as np
+import pytest
+
+from thinkhead_native.database import MotionDatabase
+from thinkhead_native.errors import InputError
+from thinkhead_native.face.head import load_head_asset
+from thinkhead_native.face.head.retarget import OPPOSED_PAIRS, REGION_MM, Retargeter, held_out_sentences
+
+
+@pytest.fixture(scope="module")
+def rt():
+    return Retargeter(load_head_asset())
+
+
+@pytest.fixture(scope="module")
+def recorded(rt):
+    """Head-frame displacements of recorded frames (every 30th 300 Hz frame of 3 sentences)."""
+    db = MotionDatabase.load()
+    rest = db.points(db.rest_pcs()[None])[0]
+    idx = held_out_sentences(db, 3, seed=7)
+    pts = np.concatenate([db.points(db.pcs[db.offsets[s]:db.offsets[s + 1]][::30]) for s in idx])
+    return rt.displacements(pts, rest)
+
+
+def _unit(rt, name, w):
+    return (rt.basis[:, rt.names.index(name)] * w).reshape(-1, 3)
+
+
+def test_the_rest_face_maps_to_all_zero_weights_and_the_rest_head(rt):
+    zero = np.zeros((468, 3))
+    assert np.all(rt.weights(zero) == 0)
+    for method in ("weights", "direct", "combined"):
+        f = rt.frame(zero, method)
+        np.testing.assert_array_equal(f.weights, 0)
+        np.testing.assert_allclose(f.vertices, rt.head.vertices, atol=1e-9)
+
+
+def test_weights_stay_in_bounds_on_recorded_and_exaggerated_motion(rt, recorded, rng):
+    for delta in list(recorded) + [3 * recorded[len(recorded) // 2],
+                                   rng.normal(scale=2.0, size=(468, 3))]:
+        w = rt.weights(delta)
+        assert w.shape == (52,) and w.min() >= 0 and w.max() <= 1
+
+
+def test_a_synthetic_jaw_open_is_recovered_as_jaw_open(rt):
+    w = rt.weights(_unit(rt, "jawOpen", 0.6))
+    k = rt.names.index("jawOpen")
+    assert w[k] == pytest.approx(0.6, abs=0.08)
+    others = np.delete(w, k)
+    assert others.max() < 0.05 and others.sum() < 0.15
+    # Beyond the shape's full extent the weight stops at its bound.
+    assert rt.weights(_unit(rt, "jawOpen", 1.8))[k] == 1.0
+
+
+def test_opposed_pairs_are_never_both_active(rt, recorded):
+    pairs = [(rt.names.index(a), rt.names.index(b)) for a, b in OPPOSED_PAIRS]
+    mixed = _unit(rt, "mouthLeft", 0.5) + _unit(rt, "mouthRight", 0.4) \
+        + _unit(rt, "mouthSmileLeft", 0.3) + _unit(rt, "mouthFrownLeft", 0.3)
+    for delta in list(recorded) + [mixed]:
+        w = rt.weights(delta)
+        for i, j in pairs:
+            assert not (w[i] > 0 and w[j] > 0), (rt.names[i], rt.names[j], w[i], w[j])
+    w = rt.weights(mixed)
+    assert w[rt.names.index("mouthLeft")] > 0.2 and w[rt.names.index("mouthRight")] == 0
+
+
+def test_the_direct_deformation_follows_the_points_and_leaves_the_skull_still(rt):
+    head = rt.head
+    delta = _unit(rt, "mouthSmileLeft", 0.8) + _unit(rt, "jawOpen", 0.3)
+    moved = head.vertices + rt.direct(delta)
+    err = np.linalg.norm(rt.correspondence_motion(moved) - delta, axis=1)
+    assert err.mean() < 0.1 * np.linalg.norm(delta, axis=1).mean()
+    skin = head.part("skin").vertex_slice
+    far = np.min(np.linalg.norm(head.vertices[skin][:, None] - rt.rest_corr[None], axis=2), axis=1)
+    outside = np.flatnonzero(far > REGION_MM) + skin.start                 # skull, neck, ears
+    assert len(outside) > 1000 and np.abs(moved[outside] - head.vertices[outside]).max() == 0
+    teeth = head.part("teeth_lower").vertex_slice
+    assert np.abs(moved[teeth] - head.vertices[teeth]).max() == 0   # only (a) moves the jaw's teeth
+
+
+def test_combined_fits_at_least_as_well_as_weights_alone(rt, recorded):
+    res = {}
+    for method in ("weights", "combined"):
+        errs = [np.linalg.norm(rt.correspondence_motion(rt.frame(d, method).vertices) - d, axis=1)
+                for d in recorded]
+        res[method] = np.mean(errs)
+    assert res["combined"] <= res["weights"]
+    assert res["combined"] < 0.5 * res["weights"]
+    # The combined head also opens its jaw (teeth) when the recorded mouth opens.
+    k = rt.names.index("jawOpen")
+    opening = max(recorded, key=lambda d: -d[152, 1])               # the chin lowest
+    assert rt.frame(opening, "combined").weights[k] > 0.1
+
+
+def test_bad_frames_and_methods_are_refused(rt):
+    with pytest.raises(InputError, match=r"shape \(frames, 468, 3\)"):
+        rt.displacements(np.zeros((2, 400, 3)), np.zeros((468, 3)))
+    with pytest.raises(InputError, match="unknown retargeting method 'rbf'"):
+        rt.frame(np.zeros((468, 3)), "rbf")
