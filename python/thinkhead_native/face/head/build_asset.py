@@ -12,7 +12,7 @@ What it does, in order:
    `macro_target_weights`);
 3. cuts the head and neck from the body by a horizontal plane below the neck (faces crossing
    the plane are kept and their lower corners moved onto it, so the cut is one flat ring) and
-   keeps the helper meshes of both eyes, the eyelashes, the teeth, the tongue and the hair cap;
+   keeps the helper meshes of both eyes, the eyelashes, the teeth and the tongue;
 4. restricts the 52 Face Units (ARKit-named targets by Mika Suominen) to the kept vertices;
 5. paints a small skin texture from MPFB's skin region masks (face, lips, eyelids, ears, the inside
    of the mouth) over the base mesh's texture layout;
@@ -54,8 +54,9 @@ HELPER_PARTS = {
     "teeth_upper": (("helper-upper-teeth",), "teeth"),
     "teeth_lower": (("helper-lower-teeth",), "teeth"),
     "tongue": (("helper-tongue",), "tongue"),
-    "hair": (("helper-hair",), "hair"),
 }
+# Not kept: `helper-hair` is MakeHuman's long-hair proxy (strands down over the face), not a cap;
+# a hair cap, if wanted, is for the renderer to shade on the scalp.
 
 # Joint points kept: our name -> MakeHuman joint cube (its centre is the joint, as MakeHuman's
 # rigs place bones: e.g. the `jaw` bone turns about joint-mouth, its tail is near joint-jaw).
@@ -79,7 +80,6 @@ MATERIALS = {
     "lashes": {"color": [0.06, 0.05, 0.04], "texture": False, "specular": 0.0, "shininess": 1.0},
     "teeth": {"color": [0.92, 0.89, 0.80], "texture": False, "specular": 0.4, "shininess": 30.0},
     "tongue": {"color": [0.72, 0.33, 0.33], "texture": False, "specular": 0.3, "shininess": 20.0},
-    "hair": {"color": [0.12, 0.08, 0.05], "texture": False, "specular": 0.1, "shininess": 8.0},
 }
 
 # Skin colours painted through MPFB's region masks (sRGB 0..255), in this order.
