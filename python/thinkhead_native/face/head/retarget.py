@@ -264,6 +264,20 @@ def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_st
                 res[m]["held_out"].append(err[~mask])
         if progress is not None:
             progress(k + 1, len(idx))
+    # Silence: the middle thirds of the held-out sentences' pauses should map to (near) zero weights.
+    from thinkhead_native import phones
+
+    start, end = db.phone_frames()
+    sentence = db.phone_sentence()
+    sil = (db.phone_id == phones.PHONE_ID[phones.SIL]) & np.isin(sentence, idx)
+    silent = []
+    for a, b in zip(start[sil], end[sil]):
+        third = (b - a) // 3
+        if third < 1:
+            continue
+        pts = db.points(db.pcs[a + third:b - third][::frame_step])
+        silent.extend(rt.weights(d) for d in rt.displacements(pts, rest))
+    silent = np.array(silent)
     motion = []
     for s in idx:
         pcs = db.pcs[db.offsets[s]:db.offsets[s + 1]][::frame_step]
@@ -271,7 +285,11 @@ def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_st
     motion = np.concatenate(motion)
     out = {"sentences": [db.sentence_ids[i] for i in idx], "frames": frames, "seed": seed,
            "frame_step": frame_step, "region_vertices": rt.region_vertices,
-           "motion_mm": {"mean": float(motion.mean()), "p95": float(np.percentile(motion, 95))}}
+           "motion_mm": {"mean": float(motion.mean()), "p95": float(np.percentile(motion, 95))},
+           "silence": {"frames": int(len(silent)),
+                       "active_weights_mean": round(float((silent > 1e-3).sum(1).mean()), 2),
+                       "weight_sum_mean": round(float(silent.sum(1).mean()), 3),
+                       "weight_max_p95": round(float(np.percentile(silent.max(1), 95)), 3)}}
     for m in METHODS:
         out[m] = {}
         for which in ("all", "held_out"):
