@@ -99,3 +99,15 @@ def test_bad_frames_and_methods_are_refused(rt):
         rt.displacements(np.zeros((2, 400, 3)), np.zeros((468, 3)))
     with pytest.raises(InputError, match="unknown retargeting method 'rbf'"):
         rt.frame(np.zeros((468, 3)), "rbf")
+
+
+def test_the_evaluation_ranks_the_methods_on_held_out_motion():
+    from thinkhead_native.face.head.retarget import evaluate
+
+    out = evaluate(load_head_asset(), MotionDatabase.load(), n_sentences=1, seed=3, frame_step=60)
+    assert out["frames"] > 5 and len(out["sentences"]) == 1
+    for which in ("all", "held_out"):
+        r = {m: out[m][which]["mean"] for m in ("none", "weights", "direct", "combined")}
+        assert r["combined"] <= r["weights"] < r["none"], (which, r)
+        assert r["direct"] < r["weights"]
+    assert out["silence"]["frames"] > 0 and out["silence"]["weight_max_p95"] <= 1

@@ -245,7 +245,7 @@ def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_st
     idx = held_out_sentences(db, n_sentences, seed)
     mask = np.ones(468, bool)
     mask[::holdout_every] = False
-    res = {m: {"all": [], "held_out": []} for m in METHODS}
+    res = {m: {"all": [], "held_out": []} for m in ("none",) + METHODS}
     active = {"weights": []}
     frames = 0
     for k, s in enumerate(idx):
@@ -253,6 +253,9 @@ def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_st
         deltas = rt.displacements(db.points(pcs), rest)
         for delta in deltas:
             frames += 1
+            still = np.linalg.norm(delta, axis=1)                   # the head left at rest
+            res["none"]["all"].append(still)
+            res["none"]["held_out"].append(still[~mask])
             w_all, w_held = rt.weights(delta), rt.weights(delta, mask)
             active["weights"].append(int((w_all > 1e-3).sum()))
             for m in METHODS:
@@ -278,19 +281,13 @@ def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_st
         pts = db.points(db.pcs[a + third:b - third][::frame_step])
         silent.extend(rt.weights(d) for d in rt.displacements(pts, rest))
     silent = np.array(silent)
-    motion = []
-    for s in idx:
-        pcs = db.pcs[db.offsets[s]:db.offsets[s + 1]][::frame_step]
-        motion.append(np.linalg.norm(rt.displacements(db.points(pcs), rest), axis=2).ravel())
-    motion = np.concatenate(motion)
     out = {"sentences": [db.sentence_ids[i] for i in idx], "frames": frames, "seed": seed,
            "frame_step": frame_step, "region_vertices": rt.region_vertices,
-           "motion_mm": {"mean": float(motion.mean()), "p95": float(np.percentile(motion, 95))},
            "silence": {"frames": int(len(silent)),
                        "active_weights_mean": round(float((silent > 1e-3).sum(1).mean()), 2),
                        "weight_sum_mean": round(float(silent.sum(1).mean()), 3),
                        "weight_max_p95": round(float(np.percentile(silent.max(1), 95)), 3)}}
-    for m in METHODS:
+    for m in ("none",) + METHODS:
         out[m] = {}
         for which in ("all", "held_out"):
             e = np.concatenate(res[m][which])
