@@ -20,7 +20,8 @@ def test_the_atlas_keeps_the_skin_texture_and_maps_every_part_inside_it():
 
 def test_the_pictures_show_a_head_in_skin_colour(tmp_path):
     paths = make_pictures(tmp_path, 160, 120)
-    assert sorted(p.name for p in paths) == ["head_front_closed.png", "head_front_open.png",
+    assert sorted(p.name for p in paths) == ["head_front_closed.png", "head_front_jaw_open.png",
+                                             "head_front_open.png",
                                              "head_three_quarter_closed.png", "head_three_quarter_open.png"]
     from PIL import Image
 

@@ -7,7 +7,8 @@ the skin texture on top, below it a strip of patches: an eye (sclera, iris, pupi
 each eyeball along its gaze axis) and one flat colour per other material. This is a stopgap until
 the renderer draws parts and materials of their own; it shows the asset and the retargeting.
 "Open" is the recorded frame of the held-out sentences with the lowest chin, retargeted by the
-combined method (weights, then direct deformation).
+combined method (weights, then direct deformation); "jaw_open" (front only) is the Face Unit
+jawOpen at 0.7, which shows the lower teeth, the tongue and the inside of the mouth.
 """
 
 from __future__ import annotations
@@ -121,7 +122,10 @@ def make_pictures(out_dir: Path, width: int = 640, height: int = 480, backend=No
         frame_of = _turn(rest, degrees, pivot)
         with Renderer(head.triangles, width, height, backend=backend, texture=tex, uv=uvs,
                       mean_points=frame_of, caps=None, samples=4) as r:
-            for state, verts in (("closed", rest), ("open", opened)):
+            states = [("closed", rest), ("open", opened)]
+            if view == "front":   # the asset's own jawOpen shape: the teeth, tongue and mouth inside
+                states.append(("jaw_open", head.deform({"jawOpen": 0.7})))
+            for state, verts in states:
                 img = r.render(_turn(verts, degrees, pivot))
                 path = out_dir / f"head_{view}_{state}.png"
                 with atomic_output(path) as tmp:
