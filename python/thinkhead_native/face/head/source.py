@@ -47,7 +47,7 @@ class AnnySource:
             except importlib.metadata.PackageNotFoundError:
                 raise InputError(f"anny is not installed ({WHEEL_HINT} and give --wheel)") from None
             self._root = Path(dist.locate_file(""))
-            self.name = f"anny-{dist.version} (installed at {self._root})"
+            self.name = f"anny-{dist.version} (installed)"
             if not (self._root / BASE_MESH).is_file():
                 raise InputError(f"{self._root / BASE_MESH}: missing from the installed anny")
         else:
