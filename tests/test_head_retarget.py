@@ -111,3 +111,17 @@ def test_the_evaluation_ranks_the_methods_on_held_out_motion():
         assert r["combined"] <= r["weights"] < r["none"], (which, r)
         assert r["direct"] < r["weights"]
     assert out["silence"]["frames"] > 0 and out["silence"]["weight_max_p95"] <= 1
+
+
+def test_frames_retargets_a_sequence_of_database_points(rt):
+    db = MotionDatabase.load()
+    rest = db.points(db.rest_pcs()[None])[0]
+    pts = db.points(db.pcs[db.offsets[0]:db.offsets[1]][::60])
+    weights, verts = rt.frames(pts, rest, "combined")
+    assert weights.shape == (len(pts), 52) and verts.shape == (len(pts), rt.head.n_vertices, 3)
+    one = rt.frame(rt.displacements(pts[1], rest)[0], "combined")
+    np.testing.assert_array_equal(weights[1], one.weights)
+    np.testing.assert_allclose(verts[1], one.vertices, atol=1e-4)
+    w_rest, v_rest = rt.frames(rest[None], rest)
+    assert np.all(w_rest == 0)
+    np.testing.assert_allclose(v_rest[0], rt.head.vertices, atol=1e-5)

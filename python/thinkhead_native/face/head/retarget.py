@@ -219,6 +219,16 @@ class Retargeter:
             verts = verts + self.direct(left, point_mask)
         return Frame(weights=w, vertices=verts)
 
+    def frames(self, points, rest_points, method: str = "combined") -> tuple[np.ndarray, np.ndarray]:
+        """Database face points (frames, 468, 3) -> (weights (frames, 52), vertices (frames, N, 3) float32)."""
+        deltas = self.displacements(points, rest_points)
+        weights = np.zeros((len(deltas), len(self.names)))
+        verts = np.empty((len(deltas), self.head.n_vertices, 3), np.float32)
+        for i, d in enumerate(deltas):
+            f = self.frame(d, method)
+            weights[i], verts[i] = f.weights, f.vertices
+        return weights, verts
+
     def correspondence_motion(self, vertices) -> np.ndarray:
         """The correspondences' displacements (468, 3) on deformed `vertices`."""
         v = np.asarray(vertices, np.float64)
