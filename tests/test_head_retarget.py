@@ -125,3 +125,14 @@ def test_frames_retargets_a_sequence_of_database_points(rt):
     w_rest, v_rest = rt.frames(rest[None], rest)
     assert np.all(w_rest == 0)
     np.testing.assert_allclose(v_rest[0], rt.head.vertices, atol=1e-5)
+
+
+def test_pinned_units_stay_at_zero(recorded):
+    head = load_head_asset()
+    look = tuple(n for n in head.face_unit_names if n.startswith("eyeLook"))
+    rt = Retargeter(head, pinned=look)
+    idx = [head.face_unit_number(n) for n in look]
+    for d in recorded:
+        assert np.all(rt.weights(d)[idx] == 0)
+    with pytest.raises(InputError, match="unknown face unit 'eyeLook'"):
+        Retargeter(head, pinned=("eyeLook",))

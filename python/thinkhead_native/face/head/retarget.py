@@ -65,7 +65,9 @@ class Retargeter:
     """Per-frame retargeting of 468-point displacements onto `head` (its registration)."""
 
     def __init__(self, head: HeadAsset, l2: float = L2, l1: float = L1,
-                 smoothness: float = SMOOTHNESS, region_mm: float = REGION_MM):
+                 smoothness: float = SMOOTHNESS, region_mm: float = REGION_MM, pinned=()):
+        """`pinned`: Face Unit names held at weight 0 (e.g. the eyeLook* units: the 468 points have
+        no iris, so those would be fitted to eyelid motion)."""
         if head.registration is None:
             raise InputError("the head asset carries no registration of the 468 face points")
         self.head = head
@@ -82,6 +84,8 @@ class Retargeter:
         self.basis = np.stack(cols, axis=1)
         self.names = head.face_unit_names
         self._active = np.linalg.norm(self.basis, axis=0) > 1e-6       # units that move the points
+        for name in pinned:
+            self._active[head.face_unit_number(name)] = False
         self.l2, self.l1 = float(l2), float(l1)
         self._pairs = [(self.names.index(a), self.names.index(b)) for a, b in OPPOSED_PAIRS]
         self._normal_cache: dict = {}
