@@ -56,8 +56,11 @@ def test_the_stored_registration_puts_every_point_on_the_skin(head):
 
 def test_the_fit_is_close_and_the_landmarks_land_on_their_features(head):
     reg = head.registration
-    rep = reg.meta["report"]["residual_mm"]
-    assert rep["mean"] < 5 and rep["p95"] < 10                 # mm; ASSET.md has the measured values
+    rep = reg.meta["report"]
+    # mm; ASSET.md has the measured values. The final residual includes the mouth's move to the
+    # head's lips (the speaker's mouth sits lower and is wider), so it is larger.
+    assert rep["similarity_residual_mm"]["mean"] < 5 and rep["similarity_residual_mm"]["p95"] < 10
+    assert rep["residual_mm"]["mean"] < 12 and rep["residual_mm"]["p95"] < 25
     assert 0.8 < reg.scale < 1.3                               # the head is about a real face's size
     pts = head.registered_points()
     lm = head_landmarks(head)
@@ -94,3 +97,20 @@ def test_registering_points_taken_from_the_head_itself_recovers_them(head):
     assert np.percentile(np.linalg.norm(got - target, axis=1), 95) < 1.0
     with pytest.raises(ValueError, match="468 points"):
         register(head, face_local[:10])
+
+
+def test_each_lip_point_lands_on_the_lip_that_moves_as_it_does(head):
+    """Upper-lip points stay when the head's jaw opens, lower-lip points drop with it."""
+    from thinkhead_native.database import MotionDatabase
+    from thinkhead_native.face.head.registration import jaw_ratio_of_points
+
+    rest = head.registered_points()
+    opened = head.registered_points(head.deform({"jawOpen": 1.0}))
+    drop = rest[:, 1] - opened[:, 1]
+    assert drop[facemesh.UPPER_LIP_INNER] < 2 and drop[facemesh.UPPER_LIP_OUTER] < 3
+    assert drop[facemesh.LOWER_LIP_INNER] > 20 and drop[facemesh.LOWER_LIP_OUTER] > 20
+    ratio = jaw_ratio_of_points(MotionDatabase.load())
+    # The corners (61, 78, 291, 308) sit where the head's lips meet: its jawOpen moves them half-way.
+    lips = np.array(sorted(set(facemesh.LIPS) - {61, 78, 291, 308}))
+    assert np.all(drop[lips][ratio[lips] < 0.2] < 8) and np.all(drop[lips][ratio[lips] > 0.8] > 20)
+    assert np.corrcoef(drop, ratio)[0, 1] > 0.7

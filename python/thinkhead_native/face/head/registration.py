@@ -5,10 +5,13 @@
    starts from the outer eye corners' distance and the translation from the nose tips.
 2. A similarity ICP (Umeyama) of the stable points (forehead, nose bridge, eye corners, temples:
    `facemesh.STABLE`) plus the nose tip and mouth corners to their closest points on the skin.
-3. Non-rigid: a few rounds of moving every fitted point part of the way to its closest skin point,
-   the moves smoothed over the MediaPipe mesh's neighbours (so neighbouring points stay neighbours),
+3. The mouth: a thin-plate warp takes the lips' corners and inner middles to the head's (found
+   from its jawOpen shape), the eyes, nose, forehead, cheeks and chin held in place.
+4. Non-rigid: a few rounds of moving every point part of the way to its closest skin point, the
+   moves smoothed over the MediaPipe mesh's neighbours (so neighbouring points stay neighbours),
    then a final closest-point projection giving each point a skin triangle and barycentric
-   coordinates.
+   coordinates. The lip points search only the lip that moves as they do (upper or jaw), judged
+   from the database's motion and the head's jawOpen.
 
 The residual reported is the distance from each similarity-fitted rest point to its final surface
 point: how far the speaker's face shape differs from the head's where the points land.
@@ -123,6 +126,60 @@ def head_landmarks(head: HeadAsset) -> dict[str, np.ndarray]:
     return out
 
 
+def jaw_ratio_of_head(head: HeadAsset) -> np.ndarray:
+    """Per vertex, how far it follows the jaw: its jawOpen drop over the lower lip's (0 still, 1 jaw)."""
+    dy = head.face_unit_dense("jawOpen")[:, 1].astype(np.float64)
+    return dy / dy.min()
+
+
+def head_mouth_landmarks(head: HeadAsset) -> dict[str, np.ndarray]:
+    """The mouth's corners and the middle of the upper and lower lips' inner edges on the head,
+    found from jawOpen: the corners are where the skin that stays meets the skin that drops (at
+    the front), the middles the lowest front midline point that stays and the highest that drops."""
+    skin = head.part("skin")
+    ratio = jaw_ratio_of_head(head)
+    v = head.vertices.astype(np.float64)
+    rows = np.arange(skin.vertex_start, skin.vertex_stop)
+    nose_z = head_landmarks(head)["nose_tip"][2]
+    front = rows[(np.abs(v[rows, 0]) < 1.5) & (v[rows, 2] > nose_z - 25)]
+    stays, drops = front[ratio[front] < 0.5], front[ratio[front] >= 0.5]
+    tri = head.triangles[skin.triangle_slice]
+    e = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0)
+    seam = e[np.abs(ratio[e[:, 0]] - ratio[e[:, 1]]) > 0.3].ravel()
+    seam = seam[v[seam, 2] > nose_z - 35]                  # the lips' corners, not the throat
+    return {"mouth_corner_left": v[seam[np.argmax(v[seam, 0])]],
+            "mouth_corner_right": v[seam[np.argmin(v[seam, 0])]],
+            "upper_lip_inner": v[stays[np.argmin(v[stays, 1])]],
+            "lower_lip_inner": v[drops[np.argmax(v[drops, 1])]]}
+
+
+def thin_plate_warp(src: np.ndarray, dst: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Move `points` by the 3-D thin-plate spline (kernel r, plus an affine part) taking src to dst."""
+    n = len(src)
+    k = np.linalg.norm(src[:, None] - src[None], axis=2)
+    p = np.hstack([np.ones((n, 1)), src])
+    a = np.zeros((n + 4, n + 4))
+    a[:n, :n], a[:n, n:], a[n:, :n] = k, p, p.T
+    rhs = np.zeros((n + 4, 3))
+    rhs[:n] = dst - src
+    coef = np.linalg.solve(a, rhs)
+    kp = np.linalg.norm(points[:, None] - src[None], axis=2)
+    return points + kp @ coef[:n] + np.hstack([np.ones((len(points), 1)), points]) @ coef[n:]
+
+
+def _project(points, v, tris, point_group, group_tris):
+    """Closest skin points, each point searching only its group's triangles (-1: all of them)."""
+    t_out = np.empty(len(points), np.int64)
+    b_out = np.empty((len(points), 3))
+    p_out = np.empty((len(points), 3))
+    for g in np.unique(point_group):
+        idx = np.flatnonzero(point_group == g)
+        rows = np.arange(len(tris)) if g < 0 else np.flatnonzero(group_tris[g])
+        t, b, p = closest_points_on_triangles(points[idx], v, tris[rows])
+        t_out[idx], b_out[idx], p_out[idx] = rows[t], b, p
+    return t_out, b_out, p_out
+
+
 def _neighbours(n: int) -> list[np.ndarray]:
     tri = facemesh.triangles()
     nb: list[set] = [set() for _ in range(n)]
@@ -137,8 +194,13 @@ def _smooth(field: np.ndarray, nb: list[np.ndarray], passes: int) -> np.ndarray:
     return field
 
 
-def register(head: HeadAsset, rest_points: np.ndarray, icp_rounds: int = 60) -> tuple[Registration, dict]:
-    """Fit the (468, 3) database rest face to the head; returns the registration and a report."""
+def register(head: HeadAsset, rest_points: np.ndarray, jaw_ratio=None,
+             icp_rounds: int = 60) -> tuple[Registration, dict]:
+    """Fit the (468, 3) database rest face to the head; returns the registration and a report.
+
+    `jaw_ratio` (468,): how far each point follows the jaw in the database's motion (see
+    `jaw_ratio_of_points`); with it the lip points land on the lip that moves as they do (an upper
+    lip point never on the head's lower lip), else they land wherever is closest."""
     rest = np.asarray(rest_points, np.float64).reshape(-1, 3)
     if rest.shape != (facemesh.N_POINTS, 3):
         raise ValueError(f"expected {facemesh.N_POINTS} points, got {rest.shape}")
@@ -165,13 +227,38 @@ def register(head: HeadAsset, rest_points: np.ndarray, icp_rounds: int = 60) -> 
     _, _, first = closest_points_on_triangles(fitted, v, tris)
     rigid_residual = np.linalg.norm(first - fitted, axis=1)
 
-    # 3. Non-rigid: smoothed moves towards the surface, then the final projection.
+    # 3. The mouth: faces differ most in where the lips sit below the nose, so a thin-plate warp
+    # takes the lips' corners and inner middles to the head's, the eyes, nose, forehead, cheeks
+    # and chin held where the similarity put them (on their closest skin points).
+    mouth = head_mouth_landmarks(head)
+    held = np.array([facemesh.EYE_OUTER_LEFT, facemesh.EYE_OUTER_RIGHT, facemesh.EYE_INNER_LEFT,
+                     facemesh.EYE_INNER_RIGHT, facemesh.FOREHEAD, facemesh.CHIN, 234, 454])
+    moved = {facemesh.NOSE_TIP: lm["nose_tip"], facemesh.MOUTH_CORNER_LEFT: mouth["mouth_corner_left"],
+             facemesh.MOUTH_CORNER_RIGHT: mouth["mouth_corner_right"],
+             facemesh.UPPER_LIP_INNER: mouth["upper_lip_inner"], facemesh.LOWER_LIP_INNER: mouth["lower_lip_inner"]}
+    src_idx = np.concatenate([held, list(moved)])
+    dst = np.vstack([first[held], np.array(list(moved.values()))])
+    warped = thin_plate_warp(fitted[src_idx], dst, fitted)
+
+    # Lip points search only the lip that moves as they do.
+    group = -np.ones(len(rest), np.int64)
+    group_tris = {}
+    if jaw_ratio is not None:
+        jaw_ratio = np.asarray(jaw_ratio, np.float64)
+        if jaw_ratio.shape != (len(rest),):
+            raise ValueError(f"jaw_ratio must have {len(rest)} values, got {jaw_ratio.shape}")
+        lips = np.array(facemesh.LIPS)
+        group[lips] = (jaw_ratio[lips] > 0.5).astype(np.int64)
+        corner_ratio = jaw_ratio_of_head(head)[tris]
+        group_tris = {0: corner_ratio.max(axis=1) <= 0.5, 1: corner_ratio.min(axis=1) > 0.5}
+
+    # 4. Non-rigid: smoothed moves towards the surface, then the final projection.
     nb = _neighbours(len(rest))
-    moving = fitted.copy()
+    moving = warped.copy()
     for _ in range(NON_RIGID_ROUNDS):
-        _, _, target = closest_points_on_triangles(moving, v, tris)
+        _, _, target = _project(moving, v, tris, group, group_tris)
         moving += NON_RIGID_STEP * _smooth(target - moving, nb, SMOOTHING_PASSES)
-    tri_local, bary, final = closest_points_on_triangles(moving, v, tris)
+    tri_local, bary, final = _project(moving, v, tris, group, group_tris)
     residual = np.linalg.norm(final - fitted, axis=1)
     reg = Registration(
         triangle=tri_rows[tri_local].astype(np.int32), bary=bary.astype(np.float32),
@@ -182,9 +269,21 @@ def register(head: HeadAsset, rest_points: np.ndarray, icp_rounds: int = 60) -> 
         "rotation_deg": float(np.degrees(np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1)))),
         "similarity_residual_mm": _stats(rigid_residual),
         "residual_mm": _stats(residual),
+        "mouth_warp_mm": _stats(np.linalg.norm(warped - fitted, axis=1)),
         "surface_gap_after_nonrigid_mm": _stats(np.linalg.norm(final - moving, axis=1)),
     }
     return reg, report
+
+
+def jaw_ratio_of_points(db) -> np.ndarray:
+    """How far each of the database's points follows the jaw (0 still, 1 as the lower lip): their
+    mean vertical move over the lower lip's in the 2 % of frames with the widest-open mouth."""
+    rest = db.points(db.rest_pcs()[None])[0]
+    pts = db.points(db.pcs[::5])
+    aperture = pts[:, facemesh.LOWER_LIP_INNER, 1] - pts[:, facemesh.UPPER_LIP_INNER, 1]
+    wide = pts[np.argsort(aperture)[:max(20, len(pts) // 50)]]
+    dy = wide[:, :, 1] - rest[:, 1]
+    return (dy / dy[:, [facemesh.LOWER_LIP_INNER]]).mean(axis=0)
 
 
 def _stats(x: np.ndarray) -> dict:

@@ -48,7 +48,9 @@ OPPOSED_PAIRS = (
 # weights (21 -> 11 a frame) for 4 % more residual.
 L2 = 1.0            # per unit weight^2, against the data term in mm^2
 L1 = 50.0           # per unit weight, mm^2
-SMOOTHNESS = 0.05   # Laplacian weight of the direct deformation, against the data term
+# Chosen on seed-1 sentences: 0.5 beats 0.05 and 5 at the points left out of the fit (0.12 mm
+# mean against 0.14 and 0.16) and folds the inner lips less.
+SMOOTHNESS = 0.5    # bi-Laplacian weight of the direct deformation, against the data term
 REGION_MM = 12.0    # skin within this distance of a correspondence belongs to the face region
 METHODS = ("weights", "direct", "combined")
 
