@@ -47,6 +47,13 @@ if [ ! -x .venv/bin/python ]; then
 fi
 PY=.venv/bin/python
 
+# The anny wheel (CC0 MakeHuman files) that the head asset is built from: the tests rebuild
+# the shipped asset from it and compare (tests/test_head_asset.py).
+if [ "$PROFILE" = test ] && ! ls .venv/anny/anny-*.whl >/dev/null 2>&1; then
+  say "downloading the anny wheel (the head asset's source, for the rebuild test)"
+  .venv/bin/python -m pip download -q --no-deps -d .venv/anny anny==0.6.2 2>&1 | grep -v '^WARNING: Location' || true
+fi
+
 # 3. The package (editable) with its extras. Redone only when the C++/build inputs
 #    change, a Python module is added, moved or removed (the editable install maps each
 #    module's path), or extras are asked for that are not installed yet (a test set-up

@@ -4,7 +4,7 @@ import numpy as np
 
 from thinkhead_native.face.head import load_head_asset
 from thinkhead_native.face.head.pictures import atlas, make_pictures
-from thinkhead_native.render import BACKGROUND
+from thinkhead_native.face.render.renderer import BACKGROUND
 
 
 def test_the_atlas_keeps_the_skin_texture_and_maps_every_part_inside_it():

@@ -101,7 +101,7 @@ def test_registering_points_taken_from_the_head_itself_recovers_them(head):
 
 def test_each_lip_point_lands_on_the_lip_that_moves_as_it_does(head):
     """Upper-lip points stay when the head's jaw opens, lower-lip points drop with it."""
-    from thinkhead_native.database import MotionDatabase
+    from thinkhead_native.motion.database import MotionDatabase
     from thinkhead_native.face.head.registration import jaw_ratio_of_points
 
     rest = head.registered_points()

@@ -20,6 +20,7 @@ LAZY_ALLOWED = {
     "mediapipe": "face tracking (extra build)",
     "matplotlib": "evaluation plots (extra eval)",
     "matplotlib.pyplot": "evaluation plots (extra eval)",
+    "PIL": "image decoding, only to build the head asset from the anny wheel (extra build)",
 }
 #: Never loaded by importing the package (or any module but the GLFW backend's).
 HEAVY = ("glfw", "OpenGL", "mediapipe", "cv2", "pocketsphinx", "matplotlib")

@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from thinkhead_native.cli import atomic_output
-from thinkhead_native.errors import InputError
+from ...errors import InputError
+from ...files import atomic_output
 
 MAGIC = b"THHA\x00\x01\r\n"
 TRAILER = b"THHAEND\x00"

@@ -31,9 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-from thinkhead_native.cli import main_guard
-from thinkhead_native.errors import InputError
-from thinkhead_native.database import MotionDatabase
+from ...cli import main_guard
+from ...errors import InputError
+from ...motion.database import MotionDatabase
 from .asset import ARKIT_NAMES, FORMAT_VERSION, asset_from_arrays, default_asset_path, write_asset_file
 from .registration import jaw_ratio_of_points, register
 from .source import (BASE_MESH, FACE_UNIT_DIR, MACRO_DIR, TEXTURE_DIR, AnnySource, parse_obj,

@@ -19,8 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from thinkhead_native.cli import atomic_output, main_guard
+from ... import facemesh
+from ...cli import main_guard
+from ...files import atomic_output
+from ...motion.database import MotionDatabase
+from ..render.pictures import write_png
+from ..render.renderer import Renderer
 from .asset import HeadAsset, load_head_asset
+from .retarget import Retargeter, held_out_sentences
 
 PATCH = 128  # pixels of the eye patch; the flat patches share the strip
 
@@ -92,9 +98,6 @@ def _turn(vertices: np.ndarray, degrees: float, pivot: np.ndarray) -> np.ndarray
 
 def open_frame(head: HeadAsset) -> np.ndarray:
     """The head's vertices at the recorded held-out frame with the lowest chin (combined method)."""
-    from thinkhead_native import facemesh
-    from thinkhead_native.database import MotionDatabase
-    from .retarget import Retargeter, held_out_sentences
 
     db = MotionDatabase.load()
     rt = Retargeter(head)
@@ -110,8 +113,6 @@ def open_frame(head: HeadAsset) -> np.ndarray:
 
 
 def make_pictures(out_dir: Path, width: int = 640, height: int = 480, backend=None) -> list[Path]:
-    from thinkhead_native.render import Renderer, write_png
-
     head = load_head_asset()
     tex, uvs = atlas(head)
     rest = head.vertices.astype(np.float32)

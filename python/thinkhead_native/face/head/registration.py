@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from thinkhead_native import facemesh
+from ... import facemesh
 from .asset import HeadAsset, Registration
 
 NON_RIGID_ROUNDS = 5

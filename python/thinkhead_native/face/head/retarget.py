@@ -29,8 +29,10 @@ import scipy.sparse as sp
 from scipy.optimize import lsq_linear
 from scipy.sparse.linalg import factorized
 
-from thinkhead_native.cli import main_guard
-from thinkhead_native.errors import InputError
+from ... import phones
+from ...cli import Progress, main_guard
+from ...errors import InputError
+from ...motion.database import MotionDatabase
 from .asset import HeadAsset, load_head_asset
 
 # Pairs that pull the same features opposite ways: at most one of each is active.
@@ -284,8 +286,6 @@ def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_st
         if progress is not None:
             progress(k + 1, len(idx))
     # Silence: the middle thirds of the held-out sentences' pauses should map to (near) zero weights.
-    from thinkhead_native import phones
-
     start, end = db.phone_frames()
     sentence = db.phone_sentence()
     sil = (db.phone_id == phones.PHONE_ID[phones.SIL]) & np.isin(sentence, idx)
@@ -323,8 +323,6 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--frame-step", type=int, default=10, help="use every n-th 300 Hz frame (10: 30 fps)")
     args = ap.parse_args(argv)
-    from thinkhead_native.cli import Progress
-    from thinkhead_native.database import MotionDatabase
 
     db = MotionDatabase.load(args.database)
     head = load_head_asset(args.head)

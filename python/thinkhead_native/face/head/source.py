@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from thinkhead_native.errors import InputError
+from ...errors import InputError
 
 BASE_MESH = "anny/data/mpfb2/3dobjs/base.obj"
 MACRO_DIR = "anny/data/mpfb2/targets/macrodetails"
