@@ -1,0 +1,353 @@
+"""How well a motion database covers a text: `python -m thinkhead_native.coverage TEXT_OR_FILE
+[--db DB] [--json OUT] [--voice kal] [--summary]`.
+
+TEXT_OR_FILE is the text itself or a UTF-8 file of it (an existing path is read as a file;
+blank lines and lines starting with # are skipped, every other line is synthesised sentence
+by sentence). Festival gives each sentence's phone timing, the generator (its default options)
+makes the motion, and for every phone this reports:
+
+- level: what served it, from the generator's own report (`Motion.coverage`): "triphone",
+  "diphone" or "monophone" (the query level of the phone's own unit, the triphone centred on
+  it), or "viseme" when the database lacks the phone and a phone of its viseme class stood in.
+- context: whether the motion chosen for it came from recordings where the phone had the same
+  neighbours, as the eye sees them: on the left (right) side, the viseme class
+  (phones.VISEME_OF) of the target's previous (next) phone is compared with that of the
+  previous (next) phone of each chosen candidate's source sentence in the database (SIL beyond
+  either edge of a sentence, the target's or the source's). A side is matched when more than
+  half of the candidates that make that edge of the phone match it (see `context_shares`);
+  the phone's context is "both", "one" or "none".
+
+Totals per level, per context class and their cross table are given for the speech phones (SIL
+left out: silences are not what a viewer watches) and for all phones, with "sides matched": the
+mean over phones of the share of candidates matching on a side (1 = every candidate of both
+edges came from the same viseme context). The target's phones are compared as spoken, not their
+stand-ins, so a substituted neighbour whose class the database lacks counts as a mismatch.
+
+Reading the classes: a triphone-served phone has its neighbours inside its piece, so it matches
+on both sides; a phone served by the two diphones of a split triphone matches on both sides too
+(its left edge comes from the diphone with its left neighbour, its right edge from the one with
+its right); the classes tell monophones and stand-ins apart, where the context cost
+(generator.CONTEXT_WEIGHT) can only prefer what the database holds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from collections import Counter
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import phones
+from .cli import Progress, atomic_output, main_guard
+from .errors import InputError
+from .generator import VISEME_TABLE
+from .tts import clean_text
+
+#: Coverage levels, best first ("viseme": a stand-in phone of the same viseme class).
+LEVELS = ("triphone", "diphone", "monophone", "viseme")
+#: Context classes: sides on which the chosen candidates' neighbours match the target's.
+MATCHES = ("both", "one", "none")
+#: A side is matched when more than this share of its candidates match it.
+MATCH_SHARE = 0.5
+
+_SIL_ID = phones.PHONE_ID[phones.SIL]
+
+
+# -- the context match --------------------------------------------------------------------------
+
+def source_neighbours(phone_id, phone_offsets) -> tuple[np.ndarray, np.ndarray]:
+    """(left, right) phone ids (G,) of every database phone's neighbours within its sentence,
+    SIL beyond the sentence's first or last phone."""
+    phone_id = np.asarray(phone_id, np.uint8)
+    offsets = np.asarray(phone_offsets, np.int64)
+    left = np.full(len(phone_id), _SIL_ID, np.uint8)
+    right = np.full(len(phone_id), _SIL_ID, np.uint8)
+    left[1:] = phone_id[:-1]
+    right[:-1] = phone_id[1:]
+    starts, ends = offsets[:-1], offsets[1:] - 1
+    left[starts[starts < len(phone_id)]] = _SIL_ID
+    right[ends[ends >= 0]] = _SIL_ID
+    return left, right
+
+
+def own_unit(i: int, n: int) -> int:
+    """The unit (the triphone centred on phone i, clamped at the edges) whose level the generator
+    reports for phone i of n; 0 when there are fewer than 3 phones (one unit)."""
+    return min(max(i - 1, 0), n - 3) if n >= 3 else 0
+
+
+def edge_pieces(i: int, n: int, piece_first, piece_len, piece_unit) -> tuple[list[int], list[int]]:
+    """The pieces that make the left and the right edge of phone i.
+
+    Among the pieces of phone i's own unit that cover it: for the left edge those that also
+    cover phone i-1 (a triphone, or the left diphone of a split one), else the first that covers
+    i (a monophone: the blend windows give the left edge to the earlier piece); for the right
+    edge those that also cover i+1, else the last that covers i."""
+    u = own_unit(i, n)
+    cover = [p for p in range(len(piece_first))
+             if piece_unit[p] == u and piece_first[p] <= i < piece_first[p] + piece_len[p]]
+    if not cover:
+        raise ValueError(f"phone {i}: no piece of its unit {u} covers it")
+    left = [p for p in cover if piece_first[p] <= i - 1] or [cover[0]]
+    right = [p for p in cover if piece_first[p] + piece_len[p] - 1 >= i + 1] or [cover[-1]]
+    return left, right
+
+
+def context_shares(target_ids, raw: dict, db_phone_id, db_phone_offsets,
+                   viseme=VISEME_TABLE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(left, right, candidates): per target phone, the share of the candidates making its left
+    (right) edge (`edge_pieces`) whose source neighbour on that side has the viseme class of the
+    target's neighbour, and how many candidates make the phone.
+
+    target_ids: (N,) phone ids as spoken; raw: the generator's report (`Motion.raw`: piece_first,
+    piece_len, piece_unit, chosen, chosen_offsets; `chosen` holds database entries, seg_* rows,
+    whose first phone is raw["seg_first"]); db_phone_id, db_phone_offsets: the database's phones
+    and sentence offsets. A candidate's phone for target phone i is seg_first[entry] + (i - the
+    piece's first phone)."""
+    target = np.asarray(target_ids, np.uint8)
+    viseme = np.asarray(viseme)
+    n = len(target)
+    src_left, src_right = source_neighbours(db_phone_id, db_phone_offsets)
+    seg_first = np.asarray(raw["seg_first"], np.int64)
+    first, length, unit = raw["piece_first"], raw["piece_len"], raw["piece_unit"]
+    chosen, off = np.asarray(raw["chosen"], np.int64), raw["chosen_offsets"]
+
+    def share(pieces, i, src, target_neighbour) -> tuple[float, int]:
+        pos = np.concatenate([seg_first[chosen[off[p]:off[p + 1]]] + (i - first[p]) for p in pieces])
+        if len(pos) == 0:
+            return 0.0, 0
+        return float(np.mean(viseme[src[pos]] == viseme[target_neighbour])), len(pos)
+
+    left = np.zeros(n)
+    right = np.zeros(n)
+    count = np.zeros(n, np.int64)
+    for i in range(n):
+        lp, rp = edge_pieces(i, n, first, length, unit)
+        left[i], nl = share(lp, i, src_left, target[i - 1] if i > 0 else _SIL_ID)
+        right[i], nr = share(rp, i, src_right, target[i + 1] if i + 1 < n else _SIL_ID)
+        count[i] = len({(p, e) for p in set(lp) | set(rp) for e in chosen[off[p]:off[p + 1]].tolist()})
+    return left, right, count
+
+
+def match_class(left_share: float, right_share: float) -> str:
+    sides = int(left_share > MATCH_SHARE) + int(right_share > MATCH_SHARE)
+    return MATCHES[2 - sides]
+
+
+# -- per phone, per sentence, per text ----------------------------------------------------------
+
+@dataclass
+class PhoneReport:
+    phone: str
+    start: float
+    end: float
+    level: str                 # one of LEVELS
+    query_level: str           # the generator's level name (e.g. "triphone", "monophone-exact")
+    substitute: str | None     # the phone that stood in for it
+    left: float                # share of the left edge's candidates whose left neighbour matches
+    right: float
+    match: str                 # one of MATCHES
+    candidates: int
+
+
+def collapse_level(level: str) -> str:
+    """The generator's level name ("triphone-exact", ..., "viseme") -> one of LEVELS."""
+    base = level.split("-")[0]
+    if base not in LEVELS:
+        raise ValueError(f"unknown coverage level {level!r}")
+    return base
+
+
+def phone_reports(motion, db) -> list[PhoneReport]:
+    """The coverage and context match of every phone of a generated `Motion`."""
+    raw = dict(motion.raw, seg_first=db.seg_first)
+    target = np.array([phones.PHONE_ID[p] for p in motion.phones], np.uint8)
+    left, right, count = context_shares(target, raw, db.phone_id, db.phone_offsets)
+    out = []
+    for i, c in enumerate(motion.coverage):
+        out.append(PhoneReport(c.phone, round(c.start, 4), round(c.end, 4), collapse_level(c.level), c.served_by,
+                               c.substitute, round(float(left[i]), 3), round(float(right[i]), 3),
+                               match_class(left[i], right[i]), int(count[i])))
+    return out
+
+
+def totals(reports, speech_only: bool = True) -> dict:
+    """Counts per level, per context class and per (level, class) over the phones of `reports`
+    (SIL left out when speech_only)."""
+    rows = [r for r in reports if not (speech_only and r.phone == phones.SIL)]
+    levels = Counter(r.level for r in rows)
+    matches = Counter(r.match for r in rows)
+    cross = Counter((r.level, r.match) for r in rows)
+    n = len(rows)
+    edge = {lv: [(r.left + r.right) / 2 for r in rows if r.level == lv] for lv in LEVELS}
+    every_edge = [e for es in edge.values() for e in es]
+    return {"phones": n,
+            "levels": {k: levels[k] for k in LEVELS},
+            "matches": {k: matches[k] for k in MATCHES},
+            "level_match": {lv: {m: cross[lv, m] for m in MATCHES} for lv in LEVELS},
+            "level_share": {k: round(levels[k] / n, 4) if n else 0.0 for k in LEVELS},
+            "match_share": {k: round(matches[k] / n, 4) if n else 0.0 for k in MATCHES},
+            # The mean over phones of the share of candidates matching on a side (both sides averaged).
+            "edge_match": round(float(np.mean(every_edge)), 4) if n else 0.0,
+            "level_edge_match": {lv: round(float(np.mean(edge[lv])), 4) if edge[lv] else None for lv in LEVELS}}
+
+
+def per_phone_levels(reports) -> dict:
+    """For every canonical phone spoken (SIL left out): how often each level served it."""
+    out: dict[str, Counter] = {}
+    for r in reports:
+        if r.phone != phones.SIL:
+            out.setdefault(r.phone, Counter())[r.level] += 1
+    return {p: {k: out[p][k] for k in LEVELS} for p in phones.PHONES if p in out}
+
+
+# -- reading the text ---------------------------------------------------------------------------
+
+_PATHLIKE = re.compile(r"\S*/\S*|\S+\.[A-Za-z]{2,5}")
+
+
+def read_lines(arg: str) -> tuple[list[tuple[str, str]], str | None]:
+    """TEXT_OR_FILE -> ([(where, text), ...], the file's path or None).
+
+    An existing file is read (UTF-8; blank and # lines skipped); a single word that looks like a
+    path (has a / or ends in an extension like .txt) but names no file is an error; anything else
+    is the text itself."""
+    if not arg.strip():
+        raise InputError("empty text: nothing to say (expected the text or a text file)")
+    path = Path(arg)
+    if path.is_dir():
+        raise InputError(f"{arg}: is a directory (expected a text file or the text itself)")
+    if path.is_file():
+        try:
+            content = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise InputError(f"{arg}: not UTF-8 text (byte {exc.start})") from None
+        except OSError as exc:
+            raise InputError(f"{arg}: cannot read it ({exc.strerror})") from None
+        lines = [(f"{arg}:{n}", line.strip()) for n, line in enumerate(content.splitlines(), 1)
+                 if line.strip() and not line.lstrip().startswith("#")]
+        if not lines:
+            raise InputError(f"{arg}: no text (every line is blank or a # comment)")
+        for where, line in lines:
+            _require_speakable(line, where)
+        return lines, str(path)
+    if _PATHLIKE.fullmatch(arg.strip()):
+        raise InputError(f"{arg}: no such file (give an existing text file, or text with spaces)")
+    _require_speakable(arg, f"text {arg[:40]!r}")
+    return [("text", arg)], None
+
+
+def _require_speakable(text: str, where: str) -> None:
+    # Festival is given only text with something to say (it crashes on "?!").
+    if not re.search(r"[A-Za-z0-9]", clean_text(text)):
+        raise InputError(f"{where}: nothing to say (expected at least one letter or digit)")
+
+
+# -- the command --------------------------------------------------------------------------------
+
+def coverage_of_text(arg: str, db=None, voice: str = "kal", progress: bool | None = None) -> dict:
+    """The whole report of TEXT_OR_FILE `arg` as a dict (what --json writes)."""
+    from .database import MotionDatabase
+    from .generator import Generator
+    from .tts import Festival
+
+    lines, source = read_lines(arg)
+    db = db if isinstance(db, MotionDatabase) else MotionDatabase.load(db)
+    generator = Generator(db)
+    sentences = []
+    bar = Progress(len(lines), "coverage", enabled=progress)
+    with Festival(voice) as tts:
+        for where, text in lines:
+            try:
+                for speech in tts.synthesize_sentences(text):
+                    motion = generator.generate(speech.timing)
+                    sentences.append({"where": where, "text": speech.text,
+                                      "phones": phone_reports(motion, db)})
+            except InputError as exc:
+                raise InputError(f"{where}: {exc}") from None
+            bar.update(1, where)
+    bar.close()
+    every = [r for s in sentences for r in s["phones"]]
+    return {"source": source or "text", "database": str(db.path) if db.path else None, "voice": voice,
+            "generator": "default options", "lines": len(lines), "sentences": len(sentences),
+            "match_rule": f"a side matches when more than {MATCH_SHARE:g} of its candidates' source "
+                          "neighbours have the target neighbour's viseme class",
+            "speech": totals(every, True), "all": totals(every, False),
+            "by_phone": per_phone_levels(every),
+            "per_sentence": [{"where": s["where"], "text": s["text"],
+                              "phones": [asdict(r) for r in s["phones"]]} for s in sentences]}
+
+
+def format_totals(t: dict, title: str) -> list[str]:
+    n = t["phones"]
+    pct = (lambda c: f"{100 * c / n:5.1f}%") if n else (lambda c: "    -")
+    def edge(v):
+        return "    -" if v is None else f"{v:5.2f}"
+
+    lines = [f"{title}: {n} phones",
+             f"  {'level':<10} {'phones':>7} {'share':>6}   " + "  ".join(f"{m:>11}" for m in MATCHES)
+             + "   sides matched"]
+    for lv in LEVELS:
+        c = t["levels"][lv]
+        lines.append(f"  {lv:<10} {c:7d} {pct(c)}   "
+                     + "  ".join(f"{t['level_match'][lv][m]:5d} {pct(t['level_match'][lv][m])}" for m in MATCHES)
+                     + f"   {edge(t['level_edge_match'][lv])}")
+    lines.append(f"  {'total':<10} {n:7d} {pct(n)}   "
+                 + "  ".join(f"{t['matches'][m]:5d} {pct(t['matches'][m])}" for m in MATCHES)
+                 + f"   {edge(t['edge_match'] if n else None)}")
+    return lines
+
+
+def format_report(rep: dict, summary: bool = False) -> str:
+    out = [f"text       {rep['source']}: {rep['lines']} line(s), {rep['sentences']} sentence(s)",
+           f"database   {rep['database']}", f"voice      {rep['voice']} (Festival); generator defaults",
+           f"context    {rep['match_rule']}", ""]
+    if not summary:
+        for s in rep["per_sentence"]:
+            out.append(f"{s['where']}: {s['text']}")
+            out.append(f"  {'phone':<5} {'start':>7} {'end':>7}  {'level':<10} {'stand-in':<8} "
+                       f"{'left':>5} {'right':>5}  context")
+            for r in s["phones"]:
+                out.append(f"  {r['phone']:<5} {r['start']:7.3f} {r['end']:7.3f}  {r['level']:<10} "
+                           f"{r['substitute'] or '-':<8} {r['left']:5.2f} {r['right']:5.2f}  {r['match']}")
+            out.append("")
+    out += format_totals(rep["speech"], "speech phones (SIL left out)")
+    out += [""] + format_totals(rep["all"], "all phones")
+    out += ["", "levels by phone (speech): " + "  ".join(
+        f"{p} " + "/".join(str(c[lv]) for lv in LEVELS) for p, c in rep["by_phone"].items()),
+        f"  (counts {'/'.join(LEVELS)})"]
+    return "\n".join(out)
+
+
+@main_guard
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m thinkhead_native.coverage", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("text", metavar="TEXT_OR_FILE", help="the text, or a text file (one sentence a line)")
+    ap.add_argument("--db", help="motion database (default: the shipped one)")
+    ap.add_argument("--json", metavar="OUT", help="write the full report as JSON to OUT ('-': standard output)")
+    ap.add_argument("--voice", default="kal", help="Festival voice: kal (default) or slt")
+    ap.add_argument("--summary", action="store_true", help="print the totals only, not every phone")
+    args = ap.parse_args(argv)
+    from .tts import FESTIVAL_VOICES
+
+    if args.voice not in FESTIVAL_VOICES:
+        raise InputError(f"unknown voice {args.voice!r}; choose one of {', '.join(FESTIVAL_VOICES)}")
+    rep = coverage_of_text(args.text, args.db, args.voice)
+    if args.json == "-":
+        print(json.dumps(rep, indent=1))
+        return 0
+    if args.json:
+        with atomic_output(args.json) as tmp:
+            tmp.write_text(json.dumps(rep, indent=1) + "\n")
+    print(format_report(rep, args.summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
