@@ -255,3 +255,32 @@ def test_command_error_names_the_line_of_the_file(tmp_path):
     p = run(str(f))
     assert p.returncode == 2 and p.stderr.strip() == f"error: {f}:3: nothing to say (expected at least one " \
         "letter or digit)", p.stderr
+
+
+def test_command_exclude_leaves_sentences_out_and_names_a_bad_list(tmp_path):
+    ids = tmp_path / "ids.txt"
+    ids.write_text("no_such_sentence\n")
+    p = run("Hello there.", "--exclude", str(ids))
+    assert p.returncode == 2 and p.stderr.strip() == f"error: {ids}: no sentence 'no_such_sentence' in the database"
+    p = run("Hello there.", "--exclude", str(tmp_path / "none.txt"))
+    assert p.returncode == 2 and "no such id list" in p.stderr
+    if shutil.which("festival"):
+        ids.write_text("bbaf2n bbaf3s\n")
+        p = run("Bin blue at f two now.", "--exclude", str(ids), "--summary")
+        assert p.returncode == 0, p.stderr
+        assert "(2 sentences left out)" in p.stdout
+
+
+@needs_festival
+@pytest.mark.festival
+def test_a_given_generator_is_used_for_ablations():
+    from thinkhead_native.database import MotionDatabase
+
+    db = MotionDatabase.load()
+    rep = coverage.coverage_of_text("Bin blue at f two now.", generator=Generator(db, max_level=1), progress=False)
+    assert rep["generator"] == "given"
+    assert rep["all"]["levels"]["monophone"] == rep["all"]["phones"]
+    default = coverage.coverage_of_text("Bin blue at f two now.", db=db, progress=False)
+    assert default["all"]["levels"]["triphone"] == default["all"]["phones"]
+    # Monophones only: fewer of the candidates come from the same viseme context.
+    assert rep["speech"]["edge_match"] < default["speech"]["edge_match"] == 1.0

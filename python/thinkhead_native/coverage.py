@@ -1,5 +1,5 @@
 """How well a motion database covers a text: `python -m thinkhead_native.coverage TEXT_OR_FILE
-[--db DB] [--json OUT] [--voice kal] [--summary]`.
+[--db DB] [--json OUT] [--voice kal] [--summary] [--exclude IDS_FILE]`.
 
 TEXT_OR_FILE is the text itself or a UTF-8 file of it (an existing path is read as a file;
 blank lines and lines starting with # are skipped, every other line is synthesised sentence
@@ -250,15 +250,36 @@ def _require_speakable(text: str, where: str) -> None:
 
 # -- the command --------------------------------------------------------------------------------
 
-def coverage_of_text(arg: str, db=None, voice: str = "kal", progress: bool | None = None) -> dict:
-    """The whole report of TEXT_OR_FILE `arg` as a dict (what --json writes)."""
+def read_ids(path) -> list[str]:
+    """Sentence ids, separated by white space, from a file (the held-out list of --exclude)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such id list")
+    ids = path.read_text(errors="replace").split()
+    if not ids:
+        raise InputError(f"{path}: the id list is empty")
+    return ids
+
+
+def coverage_of_text(arg: str, db=None, voice: str = "kal", progress: bool | None = None,
+                     exclude=None, generator=None) -> dict:
+    """The whole report of TEXT_OR_FILE `arg` as a dict (what --json writes).
+
+    db: a MotionDatabase, a path or None (the shipped one); exclude: ids of database sentences
+    to leave out of the index (to measure text the database holds, held out); generator: a
+    ready `Generator` to use instead of one with the default options (for ablations; db is then
+    its own, and exclude, if given, only reported: build the generator with it)."""
     from .database import MotionDatabase
     from .generator import Generator
     from .tts import Festival
 
     lines, source = read_lines(arg)
-    db = db if isinstance(db, MotionDatabase) else MotionDatabase.load(db)
-    generator = Generator(db)
+    if generator is not None:
+        db, options = generator.db, "given"
+    else:
+        db = db if isinstance(db, MotionDatabase) else MotionDatabase.load(db)
+        generator = Generator(db) if exclude is None else Generator(db, exclude=list(exclude))
+        options = "default options"
     sentences = []
     bar = Progress(len(lines), "coverage", enabled=progress)
     with Festival(voice) as tts:
@@ -274,7 +295,8 @@ def coverage_of_text(arg: str, db=None, voice: str = "kal", progress: bool | Non
     bar.close()
     every = [r for s in sentences for r in s["phones"]]
     return {"source": source or "text", "database": str(db.path) if db.path else None, "voice": voice,
-            "generator": "default options", "lines": len(lines), "sentences": len(sentences),
+            "generator": options, "excluded_sentences": len(exclude or ()),
+            "lines": len(lines), "sentences": len(sentences),
             "match_rule": f"a side matches when more than {MATCH_SHARE:g} of its candidates' source "
                           "neighbours have the target neighbour's viseme class",
             "speech": totals(every, True), "all": totals(every, False),
@@ -304,8 +326,10 @@ def format_totals(t: dict, title: str) -> list[str]:
 
 
 def format_report(rep: dict, summary: bool = False) -> str:
+    held = f" ({rep['excluded_sentences']} sentences left out)" if rep["excluded_sentences"] else ""
     out = [f"text       {rep['source']}: {rep['lines']} line(s), {rep['sentences']} sentence(s)",
-           f"database   {rep['database']}", f"voice      {rep['voice']} (Festival); generator defaults",
+           f"database   {rep['database']}{held}",
+           f"voice      {rep['voice']} (Festival); generator: {rep['generator']}",
            f"context    {rep['match_rule']}", ""]
     if not summary:
         for s in rep["per_sentence"]:
@@ -333,12 +357,22 @@ def main(argv=None):
     ap.add_argument("--json", metavar="OUT", help="write the full report as JSON to OUT ('-': standard output)")
     ap.add_argument("--voice", default="kal", help="Festival voice: kal (default) or slt")
     ap.add_argument("--summary", action="store_true", help="print the totals only, not every phone")
+    ap.add_argument("--exclude", metavar="IDS_FILE",
+                    help="leave these database sentences (ids separated by white space) out of the index")
     args = ap.parse_args(argv)
     from .tts import FESTIVAL_VOICES
 
     if args.voice not in FESTIVAL_VOICES:
         raise InputError(f"unknown voice {args.voice!r}; choose one of {', '.join(FESTIVAL_VOICES)}")
-    rep = coverage_of_text(args.text, args.db, args.voice)
+    exclude = None
+    if args.exclude:
+        exclude = read_ids(args.exclude)
+    try:
+        rep = coverage_of_text(args.text, args.db, args.voice, exclude=exclude)
+    except InputError as exc:
+        if exclude is not None and str(exc).startswith("exclude:"):
+            raise InputError(f"{args.exclude}: {str(exc)[len('exclude: '):]}") from None
+        raise
     if args.json == "-":
         print(json.dumps(rep, indent=1))
         return 0
