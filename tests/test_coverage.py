@@ -84,6 +84,25 @@ def test_a_monophone_is_judged_by_its_source_neighbours_viseme_classes():
     assert case([0], [1]) == (1.0, 0.0, 2)
 
 
+def test_context_distances_grade_the_source_neighbours():
+    from thinkhead_native.articulation import DISTANCE, distance
+
+    pieces = [(0, 3, 0, [2]), (1, 1, 1, [0]), (2, 1, 1, [0, 1]), (2, 1, 1, [1]), (3, 1, 1, [0]), (2, 3, 2, [3])]
+    raw = raw_of(pieces)
+    left, right = coverage.context_distances(ids("SIL P AA D SIL"), raw, DB_PHONES, DB_OFFSETS)
+    # AA: left edge from s0 (B) and s1 (M) against P; right edge from s1 (K) against D.
+    assert left[2] == pytest.approx((distance("P", "B") + distance("P", "M")) / 2)
+    assert right[2] == pytest.approx(distance("D", "K"))
+    # A table of ones on the off-diagonal counts the mismatched phones (not classes).
+    ones = 1.0 - np.eye(len(DISTANCE), dtype=np.float32)
+    left, right = coverage.context_distances(ids("SIL P AA D SIL"), raw, DB_PHONES, DB_OFFSETS, table=ones)
+    assert (left[2], right[2]) == (1.0, 1.0)
+    # The recorded triphones themselves: every neighbour the same phone.
+    left, right = coverage.context_distances(ids("SIL B AA T SIL"), raw_of(
+        [(0, 3, 0, [2]), (1, 3, 1, [4]), (2, 3, 2, [3])]), DB_PHONES, DB_OFFSETS)
+    assert left.tolist() == right.tolist() == [0.0] * 5
+
+
 def test_the_two_diphones_of_a_split_triphone_make_its_edges():
     # Target B AA K: the diphones B-AA (s0) and AA-K (s1) serve AA, each matching its own side.
     pieces = [(0, 3, 0, [2]), (1, 2, 1, [5]), (2, 2, 1, [6]), (2, 3, 2, [3])]
@@ -211,9 +230,12 @@ def test_command_reports_every_phone_and_consistent_totals(tmp_path):
     for r in every:
         assert r["level"] in coverage.LEVELS and r["match"] in coverage.MATCHES
         assert r["match"] == coverage.match_class(r["left"], r["right"])
+        assert 0.0 <= r["left_distance"] <= 1.0 and 0.0 <= r["right_distance"] <= 1.0
     grid, free = rep["per_sentence"]
     # A GRID sentence is the database's own grammar: every phone from a triphone, in context.
     assert all(r["level"] == "triphone" and r["match"] == "both" for r in grid["phones"])
+    assert all(r["left_distance"] == r["right_distance"] == 0.0 for r in grid["phones"])
+    assert rep["speech"]["neighbour_distance"] > 0.0
     # Phones GRID never has are stand-ins.
     spoken = {r["phone"]: r for r in free["phones"]}
     for ph in ("SH", "ZH", "ER", "HH", "OY"):

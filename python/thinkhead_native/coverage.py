@@ -16,6 +16,9 @@ makes the motion, and for every phone this reports:
   either edge of a sentence, the target's or the source's). A side is matched when more than
   half of the candidates that make that edge of the phone match it (see `context_shares`);
   the phone's context is "both", "one" or "none".
+- distance: the same comparison graded, the mean articulatory distance (articulation.DISTANCE,
+  0 for the same phone, about 0.03 for B against P, 0.5 for B against AA) between the target's
+  neighbour and the candidates' source neighbours, per side.
 
 Totals per level, per context class and their cross table are given for the speech phones (SIL
 left out: silences are not what a viewer watches) and for all phones, with "sides matched": the
@@ -98,40 +101,65 @@ def edge_pieces(i: int, n: int, piece_first, piece_len, piece_unit) -> tuple[lis
     return left, right
 
 
-def context_shares(target_ids, raw: dict, db_phone_id, db_phone_offsets,
-                   viseme=VISEME_TABLE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(left, right, candidates): per target phone, the share of the candidates making its left
-    (right) edge (`edge_pieces`) whose source neighbour on that side has the viseme class of the
-    target's neighbour, and how many candidates make the phone.
+def edge_neighbours(target_ids, raw: dict, db_phone_id, db_phone_offsets) -> list[tuple]:
+    """Per target phone: (the target's left neighbour id, the left source neighbours (ids, one per
+    candidate making the phone's left edge, `edge_pieces`), the same two for the right side, the
+    number of distinct candidates making the phone).
 
     target_ids: (N,) phone ids as spoken; raw: the generator's report (`Motion.raw`: piece_first,
     piece_len, piece_unit, chosen, chosen_offsets; `chosen` holds database entries, seg_* rows,
     whose first phone is raw["seg_first"]); db_phone_id, db_phone_offsets: the database's phones
     and sentence offsets. A candidate's phone for target phone i is seg_first[entry] + (i - the
-    piece's first phone)."""
+    piece's first phone). SIL beyond the edges of the target and of every source sentence."""
     target = np.asarray(target_ids, np.uint8)
-    viseme = np.asarray(viseme)
     n = len(target)
     src_left, src_right = source_neighbours(db_phone_id, db_phone_offsets)
     seg_first = np.asarray(raw["seg_first"], np.int64)
     first, length, unit = raw["piece_first"], raw["piece_len"], raw["piece_unit"]
     chosen, off = np.asarray(raw["chosen"], np.int64), raw["chosen_offsets"]
 
-    def share(pieces, i, src, target_neighbour) -> tuple[float, int]:
-        pos = np.concatenate([seg_first[chosen[off[p]:off[p + 1]]] + (i - first[p]) for p in pieces])
-        if len(pos) == 0:
-            return 0.0, 0
-        return float(np.mean(viseme[src[pos]] == viseme[target_neighbour])), len(pos)
+    def sources(pieces, i, src) -> np.ndarray:
+        return src[np.concatenate([seg_first[chosen[off[p]:off[p + 1]]] + (i - first[p]) for p in pieces])]
 
-    left = np.zeros(n)
-    right = np.zeros(n)
-    count = np.zeros(n, np.int64)
+    out = []
     for i in range(n):
         lp, rp = edge_pieces(i, n, first, length, unit)
-        left[i], nl = share(lp, i, src_left, target[i - 1] if i > 0 else _SIL_ID)
-        right[i], nr = share(rp, i, src_right, target[i + 1] if i + 1 < n else _SIL_ID)
-        count[i] = len({(p, e) for p in set(lp) | set(rp) for e in chosen[off[p]:off[p + 1]].tolist()})
-    return left, right, count
+        count = len({(p, e) for p in set(lp) | set(rp) for e in chosen[off[p]:off[p + 1]].tolist()})
+        out.append((int(target[i - 1]) if i > 0 else _SIL_ID, sources(lp, i, src_left),
+                    int(target[i + 1]) if i + 1 < n else _SIL_ID, sources(rp, i, src_right), count))
+    return out
+
+
+def context_shares(target_ids, raw: dict, db_phone_id, db_phone_offsets,
+                   viseme=VISEME_TABLE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(left, right, candidates): per target phone, the share of the candidates making its left
+    (right) edge whose source neighbour on that side has the viseme class of the target's
+    neighbour, and how many candidates make the phone (arguments: `edge_neighbours`)."""
+    viseme = np.asarray(viseme)
+    rows = edge_neighbours(target_ids, raw, db_phone_id, db_phone_offsets)
+
+    def share(src, tgt) -> float:
+        return float(np.mean(viseme[src] == viseme[tgt])) if len(src) else 0.0
+
+    left = np.array([share(ls, lt) for lt, ls, _, _, _ in rows])
+    right = np.array([share(rs, rt) for _, _, rt, rs, _ in rows])
+    return left, right, np.array([r[4] for r in rows], np.int64)
+
+
+def context_distances(target_ids, raw: dict, db_phone_id, db_phone_offsets,
+                      table=None) -> tuple[np.ndarray, np.ndarray]:
+    """(left, right): per target phone, the mean graded articulatory distance
+    (articulation.DISTANCE, or `table`) between the target's neighbour on that side and the
+    source neighbours of the candidates making that edge (0: the very same phones)."""
+    if table is None:
+        from .articulation import DISTANCE as table
+    rows = edge_neighbours(target_ids, raw, db_phone_id, db_phone_offsets)
+
+    def mean(src, tgt) -> float:
+        return float(np.mean(table[tgt, src])) if len(src) else float("nan")
+
+    return (np.array([mean(ls, lt) for lt, ls, _, _, _ in rows]),
+            np.array([mean(rs, rt) for _, _, rt, rs, _ in rows]))
 
 
 def match_class(left_share: float, right_share: float) -> str:
@@ -153,6 +181,8 @@ class PhoneReport:
     right: float
     match: str                 # one of MATCHES
     candidates: int
+    left_distance: float       # mean articulatory distance of the left edge's source neighbours
+    right_distance: float
 
 
 def collapse_level(level: str) -> str:
@@ -168,11 +198,13 @@ def phone_reports(motion, db) -> list[PhoneReport]:
     raw = dict(motion.raw, seg_first=db.seg_first)
     target = np.array([phones.PHONE_ID[p] for p in motion.phones], np.uint8)
     left, right, count = context_shares(target, raw, db.phone_id, db.phone_offsets)
+    left_d, right_d = context_distances(target, raw, db.phone_id, db.phone_offsets)
     out = []
     for i, c in enumerate(motion.coverage):
         out.append(PhoneReport(c.phone, round(c.start, 4), round(c.end, 4), collapse_level(c.level), c.served_by,
                                c.substitute, round(float(left[i]), 3), round(float(right[i]), 3),
-                               match_class(left[i], right[i]), int(count[i])))
+                               match_class(left[i], right[i]), int(count[i]),
+                               round(float(left_d[i]), 4), round(float(right_d[i]), 4)))
     return out
 
 
@@ -186,6 +218,8 @@ def totals(reports, speech_only: bool = True) -> dict:
     n = len(rows)
     edge = {lv: [(r.left + r.right) / 2 for r in rows if r.level == lv] for lv in LEVELS}
     every_edge = [e for es in edge.values() for e in es]
+    dist = {lv: [(r.left_distance + r.right_distance) / 2 for r in rows if r.level == lv] for lv in LEVELS}
+    every_dist = [d for ds in dist.values() for d in ds]
     return {"phones": n,
             "levels": {k: levels[k] for k in LEVELS},
             "matches": {k: matches[k] for k in MATCHES},
@@ -194,7 +228,11 @@ def totals(reports, speech_only: bool = True) -> dict:
             "match_share": {k: round(matches[k] / n, 4) if n else 0.0 for k in MATCHES},
             # The mean over phones of the share of candidates matching on a side (both sides averaged).
             "edge_match": round(float(np.mean(every_edge)), 4) if n else 0.0,
-            "level_edge_match": {lv: round(float(np.mean(edge[lv])), 4) if edge[lv] else None for lv in LEVELS}}
+            "level_edge_match": {lv: round(float(np.mean(edge[lv])), 4) if edge[lv] else None for lv in LEVELS},
+            # The mean articulatory distance between the target's and the sources' neighbours.
+            "neighbour_distance": round(float(np.mean(every_dist)), 4) if n else 0.0,
+            "level_neighbour_distance": {lv: round(float(np.mean(dist[lv])), 4) if dist[lv] else None
+                                         for lv in LEVELS}}
 
 
 def per_phone_levels(reports) -> dict:
@@ -313,15 +351,16 @@ def format_totals(t: dict, title: str) -> list[str]:
 
     lines = [f"{title}: {n} phones",
              f"  {'level':<10} {'phones':>7} {'share':>6}   " + "  ".join(f"{m:>11}" for m in MATCHES)
-             + "   sides matched"]
+             + "   sides matched  distance"]
     for lv in LEVELS:
         c = t["levels"][lv]
         lines.append(f"  {lv:<10} {c:7d} {pct(c)}   "
                      + "  ".join(f"{t['level_match'][lv][m]:5d} {pct(t['level_match'][lv][m])}" for m in MATCHES)
-                     + f"   {edge(t['level_edge_match'][lv])}")
+                     + f"   {edge(t['level_edge_match'][lv])}           {edge(t['level_neighbour_distance'][lv])}")
     lines.append(f"  {'total':<10} {n:7d} {pct(n)}   "
                  + "  ".join(f"{t['matches'][m]:5d} {pct(t['matches'][m])}" for m in MATCHES)
-                 + f"   {edge(t['edge_match'] if n else None)}")
+                 + f"   {edge(t['edge_match'] if n else None)}           "
+                 f"{edge(t['neighbour_distance'] if n else None)}")
     return lines
 
 
@@ -335,10 +374,11 @@ def format_report(rep: dict, summary: bool = False) -> str:
         for s in rep["per_sentence"]:
             out.append(f"{s['where']}: {s['text']}")
             out.append(f"  {'phone':<5} {'start':>7} {'end':>7}  {'level':<10} {'stand-in':<8} "
-                       f"{'left':>5} {'right':>5}  context")
+                       f"{'left':>5} {'right':>5}  {'context':<7} distance")
             for r in s["phones"]:
                 out.append(f"  {r['phone']:<5} {r['start']:7.3f} {r['end']:7.3f}  {r['level']:<10} "
-                           f"{r['substitute'] or '-':<8} {r['left']:5.2f} {r['right']:5.2f}  {r['match']}")
+                           f"{r['substitute'] or '-':<8} {r['left']:5.2f} {r['right']:5.2f}  {r['match']:<7} "
+                           f"{r['left_distance']:.2f} {r['right_distance']:.2f}")
             out.append("")
     out += format_totals(rep["speech"], "speech phones (SIL left out)")
     out += [""] + format_totals(rep["all"], "all phones")
