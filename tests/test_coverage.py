@@ -246,6 +246,17 @@ def test_command_reports_every_phone_and_consistent_totals(tmp_path):
 
 @needs_festival
 @pytest.mark.festival
+def test_command_reads_standard_input():
+    p = subprocess.run([sys.executable, "-m", "thinkhead_native.coverage", "-", "--json", "-"],
+                       input="# a\nHi.\n\nBye.\n",
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    rep = json.loads(p.stdout)
+    assert rep["source"] == "stdin" and [s["where"] for s in rep["per_sentence"]] == ["stdin:2", "stdin:4"]
+
+
+@needs_festival
+@pytest.mark.festival
 def test_command_text_summary_and_json_to_stdout():
     p = run("Good morning, how are you?", "--summary")
     assert p.returncode == 0, p.stderr

@@ -1,9 +1,9 @@
 """How well a motion database covers a text: `python -m thinkhead_native.coverage TEXT_OR_FILE
 [--db DB] [--json OUT] [--voice kal] [--summary] [--exclude IDS_FILE]`.
 
-TEXT_OR_FILE is the text itself or a UTF-8 file of it (an existing path is read as a file;
-blank lines and lines starting with # are skipped, every other line is synthesised sentence
-by sentence). Festival gives each sentence's phone timing, the generator (its default options)
+TEXT_OR_FILE is the text itself or a UTF-8 file of it (an existing path is read as a file, "-"
+as standard input; blank lines and lines starting with # are skipped, every other line is
+synthesised sentence by sentence). Festival gives each sentence's phone timing, the generator (its default options)
 makes the motion, and for every phone this reports:
 
 - level: what served it, from the generator's own report (`Motion.coverage`): "triphone",
@@ -250,13 +250,16 @@ _PATHLIKE = re.compile(r"\S*/\S*|\S+\.[A-Za-z]{2,5}")
 
 
 def read_lines(arg: str) -> tuple[list[tuple[str, str]], str | None]:
-    """TEXT_OR_FILE -> ([(where, text), ...], the file's path or None).
+    """TEXT_OR_FILE -> ([(where, text), ...], the file's path, "stdin" or None).
 
-    An existing file is read (UTF-8; blank and # lines skipped); a single word that looks like a
+    An existing file, or standard input for "-", is read (UTF-8; blank and # lines skipped, one
+    sentence or more a line); a single word that looks like a
     path (has a / or ends in an extension like .txt) but names no file is an error; anything else
     is the text itself."""
     if not arg.strip():
         raise InputError("empty text: nothing to say (expected the text or a text file)")
+    if arg == "-":
+        return _file_lines(sys.stdin.read(), "stdin"), "stdin"
     path = Path(arg)
     if path.is_dir():
         raise InputError(f"{arg}: is a directory (expected a text file or the text itself)")
@@ -267,17 +270,21 @@ def read_lines(arg: str) -> tuple[list[tuple[str, str]], str | None]:
             raise InputError(f"{arg}: not UTF-8 text (byte {exc.start})") from None
         except OSError as exc:
             raise InputError(f"{arg}: cannot read it ({exc.strerror})") from None
-        lines = [(f"{arg}:{n}", line.strip()) for n, line in enumerate(content.splitlines(), 1)
-                 if line.strip() and not line.lstrip().startswith("#")]
-        if not lines:
-            raise InputError(f"{arg}: no text (every line is blank or a # comment)")
-        for where, line in lines:
-            _require_speakable(line, where)
-        return lines, str(path)
+        return _file_lines(content, arg), str(path)
     if _PATHLIKE.fullmatch(arg.strip()):
         raise InputError(f"{arg}: no such file (give an existing text file, or text with spaces)")
     _require_speakable(arg, f"text {arg[:40]!r}")
     return [("text", arg)], None
+
+
+def _file_lines(content: str, name: str) -> list[tuple[str, str]]:
+    lines = [(f"{name}:{n}", line.strip()) for n, line in enumerate(content.splitlines(), 1)
+             if line.strip() and not line.lstrip().startswith("#")]
+    if not lines:
+        raise InputError(f"{name}: no text (every line is blank or a # comment)")
+    for where, line in lines:
+        _require_speakable(line, where)
+    return lines
 
 
 def _require_speakable(text: str, where: str) -> None:
@@ -392,7 +399,8 @@ def format_report(rep: dict, summary: bool = False) -> str:
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m thinkhead_native.coverage", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("text", metavar="TEXT_OR_FILE", help="the text, or a text file (one sentence a line)")
+    ap.add_argument("text", metavar="TEXT_OR_FILE",
+                    help="the text, or a text file (one sentence a line; '-': standard input)")
     ap.add_argument("--db", help="motion database (default: the shipped one)")
     ap.add_argument("--json", metavar="OUT", help="write the full report as JSON to OUT ('-': standard output)")
     ap.add_argument("--voice", default="kal", help="Festival voice: kal (default) or slt")
