@@ -46,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from . import phones
+from .articulation import DISTANCE as ARTICULATORY_DISTANCE
 from .cli import Progress, atomic_output, main_guard
 from .errors import InputError
 from .generator import VISEME_TABLE
@@ -135,8 +136,11 @@ def context_shares(target_ids, raw: dict, db_phone_id, db_phone_offsets,
     """(left, right, candidates): per target phone, the share of the candidates making its left
     (right) edge whose source neighbour on that side has the viseme class of the target's
     neighbour, and how many candidates make the phone (arguments: `edge_neighbours`)."""
+    return _shares(edge_neighbours(target_ids, raw, db_phone_id, db_phone_offsets), viseme)
+
+
+def _shares(rows, viseme=VISEME_TABLE):
     viseme = np.asarray(viseme)
-    rows = edge_neighbours(target_ids, raw, db_phone_id, db_phone_offsets)
 
     def share(src, tgt) -> float:
         return float(np.mean(viseme[src] == viseme[tgt])) if len(src) else 0.0
@@ -151,9 +155,11 @@ def context_distances(target_ids, raw: dict, db_phone_id, db_phone_offsets,
     """(left, right): per target phone, the mean graded articulatory distance
     (articulation.DISTANCE, or `table`) between the target's neighbour on that side and the
     source neighbours of the candidates making that edge (0: the very same phones)."""
-    if table is None:
-        from .articulation import DISTANCE as table
-    rows = edge_neighbours(target_ids, raw, db_phone_id, db_phone_offsets)
+    return _distances(edge_neighbours(target_ids, raw, db_phone_id, db_phone_offsets), table)
+
+
+def _distances(rows, table=None):
+    table = ARTICULATORY_DISTANCE if table is None else table
 
     def mean(src, tgt) -> float:
         return float(np.mean(table[tgt, src])) if len(src) else float("nan")
@@ -197,8 +203,9 @@ def phone_reports(motion, db) -> list[PhoneReport]:
     """The coverage and context match of every phone of a generated `Motion`."""
     raw = dict(motion.raw, seg_first=db.seg_first)
     target = np.array([phones.PHONE_ID[p] for p in motion.phones], np.uint8)
-    left, right, count = context_shares(target, raw, db.phone_id, db.phone_offsets)
-    left_d, right_d = context_distances(target, raw, db.phone_id, db.phone_offsets)
+    rows = edge_neighbours(target, raw, db.phone_id, db.phone_offsets)
+    left, right, count = _shares(rows)
+    left_d, right_d = _distances(rows)
     out = []
     for i, c in enumerate(motion.coverage):
         out.append(PhoneReport(c.phone, round(c.start, 4), round(c.end, 4), collapse_level(c.level), c.served_by,
@@ -253,9 +260,8 @@ def read_lines(arg: str) -> tuple[list[tuple[str, str]], str | None]:
     """TEXT_OR_FILE -> ([(where, text), ...], the file's path, "stdin" or None).
 
     An existing file, or standard input for "-", is read (UTF-8; blank and # lines skipped, one
-    sentence or more a line); a single word that looks like a
-    path (has a / or ends in an extension like .txt) but names no file is an error; anything else
-    is the text itself."""
+    sentence or more a line); a single word that looks like a path (has a / or ends in an
+    extension like .txt) but names no file is an error; anything else is the text itself."""
     if not arg.strip():
         raise InputError("empty text: nothing to say (expected the text or a text file)")
     if arg == "-":
