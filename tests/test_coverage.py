@@ -12,7 +12,7 @@ from synth import make_db
 
 from thinkhead_native import coverage, phones
 from thinkhead_native.errors import InputError
-from thinkhead_native.generator import Generator
+from thinkhead_native.motion.generator import Generator
 
 needs_festival = pytest.mark.skipif(shutil.which("festival") is None, reason="festival is not installed")
 
@@ -307,7 +307,7 @@ def test_command_exclude_leaves_sentences_out_and_names_a_bad_list(tmp_path):
 @needs_festival
 @pytest.mark.festival
 def test_a_given_generator_is_used_for_ablations():
-    from thinkhead_native.database import MotionDatabase
+    from thinkhead_native.motion.database import MotionDatabase
 
     db = MotionDatabase.load()
     rep = coverage.coverage_of_text("Bin blue at f two now.", generator=Generator(db, max_level=1), progress=False)

@@ -9,7 +9,7 @@ import pytest
 
 import thinkhead_native
 from thinkhead_native import phones
-from thinkhead_native.tts import clean_text, split_sentences
+from thinkhead_native.speech.tts import clean_text, split_sentences
 
 FREE_TEXT = Path(thinkhead_native.__file__).parent / "data" / "free_text.txt"
 #: Phones GRID s1 never has: the sample must hold them.
@@ -57,7 +57,7 @@ def test_the_sample_is_not_grid_and_mixes_short_and_long_sentences():
 @pytest.mark.festival
 @pytest.mark.slow
 def test_festival_speaks_every_english_phone_in_the_sample():
-    from thinkhead_native.tts import Festival
+    from thinkhead_native.speech.tts import Festival
 
     _, text = _lines()
     counts = Counter()

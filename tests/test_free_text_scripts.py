@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from synth import GRIDLIKE, make_db
 
-from thinkhead_native.generator import Generator
+from thinkhead_native.motion.generator import Generator
 
 SCRIPTS = Path(__file__).resolve().parents[1] / "docs" / "free_text"
 

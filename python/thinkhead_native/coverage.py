@@ -47,10 +47,12 @@ import numpy as np
 
 from . import phones
 from .articulation import DISTANCE as ARTICULATORY_DISTANCE
-from .cli import Progress, atomic_output, main_guard
+from .cli import Progress, main_guard
 from .errors import InputError
-from .generator import VISEME_TABLE
-from .tts import clean_text
+from .files import atomic_output
+from .motion.database import MotionDatabase
+from .motion.generator import VISEME_TABLE, Generator
+from .speech.tts import FESTIVAL_VOICES, Festival, clean_text
 
 #: Coverage levels, best first ("viseme": a stand-in phone of the same viseme class).
 LEVELS = ("triphone", "diphone", "monophone", "viseme")
@@ -320,9 +322,6 @@ def coverage_of_text(arg: str, db=None, voice: str = "kal", progress: bool | Non
     to leave out of the index (to measure text the database holds, held out); generator: a
     ready `Generator` to use instead of one with the default options (for ablations; db is then
     its own, and exclude, if given, only reported: build the generator with it)."""
-    from .database import MotionDatabase
-    from .generator import Generator
-    from .tts import Festival
 
     lines, source = read_lines(arg)
     if generator is not None:
@@ -414,7 +413,6 @@ def main(argv=None):
     ap.add_argument("--exclude", metavar="IDS_FILE",
                     help="leave these database sentences (ids separated by white space) out of the index")
     args = ap.parse_args(argv)
-    from .tts import FESTIVAL_VOICES
 
     if args.voice not in FESTIVAL_VOICES:
         raise InputError(f"unknown voice {args.voice!r}; choose one of {', '.join(FESTIVAL_VOICES)}")
