@@ -13,10 +13,16 @@ option(THINKHEAD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSani
 find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 CONFIG REQUIRED)
 
-# The kernels: plain C++17, no Python: every cpp/*.cpp but the bindings.
-file(GLOB THINKHEAD_KERNEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/*.cpp)
-list(REMOVE_ITEM THINKHEAD_KERNEL_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings.cpp)
-add_library(thinkhead_kernels STATIC ${THINKHEAD_KERNEL_SOURCES})
+# The kernels: plain C++17, no Python. Public headers in cpp/, the generator's shared
+# pipeline (used by the one-call job and the stream alike) in cpp/detail/, internal.
+add_library(thinkhead_kernels STATIC
+  cpp/generator.cpp
+  cpp/segment_index.cpp
+  cpp/selection.cpp
+  cpp/spline_resample.cpp
+  cpp/stream.cpp
+  cpp/warp_blend.cpp
+  cpp/detail/pipeline.cpp)
 target_include_directories(thinkhead_kernels PUBLIC cpp)
 target_compile_options(thinkhead_kernels PRIVATE -Wall -Wextra)
 

@@ -29,8 +29,6 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
-#include <stdexcept>
-#include <string>
 #include <vector>
 
 #include "segment_index.h"
@@ -45,40 +43,6 @@ enum LevelCode : std::int8_t {
 };
 
 const char* phone_name(int id);  // the canonical phone set (phones.PHONES)
-
-// The query cascade of one unit, shared by the one-call generator and the stream: the span of
-// `level` phones starting at `first` is looked up by its phones; entries whose onset-duration
-// vector is within exact_tol of the target's form the pool if there are any, else all entries
-// do; `found(level, first, codes, level_code, pool, tv)` then gets the pool and the target
-// vector tv. A span the index lacks splits in two (a triphone into two diphones whose windows
-// rise then fall, a diphone into monophones), down to a phone the index lacks, which throws.
-// `exact` is scratch storage that must outlive the call of `found`.
-template <class Found>
-void query_cascade(const SegmentIndex& index, const std::uint8_t* qids, const double* bounds, double exact_tol,
-                   int max_level, int level, int first, const std::uint8_t* codes,
-                   std::vector<std::int32_t>& exact, Found&& found) {
-  const EntrySpan all = level <= max_level ? index.lookup(level, qids + first) : EntrySpan{nullptr, 0};
-  if (all.size > 0) {
-    double tv[3];
-    for (int j = 1; j < level; ++j) tv[j - 1] = bounds[first + j] - bounds[first];
-    tv[level - 1] = bounds[first + level] - bounds[first];
-    exact.clear();
-    const std::size_t n_exact = index.within(level, all, tv, exact_tol, exact);
-    const EntrySpan pool = n_exact ? EntrySpan{exact.data(), exact.size()} : all;
-    found(level, first, codes, 2 * (3 - level) + (n_exact ? 0 : 1), pool, tv);
-    return;
-  }
-  if (level == 3) {
-    const std::uint8_t left[2] = {codes[0], kFall}, right[2] = {kRise, codes[2]};
-    query_cascade(index, qids, bounds, exact_tol, max_level, 2, first, left, exact, found);
-    query_cascade(index, qids, bounds, exact_tol, max_level, 2, first + 1, right, exact, found);
-  } else if (level == 2) {
-    query_cascade(index, qids, bounds, exact_tol, max_level, 1, first, codes, exact, found);
-    query_cascade(index, qids, bounds, exact_tol, max_level, 1, first + 1, codes + 1, exact, found);
-  } else {
-    throw std::invalid_argument(std::string("the database has no entry for phone ") + phone_name(qids[first]));
-  }
-}
 
 struct GeneratorOptions {
   int selection = kSelectDp;
@@ -100,21 +64,6 @@ struct GeneratorOptions {
   // 0 = off (then no viseme table is needed).
   double w_context = 0.0;
 };
-
-// The ContextTerm of a piece of `len` phones starting at `first` of the query ids `qids`, in
-// the unit whose phones end before `unit_end`: the target's neighbours' viseme classes (right
-// -1, not counted, at or beyond unit_end); weight 0 (no term) when w_context is 0, the piece
-// is a triphone or there is no table.
-inline ContextTerm piece_context(const GeneratorOptions& o, const std::uint8_t* viseme, const std::uint8_t* qids,
-                                 int first, int len, int unit_end) {
-  ContextTerm c;
-  if (!(o.w_context > 0.0) || !viseme || len >= 3) return c;
-  c.viseme = viseme;
-  c.weight = o.w_context;
-  c.left = first > 0 ? viseme[qids[first - 1]] : viseme[0];
-  c.right = first + len < unit_end ? viseme[qids[first + len]] : -1;
-  return c;
-}
 
 // Throws std::invalid_argument naming the first option out of range (smoothing is checked
 // where the rate is known).

@@ -5,6 +5,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "detail/cost.h"
+
 namespace thinkhead {
 
 namespace {
@@ -19,11 +21,7 @@ inline std::uint32_t hash_key(std::uint32_t key) { return key * 0x9E3779B1u; }
 
 }  // namespace
 
-std::int64_t quantise_cost(double c) {
-  if (!(c >= 0.0)) c = (c < 0.0) ? 0.0 : kCostClamp;  // NaN counts as the worst cost
-  if (c > kCostClamp) c = kCostClamp;
-  return static_cast<std::int64_t>(std::floor(c / kCostQuantum + 0.5));
-}
+std::int64_t quantise_cost(double c) { return detail::quantise(c); }
 
 std::uint32_t pack_key(int level, const std::uint8_t* ids) {
   std::uint32_t key = static_cast<std::uint32_t>(level) << 18;

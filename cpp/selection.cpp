@@ -4,7 +4,7 @@
 #include <stdexcept>
 #include <vector>
 
-#include "segment_index.h"
+#include "detail/cost.h"
 
 namespace thinkhead {
 
@@ -59,17 +59,6 @@ void viterbi(const std::int64_t* unary, const std::int32_t* counts, std::size_t 
   }
 }
 
-namespace {
-
-// quantise_cost (segment_index.cpp), inlined for the join-cost loop.
-inline std::int64_t quantise_inline(double c) {
-  if (!(c >= 0.0)) c = (c < 0.0) ? 0.0 : kCostClamp;
-  if (c > kCostClamp) c = kCostClamp;
-  return static_cast<std::int64_t>(std::floor(c / kCostQuantum + 0.5));
-}
-
-}  // namespace
-
 // Register-blocked: 2 rows of A x 4 columns of Bt at a time, each sum taken over d in order
 // 0..dim-1 exactly as the plain loop does (so the results are bit-identical to it); the
 // blocks keep the 8 sums in registers and use every loaded value 2 or 4 times.
@@ -99,14 +88,14 @@ void join_costs(const double* A, std::size_t ca, const double* Bt, std::size_t c
         t = v1 - b2; s12 += t * t;
         t = v1 - b3; s13 += t * t;
       }
-      o0[b] = quantise_inline(scale * s00);
-      o0[b + 1] = quantise_inline(scale * s01);
-      o0[b + 2] = quantise_inline(scale * s02);
-      o0[b + 3] = quantise_inline(scale * s03);
-      o1[b] = quantise_inline(scale * s10);
-      o1[b + 1] = quantise_inline(scale * s11);
-      o1[b + 2] = quantise_inline(scale * s12);
-      o1[b + 3] = quantise_inline(scale * s13);
+      o0[b] = detail::quantise(scale * s00);
+      o0[b + 1] = detail::quantise(scale * s01);
+      o0[b + 2] = detail::quantise(scale * s02);
+      o0[b + 3] = detail::quantise(scale * s03);
+      o1[b] = detail::quantise(scale * s10);
+      o1[b + 1] = detail::quantise(scale * s11);
+      o1[b + 2] = detail::quantise(scale * s12);
+      o1[b + 3] = detail::quantise(scale * s13);
     }
     for (; b < cb; ++b) {
       double s0 = 0, s1 = 0;
@@ -117,8 +106,8 @@ void join_costs(const double* A, std::size_t ca, const double* Bt, std::size_t c
         t = a1[d] - x;
         s1 += t * t;
       }
-      o0[b] = quantise_inline(scale * s0);
-      o1[b] = quantise_inline(scale * s1);
+      o0[b] = detail::quantise(scale * s0);
+      o1[b] = detail::quantise(scale * s1);
     }
   }
   for (; a < ca; ++a) {
@@ -130,7 +119,7 @@ void join_costs(const double* A, std::size_t ca, const double* Bt, std::size_t c
         const double t = ar[d] - Bt[d * cb + b];
         s0 += t * t;
       }
-      o[b] = quantise_inline(scale * s0);
+      o[b] = detail::quantise(scale * s0);
     }
   }
 }

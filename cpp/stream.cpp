@@ -7,15 +7,14 @@
 #include <stdexcept>
 #include <string>
 
-#include "selection.h"
+#include "detail/frames.h"
+#include "detail/pipeline.h"
 #include "warp_blend.h"
 
 namespace thinkhead {
 
 namespace {
 
-constexpr int kJoinPoints = 3;
-constexpr double kJoinFrac[kJoinPoints] = {1.0 / 6.0, 0.5, 5.0 / 6.0};
 // A dropped dp survivor (far above any real accumulated cost after renormalisation).
 constexpr std::int64_t kDead = std::numeric_limits<std::int64_t>::max() / 4;
 constexpr std::size_t kTrimPieces = 256, kTrimFrames = 8192;
@@ -26,12 +25,81 @@ std::string num(double v) {
   return buf;
 }
 
+const SegmentIndex& need_index(const SegmentIndex* index) {
+  if (!index) throw std::invalid_argument("stream: no segment index");
+  return *index;
+}
+
+// A piece and how far the stream is with it.
+struct StreamPiece : detail::Piece {
+  int n_sel = 0;       // chosen ranks: sel[0..n_sel) (kbest: 0..n_sel-1)
+  int sel = -1;        // original / dp: the chosen rank
+  int next_phone = 0;  // the next of its phones to blend (global phone index)
+};
+
 }  // namespace
 
-GeneratorStream::GeneratorStream(const SegmentIndex* index, const std::uint8_t* substitute,
-                                 const GeneratorOptions& o, int dp_lag, const std::uint8_t* viseme)
-    : index_(index), db_(index ? &index->db() : nullptr), opt_(o), dp_lag_(dp_lag) {
-  if (!index_) throw std::invalid_argument("stream: no segment index");
+struct GeneratorStream::Impl {
+  Impl(const SegmentIndex* index, const std::uint8_t* substitute, const GeneratorOptions& options, int dp_lag,
+       const std::uint8_t* viseme);
+
+  std::size_t lo(std::size_t i) const;  // first frame of phone i (i <= n)
+  StreamPiece& piece(std::size_t p) { return pieces_[p - piece_base_]; }
+  std::size_t pieces() const { return piece_base_ + pieces_.size(); }
+  const std::int32_t* cands(const detail::Piece& p) const { return store_.entries_of(p); }
+  std::int32_t* back_of(const detail::Piece& p) { return back_.data() + (p.cand_begin - store_.base); }
+  void check_phone(std::uint8_t phone, std::size_t i) const;
+  void push(std::uint8_t phone, double start, double end);
+  void push(std::uint8_t phone, double end);
+  void finish();
+  std::size_t take(std::vector<float>& out);
+  void add_unit(int u);
+  void select(std::size_t p);  // selection of a new piece
+  void dp_settle();
+  void decide(std::size_t last, std::size_t r);  // dp pieces dp_final_..last along the chain from (last, r)
+  void blend_ready();
+  void emit();
+  void trim();
+
+  const SegmentIndex* index_;
+  const detail::Context cx_;
+  std::uint8_t sub_[kNumPhones];
+  std::uint8_t vis_[kNumPhones] = {};
+  bool context_ = false;  // w_context > 0 (vis_ filled)
+  int dp_lag_;
+  std::size_t K_;
+  double rate_;
+  bool finished_ = false;
+
+  std::vector<std::uint8_t> ids_, qids_;
+  std::vector<double> b_;
+  int units_ = 0;  // units built
+
+  std::vector<StreamPiece> pieces_;
+  std::size_t piece_base_ = 0;
+  detail::CandidateStore store_;
+  std::vector<std::int32_t> back_;  // dp back pointers, indexed as store_.entries
+
+  // original: the previous piece's chosen map.
+  detail::WarpMap prev_map_;
+  // dp: accumulated costs of the newest piece's candidates; pieces decided so far.
+  std::vector<std::int64_t> dcost_;
+  std::size_t dp_final_ = 0;
+  std::size_t forced_ = 0;
+  detail::JoinScratch js_;
+
+  std::size_t blend_p_ = 0;  // the first piece not fully blended
+  std::vector<double> acc_, wsum_;  // frames frame_base_.. (rows of K)
+  std::size_t frame_base_ = 0;
+  std::size_t final_frames_ = 0, taken_ = 0;
+  std::vector<float> ready_;  // final frames not yet taken
+  std::size_t total_frames_ = 0;  // F, known at finish
+  std::vector<double> tmp_, v_;
+};
+
+GeneratorStream::Impl::Impl(const SegmentIndex* index, const std::uint8_t* substitute, const GeneratorOptions& o,
+                            int dp_lag, const std::uint8_t* viseme)
+    : index_(index), cx_(need_index(index), o), dp_lag_(dp_lag) {
   if (!substitute) throw std::invalid_argument("stream: no substitute table");
   std::copy(substitute, substitute + kNumPhones, sub_);
   validate_options(o);
@@ -42,31 +110,20 @@ GeneratorStream::GeneratorStream(const SegmentIndex* index, const std::uint8_t* 
     throw std::invalid_argument("the stream has no smoothing (minimum jerk is a whole-utterance solve)");
   }
   if (dp_lag < 0) throw std::invalid_argument("dp_lag must be >= 0");
-  K_ = db_->n_pcs;
-  rate_ = db_->rate;
-  inv_sd_.resize(K_);
-  for (std::size_t c = 0; c < K_; ++c) {
-    inv_sd_[c] = 1.0 / std::sqrt(std::max(1e-12, static_cast<double>(db_->variance[c])));
-  }
-  tmp_.resize(K_);
-  tmp2_.resize(K_);
+  K_ = cx_.K;
+  rate_ = cx_.rate;
+  tmp_.resize(2 * K_);
+  v_.resize(K_);
 }
 
 // -- input -------------------------------------------------------------------------------------
 
-void GeneratorStream::check_phone(std::uint8_t phone, std::size_t i) const {
+void GeneratorStream::Impl::check_phone(std::uint8_t phone, std::size_t i) const {
   if (finished_) throw std::invalid_argument("the stream is finished: no more phones");
-  if (phone >= kNumPhones) {
-    throw std::invalid_argument("phone " + std::to_string(i) + " has an unknown id " + std::to_string(phone));
-  }
-  const int q = sub_[phone];
-  if (q >= kNumPhones || !index_->present(q)) {
-    throw std::invalid_argument("phone " + std::to_string(i) + " (" + phone_name(phone) +
-                                ") has no entry in the database and no substitute");
-  }
+  detail::check_phone(*index_, sub_, phone, i);
 }
 
-void GeneratorStream::push(std::uint8_t phone, double start, double end) {
+void GeneratorStream::Impl::push(std::uint8_t phone, double start, double end) {
   if (!ids_.empty()) {
     throw std::invalid_argument("only the first phone takes a start time; later phones start where the last ended");
   }
@@ -80,7 +137,7 @@ void GeneratorStream::push(std::uint8_t phone, double start, double end) {
   push(phone, end);
 }
 
-void GeneratorStream::push(std::uint8_t phone, double end) {
+void GeneratorStream::Impl::push(std::uint8_t phone, double end) {
   const std::size_t i = ids_.size();
   if (b_.empty()) throw std::invalid_argument("the first phone needs its start time");
   check_phone(phone, i);
@@ -100,127 +157,57 @@ void GeneratorStream::push(std::uint8_t phone, double end) {
   trim();
 }
 
-// -- units, query, selection (as GeneratorJob::Run) ------------------------------------------------
+// -- units, query, selection (the steps of GeneratorJob::Run, one piece at a time) --------------
 
-GeneratorStream::Map GeneratorStream::make_map(const Piece& p, std::int32_t entry) const {
-  Map w;
-  const auto f = static_cast<std::size_t>(db_->seg_first[entry]);
-  w.n = p.len + 1;
-  for (int j = 0; j <= p.len; ++j) w.x[j] = b_[static_cast<std::size_t>(p.first + j)];
-  for (int j = 0; j < p.len; ++j) w.y[j] = db_->phone_start[f + static_cast<std::size_t>(j)];
-  w.y[p.len] = db_->phone_end[f + static_cast<std::size_t>(p.len) - 1];
-  if (opt_.warp == kWarpC1) fc_slopes(w.x, w.y, w.n, w.m);
-  const auto s = static_cast<std::size_t>(index_->sentence_of_phone(f));
-  w.base = db_->pcs + static_cast<std::size_t>(db_->offsets[s]) * K_;
-  w.rows = db_->offsets[s + 1] - db_->offsets[s];
-  return w;
-}
-
-void GeneratorStream::sample(const Map& w, double t, int k, double* out) const {
-  const RowPos r = row_position(warp_at(opt_.warp, w.x, w.y, w.m, w.n, t, k), rate_, w.rows);
-  const float* a = w.base + static_cast<std::size_t>(r.i0) * K_;
-  const float* b = w.base + static_cast<std::size_t>(r.i1) * K_;
-  for (std::size_t c = 0; c < K_; ++c) {
-    const double x0 = a[c];
-    out[c] = x0 + r.frac * (static_cast<double>(b[c]) - x0);
-  }
-}
-
-void GeneratorStream::sample_normalised(const Map& w, double t, double* out) const {
-  sample(w, t, -1, out);
-  for (std::size_t c = 0; c < K_; ++c) out[c] *= inv_sd_[c];
-}
-
-void GeneratorStream::request(int level, int first, const std::uint8_t* codes, int unit) {
-  query_cascade(*index_, qids_.data(), b_.data(), opt_.exact_tol, opt_.max_level, level, first, codes, exact_,
-                [&](int lev, int fst, const std::uint8_t* cds, int level_code, EntrySpan pool, const double* tv) {
-                  Piece p;
-                  p.first = fst;
-                  p.len = lev;
-                  p.unit = unit;
-                  p.level = level_code;
-                  for (int j = 0; j < lev; ++j) p.codes[j] = cds[j];
-                  p.cand_begin = cand_base_ + cands_.size();
-                  const ContextTerm ctx =
-                      piece_context(opt_, context_ ? vis_ : nullptr, qids_.data(), fst, lev, first + level);
-                  p.cand_count = index_->nearest(lev, pool, tv, opt_.tau, static_cast<std::size_t>(opt_.cap),
-                                                 cands_, costs_, scratch_, &ctx);
-                  p.next_phone = fst;
-                  back_.resize(cands_.size(), 0);
-                  pieces_.push_back(p);
-                  select(piece_base_ + pieces_.size() - 1);
-                });
-}
-
-void GeneratorStream::add_unit(int u) {
-  static const std::uint8_t codes[3] = {kRise, kFlat, kFall};
-  request(3, u, codes, u);
+void GeneratorStream::Impl::add_unit(int u) {
+  std::uint8_t codes[3];
+  detail::unit_codes(3, codes);
+  detail::query_unit(cx_, qids_.data(), b_.data(), context_ ? vis_ : nullptr, 3, u, codes, u, store_,
+                     [&](const detail::Piece& p) {
+                       StreamPiece sp;
+                       static_cast<detail::Piece&>(sp) = p;
+                       sp.next_phone = p.first;
+                       back_.resize(store_.entries.size(), 0);
+                       pieces_.push_back(sp);
+                       select(pieces() - 1);
+                     });
   units_ = u + 1;
-  if (opt_.selection == kSelectDp) dp_settle();
+  if (cx_.options.selection == kSelectDp) dp_settle();
 }
 
-void GeneratorStream::select(std::size_t p) {
-  Piece& pc = piece(p);
+void GeneratorStream::Impl::select(std::size_t p) {
+  StreamPiece& pc = piece(p);
   const std::size_t C = pc.cand_count;
-  if (opt_.selection == kSelectKBest) {
-    pc.n_sel = static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(opt_.k), C));
+  const GeneratorOptions& o = cx_.options;
+  const double* b = b_.data();
+  if (o.selection == kSelectKBest) {
+    pc.n_sel = static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(o.k), C));
     return;
   }
-  if (opt_.selection == kSelectOriginal) {
-    std::size_t best = 0;
-    if (p > 0) {
-      const double t = b_[static_cast<std::size_t>(pc.first + (pc.len >= 2 ? 1 : 0))];
-      sample_normalised(prev_map_, t, tmp_.data());
-      std::int64_t best_cost = 0;
-      const double scale = opt_.w_cont / static_cast<double>(K_);
-      for (std::size_t r = 0; r < C; ++r) {
-        const Map w = make_map(pc, cand(pc.cand_begin + r));
-        sample_normalised(w, t, tmp2_.data());
-        double d2 = 0.0;
-        for (std::size_t c = 0; c < K_; ++c) d2 += (tmp2_[c] - tmp_[c]) * (tmp2_[c] - tmp_[c]);
-        const std::int64_t total = costs_[pc.cand_begin - cand_base_ + r] + quantise_cost(scale * d2);
-        if (r == 0 || total < best_cost) {
-          best_cost = total;
-          best = r;
-        }
-      }
-    }
-    prev_map_ = make_map(pc, cand(pc.cand_begin + best));
+  if (o.selection == kSelectOriginal) {
+    const std::size_t best =
+        detail::greedy_step(cx_, b, p > 0 ? &prev_map_ : nullptr, pc, cands(pc), store_.costs_of(pc), tmp_.data());
+    prev_map_ = detail::make_map(cx_, b, pc, cands(pc)[best]);
     pc.sel = static_cast<int>(best);
     pc.n_sel = 1;
     return;
   }
-  // dp: one Viterbi step from the previous piece (the same samples as GeneratorJob::Run).
-  const std::int64_t* unary = costs_.data() + (pc.cand_begin - cand_base_);
+  // dp: one Viterbi link from the previous piece: its samples towards this one (right), this
+  // one's towards it (left).
+  const std::int64_t* unary = store_.costs_of(pc);
   if (p == 0) {
     dcost_.assign(unary, unary + C);
     return;
   }
-  const Piece& pa = piece(p - 1);
-  const std::size_t Ca = pa.cand_count, D = kJoinPoints * K_;
-  double t[kJoinPoints];
-  {
-    const double lo_t = std::max(b_[static_cast<std::size_t>(pa.first)], b_[static_cast<std::size_t>(pc.first)]);
-    const double hi_t = std::min(b_[static_cast<std::size_t>(pa.first + pa.len)],
-                                 b_[static_cast<std::size_t>(pc.first + pc.len)]);
-    for (int j = 0; j < kJoinPoints; ++j) t[j] = lo_t + kJoinFrac[j] * (hi_t - lo_t);
-  }
+  const StreamPiece& pa = piece(p - 1);
+  const std::size_t Ca = pa.cand_count, D = detail::kJoinPoints * K_;
+  double t[detail::kJoinPoints];
+  detail::join_times(b, pa, pc, t);
   std::vector<double> right(Ca * D), left(D * C);
-  for (std::size_t r = 0; r < Ca; ++r) {
-    const Map w = make_map(pa, cand(pa.cand_begin + r));
-    for (int j = 0; j < kJoinPoints; ++j) sample_normalised(w, t[j], right.data() + r * D + j * K_);
-  }
-  for (std::size_t r = 0; r < C; ++r) {
-    const Map w = make_map(pc, cand(pc.cand_begin + r));
-    for (int j = 0; j < kJoinPoints; ++j) {
-      sample_normalised(w, t[j], tmp_.data());
-      for (std::size_t c = 0; c < K_; ++c) left[(j * K_ + c) * C + r] = tmp_[c];
-    }
-  }
-  std::vector<std::int64_t> pair(Ca * C), Dcur(C);
-  std::vector<double> acc(C);
-  join_costs(right.data(), Ca, left.data(), C, D, opt_.w_join / static_cast<double>(D), pair.data(), acc.data());
-  viterbi_step(dcost_.data(), Ca, pair.data(), unary, C, Dcur.data(), back_.data() + (pc.cand_begin - cand_base_));
+  detail::join_samples(cx_, b, pa, cands(pa), nullptr, nullptr, t, right.data(), js_);
+  detail::join_samples(cx_, b, pc, cands(pc), t, left.data(), nullptr, nullptr, js_);
+  std::vector<std::int64_t> Dcur(C);
+  detail::dp_link(cx_, dcost_.data(), right.data(), Ca, left.data(), unary, C, Dcur.data(), back_of(pc), js_);
   // Shift so that the best is 0: every comparison is of sums with the same shift, so the
   // choices are the same as without it, and the costs cannot grow without bound.
   const std::int64_t m = *std::min_element(Dcur.begin(), Dcur.end());
@@ -228,22 +215,22 @@ void GeneratorStream::select(std::size_t p) {
   dcost_.swap(Dcur);
 }
 
+void GeneratorStream::Impl::decide(std::size_t last, std::size_t r) {
+  detail::trace_back(
+      last, dp_final_, r, [&](std::size_t s, std::size_t rank) { return back_of(piece(s))[rank]; },
+      [&](std::size_t s, std::size_t rank) {
+        piece(s).sel = static_cast<int>(rank);
+        piece(s).n_sel = 1;
+      });
+  dp_final_ = last + 1;
+}
+
 // Decides the dp pieces whose choice can no longer change (and forces the oldest beyond dp_lag).
-void GeneratorStream::dp_settle() {
+void GeneratorStream::Impl::dp_settle() {
   const std::size_t P = pieces();
   if (P == 0) return;
   const std::size_t last = P - 1;
-  auto back_of = [&](std::size_t q, std::size_t r) {
-    return static_cast<std::size_t>(back_[piece(q).cand_begin - cand_base_ + r]);
-  };
-  auto decide_from = [&](std::size_t q, std::size_t r) {  // pieces q..dp_final_ along the chain from (q, r)
-    for (std::size_t s = q + 1; s-- > dp_final_;) {
-      piece(s).sel = static_cast<int>(r);
-      piece(s).n_sel = 1;
-      if (s > dp_final_) r = back_of(s, r);
-    }
-    dp_final_ = q + 1;
-  };
+  auto back_at = [&](std::size_t q, std::size_t r) { return static_cast<std::size_t>(back_of(piece(q))[r]); };
   for (int round = 0; round < 2; ++round) {
     // Survivors: the live candidates of the newest piece, traced back until they coalesce.
     std::vector<std::size_t> S, next;
@@ -259,98 +246,75 @@ void GeneratorStream::dp_settle() {
       }
       if (q <= dp_final_) break;
       next.clear();
-      for (std::size_t r : S) next.push_back(back_of(q, r));
+      for (std::size_t r : S) next.push_back(back_at(q, r));
       std::sort(next.begin(), next.end());
       next.erase(std::unique(next.begin(), next.end()), next.end());
       S.swap(next);
       --q;
     }
-    if (found && q >= dp_final_) decide_from(q, S[0]);
+    if (found && q >= dp_final_) decide(q, S[0]);
     if (dp_lag_ == 0 || P - dp_final_ <= static_cast<std::size_t>(dp_lag_)) return;
     // Force: the best path so far decides the pieces older than dp_lag; disagreeing survivors die.
     const std::size_t f = last - static_cast<std::size_t>(dp_lag_);
-    std::size_t best = 0;
-    for (std::size_t r = 1; r < dcost_.size(); ++r) {
-      if (dcost_[r] < dcost_[best]) best = r;
-    }
     auto trace = [&](std::size_t r) {
-      for (std::size_t s = last; s > f; --s) r = back_of(s, r);
+      for (std::size_t s = last; s > f; --s) r = back_at(s, r);
       return r;
     };
-    const std::size_t cf = trace(best);
+    const std::size_t cf = trace(detail::argmin_cost(dcost_.data(), dcost_.size()));
     for (std::size_t r = 0; r < dcost_.size(); ++r) {
       if (dcost_[r] < kDead && trace(r) != cf) dcost_[r] = kDead;
     }
     forced_ += f + 1 - dp_final_;
-    decide_from(f, cf);
+    decide(f, cf);
   }
 }
 
 // -- blend and output ----------------------------------------------------------------------------
 
-std::size_t GeneratorStream::lo(std::size_t i) const {
+std::size_t GeneratorStream::Impl::lo(std::size_t i) const {
   if (i == 0) return 0;
   if (finished_ && i == ids_.size()) return total_frames_;
-  const double v = std::ceil((b_[i] - b_[0]) * rate_ - 1e-9);
-  std::size_t f = v <= 0.0 ? 0 : static_cast<std::size_t>(v);
-  if (finished_) f = std::min(f, total_frames_);
-  return f;
+  const std::size_t f = detail::first_frame(b_[i], b_[0], rate_);
+  return finished_ ? std::min(f, total_frames_) : f;
 }
 
-void GeneratorStream::blend_ready() {
+void GeneratorStream::Impl::blend_ready() {
   const std::size_t P = pieces(), N = ids_.size();
-  std::vector<Map> maps;
-  std::vector<double> v(K_);
+  const bool kbest = cx_.options.selection == kSelectKBest;
+  std::vector<detail::WarpMap> maps;
   for (std::size_t p = blend_p_; p < P; ++p) {
-    Piece& pc = piece(p);
+    StreamPiece& pc = piece(p);
     if (pc.n_sel == 0) break;  // dp: not decided yet (nor is any later piece)
     maps.clear();
     for (int s = 0; s < pc.n_sel; ++s) {
-      const int rank = opt_.selection == kSelectKBest ? s : pc.sel;
-      maps.push_back(make_map(pc, cand(pc.cand_begin + static_cast<std::size_t>(rank))));
+      const std::int32_t entry = cands(pc)[kbest ? s : pc.sel];
+      detail::prefetch_rows(cx_, pc, entry);
+      maps.push_back(detail::make_map(cx_, b_.data(), pc, entry));
     }
-    const double inv_n = 1.0 / static_cast<double>(pc.n_sel);
     for (; pc.next_phone < pc.first + pc.len; ++pc.next_phone) {
       const auto i = static_cast<std::size_t>(pc.next_phone);
       if (!finished_ && i + 1 >= N) break;  // the newest phone may be the last: its window waits
-      const int j = pc.next_phone - pc.first;
-      int code = pc.codes[j];
-      if ((code == kRise && i == 0) || (code == kFall && finished_ && i + 1 == N)) code = kFlat;
+      const int code = detail::edge_code(pc.codes[pc.next_phone - pc.first], i == 0, finished_ && i + 1 == N);
       const std::size_t a = lo(i), e = lo(i + 1);
       if (e > frame_base_ + wsum_.size()) {
         wsum_.resize(e - frame_base_, 0.0);
         acc_.resize(wsum_.size() * K_, 0.0);
       }
-      const double b0 = b_[i], inv = 1.0 / (b_[i + 1] - b_[i]);
-      for (std::size_t f = a; f < e; ++f) {
-        const double t = frame_time(f);
-        const double w = window_weight(code, (t - b0) * inv);
-        if (w == 0.0) continue;
-        std::fill(v.begin(), v.end(), 0.0);
-        for (const Map& mp : maps) {
-          sample(mp, t, j, tmp_.data());
-          for (std::size_t c = 0; c < K_; ++c) v[c] += tmp_[c];
-        }
-        if (pc.n_sel > 1) {
-          for (double& x : v) x *= inv_n;
-        }
-        double* acc = acc_.data() + (f - frame_base_) * K_;
-        for (std::size_t c = 0; c < K_; ++c) acc[c] += w * v[c];
-        wsum_[f - frame_base_] += w;
-      }
+      detail::blend_phone(cx_, b_.data(), pc, maps.data(), maps.size(), pc.next_phone - pc.first, code, a, e,
+                          acc_.data(), wsum_.data(), frame_base_, v_.data());
     }
   }
   while (blend_p_ < P && piece(blend_p_).next_phone == piece(blend_p_).first + piece(blend_p_).len) ++blend_p_;
 }
 
-void GeneratorStream::emit() {
+void GeneratorStream::Impl::emit() {
   std::size_t c;  // phones 0..c-1 complete
   if (finished_) {
     c = ids_.size();
   } else {
     c = static_cast<std::size_t>(units_);
     for (std::size_t p = blend_p_; p < pieces(); ++p) {
-      const Piece& pc = piece(p);
+      const StreamPiece& pc = piece(p);
       if (pc.next_phone < pc.first + pc.len) c = std::min(c, static_cast<std::size_t>(pc.next_phone));
     }
   }
@@ -360,22 +324,16 @@ void GeneratorStream::emit() {
     acc_.resize(wsum_.size() * K_, 0.0);
   }
   for (std::size_t f = final_frames_; f < hi; ++f) {
-    const double* a = acc_.data() + (f - frame_base_) * K_;
-    const double w = wsum_[f - frame_base_];
     const std::size_t at = ready_.size();
-    if (w > 0.0) {
-      const double inv = 1.0 / w;
-      for (std::size_t k = 0; k < K_; ++k) ready_.push_back(static_cast<float>(a[k] * inv));
-    } else if (f > 0 && at >= K_) {
-      for (std::size_t k = 0; k < K_; ++k) ready_.push_back(ready_[at - K_ + k]);
-    } else {
-      for (std::size_t k = 0; k < K_; ++k) ready_.push_back(0.0f);
-    }
+    ready_.resize(at + K_);
+    const float* prev = f > 0 && at >= K_ ? ready_.data() + at - K_ : nullptr;  // an untaken previous frame
+    detail::normalise_frame(acc_.data() + (f - frame_base_) * K_, wsum_[f - frame_base_], K_, prev,
+                            ready_.data() + at);
   }
   final_frames_ = std::max(final_frames_, hi);
 }
 
-void GeneratorStream::trim() {
+void GeneratorStream::Impl::trim() {
   if (final_frames_ - frame_base_ > kTrimFrames) {
     const std::size_t drop = final_frames_ - frame_base_;
     wsum_.erase(wsum_.begin(), wsum_.begin() + static_cast<std::ptrdiff_t>(drop));
@@ -386,18 +344,15 @@ void GeneratorStream::trim() {
   if (P == 0) return;
   const std::size_t keep = std::min(blend_p_, P - 1);
   if (keep - piece_base_ > kTrimPieces) {
-    const std::size_t new_cand_base = piece(keep).cand_begin;
-    const auto dc = static_cast<std::ptrdiff_t>(new_cand_base - cand_base_);
-    cands_.erase(cands_.begin(), cands_.begin() + dc);
-    costs_.erase(costs_.begin(), costs_.begin() + dc);
-    back_.erase(back_.begin(), back_.begin() + dc);
-    cand_base_ = new_cand_base;
+    const std::size_t new_base = piece(keep).cand_begin;
+    back_.erase(back_.begin(), back_.begin() + static_cast<std::ptrdiff_t>(new_base - store_.base));
+    store_.drop_before(new_base);
     pieces_.erase(pieces_.begin(), pieces_.begin() + static_cast<std::ptrdiff_t>(keep - piece_base_));
     piece_base_ = keep;
   }
 }
 
-void GeneratorStream::finish() {
+void GeneratorStream::Impl::finish() {
   if (finished_) return;
   const std::size_t N = ids_.size();
   if (N == 0) throw std::invalid_argument("the phone sequence is empty");
@@ -412,7 +367,7 @@ void GeneratorStream::finish() {
     job.bounds = b_.data();
     job.substitute = sub_;
     job.viseme = context_ ? vis_ : nullptr;
-    job.options = opt_;
+    job.options = cx_.options;
     job.out = out.data();
     job.out_frames = total_frames_;
     job.Run();
@@ -422,29 +377,44 @@ void GeneratorStream::finish() {
     return;
   }
   finished_ = true;
-  if (opt_.selection == kSelectDp && dp_final_ < pieces()) {
-    std::size_t best = 0;
-    for (std::size_t r = 1; r < dcost_.size(); ++r) {
-      if (dcost_[r] < dcost_[best]) best = r;
-    }
-    std::size_t r = best;
-    for (std::size_t s = pieces(); s-- > dp_final_;) {
-      piece(s).sel = static_cast<int>(r);
-      piece(s).n_sel = 1;
-      if (s > dp_final_) r = static_cast<std::size_t>(back_[piece(s).cand_begin - cand_base_ + r]);
-    }
-    dp_final_ = pieces();
+  if (cx_.options.selection == kSelectDp && dp_final_ < pieces()) {
+    decide(pieces() - 1, detail::argmin_cost(dcost_.data(), dcost_.size()));
   }
   blend_ready();
   emit();
 }
 
-std::size_t GeneratorStream::take(std::vector<float>& out) {
+std::size_t GeneratorStream::Impl::take(std::vector<float>& out) {
   const std::size_t n = K_ ? ready_.size() / K_ : 0;
   out.insert(out.end(), ready_.begin(), ready_.end());
   ready_.clear();
   taken_ += n;
   return n;
 }
+
+// -- the public face -----------------------------------------------------------------------------
+
+GeneratorStream::GeneratorStream(const SegmentIndex* index, const std::uint8_t* substitute,
+                                 const GeneratorOptions& options, int dp_lag, const std::uint8_t* viseme)
+    : impl_(std::make_unique<Impl>(index, substitute, options, dp_lag, viseme)) {}
+GeneratorStream::~GeneratorStream() = default;
+GeneratorStream::GeneratorStream(GeneratorStream&&) noexcept = default;
+GeneratorStream& GeneratorStream::operator=(GeneratorStream&&) noexcept = default;
+
+void GeneratorStream::push(std::uint8_t phone, double start, double end) { impl_->push(phone, start, end); }
+void GeneratorStream::push(std::uint8_t phone, double end) { impl_->push(phone, end); }
+void GeneratorStream::finish() { impl_->finish(); }
+std::size_t GeneratorStream::take(std::vector<float>& out) { return impl_->take(out); }
+std::size_t GeneratorStream::n_phones() const { return impl_->ids_.size(); }
+std::size_t GeneratorStream::frames_final() const { return impl_->final_frames_; }
+std::size_t GeneratorStream::frames_taken() const { return impl_->taken_; }
+std::size_t GeneratorStream::n_pcs() const { return impl_->K_; }
+double GeneratorStream::rate() const { return impl_->rate_; }
+bool GeneratorStream::finished() const { return impl_->finished_; }
+std::size_t GeneratorStream::forced() const { return impl_->forced_; }
+std::size_t GeneratorStream::pieces() const { return impl_->pieces(); }
+std::size_t GeneratorStream::held_pieces() const { return impl_->pieces_.size(); }
+std::size_t GeneratorStream::held_candidates() const { return impl_->store_.entries.size(); }
+std::size_t GeneratorStream::held_frames() const { return impl_->wsum_.size(); }
 
 }  // namespace thinkhead

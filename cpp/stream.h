@@ -23,6 +23,7 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "generator.h"
@@ -47,88 +48,26 @@ class GeneratorStream {
   // Newly final frames (rows of K floats) appended to `out`; returns how many.
   std::size_t take(std::vector<float>& out);
 
-  std::size_t n_phones() const { return ids_.size(); }
-  std::size_t frames_final() const { return final_frames_; }
-  std::size_t frames_taken() const { return taken_; }
-  std::size_t n_pcs() const { return K_; }
-  double rate() const { return rate_; }
-  bool finished() const { return finished_; }
-  std::size_t forced() const { return forced_; }
-  std::size_t pieces() const { return piece_base_ + pieces_.size(); }
+  std::size_t n_phones() const;
+  std::size_t frames_final() const;
+  std::size_t frames_taken() const;
+  std::size_t n_pcs() const;
+  double rate() const;
+  bool finished() const;
+  std::size_t forced() const;
+  std::size_t pieces() const;
   // Pieces, candidates and frames held right now (for memory checks).
-  std::size_t held_pieces() const { return pieces_.size(); }
-  std::size_t held_candidates() const { return cands_.size(); }
-  std::size_t held_frames() const { return wsum_.size(); }
+  std::size_t held_pieces() const;
+  std::size_t held_candidates() const;
+  std::size_t held_frames() const;
+
+  ~GeneratorStream();
+  GeneratorStream(GeneratorStream&&) noexcept;
+  GeneratorStream& operator=(GeneratorStream&&) noexcept;
 
  private:
-  struct Piece {
-    int first, len, unit, level;
-    std::uint8_t codes[3];
-    std::size_t cand_begin, cand_count;  // global candidate indices
-    int n_sel = 0;                       // chosen ranks: sel[0..n_sel) (kbest: 0..n_sel-1)
-    int sel = -1;                        // original / dp: the chosen rank
-    int next_phone = 0;                  // the next of its phones to blend (global phone index)
-  };
-  struct Map {
-    int n = 0;
-    double x[4], y[4], m[4];
-    const float* base = nullptr;
-    std::int64_t rows = 0;
-  };
-
-  std::size_t lo(std::size_t i) const;  // first frame of phone i (i <= n)
-  double frame_time(std::size_t f) const { return b_[0] + static_cast<double>(f) / rate_; }
-  Map make_map(const Piece& p, std::int32_t entry) const;
-  void sample(const Map& w, double t, int k, double* out) const;
-  void sample_normalised(const Map& w, double t, double* out) const;
-  Piece& piece(std::size_t p) { return pieces_[p - piece_base_]; }
-  std::int32_t cand(std::size_t c) const { return cands_[c - cand_base_]; }
-  void check_phone(std::uint8_t phone, std::size_t i) const;
-  void add_unit(int u);
-  void request(int level, int first, const std::uint8_t* codes, int unit);
-  void select(std::size_t p);  // selection of a new piece
-  void dp_settle();
-  void blend_ready();
-  void emit();
-  void trim();
-
-  const SegmentIndex* index_;
-  const MotionDbView* db_;
-  std::uint8_t sub_[kNumPhones];
-  std::uint8_t vis_[kNumPhones] = {};
-  bool context_ = false;  // w_context > 0 (vis_ filled)
-  GeneratorOptions opt_;
-  int dp_lag_;
-  std::size_t K_;
-  double rate_;
-  std::vector<double> inv_sd_;
-  bool finished_ = false;
-
-  std::vector<std::uint8_t> ids_, qids_;
-  std::vector<double> b_;
-  int units_ = 0;  // units built
-
-  std::vector<Piece> pieces_;
-  std::size_t piece_base_ = 0;
-  std::vector<std::int32_t> cands_, exact_, back_;
-  std::vector<std::int64_t> costs_;
-  std::size_t cand_base_ = 0;
-  std::vector<std::pair<std::int64_t, std::int32_t>> scratch_;
-
-  // original: the previous piece's chosen map.
-  Map prev_map_;
-  // dp: accumulated costs of the newest piece's candidates; pieces decided so far.
-  std::vector<std::int64_t> dcost_;
-  std::size_t dp_final_ = 0;
-  std::size_t forced_ = 0;
-
-  std::size_t blend_p_ = 0;  // the first piece not fully blended
-  std::vector<double> acc_, wsum_;  // frames frame_base_.. (rows of K)
-  std::size_t frame_base_ = 0;
-  std::size_t final_frames_ = 0, taken_ = 0;
-  std::vector<float> ready_;  // final frames not yet taken
-  std::size_t total_frames_ = 0;  // F, known at finish
-  std::vector<double> tmp_, tmp2_;
+  struct Impl;  // stream.cpp: the state, over the pipeline steps shared with GeneratorJob
+  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace thinkhead

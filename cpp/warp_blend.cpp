@@ -5,6 +5,9 @@
 #include <stdexcept>
 #include <string>
 
+#include "detail/frames.h"
+#include "detail/warp_basis.h"
+
 namespace thinkhead {
 
 namespace {
@@ -39,19 +42,7 @@ void fc_slopes(const double* x, const double* y, int n, double* m) {
 }
 
 double warp_at(int kind, const double* x, const double* y, const double* m, int n, double t, int k) {
-  if (!(t > x[0])) return y[0];
-  if (!(t < x[n - 1])) return y[n - 1];
-  if (k < 0 || k > n - 2 || t < x[k] || t > x[k + 1]) {
-    k = 0;
-    while (k < n - 2 && t >= x[k + 1]) ++k;
-  }
-  const double h = x[k + 1] - x[k];
-  const double u = (t - x[k]) / h;
-  if (kind == kWarpC0) return y[k] + u * (y[k + 1] - y[k]);
-  const double u2 = u * u, u3 = u2 * u;
-  const double h00 = 2.0 * u3 - 3.0 * u2 + 1.0, h10 = u3 - 2.0 * u2 + u;
-  const double h01 = -2.0 * u3 + 3.0 * u2, h11 = u3 - u2;
-  return h00 * y[k] + h10 * h * m[k] + h01 * y[k + 1] + h11 * h * m[k + 1];
+  return detail::WarpBasis(kind, x, n, t, k).eval(kind, y, m, n);
 }
 
 void warp_many(int kind, const double* x, const double* y, std::size_t n, const double* t,
@@ -102,10 +93,7 @@ Blender::Blender(const double* bounds, std::size_t n_phones, double rate, std::s
   lo_.resize(n_ + 1);
   lo_[0] = 0;
   lo_[n_] = frames_;
-  for (std::size_t i = 1; i < n_; ++i) {
-    const double v = std::ceil((bounds[i] - bounds[0]) * rate - 1e-9);
-    lo_[i] = v <= 0.0 ? 0 : std::min(frames_, static_cast<std::size_t>(v));
-  }
+  for (std::size_t i = 1; i < n_; ++i) lo_[i] = std::min(frames_, detail::first_frame(bounds[i], bounds[0], rate));
   acc_.assign(frames_ * ch_, 0.0);
   wsum_.assign(frames_, 0.0);
 }
@@ -115,9 +103,8 @@ void Blender::add(std::size_t first, std::size_t len, const std::uint8_t* codes,
   const std::size_t f0 = lo_[first];
   for (std::size_t j = 0; j < len; ++j) {
     const std::size_t i = first + j;
-    int code = codes[j];
-    if (code > kFall) throw std::invalid_argument("window code must be 0, 1 or 2");
-    if ((code == kRise && i == 0) || (code == kFall && i + 1 == n_)) code = kFlat;
+    if (codes[j] > kFall) throw std::invalid_argument("window code must be 0, 1 or 2");
+    const int code = detail::edge_code(codes[j], i == 0, i + 1 == n_);
     const double b0 = bounds_[i], inv = 1.0 / (bounds_[i + 1] - bounds_[i]);
     for (std::size_t f = lo_[i]; f < lo_[i + 1]; ++f) {
       const double w = window_weight(code, (frame_time(f) - b0) * inv);
@@ -132,14 +119,7 @@ void Blender::add(std::size_t first, std::size_t len, const std::uint8_t* codes,
 
 void Blender::finish(double* out) const {
   for (std::size_t f = 0; f < frames_; ++f) {
-    double* o = out + f * ch_;
-    const double* a = acc_.data() + f * ch_;
-    if (wsum_[f] > 0.0) {
-      const double inv = 1.0 / wsum_[f];
-      for (std::size_t c = 0; c < ch_; ++c) o[c] = a[c] * inv;
-    } else {
-      for (std::size_t c = 0; c < ch_; ++c) o[c] = f ? o[c - ch_] : 0.0;
-    }
+    detail::normalise_frame(acc_.data() + f * ch_, wsum_[f], ch_, f ? out + (f - 1) * ch_ : nullptr, out + f * ch_);
   }
 }
 

@@ -1,0 +1,274 @@
+// Internal: the generator's pipeline in steps, shared by GeneratorJob (generator.cpp, every
+// phone at once) and GeneratorStream (stream.cpp, phone by phone), so that both compute every
+// value with the same code and their frames are equal by construction. The steps (see
+// generator.h for the algorithm): the query cascade of a unit into pieces and candidates, the
+// warp map of a candidate, sampling, the greedy step, the dp (Viterbi) link and back-trace,
+// the blend of a piece's phone. What differs is only the order in which job and stream call
+// them and what they keep.
+//
+// Bounds are passed to each step as a pointer (the stream's grow as phones arrive); every
+// index into them is checked by the callers' validation, not here.
+#pragma once
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "detail/warp_basis.h"
+#include "generator.h"
+#include "segment_index.h"
+#include "warp_blend.h"
+
+namespace thinkhead::detail {
+
+constexpr int kJoinPoints = 3;
+constexpr double kJoinFrac[kJoinPoints] = {1.0 / 6.0, 0.5, 5.0 / 6.0};
+
+// What every step reads: the database, its index, the options, 1 / sd of each PC.
+struct Context {
+  Context(const SegmentIndex& index, const GeneratorOptions& options);
+  const SegmentIndex& index;
+  const MotionDbView& db;
+  GeneratorOptions options;
+  int warp;  // WarpKind
+  std::size_t K;
+  double rate;
+  std::vector<double> inv_sd;  // (K,)
+};
+
+// Throws std::invalid_argument unless phone `i` (id `phone`) is a canonical id whose query id
+// (substitute[phone]) the index holds.
+void check_phone(const SegmentIndex& index, const std::uint8_t* substitute, std::uint8_t phone, std::size_t i);
+
+// -- units and the query cascade ---------------------------------------------------------------
+
+// A piece: `len` phones from `first` looked up together (a unit, or a part of a split unit),
+// one window code per phone, its candidates [cand_begin, cand_begin + cand_count) in the
+// caller's CandidateStore (global indices: the stream drops old ones).
+struct Piece {
+  int first = 0, len = 0, unit = 0, level = 0;
+  std::uint8_t codes[3] = {};
+  std::size_t cand_begin = 0, cand_count = 0;
+};
+
+// Candidates of the pieces, best first per piece, with their quantised target costs.
+struct CandidateStore {
+  std::vector<std::int32_t> entries;
+  std::vector<std::int64_t> costs;
+  std::size_t base = 0;  // global index of entries[0]
+  // Scratch of the cascade and the ranking.
+  std::vector<std::int32_t> exact;
+  std::vector<std::pair<std::int64_t, std::int32_t>> scratch;
+
+  const std::int32_t* entries_of(const Piece& p) const { return entries.data() + (p.cand_begin - base); }
+  const std::int64_t* costs_of(const Piece& p) const { return costs.data() + (p.cand_begin - base); }
+  std::size_t end() const { return base + entries.size(); }
+  // Drops the candidates before global index `keep`.
+  void drop_before(std::size_t keep);
+};
+
+// The window codes of a unit of L phones: RISE FLAT FALL, RISE FALL, or FLAT.
+void unit_codes(int L, std::uint8_t* codes);
+
+// The ContextTerm of a piece of `len` phones starting at `first` of the query ids `qids`, in
+// the unit whose phones end before `unit_end`: the target's neighbours' viseme classes (right
+// -1, not counted, at or beyond unit_end); weight 0 (no term) when w_context is 0, the piece
+// is a triphone or there is no table.
+inline ContextTerm piece_context(const GeneratorOptions& o, const std::uint8_t* viseme, const std::uint8_t* qids,
+                                 int first, int len, int unit_end) {
+  ContextTerm c;
+  if (!(o.w_context > 0.0) || !viseme || len >= 3) return c;
+  c.viseme = viseme;
+  c.weight = o.w_context;
+  c.left = first > 0 ? viseme[qids[first - 1]] : viseme[0];
+  c.right = first + len < unit_end ? viseme[qids[first + len]] : -1;
+  return c;
+}
+
+// The query cascade of one span: the `level` phones starting at `first` are looked up by
+// their query ids; entries whose onset-duration vector is within exact_tol of the target's
+// form the pool if there are any, else all entries do; found(level, first, codes, level_code,
+// pool, tv) then gets the pool and the target vector tv. A span the index lacks (or longer
+// than max_level) splits in two (a triphone into two diphones whose windows fall then rise,
+// a diphone into monophones), down to a phone the index lacks, which throws.
+template <class Found>
+void query_cascade(const SegmentIndex& index, const std::uint8_t* qids, const double* bounds, double exact_tol,
+                   int max_level, int level, int first, const std::uint8_t* codes,
+                   std::vector<std::int32_t>& exact, Found&& found) {
+  const EntrySpan all = level <= max_level ? index.lookup(level, qids + first) : EntrySpan{nullptr, 0};
+  if (all.size > 0) {
+    double tv[3];
+    for (int j = 1; j < level; ++j) tv[j - 1] = bounds[first + j] - bounds[first];
+    tv[level - 1] = bounds[first + level] - bounds[first];
+    exact.clear();
+    const std::size_t n_exact = index.within(level, all, tv, exact_tol, exact);
+    const EntrySpan pool = n_exact ? EntrySpan{exact.data(), exact.size()} : all;
+    found(level, first, codes, 2 * (3 - level) + (n_exact ? 0 : 1), pool, tv);
+    return;
+  }
+  if (level == 3) {
+    const std::uint8_t left[2] = {codes[0], kFall}, right[2] = {kRise, codes[2]};
+    query_cascade(index, qids, bounds, exact_tol, max_level, 2, first, left, exact, found);
+    query_cascade(index, qids, bounds, exact_tol, max_level, 2, first + 1, right, exact, found);
+  } else if (level == 2) {
+    query_cascade(index, qids, bounds, exact_tol, max_level, 1, first, codes, exact, found);
+    query_cascade(index, qids, bounds, exact_tol, max_level, 1, first + 1, codes + 1, exact, found);
+  } else {
+    throw std::invalid_argument(std::string("the database has no entry for phone ") + phone_name(qids[first]));
+  }
+}
+
+// The pieces of unit `unit` (its `level` phones from `first`, window codes `codes`): each
+// piece's `cap` best candidates (target cost plus the context term) are appended to `store`,
+// then on_piece(const Piece&) is called, in the order of the phones.
+template <class OnPiece>
+void query_unit(const Context& cx, const std::uint8_t* qids, const double* bounds, const std::uint8_t* viseme,
+                int level, int first, const std::uint8_t* codes, int unit, CandidateStore& store,
+                OnPiece&& on_piece) {
+  const GeneratorOptions& o = cx.options;
+  query_cascade(cx.index, qids, bounds, o.exact_tol, o.max_level, level, first, codes, store.exact,
+                [&](int lev, int fst, const std::uint8_t* cds, int level_code, EntrySpan pool, const double* tv) {
+                  Piece p;
+                  p.first = fst;
+                  p.len = lev;
+                  p.unit = unit;
+                  p.level = level_code;
+                  for (int j = 0; j < lev; ++j) p.codes[j] = cds[j];
+                  p.cand_begin = store.end();
+                  const ContextTerm ctx = piece_context(o, viseme, qids, fst, lev, first + level);
+                  p.cand_count = cx.index.nearest(lev, pool, tv, o.tau, static_cast<std::size_t>(o.cap),
+                                                  store.entries, store.costs, store.scratch, &ctx);
+                  on_piece(static_cast<const Piece&>(p));
+                });
+}
+
+// -- warp maps and sampling --------------------------------------------------------------------
+
+// One candidate segment mapped onto a piece's target span.
+struct WarpMap {
+  int n = 0;  // knots
+  double x[4], y[4], m[4];
+  const float* base = nullptr;  // first 300 Hz row of its sentence
+  std::int64_t rows = 0;
+};
+
+inline WarpMap make_map(const Context& cx, const double* bounds, const Piece& p, std::int32_t entry) {
+  WarpMap w;
+  const auto f = static_cast<std::size_t>(cx.db.seg_first[entry]);
+  w.n = p.len + 1;
+  for (int j = 0; j <= p.len; ++j) w.x[j] = bounds[p.first + j];
+  for (int j = 0; j < p.len; ++j) w.y[j] = cx.db.phone_start[f + static_cast<std::size_t>(j)];
+  w.y[p.len] = cx.db.phone_end[f + static_cast<std::size_t>(p.len) - 1];
+  if (cx.warp == kWarpC1) fc_slopes(w.x, w.y, w.n, w.m);
+  const auto s = static_cast<std::size_t>(cx.index.sentence_of_phone(f));
+  w.base = cx.db.pcs + static_cast<std::size_t>(cx.db.offsets[s]) * cx.K;
+  w.rows = cx.db.offsets[s + 1] - cx.db.offsets[s];
+  return w;
+}
+
+// Where a segment is sampled: rows a and b of its sentence, weight frac.
+struct SamplePos {
+  const float* a;
+  const float* b;
+  double frac;
+};
+
+// The position of source time s (clamped into the segment's sentence).
+inline SamplePos position_at(const Context& cx, const WarpMap& w, double s) {
+  const RowPos r = row_position(s, cx.rate, w.rows);
+  return {w.base + static_cast<std::size_t>(r.i0) * cx.K, w.base + static_cast<std::size_t>(r.i1) * cx.K, r.frac};
+}
+
+inline void gather(const Context& cx, const SamplePos& p, double* out) {
+  for (std::size_t c = 0; c < cx.K; ++c) {
+    const double x0 = p.a[c];
+    out[c] = x0 + p.frac * (static_cast<double>(p.b[c]) - x0);
+  }
+}
+
+inline void prefetch(const Context& cx, const SamplePos& p) {
+  __builtin_prefetch(p.a);
+  __builtin_prefetch(p.b + cx.K - 1);
+}
+
+// The segment's PCs at target time t (clamped into its span); `k` = knot interval hint or -1.
+inline void sample(const Context& cx, const WarpMap& w, double t, int k, double* out) {
+  gather(cx, position_at(cx, w, warp_at(cx.warp, w.x, w.y, w.m, w.n, t, k)), out);
+}
+
+inline void sample_normalised(const Context& cx, const WarpMap& w, double t, double* out) {
+  sample(cx, w, t, -1, out);
+  for (std::size_t c = 0; c < cx.K; ++c) out[c] *= cx.inv_sd[c];
+}
+
+// -- selection -----------------------------------------------------------------------------------
+
+// original (greedy): the rank of piece pc's candidate of lowest target cost + w_cont x (mean
+// over PCs of the variance-normalised squared difference between the candidate and the
+// previous piece's chosen map `prev` at the first frame of pc's second phone; its first, for
+// a monophone); rank 0 without a previous piece (prev null). `scratch`: 2 K doubles.
+std::size_t greedy_step(const Context& cx, const double* bounds, const WarpMap* prev, const Piece& pc,
+                        const std::int32_t* cands, const std::int64_t* costs, double* scratch);
+
+// dp: the join times of consecutive pieces a, b: 1/6, 1/2, 5/6 of their shared target interval.
+void join_times(const double* bounds, const Piece& a, const Piece& b, double* t);
+
+struct JoinScratch {
+  std::vector<SamplePos> pos;
+  std::vector<double> tmp, acc;
+  std::vector<std::int64_t> pair;
+};
+
+// dp: variance-normalised samples of every candidate of pc at the join times `tl` (shared
+// with the previous piece; written transposed, (kJoinPoints K) x C, to `left`) and `tr`
+// (shared with the next; C x (kJoinPoints K), to `right`); either pair may be null. Two
+// passes: every sample position first, its rows prefetched (the candidates lie all over the
+// database), then the samples; the warp basis at each time is shared by the candidates.
+void join_samples(const Context& cx, const double* bounds, const Piece& pc, const std::int32_t* cands,
+                  const double* tl, double* left, const double* tr, double* right, JoinScratch& js);
+
+// dp: one Viterbi link from a piece of Ca candidates (accumulated costs prev_cost, samples
+// right_prev from join_samples) to the next of C (samples left, target costs unary):
+// cost[b] = unary[b] + min_a (prev_cost[a] + w_join join(a, b)), back[b] = the lowest such a.
+void dp_link(const Context& cx, const std::int64_t* prev_cost, const double* right_prev, std::size_t Ca,
+             const double* left, const std::int64_t* unary, std::size_t C, std::int64_t* cost, std::int32_t* back,
+             JoinScratch& js);
+
+// dp: the candidate of lowest accumulated cost (the first on ties).
+inline std::size_t argmin_cost(const std::int64_t* cost, std::size_t n) {
+  std::size_t arg = 0;
+  for (std::size_t r = 1; r < n; ++r) {
+    if (cost[r] < cost[arg]) arg = r;
+  }
+  return arg;
+}
+
+// dp back-trace from candidate r of piece `last` down to piece `stop`: choose(s, rank) for
+// s = last, last - 1, ..., stop, following back_of(s, rank) from each piece to the one before.
+template <class BackOf, class Choose>
+void trace_back(std::size_t last, std::size_t stop, std::size_t r, BackOf&& back_of, Choose&& choose) {
+  for (std::size_t s = last + 1; s-- > stop;) {
+    choose(s, r);
+    if (s > stop) r = static_cast<std::size_t>(back_of(s, r));
+  }
+}
+
+// -- blend ---------------------------------------------------------------------------------------
+
+// Prefetches the source rows a selected candidate's warp will read (kbest reads k segments
+// from all over the database for every frame).
+void prefetch_rows(const Context& cx, const Piece& pc, std::int32_t entry);
+
+// Adds phone j of piece pc to the blend: for frames [f0, f1) of the utterance starting at
+// bounds[0], the mean of the maps' samples (the warp basis of a frame shared by the maps:
+// the fused kbest warp and blend) weighted by window `code` (after the edge rule) is added to
+// acc (K a row) and the weight to wsum, both indexed from frame `base`. Frames of weight 0 are
+// skipped. `v`: K doubles of scratch.
+void blend_phone(const Context& cx, const double* bounds, const Piece& pc, const WarpMap* maps, std::size_t n_maps,
+                 int j, int code, std::size_t f0, std::size_t f1, double* acc, double* wsum, std::size_t base,
+                 double* v);
+
+}  // namespace thinkhead::detail
