@@ -17,6 +17,7 @@ find_package(pybind11 CONFIG REQUIRED)
 # pipeline (used by the one-call job and the stream alike) in cpp/detail/, internal.
 add_library(thinkhead_kernels STATIC
   cpp/generator.cpp
+  cpp/generator_options.cpp
   cpp/segment_index.cpp
   cpp/selection.cpp
   cpp/spline_resample.cpp

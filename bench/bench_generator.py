@@ -1,4 +1,4 @@
-"""The generator (issue 4): C++ kernels and the whole one-call pipeline against the numpy
+"""The generator: C++ kernels and the whole one-call pipeline against the numpy
 reference, on a synthetic database of realistic size (900 GRID-grammar sentences, ~20k phones,
 20 PCs). Targets: a 10 s utterance in < 5 ms in C++, >= 30x the reference."""
 
@@ -35,8 +35,7 @@ def utterance(seconds: float, seed: int) -> list[tuple[str, float, float]]:
 def _pieces_and_ranks(gen, ix_ref, timing):
     """What the selection and warp stages see: the pieces and their chosen candidates."""
     ids, b = G.parse_timing(timing)
-    o = gen.options()
-    pieces = R._pieces(ix_ref, gen.substitute[ids].astype(np.int64), b, o["cap"], o["exact_tol"], o["tau"])
+    pieces = R._pieces(ix_ref, gen.substitute[ids].astype(np.int64), b, gen.options, G.VISEME_TABLE)
     return ids, b, pieces
 
 
@@ -71,16 +70,13 @@ def run() -> list[dict]:
                  "numpy_s": best_time(num_lookup, repeat=3)})
 
     # The generator's own stages on the one-minute input: the query cascade (lookup, exact
-    # match, nearest by vector), then the query plus the selection (one C++ call each).
-    o = gen.options()
-    args = (o["selection"], o["warp_kind"], o["smooth_hz"], o["k"], o["cap"], o["exact_tol"], o["tau"],
-            o["w_cont"], o["w_join"])
-    # The same options on both sides (the context cost included).
-    kw = {"max_level": o["max_level"], "w_context": o["w_context"], "viseme": G.VISEME_TABLE}
-    for stage, label in [(1, "query cascade"), (2, f"query + selection ({G.DEFAULT})")]:
-        cpp = best_time(lambda: ix.generate(ids, b, gen.substitute, *args, last_stage=stage, **kw))
-        num = best_time(lambda: R.generate(ref_ix, ids, b, gen.substitute, **o, last_stage=stage), repeat=1,
-                        min_time=0.0)
+    # match, nearest by vector), then the query plus the selection (one C++ call each), with
+    # the same options object on both sides.
+    o, vis = gen.options, G.VISEME_TABLE
+    for stage, label in [(1, "query cascade"), (2, f"query + selection ({o.selection.name})")]:
+        cpp = best_time(lambda: ix.generate(ids, b, gen.substitute, o, last_stage=stage, viseme=vis))
+        num = best_time(lambda: R.generate(ref_ix, ids, b, gen.substitute, o, last_stage=stage, viseme=vis),
+                        repeat=1, min_time=0.0)
         rows.append({"name": f"{label}, 1 min, {len(pieces)} segments", "cpp_s": cpp, "numpy_s": num})
 
     # Selection kernels alone (join costs + Viterbi) through their bindings.
@@ -139,14 +135,13 @@ def run() -> list[dict]:
                                    ("10 s", utterance(10.0, 3), {}),
                                    ("one minute", minute, {}),
                                    ("one minute, original c0", minute, {"selection": "original", "warp": "c0"}),
-                                   ("one minute, kbest k=5 + smoothing", minute, {"selection": "kbest", "smooth": 12.0})]:
+                                   ("one minute, kbest + smoothing", minute, {"smooth_hz": 12.0})]:
         g = G.Generator(db, **options)
         ids, b = G.parse_timing(timing)
-        o = g.options()
         cpp = best_time(lambda: g.generate_arrays(ids, b))
         big = timing is minute
-        num = best_time(lambda: R.generate(ref_ix, ids, b, g.substitute, **o), repeat=1 if big else 3,
-                        min_time=0.0 if big else 0.05)
-        sel = options.get("selection", G.DEFAULT)
+        num = best_time(lambda: R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE),
+                        repeat=1 if big else 3, min_time=0.0 if big else 0.05)
+        sel = g.options.selection.name
         rows.append({"name": f"generator {sel}, {label}, {len(ids)} phones", "cpp_s": cpp, "numpy_s": num})
     return rows

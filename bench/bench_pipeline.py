@@ -149,10 +149,10 @@ def _generator_rows(db) -> list[dict]:
                                                 None)]:
         g = G.Generator(db, **options)
         ids, b = G.parse_timing(utterance(seconds, seed))
-        o = g.options()
         cpp = best_time(lambda: g.generate_arrays(ids, b))
-        num = best_time(lambda: R.generate(ref_ix, ids, b, g.substitute, **o), repeat=1, min_time=0.0)
-        sel = g.selection + (f" k={g.k}" if g.selection == "kbest" else "")
+        num = best_time(lambda: R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE),
+                        repeat=1, min_time=0.0)
+        sel = g.options.selection.name + (f" k={g.options.k}" if g.options.selection.name == "kbest" else "")
         r = {"name": f"generator {sel}, {label}, shipped db, {len(ids)} phones",
              "cpp_s": cpp, "numpy_s": num}
         if rid:

@@ -4,16 +4,20 @@
 // kernels and maps C++ exceptions (std::invalid_argument -> ValueError). The kernels
 // themselves live in plain C++ files beside it and know nothing of Python.
 #include <pybind11/numpy.h>
+#include <pybind11/operators.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <climits>
 #include <limits>
 #include <memory>
 #include <optional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "generator.h"
+#include "generator_options.h"
 #include "segment_index.h"
 #include "selection.h"
 #include "spline_resample.h"
@@ -118,23 +122,162 @@ void spline_resample_batch(const FloatArray& y, const I64Array& src_offsets, dou
   thinkhead::quadratic_spline_resample_batch(y.data(), so, S, ch, rate_in, rate_out, o, oo);
 }
 
-// The generator's options from the bindings' positional arguments (one place for both the
-// one-call generator and the stream).
-thinkhead::GeneratorOptions make_options(int selection, int warp, double smooth_hz, int k, int cap, double exact_tol,
-                                         double tau, double w_cont, double w_join, int max_level, double w_context) {
-  thinkhead::GeneratorOptions o;
-  o.selection = selection;
-  o.warp = warp;
-  o.smooth_hz = smooth_hz;
-  o.k = k;
-  o.cap = cap;
-  o.exact_tol = exact_tol;
-  o.tau = tau;
-  o.w_cont = w_cont;
-  o.w_join = w_join;
-  o.max_level = max_level;
-  o.w_context = w_context;
-  return o;
+// -- GeneratorOptions: every field through GeneratorOptions::VisitFields ------------------------
+
+using thinkhead::GeneratorOptions;
+using thinkhead::Selection;
+using thinkhead::Warp;
+
+template <class T>
+using FieldType = std::decay_t<decltype(std::declval<GeneratorOptions&>().*std::declval<T>())>;
+
+[[noreturn]] void bad_field(const char* name, const std::string& expected, py::handle v) {
+  throw py::value_error(std::string("GeneratorOptions.") + name + " must be " + expected + ", got " +
+                        py::repr(v).cast<std::string>());
+}
+
+// A Python value for a field: ints (no bools, no floats) for the integer fields, numbers for
+// the real ones, the enum or its lowercase name for selection and warp.
+template <class T>
+T field_from(py::handle v, const char* name);
+
+template <>
+int field_from<int>(py::handle v, const char* name) {
+  if (PyBool_Check(v.ptr()) || !PyIndex_Check(v.ptr())) bad_field(name, "an integer", v);
+  const long long x = PyLong_AsLongLong(py::reinterpret_steal<py::object>(PyNumber_Index(v.ptr())).ptr());
+  if (PyErr_Occurred() || x < INT_MIN || x > INT_MAX) {
+    PyErr_Clear();
+    bad_field(name, "an integer in the int range", v);
+  }
+  return static_cast<int>(x);
+}
+
+template <>
+double field_from<double>(py::handle v, const char* name) {
+  if (PyBool_Check(v.ptr()) || !PyNumber_Check(v.ptr())) bad_field(name, "a number", v);
+  const double x = PyFloat_AsDouble(v.ptr());
+  if (x == -1.0 && PyErr_Occurred()) {
+    PyErr_Clear();
+    bad_field(name, "a number", v);
+  }
+  return x;
+}
+
+template <class E>
+E enum_from(py::handle v, const char* name, const char* choices) {
+  if (py::isinstance<E>(v)) return v.cast<E>();
+  E e{};
+  if (py::isinstance<py::str>(v) && thinkhead::Parse(v.cast<std::string>(), &e)) return e;
+  bad_field(name, std::string("one of ") + choices, v);
+}
+
+template <>
+Selection field_from<Selection>(py::handle v, const char* name) {
+  return enum_from<Selection>(v, name, "original, dp, kbest");
+}
+
+template <>
+Warp field_from<Warp>(py::handle v, const char* name) {
+  return enum_from<Warp>(v, name, "c0, c1");
+}
+
+// The plain Python value of a field (enums by name; one out of range, made by a cast, by its
+// value): for to_dict, labels and JSON.
+template <class E>
+py::object enum_plain(E v) {
+  const std::string name = thinkhead::ToString(v);
+  return name == "?" ? py::object(py::int_(static_cast<int>(v))) : py::object(py::str(name));
+}
+py::object plain(Selection v) { return enum_plain(v); }
+py::object plain(Warp v) { return enum_plain(v); }
+py::object plain(int v) { return py::int_(v); }
+py::object plain(double v) { return py::float_(v); }
+
+// Sets the fields named in `kw`; an unknown name is a TypeError, a bad value a ValueError.
+void set_fields(GeneratorOptions& o, const py::dict& kw) {
+  std::size_t used = 0;
+  std::string names;
+  GeneratorOptions::VisitFields([&](const char* name, auto member, const char*) {
+    names += (names.empty() ? "" : ", ") + std::string(name);
+    if (!kw.contains(name)) return;
+    o.*member = field_from<FieldType<decltype(member)>>(kw[name], name);
+    ++used;
+  });
+  if (used == kw.size()) return;
+  for (auto item : kw) {
+    const std::string key = py::str(item.first).cast<std::string>();
+    bool known = false;
+    GeneratorOptions::VisitFields([&](const char* name, auto, const char*) { known = known || key == name; });
+    if (!known) throw py::type_error("GeneratorOptions has no option '" + key + "' (options: " + names + ")");
+  }
+}
+
+py::dict to_dict(const GeneratorOptions& o) {
+  py::dict d;
+  GeneratorOptions::VisitFields([&](const char* name, auto member, const char*) { d[name] = plain(o.*member); });
+  return d;
+}
+
+void bind_options(py::module_& m) {
+  py::enum_<Selection>(m, "Selection", "How a piece's candidate is chosen: original (greedy), dp (Viterbi), kbest.")
+      .value("original", Selection::kOriginal)
+      .value("dp", Selection::kDp)
+      .value("kbest", Selection::kKBest);
+  py::enum_<Warp>(m, "Warp", "Time warp onto the target boundaries: c0 piecewise linear, c1 monotone cubic.")
+      .value("c0", Warp::kC0)
+      .value("c1", Warp::kC1);
+
+  std::string doc =
+      "The generator's options (cpp/generator_options.h): one definition, one set of defaults.\n\n"
+      "GeneratorOptions(**fields): every field is a keyword; selection and warp take the enum or its "
+      "name. validate(rate=None) raises ValueError naming a field out of range.\n\nFields (default):\n";
+  const GeneratorOptions defaults;
+  GeneratorOptions::VisitFields([&](const char* name, auto member, const char* what) {
+    doc += std::string("  ") + name + " (" + py::str(plain(defaults.*member)).cast<std::string>() + "): " + what + "\n";
+  });
+  py::class_<GeneratorOptions> cls(m, "GeneratorOptions", doc.c_str());
+  cls.def(py::init([](const py::kwargs& kw) {
+            GeneratorOptions o;
+            set_fields(o, kw);
+            return o;
+          }),
+          "Options with the defaults, changed by the keywords given.");
+  GeneratorOptions::VisitFields([&](const char* name, auto member, const char* what) {
+    using T = FieldType<decltype(member)>;
+    cls.def_property(
+        name, [member](const GeneratorOptions& o) { return o.*member; },
+        [member, name](GeneratorOptions& o, py::handle v) { o.*member = field_from<T>(v, name); }, what);
+  });
+  cls.def(
+         "validate", [](const GeneratorOptions& o, std::optional<double> rate) { o.Validate(rate.value_or(0.0)); },
+         "rate"_a = py::none(),
+         "Raises ValueError naming the first field out of range; with `rate` (the database's frame rate, Hz) "
+         "smooth_hz must also lie below rate / 2.")
+      .def(
+          "replace",
+          [](const GeneratorOptions& o, const py::kwargs& kw) {
+            GeneratorOptions c = o;
+            set_fields(c, kw);
+            return c;
+          },
+          "A copy with the keywords given changed.")
+      .def("to_dict", &to_dict, "{field: value}, in field order, the enums by name (for JSON).")
+      .def("__repr__", &GeneratorOptions::ToString)
+      .def(py::self == py::self)  // NOLINT(misc-redundant-expression)
+      .def(py::self != py::self)  // NOLINT(misc-redundant-expression)
+      .def("__copy__", [](const GeneratorOptions& o) { return o; })
+      .def("__deepcopy__", [](const GeneratorOptions& o, const py::dict&) { return o; }, "memo"_a)
+      .def(py::pickle(
+          [](const GeneratorOptions& o) {  // the typed values (enums as enums, whatever their value)
+            py::dict d;
+            GeneratorOptions::VisitFields([&](const char* name, auto member, const char*) { d[name] = o.*member; });
+            return d;
+          },
+                      [](const py::dict& state) {
+                        GeneratorOptions o;
+                        set_fields(o, state);
+                        return o;
+                      }));
 }
 
 // The segment index over a database's arrays. It keeps the (already contiguous, correctly
@@ -241,32 +384,27 @@ class PySegmentIndex {
     return a;
   }
 
-  py::dict generate(const U8Array& phones, const DoubleArray& bounds, const U8Array& substitute, int selection,
-                    int warp, double smooth_hz, int k, int cap, double exact_tol, double tau, double w_cont,
-                    double w_join, int last_stage, int max_level, double w_context,
-                    const std::optional<U8Array>& viseme) const {
+  py::dict generate(const U8Array& phones, const DoubleArray& bounds, const U8Array& substitute,
+                    const GeneratorOptions& options, int last_stage, const std::optional<U8Array>& viseme) const {
     need_1d(phones, "phones");
     const py::ssize_t N = phones.shape(0);
     if (N == 0) throw py::value_error("the phone sequence is empty");
     need_1d(bounds, "bounds", N + 1);
-    need_1d(substitute, "substitute", thinkhead::kNumPhones);
+    need_1d(substitute, "substitute");
     thinkhead::GeneratorJob job;
     job.index = index_.get();
-    job.phones = phones.data();
-    job.n_phones = static_cast<std::size_t>(N);
-    job.bounds = bounds.data();
-    job.substitute = substitute.data();
-    job.options = make_options(selection, warp, smooth_hz, k, cap, exact_tol, tau, w_cont, w_join, max_level,
-                               w_context);
+    job.phones = {phones.data(), static_cast<std::size_t>(N)};
+    job.bounds = {bounds.data(), static_cast<std::size_t>(N + 1)};
+    job.substitute = {substitute.data(), static_cast<std::size_t>(substitute.shape(0))};
+    job.options = options;
     if (viseme) {
-      need_1d(*viseme, "viseme", thinkhead::kNumPhones);
-      job.viseme = viseme->data();
+      need_1d(*viseme, "viseme");
+      job.viseme = {viseme->data(), static_cast<std::size_t>(viseme->shape(0))};
     }
     job.last_stage = last_stage;
-    const std::size_t F = last_stage == 3 ? thinkhead::output_frames(bounds.data(), job.n_phones, index_->db().rate) : 0;
+    const std::size_t F = last_stage == 3 ? thinkhead::output_frames(bounds.data(), job.phones.size(), index_->db().rate) : 0;
     FloatArray out({static_cast<py::ssize_t>(F), static_cast<py::ssize_t>(index_->db().n_pcs)});
-    job.out = F ? out.mutable_data() : nullptr;
-    job.out_frames = F;
+    job.out = {F ? out.mutable_data() : nullptr, F * index_->db().n_pcs};
     thinkhead::GeneratorResult res;
     job.result = &res;
     {
@@ -305,18 +443,19 @@ class PySegmentIndex {
 // The streaming generator (cpp/stream.h); keeps its segment index alive.
 class PyGeneratorStream {
  public:
-  PyGeneratorStream(py::object index, const U8Array& substitute, int selection, int warp, int k, int cap,
-                    double exact_tol, double tau, double w_cont, double w_join, int dp_lag, int max_level,
-                    double w_context, const std::optional<U8Array>& viseme)
+  PyGeneratorStream(py::object index, const U8Array& substitute, const GeneratorOptions& options,
+                    const std::optional<U8Array>& viseme)
       : owner_(index) {
-    need_1d(substitute, "substitute", thinkhead::kNumPhones);
+    need_1d(substitute, "substitute");
     const PySegmentIndex& ix = index.cast<const PySegmentIndex&>();
-    // No smoothing in a stream (GeneratorStream refuses it): smooth_hz 0.
-    const thinkhead::GeneratorOptions o =
-        make_options(selection, warp, 0.0, k, cap, exact_tol, tau, w_cont, w_join, max_level, w_context);
-    if (viseme) need_1d(*viseme, "viseme", thinkhead::kNumPhones);
-    stream_ = std::make_unique<thinkhead::GeneratorStream>(&ix.index(), substitute.data(), o, dp_lag,
-                                                           viseme ? viseme->data() : nullptr);
+    thinkhead::Span<const std::uint8_t> vis;
+    if (viseme) {
+      need_1d(*viseme, "viseme");
+      vis = {viseme->data(), static_cast<std::size_t>(viseme->shape(0))};
+    }
+    stream_ = std::make_unique<thinkhead::GeneratorStream>(
+        &ix.index(), thinkhead::Span<const std::uint8_t>(substitute.data(), static_cast<std::size_t>(substitute.shape(0))),
+        options, vis);
   }
 
   void push_first(int phone, double start, double end) { stream_->push(as_id(phone), start, end); }
@@ -357,7 +496,7 @@ py::array_t<double> warp(int kind, const DoubleArray& x, const DoubleArray& y, c
   double* o = out.mutable_data();
   {
     py::gil_scoped_release release;
-    thinkhead::warp_many(kind, x.data(), y.data(), static_cast<std::size_t>(x.shape(0)), t.data(),
+    thinkhead::warp_many(static_cast<thinkhead::Warp>(kind), x.data(), y.data(), static_cast<std::size_t>(x.shape(0)), t.data(),
                          static_cast<std::size_t>(t.shape(0)), o);
   }
   return out;
@@ -482,7 +621,8 @@ PYBIND11_MODULE(_core, m) {
   m.def("spline_resample_batch", &spline_resample_batch, "y"_a, "src_offsets"_a, "rate_in"_a, "rate_out"_a,
         "out"_a, "out_offsets"_a, "Resample trajectories stored back to back into `out` (one call).");
 
-  // The generator (issue 4): segment index, warps, blend, smoothing, selection.
+  // The generator: its options, segment index, warps, blend, smoothing, selection.
+  bind_options(m);
   py::class_<PySegmentIndex>(m, "SegmentIndex",
                              "Segment index of a motion database; keeps references to its arrays.")
       .def(py::init<U8Array, FloatArray, FloatArray, I64Array, U8Array, I32Array, FloatArray, FloatArray, I64Array,
@@ -493,21 +633,18 @@ PYBIND11_MODULE(_core, m) {
       .def("within", &PySegmentIndex::within, "level"_a, "ids"_a, "vector"_a, "tol"_a)
       .def("nearest", &PySegmentIndex::nearest, "level"_a, "ids"_a, "vector"_a, "tau"_a, "cap"_a)
       .def("present", &PySegmentIndex::present)
-      .def("generate", &PySegmentIndex::generate, "phones"_a, "bounds"_a, "substitute"_a, "selection"_a, "warp"_a,
-           "smooth_hz"_a, "k"_a, "cap"_a, "exact_tol"_a, "tau"_a, "w_cont"_a, "w_join"_a, "last_stage"_a = 3,
-           "max_level"_a = 3, "w_context"_a = 0.0, "viseme"_a = py::none(),
-           "The whole generator in one call (GIL released); last_stage 1 or 2 stops after the query or the selection; "
-           "max_level 2 or 1 looks up no triphones, or only monophones; w_context > 0 (with the (40,) viseme "
-           "class table) adds the context cost to diphone and monophone pieces.")
+      .def("generate", &PySegmentIndex::generate, "phones"_a, "bounds"_a, "substitute"_a, "options"_a,
+           "last_stage"_a = 3, "viseme"_a = py::none(),
+           "The whole generator in one call (GIL released) with GeneratorOptions `options`; last_stage 1 or 2 "
+           "stops after the query or the selection; `viseme`, the (40,) viseme class table, is needed when "
+           "options.w_context > 0.")
       .def_property_readonly("n_keys", &PySegmentIndex::n_keys)
       .def_property_readonly("n_indexed", &PySegmentIndex::n_indexed)
       .def_property_readonly("n_skipped", &PySegmentIndex::n_skipped);
   py::class_<PyGeneratorStream>(m, "GeneratorStream",
                                  "The generator fed phone by phone; 300 Hz frames as soon as they are final.")
-      .def(py::init<py::object, U8Array, int, int, int, int, double, double, double, double, int, int, double,
-                    std::optional<U8Array>>(),
-           "index"_a, "substitute"_a, "selection"_a, "warp"_a, "k"_a, "cap"_a, "exact_tol"_a, "tau"_a, "w_cont"_a,
-           "w_join"_a, "dp_lag"_a, "max_level"_a = 3, "w_context"_a = 0.0, "viseme"_a = py::none())
+      .def(py::init<py::object, U8Array, const GeneratorOptions&, std::optional<U8Array>>(), "index"_a,
+           "substitute"_a, "options"_a, "viseme"_a = py::none())
       .def("push_first", &PyGeneratorStream::push_first, "phone"_a, "start"_a, "end"_a)
       .def("push", &PyGeneratorStream::push, "phone"_a, "end"_a)
       .def("push_many", &PyGeneratorStream::push_many, "phones"_a, "ends"_a)

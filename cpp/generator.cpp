@@ -22,50 +22,29 @@ const char* const kPhoneNames[kNumPhones] = {
 
 const char* phone_name(int id) { return (id >= 0 && id < kNumPhones) ? kPhoneNames[id] : "?"; }
 
-void validate_options(const GeneratorOptions& o) {
-  if (o.selection < kSelectOriginal || o.selection > kSelectKBest) {
-    throw std::invalid_argument("selection must be 0 (original), 1 (dp) or 2 (kbest)");
-  }
-  if (o.warp != kWarpC0 && o.warp != kWarpC1) throw std::invalid_argument("warp must be 0 (C0) or 1 (C1)");
-  if (o.k < 1) throw std::invalid_argument("k must be at least 1");
-  if (o.cap < 1) throw std::invalid_argument("cap must be at least 1");
-  if (!(o.exact_tol >= 0.0) || !std::isfinite(o.exact_tol)) throw std::invalid_argument("exact_tol must be >= 0");
-  if (!(o.tau > 0.0) || !std::isfinite(o.tau)) throw std::invalid_argument("tau must be > 0");
-  if (!(o.w_cont >= 0.0) || !std::isfinite(o.w_cont) || !(o.w_join >= 0.0) || !std::isfinite(o.w_join)) {
-    throw std::invalid_argument("cost weights must be finite and >= 0");
-  }
-  if (o.max_level < 1 || o.max_level > 3) throw std::invalid_argument("max_level must be 1, 2 or 3");
-  if (!(o.w_context >= 0.0) || !std::isfinite(o.w_context)) {
-    throw std::invalid_argument("w_context must be finite and >= 0");
-  }
-}
-
-void validate_viseme(const std::uint8_t* viseme, const GeneratorOptions& o) {
-  if (!(o.w_context > 0.0)) return;
-  if (!viseme) throw std::invalid_argument("generator: w_context > 0 needs a viseme table");
-  for (int i = 0; i < kNumPhones; ++i) {
-    if (viseme[i] >= kNumPhones) throw std::invalid_argument("viseme class out of range for phone " + std::to_string(i));
-  }
-}
-
 void GeneratorJob::Validate() const {
   if (!index) throw std::invalid_argument("generator: no segment index");
-  if (!phones || !bounds || n_phones == 0) throw std::invalid_argument("the phone sequence is empty");
-  if (!substitute) throw std::invalid_argument("generator: no substitute table");
-  check_bounds(bounds, n_phones);
-  for (std::size_t i = 0; i < n_phones; ++i) detail::check_phone(*index, substitute, phones[i], i);
-  const GeneratorOptions& o = options;
-  validate_options(o);
-  validate_viseme(viseme, o);
+  const std::size_t N = phones.size();
+  if (N == 0) throw std::invalid_argument("the phone sequence is empty");
+  if (bounds.size() != N + 1) {
+    throw std::invalid_argument("generator: bounds must have " + std::to_string(N + 1) + " values (N + 1), got " +
+                                std::to_string(bounds.size()));
+  }
+  check_bounds(bounds.data(), N);
+  if (substitute.size() != kNumPhones) {
+    throw std::invalid_argument("generator: substitute must have " + std::to_string(kNumPhones) + " values, got " +
+                                std::to_string(substitute.size()));
+  }
+  for (std::size_t i = 0; i < N; ++i) detail::check_phone(*index, substitute.data(), phones[i], i);
   const double rate = index->db().rate;
-  if (!(o.smooth_hz >= 0.0)) throw std::invalid_argument("smooth_hz must be >= 0");
-  if (o.smooth_hz > 0.0) min_jerk_lambda(o.smooth_hz, rate);  // throws when out of range
+  options.Validate(rate);
+  detail::check_viseme(viseme, options);
   if (last_stage < 1 || last_stage > 3) throw std::invalid_argument("last_stage must be 1, 2 or 3");
   if (last_stage < 3) return;
-  if (!out) throw std::invalid_argument("generator: no output buffer");
-  if (out_frames != output_frames(bounds, n_phones, rate)) {
-    throw std::invalid_argument("generator: output buffer has " + std::to_string(out_frames) + " frames, needs " +
-                                std::to_string(output_frames(bounds, n_phones, rate)));
+  const std::size_t need = output_frames(bounds.data(), N, rate) * index->db().n_pcs;
+  if (out.size() != need) {
+    throw std::invalid_argument("generator: the output needs " + std::to_string(need) + " floats (frames x PCs), got " +
+                                std::to_string(out.size()));
   }
 }
 
@@ -73,7 +52,8 @@ void GeneratorJob::Run() const {
   Validate();
   const detail::Context cx(*index, options);
   const GeneratorOptions& opt = cx.options;
-  const std::size_t N = n_phones, K = cx.K;
+  const std::size_t N = phones.size(), K = cx.K;
+  const double* b = bounds.data();
   using detail::Piece;
 
   // 1-2. Units and the query cascade.
@@ -89,7 +69,7 @@ void GeneratorJob::Run() const {
   std::uint8_t codes[3];
   detail::unit_codes(L, codes);
   for (int u = 0; u < units; ++u) {
-    detail::query_unit(cx, qids.data(), bounds, viseme, L, u, codes, u, store,
+    detail::query_unit(cx, qids.data(), b, viseme.empty() ? nullptr : viseme.data(), L, u, codes, u, store,
                        [&](const Piece& p) { pieces.push_back(p); });
   }
   const std::size_t P = pieces.size();
@@ -129,21 +109,21 @@ void GeneratorJob::Run() const {
 
   // 3. Selection: ranks[off[p]..off[p+1]) are candidate ranks within piece p.
   std::vector<std::int32_t> rank_off(P + 1, 0), ranks;
-  ranks.reserve(P * static_cast<std::size_t>(opt.selection == kSelectKBest ? opt.k : 1));
-  if (opt.selection == kSelectKBest) {
+  ranks.reserve(P * static_cast<std::size_t>(opt.selection == Selection::kKBest ? opt.k : 1));
+  if (opt.selection == Selection::kKBest) {
     for (std::size_t p = 0; p < P; ++p) {
       const std::size_t n = std::min<std::size_t>(static_cast<std::size_t>(opt.k), pieces[p].cand_count);
       for (std::size_t r = 0; r < n; ++r) ranks.push_back(static_cast<std::int32_t>(r));
       rank_off[p + 1] = static_cast<std::int32_t>(ranks.size());
     }
-  } else if (opt.selection == kSelectOriginal) {
+  } else if (opt.selection == Selection::kOriginal) {
     std::vector<double> scratch(2 * K);
     detail::WarpMap prev;
     for (std::size_t p = 0; p < P; ++p) {
       const Piece& pc = pieces[p];
-      const std::size_t best = detail::greedy_step(cx, bounds, p > 0 ? &prev : nullptr, pc, store.entries_of(pc),
+      const std::size_t best = detail::greedy_step(cx, b, p > 0 ? &prev : nullptr, pc, store.entries_of(pc),
                                                    store.costs_of(pc), scratch.data());
-      prev = detail::make_map(cx, bounds, pc, store.entries_of(pc)[best]);
+      prev = detail::make_map(cx, b, pc, store.entries_of(pc)[best]);
       ranks.push_back(static_cast<std::int32_t>(best));
       rank_off[p + 1] = static_cast<std::int32_t>(ranks.size());
     }
@@ -160,11 +140,11 @@ void GeneratorJob::Run() const {
       const std::size_t C = pc.cand_count;
       double tl[detail::kJoinPoints], tr[detail::kJoinPoints];
       const bool has_prev = p > 0, has_next = p + 1 < P;
-      if (has_prev) detail::join_times(bounds, pieces[p - 1], pc, tl);
-      if (has_next) detail::join_times(bounds, pc, pieces[p + 1], tr);
+      if (has_prev) detail::join_times(b, pieces[p - 1], pc, tl);
+      if (has_next) detail::join_times(b, pc, pieces[p + 1], tr);
       left.resize(has_prev ? D * C : 0);
       right_cur.resize(has_next ? C * D : 0);
-      detail::join_samples(cx, bounds, pc, store.entries_of(pc), has_prev ? tl : nullptr, left.data(),
+      detail::join_samples(cx, b, pc, store.entries_of(pc), has_prev ? tl : nullptr, left.data(),
                            has_next ? tr : nullptr, right_cur.data(), js);
       const std::int64_t* unary = store.costs_of(pc);
       cost_cur.resize(C);
@@ -195,11 +175,11 @@ void GeneratorJob::Run() const {
 
   // 4-5. Warp and blend, one phone of a piece at a time.
   const double rate = cx.rate;
-  const std::size_t F = out_frames;
+  const std::size_t F = out.size() / K;
   std::vector<std::size_t> lo(N + 1);
   lo[0] = 0;
   lo[N] = F;
-  for (std::size_t i = 1; i < N; ++i) lo[i] = std::min(F, detail::first_frame(bounds[i], bounds[0], rate));
+  for (std::size_t i = 1; i < N; ++i) lo[i] = std::min(F, detail::first_frame(b[i], b[0], rate));
   std::vector<double> acc(F * K, 0.0), wsum(F, 0.0), v(K);
   std::vector<detail::WarpMap> maps;
   for (std::size_t p = 0; p < P; ++p) {
@@ -208,12 +188,12 @@ void GeneratorJob::Run() const {
     for (std::int32_t s = rank_off[p]; s < rank_off[p + 1]; ++s) detail::prefetch_rows(cx, pc, cands[ranks[s]]);
     maps.clear();
     for (std::int32_t s = rank_off[p]; s < rank_off[p + 1]; ++s) {
-      maps.push_back(detail::make_map(cx, bounds, pc, cands[ranks[s]]));
+      maps.push_back(detail::make_map(cx, b, pc, cands[ranks[s]]));
     }
     for (int j = 0; j < pc.len; ++j) {
       const auto i = static_cast<std::size_t>(pc.first + j);
       const int code = detail::edge_code(pc.codes[j], i == 0, i + 1 == N);
-      detail::blend_phone(cx, bounds, pc, maps.data(), maps.size(), j, code, lo[i], lo[i + 1], acc.data(),
+      detail::blend_phone(cx, b, pc, maps.data(), maps.size(), j, code, lo[i], lo[i + 1], acc.data(),
                           wsum.data(), 0, v.data());
     }
   }

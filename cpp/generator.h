@@ -11,6 +11,12 @@
 //     each looked up the same way (spans longer than `max_level` phones split without a
 //     lookup: the ablation of a database without triphones or diphones). Every piece keeps
 //     the `cap` candidates of lowest target cost ((dv / tau)^2 summed over the vector), best first.
+//     Context cost of diphone and monophone pieces (triphone pieces have none): w_context per
+//     outer neighbour of the piece whose viseme class differs between the entry's source
+//     sentence (SIL beyond its edges) and the target's query phones. The neighbours: the phone
+//     before the piece (SIL before the utterance) and the phone after it if that lies inside
+//     the piece's unit (a split triphone's inner boundary); the phone after the unit is not
+//     counted, so that a unit needs no phone beyond it (the stream's look-ahead stays two phones).
 //  3. Selection over the chain of pieces (in the order the units emit them):
 //     original: greedy, left to right: target cost + w_cont * (mean over PCs of the
 //               variance-normalised squared difference between the candidate's first frame of
@@ -26,17 +32,19 @@
 //  5. Blend (warp_blend.h windows): a unit's pieces take the unit's windows (RISE, FLAT, FALL);
 //     a split triphone's diphones get (RISE, FALL) each, so that they sum to the triphone's.
 //  6. Optional minimum-jerk smoothing (smooth_hz > 0: the cutoff, see min_jerk_lambda).
+// The options (and their defaults) are GeneratorOptions (generator_options.h). The steps are
+// shared with the stream (stream.h) through cpp/detail/pipeline.h.
 #pragma once
 #include <cstddef>
 #include <cstdint>
 #include <vector>
 
+#include "generator_options.h"
 #include "segment_index.h"
-#include "warp_blend.h"
+#include "span.h"
 
 namespace thinkhead {
 
-enum SelectionKind : int { kSelectOriginal = 0, kSelectDp = 1, kSelectKBest = 2 };
 // Per piece / per phone: which query level served it.
 enum LevelCode : std::int8_t {
   kTriphoneExact = 0, kTriphone = 1, kDiphoneExact = 2, kDiphone = 3, kMonophoneExact = 4, kMonophone = 5
@@ -44,55 +52,34 @@ enum LevelCode : std::int8_t {
 
 const char* phone_name(int id);  // the canonical phone set (phones.PHONES)
 
-struct GeneratorOptions {
-  int selection = kSelectDp;
-  int warp = 1;            // WarpKind: 0 C0, 1 C1
-  double smooth_hz = 0.0;  // minimum-jerk cutoff; 0 = off
-  int k = 5;               // kbest
-  int cap = 40;            // candidates kept per piece
-  double exact_tol = 0.010;  // s, every vector component
-  double tau = 0.020;        // s, target cost scale
-  double w_cont = 1.0;       // original: continuity weight
-  double w_join = 1.0;       // dp: join cost weight
-  int max_level = 3;         // longest span looked up: 3 triphones (full cascade), 2 diphones, 1 monophones
-  // Context cost of diphone and monophone pieces (triphone pieces have none): w_context per
-  // outer neighbour of the piece whose viseme class differs between the entry's source
-  // sentence (SIL beyond its edges) and the target's query phones. The neighbours: the phone
-  // before the piece (SIL before the utterance) and the phone after it if that lies inside the
-  // piece's unit (a split triphone's inner boundary); the phone after the unit is not counted,
-  // so that a unit needs no phone beyond it (the stream's look-ahead stays two phones).
-  // 0 = off (then no viseme table is needed).
-  double w_context = 0.0;
-};
-
-// Throws std::invalid_argument naming the first option out of range (smoothing is checked
-// where the rate is known).
-void validate_options(const GeneratorOptions& o);
-// Throws when o.w_context > 0 and `viseme` is null or holds an id >= kNumPhones.
-void validate_viseme(const std::uint8_t* viseme, const GeneratorOptions& o);
-
 struct GeneratorResult {
   std::vector<std::int8_t> phone_level;  // (N,) LevelCode of the phone's own unit
   std::vector<std::int32_t> piece_first, piece_len, piece_unit, piece_level, piece_candidates;
   std::vector<std::int32_t> chosen, chosen_offsets;  // entries of piece p: chosen[off[p]:off[p+1]]
 };
 
+// The one-call generator as a job: every input and output is a span the caller owns, with the
+// size rule stated beside it; N is phones.size().
 struct GeneratorJob {
-  const SegmentIndex* index = nullptr;
-  const std::uint8_t* phones = nullptr;  // (N,) canonical ids
-  std::size_t n_phones = 0;
-  const double* bounds = nullptr;        // (N+1,) s, strictly increasing
-  const std::uint8_t* substitute = nullptr;  // (kNumPhones,) query id of each phone id
-  const std::uint8_t* viseme = nullptr;      // (kNumPhones,) viseme class ids; needed when w_context > 0
+  const SegmentIndex* index = nullptr;     // the database's segment index
+  Span<const std::uint8_t> phones;         // N >= 1 canonical phone ids
+  Span<const double> bounds;               // N + 1 boundaries (s): finite, strictly increasing
+  Span<const std::uint8_t> substitute;     // kNumPhones: the query id of each phone id
+  Span<const std::uint8_t> viseme;         // kNumPhones viseme class ids (< kNumPhones); may be
+                                           // empty when options.w_context == 0
   GeneratorOptions options;
-  float* out = nullptr;  // (out_frames, K), out_frames = output_frames(bounds, N, db.rate)
-  std::size_t out_frames = 0;
-  GeneratorResult* result = nullptr;  // optional
+  Span<float> out;                         // stage 3: output_frames(bounds, rate) x K floats
+                                           // (K = the database's PCs), row-major; else may be empty
+  GeneratorResult* result = nullptr;       // optional
   // Stop after stage 1 (the query cascade: pieces and candidates) or 2 (selection) instead of
-  // 3 (the output); for benchmarks and inspection. `out` is needed only for stage 3.
+  // 3 (the output); for benchmarks and inspection.
   int last_stage = 3;
 
-  // Throws std::invalid_argument with a message naming the bad input.
+  // Throws std::invalid_argument naming the first broken rule, in this order: an index; N >= 1
+  // phones; bounds of N + 1 values, finite and strictly increasing; substitute of kNumPhones;
+  // every phone a canonical id whose query id the index holds; options.Validate(rate);
+  // viseme of kNumPhones classes < kNumPhones when options.w_context > 0 (else empty or
+  // kNumPhones); last_stage 1, 2 or 3; at stage 3 out of output_frames(bounds, rate) x K.
   void Validate() const;
   // Validates, then runs the pipeline.
   void Run() const;

@@ -40,8 +40,8 @@ struct StreamPiece : detail::Piece {
 }  // namespace
 
 struct GeneratorStream::Impl {
-  Impl(const SegmentIndex* index, const std::uint8_t* substitute, const GeneratorOptions& options, int dp_lag,
-       const std::uint8_t* viseme);
+  Impl(const SegmentIndex* index, Span<const std::uint8_t> substitute, const GeneratorOptions& options,
+       Span<const std::uint8_t> viseme);
 
   std::size_t lo(std::size_t i) const;  // first frame of phone i (i <= n)
   StreamPiece& piece(std::size_t p) { return pieces_[p - piece_base_]; }
@@ -97,19 +97,22 @@ struct GeneratorStream::Impl {
   std::vector<double> tmp_, v_;
 };
 
-GeneratorStream::Impl::Impl(const SegmentIndex* index, const std::uint8_t* substitute, const GeneratorOptions& o,
-                            int dp_lag, const std::uint8_t* viseme)
-    : index_(index), cx_(need_index(index), o), dp_lag_(dp_lag) {
-  if (!substitute) throw std::invalid_argument("stream: no substitute table");
-  std::copy(substitute, substitute + kNumPhones, sub_);
-  validate_options(o);
-  validate_viseme(viseme, o);
-  context_ = o.w_context > 0.0;
-  if (context_) std::copy(viseme, viseme + kNumPhones, vis_);
-  if (o.smooth_hz != 0.0) {
-    throw std::invalid_argument("the stream has no smoothing (minimum jerk is a whole-utterance solve)");
+GeneratorStream::Impl::Impl(const SegmentIndex* index, Span<const std::uint8_t> substitute, const GeneratorOptions& o,
+                            Span<const std::uint8_t> viseme)
+    : index_(index), cx_(need_index(index), o), dp_lag_(o.dp_lag) {
+  if (substitute.size() != kNumPhones) {
+    throw std::invalid_argument("stream: substitute must have " + std::to_string(kNumPhones) + " values, got " +
+                                std::to_string(substitute.size()));
   }
-  if (dp_lag < 0) throw std::invalid_argument("dp_lag must be >= 0");
+  std::copy(substitute.begin(), substitute.end(), sub_);
+  o.Validate(cx_.rate);
+  detail::check_viseme(viseme, o);
+  context_ = o.w_context > 0.0;
+  if (context_) std::copy(viseme.begin(), viseme.end(), vis_);
+  if (o.smooth_hz != 0.0) {
+    throw std::invalid_argument("the stream has no smoothing (minimum jerk is a whole-utterance solve): "
+                                "GeneratorOptions.smooth_hz must be 0");
+  }
   K_ = cx_.K;
   rate_ = cx_.rate;
   tmp_.resize(2 * K_);
@@ -172,7 +175,7 @@ void GeneratorStream::Impl::add_unit(int u) {
                        select(pieces() - 1);
                      });
   units_ = u + 1;
-  if (cx_.options.selection == kSelectDp) dp_settle();
+  if (cx_.options.selection == Selection::kDp) dp_settle();
 }
 
 void GeneratorStream::Impl::select(std::size_t p) {
@@ -180,11 +183,11 @@ void GeneratorStream::Impl::select(std::size_t p) {
   const std::size_t C = pc.cand_count;
   const GeneratorOptions& o = cx_.options;
   const double* b = b_.data();
-  if (o.selection == kSelectKBest) {
+  if (o.selection == Selection::kKBest) {
     pc.n_sel = static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(o.k), C));
     return;
   }
-  if (o.selection == kSelectOriginal) {
+  if (o.selection == Selection::kOriginal) {
     const std::size_t best =
         detail::greedy_step(cx_, b, p > 0 ? &prev_map_ : nullptr, pc, cands(pc), store_.costs_of(pc), tmp_.data());
     prev_map_ = detail::make_map(cx_, b, pc, cands(pc)[best]);
@@ -280,7 +283,7 @@ std::size_t GeneratorStream::Impl::lo(std::size_t i) const {
 
 void GeneratorStream::Impl::blend_ready() {
   const std::size_t P = pieces(), N = ids_.size();
-  const bool kbest = cx_.options.selection == kSelectKBest;
+  const bool kbest = cx_.options.selection == Selection::kKBest;
   std::vector<detail::WarpMap> maps;
   for (std::size_t p = blend_p_; p < P; ++p) {
     StreamPiece& pc = piece(p);
@@ -362,14 +365,12 @@ void GeneratorStream::Impl::finish() {
     std::vector<float> out(total_frames_ * K_);
     GeneratorJob job;
     job.index = index_;
-    job.phones = ids_.data();
-    job.n_phones = N;
-    job.bounds = b_.data();
+    job.phones = ids_;
+    job.bounds = b_;
     job.substitute = sub_;
-    job.viseme = context_ ? vis_ : nullptr;
+    if (context_) job.viseme = vis_;
     job.options = cx_.options;
-    job.out = out.data();
-    job.out_frames = total_frames_;
+    job.out = out;
     job.Run();
     finished_ = true;
     ready_.insert(ready_.end(), out.begin(), out.end());
@@ -377,7 +378,7 @@ void GeneratorStream::Impl::finish() {
     return;
   }
   finished_ = true;
-  if (cx_.options.selection == kSelectDp && dp_final_ < pieces()) {
+  if (cx_.options.selection == Selection::kDp && dp_final_ < pieces()) {
     decide(pieces() - 1, detail::argmin_cost(dcost_.data(), dcost_.size()));
   }
   blend_ready();
@@ -394,9 +395,9 @@ std::size_t GeneratorStream::Impl::take(std::vector<float>& out) {
 
 // -- the public face -----------------------------------------------------------------------------
 
-GeneratorStream::GeneratorStream(const SegmentIndex* index, const std::uint8_t* substitute,
-                                 const GeneratorOptions& options, int dp_lag, const std::uint8_t* viseme)
-    : impl_(std::make_unique<Impl>(index, substitute, options, dp_lag, viseme)) {}
+GeneratorStream::GeneratorStream(const SegmentIndex* index, Span<const std::uint8_t> substitute,
+                                 const GeneratorOptions& options, Span<const std::uint8_t> viseme)
+    : impl_(std::make_unique<Impl>(index, substitute, options, viseme)) {}
 GeneratorStream::~GeneratorStream() = default;
 GeneratorStream::GeneratorStream(GeneratorStream&&) noexcept = default;
 GeneratorStream& GeneratorStream::operator=(GeneratorStream&&) noexcept = default;

@@ -12,8 +12,8 @@
 //     piece passes through one candidate of it (the survivors coalesce) -- exact, the offline
 //     choice. If they have not coalesced within `dp_lag` pieces, the oldest open piece is
 //     decided by the best path so far and the survivors that disagree are dropped (an
-//     approximation, counted in forced()). dp_lag = 0 means never force (exact, but the
-//     latency is then unbounded in principle).
+//     approximation, counted in forced()). dp_lag (GeneratorOptions) = 0 means never force
+//     (exact, but the latency is then unbounded in principle).
 //   - Smoothing (minimum jerk) is a global solve and is not available here.
 // Boundaries: phone i spans [b_i, b_{i+1}] with b_0 the first phone's start and b_{i+1} the end
 // pushed with phone i (the one-call pipeline takes the next phone's start; the two agree when
@@ -33,10 +33,11 @@ namespace thinkhead {
 
 class GeneratorStream {
  public:
-  // `substitute`: kNumPhones query ids (copied). options.smooth_hz must be 0. `viseme`:
-  // kNumPhones viseme class ids (copied), needed when options.w_context > 0.
-  GeneratorStream(const SegmentIndex* index, const std::uint8_t* substitute, const GeneratorOptions& options,
-                  int dp_lag, const std::uint8_t* viseme = nullptr);
+  // `substitute`: kNumPhones query ids (copied). `viseme`: kNumPhones viseme class ids
+  // (copied), needed when options.w_context > 0, else may be empty. options.smooth_hz must be
+  // 0; options.dp_lag is the dp look-ahead limit. Throws std::invalid_argument otherwise.
+  GeneratorStream(const SegmentIndex* index, Span<const std::uint8_t> substitute, const GeneratorOptions& options,
+                  Span<const std::uint8_t> viseme = {});
 
   // The first phone: its start (>= 0) and end. Later phones: their end only (they start where
   // the previous one ended). Throws std::invalid_argument on bad input (nothing changes then).

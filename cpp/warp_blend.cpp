@@ -41,17 +41,17 @@ void fc_slopes(const double* x, const double* y, int n, double* m) {
   }
 }
 
-double warp_at(int kind, const double* x, const double* y, const double* m, int n, double t, int k) {
+double warp_at(Warp kind, const double* x, const double* y, const double* m, int n, double t, int k) {
   return detail::WarpBasis(kind, x, n, t, k).eval(kind, y, m, n);
 }
 
-void warp_many(int kind, const double* x, const double* y, std::size_t n, const double* t,
+void warp_many(Warp kind, const double* x, const double* y, std::size_t n, const double* t,
                std::size_t count, double* out) {
-  if (kind != kWarpC0 && kind != kWarpC1) throw std::invalid_argument("warp kind must be 0 (C0) or 1 (C1)");
+  if (kind != Warp::kC0 && kind != Warp::kC1) throw std::invalid_argument("warp kind must be 0 (C0) or 1 (C1)");
   check_knots(x, y, n);
   double m[64];
   const int ni = static_cast<int>(n);
-  if (kind == kWarpC1) fc_slopes(x, y, ni, m);
+  if (kind == Warp::kC1) fc_slopes(x, y, ni, m);
   for (std::size_t i = 0; i < count; ++i) {
     if (std::isnan(t[i])) throw std::invalid_argument("warp times must not be NaN");
     out[i] = warp_at(kind, x, y, m, ni, t[i]);

@@ -33,7 +33,7 @@
 
 namespace thinkhead {
 
-enum WarpKind : int { kWarpC0 = 0, kWarpC1 = 1 };
+enum class Warp : int { kC0 = 0, kC1 = 1 };
 enum WindowCode : std::uint8_t { kFlat = 0, kRise = 1, kFall = 2 };
 
 // Throws std::invalid_argument unless n >= 2 and x, y are finite and strictly increasing.
@@ -44,7 +44,7 @@ void fc_slopes(const double* x, const double* y, int n, double* m);
 
 // Evaluates the warp (kind C0 or C1; m is ignored by C0) at t, clamped into the knots.
 // `k` is the knot interval holding t when the caller knows it, else -1.
-double warp_at(int kind, const double* x, const double* y, const double* m, int n, double t, int k = -1);
+double warp_at(Warp kind, const double* x, const double* y, const double* m, int n, double t, int k = -1);
 
 // Where source time s (seconds) falls in a trajectory of `rows` rows sampled at `rate`:
 // clamped into it, between rows i0 and i1 with weight frac (read by linear interpolation).
@@ -63,8 +63,8 @@ inline RowPos row_position(double s, double rate, std::int64_t rows) {
   return {i0, i1, r - static_cast<double>(i0)};
 }
 
-// Checked batch evaluation (bindings, tests).
-void warp_many(int kind, const double* x, const double* y, std::size_t n, const double* t,
+// Checked batch evaluation (bindings, tests); throws for a kind that is neither C0 nor C1.
+void warp_many(Warp kind, const double* x, const double* y, std::size_t n, const double* t,
                std::size_t count, double* out);
 
 double window_weight(int code, double u);

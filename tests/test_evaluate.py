@@ -1,7 +1,9 @@
 """Evaluation: metrics on known signals, the baseline, folds, held-out checks, the command line
 (end to end on a few real sentences: JSON keys and pictures), and bad arguments."""
 
+import argparse
 import json
+import pickle
 
 import numpy as np
 import pytest
@@ -150,7 +152,7 @@ def _held_out_setup(n_train=30, n_test=5):
 
 def test_held_out_synthesis_beats_chance_and_reports_every_sentence():
     db, prep = _held_out_setup()
-    opts = [E.Options(name="dp"), E.Options(selection="kbest", k=3, smooth=8.0)]
+    opts = [E.Options(name="dp"), E.Options(selection="kbest", k=3, smooth_hz=8.0)]
     evs = E.evaluate_with_db(db, prep, opts)
     for ev in evs:
         assert [r["id"] for r in ev.rows] == list(prep.sentences)
@@ -162,8 +164,8 @@ def test_held_out_synthesis_beats_chance_and_reports_every_sentence():
         assert s["method"]["lip_aperture_r_mean"] > 0.8
         assert 0 <= s["method"]["triphone_exact_share"] <= 1
         assert set(ev.curves) == set(prep.sentences)
-    assert evs[1].generator["selection"] == "kbest" and evs[1].generator["smooth"] == 8.0
-    assert evs[0].generator["selection"] == G.DEFAULT
+    assert evs[1].generator["selection"] == "kbest" and evs[1].generator["smooth_hz"] == 8.0
+    assert evs[0].generator == G.GeneratorOptions().to_dict()
     assert s["method"]["served_triphone_mean"] > 0.5  # (evs[1]'s)
     # Without triphone entries every phone is served by diphones (or monophones), and it is reported.
     di = E.evaluate_with_db(db, prep, [E.Options(max_level=2)])[0]
@@ -173,7 +175,7 @@ def test_held_out_synthesis_beats_chance_and_reports_every_sentence():
     assert sd["served_diphone_mean"] + sd["served_monophone_mean"] == pytest.approx(1)
     assert "served_diphone" in E.format_table(di.summary())
     ctx = E.evaluate_with_db(db, prep, [E.Options(max_level=1, w_context=1.0)])[0]
-    assert ctx.generator["w_context"] == 1.0 and evs[0].generator["w_context"] == G.CONTEXT_WEIGHT
+    assert ctx.generator["w_context"] == 1.0 and evs[0].generator["w_context"] == G.GeneratorOptions().w_context
     # The baseline is the same in every option's rows.
     assert evs[0].rows[0]["baseline"] == evs[1].rows[0]["baseline"]
     # Synthesis misaligned by 0.2 s correlates worse: the comparison is sensitive to timing.
@@ -206,18 +208,35 @@ def test_triphone_coverage_exact_and_inexact():
     assert m.level_share("triphone-exact") == 1.0
 
 
-def test_options_kwargs_and_labels():
-    assert E.Options().kwargs() == {} and E.Options().label == "default"
-    assert E.Options(smooth=0).kwargs() == {"smooth": None}  # 0 turns smoothing off
-    assert E.Options(smooth=0).label == "smooth=off"
-    o = E.Options(selection="kbest", k=10, smooth=8.0)
-    assert o.kwargs() == {"selection": "kbest", "k": 10, "smooth": 8.0}
-    assert o.label == "selection=kbest smooth=8 k=10"
+def test_options_are_generator_options_with_a_label():
+    assert E.Options().generator == G.GeneratorOptions() and E.Options().label == "default"
+    o = E.Options(selection="dp", k=10, smooth_hz=8.0)
+    assert o.generator == G.GeneratorOptions(selection="dp", k=10, smooth_hz=8.0)
+    assert o.label == "selection=dp k=10 smooth_hz=8"   # the fields that differ, in field order
+    assert E.Options(selection="kbest", k=5).label == "k=5"  # kbest is the default
     assert E.Options(selection="dp", name="x").label == "x"
-    assert E.Options(selection="original", max_level=2).kwargs() == {"selection": "original", "max_level": 2}
-    assert E.Options(selection="original", max_level=2).label == "selection=original max_level=2"
-    assert E.Options(max_level=1, w_context=2.0).kwargs() == {"max_level": 1, "w_context": 2.0}
     assert E.Options(max_level=1, w_context=2.0).label == "max_level=1 w_context=2"
+    base = G.GeneratorOptions(warp="c0")
+    assert E.Options(base, k=3).generator == base.replace(k=3)
+    with pytest.raises(InputError, match="GeneratorOptions has no option 'smooth'"):
+        E.Options(smooth=8.0)
+    with pytest.raises(InputError, match="GeneratorOptions.k must be >= 1"):
+        E.Options(k=0)
+    # The option grid travels to worker processes: it pickles.
+    back = pickle.loads(pickle.dumps(E.OPTION_GRID))
+    assert [b.generator for b in back] == [g.generator for g in E.OPTION_GRID]
+    assert [b.label for b in back] == [g.label for g in E.OPTION_GRID]
+
+
+def test_command_line_flags_are_the_generator_options():
+    ap = argparse.ArgumentParser()
+    G.add_option_flags(ap)
+    text = ap.format_help()
+    for name, default in G.GeneratorOptions().to_dict().items():
+        assert f"(default {default:g})" in text if not isinstance(default, str) else f"(default {default})" in text
+    args = ap.parse_args(["--selection", "dp", "--k", "7", "--smooth", "6", "--w-context", "0"])
+    assert G.options_from_flags(args) == G.GeneratorOptions(selection="dp", k=7, smooth_hz=6.0, w_context=0.0)
+    assert G.options_from_flags(ap.parse_args([])) == G.GeneratorOptions()
 
 
 def test_json_has_no_nan():
@@ -240,11 +259,13 @@ def _err_lines(capsys):
     (["--corpus", "{c}", "--folds", "2", "--db", "x.thdb"], "not allowed with"),
     (["--corpus", "{c}", "--folds", "1"], "between 2 and"),
     (["--corpus", "{c}", "--folds", "two"], "invalid int"),
-    (["--corpus", "{c}", "--smooth", "-1"], "expected a number >= 0"),
-    (["--corpus", "{c}", "--k", "0"], "expected a positive number"),
+    (["--corpus", "{c}", "--smooth", "-1"], "argument --smooth: GeneratorOptions.smooth_hz must be finite and >= 0"),
+    (["--corpus", "{c}", "--k", "0"], "argument --k: GeneratorOptions.k must be >= 1, got 0"),
+    (["--corpus", "{c}", "--k", "2.5"], "argument --k: expected an integer, got '2.5'"),
     (["--corpus", "{c}", "--selection", "best"], "invalid choice"),
-    (["--corpus", "{c}", "--max-level", "4"], "invalid choice"),
-    (["--corpus", "{c}", "--w-context", "-1"], "expected a number >= 0"),
+    (["--corpus", "{c}", "--max-level", "4"], "GeneratorOptions.max_level must be 1 (monophones), 2 (diphones)"),
+    (["--corpus", "{c}", "--w-context", "-1"], "GeneratorOptions.w_context must be finite and >= 0"),
+    (["--corpus", "{c}", "--tau", "x"], "argument --tau: expected a number, got 'x'"),
     (["--corpus", "{c}", "--plot-ids", "a"], "--plot-ids needs --plots"),
     (["--corpus", "{c}", "--ids", "{c}/none.txt", "--folds", "2"], "no such id list"),
     (["--corpus", "{c}/nowhere", "--folds", "2"], "no such corpus directory"),
@@ -292,11 +313,11 @@ def test_two_folds_end_to_end_json_and_pictures(corpus_dir, tmp_path, capsys):
     assert sorted(r["id"] for r in rows) == sorted(ids)
     assert {r["fold"] for r in rows} == {0, 1}
     assert all(-1 <= r["method"]["pc1_r"] <= 1 for r in rows)
-    assert doc["folds"] == 2 and doc["options"]["selection"] == G.DEFAULT
+    assert doc["folds"] == 2 and doc["options"] == G.GeneratorOptions().to_dict()
     comp = doc["comparison"]
     assert len(comp) == len(E.OPTION_GRID) and comp[0]["label"] == "default"
     assert comp[0]["summary"]["pc1_r_mean"] == doc["summary"]["method"]["pc1_r_mean"]
-    assert {c["options"]["selection"] for c in comp} == set(G.SELECTIONS)
+    assert {c["options"]["selection"] for c in comp} == set(G._core.Selection.__members__)
     pngs = sorted(p.name for p in plots.glob("*.png"))
     assert "r_distribution.png" in pngs and sum(p.startswith("pc1_") for p in pngs) == 3
     for p in plots.glob("*.png"):

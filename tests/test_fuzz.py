@@ -396,14 +396,35 @@ def _generate_args(draw):
     sub = np.arange(len(phones.PHONES), dtype=np.uint8)
     if draw(st.booleans()):
         sub[draw(st.integers(0, len(sub) - 1))] = draw(st.sampled_from([0, 39, 40, 255]))
-    opts = [draw(st.integers(-1, 3)), draw(st.integers(-1, 2)),
-            draw(st.one_of(st.sampled_from([0.0, 12.0, 149.0, 150.0, -1.0]), _FLOATS.map(float))),
-            draw(st.integers(-1, 8)), draw(st.integers(-1, 50)),
-            draw(st.sampled_from([0.0, 0.01, -1.0, math.nan, math.inf, 1e300])),
-            draw(st.sampled_from([0.02, 0.0, -0.02, math.nan, 1e-300, math.inf])),
-            draw(st.sampled_from([1.0, 0.0, -1.0, math.nan, 1e300])),
-            draw(st.sampled_from([1.0, 0.0, -1.0, math.inf, 1e300])), draw(st.integers(0, 4))]
-    return [np.array(ids, np.uint8), bounds, sub] + opts
+    return [np.array(ids, np.uint8), bounds, sub, draw(_generator_options()), draw(st.integers(0, 4)),
+            draw(_viseme_tables())]
+
+
+@st.composite
+def _generator_options(draw):
+    """GeneratorOptions with every field possibly out of range (enums too: a cast makes those),
+    or, half of the time, valid ones (so that the pipelines run)."""
+    if draw(st.booleans()):
+        return _core.GeneratorOptions(selection=draw(st.sampled_from(["original", "dp", "kbest"])),
+                                      warp=draw(st.sampled_from(["c0", "c1"])), k=draw(st.integers(1, 5)),
+                                      cap=draw(st.integers(1, 9)), max_level=draw(st.integers(1, 3)),
+                                      exact_tol=draw(st.sampled_from([0.0, 0.01])),
+                                      w_context=draw(st.sampled_from([0.0, 4.0])), dp_lag=draw(st.integers(0, 3)))
+    return _core.GeneratorOptions(
+        selection=_core.Selection(draw(st.integers(-1, 3))), warp=_core.Warp(draw(st.integers(-1, 2))),
+        smooth_hz=draw(st.one_of(st.sampled_from([0.0, 12.0, 149.0, 150.0, -1.0]), _FLOATS.map(float))),
+        k=draw(st.integers(-1, 8)), cap=draw(st.integers(-1, 50)),
+        exact_tol=draw(st.sampled_from([0.0, 0.01, -1.0, math.nan, math.inf, 1e300])),
+        tau=draw(st.sampled_from([0.02, 0.0, -0.02, math.nan, 1e-300, math.inf])),
+        w_cont=draw(st.sampled_from([1.0, 0.0, -1.0, math.nan, 1e300])),
+        w_join=draw(st.sampled_from([1.0, 0.0, -1.0, math.inf, 1e300])), max_level=draw(st.integers(0, 4)),
+        w_context=draw(st.sampled_from([0.0, 4.0, -1.0, math.nan, 1e300])), dp_lag=draw(st.integers(-1, 20)))
+
+
+def _viseme_tables():
+    bad = G.VISEME_TABLE.copy()
+    bad[5] = 40
+    return st.sampled_from([None, G.VISEME_TABLE, G.VISEME_TABLE, G.VISEME_TABLE, bad, G.VISEME_TABLE[:7]])
 
 
 @FUZZ
@@ -422,8 +443,40 @@ def test_segment_index_and_generator(fuzz_db, data):
            data.draw(st.integers(-2, 50)))
     gargs = data.draw(_generate_args())
     out = kernel("SegmentIndex.generate", ix.generate, *gargs)
-    if out is not None and gargs[-1] == 3:
+    if out is not None and gargs[4] == 3:
         assert np.isfinite(out["pcs"]).all()
+
+
+@FUZZ
+@given(data=st.data())
+def test_generator_stream(fuzz_db, data):
+    """The stream with hostile options and phones: a result or ValueError/TypeError; what it
+    delivers is finite and, once finished, as many frames as the timing has."""
+    ix = G.segment_index(fuzz_db)
+    good = G.substitute_table(ix.present())
+    sub = data.draw(st.sampled_from([good, good, good, np.zeros(3, np.uint8)]))
+    s = kernel("_core.GeneratorStream", _core.GeneratorStream, ix, sub, data.draw(_generator_options()),
+               data.draw(_viseme_tables()))
+    if s is None:
+        return
+    n = data.draw(st.integers(0, 12))
+    ids = data.draw(st.lists(st.one_of(st.integers(0, len(phones.PHONES) - 1), st.sampled_from([40, 255])),
+                             min_size=n, max_size=n))
+    steps = data.draw(st.lists(st.one_of(st.floats(0.01, 0.3), _FLOATS), min_size=n, max_size=n))
+    start = data.draw(st.sampled_from([0.0, 0.3, -0.1]))
+    end, frames = start, []
+    for i, (p, d) in enumerate(zip(ids, steps)):
+        with np.errstate(all="ignore"):
+            end = float(np.float64(end) + np.float64(d))
+        if i == 0:
+            kernel("GeneratorStream.push_first", s.push_first, p, start, end)
+        else:
+            kernel("GeneratorStream.push", s.push, p, end)
+        frames.append(s.take())
+    if kernel("GeneratorStream.finish", s.finish) is None and s.finished:
+        frames.append(s.take())
+    out = np.concatenate(frames) if frames else np.zeros((0, fuzz_db.n_pcs), np.float32)
+    assert np.isfinite(out).all() and len(out) == s.frames_taken
 
 
 @FUZZ

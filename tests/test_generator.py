@@ -25,7 +25,7 @@ def _check_reference(gen, timing):
     """The C++ generator and the numpy reference agree on everything for this timing."""
     motion = gen.generate(timing)
     ids, b = G.parse_timing(timing)
-    ref = R.generate(R.Index(gen.db), ids, b, gen.substitute, **gen.options())
+    ref = R.generate(R.Index(gen.db), ids, b, gen.substitute, gen.options, viseme=G.VISEME_TABLE)
     for key, val in motion.raw.items():
         np.testing.assert_array_equal(val, ref[key], err_msg=key)
     np.testing.assert_allclose(motion.pcs300, ref["pcs"], rtol=1e-5, atol=1e-5)
@@ -156,10 +156,10 @@ def noisy_db():
 
 @pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
 @pytest.mark.parametrize("warp", ["c0", "c1"])
-@pytest.mark.parametrize("smooth", [None, 12.0])
+@pytest.mark.parametrize("smooth", [0.0, 12.0])
 @pytest.mark.parametrize("max_level", [3, 2, 1])
 def test_cpp_equals_reference_for_each_option(noisy_db, selection, warp, smooth, max_level):
-    gen = G.Generator(noisy_db, selection=selection, warp=warp, smooth=smooth, k=3, cap=7, max_level=max_level)
+    gen = G.Generator(noisy_db, selection=selection, warp=warp, smooth_hz=smooth, k=3, cap=7, max_level=max_level)
     seq, durs = synth.grid_sentences(1, seed=101)[0]
     _check_reference(gen, _timing(seq, durs, t0=0.05))
 
@@ -211,15 +211,12 @@ def test_context_cost_prefers_the_entry_with_matching_neighbour_visemes():
 
 
 def test_context_cost_zero_is_bit_identical_to_no_context_cost(noisy_db):
-    assert G.Generator(noisy_db).w_context == G.CONTEXT_WEIGHT > 0
+    assert G.Generator(noisy_db).options.w_context == G.GeneratorOptions().w_context > 0
     seq, durs = synth.grid_sentences(1, seed=103)[0]
     ids, b = G.parse_timing(_timing(seq, durs))
-    gen = G.Generator(noisy_db, max_level=1)
-    o = gen.options()
-    args = (o["selection"], o["warp_kind"], o["smooth_hz"], o["k"], o["cap"], o["exact_tol"], o["tau"],
-            o["w_cont"], o["w_join"])
-    plain = gen.index.generate(ids, b, gen.substitute, *args, max_level=1)
-    off = gen.index.generate(ids, b, gen.substitute, *args, max_level=1, w_context=0.0, viseme=G.VISEME_TABLE)
+    gen = G.Generator(noisy_db, max_level=1, w_context=0.0)
+    plain = gen.index.generate(ids, b, gen.substitute, gen.options)  # no viseme table at all
+    off = gen.index.generate(ids, b, gen.substitute, gen.options, viseme=G.VISEME_TABLE)
     for key in plain:
         np.testing.assert_array_equal(plain[key], off[key], err_msg=key)
     assert G.VISEME_TABLE[phones.PHONE_ID["P"]] == G.VISEME_TABLE[phones.PHONE_ID["M"]]
@@ -233,22 +230,19 @@ def test_stages_stop_after_query_and_selection(noisy_db, selection, max_level):
     seq, durs = synth.grid_sentences(1, seed=106)[0]
     ids, b = G.parse_timing(_timing(seq, durs))
     full = gen.generate_arrays(ids, b).raw
-    o = gen.options()
-    args = (o["selection"], o["warp_kind"], o["smooth_hz"], o["k"], o["cap"], o["exact_tol"], o["tau"],
-            o["w_cont"], o["w_join"])
+    o, vis = gen.options, G.VISEME_TABLE
     ix = R.Index(noisy_db)
     for stage in (1, 2):
-        got = gen.index.generate(ids, b, gen.substitute, *args, last_stage=stage, max_level=max_level,
-                                 w_context=o["w_context"], viseme=G.VISEME_TABLE)
-        want = R.generate(ix, ids, b, gen.substitute, **o, last_stage=stage)
+        got = gen.index.generate(ids, b, gen.substitute, o, last_stage=stage, viseme=vis)
+        want = R.generate(ix, ids, b, gen.substitute, o, last_stage=stage, viseme=vis)
         assert "pcs" not in got and set(got) == set(want)
         for key in got:
             np.testing.assert_array_equal(got[key], want[key], err_msg=key)
             if stage == 2 or not key.startswith("chosen"):
                 np.testing.assert_array_equal(got[key], full[key], err_msg=key)
-    assert len(gen.index.generate(ids, b, gen.substitute, *args, last_stage=1)["chosen"]) == 0
+    assert len(gen.index.generate(ids, b, gen.substitute, o, last_stage=1, viseme=vis)["chosen"]) == 0
     with pytest.raises(ValueError, match="last_stage"):
-        gen.index.generate(ids, b, gen.substitute, *args, last_stage=4)
+        gen.index.generate(ids, b, gen.substitute, o, last_stage=4, viseme=vis)
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])
@@ -266,10 +260,11 @@ def test_short_sequences(noisy_db, n, selection, max_level):
 def test_selections_differ_and_are_deterministic(noisy_db):
     seq, durs = synth.grid_sentences(1, seed=102)[0]
     timing = _timing(seq, durs)
-    outs = {s: G.Generator(noisy_db, selection=s).generate(timing).pcs300 for s in G.SELECTIONS}
+    outs = {s: G.Generator(noisy_db, selection=s).generate(timing).pcs300 for s in G._core.Selection.__members__}
+    assert set(outs) == {"original", "dp", "kbest"}
     assert not np.array_equal(outs["dp"], outs["kbest"])
-    np.testing.assert_array_equal(outs[G.DEFAULT], G.Generator(noisy_db).generate(timing).pcs300)
-    assert G.DEFAULT in G.SELECTIONS
+    default = G.GeneratorOptions().selection.name
+    np.testing.assert_array_equal(outs[default], G.Generator(noisy_db).generate(timing).pcs300)
 
 
 def test_kbest_uses_k_entries(noisy_db):
@@ -283,7 +278,7 @@ def test_smoothing_lowers_jerk(noisy_db):
     seq, durs = synth.grid_sentences(1, seed=104)[0]
     timing = _timing(seq, durs)
     raw = G.Generator(noisy_db, warp="c0").generate(timing).pcs300
-    smooth = G.Generator(noisy_db, warp="c0", smooth=8.0).generate(timing).pcs300
+    smooth = G.Generator(noisy_db, warp="c0", smooth_hz=8.0).generate(timing).pcs300
     assert np.abs(np.diff(smooth, 3, 0)).mean() < 0.5 * np.abs(np.diff(raw, 3, 0)).mean()
 
 
@@ -357,50 +352,83 @@ def test_bad_timing_raises_input_error(noisy_db, timing, match):
 
 
 def test_bad_options_raise_input_error(noisy_db):
-    for kw, match in [({"selection": "best"}, "selection must be"), ({"warp": "c2"}, "warp must be"),
-                      ({"smooth": 0}, "smooth must be"), ({"smooth": 200}, "smooth must be"),
-                      ({"k": 0}, "at least 1"), ({"tau": 0}, "tau must be"),
+    for kw, match in [({"selection": "best"}, "GeneratorOptions.selection must be one of original, dp, kbest"),
+                      ({"warp": "c2"}, "GeneratorOptions.warp must be one of c0, c1"),
+                      ({"smooth_hz": -1}, "GeneratorOptions.smooth_hz must be"),
+                      ({"smooth_hz": 200}, r"smooth_hz must be 0 \(off\) or a cutoff in Hz below 150"),
+                      ({"k": 0}, "GeneratorOptions.k must be >= 1, got 0"), ({"tau": 0}, "tau must be"),
                       ({"max_level": 0}, "max_level must be"), ({"max_level": 4}, "max_level must be"),
-                      ({"max_level": "2"}, "max_level must be"), ({"max_level": True}, "max_level must be"),
+                      ({"max_level": "2"}, "max_level must be an integer"), ({"max_level": True}, "max_level must be"),
                       ({"w_context": -1}, "w_context must be"), ({"w_context": float("inf")}, "w_context must be"),
-                      ({"w_context": "x"}, "w_context must be")]:
-        with pytest.raises(InputError, match=match):
+                      ({"w_context": "x"}, "w_context must be"), ({"dp_lag": -1}, "dp_lag must be"),
+                      ({"smooth": 12.0}, "GeneratorOptions has no option 'smooth'")]:
+        with pytest.raises(InputError, match=match) as err:
             G.Generator(noisy_db, **kw)
+        assert "\n" not in str(err.value)
+    with pytest.raises(InputError, match="options must be a GeneratorOptions, got dict"):
+        G.Generator(noisy_db, {"k": 3})
+    # The options object and keyword changes are the same thing; the object is copied.
+    o = G.GeneratorOptions(selection="dp", k=3)
+    gen = G.Generator(noisy_db, o, cap=7)
+    assert gen.options == o.replace(cap=7) and gen.options is not o
+    assert G.Generator(noisy_db, selection="dp", k=3, cap=7).options == gen.options
 
 
 def test_cpp_validates_again(noisy_db):
     gen = G.Generator(noisy_db)
     ix, sub = gen.index, gen.substitute
     ids = np.array([0, 7, 0], np.uint8)
-    args = (1, 1, 0.0, 5, 40, 0.01, 0.02, 1.0, 1.0)
+    opts = G.GeneratorOptions(selection="dp", k=5, exact_tol=0.01, w_context=0.0)
+    good = np.array([0, 0.2, 0.3, 0.5])
     with pytest.raises(ValueError, match="phone 1 does not end after it starts"):
-        ix.generate(ids, np.array([0, 0.2, 0.2, 0.5]), sub, *args)
+        ix.generate(ids, np.array([0, 0.2, 0.2, 0.5]), sub, opts)
     with pytest.raises(ValueError, match="boundary 2 is not finite"):
-        ix.generate(ids, np.array([0, 0.2, np.nan, 0.5]), sub, *args)
+        ix.generate(ids, np.array([0, 0.2, np.nan, 0.5]), sub, opts)
     with pytest.raises(ValueError, match="phone 1 has an unknown id 77"):
-        ix.generate(np.array([0, 77, 0], np.uint8), np.array([0, 0.2, 0.3, 0.5]), sub, *args)
+        ix.generate(np.array([0, 77, 0], np.uint8), good, sub, opts)
     no_sub = sub.copy()
     no_sub[7] = 255
     with pytest.raises(ValueError, match=r"phone 1 \(B\) has no entry in the database"):
-        ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), no_sub, *args)
+        ix.generate(ids, good, no_sub, opts)
+    with pytest.raises(ValueError, match="substitute must have 40 values, got 39"):
+        ix.generate(ids, good, sub[:39], opts)
     with pytest.raises(ValueError, match="empty"):
-        ix.generate(np.zeros(0, np.uint8), np.array([0.0]), sub, *args)
-    with pytest.raises(ValueError, match="selection must be"):
-        ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), sub, 5, *args[1:])
+        ix.generate(np.zeros(0, np.uint8), np.array([0.0]), sub, opts)
+    with pytest.raises(ValueError, match="GeneratorOptions.selection must be original, dp or kbest, got 5"):
+        ix.generate(ids, good, sub, opts.replace(selection=G._core.Selection(5)))
+    with pytest.raises(ValueError, match="GeneratorOptions.warp must be c0 or c1, got 2"):
+        ix.generate(ids, good, sub, opts.replace(warp=G._core.Warp(2)))
     with pytest.raises(ValueError, match="bounds must have 4"):
-        ix.generate(ids, np.array([0, 0.2, 0.5]), sub, *args)
+        ix.generate(ids, np.array([0, 0.2, 0.5]), sub, opts)
+    with pytest.raises(TypeError):
+        ix.generate(ids, good, sub, 1, 1)  # no positional option list
     for bad in (0, 4):
-        with pytest.raises(ValueError, match="max_level must be 1, 2 or 3"):
-            ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), sub, *args, max_level=bad)
-        with pytest.raises(ValueError, match="max_level must be 1, 2 or 3"):
-            G._core.GeneratorStream(ix, sub, *args[:2], *args[3:], 0, max_level=bad)
-    with pytest.raises(ValueError, match="w_context must be"):
-        ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), sub, *args, w_context=-1.0, viseme=G.VISEME_TABLE)
+        with pytest.raises(ValueError, match="GeneratorOptions.max_level must be 1"):
+            ix.generate(ids, good, sub, opts.replace(max_level=bad))
+        with pytest.raises(ValueError, match="GeneratorOptions.max_level must be 1"):
+            G._core.GeneratorStream(ix, sub, opts.replace(max_level=bad))
+    with pytest.raises(ValueError, match="GeneratorOptions.smooth_hz must be .* below 150"):
+        ix.generate(ids, good, sub, opts.replace(smooth_hz=150.0))
+    with pytest.raises(ValueError, match="GeneratorOptions.w_context must be"):
+        ix.generate(ids, good, sub, opts.replace(w_context=-1.0), viseme=G.VISEME_TABLE)
     with pytest.raises(ValueError, match="needs a viseme table"):
-        ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), sub, *args, w_context=1.0)
+        ix.generate(ids, good, sub, opts.replace(w_context=1.0))
     with pytest.raises(ValueError, match="needs a viseme table"):
-        G._core.GeneratorStream(ix, sub, *args[:2], *args[3:], 0, w_context=1.0)
+        G._core.GeneratorStream(ix, sub, opts.replace(w_context=1.0))
+    with pytest.raises(ValueError, match="viseme table must have 40 values, got 3"):
+        ix.generate(ids, good, sub, opts, viseme=G.VISEME_TABLE[:3])
+    with pytest.raises(ValueError, match="stream: substitute must have 40 values"):
+        G._core.GeneratorStream(ix, sub[:3], opts)
+    with pytest.raises(ValueError, match="GeneratorOptions.dp_lag must be >= 0"):
+        G._core.GeneratorStream(ix, sub, opts.replace(dp_lag=-1))
+    with pytest.raises(ValueError, match="the stream has no smoothing"):
+        G._core.GeneratorStream(ix, sub, opts.replace(smooth_hz=12.0))
     bad_vis = G.VISEME_TABLE.copy()
     bad_vis[3] = 200
     with pytest.raises(ValueError, match="viseme class out of range"):
-        ix.generate(ids, np.array([0, 0.2, 0.3, 0.5]), sub, *args, w_context=1.0, viseme=bad_vis)
+        ix.generate(ids, good, sub, opts.replace(w_context=1.0), viseme=bad_vis)
+    # The numpy twin refuses what the C++ one does.
+    with pytest.raises(ValueError, match="GeneratorOptions.k must be >= 1"):
+        R.generate(R.Index(noisy_db), ids, good, sub, opts.replace(k=0))
+    with pytest.raises(ValueError, match="needs a viseme table"):
+        R.generate(R.Index(noisy_db), ids, good, sub, opts.replace(w_context=1.0))

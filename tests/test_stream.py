@@ -72,6 +72,23 @@ def test_300hz_frames_equal_the_offline_generator(db, selection, lag, warp):
         assert s.forced == 0
 
 
+@pytest.mark.parametrize("selection,lag", [("original", 16), ("kbest", 16), ("dp", 0), ("dp", 16)])
+@pytest.mark.parametrize("warp", ["c0", "c1"])
+@pytest.mark.parametrize("max_level", [3, 2, 1])
+@pytest.mark.parametrize("w_context", [0.0, 4.0])
+def test_300hz_frames_equal_the_offline_generator_for_every_option(db, selection, lag, warp, max_level, w_context):
+    # The job and the stream run the same pipeline steps (cpp/detail/pipeline.h); here every
+    # selection x warp x max_level x context cost, with the other knobs off their defaults too.
+    gen = G.Generator(db, selection=selection, warp=warp, max_level=max_level, w_context=w_context, k=4, cap=9,
+                      exact_tol=0.01, tau=0.03, w_cont=0.5, w_join=2.0)
+    for t0, seed in ((0.0, 21), (0.137, 22)):
+        timing = _speech(3, seed=seed, t0=t0)
+        off = gen.generate(timing)
+        s, frames = _stream_300hz(gen, timing, lag)
+        np.testing.assert_array_equal(frames, off.pcs300)
+        assert s.options == gen.options.replace(dp_lag=lag) and s.forced == 0  # forced dp would be approximate
+
+
 @pytest.mark.parametrize("selection,lag", [("original", 16), ("kbest", 16), ("dp", 0)])
 @pytest.mark.parametrize("max_level", [2, 1])
 def test_300hz_frames_equal_the_offline_generator_with_the_context_cost(db, selection, lag, max_level):
@@ -248,6 +265,8 @@ def test_talking_head_stream_is_lazy(db):
         np.testing.assert_allclose(rest[0].frames, rest[0].utterance.motion.points(25.0))
         live = head.motion_stream(fps=25.0)
         assert isinstance(live, MotionStream) and live.generator is head.generator
+        assert live.options == head.generator.options
+        assert head.motion_stream(dp_lag=3).options == head.generator.options.replace(dp_lag=3)
         head._tts = None
 
 
@@ -256,9 +275,13 @@ def test_talking_head_stream_is_lazy(db):
 def test_bad_input_raises_input_error(db):
     gen = G.Generator(db)
     with pytest.raises(InputError, match="smooth"):
-        MotionStream(G.Generator(db, smooth=12.0))
-    with pytest.raises(InputError, match="dp_lag"):
+        MotionStream(G.Generator(db, smooth_hz=12.0))
+    with pytest.raises(InputError, match="smooth"):
+        MotionStream(gen, options=gen.options.replace(smooth_hz=12.0))
+    with pytest.raises(InputError, match="GeneratorOptions.dp_lag must be >= 0, got -1"):
         MotionStream(gen, dp_lag=-1)
+    with pytest.raises(InputError, match="options must be a GeneratorOptions"):
+        MotionStream(gen, options="dp")
     with pytest.raises(InputError, match="fps"):
         MotionStream(gen, fps=0)
     with pytest.raises(InputError, match="Generator or a TalkingHead"):

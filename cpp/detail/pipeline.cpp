@@ -11,7 +11,7 @@
 namespace thinkhead::detail {
 
 Context::Context(const SegmentIndex& ix, const GeneratorOptions& o)
-    : index(ix), db(ix.db()), options(o), warp(o.warp), K(ix.db().n_pcs), rate(ix.db().rate), inv_sd(K) {
+    : index(ix), db(ix.db()), options(o), K(ix.db().n_pcs), rate(ix.db().rate), inv_sd(K) {
   for (std::size_t c = 0; c < K; ++c) inv_sd[c] = 1.0 / std::sqrt(std::max(1e-12, static_cast<double>(db.variance[c])));
 }
 
@@ -23,6 +23,18 @@ void check_phone(const SegmentIndex& index, const std::uint8_t* substitute, std:
   if (q >= kNumPhones || !index.present(q)) {
     throw std::invalid_argument("phone " + std::to_string(i) + " (" + phone_name(phone) +
                                 ") has no entry in the database and no substitute");
+  }
+}
+
+void check_viseme(Span<const std::uint8_t> viseme, const GeneratorOptions& o) {
+  if (!viseme.empty() && viseme.size() != kNumPhones) {
+    throw std::invalid_argument("generator: the viseme table must have " + std::to_string(kNumPhones) +
+                                " values, got " + std::to_string(viseme.size()));
+  }
+  if (!(o.w_context > 0.0)) return;
+  if (viseme.empty()) throw std::invalid_argument("generator: w_context > 0 needs a viseme table");
+  for (int i = 0; i < kNumPhones; ++i) {
+    if (viseme[i] >= kNumPhones) throw std::invalid_argument("viseme class out of range for phone " + std::to_string(i));
   }
 }
 
@@ -76,7 +88,7 @@ void join_times(const double* bounds, const Piece& a, const Piece& b, double* t)
 void join_samples(const Context& cx, const double* bounds, const Piece& pc, const std::int32_t* cands,
                   const double* tl, double* left, const double* tr, double* right, JoinScratch& js) {
   const std::size_t C = pc.cand_count, K = cx.K, D = kJoinPoints * K;
-  const int kind = cx.warp;
+  const Warp kind = cx.options.warp;
   const int nk = pc.len + 1;
   double xk[4];
   for (int j = 0; j < nk; ++j) xk[j] = bounds[pc.first + j];
@@ -140,7 +152,7 @@ void blend_phone(const Context& cx, const double* bounds, const Piece& pc, const
                  int j, int code, std::size_t f0, std::size_t f1, double* acc, double* wsum, std::size_t base,
                  double* v) {
   const std::size_t K = cx.K;
-  const int kind = cx.warp;
+  const Warp kind = cx.options.warp;
   const int nk = pc.len + 1;
   const int i = pc.first + j;
   const double b0 = bounds[i], inv = 1.0 / (bounds[i + 1] - bounds[i]);

@@ -33,7 +33,6 @@ struct Context {
   const SegmentIndex& index;
   const MotionDbView& db;
   GeneratorOptions options;
-  int warp;  // WarpKind
   std::size_t K;
   double rate;
   std::vector<double> inv_sd;  // (K,)
@@ -42,6 +41,9 @@ struct Context {
 // Throws std::invalid_argument unless phone `i` (id `phone`) is a canonical id whose query id
 // (substitute[phone]) the index holds.
 void check_phone(const SegmentIndex& index, const std::uint8_t* substitute, std::uint8_t phone, std::size_t i);
+// Throws unless `viseme` is empty or of kNumPhones values, and, when options.w_context > 0,
+// of kNumPhones class ids < kNumPhones.
+void check_viseme(Span<const std::uint8_t> viseme, const GeneratorOptions& options);
 
 // -- units and the query cascade ---------------------------------------------------------------
 
@@ -162,7 +164,7 @@ inline WarpMap make_map(const Context& cx, const double* bounds, const Piece& p,
   for (int j = 0; j <= p.len; ++j) w.x[j] = bounds[p.first + j];
   for (int j = 0; j < p.len; ++j) w.y[j] = cx.db.phone_start[f + static_cast<std::size_t>(j)];
   w.y[p.len] = cx.db.phone_end[f + static_cast<std::size_t>(p.len) - 1];
-  if (cx.warp == kWarpC1) fc_slopes(w.x, w.y, w.n, w.m);
+  if (cx.options.warp == Warp::kC1) fc_slopes(w.x, w.y, w.n, w.m);
   const auto s = static_cast<std::size_t>(cx.index.sentence_of_phone(f));
   w.base = cx.db.pcs + static_cast<std::size_t>(cx.db.offsets[s]) * cx.K;
   w.rows = cx.db.offsets[s + 1] - cx.db.offsets[s];
@@ -196,7 +198,7 @@ inline void prefetch(const Context& cx, const SamplePos& p) {
 
 // The segment's PCs at target time t (clamped into its span); `k` = knot interval hint or -1.
 inline void sample(const Context& cx, const WarpMap& w, double t, int k, double* out) {
-  gather(cx, position_at(cx, w, warp_at(cx.warp, w.x, w.y, w.m, w.n, t, k)), out);
+  gather(cx, position_at(cx, w, warp_at(cx.options.warp, w.x, w.y, w.m, w.n, t, k)), out);
 }
 
 inline void sample_normalised(const Context& cx, const WarpMap& w, double t, double* out) {

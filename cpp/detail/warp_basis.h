@@ -15,7 +15,7 @@ struct WarpBasis {
 
   WarpBasis() = default;
   // `k_hint`: the knot interval holding t when the caller knows it, else -1.
-  WarpBasis(int kind, const double* x, int n, double t, int k_hint) {
+  WarpBasis(Warp kind, const double* x, int n, double t, int k_hint) {
     if (!(t > x[0])) {
       mode = 0;
       return;
@@ -32,7 +32,7 @@ struct WarpBasis {
     }
     const double h = x[k + 1] - x[k];
     u = (t - x[k]) / h;
-    if (kind == kWarpC0) return;
+    if (kind == Warp::kC0) return;
     const double u2 = u * u, u3 = u2 * u;
     h00 = 2.0 * u3 - 3.0 * u2 + 1.0;
     h10h = (u3 - 2.0 * u2 + u) * h;
@@ -40,10 +40,10 @@ struct WarpBasis {
     h11h = (u3 - u2) * h;
   }
 
-  double eval(int kind, const double* y, const double* m, int n) const {
+  double eval(Warp kind, const double* y, const double* m, int n) const {
     if (mode == 0) return y[0];
     if (mode == 1) return y[n - 1];
-    if (kind == kWarpC0) return y[k] + u * (y[k + 1] - y[k]);
+    if (kind == Warp::kC0) return y[k] + u * (y[k + 1] - y[k]);
     return h00 * y[k] + h10h * m[k] + h01 * y[k + 1] + h11h * m[k + 1];
   }
 };

@@ -11,7 +11,7 @@ C++ extension `_core`. Nothing imported here loads a windowing toolkit, GL or me
 
 from .database import MotionDatabase
 from .errors import InputError, ThinkheadError, ToolError
-from .generator import Generator, Motion
+from .generator import Generator, GeneratorOptions, Motion
 from .head import TalkingHead, Utterance
 from .resample import spline_at_times, spline_resample
 from .timing import PhoneTiming, read_timing
@@ -20,6 +20,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Generator",
+    "GeneratorOptions",
     "InputError",
     "Motion",
     "MotionDatabase",

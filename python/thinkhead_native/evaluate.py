@@ -3,7 +3,8 @@
     python -m thinkhead_native.evaluate --corpus DIR [--ids FILE] [--db DB | --folds K]
         [--json OUT] [--plots DIR] [--plot-ids ID ...]
         [--selection dp|original|kbest] [--warp c0|c1] [--smooth HZ] [--k K] [--cap N]
-        [--tau S] [--exact-tol S] [--w-cont W] [--w-join W] [--max-level 1|2|3] [--compare-options]
+        [--tau S] [--exact-tol S] [--w-cont W] [--w-join W] [--max-level 1|2|3] [--w-context W]
+        [--compare-options]
 
 Every sentence is synthesised from its own forced-aligned phone timing with a database that
 does not contain it, and compared with its own tracked motion projected onto that database's
@@ -54,7 +55,7 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +64,7 @@ from . import facemesh, phones
 from .cli import Progress, atomic_output, main_guard
 from .database import MotionDatabase
 from .errors import InputError
+from .generator import Generator, GeneratorOptions, add_option_flags, options_from, options_from_flags, parse_timing
 
 ORIGINAL_PC1_R = 0.84
 N_PC_METRICS = 5
@@ -218,38 +220,31 @@ def baseline_trajectory(means: np.ndarray, timing, times) -> np.ndarray:
 
 # -- generator options ------------------------------------------------------------------------
 
-@dataclass(frozen=True)
 class Options:
-    """Generator options to evaluate; None = the generator's default. smooth: 0 = off, else Hz."""
+    """Generator options to evaluate: a GeneratorOptions (`generator`, default the evaluated
+    defaults, with keyword `changes` applied: selection="dp", k=5, ...) and the label of their
+    row in the tables (`name`, else the fields that differ from the defaults)."""
 
-    selection: str | None = None
-    warp: str | None = None
-    smooth: float | None = None
-    k: int | None = None
-    cap: int | None = None
-    exact_tol: float | None = None
-    tau: float | None = None
-    w_cont: float | None = None
-    w_join: float | None = None
-    max_level: int | None = None
-    w_context: float | None = None
-    name: str | None = field(default=None, compare=False)
+    __slots__ = ("generator", "name")
 
-    def kwargs(self) -> dict:
-        kw = {k: v for k, v in asdict(self).items() if v is not None and k != "name"}
-        if "smooth" in kw and not kw["smooth"]:
-            kw["smooth"] = None
-        return kw
+    def __init__(self, generator: GeneratorOptions | None = None, name: str | None = None, **changes):
+        self.generator = options_from(generator, **changes)
+        self.name = name
+
+    def __repr__(self) -> str:
+        return f"Options({self.generator!r}, name={self.name!r})"
 
     @property
     def label(self) -> str:
         if self.name:
             return self.name
-        kw = {k: v for k, v in asdict(self).items() if v is not None and k != "name"}
-        if "smooth" in kw and not kw["smooth"]:
-            kw["smooth"] = "off"
-        return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in kw.items()) or "default"
+        default = GeneratorOptions().to_dict()
+        diff = [(k, v) for k, v in self.generator.to_dict().items() if v != default[k]]
+        return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in diff) or "default"
 
+
+#: The generator options evaluate takes as flags: every GeneratorOptions field but the stream's.
+EVALUATE_OPTIONS = tuple(k for k in GeneratorOptions().to_dict() if k != "dp_lag")
 
 #: The comparison of docs/evaluation.md (--compare-options): each option against the defaults.
 OPTION_GRID = (
@@ -261,8 +256,8 @@ OPTION_GRID = (
     + [Options(selection="kbest", k=k, exact_tol=0.010) for k in (5, 20)]
     + [Options(selection="kbest", exact_tol=e) for e in (0.005, 0.02, 0.04)]
     + [Options(selection="kbest", warp="c0")]
-    + [Options(selection="kbest", smooth=f) for f in (4, 6, 8, 10, 15)]
-    + [Options(selection="dp", smooth=f) for f in (6, 10)]
+    + [Options(selection="kbest", smooth_hz=f) for f in (4, 6, 8, 10, 15)]
+    + [Options(selection="dp", smooth_hz=f) for f in (6, 10)]
     + [Options(selection="dp", tau=t) for t in (0.01, 0.04)]
     + [Options(selection="kbest", tau=0.04)]
     + [Options(selection="dp", cap=c) for c in (10, 100)]
@@ -273,16 +268,12 @@ OPTION_GRID = (
 
 
 def generator_for(db: MotionDatabase, opts: Options):
-    from .generator import Generator
-
-    return Generator(db, **opts.kwargs())
+    return Generator(db, opts.generator)
 
 
 def resolved_options(gen) -> dict:
-    """The options a Generator really runs with."""
-    return {"selection": gen.selection, "warp": gen.warp, "smooth": gen.smooth, "k": gen.k, "cap": gen.cap,
-            "exact_tol": gen.exact_tol, "tau": gen.tau, "w_cont": gen.w_cont, "w_join": gen.w_join,
-            "max_level": gen.max_level, "w_context": gen.w_context}
+    """The options a Generator really runs with ({field: value}, the enums by name)."""
+    return gen.options.to_dict()
 
 
 def synthesise(gen, rec: Recording):
@@ -310,8 +301,6 @@ def triphone_coverage(gen, timing, tol: float = EXACT_TRIPHONE_TOL_S) -> tuple[f
 
     A property of the database and the timing, not of the options (a generator with
     exact_tol = 0 still finds these triphones; it just does not prefer the close ones)."""
-    from .generator import parse_timing
-
     ids, b = parse_timing(timing)
     q = gen.substitute[ids]
     n_units = len(ids) - 2
@@ -677,16 +666,6 @@ def _positive(kind):
     return parse
 
 
-def _non_negative(s):
-    try:
-        v = float(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {s!r}") from None
-    if not v >= 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {s!r}")
-    return v
-
-
 class _Parser(argparse.ArgumentParser):
     """argparse with the tools' one-line error convention (exit 2)."""
 
@@ -708,21 +687,7 @@ def main(argv=None):
     ap.add_argument("--plots", help="directory for the PNG figures")
     ap.add_argument("--plot-ids", nargs="+", metavar="ID",
                     help="sentences to draw (default: those of median, best and worst PC1 R)")
-    ap.add_argument("--selection", choices=["dp", "original", "kbest"], help="generator selection")
-    ap.add_argument("--warp", choices=["c0", "c1"], help="generator time warp")
-    ap.add_argument("--smooth", type=_non_negative, help="minimum-jerk smoothing cutoff in Hz (0 = off)")
-    ap.add_argument("--k", type=_positive(int), help="candidates averaged by kbest")
-    ap.add_argument("--cap", type=_positive(int), help="candidates kept per segment")
-    ap.add_argument("--tau", type=_positive(float), help="target cost scale (s)")
-    ap.add_argument("--exact-tol", type=_non_negative, help="tolerance (s) of an exact vector match")
-    ap.add_argument("--w-cont", type=_non_negative, help="continuity weight of the original selection")
-    ap.add_argument("--w-join", type=_non_negative, help="join cost weight of the dp selection")
-    ap.add_argument("--max-level", type=int, choices=[1, 2, 3],
-                    help="longest unit looked up: 3 triphones (default), 2 diphones (no triphone entries), "
-                         "1 monophones only")
-    ap.add_argument("--w-context", type=_non_negative,
-                    help="context cost weight of diphone and monophone pieces (viseme classes of their outer "
-                         "neighbours; 0 = off, the default)")
+    add_option_flags(ap.add_argument_group("generator options"), EVALUATE_OPTIONS)
     ap.add_argument("--compare-options", action="store_true",
                     help="also run the option comparison of docs/evaluation.md (OPTION_GRID) on the same "
                          "databases and print its table (and put it in the JSON under \"comparison\")")
@@ -731,8 +696,7 @@ def main(argv=None):
     ids = _read_ids(args.ids) if args.ids else None
     if args.plot_ids and not args.plots:
         raise InputError("--plot-ids needs --plots DIR")
-    opts = Options(args.selection, args.warp, args.smooth, args.k, args.cap, args.exact_tol, args.tau,
-                   args.w_cont, args.w_join, max_level=args.max_level, w_context=args.w_context)
+    opts = Options(options_from_flags(args))
 
     def log(msg):
         print(msg, file=sys.stderr, flush=True)

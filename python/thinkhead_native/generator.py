@@ -1,6 +1,7 @@
 """The generator: timed phones -> face motion from the phoneme-to-face-motion database.
 
     gen = Generator(db)                                  # builds the segment index once (C++)
+    gen = Generator(db, GeneratorOptions(selection="dp"))   # or Generator(db, selection="dp")
     motion = gen.generate([("SIL", 0.0, 0.3), ("B", 0.3, 0.38), ...])
     motion.pcs300            # (F, K) float32 PC trajectories at 300 Hz, frame f at t0 + f / 300
     motion.at_fps(25)        # (N, K) at 25 fps, frames at k / 25 s from time 0
@@ -8,9 +9,11 @@
     motion.coverage          # per phone: level that served it, substitute, entries used
 
 The whole per-utterance pipeline is one C++ call (cpp/generator.h) with the GIL released;
-python/thinkhead_native/reference/generator.py is its numpy twin.
+python/thinkhead_native/reference/generator.py is its numpy twin. Its options are one
+GeneratorOptions (cpp/generator_options.h, bound as `_core.GeneratorOptions`): the one
+definition of every option and of its default; `print(GeneratorOptions())` shows them.
 
-The algorithm and its constants:
+The algorithm and its options (GeneratorOptions fields in brackets):
 
 - Input: canonical phones (or any symbol phones.canonical maps) with start and end times in
   seconds, contiguous (each phone starts where the previous ends, within
@@ -24,20 +27,21 @@ The algorithm and its constants:
   phone of the viseme class, then of the neighbouring classes, never SIL for speech) before
   the lookup; their coverage level is "viseme" with the substitute's name.
 - Query cascade (the original's): an entry of the same phones whose vector is within
-  EXACT_TOLERANCE_S in every component ("-exact"); else every entry of those phones;
+  [exact_tol] in every component ("-exact"); else every entry of those phones;
   else the triphone splits into its two diphones, a diphone into its two monophones, each
-  looked up the same way. The CANDIDATE_CAP = 40 candidates of lowest target cost are kept.
-  max_level (MAX_LEVELS: 3, the default, the full cascade) caps the span looked up: at 2 every
+  looked up the same way. The [cap] = 40 candidates of lowest target cost are kept.
+  [max_level] (3, the default, the full cascade) caps the span looked up: at 2 every
   triphone splits into its two diphones without a lookup, as if the database lacked it; at 1
   only monophones are used (the ablation of docs/evaluation.md, "When triphones are missing").
   The original's tolerance is 10 ms; the default is 0 (the exact level practically off), because
   on held-out GRID sentences the exact level, by keeping only the few entries within 10 ms,
   starves kbest of candidates (docs/evaluation.md: mean PC1 R 0.894 at 10 ms, 0.909 at 0).
-- Target cost: sum over the vector components of (difference / TARGET_SCALE_S)^2 with
-  TARGET_SCALE_S = 20 ms (a 20 ms error in one component costs 1). Context cost (w_context,
-  CONTEXT_WEIGHT = 4): a diphone or monophone piece's candidate costs w_context more for
-  each outer neighbour whose viseme class (phones.VISEME_CLASSES, passed to C++ as
-  VISEME_TABLE) differs between its source sentence (SIL beyond the sentence's edges) and the
+- Target cost: sum over the vector components of (difference / [tau])^2 with
+  tau = 20 ms (a 20 ms error in one component costs 1). Context cost ([w_context] = 4, the
+  cost of a 40 ms error in one component; 4 and 8 measure the same, +-0.001, and the smaller
+  leaves the duration match more say where matching contexts are scarce): a diphone or
+  monophone piece's candidate costs w_context more for each outer neighbour whose viseme
+  class (phones.VISEME_CLASSES, passed to C++ as VISEME_TABLE) differs between its source sentence (SIL beyond the sentence's edges) and the
   target (the query phones). The neighbours: the phone before the piece (SIL before the
   utterance) and the phone after it when that is inside the piece's unit (the triphone the
   piece was split from); the phone after the unit is not looked at, so a unit still needs no
@@ -48,24 +52,24 @@ The algorithm and its constants:
   for the fallback levels").
 - Selection (costs compared as integers after rounding to 2^-30, clamped at 1e4, so that the
   C++ and numpy versions choose the same on ties: the lower rank, then entry, wins):
-  "original": greedy left to right, target cost + CONTINUITY_WEIGHT (1.0) x the mean over PCs
+  [selection] "original": greedy left to right, target cost + [w_cont] (1.0) x the mean over PCs
   of (candidate's first frame of its 2nd phone - the previously selected segment there)^2 /
   PC variance;
-  "dp": Viterbi over the sentence, target costs + JOIN_WEIGHT (1.0) x join costs, a join cost
+  "dp": Viterbi over the sentence, target costs + [w_join] (1.0) x join costs, a join cost
   being the mean over PCs and 3 points (1/6, 1/2, 5/6 of the consecutive segments' shared
   target interval) of their variance-normalised squared difference after warping;
-  "kbest" (the default): the mean of the k (DEFAULT_K = 20) candidates of lowest target cost,
+  "kbest" (the default): the mean of the [k] = 20 candidates of lowest target cost,
   after warping.
-- Warps onto the target boundaries: "c0" piecewise linear (the original), "c1" monotone cubic
-  Hermite (Fritsch-Carlson) through the boundary knots, velocity continuous. Source frames
+- Warps onto the target boundaries [warp]: "c0" piecewise linear (the original), "c1"
+  monotone cubic Hermite (Fritsch-Carlson) through the boundary knots, velocity continuous. Source frames
   are linear interpolations of the database's 300 Hz rows.
 - Blend: a triphone's window is RISE (raised cosine 0 -> 1), FLAT (1), FALL (1 -> 0) over its
   three phones, a split triphone's diphones get (RISE, FALL) each; a RISE on the first phone
   of the utterance and a FALL on the last are FLAT; frames are normalised by the weight sum.
   So every inner phone is made of the three triphones containing it, the edge phones of two
   or one.
-- Smoothing (optional, smooth=f_c Hz): minimum jerk, (I + lam D3^T D3) y = x per PC at
-  300 Hz with lam = (2 sin(pi f_c / 300))^-6, the frequency where the gain is 1/2.
+- Smoothing (optional, [smooth_hz] = f_c Hz, 0 = off): minimum jerk, (I + lam D3^T D3) y = x
+  per PC at 300 Hz with lam = (2 sin(pi f_c / 300))^-6, the frequency where the gain is 1/2.
 - Output: F = floor((end - t0) * 300 + 1e-9) + 1 frames at t0 + f / 300 (t0 = the first
   phone's start). At a frame rate fps: N = max(1, ceil(end * fps - 1e-6)) frames at k / fps,
   k = 0..N-1 (time 0 to the end; before t0 the first frame holds), evaluated with the
@@ -76,6 +80,7 @@ The algorithm and its constants:
 
 from __future__ import annotations
 
+import argparse
 import math
 from dataclasses import dataclass, field
 
@@ -84,27 +89,10 @@ import numpy as np
 from . import _core, phones
 from .errors import InputError
 
-#: The defaults, chosen by the held-out evaluation (docs/evaluation.md: 896 GRID s1 sentences,
-#: 10 folds): kbest averaging beats dp and the original's greedy selection by ~0.05 in PC1 R;
-#: k = 20 is the plateau; c0/c1, tau, cap and the weights change R by <= 0.003; smoothing
-#: (off here) adds <= 0.001 and a stream cannot do it.
-DEFAULT = "kbest"
-DEFAULT_WARP = "c1"
-DEFAULT_K = 20
-SELECTIONS = {"original": 0, "dp": 1, "kbest": 2}
-WARPS = {"c0": 0, "c1": 1}
-EXACT_TOLERANCE_S = 0.0
-TARGET_SCALE_S = 0.020
-CANDIDATE_CAP = 40
-CONTINUITY_WEIGHT = 1.0
-JOIN_WEIGHT = 1.0
+#: The generator's options: the C++ struct, bound once (its fields, defaults and checks are
+#: in cpp/generator_options.h; the defaults are those the held-out evaluation chose).
+GeneratorOptions = _core.GeneratorOptions
 CONTIGUITY_TOLERANCE_S = 1e-3
-#: max_level: the longest span the cascade looks up (3 triphones, 2 diphones, 1 monophones).
-MAX_LEVELS = (1, 2, 3)
-#: Context cost weight of diphone and monophone pieces, per mismatched neighbour, in units of
-#: the vector cost (4 = the cost of a 40 ms error in one component). 4 and 8 measure the same
-#: (+-0.001); the smaller leaves the duration match more say where matching contexts are scarce.
-CONTEXT_WEIGHT = 4.0
 #: (40,) uint8: the viseme class (index into phones.VISEME_CLASSES) of every phone id; the one
 #: table the C++ context cost uses.
 VISEME_TABLE = np.array([list(phones.VISEME_CLASSES).index(phones.VISEME_OF[p]) for p in phones.PHONES], np.uint8)
@@ -341,49 +329,84 @@ def _check_fps(fps) -> float:
     return fps
 
 
+# -- options -----------------------------------------------------------------------------------
+
+def options_from(options: GeneratorOptions | None = None, rate: float | None = None, **changes) -> GeneratorOptions:
+    """The options a caller means, validated: a copy of `options` (default: GeneratorOptions())
+    with `changes` (GeneratorOptions fields) applied; a change of None leaves its field as it is
+    (an absent command-line flag). With `rate` (the database's, Hz) smoothing is checked against
+    it too. An unknown field or a bad value: InputError, one line naming the field."""
+    if options is None:
+        options = GeneratorOptions()
+    elif not isinstance(options, GeneratorOptions):
+        raise InputError(f"options must be a GeneratorOptions, got {type(options).__name__}")
+    try:
+        out = options.replace(**{k: v for k, v in changes.items() if v is not None})
+        out.validate(rate)
+    except (TypeError, ValueError) as exc:
+        raise InputError(str(exc)) from None
+    return out
+
+
+#: The command-line flag of each option: --FIELD with dashes, but --smooth for smooth_hz.
+_FLAGS = {"smooth_hz": "--smooth"}
+
+
+def _flag_parser(name: str, kind: type):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, "
+                                             f"got {text!r}") from None
+        try:
+            GeneratorOptions().replace(**{name: value}).validate()
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        return value
+
+    parse.__name__ = name
+    return parse
+
+
+def add_option_flags(parser, fields=None) -> None:
+    """A flag for each GeneratorOptions field (those in `fields`, default all) on an argparse
+    parser: its help is the field's documentation and default, both read from GeneratorOptions;
+    a value out of range is refused while parsing with GeneratorOptions.validate's message.
+    An absent flag parses to None (the field keeps its default: options_from_flags)."""
+    defaults = GeneratorOptions()
+    for name, default in defaults.to_dict().items():
+        if fields is not None and name not in fields:
+            continue
+        flag = _FLAGS.get(name, "--" + name.replace("_", "-"))
+        doc = getattr(GeneratorOptions, name).__doc__
+        if isinstance(default, str):  # an enum: its names
+            parser.add_argument(flag, dest=name, choices=list(type(getattr(defaults, name)).__members__),
+                                help=f"{doc} (default {default})")
+        else:
+            parser.add_argument(flag, dest=name, type=_flag_parser(name, type(default)),
+                                help=f"{doc} (default {default:g})")
+
+
+def options_from_flags(args, options: GeneratorOptions | None = None) -> GeneratorOptions:
+    """`options` (default GeneratorOptions()) with the flags of add_option_flags that were given."""
+    return options_from(options, **{name: getattr(args, name, None) for name in GeneratorOptions().to_dict()})
+
+
 # -- the generator ------------------------------------------------------------------------------
 
 class Generator:
     """Synthesises face motion for timed phones from a MotionDatabase.
 
-    selection: "original" | "dp" | "kbest" (DEFAULT); warp: "c0" | "c1"; smooth: None or the
-    minimum-jerk cutoff in Hz; k: candidates averaged by "kbest"; cap: candidates kept per
-    segment; exact_tol: the "exact" vector tolerance (s); max_level: 3 (the full cascade), 2 (never
-    use triphone entries: each triphone is served by its two diphones) or 1 (monophones only);
-    w_context: the context cost weight of diphone and monophone pieces (0 = off);
-    exclude: sentence indices or ids to leave out of the index (held-out evaluation).
+    options: a GeneratorOptions (default: GeneratorOptions(), the evaluated defaults); keyword
+    `changes` (GeneratorOptions fields: selection="dp", k=5, smooth_hz=12, ...) are applied to it
+    (options_from). exclude: sentence indices or ids to leave out of the index (held-out
+    evaluation). Bad options raise InputError.
     """
 
-    def __init__(self, db, selection: str = DEFAULT, warp: str = DEFAULT_WARP, smooth: float | None = None,
-                 k: int = DEFAULT_K, cap: int = CANDIDATE_CAP, exact_tol: float = EXACT_TOLERANCE_S,
-                 tau: float = TARGET_SCALE_S, w_cont: float = CONTINUITY_WEIGHT, w_join: float = JOIN_WEIGHT,
-                 max_level: int = 3, exclude=None, w_context: float = CONTEXT_WEIGHT):
-        if selection not in SELECTIONS:
-            raise InputError(f"selection must be one of {', '.join(SELECTIONS)}, got {selection!r}")
-        if warp not in WARPS:
-            raise InputError(f"warp must be one of {', '.join(WARPS)}, got {warp!r}")
-        if smooth is not None:
-            smooth = float(smooth)
-            if not (0 < smooth < db.rate / 2):
-                raise InputError(f"smooth must be a cutoff in Hz between 0 and {db.rate / 2:g}, got {smooth}")
-        if int(k) < 1 or int(cap) < 1:
-            raise InputError(f"k and cap must be at least 1, got k={k}, cap={cap}")
-        for name, v, pos in (("exact_tol", exact_tol, False), ("tau", tau, True), ("w_cont", w_cont, False),
-                             ("w_join", w_join, False), ("w_context", w_context, False)):
-            try:
-                v = float(v)
-            except (TypeError, ValueError):
-                raise InputError(f"{name} must be a number, got {v!r}") from None
-            if not math.isfinite(v) or v < 0 or (pos and v == 0):
-                raise InputError(f"{name} must be a {'positive' if pos else 'non-negative'} number, got {v}")
-        if isinstance(max_level, bool) or max_level not in MAX_LEVELS:
-            raise InputError(f"max_level must be 1 (monophones), 2 (diphones) or 3 (triphones), got {max_level!r}")
+    def __init__(self, db, options: GeneratorOptions | None = None, *, exclude=None, **changes):
         self.db = db
-        self.max_level = int(max_level)
-        self.w_context = float(w_context)
-        self.selection, self.warp, self.smooth = selection, warp, smooth
-        self.k, self.cap = int(k), int(cap)
-        self.exact_tol, self.tau, self.w_cont, self.w_join = float(exact_tol), float(tau), float(w_cont), float(w_join)
+        self.options = options_from(options, rate=float(db.rate), **changes)
         self.index = segment_index(db) if exclude is None else build_index(db, exclude)
         self.present = self.index.present()
         self.substitute = substitute_table(self.present)
@@ -391,13 +414,6 @@ class Generator:
     @property
     def phones_present(self) -> set[str]:
         return {phones.PHONES[i] for i in np.flatnonzero(self.present)}
-
-    def options(self) -> dict:
-        """The keyword arguments of reference.generator.generate for this generator."""
-        return {"selection": SELECTIONS[self.selection], "warp_kind": WARPS[self.warp],
-                "smooth_hz": self.smooth or 0.0, "k": self.k, "cap": self.cap, "exact_tol": self.exact_tol,
-                "tau": self.tau, "w_cont": self.w_cont, "w_join": self.w_join, "max_level": self.max_level,
-                "w_context": self.w_context}
 
     def generate(self, timing) -> Motion:
         """Motion for [(phone, start_s, end_s), ...] (contiguous canonical phones)."""
@@ -411,15 +427,12 @@ class Generator:
         sub = self.substitute
         for i in np.flatnonzero(sub[ids] == 255):
             raise InputError(f"phone {i} ({phones.PHONES[ids[i]]}): the database has no phone to stand in for it")
-        o = self.options()
-        raw = self.index.generate(ids, bounds, sub, o["selection"], o["warp_kind"], o["smooth_hz"], o["k"],
-                                  o["cap"], o["exact_tol"], o["tau"], o["w_cont"], o["w_join"],
-                                  max_level=o["max_level"], w_context=o["w_context"], viseme=VISEME_TABLE)
+        raw = self.index.generate(ids, bounds, sub, self.options, viseme=VISEME_TABLE)
         return Motion(pcs300=raw.pop("pcs"), rate=float(self.db.rate), t0=float(bounds[0]), end=float(bounds[-1]),
                       phones=[phones.PHONES[i] for i in ids], bounds=bounds,
                       query_phones=[phones.PHONES[i] for i in sub[ids]], raw=raw, _points_fn=self.db.points)
 
 
-def generate(db, timing, **options) -> Motion:
-    """One-shot: Generator(db, **options).generate(timing)."""
-    return Generator(db, **options).generate(timing)
+def generate(db, timing, options: GeneratorOptions | None = None, **changes) -> Motion:
+    """One-shot: Generator(db, options, **changes).generate(timing)."""
+    return Generator(db, options, **changes).generate(timing)

@@ -22,7 +22,7 @@ import numpy as np
 
 from .database import MotionDatabase
 from .errors import InputError
-from .generator import Generator, Motion
+from .generator import Generator, GeneratorOptions, Motion
 
 DEFAULT_FPS = 25.0
 DEFAULT_SIZE = (640, 480)
@@ -64,14 +64,16 @@ class TalkingHead:
     """A warm text-to-talking-face pipeline (see the module docstring).
 
     db: a MotionDatabase, a path, or None for the shipped one. voice: Festival voice
-    ('kal' or 'slt'); tts: 'festival' or 'espeak'. Generator options (selection, warp,
-    smooth, ...) pass through to `Generator`.
+    ('kal' or 'slt'); tts: 'festival' or 'espeak'. options: the generator's GeneratorOptions
+    (default: the evaluated defaults), keyword `changes` applied to it (selection="dp", ...;
+    see `Generator`).
     """
 
-    def __init__(self, db=None, voice: str = "kal", tts: str = "festival", **generator_options):
+    def __init__(self, db=None, voice: str = "kal", tts: str = "festival", options: GeneratorOptions | None = None,
+                 **changes):
         t0 = time.perf_counter()
         self.db = db if isinstance(db, MotionDatabase) else MotionDatabase.load(db)
-        self.generator = Generator(self.db, **{k: v for k, v in generator_options.items() if v is not None})
+        self.generator = Generator(self.db, options, **changes)
         self.load_seconds = time.perf_counter() - t0
         if tts not in ("festival", "espeak"):
             raise InputError(f"unknown TTS engine {tts!r}; choose festival or espeak")
@@ -125,12 +127,14 @@ class TalkingHead:
 
         return stream_utterances(self.say_sentences(text), fps, points)
 
-    def motion_stream(self, fps: float = DEFAULT_FPS, points: bool = False, dp_lag: int | None = None):
-        """A `stream.MotionStream` on this head's generator: push phones as an aligner or a
-        recogniser delivers them, get frames as soon as they are final."""
-        from .stream import DEFAULT_DP_LAG, MotionStream
+    def motion_stream(self, fps: float = DEFAULT_FPS, points: bool = False, options: GeneratorOptions | None = None,
+                      **changes):
+        """A `stream.MotionStream` on this head's generator (its options unless `options`, with
+        keyword `changes` such as dp_lag=0): push phones as an aligner or a recogniser delivers
+        them, get frames as soon as they are final."""
+        from .stream import MotionStream
 
-        return MotionStream(self, fps, points, DEFAULT_DP_LAG if dp_lag is None else dp_lag)
+        return MotionStream(self, fps, points, options, **changes)
 
     def from_recording(self, wav_path, transcript: str) -> Utterance:
         """A person's own recorded voice (and its transcript) animates the face ("Wizard of Oz")."""

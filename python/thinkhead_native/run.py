@@ -25,6 +25,8 @@ from . import generator
 from .cli import main_guard
 from .errors import InputError
 
+#: The generator options run takes as flags (GeneratorOptions fields; evaluate takes them all).
+RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "w_context")
 EXPORTS = {"glb": "glTF 2.0 binary: the mesh, one morph target per PC, animated weights",
            "fap": "MPEG-4 facial animation parameters (.fap)",
            "blendshapes": "per-frame blendshape weights of the description's shapes (.csv or .json)",
@@ -65,14 +67,7 @@ def parser() -> argparse.ArgumentParser:
     src.add_argument("--text", dest="transcript", help="transcript of the --audio recording")
     mot = p.add_argument_group("motion")
     mot.add_argument("--db", help="motion database (default: the shipped GRID s1 database)")
-    mot.add_argument("--selection", choices=["dp", "original", "kbest"],
-                     help=f"candidate selection (default {generator.DEFAULT}, k = {generator.DEFAULT_K})")
-    mot.add_argument("--warp", choices=["c0", "c1"], help="time warp: piecewise linear or smooth")
-    mot.add_argument("--smooth", type=float, help="minimum-jerk smoothing cutoff in Hz (0: off)")
-    mot.add_argument("--max-level", type=int, choices=[1, 2, 3],
-                     help="longest unit looked up: 3 triphones (default), 2 diphones, 1 monophones only")
-    mot.add_argument("--w-context", type=float, help=f"context cost weight of diphone and monophone pieces "
-                     f"(default {generator.CONTEXT_WEIGHT:g}; 0: off)")
+    generator.add_option_flags(mot, RUN_OPTIONS)
     out = p.add_argument_group("output")
     out.add_argument("--fps", type=_fps, default=25.0, help="frames per second (default 25)")
     out.add_argument("--size", type=_size, default=(640, 480), help="video size WxH (default 640x480)")
@@ -122,8 +117,8 @@ def main(argv=None):
 
     voice = args.voice or ("kal" if args.tts == "festival" else "en")
     t0 = time.perf_counter()
-    with TalkingHead(args.db, voice=voice, tts=args.tts, selection=args.selection, warp=args.warp,
-                     smooth=args.smooth, max_level=args.max_level, w_context=args.w_context) as head:
+    options = generator.options_from_flags(args)
+    with TalkingHead(args.db, voice=voice, tts=args.tts, options=options) as head:
         if args.timing:
             utt = head.from_timing(args.timing, args.audio)
         elif args.audio:

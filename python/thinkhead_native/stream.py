@@ -26,14 +26,14 @@ On top of that, per selection:
 - "dp" (Viterbi) decides a segment once every surviving path through the newest
   segment passes through one candidate of it (the survivors coalesce): that is the offline
   choice, exactly, and it usually happens within a few segments. If they have not coalesced
-  within `dp_lag` segments (DEFAULT_DP_LAG = 16, about as many phones), the best path so far
-  decides the oldest open segment and the survivors that disagree are dropped: an
-  approximation, counted in `forced`. With `dp_lag=0` nothing is forced (always exact; the
+  within `dp_lag` segments (GeneratorOptions.dp_lag, 16 by default: about as many phones),
+  the best path so far decides the oldest open segment and the survivors that disagree are
+  dropped: an approximation, counted in `forced`. With `dp_lag=0` nothing is forced (always exact; the
   latency is then bounded only by the utterance). So the dp look-ahead is two phones plus
   the coalescence delay, at most `dp_lag` segments. (Measured on the shipped database, a
   minute of GRID-style speech: the survivors coalesce 1.3 phones after the two-phone bound on
   average, at most 5; nothing was forced with the default lag.)
-- Minimum-jerk smoothing is a whole-utterance solve: a stream refuses it (InputError).
+- Minimum-jerk smoothing is a whole-utterance solve: a stream refuses it (smooth_hz > 0: InputError).
 
 At the output rate (`fps`), a frame is the quadratic spline of the 300 Hz frames (as
 `Motion.at_fps`), evaluated here on a window that reaches SPLINE_MARGIN = 12 frames (40 ms)
@@ -61,11 +61,11 @@ import numpy as np
 
 from . import _core, phones
 from .errors import InputError
-from .generator import CONTIGUITY_TOLERANCE_S, SELECTIONS, VISEME_TABLE, Generator, _check_fps, _phone_id
+from .generator import (CONTIGUITY_TOLERANCE_S, VISEME_TABLE, Generator, GeneratorOptions, _check_fps, _phone_id,
+                        options_from)
 
 LOOKAHEAD_PHONES = 2
 SPLINE_MARGIN = 12          # 300 Hz frames beyond an output frame that its spline window reaches
-DEFAULT_DP_LAG = 16         # dp segments left open before the oldest is forced
 
 
 @dataclass
@@ -98,28 +98,24 @@ def _generator(source) -> Generator:
 class MotionStream:
     """Face motion for phones pushed one at a time (see the module docstring).
 
-    source: a Generator or a TalkingHead (its generator and options are used). fps: output
-    frame rate; points=True gives face points (n, P, 3) instead of PCs (n, K). dp_lag: see
-    the module docstring (dp selection only).
+    source: a Generator or a TalkingHead (its generator's database and index are used). fps:
+    output frame rate; points=True gives face points (n, P, 3) instead of PCs (n, K). options:
+    a GeneratorOptions (default: the generator's), with keyword `changes` applied (options_from,
+    e.g. dp_lag=0; see the module docstring for dp_lag). smooth_hz must be 0.
     """
 
     lookahead_phones = LOOKAHEAD_PHONES
 
-    def __init__(self, source, fps: float = 25.0, points: bool = False, dp_lag: int = DEFAULT_DP_LAG):
+    def __init__(self, source, fps: float = 25.0, points: bool = False, options: GeneratorOptions | None = None,
+                 **changes):
         self.generator = gen = _generator(source)
-        if gen.smooth:
+        self.options = options_from(gen.options if options is None else options, **changes)
+        if self.options.smooth_hz:
             raise InputError("a stream cannot smooth (minimum jerk solves over the whole utterance): "
-                             "use a generator without smooth=")
-        if int(dp_lag) < 0:
-            raise InputError(f"dp_lag must be >= 0, got {dp_lag}")
+                             "use options with smooth_hz=0")
         self.fps = _check_fps(fps)
         self.points = bool(points)
-        self.dp_lag = int(dp_lag)
-        o = gen.options()
-        self._s = _core.GeneratorStream(gen.index, gen.substitute, SELECTIONS[gen.selection], o["warp_kind"],
-                                        o["k"], o["cap"], o["exact_tol"], o["tau"], o["w_cont"], o["w_join"],
-                                        self.dp_lag, max_level=o["max_level"], w_context=o["w_context"],
-                                        viseme=VISEME_TABLE)
+        self._s = _core.GeneratorStream(gen.index, gen.substitute, self.options, viseme=VISEME_TABLE)
         self.rate = float(gen.db.rate)
         self._K = gen.db.n_pcs
         self._buf = np.empty((0, self._K), np.float32)   # 300 Hz rows buf0 .. buf0 + len - 1

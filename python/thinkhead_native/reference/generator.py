@@ -1,6 +1,7 @@
 """The generator in numpy: reference of cpp/segment_index, cpp/warp_blend, cpp/selection and
 cpp/generator (same algorithm, same constants, written for clarity; see those headers and
-thinkhead_native.generator for the documentation of each step)."""
+thinkhead_native.generator for the documentation of each step). It takes the same options
+object as the C++ generator (GeneratorOptions, cpp/generator_options.h)."""
 
 from __future__ import annotations
 
@@ -8,13 +9,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._core import GeneratorOptions, Selection, Warp
+
 N_PHONES = 40
 COST_CLAMP = 1e4
 COST_QUANTUM = 2.0**-30
 JOIN_FRAC = (1.0 / 6.0, 0.5, 5.0 / 6.0)
 FLAT, RISE, FALL = 0, 1, 2
-ORIGINAL, DP, KBEST = 0, 1, 2
-C0, C1 = 0, 1
+C0, C1 = int(Warp.c0), int(Warp.c1)
 
 
 def quantise(c) -> np.ndarray:
@@ -339,8 +341,12 @@ def sample(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
     return x0 + frac[:, None] * (x1 - x0)
 
 
-def _pieces(ix: Index, qids, bounds, cap, exact_tol, tau, max_level=3, w_context=0.0, viseme=None) -> list[Piece]:
+def _pieces(ix: Index, qids, bounds, options: GeneratorOptions, viseme=None) -> list[Piece]:
+    """The query cascade: every unit's pieces and their candidates (viseme: the (40,) class
+    table of the context cost, needed when options.w_context > 0)."""
     N = len(qids)
+    cap, exact_tol, tau = options.cap, options.exact_tol, options.tau
+    max_level, w_context = options.max_level, options.w_context
 
     def context(level, first, unit_end):
         # the right neighbour counts only inside the piece's unit (generator.h, w_context)
@@ -401,24 +407,25 @@ def _result(pieces: list[Piece], ranks, N: int) -> dict:
     }
 
 
-def generate(ix: Index, phones, bounds, substitute, selection=DP, warp_kind=C1, smooth_hz=0.0, k=5, cap=40,
-             exact_tol=0.010, tau=0.020, w_cont=1.0, w_join=1.0, last_stage=3, max_level=3, w_context=0.0,
+def generate(ix: Index, phones, bounds, substitute, options: GeneratorOptions | None = None, last_stage=3,
              viseme=None) -> dict:
-    """The whole generator; returns the same dict as _core.SegmentIndex.generate (stopping
-    after the query (last_stage 1) or the selection (2) as it does; spans longer than
-    max_level phones split without a lookup; w_context > 0: the context cost of diphone and
-    monophone pieces with the (40,) viseme class table `viseme`, by default
-    generator.VISEME_TABLE)."""
+    """The whole generator with `options` (default GeneratorOptions()); returns the same dict
+    as _core.SegmentIndex.generate (stopping after the query (last_stage 1) or the selection
+    (2) as it does; spans longer than max_level phones split without a lookup; w_context > 0:
+    the context cost of diphone and monophone pieces with the (40,) viseme class table
+    `viseme`, which it then needs, as the C++ generator does)."""
+    options = GeneratorOptions() if options is None else options
+    options.validate()
     phones = np.asarray(phones, np.int64)
     bounds = np.asarray(bounds, np.float64)
     N = len(phones)
     K = ix.pcs.shape[1]
     qids = np.asarray(substitute, np.int64)[phones]
-    if max_level not in (1, 2, 3):
-        raise ValueError("max_level must be 1, 2 or 3")
-    if w_context > 0 and viseme is None:
-        from ..generator import VISEME_TABLE as viseme
-    pieces = _pieces(ix, qids, bounds, cap, exact_tol, tau, max_level, w_context, viseme)
+    if options.w_context > 0 and viseme is None:
+        raise ValueError("generator: w_context > 0 needs a viseme table")
+    selection, warp_kind, smooth_hz = options.selection, int(options.warp), options.smooth_hz
+    k, w_cont, w_join = options.k, options.w_cont, options.w_join
+    pieces = _pieces(ix, qids, bounds, options, viseme)
     P = len(pieces)
     if last_stage == 1:
         return _result(pieces, [[] for _ in pieces], N)
@@ -430,9 +437,9 @@ def generate(ix: Index, phones, bounds, substitute, selection=DP, warp_kind=C1, 
     def norm_sample(mp, t):
         return sample(ix, mp, t, warp_kind) * inv_sd
 
-    if selection == KBEST:
+    if selection == Selection.kbest:
         ranks = [list(range(min(k, len(p.cands)))) for p in pieces]
-    elif selection == ORIGINAL:
+    elif selection == Selection.original:
         ranks = [[0]]
         prev = make_map(ix, bounds, pieces[0], pieces[0].cands[0], warp_kind)
         for p in pieces[1:]:

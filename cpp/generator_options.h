@@ -1,0 +1,80 @@
+// The generator's options: one struct, one set of defaults, used by the one-call generator
+// (GeneratorJob), the stream (GeneratorStream) and, bound once as
+// thinkhead_native.GeneratorOptions, by Python, the numpy reference, the evaluation, the
+// command line and the benchmarks.
+//
+// The defaults are the ones the held-out evaluation chose (docs/evaluation.md: 896 GRID s1
+// sentences, 10 folds): kbest averaging beats dp and the original's greedy selection by about
+// 0.05 in PC1 R; k = 20 is the plateau; an exact tolerance of 0 (the original's is 10 ms)
+// because the exact level starves kbest of candidates; the context cost (4) lifts the
+// fallback levels; c0/c1, tau, cap and the weights change R by <= 0.003; smoothing (off)
+// adds <= 0.001 and a stream cannot do it.
+//
+// To add an option: a field below (its default and a comment), its check in Validate(), and
+// its line in VisitFields(). ToString(), ==, and the Python binding (keyword constructor,
+// properties, repr, pickling, replace) all go through VisitFields; nothing else changes.
+#pragma once
+#include <string>
+
+#include "warp_blend.h"  // Warp
+
+namespace thinkhead {
+
+// How a piece's candidate is chosen (generator.h, step 3).
+enum class Selection : int { kOriginal = 0, kDp = 1, kKBest = 2 };
+
+struct GeneratorOptions {
+  Selection selection = Selection::kKBest;  // original (greedy), dp (Viterbi) or kbest (average)
+  Warp warp = Warp::kC1;                    // c0 piecewise linear, c1 monotone cubic
+  int k = 20;                               // kbest: candidates averaged
+  int cap = 40;                             // candidates kept per piece
+  double exact_tol = 0.0;                   // s, every vector component of an "exact" match
+  double tau = 0.020;                       // s, target cost scale
+  double w_cont = 1.0;                      // original: continuity weight
+  double w_join = 1.0;                      // dp: join cost weight
+  int max_level = 3;                        // longest span looked up: 3 triphones, 2 diphones, 1 monophones
+  // Context cost of diphone and monophone pieces, per outer neighbour whose viseme class
+  // differs between the entry's source sentence and the target (generator.h); 0 = off.
+  double w_context = 4.0;
+  double smooth_hz = 0.0;  // minimum-jerk cutoff (Hz); 0 = off (the stream refuses smoothing)
+  // Stream, dp only: pieces left open before the oldest is forced (stream.h); 0 = never force.
+  int dp_lag = 16;
+
+  // Throws std::invalid_argument naming the first field out of range and its allowed range:
+  //   selection original|dp|kbest; warp c0|c1; k >= 1; cap >= 1; exact_tol finite >= 0;
+  //   tau finite > 0; w_cont, w_join, w_context finite >= 0; max_level 1..3;
+  //   smooth_hz 0 or finite > 0, and below rate / 2 when `rate` (> 0, the database's frame
+  //   rate) is given; dp_lag >= 0.
+  void Validate(double rate = 0.0) const;
+  // GeneratorOptions(selection="kbest", warp="c1", k=20, ...): every field, in VisitFields
+  // order, numbers exact (shortest round-trip), so that the Python repr evaluates back.
+  std::string ToString() const;
+
+  // Every field once: v(name, member pointer, doc) in declaration order.
+  template <class Visitor>
+  static void VisitFields(Visitor&& v) {
+    v("selection", &GeneratorOptions::selection, "candidate selection: original (greedy), dp (Viterbi), kbest (average)");
+    v("warp", &GeneratorOptions::warp, "time warp: c0 piecewise linear, c1 monotone cubic");
+    v("k", &GeneratorOptions::k, "kbest: candidates averaged (>= 1)");
+    v("cap", &GeneratorOptions::cap, "candidates kept per piece (>= 1)");
+    v("exact_tol", &GeneratorOptions::exact_tol, "tolerance (s) of an exact onset-duration match (>= 0)");
+    v("tau", &GeneratorOptions::tau, "target cost scale (s, > 0)");
+    v("w_cont", &GeneratorOptions::w_cont, "original: continuity weight (>= 0)");
+    v("w_join", &GeneratorOptions::w_join, "dp: join cost weight (>= 0)");
+    v("max_level", &GeneratorOptions::max_level, "longest unit looked up: 3 triphones, 2 diphones, 1 monophones");
+    v("w_context", &GeneratorOptions::w_context, "context cost weight of diphone and monophone pieces (>= 0; 0 off)");
+    v("smooth_hz", &GeneratorOptions::smooth_hz, "minimum-jerk smoothing cutoff in Hz (0 off)");
+    v("dp_lag", &GeneratorOptions::dp_lag, "stream, dp: pieces left open before the oldest is forced (0 never)");
+  }
+};
+
+bool operator==(const GeneratorOptions& a, const GeneratorOptions& b);
+inline bool operator!=(const GeneratorOptions& a, const GeneratorOptions& b) { return !(a == b); }
+
+// Lowercase names: original, dp, kbest; c0, c1. Parse returns false for an unknown name.
+const char* ToString(Selection s);
+const char* ToString(Warp w);
+bool Parse(const std::string& name, Selection* out);
+bool Parse(const std::string& name, Warp* out);
+
+}  // namespace thinkhead
