@@ -1,0 +1,94 @@
+"""
+OpenGL face renderer (GL loaded at run time; OSMesa dlopen()ed on demand).
+"""
+from __future__ import annotations
+import collections.abc
+import numpy
+import numpy.typing
+import typing
+__all__: list[str] = ['FaceRenderer', 'OSMesaContext', 'osmesa_library', 'osmesa_load_error', 'vertex_normals']
+class OSMesaContext:
+    """
+    An offscreen OSMesa OpenGL 3.3 context (current once made).
+    """
+    def __init__(self, width: typing.SupportsInt | typing.SupportsIndex = 1, height: typing.SupportsInt | typing.SupportsIndex = 1) -> None:
+        ...
+    def get_proc_address(self, name: str) -> int:
+        ...
+    def is_current(self) -> bool:
+        ...
+    def make_current(self) -> None:
+        ...
+    @property
+    def profile(self) -> str:
+        ...
+class FaceRenderer:
+    """
+    Renders the face mesh into an offscreen framebuffer of the current context.
+    """
+    def __init__(self, get_proc_address: typing.Any, triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], n_points: typing.SupportsInt | typing.SupportsIndex, caps: collections.abc.Sequence[tuple[typing.Annotated[numpy.typing.ArrayLike, numpy.int32], typing.SupportsInt | typing.SupportsIndex, typing.SupportsFloat | typing.SupportsIndex]], width: typing.SupportsInt | typing.SupportsIndex, height: typing.SupportsInt | typing.SupportsIndex, samples: typing.SupportsInt | typing.SupportsIndex = 0, background: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"] = [0.10000000149011612, 0.10999999940395355, 0.12999999523162842], skin: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"] = [0.8600000143051147, 0.6399999856948853, 0.5299999713897705], edge_aa: bool = True) -> None:
+        ...
+    def clear_texture(self) -> None:
+        ...
+    def draw_flat(self, xy: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], rgb: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"], out: typing.Any = None) -> numpy.typing.NDArray[numpy.uint8]:
+        """
+        Debug scene: flat triangles (n, 3, 2) in pixels (x right, y down) of one colour over the background.
+        """
+    def fit_camera(self, points: typing.Annotated[numpy.typing.ArrayLike, numpy.float32]) -> None:
+        ...
+    def present(self, fb_width: typing.SupportsInt | typing.SupportsIndex, fb_height: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def release(self) -> None:
+        ...
+    def render(self, points: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], out: typing.Any = None) -> numpy.typing.NDArray[numpy.uint8]:
+        """
+        Draw a frame; read it into out (H, W, 3) uint8, top row first.
+        """
+    def render_only(self, points: typing.Annotated[numpy.typing.ArrayLike, numpy.float32]) -> None:
+        """
+        Draw a frame without reading it back (for a window).
+        """
+    def set_texture(self, image: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], uv: typing.Annotated[numpy.typing.ArrayLike, numpy.float32]) -> None:
+        ...
+    @property
+    def edge_aa(self) -> bool:
+        ...
+    @property
+    def gl_renderer(self) -> str:
+        ...
+    @property
+    def gl_version(self) -> str:
+        ...
+    @property
+    def has_camera(self) -> bool:
+        ...
+    @property
+    def height(self) -> int:
+        ...
+    @property
+    def n_points(self) -> int:
+        ...
+    @property
+    def projection(self) -> numpy.typing.NDArray[numpy.float32]:
+        ...
+    @property
+    def samples(self) -> int:
+        ...
+    @property
+    def view(self) -> numpy.typing.NDArray[numpy.float32]:
+        ...
+    @property
+    def width(self) -> int:
+        ...
+def osmesa_library() -> str:
+    """
+    The libOSMesa file that was opened.
+    """
+def osmesa_load_error() -> str:
+    """
+    '' if libOSMesa can be opened, else why not (opens it on first call).
+    """
+def vertex_normals(points: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], sign: typing.SupportsFloat | typing.SupportsIndex = 1.0) -> numpy.typing.NDArray[numpy.float32]:
+    """
+    Area-weighted unit vertex normals (n, 3).
+    """
