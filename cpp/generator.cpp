@@ -180,22 +180,22 @@ void GeneratorJob::Run() const {
   lo[0] = 0;
   lo[N] = F;
   for (std::size_t i = 1; i < N; ++i) lo[i] = std::min(F, detail::first_frame(b[i], b[0], rate));
-  std::vector<double> acc(F * K, 0.0), wsum(F, 0.0), v(K);
+  std::vector<double> acc(F * K, 0.0), wsum(F, 0.0), seg;
   std::vector<detail::WarpMap> maps;
   for (std::size_t p = 0; p < P; ++p) {
     const Piece& pc = pieces[p];
     const std::int32_t* cands = store.entries_of(pc);
-    for (std::int32_t s = rank_off[p]; s < rank_off[p + 1]; ++s) detail::prefetch_rows(cx, pc, cands[ranks[s]]);
     maps.clear();
     for (std::int32_t s = rank_off[p]; s < rank_off[p + 1]; ++s) {
       maps.push_back(detail::make_map(cx, b, pc, cands[ranks[s]]));
     }
+    int codes[3];
     for (int j = 0; j < pc.len; ++j) {
       const auto i = static_cast<std::size_t>(pc.first + j);
-      const int code = detail::edge_code(pc.codes[j], i == 0, i + 1 == N);
-      detail::blend_phone(cx, b, pc, maps.data(), maps.size(), j, code, lo[i], lo[i + 1], acc.data(),
-                          wsum.data(), 0, v.data());
+      codes[j] = detail::edge_code(pc.codes[j], i == 0, i + 1 == N);
     }
+    detail::blend_phones(cx, b, pc, maps.data(), maps.size(), 0, pc.len, codes, lo.data() + pc.first, acc.data(),
+                         wsum.data(), 0, seg);
   }
   std::vector<double> res(F * K);
   for (std::size_t f = 0; f < F; ++f) {

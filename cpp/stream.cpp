@@ -94,7 +94,7 @@ struct GeneratorStream::Impl {
   std::size_t final_frames_ = 0, taken_ = 0;
   std::vector<float> ready_;  // final frames not yet taken
   std::size_t total_frames_ = 0;  // F, known at finish
-  std::vector<double> tmp_, v_;
+  std::vector<double> tmp_, seg_;
 };
 
 GeneratorStream::Impl::Impl(const SegmentIndex* index, Span<const std::uint8_t> substitute, const GeneratorOptions& o,
@@ -116,7 +116,6 @@ GeneratorStream::Impl::Impl(const SegmentIndex* index, Span<const std::uint8_t> 
   K_ = cx_.K;
   rate_ = cx_.rate;
   tmp_.resize(2 * K_);
-  v_.resize(K_);
 }
 
 // -- input -------------------------------------------------------------------------------------
@@ -291,7 +290,6 @@ void GeneratorStream::Impl::blend_ready() {
     maps.clear();
     for (int s = 0; s < pc.n_sel; ++s) {
       const std::int32_t entry = cands(pc)[kbest ? s : pc.sel];
-      detail::prefetch_rows(cx_, pc, entry);
       maps.push_back(detail::make_map(cx_, b_.data(), pc, entry));
     }
     for (; pc.next_phone < pc.first + pc.len; ++pc.next_phone) {
@@ -303,8 +301,10 @@ void GeneratorStream::Impl::blend_ready() {
         wsum_.resize(e - frame_base_, 0.0);
         acc_.resize(wsum_.size() * K_, 0.0);
       }
-      detail::blend_phone(cx_, b_.data(), pc, maps.data(), maps.size(), pc.next_phone - pc.first, code, a, e,
-                          acc_.data(), wsum_.data(), frame_base_, v_.data());
+      const std::size_t range[2] = {a, e};
+      const int j = pc.next_phone - pc.first;
+      detail::blend_phones(cx_, b_.data(), pc, maps.data(), maps.size(), j, j + 1, &code, range, acc_.data(),
+                           wsum_.data(), frame_base_, seg_);
     }
   }
   while (blend_p_ < P && piece(blend_p_).next_phone == piece(blend_p_).first + piece(blend_p_).len) ++blend_p_;
