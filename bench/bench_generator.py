@@ -56,15 +56,17 @@ def run() -> list[dict]:
     tri = [(u, qids[u:u + 3].copy()) for u in range(len(ids) - 2)]
     vecs = [np.array([b[u + 1] - b[u], b[u + 2] - b[u], b[u + 3] - b[u]]) for u, _ in tri]
 
+    tau, cap = gen.options.tau, gen.options.cap
+
     def cpp_lookup():
         for (u, key), v in zip(tri, vecs):
-            ix.nearest(3, key, v, 0.02, 40)
+            ix.nearest(3, key, v, tau, cap)
 
     def num_lookup():
         for (u, key), v in zip(tri, vecs):
             e = ref_ix.lookup(3, key)
             if len(e):
-                ref_ix.nearest(3, e, v, 0.02, 40)
+                ref_ix.nearest(3, e, v, tau, cap)
 
     rows.append({"name": f"index lookup + nearest, {len(tri)} calls from Python", "cpp_s": best_time(cpp_lookup),
                  "numpy_s": best_time(num_lookup, repeat=3)})
