@@ -35,8 +35,7 @@ def utterance(seconds: float, seed: int) -> list[tuple[str, float, float]]:
 def _pieces_and_ranks(gen, ix_ref, timing):
     """What the selection and warp stages see: the pieces and their chosen candidates."""
     ids, b = G.parse_timing(timing)
-    o = gen.options()
-    pieces = R._pieces(ix_ref, gen.substitute[ids].astype(np.int64), b, o["cap"], o["exact_tol"], o["tau"])
+    pieces = R._pieces(ix_ref, gen.substitute[ids].astype(np.int64), b, gen.options, G.VISEME_TABLE)
     return ids, b, pieces
 
 
@@ -57,30 +56,29 @@ def run() -> list[dict]:
     tri = [(u, qids[u:u + 3].copy()) for u in range(len(ids) - 2)]
     vecs = [np.array([b[u + 1] - b[u], b[u + 2] - b[u], b[u + 3] - b[u]]) for u, _ in tri]
 
+    tau, cap = gen.options.tau, gen.options.cap
+
     def cpp_lookup():
         for (u, key), v in zip(tri, vecs):
-            ix.nearest(3, key, v, 0.02, 40)
+            ix.nearest(3, key, v, tau, cap)
 
     def num_lookup():
         for (u, key), v in zip(tri, vecs):
             e = ref_ix.lookup(3, key)
             if len(e):
-                ref_ix.nearest(3, e, v, 0.02, 40)
+                ref_ix.nearest(3, e, v, tau, cap)
 
     rows.append({"name": f"index lookup + nearest, {len(tri)} calls from Python", "cpp_s": best_time(cpp_lookup),
                  "numpy_s": best_time(num_lookup, repeat=3)})
 
     # The generator's own stages on the one-minute input: the query cascade (lookup, exact
-    # match, nearest by vector), then the query plus the selection (one C++ call each).
-    o = gen.options()
-    args = (o["selection"], o["warp_kind"], o["smooth_hz"], o["k"], o["cap"], o["exact_tol"], o["tau"],
-            o["w_cont"], o["w_join"])
-    # The same options on both sides (the context cost included).
-    kw = {"max_level": o["max_level"], "w_context": o["w_context"], "viseme": G.VISEME_TABLE}
-    for stage, label in [(1, "query cascade"), (2, f"query + selection ({G.DEFAULT})")]:
-        cpp = best_time(lambda: ix.generate(ids, b, gen.substitute, *args, last_stage=stage, **kw))
-        num = best_time(lambda: R.generate(ref_ix, ids, b, gen.substitute, **o, last_stage=stage), repeat=1,
-                        min_time=0.0)
+    # match, nearest by vector), then the query plus the selection (one C++ call each), with
+    # the same options object on both sides.
+    o, vis = gen.options, G.VISEME_TABLE
+    for stage, label in [(1, "query cascade"), (2, f"query + selection ({o.selection.name})")]:
+        cpp = best_time(lambda: ix.generate(ids, b, gen.substitute, o, last_stage=stage, viseme=vis))
+        num = best_time(lambda: R.generate(ref_ix, ids, b, gen.substitute, o, last_stage=stage, viseme=vis),
+                        repeat=1, min_time=0.0)
         rows.append({"name": f"{label}, 1 min, {len(pieces)} segments", "cpp_s": cpp, "numpy_s": num})
 
     # Selection kernels alone (join costs + Viterbi) through their bindings.
@@ -139,14 +137,13 @@ def run() -> list[dict]:
                                    ("10 s", utterance(10.0, 3), {}),
                                    ("one minute", minute, {}),
                                    ("one minute, original c0", minute, {"selection": "original", "warp": "c0"}),
-                                   ("one minute, kbest k=5 + smoothing", minute, {"selection": "kbest", "smooth": 12.0})]:
+                                   ("one minute, kbest + smoothing", minute, {"smooth_hz": 12.0})]:
         g = G.Generator(db, **options)
         ids, b = G.parse_timing(timing)
-        o = g.options()
         cpp = best_time(lambda: g.generate_arrays(ids, b))
         big = timing is minute
-        num = best_time(lambda: R.generate(ref_ix, ids, b, g.substitute, **o), repeat=1 if big else 3,
-                        min_time=0.0 if big else 0.05)
-        sel = options.get("selection", G.DEFAULT)
+        num = best_time(lambda: R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE),
+                        repeat=1 if big else 3, min_time=0.0 if big else 0.05)
+        sel = g.options.selection.name
         rows.append({"name": f"generator {sel}, {label}, {len(ids)} phones", "cpp_s": cpp, "numpy_s": num})
     return rows

@@ -12,13 +12,14 @@ C++ extension `_core`. Nothing imported here loads a windowing toolkit, GL or me
 from .errors import InputError, ThinkheadError, ToolError
 from .head import TalkingHead, Utterance
 from .motion.database import MotionDatabase
-from .motion.generator import Generator, Motion
+from .motion.generator import Generator, GeneratorOptions, Motion
 from .motion.resample import spline_at_times, spline_resample
 from .speech.timing import PhoneTiming, read_timing
 from .version import __version__
 
 __all__ = [
     "Generator",
+    "GeneratorOptions",
     "InputError",
     "Motion",
     "MotionDatabase",

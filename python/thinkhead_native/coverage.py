@@ -30,7 +30,7 @@ Reading the classes: a triphone-served phone has its neighbours inside its piece
 on both sides; a phone served by the two diphones of a split triphone matches on both sides too
 (its left edge comes from the diphone with its left neighbour, its right edge from the one with
 its right); the classes tell monophones and stand-ins apart, where the context cost
-(generator.CONTEXT_WEIGHT) can only prefer what the database holds.
+(GeneratorOptions.w_context) can only prefer what the database holds.
 """
 
 from __future__ import annotations

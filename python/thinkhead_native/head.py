@@ -26,8 +26,8 @@ from .face.export import FaceMotion, export_all
 from .face.render import Renderer, play
 from .face.video import VideoWriter
 from .motion.database import MotionDatabase
-from .motion.generator import Generator, Motion
-from .motion.stream import DEFAULT_DP_LAG, MotionStream, stream_utterances
+from .motion.generator import Generator, GeneratorOptions, Motion
+from .motion.stream import MotionStream, stream_utterances
 from .speech import tts
 from .speech.timing import read_timing
 
@@ -66,14 +66,16 @@ class TalkingHead:
     """A warm text-to-talking-face pipeline (see the module docstring).
 
     db: a MotionDatabase, a path, or None for the shipped one. voice: Festival voice
-    ('kal' or 'slt'); tts: 'festival' or 'espeak'. Generator options (selection, warp,
-    smooth, ...) pass through to `Generator`.
+    ('kal' or 'slt'); tts: 'festival' or 'espeak'. options: the generator's GeneratorOptions
+    (default: the evaluated defaults), keyword `changes` applied to it (selection="dp", ...;
+    see `Generator`).
     """
 
-    def __init__(self, db=None, voice: str = "kal", tts: str = "festival", **generator_options):
+    def __init__(self, db=None, voice: str = "kal", tts: str = "festival", options: GeneratorOptions | None = None,
+                 **changes):
         t0 = time.perf_counter()
         self.db = db if isinstance(db, MotionDatabase) else MotionDatabase.load(db)
-        self.generator = Generator(self.db, **{k: v for k, v in generator_options.items() if v is not None})
+        self.generator = Generator(self.db, options, **changes)
         self.load_seconds = time.perf_counter() - t0
         if tts not in ("festival", "espeak"):
             raise InputError(f"unknown TTS engine {tts!r}; choose festival or espeak")
@@ -123,10 +125,12 @@ class TalkingHead:
         held at a time. For phones arriving one by one use `motion_stream`."""
         return stream_utterances(self.say_sentences(text), fps, points)
 
-    def motion_stream(self, fps: float = DEFAULT_FPS, points: bool = False, dp_lag: int | None = None):
-        """A `stream.MotionStream` on this head's generator: push phones as an aligner or a
-        recogniser delivers them, get frames as soon as they are final."""
-        return MotionStream(self, fps, points, DEFAULT_DP_LAG if dp_lag is None else dp_lag)
+    def motion_stream(self, fps: float = DEFAULT_FPS, points: bool = False, options: GeneratorOptions | None = None,
+                      **changes):
+        """A `stream.MotionStream` on this head's generator (its options unless `options`, with
+        keyword `changes` such as dp_lag=0): push phones as an aligner or a recogniser delivers
+        them, get frames as soon as they are final."""
+        return MotionStream(self, fps, points, options, **changes)
 
     def from_recording(self, wav_path, transcript: str) -> Utterance:
         """A person's own recorded voice (and its transcript) animates the face ("Wizard of Oz")."""

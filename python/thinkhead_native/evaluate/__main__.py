@@ -3,7 +3,8 @@
     python -m thinkhead_native.evaluate --corpus DIR [--ids FILE] [--db DB | --folds K]
         [--json OUT] [--plots DIR] [--plot-ids ID ...]
         [--selection dp|original|kbest] [--warp c0|c1] [--smooth HZ] [--k K] [--cap N]
-        [--tau S] [--exact-tol S] [--w-cont W] [--w-join W] [--max-level 1|2|3] [--compare-options]
+        [--tau S] [--exact-tol S] [--w-cont W] [--w-join W] [--max-level 1|2|3] [--w-context W]
+        [--compare-options]
 
 Every sentence is synthesised from its own forced-aligned phone timing with a database that
 does not contain it, and compared with its own tracked motion projected onto that database's
@@ -35,11 +36,12 @@ import sys
 from pathlib import Path
 
 from ..build.corpus import read_ids_file
-from ..cli import ArgumentParser, main_guard, non_negative, positive
+from ..cli import ArgumentParser, main_guard, positive
 from ..errors import InputError
 from ..files import atomic_output
 from .plots import write_plots
-from .protocol import OPTION_GRID, Options, run_evaluation
+from ..motion.generator import add_option_flags, options_from_flags
+from .protocol import EVALUATE_OPTIONS, OPTION_GRID, Options, run_evaluation
 from .report import finite, format_options_table, format_table
 
 
@@ -57,21 +59,7 @@ def main(argv=None):
     ap.add_argument("--plots", help="directory for the PNG figures")
     ap.add_argument("--plot-ids", nargs="+", metavar="ID",
                     help="sentences to draw (default: those of median, best and worst PC1 R)")
-    ap.add_argument("--selection", choices=["dp", "original", "kbest"], help="generator selection")
-    ap.add_argument("--warp", choices=["c0", "c1"], help="generator time warp")
-    ap.add_argument("--smooth", type=non_negative, help="minimum-jerk smoothing cutoff in Hz (0 = off)")
-    ap.add_argument("--k", type=positive(int), help="candidates averaged by kbest")
-    ap.add_argument("--cap", type=positive(int), help="candidates kept per segment")
-    ap.add_argument("--tau", type=positive(float), help="target cost scale (s)")
-    ap.add_argument("--exact-tol", type=non_negative, help="tolerance (s) of an exact vector match")
-    ap.add_argument("--w-cont", type=non_negative, help="continuity weight of the original selection")
-    ap.add_argument("--w-join", type=non_negative, help="join cost weight of the dp selection")
-    ap.add_argument("--max-level", type=int, choices=[1, 2, 3],
-                    help="longest unit looked up: 3 triphones (default), 2 diphones (no triphone entries), "
-                         "1 monophones only")
-    ap.add_argument("--w-context", type=non_negative,
-                    help="context cost weight of diphone and monophone pieces (viseme classes of their outer "
-                         "neighbours; 0 = off, the default)")
+    add_option_flags(ap.add_argument_group("generator options"), EVALUATE_OPTIONS)
     ap.add_argument("--compare-options", action="store_true",
                     help="also run the option comparison of docs/evaluation.md (OPTION_GRID) on the same "
                          "databases and print its table (and put it in the JSON under \"comparison\")")
@@ -80,8 +68,7 @@ def main(argv=None):
     ids = read_ids_file(args.ids) if args.ids else None
     if args.plot_ids and not args.plots:
         raise InputError("--plot-ids needs --plots DIR")
-    opts = Options(args.selection, args.warp, args.smooth, args.k, args.cap, args.exact_tol, args.tau,
-                   args.w_cont, args.w_join, max_level=args.max_level, w_context=args.w_context)
+    opts = Options(options_from_flags(args))
 
     def log(msg):
         print(msg, file=sys.stderr, flush=True)

@@ -4,7 +4,7 @@ sentences), and every sentence synthesised and measured (docs/evaluation.md)."""
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -14,45 +14,38 @@ from ..build.corpus import corpus_ids
 from ..cli import Progress
 from ..errors import InputError
 from ..motion.database import MotionDatabase
-from ..motion.generator import Generator
+from ..motion.generator import Generator, GeneratorOptions, options_from
 from ..motion.resample import spline_at_times
 from .baseline import baseline_trajectory, phone_mean_poses
 from .metrics import Recording, compare, recording, served_shares, triphone_coverage
 from .report import finite, summarise
 
 
-@dataclass(frozen=True)
 class Options:
-    """Generator options to evaluate; None = the generator's default. smooth: 0 = off, else Hz."""
+    """Generator options to evaluate: a GeneratorOptions (`generator`, default the evaluated
+    defaults, with keyword `changes` applied: selection="dp", k=5, ...) and the label of their
+    row in the tables (`name`, else the fields that differ from the defaults)."""
 
-    selection: str | None = None
-    warp: str | None = None
-    smooth: float | None = None
-    k: int | None = None
-    cap: int | None = None
-    exact_tol: float | None = None
-    tau: float | None = None
-    w_cont: float | None = None
-    w_join: float | None = None
-    max_level: int | None = None
-    w_context: float | None = None
-    name: str | None = field(default=None, compare=False)
+    __slots__ = ("generator", "name")
 
-    def kwargs(self) -> dict:
-        kw = {k: v for k, v in asdict(self).items() if v is not None and k != "name"}
-        if "smooth" in kw and not kw["smooth"]:
-            kw["smooth"] = None
-        return kw
+    def __init__(self, generator: GeneratorOptions | None = None, name: str | None = None, **changes):
+        self.generator = options_from(generator, **changes)
+        self.name = name
+
+    def __repr__(self) -> str:
+        return f"Options({self.generator!r}, name={self.name!r})"
 
     @property
     def label(self) -> str:
         if self.name:
             return self.name
-        kw = {k: v for k, v in asdict(self).items() if v is not None and k != "name"}
-        if "smooth" in kw and not kw["smooth"]:
-            kw["smooth"] = "off"
-        return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in kw.items()) or "default"
+        default = GeneratorOptions().to_dict()
+        diff = [(k, v) for k, v in self.generator.to_dict().items() if v != default[k]]
+        return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in diff) or "default"
 
+
+#: The generator options evaluate takes as flags: every GeneratorOptions field but the stream's.
+EVALUATE_OPTIONS = tuple(k for k in GeneratorOptions().to_dict() if k != "dp_lag")
 
 #: The comparison of docs/evaluation.md (--compare-options): each option against the defaults.
 OPTION_GRID = (
@@ -64,8 +57,8 @@ OPTION_GRID = (
     + [Options(selection="kbest", k=k, exact_tol=0.010) for k in (5, 20)]
     + [Options(selection="kbest", exact_tol=e) for e in (0.005, 0.02, 0.04)]
     + [Options(selection="kbest", warp="c0")]
-    + [Options(selection="kbest", smooth=f) for f in (4, 6, 8, 10, 15)]
-    + [Options(selection="dp", smooth=f) for f in (6, 10)]
+    + [Options(selection="kbest", smooth_hz=f) for f in (4, 6, 8, 10, 15)]
+    + [Options(selection="dp", smooth_hz=f) for f in (6, 10)]
     + [Options(selection="dp", tau=t) for t in (0.01, 0.04)]
     + [Options(selection="kbest", tau=0.04)]
     + [Options(selection="dp", cap=c) for c in (10, 100)]
@@ -76,14 +69,12 @@ OPTION_GRID = (
 
 
 def generator_for(db: MotionDatabase, opts: Options):
-    return Generator(db, **opts.kwargs())
+    return Generator(db, opts.generator)
 
 
 def resolved_options(gen) -> dict:
-    """The options a Generator really runs with."""
-    return {"selection": gen.selection, "warp": gen.warp, "smooth": gen.smooth, "k": gen.k, "cap": gen.cap,
-            "exact_tol": gen.exact_tol, "tau": gen.tau, "w_cont": gen.w_cont, "w_join": gen.w_join,
-            "max_level": gen.max_level, "w_context": gen.w_context}
+    """The options a Generator really runs with ({field: value}, the enums by name)."""
+    return gen.options.to_dict()
 
 
 def synthesise(gen, rec: Recording):

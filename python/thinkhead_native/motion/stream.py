@@ -24,11 +24,11 @@ import numpy as np
 
 from .. import _core, phones
 from ..errors import InputError
-from .generator import CONTIGUITY_TOLERANCE_S, SELECTIONS, VISEME_TABLE, Generator, check_fps, phone_id
+from .generator import (CONTIGUITY_TOLERANCE_S, VISEME_TABLE, Generator, GeneratorOptions, check_fps, options_from,
+                        phone_id)
 
 LOOKAHEAD_PHONES = 2
 SPLINE_MARGIN = 12          # 300 Hz frames beyond an output frame that its spline window reaches
-DEFAULT_DP_LAG = 16         # dp segments left open before the oldest is forced
 
 
 @dataclass
@@ -61,28 +61,24 @@ def _generator(source) -> Generator:
 class MotionStream:
     """Face motion for phones pushed one at a time (see docs/generator.md, "The stream").
 
-    source: a Generator or a TalkingHead (its generator and options are used). fps: output
-    frame rate; points=True gives face points (n, P, 3) instead of PCs (n, K). dp_lag: see
-    docs/generator.md (dp selection only).
+    source: a Generator or a TalkingHead (its generator's database and index are used). fps:
+    output frame rate; points=True gives face points (n, P, 3) instead of PCs (n, K). options:
+    a GeneratorOptions (default: the generator's), with keyword `changes` applied (options_from,
+    e.g. dp_lag=0; docs/generator.md, "The stream", for dp_lag). smooth_hz must be 0.
     """
 
     lookahead_phones = LOOKAHEAD_PHONES
 
-    def __init__(self, source, fps: float = 25.0, points: bool = False, dp_lag: int = DEFAULT_DP_LAG):
+    def __init__(self, source, fps: float = 25.0, points: bool = False, options: GeneratorOptions | None = None,
+                 **changes):
         self.generator = gen = _generator(source)
-        if gen.smooth:
+        self.options = options_from(gen.options if options is None else options, **changes)
+        if self.options.smooth_hz:
             raise InputError("a stream cannot smooth (minimum jerk solves over the whole utterance): "
-                             "use a generator without smooth=")
-        if int(dp_lag) < 0:
-            raise InputError(f"dp_lag must be >= 0, got {dp_lag}")
+                             "use options with smooth_hz=0")
         self.fps = check_fps(fps)
         self.points = bool(points)
-        self.dp_lag = int(dp_lag)
-        o = gen.options()
-        self._s = _core.GeneratorStream(gen.index, gen.substitute, SELECTIONS[gen.selection], o["warp_kind"],
-                                        o["k"], o["cap"], o["exact_tol"], o["tau"], o["w_cont"], o["w_join"],
-                                        self.dp_lag, max_level=o["max_level"], w_context=o["w_context"],
-                                        viseme=VISEME_TABLE)
+        self._s = _core.GeneratorStream(gen.index, gen.substitute, self.options, viseme=VISEME_TABLE)
         self.rate = float(gen.db.rate)
         self._K = gen.db.n_pcs
         self._buf = np.empty((0, self._K), np.float32)   # 300 Hz rows buf0 .. buf0 + len - 1
