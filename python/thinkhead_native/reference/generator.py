@@ -9,7 +9,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..phones import VISEME_CLASS_IDS
 from .._core import GeneratorOptions, Selection, Warp
 
 N_PHONES = 40
@@ -414,7 +413,7 @@ def generate(ix: Index, phones, bounds, substitute, options: GeneratorOptions | 
     as _core.SegmentIndex.generate (stopping after the query (last_stage 1) or the selection
     (2) as it does; spans longer than max_level phones split without a lookup; w_context > 0:
     the context cost of diphone and monophone pieces with the (40,) viseme class table
-    `viseme`, by default phones.VISEME_CLASS_IDS, as the C++ generator is given it)."""
+    `viseme` (phones.VISEME_CLASS_IDS), which it then needs, as the C++ generator does)."""
     options = GeneratorOptions() if options is None else options
     options.validate()
     phones = np.asarray(phones, np.int64)
@@ -423,7 +422,7 @@ def generate(ix: Index, phones, bounds, substitute, options: GeneratorOptions | 
     K = ix.pcs.shape[1]
     qids = np.asarray(substitute, np.int64)[phones]
     if options.w_context > 0 and viseme is None:
-        viseme = VISEME_CLASS_IDS
+        raise ValueError("generator: w_context > 0 needs a viseme table")
     selection, warp_kind, smooth_hz = options.selection, int(options.warp), options.smooth_hz
     k, w_cont, w_join = options.k, options.w_cont, options.w_join
     pieces = _pieces(ix, qids, bounds, options, viseme)
