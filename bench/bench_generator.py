@@ -8,16 +8,15 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
 from _util import best_time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-import synth  # noqa: E402
+import synth
 
-from thinkhead_native import _core  # noqa: E402
-from thinkhead_native.motion import generator as G  # noqa: E402
-from thinkhead_native.reference import generator as R  # noqa: E402
+from thinkhead_native import _core
+from thinkhead_native.motion import generator as G
+from thinkhead_native.reference import generator as R
 
 
 def utterance(seconds: float, seed: int) -> list[tuple[str, float, float]]:

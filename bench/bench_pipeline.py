@@ -162,11 +162,11 @@ def _generator_rows(db) -> list[dict]:
 
 
 def run() -> list[dict]:
-    from thinkhead_native.speech import tts as tts_mod
-    from thinkhead_native.motion.database import default_database_path
-    from thinkhead_native.head import TalkingHead
-    from thinkhead_native.motion.stream import MotionStream
     from thinkhead_native.face.video import VideoWriter
+    from thinkhead_native.head import TalkingHead
+    from thinkhead_native.motion.database import default_database_path
+    from thinkhead_native.motion.stream import MotionStream
+    from thinkhead_native.speech import tts as tts_mod
 
     if not default_database_path().exists():
         return [_row("pipeline: skipped (no shipped database)", None, "")]

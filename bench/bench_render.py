@@ -57,10 +57,10 @@ def _cycle(fn, seq):
 
 def pyopengl_baseline(samples: int = 0) -> float:
     """Per-frame time of the PyOpenGL drawing (run with PYOPENGL_PLATFORM=osmesa)."""
+    from _util import best_time
     from OpenGL import GL as gl
     from OpenGL import arrays, osmesa
 
-    from _util import best_time
     from thinkhead_native import facemesh
 
     ctx = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
@@ -163,6 +163,7 @@ CONFIGS = [
 def cpp_times(configs=CONFIGS) -> dict:
     """Per-frame time of each configuration of the C++ renderer (in this process)."""
     from _util import best_time
+
     from thinkhead_native import facemesh
     from thinkhead_native.face import render
     from thinkhead_native.motion.database import MotionDatabase

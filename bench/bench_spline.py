@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-
 from _util import best_time
 
 from thinkhead_native import _core

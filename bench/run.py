@@ -20,12 +20,11 @@ frame < 150 ms for a short sentence with Festival warm, of which the face motion
 
 from __future__ import annotations
 
-import os
-import sys
-
 import argparse
 import importlib
+import os
 import platform
+import sys
 import time
 from pathlib import Path
 

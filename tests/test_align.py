@@ -1,13 +1,13 @@
+import shutil
+
 import numpy as np
 import pytest
 
 from thinkhead_native import phones
 from thinkhead_native.audio import decode_audio
 from thinkhead_native.build import alignment, corpus
-from thinkhead_native.speech import align
 from thinkhead_native.errors import InputError
-
-import shutil
+from thinkhead_native.speech import align
 
 
 def have(tool):

@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import have
 
 PY = sys.executable
@@ -447,7 +446,6 @@ def _procs_mentioning(text: str) -> list:
 @needs_ffmpeg
 @pytest.mark.parametrize("sig, code", [(15, 143), (2, 130)], ids=["SIGTERM", "SIGINT"])
 def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
-    import signal
     import time
 
     seg, wav = _long_timing(tmp_path)
@@ -517,6 +515,7 @@ def _interrupting_open(after=100):
 @pytest.fixture
 def face_motion():
     import synth
+
     from thinkhead_native.face.export import FaceMotion
     from thinkhead_native.motion.generator import Generator
 

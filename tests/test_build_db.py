@@ -8,8 +8,8 @@ import pytest
 from thinkhead_native import facemesh, phones
 from thinkhead_native.build.builder import SentenceInput, assemble, tidy_phones
 from thinkhead_native.build_db import main
-from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.errors import InputError
+from thinkhead_native.motion.database import MotionDatabase
 
 
 def test_tidy_phones_fills_gaps_merges_silence_and_clips():

@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
+from synth import GRIDLIKE, make_db
 
 from thinkhead_native import phones
+from thinkhead_native.errors import InputError
 from thinkhead_native.motion import dbfile
 from thinkhead_native.motion.database import MotionDatabase, segment_table
-from thinkhead_native.errors import InputError
-from synth import GRIDLIKE, make_db
 
 
 def test_segment_vectors_follow_the_original_definition():

@@ -7,13 +7,13 @@ import pickle
 
 import numpy as np
 import pytest
-
 import synth
+
 from thinkhead_native import InputError, phones
 from thinkhead_native import evaluate as E
+from thinkhead_native.build.builder import PreparedCorpus, SentenceInput
 from thinkhead_native.evaluate.__main__ import main as evaluate_main
 from thinkhead_native.motion import generator as G
-from thinkhead_native.build.builder import PreparedCorpus, SentenceInput
 from thinkhead_native.motion.database import MotionDatabase, default_database_path
 
 REQUIRED_SUMMARY = ("pc1_r_mean", "pc1_r_median", "pc1_r_speech_mean", "lip_aperture_r_mean",

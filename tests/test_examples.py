@@ -2,10 +2,8 @@
 
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
-
 from conftest import REPO, have
 
 EXAMPLES = REPO / "examples"

@@ -7,11 +7,22 @@ import pytest
 
 from thinkhead_native import facemesh as fm
 from thinkhead_native.errors import InputError
-from thinkhead_native.face.export import (FaceMotion, export_all, load_description, nnls, nnls_gram,
-                                     solve_blendshape_weights, write_glb)
+from thinkhead_native.face.export import (
+    FaceMotion,
+    export_all,
+    load_description,
+    nnls,
+    nnls_gram,
+    solve_blendshape_weights,
+    write_glb,
+)
 from thinkhead_native.face.export.csvout import read_pcs_csv, read_points_csv
-from thinkhead_native.face.export.description import (DEFAULT_RULES, derive_shape, generate_description,
-                                                 parse_description)
+from thinkhead_native.face.export.description import (
+    DEFAULT_RULES,
+    derive_shape,
+    generate_description,
+    parse_description,
+)
 from thinkhead_native.face.export.fap import fap_values, fapu_mm, read_fap
 
 ARKIT_MOUTH = ["jawOpen", "mouthClose", "mouthFunnel", "mouthPucker", "mouthSmileLeft", "mouthSmileRight",

@@ -25,18 +25,18 @@ import zlib
 
 import numpy as np
 import pytest
+import synth
+from conftest import FUZZ_CASES, fuzz_profile
 from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-import synth
-from conftest import FUZZ_CASES, fuzz_profile
 from thinkhead_native import _core, phones
+from thinkhead_native.errors import InputError
 from thinkhead_native.motion import dbfile
 from thinkhead_native.motion import generator as G
-from thinkhead_native.speech import timing as tm
 from thinkhead_native.motion.database import MotionDatabase
-from thinkhead_native.errors import InputError
+from thinkhead_native.speech import timing as tm
 
 FUZZ = fuzz_profile()
 
@@ -574,7 +574,7 @@ def small_renderer():
     mean = np.array([[0, 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 1]], np.float32)
     try:
         r = render.Renderer(tri, 32, 24, backend="osmesa", mean_points=mean, caps=None, samples=0)
-    except Exception as exc:  # noqa: BLE001 - no OSMesa on this machine
+    except Exception as exc:
         pytest.skip(f"no OSMesa renderer: {exc}")
     yield r
     r.close()

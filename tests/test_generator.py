@@ -3,8 +3,8 @@ output sizes, input validation, and the C++ pipeline against the numpy reference
 
 import numpy as np
 import pytest
-
 import synth
+
 from thinkhead_native import InputError, phones
 from thinkhead_native.motion import generator as G
 from thinkhead_native.reference import generator as R

@@ -13,9 +13,10 @@ import pytest
 from thinkhead_native.errors import InputError
 from thinkhead_native.face.head import ARKIT_NAMES, load_head_asset
 from thinkhead_native.face.head import asset as asset_mod
-from thinkhead_native.motion.database import MotionDatabase
-from thinkhead_native.face.head.build_asset import add_registration, build_head, macro_target_weights, main as build_main
+from thinkhead_native.face.head.build_asset import add_registration, build_head, macro_target_weights
+from thinkhead_native.face.head.build_asset import main as build_main
 from thinkhead_native.face.head.source import AnnySource, parse_obj, parse_target
+from thinkhead_native.motion.database import MotionDatabase
 
 SHIPPED = asset_mod.default_asset_path()
 

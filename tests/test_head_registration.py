@@ -6,8 +6,12 @@ import pytest
 from thinkhead_native import facemesh
 from thinkhead_native.face.head import load_head_asset
 from thinkhead_native.face.head.asset import Registration, surface_points
-from thinkhead_native.face.head.registration import (_closest_on_triangles, closest_points_on_triangles,
-                                                     head_landmarks, register, umeyama)
+from thinkhead_native.face.head.registration import (
+    _closest_on_triangles,
+    head_landmarks,
+    register,
+    umeyama,
+)
 
 
 @pytest.fixture(scope="module")
@@ -101,8 +105,8 @@ def test_registering_points_taken_from_the_head_itself_recovers_them(head):
 
 def test_each_lip_point_lands_on_the_lip_that_moves_as_it_does(head):
     """Upper-lip points stay when the head's jaw opens, lower-lip points drop with it."""
-    from thinkhead_native.motion.database import MotionDatabase
     from thinkhead_native.face.head.registration import jaw_ratio_of_points
+    from thinkhead_native.motion.database import MotionDatabase
 
     rest = head.registered_points()
     opened = head.registered_points(head.deform({"jawOpen": 1.0}))

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.errors import InputError
 from thinkhead_native.face.head import load_head_asset
 from thinkhead_native.face.head.retarget import OPPOSED_PAIRS, REGION_MM, Retargeter, held_out_sentences
+from thinkhead_native.motion.database import MotionDatabase
 
 
 @pytest.fixture(scope="module")

@@ -5,8 +5,8 @@ import gc
 
 import numpy as np
 import pytest
-
 import synth
+
 from thinkhead_native import _core, phones
 from thinkhead_native.motion import generator as G
 from thinkhead_native.reference import generator as R

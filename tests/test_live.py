@@ -8,15 +8,15 @@ import wave
 
 import numpy as np
 import pytest
-
 from conftest import have
+
 from thinkhead_native import live
-from thinkhead_native.live.__main__ import main as live_main
+from thinkhead_native import phones as P
 from thinkhead_native.audio import decode_audio
 from thinkhead_native.build import alignment
-from thinkhead_native import phones as P
 from thinkhead_native.errors import InputError
 from thinkhead_native.head import TalkingHead
+from thinkhead_native.live.__main__ import main as live_main
 
 CHUNK = 2560  # 160 ms at 16 kHz
 SENTENCES = ("bbaf2n", "bgwb6p", "lwbszn", "pgad8n")

@@ -11,16 +11,15 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
-
 import synth
+
 import thinkhead_native as tn
-from thinkhead_native import _core
-from thinkhead_native import evaluate as E
-from thinkhead_native import generator as G
-from thinkhead_native import run
+from thinkhead_native import _core, run
 from thinkhead_native.errors import InputError
+from thinkhead_native.evaluate import protocol as E
+from thinkhead_native.motion import generator as G
+from thinkhead_native.motion.stream import MotionStream
 from thinkhead_native.reference import generator as R
-from thinkhead_native.stream import MotionStream
 
 FIELDS = ["selection", "warp", "k", "cap", "exact_tol", "tau", "w_cont", "w_join", "max_level", "w_context",
           "smooth_hz", "dp_lag"]

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from thinkhead_native.errors import InputError
 from thinkhead_native.build.pca import fit_pca
+from thinkhead_native.errors import InputError
 
 
 def test_recovers_a_low_rank_model(rng):

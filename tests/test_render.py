@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from thinkhead_native import facemesh
-from thinkhead_native.face import render
 from thinkhead_native.errors import InputError, ToolError
+from thinkhead_native.face import render
 
 DATA = Path(__file__).parent / "data"
 BG = render.BACKGROUND
@@ -335,7 +335,7 @@ def test_talking_head_video_frames_match_the_renderer(tmp_path):
         pytest.skip("needs ffmpeg")
     try:
         head = TalkingHead()
-    except Exception as exc:  # noqa: BLE001 - no shipped database in this checkout
+    except Exception as exc:
         pytest.skip(f"no default database: {exc}")
     with head:
         utt = head.from_timing([("SIL", 0.0, 0.1), ("B", 0.1, 0.2), ("AA", 0.2, 0.45), ("SIL", 0.45, 0.6)])

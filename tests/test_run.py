@@ -7,8 +7,8 @@ import wave
 
 import numpy as np
 import pytest
-
 from conftest import have
+
 from thinkhead_native.run import main
 
 SEG = """#

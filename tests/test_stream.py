@@ -8,10 +8,10 @@ import weakref
 
 import numpy as np
 import pytest
-
 import synth
-from thinkhead_native.motion import generator as G
+
 from thinkhead_native.errors import InputError
+from thinkhead_native.motion import generator as G
 from thinkhead_native.motion.stream import LOOKAHEAD_PHONES, MotionStream, stream_utterances
 
 

@@ -11,8 +11,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from thinkhead_native.speech import timing as tm
 from thinkhead_native.errors import InputError
+from thinkhead_native.speech import timing as tm
 from thinkhead_native.speech.timing import PhoneTiming, read_timing
 
 DATA = Path(__file__).parent / "data" / "timing"
@@ -73,9 +73,9 @@ def test_constructor_errors_name_the_segment():
 
 def test_limits_on_total_length_and_count():
     with pytest.raises(InputError, match="longer than 3600 s"):
-        PhoneTiming((("AA", 10.0 * i, 10.0 * i + 10.0) for i in range(400)))
+        PhoneTiming(("AA", 10.0 * i, 10.0 * i + 10.0) for i in range(400))
     with pytest.raises(InputError, match="more than 100000 phones"):
-        PhoneTiming((("AA", 0.01 * i, 0.01 * i + 0.01) for i in range(100_001)))
+        PhoneTiming(("AA", 0.01 * i, 0.01 * i + 0.01) for i in range(100_001))
 
 
 def test_fitted_to_pads_or_trims_the_last_silence():

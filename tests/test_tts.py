@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from thinkhead_native import phones
-from thinkhead_native.speech import tts
 from thinkhead_native.errors import InputError, ToolError
+from thinkhead_native.speech import tts
 from thinkhead_native.speech.timing import PhoneTiming
 from thinkhead_native.speech.tts import Espeak, Festival, Speech, clean_text, split_sentences
 
@@ -180,7 +180,7 @@ def _hostile(marker):
     return [
         f'") (system "touch {m}") ("',
         f'"))) (system "touch {m}") (((("',
-        f'\\" (quit)',
+        '\\" (quit)',
         f'\\") (system "touch {m}") (print "',
         f'"\n(system "touch {m}")\n"',
         f"`touch {m}`",

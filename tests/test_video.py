@@ -8,11 +8,10 @@ import wave
 
 import numpy as np
 import pytest
-
-from thinkhead_native.face import video
-from thinkhead_native.errors import InputError, ToolError
-
 from conftest import have
+
+from thinkhead_native.errors import InputError, ToolError
+from thinkhead_native.face import video
 
 pytestmark = pytest.mark.skipif(not (have("ffmpeg") and have("ffprobe")), reason="needs ffmpeg/ffprobe")
 

@@ -17,9 +17,9 @@ import sys
 import numpy as np
 
 from thinkhead_native import coverage, phones
-from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.evaluate.metrics import distances, pearson, speech_span
 from thinkhead_native.evaluate.protocol import folds_of
+from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.motion.generator import Generator
 
 CONFIGS = {"mono_w0": dict(max_level=1, w_context=0.0), "mono_w4": dict(max_level=1),

@@ -21,13 +21,13 @@ from pathlib import Path
 import numpy as np
 
 from thinkhead_native import coverage
-from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.evaluate.metrics import distances
 from thinkhead_native.evaluate.protocol import folds_of
+from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.motion.generator import Generator
 
 sys.path.insert(0, str(Path(__file__).parent))
-from context_and_r import compare, recorded_timing  # noqa: E402
+from context_and_r import compare, recorded_timing
 
 ALIGN = Path("/work/shared/corpus/grid-s1/align")
 SLOTS = ("command", "colour", "preposition", "letter", "digit", "adverb")

@@ -8,11 +8,33 @@
 """
 
 from .baseline import baseline_trajectory, phone_mean_poses
-from .metrics import (EXACT_TRIPHONE_TOL_S, Recording, compare, distances, jerk_rms, pearson, recording,
-                      served_shares, speech_span, triphone_coverage)
+from .metrics import (
+                      EXACT_TRIPHONE_TOL_S,
+                      Recording,
+                      compare,
+                      distances,
+                      jerk_rms,
+                      pearson,
+                      recording,
+                      served_shares,
+                      speech_span,
+                      triphone_coverage,
+)
 from .plots import write_plots
-from .protocol import (OPTION_GRID, Evaluation, Options, evaluate_fold, evaluate_options, evaluate_with_db,
-                       fold_database, folds_of, generator_for, resolved_options, run_evaluation, synthesise)
+from .protocol import (
+                      OPTION_GRID,
+                      Evaluation,
+                      Options,
+                      evaluate_fold,
+                      evaluate_options,
+                      evaluate_with_db,
+                      fold_database,
+                      folds_of,
+                      generator_for,
+                      resolved_options,
+                      run_evaluation,
+                      synthesise,
+)
 from .report import ORIGINAL_PC1_R, format_options_table, format_table, summarise
 
 __all__ = ["EXACT_TRIPHONE_TOL_S", "OPTION_GRID", "ORIGINAL_PC1_R", "Evaluation", "Options", "Recording",

@@ -39,8 +39,8 @@ from ..build.corpus import read_ids_file
 from ..cli import ArgumentParser, main_guard, positive
 from ..errors import InputError
 from ..files import atomic_output
-from .plots import write_plots
 from ..motion.generator import add_option_flags, options_from_flags
+from .plots import write_plots
 from .protocol import EVALUATE_OPTIONS, OPTION_GRID, Options, run_evaluation
 from .report import finite, format_options_table, format_table
 

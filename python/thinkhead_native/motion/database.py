@@ -206,7 +206,7 @@ class MotionDatabase:
         dbfile.write_container(path, arrays, meta)
 
     @classmethod
-    def load(cls, path=None) -> "MotionDatabase":
+    def load(cls, path=None) -> MotionDatabase:
         """Load and check a database file (the shipped default when `path` is None)."""
         path = Path(path) if path is not None else default_database_path()
         if not path.exists() and path == default_database_path():

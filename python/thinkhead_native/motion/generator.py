@@ -137,7 +137,7 @@ def _exclude_mask(db, exclude) -> np.ndarray | None:
     return mask
 
 
-def build_index(db, exclude=None) -> "_core.SegmentIndex":
+def build_index(db, exclude=None) -> _core.SegmentIndex:
     """The C++ segment index over `db`'s arrays (no copies); `exclude`: sentence indices or ids."""
     if db.pcs is None or db.offsets is None:
         raise InputError("the database has no 300 Hz motion: call db.upsample() first")
@@ -156,7 +156,7 @@ def _identity(db) -> tuple:
                                                 "variance"))
 
 
-def segment_index(db) -> "_core.SegmentIndex":
+def segment_index(db) -> _core.SegmentIndex:
     """The index of the whole database, built once and kept on the database object."""
     cached = getattr(db, "_generator_index", None)
     if cached is not None and cached[0] == _identity(db):

@@ -24,8 +24,15 @@ import numpy as np
 
 from .. import _core, phones
 from ..errors import InputError
-from .generator import (CONTIGUITY_TOLERANCE_S, VISEME_TABLE, Generator, GeneratorOptions, check_fps, options_from,
-                        phone_id)
+from .generator import (
+    CONTIGUITY_TOLERANCE_S,
+    VISEME_TABLE,
+    Generator,
+    GeneratorOptions,
+    check_fps,
+    options_from,
+    phone_id,
+)
 
 LOOKAHEAD_PHONES = 2
 SPLINE_MARGIN = 12          # 300 Hz frames beyond an output frame that its spline window reaches

@@ -36,8 +36,7 @@ from ...errors import InputError
 from ...motion.database import MotionDatabase
 from .asset import ARKIT_NAMES, FORMAT_VERSION, asset_from_arrays, default_asset_path, write_asset_file
 from .registration import jaw_ratio_of_points, register
-from .source import (BASE_MESH, FACE_UNIT_DIR, MACRO_DIR, TEXTURE_DIR, AnnySource, parse_obj,
-                     read_target)
+from .source import BASE_MESH, FACE_UNIT_DIR, MACRO_DIR, TEXTURE_DIR, AnnySource, parse_obj, read_target
 
 MM_PER_DM = 100.0
 # The cut sits this far below the `neck` joint (the base of the neck), in decimetres as
@@ -303,7 +302,7 @@ def build_head(src: AnnySource, cut_below_neck_dm: float = CUT_BELOW_NECK_DM,
         "licence": "CC0 1.0: MakeHuman base mesh, targets and MPFB2 masks (Data Collection AB, Joel "
                    "Palmius, Jonas Hauquier); Face Units pack by Mika Suominen. See face/head/ASSET.md.",
     }
-    log(f"parts: " + ", ".join(f"{k} {v['vertices'][1] - v['vertices'][0]} v / "
+    log("parts: " + ", ".join(f"{k} {v['vertices'][1] - v['vertices'][0]} v / "
                                f"{v['triangles'][1] - v['triangles'][0]} t" for k, v in parts.items()))
     return arrays, meta
 

@@ -205,5 +205,5 @@ class Renderer:
         # Best effort only: close() is the way.
         try:
             self.close()
-        except Exception:  # noqa: BLE001 - never raise from a finaliser
+        except Exception:
             pass
