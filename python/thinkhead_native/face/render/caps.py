@@ -33,15 +33,16 @@ def boundary_loops(triangles: np.ndarray) -> list[list[int]]:
             continue  # vertices where boundaries touch are left out: no simple loop there
         loop, prev, cur = [start], start, adj[start][0]
         seen.add(start)
+        simple = True
         while cur != start:
             if cur in seen or len(adj[cur]) != 2:
-                loop = None
+                simple = False
                 break
             loop.append(cur)
             seen.add(cur)
             a, b = adj[cur]
             prev, cur = cur, (b if a == prev else a)
-        if loop and len(loop) >= 3:
+        if simple and len(loop) >= 3:
             loops.append(loop)
     return sorted(loops, key=len, reverse=True)
 

@@ -8,6 +8,7 @@ own table of GL entry points.
 from __future__ import annotations
 
 import os
+from typing import TypedDict
 
 from ...errors import ToolError
 
@@ -19,7 +20,12 @@ except ImportError as exc:
                     "with PYGLFW_LIBRARY pointing at it") from None
 
 # GLFW is initialised once for all the windows alive, and terminated with the last one.
-_state = {"users": 0, "errors": []}
+class _GlfwState(TypedDict):
+    users: int
+    errors: list[str]
+
+
+_state: _GlfwState = {"users": 0, "errors": []}
 
 
 class GLContext:
@@ -48,7 +54,8 @@ class GLContext:
         glfw.window_hint(glfw.VISIBLE, bool(visible))
         glfw.window_hint(glfw.RESIZABLE, bool(visible))
         glfw.window_hint(glfw.DOUBLEBUFFER, True)
-        self.window = glfw.create_window(width, height, title, None, None)
+        # None once freed (should_close reports it).
+        self.window: glfw._GLFWwindowPointerT | None = glfw.create_window(width, height, title, None, None)
         if not self.window:
             self._release_glfw()
             raise ToolError(f"GLFW cannot open an OpenGL 3.3 window: {errors[-1] if errors else 'unknown error'}")
@@ -56,9 +63,13 @@ class GLContext:
         glfw.swap_interval(0)  # pacing is ours (play), not the monitor's
         self.proc = glfw.get_proc_address
 
+    def _open_window(self) -> glfw._GLFWwindowPointerT:
+        assert self.window is not None, "the GLFW window was used after free()"
+        return self.window
+
     def make_current(self) -> None:
         if glfw.get_current_context() != self.window:
-            glfw.make_context_current(self.window)
+            glfw.make_context_current(self._open_window())
 
     # -- what a visible window needs beyond drawing
     @property
@@ -67,18 +78,19 @@ class GLContext:
         return self.window is None or bool(glfw.window_should_close(self.window))
 
     def framebuffer_size(self) -> tuple[int, int]:
-        fw, fh = glfw.get_framebuffer_size(self.window)
+        fw, fh = glfw.get_framebuffer_size(self._open_window())
         return int(fw), int(fh)
 
     def swap_buffers(self) -> None:
         """Show what was drawn, and handle the window's events (Escape asks it to close)."""
-        glfw.swap_buffers(self.window)
+        glfw.swap_buffers(self._open_window())
         self.poll_events()
 
     def poll_events(self) -> None:
         glfw.poll_events()
-        if glfw.get_key(self.window, glfw.KEY_ESCAPE) == glfw.PRESS:
-            glfw.set_window_should_close(self.window, True)
+        window = self._open_window()
+        if glfw.get_key(window, glfw.KEY_ESCAPE) == glfw.PRESS:
+            glfw.set_window_should_close(window, True)
 
     def _release_glfw(self) -> None:
         _state["users"] -= 1

@@ -21,6 +21,9 @@ class GLContext:
         if err:
             raise ToolError(f"OSMesa (software OpenGL) is not available ({err}); "
                             "install the Debian package libosmesa6")
+        # Both None once freed.
+        self._ctx: _render.OSMesaContext | None
+        self.proc: _render.OSMesaContext | None
         try:
             self._ctx = _render.OSMesaContext()
         except RuntimeError as exc:
@@ -28,6 +31,7 @@ class GLContext:
         self.proc = self._ctx
 
     def make_current(self) -> None:
+        assert self._ctx is not None, "the OSMesa context was used after free()"
         if not self._ctx.is_current():
             self._ctx.make_current()
 

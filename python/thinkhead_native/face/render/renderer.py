@@ -140,6 +140,14 @@ class Renderer:
             raise InputError("the renderer is closed")
         return self._r
 
+    def open_context(self):
+        """The GL context, made current; call after `native()`, which refuses a closed renderer
+        (closing frees the context with the renderer)."""
+        context = self.context
+        assert context is not None, "the GL context is freed only with the renderer"
+        context.make_current()
+        return context
+
     def check_out(self, out):
         """`out` if it can take a frame (a writable C-contiguous (height, width, 3) uint8 array, or
         None); else an InputError."""
@@ -156,7 +164,7 @@ class Renderer:
     def fit_camera(self, points) -> None:
         """Frame these points (N, 3) from now on."""
         r = self.native()
-        self.context.make_current()
+        self.open_context()
         r.fit_camera(as_points(points, self.n_points))
 
     def render(self, points, out=None) -> np.ndarray:
@@ -168,7 +176,7 @@ class Renderer:
         r = self.native()
         p = as_points(points, self.n_points)
         out = self.check_out(out)
-        self.context.make_current()
+        self.open_context()
         return r.render(p, out)
 
     def draw_flat(self, xy, rgb, out=None) -> np.ndarray:
@@ -179,7 +187,7 @@ class Renderer:
         if xy.ndim != 3 or xy.shape[1:] != (3, 2):
             raise InputError(f"xy must have shape (K, 3, 2), got {xy.shape}")
         out = self.check_out(out)
-        self.context.make_current()
+        self.open_context()
         return r.draw_flat(xy, tuple(float(c) / 255.0 for c in rgb), out)
 
     def close(self) -> None:

@@ -34,13 +34,13 @@ class Window(Renderer):
         r = self.native()
         p = as_points(points, self.n_points)
         out = self.check_out(out)
-        self.context.make_current()
+        context = self.open_context()
         if out is not None:
             r.render(p, out)
         else:
             r.render_only(p)
-        r.present(*self.context.framebuffer_size())
-        self.context.swap_buffers()
+        r.present(*context.framebuffer_size())
+        context.swap_buffers()
         return out
 
     def play(self, frames_points, fps: float, audio=None) -> dict:
@@ -85,6 +85,7 @@ class Window(Renderer):
             end = t0 + len(frames) * period
             while time.monotonic() < end and not self.should_close:
                 time.sleep(min(0.01, max(0.0, end - time.monotonic())))
+                assert self.context is not None  # should_close is True once the context is freed
                 self.context.poll_events()
             if player is not None and not self.should_close:
                 try:
