@@ -13,6 +13,7 @@ def phone_mean_poses(db: MotionDatabase) -> np.ndarray:
 
     Phones the database lacks take their viseme substitute's pose (as the generator does)."""
     start, end = db.phone_frames()
+    assert db.pcs is not None  # phone_frames() needs an upsampled database too
     third = (end - start) // 3
     a = start + third
     b = np.maximum(end - third, a + 1)

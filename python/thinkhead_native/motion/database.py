@@ -137,9 +137,16 @@ class MotionDatabase:
     def phones_present(self) -> set[str]:
         return {phones.PHONES[i] for i in np.unique(self.phone_id)}
 
+    def segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(seg_level, seg_first, seg_vector): the segment table, which __post_init__ fills
+        when it is not given."""
+        assert self.seg_level is not None and self.seg_first is not None and self.seg_vector is not None
+        return self.seg_level, self.seg_first, self.seg_vector
+
     def level_counts(self) -> dict[str, int]:
         names = {1: "monophones", 2: "diphones", 3: "triphones"}
-        return {names[k]: int((self.seg_level == k).sum()) for k in (1, 2, 3)}
+        seg_level = self.segments()[0]
+        return {names[k]: int((seg_level == k).sum()) for k in (1, 2, 3)}
 
     def phone_sentence(self) -> np.ndarray:
         """(Q,) sentence index of every phone."""
@@ -158,6 +165,7 @@ class MotionDatabase:
         """The rest face in PCs (K,): the mean of the middle thirds of the silences (cached)."""
         if getattr(self, "_rest_pcs", None) is None:
             start, end = self.phone_frames()
+            assert self.pcs is not None, "call upsample() first"
             sil = self.phone_id == phones.PHONE_ID[phones.SIL]
             rows = [self.pcs[a + (b - a) // 3: b - (b - a) // 3]
                     for a, b in zip(start[sil], end[sil]) if b - a >= 3]
@@ -223,7 +231,8 @@ class MotionDatabase:
         try:
             if list(meta["phone_set"]) != list(phones.PHONES):
                 raise ValueError("its phone set differs from this version's")
-            db = cls(**{k: arrays[k] for k in _REQUIRED}, **{k: arrays.get(k) for k in _OPTIONAL},
+            db = cls(**{k: arrays[k] for k in _REQUIRED},
+                     texture=arrays.get("texture"), uv=arrays.get("uv"), ref_stable=arrays.get("ref_stable"),
                      source_rate=float(meta["source_rate"]), rate=float(meta["rate"]),
                      sentence_ids=list(meta["sentence_ids"]), meta=meta, path=path)
             db.validate()
@@ -236,6 +245,7 @@ class MotionDatabase:
         """Check that the arrays agree with each other; raises ValueError saying what does not."""
         K, D = self.basis.shape
         S = len(self.sentence_ids)
+        seg_level, seg_first, seg_vector = self.segments()
         checks = [
             (self.mean.shape == (D,) and D % 3 == 0, "mean/basis sizes"),
             (self.variance.shape == (K,), "variance size"),
@@ -253,15 +263,15 @@ class MotionDatabase:
             (self.phone_id.size == 0 or int(self.phone_id.max()) < len(phones.PHONES), "phone ids"),
             (self.phone_start.shape == self.phone_end.shape == self.phone_id.shape, "phone times"),
             (bool((self.phone_end > self.phone_start).all()), "phone durations"),
-            (self.seg_level.shape == self.seg_first.shape == (len(self.seg_vector),), "segment table"),
-            (self.seg_first.size == 0 or (0 <= self.seg_first.min()
-                                          and self.seg_first.max() < len(self.phone_id)), "segment phones"),
-            (bool(np.isin(self.seg_level, (1, 2, 3)).all()), "segment levels"),
+            (seg_level.shape == seg_first.shape == (len(seg_vector),), "segment table"),
+            (seg_first.size == 0 or (0 <= seg_first.min()
+                                     and seg_first.max() < len(self.phone_id)), "segment phones"),
+            (bool(np.isin(seg_level, (1, 2, 3)).all()), "segment levels"),
             (1 <= self.source_rate <= MAX_RATE and 1 <= self.rate <= MAX_RATE
              and self.rate <= MAX_UPSAMPLING * self.source_rate, "rates"),
         ]
         for arr in (self.mean, self.basis, self.variance, self.pcs_src, self.phone_start, self.phone_end,
-                    self.seg_vector):
+                    seg_vector):
             checks.append((bool(np.isfinite(arr).all()), "non-finite values"))
         if (self.texture is None) != (self.uv is None):
             checks.append((False, "texture without uv or uv without texture"))
@@ -271,11 +281,11 @@ class MotionDatabase:
             if not ok:
                 raise ValueError(what)
         # Every segment's phones lie inside one sentence (the checks above make this safe to index).
-        last = self.seg_first.astype(np.int64) + self.seg_level.astype(np.int64) - 1
+        last = seg_first.astype(np.int64) + seg_level.astype(np.int64) - 1
         if last.size and last.max() >= len(self.phone_id):
             raise ValueError("segment phones")
         sent = self.phone_sentence()
-        if not (sent[self.seg_first] == sent[last]).all():
+        if not (sent[seg_first] == sent[last]).all():
             raise ValueError("segments cross sentences")
 
     def summary(self) -> dict:
@@ -309,7 +319,8 @@ class MotionDatabase:
 
 
 def _distinct(db: MotionDatabase, level: int) -> int:
-    sel = db.seg_first[db.seg_level == level]
+    seg_level, seg_first, _ = db.segments()
+    sel = seg_first[seg_level == level]
     keys = np.zeros(len(sel), np.int64)
     for j in range(level):
         keys = keys * 64 + db.phone_id[sel + j]

@@ -28,6 +28,7 @@ import io
 import sys
 import zlib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -179,12 +180,12 @@ def _decode_mask(src: AnnySource, name: str, size: int) -> np.ndarray:
     from PIL import Image  # only the build needs an image decoder
 
     with Image.open(io.BytesIO(src.read(f"{TEXTURE_DIR}/mpfb_{name}.jpg"))) as im:
-        im = im.convert("L").resize((size, size), Image.Resampling.BOX)
-        return np.asarray(im, np.float32) / 255.0
+        grey = im.convert("L").resize((size, size), Image.Resampling.BOX)
+        return np.asarray(grey, np.float32) / 255.0
 
 
 def paint_skin_texture(src: AnnySource, size: int = TEXTURE_SIZE) -> np.ndarray:
-    tex = np.empty((size, size, 3), np.float32)
+    tex: np.ndarray = np.empty((size, size, 3), np.float32)
     tex[:] = SKIN_BASE
     for name, color, strength in SKIN_REGIONS:
         m = _decode_mask(src, name, size)[..., None] * strength
@@ -220,7 +221,8 @@ def build_head(src: AnnySource, cut_below_neck_dm: float = CUT_BELOW_NECK_DM,
         part_faces[part] = (fv[keep], ft[keep], material)
 
     # One vertex per (position, texture coordinate) pair, part by part.
-    verts, uvs, source, tris, parts = [], [], [], [], {}
+    verts, uvs, source, tris = [], [], [], []
+    parts: dict[str, dict[str, Any]] = {}  # name -> material, [first, end) vertices and triangles
     nv = nt = 0
     for part, (fv, ft, material) in part_faces.items():
         pairs, inverse = np.unique(np.stack([fv.ravel(), ft.ravel()], axis=1), axis=0, return_inverse=True)

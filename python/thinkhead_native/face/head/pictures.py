@@ -102,6 +102,7 @@ def open_frame(head: HeadAsset) -> np.ndarray:
     db = MotionDatabase.load()
     rt = Retargeter(head)
     rest = db.points(db.rest_pcs()[None])[0]
+    assert db.pcs is not None and db.offsets is not None  # load() upsamples
     best, best_drop = None, -np.inf
     for s in held_out_sentences(db, 50, seed=0):
         pts = db.points(db.pcs[db.offsets[s]:db.offsets[s + 1]][::10])

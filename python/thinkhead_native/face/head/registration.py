@@ -213,7 +213,7 @@ def register(head: HeadAsset, rest_points: np.ndarray, jaw_ratio=None,
     # 1. Start: identity rotation, scale by the eye corners, nose tips together.
     width_db = np.linalg.norm(rest[facemesh.EYE_OUTER_LEFT] - rest[facemesh.EYE_OUTER_RIGHT])
     width_head = np.linalg.norm(lm["eye_outer_left"] - lm["eye_outer_right"])
-    s, r = width_head / width_db, np.eye(3)
+    s, r = float(width_head / width_db), np.eye(3)
     t = lm["nose_tip"] - s * rest[facemesh.NOSE_TIP]
 
     # 2. Similarity ICP on the points whose place on a face varies least between faces.

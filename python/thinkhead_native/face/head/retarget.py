@@ -23,6 +23,7 @@ import argparse
 import json
 import sys
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -263,8 +264,8 @@ def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_st
     idx = held_out_sentences(db, n_sentences, seed)
     mask = np.ones(468, bool)
     mask[::holdout_every] = False
-    res = {m: {"all": [], "held_out": []} for m in ("none",) + METHODS}
-    active = {"weights": []}
+    res: dict[str, dict[str, list[np.ndarray]]] = {m: {"all": [], "held_out": []} for m in ("none",) + METHODS}
+    active: dict[str, list[int]] = {"weights": []}
     frames = 0
     for k, s in enumerate(idx):
         pcs = db.pcs[db.offsets[s]:db.offsets[s + 1]][::frame_step]
@@ -289,15 +290,15 @@ def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_st
     start, end = db.phone_frames()
     sentence = db.phone_sentence()
     sil = (db.phone_id == phones.PHONE_ID[phones.SIL]) & np.isin(sentence, idx)
-    silent = []
+    silent_weights: list[np.ndarray] = []
     for a, b in zip(start[sil], end[sil]):
         third = (b - a) // 3
         if third < 1:
             continue
         pts = db.points(db.pcs[a + third:b - third][::frame_step])
-        silent.extend(rt.weights(d) for d in rt.displacements(pts, rest))
-    silent = np.array(silent)
-    out = {"sentences": [db.sentence_ids[i] for i in idx], "frames": frames, "seed": seed,
+        silent_weights.extend(rt.weights(d) for d in rt.displacements(pts, rest))
+    silent = np.array(silent_weights)
+    out: dict[str, Any] = {"sentences": [db.sentence_ids[i] for i in idx], "frames": frames, "seed": seed,
            "frame_step": frame_step, "region_vertices": rt.region_vertices,
            "silence": {"frames": int(len(silent)),
                        "active_weights_mean": round(float((silent > 1e-3).sum(1).mean()), 2),

@@ -46,7 +46,8 @@ class AnnySource:
                 dist = importlib.metadata.distribution("anny")
             except importlib.metadata.PackageNotFoundError:
                 raise InputError(f"anny is not installed ({WHEEL_HINT} and give --wheel)") from None
-            self._root = Path(dist.locate_file(""))
+            # str(): typeshed types locate_file as a SimplePath; an installed wheel's is a Path.
+            self._root = Path(str(dist.locate_file("")))
             self.name = f"anny-{dist.version} (installed)"
             if not (self._root / BASE_MESH).is_file():
                 raise InputError(f"{self._root / BASE_MESH}: missing from the installed anny")
@@ -57,6 +58,7 @@ class AnnySource:
         try:
             if self._zip is not None:
                 return self._zip.read(name)
+            assert self._root is not None  # __init__ sets either the wheel or the installed root
             return (self._root / name).read_bytes()
         except (KeyError, FileNotFoundError):
             raise InputError(f"{self.name}: no {name}") from None
@@ -102,8 +104,8 @@ def parse_obj(text: str, name: str = BASE_MESH) -> ObjMesh:
     except ValueError:
         raise InputError(f"{name}: malformed v or vt lines") from None
     groups = {g: (np.asarray(fv, np.int64), np.asarray(ft, np.int64)) for g, (fv, ft) in faces.items()}
-    for g, (fv, ft) in groups.items():
-        if fv.min() < 0 or fv.max() >= len(v) or ft.min() < 0 or ft.max() >= len(t):
+    for g, (face_v, face_t) in groups.items():
+        if face_v.min() < 0 or face_v.max() >= len(v) or face_t.min() < 0 or face_t.max() >= len(t):
             raise InputError(f"{name}: group {g} indexes a vertex or texture coordinate out of range")
     return ObjMesh(v, t, groups)
 
