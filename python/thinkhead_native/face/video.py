@@ -54,10 +54,11 @@ class VideoWriter:
         self.audio_wav = None if audio_wav is None else Path(audio_wav)
         self.audio_duration = None if self.audio_wav is None else wav_duration(self.audio_wav)
         self.frames_written = 0
-        self._last = None
+        self._last: np.ndarray | None = None
         exe = find_program("ffmpeg", "ffmpeg", "needed to encode the video")
         rate = Fraction(fps_f).limit_denominator(1001)
-        self._atomic = atomic_output(self.path, suffix=".mp4")
+        # None once closed or aborted.
+        self._atomic: contextlib.AbstractContextManager[Path] | None = atomic_output(self.path, suffix=".mp4")
         self._tmp = self._atomic.__enter__()
         self._log = tempfile.TemporaryFile()
         cmd = [exe, "-hide_banner", "-nostats", "-loglevel", "error", "-y",
@@ -92,7 +93,8 @@ class VideoWriter:
                              f"uint8 RGB, got {f.shape} {f.dtype}")
         f = np.ascontiguousarray(f)
         try:
-            self._proc.stdin.write(memoryview(f).cast("B"))
+            assert self._proc.stdin is not None  # started with stdin=PIPE
+            self._proc.stdin.write(f.data.cast("B"))  # .data: the array's memoryview
         except (BrokenPipeError, ValueError, OSError):
             self._fail(ToolError(f"ffmpeg stopped while writing {self.path}: {self._stderr_tail()}"))
         self._last = f
@@ -135,6 +137,7 @@ class VideoWriter:
         need = self.frames_needed
         while need is not None and self.frames_written < need:
             self.write(self._last)
+        assert self._proc.stdin is not None  # started with stdin=PIPE
         try:
             self._proc.stdin.close()
         except (BrokenPipeError, OSError):
@@ -145,6 +148,7 @@ class VideoWriter:
         self._open = False
         self._log.close()
         atomic, self._atomic = self._atomic, None
+        assert atomic is not None  # an open writer has its temporary file
         atomic.__exit__(None, None, None)  # rename onto the real name
         return self.path
 

@@ -81,7 +81,7 @@ def write_container(path, arrays: dict[str, np.ndarray], meta: dict) -> None:
             put(b"\0" * _pad(total))
             for name, a in arrays.items():
                 assert total == table[name]["offset"]
-                put(memoryview(a).cast("B") if a.nbytes else b"")
+                put(a.data.cast("B") if a.nbytes else b"")  # .data: the array's memoryview
                 put(b"\0" * _pad(a.nbytes))
             length = total + _TRAILER_LEN
             f.write(TRAILER + struct.pack("<QI", length, crc & 0xFFFFFFFF))

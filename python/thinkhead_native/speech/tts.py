@@ -306,18 +306,22 @@ class Festival:
                 pass
 
     def _send(self, scheme: str) -> None:
+        proc = self._proc
+        assert proc is not None and proc.stdin is not None  # started (with stdin=PIPE), not killed
         try:
-            self._proc.stdin.write(scheme.encode("ascii"))
-            self._proc.stdin.flush()
+            proc.stdin.write(scheme.encode("ascii"))
+            proc.stdin.flush()
         except (BrokenPipeError, OSError, ValueError) as exc:
-            raise _Crash(f"festival exited (exit code {self._proc.poll()}): {exc}") from None
+            raise _Crash(f"festival exited (exit code {proc.poll()}): {exc}") from None
 
     def _wait(self, markers, timeout: float) -> str:
         """Read stdout until a line is one of `markers` (printed by Scheme `print`); return it."""
         markers = (markers,) if isinstance(markers, str) else tuple(markers)
         want = {f'"{m}"'.encode(): m for m in markers}
         deadline = time.monotonic() + timeout
-        fd = self._proc.stdout.fileno()
+        proc = self._proc
+        assert proc is not None and proc.stdout is not None  # started (with stdout=PIPE), not killed
+        fd = proc.stdout.fileno()
         while True:
             lines = self._out.split(b"\n")
             for i, line in enumerate(lines[:-1]):
@@ -332,10 +336,10 @@ class Festival:
                 chunk = os.read(fd, 65536)
                 if not chunk:
                     try:
-                        self._proc.wait(timeout=5)
+                        proc.wait(timeout=5)
                     except subprocess.TimeoutExpired:
                         pass
-                    raise _Crash(f"festival exited (exit code {self._proc.returncode})"
+                    raise _Crash(f"festival exited (exit code {proc.returncode})"
                                  + (f": {self._errors()}" if self._errors() else ""))
                 self._out = (self._out + chunk)[-65536:]
 
@@ -354,6 +358,7 @@ class Festival:
         except subprocess.TimeoutExpired:  # pragma: no cover
             pass
         for f in (proc.stdin, proc.stdout):  # stderr is closed by its reader thread
+            assert f is not None  # started with stdin and stdout pipes
             try:
                 f.close()
             except OSError:  # pragma: no cover
@@ -363,6 +368,7 @@ class Festival:
         """Stop the festival process and remove the temporary directory."""
         proc = self._proc
         if proc is not None and proc.poll() is None:
+            assert proc.stdin is not None  # started with stdin=PIPE
             try:
                 proc.stdin.write(b"(quit)\n")
                 proc.stdin.flush()
