@@ -123,7 +123,7 @@ DIMENSIONS = ("silence", "lip_contact", "place", "constriction", "nasal", "voice
               "frontness", "end_rounding", "end_openness", "end_frontness")
 WEIGHTS = np.array([2.0, 2.0, 1.5, 1.5, 0.5, 0.5, 2.0, 2.0, 1.0, 1.0, 1.0, 0.5])
 #: How much of the lips a place closes (the most visible of consonant gestures).
-LIP_CONTACT = {"bilabial": 1.0, "labiodental": 0.6}
+LIP_CONTACT: dict[str | None, float] = {"bilabial": 1.0, "labiodental": 0.6}  # place None: vowels, SIL
 
 
 def feature_vector(phone: str) -> np.ndarray:

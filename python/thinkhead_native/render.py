@@ -23,7 +23,8 @@ def main(argv=None) -> int:
     ap.add_argument("--open", dest="opened", help="(P, 3) .npy of open-mouth points (default: from the database)")
     ap.add_argument("--backend", choices=BACKENDS, help=f"GL backend (default: ${ENV_VAR} or osmesa)")
     args = ap.parse_args(argv)
-    for p in render_pictures(args.pictures, *args.size, db=args.db, closed=args.closed, opened=args.opened,
+    width, height = args.size
+    for p in render_pictures(args.pictures, width, height, db=args.db, closed=args.closed, opened=args.opened,
                              backend=args.backend):
         print(p)
     return 0

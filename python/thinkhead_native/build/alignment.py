@@ -87,7 +87,8 @@ def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True, med
     media = media or {}
     tasks = [(i, str(media.get(i, video_path(corpus, i))), str(align_path(corpus, i))) for i in ids]
     bar = Progress(len(tasks), "aligning", enabled=None if progress else False)
-    got, failed = {}, {}
+    got: dict[str, list] = {}  # id -> aligned phones
+    failed: dict[str, str] = {}  # id -> why not
     todo = []
     for t in tasks:  # cached results are read here, without starting processes
         if Path(t[1]).is_file() and Path(t[2]).is_file() and cache_path(t[1], t[2]).is_file():

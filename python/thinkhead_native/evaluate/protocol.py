@@ -219,6 +219,7 @@ def run_evaluation(corpus, ids=None, db_path=None, folds: int | None = None, opt
         prep = prepare_corpus(corpus, ids, jobs=jobs, progress=progress)
         return evaluate_options(prep, folds_of(list(prep.sentences), folds), options, progress, log)
     db = MotionDatabase.load(db_path)
+    assert db.path is not None  # load() records where it read from
     known = set(db.sentence_ids)
     skipped = [i for i in ids if i in known]
     todo = [i for i in ids if i not in known]

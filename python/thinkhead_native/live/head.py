@@ -62,6 +62,9 @@ class LiveHead:
     The run's end is the latest SIL known when the frame comes out (2 phones ahead, see motion/stream.py).
     """
 
+    #: Set by `run_live`: the perf_counter() time its first chunk of audio started.
+    start_wall: float
+
     def __init__(self, head, fps: float = 25.0, points: bool = False, **phone_options):
         self.head = head
         self.phones = LivePhones(**phone_options)

@@ -139,7 +139,8 @@ class MotionStream:
         items = list(timing)
         if not items:
             return self._emit()
-        ids, ends = [], []
+        ids: list[int] = []
+        ends: list[float] = []
         for item in items:
             try:
                 ph, a, b = item
@@ -218,6 +219,7 @@ class MotionStream:
         fps, rate, M = self.fps, self.rate, SPLINE_MARGIN
         k0 = self._next
         if self._done:
+            assert self._end is not None  # finish() refuses an empty stream
             k1 = max(1, int(math.ceil(self._end * fps - 1e-6)))
         elif self._t0 is None or self._n300 == 0:
             k1 = k0
@@ -231,7 +233,9 @@ class MotionStream:
                 k1 += 1
         if k1 <= k0:
             return Chunk(k0, self._shape(np.empty((0, self._K), np.float32)), fps)
-        times = np.arange(k0, k1) / fps - self._t0
+        t0 = self._t0
+        assert t0 is not None  # frames become final only once a phone is pushed
+        times = np.arange(k0, k1) / fps - t0
         x0 = math.floor(times[0] * rate)
         x1 = math.floor(times[-1] * rate)
         w0 = max(0, x0 - M)
@@ -244,7 +248,7 @@ class MotionStream:
         out = _core.spline_at_times(np.ascontiguousarray(y), rate, times - w0 / rate)
         self._next = k1
         # keep what later frames' windows reach
-        keep = max(0, min(math.floor((k1 / fps - self._t0) * rate) - M - 1, self._n300 - 3)) if not self._done else w1
+        keep = max(0, min(math.floor((k1 / fps - t0) * rate) - M - 1, self._n300 - 3)) if not self._done else w1
         if keep > self._buf0:
             self._buf = self._buf[keep - self._buf0:]
             self._buf0 = keep

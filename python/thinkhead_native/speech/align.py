@@ -95,7 +95,7 @@ def pocketsphinx():
 
 @lru_cache(maxsize=1)
 def _cmudict() -> dict:
-    d = {}
+    d: dict[str, str] = {}
     with open(Path(pocketsphinx().get_model_path()) / "en-us" / "cmudict-en-us.dict", encoding="utf-8") as f:
         for line in f:
             parts = line.split()
@@ -132,7 +132,7 @@ def _decode(samples16: np.ndarray, words: list, prons: list):
     with tempfile.TemporaryDirectory(prefix="thinkhead-align-") as tmp:
         dic = Path(tmp) / "words.dict"
         # one pronunciation per distinct word; the decoder sees no alternates
-        seen = {}
+        seen: dict[str, list[str]] = {}
         for w, p in zip(words, prons):
             seen.setdefault(w, p)
         dic.write_text("".join(f"{w} {' '.join(p)}\n" for w, p in seen.items()))

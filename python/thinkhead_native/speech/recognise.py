@@ -112,7 +112,7 @@ class LivePhones:
         self._energy = np.empty(0)  # dB of every complete frame so far
         self._tail = np.empty(0, np.int16)   # samples not yet a whole frame (energy)
         self._recent = np.empty(0, np.int16)  # the last HOP samples pushed
-        self._floor = None
+        self._floor: float | None = None
         self._sil_run = 0         # frames of silence emitted at the end
         self.phones: list = []    # everything emitted: (phone, start_s, end_s)
         self.restarts = 0

@@ -257,7 +257,7 @@ class PhoneTiming(Sequence):
         return float(self._bounds[-1])
 
     def to_list(self) -> list[tuple[str, float, float]]:
-        return [tuple(p) for p in self]
+        return [(p.phone, p.start, p.end) for p in self]
 
     def shifted(self, offset: float) -> PhoneTiming:
         """The same phones `offset` seconds later (a leading SIL fills the start)."""
@@ -444,6 +444,7 @@ def _parse_textgrid(path: Path, text: str) -> PhoneTiming:
     line = 1
     for m in _TG_TOKEN.finditer(text):
         kind = m.lastgroup
+        assert kind is not None  # every alternative of _TG_TOKEN is a named group
         if kind == "bad":
             raise InputError(f"{path}:{line}: unexpected character {m.group()!r} in a TextGrid")
         if kind != "skip":
@@ -520,11 +521,11 @@ def _parse_textgrid(path: Path, text: str) -> PhoneTiming:
     if pos < len(toks):
         raise InputError(f"{path}:{toks[pos][2]}: unexpected data after the last tier "
                          f"(the tier count says {n_tiers})")
-    tier = chosen or first_interval
-    if tier is None:
+    picked = chosen or first_interval
+    if picked is None:
         raise InputError(f"{path}:1: no interval tier; expected a tier named 'phones' or any "
                          "interval tier")
-    name, segs, where, cls_ln, tier_xmax = tier
+    name, segs, where, cls_ln, tier_xmax = picked
     if not segs:
         raise InputError(f"{path}:{cls_ln}: tier {name!r} has no labelled intervals")
     segs = [(_phone(p, loc), a, b) for (p, a, b), loc in zip(segs, where)]
@@ -586,7 +587,9 @@ def _located_decoder(text: str):
     """A JSON decoder whose objects and arrays remember the line they start on."""
     newlines = [m.start() for m in re.finditer("\n", text)]
     dec = json.JSONDecoder(parse_constant=lambda c: float("nan"))
-    base_obj, base_arr = dec.parse_object, dec.parse_array
+    # parse_object, parse_array and scan_once are JSONDecoder's undocumented hooks, and
+    # py_make_scanner the pure-Python scanner that calls them: typeshed declares none of them.
+    base_obj, base_arr = dec.parse_object, dec.parse_array  # type: ignore[attr-defined]
 
     def line_of(idx: int) -> int:
         return bisect.bisect_left(newlines, idx) + 1
@@ -603,9 +606,9 @@ def _located_decoder(text: str):
         out.line = line_of(s_and_end[1] - 1)
         return out, end
 
-    dec.parse_object = parse_object
-    dec.parse_array = parse_array
-    dec.scan_once = json.scanner.py_make_scanner(dec)
+    dec.parse_object = parse_object  # type: ignore[attr-defined]
+    dec.parse_array = parse_array  # type: ignore[attr-defined]
+    dec.scan_once = json.scanner.py_make_scanner(dec)  # type: ignore[attr-defined]
     return dec
 
 
@@ -620,12 +623,13 @@ def _parse_json(path: Path, text: str) -> PhoneTiming:
     except ValueError as exc:  # e.g. an integer literal with too many digits
         raise InputError(f"{path}: invalid JSON number ({str(exc)[:60]})") from None
     items = doc
-    if isinstance(doc, dict):
+    # The decoder makes every object an _LDict and every array an _LList.
+    if isinstance(doc, _LDict):
         if "phones" not in doc:
             raise InputError(f'{path}:{doc.line}: expected a key "phones" holding the list of '
                              "timed phones")
         items = doc["phones"]
-    if not isinstance(items, list):
+    if not isinstance(items, _LList):
         ln = getattr(items, "line", getattr(doc, "line", 1))
         raise InputError(f'{path}:{ln}: expected a list of phones ("phones": [...])')
     if len(items) > MAX_PHONES:
