@@ -154,7 +154,7 @@ class PreparedCorpus:
 
     sentences: dict            # id -> SentenceInput (all points of the marker source)
     left_out: dict             # id -> reason
-    reference: object = None   # capture.SpeakerReference (None for marker CSV input)
+    reference: capture.SpeakerReference | None = None   # None for marker CSV input
     motions: dict = field(default_factory=dict)  # id -> capture.SentenceMotion (video input)
     marker_source: str = "mesh"  # "mesh" (Face Mesh tracking) or "csv" (markers/<id>.csv)
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -204,7 +205,8 @@ class Motion:
     bounds: np.ndarray        # (N+1,) phone boundaries
     query_phones: list[str]   # after viseme substitution
     raw: dict = field(repr=False, default_factory=dict)
-    _points_fn: object = field(repr=False, default=None)
+    # PCs (N, K) -> points (N, P, 3): the database's inverse PCA (`MotionDatabase.points`).
+    _points_fn: Callable[[np.ndarray], np.ndarray] | None = field(repr=False, default=None)
     _coverage: list | None = field(repr=False, default=None)
 
     @property
@@ -257,6 +259,7 @@ class Motion:
 
     def points(self, fps: float) -> np.ndarray:
         """(N, P, 3) face points at `fps` (the database's inverse PCA)."""
+        assert self._points_fn is not None, "a Motion made by MotionGenerator knows its database"
         return self._points_fn(self.at_fps(fps))
 
 

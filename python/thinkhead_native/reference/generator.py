@@ -61,7 +61,7 @@ class Index:
         self.phone_sentence = np.repeat(np.arange(len(off) - 1), np.diff(off))
         self.variance = np.asarray(db.variance, np.float32)
         ex = np.zeros(len(off) - 1, bool) if exclude is None else np.asarray(exclude, bool)
-        self.groups: dict[int, list[int]] = {}
+        groups: dict[int, list[int]] = {}  # packed key -> entries
         self.present = np.zeros(N_PHONES, bool)
         self.skipped = 0
         for e in range(len(self.seg_level)):
@@ -73,10 +73,10 @@ class Index:
                 self.skipped += 1
                 continue
             ids = pid[first:first + level]
-            self.groups.setdefault(pack_key(level, ids), []).append(e)
+            groups.setdefault(pack_key(level, ids), []).append(e)
             if level == 1:
                 self.present[ids[0]] = True
-        self.groups = {k: np.array(v, np.int32) for k, v in self.groups.items()}
+        self.groups = {k: np.array(v, np.int32) for k, v in groups.items()}
 
     def source_knots(self, e: int) -> np.ndarray:
         level, first = int(self.seg_level[e]), int(self.seg_first[e])

@@ -49,9 +49,9 @@ class SentenceMotion:
     valid: np.ndarray
     n_interpolated: int
     left_out_reason: str | None = None
-    residual_mm: np.ndarray = field(default=None, repr=False)  # (F,) rms stable-point fit residual
-    rotation: np.ndarray = field(default=None, repr=False)  # (F,3,3) head rotation removed
-    translation: np.ndarray = field(default=None, repr=False)  # (F,3) mm
+    residual_mm: np.ndarray | None = field(default=None, repr=False)  # (F,) rms stable-point fit residual
+    rotation: np.ndarray | None = field(default=None, repr=False)  # (F,3,3) head rotation removed
+    translation: np.ndarray | None = field(default=None, repr=False)  # (F,3) mm
     video: str | None = None
     mm_per_px: float = float("nan")  # the sentence's scale (see `sentence_scale`)
 

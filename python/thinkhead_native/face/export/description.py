@@ -28,6 +28,7 @@ import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -308,6 +309,7 @@ class Shape:
             out = np.zeros((len(neutral), 3))
             out[self.points] = self.displacements
             return out
+        assert self.rule is not None  # a shape without explicit points is derived from its rule
         return derive_shape(self.rule, neutral, reference)
 
 
@@ -354,7 +356,7 @@ class _Checker:
     def __init__(self, path):
         self.path = str(path)
 
-    def fail(self, key: str, msg: str):
+    def fail(self, key: str, msg: str) -> NoReturn:
         raise InputError(f"{self.path}: key '{key}': {msg}")
 
     def get(self, obj: dict, name: str, key: str, types, required=True, default=None):

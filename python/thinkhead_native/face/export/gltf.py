@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import struct
+from typing import Any
 
 import numpy as np
 
@@ -114,7 +115,7 @@ def write_glb(path, motion, morphs: str = "pcs", description=None, weights=None)
 
     b = _Builder()
     attrs = {"POSITION": b.add(base, "VEC3", FLOAT, ARRAY_BUFFER, minmax=True)}
-    prim = {"attributes": attrs}
+    prim: dict[str, Any] = {"attributes": attrs}
     tri = motion.triangles
     if tri is not None and len(tri):
         tri = front_facing(tri, base)
