@@ -60,8 +60,7 @@ struct Traj {
 Traj as_traj(const FloatArray& a, const char* name) {
   if (a.ndim() == 1) return {a.data(), static_cast<std::size_t>(a.shape(0)), 1, true};
   if (a.ndim() == 2) {
-    return {a.data(), static_cast<std::size_t>(a.shape(0)), static_cast<std::size_t>(a.shape(1)),
-            false};
+    return {a.data(), static_cast<std::size_t>(a.shape(0)), static_cast<std::size_t>(a.shape(1)), false};
   }
   throw py::value_error(std::string(name) + " must be 1-D (frames) or 2-D (frames, channels), got " +
                         std::to_string(a.ndim()) + "-D");
@@ -266,18 +265,19 @@ void bind_options(py::module_& m) {
       .def(py::self == py::self)  // NOLINT(misc-redundant-expression)
       .def(py::self != py::self)  // NOLINT(misc-redundant-expression)
       .def("__copy__", [](const GeneratorOptions& o) { return o; })
-      .def("__deepcopy__", [](const GeneratorOptions& o, const py::dict&) { return o; }, "memo"_a)
+      .def(
+          "__deepcopy__", [](const GeneratorOptions& o, const py::dict&) { return o; }, "memo"_a)
       .def(py::pickle(
           [](const GeneratorOptions& o) {  // the typed values (enums as enums, whatever their value)
             py::dict d;
             GeneratorOptions::VisitFields([&](const char* name, auto member, const char*) { d[name] = o.*member; });
             return d;
           },
-                      [](const py::dict& state) {
-                        GeneratorOptions o;
-                        set_fields(o, state);
-                        return o;
-                      }));
+          [](const py::dict& state) {
+            GeneratorOptions o;
+            set_fields(o, state);
+            return o;
+          }));
 }
 
 // The segment index over a database's arrays. It keeps the (already contiguous, correctly
@@ -287,8 +287,15 @@ class PySegmentIndex {
   PySegmentIndex(U8Array phone_id, FloatArray phone_start, FloatArray phone_end, I64Array phone_offsets,
                  U8Array seg_level, I32Array seg_first, FloatArray seg_vector, FloatArray pcs, I64Array offsets,
                  FloatArray variance, double rate, py::object exclude)
-      : phone_id_(phone_id), phone_start_(phone_start), phone_end_(phone_end), phone_offsets_(phone_offsets),
-        seg_level_(seg_level), seg_first_(seg_first), seg_vector_(seg_vector), pcs_(pcs), offsets_(offsets),
+      : phone_id_(phone_id),
+        phone_start_(phone_start),
+        phone_end_(phone_end),
+        phone_offsets_(phone_offsets),
+        seg_level_(seg_level),
+        seg_first_(seg_first),
+        seg_vector_(seg_vector),
+        pcs_(pcs),
+        offsets_(offsets),
         variance_(variance) {
     need_1d(phone_id_, "phone_id");
     const py::ssize_t Q = phone_id_.shape(0);
@@ -373,8 +380,8 @@ class PySegmentIndex {
     std::vector<std::int32_t> out;
     std::vector<std::int64_t> costs;
     std::vector<std::pair<std::int64_t, std::int32_t>> scratch;
-    index_->nearest(level, index_->lookup(level, k.data()), tv.data(), tau, static_cast<std::size_t>(cap), out,
-                    costs, scratch);
+    index_->nearest(level, index_->lookup(level, k.data()), tv.data(), tau, static_cast<std::size_t>(cap), out, costs,
+                    scratch);
     return py::make_tuple(to_numpy(out), to_numpy(costs));
   }
 
@@ -402,7 +409,8 @@ class PySegmentIndex {
       job.viseme = {viseme->data(), static_cast<std::size_t>(viseme->shape(0))};
     }
     job.last_stage = last_stage;
-    const std::size_t F = last_stage == 3 ? thinkhead::output_frames(bounds.data(), job.phones.size(), index_->db().rate) : 0;
+    const std::size_t F =
+        last_stage == 3 ? thinkhead::output_frames(bounds.data(), job.phones.size(), index_->db().rate) : 0;
     FloatArray out({static_cast<py::ssize_t>(F), static_cast<py::ssize_t>(index_->db().n_pcs)});
     job.out = {F ? out.mutable_data() : nullptr, F * index_->db().n_pcs};
     thinkhead::GeneratorResult res;
@@ -454,8 +462,9 @@ class PyGeneratorStream {
       vis = {viseme->data(), static_cast<std::size_t>(viseme->shape(0))};
     }
     stream_ = std::make_unique<thinkhead::GeneratorStream>(
-        &ix.index(), thinkhead::Span<const std::uint8_t>(substitute.data(), static_cast<std::size_t>(substitute.shape(0))),
-        options, vis);
+        &ix.index(),
+        thinkhead::Span<const std::uint8_t>(substitute.data(), static_cast<std::size_t>(substitute.shape(0))), options,
+        vis);
   }
 
   void push_first(int phone, double start, double end) { stream_->push(as_id(phone), start, end); }
@@ -496,8 +505,8 @@ py::array_t<double> warp(int kind, const DoubleArray& x, const DoubleArray& y, c
   double* o = out.mutable_data();
   {
     py::gil_scoped_release release;
-    thinkhead::warp_many(static_cast<thinkhead::Warp>(kind), x.data(), y.data(), static_cast<std::size_t>(x.shape(0)), t.data(),
-                         static_cast<std::size_t>(t.shape(0)), o);
+    thinkhead::warp_many(static_cast<thinkhead::Warp>(kind), x.data(), y.data(), static_cast<std::size_t>(x.shape(0)),
+                         t.data(), static_cast<std::size_t>(t.shape(0)), o);
   }
   return out;
 }
@@ -535,8 +544,10 @@ py::array_t<double> blend(const DoubleArray& bounds, double rate, const I32Array
   thinkhead::Blender bl(bounds.data(), N, rate, static_cast<std::size_t>(K));
   for (py::ssize_t p = 0; p < P; ++p) {
     const int f = first.data()[p], l = len.data()[p];
-    if (f < 0 || l < 1 || l > 3 || static_cast<std::size_t>(f + l) > N) throw py::value_error("segment phones out of range");
-    const auto need = static_cast<py::ssize_t>(bl.lo(static_cast<std::size_t>(f + l)) - bl.lo(static_cast<std::size_t>(f)));
+    if (f < 0 || l < 1 || l > 3 || static_cast<std::size_t>(f + l) > N)
+      throw py::value_error("segment phones out of range");
+    const auto need =
+        static_cast<py::ssize_t>(bl.lo(static_cast<std::size_t>(f + l)) - bl.lo(static_cast<std::size_t>(f)));
     if (!ts[p] || ts[p].ndim() != 2 || ts[p].shape(0) != need || ts[p].shape(1) != K) {
       throw py::value_error("trajectory " + std::to_string(p) + " must be (" + std::to_string(need) + ", " +
                             std::to_string(K) + ")");
@@ -618,13 +629,12 @@ PYBIND11_MODULE(_core, m) {
   m.def("spline_at_times", &spline_at_times, "traj"_a, "rate_in"_a, "times"_a,
         "Evaluate the quadratic B-spline through `traj` at the given times (s).");
   m.def("resampled_length", &thinkhead::resampled_length, "n"_a, "rate_in"_a, "rate_out"_a);
-  m.def("spline_resample_batch", &spline_resample_batch, "y"_a, "src_offsets"_a, "rate_in"_a, "rate_out"_a,
-        "out"_a, "out_offsets"_a, "Resample trajectories stored back to back into `out` (one call).");
+  m.def("spline_resample_batch", &spline_resample_batch, "y"_a, "src_offsets"_a, "rate_in"_a, "rate_out"_a, "out"_a,
+        "out_offsets"_a, "Resample trajectories stored back to back into `out` (one call).");
 
   // The generator: its options, segment index, warps, blend, smoothing, selection.
   bind_options(m);
-  py::class_<PySegmentIndex>(m, "SegmentIndex",
-                             "Segment index of a motion database; keeps references to its arrays.")
+  py::class_<PySegmentIndex>(m, "SegmentIndex", "Segment index of a motion database; keeps references to its arrays.")
       .def(py::init<U8Array, FloatArray, FloatArray, I64Array, U8Array, I32Array, FloatArray, FloatArray, I64Array,
                     FloatArray, double, py::object>(),
            "phone_id"_a, "phone_start"_a, "phone_end"_a, "phone_offsets"_a, "seg_level"_a, "seg_first"_a,
@@ -642,9 +652,9 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("n_indexed", &PySegmentIndex::n_indexed)
       .def_property_readonly("n_skipped", &PySegmentIndex::n_skipped);
   py::class_<PyGeneratorStream>(m, "GeneratorStream",
-                                 "The generator fed phone by phone; 300 Hz frames as soon as they are final.")
-      .def(py::init<py::object, U8Array, const GeneratorOptions&, std::optional<U8Array>>(), "index"_a,
-           "substitute"_a, "options"_a, "viseme"_a = py::none())
+                                "The generator fed phone by phone; 300 Hz frames as soon as they are final.")
+      .def(py::init<py::object, U8Array, const GeneratorOptions&, std::optional<U8Array>>(), "index"_a, "substitute"_a,
+           "options"_a, "viseme"_a = py::none())
       .def("push_first", &PyGeneratorStream::push_first, "phone"_a, "start"_a, "end"_a)
       .def("push", &PyGeneratorStream::push, "phone"_a, "end"_a)
       .def("push_many", &PyGeneratorStream::push_many, "phones"_a, "ends"_a)

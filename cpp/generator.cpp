@@ -13,10 +13,10 @@ namespace thinkhead {
 
 namespace {
 
-const char* const kPhoneNames[kNumPhones] = {
-    "SIL", "AA", "AE", "AH", "AO", "AW", "AY", "B",  "CH", "D",  "DH", "EH", "ER", "EY",
-    "F",   "G",  "HH", "IH", "IY", "JH", "K",  "L",  "M",  "N",  "NG", "OW", "OY", "P",
-    "R",   "S",  "SH", "T",  "TH", "UH", "UW", "V",  "W",  "Y",  "Z",  "ZH"};
+const char* const kPhoneNames[kNumPhones] = {"SIL", "AA", "AE", "AH", "AO", "AW", "AY", "B",  "CH", "D",
+                                             "DH",  "EH", "ER", "EY", "F",  "G",  "HH", "IH", "IY", "JH",
+                                             "K",   "L",  "M",  "N",  "NG", "OW", "OY", "P",  "R",  "S",
+                                             "SH",  "T",  "TH", "UH", "UW", "V",  "W",  "Y",  "Z",  "ZH"};
 
 }  // namespace
 
@@ -98,7 +98,8 @@ void GeneratorJob::Run() const {
       for (int j = 0; j < pc.len; ++j) {
         const int i = pc.first + j;
         const int own = L == 3 ? std::min(std::max(i - 1, 0), static_cast<int>(N) - 3) : 0;
-        if (own == pc.unit) R.phone_level[i] = std::max<std::int8_t>(R.phone_level[i], static_cast<std::int8_t>(pc.level));
+        if (own == pc.unit)
+          R.phone_level[i] = std::max<std::int8_t>(R.phone_level[i], static_cast<std::int8_t>(pc.level));
       }
     }
   };
@@ -199,8 +200,7 @@ void GeneratorJob::Run() const {
   }
   std::vector<double> res(F * K);
   for (std::size_t f = 0; f < F; ++f) {
-    detail::normalise_frame(acc.data() + f * K, wsum[f], K, f ? res.data() + (f - 1) * K : nullptr,
-                            res.data() + f * K);
+    detail::normalise_frame(acc.data() + f * K, wsum[f], K, f ? res.data() + (f - 1) * K : nullptr, res.data() + f * K);
   }
 
   // 6. Smoothing.

@@ -47,7 +47,12 @@ namespace thinkhead {
 
 // Per piece / per phone: which query level served it.
 enum LevelCode : std::int8_t {
-  kTriphoneExact = 0, kTriphone = 1, kDiphoneExact = 2, kDiphone = 3, kMonophoneExact = 4, kMonophone = 5
+  kTriphoneExact = 0,
+  kTriphone = 1,
+  kDiphoneExact = 2,
+  kDiphone = 3,
+  kMonophoneExact = 4,
+  kMonophone = 5
 };
 
 const char* phone_name(int id);  // the canonical phone set (phones.PHONES)
@@ -61,16 +66,16 @@ struct GeneratorResult {
 // The one-call generator as a job: every input and output is a span the caller owns, with the
 // size rule stated beside it; N is phones.size().
 struct GeneratorJob {
-  const SegmentIndex* index = nullptr;     // the database's segment index
-  Span<const std::uint8_t> phones;         // N >= 1 canonical phone ids
-  Span<const double> bounds;               // N + 1 boundaries (s): finite, strictly increasing
-  Span<const std::uint8_t> substitute;     // kNumPhones: the query id of each phone id
-  Span<const std::uint8_t> viseme;         // kNumPhones viseme class ids (< kNumPhones); may be
-                                           // empty when options.w_context == 0
+  const SegmentIndex* index = nullptr;  // the database's segment index
+  Span<const std::uint8_t> phones;      // N >= 1 canonical phone ids
+  Span<const double> bounds;            // N + 1 boundaries (s): finite, strictly increasing
+  Span<const std::uint8_t> substitute;  // kNumPhones: the query id of each phone id
+  Span<const std::uint8_t> viseme;      // kNumPhones viseme class ids (< kNumPhones); may be
+                                        // empty when options.w_context == 0
   GeneratorOptions options;
-  Span<float> out;                         // stage 3: output_frames(bounds, rate) x K floats
-                                           // (K = the database's PCs), row-major; else may be empty
-  GeneratorResult* result = nullptr;       // optional
+  Span<float> out;                    // stage 3: output_frames(bounds, rate) x K floats
+                                      // (K = the database's PCs), row-major; else may be empty
+  GeneratorResult* result = nullptr;  // optional
   // Stop after stage 1 (the query cascade: pieces and candidates) or 2 (selection) instead of
   // 3 (the output); for benchmarks and inspection.
   int last_stage = 3;

@@ -49,17 +49,22 @@ void non_negative(const char* field, double v) {
 
 const char* ToString(Selection s) {
   switch (s) {
-    case Selection::kOriginal: return "original";
-    case Selection::kDp: return "dp";
-    case Selection::kKBest: return "kbest";
+    case Selection::kOriginal:
+      return "original";
+    case Selection::kDp:
+      return "dp";
+    case Selection::kKBest:
+      return "kbest";
   }
   return "?";
 }
 
 const char* ToString(Warp w) {
   switch (w) {
-    case Warp::kC0: return "c0";
-    case Warp::kC1: return "c1";
+    case Warp::kC0:
+      return "c0";
+    case Warp::kC1:
+      return "c1";
   }
   return "?";
 }

@@ -53,7 +53,8 @@ struct GeneratorOptions {
   // Every field once: v(name, member pointer, doc) in declaration order.
   template <class Visitor>
   static void VisitFields(Visitor&& v) {
-    v("selection", &GeneratorOptions::selection, "candidate selection: original (greedy), dp (Viterbi), kbest (average)");
+    v("selection", &GeneratorOptions::selection,
+      "candidate selection: original (greedy), dp (Viterbi), kbest (average)");
     v("warp", &GeneratorOptions::warp, "time warp: c0 piecewise linear, c1 monotone cubic");
     v("k", &GeneratorOptions::k, "kbest: candidates averaged (>= 1)");
     v("cap", &GeneratorOptions::cap, "candidates kept per piece (>= 1)");

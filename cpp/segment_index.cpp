@@ -15,9 +15,7 @@ constexpr std::uint32_t kEmpty = 0xFFFFFFFFu;
 
 inline std::uint32_t hash_key(std::uint32_t key) { return key * 0x9E3779B1u; }
 
-[[noreturn]] void fail(const std::string& what) {
-  throw std::invalid_argument("motion database: " + what);
-}
+[[noreturn]] void fail(const std::string& what) { throw std::invalid_argument("motion database: " + what); }
 
 }  // namespace
 
@@ -164,9 +162,8 @@ std::size_t SegmentIndex::within(int level, EntrySpan span, const double* tv, do
   return n;
 }
 
-std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, double tau,
-                                  std::size_t cap, std::vector<std::int32_t>& out,
-                                  std::vector<std::int64_t>& costs,
+std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, double tau, std::size_t cap,
+                                  std::vector<std::int32_t>& out, std::vector<std::int64_t>& costs,
                                   std::vector<std::pair<std::int64_t, std::int32_t>>& scratch,
                                   const ContextTerm* context) const {
   scratch.clear();

@@ -41,7 +41,7 @@ struct MotionDbView {
   const std::int32_t* seg_first = nullptr;  // (E,)
   const float* seg_vector = nullptr;        // (E, 3)
   std::size_t n_entries = 0;
-  const float* pcs = nullptr;           // (F, K) at `rate`
+  const float* pcs = nullptr;  // (F, K) at `rate`
   std::size_t n_frames = 0, n_pcs = 0;
   const std::int64_t* offsets = nullptr;  // (S+1,) rows of pcs
   const float* variance = nullptr;        // (K,)
@@ -89,8 +89,7 @@ class SegmentIndex {
 
   // Entries of `span` whose vector is within `tol` of `tv` in each of the first `level`
   // components, in span order, appended to `out`. Returns the number appended.
-  std::size_t within(int level, EntrySpan span, const double* tv, double tol,
-                     std::vector<std::int32_t>& out) const;
+  std::size_t within(int level, EntrySpan span, const double* tv, double tol, std::vector<std::int32_t>& out) const;
   // The `cap` entries of `span` with the lowest quantised target cost (ties: lower entry
   // index), best first, appended to `out` (and their costs to `costs`). Returns the number.
   // `scratch` is the caller's (so that one index serves several threads). `context`
@@ -108,7 +107,7 @@ class SegmentIndex {
 
   MotionDbView db_;
   std::vector<std::int32_t> phone_sentence_;
-  std::vector<std::uint32_t> table_key_;   // hash slots: key or kEmpty
+  std::vector<std::uint32_t> table_key_;  // hash slots: key or kEmpty
   std::vector<std::uint32_t> table_group_;
   std::uint32_t mask_ = 0;
   std::vector<std::uint32_t> group_begin_;  // groups + 1

@@ -8,8 +8,8 @@
 
 namespace thinkhead {
 
-void viterbi_step(const std::int64_t* prev, std::size_t ca, const std::int64_t* pair,
-                  const std::int64_t* unary, std::size_t cb, std::int64_t* D, std::int32_t* back) {
+void viterbi_step(const std::int64_t* prev, std::size_t ca, const std::int64_t* pair, const std::int64_t* unary,
+                  std::size_t cb, std::int64_t* D, std::int32_t* back) {
   for (std::size_t b = 0; b < cb; ++b) {
     std::int64_t best = prev[0] + pair[b];
     std::int32_t arg = 0;
@@ -25,8 +25,8 @@ void viterbi_step(const std::int64_t* prev, std::size_t ca, const std::int64_t* 
   }
 }
 
-void viterbi(const std::int64_t* unary, const std::int32_t* counts, std::size_t n,
-             const std::int64_t* pairwise, std::int32_t* choice) {
+void viterbi(const std::int64_t* unary, const std::int32_t* counts, std::size_t n, const std::int64_t* pairwise,
+             std::int32_t* choice) {
   if (n == 0) return;
   std::size_t total = 0;
   for (std::size_t j = 0; j < n; ++j) {
@@ -62,8 +62,8 @@ void viterbi(const std::int64_t* unary, const std::int32_t* counts, std::size_t 
 // Register-blocked: 2 rows of A x 4 columns of Bt at a time, each sum taken over d in order
 // 0..dim-1 exactly as the plain loop does (so the results are bit-identical to it); the
 // blocks keep the 8 sums in registers and use every loaded value 2 or 4 times.
-void join_costs(const double* A, std::size_t ca, const double* Bt, std::size_t cb, std::size_t dim,
-                double scale, std::int64_t* out, double* acc) {
+void join_costs(const double* A, std::size_t ca, const double* Bt, std::size_t cb, std::size_t dim, double scale,
+                std::int64_t* out, double* acc) {
   (void)acc;
   std::size_t a = 0;
   for (; a + 2 <= ca; a += 2) {
@@ -79,14 +79,22 @@ void join_costs(const double* A, std::size_t ca, const double* Bt, std::size_t c
         const double v0 = a0[d], v1 = a1[d];
         const double b0 = br[0], b1 = br[1], b2 = br[2], b3 = br[3];
         double t;
-        t = v0 - b0; s00 += t * t;
-        t = v0 - b1; s01 += t * t;
-        t = v0 - b2; s02 += t * t;
-        t = v0 - b3; s03 += t * t;
-        t = v1 - b0; s10 += t * t;
-        t = v1 - b1; s11 += t * t;
-        t = v1 - b2; s12 += t * t;
-        t = v1 - b3; s13 += t * t;
+        t = v0 - b0;
+        s00 += t * t;
+        t = v0 - b1;
+        s01 += t * t;
+        t = v0 - b2;
+        s02 += t * t;
+        t = v0 - b3;
+        s03 += t * t;
+        t = v1 - b0;
+        s10 += t * t;
+        t = v1 - b1;
+        s11 += t * t;
+        t = v1 - b2;
+        s12 += t * t;
+        t = v1 - b3;
+        s13 += t * t;
       }
       o0[b] = detail::quantise(scale * s00);
       o0[b + 1] = detail::quantise(scale * s01);

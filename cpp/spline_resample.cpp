@@ -11,8 +11,7 @@ namespace {
 
 void check_input(const float* y, std::size_t n, std::size_t ch) {
   if (n < 3) {
-    throw std::invalid_argument("spline resampling needs at least 3 samples, got " +
-                                std::to_string(n));
+    throw std::invalid_argument("spline resampling needs at least 3 samples, got " + std::to_string(n));
   }
   if (ch == 0) throw std::invalid_argument("spline resampling needs at least one channel");
   for (std::size_t k = 0; k < n * ch; ++k) {
@@ -72,8 +71,8 @@ void quadratic_spline_coefficients(const float* y, std::size_t n, std::size_t ch
   }
 }
 
-void quadratic_spline_eval(const double* coef, std::size_t n, std::size_t ch, const double* x,
-                           std::size_t m, float* out) {
+void quadratic_spline_eval(const double* coef, std::size_t n, std::size_t ch, const double* x, std::size_t m,
+                           float* out) {
   const double last = static_cast<double>(n - 1);
   auto mirror = [n](std::ptrdiff_t j) -> std::size_t {
     if (j < 0) return static_cast<std::size_t>(-j);
@@ -100,8 +99,8 @@ void quadratic_spline_eval(const double* coef, std::size_t n, std::size_t ch, co
   }
 }
 
-void quadratic_spline_resample(const float* y, std::size_t n, std::size_t ch, double rate_in,
-                               double rate_out, float* out) {
+void quadratic_spline_resample(const float* y, std::size_t n, std::size_t ch, double rate_in, double rate_out,
+                               float* out) {
   const std::size_t m = resampled_length(n, rate_in, rate_out);
   std::vector<double> coef(n * ch);
   quadratic_spline_coefficients(y, n, ch, coef.data());
@@ -111,9 +110,8 @@ void quadratic_spline_resample(const float* y, std::size_t n, std::size_t ch, do
   quadratic_spline_eval(coef.data(), n, ch, x.data(), m, out);
 }
 
-void quadratic_spline_resample_batch(const float* y, const std::int64_t* src_offsets, std::size_t S,
-                                     std::size_t ch, double rate_in, double rate_out, float* out,
-                                     const std::int64_t* out_offsets) {
+void quadratic_spline_resample_batch(const float* y, const std::int64_t* src_offsets, std::size_t S, std::size_t ch,
+                                     double rate_in, double rate_out, float* out, const std::int64_t* out_offsets) {
   const double ratio = rate_out / rate_in;
   const long long r = static_cast<long long>(std::llround(ratio));
   const bool integer_ratio = r >= 1 && std::fabs(ratio - static_cast<double>(r)) < 1e-9;
@@ -179,8 +177,8 @@ void quadratic_spline_resample_batch(const float* y, const std::int64_t* src_off
   }
 }
 
-void quadratic_spline_at_times(const float* y, std::size_t n, std::size_t ch, double rate_in,
-                               const double* times, std::size_t m, float* out) {
+void quadratic_spline_at_times(const float* y, std::size_t n, std::size_t ch, double rate_in, const double* times,
+                               std::size_t m, float* out) {
   check_rate(rate_in, "rate_in");
   std::vector<double> coef(n * ch);
   quadratic_spline_coefficients(y, n, ch, coef.data());

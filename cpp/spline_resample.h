@@ -27,25 +27,24 @@ void quadratic_spline_coefficients(const float* y, std::size_t n, std::size_t ch
 
 // Evaluates the spline of `coef` at positions `x` (m values, in input sample
 // units, clamped to [0, n-1]) into `out` (m x ch).
-void quadratic_spline_eval(const double* coef, std::size_t n, std::size_t ch,
-                           const double* x, std::size_t m, float* out);
+void quadratic_spline_eval(const double* coef, std::size_t n, std::size_t ch, const double* x, std::size_t m,
+                           float* out);
 
 // Convenience: resample `y` (n x ch) at rate_in to rate_out into `out`
 // (resampled_length(n, rate_in, rate_out) x ch).
-void quadratic_spline_resample(const float* y, std::size_t n, std::size_t ch,
-                               double rate_in, double rate_out, float* out);
+void quadratic_spline_resample(const float* y, std::size_t n, std::size_t ch, double rate_in, double rate_out,
+                               float* out);
 
 // Evaluates the spline through `y` at arbitrary times (seconds) into `out` (m x ch).
-void quadratic_spline_at_times(const float* y, std::size_t n, std::size_t ch, double rate_in,
-                               const double* times, std::size_t m, float* out);
+void quadratic_spline_at_times(const float* y, std::size_t n, std::size_t ch, double rate_in, const double* times,
+                               std::size_t m, float* out);
 
 // Resamples S trajectories stored back to back: trajectory s is rows
 // src_offsets[s]..src_offsets[s+1] of `y` (ch channels) and goes to rows
 // out_offsets[s]..out_offsets[s+1] of `out`, where each output length must equal
 // resampled_length(). One call for a whole database; an integer rate ratio (25 -> 300 Hz)
 // takes a fast path with the tap weights of each phase computed once.
-void quadratic_spline_resample_batch(const float* y, const std::int64_t* src_offsets, std::size_t S,
-                                     std::size_t ch, double rate_in, double rate_out, float* out,
-                                     const std::int64_t* out_offsets);
+void quadratic_spline_resample_batch(const float* y, const std::int64_t* src_offsets, std::size_t S, std::size_t ch,
+                                     double rate_in, double rate_out, float* out, const std::int64_t* out_offsets);
 
 }  // namespace thinkhead

@@ -88,11 +88,11 @@ struct GeneratorStream::Impl {
   std::size_t forced_ = 0;
   detail::JoinScratch js_;
 
-  std::size_t blend_p_ = 0;  // the first piece not fully blended
+  std::size_t blend_p_ = 0;         // the first piece not fully blended
   std::vector<double> acc_, wsum_;  // frames frame_base_.. (rows of K)
   std::size_t frame_base_ = 0;
   std::size_t final_frames_ = 0, taken_ = 0;
-  std::vector<float> ready_;  // final frames not yet taken
+  std::vector<float> ready_;      // final frames not yet taken
   std::size_t total_frames_ = 0;  // F, known at finish
   std::vector<double> tmp_, seg_;
 };
@@ -110,8 +110,9 @@ GeneratorStream::Impl::Impl(const SegmentIndex* index, Span<const std::uint8_t> 
   context_ = o.w_context > 0.0;
   if (context_) std::copy(viseme.begin(), viseme.end(), vis_);
   if (o.smooth_hz != 0.0) {
-    throw std::invalid_argument("the stream has no smoothing (minimum jerk is a whole-utterance solve): "
-                                "GeneratorOptions.smooth_hz must be 0");
+    throw std::invalid_argument(
+        "the stream has no smoothing (minimum jerk is a whole-utterance solve): "
+        "GeneratorOptions.smooth_hz must be 0");
   }
   K_ = cx_.K;
   rate_ = cx_.rate;
@@ -330,8 +331,7 @@ void GeneratorStream::Impl::emit() {
     const std::size_t at = ready_.size();
     ready_.resize(at + K_);
     const float* prev = f > 0 && at >= K_ ? ready_.data() + at - K_ : nullptr;  // an untaken previous frame
-    detail::normalise_frame(acc_.data() + (f - frame_base_) * K_, wsum_[f - frame_base_], K_, prev,
-                            ready_.data() + at);
+    detail::normalise_frame(acc_.data() + (f - frame_base_) * K_, wsum_[f - frame_base_], K_, prev, ready_.data() + at);
   }
   final_frames_ = std::max(final_frames_, hi);
 }

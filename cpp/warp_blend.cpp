@@ -45,8 +45,8 @@ double warp_at(Warp kind, const double* x, const double* y, const double* m, int
   return detail::WarpBasis(kind, x, n, t, k).eval(kind, y, m, n);
 }
 
-void warp_many(Warp kind, const double* x, const double* y, std::size_t n, const double* t,
-               std::size_t count, double* out) {
+void warp_many(Warp kind, const double* x, const double* y, std::size_t n, const double* t, std::size_t count,
+               double* out) {
   if (kind != Warp::kC0 && kind != Warp::kC1) throw std::invalid_argument("warp kind must be 0 (C0) or 1 (C1)");
   check_knots(x, y, n);
   double m[64];

@@ -64,8 +64,8 @@ inline RowPos row_position(double s, double rate, std::int64_t rows) {
 }
 
 // Checked batch evaluation (bindings, tests); throws for a kind that is neither C0 nor C1.
-void warp_many(Warp kind, const double* x, const double* y, std::size_t n, const double* t,
-               std::size_t count, double* out);
+void warp_many(Warp kind, const double* x, const double* y, std::size_t n, const double* t, std::size_t count,
+               double* out);
 
 double window_weight(int code, double u);
 

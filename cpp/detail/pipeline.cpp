@@ -34,7 +34,8 @@ void check_viseme(Span<const std::uint8_t> viseme, const GeneratorOptions& o) {
   if (!(o.w_context > 0.0)) return;
   if (viseme.empty()) throw std::invalid_argument("generator: w_context > 0 needs a viseme table");
   for (int i = 0; i < kNumPhones; ++i) {
-    if (viseme[i] >= kNumPhones) throw std::invalid_argument("viseme class out of range for phone " + std::to_string(i));
+    if (viseme[i] >= kNumPhones)
+      throw std::invalid_argument("viseme class out of range for phone " + std::to_string(i));
   }
 }
 
@@ -85,8 +86,8 @@ void join_times(const double* bounds, const Piece& a, const Piece& b, double* t)
   for (int j = 0; j < kJoinPoints; ++j) t[j] = lo + kJoinFrac[j] * (hi - lo);
 }
 
-void join_samples(const Context& cx, const double* bounds, const Piece& pc, const std::int32_t* cands,
-                  const double* tl, double* left, const double* tr, double* right, JoinScratch& js) {
+void join_samples(const Context& cx, const double* bounds, const Piece& pc, const std::int32_t* cands, const double* tl,
+                  double* left, const double* tr, double* right, JoinScratch& js) {
   const std::size_t C = pc.cand_count, K = cx.K, D = kJoinPoints * K;
   const Warp kind = cx.options.warp;
   const int nk = pc.len + 1;

@@ -99,8 +99,8 @@ inline ContextTerm piece_context(const GeneratorOptions& o, const std::uint8_t* 
 // a diphone into monophones), down to a phone the index lacks, which throws.
 template <class Found>
 void query_cascade(const SegmentIndex& index, const std::uint8_t* qids, const double* bounds, double exact_tol,
-                   int max_level, int level, int first, const std::uint8_t* codes,
-                   std::vector<std::int32_t>& exact, Found&& found) {
+                   int max_level, int level, int first, const std::uint8_t* codes, std::vector<std::int32_t>& exact,
+                   Found&& found) {
   const EntrySpan all = level <= max_level ? index.lookup(level, qids + first) : EntrySpan{nullptr, 0};
   if (all.size > 0) {
     double tv[3];
@@ -129,8 +129,7 @@ void query_cascade(const SegmentIndex& index, const std::uint8_t* qids, const do
 // then on_piece(const Piece&) is called, in the order of the phones.
 template <class OnPiece>
 void query_unit(const Context& cx, const std::uint8_t* qids, const double* bounds, const std::uint8_t* viseme,
-                int level, int first, const std::uint8_t* codes, int unit, CandidateStore& store,
-                OnPiece&& on_piece) {
+                int level, int first, const std::uint8_t* codes, int unit, CandidateStore& store, OnPiece&& on_piece) {
   const GeneratorOptions& o = cx.options;
   query_cascade(cx.index, qids, bounds, o.exact_tol, o.max_level, level, first, codes, store.exact,
                 [&](int lev, int fst, const std::uint8_t* cds, int level_code, EntrySpan pool, const double* tv) {
@@ -142,8 +141,8 @@ void query_unit(const Context& cx, const std::uint8_t* qids, const double* bound
                   for (int j = 0; j < lev; ++j) p.codes[j] = cds[j];
                   p.cand_begin = store.end();
                   const ContextTerm ctx = piece_context(o, viseme, qids, fst, lev, first + level);
-                  p.cand_count = cx.index.nearest(lev, pool, tv, o.tau, static_cast<std::size_t>(o.cap),
-                                                  store.entries, store.costs, store.scratch, &ctx);
+                  p.cand_count = cx.index.nearest(lev, pool, tv, o.tau, static_cast<std::size_t>(o.cap), store.entries,
+                                                  store.costs, store.scratch, &ctx);
                   on_piece(static_cast<const Piece&>(p));
                 });
 }
@@ -230,8 +229,8 @@ struct JoinScratch {
 // (shared with the next; C x (kJoinPoints K), to `right`); either pair may be null. Two
 // passes: every sample position first, its rows prefetched (the candidates lie all over the
 // database), then the samples; the warp basis at each time is shared by the candidates.
-void join_samples(const Context& cx, const double* bounds, const Piece& pc, const std::int32_t* cands,
-                  const double* tl, double* left, const double* tr, double* right, JoinScratch& js);
+void join_samples(const Context& cx, const double* bounds, const Piece& pc, const std::int32_t* cands, const double* tl,
+                  double* left, const double* tr, double* right, JoinScratch& js);
 
 // dp: one Viterbi link from a piece of Ca candidates (accumulated costs prev_cost, samples
 // right_prev from join_samples) to the next of C (samples left, target costs unary):
