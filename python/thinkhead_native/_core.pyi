@@ -2,12 +2,9 @@
 thinkhead-native C++ kernels (private; use the thinkhead_native package)
 """
 from __future__ import annotations
-
-import typing
-
 import numpy
 import numpy.typing
-
+import typing
 __all__: list[str] = ['GeneratorOptions', 'GeneratorStream', 'SegmentIndex', 'Selection', 'Warp', 'blend', 'fc_slopes', 'join_costs', 'min_jerk', 'min_jerk_lambda', 'output_frames', 'phone_names', 'quantise_costs', 'resampled_length', 'spline_at_times', 'spline_resample', 'spline_resample_batch', 'viterbi', 'warp']
 class Selection:
     """

@@ -2,13 +2,10 @@
 OpenGL face renderer (GL loaded at run time; OSMesa dlopen()ed on demand).
 """
 from __future__ import annotations
-
 import collections.abc
-import typing
-
 import numpy
 import numpy.typing
-
+import typing
 __all__: list[str] = ['FaceRenderer', 'OSMesaContext', 'osmesa_library', 'osmesa_load_error', 'vertex_normals']
 class OSMesaContext:
     """
