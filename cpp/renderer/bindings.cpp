@@ -14,6 +14,7 @@
 
 #include "face_mesh.h"
 #include "face_renderer.h"
+#include "head_renderer.h"
 #include "osmesa_context.h"
 
 namespace py = pybind11;
@@ -21,6 +22,7 @@ using namespace pybind11::literals;
 using thinkhead::osmesa::Context;
 using thinkhead::render::Cap;
 using thinkhead::render::FaceRenderer;
+using thinkhead::render::HeadRenderer;
 
 namespace {
 
@@ -101,6 +103,44 @@ py::array_t<float> mat(const glm::mat4& m) {
   for (int r = 0; r < 4; ++r)
     for (int c = 0; c < 4; ++c) a.mutable_at(r, c) = m[c][r];  // GLM is column-major
   return a;
+}
+
+std::unique_ptr<HeadRenderer> make_head_renderer(py::object get_proc_address, int width, int height, int samples,
+                                                 std::array<float, 3> background) {
+  if (py::isinstance<Context>(get_proc_address)) {
+    Context* ctx = get_proc_address.cast<Context*>();
+    ctx->make_current();
+    return std::make_unique<HeadRenderer>(proc_from_osmesa, ctx, width, height, samples, background);
+  }
+  // The callable is used only while the constructor loads the entry points.
+  return std::make_unique<HeadRenderer>(proc_from_python, &get_proc_address, width, height, samples, background);
+}
+
+glm::mat4 glm_of(const FloatArray& a, const char* name) {
+  need_shape(a, name, {4, 4}, "(4, 4)");
+  glm::mat4 m(1.0f);
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m[c][r] = a.at(r, c);  // GLM is column-major
+  return m;
+}
+
+// Each mesh's new vertices (None keeps the last), checked before any is used.
+void set_all_vertices(HeadRenderer& r, const std::vector<py::object>& vertices) {
+  if (vertices.size() != r.n_meshes())
+    throw py::value_error("vertices: expected one array (or None) per mesh, " + std::to_string(r.n_meshes()) +
+                          ", got " + std::to_string(vertices.size()));
+  std::vector<FloatArray> arrays(vertices.size());
+  for (std::size_t k = 0; k < vertices.size(); ++k) {
+    if (vertices[k].is_none()) continue;
+    arrays[k] = FloatArray::ensure(vertices[k]);
+    if (!arrays[k]) throw py::value_error("vertices must be float arrays");
+    const auto n = static_cast<py::ssize_t>(r.n_vertices(k));
+    need_shape(arrays[k], ("vertices of mesh " + std::to_string(k)).c_str(), {n, 3},
+               ("(" + std::to_string(n) + ", 3)").c_str());
+  }
+  py::gil_scoped_release release;
+  for (std::size_t k = 0; k < arrays.size(); ++k)
+    if (arrays[k]) r.set_vertices(k, arrays[k].data());
 }
 
 }  // namespace
@@ -200,4 +240,78 @@ PYBIND11_MODULE(_render, m) {
       .def_property_readonly("gl_renderer", &FaceRenderer::gl_renderer)
       .def_property_readonly("view", [](const FaceRenderer& r) { return mat(r.camera().view); })
       .def_property_readonly("projection", [](const FaceRenderer& r) { return mat(r.camera().proj); });
+
+  py::enum_<thinkhead::render::MaterialKind>(m, "MaterialKind", "How a mesh is shaded.")
+      .value("skin", thinkhead::render::MaterialKind::skin)
+      .value("eye", thinkhead::render::MaterialKind::eye)
+      .value("shaded", thinkhead::render::MaterialKind::shaded)
+      .value("unlit", thinkhead::render::MaterialKind::unlit);
+
+  py::class_<HeadRenderer>(m, "HeadRenderer",
+                           "Renders several meshes with their own materials into an offscreen framebuffer.")
+      .def(py::init(&make_head_renderer), "get_proc_address"_a, "width"_a, "height"_a, "samples"_a = 0,
+           "background"_a = std::array<float, 3>{0.10f, 0.11f, 0.13f})
+      .def("add_mesh",
+           [](HeadRenderer& r, const IntArray& triangles, int n_vertices, const py::object& uv,
+              thinkhead::render::MaterialKind kind, std::array<float, 3> color, float specular, float alpha,
+              bool cull) {
+             need_shape(triangles, "triangles", {-1, 3}, "(n, 3)");
+             if (n_vertices < 1) throw py::value_error("n_vertices must be positive");
+             FloatArray uvs;
+             if (!uv.is_none()) {
+               uvs = FloatArray::ensure(uv);
+               if (!uvs) throw py::value_error("uv must be a float array");
+               need_shape(uvs, "uv", {n_vertices, 2}, ("(" + std::to_string(n_vertices) + ", 2)").c_str());
+             }
+             thinkhead::render::Material mat{kind, color, specular, alpha, cull};
+             return r.add_mesh(triangles.data(), static_cast<std::size_t>(triangles.shape(0)),
+                               static_cast<std::size_t>(n_vertices), uvs ? uvs.data() : nullptr, mat);
+           }, "triangles"_a, "n_vertices"_a, "uv"_a, "kind"_a, "color"_a, "specular"_a = 0.1f, "alpha"_a = 1.0f,
+           "cull"_a = false, "Add a mesh; returns its index (meshes are drawn in this order, translucent ones last).")
+      .def("set_texture",
+           [](HeadRenderer& r, const ByteArray& image) {
+             need_shape(image, "texture", {-1, -1, 3}, "(height, width, 3)");
+             r.set_texture(image.data(), static_cast<int>(image.shape(1)), static_cast<int>(image.shape(0)));
+           }, "image"_a, "The skin's RGB texture (rows top first, v down).")
+      .def("set_eye",
+           [](HeadRenderer& r, std::size_t mesh, std::array<float, 3> centre, std::array<float, 3> gaze,
+              float iris_radius, float pupil_radius, std::array<float, 3> iris, std::array<float, 3> pupil) {
+             if (mesh >= r.n_meshes()) throw py::value_error("no mesh " + std::to_string(mesh));
+             r.set_eye(mesh, thinkhead::render::EyeShape{centre, gaze, iris_radius, pupil_radius, iris, pupil});
+           }, "mesh"_a, "centre"_a, "gaze"_a, "iris_radius"_a, "pupil_radius"_a, "iris"_a, "pupil"_a)
+      .def("set_visible",
+           [](HeadRenderer& r, std::size_t mesh, bool visible) {
+             if (mesh >= r.n_meshes()) throw py::value_error("no mesh " + std::to_string(mesh));
+             r.set_visible(mesh, visible);
+           }, "mesh"_a, "visible"_a)
+      .def("set_camera",
+           [](HeadRenderer& r, const FloatArray& view, const FloatArray& proj) {
+             r.set_camera(glm_of(view, "view"), glm_of(proj, "projection"));
+           }, "view"_a, "projection"_a, "Row-major 4x4 view and projection matrices (GL conventions).")
+      .def("render",
+           [](HeadRenderer& r, const std::vector<py::object>& vertices, const py::object& out) {
+             set_all_vertices(r, vertices);
+             auto img = output_image(out, r.width(), r.height());
+             std::uint8_t* o = img.mutable_data();
+             {
+               py::gil_scoped_release release;
+               r.render(o);
+             }
+             return img;
+           }, "vertices"_a, "out"_a = py::none(),
+           "Draw a frame of every mesh's vertices (a list, None keeps a mesh's last); read it into out.")
+      .def("render_only",
+           [](HeadRenderer& r, const std::vector<py::object>& vertices) {
+             set_all_vertices(r, vertices);
+             py::gil_scoped_release release;
+             r.render(nullptr);
+           }, "vertices"_a, "Draw a frame without reading it back (for a window).")
+      .def("present", &HeadRenderer::present, "fb_width"_a, "fb_height"_a)
+      .def("release", &HeadRenderer::release)
+      .def_property_readonly("n_meshes", &HeadRenderer::n_meshes)
+      .def_property_readonly("width", &HeadRenderer::width)
+      .def_property_readonly("height", &HeadRenderer::height)
+      .def_property_readonly("samples", &HeadRenderer::samples)
+      .def_property_readonly("gl_version", &HeadRenderer::gl_version)
+      .def_property_readonly("gl_renderer", &HeadRenderer::gl_renderer);
 }

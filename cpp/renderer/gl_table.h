@@ -27,6 +27,8 @@ using GetProcAddress = void* (*)(const char* name, void* user);
   X(PFNGLDISABLEPROC, Disable)                                            \
   X(PFNGLDEPTHFUNCPROC, DepthFunc)                                        \
   X(PFNGLDEPTHMASKPROC, DepthMask)                                        \
+  X(PFNGLCULLFACEPROC, CullFace)                                          \
+  X(PFNGLFRONTFACEPROC, FrontFace)                                        \
   X(PFNGLSCISSORPROC, Scissor)                                            \
   X(PFNGLBLENDFUNCPROC, BlendFunc)                                        \
   X(PFNGLPIXELSTOREIPROC, PixelStorei)                                    \

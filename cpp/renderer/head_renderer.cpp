@@ -1,0 +1,406 @@
+#include "head_renderer.h"
+
+#include <algorithm>
+#include <stdexcept>
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtc/type_ptr.hpp>
+
+#include "face_mesh.h"
+
+namespace thinkhead::render {
+namespace {
+
+// Specialised by KIND (0 skin, 1 eye, 2 shaded, 3 unlit) and TEXTURED, prepended as #defines:
+// llvmpipe runs every side of a branch, so each material is its own program.
+const char* kVertex = R"(
+layout(location = 0) in vec3 a_pos;
+layout(location = 1) in vec3 a_normal;
+layout(location = 2) in vec2 a_uv;
+uniform mat4 u_view;
+uniform mat4 u_proj;
+out vec3 v_pos;
+out vec3 v_normal;
+out vec2 v_uv;
+out vec3 v_model;
+void main() {
+  vec4 p = u_view * vec4(a_pos, 1.0);
+  v_pos = p.xyz;
+  v_normal = mat3(u_view) * a_normal;
+  v_uv = a_uv;
+  v_model = a_pos;
+  gl_Position = u_proj * p;
+}
+)";
+
+// The lights are FaceRenderer's (view space: key above left, fill right below, ambient).
+const char* kFragment = R"(
+in vec3 v_pos;
+in vec3 v_normal;
+in vec2 v_uv;
+in vec3 v_model;
+uniform mat4 u_view;
+uniform sampler2D u_tex;
+uniform vec3 u_color;
+uniform float u_specular;
+uniform float u_alpha;
+uniform vec3 u_eye_centre;
+uniform vec3 u_eye_gaze;
+uniform float u_iris_radius;
+uniform float u_pupil_radius;
+uniform vec3 u_iris;
+uniform vec3 u_pupil;
+out vec4 frag;
+const vec3 KEY_DIR = normalize(vec3(-0.45, 0.55, 1.0));
+const vec3 FILL_DIR = normalize(vec3(0.7, -0.15, 0.8));
+const vec3 KEY = vec3(0.78, 0.76, 0.72);
+const vec3 FILL = vec3(0.26, 0.28, 0.33);
+const vec3 AMBIENT = vec3(0.20, 0.20, 0.22);
+void main() {
+#if KIND == 3
+  frag = vec4(u_color, u_alpha);
+#else
+  vec3 v = normalize(-v_pos);
+#if KIND == 1
+  // The eyeball: a sphere about its centre (smoother than the low-poly mesh's normals).
+  vec3 d = v_model - u_eye_centre;
+  vec3 n = normalize(mat3(u_view) * d);
+  float along = dot(d, u_eye_gaze);
+  float radial = length(d - along * u_eye_gaze);
+  float front = step(0.0, along);
+  float in_iris = front * (1.0 - smoothstep(u_iris_radius - 0.35, u_iris_radius + 0.35, radial));
+  float in_pupil = front * (1.0 - smoothstep(u_pupil_radius - 0.25, u_pupil_radius + 0.25, radial));
+  // A darker limbal ring at the iris's rim, radial streaks left out.
+  float limbus = smoothstep(u_iris_radius * 0.75, u_iris_radius, radial);
+  vec3 iris = u_iris * (1.0 - 0.45 * limbus);
+  vec3 base = mix(mix(u_color, iris, in_iris), u_pupil, in_pupil);
+#else
+  vec3 n = normalize(v_normal);
+  if (dot(n, v) < 0.0) n = -n;  // two-sided: the parts are open meshes
+#if TEXTURED
+  vec3 base = texture(u_tex, v_uv).rgb;
+#else
+  vec3 base = u_color;
+#endif
+#endif
+  float dk = max(dot(n, KEY_DIR), 0.0), df = max(dot(n, FILL_DIR), 0.0);
+  vec3 diffuse = AMBIENT + KEY * dk + FILL * df;
+  float hk = max(dot(n, normalize(KEY_DIR + v)), 0.0), hf = max(dot(n, normalize(FILL_DIR + v)), 0.0);
+  float k2 = hk * hk, k4 = k2 * k2, k8 = k4 * k4, k16 = k8 * k8;
+  float f2 = hf * hf, f4 = f2 * f2, f8 = f4 * f4, f16 = f8 * f8;
+#if KIND == 1
+  // The cornea: a small sharp highlight (x^128) of each light, on top of a soft sheen.
+  float k32 = k16 * k16, k64 = k32 * k32, f32 = f16 * f16, f64 = f32 * f32;
+  vec3 spec = u_specular * (KEY * (k64 * k64 * 3.0 + k16 * 0.15) + FILL * (f64 * f64 * 1.5));
+#else
+  vec3 spec = u_specular * (KEY * (k16 * k4 * k2) + FILL * (f16 * f4 * f2));
+#endif
+  frag = vec4(clamp(base * diffuse + spec, 0.0, 1.0), u_alpha);
+#endif
+}
+)";
+
+GLuint compile(const gl::Table& gl, GLenum type, const std::string& src) {
+  const GLuint s = gl.CreateShader(type);
+  const char* text = src.c_str();
+  gl.ShaderSource(s, 1, &text, nullptr);
+  gl.CompileShader(s);
+  GLint ok = 0;
+  gl.GetShaderiv(s, GL_COMPILE_STATUS, &ok);
+  if (!ok) {
+    char log[2048] = {0};
+    gl.GetShaderInfoLog(s, sizeof log, nullptr, log);
+    gl.DeleteShader(s);
+    throw std::runtime_error(std::string("shader compilation failed: ") + log);
+  }
+  return s;
+}
+
+GLuint link(const gl::Table& gl, const std::string& vs, const std::string& fs) {
+  const GLuint v = compile(gl, GL_VERTEX_SHADER, vs), f = compile(gl, GL_FRAGMENT_SHADER, fs);
+  const GLuint p = gl.CreateProgram();
+  gl.AttachShader(p, v);
+  gl.AttachShader(p, f);
+  gl.LinkProgram(p);
+  gl.DeleteShader(v);
+  gl.DeleteShader(f);
+  GLint ok = 0;
+  gl.GetProgramiv(p, GL_LINK_STATUS, &ok);
+  if (!ok) {
+    char log[2048] = {0};
+    gl.GetProgramInfoLog(p, sizeof log, nullptr, log);
+    gl.DeleteProgram(p);
+    throw std::runtime_error(std::string("shader link failed: ") + log);
+  }
+  return p;
+}
+
+constexpr std::size_t kStride = 6;  // position 3, normal 3
+
+}  // namespace
+
+HeadRenderer::HeadRenderer(gl::GetProcAddress get, void* user, int width, int height, int samples,
+                           const std::array<float, 3>& background)
+    : width_(width), height_(height), background_(background) {
+  if (width < 1 || height < 1 || width > 8192 || height > 8192)
+    throw std::invalid_argument("image size must be 1..8192 pixels a side, got " + std::to_string(width) + "x" +
+                                std::to_string(height));
+  gl_.load(get, user);
+  version_ = gl_.string(GL_VERSION);
+  renderer_ = gl_.string(GL_RENDERER);
+  gl_.GetError();
+  GLint max_samples = 0;
+  gl_.GetIntegerv(GL_MAX_SAMPLES, &max_samples);
+  gl_.GetError();
+  samples_ = std::min(samples, static_cast<int>(max_samples));
+  if (samples_ <= 1) samples_ = 0;
+  auto make = [&](GLuint& fbo, GLuint& color, GLuint* depth, int n) {
+    gl_.GenFramebuffers(1, &fbo);
+    gl_.BindFramebuffer(GL_FRAMEBUFFER, fbo);
+    gl_.GenRenderbuffers(1, &color);
+    gl_.BindRenderbuffer(GL_RENDERBUFFER, color);
+    if (n) gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, n, GL_RGBA8, width_, height_);
+    else gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, width_, height_);
+    gl_.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, color);
+    if (depth) {
+      gl_.GenRenderbuffers(1, depth);
+      gl_.BindRenderbuffer(GL_RENDERBUFFER, *depth);
+      if (n) gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, n, GL_DEPTH_COMPONENT24, width_, height_);
+      else gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, width_, height_);
+      gl_.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, *depth);
+    }
+    const GLenum status = gl_.CheckFramebufferStatus(GL_FRAMEBUFFER);
+    if (status != GL_FRAMEBUFFER_COMPLETE)
+      throw std::runtime_error("framebuffer incomplete (status " + std::to_string(status) + ")");
+  };
+  if (samples_) {
+    make(fbo_ms_, rb_ms_color_, &rb_ms_depth_, samples_);
+    make(fbo_, rb_color_, nullptr, 0);
+  } else {
+    make(fbo_, rb_color_, &rb_depth_, 0);
+  }
+  gl_.BindFramebuffer(GL_FRAMEBUFFER, 0);
+  // Every untextured program now: a broken driver fails here, not on the first frame.
+  for (int k = 0; k < 4; ++k) program(static_cast<MaterialKind>(k), false);
+  gl_.check("head renderer set-up");
+}
+
+HeadRenderer::Program& HeadRenderer::program(MaterialKind kind, bool textured) {
+  const int k = static_cast<int>(kind);
+  if (kind != MaterialKind::skin) textured = false;
+  Program& p = progs_[k][textured ? 1 : 0];
+  if (p.id) return p;
+  const std::string defs = "#version 330 core\n#define KIND " + std::to_string(k) + "\n#define TEXTURED " +
+                           (textured ? "1" : "0") + "\n";
+  p.id = link(gl_, defs + kVertex, defs + kFragment);
+  auto loc = [&](const char* name) { return gl_.GetUniformLocation(p.id, name); };
+  p.view = loc("u_view"), p.proj = loc("u_proj"), p.tex = loc("u_tex"), p.color = loc("u_color");
+  p.specular = loc("u_specular"), p.alpha = loc("u_alpha");
+  p.eye_centre = loc("u_eye_centre"), p.eye_gaze = loc("u_eye_gaze"), p.iris_radius = loc("u_iris_radius");
+  p.pupil_radius = loc("u_pupil_radius"), p.iris = loc("u_iris"), p.pupil = loc("u_pupil");
+  return p;
+}
+
+std::size_t HeadRenderer::add_mesh(const std::int32_t* tris, std::size_t n_tris, std::size_t n_vertices,
+                                   const float* uv, const Material& material) {
+  if (released_) throw std::runtime_error("the renderer was released");
+  if (n_vertices == 0 || n_tris == 0) throw std::invalid_argument("a mesh needs vertices and triangles");
+  const int kind = static_cast<int>(material.kind);
+  if (kind < 0 || kind > 3) throw std::invalid_argument("material kind must be 0..3, got " + std::to_string(kind));
+  if (!(material.alpha > 0.0f && material.alpha <= 1.0f))
+    throw std::invalid_argument("material alpha must be in (0, 1]");
+  Mesh m;
+  m.tris.assign(tris, tris + 3 * n_tris);
+  for (std::int32_t i : m.tris)
+    if (i < 0 || static_cast<std::size_t>(i) >= n_vertices)
+      throw std::invalid_argument("triangle index " + std::to_string(i) + " is out of range 0.." +
+                                  std::to_string(n_vertices - 1));
+  m.n_vertices = n_vertices;
+  m.material = material;
+  m.textured = material.kind == MaterialKind::skin && uv != nullptr;
+  m.dynamic.assign(kStride * n_vertices, 0.0f);
+  m.normals.assign(3 * n_vertices, 0.0f);
+  gl_.GenVertexArrays(1, &m.vao);
+  gl_.BindVertexArray(m.vao);
+  gl_.GenBuffers(1, &m.vbo_dynamic);
+  gl_.BindBuffer(GL_ARRAY_BUFFER, m.vbo_dynamic);
+  gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.dynamic.size() * sizeof(float)), nullptr,
+                 GL_DYNAMIC_DRAW);
+  const GLsizei ds = kStride * sizeof(float);
+  gl_.VertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, ds, nullptr);
+  gl_.EnableVertexAttribArray(0);
+  gl_.VertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, ds, reinterpret_cast<void*>(3 * sizeof(float)));
+  gl_.EnableVertexAttribArray(1);
+  gl_.GenBuffers(1, &m.vbo_uv);
+  gl_.BindBuffer(GL_ARRAY_BUFFER, m.vbo_uv);
+  std::vector<float> st(2 * n_vertices, 0.0f);
+  if (uv) std::copy(uv, uv + 2 * n_vertices, st.begin());
+  gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(st.size() * sizeof(float)), st.data(), GL_STATIC_DRAW);
+  gl_.VertexAttribPointer(2, 2, GL_FLOAT, GL_FALSE, 2 * sizeof(float), nullptr);
+  gl_.EnableVertexAttribArray(2);
+  gl_.GenBuffers(1, &m.ebo);
+  gl_.BindBuffer(GL_ELEMENT_ARRAY_BUFFER, m.ebo);
+  // 16-bit indices where they fit: llvmpipe fetches them faster.
+  m.short_index = n_vertices <= 65536;
+  if (m.short_index) {
+    std::vector<std::uint16_t> idx(m.tris.begin(), m.tris.end());
+    gl_.BufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(idx.size() * sizeof(std::uint16_t)),
+                   idx.data(), GL_STATIC_DRAW);
+  } else {
+    std::vector<std::uint32_t> idx(m.tris.begin(), m.tris.end());
+    gl_.BufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(idx.size() * sizeof(std::uint32_t)),
+                   idx.data(), GL_STATIC_DRAW);
+  }
+  gl_.BindVertexArray(0);
+  if (m.textured) program(MaterialKind::skin, true);
+  meshes_.push_back(std::move(m));
+  gl_.check("add_mesh");
+  return meshes_.size() - 1;
+}
+
+void HeadRenderer::set_texture(const std::uint8_t* rgb, int tw, int th) {
+  if (released_) throw std::runtime_error("the renderer was released");
+  if (tw < 1 || th < 1) throw std::invalid_argument("texture must not be empty");
+  if (!tex_) gl_.GenTextures(1, &tex_);
+  gl_.ActiveTexture(GL_TEXTURE0);
+  gl_.BindTexture(GL_TEXTURE_2D, tex_);
+  gl_.PixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  gl_.TexImage2D(GL_TEXTURE_2D, 0, GL_RGB8, tw, th, 0, GL_RGB, GL_UNSIGNED_BYTE, rgb);
+  gl_.GenerateMipmap(GL_TEXTURE_2D);
+  gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  // The head fills a few hundred pixels with a 512-texel texture: minified, so mipmaps.
+  gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
+  gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+  gl_.check("set_texture");
+}
+
+void HeadRenderer::set_eye(std::size_t mesh, const EyeShape& eye) { meshes_.at(mesh).eye = eye; }
+
+void HeadRenderer::set_visible(std::size_t mesh, bool visible) { meshes_.at(mesh).visible = visible; }
+
+void HeadRenderer::set_camera(const glm::mat4& view, const glm::mat4& proj) {
+  view_ = view;
+  // Flip y in clip space: the first row glReadPixels returns is then the top of the image.
+  proj_flipped_ = glm::scale(glm::mat4(1.0f), glm::vec3(1.0f, -1.0f, 1.0f)) * proj;
+}
+
+void HeadRenderer::set_vertices(std::size_t mesh, const float* v) {
+  Mesh& m = meshes_.at(mesh);
+  vertex_normals(v, m.n_vertices, m.tris.data(), m.tris.size() / 3, 1.0f, m.normals.data());
+  float* d = m.dynamic.data();
+  for (std::size_t i = 0; i < m.n_vertices; ++i, d += kStride) {
+    d[0] = v[3 * i], d[1] = v[3 * i + 1], d[2] = v[3 * i + 2];
+    d[3] = m.normals[3 * i], d[4] = m.normals[3 * i + 1], d[5] = m.normals[3 * i + 2];
+  }
+  m.has_vertices = true;
+  m.dirty = true;
+}
+
+void HeadRenderer::draw(Mesh& m) {
+  Program& p = program(m.material.kind, m.textured && tex_ != 0);
+  gl_.UseProgram(p.id);
+  gl_.UniformMatrix4fv(p.view, 1, GL_FALSE, glm::value_ptr(view_));
+  gl_.UniformMatrix4fv(p.proj, 1, GL_FALSE, glm::value_ptr(proj_flipped_));
+  gl_.Uniform1i(p.tex, 0);
+  gl_.Uniform3fv(p.color, 1, m.material.color.data());
+  gl_.Uniform1f(p.specular, m.material.specular);
+  gl_.Uniform1f(p.alpha, m.material.alpha);
+  if (m.material.kind == MaterialKind::eye) {
+    gl_.Uniform3fv(p.eye_centre, 1, m.eye.centre.data());
+    gl_.Uniform3fv(p.eye_gaze, 1, m.eye.gaze.data());
+    gl_.Uniform1f(p.iris_radius, m.eye.iris_radius);
+    gl_.Uniform1f(p.pupil_radius, m.eye.pupil_radius);
+    gl_.Uniform3fv(p.iris, 1, m.eye.iris.data());
+    gl_.Uniform3fv(p.pupil, 1, m.eye.pupil.data());
+  }
+  gl_.BindVertexArray(m.vao);
+  if (m.dirty) {
+    gl_.BindBuffer(GL_ARRAY_BUFFER, m.vbo_dynamic);
+    // Orphan the buffer (a fresh one if the driver still reads the last), then fill it.
+    gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.dynamic.size() * sizeof(float)), m.dynamic.data(),
+                   GL_STREAM_DRAW);
+    m.dirty = false;
+  }
+  if (m.material.cull) gl_.Enable(GL_CULL_FACE);
+  else gl_.Disable(GL_CULL_FACE);
+  gl_.DrawElements(GL_TRIANGLES, static_cast<GLsizei>(m.tris.size()),
+                   m.short_index ? GL_UNSIGNED_SHORT : GL_UNSIGNED_INT, nullptr);
+}
+
+void HeadRenderer::render(std::uint8_t* out) {
+  if (released_) throw std::runtime_error("the renderer was released");
+  gl_.BindFramebuffer(GL_FRAMEBUFFER, samples_ ? fbo_ms_ : fbo_);
+  gl_.Viewport(0, 0, width_, height_);
+  gl_.ClearColor(background_[0], background_[1], background_[2], 1.0f);
+  gl_.Disable(GL_SCISSOR_TEST);
+  gl_.Enable(GL_DEPTH_TEST);
+  gl_.DepthMask(GL_TRUE);
+  gl_.DepthFunc(GL_LESS);
+  // The projection flips y, which turns counter-clockwise triangles clockwise on screen.
+  gl_.FrontFace(GL_CW);
+  gl_.CullFace(GL_BACK);
+  gl_.Disable(GL_BLEND);
+  gl_.Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  if (tex_) {
+    gl_.ActiveTexture(GL_TEXTURE0);
+    gl_.BindTexture(GL_TEXTURE_2D, tex_);
+  }
+  for (Mesh& m : meshes_)
+    if (m.visible && m.has_vertices && m.material.alpha >= 1.0f) draw(m);
+  // Translucent meshes (the lashes) over the opaque ones, without writing depth.
+  gl_.Enable(GL_BLEND);
+  gl_.BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+  gl_.DepthMask(GL_FALSE);
+  for (Mesh& m : meshes_)
+    if (m.visible && m.has_vertices && m.material.alpha < 1.0f) draw(m);
+  gl_.DepthMask(GL_TRUE);
+  gl_.Disable(GL_BLEND);
+  gl_.Disable(GL_CULL_FACE);
+  gl_.FrontFace(GL_CCW);
+  gl_.BindVertexArray(0);
+  if (samples_) {
+    gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo_ms_);
+    gl_.BindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo_);
+    gl_.BlitFramebuffer(0, 0, width_, height_, 0, 0, width_, height_, GL_COLOR_BUFFER_BIT, GL_NEAREST);
+  }
+  if (out) {
+    gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
+    gl_.ReadBuffer(GL_COLOR_ATTACHMENT0);
+    gl_.PixelStorei(GL_PACK_ALIGNMENT, 1);
+    gl_.ReadPixels(0, 0, width_, height_, GL_RGB, GL_UNSIGNED_BYTE, out);
+  }
+  gl_.BindFramebuffer(GL_FRAMEBUFFER, 0);
+  gl_.check("render");
+}
+
+void HeadRenderer::present(int fb_width, int fb_height) {
+  if (released_) throw std::runtime_error("the renderer was released");
+  gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
+  gl_.BindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
+  gl_.DrawBuffer(GL_BACK);
+  gl_.BlitFramebuffer(0, 0, width_, height_, 0, fb_height, fb_width, 0, GL_COLOR_BUFFER_BIT, GL_LINEAR);
+  gl_.BindFramebuffer(GL_FRAMEBUFFER, 0);
+  gl_.check("present");
+}
+
+void HeadRenderer::release() {
+  if (released_) return;
+  released_ = true;
+  for (auto& k : progs_)
+    for (Program& p : k)
+      if (p.id) gl_.DeleteProgram(p.id);
+  for (Mesh& m : meshes_) {
+    GLuint bufs[] = {m.vbo_dynamic, m.vbo_uv, m.ebo};
+    gl_.DeleteBuffers(3, bufs);
+    gl_.DeleteVertexArrays(1, &m.vao);
+  }
+  GLuint fbos[] = {fbo_ms_, fbo_};
+  gl_.DeleteFramebuffers(2, fbos);
+  GLuint rbs[] = {rb_ms_color_, rb_ms_depth_, rb_color_, rb_depth_};
+  gl_.DeleteRenderbuffers(4, rbs);
+  if (tex_) gl_.DeleteTextures(1, &tex_);
+  gl_.GetError();
+}
+
+}  // namespace thinkhead::render

@@ -1,0 +1,292 @@
+"""The whole head drawn with a material per part: head vertices (N, 3) a frame -> RGB images.
+
+    head = load_head_asset()
+    with HeadRenderer(head, 640, 480) as r:
+        img = r.render(vertices)                    # (N, 3) mm, e.g. Retargeter.frame(...).vertices
+        img = r.render(vertices, phone="TH")        # the tongue placed for the phone
+
+The C++ renderer (`thinkhead_native._render.HeadRenderer`) draws the parts of the asset with
+their own materials: the skin with its texture, each eyeball with sclera, iris, pupil and a
+corneal highlight shaded about its centre and gaze axis, the teeth, the tongue, the lashes as
+translucent dark cards, and a dark oral cavity (a bowl made here, behind the teeth). The scalp
+is bald: the asset has no hair cap (MakeHuman's hair helper is a long-hair proxy).
+
+The jaw: the lower teeth, the tongue and the cavity's lower half turn about the asset's `jaw`
+joint (the pivot of MakeHuman's jaw bone) by the angle through which the skin's chin (the
+registered chin point) has turned about it; the upper teeth stay with the skull. So the teeth
+follow whatever opened the mouth (Face Unit weights or the direct deformation).
+
+The tongue, by phone (`TONGUE_POSES`, mm in the head's frame, applied on top of the jaw):
+the tip is the tongue's front (weight 1 at its tip joint `tongue_4`, 0 behind `tongue_2`),
+the back its rear (weight 1 at `tongue_1`, 0 in front of `tongue_3`).
+
+| phones | pose | tip moves (y up, z forward) | back moves |
+|---|---|---|---|
+| T D N L | tip up to the ridge behind the upper teeth | y +14, z -2 | - |
+| TH DH | tip forward between the teeth | y +4, z +15 | - |
+| K G NG | back raised and drawn back to the soft palate | - | y +8, z -4 |
+| any other | at rest on the floor of the mouth | - | - |
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ... import _render, facemesh
+from ...errors import InputError, ToolError
+from ..render.context import choose_backend, make_context
+from ..render.renderer import BACKGROUND
+from .asset import HeadAsset, surface_points
+
+#: The tongue's pose per phone: (tip dy, tip dz, back dy, back dz), mm.
+TONGUE_POSES = {
+    **dict.fromkeys(("T", "D", "N", "L"), (14.0, -2.0, 0.0, 0.0)),
+    **dict.fromkeys(("TH", "DH"), (4.0, 15.0, 0.0, 0.0)),
+    **dict.fromkeys(("K", "G", "NG"), (0.0, 0.0, 8.0, -4.0)),
+}
+CAVITY_COLOR = (0.10, 0.025, 0.03)
+FOVY_DEG = 24.0
+PARTS = ("skin", "eye_left", "eye_right", "teeth_upper", "teeth_lower", "tongue", "lashes")
+# Closed meshes wound outward: their far sides are skipped (half the skin's triangles).
+CULLED = ("skin", "eye_left", "eye_right")
+_KIND = {"skin": _render.MaterialKind.skin, "eye": _render.MaterialKind.eye}
+
+
+def rotation_x(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
+    eye, target, up = (np.asarray(a, np.float64) for a in (eye, target, up))
+    f = target - eye
+    f /= np.linalg.norm(f)
+    s = np.cross(f, up)
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m
+
+
+def perspective(fovy_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    f = 1.0 / np.tan(np.radians(fovy_deg) / 2)
+    m = np.zeros((4, 4))
+    m[0, 0], m[1, 1] = f / aspect, f
+    m[2, 2], m[2, 3] = (far + near) / (near - far), 2 * far * near / (near - far)
+    m[3, 2] = -1.0
+    return m
+
+
+def bowl(centre, radii, rings: int = 10, segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """The back half (z <= centre) of an ellipsoid, open toward +z: (vertices, triangles)."""
+    theta = np.linspace(0.0, np.pi, rings + 1)           # from the top to the bottom
+    phi = np.linspace(np.pi, 2 * np.pi, segments + 1)     # the back half: sin(phi) <= 0
+    t, p = np.meshgrid(theta, phi, indexing="ij")
+    unit = np.stack([np.sin(t) * np.cos(p), np.cos(t), np.sin(t) * np.sin(p)], axis=-1).reshape(-1, 3)
+    verts = np.asarray(centre) + unit * np.asarray(radii)
+    tris = []
+    for i in range(rings):
+        for j in range(segments):
+            a, b = i * (segments + 1) + j, (i + 1) * (segments + 1) + j
+            tris += [(a, b, a + 1), (a + 1, b, b + 1)]
+    return verts.astype(np.float32), np.asarray(tris, np.int32)
+
+
+def _weights_along(points: np.ndarray, start: np.ndarray, stop: np.ndarray) -> np.ndarray:
+    """0 at `start`, 1 at `stop`, linear along the line between them, clipped."""
+    axis = stop - start
+    return np.clip((points - start) @ axis / (axis @ axis), 0.0, 1.0)
+
+
+class HeadRenderer:
+    """Offscreen renderer of the whole head: `render(vertices)` -> (height, width, 3) uint8 RGB.
+
+    yaw_degrees turns the camera about the head's vertical axis (positive: toward the head's
+    own left). backend: 'osmesa' or 'glfw' (default $THINKHEAD_GL or 'osmesa'); new_context as
+    for `Renderer`. samples: MSAA samples (0 for none).
+    """
+
+    def __init__(self, head: HeadAsset, width: int = 640, height: int = 480, backend: str | None = None, *,
+                 samples: int = 0, background=BACKGROUND, yaw_degrees: float = 0.0, new_context=None):
+        for name, v in (("width", width), ("height", height)):
+            if not isinstance(v, (int, np.integer)) or not 1 <= v <= 8192:
+                raise InputError(f"{name} must be an integer 1..8192, got {v!r}")
+        if head.registration is None:
+            raise InputError("the head asset carries no registration of the 468 face points")
+        for name in PARTS:
+            head.part(name)
+        self.head = head
+        self.width, self.height = int(width), int(height)
+        self.n_vertices = head.n_vertices
+        j = head.joints
+        self._pivot = np.asarray(j["jaw"], np.float64)
+        self._rest_chin = self._chin(head.vertices)
+        self._slices = [head.part(n).vertex_slice for n in PARTS]
+        self._rest = head.vertices.astype(np.float64)
+        tongue = self._rest[head.part("tongue").vertex_slice]
+        self._tip = _weights_along(tongue, j["tongue_2"], j["tongue_4"])
+        self._back = _weights_along(tongue, j["tongue_3"], j["tongue_1"])
+        lower = self._rest[head.part("teeth_lower").vertex_slice]
+        upper = self._rest[head.part("teeth_upper").vertex_slice]
+        teeth = np.concatenate([lower, upper])
+        width_x = teeth[:, 0].max() - teeth[:, 0].min()
+        mid_y = 0.5 * (upper[:, 1].min() + lower[:, 1].max())
+        centre = (0.0, mid_y, teeth[:, 2].min() + 12.0)
+        self._cavity, cavity_tris = bowl(centre, (0.46 * width_x, 24.0, 34.0))
+        self._cavity_lower = self._cavity[:, 1] < mid_y
+        self._eye_rest = {}
+        for side in ("left", "right"):
+            v = self._rest[head.part(f"eye_{side}").vertex_slice]
+            centre_e = np.asarray(j[f"eye_{side}"], np.float64)
+            gaze = np.asarray(j[f"eye_target_{side}"], np.float64) - centre_e
+            self._eye_rest[side] = (v, v.mean(0), centre_e, gaze / np.linalg.norm(gaze))
+        eye = head.materials["eye"]
+
+        bg = tuple(float(c) / 255.0 for c in background)
+        self.context = None
+        self._r = None
+        self.context = (make_context(choose_backend(backend), self.width, self.height) if new_context is None
+                        else new_context(self.width, self.height))
+        self.backend = self.context.name
+        try:
+            self.context.make_current()
+            r = _render.HeadRenderer(self.context.proc, self.width, self.height, int(samples), bg)
+            r.set_texture(np.ascontiguousarray(head.texture))
+            self._mesh = {}
+            for name, s in zip(PARTS, self._slices):
+                p = head.part(name)
+                m = head.materials[p.material]
+                tris = np.ascontiguousarray(head.triangles[p.triangle_slice] - s.start, np.int32)
+                uv = np.ascontiguousarray(head.uvs[s], np.float32) if m.get("texture") else None
+                kind = _KIND.get(p.material, _render.MaterialKind.shaded)
+                alpha = 0.85 if p.material == "lashes" else 1.0
+                self._mesh[name] = r.add_mesh(tris, s.stop - s.start, uv, kind, tuple(m["color"]),
+                                              float(m.get("specular", 0.1)), alpha, name in CULLED)
+            self._mesh["cavity"] = r.add_mesh(cavity_tris, len(self._cavity), None, _render.MaterialKind.unlit,
+                                              CAVITY_COLOR, 0.0, 1.0)
+            self._eye_params = (float(eye["iris_radius_mm"]), float(eye["pupil_radius_mm"]),
+                                tuple(eye["iris_color"]), tuple(eye["pupil_color"]))
+            self._r = r
+            self.set_view(yaw_degrees)
+        except RuntimeError as exc:
+            self.close()
+            raise ToolError(f"OpenGL ({self.backend}) head renderer set-up failed: {exc}") from None
+        except BaseException:
+            self.close()
+            raise
+
+    # -- the camera
+    def set_view(self, yaw_degrees: float = 0.0, margin: float = 1.08) -> None:
+        """Frame the head from the front turned by `yaw_degrees` about its vertical axis."""
+        skin = self._rest[self.head.part("skin").vertex_slice]
+        lo, hi = skin.min(0), skin.max(0)
+        lo[1] = self.head.joints["chin"][1] - 45.0     # the neck's top, not its cut
+        target = np.array([0.0, 0.5 * (lo[1] + hi[1]), 0.0])
+        half_h = 0.5 * (hi[1] - lo[1]) * margin
+        aspect = self.width / self.height
+        half_h = max(half_h, 0.5 * (hi[0] - lo[0]) * margin / aspect)
+        dist = half_h / np.tan(np.radians(FOVY_DEG) / 2) + hi[2]
+        a = np.radians(yaw_degrees)
+        eye = target + dist * np.array([np.sin(a), 0.0, np.cos(a)])
+        self.view = look_at(eye, target)
+        self.projection = perspective(FOVY_DEG, aspect, dist * 0.5, dist * 2.0)
+        self.native().set_camera(self.view.astype(np.float32), self.projection.astype(np.float32))
+
+    def project(self, points) -> np.ndarray:
+        """Pixel coordinates (x right, y down) of head-frame points (K, 3)."""
+        p = np.c_[np.asarray(points, np.float64), np.ones(len(points))]
+        c = p @ (self.projection @ self.view).T
+        ndc = c[:, :2] / c[:, 3:]
+        return np.stack([(ndc[:, 0] + 1) * 0.5 * self.width, (1 - ndc[:, 1]) * 0.5 * self.height], axis=1)
+
+    # -- the parts at a frame
+    def _chin(self, vertices) -> np.ndarray:
+        reg = self.head.registration
+        corners = np.asarray(vertices, np.float64)[self.head.triangles[reg.triangle[facemesh.CHIN]]]
+        return reg.bary[facemesh.CHIN].astype(np.float64) @ corners
+
+    def jaw_angle(self, vertices) -> float:
+        """Radians the skin's chin has turned about the jaw pivot from rest (positive: open)."""
+        a = self._rest_chin - self._pivot
+        b = self._chin(vertices) - self._pivot
+        return float(np.arctan2(a[1] * b[2] - a[2] * b[1], a[1] * b[1] + a[2] * b[2]))
+
+    def parts(self, vertices, phone: str | None = None, jaw_angle: float | None = None) -> dict:
+        """Each mesh's vertices for this frame of head vertices (N, 3)."""
+        v = np.asarray(vertices, np.float32)
+        if v.shape != (self.n_vertices, 3):
+            raise InputError(f"head vertices must have shape ({self.n_vertices}, 3), got {v.shape}")
+        if not np.isfinite(v).all():
+            raise InputError("head vertices contain NaN or infinite values")
+        angle = self.jaw_angle(v) if jaw_angle is None else float(jaw_angle)
+        rot = rotation_x(angle)
+        out = {name: v[s] for name, s in zip(PARTS, self._slices)}
+        out["teeth_upper"] = self._rest[self.head.part("teeth_upper").vertex_slice]
+        out["teeth_lower"] = (self._rest[self.head.part("teeth_lower").vertex_slice] - self._pivot) @ rot.T \
+            + self._pivot
+        tongue = self._rest[self.head.part("tongue").vertex_slice].copy()
+        tip_dy, tip_dz, back_dy, back_dz = TONGUE_POSES.get((phone or "").upper(), (0.0, 0.0, 0.0, 0.0))
+        tongue[:, 1] += tip_dy * self._tip + back_dy * self._back
+        tongue[:, 2] += tip_dz * self._tip + back_dz * self._back
+        out["tongue"] = (tongue - self._pivot) @ rot.T + self._pivot
+        cavity = self._cavity.astype(np.float64)
+        cavity[self._cavity_lower] = (cavity[self._cavity_lower] - self._pivot) @ rot.T + self._pivot
+        out["cavity"] = cavity
+        return {k: np.ascontiguousarray(x, np.float32) for k, x in out.items()}
+
+    def _set_eyes(self, parts: dict) -> None:
+        for side in ("left", "right"):
+            rest_v, rest_mean, centre, gaze = self._eye_rest[side]
+            now = parts[f"eye_{side}"].astype(np.float64)
+            # The eyeball's rotation from rest (Kabsch): the gaze turns with it.
+            h = (rest_v - rest_mean).T @ (now - now.mean(0))
+            u, _, vt = np.linalg.svd(h)
+            d = np.sign(np.linalg.det(vt.T @ u.T))
+            rot = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+            c = now.mean(0) + rot @ (centre - rest_mean)
+            self.native().set_eye(self._mesh[f"eye_{side}"], tuple(c), tuple(rot @ gaze), *self._eye_params)
+
+    def render(self, vertices, phone: str | None = None, out=None, jaw_angle: float | None = None) -> np.ndarray:
+        """Draw one frame of head vertices (N, 3) (`phone`: the tongue's pose) -> (H, W, 3) uint8."""
+        r = self.native()
+        parts = self.parts(vertices, phone, jaw_angle)
+        if out is not None and (not isinstance(out, np.ndarray) or out.dtype != np.uint8
+                                or out.shape != (self.height, self.width, 3) or not out.flags.c_contiguous
+                                or not out.flags.writeable):
+            raise InputError(f"out must be a writable C-contiguous uint8 array of shape "
+                             f"({self.height}, {self.width}, 3)")
+        self.context.make_current()
+        self._set_eyes(parts)
+        return r.render([parts[n] for n in (*PARTS, "cavity")], out)
+
+    def native(self):
+        if self._r is None:
+            raise InputError("the head renderer is closed")
+        return self._r
+
+    def close(self) -> None:
+        """Free the GL objects and the context (idempotent)."""
+        if self._r is not None and self.context is not None:
+            try:
+                self.context.make_current()
+                self._r.release()
+            finally:
+                self._r = None
+        self._r = None
+        if self.context is not None:
+            self.context.free()
+            self.context = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - never raise from a finaliser
+            pass
