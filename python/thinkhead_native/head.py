@@ -23,6 +23,9 @@ import numpy as np
 from .audio import read_wav
 from .errors import InputError
 from .face.export import FaceMotion, export_all
+from .face.head.asset import load_head_asset
+from .face.head.renderer import HeadRenderer, phones_at, play_head
+from .face.head.retarget import Retargeter
 from .face.render import Renderer, play
 from .face.video import VideoWriter
 from .motion.database import MotionDatabase
@@ -33,6 +36,15 @@ from .speech.timing import read_timing
 
 DEFAULT_FPS = 25.0
 DEFAULT_SIZE = (640, 480)
+#: What is drawn: "head" (the whole CC0 head, retargeted) or "mask" (the database's own face mesh).
+FACES = ("head", "mask")
+DEFAULT_FACE = "head"
+
+
+def check_face(face: str) -> str:
+    if face not in FACES:
+        raise InputError(f"unknown face {face!r} (expected one of {', '.join(FACES)})")
+    return face
 
 
 @dataclass
@@ -80,6 +92,7 @@ class TalkingHead:
         self.voice, self.tts_name = voice, tts
         self._tts = None
         self._renderers: dict = {}
+        self._head_parts = None  # (asset, retargeter, rest points), loaded on first use
         self._tmp = tempfile.TemporaryDirectory(prefix="thinkhead-")
         self._count = 0
 
@@ -161,27 +174,71 @@ class TalkingHead:
                 mean_points=self.db.mean.reshape(-1, 3))
         return self._renderers[key]
 
+    def head_model(self):
+        """(head asset, Retargeter, the database's rest face (468, 3)), loaded once."""
+        if self._head_parts is None:
+            if self.db.points(self.db.rest_pcs()[None]).shape[1:] != (468, 3):
+                raise InputError(f"{self.db.path}: the whole head needs a database of the 468 face points; "
+                                 f"use face='mask' (--face mask)")
+            asset = load_head_asset()
+            self._head_parts = (asset, Retargeter(asset), self.db.points(self.db.rest_pcs()[None])[0])
+        return self._head_parts
+
+    def head_renderer(self, size=DEFAULT_SIZE, backend: str | None = None):
+        """A renderer of the whole head (cached per size and backend)."""
+        key = ("head", tuple(size), backend)
+        if key not in self._renderers:
+            self._renderers[key] = HeadRenderer(self.head_model()[0], int(size[0]), int(size[1]), backend=backend)
+        return self._renderers[key]
+
+    def head_frames_vertices(self, utt: Utterance, fps: float = DEFAULT_FPS):
+        """(head vertices (N, 3) float32, phone or None) per frame: the generated points'
+        displacements from the rest face, retargeted (ARKit weights, then the direct deformation)."""
+        _, rt, rest = self.head_model()
+        phones = phones_at(utt.motion.phones, utt.motion.bounds, utt.motion.frame_times(fps))
+        points = utt.motion.points(fps)
+        for pts, phone in zip(points, phones):
+            yield rt.frame(rt.displacements(pts, rest)[0], "combined").vertices.astype(np.float32), phone
+
     def frames(self, utt: Utterance, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, backend=None,
-               texture: bool = True):
+               texture: bool = True, face: str = DEFAULT_FACE):
         """Rendered frames (H, W, 3) uint8 of an utterance, one buffer reused for every frame."""
-        r = self.renderer(size, backend, texture)
         buf = np.empty((int(size[1]), int(size[0]), 3), np.uint8)
+        if check_face(face) == "head":
+            hr = self.head_renderer(size, backend)
+            for verts, phone in self.head_frames_vertices(utt, fps):
+                yield hr.render(verts, phone=phone, out=buf)
+            return
+        r = self.renderer(size, backend, texture)
         for pts in utt.motion.points(fps):
             yield r.render(pts, out=buf)
 
     def write_video(self, utt: Utterance, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
-                    backend: str | None = None, texture: bool = True) -> Path:
-        """Render the utterance and mux it with its sound into an H.264/AAC MP4 (atomically)."""
+                    backend: str | None = None, texture: bool = True, face: str = DEFAULT_FACE) -> Path:
+        """Render the utterance and mux it with its sound into an H.264/AAC MP4 (atomically).
+
+        face="head": the whole head (`texture` does not apply); "mask": the database's face mesh
+        with the speaker's texture (or plain skin with texture=False)."""
         t0 = time.perf_counter()
-        r = self.renderer(size, backend, texture)
+        if check_face(face) == "head":
+            hr = self.head_renderer(size, backend)
+            draw, items = (lambda item, out: hr.render(item[0], phone=item[1], out=out)), \
+                self.head_frames_vertices(utt, fps)
+        else:
+            r = self.renderer(size, backend, texture)
+            draw, items = (lambda pts, out: r.render(pts, out=out)), utt.motion.points(fps)
         with VideoWriter(path, int(size[0]), int(size[1]), fps, audio_wav=utt.wav_path) as vw:
             # Frame k+1 is drawn while frame k is piped to ffmpeg (two buffers, a writer thread).
-            vw.write_rendered(lambda pts, out: r.render(pts, out=out), utt.motion.points(fps))
+            vw.write_rendered(draw, items)
         utt.seconds["render+encode"] = time.perf_counter() - t0
         return Path(path)
 
-    def play(self, utt: Utterance, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE) -> dict:
+    def play(self, utt: Utterance, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, face: str = DEFAULT_FACE) -> dict:
         """Play the utterance live in a GLFW window (needs a display), with its sound."""
+        if check_face(face) == "head":
+            frames = list(self.head_frames_vertices(utt, fps))
+            return play_head(self.head_model()[0], [v for v, _ in frames], [p for _, p in frames], fps,
+                             audio=utt.wav_path, width=int(size[0]), height=int(size[1]))
         use_tex = self.db.texture is not None
         return play(self.db.triangles, utt.motion.points(fps), fps, audio=utt.wav_path,
                     width=int(size[0]), height=int(size[1]),

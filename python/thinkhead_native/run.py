@@ -10,7 +10,9 @@ Festival speaks the text (voices kal and slt) and gives each phone's timing; esp
 (--tts espeak) gives none, so its sound is force-aligned. A timing file (Festival .seg,
 HTK/MOCHA .lab, Praat TextGrid, MBROLA .pho, JSON) with its sound can replace the TTS,
 and so can a recording of a person with its transcript. The phones drive the motion
-database (the shipped one unless --db), the face is rendered offscreen (OSMesa) and
+database (the shipped one unless --db), the face is rendered offscreen (OSMesa): the whole
+CC0 head retargeted from the motion (--face head, the default) or the database's own face
+mesh with the speaker's texture (--face mask); it is
 muxed with the speech into an H.264/AAC MP4, or played live in a window (--window).
 """
 
@@ -23,7 +25,7 @@ from pathlib import Path
 
 from .cli import frame_rate, main_guard, video_size
 from .errors import InputError
-from .head import TalkingHead
+from .head import DEFAULT_FACE, FACES, TalkingHead
 from .motion import generator
 
 EXPORTS = {"glb": "glTF 2.0 binary: the mesh, one morph target per PC, animated weights",
@@ -57,7 +59,11 @@ def parser() -> argparse.ArgumentParser:
     out = p.add_argument_group("output")
     out.add_argument("--fps", type=frame_rate, default=25.0, help="frames per second (default 25)")
     out.add_argument("--size", type=video_size, default=(640, 480), help="video size WxH (default 640x480)")
-    out.add_argument("--no-texture", action="store_true", help="plain skin instead of the speaker's face")
+    out.add_argument("--face", choices=FACES, default=DEFAULT_FACE,
+                     help="head: the whole CC0 head driven by the motion (default); mask: the database's "
+                     "own face mesh with the speaker's texture")
+    out.add_argument("--no-texture", action="store_true", help="with --face mask: plain skin instead of the "
+                     "speaker's face")
     out.add_argument("--window", action="store_true", help="play it live in a GLFW window (needs a display)")
     for kind, what in EXPORTS.items():
         out.add_argument(f"--export-{kind}", metavar="FILE", help=what)
@@ -111,13 +117,14 @@ def main(argv=None):
             utt = head.say(_read_text(args))
         utt.seconds = {"load": head.load_seconds, **utt.seconds}
         if output:
-            head.write_video(utt, output, fps=args.fps, size=args.size, texture=not args.no_texture)
+            head.write_video(utt, output, fps=args.fps, size=args.size, texture=not args.no_texture,
+                             face=args.face)
         if exports:
             t1 = time.perf_counter()
             written = head.export(utt, exports, fps=args.fps, description=args.description)
             utt.seconds["export"] = time.perf_counter() - t1
         if args.window:
-            head.play(utt, fps=args.fps, size=args.size)
+            head.play(utt, fps=args.fps, size=args.size, face=args.face)
         s = utt.summary(args.fps)
     total = time.perf_counter() - t0
     if output:

@@ -36,6 +36,7 @@ from ... import _render, facemesh
 from ...errors import InputError, ToolError
 from ..render.context import choose_backend, make_context
 from ..render.renderer import BACKGROUND
+from ..render.window import run_realtime
 from .asset import HeadAsset, surface_points
 
 #: The tongue's pose per phone: (tip dy, tip dz, back dy, back dz), mm.
@@ -92,6 +93,14 @@ def bowl(centre, radii, rings: int = 10, segments: int = 24) -> tuple[np.ndarray
             a, b = i * (segments + 1) + j, (i + 1) * (segments + 1) + j
             tris += [(a, b, a + 1), (a + 1, b, b + 1)]
     return verts.astype(np.float32), np.asarray(tris, np.int32)
+
+
+def phones_at(phones, bounds, times) -> list:
+    """The phone spoken at each time (s): phone i spans [bounds[i], bounds[i + 1]); None outside."""
+    b = np.asarray(bounds, np.float64)
+    t = np.asarray(times, np.float64)
+    i = np.searchsorted(b, t, side="right") - 1
+    return [phones[k] if 0 <= k < len(phones) else None for k in i]
 
 
 def _weights_along(points: np.ndarray, start: np.ndarray, stop: np.ndarray) -> np.ndarray:
@@ -193,6 +202,26 @@ class HeadRenderer:
         self.view = look_at(eye, target)
         self.projection = perspective(FOVY_DEG, aspect, dist * 0.5, dist * 2.0)
         self.native().set_camera(self.view.astype(np.float32), self.projection.astype(np.float32))
+        self.native().set_texture_level(self.texture_level())
+
+    def texture_level(self) -> int:
+        """The skin texture's mipmap level whose texels are about a pixel at this view: the median
+        over the skin's front triangles of sqrt(texels / pixels), rounded down to a power of two."""
+        p = self.head.part("skin")
+        tri = self.head.triangles[p.triangle_slice]
+        xy = self.project(self._rest)[tri]
+        uv = self.head.uvs[tri].astype(np.float64) * np.array(self.head.texture.shape[1::-1], np.float64)
+
+        def area(q):
+            return 0.5 * np.abs((q[:, 1, 0] - q[:, 0, 0]) * (q[:, 2, 1] - q[:, 0, 1])
+                                - (q[:, 2, 0] - q[:, 0, 0]) * (q[:, 1, 1] - q[:, 0, 1]))
+
+        px, tx = area(xy), area(uv)
+        seen = px > 1e-3
+        if not seen.any():
+            return 0
+        ratio = float(np.median(np.sqrt(tx[seen] / px[seen])))
+        return int(np.clip(np.floor(np.log2(max(ratio, 1.0))), 0, 8))
 
     def project(self, points) -> np.ndarray:
         """Pixel coordinates (x right, y down) of head-frame points (K, 3)."""
@@ -290,3 +319,34 @@ class HeadRenderer:
             self.close()
         except Exception:  # noqa: BLE001 - never raise from a finaliser
             pass
+
+
+class HeadWindow(HeadRenderer):
+    """A visible GLFW window showing the head: `show((vertices, phone))` one frame."""
+
+    def __init__(self, head: HeadAsset, width: int = 640, height: int = 480, *, title: str = "thinkhead", **kw):
+        super().__init__(head, width, height, new_context=lambda w, h: make_context("glfw", w, h, visible=True,
+                                                                                    title=title), **kw)
+
+    @property
+    def should_close(self) -> bool:
+        return self.context is None or self.context.should_close
+
+    def show(self, frame) -> None:
+        vertices, phone = frame
+        r = self.native()
+        parts = self.parts(vertices, phone)
+        self.context.make_current()
+        self._set_eyes(parts)
+        r.render_only([parts[n] for n in (*PARTS, "cavity")])
+        r.present(*self.context.framebuffer_size())
+        self.context.swap_buffers()
+
+
+def play_head(head: HeadAsset, vertices, phones, fps: float, audio=None, width: int = 640, height: int = 480,
+              title: str = "thinkhead") -> dict:
+    """Play head frames (vertices (N, 3) and the phone of each) in a window in real time."""
+    if not (np.isfinite(fps) and fps > 0):
+        raise InputError(f"fps must be positive, got {fps!r}")
+    with HeadWindow(head, width, height, title=title) as win:
+        return run_realtime(win, list(zip(vertices, phones)), fps, audio)

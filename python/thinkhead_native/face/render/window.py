@@ -55,47 +55,53 @@ class Window(Renderer):
             raise InputError(f"frames must have shape (F, {self.n_points}, 3), got {frames.shape}")
         if not (np.isfinite(fps) and fps > 0):
             raise InputError(f"fps must be positive, got {fps!r}")
-        player = None
-        if audio is not None:
-            audio = Path(audio)
-            if not audio.is_file():
-                raise InputError(f"{audio}: no such audio file")
-        if len(frames) == 0:
-            return {"shown": 0, "dropped": 0, "audio": False}
-        self.show(frames[0])  # warm up (first-draw costs) before the clock starts
-        if audio is not None:
-            player = start_audio(audio)
-        shown = dropped = 0
-        period = 1.0 / float(fps)
-        t0 = time.monotonic()
-        try:
-            for i, pts in enumerate(frames):
-                if self.should_close:
-                    break
-                due = t0 + i * period
-                now = time.monotonic()
-                if now > due + period and i + 1 < len(frames):
-                    dropped += 1  # late by more than a frame: skip it to catch up
-                    continue
-                if due > now:
-                    time.sleep(due - now)
-                self.show(pts)
-                shown += 1
-            # Hold the last frame until the sound (or the last frame's period) is over.
-            end = t0 + len(frames) * period
-            while time.monotonic() < end and not self.should_close:
-                time.sleep(min(0.01, max(0.0, end - time.monotonic())))
-                self.context.poll_events()
-            if player is not None and not self.should_close:
-                try:
-                    player.wait(timeout=max(0.5, 2 * period))
-                except subprocess.TimeoutExpired:
-                    pass
-        finally:
-            if player is not None and player.poll() is None:
-                player.terminate()
-                player.wait()
-        return {"shown": shown, "dropped": dropped, "audio": player is not None}
+        return run_realtime(self, frames, fps, audio)
+
+
+def run_realtime(win, frames, fps: float, audio=None) -> dict:
+    """Show `frames` (a sequence of whatever `win.show` takes) in real time at `fps` with the
+    sound of `audio` (see `Window.play`); `win` has show(frame), should_close and context."""
+    player = None
+    if audio is not None:
+        audio = Path(audio)
+        if not audio.is_file():
+            raise InputError(f"{audio}: no such audio file")
+    if len(frames) == 0:
+        return {"shown": 0, "dropped": 0, "audio": False}
+    win.show(frames[0])  # warm up (first-draw costs) before the clock starts
+    if audio is not None:
+        player = start_audio(audio)
+    shown = dropped = 0
+    period = 1.0 / float(fps)
+    t0 = time.monotonic()
+    try:
+        for i, pts in enumerate(frames):
+            if win.should_close:
+                break
+            due = t0 + i * period
+            now = time.monotonic()
+            if now > due + period and i + 1 < len(frames):
+                dropped += 1  # late by more than a frame: skip it to catch up
+                continue
+            if due > now:
+                time.sleep(due - now)
+            win.show(pts)
+            shown += 1
+        # Hold the last frame until the sound (or the last frame's period) is over.
+        end = t0 + len(frames) * period
+        while time.monotonic() < end and not win.should_close:
+            time.sleep(min(0.01, max(0.0, end - time.monotonic())))
+            win.context.poll_events()
+        if player is not None and not win.should_close:
+            try:
+                player.wait(timeout=max(0.5, 2 * period))
+            except subprocess.TimeoutExpired:
+                pass
+    finally:
+        if player is not None and player.poll() is None:
+            player.terminate()
+            player.wait()
+    return {"shown": shown, "dropped": dropped, "audio": player is not None}
 
 
 def start_audio(path: Path):
