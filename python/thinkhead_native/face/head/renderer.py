@@ -17,8 +17,9 @@ registered chin point) has turned about it; the upper teeth stay with the skull.
 follow whatever opened the mouth (Face Unit weights or the direct deformation).
 
 The tongue, by phone (`TONGUE_POSES`, mm in the head's frame, applied on top of the jaw):
-the tip is the tongue's front (weight 1 at its tip joint `tongue_4`, 0 behind `tongue_2`),
-the back its rear (weight 1 at `tongue_1`, 0 in front of `tongue_3`).
+the tip is the tongue's front (weight 0 behind the joint `tongue_2`, rising linearly to 1 at the
+mesh's front-most point toward `tongue_4`), the back its rear (0 in front of `tongue_3`, 1 at the
+rear-most point toward `tongue_1`).
 
 | phones | pose | tip moves (y up, z forward) | back moves |
 |---|---|---|---|
@@ -103,10 +104,11 @@ def phones_at(phones, bounds, times) -> list:
     return [phones[k] if 0 <= k < len(phones) else None for k in i]
 
 
-def _weights_along(points: np.ndarray, start: np.ndarray, stop: np.ndarray) -> np.ndarray:
-    """0 at `start`, 1 at `stop`, linear along the line between them, clipped."""
-    axis = stop - start
-    return np.clip((points - start) @ axis / (axis @ axis), 0.0, 1.0)
+def _weights_along(points: np.ndarray, start: np.ndarray, toward: np.ndarray) -> np.ndarray:
+    """0 at `start`, 1 at the point farthest along the direction to `toward`, linear between."""
+    axis = (toward - start) / np.linalg.norm(toward - start)
+    along = (points - start) @ axis
+    return np.clip(along / along.max(), 0.0, 1.0)
 
 
 class HeadRenderer:
