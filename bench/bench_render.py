@@ -20,6 +20,11 @@ bench/run.py pins the process (and the baseline's) to one core; llvmpipe's raste
 threads (LP_NUM_THREADS, default one per CPU) then share that core. The 'unpinned' rows run
 the C++ renderer in a subprocess allowed every CPU of the machine, LP_NUM_THREADS as set.
 
+The whole-head rows draw the CC0 head (skin with its texture, eyes, teeth, tongue, lashes and
+the oral cavity, about 10,000 triangles against the mask's 900) with no anti-aliasing, beside
+the mask's no-AA row; the retargeting of a frame (the head's vertices from the face points) is
+measured on its own.
+
     python bench/run.py --only render        # or: python bench/bench_render.py
 """
 
@@ -184,6 +189,37 @@ def cpp_times(configs=CONFIGS) -> dict:
     return times
 
 
+def head_times(n: int = 16) -> dict:
+    """Per-frame times of the whole head (the CC0 head asset, its own materials) at 640x480:
+    drawing with read-back through HeadRenderer.render (the parts placed in Python, then one
+    C++ call), the C++ call alone, and the combined retargeting of one frame of motion."""
+    from _util import best_time
+    from thinkhead_native.face.head import load_head_asset
+    from thinkhead_native.face.head.renderer import PARTS, HeadRenderer
+    from thinkhead_native.face.head.retarget import Retargeter
+    from thinkhead_native.motion.database import MotionDatabase
+
+    head = load_head_asset()
+    a = (0.5 - 0.5 * np.cos(np.linspace(0, 2 * np.pi, n, endpoint=False)))
+    rest, opened = head.vertices, head.deform({"jawOpen": 0.6})
+    seq = [((1 - k) * rest + k * opened).astype(np.float32) for k in a]
+    out = np.empty((H, W, 3), np.uint8)
+    times = {}
+    with HeadRenderer(head, W, H, backend="osmesa") as r:
+        times["head"] = best_time(_cycle(lambda v: r.render(v, out=out), seq), repeat=5, min_time=0.3)
+        placed = [[r.parts(v)[k] for k in (*PARTS, "cavity")] for v in seq]
+        times["head, C++ call only"] = best_time(_cycle(lambda p: r.native().render(p, out), placed),
+                                                 repeat=5, min_time=0.3)
+    db = MotionDatabase.load(None)
+    rt = Retargeter(head)
+    db_rest = db.points(db.rest_pcs()[None])[0]
+    pts = db.points(db.pcs[: 10 * n : 10])
+    deltas = rt.displacements(pts, db_rest)
+    times["retargeting (combined)"] = best_time(_cycle(lambda d: rt.frame(d, "combined"), deltas),
+                                                repeat=3, min_time=0.3)
+    return times
+
+
 def _subprocess(flag: str, env=None) -> dict | None:
     res = subprocess.run([sys.executable, __file__, flag], env=env, capture_output=True, text=True, cwd=HERE)
     if res.returncode != 0:
@@ -203,6 +239,7 @@ def run() -> list[dict]:
         got = _subprocess(f"--pyopengl-baseline={samples}", env)
         base[samples] = got["frame_s"] if got else None
     unpinned = _subprocess("--unpinned") if cpus == 1 else None
+    head = head_times()
 
     rows = []
     where = f"{cpus} CPU{'s' if cpus != 1 else ''}, LP_NUM_THREADS={lp}"
@@ -214,6 +251,13 @@ def run() -> list[dict]:
         vs = f" vs PyOpenGL {'MSAA 4x' if bs else 'no AA'} {1 / b:.0f}" if b else ""
         rows.append({"name": f"render+readback 640x480 {label}: fps {1 / t:.0f}{vs}", "cpp_s": t, "numpy_s": b,
                      "cpp_fps": 1 / t, "pyopengl_fps": (1 / b) if b else None, "cpus": cpus})
+    mask = cpp.get("no AA")
+    for label, t in head.items():
+        if label.startswith("retargeting"):
+            rows.append({"name": f"whole head: {label}, per frame", "value": t * 1e3, "unit": "ms"})
+            continue
+        beside = f" (the mask, no AA: {1 / mask:.0f})" if mask else ""
+        rows.append({"name": f"render+readback 640x480 {label}{beside}", "value": 1 / t, "unit": "fps"})
     if unpinned:
         for label, t in unpinned["times"].items():
             rows.append({"name": f"unpinned ({unpinned['cpus']} CPUs) C++ {label}", "value": 1 / t, "unit": "fps"})
