@@ -273,6 +273,8 @@ PYBIND11_MODULE(_render, m) {
              need_shape(image, "texture", {-1, -1, 3}, "(height, width, 3)");
              r.set_texture(image.data(), static_cast<int>(image.shape(1)), static_cast<int>(image.shape(0)));
            }, "image"_a, "The skin's RGB texture (rows top first, v down).")
+      .def("set_texture_level", &HeadRenderer::set_texture_level, "level"_a,
+           "Sample one mipmap level bilinearly (cheaper); -1: trilinear over all levels.")
       .def("set_eye",
            [](HeadRenderer& r, std::size_t mesh, std::array<float, 3> centre, std::array<float, 3> gaze,
               float iris_radius, float pupil_radius, std::array<float, 3> iris, std::array<float, 3> pupil) {

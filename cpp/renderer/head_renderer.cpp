@@ -19,10 +19,18 @@ layout(location = 1) in vec3 a_normal;
 layout(location = 2) in vec2 a_uv;
 uniform mat4 u_view;
 uniform mat4 u_proj;
+uniform float u_specular;
 out vec3 v_pos;
 out vec3 v_normal;
 out vec2 v_uv;
 out vec3 v_model;
+out vec3 v_diffuse;
+out vec3 v_spec;
+const vec3 KEY_DIR = normalize(vec3(-0.45, 0.55, 1.0));
+const vec3 FILL_DIR = normalize(vec3(0.7, -0.15, 0.8));
+const vec3 KEY = vec3(0.78, 0.76, 0.72);
+const vec3 FILL = vec3(0.26, 0.28, 0.33);
+const vec3 AMBIENT = vec3(0.20, 0.20, 0.22);
 void main() {
   vec4 p = u_view * vec4(a_pos, 1.0);
   v_pos = p.xyz;
@@ -30,6 +38,21 @@ void main() {
   v_uv = a_uv;
   v_model = a_pos;
   gl_Position = u_proj * p;
+#if KIND == 0 || KIND == 2
+  // Skin and the shaded parts are lit per vertex: their triangles are a few pixels across, and
+  // the per-pixel lighting was half of the frame's cost on llvmpipe.
+  vec3 n = normalize(v_normal);
+  vec3 v = normalize(-v_pos);
+  if (dot(n, v) < 0.0) n = -n;  // two-sided: the parts are open meshes
+  float dk = max(dot(n, KEY_DIR), 0.0), df = max(dot(n, FILL_DIR), 0.0);
+  v_diffuse = AMBIENT + KEY * dk + FILL * df;
+  float hk = max(dot(n, normalize(KEY_DIR + v)), 0.0);
+  float k2 = hk * hk, k4 = k2 * k2, k8 = k4 * k4, k16 = k8 * k8;
+  v_spec = u_specular * KEY * (k16 * k4 * k2);
+#else
+  v_diffuse = vec3(1.0);
+  v_spec = vec3(0.0);
+#endif
 }
 )";
 
@@ -39,6 +62,8 @@ in vec3 v_pos;
 in vec3 v_normal;
 in vec2 v_uv;
 in vec3 v_model;
+in vec3 v_diffuse;
+in vec3 v_spec;
 uniform mat4 u_view;
 uniform sampler2D u_tex;
 uniform vec3 u_color;
@@ -59,9 +84,8 @@ const vec3 AMBIENT = vec3(0.20, 0.20, 0.22);
 void main() {
 #if KIND == 3
   frag = vec4(u_color, u_alpha);
-#else
+#elif KIND == 1
   vec3 v = normalize(-v_pos);
-#if KIND == 1
   // The eyeball: a sphere about its centre (smoother than the low-poly mesh's normals).
   vec3 d = v_model - u_eye_centre;
   vec3 n = normalize(mat3(u_view) * d);
@@ -70,32 +94,25 @@ void main() {
   float front = step(0.0, along);
   float in_iris = front * (1.0 - smoothstep(u_iris_radius - 0.35, u_iris_radius + 0.35, radial));
   float in_pupil = front * (1.0 - smoothstep(u_pupil_radius - 0.25, u_pupil_radius + 0.25, radial));
-  // A darker limbal ring at the iris's rim, radial streaks left out.
+  // A darker limbal ring at the iris's rim.
   float limbus = smoothstep(u_iris_radius * 0.75, u_iris_radius, radial);
   vec3 iris = u_iris * (1.0 - 0.45 * limbus);
   vec3 base = mix(mix(u_color, iris, in_iris), u_pupil, in_pupil);
+  float dk = max(dot(n, KEY_DIR), 0.0), df = max(dot(n, FILL_DIR), 0.0);
+  vec3 diffuse = AMBIENT + KEY * dk + FILL * df;
+  // The cornea: a small sharp highlight (x^128) of each light, on top of a soft sheen.
+  float hk = max(dot(n, normalize(KEY_DIR + v)), 0.0), hf = max(dot(n, normalize(FILL_DIR + v)), 0.0);
+  float k2 = hk * hk, k4 = k2 * k2, k8 = k4 * k4, k16 = k8 * k8, k32 = k16 * k16, k64 = k32 * k32;
+  float f2 = hf * hf, f4 = f2 * f2, f8 = f4 * f4, f16 = f8 * f8, f32 = f16 * f16, f64 = f32 * f32;
+  vec3 spec = u_specular * (KEY * (k64 * k64 * 3.0 + k16 * 0.15) + FILL * (f64 * f64 * 1.5));
+  frag = vec4(clamp(base * diffuse + spec, 0.0, 1.0), u_alpha);
 #else
-  vec3 n = normalize(v_normal);
-  if (dot(n, v) < 0.0) n = -n;  // two-sided: the parts are open meshes
 #if TEXTURED
   vec3 base = texture(u_tex, v_uv).rgb;
 #else
   vec3 base = u_color;
 #endif
-#endif
-  float dk = max(dot(n, KEY_DIR), 0.0), df = max(dot(n, FILL_DIR), 0.0);
-  vec3 diffuse = AMBIENT + KEY * dk + FILL * df;
-  float hk = max(dot(n, normalize(KEY_DIR + v)), 0.0), hf = max(dot(n, normalize(FILL_DIR + v)), 0.0);
-  float k2 = hk * hk, k4 = k2 * k2, k8 = k4 * k4, k16 = k8 * k8;
-  float f2 = hf * hf, f4 = f2 * f2, f8 = f4 * f4, f16 = f8 * f8;
-#if KIND == 1
-  // The cornea: a small sharp highlight (x^128) of each light, on top of a soft sheen.
-  float k32 = k16 * k16, k64 = k32 * k32, f32 = f16 * f16, f64 = f32 * f32;
-  vec3 spec = u_specular * (KEY * (k64 * k64 * 3.0 + k16 * 0.15) + FILL * (f64 * f64 * 1.5));
-#else
-  vec3 spec = u_specular * (KEY * (k16 * k4 * k2) + FILL * (f16 * f4 * f2));
-#endif
-  frag = vec4(clamp(base * diffuse + spec, 0.0, 1.0), u_alpha);
+  frag = vec4(clamp(base * v_diffuse + v_spec, 0.0, 1.0), u_alpha);
 #endif
 }
 )";
@@ -273,6 +290,22 @@ void HeadRenderer::set_texture(const std::uint8_t* rgb, int tw, int th) {
   gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
   gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
   gl_.check("set_texture");
+}
+
+void HeadRenderer::set_texture_level(int level) {
+  if (released_) throw std::runtime_error("the renderer was released");
+  if (!tex_) throw std::runtime_error("no texture is set");
+  gl_.BindTexture(GL_TEXTURE_2D, tex_);
+  if (level < 0) {
+    gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_BASE_LEVEL, 0);
+    gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
+  } else {
+    // One mipmap level sampled bilinearly: no per-pixel level of detail, which llvmpipe pays
+    // dearly for; right when the level's texels are about the size of the pixels.
+    gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_BASE_LEVEL, level);
+    gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+  }
+  gl_.check("set_texture_level");
 }
 
 void HeadRenderer::set_eye(std::size_t mesh, const EyeShape& eye) { meshes_.at(mesh).eye = eye; }

@@ -2,11 +2,11 @@
 // offscreen framebuffer object and read back top row first (as FaceRenderer does).
 //
 // Materials (`MaterialKind`):
-//   skin    - lit by the two lights; an RGB texture sampled at per-vertex uv if one is set,
+//   skin    - lit by the two lights (per vertex); an RGB texture sampled at per-vertex uv if set,
 //             else the material's colour;
 //   eye     - sclera, iris and pupil shaded from the eyeball's centre and gaze axis (per frame,
 //             set_eye), with a sharp corneal highlight of the key light;
-//   shaded  - one colour, lit, with the material's specular strength (teeth, tongue, hair cap);
+//   shaded  - one colour, lit per vertex, with the material's specular strength (teeth, tongue);
 //   unlit   - one colour, no lighting (the dark oral cavity);
 // and any material may be translucent (alpha < 1: the lashes), drawn after the opaque meshes
 // with blending and without writing depth.
@@ -56,6 +56,8 @@ class HeadRenderer {
   std::size_t add_mesh(const std::int32_t* tris, std::size_t n_tris, std::size_t n_vertices, const float* uv,
                        const Material& material);
   void set_texture(const std::uint8_t* rgb, int tex_width, int tex_height);
+  // Sample only this mipmap level, bilinearly (cheaper); -1: trilinear over all levels.
+  void set_texture_level(int level);
   void set_eye(std::size_t mesh, const EyeShape& eye);
   void set_visible(std::size_t mesh, bool visible);
   // Column-major 4x4 (GLM); the projection is flipped in y here for a top-row-first read-back.
