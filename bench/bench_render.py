@@ -195,7 +195,7 @@ def head_times(n: int = 16) -> dict:
     C++ call), the C++ call alone, and the combined retargeting of one frame of motion."""
     from _util import best_time
     from thinkhead_native.face.head import load_head_asset
-    from thinkhead_native.face.head.renderer import PARTS, HeadRenderer
+    from thinkhead_native.face.head.renderer import MESHES, HeadRenderer
     from thinkhead_native.face.head.retarget import Retargeter
     from thinkhead_native.motion.database import MotionDatabase
 
@@ -207,7 +207,7 @@ def head_times(n: int = 16) -> dict:
     times = {}
     with HeadRenderer(head, W, H, backend="osmesa") as r:
         times["head"] = best_time(_cycle(lambda v: r.render(v, out=out), seq), repeat=5, min_time=0.3)
-        placed = [[r.parts(v)[k] for k in (*PARTS, "cavity")] for v in seq]
+        placed = [[r.parts(v)[k] for k in MESHES] for v in seq]
         times["head, C++ call only"] = best_time(_cycle(lambda p: r.native().render(p, out), placed),
                                                  repeat=5, min_time=0.3)
     db = MotionDatabase.load(None)

@@ -203,3 +203,12 @@ def test_the_run_command_writes_a_video_of_either_face(tmp_path, face, capsys):
     s = json.loads(r.stdout)["streams"][0]
     assert (s["width"], s["height"]) == (160, 120)
     assert int(s["nb_read_frames"]) == 25      # 1.0 s of speech at 25 fps
+
+
+def test_the_hair_cap_covers_the_crown_not_the_face(renderer, head):
+    img = renderer.render(head.vertices)
+    top = head.joints["head_top"]
+    crown = _pixel(img, renderer.project([top + [0, -8, 30]])[0])
+    forehead = _pixel(img, renderer.project([[0, 75, 125]])[0])
+    assert crown.max() < 90 and crown[0] >= crown[2], crown           # dark brown
+    assert forehead[0] > forehead[2] + 30 and forehead.sum() > crown.sum() + 150, forehead   # skin

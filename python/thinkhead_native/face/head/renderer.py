@@ -8,8 +8,11 @@
 The C++ renderer (`thinkhead_native._render.HeadRenderer`) draws the parts of the asset with
 their own materials: the skin with its texture, each eyeball with sclera, iris, pupil and a
 corneal highlight shaded about its centre and gaze axis, the teeth, the tongue, the lashes as
-translucent dark cards, and a dark oral cavity (a bowl made here, behind the teeth). The scalp
-is bald: the asset has no hair cap (MakeHuman's hair helper is a long-hair proxy).
+translucent dark cards, a dark oral cavity (a bowl made here, behind the teeth) and a short-hair
+cap (made here: the asset has none, MakeHuman's hair helper being a long-hair proxy), the skin
+of the scalp above a hairline raised 1.5 mm along its normals and shaded dark brown. Below the
+hairline the cap's offset turns negative (0.15 mm per mm), so it sinks under the skin and the
+visible hairline is where the two surfaces cross: smooth, though the scalp's triangles are big.
 
 The jaw: the lower teeth, the tongue and the cavity's lower half turn about the asset's `jaw`
 joint (the pivot of MakeHuman's jaw bone) by the angle through which the skin's chin (the
@@ -47,8 +50,16 @@ TONGUE_POSES = {
     **dict.fromkeys(("K", "G", "NG"), (0.0, 0.0, 8.0, -4.0)),
 }
 CAVITY_COLOR = (0.10, 0.025, 0.03)
+HAIR_COLOR = (0.16, 0.11, 0.08)
+#: The hairline: its height (y, mm) as a function of depth (z, mm) on the skull, from the nape to
+#: the forehead; the cap lies HAIR_MM over the skin above it and dips under the skin below it.
+HAIRLINE_Z = (-120.0, -80.0, -45.0, 0.0, 30.0, 60.0, 90.0)
+HAIRLINE_Y = (-45.0, -30.0, 45.0, 75.0, 80.0, 95.0, 105.0)
+HAIR_MM = 1.5
 FOVY_DEG = 24.0
 PARTS = ("skin", "eye_left", "eye_right", "teeth_upper", "teeth_lower", "tongue", "lashes")
+#: The meshes drawn, in order: the asset's parts, then the two made here.
+MESHES = (*PARTS, "cavity", "hair")
 # Closed meshes wound outward: their far sides are skipped (half the skin's triangles).
 CULLED = ("skin", "eye_left", "eye_right")
 _KIND = {"skin": _render.MaterialKind.skin, "eye": _render.MaterialKind.eye}
@@ -104,6 +115,28 @@ def phones_at(phones, bounds, times) -> list:
     return [phones[k] if 0 <= k < len(phones) else None for k in i]
 
 
+def hair_cap(head: HeadAsset) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(skin rows, offsets (rows, 3) mm, triangles over the rows) of the hair cap."""
+    p = head.part("skin")
+    s = p.vertex_slice
+    v = head.vertices[s].astype(np.float64)
+    tri = head.triangles[p.triangle_slice] - s.start
+    n = _render.vertex_normals(np.ascontiguousarray(v, np.float32), np.ascontiguousarray(tri, np.int32), 1.0)
+    # One normal per base-mesh vertex: the rows split at texture seams must not open a crack.
+    _, weld = np.unique(head.source_index[s], return_inverse=True)
+    acc = np.zeros((weld.max() + 1, 3))
+    np.add.at(acc, weld, n)
+    n = acc[weld] / np.maximum(np.linalg.norm(acc[weld], axis=1, keepdims=True), 1e-12)
+    line = np.interp(v[:, 2], HAIRLINE_Z, HAIRLINE_Y)
+    offset = np.clip((v[:, 1] - line) * 0.15, -3.0, HAIR_MM)
+    keep = (offset[tri] > -3.0).any(axis=1)     # triangles wholly 3 mm under the skin are left out
+    used = np.unique(tri[keep])
+    local = -np.ones(len(v), np.int64)
+    local[used] = np.arange(len(used))
+    return (used + s.start, (offset[used, None] * n[used]).astype(np.float32),
+            np.ascontiguousarray(local[tri[keep]], np.int32))
+
+
 def _weights_along(points: np.ndarray, start: np.ndarray, toward: np.ndarray) -> np.ndarray:
     """0 at `start`, 1 at the point farthest along the direction to `toward`, linear between."""
     axis = (toward - start) / np.linalg.norm(toward - start)
@@ -147,6 +180,7 @@ class HeadRenderer:
         centre = (0.0, mid_y, teeth[:, 2].min() + 12.0)
         self._cavity, cavity_tris = bowl(centre, (0.46 * width_x, 24.0, 34.0))
         self._cavity_lower = self._cavity[:, 1] < mid_y
+        self._hair_rows, self._hair_offset, hair_tris = hair_cap(head)
         self._eye_rest = {}
         for side in ("left", "right"):
             v = self._rest[head.part(f"eye_{side}").vertex_slice]
@@ -177,6 +211,8 @@ class HeadRenderer:
                                               float(m.get("specular", 0.1)), alpha, name in CULLED)
             self._mesh["cavity"] = r.add_mesh(cavity_tris, len(self._cavity), None, _render.MaterialKind.unlit,
                                               CAVITY_COLOR, 0.0, 1.0)
+            self._mesh["hair"] = r.add_mesh(hair_tris, len(self._hair_rows), None, _render.MaterialKind.shaded,
+                                            HAIR_COLOR, 0.12, 1.0, True)
             self._eye_params = (float(eye["iris_radius_mm"]), float(eye["pupil_radius_mm"]),
                                 tuple(eye["iris_color"]), tuple(eye["pupil_color"]))
             self._r = r
@@ -265,6 +301,7 @@ class HeadRenderer:
         cavity = self._cavity.astype(np.float64)
         cavity[self._cavity_lower] = (cavity[self._cavity_lower] - self._pivot) @ rot.T + self._pivot
         out["cavity"] = cavity
+        out["hair"] = v[self._hair_rows] + self._hair_offset
         return {k: np.ascontiguousarray(x, np.float32) for k, x in out.items()}
 
     def _set_eyes(self, parts: dict) -> None:
@@ -290,7 +327,7 @@ class HeadRenderer:
                              f"({self.height}, {self.width}, 3)")
         self.context.make_current()
         self._set_eyes(parts)
-        return r.render([parts[n] for n in (*PARTS, "cavity")], out)
+        return r.render([parts[n] for n in MESHES], out)
 
     def native(self):
         if self._r is None:
@@ -340,7 +377,7 @@ class HeadWindow(HeadRenderer):
         parts = self.parts(vertices, phone)
         self.context.make_current()
         self._set_eyes(parts)
-        r.render_only([parts[n] for n in (*PARTS, "cavity")])
+        r.render_only([parts[n] for n in MESHES])
         r.present(*self.context.framebuffer_size())
         self.context.swap_buffers()
 
