@@ -41,7 +41,7 @@ from ...errors import InputError, ToolError
 from ..render.context import choose_backend, make_context
 from ..render.renderer import BACKGROUND
 from ..render.window import run_realtime
-from .asset import HeadAsset, surface_points
+from .asset import HeadAsset
 
 #: The tongue's pose per phone: (tip dy, tip dz, back dy, back dz), mm.
 TONGUE_POSES = {
