@@ -36,8 +36,7 @@ std::string shape_of(const py::array& a) {
   return s + (a.ndim() == 1 ? ",)" : ")");
 }
 
-void need_shape(const py::array& a, const char* name, std::initializer_list<py::ssize_t> shape,
-                const char* expected) {
+void need_shape(const py::array& a, const char* name, std::initializer_list<py::ssize_t> shape, const char* expected) {
   bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
   py::ssize_t i = 0;
   for (py::ssize_t s : shape) {
@@ -156,78 +155,89 @@ PYBIND11_MODULE(_render, m) {
       .def(py::init<int, int>(), "width"_a = 1, "height"_a = 1)
       .def("make_current", &Context::make_current)
       .def("is_current", &Context::is_current)
-      .def("get_proc_address",
-           [](const Context& c, const std::string& name) {
-             return reinterpret_cast<std::uintptr_t>(c.proc_address(name.c_str()));
-           }, "name"_a)
+      .def(
+          "get_proc_address",
+          [](const Context& c, const std::string& name) {
+            return reinterpret_cast<std::uintptr_t>(c.proc_address(name.c_str()));
+          },
+          "name"_a)
       .def_property_readonly("profile", &Context::profile);
 
-  m.def("vertex_normals",
-        [](const FloatArray& points, const IntArray& triangles, float sign) {
-          need_shape(points, "points", {-1, 3}, "(n, 3)");
-          need_shape(triangles, "triangles", {-1, 3}, "(m, 3)");
-          const auto n = static_cast<std::size_t>(points.shape(0));
-          const std::int32_t* t = triangles.data();
-          for (py::ssize_t i = 0; i < triangles.size(); ++i)
-            if (t[i] < 0 || static_cast<std::size_t>(t[i]) >= n) throw py::value_error("triangle index out of range");
-          py::array_t<float> out({static_cast<py::ssize_t>(n), py::ssize_t{3}});
-          float* o = out.mutable_data();
-          {
-            py::gil_scoped_release release;
-            thinkhead::render::vertex_normals(points.data(), n, t, static_cast<std::size_t>(triangles.shape(0)),
-                                              sign, o);
-          }
-          return out;
-        },
-        "points"_a, "triangles"_a, "sign"_a = 1.0f, "Area-weighted unit vertex normals (n, 3).");
+  m.def(
+      "vertex_normals",
+      [](const FloatArray& points, const IntArray& triangles, float sign) {
+        need_shape(points, "points", {-1, 3}, "(n, 3)");
+        need_shape(triangles, "triangles", {-1, 3}, "(m, 3)");
+        const auto n = static_cast<std::size_t>(points.shape(0));
+        const std::int32_t* t = triangles.data();
+        for (py::ssize_t i = 0; i < triangles.size(); ++i)
+          if (t[i] < 0 || static_cast<std::size_t>(t[i]) >= n) throw py::value_error("triangle index out of range");
+        py::array_t<float> out({static_cast<py::ssize_t>(n), py::ssize_t{3}});
+        float* o = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          thinkhead::render::vertex_normals(points.data(), n, t, static_cast<std::size_t>(triangles.shape(0)), sign, o);
+        }
+        return out;
+      },
+      "points"_a, "triangles"_a, "sign"_a = 1.0f, "Area-weighted unit vertex normals (n, 3).");
 
   py::class_<FaceRenderer>(m, "FaceRenderer",
                            "Renders the face mesh into an offscreen framebuffer of the current context.")
-      .def(py::init(&make_renderer), "get_proc_address"_a, "triangles"_a, "n_points"_a, "caps"_a, "width"_a,
-           "height"_a, "samples"_a = 0, "background"_a = std::array<float, 3>{0.10f, 0.11f, 0.13f},
+      .def(py::init(&make_renderer), "get_proc_address"_a, "triangles"_a, "n_points"_a, "caps"_a, "width"_a, "height"_a,
+           "samples"_a = 0, "background"_a = std::array<float, 3>{0.10f, 0.11f, 0.13f},
            "skin"_a = std::array<float, 3>{0.86f, 0.64f, 0.53f}, "edge_aa"_a = true)
-      .def("fit_camera",
-           [](FaceRenderer& r, const FloatArray& points) {
-             need_shape(points, "points", {static_cast<py::ssize_t>(r.n_points()), 3},
-                        ("(" + std::to_string(r.n_points()) + ", 3)").c_str());
-             r.fit_camera(points.data());
-           }, "points"_a)
-      .def("set_texture",
-           [](FaceRenderer& r, const ByteArray& image, const FloatArray& uv) {
-             need_shape(image, "texture", {-1, -1, 3}, "(height, width, 3)");
-             need_shape(uv, "uv", {static_cast<py::ssize_t>(r.n_points()), 2},
-                        ("(" + std::to_string(r.n_points()) + ", 2)").c_str());
-             r.set_texture(image.data(), static_cast<int>(image.shape(1)), static_cast<int>(image.shape(0)),
-                           uv.data());
-           }, "image"_a, "uv"_a)
+      .def(
+          "fit_camera",
+          [](FaceRenderer& r, const FloatArray& points) {
+            need_shape(points, "points", {static_cast<py::ssize_t>(r.n_points()), 3},
+                       ("(" + std::to_string(r.n_points()) + ", 3)").c_str());
+            r.fit_camera(points.data());
+          },
+          "points"_a)
+      .def(
+          "set_texture",
+          [](FaceRenderer& r, const ByteArray& image, const FloatArray& uv) {
+            need_shape(image, "texture", {-1, -1, 3}, "(height, width, 3)");
+            need_shape(uv, "uv", {static_cast<py::ssize_t>(r.n_points()), 2},
+                       ("(" + std::to_string(r.n_points()) + ", 2)").c_str());
+            r.set_texture(image.data(), static_cast<int>(image.shape(1)), static_cast<int>(image.shape(0)), uv.data());
+          },
+          "image"_a, "uv"_a)
       .def("clear_texture", &FaceRenderer::clear_texture)
-      .def("render",
-           [](FaceRenderer& r, const FloatArray& points, const py::object& out) {
-             need_shape(points, "points", {static_cast<py::ssize_t>(r.n_points()), 3},
-                        ("(" + std::to_string(r.n_points()) + ", 3)").c_str());
-             auto img = output_image(out, r.width(), r.height());
-             std::uint8_t* o = img.mutable_data();
-             {
-               py::gil_scoped_release release;
-               r.render(points.data(), o);
-             }
-             return img;
-           }, "points"_a, "out"_a = py::none(), "Draw a frame; read it into out (H, W, 3) uint8, top row first.")
-      .def("render_only",
-           [](FaceRenderer& r, const FloatArray& points) {
-             need_shape(points, "points", {static_cast<py::ssize_t>(r.n_points()), 3},
-                        ("(" + std::to_string(r.n_points()) + ", 3)").c_str());
-             py::gil_scoped_release release;
-             r.render(points.data(), nullptr);
-           }, "points"_a, "Draw a frame without reading it back (for a window).")
-      .def("draw_flat",
-           [](FaceRenderer& r, const FloatArray& xy, std::array<float, 3> rgb, const py::object& out) {
-             need_shape(xy, "xy", {-1, 3, 2}, "(n, 3, 2)");
-             auto img = output_image(out, r.width(), r.height());
-             r.draw_flat(xy.data(), static_cast<std::size_t>(xy.shape(0)), rgb, img.mutable_data());
-             return img;
-           }, "xy"_a, "rgb"_a, "out"_a = py::none(),
-           "Debug scene: flat triangles (n, 3, 2) in pixels (x right, y down) of one colour over the background.")
+      .def(
+          "render",
+          [](FaceRenderer& r, const FloatArray& points, const py::object& out) {
+            need_shape(points, "points", {static_cast<py::ssize_t>(r.n_points()), 3},
+                       ("(" + std::to_string(r.n_points()) + ", 3)").c_str());
+            auto img = output_image(out, r.width(), r.height());
+            std::uint8_t* o = img.mutable_data();
+            {
+              py::gil_scoped_release release;
+              r.render(points.data(), o);
+            }
+            return img;
+          },
+          "points"_a, "out"_a = py::none(), "Draw a frame; read it into out (H, W, 3) uint8, top row first.")
+      .def(
+          "render_only",
+          [](FaceRenderer& r, const FloatArray& points) {
+            need_shape(points, "points", {static_cast<py::ssize_t>(r.n_points()), 3},
+                       ("(" + std::to_string(r.n_points()) + ", 3)").c_str());
+            py::gil_scoped_release release;
+            r.render(points.data(), nullptr);
+          },
+          "points"_a, "Draw a frame without reading it back (for a window).")
+      .def(
+          "draw_flat",
+          [](FaceRenderer& r, const FloatArray& xy, std::array<float, 3> rgb, const py::object& out) {
+            need_shape(xy, "xy", {-1, 3, 2}, "(n, 3, 2)");
+            auto img = output_image(out, r.width(), r.height());
+            r.draw_flat(xy.data(), static_cast<std::size_t>(xy.shape(0)), rgb, img.mutable_data());
+            return img;
+          },
+          "xy"_a, "rgb"_a, "out"_a = py::none(),
+          "Debug scene: flat triangles (n, 3, 2) in pixels (x right, y down) of one colour over the background.")
       .def("present", &FaceRenderer::present, "fb_width"_a, "fb_height"_a)
       .def("release", &FaceRenderer::release)
       .def_property_readonly("width", &FaceRenderer::width)
@@ -251,63 +261,76 @@ PYBIND11_MODULE(_render, m) {
                            "Renders several meshes with their own materials into an offscreen framebuffer.")
       .def(py::init(&make_head_renderer), "get_proc_address"_a, "width"_a, "height"_a, "samples"_a = 0,
            "background"_a = std::array<float, 3>{0.10f, 0.11f, 0.13f})
-      .def("add_mesh",
-           [](HeadRenderer& r, const IntArray& triangles, int n_vertices, const py::object& uv,
-              thinkhead::render::MaterialKind kind, std::array<float, 3> color, float specular, float alpha,
-              bool cull) {
-             need_shape(triangles, "triangles", {-1, 3}, "(n, 3)");
-             if (n_vertices < 1) throw py::value_error("n_vertices must be positive");
-             FloatArray uvs;
-             if (!uv.is_none()) {
-               uvs = FloatArray::ensure(uv);
-               if (!uvs) throw py::value_error("uv must be a float array");
-               need_shape(uvs, "uv", {n_vertices, 2}, ("(" + std::to_string(n_vertices) + ", 2)").c_str());
-             }
-             thinkhead::render::Material mat{kind, color, specular, alpha, cull};
-             return r.add_mesh(triangles.data(), static_cast<std::size_t>(triangles.shape(0)),
-                               static_cast<std::size_t>(n_vertices), uvs ? uvs.data() : nullptr, mat);
-           }, "triangles"_a, "n_vertices"_a, "uv"_a, "kind"_a, "color"_a, "specular"_a = 0.1f, "alpha"_a = 1.0f,
-           "cull"_a = false, "Add a mesh; returns its index (meshes are drawn in this order, translucent ones last).")
-      .def("set_texture",
-           [](HeadRenderer& r, const ByteArray& image) {
-             need_shape(image, "texture", {-1, -1, 3}, "(height, width, 3)");
-             r.set_texture(image.data(), static_cast<int>(image.shape(1)), static_cast<int>(image.shape(0)));
-           }, "image"_a, "The skin's RGB texture (rows top first, v down).")
+      .def(
+          "add_mesh",
+          [](HeadRenderer& r, const IntArray& triangles, int n_vertices, const py::object& uv,
+             thinkhead::render::MaterialKind kind, std::array<float, 3> color, float specular, float alpha, bool cull) {
+            need_shape(triangles, "triangles", {-1, 3}, "(n, 3)");
+            if (n_vertices < 1) throw py::value_error("n_vertices must be positive");
+            FloatArray uvs;
+            if (!uv.is_none()) {
+              uvs = FloatArray::ensure(uv);
+              if (!uvs) throw py::value_error("uv must be a float array");
+              need_shape(uvs, "uv", {n_vertices, 2}, ("(" + std::to_string(n_vertices) + ", 2)").c_str());
+            }
+            thinkhead::render::Material mat{kind, color, specular, alpha, cull};
+            return r.add_mesh(triangles.data(), static_cast<std::size_t>(triangles.shape(0)),
+                              static_cast<std::size_t>(n_vertices), uvs ? uvs.data() : nullptr, mat);
+          },
+          "triangles"_a, "n_vertices"_a, "uv"_a, "kind"_a, "color"_a, "specular"_a = 0.1f, "alpha"_a = 1.0f,
+          "cull"_a = false, "Add a mesh; returns its index (meshes are drawn in this order, translucent ones last).")
+      .def(
+          "set_texture",
+          [](HeadRenderer& r, const ByteArray& image) {
+            need_shape(image, "texture", {-1, -1, 3}, "(height, width, 3)");
+            r.set_texture(image.data(), static_cast<int>(image.shape(1)), static_cast<int>(image.shape(0)));
+          },
+          "image"_a, "The skin's RGB texture (rows top first, v down).")
       .def("set_texture_level", &HeadRenderer::set_texture_level, "level"_a,
            "Sample one mipmap level bilinearly (cheaper); -1: trilinear over all levels.")
-      .def("set_eye",
-           [](HeadRenderer& r, std::size_t mesh, std::array<float, 3> centre, std::array<float, 3> gaze,
-              float iris_radius, float pupil_radius, std::array<float, 3> iris, std::array<float, 3> pupil) {
-             if (mesh >= r.n_meshes()) throw py::value_error("no mesh " + std::to_string(mesh));
-             r.set_eye(mesh, thinkhead::render::EyeShape{centre, gaze, iris_radius, pupil_radius, iris, pupil});
-           }, "mesh"_a, "centre"_a, "gaze"_a, "iris_radius"_a, "pupil_radius"_a, "iris"_a, "pupil"_a)
-      .def("set_visible",
-           [](HeadRenderer& r, std::size_t mesh, bool visible) {
-             if (mesh >= r.n_meshes()) throw py::value_error("no mesh " + std::to_string(mesh));
-             r.set_visible(mesh, visible);
-           }, "mesh"_a, "visible"_a)
-      .def("set_camera",
-           [](HeadRenderer& r, const FloatArray& view, const FloatArray& proj) {
-             r.set_camera(glm_of(view, "view"), glm_of(proj, "projection"));
-           }, "view"_a, "projection"_a, "Row-major 4x4 view and projection matrices (GL conventions).")
-      .def("render",
-           [](HeadRenderer& r, const std::vector<py::object>& vertices, const py::object& out) {
-             set_all_vertices(r, vertices);
-             auto img = output_image(out, r.width(), r.height());
-             std::uint8_t* o = img.mutable_data();
-             {
-               py::gil_scoped_release release;
-               r.render(o);
-             }
-             return img;
-           }, "vertices"_a, "out"_a = py::none(),
-           "Draw a frame of every mesh's vertices (a list, None keeps a mesh's last); read it into out.")
-      .def("render_only",
-           [](HeadRenderer& r, const std::vector<py::object>& vertices) {
-             set_all_vertices(r, vertices);
-             py::gil_scoped_release release;
-             r.render(nullptr);
-           }, "vertices"_a, "Draw a frame without reading it back (for a window).")
+      .def(
+          "set_eye",
+          [](HeadRenderer& r, std::size_t mesh, std::array<float, 3> centre, std::array<float, 3> gaze,
+             float iris_radius, float pupil_radius, std::array<float, 3> iris, std::array<float, 3> pupil) {
+            if (mesh >= r.n_meshes()) throw py::value_error("no mesh " + std::to_string(mesh));
+            r.set_eye(mesh, thinkhead::render::EyeShape{centre, gaze, iris_radius, pupil_radius, iris, pupil});
+          },
+          "mesh"_a, "centre"_a, "gaze"_a, "iris_radius"_a, "pupil_radius"_a, "iris"_a, "pupil"_a)
+      .def(
+          "set_visible",
+          [](HeadRenderer& r, std::size_t mesh, bool visible) {
+            if (mesh >= r.n_meshes()) throw py::value_error("no mesh " + std::to_string(mesh));
+            r.set_visible(mesh, visible);
+          },
+          "mesh"_a, "visible"_a)
+      .def(
+          "set_camera",
+          [](HeadRenderer& r, const FloatArray& view, const FloatArray& proj) {
+            r.set_camera(glm_of(view, "view"), glm_of(proj, "projection"));
+          },
+          "view"_a, "projection"_a, "Row-major 4x4 view and projection matrices (GL conventions).")
+      .def(
+          "render",
+          [](HeadRenderer& r, const std::vector<py::object>& vertices, const py::object& out) {
+            set_all_vertices(r, vertices);
+            auto img = output_image(out, r.width(), r.height());
+            std::uint8_t* o = img.mutable_data();
+            {
+              py::gil_scoped_release release;
+              r.render(o);
+            }
+            return img;
+          },
+          "vertices"_a, "out"_a = py::none(),
+          "Draw a frame of every mesh's vertices (a list, None keeps a mesh's last); read it into out.")
+      .def(
+          "render_only",
+          [](HeadRenderer& r, const std::vector<py::object>& vertices) {
+            set_all_vertices(r, vertices);
+            py::gil_scoped_release release;
+            r.render(nullptr);
+          },
+          "vertices"_a, "Draw a frame without reading it back (for a window).")
       .def("present", &HeadRenderer::present, "fb_width"_a, "fb_height"_a)
       .def("release", &HeadRenderer::release)
       .def_property_readonly("n_meshes", &HeadRenderer::n_meshes)

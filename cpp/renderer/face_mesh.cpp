@@ -8,8 +8,8 @@
 
 namespace thinkhead::render {
 
-void vertex_normals(const float* points, std::size_t n_points, const std::int32_t* tris,
-                    std::size_t n_tris, float sign, float* normals_out) {
+void vertex_normals(const float* points, std::size_t n_points, const std::int32_t* tris, std::size_t n_tris, float sign,
+                    float* normals_out) {
   std::fill(normals_out, normals_out + 3 * n_points, 0.0f);
   auto P = [&](std::int32_t i) { return glm::vec3(points[3 * i], points[3 * i + 1], points[3 * i + 2]); };
   for (std::size_t t = 0; t < n_tris; ++t) {
@@ -98,8 +98,8 @@ std::vector<std::array<std::int32_t, 3>> boundary_edges(const std::int32_t* tris
 }
 
 bool edge_offsets(const float* points, const std::vector<std::int32_t>& verts,
-                  const std::vector<std::array<std::int32_t, 3>>& edges, const glm::mat4& mvp, int width,
-                  int height, float px, float* offsets_out) {
+                  const std::vector<std::array<std::int32_t, 3>>& edges, const glm::mat4& mvp, int width, int height,
+                  float px, float* offsets_out) {
   const std::size_t nv = verts.size();
   std::fill(offsets_out, offsets_out + 3 * nv, 0.0f);
   const float hw = 0.5f * static_cast<float>(width), hh = 0.5f * static_cast<float>(height);

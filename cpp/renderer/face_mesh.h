@@ -13,8 +13,8 @@ namespace thinkhead::render {
 
 // Area-weighted vertex normals of the triangle mesh (unit length; zero for unused points).
 // `sign` (+1 or -1) is applied to every face normal, so either winding can face outward.
-void vertex_normals(const float* points, std::size_t n_points, const std::int32_t* tris,
-                    std::size_t n_tris, float sign, float* normals_out);
+void vertex_normals(const float* points, std::size_t n_points, const std::int32_t* tris, std::size_t n_tris, float sign,
+                    float* normals_out);
 
 // A hole of the mesh closed by a cone: the loop's points joined to an apex set back from the
 // loop's centroid by `depth` (millimetres, along -z: into the head).
@@ -41,8 +41,8 @@ std::vector<std::array<std::int32_t, 3>> boundary_edges(const std::int32_t* tris
 // smooth edges, falling to 0 at sharp corners such as the ends of a slit). Returns false
 // (offsets all zero) if a point is not finite or behind the camera.
 bool edge_offsets(const float* points, const std::vector<std::int32_t>& verts,
-                  const std::vector<std::array<std::int32_t, 3>>& edges, const glm::mat4& mvp, int width,
-                  int height, float px, float* offsets_out);
+                  const std::vector<std::array<std::int32_t, 3>>& edges, const glm::mat4& mvp, int width, int height,
+                  float px, float* offsets_out);
 
 // A perspective camera on the +z side looking down -z at the face.
 struct Camera {

@@ -172,8 +172,8 @@ FaceRenderer::FaceRenderer(gl::GetProcAddress get, void* user, const std::int32_
                            std::size_t n_points, std::vector<Cap> caps, const Options& opt)
     : opt_(opt), n_points_(n_points), tris_(tris, tris + 3 * n_tris), caps_(std::move(caps)) {
   if (opt.width < 1 || opt.height < 1 || opt.width > 8192 || opt.height > 8192)
-    throw std::invalid_argument("image size must be 1..8192 pixels a side, got " + std::to_string(opt.width) +
-                                "x" + std::to_string(opt.height));
+    throw std::invalid_argument("image size must be 1..8192 pixels a side, got " + std::to_string(opt.width) + "x" +
+                                std::to_string(opt.height));
   if (n_points == 0) throw std::invalid_argument("the mesh has no points");
   for (std::int32_t i : tris_)
     if (i < 0 || static_cast<std::size_t>(i) >= n_points)
@@ -219,9 +219,8 @@ FaceRenderer::Program& FaceRenderer::program(int material, bool textured, bool e
   if (material == 1) textured = edge = false;  // the mouth is never textured, has no fringe
   Program& p = progs_[material][textured ? 1 : 0][edge ? 1 : 0];
   if (p.id) return p;
-  const std::string defs = "#version 330 core\n#define MATERIAL " + std::to_string(material) +
-                           "\n#define TEXTURED " + (textured ? "1" : "0") + "\n#define EDGE " + (edge ? "1" : "0") +
-                           "\n";
+  const std::string defs = "#version 330 core\n#define MATERIAL " + std::to_string(material) + "\n#define TEXTURED " +
+                           (textured ? "1" : "0") + "\n#define EDGE " + (edge ? "1" : "0") + "\n";
   p.id = link(gl_, defs + kVertex, defs + kFragment);
   p.view = gl_.GetUniformLocation(p.id, "u_view");
   p.proj = gl_.GetUniformLocation(p.id, "u_proj");
@@ -268,14 +267,18 @@ void FaceRenderer::build_framebuffers() {
     gl_.BindFramebuffer(GL_FRAMEBUFFER, fbo);
     gl_.GenRenderbuffers(1, &color);
     gl_.BindRenderbuffer(GL_RENDERBUFFER, color);
-    if (samples) gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, samples, GL_RGBA8, w, h);
-    else gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, w, h);
+    if (samples)
+      gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, samples, GL_RGBA8, w, h);
+    else
+      gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, w, h);
     gl_.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, color);
     if (depth) {
       gl_.GenRenderbuffers(1, depth);
       gl_.BindRenderbuffer(GL_RENDERBUFFER, *depth);
-      if (samples) gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, samples, GL_DEPTH_COMPONENT24, w, h);
-      else gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, w, h);
+      if (samples)
+        gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, samples, GL_DEPTH_COMPONENT24, w, h);
+      else
+        gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, w, h);
       gl_.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, *depth);
     }
     const GLenum status = gl_.CheckFramebufferStatus(GL_FRAMEBUFFER);
@@ -313,8 +316,7 @@ void FaceRenderer::build_buffers() {
   gl_.BindVertexArray(vao_);
   gl_.GenBuffers(1, &vbo_dynamic_);
   gl_.BindBuffer(GL_ARRAY_BUFFER, vbo_dynamic_);
-  gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(dynamic_.size() * sizeof(float)), nullptr,
-                 GL_DYNAMIC_DRAW);
+  gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(dynamic_.size() * sizeof(float)), nullptr, GL_DYNAMIC_DRAW);
   const GLsizei ds = kDynamicStride * sizeof(float);
   gl_.VertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, ds, nullptr);
   gl_.EnableVertexAttribArray(0);
@@ -367,8 +369,8 @@ void FaceRenderer::build_buffers() {
 
 void FaceRenderer::fit_camera(const float* points) {
   mean_.assign(points, points + 3 * n_points_);
-  cam_ = render::fit_camera(points, n_points_, static_cast<float>(opt_.width) / opt_.height, opt_.fovy_deg,
-                            opt_.margin);
+  cam_ =
+      render::fit_camera(points, n_points_, static_cast<float>(opt_.width) / opt_.height, opt_.fovy_deg, opt_.margin);
   // Which way does the winding face? Make the normals point toward the camera on average.
   vertex_normals(points, n_points_, tris_.data(), tris_.size() / 3, 1.0f, normals_.data());
   double z = 0.0;
@@ -387,11 +389,12 @@ void FaceRenderer::choose_filter(const glm::mat4& mvp) {
   float lo[4] = {1e30f, 1e30f, 1e30f, 1e30f}, hi[4] = {-1e30f, -1e30f, -1e30f, -1e30f};
   for (std::size_t v = 0; v < n_points_; ++v) {
     const glm::vec4 c = mvp * glm::vec4(mean_[3 * v], mean_[3 * v + 1], mean_[3 * v + 2], 1.0f);
-    const float q[4] = {c.x / c.w * 0.5f * opt_.width, c.y / c.w * 0.5f * opt_.height,
-                        uv_[2 * v] * tex_size_[0], uv_[2 * v + 1] * tex_size_[1]};
+    const float q[4] = {c.x / c.w * 0.5f * opt_.width, c.y / c.w * 0.5f * opt_.height, uv_[2 * v] * tex_size_[0],
+                        uv_[2 * v + 1] * tex_size_[1]};
     for (int k = 0; k < 4; ++k) lo[k] = std::min(lo[k], q[k]), hi[k] = std::max(hi[k], q[k]);
   }
-  const float rx = (hi[2] - lo[2]) / std::max(hi[0] - lo[0], 1e-3f), ry = (hi[3] - lo[3]) / std::max(hi[1] - lo[1], 1e-3f);
+  const float rx = (hi[2] - lo[2]) / std::max(hi[0] - lo[0], 1e-3f),
+              ry = (hi[3] - lo[3]) / std::max(hi[1] - lo[1], 1e-3f);
   const bool magnified = rx < 0.75f && ry < 0.75f;  // texels per pixel, with room for foreshortening
   gl_.BindTexture(GL_TEXTURE_2D, tex_);
   gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, magnified ? GL_LINEAR : GL_LINEAR_MIPMAP_LINEAR);
@@ -440,8 +443,7 @@ void FaceRenderer::clear_texture() { textured_ = false; }
 
 void FaceRenderer::update_fringe(const float* points, const glm::mat4& mvp) {
   n_fringe_ = 0;
-  if (bedges_.empty() ||
-      !edge_offsets(points, bverts_, bedges_, mvp, opt_.width, opt_.height, 1.0f, boffsets_.data()))
+  if (bedges_.empty() || !edge_offsets(points, bverts_, bedges_, mvp, opt_.width, opt_.height, 1.0f, boffsets_.data()))
     return;
   // The mesh's boundary points half a pixel in.
   for (std::size_t i = 0; i < bverts_.size(); ++i) {
@@ -562,8 +564,8 @@ void FaceRenderer::render(const float* points, std::uint8_t* out) {
     // Last, over whatever lies outside each boundary edge, without writing depth.
     gl_.BindVertexArray(fringe_vao_);
     gl_.BindBuffer(GL_ARRAY_BUFFER, fringe_vbo_);
-    gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(n_fringe_ * kFringeStride * sizeof(float)),
-                   fringe_.data(), GL_STREAM_DRAW);
+    gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(n_fringe_ * kFringeStride * sizeof(float)), fringe_.data(),
+                   GL_STREAM_DRAW);
     use(program(0, textured_, true));
     gl_.Enable(GL_BLEND);
     gl_.BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
@@ -579,8 +581,7 @@ void FaceRenderer::render(const float* points, std::uint8_t* out) {
   gl_.check("render");
 }
 
-void FaceRenderer::draw_flat(const float* xy, std::size_t n_tris, const std::array<float, 3>& rgb,
-                             std::uint8_t* out) {
+void FaceRenderer::draw_flat(const float* xy, std::size_t n_tris, const std::array<float, 3>& rgb, std::uint8_t* out) {
   if (released_) throw std::runtime_error("the renderer was released");
   box_ = {0, 0, opt_.width, opt_.height};
   gl_.BindFramebuffer(GL_FRAMEBUFFER, samples_ ? fbo_ms_ : fbo_);

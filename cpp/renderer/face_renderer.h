@@ -29,7 +29,7 @@ namespace thinkhead::render {
 
 struct Options {
   int width = 640, height = 480;
-  int samples = 0;     // MSAA samples; clamped to GL_MAX_SAMPLES, <= 1 for none
+  int samples = 0;      // MSAA samples; clamped to GL_MAX_SAMPLES, <= 1 for none
   bool edge_aa = true;  // analytic anti-aliasing of the boundary edges (see above)
   std::array<float, 3> background{0.10f, 0.11f, 0.13f};
   std::array<float, 3> skin{0.86f, 0.64f, 0.53f};
@@ -40,8 +40,8 @@ struct Options {
 
 class FaceRenderer {
  public:
-  FaceRenderer(gl::GetProcAddress get, void* user, const std::int32_t* tris, std::size_t n_tris,
-               std::size_t n_points, std::vector<Cap> caps, const Options& opt);
+  FaceRenderer(gl::GetProcAddress get, void* user, const std::int32_t* tris, std::size_t n_tris, std::size_t n_points,
+               std::vector<Cap> caps, const Options& opt);
   FaceRenderer(const FaceRenderer&) = delete;
   FaceRenderer& operator=(const FaceRenderer&) = delete;
 

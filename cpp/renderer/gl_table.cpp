@@ -6,10 +6,12 @@
 namespace thinkhead::gl {
 
 void Table::load(GetProcAddress get, void* user) {
-#define THINKHEAD_GL_LOAD(type, name)                                                     \
-  name = reinterpret_cast<type>(get("gl" #name, user));                                   \
-  if (!name) throw std::runtime_error("OpenGL entry point gl" #name " is not available in " \
-                                      "the current context (needs OpenGL 3.3)");
+#define THINKHEAD_GL_LOAD(type, name)                      \
+  name = reinterpret_cast<type>(get("gl" #name, user));    \
+  if (!name)                                               \
+    throw std::runtime_error("OpenGL entry point gl" #name \
+                             " is not available in "       \
+                             "the current context (needs OpenGL 3.3)");
   THINKHEAD_GL_FUNCTIONS(THINKHEAD_GL_LOAD)
 #undef THINKHEAD_GL_LOAD
 }

@@ -176,14 +176,18 @@ HeadRenderer::HeadRenderer(gl::GetProcAddress get, void* user, int width, int he
     gl_.BindFramebuffer(GL_FRAMEBUFFER, fbo);
     gl_.GenRenderbuffers(1, &color);
     gl_.BindRenderbuffer(GL_RENDERBUFFER, color);
-    if (n) gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, n, GL_RGBA8, width_, height_);
-    else gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, width_, height_);
+    if (n)
+      gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, n, GL_RGBA8, width_, height_);
+    else
+      gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, width_, height_);
     gl_.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, color);
     if (depth) {
       gl_.GenRenderbuffers(1, depth);
       gl_.BindRenderbuffer(GL_RENDERBUFFER, *depth);
-      if (n) gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, n, GL_DEPTH_COMPONENT24, width_, height_);
-      else gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, width_, height_);
+      if (n)
+        gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, n, GL_DEPTH_COMPONENT24, width_, height_);
+      else
+        gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, width_, height_);
       gl_.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, *depth);
     }
     const GLenum status = gl_.CheckFramebufferStatus(GL_FRAMEBUFFER);
@@ -207,8 +211,8 @@ HeadRenderer::Program& HeadRenderer::program(MaterialKind kind, bool textured) {
   if (kind != MaterialKind::skin) textured = false;
   Program& p = progs_[k][textured ? 1 : 0];
   if (p.id) return p;
-  const std::string defs = "#version 330 core\n#define KIND " + std::to_string(k) + "\n#define TEXTURED " +
-                           (textured ? "1" : "0") + "\n";
+  const std::string defs =
+      "#version 330 core\n#define KIND " + std::to_string(k) + "\n#define TEXTURED " + (textured ? "1" : "0") + "\n";
   p.id = link(gl_, defs + kVertex, defs + kFragment);
   auto loc = [&](const char* name) { return gl_.GetUniformLocation(p.id, name); };
   p.view = loc("u_view"), p.proj = loc("u_proj"), p.tex = loc("u_tex"), p.color = loc("u_color");
@@ -241,8 +245,7 @@ std::size_t HeadRenderer::add_mesh(const std::int32_t* tris, std::size_t n_tris,
   gl_.BindVertexArray(m.vao);
   gl_.GenBuffers(1, &m.vbo_dynamic);
   gl_.BindBuffer(GL_ARRAY_BUFFER, m.vbo_dynamic);
-  gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.dynamic.size() * sizeof(float)), nullptr,
-                 GL_DYNAMIC_DRAW);
+  gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.dynamic.size() * sizeof(float)), nullptr, GL_DYNAMIC_DRAW);
   const GLsizei ds = kStride * sizeof(float);
   gl_.VertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, ds, nullptr);
   gl_.EnableVertexAttribArray(0);
@@ -261,12 +264,12 @@ std::size_t HeadRenderer::add_mesh(const std::int32_t* tris, std::size_t n_tris,
   m.short_index = n_vertices <= 65536;
   if (m.short_index) {
     std::vector<std::uint16_t> idx(m.tris.begin(), m.tris.end());
-    gl_.BufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(idx.size() * sizeof(std::uint16_t)),
-                   idx.data(), GL_STATIC_DRAW);
+    gl_.BufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(idx.size() * sizeof(std::uint16_t)), idx.data(),
+                   GL_STATIC_DRAW);
   } else {
     std::vector<std::uint32_t> idx(m.tris.begin(), m.tris.end());
-    gl_.BufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(idx.size() * sizeof(std::uint32_t)),
-                   idx.data(), GL_STATIC_DRAW);
+    gl_.BufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(idx.size() * sizeof(std::uint32_t)), idx.data(),
+                   GL_STATIC_DRAW);
   }
   gl_.BindVertexArray(0);
   if (m.textured) program(MaterialKind::skin, true);
@@ -355,8 +358,10 @@ void HeadRenderer::draw(Mesh& m) {
                    GL_STREAM_DRAW);
     m.dirty = false;
   }
-  if (m.material.cull) gl_.Enable(GL_CULL_FACE);
-  else gl_.Disable(GL_CULL_FACE);
+  if (m.material.cull)
+    gl_.Enable(GL_CULL_FACE);
+  else
+    gl_.Disable(GL_CULL_FACE);
   gl_.DrawElements(GL_TRIANGLES, static_cast<GLsizei>(m.tris.size()),
                    m.short_index ? GL_UNSIGNED_SHORT : GL_UNSIGNED_INT, nullptr);
 }

@@ -40,7 +40,7 @@ struct Material {
 // The eye's shading: the iris and pupil are discs about the gaze axis through the centre.
 struct EyeShape {
   std::array<float, 3> centre{0.0f, 0.0f, 0.0f};
-  std::array<float, 3> gaze{0.0f, 0.0f, 1.0f};  // unit
+  std::array<float, 3> gaze{0.0f, 0.0f, 1.0f};    // unit
   float iris_radius = 6.0f, pupil_radius = 2.5f;  // mm, measured across the gaze axis
   std::array<float, 3> iris{0.30f, 0.22f, 0.14f}, pupil{0.02f, 0.02f, 0.02f};
 };

@@ -71,9 +71,19 @@ Context::Context(int width, int height) : width_(width), height_(height) {
   // llvmpipe gives a 4.5 core profile; 3.3 is all the renderer needs.
   for (const Try& t : {Try{OSMESA_CORE_PROFILE, 3, 3, "core"}, Try{OSMESA_COMPAT_PROFILE, 3, 3, "compat"},
                        Try{OSMESA_COMPAT_PROFILE, 3, 0, "compat"}}) {
-    const int attribs[] = {OSMESA_FORMAT, OSMESA_RGBA, OSMESA_DEPTH_BITS, 0, OSMESA_STENCIL_BITS, 0,
-                           OSMESA_PROFILE, t.profile, OSMESA_CONTEXT_MAJOR_VERSION, t.major,
-                           OSMESA_CONTEXT_MINOR_VERSION, t.minor, 0};
+    const int attribs[] = {OSMESA_FORMAT,
+                           OSMESA_RGBA,
+                           OSMESA_DEPTH_BITS,
+                           0,
+                           OSMESA_STENCIL_BITS,
+                           0,
+                           OSMESA_PROFILE,
+                           t.profile,
+                           OSMESA_CONTEXT_MAJOR_VERSION,
+                           t.major,
+                           OSMESA_CONTEXT_MINOR_VERSION,
+                           t.minor,
+                           0};
     ctx_ = L.create_attribs(attribs, nullptr);
     if (ctx_) {
       profile_ = t.label;
@@ -101,8 +111,6 @@ void Context::make_current() {
 
 bool Context::is_current() const { return lib().current && lib().current() == static_cast<OSMesaContext>(ctx_); }
 
-void* Context::proc_address(const char* name) const {
-  return reinterpret_cast<void*>(need().proc(name));
-}
+void* Context::proc_address(const char* name) const { return reinterpret_cast<void*>(need().proc(name)); }
 
 }  // namespace thinkhead::osmesa

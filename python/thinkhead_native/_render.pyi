@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['FaceRenderer', 'OSMesaContext', 'osmesa_library', 'osmesa_load_error', 'vertex_normals']
+__all__: list[str] = ['FaceRenderer', 'HeadRenderer', 'MaterialKind', 'OSMesaContext', 'osmesa_library', 'osmesa_load_error', 'vertex_normals']
 class OSMesaContext:
     """
     An offscreen OSMesa OpenGL 3.3 context (current once made).
@@ -76,6 +76,115 @@ class FaceRenderer:
         ...
     @property
     def view(self) -> numpy.typing.NDArray[numpy.float32]:
+        ...
+    @property
+    def width(self) -> int:
+        ...
+class MaterialKind:
+    """
+    How a mesh is shaded.
+    
+    Members:
+    
+      skin
+    
+      eye
+    
+      shaded
+    
+      unlit
+    """
+    __members__: typing.ClassVar[dict[str, MaterialKind]]
+    eye: typing.ClassVar[MaterialKind]
+    shaded: typing.ClassVar[MaterialKind]
+    skin: typing.ClassVar[MaterialKind]
+    unlit: typing.ClassVar[MaterialKind]
+    @typing.overload
+    def __eq__(self, other: MaterialKind) -> bool:
+        ...
+    @typing.overload
+    def __eq__(self, other: typing.Any) -> bool:
+        ...
+    def __getstate__(self) -> int:
+        ...
+    def __hash__(self) -> int:
+        ...
+    def __index__(self) -> int:
+        ...
+    def __init__(self, value: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __int__(self) -> int:
+        ...
+    @typing.overload
+    def __ne__(self, other: MaterialKind) -> bool:
+        ...
+    @typing.overload
+    def __ne__(self, other: typing.Any) -> bool:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def __setstate__(self, state: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __str__(self) -> str:
+        ...
+    @property
+    def name(self) -> str:
+        ...
+    @property
+    def value(self) -> int:
+        ...
+class HeadRenderer:
+    """
+    Renders several meshes with their own materials into an offscreen framebuffer.
+    """
+    def __init__(self, get_proc_address: typing.Any, width: typing.SupportsInt | typing.SupportsIndex, height: typing.SupportsInt | typing.SupportsIndex, samples: typing.SupportsInt | typing.SupportsIndex = 0, background: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"] = [0.10000000149011612, 0.10999999940395355, 0.12999999523162842]) -> None:
+        ...
+    def add_mesh(self, triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], n_vertices: typing.SupportsInt | typing.SupportsIndex, uv: typing.Any, kind: MaterialKind, color: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"], specular: typing.SupportsFloat | typing.SupportsIndex = 0.10000000149011612, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, cull: bool = False) -> int:
+        """
+        Add a mesh; returns its index (meshes are drawn in this order, translucent ones last).
+        """
+    def present(self, fb_width: typing.SupportsInt | typing.SupportsIndex, fb_height: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def release(self) -> None:
+        ...
+    def render(self, vertices: collections.abc.Sequence[typing.Any], out: typing.Any = None) -> numpy.typing.NDArray[numpy.uint8]:
+        """
+        Draw a frame of every mesh's vertices (a list, None keeps a mesh's last); read it into out.
+        """
+    def render_only(self, vertices: collections.abc.Sequence[typing.Any]) -> None:
+        """
+        Draw a frame without reading it back (for a window).
+        """
+    def set_camera(self, view: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], projection: typing.Annotated[numpy.typing.ArrayLike, numpy.float32]) -> None:
+        """
+        Row-major 4x4 view and projection matrices (GL conventions).
+        """
+    def set_eye(self, mesh: typing.SupportsInt | typing.SupportsIndex, centre: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"], gaze: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"], iris_radius: typing.SupportsFloat | typing.SupportsIndex, pupil_radius: typing.SupportsFloat | typing.SupportsIndex, iris: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"], pupil: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"]) -> None:
+        ...
+    def set_texture(self, image: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8]) -> None:
+        """
+        The skin's RGB texture (rows top first, v down).
+        """
+    def set_texture_level(self, level: typing.SupportsInt | typing.SupportsIndex) -> None:
+        """
+        Sample one mipmap level bilinearly (cheaper); -1: trilinear over all levels.
+        """
+    def set_visible(self, mesh: typing.SupportsInt | typing.SupportsIndex, visible: bool) -> None:
+        ...
+    @property
+    def gl_renderer(self) -> str:
+        ...
+    @property
+    def gl_version(self) -> str:
+        ...
+    @property
+    def height(self) -> int:
+        ...
+    @property
+    def n_meshes(self) -> int:
+        ...
+    @property
+    def samples(self) -> int:
         ...
     @property
     def width(self) -> int:
