@@ -183,10 +183,10 @@ class HeadRenderer:
         self._hair_rows, self._hair_offset, hair_tris = hair_cap(head)
         self._eye_rest = {}
         for side in ("left", "right"):
-            v = self._rest[head.part(f"eye_{side}").vertex_slice]
+            eye_v = self._rest[head.part(f"eye_{side}").vertex_slice]
             centre_e = np.asarray(j[f"eye_{side}"], np.float64)
             gaze = np.asarray(j[f"eye_target_{side}"], np.float64) - centre_e
-            self._eye_rest[side] = (v, v.mean(0), centre_e, gaze / np.linalg.norm(gaze))
+            self._eye_rest[side] = (eye_v, eye_v.mean(0), centre_e, gaze / np.linalg.norm(gaze))
         eye = head.materials["eye"]
 
         bg = tuple(float(c) / 255.0 for c in background)
@@ -271,6 +271,7 @@ class HeadRenderer:
     # -- the parts at a frame
     def _chin(self, vertices) -> np.ndarray:
         reg = self.head.registration
+        assert reg is not None  # __init__ refuses a head without one
         corners = np.asarray(vertices, np.float64)[self.head.triangles[reg.triangle[facemesh.CHIN]]]
         return reg.bary[facemesh.CHIN].astype(np.float64) @ corners
 
@@ -289,7 +290,7 @@ class HeadRenderer:
             raise InputError("head vertices contain NaN or infinite values")
         angle = self.jaw_angle(v) if jaw_angle is None else float(jaw_angle)
         rot = rotation_x(angle)
-        out = {name: v[s] for name, s in zip(PARTS, self._slices)}
+        out: dict[str, np.ndarray] = {name: v[s] for name, s in zip(PARTS, self._slices)}
         out["teeth_upper"] = self._rest[self.head.part("teeth_upper").vertex_slice]
         out["teeth_lower"] = (self._rest[self.head.part("teeth_lower").vertex_slice] - self._pivot) @ rot.T \
             + self._pivot
@@ -325,7 +326,7 @@ class HeadRenderer:
                                 or not out.flags.writeable):
             raise InputError(f"out must be a writable C-contiguous uint8 array of shape "
                              f"({self.height}, {self.width}, 3)")
-        self.context.make_current()
+        self.open_context()
         self._set_eyes(parts)
         return r.render([parts[n] for n in MESHES], out)
 
@@ -333,6 +334,14 @@ class HeadRenderer:
         if self._r is None:
             raise InputError("the head renderer is closed")
         return self._r
+
+    def open_context(self):
+        """The GL context, made current; call after `native()`, which refuses a closed renderer
+        (closing frees the context with the renderer)."""
+        context = self.context
+        assert context is not None, "the GL context is freed only with the renderer"
+        context.make_current()
+        return context
 
     def close(self) -> None:
         """Free the GL objects and the context (idempotent)."""
@@ -375,11 +384,11 @@ class HeadWindow(HeadRenderer):
         vertices, phone = frame
         r = self.native()
         parts = self.parts(vertices, phone)
-        self.context.make_current()
+        context = self.open_context()
         self._set_eyes(parts)
         r.render_only([parts[n] for n in MESHES])
-        r.present(*self.context.framebuffer_size())
-        self.context.swap_buffers()
+        r.present(*context.framebuffer_size())
+        context.swap_buffers()
 
 
 def play_head(head: HeadAsset, vertices, phones, fps: float, audio=None, width: int = 640, height: int = 480,
