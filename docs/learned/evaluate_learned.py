@@ -1,0 +1,155 @@
+"""Unit selection, the sliding-window model and their blends on held-out GRID sentences.
+
+    .venv/bin/python docs/learned/evaluate_learned.py [--protocols standard,letter,digit]
+        [--input-half 0.2] [--lam 1e-3] [--out OUT.json]
+
+Protocols (the shortcut of docs/free_text/: the shipped database, each fold's sentences left out
+of the unit-selection index, `Generator(db, exclude=fold)`, and of the model's training, its
+statistics subtracted): "standard", the 10 folds of evaluate.folds_of; "letter" and "digit",
+one fold per GRID letter (25) or digit (10) holding out every sentence with that word. Every
+held-out sentence is synthesised from its recorded phone timing and compared with its recorded
+motion at 25 fps: speech-only PC1 R and lip-aperture R, and over the held-out word's frames.
+The PCA of the database saw every sentence (the motion of the held-out ones did not).
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from thinkhead_native import coverage
+from thinkhead_native.database import MotionDatabase
+from thinkhead_native.evaluate import distances, folds_of
+from thinkhead_native.generator import Generator
+from thinkhead_native.motion import sliding_window as sw
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "free_text"))
+from context_and_r import compare, recorded_timing  # noqa: E402
+from unseen_words import SLOTS, grid_words  # noqa: E402
+
+#: Per-level weights of the model (triphone, diphone, monophone, viseme stand-in) tried by the blends.
+LEVEL_BLENDS = {
+    "lv_0_0_25_50": (0.0, 0.0, 0.25, 0.5),
+    "lv_0_0_50_75": (0.0, 0.0, 0.5, 0.75),
+    "lv_0_25_50_75": (0.0, 0.25, 0.5, 0.75),
+    "lv_25_25_50_75": (0.25, 0.25, 0.5, 0.75),
+    "lv_25_50_50_75": (0.25, 0.5, 0.5, 0.75),
+    "lv_25_50_75_100": (0.25, 0.5, 0.75, 1.0),
+    "lv_50_50_75_100": (0.5, 0.5, 0.75, 1.0),
+}
+FIXED = (0.25, 0.4, 0.5, 0.6)
+#: Context blends: the model's weight of a monophone / stand-in phone = base + slope x (1 - its
+#: share of matched sides), triphones and diphones at the fixed tri/di weights.
+CONTEXT_BLENDS = {
+    "ctx_25_25_30_60": (0.25, 0.25, 0.3, 0.6),
+    "ctx_25_25_40_60": (0.25, 0.25, 0.4, 0.6),
+    "ctx_25_50_40_60": (0.25, 0.5, 0.4, 0.6),
+    "ctx_25_25_50_50": (0.25, 0.25, 0.5, 0.5),
+}
+
+
+def protocol_groups(db, name, words):
+    if name == "standard":
+        return folds_of(list(db.sentence_ids), 10), None
+    j = SLOTS.index(name)
+    vocab = sorted({ws[j][2] for ws in words.values()})
+    return [[sid for sid, ws in words.items() if ws[j][2] == w] for w in vocab], j
+
+
+def variants(m, us, ml, db):
+    """name -> blended (F, K) PCs for one sentence."""
+    out = {"unit": us, "model": ml}
+    for w in FIXED:
+        out[f"mix_{int(100 * w)}"] = sw.blend(us, ml, w)
+    bounds = m.bounds
+    levels = [c.level.split("-")[0] for c in m.coverage]
+    for name, ws in LEVEL_BLENDS.items():
+        per = np.array([ws[sw.BLEND_LEVELS.index(lv)] for lv in levels])
+        out[name] = sw.blend(us, ml, sw.phone_weight_curve(bounds, per))
+    reports = coverage.phone_reports(m, db)
+    sides = np.array([(r.left + r.right) / 2 for r in reports])
+    for name, (wt, wd, base, slope) in CONTEXT_BLENDS.items():
+        per = np.array([wt if lv == "triphone" else wd if lv == "diphone" else min(1.0, base + slope * (1 - s))
+                        for lv, s in zip(levels, sides)])
+        out[name] = sw.blend(us, ml, sw.phone_weight_curve(bounds, per))
+    return out
+
+
+def run_protocol(db, name, words, config, lam, progress=True):
+    groups, slot = protocol_groups(db, name, words)
+    t = time.time()
+    stats = sw.accumulate(db, groups, config)
+    print(f"[{name}] statistics of {len(groups)} groups in {time.time() - t:.0f} s", file=sys.stderr, flush=True)
+    where = {sid: i for i, sid in enumerate(db.sentence_ids)}
+    fps = float(db.source_rate)
+    rows = []
+    for g, held in enumerate(groups):
+        model = stats.fit([g], lam)
+        assert not (model.trained_on & set(held)), "a fold's model saw its held-out sentences"
+        gen = Generator(db, exclude=held)
+        for sid in held:
+            s = where[sid]
+            timing = recorded_timing(db, s)
+            rec = db.pcs_src[db.src_offsets[s]:db.src_offsets[s + 1]]
+            rec_lip = distances(db.points(rec), db.point_ids)["lip_aperture"]
+            m = gen.generate(timing)
+            ml = model.predict(timing)
+            row = {"id": sid, "fold": g}
+            frames = None
+            if slot is not None:
+                a, b, w = words[sid][slot]
+                row["word"] = w
+                frames = slice(int(np.ceil(a * fps)), int(np.floor(b * fps)) + 1)
+            for k, pcs in variants(m, m.pcs300, ml, db).items():
+                mk = type(m)(**{**m.__dict__, "pcs300": pcs})
+                r = {}
+                r["pc1"], r["lip"] = compare(db, mk, timing, rec, rec_lip)
+                if frames is not None:
+                    r["pc1_w"], r["lip_w"] = compare(db, mk, timing, rec, rec_lip, frames)
+                row[k] = r
+            rows.append(row)
+        if progress:
+            print(f"[{name}] fold {g + 1}/{len(groups)}", file=sys.stderr, flush=True)
+    return rows
+
+
+def table(results):
+    names = [k for k in results[next(iter(results))][0] if k not in ("id", "fold", "word")]
+    heads = []
+    for p in results:
+        heads += [f"{p} PC1", f"{p} lip"] + ([f"{p} word PC1", f"{p} word lip"] if p != "standard" else [])
+    lines = ["| synthesis | " + " | ".join(heads) + " |", "|---|" + "---:|" * len(heads)]
+    for n in names:
+        cells = []
+        for p, rows in results.items():
+            keys = ("pc1", "lip") + (("pc1_w", "lip_w") if p != "standard" else ())
+            cells += [f"{np.nanmean([r[n][k] for r in rows]):.3f}" for k in keys]
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--protocols", default="standard,letter,digit")
+    ap.add_argument("--input-half", type=float, default=sw.WindowConfig.input_half_s)
+    ap.add_argument("--input-step", type=float, default=sw.WindowConfig.input_step_s)
+    ap.add_argument("--output-half", type=int, default=sw.WindowConfig.output_half)
+    ap.add_argument("--lam", type=float, default=1e-3)
+    ap.add_argument("--out", default=None)
+    a = ap.parse_args(argv)
+    db = MotionDatabase.load()
+    words = grid_words(db)
+    config = sw.WindowConfig(a.input_half, a.input_step, a.output_half)
+    results = {p: run_protocol(db, p, words, config, a.lam) for p in a.protocols.split(",")}
+    print(f"config {config}, lam {a.lam}\n")
+    print(table(results))
+    if a.out:
+        Path(a.out).write_text(json.dumps(results))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,346 @@
+"""Sliding-window regression from timed phones to PC trajectories (a numpy prototype).
+
+    stats = accumulate(db, groups)                 # Gram sums per group of sentences, one pass
+    model = stats.fit(exclude_groups=[g], lam=...) # ridge without the group's sentences
+    pcs300 = model.predict(timing)                 # (F, K) on Generator.generate(timing)'s grid
+
+After Taylor et al., "A deep learning approach for generalized speech animation" (SIGGRAPH
+2017): every frame (100 Hz) sees a window of phone features around it, the articulatory
+features (articulation.feature_vector) and the identity (one-hot) of the phone at each offset,
+plus where the frame lies inside its own phone; it predicts a window of PC values around itself;
+a frame's output is the mean of the predictions the overlapping windows make for it (Taylor's
+output-window averaging). The regression is ridge (closed form) on centred features and targets.
+
+Phones the training data lacks (GRID never has ER HH NG OY SH UH ZH) have an all-zero identity
+column in training, so ridge gives it zero weight: their motion comes from their articulatory
+features alone, shared with the phones that are present, not from a stand-in phone.
+
+Training is done on sufficient statistics (n, sums, X'X, X'Y, Y'Y per group of sentences), so
+that the model of a held-out fold is the total minus the fold's statistics: one pass over the
+database serves every fold of a protocol, and a fold's model provably never saw its sentences.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from thinkhead_native import phones
+from thinkhead_native.articulation import DIMENSIONS, feature_vector
+from thinkhead_native.errors import InputError
+from thinkhead_native.generator import parse_timing
+
+_SIL = phones.PHONE_ID[phones.SIL]
+N_PHONES = len(phones.PHONES)
+
+
+@dataclass(frozen=True)
+class WindowConfig:
+    """Window sizes: input offsets -input_half_s..+input_half_s every input_step_s (seconds);
+    output offsets -output_half..+output_half frames of the model rate (100 Hz)."""
+
+    input_half_s: float = 0.2
+    input_step_s: float = 0.02
+    output_half: int = 5
+    frame_rate: float = 100.0
+    identity: bool = True        # one-hot phone identity at every input offset
+
+    def __post_init__(self):
+        if not (self.input_half_s >= 0 and self.input_step_s > 0 and self.output_half >= 0 and self.frame_rate > 0):
+            raise InputError(f"bad sliding-window configuration {self}")
+
+    @property
+    def input_offsets(self) -> np.ndarray:
+        n = int(round(self.input_half_s / self.input_step_s))
+        return np.arange(-n, n + 1) * self.input_step_s
+
+    @property
+    def output_offsets(self) -> np.ndarray:
+        return np.arange(-self.output_half, self.output_half + 1)
+
+    @property
+    def per_phone(self) -> int:
+        return len(DIMENSIONS) + (N_PHONES if self.identity else 0)
+
+    @property
+    def n_features(self) -> int:
+        # The window, plus position in the own phone (and its square) and the own phone's duration.
+        return len(self.input_offsets) * self.per_phone + 3
+
+
+_TABLES: dict = {}
+
+
+def phone_table(identity: bool = True) -> np.ndarray:
+    """(40, F) float64: each phone id's input features (articulatory, then one-hot identity)."""
+    if identity not in _TABLES:
+        art = np.stack([feature_vector(p) for p in phones.PHONES])
+        table = np.concatenate([art, np.eye(N_PHONES)], 1) if identity else art
+        table.setflags(write=False)
+        _TABLES[identity] = table
+    return _TABLES[identity]
+
+
+def features(ids, bounds, times, config: WindowConfig = WindowConfig(), table=None) -> np.ndarray:
+    """(T, config.n_features) float64: the input window of every time in `times` (seconds).
+
+    ids (N,) phone ids and bounds (N+1,) boundaries (as parse_timing returns them); times
+    before the first phone or after the last read as SIL.
+    """
+    ids = np.asarray(ids, np.int64)
+    bounds = np.asarray(bounds, np.float64)
+    times = np.asarray(times, np.float64)
+    table = phone_table(config.identity) if table is None else table
+    at = times[:, None] + config.input_offsets[None, :]                      # (T, W)
+    idx = np.searchsorted(bounds, at, side="right") - 1
+    inside = (idx >= 0) & (idx < len(ids))
+    pid = np.where(inside, ids[np.clip(idx, 0, len(ids) - 1)], _SIL)
+    window = table[pid].reshape(len(times), -1)
+    own = np.clip(np.searchsorted(bounds, times, side="right") - 1, 0, len(ids) - 1)
+    dur = bounds[own + 1] - bounds[own]
+    pos = np.clip((times - bounds[own]) / dur, 0.0, 1.0)
+    return np.concatenate([window, pos[:, None], pos[:, None] ** 2, np.minimum(dur, 0.5)[:, None]], 1)
+
+
+def model_times(t0: float, end: float, rate: float) -> np.ndarray:
+    """The model's frame times t0 + k / rate, k = 0.. up to one frame past `end`."""
+    n = int(math.floor((end - t0) * rate + 1e-9)) + 2
+    return t0 + np.arange(n) / rate
+
+
+def output_grid(bounds, rate: float = 300.0) -> np.ndarray:
+    """The generator's output frame times: t0 + f / rate, F = floor((end - t0) rate + 1e-9) + 1."""
+    b = np.asarray(bounds, np.float64)
+    n = int(math.floor((b[-1] - b[0]) * rate + 1e-9)) + 1
+    return b[0] + np.arange(n) / rate
+
+
+def average_windows(pred: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Output-window averaging: pred (T, J, K), pred[t, j] the prediction for frame t + offsets[j];
+    -> (T, K), each frame the mean of the predictions made for it."""
+    T, J, K = pred.shape
+    total = np.zeros((T, K))
+    count = np.zeros(T)
+    for j, o in enumerate(offsets):
+        lo, hi = max(0, -o), min(T, T - o)      # source frames t with 0 <= t + o < T
+        if hi > lo:
+            total[lo + o:hi + o] += pred[lo:hi, j]
+            count[lo + o:hi + o] += 1
+    return total / np.maximum(count, 1)[:, None]
+
+
+# -- training --------------------------------------------------------------------------------
+
+def sentence_samples(db, s: int, config: WindowConfig, table=None) -> tuple[np.ndarray, np.ndarray]:
+    """(X (T, D), Y (T, J*K)) of sentence s: its frames at config.frame_rate, targets the
+    300 Hz PCs (db.pcs) at the output offsets (clamped to the sentence)."""
+    a, b = int(db.phone_offsets[s]), int(db.phone_offsets[s + 1])
+    ids = db.phone_id[a:b]
+    bounds = np.append(db.phone_start[a:b].astype(np.float64), float(db.phone_end[b - 1]))
+    rows = db.pcs[db.offsets[s]:db.offsets[s + 1]]
+    n = int(math.floor((len(rows) - 1) / db.rate * config.frame_rate + 1e-9)) + 1
+    times = np.arange(n) / config.frame_rate
+    X = features(ids, bounds, times, config, table)
+    k = np.arange(n)[:, None] + config.output_offsets[None, :]                 # (T, J) model frames
+    r = np.clip(np.rint(np.clip(k, 0, n - 1) / config.frame_rate * db.rate).astype(np.int64), 0, len(rows) - 1)
+    Y = rows[r].reshape(n, -1).astype(np.float64)
+    return X, Y
+
+
+@dataclass
+class GroupStats:
+    n: float
+    sx: np.ndarray
+    sy: np.ndarray
+    xx: np.ndarray
+    xy: np.ndarray
+    yy: np.ndarray      # diagonal of Y'Y (per output)
+
+    @classmethod
+    def zeros(cls, d: int, o: int) -> "GroupStats":
+        return cls(0.0, np.zeros(d), np.zeros(o), np.zeros((d, d)), np.zeros((d, o)), np.zeros(o))
+
+    def add(self, X, Y) -> None:
+        self.n += len(X)
+        self.sx += X.sum(0)
+        self.sy += Y.sum(0)
+        self.xx += X.T @ X
+        self.xy += X.T @ Y
+        self.yy += (Y * Y).sum(0)
+
+    def __add__(self, o):
+        return GroupStats(self.n + o.n, self.sx + o.sx, self.sy + o.sy, self.xx + o.xx, self.xy + o.xy, self.yy + o.yy)
+
+    def __sub__(self, o):
+        return GroupStats(self.n - o.n, self.sx - o.sx, self.sy - o.sy, self.xx - o.xx, self.xy - o.xy, self.yy - o.yy)
+
+
+@dataclass
+class TrainingStats:
+    """Sufficient statistics per group of sentences (group -1: sentences in no group)."""
+
+    config: WindowConfig
+    n_pcs: int
+    groups: dict                       # group key -> GroupStats
+    sentences: dict                    # group key -> list of sentence ids in it
+    phones_seen: dict                  # group key -> (40,) bool, phones present in the group
+
+    def total(self, exclude_groups=()) -> tuple[GroupStats, np.ndarray, list]:
+        excl = set(exclude_groups)
+        missing = excl - set(self.groups)
+        if missing:
+            raise InputError(f"no training group {sorted(missing)!r}")
+        keep = [k for k in self.groups if k not in excl]
+        if not keep:
+            raise InputError("every training group is excluded")
+        tot = self.groups[keep[0]]
+        for k in keep[1:]:
+            tot = tot + self.groups[k]
+        seen = np.any([self.phones_seen[k] for k in keep], 0)
+        return tot, seen, sorted(s for k in keep for s in self.sentences[k])
+
+    def fit(self, exclude_groups=(), lam: float = 1e-2) -> "SlidingWindowModel":
+        tot, seen, ids = self.total(exclude_groups)
+        return fit_ridge(tot, self.config, self.n_pcs, lam, seen, ids)
+
+
+def accumulate(db, groups=None, config: WindowConfig = WindowConfig(), progress=None) -> TrainingStats:
+    """One pass over `db`: the training statistics of each group. groups: list of lists of
+    sentence ids (or indices); sentences in none go to group -1. A sentence in two groups is refused."""
+    where = {sid: i for i, sid in enumerate(db.sentence_ids)}
+    owner = np.full(db.n_sentences, -1, np.int64)
+    for g, members in enumerate(groups or []):
+        for sid in members:
+            s = where[sid] if isinstance(sid, str) else int(sid)
+            if owner[s] != -1:
+                raise InputError(f"sentence {db.sentence_ids[s]} is in two training groups")
+            owner[s] = g
+    if db.pcs is None:
+        raise InputError("the database has no 300 Hz motion: call db.upsample() first")
+    table = phone_table(config.identity)
+    d, o = config.n_features, len(config.output_offsets) * db.n_pcs
+    stats, members, seen = {}, {}, {}
+    for s in range(db.n_sentences):
+        g = int(owner[s])
+        if g not in stats:
+            stats[g], members[g], seen[g] = GroupStats.zeros(d, o), [], np.zeros(N_PHONES, bool)
+        X, Y = sentence_samples(db, s, config, table)
+        stats[g].add(X, Y)
+        members[g].append(db.sentence_ids[s])
+        seen[g][db.phone_id[db.phone_offsets[s]:db.phone_offsets[s + 1]]] = True
+        if progress:
+            progress(s + 1, db.n_sentences)
+    return TrainingStats(config, db.n_pcs, stats, members, seen)
+
+
+def centred(st: GroupStats):
+    mx, my = st.sx / st.n, st.sy / st.n
+    xx = st.xx - st.n * np.outer(mx, mx)
+    xy = st.xy - st.n * np.outer(mx, my)
+    return mx, my, xx, xy
+
+
+def fit_ridge(st: GroupStats, config, n_pcs, lam, phones_seen=None, sentence_ids=()) -> "SlidingWindowModel":
+    """Ridge on centred data: (X'X + lam n I) W = X'Y, lam per sample (comparable across sizes)."""
+    if st.n < 2:
+        raise InputError("too few training frames")
+    mx, my, xx, xy = centred(st)
+    a = xx + lam * st.n * np.eye(len(xx))
+    w = np.linalg.solve(a, xy)
+    seen = np.ones(N_PHONES, bool) if phones_seen is None else np.asarray(phones_seen, bool)
+    return SlidingWindowModel(config, n_pcs, w.astype(np.float32), mx.astype(np.float32), my.astype(np.float32),
+                              float(lam), seen, frozenset(sentence_ids))
+
+
+def validation_mse(model: "SlidingWindowModel", st: GroupStats) -> float:
+    """Mean squared error per output value of `model` on the samples summarised by `st` (without
+    output averaging), from the statistics alone."""
+    w = model.weights.astype(np.float64)
+    c = model.y_mean - model.x_mean @ w          # intercept
+    # sum over samples of ||y - (x w + c)||^2, expanded in the sums.
+    sq = (st.yy.sum() - 2 * np.sum(st.xy * w) - 2 * c @ st.sy + np.sum(w * (st.xx @ w))
+          + 2 * (st.sx @ w) @ c + st.n * c @ c)
+    return float(sq / (st.n * len(c)))
+
+
+# -- the model ----------------------------------------------------------------------------------
+
+@dataclass
+class SlidingWindowModel:
+    config: WindowConfig
+    n_pcs: int
+    weights: np.ndarray          # (D, J*K) float32
+    x_mean: np.ndarray           # (D,)
+    y_mean: np.ndarray           # (J*K,)
+    lam: float
+    phones_seen: np.ndarray      # (40,) bool: phones present in the training data
+    trained_on: frozenset = field(default_factory=frozenset, repr=False)   # sentence ids
+
+    @property
+    def n_parameters(self) -> int:
+        return int(self.weights.size + self.x_mean.size + self.y_mean.size)
+
+    @property
+    def nbytes_float32(self) -> int:
+        return 4 * self.n_parameters
+
+    def predict_frames(self, ids, bounds) -> tuple[np.ndarray, np.ndarray]:
+        """(times (T,), pcs (T, K)) at the model rate, output windows averaged."""
+        bounds = np.asarray(bounds, np.float64)
+        times = model_times(float(bounds[0]), float(bounds[-1]), self.config.frame_rate)
+        X = features(ids, bounds, times, self.config).astype(np.float32)
+        pred = (X - self.x_mean) @ self.weights + self.y_mean
+        pred = pred.reshape(len(times), len(self.config.output_offsets), self.n_pcs)
+        return times, average_windows(pred, self.config.output_offsets)
+
+    def predict_arrays(self, ids, bounds, rate: float = 300.0) -> np.ndarray:
+        """(F, K) float32 PCs on the generator's output grid (t0 + f / rate), linear between
+        the model's frames."""
+        times, pcs = self.predict_frames(ids, bounds)
+        grid = output_grid(bounds, rate)
+        out = np.empty((len(grid), self.n_pcs), np.float32)
+        for k in range(self.n_pcs):
+            out[:, k] = np.interp(grid, times, pcs[:, k])
+        return out
+
+    def predict(self, timing, rate: float = 300.0) -> np.ndarray:
+        """(F, K) float32 PCs at `rate` for [(phone, start_s, end_s), ...], the frame grid of
+        Generator.generate(timing).pcs300."""
+        ids, bounds = parse_timing(timing)
+        return self.predict_arrays(ids, bounds, rate)
+
+
+# -- blending with unit selection -------------------------------------------------------------
+
+#: Coverage levels in Motion.coverage's order of quality (collapsed), for per-phone blend weights.
+BLEND_LEVELS = ("triphone", "diphone", "monophone", "viseme")
+
+
+def phone_weight_curve(bounds, phone_weights, rate: float = 300.0, smooth_s: float = 0.06) -> np.ndarray:
+    """(F,) per-frame weight on the output grid: each phone's weight over its frames, smoothed by
+    a moving average of `smooth_s` so that the mix changes without a step."""
+    grid = output_grid(bounds, rate)
+    b = np.asarray(bounds, np.float64)
+    idx = np.clip(np.searchsorted(b, grid, side="right") - 1, 0, len(phone_weights) - 1)
+    w = np.asarray(phone_weights, np.float64)[idx]
+    n = max(1, int(round(smooth_s * rate)) | 1)
+    if n > 1 and len(w) > 1:
+        pad = np.pad(w, n // 2, mode="edge")
+        w = np.convolve(pad, np.ones(n) / n, mode="valid")
+    return w
+
+
+def blend(unit_pcs, model_pcs, weight) -> np.ndarray:
+    """(1 - weight) unit selection + weight model; weight a number or (F,) per frame."""
+    w = np.asarray(weight, np.float64)
+    if w.ndim == 1:
+        w = w[:, None]
+    return ((1 - w) * unit_pcs + w * model_pcs).astype(np.float32)
+
+
+def level_weights(motion, by_level: dict) -> np.ndarray:
+    """(N,) the model's weight for every phone of a generated Motion from its coverage level
+    (by_level: {"triphone": w3, "diphone": w2, "monophone": w1, "viseme": w0})."""
+    return np.array([by_level[c.level.split("-")[0]] for c in motion.coverage], np.float64)
