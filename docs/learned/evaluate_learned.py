@@ -31,25 +31,21 @@ sys.path.insert(0, str(ROOT / "free_text"))
 from context_and_r import compare, recorded_timing  # noqa: E402
 from unseen_words import SLOTS, grid_words  # noqa: E402
 
-#: Per-level weights of the model (triphone, diphone, monophone, viseme stand-in) tried by the blends.
-LEVEL_BLENDS = {
-    "lv_0_0_25_50": (0.0, 0.0, 0.25, 0.5),
-    "lv_0_0_50_75": (0.0, 0.0, 0.5, 0.75),
-    "lv_0_25_50_75": (0.0, 0.25, 0.5, 0.75),
-    "lv_25_25_50_75": (0.25, 0.25, 0.5, 0.75),
-    "lv_25_50_50_75": (0.25, 0.5, 0.5, 0.75),
-    "lv_25_50_75_100": (0.25, 0.5, 0.75, 1.0),
-    "lv_50_50_75_100": (0.5, 0.5, 0.75, 1.0),
-}
-FIXED = (0.25, 0.4, 0.5, 0.6)
-#: Context blends: the model's weight of a monophone / stand-in phone = base + slope x (1 - its
-#: share of matched sides), triphones and diphones at the fixed tri/di weights.
-CONTEXT_BLENDS = {
-    "ctx_25_25_30_60": (0.25, 0.25, 0.3, 0.6),
-    "ctx_25_25_40_60": (0.25, 0.25, 0.4, 0.6),
-    "ctx_25_50_40_60": (0.25, 0.5, 0.4, 0.6),
-    "ctx_25_25_50_50": (0.25, 0.25, 0.5, 0.5),
-}
+#: The model's configuration and ridge lambda, chosen on the validation split (choose_window.py).
+CONFIG = sw.WindowConfig(input_half_s=0.2, input_step_s=0.02, output_half=10, soft=True)
+LAMBDA = 1e-4
+#: Fixed mixes: the model's weight everywhere.
+FIXED = (0.25, 0.4, 0.5)
+#: Per-level blends: the model's weight for a phone served by a triphone, diphone, monophone or
+#: viseme stand-in (Motion.coverage), smoothed over 60 ms.
+LEVEL_BLENDS = {f"lv_{int(100 * t)}_{int(100 * d)}_{int(100 * m)}_{int(100 * v)}": (t, d, m, v)
+                for t in (0.0, 0.25) for d in (0.25, 0.5) for m in (0.5, 0.75) for v in (0.75, 1.0)}
+#: Context blends: triphone and diphone phones at fixed weights; a monophone or stand-in's weight
+#: base + slope x (1 - its share of matched sides, coverage.phone_reports), at most 1.
+CONTEXT_BLENDS = {f"ctx_{int(100 * t)}_{int(100 * d)}_{int(100 * b)}_{int(100 * s)}": (t, d, b, s)
+                  for t in (0.25,) for d in (0.25, 0.5) for b in (0.4, 0.5) for s in (0.3, 0.6)}
+#: The blend recommended as the default (chosen on the letter folds, checked on the others).
+RECOMMENDED = "lv_25_50_75_100"
 
 
 def protocol_groups(db, name, words):
@@ -60,22 +56,33 @@ def protocol_groups(db, name, words):
     return [[sid for sid, ws in words.items() if ws[j][2] == w] for w in vocab], j
 
 
+def blend_by_name(name, m, us, ml, levels, sides):
+    """The blend `name` (a key of LEVEL_BLENDS or CONTEXT_BLENDS) of one sentence."""
+    if name in LEVEL_BLENDS:
+        ws = LEVEL_BLENDS[name]
+        per = np.array([ws[sw.BLEND_LEVELS.index(lv)] for lv in levels])
+    else:
+        wt, wd, base, slope = CONTEXT_BLENDS[name]
+        per = np.array([wt if lv == "triphone" else wd if lv == "diphone" else min(1.0, base + slope * (1 - s))
+                        for lv, s in zip(levels, sides)])
+    return sw.blend(us, ml, sw.phone_weight_curve(m.bounds, per))
+
+
+def recommended_blend(m, us, ml, db, name=RECOMMENDED):
+    levels = [c.level.split("-")[0] for c in m.coverage]
+    sides = [(r.left + r.right) / 2 for r in coverage.phone_reports(m, db)] if name in CONTEXT_BLENDS else None
+    return blend_by_name(name, m, us, ml, levels, sides)
+
+
 def variants(m, us, ml, db):
     """name -> blended (F, K) PCs for one sentence."""
     out = {"unit": us, "model": ml}
     for w in FIXED:
         out[f"mix_{int(100 * w)}"] = sw.blend(us, ml, w)
-    bounds = m.bounds
     levels = [c.level.split("-")[0] for c in m.coverage]
-    for name, ws in LEVEL_BLENDS.items():
-        per = np.array([ws[sw.BLEND_LEVELS.index(lv)] for lv in levels])
-        out[name] = sw.blend(us, ml, sw.phone_weight_curve(bounds, per))
-    reports = coverage.phone_reports(m, db)
-    sides = np.array([(r.left + r.right) / 2 for r in reports])
-    for name, (wt, wd, base, slope) in CONTEXT_BLENDS.items():
-        per = np.array([wt if lv == "triphone" else wd if lv == "diphone" else min(1.0, base + slope * (1 - s))
-                        for lv, s in zip(levels, sides)])
-        out[name] = sw.blend(us, ml, sw.phone_weight_curve(bounds, per))
+    sides = [(r.left + r.right) / 2 for r in coverage.phone_reports(m, db)]
+    for name in (*LEVEL_BLENDS, *CONTEXT_BLENDS):
+        out[name] = blend_by_name(name, m, us, ml, levels, sides)
     return out
 
 
@@ -135,15 +142,16 @@ def table(results):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--protocols", default="standard,letter,digit")
-    ap.add_argument("--input-half", type=float, default=sw.WindowConfig.input_half_s)
-    ap.add_argument("--input-step", type=float, default=sw.WindowConfig.input_step_s)
-    ap.add_argument("--output-half", type=int, default=sw.WindowConfig.output_half)
-    ap.add_argument("--lam", type=float, default=1e-3)
+    ap.add_argument("--input-half", type=float, default=CONFIG.input_half_s)
+    ap.add_argument("--input-step", type=float, default=CONFIG.input_step_s)
+    ap.add_argument("--output-half", type=int, default=CONFIG.output_half)
+    ap.add_argument("--sampled", action="store_true", help="sampled, not bin-averaged, input features")
+    ap.add_argument("--lam", type=float, default=LAMBDA)
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
     db = MotionDatabase.load()
     words = grid_words(db)
-    config = sw.WindowConfig(a.input_half, a.input_step, a.output_half)
+    config = sw.WindowConfig(a.input_half, a.input_step, a.output_half, soft=not a.sampled)
     results = {p: run_protocol(db, p, words, config, a.lam) for p in a.protocols.split(",")}
     print(f"config {config}, lam {a.lam}\n")
     print(table(results))

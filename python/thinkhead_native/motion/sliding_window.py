@@ -46,6 +46,9 @@ class WindowConfig:
     output_half: int = 5
     frame_rate: float = 100.0
     identity: bool = True        # one-hot phone identity at every input offset
+    # Each offset's features averaged over its input_step_s-wide bin (the share of each phone in
+    # it) rather than sampled at one instant: the window then changes continuously with time.
+    soft: bool = False
 
     def __post_init__(self):
         if not (self.input_half_s >= 0 and self.input_step_s > 0 and self.output_half >= 0 and self.frame_rate > 0):
@@ -94,14 +97,32 @@ def features(ids, bounds, times, config: WindowConfig = WindowConfig(), table=No
     times = np.asarray(times, np.float64)
     table = phone_table(config.identity) if table is None else table
     at = times[:, None] + config.input_offsets[None, :]                      # (T, W)
-    idx = np.searchsorted(bounds, at, side="right") - 1
-    inside = (idx >= 0) & (idx < len(ids))
-    pid = np.where(inside, ids[np.clip(idx, 0, len(ids) - 1)], _SIL)
-    window = table[pid].reshape(len(times), -1)
+    if config.soft:
+        h = config.input_step_s / 2
+        window = ((_integral(ids, bounds, table, at + h) - _integral(ids, bounds, table, at - h))
+                  / (2 * h)).reshape(len(times), -1)
+    else:
+        idx = np.searchsorted(bounds, at, side="right") - 1
+        inside = (idx >= 0) & (idx < len(ids))
+        pid = np.where(inside, ids[np.clip(idx, 0, len(ids) - 1)], _SIL)
+        window = table[pid].reshape(len(times), -1)
     own = np.clip(np.searchsorted(bounds, times, side="right") - 1, 0, len(ids) - 1)
     dur = bounds[own + 1] - bounds[own]
     pos = np.clip((times - bounds[own]) / dur, 0.0, 1.0)
     return np.concatenate([window, pos[:, None], pos[:, None] ** 2, np.minimum(dur, 0.5)[:, None]], 1)
+
+
+def _integral(ids, bounds, table, at) -> np.ndarray:
+    """(*at.shape, F): the integral of the phone features from bounds[0] to each time in `at`
+    (SIL before the first phone and after the last)."""
+    rows = table[ids]                                                        # (N, F)
+    cum = np.concatenate([np.zeros((1, table.shape[1])), np.cumsum(rows * np.diff(bounds)[:, None], 0)])
+    idx = np.clip(np.searchsorted(bounds, at, side="right") - 1, 0, len(ids) - 1)
+    t = np.clip(at, bounds[0], bounds[-1])
+    out = cum[idx] + rows[idx] * (t - bounds[idx])[..., None]
+    sil = table[_SIL]
+    out += sil * (np.minimum(at - bounds[0], 0) + np.maximum(at - bounds[-1], 0))[..., None]
+    return out
 
 
 def model_times(t0: float, end: float, rate: float) -> np.ndarray:

@@ -1,0 +1,69 @@
+"""What the sliding-window model costs: weights (float32) and numpy prediction time for 10 s of
+speech, beside the C++ generator's time in the same run.
+
+    .venv/bin/python docs/learned/cost.py
+"""
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from thinkhead_native import phones
+from thinkhead_native.database import MotionDatabase
+from thinkhead_native.generator import Generator
+from thinkhead_native.motion import sliding_window as sw
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from evaluate_learned import CONFIG, LAMBDA, recommended_blend  # noqa: E402
+
+
+def ten_seconds(db):
+    """The database's first sentences' phones back to back until 10 s (inner silences kept)."""
+    timing, t = [], 0.0
+    for s in range(db.n_sentences):
+        for i in range(db.phone_offsets[s], db.phone_offsets[s + 1]):
+            d = float(db.phone_end[i] - db.phone_start[i])
+            timing.append((phones.PHONES[db.phone_id[i]], t, t + d))
+            t += d
+            if t >= 10.0:
+                return timing
+
+
+def best_of(f, n=20):
+    times = []
+    for _ in range(n):
+        t = time.perf_counter()
+        f()
+        times.append(time.perf_counter() - t)
+    return min(times), float(np.median(times))
+
+
+def main():
+    db = MotionDatabase.load()
+    model = sw.accumulate(db, None, CONFIG).fit(lam=LAMBDA)
+    timing = ten_seconds(db)
+    gen = Generator(db)
+    motion = gen.generate(timing)
+    print(f"config {CONFIG}, lambda {LAMBDA}")
+    print(f"features {CONFIG.n_features}, outputs {model.weights.shape[1]}, parameters {model.n_parameters}, "
+          f"float32 {model.nbytes_float32 / 1e6:.2f} MB (database file {db.path.stat().st_size / 1e6:.2f} MB)")
+    print(f"speech {timing[-1][2]:.2f} s, {len(timing)} phones, {len(motion.pcs300)} frames at 300 Hz")
+    for name, f in (("unit selection (C++ generator)", lambda: gen.generate(timing)),
+                    ("model: features (numpy)", lambda: sw.features(
+                        *_arrays(timing), sw.model_times(0.0, timing[-1][2], CONFIG.frame_rate), CONFIG)),
+                    ("model: predict (numpy, all)", lambda: model.predict(timing)),
+                    ("blend given both (numpy)", lambda: recommended_blend(motion, motion.pcs300,
+                                                                           model.predict(timing), db))):
+        lo, med = best_of(f)
+        print(f"| {name} | {1000 * lo:.1f} ms | {1000 * med:.1f} ms |")
+
+
+def _arrays(timing):
+    from thinkhead_native.generator import parse_timing
+    return parse_timing(timing)
+
+
+if __name__ == "__main__":
+    main()
