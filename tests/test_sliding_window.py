@@ -211,3 +211,26 @@ def test_the_evaluation_script_runs_its_protocols_with_fold_models():
         assert all(np.isfinite(r[k]["pc1"]) and np.isfinite(r[k]["lip_w"]) for k in ("unit", "model"))
     table = ev.table({"letter": rows})
     assert "| unit |" in table and f"| {ev.RECOMMENDED} |" in table
+
+
+def test_the_evaluation_script_trains_an_mlp_per_fold(monkeypatch):
+    ev = load_script("evaluate_learned")
+    monkeypatch.setattr(ev, "MLP", dict(hidden=8, epochs=1))
+    db = make_db(GRIDLIKE * 4, noise=0.02)
+    db.point_ids = np.array([13, 14, 61, 291, 0, 1], np.int32)
+    config = sw.WindowConfig(0.1, 0.02, 2, soft=True)
+    rows = ev.run_protocol(db, "standard", {}, config, 1e-3, progress=False, kind="mlp")
+    assert sorted(r["id"] for r in rows) == sorted(db.sentence_ids)
+    assert all(np.isfinite(r["model"]["pc1"]) for r in rows)
+
+
+def test_mlp_learns_the_training_windows():
+    config = sw.WindowConfig(0.04, 0.02, 0, identity=False)
+    db = make_db(GRIDLIKE * 2, noise=0.0)
+    X, Y, owner = sw.all_samples(db, config)
+    assert len(X) == len(Y) == len(owner) and set(owner) == set(range(db.n_sentences))
+    mlp = sw.train_mlp(X, Y, config, db.n_pcs, hidden=32, epochs=30, lr=3e-3, seed=1)
+    base = np.mean((Y - Y.mean(0)) ** 2)
+    assert np.mean((mlp.apply(X) - Y) ** 2) < 0.35 * base       # a broken gradient stays near 1 x base
+    timing = [("SIL", 0.0, 0.2), ("B", 0.2, 0.3), ("SIL", 0.3, 0.5)]
+    assert mlp.predict(timing).shape == (sw.output_grid([0.0, 0.2, 0.3, 0.5]).size, db.n_pcs)

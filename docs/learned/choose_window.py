@@ -24,9 +24,10 @@ from context_and_r import compare, recorded_timing  # noqa: E402
 
 W = sw.WindowConfig
 CONFIGS = [W(0.1, 0.02, 5), W(0.2, 0.02, 5), W(0.3, 0.02, 5), W(0.2, 0.02, 0), W(0.2, 0.02, 2), W(0.2, 0.02, 10),
-           W(0.2, 0.02, 5, identity=False), W(0.2, 0.02, 0, soft=True), W(0.2, 0.02, 5, soft=True),
-           W(0.2, 0.02, 10, soft=True), W(0.2, 0.02, 15, soft=True), W(0.3, 0.03, 10, soft=True)]
-LAMS = (1e-5, 1e-4, 1e-3)
+           W(0.2, 0.02, 0, soft=True), W(0.2, 0.02, 5, soft=True), W(0.2, 0.02, 10, soft=True),
+           W(0.2, 0.02, 15, soft=True), W(0.3, 0.03, 10, soft=True), W(0.3, 0.03, 15, soft=True),
+           W(0.3, 0.03, 20, soft=True), W(0.2, 0.02, 10, identity=False, soft=True)]
+LAMS = (1e-5, 1e-4, 1e-3, 1e-2)
 
 
 def main():
@@ -53,7 +54,8 @@ def main():
                  for timing, rec, lip, m in cases]
             pc1, lip = np.nanmean(r, 0)
             print(f"| +-{1000 * config.input_half_s:.0f} ms | {1000 * config.input_step_s:.0f} ms "
-                  f"| {'soft' if config.soft else 'sampled'} | +-{10 * config.output_half} ms | {'yes' if config.identity else 'no'} | {config.n_features} "
+                  f"| {'soft' if config.soft else 'sampled'} | +-{10 * config.output_half} ms "
+                  f"| {'yes' if config.identity else 'no'} | {config.n_features} "
                   f"| {lam:g} | {mse:.2f} | {pc1:.3f} | {lip:.3f} |", flush=True)
         print(f"  ({time.time() - t:.0f} s)", file=sys.stderr, flush=True)
 

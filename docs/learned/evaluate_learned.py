@@ -32,20 +32,25 @@ from context_and_r import compare, recorded_timing  # noqa: E402
 from unseen_words import SLOTS, grid_words  # noqa: E402
 
 #: The model's configuration and ridge lambda, chosen on the validation split (choose_window.py).
-CONFIG = sw.WindowConfig(input_half_s=0.2, input_step_s=0.02, output_half=10, soft=True)
+CONFIG = sw.WindowConfig(input_half_s=0.3, input_step_s=0.03, output_half=10, soft=True)
 LAMBDA = 1e-4
+#: The MLP's size and training (chosen on the validation split: one try, see docs/learned.md);
+#: trained on every MLP_EVERY-th frame (50 Hz).
+MLP = dict(hidden=256, epochs=8)
+MLP_EVERY = 2
 #: Fixed mixes: the model's weight everywhere.
-FIXED = (0.25, 0.4, 0.5)
+FIXED = (0.25, 0.4, 0.5, 0.6, 0.75)
 #: Per-level blends: the model's weight for a phone served by a triphone, diphone, monophone or
 #: viseme stand-in (Motion.coverage), smoothed over 60 ms.
 LEVEL_BLENDS = {f"lv_{int(100 * t)}_{int(100 * d)}_{int(100 * m)}_{int(100 * v)}": (t, d, m, v)
-                for t in (0.0, 0.25) for d in (0.25, 0.5) for m in (0.5, 0.75) for v in (0.75, 1.0)}
+                for t in (0.0, 0.25, 0.5) for d in (0.25, 0.5, 0.75) for m in (0.5, 0.75, 1.0) for v in (0.75, 1.0)
+                if t <= d <= m <= v}
 #: Context blends: triphone and diphone phones at fixed weights; a monophone or stand-in's weight
 #: base + slope x (1 - its share of matched sides, coverage.phone_reports), at most 1.
 CONTEXT_BLENDS = {f"ctx_{int(100 * t)}_{int(100 * d)}_{int(100 * b)}_{int(100 * s)}": (t, d, b, s)
                   for t in (0.25,) for d in (0.25, 0.5) for b in (0.4, 0.5) for s in (0.3, 0.6)}
 #: The blend recommended as the default (chosen on the letter folds, checked on the others).
-RECOMMENDED = "lv_25_50_75_100"
+RECOMMENDED = "lv_25_25_50_75"
 
 
 def protocol_groups(db, name, words):
@@ -86,16 +91,26 @@ def variants(m, us, ml, db):
     return out
 
 
-def run_protocol(db, name, words, config, lam, progress=True):
+def run_protocol(db, name, words, config, lam, progress=True, kind="ridge", samples=None):
+    """Every fold of protocol `name`: its model (kind "ridge", or "mlp" trained on `samples`,
+    sw.all_samples' output) trained without the fold, the fold's sentences synthesised."""
     groups, slot = protocol_groups(db, name, words)
-    t = time.time()
-    stats = sw.accumulate(db, groups, config)
-    print(f"[{name}] statistics of {len(groups)} groups in {time.time() - t:.0f} s", file=sys.stderr, flush=True)
     where = {sid: i for i, sid in enumerate(db.sentence_ids)}
+    t = time.time()
+    if kind == "ridge":
+        stats = sw.accumulate(db, groups, config)
+        print(f"[{name}] statistics of {len(groups)} groups in {time.time() - t:.0f} s", file=sys.stderr, flush=True)
+    else:
+        X, Y, owner = samples if samples is not None else sw.all_samples(db, config, every=MLP_EVERY)
     fps = float(db.source_rate)
     rows = []
     for g, held in enumerate(groups):
-        model = stats.fit([g], lam)
+        if kind == "ridge":
+            model = stats.fit([g], lam)
+        else:
+            keep = ~np.isin(owner, [where[sid] for sid in held])
+            model = sw.train_mlp(X[keep], Y[keep], config, db.n_pcs, **MLP,
+                                 sentence_ids=[db.sentence_ids[i] for i in np.unique(owner[keep])])
         assert not (model.trained_on & set(held)), "a fold's model saw its held-out sentences"
         gen = Generator(db, exclude=held)
         for sid in held:
@@ -147,13 +162,16 @@ def main(argv=None):
     ap.add_argument("--output-half", type=int, default=CONFIG.output_half)
     ap.add_argument("--sampled", action="store_true", help="sampled, not bin-averaged, input features")
     ap.add_argument("--lam", type=float, default=LAMBDA)
+    ap.add_argument("--model", choices=("ridge", "mlp"), default="ridge")
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
     db = MotionDatabase.load()
     words = grid_words(db)
     config = sw.WindowConfig(a.input_half, a.input_step, a.output_half, soft=not a.sampled)
-    results = {p: run_protocol(db, p, words, config, a.lam) for p in a.protocols.split(",")}
-    print(f"config {config}, lam {a.lam}\n")
+    samples = sw.all_samples(db, config, every=MLP_EVERY) if a.model == "mlp" else None
+    results = {p: run_protocol(db, p, words, config, a.lam, kind=a.model, samples=samples)
+               for p in a.protocols.split(",")}
+    print(f"model {a.model}" + (f" {MLP}" if a.model == "mlp" else "") + f", config {config}, lam {a.lam}\n")
     print(table(results))
     if a.out:
         Path(a.out).write_text(json.dumps(results))

@@ -365,3 +365,102 @@ def level_weights(motion, by_level: dict) -> np.ndarray:
     """(N,) the model's weight for every phone of a generated Motion from its coverage level
     (by_level: {"triphone": w3, "diphone": w2, "monophone": w1, "viseme": w0})."""
     return np.array([by_level[c.level.split("-")[0]] for c in motion.coverage], np.float64)
+
+
+# -- a small MLP on the same windows (the comparison the ridge model has to win) ---------------
+
+def all_samples(db, config: WindowConfig, every: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(X float32, Y float32, sentence index (T,)) of every sentence, every `every`-th frame."""
+    table = phone_table(config.identity)
+    xs, ys, owner = [], [], []
+    for s in range(db.n_sentences):
+        X, Y = sentence_samples(db, s, config, table)
+        xs.append(X[::every].astype(np.float32))
+        ys.append(Y[::every].astype(np.float32))
+        owner.append(np.full(len(xs[-1]), s, np.int32))
+    return np.concatenate(xs), np.concatenate(ys), np.concatenate(owner)
+
+
+@dataclass
+class MLPModel:
+    """One hidden layer (ReLU) from the standardised window to the PC window."""
+
+    config: WindowConfig
+    n_pcs: int
+    x_mean: np.ndarray
+    x_scale: np.ndarray
+    w1: np.ndarray
+    b1: np.ndarray
+    w2: np.ndarray
+    b2: np.ndarray
+    y_mean: np.ndarray
+    y_scale: float
+    trained_on: frozenset = field(default_factory=frozenset, repr=False)
+
+    @property
+    def n_parameters(self) -> int:
+        return int(sum(a.size for a in (self.x_mean, self.x_scale, self.w1, self.b1, self.w2, self.b2, self.y_mean)))
+
+    @property
+    def nbytes_float32(self) -> int:
+        return 4 * self.n_parameters
+
+    def apply(self, X) -> np.ndarray:
+        h = np.maximum(((X - self.x_mean) / self.x_scale) @ self.w1 + self.b1, 0)
+        return (h @ self.w2 + self.b2) * self.y_scale + self.y_mean
+
+    def predict_frames(self, ids, bounds):
+        bounds = np.asarray(bounds, np.float64)
+        times = model_times(float(bounds[0]), float(bounds[-1]), self.config.frame_rate)
+        X = features(ids, bounds, times, self.config).astype(np.float32)
+        pred = self.apply(X).reshape(len(times), len(self.config.output_offsets), self.n_pcs)
+        return times, average_windows(pred, self.config.output_offsets)
+
+    predict_arrays = SlidingWindowModel.predict_arrays
+    predict = SlidingWindowModel.predict
+
+
+def train_mlp(X, Y, config: WindowConfig, n_pcs: int, hidden: int = 256, epochs: int = 12, batch: int = 256,
+              lr: float = 1e-3, weight_decay: float = 1e-5, seed: int = 0, sentence_ids=(), log=None) -> MLPModel:
+    """Adam on the mean squared error of the centred PC window (raw units over one global scale,
+    so that PC1 weighs as much as in ridge), the learning rate halved over the last third."""
+    rng = np.random.default_rng(seed)
+    X = np.asarray(X, np.float32)
+    Y = np.asarray(Y, np.float32)
+    x_mean = X.mean(0)
+    x_scale = X.std(0)
+    x_scale[x_scale < 1e-6] = 1.0
+    y_mean = Y.mean(0)
+    y_scale = float(np.sqrt(((Y - y_mean) ** 2).mean()))
+    d, o = X.shape[1], Y.shape[1]
+    params = [rng.normal(scale=np.sqrt(2.0 / d), size=(d, hidden)).astype(np.float32), np.zeros(hidden, np.float32),
+              rng.normal(scale=np.sqrt(1.0 / hidden), size=(hidden, o)).astype(np.float32), np.zeros(o, np.float32)]
+    m = [np.zeros_like(p) for p in params]
+    v = [np.zeros_like(p) for p in params]
+    b1, b2, eps, step = 0.9, 0.999, 1e-8, 0
+    for epoch in range(epochs):
+        rate = lr * (0.5 if epoch >= 2 * epochs // 3 else 1.0)
+        order = rng.permutation(len(X))
+        total = 0.0
+        for k in range(0, len(X), batch):
+            idx = order[k:k + batch]
+            xb = (X[idx] - x_mean) / x_scale
+            yb = (Y[idx] - y_mean) / y_scale
+            z = xb @ params[0] + params[1]
+            h = np.maximum(z, 0)
+            err = h @ params[2] + params[3] - yb
+            total += float((err * err).sum())
+            g_out = 2 * err / err.size
+            grads = [None, None, h.T @ g_out, g_out.sum(0)]
+            g_h = (g_out @ params[2].T) * (z > 0)
+            grads[0], grads[1] = xb.T @ g_h, g_h.sum(0)
+            step += 1
+            for i, (p, g) in enumerate(zip(params, grads)):
+                if i in (0, 2):
+                    g = g + weight_decay * p
+                m[i] = b1 * m[i] + (1 - b1) * g
+                v[i] = b2 * v[i] + (1 - b2) * g * g
+                p -= rate * (m[i] / (1 - b1 ** step)) / (np.sqrt(v[i] / (1 - b2 ** step)) + eps)
+        if log:
+            log(f"epoch {epoch + 1}/{epochs}: training MSE {total / (len(X) * o):.4f} (scaled)")
+    return MLPModel(config, n_pcs, x_mean, x_scale, *params, y_mean, y_scale, frozenset(sentence_ids))
