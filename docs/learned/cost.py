@@ -16,7 +16,7 @@ from thinkhead_native.generator import Generator
 from thinkhead_native.motion import sliding_window as sw
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from evaluate_learned import CONFIG, LAMBDA, recommended_blend  # noqa: E402
+from evaluate_learned import CONFIG, LAMBDA, MLP, MLP_EVERY, recommended_blend  # noqa: E402
 
 
 def ten_seconds(db):
@@ -43,17 +43,25 @@ def best_of(f, n=20):
 def main():
     db = MotionDatabase.load()
     model = sw.accumulate(db, None, CONFIG).fit(lam=LAMBDA)
+    X, Y, _ = sw.all_samples(db, CONFIG, every=MLP_EVERY)
+    t = time.perf_counter()
+    mlp = sw.train_mlp(X, Y, CONFIG, db.n_pcs, **MLP)
+    print(f"MLP {MLP} trained on {len(X)} frames in {time.perf_counter() - t:.0f} s")
     timing = ten_seconds(db)
     gen = Generator(db)
     motion = gen.generate(timing)
     print(f"config {CONFIG}, lambda {LAMBDA}")
-    print(f"features {CONFIG.n_features}, outputs {model.weights.shape[1]}, parameters {model.n_parameters}, "
-          f"float32 {model.nbytes_float32 / 1e6:.2f} MB (database file {db.path.stat().st_size / 1e6:.2f} MB)")
+    for name, m in (("ridge", model), ("MLP", mlp)):
+        print(f"{name}: features {CONFIG.n_features}, outputs {len(CONFIG.output_offsets) * db.n_pcs}, "
+              f"parameters {m.n_parameters}, float32 {m.nbytes_float32 / 1e6:.2f} MB "
+              f"(database file {db.path.stat().st_size / 1e6:.2f} MB)")
     print(f"speech {timing[-1][2]:.2f} s, {len(timing)} phones, {len(motion.pcs300)} frames at 300 Hz")
+    print("| step | best of 20 | median |\n|---|---:|---:|")
     for name, f in (("unit selection (C++ generator)", lambda: gen.generate(timing)),
                     ("model: features (numpy)", lambda: sw.features(
                         *_arrays(timing), sw.model_times(0.0, timing[-1][2], CONFIG.frame_rate), CONFIG)),
-                    ("model: predict (numpy, all)", lambda: model.predict(timing)),
+                    ("ridge: predict (numpy, all)", lambda: model.predict(timing)),
+                    ("MLP: predict (numpy, all)", lambda: mlp.predict(timing)),
                     ("blend given both (numpy)", lambda: recommended_blend(motion, motion.pcs300,
                                                                            model.predict(timing), db))):
         lo, med = best_of(f)

@@ -5,7 +5,8 @@ model and the blend (no recording exists: the picture shows what each makes of p
 
 The sentence is the shortest of python/thinkhead_native/data/free_text.txt with the most
 distinct phones GRID never has (ER HH NG OY SH UH ZH), in Festival's (kal) timing. The model is
-trained on the whole shipped database; the blend is evaluate_learned.RECOMMENDED.
+trained on the whole shipped database (the MLP of
+evaluate_learned.MLP, and the ridge model dashed); the blend is evaluate_learned.RECOMMENDED.
 """
 
 import sys
@@ -21,7 +22,7 @@ from thinkhead_native.motion import sliding_window as sw
 from thinkhead_native.tts import Festival
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from evaluate_learned import CONFIG, LAMBDA, RECOMMENDED, recommended_blend  # noqa: E402
+from evaluate_learned import CONFIG, LAMBDA, MLP, MLP_EVERY, RECOMMENDED, recommended_blend  # noqa: E402
 
 MISSING = ("ER", "HH", "NG", "OY", "SH", "UH", "ZH")
 
@@ -52,21 +53,23 @@ def main(out=None):
     timing = speech.timing
     gen = Generator(db)
     motion = gen.generate(timing)
-    model = sw.accumulate(db, None, CONFIG).fit(lam=LAMBDA)
-    ml = model.predict(timing)
+    ridge = sw.accumulate(db, None, CONFIG).fit(lam=LAMBDA).predict(timing)
+    X, Y, _ = sw.all_samples(db, CONFIG, every=MLP_EVERY)
+    ml = sw.train_mlp(X, Y, CONFIG, db.n_pcs, **MLP).predict(timing)
     mixed = recommended_blend(motion, motion.pcs300, ml, db)
     fps = 100.0
     t = motion.frame_times(fps)
     curves = {}
-    for name, pcs in (("unit selection (today)", motion.pcs300), ("sliding-window model", ml),
-                      (f"blend ({RECOMMENDED})", mixed)):
+    for name, pcs in (("unit selection (today)", motion.pcs300), ("sliding-window MLP", ml),
+                      (f"blend of the two ({RECOMMENDED})", mixed), ("sliding-window ridge", ridge)):
         m = type(motion)(**{**motion.__dict__, "pcs300": pcs})
         y = m.at_fps(fps)
         curves[name] = (y[:, 0], distances(db.points(y), db.point_ids)["lip_aperture"])
     fig, axes = plt.subplots(2, 1, figsize=(12, 6), sharex=True)
     for name, (pc1, lip) in curves.items():
-        axes[0].plot(t, pc1, label=name)
-        axes[1].plot(t, lip, label=name)
+        style = dict(lw=0.8, ls="--", color="0.5") if "ridge" in name else {}
+        axes[0].plot(t, pc1, label=name, **style)
+        axes[1].plot(t, lip, label=name, **style)
     for ax in axes:
         for c in motion.coverage:
             if c.phone in MISSING:
