@@ -26,7 +26,8 @@ W = sw.WindowConfig
 CONFIGS = [W(0.1, 0.02, 5), W(0.2, 0.02, 5), W(0.3, 0.02, 5), W(0.2, 0.02, 0), W(0.2, 0.02, 2), W(0.2, 0.02, 10),
            W(0.2, 0.02, 0, soft=True), W(0.2, 0.02, 5, soft=True), W(0.2, 0.02, 10, soft=True),
            W(0.2, 0.02, 15, soft=True), W(0.3, 0.03, 10, soft=True), W(0.3, 0.03, 15, soft=True),
-           W(0.3, 0.03, 20, soft=True), W(0.2, 0.02, 10, identity=False, soft=True)]
+           W(0.3, 0.03, 20, soft=True), W(0.3, 0.03, 5, frame_rate=50.0, soft=True),
+           W(0.2, 0.02, 10, identity=False, soft=True)]
 LAMS = (1e-5, 1e-4, 1e-3, 1e-2)
 
 
@@ -41,9 +42,9 @@ def main():
         timing = recorded_timing(db, s)
         rec = db.pcs_src[db.src_offsets[s]:db.src_offsets[s + 1]]
         cases.append((timing, rec, distances(db.points(rec), db.point_ids)["lip_aperture"], gen.generate(timing)))
-    print("| input window | step | bins | output window | identity | features | lambda | val. MSE | speech PC1 R "
-          "| lip R |")
-    print("|---|---:|---|---:|---|---:|---:|---:|---:|---:|")
+    print("| input window | step | bins | model rate | output window | identity | features | lambda | val. MSE "
+          "| speech PC1 R | lip R |")
+    print("|---|---:|---|---:|---:|---|---:|---:|---:|---:|---:|")
     for config in CONFIGS:
         t = time.time()
         stats = sw.accumulate(db, [fold], config)
@@ -54,7 +55,8 @@ def main():
                  for timing, rec, lip, m in cases]
             pc1, lip = np.nanmean(r, 0)
             print(f"| +-{1000 * config.input_half_s:.0f} ms | {1000 * config.input_step_s:.0f} ms "
-                  f"| {'soft' if config.soft else 'sampled'} | +-{10 * config.output_half} ms "
+                  f"| {'soft' if config.soft else 'sampled'} | {config.frame_rate:.0f} Hz "
+                  f"| +-{1000 * config.output_half / config.frame_rate:.0f} ms "
                   f"| {'yes' if config.identity else 'no'} | {config.n_features} "
                   f"| {lam:g} | {mse:.2f} | {pc1:.3f} | {lip:.3f} |", flush=True)
         print(f"  ({time.time() - t:.0f} s)", file=sys.stderr, flush=True)
