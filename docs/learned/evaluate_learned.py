@@ -62,7 +62,9 @@ def protocol_groups(db, name, words):
 
 
 def blend_by_name(name, m, us, ml, levels, sides):
-    """The blend `name` (a key of LEVEL_BLENDS or CONTEXT_BLENDS) of one sentence."""
+    """The blend `name` ("mix_50" for FIXED, a key of LEVEL_BLENDS or CONTEXT_BLENDS) of one sentence."""
+    if name.startswith("mix_"):
+        return sw.blend(us, ml, int(name[4:]) / 100)
     if name in LEVEL_BLENDS:
         ws = LEVEL_BLENDS[name]
         per = np.array([ws[sw.BLEND_LEVELS.index(lv)] for lv in levels])
