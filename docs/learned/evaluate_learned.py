@@ -141,8 +141,8 @@ def run_protocol(db, name, words, config, lam, progress=True, kind="ridge", samp
     return rows
 
 
-def table(results):
-    names = [k for k in results[next(iter(results))][0] if k not in ("id", "fold", "word")]
+def table(results, names=None):
+    names = names or [k for k in results[next(iter(results))][0] if k not in ("id", "fold", "word")]
     heads = []
     for p in results:
         heads += [f"{p} PC1", f"{p} lip"] + ([f"{p} word PC1", f"{p} word lip"] if p != "standard" else [])
@@ -156,6 +156,16 @@ def table(results):
     return "\n".join(lines)
 
 
+def paired(results, name, base="unit"):
+    out = []
+    for p, rows in results.items():
+        for k in ("pc1", "lip") + (("pc1_w", "lip_w") if p != "standard" else ()):
+            d = np.array([r[name][k] - r[base][k] for r in rows], float)
+            d = d[np.isfinite(d)]
+            out.append(f"{p} {k} {d.mean():+.3f} +- {d.std() / np.sqrt(len(d)):.3f} ({np.mean(d > 0):.0%})")
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--protocols", default="standard,letter,digit")
@@ -166,7 +176,19 @@ def main(argv=None):
     ap.add_argument("--lam", type=float, default=LAMBDA)
     ap.add_argument("--model", choices=("ridge", "mlp"), default="ridge")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--tables", nargs="+", metavar="JSON", help="print the table of earlier --out files (merged)")
+    ap.add_argument("--rows", default=None, help="with --tables: comma-separated synthesis names to print")
     a = ap.parse_args(argv)
+    if a.tables:
+        results = {}
+        for f in a.tables:
+            results.update(json.loads(Path(f).read_text()))
+        print(table(results, a.rows.split(",") if a.rows else None))
+        if a.rows:
+            print("\npaired over sentences, against unit selection: mean difference +- standard error (share better)")
+            for name in a.rows.split(","):
+                print(f"{name}: " + "; ".join(paired(results, name)))
+        return
     db = MotionDatabase.load()
     words = grid_words(db)
     config = sw.WindowConfig(a.input_half, a.input_step, a.output_half, soft=not a.sampled)
