@@ -49,8 +49,9 @@ LEVEL_BLENDS = {f"lv_{int(100 * t)}_{int(100 * d)}_{int(100 * m)}_{int(100 * v)}
 #: base + slope x (1 - its share of matched sides, coverage.phone_reports), at most 1.
 CONTEXT_BLENDS = {f"ctx_{int(100 * t)}_{int(100 * d)}_{int(100 * b)}_{int(100 * s)}": (t, d, b, s)
                   for t in (0.25,) for d in (0.25, 0.5) for b in (0.4, 0.5) for s in (0.3, 0.6)}
-#: The blend recommended as the default (chosen on the letter folds, checked on the others).
-RECOMMENDED = "lv_25_25_50_75"
+#: The blend recommended as the default, with the MLP (chosen on the letter folds: the simplest within
+#: 0.002 of the best mean of speech PC1 R and lip R; checked on the others; docs/learned.md).
+RECOMMENDED = "mix_60"
 
 
 def protocol_groups(db, name, words):
