@@ -56,14 +56,14 @@ def main():
               f"parameters {m.n_parameters}, float32 {m.nbytes_float32 / 1e6:.2f} MB "
               f"(database file {db.path.stat().st_size / 1e6:.2f} MB)")
     print(f"speech {timing[-1][2]:.2f} s, {len(timing)} phones, {len(motion.pcs300)} frames at 300 Hz")
+    ml = mlp.predict(timing)
     print("| step | best of 20 | median |\n|---|---:|---:|")
     for name, f in (("unit selection (C++ generator)", lambda: gen.generate(timing)),
                     ("model: features (numpy)", lambda: sw.features(
                         *_arrays(timing), sw.model_times(0.0, timing[-1][2], CONFIG.frame_rate), CONFIG)),
                     ("ridge: predict (numpy, all)", lambda: model.predict(timing)),
                     ("MLP: predict (numpy, all)", lambda: mlp.predict(timing)),
-                    ("blend given both (numpy)", lambda: recommended_blend(motion, motion.pcs300,
-                                                                           model.predict(timing), db))):
+                    ("blend given both (numpy)", lambda: recommended_blend(motion, motion.pcs300, ml, db))):
         lo, med = best_of(f)
         print(f"| {name} | {1000 * lo:.1f} ms | {1000 * med:.1f} ms |")
 
