@@ -7,7 +7,7 @@ from synth import GRIDLIKE, make_db
 from thinkhead_native import phones
 from thinkhead_native.articulation import DIMENSIONS, feature_vector
 from thinkhead_native.errors import InputError
-from thinkhead_native.generator import Generator, parse_timing
+from thinkhead_native.motion.generator import Generator, parse_timing
 from thinkhead_native.motion import sliding_window as sw
 
 NA = len(DIMENSIONS)

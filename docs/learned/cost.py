@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from thinkhead_native import phones
-from thinkhead_native.database import MotionDatabase
-from thinkhead_native.generator import Generator
+from thinkhead_native.motion.database import MotionDatabase
+from thinkhead_native.motion.generator import Generator
 from thinkhead_native.motion import sliding_window as sw
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -69,7 +69,7 @@ def main():
 
 
 def _arrays(timing):
-    from thinkhead_native.generator import parse_timing
+    from thinkhead_native.motion.generator import parse_timing
     return parse_timing(timing)
 
 

@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from thinkhead_native import coverage
-from thinkhead_native.database import MotionDatabase
+from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.evaluate import distances, folds_of
-from thinkhead_native.generator import Generator
+from thinkhead_native.motion.generator import Generator
 from thinkhead_native.motion import sliding_window as sw
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from thinkhead_native.database import MotionDatabase
+from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.evaluate import distances
-from thinkhead_native.generator import Generator
+from thinkhead_native.motion.generator import Generator
 from thinkhead_native.motion import sliding_window as sw
-from thinkhead_native.tts import Festival
+from thinkhead_native.speech.tts import Festival
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from evaluate_learned import CONFIG, LAMBDA, MLP, MLP_EVERY, RECOMMENDED, recommended_blend  # noqa: E402

@@ -27,10 +27,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from thinkhead_native import phones
-from thinkhead_native.articulation import DIMENSIONS, feature_vector
-from thinkhead_native.errors import InputError
-from thinkhead_native.generator import parse_timing
+from .. import phones
+from ..articulation import DIMENSIONS, feature_vector
+from ..errors import InputError
+from .generator import parse_timing
 
 _SIL = phones.PHONE_ID[phones.SIL]
 N_PHONES = len(phones.PHONES)
