@@ -463,4 +463,5 @@ def train_mlp(X, Y, config: WindowConfig, n_pcs: int, hidden: int = 256, epochs:
                 p -= rate * (m[i] / (1 - b1 ** step)) / (np.sqrt(v[i] / (1 - b2 ** step)) + eps)
         if log:
             log(f"epoch {epoch + 1}/{epochs}: training MSE {total / (len(X) * o):.4f} (scaled)")
-    return MLPModel(config, n_pcs, x_mean, x_scale, *params, y_mean, y_scale, frozenset(sentence_ids))
+    return MLPModel(config, n_pcs, x_mean, x_scale, w1=params[0], b1=params[1], w2=params[2], b2=params[3],
+                    y_mean=y_mean, y_scale=y_scale, trained_on=frozenset(sentence_ids))
