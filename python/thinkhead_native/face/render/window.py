@@ -34,13 +34,13 @@ class Window(Renderer):
         r = self.native()
         p = as_points(points, self.n_points)
         out = self.check_out(out)
-        self.context.make_current()
+        context = self.open_context()
         if out is not None:
             r.render(p, out)
         else:
             r.render_only(p)
-        r.present(*self.context.framebuffer_size())
-        self.context.swap_buffers()
+        r.present(*context.framebuffer_size())
+        context.swap_buffers()
         return out
 
     def play(self, frames_points, fps: float, audio=None) -> dict:
