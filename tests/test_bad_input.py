@@ -1,9 +1,9 @@
 """Bad input through the real command-line tools.
 
 Every case runs `python -m thinkhead_native.<tool>` as a subprocess and checks what a user
-sees: a non-zero exit (2 for an input error or a missing tool), exactly one line on stderr
-that names the file (and the line, for text files) and says what was expected, no
-traceback, and no output or temporary file left beside the output.
+sees: a non-zero exit (1 for an input error or a missing tool, 2 for a wrong command line),
+exactly one line on stderr that names the file (and the line, for text files) and says what
+was expected, no traceback, and no output or temporary file left beside the output.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ def leftovers(d: Path, keep=()):
                   and "cache" not in p.relative_to(d).parts)
 
 
-def assert_one_line_error(r, *must, code=2):
+def assert_one_line_error(r, *must, code=1):
     err = r.stderr.decode(errors="replace")
     assert r.returncode == code, (r.returncode, err[-2000:])
     assert "Traceback" not in err, err[-3000:]

@@ -67,8 +67,8 @@ def test_assemble_refuses_mixed_rates_and_unknown_marker_sets(rng):
         assemble([])
 
 
-def test_cli_bad_corpus_is_one_line_and_exit_2(tmp_path, capsys):
-    assert main([str(tmp_path / "nothing"), "-o", str(tmp_path / "x.thdb")]) == 2
+def test_cli_bad_corpus_is_one_line_and_exit_1(tmp_path, capsys):
+    assert main([str(tmp_path / "nothing"), "-o", str(tmp_path / "x.thdb")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no such corpus directory" in err[0]
     assert not (tmp_path / "x.thdb").exists()

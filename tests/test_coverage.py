@@ -267,17 +267,17 @@ def test_command_text_summary_and_json_to_stdout():
     assert rep["voice"] == "slt" and rep["source"] == "text" and rep["per_sentence"][0]["text"] == "Good morning."
 
 
-@pytest.mark.parametrize("args, match", [
-    (("",), "error: empty text"),
-    (("no_such_text.txt",), "error: no_such_text.txt: no such file"),
-    (("Hello there.", "--db", "/nonexistent/x.thdb"), "error: /nonexistent/x.thdb: no such database file"),
-    (("Hello there.", "--voice", "nobody"), "error: unknown voice 'nobody'"),
-    (("?!",), "error: text '?!': nothing to say"),
-    (("/tmp",), "error: /tmp: is a directory"),
+@pytest.mark.parametrize("args, match, code", [
+    (("",), "error: empty text", 1),
+    (("no_such_text.txt",), "error: no_such_text.txt: no such file", 1),
+    (("Hello there.", "--db", "/nonexistent/x.thdb"), "error: /nonexistent/x.thdb: no such database file", 1),
+    (("Hello there.", "--voice", "nobody"), "error: unknown voice 'nobody'", 2),
+    (("?!",), "error: text '?!': nothing to say", 1),
+    (("/tmp",), "error: /tmp: is a directory", 1),
 ])
-def test_command_errors_are_one_line(args, match):
+def test_command_errors_are_one_line(args, match, code):
     p = run(*args)
-    assert p.returncode == 2
+    assert p.returncode == code
     assert p.stderr.startswith(match), p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and "Traceback" not in p.stderr
 
@@ -286,7 +286,7 @@ def test_command_error_names_the_line_of_the_file(tmp_path):
     f = tmp_path / "t.txt"
     f.write_text("# header\nHello.\n?!\n")
     p = run(str(f))
-    assert p.returncode == 2 and p.stderr.strip() == f"error: {f}:3: nothing to say (expected at least one " \
+    assert p.returncode == 1 and p.stderr.strip() == f"error: {f}:3: nothing to say (expected at least one " \
         "letter or digit)", p.stderr
 
 
@@ -294,9 +294,9 @@ def test_command_exclude_leaves_sentences_out_and_names_a_bad_list(tmp_path):
     ids = tmp_path / "ids.txt"
     ids.write_text("no_such_sentence\n")
     p = run("Hello there.", "--exclude", str(ids))
-    assert p.returncode == 2 and p.stderr.strip() == f"error: {ids}: no sentence 'no_such_sentence' in the database"
+    assert p.returncode == 1 and p.stderr.strip() == f"error: {ids}: no sentence 'no_such_sentence' in the database"
     p = run("Hello there.", "--exclude", str(tmp_path / "none.txt"))
-    assert p.returncode == 2 and "no such id list" in p.stderr
+    assert p.returncode == 1 and "no such id list" in p.stderr
     if shutil.which("festival"):
         ids.write_text("bbaf2n bbaf3s\n")
         p = run("Bin blue at f two now.", "--exclude", str(ids), "--summary")

@@ -255,27 +255,28 @@ def _err_lines(capsys):
     return capsys.readouterr().err.strip().splitlines()
 
 
-@pytest.mark.parametrize("args, says", [
-    (["--folds", "2"], "--corpus"),
-    (["--corpus", "{c}", "--folds", "2", "--db", "x.thdb"], "not allowed with"),
-    (["--corpus", "{c}", "--folds", "1"], "between 2 and"),
-    (["--corpus", "{c}", "--folds", "two"], "invalid int"),
-    (["--corpus", "{c}", "--smooth", "-1"], "argument --smooth: GeneratorOptions.smooth_hz must be finite and >= 0"),
-    (["--corpus", "{c}", "--k", "0"], "argument --k: GeneratorOptions.k must be >= 1, got 0"),
-    (["--corpus", "{c}", "--k", "2.5"], "argument --k: expected an integer, got '2.5'"),
-    (["--corpus", "{c}", "--selection", "best"], "invalid choice"),
-    (["--corpus", "{c}", "--max-level", "4"], "GeneratorOptions.max_level must be 1 (monophones), 2 (diphones)"),
-    (["--corpus", "{c}", "--w-context", "-1"], "GeneratorOptions.w_context must be finite and >= 0"),
-    (["--corpus", "{c}", "--tau", "x"], "argument --tau: expected a number, got 'x'"),
-    (["--corpus", "{c}", "--plot-ids", "a"], "--plot-ids needs --plots"),
-    (["--corpus", "{c}", "--ids", "{c}/none.txt", "--folds", "2"], "no such id list"),
-    (["--corpus", "{c}/nowhere", "--folds", "2"], "no such corpus directory"),
-    (["--corpus", "{c}", "--db", "{c}/none.thdb"], "none.thdb"),
+# A wrong command line exits 2, a fault found while working (a missing file, too few sentences) 1.
+@pytest.mark.parametrize("args, says, code", [
+    (["--folds", "2"], "--corpus", 2),
+    (["--corpus", "{c}", "--folds", "2", "--db", "x.thdb"], "not allowed with", 2),
+    (["--corpus", "{c}", "--folds", "1"], "between 2 and", 1),
+    (["--corpus", "{c}", "--folds", "two"], "invalid int", 2),
+    (["--corpus", "{c}", "--smooth", "-1"], "argument --smooth: GeneratorOptions.smooth_hz must be finite and >= 0", 2),
+    (["--corpus", "{c}", "--k", "0"], "argument --k: GeneratorOptions.k must be >= 1, got 0", 2),
+    (["--corpus", "{c}", "--k", "2.5"], "argument --k: expected an integer, got '2.5'", 2),
+    (["--corpus", "{c}", "--selection", "best"], "invalid choice", 2),
+    (["--corpus", "{c}", "--max-level", "4"], "GeneratorOptions.max_level must be 1 (monophones), 2 (diphones)", 2),
+    (["--corpus", "{c}", "--w-context", "-1"], "GeneratorOptions.w_context must be finite and >= 0", 2),
+    (["--corpus", "{c}", "--tau", "x"], "argument --tau: expected a number, got 'x'", 2),
+    (["--corpus", "{c}", "--plot-ids", "a"], "--plot-ids needs --plots", 2),
+    (["--corpus", "{c}", "--ids", "{c}/none.txt", "--folds", "2"], "no such id list", 1),
+    (["--corpus", "{c}/nowhere", "--folds", "2"], "no such corpus directory", 1),
+    (["--corpus", "{c}", "--db", "{c}/none.thdb"], "none.thdb", 1),
 ])
-def test_bad_arguments_are_one_line_and_exit_2(tmp_path, capsys, args, says):
+def test_bad_arguments_are_one_line_with_their_exit_code(tmp_path, capsys, args, says, code):
     (tmp_path / "ids.txt").write_text("a\nb\nc\n")
     args = [a.replace("{c}", str(tmp_path)) for a in args]
-    assert evaluate_main(args) == 2
+    assert evaluate_main(args) == code
     err = _err_lines(capsys)
     assert len(err) == 1 and err[0].startswith("error:") and says in err[0], err
 
@@ -285,7 +286,7 @@ def test_shipped_database_refuses_its_own_sentences(tmp_path, capsys):
         pytest.skip("the default database is not built")
     db = MotionDatabase.load()
     (tmp_path / "ids.txt").write_text("\n".join(db.sentence_ids[:3]))
-    assert evaluate_main(["--corpus", str(tmp_path)]) == 2
+    assert evaluate_main(["--corpus", str(tmp_path)]) == 1
     err = _err_lines(capsys)
     assert len(err) == 1 and "contains all 3 sentences" in err[0] and "--folds" in err[0]
 
@@ -348,6 +349,6 @@ def test_db_built_with_exclude_evaluates_only_the_held_out(corpus_dir, tmp_path,
     assert (tmp_path / "p" / f"pc1_{ids[1]}.png").is_file()
     # Only sentences the database contains: refused, one line.
     assert evaluate_main(["--corpus", str(corpus_dir), "--ids", _ids_file(tmp_path / "in.txt", ids[2:5]),
-                   "--db", str(db_path)]) == 2
+                   "--db", str(db_path)]) == 1
     err = _err_lines(capsys)
     assert len(err) == 1 and "contains all 3 sentences" in err[0]

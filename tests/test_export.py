@@ -156,7 +156,7 @@ def test_description_cli_regenerates_and_checks(tmp_path, neutral, capsys):
     assert main(["--neutral", str(tmp_path / "n.npy"), "-o", str(out)]) == 0
     assert main(["--check", str(out)]) == 0
     assert "ok, 20 shapes" in capsys.readouterr().out
-    assert main(["--check", str(tmp_path / "n.npy")]) == 2     # not JSON: one line, exit 2
+    assert main(["--check", str(tmp_path / "n.npy")]) == 1     # not JSON: one line, exit 1
 
 
 # --------------------------------------------------------------------------- glTF

@@ -216,11 +216,11 @@ def test_target_and_obj_lines_are_checked():
 
 
 def test_the_builder_refuses_a_missing_or_foreign_wheel_in_one_line(tmp_path, capsys):
-    assert build_main(["--wheel", str(tmp_path / "no.whl"), "-o", str(tmp_path / "h.thha")]) == 2
+    assert build_main(["--wheel", str(tmp_path / "no.whl"), "-o", str(tmp_path / "h.thha")]) == 1
     z = tmp_path / "other.whl"
     with zipfile.ZipFile(z, "w") as f:
         f.writestr("x/y.txt", "hi")
-    assert build_main(["--wheel", str(z), "-o", str(tmp_path / "h.thha")]) == 2
+    assert build_main(["--wheel", str(z), "-o", str(tmp_path / "h.thha")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "no such wheel" in err[0] and "not an anny wheel" in err[1]
     assert not (tmp_path / "h.thha").exists()

@@ -236,8 +236,8 @@ def test_cli_no_speech_and_errors(tmp_path, capsys):
     _write_wav(wav, np.zeros(16000, np.int16), rate=22050)  # another rate is resampled
     assert live_main([str(wav), "-o", str(out), "--size", "160x120", "-q"]) == 0
     assert int(_probe(out)["video"]["nb_frames"]) == int(np.ceil(16000 / 22050 * 25))
-    assert live_main([str(tmp_path / "missing.wav"), "-o", str(out)]) == 2
-    assert live_main([str(wav), "-o", str(tmp_path / "x.avi")]) == 2
+    assert live_main([str(tmp_path / "missing.wav"), "-o", str(out)]) == 1  # runtime error
+    assert live_main([str(wav), "-o", str(tmp_path / "x.avi")]) == 2  # usage errors
     assert live_main([str(wav)]) == 2
     err = capsys.readouterr().err
     assert "no such file" in err and ".mp4" in err and "nothing to do" in err

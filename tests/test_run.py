@@ -84,7 +84,7 @@ def test_exports_only(seg_and_wav, tmp_path):
     ],
 )
 def test_argument_errors_are_one_line(argv, message, capsys, tmp_path):
-    assert main(argv) == 2
+    assert main(argv) == 2  # a usage error
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
 
@@ -96,7 +96,7 @@ def test_bad_timing_file_leaves_no_video(tmp_path, seg_and_wav):
     out = tmp_path / "out.mp4"
     r = subprocess.run([sys.executable, "-m", "thinkhead_native.run", "--timing", str(bad), "--audio", str(wav),
                         "-o", str(out)], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2
+    assert r.returncode == 1  # a runtime error (the file is bad, the command line is not)
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert "bad.seg" in r.stderr
     assert not out.exists() and list(tmp_path.glob("*.mp4*")) == []

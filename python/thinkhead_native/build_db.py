@@ -25,13 +25,13 @@ from pathlib import Path
 from . import facemesh
 from .build.builder import build
 from .build.corpus import read_ids_file
-from .cli import main_guard
+from .cli import ArgumentParser, main_guard
 from .motion.database import format_summary
 
 
 @main_guard
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m thinkhead_native.build_db", description=__doc__,
+    ap = ArgumentParser(prog="python -m thinkhead_native.build_db", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("corpus", help="corpus directory: video/<id>.mp4, align/<id>.align, ids.txt")
     ap.add_argument("-o", "--output", required=True, help="database file to write (.thdb)")

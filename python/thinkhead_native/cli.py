@@ -7,11 +7,14 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
+import select
 import signal
 import sys
 import threading
 
-from .errors import InputError, ThinkheadError
+from .errors import ThinkheadError, UsageError
+from .version import __version__
 
 
 class Terminated(KeyboardInterrupt):
@@ -43,26 +46,82 @@ def _terminate_as_interrupt():
             signal.signal(sig, old)
 
 
-def main_guard(main):
-    """Run `main(argv)`; print a ThinkheadError as one line and exit non-zero, no traceback.
+#: Exit statuses: a runtime error (bad input file, failed tool, file-system fault) and a wrong
+#: command line (argparse's own status), as Unix tools keep them apart.
+EXIT_ERROR = 1
+EXIT_USAGE = 2
 
-    Ctrl-C and SIGTERM/SIGHUP print "error: interrupted" and exit 128 + the signal number,
-    after the outputs' temporary files are removed (see `atomic_output`).
+
+def describe_os_error(exc: OSError) -> str:
+    """One line for an OSError: the path(s) it names and the reason, e.g.
+    "out/x.mp4: Permission denied" or "a -> b: Is a directory"."""
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    names = [str(n) for n in (exc.filename, exc.filename2) if n is not None]
+    return f"{' -> '.join(names)}: {reason}" if names else reason
+
+
+def _stdout_closed() -> bool:
+    """True if standard output is a pipe or socket whose reading end has gone (`| head -c0`)."""
+    try:
+        fd = sys.__stdout__.fileno() if sys.__stdout__ is not None else 1
+        poller = select.poll()
+        poller.register(fd, select.POLLOUT)
+        return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in poller.poll(0))
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _silence_stdout() -> None:
+    """Point standard output at /dev/null so that the interpreter's final flush does not fail
+    again on the closed pipe (Python's documented remedy for SIGPIPE)."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.__stdout__.fileno())
+        os.close(devnull)
+
+
+def main_guard(main):
+    """Run `main(argv)`; print any error as one line on stderr, no traceback, and exit non-zero.
+
+    - a `UsageError` (the command line is wrong, also from `ArgumentParser`) exits 2;
+    - any other ThinkheadError and any OSError (permission denied, disk full, a folder where a
+      file was expected) exit 1, the OSError's line naming the path and the reason;
+    - a closed standard output (the reader of the pipe left, `| head`) exits quietly with
+      128 + SIGPIPE, as Unix tools do;
+    - Ctrl-C and SIGTERM/SIGHUP print "error: interrupted" and exit 128 + the signal number,
+      after the outputs' temporary files are removed (see `atomic_output`).
+
+    The commands import their heavy modules inside `main`, so an interruption while Python
+    loads them is caught here too.
     """
 
     def wrapped(argv=None):
         try:
             with _terminate_as_interrupt():
                 code = main(argv)
+            if sys.stdout is not None:
+                sys.stdout.flush()  # a closed pipe shows here, inside the guard, not at exit
+        except UsageError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
         except ThinkheadError as exc:
             print(f"error: {exc}", file=sys.stderr)
-            return 2
+            return EXIT_ERROR
         except Terminated as exc:
             print("error: interrupted (terminated)", file=sys.stderr)
             return 128 + exc.signum
         except KeyboardInterrupt:
             print("error: interrupted", file=sys.stderr)
             return 130
+        except BrokenPipeError as exc:
+            if _stdout_closed():
+                _silence_stdout()
+                return 128 + signal.SIGPIPE
+            print(f"error: {describe_os_error(exc)}", file=sys.stderr)
+            return EXIT_ERROR
+        except OSError as exc:
+            print(f"error: {describe_os_error(exc)}", file=sys.stderr)
+            return EXIT_ERROR
         return 0 if code is None else int(code)
 
     return wrapped
@@ -101,10 +160,15 @@ class Progress:
 # -- argument types and parsers ----------------------------------------------------------------
 
 class ArgumentParser(argparse.ArgumentParser):
-    """argparse with the tools' one-line error convention (exit 2 through `main_guard`)."""
+    """argparse with the tools' conventions: a usage error is one line (a `UsageError`, exit 2
+    through `main_guard`) and every command has `--version`."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.add_argument("--version", action="version", version=f"thinkhead-native {__version__}")
 
     def error(self, message):
-        raise InputError(f"{self.prog}: {message}")
+        raise UsageError(f"{self.prog}: {message}")
 
 
 def video_size(text: str) -> tuple[int, int]:

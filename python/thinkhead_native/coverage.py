@@ -47,8 +47,8 @@ import numpy as np
 
 from . import phones
 from .articulation import DISTANCE as ARTICULATORY_DISTANCE
-from .cli import Progress, main_guard
-from .errors import InputError
+from .cli import ArgumentParser, Progress, main_guard
+from .errors import InputError, UsageError
 from .files import atomic_output
 from .motion.database import MotionDatabase
 from .motion.generator import VISEME_TABLE, Generator
@@ -402,7 +402,7 @@ def format_report(rep: dict, summary: bool = False) -> str:
 
 @main_guard
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m thinkhead_native.coverage", description=__doc__,
+    ap = ArgumentParser(prog="python -m thinkhead_native.coverage", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("text", metavar="TEXT_OR_FILE",
                     help="the text, or a text file (one sentence a line; '-': standard input)")
@@ -415,7 +415,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     if args.voice not in FESTIVAL_VOICES:
-        raise InputError(f"unknown voice {args.voice!r}; choose one of {', '.join(FESTIVAL_VOICES)}")
+        raise UsageError(f"unknown voice {args.voice!r}; choose one of {', '.join(FESTIVAL_VOICES)}")
     exclude = None
     if args.exclude:
         exclude = read_ids(args.exclude)

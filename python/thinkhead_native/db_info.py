@@ -5,17 +5,16 @@ DB defaults to the shipped one.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 
-from .cli import main_guard
+from .cli import ArgumentParser, main_guard
 from .motion.database import format_summary, timed_load
 
 
 @main_guard
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m thinkhead_native.db_info", description=__doc__)
+    ap = ArgumentParser(prog="python -m thinkhead_native.db_info", description=__doc__)
     ap.add_argument("db", nargs="?", help="database file (default: the shipped one)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of text")
     args = ap.parse_args(argv)

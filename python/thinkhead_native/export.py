@@ -7,7 +7,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -15,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from . import facemesh as fm
-from .cli import main_guard
-from .errors import InputError
+from .cli import ArgumentParser, main_guard
+from .errors import InputError, UsageError
 from .face.export.description import dump_description, generate_description, load_description
 from .files import atomic_output
 
@@ -37,7 +36,7 @@ def _load_neutral(path: str) -> np.ndarray:
 
 @main_guard
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m thinkhead_native.export",
+    p = ArgumentParser(prog="python -m thinkhead_native.export",
                                 description="Derive the default shapes on a neutral face, or check a description file.")
     p.add_argument("--neutral", help="neutral face: .npy or JSON, 468 x 3 mm (e.g. a database's mean face)")
     p.add_argument("--source", default="", help="text for the file's 'source' field (say where the face came from)")
@@ -50,7 +49,7 @@ def main(argv=None):
               f"{len(d.feature_points)} feature points, {len(d.faps)} FAPs")
         return 0
     if not (a.neutral and a.output):
-        raise InputError("give --neutral FILE and -o OUTPUT (or --check FILE)")
+        raise UsageError("give --neutral FILE and -o OUTPUT (or --check FILE)")
     desc = generate_description(_load_neutral(a.neutral), source=a.source)
     with atomic_output(a.output) as tmp:
         tmp.write_text(dump_description(desc), encoding="utf-8")

@@ -5,16 +5,15 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
-from .cli import image_size, main_guard
+from .cli import ArgumentParser, image_size, main_guard
 from .face.render import BACKENDS, ENV_VAR, render_pictures
 
 
 @main_guard
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m thinkhead_native.render",
+    ap = ArgumentParser(prog="python -m thinkhead_native.render",
                                  description="Render pictures of the face (mouth closed and open).")
     ap.add_argument("--pictures", metavar="DIR", required=True, help="write the PNGs here")
     ap.add_argument("--db", help="motion database (default: the shipped one)")

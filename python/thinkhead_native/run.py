@@ -21,8 +21,8 @@ import sys
 import time
 from pathlib import Path
 
-from .cli import frame_rate, main_guard, video_size
-from .errors import InputError
+from .cli import ArgumentParser, frame_rate, main_guard, video_size
+from .errors import InputError, UsageError
 from .head import TalkingHead
 from .motion import generator
 
@@ -35,8 +35,8 @@ EXPORTS = {"glb": "glTF 2.0 binary: the mesh, one morph target per PC, animated 
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m thinkhead_native.run", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = ArgumentParser(prog="python -m thinkhead_native.run", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("text", nargs="?", help="text to say (default: standard input)")
     p.add_argument("-o", "--output", help="output video (.mp4); default thinkhead.mp4 unless only "
                    "exporting or playing in a window")
@@ -75,15 +75,15 @@ def _read_text(args) -> str:
 
 def _check_args(args) -> None:
     if args.timing and not args.audio:
-        raise InputError("--timing needs --audio (the sound that goes with the timing)")
+        raise UsageError("--timing needs --audio (the sound that goes with the timing)")
     if args.transcript is not None and not args.audio:
-        raise InputError("--text needs --audio (the recording it transcribes)")
+        raise UsageError("--text needs --audio (the recording it transcribes)")
     if args.audio and not (args.timing or args.transcript is not None):
-        raise InputError("--audio needs --timing (its phone timing) or --text (its transcript)")
+        raise UsageError("--audio needs --timing (its phone timing) or --text (its transcript)")
     if (args.timing or args.audio) and args.text is not None:
-        raise InputError("give either TEXT to synthesise or --timing/--audio, not both")
+        raise UsageError("give either TEXT to synthesise or --timing/--audio, not both")
     if args.output and Path(args.output).suffix.lower() != ".mp4":
-        raise InputError(f"{args.output}: the video output must be an .mp4 file")
+        raise UsageError(f"{args.output}: the video output must be an .mp4 file")
 
 
 @main_guard

@@ -37,7 +37,7 @@ from pathlib import Path
 
 from ..build.corpus import read_ids_file
 from ..cli import ArgumentParser, main_guard, positive
-from ..errors import InputError
+from ..errors import UsageError
 from ..files import atomic_output
 from ..motion.generator import add_option_flags, options_from_flags
 from .plots import write_plots
@@ -67,7 +67,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     ids = read_ids_file(args.ids) if args.ids else None
     if args.plot_ids and not args.plots:
-        raise InputError("--plot-ids needs --plots DIR")
+        raise UsageError("--plot-ids needs --plots DIR")
     opts = Options(options_from_flags(args))
 
     def log(msg):

@@ -20,8 +20,8 @@ import numpy as np
 
 from .. import audio
 from .. import phones as ph
-from ..cli import main_guard, video_size
-from ..errors import InputError
+from ..cli import ArgumentParser, main_guard, video_size
+from ..errors import UsageError
 from ..face.render import Window, start_audio
 from ..face.video import VideoWriter
 from ..head import TalkingHead
@@ -31,7 +31,7 @@ from .head import run_live
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m thinkhead_native.live", description=__doc__,
+    p = ArgumentParser(prog="python -m thinkhead_native.live", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("wav", nargs="?", help="speech to feed as if live (a wav, or any file ffmpeg reads)")
     p.add_argument("-o", "--output", help="output video (.mp4) of the face with the sound")
@@ -74,17 +74,17 @@ def main(argv=None):
               f"max {1e3 * lat['max_s']:.0f} ms")
         return 0
     if not args.wav:
-        raise InputError("no input: give a WAV to feed (or --evaluate CORPUS)")
+        raise UsageError("no input: give a WAV to feed (or --evaluate CORPUS)")
     if not (args.output or args.window):
-        raise InputError("nothing to do: give -o OUT.mp4 and/or --window")
+        raise UsageError("nothing to do: give -o OUT.mp4 and/or --window")
     if args.output and Path(args.output).suffix.lower() != ".mp4":
-        raise InputError(f"{args.output}: the video output must be an .mp4 file")
+        raise UsageError(f"{args.output}: the video output must be an .mp4 file")
     try:
         w, h = video_size(args.size)
     except argparse.ArgumentTypeError as exc:
-        raise InputError(f"--{exc}") from None
+        raise UsageError(f"--{exc}") from None
     if not 1 <= args.fps <= 240:
-        raise InputError(f"--fps must be between 1 and 240, got {args.fps:g}")
+        raise UsageError(f"--fps must be between 1 and 240, got {args.fps:g}")
     samples = audio.read_audio(args.wav, RATE)
     with TalkingHead(args.db) as head, tempfile.TemporaryDirectory(prefix="thinkhead-live-") as tmp:
         wav = Path(tmp) / "audio.wav"

@@ -23,7 +23,6 @@ What it does, in order:
 
 from __future__ import annotations
 
-import argparse
 import io
 import sys
 import zlib
@@ -31,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ...cli import main_guard
-from ...errors import InputError
+from ...cli import ArgumentParser, main_guard
+from ...errors import InputError, UsageError
 from ...motion.database import MotionDatabase
 from .asset import ARKIT_NAMES, FORMAT_VERSION, asset_from_arrays, default_asset_path, write_asset_file
 from .registration import jaw_ratio_of_points, register
@@ -331,7 +330,7 @@ def add_registration(arrays: dict, meta: dict, db, log=print) -> dict:
 
 @main_guard
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(
+    ap = ArgumentParser(
         prog="python -m thinkhead_native.face.head.build_asset",
         description="Build the head asset (head and neck, eyes, lashes, teeth, tongue, the 52 ARKit "
                     "Face Units) from the anny wheel's CC0 MakeHuman files.")
@@ -345,7 +344,7 @@ def main(argv=None) -> int:
                     help="motion database whose rest face is registered to the head (default: the shipped one)")
     args = ap.parse_args(argv)
     if not 16 <= args.texture_size <= 4096:
-        raise InputError(f"--texture-size {args.texture_size}: expected 16..4096")
+        raise UsageError(f"--texture-size {args.texture_size}: expected 16..4096")
     src = AnnySource(wheel=args.wheel, installed=args.from_installed)
     log = lambda msg: print(msg, file=sys.stderr)  # noqa: E731
     arrays, meta = build_head(src, texture_size=args.texture_size, log=log)

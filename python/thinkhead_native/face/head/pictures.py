@@ -13,14 +13,13 @@ jawOpen at 0.7, which shows the lower teeth, the tongue and the inside of the mo
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from ... import facemesh
-from ...cli import main_guard
+from ...cli import ArgumentParser, main_guard
 from ...files import atomic_output
 from ...motion.database import MotionDatabase
 from ..render.pictures import write_png
@@ -137,7 +136,7 @@ def make_pictures(out_dir: Path, width: int = 640, height: int = 480, backend=No
 
 @main_guard
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m thinkhead_native.face.head.pictures",
+    ap = ArgumentParser(prog="python -m thinkhead_native.face.head.pictures",
                                  description="Pictures of the head asset (front and three-quarter, mouth closed and open).")
     ap.add_argument("-o", "--output", type=Path, default=Path("docs/pictures"), help="output folder")
     ap.add_argument("--size", default="640x480", help="WIDTHxHEIGHT")

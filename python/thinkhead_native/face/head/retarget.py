@@ -19,7 +19,6 @@ by the same amounts.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from dataclasses import dataclass
@@ -30,7 +29,7 @@ from scipy.optimize import lsq_linear
 from scipy.sparse.linalg import factorized
 
 from ... import phones
-from ...cli import Progress, main_guard
+from ...cli import ArgumentParser, Progress, main_guard
 from ...errors import InputError
 from ...motion.database import MotionDatabase
 from .asset import HeadAsset, load_head_asset
@@ -315,7 +314,7 @@ def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_st
 
 @main_guard
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m thinkhead_native.face.head.retarget",
+    ap = ArgumentParser(prog="python -m thinkhead_native.face.head.retarget",
                                  description="Measure the three ways of retargeting the face motion onto the head.")
     ap.add_argument("--database", default=None, help="motion database (default: the shipped one)")
     ap.add_argument("--head", default=None, help="head asset (default: the shipped one)")
