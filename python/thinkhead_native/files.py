@@ -14,7 +14,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from .errors import ToolError
+from .errors import InputError, ToolError
 
 
 def make_readable(path) -> None:
@@ -32,15 +32,27 @@ def atomic_output(path, suffix: str | None = None):
     An interrupted or failed write leaves the old file intact and no partial one.
     """
     path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{path}: is a directory (expected a file to write)")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix or ".tmp",
-                               dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix or ".tmp",
+                                   dir=path.parent)
+    except OSError as exc:  # name the output the user asked for, not the temporary file
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
     os.close(fd)
     tmp = Path(tmp)
     make_readable(tmp)
     try:
-        yield tmp
-        os.replace(tmp, path)
+        try:
+            yield tmp
+            os.replace(tmp, path)
+        except OSError as exc:
+            # A failed write (disk full, file too large) names no file, a failed rename names the
+            # temporary one: say which output it was.
+            if exc.filename is None or exc.filename == str(tmp):
+                raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+            raise
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
