@@ -9,13 +9,50 @@ This module only re-exports the public API; the work is done in the submodules a
 C++ extension `_core`. Nothing imported here loads a windowing toolkit, GL or mediapipe.
 """
 
-from .errors import InputError, ThinkheadError, ToolError
-from .head import TalkingHead, Utterance
-from .motion.database import MotionDatabase
-from .motion.generator import Generator, GeneratorOptions, Motion
-from .motion.resample import spline_at_times, spline_resample
-from .speech.timing import PhoneTiming, read_timing
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+from .errors import InputError, ThinkheadError, ToolError, UsageError
 from .version import __version__
+
+# The rest is loaded on first use (PEP 562), so that `python -m thinkhead_native.<command>`
+# reaches the command's `main_guard` before numpy, scipy and the C++ core are imported (a
+# Ctrl-C while they load is then one line, not a traceback).
+_LAZY = {
+    "TalkingHead": ".head",
+    "Utterance": ".head",
+    "MotionDatabase": ".motion.database",
+    "Generator": ".motion.generator",
+    "GeneratorOptions": ".motion.generator",
+    "Motion": ".motion.generator",
+    "spline_at_times": ".motion.resample",
+    "spline_resample": ".motion.resample",
+    "PhoneTiming": ".speech.timing",
+    "read_timing": ".speech.timing",
+}
+
+if TYPE_CHECKING:
+    from .head import TalkingHead, Utterance
+    from .motion.database import MotionDatabase
+    from .motion.generator import Generator, GeneratorOptions, Motion
+    from .motion.resample import spline_at_times, spline_resample
+    from .speech.timing import PhoneTiming, read_timing
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "Generator",
@@ -27,6 +64,7 @@ __all__ = [
     "TalkingHead",
     "ThinkheadError",
     "ToolError",
+    "UsageError",
     "Utterance",
     "read_timing",
     "spline_at_times",

@@ -22,15 +22,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import facemesh
-from .build.builder import build
-from .build.corpus import read_ids_file
 from .cli import ArgumentParser, main_guard
-from .motion.database import format_summary
 
 
 @main_guard
 def main(argv=None):
+    # Imported inside the guard (numpy and the C++ core take a moment): Ctrl-C is one line.
+    from . import facemesh
+    from .build.builder import build
+    from .build.corpus import read_ids_file
+    from .motion.database import format_summary
+
     ap = ArgumentParser(prog="python -m thinkhead_native.build_db", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("corpus", help="corpus directory: video/<id>.mp4, align/<id>.align, ids.txt")

@@ -9,11 +9,13 @@ import json
 import sys
 
 from .cli import ArgumentParser, main_guard
-from .motion.database import format_summary, timed_load
 
 
 @main_guard
 def main(argv=None):
+    # Imported inside the guard (numpy and the C++ core take a moment): Ctrl-C is one line.
+    from .motion.database import format_summary, timed_load
+
     ap = ArgumentParser(prog="python -m thinkhead_native.db_info", description=__doc__)
     ap.add_argument("db", nargs="?", help="database file (default: the shipped one)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of text")

@@ -11,16 +11,16 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from . import facemesh as fm
 from .cli import ArgumentParser, main_guard
 from .errors import InputError, UsageError
-from .face.export.description import dump_description, generate_description, load_description
 from .files import atomic_output
 
 
-def _load_neutral(path: str) -> np.ndarray:
+def _load_neutral(path: str):
+    import numpy as np
+
+    from . import facemesh as fm
+
     p = Path(path)
     try:
         arr = np.load(p) if p.suffix == ".npy" else np.array(json.loads(p.read_text()), dtype=np.float64)
@@ -36,6 +36,9 @@ def _load_neutral(path: str) -> np.ndarray:
 
 @main_guard
 def main(argv=None):
+    # Imported inside the guard (numpy and the C++ core take a moment): Ctrl-C is one line.
+    from .face.export.description import dump_description, generate_description, load_description
+
     p = ArgumentParser(prog="python -m thinkhead_native.export",
                                 description="Derive the default shapes on a neutral face, or check a description file.")
     p.add_argument("--neutral", help="neutral face: .npy or JSON, 468 x 3 mm (e.g. a database's mean face)")

@@ -8,11 +8,13 @@ from __future__ import annotations
 import sys
 
 from .cli import ArgumentParser, image_size, main_guard
-from .face.render import BACKENDS, ENV_VAR, render_pictures
 
 
 @main_guard
 def main(argv=None) -> int:
+    # Imported inside the guard (numpy and the C++ core take a moment): Ctrl-C is one line.
+    from .face.render import BACKENDS, ENV_VAR, render_pictures
+
     ap = ArgumentParser(prog="python -m thinkhead_native.render",
                                  description="Render pictures of the face (mouth closed and open).")
     ap.add_argument("--pictures", metavar="DIR", required=True, help="write the PNGs here")

@@ -25,8 +25,6 @@ from pathlib import Path
 
 from .cli import ArgumentParser, frame_rate, main_guard, video_size
 from .errors import InputError, UsageError
-from .head import DEFAULT_FACE, FACES, TalkingHead
-from .motion import generator
 
 #: The generator options run takes as flags (GeneratorOptions fields; evaluate takes them all).
 RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "w_context")
@@ -37,6 +35,9 @@ EXPORTS = {"glb": "glTF 2.0 binary: the mesh, one morph target per PC, animated 
 
 
 def parser() -> argparse.ArgumentParser:
+    from .head import DEFAULT_FACE, FACES
+    from .motion import generator
+
     p = ArgumentParser(prog="python -m thinkhead_native.run", description=__doc__,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("text", nargs="?", help="text to say (default: standard input)")
@@ -94,6 +95,10 @@ def _check_args(args) -> None:
 
 @main_guard
 def main(argv=None):
+    # Imported here, inside the guard: numpy, scipy and the C++ core take a moment to load.
+    from .head import TalkingHead
+    from .motion import generator
+
     args = parser().parse_args(argv)
     _check_args(args)
     exports = {k: getattr(args, f"export_{k}") for k in EXPORTS if getattr(args, f"export_{k}")}
