@@ -116,10 +116,13 @@ def test_flat_triangle_covers_exactly_the_pixels_whose_centres_are_inside():
     ys, xs = np.mgrid[0:h, 0:w] + 0.5
     inside = np.ones((h, w), bool)
     a, b, c = tri_xy[0]
+    # the triangle's winding (np.cross of 2-D vectors is deprecated in numpy 2)
+    (ux, uy), (vx, vy) = b - a, c - a
+    counter_clockwise = ux * vy - uy * vx > 0
     for p, q in ((a, b), (b, c), (c, a)):
         e = (q[0] - p[0]) * (ys - p[1]) - (q[1] - p[1]) * (xs - p[0])
         assert np.abs(e).min() / np.hypot(*(q - p)) > 1e-3
-        inside &= e > 0 if np.cross(b - a, c - a) > 0 else e < 0
+        inside &= e > 0 if counter_clockwise else e < 0
     expected = np.where(inside[..., None], np.array([250, 20, 90], np.uint8), np.array(BG, np.uint8))
     with flat_renderer(w, h) as r:
         img = r.draw_flat(tri_xy, (250, 20, 90))
