@@ -188,7 +188,7 @@ runpy.run_module(sys.argv_module, run_name="__main__", alter_sys=True)
 """
 
 
-@pytest.mark.parametrize("tool", ["run", "db_info", "render", "export", "build_db"])
+@pytest.mark.parametrize("tool", ["run", "db_info", "render", "export", "build_db", "evaluate", "live"])
 def test_ctrl_c_while_loading_is_one_line(tool, tmp_path):
     code = INTERRUPT_WHILE_IMPORTING.replace("sys.argv_module", repr(f"thinkhead_native.{tool}"))
     r = subprocess.run([PY, "-c", code, tool, "--help"], capture_output=True, text=True, timeout=120)

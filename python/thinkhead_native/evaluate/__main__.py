@@ -35,18 +35,20 @@ import json
 import sys
 from pathlib import Path
 
-from ..build.corpus import read_ids_file
 from ..cli import ArgumentParser, main_guard, positive
 from ..errors import UsageError
 from ..files import atomic_output
-from ..motion.generator import add_option_flags, options_from_flags
-from .plots import write_plots
-from .protocol import EVALUATE_OPTIONS, OPTION_GRID, Options, run_evaluation
-from .report import finite, format_options_table, format_table
 
 
 @main_guard
 def main(argv=None):
+    # Imported inside the guard (numpy, scipy and the C++ core take a moment): Ctrl-C is one line.
+    from ..build.corpus import read_ids_file
+    from ..motion.generator import add_option_flags, options_from_flags
+    from .plots import write_plots
+    from .protocol import EVALUATE_OPTIONS, OPTION_GRID, Options, run_evaluation
+    from .report import finite, format_options_table, format_table
+
     ap = ArgumentParser(prog="python -m thinkhead_native.evaluate", description=__doc__,
                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--corpus", required=True, help="corpus directory (GRID layout: video/, align/, ids.txt)")

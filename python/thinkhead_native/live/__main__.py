@@ -16,23 +16,15 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
-from .. import audio
-from .. import phones as ph
 from ..cli import ArgumentParser, main_guard, video_size
 from ..errors import UsageError
-from ..face.render import Window, start_audio
-from ..face.video import VideoWriter
-from ..head import TalkingHead
-from ..speech.recognise import LAG_FRAMES, RATE
-from .evaluation import evaluate
-from .head import run_live
 
 
 def parser() -> argparse.ArgumentParser:
+    from ..speech.recognise import LAG_FRAMES
+
     p = ArgumentParser(prog="python -m thinkhead_native.live", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("wav", nargs="?", help="speech to feed as if live (a wav, or any file ffmpeg reads)")
     p.add_argument("-o", "--output", help="output video (.mp4) of the face with the sound")
     p.add_argument("--realtime", action="store_true", help="pace the chunks at real time (as a microphone)")
@@ -53,6 +45,18 @@ def parser() -> argparse.ArgumentParser:
 
 @main_guard
 def main(argv=None):
+    # Imported inside the guard (numpy, scipy and the C++ core take a moment): Ctrl-C is one line.
+    import numpy as np
+
+    from .. import audio
+    from .. import phones as ph
+    from ..face.render import Window, start_audio
+    from ..face.video import VideoWriter
+    from ..head import TalkingHead
+    from ..speech.recognise import RATE
+    from .evaluation import evaluate
+    from .head import run_live
+
     args = parser().parse_args(argv)
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
     if args.evaluate:
