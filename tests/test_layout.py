@@ -22,6 +22,10 @@ LAZY_ALLOWED = {
     "matplotlib.pyplot": "evaluation plots (extra eval)",
     "PIL": "image decoding, only to build the head asset from the anny wheel (extra build)",
 }
+#: The commands import the package's modules and numpy inside `main` (and its helpers), so that
+#: Ctrl-C while they load is caught by `cli.main_guard` (docs/architecture.md, Conventions).
+COMMAND_MODULES = {f"{ROOT}.{m}" for m in ("run", "build_db", "db_info", "render", "export", "evaluate.__main__",
+                                            "live.__main__")}
 #: Never loaded by importing the package (or any module but the GLFW backend's).
 HEAVY = ("glfw", "OpenGL", "mediapipe", "cv2", "pocketsphinx", "matplotlib")
 EXTENSIONS = {"_core", "_render"}
@@ -81,6 +85,8 @@ def test_nothing_but_the_extensions_is_imported_from_the_package_root():
 def test_only_the_heavy_optional_backends_are_imported_lazily():
     found = {}
     for module, is_pkg, tree in _modules():
+        if module in COMMAND_MODULES:
+            continue
         for node in _in_function(tree):
             names = [a.name for a in node.names] if isinstance(node, ast.Import) \
                 else [_imported_module(node, module, is_pkg)]
