@@ -75,8 +75,9 @@ def _silence_stdout() -> None:
     """Point standard output at /dev/null so that the interpreter's final flush does not fail
     again on the closed pipe (Python's documented remedy for SIGPIPE)."""
     with contextlib.suppress(OSError, ValueError, AttributeError):
+        fd = sys.__stdout__.fileno() if sys.__stdout__ is not None else 1
         devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.__stdout__.fileno())
+        os.dup2(devnull, fd)
         os.close(devnull)
 
 
