@@ -5,17 +5,18 @@ DB defaults to the shipped one.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 
-from .cli import main_guard
-from .motion.database import format_summary, timed_load
+from .cli import ArgumentParser, main_guard
 
 
 @main_guard
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m thinkhead_native.db_info", description=__doc__)
+    # Imported inside the guard (numpy and the C++ core take a moment): Ctrl-C is one line.
+    from .motion.database import format_summary, timed_load
+
+    ap = ArgumentParser(prog="python -m thinkhead_native.db_info", description=__doc__)
     ap.add_argument("db", nargs="?", help="database file (default: the shipped one)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of text")
     args = ap.parse_args(argv)

@@ -7,21 +7,20 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from . import facemesh as fm
-from .cli import main_guard
-from .errors import InputError
-from .face.export.description import dump_description, generate_description, load_description
+from .cli import ArgumentParser, main_guard
+from .errors import InputError, UsageError
 from .files import atomic_output
 
 
-def _load_neutral(path: str) -> np.ndarray:
+def _load_neutral(path: str):
+    import numpy as np
+
+    from . import facemesh as fm
+
     p = Path(path)
     try:
         arr = np.load(p) if p.suffix == ".npy" else np.array(json.loads(p.read_text()), dtype=np.float64)
@@ -37,7 +36,10 @@ def _load_neutral(path: str) -> np.ndarray:
 
 @main_guard
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m thinkhead_native.export",
+    # Imported inside the guard (numpy and the C++ core take a moment): Ctrl-C is one line.
+    from .face.export.description import dump_description, generate_description, load_description
+
+    p = ArgumentParser(prog="python -m thinkhead_native.export",
                                 description="Derive the default shapes on a neutral face, or check a description file.")
     p.add_argument("--neutral", help="neutral face: .npy or JSON, 468 x 3 mm (e.g. a database's mean face)")
     p.add_argument("--source", default="", help="text for the file's 'source' field (say where the face came from)")
@@ -50,7 +52,7 @@ def main(argv=None):
               f"{len(d.feature_points)} feature points, {len(d.faps)} FAPs")
         return 0
     if not (a.neutral and a.output):
-        raise InputError("give --neutral FILE and -o OUTPUT (or --check FILE)")
+        raise UsageError("give --neutral FILE and -o OUTPUT (or --check FILE)")
     desc = generate_description(_load_neutral(a.neutral), source=a.source)
     with atomic_output(a.output) as tmp:
         tmp.write_text(dump_description(desc), encoding="utf-8")

@@ -5,16 +5,17 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
-from .cli import image_size, main_guard
-from .face.render import BACKENDS, ENV_VAR, render_pictures
+from .cli import ArgumentParser, image_size, main_guard
 
 
 @main_guard
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m thinkhead_native.render",
+    # Imported inside the guard (numpy and the C++ core take a moment): Ctrl-C is one line.
+    from .face.render import BACKENDS, ENV_VAR, render_pictures
+
+    ap = ArgumentParser(prog="python -m thinkhead_native.render",
                                  description="Render pictures of the face (mouth closed and open).")
     ap.add_argument("--pictures", metavar="DIR", required=True, help="write the PNGs here")
     ap.add_argument("--db", help="motion database (default: the shipped one)")

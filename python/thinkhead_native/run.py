@@ -23,10 +23,8 @@ import sys
 import time
 from pathlib import Path
 
-from .cli import frame_rate, main_guard, video_size
-from .errors import InputError
-from .head import DEFAULT_FACE, FACES, TalkingHead
-from .motion import generator
+from .cli import ArgumentParser, frame_rate, main_guard, video_size
+from .errors import InputError, UsageError
 
 #: The generator options run takes as flags (GeneratorOptions fields; evaluate takes them all).
 RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "w_context")
@@ -37,8 +35,11 @@ EXPORTS = {"glb": "glTF 2.0 binary: the mesh, one morph target per PC, animated 
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m thinkhead_native.run", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    from .head import DEFAULT_FACE, FACES
+    from .motion import generator
+
+    p = ArgumentParser(prog="python -m thinkhead_native.run", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("text", nargs="?", help="text to say (default: standard input)")
     p.add_argument("-o", "--output", help="output video (.mp4); default thinkhead.mp4 unless only "
                    "exporting or playing in a window")
@@ -71,7 +72,7 @@ def _read_text(args) -> str:
     if args.text is not None:
         return args.text
     if sys.stdin is None or sys.stdin.isatty():
-        raise InputError("no text given: pass TEXT or pipe it on standard input")
+        raise UsageError("no text given: pass TEXT or pipe it on standard input")
     data = sys.stdin.buffer.read()
     try:
         return data.decode("utf-8")
@@ -81,19 +82,23 @@ def _read_text(args) -> str:
 
 def _check_args(args) -> None:
     if args.timing and not args.audio:
-        raise InputError("--timing needs --audio (the sound that goes with the timing)")
+        raise UsageError("--timing needs --audio (the sound that goes with the timing)")
     if args.transcript is not None and not args.audio:
-        raise InputError("--text needs --audio (the recording it transcribes)")
+        raise UsageError("--text needs --audio (the recording it transcribes)")
     if args.audio and not (args.timing or args.transcript is not None):
-        raise InputError("--audio needs --timing (its phone timing) or --text (its transcript)")
+        raise UsageError("--audio needs --timing (its phone timing) or --text (its transcript)")
     if (args.timing or args.audio) and args.text is not None:
-        raise InputError("give either TEXT to synthesise or --timing/--audio, not both")
+        raise UsageError("give either TEXT to synthesise or --timing/--audio, not both")
     if args.output and Path(args.output).suffix.lower() != ".mp4":
-        raise InputError(f"{args.output}: the video output must be an .mp4 file")
+        raise UsageError(f"{args.output}: the video output must be an .mp4 file")
 
 
 @main_guard
 def main(argv=None):
+    # Imported here, inside the guard: numpy, scipy and the C++ core take a moment to load.
+    from .head import TalkingHead
+    from .motion import generator
+
     args = parser().parse_args(argv)
     _check_args(args)
     exports = {k: getattr(args, f"export_{k}") for k in EXPORTS if getattr(args, f"export_{k}")}

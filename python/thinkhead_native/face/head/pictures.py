@@ -11,14 +11,13 @@ only) jawOpen at 0.35 with the tongue's TH pose, its tip between the teeth.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from ... import facemesh
-from ...cli import main_guard
+from ...cli import ArgumentParser, main_guard
 from ...files import atomic_output
 from ...motion.database import MotionDatabase
 from ..render.pictures import write_png
@@ -77,9 +76,9 @@ def make_pictures(out_dir: Path, width: int = 640, height: int = 480, backend=No
 
 @main_guard
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m thinkhead_native.face.head.pictures",
-                                 description="Pictures of the whole head (front and three-quarter, mouth closed and open, "
-                                 "an open vowel and TH).")
+    ap = ArgumentParser(prog="python -m thinkhead_native.face.head.pictures",
+                        description="Pictures of the whole head (front and three-quarter, mouth closed and open, "
+                        "an open vowel and TH).")
     ap.add_argument("-o", "--output", type=Path, default=Path("docs/pictures"), help="output folder")
     ap.add_argument("--size", default="640x480", help="WIDTHxHEIGHT")
     args = ap.parse_args(argv)
