@@ -64,8 +64,9 @@ def _value(r) -> str:
     return f"{v} {unit}".strip()
 
 
-def report(rows: list[dict], json_path: str | None = None, targets: list[dict] | None = None,
-           meta: dict | None = None) -> None:
+def report(
+    rows: list[dict], json_path: str | None = None, targets: list[dict] | None = None, meta: dict | None = None
+) -> None:
     """Print the ratio rows and the measurement rows (and the target checks); optionally JSON."""
     ratio_rows = [r for r in rows if "value" not in r]
     value_rows = [r for r in rows if "value" in r]

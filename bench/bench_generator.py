@@ -52,23 +52,28 @@ def run() -> list[dict]:
     minute = utterance(60.0, 1)
     ids, b, pieces = _pieces_and_ranks(gen, ref_ix, minute)
     qids = gen.substitute[ids]
-    tri = [(u, qids[u:u + 3].copy()) for u in range(len(ids) - 2)]
+    tri = [(u, qids[u : u + 3].copy()) for u in range(len(ids) - 2)]
     vecs = [np.array([b[u + 1] - b[u], b[u + 2] - b[u], b[u + 3] - b[u]]) for u, _ in tri]
 
     tau, cap = gen.options.tau, gen.options.cap
 
     def cpp_lookup():
-        for (u, key), v in zip(tri, vecs):
+        for (_u, key), v in zip(tri, vecs):
             ix.nearest(3, key, v, tau, cap)
 
     def num_lookup():
-        for (u, key), v in zip(tri, vecs):
+        for (_u, key), v in zip(tri, vecs):
             e = ref_ix.lookup(3, key)
             if len(e):
                 ref_ix.nearest(3, e, v, tau, cap)
 
-    rows.append({"name": f"index lookup + nearest, {len(tri)} calls from Python", "cpp_s": best_time(cpp_lookup),
-                 "numpy_s": best_time(num_lookup, repeat=3)})
+    rows.append(
+        {
+            "name": f"index lookup + nearest, {len(tri)} calls from Python",
+            "cpp_s": best_time(cpp_lookup),
+            "numpy_s": best_time(num_lookup, repeat=3),
+        }
+    )
 
     # The generator's own stages on the one-minute input: the query cascade (lookup, exact
     # match, nearest by vector), then the query plus the selection (one C++ call each), with
@@ -76,8 +81,9 @@ def run() -> list[dict]:
     o, vis = gen.options, G.VISEME_TABLE
     for stage, label in [(1, "query cascade"), (2, f"query + selection ({o.selection.name})")]:
         cpp = best_time(lambda: ix.generate(ids, b, gen.substitute, o, last_stage=stage, viseme=vis))
-        num = best_time(lambda: R.generate(ref_ix, ids, b, gen.substitute, o, last_stage=stage, viseme=vis),
-                        repeat=1, min_time=0.0)
+        num = best_time(
+            lambda: R.generate(ref_ix, ids, b, gen.substitute, o, last_stage=stage, viseme=vis), repeat=1, min_time=0.0
+        )
         rows.append({"name": f"{label}, 1 min, {len(pieces)} segments", "cpp_s": cpp, "numpy_s": num})
 
     # Selection kernels alone (join costs + Viterbi) through their bindings.
@@ -94,17 +100,22 @@ def run() -> list[dict]:
         pairs = [R.join_costs(samples[j - 1], samples[j], 1.0 / (3 * K)) for j in range(1, len(pieces))]
         R.viterbi(unary, pairs)
 
-    rows.append({"name": f"join costs + Viterbi kernels, {len(pieces)} segments", "cpp_s": best_time(cpp_select),
-                 "numpy_s": best_time(num_select, repeat=3)})
+    rows.append(
+        {
+            "name": f"join costs + Viterbi kernels, {len(pieces)} segments",
+            "cpp_s": best_time(cpp_select),
+            "numpy_s": best_time(num_select, repeat=3),
+        }
+    )
 
     # Warping: every chosen segment's C1 warp at its output frames.
     lo = R.frame_ranges(b, 300.0)
     t_all = b[0] + np.arange(lo[-1]) / 300.0
     jobs = []
     for p in pieces:
-        x = b[p.first:p.first + p.len + 1]
+        x = b[p.first : p.first + p.len + 1]
         y = ref_ix.source_knots(int(p.cands[0]))
-        jobs.append((x, y, t_all[lo[p.first]:lo[p.first + p.len]]))
+        jobs.append((x, y, t_all[lo[p.first] : lo[p.first + p.len]]))
 
     def cpp_warp():
         for x, y, t in jobs:
@@ -114,35 +125,54 @@ def run() -> list[dict]:
         for x, y, t in jobs:
             R.warp(1, x, y, t)
 
-    rows.append({"name": f"warping (C1), {len(jobs)} segments, 1 min", "cpp_s": best_time(cpp_warp),
-                 "numpy_s": best_time(num_warp, repeat=3)})
+    rows.append(
+        {
+            "name": f"warping (C1), {len(jobs)} segments, 1 min",
+            "cpp_s": best_time(cpp_warp),
+            "numpy_s": best_time(num_warp, repeat=3),
+        }
+    )
 
     # Blending.
     first = np.array([p.first for p in pieces], np.int32)
     length = np.array([p.len for p in pieces], np.int32)
     codes = np.array([list(p.codes) + [0] * (3 - p.len) for p in pieces], np.uint8)
     trajs = [rng.normal(size=(lo[f + n] - lo[f], K)) for f, n in zip(first, length)]
-    rows.append({"name": f"blending, {len(pieces)} segments, 1 min, {K} PCs",
-                 "cpp_s": best_time(lambda: _core.blend(b, 300.0, first, length, codes, trajs)),
-                 "numpy_s": best_time(lambda: R.blend(b, 300.0, first, length, codes, trajs), repeat=2)})
+    rows.append(
+        {
+            "name": f"blending, {len(pieces)} segments, 1 min, {K} PCs",
+            "cpp_s": best_time(lambda: _core.blend(b, 300.0, first, length, codes, trajs)),
+            "numpy_s": best_time(lambda: R.blend(b, 300.0, first, length, codes, trajs), repeat=2),
+        }
+    )
 
     x = rng.normal(size=(int(lo[-1]), K))
     lam = _core.min_jerk_lambda(12.0, 300.0)
-    rows.append({"name": "minimum-jerk smoothing, 1 min, 20 PCs", "cpp_s": best_time(lambda: _core.min_jerk(x, lam)),
-                 "numpy_s": best_time(lambda: R.min_jerk(x, lam), repeat=1, min_time=0.0)})
+    rows.append(
+        {
+            "name": "minimum-jerk smoothing, 1 min, 20 PCs",
+            "cpp_s": best_time(lambda: _core.min_jerk(x, lam)),
+            "numpy_s": best_time(lambda: R.min_jerk(x, lam), repeat=1, min_time=0.0),
+        }
+    )
 
     # The whole generator, one C++ call.
-    for label, timing, options in [("one sentence (3 s)", utterance(3.0, 2), {}),
-                                   ("10 s", utterance(10.0, 3), {}),
-                                   ("one minute", minute, {}),
-                                   ("one minute, original c0", minute, {"selection": "original", "warp": "c0"}),
-                                   ("one minute, kbest + smoothing", minute, {"smooth_hz": 12.0})]:
+    for label, timing, options in [
+        ("one sentence (3 s)", utterance(3.0, 2), {}),
+        ("10 s", utterance(10.0, 3), {}),
+        ("one minute", minute, {}),
+        ("one minute, original c0", minute, {"selection": "original", "warp": "c0"}),
+        ("one minute, kbest + smoothing", minute, {"smooth_hz": 12.0}),
+    ]:
         g = G.Generator(db, **options)
         ids, b = G.parse_timing(timing)
         cpp = best_time(lambda: g.generate_arrays(ids, b))
         big = timing is minute
-        num = best_time(lambda: R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE),
-                        repeat=1 if big else 3, min_time=0.0 if big else 0.05)
+        num = best_time(
+            lambda: R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE),
+            repeat=1 if big else 3,
+            min_time=0.0 if big else 0.05,
+        )
         sel = g.options.selection.name
         rows.append({"name": f"generator {sel}, {label}, {len(ids)} phones", "cpp_s": cpp, "numpy_s": num})
     return rows

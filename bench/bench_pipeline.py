@@ -84,6 +84,7 @@ def _paragraph(sentences: int) -> str:
 
 # -- subprocess probes (fresh processes: nothing of the benchmark counts) ---------------------------
 
+
 def probe_warm() -> dict:
     """A warm process: database, generator, Festival, renderer; one sentence to video."""
     base = _rss_mb()
@@ -95,8 +96,13 @@ def probe_warm() -> dict:
         spoken = _rss_mb()
         with tempfile.TemporaryDirectory() as tmp:
             head.write_video(utt, Path(tmp) / "a.mp4")
-        return {"python_numpy_mb": base, "loaded_mb": loaded, "after_say_mb": spoken, "after_video_mb": _rss_mb(),
-                "festival_hwm_mb": _hwm_mb(head.tts.pid)}
+        return {
+            "python_numpy_mb": base,
+            "loaded_mb": loaded,
+            "after_say_mb": spoken,
+            "after_video_mb": _rss_mb(),
+            "festival_hwm_mb": _hwm_mb(head.tts.pid),
+        }
 
 
 def probe_long(sentences: int) -> dict:
@@ -115,9 +121,17 @@ def probe_long(sentences: int) -> dict:
                 first = time.perf_counter() - t0
             rss.append(_rss_mb())
         total = time.perf_counter() - t0
-    return {"sentences": len(rss), "audio_s": audio, "frames": frames, "rss_first_mb": rss[0],
-            "rss_last_mb": rss[-1], "rss_max_growth_mb": rss[-1] - rss[0], "seconds": total,
-            "first_sentence_s": first, "chars": len(text)}
+    return {
+        "sentences": len(rss),
+        "audio_s": audio,
+        "frames": frames,
+        "rss_first_mb": rss[0],
+        "rss_last_mb": rss[-1],
+        "rss_max_growth_mb": rss[-1] - rss[0],
+        "seconds": total,
+        "first_sentence_s": first,
+        "chars": len(text),
+    }
 
 
 def _probe(kind: str, *args) -> dict | None:
@@ -133,6 +147,7 @@ def _probe(kind: str, *args) -> dict | None:
 
 # -- in-process measurements -----------------------------------------------------------------------
 
+
 def _generator_rows(db) -> list[dict]:
     sys.path.insert(0, str(HERE.parent / "tests"))
     from bench_generator import utterance
@@ -142,19 +157,20 @@ def _generator_rows(db) -> list[dict]:
 
     rows = []
     ref_ix = R.Index(db)
-    for label, seconds, seed, options, rid in [("10 s (default options)", 10.0, 3, {}, "motion_10s_shipped"),
-                                               ("one minute (default options)", 60.0, 1, {}, None),
-                                               ("10 s", 10.0, 3, {"selection": "dp"}, None),
-                                               ("10 s, c0", 10.0, 3, {"selection": "original", "warp": "c0"},
-                                                None)]:
+    for label, seconds, seed, options, rid in [
+        ("10 s (default options)", 10.0, 3, {}, "motion_10s_shipped"),
+        ("one minute (default options)", 60.0, 1, {}, None),
+        ("10 s", 10.0, 3, {"selection": "dp"}, None),
+        ("10 s, c0", 10.0, 3, {"selection": "original", "warp": "c0"}, None),
+    ]:
         g = G.Generator(db, **options)
         ids, b = G.parse_timing(utterance(seconds, seed))
         cpp = best_time(lambda: g.generate_arrays(ids, b))
-        num = best_time(lambda: R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE),
-                        repeat=1, min_time=0.0)
+        num = best_time(
+            lambda: R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE), repeat=1, min_time=0.0
+        )
         sel = g.options.selection.name + (f" k={g.options.k}" if g.options.selection.name == "kbest" else "")
-        r = {"name": f"generator {sel}, {label}, shipped db, {len(ids)} phones",
-             "cpp_s": cpp, "numpy_s": num}
+        r = {"name": f"generator {sel}, {label}, shipped db, {len(ids)} phones", "cpp_s": cpp, "numpy_s": num}
         if rid:
             r["id"] = rid
         rows.append(r)
@@ -230,8 +246,10 @@ def run() -> list[dict]:
                 es = tts_mod.Espeak("en")
                 t_es, (samples, rate) = best_of(lambda: es.synthesize_audio(SENTENCE), 3)
                 t_al, _ = best_of(lambda: tts_mod._aligned(samples, rate, SENTENCE, "bench"), 2)
-                rows += [_row("  espeak-ng synthesis (instead of Festival)", t_es, id="stage_espeak"),
-                         _row("  forced alignment of its audio (pocketsphinx)", t_al, id="stage_alignment")]
+                rows += [
+                    _row("  espeak-ng synthesis (instead of Festival)", t_es, id="stage_espeak"),
+                    _row("  forced alignment of its audio (pocketsphinx)", t_al, id="stage_alignment"),
+                ]
             except Exception as exc:  # pocketsphinx missing, say
                 rows.append(_row(f"  espeak-ng + alignment: skipped ({type(exc).__name__}: {exc})", None, ""))
 
@@ -259,8 +277,7 @@ def run() -> list[dict]:
         rows += [
             _row(f"text to first frame ({SHORT!r} first of 3 sentences, Festival warm)", a + b, id="first_frame"),
             _row("  TTS of the first sentence", secs.get("tts"), id="first_frame_tts"),
-            _row("  face motion of the first sentence (generator + 25 fps points)", t_motion,
-                 id="first_frame_motion"),
+            _row("  face motion of the first sentence (generator + 25 fps points)", t_motion, id="first_frame_motion"),
             _row("  first frame rendered", b, id="first_frame_render"),
         ]
         # Phones one by one (an aligner or a recogniser): motion until the first frame is out.
@@ -274,8 +291,13 @@ def run() -> list[dict]:
             return len(timing)
 
         t_live = best_time(live)
-        rows.append(_row(f"  phone by phone: motion to the first frame (after {live()} of {len(timing)} phones)",
-                         t_live, id="stream_first_frame_motion"))
+        rows.append(
+            _row(
+                f"  phone by phone: motion to the first frame (after {live()} of {len(timing)} phones)",
+                t_live,
+                id="stream_first_frame_motion",
+            )
+        )
 
         def stream_all():
             s = MotionStream(head, fps=fps)
@@ -283,8 +305,13 @@ def run() -> list[dict]:
                 s.push(ph, st, en)
             s.finish()
 
-        rows.append(_row(f"  phone by phone: the whole sentence streamed ({len(timing)} pushes)",
-                         best_time(stream_all), id="stream_sentence"))
+        rows.append(
+            _row(
+                f"  phone by phone: the whole sentence streamed ({len(timing)} pushes)",
+                best_time(stream_all),
+                id="stream_sentence",
+            )
+        )
 
         # The warm object's cost per sentence beyond Festival's own synthesis.
         t_syn, _ = best_of(lambda: tts.synthesize(SENTENCE), 7)
@@ -292,30 +319,42 @@ def run() -> list[dict]:
         # What say() adds to the synthesis, measured directly (the difference of two Festival
         # timings is mostly Festival's own jitter): motion, the wav for the video, the Utterance.
         t_extra = best_time(lambda: head._from_speech(speech, {}))
-        rows += [_row("warm object: say(sentence)", t_say, id="say"),
-                 _row("  Festival's own synthesize(sentence)", t_syn),
-                 _row("  cost per sentence beyond Festival (motion + wav + Utterance)", t_extra, id="say_overhead")]
+        rows += [
+            _row("warm object: say(sentence)", t_say, id="say"),
+            _row("  Festival's own synthesize(sentence)", t_syn),
+            _row("  cost per sentence beyond Festival (motion + wav + Utterance)", t_extra, id="say_overhead"),
+        ]
         tmp.cleanup()
     finally:
         head.close()
 
     warm = _probe("warm")
     if warm:
-        rows += [_row("peak memory (ru_maxrss) of a warm process after one video", warm["after_video_mb"], "MB",
-                      id="rss_warm"),
-                 _row("  python + numpy alone", warm["python_numpy_mb"], "MB"),
-                 _row("  database + generator loaded", warm["loaded_mb"], "MB"),
-                 _row("  after one say()", warm["after_say_mb"], "MB"),
-                 _row("  Festival's own process (VmHWM)", warm["festival_hwm_mb"], "MB")]
+        rows += [
+            _row(
+                "peak memory (ru_maxrss) of a warm process after one video", warm["after_video_mb"], "MB", id="rss_warm"
+            ),
+            _row("  python + numpy alone", warm["python_numpy_mb"], "MB"),
+            _row("  database + generator loaded", warm["loaded_mb"], "MB"),
+            _row("  after one say()", warm["after_say_mb"], "MB"),
+            _row("  Festival's own process (VmHWM)", warm["festival_hwm_mb"], "MB"),
+        ]
     n = 6 if _util.QUICK else 72
     long = _probe("long", n)
     if long:
-        rows += [_row(f"long input: {long['sentences']} sentences, {long['audio_s'] / 60:.1f} min of speech, "
-                      f"{long['frames']} frames", long["seconds"], id="long_seconds"),
-                 _row("  ru_maxrss after the first sentence", long["rss_first_mb"], "MB", id="rss_long_first"),
-                 _row(f"  ru_maxrss after all {long['sentences']}", long["rss_last_mb"], "MB", id="rss_long_last"),
-                 _row("  real-time factor (speech s / wall s, TTS + motion + points)",
-                      long["audio_s"] / long["seconds"], "x")]
+        rows += [
+            _row(
+                f"long input: {long['sentences']} sentences, {long['audio_s'] / 60:.1f} min of speech, "
+                f"{long['frames']} frames",
+                long["seconds"],
+                id="long_seconds",
+            ),
+            _row("  ru_maxrss after the first sentence", long["rss_first_mb"], "MB", id="rss_long_first"),
+            _row(f"  ru_maxrss after all {long['sentences']}", long["rss_last_mb"], "MB", id="rss_long_last"),
+            _row(
+                "  real-time factor (speech s / wall s, TTS + motion + points)", long["audio_s"] / long["seconds"], "x"
+            ),
+        ]
     return rows
 
 

@@ -78,8 +78,10 @@ def pyopengl_baseline(samples: int = 0) -> float:
         ms, resolved = gl.glGenFramebuffers(2)
         rbs = gl.glGenRenderbuffers(3)
         gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, ms)
-        for rb, fmt, att in ((rbs[0], gl.GL_RGBA8, gl.GL_COLOR_ATTACHMENT0),
-                             (rbs[1], gl.GL_DEPTH_COMPONENT24, gl.GL_DEPTH_ATTACHMENT)):
+        for rb, fmt, att in (
+            (rbs[0], gl.GL_RGBA8, gl.GL_COLOR_ATTACHMENT0),
+            (rbs[1], gl.GL_DEPTH_COMPONENT24, gl.GL_DEPTH_ATTACHMENT),
+        ):
             gl.glBindRenderbuffer(gl.GL_RENDERBUFFER, rb)
             gl.glRenderbufferStorageMultisample(gl.GL_RENDERBUFFER, samples, fmt, W, H)
             gl.glFramebufferRenderbuffer(gl.GL_FRAMEBUFFER, att, gl.GL_RENDERBUFFER, rb)
@@ -96,22 +98,32 @@ def pyopengl_baseline(samples: int = 0) -> float:
     lo, hi = mean.min(axis=0), mean.max(axis=0)
     centre, half = (lo + hi) / 2, (hi - lo) / 2
     fovy = 24.0
-    dist = half[2] + max(half[1] * 1.12 / np.tan(np.radians(fovy / 2)),
-                         half[0] * 1.12 / (np.tan(np.radians(fovy / 2)) * W / H))
+    dist = half[2] + max(
+        half[1] * 1.12 / np.tan(np.radians(fovy / 2)), half[0] * 1.12 / (np.tan(np.radians(fovy / 2)) * W / H)
+    )
 
     gl.glViewport(0, 0, W, H)
     gl.glMatrixMode(gl.GL_PROJECTION)
     gl.glLoadIdentity()
     f = 1 / np.tan(np.radians(fovy / 2))
     near, far = dist * 0.25, dist + 6 * half[2]
-    proj = np.array([[f * H / W, 0, 0, 0], [0, f, 0, 0],
-                     [0, 0, (far + near) / (near - far), 2 * far * near / (near - far)], [0, 0, -1, 0]], np.float32)
+    proj = np.array(
+        [
+            [f * H / W, 0, 0, 0],
+            [0, f, 0, 0],
+            [0, 0, (far + near) / (near - far), 2 * far * near / (near - far)],
+            [0, 0, -1, 0],
+        ],
+        np.float32,
+    )
     gl.glLoadMatrixf(proj.T)
     gl.glMatrixMode(gl.GL_MODELVIEW)
     gl.glLoadIdentity()
     gl.glEnable(gl.GL_LIGHTING)
-    for light, pos, col in ((gl.GL_LIGHT0, (-0.45, 0.55, 1.0, 0.0), (0.78, 0.76, 0.72, 1)),
-                            (gl.GL_LIGHT1, (0.7, -0.15, 0.8, 0.0), (0.26, 0.28, 0.33, 1))):
+    for light, pos, col in (
+        (gl.GL_LIGHT0, (-0.45, 0.55, 1.0, 0.0), (0.78, 0.76, 0.72, 1)),
+        (gl.GL_LIGHT1, (0.7, -0.15, 0.8, 0.0), (0.26, 0.28, 0.33, 1)),
+    ):
         gl.glEnable(light)
         gl.glLightfv(light, gl.GL_POSITION, pos)
         gl.glLightfv(light, gl.GL_DIFFUSE, col)
@@ -184,8 +196,9 @@ def cpp_times(configs=CONFIGS) -> dict:
             if db.texture is None or len(db.triangles) != len(facemesh.triangles()):
                 continue
             tex = dict(texture=db.texture, uv=db.uv)
-        with render.Renderer(facemesh.triangles(), W, H, backend="osmesa", mean_points=seq.mean(axis=0),
-                             **kw, **tex) as r:
+        with render.Renderer(
+            facemesh.triangles(), W, H, backend="osmesa", mean_points=seq.mean(axis=0), **kw, **tex
+        ) as r:
             times[label] = best_time(_cycle(lambda p: r.render(p, out=out), seq), repeat=5, min_time=0.3)
     return times
 
@@ -195,13 +208,14 @@ def head_times(n: int = 16) -> dict:
     drawing with read-back through HeadRenderer.render (the parts placed in Python, then one
     C++ call), the C++ call alone, and the combined retargeting of one frame of motion."""
     from _util import best_time
+
     from thinkhead_native.face.head import load_head_asset
     from thinkhead_native.face.head.renderer import MESHES, HeadRenderer
     from thinkhead_native.face.head.retarget import Retargeter
     from thinkhead_native.motion.database import MotionDatabase
 
     head = load_head_asset()
-    a = (0.5 - 0.5 * np.cos(np.linspace(0, 2 * np.pi, n, endpoint=False)))
+    a = 0.5 - 0.5 * np.cos(np.linspace(0, 2 * np.pi, n, endpoint=False))
     rest, opened = head.vertices, head.deform({"jawOpen": 0.6})
     seq = [((1 - k) * rest + k * opened).astype(np.float32) for k in a]
     out = np.empty((H, W, 3), np.uint8)
@@ -209,15 +223,17 @@ def head_times(n: int = 16) -> dict:
     with HeadRenderer(head, W, H, backend="osmesa") as r:
         times["head"] = best_time(_cycle(lambda v: r.render(v, out=out), seq), repeat=5, min_time=0.3)
         placed = [[r.parts(v)[k] for k in MESHES] for v in seq]
-        times["head, C++ call only"] = best_time(_cycle(lambda p: r.native().render(p, out), placed),
-                                                 repeat=5, min_time=0.3)
+        times["head, C++ call only"] = best_time(
+            _cycle(lambda p: r.native().render(p, out), placed), repeat=5, min_time=0.3
+        )
     db = MotionDatabase.load(None)
     rt = Retargeter(head)
     db_rest = db.points(db.rest_pcs()[None])[0]
     pts = db.points(db.pcs[: 10 * n : 10])
     deltas = rt.displacements(pts, db_rest)
-    times["retargeting (combined)"] = best_time(_cycle(lambda d: rt.frame(d, "combined"), deltas),
-                                                repeat=3, min_time=0.3)
+    times["retargeting (combined)"] = best_time(
+        _cycle(lambda d: rt.frame(d, "combined"), deltas), repeat=3, min_time=0.3
+    )
     return times
 
 
@@ -250,8 +266,16 @@ def run() -> list[dict]:
             continue
         b = base.get(bs) if bs is not None else None
         vs = f" vs PyOpenGL {'MSAA 4x' if bs else 'no AA'} {1 / b:.0f}" if b else ""
-        rows.append({"name": f"render+readback 640x480 {label}: fps {1 / t:.0f}{vs}", "cpp_s": t, "numpy_s": b,
-                     "cpp_fps": 1 / t, "pyopengl_fps": (1 / b) if b else None, "cpus": cpus})
+        rows.append(
+            {
+                "name": f"render+readback 640x480 {label}: fps {1 / t:.0f}{vs}",
+                "cpp_s": t,
+                "numpy_s": b,
+                "cpp_fps": 1 / t,
+                "pyopengl_fps": (1 / b) if b else None,
+                "cpus": cpus,
+            }
+        )
     mask = cpp.get("no AA")
     for label, t in head.items():
         if label.startswith("retargeting"):

@@ -12,8 +12,11 @@ from thinkhead_native.reference import spline as ref
 def run() -> list[dict]:
     rng = np.random.default_rng(0)
     rows = []
-    for frames, ch, label in [(75, 20, "one sentence (3 s, 20 PCs)"), (1500, 20, "one minute (20 PCs)"),
-                              (75, 1404, "one sentence, 468 points xyz")]:
+    for frames, ch, label in [
+        (75, 20, "one sentence (3 s, 20 PCs)"),
+        (1500, 20, "one minute (20 PCs)"),
+        (75, 1404, "one sentence, 468 points xyz"),
+    ]:
         y = rng.normal(size=(frames, ch)).astype(np.float32)
         cpp = best_time(lambda: _core.spline_resample(y, 25.0, 300.0))
         num = best_time(lambda: ref.spline_resample(y, 25.0, 300.0), repeat=3)

@@ -70,22 +70,37 @@ def targets(rows) -> list[dict]:
     gens = [r for r in rows if r["name"].startswith("generator ") and _ratio(r)]
     if gens:
         worst = min(gens, key=_ratio)
-        add("C++ generator >= 30x its numpy reference", _ratio(worst) >= 30,
-            f"lowest {_ratio(worst):.1f}x ({worst['name']}); {len(gens)} generator rows")
+        add(
+            "C++ generator >= 30x its numpy reference",
+            _ratio(worst) >= 30,
+            f"lowest {_ratio(worst):.1f}x ({worst['name']}); {len(gens)} generator rows",
+        )
     else:
         add("C++ generator >= 30x its numpy reference", None, "not measured")
     ten = _find(rows, id="motion_10s_shipped") or _find(rows, prefix="generator dp, 10 s")
-    add("motion for a 10 s utterance < 5 ms", None if ten is None else ten["cpp_s"] < 0.005,
-        "not measured" if ten is None else f"{ten['cpp_s'] * 1e3:.2f} ms ({ten['name']})")
+    add(
+        "motion for a 10 s utterance < 5 ms",
+        None if ten is None else ten["cpp_s"] < 0.005,
+        "not measured" if ten is None else f"{ten['cpp_s'] * 1e3:.2f} ms ({ten['name']})",
+    )
     load = _find(rows, prefix="load default database")
-    add("default database loaded < 50 ms", None if load is None else load["cpp_s"] < 0.050,
-        "not measured (no default database)" if load is None else f"{load['cpp_s'] * 1e3:.1f} ms")
+    add(
+        "default database loaded < 50 ms",
+        None if load is None else load["cpp_s"] < 0.050,
+        "not measured (no default database)" if load is None else f"{load['cpp_s'] * 1e3:.1f} ms",
+    )
     ff = _find(rows, id="first_frame")
-    add("text to first frame < 150 ms (Festival warm)", None if ff is None or ff["value"] is None
-        else ff["value"] < 0.150, "not measured" if ff is None or ff["value"] is None else f"{ff['value'] * 1e3:.1f} ms")
+    add(
+        "text to first frame < 150 ms (Festival warm)",
+        None if ff is None or ff["value"] is None else ff["value"] < 0.150,
+        "not measured" if ff is None or ff["value"] is None else f"{ff['value'] * 1e3:.1f} ms",
+    )
     fm = _find(rows, id="first_frame_motion")
-    add("  of which face motion < 10 ms", None if fm is None or fm["value"] is None else fm["value"] < 0.010,
-        "not measured" if fm is None or fm["value"] is None else f"{fm['value'] * 1e3:.2f} ms")
+    add(
+        "  of which face motion < 10 ms",
+        None if fm is None or fm["value"] is None else fm["value"] < 0.010,
+        "not measured" if fm is None or fm["value"] is None else f"{fm['value'] * 1e3:.2f} ms",
+    )
     return out
 
 
@@ -117,9 +132,16 @@ def main() -> None:
             r.setdefault("bench", name)
         rows += part
         seconds[name] = round(time.perf_counter() - t0, 2)
-    meta = {"cpu": cpu, "threads_env": {v: os.environ.get(v) for v in THREAD_VARS},
-            "python": platform.python_version(), "machine": platform.machine(), "processor": platform.processor(),
-            "quick": args.quick, "bench_seconds": seconds, "command": " ".join(["python", "bench/run.py"] + sys.argv[1:])}
+    meta = {
+        "cpu": cpu,
+        "threads_env": {v: os.environ.get(v) for v in THREAD_VARS},
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "processor": platform.processor(),
+        "quick": args.quick,
+        "bench_seconds": seconds,
+        "command": " ".join(["python", "bench/run.py"] + sys.argv[1:]),
+    }
     _util.report(rows, args.json, targets(rows), meta)
 
 

@@ -17,9 +17,16 @@ def main(out_dir: str = ".") -> None:
     out = Path(out_dir)
     with TalkingHead() as head:
         utt = head.say("Lay red with g four please.")
-        written = head.export(utt, {"glb": out / "export.glb", "fap": out / "export.fap",
-                                    "blendshapes": out / "export_blendshapes.csv",
-                                    "csv": out / "export_points.csv"}, fps=30.0)
+        written = head.export(
+            utt,
+            {
+                "glb": out / "export.glb",
+                "fap": out / "export.fap",
+                "blendshapes": out / "export_blendshapes.csv",
+                "csv": out / "export_points.csv",
+            },
+            fps=30.0,
+        )
     for kind, path in written.items():
         print(f"{kind:>12}: {path} ({Path(path).stat().st_size} bytes)")
 

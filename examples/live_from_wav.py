@@ -42,7 +42,7 @@ def main(wav: str | None = None) -> None:
         live = LiveHead(head, fps=25.0)
         step, frames = int(0.16 * RATE), 0
         for k in range(0, len(samples), step):
-            frames += len(live.push(samples[k:k + step]))
+            frames += len(live.push(samples[k : k + step]))
         frames += len(live.finish())
         phones = " ".join(p for p, _, _ in live.phones.phones)
     print(f"{len(samples) / RATE:.2f} s of audio -> {frames} frames; phones heard: {phones}")

@@ -80,8 +80,10 @@ def main() -> None:
         targets = " ".join(sorted(b[strip:] for b in g[a]))
         print(f"{a[strip:]:<22} -> {targets or '-'}")
     found = cycles(g)
-    print(f"{sum(map(len, g.values()))} edges; "
-          + ("cycles: " + "; ".join(" <-> ".join(x[strip:] for x in c) for c in found) if found else "no cycles"))
+    print(
+        f"{sum(map(len, g.values()))} edges; "
+        + ("cycles: " + "; ".join(" <-> ".join(x[strip:] for x in c) for c in found) if found else "no cycles")
+    )
 
 
 if __name__ == "__main__":

@@ -23,8 +23,17 @@ MODULES = ("_core", "_render")
 
 def generate(out: Path) -> dict[str, str]:
     """{module: stub text} of the built modules, generated into `out`."""
-    cmd = [sys.executable, "-m", "pybind11_stubgen", *(f"thinkhead_native.{m}" for m in MODULES), "-o", str(out),
-           "--exit-code", "--ignore-unresolved-names", r"numpy\.bool"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "pybind11_stubgen",
+        *(f"thinkhead_native.{m}" for m in MODULES),
+        "-o",
+        str(out),
+        "--exit-code",
+        "--ignore-unresolved-names",
+        r"numpy\.bool",
+    ]
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     res = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if res.returncode:
@@ -36,8 +45,11 @@ def stale() -> list[str]:
     """The modules whose committed stub differs from what the built module gives."""
     with tempfile.TemporaryDirectory() as tmp:
         made = generate(Path(tmp))
-    return [m for m, text in made.items()
-            if not (PACKAGE / f"{m}.pyi").exists() or (PACKAGE / f"{m}.pyi").read_text() != text]
+    return [
+        m
+        for m, text in made.items()
+        if not (PACKAGE / f"{m}.pyi").exists() or (PACKAGE / f"{m}.pyi").read_text() != text
+    ]
 
 
 def main(argv: list[str]) -> int:

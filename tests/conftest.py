@@ -49,9 +49,17 @@ FUZZ_CASES: dict = {}
 def _register_fuzz_profiles():
     from hypothesis import HealthCheck, settings
 
-    common = dict(deadline=None, database=None, print_blob=True,
-                  suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
-                                         HealthCheck.data_too_large, HealthCheck.filter_too_much])
+    common = dict(
+        deadline=None,
+        database=None,
+        print_blob=True,
+        suppress_health_check=[
+            HealthCheck.function_scoped_fixture,
+            HealthCheck.too_slow,
+            HealthCheck.data_too_large,
+            HealthCheck.filter_too_much,
+        ],
+    )
     settings.register_profile("fuzz-ci", max_examples=200, derandomize=True, **common)
     n = int(os.environ.get("THINKHEAD_FUZZ_EXAMPLES", "0") or 0)
     settings.register_profile("fuzz-long", max_examples=max(n, 1), derandomize=False, **common)
@@ -83,8 +91,12 @@ def display():
     if not shutil.which("Xvfb"):
         pytest.skip("no DISPLAY and no Xvfb (Debian package xvfb)")
     r, w = os.pipe()
-    proc = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", "640x480x24", "-nolisten", "tcp"],
-                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(w), "-screen", "0", "640x480x24", "-nolisten", "tcp"],
+        pass_fds=(w,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     os.close(w)
     with os.fdopen(r) as f:
         number = f.readline().strip()

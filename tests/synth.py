@@ -29,8 +29,15 @@ def sentence_motion(seq, durations, targets, source_rate=25.0, smooth=0.04):
     return traj.astype(np.float32), starts.astype(np.float32), ends.astype(np.float32)
 
 
-def make_db(sentences, k: int = 4, points: int = 6, source_rate=25.0, seed: int = 7,
-            with_texture: bool = False, noise: float = 0.0) -> MotionDatabase:
+def make_db(
+    sentences,
+    k: int = 4,
+    points: int = 6,
+    source_rate=25.0,
+    seed: int = 7,
+    with_texture: bool = False,
+    noise: float = 0.0,
+) -> MotionDatabase:
     """sentences: list of (phone list, duration list) pairs; `noise`: standard deviation of
     Gaussian "tracking noise" added to the PC trajectories."""
     rng = np.random.default_rng(seed)
@@ -83,16 +90,44 @@ GRIDLIKE = [
 # -- GRID-like random sentences (a small lexicon in a fixed grammar, so triphones recur) ----------
 
 LEXICON = {
-    "bin": "B IH N", "lay": "L EY", "place": "P L EY S", "set": "S EH T",
-    "blue": "B L UW", "green": "G R IY N", "red": "R EH D", "white": "W AY T",
-    "at": "AE T", "by": "B AY", "in": "IH N", "with": "W IH TH",
-    "a": "EY", "f": "EH F", "j": "JH EY", "q": "K Y UW", "s": "EH S", "x": "EH K S", "z": "Z IY",
-    "one": "W AH N", "two": "T UW", "three": "TH R IY", "four": "F AO R", "five": "F AY V",
-    "six": "S IH K S", "seven": "S EH V AH N", "eight": "EY T", "nine": "N AY N", "zero": "Z IY R OW",
-    "now": "N AW", "please": "P L IY Z", "again": "AH G EH N", "soon": "S UW N",
+    "bin": "B IH N",
+    "lay": "L EY",
+    "place": "P L EY S",
+    "set": "S EH T",
+    "blue": "B L UW",
+    "green": "G R IY N",
+    "red": "R EH D",
+    "white": "W AY T",
+    "at": "AE T",
+    "by": "B AY",
+    "in": "IH N",
+    "with": "W IH TH",
+    "a": "EY",
+    "f": "EH F",
+    "j": "JH EY",
+    "q": "K Y UW",
+    "s": "EH S",
+    "x": "EH K S",
+    "z": "Z IY",
+    "one": "W AH N",
+    "two": "T UW",
+    "three": "TH R IY",
+    "four": "F AO R",
+    "five": "F AY V",
+    "six": "S IH K S",
+    "seven": "S EH V AH N",
+    "eight": "EY T",
+    "nine": "N AY N",
+    "zero": "Z IY R OW",
+    "now": "N AW",
+    "please": "P L IY Z",
+    "again": "AH G EH N",
+    "soon": "S UW N",
 }
 GRAMMAR = [
-    ["bin", "lay", "place", "set"], ["blue", "green", "red", "white"], ["at", "by", "in", "with"],
+    ["bin", "lay", "place", "set"],
+    ["blue", "green", "red", "white"],
+    ["at", "by", "in", "with"],
     ["a", "f", "j", "q", "s", "x", "z"],
     ["one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "zero"],
     ["now", "please", "again", "soon"],

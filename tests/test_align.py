@@ -31,12 +31,15 @@ def test_read_grid_align(tmp_path):
     assert corpus.transcript(w) == ["bin", "blue"]
 
 
-@pytest.mark.parametrize("text, line, what", [
-    ("0 100 sil\n100 200\n", 2, "expected 'start end word'"),
-    ("0 100 sil\n100 2x0 bin\n", 2, "must be integers"),
-    ("0 100 sil\n\n300 200 bin\n", 3, "end 200 before start 300"),
-    ("0 100 sil\n50 200 bin\n", 2, "before the previous word ends"),
-])
+@pytest.mark.parametrize(
+    "text, line, what",
+    [
+        ("0 100 sil\n100 200\n", 2, "expected 'start end word'"),
+        ("0 100 sil\n100 2x0 bin\n", 2, "must be integers"),
+        ("0 100 sil\n\n300 200 bin\n", 3, "end 200 before start 300"),
+        ("0 100 sil\n50 200 bin\n", 2, "before the previous word ends"),
+    ],
+)
 def test_malformed_align_lines_name_file_and_line(tmp_path, text, line, what):
     p = tmp_path / "bad.align"
     p.write_text(text)
@@ -55,8 +58,10 @@ def test_pronunciations_of_grid_words():
     # ARPAbet S/T/D/N stay themselves (phones.canonical would read them as SAMPA)
     assert align.pronunciation("set") == ["S", "EH", "T"]
     assert align.pronunciation("seven") == ["S", "EH", "V", "AH", "N"]
-    for w in "bin lay place set blue green red white at by in with one two three four five six " \
-             "seven eight nine zero now please again soon".split():
+    for w in (
+        "bin lay place set blue green red white at by in with one two three four five six "
+        "seven eight nine zero now please again soon".split()
+    ):
         assert all(p in phones.PHONE_ID and p != phones.SIL for p in align.pronunciation(w))
 
 
@@ -76,7 +81,7 @@ def test_speech_span_finds_a_tone_in_noise(rng):
     rate = 16000
     x = rng.normal(scale=30, size=3 * rate)
     t = np.arange(int(0.8 * rate)) / rate
-    x[int(1.0 * rate):int(1.8 * rate)] += 6000 * np.sin(2 * np.pi * 300 * t)
+    x[int(1.0 * rate) : int(1.8 * rate)] += 6000 * np.sin(2 * np.pi * 300 * t)
     on, off = align.speech_span(x.astype(np.int16), rate)
     assert on == pytest.approx(1.0, abs=0.03)
     assert off == pytest.approx(1.8, abs=0.04)

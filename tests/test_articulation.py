@@ -44,16 +44,16 @@ def test_the_distance_is_a_metric():
 def test_graded_distances_follow_articulation():
     d = articulation.distance
     assert d("B", "P") < d("B", "AA")
-    assert d("B", "P") < d("B", "D") < d("B", "AA")      # voicing < place < closure against open vowel
-    assert d("P", "M") < d("P", "K")                      # nasal and voicing < lips against velum
+    assert d("B", "P") < d("B", "D") < d("B", "AA")  # voicing < place < closure against open vowel
+    assert d("P", "M") < d("P", "K")  # nasal and voicing < lips against velum
     assert d("F", "V") < d("F", "P") < d("F", "K")
     assert d("IY", "IH") < d("IY", "EH") < d("IY", "AA")  # vowel height is graded
-    assert d("UW", "W") < d("UW", "IY")                   # rounded glide near the rounded vowel
+    assert d("UW", "W") < d("UW", "IY")  # rounded glide near the rounded vowel
     assert d("Y", "IY") < d("Y", "UW")
     assert d("SH", "ZH") < d("SH", "S") < d("SH", "AA")
     assert d("ER", "R") < d("ER", "IY")
-    assert d("AY", "AA") < d("AY", "UW")                  # a diphthong is nearest its start
-    for p in phones.ARPABET:                              # silence differs from all speech
+    assert d("AY", "AA") < d("AY", "UW")  # a diphthong is nearest its start
+    for p in phones.ARPABET:  # silence differs from all speech
         assert d(phones.SIL, p) > min(d(p, q) for q in phones.ARPABET if q != p)
 
 

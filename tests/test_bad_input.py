@@ -41,15 +41,24 @@ def write_wav(path, seconds=1.2, rate=16000, tone=True):
 def cli(tool, *args, env=None, cwd=None, stdin=None, timeout=300):
     e = dict(os.environ)
     e.update(env or {})
-    return subprocess.run([PY, "-m", f"thinkhead_native.{tool}", *map(str, args)], capture_output=True,
-                          env=e, cwd=cwd, input=stdin, timeout=timeout)
+    return subprocess.run(
+        [PY, "-m", f"thinkhead_native.{tool}", *map(str, args)],
+        capture_output=True,
+        env=e,
+        cwd=cwd,
+        input=stdin,
+        timeout=timeout,
+    )
 
 
 def leftovers(d: Path, keep=()):
     """Files in `d` (recursively) that are neither inputs (`keep`) nor the test's own."""
     keep = {Path(k).resolve() for k in keep}
-    return sorted(str(p.relative_to(d)) for p in d.rglob("*") if p.is_file() and p.resolve() not in keep
-                  and "cache" not in p.relative_to(d).parts)
+    return sorted(
+        str(p.relative_to(d))
+        for p in d.rglob("*")
+        if p.is_file() and p.resolve() not in keep and "cache" not in p.relative_to(d).parts
+    )
 
 
 def assert_one_line_error(r, *must, code=1):
@@ -75,27 +84,58 @@ def wav(tmp_path):
 BAD_TIMING = [
     ("empty.seg", b"", "empty.seg:1: empty file"),
     ("blank.lab", b"  \n\t\n", "blank.lab:1: empty file"),
-    ("truncated.TextGrid",
-     b'File type = "ooTextFile"\nObject class = "TextGrid"\n\nxmin = 0\nxmax = 1.2\ntiers? <exists>\n'
-     b'size = 1\nitem []:\n    item [1]:\n        class = "IntervalTier"\n        name = "phones"\n'
-     b'        xmin = 0\n        xmax = 1.2\n        intervals: size = 3\n        intervals [1]:\n'
-     b'            xmin = 0\n            xmax = 0.3\n            text = "sil"\n        intervals [2]:\n'
-     b'            xmin = 0.3\n', "truncated.TextGrid:21: file ends early; expected an interval xmax"),
-    ("truncated.json", b'{"phones": [{"phone": "SIL", "start": 0, "end": 0.3}, {"phone": "B", "st',
-     "truncated.json:1: invalid JSON"),
-    ("unsorted.lab", b"0 3000000 sil\n3000000 4000000 b\n2000000 5000000 iy\n5000000 9000000 sil\n",
-     "unsorted.lab:3: starts at 0.2 s, before the previous segment ends"),
-    ("negative.lab", b"0 3000000 sil\n3000000 2000000 b\n", "negative.lab:2: phone 'B' has a duration of -0.1 s; expected end > start"),
+    (
+        "truncated.TextGrid",
+        b'File type = "ooTextFile"\nObject class = "TextGrid"\n\nxmin = 0\nxmax = 1.2\ntiers? <exists>\n'
+        b'size = 1\nitem []:\n    item [1]:\n        class = "IntervalTier"\n        name = "phones"\n'
+        b"        xmin = 0\n        xmax = 1.2\n        intervals: size = 3\n        intervals [1]:\n"
+        b'            xmin = 0\n            xmax = 0.3\n            text = "sil"\n        intervals [2]:\n'
+        b"            xmin = 0.3\n",
+        "truncated.TextGrid:21: file ends early; expected an interval xmax",
+    ),
+    (
+        "truncated.json",
+        b'{"phones": [{"phone": "SIL", "start": 0, "end": 0.3}, {"phone": "B", "st',
+        "truncated.json:1: invalid JSON",
+    ),
+    (
+        "unsorted.lab",
+        b"0 3000000 sil\n3000000 4000000 b\n2000000 5000000 iy\n5000000 9000000 sil\n",
+        "unsorted.lab:3: starts at 0.2 s, before the previous segment ends",
+    ),
+    (
+        "negative.lab",
+        b"0 3000000 sil\n3000000 2000000 b\n",
+        "negative.lab:2: phone 'B' has a duration of -0.1 s; expected end > start",
+    ),
     ("zero.pho", b"_ 300\nb 0\ni: 120\n", "zero.pho:2: duration 0 ms; expected a positive duration"),
-    ("zero.seg", b"#\n0.30 100 pau\n0.30 100 b\n0.6 100 pau\n", "zero.seg:3: phone 'B' has a duration of 0 s; expected end > start"),
+    (
+        "zero.seg",
+        b"#\n0.30 100 pau\n0.30 100 b\n0.6 100 pau\n",
+        "zero.seg:3: phone 'B' has a duration of 0 s; expected end > start",
+    ),
     ("unknown.seg", b"#\n0.30 100 pau\n0.38 100 qqq\n0.6 100 pau\n", "unknown.seg:3:"),
-    ("latin1.seg", "#\n0.30 100 pau\n0.38 100 b\n0.6 100 caf\u00e9\n".encode("latin-1"),
-     "latin1.seg:4: byte offset 37: invalid UTF-8 (byte 0xe9); expected UTF-8 text"),
+    (
+        "latin1.seg",
+        "#\n0.30 100 pau\n0.38 100 b\n0.6 100 caf\u00e9\n".encode("latin-1"),
+        "latin1.seg:4: byte offset 37: invalid UTF-8 (byte 0xe9); expected UTF-8 text",
+    ),
     ("nul.lab", b"0 3000000 sil\n3000000\x00 4000000 b\n", "nul.lab:2: NUL character"),
-    ("huge_time.lab", b"0 3000000 sil\n3000000 99999999999999 b\n", "huge_time.lab:2: phone 'B' lasts 1e+07 s; refusing segments longer than 20 s"),
-    ("long_total.json", b'{"phones": [' + b", ".join(
-        b'{"phone": "%s", "start": %d, "end": %d}' % (b"SIL" if i % 2 == 0 else b"AA", 10 * i, 10 * i + 10)
-        for i in range(400)) + b"]}", "long_total.json:1: end time 3610 s; refusing timings longer than 3600 s"),
+    (
+        "huge_time.lab",
+        b"0 3000000 sil\n3000000 99999999999999 b\n",
+        "huge_time.lab:2: phone 'B' lasts 1e+07 s; refusing segments longer than 20 s",
+    ),
+    (
+        "long_total.json",
+        b'{"phones": ['
+        + b", ".join(
+            b'{"phone": "%s", "start": %d, "end": %d}' % (b"SIL" if i % 2 == 0 else b"AA", 10 * i, 10 * i + 10)
+            for i in range(400)
+        )
+        + b"]}",
+        "long_total.json:1: end time 3610 s; refusing timings longer than 3600 s",
+    ),
     ("nan.json", b'{"phones": [{"phone": "SIL", "start": 0, "end": NaN}]}', "nan.json:1: phone 1: end must be"),
     ("words.txt", b"hello there, this is not a timing file\n", "words.txt:1: cannot tell the timing format"),
 ]
@@ -166,8 +206,10 @@ def test_text_beyond_the_limit_is_refused_clearly(tmp_path):
 
 def _minutes_of_text(n_sentences=60, seed=1):
     rng = np.random.default_rng(seed)
-    words = ("the quick brown fox jumps over a lazy dog while seven bright children read old stories "
-             "about distant ships and quiet green hills").split()
+    words = (
+        "the quick brown fox jumps over a lazy dog while seven bright children read old stories "
+        "about distant ships and quiet green hills"
+    ).split()
     return " ".join(" ".join(rng.choice(words, rng.integers(8, 15))).capitalize() + "." for _ in range(n_sentences))
 
 
@@ -178,28 +220,35 @@ def test_several_minutes_of_text_make_one_video(tmp_path):
     """About four and a half minutes of speech: synthesised sentence by sentence, one video."""
     text = _minutes_of_text()
     out = tmp_path / "long.mp4"
-    r = cli("run", text, "-o", out, "--size", "64x48", "--fps", "5", "--export-csv", tmp_path / "long.csv",
-            timeout=600)
+    r = cli("run", text, "-o", out, "--size", "64x48", "--fps", "5", "--export-csv", tmp_path / "long.csv", timeout=600)
     assert r.returncode == 0, r.stderr.decode()[-2000:]
     err = r.stderr.decode()
     seconds = float(err.split(" s of speech")[0].split()[-1])
     assert 180 < seconds < 400, err
-    probe = subprocess.run(["ffprobe", "-v", "error", "-show_entries", "format=duration", "-of", "csv=p=0",
-                            str(out)], capture_output=True, text=True, check=True)
+    probe = subprocess.run(
+        ["ffprobe", "-v", "error", "-show_entries", "format=duration", "-of", "csv=p=0", str(out)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert abs(float(probe.stdout) - seconds) < 0.5
     rows = (tmp_path / "long.csv").read_text().count("\n")
     assert rows >= seconds * 5
 
 
 @needs_festival
-@pytest.mark.parametrize("hostile", [
-    '") (system "touch {flag}") ("',
-    "(system \"touch {flag}\")",
-    '\\") (system \\"touch {flag}\\") (\\"',
-    "'(system \"touch {flag}\") ; ` touch {flag} ` $(touch {flag})",
-    "hello\"))(quit)(system \"touch {flag}\")((\"",
-    "[ {{ }} ] \\\\ \\n #<eof> #t (define x (system \"touch {flag}\")) bye",
-], ids=["quote-break", "bare-scheme", "escaped-quotes", "shell", "quit", "brackets"])
+@pytest.mark.parametrize(
+    "hostile",
+    [
+        '") (system "touch {flag}") ("',
+        '(system "touch {flag}")',
+        '\\") (system \\"touch {flag}\\") (\\"',
+        '\'(system "touch {flag}") ; ` touch {flag} ` $(touch {flag})',
+        'hello"))(quit)(system "touch {flag}")(("',
+        '[ {{ }} ] \\\\ \\n #<eof> #t (define x (system "touch {flag}")) bye',
+    ],
+    ids=["quote-break", "bare-scheme", "escaped-quotes", "shell", "quit", "brackets"],
+)
 def test_hostile_text_is_only_text(tmp_path, hostile):
     """Quotes, brackets, backslashes and Scheme go to Festival as words: no Scheme runs, no shell."""
     flag = tmp_path / "PWNED"
@@ -303,8 +352,7 @@ def test_missing_ffmpeg(tmp_path, wav):
     assert_one_line_error(r, "ffmpeg not found on PATH")
     assert leftovers(tmp_path, [seg, wav]) == []
     # Exports need no ffmpeg.
-    r = cli("run", "--timing", seg, "--audio", wav, "--export-fap", tmp_path / "o.fap", "-q",
-            env=_bare_path(tmp_path))
+    r = cli("run", "--timing", seg, "--audio", wav, "--export-fap", tmp_path / "o.fap", "-q", env=_bare_path(tmp_path))
     assert r.returncode == 0, r.stderr.decode()
 
 
@@ -356,9 +404,15 @@ def test_faceless_and_soundless_videos_are_left_out_with_reasons(corpus_dir, tmp
     sid = corpus_dir.joinpath("ids.txt").read_text().split()[0]
     real = corpus_dir / "video" / f"{sid}.mp4"
     align = corpus_dir.joinpath("align", f"{sid}.align").read_text()
-    corpus = _corpus(tmp_path / "c", {"grey": _grey_video, "good": lambda p: shutil.copy(real, p),
-                                      "mute": lambda p: _ffmpeg("-i", real, "-an", "-c:v", "copy", p)},
-                     {"grey": GREY_ALIGN, "good": align, "mute": align})
+    corpus = _corpus(
+        tmp_path / "c",
+        {
+            "grey": _grey_video,
+            "good": lambda p: shutil.copy(real, p),
+            "mute": lambda p: _ffmpeg("-i", real, "-an", "-c:v", "copy", p),
+        },
+        {"grey": GREY_ALIGN, "good": align, "mute": align},
+    )
     out = tmp_path / "db.thdb"
     r = build_db(corpus, out, tmp_path)
     assert r.returncode == 0, r.stderr.decode()[-2000:]
@@ -377,8 +431,11 @@ def test_faceless_and_soundless_videos_are_left_out_with_reasons(corpus_dir, tmp
 def test_soundless_video_alone_is_one_line(corpus_dir, tmp_path):
     sid = corpus_dir.joinpath("ids.txt").read_text().split()[0]
     real = corpus_dir / "video" / f"{sid}.mp4"
-    corpus = _corpus(tmp_path / "c", {"mute": lambda p: _ffmpeg("-i", real, "-an", "-c:v", "copy", p)},
-                     {"mute": corpus_dir.joinpath("align", f"{sid}.align").read_text()})
+    corpus = _corpus(
+        tmp_path / "c",
+        {"mute": lambda p: _ffmpeg("-i", real, "-an", "-c:v", "copy", p)},
+        {"mute": corpus_dir.joinpath("align", f"{sid}.align").read_text()},
+    )
     out = tmp_path / "db.thdb"
     r = build_db(corpus, out, tmp_path)
     assert_one_line_error(r, f"{corpus}: no usable sentences", "mute.mp4: the file has no sound")
@@ -394,8 +451,10 @@ def test_transcript_that_does_not_match_the_audio(corpus_dir, tmp_path):
     # The real words, then nine more squeezed into the trailing silence (1/25000 s units).
     t, end = int(rows[-1][0]), int(rows[-1][1])
     step = (end - t) // 10
-    more = [[str(t + k * step), str(t + (k + 1) * step), w]
-            for k, w in enumerate("please place green with seven again soon lay red".split())]
+    more = [
+        [str(t + k * step), str(t + (k + 1) * step), w]
+        for k, w in enumerate("please place green with seven again soon lay red".split())
+    ]
     wrong = "".join(" ".join(r) + "\n" for r in rows[:-1] + more + [[str(t + 9 * step), str(end), "sil"]])
     corpus = _corpus(tmp_path / "c", {"w": lambda p: shutil.copy(real, p)}, {"w": wrong})
     out = tmp_path / "db.thdb"
@@ -405,8 +464,15 @@ def test_transcript_that_does_not_match_the_audio(corpus_dir, tmp_path):
     # The same with a recording and a wrong transcript through `run`.
     speech = tmp_path / "speech.wav"
     _ffmpeg("-i", real, "-vn", "-ac", "1", "-ar", "16000", speech)
-    r = cli("run", "--audio", speech, "--text", "please place green with seven again soon bin blue at f two now",
-            "-o", tmp_path / "o.mp4")
+    r = cli(
+        "run",
+        "--audio",
+        speech,
+        "--text",
+        "please place green with seven again soon bin blue at f two now",
+        "-o",
+        tmp_path / "o.mp4",
+    )
     assert_one_line_error(r, "speech.wav: alignment failed")
     r = cli("run", "--audio", speech, "--text", "hello", "-o", tmp_path / "o.mp4")
     assert_one_line_error(r, "speech.wav: implausible alignment")
@@ -453,8 +519,11 @@ def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
     outdir.mkdir()
     out = outdir / "o.mp4"
     out.write_bytes(b"the old video")
-    proc = subprocess.Popen([PY, "-m", "thinkhead_native.run", "--timing", str(seg), "--audio", str(wav),
-                             "-o", str(out)], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [PY, "-m", "thinkhead_native.run", "--timing", str(seg), "--audio", str(wav), "-o", str(out)],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
+    )
     try:
         deadline = time.monotonic() + 120
         tmp = []
@@ -474,7 +543,8 @@ def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
     err = err.decode()
     assert proc.returncode == code, err
     assert "Traceback" not in err and err.strip().splitlines() == [
-        "error: interrupted (terminated)" if sig == 15 else "error: interrupted"]
+        "error: interrupted (terminated)" if sig == 15 else "error: interrupted"
+    ]
     assert out.read_bytes() == b"the old video"
     assert sorted(p.name for p in outdir.iterdir()) == ["o.mp4"]
     assert _procs_mentioning(str(tmp[0])) == []  # ffmpeg stopped too
@@ -522,12 +592,21 @@ def face_motion():
     db = synth.make_db(synth.grid_sentences(6, seed=5), k=3, points=468)
     db.triangles = np.array([[0, 1, 2], [2, 3, 4]], np.int32)
     m = Generator(db).generate([("SIL", 0.0, 0.3), ("B", 0.3, 0.4), ("IH", 0.4, 0.5), ("SIL", 0.5, 0.9)])
-    return db, FaceMotion(pcs=m.at_fps(25.0), fps=25.0, mean=db.mean, basis=db.basis, triangles=db.triangles,
-                          point_ids=db.point_ids, variance=db.variance, neutral=db.rest_points())
+    return db, FaceMotion(
+        pcs=m.at_fps(25.0),
+        fps=25.0,
+        mean=db.mean,
+        basis=db.basis,
+        triangles=db.triangles,
+        point_ids=db.point_ids,
+        variance=db.variance,
+        neutral=db.rest_points(),
+    )
 
 
-@pytest.mark.parametrize("kind, module", [("glb", "gltf"), ("fap", "fap"), ("csv", "csvout"),
-                                          ("blendshapes", "blendshapes")])
+@pytest.mark.parametrize(
+    "kind, module", [("glb", "gltf"), ("fap", "fap"), ("csv", "csvout"), ("blendshapes", "blendshapes")]
+)
 def test_interrupted_export_leaves_the_old_file(tmp_path, monkeypatch, face_motion, kind, module):
     import importlib
 

@@ -28,8 +28,12 @@ def test_every_benchmark_module_imports_and_has_run():
 
 def test_run_writes_json_with_ratios_and_targets(tmp_path):
     out = tmp_path / "bench.json"
-    res = subprocess.run([sys.executable, str(BENCH / "run.py"), "--only", "spline", "--quick", "--json", str(out)],
-                         capture_output=True, text=True, timeout=300)
+    res = subprocess.run(
+        [sys.executable, str(BENCH / "run.py"), "--only", "spline", "--quick", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert res.returncode == 0, res.stderr
     data = json.loads(out.read_text())
     rows = data["rows"]
@@ -45,16 +49,19 @@ def test_run_writes_json_with_ratios_and_targets(tmp_path):
 
 def test_targets_are_checked_from_the_rows():
     run = importlib.import_module("run")
-    rows = [{"name": "generator kbest, 10 s", "cpp_s": 0.002, "numpy_s": 0.1, "id": "motion_10s_shipped"},
-            {"name": "generator dp, one minute", "cpp_s": 0.02, "numpy_s": 0.5},
-            {"name": "load default database (9 MB), total", "cpp_s": 0.06, "numpy_s": 0.2},
-            {"name": "first", "value": 0.1, "unit": "s", "id": "first_frame"},
-            {"name": "motion", "value": 0.012, "unit": "s", "id": "first_frame_motion"}]
+    rows = [
+        {"name": "generator kbest, 10 s", "cpp_s": 0.002, "numpy_s": 0.1, "id": "motion_10s_shipped"},
+        {"name": "generator dp, one minute", "cpp_s": 0.02, "numpy_s": 0.5},
+        {"name": "load default database (9 MB), total", "cpp_s": 0.06, "numpy_s": 0.2},
+        {"name": "first", "value": 0.1, "unit": "s", "id": "first_frame"},
+        {"name": "motion", "value": 0.012, "unit": "s", "id": "first_frame_motion"},
+    ]
     met = [t["met"] for t in run.targets(rows)]
-    assert met == [False, True, False, True, False]   # 25x < 30x; 2 ms; 60 ms; 100 ms; 12 ms
+    assert met == [False, True, False, True, False]  # 25x < 30x; 2 ms; 60 ms; 100 ms; 12 ms
 
 
 def test_unknown_benchmark_is_refused():
-    res = subprocess.run([sys.executable, str(BENCH / "run.py"), "--only", "nonsense"], capture_output=True,
-                         text=True, timeout=60)
+    res = subprocess.run(
+        [sys.executable, str(BENCH / "run.py"), "--only", "nonsense"], capture_output=True, text=True, timeout=60
+    )
     assert res.returncode != 0 and "unknown benchmark" in res.stderr

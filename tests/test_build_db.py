@@ -81,9 +81,25 @@ def test_build_from_real_sentences(corpus_dir, tmp_path):
     (tmp_path / "ids.txt").write_text("\n".join(ids))
     (tmp_path / "ex.txt").write_text(ids[3])
     out = tmp_path / "db.thdb"
-    r = subprocess.run([sys.executable, "-m", "thinkhead_native.build_db", str(corpus_dir), "-o", str(out),
-                        "--ids", str(tmp_path / "ids.txt"), "--exclude", str(tmp_path / "ex.txt"),
-                        "--jobs", "1"], capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "thinkhead_native.build_db",
+            str(corpus_dir),
+            "-o",
+            str(out),
+            "--ids",
+            str(tmp_path / "ids.txt"),
+            "--exclude",
+            str(tmp_path / "ex.txt"),
+            "--jobs",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     assert "sentences used" in r.stdout
     db = MotionDatabase.load(out)
@@ -93,8 +109,12 @@ def test_build_from_real_sentences(corpus_dir, tmp_path):
     # GRID sentences start with a command word: bin, lay, place or set.
     assert {"B", "L", "P", "S"} & db.phones_present
     assert db.meta["build_report"]["sentences_used"] == len(db.sentence_ids)
-    info = subprocess.run([sys.executable, "-m", "thinkhead_native.db_info", str(out), "--json"],
-                          capture_output=True, text=True, timeout=120)
+    info = subprocess.run(
+        [sys.executable, "-m", "thinkhead_native.db_info", str(out), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert info.returncode == 0, info.stderr
     s = json.loads(info.stdout)
     assert s["sentences"] == len(db.sentence_ids) and s["entries"]["triphones"] > 0
@@ -112,8 +132,21 @@ def test_build_from_motion_capture_markers(corpus_dir, tmp_path):
         (corpus / d).mkdir(parents=True)
     rng = np.random.default_rng(3)
     for sid in ids:
-        subprocess.run(["ffmpeg", "-v", "error", "-i", str(corpus_dir / "video" / f"{sid}.mp4"), "-ac", "1",
-                        "-ar", "16000", str(corpus / "audio" / f"{sid}.wav")], check=True)
+        subprocess.run(
+            [
+                "ffmpeg",
+                "-v",
+                "error",
+                "-i",
+                str(corpus_dir / "video" / f"{sid}.mp4"),
+                "-ac",
+                "1",
+                "-ar",
+                "16000",
+                str(corpus / "audio" / f"{sid}.wav"),
+            ],
+            check=True,
+        )
         (corpus / "align" / f"{sid}.align").write_bytes((corpus_dir / "align" / f"{sid}.align").read_bytes())
         t = np.arange(75) / 25.0
         base = rng.normal(size=(10, 3)) * 20

@@ -67,16 +67,14 @@ def to_pixels(points_mm, px_per_mm):
 def test_motion_from_tracking_removes_head_motion_and_scales_to_mm(rng):
     face = synthetic_face(rng)
     f = 20
-    frames = np.array([face @ random_rotation(rng, 10).T + rng.normal(scale=5, size=3)
-                       for _ in range(f)])
+    frames = np.array([face @ random_rotation(rng, 10).T + rng.normal(scale=5, size=3) for _ in range(f)])
     tr = capture.Tracking("synthetic.mp4", 25.0, 360, 288, np.ones(f, bool), to_pixels(frames, 0.7))
     m = capture.motion_from_tracking(tr)
     assert m.ok and m.n_interpolated == 0 and m.valid.all()
     assert m.points.shape == (f, facemesh.N_POINTS, 3) and m.points.dtype == np.float32
     # every frame is the same face (head motion gone), at 90 mm biocular width
     np.testing.assert_allclose(m.points, np.broadcast_to(m.points[0], m.points.shape), atol=1e-3)
-    eye = np.linalg.norm(m.points[:, facemesh.EYE_OUTER_LEFT] - m.points[:, facemesh.EYE_OUTER_RIGHT],
-                         axis=1)
+    eye = np.linalg.norm(m.points[:, facemesh.EYE_OUTER_LEFT] - m.points[:, facemesh.EYE_OUTER_RIGHT], axis=1)
     np.testing.assert_allclose(eye, facemesh.BIOCULAR_WIDTH_MM, rtol=1e-4)
     assert m.mm_per_px == pytest.approx(1 / 0.7, rel=1e-4)
     # face-local axes: the eye line is x (left eye corner at +x), origin at the stable centroid
@@ -88,8 +86,10 @@ def test_motion_from_tracking_removes_head_motion_and_scales_to_mm(rng):
 def test_one_reference_two_camera_distances(rng):
     """Sentences filmed at different distances come out the same size (one scale each)."""
     face = synthetic_face(rng)
-    trs = [capture.Tracking(f"s{k}.mp4", 25.0, 360, 288, np.ones(8, bool),
-                            to_pixels(np.array([face] * 8), s)) for k, s in enumerate((0.7, 0.8))]
+    trs = [
+        capture.Tracking(f"s{k}.mp4", 25.0, 360, 288, np.ones(8, bool), to_pixels(np.array([face] * 8), s))
+        for k, s in enumerate((0.7, 0.8))
+    ]
     ref = capture.speaker_reference(trs)
     a, b = (capture.motion_from_tracking(t, ref) for t in trs)
     np.testing.assert_allclose(a.points, b.points, atol=1e-3)
@@ -117,8 +117,7 @@ def test_fill_gaps_rejects_long_gap_and_speech_in_leading_gap():
     assert "gap of 8 frames" in reason and "frames 10-17" in reason
     valid = np.ones(f, bool)
     valid[:10] = False  # 0.40 s without a face
-    out, n, reason = capture.fill_gaps(pts * np.arange(f)[:, None, None], valid, 25.0,
-                                       speech=(0.5, 1.0))
+    out, n, reason = capture.fill_gaps(pts * np.arange(f)[:, None, None], valid, 25.0, speech=(0.5, 1.0))
     assert reason is None and n == 10
     np.testing.assert_allclose(out[:10], np.broadcast_to(out[10], out[:10].shape))
     _, _, reason = capture.fill_gaps(pts, valid, 25.0, speech=(0.3, 1.0))
@@ -139,12 +138,14 @@ def test_a_smeared_frame_is_detected_and_interpolated(rng):
     broken = frames.copy()
     broken[12, list(facemesh.LIPS)] += (0.0, 15.0, 0.0)  # a garbage mouth in one frame
     tr = capture.Tracking("s.mp4", 25.0, 360, 288, np.ones(f, bool), to_pixels(broken, 1.0))
-    ref = capture.speaker_reference([capture.Tracking("r.mp4", 25.0, 360, 288, np.ones(f, bool),
-                                                      to_pixels(frames, 1.0))])
+    ref = capture.speaker_reference(
+        [capture.Tracking("r.mp4", 25.0, 360, 288, np.ones(f, bool), to_pixels(frames, 1.0))]
+    )
     m = capture.motion_from_tracking(tr, ref)
     assert m.ok and not m.valid[12] and m.valid.sum() == f - 1 and m.n_interpolated == 1
-    clean = capture.motion_from_tracking(capture.Tracking("c.mp4", 25.0, 360, 288, np.ones(f, bool),
-                                                          to_pixels(frames, 1.0)), ref)
+    clean = capture.motion_from_tracking(
+        capture.Tracking("c.mp4", 25.0, 360, 288, np.ones(f, bool), to_pixels(frames, 1.0)), ref
+    )
     assert clean.valid.all()
     lip = facemesh.LOWER_LIP_OUTER
     expect = 0.5 * (clean.points[11, lip] + clean.points[13, lip])
@@ -166,13 +167,16 @@ def test_load_marker_csv_with_and_without_header(tmp_path):
     assert pts.shape == (2, 1, 3) and t[1] == 0.5
 
 
-@pytest.mark.parametrize("text, line, what", [
-    ("0.0,1,2,3\n0.1,1,2\n", 2, "3 columns; expected 4"),
-    ("time,x0,y0,z0\n0.0,1,2,3\n0.1,1,abc,3\n", 3, "'abc' is not a number"),
-    ("0.0,1,2,3\n0.2,1,2,3\n0.2,1,2,3\n", 3, "not after the previous"),
-    ("0.0,1,2,3,4\n", 1, "expected time then x,y,z"),
-    ("0.0,1,nan,3\n", 1, "non-finite"),
-])
+@pytest.mark.parametrize(
+    "text, line, what",
+    [
+        ("0.0,1,2,3\n0.1,1,2\n", 2, "3 columns; expected 4"),
+        ("time,x0,y0,z0\n0.0,1,2,3\n0.1,1,abc,3\n", 3, "'abc' is not a number"),
+        ("0.0,1,2,3\n0.2,1,2,3\n0.2,1,2,3\n", 3, "not after the previous"),
+        ("0.0,1,2,3,4\n", 1, "expected time then x,y,z"),
+        ("0.0,1,nan,3\n", 1, "non-finite"),
+    ],
+)
 def test_load_marker_csv_bad_rows_name_file_and_line(tmp_path, text, line, what):
     p = tmp_path / "bad.csv"
     p.write_text(text)
@@ -218,8 +222,9 @@ def test_video_without_a_face_is_left_out_with_a_reason(tmp_path, tmp_cache):
 def test_tracking_cache_is_used(tmp_path, monkeypatch):
     v = tmp_path / "v.mp4"
     v.write_bytes(b"not really a video")
-    tr = capture.Tracking(str(v), 25.0, 10, 10, np.array([True, False]),
-                          np.zeros((2, facemesh.N_POINTS, 3), np.float32))
+    tr = capture.Tracking(
+        str(v), 25.0, 10, 10, np.array([True, False]), np.zeros((2, facemesh.N_POINTS, 3), np.float32)
+    )
     monkeypatch.setattr(tracking, "track_uncached", lambda p: tr)
     capture.track_video(v)
 
@@ -252,8 +257,7 @@ def test_corpus_sentence_tracks_and_gives_a_texture(corpus_dir):
     assert m.ok and m.n_frames == 75 and m.fps == pytest.approx(25.0)
     assert np.isfinite(m.points).all()
     assert np.nanmedian(m.residual_mm) < 1.5
-    eye = np.linalg.norm(m.points[:, facemesh.EYE_OUTER_LEFT] - m.points[:, facemesh.EYE_OUTER_RIGHT],
-                         axis=1)
+    eye = np.linalg.norm(m.points[:, facemesh.EYE_OUTER_LEFT] - m.points[:, facemesh.EYE_OUTER_RIGHT], axis=1)
     assert abs(np.median(eye) - facemesh.BIOCULAR_WIDTH_MM) < 3
     # the nose tip is in front of (z) and below (y) the stable points' centroid
     assert m.points[:, facemesh.NOSE_TIP, 2].mean() > 10 and m.points[:, facemesh.NOSE_TIP, 1].mean() < -20

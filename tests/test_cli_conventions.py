@@ -12,12 +12,12 @@ import resource
 import signal
 import subprocess
 import sys
-import tomllib
 import wave
 from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 from conftest import have
 
 from thinkhead_native.version import __version__
@@ -30,8 +30,9 @@ needs_ffmpeg = pytest.mark.skipif(not have("ffmpeg"), reason="needs ffmpeg")
 
 
 def cli(tool, *args, **kw):
-    return subprocess.run([PY, "-m", f"thinkhead_native.{tool}", *map(str, args)], capture_output=True,
-                          text=True, timeout=300, **kw)
+    return subprocess.run(
+        [PY, "-m", f"thinkhead_native.{tool}", *map(str, args)], capture_output=True, text=True, timeout=300, **kw
+    )
 
 
 def one_line(r, code, *must):
@@ -68,14 +69,17 @@ def test_every_command_has_version(tool):
     assert r.stdout.strip() == f"thinkhead-native {__version__}"
 
 
-@pytest.mark.parametrize("tool, args", [
-    ("run", ["--no-such-flag"]),
-    ("run", ["hello", "--timing", "x.seg", "--audio", "x.wav"]),  # arguments that exclude each other
-    ("db_info", ["a.thdb", "b.thdb"]),
-    ("export", []),
-    ("coverage", ["Hello.", "--voice", "nobody"]),
-    ("evaluate", ["--folds", "two"]),
-])
+@pytest.mark.parametrize(
+    "tool, args",
+    [
+        ("run", ["--no-such-flag"]),
+        ("run", ["hello", "--timing", "x.seg", "--audio", "x.wav"]),  # arguments that exclude each other
+        ("db_info", ["a.thdb", "b.thdb"]),
+        ("export", []),
+        ("coverage", ["Hello.", "--voice", "nobody"]),
+        ("evaluate", ["--folds", "two"]),
+    ],
+)
 def test_usage_errors_exit_2(tool, args):
     one_line(cli(tool, *args), 2)
 
@@ -83,8 +87,9 @@ def test_usage_errors_exit_2(tool, args):
 def test_runtime_errors_exit_1(tmp_path, utt):
     seg, _ = utt
     one_line(cli("db_info", tmp_path / "missing.thdb"), 1, "missing.thdb")
-    one_line(cli("run", "--timing", seg, "--audio", tmp_path / "missing.wav", "-o", tmp_path / "x.mp4"), 1,
-             "missing.wav")
+    one_line(
+        cli("run", "--timing", seg, "--audio", tmp_path / "missing.wav", "-o", tmp_path / "x.mp4"), 1, "missing.wav"
+    )
 
 
 # ------------------------------------------------------------------------ file-system faults
@@ -106,8 +111,18 @@ def test_permission_denied_output_folder_is_one_line(tmp_path, utt):
     locked.chmod(0o555)
     out = locked / "x.mp4"
     try:
-        r = cli("run", "--timing", seg, "--audio", wav, "-o", out, "--size", "160x120",
-                preexec_fn=_without_dac_override if os.geteuid() == 0 else None)
+        r = cli(
+            "run",
+            "--timing",
+            seg,
+            "--audio",
+            wav,
+            "-o",
+            out,
+            "--size",
+            "160x120",
+            preexec_fn=_without_dac_override if os.geteuid() == 0 else None,
+        )
     finally:
         locked.chmod(0o755)
     one_line(r, 1, f"{out}: Permission denied")
@@ -128,8 +143,9 @@ def test_an_existing_folder_as_the_output_is_one_line(tmp_path, utt, flag):
     target = tmp_path / "taken.mp4"
     target.mkdir()
     (target / "keep.txt").write_text("mine")
-    line = one_line(cli("run", "--timing", seg, "--audio", wav, flag, target, "--size", "160x120"), 1,
-                    str(target), "is a directory")
+    line = one_line(
+        cli("run", "--timing", seg, "--audio", wav, flag, target, "--size", "160x120"), 1, str(target), "is a directory"
+    )
     assert ".tmp" not in line and (target / "keep.txt").read_text() == "mine"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.mp4", "u.seg", "u.wav"]
 
@@ -150,8 +166,13 @@ def test_a_failed_write_names_the_output_and_leaves_nothing(tmp_path, utt):
 
 def test_standard_output_on_a_full_disk_is_one_line():
     with open("/dev/full", "w") as full:
-        r = subprocess.run([PY, "-m", "thinkhead_native.db_info", "--json"], stdout=full, stderr=subprocess.PIPE,
-                           text=True, timeout=120)
+        r = subprocess.run(
+            [PY, "-m", "thinkhead_native.db_info", "--json"],
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+        )
     one_line(r, 1, "No space left on device")
 
 
@@ -161,8 +182,13 @@ def test_closed_standard_output_exits_quietly(args):
     read, write = os.pipe()
     os.close(read)
     try:
-        r = subprocess.run([PY, "-m", f"thinkhead_native.{args[0]}", *args[1:]], stdout=write,
-                           stderr=subprocess.PIPE, text=True, timeout=120)
+        r = subprocess.run(
+            [PY, "-m", f"thinkhead_native.{args[0]}", *args[1:]],
+            stdout=write,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+        )
     finally:
         os.close(write)
     assert r.stderr == ""
@@ -203,8 +229,16 @@ def test_console_scripts_name_callable_mains():
     """pyproject.toml's [project.scripts] (read from the file: an editable install shows new
     entry points only after reinstalling) point at each command's guarded `main`."""
     scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
-    assert set(scripts) == {"thinkhead-run", "thinkhead-build-db", "thinkhead-db-info", "thinkhead-evaluate",
-                            "thinkhead-live", "thinkhead-render", "thinkhead-export", "thinkhead-coverage"}
+    assert set(scripts) == {
+        "thinkhead-run",
+        "thinkhead-build-db",
+        "thinkhead-db-info",
+        "thinkhead-evaluate",
+        "thinkhead-live",
+        "thinkhead-render",
+        "thinkhead-export",
+        "thinkhead-coverage",
+    }
     for name, target in scripts.items():
         module, _, attr = target.partition(":")
         main = getattr(importlib.import_module(module), attr)

@@ -36,9 +36,14 @@ def raw_of(pieces):
     for _, _, _, ents in pieces:
         chosen += ents
         off.append(len(chosen))
-    return {"piece_first": [p[0] for p in pieces], "piece_len": [p[1] for p in pieces],
-            "piece_unit": [p[2] for p in pieces], "chosen": np.array(chosen, np.int32),
-            "chosen_offsets": off, "seg_first": SEG_FIRST}
+    return {
+        "piece_first": [p[0] for p in pieces],
+        "piece_len": [p[1] for p in pieces],
+        "piece_unit": [p[2] for p in pieces],
+        "chosen": np.array(chosen, np.int32),
+        "chosen_offsets": off,
+        "seg_first": SEG_FIRST,
+    }
 
 
 def shares(target, pieces):
@@ -68,13 +73,19 @@ def test_a_monophone_is_judged_by_its_source_neighbours_viseme_classes():
     # Unit 1 (P AA D) split into monophones; AA's left edge is the first AA piece, its right
     # edge the last.
     def case(ents_left, ents_right):
-        pieces = [(0, 3, 0, [2]), (1, 1, 1, [0]), (2, 1, 1, ents_left), (2, 1, 1, ents_right),
-                  (3, 1, 1, [0]), (2, 3, 2, [3])]
+        pieces = [
+            (0, 3, 0, [2]),
+            (1, 1, 1, [0]),
+            (2, 1, 1, ents_left),
+            (2, 1, 1, ents_right),
+            (3, 1, 1, [0]),
+            (2, 3, 2, [3]),
+        ]
         left, right, n = shares("SIL P AA D SIL", pieces)
         return left[2], right[2], n[2]
 
-    assert case([0], [0]) == (1.0, 1.0, 2)        # from s0: B _ T, the same classes: both
-    assert case([1], [1]) == (1.0, 0.0, 2)        # from s1: M _ K, right is velar: one side
+    assert case([0], [0]) == (1.0, 1.0, 2)  # from s0: B _ T, the same classes: both
+    assert case([1], [1]) == (1.0, 0.0, 2)  # from s1: M _ K, right is velar: one side
     assert case([0, 1], [0, 1]) == (1.0, 0.5, 4)  # half of the candidates: not matched
     assert coverage.match_class(1.0, 0.5) == "one"
     assert coverage.match_class(0.6, 0.51) == "both"
@@ -98,8 +109,9 @@ def test_context_distances_grade_the_source_neighbours():
     left, right = coverage.context_distances(ids("SIL P AA D SIL"), raw, DB_PHONES, DB_OFFSETS, table=ones)
     assert (left[2], right[2]) == (1.0, 1.0)
     # The recorded triphones themselves: every neighbour the same phone.
-    left, right = coverage.context_distances(ids("SIL B AA T SIL"), raw_of(
-        [(0, 3, 0, [2]), (1, 3, 1, [4]), (2, 3, 2, [3])]), DB_PHONES, DB_OFFSETS)
+    left, right = coverage.context_distances(
+        ids("SIL B AA T SIL"), raw_of([(0, 3, 0, [2]), (1, 3, 1, [4]), (2, 3, 2, [3])]), DB_PHONES, DB_OFFSETS
+    )
     assert left.tolist() == right.tolist() == [0.0] * 5
 
 
@@ -108,8 +120,10 @@ def test_the_two_diphones_of_a_split_triphone_make_its_edges():
     pieces = [(0, 3, 0, [2]), (1, 2, 1, [5]), (2, 2, 1, [6]), (2, 3, 2, [3])]
     left, right, _ = shares("SIL B AA K SIL", pieces)
     assert (left[2], right[2]) == (1.0, 1.0)
-    assert coverage.edge_pieces(2, 5, *[raw_of(pieces)[k] for k in ("piece_first", "piece_len", "piece_unit")]) \
-        == ([1], [2])
+    assert coverage.edge_pieces(2, 5, *[raw_of(pieces)[k] for k in ("piece_first", "piece_len", "piece_unit")]) == (
+        [1],
+        [2],
+    )
     # Phone B (own unit 0, position 1 of a triphone from s0) and the edges of the utterance.
     assert (left[0], right[0], left[1], right[1]) == (1.0, 1.0, 1.0, 1.0)
     # K, the middle of unit 2, comes from the triphone AA-T+SIL (entry 3): T's neighbours there,
@@ -131,9 +145,11 @@ def test_edge_pieces_refuses_a_phone_no_piece_covers():
 
 # ---------------------------------------------------------------- through the generator
 
+
 def _db():
-    return make_db([("SIL B AA T SIL".split(), [0.3, 0.1, 0.15, 0.1, 0.3]),
-                    ("SIL M AA K SIL".split(), [0.3, 0.1, 0.15, 0.1, 0.3])])
+    return make_db(
+        [("SIL B AA T SIL".split(), [0.3, 0.1, 0.15, 0.1, 0.3]), ("SIL M AA K SIL".split(), [0.3, 0.1, 0.15, 0.1, 0.3])]
+    )
 
 
 def _reports(db, text):
@@ -144,13 +160,16 @@ def _reports(db, text):
     return {r.phone if r.phone != "SIL" else f"SIL{i}": r for i, r in enumerate(coverage.phone_reports(motion, db))}
 
 
-@pytest.mark.parametrize("text, level, match", [
-    ("SIL B AA T SIL", "triphone", "both"),     # a recorded triphone
-    ("SIL M AA T SIL", "diphone", "both"),      # M-AA from s1, AA-T from s0
-    ("SIL B AA B SIL", "monophone", "one"),     # B-AA found; AA-B not: AA's right edge is a monophone
-    ("SIL T AA B SIL", "monophone", "none"),    # neither diphone: AA from B _ T or M _ K
-    ("SIL P AA T SIL", "triphone", "both"),     # P stands in as B, then the triphone B-AA+T
-])
+@pytest.mark.parametrize(
+    "text, level, match",
+    [
+        ("SIL B AA T SIL", "triphone", "both"),  # a recorded triphone
+        ("SIL M AA T SIL", "diphone", "both"),  # M-AA from s1, AA-T from s0
+        ("SIL B AA B SIL", "monophone", "one"),  # B-AA found; AA-B not: AA's right edge is a monophone
+        ("SIL T AA B SIL", "monophone", "none"),  # neither diphone: AA from B _ T or M _ K
+        ("SIL P AA T SIL", "triphone", "both"),  # P stands in as B, then the triphone B-AA+T
+    ],
+)
 def test_levels_and_context_of_the_centre_phone(text, level, match):
     db = _db()
     rep = _reports(db, text)
@@ -175,6 +194,7 @@ def test_totals_count_every_phone_once():
 
 # ---------------------------------------------------------------- reading the text
 
+
 def test_read_lines_takes_a_file_with_comments_or_the_text(tmp_path):
     f = tmp_path / "t.txt"
     f.write_text("# a comment\nHello there.\n\n  # another\nHow are you?\n")
@@ -184,10 +204,15 @@ def test_read_lines_takes_a_file_with_comments_or_the_text(tmp_path):
     assert coverage.read_lines("hello") == ([("text", "hello")], None)
 
 
-@pytest.mark.parametrize("arg, match", [
-    ("", "empty text"), ("   ", "empty text"), ("missing.txt", "no such file"),
-    ("some/dir/file", "no such file"),
-])
+@pytest.mark.parametrize(
+    "arg, match",
+    [
+        ("", "empty text"),
+        ("   ", "empty text"),
+        ("missing.txt", "no such file"),
+        ("some/dir/file", "no such file"),
+    ],
+)
 def test_read_lines_errors(arg, match):
     with pytest.raises(InputError, match=match):
         coverage.read_lines(arg)
@@ -206,9 +231,11 @@ def test_read_lines_refuses_comment_only_and_binary_files_and_directories(tmp_pa
 
 # ---------------------------------------------------------------- the command
 
+
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "thinkhead_native.coverage", *args],
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "thinkhead_native.coverage", *args], capture_output=True, text=True, timeout=300
+    )
 
 
 @needs_festival
@@ -239,17 +266,22 @@ def test_command_reports_every_phone_and_consistent_totals(tmp_path):
     # Phones GRID never has are stand-ins.
     spoken = {r["phone"]: r for r in free["phones"]}
     for ph in ("SH", "ZH", "ER", "HH", "OY"):
-        assert spoken[ph]["level"] == "viseme" and spoken[ph]["substitute"] in phones.VISEME_CLASSES[
-            phones.VISEME_OF[ph]], ph
+        assert (
+            spoken[ph]["level"] == "viseme" and spoken[ph]["substitute"] in phones.VISEME_CLASSES[phones.VISEME_OF[ph]]
+        ), ph
     assert rep["by_phone"]["ZH"]["viseme"] >= 1
 
 
 @needs_festival
 @pytest.mark.festival
 def test_command_reads_standard_input():
-    p = subprocess.run([sys.executable, "-m", "thinkhead_native.coverage", "-", "--json", "-"],
-                       input="# a\nHi.\n\nBye.\n",
-                       capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        [sys.executable, "-m", "thinkhead_native.coverage", "-", "--json", "-"],
+        input="# a\nHi.\n\nBye.\n",
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr
     rep = json.loads(p.stdout)
     assert rep["source"] == "stdin" and [s["where"] for s in rep["per_sentence"]] == ["stdin:2", "stdin:4"]
@@ -267,14 +299,17 @@ def test_command_text_summary_and_json_to_stdout():
     assert rep["voice"] == "slt" and rep["source"] == "text" and rep["per_sentence"][0]["text"] == "Good morning."
 
 
-@pytest.mark.parametrize("args, match, code", [
-    (("",), "error: empty text", 1),
-    (("no_such_text.txt",), "error: no_such_text.txt: no such file", 1),
-    (("Hello there.", "--db", "/nonexistent/x.thdb"), "error: /nonexistent/x.thdb: no such database file", 1),
-    (("Hello there.", "--voice", "nobody"), "error: unknown voice 'nobody'", 2),
-    (("?!",), "error: text '?!': nothing to say", 1),
-    (("/tmp",), "error: /tmp: is a directory", 1),
-])
+@pytest.mark.parametrize(
+    "args, match, code",
+    [
+        (("",), "error: empty text", 1),
+        (("no_such_text.txt",), "error: no_such_text.txt: no such file", 1),
+        (("Hello there.", "--db", "/nonexistent/x.thdb"), "error: /nonexistent/x.thdb: no such database file", 1),
+        (("Hello there.", "--voice", "nobody"), "error: unknown voice 'nobody'", 2),
+        (("?!",), "error: text '?!': nothing to say", 1),
+        (("/tmp",), "error: /tmp: is a directory", 1),
+    ],
+)
 def test_command_errors_are_one_line(args, match, code):
     p = run(*args)
     assert p.returncode == code
@@ -286,8 +321,10 @@ def test_command_error_names_the_line_of_the_file(tmp_path):
     f = tmp_path / "t.txt"
     f.write_text("# header\nHello.\n?!\n")
     p = run(str(f))
-    assert p.returncode == 1 and p.stderr.strip() == f"error: {f}:3: nothing to say (expected at least one " \
-        "letter or digit)", p.stderr
+    assert (
+        p.returncode == 1
+        and p.stderr.strip() == f"error: {f}:3: nothing to say (expected at least one letter or digit)"
+    ), p.stderr
 
 
 def test_command_exclude_leaves_sentences_out_and_names_a_bad_list(tmp_path):

@@ -127,8 +127,9 @@ def test_rest_points_are_the_face_of_the_silences():
     db = make_db(GRIDLIKE)
     start, end = db.phone_frames()
     sil = db.phone_id == phones.PHONE_ID[phones.SIL]
-    rows = np.concatenate([db.pcs[a + (b - a) // 3: b - (b - a) // 3] for a, b in zip(start[sil], end[sil])
-                           if b - a >= 3])
+    rows = np.concatenate(
+        [db.pcs[a + (b - a) // 3 : b - (b - a) // 3] for a, b in zip(start[sil], end[sil]) if b - a >= 3]
+    )
     want = db.mean.reshape(-1, 3) + (rows.mean(0) @ db.basis).reshape(-1, 3)
     rest = db.rest_points()
     assert rest.shape == (db.n_points, 3)

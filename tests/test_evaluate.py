@@ -16,11 +16,19 @@ from thinkhead_native.evaluate.__main__ import main as evaluate_main
 from thinkhead_native.motion import generator as G
 from thinkhead_native.motion.database import MotionDatabase, default_database_path
 
-REQUIRED_SUMMARY = ("pc1_r_mean", "pc1_r_median", "pc1_r_speech_mean", "lip_aperture_r_mean",
-                    "lip_aperture_r_speech_mean", "lip_rmse_mm_mean", "triphone_exact_share")
+REQUIRED_SUMMARY = (
+    "pc1_r_mean",
+    "pc1_r_median",
+    "pc1_r_speech_mean",
+    "lip_aperture_r_mean",
+    "lip_aperture_r_speech_mean",
+    "lip_rmse_mm_mean",
+    "triphone_exact_share",
+)
 
 
 # -- metrics on known signals ----------------------------------------------------------------------
+
 
 def test_pearson_known_values():
     t = np.linspace(0, 1, 50)
@@ -56,8 +64,8 @@ def test_speech_span_is_first_to_last_non_silence_phone():
 
 def test_distances_use_the_named_mediapipe_points():
     pts = np.zeros((2, 4, 3), np.float32)
-    pts[:, 1, 1] = [3.0, 4.0]   # point 14 (lower inner lip) below 13 by 3 then 4 mm
-    pts[:, 3, 0] = 50.0         # 291 (left corner) 50 mm from 61
+    pts[:, 1, 1] = [3.0, 4.0]  # point 14 (lower inner lip) below 13 by 3 then 4 mm
+    pts[:, 3, 0] = 50.0  # 291 (left corner) 50 mm from 61
     d = E.distances(pts, [13, 14, 61, 291])
     np.testing.assert_allclose(d["lip_aperture"], [3, 4])
     np.testing.assert_allclose(d["mouth_width"], [50, 50])
@@ -73,7 +81,7 @@ def _face_db(sentences, **kw):
 
 def _sentence_input(db, s, sid):
     """Database sentence s as a recording (SentenceInput) with id `sid`."""
-    pcs = db.pcs_src[db.src_offsets[s]:db.src_offsets[s + 1]]
+    pcs = db.pcs_src[db.src_offsets[s] : db.src_offsets[s + 1]]
     return SentenceInput(sid, db.source_rate, db.points(pcs), np.ones(len(pcs), bool), synth.db_timing(db, s))
 
 
@@ -101,6 +109,7 @@ def test_compare_a_recording_with_itself_and_with_a_distortion():
 
 # -- the baseline -------------------------------------------------------------------------------
 
+
 def test_phone_mean_poses_match_a_direct_computation():
     db = synth.make_db(synth.grid_sentences(6, seed=3))
     means = E.phone_mean_poses(db)
@@ -109,7 +118,7 @@ def test_phone_mean_poses_match_a_direct_computation():
     rows = []
     for q in np.flatnonzero(db.phone_id == p):
         third = (end[q] - start[q]) // 3
-        rows.append(db.pcs[start[q] + third:max(end[q] - third, start[q] + third + 1)])
+        rows.append(db.pcs[start[q] + third : max(end[q] - third, start[q] + third + 1)])
     np.testing.assert_allclose(means[p], np.concatenate(rows).mean(0), rtol=1e-4, atol=1e-5)
     # A phone the database lacks takes its viseme substitute's pose.
     missing = next(q for q in phones.PHONES if q not in db.phones_present and q != phones.SIL)
@@ -129,6 +138,7 @@ def test_baseline_interpolates_between_phone_centres():
 
 
 # -- folds and held-out evaluation ---------------------------------------------------------------------
+
 
 def test_folds_are_disjoint_balanced_and_deterministic():
     ids = [f"s{i}" for i in range(23)]
@@ -213,7 +223,7 @@ def test_options_are_generator_options_with_a_label():
     assert E.Options().generator == G.GeneratorOptions() and E.Options().label == "default"
     o = E.Options(selection="dp", k=10, smooth_hz=8.0)
     assert o.generator == G.GeneratorOptions(selection="dp", k=10, smooth_hz=8.0)
-    assert o.label == "selection=dp k=10 smooth_hz=8"   # the fields that differ, in field order
+    assert o.label == "selection=dp k=10 smooth_hz=8"  # the fields that differ, in field order
     assert E.Options(selection="kbest", k=5).label == "k=5"  # kbest is the default
     assert E.Options(selection="dp", name="x").label == "x"
     assert E.Options(max_level=1, w_context=2.0).label == "max_level=1 w_context=2"
@@ -233,7 +243,7 @@ def test_command_line_flags_are_the_generator_options():
     ap = argparse.ArgumentParser()
     G.add_option_flags(ap)
     text = ap.format_help()
-    for name, default in G.GeneratorOptions().to_dict().items():
+    for default in G.GeneratorOptions().to_dict().values():
         assert f"(default {default:g})" in text if not isinstance(default, str) else f"(default {default})" in text
     args = ap.parse_args(["--selection", "dp", "--k", "7", "--smooth", "6", "--w-context", "0"])
     assert G.options_from_flags(args) == G.GeneratorOptions(selection="dp", k=7, smooth_hz=6.0, w_context=0.0)
@@ -251,28 +261,36 @@ def test_json_has_no_nan():
 
 # -- the command line ---------------------------------------------------------------------------
 
+
 def _err_lines(capsys):
     return capsys.readouterr().err.strip().splitlines()
 
 
 # A wrong command line exits 2, a fault found while working (a missing file, too few sentences) 1.
-@pytest.mark.parametrize("args, says, code", [
-    (["--folds", "2"], "--corpus", 2),
-    (["--corpus", "{c}", "--folds", "2", "--db", "x.thdb"], "not allowed with", 2),
-    (["--corpus", "{c}", "--folds", "1"], "between 2 and", 1),
-    (["--corpus", "{c}", "--folds", "two"], "invalid int", 2),
-    (["--corpus", "{c}", "--smooth", "-1"], "argument --smooth: GeneratorOptions.smooth_hz must be finite and >= 0", 2),
-    (["--corpus", "{c}", "--k", "0"], "argument --k: GeneratorOptions.k must be >= 1, got 0", 2),
-    (["--corpus", "{c}", "--k", "2.5"], "argument --k: expected an integer, got '2.5'", 2),
-    (["--corpus", "{c}", "--selection", "best"], "invalid choice", 2),
-    (["--corpus", "{c}", "--max-level", "4"], "GeneratorOptions.max_level must be 1 (monophones), 2 (diphones)", 2),
-    (["--corpus", "{c}", "--w-context", "-1"], "GeneratorOptions.w_context must be finite and >= 0", 2),
-    (["--corpus", "{c}", "--tau", "x"], "argument --tau: expected a number, got 'x'", 2),
-    (["--corpus", "{c}", "--plot-ids", "a"], "--plot-ids needs --plots", 2),
-    (["--corpus", "{c}", "--ids", "{c}/none.txt", "--folds", "2"], "no such id list", 1),
-    (["--corpus", "{c}/nowhere", "--folds", "2"], "no such corpus directory", 1),
-    (["--corpus", "{c}", "--db", "{c}/none.thdb"], "none.thdb", 1),
-])
+@pytest.mark.parametrize(
+    "args, says, code",
+    [
+        (["--folds", "2"], "--corpus", 2),
+        (["--corpus", "{c}", "--folds", "2", "--db", "x.thdb"], "not allowed with", 2),
+        (["--corpus", "{c}", "--folds", "1"], "between 2 and", 1),
+        (["--corpus", "{c}", "--folds", "two"], "invalid int", 2),
+        (
+            ["--corpus", "{c}", "--smooth", "-1"],
+            "argument --smooth: GeneratorOptions.smooth_hz must be finite and >= 0",
+            2,
+        ),
+        (["--corpus", "{c}", "--k", "0"], "argument --k: GeneratorOptions.k must be >= 1, got 0", 2),
+        (["--corpus", "{c}", "--k", "2.5"], "argument --k: expected an integer, got '2.5'", 2),
+        (["--corpus", "{c}", "--selection", "best"], "invalid choice", 2),
+        (["--corpus", "{c}", "--max-level", "4"], "GeneratorOptions.max_level must be 1 (monophones), 2 (diphones)", 2),
+        (["--corpus", "{c}", "--w-context", "-1"], "GeneratorOptions.w_context must be finite and >= 0", 2),
+        (["--corpus", "{c}", "--tau", "x"], "argument --tau: expected a number, got 'x'", 2),
+        (["--corpus", "{c}", "--plot-ids", "a"], "--plot-ids needs --plots", 2),
+        (["--corpus", "{c}", "--ids", "{c}/none.txt", "--folds", "2"], "no such id list", 1),
+        (["--corpus", "{c}/nowhere", "--folds", "2"], "no such corpus directory", 1),
+        (["--corpus", "{c}", "--db", "{c}/none.thdb"], "none.thdb", 1),
+    ],
+)
 def test_bad_arguments_are_one_line_with_their_exit_code(tmp_path, capsys, args, says, code):
     (tmp_path / "ids.txt").write_text("a\nb\nc\n")
     args = [a.replace("{c}", str(tmp_path)) for a in args]
@@ -302,8 +320,23 @@ def test_two_folds_end_to_end_json_and_pictures(corpus_dir, tmp_path, capsys):
     ids = corpus_dir.joinpath("ids.txt").read_text().split()[:8]
     out = tmp_path / "ev.json"
     plots = tmp_path / "plots"
-    rc = evaluate_main(["--corpus", str(corpus_dir), "--ids", _ids_file(tmp_path / "ids.txt", ids), "--folds", "2",
-                 "--json", str(out), "--plots", str(plots), "--jobs", "1", "--compare-options"])
+    rc = evaluate_main(
+        [
+            "--corpus",
+            str(corpus_dir),
+            "--ids",
+            _ids_file(tmp_path / "ids.txt", ids),
+            "--folds",
+            "2",
+            "--json",
+            str(out),
+            "--plots",
+            str(plots),
+            "--jobs",
+            "1",
+            "--compare-options",
+        ]
+    )
     assert rc == 0
     text = capsys.readouterr().out
     assert "pc1_r_speech" in text and "baseline" in text and "2-fold" in text and "option comparison" in text
@@ -335,11 +368,27 @@ def test_db_built_with_exclude_evaluates_only_the_held_out(corpus_dir, tmp_path,
     all_ids = _ids_file(tmp_path / "all.txt", ids)
     test_ids = _ids_file(tmp_path / "test.txt", ids[:2])
     db_path = tmp_path / "train.thdb"
-    assert build_db.main([str(corpus_dir), "-o", str(db_path), "--ids", all_ids, "--exclude", test_ids,
-                          "--jobs", "1"]) == 0
+    assert (
+        build_db.main([str(corpus_dir), "-o", str(db_path), "--ids", all_ids, "--exclude", test_ids, "--jobs", "1"])
+        == 0
+    )
     out = tmp_path / "ev.json"
-    rc = evaluate_main(["--corpus", str(corpus_dir), "--ids", all_ids, "--db", str(db_path), "--json", str(out),
-                 "--plots", str(tmp_path / "p"), "--plot-ids", ids[1]])
+    rc = evaluate_main(
+        [
+            "--corpus",
+            str(corpus_dir),
+            "--ids",
+            all_ids,
+            "--db",
+            str(db_path),
+            "--json",
+            str(out),
+            "--plots",
+            str(tmp_path / "p"),
+            "--plot-ids",
+            ids[1],
+        ]
+    )
     assert rc == 0
     cap = capsys.readouterr()
     assert "skipping 6 sentences" in cap.err
@@ -348,7 +397,11 @@ def test_db_built_with_exclude_evaluates_only_the_held_out(corpus_dir, tmp_path,
     assert sorted(doc["skipped"]) == sorted(ids[2:]) and doc["database"] == str(db_path)
     assert (tmp_path / "p" / f"pc1_{ids[1]}.png").is_file()
     # Only sentences the database contains: refused, one line.
-    assert evaluate_main(["--corpus", str(corpus_dir), "--ids", _ids_file(tmp_path / "in.txt", ids[2:5]),
-                   "--db", str(db_path)]) == 1
+    assert (
+        evaluate_main(
+            ["--corpus", str(corpus_dir), "--ids", _ids_file(tmp_path / "in.txt", ids[2:5]), "--db", str(db_path)]
+        )
+        == 1
+    )
     err = _err_lines(capsys)
     assert len(err) == 1 and "contains all 3 sentences" in err[0]

@@ -11,8 +11,9 @@ needs_festival = pytest.mark.skipif(not have("festival"), reason="needs festival
 
 
 def run_example(name: str, *args) -> str:
-    r = subprocess.run([sys.executable, str(EXAMPLES / name), *map(str, args)], capture_output=True, text=True,
-                       timeout=300, cwd=REPO)
+    r = subprocess.run(
+        [sys.executable, str(EXAMPLES / name), *map(str, args)], capture_output=True, text=True, timeout=300, cwd=REPO
+    )
     assert r.returncode == 0, f"{name} failed:\n{r.stdout}\n{r.stderr}"
     return r.stdout
 

@@ -25,10 +25,24 @@ from thinkhead_native.face.export.description import (
 )
 from thinkhead_native.face.export.fap import fap_values, fapu_mm, read_fap
 
-ARKIT_MOUTH = ["jawOpen", "mouthClose", "mouthFunnel", "mouthPucker", "mouthSmileLeft", "mouthSmileRight",
-               "mouthStretchLeft", "mouthStretchRight", "mouthRollLower", "mouthRollUpper",
-               "mouthPressLeft", "mouthPressRight", "mouthLowerDownLeft", "mouthLowerDownRight",
-               "mouthUpperUpLeft", "mouthUpperUpRight"]
+ARKIT_MOUTH = [
+    "jawOpen",
+    "mouthClose",
+    "mouthFunnel",
+    "mouthPucker",
+    "mouthSmileLeft",
+    "mouthSmileRight",
+    "mouthStretchLeft",
+    "mouthStretchRight",
+    "mouthRollLower",
+    "mouthRollUpper",
+    "mouthPressLeft",
+    "mouthPressRight",
+    "mouthLowerDownLeft",
+    "mouthLowerDownRight",
+    "mouthUpperUpLeft",
+    "mouthUpperUpRight",
+]
 
 
 @pytest.fixture(scope="module")
@@ -57,8 +71,8 @@ def synthetic_motion(rng, neutral, frames=60, k=6, fps=100.0):
     # Smooth each basis field over the face: weight by a Gaussian of the distance to a random point.
     for j in range(k):
         c = neutral[rng.integers(n)]
-        raw[j] *= np.exp(-np.sum((neutral - c) ** 2, axis=1) / (2 * 30.0 ** 2))[:, None]
-    basis = np.linalg.qr(raw.reshape(k, -1).T)[0].T        # (k, n*3) orthonormal rows
+        raw[j] *= np.exp(-np.sum((neutral - c) ** 2, axis=1) / (2 * 30.0**2))[:, None]
+    basis = np.linalg.qr(raw.reshape(k, -1).T)[0].T  # (k, n*3) orthonormal rows
     pcs = smooth_trajectories(rng, frames, k, fps)
     return FaceMotion(pcs=pcs, fps=fps, mean=neutral.reshape(-1), basis=basis, triangles=fm.triangles())
 
@@ -69,7 +83,9 @@ def test_default_description_is_valid_and_documented(desc):
     assert set(ARKIT_MOUTH) <= set(desc.shape_names)
     assert desc.feature_points["2.1"] == (fm.CHIN,)
     assert desc.feature_points["2.2"] == (fm.UPPER_LIP_INNER,) and desc.feature_points["2.3"] == (fm.LOWER_LIP_INNER,)
-    assert desc.feature_points["8.3"] == (fm.MOUTH_CORNER_LEFT,) and desc.feature_points["8.4"] == (fm.MOUTH_CORNER_RIGHT,)
+    assert desc.feature_points["8.3"] == (fm.MOUTH_CORNER_LEFT,) and desc.feature_points["8.4"] == (
+        fm.MOUTH_CORNER_RIGHT,
+    )
     assert {f.fap for f in desc.faps} >= {3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, *range(51, 61)}
     assert desc.raw["format"] == "thinkhead-face-description" and desc.raw["version"] == 1
 
@@ -109,28 +125,44 @@ def _broken(tmp_path, neutral, change):
     return p
 
 
-@pytest.mark.parametrize("change, key, words", [
-    (lambda d: d.update(format="other"), "format", "thinkhead-face-description"),
-    (lambda d: d.update(version=2), "version", "unsupported version 2"),
-    (lambda d: d.update(units="m"), "units", "'mm'"),
-    (lambda d: d.update(fps=-5), "fps", "positive"),
-    (lambda d: d.update(shapes=[]), "shapes", "at least one shape"),
-    (lambda d: d.pop("shapes"), "shapes", "missing"),
-    (lambda d: d["shapes"][2]["points"].__setitem__(0, 468), "shapes[2] (mouthFunnel).points[0]", "out of range 0..467"),
-    (lambda d: d["shapes"][0]["points"].__setitem__(1, -1), "shapes[0] (jawOpen).points[1]", "out of range"),
-    (lambda d: d["shapes"][1]["displacements_mm"].pop(), "shapes[1] (mouthClose).displacements_mm", "entries for"),
-    (lambda d: d["shapes"][0].update(displacements_mm=[[0, 0, 0]] * len(d["shapes"][0]["points"])),
-     "shapes[0] (jawOpen).displacements_mm", "empty"),
-    (lambda d: d["shapes"][3].update(name="jawOpen"), "shapes[3].name", "defined twice"),
-    (lambda d: [d["shapes"][0].pop(k) for k in ("points", "displacements_mm", "rule")], "shapes[0] (jawOpen)",
-     "needs 'points'"),
-    (lambda d: d["feature_points"]["2.1"].update(points=[999]), "feature_points.2.1.points[0]", "out of range"),
-    (lambda d: d["faps"][0].update(fapu="XX"), "faps[0].fapu", "unknown FAPU"),
-    (lambda d: d["faps"][0].update(feature_point="7.7"), "faps[0].feature_point", "unknown feature point"),
-    (lambda d: d["fapu"]["MNS"].update(axis="w"), "fapu.MNS.axis", "'x', 'y' or 'z'"),
-    (lambda d: d["shapes"][0]["rule"]["parts"][0].update(radius_mm=1), "shapes[0] (jawOpen).rule.parts[0].radius_mm",
-     "core_mm < radius_mm"),
-])
+@pytest.mark.parametrize(
+    "change, key, words",
+    [
+        (lambda d: d.update(format="other"), "format", "thinkhead-face-description"),
+        (lambda d: d.update(version=2), "version", "unsupported version 2"),
+        (lambda d: d.update(units="m"), "units", "'mm'"),
+        (lambda d: d.update(fps=-5), "fps", "positive"),
+        (lambda d: d.update(shapes=[]), "shapes", "at least one shape"),
+        (lambda d: d.pop("shapes"), "shapes", "missing"),
+        (
+            lambda d: d["shapes"][2]["points"].__setitem__(0, 468),
+            "shapes[2] (mouthFunnel).points[0]",
+            "out of range 0..467",
+        ),
+        (lambda d: d["shapes"][0]["points"].__setitem__(1, -1), "shapes[0] (jawOpen).points[1]", "out of range"),
+        (lambda d: d["shapes"][1]["displacements_mm"].pop(), "shapes[1] (mouthClose).displacements_mm", "entries for"),
+        (
+            lambda d: d["shapes"][0].update(displacements_mm=[[0, 0, 0]] * len(d["shapes"][0]["points"])),
+            "shapes[0] (jawOpen).displacements_mm",
+            "empty",
+        ),
+        (lambda d: d["shapes"][3].update(name="jawOpen"), "shapes[3].name", "defined twice"),
+        (
+            lambda d: [d["shapes"][0].pop(k) for k in ("points", "displacements_mm", "rule")],
+            "shapes[0] (jawOpen)",
+            "needs 'points'",
+        ),
+        (lambda d: d["feature_points"]["2.1"].update(points=[999]), "feature_points.2.1.points[0]", "out of range"),
+        (lambda d: d["faps"][0].update(fapu="XX"), "faps[0].fapu", "unknown FAPU"),
+        (lambda d: d["faps"][0].update(feature_point="7.7"), "faps[0].feature_point", "unknown feature point"),
+        (lambda d: d["fapu"]["MNS"].update(axis="w"), "fapu.MNS.axis", "'x', 'y' or 'z'"),
+        (
+            lambda d: d["shapes"][0]["rule"]["parts"][0].update(radius_mm=1),
+            "shapes[0] (jawOpen).rule.parts[0].radius_mm",
+            "core_mm < radius_mm",
+        ),
+    ],
+)
 def test_description_validation_errors_name_file_and_key(tmp_path, neutral, change, key, words):
     p = _broken(tmp_path, neutral, change)
     with pytest.raises(InputError) as e:
@@ -156,7 +188,7 @@ def test_description_cli_regenerates_and_checks(tmp_path, neutral, capsys):
     assert main(["--neutral", str(tmp_path / "n.npy"), "-o", str(out)]) == 0
     assert main(["--check", str(out)]) == 0
     assert "ok, 20 shapes" in capsys.readouterr().out
-    assert main(["--check", str(tmp_path / "n.npy")]) == 1     # not JSON: one line, exit 1
+    assert main(["--check", str(tmp_path / "n.npy")]) == 1  # not JSON: one line, exit 1
 
 
 # --------------------------------------------------------------------------- glTF
@@ -194,7 +226,7 @@ def test_glb_round_trip_with_pygltflib(tmp_path, rng, neutral):
     np.testing.assert_allclose(np.diff(times), 1 / 30.0, atol=1e-6)
     weights = _accessor(g, blob, s.output).reshape(40, 5)
     targets = np.stack([_accessor(g, blob, t["POSITION"]) for t in prim.targets])
-    assert np.abs(weights).max() < 10                       # weights in standard deviations
+    assert np.abs(weights).max() < 10  # weights in standard deviations
     for k in (0, 17, 39):
         recon = pos + np.tensordot(weights[k], targets, axes=1)
         np.testing.assert_allclose(recon, m.points[k], atol=1e-3)
@@ -221,28 +253,28 @@ def jaw_motion(neutral, desc, d_mm, frames=11, fps=25.0):
     """One PC that moves the jaw-shape points straight down by 1 mm per unit, ramped 0..d_mm."""
     field = np.zeros_like(neutral)
     jaw = desc.shape_fields(neutral)[desc.shape_names.index("jawOpen")]
-    field[:, 1] = -(np.abs(jaw[:, 1]) >= 9.5).astype(float)               # the rigid part of the jaw: chin, lower lip
+    field[:, 1] = -(np.abs(jaw[:, 1]) >= 9.5).astype(float)  # the rigid part of the jaw: chin, lower lip
     assert field[fm.CHIN, 1] == -1 and field[fm.LOWER_LIP_INNER, 1] == -1 and field[fm.UPPER_LIP_INNER, 1] == 0
     pcs = np.linspace(0, d_mm, frames)[:, None]
-    return FaceMotion(pcs=pcs, fps=fps, mean=neutral.reshape(-1), basis=field.reshape(1, -1),
-                      triangles=fm.triangles())
+    return FaceMotion(pcs=pcs, fps=fps, mean=neutral.reshape(-1), basis=field.reshape(1, -1), triangles=fm.triangles())
 
 
 def test_fap_open_jaw_from_a_synthetic_jaw_opening(tmp_path, neutral, desc):
     d = 8.0
     m = jaw_motion(neutral, desc, d)
     units = fapu_mm(m, desc)
-    mns = neutral[2, 1] - neutral[fm.UPPER_LIP_INNER, 1]      # 9.15 (subnasale) to 2.2, on y
+    mns = neutral[2, 1] - neutral[fm.UPPER_LIP_INNER, 1]  # 9.15 (subnasale) to 2.2, on y
     assert units["MNS"] == pytest.approx(mns, rel=1e-6) and 15 < mns < 40
     assert units["MW"] == pytest.approx(neutral[fm.MOUTH_CORNER_LEFT, 0] - neutral[fm.MOUTH_CORNER_RIGHT, 0], rel=1e-6)
     faps, vals, _ = fap_values(m, desc)
     col = {f.fap: j for j, f in enumerate(faps)}
     np.testing.assert_allclose(vals[:, col[3]], np.linspace(0, d, 11) / mns * 1024, rtol=1e-5)
-    assert np.abs(vals[:, col[5]]).max() < 1e-3               # lower lip moves with the jaw: relative 0
-    assert np.abs(vals[:, col[4]]).max() < 1e-3               # upper lip does not move
+    assert np.abs(vals[:, col[5]]).max() < 1e-3  # lower lip moves with the jaw: relative 0
+    assert np.abs(vals[:, col[4]]).max() < 1e-3  # upper lip does not move
 
     path = tmp_path / "jaw.fap"
     from thinkhead_native.face.export.fap import write_fap
+
     write_fap(path, m, desc, name="jaw test")
     text = path.read_text().splitlines()
     header = [ln for ln in text if not ln.startswith("#")][0]
@@ -261,29 +293,30 @@ def test_fap_open_jaw_from_a_synthetic_jaw_opening(tmp_path, neutral, desc):
 
 def test_fap_signs_of_lip_corners_and_upper_lip(neutral, desc):
     field = np.zeros_like(neutral)
-    field[fm.MOUTH_CORNER_LEFT] = [1, 0, 0]            # both outer corners outward, upper lip mid down
+    field[fm.MOUTH_CORNER_LEFT] = [1, 0, 0]  # both outer corners outward, upper lip mid down
     field[fm.MOUTH_CORNER_RIGHT] = [-1, 0, 0]
     field[fm.UPPER_LIP_OUTER] = [0, -1, 0]
     m = FaceMotion(pcs=[[0.0], [2.0]], fps=10, mean=neutral.reshape(-1), basis=field.reshape(1, -1))
     faps, vals, units = fap_values(m, desc)
     col = {f.fap: j for j, f in enumerate(faps)}
-    assert vals[1, col[53]] == pytest.approx(2 / units["MW"] * 1024, rel=1e-5)       # stretch_l_cornerlip_o
-    assert vals[1, col[54]] == pytest.approx(2 / units["MW"] * 1024, rel=1e-5)       # stretch_r_cornerlip_o
-    assert vals[1, col[51]] == pytest.approx(2 / units["MNS"] * 1024, rel=1e-5)      # lower_t_midlip_o
+    assert vals[1, col[53]] == pytest.approx(2 / units["MW"] * 1024, rel=1e-5)  # stretch_l_cornerlip_o
+    assert vals[1, col[54]] == pytest.approx(2 / units["MW"] * 1024, rel=1e-5)  # stretch_r_cornerlip_o
+    assert vals[1, col[51]] == pytest.approx(2 / units["MNS"] * 1024, rel=1e-5)  # lower_t_midlip_o
     assert abs(vals[1, col[6]]) < 1e-6
 
 
 def _subset(neutral, ids):
     ids = np.array(ids)
     cols = (ids[:, None] * 3 + np.arange(3)).reshape(-1)
-    return FaceMotion(pcs=[[0.0], [1.0]], fps=10, mean=neutral.reshape(-1)[cols], basis=np.ones((1, cols.size)),
-                      point_ids=ids)
+    return FaceMotion(
+        pcs=[[0.0], [1.0]], fps=10, mean=neutral.reshape(-1)[cols], basis=np.ones((1, cols.size)), point_ids=ids
+    )
 
 
 def test_fap_of_a_marker_set_writes_only_what_it_can_measure(neutral, desc):
     faps, vals, units = fap_values(_subset(neutral, fm.MARKERS_18), desc)
-    assert set(units) == {"MW"}                      # no subnasale, no eyes: only the mouth width
-    assert [f.fap for f in faps] == [15, 53, 54]     # shift_jaw, the outer lip corners' stretch
+    assert set(units) == {"MW"}  # no subnasale, no eyes: only the mouth width
+    assert [f.fap for f in faps] == [15, 53, 54]  # shift_jaw, the outer lip corners' stretch
     np.testing.assert_allclose(vals[1], np.array([-1, 1, -1]) * 1024 / units["MW"], rtol=1e-5)
     with pytest.raises(InputError, match="none of its FAPs"):
         fap_values(_subset(neutral, fm.STABLE), desc)
@@ -292,7 +325,7 @@ def test_fap_of_a_marker_set_writes_only_what_it_can_measure(neutral, desc):
 # --------------------------------------------------------------------------- NNLS, blendshapes
 def test_nnls_matches_scipy(rng):
     so = pytest.importorskip("scipy.optimize")
-    for m, s in ((40, 8), (9, 12), (300, 20)):        # over- and under-determined
+    for m, s in ((40, 8), (9, 12), (300, 20)):  # over- and under-determined
         A = rng.normal(size=(m, s))
         B = rng.normal(size=(25, m))
         X = nnls(A, B)
@@ -308,7 +341,7 @@ def test_nnls_matches_scipy(rng):
 
 def test_nnls_gram_handles_collinear_columns(rng):
     A = rng.normal(size=(30, 4))
-    A = np.c_[A, A[:, 0]]                              # a duplicated shape
+    A = np.c_[A, A[:, 0]]  # a duplicated shape
     b = A[:, :4] @ np.array([1.0, 0.0, 2.0, 0.5])
     x = nnls_gram(A.T @ A, (A.T @ b)[None])[0]
     assert (x >= 0).all() and x[0] + x[4] == pytest.approx(1.0, abs=1e-8)
@@ -319,10 +352,11 @@ def test_blendshape_weights_recover_a_known_mixture(neutral, desc, rng):
     fields = desc.shape_fields(neutral)
     truth = rng.uniform(0, 1, size=(50, len(fields))) * (rng.uniform(size=(50, len(fields))) < 0.4)
     left, right = desc.shape_names.index("mouthLeft"), desc.shape_names.index("mouthRight")
-    truth[:, right] *= truth[:, left] == 0           # opposite shapes: the mixture is unique only if one is 0
+    truth[:, right] *= truth[:, left] == 0  # opposite shapes: the mixture is unique only if one is 0
     pts = neutral + np.tensordot(truth, fields, axes=1)
-    m = FaceMotion(pcs=np.zeros((50, 1)), fps=30, mean=neutral.reshape(-1), basis=np.zeros((1, neutral.size)),
-                   points=pts)
+    m = FaceMotion(
+        pcs=np.zeros((50, 1)), fps=30, mean=neutral.reshape(-1), basis=np.zeros((1, neutral.size)), points=pts
+    )
     w = solve_blendshape_weights(m, desc)
     np.testing.assert_allclose(w, truth, atol=1e-4)
 
@@ -330,9 +364,18 @@ def test_blendshape_weights_recover_a_known_mixture(neutral, desc, rng):
 # --------------------------------------------------------------------------- CSV, export_all
 def test_export_all_writes_every_kind(tmp_path, rng, neutral, desc):
     m = synthetic_motion(rng, neutral, frames=101, k=4, fps=100.0)
-    out = export_all(m, {"glb": tmp_path / "a.glb", "fap": tmp_path / "a.fap", "csv": tmp_path / "pts.csv",
-                         "blendshapes": tmp_path / "w.csv", "blendshapes_json": tmp_path / "w.json",
-                         "glb_shapes": None}, fps=25)
+    out = export_all(
+        m,
+        {
+            "glb": tmp_path / "a.glb",
+            "fap": tmp_path / "a.fap",
+            "csv": tmp_path / "pts.csv",
+            "blendshapes": tmp_path / "w.csv",
+            "blendshapes_json": tmp_path / "w.json",
+            "glb_shapes": None,
+        },
+        fps=25,
+    )
     assert set(out) == {"glb", "fap", "csv", "pcs_csv", "blendshapes", "blendshapes_json"}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.fap", "a.glb", "pts.csv", "pts.pcs.csv", "w.csv", "w.json"]
 
@@ -342,9 +385,9 @@ def test_export_all_writes_every_kind(tmp_path, rng, neutral, desc):
     assert "fps 25" in head[0] and "mm" in head[1] and "p13_upper_lip_inner_x" in head[3]
     t2, pcs = read_pcs_csv(tmp_path / "pts.pcs.csv")
     np.testing.assert_allclose(t2, times)
-    np.testing.assert_allclose(pcs[0], m.pcs[0], rtol=1e-5, atol=1e-5)        # frame 0 kept at time 0
+    np.testing.assert_allclose(pcs[0], m.pcs[0], rtol=1e-5, atol=1e-5)  # frame 0 kept at time 0
     recon = m.mean.reshape(-1, 3) + (pcs @ m.basis).reshape(26, -1, 3)
-    np.testing.assert_allclose(pts, recon, atol=2e-3)                          # CSV rounds to 0.1 µm / 6 digits
+    np.testing.assert_allclose(pts, recon, atol=2e-3)  # CSV rounds to 0.1 µm / 6 digits
 
     doc = json.loads((tmp_path / "w.json").read_text())
     assert doc["fps"] == 25 and doc["shapes"] == desc.shape_names and len(doc["weights"]) == 26

@@ -52,8 +52,14 @@ def one_line(exc: BaseException) -> None:
 
 # ------------------------------------------------------------------------------ timing files
 
-READERS = {"seg": tm.read_seg, "htk": tm.read_lab, "textgrid": tm.read_textgrid, "pho": tm.read_pho,
-           "json": tm.read_json, "auto": tm.read_timing}
+READERS = {
+    "seg": tm.read_seg,
+    "htk": tm.read_lab,
+    "textgrid": tm.read_textgrid,
+    "pho": tm.read_pho,
+    "json": tm.read_json,
+    "auto": tm.read_timing,
+}
 EXT = {"seg": ".seg", "htk": ".lab", "textgrid": ".TextGrid", "pho": ".pho", "json": ".json", "auto": ".dat"}
 
 
@@ -81,9 +87,11 @@ def test_timing_readers_on_random_bytes(tmp_path, data, fmt):
 
 # Tokens that look like a timing file's: phones of several sets, numbers of every kind, separators.
 _PHONE = st.sampled_from(["pau", "h#", "sil", "b", "AA1", "ih", "@", "Q", "zz", "", "\u00e9", "SIL", "ng", "x"])
-_NUM = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=64).map(repr),
-                 st.integers(-10**12, 10**12).map(str),
-                 st.sampled_from(["0", "0.1", "-0", "1e400", "nan", "inf", "1e-320", "00.5", ".5", "5.", "1_0"]))
+_NUM = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True, width=64).map(repr),
+    st.integers(-(10**12), 10**12).map(str),
+    st.sampled_from(["0", "0.1", "-0", "1e400", "nan", "inf", "1e-320", "00.5", ".5", "5.", "1_0"]),
+)
 
 
 @st.composite
@@ -101,13 +109,15 @@ def _timing_text(draw):
         text = json.dumps({"phones": [{"phone": p, "start": a, "end": b} for p, a, b in rows]})
         text = text.replace('"', "") if draw(st.booleans()) and not rows else text
         # Numbers as raw tokens (nan, 1e400, ...), as a hand-written file could hold them.
-        for p, a, b in rows:
+        for _p, a, b in rows:
             text = text.replace(json.dumps(a), a, 1).replace(json.dumps(b), b, 1)
     else:
         n = draw(st.integers(-1, len(rows) + 2))
         ivs = "".join(f'{a} {b} "{p}"\n' for p, a, b in rows)
-        text = (f'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n{draw(_NUM)}\n<exists>\n1\n'
-                f'"IntervalTier"\n"phones"\n0\n{draw(_NUM)}\n{n}\n{ivs}')
+        text = (
+            f'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n{draw(_NUM)}\n<exists>\n1\n'
+            f'"IntervalTier"\n"phones"\n0\n{draw(_NUM)}\n{n}\n{ivs}'
+        )
     return fmt, text
 
 
@@ -123,8 +133,10 @@ def test_timing_readers_on_generated_files(tmp_path, case, auto):
 
 # ------------------------------------------------------------------------------ database reader
 
-_SENTENCES = [(["SIL", "B", "IH", "N", "SIL"], [0.2, 0.08, 0.1, 0.07, 0.25]),
-              (["SIL", "L", "EY", "SIL"], [0.15, 0.06, 0.2, 0.3])]
+_SENTENCES = [
+    (["SIL", "B", "IH", "N", "SIL"], [0.2, 0.08, 0.1, 0.07, 0.25]),
+    (["SIL", "L", "EY", "SIL"], [0.15, 0.06, 0.2, 0.3]),
+]
 
 
 @pytest.fixture(scope="module")
@@ -159,9 +171,16 @@ def _load_or_input_error(path):
 
 
 @FUZZ
-@given(ops=st.lists(st.tuples(st.sampled_from(["flip", "truncate", "splice", "zero", "dup"]),
-                              st.integers(0, 10**6), st.integers(0, 255)), min_size=1, max_size=4),
-       fix=st.booleans())
+@given(
+    ops=st.lists(
+        st.tuples(
+            st.sampled_from(["flip", "truncate", "splice", "zero", "dup"]), st.integers(0, 10**6), st.integers(0, 255)
+        ),
+        min_size=1,
+        max_size=4,
+    ),
+    fix=st.booleans(),
+)
 def test_database_reader_on_mutated_files(tmp_path, small_db_bytes, ops, fix):
     count("database reader, mutated files")
     data = bytearray(small_db_bytes)
@@ -172,11 +191,11 @@ def test_database_reader_on_mutated_files(tmp_path, small_db_bytes, ops, fix):
         elif op == "truncate":
             del data[i:]
         elif op == "splice":
-            data[i:i] = small_db_bytes[val * 37 % len(small_db_bytes):][:val]
+            data[i:i] = small_db_bytes[val * 37 % len(small_db_bytes) :][:val]
         elif op == "zero":
-            data[i:i + val] = bytes(len(data[i:i + val]))
+            data[i : i + val] = bytes(len(data[i : i + val]))
         elif op == "dup":
-            data[i:i] = data[i:i + val]
+            data[i:i] = data[i : i + val]
     if fix:
         data = bytearray(_fix_checksum(data))
     p = tmp_path / "db.thdb"
@@ -187,13 +206,14 @@ def test_database_reader_on_mutated_files(tmp_path, small_db_bytes, ops, fix):
 def _split(data: bytes):
     start = len(dbfile.MAGIC) + 8
     version, hlen = struct.unpack_from("<II", data, len(dbfile.MAGIC))
-    return json.loads(data[start:start + hlen].decode()), start, hlen
+    return json.loads(data[start : start + hlen].decode()), start, hlen
 
 
 _JSON_VALUES = st.recursive(
-    st.one_of(st.none(), st.booleans(), st.integers(-2**70, 2**70), st.floats(), st.text(max_size=8)),
+    st.one_of(st.none(), st.booleans(), st.integers(-(2**70), 2**70), st.floats(), st.text(max_size=8)),
     lambda c: st.one_of(st.lists(c, max_size=4), st.dictionaries(st.text(max_size=6), c, max_size=3)),
-    max_leaves=8)
+    max_leaves=8,
+)
 
 
 @st.composite
@@ -205,15 +225,20 @@ def _header_edit(draw, header):
     if where == "array" and tables:
         name = draw(st.sampled_from(tables))
         key = draw(st.sampled_from(["dtype", "shape", "offset", "nbytes"]))
-        special = {"dtype": st.sampled_from(["<f8", "<i2", "|u1", "<c8", "O", "|b1", "<U4", "x", "<f4", "<V3"]),
-                   "shape": st.lists(st.integers(-3, 10**12), max_size=4),
-                   "offset": st.integers(-10**6, 10**7), "nbytes": st.integers(-10, 10**7)}[key]
+        special = {
+            "dtype": st.sampled_from(["<f8", "<i2", "|u1", "<c8", "O", "|b1", "<U4", "x", "<f4", "<V3"]),
+            "shape": st.lists(st.integers(-3, 10**12), max_size=4),
+            "offset": st.integers(-(10**6), 10**7),
+            "nbytes": st.integers(-10, 10**7),
+        }[key]
         return ("arrays", name, key), draw(st.one_of(special, _JSON_VALUES))
     if where == "meta" and isinstance(header.get("meta"), dict):
         key = draw(st.sampled_from(sorted(header["meta"]) + ["phone_set", "rate", "source_rate"]))
-        special = {"rate": st.sampled_from([0, -300, 1e-300, 1e300, float("nan"), "300", 25]),
-                   "source_rate": st.sampled_from([0, -25, 1e-300, 1e300, 300, "25", 1]),
-                   "sentence_ids": st.lists(st.text(max_size=3), max_size=4)}.get(key, _JSON_VALUES)
+        special = {
+            "rate": st.sampled_from([0, -300, 1e-300, 1e300, float("nan"), "300", 25]),
+            "source_rate": st.sampled_from([0, -25, 1e-300, 1e300, 300, "25", 1]),
+            "sentence_ids": st.lists(st.text(max_size=3), max_size=4),
+        }.get(key, _JSON_VALUES)
         return ("meta", key), draw(st.one_of(special, _JSON_VALUES))
     key = draw(st.sampled_from(["format", "version", "meta", "arrays", "extra"]))
     return (key,), draw(_JSON_VALUES)
@@ -237,23 +262,41 @@ def test_database_reader_on_damaged_headers_with_good_checksums(tmp_path, small_
     if len(raw) > hlen:
         raw = raw[:hlen]  # a header cut short
     raw += b" " * (hlen - len(raw))
-    blob = bytearray(small_db_bytes[:start] + raw + small_db_bytes[start + hlen:])
+    blob = bytearray(small_db_bytes[:start] + raw + small_db_bytes[start + hlen :])
     p = tmp_path / "db.thdb"
     p.write_bytes(_fix_checksum(blob))
     _load_or_input_error(p)
 
 
 @FUZZ
-@given(name=st.sampled_from(["pcs_src", "src_offsets", "phone_id", "phone_start", "phone_end", "phone_offsets",
-                             "seg_level", "seg_first", "seg_vector", "triangles", "variance", "mean", "basis"]),
-       index=st.integers(0, 10**6),
-       value=st.one_of(st.floats(width=32), st.integers(-2**40, 2**40), st.sampled_from([0, -1, 255, 2**31 - 1])))
+@given(
+    name=st.sampled_from(
+        [
+            "pcs_src",
+            "src_offsets",
+            "phone_id",
+            "phone_start",
+            "phone_end",
+            "phone_offsets",
+            "seg_level",
+            "seg_first",
+            "seg_vector",
+            "triangles",
+            "variance",
+            "mean",
+            "basis",
+        ]
+    ),
+    index=st.integers(0, 10**6),
+    value=st.one_of(st.floats(width=32), st.integers(-(2**40), 2**40), st.sampled_from([0, -1, 255, 2**31 - 1])),
+)
 def test_database_reader_on_damaged_arrays_with_good_checksums(tmp_path, small_db_bytes, name, index, value):
     count("database reader, damaged arrays (valid checksum)")
     header, _, _ = _split(small_db_bytes)
     d = header["arrays"][name]
-    arr = np.frombuffer(small_db_bytes, np.dtype(d["dtype"]), count=d["nbytes"] // np.dtype(d["dtype"]).itemsize,
-                        offset=d["offset"]).copy()
+    arr = np.frombuffer(
+        small_db_bytes, np.dtype(d["dtype"]), count=d["nbytes"] // np.dtype(d["dtype"]).itemsize, offset=d["offset"]
+    ).copy()
     if arr.size == 0:
         return
     with np.errstate(over="ignore", invalid="ignore"):
@@ -264,7 +307,7 @@ def test_database_reader_on_damaged_arrays_with_good_checksums(tmp_path, small_d
             v = int(value) if math.isfinite(value) else 0
             arr[index % arr.size] = min(max(v, info.min), info.max)
     blob = bytearray(small_db_bytes)
-    blob[d["offset"]:d["offset"] + d["nbytes"]] = arr.tobytes()
+    blob[d["offset"] : d["offset"] + d["nbytes"]] = arr.tobytes()
     p = tmp_path / "db.thdb"
     p.write_bytes(_fix_checksum(blob))
     _load_or_input_error(p)
@@ -274,8 +317,10 @@ def test_database_reader_on_damaged_arrays_with_good_checksums(tmp_path, small_d
 
 _DTYPES = st.sampled_from([np.float32, np.float64, np.int32, np.int64, np.uint8, np.int8, np.bool_, np.float16])
 _FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=32, allow_subnormal=False)
-_RATES = st.one_of(st.sampled_from([0.0, -1.0, 1.0, 25.0, 300.0, 1e-300, 1e300, math.nan, math.inf, -math.inf, 7.3]),
-                   st.floats(allow_nan=True, allow_infinity=True))
+_RATES = st.one_of(
+    st.sampled_from([0.0, -1.0, 1.0, 25.0, 300.0, 1e-300, 1e300, math.nan, math.inf, -math.inf, 7.3]),
+    st.floats(allow_nan=True, allow_infinity=True),
+)
 
 
 def _arrays(dtype=_DTYPES, max_dims=3, max_side=6, elements=None):
@@ -287,8 +332,9 @@ def _arrays(dtype=_DTYPES, max_dims=3, max_side=6, elements=None):
             el = st.floats(allow_nan=True, allow_infinity=True, width=min(dt.itemsize * 8, 64))
         else:
             el = None
-        return hnp.arrays(dt, hnp.array_shapes(min_dims=0, max_dims=max_dims, min_side=0, max_side=max_side),
-                          elements=el)
+        return hnp.arrays(
+            dt, hnp.array_shapes(min_dims=0, max_dims=max_dims, min_side=0, max_side=max_side), elements=el
+        )
 
     return dtype.flatmap(build) if not isinstance(dtype, np.dtype) else build(dtype)
 
@@ -325,13 +371,27 @@ def test_spline_at_times(traj, rate_in, times):
 
 
 @FUZZ
-@given(y=_arrays(max_dims=2, max_side=12), src=st.lists(st.integers(-3, 20), max_size=5),
-       dst=st.lists(st.integers(-3, 300), max_size=5), rate_in=_RATES, rate_out=_RATES,
-       out_rows=st.integers(0, 300), out_ch=st.integers(0, 4))
+@given(
+    y=_arrays(max_dims=2, max_side=12),
+    src=st.lists(st.integers(-3, 20), max_size=5),
+    dst=st.lists(st.integers(-3, 300), max_size=5),
+    rate_in=_RATES,
+    rate_out=_RATES,
+    out_rows=st.integers(0, 300),
+    out_ch=st.integers(0, 4),
+)
 def test_spline_resample_batch(y, src, dst, rate_in, rate_out, out_rows, out_ch):
     out = np.zeros((out_rows, out_ch), np.float32)
-    kernel("_core.spline_resample_batch", _core.spline_resample_batch, y, np.array(src, np.int64), rate_in,
-           rate_out, out, np.array(dst, np.int64))
+    kernel(
+        "_core.spline_resample_batch",
+        _core.spline_resample_batch,
+        y,
+        np.array(src, np.int64),
+        rate_in,
+        rate_out,
+        out,
+        np.array(dst, np.int64),
+    )
 
 
 @FUZZ
@@ -347,8 +407,18 @@ def fuzz_db():
     return synth.make_db(synth.grid_sentences(6, seed=5), k=3)
 
 
-_DB_FIELDS = ["phone_id", "phone_start", "phone_end", "phone_offsets", "seg_level", "seg_first", "seg_vector",
-              "pcs", "offsets", "variance"]
+_DB_FIELDS = [
+    "phone_id",
+    "phone_start",
+    "phone_end",
+    "phone_offsets",
+    "seg_level",
+    "seg_first",
+    "seg_vector",
+    "pcs",
+    "offsets",
+    "variance",
+]
 
 
 @st.composite
@@ -387,8 +457,9 @@ def _index_args(draw, db):
 @st.composite
 def _generate_args(draw):
     n = draw(st.integers(0, 8))
-    ids = draw(st.lists(st.one_of(st.integers(0, len(phones.PHONES) - 1), st.sampled_from([40, 255])),
-                        min_size=n, max_size=n))
+    ids = draw(
+        st.lists(st.one_of(st.integers(0, len(phones.PHONES) - 1), st.sampled_from([40, 255])), min_size=n, max_size=n)
+    )
     steps = draw(st.lists(st.one_of(st.floats(0.01, 0.3), _FLOATS), min_size=n, max_size=n))
     with np.errstate(all="ignore"):
         bounds = np.concatenate([[draw(st.sampled_from([0.0, 0.5, -0.1]))], np.cumsum(np.array(steps, np.float64))])
@@ -397,8 +468,14 @@ def _generate_args(draw):
     sub = np.arange(len(phones.PHONES), dtype=np.uint8)
     if draw(st.booleans()):
         sub[draw(st.integers(0, len(sub) - 1))] = draw(st.sampled_from([0, 39, 40, 255]))
-    return [np.array(ids, np.uint8), bounds, sub, draw(_generator_options()), draw(st.integers(0, 4)),
-            draw(_viseme_tables())]
+    return [
+        np.array(ids, np.uint8),
+        bounds,
+        sub,
+        draw(_generator_options()),
+        draw(st.integers(0, 4)),
+        draw(_viseme_tables()),
+    ]
 
 
 @st.composite
@@ -406,20 +483,30 @@ def _generator_options(draw):
     """GeneratorOptions with every field possibly out of range (enums too: a cast makes those),
     or, half of the time, valid ones (so that the pipelines run)."""
     if draw(st.booleans()):
-        return _core.GeneratorOptions(selection=draw(st.sampled_from(["original", "dp", "kbest"])),
-                                      warp=draw(st.sampled_from(["c0", "c1"])), k=draw(st.integers(1, 5)),
-                                      cap=draw(st.integers(1, 9)), max_level=draw(st.integers(1, 3)),
-                                      exact_tol=draw(st.sampled_from([0.0, 0.01])),
-                                      w_context=draw(st.sampled_from([0.0, 4.0])), dp_lag=draw(st.integers(0, 3)))
+        return _core.GeneratorOptions(
+            selection=draw(st.sampled_from(["original", "dp", "kbest"])),
+            warp=draw(st.sampled_from(["c0", "c1"])),
+            k=draw(st.integers(1, 5)),
+            cap=draw(st.integers(1, 9)),
+            max_level=draw(st.integers(1, 3)),
+            exact_tol=draw(st.sampled_from([0.0, 0.01])),
+            w_context=draw(st.sampled_from([0.0, 4.0])),
+            dp_lag=draw(st.integers(0, 3)),
+        )
     return _core.GeneratorOptions(
-        selection=_core.Selection(draw(st.integers(-1, 3))), warp=_core.Warp(draw(st.integers(-1, 2))),
+        selection=_core.Selection(draw(st.integers(-1, 3))),
+        warp=_core.Warp(draw(st.integers(-1, 2))),
         smooth_hz=draw(st.one_of(st.sampled_from([0.0, 12.0, 149.0, 150.0, -1.0]), _FLOATS.map(float))),
-        k=draw(st.integers(-1, 8)), cap=draw(st.integers(-1, 50)),
+        k=draw(st.integers(-1, 8)),
+        cap=draw(st.integers(-1, 50)),
         exact_tol=draw(st.sampled_from([0.0, 0.01, -1.0, math.nan, math.inf, 1e300])),
         tau=draw(st.sampled_from([0.02, 0.0, -0.02, math.nan, 1e-300, math.inf])),
         w_cont=draw(st.sampled_from([1.0, 0.0, -1.0, math.nan, 1e300])),
-        w_join=draw(st.sampled_from([1.0, 0.0, -1.0, math.inf, 1e300])), max_level=draw(st.integers(0, 4)),
-        w_context=draw(st.sampled_from([0.0, 4.0, -1.0, math.nan, 1e300])), dp_lag=draw(st.integers(-1, 20)))
+        w_join=draw(st.sampled_from([1.0, 0.0, -1.0, math.inf, 1e300])),
+        max_level=draw(st.integers(0, 4)),
+        w_context=draw(st.sampled_from([0.0, 4.0, -1.0, math.nan, 1e300])),
+        dp_lag=draw(st.integers(-1, 20)),
+    )
 
 
 def _viseme_tables():
@@ -440,8 +527,15 @@ def test_segment_index_and_generator(fuzz_db, data):
     vec = data.draw(_arrays(st.just(np.float64), max_dims=1, max_side=4))
     kernel("SegmentIndex.lookup", ix.lookup, level, ids)
     kernel("SegmentIndex.within", ix.within, level, ids, vec, data.draw(_FLOATS.map(float)))
-    kernel("SegmentIndex.nearest", ix.nearest, level, ids, vec, data.draw(_FLOATS.map(float)),
-           data.draw(st.integers(-2, 50)))
+    kernel(
+        "SegmentIndex.nearest",
+        ix.nearest,
+        level,
+        ids,
+        vec,
+        data.draw(_FLOATS.map(float)),
+        data.draw(st.integers(-2, 50)),
+    )
     gargs = data.draw(_generate_args())
     out = kernel("SegmentIndex.generate", ix.generate, *gargs)
     if out is not None and gargs[4] == 3:
@@ -456,13 +550,20 @@ def test_generator_stream(fuzz_db, data):
     ix = G.segment_index(fuzz_db)
     good = G.substitute_table(ix.present())
     sub = data.draw(st.sampled_from([good, good, good, np.zeros(3, np.uint8)]))
-    s = kernel("_core.GeneratorStream", _core.GeneratorStream, ix, sub, data.draw(_generator_options()),
-               data.draw(_viseme_tables()))
+    s = kernel(
+        "_core.GeneratorStream",
+        _core.GeneratorStream,
+        ix,
+        sub,
+        data.draw(_generator_options()),
+        data.draw(_viseme_tables()),
+    )
     if s is None:
         return
     n = data.draw(st.integers(0, 12))
-    ids = data.draw(st.lists(st.one_of(st.integers(0, len(phones.PHONES) - 1), st.sampled_from([40, 255])),
-                             min_size=n, max_size=n))
+    ids = data.draw(
+        st.lists(st.one_of(st.integers(0, len(phones.PHONES) - 1), st.sampled_from([40, 255])), min_size=n, max_size=n)
+    )
     steps = data.draw(st.lists(st.one_of(st.floats(0.01, 0.3), _FLOATS), min_size=n, max_size=n))
     start = data.draw(st.sampled_from([0.0, 0.3, -0.1]))
     end, frames = start, []
@@ -481,9 +582,13 @@ def test_generator_stream(fuzz_db, data):
 
 
 @FUZZ
-@given(kind=st.integers(-1, 2), x=_arrays(st.just(np.float64), max_dims=2, max_side=70),
-       y=_arrays(st.just(np.float64), max_dims=2, max_side=70), t=_arrays(st.just(np.float64), max_dims=2),
-       sorted_=st.booleans())
+@given(
+    kind=st.integers(-1, 2),
+    x=_arrays(st.just(np.float64), max_dims=2, max_side=70),
+    y=_arrays(st.just(np.float64), max_dims=2, max_side=70),
+    t=_arrays(st.just(np.float64), max_dims=2),
+    sorted_=st.booleans(),
+)
 def test_warp_and_slopes(kind, x, y, t, sorted_):
     if sorted_ and x.ndim == 1 and y.shape == x.shape:
         with np.errstate(invalid="ignore"):
@@ -493,20 +598,28 @@ def test_warp_and_slopes(kind, x, y, t, sorted_):
 
 
 @FUZZ
-@given(bounds=_arrays(st.just(np.float64), max_dims=2, max_side=8), rate=_RATES,
-       first=st.lists(st.integers(-2, 8), max_size=4), length=st.lists(st.integers(-1, 4), max_size=4),
-       codes=_arrays(st.just(np.uint8), max_dims=2, max_side=4),
-       rows=st.lists(st.integers(0, 40), max_size=4), ch=st.integers(0, 3), nan=st.booleans())
+@given(
+    bounds=_arrays(st.just(np.float64), max_dims=2, max_side=8),
+    rate=_RATES,
+    first=st.lists(st.integers(-2, 8), max_size=4),
+    length=st.lists(st.integers(-1, 4), max_size=4),
+    codes=_arrays(st.just(np.uint8), max_dims=2, max_side=4),
+    rows=st.lists(st.integers(0, 40), max_size=4),
+    ch=st.integers(0, 3),
+    nan=st.booleans(),
+)
 def test_output_frames_and_blend(bounds, rate, first, length, codes, rows, ch, nan):
     kernel("_core.output_frames", _core.output_frames, bounds, rate)
     trajs = [np.full((r, ch), np.nan if nan else 1.0) for r in rows]
-    kernel("_core.blend", _core.blend, bounds, rate, np.array(first, np.int32), np.array(length, np.int32), codes,
-           trajs)
+    kernel(
+        "_core.blend", _core.blend, bounds, rate, np.array(first, np.int32), np.array(length, np.int32), codes, trajs
+    )
 
 
 @FUZZ
-@given(bounds=st.lists(st.floats(0.02, 0.5), min_size=1, max_size=6), rate=st.sampled_from([25.0, 300.0]),
-       data=st.data())
+@given(
+    bounds=st.lists(st.floats(0.02, 0.5), min_size=1, max_size=6), rate=st.sampled_from([25.0, 300.0]), data=st.data()
+)
 def test_blend_with_valid_layouts(bounds, rate, data):
     """Segments that fit the boundaries (the kernel's own frame layout), random values and codes."""
     b = np.concatenate([[0.0], np.cumsum(bounds)])
@@ -521,8 +634,16 @@ def test_blend_with_valid_layouts(bounds, rate, data):
         length.append(ln)
         trajs.append(data.draw(hnp.arrays(np.float64, (lo[f + ln] - lo[f], 2), elements=_FLOATS)))
     codes = data.draw(hnp.arrays(np.uint8, (P, 3)))
-    kernel("_core.blend (valid layout)", _core.blend, b, rate, np.array(first, np.int32),
-           np.array(length, np.int32), codes, trajs)
+    kernel(
+        "_core.blend (valid layout)",
+        _core.blend,
+        b,
+        rate,
+        np.array(first, np.int32),
+        np.array(length, np.int32),
+        codes,
+        trajs,
+    )
 
 
 @FUZZ
@@ -533,8 +654,12 @@ def test_min_jerk(x, lam, cut, rate):
 
 
 _MAX_COST = int(_core.quantise_costs(np.array([1e300]))[0])  # quantise_cost(kCostClamp)
-_COSTS = st.one_of(st.integers(0, _MAX_COST), st.integers(0, _MAX_COST), st.integers(-2**63, 2**63 - 1),
-                   st.sampled_from([0, 1, -1, _MAX_COST, _MAX_COST + 1, 2**62, 2**63 - 1, -2**63]))
+_COSTS = st.one_of(
+    st.integers(0, _MAX_COST),
+    st.integers(0, _MAX_COST),
+    st.integers(-(2**63), 2**63 - 1),
+    st.sampled_from([0, 1, -1, _MAX_COST, _MAX_COST + 1, 2**62, 2**63 - 1, -(2**63)]),
+)
 
 
 @FUZZ
@@ -552,8 +677,12 @@ def test_viterbi(counts, data):
 
 
 @FUZZ
-@given(a=_arrays(st.just(np.float64), max_dims=3, max_side=5), b=_arrays(st.just(np.float64), max_dims=3, max_side=5),
-       scale=_RATES, c=_arrays(st.just(np.float64)))
+@given(
+    a=_arrays(st.just(np.float64), max_dims=3, max_side=5),
+    b=_arrays(st.just(np.float64), max_dims=3, max_side=5),
+    scale=_RATES,
+    c=_arrays(st.just(np.float64)),
+)
 def test_join_and_quantise_costs(a, b, scale, c):
     out = kernel("_core.join_costs", _core.join_costs, a, b, scale)
     if out is not None:
@@ -580,16 +709,21 @@ def small_renderer():
     r.close()
 
 
-_POINTS = st.one_of(st.floats(-1e3, 1e3, width=32, allow_subnormal=False),
-                    st.floats(width=32, allow_subnormal=False),
-                    st.sampled_from([float(np.float32(v)) for v in (3e38, -3e38, 0.0, 2e-38)]))
+_POINTS = st.one_of(
+    st.floats(-1e3, 1e3, width=32, allow_subnormal=False),
+    st.floats(width=32, allow_subnormal=False),
+    st.sampled_from([float(np.float32(v)) for v in (3e38, -3e38, 0.0, 2e-38)]),
+)
 
 
 @FUZZ
-@given(pts=_arrays(st.sampled_from([np.float32, np.float64, np.int32]), max_dims=3, max_side=5),
-       good=hnp.arrays(np.float32, (4, 3), elements=_POINTS), use_good=st.booleans(),
-       xy=_arrays(st.just(np.float32), max_dims=3, max_side=4, elements=_POINTS),
-       rgb=st.tuples(_FLOATS, _FLOATS, _FLOATS))
+@given(
+    pts=_arrays(st.sampled_from([np.float32, np.float64, np.int32]), max_dims=3, max_side=5),
+    good=hnp.arrays(np.float32, (4, 3), elements=_POINTS),
+    use_good=st.booleans(),
+    xy=_arrays(st.just(np.float32), max_dims=3, max_side=4, elements=_POINTS),
+    rgb=st.tuples(_FLOATS, _FLOATS, _FLOATS),
+)
 def test_renderer_with_random_points(small_renderer, pts, good, use_good, xy, rgb):
     r = small_renderer.native()
     small_renderer.context.make_current()
@@ -605,8 +739,11 @@ def test_renderer_with_random_points(small_renderer, pts, good, use_good, xy, rg
 
 
 @FUZZ
-@given(pts=_arrays(st.sampled_from([np.float32, np.float64]), max_dims=2, max_side=6),
-       tri=_arrays(st.sampled_from([np.int32, np.int64, np.uint8]), max_dims=2, max_side=5), sign=_FLOATS)
+@given(
+    pts=_arrays(st.sampled_from([np.float32, np.float64]), max_dims=2, max_side=6),
+    tri=_arrays(st.sampled_from([np.int32, np.int64, np.uint8]), max_dims=2, max_side=5),
+    sign=_FLOATS,
+)
 def test_vertex_normals(pts, tri, sign):
     from thinkhead_native import _render
 
@@ -616,10 +753,16 @@ def test_vertex_normals(pts, tri, sign):
 
 
 @FUZZ
-@given(tri=_arrays(st.just(np.int32), max_dims=2, max_side=4), n=st.integers(-1, 6),
-       caps=st.lists(st.tuples(_arrays(st.just(np.int32), max_dims=2, max_side=5), st.integers(0, 3),
-                               st.floats(-1, 1)), max_size=2),
-       w=st.integers(-1, 40), h=st.sampled_from([0, 1, 16, 9000]), samples=st.integers(-1, 4))
+@given(
+    tri=_arrays(st.just(np.int32), max_dims=2, max_side=4),
+    n=st.integers(-1, 6),
+    caps=st.lists(
+        st.tuples(_arrays(st.just(np.int32), max_dims=2, max_side=5), st.integers(0, 3), st.floats(-1, 1)), max_size=2
+    ),
+    w=st.integers(-1, 40),
+    h=st.sampled_from([0, 1, 16, 9000]),
+    samples=st.integers(-1, 4),
+)
 def test_face_renderer_construction(small_renderer, tri, n, caps, w, h, samples):
     from thinkhead_native import _render
 
@@ -645,7 +788,7 @@ def test_viterbi_refuses_costs_that_could_overflow():
     """Found by the fuzzer under UBSan: int64 costs outside the quantised range overflowed the sums."""
     counts = np.array([1, 1], np.int32)
     with pytest.raises(ValueError, match="quantised costs"):
-        _core.viterbi(np.array([-2**63, 0], np.int64), counts, np.array([-2**31], np.int64))
+        _core.viterbi(np.array([-(2**63), 0], np.int64), counts, np.array([-(2**31)], np.int64))
     with pytest.raises(ValueError, match="quantised costs"):
         _core.viterbi(np.array([0, 0], np.int64), counts, np.array([_MAX_COST + 1], np.int64))
     got = _core.viterbi(np.array([_MAX_COST, _MAX_COST], np.int64), counts, np.array([_MAX_COST], np.int64))

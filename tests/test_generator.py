@@ -38,6 +38,7 @@ def _levels(motion):
 
 # -- triphone conversion ---------------------------------------------------------------------------
 
+
 def test_units_are_the_triphones_with_their_vectors():
     timing = [("SIL", 0.0, 0.2), ("HH", 0.2, 0.25), ("AW", 0.25, 0.4), ("D", 0.4, 0.45), ("UW", 0.45, 0.6)]
     u = G.units(timing)
@@ -57,12 +58,13 @@ def test_aliases_are_mapped_to_canonical_phones():
 
 # -- the query cascade, each level reached ----------------------------------------------------------
 
+
 def test_exact_triphones_when_the_database_has_the_sentence():
     db = synth.make_db([QUERY, _sent("SIL B IH N SIL")])
     m = _check_reference(G.Generator(db), synth.db_timing(db, 0))  # the recorded timing
     assert _levels(m) == ["triphone-exact"] * 6
     # The same sentence, same timing: the synthesis is its recording.
-    rec = db.pcs[db.offsets[0]:db.offsets[1]]
+    rec = db.pcs[db.offsets[0] : db.offsets[1]]
     n = min(len(rec), len(m.pcs300))
     np.testing.assert_allclose(m.pcs300[:n], rec[:n], atol=1e-4)
 
@@ -149,6 +151,7 @@ def test_every_level_reported_and_reference_agrees_on_a_mixed_database():
 
 # -- C++ equals numpy for every option --------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def noisy_db():
     return synth.make_db(synth.grid_sentences(40, seed=4), k=6, noise=0.02)
@@ -179,7 +182,7 @@ def test_cpp_equals_reference_with_the_context_cost(noisy_db, selection, max_lev
     # triphone pieces have no context term: kbest's candidates stay
     off0, off1 = m0.raw["chosen_offsets"], m.raw["chosen_offsets"]
     for p in np.flatnonzero(~split) if selection == "kbest" else []:
-        np.testing.assert_array_equal(m.raw["chosen"][off1[p]:off1[p + 1]], m0.raw["chosen"][off0[p]:off0[p + 1]])
+        np.testing.assert_array_equal(m.raw["chosen"][off1[p] : off1[p + 1]], m0.raw["chosen"][off0[p] : off0[p + 1]])
 
 
 def test_context_cost_prefers_the_entry_with_matching_neighbour_visemes():
@@ -187,8 +190,9 @@ def test_context_cost_prefers_the_entry_with_matching_neighbour_visemes():
     # B and T, 20 ms longer (vector cost 1); the target's AA is between P (bilabial) and
     # D (alveolar): two mismatches (cost 2 w) against none, in the monophone piece of AA's own
     # unit P-AA+D (both its neighbours inside the unit).
-    db = synth.make_db([_sent("SIL K AA K SIL", [0.2, 0.08, 0.15, 0.08, 0.2]),
-                        _sent("SIL B AA T SIL", [0.2, 0.08, 0.17, 0.08, 0.2])])
+    db = synth.make_db(
+        [_sent("SIL K AA K SIL", [0.2, 0.08, 0.15, 0.08, 0.2]), _sent("SIL B AA T SIL", [0.2, 0.08, 0.17, 0.08, 0.2])]
+    )
     ix = R.Index(db)
 
     def sentence_of_piece(timing, unit, first, **kw):
@@ -201,8 +205,8 @@ def test_context_cost_prefers_the_entry_with_matching_neighbour_visemes():
 
     timing = _timing("SIL P AA D SIL".split(), [0.2, 0.08, 0.15, 0.08, 0.2])
     assert sentence_of_piece(timing, 1, 2) == 0
-    assert sentence_of_piece(timing, 1, 2, w_context=0.4) == 0   # 0.8 < 1
-    assert sentence_of_piece(timing, 1, 2, w_context=1.0) == 1   # 2 > 1
+    assert sentence_of_piece(timing, 1, 2, w_context=0.4) == 0  # 0.8 < 1
+    assert sentence_of_piece(timing, 1, 2, w_context=1.0) == 1  # 2 > 1
     # The edges are SIL: the utterance's first SIL (nothing before it, B after it) matches the
     # sentence-initial SIL before B (both sides), not the one before K (all vector costs 0).
     timing = _timing("SIL B".split(), [0.2, 0.08])
@@ -250,8 +254,9 @@ def test_stages_stop_after_query_and_selection(noisy_db, selection, max_level):
 @pytest.mark.parametrize("max_level", [3, 2, 1])
 def test_short_sequences(noisy_db, n, selection, max_level):
     seq = ["SIL", "B", "IH"][:n]
-    m = _check_reference(G.Generator(noisy_db, selection=selection, max_level=max_level),
-                         _timing(seq, [0.2, 0.07, 0.1][:n]))
+    m = _check_reference(
+        G.Generator(noisy_db, selection=selection, max_level=max_level), _timing(seq, [0.2, 0.07, 0.1][:n])
+    )
     want = {1: ["monophone"], 2: ["diphone"], 3: ["triphone"]}[min(n, max_level)]
     assert {c.level.split("-")[0] for c in m.coverage} == set(want)
     assert m.pcs300.shape == (G._core.output_frames(m.bounds, 300.0), noisy_db.n_pcs)
@@ -284,6 +289,7 @@ def test_smoothing_lowers_jerk(noisy_db):
 
 # -- synthesis of held-out sentences ------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
 def test_held_out_sentence_correlates_with_its_recording(selection):
     db = synth.make_db(synth.grid_sentences(150, seed=21), k=4)
@@ -291,7 +297,7 @@ def test_held_out_sentence_correlates_with_its_recording(selection):
     for s in range(5):
         gen = G.Generator(db, selection=selection, exclude=[s])
         m = gen.generate(synth.db_timing(db, s))
-        rec = db.pcs[db.offsets[s]:db.offsets[s + 1], 0]
+        rec = db.pcs[db.offsets[s] : db.offsets[s + 1], 0]
         n = min(len(rec), len(m.pcs300))
         rs.append(np.corrcoef(m.pcs300[:n, 0], rec[:n])[0, 1])
         assert m.level_share("triphone") > 0.5
@@ -310,8 +316,10 @@ def test_excluding_a_sentence_removes_its_exact_match():
 
 # -- output sizes ---------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("end,fps,n", [(1.0, 25, 25), (1.02, 25, 26), (0.999, 25, 25), (2.5, 30, 75),
-                                       (2.51, 29.97, 76), (0.01, 25, 1)])
+
+@pytest.mark.parametrize(
+    "end,fps,n", [(1.0, 25, 25), (1.02, 25, 26), (0.999, 25, 25), (2.5, 30, 75), (2.51, 29.97, 76), (0.01, 25, 1)]
+)
 def test_output_length_at_fps_matches_the_rule(noisy_db, end, fps, n):
     timing = [("SIL", 0.0, end * 0.4), ("B", end * 0.4, end * 0.7), ("SIL", end * 0.7, end)]
     m = G.Generator(noisy_db).generate(timing)
@@ -328,40 +336,51 @@ def test_at_fps_samples_the_300hz_output_and_holds_before_t0(noisy_db):
     m = G.Generator(noisy_db).generate(_timing(seq, durs, t0=0.5))
     assert m.t0 == 0.5
     y = m.at_fps(300)
-    np.testing.assert_allclose(y[150:150 + len(m.pcs300) - 1], m.pcs300[:-1], atol=1e-4)
+    np.testing.assert_allclose(y[150 : 150 + len(m.pcs300) - 1], m.pcs300[:-1], atol=1e-4)
     np.testing.assert_allclose(y[:150], np.repeat(m.pcs300[:1], 150, 0), atol=1e-5)
     np.testing.assert_allclose(m.points(25), noisy_db.points(m.at_fps(25)), rtol=1e-6)
 
 
 # -- bad input ---------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("timing,match", [
-    ([], "empty"),
-    ([("SIL", 0, 0.2), ("B", 0.2, 0.2)], r"phone 1 \(B\).*not after its start"),
-    ([("SIL", 0, 0.2), ("B", 0.3, 0.4)], r"phone 1 \(B\) starts at 0.3000 s but phone 0 ends"),
-    ([("SIL", 0, 0.2), ("B", 0.1, 0.4)], "contiguous"),
-    ([("SIL", 0, 0.2), ("B", 0.2, float("nan"))], r"phone 1 \(B\).*finite"),
-    ([("SIL", 0, 0.2), ("QQ", 0.2, 0.3)], r"phone 1: unknown phone 'QQ'"),
-    ([("SIL", 0, 0.2), ("B", 0.2)], r"phone 1: expected \(phone, start_s, end_s\)"),
-    ([("SIL", -0.1, 0.2)], "before time 0"),
-    ([(3, 0, 0.2)], "phone 0: expected a phone name"),
-])
+
+@pytest.mark.parametrize(
+    "timing,match",
+    [
+        ([], "empty"),
+        ([("SIL", 0, 0.2), ("B", 0.2, 0.2)], r"phone 1 \(B\).*not after its start"),
+        ([("SIL", 0, 0.2), ("B", 0.3, 0.4)], r"phone 1 \(B\) starts at 0.3000 s but phone 0 ends"),
+        ([("SIL", 0, 0.2), ("B", 0.1, 0.4)], "contiguous"),
+        ([("SIL", 0, 0.2), ("B", 0.2, float("nan"))], r"phone 1 \(B\).*finite"),
+        ([("SIL", 0, 0.2), ("QQ", 0.2, 0.3)], r"phone 1: unknown phone 'QQ'"),
+        ([("SIL", 0, 0.2), ("B", 0.2)], r"phone 1: expected \(phone, start_s, end_s\)"),
+        ([("SIL", -0.1, 0.2)], "before time 0"),
+        ([(3, 0, 0.2)], "phone 0: expected a phone name"),
+    ],
+)
 def test_bad_timing_raises_input_error(noisy_db, timing, match):
     with pytest.raises(InputError, match=match):
         G.Generator(noisy_db).generate(timing)
 
 
 def test_bad_options_raise_input_error(noisy_db):
-    for kw, match in [({"selection": "best"}, "GeneratorOptions.selection must be one of original, dp, kbest"),
-                      ({"warp": "c2"}, "GeneratorOptions.warp must be one of c0, c1"),
-                      ({"smooth_hz": -1}, "GeneratorOptions.smooth_hz must be"),
-                      ({"smooth_hz": 200}, r"smooth_hz must be 0 \(off\) or a cutoff in Hz below 150"),
-                      ({"k": 0}, "GeneratorOptions.k must be >= 1, got 0"), ({"tau": 0}, "tau must be"),
-                      ({"max_level": 0}, "max_level must be"), ({"max_level": 4}, "max_level must be"),
-                      ({"max_level": "2"}, "max_level must be an integer"), ({"max_level": True}, "max_level must be"),
-                      ({"w_context": -1}, "w_context must be"), ({"w_context": float("inf")}, "w_context must be"),
-                      ({"w_context": "x"}, "w_context must be"), ({"dp_lag": -1}, "dp_lag must be"),
-                      ({"smooth": 12.0}, "GeneratorOptions has no option 'smooth'")]:
+    for kw, match in [
+        ({"selection": "best"}, "GeneratorOptions.selection must be one of original, dp, kbest"),
+        ({"warp": "c2"}, "GeneratorOptions.warp must be one of c0, c1"),
+        ({"smooth_hz": -1}, "GeneratorOptions.smooth_hz must be"),
+        ({"smooth_hz": 200}, r"smooth_hz must be 0 \(off\) or a cutoff in Hz below 150"),
+        ({"k": 0}, "GeneratorOptions.k must be >= 1, got 0"),
+        ({"tau": 0}, "tau must be"),
+        ({"max_level": 0}, "max_level must be"),
+        ({"max_level": 4}, "max_level must be"),
+        ({"max_level": "2"}, "max_level must be an integer"),
+        ({"max_level": True}, "max_level must be"),
+        ({"w_context": -1}, "w_context must be"),
+        ({"w_context": float("inf")}, "w_context must be"),
+        ({"w_context": "x"}, "w_context must be"),
+        ({"dp_lag": -1}, "dp_lag must be"),
+        ({"smooth": 12.0}, "GeneratorOptions has no option 'smooth'"),
+    ]:
         with pytest.raises(InputError, match=match) as err:
             G.Generator(noisy_db, **kw)
         assert "\n" not in str(err.value)

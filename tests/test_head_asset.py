@@ -37,10 +37,9 @@ def test_the_shipped_asset_loads_and_its_checksum_holds(head):
     data = SHIPPED.read_bytes()
     length, crc = struct.unpack_from("<QI", data, len(data) - 12)
     assert length == len(data) < 3_000_000
-    assert zlib.crc32(data[:-len(asset_mod.TRAILER) - 12]) & 0xFFFFFFFF == crc
+    assert zlib.crc32(data[: -len(asset_mod.TRAILER) - 12]) & 0xFFFFFFFF == crc
     assert head.meta["units"] == "mm"
-    assert set(head.parts) >= {"skin", "eye_left", "eye_right", "lashes", "teeth_upper",
-                               "teeth_lower", "tongue"}
+    assert set(head.parts) >= {"skin", "eye_left", "eye_right", "lashes", "teeth_upper", "teeth_lower", "tongue"}
     # Parts tile the vertex and triangle arrays, and each part's triangles stay in its own rows.
     spans = sorted((p.vertex_start, p.vertex_stop) for p in head.parts.values())
     assert spans[0][0] == 0 and spans[-1][1] == head.n_vertices
@@ -98,7 +97,7 @@ def test_the_face_units_are_the_52_arkit_shapes_and_all_move_the_head(head):
     assert head.face_unit_names == ARKIT_NAMES and len(set(ARKIT_NAMES)) == 52
     for name in ARKIT_NAMES:
         idx, d = head.face_unit(name)
-        assert len(idx) > 0 and np.abs(d).max() > 0.1, name      # mm
+        assert len(idx) > 0 and np.abs(d).max() > 0.1, name  # mm
     with pytest.raises(InputError, match="unknown face unit 'jawOpn'"):
         head.face_unit("jawOpn")
 
@@ -115,7 +114,7 @@ def test_jaw_open_moves_the_chin_and_the_lower_teeth_down_not_the_skull(head):
     chin = head.joints["chin"]
     near_chin = np.flatnonzero(np.linalg.norm(rest[skin] - chin, axis=1) < 15) + skin.start
     assert len(near_chin) > 5
-    assert np.mean(opened[near_chin, 1] - rest[near_chin, 1]) < -8          # mm, down
+    assert np.mean(opened[near_chin, 1] - rest[near_chin, 1]) < -8  # mm, down
     lower, upper = head.part("teeth_lower").vertex_slice, head.part("teeth_upper").vertex_slice
     assert np.mean(opened[lower, 1] - rest[lower, 1]) < -5
     assert np.abs(opened[upper] - rest[upper]).max() < 0.5
@@ -131,9 +130,9 @@ def test_the_eyes_sit_in_their_sockets_between_the_eyelids(head, side):
     eye = head.vertices[head.part(f"eye_{side}").vertex_slice]
     centre = eye.mean(axis=0)
     radius = np.linalg.norm(eye - centre, axis=1).max()
-    assert 12 < radius < 20                                              # an eyeball, in mm
+    assert 12 < radius < 20  # an eyeball, in mm
     np.testing.assert_allclose(centre, head.joints[f"eye_{side}"], atol=1.0)
-    assert np.sign(centre[0]) == (1 if side == "left" else -1)         # +x is the head's left
+    assert np.sign(centre[0]) == (1 if side == "left" else -1)  # +x is the head's left
     # The eyelids: skin resting on the front of the eyeball, all round the centre.
     skin = _skin(head)
     d = np.linalg.norm(skin - centre, axis=1)

@@ -21,11 +21,13 @@ def head():
 
 def test_closest_points_on_a_triangle_cover_its_face_edges_and_corners():
     tri = np.array([[[0.0, 0, 0], [2, 0, 0], [0, 2, 0]]])
-    for p, want in (([0.5, 0.5, 3], [0.5, 0.5, 0]),    # above the face: straight down
-                    ([1, -1, 0], [1, 0, 0]),            # beside edge ab
-                    ([3, 3, 1], [1, 1, 0]),             # beside edge bc
-                    ([-1, -1, 0], [0, 0, 0]),           # beyond corner a
-                    ([5, -1, 0], [2, 0, 0])):           # beyond corner b
+    for p, want in (
+        ([0.5, 0.5, 3], [0.5, 0.5, 0]),  # above the face: straight down
+        ([1, -1, 0], [1, 0, 0]),  # beside edge ab
+        ([3, 3, 1], [1, 1, 0]),  # beside edge bc
+        ([-1, -1, 0], [0, 0, 0]),  # beyond corner a
+        ([5, -1, 0], [2, 0, 0]),
+    ):  # beyond corner b
         c, b = _closest_on_triangles(np.array(p, float), tri)
         np.testing.assert_allclose(c[0], want, atol=1e-12)
         np.testing.assert_allclose(b[0].sum(), 1.0)
@@ -65,13 +67,15 @@ def test_the_fit_is_close_and_the_landmarks_land_on_their_features(head):
     # head's lips (the speaker's mouth sits lower and is wider), so it is larger.
     assert rep["similarity_residual_mm"]["mean"] < 5 and rep["similarity_residual_mm"]["p95"] < 10
     assert rep["residual_mm"]["mean"] < 12 and rep["residual_mm"]["p95"] < 25
-    assert 0.8 < reg.scale < 1.3                               # the head is about a real face's size
+    assert 0.8 < reg.scale < 1.3  # the head is about a real face's size
     pts = head.registered_points()
     lm = head_landmarks(head)
     assert np.linalg.norm(pts[facemesh.NOSE_TIP] - lm["nose_tip"]) < 8
     # The eye corners land beside their eyeball: outside it in x, at its height.
-    for side, sign, outer, inner in (("left", 1, facemesh.EYE_OUTER_LEFT, facemesh.EYE_INNER_LEFT),
-                                     ("right", -1, facemesh.EYE_OUTER_RIGHT, facemesh.EYE_INNER_RIGHT)):
+    for side, sign, outer, inner in (
+        ("left", 1, facemesh.EYE_OUTER_LEFT, facemesh.EYE_INNER_LEFT),
+        ("right", -1, facemesh.EYE_OUTER_RIGHT, facemesh.EYE_INNER_RIGHT),
+    ):
         eye = head.vertices[head.part(f"eye_{side}").vertex_slice]
         c = eye.mean(0)
         r = np.linalg.norm(eye - c, axis=1).max()
@@ -93,7 +97,7 @@ def test_registering_points_taken_from_the_head_itself_recovers_them(head):
     target = head.registered_points().astype(np.float64)
     angle = np.radians(4.0)
     rot = np.array([[1, 0, 0], [0, np.cos(angle), -np.sin(angle)], [0, np.sin(angle), np.cos(angle)]])
-    face_local = ((target - [0.0, 10.0, 90.0]) @ rot) / 1.1      # the inverse of a similarity
+    face_local = ((target - [0.0, 10.0, 90.0]) @ rot) / 1.1  # the inverse of a similarity
     reg, report = register(head, face_local)
     assert reg.scale == pytest.approx(1.1, rel=0.02)
     assert report["similarity_residual_mm"]["p95"] < 0.5

@@ -4,8 +4,8 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 from conftest import have
+
 from thinkhead_native.errors import InputError
 from thinkhead_native.face.head import load_head_asset
 from thinkhead_native.face.head.renderer import PARTS, TONGUE_POSES, HeadRenderer, phones_at
@@ -51,7 +51,7 @@ def test_the_head_fills_the_middle_over_the_background(renderer, head):
     assert img.shape == (H, W, 3)
     assert np.all(img[:, :5] == BACKGROUND)
     nose = _pixel(img, renderer.project([head.joints["head"] + [0, 10, 130]])[0])
-    assert nose[0] > nose[2] + 30            # skin: red over blue
+    assert nose[0] > nose[2] + 30  # skin: red over blue
 
 
 @pytest.mark.parametrize("side", ["left", "right"])
@@ -66,12 +66,14 @@ def test_the_iris_colour_is_at_the_projected_eye_centre(renderer, head, side):
     front = centre + gaze * radius * 0.97
     across = np.cross([0, 1, 0], gaze)
     iris_px = _pixel(img, renderer.project([front + across / np.linalg.norm(across) * 0.6 * iris_r])[0])
-    sclera_px = _pixel(img, renderer.project([centre + (front - centre) * 0.8
-                                              + np.sign(centre[0]) * np.array([0.45 * radius, 0, 0])])[0])
+    sclera_px = _pixel(
+        img,
+        renderer.project([centre + (front - centre) * 0.8 + np.sign(centre[0]) * np.array([0.45 * radius, 0, 0])])[0],
+    )
     r, g, b = iris_px
-    assert r > g > b and r - b > 12, iris_px              # brown
+    assert r > g > b and r - b > 12, iris_px  # brown
     assert iris_px.sum() < sclera_px.sum() - 150, (iris_px, sclera_px)
-    assert sclera_px.min() > 110 and sclera_px.max() - sclera_px.min() < 60    # white-ish, unsaturated
+    assert sclera_px.min() > 110 and sclera_px.max() - sclera_px.min() < 60  # white-ish, unsaturated
 
 
 def test_the_lower_teeth_show_with_the_jaw_open_and_not_closed(renderer, head, opened):
@@ -84,7 +86,7 @@ def test_the_lower_teeth_show_with_the_jaw_open_and_not_closed(renderer, head, o
     assert changed.sum() > 40 and closed_seen < 0.1 * changed.sum(), (closed_seen, changed.sum())
     teeth = open_with[changed].astype(int)
     bright = (teeth.min(axis=1) > 120) & (teeth.max(axis=1) - teeth.min(axis=1) < 70)
-    assert bright.mean() > 0.5                                      # white teeth, not skin
+    assert bright.mean() > 0.5  # white teeth, not skin
 
 
 def test_the_tongue_is_seen_inside_an_open_mouth(renderer, head, opened):
@@ -94,7 +96,7 @@ def test_the_tongue_is_seen_inside_an_open_mouth(renderer, head, opened):
     changed = np.any(with_tongue != _with_hidden(renderer, "tongue", opened), axis=2)
     assert changed.sum() > 40
     px = with_tongue[changed].astype(int)
-    assert np.mean(px[:, 0] > px[:, 1] + 30) > 0.7                 # red
+    assert np.mean(px[:, 0] > px[:, 1] + 30) > 0.7  # red
     # Inside the mouth: between the mouth corners and below the nose.
     ys, xs = np.nonzero(changed)
     corners = renderer.project([[-25, -35, 115], [25, -35, 115]])
@@ -110,8 +112,11 @@ def test_the_lower_teeth_turn_with_the_chin_and_the_upper_stay(renderer, head, o
     assert now["teeth_lower"][:, 1].min() < rest["teeth_lower"][:, 1].min() - 3
     # A rigid turn: the distances to the pivot are kept.
     pivot = head.joints["jaw"]
-    np.testing.assert_allclose(np.linalg.norm(now["teeth_lower"] - pivot, axis=1),
-                               np.linalg.norm(rest["teeth_lower"] - pivot, axis=1), rtol=1e-5)
+    np.testing.assert_allclose(
+        np.linalg.norm(now["teeth_lower"] - pivot, axis=1),
+        np.linalg.norm(rest["teeth_lower"] - pivot, axis=1),
+        rtol=1e-5,
+    )
 
 
 def test_the_tongue_poses_follow_the_table(renderer, head):
@@ -143,8 +148,14 @@ def test_th_shows_more_tongue_than_an_open_vowel(renderer, opened):
 
 def test_phones_at_frame_times():
     phones = ["SIL", "B", "IH"]
-    assert phones_at(phones, [0.0, 0.3, 0.4, 0.6], [0.0, 0.29, 0.3, 0.5, 0.6, -0.1]) == \
-        ["SIL", "SIL", "B", "IH", None, None]
+    assert phones_at(phones, [0.0, 0.3, 0.4, 0.6], [0.0, 0.29, 0.3, 0.5, 0.6, -0.1]) == [
+        "SIL",
+        "SIL",
+        "B",
+        "IH",
+        None,
+        None,
+    ]
 
 
 def test_bad_vertices_and_missing_parts_are_one_line_errors(renderer, head, tmp_path):
@@ -175,6 +186,7 @@ def test_the_c_renderer_checks_its_arguments(renderer, head):
     with pytest.raises(ValueError, match="vertices of mesh 0"):
         r.render([np.zeros((3, 3), np.float32)] + [None] * (r.n_meshes - 1))
     from thinkhead_native import _render
+
     with pytest.raises(ValueError, match="out of range"):
         r.add_mesh(np.array([[0, 1, 5]], np.int32), 3, None, _render.MaterialKind.shaded, (1, 1, 1))
 
@@ -195,14 +207,31 @@ def test_the_run_command_writes_a_video_of_either_face(tmp_path, face, capsys):
         w.setframerate(16000)
         w.writeframes((np.sin(np.arange(16000) / 8) * 2000).astype("<i2").tobytes())
     out = tmp_path / f"{face}.mp4"
-    assert main(["--timing", str(seg), "--audio", str(wav), "-o", str(out), "--size", "160x120",
-                 "--face", face, "-q"]) == 0
-    r = subprocess.run(["ffprobe", "-v", "error", "-select_streams", "v:0", "-count_frames", "-show_entries",
-                        "stream=nb_read_frames,width,height", "-of", "json", str(out)],
-                       capture_output=True, text=True, check=True)
+    assert (
+        main(["--timing", str(seg), "--audio", str(wav), "-o", str(out), "--size", "160x120", "--face", face, "-q"])
+        == 0
+    )
+    r = subprocess.run(
+        [
+            "ffprobe",
+            "-v",
+            "error",
+            "-select_streams",
+            "v:0",
+            "-count_frames",
+            "-show_entries",
+            "stream=nb_read_frames,width,height",
+            "-of",
+            "json",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     s = json.loads(r.stdout)["streams"][0]
     assert (s["width"], s["height"]) == (160, 120)
-    assert int(s["nb_read_frames"]) == 25      # 1.0 s of speech at 25 fps
+    assert int(s["nb_read_frames"]) == 25  # 1.0 s of speech at 25 fps
 
 
 def test_the_hair_cap_covers_the_crown_not_the_face(renderer, head):
@@ -210,5 +239,5 @@ def test_the_hair_cap_covers_the_crown_not_the_face(renderer, head):
     top = head.joints["head_top"]
     crown = _pixel(img, renderer.project([top + [0, -8, 30]])[0])
     forehead = _pixel(img, renderer.project([[0, 75, 125]])[0])
-    assert crown.max() < 90 and crown[0] >= crown[2], crown           # dark brown
-    assert forehead[0] > forehead[2] + 30 and forehead.sum() > crown.sum() + 150, forehead   # skin
+    assert crown.max() < 90 and crown[0] >= crown[2], crown  # dark brown
+    assert forehead[0] > forehead[2] + 30 and forehead.sum() > crown.sum() + 150, forehead  # skin

@@ -20,7 +20,7 @@ def recorded(rt):
     db = MotionDatabase.load()
     rest = db.points(db.rest_pcs()[None])[0]
     idx = held_out_sentences(db, 3, seed=7)
-    pts = np.concatenate([db.points(db.pcs[db.offsets[s]:db.offsets[s + 1]][::30]) for s in idx])
+    pts = np.concatenate([db.points(db.pcs[db.offsets[s] : db.offsets[s + 1]][::30]) for s in idx])
     return rt.displacements(pts, rest)
 
 
@@ -38,8 +38,7 @@ def test_the_rest_face_maps_to_all_zero_weights_and_the_rest_head(rt):
 
 
 def test_weights_stay_in_bounds_on_recorded_and_exaggerated_motion(rt, recorded, rng):
-    for delta in list(recorded) + [3 * recorded[len(recorded) // 2],
-                                   rng.normal(scale=2.0, size=(468, 3))]:
+    for delta in list(recorded) + [3 * recorded[len(recorded) // 2], rng.normal(scale=2.0, size=(468, 3))]:
         w = rt.weights(delta)
         assert w.shape == (52,) and w.min() >= 0 and w.max() <= 1
 
@@ -56,8 +55,12 @@ def test_a_synthetic_jaw_open_is_recovered_as_jaw_open(rt):
 
 def test_opposed_pairs_are_never_both_active(rt, recorded):
     pairs = [(rt.names.index(a), rt.names.index(b)) for a, b in OPPOSED_PAIRS]
-    mixed = _unit(rt, "mouthLeft", 0.5) + _unit(rt, "mouthRight", 0.4) \
-        + _unit(rt, "mouthSmileLeft", 0.3) + _unit(rt, "mouthFrownLeft", 0.3)
+    mixed = (
+        _unit(rt, "mouthLeft", 0.5)
+        + _unit(rt, "mouthRight", 0.4)
+        + _unit(rt, "mouthSmileLeft", 0.3)
+        + _unit(rt, "mouthFrownLeft", 0.3)
+    )
     for delta in list(recorded) + [mixed]:
         w = rt.weights(delta)
         for i, j in pairs:
@@ -74,23 +77,22 @@ def test_the_direct_deformation_follows_the_points_and_leaves_the_skull_still(rt
     assert err.mean() < 0.1 * np.linalg.norm(delta, axis=1).mean()
     skin = head.part("skin").vertex_slice
     far = np.min(np.linalg.norm(head.vertices[skin][:, None] - rt.rest_corr[None], axis=2), axis=1)
-    outside = np.flatnonzero(far > REGION_MM) + skin.start                 # skull, neck, ears
+    outside = np.flatnonzero(far > REGION_MM) + skin.start  # skull, neck, ears
     assert len(outside) > 1000 and np.abs(moved[outside] - head.vertices[outside]).max() == 0
     teeth = head.part("teeth_lower").vertex_slice
-    assert np.abs(moved[teeth] - head.vertices[teeth]).max() == 0   # only (a) moves the jaw's teeth
+    assert np.abs(moved[teeth] - head.vertices[teeth]).max() == 0  # only (a) moves the jaw's teeth
 
 
 def test_combined_fits_at_least_as_well_as_weights_alone(rt, recorded):
     res = {}
     for method in ("weights", "combined"):
-        errs = [np.linalg.norm(rt.correspondence_motion(rt.frame(d, method).vertices) - d, axis=1)
-                for d in recorded]
+        errs = [np.linalg.norm(rt.correspondence_motion(rt.frame(d, method).vertices) - d, axis=1) for d in recorded]
         res[method] = np.mean(errs)
     assert res["combined"] <= res["weights"]
     assert res["combined"] < 0.5 * res["weights"]
     # The combined head also opens its jaw (teeth) when the recorded mouth opens.
     k = rt.names.index("jawOpen")
-    opening = max(recorded, key=lambda d: -d[152, 1])               # the chin lowest
+    opening = max(recorded, key=lambda d: -d[152, 1])  # the chin lowest
     assert rt.frame(opening, "combined").weights[k] > 0.1
 
 
@@ -116,7 +118,7 @@ def test_the_evaluation_ranks_the_methods_on_held_out_motion():
 def test_frames_retargets_a_sequence_of_database_points(rt):
     db = MotionDatabase.load()
     rest = db.points(db.rest_pcs()[None])[0]
-    pts = db.points(db.pcs[db.offsets[0]:db.offsets[1]][::60])
+    pts = db.points(db.pcs[db.offsets[0] : db.offsets[1]][::60])
     weights, verts = rt.frames(pts, rest, "combined")
     assert weights.shape == (len(pts), 52) and verts.shape == (len(pts), rt.head.n_vertices, 3)
     one = rt.frame(rt.displacements(pts[1], rest)[0], "combined")

@@ -114,8 +114,21 @@ def test_exclude_validation(db):
 
 def test_index_keeps_its_arrays_alive(db):
     # Built from temporary copies that only the index references afterwards.
-    args = [np.array(a) for a in (db.phone_id, db.phone_start, db.phone_end, db.phone_offsets, db.seg_level,
-                                  db.seg_first, db.seg_vector, db.pcs, db.offsets, db.variance)]
+    args = [
+        np.array(a)
+        for a in (
+            db.phone_id,
+            db.phone_start,
+            db.phone_end,
+            db.phone_offsets,
+            db.seg_level,
+            db.seg_first,
+            db.seg_vector,
+            db.pcs,
+            db.offsets,
+            db.variance,
+        )
+    ]
     ix = _core.SegmentIndex(*args, float(db.rate))
     want = G.build_index(db)
     del args
@@ -136,8 +149,18 @@ def test_segment_index_is_cached_on_the_database(db):
 
 
 def test_bad_database_arrays_raise_value_error(db):
-    good = [db.phone_id, db.phone_start, db.phone_end, db.phone_offsets, db.seg_level, db.seg_first,
-            db.seg_vector, db.pcs, db.offsets, db.variance]
+    good = [
+        db.phone_id,
+        db.phone_start,
+        db.phone_end,
+        db.phone_offsets,
+        db.seg_level,
+        db.seg_first,
+        db.seg_vector,
+        db.pcs,
+        db.offsets,
+        db.variance,
+    ]
 
     def build(i, value):
         args = list(good)

@@ -24,8 +24,9 @@ LAZY_ALLOWED = {
 }
 #: The commands import the package's modules and numpy inside `main` (and its helpers), so that
 #: Ctrl-C while they load is caught by `cli.main_guard` (docs/architecture.md, Conventions).
-COMMAND_MODULES = {f"{ROOT}.{m}" for m in ("run", "build_db", "db_info", "render", "export", "evaluate.__main__",
-                                            "live.__main__")}
+COMMAND_MODULES = {
+    f"{ROOT}.{m}" for m in ("run", "build_db", "db_info", "render", "export", "evaluate.__main__", "live.__main__")
+}
 #: Never loaded by importing the package (or any module but the GLFW backend's).
 HEAVY = ("glfw", "OpenGL", "mediapipe", "cv2", "pocketsphinx", "matplotlib")
 EXTENSIONS = {"_core", "_render"}
@@ -45,7 +46,7 @@ def _imported_module(node: ast.ImportFrom, module: str, is_pkg: bool) -> str:
     if not node.level:
         return node.module or ""
     base = module.split(".") if is_pkg else module.split(".")[:-1]
-    base = base[:len(base) - (node.level - 1)]
+    base = base[: len(base) - (node.level - 1)]
     return ".".join(base + ([node.module] if node.module else []))
 
 
@@ -75,8 +76,13 @@ def test_nothing_but_the_extensions_is_imported_from_the_package_root():
             continue
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom) and _imported_module(node, module, is_pkg) == ROOT:
-                bad += [f"{module}:{node.lineno} {a.name}" for a in node.names if a.name not in EXTENSIONS
-                        and not (PACKAGE / f"{a.name}.py").exists() and not (PACKAGE / a.name).is_dir()]
+                bad += [
+                    f"{module}:{node.lineno} {a.name}"
+                    for a in node.names
+                    if a.name not in EXTENSIONS
+                    and not (PACKAGE / f"{a.name}.py").exists()
+                    and not (PACKAGE / a.name).is_dir()
+                ]
             elif isinstance(node, ast.Import):
                 bad += [f"{module}:{node.lineno} {a.name}" for a in node.names if a.name == ROOT]
     assert not bad, f"imports from the package root (it re-exports everything): {bad}"
@@ -88,8 +94,11 @@ def test_only_the_heavy_optional_backends_are_imported_lazily():
         if module in COMMAND_MODULES:
             continue
         for node in _in_function(tree):
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) \
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
                 else [_imported_module(node, module, is_pkg)]
+            )
             for name in names:
                 found.setdefault(name, []).append(f"{module}:{node.lineno}")
     unexpected = {k: v for k, v in found.items() if k not in LAZY_ALLOWED}
@@ -108,16 +117,23 @@ def test_no_private_name_is_used_across_modules():
                     if a.name.startswith("_") and not a.name.startswith("__") and a.name not in EXTENSIONS:
                         bad.append(f"{module}:{node.lineno} imports {a.name}")
         for node in ast.walk(tree):
-            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases
-                    and node.attr.startswith("_") and not node.attr.startswith("__")):
+            if (
+                isinstance(node, ast.Attribute)
+                and isinstance(node.value, ast.Name)
+                and node.value.id in aliases
+                and node.attr.startswith("_")
+                and not node.attr.startswith("__")
+            ):
                 bad.append(f"{module}:{node.lineno} uses {node.value.id}.{node.attr}")
     assert not bad, bad
 
 
 def test_importing_every_module_loads_no_heavy_backend():
     modules = [m for m, _, _ in _modules() if not m.endswith(".__main__") and m != f"{ROOT}.face.render.glfw"]
-    code = (f"import importlib, sys\nfor m in {modules!r}:\n    importlib.import_module(m)\n"
-            f"print([m for m in {HEAVY!r} if m in sys.modules])")
+    code = (
+        f"import importlib, sys\nfor m in {modules!r}:\n    importlib.import_module(m)\n"
+        f"print([m for m in {HEAVY!r} if m in sys.modules])"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]", r.stdout

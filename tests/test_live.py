@@ -41,7 +41,7 @@ def grid(corpus_dir):
 def _feed(lp, a, chunk=CHUNK):
     got = []
     for k in range(0, len(a), chunk):
-        got += lp.push(a[k:k + chunk])
+        got += lp.push(a[k : k + chunk])
     return got + lp.finish()
 
 
@@ -63,10 +63,11 @@ def _check_contiguous(phones, duration):
 
 # -- real speech -------------------------------------------------------------------------------
 
+
 @pytest.mark.corpus
 def test_grid_sentence_phones_cover_the_audio_and_agree_with_alignment(grid):
     rows = []
-    for sid, (a, ref) in grid.items():
+    for a, ref in grid.values():
         lp = live.LivePhones()
         got = _feed(lp, a)
         assert got == lp.phones
@@ -101,7 +102,7 @@ def test_frames_come_chunk_by_chunk(grid, head):
     first, total_before = None, 0
     starts = []
     for k in range(0, len(a), CHUNK):
-        c = lh.push(a[k:k + CHUNK])
+        c = lh.push(a[k : k + CHUNK])
         starts.append((c.start, c.end))
         if len(c) and first is None:
             first = (k + CHUNK) / len(a)
@@ -109,8 +110,8 @@ def test_frames_come_chunk_by_chunk(grid, head):
     last = lh.finish()
     n = int(np.ceil(a.size / 16000 * 25 - 1e-6))
     assert total_before + len(last) == n
-    assert first is not None and first < 0.4          # frames appear in the first 40% of the audio
-    assert total_before > 0.7 * n                     # most frames came before the audio ended
+    assert first is not None and first < 0.4  # frames appear in the first 40% of the audio
+    assert total_before > 0.7 * n  # most frames came before the audio ended
     # consecutive, no gaps
     cur = 0
     for s, e in starts + [(last.start, last.end)]:
@@ -128,7 +129,7 @@ def test_float_input_and_chunk_size(grid):
     ints = _feed(live.LivePhones(), a)
     floats = _feed(live.LivePhones(), (a / 32767.0).astype(np.float32))
     assert floats == ints
-    big = _feed(live.LivePhones(), a, chunk=3200)   # 200 ms chunks: same kind of result
+    big = _feed(live.LivePhones(), a, chunk=3200)  # 200 ms chunks: same kind of result
     _check_contiguous(big, a.size / 16000)
 
 
@@ -150,12 +151,16 @@ def test_continuous_session_restarts_and_stays_in_time(grid):
 
 # -- no speech ---------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("kind", ["zeros", "noise", "hum"])
 def test_no_speech_is_silence_and_a_face_at_rest(head, kind):
     rng = np.random.default_rng(3)
     n = 32000
-    a = {"zeros": np.zeros(n, np.int16), "noise": rng.normal(0, 30, n).astype(np.int16),
-         "hum": (3000 * np.sin(2 * np.pi * 180 * np.arange(n) / 16000)).astype(np.int16)}[kind]
+    a = {
+        "zeros": np.zeros(n, np.int16),
+        "noise": rng.normal(0, 30, n).astype(np.int16),
+        "hum": (3000 * np.sin(2 * np.pi * 180 * np.arange(n) / 16000)).astype(np.int16),
+    }[kind]
     lh, frames = live.run_live(head, a)
     assert {p for p, _, _ in lh.phones.phones} == {P.SIL}
     _check_contiguous(lh.phones.phones, 2.0)
@@ -173,16 +178,20 @@ def test_a_short_chunk_and_points(head):
 
 # -- bad input ---------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("samples, message", [
-    (np.zeros(160, np.int32), "int16 or float32"),
-    (np.zeros(160, np.uint8), "int16 or float32"),
-    (np.zeros(160, np.complex64), "int16 or float32"),
-    (np.array([0.1, np.nan, 0.2], np.float32), "non-finite sample"),
-    (np.array([0.1, np.inf], np.float64), "non-finite sample"),
-    (np.array([0.5, 3000.0], np.float32), "must lie in"),
-    (np.zeros((160, 2), np.int16), "1-D mono"),
-    ("abc", "int16 or float32"),
-])
+
+@pytest.mark.parametrize(
+    "samples, message",
+    [
+        (np.zeros(160, np.int32), "int16 or float32"),
+        (np.zeros(160, np.uint8), "int16 or float32"),
+        (np.zeros(160, np.complex64), "int16 or float32"),
+        (np.array([0.1, np.nan, 0.2], np.float32), "non-finite sample"),
+        (np.array([0.1, np.inf], np.float64), "non-finite sample"),
+        (np.array([0.5, 3000.0], np.float32), "must lie in"),
+        (np.zeros((160, 2), np.int16), "1-D mono"),
+        ("abc", "int16 or float32"),
+    ],
+)
 def test_bad_chunks_are_input_errors(samples, message):
     lp = live.LivePhones()
     with pytest.raises(InputError, match=message):
@@ -210,9 +219,14 @@ def test_finish_without_audio(head):
 
 # -- the command -------------------------------------------------------------------------------
 
+
 def _probe(path):
-    r = subprocess.run(["ffprobe", "-v", "error", "-show_entries", "stream=codec_name,codec_type,nb_frames",
-                        "-of", "json", str(path)], capture_output=True, text=True, check=True)
+    r = subprocess.run(
+        ["ffprobe", "-v", "error", "-show_entries", "stream=codec_name,codec_type,nb_frames", "-of", "json", str(path)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return {s["codec_type"]: s for s in json.loads(r.stdout)["streams"]}
 
 

@@ -21,8 +21,20 @@ from thinkhead_native.motion import generator as G
 from thinkhead_native.motion.stream import MotionStream
 from thinkhead_native.reference import generator as R
 
-FIELDS = ["selection", "warp", "k", "cap", "exact_tol", "tau", "w_cont", "w_join", "max_level", "w_context",
-          "smooth_hz", "dp_lag"]
+FIELDS = [
+    "selection",
+    "warp",
+    "k",
+    "cap",
+    "exact_tol",
+    "tau",
+    "w_cont",
+    "w_join",
+    "max_level",
+    "w_context",
+    "smooth_hz",
+    "dp_lag",
+]
 
 
 @pytest.fixture(scope="module")
@@ -35,9 +47,20 @@ def test_the_defaults_are_the_evaluated_ones():
     o = tn.GeneratorOptions()
     assert tn.GeneratorOptions is G.GeneratorOptions is _core.GeneratorOptions
     assert list(o.to_dict()) == FIELDS
-    assert o.to_dict() == {"selection": "kbest", "warp": "c1", "k": 20, "cap": 40, "exact_tol": 0.0, "tau": 0.02,
-                           "w_cont": 1.0, "w_join": 1.0, "max_level": 3, "w_context": 4.0, "smooth_hz": 0.0,
-                           "dp_lag": 16}
+    assert o.to_dict() == {
+        "selection": "kbest",
+        "warp": "c1",
+        "k": 20,
+        "cap": 40,
+        "exact_tol": 0.0,
+        "tau": 0.02,
+        "w_cont": 1.0,
+        "w_join": 1.0,
+        "max_level": 3,
+        "w_context": 4.0,
+        "smooth_hz": 0.0,
+        "dp_lag": 16,
+    }
     assert o.selection == _core.Selection.kbest and o.warp == _core.Warp.c1
     o.validate()
     o.validate(300.0)
@@ -64,9 +87,20 @@ def test_every_user_starts_from_the_same_defaults(db):
     np.testing.assert_array_equal(raw["pcs"], gen.generate(timing).pcs300)
 
 
-BAD = {"selection": _core.Selection(7), "warp": _core.Warp(-1), "k": 0, "cap": -3, "exact_tol": -0.01,
-       "tau": 0.0, "w_cont": math.nan, "w_join": -1.0, "max_level": 4, "w_context": math.inf, "smooth_hz": -2.0,
-       "dp_lag": -1}
+BAD = {
+    "selection": _core.Selection(7),
+    "warp": _core.Warp(-1),
+    "k": 0,
+    "cap": -3,
+    "exact_tol": -0.01,
+    "tau": 0.0,
+    "w_cont": math.nan,
+    "w_join": -1.0,
+    "max_level": 4,
+    "w_context": math.inf,
+    "smooth_hz": -2.0,
+    "dp_lag": -1,
+}
 
 
 @pytest.mark.parametrize("name", FIELDS)
@@ -95,11 +129,16 @@ def test_values_are_typed_and_enums_take_their_names():
     o.selection = "original"
     o.w_join = 2  # an int is a number
     assert o.selection == _core.Selection.original and o.w_join == 2.0
-    for kw, match in [({"selection": "best"}, "selection must be one of original, dp, kbest, got 'best'"),
-                      ({"selection": 1}, "selection must be one of"), ({"warp": "C1"}, "warp must be one of c0, c1"),
-                      ({"k": 2.0}, "k must be an integer, got 2.0"), ({"k": True}, "k must be an integer"),
-                      ({"k": 2**40}, "k must be an integer in the int range"),
-                      ({"tau": "0.1"}, "tau must be a number, got '0.1'"), ({"tau": None}, "tau must be a number")]:
+    for kw, match in [
+        ({"selection": "best"}, "selection must be one of original, dp, kbest, got 'best'"),
+        ({"selection": 1}, "selection must be one of"),
+        ({"warp": "C1"}, "warp must be one of c0, c1"),
+        ({"k": 2.0}, "k must be an integer, got 2.0"),
+        ({"k": True}, "k must be an integer"),
+        ({"k": 2**40}, "k must be an integer in the int range"),
+        ({"tau": "0.1"}, "tau must be a number, got '0.1'"),
+        ({"tau": None}, "tau must be a number"),
+    ]:
         with pytest.raises(ValueError, match=match):
             tn.GeneratorOptions(**kw)
     with pytest.raises(TypeError, match="GeneratorOptions has no option 'smooth' .options: selection, warp"):
@@ -110,10 +149,16 @@ def test_values_are_typed_and_enums_take_their_names():
         o.k = "3"
 
 
-@pytest.mark.parametrize("changes", [{}, {"selection": "dp", "warp": "c0", "k": 1, "cap": 1000},
-                                     {"tau": 0.1 + 0.2, "exact_tol": 1e-05, "w_cont": 1e300, "w_join": 5e-324},
-                                     {"smooth_hz": 12.5, "max_level": 1, "w_context": 0.0, "dp_lag": 0},
-                                     {"w_context": math.inf, "selection": _core.Selection(9)}])
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {},
+        {"selection": "dp", "warp": "c0", "k": 1, "cap": 1000},
+        {"tau": 0.1 + 0.2, "exact_tol": 1e-05, "w_cont": 1e300, "w_join": 5e-324},
+        {"smooth_hz": 12.5, "max_level": 1, "w_context": 0.0, "dp_lag": 0},
+        {"w_context": math.inf, "selection": _core.Selection(9)},
+    ],
+)
 def test_repr_round_trips_and_copies_are_equal(changes):
     o = tn.GeneratorOptions(**changes)
     text = repr(o)

@@ -6,16 +6,33 @@ from thinkhead_native.errors import InputError
 
 @pytest.mark.parametrize(
     "sym, want",
-    [("pau", "SIL"), ("ax", "AH"), ("dx", "D"), ("hv", "HH"), ("el", "L"), ("AY1", "AY"),
-     ("aa", "AA"), ("sil", "SIL"), ("T", "T"), ("t", "T"), ("N", "N"), ("S", "S"), ("Z", "Z"),
-     ("D", "D"), ("+NSN+", "SIL"), ("SIL", "SIL")],
+    [
+        ("pau", "SIL"),
+        ("ax", "AH"),
+        ("dx", "D"),
+        ("hv", "HH"),
+        ("el", "L"),
+        ("AY1", "AY"),
+        ("aa", "AA"),
+        ("sil", "SIL"),
+        ("T", "T"),
+        ("t", "T"),
+        ("N", "N"),
+        ("S", "S"),
+        ("Z", "Z"),
+        ("D", "D"),
+        ("+NSN+", "SIL"),
+        ("SIL", "SIL"),
+    ],
 )
 def test_canonical(sym, want):
     assert phones.canonical(sym) == want
 
 
-@pytest.mark.parametrize("sym, want", [("{", "AE"), ("tS", "CH"), ("_", "SIL"), ("T", "TH"),
-                                       ("t", "T"), ("N", "NG"), ("n", "N"), ("@U", "OW")])
+@pytest.mark.parametrize(
+    "sym, want",
+    [("{", "AE"), ("tS", "CH"), ("_", "SIL"), ("T", "TH"), ("t", "T"), ("N", "NG"), ("n", "N"), ("@U", "OW")],
+)
 def test_sampa(sym, want):
     assert phones.canonical(sym, "sampa") == want
 

@@ -52,9 +52,11 @@ def at(img, xy):
 
 def test_import_needs_no_display_nor_gl():
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", render.ENV_VAR)}
-    code = ("import sys, thinkhead_native, thinkhead_native.face.render, thinkhead_native.face.video;"
-            "bad = [m for m in ('glfw', 'OpenGL') if m in sys.modules];"
-            "assert not bad, bad")
+    code = (
+        "import sys, thinkhead_native, thinkhead_native.face.render, thinkhead_native.face.video;"
+        "bad = [m for m in ('glfw', 'OpenGL') if m in sys.modules];"
+        "assert not bad, bad"
+    )
     res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
 
@@ -220,7 +222,7 @@ def test_open_mouth_is_dark_between_the_lips_closed_mouth_is_not(face_images):
         p = xy[state]
         mid = (p[facemesh.UPPER_LIP_INNER] + p[facemesh.LOWER_LIP_INNER]) / 2
         x, y = int(mid[0]), int(mid[1])
-        dark_near_mouth[state] = int((imgs[state][y - 10:y + 11, x - 15:x + 16].max(axis=2) < 60).sum())
+        dark_near_mouth[state] = int((imgs[state][y - 10 : y + 11, x - 15 : x + 16].max(axis=2) < 60).sum())
         if state == "open":
             assert at(imgs[state], mid).max() < 60, at(imgs[state], mid)
     # Open: a dark mouth of a few hundred pixels; closed: at most a thin lip line.
@@ -243,9 +245,9 @@ def test_texture_is_mapped_by_uv(tri, faces):
     lo, hi = p.min(axis=0), p.max(axis=0)
     uv = np.c_[(p[:, 0] - lo[0]) / (hi[0] - lo[0]), 1 - (p[:, 1] - lo[1]) / (hi[1] - lo[1])]
     tex = np.zeros((64, 64, 3), np.uint8)
-    tex[:, :32] = (255, 0, 0)    # u < 0.5: red
-    tex[:, 32:] = (0, 0, 255)    # u > 0.5: blue
-    tex[:8, :] = (0, 255, 0)     # v < 0.125 (the top of the face): green
+    tex[:, :32] = (255, 0, 0)  # u < 0.5: red
+    tex[:, 32:] = (0, 0, 255)  # u > 0.5: blue
+    tex[:8, :] = (0, 255, 0)  # v < 0.125 (the top of the face): green
     with render.Renderer(tri, 320, 240, texture=tex, uv=uv, mean_points=p) as r:
         img = r.render(p)
         xy = project(r, p)
@@ -261,8 +263,12 @@ def test_edge_aa_is_about_as_good_as_msaa_at_the_edges(tri, faces):
     leaves the rest of the picture alone."""
     mean, pts = faces["closed"], faces["open"]
     imgs = {}
-    for name, kw, size in (("none", dict(edge_aa=False), 1), ("edge", {}, 1), ("msaa", dict(samples=4), 1),
-                           ("ref", dict(samples=4, edge_aa=False), 4)):
+    for name, kw, size in (
+        ("none", dict(edge_aa=False), 1),
+        ("edge", {}, 1),
+        ("msaa", dict(samples=4), 1),
+        ("ref", dict(samples=4, edge_aa=False), 4),
+    ):
         with render.Renderer(tri, 320 * size, 240 * size, mean_points=mean, **kw) as r:
             imgs[name] = r.render(pts).astype(float)
             if name == "edge":
@@ -305,8 +311,11 @@ def test_write_rendered_overlaps_drawing_and_writing_in_order(tmp_path):
     with video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25) as vw:
         assert vw.write_rendered(draw, range(24)) == 24
     assert len(set(seen)) == 2  # two buffers take turns
-    res = subprocess.run(["ffmpeg", "-v", "error", "-i", str(tmp_path / "v.mp4"), "-f", "rawvideo", "-pix_fmt",
-                          "rgb24", "-"], capture_output=True, check=True)
+    res = subprocess.run(
+        ["ffmpeg", "-v", "error", "-i", str(tmp_path / "v.mp4"), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
+        capture_output=True,
+        check=True,
+    )
     got = np.frombuffer(res.stdout, np.uint8).reshape(-1, 48, 64, 3).astype(int)
     assert len(got) == 24
     for k, g in enumerate(got):  # each frame whole (no half-overwritten buffer) and in its place
@@ -345,8 +354,11 @@ def test_talking_head_video_frames_match_the_renderer(tmp_path):
         size = (160, 120)
         frames = np.stack([f.copy() for f in head.frames(utt, size=size)])
         out = head.write_video(utt, tmp_path / "u.mp4", size=size)
-        res = subprocess.run(["ffmpeg", "-v", "error", "-i", str(out), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
-                             capture_output=True, check=True)
+        res = subprocess.run(
+            ["ffmpeg", "-v", "error", "-i", str(out), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
+            capture_output=True,
+            check=True,
+        )
     got = np.frombuffer(res.stdout, np.uint8).reshape(-1, 120, 160, 3).astype(float)
     assert len(got) == len(frames)
     err = np.abs(got - frames).mean(axis=(1, 2, 3))

@@ -43,9 +43,23 @@ def seg_and_wav(tmp_path):
 
 
 def _probe(path):
-    r = subprocess.run(["ffprobe", "-v", "error", "-show_entries", "stream=codec_name,codec_type,nb_frames,duration",
-                        "-show_entries", "format=duration", "-of", "json", str(path)],
-                       capture_output=True, text=True, check=True)
+    r = subprocess.run(
+        [
+            "ffprobe",
+            "-v",
+            "error",
+            "-show_entries",
+            "stream=codec_name,codec_type,nb_frames,duration",
+            "-show_entries",
+            "format=duration",
+            "-of",
+            "json",
+            str(path),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return json.loads(r.stdout)
 
 
@@ -68,8 +82,9 @@ def test_timing_and_audio_to_video(seg_and_wav, tmp_path, capsys):
 def test_exports_only(seg_and_wav, tmp_path):
     seg, wav = seg_and_wav
     glb, fap = tmp_path / "x.glb", tmp_path / "x.fap"
-    assert main(["--timing", str(seg), "--audio", str(wav), "--export-glb", str(glb),
-                 "--export-fap", str(fap), "-q"]) == 0
+    assert (
+        main(["--timing", str(seg), "--audio", str(wav), "--export-glb", str(glb), "--export-fap", str(fap), "-q"]) == 0
+    )
     assert glb.read_bytes()[:4] == b"glTF"
     assert "2.1" in fap.read_text()
     assert not (tmp_path / "thinkhead.mp4").exists()
@@ -94,8 +109,12 @@ def test_bad_timing_file_leaves_no_video(tmp_path, seg_and_wav):
     bad = tmp_path / "bad.seg"
     bad.write_text("#\n0.3 100 pau\n0.2 100 b\n")
     out = tmp_path / "out.mp4"
-    r = subprocess.run([sys.executable, "-m", "thinkhead_native.run", "--timing", str(bad), "--audio", str(wav),
-                        "-o", str(out)], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "thinkhead_native.run", "--timing", str(bad), "--audio", str(wav), "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 1  # a runtime error (the file is bad, the command line is not)
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert "bad.seg" in r.stderr

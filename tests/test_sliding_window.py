@@ -7,8 +7,8 @@ from synth import GRIDLIKE, make_db
 from thinkhead_native import phones
 from thinkhead_native.articulation import DIMENSIONS, feature_vector
 from thinkhead_native.errors import InputError
-from thinkhead_native.motion.generator import Generator, parse_timing
 from thinkhead_native.motion import sliding_window as sw
+from thinkhead_native.motion.generator import Generator, parse_timing
 
 NA = len(DIMENSIONS)
 TIMING = [("SIL", 0.0, 0.3), ("B", 0.3, 0.4), ("AA", 0.4, 0.6), ("SIL", 0.6, 0.9)]
@@ -17,7 +17,7 @@ TIMING = [("SIL", 0.0, 0.3), ("B", 0.3, 0.4), ("AA", 0.4, 0.6), ("SIL", 0.6, 0.9
 def window_slot(x, config, offset_s):
     """The per-phone block of feature row x at input offset `offset_s`."""
     j = int(np.flatnonzero(np.isclose(config.input_offsets, offset_s))[0])
-    return x[j * config.per_phone:(j + 1) * config.per_phone]
+    return x[j * config.per_phone : (j + 1) * config.per_phone]
 
 
 def test_features_of_a_known_timing():
@@ -29,7 +29,7 @@ def test_features_of_a_known_timing():
         block = window_slot(x, config, offset)
         np.testing.assert_allclose(block[:NA], feature_vector(phone))
         assert block[NA:].argmax() == phones.PHONE_ID[phone] and block[NA:].sum() == 1
-    np.testing.assert_allclose(x[-3:], [0.5, 0.25, 0.1])      # position in B, its square, B's duration
+    np.testing.assert_allclose(x[-3:], [0.5, 0.25, 0.1])  # position in B, its square, B's duration
     # Beyond the timing the window reads silence.
     x = sw.features(ids, bounds, np.array([0.85]), config)[0]
     np.testing.assert_allclose(window_slot(x, config, 0.1)[:NA], feature_vector("SIL"))
@@ -39,8 +39,8 @@ def test_features_without_identity_have_no_one_hot():
     config = sw.WindowConfig(0.04, 0.02, 0, identity=False)
     ids, bounds = parse_timing(TIMING)
     x = sw.features(ids, bounds, np.array([0.45, 0.5]), config)
-    assert x.shape == (2, 5 * NA + 3)         # offsets -40, -20, 0, 20, 40 ms
-    np.testing.assert_allclose(x[1, NA:2 * NA], feature_vector("AA"))
+    assert x.shape == (2, 5 * NA + 3)  # offsets -40, -20, 0, 20, 40 ms
+    np.testing.assert_allclose(x[1, NA : 2 * NA], feature_vector("AA"))
 
 
 def test_output_window_averaging():
@@ -50,7 +50,7 @@ def test_output_window_averaging():
     np.testing.assert_allclose(sw.average_windows(pred.astype(float), offsets), np.arange(T)[:, None] + np.zeros(2))
     # A frame's value is the mean of what the windows around it said about it.
     pred = np.zeros((3, 3, 1))
-    pred[0, 2, 0] = 3.0           # frame 0's window, about frame 1
+    pred[0, 2, 0] = 3.0  # frame 0's window, about frame 1
     np.testing.assert_allclose(sw.average_windows(pred, np.array([-1, 0, 1]))[:, 0], [0, 1, 0])
 
 
@@ -102,11 +102,14 @@ def test_validation_mse_from_statistics_equals_the_direct_error(rng):
     assert sw.validation_mse(model, stats.groups[0]) == pytest.approx(direct, rel=1e-4)
 
 
-@pytest.mark.parametrize("timing", [
-    TIMING,
-    [("SIL", 0.013, 0.2017), ("P", 0.2017, 0.2693), ("UW", 0.2693, 0.4441), ("SIL", 0.4441, 0.71337)],
-    [("SIL", 1.5, 1.6)],
-])
+@pytest.mark.parametrize(
+    "timing",
+    [
+        TIMING,
+        [("SIL", 0.013, 0.2017), ("P", 0.2017, 0.2693), ("UW", 0.2693, 0.4441), ("SIL", 0.4441, 0.71337)],
+        [("SIL", 1.5, 1.6)],
+    ],
+)
 def test_prediction_grid_equals_the_generators(timing):
     db = make_db(GRIDLIKE, noise=0.02)
     model = sw.accumulate(db, None, sw.WindowConfig(0.1, 0.02, 2)).fit(lam=1e-3)
@@ -153,7 +156,7 @@ def test_blend_weights_follow_the_coverage_level():
     motion = Generator(db).generate(timing)
     by = {"triphone": 0.0, "diphone": 0.2, "monophone": 0.6, "viseme": 1.0}
     per = sw.level_weights(motion, by)
-    assert per[2] == 1.0                                     # ZH: GRID-like data has no ZH
+    assert per[2] == 1.0  # ZH: GRID-like data has no ZH
     curve = sw.phone_weight_curve(motion.bounds, per, db.rate)
     assert curve.shape == (len(motion.pcs300),) and 0 <= curve.min() and curve.max() <= 1
     ids, bounds = parse_timing(timing)
@@ -231,6 +234,6 @@ def test_mlp_learns_the_training_windows():
     assert len(X) == len(Y) == len(owner) and set(owner) == set(range(db.n_sentences))
     mlp = sw.train_mlp(X, Y, config, db.n_pcs, hidden=32, epochs=30, lr=3e-3, seed=1)
     base = np.mean((Y - Y.mean(0)) ** 2)
-    assert np.mean((mlp.apply(X) - Y) ** 2) < 0.35 * base       # a broken gradient stays near 1 x base
+    assert np.mean((mlp.apply(X) - Y) ** 2) < 0.35 * base  # a broken gradient stays near 1 x base
     timing = [("SIL", 0.0, 0.2), ("B", 0.2, 0.3), ("SIL", 0.3, 0.5)]
     assert mlp.predict(timing).shape == (sw.output_grid([0.0, 0.2, 0.3, 0.5]).size, db.n_pcs)

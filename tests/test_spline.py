@@ -52,8 +52,9 @@ def test_one_d_stays_one_d(rng):
 def test_at_times_matches_reference(rng):
     y = rng.normal(size=(30, 4)).astype(np.float32)
     times = np.sort(rng.uniform(-0.1, 1.3, size=100))
-    np.testing.assert_allclose(th.spline_at_times(y, 25.0, times), ref.spline_at_times(y, 25.0, times),
-                               rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(
+        th.spline_at_times(y, 25.0, times), ref.spline_at_times(y, 25.0, times), rtol=1e-5, atol=1e-5
+    )
 
 
 def test_c1_continuity(rng):
@@ -107,8 +108,8 @@ def test_batch_matches_one_by_one(rng, rate_out):
     out = np.full((dst[-1], 5), np.nan, np.float32)
     _core.spline_resample_batch(y, src, 25.0, rate_out, out, dst)
     for s in range(len(lens)):
-        want = ref.spline_resample(y[src[s]:src[s + 1]], 25.0, rate_out)
-        np.testing.assert_allclose(out[dst[s]:dst[s + 1]], want, rtol=1e-5, atol=1e-5)
+        want = ref.spline_resample(y[src[s] : src[s + 1]], 25.0, rate_out)
+        np.testing.assert_allclose(out[dst[s] : dst[s + 1]], want, rtol=1e-5, atol=1e-5)
 
 
 def test_batch_refuses_mismatched_offsets(rng):

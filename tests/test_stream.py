@@ -48,6 +48,7 @@ def _lo(timing, rate=300.0):
 
 # -- equal to the offline generator --------------------------------------------------------------
 
+
 def _stream_300hz(gen, timing, lag):
     """Push `timing` phone by phone into a 300 Hz stream: (the stream, all its frames)."""
     s = MotionStream(gen, fps=300.0, dp_lag=lag)
@@ -79,8 +80,19 @@ def test_300hz_frames_equal_the_offline_generator(db, selection, lag, warp):
 def test_300hz_frames_equal_the_offline_generator_for_every_option(db, selection, lag, warp, max_level, w_context):
     # The job and the stream run the same pipeline steps (cpp/detail/pipeline.h); here every
     # selection x warp x max_level x context cost, with the other knobs off their defaults too.
-    gen = G.Generator(db, selection=selection, warp=warp, max_level=max_level, w_context=w_context, k=4, cap=9,
-                      exact_tol=0.01, tau=0.03, w_cont=0.5, w_join=2.0)
+    gen = G.Generator(
+        db,
+        selection=selection,
+        warp=warp,
+        max_level=max_level,
+        w_context=w_context,
+        k=4,
+        cap=9,
+        exact_tol=0.01,
+        tau=0.03,
+        w_cont=0.5,
+        w_join=2.0,
+    )
     for t0, seed in ((0.0, 21), (0.137, 22)):
         timing = _speech(3, seed=seed, t0=t0)
         off = gen.generate(timing)
@@ -95,8 +107,10 @@ def test_300hz_frames_equal_the_offline_generator_with_the_context_cost(db, sele
     gen = G.Generator(db, selection=selection, k=3, cap=7, max_level=max_level, w_context=1.0)
     timing = _speech(4, seed=11, t0=0.05)
     off = gen.generate(timing)
-    assert not np.array_equal(off.pcs300, G.Generator(db, selection=selection, k=3, cap=7, max_level=max_level,
-                                                      w_context=0.0).generate(timing).pcs300)
+    assert not np.array_equal(
+        off.pcs300,
+        G.Generator(db, selection=selection, k=3, cap=7, max_level=max_level, w_context=0.0).generate(timing).pcs300,
+    )
     s, frames = _stream_300hz(gen, timing, lag)
     np.testing.assert_array_equal(frames, off.pcs300)
 
@@ -151,6 +165,7 @@ def test_a_forced_dp_stream_is_complete_and_close(db):
 
 # -- look-ahead -------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("selection", ["original", "kbest"])
 def test_frames_of_phone_i_are_final_once_phone_i_plus_2_is_known(db, selection):
     gen = G.Generator(db, selection=selection)
@@ -160,7 +175,7 @@ def test_frames_of_phone_i_are_final_once_phone_i_plus_2_is_known(db, selection)
     for n, p in enumerate(timing, start=1):
         s._push_one(*p)
         s._s.take()
-        complete = max(0, n - LOOKAHEAD_PHONES)   # phones 0 .. n-3 are final
+        complete = max(0, n - LOOKAHEAD_PHONES)  # phones 0 .. n-3 are final
         assert s._s.frames_final == (lo[complete] if complete else 0)
 
 
@@ -190,15 +205,16 @@ def test_first_frames_come_before_the_last_phone(db):
     # what was delivered early is what the offline generator makes
     ref = gen.generate(timing).at_fps(25.0)
     s2 = MotionStream(gen, fps=25.0)
-    early = np.concatenate([s2.push(*p).frames for p in timing[:first + 1]])
-    np.testing.assert_allclose(early, ref[:len(early)], rtol=1e-5, atol=1e-5)
+    early = np.concatenate([s2.push(*p).frames for p in timing[: first + 1]])
+    np.testing.assert_allclose(early, ref[: len(early)], rtol=1e-5, atol=1e-5)
 
 
 # -- memory --------------------------------------------------------------------------------------
 
+
 def test_a_long_stream_holds_bounded_state(db):
     gen = G.Generator(db, selection="dp", cap=7)
-    timing = _speech(120, seed=1, odd=False)   # ~2,400 phones, ~4 minutes
+    timing = _speech(120, seed=1, odd=False)  # ~2,400 phones, ~4 minutes
     ref = gen.generate(timing).at_fps(25.0)
     s = MotionStream(gen, fps=25.0)
     out, peak = [], {"segments": 0, "frames_open": 0, "frames_buffered": 0}
@@ -208,9 +224,9 @@ def test_a_long_stream_holds_bounded_state(db):
     out.append(s.finish().frames)
     np.testing.assert_allclose(np.concatenate(out), ref, rtol=1e-5, atol=1e-5)
     assert len(timing) > 2000
-    assert peak["segments"] < 400          # trimmed at 256 decided segments
-    assert peak["frames_open"] < 12000     # trimmed at 8192 final frames (of ~70,000)
-    assert peak["frames_buffered"] < 100   # 300 Hz rows kept for the output spline
+    assert peak["segments"] < 400  # trimmed at 256 decided segments
+    assert peak["frames_open"] < 12000  # trimmed at 8192 final frames (of ~70,000)
+    assert peak["frames_buffered"] < 100  # 300 Hz rows kept for the output spline
 
 
 def test_sentences_are_made_one_at_a_time(db):
@@ -235,7 +251,7 @@ def test_sentences_are_made_one_at_a_time(db):
     del first
     second = next(parts)
     gc.collect()
-    assert made == [0, 1] and ref() is None   # the first sentence is gone
+    assert made == [0, 1] and ref() is None  # the first sentence is gone
     assert second.offset_s == pytest.approx(offset)
     assert second.frames.shape == (second.utterance.motion.n_frames(25.0), 6)
 
@@ -272,6 +288,7 @@ def test_talking_head_stream_is_lazy(db):
 
 # -- bad input -------------------------------------------------------------------------------------
 
+
 def test_bad_input_raises_input_error(db):
     gen = G.Generator(db)
     with pytest.raises(InputError, match="smooth"):
@@ -300,8 +317,8 @@ def test_bad_input_raises_input_error(db):
         s.push("B", 0.3, 0.3)
     with pytest.raises(InputError, match=r"phone 2 \(IH\).*contiguous"):
         s.push_timing([("B", 0.3, 0.37), ("IH", 0.5, 0.6)])
-    assert s.n_phones == 1   # nothing of a refused push is kept
-    s.push("b", 0.3, 0.37)   # aliases are canonicalised
+    assert s.n_phones == 1  # nothing of a refused push is kept
+    s.push("b", 0.3, 0.37)  # aliases are canonicalised
     s.finish()
     with pytest.raises(InputError, match="finished"):
         s.push("IH", 0.37, 0.45)

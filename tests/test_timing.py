@@ -18,11 +18,20 @@ from thinkhead_native.speech.timing import PhoneTiming, read_timing
 DATA = Path(__file__).parent / "data" / "timing"
 HELLO = ("SIL", "HH", "AH", "L", "OW", "W", "ER", "L", "D", "SIL")
 HELLO_ENDS = [0.22, 0.2871, 0.3294, 0.4111, 0.5615, 0.637, 0.7374, 0.8249, 0.9007, 1.3495]
-SAMPLES = ["hello.seg", "hello_htk.lab", "hello_mocha.lab", "hello_long.TextGrid",
-           "hello_short.TextGrid", "hello.pho", "hello.json", "hello_list.json"]
+SAMPLES = [
+    "hello.seg",
+    "hello_htk.lab",
+    "hello_mocha.lab",
+    "hello_long.TextGrid",
+    "hello_short.TextGrid",
+    "hello.pho",
+    "hello.json",
+    "hello_list.json",
+]
 
 
 # ---------------------------------------------------------------- PhoneTiming rules
+
 
 def test_contiguous_from_zero_with_gaps_filled_and_silences_merged():
     t = PhoneTiming([("pau", 0.1, 0.2), ("sil", 0.2, 0.3), ("hh", 0.3, 0.4), ("AY1", 0.5, 0.7)])
@@ -46,21 +55,24 @@ def test_boundaries_are_read_only():
         t.boundaries[0] = 1.0
 
 
-@pytest.mark.parametrize("segs, msg", [
-    ([], "no phones"),
-    ([("B", 0.0, 0.1), ("AA", 0.05, 0.2)], "before the previous segment ends"),
-    ([("B", 0.0, 0.1), ("AA", 0.2, 0.2)], "duration of 0 s"),
-    ([("B", 0.3, 0.1)], "duration of -0.2 s"),
-    ([("B", -0.1, 0.1)], "negative start"),
-    ([("B", 0.0, math.nan)], "finite"),
-    ([("B", 0.0, math.inf)], "finite"),
-    ([("XQ", 0.0, 0.1)], "unknown phone 'XQ'"),
-    ([("B", 0.0, 25.0)], "longer than 20 s"),
-    ([("B", 0.0, 0.1), ("AA", 30.0, 30.1)], "gap of 29.9 s"),
-    ([("B", "x", 0.1)], "numeric times"),
-    ([("B", 0.1)], "expected \\(phone, start, end\\)"),
-    ([(3, 0.0, 0.1)], "phone name"),
-])
+@pytest.mark.parametrize(
+    "segs, msg",
+    [
+        ([], "no phones"),
+        ([("B", 0.0, 0.1), ("AA", 0.05, 0.2)], "before the previous segment ends"),
+        ([("B", 0.0, 0.1), ("AA", 0.2, 0.2)], "duration of 0 s"),
+        ([("B", 0.3, 0.1)], "duration of -0.2 s"),
+        ([("B", -0.1, 0.1)], "negative start"),
+        ([("B", 0.0, math.nan)], "finite"),
+        ([("B", 0.0, math.inf)], "finite"),
+        ([("XQ", 0.0, 0.1)], "unknown phone 'XQ'"),
+        ([("B", 0.0, 25.0)], "longer than 20 s"),
+        ([("B", 0.0, 0.1), ("AA", 30.0, 30.1)], "gap of 29.9 s"),
+        ([("B", "x", 0.1)], "numeric times"),
+        ([("B", 0.1)], "expected \\(phone, start, end\\)"),
+        ([(3, 0.0, 0.1)], "phone name"),
+    ],
+)
 def test_constructor_refuses(segs, msg):
     with pytest.raises(InputError, match=msg):
         PhoneTiming(segs)
@@ -110,6 +122,7 @@ def test_from_arrays_and_equality():
 
 # ---------------------------------------------------------------- readers on samples
 
+
 @pytest.mark.parametrize("name", SAMPLES)
 def test_samples_read_alike(name):
     t = read_timing(DATA / name)
@@ -118,10 +131,17 @@ def test_samples_read_alike(name):
     assert t.starts[0] == 0.0
 
 
-@pytest.mark.parametrize("name, fmt", [("hello.seg", "seg"), ("hello_htk.lab", "htk"),
-                                       ("hello_long.TextGrid", "textgrid"),
-                                       ("hello_short.TextGrid", "textgrid"),
-                                       ("hello.pho", "pho"), ("hello.json", "json")])
+@pytest.mark.parametrize(
+    "name, fmt",
+    [
+        ("hello.seg", "seg"),
+        ("hello_htk.lab", "htk"),
+        ("hello_long.TextGrid", "textgrid"),
+        ("hello_short.TextGrid", "textgrid"),
+        ("hello.pho", "pho"),
+        ("hello.json", "json"),
+    ],
+)
 def test_format_from_content_when_the_extension_is_unknown(tmp_path, name, fmt):
     copy = tmp_path / "timing.txt"
     shutil.copy(DATA / name, copy)
@@ -143,8 +163,10 @@ def test_textgrid_in_utf16_with_bom(tmp_path):
 
 def test_textgrid_without_a_phone_tier_uses_the_first_interval_tier(tmp_path):
     p = tmp_path / "t.TextGrid"
-    p.write_text('File type = "ooTextFile"\nObject class = "TextGrid"\n0\n0.3\n<exists>\n1\n'
-                 '"IntervalTier"\n"labels"\n0\n0.3\n2\n0\n0.1\n"b"\n0.1\n0.3\n"aa"\n')
+    p.write_text(
+        'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n0.3\n<exists>\n1\n'
+        '"IntervalTier"\n"labels"\n0\n0.3\n2\n0\n0.1\n"b"\n0.1\n0.3\n"aa"\n'
+    )
     assert read_timing(p).phones == ("B", "AA")
 
 
@@ -173,8 +195,11 @@ BAD = [
     ("word.seg", b"#\n0.1 125 pau\nabc 125 b\n", r"word\.seg:3: expected an end time in seconds \(a number\)"),
     ("unk.seg", b"#\n0.1 125 pau\n0.2 125 zz\n", r"unk\.seg:3: unknown phone 'zz'"),
     ("long.seg", b"#\n0.1 125 pau\n25.0 125 aa\n", r"long\.seg:3: phone 'AA' lasts 24\.9 s; refusing"),
-    ("hour.seg", b"#\n" + b"".join(b"%d 125 aa\n" % (10 * i) for i in range(1, 400)),
-     r"hour\.seg:362: end time 3610 s; refusing timings longer than 3600 s"),
+    (
+        "hour.seg",
+        b"#\n" + b"".join(b"%d 125 aa\n" % (10 * i) for i in range(1, 400)),
+        r"hour\.seg:362: end time 3610 s; refusing timings longer than 3600 s",
+    ),
     ("utf.seg", b"#\n0.1 125 pau\n0.2 125 \xff\xfe\n", r"utf\.seg:3: byte offset 22: invalid UTF-8"),
     ("nul.seg", b"#\n0.1 125 pau\x00\n", r"nul\.seg:2: NUL character"),
     ("short.lab", b"0 100 sil\n100 200\n", r"short\.lab:2: expected 'START END LABEL'"),
@@ -189,37 +214,63 @@ BAD = [
     ("negdur.pho", b"_ 100\na -5\n", r"negdur\.pho:2: duration -5 ms"),
     ("onlycomment.pho", b"; nothing\n", r"onlycomment\.pho:1: no phones"),
     ("unk.pho", b"_ 100\nQQ 50\n", r"unk\.pho:2: unknown SAMPA phone 'QQ'"),
-    ("syntax.json", b'{"phones": [\n {"phone": "B", "start": 0, "end": 0.1},\n',
-     r"syntax\.json:3: invalid JSON"),
+    ("syntax.json", b'{"phones": [\n {"phone": "B", "start": 0, "end": 0.1},\n', r"syntax\.json:3: invalid JSON"),
     ("nokey.json", b'{\n"phonemes": []}', r'nokey\.json:1: expected a key "phones"'),
     ("notlist.json", b'{"phones": 3}', r"notlist\.json:1: expected a list of phones"),
-    ("missing.json", b'{"phones": [\n{"phone": "B", "start": 0}\n]}',
-     r"missing\.json:2: phone 1: missing key\(s\) end"),
-    ("strtime.json", b'[\n["B", 0, 0.1],\n["AA", "0.1", 0.2]]',
-     r"strtime\.json:3: phone 2: expected start in seconds as a number"),
+    (
+        "missing.json",
+        b'{"phones": [\n{"phone": "B", "start": 0}\n]}',
+        r"missing\.json:2: phone 1: missing key\(s\) end",
+    ),
+    (
+        "strtime.json",
+        b'[\n["B", 0, 0.1],\n["AA", "0.1", 0.2]]',
+        r"strtime\.json:3: phone 2: expected start in seconds as a number",
+    ),
     ("nan.json", b'[["B", 0, NaN]]', r"nan\.json:1: phone 1: end must be a finite number"),
     ("bool.json", b'[["B", 0, true]]', r"bool\.json:1: phone 1: expected end"),
     ("order.json", b'[\n["B", 0.2, 0.3],\n["AA", 0.1, 0.2]\n]', r"order\.json:3: starts at 0\.1 s, before"),
     ("emptylist.json", b'{"phones": []}', r"emptylist\.json:1: the list of phones is empty"),
     ("unk.json", b'[\n["XX", 0, 0.1]]', r"unk\.json:2: unknown phone 'XX'"),
-    ("huge.json", b'[["B", 0, 1' + b"0" * 400 + b']]', r"huge\.json:1: phone 1: end must be a finite"),
-    ("hdr.TextGrid", b'File type = "ooTextFile"\nObject class = "Pitch"\n',
-     r'hdr\.TextGrid:2: expected Object class = "TextGrid"'),
-    ("trunc.TextGrid", b'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n1\n<exists>\n1\n'
-                       b'"IntervalTier"\n"phones"\n0\n1\n2\n0\n0.5\n"b"\n',
-     r"trunc\.TextGrid:\d+: file ends early; expected an interval xmin"),
-    ("notier.TextGrid", b'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n1\n<absent>\n',
-     r"notier\.TextGrid:5: the TextGrid has no tiers"),
-    ("points.TextGrid", b'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n1\n<exists>\n1\n'
-                        b'"TextTier"\n"p"\n0\n1\n0\n', r"points\.TextGrid:1: no interval tier"),
-    ("unk.TextGrid", b'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n1\n<exists>\n1\n'
-                     b'"IntervalTier"\n"phones"\n0\n1\n1\n0\n1\n"hello"\n',
-     r"unk\.TextGrid:12: unknown phone 'hello'"),
-    ("badclass.TextGrid", b'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n1\n<exists>\n1\n'
-                          b'"Tier"\n"phones"\n0\n1\n0\n', r'badclass\.TextGrid:7: expected a tier class'),
-    ("junk.TextGrid", b'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n1\n<exists>\n1\n'
-                      b'"IntervalTier"\n"phones"\n0\n1\n1\n0\n1\n"b"\n"extra"\n',
-     r"junk\.TextGrid:15: unexpected data after the last tier"),
+    ("huge.json", b'[["B", 0, 1' + b"0" * 400 + b"]]", r"huge\.json:1: phone 1: end must be a finite"),
+    (
+        "hdr.TextGrid",
+        b'File type = "ooTextFile"\nObject class = "Pitch"\n',
+        r'hdr\.TextGrid:2: expected Object class = "TextGrid"',
+    ),
+    (
+        "trunc.TextGrid",
+        b'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n1\n<exists>\n1\n'
+        b'"IntervalTier"\n"phones"\n0\n1\n2\n0\n0.5\n"b"\n',
+        r"trunc\.TextGrid:\d+: file ends early; expected an interval xmin",
+    ),
+    (
+        "notier.TextGrid",
+        b'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n1\n<absent>\n',
+        r"notier\.TextGrid:5: the TextGrid has no tiers",
+    ),
+    (
+        "points.TextGrid",
+        b'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n1\n<exists>\n1\n"TextTier"\n"p"\n0\n1\n0\n',
+        r"points\.TextGrid:1: no interval tier",
+    ),
+    (
+        "unk.TextGrid",
+        b'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n1\n<exists>\n1\n'
+        b'"IntervalTier"\n"phones"\n0\n1\n1\n0\n1\n"hello"\n',
+        r"unk\.TextGrid:12: unknown phone 'hello'",
+    ),
+    (
+        "badclass.TextGrid",
+        b'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n1\n<exists>\n1\n"Tier"\n"phones"\n0\n1\n0\n',
+        r"badclass\.TextGrid:7: expected a tier class",
+    ),
+    (
+        "junk.TextGrid",
+        b'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n1\n<exists>\n1\n'
+        b'"IntervalTier"\n"phones"\n0\n1\n1\n0\n1\n"b"\n"extra"\n',
+        r"junk\.TextGrid:15: unexpected data after the last tier",
+    ),
     ("unknown.txt", b"hello there\n", r"unknown\.txt:1: cannot tell the timing format"),
 ]
 
@@ -261,8 +312,11 @@ def test_oversized_file_is_refused_before_reading(tmp_path, monkeypatch):
 # ---------------------------------------------------------------- fuzzing
 
 EXTS = [".seg", ".lab", ".TextGrid", ".pho", ".json", ".txt"]
-FUZZ = settings(max_examples=int(os.environ.get("THINKHEAD_FUZZ_EXAMPLES", "150")), deadline=None,
-                suppress_health_check=[HealthCheck.function_scoped_fixture])
+FUZZ = settings(
+    max_examples=int(os.environ.get("THINKHEAD_FUZZ_EXAMPLES", "150")),
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
 
 
 def _read_or_input_error(path):
@@ -296,10 +350,13 @@ def _mutated(draw):
         if op == "flip" and data:
             data[i] = draw(st.integers(0, 255))
         elif op == "insert":
-            data[i:i] = draw(st.sampled_from([b"-", b"nan", b"\xff", b'"', b"\n", b"#", b"1e9",
-                                              b"0", b"[", b"{", b" ", b"<exists>", b";"]))
+            data[i:i] = draw(
+                st.sampled_from(
+                    [b"-", b"nan", b"\xff", b'"', b"\n", b"#", b"1e9", b"0", b"[", b"{", b" ", b"<exists>", b";"]
+                )
+            )
         elif op == "delete":
-            del data[i:i + draw(st.integers(1, 20))]
+            del data[i : i + draw(st.integers(1, 20))]
         elif op == "truncate":
             del data[i:]
         elif op == "dup":

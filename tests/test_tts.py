@@ -15,10 +15,8 @@ from thinkhead_native.speech import tts
 from thinkhead_native.speech.timing import PhoneTiming
 from thinkhead_native.speech.tts import Espeak, Festival, Speech, clean_text, split_sentences
 
-needs_festival = pytest.mark.skipif(shutil.which("festival") is None,
-                                    reason="festival is not installed")
-needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None,
-                                  reason="espeak-ng is not installed")
+needs_festival = pytest.mark.skipif(shutil.which("festival") is None, reason="festival is not installed")
+needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
 
 
 def _has_align():
@@ -31,15 +29,17 @@ def _has_align():
     return True
 
 
-needs_align = pytest.mark.skipif(not _has_align(),
-                                 reason="thinkhead_native.speech.align or pocketsphinx is missing")
+needs_align = pytest.mark.skipif(not _has_align(), reason="thinkhead_native.speech.align or pocketsphinx is missing")
 
 
 # ---------------------------------------------------------------- text
 
+
 def test_clean_text_is_printable_ascii_on_one_line():
-    assert clean_text("caf\u00e9  na\u00efve\n\u201cquoted\u201d \u2014 it\u2019s\t\x00\x07ok") == \
-        'cafe naive "quoted" - it\'s ok'
+    assert (
+        clean_text("caf\u00e9  na\u00efve\n\u201cquoted\u201d \u2014 it\u2019s\t\x00\x07ok")
+        == 'cafe naive "quoted" - it\'s ok'
+    )
     assert clean_text("\u202e\u200bhi\ufeff") == "hi"
     with pytest.raises(InputError, match="expected text as a string"):
         clean_text(b"bytes")
@@ -47,8 +47,7 @@ def test_clean_text_is_printable_ascii_on_one_line():
 
 def test_split_sentences():
     text = 'He said "Stop." Then he left!  Really? yes\n\nNew paragraph'
-    assert list(split_sentences(text)) == ['He said "Stop."', "Then he left!", "Really?",
-                                           "yes New paragraph"]
+    assert list(split_sentences(text)) == ['He said "Stop."', "Then he left!", "Really?", "yes New paragraph"]
     long = ("word " * 100 + ", " + "more " * 100).strip()
     pieces = list(split_sentences(long, max_chars=120))
     assert all(len(p) <= 120 for p in pieces) and len(pieces) > 5
@@ -58,11 +57,11 @@ def test_split_sentences():
 
 
 def test_words_of():
-    assert tts.words_of("Hello, World! It's 2 o'clock.") == ["hello", "world", "it's", "2",
-                                                              "o'clock"]
+    assert tts.words_of("Hello, World! It's 2 o'clock.") == ["hello", "world", "it's", "2", "o'clock"]
 
 
 # ---------------------------------------------------------------- Speech
+
 
 def _timing(end):
     return PhoneTiming([("SIL", 0, end / 2), ("AA", end / 2, end)])
@@ -73,8 +72,7 @@ def test_speech_validates_and_writes_wav(tmp_path):
     out = tmp_path / "a.wav"
     s.write_wav(out)
     with wave.open(str(out)) as w:
-        assert (w.getframerate(), w.getnchannels(), w.getsampwidth(), w.getnframes()) == \
-            (16000, 1, 2, 1600)
+        assert (w.getframerate(), w.getnchannels(), w.getsampwidth(), w.getnframes()) == (16000, 1, 2, 1600)
         assert np.array_equal(np.frombuffer(w.readframes(1600), "<i2"), s.samples)
     f = Speech(np.full(800, 2.0, np.float32), 8000, _timing(0.1))
     assert f.as_int16().max() == 32767
@@ -99,6 +97,7 @@ def test_speech_concatenate_offsets_by_samples():
 
 # ---------------------------------------------------------------- Festival: setup errors
 
+
 def test_unknown_voice_lists_the_voices():
     with pytest.raises(InputError, match="unknown Festival voice 'bob'; choose one of kal, slt"):
         Festival("bob")
@@ -118,6 +117,7 @@ def test_missing_voice_names_the_package(monkeypatch):
 
 
 # ---------------------------------------------------------------- Festival: synthesis
+
 
 @pytest.fixture(scope="module")
 def kal():
@@ -186,9 +186,9 @@ def _hostile(marker):
         f"`touch {m}`",
         f"$(touch {m})",
         f"; touch {m}; echo pwned",
-        f"'(system \"touch {m}\") #.(system \"touch {m}\")",
-        f"\x00\") (system \"touch {m}\")\x1b[2J",
-        '(quit)',
+        f'\'(system "touch {m}") #.(system "touch {m}")',
+        f'\x00") (system "touch {m}")\x1b[2J',
+        "(quit)",
     ]
 
 
@@ -244,6 +244,7 @@ def test_second_failure_is_a_tool_error_and_the_next_call_recovers(kal, monkeypa
 
 
 # ---------------------------------------------------------------- espeak-ng and recordings
+
 
 @needs_espeak
 def test_espeak_audio_and_bad_voice():

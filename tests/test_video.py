@@ -17,9 +17,21 @@ pytestmark = pytest.mark.skipif(not (have("ffmpeg") and have("ffprobe")), reason
 
 
 def probe(path) -> dict:
-    res = subprocess.run(["ffprobe", "-v", "error", "-show_entries",
-                          "stream=codec_type,codec_name,pix_fmt,width,height,start_time,duration,nb_frames"
-                          ":format=duration", "-of", "json", str(path)], capture_output=True, text=True, check=True)
+    res = subprocess.run(
+        [
+            "ffprobe",
+            "-v",
+            "error",
+            "-show_entries",
+            "stream=codec_type,codec_name,pix_fmt,width,height,start_time,duration,nb_frames:format=duration",
+            "-of",
+            "json",
+            str(path),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     info = json.loads(res.stdout)
     return {"format": info["format"], **{s["codec_type"]: s for s in info["streams"]}}
 
@@ -44,15 +56,32 @@ def frame(i: int, w: int = 64, h: int = 48) -> np.ndarray:
 
 def decoded(path, w=64, h=48) -> np.ndarray:
     """All frames, decoded: (F, h, w, 3)."""
-    res = subprocess.run(["ffmpeg", "-v", "error", "-i", str(path), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
-                         capture_output=True, check=True)
+    res = subprocess.run(
+        ["ffmpeg", "-v", "error", "-i", str(path), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
+        capture_output=True,
+        check=True,
+    )
     return np.frombuffer(res.stdout, np.uint8).reshape(-1, h, w, 3)
 
 
 def frame_times(path) -> np.ndarray:
-    res = subprocess.run(["ffprobe", "-v", "error", "-select_streams", "v:0", "-show_entries",
-                          "frame=best_effort_timestamp_time", "-of", "csv=p=0", str(path)],
-                         capture_output=True, text=True, check=True)
+    res = subprocess.run(
+        [
+            "ffprobe",
+            "-v",
+            "error",
+            "-select_streams",
+            "v:0",
+            "-show_entries",
+            "frame=best_effort_timestamp_time",
+            "-of",
+            "csv=p=0",
+            str(path),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return np.array([float(t.strip(",")) for t in res.stdout.split()])
 
 
@@ -175,8 +204,10 @@ def test_rendered_face_to_video(tmp_path):
     faces = [np.load(data / f"face_bbaf2n_{k}.npy") for k in ("closed", "open")]
     out = tmp_path / "face.mp4"
     img = np.empty((120, 160, 3), np.uint8)
-    with render.Renderer(facemesh.triangles(), 160, 120, mean_points=faces[0]) as r, \
-            video.VideoWriter(out, 160, 120, fps=25) as vw:
+    with (
+        render.Renderer(facemesh.triangles(), 160, 120, mean_points=faces[0]) as r,
+        video.VideoWriter(out, 160, 120, fps=25) as vw,
+    ):
         for i in range(10):
             vw.write(r.render(faces[i % 2], out=img))
     assert int(probe(out)["video"]["nb_frames"]) == 10

@@ -16,6 +16,7 @@ def _knots(rng, n=4):
 
 # -- warps ----------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("kind", [0, 1])
 def test_warp_matches_reference(rng, kind):
     for n in (2, 3, 4):
@@ -86,6 +87,7 @@ def test_warp_rejects_bad_knots():
 
 # -- blend ----------------------------------------------------------------------------------------
 
+
 def _bounds(rng, n):
     return np.concatenate([[0.2], 0.2 + np.cumsum(rng.uniform(0.04, 0.15, size=n))])
 
@@ -112,7 +114,7 @@ def test_blend_of_identical_segments_is_that_segment(rng):
     lo = R.frame_ranges(b, 300.0)
     sig = rng.normal(size=(int(lo[-1]), K))
     first, length, codes = _triphone_pieces(n)
-    trajs = [sig[lo[f]:lo[f + 3]] for f in first]
+    trajs = [sig[lo[f] : lo[f + 3]] for f in first]
     np.testing.assert_allclose(_core.blend(b, 300.0, first, length, codes, trajs), sig, rtol=1e-12, atol=1e-12)
 
 
@@ -138,7 +140,7 @@ def test_blend_weights_interpolate_between_segments(rng):
     first, length, codes = _triphone_pieces(4)
     trajs = [np.zeros((lo[3] - lo[0], 1)), np.ones((lo[4] - lo[1], 1))]
     out = _core.blend(b, 300.0, first, length, codes, trajs)[:, 0]
-    assert (out[:lo[1]] == 0).all() and (out[lo[3]:] == 1).all()
+    assert (out[: lo[1]] == 0).all() and (out[lo[3] :] == 1).all()
     assert (np.diff(out) >= -1e-12).all()
     assert out[lo[2]] == pytest.approx(0.5)
 
@@ -148,25 +150,35 @@ def test_blend_edge_phones_keep_their_weight():
     b = np.array([0.0, 0.1, 0.2, 0.3])
     F = _core.output_frames(b, 300.0)
     sig = np.linspace(0, 1, F)[:, None]
-    out = _core.blend(b, 300.0, np.array([0], np.int32), np.array([3], np.int32),
-                      np.array([[1, 0, 2]], np.uint8), [sig])
+    out = _core.blend(
+        b, 300.0, np.array([0], np.int32), np.array([3], np.int32), np.array([[1, 0, 2]], np.uint8), [sig]
+    )
     np.testing.assert_allclose(out, sig, atol=1e-12)
 
 
 def test_blend_rejects_bad_segments():
     b = np.array([0.0, 0.1, 0.2])
     with pytest.raises(ValueError, match="trajectory 0 must be"):
-        _core.blend(b, 300.0, np.array([0], np.int32), np.array([2], np.int32), np.zeros((1, 3), np.uint8),
-                    [np.zeros((5, 2))])
+        _core.blend(
+            b, 300.0, np.array([0], np.int32), np.array([2], np.int32), np.zeros((1, 3), np.uint8), [np.zeros((5, 2))]
+        )
     with pytest.raises(ValueError, match="out of range"):
-        _core.blend(b, 300.0, np.array([1], np.int32), np.array([2], np.int32), np.zeros((1, 3), np.uint8),
-                    [np.zeros((5, 2))])
+        _core.blend(
+            b, 300.0, np.array([1], np.int32), np.array([2], np.int32), np.zeros((1, 3), np.uint8), [np.zeros((5, 2))]
+        )
     with pytest.raises(ValueError, match="increase"):
-        _core.blend(np.array([0.0, 0.1, 0.1]), 300.0, np.array([0], np.int32), np.array([1], np.int32),
-                    np.zeros((1, 3), np.uint8), [np.zeros((5, 2))])
+        _core.blend(
+            np.array([0.0, 0.1, 0.1]),
+            300.0,
+            np.array([0], np.int32),
+            np.array([1], np.int32),
+            np.zeros((1, 3), np.uint8),
+            [np.zeros((5, 2))],
+        )
 
 
 # -- minimum-jerk smoothing --------------------------------------------------------------------------
+
 
 def test_min_jerk_matches_banded_and_dense_references(rng):
     x = rng.normal(size=(120, 3))
@@ -207,6 +219,7 @@ def test_min_jerk_short_and_bad():
 
 
 # -- selection kernels ---------------------------------------------------------------------------------
+
 
 def test_viterbi_matches_reference_and_brute_force(rng):
     import itertools

@@ -22,15 +22,21 @@ from thinkhead_native.evaluate.protocol import folds_of
 from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.motion.generator import Generator
 
-CONFIGS = {"mono_w0": dict(max_level=1, w_context=0.0), "mono_w4": dict(max_level=1),
-           "di_w4": dict(max_level=2), "default": {}}
+CONFIGS = {
+    "mono_w0": dict(max_level=1, w_context=0.0),
+    "mono_w4": dict(max_level=1),
+    "di_w4": dict(max_level=2),
+    "default": {},
+}
 
 
 def recorded_timing(db, s):
     # x (1 + 1e-6): the database's own float32 times would match its entries "exactly" at the
     # default tolerance 0 and starve the context cost (see docs/free_text.md, "Limits").
-    return [(phones.PHONES[db.phone_id[i]], float(db.phone_start[i]) * (1 + 1e-6), float(db.phone_end[i]) * (1 + 1e-6))
-            for i in range(db.phone_offsets[s], db.phone_offsets[s + 1])]
+    return [
+        (phones.PHONES[db.phone_id[i]], float(db.phone_start[i]) * (1 + 1e-6), float(db.phone_end[i]) * (1 + 1e-6))
+        for i in range(db.phone_offsets[s], db.phone_offsets[s + 1])
+    ]
 
 
 def compare(db, motion, timing, rec, rec_lip, frames=None):
@@ -52,15 +58,19 @@ def main(out="context_and_r.json"):
         for sid in fold:
             s = where[sid]
             timing = recorded_timing(db, s)
-            rec = db.pcs_src[db.src_offsets[s]:db.src_offsets[s + 1]]
+            rec = db.pcs_src[db.src_offsets[s] : db.src_offsets[s + 1]]
             rec_lip = distances(db.points(rec), db.point_ids)["lip_aperture"]
             row = {"id": sid}
             for k, g in gens.items():
                 m = g.generate(timing)
                 r_pc1, r_lip = compare(db, m, timing, rec, rec_lip)
                 t = coverage.totals(coverage.phone_reports(m, db))
-                row[k] = {"pc1_r_speech": r_pc1, "lip_r_speech": r_lip, "sides": t["edge_match"],
-                          "distance": t["neighbour_distance"]}
+                row[k] = {
+                    "pc1_r_speech": r_pc1,
+                    "lip_r_speech": r_lip,
+                    "sides": t["edge_match"],
+                    "distance": t["neighbour_distance"],
+                }
             rows.append(row)
     with open(out, "w") as f:
         json.dump(rows, f)
@@ -79,7 +89,10 @@ def main(out="context_and_r.json"):
     S = np.array([r[k]["sides"] for k in ("mono_w0", "mono_w4") for r in rows], float)
     ok = np.isfinite(R)
     slope, icpt = np.polyfit(S[ok], R[ok], 1)
-    print(f"\nboth runs: speech PC1 R = {icpt:.3f} + {slope:.3f} x sides (correlation {np.corrcoef(S[ok], R[ok])[0, 1]:.3f})")
+    print(
+        f"\nboth runs: speech PC1 R = {icpt:.3f} + {slope:.3f} x sides "
+        f"(correlation {np.corrcoef(S[ok], R[ok])[0, 1]:.3f})"
+    )
 
 
 if __name__ == "__main__":

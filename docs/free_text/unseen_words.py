@@ -57,15 +57,26 @@ def run(db, words, slot, groups):
             s = where[sid]
             a, b, w = words[sid][j]
             timing = recorded_timing(db, s)
-            rec = db.pcs_src[db.src_offsets[s]:db.src_offsets[s + 1]]
+            rec = db.pcs_src[db.src_offsets[s] : db.src_offsets[s + 1]]
             rec_lip = distances(db.points(rec), db.point_ids)["lip_aperture"]
             m = g.generate(timing)
             pc1_s, lip_s = compare(db, m, timing, rec, rec_lip)
-            pc1_w, lip_w = compare(db, m, timing, rec, rec_lip, slice(int(np.ceil(a * fps)), int(np.floor(b * fps)) + 1))
+            pc1_w, lip_w = compare(
+                db, m, timing, rec, rec_lip, slice(int(np.ceil(a * fps)), int(np.floor(b * fps)) + 1)
+            )
             inword = [r for r in coverage.phone_reports(m, db) if r.phone != "SIL" and r.start < b and r.end > a]
-            rows.append({"id": sid, "word": w, "pc1_r_speech": pc1_s, "lip_r_speech": lip_s, "pc1_r_word": pc1_w,
-                         "lip_r_word": lip_w, "word_levels": dict(Counter(r.level for r in inword)),
-                         "word_sides": float(np.mean([(r.left + r.right) / 2 for r in inword]))})
+            rows.append(
+                {
+                    "id": sid,
+                    "word": w,
+                    "pc1_r_speech": pc1_s,
+                    "lip_r_speech": lip_s,
+                    "pc1_r_word": pc1_w,
+                    "lip_r_word": lip_w,
+                    "word_levels": dict(Counter(r.level for r in inword)),
+                    "word_sides": float(np.mean([(r.left + r.right) / 2 for r in inword])),
+                }
+            )
     return rows
 
 
@@ -74,8 +85,10 @@ def main(out="unseen_words.json"):
     words = grid_words(db)
     random10 = folds_of(list(db.sentence_ids), 10)
     result = {}
-    print("| slot | words | seen: speech PC1 R | lip R | word PC1 R | word lip R | unseen: speech PC1 R | lip R "
-          "| word PC1 R | word lip R | word's phones tri / di / mono / viseme | word sides matched |")
+    print(
+        "| slot | words | seen: speech PC1 R | lip R | word PC1 R | word lip R | unseen: speech PC1 R | lip R "
+        "| word PC1 R | word lip R | word's phones tri / di / mono / viseme | word sides matched |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|")
     for slot in SLOTS:
         vocab = sorted({ws[SLOTS.index(slot)][2] for ws in words.values()})
@@ -91,10 +104,13 @@ def main(out="unseen_words.json"):
             lv.update(r["word_levels"])
         tot = sum(lv.values())
         levels = " / ".join(f"{100 * lv[k] / tot:.0f}%" for k in coverage.LEVELS)
-        print(f"| {slot} | {len(vocab)} | " + " | ".join(f"{mean(se, k):.3f}" for k in (
-            "pc1_r_speech", "lip_r_speech", "pc1_r_word", "lip_r_word")) + " | " + " | ".join(
-            f"{mean(un, k):.3f}" for k in ("pc1_r_speech", "lip_r_speech", "pc1_r_word", "lip_r_word"))
-            + f" | {levels} | {mean(un, 'word_sides'):.2f} |")
+        print(
+            f"| {slot} | {len(vocab)} | "
+            + " | ".join(f"{mean(se, k):.3f}" for k in ("pc1_r_speech", "lip_r_speech", "pc1_r_word", "lip_r_word"))
+            + " | "
+            + " | ".join(f"{mean(un, k):.3f}" for k in ("pc1_r_speech", "lip_r_speech", "pc1_r_word", "lip_r_word"))
+            + f" | {levels} | {mean(un, 'word_sides'):.2f} |"
+        )
     with open(out, "w") as f:
         json.dump(result, f)
 

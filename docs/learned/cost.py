@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 
 from thinkhead_native import phones
+from thinkhead_native.motion import sliding_window as sw
 from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.motion.generator import Generator
-from thinkhead_native.motion import sliding_window as sw
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from evaluate_learned import CONFIG, LAMBDA, MLP, MLP_EVERY, recommended_blend  # noqa: E402
+from evaluate_learned import CONFIG, LAMBDA, MLP, MLP_EVERY, recommended_blend
 
 
 def ten_seconds(db):
@@ -52,24 +52,31 @@ def main():
     motion = gen.generate(timing)
     print(f"config {CONFIG}, lambda {LAMBDA}")
     for name, m in (("ridge", model), ("MLP", mlp)):
-        print(f"{name}: features {CONFIG.n_features}, outputs {len(CONFIG.output_offsets) * db.n_pcs}, "
-              f"parameters {m.n_parameters}, float32 {m.nbytes_float32 / 1e6:.2f} MB "
-              f"(database file {db.path.stat().st_size / 1e6:.2f} MB)")
+        print(
+            f"{name}: features {CONFIG.n_features}, outputs {len(CONFIG.output_offsets) * db.n_pcs}, "
+            f"parameters {m.n_parameters}, float32 {m.nbytes_float32 / 1e6:.2f} MB "
+            f"(database file {db.path.stat().st_size / 1e6:.2f} MB)"
+        )
     print(f"speech {timing[-1][2]:.2f} s, {len(timing)} phones, {len(motion.pcs300)} frames at 300 Hz")
     ml = mlp.predict(timing)
     print("| step | best of 20 | median |\n|---|---:|---:|")
-    for name, f in (("unit selection (C++ generator)", lambda: gen.generate(timing)),
-                    ("model: features (numpy)", lambda: sw.features(
-                        *_arrays(timing), sw.model_times(0.0, timing[-1][2], CONFIG.frame_rate), CONFIG)),
-                    ("ridge: predict (numpy, all)", lambda: model.predict(timing)),
-                    ("MLP: predict (numpy, all)", lambda: mlp.predict(timing)),
-                    ("blend given both (numpy)", lambda: recommended_blend(motion, motion.pcs300, ml, db))):
+    for name, f in (
+        ("unit selection (C++ generator)", lambda: gen.generate(timing)),
+        (
+            "model: features (numpy)",
+            lambda: sw.features(*_arrays(timing), sw.model_times(0.0, timing[-1][2], CONFIG.frame_rate), CONFIG),
+        ),
+        ("ridge: predict (numpy, all)", lambda: model.predict(timing)),
+        ("MLP: predict (numpy, all)", lambda: mlp.predict(timing)),
+        ("blend given both (numpy)", lambda: recommended_blend(motion, motion.pcs300, ml, db)),
+    ):
         lo, med = best_of(f)
         print(f"| {name} | {1000 * lo:.1f} ms | {1000 * med:.1f} ms |")
 
 
 def _arrays(timing):
     from thinkhead_native.motion.generator import parse_timing
+
     return parse_timing(timing)
 
 

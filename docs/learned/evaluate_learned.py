@@ -21,10 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from thinkhead_native import coverage
-from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.evaluate import distances, folds_of
-from thinkhead_native.motion.generator import Generator
 from thinkhead_native.motion import sliding_window as sw
+from thinkhead_native.motion.database import MotionDatabase
+from thinkhead_native.motion.generator import Generator
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "free_text"))
@@ -42,13 +42,23 @@ MLP_EVERY = 2
 FIXED = (0.25, 0.4, 0.5, 0.6, 0.75)
 #: Per-level blends: the model's weight for a phone served by a triphone, diphone, monophone or
 #: viseme stand-in (Motion.coverage), smoothed over 60 ms.
-LEVEL_BLENDS = {f"lv_{int(100 * t)}_{int(100 * d)}_{int(100 * m)}_{int(100 * v)}": (t, d, m, v)
-                for t in (0.0, 0.25, 0.5) for d in (0.25, 0.5, 0.75) for m in (0.5, 0.75, 1.0) for v in (0.75, 1.0)
-                if t <= d <= m <= v}
+LEVEL_BLENDS = {
+    f"lv_{int(100 * t)}_{int(100 * d)}_{int(100 * m)}_{int(100 * v)}": (t, d, m, v)
+    for t in (0.0, 0.25, 0.5)
+    for d in (0.25, 0.5, 0.75)
+    for m in (0.5, 0.75, 1.0)
+    for v in (0.75, 1.0)
+    if t <= d <= m <= v
+}
 #: Context blends: triphone and diphone phones at fixed weights; a monophone or stand-in's weight
 #: base + slope x (1 - its share of matched sides, coverage.phone_reports), at most 1.
-CONTEXT_BLENDS = {f"ctx_{int(100 * t)}_{int(100 * d)}_{int(100 * b)}_{int(100 * s)}": (t, d, b, s)
-                  for t in (0.25,) for d in (0.25, 0.5) for b in (0.4, 0.5) for s in (0.3, 0.6)}
+CONTEXT_BLENDS = {
+    f"ctx_{int(100 * t)}_{int(100 * d)}_{int(100 * b)}_{int(100 * s)}": (t, d, b, s)
+    for t in (0.25,)
+    for d in (0.25, 0.5)
+    for b in (0.4, 0.5)
+    for s in (0.3, 0.6)
+}
 #: The blend recommended as the default, with the MLP (chosen on the letter folds: the simplest within
 #: 0.002 of the best mean of speech PC1 R and lip R; checked on the others; docs/learned.md).
 RECOMMENDED = "mix_60"
@@ -71,8 +81,12 @@ def blend_by_name(name, m, us, ml, levels, sides):
         per = np.array([ws[sw.BLEND_LEVELS.index(lv)] for lv in levels])
     else:
         wt, wd, base, slope = CONTEXT_BLENDS[name]
-        per = np.array([wt if lv == "triphone" else wd if lv == "diphone" else min(1.0, base + slope * (1 - s))
-                        for lv, s in zip(levels, sides)])
+        per = np.array(
+            [
+                wt if lv == "triphone" else wd if lv == "diphone" else min(1.0, base + slope * (1 - s))
+                for lv, s in zip(levels, sides)
+            ]
+        )
     return sw.blend(us, ml, sw.phone_weight_curve(m.bounds, per))
 
 
@@ -112,14 +126,20 @@ def run_protocol(db, name, words, config, lam, progress=True, kind="ridge", samp
             model = stats.fit([g], lam)
         else:
             keep = ~np.isin(owner, [where[sid] for sid in held])
-            model = sw.train_mlp(X[keep], Y[keep], config, db.n_pcs, **MLP,
-                                 sentence_ids=[db.sentence_ids[i] for i in np.unique(owner[keep])])
+            model = sw.train_mlp(
+                X[keep],
+                Y[keep],
+                config,
+                db.n_pcs,
+                **MLP,
+                sentence_ids=[db.sentence_ids[i] for i in np.unique(owner[keep])],
+            )
         assert not (model.trained_on & set(held)), "a fold's model saw its held-out sentences"
         gen = Generator(db, exclude=held)
         for sid in held:
             s = where[sid]
             timing = recorded_timing(db, s)
-            rec = db.pcs_src[db.src_offsets[s]:db.src_offsets[s + 1]]
+            rec = db.pcs_src[db.src_offsets[s] : db.src_offsets[s + 1]]
             rec_lip = distances(db.points(rec), db.point_ids)["lip_aperture"]
             m = gen.generate(timing)
             ml = model.predict(timing)
@@ -194,8 +214,9 @@ def main(argv=None):
     words = grid_words(db)
     config = sw.WindowConfig(a.input_half, a.input_step, a.output_half, soft=not a.sampled)
     samples = sw.all_samples(db, config, every=MLP_EVERY) if a.model == "mlp" else None
-    results = {p: run_protocol(db, p, words, config, a.lam, kind=a.model, samples=samples)
-               for p in a.protocols.split(",")}
+    results = {
+        p: run_protocol(db, p, words, config, a.lam, kind=a.model, samples=samples) for p in a.protocols.split(",")
+    }
     print(f"model {a.model}" + (f" {MLP}" if a.model == "mlp" else "") + f", config {config}, lam {a.lam}\n")
     print(table(results))
     if a.out:

@@ -13,16 +13,14 @@ import sys
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
-
-from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.evaluate import distances
-from thinkhead_native.motion.generator import Generator
 from thinkhead_native.motion import sliding_window as sw
+from thinkhead_native.motion.database import MotionDatabase
+from thinkhead_native.motion.generator import Generator
 from thinkhead_native.speech.tts import Festival
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from evaluate_learned import CONFIG, LAMBDA, MLP, MLP_EVERY, RECOMMENDED, recommended_blend  # noqa: E402
+from evaluate_learned import CONFIG, LAMBDA, MLP, MLP_EVERY, RECOMMENDED, recommended_blend
 
 MISSING = ("ER", "HH", "NG", "OY", "SH", "UH", "ZH")
 
@@ -43,6 +41,7 @@ def pick_sentence(tts):
 
 def main(out=None):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -60,8 +59,12 @@ def main(out=None):
     fps = 100.0
     t = motion.frame_times(fps)
     curves = {}
-    for name, pcs in (("unit selection (today)", motion.pcs300), ("sliding-window MLP", ml),
-                      (f"blend of the two ({RECOMMENDED})", mixed), ("sliding-window ridge", ridge)):
+    for name, pcs in (
+        ("unit selection (today)", motion.pcs300),
+        ("sliding-window MLP", ml),
+        (f"blend of the two ({RECOMMENDED})", mixed),
+        ("sliding-window ridge", ridge),
+    ):
         m = type(motion)(**{**motion.__dict__, "pcs300": pcs})
         y = m.at_fps(fps)
         curves[name] = (y[:, 0], distances(db.points(y), db.point_ids)["lip_aperture"])

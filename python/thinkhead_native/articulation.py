@@ -43,25 +43,41 @@ from . import phones
 from .errors import InputError
 
 #: Places of articulation, lips to glottis, with their position on one scale.
-PLACES = {"bilabial": 0.0, "labiodental": 0.1, "dental": 0.25, "alveolar": 0.4, "postalveolar": 0.5,
-          "palatal": 0.65, "velar": 0.85, "glottal": 1.0}
+PLACES = {
+    "bilabial": 0.0,
+    "labiodental": 0.1,
+    "dental": 0.25,
+    "alveolar": 0.4,
+    "postalveolar": 0.5,
+    "palatal": 0.65,
+    "velar": 0.85,
+    "glottal": 1.0,
+}
 #: Manners of articulation with their degree of constriction (0 full closure .. 1 vowel).
-MANNERS = {"stop": 0.0, "nasal": 0.0, "affricate": 0.15, "fricative": 0.3, "lateral": 0.55,
-           "approximant": 0.65, "vowel": 1.0, "silence": 0.8}
+MANNERS = {
+    "stop": 0.0,
+    "nasal": 0.0,
+    "affricate": 0.15,
+    "fricative": 0.3,
+    "lateral": 0.55,
+    "approximant": 0.65,
+    "vowel": 1.0,
+    "silence": 0.8,
+}
 KINDS = ("silence", "consonant", "vowel")
 
 
 @dataclass(frozen=True)
 class Features:
     phone: str
-    kind: str                   # one of KINDS
-    place: str | None           # consonants: one of PLACES; vowels and SIL: None
-    manner: str                 # one of MANNERS
+    kind: str  # one of KINDS
+    place: str | None  # consonants: one of PLACES; vowels and SIL: None
+    manner: str  # one of MANNERS
     voiced: bool
-    rounding: float             # 0 spread / neutral lips .. 1 fully rounded
-    openness: float             # 0 closed .. 1 open (vowels: the inverse of height)
-    frontness: float            # 0 back .. 1 front tongue body
-    end: tuple[float, float, float] | None = None   # diphthongs: (rounding, openness, frontness) at the end
+    rounding: float  # 0 spread / neutral lips .. 1 fully rounded
+    openness: float  # 0 closed .. 1 open (vowels: the inverse of height)
+    frontness: float  # 0 back .. 1 front tongue body
+    end: tuple[float, float, float] | None = None  # diphthongs: (rounding, openness, frontness) at the end
 
     @property
     def nasal(self) -> bool:
@@ -86,13 +102,22 @@ def _v(phone, rounding, openness, frontness, end=None):
 _TABLE = (
     Features(phones.SIL, "silence", None, "silence", False, 0.0, 0.1, 0.5),
     # Stops and nasals: closed jaw, place from the lips back.
-    _c("P", "bilabial", "stop", False), _c("B", "bilabial", "stop", True), _c("M", "bilabial", "nasal", True),
-    _c("T", "alveolar", "stop", False), _c("D", "alveolar", "stop", True), _c("N", "alveolar", "nasal", True),
-    _c("K", "velar", "stop", False), _c("G", "velar", "stop", True), _c("NG", "velar", "nasal", True),
+    _c("P", "bilabial", "stop", False),
+    _c("B", "bilabial", "stop", True),
+    _c("M", "bilabial", "nasal", True),
+    _c("T", "alveolar", "stop", False),
+    _c("D", "alveolar", "stop", True),
+    _c("N", "alveolar", "nasal", True),
+    _c("K", "velar", "stop", False),
+    _c("G", "velar", "stop", True),
+    _c("NG", "velar", "nasal", True),
     # Fricatives and affricates; the postalveolars are made with the lips somewhat rounded.
-    _c("F", "labiodental", "fricative", False, openness=0.05), _c("V", "labiodental", "fricative", True, openness=0.05),
-    _c("TH", "dental", "fricative", False, openness=0.1), _c("DH", "dental", "fricative", True, openness=0.1),
-    _c("S", "alveolar", "fricative", False), _c("Z", "alveolar", "fricative", True),
+    _c("F", "labiodental", "fricative", False, openness=0.05),
+    _c("V", "labiodental", "fricative", True, openness=0.05),
+    _c("TH", "dental", "fricative", False, openness=0.1),
+    _c("DH", "dental", "fricative", True, openness=0.1),
+    _c("S", "alveolar", "fricative", False),
+    _c("Z", "alveolar", "fricative", True),
     _c("SH", "postalveolar", "fricative", False, rounding=0.4, openness=0.05),
     _c("ZH", "postalveolar", "fricative", True, rounding=0.4, openness=0.05),
     _c("CH", "postalveolar", "affricate", False, rounding=0.4, openness=0.05),
@@ -105,22 +130,44 @@ _TABLE = (
     _c("W", "velar", "approximant", True, rounding=1.0, openness=0.15, frontness=0.1),
     _c("Y", "palatal", "approximant", True, openness=0.15, frontness=1.0),
     # Monophthongs (General American), openness the inverse of height.
-    _v("IY", 0.0, 0.0, 1.0), _v("IH", 0.0, 0.2, 0.85), _v("EH", 0.0, 0.55, 0.8), _v("AE", 0.0, 0.85, 0.75),
-    _v("AA", 0.0, 1.0, 0.2), _v("AH", 0.0, 0.6, 0.5), _v("AO", 0.7, 0.7, 0.1), _v("ER", 0.5, 0.45, 0.5),
-    _v("UH", 0.7, 0.2, 0.2), _v("UW", 1.0, 0.0, 0.1),
+    _v("IY", 0.0, 0.0, 1.0),
+    _v("IH", 0.0, 0.2, 0.85),
+    _v("EH", 0.0, 0.55, 0.8),
+    _v("AE", 0.0, 0.85, 0.75),
+    _v("AA", 0.0, 1.0, 0.2),
+    _v("AH", 0.0, 0.6, 0.5),
+    _v("AO", 0.7, 0.7, 0.1),
+    _v("ER", 0.5, 0.45, 0.5),
+    _v("UH", 0.7, 0.2, 0.2),
+    _v("UW", 1.0, 0.0, 0.1),
     # Diphthongs: where they start, and (end) where they glide to.
-    _v("EY", 0.0, 0.35, 0.9, end=(0.0, 0.05, 1.0)), _v("AY", 0.0, 1.0, 0.3, end=(0.0, 0.15, 0.9)),
-    _v("OY", 0.7, 0.7, 0.1, end=(0.0, 0.15, 0.9)), _v("AW", 0.0, 1.0, 0.3, end=(0.9, 0.15, 0.1)),
+    _v("EY", 0.0, 0.35, 0.9, end=(0.0, 0.05, 1.0)),
+    _v("AY", 0.0, 1.0, 0.3, end=(0.0, 0.15, 0.9)),
+    _v("OY", 0.7, 0.7, 0.1, end=(0.0, 0.15, 0.9)),
+    _v("AW", 0.0, 1.0, 0.3, end=(0.9, 0.15, 0.1)),
     _v("OW", 0.8, 0.35, 0.1, end=(1.0, 0.1, 0.1)),
 )
 #: The features of every canonical phone.
 FEATURES: dict[str, Features] = {f.phone: f for f in _TABLE}
-assert set(FEATURES) == set(phones.PHONES) and len(_TABLE) == len(phones.PHONES), \
+assert set(FEATURES) == set(phones.PHONES) and len(_TABLE) == len(phones.PHONES), (
     "every canonical phone needs articulatory features, once"
+)
 
 #: The dimensions of `feature_vector` and their weights in the distance.
-DIMENSIONS = ("silence", "lip_contact", "place", "constriction", "nasal", "voiced", "rounding", "openness",
-              "frontness", "end_rounding", "end_openness", "end_frontness")
+DIMENSIONS = (
+    "silence",
+    "lip_contact",
+    "place",
+    "constriction",
+    "nasal",
+    "voiced",
+    "rounding",
+    "openness",
+    "frontness",
+    "end_rounding",
+    "end_openness",
+    "end_frontness",
+)
 WEIGHTS = np.array([2.0, 2.0, 1.5, 1.5, 0.5, 0.5, 2.0, 2.0, 1.0, 1.0, 1.0, 0.5])
 #: How much of the lips a place closes (the most visible of consonant gestures).
 LIP_CONTACT: dict[str | None, float] = {"bilabial": 1.0, "labiodental": 0.6}  # place None: vowels, SIL
@@ -130,9 +177,21 @@ def feature_vector(phone: str) -> np.ndarray:
     """(len(DIMENSIONS),) float64 in [0, 1]: the numeric features of a canonical phone."""
     f = features(phone)
     end = f.end if f.end is not None else (f.rounding, f.openness, f.frontness)
-    return np.array([f.kind == "silence", LIP_CONTACT.get(f.place, 0.0), f.place_position, MANNERS[f.manner],
-                     f.nasal, f.voiced,
-                     f.rounding, f.openness, f.frontness, *end], np.float64)
+    return np.array(
+        [
+            f.kind == "silence",
+            LIP_CONTACT.get(f.place, 0.0),
+            f.place_position,
+            MANNERS[f.manner],
+            f.nasal,
+            f.voiced,
+            f.rounding,
+            f.openness,
+            f.frontness,
+            *end,
+        ],
+        np.float64,
+    )
 
 
 def features(phone: str) -> Features:
@@ -140,8 +199,9 @@ def features(phone: str) -> Features:
     try:
         return FEATURES[phone]
     except (KeyError, TypeError):
-        raise InputError(f"unknown phone {phone!r} (expected a canonical phone: ARPAbet without stress "
-                         "or SIL)") from None
+        raise InputError(
+            f"unknown phone {phone!r} (expected a canonical phone: ARPAbet without stress or SIL)"
+        ) from None
 
 
 def _distance_matrix() -> np.ndarray:

@@ -79,8 +79,11 @@ def probe_duration(path) -> float | None:
     """ffprobe's duration (s) of any media file; None without ffprobe or when it cannot tell."""
     if not shutil.which("ffprobe"):
         return None
-    res = subprocess.run(["ffprobe", "-v", "error", "-show_entries", "format=duration", "-of", "csv=p=0",
-                          str(path)], capture_output=True, text=True)
+    res = subprocess.run(
+        ["ffprobe", "-v", "error", "-show_entries", "format=duration", "-of", "csv=p=0", str(path)],
+        capture_output=True,
+        text=True,
+    )
     try:
         return float(res.stdout.strip()) if res.returncode == 0 else None
     except ValueError:
@@ -93,9 +96,25 @@ def decode_audio(path, rate: int) -> np.ndarray:
     if not p.is_file():
         raise InputError(f"{path}: no such file")
     try:
-        run = subprocess.run([find_program("ffmpeg", "ffmpeg", "needed to read audio from video"), "-nostdin",
-                              "-v", "error", "-i", str(p), "-vn", "-ac", "1", "-ar", str(int(rate)), "-f", "s16le",
-                              "-"], capture_output=True)
+        run = subprocess.run(
+            [
+                find_program("ffmpeg", "ffmpeg", "needed to read audio from video"),
+                "-nostdin",
+                "-v",
+                "error",
+                "-i",
+                str(p),
+                "-vn",
+                "-ac",
+                "1",
+                "-ar",
+                str(int(rate)),
+                "-f",
+                "s16le",
+                "-",
+            ],
+            capture_output=True,
+        )
     except OSError as exc:  # pragma: no cover
         raise ToolError(f"ffmpeg could not be run: {exc}") from None
     if run.returncode != 0:

@@ -33,14 +33,21 @@ def main(argv=None):
     from .build.corpus import read_ids_file
     from .motion.database import format_summary
 
-    ap = ArgumentParser(prog="python -m thinkhead_native.build_db", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = ArgumentParser(
+        prog="python -m thinkhead_native.build_db",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     ap.add_argument("corpus", help="corpus directory: video/<id>.mp4, align/<id>.align, ids.txt")
     ap.add_argument("-o", "--output", required=True, help="database file to write (.thdb)")
     ap.add_argument("--ids", help="use only the sentences listed in this file")
     ap.add_argument("--exclude", help="leave out the sentences listed in this file (held-out sets)")
-    ap.add_argument("--markers", choices=sorted(facemesh.MARKER_SETS), default="mesh",
-                    help="full face mesh (468 points, default) or the 18-point marker set")
+    ap.add_argument(
+        "--markers",
+        choices=sorted(facemesh.MARKER_SETS),
+        default="mesh",
+        help="full face mesh (468 points, default) or the 18-point marker set",
+    )
     ap.add_argument("--share", type=float, default=0.99, help="variance the kept PCs cover (default 0.99)")
     ap.add_argument("--jobs", type=int, default=2, help="processes for tracking and alignment")
     args = ap.parse_args(argv)
@@ -48,8 +55,10 @@ def main(argv=None):
     exclude = read_ids_file(args.exclude) if args.exclude else None
     db, report = build(args.corpus, args.output, ids, exclude, args.markers, args.share, args.jobs)
     r = report.as_dict()
-    print(f"built {args.output}: {r['sentences_used']} sentences used, {r['sentences_left_out']} left out"
-          f" ({r['seconds']['total']} s)")
+    print(
+        f"built {args.output}: {r['sentences_used']} sentences used, {r['sentences_left_out']} left out"
+        f" ({r['seconds']['total']} s)"
+    )
     for reason, n in sorted(r["left_out_by_reason"].items(), key=lambda x: -x[1]):
         print(f"  left out {n:4d}: {reason}")
     db.path = Path(args.output)

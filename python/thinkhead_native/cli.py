@@ -160,6 +160,7 @@ class Progress:
 
 # -- argument types and parsers ----------------------------------------------------------------
 
+
 class ArgumentParser(argparse.ArgumentParser):
     """argparse with the tools' conventions: a usage error is one line (a `UsageError`, exit 2
     through `main_guard`) and every command has `--version`."""
@@ -205,6 +206,7 @@ def frame_rate(text: str) -> float:
 
 def positive(kind):
     """An argument type: a number of `kind` (int or float) greater than 0."""
+
     def parse(s):
         try:
             v = kind(s)
@@ -213,6 +215,7 @@ def positive(kind):
         if not v > 0:
             raise argparse.ArgumentTypeError(f"expected a positive number, got {s!r}")
         return v
+
     return parse
 
 
@@ -225,4 +228,3 @@ def non_negative(s) -> float:
     if not v >= 0:
         raise argparse.ArgumentTypeError(f"expected a number >= 0, got {s!r}")
     return v
-

@@ -66,6 +66,7 @@ _SIL_ID = phones.PHONE_ID[phones.SIL]
 
 # -- the context match --------------------------------------------------------------------------
 
+
 def source_neighbours(phone_id, phone_offsets) -> tuple[np.ndarray, np.ndarray]:
     """(left, right) phone ids (G,) of every database phone's neighbours within its sentence,
     SIL beyond the sentence's first or last phone."""
@@ -95,8 +96,9 @@ def edge_pieces(i: int, n: int, piece_first, piece_len, piece_unit) -> tuple[lis
     i (a monophone: the blend windows give the left edge to the earlier piece); for the right
     edge those that also cover i+1, else the last that covers i."""
     u = own_unit(i, n)
-    cover = [p for p in range(len(piece_first))
-             if piece_unit[p] == u and piece_first[p] <= i < piece_first[p] + piece_len[p]]
+    cover = [
+        p for p in range(len(piece_first)) if piece_unit[p] == u and piece_first[p] <= i < piece_first[p] + piece_len[p]
+    ]
     if not cover:
         raise ValueError(f"phone {i}: no piece of its unit {u} covers it")
     left = [p for p in cover if piece_first[p] <= i - 1] or [cover[0]]
@@ -122,19 +124,27 @@ def edge_neighbours(target_ids, raw: dict, db_phone_id, db_phone_offsets) -> lis
     chosen, off = np.asarray(raw["chosen"], np.int64), raw["chosen_offsets"]
 
     def sources(pieces, i, src) -> np.ndarray:
-        return src[np.concatenate([seg_first[chosen[off[p]:off[p + 1]]] + (i - first[p]) for p in pieces])]
+        return src[np.concatenate([seg_first[chosen[off[p] : off[p + 1]]] + (i - first[p]) for p in pieces])]
 
     out = []
     for i in range(n):
         lp, rp = edge_pieces(i, n, first, length, unit)
-        count = len({(p, e) for p in set(lp) | set(rp) for e in chosen[off[p]:off[p + 1]].tolist()})
-        out.append((int(target[i - 1]) if i > 0 else _SIL_ID, sources(lp, i, src_left),
-                    int(target[i + 1]) if i + 1 < n else _SIL_ID, sources(rp, i, src_right), count))
+        count = len({(p, e) for p in set(lp) | set(rp) for e in chosen[off[p] : off[p + 1]].tolist()})
+        out.append(
+            (
+                int(target[i - 1]) if i > 0 else _SIL_ID,
+                sources(lp, i, src_left),
+                int(target[i + 1]) if i + 1 < n else _SIL_ID,
+                sources(rp, i, src_right),
+                count,
+            )
+        )
     return out
 
 
-def context_shares(target_ids, raw: dict, db_phone_id, db_phone_offsets,
-                   viseme=VISEME_TABLE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def context_shares(
+    target_ids, raw: dict, db_phone_id, db_phone_offsets, viseme=VISEME_TABLE
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(left, right, candidates): per target phone, the share of the candidates making its left
     (right) edge whose source neighbour on that side has the viseme class of the target's
     neighbour, and how many candidates make the phone (arguments: `edge_neighbours`)."""
@@ -152,8 +162,9 @@ def _shares(rows, viseme=VISEME_TABLE):
     return left, right, np.array([r[4] for r in rows], np.int64)
 
 
-def context_distances(target_ids, raw: dict, db_phone_id, db_phone_offsets,
-                      table=None) -> tuple[np.ndarray, np.ndarray]:
+def context_distances(
+    target_ids, raw: dict, db_phone_id, db_phone_offsets, table=None
+) -> tuple[np.ndarray, np.ndarray]:
     """(left, right): per target phone, the mean graded articulatory distance
     (articulation.DISTANCE, or `table`) between the target's neighbour on that side and the
     source neighbours of the candidates making that edge (0: the very same phones)."""
@@ -166,8 +177,7 @@ def _distances(rows, table=None):
     def mean(src, tgt) -> float:
         return float(np.mean(table[tgt, src])) if len(src) else float("nan")
 
-    return (np.array([mean(ls, lt) for lt, ls, _, _, _ in rows]),
-            np.array([mean(rs, rt) for _, _, rt, rs, _ in rows]))
+    return (np.array([mean(ls, lt) for lt, ls, _, _, _ in rows]), np.array([mean(rs, rt) for _, _, rt, rs, _ in rows]))
 
 
 def match_class(left_share: float, right_share: float) -> str:
@@ -177,19 +187,20 @@ def match_class(left_share: float, right_share: float) -> str:
 
 # -- per phone, per sentence, per text ----------------------------------------------------------
 
+
 @dataclass
 class PhoneReport:
     phone: str
     start: float
     end: float
-    level: str                 # one of LEVELS
-    query_level: str           # the generator's level name (e.g. "triphone", "monophone-exact")
-    substitute: str | None     # the phone that stood in for it
-    left: float                # share of the left edge's candidates whose left neighbour matches
+    level: str  # one of LEVELS
+    query_level: str  # the generator's level name (e.g. "triphone", "monophone-exact")
+    substitute: str | None  # the phone that stood in for it
+    left: float  # share of the left edge's candidates whose left neighbour matches
     right: float
-    match: str                 # one of MATCHES
+    match: str  # one of MATCHES
     candidates: int
-    left_distance: float       # mean articulatory distance of the left edge's source neighbours
+    left_distance: float  # mean articulatory distance of the left edge's source neighbours
     right_distance: float
 
 
@@ -210,10 +221,22 @@ def phone_reports(motion, db) -> list[PhoneReport]:
     left_d, right_d = _distances(rows)
     out = []
     for i, c in enumerate(motion.coverage):
-        out.append(PhoneReport(c.phone, round(c.start, 4), round(c.end, 4), collapse_level(c.level), c.served_by,
-                               c.substitute, round(float(left[i]), 3), round(float(right[i]), 3),
-                               match_class(left[i], right[i]), int(count[i]),
-                               round(float(left_d[i]), 4), round(float(right_d[i]), 4)))
+        out.append(
+            PhoneReport(
+                c.phone,
+                round(c.start, 4),
+                round(c.end, 4),
+                collapse_level(c.level),
+                c.served_by,
+                c.substitute,
+                round(float(left[i]), 3),
+                round(float(right[i]), 3),
+                match_class(left[i], right[i]),
+                int(count[i]),
+                round(float(left_d[i]), 4),
+                round(float(right_d[i]), 4),
+            )
+        )
     return out
 
 
@@ -229,19 +252,20 @@ def totals(reports, speech_only: bool = True) -> dict:
     every_edge = [e for es in edge.values() for e in es]
     dist = {lv: [(r.left_distance + r.right_distance) / 2 for r in rows if r.level == lv] for lv in LEVELS}
     every_dist = [d for ds in dist.values() for d in ds]
-    return {"phones": n,
-            "levels": {k: levels[k] for k in LEVELS},
-            "matches": {k: matches[k] for k in MATCHES},
-            "level_match": {lv: {m: cross[lv, m] for m in MATCHES} for lv in LEVELS},
-            "level_share": {k: round(levels[k] / n, 4) if n else 0.0 for k in LEVELS},
-            "match_share": {k: round(matches[k] / n, 4) if n else 0.0 for k in MATCHES},
-            # The mean over phones of the share of candidates matching on a side (both sides averaged).
-            "edge_match": round(float(np.mean(every_edge)), 4) if n else 0.0,
-            "level_edge_match": {lv: round(float(np.mean(edge[lv])), 4) if edge[lv] else None for lv in LEVELS},
-            # The mean articulatory distance between the target's and the sources' neighbours.
-            "neighbour_distance": round(float(np.mean(every_dist)), 4) if n else 0.0,
-            "level_neighbour_distance": {lv: round(float(np.mean(dist[lv])), 4) if dist[lv] else None
-                                         for lv in LEVELS}}
+    return {
+        "phones": n,
+        "levels": {k: levels[k] for k in LEVELS},
+        "matches": {k: matches[k] for k in MATCHES},
+        "level_match": {lv: {m: cross[lv, m] for m in MATCHES} for lv in LEVELS},
+        "level_share": {k: round(levels[k] / n, 4) if n else 0.0 for k in LEVELS},
+        "match_share": {k: round(matches[k] / n, 4) if n else 0.0 for k in MATCHES},
+        # The mean over phones of the share of candidates matching on a side (both sides averaged).
+        "edge_match": round(float(np.mean(every_edge)), 4) if n else 0.0,
+        "level_edge_match": {lv: round(float(np.mean(edge[lv])), 4) if edge[lv] else None for lv in LEVELS},
+        # The mean articulatory distance between the target's and the sources' neighbours.
+        "neighbour_distance": round(float(np.mean(every_dist)), 4) if n else 0.0,
+        "level_neighbour_distance": {lv: round(float(np.mean(dist[lv])), 4) if dist[lv] else None for lv in LEVELS},
+    }
 
 
 def per_phone_levels(reports) -> dict:
@@ -286,8 +310,11 @@ def read_lines(arg: str) -> tuple[list[tuple[str, str]], str | None]:
 
 
 def _file_lines(content: str, name: str) -> list[tuple[str, str]]:
-    lines = [(f"{name}:{n}", line.strip()) for n, line in enumerate(content.splitlines(), 1)
-             if line.strip() and not line.lstrip().startswith("#")]
+    lines = [
+        (f"{name}:{n}", line.strip())
+        for n, line in enumerate(content.splitlines(), 1)
+        if line.strip() and not line.lstrip().startswith("#")
+    ]
     if not lines:
         raise InputError(f"{name}: no text (every line is blank or a # comment)")
     for where, line in lines:
@@ -303,6 +330,7 @@ def _require_speakable(text: str, where: str) -> None:
 
 # -- the command --------------------------------------------------------------------------------
 
+
 def read_ids(path) -> list[str]:
     """Sentence ids, separated by white space, from a file (the held-out list of --exclude)."""
     path = Path(path)
@@ -314,8 +342,9 @@ def read_ids(path) -> list[str]:
     return ids
 
 
-def coverage_of_text(arg: str, db=None, voice: str = "kal", progress: bool | None = None,
-                     exclude=None, generator=None) -> dict:
+def coverage_of_text(
+    arg: str, db=None, voice: str = "kal", progress: bool | None = None, exclude=None, generator=None
+) -> dict:
     """The whole report of TEXT_OR_FILE `arg` as a dict (what --json writes).
 
     db: a MotionDatabase, a path or None (the shipped one); exclude: ids of database sentences
@@ -337,81 +366,113 @@ def coverage_of_text(arg: str, db=None, voice: str = "kal", progress: bool | Non
             try:
                 for speech in tts.synthesize_sentences(text):
                     motion = generator.generate(speech.timing)
-                    sentences.append({"where": where, "text": speech.text,
-                                      "phones": phone_reports(motion, db)})
+                    sentences.append({"where": where, "text": speech.text, "phones": phone_reports(motion, db)})
             except InputError as exc:
                 raise InputError(f"{where}: {exc}") from None
             bar.update(1, where)
     bar.close()
     every = [r for s in sentences for r in s["phones"]]
-    return {"source": source or "text", "database": str(db.path) if db.path else None, "voice": voice,
-            "generator": options, "excluded_sentences": len(exclude or ()),
-            "lines": len(lines), "sentences": len(sentences),
-            "match_rule": f"a side matches when more than {MATCH_SHARE:g} of its candidates' source "
-                          "neighbours have the target neighbour's viseme class",
-            "speech": totals(every, True), "all": totals(every, False),
-            "by_phone": per_phone_levels(every),
-            "per_sentence": [{"where": s["where"], "text": s["text"],
-                              "phones": [asdict(r) for r in s["phones"]]} for s in sentences]}
+    return {
+        "source": source or "text",
+        "database": str(db.path) if db.path else None,
+        "voice": voice,
+        "generator": options,
+        "excluded_sentences": len(exclude or ()),
+        "lines": len(lines),
+        "sentences": len(sentences),
+        "match_rule": f"a side matches when more than {MATCH_SHARE:g} of its candidates' source "
+        "neighbours have the target neighbour's viseme class",
+        "speech": totals(every, True),
+        "all": totals(every, False),
+        "by_phone": per_phone_levels(every),
+        "per_sentence": [
+            {"where": s["where"], "text": s["text"], "phones": [asdict(r) for r in s["phones"]]} for s in sentences
+        ],
+    }
 
 
 def format_totals(t: dict, title: str) -> list[str]:
     n = t["phones"]
     pct = (lambda c: f"{100 * c / n:5.1f}%") if n else (lambda c: "    -")
+
     def edge(v):
         return "    -" if v is None else f"{v:5.2f}"
 
-    lines = [f"{title}: {n} phones",
-             f"  {'level':<10} {'phones':>7} {'share':>6}   " + "  ".join(f"{m:>11}" for m in MATCHES)
-             + "   sides matched  distance"]
+    lines = [
+        f"{title}: {n} phones",
+        f"  {'level':<10} {'phones':>7} {'share':>6}   "
+        + "  ".join(f"{m:>11}" for m in MATCHES)
+        + "   sides matched  distance",
+    ]
     for lv in LEVELS:
         c = t["levels"][lv]
-        lines.append(f"  {lv:<10} {c:7d} {pct(c)}   "
-                     + "  ".join(f"{t['level_match'][lv][m]:5d} {pct(t['level_match'][lv][m])}" for m in MATCHES)
-                     + f"   {edge(t['level_edge_match'][lv])}           {edge(t['level_neighbour_distance'][lv])}")
-    lines.append(f"  {'total':<10} {n:7d} {pct(n)}   "
-                 + "  ".join(f"{t['matches'][m]:5d} {pct(t['matches'][m])}" for m in MATCHES)
-                 + f"   {edge(t['edge_match'] if n else None)}           "
-                 f"{edge(t['neighbour_distance'] if n else None)}")
+        lines.append(
+            f"  {lv:<10} {c:7d} {pct(c)}   "
+            + "  ".join(f"{t['level_match'][lv][m]:5d} {pct(t['level_match'][lv][m])}" for m in MATCHES)
+            + f"   {edge(t['level_edge_match'][lv])}           {edge(t['level_neighbour_distance'][lv])}"
+        )
+    lines.append(
+        f"  {'total':<10} {n:7d} {pct(n)}   "
+        + "  ".join(f"{t['matches'][m]:5d} {pct(t['matches'][m])}" for m in MATCHES)
+        + f"   {edge(t['edge_match'] if n else None)}           "
+        f"{edge(t['neighbour_distance'] if n else None)}"
+    )
     return lines
 
 
 def format_report(rep: dict, summary: bool = False) -> str:
     held = f" ({rep['excluded_sentences']} sentences left out)" if rep["excluded_sentences"] else ""
-    out = [f"text       {rep['source']}: {rep['lines']} line(s), {rep['sentences']} sentence(s)",
-           f"database   {rep['database']}{held}",
-           f"voice      {rep['voice']} (Festival); generator: {rep['generator']}",
-           f"context    {rep['match_rule']}", ""]
+    out = [
+        f"text       {rep['source']}: {rep['lines']} line(s), {rep['sentences']} sentence(s)",
+        f"database   {rep['database']}{held}",
+        f"voice      {rep['voice']} (Festival); generator: {rep['generator']}",
+        f"context    {rep['match_rule']}",
+        "",
+    ]
     if not summary:
         for s in rep["per_sentence"]:
             out.append(f"{s['where']}: {s['text']}")
-            out.append(f"  {'phone':<5} {'start':>7} {'end':>7}  {'level':<10} {'stand-in':<8} "
-                       f"{'left':>5} {'right':>5}  {'context':<7} distance")
+            out.append(
+                f"  {'phone':<5} {'start':>7} {'end':>7}  {'level':<10} {'stand-in':<8} "
+                f"{'left':>5} {'right':>5}  {'context':<7} distance"
+            )
             for r in s["phones"]:
-                out.append(f"  {r['phone']:<5} {r['start']:7.3f} {r['end']:7.3f}  {r['level']:<10} "
-                           f"{r['substitute'] or '-':<8} {r['left']:5.2f} {r['right']:5.2f}  {r['match']:<7} "
-                           f"{r['left_distance']:.2f} {r['right_distance']:.2f}")
+                out.append(
+                    f"  {r['phone']:<5} {r['start']:7.3f} {r['end']:7.3f}  {r['level']:<10} "
+                    f"{r['substitute'] or '-':<8} {r['left']:5.2f} {r['right']:5.2f}  {r['match']:<7} "
+                    f"{r['left_distance']:.2f} {r['right_distance']:.2f}"
+                )
             out.append("")
     out += format_totals(rep["speech"], "speech phones (SIL left out)")
     out += [""] + format_totals(rep["all"], "all phones")
-    out += ["", "levels by phone (speech): " + "  ".join(
-        f"{p} " + "/".join(str(c[lv]) for lv in LEVELS) for p, c in rep["by_phone"].items()),
-        f"  (counts {'/'.join(LEVELS)})"]
+    out += [
+        "",
+        "levels by phone (speech): "
+        + "  ".join(f"{p} " + "/".join(str(c[lv]) for lv in LEVELS) for p, c in rep["by_phone"].items()),
+        f"  (counts {'/'.join(LEVELS)})",
+    ]
     return "\n".join(out)
 
 
 @main_guard
 def main(argv=None):
-    ap = ArgumentParser(prog="python -m thinkhead_native.coverage", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("text", metavar="TEXT_OR_FILE",
-                    help="the text, or a text file (one sentence a line; '-': standard input)")
+    ap = ArgumentParser(
+        prog="python -m thinkhead_native.coverage",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument(
+        "text", metavar="TEXT_OR_FILE", help="the text, or a text file (one sentence a line; '-': standard input)"
+    )
     ap.add_argument("--db", help="motion database (default: the shipped one)")
     ap.add_argument("--json", metavar="OUT", help="write the full report as JSON to OUT ('-': standard output)")
     ap.add_argument("--voice", default="kal", help="Festival voice: kal (default) or slt")
     ap.add_argument("--summary", action="store_true", help="print the totals only, not every phone")
-    ap.add_argument("--exclude", metavar="IDS_FILE",
-                    help="leave these database sentences (ids separated by white space) out of the index")
+    ap.add_argument(
+        "--exclude",
+        metavar="IDS_FILE",
+        help="leave these database sentences (ids separated by white space) out of the index",
+    )
     args = ap.parse_args(argv)
 
     if args.voice not in FESTIVAL_VOICES:
@@ -423,7 +484,7 @@ def main(argv=None):
         rep = coverage_of_text(args.text, args.db, args.voice, exclude=exclude)
     except InputError as exc:
         if exclude is not None and str(exc).startswith("exclude:"):
-            raise InputError(f"{args.exclude}: {str(exc)[len('exclude: '):]}") from None
+            raise InputError(f"{args.exclude}: {str(exc)[len('exclude: ') :]}") from None
         raise
     if args.json == "-":
         print(json.dumps(rep, indent=1))

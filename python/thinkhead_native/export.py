@@ -1,8 +1,8 @@
 """Face description tool: ``python -m thinkhead_native.export``.
 
-    python -m thinkhead_native.export --neutral MEAN.npy -o FILE.json   derive the default shapes
-                                                                         on a neutral face
-    python -m thinkhead_native.export --check FILE.json                 validate a description
+python -m thinkhead_native.export --neutral MEAN.npy -o FILE.json   derive the default shapes
+                                                                     on a neutral face
+python -m thinkhead_native.export --check FILE.json                 validate a description
 """
 
 from __future__ import annotations
@@ -39,8 +39,10 @@ def main(argv=None):
     # Imported inside the guard (numpy and the C++ core take a moment): Ctrl-C is one line.
     from .face.export.description import dump_description, generate_description, load_description
 
-    p = ArgumentParser(prog="python -m thinkhead_native.export",
-                                description="Derive the default shapes on a neutral face, or check a description file.")
+    p = ArgumentParser(
+        prog="python -m thinkhead_native.export",
+        description="Derive the default shapes on a neutral face, or check a description file.",
+    )
     p.add_argument("--neutral", help="neutral face: .npy or JSON, 468 x 3 mm (e.g. a database's mean face)")
     p.add_argument("--source", default="", help="text for the file's 'source' field (say where the face came from)")
     p.add_argument("-o", "--output", help="description file to write")
@@ -48,8 +50,10 @@ def main(argv=None):
     a = p.parse_args(argv)
     if a.check:
         d = load_description(a.check)
-        print(f"{a.check}: ok, {len(d.shapes)} shapes ({', '.join(d.shape_names)}), "
-              f"{len(d.feature_points)} feature points, {len(d.faps)} FAPs")
+        print(
+            f"{a.check}: ok, {len(d.shapes)} shapes ({', '.join(d.shape_names)}), "
+            f"{len(d.feature_points)} feature points, {len(d.faps)} FAPs"
+        )
         return 0
     if not (a.neutral and a.output):
         raise UsageError("give --neutral FILE and -o OUTPUT (or --check FILE)")

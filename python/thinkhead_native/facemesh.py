@@ -33,19 +33,74 @@ FOREHEAD = 10
 CHIN = 152
 
 # Inner and outer lip contours (MediaPipe's FACEMESH_LIPS point set).
-LIPS = (0, 13, 14, 17, 37, 39, 40, 61, 78, 80, 81, 82, 84, 87, 88, 91, 95, 146, 178, 181, 185,
-        191, 267, 269, 270, 291, 308, 310, 311, 312, 314, 317, 318, 321, 324, 375, 402, 405, 409, 415)
+LIPS = (
+    0,
+    13,
+    14,
+    17,
+    37,
+    39,
+    40,
+    61,
+    78,
+    80,
+    81,
+    82,
+    84,
+    87,
+    88,
+    91,
+    95,
+    146,
+    178,
+    181,
+    185,
+    191,
+    267,
+    269,
+    270,
+    291,
+    308,
+    310,
+    311,
+    312,
+    314,
+    317,
+    318,
+    321,
+    324,
+    375,
+    402,
+    405,
+    409,
+    415,
+)
 
 # Points that speech does not move (forehead, nose bridge, eye corners, temples): the
 # rigid fit that removes head motion uses only these.
-STABLE = (10, 151, 9, 8, 168, 6, 197, 195, 109, 338, 67, 297, 33, 263, 133, 362, 127, 356, 21, 251,
-          54, 284, 103, 332)
+STABLE = (10, 151, 9, 8, 168, 6, 197, 195, 109, 338, 67, 297, 33, 263, 133, 362, 127, 356, 21, 251, 54, 284, 103, 332)
 
 # An 18-point set like the original's motion-capture markers: lips, chin, jaw, cheeks.
-MARKERS_18 = (0, 17, 61, 291, 40, 270, 91, 321, 13, 14,  # lips: outer mid, corners, sides; inner mid
-              152, 199,                                   # chin
-              172, 397, 136, 365,                         # jaw line
-              205, 425)                                   # cheeks
+MARKERS_18 = (
+    0,
+    17,
+    61,
+    291,
+    40,
+    270,
+    91,
+    321,
+    13,
+    14,  # lips: outer mid, corners, sides; inner mid
+    152,
+    199,  # chin
+    172,
+    397,
+    136,
+    365,  # jaw line
+    205,
+    425,
+)  # cheeks
 MARKER_SETS = {"mesh": tuple(range(N_POINTS)), "18": MARKERS_18}
 
 # Face-size normalisation: the outer eye corners (exocanthion to exocanthion) are set

@@ -36,8 +36,9 @@ def atomic_output(path, suffix: str | None = None):
         raise InputError(f"{path}: is a directory (expected a file to write)")
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix or ".tmp",
-                                        dir=path.parent)
+        fd, tmp_name = tempfile.mkstemp(
+            prefix=f".{path.name}.", suffix=suffix or path.suffix or ".tmp", dir=path.parent
+        )
     except OSError as exc:  # name the output the user asked for, not the temporary file
         raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
     os.close(fd)

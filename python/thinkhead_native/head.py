@@ -52,9 +52,9 @@ class Utterance:
     """One spoken sentence: its text, sound, phone timing and face motion."""
 
     text: str | None
-    timing: object                 # timing.PhoneTiming or a list of (phone, start_s, end_s)
+    timing: object  # timing.PhoneTiming or a list of (phone, start_s, end_s)
     motion: Motion
-    samples: np.ndarray | None = None   # int16 mono
+    samples: np.ndarray | None = None  # int16 mono
     rate: int | None = None
     wav_path: Path | None = None
     seconds: dict = field(default_factory=dict)  # stage -> seconds spent
@@ -69,9 +69,15 @@ class Utterance:
         n = sum(counts.values())
         tri = self.motion.level_share("triphone")
         frames = max(self.motion.n_frames(fps), math.ceil(self.duration * fps - 1e-6))
-        return {"duration_s": round(self.duration, 3), "frames": frames,
-                "fps": fps, "phones": n, "triphone_share": round(tri, 3), "levels": counts,
-                "seconds": {k: round(v, 4) for k, v in self.seconds.items()}}
+        return {
+            "duration_s": round(self.duration, 3),
+            "frames": frames,
+            "fps": fps,
+            "phones": n,
+            "triphone_share": round(tri, 3),
+            "levels": counts,
+            "seconds": {k: round(v, 4) for k, v in self.seconds.items()},
+        }
 
 
 class TalkingHead:
@@ -83,8 +89,9 @@ class TalkingHead:
     see `Generator`).
     """
 
-    def __init__(self, db=None, voice: str = "kal", tts: str = "festival", options: GeneratorOptions | None = None,
-                 **changes):
+    def __init__(
+        self, db=None, voice: str = "kal", tts: str = "festival", options: GeneratorOptions | None = None, **changes
+    ):
         t0 = time.perf_counter()
         self.db = db if isinstance(db, MotionDatabase) else MotionDatabase.load(db)
         self.generator = Generator(self.db, options, **changes)
@@ -138,8 +145,9 @@ class TalkingHead:
         held at a time. For phones arriving one by one use `motion_stream`."""
         return stream_utterances(self.say_sentences(text), fps, points)
 
-    def motion_stream(self, fps: float = DEFAULT_FPS, points: bool = False, options: GeneratorOptions | None = None,
-                      **changes):
+    def motion_stream(
+        self, fps: float = DEFAULT_FPS, points: bool = False, options: GeneratorOptions | None = None, **changes
+    ):
         """A `stream.MotionStream` on this head's generator (its options unless `options`, with
         keyword `changes` such as dp_lag=0): push phones as an aligner or a recogniser delivers
         them, get frames as soon as they are final."""
@@ -160,30 +168,46 @@ class TalkingHead:
         samples = rate = None
         if wav_path is not None:
             samples, rate = read_wav(wav_path)
-        return Utterance(text, timing, motion, samples, rate, None if wav_path is None else Path(wav_path),
-                         {"motion": time.perf_counter() - t0})
+        return Utterance(
+            text,
+            timing,
+            motion,
+            samples,
+            rate,
+            None if wav_path is None else Path(wav_path),
+            {"motion": time.perf_counter() - t0},
+        )
 
     # -- pictures -------------------------------------------------------------------------------
     def renderer(self, size=DEFAULT_SIZE, backend: str | None = None, texture: bool = True):
         """A renderer of this database's face (cached per size, backend and texture)."""
         if len(self.db.triangles) == 0:
-            raise InputError(f"{self.db.path}: this database has no face mesh (marker set "
-                             f"{self.db.meta.get('marker_set')!r}); it can be exported but not rendered")
+            raise InputError(
+                f"{self.db.path}: this database has no face mesh (marker set "
+                f"{self.db.meta.get('marker_set')!r}); it can be exported but not rendered"
+            )
         key = (tuple(size), backend, texture)
         if key not in self._renderers:
             use_tex = texture and self.db.texture is not None
             self._renderers[key] = Renderer(
-                self.db.triangles, int(size[0]), int(size[1]), backend=backend,
-                texture=self.db.texture if use_tex else None, uv=self.db.uv if use_tex else None,
-                mean_points=self.db.mean.reshape(-1, 3))
+                self.db.triangles,
+                int(size[0]),
+                int(size[1]),
+                backend=backend,
+                texture=self.db.texture if use_tex else None,
+                uv=self.db.uv if use_tex else None,
+                mean_points=self.db.mean.reshape(-1, 3),
+            )
         return self._renderers[key]
 
     def head_model(self):
         """(head asset, Retargeter, the database's rest face (468, 3)), loaded once."""
         if self._head_parts is None:
             if self.db.points(self.db.rest_pcs()[None]).shape[1:] != (468, 3):
-                raise InputError(f"{self.db.path}: the whole head needs a database of the 468 face points; "
-                                 f"use face='mask' (--face mask)")
+                raise InputError(
+                    f"{self.db.path}: the whole head needs a database of the 468 face points; "
+                    f"use face='mask' (--face mask)"
+                )
             asset = load_head_asset()
             self._head_parts = (asset, Retargeter(asset), self.db.points(self.db.rest_pcs()[None])[0])
         return self._head_parts
@@ -204,8 +228,15 @@ class TalkingHead:
         for pts, phone in zip(points, phones):
             yield rt.frame(rt.displacements(pts, rest)[0], "combined").vertices.astype(np.float32), phone
 
-    def frames(self, utt: Utterance, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, backend=None,
-               texture: bool = True, face: str = DEFAULT_FACE):
+    def frames(
+        self,
+        utt: Utterance,
+        fps: float = DEFAULT_FPS,
+        size=DEFAULT_SIZE,
+        backend=None,
+        texture: bool = True,
+        face: str = DEFAULT_FACE,
+    ):
         """Rendered frames (H, W, 3) uint8 of an utterance, one buffer reused for every frame."""
         buf = np.empty((int(size[1]), int(size[0]), 3), np.uint8)
         if check_face(face) == "head":
@@ -217,8 +248,16 @@ class TalkingHead:
         for pts in utt.motion.points(fps):
             yield r.render(pts, out=buf)
 
-    def write_video(self, utt: Utterance, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
-                    backend: str | None = None, texture: bool = True, face: str = DEFAULT_FACE) -> Path:
+    def write_video(
+        self,
+        utt: Utterance,
+        path,
+        fps: float = DEFAULT_FPS,
+        size=DEFAULT_SIZE,
+        backend: str | None = None,
+        texture: bool = True,
+        face: str = DEFAULT_FACE,
+    ) -> Path:
         """Render the utterance and mux it with its sound into an H.264/AAC MP4 (atomically).
 
         face="head": the whole head (`texture` does not apply); "mask": the database's face mesh
@@ -226,8 +265,10 @@ class TalkingHead:
         t0 = time.perf_counter()
         if check_face(face) == "head":
             hr = self.head_renderer(size, backend)
-            draw, items = (lambda item, out: hr.render(item[0], phone=item[1], out=out)), \
-                self.head_frames_vertices(utt, fps)
+            draw, items = (
+                (lambda item, out: hr.render(item[0], phone=item[1], out=out)),
+                self.head_frames_vertices(utt, fps),
+            )
         else:
             r = self.renderer(size, backend, texture)
             draw, items = (lambda pts, out: r.render(pts, out=out)), utt.motion.points(fps)
@@ -241,21 +282,41 @@ class TalkingHead:
         """Play the utterance live in a GLFW window (needs a display), with its sound."""
         if check_face(face) == "head":
             frames = list(self.head_frames_vertices(utt, fps))
-            return play_head(self.head_model()[0], [v for v, _ in frames], [p for _, p in frames], fps,
-                             audio=utt.wav_path, width=int(size[0]), height=int(size[1]))
+            return play_head(
+                self.head_model()[0],
+                [v for v, _ in frames],
+                [p for _, p in frames],
+                fps,
+                audio=utt.wav_path,
+                width=int(size[0]),
+                height=int(size[1]),
+            )
         use_tex = self.db.texture is not None
-        return play(self.db.triangles, utt.motion.points(fps), fps, audio=utt.wav_path,
-                    width=int(size[0]), height=int(size[1]),
-                    texture=self.db.texture if use_tex else None, uv=self.db.uv if use_tex else None,
-                    mean_points=self.db.mean.reshape(-1, 3))
+        return play(
+            self.db.triangles,
+            utt.motion.points(fps),
+            fps,
+            audio=utt.wav_path,
+            width=int(size[0]),
+            height=int(size[1]),
+            texture=self.db.texture if use_tex else None,
+            uv=self.db.uv if use_tex else None,
+            mean_points=self.db.mean.reshape(-1, 3),
+        )
 
     # -- exports --------------------------------------------------------------------------------
     def face_motion(self, utt: Utterance, fps: float = DEFAULT_FPS):
         """The utterance as an export.FaceMotion (for glTF, FAP, blendshapes, CSV)."""
-        return FaceMotion(pcs=utt.motion.at_fps(fps), fps=fps, mean=self.db.mean, basis=self.db.basis,
-                          triangles=self.db.triangles if len(self.db.triangles) else None,
-                          point_ids=self.db.point_ids, variance=self.db.variance,
-                          neutral=self.db.rest_points())
+        return FaceMotion(
+            pcs=utt.motion.at_fps(fps),
+            fps=fps,
+            mean=self.db.mean,
+            basis=self.db.basis,
+            triangles=self.db.triangles if len(self.db.triangles) else None,
+            point_ids=self.db.point_ids,
+            variance=self.db.variance,
+            neutral=self.db.rest_points(),
+        )
 
     def export(self, utt: Utterance, targets: dict, fps: float = DEFAULT_FPS, description=None) -> dict:
         return export_all(self.face_motion(utt, fps), targets, description=description, fps=fps)

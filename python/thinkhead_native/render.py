@@ -1,6 +1,6 @@
 """Pictures of the rendered face, mouth closed and open (e.g. for docs/pictures).
 
-    python -m thinkhead_native.render --pictures DIR [--db DB] [--size WxH] [--backend osmesa|glfw]
+python -m thinkhead_native.render --pictures DIR [--db DB] [--size WxH] [--backend osmesa|glfw]
 """
 
 from __future__ import annotations
@@ -15,8 +15,9 @@ def main(argv=None) -> int:
     # Imported inside the guard (numpy and the C++ core take a moment): Ctrl-C is one line.
     from .face.render import BACKENDS, ENV_VAR, render_pictures
 
-    ap = ArgumentParser(prog="python -m thinkhead_native.render",
-                                 description="Render pictures of the face (mouth closed and open).")
+    ap = ArgumentParser(
+        prog="python -m thinkhead_native.render", description="Render pictures of the face (mouth closed and open)."
+    )
     ap.add_argument("--pictures", metavar="DIR", required=True, help="write the PNGs here")
     ap.add_argument("--db", help="motion database (default: the shipped one)")
     ap.add_argument("--size", type=image_size, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)")
@@ -25,8 +26,9 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", choices=BACKENDS, help=f"GL backend (default: ${ENV_VAR} or osmesa)")
     args = ap.parse_args(argv)
     width, height = args.size
-    for p in render_pictures(args.pictures, width, height, db=args.db, closed=args.closed, opened=args.opened,
-                             backend=args.backend):
+    for p in render_pictures(
+        args.pictures, width, height, db=args.db, closed=args.closed, opened=args.opened, backend=args.backend
+    ):
         print(p)
     return 0
 

@@ -28,21 +28,25 @@ from .errors import InputError, UsageError
 
 #: The generator options run takes as flags (GeneratorOptions fields; evaluate takes them all).
 RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "w_context")
-EXPORTS = {"glb": "glTF 2.0 binary: the mesh, one morph target per PC, animated weights",
-           "fap": "MPEG-4 facial animation parameters (.fap)",
-           "blendshapes": "per-frame blendshape weights of the description's shapes (.csv or .json)",
-           "csv": "face points and PC trajectories as CSV (FILE and FILE's stem + .pcs.csv)"}
+EXPORTS = {
+    "glb": "glTF 2.0 binary: the mesh, one morph target per PC, animated weights",
+    "fap": "MPEG-4 facial animation parameters (.fap)",
+    "blendshapes": "per-frame blendshape weights of the description's shapes (.csv or .json)",
+    "csv": "face points and PC trajectories as CSV (FILE and FILE's stem + .pcs.csv)",
+}
 
 
 def parser() -> argparse.ArgumentParser:
     from .head import DEFAULT_FACE, FACES
     from .motion import generator
 
-    p = ArgumentParser(prog="python -m thinkhead_native.run", description=__doc__,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = ArgumentParser(
+        prog="python -m thinkhead_native.run", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("text", nargs="?", help="text to say (default: standard input)")
-    p.add_argument("-o", "--output", help="output video (.mp4); default thinkhead.mp4 unless only "
-                   "exporting or playing in a window")
+    p.add_argument(
+        "-o", "--output", help="output video (.mp4); default thinkhead.mp4 unless only exporting or playing in a window"
+    )
     src = p.add_argument_group("speech source")
     src.add_argument("--tts", choices=["festival", "espeak"], default="festival", help="TTS engine")
     src.add_argument("--voice", default=None, help="Festival voice kal (default) or slt; espeak voice name")
@@ -55,11 +59,16 @@ def parser() -> argparse.ArgumentParser:
     out = p.add_argument_group("output")
     out.add_argument("--fps", type=frame_rate, default=25.0, help="frames per second (default 25)")
     out.add_argument("--size", type=video_size, default=(640, 480), help="video size WxH (default 640x480)")
-    out.add_argument("--face", choices=FACES, default=DEFAULT_FACE,
-                     help="head: the whole CC0 head driven by the motion (default); mask: the database's "
-                     "own face mesh with the speaker's texture")
-    out.add_argument("--no-texture", action="store_true", help="with --face mask: plain skin instead of the "
-                     "speaker's face")
+    out.add_argument(
+        "--face",
+        choices=FACES,
+        default=DEFAULT_FACE,
+        help="head: the whole CC0 head driven by the motion (default); mask: the database's "
+        "own face mesh with the speaker's texture",
+    )
+    out.add_argument(
+        "--no-texture", action="store_true", help="with --face mask: plain skin instead of the speaker's face"
+    )
     out.add_argument("--window", action="store_true", help="play it live in a GLFW window (needs a display)")
     for kind, what in EXPORTS.items():
         out.add_argument(f"--export-{kind}", metavar="FILE", help=what)
@@ -117,8 +126,7 @@ def main(argv=None):
             utt = head.say(_read_text(args))
         utt.seconds = {"load": head.load_seconds, **utt.seconds}
         if output:
-            head.write_video(utt, output, fps=args.fps, size=args.size, texture=not args.no_texture,
-                             face=args.face)
+            head.write_video(utt, output, fps=args.fps, size=args.size, texture=not args.no_texture, face=args.face)
         if exports:
             t1 = time.perf_counter()
             written = head.export(utt, exports, fps=args.fps, description=args.description)
@@ -129,11 +137,13 @@ def main(argv=None):
     total = time.perf_counter() - t0
     if output:
         say(f"wrote {output}")
-    for kind, path in (written.items() if exports else []):
+    for kind, path in written.items() if exports else []:
         say(f"wrote {path} ({kind})")
     stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in s["seconds"].items())
-    say(f"{s['duration_s']:.2f} s of speech, {s['frames']} frames at {args.fps:g} fps, {s['phones']} phones, "
-        f"{100 * s['triphone_share']:.0f}% served by triphones")
+    say(
+        f"{s['duration_s']:.2f} s of speech, {s['frames']} frames at {args.fps:g} fps, {s['phones']} phones, "
+        f"{100 * s['triphone_share']:.0f}% served by triphones"
+    )
     say(f"time: {stages}; total {total:.2f} s")
     return 0
 

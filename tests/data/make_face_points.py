@@ -26,9 +26,9 @@ def face_local(lm: np.ndarray, w: int, h: int) -> np.ndarray:
     """MediaPipe normalised landmarks (468, 3) -> face-local millimetres."""
     p = np.empty_like(lm, dtype=np.float64)
     p[:, 0] = lm[:, 0] * w
-    p[:, 1] = -lm[:, 1] * h          # y up
-    p[:, 2] = -lm[:, 2] * w          # MediaPipe z grows away from the camera
-    eye_r, eye_l = p[33], p[263]     # the speaker's right / left outer eye corners
+    p[:, 1] = -lm[:, 1] * h  # y up
+    p[:, 2] = -lm[:, 2] * w  # MediaPipe z grows away from the camera
+    eye_r, eye_l = p[33], p[263]  # the speaker's right / left outer eye corners
     d = eye_l - eye_r
     roll = np.arctan2(d[1], d[0])
     c, s = np.cos(-roll), np.sin(-roll)
@@ -45,8 +45,7 @@ def main() -> None:
     corpus = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parents[3] / "shared/corpus/grid-s1"
     cap = cv2.VideoCapture(str(corpus / "video/bbaf2n.mp4"))
     frames = []
-    with mp.solutions.face_mesh.FaceMesh(static_image_mode=False, max_num_faces=1,
-                                         refine_landmarks=False) as fm:
+    with mp.solutions.face_mesh.FaceMesh(static_image_mode=False, max_num_faces=1, refine_landmarks=False) as fm:
         while True:
             ok, bgr = cap.read()
             if not ok:
@@ -62,8 +61,10 @@ def main() -> None:
     local = {i: face_local(lm, w, h) for i, f in enumerate(frames) if f is not None for lm, w, h in [f]}
     gap = {i: float(p[13, 1] - p[14, 1]) for i, p in local.items()}
     closed, opened = min(gap, key=gap.get), max(gap, key=gap.get)
-    print(f"{len(local)} frames tracked; gap f30 {gap[30]:.1f} mm, closed f{closed} {gap[closed]:.1f} mm,"
-          f" open f{opened} {gap[opened]:.1f} mm")
+    print(
+        f"{len(local)} frames tracked; gap f30 {gap[30]:.1f} mm, closed f{closed} {gap[closed]:.1f} mm,"
+        f" open f{opened} {gap[opened]:.1f} mm"
+    )
     np.save(out / "face_bbaf2n_f30.npy", local[30])
     np.save(out / "face_bbaf2n_closed.npy", local[closed])
     np.save(out / "face_bbaf2n_open.npy", local[opened])

@@ -49,22 +49,30 @@ def main(argv=None):
     from .protocol import EVALUATE_OPTIONS, OPTION_GRID, Options, run_evaluation
     from .report import finite, format_options_table, format_table
 
-    ap = ArgumentParser(prog="python -m thinkhead_native.evaluate", description=__doc__,
-                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = ArgumentParser(
+        prog="python -m thinkhead_native.evaluate",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     ap.add_argument("--corpus", required=True, help="corpus directory (GRID layout: video/, align/, ids.txt)")
     ap.add_argument("--ids", help="file of sentence ids to evaluate (default: the corpus's ids.txt)")
     g = ap.add_mutually_exclusive_group()
-    g.add_argument("--db", help="database to synthesise with (sentences it contains are skipped); "
-                                "default: the shipped database")
+    g.add_argument(
+        "--db", help="database to synthesise with (sentences it contains are skipped); default: the shipped database"
+    )
     g.add_argument("--folds", type=int, help="K-fold cross-validation over the corpus (K databases)")
     ap.add_argument("--json", help="write the summary and the per-sentence rows here")
     ap.add_argument("--plots", help="directory for the PNG figures")
-    ap.add_argument("--plot-ids", nargs="+", metavar="ID",
-                    help="sentences to draw (default: those of median, best and worst PC1 R)")
+    ap.add_argument(
+        "--plot-ids", nargs="+", metavar="ID", help="sentences to draw (default: those of median, best and worst PC1 R)"
+    )
     add_option_flags(ap.add_argument_group("generator options"), EVALUATE_OPTIONS)
-    ap.add_argument("--compare-options", action="store_true",
-                    help="also run the option comparison of docs/evaluation.md (OPTION_GRID) on the same "
-                         "databases and print its table (and put it in the JSON under \"comparison\")")
+    ap.add_argument(
+        "--compare-options",
+        action="store_true",
+        help="also run the option comparison of docs/evaluation.md (OPTION_GRID) on the same "
+        'databases and print its table (and put it in the JSON under "comparison")',
+    )
     ap.add_argument("--jobs", type=positive(int), default=2, help="processes for tracking and alignment")
     args = ap.parse_args(argv)
     ids = read_ids_file(args.ids) if args.ids else None
@@ -79,12 +87,13 @@ def main(argv=None):
     evs = run_evaluation(args.corpus, ids, args.db, args.folds, grid, progress=True, jobs=args.jobs, log=log)
     ev = evs[0]
     where = f"{args.folds}-fold cross-validation" if args.folds else f"database {ev.database}"
-    print(f"{len(ev.rows)} sentences, {where}; options: "
-          + ", ".join(f"{k}={v}" for k, v in ev.generator.items()))
+    print(f"{len(ev.rows)} sentences, {where}; options: " + ", ".join(f"{k}={v}" for k, v in ev.generator.items()))
     print(format_table(ev.summary()))
     if ev.left_out:
-        print(f"left out {len(ev.left_out)} sentences (tracking/alignment): {', '.join(sorted(ev.left_out)[:8])}"
-              + (" ..." if len(ev.left_out) > 8 else ""))
+        print(
+            f"left out {len(ev.left_out)} sentences (tracking/alignment): {', '.join(sorted(ev.left_out)[:8])}"
+            + (" ..." if len(ev.left_out) > 8 else "")
+        )
     if ev.skipped:
         print(f"skipped {len(ev.skipped)} sentences that the database contains")
     if args.compare_options:
@@ -96,8 +105,9 @@ def main(argv=None):
     if args.json:
         doc = ev.to_json()
         if args.compare_options:
-            doc["comparison"] = finite([{"label": e.options.label, "options": e.generator,
-                                          "summary": e.summary()["method"]} for e in evs])
+            doc["comparison"] = finite(
+                [{"label": e.options.label, "options": e.generator, "summary": e.summary()["method"]} for e in evs]
+            )
         with atomic_output(args.json) as tmp:
             Path(tmp).write_text(json.dumps(doc, indent=1, allow_nan=False))
         print(f"JSON written to {args.json}")

@@ -35,5 +35,4 @@ def baseline_trajectory(means: np.ndarray, timing, times) -> np.ndarray:
     centres = np.array([(a + b) / 2 for _, a, b in timing])
     poses = means[[phones.PHONE_ID[p] for p, _, _ in timing]]
     times = np.asarray(times, np.float64)
-    return np.stack([np.interp(times, centres, poses[:, k]) for k in range(means.shape[1])],
-                    1).astype(np.float32)
+    return np.stack([np.interp(times, centres, poses[:, k]) for k in range(means.shape[1])], 1).astype(np.float32)

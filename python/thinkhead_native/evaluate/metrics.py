@@ -15,8 +15,10 @@ from ..motion.generator import parse_timing
 N_PC_METRICS = 5
 #: "Exact" triphone for the coverage report: every vector component within 10 ms (the original's).
 EXACT_TRIPHONE_TOL_S = 0.010
-DISTANCES = {"lip_aperture": (facemesh.UPPER_LIP_INNER, facemesh.LOWER_LIP_INNER),
-              "mouth_width": (facemesh.MOUTH_CORNER_RIGHT, facemesh.MOUTH_CORNER_LEFT)}
+DISTANCES = {
+    "lip_aperture": (facemesh.UPPER_LIP_INNER, facemesh.LOWER_LIP_INNER),
+    "mouth_width": (facemesh.MOUTH_CORNER_RIGHT, facemesh.MOUTH_CORNER_LEFT),
+}
 
 
 def pearson(a, b) -> float:
@@ -66,12 +68,12 @@ class Recording:
 
     id: str
     fps: float
-    timing: list           # tidy phones [(phone, start, end)] over [0, (F - 1) / fps]
-    points: np.ndarray     # (F, P, 3) tracked points of the database's marker set
-    pcs: np.ndarray        # (F, K) projected onto the database's basis
-    valid: np.ndarray      # (F,) frames the tracker saw
+    timing: list  # tidy phones [(phone, start, end)] over [0, (F - 1) / fps]
+    points: np.ndarray  # (F, P, 3) tracked points of the database's marker set
+    pcs: np.ndarray  # (F, K) projected onto the database's basis
+    valid: np.ndarray  # (F,) frames the tracker saw
     speech: slice
-    dist: dict             # name -> (F,)
+    dist: dict  # name -> (F,)
     jerk: float
 
     @property
@@ -90,9 +92,17 @@ def recording(db: MotionDatabase, sentence) -> Recording:
     if pts.shape[1] != db.n_points:
         pts = pts[:, np.asarray(db.point_ids)]
     pcs = db.project(pts)
-    return Recording(sentence.id, float(sentence.fps), timing, pts, pcs, np.asarray(sentence.valid, bool),
-                     speech_span(timing, n, sentence.fps), distances(pts, db.point_ids),
-                     jerk_rms(pcs, sentence.fps))
+    return Recording(
+        sentence.id,
+        float(sentence.fps),
+        timing,
+        pts,
+        pcs,
+        np.asarray(sentence.valid, bool),
+        speech_span(timing, n, sentence.fps),
+        distances(pts, db.point_ids),
+        jerk_rms(pcs, sentence.fps),
+    )
 
 
 def compare(db: MotionDatabase, synth_pcs: np.ndarray, rec: Recording) -> dict:
@@ -142,7 +152,7 @@ def triphone_coverage(gen, timing, tol: float = EXACT_TRIPHONE_TOL_S) -> tuple[f
         return float("nan"), float("nan")
     exact = anyv = 0
     for u in range(n_units):
-        key = np.ascontiguousarray(q[u:u + 3])
+        key = np.ascontiguousarray(q[u : u + 3])
         if len(gen.index.lookup(3, key)):
             anyv += 1
             vec = np.array([b[u + 1] - b[u], b[u + 2] - b[u], b[u + 3] - b[u]])

@@ -41,14 +41,32 @@ def plot_sentence(ev, sid: str, path) -> None:
             ax.axvline(a, color="0.75", lw=0.7, zorder=0)
             ax.axvline(b, color="0.75", lw=0.7, zorder=0)
         y = top - (pad * 1.1 if j % 2 else 0)
-        ax.text((a + b) / 2, y, p.lower() if p != phones.SIL else "sil", ha="center", va="top", fontsize=9,
-                color="0.45" if p == phones.SIL else "black")
+        ax.text(
+            (a + b) / 2,
+            y,
+            p.lower() if p != phones.SIL else "sil",
+            ha="center",
+            va="top",
+            fontsize=9,
+            color="0.45" if p == phones.SIL else "black",
+        )
     m, b = row["method"], row["baseline"]
     ax.plot(t, c["rec"], color="black", lw=2.0, label="recorded (tracked, projected)")
-    ax.plot(t, c["synth"], color="tab:red", lw=1.8,
-            label=f"synthesised: R = {m['pc1_r']:.2f} (speech {m['pc1_r_speech']:.2f})")
-    ax.plot(t, c["base"], color="tab:blue", lw=1.1, ls="--",
-            label=f"baseline: R = {b['pc1_r']:.2f} (speech {b['pc1_r_speech']:.2f})")
+    ax.plot(
+        t,
+        c["synth"],
+        color="tab:red",
+        lw=1.8,
+        label=f"synthesised: R = {m['pc1_r']:.2f} (speech {m['pc1_r_speech']:.2f})",
+    )
+    ax.plot(
+        t,
+        c["base"],
+        color="tab:blue",
+        lw=1.1,
+        ls="--",
+        label=f"baseline: R = {b['pc1_r']:.2f} (speech {b['pc1_r_speech']:.2f})",
+    )
     ax.set_ylim(lo - pad, top + 0.2 * pad)
     ax.set_xlim(0, t[-1])
     ax.set_xlabel("time (s)")
@@ -64,8 +82,11 @@ def plot_sentence(ev, sid: str, path) -> None:
 def plot_distribution(ev, path) -> None:
     """Histograms over sentences of PC1 R (whole, speech) and lip-aperture R (speech)."""
     plt = pyplot()
-    panels = (("pc1_r", "PC1 R, whole sentence"), ("pc1_r_speech", "PC1 R, speech only"),
-              ("lip_aperture_r_speech", "lip aperture R, speech only"))
+    panels = (
+        ("pc1_r", "PC1 R, whole sentence"),
+        ("pc1_r_speech", "PC1 R, speech only"),
+        ("lip_aperture_r_speech", "lip aperture R, speech only"),
+    )
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), dpi=100, sharey=True)
     bins = np.linspace(-0.2, 1, 49)
     for ax, (key, title) in zip(axes, panels):
@@ -73,8 +94,13 @@ def plot_distribution(ev, path) -> None:
             v = np.array([r[which].get(key, np.nan) for r in ev.rows], np.float64)
             v = v[np.isfinite(v)]
             if len(v):
-                ax.hist(np.clip(v, bins[0], bins[-1]), bins=bins, alpha=0.5, color=color,
-                        label=f"{which}: mean {v.mean():.3f}, median {np.median(v):.3f}")
+                ax.hist(
+                    np.clip(v, bins[0], bins[-1]),
+                    bins=bins,
+                    alpha=0.5,
+                    color=color,
+                    label=f"{which}: mean {v.mean():.3f}, median {np.median(v):.3f}",
+                )
         if key == "pc1_r":
             ax.axvline(ORIGINAL_PC1_R, color="black", ls=":", lw=1.2, label=f"original system {ORIGINAL_PC1_R}")
         ax.set_title(title, fontsize=10)

@@ -51,8 +51,13 @@ EVALUATE_OPTIONS = tuple(k for k in GeneratorOptions().to_dict() if k != "dp_lag
 OPTION_GRID = (
     [Options(name="default")]
     + [Options(selection="original", warp="c0", exact_tol=0.010, name="original's: greedy, c0, exact 10 ms")]
-    + [Options(selection=s, warp=w, exact_tol=e) for s in ("original", "dp") for w in ("c0", "c1")
-       for e in (0.010, 0.0) if (s, w, e) != ("original", "c0", 0.010)]
+    + [
+        Options(selection=s, warp=w, exact_tol=e)
+        for s in ("original", "dp")
+        for w in ("c0", "c1")
+        for e in (0.010, 0.0)
+        if (s, w, e) != ("original", "c0", 0.010)
+    ]
     + [Options(selection="kbest", k=k) for k in (1, 3, 5, 10, 40)]
     + [Options(selection="kbest", k=k, exact_tol=0.010) for k in (5, 20)]
     + [Options(selection="kbest", exact_tol=e) for e in (0.005, 0.02, 0.04)]
@@ -95,8 +100,8 @@ class Evaluation:
     rows: list = field(default_factory=list)
     curves: dict = field(default_factory=dict)  # id -> {"synth", "rec", "base"} PC1 (F,), "timing", "fps"
     generator: dict = field(default_factory=dict)  # the resolved generator options
-    left_out: dict = field(default_factory=dict)   # id -> why it could not be evaluated
-    skipped: list = field(default_factory=list)    # ids the database contains
+    left_out: dict = field(default_factory=dict)  # id -> why it could not be evaluated
+    skipped: list = field(default_factory=list)  # ids the database contains
     folds: int | None = None
     database: str | None = None
     seconds: float = 0.0
@@ -106,13 +111,23 @@ class Evaluation:
 
     def to_json(self) -> dict:
         """The JSON document (NaN, e.g. R of a constant signal, becomes null)."""
-        return finite({"summary": self.summary(), "sentences": self.rows, "options": self.generator,
-                        "folds": self.folds, "database": self.database, "left_out": self.left_out,
-                        "skipped": self.skipped, "seconds": round(self.seconds, 1)})
+        return finite(
+            {
+                "summary": self.summary(),
+                "sentences": self.rows,
+                "options": self.generator,
+                "folds": self.folds,
+                "database": self.database,
+                "left_out": self.left_out,
+                "skipped": self.skipped,
+                "seconds": round(self.seconds, 1),
+            }
+        )
 
 
-def evaluate_fold(db: MotionDatabase, sentences, evaluations: list[Evaluation], fold: int | None = None,
-                  bar: Progress | None = None) -> None:
+def evaluate_fold(
+    db: MotionDatabase, sentences, evaluations: list[Evaluation], fold: int | None = None, bar: Progress | None = None
+) -> None:
     """Synthesise each of `sentences` (held out of `db`) with every evaluation's options; append rows."""
     t0 = time.perf_counter()
     gens = [generator_for(db, ev.options) for ev in evaluations]
@@ -131,13 +146,24 @@ def evaluate_fold(db: MotionDatabase, sentences, evaluations: list[Evaluation], 
             m = compare(db, synth, rec)
             m["triphone_exact_share"], m["triphone_share"] = coverage
             m.update(served_shares(motion))
-            row = {"id": rec.id, "frames": rec.n_frames, "phones": len(rec.timing),
-                   "speech_frames": rec.speech.stop - rec.speech.start, "method": m, "baseline": base_metrics}
+            row = {
+                "id": rec.id,
+                "frames": rec.n_frames,
+                "phones": len(rec.timing),
+                "speech_frames": rec.speech.stop - rec.speech.start,
+                "method": m,
+                "baseline": base_metrics,
+            }
             if fold is not None:
                 row["fold"] = fold
             ev.rows.append(row)
-            ev.curves[rec.id] = {"synth": synth[:, 0], "rec": rec.pcs[:, 0], "base": base[:, 0],
-                                 "timing": rec.timing, "fps": rec.fps}
+            ev.curves[rec.id] = {
+                "synth": synth[:, 0],
+                "rec": rec.pcs[:, 0],
+                "base": base[:, 0],
+                "timing": rec.timing,
+                "fps": rec.fps,
+            }
         if bar:
             bar.update(1, rec.id)
     dt = time.perf_counter() - t0
@@ -156,16 +182,19 @@ def folds_of(ids: list[str], k: int, seed: int = 0) -> list[list[str]]:
 def fold_database(prep, held: set, share: float = 0.99) -> MotionDatabase:
     """The database of every prepared sentence not in `held`, with its own PCA."""
     if prep.marker_source != "mesh":
-        raise InputError("--folds needs a corpus tracked from video (marker CSV corpora: build a database "
-                         "with build_db --exclude and evaluate it with --db)")
+        raise InputError(
+            "--folds needs a corpus tracked from video (marker CSV corpora: build a database "
+            "with build_db --exclude and evaluate it with --db)"
+        )
     train = [s for i, s in prep.sentences.items() if i not in held]
     if not train:
         raise InputError("a fold leaves no sentences to build its database from")
     return assemble(train, marker_set="mesh", share=share)
 
 
-def evaluate_options(prep, folds: list[list[str]], options: list[Options], progress: bool = False,
-                     log=None, share: float = 0.99) -> list[Evaluation]:
+def evaluate_options(
+    prep, folds: list[list[str]], options: list[Options], progress: bool = False, log=None, share: float = 0.99
+) -> list[Evaluation]:
     """K-fold evaluation of several generator options on the same folds.
 
     prep: build_db.PreparedCorpus; folds: lists of sentence ids (ids not prepared are ignored).
@@ -183,9 +212,11 @@ def evaluate_options(prep, folds: list[list[str]], options: list[Options], progr
         t1 = time.perf_counter()
         evaluate_fold(db, held, evals, fold=f, bar=bar)
         if log:
-            log(f"fold {f + 1}/{len(folds)}: database of {db.n_sentences} sentences ({db.n_pcs} PCs) in "
+            log(
+                f"fold {f + 1}/{len(folds)}: database of {db.n_sentences} sentences ({db.n_pcs} PCs) in "
                 f"{t1 - t0:.1f} s, {len(held)} held-out sentences x {len(options)} options in "
-                f"{time.perf_counter() - t1:.1f} s")
+                f"{time.perf_counter() - t1:.1f} s"
+            )
         del db
     bar.close()
     return evals
@@ -195,10 +226,11 @@ def evaluate_with_db(db: MotionDatabase, prep, options: list[Options], progress:
     """Every prepared sentence synthesised with `db`, which must not contain any of them."""
     inside = sorted(set(prep.sentences) & set(db.sentence_ids))
     if inside:
-        raise InputError(f"{db.path or 'the database'}: contains {len(inside)} of the sentences to evaluate "
-                         f"(e.g. {inside[0]}); hold them out")
-    evals = [Evaluation(o, database=str(db.path) if db.path else None, left_out=dict(prep.left_out))
-             for o in options]
+        raise InputError(
+            f"{db.path or 'the database'}: contains {len(inside)} of the sentences to evaluate "
+            f"(e.g. {inside[0]}); hold them out"
+        )
+    evals = [Evaluation(o, database=str(db.path) if db.path else None, left_out=dict(prep.left_out)) for o in options]
     sents = list(prep.sentences.values())
     bar = Progress(len(sents), "evaluating", enabled=None if progress else False)
     evaluate_fold(db, sents, evals, bar=bar)
@@ -206,8 +238,16 @@ def evaluate_with_db(db: MotionDatabase, prep, options: list[Options], progress:
     return evals
 
 
-def run_evaluation(corpus, ids=None, db_path=None, folds: int | None = None, options=None,
-                   progress: bool = True, jobs: int = 2, log=None) -> list[Evaluation]:
+def run_evaluation(
+    corpus,
+    ids=None,
+    db_path=None,
+    folds: int | None = None,
+    options=None,
+    progress: bool = True,
+    jobs: int = 2,
+    log=None,
+) -> list[Evaluation]:
     """The command's work: prepare the corpus, then --folds or --db (default: the shipped database).
 
     options: an Options or a list of them (all run on the same databases); one Evaluation each."""
@@ -224,8 +264,10 @@ def run_evaluation(corpus, ids=None, db_path=None, folds: int | None = None, opt
     skipped = [i for i in ids if i in known]
     todo = [i for i in ids if i not in known]
     if not todo:
-        raise InputError(f"{db.path}: the database contains all {len(ids)} sentences to evaluate; evaluate "
-                         "held-out sentences (--folds K, or a database built with build_db --exclude)")
+        raise InputError(
+            f"{db.path}: the database contains all {len(ids)} sentences to evaluate; evaluate "
+            "held-out sentences (--folds K, or a database built with build_db --exclude)"
+        )
     if skipped and log:
         log(f"skipping {len(skipped)} sentences that {db.path.name} contains; evaluating {len(todo)}")
     ref = (db.ref_stable, db.meta["mm_per_px"]) if db.ref_stable is not None and "mm_per_px" in db.meta else None

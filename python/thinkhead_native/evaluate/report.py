@@ -8,9 +8,23 @@ import numpy as np
 #: The original Thinking Head's PC1 R (one held-out sentence).
 ORIGINAL_PC1_R = 0.84
 #: Rows of the printed table, in order.
-TABLE_KEYS = ("pc1_r", "pc1_r_speech", "pc2_r", "pc2_r_speech", "pc3_r", "pc3_r_speech",
-              "pc4_r", "pc5_r", "lip_aperture_r", "lip_aperture_r_speech", "mouth_width_r",
-              "mouth_width_r_speech", "lip_rmse_mm", "all_rmse_mm", "jerk_ratio")
+TABLE_KEYS = (
+    "pc1_r",
+    "pc1_r_speech",
+    "pc2_r",
+    "pc2_r_speech",
+    "pc3_r",
+    "pc3_r_speech",
+    "pc4_r",
+    "pc5_r",
+    "lip_aperture_r",
+    "lip_aperture_r_speech",
+    "mouth_width_r",
+    "mouth_width_r_speech",
+    "lip_rmse_mm",
+    "all_rmse_mm",
+    "jerk_ratio",
+)
 SERVED_KEYS = ("served_triphone", "served_diphone", "served_monophone")
 
 
@@ -39,23 +53,37 @@ def format_table(summary: dict) -> str:
         x = d.get(k)
         return f"{x:>9.3f}" if isinstance(x, (int, float)) else f"{'-':>9}"
 
-    lines = [f"{'metric':<24}{'method':>19}{'baseline':>19}",
-             f"{'':<24}{'mean':>9} {'median':>9}{'mean':>9} {'median':>9}"]
+    lines = [
+        f"{'metric':<24}{'method':>19}{'baseline':>19}",
+        f"{'':<24}{'mean':>9} {'median':>9}{'mean':>9} {'median':>9}",
+    ]
     for k in (*TABLE_KEYS, "triphone_exact_share", "triphone_share", *SERVED_KEYS):
         if f"{k}_mean" in m:
-            bm = ((cell(b, f"{k}_mean"), cell(b, f"{k}_median")) if not k.startswith(("triphone", "served"))
-                  else ("-".rjust(9),) * 2)
+            bm = (
+                (cell(b, f"{k}_mean"), cell(b, f"{k}_median"))
+                if not k.startswith(("triphone", "served"))
+                else ("-".rjust(9),) * 2
+            )
             lines.append(f"{k:<24}{cell(m, f'{k}_mean')} {cell(m, f'{k}_median')}{bm[0]} {bm[1]}")
-    lines.append(f"share of sentences with PC1 R >= {ORIGINAL_PC1_R}: "
-                 f"method {m.get('pc1_r_share_above_original', 0):.3f}, "
-                 f"baseline {b.get('pc1_r_share_above_original', 0):.3f}")
+    lines.append(
+        f"share of sentences with PC1 R >= {ORIGINAL_PC1_R}: "
+        f"method {m.get('pc1_r_share_above_original', 0):.3f}, "
+        f"baseline {b.get('pc1_r_share_above_original', 0):.3f}"
+    )
     lines.append(f"sentences: {m['sentences']}")
     return "\n".join(lines)
 
 
-OPTION_COLUMNS = (("pc1_r", "PC1 R"), ("pc1_r_speech", "PC1 R sp"), ("lip_aperture_r", "aper R"),
-                  ("lip_aperture_r_speech", "aper R sp"), ("mouth_width_r_speech", "width R sp"),
-                  ("lip_rmse_mm", "lip mm"), ("all_rmse_mm", "all mm"), ("jerk_ratio", "jerk"))
+OPTION_COLUMNS = (
+    ("pc1_r", "PC1 R"),
+    ("pc1_r_speech", "PC1 R sp"),
+    ("lip_aperture_r", "aper R"),
+    ("lip_aperture_r_speech", "aper R sp"),
+    ("mouth_width_r_speech", "width R sp"),
+    ("lip_rmse_mm", "lip mm"),
+    ("all_rmse_mm", "all mm"),
+    ("jerk_ratio", "jerk"),
+)
 
 
 def format_options_table(evals: list, markdown: bool = False) -> str:
@@ -63,8 +91,10 @@ def format_options_table(evals: list, markdown: bool = False) -> str:
     head = ["options", *[h for _, h in OPTION_COLUMNS], f"R>={ORIGINAL_PC1_R}"]
 
     def cells(s):
-        return [*[f"{s.get(k + '_mean', float('nan')):.3f}" for k, _ in OPTION_COLUMNS],
-                f"{s.get('pc1_r_share_above_original', float('nan')):.3f}"]
+        return [
+            *[f"{s.get(k + '_mean', float('nan')):.3f}" for k, _ in OPTION_COLUMNS],
+            f"{s.get('pc1_r_share_above_original', float('nan')):.3f}",
+        ]
 
     rows = [[ev.options.label, *cells(ev.summary()["method"])] for ev in evals]
     if evals:

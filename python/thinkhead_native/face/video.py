@@ -38,8 +38,18 @@ class VideoWriter:
     manager, or call `close()` to finish (rename into place) and `abort()` to give up.
     """
 
-    def __init__(self, path, width: int, height: int, fps: float, audio_wav=None, *, crf: int = 18,
-                 preset: str = "veryfast", audio_bitrate: str = "128k"):
+    def __init__(
+        self,
+        path,
+        width: int,
+        height: int,
+        fps: float,
+        audio_wav=None,
+        *,
+        crf: int = 18,
+        preset: str = "veryfast",
+        audio_bitrate: str = "128k",
+    ):
         for name, v in (("width", width), ("height", height)):
             if not isinstance(v, (int, np.integer)) or v < 2 or v % 2:
                 raise InputError(f"video {name} must be a positive even integer (H.264 yuv420p), got {v!r}")
@@ -61,9 +71,24 @@ class VideoWriter:
         self._atomic: contextlib.AbstractContextManager[Path] | None = atomic_output(self.path, suffix=".mp4")
         self._tmp = self._atomic.__enter__()
         self._log = tempfile.TemporaryFile()
-        cmd = [exe, "-hide_banner", "-nostats", "-loglevel", "error", "-y",
-               "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{self.width}x{self.height}",
-               "-framerate", f"{rate.numerator}/{rate.denominator}", "-i", "pipe:0"]
+        cmd = [
+            exe,
+            "-hide_banner",
+            "-nostats",
+            "-loglevel",
+            "error",
+            "-y",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            f"{self.width}x{self.height}",
+            "-framerate",
+            f"{rate.numerator}/{rate.denominator}",
+            "-i",
+            "pipe:0",
+        ]
         if self.audio_wav is not None:
             cmd += ["-i", str(self.audio_wav), "-map", "0:v:0", "-map", "1:a:0"]
         cmd += ["-c:v", "libx264", "-preset", preset, "-crf", str(int(crf)), "-pix_fmt", "yuv420p"]
@@ -89,8 +114,10 @@ class VideoWriter:
             raise InputError(f"{self.path}: the video writer is closed")
         f = np.asarray(frame)
         if f.shape != (self.height, self.width, 3) or f.dtype != np.uint8:
-            raise InputError(f"{self.path}: frame {self.frames_written} must be ({self.height}, {self.width}, 3) "
-                             f"uint8 RGB, got {f.shape} {f.dtype}")
+            raise InputError(
+                f"{self.path}: frame {self.frames_written} must be ({self.height}, {self.width}, 3) "
+                f"uint8 RGB, got {f.shape} {f.dtype}"
+            )
         f = np.ascontiguousarray(f)
         try:
             assert self._proc.stdin is not None  # started with stdin=PIPE

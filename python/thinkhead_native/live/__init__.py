@@ -46,5 +46,15 @@ def __dir__():
     return sorted(set(globals()) | set(_LAZY))
 
 
-__all__ = ["LiveHead", "LivePhones", "LiveStats", "agreement", "as_int16", "evaluate", "frame_labels",
-           "pearson_common", "phone_error_rate", "run_live"]
+__all__ = [
+    "LiveHead",
+    "LivePhones",
+    "LiveStats",
+    "agreement",
+    "as_int16",
+    "evaluate",
+    "frame_labels",
+    "pearson_common",
+    "phone_error_rate",
+    "run_live",
+]

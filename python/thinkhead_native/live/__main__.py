@@ -23,15 +23,19 @@ from ..errors import UsageError
 def parser() -> argparse.ArgumentParser:
     from ..speech.recognise import LAG_FRAMES
 
-    p = ArgumentParser(prog="python -m thinkhead_native.live", description=__doc__,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = ArgumentParser(
+        prog="python -m thinkhead_native.live",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("wav", nargs="?", help="speech to feed as if live (a wav, or any file ffmpeg reads)")
     p.add_argument("-o", "--output", help="output video (.mp4) of the face with the sound")
     p.add_argument("--realtime", action="store_true", help="pace the chunks at real time (as a microphone)")
     p.add_argument("--window", action="store_true", help="show the face live in a GLFW window (needs a display)")
     p.add_argument("--chunk-ms", type=float, default=160.0, help="chunk length in ms (default 160)")
-    p.add_argument("--lag-frames", type=int, default=LAG_FRAMES,
-                   help=f"finality lag in 10 ms frames (default {LAG_FRAMES})")
+    p.add_argument(
+        "--lag-frames", type=int, default=LAG_FRAMES, help=f"finality lag in 10 ms frames (default {LAG_FRAMES})"
+    )
     p.add_argument("--fps", type=float, default=25.0, help="frames per second (default 25)")
     p.add_argument("--size", default="640x480", help="video size WxH (default 640x480)")
     p.add_argument("--db", help="motion database (default: the shipped one)")
@@ -61,21 +65,31 @@ def main(argv=None):
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
     if args.evaluate:
         with TalkingHead(args.db) as head:
-            r = evaluate(args.evaluate, args.sentences, args.chunk_ms / 1000, warm=args.warm, head=head,
-                         progress=not args.quiet, lag_frames=args.lag_frames)
+            r = evaluate(
+                args.evaluate,
+                args.sentences,
+                args.chunk_ms / 1000,
+                warm=args.warm,
+                head=head,
+                progress=not args.quiet,
+                lag_frames=args.lag_frames,
+            )
         if args.json:
             print(json.dumps(r, indent=1))
             return 0
         for row in r["rows"]:
             print(" ".join(f"{k}={v}" for k, v in row.items()))
         m, lat = r["mean"], r["latency"]
-        print(f"{r['sentences']} sentences ({'one session' if r['warm'] else 'fresh session each'}): "
-              f"viseme agreement {100 * m['viseme_all']:.1f}% of frames, {100 * m['viseme_speech']:.1f}% "
-              f"of speech frames (chance {100 * m['chance_speech']:.1f}%), phone {100 * m['phone_speech']:.1f}%, "
-              f"phone error rate {100 * m['per']:.1f}%; "
-              f"PC1 R {m['pc1_r']:.3f} ({m.get('pc1_r_speech', float('nan')):.3f} inside speech); phones {m['phones_live']} live / {m['phones_ref']} aligned; "
-              f"latency mean {1e3 * lat['mean_s']:.0f} ms, p95 {1e3 * lat['p95_s']:.0f} ms, "
-              f"max {1e3 * lat['max_s']:.0f} ms")
+        print(
+            f"{r['sentences']} sentences ({'one session' if r['warm'] else 'fresh session each'}): "
+            f"viseme agreement {100 * m['viseme_all']:.1f}% of frames, {100 * m['viseme_speech']:.1f}% "
+            f"of speech frames (chance {100 * m['chance_speech']:.1f}%), phone {100 * m['phone_speech']:.1f}%, "
+            f"phone error rate {100 * m['per']:.1f}%; "
+            f"PC1 R {m['pc1_r']:.3f} ({m.get('pc1_r_speech', float('nan')):.3f} inside speech); "
+            f"phones {m['phones_live']} live / {m['phones_ref']} aligned; "
+            f"latency mean {1e3 * lat['mean_s']:.0f} ms, p95 {1e3 * lat['p95_s']:.0f} ms, "
+            f"max {1e3 * lat['max_s']:.0f} ms"
+        )
         return 0
     if not args.wav:
         raise UsageError("no input: give a WAV to feed (or --evaluate CORPUS)")
@@ -98,8 +112,14 @@ def main(argv=None):
         if args.window:
             db = head.db
             tex = db.texture is not None
-            win = Window(db.triangles, w, h, texture=db.texture if tex else None, uv=db.uv if tex else None,
-                         mean_points=db.mean.reshape(-1, 3))
+            win = Window(
+                db.triangles,
+                w,
+                h,
+                texture=db.texture if tex else None,
+                uv=db.uv if tex else None,
+                mean_points=db.mean.reshape(-1, 3),
+            )
         buf = np.empty((h, w, 3), np.uint8)
         vw = None
         if args.output:
@@ -115,8 +135,16 @@ def main(argv=None):
         try:
             if win is not None and args.realtime:
                 start_audio(wav)
-            lh, frames = run_live(head, samples, args.chunk_ms / 1000, args.fps, points=True,
-                                  realtime=args.realtime, on_frames=show, lag_frames=args.lag_frames)
+            lh, frames = run_live(
+                head,
+                samples,
+                args.chunk_ms / 1000,
+                args.fps,
+                points=True,
+                realtime=args.realtime,
+                on_frames=show,
+                lag_frames=args.lag_frames,
+            )
             if vw is not None:
                 vw.close()
         except BaseException as exc:
@@ -132,15 +160,21 @@ def main(argv=None):
     if args.output:
         say(f"wrote {args.output}")
     dur = samples.size / RATE
-    say(f"{dur:.2f} s of audio in {args.chunk_ms:g} ms chunks: {len(lp.phones)} phones ({n_sp} speech), "
-        f"{len(frames)} frames at {args.fps:g} fps; decoding {100 * lp.decode_seconds / dur:.0f}% of real time")
+    say(
+        f"{dur:.2f} s of audio in {args.chunk_ms:g} ms chunks: {len(lp.phones)} phones ({n_sp} speech), "
+        f"{len(frames)} frames at {args.fps:g} fps; decoding {100 * lp.decode_seconds / dur:.0f}% of real time"
+    )
     if lat["frames"]:
-        say(f"latency (audio pushed minus frame time when the frame came out): mean {1e3 * lat['mean_s']:.0f} ms, "
-            f"p95 {1e3 * lat['p95_s']:.0f} ms, max {1e3 * lat['max_s']:.0f} ms over {lat['frames']} frames")
+        say(
+            f"latency (audio pushed minus frame time when the frame came out): mean {1e3 * lat['mean_s']:.0f} ms, "
+            f"p95 {1e3 * lat['p95_s']:.0f} ms, max {1e3 * lat['max_s']:.0f} ms over {lat['frames']} frames"
+        )
         if args.realtime:
             wall = np.asarray(lh.stats.wall) - lh.start_wall - np.asarray(lh.stats.frame) / args.fps
-            say(f"wall-clock latency (frame out minus its time on the speaker's clock): mean "
-                f"{1e3 * wall.mean():.0f} ms, max {1e3 * wall.max():.0f} ms")
+            say(
+                f"wall-clock latency (frame out minus its time on the speaker's clock): mean "
+                f"{1e3 * wall.mean():.0f} ms, max {1e3 * wall.max():.0f} ms"
+            )
     else:
         say("latency: no frame came out before the end of the audio (too short)")
     return 0

@@ -22,7 +22,7 @@ def frame_labels(segs, n: int) -> np.ndarray:
     """Phones [(phone, start_s, end_s)] -> the phone of each of `n` 10 ms frames (SIL elsewhere)."""
     out = np.full(n, ph.SIL, object)
     for p, s, e in segs:
-        out[int(round(s / FRAME_S)):int(round(e / FRAME_S))] = p
+        out[int(round(s / FRAME_S)) : int(round(e / FRAME_S))] = p
     return out
 
 
@@ -40,8 +40,11 @@ def agreement(live_phones, ref_phones, duration_s: float) -> dict:
         classes = list(ph.VISEME_CLASSES)
         pa = np.array([np.mean(va[sp] == c) for c in classes])
         pb = np.array([np.mean(vb[sp] == c) for c in classes])
-        out.update(viseme_speech=float(np.mean(va[sp] == vb[sp])), phone_speech=float(np.mean(a[sp] == b[sp])),
-                   chance_speech=float(pa @ pb))
+        out.update(
+            viseme_speech=float(np.mean(va[sp] == vb[sp])),
+            phone_speech=float(np.mean(a[sp] == b[sp])),
+            chance_speech=float(pa @ pb),
+        )
     return out
 
 
@@ -67,8 +70,15 @@ def pearson_common(x, y) -> float:
     return float(x @ y / d) if d > 0 else 0.0
 
 
-def evaluate(corpus_dir, n: int = 20, chunk_s: float = 0.16, warm: bool = False, head=None,
-             progress: bool = True, **phone_options) -> dict:
+def evaluate(
+    corpus_dir,
+    n: int = 20,
+    chunk_s: float = 0.16,
+    warm: bool = False,
+    head=None,
+    progress: bool = True,
+    **phone_options,
+) -> dict:
     """Live phones against the forced alignment (build.alignment.align_sentence with the .align
     transcript) on `n` GRID sentences spread over the corpus (every len/n-th id of ids.txt).
 
@@ -81,7 +91,7 @@ def evaluate(corpus_dir, n: int = 20, chunk_s: float = 0.16, warm: bool = False,
     ids = corpus_ids(corpus)
     if not 1 <= int(n) <= len(ids):
         raise InputError(f"--sentences must be between 1 and {len(ids)}, got {n}")
-    picked = ids[::max(1, len(ids) // int(n))][:int(n)]
+    picked = ids[:: max(1, len(ids) // int(n))][: int(n)]
     head = head or TalkingHead()
     bar = Progress(len(picked), "live", enabled=None if progress else False)
     sents = []
@@ -124,10 +134,19 @@ def evaluate(corpus_dir, n: int = 20, chunk_s: float = 0.16, warm: bool = False,
     mean["phones_live"] = int(sum(r["phones_live"] for r in rows))
     mean["phones_ref"] = int(sum(r["phones_ref"] for r in rows))
     a = np.asarray(lat) if lat else np.zeros(1)
-    latency = {"mean_s": round(float(a.mean()), 4), "p95_s": round(float(np.percentile(a, 95)), 4),
-               "max_s": round(float(a.max()), 4)}
-    return {"sentences": len(rows), "warm": bool(warm), "chunk_s": float(chunk_s), "mean": mean,
-            "latency": latency, "rows": rows}
+    latency = {
+        "mean_s": round(float(a.mean()), 4),
+        "p95_s": round(float(np.percentile(a, 95)), 4),
+        "max_s": round(float(a.max()), 4),
+    }
+    return {
+        "sentences": len(rows),
+        "warm": bool(warm),
+        "chunk_s": float(chunk_s),
+        "mean": mean,
+        "latency": latency,
+        "rows": rows,
+    }
 
 
 def _row(sid, mine, ref, dur, pc_live, pc_ref) -> dict:

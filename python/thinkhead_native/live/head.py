@@ -36,14 +36,18 @@ class LiveStats:
 
     frame: list = field(default_factory=list)
     audio_s: list = field(default_factory=list)
-    wall: list = field(default_factory=list)      # perf_counter when the frame came out
+    wall: list = field(default_factory=list)  # perf_counter when the frame came out
 
     def summary(self) -> dict:
         if not self.audio_s:
             return {"frames": 0}
         a = np.asarray(self.audio_s)
-        return {"frames": len(a), "mean_s": round(float(a.mean()), 4),
-                "p95_s": round(float(np.percentile(a, 95)), 4), "max_s": round(float(a.max()), 4)}
+        return {
+            "frames": len(a),
+            "mean_s": round(float(a.mean()), 4),
+            "p95_s": round(float(np.percentile(a, 95)), 4),
+            "max_s": round(float(a.max()), 4),
+        }
 
 
 class LiveHead:
@@ -121,8 +125,16 @@ class LiveHead:
         return self._relax(Chunk(a.start, np.concatenate([a.frames, b.frames]), a.fps))
 
 
-def run_live(head, samples, chunk_s: float = 0.16, fps: float = 25.0, points: bool = False,
-             realtime: bool = False, on_frames=None, **phone_options):
+def run_live(
+    head,
+    samples,
+    chunk_s: float = 0.16,
+    fps: float = 25.0,
+    points: bool = False,
+    realtime: bool = False,
+    on_frames=None,
+    **phone_options,
+):
     """Feed int16 samples at 16 kHz through a LiveHead in chunks of `chunk_s` (paced at real
     time with realtime=True) -> (LiveHead, all frames). on_frames(chunk) sees every chunk."""
     if not 0.01 <= float(chunk_s) <= 10:
@@ -131,12 +143,12 @@ def run_live(head, samples, chunk_s: float = 0.16, fps: float = 25.0, points: bo
     step = int(round(float(chunk_s) * RATE))
     parts = []
     t0 = time.perf_counter()
-    for i, k in enumerate(range(0, len(samples), step)):
-        if realtime:  # chunk i is complete at (i + 1) * chunk_s on the speaker's clock
+    for k in range(0, len(samples), step):
+        if realtime:  # the chunk starting at sample k is complete when its last sample is spoken
             delay = t0 + (k + min(step, len(samples) - k)) / RATE - time.perf_counter()
             if delay > 0:
                 time.sleep(delay)
-        c = lh.push(samples[k:k + step])
+        c = lh.push(samples[k : k + step])
         parts.append(c)
         if on_frames is not None and len(c):
             on_frames(c)

@@ -53,8 +53,7 @@ def default_database_path() -> Path:
     return Path(str(resources.files("thinkhead_native").joinpath("data", DEFAULT_NAME)))
 
 
-def segment_table(phone_id: np.ndarray, phone_start: np.ndarray, phone_end: np.ndarray,
-                  phone_offsets: np.ndarray):
+def segment_table(phone_id: np.ndarray, phone_start: np.ndarray, phone_end: np.ndarray, phone_offsets: np.ndarray):
     """All mono-, di- and triphone entries of the given sentences: (level, first, vector)."""
     levels, firsts, vectors = [], [], []
     for level in (1, 2, 3):
@@ -78,9 +77,20 @@ def segment_table(phone_id: np.ndarray, phone_start: np.ndarray, phone_end: np.n
 
 
 _REQUIRED = {
-    "mean": "f4", "basis": "f4", "variance": "f4", "triangles": "i4", "point_ids": "i4",
-    "pcs_src": "f4", "src_offsets": "i8", "phone_id": "u1", "phone_start": "f4", "phone_end": "f4",
-    "phone_offsets": "i8", "seg_level": "u1", "seg_first": "i4", "seg_vector": "f4",
+    "mean": "f4",
+    "basis": "f4",
+    "variance": "f4",
+    "triangles": "i4",
+    "point_ids": "i4",
+    "pcs_src": "f4",
+    "src_offsets": "i8",
+    "phone_id": "u1",
+    "phone_start": "f4",
+    "phone_end": "f4",
+    "phone_offsets": "i8",
+    "seg_level": "u1",
+    "seg_first": "i4",
+    "seg_vector": "f4",
 }
 _OPTIONAL = {"texture": "u1", "uv": "f4", "ref_stable": "f4"}
 
@@ -118,7 +128,8 @@ class MotionDatabase:
     def __post_init__(self):
         if self.seg_level is None:
             self.seg_level, self.seg_first, self.seg_vector = segment_table(
-                self.phone_id, self.phone_start, self.phone_end, self.phone_offsets)
+                self.phone_id, self.phone_start, self.phone_end, self.phone_offsets
+            )
 
     # -- derived sizes ---------------------------------------------------------------
     @property
@@ -167,8 +178,7 @@ class MotionDatabase:
             start, end = self.phone_frames()
             assert self.pcs is not None, "call upsample() first"
             sil = self.phone_id == phones.PHONE_ID[phones.SIL]
-            rows = [self.pcs[a + (b - a) // 3: b - (b - a) // 3]
-                    for a, b in zip(start[sil], end[sil]) if b - a >= 3]
+            rows = [self.pcs[a + (b - a) // 3 : b - (b - a) // 3] for a, b in zip(start[sil], end[sil]) if b - a >= 3]
             rest = np.concatenate(rows).mean(0) if rows else np.zeros(self.n_pcs)
             self._rest_pcs = rest.astype(np.float32)
         return self._rest_pcs
@@ -197,8 +207,7 @@ class MotionDatabase:
         lens = np.floor((n_src - 1) * ratio + 1e-9).astype(np.int64) + 1
         self.offsets = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
         self.pcs = np.empty((int(self.offsets[-1]), self.n_pcs), np.float32)
-        _core.spline_resample_batch(self.pcs_src, self.src_offsets, self.source_rate, self.rate,
-                                    self.pcs, self.offsets)
+        _core.spline_resample_batch(self.pcs_src, self.src_offsets, self.source_rate, self.rate, self.pcs, self.offsets)
 
     # -- file I/O ------------------------------------------------------------------------
     def save(self, path) -> None:
@@ -206,11 +215,16 @@ class MotionDatabase:
         for k in _OPTIONAL:
             if getattr(self, k) is not None:
                 arrays[k] = getattr(self, k)
-        arrays = {k: np.asarray(v).astype(_REQUIRED.get(k) or _OPTIONAL[k], copy=False)
-                  for k, v in arrays.items()}
+        arrays = {k: np.asarray(v).astype(_REQUIRED.get(k) or _OPTIONAL[k], copy=False) for k, v in arrays.items()}
         meta = dict(self.meta)
-        meta.update({"source_rate": float(self.source_rate), "rate": float(self.rate),
-                     "sentence_ids": list(self.sentence_ids), "phone_set": list(phones.PHONES)})
+        meta.update(
+            {
+                "source_rate": float(self.source_rate),
+                "rate": float(self.rate),
+                "sentence_ids": list(self.sentence_ids),
+                "phone_set": list(phones.PHONES),
+            }
+        )
         dbfile.write_container(path, arrays, meta)
 
     @classmethod
@@ -218,8 +232,10 @@ class MotionDatabase:
         """Load and check a database file (the shipped default when `path` is None)."""
         path = Path(path) if path is not None else default_database_path()
         if not path.exists() and path == default_database_path():
-            raise InputError(f"the default database {path} is not built yet: run "
-                             f"`python -m thinkhead_native.build_db CORPUS -o {path}`")
+            raise InputError(
+                f"the default database {path} is not built yet: run "
+                f"`python -m thinkhead_native.build_db CORPUS -o {path}`"
+            )
         arrays, meta = dbfile.read_container(path)
         missing = [k for k in _REQUIRED if k not in arrays]
         if missing:
@@ -231,10 +247,17 @@ class MotionDatabase:
         try:
             if list(meta["phone_set"]) != list(phones.PHONES):
                 raise ValueError("its phone set differs from this version's")
-            db = cls(**{k: arrays[k] for k in _REQUIRED},
-                     texture=arrays.get("texture"), uv=arrays.get("uv"), ref_stable=arrays.get("ref_stable"),
-                     source_rate=float(meta["source_rate"]), rate=float(meta["rate"]),
-                     sentence_ids=list(meta["sentence_ids"]), meta=meta, path=path)
+            db = cls(
+                **{k: arrays[k] for k in _REQUIRED},
+                texture=arrays.get("texture"),
+                uv=arrays.get("uv"),
+                ref_stable=arrays.get("ref_stable"),
+                source_rate=float(meta["source_rate"]),
+                rate=float(meta["rate"]),
+                sentence_ids=list(meta["sentence_ids"]),
+                meta=meta,
+                path=path,
+            )
             db.validate()
         except (ValueError, KeyError, TypeError, IndexError, OverflowError) as exc:
             raise InputError(f"{path}: inconsistent database ({exc})") from None
@@ -251,27 +274,39 @@ class MotionDatabase:
             (self.variance.shape == (K,), "variance size"),
             (self.point_ids.shape == (D // 3,), "point_ids size"),
             (self.triangles.ndim == 2 and self.triangles.shape[1] == 3, "triangles shape"),
-            (self.triangles.size == 0 or (0 <= self.triangles.min() and self.triangles.max() < D // 3),
-             "triangle indices"),
+            (
+                self.triangles.size == 0 or (0 <= self.triangles.min() and self.triangles.max() < D // 3),
+                "triangle indices",
+            ),
             (self.pcs_src.ndim == 2 and self.pcs_src.shape[1] == K, "pcs_src shape"),
-            (self.src_offsets.shape == (S + 1,) and self.src_offsets[0] == 0
-             and self.src_offsets[-1] == len(self.pcs_src) and (np.diff(self.src_offsets) >= 3).all(),
-             "src_offsets"),
-            (self.phone_offsets.shape == (S + 1,) and self.phone_offsets[0] == 0
-             and self.phone_offsets[-1] == len(self.phone_id) and (np.diff(self.phone_offsets) >= 1).all(),
-             "phone_offsets"),
+            (
+                self.src_offsets.shape == (S + 1,)
+                and self.src_offsets[0] == 0
+                and self.src_offsets[-1] == len(self.pcs_src)
+                and (np.diff(self.src_offsets) >= 3).all(),
+                "src_offsets",
+            ),
+            (
+                self.phone_offsets.shape == (S + 1,)
+                and self.phone_offsets[0] == 0
+                and self.phone_offsets[-1] == len(self.phone_id)
+                and (np.diff(self.phone_offsets) >= 1).all(),
+                "phone_offsets",
+            ),
             (self.phone_id.size == 0 or int(self.phone_id.max()) < len(phones.PHONES), "phone ids"),
             (self.phone_start.shape == self.phone_end.shape == self.phone_id.shape, "phone times"),
             (bool((self.phone_end > self.phone_start).all()), "phone durations"),
             (seg_level.shape == seg_first.shape == (len(seg_vector),), "segment table"),
-            (seg_first.size == 0 or (0 <= seg_first.min()
-                                     and seg_first.max() < len(self.phone_id)), "segment phones"),
+            (seg_first.size == 0 or (0 <= seg_first.min() and seg_first.max() < len(self.phone_id)), "segment phones"),
             (bool(np.isin(seg_level, (1, 2, 3)).all()), "segment levels"),
-            (1 <= self.source_rate <= MAX_RATE and 1 <= self.rate <= MAX_RATE
-             and self.rate <= MAX_UPSAMPLING * self.source_rate, "rates"),
+            (
+                1 <= self.source_rate <= MAX_RATE
+                and 1 <= self.rate <= MAX_RATE
+                and self.rate <= MAX_UPSAMPLING * self.source_rate,
+                "rates",
+            ),
         ]
-        for arr in (self.mean, self.basis, self.variance, self.pcs_src, self.phone_start, self.phone_end,
-                    seg_vector):
+        for arr in (self.mean, self.basis, self.variance, self.pcs_src, self.phone_start, self.phone_end, seg_vector):
             checks.append((bool(np.isfinite(arr).all()), "non-finite values"))
         if (self.texture is None) != (self.uv is None):
             checks.append((False, "texture without uv or uv without texture"))
@@ -337,7 +372,8 @@ def format_summary(s: dict, load_ms: float | None = None) -> str:
         + (f", texture {s['texture'][1]}x{s['texture'][0]}" if s["texture"] else ""),
         f"rates        tracked {s['source_rate_hz']:g} Hz, upsampled to {s['rate_hz']:g} Hz",
         f"PCs          {s['pcs']} kept, {100 * s['variance_explained_total']:.2f}% of the variance",
-        "             " + " ".join(f"PC{i + 1} {100 * v:.1f}%" for i, v in enumerate(s["variance_explained"][:8]))
+        "             "
+        + " ".join(f"PC{i + 1} {100 * v:.1f}%" for i, v in enumerate(s["variance_explained"][:8]))
         + (" ..." if s["pcs"] > 8 else ""),
         "entries      " + ", ".join(f"{v} {k}" for k, v in s["entries"].items()),
         "distinct     " + ", ".join(f"{v} {k}" for k, v in s["distinct"].items()),

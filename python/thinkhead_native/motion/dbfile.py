@@ -46,22 +46,28 @@ def write_container(path, arrays: dict[str, np.ndarray], meta: dict) -> None:
     for name, a in arrays.items():
         if a.dtype.kind not in "biuf" or a.dtype.byteorder == ">":
             raise ValueError(f"array {name!r}: unsupported dtype {a.dtype}")
+
     # The header holds the offsets, which depend on the header's own length: lay out
     # with a generous fixed header size, then pad the header to it.
     def layout(header_space: int):
         table, pos = {}, len(MAGIC) + 8 + header_space
         pos += _pad(pos)
         for name, a in arrays.items():
-            table[name] = {"dtype": a.dtype.newbyteorder("<").str, "shape": list(a.shape),
-                           "offset": pos, "nbytes": int(a.nbytes)}
+            table[name] = {
+                "dtype": a.dtype.newbyteorder("<").str,
+                "shape": list(a.shape),
+                "offset": pos,
+                "nbytes": int(a.nbytes),
+            }
             pos += a.nbytes + _pad(a.nbytes)
         return table
 
     header_space = 4096
     while True:
         table = layout(header_space)
-        header = json.dumps({"format": FORMAT_NAME, "version": FORMAT_VERSION, "meta": meta,
-                             "arrays": table}, separators=(",", ":")).encode()
+        header = json.dumps(
+            {"format": FORMAT_NAME, "version": FORMAT_VERSION, "meta": meta, "arrays": table}, separators=(",", ":")
+        ).encode()
         if len(header) <= header_space:
             break
         header_space = len(header) + 4096
@@ -71,6 +77,7 @@ def write_container(path, arrays: dict[str, np.ndarray], meta: dict) -> None:
         crc = 0
         total = 0
         with open(tmp, "wb") as f:
+
             def put(b: bytes | memoryview):
                 nonlocal crc, total
                 f.write(b)
@@ -104,8 +111,10 @@ def read_container(path) -> tuple[dict[str, np.ndarray], dict]:
         raise InputError(f"{path}: truncated database file ({len(data)} bytes)")
     version, hlen = struct.unpack_from("<II", data, len(MAGIC))
     if version != FORMAT_VERSION:
-        raise InputError(f"{path}: database format version {version}; this thinkhead-native reads "
-                         f"version {FORMAT_VERSION} (rebuild it with build_db)")
+        raise InputError(
+            f"{path}: database format version {version}; this thinkhead-native reads "
+            f"version {FORMAT_VERSION} (rebuild it with build_db)"
+        )
     tail = data[-_TRAILER_LEN:]
     if tail[: len(TRAILER)] != TRAILER:
         raise InputError(f"{path}: truncated or damaged database file (no trailer)")
@@ -118,7 +127,7 @@ def read_container(path) -> tuple[dict[str, np.ndarray], dict]:
     try:
         if start + hlen > len(data) - _TRAILER_LEN:
             raise ValueError("header length beyond the end of the file")
-        header = json.loads(data[start:start + hlen].decode())
+        header = json.loads(data[start : start + hlen].decode())
         if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
             raise ValueError("format name")
         if not isinstance(header.get("arrays"), dict) or not isinstance(header.get("meta"), dict):

@@ -43,6 +43,7 @@ VISEME = "viseme"
 
 # -- input -------------------------------------------------------------------------------------
 
+
 def phone_id(symbol, i: int) -> int:
     """The canonical phone id of phone `i`'s symbol (any phone set `phones.canonical` maps), or an
     InputError naming the phone's position."""
@@ -53,8 +54,9 @@ def phone_id(symbol, i: int) -> int:
     try:
         return phones.PHONE_ID[phones.canonical(symbol)]
     except InputError:
-        raise InputError(f"phone {i}: unknown phone {symbol!r} (expected a canonical phone: "
-                         f"ARPAbet without stress or SIL)") from None
+        raise InputError(
+            f"phone {i}: unknown phone {symbol!r} (expected a canonical phone: ARPAbet without stress or SIL)"
+        ) from None
 
 
 def parse_timing(timing) -> tuple[np.ndarray, np.ndarray]:
@@ -79,20 +81,24 @@ def parse_timing(timing) -> tuple[np.ndarray, np.ndarray]:
         if not (math.isfinite(a) and math.isfinite(b)):
             raise InputError(f"phone {i} ({name}): start and end must be finite numbers, got {a}, {b}")
         if not b > a:
-            raise InputError(f"phone {i} ({name}): ends at {b:.4f} s, not after its start {a:.4f} s "
-                             "(times must increase)")
+            raise InputError(
+                f"phone {i} ({name}): ends at {b:.4f} s, not after its start {a:.4f} s (times must increase)"
+            )
         if i == 0 and a < 0:
             raise InputError(f"phone 0 ({name}): starts at {a:.4f} s, before time 0")
         if i > 0 and abs(a - ends[i - 1]) > CONTIGUITY_TOLERANCE_S:
-            raise InputError(f"phone {i} ({name}) starts at {a:.4f} s but phone {i - 1} ends at "
-                             f"{ends[i - 1]:.4f} s (phones must be contiguous and in time order)")
+            raise InputError(
+                f"phone {i} ({name}) starts at {a:.4f} s but phone {i - 1} ends at "
+                f"{ends[i - 1]:.4f} s (phones must be contiguous and in time order)"
+            )
         starts[i], ends[i] = a, b
     bounds = np.append(starts, ends[-1])
     bad = np.flatnonzero(np.diff(bounds) <= 0)
     if len(bad):
         i = int(bad[0])
-        raise InputError(f"phone {i} ({phones.PHONES[ids[i]]}): has no duration after joining its "
-                         "neighbours (times must increase)")
+        raise InputError(
+            f"phone {i} ({phones.PHONES[ids[i]]}): has no duration after joining its neighbours (times must increase)"
+        )
     return ids, bounds
 
 
@@ -117,6 +123,7 @@ def units(timing) -> list[tuple[str, tuple[float, ...]]]:
 
 
 # -- index -------------------------------------------------------------------------------------
+
 
 def _exclude_mask(db, exclude) -> np.ndarray | None:
     if exclude is None:
@@ -143,18 +150,37 @@ def build_index(db, exclude=None) -> _core.SegmentIndex:
     if db.pcs is None or db.offsets is None:
         raise InputError("the database has no 300 Hz motion: call db.upsample() first")
     return _core.SegmentIndex(
-        np.ascontiguousarray(db.phone_id, np.uint8), np.ascontiguousarray(db.phone_start, np.float32),
-        np.ascontiguousarray(db.phone_end, np.float32), np.ascontiguousarray(db.phone_offsets, np.int64),
-        np.ascontiguousarray(db.seg_level, np.uint8), np.ascontiguousarray(db.seg_first, np.int32),
-        np.ascontiguousarray(db.seg_vector, np.float32), np.ascontiguousarray(db.pcs, np.float32),
-        np.ascontiguousarray(db.offsets, np.int64), np.ascontiguousarray(db.variance, np.float32),
-        float(db.rate), _exclude_mask(db, exclude))
+        np.ascontiguousarray(db.phone_id, np.uint8),
+        np.ascontiguousarray(db.phone_start, np.float32),
+        np.ascontiguousarray(db.phone_end, np.float32),
+        np.ascontiguousarray(db.phone_offsets, np.int64),
+        np.ascontiguousarray(db.seg_level, np.uint8),
+        np.ascontiguousarray(db.seg_first, np.int32),
+        np.ascontiguousarray(db.seg_vector, np.float32),
+        np.ascontiguousarray(db.pcs, np.float32),
+        np.ascontiguousarray(db.offsets, np.int64),
+        np.ascontiguousarray(db.variance, np.float32),
+        float(db.rate),
+        _exclude_mask(db, exclude),
+    )
 
 
 def _identity(db) -> tuple:
-    return tuple(id(getattr(db, k)) for k in ("phone_id", "phone_start", "phone_end", "phone_offsets",
-                                                "seg_level", "seg_first", "seg_vector", "pcs", "offsets",
-                                                "variance"))
+    return tuple(
+        id(getattr(db, k))
+        for k in (
+            "phone_id",
+            "phone_start",
+            "phone_end",
+            "phone_offsets",
+            "seg_level",
+            "seg_first",
+            "seg_vector",
+            "pcs",
+            "offsets",
+            "variance",
+        )
+    )
 
 
 def segment_index(db) -> _core.SegmentIndex:
@@ -184,26 +210,27 @@ def substitute_table(present) -> np.ndarray:
 
 # -- output ------------------------------------------------------------------------------------
 
+
 @dataclass
 class PhoneCoverage:
     phone: str
     start: float
     end: float
-    level: str                # one of LEVELS, or "viseme" for a substituted phone
-    substitute: str | None    # the phone that stood in for it
-    served_by: str            # the query level that served it (for a substitute: its level)
-    entries: list[int]        # database entries (seg_* rows) used for it
+    level: str  # one of LEVELS, or "viseme" for a substituted phone
+    substitute: str | None  # the phone that stood in for it
+    served_by: str  # the query level that served it (for a substitute: its level)
+    entries: list[int]  # database entries (seg_* rows) used for it
 
 
 @dataclass
 class Motion:
-    pcs300: np.ndarray        # (F, K) float32
-    rate: float               # 300
-    t0: float                 # time of frame 0 (the first phone's start)
-    end: float                # the last phone's end (s)
+    pcs300: np.ndarray  # (F, K) float32
+    rate: float  # 300
+    t0: float  # time of frame 0 (the first phone's start)
+    end: float  # the last phone's end (s)
     phones: list[str]
-    bounds: np.ndarray        # (N+1,) phone boundaries
-    query_phones: list[str]   # after viseme substitution
+    bounds: np.ndarray  # (N+1,) phone boundaries
+    query_phones: list[str]  # after viseme substitution
     raw: dict = field(repr=False, default_factory=dict)
     # PCs (N, K) -> points (N, P, 3): the database's inverse PCA (`MotionDatabase.points`).
     _points_fn: Callable[[np.ndarray], np.ndarray] | None = field(repr=False, default=None)
@@ -219,15 +246,24 @@ class Motion:
             used: list[list[int]] = [[] for _ in self.phones]
             r = self.raw
             for p in range(len(r["piece_first"])):
-                ents = r["chosen"][r["chosen_offsets"][p]:r["chosen_offsets"][p + 1]].tolist()
+                ents = r["chosen"][r["chosen_offsets"][p] : r["chosen_offsets"][p + 1]].tolist()
                 for i in range(r["piece_first"][p], r["piece_first"][p] + r["piece_len"][p]):
                     used[i] += [e for e in ents if e not in used[i]]
             cov = []
             for i, ph in enumerate(self.phones):
                 served = LEVELS[int(r["phone_level"][i])]
                 sub = self.query_phones[i] if self.query_phones[i] != ph else None
-                cov.append(PhoneCoverage(ph, float(self.bounds[i]), float(self.bounds[i + 1]),
-                                         VISEME if sub else served, sub, served, used[i]))
+                cov.append(
+                    PhoneCoverage(
+                        ph,
+                        float(self.bounds[i]),
+                        float(self.bounds[i + 1]),
+                        VISEME if sub else served,
+                        sub,
+                        served,
+                        used[i],
+                    )
+                )
             self._coverage = cov
         return self._coverage
 
@@ -273,6 +309,7 @@ def check_fps(fps) -> float:
 
 # -- options -----------------------------------------------------------------------------------
 
+
 def options_from(options: GeneratorOptions | None = None, rate: float | None = None, **changes) -> GeneratorOptions:
     """The options a caller means, validated: a copy of `options` (default: GeneratorOptions())
     with `changes` (GeneratorOptions fields) applied; a change of None leaves its field as it is
@@ -299,8 +336,9 @@ def _flag_parser(name: str, kind: type):
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, "
-                                             f"got {text!r}") from None
+            raise argparse.ArgumentTypeError(
+                f"expected {'an integer' if kind is int else 'a number'}, got {text!r}"
+            ) from None
         try:
             GeneratorOptions().replace(**{name: value}).validate()
         except ValueError as exc:
@@ -323,11 +361,16 @@ def add_option_flags(parser, fields=None) -> None:
         flag = _FLAGS.get(name, "--" + name.replace("_", "-"))
         doc = getattr(GeneratorOptions, name).__doc__
         if isinstance(default, str):  # an enum: its names
-            parser.add_argument(flag, dest=name, choices=list(type(getattr(defaults, name)).__members__),
-                                help=f"{doc} (default {default})")
+            parser.add_argument(
+                flag,
+                dest=name,
+                choices=list(type(getattr(defaults, name)).__members__),
+                help=f"{doc} (default {default})",
+            )
         else:
-            parser.add_argument(flag, dest=name, type=_flag_parser(name, type(default)),
-                                help=f"{doc} (default {default:g})")
+            parser.add_argument(
+                flag, dest=name, type=_flag_parser(name, type(default)), help=f"{doc} (default {default:g})"
+            )
 
 
 def options_from_flags(args, options: GeneratorOptions | None = None) -> GeneratorOptions:
@@ -336,6 +379,7 @@ def options_from_flags(args, options: GeneratorOptions | None = None) -> Generat
 
 
 # -- the generator ------------------------------------------------------------------------------
+
 
 class Generator:
     """Synthesises face motion for timed phones from a MotionDatabase.
@@ -370,9 +414,17 @@ class Generator:
         for i in np.flatnonzero(sub[ids] == 255):
             raise InputError(f"phone {i} ({phones.PHONES[ids[i]]}): the database has no phone to stand in for it")
         raw = self.index.generate(ids, bounds, sub, self.options, viseme=VISEME_TABLE)
-        return Motion(pcs300=raw.pop("pcs"), rate=float(self.db.rate), t0=float(bounds[0]), end=float(bounds[-1]),
-                      phones=[phones.PHONES[i] for i in ids], bounds=bounds,
-                      query_phones=[phones.PHONES[i] for i in sub[ids]], raw=raw, _points_fn=self.db.points)
+        return Motion(
+            pcs300=raw.pop("pcs"),
+            rate=float(self.db.rate),
+            t0=float(bounds[0]),
+            end=float(bounds[-1]),
+            phones=[phones.PHONES[i] for i in ids],
+            bounds=bounds,
+            query_phones=[phones.PHONES[i] for i in sub[ids]],
+            raw=raw,
+            _points_fn=self.db.points,
+        )
 
 
 def generate(db, timing, options: GeneratorOptions | None = None, **changes) -> Motion:

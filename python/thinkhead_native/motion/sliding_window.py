@@ -45,7 +45,7 @@ class WindowConfig:
     input_step_s: float = 0.02
     output_half: int = 5
     frame_rate: float = 100.0
-    identity: bool = True        # one-hot phone identity at every input offset
+    identity: bool = True  # one-hot phone identity at every input offset
     # Each offset's features averaged over its input_step_s-wide bin (the share of each phone in
     # it) rather than sampled at one instant: the window then changes continuously with time.
     soft: bool = False
@@ -96,11 +96,12 @@ def features(ids, bounds, times, config: WindowConfig = WindowConfig(), table=No
     bounds = np.asarray(bounds, np.float64)
     times = np.asarray(times, np.float64)
     table = phone_table(config.identity) if table is None else table
-    at = times[:, None] + config.input_offsets[None, :]                      # (T, W)
+    at = times[:, None] + config.input_offsets[None, :]  # (T, W)
     if config.soft:
         h = config.input_step_s / 2
-        window = ((_integral(ids, bounds, table, at + h) - _integral(ids, bounds, table, at - h))
-                  / (2 * h)).reshape(len(times), -1)
+        window = ((_integral(ids, bounds, table, at + h) - _integral(ids, bounds, table, at - h)) / (2 * h)).reshape(
+            len(times), -1
+        )
     else:
         idx = np.searchsorted(bounds, at, side="right") - 1
         inside = (idx >= 0) & (idx < len(ids))
@@ -115,7 +116,7 @@ def features(ids, bounds, times, config: WindowConfig = WindowConfig(), table=No
 def _integral(ids, bounds, table, at) -> np.ndarray:
     """(*at.shape, F): the integral of the phone features from bounds[0] to each time in `at`
     (SIL before the first phone and after the last)."""
-    rows = table[ids]                                                        # (N, F)
+    rows = table[ids]  # (N, F)
     cum = np.concatenate([np.zeros((1, table.shape[1])), np.cumsum(rows * np.diff(bounds)[:, None], 0)])
     idx = np.clip(np.searchsorted(bounds, at, side="right") - 1, 0, len(ids) - 1)
     t = np.clip(at, bounds[0], bounds[-1])
@@ -145,14 +146,15 @@ def average_windows(pred: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     total = np.zeros((T, K))
     count = np.zeros(T)
     for j, o in enumerate(offsets):
-        lo, hi = max(0, -o), min(T, T - o)      # source frames t with 0 <= t + o < T
+        lo, hi = max(0, -o), min(T, T - o)  # source frames t with 0 <= t + o < T
         if hi > lo:
-            total[lo + o:hi + o] += pred[lo:hi, j]
-            count[lo + o:hi + o] += 1
+            total[lo + o : hi + o] += pred[lo:hi, j]
+            count[lo + o : hi + o] += 1
     return total / np.maximum(count, 1)[:, None]
 
 
 # -- training --------------------------------------------------------------------------------
+
 
 def sentence_samples(db, s: int, config: WindowConfig, table=None) -> tuple[np.ndarray, np.ndarray]:
     """(X (T, D), Y (T, J*K)) of sentence s: its frames at config.frame_rate, targets the
@@ -160,11 +162,11 @@ def sentence_samples(db, s: int, config: WindowConfig, table=None) -> tuple[np.n
     a, b = int(db.phone_offsets[s]), int(db.phone_offsets[s + 1])
     ids = db.phone_id[a:b]
     bounds = np.append(db.phone_start[a:b].astype(np.float64), float(db.phone_end[b - 1]))
-    rows = db.pcs[db.offsets[s]:db.offsets[s + 1]]
+    rows = db.pcs[db.offsets[s] : db.offsets[s + 1]]
     n = int(math.floor((len(rows) - 1) / db.rate * config.frame_rate + 1e-9)) + 1
     times = np.arange(n) / config.frame_rate
     X = features(ids, bounds, times, config, table)
-    k = np.arange(n)[:, None] + config.output_offsets[None, :]                 # (T, J) model frames
+    k = np.arange(n)[:, None] + config.output_offsets[None, :]  # (T, J) model frames
     r = np.clip(np.rint(np.clip(k, 0, n - 1) / config.frame_rate * db.rate).astype(np.int64), 0, len(rows) - 1)
     Y = rows[r].reshape(n, -1).astype(np.float64)
     return X, Y
@@ -177,10 +179,10 @@ class GroupStats:
     sy: np.ndarray
     xx: np.ndarray
     xy: np.ndarray
-    yy: np.ndarray      # diagonal of Y'Y (per output)
+    yy: np.ndarray  # diagonal of Y'Y (per output)
 
     @classmethod
-    def zeros(cls, d: int, o: int) -> "GroupStats":
+    def zeros(cls, d: int, o: int) -> GroupStats:
         return cls(0.0, np.zeros(d), np.zeros(o), np.zeros((d, d)), np.zeros((d, o)), np.zeros(o))
 
     def add(self, X, Y) -> None:
@@ -204,9 +206,9 @@ class TrainingStats:
 
     config: WindowConfig
     n_pcs: int
-    groups: dict                       # group key -> GroupStats
-    sentences: dict                    # group key -> list of sentence ids in it
-    phones_seen: dict                  # group key -> (40,) bool, phones present in the group
+    groups: dict  # group key -> GroupStats
+    sentences: dict  # group key -> list of sentence ids in it
+    phones_seen: dict  # group key -> (40,) bool, phones present in the group
 
     def total(self, exclude_groups=()) -> tuple[GroupStats, np.ndarray, list]:
         excl = set(exclude_groups)
@@ -222,7 +224,7 @@ class TrainingStats:
         seen = np.any([self.phones_seen[k] for k in keep], 0)
         return tot, seen, sorted(s for k in keep for s in self.sentences[k])
 
-    def fit(self, exclude_groups=(), lam: float = 1e-2) -> "SlidingWindowModel":
+    def fit(self, exclude_groups=(), lam: float = 1e-2) -> SlidingWindowModel:
         tot, seen, ids = self.total(exclude_groups)
         return fit_ridge(tot, self.config, self.n_pcs, lam, seen, ids)
 
@@ -250,7 +252,7 @@ def accumulate(db, groups=None, config: WindowConfig = WindowConfig(), progress=
         X, Y = sentence_samples(db, s, config, table)
         stats[g].add(X, Y)
         members[g].append(db.sentence_ids[s])
-        seen[g][db.phone_id[db.phone_offsets[s]:db.phone_offsets[s + 1]]] = True
+        seen[g][db.phone_id[db.phone_offsets[s] : db.phone_offsets[s + 1]]] = True
         if progress:
             progress(s + 1, db.n_sentences)
     return TrainingStats(config, db.n_pcs, stats, members, seen)
@@ -263,7 +265,7 @@ def centred(st: GroupStats):
     return mx, my, xx, xy
 
 
-def fit_ridge(st: GroupStats, config, n_pcs, lam, phones_seen=None, sentence_ids=()) -> "SlidingWindowModel":
+def fit_ridge(st: GroupStats, config, n_pcs, lam, phones_seen=None, sentence_ids=()) -> SlidingWindowModel:
     """Ridge on centred data: (X'X + lam n I) W = X'Y, lam per sample (comparable across sizes)."""
     if st.n < 2:
         raise InputError("too few training frames")
@@ -271,33 +273,48 @@ def fit_ridge(st: GroupStats, config, n_pcs, lam, phones_seen=None, sentence_ids
     a = xx + lam * st.n * np.eye(len(xx))
     w = np.linalg.solve(a, xy)
     seen = np.ones(N_PHONES, bool) if phones_seen is None else np.asarray(phones_seen, bool)
-    return SlidingWindowModel(config, n_pcs, w.astype(np.float32), mx.astype(np.float32), my.astype(np.float32),
-                              float(lam), seen, frozenset(sentence_ids))
+    return SlidingWindowModel(
+        config,
+        n_pcs,
+        w.astype(np.float32),
+        mx.astype(np.float32),
+        my.astype(np.float32),
+        float(lam),
+        seen,
+        frozenset(sentence_ids),
+    )
 
 
-def validation_mse(model: "SlidingWindowModel", st: GroupStats) -> float:
+def validation_mse(model: SlidingWindowModel, st: GroupStats) -> float:
     """Mean squared error per output value of `model` on the samples summarised by `st` (without
     output averaging), from the statistics alone."""
     w = model.weights.astype(np.float64)
-    c = model.y_mean - model.x_mean @ w          # intercept
+    c = model.y_mean - model.x_mean @ w  # intercept
     # sum over samples of ||y - (x w + c)||^2, expanded in the sums.
-    sq = (st.yy.sum() - 2 * np.sum(st.xy * w) - 2 * c @ st.sy + np.sum(w * (st.xx @ w))
-          + 2 * (st.sx @ w) @ c + st.n * c @ c)
+    sq = (
+        st.yy.sum()
+        - 2 * np.sum(st.xy * w)
+        - 2 * c @ st.sy
+        + np.sum(w * (st.xx @ w))
+        + 2 * (st.sx @ w) @ c
+        + st.n * c @ c
+    )
     return float(sq / (st.n * len(c)))
 
 
 # -- the model ----------------------------------------------------------------------------------
 
+
 @dataclass
 class SlidingWindowModel:
     config: WindowConfig
     n_pcs: int
-    weights: np.ndarray          # (D, J*K) float32
-    x_mean: np.ndarray           # (D,)
-    y_mean: np.ndarray           # (J*K,)
+    weights: np.ndarray  # (D, J*K) float32
+    x_mean: np.ndarray  # (D,)
+    y_mean: np.ndarray  # (J*K,)
     lam: float
-    phones_seen: np.ndarray      # (40,) bool: phones present in the training data
-    trained_on: frozenset = field(default_factory=frozenset, repr=False)   # sentence ids
+    phones_seen: np.ndarray  # (40,) bool: phones present in the training data
+    trained_on: frozenset = field(default_factory=frozenset, repr=False)  # sentence ids
 
     @property
     def n_parameters(self) -> int:
@@ -369,6 +386,7 @@ def level_weights(motion, by_level: dict) -> np.ndarray:
 
 # -- a small MLP on the same windows (the comparison the ridge model has to win) ---------------
 
+
 def all_samples(db, config: WindowConfig, every: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(X float32, Y float32, sentence index (T,)) of every sentence, every `every`-th frame."""
     table = phone_table(config.identity)
@@ -420,8 +438,20 @@ class MLPModel:
     predict = SlidingWindowModel.predict
 
 
-def train_mlp(X, Y, config: WindowConfig, n_pcs: int, hidden: int = 256, epochs: int = 12, batch: int = 256,
-              lr: float = 1e-3, weight_decay: float = 1e-5, seed: int = 0, sentence_ids=(), log=None) -> MLPModel:
+def train_mlp(
+    X,
+    Y,
+    config: WindowConfig,
+    n_pcs: int,
+    hidden: int = 256,
+    epochs: int = 12,
+    batch: int = 256,
+    lr: float = 1e-3,
+    weight_decay: float = 1e-5,
+    seed: int = 0,
+    sentence_ids=(),
+    log=None,
+) -> MLPModel:
     """Adam on the mean squared error of the centred PC window (raw units over one global scale,
     so that PC1 weighs as much as in ridge), the learning rate halved over the last third."""
     rng = np.random.default_rng(seed)
@@ -433,8 +463,12 @@ def train_mlp(X, Y, config: WindowConfig, n_pcs: int, hidden: int = 256, epochs:
     y_mean = Y.mean(0)
     y_scale = float(np.sqrt(((Y - y_mean) ** 2).mean()))
     d, o = X.shape[1], Y.shape[1]
-    params = [rng.normal(scale=np.sqrt(2.0 / d), size=(d, hidden)).astype(np.float32), np.zeros(hidden, np.float32),
-              rng.normal(scale=np.sqrt(1.0 / hidden), size=(hidden, o)).astype(np.float32), np.zeros(o, np.float32)]
+    params = [
+        rng.normal(scale=np.sqrt(2.0 / d), size=(d, hidden)).astype(np.float32),
+        np.zeros(hidden, np.float32),
+        rng.normal(scale=np.sqrt(1.0 / hidden), size=(hidden, o)).astype(np.float32),
+        np.zeros(o, np.float32),
+    ]
     m = [np.zeros_like(p) for p in params]
     v = [np.zeros_like(p) for p in params]
     b1, b2, eps, step = 0.9, 0.999, 1e-8, 0
@@ -443,7 +477,7 @@ def train_mlp(X, Y, config: WindowConfig, n_pcs: int, hidden: int = 256, epochs:
         order = rng.permutation(len(X))
         total = 0.0
         for k in range(0, len(X), batch):
-            idx = order[k:k + batch]
+            idx = order[k : k + batch]
             xb = (X[idx] - x_mean) / x_scale
             yb = (Y[idx] - y_mean) / y_scale
             z = xb @ params[0] + params[1]
@@ -460,8 +494,19 @@ def train_mlp(X, Y, config: WindowConfig, n_pcs: int, hidden: int = 256, epochs:
                     g = g + weight_decay * p
                 m[i] = b1 * m[i] + (1 - b1) * g
                 v[i] = b2 * v[i] + (1 - b2) * g * g
-                p -= rate * (m[i] / (1 - b1 ** step)) / (np.sqrt(v[i] / (1 - b2 ** step)) + eps)
+                p -= rate * (m[i] / (1 - b1**step)) / (np.sqrt(v[i] / (1 - b2**step)) + eps)
         if log:
             log(f"epoch {epoch + 1}/{epochs}: training MSE {total / (len(X) * o):.4f} (scaled)")
-    return MLPModel(config, n_pcs, x_mean, x_scale, w1=params[0], b1=params[1], w2=params[2], b2=params[3],
-                    y_mean=y_mean, y_scale=y_scale, trained_on=frozenset(sentence_ids))
+    return MLPModel(
+        config,
+        n_pcs,
+        x_mean,
+        x_scale,
+        w1=params[0],
+        b1=params[1],
+        w2=params[2],
+        b2=params[3],
+        y_mean=y_mean,
+        y_scale=y_scale,
+        trained_on=frozenset(sentence_ids),
+    )

@@ -35,7 +35,7 @@ from .generator import (
 )
 
 LOOKAHEAD_PHONES = 2
-SPLINE_MARGIN = 12          # 300 Hz frames beyond an output frame that its spline window reaches
+SPLINE_MARGIN = 12  # 300 Hz frames beyond an output frame that its spline window reaches
 
 
 @dataclass
@@ -43,7 +43,7 @@ class Chunk:
     """Frames start .. start + len - 1 at `fps` (frame k at k / fps s from time 0)."""
 
     start: int
-    frames: np.ndarray      # (n, K) PCs, or (n, P, 3) face points
+    frames: np.ndarray  # (n, K) PCs, or (n, P, 3) face points
     fps: float
 
     def __len__(self) -> int:
@@ -76,22 +76,24 @@ class MotionStream:
 
     lookahead_phones = LOOKAHEAD_PHONES
 
-    def __init__(self, source, fps: float = 25.0, points: bool = False, options: GeneratorOptions | None = None,
-                 **changes):
+    def __init__(
+        self, source, fps: float = 25.0, points: bool = False, options: GeneratorOptions | None = None, **changes
+    ):
         self.generator = gen = _generator(source)
         self.options = options_from(gen.options if options is None else options, **changes)
         if self.options.smooth_hz:
-            raise InputError("a stream cannot smooth (minimum jerk solves over the whole utterance): "
-                             "use options with smooth_hz=0")
+            raise InputError(
+                "a stream cannot smooth (minimum jerk solves over the whole utterance): use options with smooth_hz=0"
+            )
         self.fps = check_fps(fps)
         self.points = bool(points)
         self._s = _core.GeneratorStream(gen.index, gen.substitute, self.options, viseme=VISEME_TABLE)
         self.rate = float(gen.db.rate)
         self._K = gen.db.n_pcs
-        self._buf = np.empty((0, self._K), np.float32)   # 300 Hz rows buf0 .. buf0 + len - 1
+        self._buf = np.empty((0, self._K), np.float32)  # 300 Hz rows buf0 .. buf0 + len - 1
         self._buf0 = 0
-        self._n300 = 0            # 300 Hz frames final so far
-        self._next = 0            # next output frame
+        self._n300 = 0  # 300 Hz frames final so far
+        self._next = 0  # next output frame
         self._t0: float | None = None
         self._end: float | None = None
         self._names: list[str] = []
@@ -145,8 +147,9 @@ class MotionStream:
             try:
                 ph, a, b = item
             except (TypeError, ValueError):
-                raise InputError(f"phone {self.n_phones + len(ids)}: expected (phone, start_s, end_s), "
-                                 f"got {item!r}") from None
+                raise InputError(
+                    f"phone {self.n_phones + len(ids)}: expected (phone, start_s, end_s), got {item!r}"
+                ) from None
             if self._t0 is None and not ids:
                 self._push_one(ph, a, b)
                 continue
@@ -183,14 +186,17 @@ class MotionStream:
         if not (math.isfinite(a) and math.isfinite(b)):
             raise InputError(f"phone {i} ({name}): start and end must be finite numbers, got {a}, {b}")
         if not b > a:
-            raise InputError(f"phone {i} ({name}): ends at {b:.4f} s, not after its start {a:.4f} s "
-                             "(times must increase)")
+            raise InputError(
+                f"phone {i} ({name}): ends at {b:.4f} s, not after its start {a:.4f} s (times must increase)"
+            )
         if prev_end is None:
             if a < 0:
                 raise InputError(f"phone 0 ({name}): starts at {a:.4f} s, before time 0")
         elif abs(a - prev_end) > CONTIGUITY_TOLERANCE_S:
-            raise InputError(f"phone {i} ({name}) starts at {a:.4f} s but phone {i - 1} ends at {prev_end:.4f} s "
-                             "(phones must be contiguous and in time order)")
+            raise InputError(
+                f"phone {i} ({name}) starts at {a:.4f} s but phone {i - 1} ends at {prev_end:.4f} s "
+                "(phones must be contiguous and in time order)"
+            )
         elif not b > prev_end:
             raise InputError(f"phone {i} ({name}): ends at {b:.4f} s, not after the previous phone's end")
         return pid, b
@@ -242,7 +248,7 @@ class MotionStream:
         w1 = min(self._n300, x1 + M + 2)
         if w1 - w0 < 3:
             w0 = max(0, w1 - 3)
-        y = self._buf[w0 - self._buf0:w1 - self._buf0]
+        y = self._buf[w0 - self._buf0 : w1 - self._buf0]
         if len(y) < 3:  # an utterance of < 3 frames at 300 Hz: as Motion.at_fps
             y = np.concatenate([y, np.repeat(y[-1:], 3 - len(y), 0)])
         out = _core.spline_at_times(np.ascontiguousarray(y), rate, times - w0 / rate)
@@ -250,7 +256,7 @@ class MotionStream:
         # keep what later frames' windows reach
         keep = max(0, min(math.floor((k1 / fps - t0) * rate) - M - 1, self._n300 - 3)) if not self._done else w1
         if keep > self._buf0:
-            self._buf = self._buf[keep - self._buf0:]
+            self._buf = self._buf[keep - self._buf0 :]
             self._buf0 = keep
         return Chunk(k0, self._shape(out), fps)
 
@@ -267,9 +273,9 @@ class SentenceFrames:
     """One sentence of a `TalkingHead.stream`: its utterance, its frames, where it starts."""
 
     index: int
-    utterance: object       # head.Utterance (sound, timing, motion)
-    offset_s: float         # start of this sentence in the whole text's audio
-    frames: np.ndarray      # (n, K) PCs or (n, P, 3) points at fps, from the sentence's time 0
+    utterance: object  # head.Utterance (sound, timing, motion)
+    offset_s: float  # start of this sentence in the whole text's audio
+    frames: np.ndarray  # (n, K) PCs or (n, P, 3) points at fps, from the sentence's time 0
     fps: float
 
 

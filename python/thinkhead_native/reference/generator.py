@@ -43,6 +43,7 @@ def target_costs(level: int, ev: np.ndarray, tv, tau: float) -> np.ndarray:
 
 # -- index ----------------------------------------------------------------------------------
 
+
 class Index:
     """Entries of a database grouped by phone key (a dict), as SegmentIndex builds them."""
 
@@ -72,7 +73,7 @@ class Index:
             if not (np.diff(knots) > 0).all():
                 self.skipped += 1
                 continue
-            ids = pid[first:first + level]
+            ids = pid[first : first + level]
             groups.setdefault(pack_key(level, ids), []).append(e)
             if level == 1:
                 self.present[ids[0]] = True
@@ -81,7 +82,7 @@ class Index:
     def source_knots(self, e: int) -> np.ndarray:
         level, first = int(self.seg_level[e]), int(self.seg_first[e])
         y = np.empty(level + 1)
-        y[:level] = self.phone_start[first:first + level]
+        y[:level] = self.phone_start[first : first + level]
         y[level] = self.phone_end[first + level - 1]
         return y
 
@@ -120,6 +121,7 @@ class Index:
 
 # -- warps ------------------------------------------------------------------------------------
 
+
 def fc_slopes(x, y) -> np.ndarray:
     x = np.asarray(x, np.float64)
     y = np.asarray(y, np.float64)
@@ -152,13 +154,18 @@ def warp(kind: int, x, y, t, m=None) -> np.ndarray:
         m = fc_slopes(x, y) if m is None else m
         u2 = u * u
         u3 = u2 * u
-        s = ((2 * u3 - 3 * u2 + 1) * y[k] + (u3 - 2 * u2 + u) * h * m[k]
-             + (-2 * u3 + 3 * u2) * y[k + 1] + (u3 - u2) * h * m[k + 1])
+        s = (
+            (2 * u3 - 3 * u2 + 1) * y[k]
+            + (u3 - 2 * u2 + u) * h * m[k]
+            + (-2 * u3 + 3 * u2) * y[k + 1]
+            + (u3 - u2) * h * m[k + 1]
+        )
     s = np.where(t <= x[0], y[0], s)
     return np.where(t >= x[-1], y[-1], s)
 
 
 # -- blend ------------------------------------------------------------------------------------
+
 
 def output_frames(bounds, rate: float) -> int:
     b = np.asarray(bounds, np.float64)
@@ -212,6 +219,7 @@ def blend(bounds, rate: float, first, length, codes, trajs) -> np.ndarray:
 
 
 # -- smoothing ----------------------------------------------------------------------------------
+
 
 def min_jerk_lambda(cutoff_hz: float, rate: float) -> float:
     return float((2.0 * np.sin(np.pi * cutoff_hz / rate)) ** -6.0)
@@ -267,11 +275,12 @@ def min_jerk_dense(x, lam: float) -> np.ndarray:
         return x.copy()
     D = np.zeros((F - 3, F))
     for r in range(F - 3):
-        D[r, r:r + 4] = [-1, 3, -3, 1]
+        D[r, r : r + 4] = [-1, 3, -3, 1]
     return np.linalg.solve(np.eye(F) + lam * D.T @ D, x)
 
 
 # -- selection ----------------------------------------------------------------------------------
+
 
 def join_costs(a, b, scale: float) -> np.ndarray:
     a = np.asarray(a, np.float64)
@@ -301,6 +310,7 @@ def viterbi(unary_list, pair_list) -> np.ndarray:
 
 # -- the generator --------------------------------------------------------------------------------
 
+
 @dataclass
 class Piece:
     first: int
@@ -322,11 +332,12 @@ class Map:
 
 
 def make_map(ix: Index, bounds, piece: Piece, e: int, kind: int) -> Map:
-    x = np.asarray(bounds[piece.first:piece.first + piece.len + 1], np.float64)
+    x = np.asarray(bounds[piece.first : piece.first + piece.len + 1], np.float64)
     y = ix.source_knots(int(e))
     s = ix.phone_sentence[ix.seg_first[e]]
-    return Map(x, y, fc_slopes(x, y) if kind == C1 else None, int(ix.offsets[s]),
-               int(ix.offsets[s + 1] - ix.offsets[s]))
+    return Map(
+        x, y, fc_slopes(x, y) if kind == C1 else None, int(ix.offsets[s]), int(ix.offsets[s + 1] - ix.offsets[s])
+    )
 
 
 def sample(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
@@ -361,7 +372,7 @@ def _pieces(ix: Index, qids, bounds, options: GeneratorOptions, viseme=None) -> 
     out: list[Piece] = []
 
     def request(level, first, codes, unit):
-        ids = qids[first:first + level]
+        ids = qids[first : first + level]
         allv = ix.lookup(level, ids) if level <= max_level else np.zeros(0, np.int32)
         if len(allv):
             tv = [bounds[first + j] - bounds[first] for j in range(1, level)]
@@ -369,8 +380,7 @@ def _pieces(ix: Index, qids, bounds, options: GeneratorOptions, viseme=None) -> 
             ex = ix.within(level, allv, tv, exact_tol)
             pool = ex if len(ex) else allv
             cands, costs = ix.nearest(level, pool, tv, tau, cap, context(level, first, unit + L))
-            out.append(Piece(first, level, unit, 2 * (3 - level) + (0 if len(ex) else 1), tuple(codes),
-                             cands, costs))
+            out.append(Piece(first, level, unit, 2 * (3 - level) + (0 if len(ex) else 1), tuple(codes), cands, costs))
         elif level == 3:
             request(2, first, (codes[0], FALL), unit)
             request(2, first + 1, (RISE, codes[2]), unit)
@@ -407,8 +417,9 @@ def _result(pieces: list[Piece], ranks, N: int) -> dict:
     }
 
 
-def generate(ix: Index, phones, bounds, substitute, options: GeneratorOptions | None = None, last_stage=3,
-             viseme=None) -> dict:
+def generate(
+    ix: Index, phones, bounds, substitute, options: GeneratorOptions | None = None, last_stage=3, viseme=None
+) -> dict:
     """The whole generator with `options` (default GeneratorOptions()); returns the same dict
     as _core.SegmentIndex.generate (stopping after the query (last_stage 1) or the selection
     (2) as it does; spans longer than max_level phones split without a lookup; w_context > 0:

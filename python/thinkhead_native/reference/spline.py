@@ -46,9 +46,11 @@ def spline_eval(coef: np.ndarray, x: np.ndarray) -> np.ndarray:
     wc = 0.75 - d**2
     wr = 0.5 * (0.5 + d) ** 2
     shape = (-1,) + (1,) * (coef.ndim - 1)
-    return (wl.reshape(shape) * coef[mirror(k - 1)]
-            + wc.reshape(shape) * coef[mirror(k)]
-            + wr.reshape(shape) * coef[mirror(k + 1)])
+    return (
+        wl.reshape(shape) * coef[mirror(k - 1)]
+        + wc.reshape(shape) * coef[mirror(k)]
+        + wr.reshape(shape) * coef[mirror(k + 1)]
+    )
 
 
 def spline_resample(traj, rate_in: float, rate_out: float = 300.0) -> np.ndarray:

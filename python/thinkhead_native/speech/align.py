@@ -40,10 +40,32 @@ WEAK = frozenset("F V TH DH S Z SH ZH HH CH JH".split())
 
 #: Spelled letters as spoken in GRID (British English: "z" is "zed"). GRID has no "w".
 GRID_LETTERS = {
-    "a": "EY", "b": "B IY", "c": "S IY", "d": "D IY", "e": "IY", "f": "EH F", "g": "JH IY",
-    "h": "EY CH", "i": "AY", "j": "JH EY", "k": "K EY", "l": "EH L", "m": "EH M", "n": "EH N",
-    "o": "OW", "p": "P IY", "q": "K Y UW", "r": "AA R", "s": "EH S", "t": "T IY", "u": "Y UW",
-    "v": "V IY", "w": "D AH B AH L Y UW", "x": "EH K S", "y": "W AY", "z": "Z EH D",
+    "a": "EY",
+    "b": "B IY",
+    "c": "S IY",
+    "d": "D IY",
+    "e": "IY",
+    "f": "EH F",
+    "g": "JH IY",
+    "h": "EY CH",
+    "i": "AY",
+    "j": "JH EY",
+    "k": "K EY",
+    "l": "EH L",
+    "m": "EH M",
+    "n": "EH N",
+    "o": "OW",
+    "p": "P IY",
+    "q": "K Y UW",
+    "r": "AA R",
+    "s": "EH S",
+    "t": "T IY",
+    "u": "Y UW",
+    "v": "V IY",
+    "w": "D AH B AH L Y UW",
+    "x": "EH K S",
+    "y": "W AY",
+    "z": "Z EH D",
 }
 
 
@@ -74,7 +96,7 @@ def speech_span(samples: np.ndarray, rate: int):
     # a final nasal); frames after the last loud stretch that are still clearly above the floor
     low = e > floor + ONSET_MIN_DB
     run_low = np.convolve(low.astype(int), np.ones(k, int), "valid") == k
-    tail = np.flatnonzero(run_low[hits[-1]:])
+    tail = np.flatnonzero(run_low[hits[-1] :])
     last = hits[-1] + (tail[-1] if tail.size else 0)
     offset = ((last + k - 1) * hop + win) / rate
     return onset, offset
@@ -221,8 +243,9 @@ def force_align(samples, rate: int, words, fix_edges: bool = True):
     if not raw:
         text = " ".join(words)
         text = text if len(text) <= 60 else text[:57] + "..."
-        raise InputError(f"alignment failed: pocketsphinx found no alignment of {text!r} "
-                         "(does the transcript match the speech?)")
+        raise InputError(
+            f"alignment failed: pocketsphinx found no alignment of {text!r} (does the transcript match the speech?)"
+        )
     segs, t = [], 0.0
     for name, fs, fe in raw:
         s, e = fs * FRAME_S, min(fe * FRAME_S, dur)
@@ -240,10 +263,8 @@ def force_align(samples, rate: int, words, fix_edges: bool = True):
     got = [p for p, _, _ in segs if p != ph.SIL]
     want = [p for pr in prons for p in pr]
     if got != want:
-        raise InputError(f"alignment failed: phones {' '.join(got)} do not match the transcript's "
-                         f"{' '.join(want)}")
+        raise InputError(f"alignment failed: phones {' '.join(got)} do not match the transcript's {' '.join(want)}")
     for p, s, e in segs:
         if p != ph.SIL and e - s > MAX_PHONE_S:
-            raise InputError(f"implausible alignment: {p} lasts {e - s:.2f} s at {s:.2f} s "
-                             f"(more than {MAX_PHONE_S} s)")
+            raise InputError(f"implausible alignment: {p} lasts {e - s:.2f} s at {s:.2f} s (more than {MAX_PHONE_S} s)")
     return [(p, float(round(s, 6)), float(round(e, 6))) for p, s, e in segs]

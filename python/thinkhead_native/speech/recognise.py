@@ -25,13 +25,13 @@ from ..errors import InputError, ToolError
 
 RATE = 16000
 FRAME_S = 0.01
-HOP = 160                  # samples per 10 ms frame
-LAG_FRAMES = 10            # a phone is final when it ends more than this many frames before the newest
-LW = 3.0                   # phone-LM weight (pocketsphinx's default 6.5 is for words; measured, docs/live.md)
-GATE_DB = 15.0             # a phone this close to the noise floor (its loudest frame) is silence
-RESTART_SIL_S = 0.5        # emitted silence after which the decoder's utterance is restarted
-MAX_UTT_S = 20.0           # longest decoder utterance without a pause
-SIL_PIECE_FRAMES = 5       # an ongoing silence is emitted in pieces of at least this many frames
+HOP = 160  # samples per 10 ms frame
+LAG_FRAMES = 10  # a phone is final when it ends more than this many frames before the newest
+LW = 3.0  # phone-LM weight (pocketsphinx's default 6.5 is for words; measured, docs/live.md)
+GATE_DB = 15.0  # a phone this close to the noise floor (its loudest frame) is silence
+RESTART_SIL_S = 0.5  # emitted silence after which the decoder's utterance is restarted
+MAX_UTT_S = 20.0  # longest decoder utterance without a pause
+SIL_PIECE_FRAMES = 5  # an ongoing silence is emitted in pieces of at least this many frames
 MAX_CHUNK_S = 60.0
 
 
@@ -46,8 +46,16 @@ def decoder(lw: float, cmninit: str | None = None):
         raise ToolError(f"{plm}: pocketsphinx's phone language model is missing")
     kw = {} if cmninit is None else {"cmninit": str(cmninit)}
     try:
-        return Decoder(hmm=str(hmm), allphone=str(plm), lm=None, lw=float(lw), samprate=RATE,
-                       bestpath=False, loglevel="FATAL", **kw)
+        return Decoder(
+            hmm=str(hmm),
+            allphone=str(plm),
+            lm=None,
+            lw=float(lw),
+            samprate=RATE,
+            bestpath=False,
+            loglevel="FATAL",
+            **kw,
+        )
     except (RuntimeError, ValueError) as exc:
         raise InputError(f"pocketsphinx refused the live decoder's settings ({exc})") from None
 
@@ -69,8 +77,10 @@ def as_int16(samples, rate: int | None = None, expected_rate: int = RATE) -> np.
         bad = int(np.flatnonzero(~np.isfinite(a))[0])
         raise InputError(f"audio chunk has a non-finite sample ({a[bad]}) at index {bad}")
     if a.size and float(np.max(np.abs(a))) > 1.0 + 1e-6:
-        raise InputError(f"float audio must lie in [-1, 1], got a sample of {float(np.max(np.abs(a))):.4g} "
-                         "(int16-scaled floats? pass int16)")
+        raise InputError(
+            f"float audio must lie in [-1, 1], got a sample of {float(np.max(np.abs(a))):.4g} "
+            "(int16-scaled floats? pass int16)"
+        )
     return np.clip(np.round(a * 32767.0), -32768, 32767).astype(np.int16)
 
 
@@ -79,7 +89,7 @@ def frame_db(x: np.ndarray) -> np.ndarray:
     n = x.size // HOP
     if n == 0:
         return np.empty(0)
-    y = x[:n * HOP].astype(np.float64)
+    y = x[: n * HOP].astype(np.float64)
     y = np.append(y[0], y[1:] - 0.97 * y[:-1])
     return 10 * np.log10(np.mean(y.reshape(n, HOP) ** 2, axis=1) + 1.0)
 
@@ -94,8 +104,14 @@ class LivePhones:
     accurate for the first sentence, see docs/live.md).
     """
 
-    def __init__(self, rate: int = RATE, lag_frames: int = LAG_FRAMES, lw: float = LW,
-                 gate_db: float | None = GATE_DB, cmninit: str | None = None):
+    def __init__(
+        self,
+        rate: int = RATE,
+        lag_frames: int = LAG_FRAMES,
+        lw: float = LW,
+        gate_db: float | None = GATE_DB,
+        cmninit: str | None = None,
+    ):
         if int(rate) != RATE:
             raise InputError(f"live input must be {RATE} Hz (pocketsphinx's en-us model), got {rate} Hz")
         if int(lag_frames) < 0:
@@ -105,16 +121,16 @@ class LivePhones:
         self.gate_db = None if gate_db is None else float(gate_db)
         self._dec = decoder(lw, cmninit)
         self._dec.start_utt()
-        self._utt0 = 0            # first frame (global, 10 ms) of the decoder's utterance
-        self._utt_fed = 0         # samples fed into this utterance
-        self._samples = 0         # samples pushed in all
-        self._done_f = 0          # global frame up to which phones are emitted
+        self._utt0 = 0  # first frame (global, 10 ms) of the decoder's utterance
+        self._utt_fed = 0  # samples fed into this utterance
+        self._samples = 0  # samples pushed in all
+        self._done_f = 0  # global frame up to which phones are emitted
         self._energy = np.empty(0)  # dB of every complete frame so far
-        self._tail = np.empty(0, np.int16)   # samples not yet a whole frame (energy)
+        self._tail = np.empty(0, np.int16)  # samples not yet a whole frame (energy)
         self._recent = np.empty(0, np.int16)  # the last HOP samples pushed
         self._floor: float | None = None
-        self._sil_run = 0         # frames of silence emitted at the end
-        self.phones: list = []    # everything emitted: (phone, start_s, end_s)
+        self._sil_run = 0  # frames of silence emitted at the end
+        self.phones: list = []  # everything emitted: (phone, start_s, end_s)
         self.restarts = 0
         self.decode_seconds = 0.0
         self._finished = False
@@ -251,7 +267,7 @@ class LivePhones:
         if g > self._done_f:
             out += self._emit([(ph.SIL, self._done_f, g)])
         # the new utterance starts at frame g: the samples after g * HOP (< 10 ms) are fed again
-        left = self._recent[self._recent.size - (self._samples - g * HOP):]
+        left = self._recent[self._recent.size - (self._samples - g * HOP) :]
         self._utt0 = g
         self._utt_fed = left.size
         self._sil_run = 0

@@ -103,8 +103,7 @@ class PhoneTiming(Sequence):
 
     __slots__ = ("_phones", "_bounds")
 
-    def __init__(self, segments: Iterable, *, where: Sequence[str] | None = None,
-                 source: str | None = None):
+    def __init__(self, segments: Iterable, *, where: Sequence[str] | None = None, source: str | None = None):
         names: list[str] = []
         bounds: list[float] = [0.0]
         prefix = f"{source}: " if source else ""
@@ -144,28 +143,36 @@ class PhoneTiming(Sequence):
             if start < 0:
                 raise InputError(f"{loc(i)}negative start time {_fmt_t(start)} s")
             if end <= start:
-                raise InputError(f"{loc(i)}phone {phone!r} has a duration of "
-                                 f"{_fmt_t(end - start)} s; expected end > start")
+                raise InputError(
+                    f"{loc(i)}phone {phone!r} has a duration of {_fmt_t(end - start)} s; expected end > start"
+                )
             if end - start > MAX_PHONE_S:
-                raise InputError(f"{loc(i)}phone {phone!r} lasts {_fmt_t(end - start)} s; "
-                                 f"refusing segments longer than {MAX_PHONE_S:g} s")
+                raise InputError(
+                    f"{loc(i)}phone {phone!r} lasts {_fmt_t(end - start)} s; "
+                    f"refusing segments longer than {MAX_PHONE_S:g} s"
+                )
             if end > MAX_TOTAL_S:
-                raise InputError(f"{loc(i)}end time {_fmt_t(end)} s; refusing timings longer "
-                                 f"than {MAX_TOTAL_S:g} s")
+                raise InputError(f"{loc(i)}end time {_fmt_t(end)} s; refusing timings longer than {MAX_TOTAL_S:g} s")
             count += 1
             if count > MAX_PHONES:
                 raise InputError(f"{loc(i)}more than {MAX_PHONES} phones; refusing the timing")
             if start < prev_end - TOLERANCE_S:
-                raise InputError(f"{loc(i)}starts at {_fmt_t(start)} s, before the previous "
-                                 f"segment ends ({_fmt_t(prev_end)} s); expected times in order "
-                                 "without overlaps")
+                raise InputError(
+                    f"{loc(i)}starts at {_fmt_t(start)} s, before the previous "
+                    f"segment ends ({_fmt_t(prev_end)} s); expected times in order "
+                    "without overlaps"
+                )
             if end <= prev_end:  # within the overlap tolerance, but it would end before it starts
-                raise InputError(f"{loc(i)}ends at {_fmt_t(end)} s, not after the previous segment's end "
-                                 f"({_fmt_t(prev_end)} s); expected times in order without overlaps")
+                raise InputError(
+                    f"{loc(i)}ends at {_fmt_t(end)} s, not after the previous segment's end "
+                    f"({_fmt_t(prev_end)} s); expected times in order without overlaps"
+                )
             if start > prev_end + TOLERANCE_S:
                 if start - prev_end > MAX_PHONE_S:
-                    raise InputError(f"{loc(i)}a gap of {_fmt_t(start - prev_end)} s before this "
-                                     f"phone; refusing pauses longer than {MAX_PHONE_S:g} s")
+                    raise InputError(
+                        f"{loc(i)}a gap of {_fmt_t(start - prev_end)} s before this "
+                        f"phone; refusing pauses longer than {MAX_PHONE_S:g} s"
+                    )
                 push(SIL, prev_end, start)
             push(name, start, end)
             prev_end = end
@@ -182,13 +189,13 @@ class PhoneTiming(Sequence):
         starts = np.asarray(starts, dtype=np.float64).ravel()
         ends = np.asarray(ends, dtype=np.float64).ravel()
         if not (len(phones) == len(starts) == len(ends)):
-            raise InputError(f"from_arrays: {len(phones)} phones, {len(starts)} starts, "
-                             f"{len(ends)} ends; expected equal lengths")
+            raise InputError(
+                f"from_arrays: {len(phones)} phones, {len(starts)} starts, {len(ends)} ends; expected equal lengths"
+            )
         return cls(zip(phones, starts.tolist(), ends.tolist()), **kw)
 
     @classmethod
-    def concatenate(cls, parts: Iterable[PhoneTiming], offsets: Iterable[float] | None = None
-                    ) -> PhoneTiming:
+    def concatenate(cls, parts: Iterable[PhoneTiming], offsets: Iterable[float] | None = None) -> PhoneTiming:
         """Join timings end to end (each part starts where the previous ended, or at `offsets`)."""
         segs: list[tuple[str, float, float]] = []
         at = 0.0
@@ -281,12 +288,14 @@ class PhoneTiming(Sequence):
         if last_p == SIL and end_s > last_s and last_e - end_s <= max_trim_s:
             segs[-1] = (SIL, last_s, end_s)
             return PhoneTiming(segs)
-        raise InputError(f"the timing ends at {last_e:.4f} s, after the audio end "
-                         f"{end_s:.4f} s, and cannot be cut there")
+        raise InputError(
+            f"the timing ends at {last_e:.4f} s, after the audio end {end_s:.4f} s, and cannot be cut there"
+        )
 
 
 # ----------------------------------------------------------------------------------
 # file reading helpers
+
 
 def _read_bytes(path: Path) -> bytes:
     try:
@@ -298,15 +307,15 @@ def _read_bytes(path: Path) -> bytes:
     if path.is_dir():
         raise InputError(f"{path}: is a directory, expected a timing file")
     if size > MAX_FILE_BYTES:
-        raise InputError(f"{path}: {size} bytes; refusing timing files larger than "
-                         f"{MAX_FILE_BYTES // (1024 * 1024)} MiB")
+        raise InputError(
+            f"{path}: {size} bytes; refusing timing files larger than {MAX_FILE_BYTES // (1024 * 1024)} MiB"
+        )
     try:
         data = path.read_bytes()
     except OSError as exc:
         raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
     if len(data) > MAX_FILE_BYTES:
-        raise InputError(f"{path}: refusing timing files larger than "
-                         f"{MAX_FILE_BYTES // (1024 * 1024)} MiB")
+        raise InputError(f"{path}: refusing timing files larger than {MAX_FILE_BYTES // (1024 * 1024)} MiB")
     return data
 
 
@@ -321,12 +330,12 @@ def _decode(path: Path, data: bytes, allow_utf16: bool = False) -> str:
     except UnicodeDecodeError as exc:
         off = exc.start + (3 if data.startswith(b"\xef\xbb\xbf") else 0)
         line = data.count(b"\n", 0, off) + 1
-        raise InputError(f"{path}:{line}: byte offset {off}: invalid UTF-8 "
-                         f"(byte 0x{data[off]:02x}); expected UTF-8 text") from None
+        raise InputError(
+            f"{path}:{line}: byte offset {off}: invalid UTF-8 (byte 0x{data[off]:02x}); expected UTF-8 text"
+        ) from None
     if "\x00" in text:
         off = text.index("\x00")
-        raise InputError(f"{path}:{text.count(chr(10), 0, off) + 1}: NUL character; "
-                         "expected a text file")
+        raise InputError(f"{path}:{text.count(chr(10), 0, off) + 1}: NUL character; expected a text file")
     if not text.strip():
         raise InputError(f"{path}:1: empty file; expected phone timings")
     return text
@@ -350,8 +359,7 @@ def _phone(tok: str, where: str, phoneset: str = "arpabet") -> str:
 
 
 def _lines(text: str) -> Iterator[tuple[int, str]]:
-    for i, line in enumerate(text.splitlines(), 1):
-        yield i, line
+    yield from enumerate(text.splitlines(), 1)
 
 
 def _count_guard(n: int, where: str) -> None:
@@ -362,15 +370,18 @@ def _count_guard(n: int, where: str) -> None:
 # ----------------------------------------------------------------------------------
 # Festival .seg (ESPS xlabel)
 
+
 def _parse_seg(path: Path, text: str) -> PhoneTiming:
     lines = list(_lines(text))
     hash_at = next((i for i, (_, line) in enumerate(lines) if line.strip() == "#"), None)
     if hash_at is None:
-        raise InputError(f"{path}:1: expected a Festival/ESPS label file: header lines "
-                         "ending with a line '#', then 'END_TIME COLOUR PHONE' lines")
+        raise InputError(
+            f"{path}:1: expected a Festival/ESPS label file: header lines "
+            "ending with a line '#', then 'END_TIME COLOUR PHONE' lines"
+        )
     segs, where = [], []
     prev = 0.0
-    for lineno, line in lines[hash_at + 1:]:
+    for lineno, line in lines[hash_at + 1 :]:
         body = line.split(";", 1)[0].strip() if ";" in line else line.strip()
         if not body:
             continue
@@ -387,13 +398,15 @@ def _parse_seg(path: Path, text: str) -> PhoneTiming:
         _count_guard(len(segs), loc)
         prev = end
     if not segs:
-        raise InputError(f"{path}:{lines[hash_at][0]}: no phones after the '#' line; "
-                         "expected 'END_TIME COLOUR PHONE' lines")
+        raise InputError(
+            f"{path}:{lines[hash_at][0]}: no phones after the '#' line; expected 'END_TIME COLOUR PHONE' lines"
+        )
     return PhoneTiming(segs, where=where)
 
 
 # ----------------------------------------------------------------------------------
 # HTK / MOCHA .lab
+
 
 def _parse_htk(path: Path, text: str) -> PhoneTiming:
     rows = []
@@ -419,8 +432,7 @@ def _parse_htk(path: Path, text: str) -> PhoneTiming:
     if not rows:
         raise InputError(f"{path}:1: no labels; expected 'START END LABEL' lines")
     scale = 1.0 if seconds else 1e-7
-    segs = [(p, _float(a, loc, "a start time") * scale, _float(b, loc, "an end time") * scale)
-            for loc, a, b, p in rows]
+    segs = [(p, _float(a, loc, "a start time") * scale, _float(b, loc, "an end time") * scale) for loc, a, b, p in rows]
     return PhoneTiming(segs, where=[r[0] for r in rows])
 
 
@@ -428,11 +440,13 @@ def _parse_htk(path: Path, text: str) -> PhoneTiming:
 # Praat TextGrid (long and short text formats)
 
 _TG_TOKEN = re.compile(
-    r'"(?P<str>(?:[^"]|"")*)"'           # a string; "" is an escaped quote
+    r'"(?P<str>(?:[^"]|"")*)"'  # a string; "" is an escaped quote
     r"|(?P<num>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)(?![\w.])"
     r"|(?P<flag><exists>|<absent>)"
     r"|(?P<skip>\[[^\]\n]*\]|[A-Za-z_][\w?]*|!.*|[=:<>?]+|\s+)"
-    r"|(?P<bad>.)", re.S)
+    r"|(?P<bad>.)",
+    re.S,
+)
 
 PHONE_TIER_NAMES = ("phones", "phone", "phonemes", "phoneme", "segments", "segment")
 
@@ -516,15 +530,12 @@ def _parse_textgrid(path: Path, text: str) -> PhoneTiming:
                 number("a point time")
                 take("str", "a point mark")
         else:
-            raise InputError(f'{path}:{cls_ln}: expected a tier class "IntervalTier" or '
-                             f'"TextTier", got {cls[:40]!r}')
+            raise InputError(f'{path}:{cls_ln}: expected a tier class "IntervalTier" or "TextTier", got {cls[:40]!r}')
     if pos < len(toks):
-        raise InputError(f"{path}:{toks[pos][2]}: unexpected data after the last tier "
-                         f"(the tier count says {n_tiers})")
+        raise InputError(f"{path}:{toks[pos][2]}: unexpected data after the last tier (the tier count says {n_tiers})")
     picked = chosen or first_interval
     if picked is None:
-        raise InputError(f"{path}:1: no interval tier; expected a tier named 'phones' or any "
-                         "interval tier")
+        raise InputError(f"{path}:1: no interval tier; expected a tier named 'phones' or any interval tier")
     name, segs, where, cls_ln, tier_xmax = picked
     if not segs:
         raise InputError(f"{path}:{cls_ln}: tier {name!r} has no labelled intervals")
@@ -538,6 +549,7 @@ def _parse_textgrid(path: Path, text: str) -> PhoneTiming:
 # ----------------------------------------------------------------------------------
 # MBROLA .pho
 
+
 def _parse_pho(path: Path, text: str) -> PhoneTiming:
     segs, where = [], []
     t = 0.0
@@ -548,21 +560,21 @@ def _parse_pho(path: Path, text: str) -> PhoneTiming:
         loc = f"{path}:{lineno}"
         f = s.split()
         if len(f) < 2:
-            raise InputError(f"{loc}: expected 'PHONE DURATION_MS [POSITION PITCH]...', "
-                             f"got {s[:60]!r}")
+            raise InputError(f"{loc}: expected 'PHONE DURATION_MS [POSITION PITCH]...', got {s[:60]!r}")
         dur = _float(f[1], loc, "a duration in milliseconds") / 1000.0
         if dur <= 0:
             raise InputError(f"{loc}: duration {f[1]} ms; expected a positive duration")
         pitch = f[2:]
         if len(pitch) % 2:
-            raise InputError(f"{loc}: expected pitch targets in pairs 'POSITION_% HZ', "
-                             f"got {len(pitch)} numbers")
+            raise InputError(f"{loc}: expected pitch targets in pairs 'POSITION_% HZ', got {len(pitch)} numbers")
         for k in range(0, len(pitch), 2):
             p = _float(pitch[k], loc, "a pitch position in percent")
             hz = _float(pitch[k + 1], loc, "a pitch in Hz")
             if not (0 <= p <= 100) or hz < 0:
-                raise InputError(f"{loc}: pitch target ({pitch[k]}, {pitch[k + 1]}); expected "
-                                 "a position 0..100 % and a pitch >= 0 Hz")
+                raise InputError(
+                    f"{loc}: pitch target ({pitch[k]}, {pitch[k + 1]}); expected "
+                    "a position 0..100 % and a pitch >= 0 Hz"
+                )
         segs.append((_phone(f[0], loc, "sampa"), t, t + dur))
         where.append(loc)
         _count_guard(len(segs), loc)
@@ -574,6 +586,7 @@ def _parse_pho(path: Path, text: str) -> PhoneTiming:
 
 # ----------------------------------------------------------------------------------
 # JSON
+
 
 class _LDict(dict):
     line = 0
@@ -616,8 +629,10 @@ def _parse_json(path: Path, text: str) -> PhoneTiming:
     try:
         doc = _located_decoder(text).decode(text)
     except json.JSONDecodeError as exc:
-        raise InputError(f"{path}:{exc.lineno}: invalid JSON ({exc.msg}); expected "
-                         '{"phones": [{"phone": ..., "start": ..., "end": ...}, ...]}') from None
+        raise InputError(
+            f"{path}:{exc.lineno}: invalid JSON ({exc.msg}); expected "
+            '{"phones": [{"phone": ..., "start": ..., "end": ...}, ...]}'
+        ) from None
     except RecursionError:
         raise InputError(f"{path}:1: JSON nested too deeply; expected a list of phones") from None
     except ValueError as exc:  # e.g. an integer literal with too many digits
@@ -626,15 +641,13 @@ def _parse_json(path: Path, text: str) -> PhoneTiming:
     # The decoder makes every object an _LDict and every array an _LList.
     if isinstance(doc, _LDict):
         if "phones" not in doc:
-            raise InputError(f'{path}:{doc.line}: expected a key "phones" holding the list of '
-                             "timed phones")
+            raise InputError(f'{path}:{doc.line}: expected a key "phones" holding the list of timed phones')
         items = doc["phones"]
     if not isinstance(items, _LList):
         ln = getattr(items, "line", getattr(doc, "line", 1))
         raise InputError(f'{path}:{ln}: expected a list of phones ("phones": [...])')
     if len(items) > MAX_PHONES:
-        raise InputError(f"{path}:{items.line}: {len(items)} phones; refusing more than "
-                         f"{MAX_PHONES}")
+        raise InputError(f"{path}:{items.line}: {len(items)} phones; refusing more than {MAX_PHONES}")
     segs, where = [], []
     for k, item in enumerate(items):
         ln = getattr(item, "line", items.line)
@@ -642,21 +655,25 @@ def _parse_json(path: Path, text: str) -> PhoneTiming:
         if isinstance(item, dict):
             missing = [key for key in ("phone", "start", "end") if key not in item]
             if missing:
-                raise InputError(f"{loc}: phone {k + 1}: missing key(s) {', '.join(missing)}; "
-                                 'expected {"phone": ..., "start": ..., "end": ...}')
+                raise InputError(
+                    f"{loc}: phone {k + 1}: missing key(s) {', '.join(missing)}; "
+                    'expected {"phone": ..., "start": ..., "end": ...}'
+                )
             phone, a, b = item["phone"], item["start"], item["end"]
         elif isinstance(item, list) and len(item) == 3:
             phone, a, b = item
         else:
-            raise InputError(f'{loc}: phone {k + 1}: expected {{"phone": ..., "start": ..., '
-                             f'"end": ...}} or ["PHONE", START, END], got {json.dumps(item)[:60]}')
+            raise InputError(
+                f'{loc}: phone {k + 1}: expected {{"phone": ..., "start": ..., '
+                f'"end": ...}} or ["PHONE", START, END], got {json.dumps(item)[:60]}'
+            )
         if not isinstance(phone, str):
-            raise InputError(f"{loc}: phone {k + 1}: expected the phone as a string, got "
-                             f"{json.dumps(phone)[:40]}")
+            raise InputError(f"{loc}: phone {k + 1}: expected the phone as a string, got {json.dumps(phone)[:40]}")
         for what, v in (("start", a), ("end", b)):
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise InputError(f"{loc}: phone {k + 1}: expected {what} in seconds as a number, "
-                                 f"got {json.dumps(v)[:40]}")
+                raise InputError(
+                    f"{loc}: phone {k + 1}: expected {what} in seconds as a number, got {json.dumps(v)[:40]}"
+                )
             try:
                 finite = math.isfinite(v)
             except OverflowError:
@@ -673,8 +690,7 @@ def _parse_json(path: Path, text: str) -> PhoneTiming:
 # ----------------------------------------------------------------------------------
 # dispatch
 
-_PARSERS = {"seg": _parse_seg, "htk": _parse_htk, "textgrid": _parse_textgrid,
-            "pho": _parse_pho, "json": _parse_json}
+_PARSERS = {"seg": _parse_seg, "htk": _parse_htk, "textgrid": _parse_textgrid, "pho": _parse_pho, "json": _parse_json}
 _EXT = {".seg": "seg", ".lab": "lab", ".textgrid": "textgrid", ".pho": "pho", ".json": "json"}
 
 
@@ -714,8 +730,7 @@ def read_timing(path, format: str | None = None) -> PhoneTiming:
     """
     path = Path(path)
     if format is not None and format not in _PARSERS:
-        raise InputError(f"{path}: unknown timing format {format!r}; expected one of "
-                         f"{', '.join(FORMATS)}")
+        raise InputError(f"{path}: unknown timing format {format!r}; expected one of {', '.join(FORMATS)}")
     data = _read_bytes(path)
     if not data.strip():
         raise InputError(f"{path}:1: empty file; expected phone timings")
@@ -726,8 +741,10 @@ def read_timing(path, format: str | None = None) -> PhoneTiming:
     if fmt is None:
         fmt = _sniff(text)
         if fmt is None:
-            raise InputError(f"{path}:1: cannot tell the timing format from the name or content; "
-                             f"expected one of {', '.join(FORMATS)} (.seg .lab .TextGrid .pho .json)")
+            raise InputError(
+                f"{path}:1: cannot tell the timing format from the name or content; "
+                f"expected one of {', '.join(FORMATS)} (.seg .lab .TextGrid .pho .json)"
+            )
     return _PARSERS[fmt](path, text)
 
 
@@ -754,6 +771,7 @@ def read_json(path) -> PhoneTiming:
 # ----------------------------------------------------------------------------------
 # writers (atomic)
 
+
 def write_seg(timing: PhoneTiming, path) -> None:
     """Write a Festival-style ``.seg`` (``#`` then ``END 125 PHONE``), canonical phone names."""
     lines = ["#"] + [f"{e:.6f} 125 {p}" for p, _, e in timing]
@@ -763,7 +781,10 @@ def write_seg(timing: PhoneTiming, path) -> None:
 
 def write_json(timing: PhoneTiming, path) -> None:
     """Write ``{"phones": [{"phone", "start", "end"}, ...]}`` (seconds, canonical phones)."""
-    doc = {"format": "thinkhead-phone-timing", "version": 1,
-           "phones": [{"phone": p, "start": s, "end": e} for p, s, e in timing]}
+    doc = {
+        "format": "thinkhead-phone-timing",
+        "version": 1,
+        "phones": [{"phone": p, "start": s, "end": e} for p, s, e in timing],
+    }
     with atomic_output(path) as tmp:
         tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")

@@ -47,14 +47,28 @@ SPEECH_END_TOLERANCE_S = 0.010
 
 _SAFE_PATH = re.compile(r"[A-Za-z0-9_./-]+")
 _PUNCT_MAP = {
-    "\u2018": "'", "\u2019": "'", "\u201a": "'", "\u201b": "'", "\u2032": "'",
-    "\u201c": '"', "\u201d": '"', "\u201e": '"', "\u2033": '"', "\u00ab": '"', "\u00bb": '"',
-    "\u2013": "-", "\u2014": " - ", "\u2212": "-", "\u2026": "...", "\u00a0": " ",
+    "\u2018": "'",
+    "\u2019": "'",
+    "\u201a": "'",
+    "\u201b": "'",
+    "\u2032": "'",
+    "\u201c": '"',
+    "\u201d": '"',
+    "\u201e": '"',
+    "\u2033": '"',
+    "\u00ab": '"',
+    "\u00bb": '"',
+    "\u2013": "-",
+    "\u2014": " - ",
+    "\u2212": "-",
+    "\u2026": "...",
+    "\u00a0": " ",
 }
 
 
 # ----------------------------------------------------------------------------------
 # text
+
 
 def clean_text(text) -> str:
     """Text as Festival/espeak get it: printable ASCII, single spaces, no control characters.
@@ -94,7 +108,7 @@ def split_sentences(text: str, max_chars: int = MAX_SENTENCE_CHARS) -> Iterator[
     cleaned = clean_text(text)
     start = 0
     for m in _SENT_END.finditer(cleaned):
-        yield from _chunks(cleaned[start:m.start() + len(m.group().rstrip())].strip(), max_chars)
+        yield from _chunks(cleaned[start : m.start() + len(m.group().rstrip())].strip(), max_chars)
         start = m.end()
     yield from _chunks(cleaned[start:].strip(), max_chars)
 
@@ -114,12 +128,12 @@ def _chunks(sentence: str, max_chars: int) -> Iterator[str]:
 
 def words_of(transcript: str) -> list[str]:
     """The words of a transcript for forced alignment: lower case, letters, digits, apostrophes."""
-    return [w.strip("'") for w in re.findall(r"[a-z0-9']+", clean_text(transcript).lower())
-            if w.strip("'")]
+    return [w.strip("'") for w in re.findall(r"[a-z0-9']+", clean_text(transcript).lower()) if w.strip("'")]
 
 
 # ----------------------------------------------------------------------------------
 # Speech
+
 
 @dataclass(frozen=True)
 class Speech:
@@ -134,8 +148,7 @@ class Speech:
     def __post_init__(self):
         s = np.asarray(self.samples)
         if s.ndim != 1 or s.dtype not in (np.int16, np.float32):
-            raise InputError(f"Speech samples must be 1-D int16 or float32, got {s.dtype} "
-                             f"with shape {s.shape}")
+            raise InputError(f"Speech samples must be 1-D int16 or float32, got {s.dtype} with shape {s.shape}")
         if int(self.rate) <= 0:
             raise InputError(f"Speech rate must be positive, got {self.rate}")
         object.__setattr__(self, "samples", s)
@@ -143,8 +156,7 @@ class Speech:
         if not isinstance(self.timing, PhoneTiming):
             raise InputError("Speech timing must be a PhoneTiming")
         if abs(self.timing.end - self.duration) > SPEECH_END_TOLERANCE_S:
-            raise InputError(f"the timing ends at {self.timing.end:.3f} s but the audio lasts "
-                             f"{self.duration:.3f} s")
+            raise InputError(f"the timing ends at {self.timing.end:.3f} s but the audio lasts {self.duration:.3f} s")
 
     @property
     def duration(self) -> float:
@@ -197,8 +209,7 @@ def _read_tool_wav(path: Path, what: str) -> tuple[np.ndarray, int]:
 def _fit_timing(timing: PhoneTiming, n_samples: int, rate: int, what: str) -> PhoneTiming:
     dur = n_samples / rate
     if abs(timing.end - dur) > MAX_TIMING_MISMATCH_S:
-        raise ToolError(f"{what}: the phone timing ends at {timing.end:.3f} s but the audio "
-                        f"lasts {dur:.3f} s")
+        raise ToolError(f"{what}: the phone timing ends at {timing.end:.3f} s but the audio lasts {dur:.3f} s")
     try:
         return timing.fitted_to(dur, max_trim_s=MAX_TIMING_MISMATCH_S)
     except InputError as exc:
@@ -207,6 +218,7 @@ def _fit_timing(timing: PhoneTiming, n_samples: int, rate: int, what: str) -> Ph
 
 # ----------------------------------------------------------------------------------
 # Festival
+
 
 class _Crash(Exception):
     """The festival process died or did not answer in time."""
@@ -234,21 +246,23 @@ class Festival:
 
     def __init__(self, voice: str = "kal", *, timeout: float = 60.0, binary: str = "festival"):
         if voice not in FESTIVAL_VOICES:
-            raise InputError(f"unknown Festival voice {voice!r}; choose one of "
-                             f"{', '.join(sorted(FESTIVAL_VOICES))}")
+            raise InputError(f"unknown Festival voice {voice!r}; choose one of {', '.join(sorted(FESTIVAL_VOICES))}")
         self.voice = voice
         self._voice_fn, self._package = FESTIVAL_VOICES[voice]
         self.timeout = float(timeout)
         exe = shutil.which(binary)
         if exe is None:
-            raise ToolError(f"festival is not installed ({binary!r} not found): "
-                            f"apt-get install festival {self._package}")
+            raise ToolError(
+                f"festival is not installed ({binary!r} not found): apt-get install festival {self._package}"
+            )
         self._exe = exe
         self._dir = Path(tempfile.mkdtemp(prefix="thinkhead-festival-"))
         if not _SAFE_PATH.fullmatch(str(self._dir)):
             shutil.rmtree(self._dir, ignore_errors=True)
-            raise ToolError(f"the temporary directory {str(self._dir)!r} has characters that are "
-                            "unsafe in Scheme source; set TMPDIR to a plain path")
+            raise ToolError(
+                f"the temporary directory {str(self._dir)!r} has characters that are "
+                "unsafe in Scheme source; set TMPDIR to a plain path"
+            )
         self._nonce = secrets.token_hex(8)
         self._proc: subprocess.Popen | None = None
         self._stderr: collections.deque = collections.deque(maxlen=200)
@@ -266,9 +280,14 @@ class Festival:
     def _start(self) -> None:
         self._kill()
         try:
-            proc = subprocess.Popen([self._exe, "--pipe"], stdin=subprocess.PIPE,
-                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, bufsize=0,
-                                    cwd=self._dir)
+            proc = subprocess.Popen(
+                [self._exe, "--pipe"],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                bufsize=0,
+                cwd=self._dir,
+            )
         except OSError as exc:
             raise ToolError(f"festival could not be started: {exc}") from None
         self._proc = proc
@@ -280,16 +299,19 @@ class Festival:
         novoice = f"thinkhead-novoice-{self._nonce}-{self.starts}"
         fn = self._voice_fn
         try:
-            self._send(_PRELUDE + f"(if (symbol-bound? '{fn}) (begin ({fn}) (print \"{ready}\")) "
-                       f"(print \"{novoice}\"))\n(fflush nil)\n")
+            self._send(
+                _PRELUDE + f'(if (symbol-bound? \'{fn}) (begin ({fn}) (print "{ready}")) '
+                f'(print "{novoice}"))\n(fflush nil)\n'
+            )
             got = self._wait((ready, novoice), self.timeout)
         except _Crash as exc:
             self._kill()
             raise ToolError(f"festival did not start: {exc}") from None
         if got == novoice:
             self._kill()
-            raise ToolError(f"the Festival voice {self.voice!r} ({fn}) is not installed: "
-                            f"apt-get install {self._package}")
+            raise ToolError(
+                f"the Festival voice {self.voice!r} ({fn}) is not installed: apt-get install {self._package}"
+            )
 
     @staticmethod
     def _drain(proc, sink) -> None:
@@ -326,7 +348,7 @@ class Festival:
             lines = self._out.split(b"\n")
             for i, line in enumerate(lines[:-1]):
                 if line.strip() in want:
-                    self._out = b"\n".join(lines[i + 1:])
+                    self._out = b"\n".join(lines[i + 1 :])
                     return want[line.strip()]
             left = deadline - time.monotonic()
             if left <= 0:
@@ -339,8 +361,10 @@ class Festival:
                         proc.wait(timeout=5)
                     except subprocess.TimeoutExpired:
                         pass
-                    raise _Crash(f"festival exited (exit code {proc.returncode})"
-                                 + (f": {self._errors()}" if self._errors() else ""))
+                    raise _Crash(
+                        f"festival exited (exit code {proc.returncode})"
+                        + (f": {self._errors()}" if self._errors() else "")
+                    )
                 self._out = (self._out + chunk)[-65536:]
 
     def _errors(self) -> str:
@@ -401,8 +425,7 @@ class Festival:
         src.write_bytes(data)
         marker = f"thinkhead-done-{self._nonce}-{n}"
         self._stderr.clear()
-        self._send(f'(thinkhead_synth "{src}" {len(data)} "{wav}" "{seg}")\n'
-                   f'(print "{marker}")\n(fflush nil)\n')
+        self._send(f'(thinkhead_synth "{src}" {len(data)} "{wav}" "{seg}")\n(print "{marker}")\n(fflush nil)\n')
         try:
             self._wait(marker, self.timeout)
         finally:
@@ -414,8 +437,9 @@ class Festival:
         cleaned = clean_text(sentence)
         _require_speakable(cleaned, sentence)
         if len(cleaned) > 4 * MAX_SENTENCE_CHARS:
-            raise InputError(f"a sentence of {len(cleaned)} characters; use synthesize or "
-                             "synthesize_sentences for long text")
+            raise InputError(
+                f"a sentence of {len(cleaned)} characters; use synthesize or synthesize_sentences for long text"
+            )
         with self._lock:
             last = None
             for _ in range(2):  # a crash or hang: restart once and retry
@@ -431,15 +455,13 @@ class Festival:
                 raise ToolError(f"festival failed twice on {cleaned[:40]!r}: {last}")
             if not (wav.is_file() and seg.is_file()):
                 time.sleep(0.05)  # let the stderr reader catch up
-                raise ToolError(f"festival could not synthesise {cleaned[:40]!r}: "
-                                f"{self._errors() or 'no output'}")
+                raise ToolError(f"festival could not synthesise {cleaned[:40]!r}: {self._errors() or 'no output'}")
             try:
                 samples, rate = _read_tool_wav(wav, "festival")
                 try:
                     timing = read_timing(seg, "seg")
                 except InputError as exc:
-                    raise ToolError(f"festival wrote phone timings that cannot be read: {exc}") \
-                        from None
+                    raise ToolError(f"festival wrote phone timings that cannot be read: {exc}") from None
             finally:
                 wav.unlink(missing_ok=True)
                 seg.unlink(missing_ok=True)
@@ -459,14 +481,17 @@ class Festival:
         cleaned = clean_text(text)
         _require_speakable(cleaned, text)
         if len(cleaned) > MAX_TEXT_CHARS:
-            raise InputError(f"{len(cleaned)} characters of text; one utterance takes at most "
-                             f"{MAX_TEXT_CHARS} (about 50 minutes of speech): split the text, or "
-                             "stream it sentence by sentence (TalkingHead.stream)")
+            raise InputError(
+                f"{len(cleaned)} characters of text; one utterance takes at most "
+                f"{MAX_TEXT_CHARS} (about 50 minutes of speech): split the text, or "
+                "stream it sentence by sentence (TalkingHead.stream)"
+            )
         return Speech.concatenate(list(self.synthesize_sentences(text)))
 
 
 # ----------------------------------------------------------------------------------
 # espeak-ng and recorded speech (timing by forced alignment)
+
 
 def _aligned(samples: np.ndarray, rate: int, transcript: str, what: str) -> PhoneTiming:
     words = words_of(transcript)
@@ -486,8 +511,7 @@ class Espeak:
     def __init__(self, voice: str = "en", *, binary: str = "espeak-ng", timeout: float = 120.0):
         exe = shutil.which(binary)
         if exe is None:
-            raise ToolError(f"espeak-ng is not installed ({binary!r} not found): "
-                            "apt-get install espeak-ng")
+            raise ToolError(f"espeak-ng is not installed ({binary!r} not found): apt-get install espeak-ng")
         if not re.fullmatch(r"[A-Za-z0-9_+\-]+", voice or ""):
             raise InputError(f"bad espeak-ng voice name {voice!r}; expected e.g. en, en-us, en+f3")
         self._exe, self.voice, self.timeout = exe, voice, float(timeout)
@@ -500,9 +524,12 @@ class Espeak:
         with tempfile.TemporaryDirectory(prefix="thinkhead-espeak-") as tmp:
             wav = Path(tmp) / "out.wav"
             try:
-                run = subprocess.run([self._exe, "-v", self.voice, "-w", str(wav), "--stdin"],
-                                     input=cleaned.encode("ascii"), capture_output=True,
-                                     timeout=self.timeout)
+                run = subprocess.run(
+                    [self._exe, "-v", self.voice, "-w", str(wav), "--stdin"],
+                    input=cleaned.encode("ascii"),
+                    capture_output=True,
+                    timeout=self.timeout,
+                )
             except subprocess.TimeoutExpired:
                 raise ToolError(f"espeak-ng did not finish within {self.timeout:g} s") from None
             except OSError as exc:
@@ -510,10 +537,10 @@ class Espeak:
             msg = run.stderr.decode(errors="replace").strip()
             if run.returncode != 0 or not wav.is_file():
                 if "voice does not exist" in msg:
-                    raise InputError(f"unknown espeak-ng voice {self.voice!r} (espeak-ng --voices "
-                                     "lists them)")
-                raise ToolError(f"espeak-ng failed (exit code {run.returncode}): "
-                                f"{msg.splitlines()[-1] if msg else 'no message'}")
+                    raise InputError(f"unknown espeak-ng voice {self.voice!r} (espeak-ng --voices lists them)")
+                raise ToolError(
+                    f"espeak-ng failed (exit code {run.returncode}): {msg.splitlines()[-1] if msg else 'no message'}"
+                )
             samples, rate = _read_tool_wav(wav, "espeak-ng")
         if samples.size == 0:
             raise ToolError(f"espeak-ng produced no audio for {cleaned[:40]!r}")
@@ -522,8 +549,7 @@ class Espeak:
     def synthesize(self, text: str) -> Speech:
         samples, rate = self.synthesize_audio(text)
         timing = _aligned(samples, rate, text, "espeak-ng speech")
-        return Speech(samples, rate, timing, clean_text(text),
-                      {"engine": "espeak-ng", "voice": self.voice})
+        return Speech(samples, rate, timing, clean_text(text), {"engine": "espeak-ng", "voice": self.voice})
 
     def synthesize_sentences(self, text: str) -> Iterator[Speech]:
         _require_speakable(clean_text(text), text)

@@ -27,10 +27,25 @@ from .description import FaceDescription, as_description, load_description
 from .fap import fap_values, fapu_mm, write_fap
 from .gltf import write_glb
 
-__all__ = ["FaceMotion", "export_all", "load_description", "FaceDescription", "EXPORT_KINDS",
-           "write_glb", "write_fap", "write_blendshapes_csv", "write_blendshapes_json",
-           "write_points_csv", "write_pcs_csv", "solve_blendshape_weights", "nnls", "nnls_gram",
-           "resample_motion", "fap_values", "fapu_mm"]
+__all__ = [
+    "FaceMotion",
+    "export_all",
+    "load_description",
+    "FaceDescription",
+    "EXPORT_KINDS",
+    "write_glb",
+    "write_fap",
+    "write_blendshapes_csv",
+    "write_blendshapes_json",
+    "write_points_csv",
+    "write_pcs_csv",
+    "solve_blendshape_weights",
+    "nnls",
+    "nnls_gram",
+    "resample_motion",
+    "fap_values",
+    "fapu_mm",
+]
 
 
 @dataclass
@@ -144,9 +159,17 @@ def resample_motion(motion: FaceMotion, fps: float) -> FaceMotion:
     else:
         src = motion.times
         pcs = np.stack([np.interp(times, src, motion.pcs[:, j]) for j in range(motion.pcs.shape[1])], axis=1)
-    return FaceMotion(pcs=pcs, fps=fps, mean=motion.mean, basis=motion.basis, triangles=motion.triangles,
-                      point_ids=motion.point_ids, variance=motion.variance, neutral=motion.neutral,
-                      name=motion.name)
+    return FaceMotion(
+        pcs=pcs,
+        fps=fps,
+        mean=motion.mean,
+        basis=motion.basis,
+        triangles=motion.triangles,
+        point_ids=motion.point_ids,
+        variance=motion.variance,
+        neutral=motion.neutral,
+        name=motion.name,
+    )
 
 
 # Target keys export_all understands -> what is written there.

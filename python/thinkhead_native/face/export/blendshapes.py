@@ -50,13 +50,13 @@ def nnls_gram(G, C, max_iter: int | None = None, tol: float | None = None) -> np
     if G.shape != (S, S):
         raise InputError(f"nnls: Gram matrix must be ({S}, {S}), got {G.shape}")
     max_iter = 3 * S + 10 if max_iter is None else max_iter
-    if tol is None:   # on the gradient: relative to the problem's scale
+    if tol is None:  # on the gradient: relative to the problem's scale
         tol = 10 * np.finfo(float).eps * S * max(np.abs(G).max(initial=0.0), np.abs(C).max(initial=0.0), 1e-300)
     x = np.zeros((F, S))
     P = np.zeros((F, S), dtype=bool)
     rows = np.arange(F)
     for _ in range(max_iter):
-        w = C - x @ G                               # negative gradient
+        w = C - x @ G  # negative gradient
         cand = ~P & (w > tol)
         act = cand.any(axis=1)
         if not act.any():
@@ -80,7 +80,7 @@ def nnls_gram(G, C, max_iter: int | None = None, tol: float | None = None) -> np
             block = np.argmin(ratio, axis=1)
             alpha = np.clip(ratio[np.arange(len(block)), block], 0.0, 1.0)
             xb = xb + alpha[:, None] * (zb - xb)
-            xb[np.arange(len(block)), block] = 0.0      # the blocking variable leaves exactly
+            xb[np.arange(len(block)), block] = 0.0  # the blocking variable leaves exactly
             Pb &= xb > 0
             xb[~Pb] = 0.0
             x[bad], P[bad] = xb, Pb
@@ -107,8 +107,10 @@ def shape_matrix(motion, description):
     """(S, N, 3) shape fields restricted to the motion's points, and the rest face (N, 3)."""
     rest = motion.rest
     if description.n_points != fm.N_POINTS and description.n_points != motion.n_points:
-        raise InputError(f"{description.path}: n_points {description.n_points} matches neither the "
-                         f"468-point mesh nor the motion's {motion.n_points} points")
+        raise InputError(
+            f"{description.path}: n_points {description.n_points} matches neither the "
+            f"468-point mesh nor the motion's {motion.n_points} points"
+        )
     if description.n_points == fm.N_POINTS:
         base = motion.mesh_points(rest, fill=description.neutral if description.neutral is not None else 0.0)
         fields = description.shape_fields(base)[:, motion.point_ids, :]
@@ -123,15 +125,19 @@ def solve_blendshape_weights(motion, description) -> np.ndarray:
     used = np.flatnonzero(np.abs(fields).sum(axis=(0, 2)) > 0)
     if used.size == 0:
         raise InputError(f"{description.path}: no shape moves any of the motion's points")
-    A = fields[:, used, :].reshape(len(fields), -1).T                  # (3P, S)
+    A = fields[:, used, :].reshape(len(fields), -1).T  # (3P, S)
     D = (motion.points[:, used, :].astype(np.float64) - rest[used]).reshape(motion.n_frames, -1)
     return nnls(A, D)
 
 
 def _meta(motion, description):
-    return {"fps": motion.fps, "units": "weight (1 = the shape's full displacement, mm in the description)",
-            "frames": motion.n_frames, "description": description.path,
-            "method": "per-frame non-negative least squares over the shapes' point displacements from the neutral face"}
+    return {
+        "fps": motion.fps,
+        "units": "weight (1 = the shape's full displacement, mm in the description)",
+        "frames": motion.n_frames,
+        "description": description.path,
+        "method": "per-frame non-negative least squares over the shapes' point displacements from the neutral face",
+    }
 
 
 def write_blendshapes_csv(path, motion, description, weights=None):
@@ -152,9 +158,13 @@ def write_blendshapes_csv(path, motion, description, weights=None):
 def write_blendshapes_json(path, motion, description, weights=None):
     """JSON: {"fps", "units", "shapes": [...], "weights": [[...] per frame], ...}."""
     w = solve_blendshape_weights(motion, description) if weights is None else weights
-    doc = {"format": "thinkhead-blendshape-weights", "version": 1, **_meta(motion, description),
-           "shapes": description.shape_names,
-           "weights": np.round(np.asarray(w, dtype=np.float64), 6).tolist()}
+    doc = {
+        "format": "thinkhead-blendshape-weights",
+        "version": 1,
+        **_meta(motion, description),
+        "shapes": description.shape_names,
+        "weights": np.round(np.asarray(w, dtype=np.float64), 6).tolist(),
+    }
     with atomic_output(path) as tmp:
         tmp.write_text(json.dumps(doc) + "\n", encoding="utf-8")
     return path

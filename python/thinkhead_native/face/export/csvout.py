@@ -18,8 +18,11 @@ from ... import facemesh as fm
 from ...errors import InputError
 from ...files import atomic_output
 
-POINT_NAMES = {v: k.lower() for k, v in vars(fm).items()
-               if k.isupper() and isinstance(v, int) and k not in ("N_POINTS",) and not k.endswith("_MM")}
+POINT_NAMES = {
+    v: k.lower()
+    for k, v in vars(fm).items()
+    if k.isupper() and isinstance(v, int) and k not in ("N_POINTS",) and not k.endswith("_MM")
+}
 
 
 def point_columns(point_ids) -> list[str]:
@@ -43,21 +46,34 @@ def _write(path, comments, header, times, values, fmt):
 
 def write_points_csv(path, motion):
     """time_s + x,y,z (mm) of every point per frame."""
-    return _write(path, [
-        f"thinkhead-native face points; fps {motion.fps:g}; frames {motion.n_frames}; points {motion.n_points}",
-        "units: time_s seconds, coordinates mm; face-local: x to the viewer's right, y up, z toward the viewer",
-        "columns: p<index in the 468-point MediaPipe Face Mesh>[_<name>]_<axis>",
-    ], ["time_s", *point_columns(motion.point_ids)], motion.times,
-        motion.points.reshape(motion.n_frames, -1), "%.4f")
+    return _write(
+        path,
+        [
+            f"thinkhead-native face points; fps {motion.fps:g}; frames {motion.n_frames}; points {motion.n_points}",
+            "units: time_s seconds, coordinates mm; face-local: x to the viewer's right, y up, z toward the viewer",
+            "columns: p<index in the 468-point MediaPipe Face Mesh>[_<name>]_<axis>",
+        ],
+        ["time_s", *point_columns(motion.point_ids)],
+        motion.times,
+        motion.points.reshape(motion.n_frames, -1),
+        "%.4f",
+    )
 
 
 def write_pcs_csv(path, motion):
     """time_s + pc1..pcK per frame."""
     k = motion.pcs.shape[1]
-    return _write(path, [
-        f"thinkhead-native PC trajectories; fps {motion.fps:g}; frames {motion.n_frames}; PCs {k}",
-        "units: time_s seconds; pcN coefficients of the PCA basis: points = mean + pcs @ basis, in mm",
-    ], ["time_s", *(f"pc{j + 1}" for j in range(k))], motion.times, motion.pcs, "%.6g")
+    return _write(
+        path,
+        [
+            f"thinkhead-native PC trajectories; fps {motion.fps:g}; frames {motion.n_frames}; PCs {k}",
+            "units: time_s seconds; pcN coefficients of the PCA basis: points = mean + pcs @ basis, in mm",
+        ],
+        ["time_s", *(f"pc{j + 1}" for j in range(k))],
+        motion.times,
+        motion.pcs,
+        "%.6g",
+    )
 
 
 def read_csv(path):

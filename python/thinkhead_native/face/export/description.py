@@ -162,10 +162,24 @@ _LIPS = list(fm.LIPS)
 _L, _R = fm.MOUTH_CORNER_LEFT, fm.MOUTH_CORNER_RIGHT
 
 
-def _part(anchors, fixed=(0, 0, 0), radial=(0, 0, 0), core=3.0, radius=12.0, lips=None, side=None,
-          lip_width=6.0, side_width=20.0):
-    part = {"anchors": [int(a) for a in anchors], "core_mm": core, "radius_mm": radius,
-            "fixed_mm": [float(v) for v in fixed], "radial_mm": [float(v) for v in radial]}
+def _part(
+    anchors,
+    fixed=(0, 0, 0),
+    radial=(0, 0, 0),
+    core=3.0,
+    radius=12.0,
+    lips=None,
+    side=None,
+    lip_width=6.0,
+    side_width=20.0,
+):
+    part = {
+        "anchors": [int(a) for a in anchors],
+        "core_mm": core,
+        "radius_mm": radius,
+        "fixed_mm": [float(v) for v in fixed],
+        "radial_mm": [float(v) for v in radial],
+    }
     gate = {}
     if lips:
         gate["lips"] = lips
@@ -180,10 +194,14 @@ def _part(anchors, fixed=(0, 0, 0), radial=(0, 0, 0), core=3.0, radius=12.0, lip
 
 # ARKit-style mouth shapes: name -> rule. Magnitudes are the full (weight 1) displacement in mm.
 DEFAULT_RULES = {
-    "jawOpen": {"parts": [_part(_LIPS + list(_JAW_LINE) + [199, 200, 18], fixed=(0, -10, -2.5),
-                                core=15, radius=35, lips="lower")]},
-    "mouthClose": {"parts": [_part(_LIPS, fixed=(0, -1.5, 0), lips="upper"),
-                             _part(_LIPS, fixed=(0, 3.5, 0.5), lips="lower")]},
+    "jawOpen": {
+        "parts": [
+            _part(_LIPS + list(_JAW_LINE) + [199, 200, 18], fixed=(0, -10, -2.5), core=15, radius=35, lips="lower")
+        ]
+    },
+    "mouthClose": {
+        "parts": [_part(_LIPS, fixed=(0, -1.5, 0), lips="upper"), _part(_LIPS, fixed=(0, 3.5, 0.5), lips="lower")]
+    },
     "mouthFunnel": {"parts": [_part(_LIPS, fixed=(0, 0, 4), radial=(-2, 2.5, 0))]},
     "mouthPucker": {"parts": [_part(_LIPS, fixed=(0, 0, 6), radial=(-6, -1, 0))]},
     "mouthLeft": {"parts": [_part(_LIPS, fixed=(4, 0, 0), core=4, radius=18)]},
@@ -194,13 +212,20 @@ DEFAULT_RULES = {
     "mouthStretchRight": {"parts": [_part([_R], fixed=(-5, -2, -1), core=4, radius=22)]},
     "mouthRollLower": {"parts": [_part(_LIPS, fixed=(0, 1.5, -3), core=2, radius=8, lips="lower")]},
     "mouthRollUpper": {"parts": [_part(_LIPS, fixed=(0, -1.5, -3), core=2, radius=8, lips="upper")]},
-    "mouthShrugLower": {"parts": [_part(_LIPS + [18, 200, 199], fixed=(0, 2, 1.5), core=3, radius=15,
-                                        lips="lower")]},
+    "mouthShrugLower": {"parts": [_part(_LIPS + [18, 200, 199], fixed=(0, 2, 1.5), core=3, radius=15, lips="lower")]},
     "mouthShrugUpper": {"parts": [_part(_LIPS, fixed=(0, 1.5, 0.5), core=2, radius=10, lips="upper")]},
-    "mouthPressLeft": {"parts": [_part([_L, 308], fixed=(0, -1, 0), core=6, radius=20, lips="upper"),
-                                 _part([_L, 308], fixed=(0, 1.5, 0), core=6, radius=20, lips="lower")]},
-    "mouthPressRight": {"parts": [_part([_R, 78], fixed=(0, -1, 0), core=6, radius=20, lips="upper"),
-                                  _part([_R, 78], fixed=(0, 1.5, 0), core=6, radius=20, lips="lower")]},
+    "mouthPressLeft": {
+        "parts": [
+            _part([_L, 308], fixed=(0, -1, 0), core=6, radius=20, lips="upper"),
+            _part([_L, 308], fixed=(0, 1.5, 0), core=6, radius=20, lips="lower"),
+        ]
+    },
+    "mouthPressRight": {
+        "parts": [
+            _part([_R, 78], fixed=(0, -1, 0), core=6, radius=20, lips="upper"),
+            _part([_R, 78], fixed=(0, 1.5, 0), core=6, radius=20, lips="lower"),
+        ]
+    },
     "mouthLowerDownLeft": {"parts": [_part(_LIPS, fixed=(0, -4, 0), lips="lower", side="left")]},
     "mouthLowerDownRight": {"parts": [_part(_LIPS, fixed=(0, -4, 0), lips="lower", side="right")]},
     "mouthUpperUpLeft": {"parts": [_part(_LIPS, fixed=(0, 4, 0.5), lips="upper", side="left")]},
@@ -208,7 +233,7 @@ DEFAULT_RULES = {
 }
 
 _DEFAULT_NAME = "face_description.json"
-_MIN_DISPLACEMENT_MM = 0.005   # smaller displacements are left out of explicit shapes
+_MIN_DISPLACEMENT_MM = 0.005  # smaller displacements are left out of explicit shapes
 
 
 def smoothstep(t):
@@ -247,14 +272,14 @@ def derive_shape(rule: dict, neutral, reference: dict | None = None) -> np.ndarr
         w = smoothstep((radius - d) / max(radius - core, 1e-9))
         if "gate" in part:
             w = w * _gate(part["gate"], neutral, reference)
-        disp = np.asarray(part.get("fixed_mm", (0, 0, 0)), float) + \
-            np.asarray(part.get("radial_mm", (0, 0, 0)), float) * u
+        disp = (
+            np.asarray(part.get("fixed_mm", (0, 0, 0)), float) + np.asarray(part.get("radial_mm", (0, 0, 0)), float) * u
+        )
         out += w[:, None] * disp
     return out
 
 
-def generate_description(neutral, *, source: str = "", rules: dict | None = None,
-                         include_neutral: bool = True) -> dict:
+def generate_description(neutral, *, source: str = "", rules: dict | None = None, include_neutral: bool = True) -> dict:
     """A complete version-1 description (as a dict) whose shapes are `rules` derived on `neutral`.
 
     The shapes are stored explicitly (points + displacements_mm, rounded to 1 µm, displacements
@@ -263,13 +288,19 @@ def generate_description(neutral, *, source: str = "", rules: dict | None = None
     neutral = np.asarray(neutral, dtype=np.float64)
     if neutral.shape != (fm.N_POINTS, 3):
         raise InputError(f"neutral face must be ({fm.N_POINTS}, 3) points, got {neutral.shape}")
-    neutral = np.round(neutral, 2)      # as stored: the shapes are reproducible from the file
+    neutral = np.round(neutral, 2)  # as stored: the shapes are reproducible from the file
     shapes = []
     for name, rule in (rules or DEFAULT_RULES).items():
         disp = derive_shape(rule, neutral)
         keep = np.flatnonzero(np.linalg.norm(disp, axis=1) >= _MIN_DISPLACEMENT_MM)
-        shapes.append({"name": name, "points": keep.tolist(),
-                       "displacements_mm": np.round(disp[keep], 3).tolist(), "rule": copy.deepcopy(rule)})
+        shapes.append(
+            {
+                "name": name,
+                "points": keep.tolist(),
+                "displacements_mm": np.round(disp[keep], 3).tolist(),
+                "rule": copy.deepcopy(rule),
+            }
+        )
     desc = {
         "format": FORMAT,
         "version": VERSION,
@@ -281,8 +312,18 @@ def generate_description(neutral, *, source: str = "", rules: dict | None = None
         "source": source,
         "feature_points": {k: {"name": n, "points": list(p)} for k, (n, p) in FEATURE_POINTS.items()},
         "fapu": {k: {"name": n, "from": a, "to": b, "axis": ax} for k, (n, a, b, ax) in FAPU.items()},
-        "faps": [{"fap": n, "name": name, "feature_point": fp, "axis": ax, "sign": s, "fapu": u,
-                  **({"relative_to": rel} if rel else {})} for n, name, fp, ax, s, u, rel in FAPS],
+        "faps": [
+            {
+                "fap": n,
+                "name": name,
+                "feature_point": fp,
+                "axis": ax,
+                "sign": s,
+                "fapu": u,
+                **({"relative_to": rel} if rel else {}),
+            }
+            for n, name, fp, ax, s, u, rel in FAPS
+        ],
         "reference_points": REFERENCE,
         "shapes": shapes,
     }
@@ -299,8 +340,8 @@ class Shape:
     """A named shape: an explicit displacement field, or a rule derived on the face's neutral."""
 
     name: str
-    points: np.ndarray | None          # (P,) int point indices (explicit shapes)
-    displacements: np.ndarray | None   # (P, 3) mm
+    points: np.ndarray | None  # (P,) int point indices (explicit shapes)
+    displacements: np.ndarray | None  # (P, 3) mm
     rule: dict | None = None
 
     def field(self, neutral: np.ndarray, reference: dict) -> np.ndarray:
@@ -330,10 +371,10 @@ class FaceDescription:
     n_points: int
     fps: float | None
     units: str
-    feature_points: dict            # "2.1" -> tuple of point indices
-    fapu: dict                      # "MNS" -> (from_fp, to_fp, axis index)
-    faps: tuple                     # FapDef, ...
-    shapes: tuple                   # Shape, ...
+    feature_points: dict  # "2.1" -> tuple of point indices
+    fapu: dict  # "MNS" -> (from_fp, to_fp, axis index)
+    faps: tuple  # FapDef, ...
+    shapes: tuple  # Shape, ...
     reference_points: dict
     neutral: np.ndarray | None = None
     raw: dict = field(default_factory=dict, repr=False)
@@ -397,8 +438,14 @@ def _tuple(t):
 
 
 def _type_names(types):
-    names = {dict: "an object", list: "a list", str: "a string", int: "an integer", float: "a number",
-             type(None): "null"}
+    names = {
+        dict: "an object",
+        list: "a list",
+        str: "a string",
+        int: "an integer",
+        float: "a number",
+        type(None): "null",
+    }
     return " or ".join(names.get(t, t.__name__) for t in _tuple(types))
 
 
@@ -466,8 +513,9 @@ def parse_description(data, path="<description>") -> FaceDescription:
     for k, v in fps_in.items():
         if not isinstance(v, dict):
             c.fail(f"feature_points.{k}", "expected an object with 'points'")
-        feature_points[k] = tuple(c.indices(c.get(v, "points", f"feature_points.{k}.points", list),
-                                            f"feature_points.{k}.points", n))
+        feature_points[k] = tuple(
+            c.indices(c.get(v, "points", f"feature_points.{k}.points", list), f"feature_points.{k}.points", n)
+        )
 
     def fp_ref(v, key):
         if v not in feature_points:
@@ -484,9 +532,11 @@ def parse_description(data, path="<description>") -> FaceDescription:
         key = f"fapu.{k}"
         if not isinstance(v, dict):
             c.fail(key, "expected an object with 'from', 'to', 'axis'")
-        fapu[k] = (fp_ref(c.get(v, "from", f"{key}.from", str), f"{key}.from"),
-                   fp_ref(c.get(v, "to", f"{key}.to", str), f"{key}.to"),
-                   axis(c.get(v, "axis", f"{key}.axis", str), f"{key}.axis"))
+        fapu[k] = (
+            fp_ref(c.get(v, "from", f"{key}.from", str), f"{key}.from"),
+            fp_ref(c.get(v, "to", f"{key}.to", str), f"{key}.to"),
+            axis(c.get(v, "axis", f"{key}.axis", str), f"{key}.axis"),
+        )
 
     faps, seen = [], set()
     for i, v in enumerate(c.get(data, "faps", "faps", list, required=False, default=[])):
@@ -506,10 +556,17 @@ def parse_description(data, path="<description>") -> FaceDescription:
         if unit not in fapu:
             c.fail(f"{key}.fapu", f"unknown FAPU {unit!r} (not in fapu)")
         rel = v.get("relative_to")
-        faps.append(FapDef(num, c.get(v, "name", f"{key}.name", str),
-                           fp_ref(c.get(v, "feature_point", f"{key}.feature_point", str), f"{key}.feature_point"),
-                           axis(c.get(v, "axis", f"{key}.axis", str), f"{key}.axis"), sign, unit,
-                           None if rel is None else fp_ref(rel, f"{key}.relative_to")))
+        faps.append(
+            FapDef(
+                num,
+                c.get(v, "name", f"{key}.name", str),
+                fp_ref(c.get(v, "feature_point", f"{key}.feature_point", str), f"{key}.feature_point"),
+                axis(c.get(v, "axis", f"{key}.axis", str), f"{key}.axis"),
+                sign,
+                unit,
+                None if rel is None else fp_ref(rel, f"{key}.relative_to"),
+            )
+        )
     faps.sort(key=lambda f: f.fap)
 
     shapes_in = c.get(data, "shapes", "shapes", list)
@@ -554,8 +611,19 @@ def parse_description(data, path="<description>") -> FaceDescription:
             c.fail("neutral_mm", f"expected {n} x 3 numbers")
         if neutral.shape != (n, 3) or not np.isfinite(neutral).all():
             c.fail("neutral_mm", f"expected {n} x 3 finite numbers, got shape {neutral.shape}")
-    return FaceDescription(str(path), n, None if fps is None else float(fps), units, feature_points,
-                           fapu, tuple(faps), tuple(shapes), reference, neutral, data)
+    return FaceDescription(
+        str(path),
+        n,
+        None if fps is None else float(fps),
+        units,
+        feature_points,
+        fapu,
+        tuple(faps),
+        tuple(shapes),
+        reference,
+        neutral,
+        data,
+    )
 
 
 def load_description(path=None) -> FaceDescription:
@@ -592,6 +660,11 @@ def dump_description(desc: dict) -> str:
     """JSON text of a description: one shape point / displacement / neutral point per line."""
     text = json.dumps(desc, indent=1)
     # Collapse the innermost number lists ([x, y, z] and index lists) onto one line each.
-    return re.sub(r"\[\s*([-0-9.e, \n]+?)\s*\]",
-                  lambda m: "[" + ", ".join(v.strip() for v in m.group(1).split(",")) + "]", text) + "\n"
-
+    return (
+        re.sub(
+            r"\[\s*([-0-9.e, \n]+?)\s*\]",
+            lambda m: "[" + ", ".join(v.strip() for v in m.group(1).split(",")) + "]",
+            text,
+        )
+        + "\n"
+    )

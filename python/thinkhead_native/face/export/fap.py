@@ -41,8 +41,10 @@ def fapu_mm(motion, description) -> dict:
         if a in fp and b in fp:
             d = abs(float(fp[a][axis] - fp[b][axis]))
             if d <= 1e-6:
-                raise InputError(f"{description.path}: key 'fapu.{unit}': feature points {a} and {b} "
-                                 "coincide on the neutral face (zero unit)")
+                raise InputError(
+                    f"{description.path}: key 'fapu.{unit}': feature points {a} and {b} "
+                    "coincide on the neutral face (zero unit)"
+                )
             out[unit] = d
     return out
 
@@ -56,7 +58,7 @@ def fap_values(motion, description):
     for f in description.faps:
         need = [f.feature_point] + ([f.relative_to] if f.relative_to else [])
         if f.fapu not in units or any(k not in now for k in need):
-            continue                           # the motion lacks the points: FAP masked out
+            continue  # the motion lacks the points: FAP masked out
         d = now[f.feature_point][:, f.axis] - rest[f.feature_point][f.axis]
         if f.relative_to:
             d = d - (now[f.relative_to][:, f.axis] - rest[f.relative_to][f.axis])
@@ -89,10 +91,15 @@ def write_fap(path, motion, description, name: str | None = None, comments: bool
 def _comments(f, motion, faps, units):
     """The '#' lines before the header: frame rate, FAPU in mm, the FAPs and their signs."""
     f.write(f"# thinkhead-native MPEG-4 FAP file; fps {motion.fps:g}; frames {motion.n_frames}\n")
-    f.write("# units: FAPU = distance on the neutral face / 1024; " +
-            ", ".join(f"{u} = {mm:.3f} mm/1024" for u, mm in units.items()) + "\n")
-    f.write("# FAPs (number name feature-point axis sign unit): value = sign * displacement / FAPU" +
-            "; 'rel' = minus the jaw's (2.1) displacement\n")
+    f.write(
+        "# units: FAPU = distance on the neutral face / 1024; "
+        + ", ".join(f"{u} = {mm:.3f} mm/1024" for u, mm in units.items())
+        + "\n"
+    )
+    f.write(
+        "# FAPs (number name feature-point axis sign unit): value = sign * displacement / FAPU"
+        + "; 'rel' = minus the jaw's (2.1) displacement\n"
+    )
     for fd in faps:
         rel = f" rel {fd.relative_to}" if fd.relative_to else ""
         f.write(f"#   {fd.fap} {fd.name} {fd.feature_point} {'xyz'[fd.axis]} {fd.sign:+d} {fd.fapu}{rel}\n")

@@ -42,8 +42,7 @@ class _Builder:
         self.blob = bytearray()
         self.views, self.accessors = [], []
 
-    def add(self, arr: np.ndarray, type_: str, component: int, target: int | None = None,
-            minmax: bool = False) -> int:
+    def add(self, arr: np.ndarray, type_: str, component: int, target: int | None = None, minmax: bool = False) -> int:
         while len(self.blob) % 4:
             self.blob.append(0)
         data = np.ascontiguousarray(arr).tobytes()
@@ -53,8 +52,12 @@ class _Builder:
         self.views.append(view)
         self.blob += data
         ncomp = {"SCALAR": 1, "VEC3": 3}[type_]
-        acc = {"bufferView": len(self.views) - 1, "componentType": component,
-               "count": int(arr.size // ncomp), "type": type_}
+        acc = {
+            "bufferView": len(self.views) - 1,
+            "componentType": component,
+            "count": int(arr.size // ncomp),
+            "type": type_,
+        }
         if minmax:
             a = np.asarray(arr, dtype=np.float64).reshape(-1, ncomp)
             acc["min"] = [float(v) for v in a.min(axis=0)]
@@ -131,18 +134,36 @@ def write_glb(path, motion, morphs: str = "pcs", description=None, weights=None)
     w_acc = b.add(w.reshape(-1), "SCALAR", FLOAT)
 
     doc = {
-        "asset": {"version": "2.0", "generator": "thinkhead-native",
-                  "extras": {"fps": motion.fps, "frames": motion.n_frames, "units": "mm (node scale 0.001 -> m)",
-                             "coordinates": "face-local: x right, y up, z toward the viewer",
-                             "morph_targets": morphs, "morph_weights": convention}},
+        "asset": {
+            "version": "2.0",
+            "generator": "thinkhead-native",
+            "extras": {
+                "fps": motion.fps,
+                "frames": motion.n_frames,
+                "units": "mm (node scale 0.001 -> m)",
+                "coordinates": "face-local: x right, y up, z toward the viewer",
+                "morph_targets": morphs,
+                "morph_weights": convention,
+            },
+        },
         "scene": 0,
         "scenes": [{"nodes": [0]}],
         "nodes": [{"name": motion.name, "mesh": 0, "scale": [0.001, 0.001, 0.001]}],
-        "meshes": [{"name": f"{motion.name}_face", "primitives": [prim],
-                    "weights": [0.0] * len(targets), "extras": {"targetNames": names}}],
-        "animations": [{"name": "speech",
-                        "samplers": [{"input": t_acc, "output": w_acc, "interpolation": "LINEAR"}],
-                        "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}]}],
+        "meshes": [
+            {
+                "name": f"{motion.name}_face",
+                "primitives": [prim],
+                "weights": [0.0] * len(targets),
+                "extras": {"targetNames": names},
+            }
+        ],
+        "animations": [
+            {
+                "name": "speech",
+                "samplers": [{"input": t_acc, "output": w_acc, "interpolation": "LINEAR"}],
+                "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
+            }
+        ],
         "buffers": [{"byteLength": 0}],
         "bufferViews": b.views,
         "accessors": b.accessors,

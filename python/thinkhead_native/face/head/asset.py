@@ -45,16 +45,58 @@ _TRAILER_LEN = len(TRAILER) + 8 + 4
 # The 52 ARKit blend shapes in ARKit's (alphabetical) order: the Face Units pack names its
 # targets after them.
 ARKIT_NAMES = (
-    "browDownLeft", "browDownRight", "browInnerUp", "browOuterUpLeft", "browOuterUpRight",
-    "cheekPuff", "cheekSquintLeft", "cheekSquintRight", "eyeBlinkLeft", "eyeBlinkRight",
-    "eyeLookDownLeft", "eyeLookDownRight", "eyeLookInLeft", "eyeLookInRight", "eyeLookOutLeft",
-    "eyeLookOutRight", "eyeLookUpLeft", "eyeLookUpRight", "eyeSquintLeft", "eyeSquintRight",
-    "eyeWideLeft", "eyeWideRight", "jawForward", "jawLeft", "jawOpen", "jawRight", "mouthClose",
-    "mouthDimpleLeft", "mouthDimpleRight", "mouthFrownLeft", "mouthFrownRight", "mouthFunnel",
-    "mouthLeft", "mouthLowerDownLeft", "mouthLowerDownRight", "mouthPressLeft", "mouthPressRight",
-    "mouthPucker", "mouthRight", "mouthRollLower", "mouthRollUpper", "mouthShrugLower",
-    "mouthShrugUpper", "mouthSmileLeft", "mouthSmileRight", "mouthStretchLeft", "mouthStretchRight",
-    "mouthUpperUpLeft", "mouthUpperUpRight", "noseSneerLeft", "noseSneerRight", "tongueOut",
+    "browDownLeft",
+    "browDownRight",
+    "browInnerUp",
+    "browOuterUpLeft",
+    "browOuterUpRight",
+    "cheekPuff",
+    "cheekSquintLeft",
+    "cheekSquintRight",
+    "eyeBlinkLeft",
+    "eyeBlinkRight",
+    "eyeLookDownLeft",
+    "eyeLookDownRight",
+    "eyeLookInLeft",
+    "eyeLookInRight",
+    "eyeLookOutLeft",
+    "eyeLookOutRight",
+    "eyeLookUpLeft",
+    "eyeLookUpRight",
+    "eyeSquintLeft",
+    "eyeSquintRight",
+    "eyeWideLeft",
+    "eyeWideRight",
+    "jawForward",
+    "jawLeft",
+    "jawOpen",
+    "jawRight",
+    "mouthClose",
+    "mouthDimpleLeft",
+    "mouthDimpleRight",
+    "mouthFrownLeft",
+    "mouthFrownRight",
+    "mouthFunnel",
+    "mouthLeft",
+    "mouthLowerDownLeft",
+    "mouthLowerDownRight",
+    "mouthPressLeft",
+    "mouthPressRight",
+    "mouthPucker",
+    "mouthRight",
+    "mouthRollLower",
+    "mouthRollUpper",
+    "mouthShrugLower",
+    "mouthShrugUpper",
+    "mouthSmileLeft",
+    "mouthSmileRight",
+    "mouthStretchLeft",
+    "mouthStretchRight",
+    "mouthUpperUpLeft",
+    "mouthUpperUpRight",
+    "noseSneerLeft",
+    "noseSneerRight",
+    "tongueOut",
 )
 
 
@@ -78,16 +120,16 @@ def write_asset_file(path, arrays: dict[str, np.ndarray], meta: dict) -> None:
         table, pos = {}, len(MAGIC) + 8 + space
         pos += _pad(pos)
         for name, a in arrays.items():
-            table[name] = {"dtype": a.dtype.str, "shape": list(a.shape), "offset": pos,
-                           "nbytes": int(a.nbytes)}
+            table[name] = {"dtype": a.dtype.str, "shape": list(a.shape), "offset": pos, "nbytes": int(a.nbytes)}
             pos += a.nbytes + _pad(a.nbytes)
         return table
 
     space = 1024
     while True:
         table = layout(space)
-        header = json.dumps({"format": FORMAT_NAME, "version": FORMAT_VERSION, "meta": meta,
-                             "arrays": table}, separators=(",", ":")).encode()
+        header = json.dumps(
+            {"format": FORMAT_NAME, "version": FORMAT_VERSION, "meta": meta, "arrays": table}, separators=(",", ":")
+        ).encode()
         if len(header) <= space:
             break
         space = len(header) + 256
@@ -121,8 +163,10 @@ def read_asset_file(path) -> tuple[dict[str, np.ndarray], dict]:
         raise InputError(f"{path}: truncated head asset ({len(data)} bytes)")
     version, hlen = struct.unpack_from("<II", data, len(MAGIC))
     if version != FORMAT_VERSION:
-        raise InputError(f"{path}: head asset format version {version}; this thinkhead-native reads "
-                         f"version {FORMAT_VERSION} (rebuild it with thinkhead_native.face.head.build_asset)")
+        raise InputError(
+            f"{path}: head asset format version {version}; this thinkhead-native reads "
+            f"version {FORMAT_VERSION} (rebuild it with thinkhead_native.face.head.build_asset)"
+        )
     tail = data[-_TRAILER_LEN:]
     if tail[: len(TRAILER)] != TRAILER:
         raise InputError(f"{path}: truncated or damaged head asset (no trailer)")
@@ -135,7 +179,7 @@ def read_asset_file(path) -> tuple[dict[str, np.ndarray], dict]:
     try:
         if start + hlen > len(data) - _TRAILER_LEN:
             raise ValueError("header length beyond the end of the file")
-        header = json.loads(data[start:start + hlen].decode())
+        header = json.loads(data[start : start + hlen].decode())
         if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
             raise ValueError("format name")
         if not isinstance(header.get("arrays"), dict) or not isinstance(header.get("meta"), dict):
@@ -187,29 +231,29 @@ class Registration:
     `bary[i]` of the corners of skin triangle `triangle[i]` (a row of `HeadAsset.triangles`).
     `residual[i]` is the distance (mm) from the database's rest point, similarity-fitted, to it."""
 
-    triangle: np.ndarray      # (468,) int32
-    bary: np.ndarray          # (468, 3) float32
-    residual: np.ndarray      # (468,) float32 mm
-    scale: float              # database face-local mm -> head mm (similarity fit)
-    rotation: np.ndarray      # (3, 3) float32
-    translation: np.ndarray   # (3,) float32: head = scale * rotation @ db + translation
+    triangle: np.ndarray  # (468,) int32
+    bary: np.ndarray  # (468, 3) float32
+    residual: np.ndarray  # (468,) float32 mm
+    scale: float  # database face-local mm -> head mm (similarity fit)
+    rotation: np.ndarray  # (3, 3) float32
+    translation: np.ndarray  # (3,) float32: head = scale * rotation @ db + translation
     meta: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class HeadAsset:
-    vertices: np.ndarray        # (N, 3) float32 mm, the rest shape
-    uvs: np.ndarray             # (N, 2) float32
-    triangles: np.ndarray       # (M, 3) int32 over the N vertices
-    source_index: np.ndarray    # (N,) int32: the MakeHuman base-mesh vertex each vertex comes from
-    parts: dict                 # name -> HeadPart
-    materials: dict             # name -> {"color": [r, g, b] 0..1, "texture": bool, ...}
-    texture: np.ndarray         # (h, w, 3) uint8 RGB, row 0 at v = 0: the skin
-    face_unit_names: tuple      # the 52 ARKit names
+    vertices: np.ndarray  # (N, 3) float32 mm, the rest shape
+    uvs: np.ndarray  # (N, 2) float32
+    triangles: np.ndarray  # (M, 3) int32 over the N vertices
+    source_index: np.ndarray  # (N,) int32: the MakeHuman base-mesh vertex each vertex comes from
+    parts: dict  # name -> HeadPart
+    materials: dict  # name -> {"color": [r, g, b] 0..1, "texture": bool, ...}
+    texture: np.ndarray  # (h, w, 3) uint8 RGB, row 0 at v = 0: the skin
+    face_unit_names: tuple  # the 52 ARKit names
     face_unit_offsets: np.ndarray  # (53,) int64: unit k owns rows offsets[k]:offsets[k+1]
-    face_unit_index: np.ndarray    # (K,) int32 vertex rows
-    face_unit_delta: np.ndarray    # (K, 3) float32 mm at weight 1
-    joints: dict                # name -> (3,) float32 mm
+    face_unit_index: np.ndarray  # (K,) int32 vertex rows
+    face_unit_delta: np.ndarray  # (K, 3) float32 mm at weight 1
+    joints: dict  # name -> (3,) float32 mm
     registration: Registration | None
     meta: dict
 
@@ -268,13 +312,21 @@ class HeadAsset:
 
 def surface_points(vertices: np.ndarray, triangles: np.ndarray, reg: Registration) -> np.ndarray:
     """The registered points on `vertices` (rest or deformed): barycentric combinations of corners."""
-    corners = vertices[triangles[reg.triangle]]              # (P, 3, 3)
+    corners = vertices[triangles[reg.triangle]]  # (P, 3, 3)
     return np.einsum("pk,pkd->pd", reg.bary, corners).astype(np.float32)
 
 
-_REQUIRED = {"vertices": ("f", 2, 3), "uvs": ("f", 2, 2), "triangles": ("i", 2, 3),
-             "source_index": ("i", 1, None), "texture": ("u", 3, 3), "fu_offsets": ("i", 1, None),
-             "fu_index": ("i", 1, None), "fu_delta": ("f", 2, 3), "joint_positions": ("f", 2, 3)}
+_REQUIRED = {
+    "vertices": ("f", 2, 3),
+    "uvs": ("f", 2, 2),
+    "triangles": ("i", 2, 3),
+    "source_index": ("i", 1, None),
+    "texture": ("u", 3, 3),
+    "fu_offsets": ("i", 1, None),
+    "fu_index": ("i", 1, None),
+    "fu_delta": ("f", 2, 3),
+    "joint_positions": ("f", 2, 3),
+}
 
 
 def load_head_asset(path=None) -> HeadAsset:
@@ -286,6 +338,7 @@ def load_head_asset(path=None) -> HeadAsset:
 
 def asset_from_arrays(arrays: dict, meta: dict, path="head asset") -> HeadAsset:
     """A HeadAsset from a file's arrays and meta, checking they agree (errors name `path`)."""
+
     def bad(what: str):
         return InputError(f"{path}: damaged head asset ({what})")
 
@@ -306,41 +359,70 @@ def asset_from_arrays(arrays: dict, meta: dict, path="head asset") -> HeadAsset:
         joint_names = list(meta["joints"])
         parts = {}
         for name, p in meta["parts"].items():
-            parts[name] = HeadPart(name, str(p["material"]), *(int(x) for x in p["vertices"]),
-                                   *(int(x) for x in p["triangles"]))
+            parts[name] = HeadPart(
+                name, str(p["material"]), *(int(x) for x in p["vertices"]), *(int(x) for x in p["triangles"])
+            )
         materials = {str(k): dict(v) for k, v in meta["materials"].items()}
     except (KeyError, TypeError, ValueError) as exc:
         raise bad(f"meta: {exc}") from None
     if names != ARKIT_NAMES:
         raise bad("the face units are not the 52 ARKit shapes")
     offsets = arrays["fu_offsets"]
-    if offsets.shape != (len(names) + 1,) or offsets[0] != 0 or np.any(np.diff(offsets) < 0) \
-            or offsets[-1] != arrays["fu_index"].shape[0] or arrays["fu_delta"].shape[0] != offsets[-1]:
+    if (
+        offsets.shape != (len(names) + 1,)
+        or offsets[0] != 0
+        or np.any(np.diff(offsets) < 0)
+        or offsets[-1] != arrays["fu_index"].shape[0]
+        or arrays["fu_delta"].shape[0] != offsets[-1]
+    ):
         raise bad("face unit offsets")
     if arrays["fu_index"].size and (arrays["fu_index"].min() < 0 or arrays["fu_index"].max() >= n):
         raise bad("face unit rows out of range")
     if len(joint_names) != arrays["joint_positions"].shape[0]:
         raise bad("joint names and positions differ in number")
     for p in parts.values():
-        if not (0 <= p.vertex_start <= p.vertex_stop <= n and
-                0 <= p.triangle_start <= p.triangle_stop <= tri.shape[0]) or p.material not in materials:
+        if (
+            not (0 <= p.vertex_start <= p.vertex_stop <= n and 0 <= p.triangle_start <= p.triangle_stop <= tri.shape[0])
+            or p.material not in materials
+        ):
             raise bad(f"part {p.name!r} out of range")
     reg = None
     if "reg_triangle" in arrays:
         try:
             r = meta["registration"]
-            reg = Registration(arrays["reg_triangle"], arrays["reg_bary"], arrays["reg_residual"],
-                               float(r["scale"]), np.asarray(r["rotation"], np.float32),
-                               np.asarray(r["translation"], np.float32), dict(r))
+            reg = Registration(
+                arrays["reg_triangle"],
+                arrays["reg_bary"],
+                arrays["reg_residual"],
+                float(r["scale"]),
+                np.asarray(r["rotation"], np.float32),
+                np.asarray(r["translation"], np.float32),
+                dict(r),
+            )
         except (KeyError, TypeError, ValueError) as exc:
             raise bad(f"registration: {exc}") from None
-        if reg.triangle.shape != (468,) or reg.bary.shape != (468, 3) or reg.residual.shape != (468,) \
-                or reg.triangle.min() < 0 or reg.triangle.max() >= tri.shape[0] or reg.rotation.shape != (3, 3):
+        if (
+            reg.triangle.shape != (468,)
+            or reg.bary.shape != (468, 3)
+            or reg.residual.shape != (468,)
+            or reg.triangle.min() < 0
+            or reg.triangle.max() >= tri.shape[0]
+            or reg.rotation.shape != (3, 3)
+        ):
             raise bad("registration arrays")
     return HeadAsset(
-        vertices=arrays["vertices"], uvs=arrays["uvs"], triangles=tri,
-        source_index=arrays["source_index"], parts=parts, materials=materials,
-        texture=arrays["texture"], face_unit_names=names, face_unit_offsets=offsets,
-        face_unit_index=arrays["fu_index"], face_unit_delta=arrays["fu_delta"],
+        vertices=arrays["vertices"],
+        uvs=arrays["uvs"],
+        triangles=tri,
+        source_index=arrays["source_index"],
+        parts=parts,
+        materials=materials,
+        texture=arrays["texture"],
+        face_unit_names=names,
+        face_unit_offsets=offsets,
+        face_unit_index=arrays["fu_index"],
+        face_unit_delta=arrays["fu_delta"],
         joints={k: arrays["joint_positions"][i] for i, k in enumerate(joint_names)},
-        registration=reg, meta=meta)
+        registration=reg,
+        meta=meta,
+    )

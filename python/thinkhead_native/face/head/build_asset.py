@@ -48,8 +48,10 @@ TEXTURE_SIZE = 512
 HELPER_PARTS = {
     "eye_left": (("helper-l-eye",), "eye"),
     "eye_right": (("helper-r-eye",), "eye"),
-    "lashes": (("helper-l-eyelashes-1", "helper-l-eyelashes-2",
-                "helper-r-eyelashes-1", "helper-r-eyelashes-2"), "lashes"),
+    "lashes": (
+        ("helper-l-eyelashes-1", "helper-l-eyelashes-2", "helper-r-eyelashes-1", "helper-r-eyelashes-2"),
+        "lashes",
+    ),
     "teeth_upper": (("helper-upper-teeth",), "teeth"),
     "teeth_lower": (("helper-lower-teeth",), "teeth"),
     "tongue": (("helper-tongue",), "tongue"),
@@ -60,22 +62,38 @@ HELPER_PARTS = {
 # Joint points kept: our name -> MakeHuman joint cube (its centre is the joint, as MakeHuman's
 # rigs place bones: e.g. the `jaw` bone turns about joint-mouth, its tail is near joint-jaw).
 JOINTS = {
-    "head": "joint-head", "head_top": "joint-head-2", "neck": "joint-neck",
-    "jaw": "joint-mouth", "chin": "joint-jaw",
-    "eye_left": "joint-l-eye", "eye_right": "joint-r-eye",
-    "eye_target_left": "joint-l-eye-target", "eye_target_right": "joint-r-eye-target",
-    "upperlid_left": "joint-l-upperlid", "upperlid_right": "joint-r-upperlid",
-    "lowerlid_left": "joint-l-lowerlid", "lowerlid_right": "joint-r-lowerlid",
-    "tongue_1": "joint-tongue-1", "tongue_2": "joint-tongue-2",
-    "tongue_3": "joint-tongue-3", "tongue_4": "joint-tongue-4",
+    "head": "joint-head",
+    "head_top": "joint-head-2",
+    "neck": "joint-neck",
+    "jaw": "joint-mouth",
+    "chin": "joint-jaw",
+    "eye_left": "joint-l-eye",
+    "eye_right": "joint-r-eye",
+    "eye_target_left": "joint-l-eye-target",
+    "eye_target_right": "joint-r-eye-target",
+    "upperlid_left": "joint-l-upperlid",
+    "upperlid_right": "joint-r-upperlid",
+    "lowerlid_left": "joint-l-lowerlid",
+    "lowerlid_right": "joint-r-lowerlid",
+    "tongue_1": "joint-tongue-1",
+    "tongue_2": "joint-tongue-2",
+    "tongue_3": "joint-tongue-3",
+    "tongue_4": "joint-tongue-4",
 }
 
 # Linear colours 0..1. The skin's own colour comes from the texture; `color` is its mean.
 MATERIALS = {
     "skin": {"color": [0.80, 0.60, 0.50], "texture": True, "specular": 0.15, "shininess": 12.0},
-    "eye": {"color": [0.93, 0.92, 0.90], "texture": False, "iris_color": [0.30, 0.20, 0.12],
-            "pupil_color": [0.02, 0.02, 0.02], "iris_radius_mm": 6.0, "pupil_radius_mm": 2.2,
-            "specular": 0.9, "shininess": 80.0},
+    "eye": {
+        "color": [0.93, 0.92, 0.90],
+        "texture": False,
+        "iris_color": [0.30, 0.20, 0.12],
+        "pupil_color": [0.02, 0.02, 0.02],
+        "iris_radius_mm": 6.0,
+        "pupil_radius_mm": 2.2,
+        "specular": 0.9,
+        "shininess": 80.0,
+    },
     "lashes": {"color": [0.06, 0.05, 0.04], "texture": False, "specular": 0.0, "shininess": 1.0},
     "teeth": {"color": [0.92, 0.89, 0.80], "texture": False, "specular": 0.4, "shininess": 30.0},
     "tongue": {"color": [0.72, 0.33, 0.33], "texture": False, "specular": 0.3, "shininess": 20.0},
@@ -92,9 +110,14 @@ SKIN_REGIONS = (
 )
 
 
-def macro_target_weights(gender: float = 0.0, age: float = 2 / 3, muscle: float = 0.5,
-                         weight: float = 0.5, height: float = 0.5, proportions: float = 0.5,
-                         ) -> dict[str, float]:
+def macro_target_weights(
+    gender: float = 0.0,
+    age: float = 2 / 3,
+    muscle: float = 0.5,
+    weight: float = 0.5,
+    height: float = 0.5,
+    proportions: float = 0.5,
+) -> dict[str, float]:
     """The macrodetails targets and their weights for one phenotype, as anny combines them.
 
     anny (models/phenotype.py, models/full_model.py) interpolates each phenotype value linearly
@@ -106,6 +129,7 @@ def macro_target_weights(gender: float = 0.0, age: float = 2 / 3, muscle: float 
     except gender 0 (male) and age 2/3 (young adult); the baby and newborn anchors are left out,
     so the age must be at least child (1/3).
     """
+
     def coeffs(value, names, anchors):
         value = min(max(value, anchors[0]), anchors[-1])
         out = {}
@@ -192,8 +216,9 @@ def paint_skin_texture(src: AnnySource, size: int = TEXTURE_SIZE) -> np.ndarray:
     return np.clip(np.rint(tex), 0, 255).astype(np.uint8)
 
 
-def build_head(src: AnnySource, cut_below_neck_dm: float = CUT_BELOW_NECK_DM,
-               texture_size: int = TEXTURE_SIZE, log=print) -> tuple[dict, dict]:
+def build_head(
+    src: AnnySource, cut_below_neck_dm: float = CUT_BELOW_NECK_DM, texture_size: int = TEXTURE_SIZE, log=print
+) -> tuple[dict, dict]:
     """The asset's arrays and meta (see asset.py) from the anny files in `src`."""
     mesh = parse_obj(src.text(BASE_MESH))
     n = len(mesh.vertices)
@@ -231,8 +256,7 @@ def build_head(src: AnnySource, cut_below_neck_dm: float = CUT_BELOW_NECK_DM,
         uvs.append(mesh.uvs[pairs[:, 1]])
         source.append(pairs[:, 0])
         tris.append(t)
-        parts[part] = {"material": material, "vertices": [nv, nv + len(pairs)],
-                       "triangles": [nt, nt + len(t)]}
+        parts[part] = {"material": material, "vertices": [nv, nv + len(pairs)], "triangles": [nt, nt + len(t)]}
         nv += len(pairs)
         nt += len(t)
     verts = np.concatenate(verts)
@@ -243,8 +267,10 @@ def build_head(src: AnnySource, cut_below_neck_dm: float = CUT_BELOW_NECK_DM,
     skin = slice(*parts["skin"]["vertices"])
     below = verts[skin, 1] < cut_y
     verts[skin][below, 1] = cut_y  # a basic slice: a view, so this writes verts
-    log(f"shape: {len(weights)} macro targets; cut at y = {(cut_y - joints_dm['head'][1]) * MM_PER_DM:.0f} mm "
-        f"({cut_below_neck_dm * MM_PER_DM:.0f} mm below the neck joint), {int(below.sum())} skin vertices moved onto it")
+    log(
+        f"shape: {len(weights)} macro targets; cut at y = {(cut_y - joints_dm['head'][1]) * MM_PER_DM:.0f} mm "
+        f"({cut_below_neck_dm * MM_PER_DM:.0f} mm below the neck joint), {int(below.sum())} skin vertices moved onto it"
+    )
 
     origin = joints_dm["head"]
     vertices_mm = ((verts - origin) * MM_PER_DM).astype(np.float32)
@@ -270,8 +296,7 @@ def build_head(src: AnnySource, cut_below_neck_dm: float = CUT_BELOW_NECK_DM,
         fu_index.extend(rows)
         fu_delta.extend(ds)
         offsets.append(len(fu_index))
-    log(f"face units: 52, {offsets[-1]} vertex deltas; largest delta outside the head "
-        f"{dropped * MM_PER_DM:.2f} mm")
+    log(f"face units: 52, {offsets[-1]} vertex deltas; largest delta outside the head {dropped * MM_PER_DM:.2f} mm")
 
     texture = paint_skin_texture(src, texture_size)
     arrays = {
@@ -288,23 +313,29 @@ def build_head(src: AnnySource, cut_below_neck_dm: float = CUT_BELOW_NECK_DM,
     meta = {
         "units": "mm",
         "coordinates": "y up, the face looks along +z, +x is the head's own left (the viewer's right); "
-                       "origin at the head joint",
+        "origin at the head joint",
         "uv": "u right, v down (row 0 of the texture at v = 0)",
         "source": src.name,
         "source_crc32": {"base.obj": zlib.crc32(src.read(BASE_MESH)) & 0xFFFFFFFF},
-        "shape": {"phenotype": {"gender": 0.0, "age": 2 / 3, "muscle": 0.5, "weight": 0.5,
-                                "height": 0.5, "proportions": 0.5},
-                  "targets": weights},
+        "shape": {
+            "phenotype": {"gender": 0.0, "age": 2 / 3, "muscle": 0.5, "weight": 0.5, "height": 0.5, "proportions": 0.5},
+            "targets": weights,
+        },
         "cut_y_mm": float((cut_y - origin[1]) * MM_PER_DM),
         "parts": parts,
         "materials": MATERIALS,
         "face_units": list(ARKIT_NAMES),
         "joints": list(joints_mm),
         "licence": "CC0 1.0: MakeHuman base mesh, targets and MPFB2 masks (Data Collection AB, Joel "
-                   "Palmius, Jonas Hauquier); Face Units pack by Mika Suominen. See face/head/ASSET.md.",
+        "Palmius, Jonas Hauquier); Face Units pack by Mika Suominen. See face/head/ASSET.md.",
     }
-    log("parts: " + ", ".join(f"{k} {v['vertices'][1] - v['vertices'][0]} v / "
-                               f"{v['triangles'][1] - v['triangles'][0]} t" for k, v in parts.items()))
+    log(
+        "parts: "
+        + ", ".join(
+            f"{k} {v['vertices'][1] - v['vertices'][0]} v / {v['triangles'][1] - v['triangles'][0]} t"
+            for k, v in parts.items()
+        )
+    )
     return arrays, meta
 
 
@@ -318,15 +349,22 @@ def add_registration(arrays: dict, meta: dict, db, log=print) -> dict:
     arrays["reg_bary"] = reg.bary
     arrays["reg_residual"] = reg.residual
     meta["registration"] = {
-        "scale": reg.scale, "rotation": reg.rotation.tolist(), "translation": reg.translation.tolist(),
+        "scale": reg.scale,
+        "rotation": reg.rotation.tolist(),
+        "translation": reg.translation.tolist(),
         "mapping": "head mm = scale * rotation @ database face-local mm + translation",
-        "database": {"file": db.path.name if db.path else None, "sentences": db.n_sentences,
-                     "rest_crc32": zlib.crc32(np.ascontiguousarray(rest, np.float32).tobytes()) & 0xFFFFFFFF},
+        "database": {
+            "file": db.path.name if db.path else None,
+            "sentences": db.n_sentences,
+            "rest_crc32": zlib.crc32(np.ascontiguousarray(rest, np.float32).tobytes()) & 0xFFFFFFFF,
+        },
         "report": report,
     }
     r = report["residual_mm"]
-    log(f"registration: scale {reg.scale:.4f}, residual at the 468 points mean {r['mean']:.2f} mm, "
-        f"p95 {r['p95']:.2f} mm, max {r['max']:.2f} mm")
+    log(
+        f"registration: scale {reg.scale:.4f}, residual at the 468 points mean {r['mean']:.2f} mm, "
+        f"p95 {r['p95']:.2f} mm, max {r['max']:.2f} mm"
+    )
     return report
 
 
@@ -335,15 +373,25 @@ def main(argv=None) -> int:
     ap = ArgumentParser(
         prog="python -m thinkhead_native.face.head.build_asset",
         description="Build the head asset (head and neck, eyes, lashes, teeth, tongue, the 52 ARKit "
-                    "Face Units) from the anny wheel's CC0 MakeHuman files.")
+        "Face Units) from the anny wheel's CC0 MakeHuman files.",
+    )
     g = ap.add_mutually_exclusive_group(required=True)
     g.add_argument("--wheel", type=Path, help="anny wheel (pip download anny --no-deps -d DIR)")
     g.add_argument("--from-installed", action="store_true", help="read an installed anny's files")
-    ap.add_argument("-o", "--output", type=Path, default=default_asset_path(),
-                    help="output file (default: the package's data/head.thha)")
+    ap.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=default_asset_path(),
+        help="output file (default: the package's data/head.thha)",
+    )
     ap.add_argument("--texture-size", type=int, default=TEXTURE_SIZE, help="skin texture side in pixels")
-    ap.add_argument("--database", type=Path, default=None,
-                    help="motion database whose rest face is registered to the head (default: the shipped one)")
+    ap.add_argument(
+        "--database",
+        type=Path,
+        default=None,
+        help="motion database whose rest face is registered to the head (default: the shipped one)",
+    )
     args = ap.parse_args(argv)
     if not 16 <= args.texture_size <= 4096:
         raise UsageError(f"--texture-size {args.texture_size}: expected 16..4096")

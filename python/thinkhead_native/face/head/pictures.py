@@ -35,7 +35,7 @@ def open_frame(head: HeadAsset) -> np.ndarray:
     assert db.pcs is not None and db.offsets is not None  # load() upsamples
     best, best_drop = None, -np.inf
     for s in held_out_sentences(db, 50, seed=0):
-        pts = db.points(db.pcs[db.offsets[s]:db.offsets[s + 1]][::10])
+        pts = db.points(db.pcs[db.offsets[s] : db.offsets[s + 1]][::10])
         drop = rest[facemesh.CHIN, 1] - pts[:, facemesh.CHIN, 1]
         i = int(np.argmax(drop))
         if drop[i] > best_drop:
@@ -51,8 +51,12 @@ VIEWS = {"front": 0.0, "three_quarter": 35.0}
 def state_vertices(head: HeadAsset) -> dict:
     """(vertices, phone) of each state: the rest shape; the recorded open frame; an open vowel
     (Face Unit jawOpen 0.7, AA); TH (jawOpen 0.35, the tongue's TH pose)."""
-    return {"closed": (head.vertices, None), "open": (open_frame(head), None),
-            "vowel": (head.deform({"jawOpen": 0.7}), "AA"), "th": (head.deform({"jawOpen": 0.35}), "TH")}
+    return {
+        "closed": (head.vertices, None),
+        "open": (open_frame(head), None),
+        "vowel": (head.deform({"jawOpen": 0.7}), "AA"),
+        "th": (head.deform({"jawOpen": 0.35}), "TH"),
+    }
 
 
 def make_pictures(out_dir: Path, width: int = 640, height: int = 480, backend=None) -> list[Path]:
@@ -76,9 +80,11 @@ def make_pictures(out_dir: Path, width: int = 640, height: int = 480, backend=No
 
 @main_guard
 def main(argv=None) -> int:
-    ap = ArgumentParser(prog="python -m thinkhead_native.face.head.pictures",
-                        description="Pictures of the whole head (front and three-quarter, mouth closed and open, "
-                        "an open vowel and TH).")
+    ap = ArgumentParser(
+        prog="python -m thinkhead_native.face.head.pictures",
+        description="Pictures of the whole head (front and three-quarter, mouth closed and open, "
+        "an open vowel and TH).",
+    )
     ap.add_argument("-o", "--output", type=Path, default=Path("docs/pictures"), help="output folder")
     ap.add_argument("--size", default="640x480", help="WIDTHxHEIGHT")
     args = ap.parse_args(argv)

@@ -29,8 +29,9 @@ NON_RIGID_STEP = 0.6
 SMOOTHING_PASSES = 3
 
 
-def closest_points_on_triangles(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray,
-                                candidates: int = 16) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def closest_points_on_triangles(
+    points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray, candidates: int = 16
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each point its closest point on the mesh: (triangle rows (P,), barycentric (P, 3),
     closest points (P, 3)). Candidates are the triangles around the `candidates` nearest vertices
     (exact for surfaces whose triangles are small next to their curvature, as a head's are)."""
@@ -39,7 +40,7 @@ def closest_points_on_triangles(points: np.ndarray, vertices: np.ndarray, triang
     used = np.unique(triangles)
     d2 = ((points[:, None, :] - v[used][None, :, :]) ** 2).sum(-1)
     k = min(candidates, len(used))
-    near = used[np.argpartition(d2, k - 1, axis=1)[:, :k]]            # (P, k) vertex rows
+    near = used[np.argpartition(d2, k - 1, axis=1)[:, :k]]  # (P, k) vertex rows
     # Vertex -> triangles incidence (CSR).
     flat = triangles.ravel()
     order = np.argsort(flat, kind="stable")
@@ -48,7 +49,7 @@ def closest_points_on_triangles(points: np.ndarray, vertices: np.ndarray, triang
     best_b = np.empty((len(points), 3))
     best_p = np.empty((len(points), 3))
     for i, p in enumerate(points):
-        tris = np.unique(np.concatenate([order[starts[j]:starts[j + 1]] // 3 for j in near[i]]))
+        tris = np.unique(np.concatenate([order[starts[j] : starts[j + 1]] // 3 for j in near[i]]))
         c, b = _closest_on_triangles(p, v[triangles[tris]])
         j = int(np.argmin(((c - p) ** 2).sum(1)))
         best_t[i], best_b[i], best_p[i] = tris[j], b[j], c[j]
@@ -71,7 +72,7 @@ def _closest_on_triangles(p: np.ndarray, corners: np.ndarray) -> tuple[np.ndarra
     bary = np.empty((len(a), 3))
     denom = va + vb + vc
     safe = np.where(np.abs(denom) > 1e-18, denom, 1.0)
-    bary[:] = np.stack([va, vb, vc], 1) / safe[:, None]           # interior by default
+    bary[:] = np.stack([va, vb, vc], 1) / safe[:, None]  # interior by default
 
     def put(mask, w):
         bary[mask] = w[mask]
@@ -106,7 +107,7 @@ def umeyama(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.nda
     if np.linalg.det(u) * np.linalg.det(vt) < 0:
         d[-1] = -1
     r = u @ np.diag(d) @ vt
-    s = float((sig * d).sum() / (a ** 2).sum() * len(src))
+    s = float((sig * d).sum() / (a**2).sum() * len(src))
     return s, r, mu_d - s * r @ mu_s
 
 
@@ -146,11 +147,13 @@ def head_mouth_landmarks(head: HeadAsset) -> dict[str, np.ndarray]:
     tri = head.triangles[skin.triangle_slice]
     e = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0)
     seam = e[np.abs(ratio[e[:, 0]] - ratio[e[:, 1]]) > 0.3].ravel()
-    seam = seam[v[seam, 2] > nose_z - 35]                  # the lips' corners, not the throat
-    return {"mouth_corner_left": v[seam[np.argmax(v[seam, 0])]],
-            "mouth_corner_right": v[seam[np.argmin(v[seam, 0])]],
-            "upper_lip_inner": v[stays[np.argmin(v[stays, 1])]],
-            "lower_lip_inner": v[drops[np.argmax(v[drops, 1])]]}
+    seam = seam[v[seam, 2] > nose_z - 35]  # the lips' corners, not the throat
+    return {
+        "mouth_corner_left": v[seam[np.argmax(v[seam, 0])]],
+        "mouth_corner_right": v[seam[np.argmin(v[seam, 0])]],
+        "upper_lip_inner": v[stays[np.argmin(v[stays, 1])]],
+        "lower_lip_inner": v[drops[np.argmax(v[drops, 1])]],
+    }
 
 
 def thin_plate_warp(src: np.ndarray, dst: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -184,7 +187,9 @@ def _neighbours(n: int) -> list[np.ndarray]:
     tri = facemesh.triangles()
     nb: list[set] = [set() for _ in range(n)]
     for a, b, c in tri:
-        nb[a].update((b, c)); nb[b].update((a, c)); nb[c].update((a, b))
+        nb[a].update((b, c))
+        nb[b].update((a, c))
+        nb[c].update((a, b))
     return [np.fromiter(s, np.int64) if s else np.array([i]) for i, s in enumerate(nb)]
 
 
@@ -194,8 +199,9 @@ def _smooth(field: np.ndarray, nb: list[np.ndarray], passes: int) -> np.ndarray:
     return field
 
 
-def register(head: HeadAsset, rest_points: np.ndarray, jaw_ratio=None,
-             icp_rounds: int = 60) -> tuple[Registration, dict]:
+def register(
+    head: HeadAsset, rest_points: np.ndarray, jaw_ratio=None, icp_rounds: int = 60
+) -> tuple[Registration, dict]:
     """Fit the (468, 3) database rest face to the head; returns the registration and a report.
 
     `jaw_ratio` (468,): how far each point follows the jaw in the database's motion (see
@@ -217,8 +223,9 @@ def register(head: HeadAsset, rest_points: np.ndarray, jaw_ratio=None,
     t = lm["nose_tip"] - s * rest[facemesh.NOSE_TIP]
 
     # 2. Similarity ICP on the points whose place on a face varies least between faces.
-    anchor = np.array(sorted(set(facemesh.STABLE) | {facemesh.NOSE_TIP, facemesh.MOUTH_CORNER_LEFT,
-                                                     facemesh.MOUTH_CORNER_RIGHT}))
+    anchor = np.array(
+        sorted(set(facemesh.STABLE) | {facemesh.NOSE_TIP, facemesh.MOUTH_CORNER_LEFT, facemesh.MOUTH_CORNER_RIGHT})
+    )
     for _ in range(icp_rounds):
         fitted = s * rest[anchor] @ r.T + t
         _, _, target = closest_points_on_triangles(fitted, v, tris)
@@ -231,11 +238,25 @@ def register(head: HeadAsset, rest_points: np.ndarray, jaw_ratio=None,
     # takes the lips' corners and inner middles to the head's, the eyes, nose, forehead, cheeks
     # and chin held where the similarity put them (on their closest skin points).
     mouth = head_mouth_landmarks(head)
-    held = np.array([facemesh.EYE_OUTER_LEFT, facemesh.EYE_OUTER_RIGHT, facemesh.EYE_INNER_LEFT,
-                     facemesh.EYE_INNER_RIGHT, facemesh.FOREHEAD, facemesh.CHIN, 234, 454])
-    moved = {facemesh.NOSE_TIP: lm["nose_tip"], facemesh.MOUTH_CORNER_LEFT: mouth["mouth_corner_left"],
-             facemesh.MOUTH_CORNER_RIGHT: mouth["mouth_corner_right"],
-             facemesh.UPPER_LIP_INNER: mouth["upper_lip_inner"], facemesh.LOWER_LIP_INNER: mouth["lower_lip_inner"]}
+    held = np.array(
+        [
+            facemesh.EYE_OUTER_LEFT,
+            facemesh.EYE_OUTER_RIGHT,
+            facemesh.EYE_INNER_LEFT,
+            facemesh.EYE_INNER_RIGHT,
+            facemesh.FOREHEAD,
+            facemesh.CHIN,
+            234,
+            454,
+        ]
+    )
+    moved = {
+        facemesh.NOSE_TIP: lm["nose_tip"],
+        facemesh.MOUTH_CORNER_LEFT: mouth["mouth_corner_left"],
+        facemesh.MOUTH_CORNER_RIGHT: mouth["mouth_corner_right"],
+        facemesh.UPPER_LIP_INNER: mouth["upper_lip_inner"],
+        facemesh.LOWER_LIP_INNER: mouth["lower_lip_inner"],
+    }
     src_idx = np.concatenate([held, list(moved)])
     dst = np.vstack([first[held], np.array(list(moved.values()))])
     warped = thin_plate_warp(fitted[src_idx], dst, fitted)
@@ -261,9 +282,13 @@ def register(head: HeadAsset, rest_points: np.ndarray, jaw_ratio=None,
     tri_local, bary, final = _project(moving, v, tris, group, group_tris)
     residual = np.linalg.norm(final - fitted, axis=1)
     reg = Registration(
-        triangle=tri_rows[tri_local].astype(np.int32), bary=bary.astype(np.float32),
-        residual=residual.astype(np.float32), scale=float(s), rotation=r.astype(np.float32),
-        translation=t.astype(np.float32))
+        triangle=tri_rows[tri_local].astype(np.int32),
+        bary=bary.astype(np.float32),
+        residual=residual.astype(np.float32),
+        scale=float(s),
+        rotation=r.astype(np.float32),
+        translation=t.astype(np.float32),
+    )
     report = {
         "scale": float(s),
         "rotation_deg": float(np.degrees(np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1)))),
@@ -281,11 +306,14 @@ def jaw_ratio_of_points(db) -> np.ndarray:
     rest = db.points(db.rest_pcs()[None])[0]
     pts = db.points(db.pcs[::5])
     aperture = pts[:, facemesh.LOWER_LIP_INNER, 1] - pts[:, facemesh.UPPER_LIP_INNER, 1]
-    wide = pts[np.argsort(aperture)[:max(20, len(pts) // 50)]]
+    wide = pts[np.argsort(aperture)[: max(20, len(pts) // 50)]]
     dy = wide[:, :, 1] - rest[:, 1]
     return (dy / dy[:, [facemesh.LOWER_LIP_INNER]]).mean(axis=0)
 
 
 def _stats(x: np.ndarray) -> dict:
-    return {"mean": round(float(np.mean(x)), 3), "p95": round(float(np.percentile(x, 95)), 3),
-            "max": round(float(np.max(x)), 3)}
+    return {
+        "mean": round(float(np.mean(x)), 3),
+        "p95": round(float(np.percentile(x, 95)), 3),
+        "max": round(float(np.max(x)), 3),
+    }

@@ -94,8 +94,8 @@ def perspective(fovy_deg: float, aspect: float, near: float, far: float) -> np.n
 
 def bowl(centre, radii, rings: int = 10, segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
     """The back half (z <= centre) of an ellipsoid, open toward +z: (vertices, triangles)."""
-    theta = np.linspace(0.0, np.pi, rings + 1)           # from the top to the bottom
-    phi = np.linspace(np.pi, 2 * np.pi, segments + 1)     # the back half: sin(phi) <= 0
+    theta = np.linspace(0.0, np.pi, rings + 1)  # from the top to the bottom
+    phi = np.linspace(np.pi, 2 * np.pi, segments + 1)  # the back half: sin(phi) <= 0
     t, p = np.meshgrid(theta, phi, indexing="ij")
     unit = np.stack([np.sin(t) * np.cos(p), np.cos(t), np.sin(t) * np.sin(p)], axis=-1).reshape(-1, 3)
     verts = np.asarray(centre) + unit * np.asarray(radii)
@@ -129,12 +129,15 @@ def hair_cap(head: HeadAsset) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     n = acc[weld] / np.maximum(np.linalg.norm(acc[weld], axis=1, keepdims=True), 1e-12)
     line = np.interp(v[:, 2], HAIRLINE_Z, HAIRLINE_Y)
     offset = np.clip((v[:, 1] - line) * 0.15, -3.0, HAIR_MM)
-    keep = (offset[tri] > -3.0).any(axis=1)     # triangles wholly 3 mm under the skin are left out
+    keep = (offset[tri] > -3.0).any(axis=1)  # triangles wholly 3 mm under the skin are left out
     used = np.unique(tri[keep])
     local = -np.ones(len(v), np.int64)
     local[used] = np.arange(len(used))
-    return (used + s.start, (offset[used, None] * n[used]).astype(np.float32),
-            np.ascontiguousarray(local[tri[keep]], np.int32))
+    return (
+        used + s.start,
+        (offset[used, None] * n[used]).astype(np.float32),
+        np.ascontiguousarray(local[tri[keep]], np.int32),
+    )
 
 
 def _weights_along(points: np.ndarray, start: np.ndarray, toward: np.ndarray) -> np.ndarray:
@@ -152,8 +155,18 @@ class HeadRenderer:
     for `Renderer`. samples: MSAA samples (0 for none).
     """
 
-    def __init__(self, head: HeadAsset, width: int = 640, height: int = 480, backend: str | None = None, *,
-                 samples: int = 0, background=BACKGROUND, yaw_degrees: float = 0.0, new_context=None):
+    def __init__(
+        self,
+        head: HeadAsset,
+        width: int = 640,
+        height: int = 480,
+        backend: str | None = None,
+        *,
+        samples: int = 0,
+        background=BACKGROUND,
+        yaw_degrees: float = 0.0,
+        new_context=None,
+    ):
         for name, v in (("width", width), ("height", height)):
             if not isinstance(v, (int, np.integer)) or not 1 <= v <= 8192:
                 raise InputError(f"{name} must be an integer 1..8192, got {v!r}")
@@ -192,8 +205,11 @@ class HeadRenderer:
         bg = tuple(float(c) / 255.0 for c in background)
         self.context = None
         self._r = None
-        self.context = (make_context(choose_backend(backend), self.width, self.height) if new_context is None
-                        else new_context(self.width, self.height))
+        self.context = (
+            make_context(choose_backend(backend), self.width, self.height)
+            if new_context is None
+            else new_context(self.width, self.height)
+        )
         self.backend = self.context.name
         try:
             self.context.make_current()
@@ -207,14 +223,28 @@ class HeadRenderer:
                 uv = np.ascontiguousarray(head.uvs[s], np.float32) if m.get("texture") else None
                 kind = _KIND.get(p.material, _render.MaterialKind.shaded)
                 alpha = 0.85 if p.material == "lashes" else 1.0
-                self._mesh[name] = r.add_mesh(tris, s.stop - s.start, uv, kind, tuple(m["color"]),
-                                              float(m.get("specular", 0.1)), alpha, name in CULLED)
-            self._mesh["cavity"] = r.add_mesh(cavity_tris, len(self._cavity), None, _render.MaterialKind.unlit,
-                                              CAVITY_COLOR, 0.0, 1.0)
-            self._mesh["hair"] = r.add_mesh(hair_tris, len(self._hair_rows), None, _render.MaterialKind.shaded,
-                                            HAIR_COLOR, 0.12, 1.0, True)
-            self._eye_params = (float(eye["iris_radius_mm"]), float(eye["pupil_radius_mm"]),
-                                tuple(eye["iris_color"]), tuple(eye["pupil_color"]))
+                self._mesh[name] = r.add_mesh(
+                    tris,
+                    s.stop - s.start,
+                    uv,
+                    kind,
+                    tuple(m["color"]),
+                    float(m.get("specular", 0.1)),
+                    alpha,
+                    name in CULLED,
+                )
+            self._mesh["cavity"] = r.add_mesh(
+                cavity_tris, len(self._cavity), None, _render.MaterialKind.unlit, CAVITY_COLOR, 0.0, 1.0
+            )
+            self._mesh["hair"] = r.add_mesh(
+                hair_tris, len(self._hair_rows), None, _render.MaterialKind.shaded, HAIR_COLOR, 0.12, 1.0, True
+            )
+            self._eye_params = (
+                float(eye["iris_radius_mm"]),
+                float(eye["pupil_radius_mm"]),
+                tuple(eye["iris_color"]),
+                tuple(eye["pupil_color"]),
+            )
             self._r = r
             self.set_view(yaw_degrees)
         except RuntimeError as exc:
@@ -229,7 +259,7 @@ class HeadRenderer:
         """Frame the head from the front turned by `yaw_degrees` about its vertical axis."""
         skin = self._rest[self.head.part("skin").vertex_slice]
         lo, hi = skin.min(0), skin.max(0)
-        lo[1] = self.head.joints["chin"][1] - 45.0     # the neck's top, not its cut
+        lo[1] = self.head.joints["chin"][1] - 45.0  # the neck's top, not its cut
         target = np.array([0.0, 0.5 * (lo[1] + hi[1]), 0.0])
         half_h = 0.5 * (hi[1] - lo[1]) * margin
         aspect = self.width / self.height
@@ -251,8 +281,10 @@ class HeadRenderer:
         uv = self.head.uvs[tri].astype(np.float64) * np.array(self.head.texture.shape[1::-1], np.float64)
 
         def area(q):
-            return 0.5 * np.abs((q[:, 1, 0] - q[:, 0, 0]) * (q[:, 2, 1] - q[:, 0, 1])
-                                - (q[:, 2, 0] - q[:, 0, 0]) * (q[:, 1, 1] - q[:, 0, 1]))
+            return 0.5 * np.abs(
+                (q[:, 1, 0] - q[:, 0, 0]) * (q[:, 2, 1] - q[:, 0, 1])
+                - (q[:, 2, 0] - q[:, 0, 0]) * (q[:, 1, 1] - q[:, 0, 1])
+            )
 
         px, tx = area(xy), area(uv)
         seen = px > 1e-3
@@ -292,8 +324,9 @@ class HeadRenderer:
         rot = rotation_x(angle)
         out: dict[str, np.ndarray] = {name: v[s] for name, s in zip(PARTS, self._slices)}
         out["teeth_upper"] = self._rest[self.head.part("teeth_upper").vertex_slice]
-        out["teeth_lower"] = (self._rest[self.head.part("teeth_lower").vertex_slice] - self._pivot) @ rot.T \
-            + self._pivot
+        out["teeth_lower"] = (
+            self._rest[self.head.part("teeth_lower").vertex_slice] - self._pivot
+        ) @ rot.T + self._pivot
         tongue = self._rest[self.head.part("tongue").vertex_slice].copy()
         tip_dy, tip_dz, back_dy, back_dz = TONGUE_POSES.get((phone or "").upper(), (0.0, 0.0, 0.0, 0.0))
         tongue[:, 1] += tip_dy * self._tip + back_dy * self._back
@@ -321,11 +354,16 @@ class HeadRenderer:
         """Draw one frame of head vertices (N, 3) (`phone`: the tongue's pose) -> (H, W, 3) uint8."""
         r = self.native()
         parts = self.parts(vertices, phone, jaw_angle)
-        if out is not None and (not isinstance(out, np.ndarray) or out.dtype != np.uint8
-                                or out.shape != (self.height, self.width, 3) or not out.flags.c_contiguous
-                                or not out.flags.writeable):
-            raise InputError(f"out must be a writable C-contiguous uint8 array of shape "
-                             f"({self.height}, {self.width}, 3)")
+        if out is not None and (
+            not isinstance(out, np.ndarray)
+            or out.dtype != np.uint8
+            or out.shape != (self.height, self.width, 3)
+            or not out.flags.c_contiguous
+            or not out.flags.writeable
+        ):
+            raise InputError(
+                f"out must be a writable C-contiguous uint8 array of shape ({self.height}, {self.width}, 3)"
+            )
         self.open_context()
         self._set_eyes(parts)
         return r.render([parts[n] for n in MESHES], out)
@@ -365,7 +403,7 @@ class HeadRenderer:
     def __del__(self):
         try:
             self.close()
-        except Exception:  # noqa: BLE001 - never raise from a finaliser
+        except Exception:
             pass
 
 
@@ -373,8 +411,9 @@ class HeadWindow(HeadRenderer):
     """A visible GLFW window showing the head: `show((vertices, phone))` one frame."""
 
     def __init__(self, head: HeadAsset, width: int = 640, height: int = 480, *, title: str = "thinkhead", **kw):
-        super().__init__(head, width, height, new_context=lambda w, h: make_context("glfw", w, h, visible=True,
-                                                                                    title=title), **kw)
+        super().__init__(
+            head, width, height, new_context=lambda w, h: make_context("glfw", w, h, visible=True, title=title), **kw
+        )
 
     @property
     def should_close(self) -> bool:
@@ -391,8 +430,16 @@ class HeadWindow(HeadRenderer):
         context.swap_buffers()
 
 
-def play_head(head: HeadAsset, vertices, phones, fps: float, audio=None, width: int = 640, height: int = 480,
-              title: str = "thinkhead") -> dict:
+def play_head(
+    head: HeadAsset,
+    vertices,
+    phones,
+    fps: float,
+    audio=None,
+    width: int = 640,
+    height: int = 480,
+    title: str = "thinkhead",
+) -> dict:
     """Play head frames (vertices (N, 3) and the phone of each) in a window in real time."""
     if not (np.isfinite(fps) and fps > 0):
         raise InputError(f"fps must be positive, got {fps!r}")

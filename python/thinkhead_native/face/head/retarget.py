@@ -7,9 +7,9 @@ by the same amounts.
 
 (a) `weights`: ARKit weights w in [0, 1] by bounded least squares on the Face Units' displacements
     at the correspondences, min |B w - delta|^2 + l2 |w|^2 + l1 sum(w) (the L1 term is exact
-    for w >= 0: it is a linear term, folded into the reduced 52-row problem, see `_bounded_fit`). Opposed pairs (mouthLeft and
-    mouthRight, ...) are never both active: the weaker is pinned to 0 and the fit redone. At
-    rest (delta = 0) every weight is exactly 0.
+    for w >= 0: it is a linear term, folded into the reduced 52-row problem, see `_bounded_fit`).
+    Opposed pairs (mouthLeft and mouthRight, ...) are never both active: the weaker is pinned to 0
+    and the fit redone. At rest (delta = 0) every weight is exactly 0.
 (b) `direct`: displacements of the skin's face region, least squares on the correspondences'
     barycentric rows plus a Laplacian smoothness term, the region's rim held still.
 (c) `combined`: (a) first, then (b) on what (a) leaves.
@@ -37,23 +37,31 @@ from .asset import HeadAsset, load_head_asset
 
 # Pairs that pull the same features opposite ways: at most one of each is active.
 OPPOSED_PAIRS = (
-    ("mouthLeft", "mouthRight"), ("jawLeft", "jawRight"),
-    ("mouthSmileLeft", "mouthFrownLeft"), ("mouthSmileRight", "mouthFrownRight"),
-    ("browDownLeft", "browOuterUpLeft"), ("browDownRight", "browOuterUpRight"),
-    ("eyeBlinkLeft", "eyeWideLeft"), ("eyeBlinkRight", "eyeWideRight"),
-    ("eyeLookUpLeft", "eyeLookDownLeft"), ("eyeLookUpRight", "eyeLookDownRight"),
-    ("eyeLookInLeft", "eyeLookOutLeft"), ("eyeLookInRight", "eyeLookOutRight"),
-    ("mouthRollUpper", "mouthShrugUpper"), ("mouthRollLower", "mouthShrugLower"),
-    ("mouthPucker", "mouthStretchLeft"), ("mouthPucker", "mouthStretchRight"),
+    ("mouthLeft", "mouthRight"),
+    ("jawLeft", "jawRight"),
+    ("mouthSmileLeft", "mouthFrownLeft"),
+    ("mouthSmileRight", "mouthFrownRight"),
+    ("browDownLeft", "browOuterUpLeft"),
+    ("browDownRight", "browOuterUpRight"),
+    ("eyeBlinkLeft", "eyeWideLeft"),
+    ("eyeBlinkRight", "eyeWideRight"),
+    ("eyeLookUpLeft", "eyeLookDownLeft"),
+    ("eyeLookUpRight", "eyeLookDownRight"),
+    ("eyeLookInLeft", "eyeLookOutLeft"),
+    ("eyeLookInRight", "eyeLookOutRight"),
+    ("mouthRollUpper", "mouthShrugUpper"),
+    ("mouthRollLower", "mouthShrugLower"),
+    ("mouthPucker", "mouthStretchLeft"),
+    ("mouthPucker", "mouthStretchRight"),
 )
 # Chosen on sentences of another seed than the evaluation's (ASSET.md): L1 50 halves the active
 # weights (21 -> 11 a frame) for 4 % more residual.
-L2 = 1.0            # per unit weight^2, against the data term in mm^2
-L1 = 50.0           # per unit weight, mm^2
+L2 = 1.0  # per unit weight^2, against the data term in mm^2
+L1 = 50.0  # per unit weight, mm^2
 # Chosen on seed-1 sentences: 0.5 beats 0.05 and 5 at the points left out of the fit (0.12 mm
 # mean against 0.14 and 0.16) and folds the inner lips less.
-SMOOTHNESS = 0.5    # bi-Laplacian weight of the direct deformation, against the data term
-REGION_MM = 12.0    # skin within this distance of a correspondence belongs to the face region
+SMOOTHNESS = 0.5  # bi-Laplacian weight of the direct deformation, against the data term
+REGION_MM = 12.0  # skin within this distance of a correspondence belongs to the face region
 METHODS = ("weights", "direct", "combined")
 
 
@@ -68,8 +76,15 @@ class Frame:
 class Retargeter:
     """Per-frame retargeting of 468-point displacements onto `head` (its registration)."""
 
-    def __init__(self, head: HeadAsset, l2: float = L2, l1: float = L1,
-                 smoothness: float = SMOOTHNESS, region_mm: float = REGION_MM, pinned=()):
+    def __init__(
+        self,
+        head: HeadAsset,
+        l2: float = L2,
+        l1: float = L1,
+        smoothness: float = SMOOTHNESS,
+        region_mm: float = REGION_MM,
+        pinned=(),
+    ):
         """`pinned`: Face Unit names held at weight 0 (e.g. the eyeLook* units: the 468 points have
         no iris, so those would be fitted to eyelid motion)."""
         if head.registration is None:
@@ -78,7 +93,7 @@ class Retargeter:
         reg = head.registration
         self.scale, self.rotation = reg.scale, reg.rotation.astype(np.float64)
         self.rest_corr = head.registered_points().astype(np.float64)
-        corners = head.triangles[reg.triangle]                        # (P, 3) vertex rows
+        corners = head.triangles[reg.triangle]  # (P, 3) vertex rows
         self._corners, self._bary = corners, reg.bary.astype(np.float64)
         # B: each Face Unit's displacement at the correspondences, (3P, 52).
         cols = []
@@ -87,7 +102,7 @@ class Retargeter:
             cols.append(np.einsum("pk,pkd->pd", self._bary, d[corners]).ravel())
         self.basis = np.stack(cols, axis=1)
         self.names = head.face_unit_names
-        self._active = np.linalg.norm(self.basis, axis=0) > 1e-6       # units that move the points
+        self._active = np.linalg.norm(self.basis, axis=0) > 1e-6  # units that move the points
         for name in pinned:
             self._active[head.face_unit_number(name)] = False
         self.l2, self.l1 = float(l2), float(l1)
@@ -118,7 +133,7 @@ class Retargeter:
         chol = self._normal_cache.get(key)
         if chol is None:
             chol = self._normal_cache[key] = self._reduced(a)
-        rhs = a.T @ b - 0.5 * self.l1                                  # the L1 term, exact for w >= 0
+        rhs = a.T @ b - 0.5 * self.l1  # the L1 term, exact for w >= 0
         upper = self._active.astype(np.float64)
         w = np.zeros(len(self.names))
         for _ in range(len(self._pairs) + 1):
@@ -166,7 +181,7 @@ class Retargeter:
         self._row_unknown[rows] = unknown[weld]
         n = int(region.sum())
         # Data rows: each correspondence is a barycentric mix of (welded) vertices.
-        corner_unknown = self._row_unknown[self._corners]             # (P, 3)
+        corner_unknown = self._row_unknown[self._corners]  # (P, 3)
         r = np.repeat(np.arange(len(corner_unknown)), 3)
         c = corner_unknown.ravel()
         v = self._bary.ravel()
@@ -200,8 +215,10 @@ class Retargeter:
             key = mask.tobytes()
             if key not in self._masked_solvers:
                 dm = self._data[np.flatnonzero(mask)]
-                self._masked_solvers[key] = (dm, factorized(
-                    (dm.T @ dm + self._smoothness * (self._lap.T @ self._lap)).tocsc()))
+                self._masked_solvers[key] = (
+                    dm,
+                    factorized((dm.T @ dm + self._smoothness * (self._lap.T @ self._lap)).tocsc()),
+                )
             data, solve = self._masked_solvers[key]
             delta = delta[mask]
         rhs = data.T @ delta
@@ -249,8 +266,15 @@ def held_out_sentences(db, n: int = 50, seed: int = 0) -> np.ndarray:
     return np.sort(rng.choice(db.n_sentences, size=min(n, db.n_sentences), replace=False))
 
 
-def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_step: int = 10,
-             holdout_every: int = 10, progress=None) -> dict:
+def evaluate(
+    head: HeadAsset,
+    db,
+    n_sentences: int = 50,
+    seed: int = 0,
+    frame_step: int = 10,
+    holdout_every: int = 10,
+    progress=None,
+) -> dict:
     """Residual (mm) between the head's correspondences and the recorded points' motion, per method.
 
     Frames: every `frame_step`-th 300 Hz frame of `n_sentences` sentences chosen by `seed` (the
@@ -267,11 +291,11 @@ def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_st
     active: dict[str, list[int]] = {"weights": []}
     frames = 0
     for k, s in enumerate(idx):
-        pcs = db.pcs[db.offsets[s]:db.offsets[s + 1]][::frame_step]
+        pcs = db.pcs[db.offsets[s] : db.offsets[s + 1]][::frame_step]
         deltas = rt.displacements(db.points(pcs), rest)
         for delta in deltas:
             frames += 1
-            still = np.linalg.norm(delta, axis=1)                   # the head left at rest
+            still = np.linalg.norm(delta, axis=1)  # the head left at rest
             res["none"]["all"].append(still)
             res["none"]["held_out"].append(still[~mask])
             w_all, w_held = rt.weights(delta), rt.weights(delta, mask)
@@ -294,15 +318,22 @@ def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_st
         third = (b - a) // 3
         if third < 1:
             continue
-        pts = db.points(db.pcs[a + third:b - third][::frame_step])
+        pts = db.points(db.pcs[a + third : b - third][::frame_step])
         silent_weights.extend(rt.weights(d) for d in rt.displacements(pts, rest))
     silent = np.array(silent_weights)
-    out: dict[str, Any] = {"sentences": [db.sentence_ids[i] for i in idx], "frames": frames, "seed": seed,
-           "frame_step": frame_step, "region_vertices": rt.region_vertices,
-           "silence": {"frames": int(len(silent)),
-                       "active_weights_mean": round(float((silent > 1e-3).sum(1).mean()), 2),
-                       "weight_sum_mean": round(float(silent.sum(1).mean()), 3),
-                       "weight_max_p95": round(float(np.percentile(silent.max(1), 95)), 3)}}
+    out: dict[str, Any] = {
+        "sentences": [db.sentence_ids[i] for i in idx],
+        "frames": frames,
+        "seed": seed,
+        "frame_step": frame_step,
+        "region_vertices": rt.region_vertices,
+        "silence": {
+            "frames": int(len(silent)),
+            "active_weights_mean": round(float((silent > 1e-3).sum(1).mean()), 2),
+            "weight_sum_mean": round(float(silent.sum(1).mean()), 3),
+            "weight_max_p95": round(float(np.percentile(silent.max(1), 95)), 3),
+        },
+    }
     for m in ("none",) + METHODS:
         out[m] = {}
         for which in ("all", "held_out"):
@@ -315,8 +346,10 @@ def evaluate(head: HeadAsset, db, n_sentences: int = 50, seed: int = 0, frame_st
 
 @main_guard
 def main(argv=None) -> int:
-    ap = ArgumentParser(prog="python -m thinkhead_native.face.head.retarget",
-                                 description="Measure the three ways of retargeting the face motion onto the head.")
+    ap = ArgumentParser(
+        prog="python -m thinkhead_native.face.head.retarget",
+        description="Measure the three ways of retargeting the face motion onto the head.",
+    )
     ap.add_argument("--database", default=None, help="motion database (default: the shipped one)")
     ap.add_argument("--head", default=None, help="head asset (default: the shipped one)")
     ap.add_argument("--sentences", type=int, default=50)

@@ -69,9 +69,9 @@ class AnnySource:
 
 @dataclass
 class ObjMesh:
-    vertices: np.ndarray     # (V, 3) float64, decimetres as MakeHuman stores them
-    uvs: np.ndarray          # (T, 2) float64, OBJ convention (v up)
-    groups: dict             # name -> (face_vertex (F, 4) int, face_uv (F, 4) int), 0-based
+    vertices: np.ndarray  # (V, 3) float64, decimetres as MakeHuman stores them
+    uvs: np.ndarray  # (T, 2) float64, OBJ convention (v up)
+    groups: dict  # name -> (face_vertex (F, 4) int, face_uv (F, 4) int), 0-based
 
 
 def parse_obj(text: str, name: str = BASE_MESH) -> ObjMesh:

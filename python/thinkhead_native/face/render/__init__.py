@@ -14,6 +14,22 @@ from .pictures import database_faces, render_pictures, write_png
 from .renderer import BACKGROUND, SKIN, Renderer, as_points
 from .window import Window, play, start_audio
 
-__all__ = ["BACKENDS", "BACKGROUND", "DEFAULT_BACKEND", "ENV_VAR", "SKIN", "Renderer", "Window", "as_points",
-           "boundary_loops", "choose_backend", "database_faces", "face_caps", "make_context", "play",
-           "render_pictures", "start_audio", "write_png"]
+__all__ = [
+    "BACKENDS",
+    "BACKGROUND",
+    "DEFAULT_BACKEND",
+    "ENV_VAR",
+    "SKIN",
+    "Renderer",
+    "Window",
+    "as_points",
+    "boundary_loops",
+    "choose_backend",
+    "database_faces",
+    "face_caps",
+    "make_context",
+    "play",
+    "render_pictures",
+    "start_audio",
+    "write_png",
+]

@@ -15,9 +15,12 @@ from ...errors import ToolError
 try:
     import glfw
 except ImportError as exc:
-    raise ToolError(f"the GLFW window backend needs the Python package glfw ({exc}); "
-                    "pip install glfw (extra 'window'), or the Debian package libglfw3 "
-                    "with PYGLFW_LIBRARY pointing at it") from None
+    raise ToolError(
+        f"the GLFW window backend needs the Python package glfw ({exc}); "
+        "pip install glfw (extra 'window'), or the Debian package libglfw3 "
+        "with PYGLFW_LIBRARY pointing at it"
+    ) from None
+
 
 # GLFW is initialised once for all the windows alive, and terminated with the last one.
 class _GlfwState(TypedDict):
@@ -35,13 +38,19 @@ class GLContext:
 
     def __init__(self, width: int, height: int, visible: bool = False, title: str = "thinkhead"):
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            raise ToolError("no display for a GLFW window (DISPLAY is not set); use THINKHEAD_GL=osmesa "
-                            "for offscreen rendering, or run under xvfb-run")
+            raise ToolError(
+                "no display for a GLFW window (DISPLAY is not set); use THINKHEAD_GL=osmesa "
+                "for offscreen rendering, or run under xvfb-run"
+            )
         errors = _state["errors"]
         if _state["users"] == 0:
             # Our own error callback: failures are reported by return values and raised as
             # ToolError with GLFW's message, instead of pyGLFW's default warnings.
-            glfw.set_error_callback(lambda code, text: errors.append(f"{text.decode(errors='replace') if isinstance(text, bytes) else text} ({code})"))
+            glfw.set_error_callback(
+                lambda code, text: errors.append(
+                    f"{text.decode(errors='replace') if isinstance(text, bytes) else text} ({code})"
+                )
+            )
             errors.clear()
             if not glfw.init():
                 raise ToolError(f"GLFW cannot start: {errors[-1] if errors else 'glfw.init() failed'}")

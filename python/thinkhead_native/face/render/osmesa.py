@@ -19,8 +19,7 @@ class GLContext:
     def __init__(self, width: int, height: int):
         err = _render.osmesa_load_error()
         if err:
-            raise ToolError(f"OSMesa (software OpenGL) is not available ({err}); "
-                            "install the Debian package libosmesa6")
+            raise ToolError(f"OSMesa (software OpenGL) is not available ({err}); install the Debian package libosmesa6")
         # Both None once freed.
         self._ctx: _render.OSMesaContext | None
         self.proc: _render.OSMesaContext | None

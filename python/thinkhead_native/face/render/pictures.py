@@ -26,8 +26,12 @@ def write_png(path, image: np.ndarray) -> None:
     def chunk(tag: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
 
-    png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-           + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
+    png = (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+        + chunk(b"IDAT", zlib.compress(raw, 9))
+        + chunk(b"IEND", b"")
+    )
     with atomic_output(path) as tmp:
         Path(tmp).write_bytes(png)
 
@@ -42,8 +46,9 @@ def database_faces(db) -> tuple[np.ndarray, np.ndarray]:
     return db.rest_points(), pts[int(np.argmin(np.abs(gap - target)))]
 
 
-def render_pictures(out_dir, width: int = 640, height: int = 480, db=None, closed=None, opened=None,
-                    backend: str | None = None) -> list[Path]:
+def render_pictures(
+    out_dir, width: int = 640, height: int = 480, db=None, closed=None, opened=None, backend: str | None = None
+) -> list[Path]:
     """Render the face with the mouth closed and open: face_closed.png, face_open.png, and,
     where the database carries the speaker's texture, face_textured_closed/open.png.
 

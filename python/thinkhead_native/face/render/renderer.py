@@ -52,10 +52,23 @@ class Renderer:
     `close()` or a `with` block to free it.
     """
 
-    def __init__(self, triangles, width: int = 640, height: int = 480, backend: str | None = None,
-                 texture=None, uv=None, mean_points=None, *, samples: int = 0,
-                 background=BACKGROUND, skin=SKIN, caps="auto", edge_aa: bool | None = None,
-                 new_context=None):
+    def __init__(
+        self,
+        triangles,
+        width: int = 640,
+        height: int = 480,
+        backend: str | None = None,
+        texture=None,
+        uv=None,
+        mean_points=None,
+        *,
+        samples: int = 0,
+        background=BACKGROUND,
+        skin=SKIN,
+        caps="auto",
+        edge_aa: bool | None = None,
+        new_context=None,
+    ):
         tri = np.asarray(triangles)
         if tri.ndim != 2 or tri.shape[1] != 3 or tri.shape[0] == 0 or not np.issubdtype(tri.dtype, np.integer):
             raise InputError(f"triangles must be a non-empty (M, 3) integer array, got {tri.shape} {tri.dtype}")
@@ -101,9 +114,18 @@ class Renderer:
         self.backend = self.context.name
         try:
             self.context.make_current()
-            self._r = _render.FaceRenderer(self.context.proc, tri, n, cap_list, self.width, self.height,
-                                           int(samples), bg, tuple(float(c) for c in skin),
-                                           bool(int(samples) <= 1 if edge_aa is None else edge_aa))
+            self._r = _render.FaceRenderer(
+                self.context.proc,
+                tri,
+                n,
+                cap_list,
+                self.width,
+                self.height,
+                int(samples),
+                bg,
+                tuple(float(c) for c in skin),
+                bool(int(samples) <= 1 if edge_aa is None else edge_aa),
+            )
             if mean is not None:
                 self._r.fit_camera(mean)
             if texture is not None:
@@ -153,11 +175,18 @@ class Renderer:
         None); else an InputError."""
         if out is None:
             return None
-        if not isinstance(out, np.ndarray) or out.dtype != np.uint8 or out.shape != (self.height, self.width, 3) \
-                or not out.flags.c_contiguous or not out.flags.writeable:
-            raise InputError(f"out must be a writable C-contiguous uint8 array of shape "
-                             f"({self.height}, {self.width}, 3), got "
-                             f"{getattr(out, 'shape', None)} {getattr(out, 'dtype', type(out).__name__)}")
+        if (
+            not isinstance(out, np.ndarray)
+            or out.dtype != np.uint8
+            or out.shape != (self.height, self.width, 3)
+            or not out.flags.c_contiguous
+            or not out.flags.writeable
+        ):
+            raise InputError(
+                f"out must be a writable C-contiguous uint8 array of shape "
+                f"({self.height}, {self.width}, 3), got "
+                f"{getattr(out, 'shape', None)} {getattr(out, 'dtype', type(out).__name__)}"
+            )
         return out
 
     # -- drawing

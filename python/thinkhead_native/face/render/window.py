@@ -17,12 +17,36 @@ from .renderer import BACKGROUND, SKIN, Renderer, as_points
 class Window(Renderer):
     """A visible GLFW window showing the face: `show(points)` one frame, `play(frames, fps)`."""
 
-    def __init__(self, triangles, width: int = 640, height: int = 480, texture=None, uv=None, mean_points=None,
-                 *, title: str = "thinkhead", samples: int = 0, background=BACKGROUND, skin=SKIN, caps="auto",
-                 edge_aa: bool | None = None):
-        super().__init__(triangles, width, height, texture=texture, uv=uv, mean_points=mean_points,
-                         samples=samples, background=background, skin=skin, caps=caps, edge_aa=edge_aa,
-                         new_context=lambda w, h: make_context("glfw", w, h, visible=True, title=title))
+    def __init__(
+        self,
+        triangles,
+        width: int = 640,
+        height: int = 480,
+        texture=None,
+        uv=None,
+        mean_points=None,
+        *,
+        title: str = "thinkhead",
+        samples: int = 0,
+        background=BACKGROUND,
+        skin=SKIN,
+        caps="auto",
+        edge_aa: bool | None = None,
+    ):
+        super().__init__(
+            triangles,
+            width,
+            height,
+            texture=texture,
+            uv=uv,
+            mean_points=mean_points,
+            samples=samples,
+            background=background,
+            skin=skin,
+            caps=caps,
+            edge_aa=edge_aa,
+            new_context=lambda w, h: make_context("glfw", w, h, visible=True, title=title),
+        )
 
     @property
     def should_close(self) -> bool:
@@ -115,8 +139,18 @@ def start_audio(path: Path):
     return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-def play(triangles, frames_points, fps: float, audio=None, width: int = 640, height: int = 480,
-         mean_points=None, texture=None, uv=None, title: str = "thinkhead") -> dict:
+def play(
+    triangles,
+    frames_points,
+    fps: float,
+    audio=None,
+    width: int = 640,
+    height: int = 480,
+    mean_points=None,
+    texture=None,
+    uv=None,
+    title: str = "thinkhead",
+) -> dict:
     """Play face frames (F, N, 3) in a window in real time (see `Window.play`)."""
     frames = np.asarray(frames_points, dtype=np.float32)
     if mean_points is None and frames.ndim == 3 and len(frames):
