@@ -267,15 +267,19 @@ PYBIND11_MODULE(_render, m) {
              thinkhead::render::MaterialKind kind, std::array<float, 3> color, float specular, float alpha, bool cull) {
             need_shape(triangles, "triangles", {-1, 3}, "(n, 3)");
             if (n_vertices < 1) throw py::value_error("n_vertices must be positive");
+            // A default-constructed array_t is an empty array, not a null handle: keep the
+            // pointer apart so that "no uv" can never be read as n_vertices rows.
             FloatArray uvs;
+            const float* uv_data = nullptr;
             if (!uv.is_none()) {
               uvs = FloatArray::ensure(uv);
               if (!uvs) throw py::value_error("uv must be a float array");
               need_shape(uvs, "uv", {n_vertices, 2}, ("(" + std::to_string(n_vertices) + ", 2)").c_str());
+              uv_data = uvs.data();
             }
             thinkhead::render::Material mat{kind, color, specular, alpha, cull};
             return r.add_mesh(triangles.data(), static_cast<std::size_t>(triangles.shape(0)),
-                              static_cast<std::size_t>(n_vertices), uvs ? uvs.data() : nullptr, mat);
+                              static_cast<std::size_t>(n_vertices), uv_data, mat);
           },
           "triangles"_a, "n_vertices"_a, "uv"_a, "kind"_a, "color"_a, "specular"_a = 0.1f, "alpha"_a = 1.0f,
           "cull"_a = false, "Add a mesh; returns its index (meshes are drawn in this order, translucent ones last).")
