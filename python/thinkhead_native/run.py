@@ -12,8 +12,8 @@ HTK/MOCHA .lab, Praat TextGrid, MBROLA .pho, JSON) with its sound can replace th
 and so can a recording of a person with its transcript. The phones drive the motion
 database (the shipped one unless --db), the face is rendered offscreen (OSMesa): the whole
 CC0 head retargeted from the motion (--face head, the default) or the database's own face
-mesh with the speaker's texture (--face mask); it is
-muxed with the speech into an H.264/AAC MP4, or played live in a window (--window).
+mesh with the speaker's texture (--face mask); it is muxed with the speech into an
+H.264/AAC MP4, or played live in a window (--window).
 """
 
 from __future__ import annotations
