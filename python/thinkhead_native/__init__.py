@@ -11,10 +11,10 @@ C++ extension `_core`. Nothing imported here loads a windowing toolkit, GL or me
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
 
 from .errors import InputError, ThinkheadError, ToolError, UsageError
+from .lazy import lazy_exports
 from .version import __version__
 
 # The rest is loaded on first use (PEP 562), so that `python -m thinkhead_native.<command>`
@@ -41,17 +41,7 @@ if TYPE_CHECKING:
     from .speech.timing import PhoneTiming, read_timing
 
 
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module, __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())
 
 
 __all__ = [
