@@ -150,7 +150,7 @@ def small_db_bytes(tmp_path_factory):
 
 def _fix_checksum(data: bytearray) -> bytes:
     """Make the trailer's length and CRC right for `data` (whose last bytes are the trailer)."""
-    n = dbfile._TRAILER_LEN
+    n = dbfile.MOTION_DB.trailer_len
     if len(data) < n + len(dbfile.MAGIC) + 8:
         return bytes(data)
     body = bytes(data[:-n])

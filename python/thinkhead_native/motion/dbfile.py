@@ -21,6 +21,7 @@ import json
 import math
 import struct
 import zlib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -28,20 +29,56 @@ import numpy as np
 from ..errors import InputError
 from ..files import atomic_output
 
-MAGIC = b"THDB\x00\x01\r\n"
-TRAILER = b"THDBEND\x00"
-FORMAT_NAME = "thinkhead-motion-db"
-FORMAT_VERSION = 1
-_ALIGN = 64
-_TRAILER_LEN = len(TRAILER) + 8 + 4
+
+@dataclass(frozen=True)
+class ContainerFormat:
+    """One file kind in this container layout: its magic, trailer, format name and version, the
+    payload alignment, the header space (first try, then growth) and the words its errors use."""
+
+    magic: bytes
+    trailer: bytes
+    name: str
+    version: int
+    align: int
+    header_space: int
+    header_growth: int
+    what: str  # "no such {what}"
+    title: str  # "not a {title} (bad magic)"
+    short: str  # "truncated {short} (...)"
+    noun: str  # "{noun} format version ...", "damaged {noun} header"
+    rebuild: str  # what makes a file of the current version
+
+    @property
+    def trailer_len(self) -> int:
+        return len(self.trailer) + 8 + 4
+
+    def pad(self, n: int) -> int:
+        return (-n) % self.align
 
 
-def _pad(n: int) -> int:
-    return (-n) % _ALIGN
+#: The motion database (.thdb).
+MOTION_DB = ContainerFormat(
+    magic=b"THDB\x00\x01\r\n",
+    trailer=b"THDBEND\x00",
+    name="thinkhead-motion-db",
+    version=1,
+    align=64,
+    header_space=4096,
+    header_growth=4096,
+    what="database file",
+    title="thinkhead motion database",
+    short="database file",
+    noun="database",
+    rebuild="build_db",
+)
+MAGIC = MOTION_DB.magic
+TRAILER = MOTION_DB.trailer
+FORMAT_NAME = MOTION_DB.name
+FORMAT_VERSION = MOTION_DB.version
 
 
-def write_container(path, arrays: dict[str, np.ndarray], meta: dict) -> None:
-    """Write `arrays` and `meta` to `path` atomically (temporary file, then rename)."""
+def write_container(path, arrays: dict[str, np.ndarray], meta: dict, fmt: ContainerFormat = MOTION_DB) -> None:
+    """Write `arrays` and `meta` to `path` as a `fmt` file, atomically (temporary file, then rename)."""
     arrays = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
     for name, a in arrays.items():
         if a.dtype.kind not in "biuf" or a.dtype.byteorder == ">":
@@ -50,8 +87,8 @@ def write_container(path, arrays: dict[str, np.ndarray], meta: dict) -> None:
     # The header holds the offsets, which depend on the header's own length: lay out
     # with a generous fixed header size, then pad the header to it.
     def layout(header_space: int):
-        table, pos = {}, len(MAGIC) + 8 + header_space
-        pos += _pad(pos)
+        table, pos = {}, len(fmt.magic) + 8 + header_space
+        pos += fmt.pad(pos)
         for name, a in arrays.items():
             table[name] = {
                 "dtype": a.dtype.newbyteorder("<").str,
@@ -59,18 +96,18 @@ def write_container(path, arrays: dict[str, np.ndarray], meta: dict) -> None:
                 "offset": pos,
                 "nbytes": int(a.nbytes),
             }
-            pos += a.nbytes + _pad(a.nbytes)
+            pos += a.nbytes + fmt.pad(a.nbytes)
         return table
 
-    header_space = 4096
+    header_space = fmt.header_space
     while True:
         table = layout(header_space)
         header = json.dumps(
-            {"format": FORMAT_NAME, "version": FORMAT_VERSION, "meta": meta, "arrays": table}, separators=(",", ":")
+            {"format": fmt.name, "version": fmt.version, "meta": meta, "arrays": table}, separators=(",", ":")
         ).encode()
         if len(header) <= header_space:
             break
-        header_space = len(header) + 4096
+        header_space = len(header) + fmt.header_growth
     header += b" " * (header_space - len(header))
 
     with atomic_output(path) as tmp:
@@ -84,51 +121,51 @@ def write_container(path, arrays: dict[str, np.ndarray], meta: dict) -> None:
                 crc = zlib.crc32(b, crc)
                 total += len(b)
 
-            put(MAGIC + struct.pack("<II", FORMAT_VERSION, header_space) + header)
-            put(b"\0" * _pad(total))
+            put(fmt.magic + struct.pack("<II", fmt.version, header_space) + header)
+            put(b"\0" * fmt.pad(total))
             for name, a in arrays.items():
                 assert total == table[name]["offset"]
                 put(a.data.cast("B") if a.nbytes else b"")  # .data: the array's memoryview
-                put(b"\0" * _pad(a.nbytes))
-            length = total + _TRAILER_LEN
-            f.write(TRAILER + struct.pack("<QI", length, crc & 0xFFFFFFFF))
+                put(b"\0" * fmt.pad(a.nbytes))
+            length = total + fmt.trailer_len
+            f.write(fmt.trailer + struct.pack("<QI", length, crc & 0xFFFFFFFF))
 
 
-def read_container(path) -> tuple[dict[str, np.ndarray], dict]:
-    """Read and verify a container; arrays are read-only views of the file's bytes."""
+def read_container(path, fmt: ContainerFormat = MOTION_DB) -> tuple[dict[str, np.ndarray], dict]:
+    """Read and verify a `fmt` file; arrays are read-only views of the file's bytes."""
     path = Path(path)
     try:
         data = path.read_bytes()
     except FileNotFoundError:
-        raise InputError(f"{path}: no such database file") from None
+        raise InputError(f"{path}: no such {fmt.what}") from None
     except IsADirectoryError:
-        raise InputError(f"{path}: is a directory, not a database file") from None
+        raise InputError(f"{path}: is a directory, not a {fmt.what}") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    if len(data) < len(MAGIC) or data[: len(MAGIC)] != MAGIC:
-        raise InputError(f"{path}: not a thinkhead motion database (bad magic)")
-    if len(data) < len(MAGIC) + 8 + _TRAILER_LEN:
-        raise InputError(f"{path}: truncated database file ({len(data)} bytes)")
-    version, hlen = struct.unpack_from("<II", data, len(MAGIC))
-    if version != FORMAT_VERSION:
+    if data[: len(fmt.magic)] != fmt.magic:
+        raise InputError(f"{path}: not a {fmt.title} (bad magic)")
+    if len(data) < len(fmt.magic) + 8 + fmt.trailer_len:
+        raise InputError(f"{path}: truncated {fmt.short} ({len(data)} bytes)")
+    version, hlen = struct.unpack_from("<II", data, len(fmt.magic))
+    if version != fmt.version:
         raise InputError(
-            f"{path}: database format version {version}; this thinkhead-native reads "
-            f"version {FORMAT_VERSION} (rebuild it with build_db)"
+            f"{path}: {fmt.noun} format version {version}; this thinkhead-native reads "
+            f"version {fmt.version} (rebuild it with {fmt.rebuild})"
         )
-    tail = data[-_TRAILER_LEN:]
-    if tail[: len(TRAILER)] != TRAILER:
-        raise InputError(f"{path}: truncated or damaged database file (no trailer)")
-    length, crc = struct.unpack_from("<QI", tail, len(TRAILER))
+    tail = data[-fmt.trailer_len :]
+    if tail[: len(fmt.trailer)] != fmt.trailer:
+        raise InputError(f"{path}: truncated or damaged {fmt.short} (no trailer)")
+    length, crc = struct.unpack_from("<QI", tail, len(fmt.trailer))
     if length != len(data):
-        raise InputError(f"{path}: truncated database file ({len(data)} of {length} bytes)")
-    if zlib.crc32(memoryview(data)[: len(data) - _TRAILER_LEN]) & 0xFFFFFFFF != crc:
-        raise InputError(f"{path}: damaged database file (checksum mismatch)")
-    start = len(MAGIC) + 8
+        raise InputError(f"{path}: truncated {fmt.short} ({len(data)} of {length} bytes)")
+    if zlib.crc32(memoryview(data)[: len(data) - fmt.trailer_len]) & 0xFFFFFFFF != crc:
+        raise InputError(f"{path}: damaged {fmt.short} (checksum mismatch)")
+    start = len(fmt.magic) + 8
     try:
-        if start + hlen > len(data) - _TRAILER_LEN:
+        if start + hlen > len(data) - fmt.trailer_len:
             raise ValueError("header length beyond the end of the file")
         header = json.loads(data[start : start + hlen].decode())
-        if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
+        if not isinstance(header, dict) or header.get("format") != fmt.name:
             raise ValueError("format name")
         if not isinstance(header.get("arrays"), dict) or not isinstance(header.get("meta"), dict):
             raise ValueError("arrays and meta must be tables")
@@ -141,7 +178,7 @@ def read_container(path) -> tuple[dict[str, np.ndarray], dict]:
             off, nbytes = int(d["offset"]), int(d["nbytes"])
             if any(s < 0 for s in shape) or nbytes < 0:
                 raise ValueError(f"array {name} has a negative size")
-            if off < start + hlen or off + nbytes > len(data) - _TRAILER_LEN:
+            if off < start + hlen or off + nbytes > len(data) - fmt.trailer_len:
                 raise ValueError(f"array {name} out of bounds")
             count = math.prod(shape)  # Python integers: no overflow
             if count * dtype.itemsize != nbytes:
@@ -149,5 +186,5 @@ def read_container(path) -> tuple[dict[str, np.ndarray], dict]:
             arrays[name] = np.frombuffer(data, dtype=dtype, count=count, offset=off).reshape(shape)
         meta = header["meta"]
     except (ValueError, KeyError, TypeError, AttributeError, OverflowError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: damaged database header ({exc})") from None
+        raise InputError(f"{path}: damaged {fmt.noun} header ({exc})") from None
     return arrays, meta

@@ -23,24 +23,33 @@ A missing, truncated, damaged, foreign or newer file is refused with one line (`
 
 from __future__ import annotations
 
-import json
-import math
-import struct
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ...errors import InputError
-from ...files import atomic_output
+from ...motion.dbfile import ContainerFormat, read_container, write_container
 
-MAGIC = b"THHA\x00\x01\r\n"
-TRAILER = b"THHAEND\x00"
-FORMAT_NAME = "thinkhead-head-asset"
-FORMAT_VERSION = 1
-_ALIGN = 16
-_TRAILER_LEN = len(TRAILER) + 8 + 4
+#: The head asset (.thha): the motion database's container layout with its own magic and words.
+HEAD_ASSET = ContainerFormat(
+    magic=b"THHA\x00\x01\r\n",
+    trailer=b"THHAEND\x00",
+    name="thinkhead-head-asset",
+    version=1,
+    align=16,
+    header_space=1024,
+    header_growth=256,
+    what="head asset file",
+    title="thinkhead head asset",
+    short="head asset",
+    noun="head asset",
+    rebuild="thinkhead_native.face.head.build_asset",
+)
+MAGIC = HEAD_ASSET.magic
+TRAILER = HEAD_ASSET.trailer
+FORMAT_NAME = HEAD_ASSET.name
+FORMAT_VERSION = HEAD_ASSET.version
 
 # The 52 ARKit blend shapes in ARKit's (alphabetical) order: the Face Units pack names its
 # targets after them.
@@ -104,104 +113,14 @@ def default_asset_path() -> Path:
     return Path(__file__).resolve().parents[2] / "data" / "head.thha"
 
 
-def _pad(n: int) -> int:
-    return (-n) % _ALIGN
-
-
 def write_asset_file(path, arrays: dict[str, np.ndarray], meta: dict) -> None:
     """Write `arrays` and `meta` to `path` atomically (temporary file, then rename)."""
-    arrays = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
-    for name, a in arrays.items():
-        if a.dtype.kind not in "biuf" or a.dtype.byteorder == ">":
-            raise ValueError(f"array {name!r}: unsupported dtype {a.dtype}")
-
-    # Offsets depend on the header's own length: lay out with a header space that fits.
-    def layout(space: int) -> dict:
-        table, pos = {}, len(MAGIC) + 8 + space
-        pos += _pad(pos)
-        for name, a in arrays.items():
-            table[name] = {"dtype": a.dtype.str, "shape": list(a.shape), "offset": pos, "nbytes": int(a.nbytes)}
-            pos += a.nbytes + _pad(a.nbytes)
-        return table
-
-    space = 1024
-    while True:
-        table = layout(space)
-        header = json.dumps(
-            {"format": FORMAT_NAME, "version": FORMAT_VERSION, "meta": meta, "arrays": table}, separators=(",", ":")
-        ).encode()
-        if len(header) <= space:
-            break
-        space = len(header) + 256
-    header += b" " * (space - len(header))
-
-    chunks = [MAGIC + struct.pack("<II", FORMAT_VERSION, space) + header]
-    chunks.append(b"\0" * _pad(len(chunks[0])))
-    for a in arrays.values():
-        chunks.append(a.tobytes())
-        chunks.append(b"\0" * _pad(a.nbytes))
-    body = b"".join(chunks)
-    crc = zlib.crc32(body) & 0xFFFFFFFF
-    with atomic_output(path) as tmp:
-        Path(tmp).write_bytes(body + TRAILER + struct.pack("<QI", len(body) + _TRAILER_LEN, crc))
+    write_container(path, arrays, meta, HEAD_ASSET)
 
 
 def read_asset_file(path) -> tuple[dict[str, np.ndarray], dict]:
     """Read and verify a head asset file; arrays are read-only views of its bytes."""
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such head asset file") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a directory, not a head asset file") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    if data[: len(MAGIC)] != MAGIC:
-        raise InputError(f"{path}: not a thinkhead head asset (bad magic)")
-    if len(data) < len(MAGIC) + 8 + _TRAILER_LEN:
-        raise InputError(f"{path}: truncated head asset ({len(data)} bytes)")
-    version, hlen = struct.unpack_from("<II", data, len(MAGIC))
-    if version != FORMAT_VERSION:
-        raise InputError(
-            f"{path}: head asset format version {version}; this thinkhead-native reads "
-            f"version {FORMAT_VERSION} (rebuild it with thinkhead_native.face.head.build_asset)"
-        )
-    tail = data[-_TRAILER_LEN:]
-    if tail[: len(TRAILER)] != TRAILER:
-        raise InputError(f"{path}: truncated or damaged head asset (no trailer)")
-    length, crc = struct.unpack_from("<QI", tail, len(TRAILER))
-    if length != len(data):
-        raise InputError(f"{path}: truncated head asset ({len(data)} of {length} bytes)")
-    if zlib.crc32(memoryview(data)[: len(data) - _TRAILER_LEN]) & 0xFFFFFFFF != crc:
-        raise InputError(f"{path}: damaged head asset (checksum mismatch)")
-    start = len(MAGIC) + 8
-    try:
-        if start + hlen > len(data) - _TRAILER_LEN:
-            raise ValueError("header length beyond the end of the file")
-        header = json.loads(data[start : start + hlen].decode())
-        if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
-            raise ValueError("format name")
-        if not isinstance(header.get("arrays"), dict) or not isinstance(header.get("meta"), dict):
-            raise ValueError("arrays and meta must be tables")
-        arrays = {}
-        for name, d in header["arrays"].items():
-            dtype = np.dtype(d["dtype"])
-            if dtype.kind not in "biuf" or dtype.byteorder == ">":
-                raise ValueError(f"array {name} has an unsupported dtype {dtype}")
-            shape = tuple(int(s) for s in d["shape"])
-            off, nbytes = int(d["offset"]), int(d["nbytes"])
-            if any(s < 0 for s in shape) or nbytes < 0:
-                raise ValueError(f"array {name} has a negative size")
-            if off < start + hlen or off + nbytes > len(data) - _TRAILER_LEN:
-                raise ValueError(f"array {name} out of bounds")
-            count = math.prod(shape)
-            if count * dtype.itemsize != nbytes:
-                raise ValueError(f"array {name} size")
-            arrays[name] = np.frombuffer(data, dtype=dtype, count=count, offset=off).reshape(shape)
-    except (ValueError, KeyError, TypeError, AttributeError, OverflowError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: damaged head asset header ({exc})") from None
-    return arrays, header["meta"]
+    return read_container(path, HEAD_ASSET)
 
 
 @dataclass(frozen=True)
