@@ -39,7 +39,7 @@ import numpy as np
 from ... import _render, facemesh
 from ...errors import InputError, ToolError
 from ..render.context import choose_backend, make_context
-from ..render.renderer import BACKGROUND
+from ..render.renderer import BACKGROUND, GLRenderer
 from ..render.window import run_realtime
 from .asset import HeadAsset
 
@@ -147,13 +147,15 @@ def _weights_along(points: np.ndarray, start: np.ndarray, toward: np.ndarray) ->
     return np.clip(along / along.max(), 0.0, 1.0)
 
 
-class HeadRenderer:
+class HeadRenderer(GLRenderer):
     """Offscreen renderer of the whole head: `render(vertices)` -> (height, width, 3) uint8 RGB.
 
     yaw_degrees turns the camera about the head's vertical axis (positive: toward the head's
     own left). backend: 'osmesa' or 'glfw' (default $THINKHEAD_GL or 'osmesa'); new_context as
     for `Renderer`. samples: MSAA samples (0 for none).
     """
+
+    what = "head renderer"
 
     def __init__(
         self,
@@ -354,57 +356,10 @@ class HeadRenderer:
         """Draw one frame of head vertices (N, 3) (`phone`: the tongue's pose) -> (H, W, 3) uint8."""
         r = self.native()
         parts = self.parts(vertices, phone, jaw_angle)
-        if out is not None and (
-            not isinstance(out, np.ndarray)
-            or out.dtype != np.uint8
-            or out.shape != (self.height, self.width, 3)
-            or not out.flags.c_contiguous
-            or not out.flags.writeable
-        ):
-            raise InputError(
-                f"out must be a writable C-contiguous uint8 array of shape ({self.height}, {self.width}, 3)"
-            )
+        out = self.check_out(out)
         self.open_context()
         self._set_eyes(parts)
         return r.render([parts[n] for n in MESHES], out)
-
-    def native(self):
-        if self._r is None:
-            raise InputError("the head renderer is closed")
-        return self._r
-
-    def open_context(self):
-        """The GL context, made current; call after `native()`, which refuses a closed renderer
-        (closing frees the context with the renderer)."""
-        context = self.context
-        assert context is not None, "the GL context is freed only with the renderer"
-        context.make_current()
-        return context
-
-    def close(self) -> None:
-        """Free the GL objects and the context (idempotent)."""
-        if self._r is not None and self.context is not None:
-            try:
-                self.context.make_current()
-                self._r.release()
-            finally:
-                self._r = None
-        self._r = None
-        if self.context is not None:
-            self.context.free()
-            self.context = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
 
 
 class HeadWindow(HeadRenderer):

@@ -12,6 +12,8 @@ described in docs/rendering.md. Importing this module never needs a display, lib
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ... import _render
@@ -35,7 +37,77 @@ def as_points(points, n: int, what: str = "points") -> np.ndarray:
     return p
 
 
-class Renderer:
+class GLRenderer:
+    """What every renderer over a GL context shares: its C++ object (`_r`) and context, the check
+    of a caller's output buffer, and closing both (idempotent; also as a context manager)."""
+
+    what = "renderer"  # in "the ... is closed"
+    width: int
+    height: int
+    _r: Any = None  # the C++ renderer, None once closed
+    context: Any = None  # the backend's GLContext, None once freed
+
+    def native(self):
+        """The C++ renderer; InputError once it is closed."""
+        if self._r is None:
+            raise InputError(f"the {self.what} is closed")
+        return self._r
+
+    def open_context(self):
+        """The GL context, made current; call after `native()`, which refuses a closed renderer
+        (closing frees the context with the renderer)."""
+        context = self.context
+        assert context is not None, "the GL context is freed only with the renderer"
+        context.make_current()
+        return context
+
+    def check_out(self, out):
+        """`out` if it can take a frame (a writable C-contiguous (height, width, 3) uint8 array, or
+        None); else an InputError."""
+        if out is None:
+            return None
+        if (
+            not isinstance(out, np.ndarray)
+            or out.dtype != np.uint8
+            or out.shape != (self.height, self.width, 3)
+            or not out.flags.c_contiguous
+            or not out.flags.writeable
+        ):
+            raise InputError(
+                f"out must be a writable C-contiguous uint8 array of shape "
+                f"({self.height}, {self.width}, 3), got "
+                f"{getattr(out, 'shape', None)} {getattr(out, 'dtype', type(out).__name__)}"
+            )
+        return out
+
+    def close(self) -> None:
+        """Free the GL objects and the context (idempotent)."""
+        if self._r is not None and self.context is not None:
+            try:
+                self.context.make_current()
+                self._r.release()
+            finally:
+                self._r = None
+        self._r = None
+        if self.context is not None:
+            self.context.free()
+            self.context = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self):
+        # Best effort only: close() is the way.
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+class Renderer(GLRenderer):
     """Offscreen face renderer: `render(points)` -> (height, width, 3) uint8 RGB, top row first.
 
     triangles: (M, 3) ints over the N face points. texture: (h, w, 3) uint8 RGB image (rows top
@@ -156,39 +228,6 @@ class Renderer:
     def gl_renderer(self) -> str:
         return self.native().gl_renderer
 
-    def native(self):
-        """The C++ renderer (``_render.FaceRenderer``); InputError once the renderer is closed."""
-        if self._r is None:
-            raise InputError("the renderer is closed")
-        return self._r
-
-    def open_context(self):
-        """The GL context, made current; call after `native()`, which refuses a closed renderer
-        (closing frees the context with the renderer)."""
-        context = self.context
-        assert context is not None, "the GL context is freed only with the renderer"
-        context.make_current()
-        return context
-
-    def check_out(self, out):
-        """`out` if it can take a frame (a writable C-contiguous (height, width, 3) uint8 array, or
-        None); else an InputError."""
-        if out is None:
-            return None
-        if (
-            not isinstance(out, np.ndarray)
-            or out.dtype != np.uint8
-            or out.shape != (self.height, self.width, 3)
-            or not out.flags.c_contiguous
-            or not out.flags.writeable
-        ):
-            raise InputError(
-                f"out must be a writable C-contiguous uint8 array of shape "
-                f"({self.height}, {self.width}, 3), got "
-                f"{getattr(out, 'shape', None)} {getattr(out, 'dtype', type(out).__name__)}"
-            )
-        return out
-
     # -- drawing
     def fit_camera(self, points) -> None:
         """Frame these points (N, 3) from now on."""
@@ -218,29 +257,3 @@ class Renderer:
         out = self.check_out(out)
         self.open_context()
         return r.draw_flat(xy, tuple(float(c) / 255.0 for c in rgb), out)
-
-    def close(self) -> None:
-        """Free the GL objects and the context (idempotent)."""
-        if self._r is not None and self.context is not None:
-            try:
-                self.context.make_current()
-                self._r.release()
-            finally:
-                self._r = None
-        self._r = None
-        if self.context is not None:
-            self.context.free()
-            self.context = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def __del__(self):
-        # Best effort only: close() is the way.
-        try:
-            self.close()
-        except Exception:
-            pass
