@@ -129,40 +129,6 @@ out vec4 frag;
 void main() { frag = vec4(u_color, 1.0); }
 )";
 
-GLuint compile(const gl::Table& gl, GLenum type, const char* src) {
-  const GLuint s = gl.CreateShader(type);
-  gl.ShaderSource(s, 1, &src, nullptr);
-  gl.CompileShader(s);
-  GLint ok = 0;
-  gl.GetShaderiv(s, GL_COMPILE_STATUS, &ok);
-  if (!ok) {
-    char log[2048] = {0};
-    gl.GetShaderInfoLog(s, sizeof log, nullptr, log);
-    gl.DeleteShader(s);
-    throw std::runtime_error(std::string("shader compilation failed: ") + log);
-  }
-  return s;
-}
-
-GLuint link(const gl::Table& gl, const std::string& vs, const std::string& fs) {
-  const GLuint v = compile(gl, GL_VERTEX_SHADER, vs.c_str()), f = compile(gl, GL_FRAGMENT_SHADER, fs.c_str());
-  const GLuint p = gl.CreateProgram();
-  gl.AttachShader(p, v);
-  gl.AttachShader(p, f);
-  gl.LinkProgram(p);
-  gl.DeleteShader(v);
-  gl.DeleteShader(f);
-  GLint ok = 0;
-  gl.GetProgramiv(p, GL_LINK_STATUS, &ok);
-  if (!ok) {
-    char log[2048] = {0};
-    gl.GetProgramInfoLog(p, sizeof log, nullptr, log);
-    gl.DeleteProgram(p);
-    throw std::runtime_error(std::string("shader link failed: ") + log);
-  }
-  return p;
-}
-
 constexpr std::size_t kDynamicStride = 8;  // pos 3, normal 3, edge shift 2
 constexpr std::size_t kFringeStride = 11;  // pos 3, normal 3, uv 2, edge 3
 
@@ -221,7 +187,7 @@ FaceRenderer::Program& FaceRenderer::program(int material, bool textured, bool e
   if (p.id) return p;
   const std::string defs = "#version 330 core\n#define MATERIAL " + std::to_string(material) + "\n#define TEXTURED " +
                            (textured ? "1" : "0") + "\n#define EDGE " + (edge ? "1" : "0") + "\n";
-  p.id = link(gl_, defs + kVertex, defs + kFragment);
+  p.id = link_program(gl_, defs + kVertex, defs + kFragment);
   p.view = gl_.GetUniformLocation(p.id, "u_view");
   p.proj = gl_.GetUniformLocation(p.id, "u_proj");
   p.tex = gl_.GetUniformLocation(p.id, "u_tex");
@@ -249,49 +215,14 @@ void FaceRenderer::build_programs() {
   program(1, false, false);
   program(2, false, false);
   if (opt_.edge_aa) program(0, false, true);
-  flat_prog_ = link(gl_, kFlatVertex, kFlatFragment);
+  flat_prog_ = link_program(gl_, kFlatVertex, kFlatFragment);
   flat_size_ = gl_.GetUniformLocation(flat_prog_, "u_size");
   flat_color_ = gl_.GetUniformLocation(flat_prog_, "u_color");
 }
 
 void FaceRenderer::build_framebuffers() {
   const int w = opt_.width, h = opt_.height;
-  GLint max_samples = 0;
-  gl_.GetIntegerv(GL_MAX_SAMPLES, &max_samples);
-  gl_.GetError();
-  samples_ = std::min(opt_.samples, static_cast<int>(max_samples));
-  if (samples_ <= 1) samples_ = 0;
-
-  auto make = [&](GLuint& fbo, GLuint& color, GLuint* depth, int samples) {
-    gl_.GenFramebuffers(1, &fbo);
-    gl_.BindFramebuffer(GL_FRAMEBUFFER, fbo);
-    gl_.GenRenderbuffers(1, &color);
-    gl_.BindRenderbuffer(GL_RENDERBUFFER, color);
-    if (samples)
-      gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, samples, GL_RGBA8, w, h);
-    else
-      gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, w, h);
-    gl_.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, color);
-    if (depth) {
-      gl_.GenRenderbuffers(1, depth);
-      gl_.BindRenderbuffer(GL_RENDERBUFFER, *depth);
-      if (samples)
-        gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, samples, GL_DEPTH_COMPONENT24, w, h);
-      else
-        gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, w, h);
-      gl_.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, *depth);
-    }
-    const GLenum status = gl_.CheckFramebufferStatus(GL_FRAMEBUFFER);
-    if (status != GL_FRAMEBUFFER_COMPLETE)
-      throw std::runtime_error("framebuffer incomplete (status " + std::to_string(status) + ")");
-  };
-  if (samples_) {
-    make(fbo_ms_, rb_ms_color_, &rb_ms_depth_, samples_);
-    make(fbo_, rb_color_, nullptr, 0);
-  } else {
-    make(fbo_, rb_color_, &rb_depth_, 0);
-  }
-  gl_.BindFramebuffer(GL_FRAMEBUFFER, 0);
+  fb_.create(gl_, w, h, opt_.samples);
 }
 
 void FaceRenderer::build_buffers() {
@@ -528,8 +459,8 @@ void FaceRenderer::render(const float* points, std::uint8_t* out) {
   if (opt_.edge_aa) update_fringe(points, mvp);
 
   // MSAA pays per sample for the clear, the depth test and the resolve: confine it to the face.
-  if (samples_) face_box(points, mvp);
-  gl_.BindFramebuffer(GL_FRAMEBUFFER, samples_ ? fbo_ms_ : fbo_);
+  if (fb_.samples) face_box(points, mvp);
+  gl_.BindFramebuffer(GL_FRAMEBUFFER, fb_.samples ? fb_.fbo_ms : fb_.fbo);
   gl_.Viewport(0, 0, opt_.width, opt_.height);
   gl_.ClearColor(opt_.background[0], opt_.background[1], opt_.background[2], 1.0f);
   gl_.Enable(GL_DEPTH_TEST);
@@ -537,7 +468,7 @@ void FaceRenderer::render(const float* points, std::uint8_t* out) {
   gl_.DepthFunc(GL_LESS);
   gl_.Disable(GL_CULL_FACE);
   gl_.Disable(GL_BLEND);
-  if (samples_) {
+  if (fb_.samples) {
     gl_.Enable(GL_SCISSOR_TEST);
     gl_.Scissor(box_[0], box_[1], box_[2], box_[3]);
   }
@@ -576,7 +507,7 @@ void FaceRenderer::render(const float* points, std::uint8_t* out) {
     gl_.DepthMask(GL_TRUE);
   }
   gl_.BindVertexArray(0);
-  if (samples_) gl_.Disable(GL_SCISSOR_TEST);
+  if (fb_.samples) gl_.Disable(GL_SCISSOR_TEST);
   resolve_and_read(out);
   gl_.check("render");
 }
@@ -584,7 +515,7 @@ void FaceRenderer::render(const float* points, std::uint8_t* out) {
 void FaceRenderer::draw_flat(const float* xy, std::size_t n_tris, const std::array<float, 3>& rgb, std::uint8_t* out) {
   if (released_) throw std::runtime_error("the renderer was released");
   box_ = {0, 0, opt_.width, opt_.height};
-  gl_.BindFramebuffer(GL_FRAMEBUFFER, samples_ ? fbo_ms_ : fbo_);
+  gl_.BindFramebuffer(GL_FRAMEBUFFER, fb_.samples ? fb_.fbo_ms : fb_.fbo);
   gl_.Viewport(0, 0, opt_.width, opt_.height);
   gl_.ClearColor(opt_.background[0], opt_.background[1], opt_.background[2], 1.0f);
   gl_.Disable(GL_SCISSOR_TEST);
@@ -607,35 +538,25 @@ void FaceRenderer::draw_flat(const float* xy, std::size_t n_tris, const std::arr
 }
 
 void FaceRenderer::resolve_and_read(std::uint8_t* out) {
-  if (samples_) {
+  if (fb_.samples) {
     // Outside the box the picture is the background: clear the resolved image, resolve the box.
-    gl_.BindFramebuffer(GL_FRAMEBUFFER, fbo_);
+    gl_.BindFramebuffer(GL_FRAMEBUFFER, fb_.fbo);
     gl_.ClearColor(opt_.background[0], opt_.background[1], opt_.background[2], 1.0f);
     gl_.Clear(GL_COLOR_BUFFER_BIT);
     const auto [x, y, w, h] = box_;
     if (w > 0 && h > 0) {
-      gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo_ms_);
-      gl_.BindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo_);
+      gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fb_.fbo_ms);
+      gl_.BindFramebuffer(GL_DRAW_FRAMEBUFFER, fb_.fbo);
       gl_.BlitFramebuffer(x, y, x + w, y + h, x, y, x + w, y + h, GL_COLOR_BUFFER_BIT, GL_NEAREST);
     }
   }
-  if (out) {
-    gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
-    gl_.ReadBuffer(GL_COLOR_ATTACHMENT0);
-    gl_.PixelStorei(GL_PACK_ALIGNMENT, 1);
-    gl_.ReadPixels(0, 0, opt_.width, opt_.height, GL_RGB, GL_UNSIGNED_BYTE, out);
-  }
+  if (out) fb_.read(gl_, opt_.width, opt_.height, out);
   gl_.BindFramebuffer(GL_FRAMEBUFFER, 0);
 }
 
 void FaceRenderer::present(int fb_width, int fb_height) {
   if (released_) throw std::runtime_error("the renderer was released");
-  gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
-  gl_.BindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
-  gl_.DrawBuffer(GL_BACK);
-  // The image is stored top row first; the window's origin is bottom-left: flip back.
-  gl_.BlitFramebuffer(0, 0, opt_.width, opt_.height, 0, fb_height, fb_width, 0, GL_COLOR_BUFFER_BIT, GL_LINEAR);
-  gl_.BindFramebuffer(GL_FRAMEBUFFER, 0);
+  fb_.present(gl_, opt_.width, opt_.height, fb_width, fb_height);
   gl_.check("present");
 }
 
@@ -651,10 +572,7 @@ void FaceRenderer::release() {
   gl_.DeleteBuffers(5, bufs);
   GLuint vaos[] = {vao_, flat_vao_, fringe_vao_};
   gl_.DeleteVertexArrays(3, vaos);
-  GLuint fbos[] = {fbo_ms_, fbo_};
-  gl_.DeleteFramebuffers(2, fbos);
-  GLuint rbs[] = {rb_ms_color_, rb_ms_depth_, rb_color_, rb_depth_};
-  gl_.DeleteRenderbuffers(4, rbs);
+  fb_.release(gl_);
   if (tex_) gl_.DeleteTextures(1, &tex_);
   gl_.GetError();
 }

@@ -24,6 +24,7 @@
 
 #include "face_mesh.h"
 #include "gl_table.h"
+#include "offscreen.h"
 
 namespace thinkhead::render {
 
@@ -70,7 +71,7 @@ class FaceRenderer {
 
   int width() const { return opt_.width; }
   int height() const { return opt_.height; }
-  int samples() const { return samples_; }
+  int samples() const { return fb_.samples; }
   bool edge_aa() const { return opt_.edge_aa; }
   std::size_t n_points() const { return n_points_; }
   const Camera& camera() const { return cam_; }
@@ -114,7 +115,6 @@ class FaceRenderer {
   std::vector<float> boffsets_, fringe_;
   std::size_t n_fringe_ = 0;
   std::array<int, 4> box_{0, 0, 0, 0};  // the face's pixels (x, y, w, h) for MSAA
-  int samples_ = 0;
   bool has_camera_ = false, textured_ = false, released_ = false;
   float normal_sign_ = 1.0f;
   Camera cam_;
@@ -125,8 +125,7 @@ class FaceRenderer {
   GLuint flat_prog_ = 0;
   GLuint vao_ = 0, vbo_dynamic_ = 0, vbo_static_ = 0, ebo_ = 0;
   GLuint flat_vao_ = 0, flat_vbo_ = 0, fringe_vao_ = 0, fringe_vbo_ = 0;
-  GLuint fbo_ms_ = 0, rb_ms_color_ = 0, rb_ms_depth_ = 0;
-  GLuint fbo_ = 0, rb_color_ = 0, rb_depth_ = 0;
+  Framebuffers fb_;
   GLuint tex_ = 0;
   GLint flat_size_ = -1, flat_color_ = -1;
 };

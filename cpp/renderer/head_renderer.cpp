@@ -117,41 +117,6 @@ void main() {
 }
 )";
 
-GLuint compile(const gl::Table& gl, GLenum type, const std::string& src) {
-  const GLuint s = gl.CreateShader(type);
-  const char* text = src.c_str();
-  gl.ShaderSource(s, 1, &text, nullptr);
-  gl.CompileShader(s);
-  GLint ok = 0;
-  gl.GetShaderiv(s, GL_COMPILE_STATUS, &ok);
-  if (!ok) {
-    char log[2048] = {0};
-    gl.GetShaderInfoLog(s, sizeof log, nullptr, log);
-    gl.DeleteShader(s);
-    throw std::runtime_error(std::string("shader compilation failed: ") + log);
-  }
-  return s;
-}
-
-GLuint link(const gl::Table& gl, const std::string& vs, const std::string& fs) {
-  const GLuint v = compile(gl, GL_VERTEX_SHADER, vs), f = compile(gl, GL_FRAGMENT_SHADER, fs);
-  const GLuint p = gl.CreateProgram();
-  gl.AttachShader(p, v);
-  gl.AttachShader(p, f);
-  gl.LinkProgram(p);
-  gl.DeleteShader(v);
-  gl.DeleteShader(f);
-  GLint ok = 0;
-  gl.GetProgramiv(p, GL_LINK_STATUS, &ok);
-  if (!ok) {
-    char log[2048] = {0};
-    gl.GetProgramInfoLog(p, sizeof log, nullptr, log);
-    gl.DeleteProgram(p);
-    throw std::runtime_error(std::string("shader link failed: ") + log);
-  }
-  return p;
-}
-
 constexpr std::size_t kStride = 6;  // position 3, normal 3
 
 }  // namespace
@@ -166,41 +131,7 @@ HeadRenderer::HeadRenderer(gl::GetProcAddress get, void* user, int width, int he
   version_ = gl_.string(GL_VERSION);
   renderer_ = gl_.string(GL_RENDERER);
   gl_.GetError();
-  GLint max_samples = 0;
-  gl_.GetIntegerv(GL_MAX_SAMPLES, &max_samples);
-  gl_.GetError();
-  samples_ = std::min(samples, static_cast<int>(max_samples));
-  if (samples_ <= 1) samples_ = 0;
-  auto make = [&](GLuint& fbo, GLuint& color, GLuint* depth, int n) {
-    gl_.GenFramebuffers(1, &fbo);
-    gl_.BindFramebuffer(GL_FRAMEBUFFER, fbo);
-    gl_.GenRenderbuffers(1, &color);
-    gl_.BindRenderbuffer(GL_RENDERBUFFER, color);
-    if (n)
-      gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, n, GL_RGBA8, width_, height_);
-    else
-      gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, width_, height_);
-    gl_.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, color);
-    if (depth) {
-      gl_.GenRenderbuffers(1, depth);
-      gl_.BindRenderbuffer(GL_RENDERBUFFER, *depth);
-      if (n)
-        gl_.RenderbufferStorageMultisample(GL_RENDERBUFFER, n, GL_DEPTH_COMPONENT24, width_, height_);
-      else
-        gl_.RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, width_, height_);
-      gl_.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, *depth);
-    }
-    const GLenum status = gl_.CheckFramebufferStatus(GL_FRAMEBUFFER);
-    if (status != GL_FRAMEBUFFER_COMPLETE)
-      throw std::runtime_error("framebuffer incomplete (status " + std::to_string(status) + ")");
-  };
-  if (samples_) {
-    make(fbo_ms_, rb_ms_color_, &rb_ms_depth_, samples_);
-    make(fbo_, rb_color_, nullptr, 0);
-  } else {
-    make(fbo_, rb_color_, &rb_depth_, 0);
-  }
-  gl_.BindFramebuffer(GL_FRAMEBUFFER, 0);
+  fb_.create(gl_, width_, height_, samples);
   // Every untextured program now: a broken driver fails here, not on the first frame.
   for (int k = 0; k < 4; ++k) program(static_cast<MaterialKind>(k), false);
   gl_.check("head renderer set-up");
@@ -213,7 +144,7 @@ HeadRenderer::Program& HeadRenderer::program(MaterialKind kind, bool textured) {
   if (p.id) return p;
   const std::string defs =
       "#version 330 core\n#define KIND " + std::to_string(k) + "\n#define TEXTURED " + (textured ? "1" : "0") + "\n";
-  p.id = link(gl_, defs + kVertex, defs + kFragment);
+  p.id = link_program(gl_, defs + kVertex, defs + kFragment);
   auto loc = [&](const char* name) { return gl_.GetUniformLocation(p.id, name); };
   p.view = loc("u_view"), p.proj = loc("u_proj"), p.tex = loc("u_tex"), p.color = loc("u_color");
   p.specular = loc("u_specular"), p.alpha = loc("u_alpha");
@@ -368,7 +299,7 @@ void HeadRenderer::draw(Mesh& m) {
 
 void HeadRenderer::render(std::uint8_t* out) {
   if (released_) throw std::runtime_error("the renderer was released");
-  gl_.BindFramebuffer(GL_FRAMEBUFFER, samples_ ? fbo_ms_ : fbo_);
+  gl_.BindFramebuffer(GL_FRAMEBUFFER, fb_.samples ? fb_.fbo_ms : fb_.fbo);
   gl_.Viewport(0, 0, width_, height_);
   gl_.ClearColor(background_[0], background_[1], background_[2], 1.0f);
   gl_.Disable(GL_SCISSOR_TEST);
@@ -397,28 +328,19 @@ void HeadRenderer::render(std::uint8_t* out) {
   gl_.Disable(GL_CULL_FACE);
   gl_.FrontFace(GL_CCW);
   gl_.BindVertexArray(0);
-  if (samples_) {
-    gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo_ms_);
-    gl_.BindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo_);
+  if (fb_.samples) {
+    gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fb_.fbo_ms);
+    gl_.BindFramebuffer(GL_DRAW_FRAMEBUFFER, fb_.fbo);
     gl_.BlitFramebuffer(0, 0, width_, height_, 0, 0, width_, height_, GL_COLOR_BUFFER_BIT, GL_NEAREST);
   }
-  if (out) {
-    gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
-    gl_.ReadBuffer(GL_COLOR_ATTACHMENT0);
-    gl_.PixelStorei(GL_PACK_ALIGNMENT, 1);
-    gl_.ReadPixels(0, 0, width_, height_, GL_RGB, GL_UNSIGNED_BYTE, out);
-  }
+  if (out) fb_.read(gl_, width_, height_, out);
   gl_.BindFramebuffer(GL_FRAMEBUFFER, 0);
   gl_.check("render");
 }
 
 void HeadRenderer::present(int fb_width, int fb_height) {
   if (released_) throw std::runtime_error("the renderer was released");
-  gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
-  gl_.BindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
-  gl_.DrawBuffer(GL_BACK);
-  gl_.BlitFramebuffer(0, 0, width_, height_, 0, fb_height, fb_width, 0, GL_COLOR_BUFFER_BIT, GL_LINEAR);
-  gl_.BindFramebuffer(GL_FRAMEBUFFER, 0);
+  fb_.present(gl_, width_, height_, fb_width, fb_height);
   gl_.check("present");
 }
 
@@ -433,10 +355,7 @@ void HeadRenderer::release() {
     gl_.DeleteBuffers(3, bufs);
     gl_.DeleteVertexArrays(1, &m.vao);
   }
-  GLuint fbos[] = {fbo_ms_, fbo_};
-  gl_.DeleteFramebuffers(2, fbos);
-  GLuint rbs[] = {rb_ms_color_, rb_ms_depth_, rb_color_, rb_depth_};
-  gl_.DeleteRenderbuffers(4, rbs);
+  fb_.release(gl_);
   if (tex_) gl_.DeleteTextures(1, &tex_);
   gl_.GetError();
 }

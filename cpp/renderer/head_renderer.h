@@ -24,6 +24,7 @@
 #include <glm/glm.hpp>
 
 #include "gl_table.h"
+#include "offscreen.h"
 
 namespace thinkhead::render {
 
@@ -73,7 +74,7 @@ class HeadRenderer {
   std::size_t n_vertices(std::size_t mesh) const { return meshes_.at(mesh).n_vertices; }
   int width() const { return width_; }
   int height() const { return height_; }
-  int samples() const { return samples_; }
+  int samples() const { return fb_.samples; }
   std::string gl_version() const { return version_; }
   std::string gl_renderer() const { return renderer_; }
 
@@ -98,14 +99,13 @@ class HeadRenderer {
   void draw(Mesh& m);
 
   gl::Table gl_;
-  int width_, height_, samples_ = 0;
+  int width_, height_;
   std::array<float, 3> background_;
   std::vector<Mesh> meshes_;
   Program progs_[4][2];
   glm::mat4 view_{1.0f}, proj_flipped_{1.0f};
   bool released_ = false;
-  GLuint fbo_ms_ = 0, rb_ms_color_ = 0, rb_ms_depth_ = 0;
-  GLuint fbo_ = 0, rb_color_ = 0, rb_depth_ = 0;
+  Framebuffers fb_;
   GLuint tex_ = 0;
   std::string version_, renderer_;
 };

@@ -1,0 +1,107 @@
+#include "offscreen.h"
+
+#include <algorithm>
+#include <stdexcept>
+
+namespace thinkhead::render {
+
+namespace {
+
+GLuint compile(const gl::Table& gl, GLenum type, const std::string& src) {
+  const GLuint s = gl.CreateShader(type);
+  const char* text = src.c_str();
+  gl.ShaderSource(s, 1, &text, nullptr);
+  gl.CompileShader(s);
+  GLint ok = 0;
+  gl.GetShaderiv(s, GL_COMPILE_STATUS, &ok);
+  if (!ok) {
+    char log[2048] = {0};
+    gl.GetShaderInfoLog(s, sizeof log, nullptr, log);
+    gl.DeleteShader(s);
+    throw std::runtime_error(std::string("shader compilation failed: ") + log);
+  }
+  return s;
+}
+
+}  // namespace
+
+GLuint link_program(const gl::Table& gl, const std::string& vs, const std::string& fs) {
+  const GLuint v = compile(gl, GL_VERTEX_SHADER, vs), f = compile(gl, GL_FRAGMENT_SHADER, fs);
+  const GLuint p = gl.CreateProgram();
+  gl.AttachShader(p, v);
+  gl.AttachShader(p, f);
+  gl.LinkProgram(p);
+  gl.DeleteShader(v);
+  gl.DeleteShader(f);
+  GLint ok = 0;
+  gl.GetProgramiv(p, GL_LINK_STATUS, &ok);
+  if (!ok) {
+    char log[2048] = {0};
+    gl.GetProgramInfoLog(p, sizeof log, nullptr, log);
+    gl.DeleteProgram(p);
+    throw std::runtime_error(std::string("shader link failed: ") + log);
+  }
+  return p;
+}
+
+void Framebuffers::create(const gl::Table& gl, int w, int h, int samples_wanted) {
+  GLint max_samples = 0;
+  gl.GetIntegerv(GL_MAX_SAMPLES, &max_samples);
+  gl.GetError();
+  samples = std::min(samples_wanted, static_cast<int>(max_samples));
+  if (samples <= 1) samples = 0;
+  auto make = [&](GLuint& fb, GLuint& color, GLuint* depth, int n) {
+    gl.GenFramebuffers(1, &fb);
+    gl.BindFramebuffer(GL_FRAMEBUFFER, fb);
+    gl.GenRenderbuffers(1, &color);
+    gl.BindRenderbuffer(GL_RENDERBUFFER, color);
+    if (n)
+      gl.RenderbufferStorageMultisample(GL_RENDERBUFFER, n, GL_RGBA8, w, h);
+    else
+      gl.RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, w, h);
+    gl.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, color);
+    if (depth) {
+      gl.GenRenderbuffers(1, depth);
+      gl.BindRenderbuffer(GL_RENDERBUFFER, *depth);
+      if (n)
+        gl.RenderbufferStorageMultisample(GL_RENDERBUFFER, n, GL_DEPTH_COMPONENT24, w, h);
+      else
+        gl.RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, w, h);
+      gl.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, *depth);
+    }
+    const GLenum status = gl.CheckFramebufferStatus(GL_FRAMEBUFFER);
+    if (status != GL_FRAMEBUFFER_COMPLETE)
+      throw std::runtime_error("framebuffer incomplete (status " + std::to_string(status) + ")");
+  };
+  if (samples) {
+    make(fbo_ms, rb_ms_color, &rb_ms_depth, samples);
+    make(fbo, rb_color, nullptr, 0);
+  } else {
+    make(fbo, rb_color, &rb_depth, 0);
+  }
+  gl.BindFramebuffer(GL_FRAMEBUFFER, 0);
+}
+
+void Framebuffers::read(const gl::Table& gl, int w, int h, std::uint8_t* out) const {
+  gl.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo);
+  gl.ReadBuffer(GL_COLOR_ATTACHMENT0);
+  gl.PixelStorei(GL_PACK_ALIGNMENT, 1);
+  gl.ReadPixels(0, 0, w, h, GL_RGB, GL_UNSIGNED_BYTE, out);
+}
+
+void Framebuffers::present(const gl::Table& gl, int w, int h, int fb_width, int fb_height) const {
+  gl.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo);
+  gl.BindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
+  gl.DrawBuffer(GL_BACK);
+  gl.BlitFramebuffer(0, 0, w, h, 0, fb_height, fb_width, 0, GL_COLOR_BUFFER_BIT, GL_LINEAR);
+  gl.BindFramebuffer(GL_FRAMEBUFFER, 0);
+}
+
+void Framebuffers::release(const gl::Table& gl) {
+  GLuint fbos[] = {fbo_ms, fbo};
+  gl.DeleteFramebuffers(2, fbos);
+  GLuint rbs[] = {rb_ms_color, rb_ms_depth, rb_color, rb_depth};
+  gl.DeleteRenderbuffers(4, rbs);
+}
+
+}  // namespace thinkhead::render

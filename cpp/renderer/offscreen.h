@@ -1,0 +1,31 @@
+// What both renderers (the mask's FaceRenderer and the HeadRenderer) need from GL besides their
+// own drawing: linking a shader program and the offscreen framebuffers they draw into.
+#pragma once
+#include <cstdint>
+#include <string>
+
+#include "gl_table.h"
+
+namespace thinkhead::render {
+
+// A program from vertex and fragment sources; throws std::runtime_error with the driver's log.
+GLuint link_program(const gl::Table& gl, const std::string& vs, const std::string& fs);
+
+// The offscreen target: an RGBA8 colour + 24-bit depth framebuffer `fbo`; with samples > 1
+// (clamped to GL_MAX_SAMPLES) frames are drawn into the multisampled `fbo_ms` and resolved into
+// `fbo`, which then has no depth buffer.
+struct Framebuffers {
+  GLuint fbo_ms = 0, rb_ms_color = 0, rb_ms_depth = 0;
+  GLuint fbo = 0, rb_color = 0, rb_depth = 0;
+  int samples = 0;
+
+  // Throws std::runtime_error when a framebuffer is incomplete.
+  void create(const gl::Table& gl, int width, int height, int samples_wanted);
+  // The resolved image, rows bottom first as GL keeps them, into out (width * height * 3 bytes).
+  void read(const gl::Table& gl, int width, int height, std::uint8_t* out) const;
+  // The resolved image onto the window's back buffer, flipped (the image is stored top row first).
+  void present(const gl::Table& gl, int width, int height, int fb_width, int fb_height) const;
+  void release(const gl::Table& gl);
+};
+
+}  // namespace thinkhead::render
