@@ -62,11 +62,6 @@ uniform vec3 u_skin;
 uniform vec3 u_mouth;
 uniform vec3 u_eye;
 out vec4 frag;
-const vec3 KEY_DIR = normalize(vec3(-0.45, 0.55, 1.0));
-const vec3 FILL_DIR = normalize(vec3(0.7, -0.15, 0.8));
-const vec3 KEY = vec3(0.78, 0.76, 0.72);
-const vec3 FILL = vec3(0.26, 0.28, 0.33);
-const vec3 AMBIENT = vec3(0.20, 0.20, 0.22);
 float spec_power(float x) {
   float x2 = x * x, x4 = x2 * x2, x8 = x4 * x4, x16 = x8 * x8;
 #if MATERIAL == 2
@@ -187,7 +182,7 @@ FaceRenderer::Program& FaceRenderer::program(int material, bool textured, bool e
   if (p.id) return p;
   const std::string defs = "#version 330 core\n#define MATERIAL " + std::to_string(material) + "\n#define TEXTURED " +
                            (textured ? "1" : "0") + "\n#define EDGE " + (edge ? "1" : "0") + "\n";
-  p.id = link_program(gl_, defs + kVertex, defs + kFragment);
+  p.id = link_program(gl_, defs + kVertex, defs + kLightsGlsl + kFragment);
   p.view = gl_.GetUniformLocation(p.id, "u_view");
   p.proj = gl_.GetUniformLocation(p.id, "u_proj");
   p.tex = gl_.GetUniformLocation(p.id, "u_tex");

@@ -26,11 +26,6 @@ out vec2 v_uv;
 out vec3 v_model;
 out vec3 v_diffuse;
 out vec3 v_spec;
-const vec3 KEY_DIR = normalize(vec3(-0.45, 0.55, 1.0));
-const vec3 FILL_DIR = normalize(vec3(0.7, -0.15, 0.8));
-const vec3 KEY = vec3(0.78, 0.76, 0.72);
-const vec3 FILL = vec3(0.26, 0.28, 0.33);
-const vec3 AMBIENT = vec3(0.20, 0.20, 0.22);
 void main() {
   vec4 p = u_view * vec4(a_pos, 1.0);
   v_pos = p.xyz;
@@ -56,7 +51,6 @@ void main() {
 }
 )";
 
-// The lights are FaceRenderer's (view space: key above left, fill right below, ambient).
 const char* kFragment = R"(
 in vec3 v_pos;
 in vec3 v_normal;
@@ -76,11 +70,6 @@ uniform float u_pupil_radius;
 uniform vec3 u_iris;
 uniform vec3 u_pupil;
 out vec4 frag;
-const vec3 KEY_DIR = normalize(vec3(-0.45, 0.55, 1.0));
-const vec3 FILL_DIR = normalize(vec3(0.7, -0.15, 0.8));
-const vec3 KEY = vec3(0.78, 0.76, 0.72);
-const vec3 FILL = vec3(0.26, 0.28, 0.33);
-const vec3 AMBIENT = vec3(0.20, 0.20, 0.22);
 void main() {
 #if KIND == 3
   frag = vec4(u_color, u_alpha);
@@ -144,7 +133,7 @@ HeadRenderer::Program& HeadRenderer::program(MaterialKind kind, bool textured) {
   if (p.id) return p;
   const std::string defs =
       "#version 330 core\n#define KIND " + std::to_string(k) + "\n#define TEXTURED " + (textured ? "1" : "0") + "\n";
-  p.id = link_program(gl_, defs + kVertex, defs + kFragment);
+  p.id = link_program(gl_, defs + kLightsGlsl + kVertex, defs + kLightsGlsl + kFragment);
   auto loc = [&](const char* name) { return gl_.GetUniformLocation(p.id, name); };
   p.view = loc("u_view"), p.proj = loc("u_proj"), p.tex = loc("u_tex"), p.color = loc("u_color");
   p.specular = loc("u_specular"), p.alpha = loc("u_alpha");

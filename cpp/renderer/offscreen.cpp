@@ -5,6 +5,14 @@
 
 namespace thinkhead::render {
 
+const char* const kLightsGlsl = R"(
+const vec3 KEY_DIR = normalize(vec3(-0.45, 0.55, 1.0));
+const vec3 FILL_DIR = normalize(vec3(0.7, -0.15, 0.8));
+const vec3 KEY = vec3(0.78, 0.76, 0.72);
+const vec3 FILL = vec3(0.26, 0.28, 0.33);
+const vec3 AMBIENT = vec3(0.20, 0.20, 0.22);
+)";
+
 namespace {
 
 GLuint compile(const gl::Table& gl, GLenum type, const std::string& src) {

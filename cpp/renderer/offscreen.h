@@ -8,6 +8,10 @@
 
 namespace thinkhead::render {
 
+// The lights both renderers shade with, as GLSL constants (view space: key above left, fill right
+// below, ambient): KEY_DIR, FILL_DIR, KEY, FILL, AMBIENT.
+extern const char* const kLightsGlsl;
+
 // A program from vertex and fragment sources; throws std::runtime_error with the driver's log.
 GLuint link_program(const gl::Table& gl, const std::string& vs, const std::string& fs);
 
