@@ -30,6 +30,7 @@ from .face.render import Renderer, play
 from .face.video import VideoWriter
 from .motion.database import MotionDatabase
 from .motion.generator import Generator, GeneratorOptions, Motion
+from .motion.life import LifeTrack
 from .motion.stream import MotionStream, stream_utterances
 from .speech import tts
 from .speech.timing import read_timing
@@ -58,6 +59,7 @@ class Utterance:
     rate: int | None = None
     wav_path: Path | None = None
     seconds: dict = field(default_factory=dict)  # stage -> seconds spent
+    life: LifeTrack | None = None  # blinks, gaze, head pose at the output rate (None: still)
 
     @property
     def duration(self) -> float:

@@ -20,6 +20,7 @@ import numpy as np
 
 from ... import facemesh as fm
 from ...errors import InputError
+from ...motion.life import LifeTrack
 from ...motion.resample import spline_at_times
 from .blendshapes import nnls, nnls_gram, solve_blendshape_weights, write_blendshapes_csv, write_blendshapes_json
 from .csvout import write_pcs_csv, write_points_csv
@@ -63,6 +64,7 @@ class FaceMotion:
     neutral:   (N, 3) rest face in mm that FAPs and blendshape weights are measured from
                (None: the mean face)
     points:    (F, N, 3) face points, mm (None: computed from the PCA)
+    life:      motion.life.LifeTrack (blinks, gaze, head pose) at `fps`, or None: none exported
     """
 
     pcs: np.ndarray
@@ -75,6 +77,7 @@ class FaceMotion:
     neutral: np.ndarray | None = None
     points: np.ndarray | None = None
     name: str = "thinkhead"
+    life: LifeTrack | None = None
 
     def __post_init__(self):
         self.pcs = np.ascontiguousarray(self.pcs, dtype=np.float32)
