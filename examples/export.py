@@ -1,4 +1,4 @@
-"""Animation data for other engines: glTF, MPEG-4 FAP, blendshape weights, CSV.
+"""Animation data for other engines: the whole head as glTF, ARKit weights, MPEG-4 FAP, CSV, the speech.
 
     .venv/bin/python examples/export.py [OUT_DIR]
 
@@ -24,6 +24,8 @@ def main(out_dir: str = ".") -> None:
                 "fap": out / "export.fap",
                 "blendshapes": out / "export_blendshapes.csv",
                 "csv": out / "export_points.csv",
+                "wav": out / "export.wav",
+                "timing_json": out / "export_timing.json",
             },
             fps=30.0,
         )

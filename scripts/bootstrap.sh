@@ -12,7 +12,8 @@ PROFILE=${1:-run}
 
 APT_RUN=(festival festvox-kallpc16k festvox-us-slt-hts festlex-cmu libosmesa6-dev libglfw3-dev
          libglm-dev ffmpeg espeak-ng)
-APT_TEST=(xvfb)
+# blender (and the numpy its glTF importer needs): the headless import test of the head .glb.
+APT_TEST=(xvfb blender python3-numpy)
 EXTRAS="window,align"
 if [ "$PROFILE" = test ]; then
   APT_RUN+=("${APT_TEST[@]}")

@@ -604,9 +604,7 @@ def face_motion():
     )
 
 
-@pytest.mark.parametrize(
-    "kind, module", [("glb", "gltf"), ("fap", "fap"), ("csv", "csvout"), ("blendshapes", "blendshapes")]
-)
+@pytest.mark.parametrize("kind, module", [("glb", "gltf"), ("fap", "fap"), ("csv", "csvout"), ("blendshapes", "arkit")])
 def test_interrupted_export_leaves_the_old_file(tmp_path, monkeypatch, face_motion, kind, module):
     import importlib
 

@@ -389,16 +389,23 @@ def test_export_all_writes_every_kind(tmp_path, rng, neutral, desc):
     recon = m.mean.reshape(-1, 3) + (pcs @ m.basis).reshape(26, -1, 3)
     np.testing.assert_allclose(pts, recon, atol=2e-3)  # CSV rounds to 0.1 µm / 6 digits
 
+    from thinkhead_native.face.head.asset import ARKIT_NAMES
+
     doc = json.loads((tmp_path / "w.json").read_text())
-    assert doc["fps"] == 25 and doc["shapes"] == desc.shape_names and len(doc["weights"]) == 26
+    assert doc["fps"] == 25 and doc["shapes"] == list(ARKIT_NAMES) and len(doc["weights"]) == 26
+    assert doc["format"] == "thinkhead-arkit-weights" and "median_relative_residual" in doc["residual"]
     lines = (tmp_path / "w.csv").read_text().splitlines()
-    assert lines[0].startswith("# ") and "fps 25" in lines[0]
-    assert lines[2] == "frame,time_s," + ",".join(desc.shape_names)
+    assert lines[0].startswith("# ") and "fps 25" in lines[0] and "relative residual" in lines[1]
+    assert lines[2] == "frame,time_s," + ",".join(ARKIT_NAMES)
     row = lines[3 + 4].split(",")
     assert row[0] == "4" and float(row[1]) == pytest.approx(0.16)
     np.testing.assert_allclose([float(v) for v in row[2:]], doc["weights"][4], atol=2e-6)
-    assert min(min(r) for r in doc["weights"]) >= 0
+    assert min(min(r) for r in doc["weights"]) >= 0 and max(max(r) for r in doc["weights"]) <= 1
     assert read_fap(tmp_path / "a.fap")[1] == 25.0
+
+    # A description of one's own rig: its shapes, by NNLS, as before.
+    own = export_all(m, {"blendshapes_json": tmp_path / "own.json"}, description=desc, fps=25)
+    assert json.loads(own["blendshapes_json"].read_text())["shapes"] == desc.shape_names
 
 
 def test_csv_round_trip_at_native_rate(tmp_path, rng, neutral):
@@ -434,10 +441,10 @@ def test_description_fps_sets_the_export_rate_and_variance_scales_glb_weights(tm
     m.variance = np.array([4.0, 1.0, 0.25])
     data = generate_description(neutral, include_neutral=False)
     data["fps"] = 10
-    out = export_all(m, {"glb": tmp_path / "a.glb", "pcs_csv": tmp_path / "c.csv"}, description=data)
+    out = export_all(m, {"glb_pcs": tmp_path / "a.glb", "pcs_csv": tmp_path / "c.csv"}, description=data)
     times, pcs = read_pcs_csv(out["pcs_csv"])
     np.testing.assert_allclose(times, np.arange(11) / 10.0, atol=1e-6)
-    g = pygltflib.GLTF2().load(str(out["glb"]))
+    g = pygltflib.GLTF2().load(str(out["glb_pcs"]))
     s = g.animations[0].samplers[0]
     w = _accessor(g, g.binary_blob(), s.output).reshape(11, 3)
     np.testing.assert_allclose(w, pcs / np.array([2.0, 1.0, 0.5]), rtol=1e-4, atol=1e-5)

@@ -34,6 +34,27 @@ def _load_neutral(path: str):
     return arr
 
 
+def _compare_blendshapes(database, n_sentences: int) -> dict:
+    """The two blendshape fits on every 10th 300 Hz frame (30 fps) of `n_sentences` recorded sentences."""
+    import numpy as np
+
+    from .face.export import FaceMotion
+    from .face.export.arkit import compare_fits
+    from .face.export.description import load_description
+    from .face.head.retarget import held_out_sentences
+    from .motion.database import MotionDatabase
+
+    db = MotionDatabase.load(database)
+    idx = held_out_sentences(db, n_sentences, seed=0)
+    recorded, offsets = db.pcs, db.offsets
+    assert recorded is not None and offsets is not None, "a loaded database has its recorded PCs"
+    pcs = np.concatenate([recorded[offsets[s] : offsets[s + 1]][::10] for s in idx])
+    motion = FaceMotion(
+        pcs=pcs, fps=30.0, mean=db.mean, basis=db.basis, point_ids=db.point_ids, neutral=db.rest_points()
+    )
+    return {"sentences": len(idx), **compare_fits(motion, load_description())}
+
+
 @main_guard
 def main(argv=None):
     # Imported inside the guard (numpy and the C++ core take a moment): Ctrl-C is one line.
@@ -47,7 +68,17 @@ def main(argv=None):
     p.add_argument("--source", default="", help="text for the file's 'source' field (say where the face came from)")
     p.add_argument("-o", "--output", help="description file to write")
     p.add_argument("--check", metavar="FILE", help="validate a description file and list its shapes")
+    p.add_argument(
+        "--compare-blendshapes",
+        type=int,
+        metavar="N",
+        help="residual of the description's shapes (NNLS) and of the 52 ARKit weights on N recorded sentences",
+    )
+    p.add_argument("--database", help="with --compare-blendshapes: the motion database (default: the shipped one)")
     a = p.parse_args(argv)
+    if a.compare_blendshapes:
+        print(json.dumps(_compare_blendshapes(a.database, a.compare_blendshapes), indent=1))
+        return 0
     if a.check:
         d = load_description(a.check)
         print(

@@ -22,7 +22,7 @@ import numpy as np
 
 from .audio import read_wav
 from .errors import InputError
-from .face.export import FaceMotion, export_all
+from .face.export import FaceMotion, SpeechTrack, export_all
 from .face.head.asset import load_head_asset
 from .face.head.renderer import HeadRenderer, phones_at, play_head
 from .face.head.retarget import Retargeter
@@ -60,6 +60,7 @@ class Utterance:
     wav_path: Path | None = None
     seconds: dict = field(default_factory=dict)  # stage -> seconds spent
     life: LifeTrack | None = None  # blinks, gaze, head pose at the output rate (None: still)
+    words: tuple = ()  # (word, start_s, end_s) when the TTS tells them (Festival does)
 
     @property
     def duration(self) -> float:
@@ -122,7 +123,9 @@ class TalkingHead:
         self._count += 1
         wav = Path(self._tmp.name) / f"utt{self._count}.wav"
         speech.write_wav(wav)
-        return Utterance(speech.text, speech.timing, motion, speech.samples, speech.rate, wav, seconds)
+        utt = Utterance(speech.text, speech.timing, motion, speech.samples, speech.rate, wav, seconds)
+        utt.words = tuple(speech.words)
+        return utt
 
     def say(self, text: str) -> Utterance:
         """Text -> sound, phone timing and face motion (one utterance, however long)."""
@@ -318,10 +321,13 @@ class TalkingHead:
             point_ids=self.db.point_ids,
             variance=self.db.variance,
             neutral=self.db.rest_points(),
+            life=utt.life,
         )
 
     def export(self, utt: Utterance, targets: dict, fps: float = DEFAULT_FPS, description=None) -> dict:
-        return export_all(self.face_motion(utt, fps), targets, description=description, fps=fps)
+        """Write the exports `targets` ({kind: path}, kinds in face.export.EXPORT_KINDS)."""
+        speech = SpeechTrack(utt.timing, tuple(utt.words), utt.samples, utt.rate)
+        return export_all(self.face_motion(utt, fps), targets, description=description, fps=fps, speech=speech)
 
     # -- life cycle -------------------------------------------------------------------------------
     def close(self) -> None:

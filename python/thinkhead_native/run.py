@@ -29,11 +29,17 @@ from .errors import InputError, UsageError
 #: The generator options run takes as flags (GeneratorOptions fields; evaluate takes them all).
 RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "w_context")
 EXPORTS = {
-    "glb": "glTF 2.0 binary: the mesh, one morph target per PC, animated weights",
-    "fap": "MPEG-4 facial animation parameters (.fap)",
-    "blendshapes": "per-frame blendshape weights of the description's shapes (.csv or .json)",
+    "glb": "glTF 2.0 binary of the whole head: textured meshes, 52 ARKit morph targets, animated",
+    "glb-pcs": "glTF 2.0 binary of the database's face mesh, one morph target per PC (exact)",
+    "fap": "MPEG-4 facial animation parameters (.fap), with FAP 1 visemes",
+    "blendshapes": "per-frame ARKit blendshape weights (.csv or .json; your --description's shapes if given)",
     "csv": "face points and PC trajectories as CSV (FILE and FILE's stem + .pcs.csv)",
+    "wav": "the speech as a 16-bit PCM WAV",
+    "timing": "phones, words and Oculus visemes with times, TalkingHead's speakAudio fields (.json)",
+    "textgrid": "phones and words as a Praat TextGrid",
 }
+#: run's flag name -> export_all's kind.
+EXPORT_KIND = {"glb-pcs": "glb_pcs", "timing": "timing_json"}
 
 
 def parser() -> argparse.ArgumentParser:
@@ -110,7 +116,8 @@ def main(argv=None):
 
     args = parser().parse_args(argv)
     _check_args(args)
-    exports = {k: getattr(args, f"export_{k}") for k in EXPORTS if getattr(args, f"export_{k}")}
+    chosen = {k: getattr(args, "export_" + k.replace("-", "_")) for k in EXPORTS}
+    exports = {EXPORT_KIND.get(k, k): v for k, v in chosen.items() if v}
     output = args.output or (None if (exports or args.window) else "thinkhead.mp4")
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
 

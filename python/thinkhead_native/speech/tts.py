@@ -144,6 +144,8 @@ class Speech:
     timing: PhoneTiming
     text: str = ""
     meta: dict = field(default_factory=dict, compare=False)
+    #: The spoken words as (word, start_s, end_s), when the engine tells them (Festival does).
+    words: tuple = field(default=(), compare=False)
 
     def __post_init__(self):
         s = np.asarray(self.samples)
@@ -195,7 +197,8 @@ class Speech:
         offsets = np.cumsum([0] + [p.samples.size for p in parts[:-1]]) / rate
         timing = PhoneTiming.concatenate([p.timing for p in parts], offsets.tolist())
         timing = timing.fitted_to(samples.size / rate, max_trim_s=SPEECH_END_TOLERANCE_S)
-        return cls(samples, rate, timing, " ".join(p.text for p in parts if p.text))
+        words = tuple((w, float(a + off), float(b + off)) for p, off in zip(parts, offsets) for w, a, b in p.words)
+        return cls(samples, rate, timing, " ".join(p.text for p in parts if p.text), words=words)
 
 
 def _read_tool_wav(path: Path, what: str) -> tuple[np.ndarray, int]:
@@ -220,6 +223,26 @@ def _fit_timing(timing: PhoneTiming, n_samples: int, rate: int, what: str) -> Ph
 # Festival
 
 
+def _read_festival_words(path: Path, end_s: float) -> tuple:
+    """Festival's words file ("start end word" lines) as (word, start, end), within the audio."""
+    try:
+        text = path.read_text(encoding="latin-1")
+    except OSError:
+        return ()
+    out = []
+    for line in text.splitlines():
+        parts = line.split(maxsplit=2)
+        if len(parts) != 3:
+            continue
+        try:
+            a, b = min(float(parts[0]), end_s), min(float(parts[1]), end_s)
+        except ValueError:
+            raise ToolError(f"festival wrote a words line that cannot be read: {line[:60]!r}") from None
+        if b > a:
+            out.append((parts[2], a, b))
+    return tuple(out)
+
+
 class _Crash(Exception):
     """The festival process died or did not answer in time."""
 
@@ -232,7 +255,15 @@ _PRELUDE = """\
     (set! utt (utt.synth (eval (list 'Utterance 'Text text))))
     (utt.save.wave utt wavfile 'riff)
     (utt.save.segs utt segfile)
+    (thinkhead_words utt (string-append segfile ".words"))
     t))
+(define (thinkhead_words utt file)
+  (let ((fd (fopen file "w")))
+    (mapcar
+     (lambda (w)
+       (format fd "%f %f %s\n" (item.feat w "word_start") (item.feat w "word_end") (item.name w)))
+     (utt.relation.items utt 'Word))
+    (fclose fd)))
 """
 
 
@@ -456,19 +487,22 @@ class Festival:
             if not (wav.is_file() and seg.is_file()):
                 time.sleep(0.05)  # let the stderr reader catch up
                 raise ToolError(f"festival could not synthesise {cleaned[:40]!r}: {self._errors() or 'no output'}")
+            words_file = seg.with_name(seg.name + ".words")
             try:
                 samples, rate = _read_tool_wav(wav, "festival")
                 try:
                     timing = read_timing(seg, "seg")
                 except InputError as exc:
                     raise ToolError(f"festival wrote phone timings that cannot be read: {exc}") from None
+                words = _read_festival_words(words_file, samples.size / rate)
             finally:
                 wav.unlink(missing_ok=True)
                 seg.unlink(missing_ok=True)
+                words_file.unlink(missing_ok=True)
         if samples.size == 0:
             raise ToolError(f"festival produced no audio for {cleaned[:40]!r}")
         timing = _fit_timing(timing, samples.size, rate, "festival")
-        return Speech(samples, rate, timing, cleaned, {"engine": "festival", "voice": self.voice})
+        return Speech(samples, rate, timing, cleaned, {"engine": "festival", "voice": self.voice}, words)
 
     def synthesize_sentences(self, text: str) -> Iterator[Speech]:
         """One `Speech` per sentence of `text` (see `split_sentences`), lazily."""

@@ -1,11 +1,16 @@
 """Exports of the generated face motion for other animation systems.
 
-- `write_glb`: glTF 2.0 binary, the face mesh with one morph target per PC (or per named shape)
-  and an animation of the morph weights;
-- `write_fap`: MPEG-4 facial animation parameters, classic ASCII .fap;
-- `write_blendshapes_csv` / `write_blendshapes_json`: per-frame weights of the named shapes of a
-  face description (data/face_description.json by default), solved by non-negative least squares;
-- `write_points_csv` / `write_pcs_csv`: the face points and the PC trajectories as CSV.
+- `write_head_glb`: glTF 2.0 binary of the whole head (meshes, materials, texture, UVs) with its
+  52 ARKit morph targets animated, and the head's rotation from the life track;
+- `write_glb`: glTF 2.0 binary of the database's face mesh with one morph target per PC (exact)
+  or per named shape of a face description;
+- `fit_arkit`, `write_arkit_csv` / `write_arkit_json`: the 52 ARKit blendshape weights a frame,
+  in [0, 1], by bounded regularised least squares on the head's Face Units;
+- `write_fap`: MPEG-4 facial animation parameters, classic ASCII .fap (with FAP 1 visemes);
+- `write_blendshapes_csv` / `write_blendshapes_json`: per-frame weights of the named shapes of
+  your own face description (a rig of yours), solved by non-negative least squares;
+- `write_points_csv` / `write_pcs_csv`: the face points and the PC trajectories as CSV;
+- `speech`: the sound (WAV), phones and words (JSON, TextGrid), Oculus visemes (TalkingHead).
 
 `export_all(motion, targets, description=None)` writes any of them in one call (for the CLI).
 Every file states its frame rate and units; every file is written atomically.
@@ -22,11 +27,15 @@ from ... import facemesh as fm
 from ...errors import InputError
 from ...motion.life import LifeTrack
 from ...motion.resample import spline_at_times
+from ..head.asset import load_head_asset
+from .arkit import ArkitWeights, fit_arkit, write_arkit_csv, write_arkit_json
 from .blendshapes import nnls, nnls_gram, solve_blendshape_weights, write_blendshapes_csv, write_blendshapes_json
 from .csvout import write_pcs_csv, write_points_csv
 from .description import FaceDescription, as_description, load_description
 from .fap import fap_values, fapu_mm, write_fap
 from .gltf import write_glb
+from .headglb import write_head_glb
+from .speech import viseme_intervals, write_speech_json, write_speech_wav, write_textgrid
 
 __all__ = [
     "FaceMotion",
@@ -35,6 +44,12 @@ __all__ = [
     "FaceDescription",
     "EXPORT_KINDS",
     "write_glb",
+    "write_head_glb",
+    "fit_arkit",
+    "ArkitWeights",
+    "write_arkit_csv",
+    "write_arkit_json",
+    "SpeechTrack",
     "write_fap",
     "write_blendshapes_csv",
     "write_blendshapes_json",
@@ -145,6 +160,44 @@ class FaceMotion:
         return out
 
 
+@dataclass
+class SpeechTrack:
+    """What the speech exports need: phone timing, words (word, start, end) and the sound."""
+
+    timing: object
+    words: tuple = ()
+    samples: np.ndarray | None = None
+    rate: int | None = None
+
+    @property
+    def duration(self) -> float:
+        audio = len(self.samples) / self.rate if self.samples is not None and self.rate else 0.0
+        end = max((float(e) for _, _, e in self.timing), default=0.0)  # type: ignore[attr-defined]
+        return max(audio, end)
+
+
+def life_at(life: LifeTrack, fps: float, n_frames: int) -> LifeTrack:
+    """The life track at `fps` for `n_frames` frames (linear in time; its last frame held)."""
+    if abs(life.fps - fps) < 1e-9:
+        return life.fitted(n_frames)
+    src = np.arange(life.n_frames) / life.fps
+    t = np.arange(n_frames) / fps
+
+    def at(a):
+        a = np.asarray(a, np.float64)
+        if len(a) == 0:
+            return np.zeros((n_frames, a.shape[1]))
+        return np.stack([np.interp(t, src, a[:, j]) for j in range(a.shape[1])], axis=1)
+
+    return LifeTrack(
+        float(fps),
+        at(life.head_rotation),
+        at(life.head_translation),
+        np.clip(at(life.blink), 0.0, 1.0),
+        at(life.gaze),
+    )
+
+
 def resample_motion(motion: FaceMotion, fps: float) -> FaceMotion:
     """The same motion at `fps` Hz (quadratic spline through the PCs, linear if < 3 frames).
 
@@ -172,57 +225,83 @@ def resample_motion(motion: FaceMotion, fps: float) -> FaceMotion:
         variance=motion.variance,
         neutral=motion.neutral,
         name=motion.name,
+        life=None if motion.life is None else life_at(motion.life, fps, len(times)),
     )
 
 
 # Target keys export_all understands -> what is written there.
 EXPORT_KINDS = {
-    "glb": "glTF 2.0 binary: mesh, morph targets per PC, morph-weight animation",
+    "glb": "glTF 2.0 binary of the whole head: meshes, materials, texture, 52 ARKit morph targets, head rotation",
+    "glb_pcs": "glTF 2.0 binary of the database's face mesh: one morph target per PC (exact)",
     "glb_shapes": "glTF 2.0 binary with one morph target per named shape of the description",
-    "fap": "MPEG-4 FAP (ASCII .fap)",
-    "blendshapes": "blendshape weights per frame; .json suffix: JSON, else CSV",
+    "fap": "MPEG-4 FAP (ASCII .fap), FAP 1 visemes when the speech is known",
+    "blendshapes": "ARKit blendshape weights per frame (or your description's shapes); .json: JSON, else CSV",
     "blendshapes_csv": "blendshape weights per frame, CSV",
     "blendshapes_json": "blendshape weights per frame, JSON",
+    "wav": "the speech, 16-bit PCM WAV",
+    "timing_json": "phones, words and Oculus visemes with times, and TalkingHead's speakAudio fields (JSON)",
+    "textgrid": "phones and words as a Praat TextGrid",
     "csv": "face points CSV; the PC trajectories beside it as <stem>.pcs.csv",
     "points_csv": "face points CSV",
     "pcs_csv": "PC trajectories CSV",
 }
 
 
-def export_all(motion: FaceMotion, targets: dict, description=None, fps: float | None = None) -> dict:
+SPEECH_KINDS = ("wav", "timing_json", "textgrid")
+
+
+def export_all(
+    motion: FaceMotion, targets: dict, description=None, fps: float | None = None, speech: SpeechTrack | None = None
+) -> dict:
     """Write every export named in `targets` ({kind: path}, kinds in EXPORT_KINDS; None paths skipped).
 
-    `description`: a face description (path, dict, FaceDescription or None for the default).
+    `description`: a face description (path, dict, FaceDescription or None for the default). The
+    blendshape exports are the 52 ARKit weights unless a description is given (then its shapes).
     `fps`: export frame rate; None = the description's `fps`, or the motion's own rate if that
-    is null. Returns {kind: Path written} (the "csv" kind also adds "pcs_csv").
+    is null. `speech`: the phone timing, words and sound (for the speech kinds and FAP 1).
+    Returns {kind: Path written} (the "csv" kind also adds "pcs_csv").
     """
     targets = {k: v for k, v in targets.items() if v is not None}
     unknown = sorted(set(targets) - set(EXPORT_KINDS))
     if unknown:
         raise InputError(f"unknown export kind(s) {', '.join(unknown)}; known: {', '.join(EXPORT_KINDS)}")
+    if speech is None and any(k in SPEECH_KINDS for k in targets):
+        raise InputError(f"the exports {', '.join(k for k in targets if k in SPEECH_KINDS)} need the speech")
+    own_shapes = description is not None
     desc = as_description(description)
     rate = fps if fps is not None else desc.fps
     m = resample_motion(motion, rate) if rate is not None else motion
     written = {}
-    weights = None
+    cache: dict = {}
 
     def blend_weights():
-        nonlocal weights
-        if weights is None:
-            weights = solve_blendshape_weights(m, desc)
-        return weights
+        if "nnls" not in cache:
+            cache["nnls"] = solve_blendshape_weights(m, desc)
+        return cache["nnls"]
+
+    def arkit_fit():
+        if "arkit" not in cache:
+            cache["arkit"] = fit_arkit(m)
+        return cache["arkit"]
 
     for kind, path in targets.items():
         path = Path(path)
         if kind == "glb":
+            fit = arkit_fit()
+            write_head_glb(path, load_head_asset(), fit.weights, m.fps, life=m.life, name=m.name)
+        elif kind == "glb_pcs":
             write_glb(path, m)
         elif kind == "glb_shapes":
             write_glb(path, m, morphs="shapes", description=desc, weights=blend_weights())
         elif kind == "fap":
-            write_fap(path, m, desc)
+            vis = viseme_intervals(speech.timing) if speech is not None else None
+            write_fap(path, m, desc, visemes=vis)
         elif kind in ("blendshapes", "blendshapes_csv", "blendshapes_json"):
             as_json = kind == "blendshapes_json" or (kind == "blendshapes" and path.suffix.lower() == ".json")
-            (write_blendshapes_json if as_json else write_blendshapes_csv)(path, m, desc, blend_weights())
+            if own_shapes:
+                (write_blendshapes_json if as_json else write_blendshapes_csv)(path, m, desc, blend_weights())
+            else:
+                (write_arkit_json if as_json else write_arkit_csv)(path, m, arkit_fit())
         elif kind in ("csv", "points_csv"):
             write_points_csv(path, m)
             if kind == "csv":
@@ -231,5 +310,16 @@ def export_all(motion: FaceMotion, targets: dict, description=None, fps: float |
                 written["pcs_csv"] = pcs_path
         elif kind == "pcs_csv":
             write_pcs_csv(path, m)
+        elif kind == "wav":
+            assert speech is not None
+            if speech.samples is None or speech.rate is None:
+                raise InputError("this utterance has no sound to write as WAV (give --audio with --timing)")
+            write_speech_wav(path, speech.samples, speech.rate)
+        elif kind == "timing_json":
+            assert speech is not None
+            write_speech_json(path, speech.timing, speech.words, speech.duration, speech.rate)
+        elif kind == "textgrid":
+            assert speech is not None
+            write_textgrid(path, speech.timing, speech.words, speech.duration)
         written[kind] = path
     return written

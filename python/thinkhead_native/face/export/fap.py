@@ -7,10 +7,22 @@ File layout (MPEG-4 FBA, FAP file version 2.1):
     <68 mask values 0/1>            one pair of lines per frame
     <frame> <value of each FAP whose mask is 1, in FAP order>
 
-FAP 1 (viseme) and 2 (expression) are never set. Values are integers in FAPU: the feature
-point's displacement from the neutral face along the FAP's axis, times its sign, divided by
-the FAPU (a distance on the neutral face / 1024). The description's `faps` table says which
-feature point, axis, sign and unit each FAP uses, and which FAPs are relative to the jaw.
+Values are integers in FAPU: the feature point's displacement from the neutral face along the
+FAP's axis, times its sign, divided by the FAPU (a distance on the neutral face / 1024). The
+description's `faps` table says which feature point, axis, sign and unit each FAP uses, and which
+FAPs are relative to the jaw. The standard's direction rules are kept:
+
+- unidirectional FAPs (`UNIDIRECTIONAL`: open_jaw, thrust_jaw, ...) are never negative (a jaw
+  above its rest is 0, not a negative opening);
+- thrust_jaw is the chin's forward motion beyond what the opening itself brings: opening the
+  jaw swings the chin down and back (the description's jawOpen shape says how much per mm, at
+  feature point 2.1), so that part is taken out rather than counted twice.
+
+FAP 1 (viseme) is sent when visemes are given (`write_fap(..., visemes=...)`): as XFace's reader
+takes it, four integers lead the frame's values: viseme_select1, viseme_select2, viseme_blend
+(0..63: the face is select1 * blend/63 + select2 * (1 - blend/63)) and viseme_def (0). The viseme
+of the frame's phone is select1; towards its neighbours it blends half way, so the blend is
+continuous at every boundary. FAP 2 (expression) is not sent: the motion carries no expression.
 """
 
 from __future__ import annotations
@@ -19,8 +31,14 @@ import numpy as np
 
 from ...errors import InputError
 from ...files import atomic_output
+from .blendshapes import shape_matrix
+from .speech import MPEG4_VISEME_NUMBER
 
 N_FAPS = 68
+#: FAPs the standard defines in one direction only (values >= 0).
+UNIDIRECTIONAL = frozenset({3, 14, 41, 42, 48})
+#: How many values FAP 1 (viseme) and FAP 2 (expression) take in a frame line.
+HIGH_LEVEL_VALUES = {1: 4, 2: 6}
 
 
 def _fp_positions(motion, description, arr):
@@ -49,12 +67,27 @@ def fapu_mm(motion, description) -> dict:
     return out
 
 
+def jaw_swing(motion, description) -> float:
+    """The chin's (feature point 2.1) z motion per mm of its y motion when the jaw opens alone,
+    from the description's jawOpen shape (0 if it has none, or the motion lacks the chin)."""
+    if "jawOpen" not in description.shape_names or "2.1" not in description.feature_points:
+        return 0.0
+    where = {int(p): j for j, p in enumerate(motion.point_ids)}
+    pts = [where[p] for p in description.feature_points["2.1"] if p in where]
+    if not pts:
+        return 0.0
+    fields, _ = shape_matrix(motion, description)
+    chin = fields[description.shape_names.index("jawOpen")][pts].mean(axis=0)
+    return float(chin[2] / chin[1]) if abs(chin[1]) > 1e-9 else 0.0
+
+
 def fap_values(motion, description):
     """(faps: list of FapDef written, values (F, len(faps)) float in FAPU, fapu_mm dict)."""
     units = fapu_mm(motion, description)
     rest = _fp_positions(motion, description, motion.rest)
     now = _fp_positions(motion, description, motion.points.astype(np.float64))
     faps, cols = [], []
+    swing = None
     for f in description.faps:
         need = [f.feature_point] + ([f.relative_to] if f.relative_to else [])
         if f.fapu not in units or any(k not in now for k in need):
@@ -62,33 +95,67 @@ def fap_values(motion, description):
         d = now[f.feature_point][:, f.axis] - rest[f.feature_point][f.axis]
         if f.relative_to:
             d = d - (now[f.relative_to][:, f.axis] - rest[f.relative_to][f.axis])
+        if f.name == "thrust_jaw" and f.axis == 2:
+            swing = jaw_swing(motion, description) if swing is None else swing
+            d = d - swing * (now[f.feature_point][:, 1] - rest[f.feature_point][1])
+        value = f.sign * d / units[f.fapu] * 1024.0
+        if f.fap in UNIDIRECTIONAL:
+            value = np.maximum(value, 0.0)
         faps.append(f)
-        cols.append(f.sign * d / units[f.fapu] * 1024.0)
+        cols.append(value)
     if not faps:
         raise InputError(f"{description.path}: none of its FAPs can be computed from the motion's points")
     return faps, np.stack(cols, axis=1), units
 
 
-def write_fap(path, motion, description, name: str | None = None, comments: bool = True):
+def viseme_fap(visemes, times) -> np.ndarray:
+    """(F, 4) FAP 1 values at `times` (s) of viseme intervals (label, start, end), labels in
+    MPEG-4 order (`speech.MPEG4_VISEME_NUMBER`): select1, select2, blend 0..63, def 0."""
+    iv = [(MPEG4_VISEME_NUMBER[v.label], float(v.start), float(v.end)) for v in visemes]
+    if not iv:
+        raise InputError("FAP 1: no visemes to send")
+    starts = np.array([a for _, a, _ in iv])
+    out = np.zeros((len(times), 4), np.int64)
+    for k, t in enumerate(np.asarray(times, np.float64)):
+        i = int(np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(iv) - 1))
+        v, a, b = iv[i]
+        mid = 0.5 * (a + b)
+        if t < mid and i > 0:  # coming from the previous viseme: half way at the boundary
+            other, share = iv[i - 1][0], 0.5 + 0.5 * (t - a) / max(mid - a, 1e-9)
+        elif t >= mid and i + 1 < len(iv):  # going to the next one
+            other, share = iv[i + 1][0], 1.0 - 0.5 * (t - mid) / max(b - mid, 1e-9)
+        else:
+            other, share = v, 1.0
+        out[k] = (v, other, int(round(63 * float(np.clip(share, 0.5, 1.0)))), 0)
+    return out
+
+
+def write_fap(path, motion, description, name: str | None = None, comments: bool = True, visemes=None):
     """Write the .fap file; returns the path. `comments=False` leaves out the '#' lines (for
-    readers that expect the header on the first line)."""
+    readers that expect the header on the first line). `visemes`: viseme intervals (label, start,
+    end) with Oculus/MPEG-4 labels, sent as FAP 1."""
     faps, values, units = fap_values(motion, description)
     ints = np.rint(values).astype(np.int64)
     mask = np.zeros(N_FAPS, dtype=int)
     mask[[f.fap - 1 for f in faps]] = 1
+    vis = None
+    if visemes is not None:
+        vis = viseme_fap(visemes, motion.times)
+        mask[0] = 1
     mask_line = " ".join(map(str, mask))
     name = name or motion.name
     with atomic_output(path) as tmp, open(tmp, "w", encoding="ascii", newline="\n") as f:
         if comments:
-            _comments(f, motion, faps, units)
+            _comments(f, motion, faps, units, vis is not None)
         f.write(f"2.1 {name.replace(' ', '_')} {motion.fps:g} {motion.n_frames}\n")
         for k in range(motion.n_frames):
             f.write(mask_line + "\n")
-            f.write(f"{k} " + " ".join(map(str, ints[k])) + "\n")
+            lead = [] if vis is None else list(vis[k])
+            f.write(f"{k} " + " ".join(map(str, lead + list(ints[k]))) + "\n")
     return path
 
 
-def _comments(f, motion, faps, units):
+def _comments(f, motion, faps, units, visemes: bool = False):
     """The '#' lines before the header: frame rate, FAPU in mm, the FAPs and their signs."""
     f.write(f"# thinkhead-native MPEG-4 FAP file; fps {motion.fps:g}; frames {motion.n_frames}\n")
     f.write(
@@ -100,30 +167,43 @@ def _comments(f, motion, faps, units):
         "# FAPs (number name feature-point axis sign unit): value = sign * displacement / FAPU"
         + "; 'rel' = minus the jaw's (2.1) displacement\n"
     )
+    if visemes:
+        f.write("#   1 viseme: select1 select2 blend(0..63) def; visemes 0 none 1 PP 2 FF 3 TH 4 DD 5 kk 6 CH ")
+        f.write("7 SS 8 nn 9 RR 10 aa 11 E 12 I 13 O 14 U\n")
     for fd in faps:
         rel = f" rel {fd.relative_to}" if fd.relative_to else ""
         f.write(f"#   {fd.fap} {fd.name} {fd.feature_point} {'xyz'[fd.axis]} {fd.sign:+d} {fd.fapu}{rel}\n")
 
 
-def read_fap(path):
-    """(name, fps, mask (F, 68) bool, values (F, 68) int with 0 where masked out) of a .fap file."""
+def read_fap(path, visemes: bool = False):
+    """(name, fps, mask (F, 68) bool, values (F, 68) int with 0 where masked out) of a .fap file;
+    FAP 1's value is its viseme_select1. visemes=True adds (F, 4) FAP 1 values (0 where not sent)."""
     with open(path, encoding="ascii") as f:
         lines = [(n, ln.split()) for n, ln in enumerate(f, 1) if ln.strip() and not ln.startswith("#")]
     if not lines or len(lines[0][1]) != 4 or lines[0][1][0] not in ("2.1", "2.0"):
         raise InputError(f"{path}:1: expected the header '2.1 <name> <fps> <nframes>'")
-    _, (ver, name, fps, nframes) = lines[0]
-    nframes = int(nframes)
+    _, (ver, name, fps, frames_text) = lines[0]
+    nframes = int(frames_text)
     body = lines[1:]
     if len(body) != 2 * nframes:
         raise InputError(f"{path}: header says {nframes} frames, file has {len(body) / 2:g}")
     mask = np.zeros((nframes, N_FAPS), dtype=bool)
     vals = np.zeros((nframes, N_FAPS), dtype=np.int64)
+    vis = np.zeros((nframes, 4), dtype=np.int64)
     for k in range(nframes):
         (nm, m), (nv, v) = body[2 * k], body[2 * k + 1]
-        if len(m) != N_FAPS:
-            raise InputError(f"{path}:{nm}: expected {N_FAPS} mask values, got {len(m)}")
+        if len(m) != N_FAPS or any(x not in ("0", "1") for x in m):
+            raise InputError(f"{path}:{nm}: expected {N_FAPS} mask values 0 or 1, got {len(m)}")
         mask[k] = [x == "1" for x in m]
-        if int(v[0]) != k or len(v) - 1 != mask[k].sum():
-            raise InputError(f"{path}:{nv}: expected frame {k} and {mask[k].sum()} values")
-        vals[k, mask[k]] = [int(x) for x in v[1:]]
-    return name, float(fps), mask, vals
+        extra = sum(n - 1 for fap, n in HIGH_LEVEL_VALUES.items() if mask[k, fap - 1])
+        if int(v[0]) != k or len(v) - 1 != mask[k].sum() + extra:
+            raise InputError(f"{path}:{nv}: expected frame {k} and {mask[k].sum() + extra} values")
+        nums = [int(x) for x in v[1:]]
+        if mask[k, 0]:
+            vis[k], nums = nums[:4], nums[4:]
+            nums.insert(0, int(vis[k, 0]))
+        if mask[k, 1]:
+            nums = nums[:1] + nums[6:] if mask[k, 0] else nums[6:]
+            mask[k, 1] = False  # expressions are read past, not returned
+        vals[k, mask[k]] = nums
+    return (name, float(fps), mask, vals, vis) if visemes else (name, float(fps), mask, vals)

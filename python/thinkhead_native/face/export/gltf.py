@@ -37,7 +37,9 @@ FLOAT, UINT16, UINT32 = 5126, 5123, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 
 
-class _Builder:
+class BufferBuilder:
+    """The binary chunk of a .glb, its buffer views and accessors, built up array by array."""
+
     def __init__(self):
         self.blob = bytearray()
         self.views, self.accessors = [], []
@@ -51,7 +53,7 @@ class _Builder:
             view["target"] = target
         self.views.append(view)
         self.blob += data
-        ncomp = {"SCALAR": 1, "VEC3": 3}[type_]
+        ncomp = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[type_]
         acc = {
             "bufferView": len(self.views) - 1,
             "componentType": component,
@@ -64,6 +66,14 @@ class _Builder:
             acc["max"] = [float(v) for v in a.max(axis=0)]
         self.accessors.append(acc)
         return len(self.accessors) - 1
+
+    def add_bytes(self, data: bytes) -> int:
+        """Raw bytes (an image) as a buffer view; returns the view's index."""
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        self.views.append({"buffer": 0, "byteOffset": len(self.blob), "byteLength": len(data)})
+        self.blob += data
+        return len(self.views) - 1
 
 
 def front_facing(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -116,7 +126,7 @@ def write_glb(path, motion, morphs: str = "pcs", description=None, weights=None)
     if w.shape != (motion.n_frames, len(targets)):
         raise InputError(f"glTF weights must be ({motion.n_frames}, {len(targets)}), got {w.shape}")
 
-    b = _Builder()
+    b = BufferBuilder()
     attrs = {"POSITION": b.add(base, "VEC3", FLOAT, ARRAY_BUFFER, minmax=True)}
     prim: dict[str, Any] = {"attributes": attrs}
     tri = motion.triangles
@@ -164,13 +174,16 @@ def write_glb(path, motion, morphs: str = "pcs", description=None, weights=None)
                 "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
             }
         ],
-        "buffers": [{"byteLength": 0}],
-        "bufferViews": b.views,
-        "accessors": b.accessors,
     }
+    return write_glb_file(path, doc, b)
+
+
+def write_glb_file(path, doc: dict, b: BufferBuilder):
+    """The .glb container (JSON chunk, then the binary chunk of `b`), written atomically."""
     while len(b.blob) % 4:
         b.blob.append(0)
-    doc["buffers"][0]["byteLength"] = len(b.blob)
+    doc["buffers"] = [{"byteLength": len(b.blob)}]
+    doc["bufferViews"], doc["accessors"] = b.views, b.accessors
     js = json.dumps(doc, separators=(",", ":")).encode("utf-8")
     js += b" " * (-len(js) % 4)
     total = 12 + 8 + len(js) + 8 + len(b.blob)
