@@ -6,6 +6,7 @@ import json
 import shutil
 import struct
 import subprocess
+import wave
 import zlib
 from pathlib import Path
 
@@ -14,13 +15,23 @@ import pytest
 
 from thinkhead_native import facemesh as fm
 from thinkhead_native.errors import InputError
-from thinkhead_native.face.export import FaceMotion, export_all, fit_arkit, load_description
+from thinkhead_native.face.export import (
+    FaceMotion,
+    SpeechTrack,
+    export_all,
+    fit_arkit,
+    load_description,
+    rest_in_silence,
+)
 from thinkhead_native.face.export.arkit import GAZE_UNITS, HEAD_COLUMNS, compare_fits
+from thinkhead_native.face.export.fap import fap_values, read_fap
 from thinkhead_native.face.export.headglb import head_quaternions, quaternion_matrix
+from thinkhead_native.face.export.speech import OVR_VISEMES, PHONE_VISEME, talkinghead_audio, viseme_intervals
 from thinkhead_native.face.head.asset import ARKIT_NAMES, load_head_asset
 from thinkhead_native.face.head.retarget import OPPOSED_PAIRS, Retargeter
 from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.motion.life import LifeTrack
+from thinkhead_native.speech.timing import PhoneTiming
 
 HERE = Path(__file__).parent
 
@@ -355,3 +366,232 @@ def test_blender_plays_every_vertex_where_the_file_says(head_glb, tmp_path, scen
         worst = max(worst, float(np.abs(got - want_blender).max()))
     assert len(info["frames"]) >= int(end)
     assert worst < 1e-4, f"largest difference {worst * 1000:.4f} mm"  # 0.1 mm, in metres
+
+
+def test_generated_silence_is_at_rest(db, retargeter):
+    from thinkhead_native.motion.generator import Generator
+
+    timing = [("SIL", 0.0, 0.8), ("B", 0.8, 0.9), ("AA", 0.9, 1.1), ("M", 1.1, 1.2), ("SIL", 1.2, 2.2)]
+    gen = Generator(db).generate(timing)
+    fps = 25.0
+    m = FaceMotion(
+        pcs=gen.at_fps(fps),
+        fps=fps,
+        mean=db.mean,
+        basis=db.basis,
+        point_ids=db.point_ids,
+        variance=db.variance,
+        neutral=db.rest_points(),
+    )
+    assert fit_arkit(m, retargeter=retargeter).weights.max() > 0.2  # the database's silences move
+    m = rest_in_silence(m, timing)  # what export_all does with the speech's timing
+    fit = fit_arkit(m, retargeter=retargeter)
+    t = m.times
+    quiet = (t < 0.6) | (t > 1.4)
+    speaking = (t > 0.9) & (t < 1.1)
+    assert fit.weights[quiet].max() == 0.0
+    assert fit.weights[speaking, ARKIT_NAMES.index("jawOpen")].max() > 0.05
+
+
+# --------------------------------------------------------------------------- speech timing, visemes, WAV
+def strict_textgrid(path):
+    """A strict reader of the long TextGrid format: every interval tier covers xmin..xmax without gaps."""
+    lines = [ln.strip() for ln in Path(path).read_text(encoding="utf-8").splitlines()]
+    assert lines[:2] == ['File type = "ooTextFile"', 'Object class = "TextGrid"']
+    pos = 2
+
+    def take(key):
+        nonlocal pos
+        while not lines[pos]:
+            pos += 1
+        k, _, v = lines[pos].partition(" = ")
+        assert k == key, (pos, lines[pos], key)
+        pos += 1
+        return v
+
+    xmin, xmax = float(take("xmin")), float(take("xmax"))
+    assert lines[pos] == "tiers? <exists>"
+    pos += 1
+    tiers = {}
+    for k in range(int(take("size"))):
+        assert lines[pos + (k == 0)].startswith("item")
+        pos += 1 + (k == 0)
+        assert take("class") == '"IntervalTier"'
+        name = take("name").strip('"')
+        t0, t1 = float(take("xmin")), float(take("xmax"))
+        assert (t0, t1) == (xmin, xmax)
+        n = int(take("intervals: size"))
+        items, last = [], t0
+        for j in range(n):
+            assert lines[pos] == f"intervals [{j + 1}]:"
+            pos += 1
+            a, b, text = float(take("xmin")), float(take("xmax")), take("text")
+            assert a == last and b > a and text.startswith('"') and text.endswith('"')
+            items.append((text[1:-1].replace('""', '"'), a, b))
+            last = b
+        assert last == t1
+        tiers[name] = items
+    return xmax, tiers
+
+
+def check_speech_exports(out, duration, n_samples, rate, words):
+    with wave.open(str(out["wav"])) as w:
+        assert (w.getnchannels(), w.getsampwidth(), w.getframerate(), w.getnframes()) == (1, 2, rate, n_samples)
+    doc = json.loads(out["timing_json"].read_text())
+    assert doc["duration_s"] == pytest.approx(n_samples / rate, abs=1e-6) == pytest.approx(duration, abs=1e-6)
+    phones = doc["phones"]
+    assert phones[0]["start"] == 0 and phones[-1]["end"] == pytest.approx(duration, abs=0.011)
+    assert all(a["end"] == b["start"] for a, b in zip(phones, phones[1:]))
+    assert [w["word"] for w in doc["words"]] == [w for w, _, _ in words]
+    assert all(0 <= w["start"] < w["end"] <= duration + 1e-6 for w in doc["words"])
+    vis = doc["visemes"]
+    assert {v["viseme"] for v in vis} <= set(OVR_VISEMES)
+    assert all(a["viseme"] != b["viseme"] for a, b in zip(vis, vis[1:]))
+    th = doc["talkinghead"]
+    assert len(th["words"]) == len(th["wtimes"]) == len(th["wdurations"]) == len(words)
+    assert len(th["visemes"]) == len(th["vtimes"]) == len(th["vdurations"]) > 0 and "sil" not in th["visemes"]
+    assert all(t + d <= round(duration * 1000) + 1 and d > 0 for t, d in zip(th["vtimes"], th["vdurations"]))
+    assert th["vtimes"] == sorted(th["vtimes"]) and th["duration_ms"] == round(duration * 1000)
+    # Praat TextGrid, read by praatio and by a strict reader of the format.
+    xmax, tiers = strict_textgrid(out["textgrid"])
+    assert xmax == pytest.approx(duration, abs=1e-6) and set(tiers) == {"phones", "words"}
+    assert [t for t, _, _ in tiers["words"] if t] == [w for w, _, _ in words]
+    praatio = pytest.importorskip("praatio.textgrid")
+    tg = praatio.openTextgrid(str(out["textgrid"]), includeEmptyIntervals=True)
+    assert tg.maxTimestamp == pytest.approx(duration, abs=1e-6)
+    got = [(e.label, e.start, e.end) for e in tg.getTier("phones").entries]
+    assert [p for p, _, _ in got] == [p["phone"] for p in phones]
+    np.testing.assert_allclose([e for _, _, e in got], [p["end"] for p in phones], atol=1e-6)
+    return doc
+
+
+def test_speech_exports_read_back_with_independent_readers(tmp_path, db):
+    rate = 16000
+    timing = PhoneTiming(
+        [("SIL", 0, 0.2), ("HH", 0.2, 0.3), ("AH", 0.3, 0.4), ("L", 0.4, 0.5), ("OW", 0.5, 0.7)]
+        + [("B", 0.7, 0.78), ("IY", 0.78, 0.9), ("SIL", 0.9, 1.25)]
+    )
+    samples = (np.sin(np.arange(int(1.25 * rate)) / 20) * 3000).astype(np.int16)
+    words = (("hello", 0.2, 0.7), ('"bee"', 0.7, 0.9))
+    speech = SpeechTrack(timing, words, samples, rate)
+    kinds = {"wav": tmp_path / "s.wav", "timing_json": tmp_path / "t.json", "textgrid": tmp_path / "t.TextGrid"}
+    out = export_all(recorded_motion(db, step=60), kinds, speech=speech)
+    doc = check_speech_exports(out, 1.25, len(samples), rate, words)
+    assert [v["viseme"] for v in doc["visemes"]] == ["sil", "I", "aa", "nn", "O", "PP", "I", "sil"]
+    with pytest.raises(InputError, match="need the speech"):
+        export_all(recorded_motion(db, step=60), {"wav": tmp_path / "x.wav"})
+
+
+def test_every_phone_has_an_oculus_viseme():
+    from thinkhead_native import phones
+
+    assert set(PHONE_VISEME) == set(phones.PHONES) and set(PHONE_VISEME.values()) == set(OVR_VISEMES)
+    th = talkinghead_audio([("SIL", 0, 0.1), ("M", 0.1, 0.2), ("B", 0.2, 0.3), ("AA", 0.3, 0.5)], [], 0.5)
+    assert (th["visemes"], th["vtimes"], th["vdurations"]) == (["PP", "aa"], [100, 300], [200, 200])
+    assert [v.label for v in viseme_intervals([("SIL", 0, 0.1), ("SIL", 0.1, 0.2)])] == ["sil"]
+
+
+@pytest.mark.festival
+@pytest.mark.skipif(shutil.which("festival") is None, reason="festival is not installed")
+def test_run_exports_the_speech_festival_said(tmp_path):
+    from thinkhead_native.run import main
+
+    names = {"wav": "s.wav", "timing": "t.json", "textgrid": "t.TextGrid", "fap": "a.fap", "blendshapes": "w.csv"}
+    args = ["Bin blue at f two now.", "-q"]
+    for flag, name in names.items():
+        args += [f"--export-{flag}", str(tmp_path / name)]
+    assert main(args) == 0
+    with wave.open(str(tmp_path / "s.wav")) as w:
+        n, rate = w.getnframes(), w.getframerate()
+    doc = json.loads((tmp_path / "t.json").read_text())
+    words = [(w["word"], w["start"], w["end"]) for w in doc["words"]]
+    assert [w.lower() for w, _, _ in words] == ["bin", "blue", "at", "f", "two", "now"]
+    out = {"wav": tmp_path / "s.wav", "timing_json": tmp_path / "t.json", "textgrid": tmp_path / "t.TextGrid"}
+    check_speech_exports(out, n / rate, n, rate, words)
+    fap = strict_fap(tmp_path / "a.fap")
+    assert fap["mask"][0] == 1 and abs(len(fap["frames"]) - n / rate * 25) <= 2
+
+
+# --------------------------------------------------------------------------- MPEG-4 FAP
+#: The FAPs the standard defines as unidirectional (values >= 0), by number.
+MPEG4_UNIDIRECTIONAL = {3, 14, 41, 42, 48}
+
+
+def strict_fap(path):
+    """A strict reader of the ASCII FAP file (XFace's layout): header "2.1 name fps frames", then per
+    frame a line of 68 mask bits and a line "frame v...", FAP 1 as four integers, FAP 2 as six."""
+    lines = [ln for ln in Path(path).read_text(encoding="ascii").splitlines() if not ln.startswith("#")]
+    head = lines[0].split()
+    assert len(head) == 4 and head[0] == "2.1" and float(head[2]) > 0
+    n = int(head[3])
+    assert len(lines) == 1 + 2 * n
+    frames, mask0 = [], None
+    for k in range(n):
+        mask = [int(x) for x in lines[1 + 2 * k].split()]
+        assert len(mask) == 68 and set(mask) <= {0, 1}
+        mask0 = mask if mask0 is None else mask0
+        vals = [int(x) for x in lines[2 + 2 * k].split()]  # int() refuses anything but integers
+        assert vals[0] == k
+        vals = vals[1:]
+        row = {}
+        for fap in range(1, 69):
+            if not mask[fap - 1]:
+                continue
+            width = {1: 4, 2: 6}.get(fap, 1)
+            row[fap], vals = (vals[:width] if width > 1 else vals[0]), vals[width:]
+        assert not vals, f"frame {k}: {len(vals)} values left over"
+        if 1 in row:
+            sel1, sel2, blend, vdef = row[1]
+            assert 0 <= sel1 <= 14 and 0 <= sel2 <= 14 and 0 <= blend <= 63 and vdef in (0, 1)
+        frames.append(row)
+    return {"fps": float(head[2]), "mask": mask0, "frames": frames}
+
+
+def test_fap_keeps_directions_and_sends_visemes(tmp_path, db):
+    motion = recorded_motion(db, sentence=5, step=12)
+    timing = [("SIL", 0.0, 0.3), ("P", 0.3, 0.4), ("AA", 0.4, 0.8), ("S", 0.8, 1.0), ("SIL", 1.0, 3.0)]
+    out = export_all(motion, {"fap": tmp_path / "a.fap"}, speech=SpeechTrack(timing))
+    fap = strict_fap(out["fap"])
+    assert fap["fps"] == motion.fps and fap["mask"][0] == 1 and fap["mask"][1] == 0
+    for row in fap["frames"]:
+        for num, value in row.items():
+            if num in MPEG4_UNIDIRECTIONAL:
+                assert value >= 0, (num, value)
+    # Mid-phone frames: select1 is the phone's viseme at full weight.
+    by_time = {round(k / motion.fps, 6): row[1] for k, row in enumerate(fap["frames"])}
+    number = {v: i for i, v in enumerate(OVR_VISEMES)}
+    for t, v in ((0.6, "aa"), (0.1, "sil"), (2.0, "sil")):
+        sel = min(by_time, key=lambda x: abs(x - t))
+        assert by_time[sel][0] == number[v]
+        assert by_time[sel][2] >= 50
+    # The package's own reader agrees with the strict one.
+    _, _, mask, vals, vis = read_fap(out["fap"], visemes=True)
+    assert mask[:, 0].all() and (vis[:, 0] == [row[1][0] for row in fap["frames"]]).all()
+    assert (vals[:, 2] == [row[3] for row in fap["frames"]]).all()
+
+
+def test_thrust_jaw_does_not_count_the_opening(db):
+    desc = load_description()
+    neutral = desc.neutral
+    jaw = desc.shape_fields(neutral)[desc.shape_names.index("jawOpen")]
+
+    def motion(field, amounts):
+        return FaceMotion(
+            pcs=np.asarray(amounts, float)[:, None],
+            fps=25,
+            mean=neutral.reshape(-1),
+            basis=field.reshape(1, -1),
+            triangles=fm.triangles(),
+        )
+
+    faps, vals, units = fap_values(motion(jaw, [0, 0.5, 1.0, -0.5]), desc)
+    col = {f.fap: j for j, f in enumerate(faps)}
+    assert vals[2, col[3]] == pytest.approx(10 / units["MNS"] * 1024, rel=1e-3)  # the chin drops 10 mm
+    assert np.abs(vals[:, col[14]]).max() < 1e-6  # the opening's own backward swing: no thrust
+    assert vals[3, col[3]] == 0  # a jaw above rest: open_jaw stays at 0 (unidirectional)
+    forward = np.zeros_like(neutral)
+    forward[:, 2] = np.abs(jaw[:, 1]) > 1  # the jaw pushed forward 1 mm per unit
+    faps, vals, units = fap_values(motion(forward, [0, 3.0, -3.0]), desc)
+    col = {f.fap: j for j, f in enumerate(faps)}
+    assert vals[1, col[14]] == pytest.approx(3 / units["MNS"] * 1024, rel=1e-3)
+    assert vals[2, col[14]] == 0

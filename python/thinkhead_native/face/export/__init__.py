@@ -27,6 +27,7 @@ from ... import facemesh as fm
 from ...errors import InputError
 from ...motion.life import LifeTrack
 from ...motion.resample import spline_at_times
+from ...phones import SIL
 from ..head.asset import load_head_asset
 from .arkit import ArkitWeights, fit_arkit, write_arkit_csv, write_arkit_json
 from .blendshapes import nnls, nnls_gram, solve_blendshape_weights, write_blendshapes_csv, write_blendshapes_json
@@ -50,6 +51,8 @@ __all__ = [
     "write_arkit_csv",
     "write_arkit_json",
     "SpeechTrack",
+    "rest_in_silence",
+    "silence_weights",
     "write_fap",
     "write_blendshapes_csv",
     "write_blendshapes_json",
@@ -229,6 +232,53 @@ def resample_motion(motion: FaceMotion, fps: float) -> FaceMotion:
     )
 
 
+#: In a silence the exported face relaxes to its rest over this time (s), as the live head does.
+REST_RAMP_S = 0.2
+
+
+def silence_weights(timing, times: np.ndarray) -> np.ndarray:
+    """(F,) 0..1: how far the face at each time is relaxed to rest. Inside a silence (SIL phones)
+    min((t - its start) / REST_RAMP_S, (its end - t) / REST_RAMP_S), clipped to [0, 1], with the
+    utterance's own start and end counting as infinitely far; 0 while speaking."""
+    segs = [(str(p), float(a), float(b)) for p, a, b in timing]
+    out = np.zeros(len(times))
+    if not segs:
+        return out
+    first, last = segs[0][1], segs[-1][2]
+    for p, a, b in segs:
+        if p != SIL:
+            continue
+        inside = (times >= a) & ((times <= b) if b >= last else (times < b))
+        lead = np.full(len(times), np.inf) if a <= first else times - a
+        tail = np.full(len(times), np.inf) if b >= last else b - times
+        out[inside] = np.clip(np.minimum(lead, tail) / REST_RAMP_S, 0.0, 1.0)[inside]
+    return out
+
+
+def rest_in_silence(motion: FaceMotion, timing) -> FaceMotion:
+    """The motion blended toward its rest face (`motion.rest`) in the silences of `timing`."""
+    w = silence_weights(timing, motion.times)
+    if not w.any():
+        return motion
+    rest = motion.rest.astype(np.float64)
+    rest_pcs = np.linalg.lstsq(motion.basis.astype(np.float64).T, (rest.reshape(-1) - motion.mean), rcond=None)[0]
+    pcs = motion.pcs.astype(np.float64) * (1 - w[:, None]) + rest_pcs * w[:, None]
+    points = motion.points.astype(np.float64) * (1 - w[:, None, None]) + rest * w[:, None, None]
+    return FaceMotion(
+        pcs=pcs,
+        fps=motion.fps,
+        mean=motion.mean,
+        basis=motion.basis,
+        triangles=motion.triangles,
+        point_ids=motion.point_ids,
+        variance=motion.variance,
+        neutral=motion.neutral,
+        points=points,
+        name=motion.name,
+        life=motion.life,
+    )
+
+
 # Target keys export_all understands -> what is written there.
 EXPORT_KINDS = {
     "glb": "glTF 2.0 binary of the whole head: meshes, materials, texture, 52 ARKit morph targets, head rotation",
@@ -251,14 +301,20 @@ SPEECH_KINDS = ("wav", "timing_json", "textgrid")
 
 
 def export_all(
-    motion: FaceMotion, targets: dict, description=None, fps: float | None = None, speech: SpeechTrack | None = None
+    motion: FaceMotion,
+    targets: dict,
+    description=None,
+    fps: float | None = None,
+    speech: SpeechTrack | None = None,
+    relax_silence: bool = True,
 ) -> dict:
     """Write every export named in `targets` ({kind: path}, kinds in EXPORT_KINDS; None paths skipped).
 
     `description`: a face description (path, dict, FaceDescription or None for the default). The
     blendshape exports are the 52 ARKit weights unless a description is given (then its shapes).
     `fps`: export frame rate; None = the description's `fps`, or the motion's own rate if that
-    is null. `speech`: the phone timing, words and sound (for the speech kinds and FAP 1).
+    is null. `speech`: the phone timing, words and sound (for the speech kinds and FAP 1); with it
+    the face relaxes to rest in the silences (`rest_in_silence`) unless relax_silence=False.
     Returns {kind: Path written} (the "csv" kind also adds "pcs_csv").
     """
     targets = {k: v for k, v in targets.items() if v is not None}
@@ -271,6 +327,8 @@ def export_all(
     desc = as_description(description)
     rate = fps if fps is not None else desc.fps
     m = resample_motion(motion, rate) if rate is not None else motion
+    if speech is not None and relax_silence:
+        m = rest_in_silence(m, speech.timing)
     written = {}
     cache: dict = {}
 
