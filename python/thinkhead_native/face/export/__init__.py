@@ -263,6 +263,7 @@ def rest_in_silence(motion: FaceMotion, timing) -> FaceMotion:
     rest = motion.rest.astype(np.float64)
     rest_pcs = np.linalg.lstsq(motion.basis.astype(np.float64).T, (rest.reshape(-1) - motion.mean), rcond=None)[0]
     pcs = motion.pcs.astype(np.float64) * (1 - w[:, None]) + rest_pcs * w[:, None]
+    assert motion.points is not None  # FaceMotion always computes them
     points = motion.points.astype(np.float64) * (1 - w[:, None, None]) + rest * w[:, None, None]
     return FaceMotion(
         pcs=pcs,
