@@ -595,3 +595,14 @@ def test_thrust_jaw_does_not_count_the_opening(db):
     col = {f.fap: j for j, f in enumerate(faps)}
     assert vals[1, col[14]] == pytest.approx(3 / units["MNS"] * 1024, rel=1e-3)
     assert vals[2, col[14]] == 0
+
+
+def test_a_life_track_at_another_rate_is_resampled_to_the_export(tmp_path, db):
+    motion = recorded_motion(db, step=12)  # 25 fps
+    life = synthetic_life(2 * motion.n_frames, 2 * motion.fps)  # 50 fps
+    motion.life = life
+    out = export_all(motion, {"blendshapes_json": tmp_path / "w.json"})
+    doc = json.loads(out["blendshapes_json"].read_text())
+    yaw = np.array(doc["weights"])[:, doc["shapes"].index("headYaw")]
+    np.testing.assert_allclose(yaw, life.head_rotation[::2, 0], atol=1e-5)
+    assert motion.life is life  # the caller's motion is left as it was

@@ -18,7 +18,7 @@ Every file states its frame rate and units; every file is written atomically.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -328,6 +328,8 @@ def export_all(
     desc = as_description(description)
     rate = fps if fps is not None else desc.fps
     m = resample_motion(motion, rate) if rate is not None else motion
+    if m.life is not None and (abs(m.life.fps - m.fps) > 1e-9 or m.life.n_frames != m.n_frames):
+        m = replace(m, life=life_at(m.life, m.fps, m.n_frames))  # one life frame per exported frame
     if speech is not None and relax_silence:
         m = rest_in_silence(m, speech.timing)
     written = {}
