@@ -16,11 +16,18 @@ import numpy as np
 
 argv = sys.argv[sys.argv.index("--") + 1 :]
 src, out = argv[0], argv[1]
-bpy.ops.wm.read_factory_settings(use_empty=True)
-scene = bpy.context.scene
-if len(argv) > 2:
-    scene.render.fps = int(argv[2])
-    scene.render.fps_base = 1.0
+
+
+def fresh_scene():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    if len(argv) > 2:
+        scene.render.fps = int(argv[2])
+        scene.render.fps_base = 1.0
+    return scene
+
+
+scene = fresh_scene()
 shading = "NORMALS"
 try:
     bpy.ops.import_scene.gltf(filepath=src)
@@ -29,11 +36,7 @@ except RuntimeError as exc:  # an operator's Python error arrives as a RuntimeEr
     # the removed np.bool; "Shading: Smooth" does not (docs/exports.md).
     if "bool" not in str(exc):
         raise
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    if len(argv) > 2:
-        scene.render.fps = int(argv[2])
-        scene.render.fps_base = 1.0
+    scene = fresh_scene()
     shading = "SMOOTH"
     bpy.ops.import_scene.gltf(filepath=src, import_shading="SMOOTH")
 meshes = [o for o in scene.objects if o.type == "MESH"]

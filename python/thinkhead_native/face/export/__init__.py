@@ -218,18 +218,8 @@ def resample_motion(motion: FaceMotion, fps: float) -> FaceMotion:
     else:
         src = motion.times
         pcs = np.stack([np.interp(times, src, motion.pcs[:, j]) for j in range(motion.pcs.shape[1])], axis=1)
-    return FaceMotion(
-        pcs=pcs,
-        fps=fps,
-        mean=motion.mean,
-        basis=motion.basis,
-        triangles=motion.triangles,
-        point_ids=motion.point_ids,
-        variance=motion.variance,
-        neutral=motion.neutral,
-        name=motion.name,
-        life=None if motion.life is None else life_at(motion.life, fps, len(times)),
-    )
+    life = None if motion.life is None else life_at(motion.life, fps, len(times))
+    return replace(motion, pcs=pcs, fps=fps, points=None, life=life)
 
 
 #: In a silence the exported face relaxes to its rest over this time (s), as the live head does.
@@ -265,19 +255,7 @@ def rest_in_silence(motion: FaceMotion, timing) -> FaceMotion:
     pcs = motion.pcs.astype(np.float64) * (1 - w[:, None]) + rest_pcs * w[:, None]
     assert motion.points is not None  # FaceMotion always computes them
     points = motion.points.astype(np.float64) * (1 - w[:, None, None]) + rest * w[:, None, None]
-    return FaceMotion(
-        pcs=pcs,
-        fps=motion.fps,
-        mean=motion.mean,
-        basis=motion.basis,
-        triangles=motion.triangles,
-        point_ids=motion.point_ids,
-        variance=motion.variance,
-        neutral=motion.neutral,
-        points=points,
-        name=motion.name,
-        life=motion.life,
-    )
+    return replace(motion, pcs=pcs, points=points)
 
 
 # Target keys export_all understands -> what is written there.

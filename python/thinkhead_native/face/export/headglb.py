@@ -21,37 +21,26 @@ Layout:
 
 from __future__ import annotations
 
-import struct
-import zlib
 from typing import Any
 
 import numpy as np
 
 from ...errors import InputError
 from ..head.asset import ARKIT_NAMES, HeadAsset
-from .gltf import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, FLOAT, UINT16, UINT32, BufferBuilder, write_glb_file
+from ..render.pictures import png_bytes
+from .gltf import (
+    ARRAY_BUFFER,
+    ELEMENT_ARRAY_BUFFER,
+    FLOAT,
+    UINT16,
+    UINT32,
+    BufferBuilder,
+    vertex_normals,
+    write_glb_file,
+)
 
 SCALE = 0.001  # mm -> m
 COPYRIGHT = "head: MakeHuman/MPFB2 base mesh and skin (CC0 1.0); ARKit Face Units by Mika Suominen (CC0 1.0)"
-
-
-def png_rgb(image: np.ndarray) -> bytes:
-    """An 8-bit RGB PNG of `image` (h, w, 3) uint8, row 0 at the top (zlib, no dependencies)."""
-    img = np.ascontiguousarray(image, dtype=np.uint8)
-    if img.ndim != 3 or img.shape[2] != 3:
-        raise InputError(f"a texture must be (h, w, 3) uint8, got {img.shape}")
-    h, w = img.shape[:2]
-    raw = np.concatenate([np.zeros((h, 1), np.uint8), img.reshape(h, w * 3)], axis=1).tobytes()
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
-
-    return (
-        b"\x89PNG\r\n\x1a\n"
-        + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-        + chunk(b"IDAT", zlib.compress(raw, 6))
-        + chunk(b"IEND", b"")
-    )
 
 
 def head_quaternions(rotation: np.ndarray) -> np.ndarray:
@@ -98,16 +87,6 @@ def quaternion_matrix(q: np.ndarray) -> np.ndarray:
     )
 
 
-def _part_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    p = vertices.astype(np.float64)
-    fn = np.cross(p[triangles[:, 1]] - p[triangles[:, 0]], p[triangles[:, 2]] - p[triangles[:, 0]])
-    vn = np.zeros_like(p)
-    for c in range(3):
-        np.add.at(vn, triangles[:, c], fn)
-    norm = np.linalg.norm(vn, axis=1, keepdims=True)
-    return np.where(norm > 1e-12, vn / np.maximum(norm, 1e-12), np.array([0.0, 0.0, 1.0])).astype(np.float32)
-
-
 def write_head_glb(path, head: HeadAsset, weights: np.ndarray, fps: float, life=None, name: str = "thinkhead"):
     """Write the whole head's .glb; `weights` (F, 52) in [0, 1] in ARKit order, `life` a LifeTrack or None."""
     w = np.asarray(weights, np.float32)
@@ -126,7 +105,7 @@ def write_head_glb(path, head: HeadAsset, weights: np.ndarray, fps: float, life=
         pbr: dict[str, Any] = {"baseColorFactor": colour + [1.0], "metallicFactor": 0.0, "roughnessFactor": 0.6}
         if m.get("texture") and head.texture is not None and head.texture.size:
             if not doc["images"]:
-                view = b.add_bytes(png_rgb(head.texture))
+                view = b.add_bytes(png_bytes(head.texture))
                 doc["images"].append({"bufferView": view, "mimeType": "image/png", "name": "skin"})
                 doc["samplers"].append({"magFilter": 9729, "minFilter": 9987, "wrapS": 33071, "wrapT": 33071})
                 doc["textures"].append({"source": 0, "sampler": 0})
@@ -151,7 +130,7 @@ def write_head_glb(path, head: HeadAsset, weights: np.ndarray, fps: float, life=
         itype, icomp = (np.uint16, UINT16) if len(verts) < 65535 else (np.uint32, UINT32)
         attrs = {
             "POSITION": b.add(verts, "VEC3", FLOAT, ARRAY_BUFFER, minmax=True),
-            "NORMAL": b.add(_part_normals(verts, tri), "VEC3", FLOAT, ARRAY_BUFFER),
+            "NORMAL": b.add(vertex_normals(verts, tri), "VEC3", FLOAT, ARRAY_BUFFER),
             "TEXCOORD_0": b.add(head.uvs[rows].astype(np.float32), "VEC2", FLOAT, ARRAY_BUFFER),
         }
         targets = [

@@ -17,6 +17,13 @@ from .renderer import Renderer, as_points
 
 def write_png(path, image: np.ndarray) -> None:
     """Write an (H, W, 3) uint8 RGB image as a PNG (zlib only), atomically."""
+    png = png_bytes(image)
+    with atomic_output(path) as tmp:
+        Path(tmp).write_bytes(png)
+
+
+def png_bytes(image: np.ndarray) -> bytes:
+    """An (H, W, 3) uint8 RGB image, row 0 at the top, as the bytes of an 8-bit PNG."""
     img = np.ascontiguousarray(image, dtype=np.uint8)
     if img.ndim != 3 or img.shape[2] != 3:
         raise InputError(f"a PNG image must be (H, W, 3) uint8, got {img.shape}")
@@ -26,14 +33,12 @@ def write_png(path, image: np.ndarray) -> None:
     def chunk(tag: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
 
-    png = (
+    return (
         b"\x89PNG\r\n\x1a\n"
         + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
         + chunk(b"IDAT", zlib.compress(raw, 9))
         + chunk(b"IEND", b"")
     )
-    with atomic_output(path) as tmp:
-        Path(tmp).write_bytes(png)
 
 
 def database_faces(db) -> tuple[np.ndarray, np.ndarray]:
