@@ -21,11 +21,23 @@ LAZY_ALLOWED = {
     "matplotlib": "evaluation plots (extra eval)",
     "matplotlib.pyplot": "evaluation plots (extra eval)",
     "PIL": "image decoding, only to build the head asset from the anny wheel (extra build)",
+    "wordfreq": "English word frequencies for the recording script's coverage (extra script)",
 }
 #: The commands import the package's modules and numpy inside `main` (and its helpers), so that
 #: Ctrl-C while they load is caught by `cli.main_guard` (docs/architecture.md, Conventions).
 COMMAND_MODULES = {
-    f"{ROOT}.{m}" for m in ("run", "build_db", "db_info", "render", "export", "evaluate.__main__", "live.__main__")
+    f"{ROOT}.{m}"
+    for m in (
+        "run",
+        "build_db",
+        "db_info",
+        "render",
+        "export",
+        "evaluate.__main__",
+        "live.__main__",
+        "prompts",
+        "record",
+    )
 }
 #: Never loaded by importing the package (or any module but the GLFW backend's).
 HEAVY = ("glfw", "OpenGL", "mediapipe", "cv2", "pocketsphinx", "matplotlib")
