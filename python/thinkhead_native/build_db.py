@@ -4,7 +4,9 @@
         [--ids IDS_FILE] [--markers mesh|18] [--jobs N] [--share 0.99]
 
 CORPUS_DIR has the layout of the GRID corpus: ``video/<id>.mp4`` (video with sound),
-``align/<id>.align`` (word alignment; its words are the transcript) and ``ids.txt``.
+``align/<id>.align`` (word alignment; its words are the transcript) and ``ids.txt``; or, in
+place of the alignments, plain transcripts ``text/<id>.txt`` (any English words, pronounced by
+the CMU lexicon of festlex-cmu; ``ids.txt`` optional), as ``thinkhead_native.record`` writes.
 Motion-capture users put ``markers/<id>.csv`` (see `build.capture.load_marker_csv`) beside or
 instead of the videos: those markers are used in place of face tracking, with the sound
 from ``audio/<id>.wav`` or the video.
@@ -29,8 +31,9 @@ from .cli import ArgumentParser, main_guard
 def main(argv=None):
     # Imported inside the guard (numpy and the C++ core take a moment): Ctrl-C is one line.
     from . import facemesh
+    from .build.alignment import check_transcripts
     from .build.builder import build
-    from .build.corpus import read_ids_file
+    from .build.corpus import corpus_ids, read_ids_file
     from .motion.database import format_summary
 
     ap = ArgumentParser(
@@ -38,7 +41,7 @@ def main(argv=None):
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    ap.add_argument("corpus", help="corpus directory: video/<id>.mp4, align/<id>.align, ids.txt")
+    ap.add_argument("corpus", help="corpus directory: video/<id>.mp4, align/<id>.align or text/<id>.txt, ids.txt")
     ap.add_argument("-o", "--output", required=True, help="database file to write (.thdb)")
     ap.add_argument("--ids", help="use only the sentences listed in this file")
     ap.add_argument("--exclude", help="leave out the sentences listed in this file (held-out sets)")
@@ -53,6 +56,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     ids = read_ids_file(args.ids) if args.ids else None
     exclude = read_ids_file(args.exclude) if args.exclude else None
+    # every word of the plain transcripts pronounceable before any tracking
+    check_transcripts(args.corpus, corpus_ids(args.corpus, ids, exclude))
     db, report = build(args.corpus, args.output, ids, exclude, args.markers, args.share, args.jobs)
     r = report.as_dict()
     print(

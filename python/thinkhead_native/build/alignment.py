@@ -1,7 +1,9 @@
 """Phone labels of a corpus's sentences: each sentence's sound force-aligned with its transcript, cached.
 
 The aligner is `speech.align.force_align`; the transcript is the sentence's GRID ``.align``
-words. Results are cached (`cache`): ``$THINKHEAD_CACHE/align/<id>-<key>.json``, key over the
+words, or without one its plain ``text/<id>.txt`` pronounced by the CMU lexicon
+(`speech.lexicon`; `check_transcripts` names the first word it cannot pronounce, before any
+work). Results are cached (`cache`): ``$THINKHEAD_CACHE/align/<id>-<key>.json``, key over the
 video's and the .align's path, size and mtime and `ALIGN_VERSION`, holding
 ``{"phones": [[phone, start_s, end_s], ...]}`` or ``{"error": reason}`` (a failure is
 remembered too, so a rebuild does not try again).
@@ -19,8 +21,8 @@ from ..cache import cache_file, cache_key
 from ..cli import Progress
 from ..errors import InputError, ToolError
 from ..files import atomic_output
-from ..speech import align
-from .corpus import align_path, corpus_ids, read_grid_align, transcript, video_path
+from ..speech import align, lexicon
+from .corpus import align_path, corpus_ids, read_grid_align, text_path, transcript, video_path
 
 ALIGN_VERSION = 1
 
@@ -44,8 +46,13 @@ def align_sentence(video, align_file, use_cache: bool = True):
             if isinstance(exc, InputError):
                 raise
     try:
-        segs = align.force_align(decode_audio(video, align.RATE), align.RATE,
-                                 transcript(read_grid_align(align_file)))
+        if Path(align_file).suffix == ".txt":
+            words = plain_transcript(align_file)
+            segs = align.force_align(decode_audio(video, align.RATE), align.RATE, [w for w, _ in words],
+                                     pronounce=dict(words).__getitem__)
+        else:
+            segs = align.force_align(decode_audio(video, align.RATE), align.RATE,
+                                     transcript(read_grid_align(align_file)))
         d = {"phones": [list(x) for x in segs]}
     except InputError as exc:
         segs, d = None, {"error": f"{Path(video).stem}: {exc}"}
@@ -55,6 +62,40 @@ def align_sentence(video, align_file, use_cache: bool = True):
     if segs is None:
         raise InputError(d["error"])
     return segs
+
+
+def plain_transcript(path) -> list:
+    """[(word, phones)] of a plain transcript file; an InputError naming the file and the first
+    word the lexicon cannot pronounce."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such transcript") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+    try:
+        words = lexicon.transcript_phones(text)
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
+    if not words:
+        raise InputError(f"{path}: the transcript has no words")
+    return words
+
+
+def transcript_path(corpus, sid: str) -> Path:
+    """A sentence's transcript: its GRID ``.align`` if there is one, else ``text/<id>.txt``."""
+    grid = align_path(corpus, sid)
+    return grid if grid.is_file() or not text_path(corpus, sid).is_file() else text_path(corpus, sid)
+
+
+def check_transcripts(corpus, ids) -> int:
+    """Pronounce every plain transcript of `ids` (InputError naming the file and the word it
+    cannot pronounce); returns how many there are."""
+    plain = [t for t in (transcript_path(corpus, i) for i in ids) if t.suffix == ".txt"]
+    for t in plain:
+        plain_transcript(t)
+    return len(plain)
 
 
 def _align_worker(args):
@@ -74,7 +115,9 @@ class CorpusAlignment:
 
 
 def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True, media=None) -> CorpusAlignment:
-    """Align (or read from the cache) every sentence of a GRID-layout corpus, in `jobs` processes.
+    """Align (or read from the cache) every sentence of a corpus, in `jobs` processes: GRID's
+    layout, or plain transcripts (an InputError, before any alignment, for a word they hold that
+    the lexicon cannot pronounce).
 
     The sound of sentence `id` is ``video/<id>.mp4``, or ``media[id]`` (any file ffmpeg reads,
     e.g. ``audio/<id>.wav`` beside motion-capture markers) when `media` maps it.
@@ -85,7 +128,8 @@ def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True, med
     corpus = Path(corpus_dir)
     ids = corpus_ids(corpus) if ids is None else list(ids)
     media = media or {}
-    tasks = [(i, str(media.get(i, video_path(corpus, i))), str(align_path(corpus, i))) for i in ids]
+    check_transcripts(corpus, ids)
+    tasks = [(i, str(media.get(i, video_path(corpus, i))), str(transcript_path(corpus, i))) for i in ids]
     bar = Progress(len(tasks), "aligning", enabled=None if progress else False)
     got: dict[str, list] = {}  # id -> aligned phones
     failed: dict[str, str] = {}  # id -> why not

@@ -5,6 +5,8 @@ A corpus directory holds, for every sentence id listed in ``ids.txt``:
 - ``video/<id>.mp4``: video with sound (face tracking, and the sound to align);
 - ``align/<id>.align``: GRID's word alignment, ``start end word`` a line in 1/25000 s; its
   words without ``sil`` and ``sp`` are the sentence's transcript;
+- or ``text/<id>.txt``: a plain transcript, any English words (pronounced by the CMU lexicon,
+  `speech.lexicon`); without ``ids.txt`` the ids are those of the ``text/`` files;
 - or, for motion capture, ``markers/<id>.csv`` (see `capture.markers.load_marker_csv`) with the
   sound in ``audio/<id>.wav`` or the video.
 """
@@ -40,10 +42,13 @@ def read_ids_file(path) -> list[str]:
 
 
 def corpus_ids(corpus, ids=None, exclude=None) -> list[str]:
-    """The ids to use: `ids` (default: the corpus's ``ids.txt``) less those in `exclude`."""
+    """The ids to use: `ids` (default: the corpus's ``ids.txt``, or without one the names of its
+    ``text/*.txt`` transcripts) less those in `exclude`."""
     corpus = Path(corpus)
     if not corpus.is_dir():
         raise InputError(f"{corpus}: no such corpus directory")
+    if ids is None and not (corpus / "ids.txt").is_file() and (corpus / "text").is_dir():
+        ids = sorted(p.stem for p in (corpus / "text").glob("*.txt"))
     ids = list(ids) if ids is not None else read_ids_file(corpus / "ids.txt")
     if exclude:
         drop = set(exclude)
@@ -61,6 +66,11 @@ def video_path(corpus, sid: str) -> Path:
 
 def align_path(corpus, sid: str) -> Path:
     return Path(corpus) / "align" / f"{sid}.align"
+
+
+def text_path(corpus, sid: str) -> Path:
+    """A sentence's plain transcript (used when it has no GRID ``.align``)."""
+    return Path(corpus) / "text" / f"{sid}.txt"
 
 
 def marker_path(corpus, sid: str) -> Path:

@@ -223,10 +223,12 @@ def trim_edges(segs, span):
     return _merge(segs)
 
 
-def force_align(samples, rate: int, words, fix_edges: bool = True):
+def force_align(samples, rate: int, words, fix_edges: bool = True, pronounce=None):
     """Align speech `samples` (int16 mono at `rate` Hz) with `words` -> [(phone, start_s, end_s)].
 
     Canonical phones, 10 ms resolution, covering [0, len/rate] without gaps (SIL where no word).
+    pronounce: word -> canonical phones (default `pronunciation`: GRID's letters, then
+    pocketsphinx's cmudict); plain transcripts pass the CMU lexicon's (`speech.lexicon`).
     Raises InputError for an unknown word, empty input, or a failed or implausible alignment.
     """
     words = [str(w).strip().lower() for w in words if str(w).strip()]
@@ -236,7 +238,7 @@ def force_align(samples, rate: int, words, fix_edges: bool = True):
     samples = np.asarray(samples)
     if samples.ndim != 1 or samples.size == 0:
         raise InputError("nothing to align: the audio is empty or not mono")
-    prons = [pronunciation(w) for w in words]
+    prons = [list(pronounce(w)) if pronounce else pronunciation(w) for w in words]
     x16 = audio.resample(samples, int(rate), RATE)
     dur = x16.size / RATE
     raw = _decode(x16, words, prons)
