@@ -72,6 +72,27 @@ def test_build_and_evaluate_from_plain_transcripts(corpus_dir, tmp_path):
     assert len(db.sentence_ids) >= len(IDS) - 1 and set(db.sentence_ids) <= set(IDS)
     # the transcripts' own words: "with" (W IH DH) and "seven" (S EH V AH N) came through the lexicon
     assert {"W", "DH", "V", "B", "UW"} <= db.phones_present
+    # the new database speaks free text
+    video = tmp_path / "hello.mp4"
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "thinkhead_native.run",
+            "Hello, how are you?",
+            "--db",
+            str(out),
+            "--face",
+            "mask",
+            "-o",
+            str(video),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert video.stat().st_size > 0
     # the held-out evaluation runs over the same plain corpus
     r = subprocess.run(
         [sys.executable, "-m", "thinkhead_native.evaluate", "--corpus", str(corpus), "--folds", "2", "--jobs", "1"],

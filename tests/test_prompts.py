@@ -136,3 +136,22 @@ def test_table_command(capsys):
     assert main(["table", "--sizes", "5,10"]) == 0
     out = capsys.readouterr().out
     assert "| greedy 5 | 5 |" in out and "| greedy 10 | 10 |" in out and "the whole pool" in out
+
+
+def test_token_shares_count_occurrences():
+    p = prompts.Prompt("x", "x")
+    script = [(p, ["AA", "B", "CH"])]
+    text = [(p, ["AA", "B", "AA", "B", "CH"])]  # diphones AA-B twice, B-AA, B-CH; triphones 3
+    di, tri = prompts.token_shares(script, text)
+    assert di == pytest.approx(3 / 4) and tri == pytest.approx(1 / 3)
+
+
+@pytest.mark.corpus
+def test_coverage_against_a_text(corpus_dir, capsys):
+    free = prompts.SCRIPT_FILE.parent / "free_text.txt"
+    assert main(["coverage", str(prompts.SCRIPT_FILE), str(corpus_dir), "--against", str(free), "--json", "-"]) == 0
+    import json
+
+    got = json.loads(capsys.readouterr().out)
+    script, grid = got[str(prompts.SCRIPT_FILE)]["against"], got[str(corpus_dir)]["against"]
+    assert script["triphone_share"] > 2 * grid["triphone_share"] and script["diphone_share"] > grid["diphone_share"]

@@ -1,12 +1,13 @@
 """A recording script that covers English, and how much of English a script covers.
 
-    python -m thinkhead_native.prompts coverage SCRIPT_OR_CORPUS ... [--json OUT]
+    python -m thinkhead_native.prompts coverage SCRIPT_OR_CORPUS ... [--against TEXT] [--json OUT]
     python -m thinkhead_native.prompts select [--pool POOL] -n 200 -o SCRIPT
     python -m thinkhead_native.prompts table [--pool POOL] [--grid CORPUS] [--sizes 50,100,200,400]
 
 coverage: for each script file (``ID<tab>text`` or one sentence a line; # comments) or corpus
 directory (``text/<id>.txt`` or GRID's ``align/<id>.align`` transcripts), the share of English's
-diphone and triphone occurrences its sentences hold. English's units are weighted by word
+diphone and triphone occurrences its sentences hold (--against: also the share of a given
+text's occurrences, e.g. data/free_text.txt). English's units are weighted by word
 frequency (wordfreq's 50,000 most frequent English words) through the CMU lexicon of Festival's
 festlex-cmu (the same pronunciations the build uses for plain transcripts). select: the greedy
 choice of N sentences from a pool (default: the shipped CMU ARCTIC prompts) that covers the
@@ -82,6 +83,11 @@ def main(argv=None):
     c = sub.add_parser("coverage", help="the English coverage of scripts or corpora")
     c.add_argument("sources", nargs="+", metavar="SCRIPT_OR_CORPUS")
     c.add_argument("--json", metavar="OUT", help="also write the figures as JSON ('-': standard output only)")
+    c.add_argument(
+        "--against",
+        metavar="TEXT_FILE",
+        help="also the share of this text's diphone and triphone occurrences each source holds",
+    )
     s = sub.add_parser("select", help="choose a script from a pool of sentences, greedily")
     s.add_argument("--pool", default=str(prompts.POOL_FILE), help="pool script (default: the CMU ARCTIC prompts)")
     s.add_argument("-n", type=int, default=200, help="how many sentences (default 200)")
@@ -95,18 +101,29 @@ def main(argv=None):
     if args.command == "coverage":
         result = {src: _items(src, strict=False) for src in args.sources}
         covs = {src: prompts.coverage(items) for src, (items, _) in result.items()}
+        report = {k: v.as_dict() for k, v in covs.items()}
+        if args.against:
+            text, _ = _items(args.against, strict=False)
+            for src, (items, _) in result.items():
+                di, tri = prompts.token_shares(items, text)
+                report[src]["against"] = {"text": args.against, "diphone_share": di, "triphone_share": tri}
         if args.json == "-":
-            print(json.dumps({k: v.as_dict() for k, v in covs.items()}, indent=1))
+            print(json.dumps(report, indent=1))
             return 0
         print(TABLE_HEAD)
         for src, cov in covs.items():
             print(_row(src, cov))
+        if args.against:
+            print(f"\nof the diphone and triphone occurrences of {args.against} (sentences it can pronounce):")
+            for src in covs:
+                a = report[src]["against"]
+                print(f"  {src}: {100 * a['diphone_share']:.1f}% and {100 * a['triphone_share']:.1f}%")
         for src, (_, dropped) in result.items():
             if dropped:
                 print(f"{src}: {len(dropped)} sentence(s) left out, a word the lexicon lacks; the first: {dropped[0]}")
         if args.json:
             with atomic_output(args.json) as tmp:
-                Path(tmp).write_text(json.dumps({k: v.as_dict() for k, v in covs.items()}, indent=1) + "\n")
+                Path(tmp).write_text(json.dumps(report, indent=1) + "\n")
         return 0
 
     if args.command == "select":

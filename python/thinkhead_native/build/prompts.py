@@ -253,6 +253,28 @@ def coverage(items, units: EnglishUnits | None = None) -> Coverage:
     )
 
 
+def token_shares(items, text_items) -> tuple[float, float]:
+    """(diphone, triphone) share of the unit occurrences of `text_items` (a text to be spoken,
+    [(prompt, phones)]) whose unit `items` (a script or a corpus) holds: how much of that text
+    a database recorded from the script could serve from the same units."""
+    held_di: set = set()
+    held_tri: set = set()
+    for _, phones in items:
+        d, t = units_of(phones)
+        held_di |= d
+        held_tri |= t
+    di = tri = n_di = n_tri = 0
+    for _, phones in text_items:
+        idx = [_INDEX[p] for p in phones if p != ph.SIL]
+        pairs = list(zip(idx, idx[1:]))
+        triples = list(zip(idx, idx[1:], idx[2:]))
+        n_di += len(pairs)
+        n_tri += len(triples)
+        di += sum(u in held_di for u in pairs)
+        tri += sum(u in held_tri for u in triples)
+    return (di / n_di if n_di else 0.0), (tri / n_tri if n_tri else 0.0)
+
+
 def greedy_select(items, n: int, units: EnglishUnits | None = None) -> list:
     """The greedy choice of `n` of [(prompt, phones)]: each step the sentence adding the most
     uncovered diphone plus triphone weight (each set of weights summing to 1), ties to the
