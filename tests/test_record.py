@@ -80,6 +80,11 @@ def test_session_with_files_for_the_camera_and_scripted_keys(corpus_dir, tmp_pat
     assert (corpus / "text" / "two.txt").read_text() == "Bin blue at L, seven soon.\n"
     assert {p.name for p in (corpus / "video").iterdir()} == {"one.mp4", "two.mp4"}  # no take left behind
     assert recording.check_take(corpus / "video" / "one.mp4", "Bin blue at F two now.").ok
+    # a take that starts in the middle of the sentence is cut off
+    cut = tmp_path / "cut.mp4"
+    subprocess.run(["ffmpeg", "-v", "error", "-ss", "1.2", "-i", str(inputs / "one.mp4"), str(cut)], check=True)
+    check = recording.check_take(cut, "Bin blue at F two now.")
+    assert not check.ok and any("cut off at the start" in p for p in check.problems), check.problems
 
     # resumed: the recorded prompts are skipped; the end of the keys quits
     monkeypatch.setattr(sys, "stdin", io.StringIO(""))

@@ -4,8 +4,9 @@ A take is recorded by ffmpeg from any input it reads: a camera and a microphone 
 and PulseAudio or ALSA), a video file standing in for them, or raw ffmpeg input arguments. It is
 encoded as H.264 with mono AAC sound, the container the GRID corpus uses. `check_take` looks at a
 finished take the way the build will: a face in (nearly) every frame (`capture.track_video`),
-speech in the sound (`speech.align.speech_span`), the sound aligned with its prompt
-(`speech.align.force_align` with the prompt's CMU-lexicon pronunciation) and not clipped.
+speech in the sound (`speech.align.speech_span`), not cut off at either end of the take, the
+sound aligned with its prompt (`speech.align.force_align` with the prompt's CMU-lexicon
+pronunciation) and not clipped.
 `keep_take` moves a take into ``video/<id>.mp4`` with its prompt as ``text/<id>.txt`` and
 updates ``ids.txt``. See docs/recording.md.
 """
@@ -35,6 +36,9 @@ MIN_FACE_SHARE = 0.9
 CLIP_LEVEL = 0.99
 #: ... and a take with more than this share of them is clipped.
 MAX_CLIPPED_SHARE = 0.0005
+#: The speech must start and end at least this far inside the take (else it was cut off: the
+#: build's alignment needs some silence at both edges).
+MIN_EDGE_SILENCE_S = 0.15
 #: Default sound input beside a v4l2 camera.
 DEFAULT_AUDIO = "pulse:default"
 
@@ -160,6 +164,10 @@ def check_take(video, text: str) -> TakeCheck:
     if x16 is None:
         check.problems.append("no speech found in the sound (is the microphone on?)")
     else:
+        if x16[0] < MIN_EDGE_SILENCE_S:
+            check.problems.append(f"speech from {x16[0]:.2f} s: cut off at the start (wait a moment before speaking)")
+        if x16[1] > check.seconds - MIN_EDGE_SILENCE_S:
+            check.problems.append(f"speech until {x16[1]:.2f} s of {check.seconds:.2f}: cut off at the end (stop later)")
         try:
             segs = align.force_align(samples, AUDIO_RATE, [w for w, _ in words], pronounce=dict(words).__getitem__)
             check.phones = sum(1 for p, _, _ in segs if p != "SIL")
