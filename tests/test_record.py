@@ -46,6 +46,7 @@ def test_unpronounceable_prompt_is_refused_before_any_take(tmp_path, capsys):
 
 
 @pytest.mark.corpus
+@pytest.mark.slow
 def test_session_with_files_for_the_camera_and_scripted_keys(corpus_dir, tmp_path, monkeypatch, capsys):
     inputs = tmp_path / "in"
     inputs.mkdir()
