@@ -15,7 +15,8 @@ from __future__ import annotations
 import math
 import tempfile
 import time
-from dataclasses import dataclass, field
+import zlib
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,7 @@ from .audio import read_wav
 from .errors import InputError
 from .face.export import FaceMotion, export_all
 from .face.head.asset import load_head_asset
+from .face.head.life import HeadLife
 from .face.head.renderer import HeadRenderer, phones_at, play_head
 from .face.head.retarget import Retargeter
 from .face.render import Renderer, play
@@ -31,6 +33,7 @@ from .face.video import VideoWriter
 from .motion.database import MotionDatabase
 from .motion.generator import Generator, GeneratorOptions, Motion
 from .motion.life import LifeTrack
+from .motion.life_generator import LifeGenerator, LifeOptions
 from .motion.stream import MotionStream, stream_utterances
 from .speech import tts
 from .speech.timing import read_timing
@@ -40,6 +43,8 @@ DEFAULT_SIZE = (640, 480)
 #: What is drawn: "head" (the whole CC0 head, retargeted) or "mask" (the database's own face mesh).
 FACES = ("head", "mask")
 DEFAULT_FACE = "head"
+#: The rate (Hz) of the life track an Utterance carries; it is resampled to the output fps.
+LIFE_RATE = 100.0
 
 
 def check_face(face: str) -> str:
@@ -88,15 +93,30 @@ class TalkingHead:
     db: a MotionDatabase, a path, or None for the shipped one. voice: Festival voice
     ('kal' or 'slt'); tts: 'festival' or 'espeak'. options: the generator's GeneratorOptions
     (default: the evaluated defaults), keyword `changes` applied to it (selection="dp", ...;
-    see `Generator`).
+    see `Generator`). life: the blinks, gaze and head motion of every utterance
+    (`life_generator.LifeOptions`; None: all on, False: a still face); head motion needs the
+    database's pose section and is left out without one.
     """
 
     def __init__(
-        self, db=None, voice: str = "kal", tts: str = "festival", options: GeneratorOptions | None = None, **changes
+        self,
+        db=None,
+        voice: str = "kal",
+        tts: str = "festival",
+        options: GeneratorOptions | None = None,
+        life: LifeOptions | bool | None = None,
+        **changes,
     ):
         t0 = time.perf_counter()
         self.db = db if isinstance(db, MotionDatabase) else MotionDatabase.load(db)
         self.generator = Generator(self.db, options, **changes)
+        if life is None or life is True:
+            life = LifeOptions()
+        elif life is False:
+            life = LifeOptions(blink=False, gaze=False, head_motion=False)
+        if self.db.pose is None:
+            life = replace(life, head_motion=False)
+        self.life_generator = LifeGenerator(self.db, life)
         self.load_seconds = time.perf_counter() - t0
         if tts not in ("festival", "espeak"):
             raise InputError(f"unknown TTS engine {tts!r}; choose festival or espeak")
@@ -104,6 +124,7 @@ class TalkingHead:
         self._tts = None
         self._renderers: dict = {}
         self._head_parts = None  # (asset, retargeter, rest points), loaded on first use
+        self._head_life: HeadLife | None = None
         self._tmp = tempfile.TemporaryDirectory(prefix="thinkhead-")
         self._count = 0
 
@@ -122,7 +143,9 @@ class TalkingHead:
         self._count += 1
         wav = Path(self._tmp.name) / f"utt{self._count}.wav"
         speech.write_wav(wav)
-        return Utterance(speech.text, speech.timing, motion, speech.samples, speech.rate, wav, seconds)
+        utt = Utterance(speech.text, speech.timing, motion, speech.samples, speech.rate, wav, seconds)
+        utt.life = self.life(utt)
+        return utt
 
     def say(self, text: str) -> Utterance:
         """Text -> sound, phone timing and face motion (one utterance, however long)."""
@@ -170,7 +193,7 @@ class TalkingHead:
         samples = rate = None
         if wav_path is not None:
             samples, rate = read_wav(wav_path)
-        return Utterance(
+        utt = Utterance(
             text,
             timing,
             motion,
@@ -179,6 +202,24 @@ class TalkingHead:
             None if wav_path is None else Path(wav_path),
             {"motion": time.perf_counter() - t0},
         )
+        utt.life = self.life(utt)
+        return utt
+
+    def life(self, utt: Utterance, options: LifeOptions | None = None) -> LifeTrack:
+        """Blinks, gaze and head motion for an utterance's phones at LIFE_RATE, the same for the
+        same phones and seed (the seed is mixed with the phone timing)."""
+        m = utt.motion
+        seq = [(p, float(m.bounds[i]), float(m.bounds[i + 1])) for i, p in enumerate(m.phones)]
+        opt = options or self.life_generator.options
+        key = zlib.crc32(repr([(p, round(a, 3), round(b, 3)) for p, a, b in seq]).encode())
+        n = math.ceil(utt.duration * LIFE_RATE - 1e-6) + 1
+        return self.life_generator.generate(seq, LIFE_RATE, n_frames=n, options=opt, seed=(opt.seed + key) % 2**32)
+
+    def life_at(self, utt: Utterance, fps: float, n_frames: int) -> LifeTrack:
+        """The utterance's life track at `fps`, `n_frames` long (a still one when it has none)."""
+        if utt.life is None:
+            return LifeTrack.still(n_frames, fps)
+        return utt.life.resampled(fps, n_frames)
 
     # -- pictures -------------------------------------------------------------------------------
     def renderer(self, size=DEFAULT_SIZE, backend: str | None = None, texture: bool = True):
@@ -227,8 +268,32 @@ class TalkingHead:
         _, rt, rest = self.head_model()
         phones = phones_at(utt.motion.phones, utt.motion.bounds, utt.motion.frame_times(fps))
         points = utt.motion.points(fps)
-        for pts, phone in zip(points, phones):
-            yield rt.frame(rt.displacements(pts, rest)[0], "combined").vertices.astype(np.float32), phone
+        life = self.life_at(utt, fps, len(points)) if utt.life is not None else None
+        for k, (pts, phone) in enumerate(zip(points, phones)):
+            verts = rt.frame(rt.displacements(pts, rest)[0], "combined").vertices.astype(np.float32)
+            if life is not None:
+                verts = self.head_life.eyes(verts, life.blink[k], life.gaze[k])
+            yield verts, phone
+
+    def head_frames(self, utt: Utterance, fps: float = DEFAULT_FPS):
+        """(head vertices, phone, the head's 4x4 model matrix or None) per frame."""
+        for (verts, phone), pose in zip(self.head_frames_vertices(utt, fps), self.head_poses(utt, fps)):
+            yield verts, phone, pose
+
+    @property
+    def head_life(self) -> HeadLife:
+        """The life track's effect on the head asset (lids, eyeballs, pose), made once."""
+        if self._head_life is None:
+            self._head_life = HeadLife(self.head_model()[0])
+        return self._head_life
+
+    def head_poses(self, utt: Utterance, fps: float = DEFAULT_FPS) -> list:
+        """The head's 4x4 model matrix per frame (None per frame without a life track)."""
+        n = utt.motion.n_frames(fps)
+        if utt.life is None:
+            return [None] * n
+        life = self.life_at(utt, fps, n)
+        return [self.head_life.model_matrix(r, t) for r, t in zip(life.head_rotation, life.head_translation)]
 
     def frames(
         self,
@@ -243,8 +308,8 @@ class TalkingHead:
         buf = np.empty((int(size[1]), int(size[0]), 3), np.uint8)
         if check_face(face) == "head":
             hr = self.head_renderer(size, backend)
-            for verts, phone in self.head_frames_vertices(utt, fps):
-                yield hr.render(verts, phone=phone, out=buf)
+            for verts, phone, pose in self.head_frames(utt, fps):
+                yield hr.render(verts, phone=phone, out=buf, pose=pose)
             return
         r = self.renderer(size, backend, texture)
         for pts in utt.motion.points(fps):
@@ -268,8 +333,8 @@ class TalkingHead:
         if check_face(face) == "head":
             hr = self.head_renderer(size, backend)
             draw, items = (
-                (lambda item, out: hr.render(item[0], phone=item[1], out=out)),
-                self.head_frames_vertices(utt, fps),
+                (lambda item, out: hr.render(item[0], phone=item[1], out=out, pose=item[2])),
+                self.head_frames(utt, fps),
             )
         else:
             r = self.renderer(size, backend, texture)
@@ -292,6 +357,7 @@ class TalkingHead:
                 audio=utt.wav_path,
                 width=int(size[0]),
                 height=int(size[1]),
+                poses=self.head_poses(utt, fps),
             )
         use_tex = self.db.texture is not None
         return play(
@@ -318,6 +384,7 @@ class TalkingHead:
             point_ids=self.db.point_ids,
             variance=self.db.variance,
             neutral=self.db.rest_points(),
+            life=None if utt.life is None else self.life_at(utt, fps, utt.motion.n_frames(fps)),
         )
 
     def export(self, utt: Utterance, targets: dict, fps: float = DEFAULT_FPS, description=None) -> dict:

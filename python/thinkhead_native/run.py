@@ -56,6 +56,16 @@ def parser() -> argparse.ArgumentParser:
     mot = p.add_argument_group("motion")
     mot.add_argument("--db", help="motion database (default: the shipped GRID s1 database)")
     generator.add_option_flags(mot, RUN_OPTIONS)
+    life = p.add_argument_group("life (blinks, gaze, head motion; docs/life.md)")
+    life.add_argument(
+        "--life",
+        default="on",
+        metavar="PARTS",
+        help="on (default), off, or a comma list of blink,gaze,head: the parts to generate",
+    )
+    life.add_argument("--no-blink", action="store_true", help="no blinks (same as leaving blink out of --life)")
+    life.add_argument("--no-head-motion", action="store_true", help="the head stays still")
+    life.add_argument("--seed", type=int, default=0, help="seed of the blinks, gaze and head motion (default 0)")
     out = p.add_argument_group("output")
     out.add_argument("--fps", type=frame_rate, default=25.0, help="frames per second (default 25)")
     out.add_argument("--size", type=video_size, default=(640, 480), help="video size WxH (default 640x480)")
@@ -102,6 +112,17 @@ def _check_args(args) -> None:
         raise UsageError(f"{args.output}: the video output must be an .mp4 file")
 
 
+def _life_options(args):
+    from .motion.life_generator import LifeOptions, parse_life
+
+    parts = parse_life(args.life)
+    if args.no_blink:
+        parts["blink"] = False
+    if args.no_head_motion:
+        parts["head_motion"] = False
+    return LifeOptions(seed=args.seed, **parts)
+
+
 @main_guard
 def main(argv=None):
     # Imported here, inside the guard: numpy, scipy and the C++ core take a moment to load.
@@ -117,7 +138,7 @@ def main(argv=None):
     voice = args.voice or ("kal" if args.tts == "festival" else "en")
     t0 = time.perf_counter()
     options = generator.options_from_flags(args)
-    with TalkingHead(args.db, voice=voice, tts=args.tts, options=options) as head:
+    with TalkingHead(args.db, voice=voice, tts=args.tts, options=options, life=_life_options(args)) as head:
         if args.timing:
             utt = head.from_timing(args.timing, args.audio)
         elif args.audio:

@@ -34,6 +34,7 @@ class SentenceInput:
     points: np.ndarray  # (F, P, 3) mm, face-local
     valid: np.ndarray   # (F,) frames that were really tracked (PCA is fitted on these)
     phones: list        # [(phone, start_s, end_s)]
+    pose: np.ndarray | None = None  # (F, 6) head pose the capture removed (capture.head_pose), or None
 
 
 @dataclass
@@ -142,7 +143,9 @@ def assemble(sentences: list[SentenceInput], marker_set: str = "mesh", share: fl
         source_rate=float(fps), phone_id=np.array(pid, np.uint8),
         phone_start=np.array(pst, np.float32), phone_end=np.array(pen, np.float32),
         phone_offsets=np.array(ph_off, np.int64), sentence_ids=[s.id for s in sentences],
-        texture=tex_img, uv=tex_uv, meta=meta)
+        texture=tex_img, uv=tex_uv, meta=meta,
+        pose=np.concatenate([s.pose for s in sentences]).astype(np.float32)
+        if all(s.pose is not None for s in sentences) else None)
     db.validate()
     db.upsample()
     return db
@@ -195,7 +198,7 @@ def prepare_corpus(corpus_dir, ids=None, exclude=None, jobs: int = 2, progress: 
                 continue
             media[i] = sound[0]
             times, pts = capture.load_marker_csv(f)
-            points[i] = (_uniform_rate(times, f), pts, np.ones(len(pts), bool))
+            points[i] = (_uniform_rate(times, f), pts, np.ones(len(pts), bool), None)
     else:
         if reference is not None and not isinstance(reference, capture.SpeakerReference):
             stable, mm = reference
@@ -206,7 +209,7 @@ def prepare_corpus(corpus_dir, ids=None, exclude=None, jobs: int = 2, progress: 
         motions = tracked.motions
         for i, m in tracked.motions.items():
             if m.ok:
-                points[i] = (m.fps, m.points, m.valid)
+                points[i] = (m.fps, m.points, m.valid, capture.head_pose(m.rotation, m.translation, m.valid))
     todo = [i for i in ids if i in points]
     aligned = align_corpus(corpus, todo, jobs=jobs, progress=progress, media=media)
     for i, reason in aligned.failed.items():
@@ -216,13 +219,13 @@ def prepare_corpus(corpus_dir, ids=None, exclude=None, jobs: int = 2, progress: 
     for i in todo:
         if i not in aligned.phones:
             continue
-        fps, pts, valid = points[i]
+        fps, pts, valid, pose = points[i]
         try:
             tidy_phones(aligned.phones[i], (len(pts) - 1) / fps)
         except InputError as exc:
             left[i] = f"alignment unusable: {exc}"
             continue
-        sentences[i] = SentenceInput(i, fps, pts, valid, aligned.phones[i])
+        sentences[i] = SentenceInput(i, fps, pts, valid, aligned.phones[i], pose)
     return PreparedCorpus(sentences, {i: left[i] for i in ids if i in left}, reference, motions,
                           "csv" if use_csv else "mesh")
 

@@ -26,6 +26,10 @@ What one database holds (all sentences of one speaker, concatenated):
   monophone (duration); diphone (onset of the 2nd phone, duration);
   triphone (onset of the 2nd phone, onset of the 3rd phone, duration), onsets measured from
   the segment's start.
+- optionally the head pose the capture removed, one row per ``pcs_src`` frame: ``pose``
+  (frames, 6) float32, [yaw, pitch, roll] radians (motion.life conventions) and the head
+  centre's position in the camera's y-up axes, mm. A versioned section
+  (``meta["sections"]["pose"]``, POSE_VERSION); files without it load with ``pose`` None.
 """
 
 from __future__ import annotations
@@ -47,6 +51,9 @@ DEFAULT_RATE = 300.0
 MAX_RATE = 10000.0
 MAX_UPSAMPLING = 100.0
 DEFAULT_NAME = "grid-s1.thdb"
+#: Version of the optional pose section (its channels and units, above).
+POSE_VERSION = 1
+POSE_CHANNELS = ("yaw", "pitch", "roll", "x", "y", "z")
 
 
 def default_database_path() -> Path:
@@ -92,7 +99,7 @@ _REQUIRED = {
     "seg_first": "i4",
     "seg_vector": "f4",
 }
-_OPTIONAL = {"texture": "u1", "uv": "f4", "ref_stable": "f4"}
+_OPTIONAL = {"texture": "u1", "uv": "f4", "ref_stable": "f4", "pose": "f4"}
 
 
 @dataclass
@@ -119,6 +126,8 @@ class MotionDatabase:
     # speaker are put into this database's coordinates with it (and meta["mm_per_px"]).
     ref_stable: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
+    # The recorded head pose, one row per pcs_src frame (module docstring), or None.
+    pose: np.ndarray | None = None
     rate: float = DEFAULT_RATE
     path: Path | None = None
     # Filled by `upsample()` (called by load and by the builder).
@@ -225,6 +234,14 @@ class MotionDatabase:
                 "phone_set": list(phones.PHONES),
             }
         )
+        sections = dict(meta.get("sections") or {})
+        sections.pop("pose", None)
+        if self.pose is not None:
+            sections["pose"] = {"version": POSE_VERSION, "channels": list(POSE_CHANNELS)}
+        if sections:
+            meta["sections"] = sections
+        else:
+            meta.pop("sections", None)
         dbfile.write_container(path, arrays, meta)
 
     @classmethod
@@ -247,11 +264,19 @@ class MotionDatabase:
         try:
             if list(meta["phone_set"]) != list(phones.PHONES):
                 raise ValueError("its phone set differs from this version's")
+            pose = arrays.get("pose")
+            if pose is not None:
+                section = (meta.get("sections") or {}).get("pose") or {}
+                if section.get("version") != POSE_VERSION:
+                    raise ValueError(
+                        f"pose section version {section.get('version')!r}; this version reads {POSE_VERSION}"
+                    )
             db = cls(
                 **{k: arrays[k] for k in _REQUIRED},
                 texture=arrays.get("texture"),
                 uv=arrays.get("uv"),
                 ref_stable=arrays.get("ref_stable"),
+                pose=pose,
                 source_rate=float(meta["source_rate"]),
                 rate=float(meta["rate"]),
                 sentence_ids=list(meta["sentence_ids"]),
@@ -312,6 +337,9 @@ class MotionDatabase:
             checks.append((False, "texture without uv or uv without texture"))
         if self.uv is not None:
             checks.append((self.uv.shape == (D // 3, 2), "uv size"))
+        if self.pose is not None:
+            checks.append((self.pose.shape == (len(self.pcs_src), len(POSE_CHANNELS)), "pose size"))
+            checks.append((bool(np.isfinite(self.pose).all()), "non-finite pose"))
         for ok, what in checks:
             if not ok:
                 raise ValueError(what)
@@ -322,6 +350,11 @@ class MotionDatabase:
         sent = self.phone_sentence()
         if not (sent[seg_first] == sent[last]).all():
             raise ValueError("segments cross sentences")
+
+    def pose_summary(self) -> dict | None:
+        """The pose section at a glance (None without one): channels, frames and the spread of
+        each channel about its sentence's median (degrees for the angles, mm for the position)."""
+        return _pose_summary(self)
 
     def summary(self) -> dict:
         var = np.asarray(self.variance, np.float64)
@@ -348,9 +381,28 @@ class MotionDatabase:
             "phones_covered": sorted(self.phones_present),
             "phones_missing": sorted(set(phones.PHONES) - self.phones_present),
             "texture": None if self.texture is None else list(self.texture.shape),
+            "pose": self.pose_summary(),
             "source": self.meta.get("source"),
             "attribution": self.meta.get("attribution"),
         }
+
+
+def _pose_summary(db: MotionDatabase) -> dict | None:
+    if db.pose is None:
+        return None
+    sd = []
+    for s in range(db.n_sentences):
+        p = np.asarray(db.pose[db.src_offsets[s] : db.src_offsets[s + 1]], np.float64)
+        sd.append(p - np.median(p, axis=0))
+    dev = np.concatenate(sd)
+    spread = np.std(dev, axis=0)
+    return {
+        "version": POSE_VERSION,
+        "channels": list(POSE_CHANNELS),
+        "frames": int(len(db.pose)),
+        "sd_within_sentence": [round(float(np.degrees(v)), 3) for v in spread[:3]]
+        + [round(float(v), 3) for v in spread[3:]],
+    }
 
 
 def _distinct(db: MotionDatabase, level: int) -> int:
@@ -380,6 +432,15 @@ def format_summary(s: dict, load_ms: float | None = None) -> str:
         f"phones       {len(s['phones_covered'])} covered: {' '.join(s['phones_covered'])}",
         f"missing      {' '.join(s['phones_missing']) or 'none'} (served by their viseme class)",
     ]
+    if s.get("pose"):
+        p = s["pose"]
+        sd = p["sd_within_sentence"]
+        lines.append(
+            f"head pose    section v{p['version']}, {p['frames']} frames; sd within a sentence: yaw {sd[0]:.2f}, "
+            f"pitch {sd[1]:.2f}, roll {sd[2]:.2f} deg; x {sd[3]:.2f}, y {sd[4]:.2f}, z {sd[5]:.2f} mm"
+        )
+    elif "pose" in s:
+        lines.append("head pose    none (a database built before the pose section, or from markers)")
     if load_ms is not None:
         lines.append(f"load time    {load_ms:.1f} ms")
     if s.get("attribution"):

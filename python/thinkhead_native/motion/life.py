@@ -68,3 +68,53 @@ class LifeTrack:
         if self.n_frames == 0:
             return LifeTrack.still(n, self.fps)
         return LifeTrack(self.fps, self.head_rotation[idx], self.head_translation[idx], self.blink[idx], self.gaze[idx])
+
+    def resampled(self, fps: float, n_frames: int | None = None) -> LifeTrack:
+        """The track at another frame rate (linear interpolation in time), `n_frames` long
+        (default: the same duration), the last frame held beyond the end."""
+        if not (np.isfinite(fps) and fps > 0):
+            raise InputError(f"life track fps must be a positive number, got {fps!r}")
+        if fps == self.fps and (n_frames is None or n_frames == self.n_frames):
+            return self
+        n = int(round(self.n_frames * fps / self.fps)) if n_frames is None else int(n_frames)
+        if self.n_frames == 0:
+            return LifeTrack.still(n, fps)
+        src = np.arange(self.n_frames) / self.fps
+        dst = np.arange(n) / fps
+
+        def at(a: np.ndarray) -> np.ndarray:
+            return np.stack([np.interp(dst, src, a[:, j]) for j in range(a.shape[1])], axis=1)
+
+        return LifeTrack(fps, at(self.head_rotation), at(self.head_translation), at(self.blink), at(self.gaze))
+
+
+def rotation_matrix(angles) -> np.ndarray:
+    """(..., 3, 3) rotation matrices of [yaw, pitch, roll] angles (..., 3) in radians, in the
+    conventions above: R = Ry(yaw) @ Rx(-pitch) @ Rz(-roll) with the standard right-handed
+    axis rotations, applied to column vectors about the head's centre (R @ (0, 0, 1) is where
+    the face looks)."""
+    a = np.asarray(angles, np.float64)
+    yaw, pitch, roll = a[..., 0], -a[..., 1], -a[..., 2]
+    cy, sy, cx, sx, cz, sz = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
+    out = np.empty(a.shape[:-1] + (3, 3))
+    # Ry(yaw) @ Rx(pitch') @ Rz(roll'), written out
+    out[..., 0, 0] = cy * cz + sy * sx * sz
+    out[..., 0, 1] = -cy * sz + sy * sx * cz
+    out[..., 0, 2] = sy * cx
+    out[..., 1, 0] = cx * sz
+    out[..., 1, 1] = cx * cz
+    out[..., 1, 2] = -sx
+    out[..., 2, 0] = -sy * cz + cy * sx * sz
+    out[..., 2, 1] = sy * sz + cy * sx * cz
+    out[..., 2, 2] = cy * cx
+    return out
+
+
+def angles_from_matrix(rot) -> np.ndarray:
+    """[yaw, pitch, roll] (..., 3) radians of rotation matrices (..., 3, 3): the inverse of
+    `rotation_matrix` (pitch within +-90 degrees)."""
+    r = np.asarray(rot, np.float64)
+    yaw = np.arctan2(r[..., 0, 2], r[..., 2, 2])
+    pitch = np.arcsin(np.clip(r[..., 1, 2], -1.0, 1.0))  # -sin(-pitch)
+    roll = -np.arctan2(r[..., 1, 0], r[..., 1, 1])
+    return np.stack([yaw, pitch, roll], axis=-1)

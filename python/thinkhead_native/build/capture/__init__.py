@@ -13,10 +13,10 @@ from .cleaning import (MAX_INTERIOR_GAP, SentenceMotion, fill_gaps, garbage_fram
                        pick_texture_frame)
 from .markers import load_marker_csv
 from .pipeline import CorpusMotion, track_corpus
-from .rigid import SpeakerReference, kabsch, rigid_remove, sentence_scale, similarity_scale, speaker_reference
+from .rigid import SpeakerReference, head_pose, kabsch, rigid_remove, sentence_scale, similarity_scale, speaker_reference
 from .tracking import CAPTURE_VERSION, Tracking, texture_frame, track_video
 
 __all__ = ["CAPTURE_VERSION", "MAX_INTERIOR_GAP", "CorpusMotion", "SentenceMotion", "SpeakerReference", "Tracking",
-           "fill_gaps", "garbage_frames", "kabsch", "load_marker_csv", "motion_from_tracking",
+           "fill_gaps", "garbage_frames", "head_pose", "kabsch", "load_marker_csv", "motion_from_tracking",
            "pick_texture_frame", "rigid_remove", "sentence_scale", "similarity_scale", "speaker_reference",
            "texture_frame", "track_corpus", "track_video"]

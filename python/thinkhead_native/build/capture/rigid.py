@@ -14,6 +14,7 @@ import numpy as np
 from ... import facemesh
 from ...errors import InputError
 from ...files import atomic_output
+from ...motion.life import angles_from_matrix
 from .tracking import Tracking
 
 
@@ -162,3 +163,31 @@ def rigid_remove(points_mm: np.ndarray, reference_stable: np.ndarray, present=No
         rots[i], trans[i] = rot, t
         res[i] = np.sqrt(np.mean(np.sum((out[i, _STABLE] - reference_stable) ** 2, axis=1)))
     return out, rots, trans, res
+
+
+def head_pose(rotations: np.ndarray, translations: np.ndarray, valid=None) -> np.ndarray:
+    """The head pose per frame that `rigid_remove` took out: (F, 6) float32, [yaw, pitch, roll]
+    radians (motion.life conventions) and the face-local origin's position in the camera's
+    y-up axes, mm (the sentence's scale; z from Face Mesh's relative depth).
+
+    rotations (F, 3, 3), translations (F, 3): the fit local = R @ camera + t, so the head's own
+    rotation is R^T and its centre -R^T t. Frames not `valid` (or NaN) are linearly interpolated
+    from the valid ones (held before the first and after the last).
+    """
+    rot = np.asarray(rotations, np.float64)
+    t = np.asarray(translations, np.float64)
+    f = rot.shape[0]
+    ok = np.isfinite(rot).all(axis=(1, 2)) & np.isfinite(t).all(axis=1)
+    if valid is not None:
+        ok &= np.asarray(valid, bool)
+    out = np.zeros((f, 6), np.float64)
+    if not ok.any():
+        return out.astype(np.float32)
+    head = np.transpose(rot[ok], (0, 2, 1))
+    out[ok, :3] = angles_from_matrix(head)
+    out[ok, 3:] = -np.einsum("fij,fj->fi", head, t[ok])
+    if not ok.all():
+        frames, good = np.arange(f), np.flatnonzero(ok)
+        for j in range(6):
+            out[:, j] = np.interp(frames, good, out[good, j])
+    return out.astype(np.float32)

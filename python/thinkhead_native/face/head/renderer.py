@@ -352,12 +352,22 @@ class HeadRenderer(GLRenderer):
             c = now.mean(0) + rot @ (centre - rest_mean)
             self.native().set_eye(self._mesh[f"eye_{side}"], tuple(c), tuple(rot @ gaze), *self._eye_params)
 
-    def render(self, vertices, phone: str | None = None, out=None, jaw_angle: float | None = None) -> np.ndarray:
-        """Draw one frame of head vertices (N, 3) (`phone`: the tongue's pose) -> (H, W, 3) uint8."""
+    def set_pose(self, model=None) -> None:
+        """Place the head in the world by a 4x4 model matrix (its pose, `HeadLife.model_matrix`)
+        for the frames that follow; None: at rest."""
+        view = self.view if model is None else self.view @ np.asarray(model, np.float64)
+        self.native().set_camera(view.astype(np.float32), self.projection.astype(np.float32))
+
+    def render(
+        self, vertices, phone: str | None = None, out=None, jaw_angle: float | None = None, pose=None
+    ) -> np.ndarray:
+        """Draw one frame of head vertices (N, 3) (`phone`: the tongue's pose; `pose`: the head's
+        4x4 model matrix, None at rest) -> (H, W, 3) uint8."""
         r = self.native()
         parts = self.parts(vertices, phone, jaw_angle)
         out = self.check_out(out)
         self.open_context()
+        self.set_pose(pose)
         self._set_eyes(parts)
         return r.render([parts[n] for n in MESHES], out)
 
@@ -375,10 +385,11 @@ class HeadWindow(HeadRenderer):
         return self.context is None or self.context.should_close
 
     def show(self, frame) -> None:
-        vertices, phone = frame
+        vertices, phone, *pose = frame
         r = self.native()
         parts = self.parts(vertices, phone)
         context = self.open_context()
+        self.set_pose(pose[0] if pose else None)
         self._set_eyes(parts)
         r.render_only([parts[n] for n in MESHES])
         r.present(*context.framebuffer_size())
@@ -394,9 +405,12 @@ def play_head(
     width: int = 640,
     height: int = 480,
     title: str = "thinkhead",
+    poses=None,
 ) -> dict:
-    """Play head frames (vertices (N, 3) and the phone of each) in a window in real time."""
+    """Play head frames (vertices (N, 3), the phone of each and optionally the head's model
+    matrix `poses`) in a window in real time."""
     if not (np.isfinite(fps) and fps > 0):
         raise InputError(f"fps must be positive, got {fps!r}")
+    frames = list(zip(vertices, phones)) if poses is None else list(zip(vertices, phones, poses))
     with HeadWindow(head, width, height, title=title) as win:
-        return run_realtime(win, list(zip(vertices, phones)), fps, audio)
+        return run_realtime(win, frames, fps, audio)

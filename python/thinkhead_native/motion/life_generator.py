@@ -1,0 +1,382 @@
+"""The life generator: blinks, gaze and head motion that go with a sentence's phone timing.
+
+    life = LifeGenerator(db).generate(phones, fps=25.0, seed=0)   # a motion.life.LifeTrack
+
+What each part does (the measurements behind the numbers are in docs/life.md):
+
+- blinks: a point process in continuous time (so the same seed gives the same blinks at any
+  frame rate) with the rate measured in the corpus, raised in pauses and at phrase ends and
+  suppressed inside bilabial closures (/p b m/) and a refractory interval after each blink;
+  each blink closes fast and opens slower, with the durations measured;
+- gaze: fixations on the target (the camera unless `LifeOptions.gaze_target`) with small
+  fixational saccades, and a look away at some phrase onsets; saccades follow the main
+  sequence (duration = 21 ms + 2.2 ms per degree, Carpenter 1988); the lids follow the eyes
+  down (a downward look closes the upper lid in proportion);
+- head motion: unit selection on the recorded head pose of the database (`MotionDatabase.pose`):
+  each phrase of the target (speech between pauses) takes the recorded pose of a sentence whose
+  speech lasts about as long (one of the `head_candidates` closest, chosen by the seed), time-
+  warped so that its speech onset and end fall on the phrase's, faded to rest in long pauses.
+  docs/life.md compares it on held-out sentences with no motion and with a random recorded clip.
+
+Everything is deterministic for a given seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .. import phones as phoneset
+from ..errors import InputError
+from .life import LifeTrack
+
+# -- measured in GRID s1 (docs/life.md; docs/life/measure.py) ----------------------------------
+#: Blinks a minute in speech and in pauses (sentence-initial and -final silence).
+BLINK_RATE_SPEECH = 9.0
+BLINK_RATE_PAUSE = 30.0
+#: Seconds of lid closing (open -> shut) and opening (shut -> open); the lid stays shut between.
+BLINK_CLOSE_S = 0.08
+BLINK_HOLD_S = 0.04
+BLINK_OPEN_S = 0.16
+#: Peak closure of a generated blink (a full blink shuts the lid).
+BLINK_DEPTH = 1.0
+#: No blink starts within this many seconds after the start of the previous one.
+BLINK_REFRACTORY_S = 0.6
+#: The blink's hazard is multiplied by this within PHRASE_END_S after a phrase's last phone.
+PHRASE_END_GAIN = 2.0
+PHRASE_END_S = 0.4
+#: Phones that close the lips: no blink overlaps one (the corpus shows none, docs/life.md).
+BILABIALS = ("P", "B", "M")
+
+# -- gaze (published figures: docs/life.md) ---------------------------------------------------
+#: Saccade duration = SACCADE_BASE_S + SACCADE_S_PER_DEG * amplitude (Carpenter 1988).
+SACCADE_BASE_S = 0.021
+SACCADE_S_PER_DEG = 0.0022
+#: Fixation durations: lognormal with this median and log-sd (conversation, mutual gaze).
+FIXATION_MEDIAN_S = 0.6
+FIXATION_LOG_SD = 0.5
+#: Fixational saccades stay within this sd (degrees) of the target.
+FIXATION_SD_DEG = 0.8
+#: Probability that a phrase starts with a look away, its size (deg) and how long it lasts (s).
+AVERSION_P = 0.3
+AVERSION_DEG = 6.0
+AVERSION_S = 0.8
+#: Upper-lid closure per radian of downward gaze (the lid follows the eye down).
+LID_FOLLOW_PER_RAD = 1.2
+
+# -- head motion -------------------------------------------------------------------------------
+#: Pauses at least this long separate phrases.
+PHRASE_PAUSE_S = 0.15
+#: Seconds of recorded motion kept before a phrase's speech onset and after its end.
+HEAD_LEAD_S = 0.4
+HEAD_TAIL_S = 0.5
+#: Seconds over which the head fades to rest where no phrase's motion reaches.
+HEAD_FADE_S = 0.3
+
+
+@dataclass(frozen=True)
+class LifeOptions:
+    """What the life generator makes. blink, gaze, head_motion: each part on or off (off: the
+    rest value). seed: the random choices. gaze_target: (yaw, pitch) radians of where the eyes
+    fixate (None: the camera). head_gain scales the head motion; head_candidates: how many of
+    the closest recorded sentences each phrase chooses from."""
+
+    blink: bool = True
+    gaze: bool = True
+    head_motion: bool = True
+    seed: int = 0
+    gaze_target: tuple[float, float] | None = None
+    head_gain: float = 1.0
+    head_candidates: int = 8
+
+    def __post_init__(self):
+        if self.gaze_target is not None:
+            t = tuple(float(v) for v in self.gaze_target)
+            if len(t) != 2 or not all(math.isfinite(v) and abs(v) < math.pi / 2 for v in t):
+                raise InputError(
+                    f"gaze target must be (yaw, pitch) radians within +-90 degrees, got {self.gaze_target!r}"
+                )
+            object.__setattr__(self, "gaze_target", t)
+        if not (math.isfinite(self.head_gain) and self.head_gain >= 0):
+            raise InputError(f"head gain must be a non-negative number, got {self.head_gain!r}")
+        if int(self.head_candidates) < 1:
+            raise InputError(f"head candidates must be at least 1, got {self.head_candidates!r}")
+
+
+LIFE_PARTS = ("blink", "gaze", "head")
+
+
+def parse_life(spec: str) -> dict:
+    """`--life` values: "on", "off", or a comma list of parts (blink,gaze,head) -> LifeOptions changes."""
+    s = spec.strip().lower()
+    if s in ("on", "all", ""):
+        return {"blink": True, "gaze": True, "head_motion": True}
+    if s in ("off", "none"):
+        return {"blink": False, "gaze": False, "head_motion": False}
+    parts = [p.strip() for p in s.split(",") if p.strip()]
+    bad = [p for p in parts if p not in LIFE_PARTS]
+    if bad:
+        raise InputError(f"--life: unknown part {bad[0]!r} (expected on, off or a list of {', '.join(LIFE_PARTS)})")
+    return {"blink": "blink" in parts, "gaze": "gaze" in parts, "head_motion": "head" in parts}
+
+
+# -- the phone timing -----------------------------------------------------------------------------
+def phrases(phone_seq, min_pause: float = PHRASE_PAUSE_S) -> list[tuple[float, float]]:
+    """(speech onset, speech end) seconds of each phrase: runs of phones between pauses of at
+    least `min_pause` seconds (SIL phones, or gaps in the timing)."""
+    out: list[list[float]] = []
+    for p, a, b in phone_seq:
+        if str(p).upper() in (phoneset.SIL, "PAU", "SIL", "SP"):
+            continue
+        if out and a - out[-1][1] < min_pause:
+            out[-1][1] = float(b)
+        else:
+            out.append([float(a), float(b)])
+    return [(a, b) for a, b in out]
+
+
+def bilabial_spans(phone_seq) -> list[tuple[float, float]]:
+    return [(float(a), float(b)) for p, a, b in phone_seq if str(p).upper() in BILABIALS]
+
+
+def in_spans(times: np.ndarray, spans) -> np.ndarray:
+    m = np.zeros(times.shape, bool)
+    for a, b in spans:
+        m |= (times >= a) & (times < b)
+    return m
+
+
+# -- blinks -----------------------------------------------------------------------------------------
+def blink_onsets(phone_seq, duration: float, rng: np.random.Generator, step: float = 0.01) -> np.ndarray:
+    """Blink onset times (s) over [0, duration): a hazard process stepped every `step` s."""
+    ph = phrases(phone_seq)
+    t = np.arange(0.0, max(duration, 0.0), step)
+    speaking = in_spans(t, ph)
+    rate = np.where(speaking, BLINK_RATE_SPEECH, BLINK_RATE_PAUSE) / 60.0
+    for _, b in ph:
+        rate[(t >= b) & (t < b + PHRASE_END_S)] *= PHRASE_END_GAIN
+    u = rng.random(len(t))
+    blocked = bilabial_spans(phone_seq)
+    whole = BLINK_CLOSE_S + BLINK_HOLD_S
+    onsets: list[float] = []
+    pending = False
+    for i, ti in enumerate(t):
+        if onsets and ti - onsets[-1] < BLINK_REFRACTORY_S:
+            continue
+        pending = pending or u[i] < rate[i] * step
+        # The lids shut within `whole` of the onset: a blink that would meet a lip closure
+        # waits until it has passed (the rate stays the same).
+        if pending and not any(a < ti + whole and ti < b for a, b in blocked):
+            onsets.append(float(ti))
+            pending = False
+    return np.asarray(onsets)
+
+
+def blink_profile(dt: np.ndarray) -> np.ndarray:
+    """Closure 0..1 at `dt` seconds after a blink's onset: a smooth fast close, a short hold,
+    a slower opening (the measured durations)."""
+    dt = np.asarray(dt, np.float64)
+    out = np.zeros(dt.shape)
+    c = (dt >= 0) & (dt < BLINK_CLOSE_S)
+    out[c] = 0.5 - 0.5 * np.cos(np.pi * dt[c] / BLINK_CLOSE_S)
+    h = (dt >= BLINK_CLOSE_S) & (dt < BLINK_CLOSE_S + BLINK_HOLD_S)
+    out[h] = 1.0
+    o0 = BLINK_CLOSE_S + BLINK_HOLD_S
+    o = (dt >= o0) & (dt < o0 + BLINK_OPEN_S)
+    out[o] = 0.5 + 0.5 * np.cos(np.pi * (dt[o] - o0) / BLINK_OPEN_S)
+    return out * BLINK_DEPTH
+
+
+def blink_track(onsets: np.ndarray, times: np.ndarray) -> np.ndarray:
+    out = np.zeros(times.shape)
+    for t0 in onsets:
+        out = np.maximum(out, blink_profile(times - t0))
+    return out
+
+
+# -- gaze ---------------------------------------------------------------------------------------------
+def saccade_duration(amplitude_deg):
+    """The main sequence: seconds a saccade of `amplitude_deg` degrees lasts."""
+    return SACCADE_BASE_S + SACCADE_S_PER_DEG * np.abs(amplitude_deg)
+
+
+def gaze_track(phone_seq, times: np.ndarray, duration: float, rng: np.random.Generator, target=None) -> np.ndarray:
+    """(F, 2) gaze yaw, pitch (rad): fixations about the target joined by main-sequence saccades."""
+    base = np.zeros(2) if target is None else np.asarray(target, np.float64)
+    sd = math.radians(FIXATION_SD_DEG)
+    ph = phrases(phone_seq)
+    # (time, fixation point) of every saccade's start, in order
+    events: list[tuple[float, np.ndarray]] = []
+    t = float(rng.lognormal(math.log(FIXATION_MEDIAN_S), FIXATION_LOG_SD)) * rng.random()
+    while t < duration:
+        events.append((t, base + rng.normal(0.0, sd, 2)))
+        t += float(rng.lognormal(math.log(FIXATION_MEDIAN_S), FIXATION_LOG_SD))
+    for a, _ in ph:
+        if rng.random() < AVERSION_P:
+            ang = rng.uniform(0, 2 * np.pi)
+            away = base + math.radians(AVERSION_DEG) * np.array([np.cos(ang), 0.5 * np.sin(ang) - 0.3])
+            events = [e for e in events if not (a - 0.1 <= e[0] < a + AVERSION_S)]
+            events += [(max(a - 0.1, 0.0), away), (a + AVERSION_S, base + rng.normal(0.0, sd, 2))]
+    events.sort(key=lambda e: e[0])
+    out = np.tile(base, (len(times), 1))
+    current = base.copy()
+    for t0, goal in events:
+        amp = math.degrees(float(np.linalg.norm(goal - current)))
+        d = float(saccade_duration(amp))
+        s = np.clip((times - t0) / d, 0.0, 1.0)
+        s = s * s * s * (10 - 15 * s + 6 * s * s)  # minimum-jerk: a bell-shaped velocity
+        after = times >= t0
+        out[after] = current + s[after, None] * (goal - current)
+        current = goal
+    return out
+
+
+# -- head motion ----------------------------------------------------------------------------------------
+@dataclass
+class PoseSource:
+    """Recorded head pose of a database's sentences, ready for selection: per sentence its
+    pose (F, 6) at `rate` about the sentence's median, its speech onset and end (s)."""
+
+    rate: float
+    poses: list[np.ndarray]
+    onsets: np.ndarray
+    ends: np.ndarray
+    ids: list[str]
+
+    @classmethod
+    def from_database(cls, db, exclude=()) -> PoseSource:
+        if db.pose is None:
+            raise InputError(
+                f"{db.path}: the database has no head pose section (built before it): "
+                "rebuild it with build_db, or turn head motion off"
+            )
+        skip = set(exclude)
+        poses, onsets, ends, ids = [], [], [], []
+        sil = phoneset.PHONE_ID[phoneset.SIL]
+        for s, sid in enumerate(db.sentence_ids):
+            if sid in skip:
+                continue
+            p = np.asarray(db.pose[db.src_offsets[s] : db.src_offsets[s + 1]], np.float64)
+            a, b = int(db.phone_offsets[s]), int(db.phone_offsets[s + 1])
+            speech = np.flatnonzero(db.phone_id[a:b] != sil)
+            if len(speech) == 0 or len(p) < 3:
+                continue
+            poses.append(p - np.median(p, axis=0))
+            onsets.append(float(db.phone_start[a + speech[0]]))
+            ends.append(float(db.phone_end[a + speech[-1]]))
+            ids.append(sid)
+        if not poses:
+            raise InputError(f"{db.path}: no sentence with speech and head pose to take motion from")
+        return cls(float(db.source_rate), poses, np.asarray(onsets), np.asarray(ends), ids)
+
+    def at(self, k: int, t: np.ndarray) -> np.ndarray:
+        """Sentence k's pose (len(t), 6) at source times t (s), held beyond its ends."""
+        p = self.poses[k]
+        src = np.arange(len(p)) / self.rate
+        return np.stack([np.interp(t, src, p[:, j]) for j in range(p.shape[1])], axis=1)
+
+    def choose(self, length: float, rng: np.random.Generator, candidates: int) -> int:
+        """One of the `candidates` sentences whose speech lasts closest to `length` s."""
+        order = np.argsort(np.abs((self.ends - self.onsets) - length), kind="stable")
+        return int(order[rng.integers(min(candidates, len(order)))])
+
+
+def head_pose_track(
+    source: PoseSource, phone_seq, times: np.ndarray, rng: np.random.Generator, candidates: int = 8
+) -> np.ndarray:
+    """(F, 6) head pose (rad, mm) by unit selection: each phrase takes a recorded sentence's pose,
+    warped piecewise linearly so that its speech onset and end land on the phrase's, faded to rest
+    where no phrase's lead or tail reaches."""
+    ph = phrases(phone_seq)
+    out = np.zeros((len(times), 6))
+    weight = np.zeros(len(times))
+    for i, (a, b) in enumerate(ph):
+        k = source.choose(b - a, rng, candidates)
+        sa, sb = source.onsets[k], source.ends[k]
+        gap_before = a - (ph[i - 1][1] if i else -np.inf)
+        gap_after = (ph[i + 1][0] if i + 1 < len(ph) else np.inf) - b
+        lead = min(HEAD_LEAD_S, sa, 0.5 * gap_before)
+        tail = min(HEAD_TAIL_S, len(source.poses[k]) / source.rate - sb, 0.5 * gap_after)
+        lo, hi = a - lead, b + tail
+        inside = (times >= lo - HEAD_FADE_S) & (times < hi + HEAD_FADE_S)
+        t = times[inside]
+        src_t = np.interp(t, [a - lead, a, b, b + tail], [sa - lead, sa, sb, sb + tail], left=np.nan, right=np.nan)
+        src_t = np.where(t < lo, sa - lead, np.where(t > hi, sb + tail, src_t))
+        # a raised-cosine fade over HEAD_FADE_S outside the phrase's window
+        d = np.maximum(lo - t, t - hi).clip(0.0)
+        w = 0.5 + 0.5 * np.cos(np.pi * np.clip(d / HEAD_FADE_S, 0.0, 1.0))
+        out[inside] += w[:, None] * source.at(k, src_t)
+        weight[inside] += w
+    # where two phrases' fades overlap, their weights are normalised; alone, a fade goes to rest
+    scale = np.where(weight > 1.0, 1.0 / np.maximum(weight, 1e-9), 1.0)
+    return out * scale[:, None]
+
+
+def random_clip_track(source: PoseSource, n_frames: int, fps: float, rng: np.random.Generator) -> np.ndarray:
+    """The evaluation's baseline: one random recorded sentence's pose from its start, cut or
+    held to `n_frames`, ignoring the target's speech."""
+    k = int(rng.integers(len(source.poses)))
+    return source.at(k, np.arange(n_frames) / fps)
+
+
+class LifeGenerator:
+    """Blinks, gaze and head motion for phone timings, from a database's recorded head pose.
+
+    db: a MotionDatabase (its `pose` section is needed for head motion, only when it is on);
+    options: LifeOptions, keyword changes applied to it. exclude: sentence ids not to take head
+    motion from (held-out evaluation)."""
+
+    def __init__(self, db=None, options: LifeOptions | None = None, exclude=(), **changes):
+        self.options = replace(options or LifeOptions(), **changes)
+        self.db = db
+        self._exclude = tuple(exclude)
+        self._source: PoseSource | None = None
+
+    @property
+    def source(self) -> PoseSource:
+        if self._source is None:
+            if self.db is None:
+                raise InputError("head motion needs a motion database with a head pose section")
+            self._source = PoseSource.from_database(self.db, self._exclude)
+        return self._source
+
+    def generate(
+        self,
+        phone_seq,
+        fps: float,
+        n_frames: int | None = None,
+        duration: float | None = None,
+        options: LifeOptions | None = None,
+        **changes,
+    ) -> LifeTrack:
+        """A LifeTrack at `fps` for phones [(phone, start_s, end_s), ...]: `n_frames` frames
+        (default: to the last phone's end) from time 0."""
+        opt = replace(options or self.options, **changes)
+        if not (math.isfinite(fps) and fps > 0):
+            raise InputError(f"fps must be a positive number, got {fps!r}")
+        seq = [(str(p), float(a), float(b)) for p, a, b in phone_seq]
+        end = max((b for _, _, b in seq), default=0.0) if duration is None else float(duration)
+        n = int(math.ceil(end * fps - 1e-6)) + 1 if n_frames is None else int(n_frames)
+        span = max(end, n / fps)
+        times = np.arange(n) / fps
+        # One independent stream per part: switching one part off leaves the others unchanged.
+        seeds = np.random.SeedSequence(int(opt.seed)).spawn(3)
+        track = LifeTrack.still(n, fps)
+        blink = np.zeros(n)
+        gaze = np.zeros((n, 2)) if opt.gaze_target is None else np.tile(opt.gaze_target, (n, 1))
+        if opt.blink:
+            blink = blink_track(blink_onsets(seq, span, np.random.default_rng(seeds[0])), times)
+        if opt.gaze:
+            gaze = gaze_track(seq, times, span, np.random.default_rng(seeds[1]), opt.gaze_target)
+        if opt.blink or opt.gaze:
+            follow = LID_FOLLOW_PER_RAD * np.clip(-gaze[:, 1], 0.0, None)
+            blink = np.maximum(blink, follow.clip(0.0, 1.0))
+        track.blink = np.repeat(np.clip(blink, 0.0, 1.0)[:, None], 2, axis=1).astype(np.float32)
+        track.gaze = gaze.astype(np.float32)
+        if opt.head_motion and opt.head_gain > 0:
+            pose = head_pose_track(self.source, seq, times, np.random.default_rng(seeds[2]), opt.head_candidates)
+            track.head_rotation = (opt.head_gain * pose[:, :3]).astype(np.float32)
+            track.head_translation = (opt.head_gain * pose[:, 3:]).astype(np.float32)
+        return LifeTrack(fps, track.head_rotation, track.head_translation, track.blink, track.gaze)

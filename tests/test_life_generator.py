@@ -1,0 +1,166 @@
+"""The life generator: blinks, gaze and head motion, deterministic per seed, with the statistics
+it is built to have."""
+
+import math
+
+import numpy as np
+import pytest
+from synth import grid_sentences, make_db, timing_of
+
+from thinkhead_native import phones
+from thinkhead_native.errors import InputError
+from thinkhead_native.motion import life_generator as lg
+from thinkhead_native.motion.life_generator import LifeGenerator, LifeOptions, parse_life
+
+
+@pytest.fixture(scope="module")
+def db():
+    d = make_db(grid_sentences(12, seed=5))
+    rng = np.random.default_rng(4)
+    # a slow, smooth recorded pose per frame: radians and mm
+    t = np.arange(len(d.pcs_src)) / d.source_rate
+    d.pose = np.stack([0.03 * np.sin(2 * t + k) + 0.002 * rng.normal(size=len(t)) for k in range(6)], 1).astype(
+        np.float32
+    )
+    return d
+
+
+def speech(n_sentences=40, seed=1):
+    """A long phone timing: GRID sentences one after another, each with its pauses."""
+    seq = []
+    t = 0.0
+    for ph, durs in grid_sentences(n_sentences, seed=seed):
+        part = timing_of(ph, durs, t)
+        seq += part
+        t = part[-1][2]
+    return seq
+
+
+def test_the_same_seed_gives_the_same_track_and_another_a_different_one(db):
+    seq = speech(3)
+    g = LifeGenerator(db)
+    a, b = g.generate(seq, 25.0, seed=3), g.generate(seq, 25.0, seed=3)
+    c = g.generate(seq, 25.0, seed=4)
+    for name in ("blink", "gaze", "head_rotation", "head_translation"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert not np.array_equal(a.blink, c.blink) or not np.array_equal(a.gaze, c.gaze)
+    assert not np.array_equal(a.head_rotation, c.head_rotation)
+
+
+def test_each_part_can_be_switched_off_without_changing_the_others(db):
+    seq = speech(3)
+    g = LifeGenerator(db)
+    full = g.generate(seq, 25.0)
+    no_head = g.generate(seq, 25.0, head_motion=False)
+    assert not np.any(no_head.head_rotation) and not np.any(no_head.head_translation)
+    np.testing.assert_array_equal(no_head.blink, full.blink)
+    still = g.generate(seq, 25.0, blink=False, gaze=False, head_motion=False)
+    assert not np.any(still.blink) and not np.any(still.gaze) and not np.any(still.head_rotation)
+    assert parse_life("off") == {"blink": False, "gaze": False, "head_motion": False}
+    assert parse_life("blink,head") == {"blink": True, "gaze": False, "head_motion": True}
+    with pytest.raises(InputError, match="unknown part 'nose'"):
+        parse_life("blink,nose")
+
+
+def test_blinks_have_the_rate_and_timing_they_are_built_with(db):
+    seq = speech(150)
+    g = LifeGenerator(db, head_motion=False, gaze=False)
+    rate = 100.0
+    track = g.generate(seq, rate)
+    onsets = lg.blink_onsets(seq, seq[-1][2], np.random.default_rng(np.random.SeedSequence(0).spawn(3)[0]))
+    closed = track.blink[:, 0] > 0.99
+    # the track's shut stretches are the onsets' (same seed, same stream)
+    starts = np.flatnonzero(np.diff(closed.astype(int)) == 1) + 1
+    assert len(starts) == len(onsets)
+    minutes = seq[-1][2] / 60
+    ph = lg.phrases(seq)
+    speaking = lg.in_spans(onsets, ph)
+    t_speech = sum(b - a for a, b in ph) / 60
+    in_speech = int(speaking.sum())
+    in_pause = len(onsets) - in_speech
+    # pauses blink more often than speech, both within a wide band around the set rates
+    assert in_pause / (minutes - t_speech) > in_speech / t_speech
+    assert 0.4 * lg.BLINK_RATE_SPEECH < in_speech / t_speech < 2.0 * lg.BLINK_RATE_SPEECH
+    assert np.diff(onsets).min() >= lg.BLINK_REFRACTORY_S - 1e-9
+    # never shut during a lip closure
+    t = np.arange(track.n_frames) / rate
+    for p, a, b in seq:
+        if p in lg.BILABIALS:
+            assert not closed[(t >= a) & (t < b)].any(), (p, a, b)
+
+
+def test_a_blink_closes_faster_than_it_opens():
+    dt = np.arange(0, 0.5, 0.001)
+    prof = lg.blink_profile(dt)
+    peak = np.flatnonzero(prof >= prof.max() - 1e-12)
+    assert prof.max() == pytest.approx(lg.BLINK_DEPTH)
+    assert peak[0] * 0.001 == pytest.approx(lg.BLINK_CLOSE_S, abs=0.002)
+    opening = (np.flatnonzero(prof > 0)[-1] - peak[-1]) * 0.001
+    assert opening > peak[0] * 0.001
+
+
+def test_gaze_fixates_the_target_with_main_sequence_saccades(db):
+    seq = speech(20)
+    rate = 200.0
+    g = LifeGenerator(db, head_motion=False, blink=False)
+    track = g.generate(seq, rate)
+    gaze = np.degrees(track.gaze.astype(np.float64))
+    # mostly near the camera: fixational saccades, and a few looks away
+    assert np.median(np.linalg.norm(gaze, axis=1)) < 2.5
+    assert np.linalg.norm(gaze, axis=1).max() < lg.AVERSION_DEG + 4 * lg.FIXATION_SD_DEG
+    speed = np.linalg.norm(np.diff(gaze, axis=0), axis=1) * rate
+    moving = speed > 5.0
+    assert 0.02 < moving.mean() < 0.3  # saccades are short, fixations long
+    # the main sequence: each saccade lasts about 21 ms + 2.2 ms per degree
+    m = np.concatenate([[False], moving, [False]]).astype(int)
+    for a, b in zip(np.flatnonzero(np.diff(m) == 1), np.flatnonzero(np.diff(m) == -1)):
+        amp = np.linalg.norm(gaze[b] - gaze[a])
+        if amp > 2.0:
+            assert (b - a) / rate <= lg.saccade_duration(amp) + 2 / rate
+    target = (0.1, -0.05)
+    aimed = g.generate(seq, rate, gaze_target=target)
+    np.testing.assert_allclose(np.median(aimed.gaze, axis=0), target, atol=0.02)
+    # the lids follow the eyes down
+    down = aimed.blink[:, 0][aimed.gaze[:, 1] < -0.04]
+    assert down.min() > 0.0
+
+
+def test_head_motion_is_the_recorded_pose_warped_to_the_phrases(db):
+    seq = speech(4)
+    g = LifeGenerator(db, blink=False, gaze=False)
+    track = g.generate(seq, 25.0)
+    rot = track.head_rotation
+    assert rot.std() > 0.005  # it moves, about as much as the recordings
+    rec = np.concatenate(g.source.poses)[:, :3]
+    assert 0.3 < rot.std() / rec.std() < 2.0
+    # far from any phrase (a long pause) the head comes to rest
+    long_pause = [("SIL", 0.0, 3.0)] + [(p, a + 3.0, b + 3.0) for p, a, b in seq]
+    t = g.generate(long_pause, 25.0)
+    assert not np.any(t.head_rotation[:25])
+    doubled = g.generate(seq, 25.0, head_gain=2.0)
+    np.testing.assert_allclose(doubled.head_rotation, 2 * track.head_rotation, rtol=1e-5, atol=1e-7)
+
+
+def test_a_database_without_pose_has_no_head_motion_to_give():
+    plain = make_db(grid_sentences(2, seed=1))
+    with pytest.raises(InputError, match="no head pose section"):
+        LifeGenerator(plain).generate(speech(1), 25.0)
+    assert LifeGenerator(plain, head_motion=False).generate(speech(1), 25.0).n_frames > 0
+
+
+def test_options_are_checked():
+    with pytest.raises(InputError, match="gaze target"):
+        LifeOptions(gaze_target=(2.0, 0.0))
+    with pytest.raises(InputError, match="head gain"):
+        LifeOptions(head_gain=-1)
+    with pytest.raises(InputError, match="fps"):
+        LifeGenerator(None, head_motion=False).generate([("SIL", 0, 1)], 0.0)
+
+
+def test_the_track_has_the_frames_asked_for_at_any_rate(db):
+    seq = speech(1)
+    g = LifeGenerator(db)
+    end = seq[-1][2]
+    assert g.generate(seq, 25.0).n_frames == math.ceil(end * 25 - 1e-6) + 1
+    assert g.generate(seq, 30.0, n_frames=7).n_frames == 7
+    assert phones.SIL == "SIL"
