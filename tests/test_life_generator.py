@@ -10,7 +10,9 @@ from synth import grid_sentences, make_db, timing_of
 from thinkhead_native import phones
 from thinkhead_native.errors import InputError
 from thinkhead_native.motion import life_generator as lg
+from thinkhead_native.motion.generator import Generator
 from thinkhead_native.motion.life_generator import LifeGenerator, LifeOptions, parse_life
+from thinkhead_native.motion.stream import MotionStream
 
 
 @pytest.fixture(scope="module")
@@ -164,3 +166,42 @@ def test_the_track_has_the_frames_asked_for_at_any_rate(db):
     assert g.generate(seq, 25.0).n_frames == math.ceil(end * 25 - 1e-6) + 1
     assert g.generate(seq, 30.0, n_frames=7).n_frames == 7
     assert phones.SIL == "SIL"
+
+
+def test_the_stream_gives_the_offline_blinks_and_gaze_frame_for_frame(db):
+    seq = speech(6)
+    fps = 25.0
+    g = LifeGenerator(db)
+    offline = g.generate(seq, fps)
+    stream = lg.LifeStream(g, fps)
+    chunks = []
+    for p, a, b in seq:
+        c = stream.push(p, a, b)
+        # nothing is given out that the phones do not reach LOOKAHEAD_S beyond
+        assert c.start + len(c) <= math.ceil((b - lg.LOOKAHEAD_S) * fps) + 1
+        chunks.append(c)
+    chunks.append(stream.finish())
+    assert [c.start for c in chunks if len(c)] == sorted(c.start for c in chunks if len(c))
+    blink = np.concatenate([c.track.blink for c in chunks])
+    gaze = np.concatenate([c.track.gaze for c in chunks])
+    head = np.concatenate([c.track.head_rotation for c in chunks])
+    assert len(blink) == offline.n_frames
+    np.testing.assert_allclose(blink, offline.blink, atol=1e-6)
+    np.testing.assert_allclose(gaze, offline.gaze, atol=1e-6)
+    # the head moves in the stream too, about as much, continuously
+    assert 0.3 < head.std() / offline.head_rotation.std() < 3.0
+    assert np.abs(np.diff(head, axis=0)).max() < 0.02
+    with pytest.raises(InputError, match="finished"):
+        stream.push("SIL", seq[-1][2], seq[-1][2] + 1)
+
+
+def test_the_motion_stream_carries_the_life_stream(db):
+    seq = speech(2)
+    g = LifeGenerator(db)
+    ms = MotionStream(Generator(db), 25.0, life=g)
+    parts = [ms.push(*seq[0]), ms.push_timing(seq[1:5])] + [ms.push(*p) for p in seq[5:]] + [ms.finish()]
+    lifes = [c.life for c in parts if c.life is not None and len(c.life)]
+    assert [c.start for c in lifes] == sorted(c.start for c in lifes)
+    blink = np.concatenate([c.track.blink for c in lifes])
+    np.testing.assert_allclose(blink, g.generate(seq, 25.0).blink, atol=1e-6)
+    assert MotionStream(Generator(db), 25.0).life is None

@@ -57,6 +57,8 @@ SACCADE_S_PER_DEG = 0.0022
 #: Fixation durations: lognormal with this median and log-sd (conversation, mutual gaze).
 FIXATION_MEDIAN_S = 0.6
 FIXATION_LOG_SD = 0.5
+#: The shortest fixation between two saccades (s).
+MIN_FIXATION_S = 0.1
 #: Fixational saccades stay within this sd (degrees) of the target.
 FIXATION_SD_DEG = 0.8
 #: Probability that a phrase starts with a look away, its size (deg) and how long it lasts (s).
@@ -149,29 +151,48 @@ def in_spans(times: np.ndarray, spans) -> np.ndarray:
 
 
 # -- blinks -----------------------------------------------------------------------------------------
+class BlinkProcess:
+    """Blink onsets of a hazard process stepped every `step` s from time 0, advanced as far as
+    the phones are known (`advance`): offline once to the end, in a stream chunk by chunk, with
+    the same onsets for the same seed either way."""
+
+    def __init__(self, rng: np.random.Generator, step: float = 0.01):
+        self.rng, self.step = rng, float(step)
+        self.next = 0  # the next step's index
+        self.onsets: list[float] = []
+        self._pending = False
+
+    def advance(self, until: float, phone_seq) -> None:
+        """Decide every step before `until` s (the phones must be known to `until` + LOOKAHEAD_S,
+        or to the end)."""
+        stop = int(math.ceil(until / self.step - 1e-9))
+        if stop <= self.next:
+            return
+        t = np.arange(self.next, stop) * self.step
+        self.next = stop
+        ph = phrases(phone_seq)
+        rate = np.where(in_spans(t, ph), BLINK_RATE_SPEECH, BLINK_RATE_PAUSE) / 60.0
+        for _, b in ph:
+            rate[(t >= b) & (t < b + PHRASE_END_S)] *= PHRASE_END_GAIN
+        u = self.rng.random(len(t))
+        blocked = [(a, b) for a, b in bilabial_spans(phone_seq) if b > t[0]]
+        whole = BLINK_CLOSE_S + BLINK_HOLD_S
+        for i, ti in enumerate(t):
+            if self.onsets and ti - self.onsets[-1] < BLINK_REFRACTORY_S - 1e-9:
+                continue
+            self._pending = self._pending or u[i] < rate[i] * self.step
+            # The lids shut within `whole` of the onset: a blink that would meet a lip closure
+            # waits until it has passed (the rate stays the same).
+            if self._pending and not any(a < ti + whole and ti < b for a, b in blocked):
+                self.onsets.append(float(ti))
+                self._pending = False
+
+
 def blink_onsets(phone_seq, duration: float, rng: np.random.Generator, step: float = 0.01) -> np.ndarray:
     """Blink onset times (s) over [0, duration): a hazard process stepped every `step` s."""
-    ph = phrases(phone_seq)
-    t = np.arange(0.0, max(duration, 0.0), step)
-    speaking = in_spans(t, ph)
-    rate = np.where(speaking, BLINK_RATE_SPEECH, BLINK_RATE_PAUSE) / 60.0
-    for _, b in ph:
-        rate[(t >= b) & (t < b + PHRASE_END_S)] *= PHRASE_END_GAIN
-    u = rng.random(len(t))
-    blocked = bilabial_spans(phone_seq)
-    whole = BLINK_CLOSE_S + BLINK_HOLD_S
-    onsets: list[float] = []
-    pending = False
-    for i, ti in enumerate(t):
-        if onsets and ti - onsets[-1] < BLINK_REFRACTORY_S:
-            continue
-        pending = pending or u[i] < rate[i] * step
-        # The lids shut within `whole` of the onset: a blink that would meet a lip closure
-        # waits until it has passed (the rate stays the same).
-        if pending and not any(a < ti + whole and ti < b for a, b in blocked):
-            onsets.append(float(ti))
-            pending = False
-    return np.asarray(onsets)
+    proc = BlinkProcess(rng, step)
+    proc.advance(max(duration, 0.0), phone_seq)
+    return np.asarray(proc.onsets)
 
 
 def blink_profile(dt: np.ndarray) -> np.ndarray:
@@ -202,35 +223,64 @@ def saccade_duration(amplitude_deg):
     return SACCADE_BASE_S + SACCADE_S_PER_DEG * np.abs(amplitude_deg)
 
 
-def gaze_track(phone_seq, times: np.ndarray, duration: float, rng: np.random.Generator, target=None) -> np.ndarray:
-    """(F, 2) gaze yaw, pitch (rad): fixations about the target joined by main-sequence saccades."""
-    base = np.zeros(2) if target is None else np.asarray(target, np.float64)
-    sd = math.radians(FIXATION_SD_DEG)
-    ph = phrases(phone_seq)
-    # (time, fixation point) of every saccade's start, in order
-    events: list[tuple[float, np.ndarray]] = []
-    t = float(rng.lognormal(math.log(FIXATION_MEDIAN_S), FIXATION_LOG_SD)) * rng.random()
-    while t < duration:
-        events.append((t, base + rng.normal(0.0, sd, 2)))
-        t += float(rng.lognormal(math.log(FIXATION_MEDIAN_S), FIXATION_LOG_SD))
-    for a, _ in ph:
-        if rng.random() < AVERSION_P:
-            ang = rng.uniform(0, 2 * np.pi)
-            away = base + math.radians(AVERSION_DEG) * np.array([np.cos(ang), 0.5 * np.sin(ang) - 0.3])
-            events = [e for e in events if not (a - 0.1 <= e[0] < a + AVERSION_S)]
-            events += [(max(a - 0.1, 0.0), away), (a + AVERSION_S, base + rng.normal(0.0, sd, 2))]
-    events.sort(key=lambda e: e[0])
-    out = np.tile(base, (len(times), 1))
-    current = base.copy()
-    for t0, goal in events:
-        amp = math.degrees(float(np.linalg.norm(goal - current)))
-        d = float(saccade_duration(amp))
-        s = np.clip((times - t0) / d, 0.0, 1.0)
-        s = s * s * s * (10 - 15 * s + 6 * s * s)  # minimum-jerk: a bell-shaped velocity
-        after = times >= t0
-        out[after] = current + s[after, None] * (goal - current)
-        current = goal
-    return out
+class GazeProcess:
+    """Fixations about the target and looks away at phrase onsets, made as far as asked
+    (`advance`), the same for the same seeds offline and in a stream: the fixations come from
+    `fixation_rng` in time order, the looks away from `aversion_rng` in phrase order."""
+
+    def __init__(self, fixation_rng: np.random.Generator, aversion_rng: np.random.Generator, target=None):
+        self.base = np.zeros(2) if target is None else np.asarray(target, np.float64)
+        self._fr, self._ar = fixation_rng, aversion_rng
+        self._sd = math.radians(FIXATION_SD_DEG)
+        self.fixations: list[tuple[float, np.ndarray]] = []
+        self.aversions: list[tuple[float, np.ndarray, np.ndarray]] = []  # (onset, away, back)
+        self._next = self._interval() * float(self._fr.random())
+        self._phrases = 0
+
+    def _interval(self) -> float:
+        return float(self._fr.lognormal(math.log(FIXATION_MEDIAN_S), FIXATION_LOG_SD))
+
+    def advance(self, horizon: float, phrase_onsets) -> None:
+        """Fixations before `horizon` s; a look-away decision for every new phrase onset."""
+        while self._next < horizon:
+            self.fixations.append((self._next, self.base + self._fr.normal(0.0, self._sd, 2)))
+            self._next += self._interval()
+        for a in list(phrase_onsets)[self._phrases :]:
+            if self._ar.random() < AVERSION_P:
+                ang = self._ar.uniform(0, 2 * np.pi)
+                away = self.base + math.radians(AVERSION_DEG) * np.array([np.cos(ang), 0.5 * np.sin(ang) - 0.3])
+                self.aversions.append((float(a), away, self.base + self._ar.normal(0.0, self._sd, 2)))
+            self._phrases += 1
+
+    def values(self, times: np.ndarray) -> np.ndarray:
+        """(len(times), 2) gaze yaw, pitch (rad) at `times`, from the events made so far."""
+        windows = [(a - 0.1, a + AVERSION_S) for a, _, _ in self.aversions]
+        events = [e for e in self.fixations if not any(lo <= e[0] < hi for lo, hi in windows)]
+        for a, away, back in self.aversions:
+            events += [(max(a - 0.1, 0.0), away), (a + AVERSION_S, back)]
+        events.sort(key=lambda e: e[0])
+        out = np.tile(self.base, (len(times), 1))
+        current = self.base.copy()
+        free = -np.inf  # the eye is free to move again from this time
+        for t0, goal in events:
+            t0 = max(t0, free)  # a saccade waits for the fixation before it to last MIN_FIXATION_S
+            amp = math.degrees(float(np.linalg.norm(goal - current)))
+            d = float(saccade_duration(amp))
+            free = t0 + d + MIN_FIXATION_S
+            s = np.clip((times - t0) / d, 0.0, 1.0)
+            s = s * s * s * (10 - 15 * s + 6 * s * s)  # minimum-jerk: a bell-shaped velocity
+            after = times >= t0
+            out[after] = current + s[after, None] * (goal - current)
+            current = goal
+        return out
+
+
+def gaze_track(phone_seq, times: np.ndarray, duration: float, rngs, target=None) -> np.ndarray:
+    """(F, 2) gaze yaw, pitch (rad): fixations about the target joined by main-sequence saccades;
+    rngs: (fixation, aversion) generators."""
+    proc = GazeProcess(rngs[0], rngs[1], target)
+    proc.advance(duration, [a for a, _ in phrases(phone_seq)])
+    return proc.values(times)
 
 
 # -- head motion ----------------------------------------------------------------------------------------
@@ -362,14 +412,15 @@ class LifeGenerator:
         span = max(end, n / fps)
         times = np.arange(n) / fps
         # One independent stream per part: switching one part off leaves the others unchanged.
-        seeds = np.random.SeedSequence(int(opt.seed)).spawn(3)
+        seeds = np.random.SeedSequence(int(opt.seed)).spawn(4)
         track = LifeTrack.still(n, fps)
         blink = np.zeros(n)
         gaze = np.zeros((n, 2)) if opt.gaze_target is None else np.tile(opt.gaze_target, (n, 1))
         if opt.blink:
             blink = blink_track(blink_onsets(seq, span, np.random.default_rng(seeds[0])), times)
         if opt.gaze:
-            gaze = gaze_track(seq, times, span, np.random.default_rng(seeds[1]), opt.gaze_target)
+            rngs = (np.random.default_rng(seeds[1]), np.random.default_rng(seeds[3]))
+            gaze = gaze_track(seq, times, span, rngs, opt.gaze_target)
         if opt.blink or opt.gaze:
             follow = LID_FOLLOW_PER_RAD * np.clip(-gaze[:, 1], 0.0, None)
             blink = np.maximum(blink, follow.clip(0.0, 1.0))
@@ -380,3 +431,117 @@ class LifeGenerator:
             track.head_rotation = (opt.head_gain * pose[:, :3]).astype(np.float32)
             track.head_translation = (opt.head_gain * pose[:, 3:]).astype(np.float32)
         return LifeTrack(fps, track.head_rotation, track.head_translation, track.blink, track.gaze)
+
+
+#: Seconds of phones beyond a frame that its life needs: a blink's lid closing and hold are
+#: checked against the bilabials ahead of it, and a pause is a phrase break once it has lasted
+#: PHRASE_PAUSE_S.
+LOOKAHEAD_S = max(BLINK_CLOSE_S + BLINK_HOLD_S, PHRASE_PAUSE_S)
+
+
+@dataclass
+class LifeChunk:
+    """Life frames start .. start + n - 1 at the track's fps (frame k at k / fps s)."""
+
+    start: int
+    track: LifeTrack
+
+    def __len__(self) -> int:
+        return self.track.n_frames
+
+
+class LifeStream:
+    """Life for phones pushed one at a time: frames out once the phones reach LOOKAHEAD_S past
+    them (or the stream is finished).
+
+    Blinks and gaze are the offline generator's for the same seed and phones, frame for frame.
+    Head motion cannot wait for a phrase's end to choose a recording by its length: in a stream
+    each phrase takes, at its onset, a recorded sentence chosen by the seed among all, played at
+    its own pace from its speech onset, faded in from the onset and out after the phrase's end.
+    Phones are kept for the whole stream (a few bytes each).
+    """
+
+    lookahead_s = LOOKAHEAD_S
+
+    def __init__(self, generator: LifeGenerator, fps: float, options: LifeOptions | None = None, **changes):
+        if not (math.isfinite(fps) and fps > 0):
+            raise InputError(f"fps must be a positive number, got {fps!r}")
+        self.fps = float(fps)
+        self.options = opt = replace(options or generator.options, **changes)
+        self._gen = generator
+        seeds = np.random.SeedSequence(int(opt.seed)).spawn(4)
+        self._blinks = BlinkProcess(np.random.default_rng(seeds[0]))
+        self._gaze = GazeProcess(np.random.default_rng(seeds[1]), np.random.default_rng(seeds[3]), opt.gaze_target)
+        self._head_rng = np.random.default_rng(seeds[2])
+        self._heads: list[int] = []  # the recording each phrase plays, in phrase order
+        self._seq: list[tuple[str, float, float]] = []
+        self._next = 0
+        self._done = False
+
+    @property
+    def known_until(self) -> float:
+        return self._seq[-1][2] if self._seq else 0.0
+
+    def push(self, phone, start: float, end: float) -> LifeChunk:
+        """One more phone (times in s, contiguous with the last); the frames that became final."""
+        if self._done:
+            raise InputError("the life stream is finished: no more phones")
+        self._seq.append((str(phone).upper(), float(start), float(end)))
+        return self._emit(self.known_until - LOOKAHEAD_S)
+
+    def finish(self) -> LifeChunk:
+        """No more phones: the rest of the frames, to the last phone's end."""
+        self._done = True
+        return self._emit(self.known_until + 1e-9)
+
+    def _emit(self, until: float) -> LifeChunk:
+        fps, opt = self.fps, self.options
+        k1 = int(math.ceil(until * fps - 1e-9)) if until > 0 else 0
+        if self._done:
+            k1 = max(k1, int(math.ceil(self.known_until * fps - 1e-6)) + 1)
+        k0 = self._next
+        if k1 <= k0:
+            return LifeChunk(k0, LifeTrack.still(0, fps))
+        times = np.arange(k0, k1) / fps
+        seq = self._seq
+        ph = phrases(seq)
+        if not self._done and ph and self.known_until - ph[-1][1] < PHRASE_PAUSE_S:
+            ph[-1] = (ph[-1][0], math.inf)  # the last phrase goes on
+        horizon = self.known_until if not self._done else max(self.known_until, times[-1] + 1e-9)
+        blink = np.zeros(len(times))
+        gaze = np.zeros((len(times), 2)) if opt.gaze_target is None else np.tile(opt.gaze_target, (len(times), 1))
+        if opt.blink:
+            self._blinks.advance(times[-1] + 1.0 / fps if self._done else until, seq)
+            blink = blink_track(np.asarray(self._blinks.onsets), times)
+        if opt.gaze:
+            self._gaze.advance(horizon, [a for a, _ in ph])
+            gaze = self._gaze.values(times)
+        if opt.blink or opt.gaze:
+            blink = np.maximum(blink, (LID_FOLLOW_PER_RAD * np.clip(-gaze[:, 1], 0.0, None)).clip(0.0, 1.0))
+        rot = np.zeros((len(times), 3))
+        trans = np.zeros((len(times), 3))
+        if opt.head_motion and opt.head_gain > 0:
+            pose = self._head(ph, times)
+            rot, trans = opt.head_gain * pose[:, :3], opt.head_gain * pose[:, 3:]
+        self._next = k1
+        b2 = np.repeat(np.clip(blink, 0.0, 1.0)[:, None], 2, axis=1)
+        return LifeChunk(k0, LifeTrack(fps, rot, trans, b2, gaze))
+
+    def _head(self, ph, times: np.ndarray) -> np.ndarray:
+        src = self._gen.source
+        while len(self._heads) < len(ph):
+            self._heads.append(int(self._head_rng.integers(len(src.poses))))
+        out = np.zeros((len(times), 6))
+        weight = np.zeros(len(times))
+        for (a, b), k in zip(ph, self._heads):
+            near = (times >= a) & (times < b + HEAD_TAIL_S + HEAD_FADE_S)
+            if not near.any():
+                continue
+            t = times[near]
+            w_in = 0.5 - 0.5 * np.cos(np.pi * np.clip((t - a) / HEAD_FADE_S, 0.0, 1.0))
+            w_out = 0.5 + 0.5 * np.cos(np.pi * np.clip((t - b - HEAD_TAIL_S) / HEAD_FADE_S, 0.0, 1.0))
+            w = w_in * w_out
+            out[near] += w[:, None] * src.at(k, src.onsets[k] + (t - a))
+            weight[near] += w
+        scale = np.where(weight > 1.0, 1.0 / np.maximum(weight, 1e-9), 1.0)
+        return out * scale[:, None]

@@ -12,7 +12,10 @@
 The frames of phone i are final once phone i + 2 has been pushed (LOOKAHEAD_PHONES), plus the
 coalescence delay of dp and the spline window at the output rate; they equal the offline
 generator's (300 Hz: bit for bit; at fps: to float32 rounding). docs/generator.md gives the
-look-ahead, the tolerances and the memory used.
+look-ahead, the tolerances and the memory used. With a life generator (a TalkingHead's, or
+`life=`), each chunk also carries the blinks, gaze and head motion that became final
+(`Chunk.life`, a `life_generator.LifeChunk`: their own look-ahead, LOOKAHEAD_S = 0.15 s of
+phones; docs/life.md).
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ from .generator import (
     options_from,
     phone_id,
 )
+from .life import LifeTrack
+from .life_generator import LifeChunk, LifeGenerator, LifeStream
 
 LOOKAHEAD_PHONES = 2
 SPLINE_MARGIN = 12  # 300 Hz frames beyond an output frame that its spline window reaches
@@ -45,6 +50,7 @@ class Chunk:
     start: int
     frames: np.ndarray  # (n, K) PCs, or (n, P, 3) face points
     fps: float
+    life: LifeChunk | None = None  # the life frames that became final (their own start), or None
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -72,12 +78,19 @@ class MotionStream:
     output frame rate; points=True gives face points (n, P, 3) instead of PCs (n, K). options:
     a GeneratorOptions (default: the generator's), with keyword `changes` applied (options_from,
     e.g. dp_lag=0; docs/generator.md, "The stream", for dp_lag). smooth_hz must be 0.
+    life: a LifeGenerator, False for none, or None for the source's (a TalkingHead's).
     """
 
     lookahead_phones = LOOKAHEAD_PHONES
 
     def __init__(
-        self, source, fps: float = 25.0, points: bool = False, options: GeneratorOptions | None = None, **changes
+        self,
+        source,
+        fps: float = 25.0,
+        points: bool = False,
+        options: GeneratorOptions | None = None,
+        life: LifeGenerator | bool | None = None,
+        **changes,
     ):
         self.generator = gen = _generator(source)
         self.options = options_from(gen.options if options is None else options, **changes)
@@ -98,6 +111,9 @@ class MotionStream:
         self._end: float | None = None
         self._names: list[str] = []
         self._done = False
+        if life is None:
+            life = getattr(source, "life_generator", None)
+        self.life = LifeStream(life, self.fps) if isinstance(life, LifeGenerator) else None
 
     # -- state ---------------------------------------------------------------------------------
     @property
@@ -133,7 +149,7 @@ class MotionStream:
         """One more phone (canonical or any phone set phones.canonical maps), start and end in s.
         Returns the output frames that became final (often none)."""
         self._push_one(phone, start, end)
-        return self._emit()
+        return self._with_life(self._emit(), [(self._names[-1], start, end)])
 
     def push_timing(self, timing) -> Chunk:
         """Several phones at once ((phone, start, end) items or a PhoneTiming); not the end of
@@ -141,6 +157,7 @@ class MotionStream:
         items = list(timing)
         if not items:
             return self._emit()
+        first = self.n_phones
         ids: list[int] = []
         ends: list[float] = []
         for item in items:
@@ -163,7 +180,8 @@ class MotionStream:
                 raise InputError(str(exc)) from None
             self._names += [phones.PHONES[i] for i in ids]
             self._end = ends[-1]
-        return self._emit()
+        pushed = [(self._names[first + j], float(it[1]), float(it[2])) for j, it in enumerate(items)]
+        return self._with_life(self._emit(), pushed)
 
     def finish(self) -> Chunk:
         """No more phones: the rest of the frames (the last two phones and what waited on them)."""
@@ -172,7 +190,22 @@ class MotionStream:
                 raise InputError("the phone sequence is empty")
             self._s.finish()
             self._done = True
+            chunk = self._emit()
+            if self.life is not None:
+                chunk.life = self.life.finish()
+            return chunk
         return self._emit()
+
+    def _with_life(self, chunk: Chunk, pushed) -> Chunk:
+        if self.life is not None:
+            parts = [self.life.push(p, a, b) for p, a, b in pushed]
+            live = [c for c in parts if len(c)]
+            if live:
+                tracks = [c.track for c in live]
+                chunk.life = LifeChunk(live[0].start, _concat(tracks))
+            else:
+                chunk.life = parts[-1]
+        return chunk
 
     def _check(self, phone, start, end, i: int, prev_end):
         if self._done:
@@ -268,6 +301,17 @@ class MotionStream:
         return self.generator.db.points(pcs)
 
 
+def _concat(tracks):
+    t0 = tracks[0]
+    return LifeTrack(
+        t0.fps,
+        *(
+            np.concatenate([getattr(t, k) for t in tracks])
+            for k in ("head_rotation", "head_translation", "blink", "gaze")
+        ),
+    )
+
+
 @dataclass
 class SentenceFrames:
     """One sentence of a `TalkingHead.stream`: its utterance, its frames, where it starts."""
@@ -277,6 +321,7 @@ class SentenceFrames:
     offset_s: float  # start of this sentence in the whole text's audio
     frames: np.ndarray  # (n, K) PCs or (n, P, 3) points at fps, from the sentence's time 0
     fps: float
+    life: object = None  # motion.life.LifeTrack at fps, one frame per frame (None: the utterance has none)
 
 
 def stream_utterances(utterances, fps: float = 25.0, points: bool = False):
@@ -285,5 +330,6 @@ def stream_utterances(utterances, fps: float = 25.0, points: bool = False):
     offset = 0.0
     for i, utt in enumerate(utterances):
         frames = utt.motion.points(fps) if points else utt.motion.at_fps(fps)
-        yield SentenceFrames(i, utt, offset, frames, fps)
+        life = getattr(utt, "life", None)
+        yield SentenceFrames(i, utt, offset, frames, fps, None if life is None else life.resampled(fps, len(frames)))
         offset += utt.duration
