@@ -4,10 +4,14 @@ talking head's utterances carrying one."""
 import numpy as np
 import pytest
 
+from thinkhead_native import TalkingHead
 from thinkhead_native.face.head import load_head_asset
 from thinkhead_native.face.head.life import HeadLife
 from thinkhead_native.face.head.renderer import HeadRenderer
 from thinkhead_native.face.render.renderer import BACKGROUND
+from thinkhead_native.motion.database import MotionDatabase
+from thinkhead_native.motion.life_generator import LifeOptions
+from thinkhead_native.run import life_options, parser
 
 W, H = 320, 240
 
@@ -98,3 +102,64 @@ def test_a_yawed_head_moves_its_silhouette_and_its_eyes(renderer, head, life):
     moved = _silhouette(renderer.render(head.vertices, pose=life.model_matrix([0, 0, 0], [0.0, 20.0, 0.0])))
     top = lambda m: np.flatnonzero(m.any(axis=1))[0]  # noqa: E731
     assert top(moved) < top(a) - 3
+
+
+TIMING = [("SIL", 0.0, 0.6), ("B", 0.6, 0.68), ("IH", 0.68, 0.8), ("N", 0.8, 0.9), ("B", 0.9, 0.98)]
+TIMING += [("L", 0.98, 1.05), ("UW", 1.05, 1.25), ("SIL", 1.25, 2.6)]
+
+
+def _db_with_pose():
+    db = MotionDatabase.load()
+    if db.pose is None:  # a shipped database built before the pose section: give it a recorded-like one
+        t = np.arange(len(db.pcs_src)) / db.source_rate
+        db.pose = np.stack([0.02 * np.sin(1.3 * t + k) for k in range(6)], axis=1).astype(np.float32)
+    return db
+
+
+@pytest.fixture(scope="module")
+def talking():
+    with TalkingHead(_db_with_pose()) as h:
+        yield h
+
+
+def test_utterances_carry_a_life_track_the_same_for_the_same_phones(talking):
+    a, b = talking.from_timing(TIMING), talking.from_timing(TIMING)
+    assert a.life is not None and a.life.n_frames >= 2.6 * 100
+    np.testing.assert_array_equal(a.life.blink, b.life.blink)
+    np.testing.assert_array_equal(a.life.head_rotation, b.life.head_rotation)
+    assert np.any(a.life.head_rotation) and np.any(a.life.gaze)
+    fm = talking.face_motion(a, 25.0)
+    assert fm.life is not None and fm.life.n_frames == a.motion.n_frames(25.0) and fm.life.fps == 25.0
+    other = talking.life(a, LifeOptions(seed=5))
+    assert not np.array_equal(other.head_rotation, a.life.head_rotation)
+
+
+def test_the_rendered_frames_move_the_head_and_shut_the_lids(talking):
+    utt = talking.from_timing(TIMING)
+    utt.life.blink[:] = 0.0
+    utt.life.blink[100:130] = 1.0  # shut from 1.0 to 1.3 s
+    frames = [f.copy() for f in talking.frames(utt, 25.0, (W, H))]
+    still = talking.from_timing(TIMING)
+    still.life = None
+    rest = [f.copy() for f in talking.frames(still, 25.0, (W, H))]
+    assert len(frames) == len(rest)
+    moved = [np.abs(f.astype(int) - r.astype(int)).sum(axis=2).mean() for f, r in zip(frames, rest)]
+    assert max(moved) > 2.0  # the head turns and the lids move
+    # at 1.1 s (frame 27) the lids are shut: the eyes' whites are gone
+    hr = talking.head_renderer((W, H))
+    for side in ("left", "right"):
+        box = _eye_box(hr, hr.head, side)
+        y0, y1, x0, x1 = box
+        model = talking.head_poses(utt, 25.0)[27]
+        assert _sclera(rest[27], box).sum() > 3, side
+        ((cx, cy),) = hr.project([(model @ np.r_[hr.head.joints[f"eye_{side}"] + [0, 0, 12.0], 1.0])[:3]])
+        dx, dy = int(round(cx)) - (x0 + 9), int(round(cy)) - (y0 + 5)
+        assert _sclera(frames[27], (y0 + dy, y1 + dy, x0 + dx, x1 + dx)).sum() == 0, side
+
+
+def test_run_takes_the_life_flags():
+    opt = life_options(parser().parse_args(["hi", "--no-blink", "--seed", "7"]))
+    assert opt == LifeOptions(blink=False, seed=7)
+    opt = life_options(parser().parse_args(["hi", "--life", "off"]))
+    assert not (opt.blink or opt.gaze or opt.head_motion)
+    assert not life_options(parser().parse_args(["hi", "--no-head-motion"])).head_motion

@@ -112,7 +112,7 @@ def _check_args(args) -> None:
         raise UsageError(f"{args.output}: the video output must be an .mp4 file")
 
 
-def _life_options(args):
+def life_options(args):
     from .motion.life_generator import LifeOptions, parse_life
 
     parts = parse_life(args.life)
@@ -138,7 +138,7 @@ def main(argv=None):
     voice = args.voice or ("kal" if args.tts == "festival" else "en")
     t0 = time.perf_counter()
     options = generator.options_from_flags(args)
-    with TalkingHead(args.db, voice=voice, tts=args.tts, options=options, life=_life_options(args)) as head:
+    with TalkingHead(args.db, voice=voice, tts=args.tts, options=options, life=life_options(args)) as head:
         if args.timing:
             utt = head.from_timing(args.timing, args.audio)
         elif args.audio:
