@@ -64,31 +64,47 @@ def test_each_part_can_be_switched_off_without_changing_the_others(db):
         parse_life("blink,nose")
 
 
-def test_blinks_have_the_rate_and_timing_they_are_built_with(db):
-    seq = speech(150)
+def test_the_blink_hazard_follows_the_phrase_position_and_the_lip_closures():
+    seq = [("SIL", 0.0, 1.0), ("AA", 1.0, 3.0), ("M", 3.0, 3.1), ("AA", 3.1, 4.0), ("SIL", 4.0, 5.0)]
+    t = np.array([0.5, 1.5, 3.5, 4.5, 3.0 - lg.BLINK_CLOSE_S])
+    r = lg.blink_rate(t, seq) * 60
+    np.testing.assert_allclose(
+        r[:4], [lg.BLINK_RATE_PAUSE, lg.BLINK_RATE_SPEECH, lg.BLINK_RATE_PHRASE_END, lg.BLINK_RATE_PAUSE]
+    )
+    assert r[4] == pytest.approx(lg.BLINK_RATE_SPEECH * lg.BILABIAL_GAIN)  # the lids would shut in the /m/
+
+
+def test_generated_blinks_have_the_measured_rates(db):
+    seq = speech(300)
     g = LifeGenerator(db, head_motion=False, gaze=False)
     rate = 100.0
     track = g.generate(seq, rate)
-    onsets = lg.blink_onsets(seq, seq[-1][2], np.random.default_rng(np.random.SeedSequence(0).spawn(3)[0]))
+    onsets = lg.blink_onsets(seq, seq[-1][2], np.random.default_rng(np.random.SeedSequence(0).spawn(4)[0]))
     closed = track.blink[:, 0] > 0.99
     # the track's shut stretches are the onsets' (same seed, same stream)
     starts = np.flatnonzero(np.diff(closed.astype(int)) == 1) + 1
     assert len(starts) == len(onsets)
-    minutes = seq[-1][2] / 60
-    ph = lg.phrases(seq)
-    speaking = lg.in_spans(onsets, ph)
-    t_speech = sum(b - a for a, b in ph) / 60
-    in_speech = int(speaking.sum())
-    in_pause = len(onsets) - in_speech
-    # pauses blink more often than speech, both within a wide band around the set rates
-    assert in_pause / (minutes - t_speech) > in_speech / t_speech
-    assert 0.4 * lg.BLINK_RATE_SPEECH < in_speech / t_speech < 2.0 * lg.BLINK_RATE_SPEECH
     assert np.diff(onsets).min() >= lg.BLINK_REFRACTORY_S - 1e-9
-    # never shut during a lip closure
-    t = np.arange(track.n_frames) / rate
-    for p, a, b in seq:
-        if p in lg.BILABIALS:
-            assert not closed[(t >= a) & (t < b)].any(), (p, a, b)
+    ph = lg.phrases(seq)
+    end_zone = [(max(a, b - lg.PHRASE_END_S), b) for a, b in ph]
+    t_end = sum(b - a for a, b in end_zone) / 60
+    t_speech = sum(b - a for a, b in ph) / 60 - t_end
+    t_pause = seq[-1][2] / 60 - t_end - t_speech
+    n_end = lg.in_spans(onsets, end_zone).sum()
+    n_speech = lg.in_spans(onsets, ph).sum() - n_end
+    n_pause = len(onsets) - n_end - n_speech
+    # each near the rate it is made with (the refractory interval and the lip closures take a little)
+    for n, t, want in (
+        (n_end, t_end, lg.BLINK_RATE_PHRASE_END),
+        (n_speech, t_speech, lg.BLINK_RATE_SPEECH),
+        (n_pause, t_pause, lg.BLINK_RATE_PAUSE),
+    ):
+        assert 0.6 * want < n / t < 1.2 * want, (n, t, want)
+    # fewer blinks meet a lip closure than chance would give
+    lips = lg.bilabial_spans(seq)
+    shut = lg.in_spans(onsets + lg.BLINK_CLOSE_S + 0.5 * lg.BLINK_HOLD_S, lips).mean()
+    share = sum(b - a for a, b in lips) / sum(b - a for a, b in ph)
+    assert shut < 0.9 * share * (len(onsets) - n_pause) / len(onsets)
 
 
 def test_a_blink_closes_faster_than_it_opens():
@@ -178,7 +194,7 @@ def test_the_stream_gives_the_offline_blinks_and_gaze_frame_for_frame(db):
     for p, a, b in seq:
         c = stream.push(p, a, b)
         # nothing is given out that the phones do not reach LOOKAHEAD_S beyond
-        assert c.start + len(c) <= math.ceil((b - lg.LOOKAHEAD_S) * fps) + 1
+        assert c.start + len(c) <= max(0, math.ceil((b - lg.LOOKAHEAD_S) * fps))
         chunks.append(c)
     chunks.append(stream.finish())
     assert [c.start for c in chunks if len(c)] == sorted(c.start for c in chunks if len(c))

@@ -5,7 +5,11 @@
 `--held` sentences of the database (chosen by the seed) are held out: their head motion is
 taken from none of the methods' sources (motion_life_generator.PoseSource with them excluded);
 each is synthesised from its own forced-aligned phones (as TTS timing would come) and compared
-with its recorded pose (about the sentence's median). Per method:
+with its recorded pose (about the sentence's median). The methods: none (the head at rest), a
+random recorded clip of the same length, a prosody regression (ridge regression of the pose on
+the held-out recording's own energy, pitch and phrase position at lags of +-6 frames, fitted on
+the other sentences) and unit selection (`life_generator.head_pose_track`, what the generator
+does). Per method:
 
 - rmse_deg: yaw/pitch/roll RMS error against the recording (lower is closer);
 - r_pitch, r_yaw: Pearson r of the generated and recorded nod (pitch) and turn (yaw) per sentence;
@@ -43,6 +47,33 @@ def ks(a, b):
     )
 
 
+LAGS = range(-6, 7)
+
+
+def prosody_features(f0, energy, speech, fps):
+    """Per frame: energy (dB about the sentence's speech median), F0 (semitones about the
+    sentence's voiced median, 0 unvoiced), speech, and time from the speech onset / to its end
+    in 0.2 s bins (a phrase-position code); at lags -6..6 frames; a constant."""
+    n = len(f0)
+    floor = np.median(energy[~speech]) if (~speech).any() else -60.0
+    voiced = speech & (f0 > 0) & (energy > floor + 12)
+    st = np.zeros(n)
+    if voiced.any():
+        st[voiced] = 12 * np.log2(f0[voiced] / np.median(f0[voiced]))
+    en = energy - (np.median(energy[speech]) if speech.any() else 0.0)
+    idx = np.flatnonzero(speech)
+    t = np.arange(n) / fps
+    pos = np.zeros((n, 8))
+    if len(idx):
+        a, b = t[idx[0]], t[idx[-1]]
+        for j in range(4):
+            pos[:, j] = (t - a >= 0.2 * j - 0.4) & (t - a < 0.2 * j - 0.2)
+            pos[:, 4 + j] = (t - b >= 0.2 * j) & (t - b < 0.2 * j + 0.2)
+    base = np.column_stack([en / 10.0, st / 5.0, voiced, speech, pos])
+    cols = [np.roll(base, lag, axis=0) for lag in LAGS]
+    return np.column_stack(cols + [np.ones(n)])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("features", help="extract.py output (audio pitch and energy of every sentence)")
@@ -63,7 +94,20 @@ def main(argv=None) -> int:
     held_ids = [db.sentence_ids[s] for s in held]
     source = PoseSource.from_database(db, exclude=held_ids)
     fps = db.source_rate
-    methods = ["recorded", "none", "random clip", "unit selection"]
+    methods = ["recorded", "none", "random clip", "prosody regression", "unit selection"]
+    # The prosody model: ridge regression of the pose on prosodic features, fitted on the others.
+    xs, ys = [], []
+    for s, sid in enumerate(db.sentence_ids):
+        if sid in held_ids or sid not in fidx:
+            continue
+        i = fidx[sid]
+        rec = np.asarray(db.pose[db.src_offsets[s] : db.src_offsets[s + 1]], np.float64)
+        rec = rec - np.median(rec, axis=0)
+        f0, energy, speech = (z[k][off[i] : off[i + 1]][: len(rec)] for k in ("f0", "energy", "speech"))
+        xs.append(prosody_features(f0, energy, speech, fps))
+        ys.append(rec)
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    ridge = np.linalg.solve(x.T @ x + 1.0 * np.eye(x.shape[1]), x.T @ y)
     acc: dict[str, dict[str, list]] = {
         m: {k: [] for k in ("err", "r_pitch", "r_yaw", "dev", "speed", "r_f0", "r_en")} for m in methods
     }
@@ -75,14 +119,15 @@ def main(argv=None) -> int:
         seq = [(phones.PHONES[db.phone_id[q]], float(db.phone_start[q]), float(db.phone_end[q])) for q in range(a0, b0)]
         times = np.arange(n) / fps
         r = np.random.default_rng([a.seed, s])
+        i = fidx[sid]
+        f0, energy, speech = (z[k][off[i] : off[i + 1]][:n] for k in ("f0", "energy", "speech"))
         gen = {
             "recorded": rec,
             "none": np.zeros_like(rec),
             "random clip": random_clip_track(source, n, fps, r),
+            "prosody regression": prosody_features(f0, energy, speech, fps) @ ridge,
             "unit selection": head_pose_track(source, seq, times, r, a.candidates),
         }
-        i = fidx[sid]
-        f0, energy, speech = (z[k][off[i] : off[i + 1]][:n] for k in ("f0", "energy", "speech"))
         floor = np.median(energy[~speech]) if (~speech).any() else -60.0
         voiced = speech & (f0 > 0) & (energy > floor + 12)
         for m, p in gen.items():

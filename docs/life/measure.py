@@ -28,6 +28,8 @@ BLINK_ON = 0.12
 BLINK_PEAK = 0.25
 MAX_BLINK_FRAMES = 10
 BILABIALS = ("P", "B", "M")
+#: The stretch before a phrase's end where this speaker's blinks gather (docs/life.md).
+PHRASE_END_S = 0.75
 
 
 def load(path):
@@ -47,7 +49,9 @@ def runs(mask):
 
 
 def closure(ap: np.ndarray) -> np.ndarray:
-    a = np.nanmean(ap, axis=1)
+    ok2 = np.isfinite(ap).any(axis=1)
+    a = np.full(len(ap), np.nan)
+    a[ok2] = np.nanmean(ap[ok2], axis=1)
     ok = np.isfinite(a)
     if ok.sum() < 10:
         return np.full(len(a), np.nan)
@@ -100,6 +104,13 @@ def main(argv=None) -> int:
     t_speech = t_pause = t_bilabial = 0.0
     in_lead = in_trail = in_speech = in_inner_pause = 0
     rel_onset, rel_end = [], []
+    ibi = []
+    t_end = t_mid = 0.0  # speech time in the last PHRASE_END_S and before it
+    n_end = n_mid = 0
+    # blinks and exposure (s) by position: bins of 0.25 s from the speech onset and to its end
+    edges = np.arange(-1.0, 3.01, 0.25)
+    by_onset, exp_onset = np.zeros(len(edges) - 1), np.zeros(len(edges) - 1)
+    by_end, exp_end = np.zeros(len(edges) - 1), np.zeros(len(edges) - 1)
     pose_dev, vel_speech, vel_pause = [], [], []
     r_f0_pitch, r_f0_yawvel, r_energy_speed, r_f0_speed = [], [], [], []
     for s in sents:
@@ -117,7 +128,21 @@ def main(argv=None) -> int:
         t_pause += (~sp).sum() / fps
         if bil is not None:
             t_bilabial += bil.sum() / fps
-        for st, pk, en, peak, half in blinks(c):
+        tt = np.arange(n) / fps
+        exp_onset += np.histogram(tt - first / fps, edges)[0] / fps
+        exp_end += np.histogram(last / fps - tt, edges)[0] / fps
+        found = blinks(c)
+        near_end = sp & (tt > last / fps - PHRASE_END_S)
+        t_end += near_end.sum() / fps
+        t_mid += (sp & ~near_end).sum() / fps
+        for _, pk, _, _, _ in found:
+            if sp[pk]:
+                n_end += int(near_end[pk])
+                n_mid += int(not near_end[pk])
+        ibi += [(b[1] - a_[1]) / fps for a_, b in zip(found, found[1:])]
+        for st, pk, en, peak, half in found:
+            by_onset += np.histogram([(pk - first) / fps], edges)[0]
+            by_end += np.histogram([(last - pk) / fps], edges)[0]
             shut = np.arange(st, en)
             e = {
                 "peak": peak,
@@ -186,11 +211,27 @@ def main(argv=None) -> int:
         "bilabial_share_of_speech_time": round(t_bilabial / t_speech, 3) if t_speech else None,
         "blinks_in_speech_with_peak_in_bilabial": sum(e["bilabial_at_peak"] for e in ev if e["speech"]),
         "blinks_in_speech": sum(e["speech"] for e in ev),
+        "bilabial_ratio_to_chance": round(
+            sum(e["bilabial_at_peak"] for e in ev if e["speech"])
+            / (sum(e["speech"] for e in ev) * t_bilabial / t_speech),
+            3,
+        )
+        if ev
+        else None,
+        "blinks_per_minute_last_0.75s_of_speech": round(60 * n_end / t_end, 1),
+        "blinks_per_minute_speech_before_that": round(60 * n_mid / t_mid, 1),
         "blinks_overlapping_bilabial": sum(e["bilabial_overlap"] for e in ev),
         "blink_peak_minus_speech_onset_s": np.percentile(rel_onset, [10, 25, 50, 75, 90]).round(2).tolist()
         if ev
         else None,
         "blink_peak_minus_speech_end_s": np.percentile(rel_end, [10, 25, 50, 75, 90]).round(2).tolist() if ev else None,
+        "inter_blink_interval_s_p5_p25_p50": np.percentile(ibi, [5, 25, 50]).round(2).tolist() if ibi else None,
+        "rate_per_min_by_time_from_speech_onset": {
+            f"{lo:+.2f}": round(float(60 * k / e), 1) for lo, k, e in zip(edges, by_onset, exp_onset) if e > 60
+        },
+        "rate_per_min_by_time_before_speech_end": {
+            f"{lo:+.2f}": round(float(60 * k / e), 1) for lo, k, e in zip(edges, by_end, exp_end) if e > 60
+        },
         "pose_sd_within_sentence": dict(zip(names, np.std(dev, axis=0).round(3).tolist())),
         "pose_abs_p50_p90_p99": {
             k: np.percentile(np.abs(dev[:, j]), [50, 90, 99]).round(2).tolist() for j, k in enumerate(names)

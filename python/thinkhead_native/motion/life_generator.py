@@ -33,22 +33,25 @@ from ..errors import InputError
 from .life import LifeTrack
 
 # -- measured in GRID s1 (docs/life.md; docs/life/measure.py) ----------------------------------
-#: Blinks a minute in speech and in pauses (sentence-initial and -final silence).
-BLINK_RATE_SPEECH = 9.0
-BLINK_RATE_PAUSE = 30.0
+#: Blinks a minute: in the last PHRASE_END_S of a phrase's speech (where this speaker's blinks
+#: gather), in the rest of the speech, and in pauses.
+BLINK_RATE_PHRASE_END = 73.7
+PHRASE_END_S = 0.75
+BLINK_RATE_SPEECH = 19.6
+BLINK_RATE_PAUSE = 17.6
 #: Seconds of lid closing (open -> shut) and opening (shut -> open); the lid stays shut between.
 BLINK_CLOSE_S = 0.08
 BLINK_HOLD_S = 0.04
 BLINK_OPEN_S = 0.16
 #: Peak closure of a generated blink (a full blink shuts the lid).
 BLINK_DEPTH = 1.0
-#: No blink starts within this many seconds after the start of the previous one.
-BLINK_REFRACTORY_S = 0.6
-#: The blink's hazard is multiplied by this within PHRASE_END_S after a phrase's last phone.
-PHRASE_END_GAIN = 2.0
-PHRASE_END_S = 0.4
-#: Phones that close the lips: no blink overlaps one (the corpus shows none, docs/life.md).
+#: No blink starts within this many seconds after the start of the previous one (the 5th
+#: percentile of the intervals between blinks: double blinks are common).
+BLINK_REFRACTORY_S = 0.24
+#: Phones that close the lips, and the hazard's factor where the lids would be shut during one:
+#: the corpus's blinks peak in a bilabial 0.63 times as often as chance would have it.
 BILABIALS = ("P", "B", "M")
+BILABIAL_GAIN = 0.63
 
 # -- gaze (published figures: docs/life.md) ---------------------------------------------------
 #: Saccade duration = SACCADE_BASE_S + SACCADE_S_PER_DEG * amplitude (Carpenter 1988).
@@ -151,16 +154,28 @@ def in_spans(times: np.ndarray, spans) -> np.ndarray:
 
 
 # -- blinks -----------------------------------------------------------------------------------------
+def blink_rate(t: np.ndarray, phone_seq) -> np.ndarray:
+    """The blink hazard (blinks a second) at times `t` (a blink starting at t): by phrase position
+    (the last PHRASE_END_S of a phrase, the rest of the speech, pauses), times BILABIAL_GAIN where
+    the lids would be shut (t + close .. t + close + hold) during a lip closure."""
+    ph = phrases(phone_seq)
+    rate = np.where(in_spans(t, ph), BLINK_RATE_SPEECH, BLINK_RATE_PAUSE) / 60.0
+    rate[in_spans(t, [(max(a, b - PHRASE_END_S), b) for a, b in ph])] = BLINK_RATE_PHRASE_END / 60.0
+    lo, hi = t + BLINK_CLOSE_S, t + BLINK_CLOSE_S + BLINK_HOLD_S
+    for a, b in bilabial_spans(phone_seq):
+        rate[(lo < b) & (hi > a)] *= BILABIAL_GAIN
+    return rate
+
+
 class BlinkProcess:
-    """Blink onsets of a hazard process stepped every `step` s from time 0, advanced as far as
-    the phones are known (`advance`): offline once to the end, in a stream chunk by chunk, with
-    the same onsets for the same seed either way."""
+    """Blink onsets of a hazard process (`blink_rate`) stepped every `step` s from time 0,
+    advanced as far as the phones are known (`advance`): offline once to the end, in a stream
+    chunk by chunk, with the same onsets for the same seed either way."""
 
     def __init__(self, rng: np.random.Generator, step: float = 0.01):
         self.rng, self.step = rng, float(step)
         self.next = 0  # the next step's index
         self.onsets: list[float] = []
-        self._pending = False
 
     def advance(self, until: float, phone_seq) -> None:
         """Decide every step before `until` s (the phones must be known to `until` + LOOKAHEAD_S,
@@ -170,22 +185,12 @@ class BlinkProcess:
             return
         t = np.arange(self.next, stop) * self.step
         self.next = stop
-        ph = phrases(phone_seq)
-        rate = np.where(in_spans(t, ph), BLINK_RATE_SPEECH, BLINK_RATE_PAUSE) / 60.0
-        for _, b in ph:
-            rate[(t >= b) & (t < b + PHRASE_END_S)] *= PHRASE_END_GAIN
+        rate = blink_rate(t, phone_seq)
         u = self.rng.random(len(t))
-        blocked = [(a, b) for a, b in bilabial_spans(phone_seq) if b > t[0]]
-        whole = BLINK_CLOSE_S + BLINK_HOLD_S
-        for i, ti in enumerate(t):
-            if self.onsets and ti - self.onsets[-1] < BLINK_REFRACTORY_S - 1e-9:
+        for i in np.flatnonzero(u < rate * self.step):
+            if self.onsets and t[i] - self.onsets[-1] < BLINK_REFRACTORY_S - 1e-9:
                 continue
-            self._pending = self._pending or u[i] < rate[i] * self.step
-            # The lids shut within `whole` of the onset: a blink that would meet a lip closure
-            # waits until it has passed (the rate stays the same).
-            if self._pending and not any(a < ti + whole and ti < b for a, b in blocked):
-                self.onsets.append(float(ti))
-                self._pending = False
+            self.onsets.append(float(t[i]))
 
 
 def blink_onsets(phone_seq, duration: float, rng: np.random.Generator, step: float = 0.01) -> np.ndarray:
@@ -433,10 +438,10 @@ class LifeGenerator:
         return LifeTrack(fps, track.head_rotation, track.head_translation, track.blink, track.gaze)
 
 
-#: Seconds of phones beyond a frame that its life needs: a blink's lid closing and hold are
-#: checked against the bilabials ahead of it, and a pause is a phrase break once it has lasted
-#: PHRASE_PAUSE_S.
-LOOKAHEAD_S = max(BLINK_CLOSE_S + BLINK_HOLD_S, PHRASE_PAUSE_S)
+#: Seconds of phones beyond a frame that its life needs: a blink's hazard depends on whether a
+#: phrase ends within PHRASE_END_S, and a pause is a phrase break once it has lasted
+#: PHRASE_PAUSE_S (the bilabials a blink's lids would meet lie nearer).
+LOOKAHEAD_S = PHRASE_END_S + PHRASE_PAUSE_S
 
 
 @dataclass
