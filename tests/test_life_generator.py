@@ -72,6 +72,12 @@ def test_the_blink_hazard_follows_the_phrase_position_and_the_lip_closures():
         r[:4], [lg.BLINK_RATE_PAUSE, lg.BLINK_RATE_SPEECH, lg.BLINK_RATE_PHRASE_END, lg.BLINK_RATE_PAUSE]
     )
     assert r[4] == pytest.approx(lg.BLINK_RATE_SPEECH * lg.BILABIAL_GAIN)  # the lids would shut in the /m/
+    lg_gain = lg.BILABIAL_GAIN
+    try:
+        lg.BILABIAL_GAIN = 0.0  # a speaker who never blinks in a lip closure
+        assert lg.blink_rate(t, seq)[4] == 0.0 and lg.blink_rate(t, seq)[1] > 0
+    finally:
+        lg.BILABIAL_GAIN = lg_gain
 
 
 def test_generated_blinks_have_the_measured_rates(db):
@@ -93,18 +99,13 @@ def test_generated_blinks_have_the_measured_rates(db):
     n_end = lg.in_spans(onsets, end_zone).sum()
     n_speech = lg.in_spans(onsets, ph).sum() - n_end
     n_pause = len(onsets) - n_end - n_speech
-    # each near the rate it is made with (the refractory interval and the lip closures take a little)
+    # each near the rate it is made with (the hazard makes up for the refractory interval)
     for n, t, want in (
         (n_end, t_end, lg.BLINK_RATE_PHRASE_END),
         (n_speech, t_speech, lg.BLINK_RATE_SPEECH),
         (n_pause, t_pause, lg.BLINK_RATE_PAUSE),
     ):
-        assert 0.6 * want < n / t < 1.2 * want, (n, t, want)
-    # fewer blinks meet a lip closure than chance would give
-    lips = lg.bilabial_spans(seq)
-    shut = lg.in_spans(onsets + lg.BLINK_CLOSE_S + 0.5 * lg.BLINK_HOLD_S, lips).mean()
-    share = sum(b - a for a, b in lips) / sum(b - a for a, b in ph)
-    assert shut < 0.9 * share * (len(onsets) - n_pause) / len(onsets)
+        assert 0.8 * want < n / t < 1.2 * want, (n, t, want)
 
 
 def test_a_blink_closes_faster_than_it_opens():

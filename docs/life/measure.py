@@ -107,6 +107,8 @@ def main(argv=None) -> int:
     ibi = []
     t_end = t_mid = 0.0  # speech time in the last PHRASE_END_S and before it
     n_end = n_mid = 0
+    bil_end = bil_mid = 0.0  # bilabial time in each
+    hit_end = hit_mid = 0  # blinks peaking in a bilabial, in each
     # blinks and exposure (s) by position: bins of 0.25 s from the speech onset and to its end
     edges = np.arange(-1.0, 3.01, 0.25)
     by_onset, exp_onset = np.zeros(len(edges) - 1), np.zeros(len(edges) - 1)
@@ -135,10 +137,16 @@ def main(argv=None) -> int:
         near_end = sp & (tt > last / fps - PHRASE_END_S)
         t_end += near_end.sum() / fps
         t_mid += (sp & ~near_end).sum() / fps
+        if bil is not None:
+            bil_end += (bil & near_end).sum() / fps
+            bil_mid += (bil & sp & ~near_end).sum() / fps
         for _, pk, _, _, _ in found:
             if sp[pk]:
                 n_end += int(near_end[pk])
                 n_mid += int(not near_end[pk])
+                if bil is not None and bil[pk]:
+                    hit_end += int(near_end[pk])
+                    hit_mid += int(not near_end[pk])
         ibi += [(b[1] - a_[1]) / fps for a_, b in zip(found, found[1:])]
         for st, pk, en, peak, half in found:
             by_onset += np.histogram([(pk - first) / fps], edges)[0]
@@ -218,6 +226,10 @@ def main(argv=None) -> int:
         )
         if ev
         else None,
+        "bilabial_ratio_to_chance_by_position": round(
+            (hit_end + hit_mid) / (n_end * bil_end / t_end + n_mid * bil_mid / t_mid), 3
+        ),
+        "bilabial_share_last_0.75s_and_before": [round(bil_end / t_end, 3), round(bil_mid / t_mid, 3)],
         "blinks_per_minute_last_0.75s_of_speech": round(60 * n_end / t_end, 1),
         "blinks_per_minute_speech_before_that": round(60 * n_mid / t_mid, 1),
         "blinks_overlapping_bilabial": sum(e["bilabial_overlap"] for e in ev),

@@ -5,9 +5,10 @@
 What each part does (the measurements behind the numbers are in docs/life.md):
 
 - blinks: a point process in continuous time (so the same seed gives the same blinks at any
-  frame rate) with the rate measured in the corpus, raised in pauses and at phrase ends and
-  suppressed inside bilabial closures (/p b m/) and a refractory interval after each blink;
-  each blink closes fast and opens slower, with the durations measured;
+  frame rate) with the rates measured in the corpus by phrase position (most in the last
+  0.75 s of a phrase, fewer in the rest of the speech and in pauses), a refractory interval
+  after each blink, and a factor in bilabial closures (/p b m/: 1, the corpus shows no
+  avoidance); each blink closes fast and opens slower, with the durations measured;
 - gaze: fixations on the target (the camera unless `LifeOptions.gaze_target`) with small
   fixational saccades, and a look away at some phrase onsets; saccades follow the main
   sequence (duration = 21 ms + 2.2 ms per degree, Carpenter 1988); the lids follow the eyes
@@ -48,10 +49,11 @@ BLINK_DEPTH = 1.0
 #: No blink starts within this many seconds after the start of the previous one (the 5th
 #: percentile of the intervals between blinks: double blinks are common).
 BLINK_REFRACTORY_S = 0.24
-#: Phones that close the lips, and the hazard's factor where the lids would be shut during one:
-#: the corpus's blinks peak in a bilabial 0.63 times as often as chance would have it.
+#: Phones that close the lips, and the hazard's factor where the lids would be shut during one.
+#: 1: the corpus shows no avoidance (its blinks peak in a bilabial 0.94 times as often as chance
+#: at the same phrase positions, 52 against 55; docs/life.md), so none is made.
 BILABIALS = ("P", "B", "M")
-BILABIAL_GAIN = 0.63
+BILABIAL_GAIN = 1.0
 
 # -- gaze (published figures: docs/life.md) ---------------------------------------------------
 #: Saccade duration = SACCADE_BASE_S + SACCADE_S_PER_DEG * amplitude (Carpenter 1988).
@@ -186,6 +188,9 @@ class BlinkProcess:
         t = np.arange(self.next, stop) * self.step
         self.next = stop
         rate = blink_rate(t, phone_seq)
+        # The refractory interval is dead time: raise the hazard so that the rates come out as
+        # measured (a dead-time process of rate r has r / (1 - r * tau) when it is live).
+        rate = rate / np.maximum(1.0 - rate * BLINK_REFRACTORY_S, 0.2)
         u = self.rng.random(len(t))
         for i in np.flatnonzero(u < rate * self.step):
             if self.onsets and t[i] - self.onsets[-1] < BLINK_REFRACTORY_S - 1e-9:
