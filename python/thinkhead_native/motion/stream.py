@@ -14,7 +14,7 @@ coalescence delay of dp and the spline window at the output rate; they equal the
 generator's (300 Hz: bit for bit; at fps: to float32 rounding). docs/generator.md gives the
 look-ahead, the tolerances and the memory used. With a life generator (a TalkingHead's, or
 `life=`), each chunk also carries the blinks, gaze and head motion that became final
-(`Chunk.life`, a `life_generator.LifeChunk`: their own look-ahead, LOOKAHEAD_S = 0.15 s of
+(`Chunk.life`, a `life_generator.LifeChunk`: their own look-ahead, LOOKAHEAD_S = 0.9 s of
 phones; docs/life.md).
 """
 
