@@ -269,19 +269,24 @@ class GazeProcess:
         for a, away, back in self.aversions:
             events += [(max(a - 0.1, 0.0), away), (a + AVERSION_S, back)]
         events.sort(key=lambda e: e[0])
-        out = np.tile(self.base, (len(times), 1))
+        times = np.asarray(times, np.float64)
+        out = np.empty((len(times), 2))
         current = self.base.copy()
         free = -np.inf  # the eye is free to move again from this time
+        done = 0  # frames before this one are set
         for t0, goal in events:
             t0 = max(t0, free)  # a saccade waits for the fixation before it to last MIN_FIXATION_S
             amp = math.degrees(float(np.linalg.norm(goal - current)))
             d = float(saccade_duration(amp))
             free = t0 + d + MIN_FIXATION_S
-            s = np.clip((times - t0) / d, 0.0, 1.0)
+            a, b = np.searchsorted(times, [t0, t0 + d], side="left")
+            out[done:a] = current  # the fixation before the saccade
+            s = np.clip((times[a:b] - t0) / d, 0.0, 1.0)
             s = s * s * s * (10 - 15 * s + 6 * s * s)  # minimum-jerk: a bell-shaped velocity
-            after = times >= t0
-            out[after] = current + s[after, None] * (goal - current)
+            out[a:b] = current + s[:, None] * (goal - current)
+            done = max(done, int(b))
             current = goal
+        out[done:] = current
         return out
 
 
