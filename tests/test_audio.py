@@ -29,7 +29,7 @@ def test_load_wav_and_resample(tmp_path):
     np.testing.assert_allclose(y[100:-100], 8000 * np.sin(2 * np.pi * 440 * t16[100:-100]), atol=30)
     bad = tmp_path / "b.wav"
     bad.write_text("RIFF nonsense")
-    with pytest.raises(InputError, match="b.wav: not a PCM wav"):
+    with pytest.raises(InputError, match="b.wav: ffmpeg cannot read its audio"):
         audio.read_wav(bad)
 
 

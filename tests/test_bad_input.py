@@ -174,7 +174,7 @@ def test_bad_audio_with_a_timing(tmp_path):
     notwav = tmp_path / "speech.wav"
     notwav.write_bytes(b"RIFF....WAVEfmt garbage")
     r = cli("run", "--timing", seg, "--audio", notwav, "-o", tmp_path / "o.mp4")
-    assert_one_line_error(r, "speech.wav: not a PCM wav file")
+    assert_one_line_error(r, "speech.wav: damaged wav header")
     assert leftovers(tmp_path, [seg, notwav]) == []
 
 

@@ -176,7 +176,7 @@ def test_description_bad_json_and_missing_file(tmp_path):
     p.write_text('{\n "format": "thinkhead-face-description",\n "version": 1,,\n}')
     with pytest.raises(InputError, match=r"bad\.json:3: not valid JSON"):
         load_description(p)
-    with pytest.raises(InputError, match="cannot read"):
+    with pytest.raises(InputError, match="no such face description"):
         load_description(tmp_path / "nope.json")
 
 

@@ -57,7 +57,7 @@ def test_split_sentences():
 
 
 def test_words_of():
-    assert tts.words_of("Hello, World! It's 2 o'clock.") == ["hello", "world", "it's", "2", "o'clock"]
+    assert tts.words_of("Hello, World! It's 2 o'clock.") == ["hello", "world", "it's", "two", "o'clock"]
 
 
 # ---------------------------------------------------------------- Speech

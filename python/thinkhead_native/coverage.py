@@ -49,7 +49,7 @@ from . import phones
 from .articulation import DISTANCE as ARTICULATORY_DISTANCE
 from .cli import ArgumentParser, Progress, main_guard
 from .errors import InputError, UsageError
-from .files import atomic_output
+from .files import atomic_output, read_text_input
 from .motion.database import MotionDatabase
 from .motion.generator import VISEME_TABLE, Generator
 from .speech.tts import FESTIVAL_VOICES, Festival, clean_text
@@ -333,10 +333,7 @@ def _require_speakable(text: str, where: str) -> None:
 
 def read_ids(path) -> list[str]:
     """Sentence ids, separated by white space, from a file (the held-out list of --exclude)."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such id list")
-    ids = path.read_text(errors="replace").split()
+    ids = read_text_input(path, "id list").split()
     if not ids:
         raise InputError(f"{path}: the id list is empty")
     return ids

@@ -33,7 +33,7 @@ from .motion.generator import Generator, GeneratorOptions, Motion
 from .motion.life import LifeTrack
 from .motion.stream import MotionStream, stream_utterances
 from .speech import tts
-from .speech.timing import read_timing
+from .speech.timing import PhoneTiming, check_matches_audio, read_timing
 
 DEFAULT_FPS = 25.0
 DEFAULT_SIZE = (640, 480)
@@ -163,13 +163,16 @@ class TalkingHead:
 
     def from_timing(self, timing, wav_path=None, text: str | None = None) -> Utterance:
         """Given phone timing (a timing file's path or a sequence) and optionally its sound."""
+        timing_name = "the timing"
         if isinstance(timing, (str, Path)):
-            timing = read_timing(timing)
+            timing_name, timing = str(timing), read_timing(timing)
         t0 = time.perf_counter()
         motion = self.generator.generate(timing)
         samples = rate = None
         if wav_path is not None:
             samples, rate = read_wav(wav_path)
+            end = timing.end if isinstance(timing, PhoneTiming) else max((float(t[2]) for t in timing), default=0.0)
+            check_matches_audio(end, samples.size / rate, timing_name, wav_path)
         return Utterance(
             text,
             timing,

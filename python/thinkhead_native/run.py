@@ -25,6 +25,7 @@ from pathlib import Path
 
 from .cli import ArgumentParser, frame_rate, main_guard, video_size
 from .errors import InputError, UsageError
+from .files import check_distinct, check_output_path
 
 #: The generator options run takes as flags (GeneratorOptions fields; evaluate takes them all).
 RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "w_context")
@@ -102,9 +103,23 @@ def _check_args(args) -> None:
         raise UsageError(f"{args.output}: the video output must be an .mp4 file")
 
 
+def _check_files(args, output, exports: dict) -> None:
+    """Every output a regular file or a new path, none of them an input or another output."""
+    outputs = {"video": output, **{f"--export-{k}": v for k, v in exports.items()}}
+    if exports.get("csv"):  # the csv export writes FILE and FILE's stem + .pcs.csv
+        csv = Path(exports["csv"])
+        outputs["--export-csv (PCs)"] = csv.with_name(csv.stem + ".pcs.csv")
+    inputs = {"--timing": args.timing, "--audio": args.audio, "--db": args.db, "--description": args.description}
+    check_distinct(inputs, outputs)
+    for path in outputs.values():
+        if path is not None:
+            check_output_path(path)
+
+
 @main_guard
 def main(argv=None):
     # Imported here, inside the guard: numpy, scipy and the C++ core take a moment to load.
+    from .face.export.description import load_description
     from .head import TalkingHead
     from .motion import generator
 
@@ -113,6 +128,10 @@ def main(argv=None):
     exports = {k: getattr(args, f"export_{k}") for k in EXPORTS if getattr(args, f"export_{k}")}
     output = args.output or (None if (exports or args.window) else "thinkhead.mp4")
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
+
+    _check_files(args, output, exports)
+    # The description is read before anything is written (a bad one must not leave a video).
+    description = None if args.description is None else load_description(args.description)
 
     voice = args.voice or ("kal" if args.tts == "festival" else "en")
     t0 = time.perf_counter()
@@ -129,7 +148,7 @@ def main(argv=None):
             head.write_video(utt, output, fps=args.fps, size=args.size, texture=not args.no_texture, face=args.face)
         if exports:
             t1 = time.perf_counter()
-            written = head.export(utt, exports, fps=args.fps, description=args.description)
+            written = head.export(utt, exports, fps=args.fps, description=description)
             utt.seconds["export"] = time.perf_counter() - t1
         if args.window:
             head.play(utt, fps=args.fps, size=args.size, face=args.face)

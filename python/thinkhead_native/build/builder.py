@@ -45,10 +45,11 @@ class BuildReport:
     seconds: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
-        # Group the reasons by their wording, numbers and sentence ids left out.
+        # Group the reasons by their wording: the sentence id and the numbers that stand alone
+        # become placeholders; digits inside names (bbas2p.mp4) are left as they are.
         reasons: dict[str, int] = {}
         for sid, r in self.left_out.items():
-            key = re.sub(r"\d+(\.\d+)?", "N", r.replace(f"{sid}: ", ""))
+            key = re.sub(r"(?<![\w.])\d+(\.\d+)?(?![\w.])", "N", r.replace(sid, "ID"))
             reasons[key] = reasons.get(key, 0) + 1
         return {"sentences_used": len(self.used), "sentences_left_out": len(self.left_out),
                 "left_out": self.left_out, "left_out_by_reason": reasons, "pcs": self.pcs,

@@ -14,6 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import InputError
+from ..files import read_text_input
 
 #: GRID's .align time unit.
 GRID_UNITS_PER_S = 25000.0
@@ -30,10 +31,7 @@ GRID_ATTRIBUTION = (
 
 def read_ids_file(path) -> list[str]:
     """Sentence ids, separated by white space, from a file (``ids.txt``, an --ids or --exclude list)."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such id list")
-    ids = [s.strip() for s in path.read_text(errors="replace").split() if s.strip()]
+    ids = [s.strip() for s in read_text_input(path, "id list").split() if s.strip()]
     if not ids:
         raise InputError(f"{path}: the id list is empty")
     return ids

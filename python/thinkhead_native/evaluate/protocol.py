@@ -179,6 +179,14 @@ def folds_of(ids: list[str], k: int, seed: int = 0) -> list[list[str]]:
     return [[ids[i] for i in sorted(order[f::k])] for f in range(k)]
 
 
+def require_prepared(prep, corpus, n: int) -> None:
+    """InputError when no sentence could be prepared, with the first one's reason (as build_db)."""
+    if not prep.sentences:
+        first = next(iter(prep.left_out.items()), None)
+        why = f" ({first[0]}: {first[1]})" if first else ""
+        raise InputError(f"{corpus}: none of the {n} sentences to evaluate could be prepared{why}")
+
+
 def fold_database(prep, held: set, share: float = 0.99) -> MotionDatabase:
     """The database of every prepared sentence not in `held`, with its own PCA."""
     if prep.marker_source != "mesh":
@@ -257,6 +265,7 @@ def run_evaluation(
     if folds is not None:
         folds_of(ids, folds)  # check K before the (long) preparation
         prep = prepare_corpus(corpus, ids, jobs=jobs, progress=progress)
+        require_prepared(prep, corpus, len(ids))
         return evaluate_options(prep, folds_of(list(prep.sentences), folds), options, progress, log)
     db = MotionDatabase.load(db_path)
     assert db.path is not None  # load() records where it read from
@@ -272,8 +281,7 @@ def run_evaluation(
         log(f"skipping {len(skipped)} sentences that {db.path.name} contains; evaluating {len(todo)}")
     ref = (db.ref_stable, db.meta["mm_per_px"]) if db.ref_stable is not None and "mm_per_px" in db.meta else None
     prep = prepare_corpus(corpus, todo, jobs=jobs, progress=progress, reference=ref)
-    if not prep.sentences:
-        raise InputError(f"{corpus}: none of the {len(todo)} sentences to evaluate could be prepared")
+    require_prepared(prep, corpus, len(todo))
     evs = evaluate_with_db(db, prep, options, progress)
     for ev in evs:
         ev.skipped = skipped

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..audio import wav_duration
 from ..errors import InputError, ToolError
-from ..files import atomic_output, find_program
+from ..files import atomic_output, find_program, one_line_reason
 
 
 class VideoWriter:
@@ -206,7 +206,7 @@ class VideoWriter:
         try:
             self._log.seek(0)
             lines = self._log.read().decode(errors="replace").strip().splitlines()
-            return lines[-1] if lines else "no message"
+            return one_line_reason("\n".join(lines)) if lines else "no message"
         except (OSError, ValueError):
             return "no message"
 

@@ -17,8 +17,10 @@ newer file is refused with one line saying which.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import stat
 import struct
 import zlib
 from dataclasses import dataclass
@@ -27,7 +29,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..files import atomic_output
+from ..files import atomic_output, format_size, read_input
+
+#: The largest container read (the shipped database is 4.4 MB; one with a texture a few more).
+MAX_CONTAINER_BYTES = 1 << 30
 
 
 @dataclass(frozen=True)
@@ -134,14 +139,14 @@ def write_container(path, arrays: dict[str, np.ndarray], meta: dict, fmt: Contai
 def read_container(path, fmt: ContainerFormat = MOTION_DB) -> tuple[dict[str, np.ndarray], dict]:
     """Read and verify a `fmt` file; arrays are read-only views of the file's bytes."""
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such {fmt.what}") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a directory, not a {fmt.what}") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    with contextlib.suppress(OSError):  # a sparse 10 GB file is refused before reading
+        st = path.stat()
+        if stat.S_ISREG(st.st_mode) and st.st_size > MAX_CONTAINER_BYTES:
+            raise InputError(
+                f"{path}: {st.st_size} bytes; refusing a {fmt.what} larger than {format_size(MAX_CONTAINER_BYTES)}"
+            )
+    # Only regular files (a FIFO would hang, /dev/zero never end), bounded while reading.
+    data = read_input(path, MAX_CONTAINER_BYTES, fmt.what)
     if data[: len(fmt.magic)] != fmt.magic:
         raise InputError(f"{path}: not a {fmt.title} (bad magic)")
     if len(data) < len(fmt.magic) + 8 + fmt.trailer_len:

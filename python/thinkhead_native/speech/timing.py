@@ -55,6 +55,7 @@ import json.decoder
 import json.scanner
 import math
 import re
+import stat
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import NamedTuple
@@ -63,7 +64,7 @@ import numpy as np
 
 from .. import phones as _phones
 from ..errors import InputError
-from ..files import atomic_output
+from ..files import atomic_output, read_input
 
 SIL = _phones.SIL
 
@@ -75,6 +76,12 @@ MAX_TOTAL_S = 3600.0
 MAX_PHONE_S = 20.0
 #: Timing files larger than this are refused before reading.
 MAX_FILE_BYTES = 64 * 1024 * 1024
+#: A .lab in whole numbers (HTK 100 ns units) whose phones average less than this is refused:
+#: its times are seconds or milliseconds (real phones last 30-300 ms).
+HTK_MIN_MEAN_PHONE_S = 0.001
+#: A timing file and its audio may end this far apart (absolute, or as a share of the audio).
+MAX_AUDIO_MISMATCH_S = 1.0
+MAX_AUDIO_MISMATCH_SHARE = 0.2
 
 FORMATS = ("seg", "htk", "textgrid", "pho", "json")
 
@@ -293,30 +300,36 @@ class PhoneTiming(Sequence):
         )
 
 
+def check_matches_audio(end_s: float, audio_s: float, timing_name, audio_name) -> None:
+    """InputError when a timing file and its audio end far apart (more than MAX_AUDIO_MISMATCH_S
+    and MAX_AUDIO_MISMATCH_SHARE of the audio): the face would move over silence or stop
+    while the voice goes on, usually because the audio is not the timing's."""
+    gap = abs(end_s - audio_s)
+    if gap > max(MAX_AUDIO_MISMATCH_S, MAX_AUDIO_MISMATCH_SHARE * audio_s):
+        raise InputError(
+            f"{timing_name}: the phones end at {end_s:.2f} s but {audio_name} lasts {audio_s:.2f} s; "
+            f"expected them within {MAX_AUDIO_MISMATCH_S:g} s or {100 * MAX_AUDIO_MISMATCH_SHARE:g}% "
+            f"(is it the audio of this timing?)"
+        )
+
+
 # ----------------------------------------------------------------------------------
 # file reading helpers
 
 
 def _read_bytes(path: Path) -> bytes:
     try:
-        size = path.stat().st_size
+        st = path.stat()
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    if path.is_dir():
-        raise InputError(f"{path}: is a directory, expected a timing file")
-    if size > MAX_FILE_BYTES:
+    if stat.S_ISREG(st.st_mode) and st.st_size > MAX_FILE_BYTES:
         raise InputError(
-            f"{path}: {size} bytes; refusing timing files larger than {MAX_FILE_BYTES // (1024 * 1024)} MiB"
+            f"{path}: {st.st_size} bytes; refusing timing files larger than {MAX_FILE_BYTES // (1024 * 1024)} MiB"
         )
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    if len(data) > MAX_FILE_BYTES:
-        raise InputError(f"{path}: refusing timing files larger than {MAX_FILE_BYTES // (1024 * 1024)} MiB")
-    return data
+    # Devices, FIFOs and directories are refused, and the limit holds while reading too.
+    return read_input(path, MAX_FILE_BYTES, "timing file")
 
 
 def _decode(path: Path, data: bytes, allow_utf16: bool = False) -> str:
@@ -433,7 +446,18 @@ def _parse_htk(path: Path, text: str) -> PhoneTiming:
         raise InputError(f"{path}:1: no labels; expected 'START END LABEL' lines")
     scale = 1.0 if seconds else 1e-7
     segs = [(p, _float(a, loc, "a start time") * scale, _float(b, loc, "an end time") * scale) for loc, a, b, p in rows]
-    return PhoneTiming(segs, where=[r[0] for r in rows])
+    timing = PhoneTiming(segs, where=[r[0] for r in rows])
+    if not seconds:
+        # Whole numbers are HTK's 100 ns units; a mean phone shorter than HTK_MIN_MEAN_PHONE_S
+        # means the file is in whole seconds or milliseconds, which would give a still face.
+        span = max(e for _, _, e in segs) - min(b for _, b, _ in segs)
+        if span / len(segs) < HTK_MIN_MEAN_PHONE_S:
+            raise InputError(
+                f"{path}:{rows[0][0].rsplit(':', 1)[1]}: whole-number times are read as HTK 100 ns units, "
+                f"which makes {len(segs)} phones last {span * 1e3:.3g} ms in all; if the times are seconds "
+                f"or milliseconds, write seconds with a decimal point (0.30)"
+            )
+    return timing
 
 
 # ----------------------------------------------------------------------------------

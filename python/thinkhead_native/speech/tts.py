@@ -63,6 +63,23 @@ _PUNCT_MAP = {
     "\u2212": "-",
     "\u2026": "...",
     "\u00a0": " ",
+    # Latin letters that have no accent to drop (NFKD leaves them whole):
+    "\u00df": "ss",
+    "\u00e6": "ae",
+    "\u00c6": "Ae",
+    "\u0153": "oe",
+    "\u0152": "Oe",
+    "\u00f8": "o",
+    "\u00d8": "O",
+    "\u0142": "l",
+    "\u0141": "L",
+    "\u0111": "d",
+    "\u0110": "D",
+    "\u00fe": "th",
+    "\u00de": "Th",
+    "\u00f0": "d",
+    "\u00d0": "D",
+    "\u0131": "i",
 }
 
 
@@ -92,7 +109,25 @@ def clean_text(text) -> str:
     return " ".join("".join(out).split())
 
 
+def _scripts_not_spoken(text: str) -> list[str]:
+    """The scripts (CYRILLIC, CJK, ARABIC, GREEK, ...) of the letters in `text` that are not Latin
+    letters once their accents are dropped: the voices (English) cannot say them."""
+    scripts: dict[str, None] = {}
+    for c in text:
+        if c.isalpha() and not unicodedata.normalize("NFKD", _PUNCT_MAP.get(c, c)).encode("ascii", "ignore").strip():
+            script = unicodedata.name(c, "UNKNOWN").split()[0]
+            if script != "LATIN":  # a rare Latin letter is dropped like an accent
+                scripts.setdefault(script, None)
+    return list(scripts)
+
+
 def _require_speakable(cleaned: str, original: str) -> None:
+    scripts = _scripts_not_spoken(original)
+    if scripts:
+        raise InputError(
+            f"text {original[:40]!r}: letters of the {', '.join(s.title() for s in scripts[:3])} script; the "
+            "voices speak English: Latin letters (accents are dropped), digits and punctuation; transliterate it"
+        )
     if not re.search(r"[A-Za-z0-9]", cleaned):
         what = "empty text" if not original.strip() else f"text {original[:40]!r}"
         raise InputError(f"{what}: nothing to say (expected at least one letter or digit)")
@@ -126,9 +161,70 @@ def _chunks(sentence: str, max_chars: int) -> Iterator[str]:
         yield sentence
 
 
+_ONES = (
+    "zero one two three four five six seven eight nine ten "
+    "eleven twelve thirteen fourteen fifteen sixteen seventeen eighteen nineteen"
+).split()
+_TENS = "_ _ twenty thirty forty fifty sixty seventy eighty ninety".split()
+_GROUPS = ["", "thousand", "million", "billion", "trillion"]
+
+
+def _below_thousand(n: int, and_first: bool) -> list[str]:
+    words = []
+    if n >= 100:
+        words += [_ONES[n // 100], "hundred"]
+        n %= 100
+        if n:
+            words.append("and")
+    elif n and and_first:
+        words.append("and")
+    if n >= 20:
+        words.append(_TENS[n // 10])
+        n %= 10
+        if n:
+            words.append(_ONES[n])
+    elif n or not words:
+        words.append(_ONES[n])
+    return words
+
+
+def number_words(digits: str) -> list[str]:
+    """A run of digits as words, as espeak-ng's English voice says them (so that its speech can
+    be aligned to them): 42 -> forty two, 1005 -> one thousand and five, 1999 -> nineteen hundred
+    and ninety nine; a leading zero or more than 15 digits digit by digit (007 -> zero zero seven)."""
+    if len(digits) > 15 or (len(digits) > 1 and digits[0] == "0"):
+        return [_ONES[int(d)] for d in digits]
+    n = int(digits)
+    if 1901 <= n <= 1999:
+        return ["nineteen", "hundred", *_below_thousand(n % 100, True)]
+    if n < 1000:
+        return _below_thousand(n, False)
+    groups = []
+    while n:
+        groups.append(n % 1000)
+        n //= 1000
+    words: list[str] = []
+    for i in range(len(groups) - 1, -1, -1):
+        g = groups[i]
+        if g:
+            words += _below_thousand(g, and_first=(i == 0 and g < 100))
+            if _GROUPS[i]:
+                words.append(_GROUPS[i])
+    return words
+
+
 def words_of(transcript: str) -> list[str]:
-    """The words of a transcript for forced alignment: lower case, letters, digits, apostrophes."""
-    return [w.strip("'") for w in re.findall(r"[a-z0-9']+", clean_text(transcript).lower()) if w.strip("'")]
+    """The words of a transcript for forced alignment: lower case, letters, apostrophes; numbers
+    spelled out as espeak-ng says them (3.5 -> three point five)."""
+    text = clean_text(transcript).lower()
+    text = re.sub(r"(\d)\.(\d+)", lambda m: m.group(1) + " point " + " ".join(m.group(2)), text)
+    words = []
+    for w in re.findall(r"[a-z']+|\d+", text):
+        if w[0].isdigit():
+            words += number_words(w)
+        elif w.strip("'"):
+            words.append(w.strip("'"))
+    return words
 
 
 # ----------------------------------------------------------------------------------

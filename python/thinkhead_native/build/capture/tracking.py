@@ -21,7 +21,7 @@ import numpy as np
 from ... import facemesh
 from ...cache import cache_file, cache_key
 from ...errors import InputError, ToolError
-from ...files import atomic_output
+from ...files import atomic_output, one_line_reason
 
 CAPTURE_VERSION = 1
 
@@ -64,10 +64,23 @@ def open_video(path):
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{path}: no such video file")
-    cap = cv2.VideoCapture(str(p))
-    if not cap.isOpened():
-        raise InputError(f"{path}: cannot decode the video (not a video file?)")
+    with _native_stderr_quiet() as log:  # libav's own lines ("[mov,mp4 @ 0x...] moov atom not found")
+        cap = cv2.VideoCapture(str(p))
+        opened = cap.isOpened()
+    if not opened:
+        said = log_text(log)
+        why = f": {one_line_reason(said)}" if said.strip() else ""
+        raise InputError(f"{path}: cannot decode the video (not a video file?){why}")
     return cv2, cap
+
+
+def log_text(log) -> str:
+    """What native code wrote to a `_native_stderr_quiet` scratch file."""
+    try:
+        log.seek(0)
+        return log.read().decode(errors="replace")
+    except (OSError, ValueError):
+        return ""
 
 
 @contextlib.contextmanager
@@ -81,7 +94,7 @@ def _native_stderr_quiet():
         with tempfile.TemporaryFile() as log:
             os.dup2(log.fileno(), 2)
             try:
-                yield
+                yield log
             finally:
                 sys.stderr.flush()
                 os.dup2(saved, 2)
@@ -162,7 +175,8 @@ def texture_frame(video_path, frame_index: int):
     n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
     frame = None
     for i in range(int(frame_index) + 1):  # decode sequentially: seeking in H.264 is inexact
-        ok, frame = cap.read()
+        with _native_stderr_quiet():
+            ok, frame = cap.read()
         if not ok:
             cap.release()
             raise InputError(f"{video_path}: frame {frame_index} does not exist "

@@ -27,13 +27,13 @@ import math
 import re
 from dataclasses import dataclass, field
 from importlib import resources
-from pathlib import Path
 from typing import NoReturn
 
 import numpy as np
 
 from ... import facemesh as fm
 from ...errors import InputError
+from ...files import read_text_input
 
 FORMAT = "thinkhead-face-description"
 VERSION = 1
@@ -634,12 +634,7 @@ def load_description(path=None) -> FaceDescription:
             text = f.read()
         path = f"<default {_DEFAULT_NAME}>"
     else:
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise InputError(f"{path}: cannot read the face description: {exc.strerror}") from None
-        except UnicodeDecodeError:
-            raise InputError(f"{path}: not a UTF-8 text file") from None
+        text = read_text_input(path, "face description")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
