@@ -12,9 +12,13 @@ generator and (if asked) rendering and encoding remain.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import math
 import tempfile
+import threading
 import time
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -46,6 +50,40 @@ def check_face(face: str) -> str:
     if face not in FACES:
         raise InputError(f"unknown face {face!r} (expected one of {', '.join(FACES)})")
     return face
+
+
+def _serialised(method):
+    """Run a TalkingHead method under the head's lock: one call at a time (see TalkingHead)."""
+
+    @functools.wraps(method)
+    def locked(self, *args, **kwargs):
+        with self._lock:
+            return method(self, *args, **kwargs)
+
+    return locked
+
+
+def _serialised_items(method):
+    """A TalkingHead generator whose every step runs under the head's lock, so that two threads
+    can each iterate one and only the steps take turns (the lock is not held between items)."""
+
+    @functools.wraps(method)
+    def locked(self, *args, **kwargs):
+        items = method(self, *args, **kwargs)
+        while True:
+            with self._lock:
+                try:
+                    item = next(items)
+                except StopIteration:
+                    return
+            yield item
+
+    return locked
+
+
+def _remove_file(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        path.unlink()
 
 
 @dataclass
@@ -89,6 +127,14 @@ class TalkingHead:
     ('kal' or 'slt'); tts: 'festival' or 'espeak'. options: the generator's GeneratorOptions
     (default: the evaluated defaults), keyword `changes` applied to it (selection="dp", ...;
     see `Generator`).
+
+    Threads: one head may be shared. Its calls are serialised by a lock (Festival, the GL
+    contexts and the generator's buffers are one each), so concurrent calls take turns and give
+    what a serial run gives; the generators (`say_sentences`, `stream`, `frames`) take the lock
+    for each item only. For parallel throughput use one head per thread. Temporary files: the
+    sound of an utterance made from speech (`Utterance.wav_path`) lives in the head's temporary
+    folder while the Utterance is referenced; it is removed with the Utterance, and the folder
+    on `close()` and at interpreter exit.
     """
 
     def __init__(
@@ -106,6 +152,7 @@ class TalkingHead:
         self._head_parts = None  # (asset, retargeter, rest points), loaded on first use
         self._tmp = tempfile.TemporaryDirectory(prefix="thinkhead-")
         self._count = 0
+        self._lock = threading.RLock()
 
     # -- speech -----------------------------------------------------------------------------
     @property
@@ -122,14 +169,18 @@ class TalkingHead:
         self._count += 1
         wav = Path(self._tmp.name) / f"utt{self._count}.wav"
         speech.write_wav(wav)
-        return Utterance(speech.text, speech.timing, motion, speech.samples, speech.rate, wav, seconds)
+        utt = Utterance(speech.text, speech.timing, motion, speech.samples, speech.rate, wav, seconds)
+        weakref.finalize(utt, _remove_file, wav)  # the folder holds only live utterances' sound
+        return utt
 
+    @_serialised
     def say(self, text: str) -> Utterance:
         """Text -> sound, phone timing and face motion (one utterance, however long)."""
         t0 = time.perf_counter()
         speech = self.tts.synthesize(text)
         return self._from_speech(speech, {"tts": time.perf_counter() - t0})
 
+    @_serialised_items
     def say_sentences(self, text: str):
         """Text of any length -> one Utterance per sentence, made as they are consumed
         (bounded memory for a paragraph of minutes)."""
@@ -155,12 +206,14 @@ class TalkingHead:
         them, get frames as soon as they are final."""
         return MotionStream(self, fps, points, options, **changes)
 
+    @_serialised
     def from_recording(self, wav_path, transcript: str) -> Utterance:
         """A person's own recorded voice (and its transcript) animates the face ("Wizard of Oz")."""
         t0 = time.perf_counter()
         speech = tts.speech_from_recording(wav_path, transcript)
         return self._from_speech(speech, {"alignment": time.perf_counter() - t0})
 
+    @_serialised
     def from_timing(self, timing, wav_path=None, text: str | None = None) -> Utterance:
         """Given phone timing (a timing file's path or a sequence) and optionally its sound."""
         timing_name = "the timing"
@@ -184,6 +237,7 @@ class TalkingHead:
         )
 
     # -- pictures -------------------------------------------------------------------------------
+    @_serialised
     def renderer(self, size=DEFAULT_SIZE, backend: str | None = None, texture: bool = True):
         """A renderer of this database's face (cached per size, backend and texture)."""
         if len(self.db.triangles) == 0:
@@ -205,6 +259,7 @@ class TalkingHead:
             )
         return self._renderers[key]
 
+    @_serialised
     def head_model(self):
         """(head asset, Retargeter, the database's rest face (468, 3)), loaded once."""
         if self._head_parts is None:
@@ -217,6 +272,7 @@ class TalkingHead:
             self._head_parts = (asset, Retargeter(asset), self.db.points(self.db.rest_pcs()[None])[0])
         return self._head_parts
 
+    @_serialised
     def head_renderer(self, size=DEFAULT_SIZE, backend: str | None = None):
         """A renderer of the whole head (cached per size and backend)."""
         key = ("head", tuple(size), backend)
@@ -224,6 +280,7 @@ class TalkingHead:
             self._renderers[key] = HeadRenderer(self.head_model()[0], int(size[0]), int(size[1]), backend=backend)
         return self._renderers[key]
 
+    @_serialised_items
     def head_frames_vertices(self, utt: Utterance, fps: float = DEFAULT_FPS):
         """(head vertices (N, 3) float32, phone or None) per frame: the generated points'
         displacements from the rest face, retargeted (ARKit weights, then the direct deformation)."""
@@ -233,6 +290,7 @@ class TalkingHead:
         for pts, phone in zip(points, phones):
             yield rt.frame(rt.displacements(pts, rest)[0], "combined").vertices.astype(np.float32), phone
 
+    @_serialised_items
     def frames(
         self,
         utt: Utterance,
@@ -253,6 +311,7 @@ class TalkingHead:
         for pts in utt.motion.points(fps):
             yield r.render(pts, out=buf)
 
+    @_serialised
     def write_video(
         self,
         utt: Utterance,
@@ -283,6 +342,7 @@ class TalkingHead:
         utt.seconds["render+encode"] = time.perf_counter() - t0
         return Path(path)
 
+    @_serialised
     def play(self, utt: Utterance, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, face: str = DEFAULT_FACE) -> dict:
         """Play the utterance live in a GLFW window (needs a display), with its sound."""
         if check_face(face) == "head":
@@ -310,6 +370,7 @@ class TalkingHead:
         )
 
     # -- exports --------------------------------------------------------------------------------
+    @_serialised
     def face_motion(self, utt: Utterance, fps: float = DEFAULT_FPS):
         """The utterance as an export.FaceMotion (for glTF, FAP, blendshapes, CSV)."""
         return FaceMotion(
@@ -323,10 +384,12 @@ class TalkingHead:
             neutral=self.db.rest_points(),
         )
 
+    @_serialised
     def export(self, utt: Utterance, targets: dict, fps: float = DEFAULT_FPS, description=None) -> dict:
         return export_all(self.face_motion(utt, fps), targets, description=description, fps=fps)
 
     # -- life cycle -------------------------------------------------------------------------------
+    @_serialised
     def close(self) -> None:
         for r in self._renderers.values():
             r.close()
