@@ -459,3 +459,18 @@ def test_tool_lines_are_condensed():
     assert one_line_reason(said) == "broken.mp3: Invalid data found when processing input"
     assert one_line_reason("") == "no reason given"
     assert len(one_line_reason("x" * 1000)) == 200
+
+
+@pytest.mark.parametrize("tool", ["live", "evaluate", "build_db", "export"])
+def test_every_command_refuses_an_output_onto_its_input(tmp_path, tool):
+    victim = tmp_path / "victim.mp4"
+    victim.write_bytes(b"precious")
+    (tmp_path / "corpus").mkdir()
+    args = {
+        "live": [victim, "-o", victim],
+        "evaluate": ["--corpus", tmp_path / "corpus", "--ids", victim, "--json", victim, "--folds", "2"],
+        "build_db": [tmp_path / "corpus", "--exclude", victim, "-o", victim],
+        "export": ["--neutral", victim, "-o", victim],
+    }[tool]
+    one_line(cli(tool, *args, timeout=120), 2, f"{victim}: the", "output is also the input")
+    assert victim.read_bytes() == b"precious"

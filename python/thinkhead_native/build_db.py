@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 from .cli import ArgumentParser, main_guard
+from .files import check_distinct, check_output_path
 
 
 @main_guard
@@ -51,6 +52,8 @@ def main(argv=None):
     ap.add_argument("--share", type=float, default=0.99, help="variance the kept PCs cover (default 0.99)")
     ap.add_argument("--jobs", type=int, default=2, help="processes for tracking and alignment")
     args = ap.parse_args(argv)
+    check_distinct({"--ids": args.ids, "--exclude": args.exclude}, {"-o": args.output})
+    check_output_path(args.output)
     ids = read_ids_file(args.ids) if args.ids else None
     exclude = read_ids_file(args.exclude) if args.exclude else None
     db, report = build(args.corpus, args.output, ids, exclude, args.markers, args.share, args.jobs)

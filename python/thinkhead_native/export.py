@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .cli import ArgumentParser, main_guard
 from .errors import InputError, UsageError
-from .files import atomic_output
+from .files import atomic_output, check_distinct
 
 
 def _load_neutral(path: str):
@@ -57,6 +57,7 @@ def main(argv=None):
         return 0
     if not (a.neutral and a.output):
         raise UsageError("give --neutral FILE and -o OUTPUT (or --check FILE)")
+    check_distinct({"--neutral": a.neutral}, {"-o": a.output})
     desc = generate_description(_load_neutral(a.neutral), source=a.source)
     with atomic_output(a.output) as tmp:
         tmp.write_text(dump_description(desc), encoding="utf-8")

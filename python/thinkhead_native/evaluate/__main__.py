@@ -37,7 +37,7 @@ from pathlib import Path
 
 from ..cli import ArgumentParser, main_guard, positive
 from ..errors import UsageError
-from ..files import atomic_output
+from ..files import atomic_output, check_distinct, check_output_path
 
 
 @main_guard
@@ -83,6 +83,9 @@ def main(argv=None):
     def log(msg):
         print(msg, file=sys.stderr, flush=True)
 
+    check_distinct({"--ids": args.ids, "--db": args.db}, {"--json": args.json})
+    if args.json:
+        check_output_path(args.json)
     grid = [opts, *OPTION_GRID[1:]] if args.compare_options else [opts]
     evs = run_evaluation(args.corpus, ids, args.db, args.folds, grid, progress=True, jobs=args.jobs, log=log)
     ev = evs[0]

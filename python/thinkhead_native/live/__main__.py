@@ -18,6 +18,7 @@ from pathlib import Path
 
 from ..cli import ArgumentParser, main_guard, video_size
 from ..errors import UsageError
+from ..files import check_distinct, check_output_path
 
 
 def parser() -> argparse.ArgumentParser:
@@ -97,6 +98,9 @@ def main(argv=None):
         raise UsageError("nothing to do: give -o OUT.mp4 and/or --window")
     if args.output and Path(args.output).suffix.lower() != ".mp4":
         raise UsageError(f"{args.output}: the video output must be an .mp4 file")
+    check_distinct({"WAV": args.wav, "--db": args.db}, {"video": args.output})
+    if args.output:
+        check_output_path(args.output)
     try:
         w, h = video_size(args.size)
     except argparse.ArgumentTypeError as exc:
