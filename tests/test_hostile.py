@@ -343,6 +343,11 @@ def test_what_recorders_write_is_read(tmp_path, name, make):
         ("empty.wav", wav_bytes(b""), "empty.wav: the recording has no samples"),
         ("one-hz.wav", wav_bytes(rate=1), "one-hz.wav: the wav header gives a sample rate of 1 Hz; expected 4000"),
         ("no-data.wav", wav_bytes()[:36], "no-data.wav: damaged wav file (no data chunk)"),
+        (
+            "many-chunks.wav",
+            b"RIFF\xff\xff\xff\xffWAVE" + b"junk\0\0\0\0" * 10001,
+            "many-chunks.wav: damaged wav file (more than 10000 chunks before the data)",
+        ),
     ],
 )
 def test_wavs_that_hold_no_speech_are_refused(tmp_path, name, content, message):
@@ -350,6 +355,15 @@ def test_wavs_that_hold_no_speech_are_refused(tmp_path, name, content, message):
     r = run_with_audio(tmp_path, tmp_path / name, "-o", tmp_path / "o.mp4")
     one_line(r, 1, message)
     assert not (tmp_path / "o.mp4").exists()
+
+
+def test_a_huge_sparse_wav_is_refused_before_reading(tmp_path):
+    big = tmp_path / "big.wav"
+    with open(big, "wb") as f:  # 64 channels of 32-bit at 384 kHz for 30 minutes, on paper
+        f.write(wav_bytes(b"", rate=384000, channels=64, width=4, data_size=0xFFFFFFFF))
+        f.truncate(384000 * 256 * 1800)
+    r = run_with_audio(tmp_path, big, "-o", tmp_path / "o.mp4")
+    one_line(r, 1, "big.wav: 64 channels of 32-bit samples, more than 2 GiB; refusing a recording this big")
 
 
 @needs_ffmpeg

@@ -18,13 +18,17 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import InputError, ToolError
-from .files import atomic_output, file_kind, find_program, one_line_reason
+from .files import atomic_output, file_kind, find_program, format_size, one_line_reason
 
 #: Recordings longer than this are refused (the live input and recorded speech).
 MAX_RECORDING_S = 3600.0
 #: Sample rates outside this range are refused: no recorder writes them, and a 1 Hz header is
 #: damage, not sound.
 MIN_RATE, MAX_RATE = 4000, 384000
+
+#: The most sample data and the most RIFF chunks before it that a wav may have.
+MAX_WAV_BYTES = 2 << 30
+MAX_WAV_CHUNKS = 10000
 
 _PCM, _FLOAT, _EXTENSIBLE = 1, 3, 0xFFFE
 
@@ -57,7 +61,9 @@ def _wav_layout(f, size: int, path) -> WavLayout | None:
         return None
     fmt = None
     pos = 12
-    while pos + 8 <= size:
+    for _ in range(MAX_WAV_CHUNKS):  # a file of a million empty chunks is not a recording
+        if pos + 8 > size:
+            break
         f.seek(pos)
         cid, clen = struct.unpack("<4sI", f.read(8))
         body = pos + 8
@@ -89,6 +95,8 @@ def _wav_layout(f, size: int, path) -> WavLayout | None:
             frames = min(claimed, held) // (channels * width)
             return WavLayout(code, channels, rate, width, body, frames)
         pos = body + clen + (clen & 1)  # chunks are padded to even sizes
+    else:
+        raise InputError(f"{path}: damaged wav file (more than {MAX_WAV_CHUNKS} chunks before the data)")
     raise InputError(f"{path}: damaged wav file (no {'data' if fmt else 'fmt'} chunk)")
 
 
@@ -139,6 +147,11 @@ def read_wav(path) -> tuple[np.ndarray, int]:
             if lay is not None:
                 if lay.duration > MAX_RECORDING_S:
                     raise InputError(f"{path}: {lay.duration:.0f} s of audio; refusing more than an hour")
+                if lay.frames * lay.channels * lay.width > MAX_WAV_BYTES:
+                    raise InputError(
+                        f"{path}: {lay.channels} channels of {8 * lay.width}-bit samples, more than "
+                        f"{format_size(MAX_WAV_BYTES)}; refusing a recording this big"
+                    )
                 f.seek(lay.offset)
                 raw = f.read(lay.frames * lay.channels * lay.width)
         except (OSError, struct.error) as exc:
