@@ -1,4 +1,5 @@
 import atexit
+import importlib.util
 import os
 import shutil
 import subprocess
@@ -36,6 +37,14 @@ def rng():
 
 def have(tool: str) -> bool:
     return shutil.which(tool) is not None
+
+
+#: Building a database from video tracks faces with mediapipe and OpenCV (the build extra);
+#: mediapipe pins numpy<2, so a numpy 2 environment has neither and these tests skip there.
+needs_tracking = pytest.mark.skipif(
+    importlib.util.find_spec("mediapipe") is None or importlib.util.find_spec("cv2") is None,
+    reason="needs mediapipe and OpenCV (the build extra)",
+)
 
 
 # ---------------------------------------------------------------- fuzzing (tests/test_fuzz.py)

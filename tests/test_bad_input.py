@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import have
+from conftest import have, needs_tracking
 
 PY = sys.executable
 SHIPPED_DB = Path(__file__).resolve().parents[1] / "python" / "thinkhead_native" / "data" / "grid-s1.thdb"
@@ -399,6 +399,7 @@ def test_video_without_a_face(tmp_path):
 
 
 @needs_ffmpeg
+@needs_tracking
 @pytest.mark.corpus
 def test_faceless_and_soundless_videos_are_left_out_with_reasons(corpus_dir, tmp_path):
     sid = corpus_dir.joinpath("ids.txt").read_text().split()[0]
@@ -427,6 +428,7 @@ def test_faceless_and_soundless_videos_are_left_out_with_reasons(corpus_dir, tmp
 
 
 @needs_ffmpeg
+@needs_tracking
 @pytest.mark.corpus
 def test_soundless_video_alone_is_one_line(corpus_dir, tmp_path):
     sid = corpus_dir.joinpath("ids.txt").read_text().split()[0]
@@ -443,6 +445,7 @@ def test_soundless_video_alone_is_one_line(corpus_dir, tmp_path):
 
 
 @needs_ffmpeg
+@needs_tracking
 @pytest.mark.corpus
 def test_transcript_that_does_not_match_the_audio(corpus_dir, tmp_path):
     sid = corpus_dir.joinpath("ids.txt").read_text().split()[0]

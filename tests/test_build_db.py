@@ -4,6 +4,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import needs_tracking
 
 from thinkhead_native import facemesh, phones
 from thinkhead_native.build.builder import SentenceInput, assemble, tidy_phones
@@ -74,6 +75,7 @@ def test_cli_bad_corpus_is_one_line_and_exit_1(tmp_path, capsys):
     assert not (tmp_path / "x.thdb").exists()
 
 
+@needs_tracking
 @pytest.mark.corpus
 @pytest.mark.slow
 def test_build_from_real_sentences(corpus_dir, tmp_path):

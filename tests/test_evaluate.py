@@ -8,6 +8,7 @@ import pickle
 import numpy as np
 import pytest
 import synth
+from conftest import needs_tracking
 
 from thinkhead_native import InputError, phones
 from thinkhead_native import evaluate as E
@@ -314,6 +315,7 @@ def _ids_file(path, ids):
     return str(path)
 
 
+@needs_tracking
 @pytest.mark.corpus
 @pytest.mark.slow
 def test_two_folds_end_to_end_json_and_pictures(corpus_dir, tmp_path, capsys):
@@ -359,6 +361,7 @@ def test_two_folds_end_to_end_json_and_pictures(corpus_dir, tmp_path, capsys):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@needs_tracking
 @pytest.mark.corpus
 @pytest.mark.slow
 def test_db_built_with_exclude_evaluates_only_the_held_out(corpus_dir, tmp_path, capsys):
