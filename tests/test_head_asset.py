@@ -237,6 +237,16 @@ def test_the_build_reproduces_the_shipped_arrays():
     shipped, shipped_meta = asset_mod.read_asset_file(SHIPPED)
     assert set(arrays) == set(shipped)
     for name, a in arrays.items():
-        np.testing.assert_array_equal(a, shipped[name], err_msg=name)
+        if name not in ("reg_triangle", "reg_bary"):
+            np.testing.assert_array_equal(a, shipped[name], err_msg=name)
+    # A registered point on an edge is as near to both triangles that share it; which one wins
+    # the tie differs with the numpy version (8 of 468 under numpy 2). The point is the same.
+    v, f = arrays["vertices"].astype(np.float64), arrays["triangles"]
+
+    def surface_points(asset):
+        return np.einsum("pk,pkd->pd", asset["reg_bary"].astype(np.float64), v[f[asset["reg_triangle"]]])
+
+    np.testing.assert_allclose(surface_points(arrays), surface_points(shipped), atol=1e-5)
+    assert (arrays["reg_triangle"] == shipped["reg_triangle"]).mean() > 0.95
     assert meta["parts"] == shipped_meta["parts"]
     assert meta["registration"]["report"] == shipped_meta["registration"]["report"]
