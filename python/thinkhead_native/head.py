@@ -12,9 +12,13 @@ generator and (if asked) rendering and encoding remain.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import math
 import tempfile
+import threading
 import time
+import weakref
 import zlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -36,7 +40,7 @@ from .motion.life import LifeTrack
 from .motion.life_generator import LifeGenerator, LifeOptions
 from .motion.stream import MotionStream, stream_utterances
 from .speech import tts
-from .speech.timing import read_timing
+from .speech.timing import PhoneTiming, check_matches_audio, read_timing
 
 DEFAULT_FPS = 25.0
 DEFAULT_SIZE = (640, 480)
@@ -51,6 +55,40 @@ def check_face(face: str) -> str:
     if face not in FACES:
         raise InputError(f"unknown face {face!r} (expected one of {', '.join(FACES)})")
     return face
+
+
+def _serialised(method):
+    """Run a TalkingHead method under the head's lock: one call at a time (see TalkingHead)."""
+
+    @functools.wraps(method)
+    def locked(self, *args, **kwargs):
+        with self._lock:
+            return method(self, *args, **kwargs)
+
+    return locked
+
+
+def _serialised_items(method):
+    """A TalkingHead generator whose every step runs under the head's lock, so that two threads
+    can each iterate one and only the steps take turns (the lock is not held between items)."""
+
+    @functools.wraps(method)
+    def locked(self, *args, **kwargs):
+        items = method(self, *args, **kwargs)
+        while True:
+            with self._lock:
+                try:
+                    item = next(items)
+                except StopIteration:
+                    return
+            yield item
+
+    return locked
+
+
+def _remove_file(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        path.unlink()
 
 
 @dataclass
@@ -97,6 +135,14 @@ class TalkingHead:
     see `Generator`). life: the blinks, gaze and head motion of every utterance
     (`life_generator.LifeOptions`; None: all on, False: a still face); head motion needs the
     database's pose section and is left out without one.
+
+    Threads: one head may be shared. Its calls are serialised by a lock (Festival, the GL
+    contexts and the generator's buffers are one each), so concurrent calls take turns and give
+    what a serial run gives; the generators (`say_sentences`, `stream`, `frames`) take the lock
+    for each item only. For parallel throughput use one head per thread. Temporary files: the
+    sound of an utterance made from speech (`Utterance.wav_path`) lives in the head's temporary
+    folder while the Utterance is referenced; it is removed with the Utterance, and the folder
+    on `close()` and at interpreter exit.
     """
 
     def __init__(
@@ -128,6 +174,7 @@ class TalkingHead:
         self._head_life: HeadLife | None = None
         self._tmp = tempfile.TemporaryDirectory(prefix="thinkhead-")
         self._count = 0
+        self._lock = threading.RLock()
 
     # -- speech -----------------------------------------------------------------------------
     @property
@@ -147,14 +194,17 @@ class TalkingHead:
         utt = Utterance(speech.text, speech.timing, motion, speech.samples, speech.rate, wav, seconds)
         utt.words = tuple(speech.words)
         utt.life = self.life(utt)
+        weakref.finalize(utt, _remove_file, wav)  # the folder holds only live utterances' sound
         return utt
 
+    @_serialised
     def say(self, text: str) -> Utterance:
         """Text -> sound, phone timing and face motion (one utterance, however long)."""
         t0 = time.perf_counter()
         speech = self.tts.synthesize(text)
         return self._from_speech(speech, {"tts": time.perf_counter() - t0})
 
+    @_serialised_items
     def say_sentences(self, text: str):
         """Text of any length -> one Utterance per sentence, made as they are consumed
         (bounded memory for a paragraph of minutes)."""
@@ -180,21 +230,26 @@ class TalkingHead:
         them, get frames as soon as they are final."""
         return MotionStream(self, fps, points, options, **changes)
 
+    @_serialised
     def from_recording(self, wav_path, transcript: str) -> Utterance:
         """A person's own recorded voice (and its transcript) animates the face ("Wizard of Oz")."""
         t0 = time.perf_counter()
         speech = tts.speech_from_recording(wav_path, transcript)
         return self._from_speech(speech, {"alignment": time.perf_counter() - t0})
 
+    @_serialised
     def from_timing(self, timing, wav_path=None, text: str | None = None) -> Utterance:
         """Given phone timing (a timing file's path or a sequence) and optionally its sound."""
+        timing_name = "the timing"
         if isinstance(timing, (str, Path)):
-            timing = read_timing(timing)
+            timing_name, timing = str(timing), read_timing(timing)
         t0 = time.perf_counter()
         motion = self.generator.generate(timing)
         samples = rate = None
         if wav_path is not None:
             samples, rate = read_wav(wav_path)
+            end = timing.end if isinstance(timing, PhoneTiming) else max((float(t[2]) for t in timing), default=0.0)
+            check_matches_audio(end, samples.size / rate, timing_name, wav_path)
         utt = Utterance(
             text,
             timing,
@@ -224,6 +279,7 @@ class TalkingHead:
         return utt.life.resampled(fps, n_frames)
 
     # -- pictures -------------------------------------------------------------------------------
+    @_serialised
     def renderer(self, size=DEFAULT_SIZE, backend: str | None = None, texture: bool = True):
         """A renderer of this database's face (cached per size, backend and texture)."""
         if len(self.db.triangles) == 0:
@@ -245,6 +301,7 @@ class TalkingHead:
             )
         return self._renderers[key]
 
+    @_serialised
     def head_model(self):
         """(head asset, Retargeter, the database's rest face (468, 3)), loaded once."""
         if self._head_parts is None:
@@ -257,6 +314,7 @@ class TalkingHead:
             self._head_parts = (asset, Retargeter(asset), self.db.points(self.db.rest_pcs()[None])[0])
         return self._head_parts
 
+    @_serialised
     def head_renderer(self, size=DEFAULT_SIZE, backend: str | None = None):
         """A renderer of the whole head (cached per size and backend)."""
         key = ("head", tuple(size), backend)
@@ -264,6 +322,7 @@ class TalkingHead:
             self._renderers[key] = HeadRenderer(self.head_model()[0], int(size[0]), int(size[1]), backend=backend)
         return self._renderers[key]
 
+    @_serialised_items
     def head_frames_vertices(self, utt: Utterance, fps: float = DEFAULT_FPS):
         """(head vertices (N, 3) float32, phone or None) per frame: the generated points'
         displacements from the rest face, retargeted (ARKit weights, then the direct deformation)."""
@@ -297,6 +356,7 @@ class TalkingHead:
         life = self.life_at(utt, fps, n)
         return [self.head_life.model_matrix(r, t) for r, t in zip(life.head_rotation, life.head_translation)]
 
+    @_serialised_items
     def frames(
         self,
         utt: Utterance,
@@ -317,6 +377,7 @@ class TalkingHead:
         for pts in utt.motion.points(fps):
             yield r.render(pts, out=buf)
 
+    @_serialised
     def write_video(
         self,
         utt: Utterance,
@@ -347,6 +408,7 @@ class TalkingHead:
         utt.seconds["render+encode"] = time.perf_counter() - t0
         return Path(path)
 
+    @_serialised
     def play(self, utt: Utterance, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, face: str = DEFAULT_FACE) -> dict:
         """Play the utterance live in a GLFW window (needs a display), with its sound."""
         if check_face(face) == "head":
@@ -375,6 +437,7 @@ class TalkingHead:
         )
 
     # -- exports --------------------------------------------------------------------------------
+    @_serialised
     def face_motion(self, utt: Utterance, fps: float = DEFAULT_FPS):
         """The utterance as an export.FaceMotion (for glTF, FAP, blendshapes, CSV)."""
         return FaceMotion(
@@ -389,12 +452,14 @@ class TalkingHead:
             life=None if utt.life is None else self.life_at(utt, fps, utt.motion.n_frames(fps)),
         )
 
+    @_serialised
     def export(self, utt: Utterance, targets: dict, fps: float = DEFAULT_FPS, description=None) -> dict:
         """Write the exports `targets` ({kind: path}, kinds in face.export.EXPORT_KINDS)."""
         speech = SpeechTrack(utt.timing, tuple(utt.words), utt.samples, utt.rate)
         return export_all(self.face_motion(utt, fps), targets, description=description, fps=fps, speech=speech)
 
     # -- life cycle -------------------------------------------------------------------------------
+    @_serialised
     def close(self) -> None:
         for r in self._renderers.values():
             r.close()
