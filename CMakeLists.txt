@@ -18,6 +18,7 @@ find_package(pybind11 CONFIG REQUIRED)
 add_library(thinkhead_kernels STATIC
   cpp/generator.cpp
   cpp/generator_options.cpp
+  cpp/retarget.cpp
   cpp/segment_index.cpp
   cpp/selection.cpp
   cpp/spline_resample.cpp

@@ -18,6 +18,7 @@
 
 #include "generator.h"
 #include "generator_options.h"
+#include "retarget.h"
 #include "segment_index.h"
 #include "selection.h"
 #include "spline_resample.h"
@@ -620,6 +621,25 @@ py::array_t<std::int64_t> quantise_costs(const DoubleArray& c) {
   return out;
 }
 
+py::array_t<double> bounded_weights(const DoubleArray& gram, const DoubleArray& rhs, const DoubleArray& upper,
+                                    const I32Array& pairs) {
+  if (gram.ndim() != 2 || gram.shape(0) != gram.shape(1)) throw py::value_error("gram must be (n, n)");
+  const py::ssize_t n = gram.shape(0);
+  if (rhs.ndim() != 2 || rhs.shape(1) != n) throw py::value_error("rhs must be (frames, n) with n = gram's size");
+  need_1d(upper, "upper", n);
+  if (!(pairs.ndim() == 2 && pairs.shape(1) == 2) && !(pairs.ndim() == 1 && pairs.shape(0) == 0))
+    throw py::value_error("pairs must be (n_pairs, 2)");
+  const auto n_pairs = static_cast<std::size_t>(pairs.ndim() == 2 ? pairs.shape(0) : 0);
+  py::array_t<double> out({rhs.shape(0), n});
+  {
+    py::gil_scoped_release release;
+    thinkhead::bounded_weights(gram.data(), static_cast<std::size_t>(n), rhs.data(),
+                               static_cast<std::size_t>(rhs.shape(0)), upper.data(), pairs.data(), n_pairs,
+                               out.mutable_data());
+  }
+  return out;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
@@ -678,6 +698,8 @@ PYBIND11_MODULE(_core, m) {
   m.def("viterbi", &viterbi, "unary"_a, "counts"_a, "pairwise"_a);
   m.def("join_costs", &join_costs, "a"_a, "b"_a, "scale"_a);
   m.def("quantise_costs", &quantise_costs, "costs"_a);
+  m.def("bounded_weights", &bounded_weights, "gram"_a, "rhs"_a, "upper"_a, "pairs"_a,
+        "Per frame: argmin w^T G w - 2 w^T r over 0 <= w <= upper, opposed pairs never both active.");
   m.def("phone_names", []() {
     std::vector<std::string> v;
     for (int i = 0; i < thinkhead::kNumPhones; ++i) v.emplace_back(thinkhead::phone_name(i));

@@ -241,3 +241,24 @@ def test_the_hair_cap_covers_the_crown_not_the_face(renderer, head):
     forehead = _pixel(img, renderer.project([[0, 75, 125]])[0])
     assert crown.max() < 90 and crown[0] >= crown[2], crown  # dark brown
     assert forehead[0] > forehead[2] + 30 and forehead.sum() > crown.sum() + 150, forehead  # skin
+
+
+def test_the_fast_retargeting_draws_the_head_as_the_frame_by_frame_oracle(head, renderer):
+    """The combined method through the C++ weights and the precomputed maps (the video path)
+    against `Retargeter.frame` a frame at a time: the same pictures to one grey level at a few
+    edge pixels (the vertices agree to 2e-4 mm)."""
+    from thinkhead_native.face.head.retarget import Retargeter
+    from thinkhead_native.motion.database import MotionDatabase
+
+    rt = Retargeter(head)
+    db = MotionDatabase.load()
+    rest = db.points(db.rest_pcs()[None])[0]
+    deltas = rt.displacements(db.points(db.pcs[db.offsets[5] : db.offsets[6]][::40]), rest)
+    _, fast = rt.combined_frames(deltas)
+    differing = 0
+    for d, v in zip(deltas, fast):
+        slow = renderer.render(rt.frame(d, "combined").vertices.astype(np.float32)).astype(int)
+        diff = np.abs(renderer.render(v).astype(int) - slow)
+        assert diff.max() <= 2
+        differing += int((diff.max(axis=2) > 0).sum())
+    assert differing <= 1e-3 * len(deltas) * W * H

@@ -138,3 +138,90 @@ def test_pinned_units_stay_at_zero(recorded):
         assert np.all(rt.weights(d)[idx] == 0)
     with pytest.raises(InputError, match="unknown face unit 'eyeLook'"):
         Retargeter(head, pinned=("eyeLook",))
+
+
+# ---------------------------------------------------------------- the fast path: C++ weights, linear maps
+
+
+def test_cpp_bounded_weights_match_the_numpy_twin_and_the_scipy_oracle(rt, recorded, rng):
+    from thinkhead_native import _core
+    from thinkhead_native.reference import retarget as ref
+
+    gram, upper, pairs, *_ = rt._linear_maps()
+    deltas = np.concatenate([recorded, 3 * recorded[:2], rng.normal(scale=2.0, size=(2, 468, 3))])
+    rhs = deltas.reshape(len(deltas), -1) @ rt.basis - 0.5 * rt.l1
+    cpp = _core.bounded_weights(gram, rhs, upper, pairs)
+    twin = ref.bounded_weights(gram, rhs, upper, pairs)
+    oracle = np.array([rt.weights(d) for d in deltas])
+    np.testing.assert_allclose(cpp, twin, atol=1e-10)
+    np.testing.assert_allclose(cpp, oracle, atol=1e-6)
+    assert cpp.min() >= 0 and cpp.max() <= 1
+    # The same units active (the oracle's iterative solver leaves some at 1e-9 instead of 0).
+    assert np.all((cpp > 1e-6) == (oracle > 1e-6))
+
+
+def test_bounded_weights_respect_bounds_pins_and_pairs():
+    from thinkhead_native import _core
+    from thinkhead_native.reference import retarget as ref
+
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(30, 6))
+    gram = a.T @ a + np.eye(6)
+    rhs = rng.normal(scale=20.0, size=(40, 6))
+    upper = np.array([1.0, 0.5, 0.0, 1.0, 1.0, 2.0])
+    pairs = np.array([[0, 1], [3, 4]], np.int32)
+    for w in (_core.bounded_weights(gram, rhs, upper, pairs), ref.bounded_weights(gram, rhs, upper, pairs)):
+        assert np.all(w >= 0) and np.all(w <= upper) and np.all(w[:, 2] == 0)
+        assert not np.any((w[:, 0] > 0) & (w[:, 1] > 0)) and not np.any((w[:, 3] > 0) & (w[:, 4] > 0))
+    # Without pairs and bounds that never bind, the unconstrained minimum.
+    free = _core.bounded_weights(
+        gram, np.abs(rhs[:1]) * 0 + gram @ np.full(6, 0.3), np.full(6, 9.0), np.zeros((0, 2), np.int32)
+    )
+    np.testing.assert_allclose(free[0], 0.3, atol=1e-12)
+
+
+def test_bounded_weights_refuse_bad_input():
+    from thinkhead_native import _core
+
+    g = np.eye(3)
+    with pytest.raises(ValueError, match="rhs must be"):
+        _core.bounded_weights(g, np.zeros((2, 4)), np.ones(3), np.zeros((0, 2), np.int32))
+    with pytest.raises(ValueError, match="upper"):
+        _core.bounded_weights(g, np.zeros((2, 3)), np.ones(2), np.zeros((0, 2), np.int32))
+    with pytest.raises(ValueError, match="out of range"):
+        _core.bounded_weights(g, np.zeros((2, 3)), np.ones(3), np.array([[0, 3]], np.int32))
+    with pytest.raises(ValueError, match="upper bounds"):
+        _core.bounded_weights(g, np.zeros((2, 3)), -np.ones(3), np.zeros((0, 2), np.int32))
+    with pytest.raises(ValueError, match="not finite"):
+        _core.bounded_weights(g, np.full((2, 3), np.nan), np.ones(3), np.zeros((0, 2), np.int32))
+    with pytest.raises(RuntimeError, match="positive definite"):
+        _core.bounded_weights(-np.eye(3), np.ones((1, 3)), np.ones(3), np.zeros((0, 2), np.int32))
+
+
+def test_combined_frames_equal_the_frame_by_frame_oracle(rt, recorded):
+    weights, verts = rt.combined_frames(recorded)
+    assert verts.dtype == np.float32 and verts.shape == (len(recorded), rt.head.n_vertices, 3)
+    for i in (0, len(recorded) // 2, len(recorded) - 1):
+        one = rt.frame(recorded[i], "combined")
+        np.testing.assert_allclose(weights[i], one.weights, atol=1e-9)
+        np.testing.assert_allclose(verts[i], one.vertices, atol=2e-4)  # mm; float32 maps
+    w0, v0 = rt.combined_frames(np.zeros((1, 468, 3)))
+    assert np.all(w0 == 0)
+    np.testing.assert_allclose(v0[0], rt.head.vertices, atol=1e-6)
+    with pytest.raises(InputError, match=r"\(frames, 468, 3\)"):
+        rt.combined_frames(np.zeros((468, 3)))
+
+
+def test_the_direct_map_is_cached_and_a_damaged_entry_is_made_again(recorded):
+    head = load_head_asset()
+    first = Retargeter(head)
+    path = first.linear_maps_file()
+    path.unlink(missing_ok=True)
+    w1, v1 = first.combined_frames(recorded[:3])
+    assert path.is_file()
+    w2, v2 = Retargeter(head).combined_frames(recorded[:3])  # from the cache
+    np.testing.assert_array_equal(v1, v2)
+    path.write_bytes(b"not an npz")
+    w3, v3 = Retargeter(head).combined_frames(recorded[:3])
+    np.testing.assert_array_equal(v1, v3)
+    assert Retargeter(head, smoothness=0.7).linear_maps_file() != path

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['GeneratorOptions', 'GeneratorStream', 'SegmentIndex', 'Selection', 'Warp', 'blend', 'fc_slopes', 'join_costs', 'min_jerk', 'min_jerk_lambda', 'output_frames', 'phone_names', 'quantise_costs', 'resampled_length', 'spline_at_times', 'spline_resample', 'spline_resample_batch', 'viterbi', 'warp']
+__all__: list[str] = ['GeneratorOptions', 'GeneratorStream', 'SegmentIndex', 'Selection', 'Warp', 'blend', 'bounded_weights', 'fc_slopes', 'join_costs', 'min_jerk', 'min_jerk_lambda', 'output_frames', 'phone_names', 'quantise_costs', 'resampled_length', 'spline_at_times', 'spline_resample', 'spline_resample_batch', 'viterbi', 'warp']
 class Selection:
     """
     How a piece's candidate is chosen: original (greedy), dp (Viterbi), kbest.
@@ -318,6 +318,10 @@ class GeneratorStream:
         ...
 def blend(bounds: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], rate: typing.SupportsFloat | typing.SupportsIndex, first: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], len: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], codes: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], trajs: list) -> numpy.typing.NDArray[numpy.float64]:
     ...
+def bounded_weights(gram: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], rhs: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], upper: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], pairs: typing.Annotated[numpy.typing.ArrayLike, numpy.int32]) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Per frame: argmin w^T G w - 2 w^T r over 0 <= w <= upper, opposed pairs never both active.
+    """
 def fc_slopes(x: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], y: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
     ...
 def join_costs(a: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], b: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], scale: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.int64]:

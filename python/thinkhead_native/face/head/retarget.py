@@ -19,19 +19,26 @@ by the same amounts.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
 import sys
+import zipfile
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import lsq_linear
 from scipy.sparse.linalg import factorized
+from scipy.spatial import cKDTree
 
-from ... import phones
+from ... import _core, phones
+from ...cache import cache_dir
 from ...cli import ArgumentParser, Progress, main_guard
 from ...errors import InputError
+from ...files import atomic_output
 from ...motion.database import MotionDatabase
 from .asset import HeadAsset, load_head_asset
 
@@ -63,6 +70,7 @@ L1 = 50.0  # per unit weight, mm^2
 SMOOTHNESS = 0.5  # bi-Laplacian weight of the direct deformation, against the data term
 REGION_MM = 12.0  # skin within this distance of a correspondence belongs to the face region
 METHODS = ("weights", "direct", "combined")
+LINEAR_MAPS_VERSION = "1"  # of the cached direct map's layout and making
 
 
 @dataclass
@@ -108,7 +116,11 @@ class Retargeter:
         self.l2, self.l1 = float(l2), float(l1)
         self._pairs = [(self.names.index(a), self.names.index(b)) for a, b in OPPOSED_PAIRS]
         self._normal_cache: dict = {}
-        self._setup_direct(smoothness, region_mm)
+        self._linear: tuple | None = None
+        # The direct deformation's sparse system is set up on first use (`_direct_system`): the
+        # combined method over many frames needs only its precomputed map (`_linear_maps`).
+        self._smoothness, self._region_mm = float(smoothness), float(region_mm)
+        self._direct_ready = False
 
     # -- the motion in the head's frame ---------------------------------------------------------
     def displacements(self, points, rest_points) -> np.ndarray:
@@ -164,6 +176,17 @@ class Retargeter:
         return np.clip(res.x, 0.0, upper)
 
     # -- (b) direct -------------------------------------------------------------------------------
+    def _direct_system(self) -> None:
+        if not self._direct_ready:
+            self._setup_direct(self._smoothness, self._region_mm)
+            self._direct_ready = True
+
+    @property
+    def region_vertices(self) -> int:
+        """Unknowns of the direct deformation: the welded skin vertices of the face region."""
+        self._direct_system()
+        return self._region_n
+
     def _setup_direct(self, smoothness: float, region_mm: float) -> None:
         head = self.head
         skin = head.part("skin")
@@ -173,7 +196,7 @@ class Retargeter:
         uniq, weld = np.unique(src, return_inverse=True)
         pos = np.zeros((len(uniq), 3))
         pos[weld] = head.vertices[rows]
-        d = np.min(np.linalg.norm(pos[:, None, :] - self.rest_corr[None, :, :], axis=2), axis=1)
+        d, _ = cKDTree(self.rest_corr).query(pos)  # the distance to the nearest correspondence
         region = d < region_mm
         unknown = -np.ones(len(uniq), np.int64)
         unknown[region] = np.arange(region.sum())
@@ -201,13 +224,13 @@ class Retargeter:
         self._normal = (data.T @ data + smoothness * (lap.T @ lap)).tocsc()
         self._solve = factorized(self._normal)
         self._masked_solvers: dict = {}
-        self.region_vertices = n
-        self._smoothness = smoothness
+        self._region_n = n
         self._lap = lap
 
     def direct(self, delta, point_mask=None) -> np.ndarray:
         """(N, 3) skin displacements for one frame's (468, 3) displacements."""
         delta = np.asarray(delta, np.float64).reshape(-1, 3)
+        self._direct_system()
         if point_mask is None:
             data, solve = self._data, self._solve
         else:
@@ -253,6 +276,76 @@ class Retargeter:
             f = self.frame(d, method)
             weights[i], verts[i] = f.weights, f.vertices
         return weights, verts
+
+    # -- the combined method for many frames: one C++ call for the weights, then linear maps -----
+    def _linear_maps(self) -> tuple:
+        """(gram, upper, pairs, the Face Units as a (3N, 52) sparse map, the direct map
+        (region, 468) float32, each head row's region unknown or -1): the direct deformation is
+        linear in what the weights leave, so its sparse system is solved once for each of the 468
+        points instead of three times a frame. Kept in the user cache (`linear_maps_file`)."""
+        if self._linear is None:
+            gram = self._reduced(self.basis)
+            upper = self._active.astype(np.float64)
+            pairs = np.asarray(self._pairs, np.int32).reshape(-1, 2)
+            head = self.head
+            counts = np.diff(head.face_unit_offsets)
+            unit = np.repeat(np.arange(len(self.names)), counts)
+            rows = (3 * head.face_unit_index.astype(np.int64))[:, None] + np.arange(3)
+            units = sp.csr_matrix(
+                (head.face_unit_delta.astype(np.float64).ravel(), (rows.ravel(), np.repeat(unit, 3))),
+                shape=(3 * head.n_vertices, len(self.names)),
+            )
+            direct, row_unknown = self._direct_map()
+            has = np.flatnonzero(row_unknown >= 0)
+            self._linear = (gram, upper, pairs, units, direct[row_unknown[has]], has)
+        return self._linear
+
+    def linear_maps_file(self) -> Path:
+        """The cache entry of this head's direct map: named by a digest of what it depends on."""
+        h = hashlib.sha1(LINEAR_MAPS_VERSION.encode())
+        reg = self.head.registration
+        assert reg is not None  # __init__ refuses a head without one
+        for a in (self.head.vertices, self.head.triangles, self.head.source_index, reg.triangle, reg.bary):
+            h.update(np.ascontiguousarray(a).tobytes())
+        h.update(repr((self.head.parts["skin"], self._smoothness, self._region_mm)).encode())
+        return cache_dir() / "head" / f"retarget-{h.hexdigest()[:16]}.npz"
+
+    def _direct_map(self) -> tuple[np.ndarray, np.ndarray]:
+        path = self.linear_maps_file()
+        try:
+            with np.load(path) as z:
+                direct, row_unknown = z["direct"], z["row_unknown"]
+            if direct.dtype == np.float32 and row_unknown.shape == (self.head.n_vertices,):
+                return direct, row_unknown
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile):
+            pass  # missing or damaged: made again
+        self._direct_system()
+        rhs = self._data.T.toarray()
+        direct = np.stack([self._solve(rhs[:, k]) for k in range(rhs.shape[1])], axis=1).astype(np.float32)
+        row_unknown = self._row_unknown
+        with contextlib.suppress(OSError):  # an unwritable cache only costs the time next run
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_output(path, suffix=".npz") as tmp, open(tmp, "wb") as f:
+                np.savez(f, direct=direct, row_unknown=row_unknown)
+        return direct, row_unknown
+
+    def combined_frames(self, deltas) -> tuple[np.ndarray, np.ndarray]:
+        """Head-frame displacements (frames, 468, 3) -> (weights (frames, 52), vertices (frames, N, 3)
+        float32) by the combined method: the same result as `frame(delta, "combined")` a frame at a
+        time (to rounding), the weights by `_core.bounded_weights`, the rest by matrix products."""
+        d = np.asarray(deltas, np.float64)
+        if d.ndim != 3 or d.shape[1:] != (468, 3):
+            raise InputError(f"expected displacements of shape (frames, 468, 3), got {d.shape}")
+        gram, upper, pairs, units, direct_rows, has = self._linear_maps()
+        f = len(d)
+        rhs = d.reshape(f, -1) @ self.basis - 0.5 * self.l1  # the L1 term, exact for w >= 0
+        w = _core.bounded_weights(gram, rhs, upper, pairs)
+        left = (d - (w @ self.basis.T).reshape(f, -1, 3)).astype(np.float32)
+        moved = (direct_rows @ left.transpose(1, 0, 2).reshape(468, -1)).reshape(-1, f, 3)
+        verts = (units @ w.T).T.reshape(f, -1, 3).astype(np.float32)
+        verts += self.head.vertices
+        verts[:, has] += moved.transpose(1, 0, 2)
+        return w, verts
 
     def correspondence_motion(self, vertices) -> np.ndarray:
         """The correspondences' displacements (468, 3) on deformed `vertices`."""
