@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import tempfile
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,6 +41,7 @@ DEFAULT_SIZE = (640, 480)
 #: What is drawn: "head" (the whole CC0 head, retargeted) or "mask" (the database's own face mesh).
 FACES = ("head", "mask")
 DEFAULT_FACE = "head"
+HEAD_CHUNK = 25  # head frames retargeted together
 
 
 def check_face(face: str) -> str:
@@ -102,6 +104,8 @@ class TalkingHead:
             raise InputError(f"unknown TTS engine {tts!r}; choose festival or espeak")
         self.voice, self.tts_name = voice, tts
         self._tts = None
+        self._tts_starting: Future | None = None  # the TTS started by `prepare`
+        self._executor: ThreadPoolExecutor | None = None
         self._renderers: dict = {}
         self._head_parts = None  # (asset, retargeter, rest points), loaded on first use
         self._tmp = tempfile.TemporaryDirectory(prefix="thinkhead-")
@@ -110,10 +114,32 @@ class TalkingHead:
     # -- speech -----------------------------------------------------------------------------
     @property
     def tts(self):
-        """The TTS engine, started on first use and kept warm."""
+        """The TTS engine, started on first use (or by `prepare`) and kept warm."""
         if self._tts is None:
-            self._tts = tts.Festival(self.voice) if self.tts_name == "festival" else tts.Espeak(self.voice)
+            starting, self._tts_starting = self._tts_starting, None
+            self._tts = starting.result() if starting is not None else self._make_tts()
         return self._tts
+
+    def _make_tts(self):
+        return tts.Festival(self.voice) if self.tts_name == "festival" else tts.Espeak(self.voice)
+
+    def prepare(self, face: str | None = DEFAULT_FACE, size=DEFAULT_SIZE, backend: str | None = None) -> None:
+        """Do the one-time set-up now, the pieces side by side: the TTS process starts in the
+        background (Festival's start is mostly its own process loading the voice) while this
+        thread loads the head and sets up the renderer for `face` at `size` (None: no
+        renderer). Errors of the TTS start are raised at its first use, as without `prepare`."""
+        if self._tts is None and self._tts_starting is None:
+            self._tts_starting = self._pool().submit(self._make_tts)
+        if face is not None:
+            if check_face(face) == "head":
+                self.head_renderer(size, backend)
+            else:
+                self.renderer(size, backend)
+
+    def _pool(self) -> ThreadPoolExecutor:
+        if self._executor is None:
+            self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="talkinghead-setup")
+        return self._executor
 
     def _from_speech(self, speech, seconds: dict) -> Utterance:
         t0 = time.perf_counter()
@@ -127,8 +153,11 @@ class TalkingHead:
     def say(self, text: str) -> Utterance:
         """Text -> sound, phone timing and face motion (one utterance, however long)."""
         t0 = time.perf_counter()
-        speech = self.tts.synthesize(text)
-        return self._from_speech(speech, {"tts": time.perf_counter() - t0})
+        engine = self.tts
+        t1 = time.perf_counter()
+        speech = engine.synthesize(text)
+        seconds = {"tts start": t1 - t0} if t1 - t0 > 1e-3 else {}
+        return self._from_speech(speech, {**seconds, "tts": time.perf_counter() - t1})
 
     def say_sentences(self, text: str):
         """Text of any length -> one Utterance per sentence, made as they are consumed
@@ -227,8 +256,11 @@ class TalkingHead:
         _, rt, rest = self.head_model()
         phones = phones_at(utt.motion.phones, utt.motion.bounds, utt.motion.frame_times(fps))
         points = utt.motion.points(fps)
-        for pts, phone in zip(points, phones):
-            yield rt.frame(rt.displacements(pts, rest)[0], "combined").vertices.astype(np.float32), phone
+        # HEAD_CHUNK frames at a time: one C++ call for their weights, matrix products for the
+        # rest, and memory bounded however long the utterance.
+        for a in range(0, len(points), HEAD_CHUNK):
+            _, verts = rt.combined_frames(rt.displacements(points[a : a + HEAD_CHUNK], rest))
+            yield from zip(verts, phones[a : a + HEAD_CHUNK])
 
     def frames(
         self,
@@ -274,10 +306,30 @@ class TalkingHead:
         else:
             r = self.renderer(size, backend, texture)
             draw, items = (lambda pts, out: r.render(pts, out=out)), utt.motion.points(fps)
+        drawing = [0.0]
+
+        def timed(item, out):
+            t = time.perf_counter()
+            draw(item, out)
+            drawing[0] += time.perf_counter() - t
+
+        def timed_items():  # the head's retargeting happens as the items are drawn from
+            it = iter(items)
+            while True:
+                t = time.perf_counter()
+                item = next(it, None)
+                drawing[0] += time.perf_counter() - t
+                if item is None:
+                    return
+                yield item
+
         with VideoWriter(path, int(size[0]), int(size[1]), fps, audio_wav=utt.wav_path) as vw:
             # Frame k+1 is drawn while frame k is piped to ffmpeg (two buffers, a writer thread).
-            vw.write_rendered(draw, items)
-        utt.seconds["render+encode"] = time.perf_counter() - t0
+            vw.write_rendered(timed, timed_items())
+        # Wall-clock shares: drawing (retargeting included), then the rest (waits on the pipe,
+        # ffmpeg's finish, the rename): together the call's wall time.
+        utt.seconds["render"] = drawing[0]
+        utt.seconds["encode"] = time.perf_counter() - t0 - drawing[0]
         return Path(path)
 
     def play(self, utt: Utterance, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, face: str = DEFAULT_FACE) -> dict:
@@ -328,6 +380,15 @@ class TalkingHead:
         for r in self._renderers.values():
             r.close()
         self._renderers.clear()
+        if self._tts_starting is not None:
+            try:
+                self._tts = self._tts_starting.result()
+            except Exception:  # it never started: nothing to close
+                self._tts = None
+            self._tts_starting = None
+        if self._executor is not None:
+            self._executor.shutdown()
+            self._executor = None
         if self._tts is not None and hasattr(self._tts, "close"):
             self._tts.close()
         self._tts = None

@@ -236,6 +236,12 @@ _PRELUDE = """\
 """
 
 
+#: Festival is restarted when its process has grown by more than this since its start (MB),
+#: checked every GROWTH_CHECK_EVERY sentences.
+MAX_GROWTH_MB = 96.0
+GROWTH_CHECK_EVERY = 16
+
+
 class Festival:
     """A warm Festival process (``festival --pipe``) for one voice.
 
@@ -269,6 +275,7 @@ class Festival:
         self._out = b""
         self._count = 0
         self.starts = 0  # processes started so far (a restart increments it)
+        self._base_rss: float | None = None  # MB resident after start-up
         self._lock = threading.Lock()
         self._start()
 
@@ -307,6 +314,7 @@ class Festival:
         except _Crash as exc:
             self._kill()
             raise ToolError(f"festival did not start: {exc}") from None
+        self._base_rss = self._rss_mb()
         if got == novoice:
             self._kill()
             raise ToolError(
@@ -367,6 +375,23 @@ class Festival:
                     )
                 self._out = (self._out + chunk)[-65536:]
 
+    def _rss_mb(self) -> float | None:
+        try:
+            for line in Path(f"/proc/{self.pid}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+        except (OSError, ValueError, IndexError):
+            pass
+        return None
+
+    def _grown_too_much(self) -> bool:
+        """Festival's process grows (about 1 MB a sentence, never given back): every
+        GROWTH_CHECK_EVERY requests its resident size is compared with its size after start-up."""
+        if self._count % GROWTH_CHECK_EVERY or self._base_rss is None:
+            return False
+        rss = self._rss_mb()
+        return rss is not None and rss > self._base_rss + MAX_GROWTH_MB
+
     def _errors(self) -> str:
         errs = [ln for ln in self._stderr if "ERROR" in ln or "rror" in ln]
         return "; ".join(errs[-3:])[:300]
@@ -389,16 +414,11 @@ class Festival:
                 pass
 
     def close(self) -> None:
-        """Stop the festival process and remove the temporary directory."""
-        proc = self._proc
-        if proc is not None and proc.poll() is None:
-            assert proc.stdin is not None  # started with stdin=PIPE
-            try:
-                proc.stdin.write(b"(quit)\n")
-                proc.stdin.flush()
-                proc.wait(timeout=2)
-            except (OSError, ValueError, subprocess.TimeoutExpired):
-                pass
+        """Stop the festival process and remove the temporary directory.
+
+        The process is killed, not asked to quit: it holds nothing that needs a clean exit (its
+        outputs are read and deleted per request), and `(quit)` made every caller wait about
+        70 ms for Festival to tear itself down."""
         self._kill()
         shutil.rmtree(self._dir, ignore_errors=True)
 
@@ -444,6 +464,8 @@ class Festival:
             last = None
             for _ in range(2):  # a crash or hang: restart once and retry
                 try:
+                    if self._proc is not None and self._grown_too_much():
+                        self._kill()  # a fresh process instead of one that keeps growing
                     if self._proc is None or self._proc.poll() is not None:
                         self._start()
                     wav, seg = self._request(cleaned)
