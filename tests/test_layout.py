@@ -21,6 +21,10 @@ LAZY_ALLOWED = {
     "matplotlib": "evaluation plots (extra eval)",
     "matplotlib.pyplot": "evaluation plots (extra eval)",
     "PIL": "image decoding, only to build the head asset from the anny wheel (extra build)",
+    "scipy.optimize": "the retargeting's frame-by-frame oracle only (import time on the cold path)",
+    "scipy.sparse": "the retargeting's direct system, made once for its cached map",
+    "scipy.sparse.linalg": "the retargeting's direct system, made once for its cached map",
+    "scipy.spatial": "the retargeting's direct system, made once for its cached map",
 }
 #: The commands import the package's modules and numpy inside `main` (and its helpers), so that
 #: Ctrl-C while they load is caught by `cli.main_guard` (docs/architecture.md, Conventions).

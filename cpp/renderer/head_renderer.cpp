@@ -206,10 +206,12 @@ void HeadRenderer::set_texture(const std::uint8_t* rgb, int tw, int th) {
   gl_.BindTexture(GL_TEXTURE_2D, tex_);
   gl_.PixelStorei(GL_UNPACK_ALIGNMENT, 1);
   gl_.TexImage2D(GL_TEXTURE_2D, 0, GL_RGB8, tw, th, 0, GL_RGB, GL_UNSIGNED_BYTE, rgb);
-  gl_.GenerateMipmap(GL_TEXTURE_2D);
+  // Level 0 alone, bilinear, until another level is asked for (set_texture_level): making the
+  // mipmaps costs llvmpipe about as long as setting up the rest of the renderer.
+  tex_mipmaps_ = false;
+  gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_BASE_LEVEL, 0);
   gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-  // The head fills a few hundred pixels with a 512-texel texture: minified, so mipmaps.
-  gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
+  gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
   gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
   gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
   gl_.check("set_texture");
@@ -219,6 +221,11 @@ void HeadRenderer::set_texture_level(int level) {
   if (released_) throw std::runtime_error("the renderer was released");
   if (!tex_) throw std::runtime_error("no texture is set");
   gl_.BindTexture(GL_TEXTURE_2D, tex_);
+  if (level != 0 && !tex_mipmaps_) {
+    // The head fills a few hundred pixels with a 512-texel texture: minified, so mipmaps.
+    gl_.GenerateMipmap(GL_TEXTURE_2D);
+    tex_mipmaps_ = true;
+  }
   if (level < 0) {
     gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_BASE_LEVEL, 0);
     gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);

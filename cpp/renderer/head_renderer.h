@@ -107,6 +107,7 @@ class HeadRenderer {
   bool released_ = false;
   Framebuffers fb_;
   GLuint tex_ = 0;
+  bool tex_mipmaps_ = false;  // made on demand: level 0 alone needs none
   std::string version_, renderer_;
 };
 

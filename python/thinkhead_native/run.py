@@ -19,12 +19,15 @@ H.264/AAC MP4, or played live in a window (--window).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 
 from .cli import ArgumentParser, frame_rate, main_guard, video_size
 from .errors import InputError, UsageError
+
+_IMPORTED = time.perf_counter()
 
 #: The generator options run takes as flags (GeneratorOptions fields; evaluate takes them all).
 RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "w_context")
@@ -115,16 +118,17 @@ def main(argv=None):
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
 
     voice = args.voice or ("kal" if args.tts == "festival" else "en")
-    t0 = time.perf_counter()
     options = generator.options_from_flags(args)
     with TalkingHead(args.db, voice=voice, tts=args.tts, options=options) as head:
+        # Festival starts in the background while the head and the renderer are set up.
+        head.prepare(args.face if output else None, args.size, tts=not (args.timing or args.audio))
+        startup = process_seconds()
         if args.timing:
             utt = head.from_timing(args.timing, args.audio)
         elif args.audio:
             utt = head.from_recording(args.audio, args.transcript)
         else:
             utt = head.say(_read_text(args))
-        utt.seconds = {"load": head.load_seconds, **utt.seconds}
         if output:
             head.write_video(utt, output, fps=args.fps, size=args.size, texture=not args.no_texture, face=args.face)
         if exports:
@@ -134,18 +138,43 @@ def main(argv=None):
         if args.window:
             head.play(utt, fps=args.fps, size=args.size, face=args.face)
         s = utt.summary(args.fps)
-    total = time.perf_counter() - t0
+    total = process_seconds()
     if output:
         say(f"wrote {output}")
     for kind, path in written.items() if exports else []:
         say(f"wrote {path} ({kind})")
-    stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in s["seconds"].items())
     say(
         f"{s['duration_s']:.2f} s of speech, {s['frames']} frames at {args.fps:g} fps, {s['phones']} phones, "
         f"{100 * s['triphone_share']:.0f}% served by triphones"
     )
-    say(f"time: {stages}; total {total:.2f} s")
+    say(f"time: {time_line(startup, utt.seconds, total, festival=args.tts == 'festival')}")
     return 0
+
+
+#: How the stages of `Utterance.seconds` are named in the summary line.
+STAGE_NAMES = {"tts start": "TTS start", "tts": "synthesis", "alignment": "alignment"}
+
+
+def time_line(startup: float, seconds: dict, total: float, festival: bool = True) -> str:
+    """The summary's stages: start-up (interpreter, imports, database, head, renderer: all
+    before the first sentence), the wait for the TTS to start (what set-up did not hide),
+    synthesis, motion, render, encode, ..., and "other" (closing, printing), so that they add
+    up to the total: the wall time since the process started."""
+    names = {**STAGE_NAMES, "tts start": "Festival start" if festival else "TTS start"}
+    stages = {"start-up": startup, **{names.get(k, k): v for k, v in seconds.items()}}
+    stages["other"] = max(total - sum(stages.values()), 0.0)
+    return ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in stages.items()) + f"; total {total:.2f} s"
+
+
+def process_seconds() -> float:
+    """Wall seconds since this process started (from /proc, to 10 ms), so that the interpreter's
+    start and the imports count; elsewhere since this module was imported."""
+    try:
+        fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        return max(uptime - int(fields[19]) / os.sysconf("SC_CLK_TCK"), time.perf_counter() - _IMPORTED)
+    except (OSError, ValueError, IndexError):
+        return time.perf_counter() - _IMPORTED
 
 
 if __name__ == "__main__":

@@ -29,10 +29,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.optimize import lsq_linear
-from scipy.sparse.linalg import factorized
-from scipy.spatial import cKDTree
 
 from ... import _core, phones
 from ...cache import cache_dir
@@ -169,6 +165,8 @@ class Retargeter:
     def _bounded_fit(g: np.ndarray, rhs: np.ndarray, use: np.ndarray, upper: np.ndarray) -> np.ndarray:
         """min w^T g w - 2 w^T rhs over 0 <= w <= upper, as the equivalent small least squares
         |L^T w - L^-1 rhs|^2 (g = L L^T): 52 rows instead of 1404."""
+        from scipy.optimize import lsq_linear  # the oracle's solver only: 0.15 s to import
+
         gu = g[np.ix_(use, use)]
         low = np.linalg.cholesky(gu)
         target = np.linalg.solve(low, rhs[use])
@@ -188,6 +186,11 @@ class Retargeter:
         return self._region_n
 
     def _setup_direct(self, smoothness: float, region_mm: float) -> None:
+        # Only here (once, or when the cached map is missing) and in the per-frame oracle.
+        import scipy.sparse as sp
+        from scipy.sparse.linalg import factorized
+        from scipy.spatial import cKDTree
+
         head = self.head
         skin = head.part("skin")
         rows = np.arange(skin.vertex_start, skin.vertex_stop)
@@ -237,6 +240,8 @@ class Retargeter:
             mask = np.asarray(point_mask, bool)
             key = mask.tobytes()
             if key not in self._masked_solvers:
+                from scipy.sparse.linalg import factorized
+
                 dm = self._data[np.flatnonzero(mask)]
                 self._masked_solvers[key] = (
                     dm,
@@ -279,8 +284,8 @@ class Retargeter:
 
     # -- the combined method for many frames: one C++ call for the weights, then linear maps -----
     def _linear_maps(self) -> tuple:
-        """(gram, upper, pairs, the Face Units as a (3N, 52) sparse map, the direct map
-        (region, 468) float32, each head row's region unknown or -1): the direct deformation is
+        """(gram, upper, pairs, the Face Units (rows they move, (52, rows * 3) map), the direct map
+        per head row it moves (rows, 468) float32, those rows): the direct deformation is
         linear in what the weights leave, so its sparse system is solved once for each of the 468
         points instead of three times a frame. Kept in the user cache (`linear_maps_file`)."""
         if self._linear is None:
@@ -288,13 +293,13 @@ class Retargeter:
             upper = self._active.astype(np.float64)
             pairs = np.asarray(self._pairs, np.int32).reshape(-1, 2)
             head = self.head
-            counts = np.diff(head.face_unit_offsets)
-            unit = np.repeat(np.arange(len(self.names)), counts)
-            rows = (3 * head.face_unit_index.astype(np.int64))[:, None] + np.arange(3)
-            units = sp.csr_matrix(
-                (head.face_unit_delta.astype(np.float64).ravel(), (rows.ravel(), np.repeat(unit, 3))),
-                shape=(3 * head.n_vertices, len(self.names)),
-            )
+            # The Face Units over the rows any of them moves, dense: (52, rows * 3).
+            moved = np.unique(head.face_unit_index)
+            dense = np.zeros((len(self.names), len(moved), 3), np.float32)
+            for k in range(len(self.names)):
+                a, b = int(head.face_unit_offsets[k]), int(head.face_unit_offsets[k + 1])
+                dense[k, np.searchsorted(moved, head.face_unit_index[a:b])] = head.face_unit_delta[a:b]
+            units = (moved, dense.reshape(len(self.names), -1))
             direct, row_unknown = self._direct_map()
             has = np.flatnonzero(row_unknown >= 0)
             self._linear = (gram, upper, pairs, units, direct[row_unknown[has]], has)
@@ -342,8 +347,9 @@ class Retargeter:
         w = _core.bounded_weights(gram, rhs, upper, pairs)
         left = (d - (w @ self.basis.T).reshape(f, -1, 3)).astype(np.float32)
         moved = (direct_rows @ left.transpose(1, 0, 2).reshape(468, -1)).reshape(-1, f, 3)
-        verts = (units @ w.T).T.reshape(f, -1, 3).astype(np.float32)
-        verts += self.head.vertices
+        verts = np.repeat(self.head.vertices[None], f, axis=0)
+        unit_rows, unit_map = units
+        verts[:, unit_rows] += (w.astype(np.float32) @ unit_map).reshape(f, -1, 3)
         verts[:, has] += moved.transpose(1, 0, 2)
         return w, verts
 
