@@ -1,6 +1,8 @@
 """Shared helpers for the benchmarks: best-of-N wall time, the table, the target checks, JSON.
 
-Rows are dicts: {"name", "cpp_s", "numpy_s"} for a C++-against-numpy ratio, or {"name",
+Rows are dicts: {"name", "cpp_s", "numpy_s"[, "loop_s"]} for a C++-against-numpy ratio (numpy_s:
+the vectorised numpy/scipy baseline, or the loop oracle where the name says "[oracle]"; loop_s:
+the loop oracle beside a vectorised baseline), or {"name",
 "value", "unit"} for a plain measurement (latency, memory, fps). A row may carry an "id"
 by which the target checks (bench/run.py) find it.
 """
@@ -71,12 +73,16 @@ def report(
     ratio_rows = [r for r in rows if "value" not in r]
     value_rows = [r for r in rows if "value" in r]
     if ratio_rows:
-        print(f"{'benchmark':<60} {'C++':>12} {'numpy':>12} {'ratio':>9}")
+        # "numpy": the vectorised numpy/scipy baseline where the row has one (reference/baselines),
+        # else the loop oracle (the row's name says "[oracle]"); "loop oracle": the oracle's time
+        # beside a vectorised baseline.
+        print(f"{'benchmark':<60} {'C++':>12} {'numpy':>12} {'ratio':>9} {'loop oracle':>12}")
         for r in ratio_rows:
             cpp, ref = r.get("cpp_s"), r.get("numpy_s")
             ratio = (ref / cpp) if (cpp and ref) else None
             r["ratio"] = ratio
-            print(f"{r['name']:<60} {_ms(cpp):>12} {_ms(ref):>12} {(f'{ratio:8.1f}x' if ratio else '-'):>9}")
+            loop = _ms(r["loop_s"]) if r.get("loop_s") else ""
+            print(f"{r['name']:<60} {_ms(cpp):>12} {_ms(ref):>12} {(f'{ratio:8.1f}x' if ratio else '-'):>9} {loop:>12}")
     if value_rows:
         print()
         print(f"{'measurement':<60} {'value':>24}")

@@ -1,6 +1,8 @@
-"""The generator: C++ kernels and the whole one-call pipeline against the numpy
-reference, on a synthetic database of realistic size (900 GRID-grammar sentences, ~20k phones,
-20 PCs). Targets: a 10 s utterance in < 5 ms in C++, >= 30x the reference."""
+"""The generator: C++ kernels and the whole one-call pipeline against numpy: a vectorised
+numpy/scipy baseline where there is one (reference/baselines: blending, minimum-jerk smoothing),
+else the loop oracle (reference/generator; the row says "[oracle]"), on a synthetic database of
+realistic size (900 GRID-grammar sentences, ~20k phones, 20 PCs). Targets: a 10 s utterance in
+< 5 ms in C++, >= 30x the loop oracle."""
 
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ import synth
 
 from thinkhead_native import _core
 from thinkhead_native.motion import generator as G
+from thinkhead_native.reference import baselines as V
 from thinkhead_native.reference import generator as R
 
 
@@ -45,7 +48,9 @@ def run() -> list[dict]:
 
     cpp = best_time(lambda: G.build_index(db), repeat=5)
     num = best_time(lambda: R.Index(db), repeat=1, min_time=0.0)
-    rows.append({"name": f"index build ({db.n_sentences} sentences, {n_ph} phones)", "cpp_s": cpp, "numpy_s": num})
+    rows.append(
+        {"name": f"index build ({db.n_sentences} sentences, {n_ph} phones) [oracle]", "cpp_s": cpp, "numpy_s": num}
+    )
 
     gen = G.Generator(db)
     ix, ref_ix = gen.index, R.Index(db)
@@ -69,7 +74,7 @@ def run() -> list[dict]:
 
     rows.append(
         {
-            "name": f"index lookup + nearest, {len(tri)} calls from Python",
+            "name": f"index lookup + nearest, {len(tri)} calls from Python [oracle]",
             "cpp_s": best_time(cpp_lookup),
             "numpy_s": best_time(num_lookup, repeat=3),
         }
@@ -84,7 +89,7 @@ def run() -> list[dict]:
         num = best_time(
             lambda: R.generate(ref_ix, ids, b, gen.substitute, o, last_stage=stage, viseme=vis), repeat=1, min_time=0.0
         )
-        rows.append({"name": f"{label}, 1 min, {len(pieces)} segments", "cpp_s": cpp, "numpy_s": num})
+        rows.append({"name": f"{label}, 1 min, {len(pieces)} segments [oracle]", "cpp_s": cpp, "numpy_s": num})
 
     # Selection kernels alone (join costs + Viterbi) through their bindings.
     rng = np.random.default_rng(0)
@@ -102,7 +107,7 @@ def run() -> list[dict]:
 
     rows.append(
         {
-            "name": f"join costs + Viterbi kernels, {len(pieces)} segments",
+            "name": f"join costs + Viterbi kernels, {len(pieces)} segments [oracle, vectorised per step]",
             "cpp_s": best_time(cpp_select),
             "numpy_s": best_time(num_select, repeat=3),
         }
@@ -127,7 +132,7 @@ def run() -> list[dict]:
 
     rows.append(
         {
-            "name": f"warping (C1), {len(jobs)} segments, 1 min",
+            "name": f"warping (C1), {len(jobs)} segments, 1 min [oracle, vectorised per segment]",
             "cpp_s": best_time(cpp_warp),
             "numpy_s": best_time(num_warp, repeat=3),
         }
@@ -142,7 +147,8 @@ def run() -> list[dict]:
         {
             "name": f"blending, {len(pieces)} segments, 1 min, {K} PCs",
             "cpp_s": best_time(lambda: _core.blend(b, 300.0, first, length, codes, trajs)),
-            "numpy_s": best_time(lambda: R.blend(b, 300.0, first, length, codes, trajs), repeat=2),
+            "numpy_s": best_time(lambda: V.blend(b, 300.0, first, length, codes, trajs), repeat=3),
+            "loop_s": best_time(lambda: R.blend(b, 300.0, first, length, codes, trajs), repeat=2),
         }
     )
 
@@ -150,9 +156,10 @@ def run() -> list[dict]:
     lam = _core.min_jerk_lambda(12.0, 300.0)
     rows.append(
         {
-            "name": "minimum-jerk smoothing, 1 min, 20 PCs",
+            "name": "minimum-jerk smoothing, 1 min, 20 PCs (scipy solveh_banded)",
             "cpp_s": best_time(lambda: _core.min_jerk(x, lam)),
-            "numpy_s": best_time(lambda: R.min_jerk(x, lam), repeat=1, min_time=0.0),
+            "numpy_s": best_time(lambda: V.min_jerk(x, lam), repeat=5),
+            "loop_s": best_time(lambda: R.min_jerk(x, lam), repeat=1, min_time=0.0),
         }
     )
 
@@ -174,5 +181,5 @@ def run() -> list[dict]:
             min_time=0.0 if big else 0.05,
         )
         sel = g.options.selection.name
-        rows.append({"name": f"generator {sel}, {label}, {len(ids)} phones", "cpp_s": cpp, "numpy_s": num})
+        rows.append({"name": f"generator {sel}, {label}, {len(ids)} phones [oracle]", "cpp_s": cpp, "numpy_s": num})
     return rows

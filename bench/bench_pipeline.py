@@ -19,6 +19,7 @@
 from __future__ import annotations
 
 import json
+import os
 import resource
 import shutil
 import subprocess
@@ -170,10 +171,90 @@ def _generator_rows(db) -> list[dict]:
             lambda: R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE), repeat=1, min_time=0.0
         )
         sel = g.options.selection.name + (f" k={g.options.k}" if g.options.selection.name == "kbest" else "")
-        r = {"name": f"generator {sel}, {label}, shipped db, {len(ids)} phones", "cpp_s": cpp, "numpy_s": num}
+        r = {"name": f"generator {sel}, {label}, shipped db, {len(ids)} phones [oracle]", "cpp_s": cpp, "numpy_s": num}
         if rid:
             r["id"] = rid
         rows.append(r)
+    return rows
+
+
+def _summary_stages(stderr: str) -> str:
+    for line in stderr.splitlines():
+        if line.startswith("time: "):
+            return line[len("time: ") :]
+    return "no summary line"
+
+
+def cold_run(face: str, out: Path, repeat: int = 3) -> tuple[float, str]:
+    """Best wall time of `python -m thinkhead_native.run SHORT -o OUT --face FACE` in a fresh
+    process on every CPU (as a user runs it: Festival's start overlaps the set-up only with a
+    second core), and its summary line."""
+    cpus = set(range(os.cpu_count() or 1))
+    best, line = float("inf"), ""
+    for _ in range(1 if _util.QUICK else repeat):
+        t0 = time.perf_counter()
+        res = subprocess.run(
+            [sys.executable, "-m", "thinkhead_native.run", SHORT, "-o", str(out), "--face", face],
+            capture_output=True,
+            text=True,
+            preexec_fn=(lambda: os.sched_setaffinity(0, cpus)) if hasattr(os, "sched_setaffinity") else None,
+        )
+        wall = time.perf_counter() - t0
+        if res.returncode != 0:
+            return float("nan"), res.stderr.strip()[-200:]
+        if wall < best:
+            best, line = wall, _summary_stages(res.stderr)
+    return best, line
+
+
+def _head_rows(head, tmp: Path, fps: float, size) -> list[dict]:
+    """The whole head: retargeting (fast path against the frame-by-frame oracle), drawing
+    against the mask, the one-time set-up, and the warm and cold paths of one sentence."""
+    from thinkhead_native.face.head.asset import load_head_asset
+    from thinkhead_native.face.head.retarget import Retargeter
+
+    rows = []
+    t_setup, _ = best_of(lambda: Retargeter(load_head_asset())._linear_maps(), 3)
+    _, rt, rest = head.head_model()
+    utt = head.say(SHORT)
+    deltas = rt.displacements(utt.motion.points(fps), rest)
+    n = len(deltas)
+    fast = best_time(lambda: rt.combined_frames(deltas)) / n
+    oracle = best_time(lambda: [rt.frame(d, "combined") for d in deltas[:8]], repeat=3) / 8
+    rows.append(
+        {
+            "name": f"head retargeting per frame: C++ weights + linear maps, vs frame-by-frame scipy ({n} frames)",
+            "cpp_s": fast,
+            "numpy_s": oracle,
+            "id": "retarget_frame",
+        }
+    )
+    hr, mask = head.head_renderer(size), head.renderer(size)
+    verts = [v for v, _ in head.head_frames_vertices(utt, fps)]
+    pts = utt.motion.points(fps)
+    buf = np.empty((size[1], size[0], 3), np.uint8)
+    t_head = best_time(lambda: [hr.render(v, out=buf) for v in verts], repeat=3) / n
+    t_mask = best_time(lambda: [mask.render(p, out=buf) for p in pts], repeat=3) / n
+    rows += [
+        _row(f"head renderer, render+readback {size[0]}x{size[1]} (fps)", 1.0 / t_head, "fps", id="head_fps"),
+        _row("  mask renderer, the same frames (fps)", 1.0 / t_mask, "fps", id="mask_fps"),
+        _row("head asset + retargeter + cached maps, set-up in a warm process", t_setup, id="head_setup"),
+    ]
+    for face in ("head", "mask"):
+
+        def warm():
+            u = head.say(SHORT)
+            head.write_video(u, tmp / f"w-{face}.mp4", fps=fps, size=size, face=face)
+            return u.seconds
+
+        t, secs = best_of(warm, 3)
+        stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in secs.items())
+        rows.append(_row(f"warm path, {face}: say + write_video of {SHORT!r} ({stages})", t, id=f"warm_{face}"))
+    for face in ("head", "mask"):
+        t, line = cold_run(face, tmp / f"c-{face}.mp4")
+        rows.append(
+            _row(f"cold path, {face}: python -m thinkhead_native.run, wall, 2 CPUs ({line})", t, id=f"cold_{face}")
+        )
     return rows
 
 
@@ -239,6 +320,8 @@ def run() -> list[dict]:
             _row("  end to end (say + write_video)", t_e2e, id="text_to_video"),
             _row("  real-time factor (speech seconds / end-to-end seconds)", dur / t_e2e, "x"),
         ]
+
+        rows += _head_rows(head, Path(tmp.name), fps, size)
 
         # espeak-ng + forced alignment.
         if shutil.which("espeak-ng"):

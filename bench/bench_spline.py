@@ -1,4 +1,5 @@
-"""Spline upsampling 25 Hz -> 300 Hz: C++ kernel against the numpy reference."""
+"""Spline upsampling 25 Hz -> 300 Hz: C++ kernel against a vectorised numpy/scipy baseline
+(scipy.linalg.solve_banded for the coefficients) and the loop oracle."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import numpy as np
 from _util import best_time
 
 from thinkhead_native import _core
+from thinkhead_native.reference import baselines
 from thinkhead_native.reference import spline as ref
 
 
@@ -19,6 +21,7 @@ def run() -> list[dict]:
     ]:
         y = rng.normal(size=(frames, ch)).astype(np.float32)
         cpp = best_time(lambda: _core.spline_resample(y, 25.0, 300.0))
-        num = best_time(lambda: ref.spline_resample(y, 25.0, 300.0), repeat=3)
-        rows.append({"name": f"spline 25->300 Hz, {label}", "cpp_s": cpp, "numpy_s": num})
+        vec = best_time(lambda: baselines.spline_resample(y, 25.0, 300.0), repeat=3)
+        loop = best_time(lambda: ref.spline_resample(y, 25.0, 300.0), repeat=3)
+        rows.append({"name": f"spline 25->300 Hz, {label}", "cpp_s": cpp, "numpy_s": vec, "loop_s": loop})
     return rows

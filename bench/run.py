@@ -71,12 +71,12 @@ def targets(rows) -> list[dict]:
     if gens:
         worst = min(gens, key=_ratio)
         add(
-            "C++ generator >= 30x its numpy reference",
+            "C++ generator >= 30x its loop oracle",
             _ratio(worst) >= 30,
             f"lowest {_ratio(worst):.1f}x ({worst['name']}); {len(gens)} generator rows",
         )
     else:
-        add("C++ generator >= 30x its numpy reference", None, "not measured")
+        add("C++ generator >= 30x its loop oracle", None, "not measured")
     ten = _find(rows, id="motion_10s_shipped") or _find(rows, prefix="generator dp, 10 s")
     add(
         "motion for a 10 s utterance < 5 ms",
@@ -100,6 +100,21 @@ def targets(rows) -> list[dict]:
         "  of which face motion < 10 ms",
         None if fm is None or fm["value"] is None else fm["value"] < 0.010,
         "not measured" if fm is None or fm["value"] is None else f"{fm['value'] * 1e3:.2f} ms",
+    )
+    for rid, target, limit in [
+        ("db_fresh", "database load in a fresh process < 25 ms", 0.025),
+        ("cold_head", "cold path, one sentence to MP4 (head) < 0.6 s", 0.6),
+        ("warm_head", "warm path, one sentence to MP4 (head) < 0.35 s", 0.35),
+    ]:
+        r = _find(rows, id=rid)
+        v = None if r is None else r.get("value")
+        add(target, None if v is None else v < limit, "not measured" if v is None else f"{v * 1e3:.0f} ms")
+    r = _find(rows, id="head_fps")
+    v = None if r is None else r.get("value")
+    add(
+        "head renderer >= 300 fps (640x480, one core)",
+        None if v is None else v >= 300,
+        "not measured" if v is None else f"{v:.0f} fps",
     )
     return out
 

@@ -41,7 +41,7 @@ def test_run_writes_json_with_ratios_and_targets(tmp_path):
     for r in rows:
         assert r["cpp_s"] > 0 and r["numpy_s"] > 0 and r["ratio"] == pytest.approx(r["numpy_s"] / r["cpp_s"])
     targets = {t["target"]: t for t in data["targets"]}
-    assert len(targets) == 5
+    assert len(targets) == 9
     assert all(t["met"] is None for t in targets.values())  # nothing of them measured by the spline run
     assert data["meta"]["threads_env"]["OPENBLAS_NUM_THREADS"] == "1" and data["meta"]["quick"] is True
     assert "ratio" in res.stdout and "targets (one core)" in res.stdout
@@ -57,7 +57,8 @@ def test_targets_are_checked_from_the_rows():
         {"name": "motion", "value": 0.012, "unit": "s", "id": "first_frame_motion"},
     ]
     met = [t["met"] for t in run.targets(rows)]
-    assert met == [False, True, False, True, False]  # 25x < 30x; 2 ms; 60 ms; 100 ms; 12 ms
+    assert met[:5] == [False, True, False, True, False]  # 25x < 30x; 2 ms; 60 ms; 100 ms; 12 ms
+    assert met[5:] == [None] * 4  # the fresh-process load, the cold and warm paths, the head's fps
 
 
 def test_unknown_benchmark_is_refused():

@@ -258,12 +258,22 @@ class TalkingHead:
         displacements from the rest face, retargeted (ARKit weights, then the direct deformation)."""
         _, rt, rest = self.head_model()
         phones = phones_at(utt.motion.phones, utt.motion.bounds, utt.motion.frame_times(fps))
-        points = utt.motion.points(fps)
         # HEAD_CHUNK frames at a time: one C++ call for their weights, matrix products for the
         # rest, and memory bounded however long the utterance.
-        for a in range(0, len(points), HEAD_CHUNK):
-            _, verts = rt.combined_frames(rt.displacements(points[a : a + HEAD_CHUNK], rest))
-            yield from zip(verts, phones[a : a + HEAD_CHUNK])
+        for a, points in self._point_chunks(utt, fps):
+            _, verts = rt.combined_frames(rt.displacements(points, rest))
+            yield from zip(verts, phones[a : a + len(points)])
+
+    def _point_chunks(self, utt: Utterance, fps: float):
+        """(first frame, face points (<= HEAD_CHUNK, 468, 3)) of the utterance at `fps`, made a
+        chunk at a time from the PCs (small), so that a long utterance's points never all exist."""
+        pcs = utt.motion.at_fps(fps)
+        for a in range(0, len(pcs), HEAD_CHUNK):
+            yield a, self.db.points(pcs[a : a + HEAD_CHUNK])
+
+    def _points(self, utt: Utterance, fps: float):
+        for _, chunk in self._point_chunks(utt, fps):
+            yield from chunk
 
     def frames(
         self,
@@ -282,7 +292,7 @@ class TalkingHead:
                 yield hr.render(verts, phone=phone, out=buf)
             return
         r = self.renderer(size, backend, texture)
-        for pts in utt.motion.points(fps):
+        for pts in self._points(utt, fps):
             yield r.render(pts, out=buf)
 
     def write_video(
@@ -308,7 +318,7 @@ class TalkingHead:
             )
         else:
             r = self.renderer(size, backend, texture)
-            draw, items = (lambda pts, out: r.render(pts, out=out)), utt.motion.points(fps)
+            draw, items = (lambda pts, out: r.render(pts, out=out)), self._points(utt, fps)
         drawing = [0.0]
 
         def timed(item, out):
