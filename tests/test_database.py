@@ -135,3 +135,25 @@ def test_rest_points_are_the_face_of_the_silences():
     assert rest.shape == (db.n_points, 3)
     np.testing.assert_allclose(rest, want, atol=1e-4)
     assert np.abs(rest - db.mean.reshape(-1, 3)).max() > 1e-3  # not just the mean face
+
+
+def test_the_300hz_motion_is_kept_in_the_cache_and_a_damaged_entry_made_again(tmp_path, monkeypatch):
+    from thinkhead_native import cache
+    from thinkhead_native.motion.database import UPSAMPLED_VERSION
+
+    monkeypatch.setenv("THINKHEAD_CACHE", str(tmp_path / "cache"))
+    first = MotionDatabase.load()
+    entry = cache.cache_file(
+        "motion300", first.path, cache.cache_key(first.path, UPSAMPLED_VERSION, first.rate), ".npy"
+    )
+    assert entry.is_file()
+    mapped = MotionDatabase.load()
+    assert type(mapped.pcs) is np.ndarray and not mapped.pcs.flags.writeable  # the mapped file
+    np.testing.assert_array_equal(mapped.pcs, first.pcs)
+    fresh = MotionDatabase.load()
+    fresh.upsample()
+    np.testing.assert_array_equal(mapped.pcs, fresh.pcs)
+    entry.write_bytes(b"damaged")
+    again = MotionDatabase.load()
+    np.testing.assert_array_equal(again.pcs, first.pcs)
+    assert np.load(entry).shape == first.pcs.shape  # made again

@@ -30,6 +30,7 @@ What one database holds (all sentences of one speaker, concatenated):
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass, field
 from importlib import resources
@@ -38,7 +39,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import _core, phones
+from ..cache import cache_file, cache_key
 from ..errors import InputError
+from ..files import atomic_output
 from . import dbfile
 
 DEFAULT_RATE = 300.0
@@ -46,6 +49,7 @@ DEFAULT_RATE = 300.0
 #: MAX_UPSAMPLING times, are refused as damage.
 MAX_RATE = 10000.0
 MAX_UPSAMPLING = 100.0
+UPSAMPLED_VERSION = "1"  # of the spline kernel's output kept in the cache (upsample_cached)
 DEFAULT_NAME = "grid-s1.thdb"
 
 
@@ -198,16 +202,38 @@ class MotionDatabase:
         return (flat - self.mean) @ self.basis.T
 
     # -- 300 Hz motion -----------------------------------------------------------------
-    def upsample(self) -> None:
-        """Upsample every sentence's PC trajectory to `rate` with the C++ spline kernel."""
+    def _set_offsets(self) -> None:
         self._rest_pcs = None
         n_src = np.diff(self.src_offsets)
         ratio = self.rate / self.source_rate
         # resampled_length() of every sentence (the same rule as the kernel's).
         lens = np.floor((n_src - 1) * ratio + 1e-9).astype(np.int64) + 1
         self.offsets = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
+
+    def upsample(self) -> None:
+        """Upsample every sentence's PC trajectory to `rate` with the C++ spline kernel."""
+        self._set_offsets()
         self.pcs = np.empty((int(self.offsets[-1]), self.n_pcs), np.float32)
         _core.spline_resample_batch(self.pcs_src, self.src_offsets, self.source_rate, self.rate, self.pcs, self.offsets)
+
+    def upsample_cached(self, source) -> None:
+        """`upsample`, kept in the user cache under a key of the database file (path, size,
+        mtime) and the kernel's version: a new process then maps the 300 Hz motion read-only
+        (pages are read as the generator touches them) instead of computing all of it into new
+        memory, most of a fresh load's time. A missing or damaged entry is made again."""
+        entry = cache_file("motion300", source, cache_key(source, UPSAMPLED_VERSION, self.rate), ".npy")
+        try:
+            pcs = np.load(entry, mmap_mode="r", allow_pickle=False)
+        except (OSError, ValueError, EOFError):
+            pcs = None
+        self._set_offsets()
+        if pcs is not None and pcs.dtype == np.float32 and pcs.shape == (int(self.offsets[-1]), self.n_pcs):
+            self.pcs = pcs.view(np.ndarray)  # a plain array over the mapped file
+            return
+        self.upsample()
+        with contextlib.suppress(OSError):  # an unwritable cache costs only the time
+            with atomic_output(entry, suffix=".npy") as tmp:
+                np.save(tmp, self.pcs, allow_pickle=False)
 
     # -- file I/O ------------------------------------------------------------------------
     def save(self, path) -> None:
@@ -261,7 +287,7 @@ class MotionDatabase:
             db.validate()
         except (ValueError, KeyError, TypeError, IndexError, OverflowError) as exc:
             raise InputError(f"{path}: inconsistent database ({exc})") from None
-        db.upsample()
+        db.upsample_cached(path)
         return db
 
     def validate(self) -> None:

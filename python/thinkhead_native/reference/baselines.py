@@ -12,6 +12,7 @@ import numpy as np
 from scipy.linalg import solve_banded, solveh_banded
 
 from .generator import FALL, FLAT, RISE, frame_ranges
+from .spline import resampled_length, spline_eval  # the evaluation is vectorised already
 
 # -- spline resampling ------------------------------------------------------------------------
 
@@ -30,8 +31,6 @@ def spline_coefficients(y) -> np.ndarray:
 
 
 def spline_resample(traj, rate_in: float, rate_out: float = 300.0) -> np.ndarray:
-    from .spline import resampled_length, spline_eval  # the evaluation is vectorised already
-
     y = np.asarray(traj, dtype=np.float32)
     m = resampled_length(y.shape[0], rate_in, rate_out)
     return spline_eval(spline_coefficients(y), np.arange(m) * (rate_in / rate_out)).astype(np.float32)
