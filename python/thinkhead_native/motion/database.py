@@ -202,19 +202,21 @@ class MotionDatabase:
         return (flat - self.mean) @ self.basis.T
 
     # -- 300 Hz motion -----------------------------------------------------------------
-    def _set_offsets(self) -> None:
+    def _set_offsets(self) -> np.ndarray:
         self._rest_pcs = None
         n_src = np.diff(self.src_offsets)
         ratio = self.rate / self.source_rate
         # resampled_length() of every sentence (the same rule as the kernel's).
         lens = np.floor((n_src - 1) * ratio + 1e-9).astype(np.int64) + 1
         self.offsets = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
+        return self.offsets
 
     def upsample(self) -> None:
         """Upsample every sentence's PC trajectory to `rate` with the C++ spline kernel."""
-        self._set_offsets()
-        self.pcs = np.empty((int(self.offsets[-1]), self.n_pcs), np.float32)
-        _core.spline_resample_batch(self.pcs_src, self.src_offsets, self.source_rate, self.rate, self.pcs, self.offsets)
+        offsets = self._set_offsets()
+        pcs = np.empty((int(offsets[-1]), self.n_pcs), np.float32)
+        _core.spline_resample_batch(self.pcs_src, self.src_offsets, self.source_rate, self.rate, pcs, offsets)
+        self.pcs = pcs
 
     def upsample_cached(self, source) -> None:
         """`upsample`, kept in the user cache under a key of the database file (path, size,
@@ -226,14 +228,14 @@ class MotionDatabase:
             pcs = np.load(entry, mmap_mode="r", allow_pickle=False)
         except (OSError, ValueError, EOFError):
             pcs = None
-        self._set_offsets()
-        if pcs is not None and pcs.dtype == np.float32 and pcs.shape == (int(self.offsets[-1]), self.n_pcs):
+        offsets = self._set_offsets()
+        if pcs is not None and pcs.dtype == np.float32 and pcs.shape == (int(offsets[-1]), self.n_pcs):
             self.pcs = pcs.view(np.ndarray)  # a plain array over the mapped file
             return
         self.upsample()
         with contextlib.suppress(OSError):  # an unwritable cache costs only the time
             with atomic_output(entry, suffix=".npy") as tmp:
-                np.save(tmp, self.pcs, allow_pickle=False)
+                np.save(tmp, np.asarray(self.pcs), allow_pickle=False)
 
     # -- file I/O ------------------------------------------------------------------------
     def save(self, path) -> None:
