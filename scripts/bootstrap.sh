@@ -26,11 +26,16 @@ exec 9>"$ROOT/.bootstrap.lock"
 flock 9
 
 # 1. Debian packages.
+# One dpkg-query for all of them, and python3's venv checked only when there is no .venv yet:
+# this runs before every ./run.sh, where a process per package cost about a second.
 missing=()
+installed=$'\n'$(dpkg-query -W -f='${Package} ${Status}\n' "${APT_RUN[@]}" 2>/dev/null || true)$'\n'
 for p in "${APT_RUN[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  [[ $installed == *$'\n'"$p install ok installed"$'\n'* ]] || missing+=("$p")
 done
-if ! python3 -c 'import venv, ensurepip' 2>/dev/null; then missing+=(python3-venv python3-dev); fi
+if [ ! -x .venv/bin/python ] && ! python3 -c 'import venv, ensurepip' 2>/dev/null; then
+  missing+=(python3-venv python3-dev)
+fi
 if [ ${#missing[@]} -gt 0 ]; then
   SUDO=""
   [ "$(id -u)" -eq 0 ] || SUDO="sudo"
