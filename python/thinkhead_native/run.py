@@ -19,6 +19,7 @@ H.264/AAC MP4, or played live in a window (--window).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -178,4 +179,11 @@ def process_seconds() -> float:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    # Everything is written, renamed into place and closed by now: leave without the
+    # interpreter's teardown of numpy, the GL libraries and the rest (0.1-0.2 s, after the
+    # summary line's total).
+    with contextlib.suppress(OSError, ValueError):
+        sys.stdout.flush()
+        sys.stderr.flush()
+    os._exit(code if isinstance(code, int) else 1)
