@@ -76,6 +76,20 @@ def test_timing_and_audio_to_video(seg_and_wav, tmp_path, capsys):
     assert abs(frames / 25.0 - 1.2) <= 1 / 25.0 + 1e-6
     err = capsys.readouterr().err
     assert "served by triphones" in err and f"{frames} frames" in err
+    line = next(ln for ln in err.splitlines() if ln.startswith("time: "))
+    for stage in ("start-up", "motion", "render", "encode", "other"):
+        assert f"{stage} " in line
+    assert "Festival start" not in line  # a timing file: the TTS was never started
+
+
+def test_the_summary_stages_add_up_to_the_total():
+    from thinkhead_native.run import process_seconds, time_line
+
+    line = time_line(0.30, {"tts start": 0.05, "tts": 0.01, "motion": 0.002, "render": 0.2, "encode": 0.1}, 0.7)
+    assert line.startswith("start-up 300 ms, Festival start 50 ms, synthesis 10 ms, motion 2 ms, render 200 ms")
+    assert line.endswith("encode 100 ms, other 38 ms; total 0.70 s")
+    assert "TTS start" in time_line(0.1, {"tts start": 0.01}, 0.2, festival=False)
+    assert 0 < process_seconds() < 24 * 3600  # this process's age, interpreter start included
 
 
 @pytest.mark.skipif(not have("ffmpeg"), reason="needs ffmpeg")

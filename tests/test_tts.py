@@ -211,6 +211,21 @@ def test_hostile_text_cannot_run_code(kal, tmp_path, monkeypatch):
 
 
 @pytest.mark.festival
+@needs_festival
+def test_a_grown_festival_is_restarted(monkeypatch):
+    monkeypatch.setattr(tts, "GROWTH_CHECK_EVERY", 1)
+    with Festival("kal") as f:
+        f.synthesize_sentence("One.")
+        assert f.starts == 1
+        monkeypatch.setattr(tts, "MAX_GROWTH_MB", -1.0)  # as if it had grown past the limit
+        _check_speech(f.synthesize_sentence("Two more words."))
+        assert f.starts == 2
+        monkeypatch.setattr(tts, "MAX_GROWTH_MB", 1e6)
+        f.synthesize_sentence("Three.")
+        assert f.starts == 2
+
+
+@pytest.mark.festival
 def test_crash_restarts_once(kal):
     old = kal.pid
     os.kill(old, signal.SIGKILL)
