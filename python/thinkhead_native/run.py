@@ -179,6 +179,9 @@ def process_seconds() -> float:
 
 
 if __name__ == "__main__":
+    # One BLAS thread unless the caller says otherwise: the per-frame matrix products are small,
+    # and the second core is busy with ffmpeg and llvmpipe (set before main imports numpy).
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     code = main()
     # Everything is written, renamed into place and closed by now: leave without the
     # interpreter's teardown of numpy, the GL libraries and the rest (0.1-0.2 s, after the
