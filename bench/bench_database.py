@@ -4,6 +4,7 @@ synthetic one of GRID's size when none is built yet."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import tempfile
@@ -66,7 +67,18 @@ def run() -> list[dict]:
         _synthetic(path)
         label = "synthetic GRID-size database"
     size_mb = path.stat().st_size / 1e6
-    load = best_time(lambda: MotionDatabase.load(path), repeat=5, min_time=0.2)
+    cached = best_time(lambda: MotionDatabase.load(path), repeat=5, min_time=0.2)
+    # Without the cache (an unusable cache directory): the 300 Hz motion computed at every load.
+    old_cache = os.environ.get("THINKHEAD_CACHE")
+    with tempfile.NamedTemporaryFile() as not_a_dir:
+        os.environ["THINKHEAD_CACHE"] = not_a_dir.name
+        try:
+            load = best_time(lambda: MotionDatabase.load(path), repeat=5, min_time=0.2)
+        finally:
+            if old_cache is None:
+                os.environ.pop("THINKHEAD_CACHE")
+            else:
+                os.environ["THINKHEAD_CACHE"] = old_cache
     arrays, meta = dbfile.read_container(path)
     read = best_time(lambda: dbfile.read_container(path), repeat=5, min_time=0.2)
     db = MotionDatabase.load(path)
@@ -79,12 +91,13 @@ def run() -> list[dict]:
     cpp_up = best_time(db.upsample, repeat=5, min_time=0.2)
     rows = [
         {
-            "name": f"load {label} ({size_mb:.1f} MB), total",
+            "name": f"load {label} ({size_mb:.1f} MB), total, the 300 Hz motion computed",
             "cpp_s": load,
             "numpy_s": load - cpp_up + numpy_up,
             "loop_s": load - cpp_up + loop_up,
         },
         {"name": "  of which read + verify checksum", "cpp_s": read, "numpy_s": None},
+        {"name": "  with the 300 Hz motion mapped from the user cache", "value": cached, "unit": "s"},
         {"name": "  of which 300 Hz upsampling", "cpp_s": cpp_up, "numpy_s": numpy_up, "loop_s": loop_up},
         {
             "name": "load in a fresh process (after python + numpy)",

@@ -233,8 +233,10 @@ def _head_rows(head, tmp: Path, fps: float, size) -> list[dict]:
     verts = [v for v, _ in head.head_frames_vertices(utt, fps)]
     pts = utt.motion.points(fps)
     buf = np.empty((size[1], size[0], 3), np.uint8)
-    t_head = best_time(lambda: [hr.render(v, out=buf) for v in verts], repeat=3) / n
-    t_mask = best_time(lambda: [mask.render(p, out=buf) for p in pts], repeat=3) / n
+    t_head = t_mask = float("inf")
+    for _ in range(1 if _util.QUICK else 4):  # in turns, so that a busy moment does not pick one side
+        t_head = min(t_head, best_time(lambda: [hr.render(v, out=buf) for v in verts], repeat=2) / n)
+        t_mask = min(t_mask, best_time(lambda: [mask.render(p, out=buf) for p in pts], repeat=2) / n)
     rows += [
         _row(f"head renderer, render+readback {size[0]}x{size[1]} (fps)", 1.0 / t_head, "fps", id="head_fps"),
         _row("  mask renderer, the same frames (fps)", 1.0 / t_mask, "fps", id="mask_fps"),

@@ -231,9 +231,11 @@ def head_times(n: int = 16) -> dict:
     db_rest = db.points(db.rest_pcs()[None])[0]
     pts = db.points(db.pcs[: 10 * n : 10])
     deltas = rt.displacements(pts, db_rest)
-    times["retargeting (combined)"] = best_time(
+    times["retargeting (combined), frame by frame (the oracle)"] = best_time(
         _cycle(lambda d: rt.frame(d, "combined"), deltas), repeat=3, min_time=0.3
     )
+    # The video path: the same frames together (C++ weights, precomputed linear maps).
+    times["retargeting (combined), the video path"] = best_time(lambda: rt.combined_frames(deltas)) / len(deltas)
     return times
 
 
