@@ -1,9 +1,11 @@
 """The `run` command end to end: timing file + sound -> MP4, and its errors."""
 
 import json
+import os
 import subprocess
 import sys
 import wave
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -142,3 +144,31 @@ def test_window_playback(display, seg_and_wav, capsys):
     assert main(["--timing", str(seg), "--audio", str(wav), "--window", "--size", "320x240"]) == 0
     err = capsys.readouterr().err
     assert "served by triphones" in err and "wrote" not in err
+
+
+def _festival_children() -> list[int]:
+    """Festival processes started by this test process."""
+    me, found = os.getpid(), []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)
+            name = fields[0].split("(", 1)[1]
+            ppid = int(fields[1].split()[1])
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == me and name.startswith("festival"):
+            found.append(int(stat.parent.name))
+    return found
+
+
+@pytest.mark.festival
+@pytest.mark.skipif(not (have("ffmpeg") and have("festival")), reason="needs ffmpeg and festival")
+def test_text_to_video_with_festival_started_early_leaves_no_process(tmp_path, capsys):
+    out = tmp_path / "t.mp4"
+    assert main(["Bin blue at f two now.", "-o", str(out), "--face", "mask", "--size", "160x120"]) == 0
+    assert out.stat().st_size > 0 and not _festival_children()
+    line = next(ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("time: "))
+    assert "synthesis" in line and "start-up" in line
+    # A command line that is refused after Festival was started: it is closed all the same.
+    assert main(["Hello.", "--size", "nonsense", "-o", str(tmp_path / "u.mp4")]) == 2
+    assert not _festival_children() and not (tmp_path / "u.mp4").exists()

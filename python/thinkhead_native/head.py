@@ -124,14 +124,17 @@ class TalkingHead:
         return tts.Festival(self.voice) if self.tts_name == "festival" else tts.Espeak(self.voice)
 
     def prepare(
-        self, face: str | None = DEFAULT_FACE, size=DEFAULT_SIZE, backend: str | None = None, tts: bool = True
+        self, face: str | None = DEFAULT_FACE, size=DEFAULT_SIZE, backend: str | None = None, tts: bool | Future = True
     ) -> None:
         """Do the one-time set-up now, the pieces side by side: the TTS process starts in the
         background (Festival's start is mostly its own process loading the voice) while this
         thread loads the head and sets up the renderer for `face` at `size` (None: no
         renderer). Errors of the TTS start are raised at its first use, as without `prepare`;
-        tts=False leaves the TTS alone (timing files, recordings)."""
-        if tts and self._tts is None and self._tts_starting is None:
+        tts=False leaves the TTS alone (timing files, recordings); a Future (of an engine for
+        this head's voice, started by the caller even earlier) is adopted as the starting TTS."""
+        if isinstance(tts, Future) and self._tts is None and self._tts_starting is None:
+            self._tts_starting = tts
+        elif tts is True and self._tts is None and self._tts_starting is None:
             self._tts_starting = self._pool().submit(self._make_tts)
         if face is not None:
             if check_face(face) == "head":

@@ -106,14 +106,49 @@ def _check_args(args) -> None:
         raise UsageError(f"{args.output}: the video output must be an .mp4 file")
 
 
+def _festival_voice(argv) -> str | None:
+    """The Festival voice this run will synthesise with, read from the arguments before the
+    full parser (which imports most of the package); None if it will not use Festival."""
+    pre = argparse.ArgumentParser(add_help=False)
+    for flag in ("--tts", "--voice", "--timing", "--audio"):
+        pre.add_argument(flag)
+    pre.add_argument("-h", "--help", "--version", action="store_true")
+    known, _ = pre.parse_known_args(sys.argv[1:] if argv is None else argv)
+    if known.help or (known.tts or "festival") != "festival" or known.timing or known.audio:
+        return None
+    return known.voice or "kal"
+
+
 @main_guard
 def main(argv=None):
-    # Imported here, inside the guard: numpy, scipy and the C++ core take a moment to load.
+    # Festival's start (its own process loading the voice) runs beside the imports, the parsing
+    # and the set-up below; the head adopts it in `prepare`, or it is closed on the way out.
+    voice = _festival_voice(argv)
+    starting = None
+    if voice is not None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        from .speech.tts import Festival
+
+        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="festival-start")
+        starting = pool.submit(Festival, voice)
+        pool.shutdown(wait=False)  # the start goes on; nothing else is submitted
+    try:
+        return _main(argv, starting)
+    finally:
+        if starting is not None and not getattr(starting, "adopted", False):
+            with contextlib.suppress(Exception):
+                starting.result().close()
+
+
+def _main(argv, starting):
+    # Imported here, inside the guard: numpy and the C++ core take a moment to load.
     from .head import TalkingHead
     from .motion import generator
 
     args = parser().parse_args(argv)
     _check_args(args)
+
     exports = {k: getattr(args, f"export_{k}") for k in EXPORTS if getattr(args, f"export_{k}")}
     output = args.output or (None if (exports or args.window) else "thinkhead.mp4")
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
@@ -122,7 +157,11 @@ def main(argv=None):
     options = generator.options_from_flags(args)
     with TalkingHead(args.db, voice=voice, tts=args.tts, options=options) as head:
         # Festival starts in the background while the head and the renderer are set up.
-        head.prepare(args.face if output else None, args.size, tts=not (args.timing or args.audio))
+        if starting is not None and (args.voice or "kal") == head.voice:
+            starting.adopted = True  # closed by the head from now on
+            head.prepare(args.face if output else None, args.size, tts=starting)
+        else:
+            head.prepare(args.face if output else None, args.size, tts=not (args.timing or args.audio))
         startup = process_seconds()
         if args.timing:
             utt = head.from_timing(args.timing, args.audio)
