@@ -20,6 +20,7 @@ import threading
 import time
 import weakref
 import zlib
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -49,6 +50,7 @@ FACES = ("head", "mask")
 DEFAULT_FACE = "head"
 #: The rate (Hz) of the life track an Utterance carries; it is resampled to the output fps.
 LIFE_RATE = 100.0
+HEAD_CHUNK = 25  # head frames retargeted together
 
 
 def check_face(face: str) -> str:
@@ -169,6 +171,8 @@ class TalkingHead:
             raise InputError(f"unknown TTS engine {tts!r}; choose festival or espeak")
         self.voice, self.tts_name = voice, tts
         self._tts = None
+        self._tts_starting: Future | None = None  # the TTS started by `prepare`
+        self._executor: ThreadPoolExecutor | None = None
         self._renderers: dict = {}
         self._head_parts = None  # (asset, retargeter, rest points), loaded on first use
         self._head_life: HeadLife | None = None
@@ -179,10 +183,38 @@ class TalkingHead:
     # -- speech -----------------------------------------------------------------------------
     @property
     def tts(self):
-        """The TTS engine, started on first use and kept warm."""
+        """The TTS engine, started on first use (or by `prepare`) and kept warm."""
         if self._tts is None:
-            self._tts = tts.Festival(self.voice) if self.tts_name == "festival" else tts.Espeak(self.voice)
+            starting, self._tts_starting = self._tts_starting, None
+            self._tts = starting.result() if starting is not None else self._make_tts()
         return self._tts
+
+    def _make_tts(self):
+        return tts.Festival(self.voice) if self.tts_name == "festival" else tts.Espeak(self.voice)
+
+    def prepare(
+        self, face: str | None = DEFAULT_FACE, size=DEFAULT_SIZE, backend: str | None = None, tts: bool | Future = True
+    ) -> None:
+        """Do the one-time set-up now, the pieces side by side: the TTS process starts in the
+        background (Festival's start is mostly its own process loading the voice) while this
+        thread loads the head and sets up the renderer for `face` at `size` (None: no
+        renderer). Errors of the TTS start are raised at its first use, as without `prepare`;
+        tts=False leaves the TTS alone (timing files, recordings); a Future (of an engine for
+        this head's voice, started by the caller even earlier) is adopted as the starting TTS."""
+        if isinstance(tts, Future) and self._tts is None and self._tts_starting is None:
+            self._tts_starting = tts
+        elif tts is True and self._tts is None and self._tts_starting is None:
+            self._tts_starting = self._pool().submit(self._make_tts)
+        if face is not None:
+            if check_face(face) == "head":
+                self.head_renderer(size, backend)
+            else:
+                self.renderer(size, backend)
+
+    def _pool(self) -> ThreadPoolExecutor:
+        if self._executor is None:
+            self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="talkinghead-setup")
+        return self._executor
 
     def _from_speech(self, speech, seconds: dict) -> Utterance:
         t0 = time.perf_counter()
@@ -201,8 +233,11 @@ class TalkingHead:
     def say(self, text: str) -> Utterance:
         """Text -> sound, phone timing and face motion (one utterance, however long)."""
         t0 = time.perf_counter()
-        speech = self.tts.synthesize(text)
-        return self._from_speech(speech, {"tts": time.perf_counter() - t0})
+        engine = self.tts
+        t1 = time.perf_counter()
+        speech = engine.synthesize(text)
+        seconds = {"tts start": t1 - t0} if t1 - t0 > 1e-3 else {}
+        return self._from_speech(speech, {**seconds, "tts": time.perf_counter() - t1})
 
     @_serialised_items
     def say_sentences(self, text: str):
@@ -328,13 +363,28 @@ class TalkingHead:
         displacements from the rest face, retargeted (ARKit weights, then the direct deformation)."""
         _, rt, rest = self.head_model()
         phones = phones_at(utt.motion.phones, utt.motion.bounds, utt.motion.frame_times(fps))
-        points = utt.motion.points(fps)
-        life = self.life_at(utt, fps, len(points)) if utt.life is not None else None
-        for k, (pts, phone) in enumerate(zip(points, phones)):
-            verts = rt.frame(rt.displacements(pts, rest)[0], "combined").vertices.astype(np.float32)
-            if life is not None:
-                verts = self.head_life.eyes(verts, life.blink[k], life.gaze[k])
-            yield verts, phone
+        # HEAD_CHUNK frames at a time: one C++ call for their weights, matrix products for the
+        # rest, and memory bounded however long the utterance.
+        life = self.life_at(utt, fps, utt.motion.n_frames(fps)) if utt.life is not None else None
+        for a, points in self._point_chunks(utt, fps):
+            _, verts = rt.combined_frames(rt.displacements(points, rest))
+            if life is None:
+                yield from zip(verts, phones[a : a + len(points)])
+                continue
+            for k, (v, phone) in enumerate(zip(verts, phones[a : a + len(points)]), start=a):
+                k = min(k, life.n_frames - 1)
+                yield self.head_life.eyes(v, life.blink[k], life.gaze[k]), phone
+
+    def _point_chunks(self, utt: Utterance, fps: float):
+        """(first frame, face points (<= HEAD_CHUNK, 468, 3)) of the utterance at `fps`, made a
+        chunk at a time from the PCs (small), so that a long utterance's points never all exist."""
+        pcs = utt.motion.at_fps(fps)
+        for a in range(0, len(pcs), HEAD_CHUNK):
+            yield a, self.db.points(pcs[a : a + HEAD_CHUNK])
+
+    def _points(self, utt: Utterance, fps: float):
+        for _, chunk in self._point_chunks(utt, fps):
+            yield from chunk
 
     def head_frames(self, utt: Utterance, fps: float = DEFAULT_FPS):
         """(head vertices, phone, the head's 4x4 model matrix or None) per frame."""
@@ -374,7 +424,7 @@ class TalkingHead:
                 yield hr.render(verts, phone=phone, out=buf, pose=pose)
             return
         r = self.renderer(size, backend, texture)
-        for pts in utt.motion.points(fps):
+        for pts in self._points(utt, fps):
             yield r.render(pts, out=buf)
 
     @_serialised
@@ -401,11 +451,31 @@ class TalkingHead:
             )
         else:
             r = self.renderer(size, backend, texture)
-            draw, items = (lambda pts, out: r.render(pts, out=out)), utt.motion.points(fps)
+            draw, items = (lambda pts, out: r.render(pts, out=out)), self._points(utt, fps)
+        drawing = [0.0]
+
+        def timed(item, out):
+            t = time.perf_counter()
+            draw(item, out)
+            drawing[0] += time.perf_counter() - t
+
+        def timed_items():  # the head's retargeting happens as the items are drawn from
+            it = iter(items)
+            while True:
+                t = time.perf_counter()
+                item = next(it, None)
+                drawing[0] += time.perf_counter() - t
+                if item is None:
+                    return
+                yield item
+
         with VideoWriter(path, int(size[0]), int(size[1]), fps, audio_wav=utt.wav_path) as vw:
             # Frame k+1 is drawn while frame k is piped to ffmpeg (two buffers, a writer thread).
-            vw.write_rendered(draw, items)
-        utt.seconds["render+encode"] = time.perf_counter() - t0
+            vw.write_rendered(timed, timed_items())
+        # Wall-clock shares: drawing (retargeting included), then the rest (waits on the pipe,
+        # ffmpeg's finish, the rename): together the call's wall time.
+        utt.seconds["render"] = drawing[0]
+        utt.seconds["encode"] = time.perf_counter() - t0 - drawing[0]
         return Path(path)
 
     @_serialised
@@ -464,6 +534,15 @@ class TalkingHead:
         for r in self._renderers.values():
             r.close()
         self._renderers.clear()
+        if self._tts_starting is not None:
+            try:
+                self._tts = self._tts_starting.result()
+            except Exception:  # it never started: nothing to close
+                self._tts = None
+            self._tts_starting = None
+        if self._executor is not None:
+            self._executor.shutdown()
+            self._executor = None
         if self._tts is not None and hasattr(self._tts, "close"):
             self._tts.close()
         self._tts = None

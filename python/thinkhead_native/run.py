@@ -19,6 +19,8 @@ H.264/AAC MP4, or played live in a window (--window).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 import time
 from pathlib import Path
@@ -26,6 +28,8 @@ from pathlib import Path
 from .cli import ArgumentParser, frame_rate, main_guard, video_size
 from .errors import InputError, UsageError
 from .files import check_distinct, check_output_path
+
+_IMPORTED = time.perf_counter()
 
 #: The generator options run takes as flags (GeneratorOptions fields; evaluate takes them all).
 RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "w_context")
@@ -143,9 +147,43 @@ def _check_files(args, output, exports: dict) -> None:
             check_output_path(path)
 
 
+def _festival_voice(argv) -> str | None:
+    """The Festival voice this run will synthesise with, read from the arguments before the
+    full parser (which imports most of the package); None if it will not use Festival."""
+    pre = argparse.ArgumentParser(add_help=False)
+    for flag in ("--tts", "--voice", "--timing", "--audio"):
+        pre.add_argument(flag)
+    pre.add_argument("-h", "--help", "--version", action="store_true")
+    known, _ = pre.parse_known_args(sys.argv[1:] if argv is None else argv)
+    if known.help or (known.tts or "festival") != "festival" or known.timing or known.audio:
+        return None
+    return known.voice or "kal"
+
+
 @main_guard
 def main(argv=None):
-    # Imported here, inside the guard: numpy, scipy and the C++ core take a moment to load.
+    # Festival's start (its own process loading the voice) runs beside the imports, the parsing
+    # and the set-up below; the head adopts it in `prepare`, or it is closed on the way out.
+    voice = _festival_voice(argv)
+    starting = None
+    if voice is not None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        from .speech.tts import Festival
+
+        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="festival-start")
+        starting = pool.submit(Festival, voice)
+        pool.shutdown(wait=False)  # the start goes on; nothing else is submitted
+    try:
+        return _main(argv, starting)
+    finally:
+        if starting is not None and not getattr(starting, "adopted", False):
+            with contextlib.suppress(Exception):
+                starting.result().close()
+
+
+def _main(argv, starting):
+    # Imported here, inside the guard: numpy and the C++ core take a moment to load.
     from .face.export.description import load_description
     from .head import TalkingHead
     from .motion import generator
@@ -162,16 +200,21 @@ def main(argv=None):
     description = None if args.description is None else load_description(args.description)
 
     voice = args.voice or ("kal" if args.tts == "festival" else "en")
-    t0 = time.perf_counter()
     options = generator.options_from_flags(args)
     with TalkingHead(args.db, voice=voice, tts=args.tts, options=options, life=life_options(args)) as head:
+        # Festival starts in the background while the head and the renderer are set up.
+        if starting is not None and (args.voice or "kal") == head.voice:
+            starting.adopted = True  # closed by the head from now on
+            head.prepare(args.face if output else None, args.size, tts=starting)
+        else:
+            head.prepare(args.face if output else None, args.size, tts=not (args.timing or args.audio))
+        startup = process_seconds()
         if args.timing:
             utt = head.from_timing(args.timing, args.audio)
         elif args.audio:
             utt = head.from_recording(args.audio, args.transcript)
         else:
             utt = head.say(_read_text(args))
-        utt.seconds = {"load": head.load_seconds, **utt.seconds}
         if output:
             head.write_video(utt, output, fps=args.fps, size=args.size, texture=not args.no_texture, face=args.face)
         if exports:
@@ -181,19 +224,54 @@ def main(argv=None):
         if args.window:
             head.play(utt, fps=args.fps, size=args.size, face=args.face)
         s = utt.summary(args.fps)
-    total = time.perf_counter() - t0
+    total = process_seconds()
     if output:
         say(f"wrote {output}")
     for kind, path in written.items() if exports else []:
         say(f"wrote {path} ({kind})")
-    stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in s["seconds"].items())
     say(
         f"{s['duration_s']:.2f} s of speech, {s['frames']} frames at {args.fps:g} fps, {s['phones']} phones, "
         f"{100 * s['triphone_share']:.0f}% served by triphones"
     )
-    say(f"time: {stages}; total {total:.2f} s")
+    say(f"time: {time_line(startup, utt.seconds, total, festival=args.tts == 'festival')}")
     return 0
 
 
+#: How the stages of `Utterance.seconds` are named in the summary line.
+STAGE_NAMES = {"tts start": "TTS start", "tts": "synthesis", "alignment": "alignment"}
+
+
+def time_line(startup: float, seconds: dict, total: float, festival: bool = True) -> str:
+    """The summary's stages: start-up (interpreter, imports, database, head, renderer: all
+    before the first sentence), the wait for the TTS to start (what set-up did not hide),
+    synthesis, motion, render, encode, ..., and "other" (closing, printing), so that they add
+    up to the total: the wall time since the process started."""
+    names = {**STAGE_NAMES, "tts start": "Festival start" if festival else "TTS start"}
+    stages = {"start-up": startup, **{names.get(k, k): v for k, v in seconds.items()}}
+    stages["other"] = max(total - sum(stages.values()), 0.0)
+    return ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in stages.items()) + f"; total {total:.2f} s"
+
+
+def process_seconds() -> float:
+    """Wall seconds since this process started (from /proc, to 10 ms), so that the interpreter's
+    start and the imports count; elsewhere since this module was imported."""
+    try:
+        fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        return max(uptime - int(fields[19]) / os.sysconf("SC_CLK_TCK"), time.perf_counter() - _IMPORTED)
+    except (OSError, ValueError, IndexError):
+        return time.perf_counter() - _IMPORTED
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    # One BLAS thread unless the caller says otherwise: the per-frame matrix products are small,
+    # and the second core is busy with ffmpeg and llvmpipe (set before main imports numpy).
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    code = main()
+    # Everything is written, renamed into place and closed by now: leave without the
+    # interpreter's teardown of numpy, the GL libraries and the rest (0.1-0.2 s, after the
+    # summary line's total).
+    with contextlib.suppress(OSError, ValueError):
+        sys.stdout.flush()
+        sys.stderr.flush()
+    os._exit(code if isinstance(code, int) else 1)
