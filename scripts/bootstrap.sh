@@ -12,7 +12,8 @@ PROFILE=${1:-run}
 
 APT_RUN=(festival festvox-kallpc16k festvox-us-slt-hts festlex-cmu libosmesa6-dev libglfw3-dev
          libglm-dev ffmpeg espeak-ng)
-APT_TEST=(xvfb)
+# chromium: the browser test of the streaming server's viewer (headless, DevTools protocol)
+APT_TEST=(xvfb chromium)
 EXTRAS="window,align"
 if [ "$PROFILE" = test ]; then
   APT_RUN+=("${APT_TEST[@]}")

@@ -24,7 +24,7 @@ from thinkhead_native.version import __version__
 
 PY = sys.executable
 ROOT = Path(__file__).resolve().parents[1]
-COMMANDS = ["run", "build_db", "db_info", "evaluate", "live", "render", "export", "coverage"]
+COMMANDS = ["run", "build_db", "db_info", "evaluate", "live", "render", "export", "coverage", "serve"]
 SEG = "#\n0.30 100 pau\n0.38 100 b\n0.45 100 ih\n0.52 100 n\n0.80 100 uw\n1.20 100 pau\n"
 needs_ffmpeg = pytest.mark.skipif(not have("ffmpeg"), reason="needs ffmpeg")
 
@@ -78,6 +78,8 @@ def test_every_command_has_version(tool):
         ("export", []),
         ("coverage", ["Hello.", "--voice", "nobody"]),
         ("evaluate", ["--folds", "two"]),
+        ("serve", ["--port", "70000"]),
+        ("serve", ["--host", "0.0.0.0"]),  # off loopback without --token
     ],
 )
 def test_usage_errors_exit_2(tool, args):
@@ -238,6 +240,7 @@ def test_console_scripts_name_callable_mains():
         "thinkhead-render",
         "thinkhead-export",
         "thinkhead-coverage",
+        "thinkhead-serve",
     }
     for name, target in scripts.items():
         module, _, attr = target.partition(":")
