@@ -5,6 +5,7 @@ HTTP (GET only, a fixed table of paths; nothing a client sends names a file):
     /            the viewer page          /viewer.js   its script
     /mesh.bin    the head with its morph targets (viewer_mesh.py)
     /healthz     "ok" and the session count (for a load balancer)
+    /stats       JSON: sessions, sentences made, seconds the worker was busy
     /ws          the WebSocket (protocol.py, docs/protocol.md)
 With a token, /ws and /mesh.bin need it (`?token=T`, or the header `Authorization: Bearer T`);
 the page and its script are public (the page passes its own ?token= on).
@@ -18,6 +19,7 @@ import asyncio
 import hmac
 import http
 import ipaddress
+import json
 import logging
 from dataclasses import dataclass
 from importlib import resources
@@ -159,6 +161,8 @@ class HeadServer:
             return None
         if path == "/healthz":
             return _response(http.HTTPStatus.OK, f"ok {len(self.sessions)}\n".encode(), "text/plain")
+        if path == "/stats":
+            return _response(http.HTTPStatus.OK, json.dumps(self.stats()).encode(), "application/json")
         if path == "/mesh.bin":
             return _response(http.HTTPStatus.OK, self._files["/mesh.bin"], "application/octet-stream")
         if path in STATIC:
@@ -177,6 +181,14 @@ class HeadServer:
             log.info("%s: closed (%s)", session.id, type(exc).__name__)
         finally:
             self.sessions.discard(session)
+
+    def stats(self) -> dict:
+        w = self.worker
+        return {
+            "sessions": len(self.sessions),
+            "sentences": 0 if w is None else w.sentences_made,
+            "worker_busy_s": 0.0 if w is None else round(w.busy_seconds, 4),
+        }
 
     async def serve_forever(self) -> None:
         assert self._server is not None
