@@ -399,18 +399,19 @@ void main() {
     requestAnimationFrame(frame);
     if (api.paused) return;
     const st = api.utterances[api.current];
-    let state = null;
+    let state = null, record = null;
     if (st && st.start !== null && api.audio) {
       const pos = heardTime(api.audio.ctx) - st.start;
       const m = motionAt(st, pos);
       if (m) state = m.state;
-      const shownT = m ? m.t : null;
       if (pos >= 0 && pos <= st.audioEnd + 0.2 && api.stats.length < MAX_STATS) {
-        api.stats.push({ id: st.id, perf: now, audio: pos, shown: shownT, rms: rms(api.audio), ctx: api.audio.ctx.currentTime, start: st.start });
+        // What the test compares: the motion time shown, the sound in the graph right now.
+        record = { id: st.id, perf: now, audio: pos, shown: m ? m.t : null, rms: rms(api.audio), ctx: api.audio.ctx.currentTime, start: st.start };
       }
       if (st.ended && pos > Math.max(st.audioEnd, st.frames.length ? st.frames[st.frames.length - 1].t : 0) + 0.3) api.current = null;
     }
     api.frameShown = view.draw(state);
+    if (record) { record.jaw = api.frameShown; api.stats.push(record); }
   }
 
   async function start() {
