@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -65,3 +66,22 @@ def test_unknown_benchmark_is_refused():
         [sys.executable, str(BENCH / "run.py"), "--only", "nonsense"], capture_output=True, text=True, timeout=60
     )
     assert res.returncode != 0 and "unknown benchmark" in res.stderr
+
+
+@pytest.mark.skipif(not shutil.which("festival"), reason="needs festival")
+def test_server_load_benchmark_runs(tmp_path):
+    """bench/load_server.py starts a server, streams to N clients and writes its rows (a smoke run)."""
+    out = tmp_path / "load.json"
+    res = subprocess.run(
+        [sys.executable, str(BENCH / "load_server.py"), "--clients", "1", "2", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["clients"] for r in rows] == [1, 2]
+    for r in rows:
+        assert r["first_audio_p50_ms"] > 0 and r["speech_s"] > 5 and r["cpu_per_session_pct"] > 0
+        assert r["real_time_kept"].endswith(f"/{r['clients']}")
+    assert "| clients |" in res.stdout
