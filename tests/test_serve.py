@@ -394,3 +394,32 @@ def test_viewer_mesh_morphs_are_the_direct_retargeting(server):
     assert arrays["index"].max() < header["vertices"]
     total = sum(m["index_count"] for m in header["meshes"])
     assert total == arrays["index"].size
+
+
+def test_life_track_fills_the_head_pose_blinks_and_gaze():
+    """A frame carries the utterance's life track when it has one (here at twice the frame rate)."""
+    from thinkhead_native import TalkingHead
+    from thinkhead_native.motion.life import LifeTrack
+    from thinkhead_native.serve.worker import HeadWorker
+
+    with TalkingHead() as head:
+        worker = HeadWorker(head)
+        try:
+            utt = head.from_timing([("SIL", 0.0, 0.2), ("AA", 0.2, 0.6), ("SIL", 0.6, 0.8)])
+            still = worker.payload(utt, 0, 0.0, 25.0, arkit=True)
+            n = 40  # 0.8 s at 50 fps
+            ramp = np.linspace(0, 0.1, n, dtype=np.float32)[:, None]
+            utt.life = LifeTrack(
+                50.0, ramp * [1, 2, 3], ramp * [10, 20, 30], np.clip(ramp * [5, 6], 0, 1), ramp * [1, -1]
+            )
+            p = worker.payload(utt, 0, 0.0, 25.0, arkit=True)
+        finally:
+            worker.close()
+    assert not still.head_pose.any() and not still.blink.any()
+    k = np.arange(len(p.pcs))
+    idx = np.minimum(2 * k, n - 1)
+    np.testing.assert_allclose(p.head_pose[:, :3], utt.life.head_rotation[idx])
+    np.testing.assert_allclose(p.head_pose[:, 3:], utt.life.head_translation[idx])
+    np.testing.assert_allclose(p.blink, utt.life.blink[idx])
+    np.testing.assert_allclose(p.gaze, utt.life.gaze[idx])
+    np.testing.assert_array_equal(p.pcs, still.pcs)

@@ -57,7 +57,11 @@ class HeadWorker:
     async def run(self, fn, *args):
         return await asyncio.get_running_loop().run_in_executor(self._executor, fn, *args)
 
-    def _payload(self, utt: Utterance, index: int, offset: float, fps: float, arkit: bool, t0: float):
+    def payload(
+        self, utt: Utterance, index: int, offset: float, fps: float, arkit: bool, t0: float | None = None
+    ) -> SentencePayload:
+        """One utterance (a sentence) made ready for the wire; call it on the worker thread."""
+        t0 = time.perf_counter() if t0 is None else t0
         pcs = utt.motion.at_fps(fps)
         n = len(pcs)
         weights = None
@@ -66,10 +70,12 @@ class HeadWorker:
         head_pose = np.zeros((n, 6), np.float32)
         blink = np.zeros((n, 2), np.float32)
         gaze = np.zeros((n, 2), np.float32)
-        if utt.life is not None:
-            life = utt.life.fitted(n)
-            head_pose = np.concatenate([life.head_rotation, life.head_translation], axis=1)
-            blink, gaze = life.blink, life.gaze
+        life = utt.life
+        if life is not None and life.n_frames:
+            # The track's frame nearest each of ours (it may run at another rate than the session's).
+            idx = np.clip(np.round(np.arange(n) / fps * life.fps).astype(int), 0, life.n_frames - 1)
+            head_pose = np.concatenate([life.head_rotation[idx], life.head_translation[idx]], axis=1)
+            blink, gaze = life.blink[idx], life.gaze[idx]
         b = utt.motion.bounds
         segs = [(p, float(b[i]), float(b[i + 1])) for i, p in enumerate(utt.motion.phones)]
         elapsed = time.perf_counter() - t0
@@ -97,11 +103,11 @@ class HeadWorker:
         utt = next(it, None)
         if utt is None:
             return None
-        return self._payload(utt, index, offset, fps, arkit, t0)
+        return self.payload(utt, index, offset, fps, arkit, t0)
 
     def _from_timing(self, segments, fps: float, arkit: bool):
         t0 = time.perf_counter()
-        return self._payload(self.head.from_timing(list(segments)), 0, 0.0, fps, arkit, t0)
+        return self.payload(self.head.from_timing(list(segments)), 0, 0.0, fps, arkit, t0)
 
     async def sentences(self, text: str, fps: float, arkit: bool):
         """Text -> SentencePayload one sentence at a time (each one job on the worker thread)."""
