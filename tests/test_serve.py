@@ -319,8 +319,8 @@ def test_a_client_that_does_not_read_holds_the_server_back(server):
 
 
 # -- security -----------------------------------------------------------------------------------------
-def test_token_and_origin_are_checked():
-    s = ServerProcess("--token", "sesame-open-42")
+def test_token_origin_and_session_limit_are_checked():
+    s = ServerProcess("--token", "sesame-open-42", "--max-sessions", "1")
     try:
 
         async def go():
@@ -337,10 +337,15 @@ def test_token_and_origin_are_checked():
                     out[name] = exc.response.status_code
             async with await Client.connect(s.ws, token="sesame-open-42") as c:
                 out["token"] = (await c.speak("Bin blue.")).end["reason"]
+                try:  # one session at most: a second one is turned away while the first is open
+                    async with connect(s.ws + "?token=sesame-open-42"):
+                        out["second"] = "open"
+                except InvalidStatus as exc:
+                    out["second"] = exc.response.status_code
             return out
 
         out = run(go())
-        assert out == {"none": 401, "wrong": 401, "origin": 403, "token": "done"}
+        assert out == {"none": 401, "wrong": 401, "origin": 403, "token": "done", "second": 503}
         with pytest.raises(urllib.error.HTTPError) as e:
             s.get("/mesh.bin")
         assert e.value.code == 401
@@ -423,3 +428,23 @@ def test_life_track_fills_the_head_pose_blinks_and_gaze():
     np.testing.assert_allclose(p.blink, utt.life.blink[idx])
     np.testing.assert_allclose(p.gaze, utt.life.gaze[idx])
     np.testing.assert_array_equal(p.pcs, still.pcs)
+
+
+def test_text_never_reaches_scheme_or_a_shell(server, tmp_path):
+    """Text shaped like Scheme or shell code is spoken (or refused) as text, never run."""
+    marker = tmp_path / "pwned"
+    texts = [
+        f'") (system "touch {marker}") ("',
+        f"'; touch {marker}; echo '",
+        f"$(touch {marker}) `touch {marker}`",
+        "\u00e9\u00e8 \U0001f600 Bin blue \x00\x07 now.",
+    ]
+
+    async def go():
+        async with await Client.connect(server.ws) as c:
+            return [await c.speak(t) for t in texts]
+
+    results = run(go())
+    assert not marker.exists()
+    assert all(r.end["reason"] in ("done", "error") for r in results)
+    assert results[-1].end["reason"] == "done" and len(results[-1].audio()) > 0
