@@ -396,6 +396,13 @@ def test_viewer_mesh_morphs_are_the_direct_retargeting(server):
     got = arrays["position"][rows] + np.einsum("m,mvd->vd", w, arrays["morph"][:, rows])
     np.testing.assert_allclose(got, expect[head.part("skin").vertex_slice], atol=2e-3)
     assert np.abs(got - arrays["position"][rows]).max() > 1.0  # the frame does move the face
+    from thinkhead_native.face.head.renderer import TONGUE_POSES
+
+    tongue = next(m for m in header["meshes"] if m["name"] == "tongue")
+    at = np.zeros(header["vertices"], bool)
+    at[tongue["first_vertex"] : tongue["first_vertex"] + tongue["vertex_count"]] = True
+    assert not arrays["tongue"][~at].any() and arrays["tongue"][at].max(axis=0) == pytest.approx([1, 1])
+    assert header["tongue_poses"] == {k: list(v) for k, v in TONGUE_POSES.items()}
     assert arrays["index"].max() < header["vertices"]
     total = sum(m["index_count"] for m in header["meshes"])
     assert total == arrays["index"].size

@@ -4,12 +4,13 @@ The retargeter's direct deformation (face/head/retarget.py, method "direct") is 
 468 points' displacements, and the points are linear in the PCs, so each PC's basis displacement
 carried to the head vertices is one morph target: a frame is then just K PC weights
 (`pcs - rest_pcs`), plus the two ARKit eyeBlink Face Units driven by the blinks. The browser adds
-the morphs in its vertex shader (viewer.js) and turns the lower teeth, the tongue and the lower
-half of the mouth's cavity about the jaw joint by the chin's angle, as the C++ head renderer does.
+the morphs in its vertex shader (viewer.js), turns the lower teeth, the tongue and the lower
+half of the mouth's cavity about the jaw joint by the chin's angle, and poses the tongue for the
+phone being spoken (TONGUE_POSES), as the C++ head renderer does.
 
-File (`/mesh.bin`, little-endian): b"THVM", u32 header length, the header (UTF-8 JSON: meshes,
-materials, camera, joints, array offsets), padding to 4 bytes, then the arrays; offsets in the
-header are from the start of the array block.
+File (`/mesh.bin`, little-endian): b"THVM", u32 header length, 8 zero bytes, the header (UTF-8
+JSON: meshes, materials, camera, joints, the arrays' dtype, shape and offset; padded with spaces
+to 16 bytes), then the arrays, each 16-byte aligned; offsets are from the end of the header.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from ..face.head.renderer import (
     FOVY_DEG,
     HAIR_COLOR,
     PARTS,
+    TONGUE_POSES,
     bowl,
     hair_cap,
     look_at,
@@ -57,6 +59,14 @@ def camera(head: HeadAsset, margin: float = 1.08, aspect: float = 4 / 3) -> dict
         "near": dist * 0.5,
         "far": dist * 2.0,
     }
+
+
+def _along(points: np.ndarray, start, toward) -> np.ndarray:
+    """0 at `start`, 1 at the point farthest toward `toward` (the C++ head renderer's tongue rule)."""
+    start = np.asarray(start, np.float64)
+    axis = np.asarray(toward, np.float64) - start
+    along = (points - start) @ (axis / np.linalg.norm(axis))
+    return np.clip(along / along.max(), 0.0, 1.0)
 
 
 def _normals(v: np.ndarray, tri: np.ndarray) -> np.ndarray:
@@ -167,11 +177,20 @@ def build_viewer_mesh(head: HeadAsset, db: MotionDatabase, retargeter: Retargete
     )
 
     morph = np.concatenate(morph_rows, axis=1).astype(np.float32)  # (K + 2, V, 3)
+    # The tongue's tip and back weights per vertex: the page moves them by the phone's pose.
+    tongue_mesh = next(m for m in meshes if m["name"] == "tongue")
+    rows = slice(tongue_mesh["first_vertex"], tongue_mesh["first_vertex"] + tongue_mesh["vertex_count"])
+    tongue_v = head.vertices[head.part("tongue").vertex_slice].astype(np.float64)
+    j = head.joints
+    tongue_weights = np.zeros((count, 2), np.float32)
+    tongue_weights[rows, 0] = _along(tongue_v, j["tongue_2"], j["tongue_4"])
+    tongue_weights[rows, 1] = _along(tongue_v, j["tongue_3"], j["tongue_1"])
     arrays = {
         "position": np.concatenate(positions),
         "normal": np.concatenate(normals),
         "uv": np.concatenate(uvs),
         "jaw": np.concatenate(jaw),
+        "tongue": tongue_weights,
         "index": np.concatenate(index_parts).astype(np.uint32).ravel(),
         "morph": morph,
         "texture": np.ascontiguousarray(head.texture, np.uint8),
@@ -199,6 +218,7 @@ def build_viewer_mesh(head: HeadAsset, db: MotionDatabase, retargeter: Retargete
         "blink_morphs": [k, k + 1],
         "meshes": meshes,
         "camera": camera(head),
+        "tongue_poses": {k: list(v) for k, v in TONGUE_POSES.items()},
         "jaw_pivot": np.asarray(head.joints["jaw"], float).tolist(),
         "chin_rest": chin_rest.tolist(),
         "chin_morph": chin_morph.tolist(),

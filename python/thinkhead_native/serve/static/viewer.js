@@ -81,7 +81,8 @@
   const TEX_W = 1024;
   const VS = `#version 300 es
 precision highp float; precision highp int; precision highp sampler2D;
-in vec3 a_pos; in vec3 a_nrm; in vec2 a_uv; in float a_jaw;
+in vec3 a_pos; in vec3 a_nrm; in vec2 a_uv; in float a_jaw; in vec2 a_tongue;
+uniform vec4 u_tongue;
 uniform sampler2D u_morph; uniform int u_nmorph; uniform int u_rows; uniform float u_w[${MAX_MORPHS}];
 uniform float u_jaw; uniform vec3 u_pivot; uniform mat4 u_model; uniform mat4 u_view; uniform mat4 u_proj;
 uniform int u_eye; uniform vec3 u_eyeCentre; uniform mat3 u_eyeRot;
@@ -94,6 +95,9 @@ void main() {
     float w = u_w[m];
     if (w != 0.0) p += w * texelFetch(u_morph, ivec2(vid % ${TEX_W}, m * u_rows + vid / ${TEX_W}), 0).xyz;
   }
+  // The tongue's pose for the phone (tip dy, tip dz, back dy, back dz), before the jaw turns it.
+  p.y += u_tongue.x * a_tongue.x + u_tongue.z * a_tongue.y;
+  p.z += u_tongue.y * a_tongue.x + u_tongue.w * a_tongue.y;
   vec3 n = a_nrm;
   if (a_jaw > 0.5) {
     float c = cos(u_jaw), s = sin(u_jaw);
@@ -174,6 +178,7 @@ void main() {
       attr("a_nrm", a.normal, 3);
       attr("a_uv", a.uv, 2);
       attr("a_jaw", a.jaw, 1);
+      attr("a_tongue", a.tongue, 2);
       const ib = gl.createBuffer();
       gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ib);
       gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, a.index, gl.STATIC_DRAW);
@@ -245,6 +250,7 @@ void main() {
       gl.uniform1i(u.u_rows, this.rows);
       gl.uniform1fv(u.u_w, this.weights);
       gl.uniform1f(u.u_jaw, jaw);
+      gl.uniform4fv(u.u_tongue, (state && h.tongue_poses[state.phone]) || [0, 0, 0, 0]);
       gl.uniform3fv(u.u_pivot, p);
       gl.uniformMatrix4fv(u.u_model, false, model);
       gl.uniformMatrix4fv(u.u_view, false, new Float32Array(cam.view));
@@ -372,7 +378,20 @@ void main() {
   };
 
   // The motion at utterance time t: the frames either side, interpolated.
+  function phoneAt(st, t) {
+    for (const s of st.sentences) {
+      const u = t - s.offset_s;
+      if (u < 0 || u >= s.duration_s) continue;
+      for (const p of s.phones) if (u >= p.start && u < p.end) return p.phone;
+    }
+    return null;
+  }
   function motionAt(st, t) {
+    const m = frameAt(st, t);
+    if (m) m.state = Object.assign({}, m.state, { phone: phoneAt(st, t) });
+    return m;
+  }
+  function frameAt(st, t) {
     const f = st.frames;
     if (!f.length || t < f[0].t) return null;
     let lo = 0, hi = f.length - 1;
