@@ -179,12 +179,12 @@ def build_viewer_mesh(head: HeadAsset, db: MotionDatabase, retargeter: Retargete
     morph = np.concatenate(morph_rows, axis=1).astype(np.float32)  # (K + 2, V, 3)
     # The tongue's tip and back weights per vertex: the page moves them by the phone's pose.
     tongue_mesh = next(m for m in meshes if m["name"] == "tongue")
-    rows = slice(tongue_mesh["first_vertex"], tongue_mesh["first_vertex"] + tongue_mesh["vertex_count"])
+    tongue_rows = slice(tongue_mesh["first_vertex"], tongue_mesh["first_vertex"] + tongue_mesh["vertex_count"])
     tongue_v = head.vertices[head.part("tongue").vertex_slice].astype(np.float64)
     j = head.joints
     tongue_weights = np.zeros((count, 2), np.float32)
-    tongue_weights[rows, 0] = _along(tongue_v, j["tongue_2"], j["tongue_4"])
-    tongue_weights[rows, 1] = _along(tongue_v, j["tongue_3"], j["tongue_1"])
+    tongue_weights[tongue_rows, 0] = _along(tongue_v, j["tongue_2"], j["tongue_4"])
+    tongue_weights[tongue_rows, 1] = _along(tongue_v, j["tongue_3"], j["tongue_1"])
     arrays = {
         "position": np.concatenate(positions),
         "normal": np.concatenate(normals),
