@@ -261,10 +261,10 @@ def test_rate_limit_answers_a_flood_and_then_serves_again(server):
 
     got = run(go())
     kinds = [m["type"] for m in got]
-    # The burst is answered, the rest refused (answers beyond the outgoing queue are dropped,
-    # never buffered without bound), and the session serves again once the rate is kept.
-    assert kinds.count("pong") >= 30 and kinds.count("error") >= 1
-    assert {m["code"] for m in got if m["type"] == "error"} == {"rate_limited"}
+    # The burst is answered (pongs beyond the outgoing queue are dropped, never buffered without
+    # bound), the rest refused with one error, and the session serves again once the rate is kept.
+    assert kinds.count("pong") >= 30
+    assert [m["code"] for m in got if m["type"] == "error"] == ["rate_limited"]
     assert len(got) <= 100
 
 
@@ -314,7 +314,9 @@ def test_a_client_that_does_not_read_holds_the_server_back(server):
                     return held, count, m
 
     held, count, end = run(go())
-    assert held < n / 2, f"{held} of {n} sentences were made for a client that read nothing"
+    print(f"\nbackpressure: {held} of {n} sentences made while the client read nothing")
+    # The outgoing queue, the write buffer and the fixed kernel send buffer: a few sentences.
+    assert held <= 10, f"{held} of {n} sentences were made for a client that read nothing"
     assert count == n and end["reason"] == "done"
 
 

@@ -21,6 +21,7 @@ import http
 import ipaddress
 import json
 import logging
+import socket
 from dataclasses import dataclass
 from importlib import resources
 from urllib.parse import parse_qs, urlsplit
@@ -46,6 +47,10 @@ MAX_SESSIONS = 64
 # websockets closes a connection whose message exceeds this; below it, protocol.py answers
 # oversized messages with an error and the connection goes on.
 WS_MAX_SIZE = 4 * P.MAX_MESSAGE_BYTES
+# The kernel's send buffer of a session's socket, fixed: Linux would otherwise grow it to
+# megabytes (tcp_wmem) for a client that reads nothing, tens of seconds of speech made for nobody.
+# 128 KiB is about 3 s of the stream, and 640 KB/s at a 200 ms round trip (a stream needs ~50).
+SEND_BUFFER_BYTES = 128 * 1024
 STATIC = {
     "/": ("index.html", "text/html; charset=utf-8"),
     "/index.html": ("index.html", "text/html; charset=utf-8"),
@@ -172,6 +177,9 @@ class HeadServer:
 
     async def _handler(self, ws: ServerConnection) -> None:
         assert self.worker is not None
+        sock = ws.transport.get_extra_info("socket")
+        if sock is not None:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER_BYTES)
         session = Session(ws, self.worker, self.config.fps, self.config.limits)
         self.sessions.add(session)
         log.info("%s: connected from %s", session.id, ws.remote_address)

@@ -104,6 +104,8 @@ class Session:
         self._stopped_ids: set[str] = set()
         self._bucket = _Bucket(self.limits.rate_per_s, self.limits.rate_burst)
         self._ids = itertools.count(1)
+        self._limited = False  # in a rate-limited episode (one error tells the client)
+        self._owed: dict | None = None  # an error the full queue could not take, sent next
 
     # -- sending
     async def _put(self, msg: dict, uid: str | None = None) -> None:
@@ -115,13 +117,20 @@ class Session:
             if uid is not None and uid in self._stopped_ids and msg["type"] != "end":
                 continue  # barge-in: what was queued for a stopped utterance is dropped
             await self.ws.send(P.dumps(msg))
+            if self._owed is not None:
+                owed, self._owed = self._owed, None
+                await self.ws.send(P.dumps(owed))
 
-    def _put_now(self, msg: dict) -> None:
-        """For the reader's answers: never waits on a slow client (an error is dropped when full)."""
+    def _put_now(self, msg: dict, owed: bool = False) -> None:
+        """For the reader's answers: never waits on a slow client. When the queue is full the
+        answer is dropped (a pong), or (owed) kept as the one message sent after the next."""
         try:
             self._out.put_nowait((None, msg))
         except asyncio.QueueFull:
-            log.info("%s: outgoing queue full, %s dropped", self.id, msg["type"])
+            if owed:
+                self._owed = msg
+            else:
+                log.info("%s: outgoing queue full, %s dropped", self.id, msg["type"])
 
     # -- the connection
     async def run(self) -> None:
@@ -149,8 +158,11 @@ class Session:
 
     def _on_message(self, raw) -> None:
         if not self._bucket.take():
-            self._put_now(P.error("rate_limited", f"more than {self.limits.rate_per_s:g} messages a second"))
+            if not self._limited:  # one error an episode, not one per refused message
+                self._limited = True
+                self._put_now(P.error("rate_limited", f"more than {self.limits.rate_per_s:g} messages a second"), True)
             return
+        self._limited = False
         try:
             msg = P.parse_client_message(raw)
         except P.ProtocolError as exc:
