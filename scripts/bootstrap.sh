@@ -12,8 +12,9 @@ PROFILE=${1:-run}
 
 APT_RUN=(festival festvox-kallpc16k festvox-us-slt-hts festlex-cmu libosmesa6-dev libglfw3-dev
          libglm-dev ffmpeg espeak-ng)
-# blender (and the numpy its glTF importer needs): the headless import test of the head .glb.
-APT_TEST=(xvfb blender python3-numpy)
+# blender (and the numpy its glTF importer needs): the headless import test of the head .glb;
+# chromium: the browser test of the streaming server's viewer (headless, DevTools protocol).
+APT_TEST=(xvfb blender python3-numpy chromium)
 EXTRAS="window,align"
 if [ "$PROFILE" = test ]; then
   APT_RUN+=("${APT_TEST[@]}")

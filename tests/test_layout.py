@@ -41,6 +41,7 @@ COMMAND_MODULES = {
         "live.__main__",
         "prompts",
         "record",
+        "serve.__main__",
     )
 }
 #: Never loaded by importing the package (or any module but the GLFW backend's).
