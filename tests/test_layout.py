@@ -20,12 +20,14 @@ LAZY_ALLOWED = {
     "mediapipe": "face tracking (extra build)",
     "matplotlib": "evaluation plots (extra eval)",
     "matplotlib.pyplot": "evaluation plots (extra eval)",
+    "distributed": "the cluster engine, Dask (extra cluster)",
     "PIL": "image decoding, only to build the head asset from the anny wheel (extra build)",
 }
 #: The commands import the package's modules and numpy inside `main` (and its helpers), so that
 #: Ctrl-C while they load is caught by `cli.main_guard` (docs/architecture.md, Conventions).
 COMMAND_MODULES = {
-    f"{ROOT}.{m}" for m in ("run", "build_db", "db_info", "render", "export", "evaluate.__main__", "live.__main__")
+    f"{ROOT}.{m}"
+    for m in ("run", "build_db", "db_info", "render", "export", "evaluate.__main__", "live.__main__", "batch.__main__")
 }
 #: Never loaded by importing the package (or any module but the GLFW backend's).
 HEAVY = ("glfw", "OpenGL", "mediapipe", "cv2", "pocketsphinx", "matplotlib")

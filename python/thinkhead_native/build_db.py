@@ -1,7 +1,7 @@
 """Build a phoneme-to-face-motion database from recordings of one speaker.
 
     python -m thinkhead_native.build_db CORPUS_DIR -o OUT.thdb [--exclude IDS_FILE]
-        [--ids IDS_FILE] [--markers mesh|18] [--jobs N] [--share 0.99]
+        [--ids IDS_FILE] [--markers mesh|18] [--jobs N] [--share 0.99] [--cluster ADDRESS]
 
 CORPUS_DIR has the layout of the GRID corpus: ``video/<id>.mp4`` (video with sound),
 ``align/<id>.align`` (word alignment; its words are the transcript) and ``ids.txt``.
@@ -14,11 +14,14 @@ removal and mm scaling, forced alignment of the audio with its transcript (cache
 PCA keeping the PCs that reach the variance share, 300 Hz spline upsampling, and the
 segment table of tri-, di- and monophones with their onset-duration vectors. The
 output is written atomically; a build report says what was used and left out, and why.
+Tracking and alignment run in --jobs local processes, or with --cluster on a Dask cluster
+(a scheduler's address or file; "local": a local cluster of --jobs workers; docs/batch.md).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
@@ -50,10 +53,19 @@ def main(argv=None):
     )
     ap.add_argument("--share", type=float, default=0.99, help="variance the kept PCs cover (default 0.99)")
     ap.add_argument("--jobs", type=int, default=2, help="processes for tracking and alignment")
+    ap.add_argument(
+        "--cluster", metavar="ADDRESS", help='track and align on a Dask cluster (address, scheduler file or "local")'
+    )
     args = ap.parse_args(argv)
     ids = read_ids_file(args.ids) if args.ids else None
     exclude = read_ids_file(args.exclude) if args.exclude else None
-    db, report = build(args.corpus, args.output, ids, exclude, args.markers, args.share, args.jobs)
+    with contextlib.ExitStack() as stack:
+        engine = None
+        if args.cluster:
+            from . import cluster
+
+            engine = stack.enter_context(cluster.executor(args.cluster, args.jobs if args.cluster == "local" else None))
+        db, report = build(args.corpus, args.output, ids, exclude, args.markers, args.share, args.jobs, executor=engine)
     r = report.as_dict()
     print(
         f"built {args.output}: {r['sentences_used']} sentences used, {r['sentences_left_out']} left out"

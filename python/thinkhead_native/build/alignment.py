@@ -73,7 +73,8 @@ class CorpusAlignment:
     failed: dict
 
 
-def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True, media=None) -> CorpusAlignment:
+def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True, media=None,
+                 executor=None) -> CorpusAlignment:
     """Align (or read from the cache) every sentence of a GRID-layout corpus, in `jobs` processes.
 
     The sound of sentence `id` is ``video/<id>.mp4``, or ``media[id]`` (any file ffmpeg reads,
@@ -81,6 +82,7 @@ def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True, med
 
     The processes are started with "spawn": a script that calls this needs the usual
     ``if __name__ == "__main__":`` guard (not needed when everything is cached or jobs=1).
+    `executor` (a `cluster.Executor`): the sentences not cached are aligned on its cluster instead.
     """
     corpus = Path(corpus_dir)
     ids = corpus_ids(corpus) if ids is None else list(ids)
@@ -98,7 +100,11 @@ def align_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True, med
         else:
             todo.append(t)
     tasks = todo
-    if jobs > 1 and len(tasks) > 1:
+    if executor is not None:
+        for sid, segs, err in executor.map_unordered(_align_worker, tasks):
+            (got.__setitem__(sid, segs) if err is None else failed.__setitem__(sid, err))
+            bar.update(1, sid)
+    elif jobs > 1 and len(tasks) > 1:
         with mp_.get_context("spawn").Pool(min(jobs, len(tasks))) as pool:
             results = pool.imap_unordered(_align_worker, tasks)
             for sid, segs, err in results:

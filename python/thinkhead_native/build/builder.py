@@ -170,11 +170,12 @@ def _uniform_rate(times: np.ndarray, path) -> float:
 
 
 def prepare_corpus(corpus_dir, ids=None, exclude=None, jobs: int = 2, progress: bool = True,
-                   reference=None) -> PreparedCorpus:
+                   reference=None, executor=None) -> PreparedCorpus:
     """Track (or read markers), align and pair up every sentence; cached stages are not redone.
 
     `reference`: a (stable points, mm per px) pair or capture.SpeakerReference to put the
     faces in the same coordinates as an existing database (evaluation with --db).
+    `executor` (a `cluster.Executor`): tracking and alignment run on its cluster, not in `jobs` processes.
     """
     corpus = Path(corpus_dir)
     ids = corpus_ids(corpus, ids, exclude)
@@ -200,7 +201,8 @@ def prepare_corpus(corpus_dir, ids=None, exclude=None, jobs: int = 2, progress: 
         if reference is not None and not isinstance(reference, capture.SpeakerReference):
             stable, mm = reference
             reference = capture.SpeakerReference(np.asarray(stable, np.float64), float(mm))
-        tracked = capture.track_corpus(corpus, ids, jobs=jobs, progress=progress, reference=reference)
+        tracked = capture.track_corpus(corpus, ids, jobs=jobs, progress=progress, reference=reference,
+                                       executor=executor)
         reference = tracked.reference
         left.update(tracked.left_out)
         motions = tracked.motions
@@ -208,7 +210,7 @@ def prepare_corpus(corpus_dir, ids=None, exclude=None, jobs: int = 2, progress: 
             if m.ok:
                 points[i] = (m.fps, m.points, m.valid)
     todo = [i for i in ids if i in points]
-    aligned = align_corpus(corpus, todo, jobs=jobs, progress=progress, media=media)
+    aligned = align_corpus(corpus, todo, jobs=jobs, progress=progress, media=media, executor=executor)
     for i, reason in aligned.failed.items():
         reason = reason.removeprefix(f"{i}: ")  # the report is keyed by id already
         left[i] = reason if "alignment failed" in reason else f"alignment failed: {reason}"
@@ -252,11 +254,11 @@ def texture_from(prep: PreparedCorpus, corpus: Path, margin: float = 0.08):
 
 
 def build(corpus_dir, out, ids=None, exclude=None, marker_set: str = "mesh", share: float = 0.99,
-          jobs: int = 2, progress: bool = True) -> tuple[MotionDatabase, BuildReport]:
+          jobs: int = 2, progress: bool = True, executor=None) -> tuple[MotionDatabase, BuildReport]:
     corpus = Path(corpus_dir)
     report = BuildReport()
     t0 = time.perf_counter()
-    prep = prepare_corpus(corpus, ids, exclude, jobs=jobs, progress=progress)
+    prep = prepare_corpus(corpus, ids, exclude, jobs=jobs, progress=progress, executor=executor)
     report.seconds["prepare"] = round(time.perf_counter() - t0, 1)
     report.left_out = dict(prep.left_out)
     if prep.marker_source == "csv":

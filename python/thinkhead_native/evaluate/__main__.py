@@ -4,7 +4,7 @@
         [--json OUT] [--plots DIR] [--plot-ids ID ...]
         [--selection dp|original|kbest] [--warp c0|c1] [--smooth HZ] [--k K] [--cap N]
         [--tau S] [--exact-tol S] [--w-cont W] [--w-join W] [--max-level 1|2|3] [--w-context W]
-        [--compare-options]
+        [--compare-options] [--cluster ADDRESS]
 
 Every sentence is synthesised from its own forced-aligned phone timing with a database that
 does not contain it, and compared with its own tracked motion projected onto that database's
@@ -25,12 +25,16 @@ The recorded faces are put into the database's coordinates with its speaker refe
 (``--db``); in ``--folds`` one reference is made from all sentences of DIR (it fixes only the
 stable upper-face points and the mm scale, not the mouth).
 
+With ``--cluster`` (a Dask scheduler's address or file, or "local") the tracking, the alignment
+and the folds run on that cluster (docs/batch.md); the results are the same.
+
 The metrics, the baseline, the JSON and the pictures are described in docs/evaluation.md.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -74,6 +78,11 @@ def main(argv=None):
         'databases and print its table (and put it in the JSON under "comparison")',
     )
     ap.add_argument("--jobs", type=positive(int), default=2, help="processes for tracking and alignment")
+    ap.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help='run tracking, alignment and folds on a Dask cluster (address, scheduler file or "local")',
+    )
     args = ap.parse_args(argv)
     ids = read_ids_file(args.ids) if args.ids else None
     if args.plot_ids and not args.plots:
@@ -84,7 +93,15 @@ def main(argv=None):
         print(msg, file=sys.stderr, flush=True)
 
     grid = [opts, *OPTION_GRID[1:]] if args.compare_options else [opts]
-    evs = run_evaluation(args.corpus, ids, args.db, args.folds, grid, progress=True, jobs=args.jobs, log=log)
+    with contextlib.ExitStack() as stack:
+        engine = None
+        if args.cluster:
+            from .. import cluster
+
+            engine = stack.enter_context(cluster.executor(args.cluster, args.jobs if args.cluster == "local" else None))
+        evs = run_evaluation(
+            args.corpus, ids, args.db, args.folds, grid, progress=True, jobs=args.jobs, log=log, executor=engine
+        )
     ev = evs[0]
     where = f"{args.folds}-fold cross-validation" if args.folds else f"database {ev.database}"
     print(f"{len(ev.rows)} sentences, {where}; options: " + ", ".join(f"{k}={v}" for k, v in ev.generator.items()))

@@ -3,6 +3,7 @@ sentences), and every sentence synthesised and measured (docs/evaluation.md)."""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -192,17 +193,52 @@ def fold_database(prep, held: set, share: float = 0.99) -> MotionDatabase:
     return assemble(train, marker_set="mesh", share=share)
 
 
+def fold_task(fold: tuple[int, list[str]], prep, options: list[Options], share: float = 0.99):
+    """One fold on its own (a task of an executor): (fold, its Evaluations, database sentences, PCs)."""
+    f, ids = fold
+    held = [prep.sentences[i] for i in ids if i in prep.sentences]
+    evals = [Evaluation(o) for o in options]
+    db = fold_database(prep, set(ids), share)
+    evaluate_fold(db, held, evals, fold=f)
+    return f, evals, db.n_sentences, db.n_pcs
+
+
 def evaluate_options(
-    prep, folds: list[list[str]], options: list[Options], progress: bool = False, log=None, share: float = 0.99
+    prep,
+    folds: list[list[str]],
+    options: list[Options],
+    progress: bool = False,
+    log=None,
+    share: float = 0.99,
+    executor=None,
 ) -> list[Evaluation]:
     """K-fold evaluation of several generator options on the same folds.
 
     prep: build_db.PreparedCorpus; folds: lists of sentence ids (ids not prepared are ignored).
     Each fold's database is built once and every option runs on it, so the options are
-    compared on identical databases and sentences. Returns one Evaluation per option."""
+    compared on identical databases and sentences. Returns one Evaluation per option.
+    `executor` (a `cluster.Executor`): the folds run as its tasks, the prepared sentences sent
+    to each worker once; the rows come out in fold order as without it."""
     evals = [Evaluation(o, folds=len(folds), left_out=dict(prep.left_out)) for o in options]
     n = sum(i in prep.sentences for f in folds for i in f)
     bar = Progress(n, f"evaluating {len(folds)} folds", enabled=None if progress else False)
+    if executor is not None:
+        todo = [(f, ids) for f, ids in enumerate(folds) if any(i in prep.sentences for i in ids)]
+        lean = dataclasses.replace(prep, motions={}, reference=None)  # what the folds need
+        parts = {}
+        for f, part, n_db, n_pcs in executor.map_unordered(fold_task, todo, prep=lean, options=options, share=share):
+            parts[f] = part
+            bar.update(len(part[0].curves), f"fold {f + 1}")
+            if log:
+                log(f"fold {f + 1}/{len(folds)}: database of {n_db} sentences ({n_pcs} PCs) done")
+        for f in sorted(parts):
+            for ev, part in zip(evals, parts[f]):
+                ev.rows += part.rows
+                ev.curves.update(part.curves)
+                ev.generator = part.generator
+                ev.seconds += part.seconds
+        bar.close()
+        return evals
     for f, ids in enumerate(folds):
         held = [prep.sentences[i] for i in ids if i in prep.sentences]
         if not held:
@@ -247,17 +283,19 @@ def run_evaluation(
     progress: bool = True,
     jobs: int = 2,
     log=None,
+    executor=None,
 ) -> list[Evaluation]:
     """The command's work: prepare the corpus, then --folds or --db (default: the shipped database).
 
-    options: an Options or a list of them (all run on the same databases); one Evaluation each."""
+    options: an Options or a list of them (all run on the same databases); one Evaluation each.
+    executor (a `cluster.Executor`): tracking, alignment and the folds run on its cluster."""
     options = [options or Options()] if options is None or isinstance(options, Options) else list(options)
     corpus = Path(corpus)
     ids = corpus_ids(corpus, ids)
     if folds is not None:
         folds_of(ids, folds)  # check K before the (long) preparation
-        prep = prepare_corpus(corpus, ids, jobs=jobs, progress=progress)
-        return evaluate_options(prep, folds_of(list(prep.sentences), folds), options, progress, log)
+        prep = prepare_corpus(corpus, ids, jobs=jobs, progress=progress, executor=executor)
+        return evaluate_options(prep, folds_of(list(prep.sentences), folds), options, progress, log, executor=executor)
     db = MotionDatabase.load(db_path)
     assert db.path is not None  # load() records where it read from
     known = set(db.sentence_ids)
@@ -271,7 +309,7 @@ def run_evaluation(
     if skipped and log:
         log(f"skipping {len(skipped)} sentences that {db.path.name} contains; evaluating {len(todo)}")
     ref = (db.ref_stable, db.meta["mm_per_px"]) if db.ref_stable is not None and "mm_per_px" in db.meta else None
-    prep = prepare_corpus(corpus, todo, jobs=jobs, progress=progress, reference=ref)
+    prep = prepare_corpus(corpus, todo, jobs=jobs, progress=progress, reference=ref, executor=executor)
     if not prep.sentences:
         raise InputError(f"{corpus}: none of the {len(todo)} sentences to evaluate could be prepared")
     evs = evaluate_with_db(db, prep, options, progress)

@@ -36,13 +36,14 @@ class CorpusMotion:
 
 
 def track_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True,
-                 reference: SpeakerReference | None = None) -> CorpusMotion:
+                 reference: SpeakerReference | None = None, executor=None) -> CorpusMotion:
     """Track (or read from the cache) every sentence and turn it into face-local motion.
 
     corpus_dir holds ``video/<id>.mp4`` and (optionally) ``align/<id>.align``; ids default to
     ``ids.txt``. Tracking runs in `jobs` processes (spawn; each makes its own FaceMesh), so a
     script calling this needs the ``if __name__ == "__main__":`` guard unless all is cached.
     One `SpeakerReference` is built from all the sentences given unless one is passed.
+    `executor` (a `cluster.Executor`): the sentences not cached are tracked on its cluster instead.
     """
     corpus = Path(corpus_dir)
     ids = corpus_ids(corpus) if ids is None else list(ids)
@@ -59,7 +60,11 @@ def track_corpus(corpus_dir, ids=None, jobs: int = 2, progress: bool = True,
             todo.append((i, p))
     if todo:
         by_path = {p: i for i, p in todo}
-        if jobs > 1 and len(todo) > 1:
+        if executor is not None:
+            for p, tr, err in executor.map_unordered(_track_worker, [p for _, p in todo]):
+                trackings[by_path[p]], errors[by_path[p]] = tr, err
+                bar.update(1, by_path[p])
+        elif jobs > 1 and len(todo) > 1:
             ctx = mp_.get_context("spawn")
             with ctx.Pool(min(jobs, len(todo))) as pool:
                 for p, tr, err in pool.imap_unordered(_track_worker, [p for _, p in todo]):
