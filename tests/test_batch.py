@@ -212,19 +212,22 @@ def test_local_batch_writes_outputs_and_manifest_keeps_going_after_errors_and_re
 class Cluster:
     """`dask scheduler` and `dask worker` processes, their logs in `folder`."""
 
-    def __init__(self, folder: Path):
+    def __init__(self, folder: Path, env: dict | None = None):
         self.folder = folder
         self.scheduler_file = folder / "scheduler.json"
         self.procs: dict = {}
         self.logs: dict = {}
+        self.alive: set = set()
+        self.env = env
 
     def start(self, name: str, *args):
         log = self.folder / f"{name}.log"
         self.logs[name] = log
         with open(log, "wb") as err:  # the child keeps its own descriptor
             self.procs[name] = subprocess.Popen(
-                [str(DASK), *args], stdout=subprocess.DEVNULL, stderr=err, cwd=self.folder
+                [str(DASK), *args], stdout=subprocess.DEVNULL, stderr=err, cwd=self.folder, env=self.env
             )
+        self.alive.add(name)
         return self.procs[name]
 
     def start_scheduler(self):
@@ -272,8 +275,6 @@ class Cluster:
                 raise AssertionError(f"gave up waiting for {what}")
             time.sleep(0.02)
 
-    alive: set = set()
-
     def log_of(self, name: str) -> str:
         return self.logs[name].read_text(errors="replace")
 
@@ -309,7 +310,6 @@ def cluster(tmp_path):
     c = Cluster(tmp_path)
     try:
         c.start_scheduler()
-        c.alive = {"scheduler", "w1", "w2"}
         c.start_worker("w1")
         c.start_worker("w2")
         yield c
@@ -402,3 +402,61 @@ def test_no_scheduler_at_the_address_is_a_tool_error():
     with pytest.raises(ToolError, match=r"^tcp://127.0.0.1:9: no Dask scheduler answered"):
         with connect("tcp://127.0.0.1:9", timeout=1):
             pass
+
+
+# -- the database build and the evaluation's folds on the same engine ---------------------------------
+
+
+def _run_module(module: str, args, env) -> subprocess.CompletedProcess:
+    r = subprocess.run(
+        [sys.executable, "-m", module, *map(str, args)], capture_output=True, text=True, timeout=HANG_S, env=env
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    return r
+
+
+@pytest.mark.corpus
+@pytest.mark.slow
+def test_build_db_and_evaluate_folds_on_a_cluster_match_the_local_runs(corpus_dir, tmp_path):
+    import os
+
+    from thinkhead_native.motion.database import MotionDatabase
+
+    ids = corpus_dir.joinpath("ids.txt").read_text().split()[:4]
+    (tmp_path / "ids.txt").write_text("\n".join(ids))
+    caches = {k: tmp_path / f"cache-{k}" for k in ("local", "client", "workers")}
+    env = {k: {**os.environ, "THINKHEAD_CACHE": str(v)} for k, v in caches.items()}
+    common = [corpus_dir, "--ids", tmp_path / "ids.txt"]
+    _run_module("thinkhead_native.build_db", [*common, "-o", tmp_path / "local.thdb", "--jobs", "1"], env["local"])
+    (tmp_path / "cluster").mkdir()
+    c = Cluster(tmp_path / "cluster", env=env["workers"])
+    try:
+        c.start_scheduler()
+        c.start_worker("w1")
+        c.start_worker("w2")
+        _run_module(
+            "thinkhead_native.build_db",
+            [*common, "-o", tmp_path / "cluster.thdb", "--cluster", c.scheduler_file],
+            env["client"],
+        )
+        # The tracking and the alignment ran on the workers: their cache has them, the client's not.
+        assert len(list(caches["workers"].rglob("*.json"))) >= len(ids)
+        assert not caches["client"].exists() or not any(p.is_file() for p in caches["client"].rglob("*"))
+        local, remote = MotionDatabase.load(tmp_path / "local.thdb"), MotionDatabase.load(tmp_path / "cluster.thdb")
+        assert remote.sentence_ids == local.sentence_ids
+        np.testing.assert_array_equal(remote.pcs_src, local.pcs_src)
+        np.testing.assert_array_equal(remote.phone_start, local.phone_start)
+
+        # The folds on the cluster give the rows the local evaluation gives, in the same order.
+        ev = ["--corpus", corpus_dir, "--ids", tmp_path / "ids.txt", "--folds", "2"]
+        _run_module("thinkhead_native.evaluate", [*ev, "--json", tmp_path / "local.json"], env["workers"])
+        r = _run_module(
+            "thinkhead_native.evaluate",
+            [*ev, "--json", tmp_path / "cluster.json", "--cluster", c.scheduler_file],
+            env["workers"],
+        )
+        assert "fold 2/2: database of" in r.stderr and " done" in r.stderr
+    finally:
+        c.stop()
+    rows = {k: json.loads((tmp_path / f"{k}.json").read_text())["sentences"] for k in ("local", "cluster")}
+    assert rows["cluster"] == rows["local"] and len(rows["local"]) >= 3

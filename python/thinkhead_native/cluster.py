@@ -82,7 +82,8 @@ class Executor:
         items = list(items)
         if not items:
             return
-        handles = {k: self.client.scatter(v, broadcast=True, hash=False) for k, v in shared.items()}
+        # Scattered as one-item lists: a list or dict itself would be scattered item by item.
+        handles = {k: self.client.scatter([v], broadcast=True, hash=False)[0] for k, v in shared.items()}
         futures = [self.client.submit(fn, item, pure=False, **handles) for item in items]
         try:
             for fut in distributed.as_completed(futures):
