@@ -175,6 +175,7 @@ def test_local_batch_writes_outputs_and_manifest_keeps_going_after_errors_and_re
     r = _batch([f, "-o", out, "--workers", "2"])
     assert r.returncode == 1, r.stderr  # a job failed
     assert "3 jobs done, 0 done before, 2 failed" in r.stderr
+    assert "[4/4] " in r.stderr  # progress: a line a finished job when stderr is not a terminal
     recs = read_records(out / "manifest.jsonl")
     assert {k: v["status"] for k, v in recs.items()} == {
         "u0": "ok",
@@ -188,6 +189,7 @@ def test_local_batch_writes_outputs_and_manifest_keeps_going_after_errors_and_re
     for i in range(3):
         assert _is_mp4(out / f"u{i}.mp4")
         assert recs[f"u{i}"]["summary"]["fps"] == 10 and recs[f"u{i}"]["summary"]["phones"] > 3
+        assert recs[f"u{i}"]["cpu_seconds"] > 0
     assert (out / "u1.glb").read_bytes()[:4] == b"glTF" and (out / "u1.pcs.csv").is_file()
     # Two workers shared the jobs, each loading its head once: later jobs found it warm.
     per_worker: dict = {}

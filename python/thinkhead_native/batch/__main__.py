@@ -89,7 +89,7 @@ def main(argv=None):
         print(f"error: {b.error}", file=sys.stderr)
     with cluster.connect(args.cluster, args.workers) as client:
         log(f"{len(jobs)} jobs on {len(client.nthreads())} workers ({args.cluster or 'local cluster'})")
-        plugin = register_heads(client, args.db)
+        plugin = register_heads(client, args.db, log_jobs=bool(args.cluster))
         res = run_batch(client, jobs, bad, args.output, plugin, progress=False if args.quiet else None, log=log)
     print_summary(res, args.output)
     return 1 if res.failed else 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import datetime
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,21 +33,22 @@ class BatchResult:
     done: list = field(default_factory=list)  # ids done in this run
     skipped: list = field(default_factory=list)  # ids done before (manifest)
     failed: dict = field(default_factory=dict)  # id -> error
+    client_seconds: float = 0.0  # spent writing outputs and records (the client's cost of the jobs)
 
 
 def _now() -> str:
     return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="milliseconds")
 
 
-def register_heads(client, db=None) -> str:
+def register_heads(client, db=None, log_jobs: bool = True) -> str:
     """The warm-heads plugin of database `db` on every worker (and on those that join later),
     unless an earlier batch registered it: its heads stay warm. Returns the plugin's name."""
     if db is None:
-        plugin = WarmHeads()
+        plugin = WarmHeads(log_jobs=log_jobs)
     else:
         db = Path(db)
         try:
-            plugin = WarmHeads(db.name, db.read_bytes())
+            plugin = WarmHeads(db.name, db.read_bytes(), log_jobs)
         except OSError as exc:
             raise InputError(f"{db}: cannot read the database: {exc.strerror or exc}") from None
     if not client.run_on_scheduler(has_plugin, plugin.name):
@@ -115,6 +117,7 @@ def run_batch(
         submit_more()
         for fut in window:
             job = by_key.pop(fut.key)
+            t0 = time.perf_counter()
             record = {"id": job.id, "hash": job.hash, "line": job.line}
             try:
                 result = fut.result()
@@ -129,6 +132,7 @@ def run_batch(
                     result = {**result, "status": "error", "error": f"writing the outputs: {exc}"}
             record.update({k: v for k, v in result.items() if k != "files"}, finished=_now())
             manifest.append(record)
+            res.client_seconds += time.perf_counter() - t0
             if record["status"] == "ok":
                 res.done.append(job.id)
             else:

@@ -19,6 +19,7 @@ import asyncio
 import hashlib
 import logging
 import os
+import resource
 import socket
 import tempfile
 import threading
@@ -41,10 +42,12 @@ class WarmHeads(WorkerPlugin):
     """The warm pipeline of one worker process (see the module docstring).
 
     db_name, db_bytes: the motion database's file name and contents (None: the shipped one), sent
-    with the plugin so that a worker on another machine needs no copy of it."""
+    with the plugin so that a worker on another machine needs no copy of it. log_jobs: each job's
+    start and end in the worker's log (stderr), for a cluster of its own (a local cluster's
+    workers share the client's terminal, where the client's progress is enough)."""
 
-    def __init__(self, db_name: str | None = None, db_bytes: bytes | None = None):
-        self.db_name, self.db_bytes = db_name, db_bytes
+    def __init__(self, db_name: str | None = None, db_bytes: bytes | None = None, log_jobs: bool = True):
+        self.db_name, self.db_bytes, self.log_jobs = db_name, db_bytes, log_jobs
         # One name per database: a batch with the same database keeps the heads already warm.
         digest = "shipped" if db_bytes is None else hashlib.sha256(db_bytes).hexdigest()[:16]
         self.name = f"{PLUGIN_PREFIX}-{digest}"
@@ -53,13 +56,13 @@ class WarmHeads(WorkerPlugin):
         self.lock = threading.Lock()  # guards the tables, not the heads (each is one thread's)
 
     def __getstate__(self):
-        return {"db_name": self.db_name, "db_bytes": self.db_bytes}
+        return {"db_name": self.db_name, "db_bytes": self.db_bytes, "log_jobs": self.log_jobs}
 
     def __setstate__(self, state):
-        self.__init__(state["db_name"], state["db_bytes"])
+        self.__init__(state["db_name"], state["db_bytes"], state["log_jobs"])
 
     async def setup(self, worker=None):
-        if not log.handlers:  # the worker's log (stderr of `dask worker`) tells which job runs where
+        if self.log_jobs and not log.handlers:  # the log of `dask worker` tells which job ran where
             handler = logging.StreamHandler()
             handler.setFormatter(logging.Formatter("%(asctime)s - thinkhead batch - %(message)s"))
             log.addHandler(handler)
@@ -132,7 +135,7 @@ class WarmHeads(WorkerPlugin):
             "warm": self.key(spec) in self.heads,  # the head was loaded by an earlier job
         }
         log.info("job %s started", job_id)
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), cpu_seconds()
         with tempfile.TemporaryDirectory(prefix=f"{job_id}.", dir=self.scratch) as tmp:
             try:
                 result = self._run(job_id, spec, inputs, Path(tmp))
@@ -141,7 +144,11 @@ class WarmHeads(WorkerPlugin):
                 result = {"status": "error", "error": message}
             except (OSError, ValueError) as exc:
                 result = {"status": "error", "error": f"{type(exc).__name__}: {exc}".replace(tmp + os.sep, "")}
-        result.update(info, seconds_total=round(time.perf_counter() - t0, 4))
+        # CPU time too (this process's threads and its finished children: ffmpeg): a cost that
+        # does not depend on how busy the machine is, for estimates of a cluster's throughput.
+        result.update(
+            info, seconds_total=round(time.perf_counter() - t0, 4), cpu_seconds=round(cpu_seconds() - cpu0, 4)
+        )
         log.info("job %s finished: %s", job_id, result["status"])
         return result
 
@@ -173,6 +180,12 @@ class WarmHeads(WorkerPlugin):
             utt.wav_path.unlink(missing_ok=True)
         files = {p.name: p.read_bytes() for p in sorted(outdir.iterdir())}
         return {"status": "ok", "files": files, "summary": utt.summary(fps)}
+
+
+def cpu_seconds() -> float:
+    """CPU seconds used by this process and its waited-for children so far."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def run_job(plugin_name: str, job_id: str, spec: dict, inputs: dict) -> dict:
