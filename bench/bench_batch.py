@@ -117,15 +117,22 @@ def main(argv=None) -> int:
         rows = [run_one(w, jobs_file, defaults, folder) for w in args.workers]
     base = rows[0]["jobs_per_s"]
     print(f"{args.jobs} jobs, text -> mp4, face {args.face}, {args.size[0]}x{args.size[1]}")
-    print(
-        "workers  wall s  jobs/s  speedup  speech s/s  warm job s  warm job cpu s  first job s  client s/job  dask s/task"
-    )
+    cols = [
+        ("workers", "workers", "d"),
+        ("wall s", "wall_s", ".1f"),
+        ("jobs/s", "jobs_per_s", ".3f"),
+        ("speech s per s", "speech_s_per_s", ".2f"),
+        ("warm job s", "warm_job_s", ".2f"),
+        ("warm job CPU s", "warm_job_cpu_s", ".2f"),
+        ("first job s", "first_job_s", ".2f"),
+        ("client s/job", "client_s_per_job", ".4f"),
+        ("Dask s/task", "dask_s_per_task", ".5f"),
+    ]
+    print("| " + " | ".join(c[0] for c in cols) + " | speedup |")
+    print("|" + "---|" * (len(cols) + 1))
     for r in rows:
-        print(
-            f"{r['workers']:7d}  {r['wall_s']:6.1f}  {r['jobs_per_s']:6.2f}  {r['jobs_per_s'] / base:7.2f}  "
-            f"{r['speech_s_per_s']:10.2f}  {r['warm_job_s']:10.2f}  {r['warm_job_cpu_s']:14.2f}  {r['first_job_s']:11.2f}  "
-            f"{r['client_s_per_job']:12.4f}  {r['dask_s_per_task']:11.5f}"
-        )
+        cells = [format(r[key], fmt) for _, key, fmt in cols]
+        print("| " + " | ".join(cells) + f" | {r['jobs_per_s'] / base:.2f} |")
     print("warm job stages (s):", json.dumps(rows[-1]["warm_stages_s"]))
     if args.json:
         Path(args.json).write_text(json.dumps({"face": args.face, "size": list(args.size), "rows": rows}, indent=1))
