@@ -140,6 +140,22 @@ def test_the_hash_follows_the_inputs_and_settings_and_reading_again_gives_the_sa
     assert read_jobs(f)[0][0].hash != h1  # another sound: another job
 
 
+def test_inputs_are_read_again_when_sent_and_a_changed_one_is_refused(tmp_path):
+    _seg(tmp_path / "a.seg", 1.0)
+    _wav(tmp_path / "a.wav", 1.0)
+    job = read_jobs(_write_jobs(tmp_path / "jobs.jsonl", [{"timing": "a.seg", "audio": "a.wav"}]))[0][0]
+    assert job.read_inputs() == {
+        "timing": (tmp_path / "a.seg").read_bytes(),
+        "audio": (tmp_path / "a.wav").read_bytes(),
+    }
+    _wav(tmp_path / "a.wav", 1.2)
+    with pytest.raises(InputError, match="changed since the jobs file was read"):
+        job.read_inputs()
+    (tmp_path / "a.seg").unlink()
+    with pytest.raises(InputError, match="a.seg: cannot read the job's timing"):
+        job.read_inputs()
+
+
 def test_an_unreadable_jobs_file_is_one_error(tmp_path):
     with pytest.raises(InputError, match="cannot read the jobs file"):
         read_jobs(tmp_path / "none.jsonl")

@@ -8,7 +8,8 @@ A job's source is `text` (synthesised), `timing` + `audio` (its own phone timing
 or `audio` + `transcript` (a recording, force-aligned). `outputs` (default ["mp4"]) are any of
 OUTPUTS. `fps`, `size`, `face`, `texture`, `voice`, `tts` and `options` (GeneratorOptions
 fields) override the batch's defaults. Paths are relative to the jobs file. The client reads
-the input files and sends their bytes with the job, so workers need no shared file system.
+the input files (hashing them now, reading them again when the job is sent) and sends their
+bytes with the job, so workers need no shared file system.
 
 A job's `hash` covers everything that decides its outputs (the resolved settings and the
 bytes of its input files); its `id` is the line's `id` or, without one, the hash. The
@@ -64,7 +65,20 @@ class Job:
     hash: str
     line: int
     spec: dict  # JSON-able: source kind, text, settings, generator options, outputs
-    inputs: dict  # input name -> bytes ("timing" also keeps its file name for the format)
+    inputs: dict  # input name ("timing", "audio") -> its file (read again when the job is sent)
+
+    def read_inputs(self) -> dict[str, bytes]:
+        """{input name: the file's bytes}, read when the job is submitted (a long batch does not
+        hold every job's sound at once); a file changed since the jobs were read is an error."""
+        data = {}
+        for key, path in self.inputs.items():
+            try:
+                data[key] = Path(path).read_bytes()
+            except OSError as exc:
+                raise InputError(f"{path}: cannot read the job's {key}: {exc.strerror or exc}") from None
+        if input_digest(data) != self.spec.get("inputs_sha256"):
+            raise InputError(f"the {' and '.join(self.inputs)} of job {self.id} changed since the jobs file was read")
+        return data
 
     @property
     def outputs(self) -> list[str]:
@@ -115,14 +129,22 @@ def _setting(where: str, key: str, value, defaults: Defaults):
     return value
 
 
-def _read_input(where: str, key: str, value, base: Path) -> tuple[str, bytes]:
+def _read_input(where: str, key: str, value, base: Path) -> tuple[Path, bytes]:
     if not isinstance(value, str) or not value:
         raise InputError(f"{where}: {key} must be a file path, got {value!r}")
     path = (base / value).resolve()
     try:
-        return path.name, path.read_bytes()
+        return path, path.read_bytes()
     except OSError as exc:
         raise InputError(f"{where}: {key}: cannot read {path}: {exc.strerror or exc}") from None
+
+
+def input_digest(data: dict[str, bytes]) -> str:
+    """The SHA-256 of a job's input files (their names in the job and their bytes)."""
+    digest = hashlib.sha256()
+    for key in sorted(data):
+        digest.update(key.encode() + hashlib.sha256(data[key]).digest())
+    return digest.hexdigest()
 
 
 def parse_job(obj, where: str, line: int, base: Path, defaults: Defaults) -> Job:
@@ -144,7 +166,7 @@ def parse_job(obj, where: str, line: int, base: Path, defaults: Defaults) -> Job
         raise InputError(f"{where}: a job needs text, timing + audio, or audio + transcript (got {got})")
     spec: dict = {"source": kind}
     inputs: dict = {}
-    digest = hashlib.sha256()
+    contents: dict = {}
     for key in ("text", "transcript"):
         if key in obj:
             if not isinstance(obj[key], str) or not obj[key].strip():
@@ -152,10 +174,9 @@ def parse_job(obj, where: str, line: int, base: Path, defaults: Defaults) -> Job
             spec[key] = obj[key]
     for key in ("timing", "audio"):
         if key in obj:
-            name, data = _read_input(where, key, obj[key], base)
-            spec[f"{key}_name"] = name
-            inputs[key] = data
-            digest.update(key.encode() + hashlib.sha256(data).digest())
+            path, contents[key] = _read_input(where, key, obj[key], base)
+            spec[f"{key}_name"] = path.name
+            inputs[key] = path
     outputs = obj.get("outputs", ["mp4"])
     if isinstance(outputs, str):
         outputs = [outputs]
@@ -177,8 +198,9 @@ def parse_job(obj, where: str, line: int, base: Path, defaults: Defaults) -> Job
     except InputError as exc:
         raise InputError(f"{where}: options: {exc}") from None
     spec["options"] = options.to_dict()
-    digest.update(json.dumps(spec, sort_keys=True).encode())
-    job_hash = digest.hexdigest()[:20]
+    if contents:
+        spec["inputs_sha256"] = input_digest(contents)
+    job_hash = hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:20]
     job_id = obj.get("id", job_hash)
     if not isinstance(job_id, str) or not ID_PATTERN.fullmatch(job_id):
         raise InputError(

@@ -108,23 +108,18 @@ def run_batch(
                 job = next(pending, None)
                 if job is None:
                     return
-                fut = client.submit(
-                    run_job, plugin, job.id, job.spec, job.inputs, key=f"thinkhead-job-{job.id}-{job.hash}"
-                )
+                try:
+                    inputs = job.read_inputs()
+                except InputError as exc:  # the input went away or changed since it was read
+                    finish(job, {"status": "error", "error": str(exc)})
+                    continue
+                fut = client.submit(run_job, plugin, job.id, job.spec, inputs, key=f"thinkhead-job-{job.id}-{job.hash}")
                 by_key[fut.key] = job
                 window.add(fut)
 
-        submit_more()
-        for fut in window:
-            job = by_key.pop(fut.key)
+        def finish(job: Job, result: dict) -> None:
             t0 = time.perf_counter()
             record = {"id": job.id, "hash": job.hash, "line": job.line}
-            try:
-                result = fut.result()
-            except Exception as exc:  # the task itself failed (e.g. it killed its workers)
-                result = {"status": "error", "error": f"{type(exc).__name__}: {exc}"}
-            finally:
-                fut.release()
             if result.get("status") == "ok":
                 try:
                     record["outputs"] = write_outputs(job, result, outdir)
@@ -139,10 +134,20 @@ def run_batch(
                 res.failed[job.id] = record["error"]
             bar.update(1, job.id)
             if not bar.enabled:
-                say(
-                    f"[{len(res.done) + len(res.failed) - len(bad)}/{len(todo)}] {job.id}: {record['status']}"
-                    + (f" ({record['error']})" if record["status"] != "ok" else "")
-                )
+                n = len(res.done) + len(res.failed) - len(bad)
+                note = f" ({record['error']})" if record["status"] != "ok" else ""
+                say(f"[{n}/{len(todo)}] {job.id}: {record['status']}{note}")
+
+        submit_more()
+        for fut in window:
+            job = by_key.pop(fut.key)
+            try:
+                result = fut.result()
+            except Exception as exc:  # the task itself failed (e.g. it killed its workers)
+                result = {"status": "error", "error": f"{type(exc).__name__}: {exc}"}
+            finally:
+                fut.release()
+            finish(job, result)
             submit_more()
         bar.close()
     return res
