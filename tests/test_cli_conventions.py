@@ -24,7 +24,7 @@ from thinkhead_native.version import __version__
 
 PY = sys.executable
 ROOT = Path(__file__).resolve().parents[1]
-COMMANDS = ["run", "build_db", "db_info", "evaluate", "live", "render", "export", "coverage"]
+COMMANDS = ["run", "build_db", "db_info", "evaluate", "live", "render", "export", "coverage", "batch"]
 SEG = "#\n0.30 100 pau\n0.38 100 b\n0.45 100 ih\n0.52 100 n\n0.80 100 uw\n1.20 100 pau\n"
 needs_ffmpeg = pytest.mark.skipif(not have("ffmpeg"), reason="needs ffmpeg")
 
@@ -78,6 +78,7 @@ def test_every_command_has_version(tool):
         ("export", []),
         ("coverage", ["Hello.", "--voice", "nobody"]),
         ("evaluate", ["--folds", "two"]),
+        ("batch", ["jobs.jsonl"]),  # no -o
     ],
 )
 def test_usage_errors_exit_2(tool, args):
@@ -90,6 +91,7 @@ def test_runtime_errors_exit_1(tmp_path, utt):
     one_line(
         cli("run", "--timing", seg, "--audio", tmp_path / "missing.wav", "-o", tmp_path / "x.mp4"), 1, "missing.wav"
     )
+    one_line(cli("batch", tmp_path / "missing.jsonl", "-o", tmp_path / "out"), 1, "missing.jsonl")
 
 
 # ------------------------------------------------------------------------ file-system faults
@@ -214,7 +216,7 @@ runpy.run_module(sys.argv_module, run_name="__main__", alter_sys=True)
 """
 
 
-@pytest.mark.parametrize("tool", ["run", "db_info", "render", "export", "build_db", "evaluate", "live"])
+@pytest.mark.parametrize("tool", ["run", "db_info", "render", "export", "build_db", "evaluate", "live", "batch"])
 def test_ctrl_c_while_loading_is_one_line(tool, tmp_path):
     code = INTERRUPT_WHILE_IMPORTING.replace("sys.argv_module", repr(f"thinkhead_native.{tool}"))
     r = subprocess.run([PY, "-c", code, tool, "--help"], capture_output=True, text=True, timeout=120)
@@ -238,6 +240,7 @@ def test_console_scripts_name_callable_mains():
         "thinkhead-render",
         "thinkhead-export",
         "thinkhead-coverage",
+        "thinkhead-batch",
     }
     for name, target in scripts.items():
         module, _, attr = target.partition(":")
