@@ -20,6 +20,7 @@ LAZY_ALLOWED = {
     "mediapipe": "face tracking (extra build)",
     "matplotlib": "evaluation plots (extra eval)",
     "matplotlib.pyplot": "evaluation plots (extra eval)",
+    "distributed": "the cluster engine, Dask (extra cluster)",
     "PIL": "image decoding, only to build the head asset from the anny wheel (extra build)",
     "wordfreq": "English word frequencies for the recording script's coverage (extra script)",
     "scipy.optimize": "the retargeting's frame-by-frame oracle only (import time on the cold path)",
@@ -42,6 +43,7 @@ COMMAND_MODULES = {
         "prompts",
         "record",
         "serve.__main__",
+        "batch.__main__",
     )
 }
 #: Never loaded by importing the package (or any module but the GLFW backend's).
