@@ -20,6 +20,7 @@ add_library(thinkhead_kernels STATIC
   cpp/generator_options.cpp
   cpp/segment_index.cpp
   cpp/selection.cpp
+  cpp/sliding_window.cpp
   cpp/spline_resample.cpp
   cpp/stream.cpp
   cpp/warp_blend.cpp

@@ -16,6 +16,7 @@ import synth
 
 from thinkhead_native import _core
 from thinkhead_native.motion import generator as G
+from thinkhead_native.motion import sliding_window as SW
 from thinkhead_native.reference import generator as R
 
 
@@ -175,4 +176,51 @@ def run() -> list[dict]:
         )
         sel = g.options.selection.name
         rows.append({"name": f"generator {sel}, {label}, {len(ids)} phones", "cpp_s": cpp, "numpy_s": num})
+
+    # The learned sliding-window model (the shipped model's windows and size, random weights,
+    # this database's PCs), alone and blended into the generator at the default weight.
+    model = random_model(db.n_pcs)
+    ids, b = G.parse_timing(utterance(10.0, 3))
+    native = model.native()
+    rows.append(
+        {
+            "name": f"sliding-window model, 10 s, {len(ids)} phones, hidden {model.w1.shape[1]}, {db.n_pcs} PCs",
+            "cpp_s": best_time(lambda: native.blend(ids, b, 300.0)),
+            "numpy_s": best_time(lambda: model.predict_arrays(ids, b), repeat=3),
+        }
+    )
+    g = G.Generator(db, model=model)
+    rows.append(
+        {
+            "name": f"generator {g.options.selection.name} + model {g.model_weight:g}, 10 s, {len(ids)} phones",
+            "cpp_s": best_time(lambda: g.generate_arrays(ids, b)),
+            "numpy_s": best_time(
+                lambda: (
+                    R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE),
+                    model.predict_arrays(ids, b),
+                ),
+                repeat=3,
+            ),
+        }
+    )
     return rows
+
+
+def random_model(n_pcs: int, seed: int = 0) -> SW.MLPModel:
+    """An MLP of the shipped model's shape (windows, hidden units) with random weights."""
+    rng = np.random.default_rng(seed)
+    c, h = SW.CHOSEN_CONFIG, SW.CHOSEN_TRAINING["hidden"]
+    d, o = c.n_features, len(c.output_offsets) * n_pcs
+    f = np.float32
+    return SW.MLPModel(
+        c,
+        n_pcs,
+        x_mean=np.zeros(d, f),
+        x_scale=np.ones(d, f),
+        w1=rng.normal(scale=(2 / d) ** 0.5, size=(d, h)).astype(f),
+        b1=rng.normal(scale=0.1, size=h).astype(f),
+        w2=rng.normal(scale=h**-0.5, size=(h, o)).astype(f),
+        b2=np.zeros(o, f),
+        y_mean=np.zeros(o, f),
+        y_scale=1.0,
+    )

@@ -166,10 +166,16 @@ def _generator_rows(db) -> list[dict]:
         g = G.Generator(db, **options)
         ids, b = G.parse_timing(utterance(seconds, seed))
         cpp = best_time(lambda: g.generate_arrays(ids, b))
-        num = best_time(
-            lambda: R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE), repeat=1, min_time=0.0
-        )
+        w = g.model_weight
+
+        def numpy_side():
+            R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE)
+            if w > 0:  # the learned model's numpy twin, blended in as the C++ side does
+                g.model.predict_arrays(ids, b)
+
+        num = best_time(numpy_side, repeat=1, min_time=0.0)
         sel = g.options.selection.name + (f" k={g.options.k}" if g.options.selection.name == "kbest" else "")
+        sel += f" + model {w:g}" if w > 0 else ""
         r = {"name": f"generator {sel}, {label}, shipped db, {len(ids)} phones", "cpp_s": cpp, "numpy_s": num}
         if rid:
             r["id"] = rid

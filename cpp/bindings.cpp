@@ -20,6 +20,7 @@
 #include "generator_options.h"
 #include "segment_index.h"
 #include "selection.h"
+#include "sliding_window.h"
 #include "spline_resample.h"
 #include "stream.h"
 #include "warp_blend.h"
@@ -620,6 +621,78 @@ py::array_t<std::int64_t> quantise_costs(const DoubleArray& c) {
   return out;
 }
 
+// The sliding-window model (cpp/sliding_window.h): built from the arrays of a model file.
+class PySlidingWindowModel {
+ public:
+  PySlidingWindowModel(int n_offsets, double input_step, int output_half, double frame_rate, const FloatArray& table,
+                       const FloatArray& x_mean, const FloatArray& x_scale, const FloatArray& w1, const FloatArray& b1,
+                       const FloatArray& w2, const FloatArray& b2, const FloatArray& y_mean, float y_scale) {
+    if (table.ndim() != 2) throw py::value_error("phone_table must be (40, features per phone)");
+    if (w1.ndim() != 2 || w2.ndim() != 2) throw py::value_error("w1 and w2 must be 2-D");
+    thinkhead::SlidingWindowShape shape;
+    shape.n_offsets = n_offsets;
+    shape.input_step = input_step;
+    shape.output_half = output_half;
+    shape.frame_rate = frame_rate;
+    shape.per_phone = static_cast<int>(table.shape(1));
+    shape.hidden = static_cast<int>(w1.shape(1));
+    const py::ssize_t J = 2 * static_cast<py::ssize_t>(output_half) + 1;
+    if (J <= 0 || w2.shape(1) % J != 0) throw py::value_error("w2's columns must be output frames x PCs");
+    shape.n_pcs = static_cast<int>(w2.shape(1) / J);
+    auto span = [](const FloatArray& a) { return thinkhead::Span<const float>(a.data(), a.size()); };
+    py::gil_scoped_release release;
+    model_ = std::make_unique<thinkhead::SlidingWindowModel>(shape, span(table), span(x_mean), span(x_scale), span(w1),
+                                                             span(b1), span(w2), span(b2), span(y_mean), y_scale);
+  }
+
+  // (F, K) on the grid bounds[0] + f / rate (`out` given: blended into it with `weight`).
+  py::array_t<float, py::array::c_style> blend(const U8Array& ids, const DoubleArray& bounds, double rate,
+                                               double weight, std::optional<py::array_t<float, py::array::c_style>> out,
+                                               std::int64_t f0, std::int64_t f1) const {
+    need_1d(ids, "ids");
+    need_1d(bounds, "bounds", ids.shape(0) + 1);
+    if (ids.shape(0) < 1) throw py::value_error("the phone sequence is empty");
+    const auto K = static_cast<py::ssize_t>(model_->shape().n_pcs);
+    const std::int64_t F = thinkhead::SlidingWindowModel::GridFrames(bounds.at(0), bounds.at(ids.shape(0)), rate);
+    if (f1 < 0) f1 = F;
+    if (f0 < 0 || f0 > f1 || f1 > F) throw py::value_error("frames f0..f1 must lie within the output grid");
+    using Out = py::array_t<float, py::array::c_style>;
+    Out dst = out ? *out : Out({static_cast<py::ssize_t>(f1 - f0), K});
+    if (dst.ndim() != 2 || dst.shape(0) != f1 - f0 || dst.shape(1) != K) {
+      throw py::value_error("out must be (" + std::to_string(f1 - f0) + ", " + std::to_string(K) + ") float32");
+    }
+    if (!out) weight = 1.0;
+    const thinkhead::Span<const std::uint8_t> id_span(ids.data(), ids.size());
+    const thinkhead::Span<const double> b_span(bounds.data(), bounds.size());
+    const thinkhead::Span<float> o_span(dst.mutable_data(), dst.size());
+    {
+      py::gil_scoped_release release;
+      model_->BlendRange(id_span, b_span, rate, weight, f0, f1, o_span);
+    }
+    return dst;
+  }
+
+  py::array_t<float> frames(const U8Array& ids, const DoubleArray& bounds) const {
+    need_1d(ids, "ids");
+    need_1d(bounds, "bounds", ids.shape(0) + 1);
+    if (ids.shape(0) < 1) throw py::value_error("the phone sequence is empty");
+    const std::int64_t n = model_->ModelFrames(bounds.at(0), bounds.at(ids.shape(0)));
+    py::array_t<float> dst({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(model_->shape().n_pcs)});
+    const thinkhead::Span<const std::uint8_t> id_span(ids.data(), ids.size());
+    const thinkhead::Span<const double> b_span(bounds.data(), bounds.size());
+    const thinkhead::Span<float> o_span(dst.mutable_data(), dst.size());
+    {
+      py::gil_scoped_release release;
+      model_->PredictFrames(id_span, b_span, bounds.at(0), n, 0, n, o_span);
+    }
+    return dst;
+  }
+
+  const thinkhead::SlidingWindowModel& model() const { return *model_; }
+
+ private:
+  std::unique_ptr<thinkhead::SlidingWindowModel> model_;
+};
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
@@ -669,6 +742,21 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("held", [](const PyGeneratorStream& p) {
         return py::make_tuple(p.s().held_pieces(), p.s().held_candidates(), p.s().held_frames());
       });
+  py::class_<PySlidingWindowModel>(m, "SlidingWindowModel",
+                                   "The sliding-window MLP's inference (cpp/sliding_window.h); copies its weights.")
+      .def(
+          py::init<int, double, int, double, const FloatArray&, const FloatArray&, const FloatArray&, const FloatArray&,
+                   const FloatArray&, const FloatArray&, const FloatArray&, const FloatArray&, float>(),
+          "n_offsets"_a, "input_step"_a, "output_half"_a, "frame_rate"_a, "phone_table"_a, "x_mean"_a, "x_scale"_a,
+          "w1"_a, "b1"_a, "w2"_a, "b2"_a, "y_mean"_a, "y_scale"_a)
+      .def("blend", &PySlidingWindowModel::blend, "ids"_a, "bounds"_a, "rate"_a, "weight"_a = 1.0,
+           py::arg("out").noconvert() = py::none(), "f0"_a = 0, "f1"_a = -1,
+           "Frames f0..f1-1 (f1 -1: to the end) of the grid bounds[0] + f / rate: the model's PCs, or, with "
+           "`out`, (1 - weight) out + weight model written into `out`.")
+      .def("frames", &PySlidingWindowModel::frames, "ids"_a, "bounds"_a,
+           "(n, K) the averaged model frames bounds[0] + k / frame_rate.")
+      .def_property_readonly("lookahead", [](const PySlidingWindowModel& p) { return p.model().Lookahead(); })
+      .def_property_readonly("n_pcs", [](const PySlidingWindowModel& p) { return p.model().shape().n_pcs; });
   m.def("warp", &warp, "kind"_a, "x"_a, "y"_a, "t"_a, "Time warp (0 C0, 1 C1) through knots x -> y at t.");
   m.def("fc_slopes", &fc_slopes, "x"_a, "y"_a);
   m.def("output_frames", &output_frames, "bounds"_a, "rate"_a);

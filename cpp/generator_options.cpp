@@ -112,6 +112,7 @@ void GeneratorOptions::Validate(double rate) const {
     non_negative("smooth_hz", smooth_hz);
   }
   at_least("dp_lag", dp_lag, 0);
+  if (!(w_model >= 0.0 && w_model <= 1.0)) bad("w_model", "within 0..1", number(w_model));
 }
 
 std::string GeneratorOptions::ToString() const {

@@ -39,12 +39,16 @@ struct GeneratorOptions {
   double smooth_hz = 0.0;  // minimum-jerk cutoff (Hz); 0 = off (the stream refuses smoothing)
   // Stream, dp only: pieces left open before the oldest is forced (stream.h); 0 = never force.
   int dp_lag = 16;
+  // Weight of the sliding-window model (cpp/sliding_window.h) in the output: (1 - w) unit
+  // selection + w model, every frame; used where the database has a model file (the
+  // generator's `model`), ignored without one; 0 = unit selection alone.
+  double w_model = 0.6;
 
   // Throws std::invalid_argument naming the first field out of range and its allowed range:
   //   selection original|dp|kbest; warp c0|c1; k >= 1; cap >= 1; exact_tol finite >= 0;
   //   tau finite > 0; w_cont, w_join, w_context finite >= 0; max_level 1..3;
   //   smooth_hz 0 or finite > 0, and below rate / 2 when `rate` (> 0, the database's frame
-  //   rate) is given; dp_lag >= 0.
+  //   rate) is given; dp_lag >= 0; w_model finite in 0..1.
   void Validate(double rate = 0.0) const;
   // GeneratorOptions(selection="kbest", warp="c1", k=20, ...): every field, in VisitFields
   // order, numbers exact (shortest round-trip), so that the Python repr evaluates back.
@@ -66,6 +70,9 @@ struct GeneratorOptions {
     v("w_context", &GeneratorOptions::w_context, "context cost weight of diphone and monophone pieces (>= 0; 0 off)");
     v("smooth_hz", &GeneratorOptions::smooth_hz, "minimum-jerk smoothing cutoff in Hz (0 off)");
     v("dp_lag", &GeneratorOptions::dp_lag, "stream, dp: pieces left open before the oldest is forced (0 never)");
+    v("w_model", &GeneratorOptions::w_model,
+      "weight of the learned sliding-window model blended with unit selection (0..1; 0 off; needs the database's "
+      "model file)");
   }
 };
 

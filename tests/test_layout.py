@@ -25,7 +25,8 @@ LAZY_ALLOWED = {
 #: The commands import the package's modules and numpy inside `main` (and its helpers), so that
 #: Ctrl-C while they load is caught by `cli.main_guard` (docs/architecture.md, Conventions).
 COMMAND_MODULES = {
-    f"{ROOT}.{m}" for m in ("run", "build_db", "db_info", "render", "export", "evaluate.__main__", "live.__main__")
+    f"{ROOT}.{m}"
+    for m in ("run", "build_db", "db_info", "render", "export", "train_model", "evaluate.__main__", "live.__main__")
 }
 #: Never loaded by importing the package (or any module but the GLFW backend's).
 HEAVY = ("glfw", "OpenGL", "mediapipe", "cv2", "pocketsphinx", "matplotlib")

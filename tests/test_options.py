@@ -34,6 +34,7 @@ FIELDS = [
     "w_context",
     "smooth_hz",
     "dp_lag",
+    "w_model",
 ]
 
 
@@ -60,6 +61,7 @@ def test_the_defaults_are_the_evaluated_ones():
         "w_context": 4.0,
         "smooth_hz": 0.0,
         "dp_lag": 16,
+        "w_model": 0.6,
     }
     assert o.selection == _core.Selection.kbest and o.warp == _core.Warp.c1
     o.validate()
@@ -100,6 +102,7 @@ BAD = {
     "w_context": math.inf,
     "smooth_hz": -2.0,
     "dp_lag": -1,
+    "w_model": 1.2,
 }
 
 

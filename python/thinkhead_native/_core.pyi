@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['GeneratorOptions', 'GeneratorStream', 'SegmentIndex', 'Selection', 'Warp', 'blend', 'fc_slopes', 'join_costs', 'min_jerk', 'min_jerk_lambda', 'output_frames', 'phone_names', 'quantise_costs', 'resampled_length', 'spline_at_times', 'spline_resample', 'spline_resample_batch', 'viterbi', 'warp']
+__all__: list[str] = ['GeneratorOptions', 'GeneratorStream', 'SegmentIndex', 'Selection', 'SlidingWindowModel', 'Warp', 'blend', 'fc_slopes', 'join_costs', 'min_jerk', 'min_jerk_lambda', 'output_frames', 'phone_names', 'quantise_costs', 'resampled_length', 'spline_at_times', 'spline_resample', 'spline_resample_batch', 'viterbi', 'warp']
 class Selection:
     """
     How a piece's candidate is chosen: original (greedy), dp (Viterbi), kbest.
@@ -122,6 +122,7 @@ class GeneratorOptions:
       w_context (4.0): context cost weight of diphone and monophone pieces (>= 0; 0 off)
       smooth_hz (0.0): minimum-jerk smoothing cutoff in Hz (0 off)
       dp_lag (16): stream, dp: pieces left open before the oldest is forced (0 never)
+      w_model (0.6): weight of the learned sliding-window model blended with unit selection (0..1; 0 off; needs the database's model file)
     """
     __hash__: typing.ClassVar[None] = None
     def __copy__(self) -> GeneratorOptions:
@@ -243,6 +244,14 @@ class GeneratorOptions:
     def w_join(self, arg1: typing.Any) -> None:
         ...
     @property
+    def w_model(self) -> float:
+        """
+        weight of the learned sliding-window model blended with unit selection (0..1; 0 off; needs the database's model file)
+        """
+    @w_model.setter
+    def w_model(self, arg1: typing.Any) -> None:
+        ...
+    @property
     def warp(self) -> Warp:
         """
         time warp: c0 piecewise linear, c1 monotone cubic
@@ -315,6 +324,26 @@ class GeneratorStream:
         ...
     @property
     def pieces(self) -> int:
+        ...
+class SlidingWindowModel:
+    """
+    The sliding-window MLP's inference (cpp/sliding_window.h); copies its weights.
+    """
+    def __init__(self, n_offsets: typing.SupportsInt | typing.SupportsIndex, input_step: typing.SupportsFloat | typing.SupportsIndex, output_half: typing.SupportsInt | typing.SupportsIndex, frame_rate: typing.SupportsFloat | typing.SupportsIndex, phone_table: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], x_mean: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], x_scale: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], w1: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], b1: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], w2: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], b2: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], y_mean: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], y_scale: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    def blend(self, ids: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], bounds: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], rate: typing.SupportsFloat | typing.SupportsIndex, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, out: numpy.typing.NDArray[numpy.float32] | None = None, f0: typing.SupportsInt | typing.SupportsIndex = 0, f1: typing.SupportsInt | typing.SupportsIndex = -1) -> numpy.typing.NDArray[numpy.float32]:
+        """
+        Frames f0..f1-1 (f1 -1: to the end) of the grid bounds[0] + f / rate: the model's PCs, or, with `out`, (1 - weight) out + weight model written into `out`.
+        """
+    def frames(self, ids: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], bounds: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float32]:
+        """
+        (n, K) the averaged model frames bounds[0] + k / frame_rate.
+        """
+    @property
+    def lookahead(self) -> float:
+        ...
+    @property
+    def n_pcs(self) -> int:
         ...
 def blend(bounds: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], rate: typing.SupportsFloat | typing.SupportsIndex, first: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], len: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], codes: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], trajs: list) -> numpy.typing.NDArray[numpy.float64]:
     ...

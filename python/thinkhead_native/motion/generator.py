@@ -26,12 +26,15 @@ import numpy as np
 
 from .. import _core, phones
 from ..errors import InputError
+from . import sliding_window
+from .phone_input import CONTIGUITY_TOLERANCE_S as CONTIGUITY_TOLERANCE_S
+from .phone_input import parse_timing as parse_timing
+from .phone_input import phone_id as phone_id
 from .resample import spline_at_times
 
 #: The generator's options: the C++ struct, bound once (its fields, defaults and checks are
 #: in cpp/generator_options.h; the defaults are those the held-out evaluation chose).
 GeneratorOptions = _core.GeneratorOptions
-CONTIGUITY_TOLERANCE_S = 1e-3
 #: (40,) uint8: the viseme class (index into phones.VISEME_CLASSES) of every phone id; the one
 #: table the C++ context cost uses.
 VISEME_TABLE = np.array(phones.VISEME_CLASS_IDS, np.uint8)
@@ -42,64 +45,6 @@ VISEME = "viseme"
 
 
 # -- input -------------------------------------------------------------------------------------
-
-
-def phone_id(symbol, i: int) -> int:
-    """The canonical phone id of phone `i`'s symbol (any phone set `phones.canonical` maps), or an
-    InputError naming the phone's position."""
-    if not isinstance(symbol, str):
-        raise InputError(f"phone {i}: expected a phone name, got {symbol!r}")
-    if symbol in phones.PHONE_ID:
-        return phones.PHONE_ID[symbol]
-    try:
-        return phones.PHONE_ID[phones.canonical(symbol)]
-    except InputError:
-        raise InputError(
-            f"phone {i}: unknown phone {symbol!r} (expected a canonical phone: ARPAbet without stress or SIL)"
-        ) from None
-
-
-def parse_timing(timing) -> tuple[np.ndarray, np.ndarray]:
-    """Validate [(phone, start_s, end_s), ...] -> (ids uint8 (N,), boundaries float64 (N+1,))."""
-    try:
-        items = list(timing)
-    except TypeError:
-        raise InputError("the phone timing must be a sequence of (phone, start_s, end_s)") from None
-    if not items:
-        raise InputError("the phone sequence is empty")
-    ids = np.empty(len(items), np.uint8)
-    starts = np.empty(len(items))
-    ends = np.empty(len(items))
-    for i, item in enumerate(items):
-        try:
-            ph, a, b = item
-            a, b = float(a), float(b)
-        except (TypeError, ValueError):
-            raise InputError(f"phone {i}: expected (phone, start_s, end_s), got {item!r}") from None
-        ids[i] = phone_id(ph, i)
-        name = phones.PHONES[ids[i]]
-        if not (math.isfinite(a) and math.isfinite(b)):
-            raise InputError(f"phone {i} ({name}): start and end must be finite numbers, got {a}, {b}")
-        if not b > a:
-            raise InputError(
-                f"phone {i} ({name}): ends at {b:.4f} s, not after its start {a:.4f} s (times must increase)"
-            )
-        if i == 0 and a < 0:
-            raise InputError(f"phone 0 ({name}): starts at {a:.4f} s, before time 0")
-        if i > 0 and abs(a - ends[i - 1]) > CONTIGUITY_TOLERANCE_S:
-            raise InputError(
-                f"phone {i} ({name}) starts at {a:.4f} s but phone {i - 1} ends at "
-                f"{ends[i - 1]:.4f} s (phones must be contiguous and in time order)"
-            )
-        starts[i], ends[i] = a, b
-    bounds = np.append(starts, ends[-1])
-    bad = np.flatnonzero(np.diff(bounds) <= 0)
-    if len(bad):
-        i = int(bad[0])
-        raise InputError(
-            f"phone {i} ({phones.PHONES[ids[i]]}): has no duration after joining its neighbours (times must increase)"
-        )
-    return ids, bounds
 
 
 def units(timing) -> list[tuple[str, tuple[float, ...]]]:
@@ -388,14 +333,30 @@ class Generator:
     `changes` (GeneratorOptions fields: selection="dp", k=5, smooth_hz=12, ...) are applied to it
     (options_from). exclude: sentence indices or ids to leave out of the index (held-out
     evaluation). Bad options raise InputError.
+
+    model: the learned sliding-window model blended in at options.w_model
+    (sliding_window.MLPModel); "auto" (the default) is the model file beside the database file
+    (sliding_window.model_for: grid-s1.thdb -> grid-s1.swm) or none, and none when `exclude` is
+    given (the shipped model saw every sentence: a held-out evaluation passes its fold's model);
+    None: unit selection alone.
     """
 
-    def __init__(self, db, options: GeneratorOptions | None = None, *, exclude=None, **changes):
+    def __init__(self, db, options: GeneratorOptions | None = None, *, exclude=None, model="auto", **changes):
         self.db = db
         self.options = options_from(options, rate=float(db.rate), **changes)
         self.index = segment_index(db) if exclude is None else build_index(db, exclude)
         self.present = self.index.present()
         self.substitute = substitute_table(self.present)
+        if isinstance(model, str) and model == "auto":
+            model = sliding_window.model_for(db) if exclude is None else None
+        if model is not None and model.n_pcs != db.n_pcs:
+            raise InputError(f"the sliding-window model predicts {model.n_pcs} PCs, the database has {db.n_pcs}")
+        self.model = model
+
+    @property
+    def model_weight(self) -> float:
+        """The learned model's weight in the output: options.w_model with a model, else 0."""
+        return float(self.options.w_model) if self.model is not None else 0.0
 
     @property
     def phones_present(self) -> set[str]:
@@ -414,8 +375,13 @@ class Generator:
         for i in np.flatnonzero(sub[ids] == 255):
             raise InputError(f"phone {i} ({phones.PHONES[ids[i]]}): the database has no phone to stand in for it")
         raw = self.index.generate(ids, bounds, sub, self.options, viseme=VISEME_TABLE)
+        pcs = raw.pop("pcs")
+        w = self.model_weight
+        if w > 0:
+            raw["unit_pcs"] = pcs.copy()
+            self.model.native().blend(ids, bounds, float(self.db.rate), w, out=pcs)
         return Motion(
-            pcs300=raw.pop("pcs"),
+            pcs300=pcs,
             rate=float(self.db.rate),
             t0=float(bounds[0]),
             end=float(bounds[-1]),

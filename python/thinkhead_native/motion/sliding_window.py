@@ -23,14 +23,17 @@ database serves every fold of a protocol, and a fold's model provably never saw 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import zlib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numpy as np
 
-from .. import phones
+from .. import _core, phones
 from ..articulation import DIMENSIONS, feature_vector
 from ..errors import InputError
-from .generator import parse_timing
+from .dbfile import ContainerFormat, read_container, write_container
+from .phone_input import parse_timing
 
 _SIL = phones.PHONE_ID[phones.SIL]
 N_PHONES = len(phones.PHONES)
@@ -414,10 +417,47 @@ class MLPModel:
     y_mean: np.ndarray
     y_scale: float
     trained_on: frozenset = field(default_factory=frozenset, repr=False)
+    # (40, per phone) the phone features it was trained with (None: phone_table(config.identity)).
+    table: np.ndarray | None = field(default=None, repr=False)
+    _native: object = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def n_parameters(self) -> int:
         return int(sum(a.size for a in (self.x_mean, self.x_scale, self.w1, self.b1, self.w2, self.b2, self.y_mean)))
+
+    @property
+    def phone_features(self) -> np.ndarray:
+        return phone_table(self.config.identity) if self.table is None else self.table
+
+    def native(self) -> _core.SlidingWindowModel:
+        """The C++ inference of this model (cpp/sliding_window.h), built once: soft bins only."""
+        if self._native is None:
+            if not self.config.soft:
+                raise InputError("the C++ sliding-window model computes soft bins only (WindowConfig.soft=True)")
+            c = self.config
+            self._native = _core.SlidingWindowModel(
+                n_offsets=len(c.input_offsets),
+                input_step=c.input_step_s,
+                output_half=c.output_half,
+                frame_rate=c.frame_rate,
+                phone_table=np.asarray(self.phone_features, np.float32),
+                x_mean=self.x_mean,
+                x_scale=self.x_scale,
+                w1=self.w1,
+                b1=self.b1,
+                w2=self.w2,
+                b2=self.b2,
+                y_mean=self.y_mean,
+                y_scale=float(self.y_scale),
+            )
+        return self._native  # type: ignore[return-value]
+
+    @property
+    def lookahead_s(self) -> float:
+        """Seconds of phone timing a 300 Hz frame waits for beyond its own time (input window,
+        half a bin, the output window and one model frame for the interpolation)."""
+        c = self.config
+        return (c.output_half + 1) / c.frame_rate + len(c.input_offsets) // 2 * c.input_step_s + c.input_step_s / 2
 
     @property
     def nbytes_float32(self) -> int:
@@ -430,7 +470,7 @@ class MLPModel:
     def predict_frames(self, ids, bounds):
         bounds = np.asarray(bounds, np.float64)
         times = model_times(float(bounds[0]), float(bounds[-1]), self.config.frame_rate)
-        X = features(ids, bounds, times, self.config).astype(np.float32)
+        X = features(ids, bounds, times, self.config, self.phone_features).astype(np.float32)
         pred = self.apply(X).reshape(len(times), len(self.config.output_offsets), self.n_pcs)
         return times, average_windows(pred, self.config.output_offsets)
 
@@ -509,4 +549,162 @@ def train_mlp(
         y_mean=y_mean,
         y_scale=y_scale,
         trained_on=frozenset(sentence_ids),
+        table=phone_table(config.identity),
     )
+
+
+# -- the shipped model's choices ---------------------------------------------------------------
+
+#: The windows of the shipped model (chosen on a validation split, docs/learned.md).
+CHOSEN_CONFIG = WindowConfig(input_half_s=0.3, input_step_s=0.03, output_half=10, soft=True)
+#: Its MLP and training (one try on the validation split), on every CHOSEN_EVERY-th frame (50 Hz).
+CHOSEN_TRAINING = {"hidden": 256, "epochs": 8, "batch": 256, "lr": 1e-3, "weight_decay": 1e-5, "seed": 0}
+CHOSEN_EVERY = 2
+
+
+def train_model(
+    db, exclude=(), config: WindowConfig = CHOSEN_CONFIG, every: int = CHOSEN_EVERY, samples=None, log=None, **training
+) -> MLPModel:
+    """The MLP of `db` without the sentences `exclude` (ids): CHOSEN_TRAINING with `training`
+    applied. samples: all_samples(db, config, every) when already computed (several folds)."""
+    X, Y, owner = samples if samples is not None else all_samples(db, config, every=every)
+    where = {sid: i for i, sid in enumerate(db.sentence_ids)}
+    unknown = [sid for sid in exclude if sid not in where]
+    if unknown:
+        raise InputError(f"exclude: no sentence {unknown[0]!r} in the database")
+    keep = ~np.isin(owner, [where[sid] for sid in exclude])
+    if not keep.any():
+        raise InputError("every sentence of the database is excluded")
+    used = [db.sentence_ids[i] for i in np.unique(owner[keep])]
+    return train_mlp(X[keep], Y[keep], config, db.n_pcs, **{**CHOSEN_TRAINING, **training}, sentence_ids=used, log=log)
+
+
+# -- the model file ----------------------------------------------------------------------------
+
+#: The sliding-window model file (.swm), beside its database (grid-s1.thdb -> grid-s1.swm).
+MODEL_FILE = ContainerFormat(
+    magic=b"THSW\x00\x01\r\n",
+    trailer=b"THSWEND\x00",
+    name="thinkhead-sliding-window-model",
+    version=1,
+    align=64,
+    header_space=4096,
+    header_growth=4096,
+    what="model file",
+    title="thinkhead sliding-window model",
+    short="model file",
+    noun="model",
+    rebuild="python -m thinkhead_native.train_model",
+)
+MODEL_SUFFIX = ".swm"
+_MODEL_ARRAYS = ("phone_table", "x_mean", "x_scale", "w1", "b1", "w2", "b2", "y_mean")
+
+
+def model_path(db_path) -> Path:
+    """Where the model of the database file `db_path` lives: beside it, suffix .swm."""
+    return Path(db_path).with_suffix(MODEL_SUFFIX)
+
+
+def database_checksum(db) -> str:
+    """CRC-32 (hex) of what a model is trained on and predicts: the PCA (mean, basis), the motion
+    (pcs_src, src_offsets), the phone timing and the sentence ids. Other arrays of the file (a
+    texture, new channels) do not change it."""
+    crc = 0
+    for a in (db.mean, db.basis, db.pcs_src, db.src_offsets, db.phone_id, db.phone_start, db.phone_end):
+        crc = zlib.crc32(np.ascontiguousarray(a).data.cast("B"), crc)
+    crc = zlib.crc32(np.ascontiguousarray(db.phone_offsets, np.int64).data.cast("B"), crc)
+    crc = zlib.crc32("\n".join(db.sentence_ids).encode(), crc)
+    return f"{crc & 0xFFFFFFFF:08x}"
+
+
+def save_model(model: MLPModel, path, db, training: dict | None = None) -> None:
+    """Write `model` (trained on `db`) to `path` atomically, tied to `db` by database_checksum."""
+    arrays = {
+        "phone_table": np.asarray(model.phone_features, np.float32),
+        **{k: np.asarray(getattr(model, k), np.float32) for k in _MODEL_ARRAYS[1:]},
+    }
+    meta = {
+        "model": "mlp",
+        "config": asdict(model.config),
+        "n_pcs": int(model.n_pcs),
+        "y_scale": float(model.y_scale),
+        "database": database_checksum(db),
+        "database_sentences": int(db.n_sentences),
+        "trained_on": sorted(model.trained_on),
+        "training": dict(training or {}),
+        "phone_set": list(phones.PHONES),
+    }
+    write_container(path, arrays, meta, MODEL_FILE)
+
+
+def load_model(path, db=None) -> MLPModel:
+    """Read and check a model file; with `db`, refuse a model trained on another database."""
+    arrays, meta = read_container(path, MODEL_FILE)
+    try:
+        missing = [k for k in _MODEL_ARRAYS if k not in arrays]
+        if missing:
+            raise ValueError(f"missing {', '.join(missing)}")
+        if meta.get("model") != "mlp":
+            raise ValueError(f"unknown model kind {meta.get('model')!r}")
+        if list(meta["phone_set"]) != list(phones.PHONES):
+            raise ValueError("its phone set differs from this version's")
+        config = WindowConfig(**meta["config"])
+        k = int(meta["n_pcs"])
+        a = {name: np.asarray(arrays[name], np.float32) for name in _MODEL_ARRAYS}
+        d, o = config.n_features, len(config.output_offsets) * k
+        h = a["w1"].shape[1] if a["w1"].ndim == 2 else -1
+        want = {
+            "phone_table": (N_PHONES, config.per_phone),
+            "x_mean": (d,),
+            "x_scale": (d,),
+            "w1": (d, h),
+            "b1": (h,),
+            "w2": (h, o),
+            "b2": (o,),
+            "y_mean": (o,),
+        }
+        for name, shape in want.items():
+            if a[name].shape != shape or h < 1:
+                raise ValueError(f"array {name} is {a[name].shape}, expected {shape}")
+        model = MLPModel(
+            config,
+            k,
+            a["x_mean"],
+            a["x_scale"],
+            a["w1"],
+            a["b1"],
+            a["w2"],
+            a["b2"],
+            a["y_mean"],
+            float(meta["y_scale"]),
+            trained_on=frozenset(meta["trained_on"]),
+            table=a["phone_table"],
+        )
+    except InputError as exc:
+        raise InputError(f"{path}: inconsistent model ({exc})") from None
+    except (ValueError, KeyError, TypeError, IndexError) as exc:
+        raise InputError(f"{path}: inconsistent model ({exc})") from None
+    if db is not None:
+        want_sum = database_checksum(db)
+        if meta["database"] != want_sum:
+            raise InputError(
+                f"{path}: trained on another database (checksum {meta['database']}, this database's "
+                f"{want_sum}): retrain it with python -m thinkhead_native.train_model"
+            )
+        if db.n_pcs != model.n_pcs:
+            raise InputError(f"{path}: predicts {model.n_pcs} PCs, the database has {db.n_pcs}")
+    return model
+
+
+def model_for(db) -> MLPModel | None:
+    """The model file beside the database file `db.path` (loaded once, kept on the database), or
+    None when there is none (a database built without one, or one not read from a file)."""
+    path = getattr(db, "path", None)
+    if path is None or not model_path(path).exists():
+        return None
+    cached = getattr(db, "_sliding_window_model", None)
+    if cached is not None and cached[0] == model_path(path):
+        return cached[1]
+    model = load_model(model_path(path), db)
+    db._sliding_window_model = (model_path(path), model)
+    return model

@@ -72,6 +72,8 @@ class MotionStream:
     output frame rate; points=True gives face points (n, P, 3) instead of PCs (n, K). options:
     a GeneratorOptions (default: the generator's), with keyword `changes` applied (options_from,
     e.g. dp_lag=0; docs/generator.md, "The stream", for dp_lag). smooth_hz must be 0.
+    With the generator's learned model (options.w_model > 0) a 300 Hz frame also waits until
+    the timing reaches `lookahead_s` beyond it (the model's windows), then is blended as offline.
     """
 
     lookahead_phones = LOOKAHEAD_PHONES
@@ -98,6 +100,18 @@ class MotionStream:
         self._end: float | None = None
         self._names: list[str] = []
         self._done = False
+        # The learned model's blend: unit-selection frames wait in _pending until the timing
+        # reaches model.lookahead_s beyond them; the phones are kept as ids and boundaries.
+        self._model = gen.model if gen.model is not None and self.options.w_model > 0 else None
+        self._ids: list[int] = []
+        self._bounds: list[float] = []
+        self._pending = np.empty((0, self._K), np.float32)
+        self._pending0 = 0
+
+    @property
+    def lookahead_s(self) -> float:
+        """Seconds of timing a 300 Hz frame waits for beyond its time for the learned model (0 without)."""
+        return self._model.lookahead_s if self._model is not None else 0.0
 
     # -- state ---------------------------------------------------------------------------------
     @property
@@ -126,7 +140,12 @@ class MotionStream:
     def held(self) -> dict:
         """What the stream holds right now (segments, candidates, 300 Hz frames open or buffered)."""
         p, c, f = self._s.held
-        return {"segments": int(p), "candidates": int(c), "frames_open": int(f), "frames_buffered": len(self._buf)}
+        return {
+            "segments": int(p),
+            "candidates": int(c),
+            "frames_open": int(f),
+            "frames_buffered": len(self._buf) + len(self._pending),
+        }
 
     # -- input ---------------------------------------------------------------------------------
     def push(self, phone, start: float, end: float) -> Chunk:
@@ -162,6 +181,8 @@ class MotionStream:
             except ValueError as exc:
                 raise InputError(str(exc)) from None
             self._names += [phones.PHONES[i] for i in ids]
+            self._ids += ids
+            self._bounds += ends
             self._end = ends[-1]
         return self._emit()
 
@@ -213,12 +234,47 @@ class MotionStream:
             raise InputError(str(exc)) from None
         if self._t0 is None:
             self._t0 = float(start)
+            self._bounds.append(self._t0)
         self._names.append(phones.PHONES[pid])
+        self._ids.append(pid)
+        self._bounds.append(b)
         self._end = b
 
     # -- output --------------------------------------------------------------------------------
+    def _blend_final(self, new: np.ndarray) -> np.ndarray:
+        """Unit-selection frames in, the blended frames that are final out (the learned model's
+        look-ahead; all of them once the stream is finished)."""
+        model = self._model
+        assert model is not None and self._t0 is not None and self._end is not None
+        if len(new):
+            self._pending = np.concatenate([self._pending, new]) if len(self._pending) else new
+        have = self._pending0 + len(self._pending)
+        if self._done:
+            upto = have
+        else:
+            ok = math.floor((self._end - model.lookahead_s - self._t0) * self.rate - 1e-9) + 1
+            upto = min(have, max(self._pending0, ok))
+        n = upto - self._pending0
+        if n <= 0:
+            return self._pending[:0]
+        out = np.array(self._pending[:n], np.float32, order="C")
+        model.native().blend(
+            np.array(self._ids, np.uint8),
+            np.array(self._bounds, np.float64),
+            self.rate,
+            float(self.options.w_model),
+            out=out,
+            f0=self._pending0,
+            f1=upto,
+        )
+        self._pending = self._pending[n:]
+        self._pending0 = upto
+        return out
+
     def _emit(self) -> Chunk:
         new = self._s.take()
+        if self._model is not None and self._t0 is not None:
+            new = self._blend_final(new)
         if len(new):
             self._buf = np.concatenate([self._buf, new]) if len(self._buf) else new
             self._n300 += len(new)

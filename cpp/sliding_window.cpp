@@ -1,0 +1,243 @@
+#include "sliding_window.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace thinkhead {
+
+namespace {
+
+[[noreturn]] void bad(const std::string& what) { throw std::invalid_argument("SlidingWindowModel: " + what); }
+
+void need(const char* name, std::size_t got, std::size_t want) {
+  if (got != want) bad(std::string(name) + " has " + std::to_string(got) + " values, expected " + std::to_string(want));
+}
+
+}  // namespace
+
+void SlidingWindowShape::Validate() const {
+  if (n_offsets < 1 || n_offsets % 2 == 0) bad("n_offsets must be odd and >= 1, got " + std::to_string(n_offsets));
+  if (!(input_step > 0.0) || !std::isfinite(input_step)) bad("input_step must be finite and > 0");
+  if (output_half < 0) bad("output_half must be >= 0, got " + std::to_string(output_half));
+  if (!(frame_rate > 0.0) || !std::isfinite(frame_rate)) bad("frame_rate must be finite and > 0");
+  if (per_phone < 1 || hidden < 1 || n_pcs < 1) bad("per_phone, hidden and n_pcs must be >= 1");
+}
+
+SlidingWindowModel::SlidingWindowModel(const SlidingWindowShape& shape, Span<const float> phone_table,
+                                       Span<const float> x_mean, Span<const float> x_scale, Span<const float> w1,
+                                       Span<const float> b1, Span<const float> w2, Span<const float> b2,
+                                       Span<const float> y_mean, float y_scale)
+    : shape_(shape) {
+  shape_.Validate();
+  const std::size_t P = shape_.per_phone, H = shape_.hidden, D = shape_.n_inputs(), O = shape_.n_outputs();
+  const std::size_t J = shape_.n_offsets;
+  need("phone_table", phone_table.size(), kPhones * P);
+  need("x_mean", x_mean.size(), D);
+  need("x_scale", x_scale.size(), D);
+  need("w1", w1.size(), D * H);
+  need("b1", b1.size(), H);
+  need("w2", w2.size(), H * O);
+  need("b2", b2.size(), O);
+  need("y_mean", y_mean.size(), O);
+  for (std::size_t i = 0; i < D; ++i) {
+    if (!(x_scale[i] > 0.0f) || !std::isfinite(x_scale[i])) bad("x_scale must be finite and > 0");
+  }
+  if (!std::isfinite(y_scale)) bad("y_scale must be finite");
+
+  // The standardisation folded into the first layer: ((x - m) / s) w1 + b1 = x (w1 / s) + b1 - (m / s) w1.
+  std::vector<double> bias(b1.begin(), b1.end());
+  for (std::size_t i = 0; i < D; ++i) {
+    const double shift = static_cast<double>(x_mean[i]) / x_scale[i];
+    for (std::size_t h = 0; h < H; ++h) bias[h] -= shift * w1[i * H + h];
+  }
+  bias1_.assign(bias.begin(), bias.end());
+  offset_table_.assign(J * kPhones * H, 0.0f);
+  std::vector<double> row(H);
+  for (std::size_t j = 0; j < J; ++j) {
+    for (std::size_t p = 0; p < kPhones; ++p) {
+      std::fill(row.begin(), row.end(), 0.0);
+      for (std::size_t f = 0; f < P; ++f) {
+        const std::size_t i = j * P + f;
+        const double v = static_cast<double>(phone_table[p * P + f]) / x_scale[i];
+        if (v == 0.0) continue;
+        for (std::size_t h = 0; h < H; ++h) row[h] += v * w1[i * H + h];
+      }
+      std::copy(row.begin(), row.end(), offset_table_.begin() + (j * kPhones + p) * H);
+    }
+  }
+  position_w_.resize(3 * H);
+  for (std::size_t q = 0; q < 3; ++q) {
+    const std::size_t i = J * P + q;
+    for (std::size_t h = 0; h < H; ++h) position_w_[q * H + h] = w1[i * H + h] / x_scale[i];
+  }
+  w2_.resize(H * O);
+  for (std::size_t i = 0; i < H * O; ++i) w2_[i] = w2[i] * y_scale;
+  bias2_.resize(O);
+  for (std::size_t o = 0; o < O; ++o) bias2_[o] = b2[o] * y_scale + y_mean[o];
+}
+
+std::int64_t SlidingWindowModel::ModelFrames(double t0, double end) const {
+  return static_cast<std::int64_t>(std::floor((end - t0) * shape_.frame_rate + 1e-9)) + 2;
+}
+
+double SlidingWindowModel::Lookahead() const {
+  return (shape_.output_half + 1) / shape_.frame_rate + (shape_.n_offsets / 2) * shape_.input_step +
+         shape_.input_step / 2;
+}
+
+void SlidingWindowModel::Check(Span<const std::uint8_t> ids, Span<const double> bounds) const {
+  if (ids.empty()) bad("the phone sequence is empty");
+  if (bounds.size() != ids.size() + 1) bad("bounds must have len(ids) + 1 values");
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    if (ids[i] >= kPhones) bad("phone id " + std::to_string(ids[i]) + " out of range 0..39");
+    if (!(bounds[i + 1] > bounds[i])) bad("bounds must increase");
+  }
+  if (!std::isfinite(bounds[0]) || !std::isfinite(bounds[ids.size()])) bad("bounds must be finite");
+}
+
+// The hidden layer (after the ReLU) of the model frame at time t.
+void SlidingWindowModel::Hidden(Span<const std::uint8_t> ids, Span<const double> bounds, double t, float* h) const {
+  const int H = shape_.hidden, J = shape_.n_offsets;
+  const std::size_t N = ids.size();
+  const double step = shape_.input_step, half = step / 2;
+  std::copy(bias1_.begin(), bias1_.end(), h);
+  auto add = [&](int j, int p, double share) {
+    const float s = static_cast<float>(share);
+    const float* row = offset_table_.data() + (static_cast<std::size_t>(j) * kPhones + p) * H;
+    for (int k = 0; k < H; ++k) h[k] += s * row[k];
+  };
+  const double* b = bounds.data();
+  for (int j = 0; j < J; ++j) {
+    const double a = t + (j - J / 2) * step;
+    const double lo = a - half, hi = a + half;
+    // Each phone's share of the bin [lo, hi]; SIL before the first phone and after the last.
+    double sil = std::max(0.0, std::min(hi, b[0]) - lo) + std::max(0.0, hi - std::max(lo, b[N]));
+    std::size_t i = std::upper_bound(b, b + N + 1, lo) - b;
+    i = i == 0 ? 0 : i - 1;
+    for (; i < N && b[i] < hi; ++i) {
+      const double overlap = std::min(hi, b[i + 1]) - std::max(lo, b[i]);
+      if (overlap > 0) {
+        if (ids[i] == kSil) {
+          sil += overlap;
+        } else {
+          add(j, ids[i], overlap / step);
+        }
+      }
+    }
+    if (sil > 0) add(j, kSil, sil / step);
+  }
+  // The frame's own phone: position in it, its square, its duration (capped at 0.5 s).
+  std::size_t own = std::upper_bound(b, b + N + 1, t) - b;
+  own = std::min(N - 1, own == 0 ? 0 : own - 1);
+  const double dur = b[own + 1] - b[own];
+  const double pos = std::clamp((t - b[own]) / dur, 0.0, 1.0);
+  const float q[3] = {static_cast<float>(pos), static_cast<float>(pos * pos), static_cast<float>(std::min(dur, 0.5))};
+  for (int k = 0; k < H; ++k) {
+    const float v = h[k] + q[0] * position_w_[k] + q[1] * position_w_[H + k] + q[2] * position_w_[2 * H + k];
+    h[k] = v > 0.0f ? v : 0.0f;
+  }
+}
+
+void SlidingWindowModel::PredictFrames(Span<const std::uint8_t> ids, Span<const double> bounds, double t0,
+                                       std::int64_t n_total, std::int64_t k0, std::int64_t k1, Span<float> out) const {
+  Check(ids, bounds);
+  if (!(0 <= k0 && k0 <= k1 && k1 <= n_total)) bad("frames k0..k1 must lie within 0..n_total");
+  const int K = shape_.n_pcs, half = shape_.output_half, H = shape_.hidden, O = shape_.n_outputs();
+  need("out", out.size(), static_cast<std::size_t>(k1 - k0) * K);
+  std::fill(out.begin(), out.end(), 0.0f);
+  std::vector<float> h(H), y(O);
+  const std::int64_t s0 = std::max<std::int64_t>(0, k0 - half), s1 = std::min(n_total, k1 + half);
+  for (std::int64_t s = s0; s < s1; ++s) {
+    Hidden(ids, bounds, t0 + static_cast<double>(s) / shape_.frame_rate, h.data());
+    // Output block j predicts frame s + j - half: only the blocks that land in k0..k1-1.
+    const int j0 = static_cast<int>(std::max<std::int64_t>(0, k0 - s + half));
+    const int j1 = static_cast<int>(std::min<std::int64_t>(2 * half + 1, k1 - s + half));
+    if (j1 <= j0) continue;
+    float* yb = y.data() + j0 * K;
+    const int n = (j1 - j0) * K;
+    std::copy(bias2_.begin() + j0 * K, bias2_.begin() + j1 * K, yb);
+    for (int i = 0; i < H; ++i) {
+      const float v = h[i];
+      if (v == 0.0f) continue;  // ReLU: about half the units are off
+      const float* w = w2_.data() + static_cast<std::size_t>(i) * O + j0 * K;
+      for (int o = 0; o < n; ++o) yb[o] += v * w[o];
+    }
+    for (int j = j0; j < j1; ++j) {
+      float* dst = out.data() + (s + j - half - k0) * K;
+      for (int k = 0; k < K; ++k) dst[k] += y[j * K + k];
+    }
+  }
+  for (std::int64_t t = k0; t < k1; ++t) {
+    // Predictions made for frame t: offsets o with 0 <= t - o < n_total.
+    const std::int64_t lo = std::max<std::int64_t>(-half, t - n_total + 1), hi = std::min<std::int64_t>(half, t);
+    const float inv = 1.0f / static_cast<float>(std::max<std::int64_t>(1, hi - lo + 1));
+    for (int k = 0; k < K; ++k) out[(t - k0) * K + k] *= inv;
+  }
+}
+
+namespace {
+
+// Output frames f of the grid t0 + f / out_rate -> (model frame, fraction) for linear interpolation.
+struct GridPoint {
+  std::int64_t k;
+  double frac;
+};
+
+GridPoint grid_point(std::int64_t f, double rate, double out_rate, std::int64_t n_model) {
+  const double x = static_cast<double>(f) * rate / out_rate;
+  std::int64_t k = static_cast<std::int64_t>(std::floor(x));
+  double frac = x - static_cast<double>(k);
+  if (k >= n_model - 1) return {n_model - 2, 1.0};
+  if (k < 0) return {0, 0.0};
+  return {k, frac};
+}
+
+}  // namespace
+
+void SlidingWindowModel::Predict(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate,
+                                 Span<float> out) const {
+  Blend(ids, bounds, out_rate, 1.0, out);
+}
+
+void SlidingWindowModel::Blend(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate, double weight,
+                               Span<float> inout) const {
+  Check(ids, bounds);
+  BlendRange(ids, bounds, out_rate, weight, 0, GridFrames(bounds[0], bounds[ids.size()], out_rate), inout);
+}
+
+std::int64_t SlidingWindowModel::GridFrames(double t0, double end, double out_rate) {
+  return static_cast<std::int64_t>(std::floor((end - t0) * out_rate + 1e-9)) + 1;
+}
+
+void SlidingWindowModel::BlendRange(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate,
+                                    double weight, std::int64_t f0, std::int64_t f1, Span<float> inout) const {
+  Check(ids, bounds);
+  if (!(out_rate > 0.0) || !std::isfinite(out_rate)) bad("out_rate must be finite and > 0");
+  if (!(weight >= 0.0 && weight <= 1.0)) bad("weight must be within 0..1");
+  const double t0 = bounds[0], end = bounds[ids.size()];
+  if (!(0 <= f0 && f0 <= f1 && f1 <= GridFrames(t0, end, out_rate))) bad("frames f0..f1 must lie within the grid");
+  const int K = shape_.n_pcs;
+  need("out", inout.size(), static_cast<std::size_t>(f1 - f0) * K);
+  if (f1 == f0) return;
+  const std::int64_t n_model = ModelFrames(t0, end);
+  const std::int64_t k0 = grid_point(f0, shape_.frame_rate, out_rate, n_model).k;
+  const std::int64_t k1 = grid_point(f1 - 1, shape_.frame_rate, out_rate, n_model).k + 2;
+  std::vector<float> frames(static_cast<std::size_t>(k1 - k0) * K);
+  PredictFrames(ids, bounds, t0, n_model, k0, k1, frames);
+  const float w = static_cast<float>(weight);
+  for (std::int64_t f = f0; f < f1; ++f) {
+    const GridPoint g = grid_point(f, shape_.frame_rate, out_rate, n_model);
+    const float a = static_cast<float>(1.0 - g.frac), c = static_cast<float>(g.frac);
+    const float* m0 = frames.data() + (g.k - k0) * K;
+    const float* m1 = m0 + K;
+    float* dst = inout.data() + (f - f0) * K;
+    for (int k = 0; k < K; ++k) {
+      const float model = a * m0[k] + c * m1[k];
+      dst[k] = weight == 1.0 ? model : (1.0f - w) * dst[k] + w * model;
+    }
+  }
+}
+
+}  // namespace thinkhead

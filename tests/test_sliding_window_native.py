@@ -1,0 +1,189 @@
+"""The sliding-window model shipped: the C++ inference against its numpy twin (MLPModel), the
+model file beside the database, the generator's blend (GeneratorOptions.w_model), the stream."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import synth
+
+from thinkhead_native.errors import InputError
+from thinkhead_native.motion import sliding_window as sw
+from thinkhead_native.motion.dbfile import MOTION_DB
+from thinkhead_native.motion.generator import Generator, GeneratorOptions, parse_timing
+from thinkhead_native.motion.stream import MotionStream
+from thinkhead_native.train_model import main as train_main
+
+CONFIG = sw.WindowConfig(input_half_s=0.09, input_step_s=0.03, output_half=3, soft=True)
+# Phones the synthetic database lacks (SH, ZH) and a timing that starts after time 0.
+TIMING = synth.timing_of("SIL B SH AA N ZH IY T SIL".split(), [0.3, 0.07, 0.11, 0.16, 0.05, 0.09, 0.2, 0.06, 0.4], 0.13)
+
+
+def random_model(rng, config=CONFIG, n_pcs=4, hidden=24) -> sw.MLPModel:
+    d, o = config.n_features, len(config.output_offsets) * n_pcs
+    f = np.float32
+    return sw.MLPModel(
+        config,
+        n_pcs,
+        x_mean=rng.normal(size=d).astype(f) * 0.1,
+        x_scale=rng.uniform(0.5, 2.0, d).astype(f),
+        w1=rng.normal(scale=0.3, size=(d, hidden)).astype(f),
+        b1=rng.normal(scale=0.3, size=hidden).astype(f),
+        w2=rng.normal(scale=0.3, size=(hidden, o)).astype(f),
+        b2=rng.normal(size=o).astype(f),
+        y_mean=rng.normal(size=o).astype(f),
+        y_scale=1.7,
+    )
+
+
+@pytest.fixture(scope="module")
+def db():
+    return synth.make_db(synth.grid_sentences(30, seed=3), k=4, noise=0.02)
+
+
+@pytest.fixture(scope="module")
+def trained(db):
+    return sw.train_model(db, config=CONFIG, every=2, hidden=16, epochs=2)
+
+
+# -- the C++ inference against the numpy twin --------------------------------------------------
+
+
+@pytest.mark.parametrize("timing", [TIMING, [("AA", 0.0, 0.2)], [("SIL", 0.5, 0.51), ("B", 0.51, 0.6)]])
+def test_cpp_model_equals_the_numpy_twin(rng, timing):
+    model = random_model(rng)
+    ids, bounds = parse_timing(timing)
+    want = model.predict(timing)
+    got = model.native().blend(ids, bounds, 300.0)
+    assert got.shape == want.shape == (sw.output_grid(bounds).size, 4)
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4 * np.abs(want).max())
+    times, frames = model.predict_frames(ids, bounds)
+    np.testing.assert_allclose(model.native().frames(ids, bounds), frames, rtol=1e-4, atol=1e-4 * np.abs(frames).max())
+
+
+def test_cpp_model_of_a_trained_model_with_unseen_phones(trained):
+    ids, bounds = parse_timing(TIMING)
+    want = trained.predict(TIMING)
+    np.testing.assert_allclose(trained.native().blend(ids, bounds, 300.0), want, rtol=1e-4, atol=1e-4)
+
+
+def test_blend_and_ranges(rng):
+    model = random_model(rng)
+    ids, bounds = parse_timing(TIMING)
+    full = model.native().blend(ids, bounds, 300.0)
+    unit = rng.normal(size=full.shape).astype(np.float32)
+    out = unit.copy()
+    model.native().blend(ids, bounds, 300.0, 0.6, out=out)
+    np.testing.assert_allclose(out, 0.4 * unit + 0.6 * full, rtol=1e-5, atol=1e-5)
+    # Any range of frames, computed alone, is that range of the whole.
+    for f0, f1 in ((0, 1), (17, 95), (len(full) - 5, len(full))):
+        np.testing.assert_array_equal(model.native().blend(ids, bounds, 300.0, f0=f0, f1=f1), full[f0:f1])
+
+
+def test_cpp_model_checks_sizes(rng):
+    model = random_model(rng)
+    ids, bounds = parse_timing(TIMING)
+    with pytest.raises(ValueError, match="bounds"):
+        model.native().blend(ids, bounds[:-1], 300.0)
+    with pytest.raises(ValueError, match="out must be"):
+        model.native().blend(ids, bounds, 300.0, 0.5, out=np.zeros((3, 4), np.float32))
+    with pytest.raises(ValueError, match="weight"):
+        model.native().blend(ids, bounds, 300.0, 1.5, out=np.zeros((len(sw.output_grid(bounds)), 4), np.float32))
+    with pytest.raises(ValueError, match="phone id"):
+        model.native().blend(np.array([41], np.uint8), np.array([0.0, 0.1]), 300.0)
+    with pytest.raises(ValueError, match="increase"):
+        model.native().blend(np.array([1, 2], np.uint8), np.array([0.0, 0.1, 0.1]), 300.0)
+    bad = dataclasses.replace(model, w1=model.w1[:-1])
+    with pytest.raises(ValueError, match="w1 has"):
+        bad.native()
+    with pytest.raises(InputError, match="soft bins"):
+        dataclasses.replace(model, config=dataclasses.replace(CONFIG, soft=False)).native()
+
+
+# -- the model file ----------------------------------------------------------------------------
+
+
+def test_model_file_round_trip_and_tie_to_the_database(tmp_path, db, trained):
+    path = tmp_path / "m.swm"
+    sw.save_model(trained, path, db, {"epochs": 2})
+    back = sw.load_model(path, db)
+    for name in ("x_mean", "x_scale", "w1", "b1", "w2", "b2", "y_mean"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(trained, name))
+    np.testing.assert_allclose(back.table, trained.table, rtol=1e-7)  # stored as float32
+    assert back.config == trained.config and back.trained_on == trained.trained_on
+    np.testing.assert_allclose(back.predict(TIMING), trained.predict(TIMING), rtol=1e-5, atol=1e-6)
+    other = synth.make_db(synth.grid_sentences(30, seed=4), k=4, noise=0.02)
+    assert sw.database_checksum(other) != sw.database_checksum(db)
+    with pytest.raises(InputError, match="trained on another database") as exc:
+        sw.load_model(path, other)
+    assert "\n" not in str(exc.value)
+
+
+def test_a_damaged_model_file_is_refused_in_one_line(tmp_path, db, trained):
+    path = tmp_path / "m.swm"
+    sw.save_model(trained, path, db)
+    data = bytearray(path.read_bytes())
+    cases = {
+        "checksum mismatch": lambda d: d.__setitem__(len(d) // 2, d[len(d) // 2] ^ 0xFF),
+        "truncated": lambda d: d.__delitem__(slice(len(d) - 100, len(d))),
+        "bad magic": lambda d: d.__setitem__(slice(0, 8), MOTION_DB.magic),
+    }
+    for words, damage in cases.items():
+        d = bytearray(data)
+        damage(d)
+        (tmp_path / "bad.swm").write_bytes(bytes(d))
+        with pytest.raises(InputError, match=words) as exc:
+            sw.load_model(tmp_path / "bad.swm")
+        assert "\n" not in str(exc.value)
+    with pytest.raises(InputError, match="no such model file"):
+        sw.load_model(tmp_path / "none.swm")
+
+
+def test_train_model_command_writes_the_file_the_generator_finds(tmp_path, capsys):
+    small = synth.make_db(synth.grid_sentences(8, seed=5), k=4, noise=0.02)
+    small.save(tmp_path / "s.thdb")
+    assert train_main([str(tmp_path / "s.thdb"), "--epochs", "1", "--hidden", "8"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    from thinkhead_native.motion.database import MotionDatabase
+
+    loaded = MotionDatabase.load(tmp_path / "s.thdb")
+    gen = Generator(loaded)
+    assert gen.model is not None and gen.model_weight == GeneratorOptions().w_model
+    assert Generator(loaded, exclude=[0]).model is None  # the shipped model saw every sentence
+    assert Generator(loaded, model=None).model_weight == 0.0
+
+
+# -- the generator and the stream ---------------------------------------------------------------
+
+
+def test_generator_blends_the_model_at_w_model(db, trained):
+    unit = Generator(db, model=None).generate(TIMING).pcs300
+    ml = trained.predict(TIMING)
+    for w in (0.0, 0.6, 1.0):
+        got = Generator(db, model=trained, w_model=w).generate(TIMING)
+        np.testing.assert_allclose(got.pcs300, (1 - w) * unit + w * ml, rtol=1e-4, atol=1e-4)
+    assert np.abs(Generator(db, model=trained).generate(TIMING).pcs300 - unit).max() > 1e-3
+    with pytest.raises(InputError, match="w_model"):
+        Generator(db, w_model=1.5)
+
+
+@pytest.mark.parametrize("selection", ["kbest", "dp"])
+def test_stream_with_the_model_equals_offline(db, trained, selection):
+    timing = synth.timing_of(
+        ["SIL"] + [p for s, _ in synth.grid_sentences(3, seed=8) for p in s[1:-1]] + ["SH", "SIL"],
+        [0.3] + [d for _, ds in synth.grid_sentences(3, seed=8) for d in ds[1:-1]] + [0.1, 0.4],
+    )
+    gen = Generator(db, model=trained, selection=selection)
+    ref = gen.generate(timing)
+    s = MotionStream(gen, fps=300.0, dp_lag=0)
+    assert s.lookahead_s == pytest.approx(trained.lookahead_s) and s.lookahead_s > 0
+    got, waited = [], []
+    for p in timing:
+        got.append(s.push(*p).frames)
+        if s.frames_out:
+            waited.append(p[2] - (s.frames_out - 1) / 300.0)
+    got.append(s.finish().frames)
+    np.testing.assert_allclose(np.concatenate(got), ref.at_fps(300.0), rtol=1e-5, atol=1e-5)
+    assert min(waited) >= trained.lookahead_s - 1e-9  # no frame before its look-ahead is known
