@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -13,6 +14,95 @@ namespace {
 
 void need(const char* name, std::size_t got, std::size_t want) {
   if (got != want) bad(std::string(name) + " has " + std::to_string(got) + " values, expected " + std::to_string(want));
+}
+
+}  // namespace
+
+namespace {
+
+// kLanes floats as one SIMD value (GCC/Clang vector extension: two SSE registers in the
+// baseline, one AVX register in the AVX2 entry point below).
+typedef float Lanes __attribute__((vector_size(32)));
+static_assert(sizeof(Lanes) == 8 * sizeof(float), "kLanes is 8");
+
+// y (n x op) = hidden (n x H) w (op / 8 blocks of H x 8) + bias, 4 frames x 16 outputs at a
+// time in 8 independent register accumulators: the model's one dense product. Inlined into two
+// entry points, the x86-64 baseline and AVX2 + FMA, chosen once by the CPU (output_layer).
+__attribute__((always_inline)) inline void output_layer_body(const float* hidden, std::int64_t n, int H, int op,
+                                                             const float* w, const float* bias, float* y) {
+  const std::vector<float> zeros(H, 0.0f);
+  const int blocks = op / 8;
+  for (std::int64_t s = 0; s < n; s += 4) {
+    const int rows = static_cast<int>(std::min<std::int64_t>(4, n - s));
+    const float* h[4];
+    for (int r = 0; r < 4; ++r) h[r] = r < rows ? hidden + (s + r) * H : zeros.data();
+    for (int ob = 0; ob < blocks; ob += 2) {
+      const bool two = ob + 1 < blocks;  // the last block may be alone
+      Lanes b0, b1 = {};
+      std::memcpy(&b0, bias + ob * 8, sizeof b0);
+      if (two) std::memcpy(&b1, bias + (ob + 1) * 8, sizeof b1);
+      Lanes a00 = b0, a01 = b1, a10 = b0, a11 = b1, a20 = b0, a21 = b1, a30 = b0, a31 = b1;
+      const float* w0 = w + static_cast<std::size_t>(ob) * H * 8;
+      const float* w1 = two ? w0 + static_cast<std::size_t>(H) * 8 : w0;
+      const float *h0 = h[0], *h1 = h[1], *h2 = h[2], *h3 = h[3];
+      for (int i = 0; i < H; ++i) {
+        Lanes x0, x1;
+        std::memcpy(&x0, w0 + i * 8, sizeof x0);
+        std::memcpy(&x1, w1 + i * 8, sizeof x1);
+        a00 += h0[i] * x0;
+        a01 += h0[i] * x1;
+        a10 += h1[i] * x0;
+        a11 += h1[i] * x1;
+        a20 += h2[i] * x0;
+        a21 += h2[i] * x1;
+        a30 += h3[i] * x0;
+        a31 += h3[i] * x1;
+      }
+      const Lanes acc[4][2] = {{a00, a01}, {a10, a11}, {a20, a21}, {a30, a31}};
+      for (int r = 0; r < rows; ++r) {
+        std::memcpy(y + (s + r) * op + ob * 8, &acc[r][0], sizeof(Lanes));
+        if (two) std::memcpy(y + (s + r) * op + (ob + 1) * 8, &acc[r][1], sizeof(Lanes));
+      }
+    }
+  }
+}
+
+__attribute__((target("avx2,fma"))) void output_layer_avx2(const float* hidden, std::int64_t n, int H, int op,
+                                                           const float* w, const float* bias, float* y) {
+  output_layer_body(hidden, n, H, op, w, bias, y);
+}
+
+void output_layer_baseline(const float* hidden, std::int64_t n, int H, int op, const float* w, const float* bias,
+                           float* y) {
+  output_layer_body(hidden, n, H, op, w, bias, y);
+}
+
+// h (H) += share x row (H): a phone's first-layer vector at one input offset; the same two builds.
+__attribute__((always_inline)) inline void add_scaled_body(float* h, const float* row, float share, int H) {
+  for (int k = 0; k < H; ++k) h[k] += share * row[k];
+}
+__attribute__((target("avx2,fma"))) void add_scaled_avx2(float* h, const float* row, float share, int H) {
+  add_scaled_body(h, row, share, H);
+}
+void add_scaled_baseline(float* h, const float* row, float share, int H) { add_scaled_body(h, row, share, H); }
+
+bool have_avx2_fma() {
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+  static const bool ok = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return ok;
+#else
+  return false;
+#endif
+}
+
+void add_scaled(float* h, const float* row, float share, int H) {
+  if (have_avx2_fma()) return add_scaled_avx2(h, row, share, H);
+  add_scaled_baseline(h, row, share, H);
+}
+
+void output_layer(const float* hidden, std::int64_t n, int H, int op, const float* w, const float* bias, float* y) {
+  if (have_avx2_fma()) return output_layer_avx2(hidden, n, H, op, w, bias, y);
+  output_layer_baseline(hidden, n, H, op, w, bias, y);
 }
 
 }  // namespace
@@ -72,9 +162,14 @@ SlidingWindowModel::SlidingWindowModel(const SlidingWindowShape& shape, Span<con
     const std::size_t i = J * P + q;
     for (std::size_t h = 0; h < H; ++h) position_w_[q * H + h] = w1[i * H + h] / x_scale[i];
   }
-  w2_.resize(H * O);
-  for (std::size_t i = 0; i < H * O; ++i) w2_[i] = w2[i] * y_scale;
-  bias2_.resize(O);
+  // The output layer packed in blocks of kLanes outputs (H x kLanes each, O padded with zeros),
+  // so that the product streams through it and keeps a block of frames x outputs in registers.
+  o_padded_ = static_cast<int>((O + kLanes - 1) / kLanes * kLanes);
+  w2_.assign(static_cast<std::size_t>(o_padded_) * H, 0.0f);
+  for (std::size_t h = 0; h < H; ++h) {
+    for (std::size_t o = 0; o < O; ++o) w2_[((o / kLanes) * H + h) * kLanes + o % kLanes] = w2[h * O + o] * y_scale;
+  }
+  bias2_.assign(o_padded_, 0.0f);
   for (std::size_t o = 0; o < O; ++o) bias2_[o] = b2[o] * y_scale + y_mean[o];
 }
 
@@ -104,9 +199,7 @@ void SlidingWindowModel::Hidden(Span<const std::uint8_t> ids, Span<const double>
   const double step = shape_.input_step, half = step / 2;
   std::copy(bias1_.begin(), bias1_.end(), h);
   auto add = [&](int j, int p, double share) {
-    const float s = static_cast<float>(share);
-    const float* row = offset_table_.data() + (static_cast<std::size_t>(j) * kPhones + p) * H;
-    for (int k = 0; k < H; ++k) h[k] += s * row[k];
+    add_scaled(h, offset_table_.data() + (static_cast<std::size_t>(j) * kPhones + p) * H, static_cast<float>(share), H);
   };
   const double* b = bounds.data();
   for (int j = 0; j < J; ++j) {
@@ -140,33 +233,34 @@ void SlidingWindowModel::Hidden(Span<const std::uint8_t> ids, Span<const double>
   }
 }
 
+void SlidingWindowModel::OutputLayer(const float* hidden, std::int64_t n, float* y) const {
+  output_layer(hidden, n, shape_.hidden, o_padded_, w2_.data(), bias2_.data(), y);
+}
+
 void SlidingWindowModel::PredictFrames(Span<const std::uint8_t> ids, Span<const double> bounds, double t0,
                                        std::int64_t n_total, std::int64_t k0, std::int64_t k1, Span<float> out) const {
   Check(ids, bounds);
   if (!(0 <= k0 && k0 <= k1 && k1 <= n_total)) bad("frames k0..k1 must lie within 0..n_total");
-  const int K = shape_.n_pcs, half = shape_.output_half, H = shape_.hidden, O = shape_.n_outputs();
+  const int K = shape_.n_pcs, half = shape_.output_half, H = shape_.hidden, Op = o_padded_;
   need("out", out.size(), static_cast<std::size_t>(k1 - k0) * K);
   std::fill(out.begin(), out.end(), 0.0f);
-  std::vector<float> h(H), y(O);
+  if (k1 == k0) return;
+  // The frames whose output windows reach k0..k1-1: their hidden layers, then their outputs.
   const std::int64_t s0 = std::max<std::int64_t>(0, k0 - half), s1 = std::min(n_total, k1 + half);
+  const std::int64_t n = s1 - s0;
+  std::vector<float> hidden(static_cast<std::size_t>(n) * H), y(static_cast<std::size_t>(n) * Op);
   for (std::int64_t s = s0; s < s1; ++s) {
-    Hidden(ids, bounds, t0 + static_cast<double>(s) / shape_.frame_rate, h.data());
-    // Output block j predicts frame s + j - half: only the blocks that land in k0..k1-1.
+    Hidden(ids, bounds, t0 + static_cast<double>(s) / shape_.frame_rate, hidden.data() + (s - s0) * H);
+  }
+  OutputLayer(hidden.data(), n, y.data());
+  for (std::int64_t s = s0; s < s1; ++s) {
+    // Output block j of frame s predicts frame s + j - half.
     const int j0 = static_cast<int>(std::max<std::int64_t>(0, k0 - s + half));
     const int j1 = static_cast<int>(std::min<std::int64_t>(2 * half + 1, k1 - s + half));
-    if (j1 <= j0) continue;
-    float* yb = y.data() + j0 * K;
-    const int n = (j1 - j0) * K;
-    std::copy(bias2_.begin() + j0 * K, bias2_.begin() + j1 * K, yb);
-    for (int i = 0; i < H; ++i) {
-      const float v = h[i];
-      if (v == 0.0f) continue;  // ReLU: about half the units are off
-      const float* w = w2_.data() + static_cast<std::size_t>(i) * O + j0 * K;
-      for (int o = 0; o < n; ++o) yb[o] += v * w[o];
-    }
+    const float* ys = y.data() + (s - s0) * Op;
     for (int j = j0; j < j1; ++j) {
       float* dst = out.data() + (s + j - half - k0) * K;
-      for (int k = 0; k < K; ++k) dst[k] += y[j * K + k];
+      for (int k = 0; k < K; ++k) dst[k] += ys[j * K + k];
     }
   }
   for (std::int64_t t = k0; t < k1; ++t) {

@@ -85,8 +85,12 @@ class SlidingWindowModel {
   std::vector<float> offset_table_;  // n_offsets x 40 x H: standardised first layer per phone and offset
   std::vector<float> position_w_;    // 3 x H: the position inputs' rows, divided by their scale
   std::vector<float> bias1_;         // H: b1 minus the standardisation's shift
-  std::vector<float> w2_;            // H x O, times y_scale
-  std::vector<float> bias2_;         // O: b2 y_scale + y_mean
+  static constexpr int kLanes = 8;   // outputs per block of the packed output layer
+  void OutputLayer(const float* hidden, std::int64_t n, float* y) const;
+
+  int o_padded_ = 0;          // O rounded up to kLanes
+  std::vector<float> w2_;     // o_padded_ / kLanes blocks of H x kLanes, times y_scale
+  std::vector<float> bias2_;  // o_padded_: b2 y_scale + y_mean (0 in the padding)
 };
 
 }  // namespace thinkhead

@@ -29,7 +29,7 @@ from thinkhead_native import _core, _render  # noqa: F401
 pkg = pathlib.Path(th.__file__).parent
 assert "site-packages" in str(pkg), f"imported from the checkout, not the wheel: {pkg}"
 for name in ("_core.pyi", "_render.pyi", "py.typed", "data/grid-s1.thdb", "data/face_description.json",
-             "data/head.thha", "data/free_text.txt"):
+             "data/head.thha", "data/free_text.txt", "data/grid-s1.swm"):
     assert (pkg / name).is_file(), f"the wheel lacks {name}"
 db = th.MotionDatabase.load()
 m = th.Generator(db).generate([("SIL", 0.0, 0.2), ("B", 0.2, 0.3), ("AA", 0.3, 0.5), ("SIL", 0.5, 0.7)])

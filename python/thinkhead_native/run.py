@@ -10,10 +10,12 @@ Festival speaks the text (voices kal and slt) and gives each phone's timing; esp
 (--tts espeak) gives none, so its sound is force-aligned. A timing file (Festival .seg,
 HTK/MOCHA .lab, Praat TextGrid, MBROLA .pho, JSON) with its sound can replace the TTS,
 and so can a recording of a person with its transcript. The phones drive the motion
-database (the shipped one unless --db), the face is rendered offscreen (OSMesa): the whole
-CC0 head retargeted from the motion (--face head, the default) or the database's own face
-mesh with the speaker's texture (--face mask); it is muxed with the speech into an
-H.264/AAC MP4, or played live in a window (--window).
+database (the shipped one unless --db): unit selection blended with the learned
+sliding-window model in the database's .swm file at --w-model (default 0.6; 0: unit
+selection alone, as for a database without a model file). The face is rendered offscreen
+(OSMesa): the whole CC0 head retargeted from the motion (--face head, the default) or the
+database's own face mesh with the speaker's texture (--face mask); it is muxed with the
+speech into an H.264/AAC MP4, or played live in a window (--window).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from .cli import ArgumentParser, frame_rate, main_guard, video_size
 from .errors import InputError, UsageError
 
 #: The generator options run takes as flags (GeneratorOptions fields; evaluate takes them all).
-RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "w_context")
+RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "w_context", "w_model")
 EXPORTS = {
     "glb": "glTF 2.0 binary: the mesh, one morph target per PC, animated weights",
     "fap": "MPEG-4 facial animation parameters (.fap)",
