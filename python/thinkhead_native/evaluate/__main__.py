@@ -1,6 +1,7 @@
 """Evaluation against recorded motion: held-out sentences, metrics, a baseline, pictures.
 
     python -m thinkhead_native.evaluate --corpus DIR [--ids FILE] [--db DB | --folds K]
+        [--folds-by sentence|command|colour|preposition|letter|digit|adverb]
         [--json OUT] [--plots DIR] [--plot-ids ID ...]
         [--selection dp|original|kbest] [--warp c0|c1] [--smooth HZ] [--k K] [--cap N]
         [--tau S] [--exact-tol S] [--w-cont W] [--w-join W] [--max-level 1|2|3] [--w-context W]
@@ -17,6 +18,12 @@ PCA basis (section 3 of the original, which held out sentences and reported R = 
   skipped and listed as such (they would be found exactly); if none is left, it is an error.
   The natural held-out check is a DB built with ``build_db --exclude TEST`` and evaluated on
   the full corpus (only TEST is evaluated) or with ``--ids TEST``.
+- ``--folds-by BY``: held out inside the database (DB or the shipped one; the shortcut of
+  ``--folds``, no tracking needed): "sentence", 10 folds; a GRID slot, one fold per word
+  holding out every sentence with it (the word unseen). Each fold's sentences leave the
+  segment index and the learned model is retrained without them; unit selection alone and
+  the blend with the model are both measured, over the speech and the held-out word. The
+  PCA basis saw every sentence (docs/evaluation.md, "Unseen words", for the limits).
 - neither: the shipped default database, with the same rule. It contains all GRID s1
   sentences, so this mode is for corpora of new recordings of the same speaker; for GRID s1
   itself use ``--folds``.
@@ -61,6 +68,12 @@ def main(argv=None):
         "--db", help="database to synthesise with (sentences it contains are skipped); default: the shipped database"
     )
     g.add_argument("--folds", type=int, help="K-fold cross-validation over the corpus (K databases)")
+    ap.add_argument(
+        "--folds-by",
+        choices=("sentence", "command", "colour", "preposition", "letter", "digit", "adverb"),
+        help="held-out folds inside the database (DB or the shipped one): 10 sentence folds, or "
+        "one per word of a GRID slot (every sentence with it held out)",
+    )
     ap.add_argument("--json", help="write the summary and the per-sentence rows here")
     ap.add_argument("--plots", help="directory for the PNG figures")
     ap.add_argument(
@@ -79,6 +92,8 @@ def main(argv=None):
     if args.plot_ids and not args.plots:
         raise UsageError("--plot-ids needs --plots DIR")
     opts = Options(options_from_flags(args))
+    if args.folds_by:
+        return folds_by(args, opts.generator)
 
     def log(msg):
         print(msg, file=sys.stderr, flush=True)
@@ -110,6 +125,36 @@ def main(argv=None):
             )
         with atomic_output(args.json) as tmp:
             Path(tmp).write_text(json.dumps(doc, indent=1, allow_nan=False))
+        print(f"JSON written to {args.json}")
+    return 0
+
+
+def folds_by(args, options) -> int:
+    """--folds-by: the held-out protocols inside one database (evaluate.heldout)."""
+    from ..motion.database import MotionDatabase
+    from .heldout import format_heldout, grid_words, run_heldout, summarise_heldout
+    from .report import finite
+
+    if args.folds or args.compare_options or args.plots:
+        raise UsageError("--folds-by runs alone (not with --folds, --compare-options or --plots)")
+    db = MotionDatabase.load(args.db)
+    words = grid_words(args.corpus, db.sentence_ids) if args.folds_by != "sentence" else None
+
+    def log(msg):
+        print(msg, file=sys.stderr, flush=True)
+
+    rows = run_heldout(db, args.folds_by, options, words, progress=True, log=log)
+    print(format_heldout(args.folds_by, rows, options.w_model))
+    if args.json:
+        doc = {
+            "folds_by": args.folds_by,
+            "database": str(db.path),
+            "options": options.to_dict(),
+            "summary": summarise_heldout(rows),
+            "sentences": rows,
+        }
+        with atomic_output(args.json) as tmp:
+            Path(tmp).write_text(json.dumps(finite(doc), indent=1, allow_nan=False))
         print(f"JSON written to {args.json}")
     return 0
 

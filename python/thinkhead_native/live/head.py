@@ -64,6 +64,8 @@ class LiveHead:
     (1 from the very start of the audio and up to its end): a pause of a few hundred ms relaxes
     the face, the stream's own motion is kept at the edges, where lips leave or prepare speech.
     The run's end is the latest SIL known when the frame comes out (2 phones ahead, see motion/stream.py).
+    The learned model is off here (w_model 0): its 425 ms look-ahead would add about 200 ms to
+    the live latency (docs/live.md).
     """
 
     #: Set by `run_live`: the perf_counter() time its first chunk of audio started.
@@ -72,7 +74,7 @@ class LiveHead:
     def __init__(self, head, fps: float = 25.0, points: bool = False, **phone_options):
         self.head = head
         self.phones = LivePhones(**phone_options)
-        self.stream = head.motion_stream(fps, False)
+        self.stream = head.motion_stream(fps, False, w_model=0.0)
         self.points = bool(points)
         self.fps = self.stream.fps
         self.rest = head.db.rest_pcs()
