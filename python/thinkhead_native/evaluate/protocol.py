@@ -16,6 +16,7 @@ from ..errors import InputError
 from ..motion.database import MotionDatabase
 from ..motion.generator import Generator, GeneratorOptions, options_from
 from ..motion.resample import spline_at_times
+from ..motion.sliding_window import train_model
 from .baseline import baseline_trajectory, phone_mean_poses
 from .metrics import Recording, compare, recording, served_shares, triphone_coverage
 from .report import finite, summarise
@@ -73,8 +74,10 @@ OPTION_GRID = (
 )
 
 
-def generator_for(db: MotionDatabase, opts: Options):
-    return Generator(db, opts.generator)
+def generator_for(db: MotionDatabase, opts: Options, model="auto"):
+    """The generator of `opts` on `db`; model: the learned model to blend in (Generator's
+    "auto": the database's .swm file, if any)."""
+    return Generator(db, opts.generator, model=model)
 
 
 def resolved_options(gen) -> dict:
@@ -126,11 +129,17 @@ class Evaluation:
 
 
 def evaluate_fold(
-    db: MotionDatabase, sentences, evaluations: list[Evaluation], fold: int | None = None, bar: Progress | None = None
+    db: MotionDatabase,
+    sentences,
+    evaluations: list[Evaluation],
+    fold: int | None = None,
+    bar: Progress | None = None,
+    model="auto",
 ) -> None:
-    """Synthesise each of `sentences` (held out of `db`) with every evaluation's options; append rows."""
+    """Synthesise each of `sentences` (held out of `db`) with every evaluation's options; append
+    rows. model: the learned model (trained without `sentences`), passed to generator_for."""
     t0 = time.perf_counter()
-    gens = [generator_for(db, ev.options) for ev in evaluations]
+    gens = [generator_for(db, ev.options, model) for ev in evaluations]
     for ev, gen in zip(evaluations, gens):
         ev.generator = resolved_options(gen)
     means = phone_mean_poses(db)
@@ -209,8 +218,11 @@ def evaluate_options(
             continue
         t0 = time.perf_counter()
         db = fold_database(prep, set(ids), share)
+        # The learned model of the fold's database (trained on its sentences only), when an
+        # option blends it in.
+        model = train_model(db) if any(o.generator.w_model > 0 for o in options) else None
         t1 = time.perf_counter()
-        evaluate_fold(db, held, evals, fold=f, bar=bar)
+        evaluate_fold(db, held, evals, fold=f, bar=bar, model=model)
         if log:
             log(
                 f"fold {f + 1}/{len(folds)}: database of {db.n_sentences} sentences ({db.n_pcs} PCs) in "
