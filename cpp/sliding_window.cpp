@@ -5,6 +5,7 @@
 #include <cstring>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 namespace thinkhead {
 
@@ -25,17 +26,27 @@ namespace {
 typedef float Lanes __attribute__((vector_size(32)));
 static_assert(sizeof(Lanes) == 8 * sizeof(float), "kLanes is 8");
 
+// One phone's share of one input bin: (its first-layer vector at that offset, the share).
+using HiddenTerm = std::pair<const float*, float>;
+
 // y (n x op) = hidden (n x H) w (op / 8 blocks of H x 8) + bias, 4 frames x 16 outputs at a
 // time in 8 independent register accumulators: the model's one dense product. Inlined into two
 // entry points, the x86-64 baseline and AVX2 + FMA, chosen once by the CPU (output_layer).
 __attribute__((always_inline)) inline void output_layer_body(const float* hidden, std::int64_t n, int H, int op,
                                                              const float* w, const float* bias, float* y) {
   const std::vector<float> zeros(H, 0.0f);
+  std::vector<int> active(H);
   const int blocks = op / 8;
   for (std::int64_t s = 0; s < n; s += 4) {
     const int rows = static_cast<int>(std::min<std::int64_t>(4, n - s));
     const float* h[4];
     for (int r = 0; r < 4; ++r) h[r] = r < rows ? hidden + (s + r) * H : zeros.data();
+    // The units on in any of the 4 frames (ReLU: about a third of the shipped model's): the
+    // others would add exact zeros, so skipping them leaves the sums as they are.
+    int n_active = 0;
+    for (int i = 0; i < H; ++i) {
+      if (h[0][i] != 0.0f || h[1][i] != 0.0f || h[2][i] != 0.0f || h[3][i] != 0.0f) active[n_active++] = i;
+    }
     for (int ob = 0; ob < blocks; ob += 2) {
       const bool two = ob + 1 < blocks;  // the last block may be alone
       Lanes b0, b1 = {};
@@ -45,7 +56,8 @@ __attribute__((always_inline)) inline void output_layer_body(const float* hidden
       const float* w0 = w + static_cast<std::size_t>(ob) * H * 8;
       const float* w1 = two ? w0 + static_cast<std::size_t>(H) * 8 : w0;
       const float *h0 = h[0], *h1 = h[1], *h2 = h[2], *h3 = h[3];
-      for (int i = 0; i < H; ++i) {
+      for (int a = 0; a < n_active; ++a) {
+        const int i = active[a];
         Lanes x0, x1;
         std::memcpy(&x0, w0 + i * 8, sizeof x0);
         std::memcpy(&x1, w1 + i * 8, sizeof x1);
@@ -77,14 +89,31 @@ void output_layer_baseline(const float* hidden, std::int64_t n, int H, int op, c
   output_layer_body(hidden, n, H, op, w, bias, y);
 }
 
-// h (H) += share x row (H): a phone's first-layer vector at one input offset; the same two builds.
-__attribute__((always_inline)) inline void add_scaled_body(float* h, const float* row, float share, int H) {
-  for (int k = 0; k < H; ++k) h[k] += share * row[k];
+// h (H) = relu(bias + the sum of share x row over the terms + q . position rows): a frame's
+// hidden layer from its bins' phone vectors; the same two builds as the output layer.
+__attribute__((always_inline)) inline void hidden_body(float* h, const float* bias, const HiddenTerm* terms,
+                                                       std::size_t n_terms, const float* position_w, const float* q,
+                                                       int H) {
+  for (int k = 0; k < H; ++k) h[k] = bias[k];
+  for (std::size_t t = 0; t < n_terms; ++t) {
+    const float* row = terms[t].first;
+    const float share = terms[t].second;
+    for (int k = 0; k < H; ++k) h[k] += share * row[k];
+  }
+  for (int k = 0; k < H; ++k) {
+    const float v = h[k] + q[0] * position_w[k] + q[1] * position_w[H + k] + q[2] * position_w[2 * H + k];
+    h[k] = v > 0.0f ? v : 0.0f;
+  }
 }
-__attribute__((target("avx2,fma"))) void add_scaled_avx2(float* h, const float* row, float share, int H) {
-  add_scaled_body(h, row, share, H);
+__attribute__((target("avx2,fma"))) void hidden_avx2(float* h, const float* bias, const HiddenTerm* terms,
+                                                     std::size_t n_terms, const float* position_w, const float* q,
+                                                     int H) {
+  hidden_body(h, bias, terms, n_terms, position_w, q, H);
 }
-void add_scaled_baseline(float* h, const float* row, float share, int H) { add_scaled_body(h, row, share, H); }
+void hidden_baseline(float* h, const float* bias, const HiddenTerm* terms, std::size_t n_terms, const float* position_w,
+                     const float* q, int H) {
+  hidden_body(h, bias, terms, n_terms, position_w, q, H);
+}
 
 bool have_avx2_fma() {
 #if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
@@ -95,9 +124,10 @@ bool have_avx2_fma() {
 #endif
 }
 
-void add_scaled(float* h, const float* row, float share, int H) {
-  if (have_avx2_fma()) return add_scaled_avx2(h, row, share, H);
-  add_scaled_baseline(h, row, share, H);
+void hidden(float* h, const float* bias, const HiddenTerm* terms, std::size_t n_terms, const float* position_w,
+            const float* q, int H) {
+  if (have_avx2_fma()) return hidden_avx2(h, bias, terms, n_terms, position_w, q, H);
+  hidden_baseline(h, bias, terms, n_terms, position_w, q, H);
 }
 
 void output_layer(const float* hidden, std::int64_t n, int H, int op, const float* w, const float* bias, float* y) {
@@ -192,14 +222,15 @@ void SlidingWindowModel::Check(Span<const std::uint8_t> ids, Span<const double> 
   if (!std::isfinite(bounds[0]) || !std::isfinite(bounds[ids.size()])) bad("bounds must be finite");
 }
 
-// The hidden layer (after the ReLU) of the model frame at time t.
-void SlidingWindowModel::Hidden(Span<const std::uint8_t> ids, Span<const double> bounds, double t, float* h) const {
+void SlidingWindowModel::Hidden(Span<const std::uint8_t> ids, Span<const double> bounds, double t, float* h,
+                                std::vector<std::pair<const float*, float>>& terms) const {
   const int H = shape_.hidden, J = shape_.n_offsets;
   const std::size_t N = ids.size();
   const double step = shape_.input_step, half = step / 2;
-  std::copy(bias1_.begin(), bias1_.end(), h);
+  terms.clear();
   auto add = [&](int j, int p, double share) {
-    add_scaled(h, offset_table_.data() + (static_cast<std::size_t>(j) * kPhones + p) * H, static_cast<float>(share), H);
+    terms.emplace_back(offset_table_.data() + (static_cast<std::size_t>(j) * kPhones + p) * H,
+                       static_cast<float>(share));
   };
   const double* b = bounds.data();
   for (int j = 0; j < J; ++j) {
@@ -227,10 +258,7 @@ void SlidingWindowModel::Hidden(Span<const std::uint8_t> ids, Span<const double>
   const double dur = b[own + 1] - b[own];
   const double pos = std::clamp((t - b[own]) / dur, 0.0, 1.0);
   const float q[3] = {static_cast<float>(pos), static_cast<float>(pos * pos), static_cast<float>(std::min(dur, 0.5))};
-  for (int k = 0; k < H; ++k) {
-    const float v = h[k] + q[0] * position_w_[k] + q[1] * position_w_[H + k] + q[2] * position_w_[2 * H + k];
-    h[k] = v > 0.0f ? v : 0.0f;
-  }
+  hidden(h, bias1_.data(), terms.data(), terms.size(), position_w_.data(), q, H);
 }
 
 void SlidingWindowModel::OutputLayer(const float* hidden, std::int64_t n, float* y) const {
@@ -249,8 +277,10 @@ void SlidingWindowModel::PredictFrames(Span<const std::uint8_t> ids, Span<const 
   const std::int64_t s0 = std::max<std::int64_t>(0, k0 - half), s1 = std::min(n_total, k1 + half);
   const std::int64_t n = s1 - s0;
   std::vector<float> hidden(static_cast<std::size_t>(n) * H), y(static_cast<std::size_t>(n) * Op);
+  std::vector<std::pair<const float*, float>> terms;  // one frame's bins, reused
+  terms.reserve(4 * static_cast<std::size_t>(shape_.n_offsets));
   for (std::int64_t s = s0; s < s1; ++s) {
-    Hidden(ids, bounds, t0 + static_cast<double>(s) / shape_.frame_rate, hidden.data() + (s - s0) * H);
+    Hidden(ids, bounds, t0 + static_cast<double>(s) / shape_.frame_rate, hidden.data() + (s - s0) * H, terms);
   }
   OutputLayer(hidden.data(), n, y.data());
   for (std::int64_t s = s0; s < s1; ++s) {

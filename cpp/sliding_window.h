@@ -12,6 +12,7 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "span.h"
@@ -79,7 +80,9 @@ class SlidingWindowModel {
 
  private:
   void Check(Span<const std::uint8_t> ids, Span<const double> bounds) const;
-  void Hidden(Span<const std::uint8_t> ids, Span<const double> bounds, double t, float* h) const;
+  // The hidden layer (after the ReLU) of the model frame at time t; terms: scratch.
+  void Hidden(Span<const std::uint8_t> ids, Span<const double> bounds, double t, float* h,
+              std::vector<std::pair<const float*, float>>& terms) const;
 
   SlidingWindowShape shape_;
   std::vector<float> offset_table_;  // n_offsets x 40 x H: standardised first layer per phone and offset
