@@ -79,10 +79,18 @@ __attribute__((always_inline)) inline void output_layer_body(const float* hidden
   }
 }
 
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#define THINKHEAD_SW_AVX2 1  // x86 with GCC or Clang: an AVX2 + FMA build beside the baseline
+#else
+#define THINKHEAD_SW_AVX2 0
+#endif
+
+#if THINKHEAD_SW_AVX2
 __attribute__((target("avx2,fma"))) void output_layer_avx2(const float* hidden, std::int64_t n, int H, int op,
                                                            const float* w, const float* bias, float* y) {
   output_layer_body(hidden, n, H, op, w, bias, y);
 }
+#endif
 
 void output_layer_baseline(const float* hidden, std::int64_t n, int H, int op, const float* w, const float* bias,
                            float* y) {
@@ -105,33 +113,37 @@ __attribute__((always_inline)) inline void hidden_body(float* h, const float* bi
     h[k] = v > 0.0f ? v : 0.0f;
   }
 }
+#if THINKHEAD_SW_AVX2
 __attribute__((target("avx2,fma"))) void hidden_avx2(float* h, const float* bias, const HiddenTerm* terms,
                                                      std::size_t n_terms, const float* position_w, const float* q,
                                                      int H) {
   hidden_body(h, bias, terms, n_terms, position_w, q, H);
 }
+#endif
 void hidden_baseline(float* h, const float* bias, const HiddenTerm* terms, std::size_t n_terms, const float* position_w,
                      const float* q, int H) {
   hidden_body(h, bias, terms, n_terms, position_w, q, H);
 }
 
+#if THINKHEAD_SW_AVX2
 bool have_avx2_fma() {
-#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
   static const bool ok = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   return ok;
-#else
-  return false;
-#endif
 }
+#endif
 
 void hidden(float* h, const float* bias, const HiddenTerm* terms, std::size_t n_terms, const float* position_w,
             const float* q, int H) {
+#if THINKHEAD_SW_AVX2
   if (have_avx2_fma()) return hidden_avx2(h, bias, terms, n_terms, position_w, q, H);
+#endif
   hidden_baseline(h, bias, terms, n_terms, position_w, q, H);
 }
 
 void output_layer(const float* hidden, std::int64_t n, int H, int op, const float* w, const float* bias, float* y) {
+#if THINKHEAD_SW_AVX2
   if (have_avx2_fma()) return output_layer_avx2(hidden, n, H, op, w, bias, y);
+#endif
   output_layer_baseline(hidden, n, H, op, w, bias, y);
 }
 
