@@ -21,6 +21,7 @@ add_library(thinkhead_kernels STATIC
   cpp/retarget.cpp
   cpp/segment_index.cpp
   cpp/selection.cpp
+  cpp/sliding_window.cpp
   cpp/spline_resample.cpp
   cpp/stream.cpp
   cpp/warp_blend.cpp

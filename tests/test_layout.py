@@ -44,6 +44,7 @@ COMMAND_MODULES = {
         "record",
         "serve.__main__",
         "batch.__main__",
+        "train_model",
     )
 }
 #: Never loaded by importing the package (or any module but the GLFW backend's).
