@@ -210,13 +210,19 @@ def fold_database(prep, held: set, share: float = 0.99) -> MotionDatabase:
     return assemble(train, marker_set="mesh", share=share)
 
 
+def fold_model(db: MotionDatabase, options: list[Options]):
+    """The learned model of a fold's database (trained on its sentences only) when an option
+    blends it in, else None."""
+    return train_model(db) if any(o.generator.w_model > 0 for o in options) else None
+
+
 def fold_task(fold: tuple[int, list[str]], prep, options: list[Options], share: float = 0.99):
     """One fold on its own (a task of an executor): (fold, its Evaluations, database sentences, PCs)."""
     f, ids = fold
     held = [prep.sentences[i] for i in ids if i in prep.sentences]
     evals = [Evaluation(o) for o in options]
     db = fold_database(prep, set(ids), share)
-    evaluate_fold(db, held, evals, fold=f)
+    evaluate_fold(db, held, evals, fold=f, model=fold_model(db, options))
     return f, evals, db.n_sentences, db.n_pcs
 
 
@@ -262,9 +268,7 @@ def evaluate_options(
             continue
         t0 = time.perf_counter()
         db = fold_database(prep, set(ids), share)
-        # The learned model of the fold's database (trained on its sentences only), when an
-        # option blends it in.
-        model = train_model(db) if any(o.generator.w_model > 0 for o in options) else None
+        model = fold_model(db, options)
         t1 = time.perf_counter()
         evaluate_fold(db, held, evals, fold=f, bar=bar, model=model)
         if log:
