@@ -177,7 +177,11 @@ def test_say_streams_each_sentence_with_its_audio_and_frames(server):
     assert arkit.shape == (len(frames), len(ready["arkit"])) and arkit.min() >= 0 and arkit.max() <= 1
     jaw = arkit[:, ready["arkit"].index("jawOpen")]
     assert jaw.max() > 0.2 and jaw[0] < jaw.max() / 4  # opens in speech, not in the lead-in silence
-    assert all(f["head"] == [0.0] * 6 for f in frames)  # no life track yet: head pose zero
+    # The head pose is the utterances' life track (on by default, deterministic per seed).
+    head_pose = np.array([f["head"] for f in frames])
+    life = np.concatenate([np.hstack([f.life.head_rotation, f.life.head_translation]) for f in local])
+    np.testing.assert_allclose(head_pose, life, atol=1e-4)
+    assert np.ptp(head_pose[:, :3], axis=0).max() > 0  # the head moves
 
 
 def test_timing_only_gives_frames_without_audio(server):
@@ -420,6 +424,7 @@ def test_life_track_fills_the_head_pose_blinks_and_gaze():
         worker = HeadWorker(head)
         try:
             utt = head.from_timing([("SIL", 0.0, 0.2), ("AA", 0.2, 0.6), ("SIL", 0.6, 0.8)])
+            utt.life = None  # a still face first
             still = worker.payload(utt, 0, 0.0, 25.0, arkit=True)
             n = 40  # 0.8 s at 50 fps
             ramp = np.linspace(0, 0.1, n, dtype=np.float32)[:, None]

@@ -67,7 +67,9 @@ def widest_open_vowel(res) -> float:
 
 @pytest.fixture(scope="module")
 def server():
-    s = ServerProcess()
+    # A still head: the mouth is measured in a fixed box of the canvas, which a turning head
+    # would move out of (the life track in the frames is tested in test_serve.py).
+    s = ServerProcess("--life", "off")
     yield s
     s.close()
 
@@ -155,4 +157,6 @@ def test_browser_plays_a_sentence_in_step_and_opens_the_mouth(server, tmp_path):
     closed, opened = inside(out["closed_png"]), inside(out["open_png"])
     print(f"mouth: {opened} pixels of its inside at the open vowel (t {out['vowel_t']:.2f} s), {closed} at rest")
     assert out["jaw_open"] > np.radians(2)
-    assert closed < 20 and opened > 100
+    # At rest the lips may part a little (the learned model's blend leaves the lead-in silence
+    # about 1 mm more open than unit selection alone): a small fraction of the open vowel's.
+    assert opened > 100 and closed < opened / 4

@@ -28,6 +28,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=25.0, help="default frames per second of the motion (default 25)")
     p.add_argument("--voice", default="kal", choices=("kal", "slt"), help="Festival voice (default kal)")
     p.add_argument("--max-sessions", type=int, default=64, help="concurrent sessions (default 64)")
+    p.add_argument(
+        "--life", default="on", metavar="on|off|blink,gaze,head", help="blinks, gaze and head motion (default on)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the blinks, gaze and head motion (default 0)")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     return p
 
@@ -40,6 +44,7 @@ def main(argv=None) -> int:
     import logging
 
     from ..errors import InputError, UsageError
+    from ..motion.life_generator import LifeOptions, parse_life
     from . import protocol
     from .server import HeadServer, ServerConfig, check_bind
 
@@ -55,7 +60,11 @@ def main(argv=None) -> int:
     except InputError as exc:
         raise UsageError(str(exc)) from None
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, format="%(message)s")
-    config = ServerConfig(args.host, args.port, args.token, args.fps, args.max_sessions, voice=args.voice)
+    try:
+        life = LifeOptions(seed=args.seed, **parse_life(args.life))
+    except InputError as exc:
+        raise UsageError(str(exc)) from None
+    config = ServerConfig(args.host, args.port, args.token, args.fps, args.max_sessions, voice=args.voice, life=life)
 
     async def run():
         server = await HeadServer(config).start()

@@ -84,6 +84,7 @@ class ServerConfig:
     max_sessions: int = MAX_SESSIONS
     limits: Limits | None = None
     voice: str = "kal"
+    life: object = None  # motion.life_generator.LifeOptions of the warm head (None: all on)
 
 
 def _response(status: http.HTTPStatus, body: bytes, content_type: str) -> Response:
@@ -113,7 +114,7 @@ class HeadServer:
         self.port = config.port
 
     async def start(self) -> HeadServer:
-        head = self._head or TalkingHead(voice=self.config.voice)
+        head = self._head or TalkingHead(voice=self.config.voice, life=self.config.life)
         self.worker = HeadWorker(head)
 
         def warm():
