@@ -34,6 +34,7 @@ from ..errors import InputError
 from ..face.head.asset import load_head_asset
 from ..face.head.retarget import Retargeter
 from ..head import DEFAULT_FPS, TalkingHead
+from ..motion.life_generator import LifeOptions
 from . import protocol as P
 from .session import Limits, Session
 from .viewer_mesh import build_viewer_mesh
@@ -84,7 +85,7 @@ class ServerConfig:
     max_sessions: int = MAX_SESSIONS
     limits: Limits | None = None
     voice: str = "kal"
-    life: object = None  # motion.life_generator.LifeOptions of the warm head (None: all on)
+    life: LifeOptions | None = None  # the warm head's blinks, gaze and head motion (None: all on)
 
 
 def _response(status: http.HTTPStatus, body: bytes, content_type: str) -> Response:
