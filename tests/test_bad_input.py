@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import wave
@@ -526,6 +527,9 @@ def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
         [PY, "-m", "thinkhead_native.run", "--timing", str(seg), "--audio", str(wav), "-o", str(out)],
         stderr=subprocess.PIPE,
         stdout=subprocess.DEVNULL,
+        # SIGINT as a terminal gives it, even when the tests run in a background job (which
+        # starts children with SIGINT ignored, and Python then installs no Ctrl-C handler).
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         deadline = time.monotonic() + 120

@@ -205,6 +205,10 @@ def test_closed_standard_output_exits_quietly(args):
 INTERRUPT_WHILE_IMPORTING = """
 import os, runpy, signal, sys
 
+# Python's own Ctrl-C handler, as a terminal gives it (a shell running the tests in the
+# background starts its children with SIGINT ignored, and Python then installs none).
+signal.signal(signal.SIGINT, signal.default_int_handler)
+
 class Interrupt:
     def find_spec(self, name, path=None, target=None):
         if name == "numpy":
