@@ -2,18 +2,22 @@
 
 `atomic_output` is how the package writes any output: to a temporary file beside the
 target, renamed onto it only when the write succeeded, so an error or an interruption
-leaves the old file (or none), never half a file. `find_program` finds an external program
+leaves the old file (or none), never half a file; inside `all_or_nothing` the renames wait
+until the whole block has succeeded, so a command's outputs appear together or not at all.
+`find_program` finds an external program
 or names the Debian package that has it.
 """
 
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import os
 import re
 import shutil
 import stat
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from .errors import InputError, ToolError, UsageError
@@ -124,13 +128,56 @@ def check_output_path(path) -> Path:
     return path
 
 
+#: The outputs finished inside the innermost `all_or_nothing` block: (temporary, target) pairs.
+_PENDING: contextvars.ContextVar[list[tuple[Path, Path]] | None] = contextvars.ContextVar(
+    "thinkhead_pending_outputs", default=None
+)
+
+
+@contextlib.contextmanager
+def all_or_nothing() -> Iterator[None]:
+    """Hold back the renames of every `atomic_output` finished inside the block until it ends.
+
+    If the block succeeds, all the outputs are renamed onto their targets; if it fails (or is
+    interrupted), all their temporary files are removed and no target is touched, so a command
+    whose last output fails leaves none of its earlier ones either. The renames at the end are
+    the only step that can still fail half-way (an output path made a folder meanwhile); the
+    ones not yet renamed are then removed too.
+    """
+    pending: list[tuple[Path, Path]] = []
+    token = _PENDING.set(pending)
+    try:
+        yield
+    except BaseException:
+        _PENDING.reset(token)
+        _discard(pending)
+        raise
+    _PENDING.reset(token)
+    for i, (tmp, path) in enumerate(pending):
+        try:
+            os.replace(tmp, path)
+        except BaseException as exc:
+            _discard(pending[i:])
+            if isinstance(exc, OSError):
+                raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+            raise
+
+
+def _discard(pending: list[tuple[Path, Path]]) -> None:
+    for tmp, _ in pending:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
 @contextlib.contextmanager
 def atomic_output(path, suffix: str | None = None):
     """Yield a temporary path beside `path`; rename it onto `path` only if the block succeeds.
 
     An interrupted or failed write leaves the old file intact and no partial one. An existing
-    `path` that is not a regular file is refused (`check_output_path`).
+    `path` that is not a regular file is refused (`check_output_path`). Inside `all_or_nothing`
+    (of the thread that opens the output) the finished file waits there for the block's end.
     """
+    group = _PENDING.get()  # read here: the block may be closed from another thread
     path = check_output_path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
@@ -145,6 +192,9 @@ def atomic_output(path, suffix: str | None = None):
     try:
         try:
             yield tmp
+            if group is not None:
+                group.append((tmp, path))
+                return
             os.replace(tmp, path)
         except OSError as exc:
             # A failed write (disk full, file too large) names no file, a failed rename names the

@@ -29,7 +29,7 @@ from pathlib import Path
 
 from .cli import ArgumentParser, frame_rate, main_guard, video_size
 from .errors import InputError, UsageError
-from .files import check_distinct, check_output_path
+from .files import all_or_nothing, check_distinct, check_output_path
 
 _IMPORTED = time.perf_counter()
 
@@ -217,12 +217,15 @@ def _main(argv, starting):
             utt = head.from_recording(args.audio, args.transcript)
         else:
             utt = head.say(_read_text(args))
-        if output:
-            head.write_video(utt, output, fps=args.fps, size=args.size, texture=not args.no_texture, face=args.face)
-        if exports:
-            t1 = time.perf_counter()
-            written = head.export(utt, exports, fps=args.fps, description=description)
-            utt.seconds["export"] = time.perf_counter() - t1
+        # All or nothing: the video and the exports are renamed into place together, once the
+        # last of them is written (a failing export must not leave the video).
+        with all_or_nothing():
+            if output:
+                head.write_video(utt, output, fps=args.fps, size=args.size, texture=not args.no_texture, face=args.face)
+            if exports:
+                t1 = time.perf_counter()
+                written = head.export(utt, exports, fps=args.fps, description=description)
+                utt.seconds["export"] = time.perf_counter() - t1
         if args.window:
             head.play(utt, fps=args.fps, size=args.size, face=args.face)
         s = utt.summary(args.fps)
