@@ -53,6 +53,8 @@ DEFAULT_RATE = 300.0
 #: MAX_UPSAMPLING times, are refused as damage.
 MAX_RATE = 10000.0
 MAX_UPSAMPLING = 100.0
+#: Bound of the stored coordinates and PCs (mm; a face is about 200 mm across).
+MAX_MM = 1e5
 UPSAMPLED_VERSION = "1"  # of the spline kernel's output kept in the cache (upsample_cached)
 DEFAULT_NAME = "grid-s1.thdb"
 #: Version of the optional pose section (its channels and units, above).
@@ -326,6 +328,11 @@ class MotionDatabase:
             (self.mean.shape == (D,) and D % 3 == 0, "mean/basis sizes"),
             (self.variance.shape == (K,), "variance size"),
             (self.point_ids.shape == (D // 3,), "point_ids size"),
+            (  # indices into the tracker's points, each once
+                self.point_ids.size == 0
+                or (0 <= self.point_ids.min() and len(np.unique(self.point_ids)) == self.point_ids.size),
+                "point ids",
+            ),
             (self.triangles.ndim == 2 and self.triangles.shape[1] == 3, "triangles shape"),
             (
                 self.triangles.size == 0 or (0 <= self.triangles.min() and self.triangles.max() < D // 3),
@@ -348,7 +355,10 @@ class MotionDatabase:
             ),
             (self.phone_id.size == 0 or int(self.phone_id.max()) < len(phones.PHONES), "phone ids"),
             (self.phone_start.shape == self.phone_end.shape == self.phone_id.shape, "phone times"),
-            (bool((self.phone_end > self.phone_start).all()), "phone durations"),
+            (
+                self.phone_start.shape != self.phone_end.shape or bool((self.phone_end > self.phone_start).all()),
+                "phone durations",
+            ),
             (seg_level.shape == seg_first.shape == (len(seg_vector),), "segment table"),
             (seg_first.size == 0 or (0 <= seg_first.min() and seg_first.max() < len(self.phone_id)), "segment phones"),
             (bool(np.isin(seg_level, (1, 2, 3)).all()), "segment levels"),
@@ -368,6 +378,11 @@ class MotionDatabase:
         if self.pose is not None:
             checks.append((self.pose.shape == (len(self.pcs_src), len(POSE_CHANNELS)), "pose size"))
             checks.append((bool(np.isfinite(self.pose).all()), "non-finite pose"))
+        for extra in (self.uv, self.ref_stable):
+            if extra is not None:
+                checks.append((bool(np.isfinite(extra).all()), "non-finite values"))
+        if self.texture is not None:
+            checks.append((self.texture.ndim == 3 and self.texture.shape[2] in (3, 4), "texture shape"))
         for ok, what in checks:
             if not ok:
                 raise ValueError(what)
@@ -378,6 +393,66 @@ class MotionDatabase:
         sent = self.phone_sentence()
         if not (sent[seg_first] == sent[last]).all():
             raise ValueError("segments cross sentences")
+        self._check_speakable()
+
+    def _check_speakable(self) -> None:
+        """What a file that agrees in its sizes may still get wrong so that it loads but cannot
+        speak (or speaks garbage): the PCA, the phone table against the motion, the segments."""
+        K = self.n_pcs
+        if K == 0:
+            raise ValueError("no principal components")
+        gram = self.basis.astype(np.float64) @ self.basis.T.astype(np.float64)
+        if np.abs(gram - np.eye(K)).max() > 1e-3:
+            raise ValueError("the PCA basis is not orthonormal")
+        if (self.variance < 0).any():
+            raise ValueError("negative PCA variance")
+        if len(self.phone_id) and self.phone_start.min() < 0:
+            raise ValueError("phone times before the start of their sentence")
+        sent = self.phone_sentence()
+        same = sent[1:] == sent[:-1]
+        if (np.diff(self.phone_start)[same] < 0).any():
+            raise ValueError("phone times out of order within a sentence")
+        # Each sentence's phones lie within its tracked frames (half a frame of rounding).
+        seconds = (np.diff(self.src_offsets) - 1) / self.source_rate
+        late = self.phone_end > seconds[sent] + 0.5 / self.source_rate
+        if late.any():
+            i = int(np.argmax(late))
+            raise ValueError(
+                f"phone {i} of sentence {self.sentence_ids[sent[i]]!r} ends at {self.phone_end[i]:.2f} s, "
+                f"after the sentence's motion ({seconds[sent[i]]:.2f} s)"
+            )
+        # Finite is not enough: values of 1e38 overflow in the inverse PCA (NaN faces).
+        for name, arr, bound in (
+            ("mean", self.mean, MAX_MM),
+            ("pcs_src", self.pcs_src, MAX_MM),
+            ("variance", self.variance, MAX_MM**2),
+            ("ref_stable", self.ref_stable, MAX_MM),
+            ("pose", self.pose, MAX_MM),
+            ("uv", self.uv, 10.0),
+        ):
+            if arr is not None and arr.size and float(np.abs(arr).max()) > bound:
+                raise ValueError(f"{name} values beyond {bound:g}")
+        seg_level, seg_first, seg_vector = self.segments()
+        if len(seg_level) == 0:
+            raise ValueError("no segments: no phone can be spoken")
+        # The segments' duration vectors are the phone table's (segment_table): recomputed here.
+        first, level = seg_first.astype(np.int64), seg_level.astype(np.int64)
+        start = self.phone_start[first]
+        want = np.zeros((len(first), 3), np.float64)
+        for j in (1, 2):
+            rows = level > j
+            want[rows, j - 1] = self.phone_start[first[rows] + j] - start[rows]
+        want[np.arange(len(first)), level - 1] = self.phone_end[first + level - 1] - start
+        if seg_vector.shape != want.shape or np.abs(seg_vector - want).max() > 1e-3:
+            raise ValueError("segment durations differ from the phone table")
+        # Any text can be spoken when silence and at least one speech phone have a monophone
+        # (every speech phone falls back to any other, silence only to its own class).
+        present = {phones.PHONES[i] for i in np.unique(self.phone_id[first[level == 1]])}
+        for who, phone in (("silence", phones.SIL), ("any speech phone", "AA")):
+            try:
+                phones.substitute(phone, present)
+            except InputError:
+                raise ValueError(f"no monophone segment of {who}: it cannot be spoken") from None
 
     def pose_summary(self) -> dict | None:
         """The pose section at a glance (None without one): channels, frames and the spread of
