@@ -41,7 +41,7 @@ from .motion.life import LifeTrack
 from .motion.life_generator import LifeGenerator, LifeOptions
 from .motion.stream import MotionStream, stream_utterances
 from .speech import tts
-from .speech.timing import PhoneTiming, check_matches_audio, read_timing
+from .speech.timing import PhoneTiming, check_matches_audio, read_timing, read_words
 
 DEFAULT_FPS = 25.0
 DEFAULT_SIZE = (640, 480)
@@ -105,7 +105,7 @@ class Utterance:
     wav_path: Path | None = None
     seconds: dict = field(default_factory=dict)  # stage -> seconds spent
     life: LifeTrack | None = None  # blinks, gaze, head pose at the output rate (None: still)
-    words: tuple = ()  # (word, start_s, end_s) when the TTS tells them (Festival does)
+    words: tuple = ()  # (word, start_s, end_s): Festival's, the forced alignment's or the timing file's
 
     @property
     def duration(self) -> float:
@@ -275,9 +275,10 @@ class TalkingHead:
     @_serialised
     def from_timing(self, timing, wav_path=None, text: str | None = None) -> Utterance:
         """Given phone timing (a timing file's path or a sequence) and optionally its sound."""
-        timing_name = "the timing"
+        timing_name, words = "the timing", ()
         if isinstance(timing, (str, Path)):
-            timing_name, timing = str(timing), read_timing(timing)
+            # a TextGrid's word tier or a JSON timing's words; other formats carry none
+            timing_name, words, timing = str(timing), read_words(timing), read_timing(timing)
         t0 = time.perf_counter()
         motion = self.generator.generate(timing)
         samples = rate = None
@@ -293,6 +294,7 @@ class TalkingHead:
             rate,
             None if wav_path is None else Path(wav_path),
             {"motion": time.perf_counter() - t0},
+            words=words,
         )
         utt.life = self.life(utt)
         return utt

@@ -224,7 +224,28 @@ def trim_edges(segs, span):
 
 
 def force_align(samples, rate: int, words, fix_edges: bool = True, pronounce=None):
-    """Align speech `samples` (int16 mono at `rate` Hz) with `words` -> [(phone, start_s, end_s)].
+    """Align speech `samples` (int16 mono at `rate` Hz) with `words` -> [(phone, start_s, end_s)]
+    (`force_align_words` without the words)."""
+    return force_align_words(samples, rate, words, fix_edges, pronounce)[0]
+
+
+def word_spans(segs, words, prons) -> list[tuple[str, float, float]]:
+    """Each word's (word, start_s, end_s) from aligned phones `segs` whose speech phones are the
+    words' pronunciations `prons` in order: a word spans its first phone's start to its last's end."""
+    speech = [(s, e) for p, s, e in segs if p != ph.SIL]
+    if len(speech) != sum(len(p) for p in prons):
+        raise ValueError("the aligned phones are not the words' pronunciations")
+    out, k = [], 0
+    for w, pr in zip(words, prons):
+        if pr:
+            out.append((w, speech[k][0], speech[k + len(pr) - 1][1]))
+            k += len(pr)
+    return out
+
+
+def force_align_words(samples, rate: int, words, fix_edges: bool = True, pronounce=None):
+    """Align speech `samples` (int16 mono at `rate` Hz) with `words` -> (phones, words):
+    [(phone, start_s, end_s)] and each word's [(word, start_s, end_s)] (lower case).
 
     Canonical phones, 10 ms resolution, covering [0, len/rate] without gaps (SIL where no word).
     pronounce: word -> canonical phones (default `pronunciation`: GRID's letters, then
@@ -269,4 +290,5 @@ def force_align(samples, rate: int, words, fix_edges: bool = True, pronounce=Non
     for p, s, e in segs:
         if p != ph.SIL and e - s > MAX_PHONE_S:
             raise InputError(f"implausible alignment: {p} lasts {e - s:.2f} s at {s:.2f} s (more than {MAX_PHONE_S} s)")
-    return [(p, float(round(s, 6)), float(round(e, 6))) for p, s, e in segs]
+    segs = [(p, float(round(s, 6)), float(round(e, 6))) for p, s, e in segs]
+    return segs, word_spans(segs, words, prons)

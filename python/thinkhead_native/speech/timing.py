@@ -475,7 +475,27 @@ _TG_TOKEN = re.compile(
 PHONE_TIER_NAMES = ("phones", "phone", "phonemes", "phoneme", "segments", "segment")
 
 
+WORD_TIER_NAMES = ("words", "word", "orthography", "ortho")
+
+
 def _parse_textgrid(path: Path, text: str) -> PhoneTiming:
+    tiers = _textgrid_tiers(path, text)
+    picked = next((t for t in tiers if t[0].strip().lower() in PHONE_TIER_NAMES), tiers[0] if tiers else None)
+    if picked is None:
+        raise InputError(f"{path}:1: no interval tier; expected a tier named 'phones' or any interval tier")
+    name, segs, where, cls_ln, tier_xmax = picked
+    if not segs:
+        raise InputError(f"{path}:{cls_ln}: tier {name!r} has no labelled intervals")
+    segs = [(_phone(p, loc), a, b) for (p, a, b), loc in zip(segs, where)]
+    if tier_xmax > segs[-1][2] + TOLERANCE_S:  # unlabelled time up to the tier's end: silence
+        segs.append((SIL, segs[-1][2], tier_xmax))
+        where.append(f"{path}:{cls_ln}")
+    return PhoneTiming(segs, where=where)
+
+
+def _textgrid_tiers(path: Path, text: str) -> list:
+    """The interval tiers of a TextGrid as (name, [(label, start, end)], [location], line, xmax),
+    labelled intervals only."""
     # A token stream of (kind, value, line) that reads the long and the short format alike:
     # the long format's 'key =' labels and '[n]' indices are skipped.
     toks: list[tuple[str, str, int]] = []
@@ -525,8 +545,7 @@ def _parse_textgrid(path: Path, text: str) -> PhoneTiming:
     if flag != "<exists>":
         raise InputError(f"{path}:{ln}: the TextGrid has no tiers; expected a phone tier")
     n_tiers = count("the number of tiers")
-    chosen = None
-    first_interval = None
+    tiers = []
     for _ in range(n_tiers):
         cls, cls_ln = take("str", 'a tier class ("IntervalTier" or "TextTier")')
         name, _ = take("str", "a tier name")
@@ -544,11 +563,7 @@ def _parse_textgrid(path: Path, text: str) -> PhoneTiming:
                 if label:
                     segs.append((label, a, b))
                     where.append(loc)
-            tier = (name, segs, where, cls_ln, tier_xmax)
-            if first_interval is None:
-                first_interval = tier
-            if chosen is None and name.strip().lower() in PHONE_TIER_NAMES:
-                chosen = tier
+            tiers.append((name, segs, where, cls_ln, tier_xmax))
         elif cls == "TextTier":
             for _ in range(n):
                 number("a point time")
@@ -557,17 +572,7 @@ def _parse_textgrid(path: Path, text: str) -> PhoneTiming:
             raise InputError(f'{path}:{cls_ln}: expected a tier class "IntervalTier" or "TextTier", got {cls[:40]!r}')
     if pos < len(toks):
         raise InputError(f"{path}:{toks[pos][2]}: unexpected data after the last tier (the tier count says {n_tiers})")
-    picked = chosen or first_interval
-    if picked is None:
-        raise InputError(f"{path}:1: no interval tier; expected a tier named 'phones' or any interval tier")
-    name, segs, where, cls_ln, tier_xmax = picked
-    if not segs:
-        raise InputError(f"{path}:{cls_ln}: tier {name!r} has no labelled intervals")
-    segs = [(_phone(p, loc), a, b) for (p, a, b), loc in zip(segs, where)]
-    if tier_xmax > segs[-1][2] + TOLERANCE_S:  # unlabelled time up to the tier's end: silence
-        segs.append((SIL, segs[-1][2], tier_xmax))
-        where.append(f"{path}:{cls_ln}")
-    return PhoneTiming(segs, where=where)
+    return tiers
 
 
 # ----------------------------------------------------------------------------------
@@ -649,9 +654,9 @@ def _located_decoder(text: str):
     return dec
 
 
-def _parse_json(path: Path, text: str) -> PhoneTiming:
+def _json_doc(path: Path, text: str):
     try:
-        doc = _located_decoder(text).decode(text)
+        return _located_decoder(text).decode(text)
     except json.JSONDecodeError as exc:
         raise InputError(
             f"{path}:{exc.lineno}: invalid JSON ({exc.msg}); expected "
@@ -661,6 +666,10 @@ def _parse_json(path: Path, text: str) -> PhoneTiming:
         raise InputError(f"{path}:1: JSON nested too deeply; expected a list of phones") from None
     except ValueError as exc:  # e.g. an integer literal with too many digits
         raise InputError(f"{path}: invalid JSON number ({str(exc)[:60]})") from None
+
+
+def _parse_json(path: Path, text: str) -> PhoneTiming:
+    doc = _json_doc(path, text)
     items = doc
     # The decoder makes every object an _LDict and every array an _LList.
     if isinstance(doc, _LDict):
@@ -770,6 +779,66 @@ def read_timing(path, format: str | None = None) -> PhoneTiming:
                 f"expected one of {', '.join(FORMATS)} (.seg .lab .TextGrid .pho .json)"
             )
     return _PARSERS[fmt](path, text)
+
+
+# labels of a word tier or list that mark no word (pauses)
+_NOT_WORDS = ("", "sil", "sp", "<sil>", "pau", "#", "<s>", "</s>")
+
+
+def _json_words(path: Path, text: str) -> list:
+    doc = _json_doc(path, text)
+    items = doc.get("words") if isinstance(doc, _LDict) else None
+    if items is None:
+        return []
+    if not isinstance(items, _LList):
+        raise InputError(f'{path}:{doc.line}: expected "words" as a list of {{"word": ..., "start": ..., "end": ...}}')
+    if len(items) > MAX_PHONES:
+        raise InputError(f"{path}:{items.line}: {len(items)} words; refusing more than {MAX_PHONES}")
+    out = []
+    for k, item in enumerate(items):
+        loc = f"{path}:{getattr(item, 'line', items.line)}"
+        if isinstance(item, dict) and all(key in item for key in ("word", "start", "end")):
+            w, a, b = item["word"], item["start"], item["end"]
+        elif isinstance(item, list) and len(item) == 3:
+            w, a, b = item
+        else:
+            raise InputError(
+                f'{loc}: word {k + 1}: expected {{"word": ..., "start": ..., "end": ...}} or ["WORD", START, END], '
+                f"got {json.dumps(item)[:60]}"
+            )
+        ok = all(not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) for v in (a, b))
+        if not isinstance(w, str) or not ok:
+            raise InputError(f"{loc}: word {k + 1}: expected a string and start and end in seconds as finite numbers")
+        out.append((w, a, b, loc))
+    return out
+
+
+def read_words(path, format: str | None = None) -> tuple:
+    """The words of a timing file as (word, start_s, end_s): a TextGrid's word tier ("words",
+    "word", "orthography"), a JSON timing's "words" list; () for other formats or none there.
+    Pauses ("sil", "sp", empty) are left out; a word must lie within 0 .. its end, in order."""
+    path = Path(path)
+    data = _read_bytes(path)
+    fmt = format or _EXT.get(path.suffix.lower())
+    text = _decode(path, data, allow_utf16=fmt in (None, "textgrid"))
+    fmt = fmt or _sniff(text)
+    if fmt == "textgrid":
+        tier = next((t for t in _textgrid_tiers(path, text) if t[0].strip().lower() in WORD_TIER_NAMES), None)
+        raw = [] if tier is None else [(w, a, b, loc) for (w, a, b), loc in zip(tier[1], tier[2])]
+    elif fmt == "json":
+        raw = _json_words(path, text)
+    else:
+        return ()
+    words, last = [], 0.0
+    for w, a, b, loc in raw:
+        w = w.strip()
+        if w.lower() in _NOT_WORDS:
+            continue
+        if a < last - TOLERANCE_S or b < a:
+            raise InputError(f"{loc}: word {w[:40]!r} at {a:g}..{b:g} s: expected words in time order, end >= start")
+        words.append((w, float(a), float(b)))
+        last = b
+    return tuple(words)
 
 
 def read_seg(path) -> PhoneTiming:

@@ -28,7 +28,7 @@ import numpy as np
 
 from .. import audio
 from ..errors import InputError, ToolError
-from .align import force_align
+from .align import force_align_words
 from .timing import PhoneTiming, read_timing
 
 #: Festival voices: short name -> (Scheme voice function, Debian package).
@@ -645,16 +645,17 @@ class Festival:
 # espeak-ng and recorded speech (timing by forced alignment)
 
 
-def _aligned(samples: np.ndarray, rate: int, transcript: str, what: str) -> PhoneTiming:
+def _aligned(samples: np.ndarray, rate: int, transcript: str, what: str) -> tuple[PhoneTiming, tuple]:
+    """The forced alignment's phone timing and its words' (word, start_s, end_s)."""
     words = words_of(transcript)
     if not words:
         raise InputError(f"{what}: the transcript has no words to align")
     try:
-        segs = force_align(samples, rate, words)
+        segs, spans = force_align_words(samples, rate, words)
     except InputError as exc:
         raise InputError(f"{what}: {exc}") from None
-    timing = PhoneTiming(segs, source=what)
-    return timing.fitted_to(samples.size / rate, max_trim_s=MAX_TIMING_MISMATCH_S)
+    timing = PhoneTiming(segs, source=what).fitted_to(samples.size / rate, max_trim_s=MAX_TIMING_MISMATCH_S)
+    return timing, tuple((w, a, min(b, timing.end)) for w, a, b in spans)
 
 
 class Espeak:
@@ -700,8 +701,8 @@ class Espeak:
 
     def synthesize(self, text: str) -> Speech:
         samples, rate = self.synthesize_audio(text)
-        timing = _aligned(samples, rate, text, "espeak-ng speech")
-        return Speech(samples, rate, timing, clean_text(text), {"engine": "espeak-ng", "voice": self.voice})
+        timing, words = _aligned(samples, rate, text, "espeak-ng speech")
+        return Speech(samples, rate, timing, clean_text(text), {"engine": "espeak-ng", "voice": self.voice}, words)
 
     def synthesize_sentences(self, text: str) -> Iterator[Speech]:
         _require_speakable(clean_text(text), text)
@@ -715,5 +716,5 @@ def speech_from_recording(wav_path, transcript: str) -> Speech:
     audio.check_recording(samples, rate, wav_path)
     cleaned = clean_text(transcript)
     _require_speakable(cleaned, transcript)
-    timing = _aligned(samples, rate, transcript, str(wav_path))
-    return Speech(samples, rate, timing, cleaned, {"engine": "recording", "path": str(wav_path)})
+    timing, words = _aligned(samples, rate, transcript, str(wav_path))
+    return Speech(samples, rate, timing, cleaned, {"engine": "recording", "path": str(wav_path)}, words)
