@@ -150,6 +150,15 @@ def test_say_streams_each_sentence_with_its_audio_and_frames(server):
     sentences = res.sentences
     assert [s["index"] for s in sentences] == [0, 1]
     assert sentences[0]["words"] == ["bin", "blue", "at", "f", "two", "now"]
+    for s in sentences:
+        # each word timed, in order, within the sentence and on its phones' boundaries
+        times = s["word_times"]
+        assert [w["word"].lower() for w in times] == s["words"]
+        bounds = np.array([p["start"] for p in s["phones"]] + [s["phones"][-1]["end"]])
+        assert all(0 <= w["start"] < w["end"] <= s["duration_s"] + 1e-4 for w in times)
+        assert all(a["end"] <= b["start"] + 1e-4 for a, b in zip(times, times[1:]))
+        assert all(np.abs(bounds - w[k]).min() < 1e-3 for w in times for k in ("start", "end"))
+    assert sentences[0]["word_times"][0]["start"] == pytest.approx(sentences[0]["phones"][1]["start"], abs=1e-4)
     assert sentences[1]["offset_s"] == pytest.approx(sentences[0]["duration_s"], abs=1e-5)
     assert {p["viseme"] for p in sentences[0]["phones"]} >= {"bilabial", "open", "silence"}
     # Each sentence: its audio first, then frames, the audio in time order without gaps.
@@ -198,6 +207,7 @@ def test_timing_only_gives_frames_without_audio(server):
     assert res.end["reason"] == "done" and not res.of("audio")
     (s,) = res.sentences
     assert s["rate"] is None and s["text"] is None and len(res.frames) == s["frames"] == 20
+    assert s["words"] == s["word_times"] == []
     assert "pcs" not in res.frames[0] and len(res.frames[0]["arkit"]) > 0  # the session's default
 
 

@@ -151,6 +151,10 @@ SCHEMAS: dict[str, dict[str, dict]] = {
                 "duration_s": _NUM,
                 "text": {"type": ["string", "null"]},
                 "words": {"type": "array", "items": {"type": "string"}},
+                "word_times": {
+                    "type": "array",
+                    "items": _obj({"word": {"type": "string"}, "start": _NUM, "end": _NUM}, ["word", "start", "end"]),
+                },
                 "phones": {
                     "type": "array",
                     "items": _obj(
@@ -161,7 +165,19 @@ SCHEMAS: dict[str, dict[str, dict]] = {
                 "rate": {"type": ["integer", "null"]},
                 "frames": {"type": "integer", "minimum": 0},
             },
-            ["type", "id", "index", "offset_s", "duration_s", "text", "words", "phones", "rate", "frames"],
+            [
+                "type",
+                "id",
+                "index",
+                "offset_s",
+                "duration_s",
+                "text",
+                "words",
+                "word_times",
+                "phones",
+                "rate",
+                "frames",
+            ],
         ),
         "audio": _obj(
             {

@@ -264,6 +264,8 @@ class Session:
                 "duration_s": round(p.duration_s, 6),
                 "text": p.text,
                 "words": words_of(p.text) if p.text else [],
+                # added within version 1: old clients read "words" as before
+                "word_times": [{"word": w, "start": round(a, 4), "end": round(b, 4)} for w, a, b in p.words],
                 "phones": [
                     {"phone": ph, "viseme": viseme_of(ph), "start": round(a, 4), "end": round(b, 4)}
                     for ph, a, b in p.phones

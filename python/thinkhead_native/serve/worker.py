@@ -40,6 +40,7 @@ class SentencePayload:
     blink: np.ndarray  # (F, 2)
     gaze: np.ndarray  # (F, 2)
     seconds: float  # worker time spent on it
+    words: tuple = ()  # [(word, start_s, end_s)] in the sentence's time, when the speech tells them
 
 
 class HeadWorker:
@@ -96,6 +97,7 @@ class HeadWorker:
             blink,
             gaze,
             elapsed,
+            tuple((str(w), float(a), float(b)) for w, a, b in utt.words),
         )
 
     def _next_sentence(self, it, index: int, offset: float, fps: float, arkit: bool):
