@@ -373,6 +373,30 @@ def phone_weight_curve(bounds, phone_weights, rate: float = 300.0, smooth_s: flo
     return w
 
 
+#: Seconds over which the model's weight falls to 0 inside a silence (raised cosine from the
+#: speech's edge): in silences the model holds the lips more open than the recordings
+#: (docs/silence.md); the ramp keeps the blend free of a step and stays inside the look-ahead.
+SILENCE_RAMP_S = 0.1
+
+
+def silence_weight_curve(ids, bounds, times, ramp_s: float = SILENCE_RAMP_S) -> np.ndarray:
+    """(F,) the model's relative weight at `times`: 1 in speech (any phone but SIL), inside a
+    silence 0.5 (1 + cos(pi d / ramp_s)) with d the distance to the nearest speech, 0 from
+    d >= ramp_s; no speech at all: 0. ramp_s 0 turns it off (1 everywhere). The numpy twin of
+    the weight in SlidingWindowModel::BlendRange."""
+    times = np.asarray(times, np.float64)
+    if ramp_s <= 0:
+        return np.ones(len(times))
+    ids = np.asarray(ids)
+    bounds = np.asarray(bounds, np.float64)
+    d = np.full(len(times), np.inf)
+    for i in np.flatnonzero(ids != _SIL):
+        a, b = bounds[i], bounds[i + 1]
+        d = np.minimum(d, np.maximum(0.0, np.maximum(a - times, times - b)))
+    x = np.minimum(d / ramp_s, 1.0)
+    return 0.5 * (1.0 + np.cos(np.pi * x))
+
+
 def blend(unit_pcs, model_pcs, weight) -> np.ndarray:
     """(1 - weight) unit selection + weight model; weight a number or (F,) per frame."""
     w = np.asarray(weight, np.float64)
