@@ -668,7 +668,7 @@ class PySlidingWindowModel {
   // (F, K) on the grid bounds[0] + f / rate (`out` given: blended into it with `weight`).
   py::array_t<float, py::array::c_style> blend(const U8Array& ids, const DoubleArray& bounds, double rate,
                                                double weight, std::optional<py::array_t<float, py::array::c_style>> out,
-                                               std::int64_t f0, std::int64_t f1) const {
+                                               std::int64_t f0, std::int64_t f1, double silence_ramp) const {
     need_1d(ids, "ids");
     need_1d(bounds, "bounds", ids.shape(0) + 1);
     if (ids.shape(0) < 1) throw py::value_error("the phone sequence is empty");
@@ -687,7 +687,7 @@ class PySlidingWindowModel {
     const thinkhead::Span<float> o_span(dst.mutable_data(), dst.size());
     {
       py::gil_scoped_release release;
-      model_->BlendRange(id_span, b_span, rate, weight, f0, f1, o_span);
+      model_->BlendRange(id_span, b_span, rate, weight, silence_ramp, f0, f1, o_span);
     }
     return dst;
   }
@@ -770,9 +770,11 @@ PYBIND11_MODULE(_core, m) {
           "n_offsets"_a, "input_step"_a, "output_half"_a, "frame_rate"_a, "phone_table"_a, "x_mean"_a, "x_scale"_a,
           "w1"_a, "b1"_a, "w2"_a, "b2"_a, "y_mean"_a, "y_scale"_a)
       .def("blend", &PySlidingWindowModel::blend, "ids"_a, "bounds"_a, "rate"_a, "weight"_a = 1.0,
-           py::arg("out").noconvert() = py::none(), "f0"_a = 0, "f1"_a = -1,
+           py::arg("out").noconvert() = py::none(), "f0"_a = 0, "f1"_a = -1, "silence_ramp"_a = 0.0,
            "Frames f0..f1-1 (f1 -1: to the end) of the grid bounds[0] + f / rate: the model's PCs, or, with "
-           "`out`, (1 - weight) out + weight model written into `out`.")
+           "`out`, (1 - w) out + w model written into `out`, w = weight x the silence weight "
+           "(silence_ramp > 0: 1 in speech, falling to 0 inside a silence over silence_ramp s; "
+           "sliding_window.silence_weight_curve).")
       .def("frames", &PySlidingWindowModel::frames, "ids"_a, "bounds"_a,
            "(n, K) the averaged model frames bounds[0] + k / frame_rate.")
       .def_property_readonly("lookahead", [](const PySlidingWindowModel& p) { return p.model().Lookahead(); })

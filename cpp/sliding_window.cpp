@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -321,6 +322,8 @@ struct GridPoint {
   double frac;
 };
 
+constexpr double kPi = 3.14159265358979323846;
+
 GridPoint grid_point(std::int64_t f, double rate, double out_rate, std::int64_t n_model) {
   const double x = static_cast<double>(f) * rate / out_rate;
   std::int64_t k = static_cast<std::int64_t>(std::floor(x));
@@ -334,44 +337,97 @@ GridPoint grid_point(std::int64_t f, double rate, double out_rate, std::int64_t 
 
 void SlidingWindowModel::Predict(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate,
                                  Span<float> out) const {
-  Blend(ids, bounds, out_rate, 1.0, out);
+  Blend(ids, bounds, out_rate, 1.0, 0.0, out);
 }
 
 void SlidingWindowModel::Blend(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate, double weight,
-                               Span<float> inout) const {
+                               double silence_ramp, Span<float> inout) const {
   Check(ids, bounds);
-  BlendRange(ids, bounds, out_rate, weight, 0, GridFrames(bounds[0], bounds[ids.size()], out_rate), inout);
+  BlendRange(ids, bounds, out_rate, weight, silence_ramp, 0, GridFrames(bounds[0], bounds[ids.size()], out_rate),
+             inout);
 }
 
 std::int64_t SlidingWindowModel::GridFrames(double t0, double end, double out_rate) {
   return static_cast<std::int64_t>(std::floor((end - t0) * out_rate + 1e-9)) + 1;
 }
 
+void SlidingWindowModel::SilenceWeight(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate,
+                                       double silence_ramp, std::int64_t f0, std::int64_t f1, Span<double> out) {
+  need("silence weight", out.size(), static_cast<std::size_t>(f1 - f0));
+  if (!(silence_ramp > 0.0)) {
+    std::fill(out.begin(), out.end(), 1.0);
+    return;
+  }
+  // The speech as intervals (adjacent non-SIL phones merged), in time order.
+  std::vector<std::pair<double, double>> speech;
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    if (ids[i] == kSil) continue;
+    if (!speech.empty() && speech.back().second >= bounds[i]) {
+      speech.back().second = bounds[i + 1];
+    } else {
+      speech.emplace_back(bounds[i], bounds[i + 1]);
+    }
+  }
+  const double inf = std::numeric_limits<double>::infinity();
+  std::size_t j = 0;  // the first interval that ends at or after t
+  for (std::int64_t f = f0; f < f1; ++f) {
+    const double t = bounds[0] + static_cast<double>(f) / out_rate;
+    while (j < speech.size() && speech[j].second < t) ++j;
+    double d = inf;
+    if (j < speech.size()) d = std::max(0.0, speech[j].first - t);
+    if (j > 0) d = std::min(d, t - speech[j - 1].second);
+    out[static_cast<std::size_t>(f - f0)] = d >= silence_ramp ? 0.0 : 0.5 * (1.0 + std::cos(kPi * d / silence_ramp));
+  }
+}
+
 void SlidingWindowModel::BlendRange(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate,
-                                    double weight, std::int64_t f0, std::int64_t f1, Span<float> inout) const {
+                                    double weight, double silence_ramp, std::int64_t f0, std::int64_t f1,
+                                    Span<float> inout) const {
   Check(ids, bounds);
   if (!(out_rate > 0.0) || !std::isfinite(out_rate)) bad("out_rate must be finite and > 0");
   if (!(weight >= 0.0 && weight <= 1.0)) bad("weight must be within 0..1");
+  if (!std::isfinite(silence_ramp)) bad("silence_ramp must be finite");
   const double t0 = bounds[0], end = bounds[ids.size()];
   if (!(0 <= f0 && f0 <= f1 && f1 <= GridFrames(t0, end, out_rate))) bad("frames f0..f1 must lie within the grid");
   const int K = shape_.n_pcs;
   need("out", inout.size(), static_cast<std::size_t>(f1 - f0) * K);
   if (f1 == f0) return;
+  std::vector<double> rel(static_cast<std::size_t>(f1 - f0));
+  SilenceWeight(ids, bounds, out_rate, silence_ramp, f0, f1, rel);
   const std::int64_t n_model = ModelFrames(t0, end);
   const std::int64_t k0 = grid_point(f0, shape_.frame_rate, out_rate, n_model).k;
   const std::int64_t k1 = grid_point(f1 - 1, shape_.frame_rate, out_rate, n_model).k + 2;
-  std::vector<float> frames(static_cast<std::size_t>(k1 - k0) * K);
-  PredictFrames(ids, bounds, t0, n_model, k0, k1, frames);
-  const float w = static_cast<float>(weight);
+  // Only the model frames some frame of non-zero weight reads (silences skip the model).
+  std::vector<char> used(static_cast<std::size_t>(k1 - k0), 0);
   for (std::int64_t f = f0; f < f1; ++f) {
+    if (weight * rel[static_cast<std::size_t>(f - f0)] == 0.0) continue;
+    const std::int64_t k = grid_point(f, shape_.frame_rate, out_rate, n_model).k - k0;
+    used[static_cast<std::size_t>(k)] = used[static_cast<std::size_t>(k + 1)] = 1;
+  }
+  std::vector<float> frames(static_cast<std::size_t>(k1 - k0) * K);
+  for (std::int64_t a = 0; a < k1 - k0;) {
+    if (!used[static_cast<std::size_t>(a)]) {
+      ++a;
+      continue;
+    }
+    std::int64_t b = a;
+    while (b < k1 - k0 && used[static_cast<std::size_t>(b)]) ++b;
+    PredictFrames(ids, bounds, t0, n_model, k0 + a, k0 + b,
+                  Span<float>(frames.data() + a * K, static_cast<std::size_t>(b - a) * K));
+    a = b;
+  }
+  for (std::int64_t f = f0; f < f1; ++f) {
+    const double wf = weight * rel[static_cast<std::size_t>(f - f0)];
+    if (wf == 0.0) continue;
     const GridPoint g = grid_point(f, shape_.frame_rate, out_rate, n_model);
     const float a = static_cast<float>(1.0 - g.frac), c = static_cast<float>(g.frac);
     const float* m0 = frames.data() + (g.k - k0) * K;
     const float* m1 = m0 + K;
     float* dst = inout.data() + (f - f0) * K;
+    const float w = static_cast<float>(wf);
     for (int k = 0; k < K; ++k) {
       const float model = a * m0[k] + c * m1[k];
-      dst[k] = weight == 1.0 ? model : (1.0f - w) * dst[k] + w * model;
+      dst[k] = wf == 1.0 ? model : (1.0f - w) * dst[k] + w * model;
     }
   }
 }

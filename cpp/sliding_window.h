@@ -63,15 +63,23 @@ class SlidingWindowModel {
 
   // The whole utterance on the output grid t0 + f / out_rate, f = 0..F-1 (out F x n_pcs,
   // F = floor((end - t0) out_rate + 1e-9) + 1, t0 = bounds[0]): linear between model frames.
-  // With weight w in [0, 1], out = (1 - w) out + w model instead (the blend with unit selection).
+  // With weight w in [0, 1], out = (1 - w s(t)) out + w s(t) model instead (the blend with unit
+  // selection). s(t) = 1 when silence_ramp <= 0; else SilenceWeight: 1 in speech, falling to 0
+  // inside a silence over silence_ramp seconds from the speech's edge (the model holds the lips
+  // too open in silence). Frames of weight 0 are left as they are and their model frames skipped.
   void Predict(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate, Span<float> out) const;
   void Blend(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate, double weight,
-             Span<float> inout) const;
+             double silence_ramp, Span<float> inout) const;
 
   // Output frames f0..f1-1 only (inout (f1 - f0) x n_pcs), the grid and the model frames of
-  // the timing so far (a stream: frames whose time + Lookahead() is before bounds[N] are final).
+  // the timing so far (a stream: frames whose time + Lookahead() is before bounds[N] are final;
+  // silence_ramp must not exceed Lookahead() for that to hold).
   void BlendRange(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate, double weight,
-                  std::int64_t f0, std::int64_t f1, Span<float> inout) const;
+                  double silence_ramp, std::int64_t f0, std::int64_t f1, Span<float> inout) const;
+
+  // The relative weight s(t) of the grid frames f0..f1-1 (out f1 - f0), as in Blend.
+  static void SilenceWeight(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate,
+                            double silence_ramp, std::int64_t f0, std::int64_t f1, Span<double> out);
   // Output grid frames of a timing: floor((end - t0) out_rate + 1e-9) + 1.
   static std::int64_t GridFrames(double t0, double end, double out_rate);
 

@@ -82,6 +82,44 @@ def test_blend_and_ranges(rng):
         np.testing.assert_array_equal(model.native().blend(ids, bounds, 300.0, f0=f0, f1=f1), full[f0:f1])
 
 
+def test_silence_weight_falls_to_zero_inside_silences_without_a_step():
+    ids, bounds = parse_timing(TIMING)  # SIL 0.13-0.43, speech to 1.17, SIL to 1.57
+    t = sw.output_grid(bounds)
+    s = sw.silence_weight_curve(ids, bounds, t, 0.1)
+    speech = (t >= bounds[1]) & (t <= bounds[-2])
+    assert np.all(s[speech] == 1.0)
+    assert np.all(s[(t <= bounds[1] - 0.1) | (t >= bounds[-2] + 0.1)] == 0.0)
+    assert 0 < s[np.argmin(np.abs(t - (bounds[1] - 0.05)))] < 1
+    assert np.abs(np.diff(s)).max() <= np.pi / 60 + 1e-9  # a raised cosine over 30 frames at 300 Hz: no step
+    assert np.all(sw.silence_weight_curve(ids, bounds, t, 0.0) == 1.0)
+    # A pause between words dips, a short one not to zero.
+    pause = synth.timing_of("B AA SIL T IY".split(), [0.1, 0.2, 0.12, 0.1, 0.2], 0.0)
+    pi, pb = parse_timing(pause)
+    ps = sw.silence_weight_curve(pi, pb, sw.output_grid(pb), 0.1)
+    assert 0 < ps.min() < 0.5
+
+
+@pytest.mark.parametrize("ramp", [0.05, 0.1])
+def test_cpp_silence_ramp_equals_the_numpy_twin(rng, ramp):
+    model = random_model(rng)
+    timing = (
+        TIMING[:4] + [("SIL", TIMING[3][2], TIMING[3][2] + 0.13)] + [(p, a + 0.13, b + 0.13) for p, a, b in TIMING[4:]]
+    )
+    ids, bounds = parse_timing(timing)
+    full = model.native().blend(ids, bounds, 300.0)
+    unit = rng.normal(size=full.shape).astype(np.float32)
+    out = unit.copy()
+    model.native().blend(ids, bounds, 300.0, 0.6, out=out, silence_ramp=ramp)
+    w = 0.6 * sw.silence_weight_curve(ids, bounds, sw.output_grid(bounds), ramp)
+    np.testing.assert_allclose(out, sw.blend(unit, full, w), rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(out[w == 0], unit[w == 0])  # the model skipped there
+    # Any range alone is that range of the whole.
+    for f0, f1 in ((0, 1), (17, 95), (len(full) - 5, len(full))):
+        part = unit[f0:f1].copy()
+        model.native().blend(ids, bounds, 300.0, 0.6, out=part, f0=f0, f1=f1, silence_ramp=ramp)
+        np.testing.assert_array_equal(part, out[f0:f1])
+
+
 def test_cpp_model_checks_sizes(rng):
     model = random_model(rng)
     ids, bounds = parse_timing(TIMING)
@@ -161,9 +199,15 @@ def test_train_model_command_writes_the_file_the_generator_finds(tmp_path, capsy
 def test_generator_blends_the_model_at_w_model(db, trained):
     unit = Generator(db, model=None).generate(TIMING).pcs300
     ml = trained.predict(TIMING)
+    ids, bounds = parse_timing(TIMING)
+    s = sw.silence_weight_curve(ids, bounds, sw.output_grid(bounds))[:, None]
     for w in (0.0, 0.6, 1.0):
         got = Generator(db, model=trained, w_model=w).generate(TIMING)
-        np.testing.assert_allclose(got.pcs300, (1 - w) * unit + w * ml, rtol=1e-4, atol=1e-4)
+        np.testing.assert_allclose(got.pcs300, (1 - w * s) * unit + w * s * ml, rtol=1e-4, atol=1e-4)
+    # Deep in the silences the output is unit selection's, exactly.
+    quiet = s[:, 0] == 0
+    assert quiet.sum() > 100
+    np.testing.assert_array_equal(Generator(db, model=trained).generate(TIMING).pcs300[quiet], unit[quiet])
     assert np.abs(Generator(db, model=trained).generate(TIMING).pcs300 - unit).max() > 1e-3
     with pytest.raises(InputError, match="w_model"):
         Generator(db, w_model=1.5)
@@ -172,9 +216,9 @@ def test_generator_blends_the_model_at_w_model(db, trained):
 @pytest.mark.parametrize("selection", ["kbest", "dp"])
 def test_stream_with_the_model_equals_offline(db, trained, selection):
     timing = synth.timing_of(
-        ["SIL"] + [p for s, _ in synth.grid_sentences(3, seed=8) for p in s[1:-1]] + ["SH", "SIL"],
-        [0.3] + [d for _, ds in synth.grid_sentences(3, seed=8) for d in ds[1:-1]] + [0.1, 0.4],
-    )
+        ["SIL"] + [p for s, _ in synth.grid_sentences(3, seed=8) for p in s[1:-1]] + ["SH", "SIL", "B", "AA", "SIL"],
+        [0.3] + [d for _, ds in synth.grid_sentences(3, seed=8) for d in ds[1:-1]] + [0.1, 0.25, 0.08, 0.15, 0.4],
+    )  # a lead-in, a pause and a lead-out: the model's weight falls inside them
     gen = Generator(db, model=trained, selection=selection)
     ref = gen.generate(timing)
     s = MotionStream(gen, fps=300.0, dp_lag=0)

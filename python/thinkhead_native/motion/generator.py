@@ -379,7 +379,9 @@ class Generator:
         w = self.model_weight
         if w > 0:
             raw["unit_pcs"] = pcs.copy()
-            self.model.native().blend(ids, bounds, float(self.db.rate), w, out=pcs)
+            self.model.native().blend(
+                ids, bounds, float(self.db.rate), w, out=pcs, silence_ramp=sliding_window.SILENCE_RAMP_S
+            )
         return Motion(
             pcs300=pcs,
             rate=float(self.db.rate),

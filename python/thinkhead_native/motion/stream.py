@@ -27,6 +27,7 @@ import numpy as np
 
 from .. import _core, phones
 from ..errors import InputError
+from . import sliding_window
 from .generator import (
     CONTIGUITY_TOLERANCE_S,
     VISEME_TABLE,
@@ -127,7 +128,8 @@ class MotionStream:
     @property
     def lookahead_s(self) -> float:
         """Seconds of timing a 300 Hz frame waits for beyond its time for the learned model (0 without)."""
-        return self._model.lookahead_s if self._model is not None else 0.0
+        # The silence weight reads the speech up to SILENCE_RAMP_S ahead (within the windows' reach).
+        return max(self._model.lookahead_s, sliding_window.SILENCE_RAMP_S) if self._model is not None else 0.0
 
     # -- state ---------------------------------------------------------------------------------
     @property
@@ -285,7 +287,7 @@ class MotionStream:
         if self._done:
             upto = have
         else:
-            ok = math.floor((self._end - model.lookahead_s - self._t0) * self.rate - 1e-9) + 1
+            ok = math.floor((self._end - self.lookahead_s - self._t0) * self.rate - 1e-9) + 1
             upto = min(have, max(self._pending0, ok))
         n = upto - self._pending0
         if n <= 0:
@@ -299,6 +301,7 @@ class MotionStream:
             out=out,
             f0=self._pending0,
             f1=upto,
+            silence_ramp=sliding_window.SILENCE_RAMP_S,
         )
         self._pending = self._pending[n:]
         self._pending0 = upto
