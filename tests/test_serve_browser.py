@@ -157,6 +157,4 @@ def test_browser_plays_a_sentence_in_step_and_opens_the_mouth(server, tmp_path):
     closed, opened = inside(out["closed_png"]), inside(out["open_png"])
     print(f"mouth: {opened} pixels of its inside at the open vowel (t {out['vowel_t']:.2f} s), {closed} at rest")
     assert out["jaw_open"] > np.radians(2)
-    # At rest the lips may part a little (the learned model's blend leaves the lead-in silence
-    # about 1 mm more open than unit selection alone): a small fraction of the open vowel's.
-    assert opened > 100 and closed < opened / 4
+    assert closed < 20 and opened > 100
