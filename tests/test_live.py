@@ -262,3 +262,74 @@ def test_phone_error_rate():
     assert live.phone_error_rate(ref, ref) == 0
     assert live.phone_error_rate([("SIL", 0, 1), ("P", 1, 2), ("IH", 2, 4)], ref) == pytest.approx(2 / 3)
     assert live.phone_error_rate([("SIL", 0, 4)], ref) == 1
+
+
+# -- life (blinks, gaze, head motion) ------------------------------------------------------------
+
+
+@pytest.mark.corpus
+def test_chunks_carry_their_own_life_without_delaying_frames(grid, head):
+    a, _ = grid["lwbszn"]
+    lh = live.LiveHead(head)
+    chunks = [lh.push(a[k : k + CHUNK]) for k in range(0, len(a), CHUNK)] + [lh.finish()]
+    for c in chunks:  # every chunk's life covers exactly its frames: no frame waits for its life
+        assert c.life is not None and c.life.start == c.start and len(c.life) == len(c)
+    frames = np.concatenate([c.frames for c in chunks])
+    rot = np.concatenate([c.life.track.head_rotation for c in chunks])
+    gaze = np.concatenate([c.life.track.gaze for c in chunks])
+    assert len(rot) == len(frames)
+    assert np.abs(rot).max() > np.radians(0.2) and np.abs(gaze).max() > 0  # the head and eyes move
+    # The same as without life: life never changes which frames come out when.
+    with TalkingHead(life=False) as quiet:
+        still = live.LiveHead(quiet)
+        plain = [still.push(a[k : k + CHUNK]) for k in range(0, len(a), CHUNK)] + [still.finish()]
+    assert [len(c) for c in plain] == [len(c) for c in chunks]
+    assert all(c.life is None for c in plain)
+
+
+def test_live_blinks_gather_at_phrase_ends_less_than_offline():
+    # No look-ahead: the blink hazard never sees a phrase's end coming, so it never takes the
+    # phrase-end rate before the phrase's pause is known.
+    from thinkhead_native.motion import life_generator as lg
+
+    seq = [("SIL", 0.0, 0.5)] + [("AA", 0.5 + 0.1 * i, 0.6 + 0.1 * i) for i in range(10)]
+    t = np.array([1.3])
+    assert lg.blink_rate(t, seq)[0] == pytest.approx(lg.BLINK_RATE_PHRASE_END / 60)
+    assert lg.blink_rate(t, seq, open_end=True)[0] == pytest.approx(lg.BLINK_RATE_SPEECH / 60)
+    seq.append(("SIL", 1.5, 1.8))  # the pause is known: the phrase has ended
+    assert lg.blink_rate(t, seq, open_end=True)[0] == pytest.approx(lg.BLINK_RATE_PHRASE_END / 60)
+    with pytest.raises(InputError, match="look-ahead"):
+        lg.LifeStream(lg.LifeGenerator(), 25.0, lookahead_s=2.0)
+
+
+@pytest.mark.corpus
+@pytest.mark.skipif(not have("ffmpeg"), reason="needs ffmpeg")
+@pytest.mark.parametrize("life", ["on", "off"])
+def test_cli_draws_the_whole_head_with_its_life(grid, tmp_path, monkeypatch, life):
+    from thinkhead_native.face.head.renderer import HeadRenderer
+
+    poses, images = [], []
+    render = HeadRenderer.render
+
+    def spy(self, vertices, phone=None, out=None, jaw_angle=None, pose=None):
+        poses.append(pose)
+        img = render(self, vertices, phone=phone, out=out, jaw_angle=jaw_angle, pose=pose)
+        images.append(img.copy())
+        return img
+
+    monkeypatch.setattr(HeadRenderer, "render", spy)
+    a, _ = grid["bbaf2n"]
+    wav, out = tmp_path / "speech.wav", tmp_path / "face.mp4"
+    _write_wav(wav, a[8000:40000])
+    assert live_main([str(wav), "-o", str(out), "--size", "160x120", "--life", life, "-q"]) == 0
+    assert int(_probe(out)["video"]["nb_frames"]) == len(poses) == 50
+    # The head's silhouette (not background) in the picture's upper half (forehead and hair,
+    # which the mouth's motion does not reach): how many frames differ from the first.
+    sil = np.array([(img[:60].astype(int) - img[0, 0].astype(int)).any(axis=2) for img in images])
+    moving = int((sil != sil[0]).any(axis=(1, 2)).sum())
+    if life == "off":
+        assert all(p is None for p in poses) and moving == 0  # a still head
+        return
+    rots = np.array([p[:3, :3] for p in poses])
+    assert np.abs(rots - np.eye(3)).max() > 1e-3  # the head turns, and the picture shows it
+    assert moving > 10

@@ -40,6 +40,19 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=25.0, help="frames per second (default 25)")
     p.add_argument("--size", default="640x480", help="video size WxH (default 640x480)")
     p.add_argument("--db", help="motion database (default: the shipped one)")
+    p.add_argument(
+        "--face",
+        choices=("head", "mask"),
+        default="head",
+        help="head: the whole CC0 head with its life (default); mask: the database's own face mesh",
+    )
+    p.add_argument(
+        "--life",
+        default="on",
+        metavar="PARTS",
+        help="on (default), off, or a comma list of blink,gaze,head (docs/life.md; live: docs/live.md)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the blinks, gaze and head motion (default 0)")
     p.add_argument("--evaluate", metavar="CORPUS", help="measure against forced alignment on a GRID corpus")
     p.add_argument("-n", "--sentences", type=int, default=20, help="sentences for --evaluate (default 20)")
     p.add_argument("--warm", action="store_true", help="--evaluate as one continuous session")
@@ -55,12 +68,14 @@ def main(argv=None):
 
     from .. import audio
     from .. import phones as ph
+    from ..face.head.renderer import HeadWindow
     from ..face.render import Window, start_audio
     from ..face.video import VideoWriter
     from ..head import TalkingHead
+    from ..motion.life_generator import LifeOptions, parse_life
     from ..speech.recognise import RATE
     from .evaluation import evaluate
-    from .head import run_live
+    from .head import LiveHead, feed_live
 
     args = parser().parse_args(argv)
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
@@ -107,13 +122,19 @@ def main(argv=None):
         raise UsageError(f"--{exc}") from None
     if not 1 <= args.fps <= 240:
         raise UsageError(f"--fps must be between 1 and 240, got {args.fps:g}")
+    life = LifeOptions(seed=args.seed, **parse_life(args.life))
     samples = audio.read_audio(args.wav, RATE)
-    with TalkingHead(args.db) as head, tempfile.TemporaryDirectory(prefix="thinkhead-live-") as tmp:
+    with TalkingHead(args.db, life=life) as head, tempfile.TemporaryDirectory(prefix="thinkhead-live-") as tmp:
         wav = Path(tmp) / "audio.wav"
         audio.write_wav(wav, samples, RATE)
-        renderer = head.renderer((w, h)) if args.output else None
+        whole = args.face == "head"
+        renderer = None
+        if args.output:
+            renderer = head.head_renderer((w, h)) if whole else head.renderer((w, h))
         win = None
-        if args.window:
+        if args.window and whole:
+            win = HeadWindow(head.head_model()[0], w, h)
+        elif args.window:
             db = head.db
             tex = db.texture is not None
             win = Window(
@@ -129,7 +150,16 @@ def main(argv=None):
         if args.output:
             vw = VideoWriter(args.output, w, h, args.fps, audio_wav=wav)
 
+        lh = LiveHead(head, args.fps, points=True, lag_frames=args.lag_frames)
+
         def show(chunk):
+            if whole:
+                for verts, phone, pose in lh.head_frames(chunk):
+                    if vw is not None:
+                        vw.write(renderer.render(verts, phone=phone, out=buf, pose=pose))
+                    if win is not None and not win.should_close:
+                        win.show((verts, phone, pose))
+                return
             for pts in chunk.frames:
                 if vw is not None:
                     vw.write(renderer.render(pts, out=buf))
@@ -139,16 +169,7 @@ def main(argv=None):
         try:
             if win is not None and args.realtime:
                 start_audio(wav)
-            lh, frames = run_live(
-                head,
-                samples,
-                args.chunk_ms / 1000,
-                args.fps,
-                points=True,
-                realtime=args.realtime,
-                on_frames=show,
-                lag_frames=args.lag_frames,
-            )
+            frames = feed_live(lh, samples, args.chunk_ms / 1000, realtime=args.realtime, on_frames=show)
             if vw is not None:
                 vw.close()
         except BaseException as exc:

@@ -18,7 +18,10 @@ import numpy as np
 
 from .. import phones as ph
 from ..errors import InputError
-from ..motion.stream import Chunk
+from ..face.head.renderer import phones_at
+from ..motion.life import LifeTrack
+from ..motion.life_generator import LifeChunk, LifeGenerator, LifeStream
+from ..motion.stream import Chunk, MotionStream
 from ..speech.recognise import RATE, LivePhones
 
 #: A silence relaxes the face to rest over this time (s).
@@ -66,20 +69,54 @@ class LiveHead:
     The run's end is the latest SIL known when the frame comes out (2 phones ahead, see motion/stream.py).
     The learned model is off here (w_model 0): its 425 ms look-ahead would add about 200 ms to
     the live latency (docs/live.md).
+
+    Life: each chunk's `life` (a LifeChunk with the chunk's own start and length, or None when
+    the head's life is all off) holds the blinks, gaze and head motion of its frames. They come
+    from a LifeStream with no look-ahead of its own (lookahead_s 0), so they never hold a frame
+    back: the blinks are decided without knowing whether a phrase ends within the next 0.75 s
+    (docs/live.md, "Life and latency").
     """
 
-    #: Set by `run_live`: the perf_counter() time its first chunk of audio started.
+    #: Set by `feed_live` (and `run_live`): the perf_counter() time its first chunk of audio started.
     start_wall: float
 
     def __init__(self, head, fps: float = 25.0, points: bool = False, **phone_options):
         self.head = head
         self.phones = LivePhones(**phone_options)
-        self.stream = head.motion_stream(fps, False, w_model=0.0)
+        self.stream = MotionStream(head, fps, False, life=False, w_model=0.0)
         self.points = bool(points)
         self.fps = self.stream.fps
         self.rest = head.db.rest_pcs()
         self.stats = LiveStats()
         self._finished = False
+        gen = getattr(head, "life_generator", None)
+        on = isinstance(gen, LifeGenerator) and (gen.options.blink or gen.options.gaze or gen.options.head_motion)
+        self.life = LifeStream(gen, self.fps, lookahead_s=0.0) if isinstance(gen, LifeGenerator) and on else None
+        self._life_parts: list[LifeTrack] = []  # life frames made but not yet handed out
+        self._life0 = 0  # the first of them
+
+    def _life_for(self, start: int, n: int) -> LifeChunk | None:
+        """The life of frames start .. start + n - 1 (made ahead of them: no look-ahead)."""
+        if self.life is None:
+            return None
+        have = sum(t.n_frames for t in self._life_parts)
+        track = LifeTrack.concat(self._life_parts) if self._life_parts else LifeTrack.still(0, self.fps)
+        if self._life0 != start:
+            raise AssertionError(f"life frames start at {self._life0}, the face frames at {start}")
+        # At the very end the face may have a frame more than the life (rounding): hold the last.
+        out = track.fitted(n) if have < n else track.cut(0, n)
+        rest = track.cut(n, have) if have > n else None
+        self._life_parts = [rest] if rest is not None else []
+        self._life0 = start + n
+        return LifeChunk(start, out)
+
+    def _push_life(self, timing, final: bool = False) -> None:
+        if self.life is None:
+            return
+        parts = [self.life.push(p, a, b) for p, a, b in timing]
+        if final:
+            parts.append(self.life.finish())
+        self._life_parts += [c.track for c in parts if len(c)]
 
     def _relax(self, chunk):
         n = len(chunk)
@@ -104,11 +141,16 @@ class LiveHead:
                 pcs = pcs + w[:, None].astype(np.float32) * (self.rest[None, :] - pcs)
         if self.points:
             pcs = self.head.db.points(pcs) if n else np.empty((0, len(self.head.db.mean) // 3, 3), np.float32)
-        return Chunk(chunk.start, pcs, chunk.fps)
+        return Chunk(chunk.start, pcs, chunk.fps, chunk.life)
+
+    def _with_life(self, chunk: Chunk) -> Chunk:
+        chunk.life = self._life_for(chunk.start, len(chunk))
+        return chunk
 
     def push(self, samples):
         new = self.phones.push(samples)
-        chunk = self._relax(self.stream.push_timing(new))
+        self._push_life(new)
+        chunk = self._relax(self._with_life(self.stream.push_timing(new)))
         now, t = time.perf_counter(), self.phones.time
         for k in range(chunk.start, chunk.end):
             self.stats.frame.append(k)
@@ -120,11 +162,42 @@ class LiveHead:
         if self.phones.time == 0:
             raise InputError("no audio was pushed: nothing to animate")
         if self._finished:
-            return self._relax(self.stream.finish())
-        a = self.stream.push_timing(self.phones.finish())
+            return self._relax(self._with_life(self.stream.finish()))
+        rest = self.phones.finish()
+        self._push_life(rest, final=True)
+        a = self.stream.push_timing(rest)
         self._finished = True
         b = self.stream.finish()
-        return self._relax(Chunk(a.start, np.concatenate([a.frames, b.frames]), a.fps))
+        return self._relax(self._with_life(Chunk(a.start, np.concatenate([a.frames, b.frames]), a.fps)))
+
+    def head_frames(self, chunk: Chunk) -> list:
+        """(head vertices, phone, 4x4 model matrix or None) per frame of a points chunk: the
+        points retargeted onto the whole head as `TalkingHead.head_frames` does, its lids, eyes
+        and pose from the chunk's life."""
+        if not len(chunk):
+            return []
+        _, retarget, rest_points = self.head.head_model()
+        head_life = self.head.head_life
+        _, verts = retarget.combined_frames(retarget.displacements(chunk.frames, rest_points))
+        known = self.phones.phones
+        names = [p for p, _, _ in known]
+        bounds = [known[0][1]] + [e for _, _, e in known] if known else [0.0]
+        phones = phones_at(names, bounds, chunk.times)
+        life = None if chunk.life is None else chunk.life.track
+        out = []
+        for k, (v, phone) in enumerate(zip(verts, phones)):
+            if life is None:
+                out.append((v, phone, None))
+                continue
+            j = min(k, life.n_frames - 1)
+            out.append(
+                (
+                    head_life.eyes(v, life.blink[j], life.gaze[j]),
+                    phone,
+                    head_life.model_matrix(life.head_rotation[j], life.head_translation[j]),
+                )
+            )
+        return out
 
 
 def run_live(
@@ -139,9 +212,15 @@ def run_live(
 ):
     """Feed int16 samples at 16 kHz through a LiveHead in chunks of `chunk_s` (paced at real
     time with realtime=True) -> (LiveHead, all frames). on_frames(chunk) sees every chunk."""
+    lh = LiveHead(head, fps, points, **phone_options)
+    return lh, feed_live(lh, samples, chunk_s, realtime, on_frames)
+
+
+def feed_live(lh: LiveHead, samples, chunk_s: float = 0.16, realtime: bool = False, on_frames=None) -> np.ndarray:
+    """Feed int16 samples at 16 kHz through the LiveHead `lh` in chunks of `chunk_s` (see
+    run_live) -> all frames; sets lh.start_wall."""
     if not 0.01 <= float(chunk_s) <= 10:
         raise InputError(f"chunk length must be between 0.01 and 10 s, got {chunk_s}")
-    lh = LiveHead(head, fps, points, **phone_options)
     step = int(round(float(chunk_s) * RATE))
     parts = []
     t0 = time.perf_counter()
@@ -159,4 +238,4 @@ def run_live(
     if on_frames is not None and len(c):
         on_frames(c)
     lh.start_wall = t0
-    return lh, np.concatenate([p.frames for p in parts])
+    return np.concatenate([p.frames for p in parts])

@@ -59,6 +59,19 @@ class LifeTrack:
         z3, z2 = np.zeros((n, 3), np.float32), np.zeros((n, 2), np.float32)
         return cls(float(fps), z3, z3.copy(), z2, z2.copy())
 
+    @classmethod
+    def concat(cls, tracks) -> LifeTrack:
+        """The tracks (one fps) one after the other."""
+        t0 = tracks[0]
+        if len(tracks) == 1:
+            return t0
+        return cls(t0.fps, *(np.concatenate([getattr(t, k) for t in tracks]) for k in _SHAPES))
+
+    def cut(self, start: int, stop: int) -> LifeTrack:
+        """Frames start .. stop - 1."""
+        s = slice(int(start), int(stop))
+        return LifeTrack(self.fps, self.head_rotation[s], self.head_translation[s], self.blink[s], self.gaze[s])
+
     def fitted(self, n_frames: int) -> LifeTrack:
         """The track cut or held (its last frame repeated) to exactly `n_frames` frames."""
         n = int(n_frames)

@@ -156,11 +156,15 @@ def in_spans(times: np.ndarray, spans) -> np.ndarray:
 
 
 # -- blinks -----------------------------------------------------------------------------------------
-def blink_rate(t: np.ndarray, phone_seq) -> np.ndarray:
+def blink_rate(t: np.ndarray, phone_seq, open_end: bool = False) -> np.ndarray:
     """The blink hazard (blinks a second) at times `t` (a blink starting at t): by phrase position
     (the last PHRASE_END_S of a phrase, the rest of the speech, pauses), times BILABIAL_GAIN where
-    the lids would be shut (t + close .. t + close + hold) during a lip closure."""
+    the lids would be shut (t + close .. t + close + hold) during a lip closure. open_end: more
+    phones may follow, so a last phrase not yet PHRASE_PAUSE_S behind the known end goes on (its
+    end is not known to be near)."""
     ph = phrases(phone_seq)
+    if open_end and ph and phone_seq[-1][2] - ph[-1][1] < PHRASE_PAUSE_S:
+        ph[-1] = (ph[-1][0], math.inf)
     rate = np.where(in_spans(t, ph), BLINK_RATE_SPEECH, BLINK_RATE_PAUSE) / 60.0
     rate[in_spans(t, [(max(a, b - PHRASE_END_S), b) for a, b in ph])] = BLINK_RATE_PHRASE_END / 60.0
     lo, hi = t + BLINK_CLOSE_S, t + BLINK_CLOSE_S + BLINK_HOLD_S
@@ -179,15 +183,15 @@ class BlinkProcess:
         self.next = 0  # the next step's index
         self.onsets: list[float] = []
 
-    def advance(self, until: float, phone_seq) -> None:
+    def advance(self, until: float, phone_seq, open_end: bool = False) -> None:
         """Decide every step before `until` s (the phones must be known to `until` + LOOKAHEAD_S,
-        or to the end)."""
+        or to the end, for the offline blinks; with less, open_end=True, see blink_rate)."""
         stop = int(math.ceil(until / self.step - 1e-9))
         if stop <= self.next:
             return
         t = np.arange(self.next, stop) * self.step
         self.next = stop
-        rate = blink_rate(t, phone_seq)
+        rate = blink_rate(t, phone_seq, open_end)
         # The refractory interval is dead time: raise the hazard so that the rates come out as
         # measured (a dead-time process of rate r has r / (1 - r * tau) when it is live).
         rate = rate / np.maximum(1.0 - rate * BLINK_REFRACTORY_S, 0.2)
@@ -474,13 +478,26 @@ class LifeStream:
     each phrase takes, at its onset, a recorded sentence chosen by the seed among all, played at
     its own pace from its speech onset, faded in from the onset and out after the phrase's end.
     Phones are kept for the whole stream (a few bytes each).
+
+    lookahead_s (0 .. LOOKAHEAD_S): with less than LOOKAHEAD_S, frames come out sooner and the
+    blinks are decided without knowing whether a phrase ends within PHRASE_END_S (the speech rate
+    until the phrase's pause is known; the live head uses 0, docs/live.md); gaze and head motion
+    are the same either way.
     """
 
-    lookahead_s = LOOKAHEAD_S
-
-    def __init__(self, generator: LifeGenerator, fps: float, options: LifeOptions | None = None, **changes):
+    def __init__(
+        self,
+        generator: LifeGenerator,
+        fps: float,
+        options: LifeOptions | None = None,
+        lookahead_s: float = LOOKAHEAD_S,
+        **changes,
+    ):
         if not (math.isfinite(fps) and fps > 0):
             raise InputError(f"fps must be a positive number, got {fps!r}")
+        if not 0.0 <= float(lookahead_s) <= LOOKAHEAD_S:
+            raise InputError(f"life look-ahead must be between 0 and {LOOKAHEAD_S} s, got {lookahead_s!r}")
+        self.lookahead_s = float(lookahead_s)
         self.fps = float(fps)
         self.options = opt = replace(options or generator.options, **changes)
         self._gen = generator
@@ -502,7 +519,7 @@ class LifeStream:
         if self._done:
             raise InputError("the life stream is finished: no more phones")
         self._seq.append((str(phone).upper(), float(start), float(end)))
-        return self._emit(self.known_until - LOOKAHEAD_S)
+        return self._emit(self.known_until - self.lookahead_s)
 
     def finish(self) -> LifeChunk:
         """No more phones: the rest of the frames, to the last phone's end."""
@@ -526,7 +543,7 @@ class LifeStream:
         blink = np.zeros(len(times))
         gaze = np.zeros((len(times), 2)) if opt.gaze_target is None else np.tile(opt.gaze_target, (len(times), 1))
         if opt.blink:
-            self._blinks.advance(times[-1] + 1.0 / fps if self._done else until, seq)
+            self._blinks.advance(times[-1] + 1.0 / fps if self._done else until, seq, not self._done)
             blink = blink_track(np.asarray(self._blinks.onsets), times)
         if opt.gaze:
             self._gaze.advance(horizon, [a for a, _ in ph])

@@ -358,14 +358,7 @@ class MotionStream:
 
 
 def _concat(tracks):
-    t0 = tracks[0]
-    return LifeTrack(
-        t0.fps,
-        *(
-            np.concatenate([getattr(t, k) for t in tracks])
-            for k in ("head_rotation", "head_translation", "blink", "gaze")
-        ),
-    )
+    return LifeTrack.concat(tracks)
 
 
 @dataclass
