@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from conftest import have
 
-from thinkhead_native import live
+from thinkhead_native import facemesh, live
 from thinkhead_native import phones as P
 from thinkhead_native.audio import decode_audio
 from thinkhead_native.build import alignment
@@ -333,3 +333,29 @@ def test_cli_draws_the_whole_head_with_its_life(grid, tmp_path, monkeypatch, lif
     rots = np.array([p[:3, :3] for p in poses])
     assert np.abs(rots - np.eye(3)).max() > 1e-3  # the head turns, and the picture shows it
     assert moving > 10
+
+
+@pytest.mark.corpus
+@pytest.mark.skipif(not have("ffmpeg"), reason="needs ffmpeg")
+def test_cli_mask_shows_the_head_pose(grid, tmp_path, monkeypatch):
+    from thinkhead_native.face.render.renderer import Renderer
+
+    drawn: dict[str, list] = {"on": [], "off": []}
+    render = Renderer.render
+    a, _ = grid["bbaf2n"]
+    wav = tmp_path / "speech.wav"
+    _write_wav(wav, a[8000:40000])
+    for life in drawn:
+
+        def spy(self, points, out=None, life=life):
+            drawn[life].append(np.array(points))
+            return render(self, points, out=out)
+
+        monkeypatch.setattr(Renderer, "render", spy)
+        args = [str(wav), "-o", str(tmp_path / f"{life}.mp4"), "--size", "160x120", "--face", "mask", "--life", life]
+        assert live_main([*args, "-q"]) == 0
+    on, off = np.array(drawn["on"]), np.array(drawn["off"])
+    assert on.shape == off.shape == (50, 468, 3)
+    # The same mouth (the same phones), turned and moved by the head's pose: the stable points move.
+    stable = list(facemesh.STABLE)
+    assert (np.abs(on[:, stable] - off[:, stable]).max(axis=(1, 2)) > 0.1).sum() > 25

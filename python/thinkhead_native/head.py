@@ -34,6 +34,7 @@ from .face.head.life import HeadLife
 from .face.head.renderer import HeadRenderer, phones_at, play_head
 from .face.head.retarget import Retargeter
 from .face.render import Renderer, play
+from .face.render.life import MaskLife
 from .face.video import VideoWriter
 from .motion.database import MotionDatabase
 from .motion.generator import Generator, GeneratorOptions, Motion
@@ -386,6 +387,14 @@ class TalkingHead:
         for _, chunk in self._point_chunks(utt, fps):
             yield from chunk
 
+    def mask_points(self, utt: Utterance, fps: float = DEFAULT_FPS):
+        """The mask's points per frame, with the utterance's life (lids, head pose) when it has
+        one and the database has the 468 face points (face/render/life.py)."""
+        mask = MaskLife()
+        if utt.life is None or not mask.applies(self.db.mean.reshape(-1, 3)):
+            return self._points(utt, fps)
+        return mask.frames(self.life_at(utt, fps, utt.motion.n_frames(fps)), self._points(utt, fps))
+
     def head_frames(self, utt: Utterance, fps: float = DEFAULT_FPS):
         """(head vertices, phone, the head's 4x4 model matrix or None) per frame."""
         for (verts, phone), pose in zip(self.head_frames_vertices(utt, fps), self.head_poses(utt, fps)):
@@ -424,7 +433,7 @@ class TalkingHead:
                 yield hr.render(verts, phone=phone, out=buf, pose=pose)
             return
         r = self.renderer(size, backend, texture)
-        for pts in self._points(utt, fps):
+        for pts in self.mask_points(utt, fps):
             yield r.render(pts, out=buf)
 
     @_serialised
@@ -451,7 +460,7 @@ class TalkingHead:
             )
         else:
             r = self.renderer(size, backend, texture)
-            draw, items = (lambda pts, out: r.render(pts, out=out)), self._points(utt, fps)
+            draw, items = (lambda pts, out: r.render(pts, out=out)), self.mask_points(utt, fps)
         drawing = [0.0]
 
         def timed(item, out):
@@ -496,7 +505,7 @@ class TalkingHead:
         use_tex = self.db.texture is not None
         return play(
             self.db.triangles,
-            utt.motion.points(fps),
+            np.asarray(list(self.mask_points(utt, fps))),
             fps,
             audio=utt.wav_path,
             width=int(size[0]),

@@ -70,6 +70,7 @@ def main(argv=None):
     from .. import phones as ph
     from ..face.head.renderer import HeadWindow
     from ..face.render import Window, start_audio
+    from ..face.render.life import MaskLife
     from ..face.video import VideoWriter
     from ..head import TalkingHead
     from ..motion.life_generator import LifeOptions, parse_life
@@ -151,6 +152,7 @@ def main(argv=None):
             vw = VideoWriter(args.output, w, h, args.fps, audio_wav=wav)
 
         lh = LiveHead(head, args.fps, points=True, lag_frames=args.lag_frames)
+        mask = MaskLife()
 
         def show(chunk):
             if whole:
@@ -160,7 +162,10 @@ def main(argv=None):
                     if win is not None and not win.should_close:
                         win.show((verts, phone, pose))
                 return
-            for pts in chunk.frames:
+            pts_frames = chunk.frames
+            if chunk.life is not None and mask.applies(pts_frames[0]):
+                pts_frames = mask.frames(chunk.life.track, pts_frames)
+            for pts in pts_frames:
                 if vw is not None:
                     vw.write(renderer.render(pts, out=buf))
                 if win is not None and not win.should_close:
