@@ -155,3 +155,32 @@ def test_all_or_nothing_removes_the_rest_when_a_rename_fails(tmp_path):
         a.mkdir()  # the target became a folder after its write: its rename fails
     assert err.value.filename == str(a)
     assert names(tmp_path) == ["a.txt"] and a.is_dir()
+
+
+def test_render_pictures_are_all_or_nothing(tmp_path):
+    """`render --pictures`: when the last picture cannot be written (its path is a folder), the
+    earlier ones are not left behind and an old picture stays as it was."""
+    out = tmp_path / "pics"
+    out.mkdir()
+    (out / "face_closed.png").write_bytes(b"the old picture")
+    (out / "face_textured_open.png").mkdir()  # the last picture of the shipped database
+    r = subprocess.run(
+        [PY, "-m", "thinkhead_native.render", "--pictures", out, "--size", "64x48"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    one_line(r, 1, "face_textured_open.png")
+    assert (out / "face_closed.png").read_bytes() == b"the old picture"
+    assert sorted(p.name for p in out.iterdir()) == ["face_closed.png", "face_textured_open.png"]
+    (out / "face_textured_open.png").rmdir()
+    r = subprocess.run(
+        [PY, "-m", "thinkhead_native.render", "--pictures", out, "--size", "64x48"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    names = ["face_closed.png", "face_open.png", "face_textured_closed.png", "face_textured_open.png"]
+    assert sorted(p.name for p in out.iterdir()) == names
+    assert (out / "face_closed.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

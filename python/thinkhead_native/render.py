@@ -14,6 +14,7 @@ from .cli import ArgumentParser, image_size, main_guard
 def main(argv=None) -> int:
     # Imported inside the guard (numpy and the C++ core take a moment): Ctrl-C is one line.
     from .face.render import BACKENDS, ENV_VAR, render_pictures
+    from .files import all_or_nothing
 
     ap = ArgumentParser(
         prog="python -m thinkhead_native.render", description="Render pictures of the face (mouth closed and open)."
@@ -26,9 +27,12 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", choices=BACKENDS, help=f"GL backend (default: ${ENV_VAR} or osmesa)")
     args = ap.parse_args(argv)
     width, height = args.size
-    for p in render_pictures(
-        args.pictures, width, height, db=args.db, closed=args.closed, opened=args.opened, backend=args.backend
-    ):
+    # All or nothing: a picture that cannot be written leaves none of the others (nor replaces them).
+    with all_or_nothing():
+        written = render_pictures(
+            args.pictures, width, height, db=args.db, closed=args.closed, opened=args.opened, backend=args.backend
+        )
+    for p in written:
         print(p)
     return 0
 
