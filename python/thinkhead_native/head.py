@@ -361,22 +361,23 @@ class TalkingHead:
         return self._renderers[key]
 
     @_serialised_items
-    def head_frames_vertices(self, utt: Utterance, fps: float = DEFAULT_FPS):
-        """(head vertices (N, 3) float32, phone or None) per frame: the generated points'
-        displacements from the rest face, retargeted (ARKit weights, then the direct deformation)."""
+    def head_frames(self, utt: Utterance, fps: float = DEFAULT_FPS):
+        """(head vertices (N, 3) float32, phone or None, the head's 4x4 model matrix or None) per
+        frame: the generated points' displacements from the rest face, retargeted (ARKit weights,
+        then the direct deformation), with the utterance's lids, eyes and pose when it has life."""
         _, rt, rest = self.head_model()
         phones = phones_at(utt.motion.phones, utt.motion.bounds, utt.motion.frame_times(fps))
+        life = self.life_at(utt, fps, utt.motion.n_frames(fps)) if utt.life is not None else None
         # HEAD_CHUNK frames at a time: one C++ call for their weights, matrix products for the
         # rest, and memory bounded however long the utterance.
-        life = self.life_at(utt, fps, utt.motion.n_frames(fps)) if utt.life is not None else None
         for a, points in self._point_chunks(utt, fps):
             _, verts = rt.combined_frames(rt.displacements(points, rest))
-            if life is None:
-                yield from zip(verts, phones[a : a + len(points)])
-                continue
             for k, (v, phone) in enumerate(zip(verts, phones[a : a + len(points)]), start=a):
-                k = min(k, life.n_frames - 1)
-                yield self.head_life.eyes(v, life.blink[k], life.gaze[k]), phone
+                if life is None:
+                    yield v, phone, None
+                else:
+                    moved, pose = self.head_life.frame(life, k, v)
+                    yield moved, phone, pose
 
     def _point_chunks(self, utt: Utterance, fps: float):
         """(first frame, face points (<= HEAD_CHUNK, 468, 3)) of the utterance at `fps`, made a
@@ -397,10 +398,10 @@ class TalkingHead:
             return self._points(utt, fps)
         return mask.frames(self.life_at(utt, fps, utt.motion.n_frames(fps)), self._points(utt, fps))
 
-    def head_frames(self, utt: Utterance, fps: float = DEFAULT_FPS):
-        """(head vertices, phone, the head's 4x4 model matrix or None) per frame."""
-        for (verts, phone), pose in zip(self.head_frames_vertices(utt, fps), self.head_poses(utt, fps)):
-            yield verts, phone, pose
+    def head_frames_vertices(self, utt: Utterance, fps: float = DEFAULT_FPS):
+        """(head vertices, phone) per frame: `head_frames` without the pose."""
+        for verts, phone, _ in self.head_frames(utt, fps):
+            yield verts, phone
 
     @property
     def head_life(self) -> HeadLife:
@@ -493,16 +494,16 @@ class TalkingHead:
     def play(self, utt: Utterance, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, face: str = DEFAULT_FACE) -> dict:
         """Play the utterance live in a GLFW window (needs a display), with its sound."""
         if check_face(face) == "head":
-            frames = list(self.head_frames_vertices(utt, fps))
+            frames = list(self.head_frames(utt, fps))
             return play_head(
                 self.head_model()[0],
-                [v for v, _ in frames],
-                [p for _, p in frames],
+                [v for v, _, _ in frames],
+                [p for _, p, _ in frames],
                 fps,
                 audio=utt.wav_path,
                 width=int(size[0]),
                 height=int(size[1]),
-                poses=self.head_poses(utt, fps),
+                poses=[m for _, _, m in frames],
             )
         use_tex = self.db.texture is not None
         return play(

@@ -184,19 +184,12 @@ class LiveHead:
         bounds = [known[0][1]] + [e for _, _, e in known] if known else [0.0]
         phones = phones_at(names, bounds, chunk.times)
         life = None if chunk.life is None else chunk.life.track
+        if life is None:
+            return [(v, phone, None) for v, phone in zip(verts, phones)]
         out = []
         for k, (v, phone) in enumerate(zip(verts, phones)):
-            if life is None:
-                out.append((v, phone, None))
-                continue
-            j = min(k, life.n_frames - 1)
-            out.append(
-                (
-                    head_life.eyes(v, life.blink[j], life.gaze[j]),
-                    phone,
-                    head_life.model_matrix(life.head_rotation[j], life.head_translation[j]),
-                )
-            )
+            moved, pose = head_life.frame(life, k, v)
+            out.append((moved, phone, pose))
         return out
 
 

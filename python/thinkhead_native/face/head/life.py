@@ -53,11 +53,11 @@ class HeadLife:
         m[:3, 3] = self.pivot - rot @ self.pivot + np.asarray(translation, np.float64)
         return m
 
-    def frames(self, life: LifeTrack, vertices):
-        """(vertices, model matrix) per frame of `life` over an iterable of head vertices."""
-        for i, v in enumerate(vertices):
-            j = min(i, life.n_frames - 1)
-            yield (
-                self.eyes(v, life.blink[j], life.gaze[j]),
-                self.model_matrix(life.head_rotation[j], life.head_translation[j]),
-            )
+    def frame(self, life: LifeTrack, k: int, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(vertices, model matrix) of frame `k` of `life` on one frame's head vertices (a track
+        shorter than the frames holds its last frame)."""
+        j = min(k, life.n_frames - 1)
+        return (
+            self.eyes(vertices, life.blink[j], life.gaze[j]),
+            self.model_matrix(life.head_rotation[j], life.head_translation[j]),
+        )
