@@ -39,6 +39,18 @@ def have(tool: str) -> bool:
     return shutil.which(tool) is not None
 
 
+def one_line(r, code, *must):
+    """The command `r` (a CompletedProcess) failed with exit `code` and one line `error: ...`,
+    no traceback, that holds every string in `must`; that line."""
+    assert r.returncode == code, (r.returncode, r.stderr[-2000:])
+    assert "Traceback" not in r.stderr, r.stderr[-3000:]
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr[-3000:]
+    for m in must:
+        assert m in lines[0], (m, lines[0])
+    return lines[0]
+
+
 #: Building a database from video tracks faces with mediapipe and OpenCV (the build extra);
 #: mediapipe pins numpy<2, so a numpy 2 environment has neither and these tests skip there.
 needs_tracking = pytest.mark.skipif(

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import tomllib
-from conftest import have
+from conftest import have, one_line
 
 from thinkhead_native.version import __version__
 
@@ -33,16 +33,6 @@ def cli(tool, *args, **kw):
     return subprocess.run(
         [PY, "-m", f"thinkhead_native.{tool}", *map(str, args)], capture_output=True, text=True, timeout=300, **kw
     )
-
-
-def one_line(r, code, *must):
-    assert r.returncode == code, (r.returncode, r.stderr[-2000:])
-    assert "Traceback" not in r.stderr, r.stderr[-3000:]
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr[-3000:]
-    for m in must:
-        assert m in lines[0], (m, lines[0])
-    return lines[0]
 
 
 @pytest.fixture

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import have
+from conftest import have, one_line
 
 PY = sys.executable
 SEG = "#\n0.30 100 pau\n0.38 100 b\n0.45 100 ih\n0.52 100 n\n0.80 100 uw\n1.20 100 pau\n"
@@ -31,16 +31,6 @@ def cli(tool, *args, timeout=300, **kw):
     return subprocess.run(
         [PY, "-m", f"thinkhead_native.{tool}", *map(str, args)], capture_output=True, text=True, timeout=timeout, **kw
     )
-
-
-def one_line(r, code, *must):
-    assert r.returncode == code, (r.returncode, r.stderr[-2000:])
-    assert "Traceback" not in r.stderr, r.stderr[-3000:]
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr[-3000:]
-    for m in must:
-        assert m in lines[0], (m, lines[0])
-    return lines[0]
 
 
 def names(d: Path) -> list[str]:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import have
+from conftest import have, one_line
 
 from thinkhead_native.files import all_or_nothing, atomic_output
 
@@ -31,16 +31,6 @@ def cli(*args, **kw):
     return subprocess.run(
         [PY, "-m", "thinkhead_native.run", *map(str, args)], capture_output=True, text=True, timeout=300, **kw
     )
-
-
-def one_line(r, code, *must):
-    assert r.returncode == code, (r.returncode, r.stderr[-2000:])
-    assert "Traceback" not in r.stderr, r.stderr[-3000:]
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr[-3000:]
-    for m in must:
-        assert m in lines[0], (m, lines[0])
-    return lines[0]
 
 
 def names(d: Path) -> list[str]:
