@@ -42,7 +42,7 @@ from .motion.life import LifeTrack
 from .motion.life_generator import LifeGenerator, LifeOptions
 from .motion.stream import MotionStream, stream_utterances
 from .speech import tts
-from .speech.timing import PhoneTiming, check_matches_audio, read_timing, read_words
+from .speech.timing import PhoneTiming, check_matches_audio, read_timing_words
 
 DEFAULT_FPS = 25.0
 DEFAULT_SIZE = (640, 480)
@@ -279,7 +279,8 @@ class TalkingHead:
         timing_name, words = "the timing", ()
         if isinstance(timing, (str, Path)):
             # a TextGrid's word tier or a JSON timing's words; other formats carry none
-            timing_name, words, timing = str(timing), read_words(timing), read_timing(timing)
+            timing_name = str(timing)
+            timing, words = read_timing_words(timing)
         t0 = time.perf_counter()
         motion = self.generator.generate(timing)
         samples = rate = None

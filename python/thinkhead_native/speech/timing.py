@@ -762,13 +762,30 @@ def read_timing(path, format: str | None = None) -> PhoneTiming:
     if the file has a ``#`` header line, else HTK/MOCHA), else from the content.
     """
     path = Path(path)
+    return _phones_of(path, *_timing_source(path, format))
+
+
+def read_timing_words(path, format: str | None = None) -> tuple[PhoneTiming, tuple]:
+    """`read_timing` and `read_words` of one file, read and decoded once."""
+    path = Path(path)
+    data, fmt, text = _timing_source(path, format)
+    words = _words_of(path, fmt, text)
+    return _phones_of(path, data, fmt, text), words
+
+
+def _timing_source(path: Path, format: str | None) -> tuple[bytes, str | None, str]:
+    """(the file's bytes, its format from `format` or the extension (None: not known yet), its
+    text), read once (bounded) for the phone and the word readers."""
     if format is not None and format not in _PARSERS:
         raise InputError(f"{path}: unknown timing format {format!r}; expected one of {', '.join(FORMATS)}")
     data = _read_bytes(path)
+    fmt = format or _EXT.get(path.suffix.lower())
+    return data, fmt, _decode(path, data, allow_utf16=fmt in (None, "textgrid"))
+
+
+def _phones_of(path: Path, data: bytes, fmt: str | None, text: str) -> PhoneTiming:
     if not data.strip():
         raise InputError(f"{path}:1: empty file; expected phone timings")
-    fmt = format or _EXT.get(path.suffix.lower())
-    text = _decode(path, data, allow_utf16=fmt in (None, "textgrid"))
     if fmt == "lab":
         fmt = "seg" if _has_hash_line(text) else "htk"
     if fmt is None:
@@ -818,9 +835,11 @@ def read_words(path, format: str | None = None) -> tuple:
     "word", "orthography"), a JSON timing's "words" list; () for other formats or none there.
     Pauses ("sil", "sp", empty) are left out; a word must lie within 0 .. its end, in order."""
     path = Path(path)
-    data = _read_bytes(path)
-    fmt = format or _EXT.get(path.suffix.lower())
-    text = _decode(path, data, allow_utf16=fmt in (None, "textgrid"))
+    _, fmt, text = _timing_source(path, format)
+    return _words_of(path, fmt, text)
+
+
+def _words_of(path: Path, fmt: str | None, text: str) -> tuple:
     fmt = fmt or _sniff(text)
     if fmt == "textgrid":
         tier = next((t for t in _textgrid_tiers(path, text) if t[0].strip().lower() in WORD_TIER_NAMES), None)
