@@ -122,3 +122,17 @@ def test_each_lip_point_lands_on_the_lip_that_moves_as_it_does(head):
     lips = np.array(sorted(set(facemesh.LIPS) - {61, 78, 291, 308}))
     assert np.all(drop[lips][ratio[lips] < 0.2] < 8) and np.all(drop[lips][ratio[lips] > 0.8] > 20)
     assert np.corrcoef(drop, ratio)[0, 1] > 0.7
+
+
+def test_every_point_of_the_lip_rings_lands_on_its_own_lip(head):
+    """All 72 ring points, not only the 40 contour points: an upper-lip point on the head's lower
+    lip held the lower lip up when the jaw opened (the ragged inner edge), and a lower-lip point
+    near a corner on the upper lip pulled the upper lip down."""
+    from thinkhead_native.face.head.registration import LOWER_LIP, MOUTH_CORNERS, UPPER_LIP, jaw_ratio_of_head
+
+    assert len(set(UPPER_LIP) | set(LOWER_LIP) | set(MOUTH_CORNERS)) == 80
+    assert set(facemesh.LIPS) <= set(UPPER_LIP) | set(LOWER_LIP) | set(MOUTH_CORNERS)
+    reg = head.registration
+    ratio = jaw_ratio_of_head(head)[head.triangles[reg.triangle]]  # (468, 3) at each point's corners
+    assert ratio[list(UPPER_LIP)].max() <= 0.5
+    assert ratio[list(LOWER_LIP)].min() > 0.5

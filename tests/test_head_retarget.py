@@ -5,7 +5,13 @@ import pytest
 
 from thinkhead_native.errors import InputError
 from thinkhead_native.face.head import load_head_asset
-from thinkhead_native.face.head.retarget import OPPOSED_PAIRS, REGION_MM, Retargeter, held_out_sentences
+from thinkhead_native.face.head.retarget import (
+    OPPOSED_PAIRS,
+    REGION_MM,
+    MouthEdges,
+    Retargeter,
+    held_out_sentences,
+)
 from thinkhead_native.motion.database import MotionDatabase
 
 
@@ -225,3 +231,28 @@ def test_the_direct_map_is_cached_and_a_damaged_entry_is_made_again(recorded):
     w3, v3 = Retargeter(head).combined_frames(recorded[:3])
     np.testing.assert_array_equal(v1, v3)
     assert Retargeter(head, smoothness=0.7).linear_maps_file() != path
+
+
+def test_the_open_mouth_has_smooth_lip_edges_that_never_cross(rt):
+    """Recorded frames with the mouth open (4 mm or more in the middle), by the combined method:
+    seen from the front the upper lip's lower edge and the lower lip's upper edge bend smoothly
+    from column to column (1 mm apart) and the lower lip stays below the upper one everywhere. With
+    upper-lip points registered on the lower lip, the lower lip's edge was pulled up in spikes
+    (bends of 1.1 mm and up, the lips crossing by 1 mm)."""
+    db = MotionDatabase.load()
+    rest = db.points(db.rest_pcs()[None])[0]
+    edges = MouthEdges(rt.head)
+    up0, low0 = edges(rt.head.vertices)
+    assert np.abs(up0 - low0).max() < 1.0  # at rest the lips meet all along the middle
+    seen = 0
+    for s in held_out_sentences(db, 8, seed=3):
+        pts = db.points(db.pcs[db.offsets[s] : db.offsets[s + 1]][::10])
+        _, verts = rt.combined_frames(rt.displacements(pts, rest))
+        for v in verts:
+            up, low = edges(v)
+            if up[len(up) // 2] - low[len(low) // 2] < 4.0:
+                continue
+            seen += 1
+            assert edges.roughness(up) < 0.6 and edges.roughness(low) < 0.75
+            assert (up - low).min() > 0.5
+    assert seen >= 20

@@ -35,7 +35,7 @@ from ...cli import ArgumentParser, main_guard
 from ...errors import InputError, UsageError
 from ...motion.database import MotionDatabase
 from .asset import ARKIT_NAMES, FORMAT_VERSION, asset_from_arrays, default_asset_path, write_asset_file
-from .registration import jaw_ratio_of_points, register
+from .registration import register
 from .source import BASE_MESH, FACE_UNIT_DIR, MACRO_DIR, TEXTURE_DIR, AnnySource, parse_obj, read_target
 
 MM_PER_DM = 100.0
@@ -344,7 +344,7 @@ def add_registration(arrays: dict, meta: dict, db, log=print) -> dict:
     meta["registration"]; returns the fit report."""
     head = asset_from_arrays(arrays, meta)
     rest = db.points(db.rest_pcs()[None])[0]
-    reg, report = register(head, rest, jaw_ratio_of_points(db))
+    reg, report = register(head, rest)
     arrays["reg_triangle"] = reg.triangle
     arrays["reg_bary"] = reg.bary
     arrays["reg_residual"] = reg.residual

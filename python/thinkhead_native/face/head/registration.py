@@ -10,8 +10,9 @@
 4. Non-rigid: a few rounds of moving every point part of the way to its closest skin point, the
    moves smoothed over the MediaPipe mesh's neighbours (so neighbouring points stay neighbours),
    then a final closest-point projection giving each point a skin triangle and barycentric
-   coordinates. The lip points search only the lip that moves as they do (upper or jaw), judged
-   from the database's motion and the head's jawOpen.
+   coordinates. The 72 points of MediaPipe's lip rings (all but the mouth's corners) search only
+   their own lip on the head: the upper lip's points the skin that stays when the jaw opens, the
+   lower lip's the skin that drops with it (judged by the head's jawOpen).
 
 The residual reported is the distance from each similarity-fitted rest point to its final surface
 point: how far the speaker's face shape differs from the head's where the points land.
@@ -23,6 +24,22 @@ import numpy as np
 
 from ... import facemesh
 from .asset import HeadAsset, Registration
+
+# MediaPipe's lip rings (its face-mesh annotations lipsUpperOuter, lipsUpperSemiOuter,
+# lipsUpperSemiInner, lipsUpperInner and the lower ones), without the corners the rings share.
+UPPER_LIP = (
+    (185, 40, 39, 37, 0, 267, 269, 270, 409)
+    + (184, 74, 73, 72, 11, 302, 303, 304, 408)
+    + (183, 42, 41, 38, 12, 268, 271, 272, 407)
+    + (191, 80, 81, 82, 13, 312, 311, 310, 415)
+)
+LOWER_LIP = (
+    (146, 91, 181, 84, 17, 314, 405, 321, 375)
+    + (77, 90, 180, 85, 16, 315, 404, 320, 307)
+    + (96, 89, 179, 86, 15, 316, 403, 319, 325)
+    + (95, 88, 178, 87, 14, 317, 402, 318, 324)
+)
+MOUTH_CORNERS = (61, 291, 76, 306, 62, 292, 78, 308)  # where the lips meet: either lip
 
 NON_RIGID_ROUNDS = 5
 NON_RIGID_STEP = 0.6
@@ -199,14 +216,11 @@ def _smooth(field: np.ndarray, nb: list[np.ndarray], passes: int) -> np.ndarray:
     return field
 
 
-def register(
-    head: HeadAsset, rest_points: np.ndarray, jaw_ratio=None, icp_rounds: int = 60
-) -> tuple[Registration, dict]:
+def register(head: HeadAsset, rest_points: np.ndarray, icp_rounds: int = 60) -> tuple[Registration, dict]:
     """Fit the (468, 3) database rest face to the head; returns the registration and a report.
 
-    `jaw_ratio` (468,): how far each point follows the jaw in the database's motion (see
-    `jaw_ratio_of_points`); with it the lip points land on the lip that moves as they do (an upper
-    lip point never on the head's lower lip), else they land wherever is closest."""
+    The lips' points land on their own lip (`UPPER_LIP`, `LOWER_LIP`): an upper-lip point never on
+    the head's lower lip, where it would hold the lower lip up when the jaw opens."""
     rest = np.asarray(rest_points, np.float64).reshape(-1, 3)
     if rest.shape != (facemesh.N_POINTS, 3):
         raise ValueError(f"expected {facemesh.N_POINTS} points, got {rest.shape}")
@@ -261,17 +275,13 @@ def register(
     dst = np.vstack([first[held], np.array(list(moved.values()))])
     warped = thin_plate_warp(fitted[src_idx], dst, fitted)
 
-    # Lip points search only the lip that moves as they do.
+    # Lip points search only their own lip: the upper lip's the skin that stays when the head's
+    # jaw opens, the lower lip's the skin that drops with it.
     group = -np.ones(len(rest), np.int64)
-    group_tris = {}
-    if jaw_ratio is not None:
-        jaw_ratio = np.asarray(jaw_ratio, np.float64)
-        if jaw_ratio.shape != (len(rest),):
-            raise ValueError(f"jaw_ratio must have {len(rest)} values, got {jaw_ratio.shape}")
-        lips = np.array(facemesh.LIPS)
-        group[lips] = (jaw_ratio[lips] > 0.5).astype(np.int64)
-        corner_ratio = jaw_ratio_of_head(head)[tris]
-        group_tris = {0: corner_ratio.max(axis=1) <= 0.5, 1: corner_ratio.min(axis=1) > 0.5}
+    group[list(UPPER_LIP)] = 0
+    group[list(LOWER_LIP)] = 1
+    corner_ratio = jaw_ratio_of_head(head)[tris]
+    group_tris = {0: corner_ratio.max(axis=1) <= 0.5, 1: corner_ratio.min(axis=1) > 0.5}
 
     # 4. Non-rigid: smoothed moves towards the surface, then the final projection.
     nb = _neighbours(len(rest))

@@ -359,6 +359,52 @@ class Retargeter:
         return np.einsum("pk,pkd->pd", self._bary, v[self._corners]) - self.rest_corr
 
 
+class MouthEdges:
+    """The mouth opening's edges seen from the front, on any vertices of `head`: per column x (mm,
+    every `step_mm` over the middle `reach` of the way to each mouth corner) the lowest point of the
+    upper lip and the highest of the lower lip (y, mm). The lips are the skin triangles round the
+    mouth that stay when the head's jaw opens (upper) or drop with it (lower), by its jawOpen."""
+
+    def __init__(self, head: HeadAsset, step_mm: float = 1.0, reach: float = 0.7):
+        from .registration import head_mouth_landmarks, jaw_ratio_of_head
+
+        mouth = head_mouth_landmarks(head)
+        corner_x = 0.5 * (mouth["mouth_corner_left"][0] - mouth["mouth_corner_right"][0])
+        y0 = 0.5 * (mouth["upper_lip_inner"][1] + mouth["lower_lip_inner"][1])
+        z0 = max(mouth["upper_lip_inner"][2], mouth["lower_lip_inner"][2])
+        ratio = jaw_ratio_of_head(head)
+        tri = head.triangles[head.part("skin").triangle_slice]
+        c = head.vertices[tri].mean(axis=1)
+        near = (np.abs(c[:, 0]) < corner_x + 4) & (np.abs(c[:, 1] - y0) < 15) & (c[:, 2] > z0 - 20)
+        r = ratio[tri]
+        self.upper_tris = tri[near & (r.max(axis=1) <= 0.5)]
+        self.lower_tris = tri[near & (r.min(axis=1) > 0.5)]
+        n = int(reach * corner_x / step_mm)
+        self.xs = step_mm * np.arange(-n, n + 1)
+
+    @staticmethod
+    def _extreme(v: np.ndarray, tris: np.ndarray, xs: np.ndarray, sign: float) -> np.ndarray:
+        """Per column x, the largest sign * y where the triangles' edges cross the plane at x."""
+        edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+        a, b = v[edges[:, 0]], v[edges[:, 1]]
+        dx = b[:, 0] - a[:, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (xs[None, :] - a[:, None, 0]) / dx[:, None]
+        y = a[:, None, 1] + t * (b[:, None, 1] - a[:, None, 1])
+        ok = (t >= 0) & (t <= 1) & np.isfinite(t)
+        return sign * np.where(ok, sign * y, -np.inf).max(axis=0)
+
+    def __call__(self, vertices) -> tuple[np.ndarray, np.ndarray]:
+        """(upper lip's lowest y, lower lip's highest y) per column of `xs`, mm."""
+        v = np.asarray(vertices, np.float64)
+        return self._extreme(v, self.upper_tris, self.xs, -1.0), self._extreme(v, self.lower_tris, self.xs, 1.0)
+
+    @staticmethod
+    def roughness(edge: np.ndarray) -> float:
+        """The largest bend of an edge: max |second difference| of y over neighbouring columns (mm)."""
+        return float(np.abs(np.diff(edge, 2)).max())
+
+
 def held_out_sentences(db, n: int = 50, seed: int = 0) -> np.ndarray:
     """`n` sentence indices of the database chosen by a fixed seed."""
     rng = np.random.default_rng(seed)
@@ -388,6 +434,8 @@ def evaluate(
     mask[::holdout_every] = False
     res: dict[str, dict[str, list[np.ndarray]]] = {m: {"all": [], "held_out": []} for m in ("none",) + METHODS}
     active: dict[str, list[int]] = {"weights": []}
+    edges = MouthEdges(head)
+    lips: list[tuple[float, float, float, float]] = []  # (opening, upper, lower roughness, narrowest gap)
     frames = 0
     for k, s in enumerate(idx):
         pcs = db.pcs[db.offsets[s] : db.offsets[s + 1]][::frame_step]
@@ -403,6 +451,10 @@ def evaluate(
                 f = rt.frame(delta, m, weights=w_all)
                 err = np.linalg.norm(rt.correspondence_motion(f.vertices) - delta, axis=1)
                 res[m]["all"].append(err)
+                if m == "combined":
+                    up, low = edges(f.vertices)
+                    gap = up - low
+                    lips.append((gap[len(gap) // 2], edges.roughness(up), edges.roughness(low), gap.min()))
                 f = rt.frame(delta, m, point_mask=mask, weights=w_held)
                 err = np.linalg.norm(rt.correspondence_motion(f.vertices) - delta, axis=1)
                 res[m]["held_out"].append(err[~mask])
@@ -433,6 +485,25 @@ def evaluate(
             "weight_max_p95": round(float(np.percentile(silent.max(1), 95)), 3),
         },
     }
+    # The lips' edges on the combined method's frames with the mouth open (4 mm or more apart in the middle).
+    lip = np.array(lips).reshape(-1, 4)
+    opened = lip[lip[:, 0] >= 4.0]
+    if len(opened):
+        out["mouth_edges_open"] = {
+            "frames": int(len(opened)),
+            "upper_roughness_mm": {
+                "p95": round(float(np.percentile(opened[:, 1], 95)), 3),
+                "max": round(float(opened[:, 1].max()), 3),
+            },
+            "lower_roughness_mm": {
+                "p95": round(float(np.percentile(opened[:, 2], 95)), 3),
+                "max": round(float(opened[:, 2].max()), 3),
+            },
+            "narrowest_gap_mm": {
+                "min": round(float(opened[:, 3].min()), 3),
+                "p5": round(float(np.percentile(opened[:, 3], 5)), 3),
+            },
+        }
     for m in ("none",) + METHODS:
         out[m] = {}
         for which in ("all", "held_out"):
