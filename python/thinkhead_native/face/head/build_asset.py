@@ -42,7 +42,7 @@ MM_PER_DM = 100.0
 # The cut sits this far below the `neck` joint (the base of the neck), in decimetres as
 # MakeHuman measures: low enough to keep the whole neck, above where the trapezius flares.
 CUT_BELOW_NECK_DM = 0.10
-TEXTURE_SIZE = 512
+TEXTURE_SIZE = 768  # 1.2 mm a texel over the brows: 512 drew them as a staircase of texels
 
 # The helper meshes kept, by part name: OBJ groups and the material they get.
 HELPER_PARTS = {
@@ -108,6 +108,25 @@ SKIN_REGIONS = (
     ("lips", (188, 112, 108), 0.9),
     ("inside-mouth", (96, 36, 38), 1.0),
 )
+
+
+# The eyebrows, painted into the skin texture over the brow ridge (the wheel has no eyebrow mesh):
+# a centre line through these points, each (mm from the eye's centre toward the head's side, mm
+# above it, the brow's height there in mm), from the inner end by the nose to the tail; mirrored
+# for the right brow. Placed where the Face Units browDown*, browInnerUp and browOuterUp* move the
+# skin most, so the brows move with them.
+BROW_LINE = (
+    (-17.0, 13.5, 7.0),
+    (-8.0, 15.5, 6.5),
+    (2.0, 16.8, 5.8),
+    (12.0, 16.5, 4.6),
+    (20.0, 13.5, 3.2),
+    (26.0, 9.5, 2.2),
+)
+BROW_COLOR = (52, 36, 27)  # sRGB: the hair cap's dark brown as the texture renders it
+BROW_OPACITY = 0.9
+BROW_SUBSAMPLES = 4  # per texel side, for each texel's coverage
+BROW_FEATHER_MM = 3.0  # the soft edge's width (the texture has about 1.9 mm a texel there)
 
 
 def macro_target_weights(
@@ -216,6 +235,80 @@ def paint_skin_texture(src: AnnySource, size: int = TEXTURE_SIZE) -> np.ndarray:
     return np.clip(np.rint(tex), 0, 255).astype(np.uint8)
 
 
+def _brow_density(points: np.ndarray, eye_centre: np.ndarray) -> np.ndarray:
+    """How much eyebrow (0..1) each head-frame point (K, 3) mm carries, for the brow over the eye at
+    `eye_centre`: by the point's distance, seen from the front, from the brow's centre line."""
+    side = 1.0 if eye_centre[0] > 0 else -1.0
+    ctrl = np.asarray(BROW_LINE, np.float64)
+    # The centre line, resampled every 0.25 mm of its length, and the brow's half height along it.
+    knots = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ctrl[:, :2], axis=0), axis=1))])
+    t = np.arange(0.0, knots[-1] + 1e-9, 0.25)
+    line = np.stack(
+        [eye_centre[0] + side * np.interp(t, knots, ctrl[:, 0]), eye_centre[1] + np.interp(t, knots, ctrl[:, 1])],
+        axis=1,
+    )
+    half = 0.5 * np.interp(t, knots, ctrl[:, 2])
+    d2 = ((points[:, None, :2] - line[None]) ** 2).sum(-1)
+    k = np.argmin(d2, axis=1)
+    dist = np.sqrt(d2[np.arange(len(points)), k])
+    density = np.clip((half[k] - dist) / BROW_FEATHER_MM + 0.5, 0.0, 1.0)
+    return density * (points[:, 2] > eye_centre[2])  # the face's front only, not the skull behind
+
+
+def paint_eyebrows(
+    texture: np.ndarray, vertices_mm: np.ndarray, uvs: np.ndarray, triangles: np.ndarray, eye_centres
+) -> np.ndarray:
+    """The skin texture with both eyebrows painted in: every texel of the skin triangles over a
+    brow (their rest positions `vertices_mm`, texture coordinates `uvs`, v down) takes the brow's
+    colour by its density (`_brow_density`)."""
+    size_v, size_u = texture.shape[:2]
+    alpha = np.zeros((size_v, size_u), np.float64)
+    ctrl = np.asarray(BROW_LINE)
+    v = np.asarray(vertices_mm, np.float64)
+    for eye in eye_centres:
+        eye = np.asarray(eye, np.float64)
+        side = 1.0 if eye[0] > 0 else -1.0
+        xs = eye[0] + side * ctrl[:, 0]
+        lo = np.array([xs.min() - 5, eye[1] + ctrl[:, 1].min() - 8])
+        hi = np.array([xs.max() + 5, eye[1] + ctrl[:, 1].max() + 8])
+        corners = v[triangles]  # (T, 3, 3)
+        normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        facing = normal[:, 2] > 0.25 * np.linalg.norm(normal, axis=1)  # not the eye socket's inside
+        near = (
+            (corners[:, :, :2].max(1) > lo).all(1)
+            & (corners[:, :, :2].min(1) < hi).all(1)
+            & (corners[:, :, 2].max(1) > eye[2])
+            & facing
+        )
+        for tri in triangles[near]:
+            q = uvs[tri].astype(np.float64) * [size_u, size_v]  # texel units
+            c0, r0 = np.floor(q.min(0) - 1).astype(int)
+            c1, r1 = np.ceil(q.max(0) + 1).astype(int)
+            cols, rows = np.meshgrid(np.arange(max(c0, 0), min(c1, size_u)), np.arange(max(r0, 0), min(r1, size_v)))
+            m = np.array([q[1] - q[0], q[2] - q[0]]).T
+            if abs(np.linalg.det(m)) < 1e-9:
+                continue
+            # Each texel's coverage: the density averaged over SUB x SUB samples in it (a box filter,
+            # so the bilinear lookup shows a soft edge, not a staircase of texels).
+            sub = (np.arange(BROW_SUBSAMPLES) + 0.5) / BROW_SUBSAMPLES
+            su, sv = (g.ravel() for g in np.meshgrid(sub, sub))
+            pix = np.stack([cols.ravel()[:, None] + su, rows.ravel()[:, None] + sv], -1).reshape(-1, 2)
+            b12 = np.linalg.solve(m, (pix - q[0]).T).T
+            bary = np.c_[1 - b12.sum(1), b12]
+            # Samples up to about a texel outside the triangle too, so filtering finds no skin seam.
+            inside = bary.min(1) > -1.0 / max(np.abs(m).max(), 1.0)
+            if not inside.any():
+                continue
+            dens = np.zeros(len(pix))
+            dens[inside] = _brow_density(bary[inside] @ v[tri], eye)
+            dens = dens.reshape(-1, len(su)).mean(1)
+            r, c = rows.ravel(), cols.ravel()
+            alpha[r, c] = np.maximum(alpha[r, c], dens)
+    a = (BROW_OPACITY * alpha)[..., None]
+    out = texture.astype(np.float64) * (1 - a) + np.asarray(BROW_COLOR, np.float64) * a
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
 def build_head(
     src: AnnySource, cut_below_neck_dm: float = CUT_BELOW_NECK_DM, texture_size: int = TEXTURE_SIZE, log=print
 ) -> tuple[dict, dict]:
@@ -299,6 +392,8 @@ def build_head(
     log(f"face units: 52, {offsets[-1]} vertex deltas; largest delta outside the head {dropped * MM_PER_DM:.2f} mm")
 
     texture = paint_skin_texture(src, texture_size)
+    skin_tris = tris[slice(*parts["skin"]["triangles"])]
+    texture = paint_eyebrows(texture, vertices_mm, uvs, skin_tris, [joints_mm["eye_left"], joints_mm["eye_right"]])
     arrays = {
         "vertices": vertices_mm,
         "uvs": uvs,
