@@ -297,7 +297,7 @@ def test_head_glb_reads_back_whole_with_pygltflib(head_glb, head):
     img = g.images[g.textures[0].source]
     view = g.bufferViews[img.bufferView]
     assert img.mimeType == "image/png"
-    assert _png_size(blob[view.byteOffset : view.byteOffset + view.byteLength]) == (512, 512)
+    assert _png_size(blob[view.byteOffset : view.byteOffset + view.byteLength]) == head.texture.shape[1::-1]
     # The animation: 52 weights in [0, 1] a frame, the head's rotation and translation.
     anim = g.animations[0]
     paths = [c.target.path for c in anim.channels]
