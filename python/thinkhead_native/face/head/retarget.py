@@ -37,6 +37,7 @@ from ...errors import InputError
 from ...files import atomic_output
 from ...motion.database import MotionDatabase
 from .asset import HeadAsset, load_head_asset
+from .registration import head_mouth_landmarks, jaw_ratio_of_head
 
 # Pairs that pull the same features opposite ways: at most one of each is active.
 OPPOSED_PAIRS = (
@@ -366,8 +367,6 @@ class MouthEdges:
     mouth that stay when the head's jaw opens (upper) or drop with it (lower), by its jawOpen."""
 
     def __init__(self, head: HeadAsset, step_mm: float = 1.0, reach: float = 0.7):
-        from .registration import head_mouth_landmarks, jaw_ratio_of_head
-
         mouth = head_mouth_landmarks(head)
         corner_x = 0.5 * (mouth["mouth_corner_left"][0] - mouth["mouth_corner_right"][0])
         y0 = 0.5 * (mouth["upper_lip_inner"][1] + mouth["lower_lip_inner"][1])
