@@ -394,7 +394,8 @@ class PySegmentIndex {
   }
 
   py::dict generate(const U8Array& phones, const DoubleArray& bounds, const U8Array& substitute,
-                    const GeneratorOptions& options, int last_stage, const std::optional<U8Array>& viseme) const {
+                    const GeneratorOptions& options, int last_stage, const std::optional<U8Array>& viseme,
+                    const std::optional<U8Array>& restriction) const {
     need_1d(phones, "phones");
     const py::ssize_t N = phones.shape(0);
     if (N == 0) throw py::value_error("the phone sequence is empty");
@@ -409,6 +410,10 @@ class PySegmentIndex {
     if (viseme) {
       need_1d(*viseme, "viseme");
       job.viseme = {viseme->data(), static_cast<std::size_t>(viseme->shape(0))};
+    }
+    if (restriction) {
+      need_1d(*restriction, "restriction", N);
+      job.restriction = {restriction->data(), static_cast<std::size_t>(N)};
     }
     job.last_stage = last_stage;
     const std::size_t F =
@@ -737,10 +742,13 @@ PYBIND11_MODULE(_core, m) {
       .def("nearest", &PySegmentIndex::nearest, "level"_a, "ids"_a, "vector"_a, "tau"_a, "cap"_a)
       .def("present", &PySegmentIndex::present)
       .def("generate", &PySegmentIndex::generate, "phones"_a, "bounds"_a, "substitute"_a, "options"_a,
-           "last_stage"_a = 3, "viseme"_a = py::none(),
+           "last_stage"_a = 3, "viseme"_a = py::none(), "restriction"_a = py::none(),
            "The whole generator in one call (GIL released) with GeneratorOptions `options`; last_stage 1 or 2 "
            "stops after the query or the selection; `viseme`, the (40,) viseme class table, is needed when "
-           "options.w_context > 0.")
+           "options.w_context > 0; `restriction`, (N,) uint8 per-phone flags (1 no triphone centred on it, "
+           "2 no piece across the boundary after it, 4 / 8 keep only entries whose source left / right "
+           "neighbour has another viseme class; generator.h RestrictFlag), is for the coverage-matched "
+           "evaluation.")
       .def_property_readonly("n_keys", &PySegmentIndex::n_keys)
       .def_property_readonly("n_indexed", &PySegmentIndex::n_indexed)
       .def_property_readonly("n_skipped", &PySegmentIndex::n_skipped);

@@ -39,6 +39,28 @@ void GeneratorJob::Validate() const {
   const double rate = index->db().rate;
   options.Validate(rate);
   detail::check_viseme(viseme, options);
+  if (!restriction.empty()) {
+    if (restriction.size() != N) {
+      throw std::invalid_argument("generator: restriction must have " + std::to_string(N) + " values (N), got " +
+                                  std::to_string(restriction.size()));
+    }
+    for (std::size_t i = 0; i < N; ++i) {
+      if (restriction[i] > kRestrictAll) {
+        throw std::invalid_argument("generator: restriction of phone " + std::to_string(i) + " is " +
+                                    std::to_string(restriction[i]) + ", expected flags 0.." +
+                                    std::to_string(kRestrictAll));
+      }
+      if ((restriction[i] & (kUnmatchedLeft | kUnmatchedRight)) && viseme.size() != kNumPhones) {
+        throw std::invalid_argument("generator: an unmatched-side restriction needs a viseme table");
+      }
+    }
+    if (viseme.size() == kNumPhones) {
+      for (int i = 0; i < kNumPhones; ++i) {
+        if (viseme[i] >= kNumPhones)
+          throw std::invalid_argument("viseme class out of range for phone " + std::to_string(i));
+      }
+    }
+  }
   if (last_stage < 1 || last_stage > 3) throw std::invalid_argument("last_stage must be 1, 2 or 3");
   if (last_stage < 3) return;
   const std::size_t need = output_frames(bounds.data(), N, rate) * index->db().n_pcs;
@@ -50,7 +72,7 @@ void GeneratorJob::Validate() const {
 
 void GeneratorJob::Run() const {
   Validate();
-  const detail::Context cx(*index, options);
+  const detail::Context cx(*index, options, restriction.empty() ? nullptr : restriction.data());
   const GeneratorOptions& opt = cx.options;
   const std::size_t N = phones.size(), K = cx.K;
   const double* b = bounds.data();
@@ -69,8 +91,9 @@ void GeneratorJob::Run() const {
   std::uint8_t codes[3];
   detail::unit_codes(L, codes);
   for (int u = 0; u < units; ++u) {
-    detail::query_unit(cx, qids.data(), b, viseme.empty() ? nullptr : viseme.data(), L, u, codes, u, store,
-                       [&](const Piece& p) { pieces.push_back(p); });
+    detail::query_unit(
+        cx, qids.data(), b, viseme.empty() ? nullptr : viseme.data(), L, u, codes, u, store,
+        [&](const Piece& p) { pieces.push_back(p); }, static_cast<int>(N));
   }
   const std::size_t P = pieces.size();
   // The result tables (ranks: chosen candidate ranks per piece, empty after stage 1).

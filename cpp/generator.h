@@ -57,6 +57,19 @@ enum LevelCode : std::int8_t {
 
 const char* phone_name(int id);  // the canonical phone set (phones.PHONES)
 
+// Per-phone restriction flags (GeneratorJob::restriction): what the database is to be treated
+// as lacking around phone i, for the coverage-matched evaluation (evaluate/covmatch.py), which
+// serves held-out sentences as a text's coverage report says that text is served.
+enum RestrictFlag : std::uint8_t {
+  kNoTriphone = 1,      // the triphone centred on phone i is not looked up (its unit splits)
+  kCutAfter = 2,        // no piece spans phones i and i + 1 (no diphone or triphone across)
+  kUnmatchedLeft = 4,   // a piece starting at i keeps only entries whose source phone before it
+                        // is in another viseme class than phone i - 1 (SIL before the utterance)
+  kUnmatchedRight = 8,  // the same on the right, for pieces ending at i; with both flags on a
+                        // piece, the entries differing on the most sides stay (all, if none differs)
+  kRestrictAll = 15
+};
+
 struct GeneratorResult {
   std::vector<std::int8_t> phone_level;  // (N,) LevelCode of the phone's own unit
   std::vector<std::int32_t> piece_first, piece_len, piece_unit, piece_level, piece_candidates;
@@ -73,6 +86,8 @@ struct GeneratorJob {
   Span<const std::uint8_t> viseme;      // kNumPhones viseme class ids (< kNumPhones); may be
                                         // empty when options.w_context == 0
   GeneratorOptions options;
+  // Empty, or N RestrictFlag bit sets (at most kRestrictAll); kUnmatched* need `viseme`.
+  Span<const std::uint8_t> restriction;
   Span<float> out;                    // stage 3: output_frames(bounds, rate) x K floats
                                       // (K = the database's PCs), row-major; else may be empty
   GeneratorResult* result = nullptr;  // optional
@@ -84,7 +99,9 @@ struct GeneratorJob {
   // phones; bounds of N + 1 values, finite and strictly increasing; substitute of kNumPhones;
   // every phone a canonical id whose query id the index holds; options.Validate(rate);
   // viseme of kNumPhones classes < kNumPhones when options.w_context > 0 (else empty or
-  // kNumPhones); last_stage 1, 2 or 3; at stage 3 out of output_frames(bounds, rate) x K.
+  // kNumPhones); restriction empty or of N flags <= kRestrictAll, with a viseme table of
+  // kNumPhones classes when a flag is kUnmatched*; last_stage 1, 2 or 3; at stage 3 out of output_frames(bounds, rate)
+  // x K.
   void Validate() const;
   // Validates, then runs the pipeline.
   void Run() const;

@@ -10,8 +10,8 @@
 
 namespace thinkhead::detail {
 
-Context::Context(const SegmentIndex& ix, const GeneratorOptions& o)
-    : index(ix), db(ix.db()), options(o), K(ix.db().n_pcs), rate(ix.db().rate), inv_sd(K) {
+Context::Context(const SegmentIndex& ix, const GeneratorOptions& o, const std::uint8_t* restriction)
+    : index(ix), db(ix.db()), options(o), restriction(restriction), K(ix.db().n_pcs), rate(ix.db().rate), inv_sd(K) {
   for (std::size_t c = 0; c < K; ++c) inv_sd[c] = 1.0 / std::sqrt(std::max(1e-12, static_cast<double>(db.variance[c])));
 }
 

@@ -30,10 +30,11 @@ constexpr double kJoinFrac[kJoinPoints] = {1.0 / 6.0, 0.5, 5.0 / 6.0};
 
 // What every step reads: the database, its index, the options, 1 / sd of each PC.
 struct Context {
-  Context(const SegmentIndex& index, const GeneratorOptions& options);
+  Context(const SegmentIndex& index, const GeneratorOptions& options, const std::uint8_t* restriction = nullptr);
   const SegmentIndex& index;
   const MotionDbView& db;
   GeneratorOptions options;
+  const std::uint8_t* restriction;  // (N,) RestrictFlag per phone (GeneratorJob), or null
   std::size_t K;
   double rate;
   std::vector<double> inv_sd;  // (K,)
@@ -63,7 +64,7 @@ struct CandidateStore {
   std::vector<std::int64_t> costs;
   std::size_t base = 0;  // global index of entries[0]
   // Scratch of the cascade and the ranking.
-  std::vector<std::int32_t> exact;
+  std::vector<std::int32_t> exact, restricted;
   std::vector<std::pair<std::int64_t, std::int32_t>> scratch;
 
   const std::int32_t* entries_of(const Piece& p) const { return entries.data() + (p.cand_begin - base); }
@@ -91,17 +92,59 @@ inline ContextTerm piece_context(const GeneratorOptions& o, const std::uint8_t* 
   return c;
 }
 
+// Whether the span of `level` phones from `first` may be looked up under `restriction`
+// (RestrictFlag per phone, or null: always): no kCutAfter inside it, and for a triphone no
+// kNoTriphone on its centre.
+inline bool span_allowed(const std::uint8_t* restriction, int level, int first) {
+  if (!restriction) return true;
+  for (int j = 0; j + 1 < level; ++j) {
+    if (restriction[first + j] & kCutAfter) return false;
+  }
+  return level < 3 || !(restriction[first + 1] & kNoTriphone);
+}
+
+// The entries of `all` that a piece of `len` phones from `first` keeps under `restriction`
+// (kUnmatchedLeft on its first phone, kUnmatchedRight on its last): those with the most
+// source neighbours, on the flagged sides, in another viseme class than the target's (query
+// ids `qids` of N phones; SIL beyond the utterance), written to `out`; `all` itself when no
+// flag applies or no entry differs on any flagged side.
+inline EntrySpan restrict_entries(const SegmentIndex& index, const std::uint8_t* restriction,
+                                  const std::uint8_t* viseme, const std::uint8_t* qids, int N, int len, int first,
+                                  EntrySpan all, std::vector<std::int32_t>& out) {
+  if (!restriction || !viseme) return all;
+  const bool left = restriction[first] & kUnmatchedLeft, right = restriction[first + len - 1] & kUnmatchedRight;
+  if (!left && !right) return all;
+  ContextTerm c;
+  c.viseme = viseme;
+  c.left = left ? viseme[first > 0 ? qids[first - 1] : 0] : -1;
+  c.right = right ? viseme[first + len < N ? qids[first + len] : 0] : -1;
+  int most = 0;
+  for (std::size_t i = 0; i < all.size; ++i) most = std::max(most, index.context_mismatches(all.data[i], c));
+  if (most == 0) return all;
+  out.clear();
+  for (std::size_t i = 0; i < all.size; ++i) {
+    if (index.context_mismatches(all.data[i], c) == most) out.push_back(all.data[i]);
+  }
+  return EntrySpan{out.data(), out.size()};
+}
+
 // The query cascade of one span: the `level` phones starting at `first` are looked up by
 // their query ids; entries whose onset-duration vector is within exact_tol of the target's
 // form the pool if there are any, else all entries do; found(level, first, codes, level_code,
 // pool, tv) then gets the pool and the target vector tv. A span the index lacks (or longer
 // than max_level) splits in two (a triphone into two diphones whose windows fall then rise,
-// a diphone into monophones), down to a phone the index lacks, which throws.
+// a diphone into monophones), down to a phone the index lacks, which throws. With a
+// `restriction` (N: the utterance's phones), a span it forbids (span_allowed) splits as if
+// absent, and restrict_entries (into `restricted`) narrows the entries of the others.
 template <class Found>
 void query_cascade(const SegmentIndex& index, const std::uint8_t* qids, const double* bounds, double exact_tol,
                    int max_level, int level, int first, const std::uint8_t* codes, std::vector<std::int32_t>& exact,
-                   Found&& found) {
-  const EntrySpan all = level <= max_level ? index.lookup(level, qids + first) : EntrySpan{nullptr, 0};
+                   Found&& found, const std::uint8_t* restriction = nullptr, const std::uint8_t* viseme = nullptr,
+                   int N = 0, std::vector<std::int32_t>* restricted = nullptr) {
+  EntrySpan all = level <= max_level && span_allowed(restriction, level, first) ? index.lookup(level, qids + first)
+                                                                                : EntrySpan{nullptr, 0};
+  if (all.size > 0 && restricted)
+    all = restrict_entries(index, restriction, viseme, qids, N, level, first, all, *restricted);
   if (all.size > 0) {
     double tv[3];
     for (int j = 1; j < level; ++j) tv[j - 1] = bounds[first + j] - bounds[first];
@@ -114,11 +157,15 @@ void query_cascade(const SegmentIndex& index, const std::uint8_t* qids, const do
   }
   if (level == 3) {
     const std::uint8_t left[2] = {codes[0], kFall}, right[2] = {kRise, codes[2]};
-    query_cascade(index, qids, bounds, exact_tol, max_level, 2, first, left, exact, found);
-    query_cascade(index, qids, bounds, exact_tol, max_level, 2, first + 1, right, exact, found);
+    query_cascade(index, qids, bounds, exact_tol, max_level, 2, first, left, exact, found, restriction, viseme, N,
+                  restricted);
+    query_cascade(index, qids, bounds, exact_tol, max_level, 2, first + 1, right, exact, found, restriction, viseme, N,
+                  restricted);
   } else if (level == 2) {
-    query_cascade(index, qids, bounds, exact_tol, max_level, 1, first, codes, exact, found);
-    query_cascade(index, qids, bounds, exact_tol, max_level, 1, first + 1, codes + 1, exact, found);
+    query_cascade(index, qids, bounds, exact_tol, max_level, 1, first, codes, exact, found, restriction, viseme, N,
+                  restricted);
+    query_cascade(index, qids, bounds, exact_tol, max_level, 1, first + 1, codes + 1, exact, found, restriction, viseme,
+                  N, restricted);
   } else {
     throw std::invalid_argument(std::string("the database has no entry for phone ") + phone_name(qids[first]));
   }
@@ -126,25 +173,29 @@ void query_cascade(const SegmentIndex& index, const std::uint8_t* qids, const do
 
 // The pieces of unit `unit` (its `level` phones from `first`, window codes `codes`): each
 // piece's `cap` best candidates (target cost plus the context term) are appended to `store`,
-// then on_piece(const Piece&) is called, in the order of the phones.
+// then on_piece(const Piece&) is called, in the order of the phones. N: the utterance's phones
+// (read only under cx.restriction).
 template <class OnPiece>
 void query_unit(const Context& cx, const std::uint8_t* qids, const double* bounds, const std::uint8_t* viseme,
-                int level, int first, const std::uint8_t* codes, int unit, CandidateStore& store, OnPiece&& on_piece) {
+                int level, int first, const std::uint8_t* codes, int unit, CandidateStore& store, OnPiece&& on_piece,
+                int N = 0) {
   const GeneratorOptions& o = cx.options;
-  query_cascade(cx.index, qids, bounds, o.exact_tol, o.max_level, level, first, codes, store.exact,
-                [&](int lev, int fst, const std::uint8_t* cds, int level_code, EntrySpan pool, const double* tv) {
-                  Piece p;
-                  p.first = fst;
-                  p.len = lev;
-                  p.unit = unit;
-                  p.level = level_code;
-                  for (int j = 0; j < lev; ++j) p.codes[j] = cds[j];
-                  p.cand_begin = store.end();
-                  const ContextTerm ctx = piece_context(o, viseme, qids, fst, lev, first + level);
-                  p.cand_count = cx.index.nearest(lev, pool, tv, o.tau, static_cast<std::size_t>(o.cap), store.entries,
-                                                  store.costs, store.scratch, &ctx);
-                  on_piece(static_cast<const Piece&>(p));
-                });
+  query_cascade(
+      cx.index, qids, bounds, o.exact_tol, o.max_level, level, first, codes, store.exact,
+      [&](int lev, int fst, const std::uint8_t* cds, int level_code, EntrySpan pool, const double* tv) {
+        Piece p;
+        p.first = fst;
+        p.len = lev;
+        p.unit = unit;
+        p.level = level_code;
+        for (int j = 0; j < lev; ++j) p.codes[j] = cds[j];
+        p.cand_begin = store.end();
+        const ContextTerm ctx = piece_context(o, viseme, qids, fst, lev, first + level);
+        p.cand_count = cx.index.nearest(lev, pool, tv, o.tau, static_cast<std::size_t>(o.cap), store.entries,
+                                        store.costs, store.scratch, &ctx);
+        on_piece(static_cast<const Piece&>(p));
+      },
+      cx.restriction, viseme, N, cx.restriction ? &store.restricted : nullptr);
 }
 
 // -- warp maps and sampling --------------------------------------------------------------------

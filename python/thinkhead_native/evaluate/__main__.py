@@ -6,6 +6,8 @@
         [--selection dp|original|kbest] [--warp c0|c1] [--smooth HZ] [--k K] [--cap N]
         [--tau S] [--exact-tol S] [--w-cont W] [--w-join W] [--max-level 1|2|3] [--w-context W]
         [--compare-options] [--cluster ADDRESS]
+    python -m thinkhead_native.evaluate --corpus DIR --coverage-matched TEXT_OR_FILE [--db DB]
+        [--seed N] [--voice kal|slt] [--fold-limit K] [--json OUT] [generator options]
 
 Every sentence is synthesised from its own forced-aligned phone timing with a database that
 does not contain it, and compared with its own tracked motion projected onto that database's
@@ -24,6 +26,16 @@ PCA basis (section 3 of the original, which held out sentences and reported R = 
   segment index and the learned model is retrained without them; unit selection alone and
   the blend with the model are both measured, over the speech and the held-out word. The
   PCA basis saw every sentence (docs/evaluation.md, "Unseen words", for the limits).
+- ``--coverage-matched TEXT_OR_FILE``: the expected quality of a text that has no recording.
+  The text's coverage report (what `python -m thinkhead_native.coverage` prints: per phone the
+  level that served it and its context match) is replayed, seeded, onto the held-out sentences
+  of the 10 sentence folds of ``--folds-by sentence`` (``--fold-limit K``: the first K): each
+  is synthesised from its recorded timing under the restrictions the text's coverage implies
+  (no triphone, no piece across a boundary, only candidates of another context, a stand-in
+  phone) and measured against its recording, unit selection alone and with the model. The text's,
+  the drawn and the realised (level, context) distributions are printed beside the R table.
+  Fold models are kept in the user cache (<cache>/folds/) and reused (evaluate/covmatch.py,
+  docs/evaluation.md "Coverage-matched").
 - neither: the shipped default database, with the same rule. It contains all GRID s1
   sentences, so this mode is for corpora of new recordings of the same speaker; for GRID s1
   itself use ``--folds``.
@@ -78,6 +90,16 @@ def main(argv=None):
         help="held-out folds inside the database (DB or the shipped one): 10 sentence folds, or "
         "one per word of a GRID slot (every sentence with it held out)",
     )
+    ap.add_argument(
+        "--coverage-matched",
+        metavar="TEXT_OR_FILE",
+        help="held-out sentences synthesised under the coverage of this text (the text, or a file of it)",
+    )
+    ap.add_argument("--seed", type=int, default=0, help="--coverage-matched: seed of the draws (default 0)")
+    ap.add_argument("--voice", default="kal", help="--coverage-matched: Festival voice of the text, kal or slt")
+    ap.add_argument(
+        "--fold-limit", type=positive(int), help="--coverage-matched: run only the first K of the 10 sentence folds"
+    )
     ap.add_argument("--json", help="write the summary and the per-sentence rows here")
     ap.add_argument("--plots", help="directory for the PNG figures")
     ap.add_argument(
@@ -101,6 +123,10 @@ def main(argv=None):
     if args.plot_ids and not args.plots:
         raise UsageError("--plot-ids needs --plots DIR")
     opts = Options(options_from_flags(args))
+    if args.coverage_matched is not None:
+        return coverage_matched(args, opts.generator)
+    if args.fold_limit:
+        raise UsageError("--fold-limit goes with --coverage-matched")
     if args.folds_by:
         return folds_by(args, opts.generator)
 
@@ -163,7 +189,7 @@ def folds_by(args, options) -> int:
     def log(msg):
         print(msg, file=sys.stderr, flush=True)
 
-    rows = run_heldout(db, args.folds_by, options, words, progress=True, log=log)
+    rows = run_heldout(db, args.folds_by, options, words, progress=True, log=log, cache=True)
     print(format_heldout(args.folds_by, rows, options.w_model))
     if args.json:
         doc = {
@@ -172,6 +198,50 @@ def folds_by(args, options) -> int:
             "options": options.to_dict(),
             "summary": summarise_heldout(rows),
             "sentences": rows,
+        }
+        with atomic_output(args.json) as tmp:
+            Path(tmp).write_text(json.dumps(finite(doc), indent=1, allow_nan=False))
+        print(f"JSON written to {args.json}")
+    return 0
+
+
+def coverage_matched(args, options) -> int:
+    """--coverage-matched: held-out sentences served as the text is (evaluate.covmatch)."""
+    from ..motion.database import MotionDatabase
+    from ..speech.tts import FESTIVAL_VOICES
+    from .covmatch import CELLS, distribution, format_covmatch, run_covmatch, summarise_covmatch, text_records
+    from .heldout import heldout_folds
+    from .report import finite
+
+    if args.folds or args.folds_by or args.compare_options or args.plots:
+        raise UsageError("--coverage-matched runs alone (not with --folds, --folds-by, --compare-options or --plots)")
+    if args.voice not in FESTIVAL_VOICES:
+        raise UsageError(f"unknown voice {args.voice!r}; choose one of {', '.join(FESTIVAL_VOICES)}")
+    if args.json:
+        check_output_path(args.json)
+
+    def log(msg):
+        print(msg, file=sys.stderr, flush=True)
+
+    db = MotionDatabase.load(args.db)
+    text = text_records(args.coverage_matched, db, args.voice, progress=True)
+    folds = heldout_folds(db, "sentence")[: args.fold_limit or None]
+    result = run_covmatch(db, text, options, args.seed, folds, progress=True, log=log, cache=True)
+    print(f"seed {args.seed}; folds: {', '.join(label for label, _ in folds)}")
+    print(format_covmatch(text, result, options.w_model))
+    if args.json:
+        cells = lambda d: {f"{lv}/{m}": d[lv, m] for lv, m in CELLS}  # noqa: E731
+        doc = {
+            "coverage_matched": text["source"],
+            "database": str(db.path),
+            "options": options.to_dict(),
+            "seed": args.seed,
+            "folds": [label for label, _ in folds],
+            "target": cells(distribution((r.level, r.match) for r in text["records"])),
+            "drawn": cells(distribution(result["drawn"])),
+            "realised": cells(distribution(result["realised"])),
+            "summary": summarise_covmatch(result),
+            "sentences": [{**r, "realised": cells(r["realised"])} for r in result["rows"]],
         }
         with atomic_output(args.json) as tmp:
             Path(tmp).write_text(json.dumps(finite(doc), indent=1, allow_nan=False))

@@ -21,6 +21,8 @@ held-out word's own frames.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import time
 from pathlib import Path
 
@@ -28,6 +30,7 @@ import numpy as np
 
 from .. import phones
 from ..build.corpus import NON_WORDS, align_path, read_grid_align
+from ..cache import cache_dir
 from ..cli import Progress
 from ..errors import InputError
 from ..motion import sliding_window as sw
@@ -78,12 +81,46 @@ def recorded_timing(db: MotionDatabase, s: int) -> list[tuple[str, float, float]
     ]
 
 
+def fold_model(db: MotionDatabase, held, samples, training: dict | None = None, cache: bool = False, log=None):
+    """The learned model of `db` trained without the sentences `held` (sliding_window.train_model).
+
+    cache: keep it in the user cache (``<cache>/folds/``, named after the database's checksum,
+    the held-out ids, the window configuration and the training), and reuse it there: a fold's
+    MLP takes minutes to train, and the coverage-matched run and the folds share the folds. A
+    cached model is used only when its file is tied to this database and its `trained_on` is
+    every sentence but `held` (else it is trained again)."""
+    held = sorted(held)
+    path = None
+    if cache:
+        key = json.dumps(
+            [held, dataclasses.asdict(sw.CHOSEN_CONFIG), sw.CHOSEN_EVERY, {**sw.CHOSEN_TRAINING, **(training or {})}],
+            sort_keys=True,
+        )
+        path = cache_dir() / "folds" / f"{sw.database_checksum(db)}-{hashlib.sha1(key.encode()).hexdigest()[:16]}.swm"
+        if path.is_file():
+            try:
+                model = sw.load_model(path, db)
+            except InputError:
+                model = None
+            if model is not None and model.trained_on == frozenset(db.sentence_ids) - set(held):
+                if log:
+                    log(f"fold model from the cache: {path}")
+                return model
+    model = sw.train_model(db, exclude=held, samples=samples, **(training or {}))
+    if model.trained_on & set(held):
+        raise AssertionError("a fold's model saw its held-out sentences")
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        sw.save_model(model, path, db, training)
+    return model
+
+
 def lip_aperture(db: MotionDatabase, pcs) -> np.ndarray | None:
     """(F,) lip aperture (mm) of PC frames, or None when the database lacks the lip points."""
     return distances(db.points(pcs), db.point_ids).get("lip_aperture")
 
 
-def _measure(db, motion, rec, rec_lip, span) -> dict:
+def measure_motion(db, motion, rec, rec_lip, span) -> dict:
     fps = float(db.source_rate)
     syn = motion.at_fps(fps)
     n = min(len(syn), len(rec))
@@ -102,23 +139,23 @@ def run_heldout(
     log=None,
     folds=None,
     training: dict | None = None,
+    cache: bool = False,
 ) -> list[dict]:
     """Every fold of `by` (or `folds`, [(label, ids)]): its model trained without it
-    (sliding_window.CHOSEN_TRAINING with `training` applied), its sentences synthesised and
-    measured. Rows: {"id", "fold", "unit": {"pc1", "lip", "word_pc1", "word_lip"}, "blend": {...}}."""
+    (sliding_window.CHOSEN_TRAINING with `training` applied; `cache`: see fold_model), its
+    sentences synthesised and measured. Rows: {"id", "fold", "unit": {"pc1", "lip", "word_pc1",
+    "word_lip"}, "blend": {...}}."""
     options = options or GeneratorOptions()
     folds = folds if folds is not None else heldout_folds(db, by, words)
     where = {sid: i for i, sid in enumerate(db.sentence_ids)}
     slot = GRID_SLOTS.index(by) if by in GRID_SLOTS else None
     fps = float(db.source_rate)
-    samples = sw.all_samples(db, sw.CHOSEN_CONFIG, every=sw.CHOSEN_EVERY) if options.w_model > 0 else None
+    samples = LazySamples(db) if options.w_model > 0 else None
     rows: list[dict] = []
     bar = Progress(sum(len(f) for _, f in folds), f"held out by {by}", enabled=None if progress else False)
     for label, held in folds:
         t0 = time.perf_counter()
-        model = sw.train_model(db, exclude=held, samples=samples, **(training or {})) if samples is not None else None
-        if model is not None and model.trained_on & set(held):
-            raise AssertionError("a fold's model saw its held-out sentences")
+        model = fold_model(db, held, samples, training, cache, log) if samples is not None else None
         gen = Generator(db, options, exclude=held, model=model)
         for sid in held:
             s = where[sid]
@@ -130,11 +167,11 @@ def run_heldout(
             speech = speech_span(timing, len(rec), fps)
             row: dict = {"id": sid, "fold": label}
             for name, motion in (("unit", unit), ("blend", m)):
-                row[name] = _measure(db, motion, rec, rec_lip, speech)
+                row[name] = measure_motion(db, motion, rec, rec_lip, speech)
                 if slot is not None and words and sid in words:
                     a, b, _ = words[sid][slot]
                     frames = slice(int(np.ceil(a * fps - 1e-6)), int(np.floor(b * fps + 1e-6)) + 1)
-                    w = _measure(db, motion, rec, rec_lip, frames)
+                    w = measure_motion(db, motion, rec, rec_lip, frames)
                     row[name].update(word_pc1=w["pc1"], word_lip=w["lip"])
             rows.append(row)
             bar.update(1, sid)
@@ -142,6 +179,19 @@ def run_heldout(
             log(f"fold {label}: {len(held)} sentences in {time.perf_counter() - t0:.0f} s")
     bar.close()
     return rows
+
+
+class LazySamples:
+    """sliding_window.all_samples of a database, computed on first use (not at all when every
+    fold's model comes from the cache); unpacks as the tuple train_model takes."""
+
+    def __init__(self, db):
+        self.db, self._value = db, None
+
+    def __iter__(self):
+        if self._value is None:
+            self._value = sw.all_samples(self.db, sw.CHOSEN_CONFIG, every=sw.CHOSEN_EVERY)
+        return iter(self._value)
 
 
 def summarise_heldout(rows: list[dict]) -> dict:

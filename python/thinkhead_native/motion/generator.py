@@ -367,14 +367,24 @@ class Generator:
         ids, bounds = parse_timing(timing)
         return self.generate_arrays(ids, bounds)
 
-    def generate_arrays(self, ids, bounds) -> Motion:
-        """Motion for phone ids (N,) and boundaries (N+1,) already validated."""
+    def generate_arrays(self, ids, bounds, *, restriction=None, query_ids=None) -> Motion:
+        """Motion for phone ids (N,) and boundaries (N+1,) already validated.
+
+        For the coverage-matched evaluation (evaluate/covmatch.py): restriction, (N,) uint8
+        per-phone flags of what the database is treated as lacking (cpp/generator.h
+        RestrictFlag), and query_ids, (N,) phone ids to look up instead of `ids` (a stand-in
+        phone per phone); the learned model still reads `ids`."""
         ids = np.ascontiguousarray(ids, np.uint8)
         bounds = np.ascontiguousarray(bounds, np.float64)
+        qids = ids if query_ids is None else np.ascontiguousarray(query_ids, np.uint8)
+        if qids.shape != ids.shape:
+            raise InputError(f"query_ids: {len(qids)} phones for {len(ids)}")
         sub = self.substitute
-        for i in np.flatnonzero(sub[ids] == 255):
-            raise InputError(f"phone {i} ({phones.PHONES[ids[i]]}): the database has no phone to stand in for it")
-        raw = self.index.generate(ids, bounds, sub, self.options, viseme=VISEME_TABLE)
+        for i in np.flatnonzero(sub[qids] == 255):
+            raise InputError(f"phone {i} ({phones.PHONES[qids[i]]}): the database has no phone to stand in for it")
+        if restriction is not None:
+            restriction = np.ascontiguousarray(restriction, np.uint8)
+        raw = self.index.generate(qids, bounds, sub, self.options, viseme=VISEME_TABLE, restriction=restriction)
         pcs = raw.pop("pcs")
         w = self.model_weight
         if w > 0:
@@ -389,7 +399,7 @@ class Generator:
             end=float(bounds[-1]),
             phones=[phones.PHONES[i] for i in ids],
             bounds=bounds,
-            query_phones=[phones.PHONES[i] for i in sub[ids]],
+            query_phones=[phones.PHONES[i] for i in sub[qids]],
             raw=raw,
             _points_fn=self.db.points,
         )

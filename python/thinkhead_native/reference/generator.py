@@ -352,9 +352,39 @@ def sample(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
     return x0 + frac[:, None] * (x1 - x0)
 
 
-def _pieces(ix: Index, qids, bounds, options: GeneratorOptions, viseme=None) -> list[Piece]:
+#: Per-phone restriction flags (cpp/generator.h RestrictFlag).
+NO_TRIPHONE, CUT_AFTER, UNMATCHED_LEFT, UNMATCHED_RIGHT = 1, 2, 4, 8
+
+
+def _allowed(restriction, level: int, first: int) -> bool:
+    if restriction is None:
+        return True
+    if any(restriction[first + j] & CUT_AFTER for j in range(level - 1)):
+        return False
+    return level < 3 or not restriction[first + 1] & NO_TRIPHONE
+
+
+def _restricted(ix: Index, restriction, viseme, qids, level: int, first: int, entries: np.ndarray) -> np.ndarray:
+    """The entries a piece keeps under the unmatched-side flags: those differing from the
+    target's neighbours on the most flagged sides (all when none differs)."""
+    if restriction is None or viseme is None:
+        return entries
+    left = bool(restriction[first] & UNMATCHED_LEFT)
+    right = bool(restriction[first + level - 1] & UNMATCHED_RIGHT)
+    if not (left or right):
+        return entries
+    vis = np.asarray(viseme, np.int64)
+    n = len(qids)
+    lc = int(vis[qids[first - 1] if first > 0 else 0]) if left else -1
+    rc = int(vis[qids[first + level] if first + level < n else 0]) if right else -1
+    miss = ix.context_mismatches(entries, vis, lc, rc)
+    return entries[miss == miss.max()] if len(entries) and miss.max() > 0 else entries
+
+
+def _pieces(ix: Index, qids, bounds, options: GeneratorOptions, viseme=None, restriction=None) -> list[Piece]:
     """The query cascade: every unit's pieces and their candidates (viseme: the (40,) class
-    table of the context cost, needed when options.w_context > 0)."""
+    table of the context cost, needed when options.w_context > 0; restriction: (N,) flags,
+    NO_TRIPHONE ..., or None)."""
     N = len(qids)
     cap, exact_tol, tau = options.cap, options.exact_tol, options.tau
     max_level, w_context = options.max_level, options.w_context
@@ -373,7 +403,8 @@ def _pieces(ix: Index, qids, bounds, options: GeneratorOptions, viseme=None) -> 
 
     def request(level, first, codes, unit):
         ids = qids[first : first + level]
-        allv = ix.lookup(level, ids) if level <= max_level else np.zeros(0, np.int32)
+        allv = ix.lookup(level, ids) if level <= max_level and _allowed(restriction, level, first) else []
+        allv = _restricted(ix, restriction, viseme, qids, level, first, np.asarray(allv, np.int32))
         if len(allv):
             tv = [bounds[first + j] - bounds[first] for j in range(1, level)]
             tv.append(bounds[first + level] - bounds[first])
@@ -418,13 +449,21 @@ def _result(pieces: list[Piece], ranks, N: int) -> dict:
 
 
 def generate(
-    ix: Index, phones, bounds, substitute, options: GeneratorOptions | None = None, last_stage=3, viseme=None
+    ix: Index,
+    phones,
+    bounds,
+    substitute,
+    options: GeneratorOptions | None = None,
+    last_stage=3,
+    viseme=None,
+    restriction=None,
 ) -> dict:
     """The whole generator with `options` (default GeneratorOptions()); returns the same dict
     as _core.SegmentIndex.generate (stopping after the query (last_stage 1) or the selection
     (2) as it does; spans longer than max_level phones split without a lookup; w_context > 0:
     the context cost of diphone and monophone pieces with the (40,) viseme class table
-    `viseme` (phones.VISEME_CLASS_IDS), which it then needs, as the C++ generator does)."""
+    `viseme` (phones.VISEME_CLASS_IDS), which it then needs, as the C++ generator does;
+    restriction: (N,) per-phone flags as the C++ generator's, or None)."""
     options = GeneratorOptions() if options is None else options
     options.validate()
     phones = np.asarray(phones, np.int64)
@@ -436,7 +475,13 @@ def generate(
         raise ValueError("generator: w_context > 0 needs a viseme table")
     selection, warp_kind, smooth_hz = options.selection, int(options.warp), options.smooth_hz
     k, w_cont, w_join = options.k, options.w_cont, options.w_join
-    pieces = _pieces(ix, qids, bounds, options, viseme)
+    if restriction is not None:
+        restriction = np.asarray(restriction, np.int64)
+        if restriction.shape != (N,) or (restriction < 0).any() or (restriction > 15).any():
+            raise ValueError(f"generator: restriction must be {N} flags 0..15")
+        if (restriction & (UNMATCHED_LEFT | UNMATCHED_RIGHT)).any() and viseme is None:
+            raise ValueError("generator: an unmatched-side restriction needs a viseme table")
+    pieces = _pieces(ix, qids, bounds, options, viseme, restriction)
     P = len(pieces)
     if last_stage == 1:
         return _result(pieces, [[] for _ in pieces], N)
