@@ -222,7 +222,7 @@ def test_bad_input_is_one_line(tmp_path):
     r = subprocess.run([*base, "--coverage-matched", str(tmp_path / "empty.txt")], capture_output=True, text=True)
     one_line(r, 1, "empty.txt", "no text")
     r = subprocess.run(
-        [*base, "--coverage-matched", "Hello there.", "--folds-by", "letter"], capture_output=True, text=True
+        [*base, "--coverage-matched", "Hello there.", "--compare-options"], capture_output=True, text=True
     )
     one_line(r, 2, "runs alone")
     r = subprocess.run([*base, "--fold-limit", "2"], capture_output=True, text=True)

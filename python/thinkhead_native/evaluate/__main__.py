@@ -29,7 +29,9 @@ PCA basis (section 3 of the original, which held out sentences and reported R = 
 - ``--coverage-matched TEXT_OR_FILE``: the expected quality of a text that has no recording.
   The text's coverage report (what `python -m thinkhead_native.coverage` prints: per phone the
   level that served it and its context match) is replayed, seeded, onto the held-out sentences
-  of the 10 sentence folds of ``--folds-by sentence`` (``--fold-limit K``: the first K): each
+  of the 10 sentence folds of ``--folds-by sentence`` (or of the folds of another
+  ``--folds-by`` protocol, where the learned model has not seen the held-out word either;
+  ``--fold-limit K``: the first K folds): each
   is synthesised from its recorded timing under the restrictions the text's coverage implies
   (no triphone, no piece across a boundary, only candidates of another context, a stand-in
   phone) and measured against its recording, unit selection alone and with the model. The text's,
@@ -97,9 +99,7 @@ def main(argv=None):
     )
     ap.add_argument("--seed", type=int, default=0, help="--coverage-matched: seed of the draws (default 0)")
     ap.add_argument("--voice", default="kal", help="--coverage-matched: Festival voice of the text, kal or slt")
-    ap.add_argument(
-        "--fold-limit", type=positive(int), help="--coverage-matched: run only the first K of the 10 sentence folds"
-    )
+    ap.add_argument("--fold-limit", type=positive(int), help="--coverage-matched: run only the first K folds")
     ap.add_argument("--json", help="write the summary and the per-sentence rows here")
     ap.add_argument("--plots", help="directory for the PNG figures")
     ap.add_argument(
@@ -210,11 +210,11 @@ def coverage_matched(args, options) -> int:
     from ..motion.database import MotionDatabase
     from ..speech.tts import FESTIVAL_VOICES
     from .covmatch import CELLS, distribution, format_covmatch, run_covmatch, summarise_covmatch, text_records
-    from .heldout import heldout_folds
+    from .heldout import grid_words, heldout_folds
     from .report import finite
 
-    if args.folds or args.folds_by or args.compare_options or args.plots:
-        raise UsageError("--coverage-matched runs alone (not with --folds, --folds-by, --compare-options or --plots)")
+    if args.folds or args.compare_options or args.plots:
+        raise UsageError("--coverage-matched runs alone (not with --folds, --compare-options or --plots)")
     if args.voice not in FESTIVAL_VOICES:
         raise UsageError(f"unknown voice {args.voice!r}; choose one of {', '.join(FESTIVAL_VOICES)}")
     if args.json:
@@ -225,9 +225,11 @@ def coverage_matched(args, options) -> int:
 
     db = MotionDatabase.load(args.db)
     text = text_records(args.coverage_matched, db, args.voice, progress=True)
-    folds = heldout_folds(db, "sentence")[: args.fold_limit or None]
+    by = args.folds_by or "sentence"
+    words = grid_words(args.corpus, db.sentence_ids) if by != "sentence" else None
+    folds = heldout_folds(db, by, words)[: args.fold_limit or None]
     result = run_covmatch(db, text, options, args.seed, folds, progress=True, log=log, cache=True)
-    print(f"seed {args.seed}; folds: {', '.join(label for label, _ in folds)}")
+    print(f"seed {args.seed}; folds by {by}: {', '.join(label for label, _ in folds)}")
     print(format_covmatch(text, result, options.w_model))
     if args.json:
         cells = lambda d: {f"{lv}/{m}": d[lv, m] for lv, m in CELLS}  # noqa: E731
@@ -236,6 +238,7 @@ def coverage_matched(args, options) -> int:
             "database": str(db.path),
             "options": options.to_dict(),
             "seed": args.seed,
+            "folds_by": by,
             "folds": [label for label, _ in folds],
             "target": cells(distribution((r.level, r.match) for r in text["records"])),
             "drawn": cells(distribution(result["drawn"])),
