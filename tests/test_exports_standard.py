@@ -1,6 +1,6 @@
 """Exports that standard rigs and tools take as they are: ARKit weights, the whole-head glTF (read back
 with pygltflib and played in Blender), speech timing (JSON, TextGrid read by praatio, WAV), visemes
-for TalkingHead, and MPEG-4 FAP with its direction rules and FAP 1 (read by a strict reader)."""
+for TalkingHead, and MPEG-4 FAP with its directions, ranges, FAP 1 and FAP 2 (read by a strict reader)."""
 
 import json
 import shutil
@@ -513,18 +513,41 @@ def test_run_exports_the_speech_festival_said(tmp_path):
 
 
 # --------------------------------------------------------------------------- MPEG-4 FAP
-#: The FAPs the standard defines as unidirectional (values >= 0), by number.
-MPEG4_UNIDIRECTIONAL = {3, 14, 41, 42, 48}
+#: The FAPs the standard defines as unidirectional (values >= 0), by number: open_jaw, thrust_jaw,
+#: lift_l_cheek, lift_r_cheek, tongue_roll.
+MPEG4_UNIDIRECTIONAL = {3, 14, 41, 42, 47}
+# ISO/IEC 14496-2 Table C-1 as the MPEG-4 FBA decoder of visage|SDK sets its defaults
+# (CFBADecoder::init, FBADecoder.cpp): FAP number -> (quantiser step, I-frame max |quantised value|,
+# P-frame max |quantised change|), written out here apart from the package's copy.
+TABLE_C1 = {3: (4, 1080, 360), 4: (2, 600, 180), 5: (2, 1860, 600)}
+TABLE_C1.update({n: (2, 600, 180) for n in (6, 7, 8, 9, 12, 13)})
+TABLE_C1.update({10: (2, 1860, 600), 11: (2, 1860, 600), 14: (1, 600, 180)})
+TABLE_C1.update({n: (1, 1080, 360) for n in (15, 16, 17)})
+TABLE_C1.update({18: (1, 420, 180), 19: (1, 1080, 600), 20: (1, 1080, 600), 21: (1, 600, 240), 22: (1, 600, 240)})
+TABLE_C1.update({23: (128, 1200, 420), 24: (128, 1200, 420), 25: (128, 900, 300), 26: (128, 900, 300)})
+TABLE_C1.update({27: (1, 600, 180), 28: (1, 600, 180), 29: (1, 420, 120), 30: (1, 420, 120)})
+TABLE_C1.update({n: (2, 900, 360) for n in range(31, 37)})
+TABLE_C1.update({37: (1, 900, 300), 38: (1, 900, 300), 39: (2, 900, 300), 40: (2, 900, 300)})
+TABLE_C1.update({41: (2, 600, 180), 42: (2, 600, 180), 47: (512, 1080, 420)})
+TABLE_C1.update({n: (1, 1080, 420) for n in (43, 44, 45, 46)})
+TABLE_C1.update({n: (170, 1860, 600) for n in (48, 49, 50)})
+TABLE_C1.update({n: (2, 600, 180) for n in (51, 53, 54, 55, 56, 59, 60)})
+TABLE_C1.update({n: (2, 1860, 600) for n in (52, 57, 58)})
+TABLE_C1.update({61: (1, 540, 120), 62: (1, 540, 120), 63: (1, 680, 180), 64: (1, 900, 180)})
+TABLE_C1.update({65: (1, 900, 240), 66: (1, 900, 240), 67: (1, 900, 300), 68: (1, 900, 300)})
 
 
 def strict_fap(path):
     """A strict reader of the ASCII FAP file (XFace's layout): header "2.1 name fps frames", then per
-    frame a line of 68 mask bits and a line "frame v...", FAP 1 as four integers, FAP 2 as six."""
+    frame a line of 68 mask bits and a line "frame v...", FAP 1 as four integers, FAP 2 as six.
+    Every value must be within its FAP's range (Table C-1: the I-frame range times the step, from 0
+    when unidirectional) and change from the frame before by at most the P-frame range times the step."""
     lines = [ln for ln in Path(path).read_text(encoding="ascii").splitlines() if not ln.startswith("#")]
     head = lines[0].split()
     assert len(head) == 4 and head[0] == "2.1" and float(head[2]) > 0
     n = int(head[3])
     assert len(lines) == 1 + 2 * n
+    assert set(TABLE_C1) == set(range(3, 69))
     frames, mask0 = [], None
     for k in range(n):
         mask = [int(x) for x in lines[1 + 2 * k].split()]
@@ -543,6 +566,17 @@ def strict_fap(path):
         if 1 in row:
             sel1, sel2, blend, vdef = row[1]
             assert 0 <= sel1 <= 14 and 0 <= sel2 <= 14 and 0 <= blend <= 63 and vdef in (0, 1)
+        if 2 in row:
+            e1, i1, e2, i2, init, edef = row[2]
+            assert 0 <= e1 <= 6 and 0 <= e2 <= 6 and 0 <= i1 <= 63 and 0 <= i2 <= 63 and {init, edef} <= {0, 1}
+        for fap, value in row.items():
+            if fap <= 2:
+                continue
+            step, i_max, p_max = TABLE_C1[fap]
+            low = 0 if fap in MPEG4_UNIDIRECTIONAL else -i_max * step
+            assert low <= value <= i_max * step, (k, fap, value)
+            if frames and fap in frames[-1]:
+                assert abs(value - frames[-1][fap]) <= p_max * step, (k, fap, value, frames[-1][fap])
         frames.append(row)
     return {"fps": float(head[2]), "mask": mask0, "frames": frames}
 
@@ -552,8 +586,9 @@ def test_fap_keeps_directions_and_sends_visemes(tmp_path, db):
     timing = [("SIL", 0.0, 0.3), ("P", 0.3, 0.4), ("AA", 0.4, 0.8), ("S", 0.8, 1.0), ("SIL", 1.0, 3.0)]
     out = export_all(motion, {"fap": tmp_path / "a.fap"}, speech=SpeechTrack(timing))
     fap = strict_fap(out["fap"])
-    assert fap["fps"] == motion.fps and fap["mask"][0] == 1 and fap["mask"][1] == 0
+    assert fap["fps"] == motion.fps and fap["mask"][0] == 1 and fap["mask"][1] == 1
     for row in fap["frames"]:
+        assert row[2] == [0, 0, 0, 0, 0, 0]  # FAP 2: the neutral face
         for num, value in row.items():
             if num in MPEG4_UNIDIRECTIONAL:
                 assert value >= 0, (num, value)
@@ -565,9 +600,50 @@ def test_fap_keeps_directions_and_sends_visemes(tmp_path, db):
         assert by_time[sel][0] == number[v]
         assert by_time[sel][2] >= 50
     # The package's own reader agrees with the strict one.
-    _, _, mask, vals, vis = read_fap(out["fap"], visemes=True)
+    _, _, mask, vals, vis, expr = read_fap(out["fap"], expressions=True)
     assert mask[:, 0].all() and (vis[:, 0] == [row[1][0] for row in fap["frames"]]).all()
     assert (vals[:, 2] == [row[3] for row in fap["frames"]]).all()
+    assert (expr == 0).all() and not mask[:, 1].any()
+
+
+def test_fap_sends_the_expression_asked_for(tmp_path, db):
+    motion = recorded_motion(db, sentence=5, step=24)
+    out = export_all(motion, {"fap": tmp_path / "a.fap"}, fap_expression=("joy", 40))
+    fap = strict_fap(out["fap"])
+    assert fap["mask"][0] == 0 and fap["mask"][1] == 1  # no speech: no visemes
+    assert all(row[2] == [1, 40, 0, 0, 0, 0] for row in fap["frames"])
+    out = export_all(motion, {"fap": tmp_path / "b.fap"}, fap_expression=(("sadness", 20), ("surprise", 63)))
+    assert strict_fap(out["fap"])["frames"][0][2] == [2, 20, 6, 63, 0, 0]
+    _, _, _, _, _, expr = read_fap(out["fap"], expressions=True)
+    assert (expr == [2, 20, 6, 63, 0, 0]).all()
+    for bad in ("glee", ("joy", 64), ("joy", 2.5)):
+        with pytest.raises(InputError) as e:
+            export_all(motion, {"fap": tmp_path / "c.fap"}, fap_expression=bad)
+        assert "\n" not in str(e.value) and "FAP 2" in str(e.value)
+    assert not (tmp_path / "c.fap").exists()
+
+
+def test_fap_values_stay_in_their_ranges(tmp_path, db):
+    """A jaw opened 20 cm in one frame: open_jaw is held at its range's end, and its change from
+    frame to frame at the P-frame range; the strict reader checks every value."""
+    desc = load_description()
+    neutral = desc.neutral
+    jaw = desc.shape_fields(neutral)[desc.shape_names.index("jawOpen")]  # the chin drops 10 mm
+    amounts = np.array([0.0, 20.0, 20.0, 20.0, 20.0, 0.0, -20.0])
+    motion = FaceMotion(
+        pcs=amounts[:, None], fps=25, mean=neutral.reshape(-1), basis=jaw.reshape(1, -1), triangles=fm.triangles()
+    )
+    faps, vals, units = fap_values(motion, desc)
+    col = {f.fap: j for j, f in enumerate(faps)}
+    assert 200 / units["MNS"] * 1024 > 4320  # the opening is beyond the range ...
+    assert vals[1, col[3]] == 4 * 1080 and vals[6, col[3]] == 0  # ... so it is held at its end
+    out = export_all(motion, {"fap": tmp_path / "a.fap"}, relax_silence=False)
+    frames = strict_fap(out["fap"])["frames"]
+    jaw_track = [row[3] for row in frames]
+    assert jaw_track[:5] == [0, 1440, 2880, 4320, 4320]  # 360 x 4 a frame at most
+    assert jaw_track[5:] == [2880, 1440]
+    text = out["fap"].read_text(encoding="ascii")
+    assert "Table C-1" in text and " changes held" in text
 
 
 def test_thrust_jaw_does_not_count_the_opening(db):

@@ -6,7 +6,7 @@
   or per named shape of a face description;
 - `fit_arkit`, `write_arkit_csv` / `write_arkit_json`: the 52 ARKit blendshape weights a frame,
   in [0, 1], by bounded regularised least squares on the head's Face Units;
-- `write_fap`: MPEG-4 facial animation parameters, classic ASCII .fap (with FAP 1 visemes);
+- `write_fap`: MPEG-4 facial animation parameters, classic ASCII .fap (FAP 1 visemes, FAP 2 expression);
 - `write_blendshapes_csv` / `write_blendshapes_json`: per-frame weights of the named shapes of
   your own face description (a rig of yours), solved by non-negative least squares;
 - `write_points_csv` / `write_pcs_csv`: the face points and the PC trajectories as CSV;
@@ -263,7 +263,7 @@ EXPORT_KINDS = {
     "glb": "glTF 2.0 binary of the whole head: meshes, materials, texture, 52 ARKit morph targets, head rotation",
     "glb_pcs": "glTF 2.0 binary of the database's face mesh: one morph target per PC (exact)",
     "glb_shapes": "glTF 2.0 binary with one morph target per named shape of the description",
-    "fap": "MPEG-4 FAP (ASCII .fap), FAP 1 visemes when the speech is known",
+    "fap": "MPEG-4 FAP (ASCII .fap), FAP 1 visemes when the speech is known, FAP 2 expression",
     "blendshapes": "ARKit blendshape weights per frame (or your description's shapes); .json: JSON, else CSV",
     "blendshapes_csv": "blendshape weights per frame, CSV",
     "blendshapes_json": "blendshape weights per frame, JSON",
@@ -286,6 +286,7 @@ def export_all(
     fps: float | None = None,
     speech: SpeechTrack | None = None,
     relax_silence: bool = True,
+    fap_expression=None,
 ) -> dict:
     """Write every export named in `targets` ({kind: path}, kinds in EXPORT_KINDS; None paths skipped).
 
@@ -294,6 +295,7 @@ def export_all(
     `fps`: export frame rate; None = the description's `fps`, or the motion's own rate if that
     is null. `speech`: the phone timing, words and sound (for the speech kinds and FAP 1); with it
     the face relaxes to rest in the silences (`rest_in_silence`) unless relax_silence=False.
+    `fap_expression`: the FAP file's FAP 2 (`fap.expression_fap`; None: the neutral face).
     Returns {kind: Path written} (the "csv" kind also adds "pcs_csv").
     """
     targets = {k: v for k, v in targets.items() if v is not None}
@@ -334,7 +336,7 @@ def export_all(
             write_glb(path, m, morphs="shapes", description=desc, weights=blend_weights())
         elif kind == "fap":
             vis = viseme_intervals(speech.timing) if speech is not None else None
-            write_fap(path, m, desc, visemes=vis)
+            write_fap(path, m, desc, visemes=vis, expression=fap_expression)
         elif kind in ("blendshapes", "blendshapes_csv", "blendshapes_json"):
             as_json = kind == "blendshapes_json" or (kind == "blendshapes" and path.suffix.lower() == ".json")
             if own_shapes:

@@ -18,11 +18,18 @@ FAPs are relative to the jaw. The standard's direction rules are kept:
   jaw swings the chin down and back (the description's jawOpen shape says how much per mm, at
   feature point 2.1), so that part is taken out rather than counted twice.
 
+- every value is within its FAP's range and changes from frame to frame by no more than the
+  P-frame range (ISO/IEC 14496-2 Annex C, Table C-1: `fap_range`, `fap_max_change`).
+
 FAP 1 (viseme) is sent when visemes are given (`write_fap(..., visemes=...)`): as XFace's reader
 takes it, four integers lead the frame's values: viseme_select1, viseme_select2, viseme_blend
 (0..63: the face is select1 * blend/63 + select2 * (1 - blend/63)) and viseme_def (0). The viseme
 of the frame's phone is select1; towards its neighbours it blends half way, so the blend is
-continuous at every boundary. FAP 2 (expression) is not sent: the motion carries no expression.
+continuous at every boundary. FAP 2 (expression) follows as six integers, XFace's
+ExpressionStruct: expression_select1, expression_intensity1 (0..63), expression_select2,
+expression_intensity2, init_face (0), expression_def (0); the face's expression is
+expression1 * intensity1/63 + expression2 * intensity2/63. The motion carries no emotion, so
+by default it is the neutral face (0 0 0 0 0 0); `expression=` sets one (`expression_fap`).
 """
 
 from __future__ import annotations
@@ -35,10 +42,55 @@ from .blendshapes import shape_matrix
 from .speech import MPEG4_VISEME_NUMBER
 
 N_FAPS = 68
-#: FAPs the standard defines in one direction only (values >= 0).
-UNIDIRECTIONAL = frozenset({3, 14, 41, 42, 48})
+#: FAPs the standard defines in one direction only (values >= 0): open_jaw, thrust_jaw,
+#: lift_l_cheek, lift_r_cheek, tongue_roll.
+UNIDIRECTIONAL = frozenset({3, 14, 41, 42, 47})
 #: How many values FAP 1 (viseme) and FAP 2 (expression) take in a frame line.
 HIGH_LEVEL_VALUES = {1: 4, 2: 6}
+
+# ISO/IEC 14496-2 Annex C, Table C-1: each FAP's quantiser step size and the largest quantised
+# value of an I frame and of a P frame (the change from the previous frame), as the MPEG-4 FBA
+# codec carries them: visage|SDK's FBA decoder (FBADecoder.cpp, CFBADecoder::init: QP/IQP and
+# Idefault_min/max, default_min/max, its "-edp" defaults from the reference codec), its encoder
+# (FBAEncoder.cpp, fba_cooondef_QP) with the same step sizes. A FAP's value (FAPU) is its
+# quantised value times the step (times FAP_QUANT, which the quantised ranges are divided by, so
+# the value range does not depend on it): decoder value = symbol * QP * fap_quant with
+# |symbol| <= max / fap_quant. The I-frame range bounds the value, the P-frame range its change
+# from one frame to the next.
+#: Quantiser step size of FAPs 1..68.
+FAP_STEP = (
+    (1, 1, 4, 2, 2, 2, 2, 2, 2, 2)
+    + (2, 2, 2, 1, 1, 1, 1, 1, 1, 1)
+    + (1, 1, 128, 128, 128, 128, 1, 1, 1, 1)
+    + (2, 2, 2, 2, 2, 2, 1, 1, 2, 2)
+    + (2, 2, 1, 1, 1, 1, 512, 170, 170, 170)
+    + (2, 2, 2, 2, 2, 2, 2, 2, 2, 2)
+    + (1, 1, 1, 1, 1, 1, 1, 1)
+)
+#: (first FAP, last FAP, I-frame max |quantised value|, P-frame max |quantised change|).
+_QUANTISED_RANGES = (
+    (3, 3, 1080, 360), (4, 4, 600, 180), (5, 5, 1860, 600), (6, 9, 600, 180),
+    (10, 11, 1860, 600), (12, 14, 600, 180), (15, 17, 1080, 360), (18, 18, 420, 180),
+    (19, 20, 1080, 600), (21, 22, 600, 240), (23, 24, 1200, 420), (25, 26, 900, 300),
+    (27, 28, 600, 180), (29, 30, 420, 120), (31, 36, 900, 360), (37, 40, 900, 300),
+    (41, 42, 600, 180), (43, 47, 1080, 420), (48, 50, 1860, 600), (51, 51, 600, 180),
+    (52, 52, 1860, 600), (53, 56, 600, 180), (57, 58, 1860, 600), (59, 60, 600, 180),
+    (61, 62, 540, 120), (63, 63, 680, 180), (64, 64, 900, 180), (65, 66, 900, 240),
+    (67, 68, 900, 300),
+)  # fmt: skip
+_QUANTISED = {n: (i, p) for a, b, i, p in _QUANTISED_RANGES for n in range(a, b + 1)}
+
+
+def fap_range(fap: int) -> tuple[int, int]:
+    """(lowest, highest) value of FAP `fap` (3..68) in FAPU: the I-frame range of Table C-1 times
+    the FAP's step, from 0 for the unidirectional FAPs."""
+    top = _QUANTISED[fap][0] * FAP_STEP[fap - 1]
+    return (0 if fap in UNIDIRECTIONAL else -top, top)
+
+
+def fap_max_change(fap: int) -> int:
+    """The largest change of FAP `fap` (3..68) from one frame to the next, FAPU (P-frame range)."""
+    return _QUANTISED[fap][1] * FAP_STEP[fap - 1]
 
 
 def _fp_positions(motion, description, arr):
@@ -82,7 +134,19 @@ def jaw_swing(motion, description) -> float:
 
 
 def fap_values(motion, description):
-    """(faps: list of FapDef written, values (F, len(faps)) float in FAPU, fapu_mm dict)."""
+    """(faps: list of FapDef written, values (F, len(faps)) float in FAPU within each FAP's range
+    (`fap_range`), fapu_mm dict)."""
+    faps, raw, units = _raw_fap_values(motion, description)
+    return faps, _clip_to_ranges(faps, raw), units
+
+
+def _clip_to_ranges(faps, values: np.ndarray) -> np.ndarray:
+    lo, hi = np.array([fap_range(f.fap) for f in faps], dtype=np.float64).T
+    return np.clip(values, lo, hi)
+
+
+def _raw_fap_values(motion, description):
+    """fap_values before the ranges (and the unidirectional FAPs' floor at 0) are applied."""
     units = fapu_mm(motion, description)
     rest = _fp_positions(motion, description, motion.rest)
     now = _fp_positions(motion, description, motion.points.astype(np.float64))
@@ -99,13 +163,53 @@ def fap_values(motion, description):
             swing = jaw_swing(motion, description) if swing is None else swing
             d = d - swing * (now[f.feature_point][:, 1] - rest[f.feature_point][1])
         value = f.sign * d / units[f.fapu] * 1024.0
-        if f.fap in UNIDIRECTIONAL:
-            value = np.maximum(value, 0.0)
         faps.append(f)
         cols.append(value)
     if not faps:
         raise InputError(f"{description.path}: none of its FAPs can be computed from the motion's points")
     return faps, np.stack(cols, axis=1), units
+
+
+#: MPEG-4 FAP 2 expression_select numbers: 0 neutral ... 6 surprise.
+MPEG4_EXPRESSIONS = ("neutral", "joy", "sadness", "anger", "fear", "disgust", "surprise")
+
+
+def expression_fap(expression=None) -> tuple[int, int, int, int, int, int]:
+    """FAP 2's six values (expression_select1, expression_intensity1, expression_select2,
+    expression_intensity2, init_face, expression_def) for `expression`: None or "neutral" (the
+    neutral face: 0 0 0 0 0 0), a name of `MPEG4_EXPRESSIONS` at full intensity, or
+    (name, intensity 0..63), or two of those (expression1, expression2) blended as
+    expression1 * intensity1/63 + expression2 * intensity2/63."""
+
+    def one(e):
+        if isinstance(e, str):
+            e = (e, 63)
+        if not (isinstance(e, (tuple, list)) and len(e) == 2 and isinstance(e[0], str)):
+            raise InputError(f"FAP 2: expected an expression name or (name, intensity), got {e!r}")
+        name, level = e
+        if name not in MPEG4_EXPRESSIONS:
+            raise InputError(f"FAP 2: unknown expression {name!r}; known: {', '.join(MPEG4_EXPRESSIONS)}")
+        if not (isinstance(level, (int, np.integer)) and 0 <= level <= 63):
+            raise InputError(f"FAP 2: the intensity of {name!r} must be an integer 0..63, got {level!r}")
+        number = MPEG4_EXPRESSIONS.index(name)
+        return number, int(level) if number else 0
+
+    if expression is None:
+        expression = "neutral"
+    pair = isinstance(expression, (tuple, list)) and len(expression) == 2
+    pair = pair and isinstance(expression[1], (str, tuple, list))
+    first, second = (one(expression[0]), one(expression[1])) if pair else (one(expression), (0, 0))
+    return (*first, *second, 0, 0)
+
+
+def limit_changes(faps, ints: np.ndarray) -> tuple[np.ndarray, int]:
+    """(ints with each FAP's change from one frame to the next held within its P-frame range,
+    how many values that moved). `ints`: (F, len(faps)) integer FAP values within their ranges."""
+    out = np.array(ints, dtype=np.int64)
+    step = np.array([fap_max_change(f.fap) for f in faps], dtype=np.int64)
+    for k in range(1, len(out)):
+        out[k] = np.clip(out[k], out[k - 1] - step, out[k - 1] + step)
+    return out, int((out != ints).sum())
 
 
 def viseme_fap(visemes, times) -> np.ndarray:
@@ -130,32 +234,41 @@ def viseme_fap(visemes, times) -> np.ndarray:
     return out
 
 
-def write_fap(path, motion, description, name: str | None = None, comments: bool = True, visemes=None):
+def write_fap(path, motion, description, name: str | None = None, comments: bool = True, visemes=None, expression=None):
     """Write the .fap file; returns the path. `comments=False` leaves out the '#' lines (for
     readers that expect the header on the first line). `visemes`: viseme intervals (label, start,
-    end) with Oculus/MPEG-4 labels, sent as FAP 1."""
-    faps, values, units = fap_values(motion, description)
-    ints = np.rint(values).astype(np.int64)
+    end) with Oculus/MPEG-4 labels, sent as FAP 1. FAP 2 is always sent: `expression` as
+    `expression_fap` takes it (None: the neutral face).
+
+    Every value is within its FAP's range (`fap_range`) and changes from one frame to the next by
+    no more than its P-frame range (`fap_max_change`), so a predictive FBA encoder with the
+    standard's default ranges codes every frame; the '#' lines say how many values were held."""
+    faps, raw, units = _raw_fap_values(motion, description)
+    values = _clip_to_ranges(faps, raw)
+    held = int((values != raw).sum())
+    ints, slowed = limit_changes(faps, np.rint(values).astype(np.int64))
     mask = np.zeros(N_FAPS, dtype=int)
     mask[[f.fap - 1 for f in faps]] = 1
     vis = None
     if visemes is not None:
         vis = viseme_fap(visemes, motion.times)
         mask[0] = 1
+    expr = list(expression_fap(expression))
+    mask[1] = 1
     mask_line = " ".join(map(str, mask))
     name = name or motion.name
     with atomic_output(path) as tmp, open(tmp, "w", encoding="ascii", newline="\n") as f:
         if comments:
-            _comments(f, motion, faps, units, vis is not None)
+            _comments(f, motion, faps, units, vis is not None, expr, (held, slowed))
         f.write(f"2.1 {name.replace(' ', '_')} {motion.fps:g} {motion.n_frames}\n")
         for k in range(motion.n_frames):
             f.write(mask_line + "\n")
-            lead = [] if vis is None else list(vis[k])
+            lead = ([] if vis is None else list(vis[k])) + expr
             f.write(f"{k} " + " ".join(map(str, lead + list(ints[k]))) + "\n")
     return path
 
 
-def _comments(f, motion, faps, units, visemes: bool = False):
+def _comments(f, motion, faps, units, visemes: bool = False, expression=None, limited=(0, 0)):
     """The '#' lines before the header: frame rate, FAPU in mm, the FAPs and their signs."""
     f.write(f"# thinkhead-native MPEG-4 FAP file; fps {motion.fps:g}; frames {motion.n_frames}\n")
     f.write(
@@ -170,14 +283,25 @@ def _comments(f, motion, faps, units, visemes: bool = False):
     if visemes:
         f.write("#   1 viseme: select1 select2 blend(0..63) def; visemes 0 none 1 PP 2 FF 3 TH 4 DD 5 kk 6 CH ")
         f.write("7 SS 8 nn 9 RR 10 aa 11 E 12 I 13 O 14 U\n")
+    if expression is not None:
+        f.write(
+            "#   2 expression: select1 intensity1(0..63) select2 intensity2 init_face def; "
+            + " ".join(f"{i} {n}" for i, n in enumerate(MPEG4_EXPRESSIONS))
+            + f"; sent: {' '.join(map(str, expression))}\n"
+        )
+    f.write(
+        "# ranges: ISO/IEC 14496-2 Table C-1 (value: I-frame range x step; change a frame: P-frame range x step); "
+        f"{limited[0]} values held at their range, {limited[1]} changes held\n"
+    )
     for fd in faps:
         rel = f" rel {fd.relative_to}" if fd.relative_to else ""
         f.write(f"#   {fd.fap} {fd.name} {fd.feature_point} {'xyz'[fd.axis]} {fd.sign:+d} {fd.fapu}{rel}\n")
 
 
-def read_fap(path, visemes: bool = False):
+def read_fap(path, visemes: bool = False, expressions: bool = False):
     """(name, fps, mask (F, 68) bool, values (F, 68) int with 0 where masked out) of a .fap file;
-    FAP 1's value is its viseme_select1. visemes=True adds (F, 4) FAP 1 values (0 where not sent)."""
+    FAP 1's value is its viseme_select1, FAP 2 is left out of mask and values. visemes=True adds
+    (F, 4) FAP 1 values (0 where not sent); expressions=True adds those and (F, 6) FAP 2 values."""
     with open(path, encoding="ascii") as f:
         lines = [(n, ln.split()) for n, ln in enumerate(f, 1) if ln.strip() and not ln.startswith("#")]
     if not lines or len(lines[0][1]) != 4 or lines[0][1][0] not in ("2.1", "2.0"):
@@ -190,6 +314,7 @@ def read_fap(path, visemes: bool = False):
     mask = np.zeros((nframes, N_FAPS), dtype=bool)
     vals = np.zeros((nframes, N_FAPS), dtype=np.int64)
     vis = np.zeros((nframes, 4), dtype=np.int64)
+    expr = np.zeros((nframes, 6), dtype=np.int64)
     for k in range(nframes):
         (nm, m), (nv, v) = body[2 * k], body[2 * k + 1]
         if len(m) != N_FAPS or any(x not in ("0", "1") for x in m):
@@ -203,7 +328,10 @@ def read_fap(path, visemes: bool = False):
             vis[k], nums = nums[:4], nums[4:]
             nums.insert(0, int(vis[k, 0]))
         if mask[k, 1]:
-            nums = nums[:1] + nums[6:] if mask[k, 0] else nums[6:]
-            mask[k, 1] = False  # expressions are read past, not returned
+            at = 1 if mask[k, 0] else 0
+            expr[k], nums = nums[at : at + 6], nums[:at] + nums[at + 6 :]
+            mask[k, 1] = False  # FAP 2's six values are in `expressions`, not `values`
         vals[k, mask[k]] = nums
+    if expressions:
+        return name, float(fps), mask, vals, vis, expr
     return (name, float(fps), mask, vals, vis) if visemes else (name, float(fps), mask, vals)
