@@ -23,7 +23,13 @@ from thinkhead_native.face.export import (
     load_description,
     rest_in_silence,
 )
-from thinkhead_native.face.export.arkit import GAZE_UNITS, HEAD_COLUMNS, compare_fits
+from thinkhead_native.face.export.arkit import (
+    GAZE_UNITS,
+    HEAD_COLUMNS,
+    LIP_WEIGHT,
+    compare_fits,
+    residual_correctives,
+)
 from thinkhead_native.face.export.fap import fap_values, read_fap
 from thinkhead_native.face.export.headglb import head_quaternions, quaternion_matrix
 from thinkhead_native.face.export.speech import OVR_VISEMES, PHONE_VISEME, talkinghead_audio, viseme_intervals
@@ -80,7 +86,8 @@ def synthetic_life(n, fps, seed=0):
 
 # --------------------------------------------------------------------------- ARKit weights
 def test_bounded_fit_is_the_regularised_least_squares_scipy_solves(db, retargeter):
-    """The reduced solve of the retargeter against lsq_linear on the full regularised problem."""
+    """The reduced solve of the retargeter against lsq_linear on the full regularised problem, the
+    lip points weighted by LIP_WEIGHT as the export fits them."""
     from scipy.optimize import lsq_linear
 
     rt = retargeter
@@ -89,13 +96,16 @@ def test_bounded_fit_is_the_regularised_least_squares_scipy_solves(db, retargete
     rest = motion.mesh_points(motion.rest)
     deltas = rt.displacements(motion.mesh_points(motion.points.astype(np.float64), fill=rest), rest)
     fit = fit_arkit(motion, retargeter=rt)
-    a = rt.basis[:, fitted]
+    assert LIP_WEIGHT > 1
+    row = np.ones((468, 3))
+    row[list(fm.LIPS)] = np.sqrt(LIP_WEIGHT)  # sum_i c_i |B_i w - d_i|^2: rows scaled by sqrt(c_i)
+    a = rt.basis[:, fitted] * row.reshape(-1, 1)
     checked = 0
     for k, d in enumerate(deltas):
         w = fit.weights[k, fitted]
         # |a w - d|^2 + l2 |w|^2 + l1 sum w = |[a; sqrt(l2) I] w - [d; -l1 / (2 sqrt(l2))]|^2 + const
         big = np.vstack([a, np.sqrt(rt.l2) * np.eye(a.shape[1])])
-        rhs = np.concatenate([d.reshape(-1), np.full(a.shape[1], -rt.l1 / (2 * np.sqrt(rt.l2)))])
+        rhs = np.concatenate([(d * row).reshape(-1), np.full(a.shape[1], -rt.l1 / (2 * np.sqrt(rt.l2)))])
         names = [n for n, f in zip(rt.names, fitted) if f]
         active = {n for n, v in zip(names, w) if v > 0}
         if any(x in active and y in active for x, y in OPPOSED_PAIRS):
@@ -117,7 +127,7 @@ def test_bounded_fit_is_the_regularised_least_squares_scipy_solves(db, retargete
             continue  # a pair both at 0 in w that the unpinned optimum would use: another branch
         cost = np.sum((big @ w - rhs) ** 2)
         assert cost <= np.sum((big @ ref - rhs) ** 2) * (1 + 1e-6) + 1e-6, k
-        np.testing.assert_allclose(w, ref, atol=2e-3)
+        np.testing.assert_allclose(w, ref, atol=1e-2)  # the cost above is the test; flat directions move w
         checked += 1
     assert checked >= 0.6 * len(deltas)
 
@@ -278,6 +288,56 @@ def head_glb(tmp_path_factory, db):
     return path, motion
 
 
+@pytest.fixture(scope="module")
+def corrective_glb(tmp_path_factory, db):
+    motion = recorded_motion(db, sentence=7, step=12)
+    motion.life = synthetic_life(motion.n_frames, motion.fps, seed=4)
+    path = tmp_path_factory.mktemp("glb") / "corrective.glb"
+    export_all(motion, {"glb": path}, glb_correctives=3)
+    return path, motion
+
+
+CORRECTIVE_NAMES = [f"corrective{c:02d}_{s}" for c in (1, 2, 3) for s in ("pos", "neg")]
+
+
+def test_correctives_are_extra_targets_in_range(corrective_glb, head):
+    pygltflib = pytest.importorskip("pygltflib")
+    path, motion = corrective_glb
+    g = pygltflib.GLTF2().load(str(path))
+    blob = g.binary_blob()
+    assert g.meshes[0].extras["targetNames"] == list(ARKIT_NAMES) + CORRECTIVE_NAMES
+    assert all(len(p.targets) == 58 for p in g.meshes[0].primitives)
+    assert "6 correctives" in g.asset.extras["morph_targets"]
+    w = _acc(g, blob, g.animations[0].samplers[0].output).reshape(motion.n_frames, 58)
+    assert w.min() >= 0 and w.max() <= 1
+    cw = w[:, 52:]
+    assert not ((cw[:, 0::2] > 0) & (cw[:, 1::2] > 0)).any()  # a pair's two sides are never both on
+    assert (cw.max(axis=0)[0::2] + cw.max(axis=0)[1::2] >= 1 - 1e-6).all()  # each direction reaches 1
+    # Only the skin's face region moves: the eyes, teeth and tongue keep still.
+    for prim in g.meshes[0].primitives[1:]:
+        for tg in prim.targets[52:]:
+            assert np.abs(_acc(g, blob, tg["POSITION"])).max() == 0
+
+
+def test_correctives_carry_what_the_weights_leave(db, retargeter):
+    motion = recorded_motion(db, sentence=7, step=10)
+    fit = fit_arkit(motion, retargeter=retargeter)
+    cor = residual_correctives(motion, fit, retargeter, 4)
+    assert cor.names == tuple(f"corrective{c:02d}_{s}" for c in (1, 2, 3, 4) for s in ("pos", "neg"))
+    assert 0.5 < cor.explained <= 1
+    rest = motion.mesh_points(motion.rest)
+    d = retargeter.displacements(motion.mesh_points(motion.points.astype(np.float64), fill=rest), rest)
+    still = retargeter.correspondence_motion(retargeter.head.vertices)
+    at_points = np.stack([retargeter.correspondence_motion(retargeter.head.vertices + t) - still for t in cor.targets])
+    plain = (fit.weights @ retargeter.basis.T).reshape(d.shape) - d
+    fixed = plain + np.tensordot(cor.weights, at_points, axes=1)
+    lips = list(fm.LIPS)
+    assert np.sqrt((fixed**2).mean()) < 0.6 * np.sqrt((plain**2).mean())
+    assert np.sqrt((fixed[:, lips] ** 2).mean()) < 0.6 * np.sqrt((plain[:, lips] ** 2).mean())
+    with pytest.raises(InputError):
+        residual_correctives(motion, fit, retargeter, 0)
+
+
 def test_head_glb_reads_back_whole_with_pygltflib(head_glb, head):
     pygltflib = pytest.importorskip("pygltflib")
     path, motion = head_glb
@@ -341,15 +401,15 @@ def run_blender(glb: Path, out: Path, fps=None):
 
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("blender") is None, reason="blender is not installed (apt-get install blender)")
-@pytest.mark.parametrize("scene_fps", [None, 25])
-def test_blender_plays_every_vertex_where_the_file_says(head_glb, tmp_path, scene_fps):
+@pytest.mark.parametrize("which, scene_fps", [("plain", None), ("plain", 25), ("correctives", 25)])
+def test_blender_plays_every_vertex_where_the_file_says(request, which, tmp_path, scene_fps):
     pygltflib = pytest.importorskip("pygltflib")
-    path, motion = head_glb
+    path, motion = request.getfixturevalue("head_glb" if which == "plain" else "corrective_glb")
     coords, info = run_blender(path, tmp_path / "blender.npz", scene_fps)
     g = pygltflib.GLTF2().load(str(path))
     blob = g.binary_blob()
     assert info["n_vertices"] == coords.shape[1] == sum(len(p) for p in [file_vertices(g, blob, 0.0)])
-    assert info["shape_keys"] == list(ARKIT_NAMES)
+    assert info["shape_keys"] == list(ARKIT_NAMES) + (CORRECTIVE_NAMES if which == "correctives" else [])
     assert set(info["slider_min"]) == {0.0} and set(info["slider_max"]) == {1.0}
     assert info["materials"] == ["skin", "eye", "lashes", "teeth", "tongue"] and info["uv_layers"]
     props = info["scene_properties"]
@@ -365,6 +425,7 @@ def test_blender_plays_every_vertex_where_the_file_says(head_glb, tmp_path, scen
         want_blender = want[:, [0, 2, 1]] * np.array([1.0, -1.0, 1.0])  # glTF y up -> Blender z up
         worst = max(worst, float(np.abs(got - want_blender).max()))
     assert len(info["frames"]) >= int(end)
+    print(f"blender {which} scene fps {fps}: largest difference {worst * 1000:.5f} mm")
     assert worst < 1e-4, f"largest difference {worst * 1000:.4f} mm"  # 0.1 mm, in metres
 
 

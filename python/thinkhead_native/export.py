@@ -34,25 +34,29 @@ def _load_neutral(path: str):
     return arr
 
 
-def _compare_blendshapes(database, n_sentences: int) -> dict:
-    """The two blendshape fits on every 10th 300 Hz frame (30 fps) of `n_sentences` recorded sentences."""
+def _compare_blendshapes(database, n_sentences: int, seed: int = 0, lip_weight=None) -> dict:
+    """The two blendshape fits on every 10th 300 Hz frame (30 fps) of `n_sentences` recorded
+    sentences (drawn with `seed`); `lip_weight`: the ARKit fit's (None: its default)."""
     import numpy as np
 
     from .face.export import FaceMotion
-    from .face.export.arkit import compare_fits
+    from .face.export.arkit import LIP_WEIGHT, compare_fits
     from .face.export.description import load_description
     from .face.head.retarget import held_out_sentences
     from .motion.database import MotionDatabase
 
     db = MotionDatabase.load(database)
-    idx = held_out_sentences(db, n_sentences, seed=0)
+    idx = held_out_sentences(db, n_sentences, seed=seed)
     recorded, offsets = db.pcs, db.offsets
     assert recorded is not None and offsets is not None, "a loaded database has its recorded PCs"
     pcs = np.concatenate([recorded[offsets[s] : offsets[s + 1]][::10] for s in idx])
     motion = FaceMotion(
         pcs=pcs, fps=30.0, mean=db.mean, basis=db.basis, point_ids=db.point_ids, neutral=db.rest_points()
     )
-    return {"sentences": len(idx), **compare_fits(motion, load_description())}
+    weight = LIP_WEIGHT if lip_weight is None else lip_weight
+    lengths = [len(recorded[offsets[s] : offsets[s + 1]][::10]) for s in idx]
+    fits = compare_fits(motion, load_description(), lip_weight=weight, segments=lengths)
+    return {"sentences": len(idx), "seed": seed, "lip_weight": weight, **fits}
 
 
 @main_guard
@@ -75,9 +79,19 @@ def main(argv=None):
         help="residual of the description's shapes (NNLS) and of the 52 ARKit weights on N recorded sentences",
     )
     p.add_argument("--database", help="with --compare-blendshapes: the motion database (default: the shipped one)")
+    p.add_argument("--seed", type=int, default=0, help="with --compare-blendshapes: which sentences (default 0)")
+    p.add_argument(
+        "--lip-weight",
+        type=float,
+        metavar="W",
+        help="with --compare-blendshapes: the lip points' weight in the ARKit fit (default: the export's)",
+    )
     a = p.parse_args(argv)
+    if a.lip_weight is not None and not a.lip_weight > 0:
+        raise UsageError(f"--lip-weight must be a positive number, got {a.lip_weight:g}")
     if a.compare_blendshapes:
-        print(json.dumps(_compare_blendshapes(a.database, a.compare_blendshapes), indent=1))
+        out = _compare_blendshapes(a.database, a.compare_blendshapes, a.seed, a.lip_weight)
+        print(json.dumps(out, indent=1))
         return 0
     if a.check:
         d = load_description(a.check)

@@ -29,7 +29,8 @@ from ...motion.life import LifeTrack
 from ...motion.resample import spline_at_times
 from ...phones import SIL
 from ..head.asset import load_head_asset
-from .arkit import ArkitWeights, fit_arkit, write_arkit_csv, write_arkit_json
+from ..head.retarget import Retargeter
+from .arkit import GAZE_UNITS, ArkitWeights, fit_arkit, residual_correctives, write_arkit_csv, write_arkit_json
 from .blendshapes import nnls, nnls_gram, solve_blendshape_weights, write_blendshapes_csv, write_blendshapes_json
 from .csvout import write_pcs_csv, write_points_csv
 from .description import FaceDescription, as_description, load_description
@@ -287,6 +288,7 @@ def export_all(
     speech: SpeechTrack | None = None,
     relax_silence: bool = True,
     fap_expression=None,
+    glb_correctives: int = 0,
 ) -> dict:
     """Write every export named in `targets` ({kind: path}, kinds in EXPORT_KINDS; None paths skipped).
 
@@ -296,6 +298,8 @@ def export_all(
     is null. `speech`: the phone timing, words and sound (for the speech kinds and FAP 1); with it
     the face relaxes to rest in the silences (`rest_in_silence`) unless relax_silence=False.
     `fap_expression`: the FAP file's FAP 2 (`fap.expression_fap`; None: the neutral face).
+    `glb_correctives`: n > 0 adds 2n morph targets to the head .glb after the 52 ARKit ones, what
+    the weights leave of the motion (`arkit.residual_correctives`); 0 (default): none.
     Returns {kind: Path written} (the "csv" kind also adds "pcs_csv").
     """
     targets = {k: v for k, v in targets.items() if v is not None}
@@ -322,14 +326,19 @@ def export_all(
 
     def arkit_fit():
         if "arkit" not in cache:
-            cache["arkit"] = fit_arkit(m)
+            cache["rt"] = Retargeter(load_head_asset(), pinned=GAZE_UNITS)
+            cache["arkit"] = fit_arkit(m, retargeter=cache["rt"])
         return cache["arkit"]
 
     for kind, path in targets.items():
         path = Path(path)
         if kind == "glb":
             fit = arkit_fit()
-            write_head_glb(path, load_head_asset(), fit.weights, m.fps, life=m.life, name=m.name)
+            extra = None
+            if glb_correctives:
+                cor = residual_correctives(m, fit, cache["rt"], glb_correctives)
+                extra = (cor.names, cor.targets, cor.weights)
+            write_head_glb(path, load_head_asset(), fit.weights, m.fps, life=m.life, name=m.name, extra=extra)
         elif kind == "glb_pcs":
             write_glb(path, m)
         elif kind == "glb_shapes":

@@ -19,9 +19,10 @@ A motion whose points cannot tell the units apart (a marker set) is refused with
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -41,10 +42,40 @@ HEAD_COLUMNS = ("headYaw", "headPitch", "headRoll")
 #: unit-normalised columns), or the fit is refused.
 MIN_SEEN = 0.25
 MIN_CONDITION = 1e-3
+#: Weight of the lip points (`facemesh.LIPS`) in the fit's data term, against 1 for the other
+#: points: the lips are 40 of the 468 points but carry what a viewer reads in speech. Chosen on
+#: the seed-1 sentences (docs/exports.md), reported on the seed-0 ones.
+LIP_WEIGHT = 3.0
 METHOD = (
     "bounded regularised least squares on the head's 52 ARKit Face Units at the 468 registered points: "
-    f"min |B w - d|^2 + {L2:g} |w|^2 + {L1:g} sum(w), 0 <= w <= 1, opposed pairs one-sided"
+    f"min sum_i c_i |B_i w - d_i|^2 + {L2:g} |w|^2 + {L1:g} sum(w), 0 <= w <= 1, opposed pairs one-sided, "
+    f"c_i = {LIP_WEIGHT:g} at the lips, 1 elsewhere"
 )
+
+
+def point_weights(lip_weight: float = LIP_WEIGHT) -> np.ndarray:
+    """(468,) weight of each point's squared error in the fit."""
+    c = np.ones(fm.N_POINTS)
+    c[list(fm.LIPS)] = lip_weight
+    return c
+
+
+def weighted_retargeter(rt: Retargeter, weights: np.ndarray) -> Retargeter:
+    """A copy of `rt` whose `weights` fit minimises sum_i weights_i |B_i w - d_i|^2 (+ the same
+    regularisation): its basis rows scaled by sqrt(weight); give it displacements scaled the same
+    way (`scale_displacements`)."""
+    w = np.asarray(weights, np.float64)
+    if np.allclose(w, 1.0):
+        return rt
+    out = copy.copy(rt)
+    out.basis = rt.basis * np.repeat(np.sqrt(w), 3)[:, None]
+    out._normal_cache = {}  # the normal matrices belong to the scaled basis
+    return out
+
+
+def scale_displacements(deltas: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """(..., 468, 3) displacements times sqrt(weight) per point (the weighted fit's data)."""
+    return np.asarray(deltas, np.float64) * np.sqrt(np.asarray(weights, np.float64))[:, None]
 
 
 @dataclass
@@ -124,8 +155,12 @@ def check_identifiable(rt: Retargeter, mask: np.ndarray, fitted: np.ndarray) -> 
         )
 
 
-def fit_arkit(motion, head: HeadAsset | None = None, retargeter: Retargeter | None = None) -> ArkitWeights:
-    """ARKit weights (F, 52) of `motion` (an export.FaceMotion over face-mesh points), with its life track."""
+def fit_arkit(
+    motion, head: HeadAsset | None = None, retargeter: Retargeter | None = None, lip_weight: float = LIP_WEIGHT
+) -> ArkitWeights:
+    """ARKit weights (F, 52) of `motion` (an export.FaceMotion over face-mesh points), with its life
+    track. `lip_weight`: the lip points' weight in the data term (`point_weights`); the residual
+    reported is the unweighted one."""
     mask = _point_mask(motion)
     if retargeter is None:
         retargeter = Retargeter(load_head_asset() if head is None else head, pinned=GAZE_UNITS)
@@ -137,13 +172,16 @@ def fit_arkit(motion, head: HeadAsset | None = None, retargeter: Retargeter | No
     rest = motion.mesh_points(motion.rest)
     points = motion.mesh_points(motion.points.astype(np.float64), fill=rest)
     deltas = rt.displacements(points, rest)
+    c = point_weights(lip_weight)
+    solver = weighted_retargeter(rt, c)
+    scaled = scale_displacements(deltas, c)
     rows = np.repeat(mask, 3)
     weights = np.zeros((len(deltas), len(rt.names)))
     residual = np.zeros(len(deltas))
     moved = np.zeros(len(deltas))
     n = max(int(mask.sum()), 1)
     for k, d in enumerate(deltas):
-        w = rt.weights(d, full_mask)
+        w = solver.weights(scaled[k], full_mask)
         w[~fitted] = 0.0
         weights[k] = np.clip(w, 0.0, 1.0)
         b = d.reshape(-1)[rows]
@@ -153,6 +191,55 @@ def fit_arkit(motion, head: HeadAsset | None = None, retargeter: Retargeter | No
     if motion.life is not None:
         apply_life(out, motion.life.fitted(motion.n_frames), rt.head)
     return out
+
+
+@dataclass
+class Correctives:
+    """What the 52 weights leave of the motion, as a few extra morph targets (off by default).
+
+    The residual at the 468 correspondences, d - B w (head frame, mm), is a vector of 1404 a frame;
+    its first `n` principal directions (uncentred: no correction at rest) are carried onto the
+    skin by the retargeter's direct deformation (`Retargeter.direct`). Each direction becomes two
+    targets, `correctiveNN_pos` and `correctiveNN_neg` (the direction scaled to its largest
+    coefficient, and its opposite), so that every weight is in [0, 1] as Blender and ARKit-style
+    rigs want them.
+
+    names:   (2n,) target names
+    targets: (2n, N, 3) head-vertex displacements, mm
+    weights: (F, 2n) in [0, 1]
+    explained: share of the residual's squares (all frames) that the n directions carry
+    """
+
+    names: tuple
+    targets: np.ndarray
+    weights: np.ndarray
+    explained: float
+
+
+def residual_correctives(motion, fit: ArkitWeights, rt: Retargeter, n: int = 4) -> Correctives:
+    """The `n` corrective morph-target pairs of `motion` given its ARKit `fit` (fitted with `rt`)."""
+    if not (isinstance(n, (int, np.integer)) and 1 <= n <= 16):
+        raise InputError(f"correctives: expected 1 to 16 directions, got {n!r}")
+    mask = _point_mask(motion)
+    rest = motion.mesh_points(motion.rest)
+    deltas = rt.displacements(motion.mesh_points(motion.points.astype(np.float64), fill=rest), rest)
+    res = deltas.reshape(len(deltas), -1) - fit.weights @ rt.basis.T
+    res[:, ~np.repeat(mask, 3)] = 0.0  # points the motion lacks: nothing to correct there
+    _, sv, vt = np.linalg.svd(res, full_matrices=False)
+    n = min(int(n), len(sv))
+    coef = res @ vt[:n].T  # (F, n)
+    total = float((sv**2).sum())
+    explained = float((sv[:n] ** 2).sum() / total) if total > 0 else 0.0
+    names, targets, weights = [], [], []
+    for c in range(n):
+        top = float(np.abs(coef[:, c]).max(initial=0.0))
+        disp = rt.direct(vt[c].reshape(-1, 3) * top) if top > 0 else np.zeros((rt.head.n_vertices, 3))
+        share = coef[:, c] / top if top > 0 else np.zeros(len(coef))
+        for sign, tag in ((1.0, "pos"), (-1.0, "neg")):
+            names.append(f"corrective{c + 1:02d}_{tag}")
+            targets.append(sign * disp)
+            weights.append(np.clip(sign * share, 0.0, 1.0))
+    return Correctives(tuple(names), np.stack(targets), np.stack(weights, axis=1), explained)
 
 
 def gaze_range(head: HeadAsset) -> dict:
@@ -208,9 +295,20 @@ def apply_life(fit: ArkitWeights, life, head: HeadAsset) -> None:
     fit.head = life.head_rotation.astype(np.float64)
 
 
-def compare_fits(motion, description, retargeter: Retargeter | None = None) -> dict:
+def compare_fits(
+    motion,
+    description,
+    retargeter: Retargeter | None = None,
+    lip_weight: float = LIP_WEIGHT,
+    correctives: int = 4,
+    segments=None,
+) -> dict:
     """Relative residual |fit - motion| / |motion| of the description's shapes by non-negative least
-    squares (the earlier export) and of the 52 ARKit weights, over all points and the lips.
+    squares (the earlier export), of the 52 ARKit weights, and of the weights with `correctives`
+    corrective pairs (`residual_correctives`, measured through their skin targets at the 468
+    correspondences; 0: left out), over all points, the lips and the other points. `segments`:
+    frame counts of the utterances the motion joins (each gets its own correctives, as each
+    export does); None: one.
 
     Per frame: the RMS over the points of the fit's error over the RMS of the motion; the table
     gives the median over frames that move, the overall ratio (all frames' squares summed), the
@@ -221,7 +319,7 @@ def compare_fits(motion, description, retargeter: Retargeter | None = None) -> d
     d_old = motion.points.astype(np.float64) - rest
     e_old = np.tensordot(w_old, fields, axes=1) - d_old
     rt = retargeter or Retargeter(load_head_asset(), pinned=GAZE_UNITS)
-    new = fit_arkit(motion, retargeter=rt)
+    new = fit_arkit(motion, retargeter=rt, lip_weight=lip_weight)
     rest468 = motion.mesh_points(motion.rest)
     d_new = rt.displacements(motion.mesh_points(motion.points.astype(np.float64), fill=rest468), rest468)
     d_new = d_new[:, motion.point_ids]
@@ -236,15 +334,32 @@ def compare_fits(motion, description, retargeter: Retargeter | None = None) -> d
             "overall_relative": round(float(np.sqrt((r**2).sum() / max((m**2).sum(), 1e-300))), 3),
         }
 
-    out: dict = {"frames": int(motion.n_frames)}
-    for key, err, d, w, names in (
+    fits = [
         ("nnls_description", e_old, d_old, w_old, description.shape_names),
         ("arkit_bounded", e_new, d_new, new.weights, ARKIT_NAMES),
-    ):
+    ]
+    if correctives:
+        still = rt.correspondence_motion(rt.head.vertices)
+        ends = np.cumsum([0, *(segments or [motion.n_frames])])
+        if ends[-1] != motion.n_frames:
+            raise InputError(f"segments cover {ends[-1]} frames, the motion has {motion.n_frames}")
+        fix, extra = np.zeros_like(e_new), np.zeros((motion.n_frames, 2 * correctives))
+        for a, b in zip(ends[:-1], ends[1:]):
+            part = ArkitWeights(new.weights[a:b], new.residual_mm[a:b], new.motion_mm[a:b], new.names)
+            piece = replace(motion, pcs=motion.pcs[a:b], points=motion.points[a:b], life=None)
+            cor = residual_correctives(piece, part, rt, correctives)
+            at_points = np.stack([rt.correspondence_motion(rt.head.vertices + t) - still for t in cor.targets])
+            fix[a:b] = np.tensordot(cor.weights, at_points, axes=1)[:, motion.point_ids]  # (f, P, 3)
+            extra[a:b, : cor.weights.shape[1]] = cor.weights
+        both = np.concatenate([new.weights, extra], axis=1)
+        fits.append(("arkit_plus_correctives", e_new + fix, d_new, both, ARKIT_NAMES + cor.names))
+    out: dict = {"frames": int(motion.n_frames)}
+    for key, err, d, w, names in fits:
         out[key] = {
             "shapes": len(names),
             "all_points": stats(err, d, w, slice(None)),
             "lips": stats(err, d, w, lips),
+            "other_points": stats(err, d, w, ~lips),
             "weight_max": round(float(w.max(initial=0.0)), 3),
             "active_weights_mean": round(float((w > 1e-3).sum(axis=1).mean()), 2),
         }

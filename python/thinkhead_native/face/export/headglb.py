@@ -11,7 +11,8 @@ Layout:
 - mesh 0: one primitive a part (skin, eyes, lashes, teeth, tongue), each its own vertices
   (POSITION, NORMAL, TEXCOORD_0 with v down as glTF has it) and material; every primitive has
   the same 52 targets in ARKit order, named in mesh.extras.targetNames (the names Blender,
-  three.js and Babylon give the shape keys / morph targets).
+  three.js and Babylon give the shape keys / morph targets); optionally more after them (the
+  residual's correctives, `arkit.residual_correctives`).
 - animation 0 "speech": LINEAR samplers over frame times k / fps: the 52 weights of node 1 (all
   in [0, 1]); with a life track also its rotation (unit quaternions) and translation (mm).
 - fps and frame range: asset.extras and scene.extras (`fps`, `frame_start` 0, `frame_end`
@@ -87,15 +88,36 @@ def quaternion_matrix(q: np.ndarray) -> np.ndarray:
     )
 
 
-def write_head_glb(path, head: HeadAsset, weights: np.ndarray, fps: float, life=None, name: str = "thinkhead"):
-    """Write the whole head's .glb; `weights` (F, 52) in [0, 1] in ARKit order, `life` a LifeTrack or None."""
+def write_head_glb(
+    path, head: HeadAsset, weights: np.ndarray, fps: float, life=None, name: str = "thinkhead", extra=None
+):
+    """Write the whole head's .glb; `weights` (F, 52) in [0, 1] in ARKit order, `life` a LifeTrack
+    or None. `extra`: more morph targets after the 52, (names, targets (C, N, 3) mm, weights
+    (F, C) in [0, 1]) (e.g. `arkit.Correctives`), or None."""
     w = np.asarray(weights, np.float32)
     if w.ndim != 2 or w.shape[1] != len(ARKIT_NAMES) or len(w) < 1:
         raise InputError(f"head glTF weights must be (frames, {len(ARKIT_NAMES)}), got {w.shape}")
-    if (w < 0).any() or (w > 1).any() or not np.isfinite(w).all():
-        raise InputError("head glTF weights must be in [0, 1]")
     if tuple(head.face_unit_names) != ARKIT_NAMES:
         raise InputError("the head asset's face units are not the 52 ARKit shapes")
+    target_names = list(ARKIT_NAMES)
+    dense = np.stack([head.face_unit_dense(n) for n in ARKIT_NAMES])  # (52, N, 3) mm
+    if extra is not None:
+        extra_names, extra_targets, extra_weights = extra
+        extra_targets = np.asarray(extra_targets, np.float32)
+        extra_weights = np.asarray(extra_weights, np.float32)
+        c = len(extra_names)
+        if extra_targets.shape != (c, head.n_vertices, 3) or extra_weights.shape != (len(w), c):
+            raise InputError(
+                f"extra morph targets must be ({c}, {head.n_vertices}, 3) with weights ({len(w)}, {c}), "
+                f"got {extra_targets.shape} and {extra_weights.shape}"
+            )
+        if set(extra_names) & set(ARKIT_NAMES) or len(set(extra_names)) != c:
+            raise InputError("extra morph targets need names of their own")
+        target_names += list(extra_names)
+        dense = np.concatenate([dense, extra_targets])
+        w = np.concatenate([w, extra_weights], axis=1)
+    if (w < 0).any() or (w > 1).any() or not np.isfinite(w).all():
+        raise InputError("head glTF weights must be in [0, 1]")
     n_frames = len(w)
     b = BufferBuilder()
     doc: dict[str, Any] = {"materials": [], "textures": [], "images": [], "samplers": []}
@@ -117,7 +139,6 @@ def write_head_glb(path, head: HeadAsset, weights: np.ndarray, fps: float, life=
         for key in ("images", "textures", "samplers"):
             del doc[key]
 
-    dense = np.stack([head.face_unit_dense(n) for n in ARKIT_NAMES])  # (52, N, 3) mm
     primitives = []
     for part in head.parts.values():
         rows = part.vertex_slice
@@ -171,7 +192,8 @@ def write_head_glb(path, head: HeadAsset, weights: np.ndarray, fps: float, life=
                 "extras": {
                     **timing,
                     "units": "mm (node 0 scale 0.001 -> m)",
-                    "morph_targets": "the 52 ARKit blendshapes (the head's Face Units), weights in [0, 1]",
+                    "morph_targets": "the 52 ARKit blendshapes (the head's Face Units), weights in [0, 1]"
+                    + (f", then {len(target_names) - 52} correctives" if len(target_names) > 52 else ""),
                     "head_animation": "node 1 rotation and translation" if life is not None else "none",
                 },
             },
@@ -185,8 +207,8 @@ def write_head_glb(path, head: HeadAsset, weights: np.ndarray, fps: float, life=
                 {
                     "name": "head",
                     "primitives": primitives,
-                    "weights": [0.0] * len(ARKIT_NAMES),
-                    "extras": {"targetNames": list(ARKIT_NAMES)},
+                    "weights": [0.0] * len(target_names),
+                    "extras": {"targetNames": target_names},
                 }
             ],
             "animations": [{"name": "speech", "samplers": samplers, "channels": channels}],
