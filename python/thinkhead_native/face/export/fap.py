@@ -291,7 +291,8 @@ def _comments(f, motion, faps, units, visemes: bool = False, expression=None, li
         )
     f.write(
         "# ranges: ISO/IEC 14496-2 Table C-1 (value: I-frame range x step; change a frame: P-frame range x step); "
-        f"{limited[0]} values held at their range, {limited[1]} changes held\n"
+        f"{limited[0]} values held at their range's ends (the unidirectional FAPs' 0 included), "
+        f"{limited[1]} changes held\n"
     )
     for fd in faps:
         rel = f" rel {fd.relative_to}" if fd.relative_to else ""
