@@ -24,9 +24,11 @@ from thinkhead_native.face.export import (
     rest_in_silence,
 )
 from thinkhead_native.face.export.arkit import (
+    ARKIT_L1,
     GAZE_UNITS,
     HEAD_COLUMNS,
     LIP_WEIGHT,
+    arkit_retargeter,
     compare_fits,
     residual_correctives,
 )
@@ -54,7 +56,7 @@ def head():
 
 @pytest.fixture(scope="module")
 def retargeter(head):
-    return Retargeter(head, pinned=GAZE_UNITS)
+    return arkit_retargeter(head)  # as the export fits: lips weighted, its own L1
 
 
 def recorded_motion(db, sentence=3, step=12, life=None):
@@ -96,7 +98,7 @@ def test_bounded_fit_is_the_regularised_least_squares_scipy_solves(db, retargete
     rest = motion.mesh_points(motion.rest)
     deltas = rt.displacements(motion.mesh_points(motion.points.astype(np.float64), fill=rest), rest)
     fit = fit_arkit(motion, retargeter=rt)
-    assert LIP_WEIGHT > 1
+    assert LIP_WEIGHT > 1 and rt.l1 == ARKIT_L1
     row = np.ones((468, 3))
     row[list(fm.LIPS)] = np.sqrt(LIP_WEIGHT)  # sum_i c_i |B_i w - d_i|^2: rows scaled by sqrt(c_i)
     a = rt.basis[:, fitted] * row.reshape(-1, 1)

@@ -29,8 +29,14 @@ from ...motion.life import LifeTrack
 from ...motion.resample import spline_at_times
 from ...phones import SIL
 from ..head.asset import load_head_asset
-from ..head.retarget import Retargeter
-from .arkit import GAZE_UNITS, ArkitWeights, fit_arkit, residual_correctives, write_arkit_csv, write_arkit_json
+from .arkit import (
+    ArkitWeights,
+    arkit_retargeter,
+    fit_arkit,
+    residual_correctives,
+    write_arkit_csv,
+    write_arkit_json,
+)
 from .blendshapes import nnls, nnls_gram, solve_blendshape_weights, write_blendshapes_csv, write_blendshapes_json
 from .csvout import write_pcs_csv, write_points_csv
 from .description import FaceDescription, as_description, load_description
@@ -326,7 +332,7 @@ def export_all(
 
     def arkit_fit():
         if "arkit" not in cache:
-            cache["rt"] = Retargeter(load_head_asset(), pinned=GAZE_UNITS)
+            cache["rt"] = arkit_retargeter()
             cache["arkit"] = fit_arkit(m, retargeter=cache["rt"])
         return cache["arkit"]
 

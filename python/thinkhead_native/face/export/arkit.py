@@ -5,10 +5,11 @@ displacement at the head's 468 registered points. A frame's motion (the points' 
 from the rest face, carried into the head's frame by the registration's similarity) is fitted by
 the retargeter's bounded regularised least squares (`face.head.retarget.Retargeter.weights`):
 
-    w = argmin_{0 <= w <= 1} |B w - delta|^2 + l2 |w|^2 + l1 sum(w)
+    w = argmin_{0 <= w <= 1} sum_i c_i |B_i w - delta_i|^2 + l2 |w|^2 + l1 sum(w)
 
-with opposed pairs (mouthLeft/mouthRight, smile/frown, ...) never both active. Every weight is
-in [0, 1]; the L1 term keeps them sparse and exactly 0 at rest. The eyeLook* units are left out of
+(c_i: `LIP_WEIGHT` at the lip points, 1 elsewhere; l1 = `ARKIT_L1`) with opposed pairs
+(mouthLeft/mouthRight, smile/frown, ...) never both active. Every weight is in [0, 1]; the L1
+term keeps them sparse and exactly 0 at rest. The eyeLook* units are left out of
 the fit (the 468 points have no iris); with a life track they come from its gaze, eyeBlink* from
 its blinks (the larger of the fitted and the life track's closure), and the head's rotation is
 given as headYaw, headPitch, headRoll columns (radians, as Live Link Face writes them).
@@ -30,7 +31,7 @@ from ... import facemesh as fm
 from ...errors import InputError
 from ...files import atomic_output
 from ..head.asset import ARKIT_NAMES, HeadAsset, load_head_asset
-from ..head.retarget import L1, L2, OPPOSED_PAIRS, Retargeter
+from ..head.retarget import L2, OPPOSED_PAIRS, Retargeter
 from .blendshapes import shape_matrix, solve_blendshape_weights
 
 #: Units the 468 points cannot see: the eyeballs' rotations (no iris among the points).
@@ -43,14 +44,22 @@ HEAD_COLUMNS = ("headYaw", "headPitch", "headRoll")
 MIN_SEEN = 0.25
 MIN_CONDITION = 1e-3
 #: Weight of the lip points (`facemesh.LIPS`) in the fit's data term, against 1 for the other
-#: points: the lips are 40 of the 468 points but carry what a viewer reads in speech. Chosen on
-#: the seed-1 sentences (docs/exports.md), reported on the seed-0 ones.
+#: points: the lips are 40 of the 468 points but carry what a viewer reads in speech. With it the
+#: L1 weight: 20 instead of the head renderer's 50 (`retarget.L1`), so that the other points lose
+#: nothing. Chosen on the seed-1 sentences (docs/exports.md), reported on the seed-0 ones.
 LIP_WEIGHT = 3.0
+ARKIT_L1 = 20.0
 METHOD = (
     "bounded regularised least squares on the head's 52 ARKit Face Units at the 468 registered points: "
-    f"min sum_i c_i |B_i w - d_i|^2 + {L2:g} |w|^2 + {L1:g} sum(w), 0 <= w <= 1, opposed pairs one-sided, "
-    f"c_i = {LIP_WEIGHT:g} at the lips, 1 elsewhere"
+    f"min sum_i c_i |B_i w - d_i|^2 + {L2:g} |w|^2 + {ARKIT_L1:g} sum(w), 0 <= w <= 1, opposed pairs "
+    f"one-sided, c_i = {LIP_WEIGHT:g} at the lips, 1 elsewhere"
 )
+
+
+def arkit_retargeter(head: HeadAsset | None = None) -> Retargeter:
+    """The retargeter the ARKit export fits with: the head's Face Units, the eyeLook* units pinned,
+    L1 weight `ARKIT_L1`."""
+    return Retargeter(load_head_asset() if head is None else head, l1=ARKIT_L1, l2=L2, pinned=GAZE_UNITS)
 
 
 def point_weights(lip_weight: float = LIP_WEIGHT) -> np.ndarray:
@@ -163,7 +172,7 @@ def fit_arkit(
     reported is the unweighted one."""
     mask = _point_mask(motion)
     if retargeter is None:
-        retargeter = Retargeter(load_head_asset() if head is None else head, pinned=GAZE_UNITS)
+        retargeter = arkit_retargeter(head)
     rt = retargeter
     fitted = np.linalg.norm(rt.basis, axis=0) > 1e-6
     fitted &= ~np.isin(np.array(rt.names), GAZE_UNITS)
@@ -318,7 +327,7 @@ def compare_fits(
     fields, rest = shape_matrix(motion, description)
     d_old = motion.points.astype(np.float64) - rest
     e_old = np.tensordot(w_old, fields, axes=1) - d_old
-    rt = retargeter or Retargeter(load_head_asset(), pinned=GAZE_UNITS)
+    rt = retargeter or arkit_retargeter()
     new = fit_arkit(motion, retargeter=rt, lip_weight=lip_weight)
     rest468 = motion.mesh_points(motion.rest)
     d_new = rt.displacements(motion.mesh_points(motion.points.astype(np.float64), fill=rest468), rest468)
