@@ -686,6 +686,22 @@ def test_fap_sends_the_expression_asked_for(tmp_path, db):
     assert not (tmp_path / "c.fap").exists()
 
 
+def test_fap_carries_the_head_rotation_of_a_life_track(tmp_path, db):
+    motion = recorded_motion(db, sentence=5, step=12)
+    motion.life = synthetic_life(motion.n_frames, motion.fps, seed=2)
+    out = export_all(motion, {"fap": tmp_path / "a.fap"})
+    fap = strict_fap(out["fap"])
+    assert fap["mask"][47:50] == [1, 1, 1]
+    rot = motion.life.head_rotation.astype(np.float64)  # [yaw, pitch, roll] rad, LifeTrack signs
+    for k, row in enumerate(fap["frames"]):
+        # MPEG-4: head_pitch > 0 down, head_yaw > 0 to the face's left, head_roll > 0 to its right; AU = 1e-5 rad
+        assert [row[48], row[49], row[50]] == [round(-rot[k, 1] * 1e5), round(rot[k, 0] * 1e5), round(-rot[k, 2] * 1e5)]
+    assert max(abs(row[49]) for row in fap["frames"]) > 10000  # the head turns up to 0.15 rad
+    _, _, mask, vals = read_fap(out["fap"])
+    assert (vals[:, 48] == [row[49] for row in fap["frames"]]).all()
+    assert "48 head_pitch from the life track" in out["fap"].read_text(encoding="ascii")
+
+
 def test_fap_values_stay_in_their_ranges(tmp_path, db):
     """A jaw opened 20 cm in one frame: open_jaw is held at its range's end, and its change from
     frame to frame at the P-frame range; the strict reader checks every value."""

@@ -19,7 +19,9 @@ FAPs are relative to the jaw. The standard's direction rules are kept:
   feature point 2.1), so that part is taken out rather than counted twice.
 
 - every value is within its FAP's range and changes from frame to frame by no more than the
-  P-frame range (ISO/IEC 14496-2 Annex C, Table C-1: `fap_range`, `fap_max_change`).
+  P-frame range (ISO/IEC 14496-2 Annex C, Table C-1: `fap_range`, `fap_max_change`);
+- with a life track the head's rotation is sent as FAPs 48-50 (head_pitch, head_yaw, head_roll,
+  AU = 1e-5 rad, `HEAD_FAPS` for the signs).
 
 FAP 1 (viseme) is sent when visemes are given (`write_fap(..., visemes=...)`): as XFace's reader
 takes it, four integers lead the frame's values: viseme_select1, viseme_select2, viseme_blend
@@ -33,6 +35,8 @@ by default it is the neutral face (0 0 0 0 0 0); `expression=` sets one (`expres
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -234,6 +238,27 @@ def viseme_fap(visemes, times) -> np.ndarray:
     return out
 
 
+#: The head's rotation FAPs from a life track: (number, name, LifeTrack column, sign). The standard's
+#: positive directions are head_pitch down, head_yaw to the face's left, head_roll toward the
+#: face's right (Cal3D's table: FD_DOWN, FD_LEFT, FD_RIGHT); the LifeTrack's pitch > 0 lifts the
+#: face, yaw > 0 turns it to its left (+x), roll > 0 tips the top of the head to its left.
+HEAD_FAPS = ((48, "head_pitch", 1, -1.0), (49, "head_yaw", 0, +1.0), (50, "head_roll", 2, -1.0))
+#: Angle unit of the rotation FAPs: AU = 1e-5 rad.
+AU_RAD = 1e-5
+
+
+@dataclass(frozen=True)
+class _HeadFap:
+    fap: int
+    name: str
+
+
+def head_fap_values(life, n_frames: int) -> np.ndarray:
+    """(F, 3) FAPs 48-50 (head_pitch, head_yaw, head_roll) in AU of a LifeTrack."""
+    rot = np.asarray(life.fitted(n_frames).head_rotation, np.float64)
+    return np.stack([sign * rot[:, col] / AU_RAD for _, _, col, sign in HEAD_FAPS], axis=1)
+
+
 def write_fap(path, motion, description, name: str | None = None, comments: bool = True, visemes=None, expression=None):
     """Write the .fap file; returns the path. `comments=False` leaves out the '#' lines (for
     readers that expect the header on the first line). `visemes`: viseme intervals (label, start,
@@ -244,6 +269,11 @@ def write_fap(path, motion, description, name: str | None = None, comments: bool
     no more than its P-frame range (`fap_max_change`), so a predictive FBA encoder with the
     standard's default ranges codes every frame; the '#' lines say how many values were held."""
     faps, raw, units = _raw_fap_values(motion, description)
+    if motion.life is not None:  # the head's rotation: FAPs 48-50, in FAP order among the others
+        faps = faps + [_HeadFap(n, name) for n, name, _, _ in HEAD_FAPS]
+        raw = np.concatenate([raw, head_fap_values(motion.life, motion.n_frames)], axis=1)
+        order = np.argsort([f.fap for f in faps], kind="stable")
+        faps, raw = [faps[i] for i in order], raw[:, order]
     values = _clip_to_ranges(faps, raw)
     held = int((values != raw).sum())
     ints, slowed = limit_changes(faps, np.rint(values).astype(np.int64))
@@ -295,6 +325,9 @@ def _comments(f, motion, faps, units, visemes: bool = False, expression=None, li
         f"{limited[1]} changes held\n"
     )
     for fd in faps:
+        if isinstance(fd, _HeadFap):
+            f.write(f"#   {fd.fap} {fd.name} from the life track, AU = 1e-5 rad\n")
+            continue
         rel = f" rel {fd.relative_to}" if fd.relative_to else ""
         f.write(f"#   {fd.fap} {fd.name} {fd.feature_point} {'xyz'[fd.axis]} {fd.sign:+d} {fd.fapu}{rel}\n")
 
