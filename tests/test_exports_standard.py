@@ -1,6 +1,6 @@
 """Exports that standard rigs and tools take as they are: ARKit weights, the whole-head glTF (read back
 with pygltflib and played in Blender), speech timing (JSON, TextGrid read by praatio, WAV), visemes
-for TalkingHead, and MPEG-4 FAP with its direction rules and FAP 1 (read by a strict reader)."""
+for TalkingHead, and MPEG-4 FAP with its directions, ranges, FAP 1 and FAP 2 (read by a strict reader)."""
 
 import json
 import shutil
@@ -23,7 +23,15 @@ from thinkhead_native.face.export import (
     load_description,
     rest_in_silence,
 )
-from thinkhead_native.face.export.arkit import GAZE_UNITS, HEAD_COLUMNS, compare_fits
+from thinkhead_native.face.export.arkit import (
+    ARKIT_L1,
+    GAZE_UNITS,
+    HEAD_COLUMNS,
+    LIP_WEIGHT,
+    arkit_retargeter,
+    compare_fits,
+    residual_correctives,
+)
 from thinkhead_native.face.export.fap import fap_values, read_fap
 from thinkhead_native.face.export.headglb import head_quaternions, quaternion_matrix
 from thinkhead_native.face.export.speech import OVR_VISEMES, PHONE_VISEME, talkinghead_audio, viseme_intervals
@@ -48,7 +56,7 @@ def head():
 
 @pytest.fixture(scope="module")
 def retargeter(head):
-    return Retargeter(head, pinned=GAZE_UNITS)
+    return arkit_retargeter(head)  # as the export fits: lips weighted, its own L1
 
 
 def recorded_motion(db, sentence=3, step=12, life=None):
@@ -80,7 +88,8 @@ def synthetic_life(n, fps, seed=0):
 
 # --------------------------------------------------------------------------- ARKit weights
 def test_bounded_fit_is_the_regularised_least_squares_scipy_solves(db, retargeter):
-    """The reduced solve of the retargeter against lsq_linear on the full regularised problem."""
+    """The reduced solve of the retargeter against lsq_linear on the full regularised problem, the
+    lip points weighted by LIP_WEIGHT as the export fits them."""
     from scipy.optimize import lsq_linear
 
     rt = retargeter
@@ -89,13 +98,16 @@ def test_bounded_fit_is_the_regularised_least_squares_scipy_solves(db, retargete
     rest = motion.mesh_points(motion.rest)
     deltas = rt.displacements(motion.mesh_points(motion.points.astype(np.float64), fill=rest), rest)
     fit = fit_arkit(motion, retargeter=rt)
-    a = rt.basis[:, fitted]
+    assert LIP_WEIGHT > 1 and rt.l1 == ARKIT_L1
+    row = np.ones((468, 3))
+    row[list(fm.LIPS)] = np.sqrt(LIP_WEIGHT)  # sum_i c_i |B_i w - d_i|^2: rows scaled by sqrt(c_i)
+    a = rt.basis[:, fitted] * row.reshape(-1, 1)
     checked = 0
     for k, d in enumerate(deltas):
         w = fit.weights[k, fitted]
         # |a w - d|^2 + l2 |w|^2 + l1 sum w = |[a; sqrt(l2) I] w - [d; -l1 / (2 sqrt(l2))]|^2 + const
         big = np.vstack([a, np.sqrt(rt.l2) * np.eye(a.shape[1])])
-        rhs = np.concatenate([d.reshape(-1), np.full(a.shape[1], -rt.l1 / (2 * np.sqrt(rt.l2)))])
+        rhs = np.concatenate([(d * row).reshape(-1), np.full(a.shape[1], -rt.l1 / (2 * np.sqrt(rt.l2)))])
         names = [n for n, f in zip(rt.names, fitted) if f]
         active = {n for n, v in zip(names, w) if v > 0}
         if any(x in active and y in active for x, y in OPPOSED_PAIRS):
@@ -117,7 +129,7 @@ def test_bounded_fit_is_the_regularised_least_squares_scipy_solves(db, retargete
             continue  # a pair both at 0 in w that the unpinned optimum would use: another branch
         cost = np.sum((big @ w - rhs) ** 2)
         assert cost <= np.sum((big @ ref - rhs) ** 2) * (1 + 1e-6) + 1e-6, k
-        np.testing.assert_allclose(w, ref, atol=2e-3)
+        np.testing.assert_allclose(w, ref, atol=1e-2)  # the cost above is the test; flat directions move w
         checked += 1
     assert checked >= 0.6 * len(deltas)
 
@@ -278,6 +290,56 @@ def head_glb(tmp_path_factory, db):
     return path, motion
 
 
+@pytest.fixture(scope="module")
+def corrective_glb(tmp_path_factory, db):
+    motion = recorded_motion(db, sentence=7, step=12)
+    motion.life = synthetic_life(motion.n_frames, motion.fps, seed=4)
+    path = tmp_path_factory.mktemp("glb") / "corrective.glb"
+    export_all(motion, {"glb": path}, glb_correctives=3)
+    return path, motion
+
+
+CORRECTIVE_NAMES = [f"corrective{c:02d}_{s}" for c in (1, 2, 3) for s in ("pos", "neg")]
+
+
+def test_correctives_are_extra_targets_in_range(corrective_glb, head):
+    pygltflib = pytest.importorskip("pygltflib")
+    path, motion = corrective_glb
+    g = pygltflib.GLTF2().load(str(path))
+    blob = g.binary_blob()
+    assert g.meshes[0].extras["targetNames"] == list(ARKIT_NAMES) + CORRECTIVE_NAMES
+    assert all(len(p.targets) == 58 for p in g.meshes[0].primitives)
+    assert "6 correctives" in g.asset.extras["morph_targets"]
+    w = _acc(g, blob, g.animations[0].samplers[0].output).reshape(motion.n_frames, 58)
+    assert w.min() >= 0 and w.max() <= 1
+    cw = w[:, 52:]
+    assert not ((cw[:, 0::2] > 0) & (cw[:, 1::2] > 0)).any()  # a pair's two sides are never both on
+    assert (cw.max(axis=0)[0::2] + cw.max(axis=0)[1::2] >= 1 - 1e-6).all()  # each direction reaches 1
+    # Only the skin's face region moves: the eyes, teeth and tongue keep still.
+    for prim in g.meshes[0].primitives[1:]:
+        for tg in prim.targets[52:]:
+            assert np.abs(_acc(g, blob, tg["POSITION"])).max() == 0
+
+
+def test_correctives_carry_what_the_weights_leave(db, retargeter):
+    motion = recorded_motion(db, sentence=7, step=10)
+    fit = fit_arkit(motion, retargeter=retargeter)
+    cor = residual_correctives(motion, fit, retargeter, 4)
+    assert cor.names == tuple(f"corrective{c:02d}_{s}" for c in (1, 2, 3, 4) for s in ("pos", "neg"))
+    assert 0.5 < cor.explained <= 1
+    rest = motion.mesh_points(motion.rest)
+    d = retargeter.displacements(motion.mesh_points(motion.points.astype(np.float64), fill=rest), rest)
+    still = retargeter.correspondence_motion(retargeter.head.vertices)
+    at_points = np.stack([retargeter.correspondence_motion(retargeter.head.vertices + t) - still for t in cor.targets])
+    plain = (fit.weights @ retargeter.basis.T).reshape(d.shape) - d
+    fixed = plain + np.tensordot(cor.weights, at_points, axes=1)
+    lips = list(fm.LIPS)
+    assert np.sqrt((fixed**2).mean()) < 0.6 * np.sqrt((plain**2).mean())
+    assert np.sqrt((fixed[:, lips] ** 2).mean()) < 0.6 * np.sqrt((plain[:, lips] ** 2).mean())
+    with pytest.raises(InputError):
+        residual_correctives(motion, fit, retargeter, 0)
+
+
 def test_head_glb_reads_back_whole_with_pygltflib(head_glb, head):
     pygltflib = pytest.importorskip("pygltflib")
     path, motion = head_glb
@@ -341,15 +403,15 @@ def run_blender(glb: Path, out: Path, fps=None):
 
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("blender") is None, reason="blender is not installed (apt-get install blender)")
-@pytest.mark.parametrize("scene_fps", [None, 25])
-def test_blender_plays_every_vertex_where_the_file_says(head_glb, tmp_path, scene_fps):
+@pytest.mark.parametrize("which, scene_fps", [("plain", None), ("plain", 25), ("correctives", 25)])
+def test_blender_plays_every_vertex_where_the_file_says(request, which, tmp_path, scene_fps):
     pygltflib = pytest.importorskip("pygltflib")
-    path, motion = head_glb
+    path, motion = request.getfixturevalue("head_glb" if which == "plain" else "corrective_glb")
     coords, info = run_blender(path, tmp_path / "blender.npz", scene_fps)
     g = pygltflib.GLTF2().load(str(path))
     blob = g.binary_blob()
     assert info["n_vertices"] == coords.shape[1] == sum(len(p) for p in [file_vertices(g, blob, 0.0)])
-    assert info["shape_keys"] == list(ARKIT_NAMES)
+    assert info["shape_keys"] == list(ARKIT_NAMES) + (CORRECTIVE_NAMES if which == "correctives" else [])
     assert set(info["slider_min"]) == {0.0} and set(info["slider_max"]) == {1.0}
     assert info["materials"] == ["skin", "eye", "lashes", "teeth", "tongue"] and info["uv_layers"]
     props = info["scene_properties"]
@@ -365,6 +427,7 @@ def test_blender_plays_every_vertex_where_the_file_says(head_glb, tmp_path, scen
         want_blender = want[:, [0, 2, 1]] * np.array([1.0, -1.0, 1.0])  # glTF y up -> Blender z up
         worst = max(worst, float(np.abs(got - want_blender).max()))
     assert len(info["frames"]) >= int(end)
+    print(f"blender {which} scene fps {fps}: largest difference {worst * 1000:.5f} mm")
     assert worst < 1e-4, f"largest difference {worst * 1000:.4f} mm"  # 0.1 mm, in metres
 
 
@@ -513,18 +576,41 @@ def test_run_exports_the_speech_festival_said(tmp_path):
 
 
 # --------------------------------------------------------------------------- MPEG-4 FAP
-#: The FAPs the standard defines as unidirectional (values >= 0), by number.
-MPEG4_UNIDIRECTIONAL = {3, 14, 41, 42, 48}
+#: The FAPs the standard defines as unidirectional (values >= 0), by number: open_jaw, thrust_jaw,
+#: lift_l_cheek, lift_r_cheek, tongue_roll.
+MPEG4_UNIDIRECTIONAL = {3, 14, 41, 42, 47}
+# ISO/IEC 14496-2 Table C-1 as the MPEG-4 FBA decoder of visage|SDK sets its defaults
+# (CFBADecoder::init, FBADecoder.cpp): FAP number -> (quantiser step, I-frame max |quantised value|,
+# P-frame max |quantised change|), written out here apart from the package's copy.
+TABLE_C1 = {3: (4, 1080, 360), 4: (2, 600, 180), 5: (2, 1860, 600)}
+TABLE_C1.update({n: (2, 600, 180) for n in (6, 7, 8, 9, 12, 13)})
+TABLE_C1.update({10: (2, 1860, 600), 11: (2, 1860, 600), 14: (1, 600, 180)})
+TABLE_C1.update({n: (1, 1080, 360) for n in (15, 16, 17)})
+TABLE_C1.update({18: (1, 420, 180), 19: (1, 1080, 600), 20: (1, 1080, 600), 21: (1, 600, 240), 22: (1, 600, 240)})
+TABLE_C1.update({23: (128, 1200, 420), 24: (128, 1200, 420), 25: (128, 900, 300), 26: (128, 900, 300)})
+TABLE_C1.update({27: (1, 600, 180), 28: (1, 600, 180), 29: (1, 420, 120), 30: (1, 420, 120)})
+TABLE_C1.update({n: (2, 900, 360) for n in range(31, 37)})
+TABLE_C1.update({37: (1, 900, 300), 38: (1, 900, 300), 39: (2, 900, 300), 40: (2, 900, 300)})
+TABLE_C1.update({41: (2, 600, 180), 42: (2, 600, 180), 47: (512, 1080, 420)})
+TABLE_C1.update({n: (1, 1080, 420) for n in (43, 44, 45, 46)})
+TABLE_C1.update({n: (170, 1860, 600) for n in (48, 49, 50)})
+TABLE_C1.update({n: (2, 600, 180) for n in (51, 53, 54, 55, 56, 59, 60)})
+TABLE_C1.update({n: (2, 1860, 600) for n in (52, 57, 58)})
+TABLE_C1.update({61: (1, 540, 120), 62: (1, 540, 120), 63: (1, 680, 180), 64: (1, 900, 180)})
+TABLE_C1.update({65: (1, 900, 240), 66: (1, 900, 240), 67: (1, 900, 300), 68: (1, 900, 300)})
 
 
 def strict_fap(path):
     """A strict reader of the ASCII FAP file (XFace's layout): header "2.1 name fps frames", then per
-    frame a line of 68 mask bits and a line "frame v...", FAP 1 as four integers, FAP 2 as six."""
+    frame a line of 68 mask bits and a line "frame v...", FAP 1 as four integers, FAP 2 as six.
+    Every value must be within its FAP's range (Table C-1: the I-frame range times the step, from 0
+    when unidirectional) and change from the frame before by at most the P-frame range times the step."""
     lines = [ln for ln in Path(path).read_text(encoding="ascii").splitlines() if not ln.startswith("#")]
     head = lines[0].split()
     assert len(head) == 4 and head[0] == "2.1" and float(head[2]) > 0
     n = int(head[3])
     assert len(lines) == 1 + 2 * n
+    assert set(TABLE_C1) == set(range(3, 69))
     frames, mask0 = [], None
     for k in range(n):
         mask = [int(x) for x in lines[1 + 2 * k].split()]
@@ -543,6 +629,17 @@ def strict_fap(path):
         if 1 in row:
             sel1, sel2, blend, vdef = row[1]
             assert 0 <= sel1 <= 14 and 0 <= sel2 <= 14 and 0 <= blend <= 63 and vdef in (0, 1)
+        if 2 in row:
+            e1, i1, e2, i2, init, edef = row[2]
+            assert 0 <= e1 <= 6 and 0 <= e2 <= 6 and 0 <= i1 <= 63 and 0 <= i2 <= 63 and {init, edef} <= {0, 1}
+        for fap, value in row.items():
+            if fap <= 2:
+                continue
+            step, i_max, p_max = TABLE_C1[fap]
+            low = 0 if fap in MPEG4_UNIDIRECTIONAL else -i_max * step
+            assert low <= value <= i_max * step, (k, fap, value)
+            if frames and fap in frames[-1]:
+                assert abs(value - frames[-1][fap]) <= p_max * step, (k, fap, value, frames[-1][fap])
         frames.append(row)
     return {"fps": float(head[2]), "mask": mask0, "frames": frames}
 
@@ -552,8 +649,9 @@ def test_fap_keeps_directions_and_sends_visemes(tmp_path, db):
     timing = [("SIL", 0.0, 0.3), ("P", 0.3, 0.4), ("AA", 0.4, 0.8), ("S", 0.8, 1.0), ("SIL", 1.0, 3.0)]
     out = export_all(motion, {"fap": tmp_path / "a.fap"}, speech=SpeechTrack(timing))
     fap = strict_fap(out["fap"])
-    assert fap["fps"] == motion.fps and fap["mask"][0] == 1 and fap["mask"][1] == 0
+    assert fap["fps"] == motion.fps and fap["mask"][0] == 1 and fap["mask"][1] == 1
     for row in fap["frames"]:
+        assert row[2] == [0, 0, 0, 0, 0, 0]  # FAP 2: the neutral face
         for num, value in row.items():
             if num in MPEG4_UNIDIRECTIONAL:
                 assert value >= 0, (num, value)
@@ -565,9 +663,66 @@ def test_fap_keeps_directions_and_sends_visemes(tmp_path, db):
         assert by_time[sel][0] == number[v]
         assert by_time[sel][2] >= 50
     # The package's own reader agrees with the strict one.
-    _, _, mask, vals, vis = read_fap(out["fap"], visemes=True)
+    _, _, mask, vals, vis, expr = read_fap(out["fap"], expressions=True)
     assert mask[:, 0].all() and (vis[:, 0] == [row[1][0] for row in fap["frames"]]).all()
     assert (vals[:, 2] == [row[3] for row in fap["frames"]]).all()
+    assert (expr == 0).all() and not mask[:, 1].any()
+
+
+def test_fap_sends_the_expression_asked_for(tmp_path, db):
+    motion = recorded_motion(db, sentence=5, step=24)
+    out = export_all(motion, {"fap": tmp_path / "a.fap"}, fap_expression=("joy", 40))
+    fap = strict_fap(out["fap"])
+    assert fap["mask"][0] == 0 and fap["mask"][1] == 1  # no speech: no visemes
+    assert all(row[2] == [1, 40, 0, 0, 0, 0] for row in fap["frames"])
+    out = export_all(motion, {"fap": tmp_path / "b.fap"}, fap_expression=(("sadness", 20), ("surprise", 63)))
+    assert strict_fap(out["fap"])["frames"][0][2] == [2, 20, 6, 63, 0, 0]
+    _, _, _, _, _, expr = read_fap(out["fap"], expressions=True)
+    assert (expr == [2, 20, 6, 63, 0, 0]).all()
+    for bad in ("glee", ("joy", 64), ("joy", 2.5)):
+        with pytest.raises(InputError) as e:
+            export_all(motion, {"fap": tmp_path / "c.fap"}, fap_expression=bad)
+        assert "\n" not in str(e.value) and "FAP 2" in str(e.value)
+    assert not (tmp_path / "c.fap").exists()
+
+
+def test_fap_carries_the_head_rotation_of_a_life_track(tmp_path, db):
+    motion = recorded_motion(db, sentence=5, step=12)
+    motion.life = synthetic_life(motion.n_frames, motion.fps, seed=2)
+    out = export_all(motion, {"fap": tmp_path / "a.fap"})
+    fap = strict_fap(out["fap"])
+    assert fap["mask"][47:50] == [1, 1, 1]
+    rot = motion.life.head_rotation.astype(np.float64)  # [yaw, pitch, roll] rad, LifeTrack signs
+    for k, row in enumerate(fap["frames"]):
+        # MPEG-4: head_pitch > 0 down, head_yaw > 0 to the face's left, head_roll > 0 to its right; AU = 1e-5 rad
+        assert [row[48], row[49], row[50]] == [round(-rot[k, 1] * 1e5), round(rot[k, 0] * 1e5), round(-rot[k, 2] * 1e5)]
+    assert max(abs(row[49]) for row in fap["frames"]) > 10000  # the head turns up to 0.15 rad
+    _, _, mask, vals = read_fap(out["fap"])
+    assert (vals[:, 48] == [row[49] for row in fap["frames"]]).all()
+    assert "48 head_pitch from the life track" in out["fap"].read_text(encoding="ascii")
+
+
+def test_fap_values_stay_in_their_ranges(tmp_path, db):
+    """A jaw opened 20 cm in one frame: open_jaw is held at its range's end, and its change from
+    frame to frame at the P-frame range; the strict reader checks every value."""
+    desc = load_description()
+    neutral = desc.neutral
+    jaw = desc.shape_fields(neutral)[desc.shape_names.index("jawOpen")]  # the chin drops 10 mm
+    amounts = np.array([0.0, 20.0, 20.0, 20.0, 20.0, 0.0, -20.0])
+    motion = FaceMotion(
+        pcs=amounts[:, None], fps=25, mean=neutral.reshape(-1), basis=jaw.reshape(1, -1), triangles=fm.triangles()
+    )
+    faps, vals, units = fap_values(motion, desc)
+    col = {f.fap: j for j, f in enumerate(faps)}
+    assert 200 / units["MNS"] * 1024 > 4320  # the opening is beyond the range ...
+    assert vals[1, col[3]] == 4 * 1080 and vals[6, col[3]] == 0  # ... so it is held at its end
+    out = export_all(motion, {"fap": tmp_path / "a.fap"}, relax_silence=False)
+    frames = strict_fap(out["fap"])["frames"]
+    jaw_track = [row[3] for row in frames]
+    assert jaw_track[:5] == [0, 1440, 2880, 4320, 4320]  # 360 x 4 a frame at most
+    assert jaw_track[5:] == [2880, 1440]
+    text = out["fap"].read_text(encoding="ascii")
+    assert "Table C-1" in text and " changes held" in text
 
 
 def test_thrust_jaw_does_not_count_the_opening(db):
