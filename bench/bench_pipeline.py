@@ -135,6 +135,46 @@ def probe_long(sentences: int) -> dict:
     }
 
 
+def _vmrss_mb(pid) -> float | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / MB
+    except OSError:
+        return None
+    return None
+
+
+def probe_videos(sentences: int, face: str = "head") -> dict:
+    """`sentences` sentences, each said and written as an MP4 by `write_video` in one warm
+    process: this process's resident memory (VmRSS) and peak (ru_maxrss) after the first and
+    after the last, and Festival's resident memory (its process is restarted past a limit)."""
+    from thinkhead_native.head import TalkingHead
+
+    with TalkingHead() as head, tempfile.TemporaryDirectory() as tmp:
+        rss, peak, fest, t0 = [], [], [], time.perf_counter()
+        for i in range(sentences):
+            utt = head.say(PARAGRAPH[i % len(PARAGRAPH)])
+            head.write_video(utt, Path(tmp) / "v.mp4", face=face)
+            del utt
+            rss.append(_vmrss_mb(os.getpid()))
+            peak.append(_rss_mb())
+            fest.append(_vmrss_mb(head.tts.pid))
+        return {
+            "sentences": sentences,
+            "face": face,
+            "seconds": time.perf_counter() - t0,
+            "rss_first_mb": rss[0],
+            "rss_last_mb": rss[-1],
+            "rss_max_mb": max(rss),
+            "peak_first_mb": peak[0],
+            "peak_last_mb": peak[-1],
+            "festival_first_mb": fest[0],
+            "festival_max_mb": max(f for f in fest if f is not None),
+            "festival_last_mb": fest[-1],
+        }
+
+
 def _probe(kind: str, *args) -> dict | None:
     # sh forks the probe (the command is not its last), so the probe starts with a fresh
     # ru_maxrss instead of inheriting this process's peak across the exec.
@@ -452,6 +492,8 @@ def run() -> list[dict]:
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--probe-warm":
         print(json.dumps(probe_warm()))
+    elif len(sys.argv) > 1 and sys.argv[1] == "--probe-videos":
+        print(json.dumps(probe_videos(int(sys.argv[2]), *sys.argv[3:4])))
     elif len(sys.argv) > 1 and sys.argv[1] == "--probe-long":
         print(json.dumps(probe_long(int(sys.argv[2]))))
     else:

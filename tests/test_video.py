@@ -211,3 +211,81 @@ def test_rendered_face_to_video(tmp_path):
         for i in range(10):
             vw.write(r.render(faces[i % 2], out=img))
     assert int(probe(out)["video"]["nb_frames"]) == 10
+
+
+def ffmpeg_i420(rgb: np.ndarray) -> np.ndarray:
+    """ffmpeg's own rgb24 -> yuv420p conversion of one image: (h * 3 / 2, w)."""
+    h, w, _ = rgb.shape
+    res = subprocess.run(
+        ["ffmpeg", "-v", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}", "-i", "-"]
+        + ["-f", "rawvideo", "-pix_fmt", "yuv420p", "-"],
+        input=np.ascontiguousarray(rgb).tobytes(),
+        capture_output=True,
+        check=True,
+    )
+    return np.frombuffer(res.stdout, np.uint8).reshape(h * 3 // 2, w)
+
+
+def smooth_image(w: int = 64, h: int = 48) -> np.ndarray:
+    y, x = np.mgrid[0:h, 0:w]
+    img = np.stack([255 * x / (w - 1), 255 * y / (h - 1), 255 * (1 - x / (w - 1)) * (1 - y / (h - 1))], axis=-1)
+    return np.round(img).astype(np.uint8)
+
+
+def test_the_i420_conversion_is_bt601_limited_range_as_ffmpeg_makes_it():
+    from thinkhead_native import _render
+
+    # Known colours, one per 2x2 block: BT.601 limited range by the formula.
+    colours = np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255], [255, 255, 255], [0, 0, 0], [219, 160, 130]], float)
+    img = np.repeat(np.repeat(colours[None].astype(np.uint8), 2, axis=0), 2, axis=1)  # (2, 12, 3)
+    yuv = _render.rgb_to_i420(img)
+    assert yuv.shape == (3, 12) and yuv.dtype == np.uint8
+    r, g, b = colours.T / 255
+    luma = 0.299 * r + 0.587 * g + 0.114 * b
+    want_y = 16 + 219 * luma
+    want_u = 128 + 224 * (b - luma) / 1.772
+    want_v = 128 + 224 * (r - luma) / 1.402
+    np.testing.assert_allclose(yuv[0, ::2], want_y, atol=0.51)
+    np.testing.assert_allclose(yuv[2, :6], want_u, atol=0.51)
+    np.testing.assert_allclose(yuv[2, 6:], want_v, atol=0.51)
+    assert (yuv[0, 0], yuv[0, 2], yuv[0, 6], yuv[0, 8]) == (81, 145, 235, 16)  # red, green, white, black
+    # And what ffmpeg itself makes of a smooth picture (its default scaler filters the chroma a
+    # little differently from the 2x2 mean: within 2 levels).
+    pic = smooth_image()
+    ours, theirs = _render.rgb_to_i420(pic).astype(int), ffmpeg_i420(pic).astype(int)
+    assert np.abs(ours[:48] - theirs[:48]).max() <= 1
+    assert np.abs(ours[48:] - theirs[48:]).max() <= 2
+    # Into a caller's buffer; bad shapes are refused.
+    out = np.empty((72, 64), np.uint8)
+    assert _render.rgb_to_i420(pic, out) is not None and np.array_equal(out, ours)
+    with pytest.raises(ValueError, match="even"):
+        _render.rgb_to_i420(np.zeros((3, 4, 3), np.uint8))
+    with pytest.raises(ValueError, match="out must have shape"):
+        _render.rgb_to_i420(pic, np.empty((48, 64), np.uint8))
+
+
+def test_a_known_colour_frame_keeps_its_colour_in_the_video(tmp_path):
+    # A skin colour over the renderer's background: the video's YUV samples are BT.601 limited
+    # range (what players assume for yuv420p), and they decode back to the same RGB.
+    img = np.empty((48, 64, 3), np.uint8)
+    img[:] = (26, 28, 33)
+    img[:, 32:] = (219, 160, 130)
+    out = tmp_path / "c.mp4"
+    with video.VideoWriter(out, 64, 48, fps=25) as vw:
+        for _ in range(3):
+            vw.write(img)
+    res = subprocess.run(
+        ["ffmpeg", "-v", "error", "-i", str(out), "-f", "rawvideo", "-pix_fmt", "yuv420p", "-"],
+        capture_output=True,
+        check=True,
+    )
+    yuv = np.frombuffer(res.stdout, np.uint8).reshape(-1, 72, 64)[0].astype(int)
+    y, u, v = yuv[:48], yuv[48:60].reshape(24, 32), yuv[60:].reshape(24, 32)
+    # skin: luma 0.6832, so Y 16 + 219 * 0.6832 = 165.6, U 128 + 224 * (0.5098 - 0.6832) / 1.772
+    # = 106.1, V 128 + 224 * (0.8588 - 0.6832) / 1.402 = 156.1; the background's Y 40.0
+    assert abs(y[:, 40:].mean() - 165.6) < 1.5 and abs(u[:, 20:].mean() - 106.1) < 1.5
+    assert abs(v[:, 20:].mean() - 156.1) < 1.5
+    assert abs(y[:, :24].mean() - 40.0) < 1.5
+    rgb = decoded(out)[0].astype(int)
+    assert np.abs(rgb[:, 40:] - (219, 160, 130)).max() <= 3
+    assert np.abs(rgb[:, :24] - (26, 28, 33)).max() <= 3

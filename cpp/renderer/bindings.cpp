@@ -15,6 +15,7 @@
 #include "face_mesh.h"
 #include "face_renderer.h"
 #include "head_renderer.h"
+#include "offscreen.h"
 #include "osmesa_context.h"
 
 namespace py = pybind11;
@@ -162,6 +163,36 @@ PYBIND11_MODULE(_render, m) {
           },
           "name"_a)
       .def_property_readonly("profile", &Context::profile);
+
+  m.def(
+      "rgb_to_i420",
+      [](const ByteArray& rgb, const py::object& out) {
+        need_shape(rgb, "rgb", {-1, -1, 3}, "(height, width, 3)");
+        const auto h = rgb.shape(0), w = rgb.shape(1);
+        if (h < 2 || w < 2 || h % 2 || w % 2) throw py::value_error("rgb_to_i420 needs an even width and height");
+        py::array_t<std::uint8_t> yuv;
+        if (out.is_none()) {
+          yuv = py::array_t<std::uint8_t>({h * 3 / 2, w});
+        } else {
+          if (!py::isinstance<py::array_t<std::uint8_t>>(out))
+            throw py::value_error("out must be a numpy uint8 array of shape (height * 3 / 2, width)");
+          yuv = py::reinterpret_borrow<py::array_t<std::uint8_t>>(out);
+          if (!(yuv.flags() & py::array::c_style) || !yuv.writeable())
+            throw py::value_error("out must be a writable C-contiguous uint8 array");
+          need_shape(yuv, "out", {h * 3 / 2, w},
+                     ("(" + std::to_string(h * 3 / 2) + ", " + std::to_string(w) + ")").c_str());
+        }
+        const std::uint8_t* src = rgb.data();
+        std::uint8_t* dst = yuv.mutable_data();
+        {
+          py::gil_scoped_release release;
+          thinkhead::render::rgb_to_i420(src, static_cast<int>(w), static_cast<int>(h), dst);
+        }
+        return yuv;
+      },
+      "rgb"_a, "out"_a = py::none(),
+      "An (H, W, 3) uint8 RGB image as I420 (BT.601 limited range, ffmpeg's yuv420p): an (H * 3 / 2, W) "
+      "uint8 array, the Y plane's H rows, then U and V (W/2 x H/2 each); W and H even. The GIL is released.");
 
   m.def(
       "vertex_normals",

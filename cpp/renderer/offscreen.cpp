@@ -93,8 +93,16 @@ void Framebuffers::create(const gl::Table& gl, int w, int h, int samples_wanted)
 void Framebuffers::read(const gl::Table& gl, int w, int h, std::uint8_t* out) const {
   gl.BindFramebuffer(GL_READ_FRAMEBUFFER, fbo);
   gl.ReadBuffer(GL_COLOR_ATTACHMENT0);
-  gl.PixelStorei(GL_PACK_ALIGNMENT, 1);
-  gl.ReadPixels(0, 0, w, h, GL_RGB, GL_UNSIGNED_BYTE, out);
+  gl.PixelStorei(GL_PACK_ALIGNMENT, 4);
+  const std::size_t n = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+  rgba.resize(n * 4);
+  gl.ReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
+  const std::uint8_t* s = rgba.data();
+  for (std::size_t i = 0; i < n; ++i, s += 4, out += 3) {
+    out[0] = s[0];
+    out[1] = s[1];
+    out[2] = s[2];
+  }
 }
 
 void Framebuffers::present(const gl::Table& gl, int w, int h, int fb_width, int fb_height) const {
@@ -110,6 +118,35 @@ void Framebuffers::release(const gl::Table& gl) {
   gl.DeleteFramebuffers(2, fbos);
   GLuint rbs[] = {rb_ms_color, rb_ms_depth, rb_color, rb_depth};
   gl.DeleteRenderbuffers(4, rbs);
+}
+
+void rgb_to_i420(const std::uint8_t* rgb, int w, int h, std::uint8_t* out) {
+  // 0.299, 0.587, 0.114 times 219/255; the chroma rows times 224/255; all times 65536.
+  constexpr std::int32_t YR = 16829, YG = 33039, YB = 6416;
+  constexpr std::int32_t UR = -9714, UG = -19070, UB = 28784;
+  constexpr std::int32_t VR = 28784, VG = -24103, VB = -4681;
+  const std::size_t W = static_cast<std::size_t>(w), H = static_cast<std::size_t>(h);
+  std::uint8_t* y_plane = out;
+  std::uint8_t* u_plane = out + W * H;
+  std::uint8_t* v_plane = u_plane + (W / 2) * (H / 2);
+  for (std::size_t r = 0; r < H; ++r) {
+    const std::uint8_t* s = rgb + r * W * 3;
+    std::uint8_t* y = y_plane + r * W;
+    for (std::size_t c = 0; c < W; ++c, s += 3)
+      y[c] = static_cast<std::uint8_t>((YR * s[0] + YG * s[1] + YB * s[2] + (16 << 16) + (1 << 15)) >> 16);
+  }
+  for (std::size_t r = 0; r + 1 < H; r += 2) {
+    const std::uint8_t* a = rgb + r * W * 3;
+    const std::uint8_t* b = a + W * 3;
+    std::uint8_t* u = u_plane + (r / 2) * (W / 2);
+    std::uint8_t* v = v_plane + (r / 2) * (W / 2);
+    for (std::size_t c = 0; c + 1 < W; c += 2, a += 6, b += 6) {
+      // Sums of four pixels: the coefficients' extra factor 4 goes into the shift.
+      const std::int32_t R = a[0] + a[3] + b[0] + b[3], G = a[1] + a[4] + b[1] + b[4], B = a[2] + a[5] + b[2] + b[5];
+      u[c / 2] = static_cast<std::uint8_t>((UR * R + UG * G + UB * B + (128 << 18) + (1 << 17)) >> 18);
+      v[c / 2] = static_cast<std::uint8_t>((VR * R + VG * G + VB * B + (128 << 18) + (1 << 17)) >> 18);
+    }
+  }
 }
 
 }  // namespace thinkhead::render

@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['FaceRenderer', 'HeadRenderer', 'MaterialKind', 'OSMesaContext', 'osmesa_library', 'osmesa_load_error', 'vertex_normals']
+__all__: list[str] = ['FaceRenderer', 'HeadRenderer', 'MaterialKind', 'OSMesaContext', 'osmesa_library', 'osmesa_load_error', 'rgb_to_i420', 'vertex_normals']
 class OSMesaContext:
     """
     An offscreen OSMesa OpenGL 3.3 context (current once made).
@@ -196,6 +196,10 @@ def osmesa_library() -> str:
 def osmesa_load_error() -> str:
     """
     '' if libOSMesa can be opened, else why not (opens it on first call).
+    """
+def rgb_to_i420(rgb: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], out: typing.Any = None) -> numpy.typing.NDArray[numpy.uint8]:
+    """
+    An (H, W, 3) uint8 RGB image as I420 (BT.601 limited range, ffmpeg's yuv420p): an (H * 3 / 2, W) uint8 array, the Y plane's H rows, then U and V (W/2 x H/2 each); W and H even. The GIL is released.
     """
 def vertex_normals(points: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], sign: typing.SupportsFloat | typing.SupportsIndex = 1.0) -> numpy.typing.NDArray[numpy.float32]:
     """

@@ -1,4 +1,4 @@
-"""MP4 writing: raw RGB frames piped into ffmpeg (H.264, yuv420p) with the speech as AAC.
+"""MP4 writing: RGB frames, converted to YUV 4:2:0 here, piped into ffmpeg (H.264) with the speech as AAC.
 
     with VideoWriter("out.mp4", 640, 480, fps=25, audio_wav="speech.wav") as vw:
         for img in frames:              # (480, 640, 3) uint8 RGB, top row first
@@ -7,6 +7,10 @@
 Frame i is shown from i / fps seconds: the first frame at time 0, the audio from time 0 too.
 The output is written under a temporary name beside `path` and renamed onto it only when
 ffmpeg succeeds, so an error or an interruption leaves no partial file.
+
+Frames go down the pipe as I420 (yuv420p), converted from RGB in C++ (`_render.rgb_to_i420`,
+BT.601 limited range as ffmpeg's own rgb24 to yuv420p conversion, the GIL released) on the
+thread that writes them: half the bytes of RGB, and ffmpeg does no conversion of its own.
 
 Duration: no ``-shortest``; the video lasts as long as the audio to within one frame when the
 caller supplies `frames_needed` = ceil(audio duration x fps) frames. If fewer are written,
@@ -17,6 +21,7 @@ sound); more frames are kept (the picture then outlasts the sound).
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import math
 import subprocess
 import tempfile
@@ -26,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _render
 from ..audio import wav_duration
 from ..errors import InputError, ToolError
 from ..files import atomic_output, find_program, one_line_reason
@@ -64,7 +70,9 @@ class VideoWriter:
         self.audio_wav = None if audio_wav is None else Path(audio_wav)
         self.audio_duration = None if self.audio_wav is None else wav_duration(self.audio_wav)
         self.frames_written = 0
-        self._last: np.ndarray | None = None
+        # The last frame as I420, (height * 3 / 2, width): reused for every frame, and what
+        # `close` repeats to pad the video to the audio.
+        self._yuv = np.empty((self.height * 3 // 2, self.width), np.uint8)
         exe = find_program("ffmpeg", "ffmpeg", "needed to encode the video")
         rate = Fraction(fps_f).limit_denominator(1001)
         # None once closed or aborted.
@@ -81,7 +89,7 @@ class VideoWriter:
             "-f",
             "rawvideo",
             "-pix_fmt",
-            "rgb24",
+            "yuv420p",
             "-s",
             f"{self.width}x{self.height}",
             "-framerate",
@@ -99,6 +107,10 @@ class VideoWriter:
             self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self._log)
         except OSError as exc:
             self._fail(ToolError(f"cannot start ffmpeg: {exc}"))
+        # A pipe of a few frames instead of 64 KiB: fewer wake-ups of ffmpeg per frame.
+        with contextlib.suppress(OSError, AttributeError):
+            assert self._proc.stdin is not None  # started with stdin=PIPE
+            fcntl.fcntl(self._proc.stdin.fileno(), fcntl.F_SETPIPE_SZ, 1 << 20)
         self._open = True
 
     @property
@@ -118,13 +130,16 @@ class VideoWriter:
                 f"{self.path}: frame {self.frames_written} must be ({self.height}, {self.width}, 3) "
                 f"uint8 RGB, got {f.shape} {f.dtype}"
             )
-        f = np.ascontiguousarray(f)
+        _render.rgb_to_i420(f, self._yuv)  # copies a non-contiguous f first (forcecast)
+        self._pipe()
+
+    def _pipe(self) -> None:
+        """Send the frame in the I420 buffer down the pipe."""
         try:
             assert self._proc.stdin is not None  # started with stdin=PIPE
-            self._proc.stdin.write(f.data.cast("B"))  # .data: the array's memoryview
+            self._proc.stdin.write(self._yuv.data.cast("B"))  # .data: the array's memoryview
         except (BrokenPipeError, ValueError, OSError):
             self._fail(ToolError(f"ffmpeg stopped while writing {self.path}: {self._stderr_tail()}"))
-        self._last = f
         self.frames_written += 1
 
     def write_rendered(self, render, items) -> int:
@@ -163,7 +178,7 @@ class VideoWriter:
             self._fail(InputError(f"{self.path}: no frames were written"))
         need = self.frames_needed
         while need is not None and self.frames_written < need:
-            self.write(self._last)
+            self._pipe()  # the last frame again
         assert self._proc.stdin is not None  # started with stdin=PIPE
         try:
             self._proc.stdin.close()
