@@ -453,3 +453,20 @@ def test_window_play_with_sound(display, tri, faces, tmp_path):
         render.play(tri, frames, 40.0, audio=tmp_path / "missing.wav", width=64, height=48)
     stats = render.play(tri, frames, 40.0, audio=wav, width=64, height=48)
     assert stats["audio"] and stats["shown"] + stats["dropped"] == len(frames)
+
+
+def test_the_gl_warm_up_on_another_thread_leaves_a_working_renderer(tri, faces):
+    # run's start-up opens libOSMesa and makes a throwaway context on a thread, beside the
+    # imports; the renderer made afterwards on this thread draws as always.
+    import threading
+
+    from thinkhead_native import _render
+
+    t = threading.Thread(target=_render.osmesa_warm_up)
+    t.start()
+    t.join()
+    _render.osmesa_warm_up()  # twice, and on this thread: harmless
+    with render.Renderer(tri, 64, 48, mean_points=faces["closed"]) as r:
+        img = r.render(faces["closed"])
+    assert (img != BG).any(axis=-1).mean() > 0.1  # the face covers part of the picture
+    assert tuple(img[0, 0]) == BG

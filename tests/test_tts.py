@@ -5,6 +5,7 @@ import os
 import shutil
 import signal
 import wave
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -223,6 +224,29 @@ def test_a_grown_festival_is_restarted(monkeypatch):
         monkeypatch.setattr(tts, "MAX_GROWTH_MB", 1e6)
         f.synthesize_sentence("Three.")
         assert f.starts == 2
+
+
+@pytest.mark.festival
+@needs_festival
+def test_close_without_waiting_still_stops_festival():
+    import time
+
+    f = Festival("kal")
+    pid, folder = f.pid, f._dir
+    f.close(wait=False)
+    assert not folder.exists()
+    deadline = time.monotonic() + 10
+
+    def gone() -> bool:  # killed: a zombie (not waited for) or reaped
+        try:
+            return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] in "ZX"
+        except OSError:
+            return True
+
+    while not gone() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert gone()
+    f.close()  # idempotent
 
 
 @pytest.mark.festival

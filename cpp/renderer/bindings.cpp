@@ -152,6 +152,21 @@ PYBIND11_MODULE(_render, m) {
         "'' if libOSMesa can be opened, else why not (opens it on first call).");
   m.def("osmesa_library", &thinkhead::osmesa::library_name, "The libOSMesa file that was opened.");
 
+  m.def(
+      "osmesa_warm_up",
+      [] {
+        // Opening libOSMesa (and the LLVM it links) and making the first context sets up
+        // llvmpipe's screen once per process; done here on any thread, the GIL released, so that
+        // it can overlap the interpreter's imports. A failure is left for the real context.
+        py::gil_scoped_release release;
+        try {
+          if (thinkhead::osmesa::load_error().empty()) Context warm(1, 1);
+        } catch (const std::exception&) {
+        }
+      },
+      "Open libOSMesa and make and free a 1x1 context (the GIL released): the one-time set-up of the "
+      "software GL, ahead of the first renderer. Never raises.");
+
   py::class_<Context>(m, "OSMesaContext", "An offscreen OSMesa OpenGL 3.3 context (current once made).")
       .def(py::init<int, int>(), "width"_a = 1, "height"_a = 1)
       .def("make_current", &Context::make_current)

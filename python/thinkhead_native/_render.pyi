@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['FaceRenderer', 'HeadRenderer', 'MaterialKind', 'OSMesaContext', 'osmesa_library', 'osmesa_load_error', 'rgb_to_i420', 'vertex_normals']
+__all__: list[str] = ['FaceRenderer', 'HeadRenderer', 'MaterialKind', 'OSMesaContext', 'osmesa_library', 'osmesa_load_error', 'osmesa_warm_up', 'rgb_to_i420', 'vertex_normals']
 class OSMesaContext:
     """
     An offscreen OSMesa OpenGL 3.3 context (current once made).
@@ -196,6 +196,10 @@ def osmesa_library() -> str:
 def osmesa_load_error() -> str:
     """
     '' if libOSMesa can be opened, else why not (opens it on first call).
+    """
+def osmesa_warm_up() -> None:
+    """
+    Open libOSMesa and make and free a 1x1 context (the GIL released): the one-time set-up of the software GL, ahead of the first renderer. Never raises.
     """
 def rgb_to_i420(rgb: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], out: typing.Any = None) -> numpy.typing.NDArray[numpy.uint8]:
     """

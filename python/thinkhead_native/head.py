@@ -28,7 +28,6 @@ import numpy as np
 
 from .audio import read_wav
 from .errors import InputError
-from .face.export import FaceMotion, SpeechTrack, export_all
 from .face.head.asset import load_head_asset
 from .face.head.life import HeadLife
 from .face.head.renderer import HeadRenderer, phones_at, play_head
@@ -523,6 +522,8 @@ class TalkingHead:
     @_serialised
     def face_motion(self, utt: Utterance, fps: float = DEFAULT_FPS):
         """The utterance as an export.FaceMotion (for glTF, FAP, blendshapes, CSV)."""
+        from .face.export import FaceMotion  # the exports' modules: not imported by a video's run
+
         return FaceMotion(
             pcs=utt.motion.at_fps(fps),
             fps=fps,
@@ -538,12 +539,16 @@ class TalkingHead:
     @_serialised
     def export(self, utt: Utterance, targets: dict, fps: float = DEFAULT_FPS, description=None) -> dict:
         """Write the exports `targets` ({kind: path}, kinds in face.export.EXPORT_KINDS)."""
+        from .face.export import SpeechTrack, export_all
+
         speech = SpeechTrack(utt.timing, tuple(utt.words), utt.samples, utt.rate)
         return export_all(self.face_motion(utt, fps), targets, description=description, fps=fps, speech=speech)
 
     # -- life cycle -------------------------------------------------------------------------------
     @_serialised
-    def close(self) -> None:
+    def close(self, wait: bool = True) -> None:
+        """Free the renderers, stop the TTS, remove the temporary folder (idempotent).
+        wait=False: do not wait for the killed TTS process to be gone (for a process about to exit)."""
         for r in self._renderers.values():
             r.close()
         self._renderers.clear()
@@ -557,7 +562,10 @@ class TalkingHead:
             self._executor.shutdown()
             self._executor = None
         if self._tts is not None and hasattr(self._tts, "close"):
-            self._tts.close()
+            if wait:
+                self._tts.close()
+            else:
+                self._tts.close(wait=False)
         self._tts = None
         self._tmp.cleanup()
 

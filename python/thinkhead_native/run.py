@@ -32,6 +32,8 @@ from .errors import InputError, UsageError
 from .files import all_or_nothing, check_distinct, check_output_path
 
 _IMPORTED = time.perf_counter()
+#: True when this module runs as the command (`python -m`), which leaves right after `main`.
+_EXITS_AFTER_MAIN = False
 
 #: The generator options run takes as flags (GeneratorOptions fields; evaluate takes them all).
 RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "w_context", "w_model")
@@ -149,24 +151,47 @@ def _check_files(args, output, exports: dict) -> None:
             check_output_path(path)
 
 
-def _festival_voice(argv) -> str | None:
-    """The Festival voice this run will synthesise with, read from the arguments before the
-    full parser (which imports most of the package); None if it will not use Festival."""
+def _early_args(argv):
+    """The few arguments read before the full parser (which imports most of the package)."""
     pre = argparse.ArgumentParser(add_help=False)
-    for flag in ("--tts", "--voice", "--timing", "--audio"):
+    for flag in ("--tts", "--voice", "--timing", "--audio", "-o", "--output"):
         pre.add_argument(flag)
     pre.add_argument("-h", "--help", "--version", action="store_true")
-    known, _ = pre.parse_known_args(sys.argv[1:] if argv is None else argv)
+    args = sys.argv[1:] if argv is None else argv
+    known, _ = pre.parse_known_args(args)
+    known.exports_only = known.output is None and any(str(a).startswith("--export-") for a in args)
+    return known
+
+
+def _festival_voice(known) -> str | None:
+    """The Festival voice this run will synthesise with; None if it will not use Festival."""
     if known.help or (known.tts or "festival") != "festival" or known.timing or known.audio:
         return None
     return known.voice or "kal"
+
+
+def _warm_up_gl(known):
+    """Open the software GL (libOSMesa and the LLVM it loads, llvmpipe's one-time set-up) on a
+    thread, beside the imports, when this run will render offscreen; the thread, or None."""
+    # face.render.context's ENV_VAR and default, without importing the renderer's package here
+    backend = os.environ.get("THINKHEAD_GL", "").strip().lower() or "osmesa"
+    if known.help or known.exports_only or backend != "osmesa":
+        return None
+    import threading
+
+    from . import _render
+
+    thread = threading.Thread(target=_render.osmesa_warm_up, name="gl-warm-up", daemon=True)
+    thread.start()
+    return thread
 
 
 @main_guard
 def main(argv=None):
     # Festival's start (its own process loading the voice) runs beside the imports, the parsing
     # and the set-up below; the head adopts it in `prepare`, or it is closed on the way out.
-    voice = _festival_voice(argv)
+    known = _early_args(argv)
+    voice = _festival_voice(known)
     starting = None
     if voice is not None:
         from concurrent.futures import ThreadPoolExecutor
@@ -176,17 +201,17 @@ def main(argv=None):
         pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="festival-start")
         starting = pool.submit(Festival, voice)
         pool.shutdown(wait=False)  # the start goes on; nothing else is submitted
+    warm = _warm_up_gl(known)  # beside the imports of _main, on the other core
     try:
-        return _main(argv, starting)
+        return _main(argv, starting, warm)
     finally:
         if starting is not None and not getattr(starting, "adopted", False):
             with contextlib.suppress(Exception):
                 starting.result().close()
 
 
-def _main(argv, starting):
+def _main(argv, starting, warm=None):
     # Imported here, inside the guard: numpy and the C++ core take a moment to load.
-    from .face.export.description import load_description
     from .head import TalkingHead
     from .motion import generator
 
@@ -199,11 +224,17 @@ def _main(argv, starting):
 
     _check_files(args, output, exports)
     # The description is read before anything is written (a bad one must not leave a video).
-    description = None if args.description is None else load_description(args.description)
+    description = None
+    if args.description is not None:
+        from .face.export.description import load_description
+
+        description = load_description(args.description)
 
     voice = args.voice or ("kal" if args.tts == "festival" else "en")
     options = generator.options_from_flags(args)
     with TalkingHead(args.db, voice=voice, tts=args.tts, options=options, life=life_options(args)) as head:
+        if warm is not None:
+            warm.join()  # the software GL is set up: the renderer's context comes next
         # Festival starts in the background while the head and the renderer are set up.
         if starting is not None and (args.voice or "kal") == head.voice:
             starting.adopted = True  # closed by the head from now on
@@ -229,6 +260,8 @@ def _main(argv, starting):
         if args.window:
             head.play(utt, fps=args.fps, size=args.size, face=args.face)
         s = utt.summary(args.fps)
+        if _EXITS_AFTER_MAIN:  # the process exits next: no waiting for Festival to be gone
+            head.close(wait=False)
     total = process_seconds()
     if output:
         say(f"wrote {output}")
@@ -272,6 +305,7 @@ if __name__ == "__main__":
     # One BLAS thread unless the caller says otherwise: the per-frame matrix products are small,
     # and the second core is busy with ffmpeg and llvmpipe (set before main imports numpy).
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    _EXITS_AFTER_MAIN = True
     code = main()
     # Everything is written, renamed into place and closed by now: leave without the
     # interpreter's teardown of numpy, the GL libraries and the rest (0.1-0.2 s, after the

@@ -26,7 +26,6 @@ import math
 import subprocess
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +34,16 @@ from .. import _render
 from ..audio import wav_duration
 from ..errors import InputError, ToolError
 from ..files import atomic_output, find_program, one_line_reason
+
+
+def _rate(fps: float):
+    """fps as a fraction of denominator at most 1001 (29.97 -> 30000/1001): (numerator, denominator)."""
+    if fps.is_integer():  # the usual case, without importing fractions (and decimal)
+        return int(fps), 1
+    from fractions import Fraction
+
+    f = Fraction(fps).limit_denominator(1001)
+    return f.numerator, f.denominator
 
 
 class VideoWriter:
@@ -74,7 +83,7 @@ class VideoWriter:
         # `close` repeats to pad the video to the audio.
         self._yuv = np.empty((self.height * 3 // 2, self.width), np.uint8)
         exe = find_program("ffmpeg", "ffmpeg", "needed to encode the video")
-        rate = Fraction(fps_f).limit_denominator(1001)
+        rate = _rate(fps_f)
         # None once closed or aborted.
         self._atomic: contextlib.AbstractContextManager[Path] | None = atomic_output(self.path, suffix=".mp4")
         self._tmp = self._atomic.__enter__()
@@ -93,7 +102,7 @@ class VideoWriter:
             "-s",
             f"{self.width}x{self.height}",
             "-framerate",
-            f"{rate.numerator}/{rate.denominator}",
+            f"{rate[0]}/{rate[1]}",
             "-i",
             "pipe:0",
         ]

@@ -523,14 +523,17 @@ class Festival:
         errs = [ln for ln in self._stderr if "ERROR" in ln or "rror" in ln]
         return "; ".join(errs[-3:])[:300]
 
-    def _kill(self) -> None:
+    def _kill(self, wait: bool = True) -> None:
         proc, self._proc = self._proc, None
         if proc is None:
             return
         if proc.poll() is None:
             proc.kill()
+        if not wait:  # reaped on a thread, while the kernel frees it, instead of here
+            threading.Thread(target=proc.wait, name="festival-reaper", daemon=True).start()
         try:
-            proc.wait(timeout=5)
+            if wait:
+                proc.wait(timeout=5)
         except subprocess.TimeoutExpired:  # pragma: no cover
             pass
         for f in (proc.stdin, proc.stdout):  # stderr is closed by its reader thread
@@ -540,13 +543,14 @@ class Festival:
             except OSError:  # pragma: no cover
                 pass
 
-    def close(self) -> None:
+    def close(self, wait: bool = True) -> None:
         """Stop the festival process and remove the temporary directory.
 
         The process is killed, not asked to quit: it holds nothing that needs a clean exit (its
         outputs are read and deleted per request), and `(quit)` made every caller wait about
-        70 ms for Festival to tear itself down."""
-        self._kill()
+        70 ms for Festival to tear itself down. wait=False does not wait for the killed process
+        to be gone (the kernel freeing its few hundred MB): for a caller that exits next."""
+        self._kill(wait)
         shutil.rmtree(self._dir, ignore_errors=True)
 
     def __enter__(self):
