@@ -6,12 +6,15 @@ current checkout against the Python of an older commit (with this checkout's C++
     .venv/bin/python bench/cold_pair.py /tmp/old/python [--rounds 4]
 
 Each round runs the old and the new command once per face; the best wall time of each is
-printed with its summary line. Not part of bench/run.py (it needs the old tree).
+printed with its summary line. With --imports N: instead, the CPU time (user + system) of
+importing what the command imports (run, head, video), old and new in turns, N times each:
+less sensitive to a busy machine than wall time. Not part of bench/run.py (it needs the old tree).
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import subprocess
 import sys
 import time
@@ -36,12 +39,40 @@ def wall(cmd) -> tuple[float, str]:
     return seconds, lines[-1] if lines else ""
 
 
+IMPORTS = "import thinkhead_native.run, thinkhead_native.head, thinkhead_native.face.video"
+OLD_IMPORTS = (
+    "import sys; sys.meta_path[:] = [f for f in sys.meta_path if 'editable' not in repr(f).lower()]; "
+    "sys.path.insert(0, sys.argv[1]); " + IMPORTS
+)
+
+
+def cpu_seconds(cmd) -> float:
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    subprocess.run(cmd, check=True)
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+
+
+def imports(old: str, n: int) -> None:
+    times: dict = {"before": [], "after": []}
+    for _ in range(n):
+        times["before"].append(cpu_seconds([sys.executable, "-c", OLD_IMPORTS, old]))
+        times["after"].append(cpu_seconds([sys.executable, "-c", IMPORTS]))
+    for which, v in times.items():
+        v.sort()
+        print(f"{which:6s} imports CPU: min {v[0] * 1e3:.0f} ms, median {v[len(v) // 2] * 1e3:.0f} ms ({n} runs)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("old", help="the old tree's python/ directory")
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("-o", default="/tmp/cold_pair.mp4")
+    ap.add_argument("--imports", type=int, metavar="N", help="pair the imports' CPU time instead, N runs each")
     args = ap.parse_args()
+    if args.imports:
+        imports(args.old, args.imports)
+        return
     best: dict = {}
     for _ in range(args.rounds):
         for face in ("head", "mask"):
