@@ -27,6 +27,8 @@ LAZY_ALLOWED = {
     "scipy.sparse": "the retargeting's direct system, made once for its cached map",
     "scipy.sparse.linalg": "the retargeting's direct system, made once for its cached map",
     "scipy.spatial": "the retargeting's direct system, made once for its cached map",
+    "thinkhead_native.face.export": "the exports' modules, by TalkingHead's exports only (not a video's cold path)",
+    "fractions": "a fractional frame rate's fraction only (it imports decimal; the video's cold path)",
 }
 #: The commands import the package's modules and numpy inside `main` (and its helpers), so that
 #: Ctrl-C while they load is caught by `cli.main_guard` (docs/architecture.md, Conventions).
