@@ -8,12 +8,15 @@ current checkout against the Python of an older commit (with this checkout's C++
 Each round runs the old and the new command once per face; the best wall time of each is
 printed with its summary line. With --imports N: instead, the CPU time (user + system) of
 importing what the command imports (run, head, video), old and new in turns, N times each:
-less sensitive to a busy machine than wall time. Not part of bench/run.py (it needs the old tree).
+less sensitive to a busy machine than wall time. With --warm N: the warm path (one process per
+tree and round, the head set up and warmed, then say + write_video of TEXT, best of 4 per face),
+old and new in turns, N rounds. Not part of bench/run.py (it needs the old tree).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import resource
 import subprocess
 import sys
@@ -46,6 +49,37 @@ OLD_IMPORTS = (
 )
 
 
+WARM = """
+import json, sys, time
+from thinkhead_native.head import TalkingHead
+out = {}
+with TalkingHead() as head:
+    for face in ("mask", "head"):
+        head.prepare(face)
+        head.write_video(head.say("Warm up."), sys.argv[-1], face=face)
+    for face in ("mask", "head"):
+        best = None
+        for _ in range(4):
+            t = time.perf_counter()
+            u = head.say(TEXT)
+            head.write_video(u, sys.argv[-1], face=face)
+            w = time.perf_counter() - t
+            if best is None or w < best[0]:
+                best = (w, ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in u.seconds.items()))
+        out[face] = best
+print(json.dumps(out))
+""".replace("TEXT", repr(TEXT))
+
+
+def warm(old: str, rounds: int, out: str) -> None:
+    for _ in range(rounds):
+        for which, prefix in (("before", OLD_IMPORTS.replace(IMPORTS, "")), ("after", "")):
+            cmd = [sys.executable, "-c", prefix + WARM] + ([old] if which == "before" else []) + [out]
+            res = subprocess.run(cmd, capture_output=True, text=True, check=True)
+            for face, (seconds, stages) in json.loads(res.stdout.splitlines()[-1]).items():
+                print(f"{face:5s} {which:6s} warm {seconds:.3f} s   {stages}")
+
+
 def cpu_seconds(cmd) -> float:
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     subprocess.run(cmd, check=True)
@@ -69,7 +103,11 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("-o", default="/tmp/cold_pair.mp4")
     ap.add_argument("--imports", type=int, metavar="N", help="pair the imports' CPU time instead, N runs each")
+    ap.add_argument("--warm", type=int, metavar="N", help="pair the warm path instead, N rounds")
     args = ap.parse_args()
+    if args.warm:
+        warm(args.old, args.warm, args.o)
+        return
     if args.imports:
         imports(args.old, args.imports)
         return
