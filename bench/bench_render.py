@@ -20,8 +20,8 @@ bench/run.py pins the process (and the baseline's) to one core; llvmpipe's raste
 threads (LP_NUM_THREADS, default one per CPU) then share that core. The 'unpinned' rows run
 the C++ renderer in a subprocess allowed every CPU of the machine, LP_NUM_THREADS as set.
 
-The whole-head rows draw the CC0 head (skin with its texture, eyes, teeth, tongue, lashes and
-the oral cavity, about 10,000 triangles against the mask's 900) with no anti-aliasing, beside
+The whole-head rows draw the CC0 head (skin with its texture, eyes, teeth, tongue, lashes, the
+oral cavity and the hair cap, about 9,000 triangles against the mask's 900) with no anti-aliasing, beside
 the mask's no-AA row; the retargeting of a frame (the head's vertices from the face points) is
 measured on its own.
 

@@ -13,7 +13,7 @@ import pytest
 from thinkhead_native.errors import InputError
 from thinkhead_native.face.head import ARKIT_NAMES, load_head_asset
 from thinkhead_native.face.head import asset as asset_mod
-from thinkhead_native.face.head.build_asset import add_registration, build_head, macro_target_weights
+from thinkhead_native.face.head.build_asset import add_registration, build_head, decimate_skin, macro_target_weights
 from thinkhead_native.face.head.build_asset import main as build_main
 from thinkhead_native.face.head.source import AnnySource, parse_obj, parse_target
 from thinkhead_native.motion.database import MotionDatabase
@@ -234,6 +234,7 @@ def _anny_wheel():
 def test_the_build_reproduces_the_shipped_arrays():
     arrays, meta = build_head(AnnySource(wheel=_anny_wheel()), log=lambda m: None)
     add_registration(arrays, meta, MotionDatabase.load(), log=lambda m: None)
+    decimate_skin(arrays, meta, log=lambda m: None)
     shipped, shipped_meta = asset_mod.read_asset_file(SHIPPED)
     assert set(arrays) == set(shipped)
     for name, a in arrays.items():

@@ -20,44 +20,50 @@ layout(location = 2) in vec2 a_uv;
 uniform mat4 u_view;
 uniform mat4 u_proj;
 uniform float u_specular;
+// Only what each kind's fragment shader reads is passed on: every interpolated value costs
+// llvmpipe set-up per triangle and arithmetic per pixel.
+#if KIND == 1
 out vec3 v_pos;
-out vec3 v_normal;
-out vec2 v_uv;
 out vec3 v_model;
-out vec3 v_diffuse;
-out vec3 v_spec;
+#elif KIND == 0 || KIND == 2
+out vec4 v_light;  // diffuse rgb, and the key light's highlight (times the material's strength)
+#endif
+#if KIND == 0 && TEXTURED
+out vec2 v_uv;
+#endif
 void main() {
   vec4 p = u_view * vec4(a_pos, 1.0);
-  v_pos = p.xyz;
-  v_normal = mat3(u_view) * a_normal;
-  v_uv = a_uv;
-  v_model = a_pos;
   gl_Position = u_proj * p;
-#if KIND == 0 || KIND == 2
+#if KIND == 1
+  v_pos = p.xyz;
+  v_model = a_pos;
+#elif KIND == 0 || KIND == 2
   // Skin and the shaded parts are lit per vertex: their triangles are a few pixels across, and
   // the per-pixel lighting was half of the frame's cost on llvmpipe.
-  vec3 n = normalize(v_normal);
-  vec3 v = normalize(-v_pos);
+  vec3 n = normalize(mat3(u_view) * a_normal);
+  vec3 v = normalize(-p.xyz);
   if (dot(n, v) < 0.0) n = -n;  // two-sided: the parts are open meshes
   float dk = max(dot(n, KEY_DIR), 0.0), df = max(dot(n, FILL_DIR), 0.0);
-  v_diffuse = AMBIENT + KEY * dk + FILL * df;
   float hk = max(dot(n, normalize(KEY_DIR + v)), 0.0);
   float k2 = hk * hk, k4 = k2 * k2, k8 = k4 * k4, k16 = k8 * k8;
-  v_spec = u_specular * KEY * (k16 * k4 * k2);
-#else
-  v_diffuse = vec3(1.0);
-  v_spec = vec3(0.0);
+  v_light = vec4(AMBIENT + KEY * dk + FILL * df, u_specular * (k16 * k4 * k2));
+#endif
+#if KIND == 0 && TEXTURED
+  v_uv = a_uv;
 #endif
 }
 )";
 
 const char* kFragment = R"(
+#if KIND == 1
 in vec3 v_pos;
-in vec3 v_normal;
-in vec2 v_uv;
 in vec3 v_model;
-in vec3 v_diffuse;
-in vec3 v_spec;
+#elif KIND == 0 || KIND == 2
+in vec4 v_light;
+#endif
+#if KIND == 0 && TEXTURED
+in vec2 v_uv;
+#endif
 uniform mat4 u_view;
 uniform sampler2D u_tex;
 uniform vec3 u_color;
@@ -101,7 +107,7 @@ void main() {
 #else
   vec3 base = u_color;
 #endif
-  frag = vec4(clamp(base * v_diffuse + v_spec, 0.0, 1.0), u_alpha);
+  frag = vec4(clamp(base * v_light.rgb + KEY * v_light.a, 0.0, 1.0), u_alpha);
 #endif
 }
 )";

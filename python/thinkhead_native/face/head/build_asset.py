@@ -368,6 +368,96 @@ def add_registration(arrays: dict, meta: dict, db, log=print) -> dict:
     return report
 
 
+# The skin's decimation (see decimate.py): collapses cheaper than this pose-averaged quadric error
+# (mm^2) are made outside the frozen face region.
+DECIMATE_MAX_ERROR = 2.0
+# Frozen as well: skin this near (mm, in height) the hair cap's hairline, where the cap crosses the
+# skin and the crossing's smoothness needs the small triangles.
+HAIRLINE_BAND_MM = 10.0
+
+
+def decimate_skin(arrays: dict, meta: dict, max_error: float = DECIMATE_MAX_ERROR, log=print) -> dict:
+    """Fewer skin triangles away from the face (after `add_registration`, whose correspondences
+    set the face region): quadric edge collapses of the skin outside the region the retargeting
+    deforms (skin within retarget.REGION_MM of a correspondence) grown by one ring of vertices,
+    so that every triangle touching the region, the correspondences' triangles and the direct
+    deformation's Laplacian stay exactly as they were; the cost is summed over the rest and the
+    52 Face Units at full weight. Rewrites the arrays and meta["parts"] in place (rows and
+    triangles renumbered, Face Unit deltas of removed rows dropped); returns a report."""
+    from .decimate import collapse_edges, grow, surface_error
+    from .renderer import HAIRLINE_Y, HAIRLINE_Z
+    from .retarget import REGION_MM
+
+    parts = meta["parts"]
+    v0, v1 = parts["skin"]["vertices"]
+    t0, t1 = parts["skin"]["triangles"]
+    vertices, tris = arrays["vertices"], arrays["triangles"]
+    n = len(vertices)
+    skin_tris = tris[t0:t1] - v0
+    rest = vertices[v0:v1].astype(np.float64)
+    # The poses: the rest and each Face Unit at weight 1, over the skin's rows.
+    offsets, fu_index, fu_delta = arrays["fu_offsets"], arrays["fu_index"], arrays["fu_delta"]
+    poses = np.repeat(rest[None], len(offsets), axis=0)
+    for k in range(len(offsets) - 1):
+        rows, d = fu_index[offsets[k] : offsets[k + 1]], fu_delta[offsets[k] : offsets[k + 1]]
+        on = (rows >= v0) & (rows < v1)
+        poses[k + 1, rows[on] - v0] += d[on]
+    corr = np.einsum(
+        "pk,pkd->pd", arrays["reg_bary"].astype(np.float64), vertices[tris[arrays["reg_triangle"]]].astype(np.float64)
+    )
+    near = np.min(np.linalg.norm(rest[:, None, :] - corr[None], axis=2), axis=1)
+    line = np.interp(rest[:, 2], HAIRLINE_Z, HAIRLINE_Y)
+    frozen = grow(near < REGION_MM, skin_tris, 1) | (np.abs(rest[:, 1] - line) < HAIRLINE_BAND_MM)
+    kept, new_skin, origin = collapse_edges(poses, skin_tris, frozen, max_error)
+    err = surface_error(poses, kept, new_skin)
+
+    # Renumber: the skin's kept rows in their order, then every other part's rows.
+    keep_rows = np.ones(n, bool)
+    keep_rows[v0:v1] = kept
+    row_map = np.cumsum(keep_rows) - 1
+    new_tri_index = -np.ones(len(tris), np.int64)
+    new_tri_index[t0 + origin] = t0 + np.arange(len(origin))
+    shift = (t1 - t0) - len(origin)
+    new_tri_index[t1:] = np.arange(t1, len(tris)) - shift
+    new_tris = np.concatenate([tris[:t0], new_skin + v0, tris[t1:]])
+    reg = arrays["reg_triangle"]
+    unchanged = (new_tris[new_tri_index[reg]] == tris[reg]).all() and (new_tri_index[reg] >= 0).all()
+    if not unchanged:
+        raise AssertionError("the decimation touched a registered triangle")
+    arrays["triangles"] = row_map[new_tris].astype(np.int32)
+    arrays["reg_triangle"] = new_tri_index[reg].astype(np.int32)
+    for name in ("vertices", "uvs", "source_index"):
+        arrays[name] = arrays[name][keep_rows]
+    on = keep_rows[fu_index]
+    counts = [int(on[offsets[k] : offsets[k + 1]].sum()) for k in range(len(offsets) - 1)]
+    arrays["fu_offsets"] = np.concatenate([[0], np.cumsum(counts)]).astype(offsets.dtype)
+    arrays["fu_index"] = row_map[fu_index[on]].astype(fu_index.dtype)
+    arrays["fu_delta"] = fu_delta[on]
+    for p in parts.values():
+        a, b = p["vertices"]
+        p["vertices"] = [int(row_map[a]) if a < n else int(keep_rows.sum()), int(row_map[b - 1]) + 1]
+        a, b = p["triangles"]
+        p["triangles"] = [int(a - (shift if a >= t1 else 0)), int(b - (shift if b > t0 else 0))]
+    report = {
+        "max_error_mm2": max_error,
+        "skin_vertices": [int(v1 - v0), int(kept.sum())],
+        "skin_triangles": [int(t1 - t0), len(new_skin)],
+        "frozen_vertices": int(frozen.sum()),
+        "face_region_vertices": int((near < REGION_MM).sum()),
+        "removed_vertex_to_surface_mm": {
+            "rest": {"mean": float(err[0].mean()), "max": float(err[0].max())},
+            "any_pose_max": float(err.max()),
+        },
+    }
+    meta["decimation"] = report
+    log(
+        f"decimation: skin {t1 - t0} -> {len(new_skin)} triangles, {v1 - v0} -> {int(kept.sum())} vertices "
+        f"({int(frozen.sum())} frozen); removed vertices lie {err[0].mean():.2f} mm (max {err[0].max():.2f}) "
+        f"from the new surface at rest, at most {err.max():.2f} mm in any Face Unit"
+    )
+    return report
+
+
 @main_guard
 def main(argv=None) -> int:
     ap = ArgumentParser(
@@ -399,6 +489,7 @@ def main(argv=None) -> int:
     log = lambda msg: print(msg, file=sys.stderr)  # noqa: E731
     arrays, meta = build_head(src, texture_size=args.texture_size, log=log)
     add_registration(arrays, meta, MotionDatabase.load(args.database), log=log)
+    decimate_skin(arrays, meta, log=log)
     write_asset_file(args.output, arrays, meta)
     log(f"wrote {args.output} ({args.output.stat().st_size / 1e6:.2f} MB, format version {FORMAT_VERSION})")
     return 0

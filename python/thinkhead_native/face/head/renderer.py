@@ -14,6 +14,10 @@ of the scalp above a hairline raised 1.5 mm along its normals and shaded dark br
 hairline the cap's offset turns negative (0.15 mm per mm), so it sinks under the skin and the
 visible hairline is where the two surfaces cross: smooth, though the scalp's triangles are big.
 
+What is never seen is not drawn (llvmpipe pays per triangle, seen or not): the skin's triangles
+the cap lies over by HAIR_HIDES_MM or more at every corner (`under_hair`); the far sides of the
+closed meshes (the skin, the eyeballs, the tongue: `CULLED`); the cavity is a coarse bowl.
+
 The jaw: the lower teeth, the tongue and the cavity's lower half turn about the asset's `jaw`
 joint (the pivot of MakeHuman's jaw bone) by the angle through which the skin's chin (the
 registered chin point) has turned about it; the upper teeth stay with the skull. So the teeth
@@ -50,18 +54,20 @@ TONGUE_POSES = {
     **dict.fromkeys(("K", "G", "NG"), (0.0, 0.0, 8.0, -4.0)),
 }
 CAVITY_COLOR = (0.10, 0.025, 0.03)
+CAVITY_RINGS, CAVITY_SEGMENTS = 5, 10
 HAIR_COLOR = (0.16, 0.11, 0.08)
 #: The hairline: its height (y, mm) as a function of depth (z, mm) on the skull, from the nape to
 #: the forehead; the cap lies HAIR_MM over the skin above it and dips under the skin below it.
 HAIRLINE_Z = (-120.0, -80.0, -45.0, 0.0, 30.0, 60.0, 90.0)
 HAIRLINE_Y = (-45.0, -30.0, 45.0, 75.0, 80.0, 95.0, 105.0)
 HAIR_MM = 1.5
+HAIR_HIDES_MM = 0.5  # skin triangles with the cap this far over every corner are not drawn
 FOVY_DEG = 24.0
 PARTS = ("skin", "eye_left", "eye_right", "teeth_upper", "teeth_lower", "tongue", "lashes")
 #: The meshes drawn, in order: the asset's parts, then the two made here.
 MESHES = (*PARTS, "cavity", "hair")
 # Closed meshes wound outward: their far sides are skipped (half the skin's triangles).
-CULLED = ("skin", "eye_left", "eye_right")
+CULLED = ("skin", "eye_left", "eye_right", "tongue")
 _KIND = {"skin": _render.MaterialKind.skin, "eye": _render.MaterialKind.eye}
 
 
@@ -115,6 +121,21 @@ def phones_at(phones, bounds, times) -> list:
     return [phones[k] if 0 <= k < len(phones) else None for k in i]
 
 
+def _hair_offset(v: np.ndarray) -> np.ndarray:
+    """How far (mm) the hair cap lies over the skin at skin vertices `v` (negative: under it)."""
+    line = np.interp(v[:, 2], HAIRLINE_Z, HAIRLINE_Y)
+    return np.clip((v[:, 1] - line) * 0.15, -3.0, HAIR_MM)
+
+
+def under_hair(head: HeadAsset) -> np.ndarray:
+    """Mask of the skin's triangles that the hair cap covers wholly (it lies at least
+    HAIR_HIDES_MM over each corner): they are never seen, so they are not drawn."""
+    p = head.part("skin")
+    tri = head.triangles[p.triangle_slice] - p.vertex_start
+    offset = _hair_offset(head.vertices[p.vertex_slice].astype(np.float64))
+    return (offset[tri] >= HAIR_HIDES_MM).all(axis=1)
+
+
 def hair_cap(head: HeadAsset) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(skin rows, offsets (rows, 3) mm, triangles over the rows) of the hair cap."""
     p = head.part("skin")
@@ -127,8 +148,7 @@ def hair_cap(head: HeadAsset) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     acc = np.zeros((weld.max() + 1, 3))
     np.add.at(acc, weld, n)
     n = acc[weld] / np.maximum(np.linalg.norm(acc[weld], axis=1, keepdims=True), 1e-12)
-    line = np.interp(v[:, 2], HAIRLINE_Z, HAIRLINE_Y)
-    offset = np.clip((v[:, 1] - line) * 0.15, -3.0, HAIR_MM)
+    offset = _hair_offset(v)
     keep = (offset[tri] > -3.0).any(axis=1)  # triangles wholly 3 mm under the skin are left out
     used = np.unique(tri[keep])
     local = -np.ones(len(v), np.int64)
@@ -193,9 +213,11 @@ class HeadRenderer(GLRenderer):
         width_x = teeth[:, 0].max() - teeth[:, 0].min()
         mid_y = 0.5 * (upper[:, 1].min() + lower[:, 1].max())
         centre = (0.0, mid_y, teeth[:, 2].min() + 12.0)
-        self._cavity, cavity_tris = bowl(centre, (0.46 * width_x, 24.0, 34.0))
+        # Coarse: one dark colour, unlit, seen only through the lips (llvmpipe pays per triangle).
+        self._cavity, cavity_tris = bowl(centre, (0.46 * width_x, 24.0, 34.0), CAVITY_RINGS, CAVITY_SEGMENTS)
         self._cavity_lower = self._cavity[:, 1] < mid_y
         self._hair_rows, self._hair_offset, hair_tris = hair_cap(head)
+        covered = under_hair(head)
         self._eye_rest = {}
         for side in ("left", "right"):
             eye_v = self._rest[head.part(f"eye_{side}").vertex_slice]
@@ -221,7 +243,10 @@ class HeadRenderer(GLRenderer):
             for name, s in zip(PARTS, self._slices):
                 p = head.part(name)
                 m = head.materials[p.material]
-                tris = np.ascontiguousarray(head.triangles[p.triangle_slice] - s.start, np.int32)
+                tris = head.triangles[p.triangle_slice] - s.start
+                if name == "skin":
+                    tris = tris[~covered]  # the scalp under the cap is never seen
+                tris = np.ascontiguousarray(tris, np.int32)
                 uv = np.ascontiguousarray(head.uvs[s], np.float32) if m.get("texture") else None
                 kind = _KIND.get(p.material, _render.MaterialKind.shaded)
                 alpha = 0.85 if p.material == "lashes" else 1.0
