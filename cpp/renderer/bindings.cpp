@@ -290,8 +290,8 @@ PYBIND11_MODULE(_render, m) {
             r.set_texture(image.data(), static_cast<int>(image.shape(1)), static_cast<int>(image.shape(0)));
           },
           "image"_a, "The skin's RGB texture (rows top first, v down).")
-      .def("set_texture_level", &HeadRenderer::set_texture_level, "level"_a,
-           "Sample one mipmap level bilinearly (cheaper); -1: trilinear over all levels.")
+      .def("set_texture_level", &HeadRenderer::set_texture_level, "level"_a, "nearest"_a = false,
+           "Sample one mipmap level bilinearly, or its nearest texel (cheaper); -1: trilinear over all levels.")
       .def(
           "set_eye",
           [](HeadRenderer& r, std::size_t mesh, std::array<float, 3> centre, std::array<float, 3> gaze,

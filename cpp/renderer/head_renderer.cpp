@@ -223,7 +223,7 @@ void HeadRenderer::set_texture(const std::uint8_t* rgb, int tw, int th) {
   gl_.check("set_texture");
 }
 
-void HeadRenderer::set_texture_level(int level) {
+void HeadRenderer::set_texture_level(int level, bool nearest) {
   if (released_) throw std::runtime_error("the renderer was released");
   if (!tex_) throw std::runtime_error("no texture is set");
   gl_.BindTexture(GL_TEXTURE_2D, tex_);
@@ -235,11 +235,16 @@ void HeadRenderer::set_texture_level(int level) {
   if (level < 0) {
     gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_BASE_LEVEL, 0);
     gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
+    gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
   } else {
     // One mipmap level sampled bilinearly: no per-pixel level of detail, which llvmpipe pays
     // dearly for; right when the level's texels are about the size of the pixels.
     gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_BASE_LEVEL, level);
-    gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    // Nearest: a level whose texels are about a pixel (the caller's choice) looks the same, and
+    // llvmpipe samples it for about a third less per pixel.
+    const GLint filter = nearest ? GL_NEAREST : GL_LINEAR;
+    gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, filter);
+    gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, filter);
   }
   gl_.check("set_texture_level");
 }

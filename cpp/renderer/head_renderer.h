@@ -57,8 +57,9 @@ class HeadRenderer {
   std::size_t add_mesh(const std::int32_t* tris, std::size_t n_tris, std::size_t n_vertices, const float* uv,
                        const Material& material);
   void set_texture(const std::uint8_t* rgb, int tex_width, int tex_height);
-  // Sample only this mipmap level, bilinearly (cheaper); -1: trilinear over all levels.
-  void set_texture_level(int level);
+  // Sample only this mipmap level, bilinearly or (nearest) its nearest texel, cheaper still;
+  // -1: trilinear over all levels.
+  void set_texture_level(int level, bool nearest = false);
   void set_eye(std::size_t mesh, const EyeShape& eye);
   void set_visible(std::size_t mesh, bool visible);
   // Column-major 4x4 (GLM); the projection is flipped in y here for a top-row-first read-back.

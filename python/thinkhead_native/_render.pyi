@@ -165,9 +165,9 @@ class HeadRenderer:
         """
         The skin's RGB texture (rows top first, v down).
         """
-    def set_texture_level(self, level: typing.SupportsInt | typing.SupportsIndex) -> None:
+    def set_texture_level(self, level: typing.SupportsInt | typing.SupportsIndex, nearest: bool = False) -> None:
         """
-        Sample one mipmap level bilinearly (cheaper); -1: trilinear over all levels.
+        Sample one mipmap level bilinearly, or its nearest texel (cheaper); -1: trilinear over all levels.
         """
     def set_visible(self, mesh: typing.SupportsInt | typing.SupportsIndex, visible: bool) -> None:
         ...

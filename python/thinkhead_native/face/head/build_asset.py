@@ -370,7 +370,7 @@ def add_registration(arrays: dict, meta: dict, db, log=print) -> dict:
 
 # The skin's decimation (see decimate.py): collapses cheaper than this pose-averaged quadric error
 # (mm^2) are made outside the frozen face region.
-DECIMATE_MAX_ERROR = 2.0
+DECIMATE_MAX_ERROR = 8.0
 # Frozen as well: skin this near (mm, in height) the hair cap's hairline, where the cap crosses the
 # skin and the crossing's smoothness needs the small triangles.
 HAIRLINE_BAND_MM = 10.0

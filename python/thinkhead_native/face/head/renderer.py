@@ -172,7 +172,10 @@ class HeadRenderer(GLRenderer):
 
     yaw_degrees turns the camera about the head's vertical axis (positive: toward the head's
     own left). backend: 'osmesa' or 'glfw' (default $THINKHEAD_GL or 'osmesa'); new_context as
-    for `Renderer`. samples: MSAA samples (0 for none).
+    for `Renderer`. samples: MSAA samples (0 for none). nearest_texture: sample the skin
+    texture's nearest texel instead of a bilinear mix (about 5 % of a frame on llvmpipe; the
+    level's texels are about a pixel, so it looks the same but for a grey level or two at the
+    lips' edge); None: nearest without MSAA (video), bilinear with it (pictures).
     """
 
     what = "head renderer"
@@ -188,6 +191,7 @@ class HeadRenderer(GLRenderer):
         background=BACKGROUND,
         yaw_degrees: float = 0.0,
         new_context=None,
+        nearest_texture: bool | None = None,
     ):
         for name, v in (("width", width), ("height", height)):
             if not isinstance(v, (int, np.integer)) or not 1 <= v <= 8192:
@@ -198,6 +202,7 @@ class HeadRenderer(GLRenderer):
             head.part(name)
         self.head = head
         self.width, self.height = int(width), int(height)
+        self.nearest_texture = int(samples) == 0 if nearest_texture is None else bool(nearest_texture)
         self.n_vertices = head.n_vertices
         j = head.joints
         self._pivot = np.asarray(j["jaw"], np.float64)
@@ -297,7 +302,7 @@ class HeadRenderer(GLRenderer):
         self.view = look_at(eye, target)
         self.projection = perspective(FOVY_DEG, aspect, dist * 0.5, dist * 2.0)
         self.native().set_camera(self.view.astype(np.float32), self.projection.astype(np.float32))
-        self.native().set_texture_level(self.texture_level())
+        self.native().set_texture_level(self.texture_level(), self.nearest_texture)
 
     def texture_level(self) -> int:
         """The skin texture's mipmap level whose texels are about a pixel at this view: the median
