@@ -262,3 +262,22 @@ def test_the_fast_retargeting_draws_the_head_as_the_frame_by_frame_oracle(head, 
         assert diff.max() <= 2
         differing += int((diff.max(axis=2) > 0).sum())
     assert differing <= 1e-3 * len(deltas) * W * H
+
+
+@pytest.mark.parametrize("yaw", [0.0, 90.0, 180.0])
+def test_what_is_left_out_of_the_drawing_was_never_seen(head, opened, monkeypatch, yaw):
+    """The skin under the hair cap and the tongue's far side, left out for speed, change no pixel
+    but a few at depth ties: drawn in full (monkeypatched), the head looks the same from the
+    front, the side and the back."""
+    from thinkhead_native.face.head import renderer as head_renderer
+
+    with HeadRenderer(head, W, H, yaw_degrees=yaw) as r:
+        fast = [r.render(v, phone="TH").copy() for v in (head.vertices, opened)]
+    monkeypatch.setattr(head_renderer, "HAIR_HIDES_MM", np.inf)
+    monkeypatch.setattr(head_renderer, "CULLED", ("skin", "eye_left", "eye_right"))
+    with HeadRenderer(head, W, H, yaw_degrees=yaw) as r:
+        assert r.native().n_meshes == len(head_renderer.MESHES)
+        full = [r.render(v, phone="TH").copy() for v in (head.vertices, opened)]
+    for a, b in zip(fast, full):
+        differ = np.abs(a.astype(int) - b.astype(int)).max(axis=2) > 8
+        assert differ.sum() < 0.001 * W * H, differ.sum()
