@@ -35,7 +35,10 @@ from ...cli import ArgumentParser, main_guard
 from ...errors import InputError, UsageError
 from ...motion.database import MotionDatabase
 from .asset import ARKIT_NAMES, FORMAT_VERSION, asset_from_arrays, default_asset_path, write_asset_file
+from .decimate import collapse_edges, grow, surface_error
 from .registration import jaw_ratio_of_points, register
+from .renderer import HAIRLINE_Y, HAIRLINE_Z
+from .retarget import REGION_MM
 from .source import BASE_MESH, FACE_UNIT_DIR, MACRO_DIR, TEXTURE_DIR, AnnySource, parse_obj, read_target
 
 MM_PER_DM = 100.0
@@ -384,10 +387,6 @@ def decimate_skin(arrays: dict, meta: dict, max_error: float = DECIMATE_MAX_ERRO
     deformation's Laplacian stay exactly as they were; the cost is summed over the rest and the
     52 Face Units at full weight. Rewrites the arrays and meta["parts"] in place (rows and
     triangles renumbered, Face Unit deltas of removed rows dropped); returns a report."""
-    from .decimate import collapse_edges, grow, surface_error
-    from .renderer import HAIRLINE_Y, HAIRLINE_Z
-    from .retarget import REGION_MM
-
     parts = meta["parts"]
     v0, v1 = parts["skin"]["vertices"]
     t0, t1 = parts["skin"]["triangles"]

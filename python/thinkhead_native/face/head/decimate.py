@@ -21,6 +21,8 @@ import heapq
 
 import numpy as np
 
+from .registration import closest_points_on_triangles
+
 
 def open_edge_vertices(triangles: np.ndarray, n_vertices: int) -> np.ndarray:
     """Mask (n_vertices,) of the vertices on an edge that is not shared by exactly two triangles."""
@@ -180,8 +182,6 @@ def collapse_edges(
 
 def surface_error(poses: np.ndarray, kept: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """The distance (P, removed) in each pose from each removed vertex to the decimated surface."""
-    from .registration import closest_points_on_triangles
-
     x = np.asarray(poses, np.float64)
     if x.ndim == 2:
         x = x[None]
