@@ -1,8 +1,10 @@
-"""The generator: C++ kernels and the whole one-call pipeline against numpy: a vectorised
-numpy/scipy baseline where there is one (reference/baselines: blending, minimum-jerk smoothing),
-else the loop oracle (reference/generator; the row says "[oracle]"), on a synthetic database of
-realistic size (900 GRID-grammar sentences, ~20k phones, 20 PCs). Targets: a 10 s utterance in
-< 5 ms in C++, >= 30x the loop oracle."""
+"""The generator: C++ kernels and the whole one-call pipeline against numpy: the vectorised
+numpy/scipy baseline a competent user would write (reference/baselines: the whole generator,
+blending, minimum-jerk smoothing), with the loop oracle's time beside it (reference/generator,
+the test oracle); a row compared only with its oracle says "[oracle]". On a synthetic database
+of realistic size (900 GRID-grammar sentences, ~17k phones, 20 PCs). Targets: the C++
+generator >= 10x the vectorised baseline on every generator row; 10 s of speech by unit
+selection (no model) < 2 ms in C++."""
 
 from __future__ import annotations
 
@@ -87,10 +89,11 @@ def run() -> list[dict]:
     o, vis = gen.options, G.VISEME_TABLE
     for stage, label in [(1, "query cascade"), (2, f"query + selection ({o.selection.name})")]:
         cpp = best_time(lambda: ix.generate(ids, b, gen.substitute, o, last_stage=stage, viseme=vis))
-        num = best_time(
+        num = best_time(lambda: V.generate(ref_ix, ids, b, gen.substitute, o, last_stage=stage, viseme=vis), repeat=3)
+        loop = best_time(
             lambda: R.generate(ref_ix, ids, b, gen.substitute, o, last_stage=stage, viseme=vis), repeat=1, min_time=0.0
         )
-        rows.append({"name": f"{label}, 1 min, {len(pieces)} segments [oracle]", "cpp_s": cpp, "numpy_s": num})
+        rows.append({"name": f"{label}, 1 min, {len(pieces)} segments", "cpp_s": cpp, "numpy_s": num, "loop_s": loop})
 
     # Selection kernels alone (join costs + Viterbi) through their bindings.
     rng = np.random.default_rng(0)
@@ -164,25 +167,31 @@ def run() -> list[dict]:
         }
     )
 
-    # The whole generator, one C++ call.
-    for label, timing, options in [
-        ("one sentence (3 s)", utterance(3.0, 2), {}),
-        ("10 s", utterance(10.0, 3), {}),
-        ("one minute", minute, {}),
-        ("one minute, original c0", minute, {"selection": "original", "warp": "c0"}),
-        ("one minute, kbest + smoothing", minute, {"smooth_hz": 12.0}),
+    # The whole generator, one C++ call, unit selection alone (no model), against the
+    # vectorised baseline and the loop oracle.
+    for label, timing, options, rid in [
+        ("one sentence (3 s)", utterance(3.0, 2), {}, None),
+        ("10 s", utterance(10.0, 3), {}, "generator_10s"),
+        ("10 s, dp", utterance(10.0, 3), {"selection": "dp"}, None),
+        ("one minute", minute, {}, None),
+        ("one minute, original c0", minute, {"selection": "original", "warp": "c0"}, None),
+        ("one minute, kbest + smoothing", minute, {"smooth_hz": 12.0}, None),
     ]:
         g = G.Generator(db, **options)
         ids, b = G.parse_timing(timing)
         cpp = best_time(lambda: g.generate_arrays(ids, b))
         big = timing is minute
-        num = best_time(
+        num = best_time(lambda: V.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE), repeat=3)
+        loop = best_time(
             lambda: R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE),
             repeat=1 if big else 3,
             min_time=0.0 if big else 0.05,
         )
         sel = g.options.selection.name
-        rows.append({"name": f"generator {sel}, {label}, {len(ids)} phones [oracle]", "cpp_s": cpp, "numpy_s": num})
+        row = {"name": f"generator {sel}, {label}, {len(ids)} phones", "cpp_s": cpp, "numpy_s": num, "loop_s": loop}
+        if rid:
+            row["id"] = rid
+        rows.append(row)
 
     # The learned sliding-window model (the shipped model's windows and size, random weights,
     # this database's PCs), alone and blended into the generator at the default weight.
@@ -203,7 +212,7 @@ def run() -> list[dict]:
             "cpp_s": best_time(lambda: g.generate_arrays(ids, b)),
             "numpy_s": best_time(
                 lambda: (
-                    R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE),
+                    V.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE),
                     model.predict_arrays(ids, b),
                 ),
                 repeat=3,

@@ -154,6 +154,7 @@ def _generator_rows(db) -> list[dict]:
     from bench_generator import utterance
 
     from thinkhead_native.motion import generator as G
+    from thinkhead_native.reference import baselines as V
     from thinkhead_native.reference import generator as R
 
     rows = []
@@ -169,15 +170,17 @@ def _generator_rows(db) -> list[dict]:
         cpp = best_time(lambda: g.generate_arrays(ids, b))
         w = g.model_weight
 
-        def numpy_side():
-            R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE)
+        def numpy_side(gen=V.generate):
+            gen(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE)
             if w > 0:  # the learned model's numpy twin, blended in as the C++ side does
                 g.model.predict_arrays(ids, b)
 
-        num = best_time(numpy_side, repeat=1, min_time=0.0)
+        num = best_time(numpy_side, repeat=3)
+        loop = best_time(lambda: numpy_side(R.generate), repeat=1, min_time=0.0)
         sel = g.options.selection.name + (f" k={g.options.k}" if g.options.selection.name == "kbest" else "")
         sel += f" + model {w:g}" if w > 0 else ""
-        r = {"name": f"generator {sel}, {label}, shipped db, {len(ids)} phones [oracle]", "cpp_s": cpp, "numpy_s": num}
+        r = {"name": f"generator {sel}, {label}, shipped db, {len(ids)} phones", "cpp_s": cpp, "numpy_s": num}
+        r["loop_s"] = loop
         if rid:
             r["id"] = rid
         rows.append(r)

@@ -13,9 +13,11 @@ The ratios are measured in one run, so they hold on a noisy machine where absolu
 not. --quick runs every measurement once (a smoke test, not a benchmark). --json writes the
 rows, the target checks and the machine set-up.
 
-The speed targets, all on one core: the C++ generator >= 30x its numpy reference; face
-motion for a 10 s utterance < 5 ms; the default database loaded in < 50 ms; text to first
-frame < 150 ms for a short sentence with Festival warm, of which the face motion < 10 ms.
+The speed targets, all on one core: the C++ generator >= 10x its vectorised numpy/scipy
+baseline on every generator row; unit selection for 10 s of speech < 2 ms; face motion for a
+10 s utterance (with the learned model where the database has one) < 5 ms; the default
+database loaded in < 50 ms; text to first frame < 150 ms for a short sentence with Festival
+warm, of which the face motion < 10 ms.
 """
 
 from __future__ import annotations
@@ -67,16 +69,22 @@ def targets(rows) -> list[dict]:
     def add(target, met, measured):
         out.append({"target": target, "met": met, "measured": measured})
 
-    gens = [r for r in rows if r["name"].startswith("generator ") and _ratio(r)]
+    gens = [r for r in rows if r["name"].startswith("generator ") and "[oracle]" not in r["name"] and _ratio(r)]
     if gens:
         worst = min(gens, key=_ratio)
         add(
-            "C++ generator >= 30x its loop oracle",
-            _ratio(worst) >= 30,
+            "C++ generator >= 10x its vectorised baseline",
+            _ratio(worst) >= 10,
             f"lowest {_ratio(worst):.1f}x ({worst['name']}); {len(gens)} generator rows",
         )
     else:
-        add("C++ generator >= 30x its loop oracle", None, "not measured")
+        add("C++ generator >= 10x its vectorised baseline", None, "not measured")
+    us = _find(rows, id="generator_10s")
+    add(
+        "unit selection for 10 s of speech < 2 ms",
+        None if us is None else us["cpp_s"] < 0.002,
+        "not measured" if us is None else f"{us['cpp_s'] * 1e3:.2f} ms ({us['name']})",
+    )
     ten = _find(rows, id="motion_10s_shipped") or _find(rows, prefix="generator dp, 10 s")
     add(
         "motion for a 10 s utterance < 5 ms",

@@ -42,7 +42,7 @@ def test_run_writes_json_with_ratios_and_targets(tmp_path):
     for r in rows:
         assert r["cpp_s"] > 0 and r["numpy_s"] > 0 and r["ratio"] == pytest.approx(r["numpy_s"] / r["cpp_s"])
     targets = {t["target"]: t for t in data["targets"]}
-    assert len(targets) == 9
+    assert len(targets) == 10
     assert all(t["met"] is None for t in targets.values())  # nothing of them measured by the spline run
     assert data["meta"]["threads_env"]["OPENBLAS_NUM_THREADS"] == "1" and data["meta"]["quick"] is True
     assert "ratio" in res.stdout and "targets (one core)" in res.stdout
@@ -52,14 +52,17 @@ def test_targets_are_checked_from_the_rows():
     run = importlib.import_module("run")
     rows = [
         {"name": "generator kbest, 10 s", "cpp_s": 0.002, "numpy_s": 0.1, "id": "motion_10s_shipped"},
-        {"name": "generator dp, one minute", "cpp_s": 0.02, "numpy_s": 0.5},
+        {"name": "generator dp, one minute", "cpp_s": 0.02, "numpy_s": 0.15},
+        {"name": "generator kbest, 10 s, no model", "cpp_s": 0.0019, "numpy_s": 0.03, "id": "generator_10s"},
+        {"name": "generator kbest, one minute [oracle]", "cpp_s": 0.02, "numpy_s": 0.1},
         {"name": "load default database (9 MB), total", "cpp_s": 0.06, "numpy_s": 0.2},
         {"name": "first", "value": 0.1, "unit": "s", "id": "first_frame"},
         {"name": "motion", "value": 0.012, "unit": "s", "id": "first_frame_motion"},
     ]
     met = [t["met"] for t in run.targets(rows)]
-    assert met[:5] == [False, True, False, True, False]  # 25x < 30x; 2 ms; 60 ms; 100 ms; 12 ms
-    assert met[5:] == [None] * 4  # the fresh-process load, the cold and warm paths, the head's fps
+    # 7.5x < 10x (the [oracle] row's 5x not counted); 1.9 ms; 2 ms; 60 ms; 100 ms; 12 ms
+    assert met[:6] == [False, True, True, False, True, False]
+    assert met[6:] == [None] * 4  # the fresh-process load, the cold and warm paths, the head's fps
 
 
 def test_unknown_benchmark_is_refused():

@@ -7,6 +7,7 @@ import synth
 
 from thinkhead_native import InputError, phones
 from thinkhead_native.motion import generator as G
+from thinkhead_native.reference import baselines as V
 from thinkhead_native.reference import generator as R
 
 QUERY = ("SIL P L EY S SIL".split(), [0.3, 0.08, 0.08, 0.1, 0.08, 0.3])
@@ -22,13 +23,16 @@ def _sent(text, durs=None):
 
 
 def _check_reference(gen, timing):
-    """The C++ generator and the numpy reference agree on everything for this timing."""
+    """The C++ generator, the numpy loop oracle and the vectorised baseline agree on everything
+    for this timing."""
     motion = gen.generate(timing)
     ids, b = G.parse_timing(timing)
-    ref = R.generate(R.Index(gen.db), ids, b, gen.substitute, gen.options, viseme=G.VISEME_TABLE)
-    for key, val in motion.raw.items():
-        np.testing.assert_array_equal(val, ref[key], err_msg=key)
-    np.testing.assert_allclose(motion.pcs300, ref["pcs"], rtol=1e-5, atol=1e-5)
+    ix = R.Index(gen.db)
+    for ref in (R.generate, V.generate):
+        want = ref(ix, ids, b, gen.substitute, gen.options, viseme=G.VISEME_TABLE)
+        for key, val in motion.raw.items():
+            np.testing.assert_array_equal(val, want[key], err_msg=f"{ref.__module__}: {key}")
+        np.testing.assert_allclose(motion.pcs300, want["pcs"], rtol=1e-5, atol=1e-5, err_msg=ref.__module__)
     return motion
 
 
@@ -239,7 +243,10 @@ def test_stages_stop_after_query_and_selection(noisy_db, selection, max_level):
     for stage in (1, 2):
         got = gen.index.generate(ids, b, gen.substitute, o, last_stage=stage, viseme=vis)
         want = R.generate(ix, ids, b, gen.substitute, o, last_stage=stage, viseme=vis)
-        assert "pcs" not in got and set(got) == set(want)
+        fast = V.generate(ix, ids, b, gen.substitute, o, last_stage=stage, viseme=vis)
+        assert "pcs" not in got and set(got) == set(want) == set(fast)
+        for key in got:
+            np.testing.assert_array_equal(fast[key], want[key], err_msg=key)
         for key in got:
             np.testing.assert_array_equal(got[key], want[key], err_msg=key)
             if stage == 2 or not key.startswith("chosen"):
