@@ -181,7 +181,8 @@ void GeneratorJob::Run() const {
   lo[0] = 0;
   lo[N] = F;
   for (std::size_t i = 1; i < N; ++i) lo[i] = std::min(F, detail::first_frame(b[i], b[0], rate));
-  std::vector<double> acc(F * K, 0.0), wsum(F, 0.0), seg;
+  std::vector<double> acc(F * K, 0.0), wsum(F, 0.0);
+  detail::BlendScratch seg;
   std::vector<detail::WarpMap> maps;
   for (std::size_t p = 0; p < P; ++p) {
     const Piece& pc = pieces[p];
@@ -198,14 +199,20 @@ void GeneratorJob::Run() const {
     detail::blend_phones(cx, b, pc, maps.data(), maps.size(), 0, pc.len, codes, lo.data() + pc.first, acc.data(),
                          wsum.data(), 0, seg);
   }
-  std::vector<double> res(F * K);
-  for (std::size_t f = 0; f < F; ++f) {
-    detail::normalise_frame(acc.data() + f * K, wsum[f], K, f ? res.data() + (f - 1) * K : nullptr, res.data() + f * K);
+  // 6. Normalised (and optionally smoothed, in place in acc) into the caller's floats.
+  if (opt.smooth_hz > 0.0) {
+    for (std::size_t f = 0; f < F; ++f) {
+      detail::normalise_frame(acc.data() + f * K, wsum[f], K, f ? acc.data() + (f - 1) * K : nullptr,
+                              acc.data() + f * K);
+    }
+    min_jerk_smooth(acc.data(), F, K, min_jerk_lambda(opt.smooth_hz, rate), acc.data());
+    for (std::size_t i = 0; i < F * K; ++i) out[i] = static_cast<float>(acc[i]);
+  } else {
+    float* o = out.data();
+    for (std::size_t f = 0; f < F; ++f) {
+      detail::normalise_frame(acc.data() + f * K, wsum[f], K, f ? o + (f - 1) * K : nullptr, o + f * K);
+    }
   }
-
-  // 6. Smoothing.
-  if (opt.smooth_hz > 0.0) min_jerk_smooth(res.data(), F, K, min_jerk_lambda(opt.smooth_hz, rate), res.data());
-  for (std::size_t i = 0; i < res.size(); ++i) out[i] = static_cast<float>(res[i]);
 
   fill_result(rank_off, ranks);
 }

@@ -94,7 +94,8 @@ struct GeneratorStream::Impl {
   std::size_t final_frames_ = 0, taken_ = 0;
   std::vector<float> ready_;      // final frames not yet taken
   std::size_t total_frames_ = 0;  // F, known at finish
-  std::vector<double> tmp_, seg_;
+  std::vector<double> tmp_;
+  detail::BlendScratch seg_;
 };
 
 GeneratorStream::Impl::Impl(const SegmentIndex* index, Span<const std::uint8_t> substitute, const GeneratorOptions& o,

@@ -1,7 +1,12 @@
 #include "detail/pipeline.h"
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -133,6 +138,64 @@ void dp_link(const Context& cx, const std::int64_t* prev_cost, const double* rig
   js.acc.resize(C);
   join_costs(right_prev, Ca, left, C, D, cx.options.w_join / static_cast<double>(D), js.pair.data(), js.acc.data());
   viterbi_step(prev_cost, Ca, js.pair.data(), unary, C, cost, back);
+}
+
+// GCC warns that a 32-byte vector passed by value changes the ABI without AVX: these helpers
+// are internal and inlined.
+#pragma GCC diagnostic ignored "-Wpsabi"
+
+namespace {
+
+using V4d = double __attribute__((vector_size(32)));
+using V4f = float __attribute__((vector_size(16)));
+
+inline void store4(double* p, V4d v) { std::memcpy(p, &v, sizeof v); }
+inline V4d load4d(const double* p) {
+  V4d v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+namespace plain {
+inline V4d load4(const float* p) {
+  V4f x;
+  std::memcpy(&x, p, sizeof x);
+  return __builtin_convertvector(x, V4d);
+}
+#include "detail/blend_kernel.inc"
+}  // namespace plain
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define THINKHEAD_BLEND_AVX2 1
+// AVX2 without FMA: the same operations, 4 doubles a register, no fused rounding, so the
+// results are those of the baseline build bit for bit.
+#pragma GCC push_options
+#pragma GCC target("avx2")
+namespace avx2 {
+inline V4d load4(const float* p) { return reinterpret_cast<V4d>(_mm256_cvtps_pd(_mm_loadu_ps(p))); }
+#include "detail/blend_kernel.inc"
+}  // namespace avx2
+#pragma GCC pop_options
+#else
+#define THINKHEAD_BLEND_AVX2 0
+#endif
+
+}  // namespace
+
+void blend_phones(const Context& cx, const double* bounds, const Piece& pc, const WarpMap* maps, std::size_t n_maps,
+                  int j0, int j1, const int* codes, const std::size_t* lo, double* acc, double* wsum, std::size_t base,
+                  BlendScratch& scratch) {
+  scratch.a.resize(n_maps);
+  scratch.b.resize(n_maps);
+  scratch.frac.resize(n_maps);
+  const float** pa = scratch.a.data();
+  const float** pb = scratch.b.data();
+  double* fr = scratch.frac.data();
+#if THINKHEAD_BLEND_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2) return avx2::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, pa, pb, fr);
+#endif
+  plain::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, pa, pb, fr);
 }
 
 }  // namespace thinkhead::detail

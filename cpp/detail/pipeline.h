@@ -260,60 +260,23 @@ void trace_back(std::size_t last, std::size_t stop, std::size_t r, BackOf&& back
 
 // -- blend ---------------------------------------------------------------------------------------
 
+// Scratch of blend_phones: each map's two source rows and weight at the current frame.
+struct BlendScratch {
+  std::vector<const float*> a, b;
+  std::vector<double> frac;
+};
+
 // Adds phones j0..j1-1 of piece pc to the blend: phone j's frames are [lo[j - j0],
 // lo[j - j0 + 1]) of the utterance starting at bounds[0], its window codes[j - j0] (after the
 // edge rule). Each frame's mean of the maps' samples (the warp basis of a frame shared by the
 // maps: the fused kbest warp and blend), weighted by the window, is added to acc (K a row) and
-// the weight to wsum, both indexed from frame `base`; frames of weight 0 add nothing. `seg`:
-// scratch (the samples, frames x K).
-// Inline, its constants in locals computed before the loops, the rows __restrict: the
-// generator's hottest loop (memory-bound); out of line, or with the constants read through cx
-// or computed later, the kbest job measured 7-17% slower (GCC 12, -O3).
-inline void blend_phones(const Context& cx, const double* bounds, const Piece& pc, const WarpMap* maps,
-                         std::size_t n_maps, int j0, int j1, const int* codes, const std::size_t* lo, double* acc,
-                         double* wsum, std::size_t base, std::vector<double>& seg) {
-  const std::size_t K = cx.K;
-  const Warp kind = cx.options.warp;
-  const int nk = pc.len + 1;
-  const double inv_n = 1.0 / static_cast<double>(n_maps);
-  const std::size_t f_begin = lo[0], f_end = lo[j1 - j0];
-  const double rate = cx.rate, t0 = bounds[0];
-  // Pass 1, the memory-bound one, kept tight (the rows of consecutive frames are independent
-  // reads, so many are in flight at once): every frame's sum of the maps' samples in map order
-  // (sample()'s arithmetic, the basis shared), then the mean.
-  seg.assign((f_end - f_begin) * K, 0.0);
-  for (int j = j0; j < j1; ++j) {
-    for (std::size_t f = lo[j - j0]; f < lo[j - j0 + 1]; ++f) {
-      const WarpBasis wb(kind, maps[0].x, nk, frame_time(t0, f, rate), j);
-      double* __restrict v = seg.data() + (f - f_begin) * K;
-      for (std::size_t s = 0; s < n_maps; ++s) {
-        const WarpMap& mp = maps[s];
-        const RowPos r = row_position(wb.eval(kind, mp.y, mp.m, nk), rate, mp.rows);
-        const float* __restrict a = mp.base + static_cast<std::size_t>(r.i0) * K;
-        const float* __restrict b = mp.base + static_cast<std::size_t>(r.i1) * K;
-        for (std::size_t c = 0; c < K; ++c) {
-          const double x0 = a[c];
-          v[c] += x0 + r.frac * (static_cast<double>(b[c]) - x0);
-        }
-      }
-    }
-  }
-  if (n_maps > 1) {
-    for (double& x : seg) x *= inv_n;
-  }
-  // Pass 2: the windows and the accumulation.
-  for (int j = j0; j < j1; ++j) {
-    const int i = pc.first + j;
-    const double b0 = bounds[i], inv = 1.0 / (bounds[i + 1] - bounds[i]);
-    for (std::size_t f = lo[j - j0]; f < lo[j - j0 + 1]; ++f) {
-      const double w = window_weight(codes[j - j0], (frame_time(bounds[0], f, cx.rate) - b0) * inv);
-      if (w == 0.0) continue;
-      const double* v = seg.data() + (f - f_begin) * K;
-      double* a = acc + (f - base) * K;
-      for (std::size_t c = 0; c < K; ++c) a[c] += w * v[c];
-      wsum[f - base] += w;
-    }
-  }
-}
+// the weight to wsum, both indexed from frame `base`; frames of weight 0 add nothing.
+// The generator's hottest loop: per frame, every map's source rows are found first, then the
+// mean is summed a block of PCs at a time in registers (in map order, each sample's arithmetic
+// that of sample(), so the values are those of the plain loop) and added once; an AVX2 build
+// of the same code runs where the CPU has it (pipeline.cpp).
+void blend_phones(const Context& cx, const double* bounds, const Piece& pc, const WarpMap* maps, std::size_t n_maps,
+                  int j0, int j1, const int* codes, const std::size_t* lo, double* acc, double* wsum, std::size_t base,
+                  BlendScratch& scratch);
 
 }  // namespace thinkhead::detail

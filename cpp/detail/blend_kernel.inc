@@ -1,0 +1,85 @@
+// Internal: the body of detail::blend_phones (pipeline.cpp), included once for the baseline
+// build and once under `#pragma GCC target("avx2")`, each in its own namespace and with its own
+// load4 (4 floats from memory as 4 doubles); nothing else differs. No std:: templates are
+// instantiated here (an instantiation under the AVX2 pragma could be the one the linker keeps).
+
+// out[c] += w * (sum over maps of sample_s[c]) (times inv_n for more than one map), for the
+// B = 4 W PCs from c0; each sample a[c] + frac (b[c] - a[c]) in double, summed in map order.
+template <int W>
+inline __attribute__((always_inline)) void blend_block(const float* const* pa, const float* const* pb, const double* fr,
+                                                       std::size_t n, std::size_t c0, bool mean, double inv_n, double w,
+                                                       double* out) {
+  V4d sum[W] = {};
+  for (std::size_t s = 0; s < n; ++s) {
+    const float* a = pa[s] + c0;
+    const float* b = pb[s] + c0;
+    const double f = fr[s];
+    for (int q = 0; q < W; ++q) {
+      const V4d x0 = load4(a + 4 * q);
+      sum[q] += x0 + f * (load4(b + 4 * q) - x0);
+    }
+  }
+  for (int q = 0; q < W; ++q) {
+    const V4d v = mean ? sum[q] * inv_n : sum[q];
+    store4(out + c0 + 4 * q, load4d(out + c0 + 4 * q) + w * v);
+  }
+}
+
+inline void blend_body(const Context& cx, const double* bounds, const Piece& pc, const WarpMap* maps,
+                       std::size_t n_maps, int j0, int j1, const int* codes, const std::size_t* lo, double* acc,
+                       double* wsum, std::size_t base, const float** pa, const float** pb, double* fr) {
+  const std::size_t K = cx.K;
+  const Warp kind = cx.options.warp;
+  const int nk = pc.len + 1;
+  const bool mean = n_maps > 1;
+  const double inv_n = 1.0 / static_cast<double>(n_maps);
+  const double rate = cx.rate, t0 = bounds[0];
+  for (int j = j0; j < j1; ++j) {
+    const int i = pc.first + j, code = codes[j - j0];
+    const double b0 = bounds[i], inv = 1.0 / (bounds[i + 1] - bounds[i]);
+    for (std::size_t f = lo[j - j0]; f < lo[j - j0 + 1]; ++f) {
+      const double t = frame_time(t0, f, rate);
+      const double w = window_weight(code, (t - b0) * inv);
+      if (w == 0.0) continue;
+      const WarpBasis wb(kind, maps[0].x, nk, t, j);
+      // Each map's source time (WarpBasis::eval's arithmetic, its branches taken once a frame).
+      auto place = [&](std::size_t s, double src) {
+        const RowPos r = row_position(src, rate, maps[s].rows);
+        pa[s] = maps[s].base + static_cast<std::size_t>(r.i0) * K;
+        pb[s] = maps[s].base + static_cast<std::size_t>(r.i1) * K;
+        fr[s] = r.frac;
+      };
+      const int k = wb.k;
+      if (wb.mode != 2) {
+        const int at = wb.mode == 0 ? 0 : nk - 1;
+        for (std::size_t s = 0; s < n_maps; ++s) place(s, maps[s].y[at]);
+      } else if (kind == Warp::kC0) {
+        const double u = wb.u;
+        for (std::size_t s = 0; s < n_maps; ++s) {
+          const double* y = maps[s].y;
+          place(s, y[k] + u * (y[k + 1] - y[k]));
+        }
+      } else {
+        const double h00 = wb.h00, h10h = wb.h10h, h01 = wb.h01, h11h = wb.h11h;
+        for (std::size_t s = 0; s < n_maps; ++s) {
+          const double* y = maps[s].y;
+          const double* m = maps[s].m;
+          place(s, h00 * y[k] + h10h * m[k] + h01 * y[k + 1] + h11h * m[k + 1]);
+        }
+      }
+      double* out = acc + (f - base) * K;
+      std::size_t c0 = 0;
+      for (; c0 + 8 <= K; c0 += 8) blend_block<2>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+      for (; c0 + 4 <= K; c0 += 4) blend_block<1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+      for (; c0 < K; ++c0) {
+        double v = 0.0;
+        for (std::size_t s = 0; s < n_maps; ++s) {
+          const double x0 = pa[s][c0];
+          v += x0 + fr[s] * (static_cast<double>(pb[s][c0]) - x0);
+        }
+        out[c0] += w * (mean ? v * inv_n : v);
+      }
+      wsum[f - base] += w;
+    }
+  }
+}
