@@ -166,25 +166,32 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
                                   std::vector<std::int32_t>& out, std::vector<std::int64_t>& costs,
                                   std::vector<std::pair<std::int64_t, std::int32_t>>& scratch,
                                   const ContextTerm* context) const {
-  scratch.clear();
+  scratch.resize(span.size);
   const bool ctx = context && context->viseme && context->weight > 0.0;
   std::int64_t qc[3] = {0, 0, 0};
   if (ctx) {
-    for (int m = 0; m < 3; ++m) qc[m] = quantise_cost(context->weight * m);
+    for (int m = 0; m < 3; ++m) qc[m] = detail::quantise(context->weight * m);
   }
+  const float* sv = db_.seg_vector;
   for (std::size_t i = 0; i < span.size; ++i) {
     const std::int32_t e = span.data[i];
-    const double c = target_cost(level, db_.seg_vector + 3 * static_cast<std::size_t>(e), tv, tau);
-    std::int64_t q = quantise_cost(c);
+    const float* ev = sv + 3 * static_cast<std::size_t>(e);
+    double c = 0.0;  // target_cost(), inline
+    for (int j = 0; j < level; ++j) {
+      const double d = (static_cast<double>(ev[j]) - tv[j]) / tau;
+      c += d * d;
+    }
+    std::int64_t q = detail::quantise(c);
     if (ctx) q += qc[context_mismatches(e, *context)];
-    scratch.emplace_back(q, e);
+    scratch[i] = {q, e};
   }
+  // The cap smallest (cost, entry) pairs, sorted; the pairs are distinct (one per entry), so
+  // selecting then sorting gives what a full sort's first cap would.
   const std::size_t n = std::min(cap, scratch.size());
   if (n < scratch.size()) {
-    std::partial_sort(scratch.begin(), scratch.begin() + static_cast<std::ptrdiff_t>(n), scratch.end());
-  } else {
-    std::sort(scratch.begin(), scratch.end());
+    std::nth_element(scratch.begin(), scratch.begin() + static_cast<std::ptrdiff_t>(n), scratch.end());
   }
+  std::sort(scratch.begin(), scratch.begin() + static_cast<std::ptrdiff_t>(n));
   for (std::size_t i = 0; i < n; ++i) {
     costs.push_back(scratch[i].first);
     out.push_back(scratch[i].second);

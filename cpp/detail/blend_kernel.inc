@@ -69,6 +69,7 @@ inline void blend_body(const Context& cx, const double* bounds, const Piece& pc,
       }
       double* out = acc + (f - base) * K;
       std::size_t c0 = 0;
+      for (; c0 + 20 <= K; c0 += 20) blend_block<5>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
       for (; c0 + 8 <= K; c0 += 8) blend_block<2>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
       for (; c0 + 4 <= K; c0 += 4) blend_block<1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
       for (; c0 < K; ++c0) {
