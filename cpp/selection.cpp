@@ -1,6 +1,7 @@
 #include "selection.h"
 
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 #include <vector>
 
@@ -59,77 +60,47 @@ void viterbi(const std::int64_t* unary, const std::int32_t* counts, std::size_t 
   }
 }
 
-// Register-blocked: 2 rows of A x 4 columns of Bt at a time, each sum taken over d in order
-// 0..dim-1 exactly as the plain loop does (so the results are bit-identical to it); the
-// blocks keep the 8 sums in registers and use every loaded value 2 or 4 times.
+// GCC warns that a 32-byte vector passed by value changes the ABI without AVX: these helpers
+// are internal and inlined.
+#pragma GCC diagnostic ignored "-Wpsabi"
+
+namespace {
+
+using V4d = double __attribute__((vector_size(32)));
+
+inline V4d load4d(const double* p) {
+  V4d v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+namespace plain {
+#include "detail/join_kernel.inc"
+}  // namespace plain
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define THINKHEAD_JOIN_AVX2 1
+#pragma GCC push_options
+#pragma GCC target("avx2")
+namespace avx2 {
+#include "detail/join_kernel.inc"
+}  // namespace avx2
+#pragma GCC pop_options
+#else
+#define THINKHEAD_JOIN_AVX2 0
+#endif
+
+}  // namespace
+
+// The kernel in detail/join_kernel.inc; its AVX2 build where the CPU has it (the same values).
 void join_costs(const double* A, std::size_t ca, const double* Bt, std::size_t cb, std::size_t dim, double scale,
                 std::int64_t* out, double* acc) {
   (void)acc;
-  std::size_t a = 0;
-  for (; a + 2 <= ca; a += 2) {
-    const double* a0 = A + a * dim;
-    const double* a1 = a0 + dim;
-    std::int64_t* o0 = out + a * cb;
-    std::int64_t* o1 = o0 + cb;
-    std::size_t b = 0;
-    for (; b + 4 <= cb; b += 4) {
-      double s00 = 0, s01 = 0, s02 = 0, s03 = 0, s10 = 0, s11 = 0, s12 = 0, s13 = 0;
-      const double* br = Bt + b;
-      for (std::size_t d = 0; d < dim; ++d, br += cb) {
-        const double v0 = a0[d], v1 = a1[d];
-        const double b0 = br[0], b1 = br[1], b2 = br[2], b3 = br[3];
-        double t;
-        t = v0 - b0;
-        s00 += t * t;
-        t = v0 - b1;
-        s01 += t * t;
-        t = v0 - b2;
-        s02 += t * t;
-        t = v0 - b3;
-        s03 += t * t;
-        t = v1 - b0;
-        s10 += t * t;
-        t = v1 - b1;
-        s11 += t * t;
-        t = v1 - b2;
-        s12 += t * t;
-        t = v1 - b3;
-        s13 += t * t;
-      }
-      o0[b] = detail::quantise(scale * s00);
-      o0[b + 1] = detail::quantise(scale * s01);
-      o0[b + 2] = detail::quantise(scale * s02);
-      o0[b + 3] = detail::quantise(scale * s03);
-      o1[b] = detail::quantise(scale * s10);
-      o1[b + 1] = detail::quantise(scale * s11);
-      o1[b + 2] = detail::quantise(scale * s12);
-      o1[b + 3] = detail::quantise(scale * s13);
-    }
-    for (; b < cb; ++b) {
-      double s0 = 0, s1 = 0;
-      for (std::size_t d = 0; d < dim; ++d) {
-        const double x = Bt[d * cb + b];
-        double t = a0[d] - x;
-        s0 += t * t;
-        t = a1[d] - x;
-        s1 += t * t;
-      }
-      o0[b] = detail::quantise(scale * s0);
-      o1[b] = detail::quantise(scale * s1);
-    }
-  }
-  for (; a < ca; ++a) {
-    const double* ar = A + a * dim;
-    std::int64_t* o = out + a * cb;
-    for (std::size_t b = 0; b < cb; ++b) {
-      double s0 = 0;
-      for (std::size_t d = 0; d < dim; ++d) {
-        const double t = ar[d] - Bt[d * cb + b];
-        s0 += t * t;
-      }
-      o[b] = detail::quantise(scale * s0);
-    }
-  }
+#if THINKHEAD_JOIN_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2) return avx2::join_costs_body(A, ca, Bt, cb, dim, scale, out);
+#endif
+  plain::join_costs_body(A, ca, Bt, cb, dim, scale, out);
 }
 
 }  // namespace thinkhead
