@@ -85,7 +85,7 @@ def targets(rows) -> list[dict]:
         None if us is None else us["cpp_s"] < 0.002,
         "not measured" if us is None else f"{us['cpp_s'] * 1e3:.2f} ms ({us['name']})",
     )
-    ten = _find(rows, id="motion_10s_shipped") or _find(rows, prefix="generator dp, 10 s")
+    ten = _find(rows, id="motion_10s_shipped") or _find(rows, prefix="generator dp, 10 s, shipped db")
     add(
         "motion for a 10 s utterance < 5 ms",
         None if ten is None else ten["cpp_s"] < 0.005,

@@ -70,8 +70,23 @@ inline void blend_body(const Context& cx, const double* bounds, const Piece& pc,
       double* out = acc + (f - base) * K;
       std::size_t c0 = 0;
       for (; c0 + 20 <= K; c0 += 20) blend_block<5>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
-      for (; c0 + 8 <= K; c0 += 8) blend_block<2>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
-      for (; c0 + 4 <= K; c0 += 4) blend_block<1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+      switch ((K - c0) / 4) {  // the rest (< 20) in one pass of 4-PC vectors
+        case 4:
+          blend_block<4>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
+        case 3:
+          blend_block<3>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
+        case 2:
+          blend_block<2>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
+        case 1:
+          blend_block<1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
+        default:
+          break;
+      }
+      c0 += (K - c0) / 4 * 4;
       for (; c0 < K; ++c0) {
         double v = 0.0;
         for (std::size_t s = 0; s < n_maps; ++s) {
