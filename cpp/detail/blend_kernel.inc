@@ -27,7 +27,8 @@ inline __attribute__((always_inline)) void blend_block(const float* const* pa, c
 
 inline void blend_body(const Context& cx, const double* bounds, const Piece& pc, const WarpMap* maps,
                        std::size_t n_maps, int j0, int j1, const int* codes, const std::size_t* lo, double* acc,
-                       double* wsum, std::size_t base, const float** pa, const float** pb, double* fr) {
+                       double* wsum, std::size_t base, const MapsSoA& sm, const float** pa, const float** pb,
+                       double* fr) {
   const std::size_t K = cx.K;
   const Warp kind = cx.options.warp;
   const int nk = pc.len + 1;
@@ -42,30 +43,34 @@ inline void blend_body(const Context& cx, const double* bounds, const Piece& pc,
       const double w = window_weight(code, (t - b0) * inv);
       if (w == 0.0) continue;
       const WarpBasis wb(kind, maps[0].x, nk, t, j);
-      // Each map's source time (WarpBasis::eval's arithmetic, its branches taken once a frame).
-      auto place = [&](std::size_t s, double src) {
-        const RowPos r = row_position(src, rate, maps[s].rows);
-        pa[s] = maps[s].base + static_cast<std::size_t>(r.i0) * K;
-        pb[s] = maps[s].base + static_cast<std::size_t>(r.i1) * K;
-        fr[s] = r.frac;
-      };
+      // Each map's source time (WarpBasis::eval's arithmetic, its branches taken once a frame,
+      // the knots by knot then map: a loop the compiler vectorises), then its rows
+      // (row_position's arithmetic, its constants per map precomputed).
       const int k = wb.k;
+      const double* yk = sm.y + static_cast<std::size_t>(k) * n_maps;
+      const double* mk = sm.m + static_cast<std::size_t>(k) * n_maps;
       if (wb.mode != 2) {
-        const int at = wb.mode == 0 ? 0 : nk - 1;
-        for (std::size_t s = 0; s < n_maps; ++s) place(s, maps[s].y[at]);
+        const double* ya = sm.y + static_cast<std::size_t>(wb.mode == 0 ? 0 : nk - 1) * n_maps;
+        for (std::size_t s = 0; s < n_maps; ++s) fr[s] = ya[s];
       } else if (kind == Warp::kC0) {
         const double u = wb.u;
-        for (std::size_t s = 0; s < n_maps; ++s) {
-          const double* y = maps[s].y;
-          place(s, y[k] + u * (y[k + 1] - y[k]));
-        }
+        const double* y1 = yk + n_maps;
+        for (std::size_t s = 0; s < n_maps; ++s) fr[s] = yk[s] + u * (y1[s] - yk[s]);
       } else {
         const double h00 = wb.h00, h10h = wb.h10h, h01 = wb.h01, h11h = wb.h11h;
-        for (std::size_t s = 0; s < n_maps; ++s) {
-          const double* y = maps[s].y;
-          const double* m = maps[s].m;
-          place(s, h00 * y[k] + h10h * m[k] + h01 * y[k + 1] + h11h * m[k + 1]);
-        }
+        const double *y1 = yk + n_maps, *m1 = mk + n_maps;
+        for (std::size_t s = 0; s < n_maps; ++s) fr[s] = h00 * yk[s] + h10h * mk[s] + h01 * y1[s] + h11h * m1[s];
+      }
+      for (std::size_t s = 0; s < n_maps; ++s) {
+        double r = fr[s] * rate;
+        if (!(r > 0.0)) r = 0.0;
+        if (r > sm.last[s]) r = sm.last[s];
+        std::int64_t i0 = static_cast<std::int64_t>(r);  // == floor(r): r >= 0 here
+        if (i0 > sm.i0max[s]) i0 = sm.i0max[s];
+        const std::int64_t i1 = i0 + 1 < sm.i1max[s] ? i0 + 1 : sm.i1max[s];
+        fr[s] = r - static_cast<double>(i0);
+        pa[s] = sm.base[s] + static_cast<std::size_t>(i0) * K;
+        pb[s] = sm.base[s] + static_cast<std::size_t>(i1) * K;
       }
       double* out = acc + (f - base) * K;
       std::size_t c0 = 0;

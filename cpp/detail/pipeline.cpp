@@ -146,6 +146,18 @@ void dp_link(const Context& cx, const std::int64_t* prev_cost, const double* rig
 
 namespace {
 
+// The maps of blend_phones as arrays: knot q of map s at [q * n + s]; per map its sentence's
+// first row, its last row as a double, and the largest first and second row of an
+// interpolation (row_position's clamps).
+struct MapsSoA {
+  const double* y;
+  const double* m;
+  const float* const* base;
+  const double* last;
+  const std::int64_t* i0max;
+  const std::int64_t* i1max;
+};
+
 using V4d = double __attribute__((vector_size(32)));
 using V4f = float __attribute__((vector_size(16)));
 
@@ -185,17 +197,38 @@ inline V4d load4(const float* p) { return reinterpret_cast<V4d>(_mm256_cvtps_pd(
 void blend_phones(const Context& cx, const double* bounds, const Piece& pc, const WarpMap* maps, std::size_t n_maps,
                   int j0, int j1, const int* codes, const std::size_t* lo, double* acc, double* wsum, std::size_t base,
                   BlendScratch& scratch) {
-  scratch.a.resize(n_maps);
-  scratch.b.resize(n_maps);
-  scratch.frac.resize(n_maps);
-  const float** pa = scratch.a.data();
-  const float** pb = scratch.b.data();
-  double* fr = scratch.frac.data();
+  BlendScratch& sc = scratch;
+  sc.a.resize(n_maps);
+  sc.b.resize(n_maps);
+  sc.frac.resize(n_maps);
+  const std::size_t nk = static_cast<std::size_t>(pc.len) + 1;
+  sc.y.resize(nk * n_maps);
+  sc.m.resize(nk * n_maps);
+  sc.base.resize(n_maps);
+  sc.last.resize(n_maps);
+  sc.i0max.resize(n_maps);
+  sc.i1max.resize(n_maps);
+  const bool c1 = cx.options.warp == Warp::kC1;  // C0 maps have no slopes
+  for (std::size_t s = 0; s < n_maps; ++s) {
+    const WarpMap& mp = maps[s];
+    for (std::size_t q = 0; q < nk; ++q) {
+      sc.y[q * n_maps + s] = mp.y[q];
+      sc.m[q * n_maps + s] = c1 ? mp.m[q] : 0.0;
+    }
+    sc.base[s] = mp.base;
+    sc.last[s] = static_cast<double>(mp.rows - 1);
+    sc.i0max[s] = mp.rows - 2 > 0 ? mp.rows - 2 : 0;
+    sc.i1max[s] = mp.rows - 1;
+  }
+  const MapsSoA sm{sc.y.data(), sc.m.data(), sc.base.data(), sc.last.data(), sc.i0max.data(), sc.i1max.data()};
+  const float** pa = sc.a.data();
+  const float** pb = sc.b.data();
+  double* fr = sc.frac.data();
 #if THINKHEAD_BLEND_AVX2
   static const bool avx2 = __builtin_cpu_supports("avx2");
-  if (avx2) return avx2::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, pa, pb, fr);
+  if (avx2) return avx2::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, sm, pa, pb, fr);
 #endif
-  plain::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, pa, pb, fr);
+  plain::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, sm, pa, pb, fr);
 }
 
 }  // namespace thinkhead::detail

@@ -260,10 +260,12 @@ void trace_back(std::size_t last, std::size_t stop, std::size_t r, BackOf&& back
 
 // -- blend ---------------------------------------------------------------------------------------
 
-// Scratch of blend_phones: each map's two source rows and weight at the current frame.
+// Scratch of blend_phones: each map's two source rows and weight at the current frame, and
+// the maps' knots and row limits as arrays.
 struct BlendScratch {
-  std::vector<const float*> a, b;
-  std::vector<double> frac;
+  std::vector<const float*> a, b, base;
+  std::vector<double> frac, y, m, last;
+  std::vector<std::int64_t> i0max, i1max;
 };
 
 // Adds phones j0..j1-1 of piece pc to the blend: phone j's frames are [lo[j - j0],

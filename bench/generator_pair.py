@@ -1,0 +1,152 @@
+"""The generator rows before and after a change, paired, in CPU time: for a shared, loaded machine.
+
+    python bench/generator_pair.py --before OLD/python [--rounds 3] [--json OUT.json]
+
+OLD/python is another tree's `python` directory with its built `_core` module beside the
+sources (e.g. `git archive COMMIT python | tar -x -C OLD` and that commit's built
+`_core*.so` copied into OLD/python/thinkhead_native/). Each round runs the C++ side of every
+row in a child process for the old tree, then one for this tree, in turns; each call is timed
+in the thread's CPU time (`time.thread_time`, so that waiting for a core under load is not
+counted), best of many. The vectorised numpy/scipy baseline (reference/baselines.generate) and
+the loop oracle (reference/generator.generate) are this tree's, measured once in this process
+the same way. The rows are bench_generator's (synthetic database, unit selection alone: no
+model) and the shipped database's 10 s with default options but no model.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+ROWS = [  # (label, database, seconds, seed, options)
+    ("kbest, one sentence (3 s)", "synth", 3.0, 2, {}),
+    ("kbest, 10 s", "synth", 10.0, 3, {}),
+    ("dp, 10 s", "synth", 10.0, 3, {"selection": "dp"}),
+    ("original c0, 10 s", "synth", 10.0, 3, {"selection": "original", "warp": "c0"}),
+    ("kbest, one minute", "synth", 60.0, 1, {}),
+    ("original c0, one minute", "synth", 60.0, 1, {"selection": "original", "warp": "c0"}),
+    ("kbest + smoothing, one minute", "synth", 60.0, 1, {"smooth_hz": 12.0}),
+    ("kbest, 10 s, shipped db", "shipped", 10.0, 3, {}),
+    ("dp, 10 s, shipped db", "shipped", 10.0, 3, {"selection": "dp"}),
+]
+
+
+def cpu_best(fn, min_time: float = 0.05, repeat: int = 7) -> float:
+    """Best per-call thread CPU time (s) of fn over `repeat` rounds lasting >= min_time each."""
+    fn()
+    n = 1
+    while True:
+        t0 = time.thread_time()
+        for _ in range(n):
+            fn()
+        dt = time.thread_time() - t0
+        if dt >= min_time or n >= 1 << 16:
+            break
+        n *= 2
+    best = dt / n
+    for _ in range(repeat - 1):
+        t0 = time.thread_time()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.thread_time() - t0) / n)
+    return best
+
+
+def _inputs():
+    sys.path.insert(0, str(HERE.parent / "tests"))
+    sys.path.insert(0, str(HERE))
+    import synth
+    from bench_generator import utterance
+
+    from thinkhead_native.motion import generator as G
+    from thinkhead_native.motion.database import MotionDatabase
+
+    dbs = {"synth": synth.make_db(synth.grid_sentences(900, seed=9), k=20, points=30, noise=0.01)}
+    if any(r[1] == "shipped" for r in ROWS):
+        dbs["shipped"] = MotionDatabase.load()
+    out = []
+    for label, dbname, seconds, seed, options in ROWS:
+        g = G.Generator(dbs[dbname], model=None, **options)
+        ids, b = G.parse_timing(utterance(seconds, seed))
+        out.append((label, g, ids, b))
+    return G, out
+
+
+def side() -> None:
+    """Child: the C++ time of every row (the tree on sys.path first)."""
+    G, rows = _inputs()
+    res = {}
+    for label, g, ids, b in rows:
+        res[label] = cpu_best(lambda: g.index.generate(ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE))
+    print(json.dumps({"module": G._core.__file__, "rows": res}))
+
+
+def run_side(tree: str | None) -> dict:
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    code = (
+        "import sys\n"
+        f"tree = {tree!r}\n"
+        "if tree:\n"
+        "    sys.meta_path = [f for f in sys.meta_path if 'editable' not in type(f).__module__]\n"
+        f"    sys.path = [p for p in sys.path if p != {str(HERE.parent / 'python')!r}]\n"
+        "    sys.path.insert(0, tree)\n"
+        f"sys.path.insert(0, {str(HERE)!r})\n"
+        "import generator_pair\n"
+        "generator_pair.side()\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--before", required=True, help="the old tree's python directory (with its _core module)")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    before, after = {}, {}
+    modules = {}
+    for _ in range(args.rounds):
+        for name, tree, acc in (("before", args.before, before), ("after", None, after)):
+            r = run_side(tree)
+            modules[name] = r["module"]
+            for k, v in r["rows"].items():
+                acc[k] = min(acc.get(k, v), v)
+    from thinkhead_native.reference import baselines as V
+    from thinkhead_native.reference import generator as R
+
+    G, rows = _inputs()
+    table = []
+    ref_ix = {}
+    for label, g, ids, b in rows:
+        ix = ref_ix.setdefault(id(g.db), R.Index(g.db))
+        args_ = (ix, ids, b, g.substitute, g.options)
+        vec = cpu_best(lambda: V.generate(*args_, viseme=G.VISEME_TABLE), min_time=0.0, repeat=3)
+        t0 = time.thread_time()
+        R.generate(*args_, viseme=G.VISEME_TABLE)
+        loop = time.thread_time() - t0
+        table.append(
+            {"row": label, "before_s": before[label], "after_s": after[label], "baseline_s": vec, "loop_s": loop}
+        )
+    print(f"load average at the end: {os.getloadavg()[0]:.1f}; modules: {modules}")
+    print(f"{'row':<34} {'C++ before':>11} {'C++ after':>10} {'baseline':>10} {'before':>7} {'after':>7} {'loop':>10}")
+    for t in table:
+        vb, va, bs = t["before_s"] * 1e3, t["after_s"] * 1e3, t["baseline_s"] * 1e3
+        print(
+            f"{t['row']:<34} {vb:8.3f} ms {va:7.3f} ms {bs:7.2f} ms {bs / vb:6.1f}x {bs / va:6.1f}x"
+            f" {t['loop_s'] * 1e3:7.0f} ms"
+        )
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"modules": modules, "rows": table, "load": os.getloadavg()}, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
