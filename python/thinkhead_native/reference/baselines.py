@@ -13,7 +13,7 @@ from scipy.linalg import solve_banded, solveh_banded
 from scipy.sparse import csr_matrix
 
 from .._core import GeneratorOptions, Selection, Warp
-from .generator import FALL, FLAT, RISE, frame_ranges
+from .generator import FALL, FLAT, RISE, Piece, frame_ranges
 from .spline import resampled_length, spline_eval  # the evaluation is vectorised already
 
 # -- spline resampling ------------------------------------------------------------------------
@@ -251,8 +251,6 @@ def generate(ix, phones, bounds, substitute, options=None, last_stage=3, viseme=
     cost matrix and a Viterbi step per link); the warp, the 300 Hz sampling, the kbest average
     and the windowed blend of every (piece, candidate, frame) at once in chunks of a few
     hundred thousand samples; minimum-jerk smoothing by `solveh_banded`."""
-    from .generator import Piece, _result
-
     o = GeneratorOptions() if options is None else options
     o.validate()
     tb = tables(ix)
@@ -458,3 +456,26 @@ def _sample_many(tb, b, rate, kind, first, length, entries, t) -> np.ndarray:
     k, wts = _basis(kind, x, length, t)
     c = _coefs(x, y, m, length)[np.arange(len(t)), k]
     return _rows(tb, rate, np.einsum("ij,ij->i", wts, c), tb.base[entries], tb.rows[entries])
+
+
+def _result(pieces: list[Piece], ranks, N: int) -> dict:
+    """The result tables (as reference.generator's): levels per phone, pieces, chosen entries."""
+    L = min(3, N)
+    level = np.full(N, -1, np.int8)
+    i = np.arange(N)
+    own = np.clip(i - 1, 0, N - 3) if L == 3 else np.zeros(N, np.int64)
+    for p in pieces:
+        j = i[p.first : p.first + p.len]
+        mine = j[own[j] == p.unit]
+        level[mine] = np.maximum(level[mine], p.level)
+    chosen = [int(p.cands[r]) for p, rk in zip(pieces, ranks) for r in rk]
+    return {
+        "phone_level": level,
+        "piece_first": np.array([p.first for p in pieces], np.int32),
+        "piece_len": np.array([p.len for p in pieces], np.int32),
+        "piece_unit": np.array([p.unit for p in pieces], np.int32),
+        "piece_level": np.array([p.level for p in pieces], np.int32),
+        "piece_candidates": np.array([len(p.cands) for p in pieces], np.int32),
+        "chosen": np.array(chosen, np.int32),
+        "chosen_offsets": np.concatenate([[0], np.cumsum([len(r) for r in ranks])]).astype(np.int32),
+    }
