@@ -38,7 +38,9 @@ def utterance(seconds: float, seed: int) -> list[tuple[str, float, float]]:
 def _pieces_and_ranks(gen, ix_ref, timing):
     """What the selection and warp stages see: the pieces and their chosen candidates."""
     ids, b = G.parse_timing(timing)
-    pieces = R._pieces(ix_ref, gen.substitute[ids].astype(np.int64), b, gen.options, G.VISEME_TABLE)
+    pieces = R._pieces(
+        ix_ref, gen.substitute[ids].astype(np.int64), b, gen.options, G.VISEME_TABLE, G.CONTEXT_DISTANCE, ids
+    )
     return ids, b, pieces
 
 
@@ -84,11 +86,13 @@ def run() -> list[dict]:
     # The generator's own stages on the one-minute input: the query cascade (lookup, exact
     # match, nearest by vector), then the query plus the selection (one C++ call each), with
     # the same options object on both sides.
-    o, vis = gen.options, G.VISEME_TABLE
+    o, vis, dist = gen.options, G.VISEME_TABLE, G.CONTEXT_DISTANCE
     for stage, label in [(1, "query cascade"), (2, f"query + selection ({o.selection.name})")]:
-        cpp = best_time(lambda: ix.generate(ids, b, gen.substitute, o, last_stage=stage, viseme=vis))
+        cpp = best_time(lambda: ix.generate(ids, b, gen.substitute, o, last_stage=stage, viseme=vis, distance=dist))
         num = best_time(
-            lambda: R.generate(ref_ix, ids, b, gen.substitute, o, last_stage=stage, viseme=vis), repeat=1, min_time=0.0
+            lambda: R.generate(ref_ix, ids, b, gen.substitute, o, last_stage=stage, viseme=vis, distance=dist),
+            repeat=1,
+            min_time=0.0,
         )
         rows.append({"name": f"{label}, 1 min, {len(pieces)} segments [oracle]", "cpp_s": cpp, "numpy_s": num})
 
@@ -177,7 +181,9 @@ def run() -> list[dict]:
         cpp = best_time(lambda: g.generate_arrays(ids, b))
         big = timing is minute
         num = best_time(
-            lambda: R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE),
+            lambda: R.generate(
+                ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE, distance=G.CONTEXT_DISTANCE
+            ),
             repeat=1 if big else 3,
             min_time=0.0 if big else 0.05,
         )
@@ -203,7 +209,9 @@ def run() -> list[dict]:
             "cpp_s": best_time(lambda: g.generate_arrays(ids, b)),
             "numpy_s": best_time(
                 lambda: (
-                    R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE),
+                    R.generate(
+                        ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE, distance=G.CONTEXT_DISTANCE
+                    ),
                     model.predict_arrays(ids, b),
                 ),
                 repeat=3,

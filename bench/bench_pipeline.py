@@ -170,7 +170,7 @@ def _generator_rows(db) -> list[dict]:
         w = g.model_weight
 
         def numpy_side():
-            R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE)
+            R.generate(ref_ix, ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE, distance=G.CONTEXT_DISTANCE)
             if w > 0:  # the learned model's numpy twin, blended in as the C++ side does
                 g.model.predict_arrays(ids, b)
 

@@ -52,6 +52,14 @@ void need_1d(const py::array& a, const char* name, py::ssize_t n = -1) {
   }
 }
 
+// The generator's graded context table: (40, 40) float32.
+thinkhead::Span<const float> distance_span(const FloatArray& d) {
+  if (d.ndim() != 2 || d.shape(0) != thinkhead::kNumPhones || d.shape(1) != thinkhead::kNumPhones) {
+    throw py::value_error("distance must be a (40, 40) table");
+  }
+  return {d.data(), static_cast<std::size_t>(d.size())};
+}
+
 // (frames, channels) view of a 1-D or 2-D trajectory.
 struct Traj {
   const float* data;
@@ -125,6 +133,7 @@ void spline_resample_batch(const FloatArray& y, const I64Array& src_offsets, dou
 
 // -- GeneratorOptions: every field through GeneratorOptions::VisitFields ------------------------
 
+using thinkhead::ContextCost;
 using thinkhead::GeneratorOptions;
 using thinkhead::Selection;
 using thinkhead::Warp;
@@ -182,6 +191,11 @@ Warp field_from<Warp>(py::handle v, const char* name) {
   return enum_from<Warp>(v, name, "c0, c1");
 }
 
+template <>
+ContextCost field_from<ContextCost>(py::handle v, const char* name) {
+  return enum_from<ContextCost>(v, name, "viseme, graded");
+}
+
 // The plain Python value of a field (enums by name; one out of range, made by a cast, by its
 // value): for to_dict, labels and JSON.
 template <class E>
@@ -191,6 +205,7 @@ py::object enum_plain(E v) {
 }
 py::object plain(Selection v) { return enum_plain(v); }
 py::object plain(Warp v) { return enum_plain(v); }
+py::object plain(ContextCost v) { return enum_plain(v); }
 py::object plain(int v) { return py::int_(v); }
 py::object plain(double v) { return py::float_(v); }
 
@@ -227,10 +242,14 @@ void bind_options(py::module_& m) {
   py::enum_<Warp>(m, "Warp", "Time warp onto the target boundaries: c0 piecewise linear, c1 monotone cubic.")
       .value("c0", Warp::kC0)
       .value("c1", Warp::kC1);
+  py::enum_<ContextCost>(m, "ContextCost",
+                         "What the context cost compares: viseme (class match) or graded (articulatory distance).")
+      .value("viseme", ContextCost::kViseme)
+      .value("graded", ContextCost::kGraded);
 
   std::string doc =
       "The generator's options (cpp/generator_options.h): one definition, one set of defaults.\n\n"
-      "GeneratorOptions(**fields): every field is a keyword; selection and warp take the enum or its "
+      "GeneratorOptions(**fields): every field is a keyword; selection, warp and context_cost take the enum or its "
       "name. validate(rate=None) raises ValueError naming a field out of range.\n\nFields (default):\n";
   const GeneratorOptions defaults;
   GeneratorOptions::VisitFields([&](const char* name, auto member, const char* what) {
@@ -394,7 +413,8 @@ class PySegmentIndex {
   }
 
   py::dict generate(const U8Array& phones, const DoubleArray& bounds, const U8Array& substitute,
-                    const GeneratorOptions& options, int last_stage, const std::optional<U8Array>& viseme) const {
+                    const GeneratorOptions& options, int last_stage, const std::optional<U8Array>& viseme,
+                    const std::optional<FloatArray>& distance) const {
     need_1d(phones, "phones");
     const py::ssize_t N = phones.shape(0);
     if (N == 0) throw py::value_error("the phone sequence is empty");
@@ -410,6 +430,7 @@ class PySegmentIndex {
       need_1d(*viseme, "viseme");
       job.viseme = {viseme->data(), static_cast<std::size_t>(viseme->shape(0))};
     }
+    if (distance) job.distance = distance_span(*distance);
     job.last_stage = last_stage;
     const std::size_t F =
         last_stage == 3 ? thinkhead::output_frames(bounds.data(), job.phones.size(), index_->db().rate) : 0;
@@ -454,7 +475,7 @@ class PySegmentIndex {
 class PyGeneratorStream {
  public:
   PyGeneratorStream(py::object index, const U8Array& substitute, const GeneratorOptions& options,
-                    const std::optional<U8Array>& viseme)
+                    const std::optional<U8Array>& viseme, const std::optional<FloatArray>& distance)
       : owner_(index) {
     need_1d(substitute, "substitute");
     const PySegmentIndex& ix = index.cast<const PySegmentIndex&>();
@@ -463,10 +484,12 @@ class PyGeneratorStream {
       need_1d(*viseme, "viseme");
       vis = {viseme->data(), static_cast<std::size_t>(viseme->shape(0))};
     }
+    thinkhead::Span<const float> dist;
+    if (distance) dist = distance_span(*distance);
     stream_ = std::make_unique<thinkhead::GeneratorStream>(
         &ix.index(),
         thinkhead::Span<const std::uint8_t>(substitute.data(), static_cast<std::size_t>(substitute.shape(0))), options,
-        vis);
+        vis, dist);
   }
 
   void push_first(int phone, double start, double end) { stream_->push(as_id(phone), start, end); }
@@ -737,17 +760,18 @@ PYBIND11_MODULE(_core, m) {
       .def("nearest", &PySegmentIndex::nearest, "level"_a, "ids"_a, "vector"_a, "tau"_a, "cap"_a)
       .def("present", &PySegmentIndex::present)
       .def("generate", &PySegmentIndex::generate, "phones"_a, "bounds"_a, "substitute"_a, "options"_a,
-           "last_stage"_a = 3, "viseme"_a = py::none(),
+           "last_stage"_a = 3, "viseme"_a = py::none(), "distance"_a = py::none(),
            "The whole generator in one call (GIL released) with GeneratorOptions `options`; last_stage 1 or 2 "
-           "stops after the query or the selection; `viseme`, the (40,) viseme class table, is needed when "
-           "options.w_context > 0.")
+           "stops after the query or the selection. The context cost (w_context or w_context2 > 0) needs the "
+           "table options.context_cost names: `viseme`, the (40,) viseme class table, or `distance`, the "
+           "(40, 40) graded distances in 0..1.")
       .def_property_readonly("n_keys", &PySegmentIndex::n_keys)
       .def_property_readonly("n_indexed", &PySegmentIndex::n_indexed)
       .def_property_readonly("n_skipped", &PySegmentIndex::n_skipped);
   py::class_<PyGeneratorStream>(m, "GeneratorStream",
                                 "The generator fed phone by phone; 300 Hz frames as soon as they are final.")
-      .def(py::init<py::object, U8Array, const GeneratorOptions&, std::optional<U8Array>>(), "index"_a, "substitute"_a,
-           "options"_a, "viseme"_a = py::none())
+      .def(py::init<py::object, U8Array, const GeneratorOptions&, std::optional<U8Array>, std::optional<FloatArray>>(),
+           "index"_a, "substitute"_a, "options"_a, "viseme"_a = py::none(), "distance"_a = py::none())
       .def("push_first", &PyGeneratorStream::push_first, "phone"_a, "start"_a, "end"_a)
       .def("push", &PyGeneratorStream::push, "phone"_a, "end"_a)
       .def("push_many", &PyGeneratorStream::push_many, "phones"_a, "ends"_a)

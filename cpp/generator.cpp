@@ -38,7 +38,7 @@ void GeneratorJob::Validate() const {
   for (std::size_t i = 0; i < N; ++i) detail::check_phone(*index, substitute.data(), phones[i], i);
   const double rate = index->db().rate;
   options.Validate(rate);
-  detail::check_viseme(viseme, options);
+  detail::check_context(viseme, distance, options);
   if (last_stage < 1 || last_stage > 3) throw std::invalid_argument("last_stage must be 1, 2 or 3");
   if (last_stage < 3) return;
   const std::size_t need = output_frames(bounds.data(), N, rate) * index->db().n_pcs;
@@ -68,8 +68,13 @@ void GeneratorJob::Run() const {
   store.costs.reserve(store.entries.capacity());
   std::uint8_t codes[3];
   detail::unit_codes(L, codes);
+  // The context cost's table; its neighbours: query ids (viseme) or the phones (graded).
+  float table[kNumPhones * kNumPhones];
+  detail::context_table(viseme, distance, opt, table);
+  const float* tab = detail::context_on(opt) ? table : nullptr;
+  const std::uint8_t* nb = opt.context_cost == ContextCost::kGraded ? phones.data() : qids.data();
   for (int u = 0; u < units; ++u) {
-    detail::query_unit(cx, qids.data(), b, viseme.empty() ? nullptr : viseme.data(), L, u, codes, u, store,
+    detail::query_unit(cx, qids.data(), b, tab, nb, L, u, codes, u, store,
                        [&](const Piece& p) { pieces.push_back(p); });
   }
   const std::size_t P = pieces.size();

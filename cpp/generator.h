@@ -11,12 +11,18 @@
 //     each looked up the same way (spans longer than `max_level` phones split without a
 //     lookup: the ablation of a database without triphones or diphones). Every piece keeps
 //     the `cap` candidates of lowest target cost ((dv / tau)^2 summed over the vector), best first.
-//     Context cost of diphone and monophone pieces (triphone pieces have none): w_context per
-//     outer neighbour of the piece whose viseme class differs between the entry's source
-//     sentence (SIL beyond its edges) and the target's query phones. The neighbours: the phone
-//     before the piece (SIL before the utterance) and the phone after it if that lies inside
-//     the piece's unit (a split triphone's inner boundary); the phone after the unit is not
-//     counted, so that a unit needs no phone beyond it (the stream's look-ahead stays two phones).
+//     Context cost of diphone and monophone pieces (triphone pieces have none): for each outer
+//     neighbour of the piece at distance 1 and 2, w_context (distance 1) or w_context2
+//     (distance 2) times a phone-pair table's value for the target's neighbour and the entry's
+//     source neighbour there (SIL beyond its sentence's edges). The table (context_cost):
+//     viseme, 1 where the viseme classes of the target's query phone and the source phone
+//     differ, else 0; graded, the caller's articulatory distance (0..1) of the target's own
+//     phone and the source phone (thinkhead_native.articulation), so that a near neighbour
+//     costs less than a far one and a phone the database lacks is compared by its features.
+//     The neighbours: the phones before the piece (SIL before the utterance) and the phones
+//     after it that lie inside the piece's unit (a split triphone's inner boundary); the phones
+//     after the unit are not counted, so that a unit needs no phone beyond it (the stream's
+//     look-ahead stays two phones).
 //  3. Selection over the chain of pieces (in the order the units emit them):
 //     original: greedy, left to right: target cost + w_cont * (mean over PCs of the
 //               variance-normalised squared difference between the candidate's first frame of
@@ -71,7 +77,9 @@ struct GeneratorJob {
   Span<const double> bounds;            // N + 1 boundaries (s): finite, strictly increasing
   Span<const std::uint8_t> substitute;  // kNumPhones: the query id of each phone id
   Span<const std::uint8_t> viseme;      // kNumPhones viseme class ids (< kNumPhones); may be
-                                        // empty when options.w_context == 0
+                                        // empty unless the context cost is viseme and on
+  Span<const float> distance;           // kNumPhones x kNumPhones (row-major) graded context
+                                        // distances in 0..1; may be empty unless it is graded and on
   GeneratorOptions options;
   Span<float> out;                    // stage 3: output_frames(bounds, rate) x K floats
                                       // (K = the database's PCs), row-major; else may be empty
@@ -83,8 +91,9 @@ struct GeneratorJob {
   // Throws std::invalid_argument naming the first broken rule, in this order: an index; N >= 1
   // phones; bounds of N + 1 values, finite and strictly increasing; substitute of kNumPhones;
   // every phone a canonical id whose query id the index holds; options.Validate(rate);
-  // viseme of kNumPhones classes < kNumPhones when options.w_context > 0 (else empty or
-  // kNumPhones); last_stage 1, 2 or 3; at stage 3 out of output_frames(bounds, rate) x K.
+  // viseme empty or kNumPhones, distance empty or kNumPhones^2, and, when w_context or
+  // w_context2 > 0, the table of options.context_cost given (viseme classes < kNumPhones,
+  // distances in 0..1); last_stage 1, 2 or 3; at stage 3 out of output_frames(bounds, rate) x K.
   void Validate() const;
   // Validates, then runs the pipeline.
   void Run() const;

@@ -30,6 +30,7 @@ std::string enum_text(E v, const char* type) {
 }
 std::string text(Selection v) { return enum_text(v, "Selection"); }
 std::string text(Warp v) { return enum_text(v, "Warp"); }
+std::string text(ContextCost v) { return enum_text(v, "ContextCost"); }
 std::string text(int v) { return std::to_string(v); }
 std::string text(double v) { return number(v); }
 
@@ -69,6 +70,16 @@ const char* ToString(Warp w) {
   return "?";
 }
 
+const char* ToString(ContextCost c) {
+  switch (c) {
+    case ContextCost::kViseme:
+      return "viseme";
+    case ContextCost::kGraded:
+      return "graded";
+  }
+  return "?";
+}
+
 bool Parse(const std::string& name, Selection* out) {
   for (Selection s : {Selection::kOriginal, Selection::kDp, Selection::kKBest}) {
     if (name == ToString(s)) {
@@ -89,6 +100,16 @@ bool Parse(const std::string& name, Warp* out) {
   return false;
 }
 
+bool Parse(const std::string& name, ContextCost* out) {
+  for (ContextCost c : {ContextCost::kViseme, ContextCost::kGraded}) {
+    if (name == ToString(c)) {
+      *out = c;
+      return true;
+    }
+  }
+  return false;
+}
+
 void GeneratorOptions::Validate(double rate) const {
   if (selection != Selection::kOriginal && selection != Selection::kDp && selection != Selection::kKBest) {
     bad("selection", "original, dp or kbest", std::to_string(static_cast<int>(selection)));
@@ -103,7 +124,11 @@ void GeneratorOptions::Validate(double rate) const {
   if (max_level < 1 || max_level > 3) {
     bad("max_level", "1 (monophones), 2 (diphones) or 3 (triphones)", std::to_string(max_level));
   }
+  if (context_cost != ContextCost::kViseme && context_cost != ContextCost::kGraded) {
+    bad("context_cost", "viseme or graded", std::to_string(static_cast<int>(context_cost)));
+  }
   non_negative("w_context", w_context);
+  non_negative("w_context2", w_context2);
   if (rate > 0.0) {
     if (!(smooth_hz >= 0.0 && smooth_hz < rate / 2.0)) {
       bad("smooth_hz", "0 (off) or a cutoff in Hz below " + number(rate / 2.0) + " (half the rate)", number(smooth_hz));

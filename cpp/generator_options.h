@@ -22,6 +22,9 @@ namespace thinkhead {
 
 // How a piece's candidate is chosen (generator.h, step 3).
 enum class Selection : int { kOriginal = 0, kDp = 1, kKBest = 2 };
+// What the context cost compares (generator.h, step 2): the viseme classes of the neighbours
+// (same class 0, another 1), or their graded articulatory distance (the caller's table).
+enum class ContextCost : int { kViseme = 0, kGraded = 1 };
 
 struct GeneratorOptions {
   Selection selection = Selection::kKBest;  // original (greedy), dp (Viterbi) or kbest (average)
@@ -33,9 +36,13 @@ struct GeneratorOptions {
   double w_cont = 1.0;                      // original: continuity weight
   double w_join = 1.0;                      // dp: join cost weight
   int max_level = 3;                        // longest span looked up: 3 triphones, 2 diphones, 1 monophones
-  // Context cost of diphone and monophone pieces, per outer neighbour whose viseme class
-  // differs between the entry's source sentence and the target (generator.h); 0 = off.
+  // Context cost of diphone and monophone pieces (generator.h): per outer neighbour, w_context
+  // (distance 1) or w_context2 (distance 2) times the table's value for the target's and the
+  // entry's source neighbour; the table: viseme classes differ (0/1) or the graded
+  // articulatory distance (context_cost). Both weights 0 = off.
+  ContextCost context_cost = ContextCost::kViseme;
   double w_context = 4.0;
+  double w_context2 = 0.0;
   double smooth_hz = 0.0;  // minimum-jerk cutoff (Hz); 0 = off (the stream refuses smoothing)
   // Stream, dp only: pieces left open before the oldest is forced (stream.h); 0 = never force.
   int dp_lag = 16;
@@ -46,7 +53,8 @@ struct GeneratorOptions {
 
   // Throws std::invalid_argument naming the first field out of range and its allowed range:
   //   selection original|dp|kbest; warp c0|c1; k >= 1; cap >= 1; exact_tol finite >= 0;
-  //   tau finite > 0; w_cont, w_join, w_context finite >= 0; max_level 1..3;
+  //   tau finite > 0; w_cont, w_join, w_context, w_context2 finite >= 0; max_level 1..3;
+  //   context_cost viseme|graded;
   //   smooth_hz 0 or finite > 0, and below rate / 2 when `rate` (> 0, the database's frame
   //   rate) is given; dp_lag >= 0; w_model finite in 0..1.
   void Validate(double rate = 0.0) const;
@@ -67,7 +75,11 @@ struct GeneratorOptions {
     v("w_cont", &GeneratorOptions::w_cont, "original: continuity weight (>= 0)");
     v("w_join", &GeneratorOptions::w_join, "dp: join cost weight (>= 0)");
     v("max_level", &GeneratorOptions::max_level, "longest unit looked up: 3 triphones, 2 diphones, 1 monophones");
-    v("w_context", &GeneratorOptions::w_context, "context cost weight of diphone and monophone pieces (>= 0; 0 off)");
+    v("context_cost", &GeneratorOptions::context_cost,
+      "context cost table: viseme (class match) or graded (articulatory distance)");
+    v("w_context", &GeneratorOptions::w_context,
+      "context cost weight of diphone and monophone pieces, neighbours at distance 1 (>= 0; 0 off)");
+    v("w_context2", &GeneratorOptions::w_context2, "context cost weight of the neighbours at distance 2 (>= 0; 0 off)");
     v("smooth_hz", &GeneratorOptions::smooth_hz, "minimum-jerk smoothing cutoff in Hz (0 off)");
     v("dp_lag", &GeneratorOptions::dp_lag, "stream, dp: pieces left open before the oldest is forced (0 never)");
     v("w_model", &GeneratorOptions::w_model,
@@ -79,10 +91,13 @@ struct GeneratorOptions {
 bool operator==(const GeneratorOptions& a, const GeneratorOptions& b);
 inline bool operator!=(const GeneratorOptions& a, const GeneratorOptions& b) { return !(a == b); }
 
-// Lowercase names: original, dp, kbest; c0, c1. Parse returns false for an unknown name.
+// Lowercase names: original, dp, kbest; c0, c1; viseme, graded. Parse returns false for an
+// unknown name.
 const char* ToString(Selection s);
 const char* ToString(Warp w);
+const char* ToString(ContextCost c);
 bool Parse(const std::string& name, Selection* out);
 bool Parse(const std::string& name, Warp* out);
+bool Parse(const std::string& name, ContextCost* out);
 
 }  // namespace thinkhead

@@ -167,16 +167,12 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
                                   std::vector<std::pair<std::int64_t, std::int32_t>>& scratch,
                                   const ContextTerm* context) const {
   scratch.clear();
-  const bool ctx = context && context->viseme && context->weight > 0.0;
-  std::int64_t qc[3] = {0, 0, 0};
-  if (ctx) {
-    for (int m = 0; m < 3; ++m) qc[m] = quantise_cost(context->weight * m);
-  }
+  const bool ctx = context && context->table && (context->weight > 0.0 || context->weight2 > 0.0);
   for (std::size_t i = 0; i < span.size; ++i) {
     const std::int32_t e = span.data[i];
     const double c = target_cost(level, db_.seg_vector + 3 * static_cast<std::size_t>(e), tv, tau);
     std::int64_t q = quantise_cost(c);
-    if (ctx) q += qc[context_mismatches(e, *context)];
+    if (ctx) q += context_cost(e, *context);
     scratch.emplace_back(q, e);
   }
   const std::size_t n = std::min(cap, scratch.size());
@@ -192,14 +188,24 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
   return n;
 }
 
-int SegmentIndex::context_mismatches(std::int32_t entry, const ContextTerm& context) const {
+std::int64_t SegmentIndex::context_cost(std::int32_t entry, const ContextTerm& context) const {
   const auto f = static_cast<std::int64_t>(db_.seg_first[entry]);
   const std::int64_t last = f + db_.seg_level[entry] - 1;
   const auto s = static_cast<std::size_t>(phone_sentence_[static_cast<std::size_t>(f)]);
-  const std::uint8_t* vis = context.viseme;
-  const int left = f > db_.phone_offsets[s] ? vis[db_.phone_id[f - 1]] : vis[0];
-  const int right = last + 1 < db_.phone_offsets[s + 1] ? vis[db_.phone_id[last + 1]] : vis[0];
-  return (context.left >= 0 && left != context.left ? 1 : 0) + (context.right >= 0 && right != context.right ? 1 : 0);
+  const std::int64_t lo = db_.phone_offsets[s], hi = db_.phone_offsets[s + 1];
+  // The source phone at index q of the database (SIL outside the entry's sentence).
+  auto src = [&](std::int64_t q) -> int { return q >= lo && q < hi ? db_.phone_id[q] : 0; };
+  const float* T = context.table;
+  auto term = [&](int target, std::int64_t q) -> double {
+    return target >= 0 ? static_cast<double>(T[target * kNumPhones + src(q)]) : 0.0;
+  };
+  std::int64_t cost = 0;
+  if (context.weight > 0.0)
+    cost += quantise_cost(context.weight * (term(context.left, f - 1) + term(context.right, last + 1)));
+  if (context.weight2 > 0.0) {
+    cost += quantise_cost(context.weight2 * (term(context.left2, f - 2) + term(context.right2, last + 2)));
+  }
+  return cost;
 }
 
 }  // namespace thinkhead

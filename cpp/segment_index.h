@@ -57,14 +57,18 @@ std::uint32_t pack_key(int level, const std::uint8_t* ids);
 // components of ((ev[j] - tv[j]) / tau)^2.
 double target_cost(int level, const float* ev, const double* tv, double tau);
 
-// The context term of the target cost (unit selection's "context" cost): an entry whose
-// source neighbours (the phone before its first and after its last, SIL at a sentence edge)
-// are in another viseme class than the target's costs `weight` per such neighbour, added
-// (quantised on its own) to the quantised vector cost before the ranking.
+// The context term of the target cost (unit selection's "context" cost): each outer
+// neighbour of an entry in its source sentence (the phones before its first and after its
+// last, at distance 1 and 2; SIL beyond a sentence's edge) is compared with the target's
+// neighbour there by a phone-pair table (kNumPhones x kNumPhones, target phone a row, source
+// phone b column: 0 for a match, up to 1); the entry costs `weight` times the sum of the
+// distance-1 values plus `weight2` times the sum of the distance-2 values, each sum
+// quantised on its own and added to the quantised vector cost before the ranking.
 struct ContextTerm {
-  const std::uint8_t* viseme = nullptr;  // (kNumPhones,) viseme class of each phone id
-  double weight = 0.0;
-  int left = 0, right = 0;  // viseme classes of the target's outer neighbours; -1: not counted
+  const float* table = nullptr;  // (kNumPhones * kNumPhones,) row-major
+  double weight = 0.0, weight2 = 0.0;
+  // The target's neighbours (phone ids) at distance 1 and 2 on each side; -1: not counted.
+  int left = 0, right = 0, left2 = -1, right2 = -1;
 };
 
 struct EntrySpan {
@@ -98,9 +102,8 @@ class SegmentIndex {
                       std::vector<std::int32_t>& out, std::vector<std::int64_t>& costs,
                       std::vector<std::pair<std::int64_t, std::int32_t>>& scratch,
                       const ContextTerm* context = nullptr) const;
-  // Number (0..2) of the entry's source outer neighbours whose viseme class differs from
-  // the target's (context.left, context.right; a side of -1 is not counted).
-  int context_mismatches(std::int32_t entry, const ContextTerm& context) const;
+  // The entry's quantised context cost (ContextTerm).
+  std::int64_t context_cost(std::int32_t entry, const ContextTerm& context) const;
 
  private:
   std::size_t find_group(std::uint32_t key) const;

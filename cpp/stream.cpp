@@ -41,7 +41,7 @@ struct StreamPiece : detail::Piece {
 
 struct GeneratorStream::Impl {
   Impl(const SegmentIndex* index, Span<const std::uint8_t> substitute, const GeneratorOptions& options,
-       Span<const std::uint8_t> viseme);
+       Span<const std::uint8_t> viseme, Span<const float> distance);
 
   std::size_t lo(std::size_t i) const;  // first frame of phone i (i <= n)
   StreamPiece& piece(std::size_t p) { return pieces_[p - piece_base_]; }
@@ -64,8 +64,11 @@ struct GeneratorStream::Impl {
   const SegmentIndex* index_;
   const detail::Context cx_;
   std::uint8_t sub_[kNumPhones];
+  // The context cost's inputs (copied, for the one-call job of a short stream) and its table.
   std::uint8_t vis_[kNumPhones] = {};
-  bool context_ = false;  // w_context > 0 (vis_ filled)
+  std::vector<float> dist_;
+  float table_[kNumPhones * kNumPhones] = {};
+  bool context_ = false;  // the cost is on (vis_ or dist_ and table_ filled)
   int dp_lag_;
   std::size_t K_;
   double rate_;
@@ -98,7 +101,7 @@ struct GeneratorStream::Impl {
 };
 
 GeneratorStream::Impl::Impl(const SegmentIndex* index, Span<const std::uint8_t> substitute, const GeneratorOptions& o,
-                            Span<const std::uint8_t> viseme)
+                            Span<const std::uint8_t> viseme, Span<const float> distance)
     : index_(index), cx_(need_index(index), o), dp_lag_(o.dp_lag) {
   if (substitute.size() != kNumPhones) {
     throw std::invalid_argument("stream: substitute must have " + std::to_string(kNumPhones) + " values, got " +
@@ -106,9 +109,13 @@ GeneratorStream::Impl::Impl(const SegmentIndex* index, Span<const std::uint8_t> 
   }
   std::copy(substitute.begin(), substitute.end(), sub_);
   o.Validate(cx_.rate);
-  detail::check_viseme(viseme, o);
-  context_ = o.w_context > 0.0;
-  if (context_) std::copy(viseme.begin(), viseme.end(), vis_);
+  detail::check_context(viseme, distance, o);
+  context_ = detail::context_on(o);
+  if (context_) {
+    if (!viseme.empty()) std::copy(viseme.begin(), viseme.end(), vis_);
+    dist_.assign(distance.begin(), distance.end());
+    detail::context_table(viseme, distance, o, table_);
+  }
   if (o.smooth_hz != 0.0) {
     throw std::invalid_argument(
         "the stream has no smoothing (minimum jerk is a whole-utterance solve): "
@@ -165,7 +172,8 @@ void GeneratorStream::Impl::push(std::uint8_t phone, double end) {
 void GeneratorStream::Impl::add_unit(int u) {
   std::uint8_t codes[3];
   detail::unit_codes(3, codes);
-  detail::query_unit(cx_, qids_.data(), b_.data(), context_ ? vis_ : nullptr, 3, u, codes, u, store_,
+  const std::uint8_t* nb = cx_.options.context_cost == ContextCost::kGraded ? ids_.data() : qids_.data();
+  detail::query_unit(cx_, qids_.data(), b_.data(), context_ ? table_ : nullptr, nb, 3, u, codes, u, store_,
                      [&](const detail::Piece& p) {
                        StreamPiece sp;
                        static_cast<detail::Piece&>(sp) = p;
@@ -368,7 +376,10 @@ void GeneratorStream::Impl::finish() {
     job.phones = ids_;
     job.bounds = b_;
     job.substitute = sub_;
-    if (context_) job.viseme = vis_;
+    if (context_) {
+      job.viseme = vis_;
+      job.distance = dist_;
+    }
     job.options = cx_.options;
     job.out = out;
     job.Run();
@@ -396,8 +407,9 @@ std::size_t GeneratorStream::Impl::take(std::vector<float>& out) {
 // -- the public face -----------------------------------------------------------------------------
 
 GeneratorStream::GeneratorStream(const SegmentIndex* index, Span<const std::uint8_t> substitute,
-                                 const GeneratorOptions& options, Span<const std::uint8_t> viseme)
-    : impl_(std::make_unique<Impl>(index, substitute, options, viseme)) {}
+                                 const GeneratorOptions& options, Span<const std::uint8_t> viseme,
+                                 Span<const float> distance)
+    : impl_(std::make_unique<Impl>(index, substitute, options, viseme, distance)) {}
 GeneratorStream::~GeneratorStream() = default;
 GeneratorStream::GeneratorStream(GeneratorStream&&) noexcept = default;
 GeneratorStream& GeneratorStream::operator=(GeneratorStream&&) noexcept = default;

@@ -33,11 +33,12 @@ namespace thinkhead {
 
 class GeneratorStream {
  public:
-  // `substitute`: kNumPhones query ids (copied). `viseme`: kNumPhones viseme class ids
-  // (copied), needed when options.w_context > 0, else may be empty. options.smooth_hz must be
-  // 0; options.dp_lag is the dp look-ahead limit. Throws std::invalid_argument otherwise.
+  // `substitute`: kNumPhones query ids (copied). `viseme`: kNumPhones viseme class ids,
+  // `distance`: kNumPhones^2 graded distances (both copied; GeneratorJob's rules: the table of
+  // options.context_cost is needed when the context cost is on). options.smooth_hz must be 0;
+  // options.dp_lag is the dp look-ahead limit. Throws std::invalid_argument otherwise.
   GeneratorStream(const SegmentIndex* index, Span<const std::uint8_t> substitute, const GeneratorOptions& options,
-                  Span<const std::uint8_t> viseme = {});
+                  Span<const std::uint8_t> viseme = {}, Span<const float> distance = {});
 
   // The first phone: its start (>= 0) and end. Later phones: their end only (they start where
   // the previous one ended). Throws std::invalid_argument on bad input (nothing changes then).

@@ -475,6 +475,7 @@ def _generate_args(draw):
         draw(_generator_options()),
         draw(st.integers(0, 4)),
         draw(_viseme_tables()),
+        draw(_distance_tables()),
     ]
 
 
@@ -490,7 +491,9 @@ def _generator_options(draw):
             cap=draw(st.integers(1, 9)),
             max_level=draw(st.integers(1, 3)),
             exact_tol=draw(st.sampled_from([0.0, 0.01])),
+            context_cost=draw(st.sampled_from(["viseme", "graded"])),
             w_context=draw(st.sampled_from([0.0, 4.0])),
+            w_context2=draw(st.sampled_from([0.0, 1.0])),
             dp_lag=draw(st.integers(0, 3)),
         )
     return _core.GeneratorOptions(
@@ -504,7 +507,9 @@ def _generator_options(draw):
         w_cont=draw(st.sampled_from([1.0, 0.0, -1.0, math.nan, 1e300])),
         w_join=draw(st.sampled_from([1.0, 0.0, -1.0, math.inf, 1e300])),
         max_level=draw(st.integers(0, 4)),
+        context_cost=_core.ContextCost(draw(st.integers(-1, 2))),
         w_context=draw(st.sampled_from([0.0, 4.0, -1.0, math.nan, 1e300])),
+        w_context2=draw(st.sampled_from([0.0, 1.0, -1.0, math.inf])),
         dp_lag=draw(st.integers(-1, 20)),
     )
 
@@ -513,6 +518,13 @@ def _viseme_tables():
     bad = G.VISEME_TABLE.copy()
     bad[5] = 40
     return st.sampled_from([None, G.VISEME_TABLE, G.VISEME_TABLE, G.VISEME_TABLE, bad, G.VISEME_TABLE[:7]])
+
+
+def _distance_tables():
+    nan, big = G.CONTEXT_DISTANCE.copy(), G.CONTEXT_DISTANCE.copy()
+    nan[1, 2], big[3, 4] = np.nan, 2.0
+    good = G.CONTEXT_DISTANCE
+    return st.sampled_from([None, good, good, good, nan, big, good[:7], good.ravel()])
 
 
 @FUZZ
@@ -557,6 +569,7 @@ def test_generator_stream(fuzz_db, data):
         sub,
         data.draw(_generator_options()),
         data.draw(_viseme_tables()),
+        data.draw(_distance_tables()),
     )
     if s is None:
         return

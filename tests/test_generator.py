@@ -25,7 +25,9 @@ def _check_reference(gen, timing):
     """The C++ generator and the numpy reference agree on everything for this timing."""
     motion = gen.generate(timing)
     ids, b = G.parse_timing(timing)
-    ref = R.generate(R.Index(gen.db), ids, b, gen.substitute, gen.options, viseme=G.VISEME_TABLE)
+    ref = R.generate(
+        R.Index(gen.db), ids, b, gen.substitute, gen.options, viseme=G.VISEME_TABLE, distance=G.CONTEXT_DISTANCE
+    )
     for key, val in motion.raw.items():
         np.testing.assert_array_equal(val, ref[key], err_msg=key)
     np.testing.assert_allclose(motion.pcs300, ref["pcs"], rtol=1e-5, atol=1e-5)
@@ -167,13 +169,18 @@ def test_cpp_equals_reference_for_each_option(noisy_db, selection, warp, smooth,
     _check_reference(gen, _timing(seq, durs, t0=0.05))
 
 
+CONTEXT_COSTS = [("viseme", 0.0), ("graded", 0.0), ("graded", 1.5), ("viseme", 1.5)]
+
+
 @pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
 @pytest.mark.parametrize("max_level", [3, 2, 1])
-def test_cpp_equals_reference_with_the_context_cost(noisy_db, selection, max_level):
+@pytest.mark.parametrize("cost, w2", CONTEXT_COSTS)
+def test_cpp_equals_reference_with_the_context_cost(noisy_db, selection, max_level, cost, w2):
     seq, durs = synth.grid_sentences(1, seed=101)[0]
     timing = _timing(seq, durs, t0=0.05)
-    base = G.Generator(noisy_db, selection=selection, k=3, cap=7, max_level=max_level, w_context=0.0)
-    gen = G.Generator(noisy_db, selection=selection, k=3, cap=7, max_level=max_level, w_context=2.0)
+    kw = dict(selection=selection, k=3, cap=7, max_level=max_level, context_cost=cost)
+    base = G.Generator(noisy_db, **kw, w_context=0.0, w_context2=0.0)
+    gen = G.Generator(noisy_db, **kw, w_context=2.0, w_context2=w2)
     m = _check_reference(gen, timing)
     m0 = base.generate(timing)
     split = m0.raw["piece_len"] < 3
@@ -214,15 +221,65 @@ def test_context_cost_prefers_the_entry_with_matching_neighbour_visemes():
     assert sentence_of_piece(timing, 0, 0, w_context=1.0) == 1
 
 
+def _sentence_of_piece(db, timing, unit, first, **kw):
+    """The source sentence of the monophone pieces at `first` in `unit` (k=1, C++ = numpy)."""
+    opts = {"w_context": 0.0, "w_context2": 0.0, **kw}
+    m = _check_reference(G.Generator(db, max_level=1, k=1, **opts), timing)
+    r, ix = m.raw, R.Index(db)
+    ps = np.flatnonzero((r["piece_unit"] == unit) & (r["piece_first"] == first))
+    (s,) = {int(ix.phone_sentence[db.seg_first[r["chosen"][r["chosen_offsets"][p]]]]) for p in ps}
+    return s
+
+
+def test_graded_context_cost_prefers_the_nearer_neighbour():
+    # AA after K (velar) at the target's duration (vector cost 0) against AA after F
+    # (labiodental), 20 ms longer (vector cost 1); the target's AA follows P (bilabial). Both
+    # are another viseme class than P: the viseme cost ties them and the duration decides; the
+    # graded one charges F less than K, and with a weight that spans the difference F wins.
+    # (The third sentence has P, so that P is its own query phone, not a stand-in.)
+    db = synth.make_db(
+        [
+            _sent("SIL K AA SIL", [0.2, 0.08, 0.15, 0.2]),
+            _sent("SIL F AA SIL", [0.2, 0.08, 0.17, 0.2]),
+            _sent("SIL P IY SIL", [0.2, 0.08, 0.15, 0.2]),
+        ]
+    )
+    T = G.CONTEXT_DISTANCE
+    p, f, k = (phones.PHONE_ID[x] for x in ("P", "F", "K"))
+    assert 0 < T[p, f] < T[p, k] <= 1 and T[p, p] == 0
+    w = 2.0 / float(T[p, k] - T[p, f])  # the gap costs 2 > 1
+    timing = _timing("SIL P AA SIL".split(), [0.2, 0.08, 0.15, 0.2])
+    assert _sentence_of_piece(db, timing, 1, 2, w_context=w, context_cost="viseme") == 0
+    assert _sentence_of_piece(db, timing, 1, 2, w_context=w, context_cost="graded") == 1
+    assert _sentence_of_piece(db, timing, 1, 2, w_context=0.5 / float(T[p, k] - T[p, f]), context_cost="graded") == 0
+
+
+def test_distance_2_neighbours_count_with_w_context2():
+    # Two sources of AA differ only two phones before it (M against IY, each followed by P);
+    # AA of sentence 0 (the target's M) is 20 ms longer (vector cost 1).
+    db = synth.make_db(
+        [_sent("SIL M P AA SIL", [0.2, 0.08, 0.08, 0.17, 0.2]), _sent("SIL IY P AA SIL", [0.2, 0.08, 0.08, 0.15, 0.2])]
+    )
+    timing = _timing("SIL M P AA SIL".split(), [0.2, 0.08, 0.08, 0.15, 0.2])
+    for cost in ("viseme", "graded"):
+        # AA is phone 3, its monophone pieces in unit 2 (P-AA+SIL): at distance 1 P and SIL
+        # match both sources; at distance 2 on the left M matches sentence 0 only.
+        assert _sentence_of_piece(db, timing, 2, 3, w_context=4.0, context_cost=cost) == 1
+        assert _sentence_of_piece(db, timing, 2, 3, w_context=4.0, w_context2=4.0, context_cost=cost) == 0
+
+
 def test_context_cost_zero_is_bit_identical_to_no_context_cost(noisy_db):
     assert G.Generator(noisy_db).options.w_context == G.GeneratorOptions().w_context > 0
     seq, durs = synth.grid_sentences(1, seed=103)[0]
     ids, b = G.parse_timing(_timing(seq, durs))
-    gen = G.Generator(noisy_db, max_level=1, w_context=0.0)
-    plain = gen.index.generate(ids, b, gen.substitute, gen.options)  # no viseme table at all
-    off = gen.index.generate(ids, b, gen.substitute, gen.options, viseme=G.VISEME_TABLE)
-    for key in plain:
-        np.testing.assert_array_equal(plain[key], off[key], err_msg=key)
+    for cost in ("viseme", "graded"):
+        gen = G.Generator(noisy_db, max_level=1, w_context=0.0, w_context2=0.0, context_cost=cost)
+        plain = gen.index.generate(ids, b, gen.substitute, gen.options)  # no table at all
+        off = gen.index.generate(
+            ids, b, gen.substitute, gen.options, viseme=G.VISEME_TABLE, distance=G.CONTEXT_DISTANCE
+        )
+        for key in plain:
+            np.testing.assert_array_equal(plain[key], off[key], err_msg=key)
     assert G.VISEME_TABLE[phones.PHONE_ID["P"]] == G.VISEME_TABLE[phones.PHONE_ID["M"]]
     assert G.VISEME_TABLE[phones.PHONE_ID["P"]] != G.VISEME_TABLE[phones.PHONE_ID["F"]]
 
@@ -397,7 +454,7 @@ def test_cpp_validates_again(noisy_db):
     gen = G.Generator(noisy_db)
     ix, sub = gen.index, gen.substitute
     ids = np.array([0, 7, 0], np.uint8)
-    opts = G.GeneratorOptions(selection="dp", k=5, exact_tol=0.01, w_context=0.0)
+    opts = G.GeneratorOptions(selection="dp", k=5, exact_tol=0.01, w_context=0.0, w_context2=0.0, context_cost="viseme")
     good = np.array([0, 0.2, 0.3, 0.5])
     with pytest.raises(ValueError, match="phone 1 does not end after it starts"):
         ix.generate(ids, np.array([0, 0.2, 0.2, 0.5]), sub, opts)
@@ -436,6 +493,24 @@ def test_cpp_validates_again(noisy_db):
         G._core.GeneratorStream(ix, sub, opts.replace(w_context=1.0))
     with pytest.raises(ValueError, match="viseme table must have 40 values, got 3"):
         ix.generate(ids, good, sub, opts, viseme=G.VISEME_TABLE[:3])
+    graded = opts.replace(w_context=1.0, context_cost="graded")
+    with pytest.raises(ValueError, match="graded .* needs a distance table"):
+        ix.generate(ids, good, sub, graded, viseme=G.VISEME_TABLE)
+    with pytest.raises(ValueError, match="graded .* needs a distance table"):
+        G._core.GeneratorStream(ix, sub, opts.replace(w_context=0.0, w_context2=1.0, context_cost="graded"))
+    with pytest.raises(ValueError, match=r"distance must be a \(40, 40\) table"):
+        ix.generate(ids, good, sub, graded, distance=G.CONTEXT_DISTANCE[:3])
+    with pytest.raises(ValueError, match=r"distance must be a \(40, 40\) table"):
+        G._core.GeneratorStream(ix, sub, graded, distance=G.CONTEXT_DISTANCE.ravel())
+    for value in (np.nan, -0.1, 1.5):
+        bad_dist = G.CONTEXT_DISTANCE.copy()
+        bad_dist[3, 5] = value
+        with pytest.raises(ValueError, match="distance table value 125 is not within 0..1"):
+            ix.generate(ids, good, sub, graded, distance=bad_dist)
+    with pytest.raises(ValueError, match="GeneratorOptions.w_context2 must be"):
+        ix.generate(ids, good, sub, opts.replace(w_context2=-1.0), viseme=G.VISEME_TABLE)
+    with pytest.raises(ValueError, match="GeneratorOptions.context_cost must be one of viseme, graded"):
+        opts.replace(context_cost="binary")
     with pytest.raises(ValueError, match="stream: substitute must have 40 values"):
         G._core.GeneratorStream(ix, sub[:3], opts)
     with pytest.raises(ValueError, match="GeneratorOptions.dp_lag must be >= 0"):
@@ -451,3 +526,5 @@ def test_cpp_validates_again(noisy_db):
         R.generate(R.Index(noisy_db), ids, good, sub, opts.replace(k=0))
     with pytest.raises(ValueError, match="needs a viseme table"):
         R.generate(R.Index(noisy_db), ids, good, sub, opts.replace(w_context=1.0))
+    with pytest.raises(ValueError, match="graded .* needs a distance table"):
+        R.generate(R.Index(noisy_db), ids, good, sub, graded, viseme=G.VISEME_TABLE)

@@ -31,7 +31,9 @@ FIELDS = [
     "w_cont",
     "w_join",
     "max_level",
+    "context_cost",
     "w_context",
+    "w_context2",
     "smooth_hz",
     "dp_lag",
     "w_model",
@@ -58,7 +60,9 @@ def test_the_defaults_are_the_evaluated_ones():
         "w_cont": 1.0,
         "w_join": 1.0,
         "max_level": 3,
+        "context_cost": "viseme",
         "w_context": 4.0,
+        "w_context2": 0.0,
         "smooth_hz": 0.0,
         "dp_lag": 16,
         "w_model": 0.6,
@@ -83,8 +87,8 @@ def test_every_user_starts_from_the_same_defaults(db):
     # The numpy reference's default is the same object's, and so is what the C++ job runs.
     timing = synth.timing_of(*synth.grid_sentences(1, seed=3)[0])
     ids, b = G.parse_timing(timing)
-    ref = R.generate(R.Index(db), ids, b, gen.substitute, viseme=G.VISEME_TABLE)
-    raw = gen.index.generate(ids, b, gen.substitute, default, viseme=G.VISEME_TABLE)
+    ref = R.generate(R.Index(db), ids, b, gen.substitute, viseme=G.VISEME_TABLE, distance=G.CONTEXT_DISTANCE)
+    raw = gen.index.generate(ids, b, gen.substitute, default, viseme=G.VISEME_TABLE, distance=G.CONTEXT_DISTANCE)
     np.testing.assert_array_equal(ref["chosen"], raw["chosen"])
     np.testing.assert_array_equal(raw["pcs"], gen.generate(timing).pcs300)
 
@@ -99,7 +103,9 @@ BAD = {
     "w_cont": math.nan,
     "w_join": -1.0,
     "max_level": 4,
+    "context_cost": _core.ContextCost(5),
     "w_context": math.inf,
+    "w_context2": -1.0,
     "smooth_hz": -2.0,
     "dp_lag": -1,
     "w_model": 1.2,

@@ -103,14 +103,13 @@ def test_300hz_frames_equal_the_offline_generator_for_every_option(db, selection
 
 @pytest.mark.parametrize("selection,lag", [("original", 16), ("kbest", 16), ("dp", 0)])
 @pytest.mark.parametrize("max_level", [2, 1])
-def test_300hz_frames_equal_the_offline_generator_with_the_context_cost(db, selection, lag, max_level):
-    gen = G.Generator(db, selection=selection, k=3, cap=7, max_level=max_level, w_context=1.0)
+@pytest.mark.parametrize("cost, w2", [("viseme", 0.0), ("graded", 0.0), ("graded", 1.0)])
+def test_300hz_frames_equal_the_offline_generator_with_the_context_cost(db, selection, lag, max_level, cost, w2):
+    kw = dict(selection=selection, k=3, cap=7, max_level=max_level, context_cost=cost)
+    gen = G.Generator(db, **kw, w_context=1.0, w_context2=w2)
     timing = _speech(4, seed=11, t0=0.05)
     off = gen.generate(timing)
-    assert not np.array_equal(
-        off.pcs300,
-        G.Generator(db, selection=selection, k=3, cap=7, max_level=max_level, w_context=0.0).generate(timing).pcs300,
-    )
+    assert not np.array_equal(off.pcs300, G.Generator(db, **kw, w_context=0.0, w_context2=0.0).generate(timing).pcs300)
     s, frames = _stream_300hz(gen, timing, lag)
     np.testing.assert_array_equal(frames, off.pcs300)
 

@@ -26,16 +26,43 @@ void check_phone(const SegmentIndex& index, const std::uint8_t* substitute, std:
   }
 }
 
-void check_viseme(Span<const std::uint8_t> viseme, const GeneratorOptions& o) {
+void check_context(Span<const std::uint8_t> viseme, Span<const float> distance, const GeneratorOptions& o) {
   if (!viseme.empty() && viseme.size() != kNumPhones) {
     throw std::invalid_argument("generator: the viseme table must have " + std::to_string(kNumPhones) +
                                 " values, got " + std::to_string(viseme.size()));
   }
-  if (!(o.w_context > 0.0)) return;
+  constexpr std::size_t kPairs = static_cast<std::size_t>(kNumPhones) * kNumPhones;
+  if (!distance.empty() && distance.size() != kPairs) {
+    throw std::invalid_argument("generator: the distance table must have " + std::to_string(kPairs) +
+                                " values (40 x 40), got " + std::to_string(distance.size()));
+  }
+  if (!context_on(o)) return;
+  if (o.context_cost == ContextCost::kGraded) {
+    if (distance.empty()) {
+      throw std::invalid_argument("generator: context_cost graded (w_context > 0) needs a distance table");
+    }
+    for (std::size_t i = 0; i < kPairs; ++i) {
+      if (!(distance[i] >= 0.0f && distance[i] <= 1.0f)) {
+        throw std::invalid_argument("generator: distance table value " + std::to_string(i) + " is not within 0..1");
+      }
+    }
+    return;
+  }
   if (viseme.empty()) throw std::invalid_argument("generator: w_context > 0 needs a viseme table");
   for (int i = 0; i < kNumPhones; ++i) {
     if (viseme[i] >= kNumPhones)
       throw std::invalid_argument("viseme class out of range for phone " + std::to_string(i));
+  }
+}
+
+void context_table(Span<const std::uint8_t> viseme, Span<const float> distance, const GeneratorOptions& o, float* out) {
+  if (!context_on(o)) return;
+  if (o.context_cost == ContextCost::kGraded) {
+    std::copy(distance.begin(), distance.end(), out);
+    return;
+  }
+  for (int a = 0; a < kNumPhones; ++a) {
+    for (int b = 0; b < kNumPhones; ++b) out[a * kNumPhones + b] = viseme[a] == viseme[b] ? 0.0f : 1.0f;
   }
 }
 

@@ -42,9 +42,17 @@ struct Context {
 // Throws std::invalid_argument unless phone `i` (id `phone`) is a canonical id whose query id
 // (substitute[phone]) the index holds.
 void check_phone(const SegmentIndex& index, const std::uint8_t* substitute, std::uint8_t phone, std::size_t i);
-// Throws unless `viseme` is empty or of kNumPhones values, and, when options.w_context > 0,
-// of kNumPhones class ids < kNumPhones.
-void check_viseme(Span<const std::uint8_t> viseme, const GeneratorOptions& options);
+// Throws unless `viseme` is empty or of kNumPhones values and `distance` empty or of
+// kNumPhones^2, and, when the context cost is on (w_context or w_context2 > 0), the table
+// context_cost names is given: viseme of kNumPhones class ids < kNumPhones, or distance of
+// finite values in 0..1.
+void check_context(Span<const std::uint8_t> viseme, Span<const float> distance, const GeneratorOptions& options);
+inline bool context_on(const GeneratorOptions& o) { return o.w_context > 0.0 || o.w_context2 > 0.0; }
+// The context cost's phone-pair table (ContextTerm.table, kNumPhones^2 floats) into `out`:
+// viseme, 1 where the classes differ (0 on the same class); graded, `distance` as it is.
+// Inputs checked by check_context; nothing is written when the cost is off.
+void context_table(Span<const std::uint8_t> viseme, Span<const float> distance, const GeneratorOptions& options,
+                   float* out);
 
 // -- units and the query cascade ---------------------------------------------------------------
 
@@ -76,18 +84,22 @@ struct CandidateStore {
 // The window codes of a unit of L phones: RISE FLAT FALL, RISE FALL, or FLAT.
 void unit_codes(int L, std::uint8_t* codes);
 
-// The ContextTerm of a piece of `len` phones starting at `first` of the query ids `qids`, in
-// the unit whose phones end before `unit_end`: the target's neighbours' viseme classes (right
-// -1, not counted, at or beyond unit_end); weight 0 (no term) when w_context is 0, the piece
-// is a triphone or there is no table.
-inline ContextTerm piece_context(const GeneratorOptions& o, const std::uint8_t* viseme, const std::uint8_t* qids,
-                                 int first, int len, int unit_end) {
+// The ContextTerm of a piece of `len` phones starting at `first` of the phones `nb` (the query
+// ids for the viseme table, the phones themselves for the graded one: generator.cpp), in the
+// unit whose phones end before `unit_end`: the target's neighbours at distance 1 and 2 (SIL
+// before the utterance; on the right -1, not counted, at or beyond unit_end); no term (table
+// null) when the cost is off, the piece is a triphone or there is no table.
+inline ContextTerm piece_context(const GeneratorOptions& o, const float* table, const std::uint8_t* nb, int first,
+                                 int len, int unit_end) {
   ContextTerm c;
-  if (!(o.w_context > 0.0) || !viseme || len >= 3) return c;
-  c.viseme = viseme;
+  if (!context_on(o) || !table || len >= 3) return c;
+  c.table = table;
   c.weight = o.w_context;
-  c.left = first > 0 ? viseme[qids[first - 1]] : viseme[0];
-  c.right = first + len < unit_end ? viseme[qids[first + len]] : -1;
+  c.weight2 = o.w_context2;
+  c.left = first > 0 ? nb[first - 1] : 0;
+  c.left2 = first > 1 ? nb[first - 2] : 0;
+  c.right = first + len < unit_end ? nb[first + len] : -1;
+  c.right2 = first + len + 1 < unit_end ? nb[first + len + 1] : -1;
   return c;
 }
 
@@ -125,11 +137,13 @@ void query_cascade(const SegmentIndex& index, const std::uint8_t* qids, const do
 }
 
 // The pieces of unit `unit` (its `level` phones from `first`, window codes `codes`): each
-// piece's `cap` best candidates (target cost plus the context term) are appended to `store`,
-// then on_piece(const Piece&) is called, in the order of the phones.
+// piece's `cap` best candidates (target cost plus the context term: `table` from context_table
+// or null, `nb` the phones its neighbours are read from, see piece_context) are appended to
+// `store`, then on_piece(const Piece&) is called, in the order of the phones.
 template <class OnPiece>
-void query_unit(const Context& cx, const std::uint8_t* qids, const double* bounds, const std::uint8_t* viseme,
-                int level, int first, const std::uint8_t* codes, int unit, CandidateStore& store, OnPiece&& on_piece) {
+void query_unit(const Context& cx, const std::uint8_t* qids, const double* bounds, const float* table,
+                const std::uint8_t* nb, int level, int first, const std::uint8_t* codes, int unit,
+                CandidateStore& store, OnPiece&& on_piece) {
   const GeneratorOptions& o = cx.options;
   query_cascade(cx.index, qids, bounds, o.exact_tol, o.max_level, level, first, codes, store.exact,
                 [&](int lev, int fst, const std::uint8_t* cds, int level_code, EntrySpan pool, const double* tv) {
@@ -140,7 +154,7 @@ void query_unit(const Context& cx, const std::uint8_t* qids, const double* bound
                   p.level = level_code;
                   for (int j = 0; j < lev; ++j) p.codes[j] = cds[j];
                   p.cand_begin = store.end();
-                  const ContextTerm ctx = piece_context(o, viseme, qids, fst, lev, first + level);
+                  const ContextTerm ctx = piece_context(o, table, nb, fst, lev, first + level);
                   p.cand_count = cx.index.nearest(lev, pool, tv, o.tau, static_cast<std::size_t>(o.cap), store.entries,
                                                   store.costs, store.scratch, &ctx);
                   on_piece(static_cast<const Piece&>(p));

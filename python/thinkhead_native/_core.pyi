@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['GeneratorOptions', 'GeneratorStream', 'SegmentIndex', 'Selection', 'SlidingWindowModel', 'Warp', 'blend', 'bounded_weights', 'fc_slopes', 'join_costs', 'min_jerk', 'min_jerk_lambda', 'output_frames', 'phone_names', 'quantise_costs', 'resampled_length', 'spline_at_times', 'spline_resample', 'spline_resample_batch', 'viterbi', 'warp']
+__all__: list[str] = ['ContextCost', 'GeneratorOptions', 'GeneratorStream', 'SegmentIndex', 'Selection', 'SlidingWindowModel', 'Warp', 'blend', 'bounded_weights', 'fc_slopes', 'join_costs', 'min_jerk', 'min_jerk_lambda', 'output_frames', 'phone_names', 'quantise_costs', 'resampled_length', 'spline_at_times', 'spline_resample', 'spline_resample_batch', 'viterbi', 'warp']
 class Selection:
     """
     How a piece's candidate is chosen: original (greedy), dp (Viterbi), kbest.
@@ -103,11 +103,58 @@ class Warp:
     @property
     def value(self) -> int:
         ...
+class ContextCost:
+    """
+    What the context cost compares: viseme (class match) or graded (articulatory distance).
+    
+    Members:
+    
+      viseme
+    
+      graded
+    """
+    __members__: typing.ClassVar[dict[str, ContextCost]]
+    graded: typing.ClassVar[ContextCost]
+    viseme: typing.ClassVar[ContextCost]
+    @typing.overload
+    def __eq__(self, other: ContextCost) -> bool:
+        ...
+    @typing.overload
+    def __eq__(self, other: typing.Any) -> bool:
+        ...
+    def __getstate__(self) -> int:
+        ...
+    def __hash__(self) -> int:
+        ...
+    def __index__(self) -> int:
+        ...
+    def __init__(self, value: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __int__(self) -> int:
+        ...
+    @typing.overload
+    def __ne__(self, other: ContextCost) -> bool:
+        ...
+    @typing.overload
+    def __ne__(self, other: typing.Any) -> bool:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def __setstate__(self, state: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __str__(self) -> str:
+        ...
+    @property
+    def name(self) -> str:
+        ...
+    @property
+    def value(self) -> int:
+        ...
 class GeneratorOptions:
     """
     The generator's options (cpp/generator_options.h): one definition, one set of defaults.
     
-    GeneratorOptions(**fields): every field is a keyword; selection and warp take the enum or its name. validate(rate=None) raises ValueError naming a field out of range.
+    GeneratorOptions(**fields): every field is a keyword; selection, warp and context_cost take the enum or its name. validate(rate=None) raises ValueError naming a field out of range.
     
     Fields (default):
       selection (kbest): candidate selection: original (greedy), dp (Viterbi), kbest (average)
@@ -119,7 +166,9 @@ class GeneratorOptions:
       w_cont (1.0): original: continuity weight (>= 0)
       w_join (1.0): dp: join cost weight (>= 0)
       max_level (3): longest unit looked up: 3 triphones, 2 diphones, 1 monophones
-      w_context (4.0): context cost weight of diphone and monophone pieces (>= 0; 0 off)
+      context_cost (viseme): context cost table: viseme (class match) or graded (articulatory distance)
+      w_context (4.0): context cost weight of diphone and monophone pieces, neighbours at distance 1 (>= 0; 0 off)
+      w_context2 (0.0): context cost weight of the neighbours at distance 2 (>= 0; 0 off)
       smooth_hz (0.0): minimum-jerk smoothing cutoff in Hz (0 off)
       dp_lag (16): stream, dp: pieces left open before the oldest is forced (0 never)
       w_model (0.6): weight of the learned sliding-window model blended with unit selection (0..1; 0 off; needs the database's model file)
@@ -162,6 +211,14 @@ class GeneratorOptions:
         """
     @cap.setter
     def cap(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def context_cost(self) -> ContextCost:
+        """
+        context cost table: viseme (class match) or graded (articulatory distance)
+        """
+    @context_cost.setter
+    def context_cost(self, arg1: typing.Any) -> None:
         ...
     @property
     def dp_lag(self) -> int:
@@ -230,10 +287,18 @@ class GeneratorOptions:
     @property
     def w_context(self) -> float:
         """
-        context cost weight of diphone and monophone pieces (>= 0; 0 off)
+        context cost weight of diphone and monophone pieces, neighbours at distance 1 (>= 0; 0 off)
         """
     @w_context.setter
     def w_context(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def w_context2(self) -> float:
+        """
+        context cost weight of the neighbours at distance 2 (>= 0; 0 off)
+        """
+    @w_context2.setter
+    def w_context2(self, arg1: typing.Any) -> None:
         ...
     @property
     def w_join(self) -> float:
@@ -265,9 +330,9 @@ class SegmentIndex:
     """
     def __init__(self, phone_id: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], phone_start: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], phone_end: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], phone_offsets: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], seg_level: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], seg_first: typing.Annotated[numpy.typing.ArrayLike, numpy.int32], seg_vector: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], pcs: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], offsets: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], variance: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], rate: typing.SupportsFloat | typing.SupportsIndex, exclude: typing.Any = None) -> None:
         ...
-    def generate(self, phones: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], bounds: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], substitute: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], options: GeneratorOptions, last_stage: typing.SupportsInt | typing.SupportsIndex = 3, viseme: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8] | None = None) -> dict:
+    def generate(self, phones: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], bounds: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], substitute: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], options: GeneratorOptions, last_stage: typing.SupportsInt | typing.SupportsIndex = 3, viseme: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8] | None = None, distance: typing.Annotated[numpy.typing.ArrayLike, numpy.float32] | None = None) -> dict:
         """
-        The whole generator in one call (GIL released) with GeneratorOptions `options`; last_stage 1 or 2 stops after the query or the selection; `viseme`, the (40,) viseme class table, is needed when options.w_context > 0.
+        The whole generator in one call (GIL released) with GeneratorOptions `options`; last_stage 1 or 2 stops after the query or the selection. The context cost (w_context or w_context2 > 0) needs the table options.context_cost names: `viseme`, the (40,) viseme class table, or `distance`, the (40, 40) graded distances in 0..1.
         """
     def lookup(self, level: typing.SupportsInt | typing.SupportsIndex, ids: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8]) -> numpy.typing.NDArray[numpy.int32]:
         ...
@@ -290,7 +355,7 @@ class GeneratorStream:
     """
     The generator fed phone by phone; 300 Hz frames as soon as they are final.
     """
-    def __init__(self, index: typing.Any, substitute: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], options: GeneratorOptions, viseme: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8] | None = None) -> None:
+    def __init__(self, index: typing.Any, substitute: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], options: GeneratorOptions, viseme: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8] | None = None, distance: typing.Annotated[numpy.typing.ArrayLike, numpy.float32] | None = None) -> None:
         ...
     def finish(self) -> None:
         ...

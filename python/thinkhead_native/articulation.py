@@ -6,8 +6,9 @@
     articulation.DISTANCE                 # (40, 40) float32, by phone id (phones.PHONES order)
 
 Where the viseme classes (phones.VISEME_CLASSES) say only "same" or "different", this says how
-different: the ground for a graded phonetic-context cost (a near neighbour costs less than a far
-one). It is not used by the generator yet.
+different: the ground of the generator's graded phonetic-context cost (a near neighbour costs
+less than a far one): CONTEXT_DISTANCE is the table it passes to the C++ cost
+(GeneratorOptions.context_cost "graded", docs/generator.md).
 
 Every phone has:
 
@@ -226,3 +227,21 @@ def nearest(phone: str, n: int = 5) -> list[tuple[str, float]]:
     row = DISTANCE[phones.PHONE_ID[features(phone).phone]]
     order = [i for i in np.argsort(row, kind="stable") if phones.PHONES[i] != phone]
     return [(phones.PHONES[i], float(row[i])) for i in order[:n]]
+
+
+#: The distance at and beyond which the graded context cost counts a neighbour as a full
+#: mismatch (chosen by measurement: docs/evaluation.md, "A graded context cost").
+CONTEXT_SATURATION = 0.3
+
+
+def context_distance(saturation: float = CONTEXT_SATURATION) -> np.ndarray:
+    """(40, 40) float32 in [0, 1]: min(1, DISTANCE / saturation), the graded context cost's table."""
+    if not saturation > 0:
+        raise InputError(f"the context saturation must be > 0, got {saturation!r}")
+    return np.minimum(1.0, DISTANCE.astype(np.float64) / saturation).astype(np.float32)
+
+
+#: The generator's graded context table (context_distance at CONTEXT_SATURATION), by phone id:
+#: row the target's neighbour, column the candidate's source neighbour.
+CONTEXT_DISTANCE = context_distance()
+CONTEXT_DISTANCE.setflags(write=False)

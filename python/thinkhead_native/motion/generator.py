@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import _core, phones
+from .. import _core, articulation, phones
 from ..errors import InputError
 from . import sliding_window
 from .phone_input import CONTIGUITY_TOLERANCE_S as CONTIGUITY_TOLERANCE_S
@@ -35,9 +35,12 @@ from .resample import spline_at_times
 #: The generator's options: the C++ struct, bound once (its fields, defaults and checks are
 #: in cpp/generator_options.h; the defaults are those the held-out evaluation chose).
 GeneratorOptions = _core.GeneratorOptions
-#: (40,) uint8: the viseme class (index into phones.VISEME_CLASSES) of every phone id; the one
-#: table the C++ context cost uses.
+#: (40,) uint8: the viseme class (index into phones.VISEME_CLASSES) of every phone id: the
+#: table of the C++ context cost "viseme".
 VISEME_TABLE = np.array(phones.VISEME_CLASS_IDS, np.uint8)
+#: (40, 40) float32: the graded context cost's table (articulation.CONTEXT_DISTANCE); the C++
+#: context cost reads VISEME_TABLE or this one, as GeneratorOptions.context_cost says.
+CONTEXT_DISTANCE = articulation.CONTEXT_DISTANCE
 
 #: Query levels, by the code the C++ generator reports.
 LEVELS = ("triphone-exact", "triphone", "diphone-exact", "diphone", "monophone-exact", "monophone")
@@ -374,7 +377,7 @@ class Generator:
         sub = self.substitute
         for i in np.flatnonzero(sub[ids] == 255):
             raise InputError(f"phone {i} ({phones.PHONES[ids[i]]}): the database has no phone to stand in for it")
-        raw = self.index.generate(ids, bounds, sub, self.options, viseme=VISEME_TABLE)
+        raw = self.index.generate(ids, bounds, sub, self.options, viseme=VISEME_TABLE, distance=CONTEXT_DISTANCE)
         pcs = raw.pop("pcs")
         w = self.model_weight
         if w > 0:

@@ -29,6 +29,7 @@ from .. import _core, phones
 from ..errors import InputError
 from . import sliding_window
 from .generator import (
+    CONTEXT_DISTANCE,
     CONTIGUITY_TOLERANCE_S,
     VISEME_TABLE,
     Generator,
@@ -103,7 +104,9 @@ class MotionStream:
             )
         self.fps = check_fps(fps)
         self.points = bool(points)
-        self._s = _core.GeneratorStream(gen.index, gen.substitute, self.options, viseme=VISEME_TABLE)
+        self._s = _core.GeneratorStream(
+            gen.index, gen.substitute, self.options, viseme=VISEME_TABLE, distance=CONTEXT_DISTANCE
+        )
         self.rate = float(gen.db.rate)
         self._K = gen.db.n_pcs
         self._buf = np.empty((0, self._K), np.float32)  # 300 Hz rows buf0 .. buf0 + len - 1

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._core import GeneratorOptions, Selection, Warp
+from .._core import ContextCost, GeneratorOptions, Selection, Warp
 
 N_PHONES = 40
 COST_CLAMP = 1e4
@@ -96,27 +96,55 @@ class Index:
             ok &= np.abs(ev[:, j] - tv[j]) <= tol
         return entries[ok]
 
-    def context_mismatches(self, entries: np.ndarray, viseme, left: int, right: int) -> np.ndarray:
-        """Per entry: how many of its source outer neighbours (SIL at a sentence edge) are in
-        another viseme class than the target's `left` / `right` (-1: that side not counted)."""
+    def context_costs(self, entries: np.ndarray, context) -> np.ndarray:
+        """Per entry: the quantised context cost (cpp ContextTerm). context: (table (40, 40),
+        weight, weight2, (left, right), (left2, right2)), the target's neighbour phone ids at
+        distance 1 and 2 (-1: that side not counted); the entry's source neighbours are SIL
+        beyond its sentence's edges."""
+        table, w1, w2, near, far = context
         pid = np.asarray(self.db.phone_id, np.int64)
         off = np.asarray(self.db.phone_offsets, np.int64)
-        vis = np.asarray(viseme, np.int64)
+        T = np.asarray(table, np.float32).astype(np.float64)
         f = self.seg_first[entries].astype(np.int64)
         last = f + self.seg_level[entries] - 1
         s = self.phone_sentence[f]
-        lc = np.where(f > off[s], vis[pid[np.maximum(f - 1, 0)]], vis[0])
-        rc = np.where(last + 1 < off[s + 1], vis[pid[np.minimum(last + 1, len(pid) - 1)]], vis[0])
-        return (left >= 0) * (lc != left).astype(np.int64) + (right >= 0) * (rc != right).astype(np.int64)
+
+        def src(q):
+            inside = (q >= off[s]) & (q < off[s + 1])
+            return np.where(inside, pid[np.clip(q, 0, len(pid) - 1)], 0)
+
+        def term(target, q):
+            return T[target, src(q)] if target >= 0 else np.zeros(len(entries))
+
+        out = np.zeros(len(entries), np.int64)
+        if w1 > 0:
+            out += quantise(w1 * (term(near[0], f - 1) + term(near[1], last + 1)))
+        if w2 > 0:
+            out += quantise(w2 * (term(far[0], f - 2) + term(far[1], last + 2)))
+        return out
 
     def nearest(self, level: int, entries: np.ndarray, tv, tau: float, cap: int, context=None):
-        """context: None or (viseme table, weight, left class, right class)."""
+        """context: None or the context term of context_costs."""
         q = quantise(target_costs(level, self.seg_vector[entries], tv, tau))
-        if context is not None and context[1] > 0:
-            vis, w, left, right = context
-            q = q + quantise(w * np.arange(3.0))[self.context_mismatches(entries, vis, left, right)]
+        if context is not None:
+            q = q + self.context_costs(entries, context)
         order = np.lexsort((entries, q))[:cap]
         return entries[order].astype(np.int32), q[order]
+
+
+def context_table(options: GeneratorOptions, viseme=None, distance=None) -> np.ndarray | None:
+    """The context cost's (40, 40) phone-pair table (cpp detail::context_table), None when the
+    cost is off: viseme, 1 where the classes differ; graded, `distance`. Missing tables raise."""
+    if not (options.w_context > 0 or options.w_context2 > 0):
+        return None
+    if options.context_cost == ContextCost.graded:
+        if distance is None:
+            raise ValueError("generator: context_cost graded (w_context > 0) needs a distance table")
+        return np.asarray(distance, np.float32)
+    if viseme is None:
+        raise ValueError("generator: w_context > 0 needs a viseme table")
+    vis = np.asarray(viseme, np.int64)
+    return (vis[:, None] != vis[None, :]).astype(np.float32)
 
 
 # -- warps ------------------------------------------------------------------------------------
@@ -352,21 +380,26 @@ def sample(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
     return x0 + frac[:, None] * (x1 - x0)
 
 
-def _pieces(ix: Index, qids, bounds, options: GeneratorOptions, viseme=None) -> list[Piece]:
-    """The query cascade: every unit's pieces and their candidates (viseme: the (40,) class
-    table of the context cost, needed when options.w_context > 0)."""
+def _pieces(ix: Index, qids, bounds, options: GeneratorOptions, viseme=None, distance=None, phones=None) -> list[Piece]:
+    """The query cascade: every unit's pieces and their candidates (the context cost, when on,
+    needs the table options.context_cost names: viseme, the (40,) class table, or distance,
+    the (40, 40) graded one; graded reads the neighbours from `phones`, default the query ids)."""
     N = len(qids)
     cap, exact_tol, tau = options.cap, options.exact_tol, options.tau
-    max_level, w_context = options.max_level, options.w_context
+    max_level = options.max_level
+    table = context_table(options, viseme, distance)
+    graded = options.context_cost == ContextCost.graded
+    nb = np.asarray(phones if graded and phones is not None else qids, np.int64)
 
     def context(level, first, unit_end):
-        # the right neighbour counts only inside the piece's unit (generator.h, w_context)
-        if not w_context > 0 or level >= 3:
+        # the right neighbours count only inside the piece's unit (generator.h, w_context)
+        if table is None or level >= 3:
             return None
-        vis = np.asarray(viseme, np.int64)
-        left = vis[qids[first - 1]] if first > 0 else vis[0]
-        right = vis[qids[first + level]] if first + level < unit_end else -1
-        return vis, w_context, int(left), int(right)
+        left = int(nb[first - 1]) if first > 0 else 0
+        left2 = int(nb[first - 2]) if first > 1 else 0
+        right = int(nb[first + level]) if first + level < unit_end else -1
+        right2 = int(nb[first + level + 1]) if first + level + 1 < unit_end else -1
+        return table, options.w_context, options.w_context2, (left, right), (left2, right2)
 
     L = min(3, N)
     out: list[Piece] = []
@@ -418,13 +451,22 @@ def _result(pieces: list[Piece], ranks, N: int) -> dict:
 
 
 def generate(
-    ix: Index, phones, bounds, substitute, options: GeneratorOptions | None = None, last_stage=3, viseme=None
+    ix: Index,
+    phones,
+    bounds,
+    substitute,
+    options: GeneratorOptions | None = None,
+    last_stage=3,
+    viseme=None,
+    distance=None,
 ) -> dict:
     """The whole generator with `options` (default GeneratorOptions()); returns the same dict
     as _core.SegmentIndex.generate (stopping after the query (last_stage 1) or the selection
-    (2) as it does; spans longer than max_level phones split without a lookup; w_context > 0:
-    the context cost of diphone and monophone pieces with the (40,) viseme class table
-    `viseme` (phones.VISEME_CLASS_IDS), which it then needs, as the C++ generator does)."""
+    (2) as it does; spans longer than max_level phones split without a lookup; w_context or
+    w_context2 > 0: the context cost of diphone and monophone pieces with the table that
+    options.context_cost names, which it then needs, as the C++ generator does: `viseme`, the
+    (40,) class table (phones.VISEME_CLASS_IDS), or `distance`, the (40, 40) graded one
+    (articulation.CONTEXT_DISTANCE))."""
     options = GeneratorOptions() if options is None else options
     options.validate()
     phones = np.asarray(phones, np.int64)
@@ -432,11 +474,9 @@ def generate(
     N = len(phones)
     K = ix.pcs.shape[1]
     qids = np.asarray(substitute, np.int64)[phones]
-    if options.w_context > 0 and viseme is None:
-        raise ValueError("generator: w_context > 0 needs a viseme table")
     selection, warp_kind, smooth_hz = options.selection, int(options.warp), options.smooth_hz
     k, w_cont, w_join = options.k, options.w_cont, options.w_join
-    pieces = _pieces(ix, qids, bounds, options, viseme)
+    pieces = _pieces(ix, qids, bounds, options, viseme, distance, phones)
     P = len(pieces)
     if last_stage == 1:
         return _result(pieces, [[] for _ in pieces], N)
