@@ -6,9 +6,11 @@
 // The defaults are the ones the held-out evaluation chose (docs/evaluation.md: 896 GRID s1
 // sentences, 10 folds): kbest averaging beats dp and the original's greedy selection by about
 // 0.05 in PC1 R; k = 20 is the plateau; an exact tolerance of 0 (the original's is 10 ms)
-// because the exact level starves kbest of candidates; the context cost (4) lifts the
-// fallback levels; c0/c1, tau, cap and the weights change R by <= 0.003; smoothing (off)
-// adds <= 0.001 and a stream cannot do it.
+// because the exact level starves kbest of candidates; the context cost lifts the fallback
+// levels, graded (articulatory distances, 8 at distance 1, 2 at distance 2) more than the
+// viseme classes (4, distance 1 only: the default before; docs/evaluation.md, "A graded
+// context cost"); c0/c1, tau, cap and the weights change R by <= 0.003; smoothing (off) adds
+// <= 0.001 and a stream cannot do it.
 //
 // To add an option: a field below (its default and a comment), its check in Validate(), and
 // its line in VisitFields(). ToString(), ==, and the Python binding (keyword constructor,
@@ -40,9 +42,9 @@ struct GeneratorOptions {
   // (distance 1) or w_context2 (distance 2) times the table's value for the target's and the
   // entry's source neighbour; the table: viseme classes differ (0/1) or the graded
   // articulatory distance (context_cost). Both weights 0 = off.
-  ContextCost context_cost = ContextCost::kViseme;
-  double w_context = 4.0;
-  double w_context2 = 0.0;
+  ContextCost context_cost = ContextCost::kGraded;
+  double w_context = 8.0;
+  double w_context2 = 2.0;
   double smooth_hz = 0.0;  // minimum-jerk cutoff (Hz); 0 = off (the stream refuses smoothing)
   // Stream, dp only: pieces left open before the oldest is forced (stream.h); 0 = never force.
   int dp_lag = 16;

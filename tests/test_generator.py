@@ -204,7 +204,8 @@ def test_context_cost_prefers_the_entry_with_matching_neighbour_visemes():
 
     def sentence_of_piece(timing, unit, first, **kw):
         """The source sentence chosen for the monophone pieces at `first` in `unit`."""
-        m = _check_reference(G.Generator(db, max_level=1, k=1, **{"w_context": 0.0, **kw}), timing)
+        opts = {"w_context": 0.0, "w_context2": 0.0, "context_cost": "viseme", **kw}
+        m = _check_reference(G.Generator(db, max_level=1, k=1, **opts), timing)
         r = m.raw
         ps = np.flatnonzero((r["piece_unit"] == unit) & (r["piece_first"] == first))
         (s,) = {int(ix.phone_sentence[db.seg_first[r["chosen"][r["chosen_offsets"][p]]]]) for p in ps}
@@ -291,19 +292,19 @@ def test_stages_stop_after_query_and_selection(noisy_db, selection, max_level):
     seq, durs = synth.grid_sentences(1, seed=106)[0]
     ids, b = G.parse_timing(_timing(seq, durs))
     full = gen.generate_arrays(ids, b).raw
-    o, vis = gen.options, G.VISEME_TABLE
+    o, tables = gen.options, dict(viseme=G.VISEME_TABLE, distance=G.CONTEXT_DISTANCE)
     ix = R.Index(noisy_db)
     for stage in (1, 2):
-        got = gen.index.generate(ids, b, gen.substitute, o, last_stage=stage, viseme=vis)
-        want = R.generate(ix, ids, b, gen.substitute, o, last_stage=stage, viseme=vis)
+        got = gen.index.generate(ids, b, gen.substitute, o, last_stage=stage, **tables)
+        want = R.generate(ix, ids, b, gen.substitute, o, last_stage=stage, **tables)
         assert "pcs" not in got and set(got) == set(want)
         for key in got:
             np.testing.assert_array_equal(got[key], want[key], err_msg=key)
             if stage == 2 or not key.startswith("chosen"):
                 np.testing.assert_array_equal(got[key], full[key], err_msg=key)
-    assert len(gen.index.generate(ids, b, gen.substitute, o, last_stage=1, viseme=vis)["chosen"]) == 0
+    assert len(gen.index.generate(ids, b, gen.substitute, o, last_stage=1, **tables)["chosen"]) == 0
     with pytest.raises(ValueError, match="last_stage"):
-        gen.index.generate(ids, b, gen.substitute, o, last_stage=4, viseme=vis)
+        gen.index.generate(ids, b, gen.substitute, o, last_stage=4, **tables)
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])

@@ -151,7 +151,7 @@ def test_short_sequences(db, n):
 
 def test_a_forced_dp_stream_is_complete_and_close(db):
     gen = G.Generator(db, selection="dp", cap=7)
-    timing = _speech(6, seed=3)
+    timing = _speech(6, seed=5)  # (a timing where the lag limit forces pieces: not every one does)
     ref = gen.generate(timing).at_fps(25.0)
     s = MotionStream(gen, fps=25.0, dp_lag=1)
     _, _, got = _stream_all(s, timing)

@@ -166,9 +166,9 @@ class GeneratorOptions:
       w_cont (1.0): original: continuity weight (>= 0)
       w_join (1.0): dp: join cost weight (>= 0)
       max_level (3): longest unit looked up: 3 triphones, 2 diphones, 1 monophones
-      context_cost (viseme): context cost table: viseme (class match) or graded (articulatory distance)
-      w_context (4.0): context cost weight of diphone and monophone pieces, neighbours at distance 1 (>= 0; 0 off)
-      w_context2 (0.0): context cost weight of the neighbours at distance 2 (>= 0; 0 off)
+      context_cost (graded): context cost table: viseme (class match) or graded (articulatory distance)
+      w_context (8.0): context cost weight of diphone and monophone pieces, neighbours at distance 1 (>= 0; 0 off)
+      w_context2 (2.0): context cost weight of the neighbours at distance 2 (>= 0; 0 off)
       smooth_hz (0.0): minimum-jerk smoothing cutoff in Hz (0 off)
       dp_lag (16): stream, dp: pieces left open before the oldest is forced (0 never)
       w_model (0.6): weight of the learned sliding-window model blended with unit selection (0..1; 0 off; needs the database's model file)

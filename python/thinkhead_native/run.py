@@ -34,7 +34,7 @@ from .files import all_or_nothing, check_distinct, check_output_path
 _IMPORTED = time.perf_counter()
 
 #: The generator options run takes as flags (GeneratorOptions fields; evaluate takes them all).
-RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "w_context", "w_model")
+RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "context_cost", "w_context", "w_model")
 EXPORTS = {
     "glb": "glTF 2.0 binary of the whole head: textured meshes, 52 ARKit morph targets, animated",
     "glb-pcs": "glTF 2.0 binary of the database's face mesh, one morph target per PC (exact)",
