@@ -200,8 +200,9 @@ std::int64_t SegmentIndex::context_cost(std::int32_t entry, const ContextTerm& c
     return target >= 0 ? static_cast<double>(T[target * kNumPhones + src(q)]) : 0.0;
   };
   std::int64_t cost = 0;
-  if (context.weight > 0.0)
+  if (context.weight > 0.0) {
     cost += quantise_cost(context.weight * (term(context.left, f - 1) + term(context.right, last + 1)));
+  }
   if (context.weight2 > 0.0) {
     cost += quantise_cost(context.weight2 * (term(context.left2, f - 2) + term(context.right2, last + 2)));
   }

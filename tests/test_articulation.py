@@ -84,3 +84,16 @@ def test_unknown_phones_are_refused(bad):
         articulation.distance("B", bad)
     with pytest.raises(InputError, match="unknown phone"):
         articulation.features(bad)
+
+
+def test_the_generators_graded_context_table():
+    T = articulation.CONTEXT_DISTANCE
+    assert T.shape == (40, 40) and T.dtype == np.float32 and not T.flags.writeable
+    np.testing.assert_array_equal(T, T.T)
+    assert (np.diag(T) == 0).all() and T.min() >= 0 and T.max() == 1
+    s = articulation.CONTEXT_SATURATION
+    np.testing.assert_allclose(T, np.minimum(1, articulation.DISTANCE / s), rtol=1e-6)
+    near = articulation.context_distance(1.0)
+    np.testing.assert_allclose(near, articulation.DISTANCE, rtol=1e-6)  # below 1: no saturation
+    with pytest.raises(InputError, match="saturation must be > 0"):
+        articulation.context_distance(0.0)
