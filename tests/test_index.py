@@ -138,7 +138,7 @@ def test_index_keeps_its_arrays_alive(db):
     timing = synth.db_timing(db, 0)
     ids, b = G.parse_timing(timing)
     sub = G.substitute_table(ix.present())
-    opts = G.GeneratorOptions(selection="dp", k=5, exact_tol=0.01, w_context=0.0)
+    opts = G.GeneratorOptions(selection="dp", k=5, exact_tol=0.01, w_context=0.0, w_context2=0.0)
     a = ix.generate(ids, b, sub, opts)["pcs"]
     c = want.generate(ids, b, sub, opts)["pcs"]
     np.testing.assert_array_equal(a, c)

@@ -39,7 +39,8 @@ void check_context(Span<const std::uint8_t> viseme, Span<const float> distance, 
   if (!context_on(o)) return;
   if (o.context_cost == ContextCost::kGraded) {
     if (distance.empty()) {
-      throw std::invalid_argument("generator: context_cost graded (w_context > 0) needs a distance table");
+      throw std::invalid_argument(
+          "generator: context_cost graded (w_context or w_context2 > 0) needs a distance table");
     }
     for (std::size_t i = 0; i < kPairs; ++i) {
       if (!(distance[i] >= 0.0f && distance[i] <= 1.0f)) {

@@ -139,7 +139,7 @@ def context_table(options: GeneratorOptions, viseme=None, distance=None) -> np.n
         return None
     if options.context_cost == ContextCost.graded:
         if distance is None:
-            raise ValueError("generator: context_cost graded (w_context > 0) needs a distance table")
+            raise ValueError("generator: context_cost graded (w_context or w_context2 > 0) needs a distance table")
         return np.asarray(distance, np.float32)
     if viseme is None:
         raise ValueError("generator: w_context > 0 needs a viseme table")
