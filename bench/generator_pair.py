@@ -83,8 +83,12 @@ def side() -> None:
     """Child: the C++ time of every row (the tree on sys.path first)."""
     G, rows = _inputs()
     res = {}
+    # an older tree may predate the graded context cost (and its distance table)
+    tables = {"viseme": G.VISEME_TABLE}
+    if hasattr(G, "CONTEXT_DISTANCE"):
+        tables["distance"] = G.CONTEXT_DISTANCE
     for label, g, ids, b in rows:
-        res[label] = cpu_best(lambda: g.index.generate(ids, b, g.substitute, g.options, viseme=G.VISEME_TABLE))
+        res[label] = cpu_best(lambda: g.index.generate(ids, b, g.substitute, g.options, **tables))
     print(json.dumps({"module": G._core.__file__, "rows": res}))
 
 
@@ -128,9 +132,11 @@ def main() -> None:
     for label, g, ids, b in rows:
         ix = ref_ix.setdefault(id(g.db), R.Index(g.db))
         args_ = (ix, ids, b, g.substitute, g.options)
-        vec = cpu_best(lambda: V.generate(*args_, viseme=G.VISEME_TABLE), min_time=0.0, repeat=3)
+        vec = cpu_best(
+            lambda: V.generate(*args_, viseme=G.VISEME_TABLE, distance=G.CONTEXT_DISTANCE), min_time=0.0, repeat=3
+        )
         t0 = time.thread_time()
-        R.generate(*args_, viseme=G.VISEME_TABLE)
+        R.generate(*args_, viseme=G.VISEME_TABLE, distance=G.CONTEXT_DISTANCE)
         loop = time.thread_time() - t0
         table.append(
             {"row": label, "before_s": before[label], "after_s": after[label], "baseline_s": vec, "loop_s": loop}

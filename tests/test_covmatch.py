@@ -41,7 +41,14 @@ def _run(gen, ids, bounds, restriction, query_ids=None):
     m = gen.generate_arrays(ids, bounds, restriction=restriction, query_ids=query_ids)
     q = ids if query_ids is None else query_ids
     ref = R.generate(
-        R.Index(gen.db), q, bounds, gen.substitute, gen.options, viseme=G.VISEME_TABLE, restriction=restriction
+        R.Index(gen.db),
+        q,
+        bounds,
+        gen.substitute,
+        gen.options,
+        viseme=G.VISEME_TABLE,
+        distance=G.CONTEXT_DISTANCE,
+        restriction=restriction,
     )
     for key, val in m.raw.items():
         if key != "unit_pcs":
@@ -122,7 +129,15 @@ def test_bad_restrictions_are_refused(db):
     with pytest.raises(ValueError, match="0..15"):
         gen.generate_arrays(ids, bounds, restriction=np.full(len(ids), 16, np.uint8))
     with pytest.raises(ValueError, match="restriction"):
-        R.generate(R.Index(db), ids, bounds, gen.substitute, viseme=G.VISEME_TABLE, restriction=np.full(len(ids), 16))
+        R.generate(
+            R.Index(db),
+            ids,
+            bounds,
+            gen.substitute,
+            viseme=G.VISEME_TABLE,
+            distance=G.CONTEXT_DISTANCE,
+            restriction=np.full(len(ids), 16),
+        )
 
 
 # -- the draws ------------------------------------------------------------------------------------

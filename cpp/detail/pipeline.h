@@ -43,9 +43,17 @@ struct Context {
 // Throws std::invalid_argument unless phone `i` (id `phone`) is a canonical id whose query id
 // (substitute[phone]) the index holds.
 void check_phone(const SegmentIndex& index, const std::uint8_t* substitute, std::uint8_t phone, std::size_t i);
-// Throws unless `viseme` is empty or of kNumPhones values, and, when options.w_context > 0,
-// of kNumPhones class ids < kNumPhones.
-void check_viseme(Span<const std::uint8_t> viseme, const GeneratorOptions& options);
+// Throws unless `viseme` is empty or of kNumPhones values and `distance` empty or of
+// kNumPhones^2, and, when the context cost is on (w_context or w_context2 > 0), the table
+// context_cost names is given: viseme of kNumPhones class ids < kNumPhones, or distance of
+// finite values in 0..1.
+void check_context(Span<const std::uint8_t> viseme, Span<const float> distance, const GeneratorOptions& options);
+inline bool context_on(const GeneratorOptions& o) { return o.w_context > 0.0 || o.w_context2 > 0.0; }
+// The context cost's phone-pair table (ContextTerm.table, kNumPhones^2 floats) into `out`:
+// viseme, 1 where the classes differ (0 on the same class); graded, `distance` as it is.
+// Inputs checked by check_context; nothing is written when the cost is off.
+void context_table(Span<const std::uint8_t> viseme, Span<const float> distance, const GeneratorOptions& options,
+                   float* out);
 
 // -- units and the query cascade ---------------------------------------------------------------
 
@@ -77,18 +85,22 @@ struct CandidateStore {
 // The window codes of a unit of L phones: RISE FLAT FALL, RISE FALL, or FLAT.
 void unit_codes(int L, std::uint8_t* codes);
 
-// The ContextTerm of a piece of `len` phones starting at `first` of the query ids `qids`, in
-// the unit whose phones end before `unit_end`: the target's neighbours' viseme classes (right
-// -1, not counted, at or beyond unit_end); weight 0 (no term) when w_context is 0, the piece
-// is a triphone or there is no table.
-inline ContextTerm piece_context(const GeneratorOptions& o, const std::uint8_t* viseme, const std::uint8_t* qids,
-                                 int first, int len, int unit_end) {
+// The ContextTerm of a piece of `len` phones starting at `first` of the phones `nb` (the query
+// ids for the viseme table, the phones themselves for the graded one: generator.cpp), in the
+// unit whose phones end before `unit_end`: the target's neighbours at distance 1 and 2 (SIL
+// before the utterance; on the right -1, not counted, at or beyond unit_end); no term (table
+// null) when the cost is off, the piece is a triphone or there is no table.
+inline ContextTerm piece_context(const GeneratorOptions& o, const float* table, const std::uint8_t* nb, int first,
+                                 int len, int unit_end) {
   ContextTerm c;
-  if (!(o.w_context > 0.0) || !viseme || len >= 3) return c;
-  c.viseme = viseme;
+  if (!context_on(o) || !table || len >= 3) return c;
+  c.table = table;
   c.weight = o.w_context;
-  c.left = first > 0 ? viseme[qids[first - 1]] : viseme[0];
-  c.right = first + len < unit_end ? viseme[qids[first + len]] : -1;
+  c.weight2 = o.w_context2;
+  c.left = first > 0 ? nb[first - 1] : 0;
+  c.left2 = first > 1 ? nb[first - 2] : 0;
+  c.right = first + len < unit_end ? nb[first + len] : -1;
+  c.right2 = first + len + 1 < unit_end ? nb[first + len + 1] : -1;
   return c;
 }
 
@@ -114,16 +126,15 @@ inline EntrySpan restrict_entries(const SegmentIndex& index, const std::uint8_t*
   if (!restriction || !viseme) return all;
   const bool left = restriction[first] & kUnmatchedLeft, right = restriction[first + len - 1] & kUnmatchedRight;
   if (!left && !right) return all;
-  ContextTerm c;
-  c.viseme = viseme;
-  c.left = left ? viseme[first > 0 ? qids[first - 1] : 0] : -1;
-  c.right = right ? viseme[first + len < N ? qids[first + len] : 0] : -1;
+  const int lc = left ? viseme[first > 0 ? qids[first - 1] : 0] : -1;
+  const int rc = right ? viseme[first + len < N ? qids[first + len] : 0] : -1;
   int most = 0;
-  for (std::size_t i = 0; i < all.size; ++i) most = std::max(most, index.context_mismatches(all.data[i], c));
+  for (std::size_t i = 0; i < all.size; ++i)
+    most = std::max(most, index.viseme_mismatches(all.data[i], viseme, lc, rc));
   if (most == 0) return all;
   out.clear();
   for (std::size_t i = 0; i < all.size; ++i) {
-    if (index.context_mismatches(all.data[i], c) == most) out.push_back(all.data[i]);
+    if (index.viseme_mismatches(all.data[i], viseme, lc, rc) == most) out.push_back(all.data[i]);
   }
   return EntrySpan{out.data(), out.size()};
 }
@@ -172,13 +183,14 @@ void query_cascade(const SegmentIndex& index, const std::uint8_t* qids, const do
 }
 
 // The pieces of unit `unit` (its `level` phones from `first`, window codes `codes`): each
-// piece's `cap` best candidates (target cost plus the context term) are appended to `store`,
-// then on_piece(const Piece&) is called, in the order of the phones. N: the utterance's phones
-// (read only under cx.restriction).
+// piece's `cap` best candidates (target cost plus the context term: `table` from context_table
+// or null, `nb` the phones its neighbours are read from, see piece_context) are appended to
+// `store`, then on_piece(const Piece&) is called, in the order of the phones. `viseme` (the query
+// phones' classes) and N (the utterance's phones) are read only under cx.restriction.
 template <class OnPiece>
-void query_unit(const Context& cx, const std::uint8_t* qids, const double* bounds, const std::uint8_t* viseme,
-                int level, int first, const std::uint8_t* codes, int unit, CandidateStore& store, OnPiece&& on_piece,
-                int N = 0) {
+void query_unit(const Context& cx, const std::uint8_t* qids, const double* bounds, const float* table,
+                const std::uint8_t* nb, int level, int first, const std::uint8_t* codes, int unit,
+                CandidateStore& store, OnPiece&& on_piece, const std::uint8_t* viseme = nullptr, int N = 0) {
   const GeneratorOptions& o = cx.options;
   query_cascade(
       cx.index, qids, bounds, o.exact_tol, o.max_level, level, first, codes, store.exact,
@@ -190,7 +202,7 @@ void query_unit(const Context& cx, const std::uint8_t* qids, const double* bound
         p.level = level_code;
         for (int j = 0; j < lev; ++j) p.codes[j] = cds[j];
         p.cand_begin = store.end();
-        const ContextTerm ctx = piece_context(o, viseme, qids, fst, lev, first + level);
+        const ContextTerm ctx = piece_context(o, table, nb, fst, lev, first + level);
         p.cand_count = cx.index.nearest(lev, pool, tv, o.tau, static_cast<std::size_t>(o.cap), store.entries,
                                         store.costs, store.scratch, &ctx);
         on_piece(static_cast<const Piece&>(p));

@@ -12,8 +12,8 @@ import numpy as np
 from scipy.linalg import solve_banded, solveh_banded
 from scipy.sparse import csr_matrix
 
-from .._core import GeneratorOptions, Selection, Warp
-from .generator import FALL, FLAT, RISE, Piece, frame_ranges
+from .._core import ContextCost, GeneratorOptions, Selection, Warp
+from .generator import FALL, FLAT, RISE, Piece, context_table, frame_ranges
 from .spline import resampled_length, spline_eval  # the evaluation is vectorised already
 
 # -- spline resampling ------------------------------------------------------------------------
@@ -126,6 +126,9 @@ class Tables:
         last = first + level - 1
         self.left_phone = np.where(first > off[s], pid[np.maximum(first - 1, 0)], 0)
         self.right_phone = np.where(last + 1 < off[s + 1], pid[np.minimum(last + 1, len(pid) - 1)], 0)
+        # the neighbours at distance 2 (the graded context cost's w_context2), SIL beyond the sentence
+        self.left2_phone = np.where(first - 1 > off[s], pid[np.maximum(first - 2, 0)], 0)
+        self.right2_phone = np.where(last + 2 < off[s + 1], pid[np.minimum(last + 2, len(pid) - 1)], 0)
         self.pcs = ix.pcs
         self.pcs64 = ix.pcs.astype(np.float64)  # the operand of the sparse blend (scipy keeps one dtype)
         self.empty = np.zeros(0, np.int32)
@@ -140,13 +143,21 @@ def tables(ix) -> Tables:
 
 
 def _context_cost(tb: Tables, pool, ctx) -> np.ndarray:
-    """The context term of every entry of `pool` (quantised): w_context per source outer
-    neighbour whose viseme class differs from the target's (ctx: viseme table, weight, left
-    class, right class; a side of -1 not counted)."""
-    vis, w, left, right = ctx
-    mism = (vis[tb.left_phone[pool]] != left) & (left >= 0)
-    mism = mism.astype(np.int64) + ((vis[tb.right_phone[pool]] != right) & (right >= 0))
-    return _quantise(w * np.arange(3.0))[mism]
+    """The context term of every entry of `pool` (quantised, as cpp SegmentIndex::context_cost):
+    ctx = (table (40, 40) float64, w_context, w_context2, (left, right), (left2, right2)), the
+    target's neighbour phones at distance 1 and 2 (-1: that side not counted) against the
+    entry's source neighbours."""
+    T, w1, w2, (left, right), (left2, right2) = ctx
+    out = np.zeros(len(pool), np.int64)
+
+    def term(target, src):
+        return T[target, src[pool]] if target >= 0 else 0.0
+
+    if w1 > 0:
+        out += _quantise(w1 * (term(left, tb.left_phone) + term(right, tb.right_phone)))
+    if w2 > 0:
+        out += _quantise(w2 * (term(left2, tb.left2_phone) + term(right2, tb.right2_phone)))
+    return out
 
 
 def _quantise(c) -> np.ndarray:
@@ -159,13 +170,13 @@ _COST_CLAMP = 1e4
 _COST_QUANTUM = 2.0**-30
 
 
-def _pieces(tb: Tables, qids, b, o, viseme):
+def _pieces(tb: Tables, qids, b, o, table, nb):
     """The query cascade (one Python call per unit and split; each pool's costs, exact match
     and ranking as whole-array operations). Returns a list of (first, len, unit, level code,
     codes, candidates, costs)."""
     ix, N = tb.ix, len(qids)
-    cap, tol, tau, max_level, w_ctx = o.cap, o.exact_tol, o.tau, o.max_level, o.w_context
-    vis = None if viseme is None else np.asarray(viseme, np.int64)
+    cap, tol, tau, max_level = o.cap, o.exact_tol, o.tau, o.max_level
+    T = None if table is None else np.asarray(table, np.float32).astype(np.float64)
     L = min(3, N)
     out = []
     sv = ix.seg_vector
@@ -180,10 +191,14 @@ def _pieces(tb: Tables, qids, b, o, viseme):
             if exact:
                 pool, ev = pool[ok], ev[ok]
             q = _quantise((((ev - tv) / tau) ** 2).sum(1))
-            if w_ctx > 0 and level < 3:
-                left = vis[qids[first - 1]] if first > 0 else vis[0]
-                right = vis[qids[first + level]] if first + level < unit + L else -1
-                q = q + _context_cost(tb, pool, (vis, w_ctx, left, right))
+            if T is not None and level < 3:  # the right neighbours count only inside the unit
+                end = unit + L
+                near = (int(nb[first - 1]) if first > 0 else 0, int(nb[first + level]) if first + level < end else -1)
+                far = (
+                    int(nb[first - 2]) if first > 1 else 0,
+                    int(nb[first + level + 1]) if first + level + 1 < end else -1,
+                )
+                q = q + _context_cost(tb, pool, (T, o.w_context, o.w_context2, near, far))
             order = np.argsort(q, kind="stable")[:cap]  # pools are in entry order: ties to the lower entry
             out.append((first, level, unit, 2 * (3 - level) + (0 if exact else 1), codes, pool[order], q[order]))
         elif level == 3:
@@ -241,7 +256,7 @@ def _maps(tb, b, kind, first, length, entries):
     return x, y, m
 
 
-def generate(ix, phones, bounds, substitute, options=None, last_stage=3, viseme=None) -> dict:
+def generate(ix, phones, bounds, substitute, options=None, last_stage=3, viseme=None, distance=None) -> dict:
     """The whole generator as a competent numpy/scipy user would write it: the same algorithm
     and output as the C++ generator (and its loop oracle reference.generator.generate, whose
     arguments and result this takes and returns; pcs to rtol = atol = 1e-5, everything else
@@ -258,9 +273,9 @@ def generate(ix, phones, bounds, substitute, options=None, last_stage=3, viseme=
     phones = np.asarray(phones, np.int64)
     N = len(phones)
     qids = np.asarray(substitute, np.int64)[phones]
-    if o.w_context > 0 and viseme is None:
-        raise ValueError("generator: w_context > 0 needs a viseme table")
-    pieces = _pieces(tb, qids, b, o, viseme)
+    table = context_table(o, viseme, distance)  # the tables it needs, as the C++ generator does
+    nb = phones if o.context_cost == ContextCost.graded else qids  # where the neighbours are read
+    pieces = _pieces(tb, qids, b, o, table, nb)
     P = len(pieces)
     rp = [Piece(*p) for p in pieces]
     if last_stage == 1:
