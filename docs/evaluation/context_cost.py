@@ -33,10 +33,10 @@ import numpy as np
 from thinkhead_native import articulation
 from thinkhead_native.evaluate.heldout import (
     GRID_SLOTS,
-    _measure,
     grid_words,
     heldout_folds,
     lip_aperture,
+    measure_motion,
     recorded_timing,
 )
 from thinkhead_native.evaluate.metrics import speech_span
@@ -169,11 +169,11 @@ def main(argv=None):
                 unit = dataclasses.replace(m, pcs300=m.raw["unit_pcs"]) if "unit_pcs" in m.raw else m
                 row: dict = {"id": sid, "fold": label}
                 for name, motion in (("unit", unit), ("blend", m)):
-                    row[name] = _measure(db, motion, rec, rec_lip, span)
+                    row[name] = measure_motion(db, motion, rec, rec_lip, span)
                     if slot is not None and sid in words:  # the held-out word's own frames
                         a, b, _ = words[sid][slot]
                         frames = slice(int(np.ceil(a * fps - 1e-6)), int(np.floor(b * fps + 1e-6)) + 1)
-                        w = _measure(db, motion, rec, rec_lip, frames)
+                        w = measure_motion(db, motion, rec, rec_lip, frames)
                         row[name].update(word_pc1=w["pc1"], word_lip=w["lip"])
                 rows[vlabel].append(row)
         print(f"fold {fi + 1}/{len(folds)} {label}: {time.perf_counter() - t_start:.0f} s", file=sys.stderr, flush=True)
