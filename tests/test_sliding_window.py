@@ -237,3 +237,23 @@ def test_mlp_learns_the_training_windows():
     assert np.mean((mlp.apply(X) - Y) ** 2) < 0.35 * base  # a broken gradient stays near 1 x base
     timing = [("SIL", 0.0, 0.2), ("B", 0.2, 0.3), ("SIL", 0.3, 0.5)]
     assert mlp.predict(timing).shape == (sw.output_grid([0.0, 0.2, 0.3, 0.5]).size, db.n_pcs)
+
+
+def test_mlp_inputs_constant_in_training_get_zero_weights_and_identity_dropout_trains():
+    # The synthetic database lacks SH: its identity columns are constant (0) in training, so its
+    # first-layer rows must be 0 (else SH would add its random initial weights at run time).
+    config = sw.WindowConfig(0.04, 0.02, 0, identity=True)
+    db = make_db(GRIDLIKE * 2, noise=0.0)
+    X, Y, _ = sw.all_samples(db, config)
+    sh = [j * config.per_phone + NA + phones.PHONE_ID["SH"] for j in range(len(config.input_offsets))]
+    assert not X[:, sh].any()
+    for dropout in (0.0, 0.3):
+        mlp = sw.train_mlp(X, Y, config, db.n_pcs, hidden=32, epochs=30, lr=3e-3, seed=1, identity_dropout=dropout)
+        assert not mlp.w1[sh].any() and mlp.w1.any()
+        assert np.mean((mlp.apply(X) - Y) ** 2) < 0.5 * np.mean((Y - Y.mean(0)) ** 2)
+    kept = sw.train_mlp(X, Y, config, db.n_pcs, hidden=16, epochs=1, seed=1, zero_constant=False)
+    assert kept.w1[sh].any()
+    # Hiding the identity changes the training (same seed, same data).
+    a = sw.train_mlp(X, Y, config, db.n_pcs, hidden=16, epochs=1, seed=1)
+    b = sw.train_mlp(X, Y, config, db.n_pcs, hidden=16, epochs=1, seed=1, identity_dropout=0.5)
+    assert not np.allclose(a.w2, b.w2)

@@ -63,6 +63,18 @@ def test_cpp_model_equals_the_numpy_twin(rng, timing):
     np.testing.assert_allclose(model.native().frames(ids, bounds), frames, rtol=1e-4, atol=1e-4 * np.abs(frames).max())
 
 
+@pytest.mark.parametrize("rate,half", [(50.0, 2), (50.0, 0), (100.0, 0)])
+def test_cpp_model_equals_the_numpy_twin_at_other_model_rates(rng, rate, half):
+    config = dataclasses.replace(CONFIG, frame_rate=rate, output_half=half)
+    model = random_model(rng, config)
+    ids, bounds = parse_timing(TIMING)
+    want = model.predict(TIMING)
+    np.testing.assert_allclose(
+        model.native().blend(ids, bounds, 300.0), want, rtol=1e-4, atol=1e-4 * np.abs(want).max()
+    )
+    assert model.native().lookahead == pytest.approx(model.lookahead_s)
+
+
 def test_cpp_model_of_a_trained_model_with_unseen_phones(trained):
     ids, bounds = parse_timing(TIMING)
     want = trained.predict(TIMING)

@@ -96,11 +96,13 @@ def recommended_blend(m, us, ml, db, name=RECOMMENDED):
     return blend_by_name(name, m, us, ml, levels, sides)
 
 
-def variants(m, us, ml, db):
-    """name -> blended (F, K) PCs for one sentence."""
+def variants(m, us, ml, db, quick=False):
+    """name -> blended (F, K) PCs for one sentence (quick: the fixed mixes only)."""
     out = {"unit": us, "model": ml}
     for w in FIXED:
         out[f"mix_{int(100 * w)}"] = sw.blend(us, ml, w)
+    if quick:
+        return out
     levels = [c.level.split("-")[0] for c in m.coverage]
     sides = [(r.left + r.right) / 2 for r in coverage.phone_reports(m, db)]
     for name in (*LEVEL_BLENDS, *CONTEXT_BLENDS):
@@ -108,10 +110,14 @@ def variants(m, us, ml, db):
     return out
 
 
-def run_protocol(db, name, words, config, lam, progress=True, kind="ridge", samples=None):
-    """Every fold of protocol `name`: its model (kind "ridge", or "mlp" trained on `samples`,
-    sw.all_samples' output) trained without the fold, the fold's sentences synthesised."""
+def run_protocol(
+    db, name, words, config, lam, progress=True, kind="ridge", samples=None, mlp=None, folds=None, quick=False
+):
+    """Every fold of protocol `name` (or those of index in `folds`): its model (kind "ridge", or
+    "mlp" trained on `samples`, sw.all_samples' output, with the settings `mlp`, default MLP)
+    trained without the fold, the fold's sentences synthesised."""
     groups, slot = protocol_groups(db, name, words)
+    mlp = MLP if mlp is None else mlp
     where = {sid: i for i, sid in enumerate(db.sentence_ids)}
     t = time.time()
     if kind == "ridge":
@@ -122,6 +128,8 @@ def run_protocol(db, name, words, config, lam, progress=True, kind="ridge", samp
     fps = float(db.source_rate)
     rows = []
     for g, held in enumerate(groups):
+        if folds is not None and g not in folds:
+            continue
         if kind == "ridge":
             model = stats.fit([g], lam)
         else:
@@ -131,7 +139,7 @@ def run_protocol(db, name, words, config, lam, progress=True, kind="ridge", samp
                 Y[keep],
                 config,
                 db.n_pcs,
-                **MLP,
+                **mlp,
                 sentence_ids=[db.sentence_ids[i] for i in np.unique(owner[keep])],
             )
         assert not (model.trained_on & set(held)), "a fold's model saw its held-out sentences"
@@ -149,7 +157,7 @@ def run_protocol(db, name, words, config, lam, progress=True, kind="ridge", samp
                 a, b, w = words[sid][slot]
                 row["word"] = w
                 frames = slice(int(np.ceil(a * fps)), int(np.floor(b * fps)) + 1)
-            for k, pcs in variants(m, m.pcs300, ml, db).items():
+            for k, pcs in variants(m, m.pcs300, ml, db, quick).items():
                 mk = type(m)(**{**m.__dict__, "pcs300": pcs})
                 r = {}
                 r["pc1"], r["lip"] = compare(db, mk, timing, rec, rec_lip)
@@ -195,6 +203,11 @@ def main(argv=None):
     ap.add_argument("--output-half", type=int, default=CONFIG.output_half)
     ap.add_argument("--sampled", action="store_true", help="sampled, not bin-averaged, input features")
     ap.add_argument("--lam", type=float, default=LAMBDA)
+    ap.add_argument("--frame-rate", type=float, default=CONFIG.frame_rate, help="model frames per second")
+    ap.add_argument("--every", type=int, default=MLP_EVERY, help="MLP: train on every N-th model frame")
+    ap.add_argument("--mlp", default="{}", help="MLP: training settings over MLP, as JSON")
+    ap.add_argument("--folds", default=None, help="comma-separated fold indices only (exploration)")
+    ap.add_argument("--quick", action="store_true", help="the fixed mixes only, no level or context blends")
     ap.add_argument("--model", choices=("ridge", "mlp"), default="ridge")
     ap.add_argument("--out", default=None)
     ap.add_argument("--tables", nargs="+", metavar="JSON", help="print the table of earlier --out files (merged)")
@@ -212,12 +225,19 @@ def main(argv=None):
         return
     db = MotionDatabase.load()
     words = grid_words(db)
-    config = sw.WindowConfig(a.input_half, a.input_step, a.output_half, soft=not a.sampled)
-    samples = sw.all_samples(db, config, every=MLP_EVERY) if a.model == "mlp" else None
+    config = sw.WindowConfig(a.input_half, a.input_step, a.output_half, a.frame_rate, soft=not a.sampled)
+    samples = sw.all_samples(db, config, every=a.every) if a.model == "mlp" else None
+    mlp = {**MLP, **json.loads(a.mlp)}
+    folds = {int(f) for f in a.folds.split(",")} if a.folds else None
     results = {
-        p: run_protocol(db, p, words, config, a.lam, kind=a.model, samples=samples) for p in a.protocols.split(",")
+        p: run_protocol(db, p, words, config, a.lam, kind=a.model, samples=samples, mlp=mlp, folds=folds, quick=a.quick)
+        for p in a.protocols.split(",")
     }
-    print(f"model {a.model}" + (f" {MLP}" if a.model == "mlp" else "") + f", config {config}, lam {a.lam}\n")
+    print(
+        f"model {a.model}"
+        + (f" {mlp} every {a.every}" if a.model == "mlp" else "")
+        + f", config {config}, lam {a.lam}\n"
+    )
     print(table(results))
     if a.out:
         Path(a.out).write_text(json.dumps(results))

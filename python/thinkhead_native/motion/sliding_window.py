@@ -513,17 +513,27 @@ def train_mlp(
     lr: float = 1e-3,
     weight_decay: float = 1e-5,
     seed: int = 0,
+    identity_dropout: float = 0.0,
+    zero_constant: bool = True,
     sentence_ids=(),
     log=None,
 ) -> MLPModel:
     """Adam on the mean squared error of the centred PC window (raw units over one global scale,
-    so that PC1 weighs as much as in ridge), the learning rate halved over the last third."""
+    so that PC1 weighs as much as in ridge), the learning rate halved over the last third.
+
+    identity_dropout: the share of (frame, input offset) pairs whose phone identity is hidden in
+    training (its one-hot part set to 0, the articulatory features kept), so that the model also
+    learns to predict from the articulatory features alone: what it must do for a phone the
+    training data lacks. Inputs that are constant in training (the identity of such a phone) get
+    zero first-layer weights, so that at run time they add nothing rather than their random
+    initial weights."""
     rng = np.random.default_rng(seed)
     X = np.asarray(X, np.float32)
     Y = np.asarray(Y, np.float32)
     x_mean = X.mean(0)
     x_scale = X.std(0)
-    x_scale[x_scale < 1e-6] = 1.0
+    constant = x_scale < 1e-6
+    x_scale[constant] = 1.0
     y_mean = Y.mean(0)
     y_scale = float(np.sqrt(((Y - y_mean) ** 2).mean()))
     d, o = X.shape[1], Y.shape[1]
@@ -536,6 +546,12 @@ def train_mlp(
     m = [np.zeros_like(p) for p in params]
     v = [np.zeros_like(p) for p in params]
     b1, b2, eps, step = 0.9, 0.999, 1e-8, 0
+    n_off, per = len(config.input_offsets), config.per_phone
+    id_cols = None
+    if identity_dropout > 0 and config.identity:
+        n_art = per - N_PHONES
+        id_cols = (np.arange(n_off)[:, None] * per + n_art + np.arange(N_PHONES)[None, :]).astype(np.int64)
+        id_zero = ((0.0 - x_mean) / x_scale)[id_cols]  # (n_off, 40): standardised "no identity"
     for epoch in range(epochs):
         rate = lr * (0.5 if epoch >= 2 * epochs // 3 else 1.0)
         order = rng.permutation(len(X))
@@ -543,6 +559,10 @@ def train_mlp(
         for k in range(0, len(X), batch):
             idx = order[k : k + batch]
             xb = (X[idx] - x_mean) / x_scale
+            if id_cols is not None:
+                hide = rng.random((len(idx), n_off)) < identity_dropout
+                rows, offs = np.nonzero(hide)
+                xb[rows[:, None], id_cols[offs]] = id_zero[offs]
             yb = (Y[idx] - y_mean) / y_scale
             z = xb @ params[0] + params[1]
             h = np.maximum(z, 0)
@@ -561,6 +581,8 @@ def train_mlp(
                 p -= rate * (m[i] / (1 - b1**step)) / (np.sqrt(v[i] / (1 - b2**step)) + eps)
         if log:
             log(f"epoch {epoch + 1}/{epochs}: training MSE {total / (len(X) * o):.4f} (scaled)")
+    if zero_constant:
+        params[0][constant] = 0.0
     return MLPModel(
         config,
         n_pcs,
