@@ -225,8 +225,16 @@ def test_generator_blends_the_model_at_w_model(db, trained):
         Generator(db, w_model=1.5)
 
 
-@pytest.mark.parametrize("selection", ["kbest", "dp"])
-def test_stream_with_the_model_equals_offline(db, trained, selection):
+@pytest.fixture(scope="module")
+def trained50(db):
+    """A model at the shipped model's rate (50 Hz frames, 20 ms output steps)."""
+    config = dataclasses.replace(CONFIG, frame_rate=50.0, output_half=2)
+    return sw.train_model(db, config=config, every=1, hidden=16, epochs=2, identity_dropout=0.2)
+
+
+@pytest.mark.parametrize("selection,model", [("kbest", "trained"), ("dp", "trained"), ("kbest", "trained50")])
+def test_stream_with_the_model_equals_offline(request, db, selection, model):
+    trained = request.getfixturevalue(model)
     timing = synth.timing_of(
         ["SIL"] + [p for s, _ in synth.grid_sentences(3, seed=8) for p in s[1:-1]] + ["SH", "SIL", "B", "AA", "SIL"],
         [0.3] + [d for _, ds in synth.grid_sentences(3, seed=8) for d in ds[1:-1]] + [0.1, 0.25, 0.08, 0.15, 0.4],
@@ -243,3 +251,22 @@ def test_stream_with_the_model_equals_offline(db, trained, selection):
     got.append(s.finish().frames)
     np.testing.assert_allclose(np.concatenate(got), ref.at_fps(300.0), rtol=1e-5, atol=1e-5)
     assert min(waited) >= trained.lookahead_s - 1e-9  # no frame before its look-ahead is known
+
+
+def test_the_shipped_model_is_tied_to_the_shipped_database_and_trained_as_chosen():
+    from thinkhead_native import phones
+    from thinkhead_native.articulation import DIMENSIONS
+    from thinkhead_native.motion.database import MotionDatabase
+    from thinkhead_native.motion.dbfile import read_container
+
+    db = MotionDatabase.load()
+    model = sw.model_for(db)  # load_model(path, db): refused if its database checksum differs
+    assert model is not None and model.config == sw.CHOSEN_CONFIG
+    assert len(model.trained_on) == db.n_sentences
+    _, meta = read_container(sw.model_path(db.path), sw.MODEL_FILE)
+    assert meta["database"] == sw.database_checksum(db)
+    assert meta["training"] == {**sw.CHOSEN_TRAINING, "every": sw.CHOSEN_EVERY}
+    # A phone GRID lacks adds nothing through its identity (its first-layer rows are zero).
+    c = sw.CHOSEN_CONFIG
+    sh = [j * c.per_phone + len(DIMENSIONS) + phones.PHONE_ID["SH"] for j in range(len(c.input_offsets))]
+    assert not model.w1[sh].any()

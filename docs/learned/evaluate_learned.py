@@ -24,20 +24,23 @@ from thinkhead_native import coverage
 from thinkhead_native.evaluate import distances, folds_of
 from thinkhead_native.motion import sliding_window as sw
 from thinkhead_native.motion.database import MotionDatabase
-from thinkhead_native.motion.generator import Generator
+from thinkhead_native.motion.generator import Generator, parse_timing
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "free_text"))
 from context_and_r import compare, recorded_timing  # noqa: E402
 from unseen_words import SLOTS, grid_words  # noqa: E402
 
-#: The model's configuration and ridge lambda, chosen on the validation split (choose_window.py).
-CONFIG = sw.WindowConfig(input_half_s=0.3, input_step_s=0.03, output_half=10, soft=True)
+#: The model's windows, the shipped model's (sw.CHOSEN_CONFIG: 50 Hz, output +-5 frames), and the
+#: ridge lambda, chosen on the validation split (choose_window.py). The first shipped model and the
+#: ridge table of docs/learned.md: --frame-rate 100 --output-half 10.
+CONFIG = sw.CHOSEN_CONFIG
 LAMBDA = 1e-4
-#: The MLP's size and training (chosen on the validation split: one try, see docs/learned.md);
-#: trained on every MLP_EVERY-th frame (50 Hz).
-MLP = dict(hidden=256, epochs=8)
-MLP_EVERY = 2
+#: The MLP's size and training, the shipped model's (sw.CHOSEN_TRAINING), on every MLP_EVERY-th
+#: model frame; the first shipped model: --every 2 --mlp '{"identity_dropout": 0, "zero_constant":
+#: false}' with the 100 Hz windows above.
+MLP = {k: sw.CHOSEN_TRAINING[k] for k in ("hidden", "epochs", "identity_dropout")}
+MLP_EVERY = sw.CHOSEN_EVERY
 #: Fixed mixes: the model's weight everywhere.
 FIXED = (0.25, 0.4, 0.5, 0.6, 0.75)
 #: Per-level blends: the model's weight for a phone served by a triphone, diphone, monophone or
@@ -111,11 +114,22 @@ def variants(m, us, ml, db, quick=False):
 
 
 def run_protocol(
-    db, name, words, config, lam, progress=True, kind="ridge", samples=None, mlp=None, folds=None, quick=False
+    db,
+    name,
+    words,
+    config,
+    lam,
+    progress=True,
+    kind="ridge",
+    samples=None,
+    mlp=None,
+    folds=None,
+    quick=False,
+    on_fold=None,
 ):
     """Every fold of protocol `name` (or those of index in `folds`): its model (kind "ridge", or
     "mlp" trained on `samples`, sw.all_samples' output, with the settings `mlp`, default MLP)
-    trained without the fold, the fold's sentences synthesised."""
+    trained without the fold, the fold's sentences synthesised. on_fold(rows so far) after each fold."""
     groups, slot = protocol_groups(db, name, words)
     mlp = MLP if mlp is None else mlp
     where = {sid: i for i, sid in enumerate(db.sentence_ids)}
@@ -150,7 +164,12 @@ def run_protocol(
             rec = db.pcs_src[db.src_offsets[s] : db.src_offsets[s + 1]]
             rec_lip = distances(db.points(rec), db.point_ids)["lip_aperture"]
             m = gen.generate(timing)
-            ml = model.predict(timing)
+            # The C++ inference (the numpy twin's result to 1e-4, 30 times faster) where it applies.
+            ml = (
+                model.native().blend(*parse_timing(timing), 300.0)
+                if kind == "mlp" and config.soft
+                else model.predict(timing)
+            )
             row = {"id": sid, "fold": g}
             frames = None
             if slot is not None:
@@ -167,6 +186,8 @@ def run_protocol(
             rows.append(row)
         if progress:
             print(f"[{name}] fold {g + 1}/{len(groups)}", file=sys.stderr, flush=True)
+        if on_fold:
+            on_fold(rows)
     return rows
 
 
@@ -216,7 +237,9 @@ def main(argv=None):
     if a.tables:
         results = {}
         for f in a.tables:
-            results.update(json.loads(Path(f).read_text()))
+            # Files of the same protocol (a run split by --folds) add their rows.
+            for p, rows in json.loads(Path(f).read_text()).items():
+                results.setdefault(p, []).extend(rows)
         print(table(results, a.rows.split(",") if a.rows else None))
         if a.rows:
             print("\npaired over sentences, against unit selection: mean difference +- standard error (share better)")
@@ -229,18 +252,37 @@ def main(argv=None):
     samples = sw.all_samples(db, config, every=a.every) if a.model == "mlp" else None
     mlp = {**MLP, **json.loads(a.mlp)}
     folds = {int(f) for f in a.folds.split(",")} if a.folds else None
-    results = {
-        p: run_protocol(db, p, words, config, a.lam, kind=a.model, samples=samples, mlp=mlp, folds=folds, quick=a.quick)
-        for p in a.protocols.split(",")
-    }
+    results: dict = {}
+
+    def save(p, rows):
+        # After every fold, so that a run stopped early keeps the folds it finished.
+        results[p] = rows
+        if a.out:
+            tmp = Path(a.out + ".tmp")
+            tmp.write_text(json.dumps(results))
+            tmp.replace(a.out)
+
+    for p in a.protocols.split(","):
+        rows = run_protocol(
+            db,
+            p,
+            words,
+            config,
+            a.lam,
+            kind=a.model,
+            samples=samples,
+            mlp=mlp,
+            folds=folds,
+            quick=a.quick,
+            on_fold=lambda rows, p=p: save(p, rows),
+        )
+        save(p, rows)
     print(
         f"model {a.model}"
         + (f" {mlp} every {a.every}" if a.model == "mlp" else "")
         + f", config {config}, lam {a.lam}\n"
     )
     print(table(results))
-    if a.out:
-        Path(a.out).write_text(json.dumps(results))
 
 
 if __name__ == "__main__":

@@ -67,7 +67,7 @@ class LiveHead:
     (1 from the very start of the audio and up to its end): a pause of a few hundred ms relaxes
     the face, the stream's own motion is kept at the edges, where lips leave or prepare speech.
     The run's end is the latest SIL known when the frame comes out (2 phones ahead, see motion/stream.py).
-    The learned model is off here (w_model 0): its 425 ms look-ahead would add about 200 ms to
+    The learned model is off here (w_model 0): its 435 ms look-ahead would add about 200 ms to
     the live latency (docs/live.md).
 
     Life: each chunk's `life` (a LifeChunk with the chunk's own start and length, or None when

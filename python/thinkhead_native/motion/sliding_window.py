@@ -601,11 +601,22 @@ def train_mlp(
 
 # -- the shipped model's choices ---------------------------------------------------------------
 
-#: The windows of the shipped model (chosen on a validation split, docs/learned.md).
-CHOSEN_CONFIG = WindowConfig(input_half_s=0.3, input_step_s=0.03, output_half=10, soft=True)
-#: Its MLP and training (one try on the validation split), on every CHOSEN_EVERY-th frame (50 Hz).
-CHOSEN_TRAINING = {"hidden": 256, "epochs": 8, "batch": 256, "lr": 1e-3, "weight_decay": 1e-5, "seed": 0}
-CHOSEN_EVERY = 2
+#: The windows of the shipped model (chosen on a validation split, docs/learned.md): model frames
+#: at 50 Hz (20 ms), the output window +-100 ms in 20 ms steps (11 frames): a quarter of the
+#: output layer's work of the first shipped model (100 Hz, 21 frames) and half the first layer's.
+CHOSEN_CONFIG = WindowConfig(input_half_s=0.3, input_step_s=0.03, output_half=5, frame_rate=50.0, soft=True)
+#: Its MLP and training, on every CHOSEN_EVERY-th model frame (50 Hz); the identity hidden at
+#: a fifth of the input offsets in training (docs/learned.md).
+CHOSEN_TRAINING = {
+    "hidden": 256,
+    "epochs": 8,
+    "batch": 256,
+    "lr": 1e-3,
+    "weight_decay": 1e-5,
+    "seed": 0,
+    "identity_dropout": 0.2,
+}
+CHOSEN_EVERY = 1
 
 
 def train_model(
