@@ -605,8 +605,8 @@ def train_mlp(
 #: at 50 Hz (20 ms), the output window +-100 ms in 20 ms steps (11 frames): a quarter of the
 #: output layer's work of the first shipped model (100 Hz, 21 frames) and half the first layer's.
 CHOSEN_CONFIG = WindowConfig(input_half_s=0.3, input_step_s=0.03, output_half=5, frame_rate=50.0, soft=True)
-#: Its MLP and training, on every CHOSEN_EVERY-th model frame (50 Hz); the identity hidden at
-#: a fifth of the input offsets in training (docs/learned.md).
+#: Its MLP and training, on every CHOSEN_EVERY-th model frame (50 Hz). Identity dropout 0.2 was
+#: tried and measured slightly worse on the folds where it was paired (docs/learned.md): off.
 CHOSEN_TRAINING = {
     "hidden": 256,
     "epochs": 8,
@@ -614,7 +614,7 @@ CHOSEN_TRAINING = {
     "lr": 1e-3,
     "weight_decay": 1e-5,
     "seed": 0,
-    "identity_dropout": 0.2,
+    "identity_dropout": 0.0,
 }
 CHOSEN_EVERY = 1
 
