@@ -125,8 +125,10 @@ def test_bounded_fit_is_the_regularised_least_squares_scipy_solves(db, retargete
         ref = np.zeros(len(names))
         ref[free] = lsq_linear(big[:, free], rhs, bounds=(0.0, 1.0), method="bvls", tol=1e-12).x
         on = {n for n, v in zip(names, ref) if v > 1e-9}
-        if any(x in on and y in on for x, y in OPPOSED_PAIRS):
-            continue  # a pair both at 0 in w that the unpinned optimum would use: another branch
+        if any((x in on or y in on) and not (x in active or y in active) for x, y in OPPOSED_PAIRS):
+            # a pair both at 0 in w that the optimum without that pin uses: the solver pinned one of
+            # them in an earlier round (its partner then left), another branch of the pair rule
+            continue
         cost = np.sum((big @ w - rhs) ** 2)
         assert cost <= np.sum((big @ ref - rhs) ** 2) * (1 + 1e-6) + 1e-6, k
         np.testing.assert_allclose(w, ref, atol=1e-2)  # the cost above is the test; flat directions move w
