@@ -41,16 +41,14 @@ import numpy as np
 
 from .. import phones
 from ..cli import Progress
-from ..coverage import LEVELS, MATCH_SHARE, MATCHES, phone_reports, read_lines
+from ..coverage import LEVELS, MATCH_SHARE, MATCHES, generated_sentences, phone_reports, read_lines
 from ..errors import InputError
 from ..motion.database import MotionDatabase
 from ..motion.generator import VISEME_TABLE, Generator, GeneratorOptions
-from ..speech.tts import Festival
+from ..reference.generator import CUT_AFTER, NO_TRIPHONE, UNMATCHED_LEFT, UNMATCHED_RIGHT  # cpp RestrictFlag
 from .heldout import LazySamples, fold_model, heldout_folds, lip_aperture, measure_motion, recorded_timing
 from .metrics import speech_span
 
-#: cpp/generator.h RestrictFlag.
-NO_TRIPHONE, CUT_AFTER, UNMATCHED_LEFT, UNMATCHED_RIGHT = 1, 2, 4, 8
 _SIL = phones.PHONE_ID[phones.SIL]
 CELLS = tuple((lv, m) for lv in LEVELS for m in MATCHES)
 
@@ -110,17 +108,9 @@ def text_records(arg: str, db=None, voice: str = "kal", progress: bool | None = 
     gen = Generator(db, model=None)
     records: list[Record] = []
     n = 0
-    bar = Progress(len(lines), "coverage of the text", enabled=progress)
-    with Festival(voice) as tts:
-        for where, text in lines:
-            try:
-                for speech in tts.synthesize_sentences(text):
-                    records += motion_records(gen.generate(speech.timing), db)
-                    n += 1
-            except InputError as exc:
-                raise InputError(f"{where}: {exc}") from None
-            bar.update(1, where)
-    bar.close()
+    for _, _, motion in generated_sentences(lines, gen, voice, progress, "coverage of the text"):
+        records += motion_records(motion, db)
+        n += 1
     if not records:
         raise InputError(f"{source or 'text'}: no speech phones to match (only silence)")
     return {"records": records, "sentences": n, "source": source or "text", "voice": voice}
