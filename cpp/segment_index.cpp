@@ -27,15 +27,6 @@ std::uint32_t pack_key(int level, const std::uint8_t* ids) {
   return key;
 }
 
-double target_cost(int level, const float* ev, const double* tv, double tau) {
-  double c = 0.0;
-  for (int j = 0; j < level; ++j) {
-    const double d = (static_cast<double>(ev[j]) - tv[j]) / tau;
-    c += d * d;
-  }
-  return c;
-}
-
 void validate_db_view(const MotionDbView& db) {
   if (db.n_sentences == 0) fail("no sentences");
   if (!db.phone_offsets || !db.offsets || !db.variance || !db.pcs) fail("missing arrays");
@@ -168,16 +159,9 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
                                   const ContextTerm* context) const {
   scratch.resize(span.size);
   const bool ctx = context && context->table && (context->weight > 0.0 || context->weight2 > 0.0);
-  const float* sv = db_.seg_vector;
   for (std::size_t i = 0; i < span.size; ++i) {
     const std::int32_t e = span.data[i];
-    const float* ev = sv + 3 * static_cast<std::size_t>(e);
-    double c = 0.0;  // target_cost(), inline
-    for (int j = 0; j < level; ++j) {
-      const double d = (static_cast<double>(ev[j]) - tv[j]) / tau;
-      c += d * d;
-    }
-    std::int64_t q = detail::quantise(c);
+    std::int64_t q = quantise_cost(target_cost(level, db_.seg_vector + 3 * static_cast<std::size_t>(e), tv, tau));
     if (ctx) q += context_cost(e, *context);
     scratch[i] = {q, e};
   }

@@ -55,7 +55,15 @@ std::uint32_t pack_key(int level, const std::uint8_t* ids);
 
 // Target cost of entry vector `ev` against target vector `tv`: sum over the first `level`
 // components of ((ev[j] - tv[j]) / tau)^2.
-double target_cost(int level, const float* ev, const double* tv, double tau);
+// Inline: nearest() calls it for every candidate of every piece.
+inline double target_cost(int level, const float* ev, const double* tv, double tau) {
+  double c = 0.0;
+  for (int j = 0; j < level; ++j) {
+    const double d = (static_cast<double>(ev[j]) - tv[j]) / tau;
+    c += d * d;
+  }
+  return c;
+}
 
 // The context term of the target cost (unit selection's "context" cost): each outer
 // neighbour of an entry in its source sentence (the phones before its first and after its
