@@ -64,11 +64,11 @@ struct GeneratorStream::Impl {
   const SegmentIndex* index_;
   const detail::Context cx_;
   std::uint8_t sub_[kNumPhones];
-  // The context cost's inputs (copied, for the one-call job of a short stream) and its table.
+  // The context cost's viseme classes (copied, for the one-call job of a short stream) and its
+  // table (graded: the distance table itself, which that job then takes).
   std::uint8_t vis_[kNumPhones] = {};
-  std::vector<float> dist_;
   float table_[kNumPhones * kNumPhones] = {};
-  bool context_ = false;  // the cost is on (vis_ or dist_ and table_ filled)
+  bool context_ = false;  // the cost is on (table_, and vis_ if given, filled)
   int dp_lag_;
   std::size_t K_;
   double rate_;
@@ -114,7 +114,6 @@ GeneratorStream::Impl::Impl(const SegmentIndex* index, Span<const std::uint8_t> 
   context_ = detail::context_on(o);
   if (context_) {
     if (!viseme.empty()) std::copy(viseme.begin(), viseme.end(), vis_);
-    dist_.assign(distance.begin(), distance.end());
     detail::context_table(viseme, distance, o, table_);
   }
   if (o.smooth_hz != 0.0) {
@@ -379,7 +378,7 @@ void GeneratorStream::Impl::finish() {
     job.substitute = sub_;
     if (context_) {
       job.viseme = vis_;
-      job.distance = dist_;
+      if (cx_.options.context_cost == ContextCost::kGraded) job.distance = table_;
     }
     job.options = cx_.options;
     job.out = out;
