@@ -54,12 +54,7 @@ void GeneratorJob::Validate() const {
         throw std::invalid_argument("generator: an unmatched-side restriction needs a viseme table");
       }
     }
-    if (viseme.size() == kNumPhones) {
-      for (int i = 0; i < kNumPhones; ++i) {
-        if (viseme[i] >= kNumPhones)
-          throw std::invalid_argument("viseme class out of range for phone " + std::to_string(i));
-      }
-    }
+    if (viseme.size() == kNumPhones) detail::check_viseme_classes(viseme);
   }
   if (last_stage < 1 || last_stage > 3) throw std::invalid_argument("last_stage must be 1, 2 or 3");
   if (last_stage < 3) return;

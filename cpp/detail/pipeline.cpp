@@ -55,6 +55,10 @@ void check_context(Span<const std::uint8_t> viseme, Span<const float> distance, 
     return;
   }
   if (viseme.empty()) throw std::invalid_argument("generator: w_context > 0 needs a viseme table");
+  check_viseme_classes(viseme);
+}
+
+void check_viseme_classes(Span<const std::uint8_t> viseme) {
   for (int i = 0; i < kNumPhones; ++i) {
     if (viseme[i] >= kNumPhones)
       throw std::invalid_argument("viseme class out of range for phone " + std::to_string(i));

@@ -48,6 +48,8 @@ void check_phone(const SegmentIndex& index, const std::uint8_t* substitute, std:
 // context_cost names is given: viseme of kNumPhones class ids < kNumPhones, or distance of
 // finite values in 0..1.
 void check_context(Span<const std::uint8_t> viseme, Span<const float> distance, const GeneratorOptions& options);
+// Throws unless every class of `viseme` (kNumPhones values) is < kNumPhones.
+void check_viseme_classes(Span<const std::uint8_t> viseme);
 inline bool context_on(const GeneratorOptions& o) { return o.w_context > 0.0 || o.w_context2 > 0.0; }
 // The context cost's phone-pair table (ContextTerm.table, kNumPhones^2 floats) into `out`:
 // viseme, 1 where the classes differ (0 on the same class); graded, `distance` as it is.
