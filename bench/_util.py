@@ -16,26 +16,27 @@ import time
 QUICK = False
 
 
-def best_time(fn, repeat: int = 7, min_time: float = 0.05) -> float:
-    """Best per-call time (s) of `fn` over `repeat` rounds of enough calls to last `min_time`."""
+def best_time(fn, repeat: int = 7, min_time: float = 0.05, clock=time.perf_counter) -> float:
+    """Best per-call time (s) of `fn` over `repeat` rounds of enough calls to last `min_time`
+    (`clock`: wall time, or e.g. time.thread_time for CPU time on a busy machine)."""
     if QUICK:
         repeat, min_time = 1, 0.0
     fn()
     n = 1
     while True:
-        t0 = time.perf_counter()
+        t0 = clock()
         for _ in range(n):
             fn()
-        dt = time.perf_counter() - t0
+        dt = clock() - t0
         if dt >= min_time or n >= 1 << 20:
             break
         n *= 2
     best = dt / n
     for _ in range(repeat - 1):
-        t0 = time.perf_counter()
+        t0 = clock()
         for _ in range(n):
             fn()
-        best = min(best, (time.perf_counter() - t0) / n)
+        best = min(best, (clock() - t0) / n)
     return best
 
 

@@ -23,6 +23,8 @@ import sys
 import time
 from pathlib import Path
 
+from _util import best_time
+
 HERE = Path(__file__).resolve().parent
 
 ROWS = [  # (label, database, seconds, seed, options)
@@ -39,24 +41,8 @@ ROWS = [  # (label, database, seconds, seed, options)
 
 
 def cpu_best(fn, min_time: float = 0.05, repeat: int = 7) -> float:
-    """Best per-call thread CPU time (s) of fn over `repeat` rounds lasting >= min_time each."""
-    fn()
-    n = 1
-    while True:
-        t0 = time.thread_time()
-        for _ in range(n):
-            fn()
-        dt = time.thread_time() - t0
-        if dt >= min_time or n >= 1 << 16:
-            break
-        n *= 2
-    best = dt / n
-    for _ in range(repeat - 1):
-        t0 = time.thread_time()
-        for _ in range(n):
-            fn()
-        best = min(best, (time.thread_time() - t0) / n)
-    return best
+    """Best per-call thread CPU time (s) of fn (_util.best_time on the thread's CPU clock)."""
+    return best_time(fn, repeat=repeat, min_time=min_time, clock=time.thread_time)
 
 
 def _inputs():
