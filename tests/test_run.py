@@ -106,10 +106,33 @@ def test_exports_only(seg_and_wav, tmp_path):
     assert not (tmp_path / "thinkhead.mp4").exists()
 
 
+@pytest.mark.skipif(not have("ffmpeg"), reason="needs ffmpeg")
+def test_export_options_reach_the_files(seg_and_wav, tmp_path):
+    from thinkhead_native.face.export.fap import MPEG4_EXPRESSIONS, read_fap
+
+    seg, wav = seg_and_wav
+    glb, fap = tmp_path / "x.glb", tmp_path / "x.fap"
+    argv = ["--timing", str(seg), "--audio", str(wav), "--export-glb", str(glb), "--export-fap", str(fap)]
+    assert main([*argv, "--fap-expression", "joy:40+surprise", "--glb-correctives", "2", "-q"]) == 0
+    *_, expr = read_fap(fap, expressions=True)
+    joy, surprise = MPEG4_EXPRESSIONS.index("joy"), MPEG4_EXPRESSIONS.index("surprise")
+    assert (expr == [joy, 40, surprise, 63, 0, 0]).all()
+    # The glTF's JSON chunk names the 52 ARKit targets and then the 2 corrective pairs.
+    head = json.loads(glb.read_bytes()[20 : 20 + int.from_bytes(glb.read_bytes()[12:16], "little")])
+    names = head["meshes"][0]["extras"]["targetNames"]
+    assert len(names) == 56 and names[52:] == [f"corrective{c:02d}_{s}" for c in (1, 2) for s in ("pos", "neg")]
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
         (["--timing", "x.seg"], "--timing needs --audio"),
+        (["hello", "--fap-expression", "joy"], "--fap-expression needs --export-fap"),
+        (["hello", "--export-fap", "x.fap", "--fap-expression", "glee"], "unknown expression 'glee'"),
+        (["hello", "--export-fap", "x.fap", "--fap-expression", "joy:99"], "0..63"),
+        (["hello", "--export-fap", "x.fap", "--fap-expression", "joy:lots"], "integer 0..63"),
+        (["hello", "--glb-correctives", "2"], "--glb-correctives needs --export-glb"),
+        (["hello", "--export-glb", "x.glb", "--glb-correctives", "-1"], "0 or more"),
         (["--text", "hello"], "--text needs --audio"),
         (["hello", "-o", "x.avi"], "must be an .mp4"),
     ],

@@ -537,12 +537,14 @@ class TalkingHead:
         )
 
     @_serialised
-    def export(self, utt: Utterance, targets: dict, fps: float = DEFAULT_FPS, description=None) -> dict:
-        """Write the exports `targets` ({kind: path}, kinds in face.export.EXPORT_KINDS)."""
+    def export(self, utt: Utterance, targets: dict, fps: float = DEFAULT_FPS, description=None, **options) -> dict:
+        """Write the exports `targets` ({kind: path}, kinds in face.export.EXPORT_KINDS); `options`:
+        export_all's fap_expression and glb_correctives."""
         from .face.export import SpeechTrack, export_all
 
         speech = SpeechTrack(utt.timing, tuple(utt.words), utt.samples, utt.rate)
-        return export_all(self.face_motion(utt, fps), targets, description=description, fps=fps, speech=speech)
+        motion = self.face_motion(utt, fps)
+        return export_all(motion, targets, description=description, fps=fps, speech=speech, **options)
 
     # -- life cycle -------------------------------------------------------------------------------
     @_serialised

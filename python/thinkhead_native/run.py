@@ -98,8 +98,48 @@ def parser() -> argparse.ArgumentParser:
     for kind, what in EXPORTS.items():
         out.add_argument(f"--export-{kind}", metavar="FILE", help=what)
     out.add_argument("--description", help="face description file for the FAP and blendshape exports")
+    out.add_argument(
+        "--fap-expression",
+        type=fap_expression,
+        metavar="EXPR",
+        help="with --export-fap: FAP 2, the MPEG-4 expression (joy, sadness, anger, fear, disgust, surprise; "
+        "NAME:0..63 for an intensity, two joined by + to blend them; default neutral)",
+    )
+    out.add_argument(
+        "--glb-correctives",
+        type=int,
+        default=0,
+        metavar="N",
+        help="with --export-glb: add N pairs of corrective morph targets after the 52 ARKit ones, "
+        "what the 52 leave of the motion (default 0: none)",
+    )
     out.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     return p
+
+
+def fap_expression(text: str):
+    """--fap-expression's value: NAME, NAME:INTENSITY, or two of those joined by +."""
+
+    def one(part: str):
+        name, _, level = part.strip().partition(":")
+        if not level:
+            return name
+        try:
+            return name, int(level)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{part!r}: the intensity must be an integer 0..63") from None
+
+    parts = text.split("+")
+    if len(parts) > 2:
+        raise argparse.ArgumentTypeError(f"{text!r}: at most two expressions (A+B)")
+    value = one(parts[0]) if len(parts) == 1 else (one(parts[0]), one(parts[1]))
+    from .face.export.fap import expression_fap
+
+    try:
+        expression_fap(value)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return value
 
 
 def _read_text(args) -> str:
@@ -123,6 +163,12 @@ def _check_args(args) -> None:
         raise UsageError("--audio needs --timing (its phone timing) or --text (its transcript)")
     if (args.timing or args.audio) and args.text is not None:
         raise UsageError("give either TEXT to synthesise or --timing/--audio, not both")
+    if args.fap_expression is not None and not args.export_fap:
+        raise UsageError("--fap-expression needs --export-fap (it sets that file's FAP 2)")
+    if args.glb_correctives < 0:
+        raise UsageError(f"--glb-correctives must be 0 or more, got {args.glb_correctives}")
+    if args.glb_correctives and not args.export_glb:
+        raise UsageError("--glb-correctives needs --export-glb (they are morph targets of that file)")
     if args.output and Path(args.output).suffix.lower() != ".mp4":
         raise UsageError(f"{args.output}: the video output must be an .mp4 file")
 
@@ -255,7 +301,14 @@ def _main(argv, starting, warm=None):
                 head.write_video(utt, output, fps=args.fps, size=args.size, texture=not args.no_texture, face=args.face)
             if exports:
                 t1 = time.perf_counter()
-                written = head.export(utt, exports, fps=args.fps, description=description)
+                written = head.export(
+                    utt,
+                    exports,
+                    fps=args.fps,
+                    description=description,
+                    fap_expression=args.fap_expression,
+                    glb_correctives=args.glb_correctives,
+                )
                 utt.seconds["export"] = time.perf_counter() - t1
         if args.window:
             head.play(utt, fps=args.fps, size=args.size, face=args.face)
