@@ -20,7 +20,6 @@ A motion whose points cannot tell the units apart (a marker set) is refused with
 
 from __future__ import annotations
 
-import copy
 import csv
 import json
 from dataclasses import dataclass, replace
@@ -67,24 +66,6 @@ def point_weights(lip_weight: float = LIP_WEIGHT) -> np.ndarray:
     c = np.ones(fm.N_POINTS)
     c[list(fm.LIPS)] = lip_weight
     return c
-
-
-def weighted_retargeter(rt: Retargeter, weights: np.ndarray) -> Retargeter:
-    """A copy of `rt` whose `weights` fit minimises sum_i weights_i |B_i w - d_i|^2 (+ the same
-    regularisation): its basis rows scaled by sqrt(weight); give it displacements scaled the same
-    way (`scale_displacements`)."""
-    w = np.asarray(weights, np.float64)
-    if np.allclose(w, 1.0):
-        return rt
-    out = copy.copy(rt)
-    out.basis = rt.basis * np.repeat(np.sqrt(w), 3)[:, None]
-    out._normal_cache = {}  # the normal matrices belong to the scaled basis
-    return out
-
-
-def scale_displacements(deltas: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """(..., 468, 3) displacements times sqrt(weight) per point (the weighted fit's data)."""
-    return np.asarray(deltas, np.float64) * np.sqrt(np.asarray(weights, np.float64))[:, None]
 
 
 @dataclass
@@ -182,8 +163,8 @@ def fit_arkit(
     points = motion.mesh_points(motion.points.astype(np.float64), fill=rest)
     deltas = rt.displacements(points, rest)
     c = point_weights(lip_weight)
-    solver = weighted_retargeter(rt, c)
-    scaled = scale_displacements(deltas, c)
+    solver = rt.with_point_weights(c)
+    scaled = Retargeter.scale_displacements(deltas, c)
     rows = np.repeat(mask, 3)
     weights = np.zeros((len(deltas), len(rt.names)))
     residual = np.zeros(len(deltas))

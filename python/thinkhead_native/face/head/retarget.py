@@ -20,6 +20,7 @@ by the same amounts.
 from __future__ import annotations
 
 import contextlib
+import copy
 import hashlib
 import json
 import sys
@@ -128,6 +129,25 @@ class Retargeter:
         if p.shape[1:] != (468, 3):
             raise InputError(f"expected face points of shape (frames, 468, 3), got {p.shape}")
         return self.scale * (p - np.asarray(rest_points, np.float64)) @ self.rotation.T
+
+    def with_point_weights(self, weights) -> Retargeter:
+        """A copy whose `weights` fit minimises sum_i weights_i |B_i w - d_i|^2 (+ the same
+        regularisation): its basis rows scaled by sqrt(weight_i), so give it displacements scaled
+        the same way (`scale_displacements`); itself if every weight is 1."""
+        w = np.asarray(weights, np.float64)
+        if w.shape != (len(self.rest_corr),):
+            raise InputError(f"expected one weight per point ({len(self.rest_corr)}), got shape {w.shape}")
+        if np.allclose(w, 1.0):
+            return self
+        out = copy.copy(self)
+        out.basis = self.basis * np.repeat(np.sqrt(w), 3)[:, None]
+        out._normal_cache = {}  # the normal matrices belong to the scaled basis
+        return out
+
+    @staticmethod
+    def scale_displacements(deltas, weights) -> np.ndarray:
+        """(..., 468, 3) displacements times sqrt(weight) per point (a weighted copy's data)."""
+        return np.asarray(deltas, np.float64) * np.sqrt(np.asarray(weights, np.float64))[:, None]
 
     # -- (a) weights ------------------------------------------------------------------------------
     def weights(self, delta, point_mask=None) -> np.ndarray:
