@@ -96,19 +96,28 @@ class Index:
             ok &= np.abs(ev[:, j] - tv[j]) <= tol
         return entries[ok]
 
+    def source_neighbours(self, entries: np.ndarray, distance: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per entry: the phone ids `distance` phones before its first and after its last phone
+        in its source sentence, SIL (0) beyond the sentence's edges."""
+        pid = np.asarray(self.db.phone_id, np.int64)
+        off = np.asarray(self.db.phone_offsets, np.int64)
+        f = self.seg_first[entries].astype(np.int64)
+        last = f + self.seg_level[entries] - 1
+        s = self.phone_sentence[f]
+
+        def at(q):
+            inside = (q >= off[s]) & (q < off[s + 1])
+            return np.where(inside, pid[np.clip(q, 0, len(pid) - 1)], 0)
+
+        return at(f - distance), at(last + distance)
+
     def context_mismatches(self, entries: np.ndarray, viseme, left: int, right: int) -> np.ndarray:
         """Per entry: how many of its source outer neighbours (SIL at a sentence edge) are in
         another viseme class than the target's `left` / `right` (-1: that side not counted);
         the coverage-matched restriction's test (cpp SegmentIndex::viseme_mismatches)."""
-        pid = np.asarray(self.db.phone_id, np.int64)
-        off = np.asarray(self.db.phone_offsets, np.int64)
         vis = np.asarray(viseme, np.int64)
-        f = self.seg_first[entries].astype(np.int64)
-        last = f + self.seg_level[entries] - 1
-        s = self.phone_sentence[f]
-        lc = np.where(f > off[s], vis[pid[np.maximum(f - 1, 0)]], vis[0])
-        rc = np.where(last + 1 < off[s + 1], vis[pid[np.minimum(last + 1, len(pid) - 1)]], vis[0])
-        return (left >= 0) * (lc != left).astype(np.int64) + (right >= 0) * (rc != right).astype(np.int64)
+        lc, rc = self.source_neighbours(entries, 1)
+        return (left >= 0) * (vis[lc] != left).astype(np.int64) + (right >= 0) * (vis[rc] != right).astype(np.int64)
 
     def context_costs(self, entries: np.ndarray, context) -> np.ndarray:
         """Per entry: the quantised context cost (cpp ContextTerm). context: (table (40, 40),
@@ -116,25 +125,16 @@ class Index:
         distance 1 and 2 (-1: that side not counted); the entry's source neighbours are SIL
         beyond its sentence's edges."""
         table, w1, w2, near, far = context
-        pid = np.asarray(self.db.phone_id, np.int64)
-        off = np.asarray(self.db.phone_offsets, np.int64)
         T = np.asarray(table, np.float32).astype(np.float64)
-        f = self.seg_first[entries].astype(np.int64)
-        last = f + self.seg_level[entries] - 1
-        s = self.phone_sentence[f]
 
-        def src(q):
-            inside = (q >= off[s]) & (q < off[s + 1])
-            return np.where(inside, pid[np.clip(q, 0, len(pid) - 1)], 0)
-
-        def term(target, q):
-            return T[target, src(q)] if target >= 0 else np.zeros(len(entries))
+        def term(target, source):
+            return T[target, source] if target >= 0 else np.zeros(len(entries))
 
         out = np.zeros(len(entries), np.int64)
-        if w1 > 0:
-            out += quantise(w1 * (term(near[0], f - 1) + term(near[1], last + 1)))
-        if w2 > 0:
-            out += quantise(w2 * (term(far[0], f - 2) + term(far[1], last + 2)))
+        for weight, (left, right), distance in ((w1, near, 1), (w2, far, 2)):
+            if weight > 0:
+                lc, rc = self.source_neighbours(entries, distance)
+                out += quantise(weight * (term(left, lc) + term(right, rc)))
         return out
 
     def nearest(self, level: int, entries: np.ndarray, tv, tau: float, cap: int, context=None):
