@@ -98,7 +98,8 @@ MATERIALS = {
         "shininess": 80.0,
     },
     "lashes": {"color": [0.06, 0.05, 0.04], "texture": False, "specular": 0.0, "shininess": 1.0},
-    "teeth": {"color": [0.92, 0.89, 0.80], "texture": False, "specular": 0.4, "shininess": 30.0},
+    # The teeth's colour, gum and shade inside the mouth baked in: a patch of the skin texture (TEETH_PATCH).
+    "teeth": {"color": [0.92, 0.89, 0.80], "texture": True, "specular": 0.4, "shininess": 30.0},
     "tongue": {"color": [0.72, 0.33, 0.33], "texture": False, "specular": 0.3, "shininess": 20.0},
 }
 
@@ -127,9 +128,101 @@ BROW_LINE = (
     (26.0, 9.5, 2.2),
 )
 BROW_COLOR = (52, 36, 27)  # sRGB: the hair cap's dark brown as the texture renders it
-BROW_OPACITY = 0.9
 BROW_SUBSAMPLES = 4  # per texel side, for each texel's coverage
-BROW_FEATHER_MM = 3.0  # the soft edge's width (the texture has about 1.9 mm a texel there)
+BROW_FEATHER_MM = 3.0  # the soft edge's width (the texture has about 1.2 mm a texel there)
+# Under the hairs, a faint tint of the brow's flat shape (the skin shows between the hairs, a
+# little darker than the forehead); the hairs are drawn over it.
+BROW_TINT_OPACITY = 0.35
+# The hairs: short, thin, slightly curved strokes rooted in the brow, laid along its growth
+# direction, which turns along the brow from up and out at the inner end to sideways and down at
+# the tail (degrees from the head's side, counter-clockwise seen from the front, at these
+# fractions of the centre line's length). Deterministic: one seed per brow.
+BROW_HAIRS = 420  # per brow
+BROW_HAIR_SEED = 15
+BROW_HAIR_ANGLE = ((0.0, 80.0), (0.12, 68.0), (0.3, 35.0), (0.55, 10.0), (0.8, -8.0), (1.0, -22.0))
+BROW_HAIR_LENGTH_MM = (3.5, 7.0)  # uniform between
+BROW_HAIR_WIDTH_MM = 0.45  # at the root, tapering to a third of it at the tip
+BROW_HAIR_BEND = 0.12  # the tip's sideways offset by the length, toward the tail
+BROW_HAIR_COLOR = (34, 24, 18)  # sRGB: darker than the tint, as a hair is against its skin
+BROW_GRID_MM = 0.1  # the hairs are drawn on a grid this fine (mm, seen from the front)
+# The hairs need finer texels than the skin's 1.2 mm there: the skin round each brow (within
+# BROW_PATCH_REACH_MM of its band, seen from the front) takes its texture coordinates from a patch
+# of its own in a corner the head does not use (the body's legs had it), the brow seen from the
+# front at BROW_PATCH_MM a texel of a TEXTURE_SIZE texture; its skin colour is the skin texture's
+# at the old coordinates. (u, v) of each patch's corner, the left brow's first.
+BROW_PATCH_MM = 0.5
+BROW_PATCH_REACH_MM = 6.0
+BROW_PATCH_CORNERS = ((0.02, 0.50), (0.02, 0.62))
+
+
+# The teeth are drawn from a patch of the skin texture in a corner that the head's skin does not
+# use (the body's legs had it): (u0, v0, u1, v1). MakeHuman's teeth are a wedge along the arch, its
+# outer (labial) side from the gum up to the biting edge, its inner (lingual) side sloping back
+# into the mouth, in one colour; lit as it is, the inner side and the back teeth shone as brightly
+# as the incisors' front. Each tooth vertex's place in the patch says where on the wedge it is
+# (along u, `teeth_uvs`) and how deep in the mouth (along v); the patch holds the colour there
+# (`paint_teeth`): the gum, the tooth, and the inner side falling into the mouth's shade, darker
+# toward the back teeth. A vertex's u: 0 at the outer side's bottom, TEETH_U_TOOTH up the outer
+# side where the crown begins, TEETH_U_EDGE at the biting edge, 1 at the inner side's bottom.
+TEETH_PATCH = (0.125, 0.79, 0.30, 0.875)
+TEETH_U_TOOTH, TEETH_U_EDGE = 0.3, 0.34
+TEETH_OUTER_MM = (8.0, 17.0)  # the outer side's rows below (above, the upper teeth) the edge
+TEETH_INNER_MM = 11.0  # the inner side's bottom row below the edge
+# The colour along u (sRGB), knots (u, light) times TEETH_COLOR, the gum's below TEETH_GUM_U.
+TEETH_COLOR = (235, 227, 204)  # MATERIALS["teeth"]["color"]
+GUM_COLOR = (168, 82, 84)
+TEETH_GUM_U = (0.12, 0.19)  # the gum below the first, the tooth above the second, blended between
+TEETH_LIGHT = ((0.0, 1.0), (TEETH_U_EDGE, 1.0), (0.4, 0.92), (0.5, 0.42), (1.0, 0.12))
+TEETH_BACK_LIGHT = 0.45  # at the back teeth, of the front's
+TEETH_SHADE_TINT = (1.0, 0.62, 0.6)  # the colour's factor in full shade, 1 in full light
+
+
+def teeth_uvs(vertices_mm: np.ndarray, triangles: np.ndarray, upper: bool) -> np.ndarray:
+    """Texture coordinates (K, 2) (v down) in TEETH_PATCH for the vertices (K, 3) mm of one teeth
+    helper (its triangles index them): u by the vertex's side of the wedge (its normal against
+    the arch's outward direction) and its drop below the biting edge there (the highest vertex
+    within 12 mm across; the lowest for the upper teeth), v by its depth in the mouth."""
+    from ... import _render  # the build's own import: the normals as the renderer makes them
+
+    v = np.asarray(vertices_mm, np.float64)
+    n = _render.vertex_normals(np.ascontiguousarray(v, np.float32), np.ascontiguousarray(triangles, np.int32), 1.0)
+    z_back, z_front = v[:, 2].min(), v[:, 2].max()
+    outward = np.c_[v[:, 0], np.zeros(len(v)), v[:, 2] - z_back]
+    outward /= np.maximum(np.linalg.norm(outward, axis=1, keepdims=True), 1e-9)
+    labial = (n * outward).sum(1) > 0.3
+    across = np.linalg.norm(v[:, None, [0, 2]] - v[None, :, [0, 2]], axis=2) < 12.0
+    height = -v[:, 1] if upper else v[:, 1]
+    drop = np.where(across, height[None, :], -np.inf).max(axis=1) - height
+    u = np.where(
+        labial,
+        np.interp(drop, [0.0, *TEETH_OUTER_MM], [TEETH_U_EDGE, TEETH_U_TOOTH, 0.0]),
+        np.interp(drop, [0.0, TEETH_INNER_MM], [TEETH_U_EDGE, 1.0]),
+    )
+    depth = (z_front - v[:, 2]) / max(z_front - z_back, 1e-9)
+    u0, v0, u1, v1 = TEETH_PATCH
+    pu, pv = 0.06 * (u1 - u0), 0.15 * (v1 - v0)  # the patch's rims repeat its edges, for the filtering
+    return np.stack([u0 + pu + u * (u1 - u0 - 2 * pu), v0 + pv + depth * (v1 - v0 - 2 * pv)], axis=1).astype(np.float32)
+
+
+def paint_teeth(texture: np.ndarray) -> np.ndarray:
+    """The texture with the teeth's patch (TEETH_PATCH, see `teeth_uvs`) painted in."""
+    out = texture.copy()
+    size_v, size_u = out.shape[:2]
+    u0, v0, u1, v1 = TEETH_PATCH
+    c0, c1 = int(np.floor(u0 * size_u)), int(np.ceil(u1 * size_u))
+    r0, r1 = int(np.floor(v0 * size_v)), int(np.ceil(v1 * size_v))
+    pu, pv = 0.06 * (u1 - u0), 0.15 * (v1 - v0)
+    u = np.clip(((np.arange(c0, c1) + 0.5) / size_u - u0 - pu) / (u1 - u0 - 2 * pu), 0.0, 1.0)
+    depth = np.clip(((np.arange(r0, r1) + 0.5) / size_v - v0 - pv) / (v1 - v0 - 2 * pv), 0.0, 1.0)
+    knots = np.asarray(TEETH_LIGHT)
+    gum = np.clip((u - TEETH_GUM_U[0]) / (TEETH_GUM_U[1] - TEETH_GUM_U[0]), 0.0, 1.0)[:, None]
+    light = np.interp(u, *knots.T)[:, None]
+    # In shade the colour warms toward the mouth's red (the light there is what the mouth reflects).
+    tint = light + (1 - light) * np.asarray(TEETH_SHADE_TINT)
+    colour = (gum * np.asarray(TEETH_COLOR) + (1 - gum) * np.asarray(GUM_COLOR)) * light * tint
+    shade = np.interp(depth, [0.0, 1.0], [1.0, TEETH_BACK_LIGHT])
+    out[r0:r1, c0:c1] = np.clip(np.rint(shade[:, None, None] * colour[None]), 0, 255).astype(np.uint8)
+    return out
 
 
 def macro_target_weights(
@@ -238,19 +331,25 @@ def paint_skin_texture(src: AnnySource, size: int = TEXTURE_SIZE) -> np.ndarray:
     return np.clip(np.rint(tex), 0, 255).astype(np.uint8)
 
 
-def _brow_density(points: np.ndarray, eye_centre: np.ndarray) -> np.ndarray:
-    """How much eyebrow (0..1) each head-frame point (K, 3) mm carries, for the brow over the eye at
-    `eye_centre`: by the point's distance, seen from the front, from the brow's centre line."""
+def _brow_line(eye_centre: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The brow's centre line over the eye at `eye_centre` (BROW_LINE, mirrored for the right
+    brow), resampled every 0.25 mm of its length: (arc length (K,), points (K, 2) x, y mm, the
+    brow's half height (K,))."""
     side = 1.0 if eye_centre[0] > 0 else -1.0
     ctrl = np.asarray(BROW_LINE, np.float64)
-    # The centre line, resampled every 0.25 mm of its length, and the brow's half height along it.
     knots = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ctrl[:, :2], axis=0), axis=1))])
     t = np.arange(0.0, knots[-1] + 1e-9, 0.25)
     line = np.stack(
         [eye_centre[0] + side * np.interp(t, knots, ctrl[:, 0]), eye_centre[1] + np.interp(t, knots, ctrl[:, 1])],
         axis=1,
     )
-    half = 0.5 * np.interp(t, knots, ctrl[:, 2])
+    return t, line, 0.5 * np.interp(t, knots, ctrl[:, 2])
+
+
+def _brow_density(points: np.ndarray, eye_centre: np.ndarray) -> np.ndarray:
+    """How much eyebrow (0..1) each head-frame point (K, 3) mm carries, for the brow over the eye at
+    `eye_centre`: by the point's distance, seen from the front, from the brow's centre line."""
+    _, line, half = _brow_line(eye_centre)
     d2 = ((points[:, None, :2] - line[None]) ** 2).sum(-1)
     k = np.argmin(d2, axis=1)
     dist = np.sqrt(d2[np.arange(len(points)), k])
@@ -258,57 +357,249 @@ def _brow_density(points: np.ndarray, eye_centre: np.ndarray) -> np.ndarray:
     return density * (points[:, 2] > eye_centre[2])  # the face's front only, not the skull behind
 
 
+def brow_hairs(eye_centre: np.ndarray, seed: int = BROW_HAIR_SEED) -> list[tuple[np.ndarray, float]]:
+    """The hair strokes of the brow over the eye at `eye_centre`: (polyline (12, 2) x, y mm seen
+    from the front, from root to tip; opacity) each. Roots fall more often where the brow is tall
+    and in its middle third, nearer its centre line than its edges; each hair points along
+    BROW_HAIR_ANGLE at its place (the lower hairs a little more upward, the upper ones a little more
+    downward, so they meet along the middle as brows do) with a few degrees of scatter, and bends
+    toward the tail; hairs near the centre line are darker."""
+    side = 1.0 if eye_centre[0] > 0 else -1.0
+    rng = np.random.default_rng([seed, int(side > 0)])
+    t, line, half = _brow_line(eye_centre)
+    tangent = np.gradient(line, axis=0)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    normal *= np.sign(normal[:, 1:2])  # across the line, upward
+    frac = t / t[-1]
+    weight = half * np.interp(frac, [0.0, 0.1, 0.45, 0.75, 1.0], [0.7, 1.0, 1.15, 0.85, 0.45])
+    k = rng.choice(len(t), size=BROW_HAIRS, p=weight / weight.sum())
+    across = np.clip(rng.normal(0.0, 0.5, BROW_HAIRS), -1.0, 1.0)  # -1 the lower edge, 1 the upper
+    angle_table = np.asarray(BROW_HAIR_ANGLE)
+    angle = np.radians(
+        np.interp(frac[k], angle_table[:, 0], angle_table[:, 1]) - 12.0 * across + rng.normal(0.0, 7.0, BROW_HAIRS)
+    )
+    length = rng.uniform(*BROW_HAIR_LENGTH_MM, BROW_HAIRS) * np.interp(frac[k], [0.0, 0.15, 1.0], [0.7, 1.0, 0.9])
+    opacity = np.clip(0.55 + 0.4 * (1.0 - np.abs(across)) + rng.normal(0.0, 0.08, BROW_HAIRS), 0.3, 1.0)
+    u = np.linspace(0.0, 1.0, 12)[:, None]
+    hairs = []
+    for i in range(BROW_HAIRS):
+        d = np.array([side * np.cos(angle[i]), np.sin(angle[i])])
+        bend = np.array([side * np.sin(angle[i]), -np.cos(angle[i])])  # a quarter turn toward the tail
+        mid = line[k[i]] + across[i] * half[k[i]] * normal[k[i]]
+        root = mid - 0.4 * length[i] * d  # the stroke's body, not its root, at the sampled place
+        ctrl = root + 0.5 * length[i] * d
+        tip = root + length[i] * d + BROW_HAIR_BEND * length[i] * bend
+        curve = (1 - u) ** 2 * root + 2 * (1 - u) * u * ctrl + u**2 * tip  # quadratic Bezier
+        hairs.append((curve, float(opacity[i])))
+    return hairs
+
+
+def brow_hair_layer(eye_centre: np.ndarray, step: float = BROW_GRID_MM) -> tuple[np.ndarray, float, np.ndarray]:
+    """The brow's hairs (`brow_hairs`) drawn on a fine grid seen from the front: (the grid's lower
+    corner x, y mm, its step mm, the hairs' coverage (rows y, cols x) 0..1). Each hair is a stroke
+    BROW_HAIR_WIDTH_MM wide at the root tapering to a third at the tip, with a one-cell soft edge;
+    overlapping hairs combine as layers of paint (1 - the product of what each lets through)."""
+    hairs = brow_hairs(eye_centre)
+    pts = np.concatenate([h for h, _ in hairs])
+    lo = pts.min(0) - 1.0
+    shape = (np.ceil((pts.max(0) + 1.0 - lo) / step).astype(int) + 1)[::-1]
+    through = np.ones(shape, np.float64)
+    for curve, opacity in hairs:
+        c0, r0 = np.floor((curve.min(0) - BROW_HAIR_WIDTH_MM - lo) / step).astype(int)
+        c1, r1 = np.ceil((curve.max(0) + BROW_HAIR_WIDTH_MM - lo) / step).astype(int) + 1
+        gx, gy = np.meshgrid(lo[0] + step * np.arange(c0, c1), lo[1] + step * np.arange(r0, r1))
+        q = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        a, b = curve[:-1], curve[1:]
+        ab = b - a
+        s = np.clip(((q[:, None] - a[None]) * ab[None]).sum(-1) / (ab**2).sum(-1)[None], 0.0, 1.0)
+        dist = np.linalg.norm(q[:, None] - (a[None] + s[..., None] * ab[None]), axis=2)
+        j = np.argmin(dist, axis=1)
+        along = (j + s[np.arange(len(q)), j]) / len(ab)
+        half_width = 0.5 * BROW_HAIR_WIDTH_MM * (1.0 - (2.0 / 3.0) * along)
+        cover = np.clip((half_width - dist[np.arange(len(q)), j]) / step + 0.5, 0.0, 1.0)
+        through[r0:r1, c0:c1] *= 1.0 - opacity * cover.reshape(gx.shape)
+    return lo, step, 1.0 - through
+
+
+def _lookup(layer: tuple[np.ndarray, float, np.ndarray], xy: np.ndarray) -> np.ndarray:
+    """The layer's value at points (K, 2) mm (bilinear; 0 outside)."""
+    lo, step, grid = layer
+    f = (xy - lo) / step
+    c0, r0 = np.floor(f[:, 0]).astype(int), np.floor(f[:, 1]).astype(int)
+    fx, fy = f[:, 0] - c0, f[:, 1] - r0
+    out = np.zeros(len(xy))
+    for dr, dc, w in ((0, 0, (1 - fx) * (1 - fy)), (0, 1, fx * (1 - fy)), (1, 0, (1 - fx) * fy), (1, 1, fx * fy)):
+        r, c = r0 + dr, c0 + dc
+        ok = (r >= 0) & (r < grid.shape[0]) & (c >= 0) & (c < grid.shape[1])
+        out[ok] += w[ok] * grid[r[ok], c[ok]]
+    return out
+
+
+def _brow_region(points_mm: np.ndarray, eye_centre: np.ndarray) -> np.ndarray:
+    """Mask of head-frame points (K, 3) mm within BROW_PATCH_REACH_MM of the brow's band (seen from
+    the front) over the eye at `eye_centre`, on the face's front."""
+    _, line, half = _brow_line(eye_centre)
+    d = np.sqrt(((points_mm[:, None, :2] - line[None]) ** 2).sum(-1)) - half[None]
+    return (d.min(axis=1) < BROW_PATCH_REACH_MM) & (points_mm[:, 2] > eye_centre[2])
+
+
+def _brow_patch_box(eye_centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The head-frame (x, y) mm box that a brow's patch shows: its band and the reach round it."""
+    _, line, half = _brow_line(eye_centre)
+    m = half.max() + BROW_PATCH_REACH_MM + 1.0
+    return line.min(0) - m, line.max(0) + m
+
+
+def brow_patch_uvs(points_mm: np.ndarray, eye_centre: np.ndarray, corner) -> np.ndarray:
+    """Texture coordinates (K, 2) (v down) in a brow's patch (its corner `corner`) of head-frame
+    points (K, 3) mm: the brow seen from the front, BROW_PATCH_MM a texel of a TEXTURE_SIZE
+    texture, x to the right, y up."""
+    lo, hi = _brow_patch_box(eye_centre)
+    k = 1.0 / (BROW_PATCH_MM * TEXTURE_SIZE)
+    return np.stack(
+        [corner[0] + (points_mm[:, 0] - lo[0]) * k, corner[1] + (hi[1] - points_mm[:, 1]) * k], axis=1
+    ).astype(np.float32)
+
+
+def brow_patch_rects(eye_centres) -> list[tuple[float, float, float, float]]:
+    """(u0, v0, u1, v1) of each brow's patch."""
+    out = []
+    for eye, corner in zip(eye_centres, BROW_PATCH_CORNERS):
+        lo, hi = _brow_patch_box(np.asarray(eye, np.float64))
+        k = 1.0 / (BROW_PATCH_MM * TEXTURE_SIZE)
+        out.append((corner[0], corner[1], corner[0] + (hi[0] - lo[0]) * k, corner[1] + (hi[1] - lo[1]) * k))
+    return out
+
+
+def remap_brow_faces(
+    points_mm: np.ndarray, face_vertices: np.ndarray, face_texcoords: np.ndarray, obj_uvs: np.ndarray, eye_centres
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The skin's faces round the brows given texture coordinates in the brows' patches: the faces
+    (base-mesh vertex and texture-coordinate indices, (F, 4)) whose corners all lie in a brow's
+    region (`_brow_region` of the base mesh's points (V, 3), head-frame mm) and that face the
+    front get new texture coordinates, one per (vertex, old coordinate) pair, appended to the
+    OBJ's (v up). Returns (the texture coordinates, old and new; the faces' new texture indices;
+    for each texture coordinate the old one it stands for, whose texel colours its skin)."""
+    new_ft = face_texcoords.copy()
+    extra: list[np.ndarray] = []
+    old_of: list[int] = []
+    base = len(obj_uvs)
+    corners = points_mm[face_vertices]  # (F, 4, 3)
+    normal = np.cross(corners[:, 2] - corners[:, 0], corners[:, 3] - corners[:, 1])
+    facing = normal[:, 2] > 0.25 * np.linalg.norm(normal, axis=1)
+    for eye, corner in zip(eye_centres, BROW_PATCH_CORNERS):
+        eye = np.asarray(eye, np.float64)
+        inside = _brow_region(points_mm, eye)
+        faces = np.flatnonzero(inside[face_vertices].all(axis=1) & facing)
+        pairs, inverse = np.unique(
+            np.stack([face_vertices[faces].ravel(), face_texcoords[faces].ravel()], axis=1), axis=0, return_inverse=True
+        )
+        new_ft[faces] = base + len(old_of) + inverse.reshape(-1, face_vertices.shape[1])
+        uv = brow_patch_uvs(points_mm[pairs[:, 0]], eye, corner)
+        extra.append(np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1))  # the OBJ's v is up
+        old_of.extend(pairs[:, 1].tolist())
+    uvs = np.concatenate([obj_uvs, *extra])
+    return uvs, new_ft, np.concatenate([np.arange(base), np.asarray(old_of, np.int64)])
+
+
+def _sample(texture: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Bilinear texture lookup (K, 3) float at texture coordinates (K, 2) (v down)."""
+    size_v, size_u = texture.shape[:2]
+    x = np.clip(uv[:, 0] * size_u - 0.5, 0, size_u - 1.001)
+    y = np.clip(uv[:, 1] * size_v - 0.5, 0, size_v - 1.001)
+    x0, y0 = x.astype(int), y.astype(int)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    t = texture.astype(np.float64)
+    return (
+        t[y0, x0] * (1 - fx) * (1 - fy)
+        + t[y0, x0 + 1] * fx * (1 - fy)
+        + t[y0 + 1, x0] * (1 - fx) * fy
+        + t[y0 + 1, x0 + 1] * fx * fy
+    )
+
+
 def paint_eyebrows(
-    texture: np.ndarray, vertices_mm: np.ndarray, uvs: np.ndarray, triangles: np.ndarray, eye_centres
+    texture: np.ndarray,
+    vertices_mm: np.ndarray,
+    uvs: np.ndarray,
+    triangles: np.ndarray,
+    eye_centres,
+    base_uvs: np.ndarray | None = None,
 ) -> np.ndarray:
     """The skin texture with both eyebrows painted in: every texel of the skin triangles over a
-    brow (their rest positions `vertices_mm`, texture coordinates `uvs`, v down) takes the brow's
-    colour by its density (`_brow_density`)."""
+    brow (their rest positions `vertices_mm`, texture coordinates `uvs`, v down) takes a faint
+    tint of the brow's flat shape (`_brow_density`, BROW_TINT_OPACITY) and over it the brow's
+    hairs (`brow_hair_layer`), each by its coverage of the texel. Where a vertex's `uvs` differ
+    from its `base_uvs` (the brows' patches, `remap_brow_faces`), its triangles' texels first take
+    the skin's colour at the base coordinates."""
     size_v, size_u = texture.shape[:2]
-    alpha = np.zeros((size_v, size_u), np.float64)
-    ctrl = np.asarray(BROW_LINE)
+    base = texture.astype(np.float64)
+    tint = np.zeros((size_v, size_u), np.float64)
+    hair = np.zeros((size_v, size_u), np.float64)
     v = np.asarray(vertices_mm, np.float64)
+    base_uvs = uvs if base_uvs is None else base_uvs
+    moved = np.any(uvs != base_uvs, axis=1)
+    remapped = moved[triangles].any(axis=1)
+    if remapped.any():  # the patches' background: the skin's mean there, for the filtering's sake
+        mean = _sample(texture, base_uvs[moved]).mean(axis=0)
+        for u0, v0, u1, v1 in brow_patch_rects(eye_centres):
+            r0, r1 = int(np.floor(v0 * size_v)) - 2, int(np.ceil(v1 * size_v)) + 2
+            c0, c1 = int(np.floor(u0 * size_u)) - 2, int(np.ceil(u1 * size_u)) + 2
+            base[max(r0, 0) : r1, max(c0, 0) : c1] = mean
+    layers = [brow_hair_layer(np.asarray(eye, np.float64)) for eye in eye_centres]
+    corners = v[triangles]  # (T, 3, 3)
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    facing = normal[:, 2] > 0.25 * np.linalg.norm(normal, axis=1)  # not the eye socket's inside
+    near = np.zeros(len(triangles), bool)
     for eye in eye_centres:
-        eye = np.asarray(eye, np.float64)
-        side = 1.0 if eye[0] > 0 else -1.0
-        xs = eye[0] + side * ctrl[:, 0]
-        lo = np.array([xs.min() - 5, eye[1] + ctrl[:, 1].min() - 8])
-        hi = np.array([xs.max() + 5, eye[1] + ctrl[:, 1].max() + 8])
-        corners = v[triangles]  # (T, 3, 3)
-        normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-        facing = normal[:, 2] > 0.25 * np.linalg.norm(normal, axis=1)  # not the eye socket's inside
-        near = (
+        lo, hi = _brow_patch_box(np.asarray(eye, np.float64))
+        near |= (
             (corners[:, :, :2].max(1) > lo).all(1)
             & (corners[:, :, :2].min(1) < hi).all(1)
             & (corners[:, :, 2].max(1) > eye[2])
             & facing
         )
-        for tri in triangles[near]:
-            q = uvs[tri].astype(np.float64) * [size_u, size_v]  # texel units
-            c0, r0 = np.floor(q.min(0) - 1).astype(int)
-            c1, r1 = np.ceil(q.max(0) + 1).astype(int)
-            cols, rows = np.meshgrid(np.arange(max(c0, 0), min(c1, size_u)), np.arange(max(r0, 0), min(r1, size_v)))
-            m = np.array([q[1] - q[0], q[2] - q[0]]).T
-            if abs(np.linalg.det(m)) < 1e-9:
-                continue
-            # Each texel's coverage: the density averaged over SUB x SUB samples in it (a box filter,
-            # so the bilinear lookup shows a soft edge, not a staircase of texels).
-            sub = (np.arange(BROW_SUBSAMPLES) + 0.5) / BROW_SUBSAMPLES
-            su, sv = (g.ravel() for g in np.meshgrid(sub, sub))
-            pix = np.stack([cols.ravel()[:, None] + su, rows.ravel()[:, None] + sv], -1).reshape(-1, 2)
-            b12 = np.linalg.solve(m, (pix - q[0]).T).T
-            bary = np.c_[1 - b12.sum(1), b12]
-            # Samples up to about a texel outside the triangle too, so filtering finds no skin seam.
-            inside = bary.min(1) > -1.0 / max(np.abs(m).max(), 1.0)
-            if not inside.any():
-                continue
-            dens = np.zeros(len(pix))
-            dens[inside] = _brow_density(bary[inside] @ v[tri], eye)
-            dens = dens.reshape(-1, len(su)).mean(1)
-            r, c = rows.ravel(), cols.ravel()
-            alpha[r, c] = np.maximum(alpha[r, c], dens)
-    a = (BROW_OPACITY * alpha)[..., None]
-    out = texture.astype(np.float64) * (1 - a) + np.asarray(BROW_COLOR, np.float64) * a
+    sub = (np.arange(BROW_SUBSAMPLES) + 0.5) / BROW_SUBSAMPLES
+    su, sv = (g.ravel() for g in np.meshgrid(sub, sub))
+    for tri, is_remapped in zip(triangles[near | remapped], remapped[near | remapped]):
+        q = uvs[tri].astype(np.float64) * [size_u, size_v]  # texel units
+        c0, r0 = np.floor(q.min(0) - 1).astype(int)
+        c1, r1 = np.ceil(q.max(0) + 1).astype(int)
+        cols, rows = np.meshgrid(np.arange(max(c0, 0), min(c1, size_u)), np.arange(max(r0, 0), min(r1, size_v)))
+        m = np.array([q[1] - q[0], q[2] - q[0]]).T
+        if abs(np.linalg.det(m)) < 1e-9 or cols.size == 0:
+            continue
+        # Each texel's coverage: averaged over SUB x SUB samples in it (a box filter, so the
+        # bilinear lookup shows a soft edge, not a staircase of texels).
+        pix = np.stack([cols.ravel()[:, None] + su, rows.ravel()[:, None] + sv], -1).reshape(-1, 2)
+        b12 = np.linalg.solve(m, (pix - q[0]).T).T
+        bary = np.c_[1 - b12.sum(1), b12]
+        # Samples up to about a texel outside the triangle too, so filtering finds no skin seam.
+        inside = bary.min(1) > -1.0 / max(np.abs(m).max(), 1.0)
+        if not inside.any():
+            continue
+        r, c = rows.ravel(), cols.ravel()
+        if is_remapped:
+            seen = inside.reshape(-1, len(su)).any(1)
+            colour = _sample(texture, bary[inside] @ base_uvs[tri].astype(np.float64))
+            acc = np.zeros((len(pix), 3))
+            acc[inside] = colour
+            n_in = inside.reshape(-1, len(su)).sum(1)
+            mean = acc.reshape(-1, len(su), 3).sum(1) / np.maximum(n_in, 1)[:, None]
+            base[r[seen], c[seen]] = mean[seen]
+        p = bary[inside] @ v[tri]
+        for eye, layer in zip(eye_centres, layers):
+            eye = np.asarray(eye, np.float64)
+            dens, strokes = np.zeros(len(pix)), np.zeros(len(pix))
+            dens[inside] = _brow_density(p, eye)
+            strokes[inside] = _lookup(layer, p[:, :2]) * (p[:, 2] > eye[2])
+            tint[r, c] = np.maximum(tint[r, c], dens.reshape(-1, len(su)).mean(1))
+            hair[r, c] = np.maximum(hair[r, c], strokes.reshape(-1, len(su)).mean(1))
+    out = base
+    for alpha, color in ((BROW_TINT_OPACITY * tint, BROW_COLOR), (hair, BROW_HAIR_COLOR)):
+        a = alpha[..., None]
+        out = out * (1 - a) + np.asarray(color, np.float64) * a
     return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 
@@ -333,7 +624,12 @@ def build_head(
     head_seed = int(body_v[reach][np.argmax(shaped[body_v[reach], 1].max(axis=1)), 0])
     cand = np.flatnonzero(reach)
     cand = cand[_connected_component(body_v[cand], head_seed)]
-    part_faces = {"skin": (body_v[cand], body_t[cand], "skin")}
+    # The skin round the brows takes its texture coordinates from the brows' patches.
+    origin = joints_dm["head"]
+    points_mm = (shaped - origin) * MM_PER_DM
+    eyes_mm = [(joints_dm[f"eye_{side}"] - origin) * MM_PER_DM for side in ("left", "right")]
+    obj_uvs, skin_ft, old_uv_of = remap_brow_faces(points_mm, body_v[cand], body_t[cand], mesh.uvs, eyes_mm)
+    part_faces = {"skin": (body_v[cand], skin_ft, "skin")}
     for part, (groups, material) in HELPER_PARTS.items():
         fv = np.concatenate([mesh.groups[g][0] for g in groups])
         ft = np.concatenate([mesh.groups[g][1] for g in groups])
@@ -341,7 +637,7 @@ def build_head(
         part_faces[part] = (fv[keep], ft[keep], material)
 
     # One vertex per (position, texture coordinate) pair, part by part.
-    verts, uvs, source, tris = [], [], [], []
+    verts, uvs, base_uvs, source, tris = [], [], [], [], []
     parts: dict[str, dict[str, Any]] = {}  # name -> material, [first, end) vertices and triangles
     nv = nt = 0
     for part, (fv, ft, material) in part_faces.items():
@@ -349,7 +645,8 @@ def build_head(
         inverse = inverse.reshape(fv.shape) + nv
         t = _quads_to_triangles(inverse)
         verts.append(shaped[pairs[:, 0]])
-        uvs.append(mesh.uvs[pairs[:, 1]])
+        uvs.append(obj_uvs[pairs[:, 1]])
+        base_uvs.append(obj_uvs[old_uv_of[pairs[:, 1]]])
         source.append(pairs[:, 0])
         tris.append(t)
         parts[part] = {"material": material, "vertices": [nv, nv + len(pairs)], "triangles": [nt, nt + len(t)]}
@@ -358,6 +655,7 @@ def build_head(
     verts = np.concatenate(verts)
     source = np.concatenate(source)
     uvs = np.concatenate(uvs)
+    base_uvs = np.concatenate(base_uvs)
     tris = np.concatenate(tris)
     # The flat cut: skin corners below the plane move onto it.
     skin = slice(*parts["skin"]["vertices"])
@@ -368,10 +666,10 @@ def build_head(
         f"({cut_below_neck_dm * MM_PER_DM:.0f} mm below the neck joint), {int(below.sum())} skin vertices moved onto it"
     )
 
-    origin = joints_dm["head"]
     vertices_mm = ((verts - origin) * MM_PER_DM).astype(np.float32)
     joints_mm = {k: ((v - origin) * MM_PER_DM).astype(np.float32) for k, v in joints_dm.items()}
     uvs = np.stack([uvs[:, 0], 1.0 - uvs[:, 1]], axis=1).astype(np.float32)  # v down
+    base_uvs = np.stack([base_uvs[:, 0], 1.0 - base_uvs[:, 1]], axis=1).astype(np.float32)
 
     # Face Units, restricted to the kept vertices: rows whose source vertex the unit moves.
     rows_of_source: dict[int, list[int]] = {}
@@ -394,9 +692,23 @@ def build_head(
         offsets.append(len(fu_index))
     log(f"face units: 52, {offsets[-1]} vertex deltas; largest delta outside the head {dropped * MM_PER_DM:.2f} mm")
 
-    texture = paint_skin_texture(src, texture_size)
+    for name in ("teeth_upper", "teeth_lower"):
+        (r0, r1), (t0, t1) = parts[name]["vertices"], parts[name]["triangles"]
+        uvs[r0:r1] = teeth_uvs(vertices_mm[r0:r1], tris[t0:t1] - r0, upper=name == "teeth_upper")
+        base_uvs[r0:r1] = uvs[r0:r1]
+    # The patches must lie where no other skin texel is.
+    eyes = [joints_mm["eye_left"], joints_mm["eye_right"]]
+    skin_rows = slice(*parts["skin"]["vertices"])
+    kept_uv = base_uvs[skin_rows][np.all(uvs[skin_rows] == base_uvs[skin_rows], axis=1)]
+    for u0, v0, u1, v1 in [TEETH_PATCH, *brow_patch_rects(eyes)]:
+        margin = 4.0 / texture_size
+        hit = (kept_uv[:, 0] > u0 - margin) & (kept_uv[:, 0] < u1 + margin)
+        hit &= (kept_uv[:, 1] > v0 - margin) & (kept_uv[:, 1] < v1 + margin)
+        if hit.any() or not (0 <= u0 < u1 <= 1 and 0 <= v0 < v1 <= 1):
+            raise AssertionError(f"texture patch {(u0, v0, u1, v1)} overlaps the skin's texture")
+    texture = paint_teeth(paint_skin_texture(src, texture_size))
     skin_tris = tris[slice(*parts["skin"]["triangles"])]
-    texture = paint_eyebrows(texture, vertices_mm, uvs, skin_tris, [joints_mm["eye_left"], joints_mm["eye_right"]])
+    texture = paint_eyebrows(texture, vertices_mm, uvs, skin_tris, eyes, base_uvs)
     arrays = {
         "vertices": vertices_mm,
         "uvs": uvs,

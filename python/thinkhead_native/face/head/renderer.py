@@ -253,7 +253,9 @@ class HeadRenderer(GLRenderer):
                     tris = tris[~covered]  # the scalp under the cap is never seen
                 tris = np.ascontiguousarray(tris, np.int32)
                 uv = np.ascontiguousarray(head.uvs[s], np.float32) if m.get("texture") else None
-                kind = _KIND.get(p.material, _render.MaterialKind.shaded)
+                kind = (
+                    _render.MaterialKind.skin if uv is not None else _KIND.get(p.material, _render.MaterialKind.shaded)
+                )
                 alpha = 0.85 if p.material == "lashes" else 1.0
                 self._mesh[name] = r.add_mesh(
                     tris,
