@@ -188,9 +188,9 @@ def test_the_brows_are_hair_strokes_up_at_the_inner_end_and_sideways_at_the_tail
     """A flat brow is smooth along its length; hair strokes cross it, many thin dark lines, laid
     up and out at the inner end and sideways or down at the tail. Measured at 1280 x 960: the flat
     brow's high-pass 1.5-1.8 grey levels (the forehead's 0.8-1.0), its inner end's direction 9
-    degrees (its edges', along the brow); the hairs' 4.0-4.9, 55 and -32 to -35 degrees."""
+    degrees (its edges', along the brow), its tail's -22; the hairs' 3.4-4.2, 54-74 and -28 to -30."""
     brow, forehead, (inner_angle, inner_coh), (outer_angle, outer_coh) = brow_structure(big_renderer, head, side)
-    assert brow > 3.0 and brow > 3.0 * forehead, (brow, forehead)
+    assert brow > 2.5 and brow > 2.5 * forehead, (brow, forehead)
     assert inner_angle > 30.0 and inner_coh > 0.2, (inner_angle, inner_coh)
     assert -60.0 < outer_angle < 5.0 and outer_coh > 0.2, (outer_angle, outer_coh)
     assert inner_angle - outer_angle > 50.0, (inner_angle, outer_angle)

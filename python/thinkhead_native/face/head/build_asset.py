@@ -145,14 +145,14 @@ BROW_HAIR_WIDTH_MM = 0.45  # at the root, tapering to a third of it at the tip
 BROW_HAIR_BEND = 0.12  # the tip's sideways offset by the length, toward the tail
 BROW_HAIR_COLOR = (34, 24, 18)  # sRGB: darker than the tint, as a hair is against its skin
 BROW_GRID_MM = 0.1  # the hairs are drawn on a grid this fine (mm, seen from the front)
-# The hairs need finer texels than the skin's 1.2 mm there: the skin round each brow (within
-# BROW_PATCH_REACH_MM of its band, seen from the front) takes its texture coordinates from a patch
-# of its own in a corner the head does not use (the body's legs had it), the brow seen from the
-# front at BROW_PATCH_MM a texel of a TEXTURE_SIZE texture; its skin colour is the skin texture's
-# at the old coordinates. (u, v) of each patch's corner, the left brow's first.
-BROW_PATCH_MM = 0.5
-BROW_PATCH_REACH_MM = 6.0
-BROW_PATCH_CORNERS = ((0.02, 0.50), (0.02, 0.62))
+# The hairs need finer texels than the skin's 1.2 mm there. Without a seam (rows split at a seam
+# are lit by one side's triangles each, and showed as lines): the texture coordinates of the skin
+# round both brows are spread out in place, a radial warp in an ellipse about the brows' centre
+# (in texture space) that magnifies its inner part by BROW_WARP_GAIN and squeezes the ring round
+# it (forehead, temples, lids: plain skin) to fit; the skin's colour is moved with them.
+BROW_WARP_RADII = (0.03, 0.17)  # (u, v) half axes of the ellipse; the brows run along v
+BROW_WARP_INNER = 0.35  # the magnified part, of the radii
+BROW_WARP_GAIN = 2.0
 
 
 # The teeth are drawn from a patch of the skin texture in a corner that the head's skin does not
@@ -436,71 +436,55 @@ def _lookup(layer: tuple[np.ndarray, float, np.ndarray], xy: np.ndarray) -> np.n
     return out
 
 
-def _brow_region(points_mm: np.ndarray, eye_centre: np.ndarray) -> np.ndarray:
-    """Mask of head-frame points (K, 3) mm within BROW_PATCH_REACH_MM of the brow's band (seen from
-    the front) over the eye at `eye_centre`, on the face's front."""
-    _, line, half = _brow_line(eye_centre)
-    d = np.sqrt(((points_mm[:, None, :2] - line[None]) ** 2).sum(-1)) - half[None]
-    return (d.min(axis=1) < BROW_PATCH_REACH_MM) & (points_mm[:, 2] > eye_centre[2])
+def brow_warp(uv: np.ndarray, centre) -> np.ndarray:
+    """Texture coordinates (K, 2) spread about the brows' `centre` (see BROW_WARP_RADII): in the
+    ellipse's normalised radius x, x -> GAIN x inside INNER, then linearly to 1 -> 1 (outside,
+    unchanged). A bijection of the plane, continuous, so no seam."""
+    radii = np.asarray(BROW_WARP_RADII, np.float64)
+    d = (np.asarray(uv, np.float64) - centre) / radii
+    x = np.linalg.norm(d, axis=1)
+    x0, k = BROW_WARP_INNER, BROW_WARP_GAIN
+    m = (1 - k * x0) / (1 - x0)
+    y = np.where(x < x0, k * x, np.where(x < 1, k * x0 + m * (x - x0), x))
+    scale = np.where(x > 1e-12, y / np.maximum(x, 1e-12), k)
+    return (centre + d * scale[:, None] * radii).astype(np.float32)
 
 
-def _brow_patch_box(eye_centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The head-frame (x, y) mm box that a brow's patch shows: its band and the reach round it."""
-    _, line, half = _brow_line(eye_centre)
-    m = half.max() + BROW_PATCH_REACH_MM + 1.0
-    return line.min(0) - m, line.max(0) + m
+def spread_brow_uvs(uvs: np.ndarray, skin_rows: slice, skin_tris: np.ndarray, vertices_mm: np.ndarray, eyes) -> tuple:
+    """The skin's texture coordinates with the brows' surroundings spread (`brow_warp`) about the
+    mean coordinate of the rows on the brows' bands: (new uvs (N, 2), the centre). Only the rows
+    of the face's texture island move (the brows' lower edges that lie on the lids' islands have
+    0.7 mm texels there already); no other island's texel may lie in the ellipse."""
+    v = np.asarray(vertices_mm, np.float64)
+    rows = np.arange(skin_rows.start, skin_rows.stop)
+    on_brow = np.zeros(len(uvs), bool)
+    for eye in eyes:
+        on_brow[rows] |= _brow_density(v[rows], np.asarray(eye, np.float64)) > 0.5
+    # The island: rows joined through skin triangles to the brows' rows.
+    parent = np.arange(len(uvs))
 
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
 
-def brow_patch_uvs(points_mm: np.ndarray, eye_centre: np.ndarray, corner) -> np.ndarray:
-    """Texture coordinates (K, 2) (v down) in a brow's patch (its corner `corner`) of head-frame
-    points (K, 3) mm: the brow seen from the front, BROW_PATCH_MM a texel of a TEXTURE_SIZE
-    texture, x to the right, y up."""
-    lo, hi = _brow_patch_box(eye_centre)
-    k = 1.0 / (BROW_PATCH_MM * TEXTURE_SIZE)
-    return np.stack(
-        [corner[0] + (points_mm[:, 0] - lo[0]) * k, corner[1] + (hi[1] - points_mm[:, 1]) * k], axis=1
-    ).astype(np.float32)
-
-
-def brow_patch_rects(eye_centres) -> list[tuple[float, float, float, float]]:
-    """(u0, v0, u1, v1) of each brow's patch."""
-    out = []
-    for eye, corner in zip(eye_centres, BROW_PATCH_CORNERS):
-        lo, hi = _brow_patch_box(np.asarray(eye, np.float64))
-        k = 1.0 / (BROW_PATCH_MM * TEXTURE_SIZE)
-        out.append((corner[0], corner[1], corner[0] + (hi[0] - lo[0]) * k, corner[1] + (hi[1] - lo[1]) * k))
-    return out
-
-
-def remap_brow_faces(
-    points_mm: np.ndarray, face_vertices: np.ndarray, face_texcoords: np.ndarray, obj_uvs: np.ndarray, eye_centres
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The skin's faces round the brows given texture coordinates in the brows' patches: the faces
-    (base-mesh vertex and texture-coordinate indices, (F, 4)) whose corners all lie in a brow's
-    region (`_brow_region` of the base mesh's points (V, 3), head-frame mm) and that face the
-    front get new texture coordinates, one per (vertex, old coordinate) pair, appended to the
-    OBJ's (v up). Returns (the texture coordinates, old and new; the faces' new texture indices;
-    for each texture coordinate the old one it stands for, whose texel colours its skin)."""
-    new_ft = face_texcoords.copy()
-    extra: list[np.ndarray] = []
-    old_of: list[int] = []
-    base = len(obj_uvs)
-    corners = points_mm[face_vertices]  # (F, 4, 3)
-    normal = np.cross(corners[:, 2] - corners[:, 0], corners[:, 3] - corners[:, 1])
-    facing = normal[:, 2] > 0.25 * np.linalg.norm(normal, axis=1)
-    for eye, corner in zip(eye_centres, BROW_PATCH_CORNERS):
-        eye = np.asarray(eye, np.float64)
-        inside = _brow_region(points_mm, eye)
-        faces = np.flatnonzero(inside[face_vertices].all(axis=1) & facing)
-        pairs, inverse = np.unique(
-            np.stack([face_vertices[faces].ravel(), face_texcoords[faces].ravel()], axis=1), axis=0, return_inverse=True
-        )
-        new_ft[faces] = base + len(old_of) + inverse.reshape(-1, face_vertices.shape[1])
-        uv = brow_patch_uvs(points_mm[pairs[:, 0]], eye, corner)
-        extra.append(np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1))  # the OBJ's v is up
-        old_of.extend(pairs[:, 1].tolist())
-    uvs = np.concatenate([obj_uvs, *extra])
-    return uvs, new_ft, np.concatenate([np.arange(base), np.asarray(old_of, np.int64)])
+    for t in skin_tris:
+        r = [find(int(i)) for i in t]
+        for o in r:
+            parent[o] = min(r)
+    roots = np.array([find(i) for i in range(len(uvs))])
+    ids, counts = np.unique(roots[on_brow], return_counts=True)
+    island = roots == ids[np.argmax(counts)]  # the face's (the lids' own islands are finer already)
+    on_brow &= island
+    centre = uvs[on_brow].astype(np.float64).mean(axis=0)
+    inside = np.linalg.norm((uvs - centre) / np.asarray(BROW_WARP_RADII), axis=1) < 1.0 + 1e-6
+    inside[: skin_rows.start] = inside[skin_rows.stop :] = False  # the skin's texels alone share the texture
+    if (inside & ~island).any():
+        raise AssertionError("the brows' texture warp would cover texels of another texture island")
+    out = uvs.copy()
+    out[island] = brow_warp(uvs[island], centre)
+    return out, centre
 
 
 def _sample(texture: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -531,8 +515,8 @@ def paint_eyebrows(
     brow (their rest positions `vertices_mm`, texture coordinates `uvs`, v down) takes a faint
     tint of the brow's flat shape (`_brow_density`, BROW_TINT_OPACITY) and over it the brow's
     hairs (`brow_hair_layer`), each by its coverage of the texel. Where a vertex's `uvs` differ
-    from its `base_uvs` (the brows' patches, `remap_brow_faces`), its triangles' texels first take
-    the skin's colour at the base coordinates."""
+    from its `base_uvs`, its triangles' texels first take
+    the skin's colour at the base coordinates (`spread_brow_uvs`)."""
     size_v, size_u = texture.shape[:2]
     base = texture.astype(np.float64)
     tint = np.zeros((size_v, size_u), np.float64)
@@ -541,19 +525,14 @@ def paint_eyebrows(
     base_uvs = uvs if base_uvs is None else base_uvs
     moved = np.any(uvs != base_uvs, axis=1)
     remapped = moved[triangles].any(axis=1)
-    if remapped.any():  # the patches' background: the skin's mean there, for the filtering's sake
-        mean = _sample(texture, base_uvs[moved]).mean(axis=0)
-        for u0, v0, u1, v1 in brow_patch_rects(eye_centres):
-            r0, r1 = int(np.floor(v0 * size_v)) - 2, int(np.ceil(v1 * size_v)) + 2
-            c0, c1 = int(np.floor(u0 * size_u)) - 2, int(np.ceil(u1 * size_u)) + 2
-            base[max(r0, 0) : r1, max(c0, 0) : c1] = mean
     layers = [brow_hair_layer(np.asarray(eye, np.float64)) for eye in eye_centres]
     corners = v[triangles]  # (T, 3, 3)
     normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     facing = normal[:, 2] > 0.25 * np.linalg.norm(normal, axis=1)  # not the eye socket's inside
     near = np.zeros(len(triangles), bool)
     for eye in eye_centres:
-        lo, hi = _brow_patch_box(np.asarray(eye, np.float64))
+        _, line, half = _brow_line(np.asarray(eye, np.float64))
+        lo, hi = line.min(0) - half.max() - 8.0, line.max(0) + half.max() + 8.0
         near |= (
             (corners[:, :, :2].max(1) > lo).all(1)
             & (corners[:, :, :2].min(1) < hi).all(1)
@@ -624,12 +603,7 @@ def build_head(
     head_seed = int(body_v[reach][np.argmax(shaped[body_v[reach], 1].max(axis=1)), 0])
     cand = np.flatnonzero(reach)
     cand = cand[_connected_component(body_v[cand], head_seed)]
-    # The skin round the brows takes its texture coordinates from the brows' patches.
-    origin = joints_dm["head"]
-    points_mm = (shaped - origin) * MM_PER_DM
-    eyes_mm = [(joints_dm[f"eye_{side}"] - origin) * MM_PER_DM for side in ("left", "right")]
-    obj_uvs, skin_ft, old_uv_of = remap_brow_faces(points_mm, body_v[cand], body_t[cand], mesh.uvs, eyes_mm)
-    part_faces = {"skin": (body_v[cand], skin_ft, "skin")}
+    part_faces = {"skin": (body_v[cand], body_t[cand], "skin")}
     for part, (groups, material) in HELPER_PARTS.items():
         fv = np.concatenate([mesh.groups[g][0] for g in groups])
         ft = np.concatenate([mesh.groups[g][1] for g in groups])
@@ -637,7 +611,7 @@ def build_head(
         part_faces[part] = (fv[keep], ft[keep], material)
 
     # One vertex per (position, texture coordinate) pair, part by part.
-    verts, uvs, base_uvs, source, tris = [], [], [], [], []
+    verts, uvs, source, tris = [], [], [], []
     parts: dict[str, dict[str, Any]] = {}  # name -> material, [first, end) vertices and triangles
     nv = nt = 0
     for part, (fv, ft, material) in part_faces.items():
@@ -645,8 +619,7 @@ def build_head(
         inverse = inverse.reshape(fv.shape) + nv
         t = _quads_to_triangles(inverse)
         verts.append(shaped[pairs[:, 0]])
-        uvs.append(obj_uvs[pairs[:, 1]])
-        base_uvs.append(obj_uvs[old_uv_of[pairs[:, 1]]])
+        uvs.append(mesh.uvs[pairs[:, 1]])
         source.append(pairs[:, 0])
         tris.append(t)
         parts[part] = {"material": material, "vertices": [nv, nv + len(pairs)], "triangles": [nt, nt + len(t)]}
@@ -655,7 +628,6 @@ def build_head(
     verts = np.concatenate(verts)
     source = np.concatenate(source)
     uvs = np.concatenate(uvs)
-    base_uvs = np.concatenate(base_uvs)
     tris = np.concatenate(tris)
     # The flat cut: skin corners below the plane move onto it.
     skin = slice(*parts["skin"]["vertices"])
@@ -666,10 +638,10 @@ def build_head(
         f"({cut_below_neck_dm * MM_PER_DM:.0f} mm below the neck joint), {int(below.sum())} skin vertices moved onto it"
     )
 
+    origin = joints_dm["head"]
     vertices_mm = ((verts - origin) * MM_PER_DM).astype(np.float32)
     joints_mm = {k: ((v - origin) * MM_PER_DM).astype(np.float32) for k, v in joints_dm.items()}
     uvs = np.stack([uvs[:, 0], 1.0 - uvs[:, 1]], axis=1).astype(np.float32)  # v down
-    base_uvs = np.stack([base_uvs[:, 0], 1.0 - base_uvs[:, 1]], axis=1).astype(np.float32)
 
     # Face Units, restricted to the kept vertices: rows whose source vertex the unit moves.
     rows_of_source: dict[int, list[int]] = {}
@@ -695,19 +667,18 @@ def build_head(
     for name in ("teeth_upper", "teeth_lower"):
         (r0, r1), (t0, t1) = parts[name]["vertices"], parts[name]["triangles"]
         uvs[r0:r1] = teeth_uvs(vertices_mm[r0:r1], tris[t0:t1] - r0, upper=name == "teeth_upper")
-        base_uvs[r0:r1] = uvs[r0:r1]
-    # The patches must lie where no other skin texel is.
+    # The teeth's patch must lie where no skin texel is; the brows' surroundings spread out.
     eyes = [joints_mm["eye_left"], joints_mm["eye_right"]]
     skin_rows = slice(*parts["skin"]["vertices"])
-    kept_uv = base_uvs[skin_rows][np.all(uvs[skin_rows] == base_uvs[skin_rows], axis=1)]
-    for u0, v0, u1, v1 in [TEETH_PATCH, *brow_patch_rects(eyes)]:
-        margin = 4.0 / texture_size
-        hit = (kept_uv[:, 0] > u0 - margin) & (kept_uv[:, 0] < u1 + margin)
-        hit &= (kept_uv[:, 1] > v0 - margin) & (kept_uv[:, 1] < v1 + margin)
-        if hit.any() or not (0 <= u0 < u1 <= 1 and 0 <= v0 < v1 <= 1):
-            raise AssertionError(f"texture patch {(u0, v0, u1, v1)} overlaps the skin's texture")
-    texture = paint_teeth(paint_skin_texture(src, texture_size))
     skin_tris = tris[slice(*parts["skin"]["triangles"])]
+    u0, v0, u1, v1 = TEETH_PATCH
+    margin = 4.0 / texture_size
+    su, sv = uvs[skin_rows].T
+    if ((su > u0 - margin) & (su < u1 + margin) & (sv > v0 - margin) & (sv < v1 + margin)).any():
+        raise AssertionError(f"the teeth's texture patch {TEETH_PATCH} overlaps the skin's texture")
+    base_uvs = uvs.copy()
+    uvs, _ = spread_brow_uvs(uvs, skin_rows, skin_tris, vertices_mm, eyes)
+    texture = paint_teeth(paint_skin_texture(src, texture_size))
     texture = paint_eyebrows(texture, vertices_mm, uvs, skin_tris, eyes, base_uvs)
     arrays = {
         "vertices": vertices_mm,
