@@ -15,7 +15,9 @@ What it does, in order:
    keeps the helper meshes of both eyes, the eyelashes, the teeth and the tongue;
 4. restricts the 52 Face Units (ARKit-named targets by Mika Suominen) to the kept vertices;
 5. paints a small skin texture from MPFB's skin region masks (face, lips, eyelids, ears, the inside
-   of the mouth) over the base mesh's texture layout;
+   of the mouth) over the base mesh's texture layout, the eyebrows as hair strokes (their
+   surroundings' texture coordinates spread for finer texels) and a patch for the teeth that
+   bakes in their gum and the mouth's shade (see ASSET.md);
 6. writes millimetres, origin at the `head` joint, with the joints as points (see `asset.py`);
 7. registers the motion database's rest face (the 468 MediaPipe points) to the skin and stores the
    correspondences (see `registration.py`; `--database` picks the database, default the shipped one).

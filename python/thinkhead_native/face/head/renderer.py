@@ -253,6 +253,8 @@ class HeadRenderer(GLRenderer):
                     tris = tris[~covered]  # the scalp under the cap is never seen
                 tris = np.ascontiguousarray(tris, np.int32)
                 uv = np.ascontiguousarray(head.uvs[s], np.float32) if m.get("texture") else None
+                # A material with a texture (the skin; the teeth, whose shade is baked into theirs)
+                # is drawn with the skin's textured program.
                 kind = (
                     _render.MaterialKind.skin if uv is not None else _KIND.get(p.material, _render.MaterialKind.shaded)
                 )
