@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from ... import _render
 from ...cli import ArgumentParser, main_guard
 from ...errors import InputError, UsageError
 from ...motion.database import MotionDatabase
@@ -184,8 +185,6 @@ def teeth_uvs(vertices_mm: np.ndarray, triangles: np.ndarray, upper: bool) -> np
     helper (its triangles index them): u by the vertex's side of the wedge (its normal against
     the arch's outward direction) and its drop below the biting edge there (the highest vertex
     within 12 mm across; the lowest for the upper teeth), v by its depth in the mouth."""
-    from ... import _render  # the build's own import: the normals as the renderer makes them
-
     v = np.asarray(vertices_mm, np.float64)
     n = _render.vertex_normals(np.ascontiguousarray(v, np.float32), np.ascontiguousarray(triangles, np.int32), 1.0)
     z_back, z_front = v[:, 2].min(), v[:, 2].max()
