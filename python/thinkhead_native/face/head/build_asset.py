@@ -15,7 +15,9 @@ What it does, in order:
    keeps the helper meshes of both eyes, the eyelashes, the teeth and the tongue;
 4. restricts the 52 Face Units (ARKit-named targets by Mika Suominen) to the kept vertices;
 5. paints a small skin texture from MPFB's skin region masks (face, lips, eyelids, ears, the inside
-   of the mouth) over the base mesh's texture layout;
+   of the mouth) over the base mesh's texture layout, the eyebrows as hair strokes (their
+   surroundings' texture coordinates spread for finer texels) and a patch for the teeth that
+   bakes in their gum and the mouth's shade (see ASSET.md);
 6. writes millimetres, origin at the `head` joint, with the joints as points (see `asset.py`);
 7. registers the motion database's rest face (the 468 MediaPipe points) to the skin and stores the
    correspondences (see `registration.py`; `--database` picks the database, default the shipped one).
@@ -31,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from ... import _render
 from ...cli import ArgumentParser, main_guard
 from ...errors import InputError, UsageError
 from ...motion.database import MotionDatabase
@@ -98,7 +101,8 @@ MATERIALS = {
         "shininess": 80.0,
     },
     "lashes": {"color": [0.06, 0.05, 0.04], "texture": False, "specular": 0.0, "shininess": 1.0},
-    "teeth": {"color": [0.92, 0.89, 0.80], "texture": False, "specular": 0.4, "shininess": 30.0},
+    # The teeth's colour, gum and shade inside the mouth baked in: a patch of the skin texture (TEETH_PATCH).
+    "teeth": {"color": [0.92, 0.89, 0.80], "texture": True, "specular": 0.4, "shininess": 30.0},
     "tongue": {"color": [0.72, 0.33, 0.33], "texture": False, "specular": 0.3, "shininess": 20.0},
 }
 
@@ -127,9 +131,99 @@ BROW_LINE = (
     (26.0, 9.5, 2.2),
 )
 BROW_COLOR = (52, 36, 27)  # sRGB: the hair cap's dark brown as the texture renders it
-BROW_OPACITY = 0.9
 BROW_SUBSAMPLES = 4  # per texel side, for each texel's coverage
-BROW_FEATHER_MM = 3.0  # the soft edge's width (the texture has about 1.9 mm a texel there)
+BROW_FEATHER_MM = 3.0  # the soft edge's width (the texture has about 1.2 mm a texel there)
+# Under the hairs, a faint tint of the brow's flat shape (the skin shows between the hairs, a
+# little darker than the forehead); the hairs are drawn over it.
+BROW_TINT_OPACITY = 0.35
+# The hairs: short, thin, slightly curved strokes rooted in the brow, laid along its growth
+# direction, which turns along the brow from up and out at the inner end to sideways and down at
+# the tail (degrees from the head's side, counter-clockwise seen from the front, at these
+# fractions of the centre line's length). Deterministic: one seed per brow.
+BROW_HAIRS = 420  # per brow
+BROW_HAIR_SEED = 15
+BROW_HAIR_ANGLE = ((0.0, 80.0), (0.12, 68.0), (0.3, 35.0), (0.55, 10.0), (0.8, -8.0), (1.0, -22.0))
+BROW_HAIR_LENGTH_MM = (3.5, 7.0)  # uniform between
+BROW_HAIR_WIDTH_MM = 0.45  # at the root, tapering to a third of it at the tip
+BROW_HAIR_BEND = 0.12  # the tip's sideways offset by the length, toward the tail
+BROW_HAIR_COLOR = (34, 24, 18)  # sRGB: darker than the tint, as a hair is against its skin
+BROW_GRID_MM = 0.1  # the hairs are drawn on a grid this fine (mm, seen from the front)
+# The hairs need finer texels than the skin's 1.2 mm there. Without a seam (rows split at a seam
+# are lit by one side's triangles each, and showed as lines): the texture coordinates of the skin
+# round both brows are spread out in place, a radial warp in an ellipse about the brows' centre
+# (in texture space) that magnifies its inner part by BROW_WARP_GAIN and squeezes the ring round
+# it (forehead, temples, lids: plain skin) to fit; the skin's colour is moved with them.
+BROW_WARP_RADII = (0.03, 0.17)  # (u, v) half axes of the ellipse; the brows run along v
+BROW_WARP_INNER = 0.35  # the magnified part, of the radii
+BROW_WARP_GAIN = 2.0
+
+
+# The teeth are drawn from a patch of the skin texture in a corner that the head's skin does not
+# use (the body's legs had it): (u0, v0, u1, v1). MakeHuman's teeth are a wedge along the arch, its
+# outer (labial) side from the gum up to the biting edge, its inner (lingual) side sloping back
+# into the mouth, in one colour; lit as it is, the inner side and the back teeth shone as brightly
+# as the incisors' front. Each tooth vertex's place in the patch says where on the wedge it is
+# (along u, `teeth_uvs`) and how deep in the mouth (along v); the patch holds the colour there
+# (`paint_teeth`): the gum, the tooth, and the inner side falling into the mouth's shade, darker
+# toward the back teeth. A vertex's u: 0 at the outer side's bottom, TEETH_U_TOOTH up the outer
+# side where the crown begins, TEETH_U_EDGE at the biting edge, 1 at the inner side's bottom.
+TEETH_PATCH = (0.125, 0.79, 0.30, 0.875)
+TEETH_U_TOOTH, TEETH_U_EDGE = 0.3, 0.34
+TEETH_OUTER_MM = (8.0, 17.0)  # the outer side's rows below (above, the upper teeth) the edge
+TEETH_INNER_MM = 11.0  # the inner side's bottom row below the edge
+# The colour along u (sRGB), knots (u, light) times TEETH_COLOR, the gum's below TEETH_GUM_U.
+TEETH_COLOR = (235, 227, 204)  # MATERIALS["teeth"]["color"]
+GUM_COLOR = (168, 82, 84)
+TEETH_GUM_U = (0.12, 0.19)  # the gum below the first, the tooth above the second, blended between
+TEETH_LIGHT = ((0.0, 1.0), (TEETH_U_EDGE, 1.0), (0.4, 0.92), (0.5, 0.42), (1.0, 0.12))
+TEETH_BACK_LIGHT = 0.45  # at the back teeth, of the front's
+TEETH_SHADE_TINT = (1.0, 0.62, 0.6)  # the colour's factor in full shade, 1 in full light
+
+
+def teeth_uvs(vertices_mm: np.ndarray, triangles: np.ndarray, upper: bool) -> np.ndarray:
+    """Texture coordinates (K, 2) (v down) in TEETH_PATCH for the vertices (K, 3) mm of one teeth
+    helper (its triangles index them): u by the vertex's side of the wedge (its normal against
+    the arch's outward direction) and its drop below the biting edge there (the highest vertex
+    within 12 mm across; the lowest for the upper teeth), v by its depth in the mouth."""
+    v = np.asarray(vertices_mm, np.float64)
+    n = _render.vertex_normals(np.ascontiguousarray(v, np.float32), np.ascontiguousarray(triangles, np.int32), 1.0)
+    z_back, z_front = v[:, 2].min(), v[:, 2].max()
+    outward = np.c_[v[:, 0], np.zeros(len(v)), v[:, 2] - z_back]
+    outward /= np.maximum(np.linalg.norm(outward, axis=1, keepdims=True), 1e-9)
+    labial = (n * outward).sum(1) > 0.3
+    across = np.linalg.norm(v[:, None, [0, 2]] - v[None, :, [0, 2]], axis=2) < 12.0
+    height = -v[:, 1] if upper else v[:, 1]
+    drop = np.where(across, height[None, :], -np.inf).max(axis=1) - height
+    u = np.where(
+        labial,
+        np.interp(drop, [0.0, *TEETH_OUTER_MM], [TEETH_U_EDGE, TEETH_U_TOOTH, 0.0]),
+        np.interp(drop, [0.0, TEETH_INNER_MM], [TEETH_U_EDGE, 1.0]),
+    )
+    depth = (z_front - v[:, 2]) / max(z_front - z_back, 1e-9)
+    u0, v0, u1, v1 = TEETH_PATCH
+    pu, pv = 0.06 * (u1 - u0), 0.15 * (v1 - v0)  # the patch's rims repeat its edges, for the filtering
+    return np.stack([u0 + pu + u * (u1 - u0 - 2 * pu), v0 + pv + depth * (v1 - v0 - 2 * pv)], axis=1).astype(np.float32)
+
+
+def paint_teeth(texture: np.ndarray) -> np.ndarray:
+    """The texture with the teeth's patch (TEETH_PATCH, see `teeth_uvs`) painted in."""
+    out = texture.copy()
+    size_v, size_u = out.shape[:2]
+    u0, v0, u1, v1 = TEETH_PATCH
+    c0, c1 = int(np.floor(u0 * size_u)), int(np.ceil(u1 * size_u))
+    r0, r1 = int(np.floor(v0 * size_v)), int(np.ceil(v1 * size_v))
+    pu, pv = 0.06 * (u1 - u0), 0.15 * (v1 - v0)
+    u = np.clip(((np.arange(c0, c1) + 0.5) / size_u - u0 - pu) / (u1 - u0 - 2 * pu), 0.0, 1.0)
+    depth = np.clip(((np.arange(r0, r1) + 0.5) / size_v - v0 - pv) / (v1 - v0 - 2 * pv), 0.0, 1.0)
+    knots = np.asarray(TEETH_LIGHT)
+    gum = np.clip((u - TEETH_GUM_U[0]) / (TEETH_GUM_U[1] - TEETH_GUM_U[0]), 0.0, 1.0)[:, None]
+    light = np.interp(u, *knots.T)[:, None]
+    # In shade the colour warms toward the mouth's red (the light there is what the mouth reflects).
+    tint = light + (1 - light) * np.asarray(TEETH_SHADE_TINT)
+    colour = (gum * np.asarray(TEETH_COLOR) + (1 - gum) * np.asarray(GUM_COLOR)) * light * tint
+    shade = np.interp(depth, [0.0, 1.0], [1.0, TEETH_BACK_LIGHT])
+    out[r0:r1, c0:c1] = np.clip(np.rint(shade[:, None, None] * colour[None]), 0, 255).astype(np.uint8)
+    return out
 
 
 def macro_target_weights(
@@ -238,19 +332,25 @@ def paint_skin_texture(src: AnnySource, size: int = TEXTURE_SIZE) -> np.ndarray:
     return np.clip(np.rint(tex), 0, 255).astype(np.uint8)
 
 
-def _brow_density(points: np.ndarray, eye_centre: np.ndarray) -> np.ndarray:
-    """How much eyebrow (0..1) each head-frame point (K, 3) mm carries, for the brow over the eye at
-    `eye_centre`: by the point's distance, seen from the front, from the brow's centre line."""
+def _brow_line(eye_centre: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The brow's centre line over the eye at `eye_centre` (BROW_LINE, mirrored for the right
+    brow), resampled every 0.25 mm of its length: (arc length (K,), points (K, 2) x, y mm, the
+    brow's half height (K,))."""
     side = 1.0 if eye_centre[0] > 0 else -1.0
     ctrl = np.asarray(BROW_LINE, np.float64)
-    # The centre line, resampled every 0.25 mm of its length, and the brow's half height along it.
     knots = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ctrl[:, :2], axis=0), axis=1))])
     t = np.arange(0.0, knots[-1] + 1e-9, 0.25)
     line = np.stack(
         [eye_centre[0] + side * np.interp(t, knots, ctrl[:, 0]), eye_centre[1] + np.interp(t, knots, ctrl[:, 1])],
         axis=1,
     )
-    half = 0.5 * np.interp(t, knots, ctrl[:, 2])
+    return t, line, 0.5 * np.interp(t, knots, ctrl[:, 2])
+
+
+def _brow_density(points: np.ndarray, eye_centre: np.ndarray) -> np.ndarray:
+    """How much eyebrow (0..1) each head-frame point (K, 3) mm carries, for the brow over the eye at
+    `eye_centre`: by the point's distance, seen from the front, from the brow's centre line."""
+    _, line, half = _brow_line(eye_centre)
     d2 = ((points[:, None, :2] - line[None]) ** 2).sum(-1)
     k = np.argmin(d2, axis=1)
     dist = np.sqrt(d2[np.arange(len(points)), k])
@@ -258,57 +358,228 @@ def _brow_density(points: np.ndarray, eye_centre: np.ndarray) -> np.ndarray:
     return density * (points[:, 2] > eye_centre[2])  # the face's front only, not the skull behind
 
 
+def brow_hairs(eye_centre: np.ndarray, seed: int = BROW_HAIR_SEED) -> list[tuple[np.ndarray, float]]:
+    """The hair strokes of the brow over the eye at `eye_centre`: (polyline (12, 2) x, y mm seen
+    from the front, from root to tip; opacity) each. Roots fall more often where the brow is tall
+    and in its middle third, nearer its centre line than its edges; each hair points along
+    BROW_HAIR_ANGLE at its place (the lower hairs a little more upward, the upper ones a little more
+    downward, so they meet along the middle as brows do) with a few degrees of scatter, and bends
+    toward the tail; hairs near the centre line are darker."""
+    side = 1.0 if eye_centre[0] > 0 else -1.0
+    rng = np.random.default_rng([seed, int(side > 0)])
+    t, line, half = _brow_line(eye_centre)
+    tangent = np.gradient(line, axis=0)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    normal *= np.sign(normal[:, 1:2])  # across the line, upward
+    frac = t / t[-1]
+    weight = half * np.interp(frac, [0.0, 0.1, 0.45, 0.75, 1.0], [0.7, 1.0, 1.15, 0.85, 0.45])
+    k = rng.choice(len(t), size=BROW_HAIRS, p=weight / weight.sum())
+    across = np.clip(rng.normal(0.0, 0.5, BROW_HAIRS), -1.0, 1.0)  # -1 the lower edge, 1 the upper
+    angle_table = np.asarray(BROW_HAIR_ANGLE)
+    angle = np.radians(
+        np.interp(frac[k], angle_table[:, 0], angle_table[:, 1]) - 12.0 * across + rng.normal(0.0, 7.0, BROW_HAIRS)
+    )
+    length = rng.uniform(*BROW_HAIR_LENGTH_MM, BROW_HAIRS) * np.interp(frac[k], [0.0, 0.15, 1.0], [0.7, 1.0, 0.9])
+    opacity = np.clip(0.55 + 0.4 * (1.0 - np.abs(across)) + rng.normal(0.0, 0.08, BROW_HAIRS), 0.3, 1.0)
+    u = np.linspace(0.0, 1.0, 12)[:, None]
+    hairs = []
+    for i in range(BROW_HAIRS):
+        d = np.array([side * np.cos(angle[i]), np.sin(angle[i])])
+        bend = np.array([side * np.sin(angle[i]), -np.cos(angle[i])])  # a quarter turn toward the tail
+        mid = line[k[i]] + across[i] * half[k[i]] * normal[k[i]]
+        root = mid - 0.4 * length[i] * d  # the stroke's body, not its root, at the sampled place
+        ctrl = root + 0.5 * length[i] * d
+        tip = root + length[i] * d + BROW_HAIR_BEND * length[i] * bend
+        curve = (1 - u) ** 2 * root + 2 * (1 - u) * u * ctrl + u**2 * tip  # quadratic Bezier
+        hairs.append((curve, float(opacity[i])))
+    return hairs
+
+
+def brow_hair_layer(eye_centre: np.ndarray, step: float = BROW_GRID_MM) -> tuple[np.ndarray, float, np.ndarray]:
+    """The brow's hairs (`brow_hairs`) drawn on a fine grid seen from the front: (the grid's lower
+    corner x, y mm, its step mm, the hairs' coverage (rows y, cols x) 0..1). Each hair is a stroke
+    BROW_HAIR_WIDTH_MM wide at the root tapering to a third at the tip, with a one-cell soft edge;
+    overlapping hairs combine as layers of paint (1 - the product of what each lets through)."""
+    hairs = brow_hairs(eye_centre)
+    pts = np.concatenate([h for h, _ in hairs])
+    lo = pts.min(0) - 1.0
+    shape = (np.ceil((pts.max(0) + 1.0 - lo) / step).astype(int) + 1)[::-1]
+    through = np.ones(shape, np.float64)
+    for curve, opacity in hairs:
+        c0, r0 = np.floor((curve.min(0) - BROW_HAIR_WIDTH_MM - lo) / step).astype(int)
+        c1, r1 = np.ceil((curve.max(0) + BROW_HAIR_WIDTH_MM - lo) / step).astype(int) + 1
+        gx, gy = np.meshgrid(lo[0] + step * np.arange(c0, c1), lo[1] + step * np.arange(r0, r1))
+        q = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        a, b = curve[:-1], curve[1:]
+        ab = b - a
+        s = np.clip(((q[:, None] - a[None]) * ab[None]).sum(-1) / (ab**2).sum(-1)[None], 0.0, 1.0)
+        dist = np.linalg.norm(q[:, None] - (a[None] + s[..., None] * ab[None]), axis=2)
+        j = np.argmin(dist, axis=1)
+        along = (j + s[np.arange(len(q)), j]) / len(ab)
+        half_width = 0.5 * BROW_HAIR_WIDTH_MM * (1.0 - (2.0 / 3.0) * along)
+        cover = np.clip((half_width - dist[np.arange(len(q)), j]) / step + 0.5, 0.0, 1.0)
+        through[r0:r1, c0:c1] *= 1.0 - opacity * cover.reshape(gx.shape)
+    return lo, step, 1.0 - through
+
+
+def _lookup(layer: tuple[np.ndarray, float, np.ndarray], xy: np.ndarray) -> np.ndarray:
+    """The layer's value at points (K, 2) mm (bilinear; 0 outside)."""
+    lo, step, grid = layer
+    f = (xy - lo) / step
+    c0, r0 = np.floor(f[:, 0]).astype(int), np.floor(f[:, 1]).astype(int)
+    fx, fy = f[:, 0] - c0, f[:, 1] - r0
+    out = np.zeros(len(xy))
+    for dr, dc, w in ((0, 0, (1 - fx) * (1 - fy)), (0, 1, fx * (1 - fy)), (1, 0, (1 - fx) * fy), (1, 1, fx * fy)):
+        r, c = r0 + dr, c0 + dc
+        ok = (r >= 0) & (r < grid.shape[0]) & (c >= 0) & (c < grid.shape[1])
+        out[ok] += w[ok] * grid[r[ok], c[ok]]
+    return out
+
+
+def brow_warp(uv: np.ndarray, centre) -> np.ndarray:
+    """Texture coordinates (K, 2) spread about the brows' `centre` (see BROW_WARP_RADII): in the
+    ellipse's normalised radius x, x -> GAIN x inside INNER, then linearly to 1 -> 1 (outside,
+    unchanged). A bijection of the plane, continuous, so no seam."""
+    radii = np.asarray(BROW_WARP_RADII, np.float64)
+    d = (np.asarray(uv, np.float64) - centre) / radii
+    x = np.linalg.norm(d, axis=1)
+    x0, k = BROW_WARP_INNER, BROW_WARP_GAIN
+    m = (1 - k * x0) / (1 - x0)
+    y = np.where(x < x0, k * x, np.where(x < 1, k * x0 + m * (x - x0), x))
+    scale = np.where(x > 1e-12, y / np.maximum(x, 1e-12), k)
+    return (centre + d * scale[:, None] * radii).astype(np.float32)
+
+
+def spread_brow_uvs(uvs: np.ndarray, skin_rows: slice, skin_tris: np.ndarray, vertices_mm: np.ndarray, eyes) -> tuple:
+    """The skin's texture coordinates with the brows' surroundings spread (`brow_warp`) about the
+    mean coordinate of the rows on the brows' bands: (new uvs (N, 2), the centre). Only the rows
+    of the face's texture island move (the brows' lower edges that lie on the lids' islands have
+    0.7 mm texels there already); no other island's texel may lie in the ellipse."""
+    v = np.asarray(vertices_mm, np.float64)
+    rows = np.arange(skin_rows.start, skin_rows.stop)
+    on_brow = np.zeros(len(uvs), bool)
+    for eye in eyes:
+        on_brow[rows] |= _brow_density(v[rows], np.asarray(eye, np.float64)) > 0.5
+    # The island: rows joined through skin triangles to the brows' rows.
+    parent = np.arange(len(uvs))
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for t in skin_tris:
+        r = [find(int(i)) for i in t]
+        for o in r:
+            parent[o] = min(r)
+    roots = np.array([find(i) for i in range(len(uvs))])
+    ids, counts = np.unique(roots[on_brow], return_counts=True)
+    island = roots == ids[np.argmax(counts)]  # the face's (the lids' own islands are finer already)
+    on_brow &= island
+    centre = uvs[on_brow].astype(np.float64).mean(axis=0)
+    inside = np.linalg.norm((uvs - centre) / np.asarray(BROW_WARP_RADII), axis=1) < 1.0 + 1e-6
+    inside[: skin_rows.start] = inside[skin_rows.stop :] = False  # the skin's texels alone share the texture
+    if (inside & ~island).any():
+        raise AssertionError("the brows' texture warp would cover texels of another texture island")
+    out = uvs.copy()
+    out[island] = brow_warp(uvs[island], centre)
+    return out, centre
+
+
+def _sample(texture: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Bilinear texture lookup (K, 3) float at texture coordinates (K, 2) (v down)."""
+    size_v, size_u = texture.shape[:2]
+    x = np.clip(uv[:, 0] * size_u - 0.5, 0, size_u - 1.001)
+    y = np.clip(uv[:, 1] * size_v - 0.5, 0, size_v - 1.001)
+    x0, y0 = x.astype(int), y.astype(int)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    t = texture.astype(np.float64)
+    return (
+        t[y0, x0] * (1 - fx) * (1 - fy)
+        + t[y0, x0 + 1] * fx * (1 - fy)
+        + t[y0 + 1, x0] * (1 - fx) * fy
+        + t[y0 + 1, x0 + 1] * fx * fy
+    )
+
+
 def paint_eyebrows(
-    texture: np.ndarray, vertices_mm: np.ndarray, uvs: np.ndarray, triangles: np.ndarray, eye_centres
+    texture: np.ndarray,
+    vertices_mm: np.ndarray,
+    uvs: np.ndarray,
+    triangles: np.ndarray,
+    eye_centres,
+    base_uvs: np.ndarray | None = None,
 ) -> np.ndarray:
     """The skin texture with both eyebrows painted in: every texel of the skin triangles over a
-    brow (their rest positions `vertices_mm`, texture coordinates `uvs`, v down) takes the brow's
-    colour by its density (`_brow_density`)."""
+    brow (their rest positions `vertices_mm`, texture coordinates `uvs`, v down) takes a faint
+    tint of the brow's flat shape (`_brow_density`, BROW_TINT_OPACITY) and over it the brow's
+    hairs (`brow_hair_layer`), each by its coverage of the texel. Where a vertex's `uvs` differ
+    from its `base_uvs`, its triangles' texels first take
+    the skin's colour at the base coordinates (`spread_brow_uvs`)."""
     size_v, size_u = texture.shape[:2]
-    alpha = np.zeros((size_v, size_u), np.float64)
-    ctrl = np.asarray(BROW_LINE)
+    base = texture.astype(np.float64)
+    tint = np.zeros((size_v, size_u), np.float64)
+    hair = np.zeros((size_v, size_u), np.float64)
     v = np.asarray(vertices_mm, np.float64)
+    base_uvs = uvs if base_uvs is None else base_uvs
+    moved = np.any(uvs != base_uvs, axis=1)
+    remapped = moved[triangles].any(axis=1)
+    layers = [brow_hair_layer(np.asarray(eye, np.float64)) for eye in eye_centres]
+    corners = v[triangles]  # (T, 3, 3)
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    facing = normal[:, 2] > 0.25 * np.linalg.norm(normal, axis=1)  # not the eye socket's inside
+    near = np.zeros(len(triangles), bool)
     for eye in eye_centres:
-        eye = np.asarray(eye, np.float64)
-        side = 1.0 if eye[0] > 0 else -1.0
-        xs = eye[0] + side * ctrl[:, 0]
-        lo = np.array([xs.min() - 5, eye[1] + ctrl[:, 1].min() - 8])
-        hi = np.array([xs.max() + 5, eye[1] + ctrl[:, 1].max() + 8])
-        corners = v[triangles]  # (T, 3, 3)
-        normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-        facing = normal[:, 2] > 0.25 * np.linalg.norm(normal, axis=1)  # not the eye socket's inside
-        near = (
+        _, line, half = _brow_line(np.asarray(eye, np.float64))
+        lo, hi = line.min(0) - half.max() - 8.0, line.max(0) + half.max() + 8.0
+        near |= (
             (corners[:, :, :2].max(1) > lo).all(1)
             & (corners[:, :, :2].min(1) < hi).all(1)
             & (corners[:, :, 2].max(1) > eye[2])
             & facing
         )
-        for tri in triangles[near]:
-            q = uvs[tri].astype(np.float64) * [size_u, size_v]  # texel units
-            c0, r0 = np.floor(q.min(0) - 1).astype(int)
-            c1, r1 = np.ceil(q.max(0) + 1).astype(int)
-            cols, rows = np.meshgrid(np.arange(max(c0, 0), min(c1, size_u)), np.arange(max(r0, 0), min(r1, size_v)))
-            m = np.array([q[1] - q[0], q[2] - q[0]]).T
-            if abs(np.linalg.det(m)) < 1e-9:
-                continue
-            # Each texel's coverage: the density averaged over SUB x SUB samples in it (a box filter,
-            # so the bilinear lookup shows a soft edge, not a staircase of texels).
-            sub = (np.arange(BROW_SUBSAMPLES) + 0.5) / BROW_SUBSAMPLES
-            su, sv = (g.ravel() for g in np.meshgrid(sub, sub))
-            pix = np.stack([cols.ravel()[:, None] + su, rows.ravel()[:, None] + sv], -1).reshape(-1, 2)
-            b12 = np.linalg.solve(m, (pix - q[0]).T).T
-            bary = np.c_[1 - b12.sum(1), b12]
-            # Samples up to about a texel outside the triangle too, so filtering finds no skin seam.
-            inside = bary.min(1) > -1.0 / max(np.abs(m).max(), 1.0)
-            if not inside.any():
-                continue
-            dens = np.zeros(len(pix))
-            dens[inside] = _brow_density(bary[inside] @ v[tri], eye)
-            dens = dens.reshape(-1, len(su)).mean(1)
-            r, c = rows.ravel(), cols.ravel()
-            alpha[r, c] = np.maximum(alpha[r, c], dens)
-    a = (BROW_OPACITY * alpha)[..., None]
-    out = texture.astype(np.float64) * (1 - a) + np.asarray(BROW_COLOR, np.float64) * a
+    sub = (np.arange(BROW_SUBSAMPLES) + 0.5) / BROW_SUBSAMPLES
+    su, sv = (g.ravel() for g in np.meshgrid(sub, sub))
+    for tri, is_remapped in zip(triangles[near | remapped], remapped[near | remapped]):
+        q = uvs[tri].astype(np.float64) * [size_u, size_v]  # texel units
+        c0, r0 = np.floor(q.min(0) - 1).astype(int)
+        c1, r1 = np.ceil(q.max(0) + 1).astype(int)
+        cols, rows = np.meshgrid(np.arange(max(c0, 0), min(c1, size_u)), np.arange(max(r0, 0), min(r1, size_v)))
+        m = np.array([q[1] - q[0], q[2] - q[0]]).T
+        if abs(np.linalg.det(m)) < 1e-9 or cols.size == 0:
+            continue
+        # Each texel's coverage: averaged over SUB x SUB samples in it (a box filter, so the
+        # bilinear lookup shows a soft edge, not a staircase of texels).
+        pix = np.stack([cols.ravel()[:, None] + su, rows.ravel()[:, None] + sv], -1).reshape(-1, 2)
+        b12 = np.linalg.solve(m, (pix - q[0]).T).T
+        bary = np.c_[1 - b12.sum(1), b12]
+        # Samples up to about a texel outside the triangle too, so filtering finds no skin seam.
+        inside = bary.min(1) > -1.0 / max(np.abs(m).max(), 1.0)
+        if not inside.any():
+            continue
+        r, c = rows.ravel(), cols.ravel()
+        if is_remapped:
+            seen = inside.reshape(-1, len(su)).any(1)
+            colour = _sample(texture, bary[inside] @ base_uvs[tri].astype(np.float64))
+            acc = np.zeros((len(pix), 3))
+            acc[inside] = colour
+            n_in = inside.reshape(-1, len(su)).sum(1)
+            mean = acc.reshape(-1, len(su), 3).sum(1) / np.maximum(n_in, 1)[:, None]
+            base[r[seen], c[seen]] = mean[seen]
+        p = bary[inside] @ v[tri]
+        for eye, layer in zip(eye_centres, layers):
+            eye = np.asarray(eye, np.float64)
+            dens, strokes = np.zeros(len(pix)), np.zeros(len(pix))
+            dens[inside] = _brow_density(p, eye)
+            strokes[inside] = _lookup(layer, p[:, :2]) * (p[:, 2] > eye[2])
+            tint[r, c] = np.maximum(tint[r, c], dens.reshape(-1, len(su)).mean(1))
+            hair[r, c] = np.maximum(hair[r, c], strokes.reshape(-1, len(su)).mean(1))
+    out = base
+    for alpha, color in ((BROW_TINT_OPACITY * tint, BROW_COLOR), (hair, BROW_HAIR_COLOR)):
+        a = alpha[..., None]
+        out = out * (1 - a) + np.asarray(color, np.float64) * a
     return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 
@@ -394,9 +665,22 @@ def build_head(
         offsets.append(len(fu_index))
     log(f"face units: 52, {offsets[-1]} vertex deltas; largest delta outside the head {dropped * MM_PER_DM:.2f} mm")
 
-    texture = paint_skin_texture(src, texture_size)
+    for name in ("teeth_upper", "teeth_lower"):
+        (r0, r1), (t0, t1) = parts[name]["vertices"], parts[name]["triangles"]
+        uvs[r0:r1] = teeth_uvs(vertices_mm[r0:r1], tris[t0:t1] - r0, upper=name == "teeth_upper")
+    # The teeth's patch must lie where no skin texel is; the brows' surroundings spread out.
+    eyes = [joints_mm["eye_left"], joints_mm["eye_right"]]
+    skin_rows = slice(*parts["skin"]["vertices"])
     skin_tris = tris[slice(*parts["skin"]["triangles"])]
-    texture = paint_eyebrows(texture, vertices_mm, uvs, skin_tris, [joints_mm["eye_left"], joints_mm["eye_right"]])
+    u0, v0, u1, v1 = TEETH_PATCH
+    margin = 4.0 / texture_size
+    su, sv = uvs[skin_rows].T
+    if ((su > u0 - margin) & (su < u1 + margin) & (sv > v0 - margin) & (sv < v1 + margin)).any():
+        raise AssertionError(f"the teeth's texture patch {TEETH_PATCH} overlaps the skin's texture")
+    base_uvs = uvs.copy()
+    uvs, _ = spread_brow_uvs(uvs, skin_rows, skin_tris, vertices_mm, eyes)
+    texture = paint_teeth(paint_skin_texture(src, texture_size))
+    texture = paint_eyebrows(texture, vertices_mm, uvs, skin_tris, eyes, base_uvs)
     arrays = {
         "vertices": vertices_mm,
         "uvs": uvs,
