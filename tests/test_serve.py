@@ -420,6 +420,12 @@ def test_viewer_mesh_morphs_are_the_direct_retargeting(server):
     assert not arrays["tongue"][~at].any() and arrays["tongue"][at].max(axis=0) == pytest.approx([1, 1])
     assert header["tongue_poses"] == {k: list(v) for k, v in TONGUE_POSES.items()}
     assert arrays["index"].max() < header["vertices"]
+    # The teeth's shade is baked into the skin texture: the page draws them textured, at their UVs.
+    for name in ("teeth_upper", "teeth_lower"):
+        teeth = next(m for m in header["meshes"] if m["name"] == name)
+        rows = slice(teeth["first_vertex"], teeth["first_vertex"] + teeth["vertex_count"])
+        assert teeth["kind"] == "skin"
+        np.testing.assert_allclose(arrays["uv"][rows], head.uvs[head.part(name).vertex_slice], atol=1e-6)
     total = sum(m["index_count"] for m in header["meshes"])
     assert total == arrays["index"].size
 

@@ -125,7 +125,9 @@ def build_viewer_mesh(head: HeadAsset, db: MotionDatabase, retargeter: Retargete
         s = p.vertex_slice
         m = head.materials[p.material]
         tri = head.triangles[p.triangle_slice] - s.start
-        kind = {"skin": "skin", "eye": "eye"}.get(p.material, "shaded")
+        # A textured material (the skin; the teeth, their shade baked into the skin's texture) is
+        # drawn as skin, as the video renderer does.
+        kind = "skin" if m.get("texture") else {"eye": "eye"}.get(p.material, "shaded")
         add(
             name,
             head.vertices[s],
