@@ -533,9 +533,9 @@ def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
     )
     try:
         deadline = time.monotonic() + 120
-        tmp = []
+        tmp = []  # ffmpeg's output (in a folder of its own until it is moved beside o.mp4)
         while time.monotonic() < deadline and proc.poll() is None:
-            tmp = [p for p in outdir.iterdir() if p.name.startswith(".o.mp4.") and p.stat().st_size > 0]
+            tmp = [p for p in map(Path, _child_ffmpeg_outputs(proc.pid)) if p.is_file() and p.stat().st_size > 0]
             if tmp:
                 break
             time.sleep(0.05)
@@ -555,6 +555,22 @@ def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
     assert out.read_bytes() == b"the old video"
     assert sorted(p.name for p in outdir.iterdir()) == ["o.mp4"]
     assert _procs_mentioning(str(tmp[0])) == []  # ffmpeg stopped too
+    assert not tmp[0].parent.exists()  # and its folder is gone
+
+
+def _child_ffmpeg_outputs(pid: int) -> list:
+    """The output files (last argument) of the ffmpeg processes whose parent is `pid`."""
+    found = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+                args = (d / "cmdline").read_bytes().split(b"\0")
+            except (OSError, ValueError, IndexError):
+                continue
+            if ppid == pid and args and args[0].endswith(b"ffmpeg") and len(args) > 1:
+                found.append(os.fsdecode([a for a in args if a][-1]))
+    return found
 
 
 class _Interrupting:

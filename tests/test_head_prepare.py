@@ -36,3 +36,27 @@ def test_a_tts_start_that_fails_is_raised_at_first_use_and_close_is_clean(monkey
     started = TalkingHead()
     started.prepare(None)
     started.close()  # never used: the started process is closed too
+
+
+@pytest.mark.festival
+@needs_festival
+def test_the_ffmpeg_started_ahead_is_used_and_the_next_one_started(tmp_path):
+    with TalkingHead() as head:
+        head.prepare("mask", (160, 120))
+        first = head._encoder
+        assert first is not None and first.alive  # started by prepare, for the first video
+        utt = head.say("Bin blue at f two now.")
+        head.write_video(utt, tmp_path / "a.mp4", size=(160, 120), face="mask")
+        assert not first.alive and not first.output.parent.exists()  # it wrote a.mp4
+        second = head._encoder
+        assert second is not None and second.alive and second is not first  # for the next one
+        head.encoder_ahead = False
+        head.write_video(utt, tmp_path / "b.mp4", size=(160, 120), face="mask", encoding="small")
+        assert not second.alive and head._encoder is None  # other settings: replaced, none after
+        head.encoder_ahead = True
+        head.write_video(utt, tmp_path / "c.mp4", size=(160, 120), face="mask")
+        third = head._encoder
+        assert third is not None and third.alive
+    assert not third.alive and not third.output.parent.exists()  # close() stopped it
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.mp4", "b.mp4", "c.mp4"]
+    assert all((tmp_path / n).stat().st_size > 0 for n in ("a.mp4", "b.mp4", "c.mp4"))

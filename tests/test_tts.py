@@ -324,3 +324,26 @@ def test_speech_from_recording(tmp_path):
         tts.speech_from_recording(wav, "  ")
     with pytest.raises(InputError, match="no such file"):
         tts.speech_from_recording(tmp_path / "none.wav", "hello")
+
+
+@pytest.mark.festival
+@needs_festival
+def test_festival_starts_with_a_small_heap_and_falls_back_to_its_default(monkeypatch):
+    with Festival("kal") as f:  # the shipped heap: a tenth of Festival's default
+        assert f._heap == tts.FESTIVAL_HEAP["kal"]
+        _check_speech(f.synthesize_sentence("Bin blue at f two now."))
+    # Too small to load the voice (Festival crashes at start): started again with its default.
+    monkeypatch.setitem(tts.FESTIVAL_HEAP, "kal", 40_000)
+    with Festival("kal") as f:
+        assert f._heap is None and f.starts == 2
+        _check_speech(f.synthesize_sentence("Bin blue at f two now."))
+    # Enough for the voice, too little for a long sentence ("ran out of storage"): the sentence
+    # is synthesised by a process with the default heap.
+    monkeypatch.setitem(tts.FESTIVAL_HEAP, "kal", 45_000)
+    long = ("bin blue at f two now please place red by g nine again lay green with s four soon " * 20)[:1580]
+    with Festival("kal") as f:
+        assert f._heap == 45_000
+        speech = f.synthesize_sentence(long)
+        assert f._heap is None and f.starts == 2
+        _check_speech(speech)
+        assert len(speech.samples) / speech.rate > 60

@@ -289,3 +289,72 @@ def test_a_known_colour_frame_keeps_its_colour_in_the_video(tmp_path):
     rgb = decoded(out)[0].astype(int)
     assert np.abs(rgb[:, 40:] - (219, 160, 130)).max() <= 3
     assert np.abs(rgb[:, :24] - (26, 28, 33)).max() <= 3
+
+
+def _decoded_audio(path) -> np.ndarray:
+    res = subprocess.run(
+        ["ffmpeg", "-v", "error", "-i", str(path), "-f", "s16le", "-ac", "1", "-ar", "16000", "-"],
+        capture_output=True,
+        check=True,
+    )
+    return np.frombuffer(res.stdout, "<i2")
+
+
+def test_an_encoder_started_ahead_writes_the_same_video(tmp_path):
+    wav = tmp_path / "a.wav"
+    make_wav(wav, 0.8)
+    enc = video.Encoder(64, 48, 25, audio=True)
+    pid = enc.proc.pid
+    assert enc.alive
+    files = {}
+    for name, encoder in (("ahead.mp4", enc), ("own.mp4", None)):
+        with video.VideoWriter(tmp_path / name, 64, 48, 25, audio_wav=wav, encoder=encoder) as vw:
+            if encoder is not None:
+                assert vw._proc.pid == pid  # the one started ahead, not a new one
+            for i in range(vw.frames_needed):
+                vw.write(frame(i))
+        files[name] = tmp_path / name
+    assert not enc.alive and not enc.output.parent.exists()  # used up, its folder removed
+    a, b = (decoded(files[n]) for n in ("ahead.mp4", "own.mp4"))
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(_decoded_audio(files["ahead.mp4"]), _decoded_audio(files["own.mp4"]))
+    assert leftovers(tmp_path) == ["a.wav", "ahead.mp4", "own.mp4"]
+
+
+def test_an_encoder_for_other_settings_is_replaced(tmp_path):
+    enc = video.Encoder(64, 48, 25, audio=True)  # with sound; the writer has none, and 10 fps
+    with video.VideoWriter(tmp_path / "v.mp4", 64, 48, 10, encoder=enc) as vw:
+        assert vw._proc.pid != enc.proc.pid
+        for i in range(5):
+            vw.write(frame(i))
+    assert not enc.alive and not enc.output.parent.exists()  # the mismatching one was stopped
+    assert int(probe(tmp_path / "v.mp4")["video"]["nb_frames"]) == 5
+    with pytest.raises(InputError, match="unknown encoding"):
+        video.VideoWriter(tmp_path / "w.mp4", 64, 48, 10, encoding="tiny")
+    assert leftovers(tmp_path) == ["v.mp4"]
+
+
+def test_the_small_encoding_is_smaller_and_both_are_close_to_the_frames(tmp_path):
+    y, x = np.mgrid[0:48, 0:64]
+    texture = 60 * np.sin(x / 3.0) * np.cos(y / 2.5) + 20 * np.sin((x + 2 * y) / 1.3)  # detail to code
+    base = np.clip(texture[..., None] + [120, 100, 90], 0, 255).astype(np.uint8)
+    sizes = {}
+    for encoding in video.ENCODINGS:
+        out = tmp_path / f"{encoding}.mp4"
+        with video.VideoWriter(out, 64, 48, 25, encoding=encoding) as vw:
+            for i in range(10):
+                vw.write(np.roll(base, i, axis=1))
+        sizes[encoding] = out.stat().st_size
+        frames = decoded(out)
+        assert len(frames) == 10
+        assert np.abs(frames[3].astype(int) - np.roll(base, 3, axis=1)).mean() < 4
+    assert sizes["small"] < sizes["fast"]
+
+
+def test_an_unused_encoder_is_killed_with_its_folder():
+    enc = video.Encoder(64, 48, 25, audio=True)
+    folder, proc = enc.output.parent, enc.proc
+    assert folder.is_dir() and proc.poll() is None
+    enc.kill()
+    enc.kill()  # idempotent
+    assert proc.poll() is not None and not folder.exists() and not enc.alive

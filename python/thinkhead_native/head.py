@@ -34,7 +34,7 @@ from .face.head.renderer import HeadRenderer, phones_at, play_head
 from .face.head.retarget import Retargeter
 from .face.render import Renderer, play
 from .face.render.life import MaskLife
-from .face.video import VideoWriter
+from .face.video import DEFAULT_ENCODING, Encoder, VideoWriter, encoder_key
 from .motion.database import MotionDatabase
 from .motion.generator import Generator, GeneratorOptions, Motion
 from .motion.life import LifeTrack
@@ -177,6 +177,10 @@ class TalkingHead:
         self._head_parts = None  # (asset, retargeter, rest points), loaded on first use
         self._head_life: HeadLife | None = None
         self._tmp = tempfile.TemporaryDirectory(prefix="thinkhead-")
+        self._encoder: Encoder | None = None  # an ffmpeg started ahead for the next video
+        #: After each `write_video`, start the ffmpeg of the next one (its start-up, 50-90 ms of
+        #: CPU, then happens between videos); False for a caller that writes one video.
+        self.encoder_ahead = True
         self._count = 0
         self._lock = threading.RLock()
 
@@ -193,23 +197,49 @@ class TalkingHead:
         return tts.Festival(self.voice) if self.tts_name == "festival" else tts.Espeak(self.voice)
 
     def prepare(
-        self, face: str | None = DEFAULT_FACE, size=DEFAULT_SIZE, backend: str | None = None, tts: bool | Future = True
+        self,
+        face: str | None = DEFAULT_FACE,
+        size=DEFAULT_SIZE,
+        backend: str | None = None,
+        tts: bool | Future = True,
+        fps: float = DEFAULT_FPS,
+        encoding: str = DEFAULT_ENCODING,
     ) -> None:
         """Do the one-time set-up now, the pieces side by side: the TTS process starts in the
-        background (Festival's start is mostly its own process loading the voice) while this
+        background (Festival's start is mostly its own process loading the voice) and so does
+        the ffmpeg of the first video (at `size`, `fps`, `encoding`, with sound), while this
         thread loads the head and sets up the renderer for `face` at `size` (None: no
-        renderer). Errors of the TTS start are raised at its first use, as without `prepare`;
-        tts=False leaves the TTS alone (timing files, recordings); a Future (of an engine for
-        this head's voice, started by the caller even earlier) is adopted as the starting TTS."""
+        renderer, no ffmpeg). Errors of the TTS start are raised at its first use, as without
+        `prepare`; tts=False leaves the TTS alone (timing files, recordings); a Future (of an
+        engine for this head's voice, started by the caller even earlier) is adopted as the
+        starting TTS."""
         if isinstance(tts, Future) and self._tts is None and self._tts_starting is None:
             self._tts_starting = tts
         elif tts is True and self._tts is None and self._tts_starting is None:
             self._tts_starting = self._pool().submit(self._make_tts)
         if face is not None:
+            self._start_encoder(size, fps, True, encoding)
+        if face is not None:
             if check_face(face) == "head":
                 self.head_renderer(size, backend)
             else:
                 self.renderer(size, backend)
+
+    def _start_encoder(self, size, fps: float, audio: bool, encoding: str) -> None:
+        """Have an ffmpeg started for the next video of these settings (kept if it has one)."""
+        key = encoder_key(int(size[0]), int(size[1]), fps, audio, encoding=encoding)
+        if self._encoder is not None and self._encoder.alive and self._encoder.key == key:
+            return
+        self._drop_encoder()
+        try:
+            self._encoder = Encoder(int(size[0]), int(size[1]), fps, audio, encoding=encoding)
+        except Exception:  # no ffmpeg: `write_video` says so when it is needed
+            self._encoder = None
+
+    def _drop_encoder(self) -> None:
+        encoder, self._encoder = self._encoder, None
+        if encoder is not None:
+            encoder.kill()
 
     def _pool(self) -> ThreadPoolExecutor:
         if self._executor is None:
@@ -449,11 +479,13 @@ class TalkingHead:
         backend: str | None = None,
         texture: bool = True,
         face: str = DEFAULT_FACE,
+        encoding: str = DEFAULT_ENCODING,
     ) -> Path:
         """Render the utterance and mux it with its sound into an H.264/AAC MP4 (atomically).
 
         face="head": the whole head (`texture` does not apply); "mask": the database's face mesh
-        with the speaker's texture (or plain skin with texture=False)."""
+        with the speaker's texture (or plain skin with texture=False). encoding: "fast" (the
+        default) or "small" (face.video.ENCODINGS)."""
         t0 = time.perf_counter()
         if check_face(face) == "head":
             hr = self.head_renderer(size, backend)
@@ -481,13 +513,18 @@ class TalkingHead:
                     return
                 yield item
 
-        with VideoWriter(path, int(size[0]), int(size[1]), fps, audio_wav=utt.wav_path) as vw:
+        encoder, self._encoder = self._encoder, None  # started ahead; VideoWriter checks it fits
+        with VideoWriter(
+            path, int(size[0]), int(size[1]), fps, audio_wav=utt.wav_path, encoding=encoding, encoder=encoder
+        ) as vw:
             # Frame k+1 is drawn while frame k is piped to ffmpeg (two buffers, a writer thread).
             vw.write_rendered(timed, timed_items())
         # Wall-clock shares: drawing (retargeting included), then the rest (waits on the pipe,
         # ffmpeg's finish, the rename): together the call's wall time.
         utt.seconds["render"] = drawing[0]
         utt.seconds["encode"] = time.perf_counter() - t0 - drawing[0]
+        if self.encoder_ahead:
+            self._start_encoder(size, fps, utt.wav_path is not None, encoding)
         return Path(path)
 
     @_serialised
@@ -552,6 +589,7 @@ class TalkingHead:
         for r in self._renderers.values():
             r.close()
         self._renderers.clear()
+        self._drop_encoder()
         if self._tts_starting is not None:
             try:
                 self._tts = self._tts_starting.result()

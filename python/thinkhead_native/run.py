@@ -94,6 +94,13 @@ def parser() -> argparse.ArgumentParser:
     out.add_argument(
         "--no-texture", action="store_true", help="with --face mask: plain skin instead of the speaker's face"
     )
+    out.add_argument(
+        "--encoding",
+        choices=("fast", "small"),
+        default="fast",
+        help="x264 settings: fast (default: ultrafast, crf 21) or small (veryfast, crf 18: a file about "
+        "a third the size, for more CPU)",
+    )
     out.add_argument("--window", action="store_true", help="play it live in a GLFW window (needs a display)")
     for kind, what in EXPORTS.items():
         out.add_argument(f"--export-{kind}", metavar="FILE", help=what)
@@ -233,14 +240,16 @@ def _main(argv, starting, warm=None):
     voice = args.voice or ("kal" if args.tts == "festival" else "en")
     options = generator.options_from_flags(args)
     with TalkingHead(args.db, voice=voice, tts=args.tts, options=options, life=life_options(args)) as head:
+        head.encoder_ahead = False  # one video: no ffmpeg started for a next one
+        video = dict(fps=args.fps, encoding=args.encoding)
         if warm is not None:
             warm.join()  # the software GL is set up: the renderer's context comes next
         # Festival starts in the background while the head and the renderer are set up.
         if starting is not None and (args.voice or "kal") == head.voice:
             starting.adopted = True  # closed by the head from now on
-            head.prepare(args.face if output else None, args.size, tts=starting)
+            head.prepare(args.face if output else None, args.size, tts=starting, **video)
         else:
-            head.prepare(args.face if output else None, args.size, tts=not (args.timing or args.audio))
+            head.prepare(args.face if output else None, args.size, tts=not (args.timing or args.audio), **video)
         startup = process_seconds()
         if args.timing:
             utt = head.from_timing(args.timing, args.audio)
@@ -252,7 +261,7 @@ def _main(argv, starting, warm=None):
         # last of them is written (a failing export must not leave the video).
         with all_or_nothing():
             if output:
-                head.write_video(utt, output, fps=args.fps, size=args.size, texture=not args.no_texture, face=args.face)
+                head.write_video(utt, output, size=args.size, texture=not args.no_texture, face=args.face, **video)
             if exports:
                 t1 = time.perf_counter()
                 written = head.export(utt, exports, fps=args.fps, description=description)

@@ -23,8 +23,11 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import math
+import os
+import shutil
 import subprocess
 import tempfile
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -34,6 +37,13 @@ from .. import _render
 from ..audio import wav_duration
 from ..errors import InputError, ToolError
 from ..files import atomic_output, find_program, one_line_reason
+
+#: x264's (preset, crf) per encoding. "fast", the default: ultrafast at crf 21, about 40 % of
+#: veryfast's CPU for the head's frames and a closer picture (PSNR 52.6 against 49.2 dB, SSIM
+#: 0.9973 against 0.9967 for 55 frames of the head) in a file about 2.6x as large (about 1.2 Mbit/s
+#: at 640x480); "small": veryfast at crf 18, the former default (docs/performance.md).
+ENCODINGS = {"fast": ("ultrafast", 21), "small": ("veryfast", 18)}
+DEFAULT_ENCODING = "fast"
 
 
 def _rate(fps: float):
@@ -46,11 +56,153 @@ def _rate(fps: float):
     return f.numerator, f.denominator
 
 
+def _check_size_rate(width, height, fps) -> float:
+    for name, v in (("width", width), ("height", height)):
+        if not isinstance(v, (int, np.integer)) or v < 2 or v % 2:
+            raise InputError(f"video {name} must be a positive even integer (H.264 yuv420p), got {v!r}")
+    try:
+        fps_f = float(fps)
+    except (TypeError, ValueError):
+        raise InputError(f"fps must be a number, got {fps!r}") from None
+    if not (math.isfinite(fps_f) and 0 < fps_f <= 1000):
+        raise InputError(f"fps must be in (0, 1000], got {fps!r}")
+    return fps_f
+
+
+class Encoder:
+    """A started ffmpeg waiting for one video: I420 frames on its stdin, the sound (a WAV file's
+    bytes) on a second pipe, the MP4 written into a temporary folder of its own.
+
+    Made by `VideoWriter` when it is given none; made ahead (`TalkingHead.prepare`, or after a
+    video for the next one) it takes ffmpeg's start-up off the path from text to file: loading
+    its 200-odd shared libraries costs 50-90 ms of CPU before it reads a frame. One video each;
+    `kill()` one that is not used (the process also ends when its pipes close with its parent).
+    """
+
+    def __init__(
+        self,
+        width: int,
+        height: int,
+        fps: float,
+        audio: bool = True,
+        *,
+        encoding: str = DEFAULT_ENCODING,
+        crf: int | None = None,
+        preset: str | None = None,
+        threads: int | None = None,
+        tune: str | None = None,
+        audio_bitrate: str = "128k",
+    ):
+        fps_f = _check_size_rate(width, height, fps)
+        #: What the encoder was started for: a VideoWriter uses it only for the same.
+        self.key = encoder_key(
+            width,
+            height,
+            fps_f,
+            audio,
+            encoding=encoding,
+            crf=crf,
+            preset=preset,
+            threads=threads,
+            tune=tune,
+            audio_bitrate=audio_bitrate,
+        )
+        rate, preset, crf = self.key[2], self.key[4], self.key[5]
+        exe = find_program("ffmpeg", "ffmpeg", "needed to encode the video")
+        self._dir = Path(tempfile.mkdtemp(prefix="thinkhead-video-"))
+        self.output = self._dir / "video.mp4"
+        self.log = tempfile.TemporaryFile()
+        self._audio_fd: int | None = None
+        cmd = [exe, "-hide_banner", "-nostats", "-loglevel", "error", "-y"]
+        cmd += ["-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{int(width)}x{int(height)}"]
+        cmd += ["-framerate", f"{rate[0]}/{rate[1]}", "-i", "pipe:0"]
+        read_fd = None
+        if audio:
+            read_fd, self._audio_fd = os.pipe()
+            cmd += ["-f", "wav", "-i", f"pipe:{read_fd}", "-map", "0:v:0", "-map", "1:a:0"]
+        cmd += ["-c:v", "libx264", "-preset", preset, "-crf", str(crf), "-pix_fmt", "yuv420p"]
+        if tune:
+            cmd += ["-tune", tune]
+        if threads is not None:
+            cmd += ["-threads", str(int(threads))]
+        if audio:
+            cmd += ["-c:a", "aac", "-b:a", audio_bitrate]
+        cmd += ["-movflags", "+faststart", "-f", "mp4", str(self.output)]
+        try:
+            self.proc = subprocess.Popen(
+                cmd,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.DEVNULL,
+                stderr=self.log,
+                pass_fds=() if read_fd is None else (read_fd,),
+            )
+        except OSError as exc:
+            self.kill()
+            raise ToolError(f"cannot start ffmpeg: {exc}") from None
+        finally:
+            if read_fd is not None:
+                os.close(read_fd)
+        # Pipes of a few frames instead of 64 KiB: fewer wake-ups of ffmpeg per frame.
+        assert self.proc.stdin is not None  # started with stdin=PIPE
+        for fd in (self.proc.stdin.fileno(), self._audio_fd):
+            if fd is not None:
+                with contextlib.suppress(OSError, AttributeError):
+                    fcntl.fcntl(fd, fcntl.F_SETPIPE_SZ, 1 << 20)
+
+    @property
+    def alive(self) -> bool:
+        """Started and not yet ended (nor killed)."""
+        return getattr(self, "proc", None) is not None and self.proc.poll() is None and self._dir.is_dir()
+
+    def send_audio(self, wav) -> None:
+        """Copy the WAV file into ffmpeg's sound pipe on a thread (ffmpeg reads it as it needs
+        it, between the frames), then close the pipe."""
+        fd, self._audio_fd = self._audio_fd, None
+        if fd is None:
+            return
+
+        def copy():
+            try:
+                with open(wav, "rb") as f:
+                    while chunk := f.read(1 << 16):
+                        os.write(fd, chunk)  # a short write is impossible on a blocking pipe
+            except OSError:  # ffmpeg stopped (the frames' side reports it) or the file went away
+                pass
+            finally:
+                os.close(fd)
+
+        threading.Thread(target=copy, name="video-audio", daemon=True).start()
+
+    def kill(self) -> None:
+        """Stop ffmpeg (if running) and remove its folder; idempotent."""
+        proc = getattr(self, "proc", None)
+        if proc is not None:
+            if proc.poll() is None:
+                proc.kill()
+            with contextlib.suppress(BrokenPipeError, OSError):
+                proc.stdin.close()
+            proc.wait()
+        if self._audio_fd is not None:
+            with contextlib.suppress(OSError):
+                os.close(self._audio_fd)
+            self._audio_fd = None
+        with contextlib.suppress(Exception):
+            self.log.close()
+        shutil.rmtree(self._dir, ignore_errors=True)
+
+    def __del__(self):
+        with contextlib.suppress(Exception):
+            self.kill()
+
+
 class VideoWriter:
     """Pipe (height, width, 3) uint8 RGB frames into an H.264 MP4, with optional wav audio as AAC.
 
     width and height must be even (yuv420p). fps may be fractional (29.97). Use as a context
     manager, or call `close()` to finish (rename into place) and `abort()` to give up.
+    encoding: "fast" (the default) or "small" (`ENCODINGS`); crf, preset, threads, tune
+    override x264's. encoder: an `Encoder` started ahead for these settings (used if it
+    matches and is still running; it is this writer's from then on), else one is started here.
     """
 
     def __init__(
@@ -61,19 +213,15 @@ class VideoWriter:
         fps: float,
         audio_wav=None,
         *,
-        crf: int = 18,
-        preset: str = "veryfast",
+        crf: int | None = None,
+        preset: str | None = None,
         audio_bitrate: str = "128k",
+        encoding: str = DEFAULT_ENCODING,
+        threads: int | None = None,
+        tune: str | None = None,
+        encoder: Encoder | None = None,
     ):
-        for name, v in (("width", width), ("height", height)):
-            if not isinstance(v, (int, np.integer)) or v < 2 or v % 2:
-                raise InputError(f"video {name} must be a positive even integer (H.264 yuv420p), got {v!r}")
-        try:
-            fps_f = float(fps)
-        except (TypeError, ValueError):
-            raise InputError(f"fps must be a number, got {fps!r}") from None
-        if not (math.isfinite(fps_f) and 0 < fps_f <= 1000):
-            raise InputError(f"fps must be in (0, 1000], got {fps!r}")
+        fps_f = _check_size_rate(width, height, fps)
         self.path = Path(path)
         self.width, self.height, self.fps = int(width), int(height), fps_f
         self.audio_wav = None if audio_wav is None else Path(audio_wav)
@@ -82,44 +230,26 @@ class VideoWriter:
         # The last frame as I420, (height * 3 / 2, width): reused for every frame, and what
         # `close` repeats to pad the video to the audio.
         self._yuv = np.empty((self.height * 3 // 2, self.width), np.uint8)
-        exe = find_program("ffmpeg", "ffmpeg", "needed to encode the video")
-        rate = _rate(fps_f)
+        audio = self.audio_wav is not None
+        settings: dict = dict(encoding=encoding, crf=crf, preset=preset, threads=threads, tune=tune)
+        key = encoder_key(self.width, self.height, fps_f, audio, audio_bitrate=audio_bitrate, **settings)
+        self._encoder: Encoder | None = None
         # None once closed or aborted.
         self._atomic: contextlib.AbstractContextManager[Path] | None = atomic_output(self.path, suffix=".mp4")
         self._tmp = self._atomic.__enter__()
-        self._log = tempfile.TemporaryFile()
-        cmd = [
-            exe,
-            "-hide_banner",
-            "-nostats",
-            "-loglevel",
-            "error",
-            "-y",
-            "-f",
-            "rawvideo",
-            "-pix_fmt",
-            "yuv420p",
-            "-s",
-            f"{self.width}x{self.height}",
-            "-framerate",
-            f"{rate[0]}/{rate[1]}",
-            "-i",
-            "pipe:0",
-        ]
-        if self.audio_wav is not None:
-            cmd += ["-i", str(self.audio_wav), "-map", "0:v:0", "-map", "1:a:0"]
-        cmd += ["-c:v", "libx264", "-preset", preset, "-crf", str(int(crf)), "-pix_fmt", "yuv420p"]
-        if self.audio_wav is not None:
-            cmd += ["-c:a", "aac", "-b:a", audio_bitrate]
-        cmd += ["-movflags", "+faststart", "-f", "mp4", str(self._tmp)]
         try:
-            self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self._log)
-        except OSError as exc:
-            self._fail(ToolError(f"cannot start ffmpeg: {exc}"))
-        # A pipe of a few frames instead of 64 KiB: fewer wake-ups of ffmpeg per frame.
-        with contextlib.suppress(OSError, AttributeError):
-            assert self._proc.stdin is not None  # started with stdin=PIPE
-            fcntl.fcntl(self._proc.stdin.fileno(), fcntl.F_SETPIPE_SZ, 1 << 20)
+            if encoder is None or not encoder.alive or encoder.key != key:
+                if encoder is not None:
+                    encoder.kill()
+                encoder = Encoder(self.width, self.height, fps_f, audio, audio_bitrate=audio_bitrate, **settings)
+        except BaseException as exc:
+            self.abort(exc)
+            raise
+        self._encoder = encoder
+        self._proc = encoder.proc
+        self._log = encoder.log
+        if self.audio_wav is not None:
+            encoder.send_audio(self.audio_wav)
         self._open = True
 
     @property
@@ -196,8 +326,14 @@ class VideoWriter:
         rc = self._proc.wait()
         if rc != 0:
             self._fail(ToolError(f"ffmpeg failed (exit {rc}) writing {self.path}: {self._stderr_tail()}"))
+        encoder = self._encoder
+        assert encoder is not None  # an open writer has its encoder
+        try:
+            shutil.move(encoder.output, self._tmp)  # a rename on the same file system
+        except OSError as exc:
+            self._fail(OSError(exc.errno, exc.strerror or str(exc), str(self.path)))
         self._open = False
-        self._log.close()
+        encoder.kill()  # its folder
         atomic, self._atomic = self._atomic, None
         assert atomic is not None  # an open writer has its temporary file
         atomic.__exit__(None, None, None)  # rename onto the real name
@@ -208,15 +344,9 @@ class VideoWriter:
         if not getattr(self, "_open", False) and getattr(self, "_atomic", None) is None:
             return
         self._open = False
-        proc = getattr(self, "_proc", None)
-        if proc is not None:
-            if proc.poll() is None:
-                proc.kill()
-            with contextlib.suppress(BrokenPipeError, OSError):
-                proc.stdin.close()
-            proc.wait()
-        with contextlib.suppress(Exception):
-            self._log.close()
+        encoder = getattr(self, "_encoder", None)
+        if encoder is not None:
+            encoder.kill()
         atomic, self._atomic = self._atomic, None
         if atomic is not None:
             exc = exc if exc is not None else InputError("aborted")
@@ -247,6 +377,28 @@ class VideoWriter:
         with contextlib.suppress(Exception):
             if getattr(self, "_open", False):
                 self.abort()
+
+
+def encoder_key(width, height, fps, audio: bool, **settings) -> tuple:
+    """The `Encoder.key` of an encoder started with these arguments (without starting one)."""
+    encoding = settings.get("encoding", DEFAULT_ENCODING)
+    if encoding not in ENCODINGS:
+        raise InputError(f"unknown encoding {encoding!r} (expected one of {', '.join(ENCODINGS)})")
+    preset = settings.get("preset") or ENCODINGS[encoding][0]
+    crf = settings.get("crf")
+    crf = ENCODINGS[encoding][1] if crf is None else int(crf)
+    rate = _rate(float(fps))
+    return (
+        int(width),
+        int(height),
+        rate,
+        bool(audio),
+        preset,
+        crf,
+        settings.get("threads"),
+        settings.get("tune"),
+        settings.get("audio_bitrate", "128k"),
+    )
 
 
 def write_video(path, frames, fps: float, audio_wav=None, **kw) -> Path:

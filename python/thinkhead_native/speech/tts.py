@@ -36,6 +36,12 @@ FESTIVAL_VOICES = {
     "kal": ("voice_kal_diphone", "festvox-kallpc16k"),
     "slt": ("voice_cmu_us_slt_arctic_hts", "festvox-us-slt-hts"),
 }
+#: Festival's Lisp heap (cells) per voice, instead of its default of 10,000,000 (about 330 MB,
+#: every page touched at start: 0.4-0.5 s of its start-up). The longest sentence Festival is
+#: given (4 x MAX_SENTENCE_CHARS) needs about 1.2 M cells with the HTS voice (slt) and far fewer
+#: with the diphone voice (kal: 4,000 characters in 250,000). Out of heap, Festival crashes; the
+#: retry after a crash starts it with its default heap.
+FESTIVAL_HEAP = {"kal": 1_000_000, "slt": 3_000_000}
 #: Sentences longer than this are split at commas/semicolons/spaces before synthesis.
 MAX_SENTENCE_CHARS = 400
 #: `synthesize` refuses more text than this (about an hour of speech); stream it instead.
@@ -404,6 +410,7 @@ class Festival:
         self.starts = 0  # processes started so far (a restart increments it)
         self._base_rss: float | None = None  # MB resident after start-up
         self._lock = threading.Lock()
+        self._heap: int | None = FESTIVAL_HEAP.get(voice)  # None: Festival's default
         self._start()
 
     # -- process management ---------------------------------------------------------
@@ -415,7 +422,7 @@ class Festival:
         self._kill()
         try:
             proc = subprocess.Popen(
-                [self._exe, "--pipe"],
+                [self._exe, "--pipe", *(["--heap", str(self._heap)] if self._heap else [])],
                 stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
@@ -440,6 +447,9 @@ class Festival:
             got = self._wait((ready, novoice), self.timeout)
         except _Crash as exc:
             self._kill()
+            if self._heap is not None:  # too small a heap for the voice: Festival's default
+                self._heap = None
+                return self._start()
             raise ToolError(f"festival did not start: {exc}") from None
         self._base_rss = self._rss_mb()
         if got == novoice:
@@ -518,6 +528,11 @@ class Festival:
             return False
         rss = self._rss_mb()
         return rss is not None and rss > self._base_rss + MAX_GROWTH_MB
+
+    def _out_of_heap(self) -> bool:
+        """Festival said it ran out of its Lisp heap (SIOD's "ran out of storage")."""
+        time.sleep(0.05)  # let the stderr reader catch up
+        return any("ran out of storage" in ln for ln in self._stderr)
 
     def _errors(self) -> str:
         errs = [ln for ln in self._stderr if "ERROR" in ln or "rror" in ln]
@@ -600,10 +615,19 @@ class Festival:
                     if self._proc is None or self._proc.poll() is not None:
                         self._start()
                     wav, seg = self._request(cleaned)
-                    break
                 except _Crash as exc:
                     last = exc
                     self._kill()
+                    # Out of its Lisp heap, Festival may crash (SIGSEGV): the retry gets its
+                    # default heap.
+                    self._heap = None
+                    continue
+                if self._heap is not None and not (wav.is_file() and seg.is_file()) and self._out_of_heap():
+                    last = _Crash("ran out of its Lisp heap")
+                    self._heap = None
+                    self._kill()
+                    continue
+                break
             else:
                 raise ToolError(f"festival failed twice on {cleaned[:40]!r}: {last}")
             if not (wav.is_file() and seg.is_file()):
