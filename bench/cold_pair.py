@@ -5,8 +5,8 @@ current checkout against the Python of an older commit (with this checkout's C++
     cp .venv/lib/python3.11/site-packages/thinkhead_native/*.so /tmp/old/python/thinkhead_native/
     .venv/bin/python bench/cold_pair.py /tmp/old/python [--rounds 4]
 
-Each round runs the old and the new command once per face; the best wall time of each is
-printed with its summary line. With --imports N: instead, the CPU time (user + system) of
+Each round runs the old and the new command once per face; the median and best wall time of
+each are printed, with the median run's summary line. With --imports N: instead, the CPU time (user + system) of
 importing what the command imports (run, head, video), old and new in turns, N times each:
 less sensitive to a busy machine than wall time. With --warm N: the warm path (one process per
 tree and round, the head set up and warmed, then say + write_video of TEXT, best of 4 per face),
@@ -72,12 +72,17 @@ print(json.dumps(out))
 
 
 def warm(old: str, rounds: int, out: str) -> None:
+    got: dict = {}
     for _ in range(rounds):
         for which, prefix in (("before", OLD_IMPORTS.replace(IMPORTS, "")), ("after", "")):
             cmd = [sys.executable, "-c", prefix + WARM] + ([old] if which == "before" else []) + [out]
             res = subprocess.run(cmd, capture_output=True, text=True, check=True)
             for face, (seconds, stages) in json.loads(res.stdout.splitlines()[-1]).items():
                 print(f"{face:5s} {which:6s} warm {seconds:.3f} s   {stages}")
+                got.setdefault((face, which), []).append(seconds)
+    for (face, which), v in sorted(got.items()):
+        v.sort()
+        print(f"{face:5s} {which:6s} warm: median of the rounds' bests {v[len(v) // 2]:.3f} s, best {v[0]:.3f} s")
 
 
 def cpu_seconds(cmd) -> float:
@@ -111,18 +116,18 @@ def main() -> None:
     if args.imports:
         imports(args.old, args.imports)
         return
-    best: dict = {}
+    runs: dict = {}
     for _ in range(args.rounds):
         for face in ("head", "mask"):
             for which, head in (
                 ("before", [sys.executable, "-c", OLD, args.old]),
                 ("after", [sys.executable, "-m", "thinkhead_native.run"]),
             ):
-                s, line = wall(head + [TEXT, "-o", args.o, "--face", face])
-                if (face, which) not in best or s < best[face, which][0]:
-                    best[face, which] = (s, line)
-    for (face, which), (s, line) in sorted(best.items()):
-        print(f"{face:5s} {which:6s} wall {s:.3f} s   {line}")
+                runs.setdefault((face, which), []).append(wall(head + [TEXT, "-o", args.o, "--face", face]))
+    for (face, which), got in sorted(runs.items()):
+        got.sort()
+        s, line = got[len(got) // 2]
+        print(f"{face:5s} {which:6s} wall median {s:.3f} s, best {got[0][0]:.3f} s ({len(got)} runs)   median's {line}")
 
 
 if __name__ == "__main__":

@@ -72,7 +72,17 @@ need_extras=no
 for e in ${EXTRAS//,/ }; do
   case ",$have_extras," in *",$e,"*) ;; *) need_extras=yes ;; esac
 done
+# The modules' byte-code: pip writes none for an editable install's sources, and Python none
+# when PYTHONDONTWRITEBYTECODE is set; without it every run compiles them again (about 0.1 s
+# of a cold ./run.sh). Redone when a module is newer than the last compilation.
+compile_modules() {
+  if [ ! -e .venv/.thinkhead-pyc ] || [ -n "$(find python -name '*.py' -newer .venv/.thinkhead-pyc -print -quit)" ]; then
+    touch .venv/.thinkhead-pyc  # first: a module changed while compiling is compiled next time
+    $PY -m compileall -q python/thinkhead_native >/dev/null 2>&1 || true
+  fi
+}
 if [ "$build_stamp" = "$have_stamp" ] && [ $need_extras = no ] && $PY -c 'import thinkhead_native._core' 2>/dev/null; then
+  compile_modules
   exit 0
 fi
 [ $need_extras = no ] && EXTRAS=$have_extras
@@ -81,3 +91,4 @@ $PY -m pip install -q scikit-build-core pybind11 ninja cmake
 $PY -m pip install -q --no-build-isolation -e ".[$EXTRAS]"
 echo "$build_stamp" > .venv/.thinkhead-build-stamp
 echo "$EXTRAS" > .venv/.thinkhead-extras
+compile_modules
