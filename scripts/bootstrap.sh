@@ -81,7 +81,10 @@ compile_modules() {
     $PY -m compileall -q python/thinkhead_native >/dev/null 2>&1 || true
   fi
 }
-if [ "$build_stamp" = "$have_stamp" ] && [ $need_extras = no ] && $PY -c 'import thinkhead_native._core' 2>/dev/null; then
+# The built modules are looked for, not imported: a Python start costs every ./run.sh 40-100 ms.
+built() { compgen -G ".venv/lib/python3*/site-packages/thinkhead_native/_core.*.so" >/dev/null &&
+          compgen -G ".venv/lib/python3*/site-packages/thinkhead_native/_render.*.so" >/dev/null; }
+if [ "$build_stamp" = "$have_stamp" ] && [ $need_extras = no ] && built; then
   compile_modules
   exit 0
 fi
