@@ -9,8 +9,9 @@ Each round runs the old and the new command once per face; the median and best w
 each are printed, with the median run's summary line. With --imports N: instead, the CPU time (user + system) of
 importing what the command imports (run, head, video), old and new in turns, N times each:
 less sensitive to a busy machine than wall time. With --warm N: the warm path (one process per
-tree and round, the head set up and warmed, then say + write_video of TEXT, best of 4 per face),
-old and new in turns, N rounds. Not part of bench/run.py (it needs the old tree).
+tree and round, the head set up and warmed, then say + write_video of TEXT, best of 4 per face,
+and the median CPU time of a video: the process, its threads and its ffmpeg), old and new in
+turns, N rounds. Not part of bench/run.py (it needs the old tree).
 """
 
 from __future__ import annotations
@@ -32,14 +33,18 @@ OLD = (
 )
 
 
-def wall(cmd) -> tuple[float, str]:
+def wall(cmd) -> tuple[float, str, float]:
+    """(wall seconds, the summary line, CPU seconds of the command and the children it waited for)."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     res = subprocess.run(cmd, capture_output=True, text=True)
     seconds = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if res.returncode != 0:
         raise SystemExit(res.stderr)
     lines = [ln for ln in res.stderr.splitlines() if ln.startswith("time:")]
-    return seconds, lines[-1] if lines else ""
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    return seconds, lines[-1] if lines else "", cpu
 
 
 IMPORTS = "import thinkhead_native.run, thinkhead_native.head, thinkhead_native.face.video"
@@ -50,23 +55,27 @@ OLD_IMPORTS = (
 
 
 WARM = """
-import json, sys, time
+import json, resource, sys, time
 from thinkhead_native.head import TalkingHead
+def cpu():  # this process (llvmpipe's threads too) and its waited-for children (ffmpeg)
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
 out = {}
 with TalkingHead() as head:
     for face in ("mask", "head"):
         head.prepare(face)
         head.write_video(head.say("Warm up."), sys.argv[-1], face=face)
     for face in ("mask", "head"):
-        best = None
+        best, cpus = None, []
         for _ in range(4):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), cpu()
             u = head.say(TEXT)
             head.write_video(u, sys.argv[-1], face=face)
             w = time.perf_counter() - t
+            cpus.append(cpu() - c)
             if best is None or w < best[0]:
                 best = (w, ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in u.seconds.items()))
-        out[face] = best
+        out[face] = (*best, sorted(cpus)[len(cpus) // 2])
 print(json.dumps(out))
 """.replace("TEXT", repr(TEXT))
 
@@ -77,12 +86,15 @@ def warm(old: str, rounds: int, out: str) -> None:
         for which, prefix in (("before", OLD_IMPORTS.replace(IMPORTS, "")), ("after", "")):
             cmd = [sys.executable, "-c", prefix + WARM] + ([old] if which == "before" else []) + [out]
             res = subprocess.run(cmd, capture_output=True, text=True, check=True)
-            for face, (seconds, stages) in json.loads(res.stdout.splitlines()[-1]).items():
-                print(f"{face:5s} {which:6s} warm {seconds:.3f} s   {stages}")
-                got.setdefault((face, which), []).append(seconds)
+            for face, (seconds, stages, cpu) in json.loads(res.stdout.splitlines()[-1]).items():
+                print(f"{face:5s} {which:6s} warm {seconds:.3f} s, CPU {cpu * 1e3:.0f} ms   {stages}")
+                got.setdefault((face, which), []).append((seconds, cpu))
     for (face, which), v in sorted(got.items()):
-        v.sort()
-        print(f"{face:5s} {which:6s} warm: median of the rounds' bests {v[len(v) // 2]:.3f} s, best {v[0]:.3f} s")
+        walls, cpus = sorted(x[0] for x in v), sorted(x[1] for x in v)
+        print(
+            f"{face:5s} {which:6s} warm: median of the rounds' bests {walls[len(walls) // 2]:.3f} s, best "
+            f"{walls[0]:.3f} s; CPU a video (process + ffmpeg, median) {cpus[len(cpus) // 2] * 1e3:.0f} ms"
+        )
 
 
 def cpu_seconds(cmd) -> float:
@@ -126,8 +138,12 @@ def main() -> None:
                 runs.setdefault((face, which), []).append(wall(head + [TEXT, "-o", args.o, "--face", face]))
     for (face, which), got in sorted(runs.items()):
         got.sort()
-        s, line = got[len(got) // 2]
-        print(f"{face:5s} {which:6s} wall median {s:.3f} s, best {got[0][0]:.3f} s ({len(got)} runs)   median's {line}")
+        s, line, _ = got[len(got) // 2]
+        cpu = sorted(g[2] for g in got)[len(got) // 2]
+        print(
+            f"{face:5s} {which:6s} wall median {s:.3f} s, best {got[0][0]:.3f} s ({len(got)} runs), "
+            f"CPU median {cpu:.3f} s   median's {line}"
+        )
 
 
 if __name__ == "__main__":
