@@ -301,6 +301,15 @@ def _head_rows(head, tmp: Path, fps: float, size) -> list[dict]:
         t, secs = best_of(warm, 3)
         stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in secs.items())
         rows.append(_row(f"warm path, {face}: say + write_video of {SHORT!r} ({stages})", t, id=f"warm_{face}"))
+        # The same after a pause, as between a user's sentences: the ffmpeg that the last video
+        # started for the next one (TalkingHead.encoder_ahead) has loaded by then.
+        best = float("inf")
+        for _ in range(1 if _util.QUICK else 3):
+            time.sleep(0.3)
+            t0 = time.perf_counter()
+            warm()
+            best = min(best, time.perf_counter() - t0)
+        rows.append(_row(f"  the same after a 0.3 s pause (ffmpeg started ahead, loaded), {face}", best))
     for face in ("head", "mask"):
         t, line = cold_run(face, tmp / f"c-{face}.mp4")
         rows.append(
