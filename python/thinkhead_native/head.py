@@ -225,6 +225,7 @@ class TalkingHead:
             else:
                 self.renderer(size, backend)
 
+    @_serialised
     def _start_encoder(self, size, fps: float, audio: bool, encoding: str) -> None:
         """Have an ffmpeg started for the next video of these settings (kept if it has one)."""
         key = encoder_key(int(size[0]), int(size[1]), fps, audio, encoding=encoding)
