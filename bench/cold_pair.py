@@ -5,12 +5,13 @@ current checkout against the Python of an older commit (with this checkout's C++
     cp .venv/lib/python3.11/site-packages/thinkhead_native/*.so /tmp/old/python/thinkhead_native/
     .venv/bin/python bench/cold_pair.py /tmp/old/python [--rounds 4]
 
-Each round runs the old and the new command once per face; the best wall time of each is
-printed with its summary line. With --imports N: instead, the CPU time (user + system) of
+Each round runs the old and the new command once per face; the median and best wall time of
+each are printed, with the median run's summary line. With --imports N: instead, the CPU time (user + system) of
 importing what the command imports (run, head, video), old and new in turns, N times each:
 less sensitive to a busy machine than wall time. With --warm N: the warm path (one process per
-tree and round, the head set up and warmed, then say + write_video of TEXT, best of 4 per face),
-old and new in turns, N rounds. Not part of bench/run.py (it needs the old tree).
+tree and round, the head set up and warmed, then say + write_video of TEXT, best of 4 per face,
+and the median CPU time of a video: the process, its threads and its ffmpeg), old and new in
+turns, N rounds. Not part of bench/run.py (it needs the old tree).
 """
 
 from __future__ import annotations
@@ -32,14 +33,18 @@ OLD = (
 )
 
 
-def wall(cmd) -> tuple[float, str]:
+def wall(cmd) -> tuple[float, str, float]:
+    """(wall seconds, the summary line, CPU seconds of the command and the children it waited for)."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     res = subprocess.run(cmd, capture_output=True, text=True)
     seconds = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if res.returncode != 0:
         raise SystemExit(res.stderr)
     lines = [ln for ln in res.stderr.splitlines() if ln.startswith("time:")]
-    return seconds, lines[-1] if lines else ""
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    return seconds, lines[-1] if lines else "", cpu
 
 
 IMPORTS = "import thinkhead_native.run, thinkhead_native.head, thinkhead_native.face.video"
@@ -50,34 +55,46 @@ OLD_IMPORTS = (
 
 
 WARM = """
-import json, sys, time
+import json, resource, sys, time
 from thinkhead_native.head import TalkingHead
+def cpu():  # this process (llvmpipe's threads too) and its waited-for children (ffmpeg)
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
 out = {}
 with TalkingHead() as head:
     for face in ("mask", "head"):
         head.prepare(face)
         head.write_video(head.say("Warm up."), sys.argv[-1], face=face)
     for face in ("mask", "head"):
-        best = None
+        best, cpus = None, []
         for _ in range(4):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), cpu()
             u = head.say(TEXT)
             head.write_video(u, sys.argv[-1], face=face)
             w = time.perf_counter() - t
+            cpus.append(cpu() - c)
             if best is None or w < best[0]:
                 best = (w, ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in u.seconds.items()))
-        out[face] = best
+        out[face] = (*best, sorted(cpus)[len(cpus) // 2])
 print(json.dumps(out))
 """.replace("TEXT", repr(TEXT))
 
 
 def warm(old: str, rounds: int, out: str) -> None:
+    got: dict = {}
     for _ in range(rounds):
         for which, prefix in (("before", OLD_IMPORTS.replace(IMPORTS, "")), ("after", "")):
             cmd = [sys.executable, "-c", prefix + WARM] + ([old] if which == "before" else []) + [out]
             res = subprocess.run(cmd, capture_output=True, text=True, check=True)
-            for face, (seconds, stages) in json.loads(res.stdout.splitlines()[-1]).items():
-                print(f"{face:5s} {which:6s} warm {seconds:.3f} s   {stages}")
+            for face, (seconds, stages, cpu) in json.loads(res.stdout.splitlines()[-1]).items():
+                print(f"{face:5s} {which:6s} warm {seconds:.3f} s, CPU {cpu * 1e3:.0f} ms   {stages}")
+                got.setdefault((face, which), []).append((seconds, cpu))
+    for (face, which), v in sorted(got.items()):
+        walls, cpus = sorted(x[0] for x in v), sorted(x[1] for x in v)
+        print(
+            f"{face:5s} {which:6s} warm: median of the rounds' bests {walls[len(walls) // 2]:.3f} s, best "
+            f"{walls[0]:.3f} s; CPU a video (process + ffmpeg, median) {cpus[len(cpus) // 2] * 1e3:.0f} ms"
+        )
 
 
 def cpu_seconds(cmd) -> float:
@@ -111,18 +128,22 @@ def main() -> None:
     if args.imports:
         imports(args.old, args.imports)
         return
-    best: dict = {}
+    runs: dict = {}
     for _ in range(args.rounds):
         for face in ("head", "mask"):
             for which, head in (
                 ("before", [sys.executable, "-c", OLD, args.old]),
                 ("after", [sys.executable, "-m", "thinkhead_native.run"]),
             ):
-                s, line = wall(head + [TEXT, "-o", args.o, "--face", face])
-                if (face, which) not in best or s < best[face, which][0]:
-                    best[face, which] = (s, line)
-    for (face, which), (s, line) in sorted(best.items()):
-        print(f"{face:5s} {which:6s} wall {s:.3f} s   {line}")
+                runs.setdefault((face, which), []).append(wall(head + [TEXT, "-o", args.o, "--face", face]))
+    for (face, which), got in sorted(runs.items()):
+        got.sort()
+        s, line, _ = got[len(got) // 2]
+        cpu = sorted(g[2] for g in got)[len(got) // 2]
+        print(
+            f"{face:5s} {which:6s} wall median {s:.3f} s, best {got[0][0]:.3f} s ({len(got)} runs), "
+            f"CPU median {cpu:.3f} s   median's {line}"
+        )
 
 
 if __name__ == "__main__":
