@@ -281,3 +281,27 @@ def test_what_is_left_out_of_the_drawing_was_never_seen(head, opened, monkeypatc
     for a, b in zip(fast, full):
         differ = np.abs(a.astype(int) - b.astype(int)).max(axis=2) > 8
         assert differ.sum() < 0.001 * W * H, differ.sum()
+
+
+def test_a_frame_draws_the_same_whatever_came_before(head, opened):
+    """Meshes whose vertices did not change since the last frame keep their normals and buffers,
+    and an eyeball that did not move keeps its gaze: a sequence of frames (the jaw opening and
+    closing, an eye turning and turning back) draws each frame exactly as a fresh renderer does."""
+    rest = head.vertices.astype(np.float32)
+    turned = rest.copy()
+    s = head.part("eye_left").vertex_slice
+    centre = head.joints["eye_left"]
+    a = np.radians(20.0)
+    rot = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
+    turned[s] = (rest[s] - centre) @ rot.T + centre
+    frames = [rest, opened, opened, rest, turned, turned, rest, opened]
+    with HeadRenderer(head, W, H) as r:
+        seen = [r.render(v).copy() for v in frames]
+    fresh = {}
+    for k, v in enumerate(frames):
+        key = id(v)
+        if key not in fresh:
+            with HeadRenderer(head, W, H) as r:
+                fresh[key] = r.render(v).copy()
+        assert np.array_equal(seen[k], fresh[key]), k
+    assert not np.array_equal(fresh[id(turned)], fresh[id(rest)])  # the turn is seen

@@ -167,6 +167,7 @@ std::size_t HeadRenderer::add_mesh(const std::int32_t* tris, std::size_t n_tris,
   m.textured = material.kind == MaterialKind::skin && uv != nullptr;
   m.dynamic.assign(kStride * n_vertices, 0.0f);
   m.normals.assign(3 * n_vertices, 0.0f);
+  m.positions.assign(3 * n_vertices, 0.0f);
   gl_.GenVertexArrays(1, &m.vao);
   gl_.BindVertexArray(m.vao);
   gl_.GenBuffers(1, &m.vbo_dynamic);
@@ -261,6 +262,11 @@ void HeadRenderer::set_camera(const glm::mat4& view, const glm::mat4& proj) {
 
 void HeadRenderer::set_vertices(std::size_t mesh, const float* v) {
   Mesh& m = meshes_.at(mesh);
+  // The same vertices as the last frame's (the upper teeth always, the jaw's parts while it
+  // rests, the eyes between gaze shifts): the normals and the buffer on the GL side stand.
+  const std::size_t n3 = 3 * m.n_vertices;
+  if (m.has_vertices && std::equal(v, v + n3, m.positions.begin())) return;
+  m.positions.assign(v, v + n3);
   vertex_normals(v, m.n_vertices, m.tris.data(), m.tris.size() / 3, 1.0f, m.normals.data());
   float* d = m.dynamic.data();
   for (std::size_t i = 0; i < m.n_vertices; ++i, d += kStride) {

@@ -64,7 +64,8 @@ class HeadRenderer {
   void set_visible(std::size_t mesh, bool visible);
   // Column-major 4x4 (GLM); the projection is flipped in y here for a top-row-first read-back.
   void set_camera(const glm::mat4& view, const glm::mat4& proj);
-  // New vertices (n_vertices x 3) of one mesh for the next frame.
+  // New vertices (n_vertices x 3) of one mesh for the next frame; the same as the last (bit for
+  // bit) cost a comparison only.
   void set_vertices(std::size_t mesh, const float* vertices);
   // Draw every visible mesh; read the image (height x width x 3 RGB) into `out` if not null.
   void render(std::uint8_t* out);
@@ -88,6 +89,7 @@ class HeadRenderer {
     bool visible = true, has_vertices = false, textured = false, dirty = false;
     std::vector<float> dynamic;  // position xyz, normal xyz
     std::vector<float> normals;
+    std::vector<float> positions;  // the last vertices set, to skip a frame's unchanged meshes
     GLuint vao = 0, vbo_dynamic = 0, vbo_uv = 0, ebo = 0;
     bool short_index = false;
   };

@@ -1,6 +1,7 @@
 #include "offscreen.h"
 
 #include <algorithm>
+#include <cstring>
 #include <stdexcept>
 
 namespace thinkhead::render {
@@ -98,7 +99,19 @@ void Framebuffers::read(const gl::Table& gl, int w, int h, std::uint8_t* out) co
   rgba.resize(n * 4);
   gl.ReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
   const std::uint8_t* s = rgba.data();
-  for (std::size_t i = 0; i < n; ++i, s += 4, out += 3) {
+  std::size_t i = 0;
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+  // Four pixels at a time as 32-bit words (R in the low byte): the byte loop was about 5 % of a
+  // head frame on llvmpipe, the compiler being unable to vectorise it.
+  for (; i + 4 <= n; i += 4, s += 16, out += 12) {
+    std::uint32_t a, b, c, d;
+    std::memcpy(&a, s, 4), std::memcpy(&b, s + 4, 4), std::memcpy(&c, s + 8, 4), std::memcpy(&d, s + 12, 4);
+    const std::uint32_t w0 = (a & 0xffffffu) | (b << 24), w1 = ((b >> 8) & 0xffffu) | (c << 16),
+                        w2 = ((c >> 16) & 0xffu) | (d << 8);
+    std::memcpy(out, &w0, 4), std::memcpy(out + 4, &w1, 4), std::memcpy(out + 8, &w2, 4);
+  }
+#endif
+  for (; i < n; ++i, s += 4, out += 3) {
     out[0] = s[0];
     out[1] = s[1];
     out[2] = s[2];

@@ -229,6 +229,7 @@ class HeadRenderer(GLRenderer):
             centre_e = np.asarray(j[f"eye_{side}"], np.float64)
             gaze = np.asarray(j[f"eye_target_{side}"], np.float64) - centre_e
             self._eye_rest[side] = (eye_v, eye_v.mean(0), centre_e, gaze / np.linalg.norm(gaze))
+        self._eye_last: dict = {}  # per side: (the eyeball's last vertices, its centre and gaze)
         eye = head.materials["eye"]
 
         bg = tuple(float(c) / 255.0 for c in background)
@@ -372,15 +373,21 @@ class HeadRenderer(GLRenderer):
 
     def _set_eyes(self, parts: dict) -> None:
         for side in ("left", "right"):
-            rest_v, rest_mean, centre, gaze = self._eye_rest[side]
-            now = parts[f"eye_{side}"].astype(np.float64)
-            # The eyeball's rotation from rest (Kabsch): the gaze turns with it.
-            h = (rest_v - rest_mean).T @ (now - now.mean(0))
-            u, _, vt = np.linalg.svd(h)
-            d = np.sign(np.linalg.det(vt.T @ u.T))
-            rot = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-            c = now.mean(0) + rot @ (centre - rest_mean)
-            self.native().set_eye(self._mesh[f"eye_{side}"], tuple(c), tuple(rot @ gaze), *self._eye_params)
+            now32 = parts[f"eye_{side}"]
+            last = self._eye_last.get(side)
+            if last is not None and np.array_equal(last[0], now32):
+                c, g = last[1]  # the eyeball has not moved since the last frame (no gaze shift)
+            else:
+                rest_v, rest_mean, centre, gaze = self._eye_rest[side]
+                now = now32.astype(np.float64)
+                # The eyeball's rotation from rest (Kabsch): the gaze turns with it.
+                h = (rest_v - rest_mean).T @ (now - now.mean(0))
+                u, _, vt = np.linalg.svd(h)
+                d = np.sign(np.linalg.det(vt.T @ u.T))
+                rot = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+                c, g = tuple(now.mean(0) + rot @ (centre - rest_mean)), tuple(rot @ gaze)
+                self._eye_last[side] = (now32.copy(), (c, g))
+            self.native().set_eye(self._mesh[f"eye_{side}"], c, g, *self._eye_params)
 
     def set_pose(self, model=None) -> None:
         """Place the head in the world by a 4x4 model matrix (its pose, `HeadLife.model_matrix`)
