@@ -223,13 +223,26 @@ class HeadRenderer(GLRenderer):
         self._cavity_lower = self._cavity[:, 1] < mid_y
         self._hair_rows, self._hair_offset, hair_tris = hair_cap(head)
         covered = under_hair(head)
+        # The parts that only the jaw angle and the phone move, relative to the pivot, and the last
+        # frame's (key, arrays): the same angle and pose give the same arrays again.
+        self._teeth_upper = np.ascontiguousarray(self._rest[head.part("teeth_upper").vertex_slice], np.float32)
+        self._teeth_upper.flags.writeable = False
+        self._teeth_lower_c = self._rest[head.part("teeth_lower").vertex_slice] - self._pivot
+        self._tongue_c: dict = {}  # per pose (tip dy, tip dz, back dy, back dz)
+        self._cavity_lower_c = self._cavity.astype(np.float64)[self._cavity_lower] - self._pivot
+        self._jaw_last: tuple | None = None
+        # Each eyeball moves rigidly: its motion from rest is the affine map that takes the rest
+        # vertices (with a 1) to the frame's, one small product with this pseudo-inverse.
         self._eye_rest = {}
         for side in ("left", "right"):
             eye_v = self._rest[head.part(f"eye_{side}").vertex_slice]
             centre_e = np.asarray(j[f"eye_{side}"], np.float64)
             gaze = np.asarray(j[f"eye_target_{side}"], np.float64) - centre_e
-            self._eye_rest[side] = (eye_v, eye_v.mean(0), centre_e, gaze / np.linalg.norm(gaze))
-        self._eye_last: dict = {}  # per side: (the eyeball's last vertices, its centre and gaze)
+            self._eye_rest[side] = (
+                np.linalg.pinv(np.c_[eye_v, np.ones(len(eye_v))]),
+                np.r_[centre_e, 1.0],
+                gaze / np.linalg.norm(gaze),
+            )
         eye = head.materials["eye"]
 
         bg = tuple(float(c) / 255.0 for c in background)
@@ -354,40 +367,46 @@ class HeadRenderer(GLRenderer):
         if not np.isfinite(v).all():
             raise InputError("head vertices contain NaN or infinite values")
         angle = self.jaw_angle(v) if jaw_angle is None else float(jaw_angle)
-        rot = rotation_x(angle)
         out: dict[str, np.ndarray] = {name: v[s] for name, s in zip(PARTS, self._slices)}
-        out["teeth_upper"] = self._rest[self.head.part("teeth_upper").vertex_slice]
-        out["teeth_lower"] = (
-            self._rest[self.head.part("teeth_lower").vertex_slice] - self._pivot
-        ) @ rot.T + self._pivot
-        tongue = self._rest[self.head.part("tongue").vertex_slice].copy()
-        tip_dy, tip_dz, back_dy, back_dz = TONGUE_POSES.get((phone or "").upper(), (0.0, 0.0, 0.0, 0.0))
-        tongue[:, 1] += tip_dy * self._tip + back_dy * self._back
-        tongue[:, 2] += tip_dz * self._tip + back_dz * self._back
-        out["tongue"] = (tongue - self._pivot) @ rot.T + self._pivot
-        cavity = self._cavity.astype(np.float64)
-        cavity[self._cavity_lower] = (cavity[self._cavity_lower] - self._pivot) @ rot.T + self._pivot
-        out["cavity"] = cavity
+        out["teeth_upper"] = self._teeth_upper
+        out.update(self._jaw_parts(angle, TONGUE_POSES.get((phone or "").upper(), (0.0, 0.0, 0.0, 0.0))))
         out["hair"] = v[self._hair_rows] + self._hair_offset
         return {k: np.ascontiguousarray(x, np.float32) for k, x in out.items()}
 
+    def _jaw_parts(self, angle: float, pose: tuple) -> dict:
+        """The lower teeth, the tongue in its pose and the cavity turned by the jaw `angle`
+        (read-only arrays, the last frame's again for the same angle and pose)."""
+        if self._jaw_last is not None and self._jaw_last[0] == (angle, pose):
+            return self._jaw_last[1]
+        tongue = self._tongue_c.get(pose)
+        if tongue is None:
+            tip_dy, tip_dz, back_dy, back_dz = pose
+            tongue = self._rest[self.head.part("tongue").vertex_slice].copy()
+            tongue[:, 1] += tip_dy * self._tip + back_dy * self._back
+            tongue[:, 2] += tip_dz * self._tip + back_dz * self._back
+            tongue = self._tongue_c[pose] = tongue - self._pivot
+        rot = rotation_x(angle)
+        cavity = self._cavity.astype(np.float64)
+        cavity[self._cavity_lower] = self._cavity_lower_c @ rot.T + self._pivot
+        out = {
+            "teeth_lower": self._teeth_lower_c @ rot.T + self._pivot,
+            "tongue": tongue @ rot.T + self._pivot,
+            "cavity": cavity,
+        }
+        for k, x in out.items():
+            out[k] = np.ascontiguousarray(x, np.float32)
+            out[k].flags.writeable = False
+        self._jaw_last = ((angle, pose), out)
+        return out
+
     def _set_eyes(self, parts: dict) -> None:
         for side in ("left", "right"):
-            now32 = parts[f"eye_{side}"]
-            last = self._eye_last.get(side)
-            if last is not None and np.array_equal(last[0], now32):
-                c, g = last[1]  # the eyeball has not moved since the last frame (no gaze shift)
-            else:
-                rest_v, rest_mean, centre, gaze = self._eye_rest[side]
-                now = now32.astype(np.float64)
-                # The eyeball's rotation from rest (Kabsch): the gaze turns with it.
-                h = (rest_v - rest_mean).T @ (now - now.mean(0))
-                u, _, vt = np.linalg.svd(h)
-                d = np.sign(np.linalg.det(vt.T @ u.T))
-                rot = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-                c, g = tuple(now.mean(0) + rot @ (centre - rest_mean)), tuple(rot @ gaze)
-                self._eye_last[side] = (now32.copy(), (c, g))
-            self.native().set_eye(self._mesh[f"eye_{side}"], c, g, *self._eye_params)
+            pinv, centre, gaze = self._eye_rest[side]
+            # The eyeball's motion from rest (exact for a rigid one): the gaze turns with it.
+            m = pinv @ parts[f"eye_{side}"]
+            g = gaze @ m[:3]
+            g /= np.linalg.norm(g)
+            self.native().set_eye(self._mesh[f"eye_{side}"], tuple(centre @ m), tuple(g), *self._eye_params)
 
     def set_pose(self, model=None) -> None:
         """Place the head in the world by a 4x4 model matrix (its pose, `HeadLife.model_matrix`)
