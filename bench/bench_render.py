@@ -206,12 +206,17 @@ def cpp_times(configs=CONFIGS) -> dict:
 def head_times(n: int = 16) -> dict:
     """Per-frame times of the whole head (the CC0 head asset, its own materials) at 640x480:
     drawing with read-back through HeadRenderer.render (the parts placed in Python, then one
-    C++ call), the C++ call alone, and the combined retargeting of one frame of motion."""
+    C++ call), the C++ call alone, the drawing's CPU time in turns with the mask's, and the
+    combined retargeting of one frame of motion."""
+    import time
+
     from _util import best_time
 
+    from thinkhead_native import facemesh
     from thinkhead_native.face.head import load_head_asset
     from thinkhead_native.face.head.renderer import MESHES, HeadRenderer
     from thinkhead_native.face.head.retarget import Retargeter
+    from thinkhead_native.face.render import Renderer
     from thinkhead_native.motion.database import MotionDatabase
 
     head = load_head_asset()
@@ -220,12 +225,27 @@ def head_times(n: int = 16) -> dict:
     seq = [((1 - k) * rest + k * opened).astype(np.float32) for k in a]
     out = np.empty((H, W, 3), np.uint8)
     times = {}
+    cpu = time.thread_time
     with HeadRenderer(head, W, H, backend="osmesa") as r:
         times["head"] = best_time(_cycle(lambda v: r.render(v, out=out), seq), repeat=5, min_time=0.3)
         placed = [[r.parts(v)[k] for k in MESHES] for v in seq]
         times["head, C++ call only"] = best_time(
             _cycle(lambda p: r.native().render(p, out), placed), repeat=5, min_time=0.3
         )
+        # CPU time of this thread, in turns with the mask's: pinned to one CPU, llvmpipe draws on
+        # the calling thread (no rasteriser threads), so this is the whole frame's work and holds
+        # on a busy machine, where the wall-clock rows above mostly measure the wait for the core.
+        mask_pts = frames()
+        with Renderer(
+            facemesh.triangles(), W, H, backend="osmesa", mean_points=mask_pts.mean(axis=0), samples=0, edge_aa=False
+        ) as m:
+            head_cpu = mask_cpu = float("inf")
+            for _ in range(4):
+                r.open_context()
+                head_cpu = min(head_cpu, best_time(_cycle(lambda v: r.render(v, out=out), seq), 3, 0.2, cpu))
+                m.open_context()
+                mask_cpu = min(mask_cpu, best_time(_cycle(lambda p: m.render(p, out=out), mask_pts), 3, 0.2, cpu))
+        times[f"head, CPU time (the mask's, no AA: {1 / mask_cpu:.0f}; head/mask {mask_cpu / head_cpu:.2f})"] = head_cpu
     db = MotionDatabase.load(None)
     rt = Retargeter(head)
     db_rest = db.points(db.rest_pcs()[None])[0]
@@ -283,7 +303,7 @@ def run() -> list[dict]:
         if label.startswith("retargeting"):
             rows.append({"name": f"whole head: {label}, per frame", "value": t * 1e3, "unit": "ms"})
             continue
-        beside = f" (the mask, no AA: {1 / mask:.0f})" if mask else ""
+        beside = f" (the mask, no AA: {1 / mask:.0f})" if mask and "CPU time" not in label else ""
         rows.append({"name": f"render+readback 640x480 {label}{beside}", "value": 1 / t, "unit": "fps"})
     if unpinned:
         for label, t in unpinned["times"].items():
