@@ -285,8 +285,9 @@ def test_what_is_left_out_of_the_drawing_was_never_seen(head, opened, monkeypatc
 
 def test_a_frame_draws_the_same_whatever_came_before(head, opened):
     """Meshes whose vertices did not change since the last frame keep their normals and buffers,
-    and an eyeball that did not move keeps its gaze: a sequence of frames (the jaw opening and
-    closing, an eye turning and turning back) draws each frame exactly as a fresh renderer does."""
+    and the jaw's parts are reused for the same jaw angle: a sequence of frames (the jaw opening
+    and closing, an eye turning and turning back) draws each frame exactly as a fresh renderer
+    does."""
     rest = head.vertices.astype(np.float32)
     turned = rest.copy()
     s = head.part("eye_left").vertex_slice
