@@ -204,7 +204,8 @@ void GeneratorJob::Run() const {
   lo[0] = 0;
   lo[N] = F;
   for (std::size_t i = 1; i < N; ++i) lo[i] = std::min(F, detail::first_frame(b[i], b[0], rate));
-  std::vector<double> acc(F * K, 0.0), wsum(F, 0.0);
+  std::vector<double> acc(F * K, 0.0), wsum(F, 0.0), cos_u(F);
+  detail::window_cosines(b, N, lo.data(), b[0], rate, cos_u.data());
   detail::BlendScratch seg;
   std::vector<detail::WarpMap> maps;
   for (std::size_t p = 0; p < P; ++p) {
@@ -220,7 +221,7 @@ void GeneratorJob::Run() const {
       codes[j] = detail::edge_code(pc.codes[j], i == 0, i + 1 == N);
     }
     detail::blend_phones(cx, b, pc, maps.data(), maps.size(), 0, pc.len, codes, lo.data() + pc.first, acc.data(),
-                         wsum.data(), 0, seg);
+                         wsum.data(), 0, seg, cos_u.data());
   }
   // 6. Normalised (and optionally smoothed, in place in acc) into the caller's floats.
   if (opt.smooth_hz > 0.0) {

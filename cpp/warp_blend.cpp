@@ -59,11 +59,7 @@ void warp_many(Warp kind, const double* x, const double* y, std::size_t n, const
 }
 
 double window_weight(int code, double u) {
-  if (code == kFlat) return 1.0;
-  if (u < 0.0) u = 0.0;
-  if (u > 1.0) u = 1.0;
-  const double c = std::cos(kPi * u);
-  return code == kRise ? 0.5 - 0.5 * c : 0.5 + 0.5 * c;
+  return code == kFlat ? 1.0 : detail::window_of_cos(code, detail::window_cos(u));
 }
 
 void check_bounds(const double* bounds, std::size_t n_phones) {
@@ -130,56 +126,158 @@ double min_jerk_lambda(double cutoff_hz, double rate) {
   return std::pow(2.0 * std::sin(kPi * cutoff_hz / rate), -6.0);
 }
 
+namespace {
+
+// Row i of the upper bands of A = I + lam D3^T D3 (a[d] = A(i, i + d), 0 beyond the matrix):
+// the stencil's products summed over the rows r of D3 that cover (i, i + d), in increasing r,
+// then the identity: the values the whole band built row of D3 by row of D3 would hold.
+void band_row(std::size_t i, std::size_t F, double lam, double* a) {
+  static const double c[4] = {-1.0, 3.0, -3.0, 1.0};
+  for (std::size_t d = 0; d < 4; ++d) {
+    double v = 0.0;
+    for (std::size_t k = 4 - d; k-- > 0;) {  // r = i - k increasing
+      if (k > i || i - k + 3 >= F) continue;
+      v += lam * c[k] * c[k + d];
+    }
+    a[d] = d == 0 ? v + 1.0 : v;
+  }
+}
+
+// L z = x, then L^T y = z (z kept in y), every channel of a row at once (rows: `row(i)` the
+// factor's row i, l[d] = L(i, i - d), with inv[i] = 1 / L(i, i)); the nearest row's term
+// subtracted last (the shortest chain from one row to the next).
+template <class Row>
+__attribute__((always_inline)) inline void banded_solves(const double* x, std::size_t F, std::size_t ch, Row&& row,
+                                                         double* y) {
+  for (std::size_t i = 0; i < F; ++i) {
+    const double* l = row(i);
+    const double inv = l[4];
+    double* yi = y + i * ch;
+    const double* xi = x + i * ch;
+    if (i >= 3) {
+      const double *y1 = yi - ch, *y2 = y1 - ch, *y3 = y2 - ch;
+      const double l1 = l[1], l2 = l[2], l3 = l[3];
+      for (std::size_t c = 0; c < ch; ++c) yi[c] = (xi[c] - l3 * y3[c] - l2 * y2[c] - l1 * y1[c]) * inv;
+    } else {
+      for (std::size_t c = 0; c < ch; ++c) {
+        double s = xi[c];
+        for (std::size_t d = i; d >= 1; --d) s -= l[d] * y[(i - d) * ch + c];
+        yi[c] = s * inv;
+      }
+    }
+  }
+  for (std::size_t i = F; i-- > 0;) {
+    double* yi = y + i * ch;
+    const double inv = row(i)[4];
+    if (i + 3 < F) {
+      const double *y1 = yi + ch, *y2 = y1 + ch, *y3 = y2 + ch;
+      const double l1 = row(i + 1)[1], l2 = row(i + 2)[2], l3 = row(i + 3)[3];
+      for (std::size_t c = 0; c < ch; ++c) yi[c] = (yi[c] - l3 * y3[c] - l2 * y2[c] - l1 * y1[c]) * inv;
+    } else {
+      for (std::size_t c = 0; c < ch; ++c) {
+        double s = yi[c];
+        for (std::size_t d = F - 1 - i; d >= 1; --d) s -= row(i + d)[d] * y[(i + d) * ch + c];
+        yi[c] = s * inv;
+      }
+    }
+  }
+}
+
+// The factor's rows: the computed rows 0..n_head - 1, then (once converged) the last of them
+// for every row up to F - 4, then the last three rows.
+struct BandFactor {
+  std::vector<double> head;  // 5 doubles a row: L(i, i - d) for d = 0..3, then 1 / L(i, i)
+  double tail[3 * 5];
+  std::size_t n_head = 0, tail_from = 0;
+  bool converged = false;
+  const double* row(std::size_t i) const {
+    if (i < n_head) return head.data() + i * 5;
+    if (i >= tail_from) return tail + (i - tail_from) * 5;
+    return head.data() + (n_head - 1) * 5;
+  }
+};
+
+template <class Row>
+void solves_baseline(const double* x, std::size_t F, std::size_t ch, const Row& row, double* y) {
+  banded_solves(x, F, ch, row, y);
+}
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+template <class Row>
+__attribute__((target("avx2"))) void solves_avx2(const double* x, std::size_t F, std::size_t ch, const Row& row,
+                                                 double* y) {
+  banded_solves(x, F, ch, row, y);
+}
+#endif
+
+}  // namespace
+
 void min_jerk_smooth(const double* x, std::size_t F, std::size_t ch, double lam, double* y) {
   if (!(lam >= 0.0) || !std::isfinite(lam)) throw std::invalid_argument("lam must be finite and >= 0");
   if (F < 4 || lam == 0.0) {
     if (y != x) std::copy(x, x + F * ch, y);
     return;
   }
-  // Upper bands of A = I + lam D3^T D3: band[i * 4 + d] = A(i, i + d).
-  static const double c[4] = {-1.0, 3.0, -3.0, 1.0};
-  std::vector<double> band(F * 4, 0.0);
-  for (std::size_t r = 0; r + 3 < F; ++r) {
-    for (int a = 0; a < 4; ++a) {
-      for (int b = a; b < 4; ++b) band[(r + a) * 4 + (b - a)] += lam * c[a] * c[b];
-    }
-  }
-  for (std::size_t i = 0; i < F; ++i) band[i * 4] += 1.0;
-  // Cholesky A = L L^T, l[i * 4 + d] = L(i, i - d).
-  std::vector<double> l(F * 4, 0.0);
+  // Cholesky A = L L^T, row by row. Row i depends only on the band rows i - 3..i and the
+  // factor rows i - 3..i - 1. Inside the matrix (band rows 3..F - 4 are all the same) the rows
+  // converge geometrically to the spectral factor of the stencil, then wander in the last bits
+  // (the subtraction s = A - sum cancels: A is ill-conditioned); once kSettle consecutive rows
+  // agree to kSettleTol of their largest entry, that row is kept for every later interior row
+  // and only the last three rows (the matrix's lower edge) are computed after it. The factor
+  // then differs from the row-by-row one by about its own rounding noise (1e-14 relative).
+  constexpr std::size_t kSettle = 8;
+  constexpr double kSettleTol = 1e-13;
+  BandFactor L;
+  L.tail_from = F;
+  L.head.reserve(5 * std::min<std::size_t>(F, 1024));
+  double band[4][4];  // band rows i - 3..i, row j at band[j % 4]
+  std::size_t settled = 0;
   for (std::size_t i = 0; i < F; ++i) {
+    band_row(i, F, lam, band[i % 4]);
+    if (L.converged && i + 3 < F) continue;
+    double r[5];
     const std::size_t dmax = std::min<std::size_t>(3, i);
     for (std::size_t d = dmax + 1; d-- > 0;) {
       const std::size_t j = i - d;
-      double s = band[j * 4 + d];
-      for (std::size_t k = i - dmax; k < j; ++k) s -= l[i * 4 + (i - k)] * l[j * 4 + (j - k)];
+      double s = band[j % 4][d];
+      const double* lj = d == 0 ? r : L.row(j);  // row i itself for the diagonal
+      for (std::size_t k = i - dmax; k < j; ++k) s -= r[i - k] * lj[j - k];
       if (d == 0) {
         if (!(s > 0.0)) throw std::invalid_argument("smoothing matrix is not positive definite");
-        l[i * 4] = std::sqrt(s);
+        r[0] = std::sqrt(s);
       } else {
-        l[i * 4 + d] = s / l[j * 4];
+        r[d] = s / lj[0];
       }
     }
-  }
-  // L z = x, then L^T y = z (z kept in y).
-  for (std::size_t i = 0; i < F; ++i) {
-    double* yi = y + i * ch;
-    const double* xi = x + i * ch;
-    const std::size_t dmax = std::min<std::size_t>(3, i);
-    for (std::size_t c2 = 0; c2 < ch; ++c2) {
-      double s = xi[c2];
-      for (std::size_t d = 1; d <= dmax; ++d) s -= l[i * 4 + d] * y[(i - d) * ch + c2];
-      yi[c2] = s / l[i * 4];
+    for (std::size_t d = dmax + 1; d < 4; ++d) r[d] = 0.0;
+    r[4] = 1.0 / r[0];
+    if (L.converged) {
+      std::copy(r, r + 5, L.tail + (i - L.tail_from) * 5);
+      continue;
+    }
+    // Settled: this row and the kSettle - 1 before it within the tolerance of the one before
+    // each, every band row they read interior, and interior rows left to skip.
+    if (i >= 3 + 3 && L.n_head > 0) {
+      const double* p = L.row(i - 1);
+      double big = 0.0, diff = 0.0;
+      for (int q = 0; q < 4; ++q) {
+        big = std::max(big, std::fabs(r[q]));
+        diff = std::max(diff, std::fabs(r[q] - p[q]));
+      }
+      settled = diff <= kSettleTol * big ? settled + 1 : 0;
+    }
+    L.head.insert(L.head.end(), r, r + 5);
+    ++L.n_head;
+    if (settled >= kSettle && i + 4 < F) {
+      L.converged = true;
+      L.tail_from = F - 3;
     }
   }
-  for (std::size_t i = F; i-- > 0;) {
-    double* yi = y + i * ch;
-    for (std::size_t c2 = 0; c2 < ch; ++c2) {
-      double s = yi[c2];
-      for (std::size_t d = 1; d <= 3 && i + d < F; ++d) s -= l[(i + d) * 4 + d] * y[(i + d) * ch + c2];
-      yi[c2] = s / l[i * 4];
-    }
-  }
+  auto row = [&L](std::size_t i) { return L.row(i); };
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2) return solves_avx2(x, F, ch, row, y);
+#endif
+  solves_baseline(x, F, ch, row, y);
 }
 
 }  // namespace thinkhead

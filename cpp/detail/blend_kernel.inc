@@ -25,10 +25,59 @@ inline __attribute__((always_inline)) void blend_block(const float* const* pa, c
   }
 }
 
+// Each map's source rows from its source time fr[s] (s): row_position's arithmetic (its
+// constants per map precomputed), 4 maps at a time where the row offsets fit 32 bits; the
+// weight replaces the time in fr. The rows a frame or two ahead are prefetched (a map's
+// source advances about a row a frame; its rows lie anywhere in the database).
+inline void row_positions(const MapsSoA& sm, std::size_t n, double rate, std::size_t K, double* fr, const float** pa,
+                          const float** pb) {
+  constexpr int kAhead = 4;  // rows
+  std::size_t s = 0;
+  if (sm.i0max32) {
+    const V4d zero = {}, vrate = {rate, rate, rate, rate};
+    const auto k32 = static_cast<std::int32_t>(K);
+    const V4i kk = {k32, k32, k32, k32}, one = {1, 1, 1, 1};
+    for (; s + 4 <= n; s += 4) {
+      V4d r = loadv<V4d>(fr + s) * vrate;
+      r = r > zero ? r : zero;  // NaN -> 0
+      const V4d last = loadv<V4d>(sm.last + s);
+      r = r > last ? last : r;
+      V4i i0 = __builtin_convertvector(r, V4i);  // == floor(r): r >= 0 here
+      const V4i i0max = loadv<V4i>(sm.i0max32 + s), i1max = loadv<V4i>(sm.i1max32 + s);
+      i0 = i0 > i0max ? i0max : i0;
+      const V4i i0n = i0 + one;
+      const V4i i1 = i0n < i1max ? i0n : i1max;
+      storev(fr + s, r - __builtin_convertvector(i0, V4d));
+      const V4l base = loadv<V4l>(sm.base_addr + s);
+      const V4l a = base + __builtin_convertvector(i0 * kk, V4l) * static_cast<std::int64_t>(sizeof(float));
+      const V4l b = base + __builtin_convertvector(i1 * kk, V4l) * static_cast<std::int64_t>(sizeof(float));
+      storev(pa + s, a);
+      storev(pb + s, b);
+    }
+  }
+  for (; s < n; ++s) {
+    double r = fr[s] * rate;
+    if (!(r > 0.0)) r = 0.0;
+    if (r > sm.last[s]) r = sm.last[s];
+    std::int64_t i0 = static_cast<std::int64_t>(r);  // == floor(r): r >= 0 here
+    if (i0 > sm.i0max[s]) i0 = sm.i0max[s];
+    const std::int64_t i1 = i0 + 1 < sm.i1max[s] ? i0 + 1 : sm.i1max[s];
+    fr[s] = r - static_cast<double>(i0);
+    pa[s] = sm.base[s] + static_cast<std::size_t>(i0) * K;
+    pb[s] = sm.base[s] + static_cast<std::size_t>(i1) * K;
+  }
+  const std::uintptr_t ahead = kAhead * K * sizeof(float), end = (K - 1) * sizeof(float);
+  for (s = 0; s < n; ++s) {
+    const std::uintptr_t q = reinterpret_cast<std::uintptr_t>(pb[s]) + ahead;
+    __builtin_prefetch(reinterpret_cast<const void*>(q));
+    __builtin_prefetch(reinterpret_cast<const void*>(q + end));
+  }
+}
+
 inline void blend_body(const Context& cx, const double* bounds, const Piece& pc, const WarpMap* maps,
                        std::size_t n_maps, int j0, int j1, const int* codes, const std::size_t* lo, double* acc,
                        double* wsum, std::size_t base, const MapsSoA& sm, const float** pa, const float** pb,
-                       double* fr) {
+                       double* fr, const double* cos_u) {
   const std::size_t K = cx.K;
   const Warp kind = cx.options.warp;
   const int nk = pc.len + 1;
@@ -40,7 +89,7 @@ inline void blend_body(const Context& cx, const double* bounds, const Piece& pc,
     const double b0 = bounds[i], inv = 1.0 / (bounds[i + 1] - bounds[i]);
     for (std::size_t f = lo[j - j0]; f < lo[j - j0 + 1]; ++f) {
       const double t = frame_time(t0, f, rate);
-      const double w = window_weight(code, (t - b0) * inv);
+      const double w = cos_u ? window_of_cos(code, cos_u[f - base]) : window_weight(code, (t - b0) * inv);
       if (w == 0.0) continue;
       const WarpBasis wb(kind, maps[0].x, nk, t, j);
       // Each map's source time (WarpBasis::eval's arithmetic, its branches taken once a frame,
@@ -61,17 +110,7 @@ inline void blend_body(const Context& cx, const double* bounds, const Piece& pc,
         const double *y1 = yk + n_maps, *m1 = mk + n_maps;
         for (std::size_t s = 0; s < n_maps; ++s) fr[s] = h00 * yk[s] + h10h * mk[s] + h01 * y1[s] + h11h * m1[s];
       }
-      for (std::size_t s = 0; s < n_maps; ++s) {
-        double r = fr[s] * rate;
-        if (!(r > 0.0)) r = 0.0;
-        if (r > sm.last[s]) r = sm.last[s];
-        std::int64_t i0 = static_cast<std::int64_t>(r);  // == floor(r): r >= 0 here
-        if (i0 > sm.i0max[s]) i0 = sm.i0max[s];
-        const std::int64_t i1 = i0 + 1 < sm.i1max[s] ? i0 + 1 : sm.i1max[s];
-        fr[s] = r - static_cast<double>(i0);
-        pa[s] = sm.base[s] + static_cast<std::size_t>(i0) * K;
-        pb[s] = sm.base[s] + static_cast<std::size_t>(i1) * K;
-      }
+      row_positions(sm, n_maps, rate, K, fr, pa, pb);
       double* out = acc + (f - base) * K;
       std::size_t c0 = 0;
       for (; c0 + 20 <= K; c0 += 20) blend_block<5>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);

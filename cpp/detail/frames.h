@@ -24,6 +24,19 @@ inline int edge_code(int code, bool first_phone, bool last_phone) {
   return (code == kRise && first_phone) || (code == kFall && last_phone) ? kFlat : code;
 }
 
+// The blend windows (warp_blend.h) in two halves, so that the cosine of a frame's place u in
+// its phone is computed once for the pieces that share the frame: window_cos(u) = cos(pi u)
+// of u clamped into 0..1, then window_of_cos(code, c) the window's weight; window_weight(code,
+// u) is the two in one call.
+inline double window_cos(double u) {
+  if (u < 0.0) u = 0.0;
+  if (u > 1.0) u = 1.0;
+  return std::cos(3.14159265358979323846 * u);
+}
+inline double window_of_cos(int code, double c) {
+  return code == kFlat ? 1.0 : code == kRise ? 0.5 - 0.5 * c : 0.5 + 0.5 * c;
+}
+
 // One output frame from its blend accumulators: acc / wsum; a frame no segment covered
 // (impossible when the segments cover every phone) repeats `prev`, or is zero without one.
 template <class T>

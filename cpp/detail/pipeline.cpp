@@ -188,10 +188,28 @@ struct MapsSoA {
   const double* last;
   const std::int64_t* i0max;
   const std::int64_t* i1max;
+  // The same as 32-bit row limits, and each base as an address (for 4 maps at a time); set
+  // when every row offset of every map fits (rows x K < 2^31), else null.
+  const std::int32_t* i0max32;
+  const std::int32_t* i1max32;
+  const std::int64_t* base_addr;
 };
 
 using V4d = double __attribute__((vector_size(32)));
 using V4f = float __attribute__((vector_size(16)));
+using V4i = std::int32_t __attribute__((vector_size(16)));
+using V4l = std::int64_t __attribute__((vector_size(32)));
+
+template <class V, class T>
+inline V loadv(const T* p) {
+  V v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+template <class V, class T>
+inline void storev(T* p, V v) {
+  std::memcpy(p, &v, sizeof v);
+}
 
 inline void store4(double* p, V4d v) { std::memcpy(p, &v, sizeof v); }
 inline V4d load4d(const double* p) {
@@ -228,7 +246,7 @@ inline V4d load4(const float* p) { return reinterpret_cast<V4d>(_mm256_cvtps_pd(
 
 void blend_phones(const Context& cx, const double* bounds, const Piece& pc, const WarpMap* maps, std::size_t n_maps,
                   int j0, int j1, const int* codes, const std::size_t* lo, double* acc, double* wsum, std::size_t base,
-                  BlendScratch& scratch) {
+                  BlendScratch& scratch, const double* cos_u) {
   BlendScratch& sc = scratch;
   sc.a.resize(n_maps);
   sc.b.resize(n_maps);
@@ -240,6 +258,10 @@ void blend_phones(const Context& cx, const double* bounds, const Piece& pc, cons
   sc.last.resize(n_maps);
   sc.i0max.resize(n_maps);
   sc.i1max.resize(n_maps);
+  sc.i0max32.resize(n_maps);
+  sc.i1max32.resize(n_maps);
+  sc.base_addr.resize(n_maps);
+  bool small = true;                             // every row offset of every map fits 32 bits
   const bool c1 = cx.options.warp == Warp::kC1;  // C0 maps have no slopes
   for (std::size_t s = 0; s < n_maps; ++s) {
     const WarpMap& mp = maps[s];
@@ -251,16 +273,29 @@ void blend_phones(const Context& cx, const double* bounds, const Piece& pc, cons
     sc.last[s] = static_cast<double>(mp.rows - 1);
     sc.i0max[s] = mp.rows - 2 > 0 ? mp.rows - 2 : 0;
     sc.i1max[s] = mp.rows - 1;
+    small = small && mp.rows < (std::int64_t{1} << 30) / static_cast<std::int64_t>(cx.K + 1);
+    sc.i0max32[s] = static_cast<std::int32_t>(small ? sc.i0max[s] : 0);
+    sc.i1max32[s] = static_cast<std::int32_t>(small ? sc.i1max[s] : 0);
+    sc.base_addr[s] = static_cast<std::int64_t>(reinterpret_cast<std::uintptr_t>(mp.base));
   }
-  const MapsSoA sm{sc.y.data(), sc.m.data(), sc.base.data(), sc.last.data(), sc.i0max.data(), sc.i1max.data()};
+  const MapsSoA sm{sc.y.data(),
+                   sc.m.data(),
+                   sc.base.data(),
+                   sc.last.data(),
+                   sc.i0max.data(),
+                   sc.i1max.data(),
+                   small ? sc.i0max32.data() : nullptr,
+                   small ? sc.i1max32.data() : nullptr,
+                   sc.base_addr.data()};
   const float** pa = sc.a.data();
   const float** pb = sc.b.data();
   double* fr = sc.frac.data();
 #if THINKHEAD_BLEND_AVX2
   static const bool avx2 = __builtin_cpu_supports("avx2");
-  if (avx2) return avx2::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, sm, pa, pb, fr);
+  if (avx2)
+    return avx2::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, sm, pa, pb, fr, cos_u);
 #endif
-  plain::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, sm, pa, pb, fr);
+  plain::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, sm, pa, pb, fr, cos_u);
 }
 
 }  // namespace thinkhead::detail

@@ -330,7 +330,8 @@ void trace_back(std::size_t last, std::size_t stop, std::size_t r, BackOf&& back
 struct BlendScratch {
   std::vector<const float*> a, b, base;
   std::vector<double> frac, y, m, last;
-  std::vector<std::int64_t> i0max, i1max;
+  std::vector<std::int64_t> i0max, i1max, base_addr;
+  std::vector<std::int32_t> i0max32, i1max32;
 };
 
 // Adds phones j0..j1-1 of piece pc to the blend: phone j's frames are [lo[j - j0],
@@ -341,9 +342,22 @@ struct BlendScratch {
 // The generator's hottest loop: per frame, every map's source rows are found first, then the
 // mean is summed a block of PCs at a time in registers (in map order, each sample's arithmetic
 // that of sample(), so the values are those of the plain loop) and added once; an AVX2 build
-// of the same code runs where the CPU has it (pipeline.cpp).
+// of the same code runs where the CPU has it (pipeline.cpp). `cos_u` (optional, indexed from
+// frame `base` like acc): each frame's window_cos of its place in its phone (window_cosines),
+// shared by the pieces that cover the frame; without it each is computed here (the same values).
 void blend_phones(const Context& cx, const double* bounds, const Piece& pc, const WarpMap* maps, std::size_t n_maps,
                   int j0, int j1, const int* codes, const std::size_t* lo, double* acc, double* wsum, std::size_t base,
-                  BlendScratch& scratch);
+                  BlendScratch& scratch, const double* cos_u = nullptr);
+
+// window_cos of every frame f in [lo[0], lo[n]) of phones 0..n-1 (lo: their first frames, the
+// phones' bounds from bounds[0]; the utterance starts at t0) into out[f - lo[0]]: the frame's
+// place u in its phone, as blend_phones computes it.
+inline void window_cosines(const double* bounds, std::size_t n, const std::size_t* lo, double t0, double rate,
+                           double* out) {
+  for (std::size_t i = 0; i < n; ++i) {
+    const double b0 = bounds[i], inv = 1.0 / (bounds[i + 1] - bounds[i]);
+    for (std::size_t f = lo[i]; f < lo[i + 1]; ++f) out[f - lo[0]] = window_cos((frame_time(t0, f, rate) - b0) * inv);
+  }
+}
 
 }  // namespace thinkhead::detail
