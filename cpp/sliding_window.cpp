@@ -99,18 +99,42 @@ void output_layer_baseline(const float* hidden, std::int64_t n, int H, int op, c
 }
 
 // h (H) = relu(bias + the sum of share x row over the terms + q . position rows): a frame's
-// hidden layer from its bins' phone vectors; the same two builds as the output layer.
+// hidden layer from its bins' phone vectors; the same two builds as the output layer. A block
+// of 64 units at a time in registers over all the terms (each unit's sum in the same order as
+// one pass per term would take, so the values are the same), then the position inputs and
+// the ReLU; the units beyond the last whole block one at a time.
 __attribute__((always_inline)) inline void hidden_body(float* h, const float* bias, const HiddenTerm* terms,
                                                        std::size_t n_terms, const float* position_w, const float* q,
                                                        int H) {
-  for (int k = 0; k < H; ++k) h[k] = bias[k];
-  for (std::size_t t = 0; t < n_terms; ++t) {
-    const float* row = terms[t].first;
-    const float share = terms[t].second;
-    for (int k = 0; k < H; ++k) h[k] += share * row[k];
+  constexpr int kBlock = 8 * 8;
+  int k0 = 0;
+  for (; k0 + kBlock <= H; k0 += kBlock) {
+    Lanes acc[8];
+    std::memcpy(acc, bias + k0, sizeof acc);
+    for (std::size_t t = 0; t < n_terms; ++t) {
+      const float* row = terms[t].first + k0;
+      const float share = terms[t].second;
+      for (int v = 0; v < 8; ++v) {
+        Lanes x;
+        std::memcpy(&x, row + 8 * v, sizeof x);
+        acc[v] += share * x;
+      }
+    }
+    for (int v = 0; v < 8; ++v) {
+      Lanes p0, p1, p2;
+      std::memcpy(&p0, position_w + k0 + 8 * v, sizeof p0);
+      std::memcpy(&p1, position_w + H + k0 + 8 * v, sizeof p1);
+      std::memcpy(&p2, position_w + 2 * H + k0 + 8 * v, sizeof p2);
+      const Lanes x = acc[v] + q[0] * p0 + q[1] * p1 + q[2] * p2;
+      const Lanes zero = {};
+      const Lanes y = x > zero ? x : zero;
+      std::memcpy(h + k0 + 8 * v, &y, sizeof y);
+    }
   }
-  for (int k = 0; k < H; ++k) {
-    const float v = h[k] + q[0] * position_w[k] + q[1] * position_w[H + k] + q[2] * position_w[2 * H + k];
+  for (int k = k0; k < H; ++k) {
+    float v = bias[k];
+    for (std::size_t t = 0; t < n_terms; ++t) v += terms[t].second * terms[t].first[k];
+    v = v + q[0] * position_w[k] + q[1] * position_w[H + k] + q[2] * position_w[2 * H + k];
     h[k] = v > 0.0f ? v : 0.0f;
   }
 }
@@ -246,13 +270,14 @@ void SlidingWindowModel::Hidden(Span<const std::uint8_t> ids, Span<const double>
                        static_cast<float>(share));
   };
   const double* b = bounds.data();
+  std::size_t below = 0;  // boundaries <= the bin's start (std::upper_bound's index; the bins' starts increase)
   for (int j = 0; j < J; ++j) {
     const double a = t + (j - J / 2) * step;
     const double lo = a - half, hi = a + half;
     // Each phone's share of the bin [lo, hi]; SIL before the first phone and after the last.
     double sil = std::max(0.0, std::min(hi, b[0]) - lo) + std::max(0.0, hi - std::max(lo, b[N]));
-    std::size_t i = std::upper_bound(b, b + N + 1, lo) - b;
-    i = i == 0 ? 0 : i - 1;
+    while (below <= N && b[below] <= lo) ++below;
+    std::size_t i = below == 0 ? 0 : below - 1;
     for (; i < N && b[i] < hi; ++i) {
       const double overlap = std::min(hi, b[i + 1]) - std::max(lo, b[i]);
       if (overlap > 0) {
