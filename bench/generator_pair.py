@@ -10,7 +10,10 @@ in the thread's CPU time (`time.thread_time`, so that waiting for a core under l
 counted), best of many. The vectorised numpy/scipy baseline (reference/baselines.generate) and
 the loop oracle (reference/generator.generate) are this tree's, measured once in this process
 the same way. The rows are bench_generator's (synthetic database, unit selection alone: no
-model) and the shipped database's 10 s with default options but no model.
+model) and the shipped database's 10 s with default options but no model; then bench_generator's
+other ratio rows (KERNELS: the sliding-window model alone and blended into kbest, minimum-jerk
+smoothing, the join-cost and Viterbi kernels, the index lookups from Python), each against the
+same numpy/scipy side as in bench_generator.
 """
 
 from __future__ import annotations
@@ -40,6 +43,15 @@ ROWS = [  # (label, database, seconds, seed, options)
 ]
 
 
+KERNELS = [
+    "sliding-window model, 10 s",
+    "kbest + model 0.6, 10 s",
+    "minimum-jerk smoothing, 1 min, 20 PCs",
+    "join costs + Viterbi kernels, 1 min",
+    "index lookup + nearest, 1 min, from Python",
+]
+
+
 def cpu_best(fn, min_time: float = 0.05, repeat: int = 7) -> float:
     """Best per-call thread CPU time (s) of fn (_util.best_time on the thread's CPU clock)."""
     return best_time(fn, repeat=repeat, min_time=min_time, clock=time.thread_time)
@@ -65,6 +77,72 @@ def _inputs():
     return G, out
 
 
+def _kernels(G, rows):
+    """KERNELS' inputs and their two sides: {label: (C++ call, numpy/scipy call)}, as in bench_generator."""
+    import numpy as np
+    from bench_generator import _pieces_and_ranks, random_model, utterance
+
+    from thinkhead_native import _core
+    from thinkhead_native.reference import baselines as V
+    from thinkhead_native.reference import generator as R
+
+    g = next(g for label, g, _, _ in rows if label == "kbest, 10 s")
+    db = g.db
+    ids, b = G.parse_timing(utterance(10.0, 3))
+    model = random_model(db.n_pcs)
+    native = model.native()
+    gm = G.Generator(db, model=model)
+    tables = {"viseme": G.VISEME_TABLE, "distance": G.CONTEXT_DISTANCE}
+    ref_ix = R.Index(db)
+    minute = utterance(60.0, 1)
+    mids, mb, pieces = _pieces_and_ranks(g, ref_ix, minute)
+    rng = np.random.default_rng(0)
+    K = db.n_pcs
+    lo = R.frame_ranges(mb, 300.0)
+    x = rng.normal(size=(int(lo[-1]), K))
+    lam = _core.min_jerk_lambda(12.0, 300.0)
+    samples = [rng.normal(size=(len(p.cands), 3 * K)) for p in pieces]
+    unary = [p.costs for p in pieces]
+    qids = g.substitute[mids]
+    tri = [qids[u : u + 3].copy() for u in range(len(mids) - 2)]
+    vecs = [np.array([mb[u + 1] - mb[u], mb[u + 2] - mb[u], mb[u + 3] - mb[u]]) for u in range(len(tri))]
+    tau, cap = g.options.tau, g.options.cap
+
+    def cpp_select():
+        pairs = [_core.join_costs(samples[j - 1], samples[j], 1.0 / (3 * K)).ravel() for j in range(1, len(pieces))]
+        _core.viterbi(np.concatenate(unary), np.array([len(u) for u in unary], np.int32), np.concatenate(pairs))
+
+    def num_select():
+        R.viterbi(unary, [R.join_costs(samples[j - 1], samples[j], 1.0 / (3 * K)) for j in range(1, len(pieces))])
+
+    def cpp_lookup():
+        for key, v in zip(tri, vecs):
+            g.index.nearest(3, key, v, tau, cap)
+
+    def num_lookup():
+        for key, v in zip(tri, vecs):
+            e = ref_ix.lookup(3, key)
+            if len(e):
+                ref_ix.nearest(3, e, v, tau, cap)
+
+    def num_model():
+        V.generate(ref_ix, ids, b, gm.substitute, gm.options, **tables)
+        model.predict_arrays(ids, b)
+
+    return dict(
+        zip(
+            KERNELS,
+            [
+                (lambda: native.blend(ids, b, 300.0), lambda: model.predict_arrays(ids, b)),
+                (lambda: gm.generate_arrays(ids, b), num_model),
+                (lambda: _core.min_jerk(x, lam), lambda: V.min_jerk(x, lam)),
+                (cpp_select, num_select),
+                (cpp_lookup, num_lookup),
+            ],
+        )
+    )
+
+
 def side() -> None:
     """Child: the C++ time of every row (the tree on sys.path first)."""
     G, rows = _inputs()
@@ -75,6 +153,8 @@ def side() -> None:
         tables["distance"] = G.CONTEXT_DISTANCE
     for label, g, ids, b in rows:
         res[label] = cpu_best(lambda: g.index.generate(ids, b, g.substitute, g.options, **tables))
+    for label, (cpp, _num) in _kernels(G, rows).items():
+        res[label] = cpu_best(cpp)
     print(json.dumps({"module": G._core.__file__, "rows": res}))
 
 
@@ -127,14 +207,22 @@ def main() -> None:
         table.append(
             {"row": label, "before_s": before[label], "after_s": after[label], "baseline_s": vec, "loop_s": loop}
         )
+    for label, (_cpp, num) in _kernels(G, rows).items():
+        table.append(
+            {
+                "row": label,
+                "before_s": before[label],
+                "after_s": after[label],
+                "baseline_s": cpu_best(num, min_time=0.0, repeat=3),
+                "loop_s": None,
+            }
+        )
     print(f"load average at the end: {os.getloadavg()[0]:.1f}; modules: {modules}")
-    print(f"{'row':<34} {'C++ before':>11} {'C++ after':>10} {'baseline':>10} {'before':>7} {'after':>7} {'loop':>10}")
+    print(f"{'row':<42} {'C++ before':>11} {'C++ after':>10} {'baseline':>10} {'before':>7} {'after':>7} {'loop':>10}")
     for t in table:
         vb, va, bs = t["before_s"] * 1e3, t["after_s"] * 1e3, t["baseline_s"] * 1e3
-        print(
-            f"{t['row']:<34} {vb:8.3f} ms {va:7.3f} ms {bs:7.2f} ms {bs / vb:6.1f}x {bs / va:6.1f}x"
-            f" {t['loop_s'] * 1e3:7.0f} ms"
-        )
+        loop = f"{t['loop_s'] * 1e3:7.0f} ms" if t["loop_s"] is not None else "      -"
+        print(f"{t['row']:<42} {vb:8.3f} ms {va:7.3f} ms {bs:7.2f} ms {bs / vb:6.1f}x {bs / va:6.1f}x {loop}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"modules": modules, "rows": table, "load": os.getloadavg()}, f, indent=2)
