@@ -117,6 +117,20 @@ SegmentIndex::SegmentIndex(const MotionDbView& db, const std::uint8_t* exclude) 
   for (std::size_t e = 0; e < E; ++e) {
     if (entry_group[e] != kEmpty) entries_[fill[entry_group[e]]++] = static_cast<std::int32_t>(e);
   }
+  vectors_.resize(3 * entries_.size());
+  for (std::size_t i = 0; i < entries_.size(); ++i) {
+    std::copy(db_.seg_vector + 3 * static_cast<std::size_t>(entries_[i]),
+              db_.seg_vector + 3 * static_cast<std::size_t>(entries_[i]) + 3, vectors_.begin() + 3 * i);
+  }
+}
+
+const float* SegmentIndex::vectors_of(EntrySpan span) const {
+  const std::int32_t* b = entries_.data();
+  // Pointer comparison through integers: span may point into any array.
+  const auto p = reinterpret_cast<std::uintptr_t>(span.data), lo = reinterpret_cast<std::uintptr_t>(b),
+             hi = reinterpret_cast<std::uintptr_t>(b + entries_.size());
+  if (span.size == 0 || p < lo || p + span.size * sizeof(std::int32_t) > hi) return nullptr;
+  return vectors_.data() + 3 * static_cast<std::size_t>(span.data - b);
 }
 
 std::size_t SegmentIndex::find_group(std::uint32_t key) const {
@@ -141,8 +155,9 @@ EntrySpan SegmentIndex::lookup(int level, const std::uint8_t* ids) const {
 std::size_t SegmentIndex::within(int level, EntrySpan span, const double* tv, double tol,
                                  std::vector<std::int32_t>& out) const {
   std::size_t n = 0;
+  const float* gv = vectors_of(span);
   for (std::size_t i = 0; i < span.size; ++i) {
-    const float* ev = db_.seg_vector + 3 * static_cast<std::size_t>(span.data[i]);
+    const float* ev = gv ? gv + 3 * i : db_.seg_vector + 3 * static_cast<std::size_t>(span.data[i]);
     bool ok = true;
     for (int j = 0; j < level; ++j) ok = ok && std::fabs(static_cast<double>(ev[j]) - tv[j]) <= tol;
     if (ok) {
@@ -159,9 +174,11 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
                                   const ContextTerm* context) const {
   scratch.resize(span.size);
   const bool ctx = context && context->table && (context->weight > 0.0 || context->weight2 > 0.0);
+  const float* gv = vectors_of(span);
   for (std::size_t i = 0; i < span.size; ++i) {
     const std::int32_t e = span.data[i];
-    std::int64_t q = quantise_cost(target_cost(level, db_.seg_vector + 3 * static_cast<std::size_t>(e), tv, tau));
+    const float* ev = gv ? gv + 3 * i : db_.seg_vector + 3 * static_cast<std::size_t>(e);
+    std::int64_t q = detail::quantise(target_cost(level, ev, tv, tau));
     if (ctx) q += context_cost(e, *context);
     scratch[i] = {q, e};
   }
@@ -192,10 +209,10 @@ std::int64_t SegmentIndex::context_cost(std::int32_t entry, const ContextTerm& c
   };
   std::int64_t cost = 0;
   if (context.weight > 0.0) {
-    cost += quantise_cost(context.weight * (term(context.left, f - 1) + term(context.right, last + 1)));
+    cost += detail::quantise(context.weight * (term(context.left, f - 1) + term(context.right, last + 1)));
   }
   if (context.weight2 > 0.0) {
-    cost += quantise_cost(context.weight2 * (term(context.left2, f - 2) + term(context.right2, last + 2)));
+    cost += detail::quantise(context.weight2 * (term(context.left2, f - 2) + term(context.right2, last + 2)));
   }
   return cost;
 }

@@ -119,6 +119,10 @@ class SegmentIndex {
 
  private:
   std::size_t find_group(std::uint32_t key) const;
+  // The entries' onset-duration vectors in entries_'s order (3 floats each), so that a group's
+  // target costs read one contiguous run instead of a line per entry; vectors_of(span) is the
+  // run of a span inside entries_ (a lookup's), else null.
+  const float* vectors_of(EntrySpan span) const;
 
   MotionDbView db_;
   std::vector<std::int32_t> phone_sentence_;
@@ -127,6 +131,7 @@ class SegmentIndex {
   std::uint32_t mask_ = 0;
   std::vector<std::uint32_t> group_begin_;  // groups + 1
   std::vector<std::int32_t> entries_;
+  std::vector<float> vectors_;
   bool present_[kNumPhones] = {};
   std::size_t skipped_ = 0;
 };
