@@ -257,3 +257,39 @@ def test_mlp_inputs_constant_in_training_get_zero_weights_and_identity_dropout_t
     a = sw.train_mlp(X, Y, config, db.n_pcs, hidden=16, epochs=1, seed=1)
     b = sw.train_mlp(X, Y, config, db.n_pcs, hidden=16, epochs=1, seed=1, identity_dropout=0.5)
     assert not np.allclose(a.w2, b.w2)
+
+
+def test_an_ensemble_is_one_wider_mlp_predicting_the_mean_of_its_members():
+    config = sw.WindowConfig(0.04, 0.02, 1, identity=True)
+    db = make_db(GRIDLIKE * 2, noise=0.0)
+    X, Y, _ = sw.all_samples(db, config)
+    members = [sw.train_mlp(X, Y, config, db.n_pcs, hidden=8, epochs=1, seed=s) for s in (3, 4)]
+    merged = sw.merge_ensemble(members)
+    assert merged.w1.shape == (X.shape[1], 16) and merged.w2.shape == (16, Y.shape[1])
+    np.testing.assert_allclose(merged.apply(X), (members[0].apply(X) + members[1].apply(X)) / 2, atol=1e-4)
+    assert sw.merge_ensemble(members[:1]) is members[0]
+    # train_model's ensemble: members with seeds seed, seed + 1, ... merged.
+    model = sw.train_model(db, config=config, hidden=8, epochs=1, seed=3, ensemble=2)
+    np.testing.assert_allclose(model.apply(X), merged.apply(X), atol=1e-4)
+    with pytest.raises(InputError, match="ensemble"):
+        sw.train_model(db, config=config, hidden=8, epochs=1, ensemble=0)
+    other = sw.train_mlp(X[::2], Y[::2], config, db.n_pcs, hidden=8, epochs=1, seed=5)
+    with pytest.raises(InputError, match="standardisation"):
+        sw.merge_ensemble([members[0], other])
+
+
+def test_identity_only_near_the_frame_gives_the_far_identities_zero_weights():
+    config = sw.WindowConfig(0.04, 0.02, 0, identity=True)
+    db = make_db(GRIDLIKE * 2, noise=0.0)
+    X, Y, _ = sw.all_samples(db, config)
+    before = X.copy()
+    mlp = sw.train_mlp(X, Y, config, db.n_pcs, hidden=16, epochs=3, seed=1, identity_half_s=0.02)
+    np.testing.assert_array_equal(X, before)  # the caller's samples are not changed
+    rows = lambda offs: [  # noqa: E731
+        j * config.per_phone + NA + p for j in offs for p in range(sw.N_PHONES)
+    ]
+    far, near = rows([0, 4]), rows([1, 2, 3])  # offsets -40, +40 ms; -20, 0, +20 ms
+    assert not mlp.w1[far].any() and mlp.w1[near].any()
+    assert mlp.w1[[j * config.per_phone + k for j in (0, 4) for k in range(NA)]].any()  # features kept
+    full = sw.train_mlp(X, Y, config, db.n_pcs, hidden=16, epochs=3, seed=1)
+    assert full.w1[far].any()

@@ -514,6 +514,7 @@ def train_mlp(
     weight_decay: float = 1e-5,
     seed: int = 0,
     identity_dropout: float = 0.0,
+    identity_half_s: float | None = None,
     zero_constant: bool = True,
     sentence_ids=(),
     log=None,
@@ -526,9 +527,25 @@ def train_mlp(
     learns to predict from the articulatory features alone: what it must do for a phone the
     training data lacks. Inputs that are constant in training (the identity of such a phone) get
     zero first-layer weights, so that at run time they add nothing rather than their random
-    initial weights."""
+    initial weights.
+
+    identity_half_s: the phone identity is an input only at the offsets within +-identity_half_s
+    of the frame (None: at every offset); further out the window holds the articulatory features
+    alone. Its columns are 0 in training, so their first-layer weights are 0 (zero_constant) and
+    the file and the C++ inference are unchanged. GRID's words are 51: with the identity across
+    the whole +-300 ms window the model can recognise a word by its phones and replay it; near
+    offsets only make it learn the far context from features, as a new word needs."""
     rng = np.random.default_rng(seed)
     X = np.asarray(X, np.float32)
+    if identity_half_s is not None and config.identity:
+        far = np.flatnonzero(np.abs(config.input_offsets) > identity_half_s + 1e-9)
+        if len(far):
+            n_art, per = config.per_phone - N_PHONES, config.per_phone
+            cols = (far[:, None] * per + n_art + np.arange(N_PHONES)[None, :]).ravel()
+            X = X.copy()
+            X[:, cols] = 0.0
+            if not zero_constant:
+                raise InputError("identity_half_s needs zero_constant (the hidden identities must weigh 0)")
     Y = np.asarray(Y, np.float32)
     x_mean = X.mean(0)
     x_scale = X.std(0)
@@ -633,7 +650,50 @@ def train_model(
     if not keep.any():
         raise InputError("every sentence of the database is excluded")
     used = [db.sentence_ids[i] for i in np.unique(owner[keep])]
-    return train_mlp(X[keep], Y[keep], config, db.n_pcs, **{**CHOSEN_TRAINING, **training}, sentence_ids=used, log=log)
+    settings = {**CHOSEN_TRAINING, **training}
+    members = int(settings.pop("ensemble", 1))
+    if members < 1:
+        raise InputError(f"ensemble must be >= 1, got {members}")
+    seed = int(settings.pop("seed", 0))
+    models = [
+        train_mlp(X[keep], Y[keep], config, db.n_pcs, **settings, seed=seed + i, sentence_ids=used, log=log)
+        for i in range(members)
+    ]
+    return merge_ensemble(models)
+
+
+def merge_ensemble(models: list[MLPModel]) -> MLPModel:
+    """The mean of MLPs trained on the same data (same standardisation) as one MLP: their hidden
+    layers side by side, each output layer divided by the number of members. The C++ inference
+    and the file format are unchanged (a wider hidden layer)."""
+    first = models[0]
+    if len(models) == 1:
+        return first
+    for m in models[1:]:
+        same = (
+            m.config == first.config
+            and np.array_equal(m.x_mean, first.x_mean)
+            and np.array_equal(m.x_scale, first.x_scale)
+            and np.array_equal(m.y_mean, first.y_mean)
+            and m.y_scale == first.y_scale
+        )
+        if not same:
+            raise InputError("ensemble members differ in their standardisation: train them on the same data")
+    n = len(models)
+    return MLPModel(
+        first.config,
+        first.n_pcs,
+        first.x_mean,
+        first.x_scale,
+        w1=np.concatenate([m.w1 for m in models], 1),
+        b1=np.concatenate([m.b1 for m in models]),
+        w2=(np.concatenate([m.w2 for m in models], 0) / n).astype(np.float32),
+        b2=(np.mean([m.b2 for m in models], 0)).astype(np.float32),
+        y_mean=first.y_mean,
+        y_scale=first.y_scale,
+        trained_on=first.trained_on,
+        table=first.table,
+    )
 
 
 # -- the model file ----------------------------------------------------------------------------
