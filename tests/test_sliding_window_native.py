@@ -270,3 +270,10 @@ def test_the_shipped_model_is_tied_to_the_shipped_database_and_trained_as_chosen
     c = sw.CHOSEN_CONFIG
     sh = [j * c.per_phone + len(DIMENSIONS) + phones.PHONE_ID["SH"] for j in range(len(c.input_offsets))]
     assert not model.w1[sh].any()
+    # The identity is an input near the frame only (CHOSEN_TRAINING identity_half_s): further out
+    # every phone's identity rows are zero, the articulatory features' are not.
+    far = np.flatnonzero(np.abs(c.input_offsets) > sw.CHOSEN_TRAINING["identity_half_s"] + 1e-9)
+    assert 0 < len(far) < len(c.input_offsets)
+    ident = [j * c.per_phone + len(DIMENSIONS) + p for j in far for p in range(sw.N_PHONES)]
+    assert not model.w1[ident].any()
+    assert model.w1[[j * c.per_phone + k for j in far for k in range(len(DIMENSIONS))]].any()

@@ -624,6 +624,10 @@ def train_mlp(
 CHOSEN_CONFIG = WindowConfig(input_half_s=0.3, input_step_s=0.03, output_half=5, frame_rate=50.0, soft=True)
 #: Its MLP and training, on every CHOSEN_EVERY-th model frame (50 Hz). Identity dropout 0.2 was
 #: tried and measured slightly worse on the folds where it was paired (docs/learned.md): off.
+#: The phone identity only within +-90 ms of the frame (identity_half_s; the articulatory
+#: features over the whole +-300 ms window): +0.010 / +0.012 on three unseen-digit folds and
+#: +0.002 on two sentence folds against the identity everywhere (docs/learned.md, "The third
+#: model"); 30 and 150 ms measured lower. Same file size and run time (the far identities' weights are 0).
 CHOSEN_TRAINING = {
     "hidden": 256,
     "epochs": 8,
@@ -632,6 +636,7 @@ CHOSEN_TRAINING = {
     "weight_decay": 1e-5,
     "seed": 0,
     "identity_dropout": 0.0,
+    "identity_half_s": 0.09,
 }
 CHOSEN_EVERY = 1
 
