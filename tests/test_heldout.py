@@ -91,3 +91,21 @@ def test_evaluate_folds_by_command(tmp_path, db, capsys, monkeypatch):
     doc = json.loads(out.read_text())
     assert doc["folds_by"] == "sentence" and len(doc["sentences"]) == db.n_sentences
     assert set(doc["summary"]) == {"unit", "blend"}
+
+
+def test_fold_models_are_cached_per_training_setting(db, tmp_path, monkeypatch):
+    monkeypatch.setenv("THINKHEAD_CACHE", str(tmp_path))
+    held = list(db.sentence_ids[:3])
+    samples = H.LazySamples(db)
+    files = lambda: sorted((tmp_path / "folds").iterdir())  # noqa: E731
+    H.fold_model(db, held, samples, SMALL, cache=True)
+    assert len(files()) == 1
+    logs: list[str] = []
+    H.fold_model(db, held, samples, {**SMALL, "identity_half_s": None}, cache=True, log=logs.append)
+    assert len(files()) == 2 and not logs  # another training setting: trained and cached anew
+    # A setting that is None (off) keys as a training from before the setting existed.
+    before = {k: v for k, v in sw.CHOSEN_TRAINING.items() if k != "identity_half_s"}
+    monkeypatch.setattr(sw, "CHOSEN_TRAINING", before)
+    model = H.fold_model(db, held, samples, SMALL, cache=True, log=logs.append)
+    assert len(files()) == 2 and logs and "from the cache" in logs[0]
+    assert model.trained_on == frozenset(db.sentence_ids) - set(held)

@@ -85,17 +85,17 @@ def fold_model(db: MotionDatabase, held, samples, training: dict | None = None, 
     """The learned model of `db` trained without the sentences `held` (sliding_window.train_model).
 
     cache: keep it in the user cache (``<cache>/folds/``, named after the database's checksum,
-    the held-out ids, the window configuration and the training), and reuse it there: a fold's
+    the held-out ids, the window configuration and the training settings), and reuse it there: a fold's
     MLP takes minutes to train, and the coverage-matched run and the folds share the folds. A
     cached model is used only when its file is tied to this database and its `trained_on` is
     every sentence but `held` (else it is trained again)."""
     held = sorted(held)
     path = None
     if cache:
-        key = json.dumps(
-            [held, dataclasses.asdict(sw.CHOSEN_CONFIG), sw.CHOSEN_EVERY, {**sw.CHOSEN_TRAINING, **(training or {})}],
-            sort_keys=True,
-        )
+        # Settings that are None (off) are left out of the key: a model trained before the setting
+        # existed is the same model.
+        settings = {k: v for k, v in {**sw.CHOSEN_TRAINING, **(training or {})}.items() if v is not None}
+        key = json.dumps([held, dataclasses.asdict(sw.CHOSEN_CONFIG), sw.CHOSEN_EVERY, settings], sort_keys=True)
         path = cache_dir() / "folds" / f"{sw.database_checksum(db)}-{hashlib.sha1(key.encode()).hexdigest()[:16]}.swm"
         if path.is_file():
             try:
