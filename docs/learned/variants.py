@@ -1,7 +1,10 @@
 """Training variants of the learned model and blend weights on held-out folds (issue 14).
 
     .venv/bin/python docs/learned/variants.py --by digit --folds 0,3,6 \
-        --variant base:{} --variant ens2:'{"ensemble": 2}' --out v.json
+        --variant shipped:{} --variant ens2:'{"ensemble": 2}' --out v.json
+
+A variant is NAME:JSON, changes to sliding_window.CHOSEN_TRAINING ({} the shipped training;
+'{"identity_half_s": null}' the second model's, the identity at every offset).
 
 Each fold (evaluate.heldout: the fold's sentences out of the index and of the model's training,
 fold models cached in <cache>/folds/ under a key that includes the training settings) is
