@@ -256,6 +256,41 @@ def cold_run(face: str, out: Path, repeat: int = 3) -> tuple[float, str]:
     return best, line
 
 
+#: The warm path as a user's own process has it (every CPU: llvmpipe's threads and x264's beside
+#: the drawing), set up once, then one sentence to an MP4 `rounds` times; prints the best
+#: wall time and that round's stages as JSON.
+WARM_SCRIPT = """
+import json, sys, time
+from thinkhead_native.head import TalkingHead
+face, out, rounds = sys.argv[1], sys.argv[2], int(sys.argv[3])
+with TalkingHead() as head:
+    head.prepare(face)
+    head.write_video(head.say("Set up."), out, face=face)  # the first video's one-time costs
+    best = (float("inf"), {})
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        u = head.say(sys.argv[4])
+        head.write_video(u, out, face=face)
+        best = min(best, (time.perf_counter() - t0, dict(u.seconds)), key=lambda b: b[0])
+print(json.dumps({"wall": best[0], "seconds": best[1]}))
+"""
+
+
+def warm_run(face: str, out: Path, rounds: int = 5) -> tuple[float, str]:
+    """Best wall time of say + write_video of SHORT in a warm process on every CPU, and its stages."""
+    cpus = set(range(os.cpu_count() or 1))
+    res = subprocess.run(
+        [sys.executable, "-c", WARM_SCRIPT, face, str(out), str(1 if _util.QUICK else rounds), SHORT],
+        capture_output=True,
+        text=True,
+        preexec_fn=(lambda: os.sched_setaffinity(0, cpus)) if hasattr(os, "sched_setaffinity") else None,
+    )
+    if res.returncode != 0:
+        return float("nan"), res.stderr.strip()[-200:]
+    got = json.loads(res.stdout.strip().splitlines()[-1])
+    return got["wall"], ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in got["seconds"].items())
+
+
 def _head_rows(head, tmp: Path, fps: float, size) -> list[dict]:
     """The whole head: retargeting (fast path against the frame-by-frame oracle), drawing
     against the mask, the one-time set-up, and the warm and cold paths of one sentence."""
@@ -300,7 +335,7 @@ def _head_rows(head, tmp: Path, fps: float, size) -> list[dict]:
 
         t, secs = best_of(warm, 3)
         stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in secs.items())
-        rows.append(_row(f"warm path, {face}: say + write_video of {SHORT!r} ({stages})", t, id=f"warm_{face}"))
+        rows.append(_row(f"warm path, {face}, this process (1 CPU): say + write_video of {SHORT!r} ({stages})", t))
         # The same after a pause, as between a user's sentences: the ffmpeg that the last video
         # started for the next one (TalkingHead.encoder_ahead) has loaded by then.
         best = float("inf")
@@ -310,6 +345,9 @@ def _head_rows(head, tmp: Path, fps: float, size) -> list[dict]:
             warm()
             best = min(best, time.perf_counter() - t0)
         rows.append(_row(f"  the same after a 0.3 s pause (ffmpeg started ahead, loaded), {face}", best))
+    for face in ("head", "mask"):
+        t, line = warm_run(face, tmp / f"wp-{face}.mp4")
+        rows.append(_row(f"warm path, {face}: a warm process, wall, 2 CPUs ({line})", t, id=f"warm_{face}"))
     for face in ("head", "mask"):
         t, line = cold_run(face, tmp / f"c-{face}.mp4")
         rows.append(
