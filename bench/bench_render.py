@@ -21,9 +21,9 @@ threads (LP_NUM_THREADS, default one per CPU) then share that core. The 'unpinne
 the C++ renderer in a subprocess allowed every CPU of the machine, LP_NUM_THREADS as set.
 
 The whole-head rows draw the CC0 head (skin with its texture, eyes, teeth, tongue, lashes, the
-oral cavity and the hair cap, about 9,000 triangles against the mask's 900) with no anti-aliasing, beside
-the mask's no-AA row; the retargeting of a frame (the head's vertices from the face points) is
-measured on its own.
+oral cavity and the hair cap, about 7,000 triangles with the video's level of detail of the skin,
+8,600 with lod='full', against the mask's 900) with no anti-aliasing, beside the mask's no-AA
+row; the retargeting of a frame (the head's vertices from the face points) is measured on its own.
 
     python bench/run.py --only render        # or: python bench/bench_render.py
 """
@@ -206,7 +206,8 @@ def cpp_times(configs=CONFIGS) -> dict:
 def head_times(n: int = 16) -> dict:
     """Per-frame times of the whole head (the CC0 head asset, its own materials) at 640x480:
     drawing with read-back through HeadRenderer.render (the parts placed in Python, then one
-    C++ call), the C++ call alone, the drawing's CPU time in turns with the mask's, and the
+    C++ call), the C++ call alone, the drawing's CPU time in turns with the mask's and with the
+    full skin's (lod='full'), and the
     combined retargeting of one frame of motion."""
     import time
 
@@ -236,16 +237,28 @@ def head_times(n: int = 16) -> dict:
         # the calling thread (no rasteriser threads), so this is the whole frame's work and holds
         # on a busy machine, where the wall-clock rows above mostly measure the wait for the core.
         mask_pts = frames()
-        with Renderer(
-            facemesh.triangles(), W, H, backend="osmesa", mean_points=mask_pts.mean(axis=0), samples=0, edge_aa=False
-        ) as m:
-            head_cpu = mask_cpu = float("inf")
+        with (
+            Renderer(
+                facemesh.triangles(),
+                W,
+                H,
+                backend="osmesa",
+                mean_points=mask_pts.mean(axis=0),
+                samples=0,
+                edge_aa=False,
+            ) as m,
+            HeadRenderer(head, W, H, backend="osmesa", lod="full") as f,
+        ):
+            head_cpu = mask_cpu = full_cpu = float("inf")
             for _ in range(4):
                 r.open_context()
                 head_cpu = min(head_cpu, best_time(_cycle(lambda v: r.render(v, out=out), seq), 3, 0.2, cpu))
                 m.open_context()
                 mask_cpu = min(mask_cpu, best_time(_cycle(lambda p: m.render(p, out=out), mask_pts), 3, 0.2, cpu))
+                f.open_context()
+                full_cpu = min(full_cpu, best_time(_cycle(lambda v: f.render(v, out=out), seq), 3, 0.2, cpu))
         times[f"head, CPU time (the mask's, no AA: {1 / mask_cpu:.0f}; head/mask {mask_cpu / head_cpu:.2f})"] = head_cpu
+        times[f"head, lod='full', CPU time (head/mask {mask_cpu / full_cpu:.2f})"] = full_cpu
     db = MotionDatabase.load(None)
     rt = Retargeter(head)
     db_rest = db.points(db.rest_pcs()[None])[0]

@@ -330,6 +330,14 @@ PYBIND11_MODULE(_render, m) {
           "triangles"_a, "n_vertices"_a, "uv"_a, "kind"_a, "color"_a, "specular"_a = 0.1f, "alpha"_a = 1.0f,
           "cull"_a = false, "Add a mesh; returns its index (meshes are drawn in this order, translucent ones last).")
       .def(
+          "set_normal_triangles",
+          [](HeadRenderer& r, std::size_t mesh, const IntArray& triangles) {
+            need_shape(triangles, "triangles", {-1, 3}, "(n, 3)");
+            r.set_normal_triangles(mesh, triangles.data(), static_cast<std::size_t>(triangles.shape(0)));
+          },
+          "mesh"_a, "triangles"_a,
+          "Compute the mesh's vertex normals from these triangles instead of the drawn ones (a level of detail).")
+      .def(
           "set_texture",
           [](HeadRenderer& r, const ByteArray& image) {
             need_shape(image, "texture", {-1, -1, 3}, "(height, width, 3)");

@@ -205,6 +205,16 @@ std::size_t HeadRenderer::add_mesh(const std::int32_t* tris, std::size_t n_tris,
   return meshes_.size() - 1;
 }
 
+void HeadRenderer::set_normal_triangles(std::size_t mesh, const std::int32_t* tris, std::size_t n_tris) {
+  Mesh& m = meshes_.at(mesh);
+  for (std::size_t k = 0; k < 3 * n_tris; ++k)
+    if (tris[k] < 0 || static_cast<std::size_t>(tris[k]) >= m.n_vertices)
+      throw std::invalid_argument("triangle index " + std::to_string(tris[k]) + " is out of range 0.." +
+                                  std::to_string(m.n_vertices - 1));
+  m.normal_tris.assign(tris, tris + 3 * n_tris);
+  m.has_vertices = false;  // the next frame's normals are made again
+}
+
 void HeadRenderer::set_texture(const std::uint8_t* rgb, int tw, int th) {
   if (released_) throw std::runtime_error("the renderer was released");
   if (tw < 1 || th < 1) throw std::invalid_argument("texture must not be empty");
@@ -267,7 +277,8 @@ void HeadRenderer::set_vertices(std::size_t mesh, const float* v) {
   const std::size_t n3 = 3 * m.n_vertices;
   if (m.has_vertices && std::equal(v, v + n3, m.positions.begin())) return;
   m.positions.assign(v, v + n3);
-  vertex_normals(v, m.n_vertices, m.tris.data(), m.tris.size() / 3, 1.0f, m.normals.data());
+  const std::vector<std::int32_t>& nt = m.normal_tris.empty() ? m.tris : m.normal_tris;
+  vertex_normals(v, m.n_vertices, nt.data(), nt.size() / 3, 1.0f, m.normals.data());
   float* d = m.dynamic.data();
   for (std::size_t i = 0; i < m.n_vertices; ++i, d += kStride) {
     d[0] = v[3 * i], d[1] = v[3 * i + 1], d[2] = v[3 * i + 2];

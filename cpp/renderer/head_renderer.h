@@ -56,6 +56,9 @@ class HeadRenderer {
   // A mesh of n_vertices with triangles over them and uv (n_vertices x 2, or null); its index.
   std::size_t add_mesh(const std::int32_t* tris, std::size_t n_tris, std::size_t n_vertices, const float* uv,
                        const Material& material);
+  // The triangles a mesh's vertex normals are computed from, when not the drawn ones (a level of
+  // detail draws fewer triangles over the same vertices, shaded as the full mesh).
+  void set_normal_triangles(std::size_t mesh, const std::int32_t* tris, std::size_t n_tris);
   void set_texture(const std::uint8_t* rgb, int tex_width, int tex_height);
   // Sample only this mipmap level, bilinearly or (nearest) its nearest texel, cheaper still;
   // -1: trilinear over all levels.
@@ -83,6 +86,7 @@ class HeadRenderer {
  private:
   struct Mesh {
     std::vector<std::int32_t> tris;
+    std::vector<std::int32_t> normal_tris;  // empty: the normals come from `tris`
     std::size_t n_vertices = 0;
     Material material;
     EyeShape eye;

@@ -161,6 +161,10 @@ class HeadRenderer:
         """
     def set_eye(self, mesh: typing.SupportsInt | typing.SupportsIndex, centre: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"], gaze: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"], iris_radius: typing.SupportsFloat | typing.SupportsIndex, pupil_radius: typing.SupportsFloat | typing.SupportsIndex, iris: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"], pupil: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"]) -> None:
         ...
+    def set_normal_triangles(self, mesh: typing.SupportsInt | typing.SupportsIndex, triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32]) -> None:
+        """
+        Compute the mesh's vertex normals from these triangles instead of the drawn ones (a level of detail).
+        """
     def set_texture(self, image: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8]) -> None:
         """
         The skin's RGB texture (rows top first, v down).

@@ -34,6 +34,18 @@ def open_edge_vertices(triangles: np.ndarray, n_vertices: int) -> np.ndarray:
     return mask
 
 
+def boundary_vertices(triangles: np.ndarray, weld: np.ndarray) -> np.ndarray:
+    """Mask of the vertices on the surface's true open edges (holes and cuts), the rows first
+    welded by `weld` (rows with the same number are one point: the texture seams close)."""
+    w = np.asarray(weld, np.int64)
+    t = w[np.asarray(triangles, np.int64)]
+    e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+    edges, count = np.unique(e, axis=0, return_counts=True)
+    on = np.zeros(w.max() + 1, bool)
+    on[edges[count == 1].ravel()] = True
+    return on[w]
+
+
 def grow(mask: np.ndarray, triangles: np.ndarray, rings: int = 1) -> np.ndarray:
     """`mask` grown by `rings` rings of neighbours over the triangles."""
     out = np.asarray(mask, bool).copy()
@@ -61,10 +73,12 @@ def collapse_edges(
     max_error: float,
     min_quality: float = 0.2,
     max_turn_cos: float = 0.3,
+    worst_pose: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Half-edge collapses of the vertices not `frozen`, cheapest first, while the cost stays
     under `max_error` (mm^2: the pose-averaged sum of squared distances from a merged vertex's
-    position to the planes of the triangles that were around the vertices merged into it).
+    position to the planes of the triangles that were around the vertices merged into it; with
+    `worst_pose`, that sum in the pose where it is largest, so no single expression is spared).
 
     poses (P, n, 3): the mesh's vertices in P poses (the first is the rest); triangles (T, 3).
     Returns (the vertices kept (n,) bool, the new triangles over the old rows (T', 3), the input
@@ -107,6 +121,8 @@ def collapse_edges(
     def cost(u: int, v: int) -> float:
         qq = q[:, u] + q[:, v]
         hv = h[:, v]
+        if worst_pose:
+            return float(np.einsum("pi,pij,pj->p", hv, qq, hv).max()) * n_poses
         return float(np.einsum("pi,pij,pj->", hv, qq, hv))
 
     heap: list[tuple[float, int, int, int, int]] = []

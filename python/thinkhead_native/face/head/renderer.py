@@ -38,14 +38,21 @@ rear-most point toward `tongue_1`).
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import zipfile
+
 import numpy as np
 
 from ... import _render, facemesh
+from ...cache import cache_dir
 from ...errors import InputError, ToolError
+from ...files import atomic_output
 from ..render.context import choose_backend, make_context
 from ..render.renderer import BACKGROUND, GLRenderer
 from ..render.window import run_realtime
 from .asset import HeadAsset
+from .decimate import boundary_vertices, collapse_edges, grow
 
 #: The tongue's pose per phone: (tip dy, tip dz, back dy, back dz), mm.
 TONGUE_POSES = {
@@ -68,6 +75,15 @@ PARTS = ("skin", "eye_left", "eye_right", "teeth_upper", "teeth_lower", "tongue"
 MESHES = (*PARTS, "cavity", "hair")
 # Closed meshes wound outward: their far sides are skipped (half the skin's triangles).
 CULLED = ("skin", "eye_left", "eye_right", "tongue")
+#: The skin's level of detail for video (`lod`): its triangles coarsened where no vertex moves by
+#: more than LOD_PX pixels (at the nearest skin point, 640x480 framing) in any pose, but
+#: for the vertices that must stay: the holes' rims and a ring (lids, mouth opening, neck cut),
+#: the lip contours, the silhouette band at the views drawn, the seams (see `skin_lod`).
+LOD_PX = 2.0
+LOD_LIP_MM = 3.0  # skin rows this near a registered lip-contour point stay
+LOD_SILHOUETTE_COS = 0.15  # rows whose rest normal is this near side-on at a view stay
+LOD_YAWS = (0.0, 35.0, -35.0)  # the views whose silhouettes stay (video, the pictures)
+LOD_VERSION = "1"
 _KIND = {"skin": _render.MaterialKind.skin, "eye": _render.MaterialKind.eye}
 
 
@@ -160,6 +176,77 @@ def hair_cap(head: HeadAsset) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     )
 
 
+def _skin_poses(head: HeadAsset) -> np.ndarray:
+    """The skin's rows at rest and with each Face Unit at weight 1: (53, rows, 3) float64."""
+    p = head.part("skin")
+    rest = head.vertices[p.vertex_slice].astype(np.float64)
+    poses = np.repeat(rest[None], len(head.face_unit_names) + 1, axis=0)
+    off, idx, delta = head.face_unit_offsets, head.face_unit_index, head.face_unit_delta
+    for k in range(len(head.face_unit_names)):
+        rows, d = idx[off[k] : off[k + 1]], delta[off[k] : off[k + 1]]
+        on = (rows >= p.vertex_start) & (rows < p.vertex_stop)
+        poses[k + 1, rows[on] - p.vertex_start] += d[on]
+    return poses
+
+
+def skin_lod_kept(head: HeadAsset, tris: np.ndarray) -> np.ndarray:
+    """The skin rows the level of detail never removes (local to the skin): the rims of its true
+    holes (the eyes' and the mouth's openings, the neck's cut) and one ring in, the rows within
+    LOD_LIP_MM of the registered lip contours, and the silhouette band (rest normal within
+    LOD_SILHOUETTE_COS of side-on from the cameras at LOD_YAWS) and the skin where the hair cap
+    crosses it; the seams (open edges) stay by themselves."""
+    p = head.part("skin")
+    rest = head.vertices[p.vertex_slice].astype(np.float64)
+    keep = grow(boundary_vertices(tris, head.source_index[p.vertex_slice]), tris, 1)
+    lips = head.registered_points()[list(facemesh.LIPS)].astype(np.float64)
+    keep |= np.linalg.norm(rest[:, None] - lips[None], axis=2).min(axis=1) < LOD_LIP_MM
+    n = _render.vertex_normals(np.ascontiguousarray(rest, np.float32), np.ascontiguousarray(tris, np.int32), 1.0)
+    _, weld = np.unique(head.source_index[p.vertex_slice], return_inverse=True)
+    acc = np.zeros((weld.max() + 1, 3))
+    np.add.at(acc, weld, n)
+    n = acc[weld] / np.maximum(np.linalg.norm(acc[weld], axis=1, keepdims=True), 1e-12)
+    for yaw in LOD_YAWS:
+        a = np.radians(yaw)
+        keep |= np.abs(n @ np.array([np.sin(a), 0.0, np.cos(a)])) < LOD_SILHOUETTE_COS
+    # Where the hair cap crosses the skin (its offset between sinking and lying over): the visible
+    # hairline is that crossing, drawn against these triangles.
+    offset = _hair_offset(rest)
+    return keep | ((offset > -3.0) & (offset < HAIR_MM))
+
+
+def skin_lod(head: HeadAsset, tris: np.ndarray, mm_error: float) -> np.ndarray:
+    """The skin's triangles `tris` (local rows) coarsened: quadric half-edge collapses (decimate.py)
+    while no removed row's worst-pose quadric error passes `mm_error` mm (squared), the rows of
+    `skin_lod_kept` and the open edges left alone; kept rows keep their positions, texture
+    coordinates and Face Unit deltas, so the drawn surface follows every frame's vertices.
+    Kept in the user cache (`skin_lod_file`): about 10 s to make."""
+    path = skin_lod_file(head, tris, mm_error)
+    try:
+        with np.load(path) as z:
+            out = z["triangles"]
+        if out.ndim == 2 and out.shape[1] == 3 and out.dtype == np.int32:
+            return out
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile):
+        pass  # missing or damaged: made again
+    keep = skin_lod_kept(head, tris)
+    _, out, _ = collapse_edges(_skin_poses(head), tris, keep, mm_error**2, worst_pose=True)
+    out = np.ascontiguousarray(out, np.int32)
+    with contextlib.suppress(OSError):  # an unwritable cache only costs the time next run
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_output(path, suffix=".npz") as tmp, open(tmp, "wb") as f:
+            np.savez(f, triangles=out)
+    return out
+
+
+def skin_lod_file(head: HeadAsset, tris: np.ndarray, mm_error: float):
+    """The cache entry of a level of detail: named by a digest of what it depends on."""
+    h = hashlib.sha1(LOD_VERSION.encode())
+    for a in (head.vertices, tris, head.source_index, head.face_unit_index, head.face_unit_delta):
+        h.update(np.ascontiguousarray(a).tobytes())
+    h.update(repr((mm_error, LOD_LIP_MM, LOD_SILHOUETTE_COS, LOD_YAWS)).encode())
+    return cache_dir() / "head" / f"lod-{h.hexdigest()[:16]}.npz"
+
+
 def _weights_along(points: np.ndarray, start: np.ndarray, toward: np.ndarray) -> np.ndarray:
     """0 at `start`, 1 at the point farthest along the direction to `toward`, linear between."""
     axis = (toward - start) / np.linalg.norm(toward - start)
@@ -176,6 +263,11 @@ class HeadRenderer(GLRenderer):
     texture's nearest texel instead of a bilinear mix (about 5 % of a frame on llvmpipe; the
     level's texels are about a pixel, so it looks the same but for a grey level or two at the
     lips' edge); None: nearest without MSAA (video), bilinear with it (pictures).
+    lod: the skin's level of detail: "video" draws the skin coarsened where that moves no point
+    by more than about LOD_PX pixels at this size and framing (`skin_lod`; the vertices given
+    each frame are all used as they are, only fewer triangles are drawn, shaded with the full
+    mesh's normals), "full" every triangle, or a number: that bound in pixels; None (default):
+    "video" without MSAA (video), "full" with it (the pictures).
     """
 
     what = "head renderer"
@@ -192,7 +284,12 @@ class HeadRenderer(GLRenderer):
         yaw_degrees: float = 0.0,
         new_context=None,
         nearest_texture: bool | None = None,
+        lod: str | float | None = None,
     ):
+        if isinstance(lod, str) and lod not in ("video", "full"):
+            raise InputError(f"lod must be 'video', 'full' or a number of pixels, got {lod!r}")
+        if lod is not None and not isinstance(lod, str) and not (isinstance(lod, (int, float)) and 0 <= lod <= 100):
+            raise InputError(f"lod in pixels must be 0..100, got {lod!r}")
         for name, v in (("width", width), ("height", height)):
             if not isinstance(v, (int, np.integer)) or not 1 <= v <= 8192:
                 raise InputError(f"{name} must be an integer 1..8192, got {v!r}")
@@ -223,6 +320,16 @@ class HeadRenderer(GLRenderer):
         self._cavity_lower = self._cavity[:, 1] < mid_y
         self._hair_rows, self._hair_offset, hair_tris = hair_cap(head)
         covered = under_hair(head)
+        skin = head.part("skin")
+        self.full_skin_triangles = np.ascontiguousarray(
+            head.triangles[skin.triangle_slice][~covered] - skin.vertex_start, np.int32
+        )
+        self.skin_triangles = self.full_skin_triangles
+        if lod is None:
+            lod = "video" if int(samples) == 0 else "full"
+        self.lod_px = None if lod == "full" else LOD_PX if lod == "video" else float(lod)
+        if self.lod_px:  # the scalp under the cap is never seen: coarsened without it
+            self.skin_triangles = skin_lod(head, self.skin_triangles, self.lod_px / self.px_per_mm())
         # The parts that only the jaw angle and the phone move, relative to the pivot, and the last
         # frame's (key, arrays): the same angle and pose give the same arrays again.
         self._teeth_upper = np.ascontiguousarray(self._rest[head.part("teeth_upper").vertex_slice], np.float32)
@@ -262,9 +369,7 @@ class HeadRenderer(GLRenderer):
             for name, s in zip(PARTS, self._slices):
                 p = head.part(name)
                 m = head.materials[p.material]
-                tris = head.triangles[p.triangle_slice] - s.start
-                if name == "skin":
-                    tris = tris[~covered]  # the scalp under the cap is never seen
+                tris = self.skin_triangles if name == "skin" else head.triangles[p.triangle_slice] - s.start
                 tris = np.ascontiguousarray(tris, np.int32)
                 uv = np.ascontiguousarray(head.uvs[s], np.float32) if m.get("texture") else None
                 # A material with a texture (the skin; the teeth, whose shade is baked into theirs)
@@ -283,6 +388,8 @@ class HeadRenderer(GLRenderer):
                     alpha,
                     name in CULLED,
                 )
+            if self.skin_triangles is not self.full_skin_triangles:  # shaded as the full mesh
+                r.set_normal_triangles(self._mesh["skin"], self.full_skin_triangles)
             self._mesh["cavity"] = r.add_mesh(
                 cavity_tris, len(self._cavity), None, _render.MaterialKind.unlit, CAVITY_COLOR, 0.0, 1.0
             )
@@ -305,6 +412,20 @@ class HeadRenderer(GLRenderer):
             raise
 
     # -- the camera
+    def px_per_mm(self, margin: float = 1.08) -> float:
+        """Pixels per mm at the skin's nearest point in the front view (`set_view`'s framing)."""
+        skin = self._rest[self.head.part("skin").vertex_slice]
+        dist = self._distance(margin)
+        return 0.5 * self.height / np.tan(np.radians(FOVY_DEG) / 2) / (dist - skin[:, 2].max())
+
+    def _distance(self, margin: float) -> float:
+        skin = self._rest[self.head.part("skin").vertex_slice]
+        lo, hi = skin.min(0), skin.max(0)
+        lo[1] = self.head.joints["chin"][1] - 45.0
+        half_h = 0.5 * (hi[1] - lo[1]) * margin
+        half_h = max(half_h, 0.5 * (hi[0] - lo[0]) * margin / (self.width / self.height))
+        return float(half_h / np.tan(np.radians(FOVY_DEG) / 2) + hi[2])
+
     def set_view(self, yaw_degrees: float = 0.0, margin: float = 1.08) -> None:
         """Frame the head from the front turned by `yaw_degrees` about its vertical axis."""
         skin = self._rest[self.head.part("skin").vertex_slice]
