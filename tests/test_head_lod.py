@@ -165,3 +165,13 @@ def test_worst_pose_keeps_what_one_pose_bends():
     kept_worst, _, _ = collapse_edges(poses, np.asarray(tris), frozen, max_error=0.5, worst_pose=True)
     hill = np.linalg.norm(flat[:, :2] - 50.0, axis=1) < 20
     assert kept_worst[hill].sum() > kept_mean[hill].sum()
+
+
+def test_the_normal_triangles_are_checked(head):
+    with HeadRenderer(head, 64, 48) as r:
+        with pytest.raises(ValueError, match="out of range"):
+            r.native().set_normal_triangles(0, np.array([[0, 1, head.part("skin").vertex_stop]], np.int32))
+        with pytest.raises(ValueError, match="triangles"):
+            r.native().set_normal_triangles(0, np.zeros((2, 2), np.int32))
+        with pytest.raises(IndexError):
+            r.native().set_normal_triangles(99, np.zeros((1, 3), np.int32))
