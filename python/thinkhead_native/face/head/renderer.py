@@ -17,6 +17,9 @@ visible hairline is where the two surfaces cross: smooth, though the scalp's tri
 What is never seen is not drawn (llvmpipe pays per triangle, seen or not): the skin's triangles
 the cap lies over by HAIR_HIDES_MM or more at every corner (`under_hair`); the far sides of the
 closed meshes (the skin, the eyeballs, the tongue: `CULLED`); the cavity is a coarse bowl.
+For video the skin is drawn at a level of detail (`lod`, `skin_lod`): its triangles coarsened
+where no point moves by more than LOD_PX pixels, over the same vertices, shaded with the full
+mesh's normals; the pictures (MSAA) and `lod="full"` draw every triangle.
 
 The jaw: the lower teeth, the tongue and the cavity's lower half turn about the asset's `jaw`
 joint (the pivot of MakeHuman's jaw bone) by the angle through which the skin's chin (the
@@ -83,7 +86,7 @@ LOD_PX = 2.0
 LOD_LIP_MM = 3.0  # skin rows this near a registered lip-contour point stay
 LOD_SILHOUETTE_COS = 0.15  # rows whose rest normal is this near side-on at a view stay
 LOD_YAWS = (0.0, 35.0, -35.0)  # the views whose silhouettes stay (video, the pictures)
-LOD_VERSION = "1"
+LOD_VERSION = "1"  # of the rules above: a change to `skin_lod_kept` or `skin_lod` bumps it
 _KIND = {"skin": _render.MaterialKind.skin, "eye": _render.MaterialKind.eye}
 
 
@@ -219,7 +222,7 @@ def skin_lod(head: HeadAsset, tris: np.ndarray, mm_error: float) -> np.ndarray:
     while no removed row's worst-pose quadric error passes `mm_error` mm (squared), the rows of
     `skin_lod_kept` and the open edges left alone; kept rows keep their positions, texture
     coordinates and Face Unit deltas, so the drawn surface follows every frame's vertices.
-    Kept in the user cache (`skin_lod_file`): about 10 s to make."""
+    Kept in the user cache (`skin_lod_file`): 1-4 s to make on a busy machine."""
     path = skin_lod_file(head, tris, mm_error)
     try:
         with np.load(path) as z:
