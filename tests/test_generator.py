@@ -24,7 +24,11 @@ def _sent(text, durs=None):
 
 def _check_reference(gen, timing):
     """The C++ generator, the numpy loop oracle and the vectorised baseline agree on everything
-    for this timing."""
+    for this timing. The PCs to 1e-5: the references blend in double, the C++ sums each frame's
+    interpolated rows in float32 (cpp/detail/blend_kernel.inc); measured over the benchmark's
+    sentences (synthetic and shipped database, kbest, dp, original, 3 s to a minute) that moves
+    the float32 output by at most 2 of its ulps: 7.6e-6 PC units on PCs up to 78 (1.4e-7 of
+    their range), 1.1e-6 mm at the face points (docs/performance.md)."""
     motion = gen.generate(timing)
     ids, b = G.parse_timing(timing)
     ix = R.Index(gen.db)

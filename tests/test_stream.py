@@ -30,7 +30,13 @@ def _speech(n_sentences: int, seed: int, t0: float = 0.0, odd: bool = True):
     if odd:
         seq[3:3] = ["ZH", "OY", "NG"]
         durs[3:3] = [0.07, 0.12, 0.06]
-    return synth.timing_of(seq, durs, t0)
+    # Exactly contiguous: each start the previous end, bit for bit. The offline generator takes
+    # the phones' starts as the boundaries and the stream their ends; timing_of's starts
+    # (end - duration) differ from the previous ends in the last bits (1e-16 s), which moves the
+    # blend's float32 sums (cpp/detail/blend_kernel.inc) by a float ulp here and there: these
+    # tests compare the two on the same boundaries.
+    timing = synth.timing_of(seq, durs, t0)
+    return [(p, timing[i - 1][2] if i else a, b) for i, (p, a, b) in enumerate(timing)]
 
 
 def _stream_all(stream, timing, one_by_one=True):

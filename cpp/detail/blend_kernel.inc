@@ -1,27 +1,48 @@
 // Internal: the body of detail::blend_phones (pipeline.cpp), included once for the baseline
-// build and once under `#pragma GCC target("avx2")`, each in its own namespace and with its own
-// load4 (4 floats from memory as 4 doubles); nothing else differs. No std:: templates are
-// instantiated here (an instantiation under the AVX2 pragma could be the one the linker keeps).
+// build and once under `#pragma GCC target("avx2")`, each in its own namespace; nothing else
+// differs (8-float vectors are two SSE registers in the baseline build, one in the AVX2 build:
+// the same IEEE operations, so the same bits). No std:: templates are instantiated here (an
+// instantiation under the AVX2 pragma could be the one the linker keeps).
 
 // out[c] += w * (sum over maps of sample_s[c]) (times inv_n for more than one map), for the
-// B = 4 W PCs from c0; each sample a[c] + frac (b[c] - a[c]) in double, summed in map order.
-template <int W>
+// 8 W8 + 4 T4 PCs from c0. Each sample a[c] + frac (b[c] - a[c]) and their sum over the maps
+// (in map order) in float32, as the rows are stored; the frac rounded to float; the mean, the
+// weight and the accumulation into out in double. The error this adds (a few float32 ulps of
+// the sum, about 1e-7 of the PCs' range; docs/performance.md, tests/test_generator.py) is far
+// below the database's own float32 quantisation of the PCs it reads.
+template <int W8, int T4>
 inline __attribute__((always_inline)) void blend_block(const float* const* pa, const float* const* pb, const double* fr,
                                                        std::size_t n, std::size_t c0, bool mean, double inv_n, double w,
                                                        double* out) {
-  V4d sum[W] = {};
+  V8f sum[W8 > 0 ? W8 : 1] = {};
+  V4f tail = {};
   for (std::size_t s = 0; s < n; ++s) {
     const float* a = pa[s] + c0;
     const float* b = pb[s] + c0;
-    const double f = fr[s];
-    for (int q = 0; q < W; ++q) {
-      const V4d x0 = load4(a + 4 * q);
-      sum[q] += x0 + f * (load4(b + 4 * q) - x0);
+    const float f = static_cast<float>(fr[s]);
+    for (int q = 0; q < W8; ++q) {
+      const V8f x0 = loadv<V8f>(a + 8 * q);
+      sum[q] += x0 + f * (loadv<V8f>(b + 8 * q) - x0);
+    }
+    if (T4) {
+      const V4f x0 = loadv<V4f>(a + 8 * W8);
+      tail += x0 + f * (loadv<V4f>(b + 8 * W8) - x0);
     }
   }
-  for (int q = 0; q < W; ++q) {
-    const V4d v = mean ? sum[q] * inv_n : sum[q];
-    store4(out + c0 + 4 * q, load4d(out + c0 + 4 * q) + w * v);
+  const double scale = mean ? inv_n : 1.0;
+  for (int q = 0; q < W8; ++q) {
+    V4f h[2];
+    std::memcpy(h, &sum[q], sizeof h);
+    for (int k = 0; k < 2; ++k) {
+      double* o = out + c0 + 8 * q + 4 * k;
+      const V4d v = __builtin_convertvector(h[k], V4d);
+      store4(o, load4d(o) + w * (mean ? v * scale : v));
+    }
+  }
+  if (T4) {
+    double* o = out + c0 + 8 * W8;
+    const V4d v = __builtin_convertvector(tail, V4d);
+    store4(o, load4d(o) + w * (mean ? v * scale : v));
   }
 }
 
@@ -113,31 +134,46 @@ inline void blend_body(const Context& cx, const double* bounds, const Piece& pc,
       row_positions(sm, n_maps, rate, K, fr, pa, pb);
       double* out = acc + (f - base) * K;
       std::size_t c0 = 0;
-      for (; c0 + 20 <= K; c0 += 20) blend_block<5>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
-      switch ((K - c0) / 4) {  // the rest (< 20) in one pass of 4-PC vectors
+      for (; c0 + 40 <= K; c0 += 40) blend_block<5, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+      switch ((K - c0) / 4) {  // the rest (< 40) in one pass: 8-PC vectors and one of 4
+        case 9:
+          blend_block<4, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
+        case 8:
+          blend_block<4, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
+        case 7:
+          blend_block<3, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
+        case 6:
+          blend_block<3, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
+        case 5:
+          blend_block<2, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
         case 4:
-          blend_block<4>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<2, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
           break;
         case 3:
-          blend_block<3>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<1, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
           break;
         case 2:
-          blend_block<2>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<1, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
           break;
         case 1:
-          blend_block<1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<0, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
           break;
         default:
           break;
       }
       c0 += (K - c0) / 4 * 4;
-      for (; c0 < K; ++c0) {
-        double v = 0.0;
+      for (; c0 < K; ++c0) {  // the last (< 4) PCs: the same arithmetic one at a time
+        float v = 0.0f;
         for (std::size_t s = 0; s < n_maps; ++s) {
-          const double x0 = pa[s][c0];
-          v += x0 + fr[s] * (static_cast<double>(pb[s][c0]) - x0);
+          const float x0 = pa[s][c0];
+          v += x0 + static_cast<float>(fr[s]) * (pb[s][c0] - x0);
         }
-        out[c0] += w * (mean ? v * inv_n : v);
+        out[c0] += w * (mean ? static_cast<double>(v) * inv_n : static_cast<double>(v));
       }
       wsum[f - base] += w;
     }

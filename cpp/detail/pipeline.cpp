@@ -1,9 +1,5 @@
 #include "detail/pipeline.h"
 
-#if defined(__x86_64__)
-#include <immintrin.h>
-#endif
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -197,6 +193,7 @@ struct MapsSoA {
 
 using V4d = double __attribute__((vector_size(32)));
 using V4f = float __attribute__((vector_size(16)));
+using V8f = float __attribute__((vector_size(32)));
 using V4i = std::int32_t __attribute__((vector_size(16)));
 using V4l = std::int64_t __attribute__((vector_size(32)));
 
@@ -219,22 +216,16 @@ inline V4d load4d(const double* p) {
 }
 
 namespace plain {
-inline V4d load4(const float* p) {
-  V4f x;
-  std::memcpy(&x, p, sizeof x);
-  return __builtin_convertvector(x, V4d);
-}
 #include "detail/blend_kernel.inc"
 }  // namespace plain
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define THINKHEAD_BLEND_AVX2 1
-// AVX2 without FMA: the same operations, 4 doubles a register, no fused rounding, so the
-// results are those of the baseline build bit for bit.
+// AVX2 without FMA: the same operations, 8 floats (4 doubles) a register, no fused rounding,
+// so the results are those of the baseline build bit for bit.
 #pragma GCC push_options
 #pragma GCC target("avx2")
 namespace avx2 {
-inline V4d load4(const float* p) { return reinterpret_cast<V4d>(_mm256_cvtps_pd(_mm_loadu_ps(p))); }
 #include "detail/blend_kernel.inc"
 }  // namespace avx2
 #pragma GCC pop_options

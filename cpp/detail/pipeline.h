@@ -340,9 +340,11 @@ struct BlendScratch {
 // maps: the fused kbest warp and blend), weighted by the window, is added to acc (K a row) and
 // the weight to wsum, both indexed from frame `base`; frames of weight 0 add nothing.
 // The generator's hottest loop: per frame, every map's source rows are found first, then the
-// mean is summed a block of PCs at a time in registers (in map order, each sample's arithmetic
-// that of sample(), so the values are those of the plain loop) and added once; an AVX2 build
-// of the same code runs where the CPU has it (pipeline.cpp). `cos_u` (optional, indexed from
+// mean is summed a block of PCs at a time in registers (in map order; each sample's
+// interpolation and the sum over the maps in float32, as the rows are stored, the mean, weight
+// and accumulation in double: within about 1e-7 of the PCs' range of sample()'s double, see
+// blend_kernel.inc) and added once; an AVX2 build of the same code (the same bits) runs where
+// the CPU has it (pipeline.cpp). `cos_u` (optional, indexed from
 // frame `base` like acc): each frame's window_cos of its place in its phone (window_cosines),
 // shared by the pieces that cover the frame; without it each is computed here (the same values).
 void blend_phones(const Context& cx, const double* bounds, const Piece& pc, const WarpMap* maps, std::size_t n_maps,
