@@ -1,7 +1,7 @@
 // Internal: the body of detail::blend_phones (pipeline.cpp), included once for the baseline
-// build and once under `#pragma GCC target("avx2")`, each in its own namespace; nothing else
-// differs (8-float vectors are two SSE registers in the baseline build, one in the AVX2 build:
-// the same IEEE operations, so the same bits). No std:: templates are instantiated here (an
+// build and once under `#pragma GCC target("avx2")`, each in its own namespace and with its own
+// cvt4 (4 floats as 4 doubles); nothing else differs (8-float vectors are two SSE registers in the baseline build, one
+// in the AVX2 build: the same IEEE operations, so the same bits). No std:: templates are instantiated here (an
 // instantiation under the AVX2 pragma could be the one the linker keeps).
 
 // out[c] += w * (sum over maps of sample_s[c]) (times inv_n for more than one map), for the
@@ -31,18 +31,32 @@ inline __attribute__((always_inline)) void blend_block(const float* const* pa, c
   }
   const double scale = mean ? inv_n : 1.0;
   for (int q = 0; q < W8; ++q) {
-    V4f h[2];
-    std::memcpy(h, &sum[q], sizeof h);
+    const V4f h[2] = {__builtin_shufflevector(sum[q], sum[q], 0, 1, 2, 3),
+                      __builtin_shufflevector(sum[q], sum[q], 4, 5, 6, 7)};
     for (int k = 0; k < 2; ++k) {
       double* o = out + c0 + 8 * q + 4 * k;
-      const V4d v = __builtin_convertvector(h[k], V4d);
+      const V4d v = cvt4(h[k]);
       store4(o, load4d(o) + w * (mean ? v * scale : v));
     }
   }
   if (T4) {
     double* o = out + c0 + 8 * W8;
-    const V4d v = __builtin_convertvector(tail, V4d);
+    const V4d v = cvt4(tail);
     store4(o, load4d(o) + w * (mean ? v * scale : v));
+  }
+}
+
+// One map (dp, original, kbest of one candidate): out[c] += w * (a[c] + frac (b[c] - a[c])) for
+// the 4 W PCs from c0, in double as sample() computes it: without a sum over maps float32 would
+// save nothing here, so these keep the double version's bits.
+template <int W>
+inline __attribute__((always_inline)) void blend_one(const float* a, const float* b, double f, std::size_t c0, double w,
+                                                     double* out) {
+  for (int q = 0; q < W; ++q) {
+    const V4d x0 = cvt4(loadv<V4f>(a + c0 + 4 * q));
+    const V4d x1 = cvt4(loadv<V4f>(b + c0 + 4 * q));
+    double* o = out + c0 + 4 * q;
+    store4(o, load4d(o) + w * (x0 + f * (x1 - x0)));
   }
 }
 
@@ -133,6 +147,19 @@ inline void blend_body(const Context& cx, const double* bounds, const Piece& pc,
       }
       row_positions(sm, n_maps, rate, K, fr, pa, pb);
       double* out = acc + (f - base) * K;
+      if (n_maps == 1) {
+        const float *a = pa[0], *b = pb[0];
+        const double fr0 = fr[0];
+        std::size_t c0 = 0;
+        for (; c0 + 16 <= K; c0 += 16) blend_one<4>(a, b, fr0, c0, w, out);
+        for (; c0 + 4 <= K; c0 += 4) blend_one<1>(a, b, fr0, c0, w, out);
+        for (; c0 < K; ++c0) {
+          const double x0 = a[c0];
+          out[c0] += w * (x0 + fr0 * (static_cast<double>(b[c0]) - x0));
+        }
+        wsum[f - base] += w;
+        continue;
+      }
       std::size_t c0 = 0;
       for (; c0 + 40 <= K; c0 += 40) blend_block<5, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
       switch ((K - c0) / 4) {  // the rest (< 40) in one pass: 8-PC vectors and one of 4

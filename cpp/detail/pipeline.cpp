@@ -1,5 +1,9 @@
 #include "detail/pipeline.h"
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -216,6 +220,7 @@ inline V4d load4d(const double* p) {
 }
 
 namespace plain {
+inline V4d cvt4(V4f x) { return __builtin_convertvector(x, V4d); }
 #include "detail/blend_kernel.inc"
 }  // namespace plain
 
@@ -226,6 +231,8 @@ namespace plain {
 #pragma GCC push_options
 #pragma GCC target("avx2")
 namespace avx2 {
+// One vcvtps2pd ymm (GCC's __builtin_convertvector converts the halves one at a time here).
+inline V4d cvt4(V4f x) { return reinterpret_cast<V4d>(_mm256_cvtps_pd(reinterpret_cast<__m128>(x))); }
 #include "detail/blend_kernel.inc"
 }  // namespace avx2
 #pragma GCC pop_options
