@@ -1,15 +1,16 @@
 // Internal: the body of detail::blend_phones (pipeline.cpp), included once for the baseline
 // build and once under `#pragma GCC target("avx2")`, each in its own namespace and with its own
-// cvt4 (4 floats as 4 doubles); nothing else differs (8-float vectors are two SSE registers in the baseline build, one
-// in the AVX2 build: the same IEEE operations, so the same bits). No std:: templates are instantiated here (an
-// instantiation under the AVX2 pragma could be the one the linker keeps).
+// cvt4 (4 floats as 4 doubles); nothing else differs (8-float vectors are two SSE registers in
+// the baseline build, one in the AVX2 build: the same IEEE operations, no FMA, so the same
+// bits). No std:: templates are instantiated here (an instantiation under the AVX2 pragma
+// could be the one the linker keeps).
 
 // out[c] += w * (sum over maps of sample_s[c]) (times inv_n for more than one map), for the
 // 8 W8 + 4 T4 PCs from c0. Each sample a[c] + frac (b[c] - a[c]) and their sum over the maps
 // (in map order) in float32, as the rows are stored; the frac rounded to float; the mean, the
-// weight and the accumulation into out in double. The error this adds (a few float32 ulps of
-// the sum, about 1e-7 of the PCs' range; docs/performance.md, tests/test_generator.py) is far
-// below the database's own float32 quantisation of the PCs it reads.
+// weight and the accumulation into out in double. Against the double version this moves the
+// (float32) output by at most 2 of its ulps, about 1e-7 of the PCs' range and 1e-6 mm at the
+// face points (docs/performance.md, tests/test_generator.py).
 template <int W8, int T4>
 inline __attribute__((always_inline)) void blend_block(const float* const* pa, const float* const* pb, const double* fr,
                                                        std::size_t n, std::size_t c0, bool mean, double inv_n, double w,
