@@ -1,27 +1,63 @@
 // Internal: the body of detail::blend_phones (pipeline.cpp), included once for the baseline
 // build and once under `#pragma GCC target("avx2")`, each in its own namespace and with its own
-// load4 (4 floats from memory as 4 doubles); nothing else differs. No std:: templates are
-// instantiated here (an instantiation under the AVX2 pragma could be the one the linker keeps).
+// cvt4 (4 floats as 4 doubles); nothing else differs (8-float vectors are two SSE registers in
+// the baseline build, one in the AVX2 build: the same IEEE operations, no FMA, so the same
+// bits). No std:: templates are instantiated here (an instantiation under the AVX2 pragma
+// could be the one the linker keeps).
 
 // out[c] += w * (sum over maps of sample_s[c]) (times inv_n for more than one map), for the
-// B = 4 W PCs from c0; each sample a[c] + frac (b[c] - a[c]) in double, summed in map order.
-template <int W>
+// 8 W8 + 4 T4 PCs from c0. Each sample a[c] + frac (b[c] - a[c]) and their sum over the maps
+// (in map order) in float32, as the rows are stored; the frac rounded to float; the mean, the
+// weight and the accumulation into out in double. Against the double version this moves the
+// (float32) output by at most 2 of its ulps, about 1e-7 of the PCs' range and 1e-6 mm at the
+// face points (docs/performance.md, tests/test_generator.py).
+template <int W8, int T4>
 inline __attribute__((always_inline)) void blend_block(const float* const* pa, const float* const* pb, const double* fr,
                                                        std::size_t n, std::size_t c0, bool mean, double inv_n, double w,
                                                        double* out) {
-  V4d sum[W] = {};
+  V8f sum[W8 > 0 ? W8 : 1] = {};
+  V4f tail = {};
   for (std::size_t s = 0; s < n; ++s) {
     const float* a = pa[s] + c0;
     const float* b = pb[s] + c0;
-    const double f = fr[s];
-    for (int q = 0; q < W; ++q) {
-      const V4d x0 = load4(a + 4 * q);
-      sum[q] += x0 + f * (load4(b + 4 * q) - x0);
+    const float f = static_cast<float>(fr[s]);
+    for (int q = 0; q < W8; ++q) {
+      const V8f x0 = loadv<V8f>(a + 8 * q);
+      sum[q] += x0 + f * (loadv<V8f>(b + 8 * q) - x0);
+    }
+    if (T4) {
+      const V4f x0 = loadv<V4f>(a + 8 * W8);
+      tail += x0 + f * (loadv<V4f>(b + 8 * W8) - x0);
     }
   }
+  const double scale = mean ? inv_n : 1.0;
+  for (int q = 0; q < W8; ++q) {
+    const V4f h[2] = {__builtin_shufflevector(sum[q], sum[q], 0, 1, 2, 3),
+                      __builtin_shufflevector(sum[q], sum[q], 4, 5, 6, 7)};
+    for (int k = 0; k < 2; ++k) {
+      double* o = out + c0 + 8 * q + 4 * k;
+      const V4d v = cvt4(h[k]);
+      store4(o, load4d(o) + w * (mean ? v * scale : v));
+    }
+  }
+  if (T4) {
+    double* o = out + c0 + 8 * W8;
+    const V4d v = cvt4(tail);
+    store4(o, load4d(o) + w * (mean ? v * scale : v));
+  }
+}
+
+// One map (dp, original, kbest of one candidate): out[c] += w * (a[c] + frac (b[c] - a[c])) for
+// the 4 W PCs from c0, in double as sample() computes it: without a sum over maps float32 would
+// save nothing here, so these keep the double version's bits.
+template <int W>
+inline __attribute__((always_inline)) void blend_one(const float* a, const float* b, double f, std::size_t c0, double w,
+                                                     double* out) {
   for (int q = 0; q < W; ++q) {
-    const V4d v = mean ? sum[q] * inv_n : sum[q];
-    store4(out + c0 + 4 * q, load4d(out + c0 + 4 * q) + w * v);
+    const V4d x0 = cvt4(loadv<V4f>(a + c0 + 4 * q));
+    const V4d x1 = cvt4(loadv<V4f>(b + c0 + 4 * q));
+    double* o = out + c0 + 4 * q;
+    store4(o, load4d(o) + w * (x0 + f * (x1 - x0)));
   }
 }
 
@@ -112,32 +148,60 @@ inline void blend_body(const Context& cx, const double* bounds, const Piece& pc,
       }
       row_positions(sm, n_maps, rate, K, fr, pa, pb);
       double* out = acc + (f - base) * K;
+      if (n_maps == 1) {
+        const float *a = pa[0], *b = pb[0];
+        const double fr0 = fr[0];
+        std::size_t c0 = 0;
+        for (; c0 + 16 <= K; c0 += 16) blend_one<4>(a, b, fr0, c0, w, out);
+        for (; c0 + 4 <= K; c0 += 4) blend_one<1>(a, b, fr0, c0, w, out);
+        for (; c0 < K; ++c0) {
+          const double x0 = a[c0];
+          out[c0] += w * (x0 + fr0 * (static_cast<double>(b[c0]) - x0));
+        }
+        wsum[f - base] += w;
+        continue;
+      }
       std::size_t c0 = 0;
-      for (; c0 + 20 <= K; c0 += 20) blend_block<5>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
-      switch ((K - c0) / 4) {  // the rest (< 20) in one pass of 4-PC vectors
+      for (; c0 + 40 <= K; c0 += 40) blend_block<5, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+      switch ((K - c0) / 4) {  // the rest (< 40) in one pass: 8-PC vectors and one of 4
+        case 9:
+          blend_block<4, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
+        case 8:
+          blend_block<4, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
+        case 7:
+          blend_block<3, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
+        case 6:
+          blend_block<3, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
+        case 5:
+          blend_block<2, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          break;
         case 4:
-          blend_block<4>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<2, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
           break;
         case 3:
-          blend_block<3>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<1, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
           break;
         case 2:
-          blend_block<2>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<1, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
           break;
         case 1:
-          blend_block<1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<0, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
           break;
         default:
           break;
       }
       c0 += (K - c0) / 4 * 4;
-      for (; c0 < K; ++c0) {
-        double v = 0.0;
+      for (; c0 < K; ++c0) {  // the last (< 4) PCs: the same arithmetic one at a time
+        float v = 0.0f;
         for (std::size_t s = 0; s < n_maps; ++s) {
-          const double x0 = pa[s][c0];
-          v += x0 + fr[s] * (static_cast<double>(pb[s][c0]) - x0);
+          const float x0 = pa[s][c0];
+          v += x0 + static_cast<float>(fr[s]) * (pb[s][c0] - x0);
         }
-        out[c0] += w * (mean ? v * inv_n : v);
+        out[c0] += w * (mean ? static_cast<double>(v) * inv_n : static_cast<double>(v));
       }
       wsum[f - base] += w;
     }
