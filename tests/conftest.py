@@ -67,6 +67,18 @@ needs_tracking = pytest.mark.skipif(
 FUZZ_CASES: dict = {}
 
 
+def render_with_hidden(renderer, name: str, vertices):
+    """A HeadRenderer's frame with its mesh `name` hidden (then shown again)."""
+    from thinkhead_native.face.head.renderer import PARTS
+
+    r = renderer.native()
+    r.set_visible(PARTS.index(name), False)
+    try:
+        return renderer.render(vertices).copy()
+    finally:
+        r.set_visible(PARTS.index(name), True)
+
+
 def _register_fuzz_profiles():
     from hypothesis import HealthCheck, settings
 

@@ -4,9 +4,10 @@ import importlib
 
 import numpy as np
 import pytest
+from conftest import render_with_hidden
 
 from thinkhead_native.face.head import load_head_asset
-from thinkhead_native.face.head.renderer import CAVITY_COLOR, PARTS, HeadRenderer
+from thinkhead_native.face.head.renderer import CAVITY_COLOR, HeadRenderer
 
 # The package's `build_asset` name is its function; the module holds the brows' centre line.
 build = importlib.import_module("thinkhead_native.face.head.build_asset")
@@ -26,15 +27,6 @@ def renderer(head):
         yield r
 
 
-def _hidden(renderer, name, vertices):
-    r = renderer.native()
-    r.set_visible(PARTS.index(name), False)
-    try:
-        return renderer.render(vertices).copy()
-    finally:
-        r.set_visible(PARTS.index(name), True)
-
-
 def _view_depth(renderer, points):
     p = np.c_[np.asarray(points, np.float64), np.ones(len(points))]
     return -(p @ renderer.view.T)[:, 2]
@@ -48,7 +40,7 @@ def lower_teeth_sides(renderer, head, vertices):
     side's triangles within 8 mm of the biting edge (the helper's top within 12 mm across),
     not the gum below."""
     img = renderer.render(vertices).copy()
-    seen = np.any(img != _hidden(renderer, "teeth_lower", vertices), axis=2)
+    seen = np.any(img != render_with_hidden(renderer, "teeth_lower", vertices), axis=2)
     p = head.part("teeth_lower")
     tri = head.triangles[p.triangle_slice] - p.vertex_start
     rest = head.vertices[p.vertex_slice].astype(np.float64)

@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import have
+from conftest import have, render_with_hidden
 
 from thinkhead_native.errors import InputError
 from thinkhead_native.face.head import load_head_asset
@@ -34,16 +34,6 @@ def opened(head):
 def _pixel(img, xy):
     x, y = (int(round(c)) for c in xy)
     return img[y, x].astype(int)
-
-
-def _with_hidden(renderer, name, vertices):
-    """The frame with mesh `name` hidden, then shown again."""
-    r = renderer.native()
-    r.set_visible(PARTS.index(name), False)
-    try:
-        return renderer.render(vertices).copy()
-    finally:
-        r.set_visible(PARTS.index(name), True)
 
 
 def test_the_head_fills_the_middle_over_the_background(renderer, head):
@@ -78,9 +68,9 @@ def test_the_iris_colour_is_at_the_projected_eye_centre(renderer, head, side):
 
 def test_the_lower_teeth_show_with_the_jaw_open_and_not_closed(renderer, head, opened):
     closed_with = renderer.render(head.vertices).copy()
-    closed_seen = np.any(closed_with != _with_hidden(renderer, "teeth_lower", head.vertices), axis=2).sum()
+    closed_seen = np.any(closed_with != render_with_hidden(renderer, "teeth_lower", head.vertices), axis=2).sum()
     open_with = renderer.render(opened).copy()
-    open_without = _with_hidden(renderer, "teeth_lower", opened)
+    open_without = render_with_hidden(renderer, "teeth_lower", opened)
     changed = np.any(open_with != open_without, axis=2)
     # Closed, the lips hide them but for a glint in the rest shape's slit between the lips (6 px).
     assert changed.sum() > 40 and closed_seen < 0.1 * changed.sum(), (closed_seen, changed.sum())
@@ -91,9 +81,9 @@ def test_the_lower_teeth_show_with_the_jaw_open_and_not_closed(renderer, head, o
 
 def test_the_tongue_is_seen_inside_an_open_mouth(renderer, head, opened):
     closed = renderer.render(head.vertices).copy()
-    np.testing.assert_array_equal(closed, _with_hidden(renderer, "tongue", head.vertices))
+    np.testing.assert_array_equal(closed, render_with_hidden(renderer, "tongue", head.vertices))
     with_tongue = renderer.render(opened).copy()
-    changed = np.any(with_tongue != _with_hidden(renderer, "tongue", opened), axis=2)
+    changed = np.any(with_tongue != render_with_hidden(renderer, "tongue", opened), axis=2)
     assert changed.sum() > 40
     px = with_tongue[changed].astype(int)
     assert np.mean(px[:, 0] > px[:, 1] + 30) > 0.7  # red
