@@ -287,9 +287,8 @@ def _joint(mesh_vertices: np.ndarray, groups: dict, name: str) -> np.ndarray:
     return mesh_vertices[np.unique(groups[name][0])].mean(axis=0)
 
 
-def _connected_component(faces: np.ndarray, seed_vertex: int) -> np.ndarray:
-    """Mask of the faces connected (through shared vertices) to the faces using `seed_vertex`."""
-    n = int(faces.max()) + 1
+def _vertex_components(faces: np.ndarray, n: int) -> np.ndarray:
+    """(n,) a label per vertex, the same for vertices joined through shared faces (union-find)."""
     parent = np.arange(n)
 
     def find(i):
@@ -303,8 +302,13 @@ def _connected_component(faces: np.ndarray, seed_vertex: int) -> np.ndarray:
         r = min(roots)
         for o in roots:
             parent[o] = r
-    root = find(seed_vertex)
-    return np.array([find(int(f[0])) == root for f in faces])
+    return np.array([find(i) for i in range(n)])
+
+
+def _connected_component(faces: np.ndarray, seed_vertex: int) -> np.ndarray:
+    """Mask of the faces connected (through shared vertices) to the faces using `seed_vertex`."""
+    labels = _vertex_components(faces, int(faces.max()) + 1)
+    return labels[faces[:, 0]] == labels[seed_vertex]
 
 
 def _quads_to_triangles(quads: np.ndarray) -> np.ndarray:
@@ -462,19 +466,7 @@ def spread_brow_uvs(uvs: np.ndarray, skin_rows: slice, skin_tris: np.ndarray, ve
     for eye in eyes:
         on_brow[rows] |= _brow_density(v[rows], np.asarray(eye, np.float64)) > 0.5
     # The island: rows joined through skin triangles to the brows' rows.
-    parent = np.arange(len(uvs))
-
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for t in skin_tris:
-        r = [find(int(i)) for i in t]
-        for o in r:
-            parent[o] = min(r)
-    roots = np.array([find(i) for i in range(len(uvs))])
+    roots = _vertex_components(skin_tris, len(uvs))
     ids, counts = np.unique(roots[on_brow], return_counts=True)
     island = roots == ids[np.argmax(counts)]  # the face's (the lids' own islands are finer already)
     on_brow &= island
