@@ -195,3 +195,27 @@ def test_text_to_video_with_festival_started_early_leaves_no_process(tmp_path, c
     # A command line that is refused after Festival was started: it is closed all the same.
     assert main(["Hello.", "--size", "nonsense", "-o", str(tmp_path / "u.mp4")]) == 2
     assert not _festival_children() and not (tmp_path / "u.mp4").exists()
+
+
+def test_numpy_is_imported_before_the_gl_warm_up_thread_starts(tmp_path):
+    """numpy's import sets and unsets an environment variable while Mesa, on the warm-up thread,
+    calls getenv: run in parallel they crashed the process (a SIGSEGV in getenv, about 1 run in
+    600). The warm-up thread must start with numpy already imported."""
+    code = (
+        "import sys, threading\n"
+        "from thinkhead_native import run\n"
+        "assert 'numpy' not in sys.modules\n"
+        "seen = []\n"
+        "start = threading.Thread.start\n"
+        "def spy(self):\n"
+        "    seen.append((self.name, 'numpy.core.multiarray' in sys.modules))\n"
+        "    start(self)\n"
+        "threading.Thread.start = spy\n"
+        "thread = run._warm_up_gl(run._early_args(['Hello.', '-o', 'x.mp4']))\n"
+        "if thread is not None:\n"
+        "    thread.join()\n"
+        "print(seen)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.strip() == "[('gl-warm-up', True)]"

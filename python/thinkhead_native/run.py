@@ -232,6 +232,12 @@ def _warm_up_gl(known):
         return None
     import threading
 
+    # numpy's import sets and then unsets OPENBLAS_MAIN_FREE in the environment
+    # (numpy/core/__init__.py), and Mesa calls getenv while it sets up: the two on different
+    # threads made getenv read a freed environment array (a SIGSEGV in about 1 run in 600).
+    # So numpy is imported before the thread starts; nothing sets the environment after it.
+    import numpy  # noqa: F401
+
     from . import _render
 
     thread = threading.Thread(target=_render.osmesa_warm_up, name="gl-warm-up", daemon=True)
