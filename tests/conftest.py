@@ -125,7 +125,9 @@ def display():
         pytest.skip("no DISPLAY and no Xvfb (Debian package xvfb)")
     r, w = os.pipe()
     proc = subprocess.Popen(
-        ["Xvfb", "-displayfd", str(w), "-screen", "0", "640x480x24", "-nolisten", "tcp"],
+        # -noreset: by default the server resets when its last client leaves, and a window
+        # opened during the reset fails ("Failed to open display"), as one did in CI.
+        ["Xvfb", "-displayfd", str(w), "-screen", "0", "640x480x24", "-nolisten", "tcp", "-noreset"],
         pass_fds=(w,),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
