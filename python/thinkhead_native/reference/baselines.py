@@ -13,7 +13,7 @@ from scipy.linalg import solve_banded, solveh_banded
 from scipy.sparse import csr_matrix
 
 from .._core import ContextCost, GeneratorOptions, Selection, Warp
-from .generator import FALL, FLAT, RISE, Piece, context_table, frame_ranges
+from .generator import FALL, FLAT, RISE, Piece, context_neighbours, context_table, frame_ranges, run_cascade
 from .spline import resampled_length, spline_eval  # the evaluation is vectorised already
 
 # -- spline resampling ------------------------------------------------------------------------
@@ -181,7 +181,7 @@ def _pieces(tb: Tables, qids, b, o, table, nb):
     out = []
     sv = ix.seg_vector
 
-    def request(level, first, codes, unit):
+    def serve(level, first, codes, unit) -> bool:
         pool = ix.groups.get(_key(level, qids, first), tb.empty) if level <= max_level else tb.empty
         if len(pool):
             tv = b[first + 1 : first + level + 1] - b[first]
@@ -192,27 +192,13 @@ def _pieces(tb: Tables, qids, b, o, table, nb):
                 pool, ev = pool[ok], ev[ok]
             q = _quantise((((ev - tv) / tau) ** 2).sum(1))
             if T is not None and level < 3:  # the right neighbours count only inside the unit
-                end = unit + L
-                near = (int(nb[first - 1]) if first > 0 else 0, int(nb[first + level]) if first + level < end else -1)
-                far = (
-                    int(nb[first - 2]) if first > 1 else 0,
-                    int(nb[first + level + 1]) if first + level + 1 < end else -1,
-                )
+                near, far = context_neighbours(nb, level, first, unit + L)
                 q = q + _context_cost(tb, pool, (T, o.w_context, o.w_context2, near, far))
             order = np.argsort(q, kind="stable")[:cap]  # pools are in entry order: ties to the lower entry
             out.append((first, level, unit, 2 * (3 - level) + (0 if exact else 1), codes, pool[order], q[order]))
-        elif level == 3:
-            request(2, first, (codes[0], FALL), unit)
-            request(2, first + 1, (RISE, codes[2]), unit)
-        elif level == 2:
-            request(1, first, (codes[0],), unit)
-            request(1, first + 1, (codes[1],), unit)
-        else:
-            raise ValueError(f"the database has no entry for phone id {qids[first]}")
+        return bool(len(pool))
 
-    codes = (FLAT,) if L == 1 else ((RISE, FLAT, FALL) if L == 3 else (RISE, FALL))
-    for u in range(N - L + 1):
-        request(L, u, codes, u)
+    run_cascade(qids, serve)
     return out
 
 

@@ -423,6 +423,42 @@ def _restricted(ix: Index, restriction, viseme, qids, level: int, first: int, en
     return entries[miss == miss.max()] if len(entries) and miss.max() > 0 else entries
 
 
+def context_neighbours(nb, level: int, first: int, unit_end: int) -> tuple[tuple[int, int], tuple[int, int]]:
+    """((left, right), (left2, right2)): the target's neighbour phone ids of the piece
+    [first, first + level) at distance 1 and 2, SIL (0) before the utterance's start, -1 (not
+    counted) from `unit_end` on: the right neighbours count only inside the piece's unit
+    (generator.h, w_context)."""
+    left = int(nb[first - 1]) if first > 0 else 0
+    left2 = int(nb[first - 2]) if first > 1 else 0
+    right = int(nb[first + level]) if first + level < unit_end else -1
+    right2 = int(nb[first + level + 1]) if first + level + 1 < unit_end else -1
+    return (left, right), (left2, right2)
+
+
+def run_cascade(qids, serve) -> None:
+    """The query cascade's order (generator.h): every unit of min(3, N) phones asks
+    `serve(level, first, codes, unit)` for one piece; a triphone it does not serve falls back
+    to two diphones, a diphone to two monophones; a monophone it does not serve raises."""
+    N = len(qids)
+    L = min(3, N)
+
+    def request(level, first, codes, unit):
+        if serve(level, first, codes, unit):
+            return
+        if level == 3:
+            request(2, first, (codes[0], FALL), unit)
+            request(2, first + 1, (RISE, codes[2]), unit)
+        elif level == 2:
+            request(1, first, (codes[0],), unit)
+            request(1, first + 1, (codes[1],), unit)
+        else:
+            raise ValueError(f"the database has no entry for phone id {qids[first]}")
+
+    codes = (FLAT,) if L == 1 else ((RISE, FLAT, FALL) if L == 3 else (RISE, FALL))
+    for u in range(N - L + 1):
+        request(L, u, codes, u)
+
+
 def _pieces(
     ix: Index, qids, bounds, options: GeneratorOptions, viseme=None, distance=None, phones=None, restriction=None
 ) -> list[Piece]:
@@ -438,19 +474,14 @@ def _pieces(
     nb = np.asarray(phones if graded and phones is not None else qids, np.int64)
 
     def context(level, first, unit_end):
-        # the right neighbours count only inside the piece's unit (generator.h, w_context)
         if table is None or level >= 3:
             return None
-        left = int(nb[first - 1]) if first > 0 else 0
-        left2 = int(nb[first - 2]) if first > 1 else 0
-        right = int(nb[first + level]) if first + level < unit_end else -1
-        right2 = int(nb[first + level + 1]) if first + level + 1 < unit_end else -1
-        return table, options.w_context, options.w_context2, (left, right), (left2, right2)
+        return (table, options.w_context, options.w_context2, *context_neighbours(nb, level, first, unit_end))
 
     L = min(3, N)
     out: list[Piece] = []
 
-    def request(level, first, codes, unit):
+    def serve(level, first, codes, unit) -> bool:
         ids = qids[first : first + level]
         allv = ix.lookup(level, ids) if level <= max_level and _allowed(restriction, level, first) else []
         allv = _restricted(ix, restriction, viseme, qids, level, first, np.asarray(allv, np.int32))
@@ -461,18 +492,9 @@ def _pieces(
             pool = ex if len(ex) else allv
             cands, costs = ix.nearest(level, pool, tv, tau, cap, context(level, first, unit + L))
             out.append(Piece(first, level, unit, 2 * (3 - level) + (0 if len(ex) else 1), tuple(codes), cands, costs))
-        elif level == 3:
-            request(2, first, (codes[0], FALL), unit)
-            request(2, first + 1, (RISE, codes[2]), unit)
-        elif level == 2:
-            request(1, first, (codes[0],), unit)
-            request(1, first + 1, (codes[1],), unit)
-        else:
-            raise ValueError(f"the database has no entry for phone id {ids[0]}")
+        return bool(len(allv))
 
-    codes = (FLAT,) if L == 1 else ((RISE, FLAT, FALL) if L == 3 else (RISE, FALL))
-    for u in range(N - L + 1):
-        request(L, u, codes, u)
+    run_cascade(qids, serve)
     return out
 
 
