@@ -67,6 +67,14 @@ needs_tracking = pytest.mark.skipif(
 FUZZ_CASES: dict = {}
 
 
+@pytest.fixture(scope="module")
+def head():
+    """The shipped head asset (face.head.load_head_asset)."""
+    from thinkhead_native.face.head.asset import load_head_asset
+
+    return load_head_asset()
+
+
 def render_with_hidden(renderer, name: str, vertices):
     """A HeadRenderer's frame with its mesh `name` hidden (then shown again)."""
     from thinkhead_native.face.head.renderer import PARTS

@@ -35,7 +35,7 @@ from thinkhead_native.face.export.arkit import (
 from thinkhead_native.face.export.fap import fap_values, read_fap
 from thinkhead_native.face.export.headglb import head_quaternions, quaternion_matrix
 from thinkhead_native.face.export.speech import OVR_VISEMES, PHONE_VISEME, talkinghead_audio, viseme_intervals
-from thinkhead_native.face.head.asset import ARKIT_NAMES, load_head_asset
+from thinkhead_native.face.head.asset import ARKIT_NAMES
 from thinkhead_native.face.head.retarget import OPPOSED_PAIRS, Retargeter
 from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.motion.life import LifeTrack
@@ -47,11 +47,6 @@ HERE = Path(__file__).parent
 @pytest.fixture(scope="module")
 def db():
     return MotionDatabase.load()
-
-
-@pytest.fixture(scope="module")
-def head():
-    return load_head_asset()
 
 
 @pytest.fixture(scope="module")

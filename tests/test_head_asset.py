@@ -21,11 +21,6 @@ from thinkhead_native.motion.database import MotionDatabase
 SHIPPED = asset_mod.default_asset_path()
 
 
-@pytest.fixture(scope="module")
-def head():
-    return load_head_asset()
-
-
 def _one_line_error(path, match):
     with pytest.raises(InputError) as e:
         load_head_asset(path)

@@ -3,16 +3,10 @@
 import numpy as np
 import pytest
 
-from thinkhead_native.face.head import load_head_asset
 from thinkhead_native.face.head.build_asset import BROW_LINE
 from thinkhead_native.face.head.renderer import HeadRenderer
 
 W, H = 640, 480
-
-
-@pytest.fixture(scope="module")
-def head():
-    return load_head_asset()
 
 
 @pytest.fixture(scope="module")

@@ -2,9 +2,7 @@
 and the shipped head keeps its face region whole."""
 
 import numpy as np
-import pytest
 
-from thinkhead_native.face.head import load_head_asset
 from thinkhead_native.face.head.decimate import collapse_edges, grow, open_edge_vertices
 from thinkhead_native.face.head.retarget import REGION_MM
 
@@ -70,11 +68,6 @@ def test_grow_adds_one_ring():
     m[12] = True  # the centre
     g = grow(m, t, 1)
     assert g[12] and 6 <= g.sum() <= 9
-
-
-@pytest.fixture(scope="module")
-def head():
-    return load_head_asset()
 
 
 def test_the_shipped_skin_is_decimated_away_from_the_face_only(head):

@@ -6,17 +6,11 @@ import numpy as np
 import pytest
 
 from thinkhead_native.errors import InputError
-from thinkhead_native.face.head import load_head_asset
 from thinkhead_native.face.head.decimate import boundary_vertices, collapse_edges
 from thinkhead_native.face.head.renderer import PARTS, HeadRenderer, skin_lod_kept
 from thinkhead_native.face.render.renderer import BACKGROUND
 
 W, H = 640, 480  # the video's size: the level of detail is chosen for it
-
-
-@pytest.fixture(scope="module")
-def head():
-    return load_head_asset()
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from conftest import render_with_hidden
 
-from thinkhead_native.face.head import load_head_asset
 from thinkhead_native.face.head.renderer import CAVITY_COLOR, HeadRenderer
 
 # The package's `build_asset` name is its function; the module holds the brows' centre line.
@@ -14,11 +13,6 @@ build = importlib.import_module("thinkhead_native.face.head.build_asset")
 
 W, H = 640, 480
 LUMA = np.array([0.299, 0.587, 0.114])
-
-
-@pytest.fixture(scope="module")
-def head():
-    return load_head_asset()
 
 
 @pytest.fixture(scope="module")

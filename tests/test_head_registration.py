@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from thinkhead_native import facemesh
-from thinkhead_native.face.head import load_head_asset
 from thinkhead_native.face.head.asset import Registration, surface_points
 from thinkhead_native.face.head.registration import (
     _closest_on_triangles,
@@ -12,11 +11,6 @@ from thinkhead_native.face.head.registration import (
     register,
     umeyama,
 )
-
-
-@pytest.fixture(scope="module")
-def head():
-    return load_head_asset()
 
 
 def test_closest_points_on_a_triangle_cover_its_face_edges_and_corners():

@@ -16,11 +16,6 @@ W, H = 320, 240
 
 
 @pytest.fixture(scope="module")
-def head():
-    return load_head_asset()
-
-
-@pytest.fixture(scope="module")
 def renderer(head):
     with HeadRenderer(head, W, H) as r:
         yield r

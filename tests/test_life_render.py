@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from thinkhead_native import TalkingHead
-from thinkhead_native.face.head import load_head_asset
 from thinkhead_native.face.head.life import HeadLife
 from thinkhead_native.face.head.renderer import HeadRenderer
 from thinkhead_native.face.render.renderer import BACKGROUND
@@ -14,11 +13,6 @@ from thinkhead_native.motion.life_generator import LifeOptions
 from thinkhead_native.run import life_options, parser
 
 W, H = 320, 240
-
-
-@pytest.fixture(scope="module")
-def head():
-    return load_head_asset()
 
 
 @pytest.fixture(scope="module")
