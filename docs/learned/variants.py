@@ -1,4 +1,5 @@
-"""Training variants of the learned model and blend weights on held-out folds (issue 14).
+"""Training variants of the learned model and blend weights on held-out folds (the search for
+motion that generalises to words the database never saw).
 
     .venv/bin/python docs/learned/variants.py --by digit --folds 0,3,6 \
         --variant shipped:{} --variant ens2:'{"ensemble": 2}' --out v.json
