@@ -483,7 +483,8 @@ def _pieces(
 
     def serve(level, first, codes, unit) -> bool:
         ids = qids[first : first + level]
-        allv = ix.lookup(level, ids) if level <= max_level and _allowed(restriction, level, first) else []
+        looked = level <= max_level and _allowed(restriction, level, first)
+        allv = ix.lookup(level, ids) if looked else np.zeros(0, np.int32)
         allv = _restricted(ix, restriction, viseme, qids, level, first, np.asarray(allv, np.int32))
         if len(allv):
             tv = [bounds[first + j] - bounds[first] for j in range(1, level)]
