@@ -40,6 +40,21 @@ def best_time(fn, repeat: int = 7, min_time: float = 0.05, clock=time.perf_count
     return best
 
 
+def interleaved_best(runs: dict, repeat: int = 40, clock=time.thread_time) -> dict:
+    """Best time (s) of single calls of each of `runs` ({name: fn}), the calls interleaved
+    round by round so that a slow spell of the machine hits every variant alike (`clock`: the
+    thread's CPU time by default, so that waiting for a core under load is not counted)."""
+    if QUICK:
+        repeat = 1
+    best = dict.fromkeys(runs, float("inf"))
+    for _ in range(repeat):
+        for name, fn in runs.items():
+            t0 = clock()
+            fn()
+            best[name] = min(best[name], clock() - t0)
+    return best
+
+
 def best_of(fn, repeat: int = 5) -> tuple[float, object]:
     """Best wall time (s) of single calls of `fn` (for slow, stateful steps) and the last result."""
     if QUICK:

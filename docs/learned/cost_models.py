@@ -10,14 +10,13 @@ same database, e.g. the previous shipped one: git show HEAD~1:python/thinkhead_n
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT / "tests"))
 
-import numpy as np  # noqa: E402
+from _util import interleaved_best  # noqa: E402
 from bench_generator import utterance  # noqa: E402
 
 from thinkhead_native.motion import sliding_window as sw  # noqa: E402
@@ -64,13 +63,7 @@ def main():
         "old model alone, silences skipped": alone(old),
         "new model alone, silences skipped": alone(new),
     }
-    best = dict.fromkeys(runs, np.inf)
-    for _ in range(args.repeat):
-        for name, fn in runs.items():
-            t0 = time.thread_time()
-            fn()
-            best[name] = min(best[name], time.thread_time() - t0)
-    for name, s in best.items():
+    for name, s in interleaved_best(runs, args.repeat).items():
         print(f"| {name} | {1000 * s:.2f} ms |")
 
 

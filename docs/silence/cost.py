@@ -8,7 +8,6 @@ and unit selection alone; best thread CPU time of interleaved runs, in one proce
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -16,6 +15,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT / "tests"))
 
 import numpy as np  # noqa: E402
+from _util import interleaved_best  # noqa: E402
 from bench_generator import utterance  # noqa: E402
 
 from thinkhead_native.motion import sliding_window as sw  # noqa: E402
@@ -55,13 +55,7 @@ def main():
 
     runs["generator + model, no ramp (before)"] = old
     runs["model alone, silences skipped"] = model_skip
-    best = dict.fromkeys(runs, np.inf)
-    for _ in range(args.repeat):
-        for name, fn in runs.items():
-            t0 = time.thread_time()
-            fn()
-            best[name] = min(best[name], time.thread_time() - t0)
-    for name, s in best.items():
+    for name, s in interleaved_best(runs, args.repeat).items():
         print(f"| {name} | {1000 * s:.2f} ms |")
 
 
