@@ -695,9 +695,16 @@ class PySlidingWindowModel {
   // (F, K) on the grid bounds[0] + f / rate (`out` given: blended into it with `weight`).
   py::array_t<float, py::array::c_style> blend(const U8Array& ids, const DoubleArray& bounds, double rate,
                                                double weight, std::optional<py::array_t<float, py::array::c_style>> out,
-                                               std::int64_t f0, std::int64_t f1, double silence_ramp) const {
+                                               std::int64_t f0, std::int64_t f1, double silence_ramp,
+                                               const std::optional<DoubleArray>& phone_weights,
+                                               double crossfade) const {
     need_1d(ids, "ids");
     need_1d(bounds, "bounds", ids.shape(0) + 1);
+    thinkhead::Span<const double> pw_span;
+    if (phone_weights) {
+      need_1d(*phone_weights, "phone_weights", ids.shape(0));
+      pw_span = {phone_weights->data(), static_cast<std::size_t>(phone_weights->shape(0))};
+    }
     if (ids.shape(0) < 1) throw py::value_error("the phone sequence is empty");
     const auto K = static_cast<py::ssize_t>(model_->shape().n_pcs);
     const std::int64_t F = thinkhead::SlidingWindowModel::GridFrames(bounds.at(0), bounds.at(ids.shape(0)), rate);
@@ -714,7 +721,7 @@ class PySlidingWindowModel {
     const thinkhead::Span<float> o_span(dst.mutable_data(), dst.size());
     {
       py::gil_scoped_release release;
-      model_->BlendRange(id_span, b_span, rate, weight, silence_ramp, f0, f1, o_span);
+      model_->BlendRange(id_span, b_span, rate, weight, silence_ramp, f0, f1, o_span, pw_span, crossfade);
     }
     return dst;
   }
@@ -785,6 +792,16 @@ PYBIND11_MODULE(_core, m) {
       .def("finish", &PyGeneratorStream::finish)
       .def("take", &PyGeneratorStream::take, "Newly final 300 Hz frames (n, K) float32.")
       .def_property_readonly("n_phones", [](const PyGeneratorStream& p) { return p.s().n_phones(); })
+      .def_property_readonly(
+          "phone_levels",
+          [](const PyGeneratorStream& p) {
+            const std::vector<std::int8_t>& v = p.s().phone_levels();
+            py::array_t<std::int8_t> out(static_cast<py::ssize_t>(v.size()));
+            std::copy(v.begin(), v.end(), out.mutable_data());
+            return out;
+          },
+          "(n,) int8 per phone pushed: the level code of its own unit (as the generator's phone_level), "
+          "-1 until known (once the next phone is pushed and three are; the last at finish).")
       .def_property_readonly("frames_final", [](const PyGeneratorStream& p) { return p.s().frames_final(); })
       .def_property_readonly("frames_taken", [](const PyGeneratorStream& p) { return p.s().frames_taken(); })
       .def_property_readonly("finished", [](const PyGeneratorStream& p) { return p.s().finished(); })
@@ -802,10 +819,12 @@ PYBIND11_MODULE(_core, m) {
           "w1"_a, "b1"_a, "w2"_a, "b2"_a, "y_mean"_a, "y_scale"_a)
       .def("blend", &PySlidingWindowModel::blend, "ids"_a, "bounds"_a, "rate"_a, "weight"_a = 1.0,
            py::arg("out").noconvert() = py::none(), "f0"_a = 0, "f1"_a = -1, "silence_ramp"_a = 0.0,
+           "phone_weights"_a = py::none(), "crossfade"_a = 0.0,
            "Frames f0..f1-1 (f1 -1: to the end) of the grid bounds[0] + f / rate: the model's PCs, or, with "
            "`out`, (1 - w) out + w model written into `out`, w = weight x the silence weight "
            "(silence_ramp > 0: 1 in speech, falling to 0 inside a silence over silence_ramp s; "
-           "sliding_window.silence_weight_curve).")
+           "sliding_window.silence_weight_curve) x, with phone_weights (N,), their crossfade "
+           "(sliding_window.phone_gate_curve).")
       .def("frames", &PySlidingWindowModel::frames, "ids"_a, "bounds"_a,
            "(n, K) the averaged model frames bounds[0] + k / frame_rate.")
       .def_property_readonly("lookahead", [](const PySlidingWindowModel& p) { return p.model().Lookahead(); })

@@ -138,6 +138,7 @@ void GeneratorOptions::Validate(double rate) const {
   }
   at_least("dp_lag", dp_lag, 0);
   if (!(w_model >= 0.0 && w_model <= 1.0)) bad("w_model", "within 0..1", number(w_model));
+  if (!(model_gate >= 0.0 && model_gate <= 1.0)) bad("model_gate", "within 0..1", number(model_gate));
 }
 
 std::string GeneratorOptions::ToString() const {

@@ -52,13 +52,18 @@ struct GeneratorOptions {
   // selection + w model, every frame; used where the database has a model file (the
   // generator's `model`), ignored without one; 0 = unit selection alone.
   double w_model = 0.6;
+  // The coverage gate of the model's weight: a phone the database serves by a monophone or a
+  // viseme stand-in (no triphone or diphone holds it with a neighbour) takes the weight
+  // w_model + model_gate (1 - w_model) instead, crossfaded over its boundaries
+  // (sliding_window.py, gate_phone_weights); 0 = w_model everywhere (the constant weight).
+  double model_gate = 0.5;
 
   // Throws std::invalid_argument naming the first field out of range and its allowed range:
   //   selection original|dp|kbest; warp c0|c1; k >= 1; cap >= 1; exact_tol finite >= 0;
   //   tau finite > 0; w_cont, w_join, w_context, w_context2 finite >= 0; max_level 1..3;
   //   context_cost viseme|graded;
   //   smooth_hz 0 or finite > 0, and below rate / 2 when `rate` (> 0, the database's frame
-  //   rate) is given; dp_lag >= 0; w_model finite in 0..1.
+  //   rate) is given; dp_lag >= 0; w_model and model_gate finite in 0..1.
   void Validate(double rate = 0.0) const;
   // GeneratorOptions(selection="kbest", warp="c1", k=20, ...): every field, in VisitFields
   // order, numbers exact (shortest round-trip), so that the Python repr evaluates back.
@@ -87,6 +92,9 @@ struct GeneratorOptions {
     v("w_model", &GeneratorOptions::w_model,
       "weight of the learned sliding-window model blended with unit selection (0..1; 0 off; needs the database's "
       "model file)");
+    v("model_gate", &GeneratorOptions::model_gate,
+      "coverage gate: a phone served by a monophone or a viseme stand-in takes the model weight w_model + "
+      "model_gate (1 - w_model), crossfaded over its boundaries (0..1; 0: w_model everywhere)");
   }
 };
 

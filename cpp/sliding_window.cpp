@@ -405,13 +405,46 @@ void SlidingWindowModel::SilenceWeight(Span<const std::uint8_t> ids, Span<const 
   }
 }
 
+void SlidingWindowModel::PhoneWeight(Span<const double> bounds, Span<const double> phone_weights, double out_rate,
+                                     double crossfade, std::int64_t f0, std::int64_t f1, Span<double> out) {
+  need("phone weight", out.size(), static_cast<std::size_t>(f1 - f0));
+  const std::size_t N = phone_weights.size();
+  if (N == 0 || bounds.size() != N + 1) bad("phone_weights must have one value per phone");
+  std::size_t j = 0;  // the phone holding t - crossfade (clamped)
+  for (std::int64_t f = f0; f < f1; ++f) {
+    const double t = bounds[0] + static_cast<double>(f) / out_rate;
+    const double a = t - crossfade, b = t + crossfade;
+    while (j + 1 < N && bounds[j + 1] <= a) ++j;
+    if (!(crossfade > 0.0)) {
+      out[static_cast<std::size_t>(f - f0)] = phone_weights[j];
+      continue;
+    }
+    // The integral of the piecewise constant weight over [a, b], the edge phones extended.
+    double sum = 0.0;
+    for (std::size_t i = j; i < N; ++i) {
+      const double lo = i == 0 ? a : std::max(a, bounds[i]);
+      const double hi = i + 1 == N ? b : std::min(b, bounds[i + 1]);
+      if (hi > lo) sum += (hi - lo) * phone_weights[i];
+      if (i + 1 == N || bounds[i + 1] >= b) break;
+    }
+    out[static_cast<std::size_t>(f - f0)] = sum / (b - a);
+  }
+}
+
 void SlidingWindowModel::BlendRange(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate,
                                     double weight, double silence_ramp, std::int64_t f0, std::int64_t f1,
-                                    Span<float> inout) const {
+                                    Span<float> inout, Span<const double> phone_weights, double crossfade) const {
   Check(ids, bounds);
   if (!(out_rate > 0.0) || !std::isfinite(out_rate)) bad("out_rate must be finite and > 0");
   if (!(weight >= 0.0 && weight <= 1.0)) bad("weight must be within 0..1");
   if (!std::isfinite(silence_ramp)) bad("silence_ramp must be finite");
+  if (!phone_weights.empty()) {
+    if (phone_weights.size() != ids.size()) bad("phone_weights must have one value per phone");
+    for (double p : phone_weights) {
+      if (!(p >= 0.0 && p <= 1.0)) bad("phone_weights must be within 0..1");
+    }
+    if (!(crossfade >= 0.0) || !std::isfinite(crossfade)) bad("crossfade must be finite and >= 0");
+  }
   const double t0 = bounds[0], end = bounds[ids.size()];
   if (!(0 <= f0 && f0 <= f1 && f1 <= GridFrames(t0, end, out_rate))) bad("frames f0..f1 must lie within the grid");
   const int K = shape_.n_pcs;
@@ -419,6 +452,11 @@ void SlidingWindowModel::BlendRange(Span<const std::uint8_t> ids, Span<const dou
   if (f1 == f0) return;
   std::vector<double> rel(static_cast<std::size_t>(f1 - f0));
   SilenceWeight(ids, bounds, out_rate, silence_ramp, f0, f1, rel);
+  if (!phone_weights.empty()) {
+    std::vector<double> gate(rel.size());
+    PhoneWeight(bounds, phone_weights, out_rate, crossfade, f0, f1, gate);
+    for (std::size_t f = 0; f < rel.size(); ++f) rel[f] *= gate[f];
+  }
   const std::int64_t n_model = ModelFrames(t0, end);
   const std::int64_t k0 = grid_point(f0, shape_.frame_rate, out_rate, n_model).k;
   const std::int64_t k1 = grid_point(f1 - 1, shape_.frame_rate, out_rate, n_model).k + 2;

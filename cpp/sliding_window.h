@@ -74,8 +74,19 @@ class SlidingWindowModel {
   // Output frames f0..f1-1 only (inout (f1 - f0) x n_pcs), the grid and the model frames of
   // the timing so far (a stream: frames whose time + Lookahead() is before bounds[N] are final;
   // silence_ramp must not exceed Lookahead() for that to hold).
+  // phone_weights (N values in 0..1, or empty): per phone, a factor of the weight, so that the
+  // weight becomes w s(t) p(t) with p(t) = PhoneWeight (the coverage gate); a stream's frame at
+  // t then also needs the weights of the phones up to t + crossfade.
   void BlendRange(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate, double weight,
-                  double silence_ramp, std::int64_t f0, std::int64_t f1, Span<float> inout) const;
+                  double silence_ramp, std::int64_t f0, std::int64_t f1, Span<float> inout,
+                  Span<const double> phone_weights = {}, double crossfade = 0.0) const;
+
+  // p(t) of the grid frames f0..f1-1 (out f1 - f0): the mean of the per-phone weights
+  // phone_weights (N = bounds.size() - 1) over [t - crossfade, t + crossfade] (the first and
+  // last phone's weight beyond the timing), a crossfade without a step; crossfade 0: the weight
+  // of the phone holding t (the later one at a boundary).
+  static void PhoneWeight(Span<const double> bounds, Span<const double> phone_weights, double out_rate,
+                          double crossfade, std::int64_t f0, std::int64_t f1, Span<double> out);
 
   // The relative weight s(t) of the grid frames f0..f1-1 (out f1 - f0), as in Blend.
   static void SilenceWeight(Span<const std::uint8_t> ids, Span<const double> bounds, double out_rate,

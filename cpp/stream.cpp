@@ -77,6 +77,11 @@ struct GeneratorStream::Impl {
   std::vector<std::uint8_t> ids_, qids_;
   std::vector<double> b_;
   int units_ = 0;  // units built
+  // Per phone: the LevelCode of its own unit (GeneratorResult::phone_level), -1 until known;
+  // tail_level_: that of the newest unit's pieces over its last phone (the level of the last
+  // phone if no phone follows, set by finish).
+  std::vector<std::int8_t> level_;
+  std::int8_t tail_level_ = -1;
 
   std::vector<StreamPiece> pieces_;
   std::size_t piece_base_ = 0;
@@ -160,6 +165,7 @@ void GeneratorStream::Impl::push(std::uint8_t phone, double end) {
   ids_.push_back(phone);
   qids_.push_back(sub_[phone]);
   b_.push_back(end);
+  level_.push_back(-1);
   const std::size_t n = ids_.size();
   if (n >= 3) add_unit(static_cast<int>(n) - 3);
   blend_ready();
@@ -173,8 +179,16 @@ void GeneratorStream::Impl::add_unit(int u) {
   std::uint8_t codes[3];
   detail::unit_codes(3, codes);
   const std::uint8_t* nb = cx_.options.context_cost == ContextCost::kGraded ? ids_.data() : qids_.data();
+  tail_level_ = -1;
   detail::query_unit(cx_, qids_.data(), b_.data(), context_ ? table_ : nullptr, nb, 3, u, codes, u, store_,
                      [&](const detail::Piece& p) {
+                       // The own unit of phone i is max(i - 1, 0), of the last phone N - 3.
+                       for (int i = p.first; i < p.first + p.len; ++i) {
+                         const auto lv = static_cast<std::int8_t>(p.level);
+                         const auto at = static_cast<std::size_t>(i);
+                         if (i == u + 1 || (u == 0 && i == 0)) level_[at] = std::max(level_[at], lv);
+                         if (i == u + 2) tail_level_ = std::max(tail_level_, lv);
+                       }
                        StreamPiece sp;
                        static_cast<detail::Piece&>(sp) = p;
                        sp.next_phone = p.first;
@@ -382,13 +396,17 @@ void GeneratorStream::Impl::finish() {
     }
     job.options = cx_.options;
     job.out = out;
+    GeneratorResult result;
+    job.result = &result;
     job.Run();
+    level_ = result.phone_level;
     finished_ = true;
     ready_.insert(ready_.end(), out.begin(), out.end());
     final_frames_ = total_frames_;
     return;
   }
   finished_ = true;
+  level_[N - 1] = tail_level_;
   if (cx_.options.selection == Selection::kDp && dp_final_ < pieces()) {
     decide(pieces() - 1, detail::argmin_cost(dcost_.data(), dcost_.size()));
   }
@@ -419,6 +437,7 @@ void GeneratorStream::push(std::uint8_t phone, double end) { impl_->push(phone, 
 void GeneratorStream::finish() { impl_->finish(); }
 std::size_t GeneratorStream::take(std::vector<float>& out) { return impl_->take(out); }
 std::size_t GeneratorStream::n_phones() const { return impl_->ids_.size(); }
+const std::vector<std::int8_t>& GeneratorStream::phone_levels() const { return impl_->level_; }
 std::size_t GeneratorStream::frames_final() const { return impl_->final_frames_; }
 std::size_t GeneratorStream::frames_taken() const { return impl_->taken_; }
 std::size_t GeneratorStream::n_pcs() const { return impl_->K_; }

@@ -51,6 +51,10 @@ class GeneratorStream {
   std::size_t take(std::vector<float>& out);
 
   std::size_t n_phones() const;
+  // Per phone pushed: the LevelCode (generator.h) of its own unit, as GeneratorResult::phone_level
+  // has it offline; -1 while unknown (a phone's is known once the next phone is pushed and at least
+  // three are, the last one's at finish).
+  const std::vector<std::int8_t>& phone_levels() const;
   std::size_t frames_final() const;
   std::size_t frames_taken() const;
   std::size_t n_pcs() const;

@@ -37,6 +37,7 @@ FIELDS = [
     "smooth_hz",
     "dp_lag",
     "w_model",
+    "model_gate",
 ]
 
 
@@ -66,6 +67,7 @@ def test_the_defaults_are_the_evaluated_ones():
         "smooth_hz": 0.0,
         "dp_lag": 16,
         "w_model": 0.6,
+        "model_gate": 0.5,
     }
     assert o.selection == _core.Selection.kbest and o.warp == _core.Warp.c1
     o.validate()
@@ -109,6 +111,7 @@ BAD = {
     "smooth_hz": -2.0,
     "dp_lag": -1,
     "w_model": 1.2,
+    "model_gate": -0.1,
 }
 
 

@@ -214,7 +214,7 @@ def test_generator_blends_the_model_at_w_model(db, trained):
     ids, bounds = parse_timing(TIMING)
     s = sw.silence_weight_curve(ids, bounds, sw.output_grid(bounds))[:, None]
     for w in (0.0, 0.6, 1.0):
-        got = Generator(db, model=trained, w_model=w).generate(TIMING)
+        got = Generator(db, model=trained, w_model=w, model_gate=0.0).generate(TIMING)
         np.testing.assert_allclose(got.pcs300, (1 - w * s) * unit + w * s * ml, rtol=1e-4, atol=1e-4)
     # Deep in the silences the output is unit selection's, exactly.
     quiet = s[:, 0] == 0
@@ -225,6 +225,78 @@ def test_generator_blends_the_model_at_w_model(db, trained):
         Generator(db, w_model=1.5)
 
 
+# -- the coverage gate ---------------------------------------------------------------------------
+
+
+def test_phone_gate_weights_and_crossfade():
+    # Level codes 0-5 (triphone-exact .. monophone); monophones and stand-ins are gated.
+    pw = sw.gate_phone_weights([0, 1, 2, 3, 4, 5, 0, -1], [0, 0, 0, 0, 0, 0, 1, 0], 0.6, 0.5)
+    np.testing.assert_allclose(pw, [0.6, 0.6, 0.6, 0.6, 0.8, 0.8, 0.8, 0.6])
+    np.testing.assert_allclose(sw.gate_phone_weights([5, 0], [1, 0], 0.6, 0.0), [0.6, 0.6])
+    bounds = np.array([0.1, 0.2, 0.22, 0.4, 0.7])
+    w = np.array([0.2, 1.0, 0.4, 0.9])
+    t = np.arange(0.0, 0.8, 1 / 3000)
+    c = sw.phone_gate_curve(bounds, w, t, 0.03)
+    assert np.abs(np.diff(c)).max() <= 0.8 / (0.06 * 3000) + 1e-9  # a linear crossfade: no step
+    # Away from boundaries (and beyond the ends) a phone's own weight; at a boundary between two
+    # long phones the mean of the two.
+    for at, want in ((0.0, 0.2), (0.3, 0.4), (0.55, 0.9), (0.8, 0.9), (0.4, 0.65)):
+        assert c[np.argmin(np.abs(t - at))] == pytest.approx(want, abs=1e-3)
+    # The short phone (20 ms) never reaches its weight inside a 60 ms window.
+    assert c.max() < 1.0
+    np.testing.assert_array_equal(sw.phone_gate_curve(bounds, w, [0.05, 0.2, 0.21, 0.9], 0.0), [0.2, 1.0, 1.0, 0.9])
+
+
+@pytest.mark.parametrize("crossfade", [0.0, 0.01, 0.03, 0.2])
+def test_cpp_phone_gate_equals_the_numpy_twin(rng, crossfade):
+    model = random_model(rng)
+    ids, bounds = parse_timing(TIMING)
+    full = model.native().blend(ids, bounds, 300.0)
+    unit = rng.normal(size=full.shape).astype(np.float32)
+    pw = rng.uniform(0.0, 1.0, len(ids))
+    pw[3] = 0.0
+    out = unit.copy()
+    model.native().blend(ids, bounds, 300.0, 0.9, out=out, silence_ramp=0.1, phone_weights=pw, crossfade=crossfade)
+    grid = sw.output_grid(bounds)
+    w = 0.9 * sw.silence_weight_curve(ids, bounds, grid, 0.1) * sw.phone_gate_curve(bounds, pw, grid, crossfade)
+    np.testing.assert_allclose(out, sw.blend(unit, full, w), rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(out[w == 0], unit[w == 0])
+    for f0, f1 in ((0, 1), (17, 95), (len(full) - 5, len(full))):
+        part = unit[f0:f1].copy()
+        model.native().blend(
+            ids, bounds, 300.0, 0.9, out=part, f0=f0, f1=f1, silence_ramp=0.1, phone_weights=pw, crossfade=crossfade
+        )
+        np.testing.assert_array_equal(part, out[f0:f1])
+    with pytest.raises(ValueError, match="phone_weights"):
+        model.native().blend(ids, bounds, 300.0, 0.9, out=unit.copy(), phone_weights=pw[:-1])
+    with pytest.raises(ValueError, match="phone_weights must be within"):
+        model.native().blend(ids, bounds, 300.0, 0.9, out=unit.copy(), phone_weights=pw + 1.0)
+    with pytest.raises(ValueError, match="crossfade"):
+        model.native().blend(ids, bounds, 300.0, 0.9, out=unit.copy(), phone_weights=pw, crossfade=-1.0)
+
+
+def test_generator_gates_the_model_by_the_level_that_served_each_phone(db, trained):
+    # SH and ZH are stand-ins in the synthetic database: the model's weight rises around them.
+    ids, bounds = parse_timing(TIMING)
+    gated = Generator(db, model=trained, model_gate=0.5).generate(TIMING)
+    const = Generator(db, model=trained, model_gate=0.0).generate(TIMING)
+    unit, ml = gated.raw["unit_pcs"], trained.predict(TIMING)
+    grid = sw.output_grid(bounds)
+    stand_in = np.array([q != p for q, p in zip(gated.query_phones, gated.phones)])
+    levels = gated.raw["phone_level"]
+    assert stand_in.any() and (levels >= sw.GATE_LEVEL).any() and (~stand_in & (levels < sw.GATE_LEVEL)).any()
+    pw = sw.gate_phone_weights(levels, stand_in, 0.6, 0.5)
+    w = sw.silence_weight_curve(ids, bounds, grid) * sw.phone_gate_curve(bounds, pw, grid)
+    np.testing.assert_allclose(gated.pcs300, sw.blend(unit, ml, w), rtol=1e-4, atol=1e-4)
+    # Where every phone within the crossfade was served with context, the constant weight's output.
+    near = sw.phone_gate_curve(bounds, pw, grid) > 0.6 + 1e-9
+    assert near.any() and (~near).any()
+    np.testing.assert_array_equal(gated.pcs300[~near], const.pcs300[~near])
+    assert np.abs(gated.pcs300[near] - const.pcs300[near]).max() > 1e-3
+    with pytest.raises(InputError, match="model_gate"):
+        Generator(db, model_gate=1.5)
+
+
 @pytest.fixture(scope="module")
 def trained50(db):
     """A model at the shipped model's rate (50 Hz frames, 20 ms output steps)."""
@@ -232,14 +304,17 @@ def trained50(db):
     return sw.train_model(db, config=config, every=1, hidden=16, epochs=2, identity_dropout=0.2)
 
 
-@pytest.mark.parametrize("selection,model", [("kbest", "trained"), ("dp", "trained"), ("kbest", "trained50")])
-def test_stream_with_the_model_equals_offline(request, db, selection, model):
+@pytest.mark.parametrize(
+    "selection,model,gate",
+    [("kbest", "trained", 0.5), ("dp", "trained", 0.5), ("kbest", "trained50", 0.5), ("kbest", "trained", 0.0)],
+)
+def test_stream_with_the_model_equals_offline(request, db, selection, model, gate):
     trained = request.getfixturevalue(model)
     timing = synth.timing_of(
         ["SIL"] + [p for s, _ in synth.grid_sentences(3, seed=8) for p in s[1:-1]] + ["SH", "SIL", "B", "AA", "SIL"],
         [0.3] + [d for _, ds in synth.grid_sentences(3, seed=8) for d in ds[1:-1]] + [0.1, 0.25, 0.08, 0.15, 0.4],
     )  # a lead-in, a pause and a lead-out: the model's weight falls inside them
-    gen = Generator(db, model=trained, selection=selection)
+    gen = Generator(db, model=trained, selection=selection, model_gate=gate)
     ref = gen.generate(timing)
     s = MotionStream(gen, fps=300.0, dp_lag=0)
     assert s.lookahead_s == pytest.approx(trained.lookahead_s) and s.lookahead_s > 0
@@ -251,6 +326,24 @@ def test_stream_with_the_model_equals_offline(request, db, selection, model):
     got.append(s.finish().frames)
     np.testing.assert_allclose(np.concatenate(got), ref.at_fps(300.0), rtol=1e-5, atol=1e-5)
     assert min(waited) >= trained.lookahead_s - 1e-9  # no frame before its look-ahead is known
+    np.testing.assert_array_equal(s._s.phone_levels, ref.raw["phone_level"])  # the gate's levels too
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 7])
+def test_stream_phone_levels_are_the_offline_ones(db, n):
+    timing = synth.timing_of("SIL B SH AA N ZH IY".split()[:n], [0.2, 0.07, 0.11, 0.16, 0.05, 0.09, 0.2])
+    gen = Generator(db, model=None)
+    ref = gen.generate(timing).raw["phone_level"]
+    s = MotionStream(gen)
+    for i, p in enumerate(timing):
+        s.push(*p)
+        got = s._s.phone_levels
+        assert len(got) == i + 1 and got[-1] == -1  # the newest phone's level waits for the next
+        known = got >= 0
+        np.testing.assert_array_equal(got[known], ref[: i + 1][known])
+        assert known.sum() == (i if i >= 2 else 0)  # the first unit needs three phones
+    s.finish()
+    np.testing.assert_array_equal(s._s.phone_levels, ref)
 
 
 def test_the_shipped_model_is_tied_to_the_shipped_database_and_trained_as_chosen():

@@ -172,6 +172,7 @@ class GeneratorOptions:
       smooth_hz (0.0): minimum-jerk smoothing cutoff in Hz (0 off)
       dp_lag (16): stream, dp: pieces left open before the oldest is forced (0 never)
       w_model (0.6): weight of the learned sliding-window model blended with unit selection (0..1; 0 off; needs the database's model file)
+      model_gate (0.5): coverage gate: a phone served by a monophone or a viseme stand-in takes the model weight w_model + model_gate (1 - w_model), crossfaded over its boundaries (0..1; 0: w_model everywhere)
     """
     __hash__: typing.ClassVar[None] = None
     def __copy__(self) -> GeneratorOptions:
@@ -251,6 +252,14 @@ class GeneratorOptions:
         """
     @max_level.setter
     def max_level(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def model_gate(self) -> float:
+        """
+        coverage gate: a phone served by a monophone or a viseme stand-in takes the model weight w_model + model_gate (1 - w_model), crossfaded over its boundaries (0..1; 0: w_model everywhere)
+        """
+    @model_gate.setter
+    def model_gate(self, arg1: typing.Any) -> None:
         ...
     @property
     def selection(self) -> Selection:
@@ -388,6 +397,11 @@ class GeneratorStream:
     def n_phones(self) -> int:
         ...
     @property
+    def phone_levels(self) -> numpy.typing.NDArray[numpy.int8]:
+        """
+        (n,) int8 per phone pushed: the level code of its own unit (as the generator's phone_level), -1 until known (once the next phone is pushed and three are; the last at finish).
+        """
+    @property
     def pieces(self) -> int:
         ...
 class SlidingWindowModel:
@@ -396,9 +410,9 @@ class SlidingWindowModel:
     """
     def __init__(self, n_offsets: typing.SupportsInt | typing.SupportsIndex, input_step: typing.SupportsFloat | typing.SupportsIndex, output_half: typing.SupportsInt | typing.SupportsIndex, frame_rate: typing.SupportsFloat | typing.SupportsIndex, phone_table: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], x_mean: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], x_scale: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], w1: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], b1: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], w2: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], b2: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], y_mean: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], y_scale: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
-    def blend(self, ids: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], bounds: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], rate: typing.SupportsFloat | typing.SupportsIndex, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, out: numpy.typing.NDArray[numpy.float32] | None = None, f0: typing.SupportsInt | typing.SupportsIndex = 0, f1: typing.SupportsInt | typing.SupportsIndex = -1, silence_ramp: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> numpy.typing.NDArray[numpy.float32]:
+    def blend(self, ids: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], bounds: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], rate: typing.SupportsFloat | typing.SupportsIndex, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, out: numpy.typing.NDArray[numpy.float32] | None = None, f0: typing.SupportsInt | typing.SupportsIndex = 0, f1: typing.SupportsInt | typing.SupportsIndex = -1, silence_ramp: typing.SupportsFloat | typing.SupportsIndex = 0.0, phone_weights: typing.Annotated[numpy.typing.ArrayLike, numpy.float64] | None = None, crossfade: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> numpy.typing.NDArray[numpy.float32]:
         """
-        Frames f0..f1-1 (f1 -1: to the end) of the grid bounds[0] + f / rate: the model's PCs, or, with `out`, (1 - w) out + w model written into `out`, w = weight x the silence weight (silence_ramp > 0: 1 in speech, falling to 0 inside a silence over silence_ramp s; sliding_window.silence_weight_curve).
+        Frames f0..f1-1 (f1 -1: to the end) of the grid bounds[0] + f / rate: the model's PCs, or, with `out`, (1 - w) out + w model written into `out`, w = weight x the silence weight (silence_ramp > 0: 1 in speech, falling to 0 inside a silence over silence_ramp s; sliding_window.silence_weight_curve) x, with phone_weights (N,), their crossfade (sliding_window.phone_gate_curve).
         """
     def frames(self, ids: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8], bounds: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float32]:
         """

@@ -190,7 +190,7 @@ def folds_by(args, options) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     rows = run_heldout(db, args.folds_by, options, words, progress=True, log=log, cache=True)
-    print(format_heldout(args.folds_by, rows, options.w_model))
+    print(format_heldout(args.folds_by, rows, options.w_model, options.model_gate))
     if args.json:
         doc = {
             "folds_by": args.folds_by,
@@ -230,7 +230,7 @@ def coverage_matched(args, options) -> int:
     folds = heldout_folds(db, by, words)[: args.fold_limit or None]
     result = run_covmatch(db, text, options, args.seed, folds, progress=True, log=log, cache=True)
     print(f"seed {args.seed}; folds by {by}: {', '.join(label for label, _ in folds)}")
-    print(format_covmatch(text, result, options.w_model))
+    print(format_covmatch(text, result, options.w_model, options.model_gate))
     if args.json:
         cells = lambda d: {f"{lv}/{m}": d[lv, m] for lv, m in CELLS}  # noqa: E731
         doc = {

@@ -273,7 +273,7 @@ def summarise_covmatch(result: dict) -> dict:
     return out
 
 
-def format_covmatch(text: dict, result: dict, weight: float) -> str:
+def format_covmatch(text: dict, result: dict, weight: float, gate: float = 0.0) -> str:
     """The distributions (target, drawn, realised) and the R table, in markdown."""
     target = distribution((r.level, r.match) for r in text["records"])
     dr = distribution(result["drawn"])
@@ -314,7 +314,10 @@ def format_covmatch(text: dict, result: dict, weight: float) -> str:
         "| synthesis | coverage-matched: speech PC1 R | lip-aperture R | unrestricted: speech PC1 R | lip-aperture R |",
         "|---|---:|---:|---:|---:|",
     ]
-    for method, name in (("unit", "unit selection (w_model 0)"), ("blend", f"with the model (w_model {weight:g})")):
+    for method, name in (
+        ("unit", "unit selection (w_model 0)"),
+        ("blend", f"with the model (w_model {weight:g}" + (f", model_gate {gate:g})" if gate else ")")),
+    ):
         lines.append(
             f"| {name} | {s[f'restricted_{method}_pc1']:.3f} | {s[f'restricted_{method}_lip']:.3f} | "
             f"{s[f'free_{method}_pc1']:.3f} | {s[f'free_{method}_lip']:.3f} |"

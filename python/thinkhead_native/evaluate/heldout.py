@@ -206,7 +206,7 @@ def summarise_heldout(rows: list[dict]) -> dict:
     return out
 
 
-def format_heldout(by: str, rows: list[dict], weight: float) -> str:
+def format_heldout(by: str, rows: list[dict], weight: float, gate: float = 0.0) -> str:
     s = summarise_heldout(rows)
     keys = [k for k in ("pc1", "lip", "word_pc1", "word_lip") if k in s["unit"]]
     head = {"pc1": "speech PC1 R", "lip": "speech lip R", "word_pc1": "word PC1 R", "word_lip": "word lip R"}
@@ -215,6 +215,9 @@ def format_heldout(by: str, rows: list[dict], weight: float) -> str:
         "| synthesis | " + " | ".join(head[k] for k in keys) + " |",
         "|---|" + "---:|" * len(keys),
     ]
-    for method, name in (("unit", "unit selection"), ("blend", f"with the model (w_model {weight:g})")):
+    for method, name in (
+        ("unit", "unit selection"),
+        ("blend", f"with the model (w_model {weight:g}" + (f", model_gate {gate:g})" if gate else ")")),
+    ):
         lines.append(f"| {name} | " + " | ".join(f"{s[method][k]:.3f}" for k in keys) + " |")
     return "\n".join(lines)

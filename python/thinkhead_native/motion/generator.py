@@ -337,11 +337,12 @@ class Generator:
     (options_from). exclude: sentence indices or ids to leave out of the index (held-out
     evaluation). Bad options raise InputError.
 
-    model: the learned sliding-window model blended in at options.w_model
-    (sliding_window.MLPModel); "auto" (the default) is the model file beside the database file
-    (sliding_window.model_for: grid-s1.thdb -> grid-s1.swm) or none, and none when `exclude` is
-    given (the shipped model saw every sentence: a held-out evaluation passes its fold's model);
-    None: unit selection alone.
+    model: the learned sliding-window model (sliding_window.MLPModel) blended in at
+    options.w_model, raised by options.model_gate where the database serves a phone by a
+    monophone or a stand-in (sliding_window.gate_phone_weights); "auto" (the default) is the
+    model file beside the database file (sliding_window.model_for: grid-s1.thdb -> grid-s1.swm)
+    or none, and none when `exclude` is given (the shipped model saw every sentence: a held-out
+    evaluation passes its fold's model); None: unit selection alone.
     """
 
     def __init__(self, db, options: GeneratorOptions | None = None, *, exclude=None, model="auto", **changes):
@@ -394,9 +395,23 @@ class Generator:
         w = self.model_weight
         if w > 0:
             raw["unit_pcs"] = pcs.copy()
-            self.model.native().blend(
-                ids, bounds, float(self.db.rate), w, out=pcs, silence_ramp=sliding_window.SILENCE_RAMP_S
-            )
+            gate = float(self.options.model_gate)
+            if gate > 0:  # the coverage gate: per-phone weights from the level that served each phone
+                pw = sliding_window.gate_phone_weights(raw["phone_level"], sub[qids] != ids, w, gate)
+                self.model.native().blend(
+                    ids,
+                    bounds,
+                    float(self.db.rate),
+                    1.0,
+                    out=pcs,
+                    silence_ramp=sliding_window.SILENCE_RAMP_S,
+                    phone_weights=pw,
+                    crossfade=sliding_window.GATE_CROSSFADE_S,
+                )
+            else:
+                self.model.native().blend(
+                    ids, bounds, float(self.db.rate), w, out=pcs, silence_ramp=sliding_window.SILENCE_RAMP_S
+                )
         return Motion(
             pcs300=pcs,
             rate=float(self.db.rate),

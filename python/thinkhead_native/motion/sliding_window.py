@@ -397,6 +397,44 @@ def silence_weight_curve(ids, bounds, times, ramp_s: float = SILENCE_RAMP_S) -> 
     return 0.5 * (1.0 + np.cos(np.pi * x))
 
 
+#: Seconds either side of a time over which the coverage gate's per-phone weights are averaged
+#: (a 60 ms crossfade at every phone boundary: the weight changes without a step). In a stream a
+#: frame at t needs the levels of the phones up to t + GATE_CROSSFADE_S.
+GATE_CROSSFADE_S = 0.03
+#: The generator's level codes (generator.LEVELS: 4 "monophone-exact", 5 "monophone") from which
+#: a phone counts as served without a neighbour's context.
+GATE_LEVEL = 4
+
+
+def gate_phone_weights(levels, stand_in, w_model: float, model_gate: float) -> np.ndarray:
+    """(N,) the model's weight per phone under the coverage gate (GeneratorOptions.model_gate):
+    w_model, or w_model + model_gate (1 - w_model) for a phone served by a monophone (level code
+    >= GATE_LEVEL; the generator's raw["phone_level"]) or a viseme stand-in (`stand_in` True).
+    A level < 0 (not known yet, in a stream) counts as served with context."""
+    levels = np.asarray(levels)
+    gated = (levels >= GATE_LEVEL) | np.asarray(stand_in, bool)
+    return np.where(gated, w_model + model_gate * (1.0 - w_model), w_model).astype(np.float64)
+
+
+def phone_gate_curve(bounds, phone_weights, times, crossfade_s: float = GATE_CROSSFADE_S) -> np.ndarray:
+    """(F,) the per-phone weights at `times`: their mean over [t - crossfade_s, t + crossfade_s]
+    (the first and last phone's weight beyond the timing), continuous and piecewise linear;
+    crossfade_s 0: the weight of the phone holding t (the later one at a boundary). The numpy
+    twin of SlidingWindowModel::PhoneWeight."""
+    b = np.asarray(bounds, np.float64)
+    w = np.asarray(phone_weights, np.float64)
+    t = np.asarray(times, np.float64)
+    if crossfade_s <= 0:
+        return w[np.clip(np.searchsorted(b, t, side="right") - 1, 0, len(w) - 1)]
+    cum = np.concatenate([[0.0], np.cumsum(w * np.diff(b))])  # the integral from b[0] to each bound
+
+    def integral(x):
+        i = np.clip(np.searchsorted(b, x, side="right") - 1, 0, len(w) - 1)
+        return cum[i] + (x - b[i]) * w[i]
+
+    return (integral(t + crossfade_s) - integral(t - crossfade_s)) / (2 * crossfade_s)
+
+
 def blend(unit_pcs, model_pcs, weight) -> np.ndarray:
     """(1 - weight) unit selection + weight model; weight a number or (F,) per frame."""
     w = np.asarray(weight, np.float64)

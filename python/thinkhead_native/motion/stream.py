@@ -82,7 +82,10 @@ class MotionStream:
     e.g. dp_lag=0; docs/generator.md, "The stream", for dp_lag). smooth_hz must be 0.
     life: a LifeGenerator, False for none, or None for the source's (a TalkingHead's).
     With the generator's learned model (options.w_model > 0) a 300 Hz frame also waits until
-    the timing reaches `lookahead_s` beyond it (the model's windows), then is blended as offline.
+    the timing reaches `lookahead_s` beyond it (the model's windows), then is blended as offline;
+    with the coverage gate (options.model_gate > 0) also until the levels of the phones within
+    sliding_window.GATE_CROSSFADE_S after it are known (a phone's once the next is pushed:
+    within unit selection's own two-phone look-ahead unless a phone is shorter than 30 ms).
     """
 
     lookahead_phones = LOOKAHEAD_PHONES
@@ -295,16 +298,39 @@ class MotionStream:
         n = upto - self._pending0
         if n <= 0:
             return self._pending[:0]
+        ids = np.array(self._ids, np.uint8)
+        bounds = np.array(self._bounds, np.float64)
+        w, gate = float(self.options.w_model), float(self.options.model_gate)
+        kw: dict = {}
+        if gate > 0:
+            # The coverage gate: per-phone weights from the levels known so far; a frame waits
+            # until the levels of the phones within GATE_CROSSFADE_S after it are known.
+            levels = self._s.phone_levels
+            if not self._done:
+                unknown = np.flatnonzero(levels < 0)
+                if len(unknown):
+                    edge = bounds[unknown[0]] - sliding_window.GATE_CROSSFADE_S
+                    upto = min(upto, max(self._pending0, math.floor((edge - self._t0) * self.rate - 1e-9) + 1))
+                    n = upto - self._pending0
+                    if n <= 0:
+                        return self._pending[:0]
+            sub = self.generator.substitute
+            kw = {
+                "phone_weights": sliding_window.gate_phone_weights(levels, sub[ids] != ids, w, gate),
+                "crossfade": sliding_window.GATE_CROSSFADE_S,
+            }
+            w = 1.0
         out = np.array(self._pending[:n], np.float32, order="C")
         model.native().blend(
-            np.array(self._ids, np.uint8),
-            np.array(self._bounds, np.float64),
+            ids,
+            bounds,
             self.rate,
-            float(self.options.w_model),
+            w,
             out=out,
             f0=self._pending0,
             f1=upto,
             silence_ramp=sliding_window.SILENCE_RAMP_S,
+            **kw,
         )
         self._pending = self._pending[n:]
         self._pending0 = upto
