@@ -8,6 +8,8 @@
     # 2. blends from the cache (no synthesis): constant weights, and gate tables
     .venv/bin/python docs/learned/gate.py search --choose /tmp/gate/sentence.pkl ... \
         --check /tmp/gate/letter.pkl ...
+    # 3. two `evaluate --json` runs of one protocol, paired per sentence (B minus A)
+    .venv/bin/python docs/learned/gate.py paired digit_const.json digit.json
 
 Within the speech the generator's output is (1 - w(t)) unit + w(t) model, outside it the weight
 ramps to 0 (sliding_window.SILENCE_RAMP_S); with the model's output `full` (weight 1, the
@@ -225,6 +227,34 @@ def search(args):
     show("gate (chosen)", table_weight(table, cf))
 
 
+def paired(args):
+    """Mean difference +- standard error and share better, B minus A, of two `evaluate --json`
+    files of one protocol (the blend's metrics; coverage-matched: the restricted run's)."""
+    import json
+
+    a, b = (json.load(open(p)) for p in (args.a, args.b))
+
+    def metrics(d):
+        out = {}
+        for r in d["sentences"]:
+            m = r["restricted"]["blend"] if "restricted" in r else r["blend"]
+            out[r["id"]] = m
+        return out
+
+    ma, mb = metrics(a), metrics(b)
+    ids = sorted(set(ma) & set(mb))
+    for k in ("pc1", "lip", "word_pc1", "word_lip"):
+        x = np.array([mb[i].get(k, np.nan) - ma[i].get(k, np.nan) for i in ids], np.float64)
+        x = x[np.isfinite(x)]
+        if len(x):
+            print(
+                f"{k}: {np.mean([ma[i][k] for i in ids if np.isfinite(ma[i].get(k, np.nan))]):.4f} -> "
+                f"{np.mean([mb[i][k] for i in ids if np.isfinite(mb[i].get(k, np.nan))]):.4f}, "
+                f"paired {x.mean():+.4f} +- {x.std(ddof=1) / np.sqrt(len(x)):.4f} ({100 * np.mean(x > 0):.0f}% better, "
+                f"{len(x)} sentences)"
+            )
+
+
 def main():
     ap = argparse.ArgumentParser()
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -243,8 +273,11 @@ def main():
     s.add_argument("--word", action="store_true", help="also the held-out word's own frames")
     s.add_argument("--by-match", action="store_true", help="a weight per level and match (else per level)")
     s.add_argument("--table", action="append", help="also show a table: 4 or 12 weights, row-major")
+    p = sub.add_parser("paired")
+    p.add_argument("a")
+    p.add_argument("b")
     args = ap.parse_args()
-    (collect if args.cmd == "collect" else search)(args)
+    {"collect": collect, "search": search, "paired": paired}[args.cmd](args)
 
 
 if __name__ == "__main__":
