@@ -311,9 +311,12 @@ def trained50(db):
 def test_stream_with_the_model_equals_offline(request, db, selection, model, gate):
     trained = request.getfixturevalue(model)
     timing = synth.timing_of(
-        ["SIL"] + [p for s, _ in synth.grid_sentences(3, seed=8) for p in s[1:-1]] + ["SH", "SIL", "B", "AA", "SIL"],
-        [0.3] + [d for _, ds in synth.grid_sentences(3, seed=8) for d in ds[1:-1]] + [0.1, 0.25, 0.08, 0.15, 0.4],
-    )  # a lead-in, a pause and a lead-out: the model's weight falls inside them
+        ["SIL"] + [p for s, _ in synth.grid_sentences(3, seed=8) for p in s[1:-1]] + "SH T ZH SIL B AA SIL".split(),
+        [0.3]
+        + [d for _, ds in synth.grid_sentences(3, seed=8) for d in ds[1:-1]]
+        + [0.1, 0.012, 0.09, 0.25, 0.08, 0.15, 0.4],
+    )  # a lead-in, a pause and a lead-out: the model's weight falls inside them; a phone shorter
+    # than the gate's crossfade (T), after which a frame waits for the level of the phone after it
     gen = Generator(db, model=trained, selection=selection, model_gate=gate)
     ref = gen.generate(timing)
     s = MotionStream(gen, fps=300.0, dp_lag=0)
@@ -370,3 +373,29 @@ def test_the_shipped_model_is_tied_to_the_shipped_database_and_trained_as_chosen
     ident = [j * c.per_phone + len(DIMENSIONS) + p for j in far for p in range(sw.N_PHONES)]
     assert not model.w1[ident].any()
     assert model.w1[[j * c.per_phone + k for j in far for k in range(len(DIMENSIONS))]].any()
+
+
+def test_stream_waits_for_the_gate_levels_behind_a_short_phone(rng, db):
+    # A model that reads almost no timing ahead: the gate's crossfade then reaches past what the
+    # model's look-ahead holds back, and a frame must wait for the next phone's level.
+    config = sw.WindowConfig(input_half_s=0.0, input_step_s=0.01, output_half=0, soft=True)
+    model = random_model(rng, config, n_pcs=db.n_pcs)
+    assert model.lookahead_s < 0.03
+    timing = synth.timing_of(
+        "SIL B AA T SH ZH IY N T AA SIL".split(), [0.2, 0.08, 0.12, 0.01, 0.012, 0.1, 0.011, 0.09, 0.01, 0.15, 0.3]
+    )
+    gen = Generator(db, model=model)
+    ref = gen.generate(timing)
+    assert (
+        len(
+            set(
+                sw.gate_phone_weights(
+                    ref.raw["phone_level"], [q != p for q, p in zip(ref.query_phones, ref.phones)], 0.6, 0.5
+                )
+            )
+        )
+        == 2
+    )
+    s = MotionStream(gen, fps=300.0)
+    got = [s.push(*p).frames for p in timing] + [s.finish().frames]
+    np.testing.assert_allclose(np.concatenate(got), ref.at_fps(300.0), rtol=1e-5, atol=1e-5)

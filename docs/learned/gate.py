@@ -103,6 +103,7 @@ def collect(args):
                     "match": np.array([MATCH_CODE[r.match] for r in reps], np.uint8),
                     "left": np.array([r.left for r in reps]),
                     "right": np.array([r.right for r in reps]),
+                    "candidates": np.array([r.candidates for r in reps]),
                     "speech": (sp.start, sp.stop),
                     "word": word,
                     "rec": rec,
