@@ -362,6 +362,13 @@ PYBIND11_MODULE(_render, m) {
           },
           "mesh"_a, "visible"_a)
       .def(
+          "set_draw_count",
+          [](HeadRenderer& r, std::size_t mesh, std::size_t n) {
+            if (mesh >= r.n_meshes()) throw py::value_error("no mesh " + std::to_string(mesh));
+            r.set_draw_count(mesh, n);
+          },
+          "mesh"_a, "n"_a, "Draw only the mesh's first n triangles (more than it has: all).")
+      .def(
           "set_camera",
           [](HeadRenderer& r, const FloatArray& view, const FloatArray& proj) {
             r.set_camera(glm_of(view, "view"), glm_of(proj, "projection"));
@@ -389,6 +396,9 @@ PYBIND11_MODULE(_render, m) {
             r.render(nullptr);
           },
           "vertices"_a, "Draw a frame without reading it back (for a window).")
+      .def("set_ids", &HeadRenderer::set_ids, "on"_a,
+           "On: render() draws the opaque meshes with their triangle numbers as colours (R the mesh's "
+           "index + 1, G and B the triangle's index, low byte first; 0 where nothing is); exact without MSAA.")
       .def("present", &HeadRenderer::present, "fb_width"_a, "fb_height"_a)
       .def("release", &HeadRenderer::release)
       .def_property_readonly("n_meshes", &HeadRenderer::n_meshes)

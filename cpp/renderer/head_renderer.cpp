@@ -11,7 +11,7 @@
 namespace thinkhead::render {
 namespace {
 
-// Specialised by KIND (0 skin, 1 eye, 2 shaded, 3 unlit) and TEXTURED, prepended as #defines:
+// Specialised by KIND (0 skin, 1 eye, 2 shaded, 3 unlit, 4 triangle numbers) and TEXTURED, prepended as #defines:
 // llvmpipe runs every side of a branch, so each material is its own program.
 const char* kVertex = R"(
 layout(location = 0) in vec3 a_pos;
@@ -75,9 +75,12 @@ uniform float u_iris_radius;
 uniform float u_pupil_radius;
 uniform vec3 u_iris;
 uniform vec3 u_pupil;
+uniform int u_mesh;
 out vec4 frag;
 void main() {
-#if KIND == 3
+#if KIND == 4
+  frag = vec4(float(u_mesh + 1), float(gl_PrimitiveID & 255), float((gl_PrimitiveID >> 8) & 255), 255.0) / 255.0;
+#elif KIND == 3
   frag = vec4(u_color, u_alpha);
 #elif KIND == 1
   vec3 v = normalize(-v_pos);
@@ -128,13 +131,12 @@ HeadRenderer::HeadRenderer(gl::GetProcAddress get, void* user, int width, int he
   gl_.GetError();
   fb_.create(gl_, width_, height_, samples);
   // Every untextured program now: a broken driver fails here, not on the first frame.
-  for (int k = 0; k < 4; ++k) program(static_cast<MaterialKind>(k), false);
+  for (int k = 0; k < 4; ++k) program(k, false);
   gl_.check("head renderer set-up");
 }
 
-HeadRenderer::Program& HeadRenderer::program(MaterialKind kind, bool textured) {
-  const int k = static_cast<int>(kind);
-  if (kind != MaterialKind::skin) textured = false;
+HeadRenderer::Program& HeadRenderer::program(int k, bool textured) {
+  if (k != static_cast<int>(MaterialKind::skin)) textured = false;
   Program& p = progs_[k][textured ? 1 : 0];
   if (p.id) return p;
   const std::string defs =
@@ -145,6 +147,7 @@ HeadRenderer::Program& HeadRenderer::program(MaterialKind kind, bool textured) {
   p.specular = loc("u_specular"), p.alpha = loc("u_alpha");
   p.eye_centre = loc("u_eye_centre"), p.eye_gaze = loc("u_eye_gaze"), p.iris_radius = loc("u_iris_radius");
   p.pupil_radius = loc("u_pupil_radius"), p.iris = loc("u_iris"), p.pupil = loc("u_pupil");
+  p.mesh = loc("u_mesh");
   return p;
 }
 
@@ -164,6 +167,7 @@ std::size_t HeadRenderer::add_mesh(const std::int32_t* tris, std::size_t n_tris,
                                   std::to_string(n_vertices - 1));
   m.n_vertices = n_vertices;
   m.material = material;
+  m.draw_count = n_tris;
   m.textured = material.kind == MaterialKind::skin && uv != nullptr;
   m.dynamic.assign(kStride * n_vertices, 0.0f);
   m.normals.assign(3 * n_vertices, 0.0f);
@@ -199,7 +203,7 @@ std::size_t HeadRenderer::add_mesh(const std::int32_t* tris, std::size_t n_tris,
                    GL_STATIC_DRAW);
   }
   gl_.BindVertexArray(0);
-  if (m.textured) program(MaterialKind::skin, true);
+  if (m.textured) program(static_cast<int>(MaterialKind::skin), true);
   meshes_.push_back(std::move(m));
   gl_.check("add_mesh");
   return meshes_.size() - 1;
@@ -264,6 +268,11 @@ void HeadRenderer::set_eye(std::size_t mesh, const EyeShape& eye) { meshes_.at(m
 
 void HeadRenderer::set_visible(std::size_t mesh, bool visible) { meshes_.at(mesh).visible = visible; }
 
+void HeadRenderer::set_draw_count(std::size_t mesh, std::size_t n) {
+  Mesh& m = meshes_.at(mesh);
+  m.draw_count = std::min(n, m.tris.size() / 3);
+}
+
 void HeadRenderer::set_camera(const glm::mat4& view, const glm::mat4& proj) {
   view_ = view;
   // Flip y in clip space: the first row glReadPixels returns is then the top of the image.
@@ -288,9 +297,10 @@ void HeadRenderer::set_vertices(std::size_t mesh, const float* v) {
   m.dirty = true;
 }
 
-void HeadRenderer::draw(Mesh& m) {
-  Program& p = program(m.material.kind, m.textured && tex_ != 0);
+void HeadRenderer::draw(Mesh& m, int index) {
+  Program& p = ids_ ? program(4, false) : program(static_cast<int>(m.material.kind), m.textured && tex_ != 0);
   gl_.UseProgram(p.id);
+  if (ids_) gl_.Uniform1i(p.mesh, index);
   gl_.UniformMatrix4fv(p.view, 1, GL_FALSE, glm::value_ptr(view_));
   gl_.UniformMatrix4fv(p.proj, 1, GL_FALSE, glm::value_ptr(proj_flipped_));
   gl_.Uniform1i(p.tex, 0);
@@ -317,7 +327,7 @@ void HeadRenderer::draw(Mesh& m) {
     gl_.Enable(GL_CULL_FACE);
   else
     gl_.Disable(GL_CULL_FACE);
-  gl_.DrawElements(GL_TRIANGLES, static_cast<GLsizei>(m.tris.size()),
+  gl_.DrawElements(GL_TRIANGLES, static_cast<GLsizei>(3 * m.draw_count),
                    m.short_index ? GL_UNSIGNED_SHORT : GL_UNSIGNED_INT, nullptr);
 }
 
@@ -325,7 +335,10 @@ void HeadRenderer::render(std::uint8_t* out) {
   if (released_) throw std::runtime_error("the renderer was released");
   gl_.BindFramebuffer(GL_FRAMEBUFFER, fb_.samples ? fb_.fbo_ms : fb_.fbo);
   gl_.Viewport(0, 0, width_, height_);
-  gl_.ClearColor(background_[0], background_[1], background_[2], 1.0f);
+  if (ids_)
+    gl_.ClearColor(0.0f, 0.0f, 0.0f, 0.0f);
+  else
+    gl_.ClearColor(background_[0], background_[1], background_[2], 1.0f);
   gl_.Disable(GL_SCISSOR_TEST);
   gl_.Enable(GL_DEPTH_TEST);
   gl_.DepthMask(GL_TRUE);
@@ -339,14 +352,16 @@ void HeadRenderer::render(std::uint8_t* out) {
     gl_.ActiveTexture(GL_TEXTURE0);
     gl_.BindTexture(GL_TEXTURE_2D, tex_);
   }
-  for (Mesh& m : meshes_)
-    if (m.visible && m.has_vertices && m.material.alpha >= 1.0f) draw(m);
+  for (std::size_t k = 0; k < meshes_.size(); ++k)
+    if (meshes_[k].visible && meshes_[k].has_vertices && meshes_[k].material.alpha >= 1.0f)
+      draw(meshes_[k], static_cast<int>(k));
   // Translucent meshes (the lashes) over the opaque ones, without writing depth.
   gl_.Enable(GL_BLEND);
   gl_.BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
   gl_.DepthMask(GL_FALSE);
-  for (Mesh& m : meshes_)
-    if (m.visible && m.has_vertices && m.material.alpha < 1.0f) draw(m);
+  for (std::size_t k = 0; k < meshes_.size() && !ids_; ++k)
+    if (meshes_[k].visible && meshes_[k].has_vertices && meshes_[k].material.alpha < 1.0f)
+      draw(meshes_[k], static_cast<int>(k));
   gl_.DepthMask(GL_TRUE);
   gl_.Disable(GL_BLEND);
   gl_.Disable(GL_CULL_FACE);

@@ -65,6 +65,9 @@ class HeadRenderer {
   void set_texture_level(int level, bool nearest = false);
   void set_eye(std::size_t mesh, const EyeShape& eye);
   void set_visible(std::size_t mesh, bool visible);
+  // Draw only the mesh's first n triangles (n >= its count: all of them, the default): a caller that
+  // ordered them seen-first leaves out the rest where it knows they are hidden.
+  void set_draw_count(std::size_t mesh, std::size_t n);
   // Column-major 4x4 (GLM); the projection is flipped in y here for a top-row-first read-back.
   void set_camera(const glm::mat4& view, const glm::mat4& proj);
   // New vertices (n_vertices x 3) of one mesh for the next frame; the same as the last (bit for
@@ -72,6 +75,10 @@ class HeadRenderer {
   void set_vertices(std::size_t mesh, const float* vertices);
   // Draw every visible mesh; read the image (height x width x 3 RGB) into `out` if not null.
   void render(std::uint8_t* out);
+  // With ids on, render() draws the opaque meshes unlit with each triangle's number as its colour
+  // (R: the mesh's index + 1, G and B: the triangle's index in the mesh, low byte first; 0 where
+  // nothing is drawn): which triangles are seen at a pose. The translucent meshes are left out.
+  void set_ids(bool on) { ids_ = on; }
   void present(int fb_width, int fb_height);
   void release();
 
@@ -90,6 +97,7 @@ class HeadRenderer {
     std::size_t n_vertices = 0;
     Material material;
     EyeShape eye;
+    std::size_t draw_count = 0;  // triangles drawn, the first of `tris`
     bool visible = true, has_vertices = false, textured = false, dirty = false;
     std::vector<float> dynamic;  // position xyz, normal xyz
     std::vector<float> normals;
@@ -100,18 +108,19 @@ class HeadRenderer {
   struct Program {
     GLuint id = 0;
     GLint view = -1, proj = -1, tex = -1, color = -1, specular = -1, alpha = -1;
+    GLint mesh = -1;
     GLint eye_centre = -1, eye_gaze = -1, iris_radius = -1, pupil_radius = -1, iris = -1, pupil = -1;
   };
-  Program& program(MaterialKind kind, bool textured);
-  void draw(Mesh& m);
+  Program& program(int kind, bool textured);
+  void draw(Mesh& m, int index);
 
   gl::Table gl_;
   int width_, height_;
   std::array<float, 3> background_;
   std::vector<Mesh> meshes_;
-  Program progs_[4][2];
+  Program progs_[5][2];  // per MaterialKind, and 4: the triangle numbers (set_ids)
   glm::mat4 view_{1.0f}, proj_flipped_{1.0f};
-  bool released_ = false;
+  bool released_ = false, ids_ = false;
   Framebuffers fb_;
   GLuint tex_ = 0;
   bool tex_mipmaps_ = false;  // made on demand: level 0 alone needs none

@@ -159,8 +159,16 @@ class HeadRenderer:
         """
         Row-major 4x4 view and projection matrices (GL conventions).
         """
+    def set_draw_count(self, mesh: typing.SupportsInt | typing.SupportsIndex, n: typing.SupportsInt | typing.SupportsIndex) -> None:
+        """
+        Draw only the mesh's first n triangles (more than it has: all).
+        """
     def set_eye(self, mesh: typing.SupportsInt | typing.SupportsIndex, centre: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"], gaze: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"], iris_radius: typing.SupportsFloat | typing.SupportsIndex, pupil_radius: typing.SupportsFloat | typing.SupportsIndex, iris: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"], pupil: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"]) -> None:
         ...
+    def set_ids(self, on: bool) -> None:
+        """
+        On: render() draws the opaque meshes with their triangle numbers as colours (R the mesh's index + 1, G and B the triangle's index, low byte first; 0 where nothing is); exact without MSAA.
+        """
     def set_normal_triangles(self, mesh: typing.SupportsInt | typing.SupportsIndex, triangles: typing.Annotated[numpy.typing.ArrayLike, numpy.int32]) -> None:
         """
         Compute the mesh's vertex normals from these triangles instead of the drawn ones (a level of detail).

@@ -87,6 +87,17 @@ LOD_LIP_MM = 3.0  # skin rows this near a registered lip-contour point stay
 LOD_SILHOUETTE_COS = 0.15  # rows whose rest normal is this near side-on at a view stay
 LOD_YAWS = (0.0, 35.0, -35.0)  # the views whose silhouettes stay (video, the pictures)
 LOD_VERSION = "1"  # of the rules above: a change to `skin_lod_kept` or `skin_lod` bumps it
+#: The video's skin leaves out the triangles never seen (`skin_seen`): from cameras within
+#: SEEN_YAW_DEG / SEEN_PITCH_DEG of the front (a grid SEEN_STEP_DEG apart), at rest, with the jaw
+#: open and the lids shut, and from five of them with the tongue's poses and with each Face Unit
+#: at weight 1, drawn
+#: SEEN_SCALE times larger (an odd factor makes every pixel centre of the video one of the larger
+#: image's; 1 and a ring keep all that 3 finds, at a ninth of the cost), and SEEN_RINGS rings of
+#: neighbours around what was seen kept too (one within SEEN_EYE_MM of an eyeball's centre).
+#: Outside those views the whole skin is drawn.
+SEEN_YAW_DEG, SEEN_PITCH_DEG, SEEN_STEP_DEG = 40.0, 20.0, 10.0
+SEEN_SCALE, SEEN_RINGS, SEEN_EYE_MM = 1, 2, 25.0
+SEEN_VERSION = "4"  # of the rules above and `skin_seen`
 _KIND = {"skin": _render.MaterialKind.skin, "eye": _render.MaterialKind.eye}
 
 
@@ -241,6 +252,86 @@ def skin_lod(head: HeadAsset, tris: np.ndarray, mm_error: float) -> np.ndarray:
     return out
 
 
+def _seen_views(step: float | None = None) -> list[tuple[float, float]]:
+    step = SEEN_STEP_DEG if step is None else step
+    yaws = np.arange(-SEEN_YAW_DEG, SEEN_YAW_DEG + 1e-9, step)
+    pitches = np.arange(-SEEN_PITCH_DEG, SEEN_PITCH_DEG + 1e-9, step)
+    return [(float(y), float(p)) for y in yaws for p in pitches]
+
+
+def skin_seen(head: HeadAsset, tris: np.ndarray, width: int, height: int, backend: str | None = None) -> np.ndarray:
+    """Mask of the skin's triangles `tris` (local rows) ever seen in front of the other parts in a
+    width x height video (see SEEN_YAW_DEG): a render of the triangles' numbers (the C++
+    renderer's `set_ids`) at each pose, SEEN_SCALE times larger. The far sides (culled anyway)
+    are never seen. Kept in the user cache (`skin_seen_file`): a few seconds to make."""
+    path = skin_seen_file(head, tris, width, height)
+    try:
+        with np.load(path) as z:
+            seen = z["seen"]
+        if seen.shape == (len(tris),) and seen.dtype == bool:
+            return seen
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile):
+        pass  # missing or damaged: made again
+    jaw = [head.deform({"jawOpen": w}) for w in (0.35, 0.7, 1.0)]
+    blink = head.deform({"eyeBlinkLeft": 1.0, "eyeBlinkRight": 1.0})
+    few = [(0.0, 0.0), (-SEEN_YAW_DEG, 0.0), (SEEN_YAW_DEG, 0.0), (0.0, -SEEN_PITCH_DEG), (0.0, SEEN_PITCH_DEG)]
+    poses: list[tuple[np.ndarray, list, str | None]] = [(v, _seen_views(), None) for v in (head.vertices, *jaw, blink)]
+    # The tongue moves by phone (it hides and shows the mouth's inside): its poses, the jaw open.
+    poses += [(v, few, phone) for v in jaw[1:] for phone in ("T", "TH", "K")]
+    poses += [(head.deform({name: 1.0}), few, None) for name in head.face_unit_names]
+    seen = np.zeros(len(tris), bool)
+    mesh = MESHES.index("skin") + 1
+    with HeadRenderer(head, SEEN_SCALE * width, SEEN_SCALE * height, backend, _skin_triangles=tris) as r:
+        r.native().set_ids(True)
+        for v, views, phone in poses:
+            for yaw, pitch in views:
+                r._frame(yaw, pitch)  # no texture: the numbers are drawn unlit
+                img = r.render(v, phone).reshape(-1, 3)
+                px = img[img[:, 0] == mesh]
+                seen[px[:, 1].astype(np.int64) | (px[:, 2].astype(np.int64) << 8)] = True
+        r._frame(0.0, 0.0)
+        front = r.project(head.vertices[head.part("skin").vertex_slice])[tris]
+    # A margin: the neighbours (over the welded rows) of what was seen, SEEN_RINGS rings deep, but
+    # one ring by the eyeballs (rigid spheres hide the lids' inside whatever the face does, while
+    # elsewhere the face's own folds hide it: the mouth's inside, under the jaw, the nostrils).
+    skin = head.part("skin").vertex_slice
+    _, weld = np.unique(head.source_index[skin], return_inverse=True)
+    centres = head.vertices[skin].astype(np.float64)[tris].mean(axis=1)
+    by_eye = np.zeros(len(tris), bool)
+    for side in ("left", "right"):
+        by_eye |= np.linalg.norm(centres - np.asarray(head.joints[f"eye_{side}"]), axis=1) < SEEN_EYE_MM
+    margin = seen.copy()
+    for k in range(SEEN_RINGS):
+        near = np.zeros(weld.max() + 1, bool)
+        near[weld[tris[margin]]] = True
+        margin = near[weld[tris]].any(axis=1)
+        if k == 0:
+            seen = margin.copy()
+    seen = np.where(by_eye, seen, margin)
+    # Only what faces the front view is left out (hidden behind something: the lids' inside
+    # behind the eyeballs): the skin facing away from it (under the jaw, behind the ears) turns
+    # toward the camera at a slant, in slivers between the views looked from, and costs little.
+    e1, e2 = front[:, 1] - front[:, 0], front[:, 2] - front[:, 0]
+    seen |= e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] >= 0  # y down: the front faces turn clockwise
+    with contextlib.suppress(OSError):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_output(path, suffix=".npz") as tmp, open(tmp, "wb") as f:
+            np.savez(f, seen=seen)
+    return seen
+
+
+def skin_seen_file(head: HeadAsset, tris: np.ndarray, width: int, height: int):
+    """The cache entry of `skin_seen`: named by a digest of what it depends on."""
+    h = hashlib.sha1(SEEN_VERSION.encode())
+    for a in (head.vertices, tris, head.triangles, head.source_index, head.face_unit_index, head.face_unit_delta):
+        h.update(np.ascontiguousarray(a).tobytes())
+    h.update(repr((width, height, SEEN_YAW_DEG, SEEN_PITCH_DEG, SEEN_STEP_DEG, SEEN_SCALE, SEEN_RINGS)).encode())
+    h.update(repr((SEEN_EYE_MM, sorted((k, tuple(v)) for k, v in head.joints.items()))).encode())
+    # What else hides skin: the hair cap and the cavity, made here.
+    h.update(repr((HAIRLINE_Z, HAIRLINE_Y, HAIR_MM, HAIR_HIDES_MM, CAVITY_RINGS, CAVITY_SEGMENTS, FOVY_DEG)).encode())
+    return cache_dir() / "head" / f"seen-{h.hexdigest()[:16]}.npz"
+
+
 def skin_lod_file(head: HeadAsset, tris: np.ndarray, mm_error: float):
     """The cache entry of a level of detail: named by a digest of what it depends on."""
     h = hashlib.sha1(LOD_VERSION.encode())
@@ -288,6 +379,7 @@ class HeadRenderer(GLRenderer):
         new_context=None,
         nearest_texture: bool | None = None,
         lod: str | float | None = None,
+        _skin_triangles: np.ndarray | None = None,
     ):
         if isinstance(lod, str) and lod not in ("video", "full"):
             raise InputError(f"lod must be 'video', 'full' or a number of pixels, got {lod!r}")
@@ -331,8 +423,19 @@ class HeadRenderer(GLRenderer):
         if lod is None:
             lod = "video" if int(samples) == 0 else "full"
         self.lod_px = None if lod == "full" else LOD_PX if lod == "video" else float(lod)
+        if _skin_triangles is not None:  # `skin_seen`'s renderer: these triangles, as given
+            self.lod_px, self.skin_triangles = None, np.ascontiguousarray(_skin_triangles, np.int32)
         if self.lod_px:  # the scalp under the cap is never seen: coarsened without it
             self.skin_triangles = skin_lod(head, self.skin_triangles, self.lod_px / self.px_per_mm())
+        #: How many of `skin_triangles` (the seen ones, first) are drawn within the views
+        #: `skin_seen` covers (at a level of detail; else all of them).
+        self.n_skin_seen = len(self.skin_triangles)
+        if self.lod_px:
+            seen = skin_seen(head, self.skin_triangles, self.width, self.height, backend)
+            self.skin_triangles = np.ascontiguousarray(
+                np.concatenate([self.skin_triangles[seen], self.skin_triangles[~seen]]), np.int32
+            )
+            self.n_skin_seen = int(seen.sum())
         # The parts that only the jaw angle and the phone move, relative to the pivot, and the last
         # frame's (key, arrays): the same angle and pose give the same arrays again.
         self._teeth_upper = np.ascontiguousarray(self._rest[head.part("teeth_upper").vertex_slice], np.float32)
@@ -429,8 +532,13 @@ class HeadRenderer(GLRenderer):
         half_h = max(half_h, 0.5 * (hi[0] - lo[0]) * margin / (self.width / self.height))
         return float(half_h / np.tan(np.radians(FOVY_DEG) / 2) + hi[2])
 
-    def set_view(self, yaw_degrees: float = 0.0, margin: float = 1.08) -> None:
-        """Frame the head from the front turned by `yaw_degrees` about its vertical axis."""
+    def set_view(self, yaw_degrees: float = 0.0, margin: float = 1.08, pitch_degrees: float = 0.0) -> None:
+        """Frame the head from the front turned by `yaw_degrees` about its vertical axis (and the
+        camera raised by `pitch_degrees` over its centre)."""
+        self._frame(yaw_degrees, pitch_degrees, margin)
+        self.native().set_texture_level(self.texture_level(), self.nearest_texture)
+
+    def _frame(self, yaw_degrees: float, pitch_degrees: float = 0.0, margin: float = 1.08) -> None:
         skin = self._rest[self.head.part("skin").vertex_slice]
         lo, hi = skin.min(0), skin.max(0)
         lo[1] = self.head.joints["chin"][1] - 45.0  # the neck's top, not its cut
@@ -439,12 +547,12 @@ class HeadRenderer(GLRenderer):
         aspect = self.width / self.height
         half_h = max(half_h, 0.5 * (hi[0] - lo[0]) * margin / aspect)
         dist = half_h / np.tan(np.radians(FOVY_DEG) / 2) + hi[2]
-        a = np.radians(yaw_degrees)
-        eye = target + dist * np.array([np.sin(a), 0.0, np.cos(a)])
+        a, b = np.radians(yaw_degrees), np.radians(pitch_degrees)
+        eye = target + dist * np.array([np.sin(a) * np.cos(b), np.sin(b), np.cos(a) * np.cos(b)])
         self.view = look_at(eye, target)
         self.projection = perspective(FOVY_DEG, aspect, dist * 0.5, dist * 2.0)
-        self.native().set_camera(self.view.astype(np.float32), self.projection.astype(np.float32))
-        self.native().set_texture_level(self.texture_level(), self.nearest_texture)
+        self._target, self._dist = target, float(dist)
+        self._camera(self.view)
 
     def texture_level(self) -> int:
         """The skin texture's mipmap level whose texels are about a pixel at this view: the median
@@ -539,8 +647,24 @@ class HeadRenderer(GLRenderer):
     def set_pose(self, model=None) -> None:
         """Place the head in the world by a 4x4 model matrix (its pose, `HeadLife.model_matrix`)
         for the frames that follow; None: at rest."""
-        view = self.view if model is None else self.view @ np.asarray(model, np.float64)
-        self.native().set_camera(view.astype(np.float32), self.projection.astype(np.float32))
+        self._camera(self.view if model is None else self.view @ np.asarray(model, np.float64))
+
+    def in_seen_views(self, view) -> bool:
+        """Whether a camera (a 4x4 head-to-camera matrix) looks at the head from within the views
+        `skin_seen` covers: from SEEN_YAW_DEG and SEEN_PITCH_DEG of the front, about as far."""
+        m = np.asarray(view, np.float64)
+        d = -m[:3, :3].T @ m[:3, 3] - self._target  # the camera's place in the head's frame
+        yaw = np.degrees(np.arctan2(d[0], d[2]))
+        pitch = np.degrees(np.arctan2(d[1], np.hypot(d[0], d[2])))
+        far = np.linalg.norm(d) / self._dist
+        return bool(abs(yaw) <= SEEN_YAW_DEG and abs(pitch) <= SEEN_PITCH_DEG and 0.9 <= far <= 1.25)
+
+    def _camera(self, view) -> None:
+        r = self.native()
+        r.set_camera(np.asarray(view, np.float32), self.projection.astype(np.float32))
+        if self.n_skin_seen < len(self.skin_triangles):  # the hidden skin left out where it is so
+            seen = self.in_seen_views(view)
+            r.set_draw_count(self._mesh["skin"], self.n_skin_seen if seen else len(self.skin_triangles))
 
     def render(
         self, vertices, phone: str | None = None, out=None, jaw_angle: float | None = None, pose=None
