@@ -145,6 +145,19 @@ def test_rectangle_on_pixel_boundaries_and_out_buffer():
     np.testing.assert_array_equal(out, expected)
 
 
+@pytest.mark.parametrize("w,h", [(37, 23), (41, 7), (16, 1), (3, 5)])
+def test_read_back_of_sizes_not_a_multiple_of_sixteen_pixels(w, h):
+    # The read-back packs RGBA to RGB sixteen pixels at a time, then the rest one by one: a
+    # rectangle in two colours reaching the last pixel checks both.
+    x0, y0 = w // 3, h // 2
+    quad = np.array([[[x0, y0], [w, y0], [w, h]], [[x0, y0], [w, h], [x0, h]]], np.float32)
+    expected = np.empty((h, w, 3), np.uint8)
+    expected[:] = BG
+    expected[y0:, x0:] = (201, 7, 66)
+    with flat_renderer(w, h) as r:
+        np.testing.assert_array_equal(r.draw_flat(quad, (201, 7, 66)), expected)
+
+
 # ------------------------------------------------------------------ the face
 
 

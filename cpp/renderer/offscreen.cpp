@@ -4,6 +4,10 @@
 #include <cstring>
 #include <stdexcept>
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+
 namespace thinkhead::render {
 
 const char* const kLightsGlsl = R"(
@@ -31,6 +35,26 @@ GLuint compile(const gl::Table& gl, GLenum type, const std::string& src) {
   }
   return s;
 }
+
+#if defined(__x86_64__) && defined(__GNUC__)
+// RGBA to RGB sixteen pixels at a time with SSSE3's byte shuffle (every x86-64 CPU of the last 15
+// years; checked at run time): about ten times the 32-bit word loop below. Returns the pixels done.
+__attribute__((target("ssse3"))) std::size_t rgba_to_rgb_ssse3(const std::uint8_t* s, std::uint8_t* out,
+                                                               std::size_t n) {
+  const __m128i pick = _mm_setr_epi8(0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1);
+  std::size_t i = 0;
+  for (; i + 16 <= n; i += 16, s += 64, out += 48) {
+    const __m128i a = _mm_shuffle_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(s)), pick);
+    const __m128i b = _mm_shuffle_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(s + 16)), pick);
+    const __m128i c = _mm_shuffle_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(s + 32)), pick);
+    const __m128i d = _mm_shuffle_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(s + 48)), pick);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm_or_si128(a, _mm_slli_si128(b, 12)));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 16), _mm_or_si128(_mm_srli_si128(b, 4), _mm_slli_si128(c, 8)));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 32), _mm_or_si128(_mm_srli_si128(c, 8), _mm_slli_si128(d, 4)));
+  }
+  return i;
+}
+#endif
 
 }  // namespace
 
@@ -100,6 +124,13 @@ void Framebuffers::read(const gl::Table& gl, int w, int h, std::uint8_t* out) co
   gl.ReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
   const std::uint8_t* s = rgba.data();
   std::size_t i = 0;
+#if defined(__x86_64__) && defined(__GNUC__)
+  static const bool ssse3 = __builtin_cpu_supports("ssse3");
+  if (ssse3) {
+    i = rgba_to_rgb_ssse3(s, out, n);
+    s += 4 * i, out += 3 * i;
+  }
+#endif
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
   // Four pixels at a time as 32-bit words (R in the low byte): the byte loop was about 5 % of a
   // head frame on llvmpipe, the compiler being unable to vectorise it.
