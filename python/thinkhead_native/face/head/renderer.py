@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import math
 import zipfile
 
 import numpy as np
@@ -361,7 +362,9 @@ class HeadRenderer(GLRenderer):
     by more than about LOD_PX pixels at this size and framing (`skin_lod`; the vertices given
     each frame are all used as they are, only fewer triangles are drawn, shaded with the full
     mesh's normals), "full" every triangle, or a number: that bound in pixels; None (default):
-    "video" without MSAA (video), "full" with it (the pictures).
+    "video" without MSAA (video), "full" with it (the pictures). At a level of detail the skin
+    never seen (`skin_seen`: behind the eyeballs, under the hair cap, ...) is left out from the
+    views it was looked for from; hidden=True draws it too (the same picture, slower: a baseline).
     """
 
     what = "head renderer"
@@ -379,6 +382,7 @@ class HeadRenderer(GLRenderer):
         new_context=None,
         nearest_texture: bool | None = None,
         lod: str | float | None = None,
+        hidden: bool = False,
         _skin_triangles: np.ndarray | None = None,
     ):
         if isinstance(lod, str) and lod not in ("video", "full"):
@@ -430,7 +434,7 @@ class HeadRenderer(GLRenderer):
         #: How many of `skin_triangles` (the seen ones, first) are drawn within the views
         #: `skin_seen` covers (at a level of detail; else all of them).
         self.n_skin_seen = len(self.skin_triangles)
-        if self.lod_px:
+        if self.lod_px and not hidden:
             seen = skin_seen(head, self.skin_triangles, self.width, self.height, backend)
             self.skin_triangles = np.ascontiguousarray(
                 np.concatenate([self.skin_triangles[seen], self.skin_triangles[~seen]]), np.int32
@@ -502,6 +506,7 @@ class HeadRenderer(GLRenderer):
             self._mesh["hair"] = r.add_mesh(
                 hair_tris, len(self._hair_rows), None, _render.MaterialKind.shaded, HAIR_COLOR, 0.12, 1.0, True
             )
+            self._eye_last: dict = {}  # per side: the eye's last vertices given to set_eye
             self._eye_params = (
                 float(eye["iris_radius_mm"]),
                 float(eye["pupil_radius_mm"]),
@@ -637,9 +642,14 @@ class HeadRenderer(GLRenderer):
 
     def _set_eyes(self, parts: dict) -> None:
         for side in ("left", "right"):
+            v = parts[f"eye_{side}"]
+            last = self._eye_last.get(side)
+            if last is not None and np.array_equal(last, v):
+                continue  # the eye as it was (between gaze shifts): its shape stands
+            self._eye_last[side] = v.copy()
             pinv, centre, gaze = self._eye_rest[side]
             # The eyeball's motion from rest (exact for a rigid one): the gaze turns with it.
-            m = pinv @ parts[f"eye_{side}"]
+            m = pinv @ v
             g = gaze @ m[:3]
             g /= np.linalg.norm(g)
             self.native().set_eye(self._mesh[f"eye_{side}"], tuple(centre @ m), tuple(g), *self._eye_params)
@@ -653,11 +663,12 @@ class HeadRenderer(GLRenderer):
         """Whether a camera (a 4x4 head-to-camera matrix) looks at the head from within the views
         `skin_seen` covers: from SEEN_YAW_DEG and SEEN_PITCH_DEG of the front, about as far."""
         m = np.asarray(view, np.float64)
-        d = -m[:3, :3].T @ m[:3, 3] - self._target  # the camera's place in the head's frame
-        yaw = np.degrees(np.arctan2(d[0], d[2]))
-        pitch = np.degrees(np.arctan2(d[1], np.hypot(d[0], d[2])))
-        far = np.linalg.norm(d) / self._dist
-        return bool(abs(yaw) <= SEEN_YAW_DEG and abs(pitch) <= SEEN_PITCH_DEG and 0.9 <= far <= 1.25)
+        # The camera's place in the head's frame (plain floats: this runs every frame).
+        x, y, z = (-m[:3, :3].T @ m[:3, 3] - self._target).tolist()
+        yaw = math.degrees(math.atan2(x, z))
+        pitch = math.degrees(math.atan2(y, math.hypot(x, z)))
+        far = math.sqrt(x * x + y * y + z * z) / self._dist
+        return abs(yaw) <= SEEN_YAW_DEG and abs(pitch) <= SEEN_PITCH_DEG and 0.9 <= far <= 1.25
 
     def _camera(self, view) -> None:
         r = self.native()
