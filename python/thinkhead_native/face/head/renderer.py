@@ -288,8 +288,8 @@ def skin_seen(head: HeadAsset, tris: np.ndarray, width: int, height: int, backen
             for yaw, pitch in views:
                 r._frame(yaw, pitch)  # no texture: the numbers are drawn unlit
                 img = r.render(v, phone).reshape(-1, 3)
-                px = img[img[:, 0] == mesh]
-                seen[px[:, 1].astype(np.int64) | (px[:, 2].astype(np.int64) << 8)] = True
+                on = np.flatnonzero(img[:, 0] == mesh)
+                seen[img[on, 1].astype(np.int32) | (img[on, 2].astype(np.int32) << 8)] = True
         r._frame(0.0, 0.0)
         front = r.project(head.vertices[head.part("skin").vertex_slice])[tris]
     # A margin: the neighbours (over the welded rows) of what was seen, SEEN_RINGS rings deep, but
