@@ -364,7 +364,8 @@ class HeadRenderer(GLRenderer):
     mesh's normals), "full" every triangle, or a number: that bound in pixels; None (default):
     "video" without MSAA (video), "full" with it (the pictures). At a level of detail the skin
     never seen (`skin_seen`: behind the eyeballs, under the hair cap, ...) is left out from the
-    views it was looked for from; hidden=True draws it too (the same picture, slower: a baseline).
+    views it was looked for from; hidden=True draws it too (the same picture, slower: a baseline;
+    and what a part hidden with the native `set_visible` covered shows only then).
     """
 
     what = "head renderer"
