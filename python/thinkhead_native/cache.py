@@ -9,11 +9,22 @@ atomically; a damaged one is made again.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import logging
 import os
+import zipfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .errors import InputError
+from .files import atomic_output
+
+if TYPE_CHECKING:
+    import numpy as np
+
+log = logging.getLogger("thinkhead_native")
 
 
 def cache_dir() -> Path:
@@ -39,3 +50,28 @@ def cache_key(path, *parts) -> str:
 def cache_file(kind: str, source, key: str, suffix: str) -> Path:
     """The cache entry ``<cache>/<kind>/<source's stem>-<key><suffix>`` of one source file."""
     return cache_dir() / kind / f"{Path(source).stem}-{key}{suffix}"
+
+
+def cached_arrays(
+    path: Path, build: Callable[[], dict[str, np.ndarray]], valid: Callable[[dict], bool], what: str
+) -> dict[str, np.ndarray]:
+    """The arrays of the .npz entry `path` if it holds what `valid` accepts, else `build()`'s,
+    kept there for next time (written atomically; an unwritable cache only costs the time next
+    run). Building takes seconds, once per machine: a notice names `what` while it runs
+    (logged as a warning, so that it shows on stderr by default, as matplotlib's font cache does)."""
+    import numpy as np
+
+    try:
+        with open(path, "rb") as f, np.load(f) as z:  # our handle: np.load leaks its own on a bad zip
+            arrays = {k: z[k] for k in z.files}
+        if valid(arrays):
+            return arrays
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile):
+        pass  # missing or damaged: made again
+    log.warning("thinkhead-native: %s (once; kept in %s)", what, path.parent)
+    arrays = build()
+    with contextlib.suppress(OSError):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_output(path, suffix=".npz") as tmp, open(tmp, "wb") as f:
+            np.savez(f, **arrays)
+    return arrays

@@ -41,17 +41,14 @@ rear-most point toward `tongue_1`).
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import math
-import zipfile
 
 import numpy as np
 
 from ... import _render, facemesh
-from ...cache import cache_dir
+from ...cache import cache_dir, cached_arrays
 from ...errors import InputError, ToolError
-from ...files import atomic_output
 from ..render.context import choose_backend, make_context
 from ..render.renderer import BACKGROUND, GLRenderer
 from ..render.window import run_realtime
@@ -235,22 +232,18 @@ def skin_lod(head: HeadAsset, tris: np.ndarray, mm_error: float) -> np.ndarray:
     `skin_lod_kept` and the open edges left alone; kept rows keep their positions, texture
     coordinates and Face Unit deltas, so the drawn surface follows every frame's vertices.
     Kept in the user cache (`skin_lod_file`): 1-4 s to make on a busy machine."""
+
+    def build():
+        keep = skin_lod_kept(head, tris)
+        _, out, _ = collapse_edges(_skin_poses(head), tris, keep, mm_error**2, worst_pose=True)
+        return {"triangles": np.ascontiguousarray(out, np.int32)}
+
+    def valid(z):
+        t = z["triangles"]
+        return t.ndim == 2 and t.shape[1] == 3 and t.dtype == np.int32
+
     path = skin_lod_file(head, tris, mm_error)
-    try:
-        with np.load(path) as z:
-            out = z["triangles"]
-        if out.ndim == 2 and out.shape[1] == 3 and out.dtype == np.int32:
-            return out
-    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile):
-        pass  # missing or damaged: made again
-    keep = skin_lod_kept(head, tris)
-    _, out, _ = collapse_edges(_skin_poses(head), tris, keep, mm_error**2, worst_pose=True)
-    out = np.ascontiguousarray(out, np.int32)
-    with contextlib.suppress(OSError):  # an unwritable cache only costs the time next run
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_output(path, suffix=".npz") as tmp, open(tmp, "wb") as f:
-            np.savez(f, triangles=out)
-    return out
+    return cached_arrays(path, build, valid, "simplifying the head's skin for video")["triangles"]
 
 
 def _seen_views(step: float | None = None) -> list[tuple[float, float]]:
@@ -266,13 +259,16 @@ def skin_seen(head: HeadAsset, tris: np.ndarray, width: int, height: int, backen
     renderer's `set_ids`) at each pose, SEEN_SCALE times larger. The far sides (culled anyway)
     are never seen. Kept in the user cache (`skin_seen_file`): a few seconds to make."""
     path = skin_seen_file(head, tris, width, height)
-    try:
-        with np.load(path) as z:
-            seen = z["seen"]
-        if seen.shape == (len(tris),) and seen.dtype == bool:
-            return seen
-    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile):
-        pass  # missing or damaged: made again
+
+    def valid(z):
+        return z["seen"].shape == (len(tris),) and z["seen"].dtype == bool
+
+    build = lambda: {"seen": _skin_seen(head, tris, width, height, backend)}  # noqa: E731
+    return cached_arrays(path, build, valid, f"finding the skin a {width}x{height} video never shows")["seen"]
+
+
+def _skin_seen(head: HeadAsset, tris: np.ndarray, width: int, height: int, backend: str | None) -> np.ndarray:
+    """`skin_seen`'s work, without the cache."""
     jaw = [head.deform({"jawOpen": w}) for w in (0.35, 0.7, 1.0)]
     blink = head.deform({"eyeBlinkLeft": 1.0, "eyeBlinkRight": 1.0})
     few = [(0.0, 0.0), (-SEEN_YAW_DEG, 0.0), (SEEN_YAW_DEG, 0.0), (0.0, -SEEN_PITCH_DEG), (0.0, SEEN_PITCH_DEG)]
@@ -314,10 +310,6 @@ def skin_seen(head: HeadAsset, tris: np.ndarray, width: int, height: int, backen
     # toward the camera at a slant, in slivers between the views looked from, and costs little.
     e1, e2 = front[:, 1] - front[:, 0], front[:, 2] - front[:, 0]
     seen |= e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] >= 0  # y down: the front faces turn clockwise
-    with contextlib.suppress(OSError):
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_output(path, suffix=".npz") as tmp, open(tmp, "wb") as f:
-            np.savez(f, seen=seen)
     return seen
 
 

@@ -19,12 +19,10 @@ by the same amounts.
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import hashlib
 import json
 import sys
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,10 +30,9 @@ from typing import Any
 import numpy as np
 
 from ... import _core, phones
-from ...cache import cache_dir
+from ...cache import cache_dir, cached_arrays
 from ...cli import ArgumentParser, Progress, main_guard
 from ...errors import InputError
-from ...files import atomic_output
 from ...motion.database import MotionDatabase
 from .asset import HeadAsset, load_head_asset
 from .registration import head_mouth_landmarks, jaw_ratio_of_head
@@ -337,23 +334,17 @@ class Retargeter:
         return cache_dir() / "head" / f"retarget-{h.hexdigest()[:16]}.npz"
 
     def _direct_map(self) -> tuple[np.ndarray, np.ndarray]:
-        path = self.linear_maps_file()
-        try:
-            with np.load(path) as z:
-                direct, row_unknown = z["direct"], z["row_unknown"]
-            if direct.dtype == np.float32 and row_unknown.shape == (self.head.n_vertices,):
-                return direct, row_unknown
-        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile):
-            pass  # missing or damaged: made again
-        self._direct_system()
-        rhs = self._data.T.toarray()
-        direct = np.stack([self._solve(rhs[:, k]) for k in range(rhs.shape[1])], axis=1).astype(np.float32)
-        row_unknown = self._row_unknown
-        with contextlib.suppress(OSError):  # an unwritable cache only costs the time next run
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with atomic_output(path, suffix=".npz") as tmp, open(tmp, "wb") as f:
-                np.savez(f, direct=direct, row_unknown=row_unknown)
-        return direct, row_unknown
+        def build():
+            self._direct_system()
+            rhs = self._data.T.toarray()
+            direct = np.stack([self._solve(rhs[:, k]) for k in range(rhs.shape[1])], axis=1).astype(np.float32)
+            return {"direct": direct, "row_unknown": self._row_unknown}
+
+        def valid(z):
+            return z["direct"].dtype == np.float32 and z["row_unknown"].shape == (self.head.n_vertices,)
+
+        z = cached_arrays(self.linear_maps_file(), build, valid, "fitting the head's face to the motion's points")
+        return z["direct"], z["row_unknown"]
 
     def combined_frames(self, deltas) -> tuple[np.ndarray, np.ndarray]:
         """Head-frame displacements (frames, 468, 3) -> (weights (frames, 52), vertices (frames, N, 3)
