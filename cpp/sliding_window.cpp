@@ -30,52 +30,51 @@ static_assert(sizeof(Lanes) == 8 * sizeof(float), "kLanes is 8");
 // One phone's share of one input bin: (its first-layer vector at that offset, the share).
 using HiddenTerm = std::pair<const float*, float>;
 
-// y (n x op) = hidden (n x H) w (op / 8 blocks of H x 8) + bias, 4 frames x 16 outputs at a
-// time in 8 independent register accumulators: the model's one dense product. Inlined into two
-// entry points, the x86-64 baseline and AVX2 + FMA, chosen once by the CPU (output_layer).
-__attribute__((always_inline)) inline void output_layer_body(const float* hidden, std::int64_t n, int H, int op,
-                                                             const float* w, const float* bias, float* y) {
-  const std::vector<float> zeros(H, 0.0f);
-  std::vector<int> active(H);
+// One tile of frames: kTile frames' hidden layers, then their outputs.
+constexpr int kTile = 4;
+
+// y (kTile x op) = h (kTile x H) w (op / 8 blocks of H x 8) + bias, 4 frames x 16 outputs at
+// a time in 8 independent register accumulators: the model's one dense product. Inlined into
+// two entry points, the x86-64 baseline and AVX2 + FMA, chosen once by the CPU (output_tile).
+// active: scratch of H.
+__attribute__((always_inline)) inline void output_tile_body(const float* hidden, int H, int op, const float* w,
+                                                            const float* bias, float* y, int* active) {
+  const float *h0 = hidden, *h1 = hidden + H, *h2 = hidden + 2 * H, *h3 = hidden + 3 * H;
+  // The units on in any of the 4 frames (ReLU: about two thirds of the units for the union
+  // of 4 frames): the others would add exact zeros, so skipping them leaves the sums as they
+  // are. Without branches: which units are on is random, and a branch on it mispredicted.
+  int n_active = 0;
+  for (int i = 0; i < H; ++i) {
+    active[n_active] = i;
+    n_active += (h0[i] != 0.0f) | (h1[i] != 0.0f) | (h2[i] != 0.0f) | (h3[i] != 0.0f);
+  }
   const int blocks = op / 8;
-  for (std::int64_t s = 0; s < n; s += 4) {
-    const int rows = static_cast<int>(std::min<std::int64_t>(4, n - s));
-    const float* h[4];
-    for (int r = 0; r < 4; ++r) h[r] = r < rows ? hidden + (s + r) * H : zeros.data();
-    // The units on in any of the 4 frames (ReLU: about a third of the shipped model's): the
-    // others would add exact zeros, so skipping them leaves the sums as they are.
-    int n_active = 0;
-    for (int i = 0; i < H; ++i) {
-      if (h[0][i] != 0.0f || h[1][i] != 0.0f || h[2][i] != 0.0f || h[3][i] != 0.0f) active[n_active++] = i;
+  for (int ob = 0; ob < blocks; ob += 2) {
+    const bool two = ob + 1 < blocks;  // the last block may be alone
+    Lanes b0, b1 = {};
+    std::memcpy(&b0, bias + ob * 8, sizeof b0);
+    if (two) std::memcpy(&b1, bias + (ob + 1) * 8, sizeof b1);
+    Lanes a00 = b0, a01 = b1, a10 = b0, a11 = b1, a20 = b0, a21 = b1, a30 = b0, a31 = b1;
+    const float* w0 = w + static_cast<std::size_t>(ob) * H * 8;
+    const float* w1 = two ? w0 + static_cast<std::size_t>(H) * 8 : w0;
+    for (int a = 0; a < n_active; ++a) {
+      const int i = active[a];
+      Lanes x0, x1;
+      std::memcpy(&x0, w0 + i * 8, sizeof x0);
+      std::memcpy(&x1, w1 + i * 8, sizeof x1);
+      a00 += h0[i] * x0;
+      a01 += h0[i] * x1;
+      a10 += h1[i] * x0;
+      a11 += h1[i] * x1;
+      a20 += h2[i] * x0;
+      a21 += h2[i] * x1;
+      a30 += h3[i] * x0;
+      a31 += h3[i] * x1;
     }
-    for (int ob = 0; ob < blocks; ob += 2) {
-      const bool two = ob + 1 < blocks;  // the last block may be alone
-      Lanes b0, b1 = {};
-      std::memcpy(&b0, bias + ob * 8, sizeof b0);
-      if (two) std::memcpy(&b1, bias + (ob + 1) * 8, sizeof b1);
-      Lanes a00 = b0, a01 = b1, a10 = b0, a11 = b1, a20 = b0, a21 = b1, a30 = b0, a31 = b1;
-      const float* w0 = w + static_cast<std::size_t>(ob) * H * 8;
-      const float* w1 = two ? w0 + static_cast<std::size_t>(H) * 8 : w0;
-      const float *h0 = h[0], *h1 = h[1], *h2 = h[2], *h3 = h[3];
-      for (int a = 0; a < n_active; ++a) {
-        const int i = active[a];
-        Lanes x0, x1;
-        std::memcpy(&x0, w0 + i * 8, sizeof x0);
-        std::memcpy(&x1, w1 + i * 8, sizeof x1);
-        a00 += h0[i] * x0;
-        a01 += h0[i] * x1;
-        a10 += h1[i] * x0;
-        a11 += h1[i] * x1;
-        a20 += h2[i] * x0;
-        a21 += h2[i] * x1;
-        a30 += h3[i] * x0;
-        a31 += h3[i] * x1;
-      }
-      const Lanes acc[4][2] = {{a00, a01}, {a10, a11}, {a20, a21}, {a30, a31}};
-      for (int r = 0; r < rows; ++r) {
-        std::memcpy(y + (s + r) * op + ob * 8, &acc[r][0], sizeof(Lanes));
-        if (two) std::memcpy(y + (s + r) * op + (ob + 1) * 8, &acc[r][1], sizeof(Lanes));
-      }
+    const Lanes acc[4][2] = {{a00, a01}, {a10, a11}, {a20, a21}, {a30, a31}};
+    for (int r = 0; r < kTile; ++r) {
+      std::memcpy(y + r * op + ob * 8, &acc[r][0], sizeof(Lanes));
+      if (two) std::memcpy(y + r * op + (ob + 1) * 8, &acc[r][1], sizeof(Lanes));
     }
   }
 }
@@ -87,67 +86,84 @@ __attribute__((always_inline)) inline void output_layer_body(const float* hidden
 #endif
 
 #if THINKHEAD_SW_AVX2
-__attribute__((target("avx2,fma"))) void output_layer_avx2(const float* hidden, std::int64_t n, int H, int op,
-                                                           const float* w, const float* bias, float* y) {
-  output_layer_body(hidden, n, H, op, w, bias, y);
+__attribute__((target("avx2,fma"))) void output_tile_avx2(const float* hidden, int H, int op, const float* w,
+                                                          const float* bias, float* y, int* active) {
+  output_tile_body(hidden, H, op, w, bias, y, active);
 }
 #endif
 
-void output_layer_baseline(const float* hidden, std::int64_t n, int H, int op, const float* w, const float* bias,
-                           float* y) {
-  output_layer_body(hidden, n, H, op, w, bias, y);
+void output_tile_baseline(const float* hidden, int H, int op, const float* w, const float* bias, float* y,
+                          int* active) {
+  output_tile_body(hidden, H, op, w, bias, y, active);
 }
 
-// h (H) = relu(bias + the sum of share x row over the terms + q . position rows): a frame's
-// hidden layer from its bins' phone vectors; the same two builds as the output layer. A block
-// of 64 units at a time in registers over all the terms (each unit's sum in the same order as
-// one pass per term would take, so the values are the same), then the position inputs and
-// the ReLU; the units beyond the last whole block one at a time.
-__attribute__((always_inline)) inline void hidden_body(float* h, const float* bias, const HiddenTerm* terms,
-                                                       std::size_t n_terms, const float* position_w, const float* q,
-                                                       int H) {
+// A frame's bins' terms and its position inputs.
+struct FrameTerms {
+  const HiddenTerm* terms;
+  std::size_t n_terms;
+  float q[3];
+};
+
+// h (rows x H) = relu(bias + the sum of share x row over each frame's terms + q . position
+// rows): the hidden layers of a tile's frames from their bins' phone vectors; the same two
+// builds as the output layer. A block of 64 units at a time in registers over all of a
+// frame's terms (each unit's sum in the same order as one pass per term would take, so the
+// values are the same), then the position inputs and the ReLU; the tile's frames one after
+// another in each block (consecutive frames read mostly the same rows: from L1 the second
+// time); the units beyond the last whole block one at a time.
+__attribute__((always_inline)) inline void hidden_body(float* hidden, const float* bias, const FrameTerms* frames,
+                                                       int rows, const float* position_w, int H) {
   constexpr int kBlock = 8 * 8;
   int k0 = 0;
   for (; k0 + kBlock <= H; k0 += kBlock) {
-    Lanes acc[8];
-    std::memcpy(acc, bias + k0, sizeof acc);
-    for (std::size_t t = 0; t < n_terms; ++t) {
-      const float* row = terms[t].first + k0;
-      const float share = terms[t].second;
+    for (int r = 0; r < rows; ++r) {
+      const HiddenTerm* terms = frames[r].terms;
+      const std::size_t n_terms = frames[r].n_terms;
+      const float* q = frames[r].q;
+      float* h = hidden + r * H;
+      Lanes acc[8];
+      std::memcpy(acc, bias + k0, sizeof acc);
+      for (std::size_t t = 0; t < n_terms; ++t) {
+        const float* row = terms[t].first + k0;
+        const float share = terms[t].second;
+        for (int v = 0; v < 8; ++v) {
+          Lanes x;
+          std::memcpy(&x, row + 8 * v, sizeof x);
+          acc[v] += share * x;
+        }
+      }
       for (int v = 0; v < 8; ++v) {
-        Lanes x;
-        std::memcpy(&x, row + 8 * v, sizeof x);
-        acc[v] += share * x;
+        Lanes p0, p1, p2;
+        std::memcpy(&p0, position_w + k0 + 8 * v, sizeof p0);
+        std::memcpy(&p1, position_w + H + k0 + 8 * v, sizeof p1);
+        std::memcpy(&p2, position_w + 2 * H + k0 + 8 * v, sizeof p2);
+        const Lanes x = acc[v] + q[0] * p0 + q[1] * p1 + q[2] * p2;
+        const Lanes zero = {};
+        const Lanes y = x > zero ? x : zero;
+        std::memcpy(h + k0 + 8 * v, &y, sizeof y);
       }
     }
-    for (int v = 0; v < 8; ++v) {
-      Lanes p0, p1, p2;
-      std::memcpy(&p0, position_w + k0 + 8 * v, sizeof p0);
-      std::memcpy(&p1, position_w + H + k0 + 8 * v, sizeof p1);
-      std::memcpy(&p2, position_w + 2 * H + k0 + 8 * v, sizeof p2);
-      const Lanes x = acc[v] + q[0] * p0 + q[1] * p1 + q[2] * p2;
-      const Lanes zero = {};
-      const Lanes y = x > zero ? x : zero;
-      std::memcpy(h + k0 + 8 * v, &y, sizeof y);
-    }
   }
-  for (int k = k0; k < H; ++k) {
-    float v = bias[k];
-    for (std::size_t t = 0; t < n_terms; ++t) v += terms[t].second * terms[t].first[k];
-    v = v + q[0] * position_w[k] + q[1] * position_w[H + k] + q[2] * position_w[2 * H + k];
-    h[k] = v > 0.0f ? v : 0.0f;
+  for (int r = 0; r < rows; ++r) {
+    const HiddenTerm* terms = frames[r].terms;
+    const float* q = frames[r].q;
+    for (int k = k0; k < H; ++k) {
+      float v = bias[k];
+      for (std::size_t t = 0; t < frames[r].n_terms; ++t) v += terms[t].second * terms[t].first[k];
+      v = v + q[0] * position_w[k] + q[1] * position_w[H + k] + q[2] * position_w[2 * H + k];
+      hidden[r * H + k] = v > 0.0f ? v : 0.0f;
+    }
   }
 }
 #if THINKHEAD_SW_AVX2
-__attribute__((target("avx2,fma"))) void hidden_avx2(float* h, const float* bias, const HiddenTerm* terms,
-                                                     std::size_t n_terms, const float* position_w, const float* q,
-                                                     int H) {
-  hidden_body(h, bias, terms, n_terms, position_w, q, H);
+__attribute__((target("avx2,fma"))) void hidden_avx2(float* hidden, const float* bias, const FrameTerms* frames,
+                                                     int rows, const float* position_w, int H) {
+  hidden_body(hidden, bias, frames, rows, position_w, H);
 }
 #endif
-void hidden_baseline(float* h, const float* bias, const HiddenTerm* terms, std::size_t n_terms, const float* position_w,
-                     const float* q, int H) {
-  hidden_body(h, bias, terms, n_terms, position_w, q, H);
+void hidden_baseline(float* hidden, const float* bias, const FrameTerms* frames, int rows, const float* position_w,
+                     int H) {
+  hidden_body(hidden, bias, frames, rows, position_w, H);
 }
 
 #if THINKHEAD_SW_AVX2
@@ -157,19 +173,18 @@ bool have_avx2_fma() {
 }
 #endif
 
-void hidden(float* h, const float* bias, const HiddenTerm* terms, std::size_t n_terms, const float* position_w,
-            const float* q, int H) {
+void hidden_tile(float* hidden, const float* bias, const FrameTerms* frames, int rows, const float* position_w, int H) {
 #if THINKHEAD_SW_AVX2
-  if (have_avx2_fma()) return hidden_avx2(h, bias, terms, n_terms, position_w, q, H);
+  if (have_avx2_fma()) return hidden_avx2(hidden, bias, frames, rows, position_w, H);
 #endif
-  hidden_baseline(h, bias, terms, n_terms, position_w, q, H);
+  hidden_baseline(hidden, bias, frames, rows, position_w, H);
 }
 
-void output_layer(const float* hidden, std::int64_t n, int H, int op, const float* w, const float* bias, float* y) {
+void output_tile(const float* hidden, int H, int op, const float* w, const float* bias, float* y, int* active) {
 #if THINKHEAD_SW_AVX2
-  if (have_avx2_fma()) return output_layer_avx2(hidden, n, H, op, w, bias, y);
+  if (have_avx2_fma()) return output_tile_avx2(hidden, H, op, w, bias, y, active);
 #endif
-  output_layer_baseline(hidden, n, H, op, w, bias, y);
+  output_tile_baseline(hidden, H, op, w, bias, y, active);
 }
 
 }  // namespace
@@ -259,8 +274,8 @@ void SlidingWindowModel::Check(Span<const std::uint8_t> ids, Span<const double> 
   if (!std::isfinite(bounds[0]) || !std::isfinite(bounds[ids.size()])) bad("bounds must be finite");
 }
 
-void SlidingWindowModel::Hidden(Span<const std::uint8_t> ids, Span<const double> bounds, double t, float* h,
-                                std::vector<std::pair<const float*, float>>& terms) const {
+void SlidingWindowModel::Terms(Span<const std::uint8_t> ids, Span<const double> bounds, double t,
+                               std::vector<std::pair<const float*, float>>& terms, float* q) const {
   const int H = shape_.hidden, J = shape_.n_offsets;
   const std::size_t N = ids.size();
   const double step = shape_.input_step, half = step / 2;
@@ -295,12 +310,9 @@ void SlidingWindowModel::Hidden(Span<const std::uint8_t> ids, Span<const double>
   own = std::min(N - 1, own == 0 ? 0 : own - 1);
   const double dur = b[own + 1] - b[own];
   const double pos = std::clamp((t - b[own]) / dur, 0.0, 1.0);
-  const float q[3] = {static_cast<float>(pos), static_cast<float>(pos * pos), static_cast<float>(std::min(dur, 0.5))};
-  hidden(h, bias1_.data(), terms.data(), terms.size(), position_w_.data(), q, H);
-}
-
-void SlidingWindowModel::OutputLayer(const float* hidden, std::int64_t n, float* y) const {
-  output_layer(hidden, n, shape_.hidden, o_padded_, w2_.data(), bias2_.data(), y);
+  q[0] = static_cast<float>(pos);
+  q[1] = static_cast<float>(pos * pos);
+  q[2] = static_cast<float>(std::min(dur, 0.5));
 }
 
 void SlidingWindowModel::PredictFrames(Span<const std::uint8_t> ids, Span<const double> bounds, double t0,
@@ -311,24 +323,35 @@ void SlidingWindowModel::PredictFrames(Span<const std::uint8_t> ids, Span<const 
   need("out", out.size(), static_cast<std::size_t>(k1 - k0) * K);
   std::fill(out.begin(), out.end(), 0.0f);
   if (k1 == k0) return;
-  // The frames whose output windows reach k0..k1-1: their hidden layers, then their outputs.
+  // The frames whose output windows reach k0..k1-1, kTile at a time: their hidden layers,
+  // their outputs, and those added to the frames they predict (in the order of the frames, as
+  // one pass over all of them would add them).
   const std::int64_t s0 = std::max<std::int64_t>(0, k0 - half), s1 = std::min(n_total, k1 + half);
-  const std::int64_t n = s1 - s0;
-  std::vector<float> hidden(static_cast<std::size_t>(n) * H), y(static_cast<std::size_t>(n) * Op);
-  std::vector<std::pair<const float*, float>> terms;  // one frame's bins, reused
-  terms.reserve(4 * static_cast<std::size_t>(shape_.n_offsets));
-  for (std::int64_t s = s0; s < s1; ++s) {
-    Hidden(ids, bounds, t0 + static_cast<double>(s) / shape_.frame_rate, hidden.data() + (s - s0) * H, terms);
-  }
-  OutputLayer(hidden.data(), n, y.data());
-  for (std::int64_t s = s0; s < s1; ++s) {
-    // Output block j of frame s predicts frame s + j - half.
-    const int j0 = static_cast<int>(std::max<std::int64_t>(0, k0 - s + half));
-    const int j1 = static_cast<int>(std::min<std::int64_t>(2 * half + 1, k1 - s + half));
-    const float* ys = y.data() + (s - s0) * Op;
-    for (int j = j0; j < j1; ++j) {
-      float* dst = out.data() + (s + j - half - k0) * K;
-      for (int k = 0; k < K; ++k) dst[k] += ys[j * K + k];
+  std::vector<float> hidden(static_cast<std::size_t>(kTile) * H, 0.0f), y(static_cast<std::size_t>(kTile) * Op);
+  std::vector<int> active(H);
+  std::vector<std::pair<const float*, float>> terms[kTile];  // each frame's bins, reused
+  for (auto& v : terms) v.reserve(4 * static_cast<std::size_t>(shape_.n_offsets));
+  for (std::int64_t s = s0; s < s1; s += kTile) {
+    const int rows = static_cast<int>(std::min<std::int64_t>(kTile, s1 - s));
+    FrameTerms frames[kTile];
+    for (int r = 0; r < rows; ++r) {
+      Terms(ids, bounds, t0 + static_cast<double>(s + r) / shape_.frame_rate, terms[r], frames[r].q);
+      frames[r].terms = terms[r].data();
+      frames[r].n_terms = terms[r].size();
+    }
+    if (rows < kTile) std::fill(hidden.begin() + static_cast<std::ptrdiff_t>(rows) * H, hidden.end(), 0.0f);
+    hidden_tile(hidden.data(), bias1_.data(), frames, rows, position_w_.data(), H);
+    output_tile(hidden.data(), H, Op, w2_.data(), bias2_.data(), y.data(), active.data());
+    for (int r = 0; r < rows; ++r) {
+      // Output block j of frame s + r predicts frame s + r + j - half.
+      const std::int64_t sr = s + r;
+      const int j0 = static_cast<int>(std::max<std::int64_t>(0, k0 - sr + half));
+      const int j1 = static_cast<int>(std::min<std::int64_t>(2 * half + 1, k1 - sr + half));
+      const float* ys = y.data() + r * Op;
+      for (int j = j0; j < j1; ++j) {
+        float* dst = out.data() + (sr + j - half - k0) * K;
+        for (int k = 0; k < K; ++k) dst[k] += ys[j * K + k];
+      }
     }
   }
   for (std::int64_t t = k0; t < k1; ++t) {

@@ -88,16 +88,16 @@ class SlidingWindowModel {
 
  private:
   void Check(Span<const std::uint8_t> ids, Span<const double> bounds) const;
-  // The hidden layer (after the ReLU) of the model frame at time t; terms: scratch.
-  void Hidden(Span<const std::uint8_t> ids, Span<const double> bounds, double t, float* h,
-              std::vector<std::pair<const float*, float>>& terms) const;
+  // The first layer's terms of the model frame at time t (each bin's phones: their rows of
+  // offset_table_ and shares) and its 3 position inputs q.
+  void Terms(Span<const std::uint8_t> ids, Span<const double> bounds, double t,
+             std::vector<std::pair<const float*, float>>& terms, float* q) const;
 
   SlidingWindowShape shape_;
   std::vector<float> offset_table_;  // n_offsets x 40 x H: standardised first layer per phone and offset
   std::vector<float> position_w_;    // 3 x H: the position inputs' rows, divided by their scale
   std::vector<float> bias1_;         // H: b1 minus the standardisation's shift
   static constexpr int kLanes = 8;   // outputs per block of the packed output layer
-  void OutputLayer(const float* hidden, std::int64_t n, float* y) const;
 
   int o_padded_ = 0;          // O rounded up to kLanes
   std::vector<float> w2_;     // o_padded_ / kLanes blocks of H x kLanes, times y_scale
