@@ -8,6 +8,13 @@
 #include <string>
 #include <utility>
 
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#define THINKHEAD_SW_AVX2 1  // x86 with GCC or Clang: an AVX2 + FMA build beside the baseline
+#include <immintrin.h>
+#else
+#define THINKHEAD_SW_AVX2 0
+#endif
+
 namespace thinkhead {
 
 namespace {
@@ -36,18 +43,11 @@ constexpr int kTile = 4;
 // y (kTile x op) = h (kTile x H) w (op / 8 blocks of H x 8) + bias, 4 frames x 16 outputs at
 // a time in 8 independent register accumulators: the model's one dense product. Inlined into
 // two entry points, the x86-64 baseline and AVX2 + FMA, chosen once by the CPU (output_tile).
-// active: scratch of H.
+// active (n_active): the units on in any of the 4 frames (active_units).
 __attribute__((always_inline)) inline void output_tile_body(const float* hidden, int H, int op, const float* w,
-                                                            const float* bias, float* y, int* active) {
+                                                            const float* bias, float* y, const int* active,
+                                                            int n_active) {
   const float *h0 = hidden, *h1 = hidden + H, *h2 = hidden + 2 * H, *h3 = hidden + 3 * H;
-  // The units on in any of the 4 frames (ReLU: about two thirds of the units for the union
-  // of 4 frames): the others would add exact zeros, so skipping them leaves the sums as they
-  // are. Without branches: which units are on is random, and a branch on it mispredicted.
-  int n_active = 0;
-  for (int i = 0; i < H; ++i) {
-    active[n_active] = i;
-    n_active += (h0[i] != 0.0f) | (h1[i] != 0.0f) | (h2[i] != 0.0f) | (h3[i] != 0.0f);
-  }
   const int blocks = op / 8;
   for (int ob = 0; ob < blocks; ob += 2) {
     const bool two = ob + 1 < blocks;  // the last block may be alone
@@ -79,22 +79,69 @@ __attribute__((always_inline)) inline void output_tile_body(const float* hidden,
   }
 }
 
-#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
-#define THINKHEAD_SW_AVX2 1  // x86 with GCC or Clang: an AVX2 + FMA build beside the baseline
-#else
-#define THINKHEAD_SW_AVX2 0
-#endif
+// The units on (h > 0) in any of a tile's 4 frames, in increasing order, into active (room
+// for H + 8); returns their number. ReLU leaves about two thirds of the units on in the union
+// of 4 frames; the others would add exact zeros, so skipping them leaves the sums as they are.
+// Without branches: which units are on is random, and a branch on it mispredicted.
+int active_units_baseline(const float* hidden, int H, int* active) {
+  const float *h0 = hidden, *h1 = hidden + H, *h2 = hidden + 2 * H, *h3 = hidden + 3 * H;
+  int n = 0;
+  for (int i = 0; i < H; ++i) {
+    active[n] = i;
+    n += (h0[i] != 0.0f) | (h1[i] != 0.0f) | (h2[i] != 0.0f) | (h3[i] != 0.0f);
+  }
+  return n;
+}
 
 #if THINKHEAD_SW_AVX2
+// Bytes 0..7 of entry m: the positions of m's set bits in increasing order (a left-pack table).
+struct PackTable {
+  std::uint8_t at[256][8];
+  PackTable() : at() {
+    for (int m = 0; m < 256; ++m) {
+      int n = 0;
+      for (int b = 0; b < 8; ++b) {
+        if (m >> b & 1) at[m][n++] = static_cast<std::uint8_t>(b);
+      }
+    }
+  }
+};
+const PackTable kPack;
+
+// The same, 8 units at a time: a unit is on when the OR of its 4 values' bits is not 0 (a
+// ReLU output is +0 or positive), the on units' indices left-packed with kPack.
+__attribute__((target("avx2,fma"))) int active_units_avx2(const float* hidden, int H, int* active) {
+  const float *h0 = hidden, *h1 = hidden + H, *h2 = hidden + 2 * H, *h3 = hidden + 3 * H;
+  const __m256i zero = _mm256_setzero_si256();
+  int n = 0, i = 0;
+  for (; i + 8 <= H; i += 8) {
+    const __m256i a = _mm256_or_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(h0 + i)),
+                                      _mm256_loadu_si256(reinterpret_cast<const __m256i*>(h1 + i)));
+    const __m256i b = _mm256_or_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(h2 + i)),
+                                      _mm256_loadu_si256(reinterpret_cast<const __m256i*>(h3 + i)));
+    const __m256i off = _mm256_cmpeq_epi32(_mm256_or_si256(a, b), zero);
+    const unsigned m = ~static_cast<unsigned>(_mm256_movemask_ps(_mm256_castsi256_ps(off))) & 0xffu;
+    const __m256i idx = _mm256_add_epi32(
+        _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(kPack.at[m]))), _mm256_set1_epi32(i));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(active + n), idx);
+    n += __builtin_popcount(m);
+  }
+  for (; i < H; ++i) {
+    active[n] = i;
+    n += (h0[i] != 0.0f) | (h1[i] != 0.0f) | (h2[i] != 0.0f) | (h3[i] != 0.0f);
+  }
+  return n;
+}
+
 __attribute__((target("avx2,fma"))) void output_tile_avx2(const float* hidden, int H, int op, const float* w,
                                                           const float* bias, float* y, int* active) {
-  output_tile_body(hidden, H, op, w, bias, y, active);
+  output_tile_body(hidden, H, op, w, bias, y, active, active_units_avx2(hidden, H, active));
 }
 #endif
 
 void output_tile_baseline(const float* hidden, int H, int op, const float* w, const float* bias, float* y,
                           int* active) {
-  output_tile_body(hidden, H, op, w, bias, y, active);
+  output_tile_body(hidden, H, op, w, bias, y, active, active_units_baseline(hidden, H, active));
 }
 
 // A frame's bins' terms and its position inputs.
@@ -328,7 +375,7 @@ void SlidingWindowModel::PredictFrames(Span<const std::uint8_t> ids, Span<const 
   // one pass over all of them would add them).
   const std::int64_t s0 = std::max<std::int64_t>(0, k0 - half), s1 = std::min(n_total, k1 + half);
   std::vector<float> hidden(static_cast<std::size_t>(kTile) * H, 0.0f), y(static_cast<std::size_t>(kTile) * Op);
-  std::vector<int> active(H);
+  std::vector<int> active(static_cast<std::size_t>(H) + 8);  // active_units writes 8 at a time
   std::vector<std::pair<const float*, float>> terms[kTile];  // each frame's bins, reused
   for (auto& v : terms) v.reserve(4 * static_cast<std::size_t>(shape_.n_offsets));
   for (std::int64_t s = s0; s < s1; s += kTile) {
