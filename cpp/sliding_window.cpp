@@ -145,58 +145,67 @@ void output_tile_baseline(const float* hidden, int H, int op, const float* w, co
 }
 
 // A frame's bins' terms and its position inputs.
+// A frame's bins' terms and its position inputs.
 struct FrameTerms {
   const HiddenTerm* terms;
   std::size_t n_terms;
   float q[3];
 };
 
-// h (rows x H) = relu(bias + the sum of share x row over each frame's terms + q . position
-// rows): the hidden layers of a tile's frames from their bins' phone vectors; the same two
-// builds as the output layer. A block of 64 units at a time in registers over all of a
-// frame's terms (each unit's sum in the same order as one pass per term would take, so the
-// values are the same), then the position inputs and the ReLU; the tile's frames one after
-// another in each block (consecutive frames read mostly the same rows: from L1 the second
-// time); the units beyond the last whole block one at a time.
-__attribute__((always_inline)) inline void hidden_body(float* hidden, const float* bias, const FrameTerms* frames,
-                                                       int rows, const float* position_w, int H) {
-  constexpr int kBlock = 8 * 8;
-  int k0 = 0;
-  for (; k0 + kBlock <= H; k0 += kBlock) {
-    for (int r = 0; r < rows; ++r) {
-      const HiddenTerm* terms = frames[r].terms;
-      const std::size_t n_terms = frames[r].n_terms;
-      const float* q = frames[r].q;
-      float* h = hidden + r * H;
-      Lanes acc[8];
-      std::memcpy(acc, bias + k0, sizeof acc);
-      for (std::size_t t = 0; t < n_terms; ++t) {
-        const float* row = terms[t].first + k0;
-        const float share = terms[t].second;
-        for (int v = 0; v < 8; ++v) {
-          Lanes x;
-          std::memcpy(&x, row + 8 * v, sizeof x);
-          acc[v] += share * x;
-        }
-      }
-      for (int v = 0; v < 8; ++v) {
-        Lanes p0, p1, p2;
-        std::memcpy(&p0, position_w + k0 + 8 * v, sizeof p0);
-        std::memcpy(&p1, position_w + H + k0 + 8 * v, sizeof p1);
-        std::memcpy(&p2, position_w + 2 * H + k0 + 8 * v, sizeof p2);
-        const Lanes x = acc[v] + q[0] * p0 + q[1] * p1 + q[2] * p2;
-        const Lanes zero = {};
-        const Lanes y = x > zero ? x : zero;
-        std::memcpy(h + k0 + 8 * v, &y, sizeof y);
+// Units k0..k0 + 8 VB of the 4 frames of a tile: relu(bias + the sum of share x row over each
+// frame's terms + q . position rows), in registers (4 x VB accumulators), the 4 frames in step
+// over their terms (the lists padded to one length with terms of share 0 on a row of zeros,
+// which add +0: the sums are those of each frame's own terms, in their order). A row that
+// consecutive frames share is read from L2 once per block, not once per frame.
+template <int VB>
+__attribute__((always_inline)) inline void hidden_block(float* hidden, const float* bias, const FrameTerms* frames,
+                                                        std::size_t n, const float* position_w, int H, int k0) {
+  Lanes acc[4][VB];
+  for (int r = 0; r < 4; ++r) std::memcpy(acc[r], bias + k0, sizeof acc[r]);
+  const HiddenTerm *t0 = frames[0].terms, *t1 = frames[1].terms, *t2 = frames[2].terms, *t3 = frames[3].terms;
+  for (std::size_t t = 0; t < n; ++t) {
+    const HiddenTerm* term[4] = {t0 + t, t1 + t, t2 + t, t3 + t};
+    for (int r = 0; r < 4; ++r) {
+      const float* row = term[r]->first + k0;
+      const float share = term[r]->second;
+      for (int v = 0; v < VB; ++v) {
+        Lanes x;
+        std::memcpy(&x, row + 8 * v, sizeof x);
+        acc[r][v] += share * x;
       }
     }
   }
-  for (int r = 0; r < rows; ++r) {
+  for (int r = 0; r < 4; ++r) {
+    const float* q = frames[r].q;
+    float* h = hidden + r * H;
+    for (int v = 0; v < VB; ++v) {
+      Lanes p0, p1, p2;
+      std::memcpy(&p0, position_w + k0 + 8 * v, sizeof p0);
+      std::memcpy(&p1, position_w + H + k0 + 8 * v, sizeof p1);
+      std::memcpy(&p2, position_w + 2 * H + k0 + 8 * v, sizeof p2);
+      const Lanes x = acc[r][v] + q[0] * p0 + q[1] * p1 + q[2] * p2;
+      const Lanes zero = {};
+      const Lanes y = x > zero ? x : zero;
+      std::memcpy(h + k0 + 8 * v, &y, sizeof y);
+    }
+  }
+}
+
+// h (4 x H): the hidden layers of a tile's 4 frames from their bins' phone vectors (each
+// frame's n terms, padded as hidden_block says); the same two builds as the output layer.
+// Blocks of 24 units, then of 16, then the units beyond one at a time.
+__attribute__((always_inline)) inline void hidden_body(float* hidden, const float* bias, const FrameTerms* frames,
+                                                       const float* position_w, int H) {
+  const std::size_t n = frames[0].n_terms;
+  int k0 = 0;
+  for (; k0 + 24 <= H; k0 += 24) hidden_block<3>(hidden, bias, frames, n, position_w, H, k0);
+  for (; k0 + 16 <= H; k0 += 16) hidden_block<2>(hidden, bias, frames, n, position_w, H, k0);
+  for (int r = 0; r < 4; ++r) {
     const HiddenTerm* terms = frames[r].terms;
     const float* q = frames[r].q;
     for (int k = k0; k < H; ++k) {
       float v = bias[k];
-      for (std::size_t t = 0; t < frames[r].n_terms; ++t) v += terms[t].second * terms[t].first[k];
+      for (std::size_t t = 0; t < n; ++t) v += terms[t].second * terms[t].first[k];
       v = v + q[0] * position_w[k] + q[1] * position_w[H + k] + q[2] * position_w[2 * H + k];
       hidden[r * H + k] = v > 0.0f ? v : 0.0f;
     }
@@ -204,13 +213,12 @@ __attribute__((always_inline)) inline void hidden_body(float* hidden, const floa
 }
 #if THINKHEAD_SW_AVX2
 __attribute__((target("avx2,fma"))) void hidden_avx2(float* hidden, const float* bias, const FrameTerms* frames,
-                                                     int rows, const float* position_w, int H) {
-  hidden_body(hidden, bias, frames, rows, position_w, H);
+                                                     const float* position_w, int H) {
+  hidden_body(hidden, bias, frames, position_w, H);
 }
 #endif
-void hidden_baseline(float* hidden, const float* bias, const FrameTerms* frames, int rows, const float* position_w,
-                     int H) {
-  hidden_body(hidden, bias, frames, rows, position_w, H);
+void hidden_baseline(float* hidden, const float* bias, const FrameTerms* frames, const float* position_w, int H) {
+  hidden_body(hidden, bias, frames, position_w, H);
 }
 
 #if THINKHEAD_SW_AVX2
@@ -220,11 +228,11 @@ bool have_avx2_fma() {
 }
 #endif
 
-void hidden_tile(float* hidden, const float* bias, const FrameTerms* frames, int rows, const float* position_w, int H) {
+void hidden_tile(float* hidden, const float* bias, const FrameTerms* frames, const float* position_w, int H) {
 #if THINKHEAD_SW_AVX2
-  if (have_avx2_fma()) return hidden_avx2(hidden, bias, frames, rows, position_w, H);
+  if (have_avx2_fma()) return hidden_avx2(hidden, bias, frames, position_w, H);
 #endif
-  hidden_baseline(hidden, bias, frames, rows, position_w, H);
+  hidden_baseline(hidden, bias, frames, position_w, H);
 }
 
 void output_tile(const float* hidden, int H, int op, const float* w, const float* bias, float* y, int* active) {
@@ -332,7 +340,9 @@ void SlidingWindowModel::Terms(Span<const std::uint8_t> ids, Span<const double> 
                        static_cast<float>(share));
   };
   const double* b = bounds.data();
-  std::size_t below = 0;  // boundaries <= the bin's start (std::upper_bound's index; the bins' starts increase)
+  // below: the boundaries <= the bin's start (std::upper_bound's index), found for the first
+  // bin and then walked forward (the bins' starts increase).
+  std::size_t below = std::upper_bound(b, b + N + 1, (t + (0 - J / 2) * step) - half) - b;
   for (int j = 0; j < J; ++j) {
     const double a = t + (j - J / 2) * step;
     const double lo = a - half, hi = a + half;
@@ -375,19 +385,31 @@ void SlidingWindowModel::PredictFrames(Span<const std::uint8_t> ids, Span<const 
   // one pass over all of them would add them).
   const std::int64_t s0 = std::max<std::int64_t>(0, k0 - half), s1 = std::min(n_total, k1 + half);
   std::vector<float> hidden(static_cast<std::size_t>(kTile) * H, 0.0f), y(static_cast<std::size_t>(kTile) * Op);
+  const std::vector<float> zero_row(H, 0.0f);
   std::vector<int> active(static_cast<std::size_t>(H) + 8);  // active_units writes 8 at a time
   std::vector<std::pair<const float*, float>> terms[kTile];  // each frame's bins, reused
   for (auto& v : terms) v.reserve(4 * static_cast<std::size_t>(shape_.n_offsets));
   for (std::int64_t s = s0; s < s1; s += kTile) {
     const int rows = static_cast<int>(std::min<std::int64_t>(kTile, s1 - s));
     FrameTerms frames[kTile];
-    for (int r = 0; r < rows; ++r) {
-      Terms(ids, bounds, t0 + static_cast<double>(s + r) / shape_.frame_rate, terms[r], frames[r].q);
-      frames[r].terms = terms[r].data();
-      frames[r].n_terms = terms[r].size();
+    std::size_t n_max = 0;
+    for (int r = 0; r < kTile; ++r) {
+      if (r < rows) {
+        Terms(ids, bounds, t0 + static_cast<double>(s + r) / shape_.frame_rate, terms[r], frames[r].q);
+      } else {
+        terms[r].clear();
+        std::fill(frames[r].q, frames[r].q + 3, 0.0f);
+      }
+      n_max = std::max(n_max, terms[r].size());
     }
+    for (int r = 0; r < kTile; ++r) {
+      terms[r].resize(n_max, {zero_row.data(), 0.0f});  // hidden_block's padding
+      frames[r].terms = terms[r].data();
+      frames[r].n_terms = n_max;
+    }
+    hidden_tile(hidden.data(), bias1_.data(), frames, position_w_.data(), H);
+    // A tile beyond the last frame: its missing frames' units off (not in the union of units).
     if (rows < kTile) std::fill(hidden.begin() + static_cast<std::ptrdiff_t>(rows) * H, hidden.end(), 0.0f);
-    hidden_tile(hidden.data(), bias1_.data(), frames, rows, position_w_.data(), H);
     output_tile(hidden.data(), H, Op, w2_.data(), bias2_.data(), y.data(), active.data());
     for (int r = 0; r < rows; ++r) {
       // Output block j of frame s + r predicts frame s + r + j - half.
