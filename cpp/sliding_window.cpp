@@ -32,6 +32,7 @@ namespace {
 // kLanes floats as one SIMD value (GCC/Clang vector extension: two SSE registers in the
 // baseline, one AVX register in the AVX2 entry point below).
 typedef float Lanes __attribute__((vector_size(32)));
+typedef float Lanes16 __attribute__((vector_size(64)));  // the AVX-512 build of the hidden layer
 static_assert(sizeof(Lanes) == 8 * sizeof(float), "kLanes is 8");
 
 // One phone's share of one input bin: (its first-layer vector at that offset, the share).
@@ -157,10 +158,11 @@ struct FrameTerms {
 // over their terms (the lists padded to one length with terms of share 0 on a row of zeros,
 // which add +0: the sums are those of each frame's own terms, in their order). A row that
 // consecutive frames share is read from L2 once per block, not once per frame.
-template <int VB>
+template <int VB, typename V = Lanes>
 __attribute__((always_inline)) inline void hidden_block(float* hidden, const float* bias, const FrameTerms* frames,
                                                         std::size_t n, const float* position_w, int H, int k0) {
-  Lanes acc[4][VB];
+  constexpr int L = sizeof(V) / sizeof(float);
+  V acc[4][VB];
   for (int r = 0; r < 4; ++r) std::memcpy(acc[r], bias + k0, sizeof acc[r]);
   const HiddenTerm *t0 = frames[0].terms, *t1 = frames[1].terms, *t2 = frames[2].terms, *t3 = frames[3].terms;
   for (std::size_t t = 0; t < n; ++t) {
@@ -169,8 +171,8 @@ __attribute__((always_inline)) inline void hidden_block(float* hidden, const flo
       const float* row = term[r]->first + k0;
       const float share = term[r]->second;
       for (int v = 0; v < VB; ++v) {
-        Lanes x;
-        std::memcpy(&x, row + 8 * v, sizeof x);
+        V x;
+        std::memcpy(&x, row + L * v, sizeof x);
         acc[r][v] += share * x;
       }
     }
@@ -179,14 +181,14 @@ __attribute__((always_inline)) inline void hidden_block(float* hidden, const flo
     const float* q = frames[r].q;
     float* h = hidden + r * H;
     for (int v = 0; v < VB; ++v) {
-      Lanes p0, p1, p2;
-      std::memcpy(&p0, position_w + k0 + 8 * v, sizeof p0);
-      std::memcpy(&p1, position_w + H + k0 + 8 * v, sizeof p1);
-      std::memcpy(&p2, position_w + 2 * H + k0 + 8 * v, sizeof p2);
-      const Lanes x = acc[r][v] + q[0] * p0 + q[1] * p1 + q[2] * p2;
-      const Lanes zero = {};
-      const Lanes y = x > zero ? x : zero;
-      std::memcpy(h + k0 + 8 * v, &y, sizeof y);
+      V p0, p1, p2;
+      std::memcpy(&p0, position_w + k0 + L * v, sizeof p0);
+      std::memcpy(&p1, position_w + H + k0 + L * v, sizeof p1);
+      std::memcpy(&p2, position_w + 2 * H + k0 + L * v, sizeof p2);
+      const V x = acc[r][v] + q[0] * p0 + q[1] * p1 + q[2] * p2;
+      const V zero = {};
+      const V y = x > zero ? x : zero;
+      std::memcpy(h + k0 + L * v, &y, sizeof y);
     }
   }
 }
@@ -194,10 +196,10 @@ __attribute__((always_inline)) inline void hidden_block(float* hidden, const flo
 // h (4 x H): the hidden layers of a tile's 4 frames from their bins' phone vectors (each
 // frame's n terms, padded as hidden_block says); the same two builds as the output layer.
 // Blocks of 24 units, then of 16, then the units beyond one at a time.
-__attribute__((always_inline)) inline void hidden_body(float* hidden, const float* bias, const FrameTerms* frames,
-                                                       const float* position_w, int H) {
+// Units k0.. of hidden_body's blocks: blocks of 24 units, then of 16, then one at a time.
+__attribute__((always_inline)) inline void hidden_rest(float* hidden, const float* bias, const FrameTerms* frames,
+                                                       const float* position_w, int H, int k0) {
   const std::size_t n = frames[0].n_terms;
-  int k0 = 0;
   for (; k0 + 24 <= H; k0 += 24) hidden_block<3>(hidden, bias, frames, n, position_w, H, k0);
   for (; k0 + 16 <= H; k0 += 16) hidden_block<2>(hidden, bias, frames, n, position_w, H, k0);
   for (int r = 0; r < 4; ++r) {
@@ -211,10 +213,31 @@ __attribute__((always_inline)) inline void hidden_body(float* hidden, const floa
     }
   }
 }
+
+// h (4 x H): the hidden layers of a tile's 4 frames from their bins' phone vectors (each
+// frame's n terms, padded as hidden_block says); the same two builds as the output layer.
+// Blocks of 24 units, then of 16, then the units beyond one at a time.
+__attribute__((always_inline)) inline void hidden_body(float* hidden, const float* bias, const FrameTerms* frames,
+                                                       const float* position_w, int H) {
+  hidden_rest(hidden, bias, frames, position_w, H, 0);
+}
+
 #if THINKHEAD_SW_AVX2
 __attribute__((target("avx2,fma"))) void hidden_avx2(float* hidden, const float* bias, const FrameTerms* frames,
                                                      const float* position_w, int H) {
   hidden_body(hidden, bias, frames, position_w, H);
+}
+#endif
+#if THINKHEAD_SW_AVX2
+// Zen 4 and other AVX-512 cores: 64 units x 4 frames in 16 of the 32 registers, one 64-byte
+// row load per frame and term instead of two (the same FMAs lane by lane: the same values).
+__attribute__((target("avx512f,avx512vl,avx2,fma"))) void hidden_avx512(float* hidden, const float* bias,
+                                                                        const FrameTerms* frames,
+                                                                        const float* position_w, int H) {
+  const std::size_t n = frames[0].n_terms;
+  int k0 = 0;
+  for (; k0 + 64 <= H; k0 += 64) hidden_block<4, Lanes16>(hidden, bias, frames, n, position_w, H, k0);
+  if (k0 < H) hidden_rest(hidden, bias, frames, position_w, H, k0);
 }
 #endif
 void hidden_baseline(float* hidden, const float* bias, const FrameTerms* frames, const float* position_w, int H) {
@@ -226,10 +249,15 @@ bool have_avx2_fma() {
   static const bool ok = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   return ok;
 }
+bool have_avx512() {
+  static const bool ok = have_avx2_fma() && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl");
+  return ok;
+}
 #endif
 
 void hidden_tile(float* hidden, const float* bias, const FrameTerms* frames, const float* position_w, int H) {
 #if THINKHEAD_SW_AVX2
+  if (have_avx512()) return hidden_avx512(hidden, bias, frames, position_w, H);
   if (have_avx2_fma()) return hidden_avx2(hidden, bias, frames, position_w, H);
 #endif
   hidden_baseline(hidden, bias, frames, position_w, H);
