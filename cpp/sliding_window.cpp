@@ -41,28 +41,25 @@ using HiddenTerm = std::pair<const float*, float>;
 // One tile of frames: kTile frames' hidden layers, then their outputs.
 constexpr int kTile = 4;
 
-// y (kTile x op) = h (kTile x H) w (op / 8 blocks of H x 8) + bias, 4 frames x 16 outputs at
-// a time in 8 independent register accumulators: the model's one dense product. Inlined into
-// two entry points, the x86-64 baseline and AVX2 + FMA, chosen once by the CPU (output_tile).
-// active (n_active): the units on in any of the 4 frames (active_units).
+// y (kTile x op) = h (kTile x H) w (op / 16 blocks of H x 16) + bias, 4 frames x 16 outputs
+// at a time in 8 independent register accumulators: the model's one dense product. Inlined
+// into two entry points, the x86-64 baseline and AVX2 + FMA, chosen once by the CPU
+// (output_tile). active (n_active): the units on in any of the 4 frames (active_units).
 __attribute__((always_inline)) inline void output_tile_body(const float* hidden, int H, int op, const float* w,
                                                             const float* bias, float* y, const int* active,
                                                             int n_active) {
   const float *h0 = hidden, *h1 = hidden + H, *h2 = hidden + 2 * H, *h3 = hidden + 3 * H;
-  const int blocks = op / 8;
-  for (int ob = 0; ob < blocks; ob += 2) {
-    const bool two = ob + 1 < blocks;  // the last block may be alone
-    Lanes b0, b1 = {};
-    std::memcpy(&b0, bias + ob * 8, sizeof b0);
-    if (two) std::memcpy(&b1, bias + (ob + 1) * 8, sizeof b1);
+  for (int ob = 0; ob < op / 16; ++ob) {
+    Lanes b0, b1;
+    std::memcpy(&b0, bias + ob * 16, sizeof b0);
+    std::memcpy(&b1, bias + ob * 16 + 8, sizeof b1);
     Lanes a00 = b0, a01 = b1, a10 = b0, a11 = b1, a20 = b0, a21 = b1, a30 = b0, a31 = b1;
-    const float* w0 = w + static_cast<std::size_t>(ob) * H * 8;
-    const float* w1 = two ? w0 + static_cast<std::size_t>(H) * 8 : w0;
+    const float* wb = w + static_cast<std::size_t>(ob) * H * 16;
     for (int a = 0; a < n_active; ++a) {
       const int i = active[a];
       Lanes x0, x1;
-      std::memcpy(&x0, w0 + i * 8, sizeof x0);
-      std::memcpy(&x1, w1 + i * 8, sizeof x1);
+      std::memcpy(&x0, wb + i * 16, sizeof x0);
+      std::memcpy(&x1, wb + i * 16 + 8, sizeof x1);
       a00 += h0[i] * x0;
       a01 += h0[i] * x1;
       a10 += h1[i] * x0;
@@ -73,23 +70,22 @@ __attribute__((always_inline)) inline void output_tile_body(const float* hidden,
       a31 += h3[i] * x1;
     }
     const Lanes acc[4][2] = {{a00, a01}, {a10, a11}, {a20, a21}, {a30, a31}};
-    for (int r = 0; r < kTile; ++r) {
-      std::memcpy(y + r * op + ob * 8, &acc[r][0], sizeof(Lanes));
-      if (two) std::memcpy(y + r * op + (ob + 1) * 8, &acc[r][1], sizeof(Lanes));
-    }
+    for (int r = 0; r < kTile; ++r) std::memcpy(y + r * op + ob * 16, acc[r], sizeof acc[r]);
   }
 }
 
-// The units on (h > 0) in any of a tile's 4 frames, in increasing order, into active (room
+// The units on (h > 0) in any of R frames (rows of H), in increasing order, into active (room
 // for H + 8); returns their number. ReLU leaves about two thirds of the units on in the union
 // of 4 frames; the others would add exact zeros, so skipping them leaves the sums as they are.
 // Without branches: which units are on is random, and a branch on it mispredicted.
+template <int R>
 int active_units_baseline(const float* hidden, int H, int* active) {
-  const float *h0 = hidden, *h1 = hidden + H, *h2 = hidden + 2 * H, *h3 = hidden + 3 * H;
   int n = 0;
   for (int i = 0; i < H; ++i) {
     active[n] = i;
-    n += (h0[i] != 0.0f) | (h1[i] != 0.0f) | (h2[i] != 0.0f) | (h3[i] != 0.0f);
+    bool on = false;
+    for (int r = 0; r < R; ++r) on |= hidden[r * H + i] != 0.0f;
+    n += on;
   }
   return n;
 }
@@ -109,18 +105,18 @@ struct PackTable {
 };
 const PackTable kPack;
 
-// The same, 8 units at a time: a unit is on when the OR of its 4 values' bits is not 0 (a
+// The same, 8 units at a time: a unit is on when the OR of its R values' bits is not 0 (a
 // ReLU output is +0 or positive), the on units' indices left-packed with kPack.
+template <int R>
 __attribute__((target("avx2,fma"))) int active_units_avx2(const float* hidden, int H, int* active) {
-  const float *h0 = hidden, *h1 = hidden + H, *h2 = hidden + 2 * H, *h3 = hidden + 3 * H;
   const __m256i zero = _mm256_setzero_si256();
   int n = 0, i = 0;
   for (; i + 8 <= H; i += 8) {
-    const __m256i a = _mm256_or_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(h0 + i)),
-                                      _mm256_loadu_si256(reinterpret_cast<const __m256i*>(h1 + i)));
-    const __m256i b = _mm256_or_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(h2 + i)),
-                                      _mm256_loadu_si256(reinterpret_cast<const __m256i*>(h3 + i)));
-    const __m256i off = _mm256_cmpeq_epi32(_mm256_or_si256(a, b), zero);
+    __m256i any = zero;
+    for (int r = 0; r < R; ++r) {
+      any = _mm256_or_si256(any, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(hidden + r * H + i)));
+    }
+    const __m256i off = _mm256_cmpeq_epi32(any, zero);
     const unsigned m = ~static_cast<unsigned>(_mm256_movemask_ps(_mm256_castsi256_ps(off))) & 0xffu;
     const __m256i idx = _mm256_add_epi32(
         _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(kPack.at[m]))), _mm256_set1_epi32(i));
@@ -129,20 +125,91 @@ __attribute__((target("avx2,fma"))) int active_units_avx2(const float* hidden, i
   }
   for (; i < H; ++i) {
     active[n] = i;
-    n += (h0[i] != 0.0f) | (h1[i] != 0.0f) | (h2[i] != 0.0f) | (h3[i] != 0.0f);
+    bool on = false;
+    for (int r = 0; r < R; ++r) on |= hidden[r * H + i] != 0.0f;
+    n += on;
   }
   return n;
 }
 
 __attribute__((target("avx2,fma"))) void output_tile_avx2(const float* hidden, int H, int op, const float* w,
                                                           const float* bias, float* y, int* active) {
-  output_tile_body(hidden, H, op, w, bias, y, active, active_units_avx2(hidden, H, active));
+  output_tile_body(hidden, H, op, w, bias, y, active, active_units_avx2<4>(hidden, H, active));
+}
+
+// AVX-512 (Zen 4: 512-bit operations as two 256-bit halves, so no more multiply-adds a cycle
+// than AVX2, but 32 registers): the tile as two pairs of frames, each over the union of its own
+// 2 frames' units (about 0.56 of them against 0.64 for 4 frames: fewer multiply-adds of exact
+// zeros), the two pairs in step (each its own unit) so that 8 accumulators of 16 outputs (32
+// outputs x 4 frames) hide the latency; the pair with more units finishes alone. Each frame's
+// sum is over its units in increasing order, as in output_tile_body: the same values.
+__attribute__((target("avx512f,avx512vl,avx2,fma"))) void output_tile_avx512(const float* hidden, int H, int op,
+                                                                             const float* w, const float* bias,
+                                                                             float* y, int* active) {
+  int* act_a = active;
+  int* act_b = active + H + 8;
+  const int na = active_units_avx2<2>(hidden, H, act_a);
+  const int nb = active_units_avx2<2>(hidden + 2 * H, H, act_b);
+  const int nc = std::min(na, nb);
+  const float *h0 = hidden, *h1 = hidden + H, *h2 = hidden + 2 * H, *h3 = hidden + 3 * H;
+  const int blocks = op / 16;
+  for (int ob = 0; ob < blocks; ob += 2) {
+    const bool two = ob + 1 < blocks;  // the last block may be alone
+    Lanes16 b0, b1 = {};
+    std::memcpy(&b0, bias + ob * 16, sizeof b0);
+    if (two) std::memcpy(&b1, bias + (ob + 1) * 16, sizeof b1);
+    Lanes16 a00 = b0, a01 = b1, a10 = b0, a11 = b1, a20 = b0, a21 = b1, a30 = b0, a31 = b1;
+    const float* w0 = w + static_cast<std::size_t>(ob) * H * 16;
+    const float* w1 = two ? w0 + static_cast<std::size_t>(H) * 16 : w0;
+    int k = 0;
+    for (; k < nc; ++k) {
+      const int i = act_a[k], j = act_b[k];
+      Lanes16 x0, x1, z0, z1;
+      std::memcpy(&x0, w0 + i * 16, sizeof x0);
+      std::memcpy(&x1, w1 + i * 16, sizeof x1);
+      std::memcpy(&z0, w0 + j * 16, sizeof z0);
+      std::memcpy(&z1, w1 + j * 16, sizeof z1);
+      a00 += h0[i] * x0;
+      a01 += h0[i] * x1;
+      a10 += h1[i] * x0;
+      a11 += h1[i] * x1;
+      a20 += h2[j] * z0;
+      a21 += h2[j] * z1;
+      a30 += h3[j] * z0;
+      a31 += h3[j] * z1;
+    }
+    for (int ka = k; ka < na; ++ka) {
+      const int i = act_a[ka];
+      Lanes16 x0, x1;
+      std::memcpy(&x0, w0 + i * 16, sizeof x0);
+      std::memcpy(&x1, w1 + i * 16, sizeof x1);
+      a00 += h0[i] * x0;
+      a01 += h0[i] * x1;
+      a10 += h1[i] * x0;
+      a11 += h1[i] * x1;
+    }
+    for (int kb = k; kb < nb; ++kb) {
+      const int j = act_b[kb];
+      Lanes16 z0, z1;
+      std::memcpy(&z0, w0 + j * 16, sizeof z0);
+      std::memcpy(&z1, w1 + j * 16, sizeof z1);
+      a20 += h2[j] * z0;
+      a21 += h2[j] * z1;
+      a30 += h3[j] * z0;
+      a31 += h3[j] * z1;
+    }
+    const Lanes16 acc[4][2] = {{a00, a01}, {a10, a11}, {a20, a21}, {a30, a31}};
+    for (int r = 0; r < kTile; ++r) {
+      std::memcpy(y + r * op + ob * 16, &acc[r][0], sizeof(Lanes16));
+      if (two) std::memcpy(y + r * op + (ob + 1) * 16, &acc[r][1], sizeof(Lanes16));
+    }
+  }
 }
 #endif
 
 void output_tile_baseline(const float* hidden, int H, int op, const float* w, const float* bias, float* y,
                           int* active) {
-  output_tile_body(hidden, H, op, w, bias, y, active, active_units_baseline(hidden, H, active));
+  output_tile_body(hidden, H, op, w, bias, y, active, active_units_baseline<4>(hidden, H, active));
 }
 
 // A frame's bins' terms and its position inputs.
@@ -265,6 +332,7 @@ void hidden_tile(float* hidden, const float* bias, const FrameTerms* frames, con
 
 void output_tile(const float* hidden, int H, int op, const float* w, const float* bias, float* y, int* active) {
 #if THINKHEAD_SW_AVX2
+  if (have_avx512()) return output_tile_avx512(hidden, H, op, w, bias, y, active);
   if (have_avx2_fma()) return output_tile_avx2(hidden, H, op, w, bias, y, active);
 #endif
   output_tile_baseline(hidden, H, op, w, bias, y, active);
@@ -414,8 +482,8 @@ void SlidingWindowModel::PredictFrames(Span<const std::uint8_t> ids, Span<const 
   const std::int64_t s0 = std::max<std::int64_t>(0, k0 - half), s1 = std::min(n_total, k1 + half);
   std::vector<float> hidden(static_cast<std::size_t>(kTile) * H, 0.0f), y(static_cast<std::size_t>(kTile) * Op);
   const std::vector<float> zero_row(H, 0.0f);
-  std::vector<int> active(static_cast<std::size_t>(H) + 8);  // active_units writes 8 at a time
-  std::vector<std::pair<const float*, float>> terms[kTile];  // each frame's bins, reused
+  std::vector<int> active(2 * (static_cast<std::size_t>(H) + 8));  // 2 lists; active_units writes 8 at a time
+  std::vector<std::pair<const float*, float>> terms[kTile];        // each frame's bins, reused
   for (auto& v : terms) v.reserve(4 * static_cast<std::size_t>(shape_.n_offsets));
   for (std::int64_t s = s0; s < s1; s += kTile) {
     const int rows = static_cast<int>(std::min<std::int64_t>(kTile, s1 - s));
