@@ -75,6 +75,24 @@ def test_cpp_model_equals_the_numpy_twin_at_other_model_rates(rng, rate, half):
     assert model.native().lookahead == pytest.approx(model.lookahead_s)
 
 
+@pytest.mark.parametrize("hidden,n_pcs", [(70, 6), (136, 3)])
+def test_cpp_model_equals_the_numpy_twin_at_other_sizes(rng, hidden, n_pcs):
+    # Hidden sizes beyond the kernels' whole blocks of units (64, 24, 16, 8) and output windows
+    # of an odd number of 16-output blocks (7 x 6 = 42 and 7 x 3 = 21 outputs), over a timing
+    # of many 4-frame tiles; any range of frames alone is that range of the whole.
+    model = random_model(rng, n_pcs=n_pcs, hidden=hidden)
+    timing = synth.timing_of(
+        [p for s, _ in synth.grid_sentences(2, seed=5) for p in s],
+        [d for _, ds in synth.grid_sentences(2, seed=5) for d in ds],
+    )
+    ids, bounds = parse_timing(timing)
+    want = model.predict(timing)
+    got = model.native().blend(ids, bounds, 300.0)
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4 * np.abs(want).max())
+    for f0, f1 in ((0, 7), (101, 377), (len(got) - 3, len(got))):
+        np.testing.assert_array_equal(model.native().blend(ids, bounds, 300.0, f0=f0, f1=f1), got[f0:f1])
+
+
 def test_cpp_model_of_a_trained_model_with_unseen_phones(trained):
     ids, bounds = parse_timing(TIMING)
     want = trained.predict(TIMING)
