@@ -29,11 +29,12 @@ void need(const char* name, std::size_t got, std::size_t want) {
 
 namespace {
 
-// kLanes floats as one SIMD value (GCC/Clang vector extension: two SSE registers in the
-// baseline, one AVX register in the AVX2 entry point below).
+// 8 floats as one SIMD value (GCC/Clang vector extension: two SSE registers in the baseline,
+// one AVX register in the AVX2 entry points below); 16 in one AVX-512 register (the AVX-512
+// entry points). The packed output layer's blocks of 16 outputs (kLanes) are 2 or 1 of them.
 typedef float Lanes __attribute__((vector_size(32)));
-typedef float Lanes16 __attribute__((vector_size(64)));  // the AVX-512 build of the hidden layer
-static_assert(sizeof(Lanes) == 8 * sizeof(float), "kLanes is 8");
+typedef float Lanes16 __attribute__((vector_size(64)));
+static_assert(sizeof(Lanes) == 8 * sizeof(float) && sizeof(Lanes16) == 16 * sizeof(float), "8 and 16 floats");
 
 // One phone's share of one input bin: (its first-layer vector at that offset, the share).
 using HiddenTerm = std::pair<const float*, float>;
@@ -43,8 +44,9 @@ constexpr int kTile = 4;
 
 // y (kTile x op) = h (kTile x H) w (op / 16 blocks of H x 16) + bias, 4 frames x 16 outputs
 // at a time in 8 independent register accumulators: the model's one dense product. Inlined
-// into two entry points, the x86-64 baseline and AVX2 + FMA, chosen once by the CPU
-// (output_tile). active (n_active): the units on in any of the 4 frames (active_units).
+// into two entry points, the x86-64 baseline and AVX2 + FMA; output_tile_avx512 is the third;
+// chosen once by the CPU (output_tile). active (n_active): the units on in any of the 4
+// frames (active_units).
 __attribute__((always_inline)) inline void output_tile_body(const float* hidden, int H, int op, const float* w,
                                                             const float* bias, float* y, const int* active,
                                                             int n_active) {
@@ -220,11 +222,11 @@ struct FrameTerms {
   float q[3];
 };
 
-// Units k0..k0 + 8 VB of the 4 frames of a tile: relu(bias + the sum of share x row over each
-// frame's terms + q . position rows), in registers (4 x VB accumulators), the 4 frames in step
-// over their terms (the lists padded to one length with terms of share 0 on a row of zeros,
-// which add +0: the sums are those of each frame's own terms, in their order). A row that
-// consecutive frames share is read from L2 once per block, not once per frame.
+// Units k0.. (VB vectors V of them) of the 4 frames of a tile: relu(bias + the sum of share x
+// row over each frame's terms + q . position rows), in registers (4 x VB accumulators), the 4
+// frames in step over their terms (the lists padded to one length with terms of share 0 on a
+// row of zeros, which add +0: the sums are those of each frame's own terms, in their order). A
+// row that consecutive frames share is read from L2 once per block, not once per frame.
 template <int VB, typename V = Lanes>
 __attribute__((always_inline)) inline void hidden_block(float* hidden, const float* bias, const FrameTerms* frames,
                                                         std::size_t n, const float* position_w, int H, int k0) {
@@ -260,10 +262,7 @@ __attribute__((always_inline)) inline void hidden_block(float* hidden, const flo
   }
 }
 
-// h (4 x H): the hidden layers of a tile's 4 frames from their bins' phone vectors (each
-// frame's n terms, padded as hidden_block says); the same two builds as the output layer.
-// Blocks of 24 units, then of 16, then the units beyond one at a time.
-// Units k0.. of hidden_body's blocks: blocks of 24 units, then of 16, then one at a time.
+// Units k0..H-1 of a tile's 4 hidden layers: blocks of 24 units, then of 16, then one at a time.
 __attribute__((always_inline)) inline void hidden_rest(float* hidden, const float* bias, const FrameTerms* frames,
                                                        const float* position_w, int H, int k0) {
   const std::size_t n = frames[0].n_terms;
@@ -282,8 +281,7 @@ __attribute__((always_inline)) inline void hidden_rest(float* hidden, const floa
 }
 
 // h (4 x H): the hidden layers of a tile's 4 frames from their bins' phone vectors (each
-// frame's n terms, padded as hidden_block says); the same two builds as the output layer.
-// Blocks of 24 units, then of 16, then the units beyond one at a time.
+// frame's n terms, padded as hidden_block says); the same builds as the output layer.
 __attribute__((always_inline)) inline void hidden_body(float* hidden, const float* bias, const FrameTerms* frames,
                                                        const float* position_w, int H) {
   hidden_rest(hidden, bias, frames, position_w, H, 0);

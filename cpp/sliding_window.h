@@ -97,7 +97,7 @@ class SlidingWindowModel {
   std::vector<float> offset_table_;  // n_offsets x 40 x H: standardised first layer per phone and offset
   std::vector<float> position_w_;    // 3 x H: the position inputs' rows, divided by their scale
   std::vector<float> bias1_;         // H: b1 minus the standardisation's shift
-  static constexpr int kLanes = 16;  // outputs per block of the packed output layer
+  static constexpr int kLanes = 16;  // outputs per block of the packed output layer (the kernels' 16)
 
   int o_padded_ = 0;          // O rounded up to kLanes
   std::vector<float> w2_;     // o_padded_ / kLanes blocks of H x kLanes, times y_scale
