@@ -8,6 +8,13 @@
 #include <string>
 #include <utility>
 
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#define THINKHEAD_SW_AVX2 1  // x86 with GCC or Clang: an AVX2 + FMA build beside the baseline
+#include <immintrin.h>
+#else
+#define THINKHEAD_SW_AVX2 0
+#endif
+
 namespace thinkhead {
 
 namespace {
@@ -22,132 +29,284 @@ void need(const char* name, std::size_t got, std::size_t want) {
 
 namespace {
 
-// kLanes floats as one SIMD value (GCC/Clang vector extension: two SSE registers in the
-// baseline, one AVX register in the AVX2 entry point below).
+// 8 floats as one SIMD value (GCC/Clang vector extension: two SSE registers in the baseline,
+// one AVX register in the AVX2 entry points below); 16 in one AVX-512 register (the AVX-512
+// entry points). The packed output layer's blocks of 16 outputs (kLanes) are 2 or 1 of them.
 typedef float Lanes __attribute__((vector_size(32)));
-static_assert(sizeof(Lanes) == 8 * sizeof(float), "kLanes is 8");
+typedef float Lanes16 __attribute__((vector_size(64)));
+static_assert(sizeof(Lanes) == 8 * sizeof(float) && sizeof(Lanes16) == 16 * sizeof(float), "8 and 16 floats");
 
 // One phone's share of one input bin: (its first-layer vector at that offset, the share).
 using HiddenTerm = std::pair<const float*, float>;
 
-// y (n x op) = hidden (n x H) w (op / 8 blocks of H x 8) + bias, 4 frames x 16 outputs at a
-// time in 8 independent register accumulators: the model's one dense product. Inlined into two
-// entry points, the x86-64 baseline and AVX2 + FMA, chosen once by the CPU (output_layer).
-__attribute__((always_inline)) inline void output_layer_body(const float* hidden, std::int64_t n, int H, int op,
-                                                             const float* w, const float* bias, float* y) {
-  const std::vector<float> zeros(H, 0.0f);
-  std::vector<int> active(H);
-  const int blocks = op / 8;
-  for (std::int64_t s = 0; s < n; s += 4) {
-    const int rows = static_cast<int>(std::min<std::int64_t>(4, n - s));
-    const float* h[4];
-    for (int r = 0; r < 4; ++r) h[r] = r < rows ? hidden + (s + r) * H : zeros.data();
-    // The units on in any of the 4 frames (ReLU: about a third of the shipped model's): the
-    // others would add exact zeros, so skipping them leaves the sums as they are.
-    int n_active = 0;
-    for (int i = 0; i < H; ++i) {
-      if (h[0][i] != 0.0f || h[1][i] != 0.0f || h[2][i] != 0.0f || h[3][i] != 0.0f) active[n_active++] = i;
+// One tile of frames: kTile frames' hidden layers, then their outputs.
+constexpr int kTile = 4;
+
+// y (kTile x op) = h (kTile x H) w (op / 16 blocks of H x 16) + bias, 4 frames x 16 outputs
+// at a time in 8 independent register accumulators: the model's one dense product. Inlined
+// into two entry points, the x86-64 baseline and AVX2 + FMA; output_tile_avx512 is the third;
+// chosen once by the CPU (output_tile). active (n_active): the units on in any of the 4
+// frames (active_units).
+__attribute__((always_inline)) inline void output_tile_body(const float* hidden, int H, int op, const float* w,
+                                                            const float* bias, float* y, const int* active,
+                                                            int n_active) {
+  const float *h0 = hidden, *h1 = hidden + H, *h2 = hidden + 2 * H, *h3 = hidden + 3 * H;
+  for (int ob = 0; ob < op / 16; ++ob) {
+    Lanes b0, b1;
+    std::memcpy(&b0, bias + ob * 16, sizeof b0);
+    std::memcpy(&b1, bias + ob * 16 + 8, sizeof b1);
+    Lanes a00 = b0, a01 = b1, a10 = b0, a11 = b1, a20 = b0, a21 = b1, a30 = b0, a31 = b1;
+    const float* wb = w + static_cast<std::size_t>(ob) * H * 16;
+    for (int a = 0; a < n_active; ++a) {
+      const int i = active[a];
+      Lanes x0, x1;
+      std::memcpy(&x0, wb + i * 16, sizeof x0);
+      std::memcpy(&x1, wb + i * 16 + 8, sizeof x1);
+      a00 += h0[i] * x0;
+      a01 += h0[i] * x1;
+      a10 += h1[i] * x0;
+      a11 += h1[i] * x1;
+      a20 += h2[i] * x0;
+      a21 += h2[i] * x1;
+      a30 += h3[i] * x0;
+      a31 += h3[i] * x1;
     }
-    for (int ob = 0; ob < blocks; ob += 2) {
-      const bool two = ob + 1 < blocks;  // the last block may be alone
-      Lanes b0, b1 = {};
-      std::memcpy(&b0, bias + ob * 8, sizeof b0);
-      if (two) std::memcpy(&b1, bias + (ob + 1) * 8, sizeof b1);
-      Lanes a00 = b0, a01 = b1, a10 = b0, a11 = b1, a20 = b0, a21 = b1, a30 = b0, a31 = b1;
-      const float* w0 = w + static_cast<std::size_t>(ob) * H * 8;
-      const float* w1 = two ? w0 + static_cast<std::size_t>(H) * 8 : w0;
-      const float *h0 = h[0], *h1 = h[1], *h2 = h[2], *h3 = h[3];
-      for (int a = 0; a < n_active; ++a) {
-        const int i = active[a];
-        Lanes x0, x1;
-        std::memcpy(&x0, w0 + i * 8, sizeof x0);
-        std::memcpy(&x1, w1 + i * 8, sizeof x1);
-        a00 += h0[i] * x0;
-        a01 += h0[i] * x1;
-        a10 += h1[i] * x0;
-        a11 += h1[i] * x1;
-        a20 += h2[i] * x0;
-        a21 += h2[i] * x1;
-        a30 += h3[i] * x0;
-        a31 += h3[i] * x1;
+    const Lanes acc[4][2] = {{a00, a01}, {a10, a11}, {a20, a21}, {a30, a31}};
+    for (int r = 0; r < kTile; ++r) std::memcpy(y + r * op + ob * 16, acc[r], sizeof acc[r]);
+  }
+}
+
+// The units on (h > 0) in any of R frames (rows of H), in increasing order, into active (room
+// for H + 8); returns their number. ReLU leaves about two thirds of the units on in the union
+// of 4 frames; the others would add exact zeros, so skipping them leaves the sums as they are.
+// Without branches: which units are on is random, and a branch on it mispredicted.
+template <int R>
+int active_units_baseline(const float* hidden, int H, int* active) {
+  int n = 0;
+  for (int i = 0; i < H; ++i) {
+    active[n] = i;
+    bool on = false;
+    for (int r = 0; r < R; ++r) on |= hidden[r * H + i] != 0.0f;
+    n += on;
+  }
+  return n;
+}
+
+#if THINKHEAD_SW_AVX2
+// Bytes 0..7 of entry m: the positions of m's set bits in increasing order (a left-pack table).
+struct PackTable {
+  std::uint8_t at[256][8];
+  PackTable() : at() {
+    for (int m = 0; m < 256; ++m) {
+      int n = 0;
+      for (int b = 0; b < 8; ++b) {
+        if (m >> b & 1) at[m][n++] = static_cast<std::uint8_t>(b);
       }
-      const Lanes acc[4][2] = {{a00, a01}, {a10, a11}, {a20, a21}, {a30, a31}};
-      for (int r = 0; r < rows; ++r) {
-        std::memcpy(y + (s + r) * op + ob * 8, &acc[r][0], sizeof(Lanes));
-        if (two) std::memcpy(y + (s + r) * op + (ob + 1) * 8, &acc[r][1], sizeof(Lanes));
+    }
+  }
+};
+const PackTable kPack;
+
+// The same, 8 units at a time: a unit is on when the OR of its R values' bits is not 0 (a
+// ReLU output is +0 or positive), the on units' indices left-packed with kPack.
+template <int R>
+__attribute__((target("avx2,fma"))) int active_units_avx2(const float* hidden, int H, int* active) {
+  const __m256i zero = _mm256_setzero_si256();
+  int n = 0, i = 0;
+  for (; i + 8 <= H; i += 8) {
+    __m256i any = zero;
+    for (int r = 0; r < R; ++r) {
+      any = _mm256_or_si256(any, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(hidden + r * H + i)));
+    }
+    const __m256i off = _mm256_cmpeq_epi32(any, zero);
+    const unsigned m = ~static_cast<unsigned>(_mm256_movemask_ps(_mm256_castsi256_ps(off))) & 0xffu;
+    const __m256i idx = _mm256_add_epi32(
+        _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(kPack.at[m]))), _mm256_set1_epi32(i));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(active + n), idx);
+    n += __builtin_popcount(m);
+  }
+  for (; i < H; ++i) {
+    active[n] = i;
+    bool on = false;
+    for (int r = 0; r < R; ++r) on |= hidden[r * H + i] != 0.0f;
+    n += on;
+  }
+  return n;
+}
+
+__attribute__((target("avx2,fma"))) void output_tile_avx2(const float* hidden, int H, int op, const float* w,
+                                                          const float* bias, float* y, int* active) {
+  output_tile_body(hidden, H, op, w, bias, y, active, active_units_avx2<4>(hidden, H, active));
+}
+
+// AVX-512 (Zen 4: 512-bit operations as two 256-bit halves, so no more multiply-adds a cycle
+// than AVX2, but 32 registers): the tile as two pairs of frames, each over the union of its own
+// 2 frames' units (about 0.56 of them against 0.64 for 4 frames: fewer multiply-adds of exact
+// zeros), the two pairs in step (each its own unit) so that 8 accumulators of 16 outputs (32
+// outputs x 4 frames) hide the latency; the pair with more units finishes alone. Each frame's
+// sum is over its units in increasing order, as in output_tile_body: the same values.
+__attribute__((target("avx512f,avx512vl,avx2,fma"))) void output_tile_avx512(const float* hidden, int H, int op,
+                                                                             const float* w, const float* bias,
+                                                                             float* y, int* active) {
+  int* act_a = active;
+  int* act_b = active + H + 8;
+  const int na = active_units_avx2<2>(hidden, H, act_a);
+  const int nb = active_units_avx2<2>(hidden + 2 * H, H, act_b);
+  const int nc = std::min(na, nb);
+  const float *h0 = hidden, *h1 = hidden + H, *h2 = hidden + 2 * H, *h3 = hidden + 3 * H;
+  const int blocks = op / 16;
+  for (int ob = 0; ob < blocks; ob += 2) {
+    const bool two = ob + 1 < blocks;  // the last block may be alone
+    Lanes16 b0, b1 = {};
+    std::memcpy(&b0, bias + ob * 16, sizeof b0);
+    if (two) std::memcpy(&b1, bias + (ob + 1) * 16, sizeof b1);
+    Lanes16 a00 = b0, a01 = b1, a10 = b0, a11 = b1, a20 = b0, a21 = b1, a30 = b0, a31 = b1;
+    const float* w0 = w + static_cast<std::size_t>(ob) * H * 16;
+    const float* w1 = two ? w0 + static_cast<std::size_t>(H) * 16 : w0;
+    int k = 0;
+    for (; k < nc; ++k) {
+      const int i = act_a[k], j = act_b[k];
+      Lanes16 x0, x1, z0, z1;
+      std::memcpy(&x0, w0 + i * 16, sizeof x0);
+      std::memcpy(&x1, w1 + i * 16, sizeof x1);
+      std::memcpy(&z0, w0 + j * 16, sizeof z0);
+      std::memcpy(&z1, w1 + j * 16, sizeof z1);
+      a00 += h0[i] * x0;
+      a01 += h0[i] * x1;
+      a10 += h1[i] * x0;
+      a11 += h1[i] * x1;
+      a20 += h2[j] * z0;
+      a21 += h2[j] * z1;
+      a30 += h3[j] * z0;
+      a31 += h3[j] * z1;
+    }
+    for (int ka = k; ka < na; ++ka) {
+      const int i = act_a[ka];
+      Lanes16 x0, x1;
+      std::memcpy(&x0, w0 + i * 16, sizeof x0);
+      std::memcpy(&x1, w1 + i * 16, sizeof x1);
+      a00 += h0[i] * x0;
+      a01 += h0[i] * x1;
+      a10 += h1[i] * x0;
+      a11 += h1[i] * x1;
+    }
+    for (int kb = k; kb < nb; ++kb) {
+      const int j = act_b[kb];
+      Lanes16 z0, z1;
+      std::memcpy(&z0, w0 + j * 16, sizeof z0);
+      std::memcpy(&z1, w1 + j * 16, sizeof z1);
+      a20 += h2[j] * z0;
+      a21 += h2[j] * z1;
+      a30 += h3[j] * z0;
+      a31 += h3[j] * z1;
+    }
+    const Lanes16 acc[4][2] = {{a00, a01}, {a10, a11}, {a20, a21}, {a30, a31}};
+    for (int r = 0; r < kTile; ++r) {
+      std::memcpy(y + r * op + ob * 16, &acc[r][0], sizeof(Lanes16));
+      if (two) std::memcpy(y + r * op + (ob + 1) * 16, &acc[r][1], sizeof(Lanes16));
+    }
+  }
+}
+#endif
+
+void output_tile_baseline(const float* hidden, int H, int op, const float* w, const float* bias, float* y,
+                          int* active) {
+  output_tile_body(hidden, H, op, w, bias, y, active, active_units_baseline<4>(hidden, H, active));
+}
+
+// A frame's bins' terms and its position inputs.
+// A frame's bins' terms and its position inputs.
+struct FrameTerms {
+  const HiddenTerm* terms;
+  std::size_t n_terms;
+  float q[3];
+};
+
+// Units k0.. (VB vectors V of them) of the 4 frames of a tile: relu(bias + the sum of share x
+// row over each frame's terms + q . position rows), in registers (4 x VB accumulators), the 4
+// frames in step over their terms (the lists padded to one length with terms of share 0 on a
+// row of zeros, which add +0: the sums are those of each frame's own terms, in their order). A
+// row that consecutive frames share is read from L2 once per block, not once per frame.
+template <int VB, typename V = Lanes>
+__attribute__((always_inline)) inline void hidden_block(float* hidden, const float* bias, const FrameTerms* frames,
+                                                        std::size_t n, const float* position_w, int H, int k0) {
+  constexpr int L = sizeof(V) / sizeof(float);
+  V acc[4][VB];
+  for (int r = 0; r < 4; ++r) std::memcpy(acc[r], bias + k0, sizeof acc[r]);
+  const HiddenTerm *t0 = frames[0].terms, *t1 = frames[1].terms, *t2 = frames[2].terms, *t3 = frames[3].terms;
+  for (std::size_t t = 0; t < n; ++t) {
+    const HiddenTerm* term[4] = {t0 + t, t1 + t, t2 + t, t3 + t};
+    for (int r = 0; r < 4; ++r) {
+      const float* row = term[r]->first + k0;
+      const float share = term[r]->second;
+      for (int v = 0; v < VB; ++v) {
+        V x;
+        std::memcpy(&x, row + L * v, sizeof x);
+        acc[r][v] += share * x;
       }
+    }
+  }
+  for (int r = 0; r < 4; ++r) {
+    const float* q = frames[r].q;
+    float* h = hidden + r * H;
+    for (int v = 0; v < VB; ++v) {
+      V p0, p1, p2;
+      std::memcpy(&p0, position_w + k0 + L * v, sizeof p0);
+      std::memcpy(&p1, position_w + H + k0 + L * v, sizeof p1);
+      std::memcpy(&p2, position_w + 2 * H + k0 + L * v, sizeof p2);
+      const V x = acc[r][v] + q[0] * p0 + q[1] * p1 + q[2] * p2;
+      const V zero = {};
+      const V y = x > zero ? x : zero;
+      std::memcpy(h + k0 + L * v, &y, sizeof y);
     }
   }
 }
 
-#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
-#define THINKHEAD_SW_AVX2 1  // x86 with GCC or Clang: an AVX2 + FMA build beside the baseline
-#else
-#define THINKHEAD_SW_AVX2 0
-#endif
+// Units k0..H-1 of a tile's 4 hidden layers: blocks of 24 units, then of 16, then one at a time.
+__attribute__((always_inline)) inline void hidden_rest(float* hidden, const float* bias, const FrameTerms* frames,
+                                                       const float* position_w, int H, int k0) {
+  const std::size_t n = frames[0].n_terms;
+  for (; k0 + 24 <= H; k0 += 24) hidden_block<3>(hidden, bias, frames, n, position_w, H, k0);
+  for (; k0 + 16 <= H; k0 += 16) hidden_block<2>(hidden, bias, frames, n, position_w, H, k0);
+  for (int r = 0; r < 4; ++r) {
+    const HiddenTerm* terms = frames[r].terms;
+    const float* q = frames[r].q;
+    for (int k = k0; k < H; ++k) {
+      float v = bias[k];
+      for (std::size_t t = 0; t < n; ++t) v += terms[t].second * terms[t].first[k];
+      v = v + q[0] * position_w[k] + q[1] * position_w[H + k] + q[2] * position_w[2 * H + k];
+      hidden[r * H + k] = v > 0.0f ? v : 0.0f;
+    }
+  }
+}
+
+// h (4 x H): the hidden layers of a tile's 4 frames from their bins' phone vectors (each
+// frame's n terms, padded as hidden_block says); the same builds as the output layer.
+__attribute__((always_inline)) inline void hidden_body(float* hidden, const float* bias, const FrameTerms* frames,
+                                                       const float* position_w, int H) {
+  hidden_rest(hidden, bias, frames, position_w, H, 0);
+}
 
 #if THINKHEAD_SW_AVX2
-__attribute__((target("avx2,fma"))) void output_layer_avx2(const float* hidden, std::int64_t n, int H, int op,
-                                                           const float* w, const float* bias, float* y) {
-  output_layer_body(hidden, n, H, op, w, bias, y);
+__attribute__((target("avx2,fma"))) void hidden_avx2(float* hidden, const float* bias, const FrameTerms* frames,
+                                                     const float* position_w, int H) {
+  hidden_body(hidden, bias, frames, position_w, H);
 }
 #endif
-
-void output_layer_baseline(const float* hidden, std::int64_t n, int H, int op, const float* w, const float* bias,
-                           float* y) {
-  output_layer_body(hidden, n, H, op, w, bias, y);
-}
-
-// h (H) = relu(bias + the sum of share x row over the terms + q . position rows): a frame's
-// hidden layer from its bins' phone vectors; the same two builds as the output layer. A block
-// of 64 units at a time in registers over all the terms (each unit's sum in the same order as
-// one pass per term would take, so the values are the same), then the position inputs and
-// the ReLU; the units beyond the last whole block one at a time.
-__attribute__((always_inline)) inline void hidden_body(float* h, const float* bias, const HiddenTerm* terms,
-                                                       std::size_t n_terms, const float* position_w, const float* q,
-                                                       int H) {
-  constexpr int kBlock = 8 * 8;
+#if THINKHEAD_SW_AVX2
+// Zen 4 and other AVX-512 cores: 64 units x 4 frames in 16 of the 32 registers, one 64-byte
+// row load per frame and term instead of two (the same FMAs lane by lane: the same values).
+__attribute__((target("avx512f,avx512vl,avx2,fma"))) void hidden_avx512(float* hidden, const float* bias,
+                                                                        const FrameTerms* frames,
+                                                                        const float* position_w, int H) {
+  const std::size_t n = frames[0].n_terms;
   int k0 = 0;
-  for (; k0 + kBlock <= H; k0 += kBlock) {
-    Lanes acc[8];
-    std::memcpy(acc, bias + k0, sizeof acc);
-    for (std::size_t t = 0; t < n_terms; ++t) {
-      const float* row = terms[t].first + k0;
-      const float share = terms[t].second;
-      for (int v = 0; v < 8; ++v) {
-        Lanes x;
-        std::memcpy(&x, row + 8 * v, sizeof x);
-        acc[v] += share * x;
-      }
-    }
-    for (int v = 0; v < 8; ++v) {
-      Lanes p0, p1, p2;
-      std::memcpy(&p0, position_w + k0 + 8 * v, sizeof p0);
-      std::memcpy(&p1, position_w + H + k0 + 8 * v, sizeof p1);
-      std::memcpy(&p2, position_w + 2 * H + k0 + 8 * v, sizeof p2);
-      const Lanes x = acc[v] + q[0] * p0 + q[1] * p1 + q[2] * p2;
-      const Lanes zero = {};
-      const Lanes y = x > zero ? x : zero;
-      std::memcpy(h + k0 + 8 * v, &y, sizeof y);
-    }
-  }
-  for (int k = k0; k < H; ++k) {
-    float v = bias[k];
-    for (std::size_t t = 0; t < n_terms; ++t) v += terms[t].second * terms[t].first[k];
-    v = v + q[0] * position_w[k] + q[1] * position_w[H + k] + q[2] * position_w[2 * H + k];
-    h[k] = v > 0.0f ? v : 0.0f;
-  }
-}
-#if THINKHEAD_SW_AVX2
-__attribute__((target("avx2,fma"))) void hidden_avx2(float* h, const float* bias, const HiddenTerm* terms,
-                                                     std::size_t n_terms, const float* position_w, const float* q,
-                                                     int H) {
-  hidden_body(h, bias, terms, n_terms, position_w, q, H);
+  for (; k0 + 64 <= H; k0 += 64) hidden_block<4, Lanes16>(hidden, bias, frames, n, position_w, H, k0);
+  if (k0 < H) hidden_rest(hidden, bias, frames, position_w, H, k0);
 }
 #endif
-void hidden_baseline(float* h, const float* bias, const HiddenTerm* terms, std::size_t n_terms, const float* position_w,
-                     const float* q, int H) {
-  hidden_body(h, bias, terms, n_terms, position_w, q, H);
+void hidden_baseline(float* hidden, const float* bias, const FrameTerms* frames, const float* position_w, int H) {
+  hidden_body(hidden, bias, frames, position_w, H);
 }
 
 #if THINKHEAD_SW_AVX2
@@ -155,21 +314,26 @@ bool have_avx2_fma() {
   static const bool ok = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   return ok;
 }
+bool have_avx512() {
+  static const bool ok = have_avx2_fma() && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl");
+  return ok;
+}
 #endif
 
-void hidden(float* h, const float* bias, const HiddenTerm* terms, std::size_t n_terms, const float* position_w,
-            const float* q, int H) {
+void hidden_tile(float* hidden, const float* bias, const FrameTerms* frames, const float* position_w, int H) {
 #if THINKHEAD_SW_AVX2
-  if (have_avx2_fma()) return hidden_avx2(h, bias, terms, n_terms, position_w, q, H);
+  if (have_avx512()) return hidden_avx512(hidden, bias, frames, position_w, H);
+  if (have_avx2_fma()) return hidden_avx2(hidden, bias, frames, position_w, H);
 #endif
-  hidden_baseline(h, bias, terms, n_terms, position_w, q, H);
+  hidden_baseline(hidden, bias, frames, position_w, H);
 }
 
-void output_layer(const float* hidden, std::int64_t n, int H, int op, const float* w, const float* bias, float* y) {
+void output_tile(const float* hidden, int H, int op, const float* w, const float* bias, float* y, int* active) {
 #if THINKHEAD_SW_AVX2
-  if (have_avx2_fma()) return output_layer_avx2(hidden, n, H, op, w, bias, y);
+  if (have_avx512()) return output_tile_avx512(hidden, H, op, w, bias, y, active);
+  if (have_avx2_fma()) return output_tile_avx2(hidden, H, op, w, bias, y, active);
 #endif
-  output_layer_baseline(hidden, n, H, op, w, bias, y);
+  output_tile_baseline(hidden, H, op, w, bias, y, active);
 }
 
 }  // namespace
@@ -259,8 +423,8 @@ void SlidingWindowModel::Check(Span<const std::uint8_t> ids, Span<const double> 
   if (!std::isfinite(bounds[0]) || !std::isfinite(bounds[ids.size()])) bad("bounds must be finite");
 }
 
-void SlidingWindowModel::Hidden(Span<const std::uint8_t> ids, Span<const double> bounds, double t, float* h,
-                                std::vector<std::pair<const float*, float>>& terms) const {
+void SlidingWindowModel::Terms(Span<const std::uint8_t> ids, Span<const double> bounds, double t,
+                               std::vector<std::pair<const float*, float>>& terms, float* q) const {
   const int H = shape_.hidden, J = shape_.n_offsets;
   const std::size_t N = ids.size();
   const double step = shape_.input_step, half = step / 2;
@@ -270,7 +434,9 @@ void SlidingWindowModel::Hidden(Span<const std::uint8_t> ids, Span<const double>
                        static_cast<float>(share));
   };
   const double* b = bounds.data();
-  std::size_t below = 0;  // boundaries <= the bin's start (std::upper_bound's index; the bins' starts increase)
+  // below: the boundaries <= the bin's start (std::upper_bound's index), found for the first
+  // bin and then walked forward (the bins' starts increase).
+  std::size_t below = std::upper_bound(b, b + N + 1, (t + (0 - J / 2) * step) - half) - b;
   for (int j = 0; j < J; ++j) {
     const double a = t + (j - J / 2) * step;
     const double lo = a - half, hi = a + half;
@@ -295,12 +461,9 @@ void SlidingWindowModel::Hidden(Span<const std::uint8_t> ids, Span<const double>
   own = std::min(N - 1, own == 0 ? 0 : own - 1);
   const double dur = b[own + 1] - b[own];
   const double pos = std::clamp((t - b[own]) / dur, 0.0, 1.0);
-  const float q[3] = {static_cast<float>(pos), static_cast<float>(pos * pos), static_cast<float>(std::min(dur, 0.5))};
-  hidden(h, bias1_.data(), terms.data(), terms.size(), position_w_.data(), q, H);
-}
-
-void SlidingWindowModel::OutputLayer(const float* hidden, std::int64_t n, float* y) const {
-  output_layer(hidden, n, shape_.hidden, o_padded_, w2_.data(), bias2_.data(), y);
+  q[0] = static_cast<float>(pos);
+  q[1] = static_cast<float>(pos * pos);
+  q[2] = static_cast<float>(std::min(dur, 0.5));
 }
 
 void SlidingWindowModel::PredictFrames(Span<const std::uint8_t> ids, Span<const double> bounds, double t0,
@@ -311,24 +474,47 @@ void SlidingWindowModel::PredictFrames(Span<const std::uint8_t> ids, Span<const 
   need("out", out.size(), static_cast<std::size_t>(k1 - k0) * K);
   std::fill(out.begin(), out.end(), 0.0f);
   if (k1 == k0) return;
-  // The frames whose output windows reach k0..k1-1: their hidden layers, then their outputs.
+  // The frames whose output windows reach k0..k1-1, kTile at a time: their hidden layers,
+  // their outputs, and those added to the frames they predict (in the order of the frames, as
+  // one pass over all of them would add them).
   const std::int64_t s0 = std::max<std::int64_t>(0, k0 - half), s1 = std::min(n_total, k1 + half);
-  const std::int64_t n = s1 - s0;
-  std::vector<float> hidden(static_cast<std::size_t>(n) * H), y(static_cast<std::size_t>(n) * Op);
-  std::vector<std::pair<const float*, float>> terms;  // one frame's bins, reused
-  terms.reserve(4 * static_cast<std::size_t>(shape_.n_offsets));
-  for (std::int64_t s = s0; s < s1; ++s) {
-    Hidden(ids, bounds, t0 + static_cast<double>(s) / shape_.frame_rate, hidden.data() + (s - s0) * H, terms);
-  }
-  OutputLayer(hidden.data(), n, y.data());
-  for (std::int64_t s = s0; s < s1; ++s) {
-    // Output block j of frame s predicts frame s + j - half.
-    const int j0 = static_cast<int>(std::max<std::int64_t>(0, k0 - s + half));
-    const int j1 = static_cast<int>(std::min<std::int64_t>(2 * half + 1, k1 - s + half));
-    const float* ys = y.data() + (s - s0) * Op;
-    for (int j = j0; j < j1; ++j) {
-      float* dst = out.data() + (s + j - half - k0) * K;
-      for (int k = 0; k < K; ++k) dst[k] += ys[j * K + k];
+  std::vector<float> hidden(static_cast<std::size_t>(kTile) * H, 0.0f), y(static_cast<std::size_t>(kTile) * Op);
+  const std::vector<float> zero_row(H, 0.0f);
+  std::vector<int> active(2 * (static_cast<std::size_t>(H) + 8));  // 2 lists; active_units writes 8 at a time
+  std::vector<std::pair<const float*, float>> terms[kTile];        // each frame's bins, reused
+  for (auto& v : terms) v.reserve(4 * static_cast<std::size_t>(shape_.n_offsets));
+  for (std::int64_t s = s0; s < s1; s += kTile) {
+    const int rows = static_cast<int>(std::min<std::int64_t>(kTile, s1 - s));
+    FrameTerms frames[kTile];
+    std::size_t n_max = 0;
+    for (int r = 0; r < kTile; ++r) {
+      if (r < rows) {
+        Terms(ids, bounds, t0 + static_cast<double>(s + r) / shape_.frame_rate, terms[r], frames[r].q);
+      } else {
+        terms[r].clear();
+        std::fill(frames[r].q, frames[r].q + 3, 0.0f);
+      }
+      n_max = std::max(n_max, terms[r].size());
+    }
+    for (int r = 0; r < kTile; ++r) {
+      terms[r].resize(n_max, {zero_row.data(), 0.0f});  // hidden_block's padding
+      frames[r].terms = terms[r].data();
+      frames[r].n_terms = n_max;
+    }
+    hidden_tile(hidden.data(), bias1_.data(), frames, position_w_.data(), H);
+    // A tile beyond the last frame: its missing frames' units off (not in the union of units).
+    if (rows < kTile) std::fill(hidden.begin() + static_cast<std::ptrdiff_t>(rows) * H, hidden.end(), 0.0f);
+    output_tile(hidden.data(), H, Op, w2_.data(), bias2_.data(), y.data(), active.data());
+    for (int r = 0; r < rows; ++r) {
+      // Output block j of frame s + r predicts frame s + r + j - half.
+      const std::int64_t sr = s + r;
+      const int j0 = static_cast<int>(std::max<std::int64_t>(0, k0 - sr + half));
+      const int j1 = static_cast<int>(std::min<std::int64_t>(2 * half + 1, k1 - sr + half));
+      const float* ys = y.data() + r * Op;
+      for (int j = j0; j < j1; ++j) {
+        float* dst = out.data() + (sr + j - half - k0) * K;
+        for (int k = 0; k < K; ++k) dst[k] += ys[j * K + k];
+      }
     }
   }
   for (std::int64_t t = k0; t < k1; ++t) {
