@@ -256,3 +256,38 @@ def test_the_open_mouth_has_smooth_lip_edges_that_never_cross(rt):
             assert edges.roughness(up) < 0.6 and edges.roughness(low) < 0.75
             assert (up - low).min() > 0.5
     assert seen >= 20
+
+
+BLAS_PROBE = """
+import numpy as np
+from thinkhead_native.face.head import load_head_asset, retarget
+rt = retarget.Retargeter(load_head_asset())
+controls = retarget._blas_thread_controls()
+assert controls, "numpy's OpenBLAS was not found"
+get = controls[0][0]
+before = get()
+seen = []
+bounded = retarget._core.bounded_weights
+def spy(*a):
+    seen.append(get())
+    return bounded(*a)
+retarget._core.bounded_weights = spy
+rt.combined_frames(np.zeros((3, 468, 3)))
+print(before, seen[0], get())
+"""
+
+
+def test_the_retargeting_products_run_on_one_blas_thread_and_leave_the_callers_count(tmp_path):
+    """Without OPENBLAS_NUM_THREADS (a library user), OpenBLAS's threads would take the products
+    and then spin on the CPUs the drawing and ffmpeg need; the call sets one thread and restores
+    the caller's."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    env["OPENBLAS_NUM_THREADS"] = "2"
+    res = subprocess.run([sys.executable, "-c", BLAS_PROBE], capture_output=True, text=True, env=env, timeout=120)
+    assert res.returncode == 0, res.stderr
+    before, during, after = map(int, res.stdout.split())
+    assert (before, during, after) == (2, 1, 2)

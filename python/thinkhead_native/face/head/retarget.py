@@ -70,6 +70,64 @@ REGION_MM = 12.0  # skin within this distance of a correspondence belongs to the
 METHODS = ("weights", "direct", "combined")
 LINEAR_MAPS_VERSION = "1"  # of the cached direct map's layout and making
 
+#: (get, set) of each OpenBLAS thread count in the process; None until first needed.
+_BLAS_THREADS: list | None = None
+
+
+def _blas_thread_controls() -> list:
+    """openblas_get/set_num_threads of every OpenBLAS loaded in this process (numpy's, scipy's),
+    found in /proc/self/maps as threadpoolctl finds them; [] elsewhere or without OpenBLAS."""
+    global _BLAS_THREADS
+    if _BLAS_THREADS is None:
+        import ctypes
+
+        found: list = []
+        try:
+            with open("/proc/self/maps") as f:
+                paths = dict.fromkeys(
+                    ln.split(None, 5)[5].strip() for ln in f if "openblas" in ln.lower() and len(ln.split(None, 5)) == 6
+                )
+        except OSError:
+            paths = {}
+        for path in paths:
+            try:
+                lib = ctypes.CDLL(path)  # already loaded: only its handle
+            except OSError:
+                continue
+            for name in ("openblas", "scipy_openblas"):
+                for suffix in ("", "64_", "_64"):
+                    get = getattr(lib, f"{name}_get_num_threads{suffix}", None)
+                    put = getattr(lib, f"{name}_set_num_threads{suffix}", None)
+                    if get is not None and put is not None:
+                        get.restype, get.argtypes = ctypes.c_int, []
+                        put.restype, put.argtypes = None, [ctypes.c_int]
+                        found.append((get, put))
+                        break
+                else:
+                    continue
+                break
+        _BLAS_THREADS = found
+    return _BLAS_THREADS
+
+
+@contextlib.contextmanager
+def _one_blas_thread():
+    """OpenBLAS on the calling thread alone for the duration: the retargeting's products are
+    small, and OpenBLAS's own threads would spin (sched_yield) after each of them for longer than
+    the product takes, on the CPU the drawing and ffmpeg need (50-90 ms of CPU a video when
+    OPENBLAS_NUM_THREADS is not set). The caller's thread count is restored afterwards."""
+    controls = _blas_thread_controls()
+    old = [get() for get, _ in controls]
+    for (_, put), n in zip(controls, old):
+        if n > 1:
+            put(1)
+    try:
+        yield
+    finally:
+        for (_, put), n in zip(controls, old):
+            if n > 1:
+                put(n)
+
 
 @dataclass
 class Frame:
@@ -364,14 +422,15 @@ class Retargeter:
             raise InputError(f"expected displacements of shape (frames, 468, 3), got {d.shape}")
         gram, upper, pairs, units, direct_rows, has = self._linear_maps()
         f = len(d)
-        rhs = d.reshape(f, -1) @ self.basis - 0.5 * self.l1  # the L1 term, exact for w >= 0
-        w = _core.bounded_weights(gram, rhs, upper, pairs)
-        left = (d - (w @ self.basis.T).reshape(f, -1, 3)).astype(np.float32)
-        moved = (direct_rows @ left.transpose(1, 0, 2).reshape(468, -1)).reshape(-1, f, 3)
-        verts = np.repeat(self.head.vertices[None], f, axis=0)
-        unit_rows, unit_map = units
-        verts[:, unit_rows] += (w.astype(np.float32) @ unit_map).reshape(f, -1, 3)
-        verts[:, has] += moved.transpose(1, 0, 2)
+        with _one_blas_thread():
+            rhs = d.reshape(f, -1) @ self.basis - 0.5 * self.l1  # the L1 term, exact for w >= 0
+            w = _core.bounded_weights(gram, rhs, upper, pairs)
+            left = (d - (w @ self.basis.T).reshape(f, -1, 3)).astype(np.float32)
+            moved = (direct_rows @ left.transpose(1, 0, 2).reshape(468, -1)).reshape(-1, f, 3)
+            verts = np.repeat(self.head.vertices[None], f, axis=0)
+            unit_rows, unit_map = units
+            verts[:, unit_rows] += (w.astype(np.float32) @ unit_map).reshape(f, -1, 3)
+            verts[:, has] += moved.transpose(1, 0, 2)
         return w, verts
 
     def correspondence_motion(self, vertices) -> np.ndarray:
