@@ -126,7 +126,10 @@ class Encoder:
         if threads is not None:
             cmd += ["-threads", str(int(threads))]
         if audio:
-            cmd += ["-c:a", "aac", "-b:a", audio_bitrate]
+            # The fast coder: 10 ms of ffmpeg's CPU for a sentence's sound instead of the default
+            # twoloop's 27 (2.2 s of Festival's 16 kHz mono at 128 kbit/s), the decoded sound as
+            # close to the WAV (SNR 41.1 against 40.5 dB; docs/performance.md).
+            cmd += ["-c:a", "aac", "-aac_coder", "fast", "-b:a", audio_bitrate]
         cmd += ["-movflags", "+faststart", "-f", "mp4", str(self.output)]
         try:
             self.proc = subprocess.Popen(
