@@ -79,7 +79,7 @@ def test_timing_and_audio_to_video(seg_and_wav, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "served by triphones" in err and f"{frames} frames" in err
     line = next(ln for ln in err.splitlines() if ln.startswith("time: "))
-    for stage in ("start-up", "motion", "render", "encode", "other"):
+    for stage in ("start-up", "motion", "life", "render", "encode", "other"):
         assert f"{stage} " in line
     assert "Festival start" not in line  # a timing file: the TTS was never started
 

@@ -256,7 +256,9 @@ class TalkingHead:
         speech.write_wav(wav)
         utt = Utterance(speech.text, speech.timing, motion, speech.samples, speech.rate, wav, seconds)
         utt.words = tuple(speech.words)
+        t1 = time.perf_counter()
         utt.life = self.life(utt)
+        seconds["life"] = time.perf_counter() - t1
         weakref.finalize(utt, _remove_file, wav)  # the folder holds only live utterances' sound
         return utt
 
@@ -328,7 +330,9 @@ class TalkingHead:
             {"motion": time.perf_counter() - t0},
             words=words,
         )
+        t1 = time.perf_counter()
         utt.life = self.life(utt)
+        utt.seconds["life"] = time.perf_counter() - t1
         return utt
 
     def life(self, utt: Utterance, options: LifeOptions | None = None) -> LifeTrack:

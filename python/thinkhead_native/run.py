@@ -350,8 +350,9 @@ STAGE_NAMES = {"tts start": "TTS start", "tts": "synthesis", "alignment": "align
 def time_line(startup: float, seconds: dict, total: float, festival: bool = True) -> str:
     """The summary's stages: start-up (interpreter, imports, database, head, renderer: all
     before the first sentence), the wait for the TTS to start (what set-up did not hide),
-    synthesis, motion, render, encode, ..., and "other" (closing, printing), so that they add
-    up to the total: the wall time since the process started."""
+    synthesis, motion, life (blinks, gaze, head motion), render, encode, ..., and "other"
+    (closing, printing), so that they add up to the total: the wall time since the process
+    started."""
     names = {**STAGE_NAMES, "tts start": "Festival start" if festival else "TTS start"}
     stages = {"start-up": startup, **{names.get(k, k): v for k, v in seconds.items()}}
     stages["other"] = max(total - sum(stages.values()), 0.0)
