@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import os
 import sys
 import time
@@ -302,6 +303,11 @@ def _main(argv, starting, warm=None):
             head.prepare(args.face if output else None, args.size, tts=starting, **video)
         else:
             head.prepare(args.face if output else None, args.size, tts=not (args.timing or args.audio), **video)
+        if _EXITS_AFTER_MAIN:
+            # The start-up's objects (modules, the database, the head) live until the exit:
+            # kept out of the collections from now on, which are back on for the sentence.
+            gc.freeze()
+            gc.enable()
         startup = process_seconds()
         if args.timing:
             utt = head.from_timing(args.timing, args.audio)
@@ -375,6 +381,10 @@ if __name__ == "__main__":
     # and the second core is busy with ffmpeg and llvmpipe (set before main imports numpy).
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     _EXITS_AFTER_MAIN = True
+    # No cyclic garbage collection during the start-up (the imports and the set-up allocate
+    # hundreds of thousands of objects, none of them garbage: 60-odd collections, 10-25 ms
+    # of the start-up); `_main` turns it back on before the sentence.
+    gc.disable()
     code = main()
     # Everything is written, renamed into place and closed by now: leave without the
     # interpreter's teardown of numpy, the GL libraries and the rest (0.1-0.2 s, after the
