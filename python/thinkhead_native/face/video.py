@@ -38,11 +38,13 @@ from ..audio import wav_duration
 from ..errors import InputError, ToolError
 from ..files import atomic_output, find_program, one_line_reason
 
-#: x264's (preset, crf) per encoding. "fast", the default: ultrafast at crf 21, about 40 % of
-#: veryfast's CPU for the head's frames and a closer picture (PSNR 52.6 against 49.2 dB, SSIM
-#: 0.9973 against 0.9967 for 55 frames of the head) in a file about 2.6x as large (about 1.2 Mbit/s
-#: at 640x480); "small": veryfast at crf 18, the former default (docs/performance.md).
-ENCODINGS = {"fast": ("ultrafast", 21), "small": ("veryfast", 18)}
+#: x264's (preset, crf, threads) per encoding. "fast", the default: ultrafast at crf 21, about
+#: 40 % of veryfast's CPU for the head's frames and a closer picture (PSNR 52.6 against 49.2 dB,
+#: SSIM 0.9973 against 0.9967 for 55 frames of the head) in a file about 2.6x as large (about 1.2
+#: Mbit/s at 640x480), on one encoding thread (about 1 ms a frame, well within the drawing's
+#: pace; x264's frame threads cost 8-10 ms more of CPU a sentence and shortened nothing);
+#: "small": veryfast at crf 18, the former default, x264's own threads (docs/performance.md).
+ENCODINGS = {"fast": ("ultrafast", 21, 1), "small": ("veryfast", 18, None)}
 DEFAULT_ENCODING = "fast"
 
 
@@ -107,7 +109,7 @@ class Encoder:
             tune=tune,
             audio_bitrate=audio_bitrate,
         )
-        rate, preset, crf = self.key[2], self.key[4], self.key[5]
+        rate, preset, crf, threads = self.key[2], self.key[4], self.key[5], self.key[6]
         exe = find_program("ffmpeg", "ffmpeg", "needed to encode the video")
         self._dir = Path(tempfile.mkdtemp(prefix="thinkhead-video-"))
         self.output = self._dir / "video.mp4"
@@ -390,6 +392,8 @@ def encoder_key(width, height, fps, audio: bool, **settings) -> tuple:
     preset = settings.get("preset") or ENCODINGS[encoding][0]
     crf = settings.get("crf")
     crf = ENCODINGS[encoding][1] if crf is None else int(crf)
+    threads = settings.get("threads")
+    threads = ENCODINGS[encoding][2] if threads is None else int(threads)
     rate = _rate(float(fps))
     return (
         int(width),
@@ -398,7 +402,7 @@ def encoder_key(width, height, fps, audio: bool, **settings) -> tuple:
         bool(audio),
         preset,
         crf,
-        settings.get("threads"),
+        threads,
         settings.get("tune"),
         settings.get("audio_bitrate", "128k"),
     )
