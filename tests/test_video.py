@@ -358,3 +358,30 @@ def test_an_unused_encoder_is_killed_with_its_folder():
     enc.kill()
     enc.kill()  # idempotent
     assert proc.poll() is not None and not folder.exists() and not enc.alive
+
+
+def test_the_writer_returns_once_ffmpeg_reports_the_file_written(tmp_path):
+    """close() takes ffmpeg's last progress report (after the MP4's trailer) for its success when
+    ffmpeg logged no error, and leaves the process to exit on its own: the file is whole by then,
+    and the process ends with status 0."""
+    out = tmp_path / "v.mp4"
+    vw = video.VideoWriter(out, 64, 48, fps=25)
+    proc = vw._proc
+    for i in range(12):
+        vw.write(frame(i))
+    vw.close()
+    assert len(decoded(out)) == 12 and leftovers(tmp_path) == ["v.mp4"]
+    assert proc.wait(timeout=30) == 0
+
+
+def test_an_ffmpeg_gone_before_its_last_report_is_a_failure(tmp_path):
+    """No "progress=end" (ffmpeg killed after the last frame): close() waits for the exit status
+    and fails, leaving no file."""
+    out = tmp_path / "v.mp4"
+    with pytest.raises(ToolError, match=r"ffmpeg failed \(exit -9\)"):
+        with video.VideoWriter(out, 64, 48, fps=25) as vw:
+            for i in range(5):
+                vw.write(frame(i))
+            vw._proc.kill()
+            vw._proc.wait()
+    assert leftovers(tmp_path) == []

@@ -115,7 +115,14 @@ class Encoder:
         self.output = self._dir / "video.mp4"
         self.log = tempfile.TemporaryFile()
         self._audio_fd: int | None = None
+        self._progress = None  # ffmpeg's -progress report: "progress=end" once the MP4 is written
+        # -progress: the last report comes after the MP4's trailer is written and the file
+        # closed, before ffmpeg's own clean-up and exit (10-15 ms: freeing, the destructors of
+        # its 200-odd libraries, the kernel unmapping them), which `finish` then need not wait
+        # for. A huge -stats_period: no other report than the first and the last.
+        progress_r, progress_w = os.pipe()
         cmd = [exe, "-hide_banner", "-nostats", "-loglevel", "error", "-y"]
+        cmd += ["-progress", f"pipe:{progress_w}", "-stats_period", "100000"]
         cmd += ["-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{int(width)}x{int(height)}"]
         cmd += ["-framerate", f"{rate[0]}/{rate[1]}", "-i", "pipe:0"]
         read_fd = None
@@ -139,14 +146,17 @@ class Encoder:
                 stdin=subprocess.PIPE,
                 stdout=subprocess.DEVNULL,
                 stderr=self.log,
-                pass_fds=() if read_fd is None else (read_fd,),
+                pass_fds=(progress_w,) if read_fd is None else (read_fd, progress_w),
             )
         except OSError as exc:
+            os.close(progress_r)
             self.kill()
             raise ToolError(f"cannot start ffmpeg: {exc}") from None
         finally:
+            os.close(progress_w)
             if read_fd is not None:
                 os.close(read_fd)
+        self._progress = os.fdopen(progress_r, "rb")
         # Pipes of a few frames instead of 64 KiB: fewer wake-ups of ffmpeg per frame.
         assert self.proc.stdin is not None  # started with stdin=PIPE
         for fd in (self.proc.stdin.fileno(), self._audio_fd):
@@ -178,9 +188,40 @@ class Encoder:
 
         threading.Thread(target=copy, name="video-audio", daemon=True).start()
 
+    def finish(self) -> int:
+        """After the frames' pipe is closed: ffmpeg's exit status, 0 as soon as it reports the
+        MP4 written (its last progress report) with nothing on its error log, without waiting
+        for the process to be gone (it is reaped on a thread); otherwise the exit status it
+        ends with (an error, a crash)."""
+        done = False
+        progress, self._progress = self._progress, None
+        if progress is not None:
+            with progress:
+                for line in progress:
+                    if line.strip() == b"progress=end":
+                        done = True
+                        break
+        with contextlib.suppress(OSError, ValueError):
+            if done and os.fstat(self.log.fileno()).st_size == 0:
+                threading.Thread(target=self.proc.wait, name="ffmpeg-reaper", daemon=True).start()
+                return 0
+        return self.proc.wait()
+
+    def release(self) -> None:
+        """After `finish` gave 0 and the MP4 was moved away: remove the folder, close the log,
+        leave the process to end by itself (it has written everything)."""
+        self._released = True
+        with contextlib.suppress(Exception):
+            self.log.close()
+        shutil.rmtree(self._dir, ignore_errors=True)
+
     def kill(self) -> None:
         """Stop ffmpeg (if running) and remove its folder; idempotent."""
-        proc = getattr(self, "proc", None)
+        if self._progress is not None:
+            with contextlib.suppress(OSError):
+                self._progress.close()
+            self._progress = None
+        proc = None if getattr(self, "_released", False) else getattr(self, "proc", None)
         if proc is not None:
             if proc.poll() is None:
                 proc.kill()
@@ -328,17 +369,17 @@ class VideoWriter:
             self._proc.stdin.close()
         except (BrokenPipeError, OSError):
             pass
-        rc = self._proc.wait()
-        if rc != 0:
-            self._fail(ToolError(f"ffmpeg failed (exit {rc}) writing {self.path}: {self._stderr_tail()}"))
         encoder = self._encoder
         assert encoder is not None  # an open writer has its encoder
+        rc = encoder.finish()
+        if rc != 0:
+            self._fail(ToolError(f"ffmpeg failed (exit {rc}) writing {self.path}: {self._stderr_tail()}"))
         try:
             shutil.move(encoder.output, self._tmp)  # a rename on the same file system
         except OSError as exc:
             self._fail(OSError(exc.errno, exc.strerror or str(exc), str(self.path)))
         self._open = False
-        encoder.kill()  # its folder
+        encoder.release()  # its folder
         atomic, self._atomic = self._atomic, None
         assert atomic is not None  # an open writer has its temporary file
         atomic.__exit__(None, None, None)  # rename onto the real name
