@@ -6,7 +6,9 @@ current checkout against the Python of an older commit (with this checkout's C++
     .venv/bin/python bench/cold_pair.py /tmp/old/python [--rounds 4]
 
 Each round runs the old and the new command once per face; the median and best wall time of
-each are printed, with the median run's summary line. With --imports N: instead, the CPU time (user + system) of
+each are printed, with the median run's summary line, and the median CPU time of the command
+and all its descendants (this script is their subreaper: the ffmpeg and the Festival that the
+command leaves to end after its exit are counted too). With --imports N: instead, the CPU time (user + system) of
 importing what the command imports (run, head, video), old and new in turns, N times each:
 less sensitive to a busy machine than wall time. With --warm N: the warm path (one process per
 tree and round, the head set up and warmed, then say + write_video of TEXT, best of 4 per face,
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -33,12 +36,35 @@ OLD = (
 )
 
 
+def become_subreaper() -> bool:
+    """Make this process the reaper of its orphaned descendants (Linux's PR_SET_CHILD_SUBREAPER):
+    the command leaves ffmpeg to finish its exit and Festival to be reaped after it is gone, so
+    their CPU would otherwise be counted by no one."""
+    try:
+        import ctypes
+
+        return ctypes.CDLL(None, use_errno=True).prctl(36, 1, 0, 0, 0) == 0  # PR_SET_CHILD_SUBREAPER
+    except (OSError, AttributeError):
+        return False
+
+
+def reap_orphans() -> None:
+    """Wait for every descendant left behind (reparented here as the subreaper)."""
+    while True:
+        try:
+            os.waitpid(-1, 0)
+        except ChildProcessError:
+            return
+
+
 def wall(cmd) -> tuple[float, str, float]:
-    """(wall seconds, the summary line, CPU seconds of the command and the children it waited for)."""
+    """(wall seconds, the summary line, CPU seconds of the command and all its descendants,
+    those it left behind included: they are reaped here after the wall time is taken)."""
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     res = subprocess.run(cmd, capture_output=True, text=True)
     seconds = time.perf_counter() - t0
+    reap_orphans()
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if res.returncode != 0:
         raise SystemExit(res.stderr)
@@ -128,6 +154,7 @@ def main() -> None:
     if args.imports:
         imports(args.old, args.imports)
         return
+    become_subreaper()
     runs: dict = {}
     for _ in range(args.rounds):
         for face in ("head", "mask"):
