@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import ctypes  # imported by numpy already
 import hashlib
 import json
 import sys
@@ -79,8 +80,6 @@ def _blas_thread_controls() -> list:
     found in /proc/self/maps as threadpoolctl finds them; [] elsewhere or without OpenBLAS."""
     global _BLAS_THREADS
     if _BLAS_THREADS is None:
-        import ctypes
-
         found: list = []
         try:
             with open("/proc/self/maps") as f:
