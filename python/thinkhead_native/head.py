@@ -206,10 +206,12 @@ class TalkingHead:
         encoding: str = DEFAULT_ENCODING,
     ) -> None:
         """Do the one-time set-up now, the pieces side by side: the TTS process starts in the
-        background (Festival's start is mostly its own process loading the voice) and so does
-        the ffmpeg of the first video (at `size`, `fps`, `encoding`, with sound), while this
-        thread loads the head and sets up the renderer for `face` at `size` (None: no
-        renderer, no ffmpeg). Errors of the TTS start are raised at its first use, as without
+        background (Festival's start is mostly its own process loading the voice) while this
+        thread loads the head and sets up the renderer for `face` at `size` (None: no renderer,
+        no ffmpeg); then the ffmpeg of the first video (at `size`, `fps`, `encoding`, with
+        sound) is started, to load its libraries (50-60 ms of CPU) while the first sentence is
+        synthesised and its motion made, when the second CPU has little else to do, instead of
+        beside the set-up, which keeps both busy. Errors of the TTS start are raised at its first use, as without
         `prepare`; tts=False leaves the TTS alone (timing files, recordings); a Future (of an
         engine for this head's voice, started by the caller even earlier) is adopted as the
         starting TTS."""
@@ -218,12 +220,11 @@ class TalkingHead:
         elif tts is True and self._tts is None and self._tts_starting is None:
             self._tts_starting = self._pool().submit(self._make_tts)
         if face is not None:
-            self._start_encoder(size, fps, True, encoding)
-        if face is not None:
             if check_face(face) == "head":
                 self.head_renderer(size, backend)
             else:
                 self.renderer(size, backend)
+            self._start_encoder(size, fps, True, encoding)
 
     @_serialised
     def _start_encoder(self, size, fps: float, audio: bool, encoding: str) -> None:
