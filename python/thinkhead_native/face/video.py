@@ -6,7 +6,9 @@
 
 Frame i is shown from i / fps seconds: the first frame at time 0, the audio from time 0 too.
 The output is written under a temporary name beside `path` and renamed onto it only when
-ffmpeg succeeds, so an error or an interruption leaves no partial file.
+ffmpeg succeeds, so an error or an interruption leaves no partial file. Success: ffmpeg's last
+progress report (after the MP4's trailer) with nothing on its error log, or else its exit
+status 0; ffmpeg's own clean-up and exit are not waited for (`Encoder.finish`).
 
 Frames go down the pipe as I420 (yuv420p), converted from RGB in C++ (`_render.rgb_to_i420`,
 BT.601 limited range as ffmpeg's own rgb24 to yuv420p conversion, the GIL released) on the
