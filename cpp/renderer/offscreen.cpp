@@ -133,6 +133,12 @@ void Framebuffers::release(const gl::Table& gl) {
   gl.DeleteRenderbuffers(4, rbs);
 }
 
+// Compiled for the baseline x86-64 and for x86-64-v2 and v3 (SSSE3's byte shuffles undo the
+// RGB interleave; AVX2), chosen at load time: about 0.6 -> 0.4 ms of CPU a 640x480 frame, the
+// same bytes (docs/performance.md).
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((target_clones("default", "arch=x86-64-v2", "arch=x86-64-v3")))
+#endif
 void rgb_to_i420(const std::uint8_t* rgb, int w, int h, std::uint8_t* out) {
   // 0.299, 0.587, 0.114 times 219/255; the chroma rows times 224/255; all times 65536.
   constexpr std::int32_t YR = 16829, YG = 33039, YB = 6416;
