@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import os
 import sys
 import time
@@ -304,6 +305,11 @@ def _main(argv, starting, warm=None):
             head.prepare(args.face if output else None, args.size, tts=starting, **video)
         else:
             head.prepare(args.face if output else None, args.size, tts=not (args.timing or args.audio), **video)
+        if _EXITS_AFTER_MAIN:
+            # The start-up's objects (modules, the database, the head) live until the exit:
+            # kept out of the collections from now on, which are back on for the sentence.
+            gc.freeze()
+            gc.enable()
         startup = process_seconds()
         if args.timing:
             utt = head.from_timing(args.timing, args.audio)
@@ -352,8 +358,9 @@ STAGE_NAMES = {"tts start": "TTS start", "tts": "synthesis", "alignment": "align
 def time_line(startup: float, seconds: dict, total: float, festival: bool = True) -> str:
     """The summary's stages: start-up (interpreter, imports, database, head, renderer: all
     before the first sentence), the wait for the TTS to start (what set-up did not hide),
-    synthesis, motion, render, encode, ..., and "other" (closing, printing), so that they add
-    up to the total: the wall time since the process started."""
+    synthesis, motion, life (blinks, gaze, head motion), render, encode, ..., and "other"
+    (closing, printing), so that they add up to the total: the wall time since the process
+    started."""
     names = {**STAGE_NAMES, "tts start": "Festival start" if festival else "TTS start"}
     stages = {"start-up": startup, **{names.get(k, k): v for k, v in seconds.items()}}
     stages["other"] = max(total - sum(stages.values()), 0.0)
@@ -376,6 +383,10 @@ if __name__ == "__main__":
     # and the second core is busy with ffmpeg and llvmpipe (set before main imports numpy).
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     _EXITS_AFTER_MAIN = True
+    # No cyclic garbage collection during the start-up (the imports and the set-up allocate
+    # hundreds of thousands of objects, none of them garbage: 60-odd collections, 10-25 ms
+    # of the start-up); `_main` turns it back on before the sentence.
+    gc.disable()
     code = main()
     # Everything is written, renamed into place and closed by now: leave without the
     # interpreter's teardown of numpy, the GL libraries and the rest (0.1-0.2 s, after the

@@ -6,7 +6,9 @@
 
 Frame i is shown from i / fps seconds: the first frame at time 0, the audio from time 0 too.
 The output is written under a temporary name beside `path` and renamed onto it only when
-ffmpeg succeeds, so an error or an interruption leaves no partial file.
+ffmpeg succeeds, so an error or an interruption leaves no partial file. Success: ffmpeg's last
+progress report (after the MP4's trailer) with nothing on its error log, or else its exit
+status 0; ffmpeg's own clean-up and exit are not waited for (`Encoder.finish`).
 
 Frames go down the pipe as I420 (yuv420p), converted from RGB in C++ (`_render.rgb_to_i420`,
 BT.601 limited range as ffmpeg's own rgb24 to yuv420p conversion, the GIL released) on the
@@ -38,11 +40,13 @@ from ..audio import wav_duration
 from ..errors import InputError, ToolError
 from ..files import atomic_output, find_program, one_line_reason
 
-#: x264's (preset, crf) per encoding. "fast", the default: ultrafast at crf 21, about 40 % of
-#: veryfast's CPU for the head's frames and a closer picture (PSNR 52.6 against 49.2 dB, SSIM
-#: 0.9973 against 0.9967 for 55 frames of the head) in a file about 2.6x as large (about 1.2 Mbit/s
-#: at 640x480); "small": veryfast at crf 18, the former default (docs/performance.md).
-ENCODINGS = {"fast": ("ultrafast", 21), "small": ("veryfast", 18)}
+#: x264's (preset, crf, threads) per encoding. "fast", the default: ultrafast at crf 21, about
+#: 40 % of veryfast's CPU for the head's frames and a closer picture (PSNR 52.6 against 49.2 dB,
+#: SSIM 0.9973 against 0.9967 for 55 frames of the head) in a file about 2.6x as large (about 1.2
+#: Mbit/s at 640x480), on one encoding thread (about 1 ms a frame, well within the drawing's
+#: pace; x264's frame threads cost 8-10 ms more of CPU a sentence and shortened nothing);
+#: "small": veryfast at crf 18, the former default, x264's own threads (docs/performance.md).
+ENCODINGS = {"fast": ("ultrafast", 21, 1), "small": ("veryfast", 18, None)}
 DEFAULT_ENCODING = "fast"
 
 
@@ -107,13 +111,20 @@ class Encoder:
             tune=tune,
             audio_bitrate=audio_bitrate,
         )
-        rate, preset, crf = self.key[2], self.key[4], self.key[5]
+        rate, preset, crf, threads = self.key[2], self.key[4], self.key[5], self.key[6]
         exe = find_program("ffmpeg", "ffmpeg", "needed to encode the video")
         self._dir = Path(tempfile.mkdtemp(prefix="thinkhead-video-"))
         self.output = self._dir / "video.mp4"
         self.log = tempfile.TemporaryFile()
         self._audio_fd: int | None = None
+        self._progress = None  # ffmpeg's -progress report: "progress=end" once the MP4 is written
+        # -progress: the last report comes after the MP4's trailer is written and the file
+        # closed, before ffmpeg's own clean-up and exit (10-15 ms: freeing, the destructors of
+        # its 200-odd libraries, the kernel unmapping them), which `finish` then need not wait
+        # for. A huge -stats_period: no other report than the first and the last.
+        progress_r, progress_w = os.pipe()
         cmd = [exe, "-hide_banner", "-nostats", "-loglevel", "error", "-y"]
+        cmd += ["-progress", f"pipe:{progress_w}", "-stats_period", "100000"]
         cmd += ["-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{int(width)}x{int(height)}"]
         cmd += ["-framerate", f"{rate[0]}/{rate[1]}", "-i", "pipe:0"]
         read_fd = None
@@ -126,7 +137,10 @@ class Encoder:
         if threads is not None:
             cmd += ["-threads", str(int(threads))]
         if audio:
-            cmd += ["-c:a", "aac", "-b:a", audio_bitrate]
+            # The fast coder: 10 ms of ffmpeg's CPU for a sentence's sound instead of the default
+            # twoloop's 27 (2.2 s of Festival's 16 kHz mono at 128 kbit/s), the decoded sound as
+            # close to the WAV (SNR 41.1 against 40.5 dB; docs/performance.md).
+            cmd += ["-c:a", "aac", "-aac_coder", "fast", "-b:a", audio_bitrate]
         cmd += ["-movflags", "+faststart", "-f", "mp4", str(self.output)]
         try:
             self.proc = subprocess.Popen(
@@ -134,14 +148,17 @@ class Encoder:
                 stdin=subprocess.PIPE,
                 stdout=subprocess.DEVNULL,
                 stderr=self.log,
-                pass_fds=() if read_fd is None else (read_fd,),
+                pass_fds=(progress_w,) if read_fd is None else (read_fd, progress_w),
             )
         except OSError as exc:
+            os.close(progress_r)
             self.kill()
             raise ToolError(f"cannot start ffmpeg: {exc}") from None
         finally:
+            os.close(progress_w)
             if read_fd is not None:
                 os.close(read_fd)
+        self._progress = os.fdopen(progress_r, "rb")
         # Pipes of a few frames instead of 64 KiB: fewer wake-ups of ffmpeg per frame.
         assert self.proc.stdin is not None  # started with stdin=PIPE
         for fd in (self.proc.stdin.fileno(), self._audio_fd):
@@ -173,9 +190,40 @@ class Encoder:
 
         threading.Thread(target=copy, name="video-audio", daemon=True).start()
 
+    def finish(self) -> int:
+        """After the frames' pipe is closed: ffmpeg's exit status, 0 as soon as it reports the
+        MP4 written (its last progress report) with nothing on its error log, without waiting
+        for the process to be gone (it is reaped on a thread); otherwise the exit status it
+        ends with (an error, a crash)."""
+        done = False
+        progress, self._progress = self._progress, None
+        if progress is not None:
+            with progress:
+                for line in progress:
+                    if line.strip() == b"progress=end":
+                        done = True
+                        break
+        with contextlib.suppress(OSError, ValueError):
+            if done and os.fstat(self.log.fileno()).st_size == 0:
+                threading.Thread(target=self.proc.wait, name="ffmpeg-reaper", daemon=True).start()
+                return 0
+        return self.proc.wait()
+
+    def release(self) -> None:
+        """After `finish` gave 0 and the MP4 was moved away: remove the folder, close the log,
+        leave the process to end by itself (it has written everything)."""
+        self._released = True
+        with contextlib.suppress(Exception):
+            self.log.close()
+        shutil.rmtree(self._dir, ignore_errors=True)
+
     def kill(self) -> None:
         """Stop ffmpeg (if running) and remove its folder; idempotent."""
-        proc = getattr(self, "proc", None)
+        if self._progress is not None:
+            with contextlib.suppress(OSError):
+                self._progress.close()
+            self._progress = None
+        proc = None if getattr(self, "_released", False) else getattr(self, "proc", None)
         if proc is not None:
             if proc.poll() is None:
                 proc.kill()
@@ -323,17 +371,17 @@ class VideoWriter:
             self._proc.stdin.close()
         except (BrokenPipeError, OSError):
             pass
-        rc = self._proc.wait()
-        if rc != 0:
-            self._fail(ToolError(f"ffmpeg failed (exit {rc}) writing {self.path}: {self._stderr_tail()}"))
         encoder = self._encoder
         assert encoder is not None  # an open writer has its encoder
+        rc = encoder.finish()
+        if rc != 0:
+            self._fail(ToolError(f"ffmpeg failed (exit {rc}) writing {self.path}: {self._stderr_tail()}"))
         try:
             shutil.move(encoder.output, self._tmp)  # a rename on the same file system
         except OSError as exc:
             self._fail(OSError(exc.errno, exc.strerror or str(exc), str(self.path)))
         self._open = False
-        encoder.kill()  # its folder
+        encoder.release()  # its folder
         atomic, self._atomic = self._atomic, None
         assert atomic is not None  # an open writer has its temporary file
         atomic.__exit__(None, None, None)  # rename onto the real name
@@ -387,6 +435,8 @@ def encoder_key(width, height, fps, audio: bool, **settings) -> tuple:
     preset = settings.get("preset") or ENCODINGS[encoding][0]
     crf = settings.get("crf")
     crf = ENCODINGS[encoding][1] if crf is None else int(crf)
+    threads = settings.get("threads")
+    threads = ENCODINGS[encoding][2] if threads is None else int(threads)
     rate = _rate(float(fps))
     return (
         int(width),
@@ -395,7 +445,7 @@ def encoder_key(width, height, fps, audio: bool, **settings) -> tuple:
         bool(audio),
         preset,
         crf,
-        settings.get("threads"),
+        threads,
         settings.get("tune"),
         settings.get("audio_bitrate", "128k"),
     )
