@@ -62,7 +62,7 @@ def cached_arrays(
     import numpy as np
 
     try:
-        with open(path, "rb") as f, np.load(f) as z:  # our handle: np.load leaks its own on a bad zip
+        with open(path, "rb") as src, np.load(src) as z:  # our handle: np.load leaks its own on a bad zip
             arrays = {k: z[k] for k in z.files}
         if valid(arrays):
             return arrays
@@ -72,6 +72,6 @@ def cached_arrays(
     arrays = build()
     with contextlib.suppress(OSError):
         path.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_output(path, suffix=".npz") as tmp, open(tmp, "wb") as f:
-            np.savez(f, **arrays)
+        with atomic_output(path, suffix=".npz") as tmp, open(tmp, "wb") as out:
+            np.savez(out, **arrays)
     return arrays

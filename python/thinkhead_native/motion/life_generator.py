@@ -25,6 +25,7 @@ Everything is deterministic for a given seed.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -303,13 +304,35 @@ def gaze_track(phone_seq, times: np.ndarray, duration: float, rngs, target=None)
 
 
 # -- head motion ----------------------------------------------------------------------------------------
+class _CentredPoses(Sequence):
+    """Each sentence's recorded pose about its own median, computed when first asked for: a
+    command uses one or two of the database's 900 sentences, and the medians of all of them
+    cost 40-70 ms of its start-up."""
+
+    def __init__(self, pose: np.ndarray, starts: np.ndarray, stops: np.ndarray):
+        self._pose, self._starts, self._stops = pose, starts, stops
+        self._done: dict[int, np.ndarray] = {}
+
+    def __len__(self) -> int:
+        return len(self._starts)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        k = range(len(self))[k]  # negative indices; IndexError past the end
+        if k not in self._done:
+            p = np.asarray(self._pose[self._starts[k] : self._stops[k]], np.float64)
+            self._done[k] = p - np.median(p, axis=0)
+        return self._done[k]
+
+
 @dataclass
 class PoseSource:
     """Recorded head pose of a database's sentences, ready for selection: per sentence its
     pose (F, 6) at `rate` about the sentence's median, its speech onset and end (s)."""
 
     rate: float
-    poses: list[np.ndarray]
+    poses: Sequence[np.ndarray]
     onsets: np.ndarray
     ends: np.ndarray
     ids: list[str]
@@ -321,24 +344,22 @@ class PoseSource:
                 f"{db.path}: the database has no head pose section (built before it): "
                 "rebuild it with build_db, or turn head motion off"
             )
-        skip = set(exclude)
-        poses, onsets, ends, ids = [], [], [], []
+        # Each sentence's first and last speech phone, all sentences at once.
         sil = phoneset.PHONE_ID[phoneset.SIL]
-        for s, sid in enumerate(db.sentence_ids):
-            if sid in skip:
-                continue
-            p = np.asarray(db.pose[db.src_offsets[s] : db.src_offsets[s + 1]], np.float64)
-            a, b = int(db.phone_offsets[s]), int(db.phone_offsets[s + 1])
-            speech = np.flatnonzero(db.phone_id[a:b] != sil)
-            if len(speech) == 0 or len(p) < 3:
-                continue
-            poses.append(p - np.median(p, axis=0))
-            onsets.append(float(db.phone_start[a + speech[0]]))
-            ends.append(float(db.phone_end[a + speech[-1]]))
-            ids.append(sid)
-        if not poses:
+        speech = np.flatnonzero(np.asarray(db.phone_id) != sil)
+        po = np.asarray(db.phone_offsets, np.int64)
+        first = np.searchsorted(speech, po[:-1])
+        last = np.searchsorted(speech, po[1:]) - 1
+        so = np.asarray(db.src_offsets, np.int64)
+        skip = set(exclude)
+        keep = (first <= last) & (np.diff(so) >= 3) & np.array([sid not in skip for sid in db.sentence_ids], bool)
+        if not keep.any():
             raise InputError(f"{db.path}: no sentence with speech and head pose to take motion from")
-        return cls(float(db.source_rate), poses, np.asarray(onsets), np.asarray(ends), ids)
+        onsets = np.asarray(db.phone_start, np.float64)[speech[first[keep]]]
+        ends = np.asarray(db.phone_end, np.float64)[speech[last[keep]]]
+        poses = _CentredPoses(db.pose, so[:-1][keep], so[1:][keep])
+        ids = [sid for sid, k in zip(db.sentence_ids, keep, strict=True) if k]
+        return cls(float(db.source_rate), poses, onsets, ends, ids)
 
     def at(self, k: int, t: np.ndarray) -> np.ndarray:
         """Sentence k's pose (len(t), 6) at source times t (s), held beyond its ends."""

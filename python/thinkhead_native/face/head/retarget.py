@@ -19,6 +19,7 @@ by the same amounts.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import ctypes  # imported by numpy already
 import hashlib
