@@ -1,6 +1,7 @@
 import atexit
 import importlib.util
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -39,12 +40,16 @@ def have(tool: str) -> bool:
     return shutil.which(tool) is not None
 
 
+FIRST_RUN_NOTICE = re.compile(r"thinkhead-native: .+ \(once; kept in .+\)")
+
+
 def one_line(r, code, *must):
     """The command `r` (a CompletedProcess) failed with exit `code` and one line `error: ...`,
     no traceback, that holds every string in `must`; that line."""
     assert r.returncode == code, (r.returncode, r.stderr[-2000:])
     assert "Traceback" not in r.stderr, r.stderr[-3000:]
-    lines = r.stderr.strip().splitlines()
+    # A first run's notices of one-time work (cache.cached_arrays) may come before the error.
+    lines = [ln for ln in r.stderr.strip().splitlines() if not FIRST_RUN_NOTICE.fullmatch(ln)]
     assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr[-3000:]
     for m in must:
         assert m in lines[0], (m, lines[0])

@@ -15,10 +15,11 @@ import subprocess
 import sys
 import wave
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from conftest import have, needs_tracking
+from conftest import have, needs_tracking, one_line
 
 PY = sys.executable
 SHIPPED_DB = Path(__file__).resolve().parents[1] / "python" / "thinkhead_native" / "data" / "grid-s1.thdb"
@@ -63,15 +64,9 @@ def leftovers(d: Path, keep=()):
 
 
 def assert_one_line_error(r, *must, code=1):
+    """conftest.one_line for a command run with bytes output."""
     err = r.stderr.decode(errors="replace")
-    assert r.returncode == code, (r.returncode, err[-2000:])
-    assert "Traceback" not in err, err[-3000:]
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err[-3000:]
-    assert lines[0].startswith("error: ")
-    for m in must:
-        assert m in lines[0], (m, lines[0])
-    return lines[0]
+    return one_line(SimpleNamespace(returncode=r.returncode, stderr=err), code, *must)
 
 
 # ------------------------------------------------------------------------------ timing files

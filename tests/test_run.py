@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import have
+from conftest import have, one_line
 
 from thinkhead_native.run import main
 
@@ -155,8 +155,7 @@ def test_bad_timing_file_leaves_no_video(tmp_path, seg_and_wav):
         timeout=120,
     )
     assert r.returncode == 1  # a runtime error (the file is bad, the command line is not)
-    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
-    assert "bad.seg" in r.stderr
+    assert "bad.seg" in one_line(r, 1)
     assert not out.exists() and list(tmp_path.glob("*.mp4*")) == []
 
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import gc
+import logging
 import os
 import sys
 import time
@@ -283,6 +284,8 @@ def _main(argv, starting, warm=None):
     exports = {EXPORT_KIND.get(k, k): v for k, v in chosen.items() if v}
     output = args.output or (None if (exports or args.window) else "thinkhead.mp4")
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
+    if args.quiet:  # the notices of a first run's one-time work (cache.cached_arrays) too
+        logging.getLogger("thinkhead_native").setLevel(logging.ERROR)
 
     _check_files(args, output, exports)
     # The description is read before anything is written (a bad one must not leave a video).
