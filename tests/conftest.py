@@ -80,6 +80,16 @@ def head():
     return load_head_asset()
 
 
+@pytest.fixture(scope="module")
+def renderer(head, request):
+    """The shipped head's video renderer (face.head.renderer.HeadRenderer, its defaults) at the
+    test module's W x H."""
+    from thinkhead_native.face.head.renderer import HeadRenderer
+
+    with HeadRenderer(head, request.module.W, request.module.H) as r:
+        yield r
+
+
 def render_with_hidden(renderer, name: str, vertices):
     """A HeadRenderer's frame with its mesh `name` hidden (then shown again)."""
     from thinkhead_native.face.head.renderer import PARTS

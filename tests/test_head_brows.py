@@ -4,15 +4,8 @@ import numpy as np
 import pytest
 
 from thinkhead_native.face.head.build_asset import BROW_LINE
-from thinkhead_native.face.head.renderer import HeadRenderer
 
 W, H = 640, 480
-
-
-@pytest.fixture(scope="module")
-def renderer(head):
-    with HeadRenderer(head, W, H) as r:
-        yield r
 
 
 def _on_skin(head, x, y):

@@ -15,12 +15,6 @@ W, H = 640, 480
 LUMA = np.array([0.299, 0.587, 0.114])
 
 
-@pytest.fixture(scope="module")
-def renderer(head):
-    with HeadRenderer(head, W, H) as r:
-        yield r
-
-
 def _view_depth(renderer, points):
     p = np.c_[np.asarray(points, np.float64), np.ones(len(points))]
     return -(p @ renderer.view.T)[:, 2]

@@ -16,12 +16,6 @@ W, H = 320, 240
 
 
 @pytest.fixture(scope="module")
-def renderer(head):
-    with HeadRenderer(head, W, H) as r:
-        yield r
-
-
-@pytest.fixture(scope="module")
 def opened(head):
     return head.deform({"jawOpen": 0.7})
 

@@ -13,12 +13,6 @@ from thinkhead_native.motion.database import MotionDatabase
 W, H = 640, 480
 
 
-@pytest.fixture(scope="module")
-def video(head):
-    with HeadRenderer(head, W, H) as r:
-        yield r
-
-
 def _both(r, v, phone=None, pose=None):
     """The frame as drawn (the hidden skin left out where the view allows) and with every skin
     triangle drawn, at the same pose."""
@@ -31,31 +25,32 @@ def _both(r, v, phone=None, pose=None):
         r.set_pose(None)
 
 
-def test_a_good_share_of_the_skin_is_never_seen_and_left_out(video):
-    assert video.lod_px and 0.6 * len(video.skin_triangles) < video.n_skin_seen < 0.95 * len(video.skin_triangles)
-    assert video.in_seen_views(video.view)
+def test_a_good_share_of_the_skin_is_never_seen_and_left_out(renderer):
+    n = len(renderer.skin_triangles)
+    assert renderer.lod_px and 0.6 * n < renderer.n_skin_seen < 0.95 * n
+    assert renderer.in_seen_views(renderer.view)
 
 
 @pytest.mark.parametrize(
     "rotation",
     [(0.0, 0.0, 0.0), (27.0, -13.0, 4.0), (-33.0, 17.0, -8.0), (12.0, 8.0, 0.0), (-8.0, -18.0, 10.0), (38, 19, 0)],
 )
-def test_leaving_out_the_hidden_skin_changes_no_pixel(head, video, rotation):
+def test_leaving_out_the_hidden_skin_changes_no_pixel(head, renderer, rotation):
     life = HeadLife(head)
     pose = life.model_matrix(np.radians(rotation), [3.0, -4.0, 5.0])
-    assert video.in_seen_views(video.view @ pose)
+    assert renderer.in_seen_views(renderer.view @ pose)
     wide = head.deform({"jawOpen": 0.9, "mouthFunnel": 0.6})
     smile = head.deform({"mouthSmileLeft": 0.8, "mouthSmileRight": 0.8, "eyeBlinkLeft": 0.5, "jawOpen": 0.3})
     for v, phone in ((head.vertices, None), (wide, "TH"), (wide, "K"), (smile, "L")):
-        a, b = _both(video, v, phone, pose)
-        assert not (video.n_skin_seen < len(video.skin_triangles)) or np.array_equal(a, b), (
+        a, b = _both(renderer, v, phone, pose)
+        assert not (renderer.n_skin_seen < len(renderer.skin_triangles)) or np.array_equal(a, b), (
             rotation,
             phone,
             int((a != b).any(axis=2).sum()),
         )
 
 
-def test_recorded_motion_shows_no_left_out_triangle(head, video):
+def test_recorded_motion_shows_no_left_out_triangle(head, renderer):
     db = MotionDatabase.load()
     rt = Retargeter(head)
     rest = db.points(db.rest_pcs()[None])[0]
@@ -64,38 +59,38 @@ def test_recorded_motion_shows_no_left_out_triangle(head, video):
     _, verts = rt.combined_frames(rt.displacements(pts, rest))
     pose = HeadLife(head).model_matrix(np.radians([-20.0, 10.0, 0.0]), [0.0, 0.0, 0.0])
     for k, v in enumerate(verts):
-        a, b = _both(video, v, "TH" if k % 3 == 0 else None, pose if k % 2 else None)
+        a, b = _both(renderer, v, "TH" if k % 3 == 0 else None, pose if k % 2 else None)
         assert np.array_equal(a, b), (k, int((a != b).any(axis=2).sum()))
 
 
-def test_outside_the_views_looked_from_the_whole_skin_is_drawn(head, video):
+def test_outside_the_views_looked_from_the_whole_skin_is_drawn(head, renderer):
     life = HeadLife(head)
     for yaw in (SEEN_YAW_DEG + 15.0, -SEEN_YAW_DEG - 25.0, 90.0):
         pose = life.model_matrix(np.radians([yaw, 0.0, 0.0]), [0.0, 0.0, 0.0])
-        assert not video.in_seen_views(video.view @ pose)
-        a, b = _both(video, head.vertices, None, pose)
+        assert not renderer.in_seen_views(renderer.view @ pose)
+        a, b = _both(renderer, head.vertices, None, pose)
         assert np.array_equal(a, b)
     for rotation in ([0.0, 60.0, 0.0], [0.0, -35.0, 0.0]):
-        assert not video.in_seen_views(video.view @ life.model_matrix(np.radians(rotation), [0.0, 0.0, 0.0]))
+        assert not renderer.in_seen_views(renderer.view @ life.model_matrix(np.radians(rotation), [0.0, 0.0, 0.0]))
     # Nor from much nearer or farther.
-    assert not video.in_seen_views(video.view @ life.model_matrix(np.zeros(3), [0.0, 0.0, 0.3 * video._dist]))
+    assert not renderer.in_seen_views(renderer.view @ life.model_matrix(np.zeros(3), [0.0, 0.0, 0.3 * renderer._dist]))
 
 
-def test_what_is_left_out_is_there_behind_the_eyeballs(head, video):
+def test_what_is_left_out_is_there_behind_the_eyeballs(head, renderer):
     # Not a vacuous cut: with the eyeballs hidden, the left-out skin (the lids' inside, behind
     # them) would be missed: background or cavity shows where the whole skin has skin.
-    native, skin = video.native(), video._mesh["skin"]
-    eyes = [video._mesh["eye_left"], video._mesh["eye_right"]]
+    native, skin = renderer.native(), renderer._mesh["skin"]
+    eyes = [renderer._mesh["eye_left"], renderer._mesh["eye_right"]]
     for k in eyes:
         native.set_visible(k, False)
     try:
-        only = video.render(head.vertices).copy()
-        native.set_draw_count(skin, len(video.skin_triangles))
-        full = native.render([video.parts(head.vertices)[n] for n in MESHES], None)
+        only = renderer.render(head.vertices).copy()
+        native.set_draw_count(skin, len(renderer.skin_triangles))
+        full = native.render([renderer.parts(head.vertices)[n] for n in MESHES], None)
     finally:
         for k in eyes:
             native.set_visible(k, True)
-        video.set_pose(None)
+        renderer.set_pose(None)
     assert (only != full).any(axis=2).sum() > 200
 
 
@@ -106,11 +101,11 @@ def test_lod_full_and_the_pictures_draw_every_triangle(head):
         assert r.n_skin_seen == len(r.skin_triangles)
 
 
-def test_the_numbers_render_names_the_triangle_under_each_pixel(head, video):
-    native = video.native()
+def test_the_numbers_render_names_the_triangle_under_each_pixel(head, renderer):
+    native = renderer.native()
     native.set_ids(True)
     try:
-        img = video.render(head.vertices).astype(np.int64)
+        img = renderer.render(head.vertices).astype(np.int64)
     finally:
         native.set_ids(False)
     assert (img[0, 0] == 0).all()  # nothing drawn: 0
@@ -118,14 +113,14 @@ def test_the_numbers_render_names_the_triangle_under_each_pixel(head, video):
     assert skin.sum() > 20_000
     assert set(np.unique(img[..., 0])) <= set(range(len(MESHES) + 1)) - {MESHES.index("lashes") + 1}
     ids = img[..., 1] | (img[..., 2] << 8)
-    assert ids[skin].max() < video.n_skin_seen  # only seen triangles are drawn from the front
+    assert ids[skin].max() < renderer.n_skin_seen  # only seen triangles are drawn from the front
     # At sampled pixels, the named triangle's projection holds the pixel's centre.
     s = head.part("skin").vertex_slice
-    xy = video.project(head.vertices[s])
+    xy = renderer.project(head.vertices[s])
     ys, xs = np.nonzero(skin)
     for k in np.linspace(0, len(ys) - 1, 40).astype(int):
         y, x = ys[k], xs[k]
-        a, b, c = xy[video.skin_triangles[ids[y, x]]]
+        a, b, c = xy[renderer.skin_triangles[ids[y, x]]]
         p = np.array([x + 0.5, y + 0.5])
 
         def side(u, v):

@@ -16,13 +16,11 @@ import os
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+
+import numpy as np
 
 from .errors import InputError
 from .files import atomic_output
-
-if TYPE_CHECKING:
-    import numpy as np
 
 log = logging.getLogger("thinkhead_native")
 
@@ -59,8 +57,6 @@ def cached_arrays(
     kept there for next time (written atomically; an unwritable cache only costs the time next
     run). Building takes seconds, once per machine: a notice names `what` while it runs
     (logged as a warning, so that it shows on stderr by default, as matplotlib's font cache does)."""
-    import numpy as np
-
     try:
         with open(path, "rb") as src, np.load(src) as z:  # our handle: np.load leaks its own on a bad zip
             arrays = {k: z[k] for k in z.files}
