@@ -207,7 +207,8 @@ void GeneratorJob::Run() const {
   std::vector<double> acc(F * K, 0.0), wsum(F, 0.0), cos_u(F);
   detail::window_cosines(b, N, lo.data(), b[0], rate, cos_u.data());
   detail::BlendScratch seg;
-  std::vector<detail::WarpMap> maps;
+  std::vector<detail::WarpMap> maps, partner;
+  std::vector<double> join_tmp(4 * K);
   for (std::size_t p = 0; p < P; ++p) {
     const Piece& pc = pieces[p];
     const std::int32_t* cands = store.entries_of(pc);
@@ -222,6 +223,27 @@ void GeneratorJob::Run() const {
     }
     detail::blend_phones(cx, b, pc, maps.data(), maps.size(), 0, pc.len, codes, lo.data() + pc.first, acc.data(),
                          wsum.data(), 0, seg, cos_u.data());
+    // Joins of spliced monophones: this piece's side of its join with the next piece and with
+    // the previous one (after its own blend, as the stream does it).
+    if (opt.join_mode != 0 && opt.join_s > 0.0 && pc.len == 1) {
+      auto partner_maps = [&](std::size_t q) {
+        partner.clear();
+        for (std::int32_t s = rank_off[q]; s < rank_off[q + 1]; ++s) {
+          partner.push_back(detail::make_map(cx, b, pieces[q], store.entries_of(pieces[q])[ranks[s]]));
+        }
+      };
+      const std::size_t f0 = lo[pc.first], f1 = lo[pc.first + 1];
+      if (p + 1 < P && detail::mono_join(pc, pieces[p + 1])) {
+        partner_maps(p + 1);
+        detail::join_correction(cx, b, pc, maps.data(), maps.size(), partner.data(), partner.size(), true, codes[0], f0,
+                                f1, acc.data(), 0, join_tmp.data());
+      }
+      if (p > 0 && detail::mono_join(pieces[p - 1], pc)) {
+        partner_maps(p - 1);
+        detail::join_correction(cx, b, pieces[p - 1], partner.data(), partner.size(), maps.data(), maps.size(), false,
+                                codes[0], f0, f1, acc.data(), 0, join_tmp.data());
+      }
+    }
   }
   // 6. Normalised (and optionally smoothed, in place in acc) into the caller's floats.
   if (opt.smooth_hz > 0.0) {

@@ -138,6 +138,10 @@ void GeneratorOptions::Validate(double rate) const {
   }
   at_least("dp_lag", dp_lag, 0);
   if (!(w_model >= 0.0 && w_model <= 1.0)) bad("w_model", "within 0..1", number(w_model));
+  if (join_mode < 0 || join_mode > 2) {
+    bad("join_mode", "0 (off), 1 (offset) or 2 (extend and crossfade)", std::to_string(join_mode));
+  }
+  if (!(join_s >= 0.0 && join_s <= 0.2)) bad("join_s", "within 0..0.2 (seconds)", number(join_s));
   if (!(model_gate >= 0.0 && model_gate <= 1.0)) bad("model_gate", "within 0..1", number(model_gate));
 }
 

@@ -57,13 +57,22 @@ struct GeneratorOptions {
   // w_model + model_gate (1 - w_model) instead, crossfaded over its boundaries
   // (sliding_window.py, gate_phone_weights); 0 = w_model everywhere (the constant weight).
   double model_gate = 0.5;
+  // Joins of spliced monophones (a split diphone's two monophone pieces: nothing overlaps
+  // there, so the blend has a step; generator.md, "Joins"): join_mode 0 leaves them (the step),
+  // 1 spreads the step as an offset (raised cosine) over join_s into both sides, 2 extends
+  // each piece by its source recording's neighbouring frames (time-warped with it) and
+  // crossfades the two over join_s each side of the boundary. Each side at most half its phone.
+  // Every other frame is unchanged, bit for bit.
+  int join_mode = 0;
+  double join_s = 0.04;
 
   // Throws std::invalid_argument naming the first field out of range and its allowed range:
   //   selection original|dp|kbest; warp c0|c1; k >= 1; cap >= 1; exact_tol finite >= 0;
   //   tau finite > 0; w_cont, w_join, w_context, w_context2 finite >= 0; max_level 1..3;
   //   context_cost viseme|graded;
   //   smooth_hz 0 or finite > 0, and below rate / 2 when `rate` (> 0, the database's frame
-  //   rate) is given; dp_lag >= 0; w_model and model_gate finite in 0..1.
+  //   rate) is given; dp_lag >= 0; w_model and model_gate finite in 0..1; join_mode 0..2;
+  //   join_s finite in 0..0.2.
   void Validate(double rate = 0.0) const;
   // GeneratorOptions(selection="kbest", warp="c1", k=20, ...): every field, in VisitFields
   // order, numbers exact (shortest round-trip), so that the Python repr evaluates back.
@@ -95,6 +104,11 @@ struct GeneratorOptions {
     v("model_gate", &GeneratorOptions::model_gate,
       "coverage gate: a phone served by a monophone or a viseme stand-in takes the model weight w_model + "
       "model_gate (1 - w_model), crossfaded over its boundaries (0..1; 0: w_model everywhere)");
+    v("join_mode", &GeneratorOptions::join_mode,
+      "joins of spliced monophones: 0 as they are (a step), 1 offset spread over join_s, 2 pieces extended by their "
+      "source's neighbouring frames and crossfaded over join_s");
+    v("join_s", &GeneratorOptions::join_s,
+      "half-width (s) of a monophone join's offset ramp or crossfade, each side at most half its phone (0..0.2)");
   }
 };
 

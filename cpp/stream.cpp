@@ -102,7 +102,7 @@ struct GeneratorStream::Impl {
   std::size_t final_frames_ = 0, taken_ = 0;
   std::vector<float> ready_;      // final frames not yet taken
   std::size_t total_frames_ = 0;  // F, known at finish
-  std::vector<double> tmp_;
+  std::vector<double> tmp_, join_tmp_;
   detail::BlendScratch seg_;
 };
 
@@ -129,6 +129,7 @@ GeneratorStream::Impl::Impl(const SegmentIndex* index, Span<const std::uint8_t> 
   K_ = cx_.K;
   rate_ = cx_.rate;
   tmp_.resize(2 * K_);
+  join_tmp_.resize(4 * K_);
 }
 
 // -- input -------------------------------------------------------------------------------------
@@ -306,10 +307,20 @@ std::size_t GeneratorStream::Impl::lo(std::size_t i) const {
 void GeneratorStream::Impl::blend_ready() {
   const std::size_t P = pieces(), N = ids_.size();
   const bool kbest = cx_.options.selection == Selection::kKBest;
-  std::vector<detail::WarpMap> maps;
+  std::vector<detail::WarpMap> maps, partner;
+  const bool joins = cx_.options.join_mode != 0 && cx_.options.join_s > 0.0;
+  auto partner_maps = [&](std::size_t q) {
+    const StreamPiece& pq = piece(q);
+    partner.clear();
+    for (int s = 0; s < pq.n_sel; ++s) {
+      partner.push_back(detail::make_map(cx_, b_.data(), pq, cands(pq)[kbest ? s : pq.sel]));
+    }
+  };
   for (std::size_t p = blend_p_; p < P; ++p) {
     StreamPiece& pc = piece(p);
     if (pc.n_sel == 0) break;  // dp: not decided yet (nor is any later piece)
+    // A monophone joined to the next one needs that one's choice too (dp decides in order).
+    if (joins && pc.len == 1 && p + 1 < P && detail::mono_join(pc, piece(p + 1)) && piece(p + 1).n_sel == 0) break;
     maps.clear();
     for (int s = 0; s < pc.n_sel; ++s) {
       const std::int32_t entry = cands(pc)[kbest ? s : pc.sel];
@@ -328,6 +339,18 @@ void GeneratorStream::Impl::blend_ready() {
       const int j = pc.next_phone - pc.first;
       detail::blend_phones(cx_, b_.data(), pc, maps.data(), maps.size(), j, j + 1, &code, range, acc_.data(),
                            wsum_.data(), frame_base_, seg_);
+      if (joins && pc.len == 1) {  // GeneratorJob::Run's join corrections, in its order
+        if (p + 1 < P && detail::mono_join(pc, piece(p + 1))) {
+          partner_maps(p + 1);
+          detail::join_correction(cx_, b_.data(), pc, maps.data(), maps.size(), partner.data(), partner.size(), true,
+                                  code, a, e, acc_.data(), frame_base_, join_tmp_.data());
+        }
+        if (p > piece_base_ && detail::mono_join(piece(p - 1), pc)) {
+          partner_maps(p - 1);
+          detail::join_correction(cx_, b_.data(), piece(p - 1), partner.data(), partner.size(), maps.data(),
+                                  maps.size(), false, code, a, e, acc_.data(), frame_base_, join_tmp_.data());
+        }
+      }
     }
   }
   while (blend_p_ < P && piece(blend_p_).next_phone == piece(blend_p_).first + piece(blend_p_).len) ++blend_p_;
@@ -367,7 +390,9 @@ void GeneratorStream::Impl::trim() {
   }
   const std::size_t P = pieces();
   if (P == 0) return;
-  const std::size_t keep = std::min(blend_p_, P - 1);
+  // The piece before the first unblended one stays: a monophone's join reads its partner.
+  std::size_t keep = std::min(blend_p_, P - 1);
+  keep = keep > piece_base_ ? keep - 1 : piece_base_;
   if (keep - piece_base_ > kTrimPieces) {
     const std::size_t new_base = piece(keep).cand_begin;
     back_.erase(back_.begin(), back_.begin() + static_cast<std::ptrdiff_t>(new_base - store_.base));

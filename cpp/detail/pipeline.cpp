@@ -296,4 +296,73 @@ void blend_phones(const Context& cx, const double* bounds, const Piece& pc, cons
   plain::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, sm, pa, pb, fr, cos_u);
 }
 
+namespace {
+
+// The mean over maps of the segments' PCs at target time t, the warp continued beyond its
+// knots with the edge phone's secant slope (the source sentence's neighbouring rows; clamped
+// into the sentence), into out (K); tmp: K doubles.
+void extended_mean(const Context& cx, const WarpMap* maps, std::size_t n, double t, double* out, double* tmp) {
+  const std::size_t K = cx.K;
+  std::fill(out, out + K, 0.0);
+  for (std::size_t s = 0; s < n; ++s) {
+    const WarpMap& w = maps[s];
+    const int e = w.n - 1;
+    double src;
+    if (t > w.x[e]) {
+      src = w.y[e] + (w.y[e] - w.y[e - 1]) / (w.x[e] - w.x[e - 1]) * (t - w.x[e]);
+    } else if (t < w.x[0]) {
+      src = w.y[0] + (w.y[1] - w.y[0]) / (w.x[1] - w.x[0]) * (t - w.x[0]);
+    } else {
+      src = warp_at(cx.options.warp, w.x, w.y, w.m, w.n, t);
+    }
+    gather(cx, position_at(cx, w, src), tmp);
+    for (std::size_t c = 0; c < K; ++c) out[c] += tmp[c];
+  }
+  const double inv = 1.0 / static_cast<double>(n);
+  for (std::size_t c = 0; c < K; ++c) out[c] *= inv;
+}
+
+}  // namespace
+
+void join_correction(const Context& cx, const double* bounds, const Piece& a, const WarpMap* ma, std::size_t na,
+                     const WarpMap* mb, std::size_t nb, bool a_side, int code, std::size_t f0, std::size_t f1,
+                     double* acc, std::size_t base, double* tmp) {
+  const GeneratorOptions& o = cx.options;
+  if (o.join_mode == 0 || !(o.join_s > 0.0) || na == 0 || nb == 0) return;
+  constexpr double kPi = 3.14159265358979323846;
+  const std::size_t K = cx.K;
+  const int i = a.first;
+  const double jb = bounds[i + 1];
+  const double ea = std::min(o.join_s, 0.5 * (jb - bounds[i])), eb = std::min(o.join_s, 0.5 * (bounds[i + 2] - jb));
+  const double lo_t = jb - ea, hi_t = jb + eb;
+  const int ph = a_side ? i : i + 1;
+  const double p0 = bounds[ph], pinv = 1.0 / (bounds[ph + 1] - bounds[ph]);
+  double* va = tmp;
+  double* vb = tmp + K;
+  double* t2 = tmp + 2 * K;
+  if (o.join_mode == 1) {  // the step at the boundary, once
+    extended_mean(cx, ma, na, jb, va, t2);
+    extended_mean(cx, mb, nb, jb, vb, t2);
+  }
+  for (std::size_t f = f0; f < f1; ++f) {
+    const double t = frame_time(bounds[0], f, cx.rate);
+    if (a_side ? !(t > lo_t) : !(t < hi_t)) continue;
+    const double w = window_weight(code, (t - p0) * pinv);
+    if (w == 0.0) continue;
+    double* out = acc + (f - base) * K;
+    if (o.join_mode == 1) {
+      // r: 1 at the boundary, 0 at the zone's edge; a's side moves up by d / 2, b's down.
+      const double r = a_side ? 0.5 - 0.5 * std::cos(kPi * (t - lo_t) / ea) : 0.5 + 0.5 * std::cos(kPi * (t - jb) / eb);
+      const double g = (a_side ? 0.5 : -0.5) * w * r;
+      for (std::size_t c = 0; c < K; ++c) out[c] += g * (vb[c] - va[c]);
+    } else {
+      const double cw = 0.5 + 0.5 * std::cos(kPi * (t - lo_t) / (ea + eb));  // a's weight, 1 -> 0
+      extended_mean(cx, ma, na, t, va, t2);
+      extended_mean(cx, mb, nb, t, vb, t2);
+      const double g = a_side ? w * (1.0 - cw) : w * cw;
+      for (std::size_t c = 0; c < K; ++c) out[c] += a_side ? g * (vb[c] - va[c]) : g * (va[c] - vb[c]);
+    }
+  }
+}
+
 }  // namespace thinkhead::detail

@@ -351,6 +351,30 @@ void blend_phones(const Context& cx, const double* bounds, const Piece& pc, cons
                   int j0, int j1, const int* codes, const std::size_t* lo, double* acc, double* wsum, std::size_t base,
                   BlendScratch& scratch, const double* cos_u = nullptr);
 
+// -- joins of spliced monophones ------------------------------------------------------------------
+
+// Whether pieces a, b (consecutive in the cascade's order) are the two monophones of one split
+// diphone: nothing overlaps where they meet, at bounds[a.first + 1] (GeneratorOptions.join_mode).
+inline bool mono_join(const Piece& a, const Piece& b) {
+  return a.len == 1 && b.len == 1 && a.unit == b.unit && b.first == a.first + 1;
+}
+
+// The join correction of the monophone pair (a, b) (mono_join; their maps ma[na], mb[nb]) on one
+// side of their boundary: a's phone (a_side) or b's, its frames [f0, f1) from frame `base` of
+// acc, window `code` (after the edge rule) of that side's piece. Only frames within
+// join_s (at most half the phone) of the boundary change:
+//   join_mode 1 (offset): d = (b's mean - a's mean) at the boundary; a's side gets
+//     + W r d / 2, b's - W r d / 2 (W the piece's window, r a raised cosine, 1 at the boundary,
+//     0 join_s away);
+//   join_mode 2 (crossfade): a and b extended beyond their phone by their source sentence's
+//     neighbouring rows (the warp continued with its edge phone's secant slope), weight
+//     c(t) of a (a raised cosine from 1 to 0 across the zone) and 1 - c of b; the side already
+//     holds W x its own piece, so W (1 - c) (b - a) is added on a's side, W c (a - b) on b's.
+// Nothing happens for join_mode 0 or join_s 0. `tmp`: 4 K doubles.
+void join_correction(const Context& cx, const double* bounds, const Piece& a, const WarpMap* ma, std::size_t na,
+                     const WarpMap* mb, std::size_t nb, bool a_side, int code, std::size_t f0, std::size_t f1,
+                     double* acc, std::size_t base, double* tmp);
+
 // window_cos of every frame f in [lo[0], lo[n]) of phones 0..n-1 (lo: their first frames, the
 // phones' bounds from bounds[0]; the utterance starts at t0) into out[f - lo[0]]: the frame's
 // place u in its phone, as blend_phones computes it.
