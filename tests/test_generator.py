@@ -538,3 +538,77 @@ def test_cpp_validates_again(noisy_db):
         R.generate(R.Index(noisy_db), ids, good, sub, opts.replace(w_context=1.0))
     with pytest.raises(ValueError, match="graded .* needs a distance table"):
         R.generate(R.Index(noisy_db), ids, good, sub, graded, viseme=G.VISEME_TABLE)
+
+
+# -- joins of spliced monophones (join_mode, join_s) ------------------------------------------------
+
+
+def _mono_joins(m):
+    r = m.raw
+    f, n, u = r["piece_first"], r["piece_len"], r["piece_unit"]
+    return [
+        int(f[p]) + 1 for p in range(len(f) - 1) if n[p] == n[p + 1] == 1 and u[p] == u[p + 1] and f[p + 1] == f[p] + 1
+    ]
+
+
+def _join_jumps(m):
+    """Per monophone join: the largest |frame-to-frame change| (over the PCs) of the two frames
+    straddling the boundary."""
+    y = m.pcs300.astype(np.float64)
+    lo = np.ceil((m.bounds - m.t0) * m.rate - 1e-9).astype(int)
+    return [np.abs(y[lo[i]] - y[lo[i] - 1]).max() for i in _mono_joins(m)]
+
+
+@pytest.mark.parametrize("mode", [1, 2])
+@pytest.mark.parametrize("selection", ["kbest", "dp", "original"])
+@pytest.mark.parametrize("warp", ["c0", "c1"])
+def test_cpp_equals_reference_with_joins(noisy_db, mode, selection, warp):
+    seq, durs = synth.grid_sentences(1, seed=101)[0]
+    timing = _timing(seq, durs, t0=0.05)
+    gen = G.Generator(noisy_db, selection=selection, warp=warp, k=3, cap=7, max_level=1, join_mode=mode, join_s=0.03)
+    m = _check_reference(gen, timing)
+    assert _mono_joins(m)
+    off = G.Generator(noisy_db, selection=selection, warp=warp, k=3, cap=7, max_level=1, join_mode=0).generate(timing)
+    assert not np.array_equal(m.pcs300, off.pcs300)
+
+
+def test_joins_remove_the_step_where_monophones_meet():
+    # Two sentences whose P and AA motion differ a lot: "P AA" queried as monophones (no
+    # diphone P AA) is P's end from one recording beside AA's start from another, a step.
+    db = synth.make_db([_sent("SIL P IY SIL"), _sent("SIL UW AA SIL")], k=4, noise=0.0)
+    timing = _timing(*_sent("SIL P AA SIL", [0.2, 0.1, 0.15, 0.2]))
+    steps = {}
+    for mode in (0, 1, 2):
+        m = G.Generator(db, max_level=1, join_mode=mode, join_s=0.04).generate(timing)
+        steps[mode] = max(_join_jumps(m))
+        y = m.pcs300.astype(np.float64)
+        steps[(mode, "else")] = np.abs(np.diff(y, axis=0)).max()
+    assert steps[0] > 5 * max(steps[1], steps[2])  # the join was the largest jump; now it is not
+    assert steps[0] >= steps[(0, "else")] and steps[(1, "else")] < steps[(0, "else")]
+
+
+def test_joins_leave_triphone_served_frames_bit_for_bit(noisy_db):
+    seq, durs = synth.grid_sentences(1, seed=101)[0]
+    timing = _timing(seq, durs, t0=0.05)
+    base = G.Generator(noisy_db, k=3, cap=7).generate(timing)
+    assert not _mono_joins(base)  # GRID-like text on a GRID-like database: triphones
+    for mode in (1, 2):
+        m = G.Generator(noisy_db, k=3, cap=7, join_mode=mode).generate(timing)
+        np.testing.assert_array_equal(m.pcs300, base.pcs300)
+    # with monophones, only the frames within join_s of a join change
+    kw = dict(k=3, cap=7, max_level=1)
+    m0 = G.Generator(noisy_db, **kw).generate(timing)
+    m2 = G.Generator(noisy_db, **kw, join_mode=2, join_s=0.02).generate(timing)
+    t = m0.t0 + np.arange(len(m0.pcs300)) / m0.rate
+    near = np.zeros(len(t), bool)
+    for i in _mono_joins(m0):
+        near |= np.abs(t - m0.bounds[i]) < 0.02
+    changed = (m2.pcs300 != m0.pcs300).any(axis=1)
+    assert changed.any() and not (changed & ~near).any()
+
+
+def test_join_options_are_checked():
+    with pytest.raises(InputError, match="join_mode"):
+        G.options_from(join_mode=3)
+    with pytest.raises(InputError, match="join_s"):
+        G.options_from(join_s=0.5)

@@ -328,3 +328,17 @@ def test_bad_input_raises_input_error(db):
     with pytest.raises(InputError, match="finished"):
         s.push("IH", 0.37, 0.45)
     assert s.n_phones == 2 and s._s.n_phones == 2 and s.finished
+
+
+@pytest.mark.parametrize("selection,lag", [("original", 16), ("kbest", 16), ("dp", 0), ("dp", 16)])
+@pytest.mark.parametrize("mode", [1, 2])
+@pytest.mark.parametrize("max_level", [1, 2])
+def test_300hz_frames_equal_the_offline_generator_with_joins(db, selection, lag, mode, max_level):
+    # The joins of spliced monophones need no phone beyond the unit: the same frames, bit for bit.
+    gen = G.Generator(db, selection=selection, k=3, cap=7, max_level=max_level, join_mode=mode, join_s=0.05)
+    timing = _speech(4, seed=11, t0=0.05)
+    off = gen.generate(timing)
+    base = G.Generator(db, selection=selection, k=3, cap=7, max_level=max_level).generate(timing)
+    assert not np.array_equal(off.pcs300, base.pcs300)
+    s, frames = _stream_300hz(gen, timing, lag)
+    np.testing.assert_array_equal(frames, off.pcs300)

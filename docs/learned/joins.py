@@ -62,7 +62,9 @@ def main(argv=None):
     db = MotionDatabase.load()
     tims = timings(args.timings, args.limit)
     print(f"{len(tims)} sentences", file=sys.stderr)
-    print("| variant | unit sel. PC1 300 Hz p99 / max | lip 25 fps p99 / max (mm) | blend PC1 p99 / max | blend lip p99 / max | step at a monophone join, PC1 unit sel.: mean / max |")
+    print(
+        "| variant | unit sel. PC1 300 Hz p99 / max | lip 25 fps p99 / max (mm) | blend PC1 p99 / max | blend lip p99 / max | step at a monophone join, PC1 unit sel.: mean / max |"
+    )
     print("|---|---:|---:|---:|---:|---:|")
     for name, kw in VARIANTS:
         gen = Generator(db, **kw)

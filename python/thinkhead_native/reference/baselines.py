@@ -13,7 +13,17 @@ from scipy.linalg import solve_banded, solveh_banded
 from scipy.sparse import csr_matrix
 
 from .._core import ContextCost, GeneratorOptions, Selection, Warp
-from .generator import FALL, FLAT, RISE, Piece, context_neighbours, context_table, frame_ranges, run_cascade
+from .generator import (
+    FALL,
+    FLAT,
+    RISE,
+    Piece,
+    context_neighbours,
+    context_table,
+    frame_ranges,
+    join_corrections,
+    run_cascade,
+)
 from .spline import resampled_length, spline_eval  # the evaluation is vectorised already
 
 # -- spline resampling ------------------------------------------------------------------------
@@ -327,7 +337,9 @@ def generate(ix, phones, bounds, substitute, options=None, last_stage=3, viseme=
     if last_stage == 2:
         return _result(rp, [list(r) for r in ranks], N)
 
-    out = _render(tb, b, rate, kind, pieces, ranks, K)
+    # The joins of spliced monophones: a few frames each, the reference's loop (join_mode > 0).
+    extra = join_corrections(ix, b, rp, [list(r) for r in ranks], o, kind)
+    out = _render(tb, b, rate, kind, pieces, ranks, K, extra)
     if o.smooth_hz > 0:
         out = min_jerk(out, float((2.0 * np.sin(np.pi * o.smooth_hz / rate)) ** -6.0))
     return {"pcs": out.astype(np.float32), **_result(rp, [list(r) for r in ranks], N)}
@@ -382,10 +394,11 @@ def _rows(tb, rate, s, base, rows, out=None) -> np.ndarray:
     return np.add(x0, (r - i0)[:, None] * (x1 - x0), out=out)
 
 
-def _render(tb, b, rate, kind, pieces, ranks, K) -> np.ndarray:
+def _render(tb, b, rate, kind, pieces, ranks, K, extra=None) -> np.ndarray:
     """Warp, sample, average and blend every piece's chosen candidates at its frames: the warp
     basis per piece frame (shared by the piece's candidates), the source time per (piece frame,
-    candidate), then one sparse matrix product."""
+    candidate), then one sparse matrix product; `extra` (F, K) or None is added to the weighted
+    sum before the normalisation (the join corrections)."""
     n = len(b) - 1
     lo = frame_ranges(b, rate)
     F = int(lo[-1])
@@ -442,6 +455,8 @@ def _render(tb, b, rate, kind, pieces, ranks, K) -> np.ndarray:
     acc = np.zeros((F, K))
     np.add.at(acc, pf_frame, w[:, None] * mean)
     wsum = np.bincount(pf_frame, weights=w, minlength=F)
+    if extra is not None:
+        acc += extra
     covered = wsum > 0
     out = np.zeros((F, K))
     out[covered] = acc[covered] / wsum[covered, None]

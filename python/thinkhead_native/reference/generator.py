@@ -232,8 +232,10 @@ def window(code: int, u) -> np.ndarray:
     return 0.5 - 0.5 * c if code == RISE else 0.5 + 0.5 * c
 
 
-def blend(bounds, rate: float, first, length, codes, trajs) -> np.ndarray:
-    """Weight-normalised sum of segments; trajs[p] holds segment p at its phones' frames."""
+def blend(bounds, rate: float, first, length, codes, trajs, extra=None) -> np.ndarray:
+    """Weight-normalised sum of segments; trajs[p] holds segment p at its phones' frames;
+    `extra` (F, K), if given, is added to the weighted sum before the normalisation (the join
+    corrections)."""
     b = np.asarray(bounds, np.float64)
     n = len(b) - 1
     lo = frame_ranges(b, rate)
@@ -254,6 +256,8 @@ def blend(bounds, rate: float, first, length, codes, trajs) -> np.ndarray:
             w = window(code, (t[fr] - b[i]) * (1.0 / (b[i + 1] - b[i])))
             acc[fr] += w[:, None] * tr[fr - f0]
             wsum[fr] += w
+    if extra is not None:
+        acc += extra
     out = np.zeros((F, K))
     for f in range(F):  # an uncovered frame repeats the previous one
         out[f] = acc[f] / wsum[f] if wsum[f] > 0 else (out[f - 1] if f else 0.0)
@@ -392,6 +396,75 @@ def sample(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
     x0 = ix.pcs[mp.base + i0].astype(np.float64)
     x1 = ix.pcs[mp.base + i1].astype(np.float64)
     return x0 + frac[:, None] * (x1 - x0)
+
+
+def sample_extended(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
+    """sample(), but beyond its knots the warp continues with its edge phone's secant slope
+    (the source sentence's neighbouring rows, clamped into the sentence)."""
+    t = np.atleast_1d(np.asarray(t, np.float64))
+    s = warp(kind, mp.x, mp.y, t, mp.m)
+    after = mp.y[-1] + (mp.y[-1] - mp.y[-2]) / (mp.x[-1] - mp.x[-2]) * (t - mp.x[-1])
+    before = mp.y[0] + (mp.y[1] - mp.y[0]) / (mp.x[1] - mp.x[0]) * (t - mp.x[0])
+    s = np.where(t > mp.x[-1], after, np.where(t < mp.x[0], before, s))
+    r = np.clip(s * ix.rate, 0.0, mp.rows - 1)
+    i0 = np.minimum(np.floor(r), max(mp.rows - 2, 0)).astype(np.int64)
+    frac = r - i0
+    i1 = np.minimum(i0 + 1, mp.rows - 1)
+    x0 = ix.pcs[mp.base + i0].astype(np.float64)
+    x1 = ix.pcs[mp.base + i1].astype(np.float64)
+    return x0 + frac[:, None] * (x1 - x0)
+
+
+def mono_join(a: Piece, b: Piece) -> bool:
+    """The two monophones of one split diphone (cpp detail::mono_join): nothing overlaps there."""
+    return a.len == 1 and b.len == 1 and a.unit == b.unit and b.first == a.first + 1
+
+
+def join_corrections(ix: Index, bounds, pieces, ranks, options: GeneratorOptions, kind: int) -> np.ndarray | None:
+    """(F, K): what the joins of spliced monophones add to the blend's weighted sum
+    (GeneratorOptions.join_mode, cpp detail::join_correction), None when off."""
+    mode, js = int(options.join_mode), float(options.join_s)
+    if mode == 0 or js <= 0:
+        return None
+    b = np.asarray(bounds, np.float64)
+    n = len(b) - 1
+    lo = frame_ranges(b, ix.rate)
+    F = int(lo[-1])
+    t_all = b[0] + np.arange(F) / ix.rate
+    extra = np.zeros((F, ix.pcs.shape[1]))
+
+    def mean(p, rk, t):
+        return np.mean([sample_extended(ix, make_map(ix, b, p, p.cands[r], kind), t, kind) for r in rk], axis=0)
+
+    for q in range(len(pieces) - 1):
+        pa, pb = pieces[q], pieces[q + 1]
+        if not mono_join(pa, pb):
+            continue
+        i = pa.first
+        jb = b[i + 1]
+        ea, eb = min(js, 0.5 * (jb - b[i])), min(js, 0.5 * (b[i + 2] - jb))
+        lo_t = jb - ea
+        for side, ph, piece in ((True, i, pa), (False, i + 1, pb)):
+            code = int(piece.codes[0])
+            if (code == RISE and ph == 0) or (code == FALL and ph == n - 1):
+                code = FLAT
+            fr = np.arange(lo[ph], lo[ph + 1])
+            t = t_all[fr]
+            keep = t > lo_t if side else t < jb + eb
+            fr, t = fr[keep], t[keep]
+            if not len(fr):
+                continue
+            w = window(code, (t - b[ph]) * (1.0 / (b[ph + 1] - b[ph])))
+            if mode == 1:
+                d = mean(pb, ranks[q + 1], [jb])[0] - mean(pa, ranks[q], [jb])[0]
+                r = 0.5 - 0.5 * np.cos(np.pi * (t - lo_t) / ea) if side else 0.5 + 0.5 * np.cos(np.pi * (t - jb) / eb)
+                extra[fr] += ((0.5 if side else -0.5) * w * r)[:, None] * d
+            else:
+                c = 0.5 + 0.5 * np.cos(np.pi * (t - lo_t) / (ea + eb))
+                va, vb = mean(pa, ranks[q], t), mean(pb, ranks[q + 1], t)
+                g = w * (1.0 - c) if side else w * c
+                extra[fr] += g[:, None] * ((vb - va) if side else (va - vb))
+    return extra
 
 
 #: Per-phone restriction flags (cpp/generator.h RestrictFlag).
@@ -608,7 +681,8 @@ def generate(
         segs = [sample(ix, make_map(ix, bounds, p, p.cands[r], warp_kind), t_all[fr], warp_kind) for r in rk]
         trajs.append(np.sum(segs, axis=0) / len(segs) if len(segs) > 1 else segs[0])
     codes = np.array([list(p.codes) + [0] * (3 - p.len) for p in pieces], np.uint8)
-    out = blend(bounds, ix.rate, [p.first for p in pieces], [p.len for p in pieces], codes, trajs)
+    extra = join_corrections(ix, bounds, pieces, ranks, options, warp_kind)
+    out = blend(bounds, ix.rate, [p.first for p in pieces], [p.len for p in pieces], codes, trajs, extra)
     if smooth_hz and smooth_hz > 0:
         out = min_jerk(out, min_jerk_lambda(smooth_hz, ix.rate))
     return {"pcs": out.astype(np.float32), **_result(pieces, ranks, N)}
