@@ -59,12 +59,12 @@ struct GeneratorOptions {
   double model_gate = 0.5;
   // Joins of spliced monophones (a split diphone's two monophone pieces: nothing overlaps
   // there, so the blend has a step; generator.md, "Joins"): join_mode 0 leaves them (the step),
-  // 1 spreads the step as an offset (raised cosine) over join_s into both sides, 2 extends
-  // each piece by its source recording's neighbouring frames (time-warped with it) and
-  // crossfades the two over join_s each side of the boundary. Each side at most half its phone.
-  // Every other frame is unchanged, bit for bit.
-  int join_mode = 0;
-  double join_s = 0.04;
+  // 1 spreads the step as an offset (raised cosine) over join_s into both sides (the default:
+  // docs/evaluation.md, "Continuous joins"), 2 extends each piece by its source recording's
+  // neighbouring frames (time-warped with it) and crossfades the two over join_s each side of
+  // the boundary. Each side at most half its phone. Every other frame is unchanged, bit for bit.
+  int join_mode = 1;
+  double join_s = 0.06;
 
   // Throws std::invalid_argument naming the first field out of range and its allowed range:
   //   selection original|dp|kbest; warp c0|c1; k >= 1; cap >= 1; exact_tol finite >= 0;

@@ -590,14 +590,14 @@ def test_joins_remove_the_step_where_monophones_meet():
 def test_joins_leave_triphone_served_frames_bit_for_bit(noisy_db):
     seq, durs = synth.grid_sentences(1, seed=101)[0]
     timing = _timing(seq, durs, t0=0.05)
-    base = G.Generator(noisy_db, k=3, cap=7).generate(timing)
+    base = G.Generator(noisy_db, k=3, cap=7, join_mode=0).generate(timing)
     assert not _mono_joins(base)  # GRID-like text on a GRID-like database: triphones
     for mode in (1, 2):
         m = G.Generator(noisy_db, k=3, cap=7, join_mode=mode).generate(timing)
         np.testing.assert_array_equal(m.pcs300, base.pcs300)
     # with monophones, only the frames within join_s of a join change
     kw = dict(k=3, cap=7, max_level=1)
-    m0 = G.Generator(noisy_db, **kw).generate(timing)
+    m0 = G.Generator(noisy_db, **kw, join_mode=0).generate(timing)
     m2 = G.Generator(noisy_db, **kw, join_mode=2, join_s=0.02).generate(timing)
     t = m0.t0 + np.arange(len(m0.pcs300)) / m0.rate
     near = np.zeros(len(t), bool)

@@ -38,6 +38,8 @@ FIELDS = [
     "dp_lag",
     "w_model",
     "model_gate",
+    "join_mode",
+    "join_s",
 ]
 
 
@@ -68,6 +70,8 @@ def test_the_defaults_are_the_evaluated_ones():
         "dp_lag": 16,
         "w_model": 0.6,
         "model_gate": 0.5,
+        "join_mode": 1,
+        "join_s": 0.06,
     }
     assert o.selection == _core.Selection.kbest and o.warp == _core.Warp.c1
     o.validate()
@@ -112,6 +116,8 @@ BAD = {
     "dp_lag": -1,
     "w_model": 1.2,
     "model_gate": -0.1,
+    "join_mode": 3,
+    "join_s": math.nan,
 }
 
 

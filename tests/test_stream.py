@@ -338,7 +338,7 @@ def test_300hz_frames_equal_the_offline_generator_with_joins(db, selection, lag,
     gen = G.Generator(db, selection=selection, k=3, cap=7, max_level=max_level, join_mode=mode, join_s=0.05)
     timing = _speech(4, seed=11, t0=0.05)
     off = gen.generate(timing)
-    base = G.Generator(db, selection=selection, k=3, cap=7, max_level=max_level).generate(timing)
+    base = G.Generator(db, selection=selection, k=3, cap=7, max_level=max_level, join_mode=0).generate(timing)
     assert not np.array_equal(off.pcs300, base.pcs300)
     s, frames = _stream_300hz(gen, timing, lag)
     np.testing.assert_array_equal(frames, off.pcs300)

@@ -20,13 +20,15 @@ from thinkhead_native.motion.generator import Generator
 
 TEXT = Path(__file__).resolve().parents[2] / "python/thinkhead_native/data/free_text.txt"
 VARIANTS = (
-    ("off", dict(join_mode=0)),
+    ("off (join_mode 0)", dict(join_mode=0)),
+    ("offset 20 ms", dict(join_mode=1, join_s=0.02)),
     ("offset 40 ms", dict(join_mode=1, join_s=0.04)),
+    ("**offset 60 ms (default)**", dict(join_mode=1, join_s=0.06)),
+    ("offset 100 ms", dict(join_mode=1, join_s=0.1)),
     ("crossfade 20 ms", dict(join_mode=2, join_s=0.02)),
     ("crossfade 40 ms", dict(join_mode=2, join_s=0.04)),
-    ("crossfade 60 ms", dict(join_mode=2, join_s=0.06)),
+    ("crossfade 80 ms", dict(join_mode=2, join_s=0.08)),
 )
-
 
 def timings(path, limit):
     if path and Path(path).exists():
@@ -63,7 +65,8 @@ def main(argv=None):
     tims = timings(args.timings, args.limit)
     print(f"{len(tims)} sentences", file=sys.stderr)
     print(
-        "| variant | unit sel. PC1 300 Hz p99 / max | lip 25 fps p99 / max (mm) | blend PC1 p99 / max | blend lip p99 / max | step at a monophone join, PC1 unit sel.: mean / max |"
+        "| variant | unit sel. PC1 300 Hz p99 / max | lip 25 fps p99 / max (mm) | blend PC1 p99 / max"
+        " | blend lip p99 / max | step at a monophone join, PC1 unit sel.: mean / max |"
     )
     print("|---|---:|---:|---:|---:|---:|")
     for name, kw in VARIANTS:

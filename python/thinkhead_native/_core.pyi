@@ -173,6 +173,8 @@ class GeneratorOptions:
       dp_lag (16): stream, dp: pieces left open before the oldest is forced (0 never)
       w_model (0.6): weight of the learned sliding-window model blended with unit selection (0..1; 0 off; needs the database's model file)
       model_gate (0.5): coverage gate: a phone served by a monophone or a viseme stand-in takes the model weight w_model + model_gate (1 - w_model), crossfaded over its boundaries (0..1; 0: w_model everywhere)
+      join_mode (1): joins of spliced monophones: 0 as they are (a step), 1 offset spread over join_s, 2 pieces extended by their source's neighbouring frames and crossfaded over join_s
+      join_s (0.06): half-width (s) of a monophone join's offset ramp or crossfade, each side at most half its phone (0..0.2)
     """
     __hash__: typing.ClassVar[None] = None
     def __copy__(self) -> GeneratorOptions:
@@ -236,6 +238,22 @@ class GeneratorOptions:
         """
     @exact_tol.setter
     def exact_tol(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def join_mode(self) -> int:
+        """
+        joins of spliced monophones: 0 as they are (a step), 1 offset spread over join_s, 2 pieces extended by their source's neighbouring frames and crossfaded over join_s
+        """
+    @join_mode.setter
+    def join_mode(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def join_s(self) -> float:
+        """
+        half-width (s) of a monophone join's offset ramp or crossfade, each side at most half its phone (0..0.2)
+        """
+    @join_s.setter
+    def join_s(self, arg1: typing.Any) -> None:
         ...
     @property
     def k(self) -> int:
