@@ -30,6 +30,7 @@ VARIANTS = (
     ("crossfade 80 ms", dict(join_mode=2, join_s=0.08)),
 )
 
+
 def timings(path, limit):
     if path and Path(path).exists():
         out = pickle.loads(Path(path).read_bytes())

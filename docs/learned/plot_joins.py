@@ -12,8 +12,6 @@ Festival kal timing; 3 triphone, 2 diphone, 1 monophone, v a stand-in).
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from thinkhead_native.evaluate import distances
 from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.motion.generator import Generator
@@ -53,11 +51,13 @@ def main(out=None):
         axes[1].plot(t, distances(db.points(y), db.point_ids)["lip_aperture"], label=name, **style)
     r = new.raw
     f, n, u = r["piece_first"], r["piece_len"], r["piece_unit"]
-    joins = [int(f[p]) + 1 for p in range(len(f) - 1) if n[p] == n[p + 1] == 1 and u[p] == u[p + 1]]
+    joins = [
+        int(f[p]) + 1 for p in range(len(f) - 1) if n[p] == n[p + 1] == 1 and u[p] == u[p + 1] and f[p + 1] == f[p] + 1
+    ]  # per unit: two units split at one boundary make two joins there
     for ax in axes:
         for c in new.coverage:
             ax.axvline(c.start, color="0.88", lw=0.5, zorder=0)
-        for i in joins:
+        for i in sorted(set(joins)):
             ax.axvline(new.bounds[i], color="tab:orange", lw=0.8, alpha=0.5, zorder=0)
     top = axes[0].get_ylim()[1]
     for c in new.coverage:
@@ -67,13 +67,14 @@ def main(out=None):
     axes[0].set_ylabel("PC1")
     axes[1].set_ylabel("lip aperture (mm)")
     axes[1].set_xlabel(
-        f"time (s); orange: the {len(joins)} joins of spliced monophones; phone labels: the level that served it"
+        f"time (s); orange: the {len(set(joins))} boundaries with joins of spliced monophones ({len(joins)} joins);"
+        " phone labels: the level that served it"
     )
     axes[1].legend(loc="upper right", fontsize=8)
     fig.suptitle(f'"{TEXT}" (Festival kal timing), 300 Hz', y=0.995, fontsize=10)
     fig.tight_layout()
     fig.savefig(out, dpi=100)
-    print(out, len(joins), "joins")
+    print(out, len(joins), "joins at", len(set(joins)), "boundaries")
 
 
 if __name__ == "__main__":

@@ -14,7 +14,9 @@ database (the shipped one unless --db): unit selection blended with the learned
 sliding-window model in the database's .swm file at --w-model (default 0.6; 0: unit
 selection alone, as for a database without a model file), raised to 0.8 for the phones the
 database serves without context, by a monophone or a stand-in (--model-gate, default 0.5 of
-the way to 1; 0: the constant weight). The face is rendered offscreen
+the way to 1; 0: the constant weight); where two monophones the database spliced meet,
+unit selection's step is spread as a smooth offset into both sides (--join-mode, default 1;
+0: the step). The face is rendered offscreen
 (OSMesa): the whole CC0 head retargeted from the motion (--face head, the default) or the
 database's own face mesh with the speaker's texture (--face mask); it is muxed with the
 speech into an H.264/AAC MP4, or played live in a window (--window).
@@ -38,7 +40,18 @@ _IMPORTED = time.perf_counter()
 _EXITS_AFTER_MAIN = False
 
 #: The generator options run takes as flags (GeneratorOptions fields; evaluate takes them all).
-RUN_OPTIONS = ("selection", "warp", "k", "smooth_hz", "max_level", "context_cost", "w_context", "w_model", "model_gate")
+RUN_OPTIONS = (
+    "selection",
+    "warp",
+    "k",
+    "smooth_hz",
+    "max_level",
+    "context_cost",
+    "w_context",
+    "w_model",
+    "model_gate",
+    "join_mode",
+)
 EXPORTS = {
     "glb": "glTF 2.0 binary of the whole head: textured meshes, 52 ARKit morph targets, animated",
     "glb-pcs": "glTF 2.0 binary of the database's face mesh, one morph target per PC (exact)",
