@@ -10,7 +10,8 @@
 // levels, graded (articulatory distances, 8 at distance 1, 2 at distance 2) more than the
 // viseme classes (4, distance 1 only: the default before; docs/evaluation.md, "A graded
 // context cost"); c0/c1, tau, cap and the weights change R by <= 0.003; smoothing (off) adds
-// <= 0.001 and a stream cannot do it.
+// <= 0.001 and a stream cannot do it; the joins of spliced monophones (offset, 60 ms) lift unit
+// selection where they occur (coverage-matched digits 0.604 -> 0.654) and never lower the blend.
 //
 // To add an option: a field below (its default and a comment), its check in Validate(), and
 // its line in VisitFields(). ToString(), ==, and the Python binding (keyword constructor,
