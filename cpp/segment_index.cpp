@@ -15,6 +15,20 @@ constexpr std::uint32_t kEmpty = 0xFFFFFFFFu;
 
 inline std::uint32_t hash_key(std::uint32_t key) { return key * 0x9E3779B1u; }
 
+// The first i in [l, h) with pred(i), for a pred false then true over the range.
+template <class Pred>
+std::uint32_t first_where(std::uint32_t l, std::uint32_t h, Pred pred) {
+  while (l < h) {
+    const std::uint32_t m = l + (h - l) / 2;
+    if (pred(m)) {
+      h = m;
+    } else {
+      l = m + 1;
+    }
+  }
+  return l;
+}
+
 [[noreturn]] void fail(const std::string& what) { throw std::invalid_argument("motion database: " + what); }
 
 }  // namespace
@@ -117,20 +131,74 @@ SegmentIndex::SegmentIndex(const MotionDbView& db, const std::uint8_t* exclude) 
   for (std::size_t e = 0; e < E; ++e) {
     if (entry_group[e] != kEmpty) entries_[fill[entry_group[e]]++] = static_cast<std::int32_t>(e);
   }
-  vectors_.resize(3 * entries_.size());
-  for (std::size_t i = 0; i < entries_.size(); ++i) {
-    std::copy(db_.seg_vector + 3 * static_cast<std::size_t>(entries_[i]),
-              db_.seg_vector + 3 * static_cast<std::size_t>(entries_[i]) + 3, vectors_.begin() + 3 * i);
+  // The search order (segment_index.h): per group, its positions sorted by (distance-1
+  // neighbours for levels 1 and 2, first vector component, entry), then the buckets.
+  const std::size_t n_pos = entries_.size(), G = counts.size();
+  std::vector<Neighbours> nb(n_pos);
+  for (std::size_t i = 0; i < n_pos; ++i) nb[i] = neighbours_of(entries_[i]);
+  std::vector<std::uint32_t> order(n_pos);
+  sorted_.resize(n_pos);
+  sorted_vectors_.resize(3 * n_pos);
+  sorted_neighbours_.resize(n_pos);
+  group_bucket_.assign(G + 1, 0);
+  bucket_begin_.clear();
+  for (std::size_t g = 0; g < G; ++g) {
+    const std::uint32_t a = group_begin_[g], z = group_begin_[g + 1];
+    const bool by_context = db_.seg_level[entries_[a]] <= 2;
+    auto key = [&](std::uint32_t i) -> int { return by_context ? nb[i].left * kNumPhones + nb[i].right : 0; };
+    for (std::uint32_t i = a; i < z; ++i) order[i] = i;
+    // Positions follow entry order within a group, so the last key is the entry.
+    std::sort(order.begin() + a, order.begin() + z, [&](std::uint32_t x, std::uint32_t y) {
+      const int kx = key(x), ky = key(y);
+      if (kx != ky) return kx < ky;
+      const float vx = db_.seg_vector[3 * static_cast<std::size_t>(entries_[x])];
+      const float vy = db_.seg_vector[3 * static_cast<std::size_t>(entries_[y])];
+      if (vx != vy) return vx < vy;
+      return x < y;
+    });
+    group_bucket_[g] = static_cast<std::uint32_t>(bucket_begin_.size());
+    for (std::uint32_t i = a; i < z; ++i) {
+      const std::uint32_t o = order[i];
+      if (i == a || key(o) != key(order[i - 1])) bucket_begin_.push_back(i);
+      sorted_[i] = entries_[o];
+      std::copy(db_.seg_vector + 3 * static_cast<std::size_t>(entries_[o]),
+                db_.seg_vector + 3 * static_cast<std::size_t>(entries_[o]) + 3, sorted_vectors_.begin() + 3 * i);
+      sorted_neighbours_[i] = nb[o];
+    }
   }
+  group_bucket_[G] = static_cast<std::uint32_t>(bucket_begin_.size());
+  bucket_begin_.push_back(static_cast<std::uint32_t>(n_pos));
 }
 
-const float* SegmentIndex::vectors_of(EntrySpan span) const {
+SegmentIndex::Neighbours SegmentIndex::neighbours_of(std::int32_t entry) const {
+  const auto f = static_cast<std::int64_t>(db_.seg_first[entry]);
+  const std::int64_t last = f + db_.seg_level[entry] - 1;
+  const auto s = static_cast<std::size_t>(phone_sentence_[static_cast<std::size_t>(f)]);
+  const std::int64_t lo = db_.phone_offsets[s], hi = db_.phone_offsets[s + 1];
+  // The source phone at index q of the database (SIL outside the entry's sentence).
+  auto src = [&](std::int64_t q) -> std::uint8_t { return q >= lo && q < hi ? db_.phone_id[q] : 0; };
+  return {src(f - 1), src(last + 1), src(f - 2), src(last + 2)};
+}
+
+std::ptrdiff_t SegmentIndex::position_of(EntrySpan span) const {
   const std::int32_t* b = entries_.data();
   // Pointer comparison through integers: span may point into any array.
   const auto p = reinterpret_cast<std::uintptr_t>(span.data), lo = reinterpret_cast<std::uintptr_t>(b),
              hi = reinterpret_cast<std::uintptr_t>(b + entries_.size());
-  if (span.size == 0 || p < lo || p + span.size * sizeof(std::int32_t) > hi) return nullptr;
-  return vectors_.data() + 3 * static_cast<std::size_t>(span.data - b);
+  if (span.size == 0 || p < lo || p + span.size * sizeof(std::int32_t) > hi) return -1;
+  return static_cast<std::ptrdiff_t>((p - lo) / sizeof(std::int32_t));
+}
+
+std::ptrdiff_t SegmentIndex::group_of(EntrySpan span) const {
+  const std::ptrdiff_t pos = position_of(span);
+  if (pos < 0) return -1;
+  const auto it = std::upper_bound(group_begin_.begin(), group_begin_.end(), static_cast<std::uint32_t>(pos));
+  const std::ptrdiff_t g = (it - group_begin_.begin()) - 1;
+  if (g < 0 || static_cast<std::size_t>(g) + 1 >= group_begin_.size()) return -1;
+  const auto gi = static_cast<std::size_t>(g);
+  if (group_begin_[gi] != static_cast<std::uint32_t>(pos) || group_begin_[gi + 1] - group_begin_[gi] != span.size)
+    return -1;
+  return g;
 }
 
 std::size_t SegmentIndex::find_group(std::uint32_t key) const {
@@ -154,41 +222,155 @@ EntrySpan SegmentIndex::lookup(int level, const std::uint8_t* ids) const {
 
 std::size_t SegmentIndex::within(int level, EntrySpan span, const double* tv, double tol,
                                  std::vector<std::int32_t>& out) const {
-  std::size_t n = 0;
-  const float* gv = vectors_of(span);
-  for (std::size_t i = 0; i < span.size; ++i) {
-    const float* ev = gv ? gv + 3 * i : db_.seg_vector + 3 * static_cast<std::size_t>(span.data[i]);
+  auto near = [&](const float* ev) {
     bool ok = true;
     for (int j = 0; j < level; ++j) ok = ok && std::fabs(static_cast<double>(ev[j]) - tv[j]) <= tol;
-    if (ok) {
-      out.push_back(span.data[i]);
-      ++n;
+    return ok;
+  };
+  const std::size_t start = out.size();
+  const std::ptrdiff_t g = group_of(span);
+  if (g < 0) {
+    for (std::size_t i = 0; i < span.size; ++i) {
+      if (near(db_.seg_vector + 3 * static_cast<std::size_t>(span.data[i]))) out.push_back(span.data[i]);
+    }
+    return out.size() - start;
+  }
+  // A group: in each bucket the entries whose first component d = v[0] - tv[0] has |d| <= tol
+  // are one run (d is monotone in v[0], and so is its rounding), found by bisection; then the
+  // other components, and the entries put back in span (entry) order.
+  const float* V = sorted_vectors_.data();
+  for (std::uint32_t b = group_bucket_[g]; b < group_bucket_[g + 1]; ++b) {
+    const std::uint32_t lo = bucket_begin_[b], hi = bucket_begin_[b + 1];
+    const std::uint32_t from =
+        first_where(lo, hi, [&](std::uint32_t i) { return static_cast<double>(V[3 * i]) - tv[0] >= -tol; });
+    const std::uint32_t to =
+        first_where(from, hi, [&](std::uint32_t i) { return static_cast<double>(V[3 * i]) - tv[0] > tol; });
+    for (std::uint32_t i = from; i < to; ++i) {
+      if (near(V + 3 * i)) out.push_back(sorted_[i]);
     }
   }
-  return n;
+  std::sort(out.begin() + static_cast<std::ptrdiff_t>(start), out.end());
+  return out.size() - start;
 }
+
+namespace {
+
+// The context term's table rows as doubles, one per target neighbour (all 0 for a side not
+// counted), so that an entry's term is two lookups by its source neighbours: the same values
+// context_cost adds (its `term`), in the same order.
+struct ContextRows {
+  double left[kNumPhones], right[kNumPhones], left2[kNumPhones], right2[kNumPhones];
+  void fill(const ContextTerm& c) {
+    auto row = [&](int target, double* out) {
+      for (int s = 0; s < kNumPhones; ++s)
+        out[s] = target >= 0 ? static_cast<double>(c.table[target * kNumPhones + s]) : 0.0;
+    };
+    row(c.left, left);
+    row(c.right, right);
+    row(c.left2, left2);
+    row(c.right2, right2);
+  }
+};
+
+}  // namespace
 
 std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, double tau, std::size_t cap,
                                   std::vector<std::int32_t>& out, std::vector<std::int64_t>& costs,
                                   std::vector<std::pair<std::int64_t, std::int32_t>>& scratch,
                                   const ContextTerm* context) const {
-  scratch.resize(span.size);
+  using Pair = std::pair<std::int64_t, std::int32_t>;
+  scratch.clear();
+  const std::size_t n = std::min(cap, span.size);
+  if (n == 0) return 0;
   const bool ctx = context && context->table && (context->weight > 0.0 || context->weight2 > 0.0);
-  const float* gv = vectors_of(span);
-  for (std::size_t i = 0; i < span.size; ++i) {
-    const std::int32_t e = span.data[i];
-    const float* ev = gv ? gv + 3 * i : db_.seg_vector + 3 * static_cast<std::size_t>(e);
-    std::int64_t q = detail::quantise(target_cost(level, ev, tv, tau));
-    if (ctx) q += context_cost(e, *context);
-    scratch[i] = {q, e};
+  const double w1 = ctx ? context->weight : 0.0, w2 = ctx ? context->weight2 : 0.0;
+  // The n smallest (cost, entry) pairs: a max-heap of the best n so far, whatever the order the
+  // entries are scored in (the pairs are distinct, one per entry, so this is the set a full
+  // sort's first n would be). Once it is full, a pair must rank before its top to enter, and
+  // its top only improves; every cost is a sum of terms >= 0, so a lower bound that already
+  // ranks after the top rules an entry out.
+  scratch.reserve(n);
+  auto offer = [&](std::int64_t q, std::int32_t e) {
+    if (scratch.size() < n) {
+      scratch.emplace_back(q, e);
+      if (scratch.size() == n) std::make_heap(scratch.begin(), scratch.end());
+    } else if (Pair{q, e} < scratch.front()) {
+      std::pop_heap(scratch.begin(), scratch.end());
+      scratch.back() = {q, e};
+      std::push_heap(scratch.begin(), scratch.end());
+    }
+  };
+  auto full = [&] { return scratch.size() == n; };
+  std::ptrdiff_t g = group_of(span);
+  // A triphone group's buckets are not split by neighbours: with a context term (which the
+  // generator never gives a triphone) it is scored as any list.
+  if (g >= 0 && ctx && db_.seg_level[span.data[0]] > 2) g = -1;
+  if (g < 0) {
+    // Any list of entries (an exact match's, a restriction's): every one scored.
+    for (std::size_t i = 0; i < span.size; ++i) {
+      const std::int32_t e = span.data[i];
+      std::int64_t q = detail::quantise(target_cost(level, db_.seg_vector + 3 * static_cast<std::size_t>(e), tv, tau));
+      if (full() && !(Pair{q, e} < scratch.front())) continue;
+      if (ctx) q += context_cost(e, *context);
+      offer(q, e);
+    }
+  } else {
+    // A group: bucket by bucket (segment_index.h), each bucket's distance-1 context cost c1 the
+    // same for all its entries, the buckets in increasing c1 (so that the heap fills with good
+    // pairs first; once c1 alone ranks after the top, so does every later bucket). In a bucket,
+    // outward from the target's first component: the target cost's first term, monotone in the
+    // distance of v[0] from tv[0] on each side, bounds the rest of that side.
+    ContextRows rows;
+    if (ctx) rows.fill(*context);
+    const std::uint32_t b0 = group_bucket_[g], b1 = group_bucket_[g + 1];
+    Pair small[64];
+    std::vector<Pair> large;
+    Pair* order = small;
+    if (b1 - b0 > 64) {
+      large.resize(b1 - b0);
+      order = large.data();
+    }
+    const std::size_t nb = b1 - b0;
+    for (std::uint32_t b = b0; b < b1; ++b) {
+      std::int64_t c1 = 0;
+      if (w1 > 0.0) {
+        const Neighbours& k = sorted_neighbours_[bucket_begin_[b]];
+        c1 = detail::quantise(w1 * (rows.left[k.left] + rows.right[k.right]));
+      }
+      order[b - b0] = {c1, static_cast<std::int32_t>(b)};
+    }
+    if (w1 > 0.0) std::sort(order, order + nb);
+    const float* V = sorted_vectors_.data();
+    const double t0 = tv[0];
+    for (std::size_t o = 0; o < nb; ++o) {
+      const std::int64_t c1 = order[o].first;
+      if (full() && c1 > scratch.front().first) break;
+      const auto b = static_cast<std::uint32_t>(order[o].second);
+      const std::uint32_t lo = bucket_begin_[b], hi = bucket_begin_[b + 1];
+      const std::uint32_t split =
+          first_where(lo, hi, [&](std::uint32_t i) { return static_cast<double>(V[3 * i]) >= t0; });
+      // One entry at position i; false once its bound rules out the rest of its side.
+      auto visit = [&](std::uint32_t i) {
+        const double d = (static_cast<double>(V[3 * i]) - t0) / tau;
+        const std::int64_t first = detail::quantise(d * d);  // target_cost's first term, alone
+        if (full() && first + c1 > scratch.front().first) return false;
+        const std::int32_t e = sorted_[i];
+        std::int64_t q = (level == 1 ? first : detail::quantise(target_cost(level, V + 3 * i, tv, tau))) + c1;
+        if (full() && !(Pair{q, e} < scratch.front())) return true;
+        if (w2 > 0.0) {
+          const Neighbours& k = sorted_neighbours_[i];
+          q += detail::quantise(w2 * (rows.left2[k.left2] + rows.right2[k.right2]));
+        }
+        offer(q, e);
+        return true;
+      };
+      for (std::uint32_t i = split; i < hi && visit(i); ++i) {
+      }
+      for (std::uint32_t i = split; i > lo && visit(i - 1); --i) {
+      }
+    }
   }
-  // The cap smallest (cost, entry) pairs, sorted; the pairs are distinct (one per entry), so
-  // selecting then sorting gives what a full sort's first cap would.
-  const std::size_t n = std::min(cap, scratch.size());
-  if (n < scratch.size()) {
-    std::nth_element(scratch.begin(), scratch.begin() + static_cast<std::ptrdiff_t>(n), scratch.end());
-  }
-  std::sort(scratch.begin(), scratch.begin() + static_cast<std::ptrdiff_t>(n));
+  std::sort(scratch.begin(), scratch.end());
   for (std::size_t i = 0; i < n; ++i) {
     costs.push_back(scratch[i].first);
     out.push_back(scratch[i].second);
@@ -197,22 +379,17 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
 }
 
 std::int64_t SegmentIndex::context_cost(std::int32_t entry, const ContextTerm& context) const {
-  const auto f = static_cast<std::int64_t>(db_.seg_first[entry]);
-  const std::int64_t last = f + db_.seg_level[entry] - 1;
-  const auto s = static_cast<std::size_t>(phone_sentence_[static_cast<std::size_t>(f)]);
-  const std::int64_t lo = db_.phone_offsets[s], hi = db_.phone_offsets[s + 1];
-  // The source phone at index q of the database (SIL outside the entry's sentence).
-  auto src = [&](std::int64_t q) -> int { return q >= lo && q < hi ? db_.phone_id[q] : 0; };
+  const Neighbours nb = neighbours_of(entry);
   const float* T = context.table;
-  auto term = [&](int target, std::int64_t q) -> double {
-    return target >= 0 ? static_cast<double>(T[target * kNumPhones + src(q)]) : 0.0;
+  auto term = [&](int target, int source) -> double {
+    return target >= 0 ? static_cast<double>(T[target * kNumPhones + source]) : 0.0;
   };
   std::int64_t cost = 0;
   if (context.weight > 0.0) {
-    cost += detail::quantise(context.weight * (term(context.left, f - 1) + term(context.right, last + 1)));
+    cost += detail::quantise(context.weight * (term(context.left, nb.left) + term(context.right, nb.right)));
   }
   if (context.weight2 > 0.0) {
-    cost += detail::quantise(context.weight2 * (term(context.left2, f - 2) + term(context.right2, last + 2)));
+    cost += detail::quantise(context.weight2 * (term(context.left2, nb.left2) + term(context.right2, nb.right2)));
   }
   return cost;
 }

@@ -119,10 +119,29 @@ class SegmentIndex {
 
  private:
   std::size_t find_group(std::uint32_t key) const;
-  // The entries' onset-duration vectors in entries_'s order (3 floats each), so that a group's
-  // target costs read one contiguous run instead of a line per entry; vectors_of(span) is the
-  // run of a span inside entries_ (a lookup's), else null.
-  const float* vectors_of(EntrySpan span) const;
+  // The position of a span inside entries_ (a lookup's), else -1; the group whose entries the
+  // span is exactly (a lookup's), else -1.
+  std::ptrdiff_t position_of(EntrySpan span) const;
+  std::ptrdiff_t group_of(EntrySpan span) const;
+
+  // An entry's source outer neighbours (phone ids; SIL beyond its sentence's edges).
+  struct Neighbours {
+    std::uint8_t left, right, left2, right2;
+  };
+  Neighbours neighbours_of(std::int32_t entry) const;
+
+  // The search order of a group (nearest, within): its entries sorted by their source
+  // neighbours at distance 1 (mono- and diphone groups: the part of the context cost that
+  // needs no more than them) and, within one pair of those (a bucket), by the first component
+  // of the onset-duration vector, then by entry. Beside each entry of that order its vector
+  // and its neighbours, so that a search reads contiguous runs. Buckets are numbered over all
+  // groups in order: group g has buckets group_bucket_[g] .. group_bucket_[g + 1] - 1, bucket
+  // b the positions bucket_begin_[b] .. bucket_begin_[b + 1] - 1 (positions as in entries_).
+  std::vector<std::int32_t> sorted_;
+  std::vector<float> sorted_vectors_;  // 3 a position
+  std::vector<Neighbours> sorted_neighbours_;
+  std::vector<std::uint32_t> bucket_begin_;  // buckets + 1
+  std::vector<std::uint32_t> group_bucket_;  // groups + 1
 
   MotionDbView db_;
   std::vector<std::int32_t> phone_sentence_;
@@ -131,7 +150,6 @@ class SegmentIndex {
   std::uint32_t mask_ = 0;
   std::vector<std::uint32_t> group_begin_;  // groups + 1
   std::vector<std::int32_t> entries_;
-  std::vector<float> vectors_;
   bool present_[kNumPhones] = {};
   std::size_t skipped_ = 0;
 };

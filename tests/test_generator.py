@@ -291,6 +291,38 @@ def test_context_cost_zero_is_bit_identical_to_no_context_cost(noisy_db):
     assert G.VISEME_TABLE[phones.PHONE_ID["P"]] != G.VISEME_TABLE[phones.PHONE_ID["F"]]
 
 
+@pytest.fixture(scope="module")
+def tied_db():
+    """Durations on a 10 ms grid: many candidates of a piece tie in target cost (and in context
+    cost), so that the ranking's tie rule (the lower entry) decides."""
+    sents = [(s, [round(d, 2) for d in ds]) for s, ds in synth.grid_sentences(150, seed=12)]
+    return synth.make_db(sents, k=4, noise=0.02)
+
+
+FREE_TEXT = "SIL HH EH L OW SIL W AH T S DH AH W EH DH ER L AY K IH N B AA S T AH N SIL".split()
+
+
+@pytest.mark.parametrize("max_level", [2, 1])
+@pytest.mark.parametrize("cap", [1, 6, 40])
+@pytest.mark.parametrize("cost, w1, w2", [("graded", 8.0, 2.0), ("viseme", 2.0, 0.0), ("graded", 0.0, 1.0)])
+@pytest.mark.parametrize("exact_tol", [0.0, 0.006])
+def test_every_candidate_of_a_free_text_query_equals_the_reference(tied_db, max_level, cap, cost, w1, w2, exact_tol):
+    """The index's bounded search of a group (its entries bucketed by source neighbours and
+    sorted by duration, cpp/segment_index.h) keeps exactly the cap candidates a full ranking
+    would, in its order: every candidate of every piece (kbest with k = cap at stage 2)."""
+    rng = np.random.default_rng(cap)
+    durs = [0.25 if p == "SIL" else round(float(rng.uniform(0.04, 0.16)), 2) for p in FREE_TEXT]
+    ids, b = G.parse_timing(_timing(FREE_TEXT, durs))
+    kw = dict(max_level=max_level, cap=cap, k=cap, context_cost=cost, w_context=w1, w_context2=w2)
+    gen = G.Generator(tied_db, exact_tol=exact_tol, **kw)
+    o, tables = gen.options, dict(viseme=G.VISEME_TABLE, distance=G.CONTEXT_DISTANCE)
+    got = gen.index.generate(ids, b, gen.substitute, o, last_stage=2, **tables)
+    want = R.generate(R.Index(tied_db), ids, b, gen.substitute, o, last_stage=2, **tables)
+    for key in got:
+        np.testing.assert_array_equal(got[key], want[key], err_msg=key)
+    assert np.diff(got["chosen_offsets"]).max() == cap  # the pools are larger than the cap
+
+
 @pytest.mark.parametrize("selection", ["original", "dp", "kbest"])
 @pytest.mark.parametrize("max_level", [3, 2, 1])
 def test_stages_stop_after_query_and_selection(noisy_db, selection, max_level):

@@ -12,7 +12,8 @@ namespace thinkhead::detail {
 inline std::int64_t quantise(double c) {
   if (!(c >= 0.0)) c = (c < 0.0) ? 0.0 : kCostClamp;  // NaN counts as the worst cost
   if (c > kCostClamp) c = kCostClamp;
-  return static_cast<std::int64_t>(std::floor(c / kCostQuantum + 0.5));
+  // c / kCostQuantum + 0.5 is >= 0.5 here, so truncation is std::floor (and no libm call).
+  return static_cast<std::int64_t>(c / kCostQuantum + 0.5);
 }
 
 }  // namespace thinkhead::detail
