@@ -192,6 +192,7 @@ def _probe(kind: str, *args) -> dict | None:
 def _generator_rows(db) -> list[dict]:
     sys.path.insert(0, str(HERE.parent / "tests"))
     from bench_generator import utterance
+    from free_text_timing import load as free_text
 
     from thinkhead_native.motion import generator as G
     from thinkhead_native.reference import baselines as V
@@ -199,14 +200,18 @@ def _generator_rows(db) -> list[dict]:
 
     rows = []
     ref_ix = R.Index(db)
-    for label, seconds, seed, options, rid in [
-        ("10 s (default options)", 10.0, 3, {}, "motion_10s_shipped"),
-        ("one minute (default options)", 60.0, 1, {}, None),
-        ("10 s", 10.0, 3, {"selection": "dp"}, None),
-        ("10 s, c0", 10.0, 3, {"selection": "original", "warp": "c0"}, None),
+    # free text: bench/free_text.json (bench/free_text_timing.py: the free-text sample through
+    # Festival, 11.2 s, most phones served by monophones or stand-ins), beside the GRID-like one.
+    free = free_text()
+    for label, timing, options, rid in [
+        ("10 s (default options)", utterance(10.0, 3), {}, "motion_10s_shipped"),
+        (f"free text {free[-1][2]:.1f} s (default options)", free, {}, "motion_free_text_shipped"),
+        ("one minute (default options)", utterance(60.0, 1), {}, None),
+        ("10 s", utterance(10.0, 3), {"selection": "dp"}, None),
+        ("10 s, c0", utterance(10.0, 3), {"selection": "original", "warp": "c0"}, None),
     ]:
         g = G.Generator(db, **options)
-        ids, b = G.parse_timing(utterance(seconds, seed))
+        ids, b = G.parse_timing(timing)
         cpp = best_time(lambda: g.generate_arrays(ids, b))
         w = g.model_weight
 

@@ -40,6 +40,9 @@ ROWS = [  # (label, database, seconds, seed, options)
     ("kbest + smoothing, one minute", "synth", 60.0, 1, {"smooth_hz": 12.0}),
     ("kbest, 10 s, shipped db", "shipped", 10.0, 3, {}),
     ("dp, 10 s, shipped db", "shipped", 10.0, 3, {"selection": "dp"}),
+    # free text: bench/free_text.json (11.2 s, 115 phones, mostly monophones and stand-ins)
+    ("kbest, free text 11.2 s, shipped db", "shipped", "free", None, {}),
+    ("dp, free text 11.2 s, shipped db", "shipped", "free", None, {"selection": "dp"}),
 ]
 
 
@@ -49,6 +52,7 @@ KERNELS = [
     "minimum-jerk smoothing, 1 min, 20 PCs",
     "join costs + Viterbi kernels, 1 min",
     "index lookup + nearest, 1 min, from Python",
+    "default options + model, free text 11.2 s, shipped db",
 ]
 
 
@@ -62,6 +66,7 @@ def _inputs():
     sys.path.insert(0, str(HERE))
     import synth
     from bench_generator import utterance
+    from free_text_timing import load as free_text
 
     from thinkhead_native.motion import generator as G
     from thinkhead_native.motion.database import MotionDatabase
@@ -72,7 +77,7 @@ def _inputs():
     out = []
     for label, dbname, seconds, seed, options in ROWS:
         g = G.Generator(dbs[dbname], model=None, **options)
-        ids, b = G.parse_timing(utterance(seconds, seed))
+        ids, b = G.parse_timing(free_text() if seconds == "free" else utterance(seconds, seed))
         out.append((label, g, ids, b))
     return G, out
 
@@ -129,6 +134,19 @@ def _kernels(G, rows):
         V.generate(ref_ix, ids, b, gm.substitute, gm.options, **tables)
         model.predict_arrays(ids, b)
 
+    # The default generator of the shipped database (its learned model) on the free text.
+    from free_text_timing import load as free_text
+
+    shipped = next(g for label, g, _, _ in rows if label == "kbest, 10 s, shipped db").db
+    gd = G.Generator(shipped)
+    fids, fb = G.parse_timing(free_text())
+    shipped_ix = R.Index(shipped)
+
+    def num_default():
+        V.generate(shipped_ix, fids, fb, gd.substitute, gd.options, **tables)
+        if gd.model is not None:
+            gd.model.predict_arrays(fids, fb)
+
     return dict(
         zip(
             KERNELS,
@@ -138,6 +156,7 @@ def _kernels(G, rows):
                 (lambda: _core.min_jerk(x, lam), lambda: V.min_jerk(x, lam)),
                 (cpp_select, num_select),
                 (cpp_lookup, num_lookup),
+                (lambda: gd.generate_arrays(fids, fb), num_default),
             ],
         )
     )

@@ -15,9 +15,9 @@ rows, the target checks and the machine set-up.
 
 The speed targets, all on one core: the C++ generator >= 10x its vectorised numpy/scipy
 baseline on every generator row; unit selection for 10 s of speech < 2 ms; face motion for a
-10 s utterance (with the learned model where the database has one) < 5 ms; the default
-database loaded in < 50 ms; text to first frame < 150 ms for a short sentence with Festival
-warm, of which the face motion < 10 ms.
+10 s utterance (with the learned model where the database has one) < 5 ms, GRID-like and free
+text (bench/free_text.json, 11.2 s); the default database loaded in < 50 ms; text to first
+frame < 150 ms for a short sentence with Festival warm, of which the face motion < 10 ms.
 """
 
 from __future__ import annotations
@@ -90,6 +90,12 @@ def targets(rows) -> list[dict]:
         "motion for a 10 s utterance < 5 ms",
         None if ten is None else ten["cpp_s"] < 0.005,
         "not measured" if ten is None else f"{ten['cpp_s'] * 1e3:.2f} ms ({ten['name']})",
+    )
+    free = _find(rows, id="motion_free_text_shipped")
+    add(
+        "motion for 10 s of free text < 5 ms",
+        None if free is None else free["cpp_s"] < 0.005,
+        "not measured" if free is None else f"{free['cpp_s'] * 1e3:.2f} ms ({free['name']})",
     )
     load = _find(rows, prefix="load default database")
     add(

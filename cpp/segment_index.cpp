@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -284,23 +285,25 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
   if (n == 0) return 0;
   const bool ctx = context && context->table && (context->weight > 0.0 || context->weight2 > 0.0);
   const double w1 = ctx ? context->weight : 0.0, w2 = ctx ? context->weight2 : 0.0;
-  // The n smallest (cost, entry) pairs: a max-heap of the best n so far, whatever the order the
-  // entries are scored in (the pairs are distinct, one per entry, so this is the set a full
-  // sort's first n would be). Once it is full, a pair must rank before its top to enter, and
-  // its top only improves; every cost is a sum of terms >= 0, so a lower bound that already
-  // ranks after the top rules an entry out.
-  scratch.reserve(n);
-  auto offer = [&](std::int64_t q, std::int32_t e) {
-    if (scratch.size() < n) {
-      scratch.emplace_back(q, e);
-      if (scratch.size() == n) std::make_heap(scratch.begin(), scratch.end());
-    } else if (Pair{q, e} < scratch.front()) {
-      std::pop_heap(scratch.begin(), scratch.end());
-      scratch.back() = {q, e};
-      std::push_heap(scratch.begin(), scratch.end());
-    }
+  // The n smallest (cost, entry) pairs, whatever the order the entries are scored in: a
+  // buffer of the pairs that may still rank, cut back to its n smallest (nth_element) when it
+  // first holds n, then whenever it holds 2n; `worst` is then the n-th smallest pair so far, and only a pair before it
+  // can rank (it only improves, and the pairs are distinct, one per entry, so the n kept are the set a full sort's
+  // first n would be). Every cost is a sum of terms >= 0, so a lower bound that already ranks after `worst` rules an
+  // entry out.
+  scratch.reserve(2 * n);
+  Pair worst{std::numeric_limits<std::int64_t>::max(), std::numeric_limits<std::int32_t>::max()};
+  auto cut = [&] {
+    std::nth_element(scratch.begin(), scratch.begin() + static_cast<std::ptrdiff_t>(n - 1), scratch.end());
+    scratch.resize(n);
+    worst = scratch[n - 1];
   };
-  auto full = [&] { return scratch.size() == n; };
+  auto offer = [&](std::int64_t q, std::int32_t e) {
+    if (!(Pair{q, e} < worst)) return;
+    scratch.emplace_back(q, e);
+    // the first cut at n (from then on `worst` bounds the search), the others at 2n
+    if (scratch.size() == (worst.first == std::numeric_limits<std::int64_t>::max() ? n : 2 * n)) cut();
+  };
   std::ptrdiff_t g = group_of(span);
   // A triphone group's buckets are not split by neighbours: with a context term (which the
   // generator never gives a triphone) it is scored as any list.
@@ -310,7 +313,7 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
     for (std::size_t i = 0; i < span.size; ++i) {
       const std::int32_t e = span.data[i];
       std::int64_t q = detail::quantise(target_cost(level, db_.seg_vector + 3 * static_cast<std::size_t>(e), tv, tau));
-      if (full() && !(Pair{q, e} < scratch.front())) continue;
+      if (!(Pair{q, e} < worst)) continue;
       if (ctx) q += context_cost(e, *context);
       offer(q, e);
     }
@@ -344,32 +347,44 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
     const double t0 = tv[0];
     for (std::size_t o = 0; o < nb; ++o) {
       const std::int64_t c1 = order[o].first;
-      if (full() && c1 > scratch.front().first) break;
+      if (c1 > worst.first) break;
       const auto b = static_cast<std::uint32_t>(order[o].second);
       const std::uint32_t lo = bucket_begin_[b], hi = bucket_begin_[b + 1];
       const std::uint32_t split =
           first_where(lo, hi, [&](std::uint32_t i) { return static_cast<double>(V[3 * i]) >= t0; });
-      // One entry at position i; false once its bound rules out the rest of its side.
-      auto visit = [&](std::uint32_t i) {
+      // Outward from the split, the nearer side first (so that the heap fills with the
+      // bucket's best): `first` is target_cost's first term alone, monotone on each side.
+      auto bound = [&](std::uint32_t i) {
         const double d = (static_cast<double>(V[3 * i]) - t0) / tau;
-        const std::int64_t first = detail::quantise(d * d);  // target_cost's first term, alone
-        if (full() && first + c1 > scratch.front().first) return false;
+        return detail::quantise(d * d);
+      };
+      constexpr std::int64_t kNone = std::numeric_limits<std::int64_t>::max();
+      std::uint32_t r = split, l = split;  // the next on the right: r; on the left: l - 1
+      std::int64_t br = r < hi ? bound(r) : kNone, bl = l > lo ? bound(l - 1) : kNone;
+      for (;;) {
+        const bool right = br <= bl;
+        const std::int64_t first = right ? br : bl;
+        if (first == kNone || first + c1 > worst.first) break;
+        const std::uint32_t i = right ? r : l - 1;
+        if (right) {
+          ++r;
+          br = r < hi ? bound(r) : kNone;
+        } else {
+          --l;
+          bl = l > lo ? bound(l - 1) : kNone;
+        }
         const std::int32_t e = sorted_[i];
         std::int64_t q = (level == 1 ? first : detail::quantise(target_cost(level, V + 3 * i, tv, tau))) + c1;
-        if (full() && !(Pair{q, e} < scratch.front())) return true;
+        if (!(Pair{q, e} < worst)) continue;
         if (w2 > 0.0) {
           const Neighbours& k = sorted_neighbours_[i];
           q += detail::quantise(w2 * (rows.left2[k.left2] + rows.right2[k.right2]));
         }
         offer(q, e);
-        return true;
-      };
-      for (std::uint32_t i = split; i < hi && visit(i); ++i) {
-      }
-      for (std::uint32_t i = split; i > lo && visit(i - 1); --i) {
       }
     }
   }
+  if (scratch.size() > n) cut();
   std::sort(scratch.begin(), scratch.end());
   for (std::size_t i = 0; i < n; ++i) {
     costs.push_back(scratch[i].first);
