@@ -308,11 +308,16 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
   // A triphone group's buckets are not split by neighbours: with a context term (which the
   // generator never gives a triphone) it is scored as any list.
   if (g >= 0 && ctx && db_.seg_level[span.data[0]] > 2) g = -1;
-  if (g < 0) {
-    // Any list of entries (an exact match's, a restriction's): every one scored.
+  if (g < 0 || !ctx) {
+    // Without a context term (triphones; the cost off) every entry is scored, in one pass over
+    // a group's contiguous vectors (the buckets' order: the kept set does not depend on it),
+    // and so is any other list of entries (an exact match's, a restriction's).
+    const auto a = g >= 0 ? group_begin_[static_cast<std::size_t>(g)] : 0u;
     for (std::size_t i = 0; i < span.size; ++i) {
-      const std::int32_t e = span.data[i];
-      std::int64_t q = detail::quantise(target_cost(level, db_.seg_vector + 3 * static_cast<std::size_t>(e), tv, tau));
+      const std::int32_t e = g >= 0 ? sorted_[a + i] : span.data[i];
+      const float* ev =
+          g >= 0 ? sorted_vectors_.data() + 3 * (a + i) : db_.seg_vector + 3 * static_cast<std::size_t>(e);
+      std::int64_t q = detail::quantise(target_cost(level, ev, tv, tau));
       if (!(Pair{q, e} < worst)) continue;
       if (ctx) q += context_cost(e, *context);
       offer(q, e);

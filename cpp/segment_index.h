@@ -10,6 +10,18 @@
 // Keys: level << 18 | p0 << 12 | p1 << 6 | p2 (6 bits a phone: 40 canonical phones),
 // unused phone slots 0.
 //
+// Searches (nearest, within) of a lookup's group do not score every entry: the index keeps each
+// group in a search order (buckets of equal source neighbours at distance 1 for mono- and
+// diphones, sorted by the first vector component inside a bucket; built once, O(E log E)).
+// nearest visits the buckets in increasing distance-1 context cost and each outward from the
+// target's first component, and stops where a lower bound of the cost (that context cost plus
+// the target cost's first term, both exact parts of the sum) already ranks after the cap-th
+// best so far: the same cap candidates, in the same order, as ranking every entry (ties
+// included: a bound equal to the cap-th cost does not stop the search). within bisects each
+// bucket for the run within tol of the first component. Free text, where most phones are
+// served by monophone groups of hundreds to thousands of entries, scores about a third of
+// them (docs/performance.md, "Free text").
+//
 // Costs are compared as integers: a cost c >= 0 (double) is clamped to kCostClamp and
 // rounded to multiples of kCostQuantum (quantise_cost). Sums of quantised costs are exact,
 // so the C++ kernels and their numpy twins make the same choices (ties go to the lower
