@@ -291,7 +291,7 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
   // can rank (it only improves, and the pairs are distinct, one per entry, so the n kept are the set a full sort's
   // first n would be). Every cost is a sum of terms >= 0, so a lower bound that already ranks after `worst` rules an
   // entry out.
-  scratch.reserve(2 * n);
+  scratch.reserve(ctx ? 2 * n : span.size);
   Pair worst{std::numeric_limits<std::int64_t>::max(), std::numeric_limits<std::int32_t>::max()};
   auto cut = [&] {
     std::nth_element(scratch.begin(), scratch.begin() + static_cast<std::ptrdiff_t>(n - 1), scratch.end());
@@ -318,8 +318,12 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
       const float* ev =
           g >= 0 ? sorted_vectors_.data() + 3 * (a + i) : db_.seg_vector + 3 * static_cast<std::size_t>(e);
       std::int64_t q = detail::quantise(target_cost(level, ev, tv, tau));
+      if (!ctx) {  // every pair kept, cut once at the end: no branch a pair
+        scratch.emplace_back(q, e);
+        continue;
+      }
       if (!(Pair{q, e} < worst)) continue;
-      if (ctx) q += context_cost(e, *context);
+      q += context_cost(e, *context);
       offer(q, e);
     }
   } else {
