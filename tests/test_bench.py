@@ -42,7 +42,7 @@ def test_run_writes_json_with_ratios_and_targets(tmp_path):
     for r in rows:
         assert r["cpp_s"] > 0 and r["numpy_s"] > 0 and r["ratio"] == pytest.approx(r["numpy_s"] / r["cpp_s"])
     targets = {t["target"]: t for t in data["targets"]}
-    assert len(targets) == 10
+    assert len(targets) == 11
     assert all(t["met"] is None for t in targets.values())  # nothing of them measured by the spline run
     assert data["meta"]["threads_env"]["OPENBLAS_NUM_THREADS"] == "1" and data["meta"]["quick"] is True
     assert "ratio" in res.stdout and "targets (one core)" in res.stdout
