@@ -54,15 +54,16 @@ def test_targets_are_checked_from_the_rows():
         {"name": "generator kbest, 10 s", "cpp_s": 0.002, "numpy_s": 0.1, "id": "motion_10s_shipped"},
         {"name": "generator dp, one minute", "cpp_s": 0.02, "numpy_s": 0.15},
         {"name": "generator kbest, 10 s, no model", "cpp_s": 0.0019, "numpy_s": 0.03, "id": "generator_10s"},
+        {"name": "generator kbest, free text", "cpp_s": 0.0045, "numpy_s": 0.1, "id": "motion_free_text_shipped"},
         {"name": "generator kbest, one minute [oracle]", "cpp_s": 0.02, "numpy_s": 0.1},
         {"name": "load default database (9 MB), total", "cpp_s": 0.06, "numpy_s": 0.2},
         {"name": "first", "value": 0.1, "unit": "s", "id": "first_frame"},
         {"name": "motion", "value": 0.012, "unit": "s", "id": "first_frame_motion"},
     ]
     met = [t["met"] for t in run.targets(rows)]
-    # 7.5x < 10x (the [oracle] row's 5x not counted); 1.9 ms; 2 ms; 60 ms; 100 ms; 12 ms
-    assert met[:6] == [False, True, True, False, True, False]
-    assert met[6:] == [None] * 4  # the fresh-process load, the cold and warm paths, the head's fps
+    # 7.5x < 10x (the [oracle] row's 5x not counted); 1.9 ms; 2 ms; free text 4.5 ms; 60 ms; 100 ms; 12 ms
+    assert met[:7] == [False, True, True, True, False, True, False]
+    assert met[7:] == [None] * 4  # the fresh-process load, the cold and warm paths, the head's fps
 
 
 def test_unknown_benchmark_is_refused():
