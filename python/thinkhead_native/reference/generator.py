@@ -386,9 +386,9 @@ def make_map(ix: Index, bounds, piece: Piece, e: int, kind: int) -> Map:
     )
 
 
-def sample(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
-    """(len(t), K) PCs of the mapped segment at target times t (clamped into its span)."""
-    s = warp(kind, mp.x, mp.y, np.atleast_1d(t), mp.m)
+def _rows_at(ix: Index, mp: Map, s: np.ndarray) -> np.ndarray:
+    """(len(s), K) PCs of the mapped segment's rows at source times s (s), linearly
+    interpolated, clamped into the segment."""
     r = np.clip(s * ix.rate, 0.0, mp.rows - 1)
     i0 = np.minimum(np.floor(r), max(mp.rows - 2, 0)).astype(np.int64)
     frac = r - i0
@@ -396,6 +396,12 @@ def sample(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
     x0 = ix.pcs[mp.base + i0].astype(np.float64)
     x1 = ix.pcs[mp.base + i1].astype(np.float64)
     return x0 + frac[:, None] * (x1 - x0)
+
+
+def sample(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
+    """(len(t), K) PCs of the mapped segment at target times t (clamped into its span)."""
+    s = warp(kind, mp.x, mp.y, np.atleast_1d(t), mp.m)
+    return _rows_at(ix, mp, s)
 
 
 def sample_extended(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
@@ -406,13 +412,7 @@ def sample_extended(ix: Index, mp: Map, t, kind: int) -> np.ndarray:
     after = mp.y[-1] + (mp.y[-1] - mp.y[-2]) / (mp.x[-1] - mp.x[-2]) * (t - mp.x[-1])
     before = mp.y[0] + (mp.y[1] - mp.y[0]) / (mp.x[1] - mp.x[0]) * (t - mp.x[0])
     s = np.where(t > mp.x[-1], after, np.where(t < mp.x[0], before, s))
-    r = np.clip(s * ix.rate, 0.0, mp.rows - 1)
-    i0 = np.minimum(np.floor(r), max(mp.rows - 2, 0)).astype(np.int64)
-    frac = r - i0
-    i1 = np.minimum(i0 + 1, mp.rows - 1)
-    x0 = ix.pcs[mp.base + i0].astype(np.float64)
-    x1 = ix.pcs[mp.base + i1].astype(np.float64)
-    return x0 + frac[:, None] * (x1 - x0)
+    return _rows_at(ix, mp, s)
 
 
 def mono_join(a: Piece, b: Piece) -> bool:
