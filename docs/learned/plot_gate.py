@@ -24,6 +24,26 @@ TEXT = "She enjoys reading in her leisure time."
 MARK = {"triphone": "3", "diphone": "2", "monophone": "1", "viseme": "v"}
 
 
+def free_text_timing():
+    """TEXT's phone timing from Festival kal, as `run` speaks it."""
+    with Festival("kal") as tts:
+        return tts.synthesize_sentence(TEXT).timing
+
+
+def unit_motion(m):
+    """The Motion `m` with unit selection's PCs alone (before the model's blend)."""
+    return type(m)(**{**m.__dict__, "pcs300": m.raw["unit_pcs"]})
+
+
+def label_phones(ax, m):
+    """Each speech phone of `m` over the plot `ax`, with the level that served it."""
+    top = ax.get_ylim()[1]
+    for c in m.coverage:
+        if c.phone != "SIL":
+            label = f"{c.phone}\n{MARK[c.level.split('-')[0]]}"
+            ax.text((c.start + c.end) / 2, top, label, ha="center", va="bottom", fontsize=7)
+
+
 def main(out=None):
     import matplotlib
 
@@ -32,11 +52,10 @@ def main(out=None):
 
     out = Path(out or Path(__file__).parent / "gate_free_text.png")
     db = MotionDatabase.load()
-    with Festival("kal") as tts:
-        timing = tts.synthesize_sentence(TEXT).timing
+    timing = free_text_timing()
     gated = Generator(db).generate(timing)
     const = Generator(db, model_gate=0.0).generate(timing)
-    unit = type(gated)(**{**gated.__dict__, "pcs300": gated.raw["unit_pcs"]})
+    unit = unit_motion(gated)
     fps = 100.0
     t = gated.frame_times(fps)
     fig, axes = plt.subplots(3, 1, figsize=(12, 7), sharex=True, gridspec_kw={"height_ratios": [3, 3, 1.3]})
@@ -59,11 +78,7 @@ def main(out=None):
     for ax in axes:
         for c in gated.coverage:
             ax.axvline(c.start, color="0.85", lw=0.5, zorder=0)
-    top = axes[0].get_ylim()[1]
-    for c in gated.coverage:
-        if c.phone != "SIL":
-            label = f"{c.phone}\n{MARK[c.level.split('-')[0]]}"
-            axes[0].text((c.start + c.end) / 2, top, label, ha="center", va="bottom", fontsize=7)
+    label_phones(axes[0], gated)
     axes[0].set_ylabel("PC1")
     axes[1].set_ylabel("lip aperture (mm)")
     axes[2].set_ylabel("model weight")

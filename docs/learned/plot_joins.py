@@ -12,13 +12,11 @@ Festival kal timing; 3 triphone, 2 diphone, 1 monophone, v a stand-in).
 import sys
 from pathlib import Path
 
+from plot_gate import TEXT, free_text_timing, label_phones, unit_motion
+
 from thinkhead_native.evaluate import distances
 from thinkhead_native.motion.database import MotionDatabase
 from thinkhead_native.motion.generator import Generator
-from thinkhead_native.speech.tts import Festival
-
-TEXT = "She enjoys reading in her leisure time."
-MARK = {"triphone": "3", "diphone": "2", "monophone": "1", "viseme": "v"}
 
 
 def main(out=None):
@@ -29,20 +27,16 @@ def main(out=None):
 
     out = Path(out or Path(__file__).parent / "joins_free_text.png")
     db = MotionDatabase.load()
-    with Festival("kal") as tts:
-        timing = tts.synthesize_sentence(TEXT).timing
+    timing = free_text_timing()
     new = Generator(db).generate(timing)
     old = Generator(db, join_mode=0).generate(timing)
     fps = 300.0
 
-    def as_unit(m):
-        return type(m)(**{**m.__dict__, "pcs300": m.raw["unit_pcs"]})
-
     t = new.frame_times(fps)
     fig, axes = plt.subplots(2, 1, figsize=(12, 6.5), sharex=True)
     for name, m, style in (
-        ("unit selection, join_mode 0 (before)", as_unit(old), dict(color="0.6", lw=0.8)),
-        ("unit selection, joins offset 60 ms (default)", as_unit(new), dict(color="k", lw=0.9)),
+        ("unit selection, join_mode 0 (before)", unit_motion(old), dict(color="0.6", lw=0.8)),
+        ("unit selection, joins offset 60 ms (default)", unit_motion(new), dict(color="k", lw=0.9)),
         ("blend, join_mode 0 (before)", old, dict(color="tab:blue", lw=1.0, ls="--")),
         ("blend, joins offset 60 ms (default)", new, dict(color="tab:red", lw=1.2)),
     ):
@@ -59,11 +53,7 @@ def main(out=None):
             ax.axvline(c.start, color="0.88", lw=0.5, zorder=0)
         for i in sorted(set(joins)):
             ax.axvline(new.bounds[i], color="tab:orange", lw=0.8, alpha=0.5, zorder=0)
-    top = axes[0].get_ylim()[1]
-    for c in new.coverage:
-        if c.phone != "SIL":
-            label = f"{c.phone}\n{MARK[c.level.split('-')[0]]}"
-            axes[0].text((c.start + c.end) / 2, top, label, ha="center", va="bottom", fontsize=7)
+    label_phones(axes[0], new)
     axes[0].set_ylabel("PC1")
     axes[1].set_ylabel("lip aperture (mm)")
     axes[1].set_xlabel(
