@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -28,6 +29,14 @@ std::uint32_t first_where(std::uint32_t l, std::uint32_t h, Pred pred) {
     }
   }
   return l;
+}
+
+// A finite float's bits as an unsigned integer in the float's order (-0 and +0 alike).
+inline std::uint32_t ordered_bits(float v) {
+  if (v == 0.0f) v = 0.0f;
+  std::uint32_t u;
+  std::memcpy(&u, &v, sizeof u);
+  return (u & 0x80000000u) ? ~u : (u | 0x80000000u);
 }
 
 [[noreturn]] void fail(const std::string& what) { throw std::invalid_argument("motion database: " + what); }
@@ -137,7 +146,12 @@ SegmentIndex::SegmentIndex(const MotionDbView& db, const std::uint8_t* exclude) 
   const std::size_t n_pos = entries_.size(), G = counts.size();
   std::vector<Neighbours> nb(n_pos);
   for (std::size_t i = 0; i < n_pos; ++i) nb[i] = neighbours_of(entries_[i]);
-  std::vector<std::uint32_t> order(n_pos);
+  // One 64-bit sort key per position, so the sort compares integers instead of chasing
+  // entries: the context key (11 bits), the first vector component as an order-preserving
+  // integer (32 bits) and the offset in the group (21 bits), the same order as comparing the
+  // three in turn.
+  static_assert(kNumPhones * kNumPhones <= (1 << 11), "the context key must fit in 11 bits");
+  std::vector<std::uint64_t> sort_keys;
   sorted_.resize(n_pos);
   sorted_vectors_.resize(3 * n_pos);
   sorted_neighbours_.resize(n_pos);
@@ -145,22 +159,24 @@ SegmentIndex::SegmentIndex(const MotionDbView& db, const std::uint8_t* exclude) 
   bucket_begin_.clear();
   for (std::size_t g = 0; g < G; ++g) {
     const std::uint32_t a = group_begin_[g], z = group_begin_[g + 1];
+    if (z - a > (1u << 21)) fail("a segment group has more than 2^21 entries");
     const bool by_context = db_.seg_level[entries_[a]] <= 2;
-    auto key = [&](std::uint32_t i) -> int { return by_context ? nb[i].left * kNumPhones + nb[i].right : 0; };
-    for (std::uint32_t i = a; i < z; ++i) order[i] = i;
-    // Positions follow entry order within a group, so the last key is the entry.
-    std::sort(order.begin() + a, order.begin() + z, [&](std::uint32_t x, std::uint32_t y) {
-      const int kx = key(x), ky = key(y);
-      if (kx != ky) return kx < ky;
-      const float vx = db_.seg_vector[3 * static_cast<std::size_t>(entries_[x])];
-      const float vy = db_.seg_vector[3 * static_cast<std::size_t>(entries_[y])];
-      if (vx != vy) return vx < vy;
-      return x < y;
-    });
+    auto key = [&](std::uint32_t i) -> std::uint64_t {
+      return by_context ? static_cast<std::uint64_t>(nb[i].left * kNumPhones + nb[i].right) : 0;
+    };
+    sort_keys.resize(z - a);
+    for (std::uint32_t i = a; i < z; ++i) {
+      sort_keys[i - a] =
+          key(i) << 53 |
+          static_cast<std::uint64_t>(ordered_bits(db_.seg_vector[3 * static_cast<std::size_t>(entries_[i])])) << 21 |
+          (i - a);
+    }
+    std::sort(sort_keys.begin(), sort_keys.end());
     group_bucket_[g] = static_cast<std::uint32_t>(bucket_begin_.size());
     for (std::uint32_t i = a; i < z; ++i) {
-      const std::uint32_t o = order[i];
-      if (i == a || key(o) != key(order[i - 1])) bucket_begin_.push_back(i);
+      const std::uint64_t k = sort_keys[i - a];
+      const std::uint32_t o = a + static_cast<std::uint32_t>(k & ((1u << 21) - 1));
+      if (i == a || (k >> 53) != (sort_keys[i - a - 1] >> 53)) bucket_begin_.push_back(i);
       sorted_[i] = entries_[o];
       std::copy(db_.seg_vector + 3 * static_cast<std::size_t>(entries_[o]),
                 db_.seg_vector + 3 * static_cast<std::size_t>(entries_[o]) + 3, sorted_vectors_.begin() + 3 * i);
