@@ -12,8 +12,15 @@ command leaves to end after its exit are counted too). With --imports N: instead
 importing what the command imports (run, head, video), old and new in turns, N times each:
 less sensitive to a busy machine than wall time. With --warm N: the warm path (one process per
 tree and round, the head set up and warmed, then say + write_video of TEXT, best of 4 per face,
-and the median CPU time of a video: the process, its threads and its ffmpeg), old and new in
+and the median CPU time of a video: the process, its threads and the ffmpeg it used, waited
+for after the wall time is taken, so that its start ahead and its exit count), old and new in
 turns, N rounds. Not part of bench/run.py (it needs the old tree).
+
+With --encoders instead of the old tree: this checkout against itself, `--encoder ffmpeg` (as
+"before") against `--encoder av` ("after"), in turns, cold or (with --warm N) warm; --pause S
+waits S seconds before each warm sentence (the time an encoder started ahead has to set up):
+
+    .venv/bin/python bench/cold_pair.py --encoders [--rounds 6] [--warm 3 [--pause 0.3]] [--face head]
 """
 
 from __future__ import annotations
@@ -87,17 +94,22 @@ def cpu():  # this process (llvmpipe's threads too) and its waited-for children 
     a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
     return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
 out = {}
+ENC = dict(encoder=ENCODER) if ENCODER else {}
 with TalkingHead() as head:
-    for face in ("mask", "head"):
-        head.prepare(face)
-        head.write_video(head.say("Warm up."), sys.argv[-1], face=face)
-    for face in ("mask", "head"):
+    for face in FACES:
+        head.prepare(face, **ENC)
+        head.write_video(head.say("Warm up."), sys.argv[-1], face=face, **ENC)
+    for face in FACES:
         best, cpus = None, []
         for _ in range(4):
+            time.sleep(PAUSE)
             t, c = time.perf_counter(), cpu()
+            ahead = getattr(head, "_encoder", None)  # the encoder this video uses
             u = head.say(TEXT)
-            head.write_video(u, sys.argv[-1], face=face)
+            head.write_video(u, sys.argv[-1], face=face, **ENC)
             w = time.perf_counter() - t
+            if getattr(ahead, "proc", None) is not None:
+                ahead.proc.wait()  # its ffmpeg counted whole (start and exit), whenever they ran
             cpus.append(cpu() - c)
             if best is None or w < best[0]:
                 best = (w, ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in u.seconds.items()))
@@ -106,11 +118,20 @@ print(json.dumps(out))
 """.replace("TEXT", repr(TEXT))
 
 
-def warm(old: str, rounds: int, out: str) -> None:
+def warm_script(encoder: str | None, faces, pause: float) -> str:
+    return WARM.replace("ENCODER", repr(encoder)).replace("FACES", repr(tuple(faces))).replace("PAUSE", repr(pause))
+
+
+def warm(old: str | None, rounds: int, out: str, faces=("mask", "head"), pause: float = 0.0) -> None:
+    """old None: the encoders paired (ffmpeg "before", av "after") in this checkout."""
     got: dict = {}
     for _ in range(rounds):
         for which, prefix in (("before", OLD_IMPORTS.replace(IMPORTS, "")), ("after", "")):
-            cmd = [sys.executable, "-c", prefix + WARM] + ([old] if which == "before" else []) + [out]
+            if old is None:
+                code = warm_script("ffmpeg" if which == "before" else "av", faces, pause)
+                cmd = [sys.executable, "-c", code, out]
+            else:
+                cmd = [sys.executable, "-c", prefix + warm_script(None, faces, pause), old, out]
             res = subprocess.run(cmd, capture_output=True, text=True, check=True)
             for face, (seconds, stages, cpu) in json.loads(res.stdout.splitlines()[-1]).items():
                 print(f"{face:5s} {which:6s} warm {seconds:.3f} s, CPU {cpu * 1e3:.0f} ms   {stages}")
@@ -130,9 +151,14 @@ def cpu_seconds(cmd) -> float:
     return (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
 
 
-def imports(old: str, n: int) -> None:
+def imports(old: str | None, n: int) -> None:
+    """old None: the imports without ("before") and with ("after") PyAV's."""
     times: dict = {"before": [], "after": []}
     for _ in range(n):
+        if old is None:
+            times["before"].append(cpu_seconds([sys.executable, "-c", IMPORTS]))
+            times["after"].append(cpu_seconds([sys.executable, "-c", IMPORTS + ", av"]))
+            continue
         times["before"].append(cpu_seconds([sys.executable, "-c", OLD_IMPORTS, old]))
         times["after"].append(cpu_seconds([sys.executable, "-c", IMPORTS]))
     for which, v in times.items():
@@ -142,26 +168,35 @@ def imports(old: str, n: int) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("old", help="the old tree's python/ directory")
+    ap.add_argument("old", nargs="?", help="the old tree's python/ directory")
+    ap.add_argument("--encoders", action="store_true", help="pair --encoder ffmpeg and --encoder av instead")
+    ap.add_argument("--face", choices=("head", "mask"), help="only this face (default both)")
+    ap.add_argument("--pause", type=float, default=0.0, help="with --warm: seconds before each sentence")
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("-o", default="/tmp/cold_pair.mp4")
     ap.add_argument("--imports", type=int, metavar="N", help="pair the imports' CPU time instead, N runs each")
     ap.add_argument("--warm", type=int, metavar="N", help="pair the warm path instead, N rounds")
     args = ap.parse_args()
+    if (args.old is None) == (not args.encoders):
+        ap.error("give the old tree's python/ directory or --encoders (not both)")
+    faces = (args.face,) if args.face else ("head", "mask")
     if args.warm:
-        warm(args.old, args.warm, args.o)
+        warm(args.old, args.warm, args.o, faces[::-1], args.pause)
         return
     if args.imports:
         imports(args.old, args.imports)
         return
     become_subreaper()
     runs: dict = {}
+    run = [sys.executable, "-m", "thinkhead_native.run"]
+    pair = (
+        (("before", run + ["--encoder", "ffmpeg"]), ("after", run + ["--encoder", "av"]))
+        if args.encoders
+        else (("before", [sys.executable, "-c", OLD, args.old]), ("after", run))
+    )
     for _ in range(args.rounds):
-        for face in ("head", "mask"):
-            for which, head in (
-                ("before", [sys.executable, "-c", OLD, args.old]),
-                ("after", [sys.executable, "-m", "thinkhead_native.run"]),
-            ):
+        for face in faces:
+            for which, head in pair:
                 runs.setdefault((face, which), []).append(wall(head + [TEXT, "-o", args.o, "--face", face]))
     for (face, which), got in sorted(runs.items()):
         got.sort()

@@ -4,7 +4,10 @@ process (the main thread: retargeting, life, Python and llvmpipe's vertex stage;
 rasteriser threads; the frames' writer: I420 conversion and the pipe), the CPU of its ffmpeg
 before the video (its start, ahead) and during it, and when the drawing started and ended.
 
-    OPENBLAS_NUM_THREADS=1 nice -n 10 .venv/bin/python bench/warm_timeline.py [--face head] [--rounds 3]
+    OPENBLAS_NUM_THREADS=1 nice -n 10 .venv/bin/python bench/warm_timeline.py [--face head] [--rounds 3] [--encoder av]
+
+With --encoder av (the default) there is no ffmpeg: libavcodec's work shows up in the frames'
+writer thread (x264 on it) and the sound's thread ("video-audio").
 
 Without OPENBLAS_NUM_THREADS the OpenBLAS threads show up as threads of their own (named
 "python" like the main one). Linux only (/proc/<pid>/task/*/schedstat). Not part of bench/run.py.
@@ -45,6 +48,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--pause", type=float, default=0.3, help="seconds between sentences (default 0.3)")
     ap.add_argument("--text", default="Bin blue at f two now.")
+    ap.add_argument("--encoder", choices=("av", "ffmpeg"), default="av")
     args = ap.parse_args()
 
     from thinkhead_native.face import video
@@ -63,8 +67,8 @@ def main() -> None:
     me, main_tid = os.getpid(), threading.get_native_id()
     with TalkingHead() as head, tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "v.mp4"
-        head.prepare(args.face)
-        head.write_video(head.say("Set up."), out, face=args.face)  # the first video's one-time costs
+        head.prepare(args.face, encoder=args.encoder)
+        head.write_video(head.say("Set up."), out, face=args.face, encoder=args.encoder)  # one-time costs
         r = head.head_renderer() if args.face == "head" else head.renderer()
         render = r.render
 
@@ -81,12 +85,12 @@ def main() -> None:
             events.clear()
             writer_cpu[0] = 0.0
             encoder = head._encoder
-            ff_pid = encoder.proc.pid if encoder is not None else None
+            ff_pid = encoder.proc.pid if encoder is not None and encoder.proc is not None else None
             ff0, self0 = thread_cpu(ff_pid), thread_cpu(me)
             t0 = time.perf_counter()
             utt = head.say(args.text)
             t1 = time.perf_counter()
-            head.write_video(utt, out, face=args.face)
+            head.write_video(utt, out, face=args.face, encoder=args.encoder)
             t2 = time.perf_counter()
             ff1, self1 = thread_cpu(ff_pid), thread_cpu(me)
             per: dict = {}

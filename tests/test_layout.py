@@ -29,6 +29,7 @@ LAZY_ALLOWED = {
     "scipy.spatial": "the retargeting's direct system, made once for its cached map",
     "thinkhead_native.face.export": "the exports' modules, by TalkingHead's exports only (not a video's cold path)",
     "fractions": "a fractional frame rate's fraction only (it imports decimal; the video's cold path)",
+    "av": "the video encoder in the process, imported on its set-up thread (50-60 ms of CPU)",
 }
 #: The commands import the package's modules and numpy inside `main` (and its helpers), so that
 #: Ctrl-C while they load is caught by `cli.main_guard` (docs/architecture.md, Conventions).
@@ -50,7 +51,7 @@ COMMAND_MODULES = {
     )
 }
 #: Never loaded by importing the package (or any module but the GLFW backend's).
-HEAVY = ("glfw", "OpenGL", "mediapipe", "cv2", "pocketsphinx", "matplotlib")
+HEAVY = ("glfw", "OpenGL", "mediapipe", "cv2", "pocketsphinx", "matplotlib", "av")
 EXTENSIONS = {"_core", "_render"}
 
 

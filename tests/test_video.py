@@ -1,10 +1,13 @@
-"""VideoWriter: H.264 MP4 through ffmpeg, duration, AAC audio, nothing left behind on failure."""
+"""VideoWriter: H.264 MP4 by either encoder (PyAV in the process, or an ffmpeg process), duration,
+AAC audio, nothing left behind on failure; the two encoders' files decode to the same."""
 
 from __future__ import annotations
 
 import json
 import subprocess
+import sys
 import wave
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +17,12 @@ from thinkhead_native.errors import InputError, ToolError
 from thinkhead_native.face import video
 
 pytestmark = pytest.mark.skipif(not (have("ffmpeg") and have("ffprobe")), reason="needs ffmpeg/ffprobe")
+
+
+@pytest.fixture(params=video.BACKENDS)
+def backend(request):
+    """Each encoder in turn: the behaviour tests hold for both."""
+    return request.param
 
 
 def probe(path) -> dict:
@@ -89,9 +98,9 @@ def leftovers(d):
     return sorted(p.name for p in d.iterdir())
 
 
-def test_duration_is_frames_over_fps_and_first_frame_at_zero(tmp_path):
+def test_duration_is_frames_over_fps_and_first_frame_at_zero(tmp_path, backend):
     out = tmp_path / "v.mp4"
-    with video.VideoWriter(out, 64, 48, fps=10) as vw:
+    with video.VideoWriter(out, 64, 48, fps=10, backend=backend) as vw:
         assert vw.frames_needed is None
         for i in range(20):
             vw.write(frame(i))
@@ -111,11 +120,11 @@ def test_duration_is_frames_over_fps_and_first_frame_at_zero(tmp_path):
     assert leftovers(tmp_path) == ["v.mp4"]
 
 
-def test_audio_is_aac_and_video_lasts_as_long_as_the_audio(tmp_path):
+def test_audio_is_aac_and_video_lasts_as_long_as_the_audio(tmp_path, backend):
     wav = tmp_path / "speech.wav"
     make_wav(wav, 1.23)
     out = tmp_path / "talk.mp4"
-    with video.VideoWriter(out, 64, 48, fps=25, audio_wav=wav) as vw:
+    with video.VideoWriter(out, 64, 48, fps=25, audio_wav=wav, backend=backend) as vw:
         assert vw.frames_needed == 31  # ceil(1.23 * 25)
         for i in range(vw.frames_needed):
             vw.write(frame(i))
@@ -129,21 +138,21 @@ def test_audio_is_aac_and_video_lasts_as_long_as_the_audio(tmp_path):
     assert float(info["format"]["duration"]) >= 1.23 - 1e-3
 
 
-def test_too_few_frames_are_padded_to_the_audio(tmp_path):
+def test_too_few_frames_are_padded_to_the_audio(tmp_path, backend):
     wav = tmp_path / "a.wav"
     make_wav(wav, 0.5)
     out = tmp_path / "v.mp4"
-    with video.VideoWriter(out, 64, 48, fps=20, audio_wav=wav) as vw:
+    with video.VideoWriter(out, 64, 48, fps=20, audio_wav=wav, backend=backend) as vw:
         for i in range(3):
             vw.write(frame(i))
     assert vw.frames_written == 10
     assert int(probe(out)["video"]["nb_frames"]) == 10
 
 
-def test_exception_inside_the_block_leaves_no_file(tmp_path):
+def test_exception_inside_the_block_leaves_no_file(tmp_path, backend):
     out = tmp_path / "v.mp4"
     with pytest.raises(KeyboardInterrupt):
-        with video.VideoWriter(out, 64, 48, fps=25) as vw:
+        with video.VideoWriter(out, 64, 48, fps=25, backend=backend) as vw:
             vw.write(frame(0))
             raise KeyboardInterrupt
     assert leftovers(tmp_path) == []
@@ -153,7 +162,7 @@ def test_failing_ffmpeg_leaves_no_file_and_keeps_the_old_one(tmp_path):
     out = tmp_path / "v.mp4"
     out.write_bytes(b"old")
     with pytest.raises(ToolError, match="ffmpeg"):
-        with video.VideoWriter(out, 64, 48, fps=25) as vw:
+        with video.VideoWriter(out, 64, 48, fps=25, backend="ffmpeg") as vw:
             vw.write(frame(0))
             vw._proc.kill()  # ffmpeg dies mid-way
             vw._proc.wait()
@@ -162,39 +171,39 @@ def test_failing_ffmpeg_leaves_no_file_and_keeps_the_old_one(tmp_path):
     assert leftovers(tmp_path) == ["v.mp4"] and out.read_bytes() == b"old"
 
 
-def test_bad_frames_and_sizes(tmp_path):
+def test_bad_frames_and_sizes(tmp_path, backend):
     with pytest.raises(InputError, match="even"):
-        video.VideoWriter(tmp_path / "v.mp4", 63, 48, fps=25)
+        video.VideoWriter(tmp_path / "v.mp4", 63, 48, fps=25, backend=backend)
     with pytest.raises(InputError, match="fps"):
-        video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=0)
+        video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=0, backend=backend)
     with pytest.raises(InputError, match=r"frame 1 must be \(48, 64, 3\) uint8"):
-        with video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25) as vw:
+        with video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25, backend=backend) as vw:
             vw.write(frame(0))
             vw.write(frame(1).astype(np.float32))
     with pytest.raises(InputError, match="no frames"):
-        with video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25):
+        with video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25, backend=backend):
             pass
     assert leftovers(tmp_path) == []
 
 
-def test_bad_audio_names_the_file(tmp_path):
+def test_bad_audio_names_the_file(tmp_path, backend):
     bad = tmp_path / "not.wav"
     bad.write_bytes(b"RIFF....garbage")
     with pytest.raises(InputError, match="not.wav"):
-        video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25, audio_wav=bad)
+        video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25, audio_wav=bad, backend=backend)
     with pytest.raises(InputError, match="missing.wav"):
-        video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25, audio_wav=tmp_path / "missing.wav")
+        video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25, audio_wav=tmp_path / "missing.wav", backend=backend)
     assert leftovers(tmp_path) == ["not.wav"]
 
 
 def test_missing_ffmpeg_is_a_tool_error(tmp_path, monkeypatch):
     monkeypatch.setenv("PATH", str(tmp_path))
     with pytest.raises(ToolError, match="install the Debian package ffmpeg"):
-        video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25)
+        video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25, backend="ffmpeg")
     assert leftovers(tmp_path) == []
 
 
-def test_rendered_face_to_video(tmp_path):
+def test_rendered_face_to_video(tmp_path, backend):
     from pathlib import Path
 
     from thinkhead_native import facemesh
@@ -206,7 +215,7 @@ def test_rendered_face_to_video(tmp_path):
     img = np.empty((120, 160, 3), np.uint8)
     with (
         render.Renderer(facemesh.triangles(), 160, 120, mean_points=faces[0]) as r,
-        video.VideoWriter(out, 160, 120, fps=25) as vw,
+        video.VideoWriter(out, 160, 120, fps=25, backend=backend) as vw,
     ):
         for i in range(10):
             vw.write(r.render(faces[i % 2], out=img))
@@ -264,14 +273,14 @@ def test_the_i420_conversion_is_bt601_limited_range_as_ffmpeg_makes_it():
         _render.rgb_to_i420(pic, np.empty((48, 64), np.uint8))
 
 
-def test_a_known_colour_frame_keeps_its_colour_in_the_video(tmp_path):
+def test_a_known_colour_frame_keeps_its_colour_in_the_video(tmp_path, backend):
     # A skin colour over the renderer's background: the video's YUV samples are BT.601 limited
     # range (what players assume for yuv420p), and they decode back to the same RGB.
     img = np.empty((48, 64, 3), np.uint8)
     img[:] = (26, 28, 33)
     img[:, 32:] = (219, 160, 130)
     out = tmp_path / "c.mp4"
-    with video.VideoWriter(out, 64, 48, fps=25) as vw:
+    with video.VideoWriter(out, 64, 48, fps=25, backend=backend) as vw:
         for _ in range(3):
             vw.write(img)
     res = subprocess.run(
@@ -300,17 +309,18 @@ def _decoded_audio(path) -> np.ndarray:
     return np.frombuffer(res.stdout, "<i2")
 
 
-def test_an_encoder_started_ahead_writes_the_same_video(tmp_path):
+def test_an_encoder_started_ahead_writes_the_same_video(tmp_path, backend):
     wav = tmp_path / "a.wav"
     make_wav(wav, 0.8)
-    enc = video.Encoder(64, 48, 25, audio=True)
-    pid = enc.proc.pid
+    enc = video.start_encoder(64, 48, 25, audio=True, backend=backend)
+    assert isinstance(enc, video.Encoder if backend == "ffmpeg" else video.AvEncoder)
     assert enc.alive
     files = {}
     for name, encoder in (("ahead.mp4", enc), ("own.mp4", None)):
-        with video.VideoWriter(tmp_path / name, 64, 48, 25, audio_wav=wav, encoder=encoder) as vw:
+        with video.VideoWriter(tmp_path / name, 64, 48, 25, audio_wav=wav, encoder=encoder, backend=backend) as vw:
             if encoder is not None:
-                assert vw._proc.pid == pid  # the one started ahead, not a new one
+                assert vw._encoder is enc  # the one started ahead, not a new one
+                assert vw._proc is enc.proc  # for ffmpeg, its process
             for i in range(vw.frames_needed):
                 vw.write(frame(i))
         files[name] = tmp_path / name
@@ -321,27 +331,34 @@ def test_an_encoder_started_ahead_writes_the_same_video(tmp_path):
     assert leftovers(tmp_path) == ["a.wav", "ahead.mp4", "own.mp4"]
 
 
-def test_an_encoder_for_other_settings_is_replaced(tmp_path):
-    enc = video.Encoder(64, 48, 25, audio=True)  # with sound; the writer has none, and 10 fps
-    with video.VideoWriter(tmp_path / "v.mp4", 64, 48, 10, encoder=enc) as vw:
-        assert vw._proc.pid != enc.proc.pid
-        for i in range(5):
-            vw.write(frame(i))
-    assert not enc.alive and not enc.output.parent.exists()  # the mismatching one was stopped
-    assert int(probe(tmp_path / "v.mp4")["video"]["nb_frames"]) == 5
+def test_an_encoder_for_other_settings_is_replaced(tmp_path, backend):
+    # With sound; the writer has none, and 10 fps. Then one of the other encoder, same settings.
+    other = "av" if backend == "ffmpeg" else "ffmpeg"
+    for enc in (
+        video.start_encoder(64, 48, 25, True, backend=backend),
+        video.start_encoder(64, 48, 10, False, backend=other),
+    ):
+        with video.VideoWriter(tmp_path / "v.mp4", 64, 48, 10, encoder=enc, backend=backend) as vw:
+            assert vw._encoder is not enc and vw._encoder.key[-1] == backend
+            for i in range(5):
+                vw.write(frame(i))
+        assert not enc.alive and not enc.output.parent.exists()  # the mismatching one was stopped
+        assert int(probe(tmp_path / "v.mp4")["video"]["nb_frames"]) == 5
     with pytest.raises(InputError, match="unknown encoding"):
-        video.VideoWriter(tmp_path / "w.mp4", 64, 48, 10, encoding="tiny")
+        video.VideoWriter(tmp_path / "w.mp4", 64, 48, 10, encoding="tiny", backend=backend)
+    with pytest.raises(InputError, match="unknown encoder 'gst'"):
+        video.VideoWriter(tmp_path / "w.mp4", 64, 48, 10, backend="gst")
     assert leftovers(tmp_path) == ["v.mp4"]
 
 
-def test_the_small_encoding_is_smaller_and_both_are_close_to_the_frames(tmp_path):
+def test_the_small_encoding_is_smaller_and_both_are_close_to_the_frames(tmp_path, backend):
     y, x = np.mgrid[0:48, 0:64]
     texture = 60 * np.sin(x / 3.0) * np.cos(y / 2.5) + 20 * np.sin((x + 2 * y) / 1.3)  # detail to code
     base = np.clip(texture[..., None] + [120, 100, 90], 0, 255).astype(np.uint8)
     sizes = {}
     for encoding in video.ENCODINGS:
         out = tmp_path / f"{encoding}.mp4"
-        with video.VideoWriter(out, 64, 48, 25, encoding=encoding) as vw:
+        with video.VideoWriter(out, 64, 48, 25, encoding=encoding, backend=backend) as vw:
             for i in range(10):
                 vw.write(np.roll(base, i, axis=1))
         sizes[encoding] = out.stat().st_size
@@ -358,6 +375,137 @@ def test_an_unused_encoder_is_killed_with_its_folder():
     enc.kill()
     enc.kill()  # idempotent
     assert proc.poll() is not None and not folder.exists() and not enc.alive
+    av_enc = video.start_encoder(64, 48, 25, audio=True, backend="av")
+    folder = av_enc.output.parent
+    assert folder.is_dir() and av_enc.alive
+    av_enc.kill()
+    av_enc.kill()
+    assert not folder.exists() and not av_enc.alive
+
+
+def test_without_pyav_the_av_encoder_is_a_tool_error_and_the_default_is_ffmpeg(tmp_path, monkeypatch):
+    from thinkhead_native.face import av_encoder
+
+    monkeypatch.setitem(sys.modules, "av", None)  # `import av` raises ImportError
+    monkeypatch.setattr(av_encoder, "_available", None)
+    with pytest.raises(ToolError, match="cannot encode with PyAV .*use the ffmpeg encoder"):
+        with video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25, backend="av") as vw:
+            vw.write(frame(0))
+    assert leftovers(tmp_path) == []
+    assert video.default_backend() == "ffmpeg"  # a Python without PyAV: ffmpeg by default
+    with video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25) as vw:
+        assert vw._proc is not None
+        vw.write(frame(0))
+    assert leftovers(tmp_path) == ["v.mp4"]
+
+
+def test_a_bad_x264_setting_is_a_one_line_tool_error(tmp_path, backend):
+    with pytest.raises(ToolError) as err:
+        with video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25, tune="nonsense", backend=backend) as vw:
+            for i in range(3):
+                vw.write(frame(i))
+    assert "\n" not in str(err.value) and leftovers(tmp_path) == []
+
+
+def test_an_encoder_stopped_mid_way_leaves_no_file_and_keeps_the_old_one(tmp_path):
+    out = tmp_path / "v.mp4"
+    out.write_bytes(b"old")
+    wav = tmp_path / "a.wav"
+    make_wav(wav, 2.0)
+    with pytest.raises(ToolError, match="libav stopped while writing .*v.mp4: the encoder was stopped"):
+        with video.VideoWriter(out, 64, 48, fps=25, audio_wav=wav, backend="av") as vw:
+            vw.write(frame(0))
+            vw._encoder.kill()  # interrupted mid-way, the sound's thread perhaps still encoding
+            for i in range(5):
+                vw.write(frame(i))
+    assert leftovers(tmp_path) == ["a.wav", "v.mp4"] and out.read_bytes() == b"old"
+
+
+def top_level_boxes(path) -> list[str]:
+    """The MP4's top-level box types, in file order."""
+    data, boxes, at = Path(path).read_bytes(), [], 0
+    while at + 8 <= len(data):
+        size, kind = int.from_bytes(data[at : at + 4], "big"), data[at + 4 : at + 8].decode("latin-1")
+        if size == 1:
+            size = int.from_bytes(data[at + 8 : at + 16], "big")
+        boxes.append(kind)
+        if size < 8:
+            break
+        at += size
+    return boxes
+
+
+def speech_like(path, seconds: float, rate: int = 16000) -> np.ndarray:
+    """Speech-like sound: harmonics of a gliding pitch under a syllable-rate envelope (vowels),
+    noise between them (fricatives), pauses."""
+    t = np.arange(int(round(seconds * rate))) / rate
+    f0 = 120 + 30 * np.sin(2 * np.pi * 0.7 * t)
+    phase = 2 * np.pi * np.cumsum(f0) / rate
+    voice = sum(np.sin(k * phase) / k for k in range(1, 12))
+    syllable = np.sin(2 * np.pi * 3.1 * t)
+    noise = np.random.default_rng(7).standard_normal(len(t))
+    fricative = np.diff(noise, prepend=0) * np.clip(-syllable - 0.6, 0, None)
+    pcm = np.round(5000 * voice * np.clip(syllable, 0, None) ** 0.5 + 3000 * fricative).astype("<i2")
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(rate)
+        w.writeframes(pcm.tobytes())
+    return pcm.astype(float)
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    mse = np.mean((a.astype(float) - b.astype(float)) ** 2)
+    return float("inf") if mse == 0 else 10 * np.log10(255**2 / mse)
+
+
+def snr(signal: np.ndarray, decoded: np.ndarray) -> float:
+    return 10 * np.log10(np.sum(signal**2) / np.sum((decoded - signal) ** 2))
+
+
+@pytest.mark.parametrize("encoding", list(video.ENCODINGS))
+def test_both_encoders_make_the_same_video_and_sound(tmp_path, encoding):
+    """The same frames and sound through PyAV and through ffmpeg: the same streams (H.264
+    yuv420p, AAC, faststart), frame count and durations, frames that decode to the same
+    pixels, as close to the source (PSNR), and sound as close to the WAV (SNR)."""
+    from thinkhead_native import facemesh
+    from thinkhead_native.face import render
+
+    data = Path(__file__).parent / "data"
+    faces = [np.load(data / f"face_bbaf2n_{k}.npy") for k in ("closed", "open")]
+    wav = tmp_path / "speech.wav"
+    pcm = speech_like(wav, 1.5)
+    with render.Renderer(facemesh.triangles(), 160, 120, mean_points=faces[0]) as r:
+        source = [r.render(faces[0] + (faces[1] - faces[0]) * (0.5 - 0.5 * np.cos(i / 3))).copy() for i in range(38)]
+    got = {}
+    for backend in video.BACKENDS:
+        out = tmp_path / f"{backend}.mp4"
+        with video.VideoWriter(out, 160, 120, 25, audio_wav=wav, encoding=encoding, backend=backend) as vw:
+            assert vw.frames_needed == 38
+            vw.write_rendered(lambda i, buf: np.copyto(buf, source[i]), range(30))  # padded to 38
+        info = probe(out)
+        assert (info["video"]["codec_name"], info["video"]["pix_fmt"], info["audio"]["codec_name"]) == (
+            "h264",
+            "yuv420p",
+            "aac",
+        )
+        assert int(info["video"]["nb_frames"]) == 38
+        assert float(info["video"]["duration"]) == pytest.approx(38 / 25, abs=1e-3)
+        assert float(info["audio"]["duration"]) == pytest.approx(1.5, abs=0.03)
+        boxes = top_level_boxes(out)
+        assert boxes.index("moov") < boxes.index("mdat")  # faststart
+        frames = decoded(out, 160, 120)
+        want = source[:30] + [source[29]] * 8
+        assert len(frames) == 38
+        got[backend] = frames, _decoded_audio(out)[: len(pcm)].astype(float), out.stat().st_size
+        assert min(psnr(f, w) for f, w in zip(frames, want)) > 35  # about 39 (fast) and 38 dB (small)
+        assert snr(pcm, got[backend][1]) > 30  # about 40 dB
+    (va, aa, size_a), (vf, af, size_f) = got["av"], got["ffmpeg"]
+    np.testing.assert_array_equal(va, vf)  # the same x264 settings: the same pictures
+    # Two versions of libavcodec's AAC encoder (PyAV's and the system's ffmpeg): not the same
+    # samples, as close to the WAV (Festival's speech: 41.0 against 41.1 dB).
+    assert abs(snr(pcm, aa) - snr(pcm, af)) < 3 and snr(af, aa) > 30
+    assert abs(size_a - size_f) < 0.05 * size_f
 
 
 def test_the_writer_returns_once_ffmpeg_reports_the_file_written(tmp_path):
@@ -365,7 +513,7 @@ def test_the_writer_returns_once_ffmpeg_reports_the_file_written(tmp_path):
     ffmpeg logged no error, and leaves the process to exit on its own: the file is whole by then,
     and the process ends with status 0."""
     out = tmp_path / "v.mp4"
-    vw = video.VideoWriter(out, 64, 48, fps=25)
+    vw = video.VideoWriter(out, 64, 48, fps=25, backend="ffmpeg")
     proc = vw._proc
     for i in range(12):
         vw.write(frame(i))
@@ -379,7 +527,7 @@ def test_an_ffmpeg_gone_before_its_last_report_is_a_failure(tmp_path):
     and fails, leaving no file."""
     out = tmp_path / "v.mp4"
     with pytest.raises(ToolError, match=r"ffmpeg failed \(exit -9\)"):
-        with video.VideoWriter(out, 64, 48, fps=25) as vw:
+        with video.VideoWriter(out, 64, 48, fps=25, backend="ffmpeg") as vw:
             for i in range(5):
                 vw.write(frame(i))
             vw._proc.kill()

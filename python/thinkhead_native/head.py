@@ -34,7 +34,7 @@ from .face.head.renderer import HeadRenderer, phones_at, play_head
 from .face.head.retarget import Retargeter
 from .face.render import Renderer, play
 from .face.render.life import MaskLife
-from .face.video import DEFAULT_ENCODING, Encoder, VideoWriter, encoder_key
+from .face.video import DEFAULT_ENCODING, AvEncoder, Encoder, VideoWriter, encoder_key, start_encoder
 from .motion.database import MotionDatabase
 from .motion.generator import Generator, GeneratorOptions, Motion
 from .motion.life import LifeTrack
@@ -177,7 +177,7 @@ class TalkingHead:
         self._head_parts = None  # (asset, retargeter, rest points), loaded on first use
         self._head_life: HeadLife | None = None
         self._tmp = tempfile.TemporaryDirectory(prefix="thinkhead-")
-        self._encoder: Encoder | None = None  # an ffmpeg started ahead for the next video
+        self._encoder: Encoder | AvEncoder | None = None  # an encoder set up ahead for the next video
         #: After each `write_video`, start the ffmpeg of the next one (its start-up, 50-90 ms of
         #: CPU, then happens between videos); False for a caller that writes one video.
         self.encoder_ahead = True
@@ -204,6 +204,7 @@ class TalkingHead:
         tts: bool | Future = True,
         fps: float = DEFAULT_FPS,
         encoding: str = DEFAULT_ENCODING,
+        encoder: str | None = None,
     ) -> None:
         """Do the one-time set-up now, the pieces side by side: the TTS process starts in the
         background (Festival's start is mostly its own process loading the voice) while this
@@ -224,18 +225,18 @@ class TalkingHead:
                 self.head_renderer(size, backend)
             else:
                 self.renderer(size, backend)
-            self._start_encoder(size, fps, True, encoding)
+            self._start_encoder(size, fps, True, encoding, encoder)
 
     @_serialised
-    def _start_encoder(self, size, fps: float, audio: bool, encoding: str) -> None:
-        """Have an ffmpeg started for the next video of these settings (kept if it has one)."""
-        key = encoder_key(int(size[0]), int(size[1]), fps, audio, encoding=encoding)
+    def _start_encoder(self, size, fps: float, audio: bool, encoding: str, backend: str | None = None) -> None:
+        """Have an encoder started for the next video of these settings (kept if it has one)."""
+        key = encoder_key(int(size[0]), int(size[1]), fps, audio, encoding=encoding, backend=backend)
         if self._encoder is not None and self._encoder.alive and self._encoder.key == key:
             return
         self._drop_encoder()
         try:
-            self._encoder = Encoder(int(size[0]), int(size[1]), fps, audio, encoding=encoding)
-        except Exception:  # no ffmpeg: `write_video` says so when it is needed
+            self._encoder = start_encoder(int(size[0]), int(size[1]), fps, audio, encoding=encoding, backend=backend)
+        except Exception:  # no ffmpeg, no PyAV: `write_video` says so when it is needed
             self._encoder = None
 
     def _drop_encoder(self) -> None:
@@ -486,12 +487,14 @@ class TalkingHead:
         texture: bool = True,
         face: str = DEFAULT_FACE,
         encoding: str = DEFAULT_ENCODING,
+        encoder: str | None = None,
     ) -> Path:
         """Render the utterance and mux it with its sound into an H.264/AAC MP4 (atomically).
 
         face="head": the whole head (`texture` does not apply); "mask": the database's face mesh
         with the speaker's texture (or plain skin with texture=False). encoding: "fast" (the
-        default) or "small" (face.video.ENCODINGS)."""
+        default) or "small" (face.video.ENCODINGS); encoder: "av" (libavcodec in this process, the
+        default when PyAV is installed) or "ffmpeg" (an ffmpeg process; face.video.BACKENDS)."""
         t0 = time.perf_counter()
         if check_face(face) == "head":
             hr = self.head_renderer(size, backend)
@@ -519,9 +522,16 @@ class TalkingHead:
                     return
                 yield item
 
-        encoder, self._encoder = self._encoder, None  # started ahead; VideoWriter checks it fits
+        ahead, self._encoder = self._encoder, None  # started ahead; VideoWriter checks it fits
         with VideoWriter(
-            path, int(size[0]), int(size[1]), fps, audio_wav=utt.wav_path, encoding=encoding, encoder=encoder
+            path,
+            int(size[0]),
+            int(size[1]),
+            fps,
+            audio_wav=utt.wav_path,
+            encoding=encoding,
+            encoder=ahead,
+            backend=encoder,
         ) as vw:
             # Frame k+1 is drawn while frame k is piped to ffmpeg (two buffers, a writer thread).
             vw.write_rendered(timed, timed_items())
@@ -530,7 +540,7 @@ class TalkingHead:
         utt.seconds["render"] = drawing[0]
         utt.seconds["encode"] = time.perf_counter() - t0 - drawing[0]
         if self.encoder_ahead:
-            self._start_encoder(size, fps, utt.wav_path is not None, encoding)
+            self._start_encoder(size, fps, utt.wav_path is not None, encoding, encoder)
         return Path(path)
 
     @_serialised

@@ -118,6 +118,12 @@ def parser() -> argparse.ArgumentParser:
         help="x264 settings: fast (default: ultrafast, crf 21) or small (veryfast, crf 18: a file about "
         "a third the size, for more CPU)",
     )
+    out.add_argument(
+        "--encoder",
+        choices=("av", "ffmpeg"),
+        help="who encodes the video: av (the default when PyAV is installed: libavcodec in this process) "
+        "or ffmpeg (an ffmpeg process fed through pipes); the same H.264/AAC MP4",
+    )
     out.add_argument("--window", action="store_true", help="play it live in a GLFW window (needs a display)")
     for kind, what in EXPORTS.items():
         out.add_argument(f"--export-{kind}", metavar="FILE", help=what)
@@ -312,7 +318,7 @@ def _main(argv, starting, warm=None):
     options = generator.options_from_flags(args)
     with TalkingHead(args.db, voice=voice, tts=args.tts, options=options, life=life_options(args)) as head:
         head.encoder_ahead = False  # one video: no ffmpeg started for a next one
-        video = dict(fps=args.fps, encoding=args.encoding)
+        video = dict(fps=args.fps, encoding=args.encoding, encoder=args.encoder)
         if warm is not None:
             warm.join()  # the software GL is set up: the renderer's context comes next
         # Festival starts in the background while the head and the renderer are set up.

@@ -39,6 +39,8 @@ from .. import _render
 from ..audio import wav_duration
 from ..errors import InputError, ToolError
 from ..files import atomic_output, find_program, one_line_reason
+from . import av_encoder
+from .av_encoder import AvEncoder
 
 #: x264's (preset, crf, threads) per encoding. "fast", the default: ultrafast at crf 21, about
 #: 40 % of veryfast's CPU for the head's frames and a closer picture (PSNR 52.6 against 49.2 dB,
@@ -48,6 +50,15 @@ from ..files import atomic_output, find_program, one_line_reason
 #: "small": veryfast at crf 18, the former default, x264's own threads (docs/performance.md).
 ENCODINGS = {"fast": ("ultrafast", 21, 1), "small": ("veryfast", 18, None)}
 DEFAULT_ENCODING = "fast"
+#: Who encodes: "av", libavcodec in this process through PyAV (`face.av_encoder`), the default;
+#: "ffmpeg", an ffmpeg process fed through pipes (`Encoder`). The same streams and settings, the
+#: same pictures (docs/performance.md).
+BACKENDS = ("av", "ffmpeg")
+
+
+def default_backend() -> str:
+    """ "av" when PyAV is installed (a dependency, but its wheels need Python 3.11), else "ffmpeg"."""
+    return "av" if av_encoder.available() else "ffmpeg"
 
 
 def _rate(fps: float):
@@ -110,6 +121,7 @@ class Encoder:
             threads=threads,
             tune=tune,
             audio_bitrate=audio_bitrate,
+            backend="ffmpeg",
         )
         rate, preset, crf, threads = self.key[2], self.key[4], self.key[5], self.key[6]
         exe = find_program("ffmpeg", "ffmpeg", "needed to encode the video")
@@ -166,10 +178,42 @@ class Encoder:
                 with contextlib.suppress(OSError, AttributeError):
                     fcntl.fcntl(fd, fcntl.F_SETPIPE_SZ, 1 << 20)
 
+    #: How errors name this encoder.
+    name = "ffmpeg"
+
     @property
     def alive(self) -> bool:
         """Started and not yet ended (nor killed)."""
         return getattr(self, "proc", None) is not None and self.proc.poll() is None and self._dir.is_dir()
+
+    def write(self, yuv: np.ndarray) -> None:
+        """Send one I420 frame, (height * 3 / 2, width) uint8, down the pipe (reusable when
+        this returns); ToolError if ffmpeg has stopped (`failure` says why)."""
+        try:
+            assert self.proc.stdin is not None  # started with stdin=PIPE
+            self.proc.stdin.write(yuv.data.cast("B"))  # .data: the array's memoryview
+        except (BrokenPipeError, ValueError, OSError):
+            raise ToolError("ffmpeg stopped") from None
+
+    def end_input(self) -> None:
+        """No more frames: close the frames' pipe."""
+        assert self.proc.stdin is not None  # started with stdin=PIPE
+        try:
+            self.proc.stdin.close()
+        except (BrokenPipeError, OSError):
+            pass
+
+    def failure(self) -> str:
+        """ffmpeg's last error line."""
+        try:
+            self.log.seek(0)
+            lines = self.log.read().decode(errors="replace").strip().splitlines()
+            return one_line_reason("\n".join(lines)) if lines else "no message"
+        except (OSError, ValueError):
+            return "no message"
+
+    def failed(self, rc: int) -> str:
+        return f"ffmpeg failed (exit {rc})"
 
     def send_audio(self, wav) -> None:
         """Copy the WAV file into ffmpeg's sound pipe on a thread (ffmpeg reads it as it needs
@@ -244,13 +288,15 @@ class Encoder:
 
 
 class VideoWriter:
-    """Pipe (height, width, 3) uint8 RGB frames into an H.264 MP4, with optional wav audio as AAC.
+    """Encode (height, width, 3) uint8 RGB frames into an H.264 MP4, with optional wav audio as AAC.
 
     width and height must be even (yuv420p). fps may be fractional (29.97). Use as a context
     manager, or call `close()` to finish (rename into place) and `abort()` to give up.
     encoding: "fast" (the default) or "small" (`ENCODINGS`); crf, preset, threads, tune
-    override x264's. encoder: an `Encoder` started ahead for these settings (used if it
-    matches and is still running; it is this writer's from then on), else one is started here.
+    override x264's. backend: "av" (libavcodec in this process, the default when PyAV is
+    installed) or "ffmpeg" (an ffmpeg process) (`BACKENDS`). encoder: one started ahead for
+    these settings (`start_encoder`; used if it matches and is still unused; it is this
+    writer's from then on), else one is started here.
     """
 
     def __init__(
@@ -267,7 +313,8 @@ class VideoWriter:
         encoding: str = DEFAULT_ENCODING,
         threads: int | None = None,
         tune: str | None = None,
-        encoder: Encoder | None = None,
+        encoder: Encoder | AvEncoder | None = None,
+        backend: str | None = None,
     ):
         fps_f = _check_size_rate(width, height, fps)
         self.path = Path(path)
@@ -279,9 +326,9 @@ class VideoWriter:
         # `close` repeats to pad the video to the audio.
         self._yuv = np.empty((self.height * 3 // 2, self.width), np.uint8)
         audio = self.audio_wav is not None
-        settings: dict = dict(encoding=encoding, crf=crf, preset=preset, threads=threads, tune=tune)
+        settings: dict = dict(encoding=encoding, crf=crf, preset=preset, threads=threads, tune=tune, backend=backend)
         key = encoder_key(self.width, self.height, fps_f, audio, audio_bitrate=audio_bitrate, **settings)
-        self._encoder: Encoder | None = None
+        self._encoder: Encoder | AvEncoder | None = None
         # None once closed or aborted.
         self._atomic: contextlib.AbstractContextManager[Path] | None = atomic_output(self.path, suffix=".mp4")
         self._tmp = self._atomic.__enter__()
@@ -289,15 +336,14 @@ class VideoWriter:
             if encoder is None or not encoder.alive or encoder.key != key:
                 if encoder is not None:
                     encoder.kill()
-                encoder = Encoder(self.width, self.height, fps_f, audio, audio_bitrate=audio_bitrate, **settings)
+                encoder = start_encoder(self.width, self.height, fps_f, audio, audio_bitrate=audio_bitrate, **settings)
+            self._encoder = encoder
+            self._proc = encoder.proc  # the ffmpeg process; None in this one's
+            if self.audio_wav is not None:
+                encoder.send_audio(self.audio_wav)
         except BaseException as exc:
             self.abort(exc)
             raise
-        self._encoder = encoder
-        self._proc = encoder.proc
-        self._log = encoder.log
-        if self.audio_wav is not None:
-            encoder.send_audio(self.audio_wav)
         self._open = True
 
     @property
@@ -321,21 +367,26 @@ class VideoWriter:
         self._pipe()
 
     def _pipe(self) -> None:
-        """Send the frame in the I420 buffer down the pipe."""
+        """Send the frame in the I420 buffer to the encoder."""
+        encoder = self._encoder
+        assert encoder is not None  # an open writer has its encoder
         try:
-            assert self._proc.stdin is not None  # started with stdin=PIPE
-            self._proc.stdin.write(self._yuv.data.cast("B"))  # .data: the array's memoryview
-        except (BrokenPipeError, ValueError, OSError):
-            self._fail(ToolError(f"ffmpeg stopped while writing {self.path}: {self._stderr_tail()}"))
+            encoder.write(self._yuv)
+        except ToolError:
+            self._fail(ToolError(f"{encoder.name} stopped while writing {self.path}: {encoder.failure()}"))
+        except InputError as exc:  # the sound, read by the encoder's thread
+            self._fail(exc)
         self.frames_written += 1
 
     def write_rendered(self, render, items) -> int:
-        """Draw and append a frame per item, drawing frame k+1 while frame k goes down the pipe.
+        """Draw and append a frame per item, drawing frame k+1 while frame k is encoded.
 
         `render(item, out)` draws an item into `out`, a (height, width, 3) uint8 buffer. Two
-        buffers take turns; one writer thread feeds ffmpeg. Drawing (C++, GIL released) and the
-        pipe write (GIL released) then overlap on two cores instead of taking turns. An error of
-        either side is raised here after the other has stopped. Returns the frames written.
+        buffers take turns; one writer thread converts and feeds the encoder. Drawing (C++, GIL
+        released) and the conversion and encoding (GIL released: in C++, in libavcodec through
+        PyAV, or the pipe write to ffmpeg) then overlap on two cores instead of taking turns. An
+        error of either side is raised here after the other has stopped. Returns the frames
+        written.
         """
         bufs = [np.empty((self.height, self.width, 3), np.uint8) for _ in range(2)]
         n, pending = 0, None
@@ -358,7 +409,7 @@ class VideoWriter:
         return n
 
     def close(self) -> Path:
-        """Finish the file: pad to `frames_needed`, wait for ffmpeg, rename into place."""
+        """Finish the file: pad to `frames_needed`, wait for the encoder, rename into place."""
         if not self._open:
             return self.path
         if self.frames_written == 0:
@@ -366,16 +417,12 @@ class VideoWriter:
         need = self.frames_needed
         while need is not None and self.frames_written < need:
             self._pipe()  # the last frame again
-        assert self._proc.stdin is not None  # started with stdin=PIPE
-        try:
-            self._proc.stdin.close()
-        except (BrokenPipeError, OSError):
-            pass
         encoder = self._encoder
         assert encoder is not None  # an open writer has its encoder
+        encoder.end_input()
         rc = encoder.finish()
         if rc != 0:
-            self._fail(ToolError(f"ffmpeg failed (exit {rc}) writing {self.path}: {self._stderr_tail()}"))
+            self._fail(ToolError(f"{encoder.failed(rc)} writing {self.path}: {encoder.failure()}"))
         try:
             shutil.move(encoder.output, self._tmp)  # a rename on the same file system
         except OSError as exc:
@@ -388,7 +435,7 @@ class VideoWriter:
         return self.path
 
     def abort(self, exc: BaseException | None = None) -> None:
-        """Stop ffmpeg and remove the temporary file; nothing is left at `path`."""
+        """Stop the encoder and remove the temporary file; nothing is left at `path`."""
         if not getattr(self, "_open", False) and getattr(self, "_atomic", None) is None:
             return
         self._open = False
@@ -403,14 +450,6 @@ class VideoWriter:
     def _fail(self, exc: BaseException):
         self.abort(exc)
         raise exc
-
-    def _stderr_tail(self) -> str:
-        try:
-            self._log.seek(0)
-            lines = self._log.read().decode(errors="replace").strip().splitlines()
-            return one_line_reason("\n".join(lines)) if lines else "no message"
-        except (OSError, ValueError):
-            return "no message"
 
     def __enter__(self):
         return self
@@ -437,6 +476,9 @@ def encoder_key(width, height, fps, audio: bool, **settings) -> tuple:
     crf = ENCODINGS[encoding][1] if crf is None else int(crf)
     threads = settings.get("threads")
     threads = ENCODINGS[encoding][2] if threads is None else int(threads)
+    backend = settings.get("backend") or default_backend()
+    if backend not in BACKENDS:
+        raise InputError(f"unknown encoder {backend!r} (expected one of {', '.join(BACKENDS)})")
     rate = _rate(float(fps))
     return (
         int(width),
@@ -448,7 +490,19 @@ def encoder_key(width, height, fps, audio: bool, **settings) -> tuple:
         threads,
         settings.get("tune"),
         settings.get("audio_bitrate", "128k"),
+        backend,
     )
+
+
+def start_encoder(width, height, fps, audio: bool, **settings) -> Encoder | AvEncoder:
+    """An encoder for one video of these settings (`VideoWriter`'s, `backend` among them), set
+    up now: started ahead of a video, it takes the set-up off the path from text to file."""
+    if (settings.get("backend") or default_backend()) == "ffmpeg":
+        settings = {k: v for k, v in settings.items() if k != "backend"}
+        return Encoder(width, height, fps, audio, **settings)
+    fps_f = _check_size_rate(width, height, fps)
+    key = encoder_key(width, height, fps_f, audio, **settings)
+    return AvEncoder(key, audio_bitrate=settings.get("audio_bitrate", "128k"))
 
 
 def write_video(path, frames, fps: float, audio_wav=None, **kw) -> Path:
