@@ -344,9 +344,13 @@ def test_missing_ffmpeg(tmp_path, wav):
     seg = tmp_path / "ok.seg"
     seg.write_text(SEG)
     out = tmp_path / "o.mp4"
-    r = cli("run", "--timing", seg, "--audio", wav, "-o", out, env=_bare_path(tmp_path))
+    r = cli("run", "--timing", seg, "--audio", wav, "-o", out, "--encoder", "ffmpeg", env=_bare_path(tmp_path))
     assert_one_line_error(r, "ffmpeg not found on PATH")
     assert leftovers(tmp_path, [seg, wav]) == []
+    # The default encoder is in the process (PyAV): no ffmpeg program needed for a video.
+    r = cli("run", "--timing", seg, "--audio", wav, "-o", out, "-q", env=_bare_path(tmp_path))
+    assert r.returncode == 0, r.stderr.decode()
+    assert out.stat().st_size > 0 and leftovers(tmp_path, [seg, wav]) == ["o.mp4"]
     # Exports need no ffmpeg.
     r = cli("run", "--timing", seg, "--audio", wav, "--export-fap", tmp_path / "o.fap", "-q", env=_bare_path(tmp_path))
     assert r.returncode == 0, r.stderr.decode()
