@@ -513,8 +513,9 @@ def _procs_mentioning(text: str) -> list:
 
 
 @needs_ffmpeg
+@pytest.mark.parametrize("encoder", ["av", "ffmpeg"])
 @pytest.mark.parametrize("sig, code", [(15, 143), (2, 130)], ids=["SIGTERM", "SIGINT"])
-def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
+def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code, encoder):
     import time
 
     seg, wav = _long_timing(tmp_path)
@@ -522,8 +523,10 @@ def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
     outdir.mkdir()
     out = outdir / "o.mp4"
     out.write_bytes(b"the old video")
+    outputs = _child_ffmpeg_outputs if encoder == "ffmpeg" else _open_video_outputs
     proc = subprocess.Popen(
-        [PY, "-m", "thinkhead_native.run", "--timing", str(seg), "--audio", str(wav), "-o", str(out)],
+        [PY, "-m", "thinkhead_native.run", "--timing", str(seg), "--audio", str(wav), "-o", str(out)]
+        + ["--encoder", encoder],
         stderr=subprocess.PIPE,
         stdout=subprocess.DEVNULL,
         # SIGINT as a terminal gives it, even when the tests run in a background job (which
@@ -532,9 +535,9 @@ def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
     )
     try:
         deadline = time.monotonic() + 120
-        tmp = []  # ffmpeg's output (in a folder of its own until it is moved beside o.mp4)
+        tmp = []  # the encoder's output (in a folder of its own until it is moved beside o.mp4)
         while time.monotonic() < deadline and proc.poll() is None:
-            tmp = [p for p in map(Path, _child_ffmpeg_outputs(proc.pid)) if p.is_file() and p.stat().st_size > 0]
+            tmp = [p for p in map(Path, outputs(proc.pid)) if p.is_file() and p.stat().st_size > 0]
             if tmp:
                 break
             time.sleep(0.05)
@@ -555,6 +558,23 @@ def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
     assert sorted(p.name for p in outdir.iterdir()) == ["o.mp4"]
     assert _procs_mentioning(str(tmp[0])) == []  # ffmpeg stopped too
     assert not tmp[0].parent.exists()  # and its folder is gone
+
+
+def _open_video_outputs(pid: int) -> list:
+    """The MP4s the in-process encoder of process `pid` has open (its thinkhead-video-* folder)."""
+    found = []
+    try:
+        fds = list(Path(f"/proc/{pid}/fd").iterdir())
+    except OSError:
+        return found
+    for fd in fds:
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue
+        if "thinkhead-video-" in target and target.endswith(".mp4"):
+            found.append(target)
+    return found
 
 
 def _child_ffmpeg_outputs(pid: int) -> list:
