@@ -30,6 +30,7 @@ import shutil
 import subprocess
 import tempfile
 import threading
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -50,6 +51,8 @@ from .av_encoder import AvEncoder
 #: "small": veryfast at crf 18, the former default, x264's own threads (docs/performance.md).
 ENCODINGS = {"fast": ("ultrafast", 21, 1), "small": ("veryfast", 18, None)}
 DEFAULT_ENCODING = "fast"
+#: Frames `VideoWriter.write_rendered` may draw ahead of the encoder (its buffers).
+WRITE_AHEAD = 3
 #: Who encodes: "av", libavcodec in this process through PyAV (`face.av_encoder`), the default;
 #: "ffmpeg", an ffmpeg process fed through pipes (`Encoder`). The same streams and settings, the
 #: same pictures (docs/performance.md).
@@ -388,24 +391,24 @@ class VideoWriter:
         error of either side is raised here after the other has stopped. Returns the frames
         written.
         """
-        bufs = [np.empty((self.height, self.width, 3), np.uint8) for _ in range(2)]
-        n, pending = 0, None
+        bufs = [np.empty((self.height, self.width, 3), np.uint8) for _ in range(WRITE_AHEAD)]
+        n, pending = 0, deque()
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="video-writer") as pool:
             try:
                 for item in items:
-                    buf = bufs[n % 2]  # its previous write (frame n - 2) has finished: waited below
+                    if len(pending) == len(bufs):  # the buffer's last write (frame n - len(bufs)) ends first
+                        pending.popleft().result()
+                    buf = bufs[n % len(bufs)]
                     render(item, buf)
-                    if pending is not None:
-                        pending.result()
-                    pending = pool.submit(self.write, buf)
+                    pending.append(pool.submit(self.write, buf))
                     n += 1
             except BaseException:
-                if pending is not None:  # let the write finish; the drawing's error is the one raised
+                for done in pending:  # let the writes finish; the drawing's error is the one raised
                     with contextlib.suppress(Exception):
-                        pending.result()
+                        done.result()
                 raise
-            if pending is not None:
-                pending.result()
+            while pending:
+                pending.popleft().result()
         return n
 
     def close(self) -> Path:
