@@ -31,7 +31,7 @@ import subprocess
 import tempfile
 import threading
 from collections import deque
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -392,7 +392,7 @@ class VideoWriter:
         written.
         """
         bufs = [np.empty((self.height, self.width, 3), np.uint8) for _ in range(WRITE_AHEAD)]
-        n, pending = 0, deque()
+        n, pending = 0, deque[Future]()
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="video-writer") as pool:
             try:
                 for item in items:
