@@ -1,18 +1,20 @@
-"""MP4 writing: RGB frames, converted to YUV 4:2:0 here, piped into ffmpeg (H.264) with the speech as AAC.
+"""MP4 writing: RGB frames, converted to YUV 4:2:0 here, encoded as H.264 with the speech as AAC,
+by libavcodec in this process (PyAV, `av_encoder`: the default) or by an ffmpeg process fed
+through pipes (`Encoder`; backend="ffmpeg", `run --encoder ffmpeg`).
 
     with VideoWriter("out.mp4", 640, 480, fps=25, audio_wav="speech.wav") as vw:
         for img in frames:              # (480, 640, 3) uint8 RGB, top row first
             vw.write(img)
 
 Frame i is shown from i / fps seconds: the first frame at time 0, the audio from time 0 too.
-The output is written under a temporary name beside `path` and renamed onto it only when
-ffmpeg succeeds, so an error or an interruption leaves no partial file. Success: ffmpeg's last
-progress report (after the MP4's trailer) with nothing on its error log, or else its exit
-status 0; ffmpeg's own clean-up and exit are not waited for (`Encoder.finish`).
+The output is written under a temporary name beside `path` and renamed onto it only when the
+encoder succeeds, so an error or an interruption leaves no partial file. With ffmpeg, success is
+its last progress report (after the MP4's trailer) with nothing on its error log, or else its
+exit status 0; ffmpeg's own clean-up and exit are not waited for (`Encoder.finish`).
 
-Frames go down the pipe as I420 (yuv420p), converted from RGB in C++ (`_render.rgb_to_i420`,
+Frames go to the encoder as I420 (yuv420p), converted from RGB in C++ (`_render.rgb_to_i420`,
 BT.601 limited range as ffmpeg's own rgb24 to yuv420p conversion, the GIL released) on the
-thread that writes them: half the bytes of RGB, and ffmpeg does no conversion of its own.
+thread that writes them: half the bytes of RGB, and the encoder does no conversion of its own.
 
 Duration: no ``-shortest``; the video lasts as long as the audio to within one frame when the
 caller supplies `frames_needed` = ceil(audio duration x fps) frames. If fewer are written,
