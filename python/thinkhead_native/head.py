@@ -533,7 +533,7 @@ class TalkingHead:
             encoder=ahead,
             backend=encoder,
         ) as vw:
-            # Frame k+1 is drawn while frame k is piped to ffmpeg (two buffers, a writer thread).
+            # Frames are drawn while the earlier ones are encoded (three buffers, a writer thread).
             vw.write_rendered(timed, timed_items())
         # Wall-clock shares: drawing (retargeting included), then the rest (waits on the pipe,
         # ffmpeg's finish, the rename): together the call's wall time.
