@@ -323,7 +323,7 @@ def test_write_rendered_overlaps_drawing_and_writing_in_order(tmp_path):
 
     with video.VideoWriter(tmp_path / "v.mp4", 64, 48, fps=25) as vw:
         assert vw.write_rendered(draw, range(24)) == 24
-    assert len(set(seen)) == 2  # two buffers take turns
+    assert len(set(seen)) == video.WRITE_AHEAD  # the buffers take turns
     res = subprocess.run(
         ["ffmpeg", "-v", "error", "-i", str(tmp_path / "v.mp4"), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
         capture_output=True,
