@@ -386,8 +386,8 @@ class VideoWriter:
     def write_rendered(self, render, items) -> int:
         """Draw and append a frame per item, drawing frame k+1 while frame k is encoded.
 
-        `render(item, out)` draws an item into `out`, a (height, width, 3) uint8 buffer. Two
-        buffers take turns; one writer thread converts and feeds the encoder. Drawing (C++, GIL
+        `render(item, out)` draws an item into `out`, a (height, width, 3) uint8 buffer.
+        `WRITE_AHEAD` buffers take turns; one writer thread converts and feeds the encoder. Drawing (C++, GIL
         released) and the conversion and encoding (GIL released: in C++, in libavcodec through
         PyAV, or the pipe write to ffmpeg) then overlap on two cores instead of taking turns. An
         error of either side is raised here after the other has stopped. Returns the frames
