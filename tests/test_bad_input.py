@@ -344,9 +344,13 @@ def test_missing_ffmpeg(tmp_path, wav):
     seg = tmp_path / "ok.seg"
     seg.write_text(SEG)
     out = tmp_path / "o.mp4"
-    r = cli("run", "--timing", seg, "--audio", wav, "-o", out, env=_bare_path(tmp_path))
+    r = cli("run", "--timing", seg, "--audio", wav, "-o", out, "--encoder", "ffmpeg", env=_bare_path(tmp_path))
     assert_one_line_error(r, "ffmpeg not found on PATH")
     assert leftovers(tmp_path, [seg, wav]) == []
+    # The default encoder is in the process (PyAV): no ffmpeg program needed for a video.
+    r = cli("run", "--timing", seg, "--audio", wav, "-o", out, "-q", env=_bare_path(tmp_path))
+    assert r.returncode == 0, r.stderr.decode()
+    assert out.stat().st_size > 0 and leftovers(tmp_path, [seg, wav]) == ["o.mp4"]
     # Exports need no ffmpeg.
     r = cli("run", "--timing", seg, "--audio", wav, "--export-fap", tmp_path / "o.fap", "-q", env=_bare_path(tmp_path))
     assert r.returncode == 0, r.stderr.decode()
@@ -509,8 +513,9 @@ def _procs_mentioning(text: str) -> list:
 
 
 @needs_ffmpeg
+@pytest.mark.parametrize("encoder", ["av", "ffmpeg"])
 @pytest.mark.parametrize("sig, code", [(15, 143), (2, 130)], ids=["SIGTERM", "SIGINT"])
-def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
+def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code, encoder):
     import time
 
     seg, wav = _long_timing(tmp_path)
@@ -518,8 +523,10 @@ def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
     outdir.mkdir()
     out = outdir / "o.mp4"
     out.write_bytes(b"the old video")
+    outputs = _child_ffmpeg_outputs if encoder == "ffmpeg" else _open_video_outputs
     proc = subprocess.Popen(
-        [PY, "-m", "thinkhead_native.run", "--timing", str(seg), "--audio", str(wav), "-o", str(out)],
+        [PY, "-m", "thinkhead_native.run", "--timing", str(seg), "--audio", str(wav), "-o", str(out)]
+        + ["--encoder", encoder],
         stderr=subprocess.PIPE,
         stdout=subprocess.DEVNULL,
         # SIGINT as a terminal gives it, even when the tests run in a background job (which
@@ -528,9 +535,9 @@ def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
     )
     try:
         deadline = time.monotonic() + 120
-        tmp = []  # ffmpeg's output (in a folder of its own until it is moved beside o.mp4)
+        tmp = []  # the encoder's output (in a folder of its own until it is moved beside o.mp4)
         while time.monotonic() < deadline and proc.poll() is None:
-            tmp = [p for p in map(Path, _child_ffmpeg_outputs(proc.pid)) if p.is_file() and p.stat().st_size > 0]
+            tmp = [p for p in map(Path, outputs(proc.pid)) if p.is_file() and p.stat().st_size > 0]
             if tmp:
                 break
             time.sleep(0.05)
@@ -551,6 +558,23 @@ def test_interrupted_video_leaves_the_old_file(tmp_path, sig, code):
     assert sorted(p.name for p in outdir.iterdir()) == ["o.mp4"]
     assert _procs_mentioning(str(tmp[0])) == []  # ffmpeg stopped too
     assert not tmp[0].parent.exists()  # and its folder is gone
+
+
+def _open_video_outputs(pid: int) -> list:
+    """The MP4s the in-process encoder of process `pid` has open (its thinkhead-video-* folder)."""
+    found = []
+    try:
+        fds = list(Path(f"/proc/{pid}/fd").iterdir())
+    except OSError:
+        return found
+    for fd in fds:
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue
+        if "thinkhead-video-" in target and target.endswith(".mp4"):
+            found.append(target)
+    return found
 
 
 def _child_ffmpeg_outputs(pid: int) -> list:
