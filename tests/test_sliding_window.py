@@ -293,3 +293,22 @@ def test_identity_only_near_the_frame_gives_the_far_identities_zero_weights():
     assert mlp.w1[[j * config.per_phone + k for j in (0, 4) for k in range(NA)]].any()  # features kept
     full = sw.train_mlp(X, Y, config, db.n_pcs, hidden=16, epochs=3, seed=1)
     assert full.w1[far].any()
+
+
+def test_features_only_near_the_frame_give_the_far_offsets_zero_weights():
+    config = sw.WindowConfig(0.04, 0.02, 0, identity=True)
+    db = make_db(GRIDLIKE * 2, noise=0.0)
+    X, Y, _ = sw.all_samples(db, config)
+    before = X.copy()
+    mlp = sw.train_mlp(X, Y, config, db.n_pcs, hidden=16, epochs=3, seed=1, feature_half_s=0.02)
+    np.testing.assert_array_equal(X, before)  # the caller's samples are not changed
+    per = config.per_phone
+    far = [j * per + k for j in (0, 4) for k in range(per)]  # offsets -40, +40 ms: features and identity
+    near = [j * per + k for j in (1, 2, 3) for k in range(per)]
+    assert not mlp.w1[far].any() and mlp.w1[near].any()
+    assert mlp.w1[-3:].any()  # the position inputs are kept
+    both = sw.train_mlp(X, Y, config, db.n_pcs, hidden=16, epochs=3, seed=1, feature_half_s=0.02, identity_half_s=0)
+    np.testing.assert_array_equal(X, before)
+    assert not both.w1[far].any()
+    with pytest.raises(InputError, match="feature_half_s"):
+        sw.train_mlp(X, Y, config, db.n_pcs, hidden=4, epochs=1, feature_half_s=0.02, zero_constant=False)

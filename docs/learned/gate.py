@@ -21,6 +21,7 @@ every table is measured without synthesising again. w(t): the per-phone weights 
 
 import argparse
 import dataclasses
+import json
 import pickle
 import sys
 import time
@@ -44,7 +45,7 @@ from thinkhead_native.evaluate.heldout import (
 from thinkhead_native.evaluate.metrics import speech_span
 from thinkhead_native.motion import sliding_window as sw
 from thinkhead_native.motion.database import MotionDatabase
-from thinkhead_native.motion.generator import Generator
+from thinkhead_native.motion.generator import Generator, GeneratorOptions
 
 MATCH_CODE = {"both": 0, "one": 1, "none": 2}
 LEVEL_CODE = {"triphone": 0, "diphone": 1, "monophone": 2, "viseme": 3}
@@ -65,8 +66,10 @@ def collect(args):
     rows = []
     for label, held in folds:
         t0 = time.time()
-        model = fold_model(db, held, samples, None, cache=True, log=lambda x: print(x, file=sys.stderr))
-        gen = Generator(db, exclude=held, model=None)
+        training = json.loads(args.training) if args.training else None
+        model = fold_model(db, held, samples, training, cache=True, log=lambda x: print(x, file=sys.stderr))
+        options = GeneratorOptions().replace(**json.loads(args.options)) if args.options else None
+        gen = Generator(db, options, exclude=held, model=None)
         candidates = stand_ins(gen.present) if text else None
         for sid in held:
             s = where[sid]
@@ -265,6 +268,8 @@ def main():
     c.add_argument("--corpus", default="/work/shared/corpus/grid-s1")
     c.add_argument("--coverage-matched")
     c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--options", help="JSON changes to the generator's default options (unit selection's)")
+    c.add_argument("--training", help="JSON changes to sliding_window.CHOSEN_TRAINING (the fold models')")
     c.add_argument("--out", required=True)
     s = sub.add_parser("search")
     s.add_argument("--choose", nargs="+", required=True)

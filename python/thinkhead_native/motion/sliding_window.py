@@ -553,6 +553,7 @@ def train_mlp(
     seed: int = 0,
     identity_dropout: float = 0.0,
     identity_half_s: float | None = None,
+    feature_half_s: float | None = None,
     zero_constant: bool = True,
     sentence_ids=(),
     log=None,
@@ -572,9 +573,14 @@ def train_mlp(
     alone. Its columns are 0 in training, so their first-layer weights are 0 (zero_constant) and
     the file and the C++ inference are unchanged. GRID's words are 51: with the identity across
     the whole +-300 ms window the model can recognise a word by its phones and replay it; near
-    offsets only make it learn the far context from features, as a new word needs."""
+    offsets only make it learn the far context from features, as a new word needs.
+
+    feature_half_s: every input of a phone (its features and identity) only within
+    +-feature_half_s of the frame (None: the whole window); the far offsets' columns are 0 in
+    training and weigh 0, as for identity_half_s (tried for unseen words, not shipped:
+    docs/learned.md, "Levers for unseen words")."""
     rng = np.random.default_rng(seed)
-    X = np.asarray(X, np.float32)
+    X = X_in = np.asarray(X, np.float32)
     if identity_half_s is not None and config.identity:
         far = np.flatnonzero(np.abs(config.input_offsets) > identity_half_s + 1e-9)
         if len(far):
@@ -584,6 +590,14 @@ def train_mlp(
             X[:, cols] = 0.0
             if not zero_constant:
                 raise InputError("identity_half_s needs zero_constant (the hidden identities must weigh 0)")
+    if feature_half_s is not None:
+        far = np.flatnonzero(np.abs(config.input_offsets) > feature_half_s + 1e-9)
+        if len(far):
+            if not zero_constant:
+                raise InputError("feature_half_s needs zero_constant (the hidden offsets must weigh 0)")
+            per = config.per_phone
+            X = X.copy() if X is X_in else X
+            X[:, (far[:, None] * per + np.arange(per)[None, :]).ravel()] = 0.0
     Y = np.asarray(Y, np.float32)
     x_mean = X.mean(0)
     x_scale = X.std(0)
