@@ -14,6 +14,8 @@ gate.py's per-sentence caches (docs/evaluation.md, "Levers for the unseen-word t
         --what mix --alt $G/B_d.pkl $G/B_s.pkl
     # models of other trainings averaged with the shipped one's (collect --training '{"seed": 1}'):
     .venv/bin/python docs/learned/levers.py --choose $G/digit.pkl:0,4,8 --what ensemble --alt $G/digit048_s1.pkl
+    # another training's blend and model alone, paired against the shipped training's:
+    .venv/bin/python docs/learned/levers.py --choose $G/digit.pkl:0,4,8 --what variant --alt $G/h512_d048.pkl
 
 Each cached sentence has unit selection's output `unit` and the model's `full` (weight 1, the
 silence ramp applied) on the 300 Hz grid; the default output is unit + w(t) (full - unit) with
@@ -185,7 +187,11 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--choose", nargs="+", required=True)
     ap.add_argument("--check", nargs="*", default=[])
-    ap.add_argument("--what", default="shift,smooth,pcw,band,gate,viseme")
+    ap.add_argument(
+        "--what",
+        default="shift,smooth,pcw,band,gate,viseme",
+        help="also: default (alone), slots, mix, ensemble, variant",
+    )
     ap.add_argument("--alt", nargs="*", default=[], help="mix/ensemble: caches of the same sentences, one per --choose")
     ap.add_argument("--corpus", default="/work/shared/corpus/grid-s1")
     args = ap.parse_args()
@@ -208,7 +214,7 @@ def main():
                 cells.append(f"[paired {paired(db, sets[k], against, comp)}]")
         print(f"{label:30s} obj {objective(comp):.5f}  " + "  ".join(cells), flush=True)
 
-    if any(w in what for w in ("shift", "smooth", "pcw", "band", "gate", "viseme")):
+    if any(w in what for w in ("default", "shift", "smooth", "pcw", "band", "gate", "viseme")):
         show("default", lever())
     if "shift" in what:
         for d in (-9, -6, -3, 3, 6, 9):
@@ -251,6 +257,19 @@ def main():
     if "slots" in what:
         for k, rows in sets.items():
             slots(db, k, rows, args.corpus)
+    if "variant" in what:  # another training's cache of the same sentences, paired against this one
+        for k, alt in zip(choose, args.alt):
+            rows = sets[k]
+            other = {r["id"]: r for r in load(db, alt)[1]}
+            for lab, comp in (("blend", lever()), ("model alone", lambda r: r["full"])):
+                a, b = score(db, rows, comp), score(db, [other[r["id"]] for r in rows], comp)
+                x = b - a
+                se = np.nanstd(x, 0, ddof=1) / np.sqrt(len(x))
+                print(
+                    f"{k} -> {name_of(alt)}, {lab}: {np.nanmean(a, 0).round(4)} -> {np.nanmean(b, 0).round(4)}, "
+                    f"paired {np.nanmean(x[:, 0]):+.4f} +- {se[0]:.4f} / {np.nanmean(x[:, 1]):+.4f} +- {se[1]:.4f}",
+                    flush=True,
+                )
     if "mix" in what or "ensemble" in what:
         for k, alt in zip(choose, args.alt):
             rows = sets[k]
