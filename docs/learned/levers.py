@@ -242,7 +242,7 @@ def main():
     if "gate" in what:
         for wm in (0.5, 0.6, 0.7):
             for g in (0.0, 0.25, 0.5):
-                show(f"w_model {wm} model_gate {g}", gate(wm, g), against=lever() if (wm, g) == (0.6, 0.0) else None)
+                show(f"w_model {wm} model_gate {g}", gate(wm, g), against=None if (wm, g) == (0.6, 0.5) else lever())
     if "viseme" in what:  # a factor per viseme class on the gate's per-phone weights
         f, best = np.ones(VISEME.max() + 1), objective(lever())
         for _sweep in range(2):
