@@ -285,3 +285,57 @@ def test_a_frame_draws_the_same_whatever_came_before(head, opened):
                 fresh[key] = r.render(v).copy()
         assert np.array_equal(seen[k], fresh[key]), k
     assert not np.array_equal(fresh[id(turned)], fresh[id(rest)])  # the turn is seen
+
+
+def _fifo_misses(tris, cache=32):
+    """Vertex shadings a triangle with a first-in first-out cache of `cache` vertices."""
+    import collections
+
+    fifo: collections.deque = collections.deque(maxlen=cache)
+    misses = 0
+    for v in np.asarray(tris).ravel().tolist():
+        if v not in fifo:
+            misses += 1
+            fifo.append(v)
+    return misses / len(tris)
+
+
+def test_the_vertex_cache_order_is_a_permutation_that_reuses_vertices():
+    from thinkhead_native.face.head.renderer import vertex_cache_order
+
+    n = 40  # a 40 x 40 grid of quads, its triangles shuffled
+    a = np.arange(n)[:, None] * (n + 1) + np.arange(n)[None, :]
+    quads = np.stack([a, a + 1, a + n + 1, a + n + 2], axis=-1).reshape(-1, 4)
+    tris = np.concatenate([quads[:, [0, 2, 1]], quads[:, [1, 2, 3]]])
+    tris = tris[np.random.default_rng(0).permutation(len(tris))]
+    order = vertex_cache_order(tris)
+    assert np.array_equal(np.sort(order), np.arange(len(tris)))
+    assert np.array_equal(order, vertex_cache_order(tris))  # deterministic
+    assert _fifo_misses(tris) > 2.0 and _fifo_misses(tris[order]) < 0.8
+    assert len(vertex_cache_order(np.zeros((0, 3), np.int32))) == 0
+
+
+def test_the_skins_draw_order_changes_no_pixel(head, opened, monkeypatch):
+    """The video's skin is drawn in the vertex cache's order, the seen triangles still first: the
+    frames are byte for byte those of the unordered triangles, and far fewer vertices are shaded
+    again."""
+    from thinkhead_native.face.head import renderer as head_renderer
+
+    def frames(r):
+        out = []
+        for yaw in (0.0, 30.0):
+            r.set_view(yaw)
+            out += [r.render(v, phone).copy() for v, phone in ((head.vertices, None), (opened, "TH"))]
+        return out
+
+    with HeadRenderer(head, W, H) as r:
+        ordered, tris, n_seen = frames(r), r.skin_triangles, r.n_skin_seen
+    monkeypatch.setattr(head_renderer, "skin_order", lambda t, n: np.arange(len(t)))
+    with HeadRenderer(head, W, H) as r:
+        plain, plain_tris = frames(r), r.skin_triangles
+    assert n_seen < len(tris)
+    for group in (slice(0, n_seen), slice(n_seen, None)):
+        assert {tuple(t) for t in tris[group]} == {tuple(t) for t in plain_tris[group]}
+    assert _fifo_misses(tris[:n_seen]) < 0.75 * _fifo_misses(plain_tris[:n_seen])
+    for a, b in zip(ordered, plain):
+        assert np.array_equal(a, b)

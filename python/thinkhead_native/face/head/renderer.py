@@ -96,6 +96,11 @@ LOD_VERSION = "1"  # of the rules above: a change to `skin_lod_kept` or `skin_lo
 SEEN_YAW_DEG, SEEN_PITCH_DEG, SEEN_STEP_DEG = 40.0, 20.0, 10.0
 SEEN_SCALE, SEEN_RINGS, SEEN_EYE_MM = 1, 2, 25.0
 SEEN_VERSION = "4"  # of the rules above and `skin_seen`
+#: The video's skin is drawn in an order that uses each vertex again soon (`vertex_cache_order`,
+#: for a cache of ORDER_CACHE vertices): llvmpipe shades a draw's vertices batch by batch, and
+#: the asset's own order (about 2 vertex shadings a triangle in a 32-entry cache) shaded many twice.
+ORDER_CACHE = 24
+ORDER_VERSION = "1"  # of `vertex_cache_order`
 _KIND = {"skin": _render.MaterialKind.skin, "eye": _render.MaterialKind.eye}
 
 
@@ -334,6 +339,80 @@ def skin_lod_file(head: HeadAsset, tris: np.ndarray, mm_error: float):
     return cache_dir() / "head" / f"lod-{h.hexdigest()[:16]}.npz"
 
 
+def vertex_cache_order(tris: np.ndarray, cache: int = ORDER_CACHE) -> np.ndarray:
+    """An order (a permutation of range(n)) of triangles `tris` (n, 3) in which their vertices come
+    again while still among the last `cache` used: Tipsify (Sander, Nehab and Barczak 2007, "Fast
+    triangle reordering for vertex locality and reduced overdraw"). Fans around one vertex at a
+    time, then moves to the vertex of the fan that will still be cached when its remaining
+    triangles are drawn, else to a recent vertex with triangles left, else to the next one."""
+    tl = np.asarray(tris, np.int64).tolist()
+    if not tl:
+        return np.zeros(0, np.int64)
+    n_vertices = 1 + max(max(t) for t in tl)
+    around: list[list[int]] = [[] for _ in range(n_vertices)]
+    for i, t in enumerate(tl):
+        for v in t:
+            around[v].append(i)
+    left = [len(a) for a in around]  # triangles not yet drawn, per vertex
+    when = [-(cache + 1)] * n_vertices  # the time a vertex last entered the cache
+    drawn = [False] * len(tl)
+    order: list[int] = []
+    recent: list[int] = []  # the vertices of the triangles drawn, latest last
+    now, cursor, fan = cache + 1, 0, tl[0][0]
+    while fan >= 0:
+        fanned = []
+        for i in around[fan]:
+            if drawn[i]:
+                continue
+            drawn[i] = True
+            order.append(i)
+            for v in tl[i]:
+                recent.append(v)
+                fanned.append(v)
+                left[v] -= 1
+                if now - when[v] > cache:  # a miss: the vertex enters the cache
+                    when[v] = now
+                    now += 1
+        fan, best = -1, -1
+        for v in fanned:
+            if left[v] > 0:
+                # Still cached after its remaining triangles (each may bring two new vertices):
+                # prefer the one that entered longest ago; otherwise any with triangles left.
+                age = now - when[v]
+                score = age if age + 2 * left[v] <= cache else 0
+                if score > best:
+                    fan, best = v, score
+        while fan < 0 and recent:
+            v = recent.pop()
+            if left[v] > 0:
+                fan = v
+        if fan < 0:
+            while cursor < n_vertices and left[cursor] == 0:
+                cursor += 1
+            fan = cursor if cursor < n_vertices else -1
+    return np.asarray(order, np.int64)
+
+
+def skin_order(tris: np.ndarray, n_first: int) -> np.ndarray:
+    """The order the video draws the skin's triangles `tris` in: the first `n_first` (the seen
+    ones) and the rest each in `vertex_cache_order`, the first still first. Kept in the user cache
+    (`head/order-*.npz`; some 20 ms to make)."""
+    h = hashlib.sha1(ORDER_VERSION.encode())
+    h.update(np.ascontiguousarray(tris, np.int32).tobytes())
+    h.update(repr((n_first, ORDER_CACHE)).encode())
+    path = cache_dir() / "head" / f"order-{h.hexdigest()[:16]}.npz"
+
+    def build():
+        first, rest = vertex_cache_order(tris[:n_first]), vertex_cache_order(tris[n_first:])
+        return {"order": np.r_[first, n_first + rest].astype(np.int64)}
+
+    def valid(z):
+        o = z["order"]
+        return o.shape == (len(tris),) and np.array_equal(np.sort(o[:n_first]), np.arange(n_first))
+
+    return cached_arrays(path, build, valid, "ordering the head's skin for the vertex cache")["order"]
+
+
 def _weights_along(points: np.ndarray, start: np.ndarray, toward: np.ndarray) -> np.ndarray:
     """0 at `start`, 1 at the point farthest along the direction to `toward`, linear between."""
     axis = (toward - start) / np.linalg.norm(toward - start)
@@ -433,6 +512,9 @@ class HeadRenderer(GLRenderer):
                 np.concatenate([self.skin_triangles[seen], self.skin_triangles[~seen]]), np.int32
             )
             self.n_skin_seen = int(seen.sum())
+        if self.lod_px:  # the video's skin in an order for llvmpipe's vertex cache (the same picture)
+            order = skin_order(self.skin_triangles, self.n_skin_seen)
+            self.skin_triangles = np.ascontiguousarray(self.skin_triangles[order])
         # The parts that only the jaw angle and the phone move, relative to the pivot, and the last
         # frame's (key, arrays): the same angle and pose give the same arrays again.
         self._teeth_upper = np.ascontiguousarray(self._rest[head.part("teeth_upper").vertex_slice], np.float32)
