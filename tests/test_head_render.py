@@ -316,9 +316,9 @@ def test_the_vertex_cache_order_is_a_permutation_that_reuses_vertices():
 
 
 def test_the_skins_draw_order_changes_no_pixel(head, opened, monkeypatch):
-    """The video's skin is drawn in the vertex cache's order, the seen triangles still first: the
-    frames are byte for byte those of the unordered triangles, and far fewer vertices are shaded
-    again."""
+    """The video's skin is drawn in the vertex cache's order,
+    the seen triangles still first: the frames are byte for byte those of the unordered
+    triangles, and far fewer vertices are shaded again."""
     from thinkhead_native.face.head import renderer as head_renderer
 
     def frames(r):
@@ -330,7 +330,9 @@ def test_the_skins_draw_order_changes_no_pixel(head, opened, monkeypatch):
 
     with HeadRenderer(head, W, H) as r:
         ordered, tris, n_seen = frames(r), r.skin_triangles, r.n_skin_seen
-    monkeypatch.setattr(head_renderer, "skin_order", lambda t, n: np.arange(len(t)))
+    monkeypatch.setattr(
+        head_renderer, "draw_orders", lambda groups: {k: np.arange(len(t)) for k, (t, _) in groups.items()}
+    )
     with HeadRenderer(head, W, H) as r:
         plain, plain_tris = frames(r), r.skin_triangles
     assert n_seen < len(tris)

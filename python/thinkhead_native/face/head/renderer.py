@@ -101,6 +101,9 @@ SEEN_VERSION = "4"  # of the rules above and `skin_seen`
 #: the asset's own order (about 2 vertex shadings a triangle in a 32-entry cache) shaded many twice.
 ORDER_CACHE = 24
 ORDER_VERSION = "1"  # of `vertex_cache_order`
+#: Only the skin: the other meshes have too few vertices to gain (the eyes and the tongue: no
+#: change in a frame's instructions), the lashes blend in the order drawn and the hair cap, which
+#: overlaps itself at the hairline, then differs in a few pixels by a grey level.
 _KIND = {"skin": _render.MaterialKind.skin, "eye": _render.MaterialKind.eye}
 
 
@@ -393,24 +396,32 @@ def vertex_cache_order(tris: np.ndarray, cache: int = ORDER_CACHE) -> np.ndarray
     return np.asarray(order, np.int64)
 
 
-def skin_order(tris: np.ndarray, n_first: int) -> np.ndarray:
-    """The order the video draws the skin's triangles `tris` in: the first `n_first` (the seen
-    ones) and the rest each in `vertex_cache_order`, the first still first. Kept in the user cache
-    (`head/order-*.npz`; some 20 ms to make)."""
+def draw_orders(groups: dict) -> dict:
+    """The order the video draws each mesh's triangles in: `groups` maps a name to (triangles,
+    n_first), the first n_first (the seen ones of the skin) and the rest each put in
+    `vertex_cache_order`, the first still first; name -> a permutation. Kept in the user cache
+    (`head/order-*.npz`; some 25 ms to make)."""
     h = hashlib.sha1(ORDER_VERSION.encode())
-    h.update(np.ascontiguousarray(tris, np.int32).tobytes())
-    h.update(repr((n_first, ORDER_CACHE)).encode())
+    for name, (tris, n_first) in sorted(groups.items()):
+        h.update(repr((name, n_first, ORDER_CACHE)).encode())
+        h.update(np.ascontiguousarray(tris, np.int32).tobytes())
     path = cache_dir() / "head" / f"order-{h.hexdigest()[:16]}.npz"
 
     def build():
-        first, rest = vertex_cache_order(tris[:n_first]), vertex_cache_order(tris[n_first:])
-        return {"order": np.r_[first, n_first + rest].astype(np.int64)}
+        out = {}
+        for name, (tris, n) in groups.items():
+            out[name] = np.r_[vertex_cache_order(tris[:n]), n + vertex_cache_order(tris[n:])].astype(np.int64)
+        return out
 
     def valid(z):
-        o = z["order"]
-        return o.shape == (len(tris),) and np.array_equal(np.sort(o[:n_first]), np.arange(n_first))
+        return all(
+            name in z
+            and np.array_equal(np.sort(z[name]), np.arange(len(t)))
+            and np.array_equal(np.sort(z[name][:n]), np.arange(n))
+            for name, (t, n) in groups.items()
+        )
 
-    return cached_arrays(path, build, valid, "ordering the head's skin for the vertex cache")["order"]
+    return cached_arrays(path, build, valid, "ordering the head's meshes for the vertex cache")
 
 
 def _weights_along(points: np.ndarray, start: np.ndarray, toward: np.ndarray) -> np.ndarray:
@@ -513,7 +524,7 @@ class HeadRenderer(GLRenderer):
             )
             self.n_skin_seen = int(seen.sum())
         if self.lod_px:  # the video's skin in an order for llvmpipe's vertex cache (the same picture)
-            order = skin_order(self.skin_triangles, self.n_skin_seen)
+            order = draw_orders({"skin": (self.skin_triangles, self.n_skin_seen)})["skin"]
             self.skin_triangles = np.ascontiguousarray(self.skin_triangles[order])
         # The parts that only the jaw angle and the phone move, relative to the pivot, and the last
         # frame's (key, arrays): the same angle and pose give the same arrays again.
