@@ -421,7 +421,7 @@ def draw_orders(groups: dict) -> dict:
             for name, (t, n) in groups.items()
         )
 
-    return cached_arrays(path, build, valid, "ordering the head's meshes for the vertex cache")
+    return cached_arrays(path, build, valid, "ordering the head's skin for the vertex cache")
 
 
 def _weights_along(points: np.ndarray, start: np.ndarray, toward: np.ndarray) -> np.ndarray:
