@@ -2,7 +2,7 @@
 
 - the generator on the shipped database (10 s of speech, dp) against its numpy reference;
 - one sentence: TTS (Festival warm), motion (generator + 25 fps + face points), rendering
-  (640x480, OSMesa), encoding (ffmpeg H.264 + AAC), and the whole of it end to end; espeak-ng
+  (640x480, OSMesa), encoding (H.264 + AAC, the default encoder), and the whole of it end to end; espeak-ng
   + forced alignment (pocketsphinx) as the other TTS path;
 - text to first frame with Festival warm (`TalkingHead.stream`: the first sentence's sound,
   motion and first rendered frame), and the motion's share of it; motion to the first frame
@@ -362,7 +362,7 @@ def _head_rows(head, tmp: Path, fps: float, size) -> list[dict]:
 
 
 def run() -> list[dict]:
-    from thinkhead_native.face.video import VideoWriter
+    from thinkhead_native.face.video import VideoWriter, default_backend
     from thinkhead_native.head import TalkingHead
     from thinkhead_native.motion.database import default_database_path
     from thinkhead_native.motion.stream import MotionStream
@@ -418,7 +418,7 @@ def run() -> list[dict]:
             _row("  motion: generator (300 Hz PCs)", t_gen, id="stage_motion"),
             _row("  motion: 25 fps + face points", t_fps, id="stage_points"),
             _row(f"  rendering ({n / t_render:.0f} fps)", t_render, id="stage_render"),
-            _row("  encoding (ffmpeg H.264 + AAC, mux)", t_enc, id="stage_encode"),
+            _row(f"  encoding (H.264 + AAC, mux; encoder {default_backend()})", t_enc, id="stage_encode"),
             _row("  sum of the stages", t_tts + t_gen + t_fps + t_render + t_enc),
             _row("  end to end (say + write_video)", t_e2e, id="text_to_video"),
             _row("  real-time factor (speech seconds / end-to-end seconds)", dur / t_e2e, "x"),
