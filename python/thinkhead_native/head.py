@@ -178,8 +178,9 @@ class TalkingHead:
         self._head_life: HeadLife | None = None
         self._tmp = tempfile.TemporaryDirectory(prefix="thinkhead-")
         self._encoder: Encoder | AvEncoder | None = None  # an encoder set up ahead for the next video
-        #: After each `write_video`, start the ffmpeg of the next one (its start-up, 50-90 ms of
-        #: CPU, then happens between videos); False for a caller that writes one video.
+        #: After each `write_video`, set up the encoder of the next one (an ffmpeg's start, 50-90 ms
+        #: of CPU, or PyAV's container and x264, then happen between videos); False for a caller
+        #: that writes one video.
         self.encoder_ahead = True
         self._count = 0
         self._lock = threading.RLock()
