@@ -5,6 +5,11 @@ current checkout against the Python of an older commit (with this checkout's C++
     cp .venv/lib/python3.11/site-packages/thinkhead_native/*.so /tmp/old/python/thinkhead_native/
     .venv/bin/python bench/cold_pair.py /tmp/old/python [--rounds 4]
 
+Both trees are byte-compiled first (`compileall`): an archived tree has no byte-code, and in a
+shell with PYTHONDONTWRITEBYTECODE=1 its modules would be compiled from source on every run,
+about 140 ms of the old side's start-up that is not the change's (pairs before 2026-12-24 06:25
+UTC were made so and overstate the cold gains by about that much).
+
 Each round runs the old and the new command once per face; the median and best wall time of
 each are printed, with the median run's summary line, and the median CPU time of the command
 and all its descendants (this script is their subreaper: the ffmpeg and the Festival that the
@@ -26,12 +31,16 @@ waits S seconds before each warm sentence (the time an encoder started ahead has
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import resource
 import subprocess
 import sys
 import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent  # this checkout
 
 TEXT = "Bin blue at f two now."
 # Run the old tree's thinkhead_native.run as __main__, the editable install's finder removed.
@@ -180,6 +189,8 @@ def main() -> None:
     if (args.old is None) == (not args.encoders):
         ap.error("give the old tree's python/ directory or --encoders (not both)")
     faces = (args.face,) if args.face else ("head", "mask")
+    for tree in filter(None, (args.old, REPO / "python")):
+        compileall.compile_dir(tree, quiet=1)  # neither side compiles its modules while timed
     if args.warm:
         warm(args.old, args.warm, args.o, faces[::-1], args.pause)
         return
