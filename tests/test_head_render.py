@@ -330,9 +330,7 @@ def test_the_skins_draw_order_changes_no_pixel(head, opened, monkeypatch):
 
     with HeadRenderer(head, W, H) as r:
         ordered, tris, n_seen = frames(r), r.skin_triangles, r.n_skin_seen
-    monkeypatch.setattr(
-        head_renderer, "draw_orders", lambda groups: {k: np.arange(len(t)) for k, (t, _) in groups.items()}
-    )
+    monkeypatch.setattr(head_renderer, "skin_draw_order", lambda tris, n_first: np.arange(len(tris)))
     with HeadRenderer(head, W, H) as r:
         plain, plain_tris = frames(r), r.skin_triangles
     assert n_seen < len(tris)

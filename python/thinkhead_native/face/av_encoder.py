@@ -70,17 +70,16 @@ class AvEncoder:
     #: How errors name this encoder.
     name = "libav"
 
-    def __init__(self, key: tuple, audio_bitrate: str = "128k"):
-        self.key = key
+    def __init__(self, key: tuple):
+        self.key = key  # `video.encoder_key`'s
         self._audio = key[3]
-        self._audio_bitrate = _bitrate(audio_bitrate)
+        self._audio_bitrate = _bitrate(key[8])
         self._dir = Path(tempfile.mkdtemp(prefix="thinkhead-video-"))
         self.output = self._dir / "video.mp4"
         self._lock = threading.Lock()  # the container: muxed into by the frames' and the sound's threads
         self._audio_thread: threading.Thread | None = None
         self._error: str | None = None
         self._frames = 0
-        self._ended = False
         self._closed = False
         self._stop = False  # set by `kill`: the sound's thread stops
         self._header = threading.Event()  # set once the sound's thread has written the header (or failed)
@@ -249,8 +248,7 @@ class AvEncoder:
         self._frames += 1
 
     def end_input(self) -> None:
-        """No more frames."""
-        self._ended = True
+        """No more frames: nothing to close here (`finish` flushes x264)."""
 
     def finish(self) -> int:
         """Flush x264, wait for the sound, write the trailer (and faststart's moov up front) and

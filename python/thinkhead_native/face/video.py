@@ -507,7 +507,7 @@ def start_encoder(width, height, fps, audio: bool, **settings) -> Encoder | AvEn
         return Encoder(width, height, fps, audio, **settings)
     fps_f = _check_size_rate(width, height, fps)
     key = encoder_key(width, height, fps_f, audio, **settings)
-    return AvEncoder(key, audio_bitrate=settings.get("audio_bitrate", "128k"))
+    return AvEncoder(key)
 
 
 def write_video(path, frames, fps: float, audio_wav=None, **kw) -> Path:

@@ -396,32 +396,28 @@ def vertex_cache_order(tris: np.ndarray, cache: int = ORDER_CACHE) -> np.ndarray
     return np.asarray(order, np.int64)
 
 
-def draw_orders(groups: dict) -> dict:
-    """The order the video draws each mesh's triangles in: `groups` maps a name to (triangles,
-    n_first), the first n_first (the seen ones of the skin) and the rest each put in
-    `vertex_cache_order`, the first still first; name -> a permutation. Kept in the user cache
-    (`head/order-*.npz`; some 25 ms to make)."""
+def skin_draw_order(tris: np.ndarray, n_first: int) -> np.ndarray:
+    """The order the video draws the skin's triangles `tris` in: the first n_first (the seen
+    ones) and the rest each put in `vertex_cache_order`, the first still first; a permutation.
+    Kept in the user cache (`head/order-*.npz`; some 25 ms to make)."""
     h = hashlib.sha1(ORDER_VERSION.encode())
-    for name, (tris, n_first) in sorted(groups.items()):
-        h.update(repr((name, n_first, ORDER_CACHE)).encode())
-        h.update(np.ascontiguousarray(tris, np.int32).tobytes())
+    h.update(repr(("skin", n_first, ORDER_CACHE)).encode())
+    h.update(np.ascontiguousarray(tris, np.int32).tobytes())
     path = cache_dir() / "head" / f"order-{h.hexdigest()[:16]}.npz"
 
     def build():
-        out = {}
-        for name, (tris, n) in groups.items():
-            out[name] = np.r_[vertex_cache_order(tris[:n]), n + vertex_cache_order(tris[n:])].astype(np.int64)
-        return out
+        first, rest = vertex_cache_order(tris[:n_first]), n_first + vertex_cache_order(tris[n_first:])
+        return {"skin": np.r_[first, rest].astype(np.int64)}
 
     def valid(z):
-        return all(
-            name in z
-            and np.array_equal(np.sort(z[name]), np.arange(len(t)))
-            and np.array_equal(np.sort(z[name][:n]), np.arange(n))
-            for name, (t, n) in groups.items()
+        order = z.get("skin")
+        return (
+            order is not None
+            and np.array_equal(np.sort(order), np.arange(len(tris)))
+            and np.array_equal(np.sort(order[:n_first]), np.arange(n_first))
         )
 
-    return cached_arrays(path, build, valid, "ordering the head's skin for the vertex cache")
+    return cached_arrays(path, build, valid, "ordering the head's skin for the vertex cache")["skin"]
 
 
 def _weights_along(points: np.ndarray, start: np.ndarray, toward: np.ndarray) -> np.ndarray:
@@ -524,7 +520,7 @@ class HeadRenderer(GLRenderer):
             )
             self.n_skin_seen = int(seen.sum())
         if self.lod_px:  # the video's skin in an order for llvmpipe's vertex cache (the same picture)
-            order = draw_orders({"skin": (self.skin_triangles, self.n_skin_seen)})["skin"]
+            order = skin_draw_order(self.skin_triangles, self.n_skin_seen)
             self.skin_triangles = np.ascontiguousarray(self.skin_triangles[order])
         # The parts that only the jaw angle and the phone move, relative to the pivot, and the last
         # frame's (key, arrays): the same angle and pose give the same arrays again.
