@@ -210,13 +210,13 @@ class TalkingHead:
         """Do the one-time set-up now, the pieces side by side: the TTS process starts in the
         background (Festival's start is mostly its own process loading the voice) while this
         thread loads the head and sets up the renderer for `face` at `size` (None: no renderer,
-        no ffmpeg); then the ffmpeg of the first video (at `size`, `fps`, `encoding`, with
-        sound) is started, to load its libraries (50-60 ms of CPU) while the first sentence is
-        synthesised and its motion made, when the second CPU has little else to do, instead of
-        beside the set-up, which keeps both busy. Errors of the TTS start are raised at its first use, as without
-        `prepare`; tts=False leaves the TTS alone (timing files, recordings); a Future (of an
-        engine for this head's voice, started by the caller even earlier) is adopted as the
-        starting TTS."""
+        no encoder); then the encoder of the first video (at `size`, `fps`, `encoding`, with
+        sound; `encoder` "av" or "ffmpeg") is set up, its libraries loaded (50-60 ms of CPU) while
+        the first sentence is synthesised and its motion made, when the second CPU has little
+        else to do, instead of beside the set-up, which keeps both busy. Errors of the TTS
+        start are raised at its first use, as without `prepare`; tts=False leaves the TTS alone
+        (timing files, recordings); a Future (of an engine for this head's voice, started by
+        the caller even earlier) is adopted as the starting TTS."""
         if isinstance(tts, Future) and self._tts is None and self._tts_starting is None:
             self._tts_starting = tts
         elif tts is True and self._tts is None and self._tts_starting is None:
@@ -536,8 +536,8 @@ class TalkingHead:
         ) as vw:
             # Frames are drawn while the earlier ones are encoded (three buffers, a writer thread).
             vw.write_rendered(timed, timed_items())
-        # Wall-clock shares: drawing (retargeting included), then the rest (waits on the pipe,
-        # ffmpeg's finish, the rename): together the call's wall time.
+        # Wall-clock shares: drawing (retargeting included), then the rest (waits on the
+        # encoder, its finish, the rename): together the call's wall time.
         utt.seconds["render"] = drawing[0]
         utt.seconds["encode"] = time.perf_counter() - t0 - drawing[0]
         if self.encoder_ahead:

@@ -317,7 +317,7 @@ def _main(argv, starting, warm=None):
     voice = args.voice or ("kal" if args.tts == "festival" else "en")
     options = generator.options_from_flags(args)
     with TalkingHead(args.db, voice=voice, tts=args.tts, options=options, life=life_options(args)) as head:
-        head.encoder_ahead = False  # one video: no ffmpeg started for a next one
+        head.encoder_ahead = False  # one video: no encoder set up for a next one
         video = dict(fps=args.fps, encoding=args.encoding, encoder=args.encoder)
         if warm is not None:
             warm.join()  # the software GL is set up: the renderer's context comes next
