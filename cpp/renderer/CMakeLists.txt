@@ -6,7 +6,7 @@ find_path(GLCOREARB_INCLUDE_DIR GL/glcorearb.h REQUIRED)    # Debian: libgl-dev 
 find_path(OSMESA_INCLUDE_DIR GL/osmesa.h REQUIRED)          # Debian: libosmesa6-dev
 
 pybind11_add_module(_render MODULE WITH_SOABI
-  bindings.cpp face_renderer.cpp head_renderer.cpp offscreen.cpp face_mesh.cpp gl_table.cpp osmesa_context.cpp)
+  bindings.cpp face_renderer.cpp head_renderer.cpp soft_raster.cpp offscreen.cpp face_mesh.cpp gl_table.cpp osmesa_context.cpp)
 target_include_directories(_render PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${GLM_INCLUDE_DIR}
                            ${GLCOREARB_INCLUDE_DIR} ${OSMESA_INCLUDE_DIR})
 target_compile_definitions(_render PRIVATE GLM_FORCE_CXX17)

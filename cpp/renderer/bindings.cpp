@@ -399,6 +399,22 @@ PYBIND11_MODULE(_render, m) {
       .def("set_ids", &HeadRenderer::set_ids, "on"_a,
            "On: render() draws the opaque meshes with their triangle numbers as colours (R the mesh's "
            "index + 1, G and B the triangle's index, low byte first; 0 where nothing is); exact without MSAA.")
+      .def(
+          "set_software",
+          [](HeadRenderer& r, std::size_t mesh, bool on) {
+            if (mesh >= r.n_meshes()) throw py::value_error("no mesh " + std::to_string(mesh));
+            r.set_software(mesh, on);  // std::invalid_argument: ValueError
+          },
+          "mesh"_a, "on"_a,
+          "On: a frame read back without MSAA or ids draws this opaque mesh (skin, shaded or unlit) on the CPU "
+          "into what GL drew, the translucent meshes after it (faster for many tiny triangles).")
+      .def(
+          "software",
+          [](const HeadRenderer& r, std::size_t mesh) {
+            if (mesh >= r.n_meshes()) throw py::value_error("no mesh " + std::to_string(mesh));
+            return r.software(mesh);
+          },
+          "mesh"_a, "Whether set_software put the mesh on the CPU.")
       .def("present", &HeadRenderer::present, "fb_width"_a, "fb_height"_a)
       .def("release", &HeadRenderer::release)
       .def_property_readonly("n_meshes", &HeadRenderer::n_meshes)

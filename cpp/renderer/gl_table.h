@@ -83,6 +83,7 @@ using GetProcAddress = void* (*)(const char* name, void* user);
   X(PFNGLBINDTEXTUREPROC, BindTexture)                                       \
   X(PFNGLDELETETEXTURESPROC, DeleteTextures)                                 \
   X(PFNGLTEXIMAGE2DPROC, TexImage2D)                                         \
+  X(PFNGLGETTEXIMAGEPROC, GetTexImage)                                       \
   X(PFNGLTEXPARAMETERIPROC, TexParameteri)                                   \
   X(PFNGLACTIVETEXTUREPROC, ActiveTexture)                                   \
   X(PFNGLGENERATEMIPMAPPROC, GenerateMipmap)

@@ -187,6 +187,7 @@ std::size_t HeadRenderer::add_mesh(const std::int32_t* tris, std::size_t n_tris,
   std::vector<float> st(2 * n_vertices, 0.0f);
   if (uv) std::copy(uv, uv + 2 * n_vertices, st.begin());
   gl_.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(st.size() * sizeof(float)), st.data(), GL_STATIC_DRAW);
+  if (m.textured) m.uv = std::move(st);
   gl_.VertexAttribPointer(2, 2, GL_FLOAT, GL_FALSE, 2 * sizeof(float), nullptr);
   gl_.EnableVertexAttribArray(2);
   gl_.GenBuffers(1, &m.ebo);
@@ -227,6 +228,7 @@ void HeadRenderer::set_texture(const std::uint8_t* rgb, int tw, int th) {
   gl_.BindTexture(GL_TEXTURE_2D, tex_);
   gl_.PixelStorei(GL_UNPACK_ALIGNMENT, 1);
   gl_.TexImage2D(GL_TEXTURE_2D, 0, GL_RGB8, tw, th, 0, GL_RGB, GL_UNSIGNED_BYTE, rgb);
+  tex_width_ = tw, tex_height_ = th, tex_level_ = 0, tex_nearest_ = false, tex_level_stale_ = true;
   // Level 0 alone, bilinear, until another level is asked for (set_texture_level): making the
   // mipmaps costs llvmpipe about as long as setting up the rest of the renderer.
   tex_mipmaps_ = false;
@@ -261,7 +263,15 @@ void HeadRenderer::set_texture_level(int level, bool nearest) {
     gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, filter);
     gl_.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, filter);
   }
+  tex_level_ = level, tex_nearest_ = nearest, tex_level_stale_ = true;
   gl_.check("set_texture_level");
+}
+
+void HeadRenderer::set_software(std::size_t mesh, bool on) {
+  Mesh& m = meshes_.at(mesh);
+  if (on && (m.material.kind == MaterialKind::eye || m.material.alpha < 1.0f))
+    throw std::invalid_argument("only an opaque skin, shaded or unlit mesh is drawn on the CPU");
+  m.soft = on;
 }
 
 void HeadRenderer::set_eye(std::size_t mesh, const EyeShape& eye) { meshes_.at(mesh).eye = eye; }
@@ -352,14 +362,16 @@ void HeadRenderer::render(std::uint8_t* out) {
     gl_.ActiveTexture(GL_TEXTURE0);
     gl_.BindTexture(GL_TEXTURE_2D, tex_);
   }
+  // On the CPU (draw_software): the software meshes and then every translucent one.
+  const bool cpu = out && software_frame();
   for (std::size_t k = 0; k < meshes_.size(); ++k)
-    if (meshes_[k].visible && meshes_[k].has_vertices && meshes_[k].material.alpha >= 1.0f)
+    if (meshes_[k].visible && meshes_[k].has_vertices && meshes_[k].material.alpha >= 1.0f && !(cpu && meshes_[k].soft))
       draw(meshes_[k], static_cast<int>(k));
   // Translucent meshes (the lashes) over the opaque ones, without writing depth.
   gl_.Enable(GL_BLEND);
   gl_.BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
   gl_.DepthMask(GL_FALSE);
-  for (std::size_t k = 0; k < meshes_.size() && !ids_; ++k)
+  for (std::size_t k = 0; k < meshes_.size() && !ids_ && !cpu; ++k)
     if (meshes_[k].visible && meshes_[k].has_vertices && meshes_[k].material.alpha < 1.0f)
       draw(meshes_[k], static_cast<int>(k));
   gl_.DepthMask(GL_TRUE);
@@ -373,8 +385,59 @@ void HeadRenderer::render(std::uint8_t* out) {
     gl_.BlitFramebuffer(0, 0, width_, height_, 0, 0, width_, height_, GL_COLOR_BUFFER_BIT, GL_NEAREST);
   }
   if (out) fb_.read(gl_, width_, height_, out);
+  if (cpu) draw_software(out);
   gl_.BindFramebuffer(GL_FRAMEBUFFER, 0);
   gl_.check("render");
+}
+
+bool HeadRenderer::software_frame() const {
+  if (ids_ || fb_.samples) return false;
+  bool any = false;
+  for (const Mesh& m : meshes_) {
+    if (!m.soft || !m.visible || !m.has_vertices) continue;
+    if (m.textured && tex_ && tex_level_ < 0) return false;  // trilinear: GL's
+    any = true;
+  }
+  return any;
+}
+
+void HeadRenderer::draw_software(std::uint8_t* out) {
+  // The level sampled, as GL holds it (its mipmaps are GL's own).
+  if (tex_ && tex_level_stale_) {
+    const int level = std::max(tex_level_, 0);
+    const int w = std::max(tex_width_ >> level, 1), h = std::max(tex_height_ >> level, 1);
+    tex_level_rgb_.resize(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 3);
+    gl_.BindTexture(GL_TEXTURE_2D, tex_);
+    gl_.PixelStorei(GL_PACK_ALIGNMENT, 1);
+    gl_.GetTexImage(GL_TEXTURE_2D, level, GL_RGB, GL_UNSIGNED_BYTE, tex_level_rgb_.data());
+    gl_.PixelStorei(GL_PACK_ALIGNMENT, 4);
+    tex_level_stale_ = false;
+  }
+  const soft::Texture texture{tex_level_rgb_.data(), std::max(tex_width_ >> std::max(tex_level_, 0), 1),
+                              std::max(tex_height_ >> std::max(tex_level_, 0), 1), tex_nearest_};
+  auto drawn = [&](const Mesh& m) { return m.visible && m.has_vertices && (m.soft || (m.material.alpha < 1.0f)); };
+  soft::Box box;
+  for (Mesh& m : meshes_)
+    if (drawn(m)) box.merge(m.cpu.project(view_, proj_flipped_, m.positions.data(), m.n_vertices, width_, height_));
+  if (box.empty()) return;
+  // GL's depth over the box the meshes fall in.
+  const int bw = box.x1 - box.x0, bh = box.y1 - box.y0;
+  depth_.resize(static_cast<std::size_t>(bw) * static_cast<std::size_t>(bh));
+  gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fb_.fbo);
+  gl_.PixelStorei(GL_PACK_ALIGNMENT, 4);
+  gl_.ReadPixels(box.x0, box.y0, bw, bh, GL_DEPTH_COMPONENT, GL_UNSIGNED_INT, depth_.data());
+  soft::Frame frame{out, width_, height_, depth_.data(), box.x0, box.y0, box.x1, box.y1};
+  for (int pass = 0; pass < 2; ++pass)  // the opaque meshes, then the translucent ones
+    for (Mesh& m : meshes_) {
+      if (!drawn(m) || (m.material.alpha < 1.0f) != (pass == 1)) continue;
+      const soft::Shading s{static_cast<int>(m.material.kind),
+                            m.textured && tex_ ? &texture : nullptr,
+                            m.material.color,
+                            m.material.specular,
+                            m.material.alpha,
+                            m.material.cull};
+      m.cpu.draw(frame, m.normals.data(), m.textured ? m.uv.data() : nullptr, m.tris.data(), m.draw_count, s);
+    }
 }
 
 void HeadRenderer::present(int fb_width, int fb_height) {

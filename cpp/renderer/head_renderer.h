@@ -25,6 +25,7 @@
 
 #include "gl_table.h"
 #include "offscreen.h"
+#include "soft_raster.h"
 
 namespace thinkhead::render {
 
@@ -79,6 +80,11 @@ class HeadRenderer {
   // (R: the mesh's index + 1, G and B: the triangle's index in the mesh, low byte first; 0 where
   // nothing is drawn): which triangles are seen at a pose. The translucent meshes are left out.
   void set_ids(bool on) { ids_ = on; }
+  // On: render() with a read-back, no MSAA and no ids draws this opaque mesh (skin, shaded or
+  // unlit) on the CPU (soft_raster.h) into the frame GL drew the others into, and the translucent
+  // meshes after it; GL draws it otherwise (render_only, samples > 0, set_ids, a trilinear texture).
+  void set_software(std::size_t mesh, bool on);
+  bool software(std::size_t mesh) const { return meshes_.at(mesh).soft; }
   void present(int fb_width, int fb_height);
   void release();
 
@@ -102,8 +108,11 @@ class HeadRenderer {
     std::vector<float> dynamic;  // position xyz, normal xyz
     std::vector<float> normals;
     std::vector<float> positions;  // the last vertices set, to skip a frame's unchanged meshes
+    std::vector<float> uv;         // textured meshes' uv, for the CPU
     GLuint vao = 0, vbo_dynamic = 0, vbo_uv = 0, ebo = 0;
     bool short_index = false;
+    bool soft = false;  // set_software
+    soft::Mesh cpu;
   };
   struct Program {
     GLuint id = 0;
@@ -113,6 +122,8 @@ class HeadRenderer {
   };
   Program& program(int kind, bool textured);
   void draw(Mesh& m, int index);
+  bool software_frame() const;
+  void draw_software(std::uint8_t* out);
 
   gl::Table gl_;
   int width_, height_;
@@ -124,6 +135,11 @@ class HeadRenderer {
   Framebuffers fb_;
   GLuint tex_ = 0;
   bool tex_mipmaps_ = false;  // made on demand: level 0 alone needs none
+  // The texture's level sampled, for the CPU (read from GL when first needed after a change).
+  std::vector<std::uint8_t> tex_level_rgb_;
+  int tex_width_ = 0, tex_height_ = 0, tex_level_ = 0;
+  bool tex_nearest_ = false, tex_level_stale_ = true;
+  std::vector<std::uint32_t> depth_;  // draw_software's depth box
   std::string version_, renderer_;
 };
 

@@ -444,6 +444,9 @@ class HeadRenderer(GLRenderer):
     never seen (`skin_seen`: behind the eyeballs, under the hair cap, ...) is left out from the
     views it was looked for from; hidden=True draws it too (the same picture, slower: a baseline;
     and what a part hidden with the native `set_visible` covered shows only then).
+    software: draw the skin (and then the lashes) with the C++ rasteriser into what GL drew, on the
+    frames read back without MSAA (`set_software`, docs/rendering.md "The skin on the CPU"); None
+    (default): off.
     """
 
     what = "head renderer"
@@ -462,6 +465,7 @@ class HeadRenderer(GLRenderer):
         nearest_texture: bool | None = None,
         lod: str | float | None = None,
         hidden: bool = False,
+        software: bool | None = None,
         _skin_triangles: np.ndarray | None = None,
     ):
         if isinstance(lod, str) and lod not in ("video", "full"):
@@ -580,6 +584,8 @@ class HeadRenderer(GLRenderer):
                     alpha,
                     name in CULLED,
                 )
+            self.software = False if software is None else bool(software)
+            r.set_software(self._mesh["skin"], self.software)
             if self.skin_triangles is not self.full_skin_triangles:  # shaded as the full mesh
                 r.set_normal_triangles(self._mesh["skin"], self.full_skin_triangles)
             self._mesh["cavity"] = r.add_mesh(
