@@ -129,7 +129,7 @@ HeadRenderer::HeadRenderer(gl::GetProcAddress get, void* user, int width, int he
   version_ = gl_.string(GL_VERSION);
   renderer_ = gl_.string(GL_RENDERER);
   gl_.GetError();
-  fb_.create(gl_, width_, height_, samples);
+  fb_.create(gl_, width_, height_, samples, true);  // depth read back for set_software
   // Every untextured program now: a broken driver fails here, not on the first frame.
   for (int k = 0; k < 4; ++k) program(k, false);
   gl_.check("head renderer set-up");
@@ -357,7 +357,7 @@ void HeadRenderer::render(std::uint8_t* out) {
   gl_.FrontFace(GL_CW);
   gl_.CullFace(GL_BACK);
   gl_.Disable(GL_BLEND);
-  gl_.Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  gl_.Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT | GL_STENCIL_BUFFER_BIT);
   if (tex_) {
     gl_.ActiveTexture(GL_TEXTURE0);
     gl_.BindTexture(GL_TEXTURE_2D, tex_);
@@ -406,11 +406,10 @@ void HeadRenderer::draw_software(std::uint8_t* out) {
   if (tex_ && tex_level_stale_) {
     const int level = std::max(tex_level_, 0);
     const int w = std::max(tex_width_ >> level, 1), h = std::max(tex_height_ >> level, 1);
-    tex_level_rgb_.resize(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 3);
+    tex_level_rgb_.resize(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4);
     gl_.BindTexture(GL_TEXTURE_2D, tex_);
-    gl_.PixelStorei(GL_PACK_ALIGNMENT, 1);
-    gl_.GetTexImage(GL_TEXTURE_2D, level, GL_RGB, GL_UNSIGNED_BYTE, tex_level_rgb_.data());
     gl_.PixelStorei(GL_PACK_ALIGNMENT, 4);
+    gl_.GetTexImage(GL_TEXTURE_2D, level, GL_RGBA, GL_UNSIGNED_BYTE, tex_level_rgb_.data());
     tex_level_stale_ = false;
   }
   const soft::Texture texture{tex_level_rgb_.data(), std::max(tex_width_ >> std::max(tex_level_, 0), 1),
@@ -420,12 +419,12 @@ void HeadRenderer::draw_software(std::uint8_t* out) {
   for (Mesh& m : meshes_)
     if (drawn(m)) box.merge(m.cpu.project(view_, proj_flipped_, m.positions.data(), m.n_vertices, width_, height_));
   if (box.empty()) return;
-  // GL's depth over the box the meshes fall in.
+  // GL's depth over the box the meshes fall in (depth << 8 | stencil, which is 0).
   const int bw = box.x1 - box.x0, bh = box.y1 - box.y0;
   depth_.resize(static_cast<std::size_t>(bw) * static_cast<std::size_t>(bh));
   gl_.BindFramebuffer(GL_READ_FRAMEBUFFER, fb_.fbo);
   gl_.PixelStorei(GL_PACK_ALIGNMENT, 4);
-  gl_.ReadPixels(box.x0, box.y0, bw, bh, GL_DEPTH_COMPONENT, GL_UNSIGNED_INT, depth_.data());
+  gl_.ReadPixels(box.x0, box.y0, bw, bh, GL_DEPTH_STENCIL, GL_UNSIGNED_INT_24_8, depth_.data());
   soft::Frame frame{out, width_, height_, depth_.data(), box.x0, box.y0, box.x1, box.y1};
   for (int pass = 0; pass < 2; ++pass)  // the opaque meshes, then the translucent ones
     for (Mesh& m : meshes_) {

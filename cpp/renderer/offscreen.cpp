@@ -77,7 +77,7 @@ GLuint link_program(const gl::Table& gl, const std::string& vs, const std::strin
   return p;
 }
 
-void Framebuffers::create(const gl::Table& gl, int w, int h, int samples_wanted) {
+void Framebuffers::create(const gl::Table& gl, int w, int h, int samples_wanted, bool stencil) {
   GLint max_samples = 0;
   gl.GetIntegerv(GL_MAX_SAMPLES, &max_samples);
   gl.GetError();
@@ -99,8 +99,9 @@ void Framebuffers::create(const gl::Table& gl, int w, int h, int samples_wanted)
       if (n)
         gl.RenderbufferStorageMultisample(GL_RENDERBUFFER, n, GL_DEPTH_COMPONENT24, w, h);
       else
-        gl.RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, w, h);
-      gl.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, *depth);
+        gl.RenderbufferStorage(GL_RENDERBUFFER, stencil ? GL_DEPTH24_STENCIL8 : GL_DEPTH_COMPONENT24, w, h);
+      gl.FramebufferRenderbuffer(GL_FRAMEBUFFER, stencil && !n ? GL_DEPTH_STENCIL_ATTACHMENT : GL_DEPTH_ATTACHMENT,
+                                 GL_RENDERBUFFER, *depth);
     }
     const GLenum status = gl.CheckFramebufferStatus(GL_FRAMEBUFFER);
     if (status != GL_FRAMEBUFFER_COMPLETE)

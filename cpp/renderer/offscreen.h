@@ -25,8 +25,9 @@ struct Framebuffers {
   int samples = 0;
   mutable std::vector<std::uint8_t> rgba;  // read's buffer, kept between frames
 
-  // Throws std::runtime_error when a framebuffer is incomplete.
-  void create(const gl::Table& gl, int width, int height, int samples_wanted);
+  // Throws std::runtime_error when a framebuffer is incomplete. stencil: `fbo`'s depth is
+  // GL_DEPTH24_STENCIL8 (read back as GL_UNSIGNED_INT_24_8, which llvmpipe copies row by row).
+  void create(const gl::Table& gl, int width, int height, int samples_wanted, bool stencil = false);
   // The resolved image, rows bottom first as GL keeps them, into out (width * height * 3 bytes).
   // Read as RGBA (the framebuffer's own format: llvmpipe copies it row by row instead of
   // converting pixel by pixel) into a reused buffer, then packed to RGB.

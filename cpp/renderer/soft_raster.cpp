@@ -2,7 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <utility>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace thinkhead::render::soft {
 namespace {
@@ -18,29 +23,76 @@ constexpr float kMaxCoord = 65536.0f;  // window coordinates beyond this: the tr
 
 // What glReadPixels(GL_DEPTH_COMPONENT, GL_UNSIGNED_INT) returns for 24-bit depth z.
 inline std::uint32_t depth_bits(float z) {
-  const auto z24 = static_cast<std::uint32_t>(z * 16777215.0f + 0.5f);
+  const auto z24 = std::min(static_cast<std::uint32_t>(z * 16777215.0f + 0.5f), 16777215u);
   return z24 << 8 | z24 >> 16;
 }
 
-inline std::uint8_t unorm8(float c) { return static_cast<std::uint8_t>(std::clamp(c, 0.0f, 1.0f) * 255.0f + 0.5f); }
+// Four floats: a colour (r, g, b, unused) in 0..255 or the light (r, g, b, highlight).
+#if defined(__SSE2__)
+using Vec = __m128;
+inline Vec vec(float a, float b, float c, float d) { return _mm_setr_ps(a, b, c, d); }
+inline Vec splat(float a) { return _mm_set1_ps(a); }
+inline Vec add(Vec a, Vec b) { return _mm_add_ps(a, b); }
+inline Vec mul(Vec a, Vec b) { return _mm_mul_ps(a, b); }
+inline Vec spec(Vec l) { return _mm_shuffle_ps(l, l, _MM_SHUFFLE(3, 3, 3, 3)); }
+inline Vec bytes(std::uint32_t w) {
+  const __m128i b = _mm_cvtsi32_si128(static_cast<int>(w)), z = _mm_setzero_si128();
+  return _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_unpacklo_epi8(b, z), z));
+}
+// A texel of four bytes (r, g, b, unused), and a pixel of the frame's three.
+inline Vec texel(const std::uint8_t* p) {
+  std::uint32_t w;
+  std::memcpy(&w, p, 4);
+  return bytes(w);
+}
+inline Vec texel3(const std::uint8_t* p) {
+  std::uint16_t rg;
+  std::memcpy(&rg, p, 2);
+  return bytes(rg | static_cast<std::uint32_t>(p[2]) << 16);
+}
+// c (0..255 a channel) clamped, rounded to nearest, into three bytes.
+inline void store(std::uint8_t* o, Vec c) {
+  c = _mm_min_ps(_mm_max_ps(c, _mm_setzero_ps()), _mm_set1_ps(255.0f));
+  const __m128i i = _mm_cvttps_epi32(_mm_add_ps(c, _mm_set1_ps(0.5f)));
+  const auto w = static_cast<std::uint32_t>(_mm_cvtsi128_si32(_mm_packus_epi16(_mm_packs_epi32(i, i), i)));
+  const std::uint16_t rg = static_cast<std::uint16_t>(w);
+  std::memcpy(o, &rg, 2);
+  o[2] = static_cast<std::uint8_t>(w >> 16);
+}
+inline Vec clamp255(Vec c) { return _mm_min_ps(_mm_max_ps(c, _mm_setzero_ps()), _mm_set1_ps(255.0f)); }
+#else
+using Vec = glm::vec4;
+inline Vec vec(float a, float b, float c, float d) { return Vec(a, b, c, d); }
+inline Vec splat(float a) { return Vec(a); }
+inline Vec add(Vec a, Vec b) { return a + b; }
+inline Vec mul(Vec a, Vec b) { return a * b; }
+inline Vec spec(Vec l) { return Vec(l.w); }
+inline Vec texel(const std::uint8_t* p) { return Vec(p[0], p[1], p[2], 0.0f); }
+inline Vec texel3(const std::uint8_t* p) { return texel(p); }
+inline void store(std::uint8_t* o, Vec c) {
+  for (int k = 0; k < 3; ++k) o[k] = static_cast<std::uint8_t>(std::clamp(c[k], 0.0f, 255.0f) + 0.5f);
+}
+inline Vec clamp255(Vec c) { return glm::clamp(c, 0.0f, 255.0f); }
+#endif
 
-enum class Paint { nearest, bilinear, lit, unlit };
-
-// The attributes interpolated: window z first, then uv (textured), then v_light (lit).
-template <Paint P>
-constexpr int kAttrs = P == Paint::unlit ? 1
-                       : P == Paint::lit ? 5
-                                         : 7;
+// nearest_inside: nearest, every texel the triangle reaches inside the texture (no clamping).
+enum class Paint { nearest, nearest_inside, bilinear, lit, unlit };
+constexpr bool textured(Paint p) { return p == Paint::nearest || p == Paint::nearest_inside || p == Paint::bilinear; }
 
 struct Corner {
   float x, y;           // snapped, in pixels, pixel centres at integers
   std::int64_t fx, fy;  // the same in 1/256 pixel
-  float a[kAttrs<Paint::nearest>];
+  float z, u, v;        // window z in 24-bit units (times 2^24 - 1), uv in texels
+  glm::vec4 light;      // v_light
+};
+
+// A value's plane over the triangle: at the first pixel of the box, and its steps in x and y.
+struct Plane {
+  float at, dx, dy;
 };
 
 template <Paint P, bool Blend>
 void fill(Frame& f, const Corner** c, const Shading& s) {
-  constexpr int N = kAttrs<P>;
   // Facing and orientation from the snapped area (x right, y as GL's rows); front is clockwise
   // in GL's window coordinates, a negative area here.
   const std::int64_t area =
@@ -71,68 +123,126 @@ void fill(Frame& f, const Corner** c, const Shading& s) {
   // The attributes' planes over the snapped triangle.
   const float ex1 = c[1]->x - c[0]->x, ey1 = c[1]->y - c[0]->y, ex2 = c[2]->x - c[0]->x, ey2 = c[2]->y - c[0]->y;
   const float inv_det = 1.0f / (ex1 * ey2 - ex2 * ey1);
-  float ax[N], ay[N], a0[N];
-  for (int k = 0; k < N; ++k) {
-    const float d1 = c[1]->a[k] - c[0]->a[k], d2 = c[2]->a[k] - c[0]->a[k];
-    ax[k] = (d1 * ey2 - d2 * ey1) * inv_det;
-    ay[k] = (d2 * ex1 - d1 * ex2) * inv_det;
-    a0[k] = c[0]->a[k] + ax[k] * (static_cast<float>(px0) - c[0]->x) + ay[k] * (static_cast<float>(py0) - c[0]->y);
+  const float ox = static_cast<float>(px0) - c[0]->x, oy = static_cast<float>(py0) - c[0]->y;
+  auto plane = [&](float a0, float a1, float a2) {
+    const float d1 = a1 - a0, d2 = a2 - a0;
+    const float gx = (d1 * ey2 - d2 * ey1) * inv_det, gy = (d2 * ex1 - d1 * ex2) * inv_det;
+    return Plane{a0 + gx * ox + gy * oy, gx, gy};
+  };
+  const Plane z = plane(c[0]->z, c[1]->z, c[2]->z);
+  Plane u{}, v{};
+  if constexpr (textured(P)) {
+    u = plane(c[0]->u, c[1]->u, c[2]->u);
+    v = plane(c[0]->v, c[1]->v, c[2]->v);
   }
-  const int dw = f.x1 - f.x0;
+  Vec l_at = splat(0.0f), l_dx = l_at, l_dy = l_at;
+  if constexpr (P != Paint::unlit) {
+    Plane l[4];
+    for (int k = 0; k < 4; ++k) l[k] = plane(c[0]->light[k], c[1]->light[k], c[2]->light[k]);
+    l_at = vec(l[0].at, l[1].at, l[2].at, l[3].at);
+    l_dx = vec(l[0].dx, l[1].dx, l[2].dx, l[3].dx);
+    l_dy = vec(l[0].dy, l[1].dy, l[2].dy, l[3].dy);
+  }
   const Texture* t = s.texture;
-  const glm::vec3 color(s.color[0], s.color[1], s.color[2]);
-  for (int py = py0; py <= py1; ++py) {
-    std::int64_t e0 = e_row[0], e1 = e_row[1], e2 = e_row[2];
-    const float dy = static_cast<float>(py - py0);
-    std::uint32_t* depth = f.depth + static_cast<std::ptrdiff_t>(py - f.y0) * dw - f.x0;
-    std::uint8_t* rgb = f.rgb + static_cast<std::ptrdiff_t>(py) * f.width * 3;
-    for (int px = px0; px <= px1; ++px, e0 += step_x[0], e1 += step_x[1], e2 += step_x[2]) {
-      if ((e0 | e1 | e2) < 0) continue;
-      const float dx = static_cast<float>(px - px0);
-      float v[N];
-      for (int k = 0; k < N; ++k) v[k] = a0[k] + ax[k] * dx + ay[k] * dy;
-      if (!(v[0] >= 0.0f && v[0] <= 1.0f)) continue;  // beyond the near or the far plane
-      const std::uint32_t z = depth_bits(v[0]);
-      if (z >= depth[px]) continue;
-      if (!Blend) depth[px] = z;
-      glm::vec3 out;
-      if constexpr (P == Paint::unlit) {
-        out = color;
-      } else {
-        const float* l = v + N - 4;
-        glm::vec3 base = color;
-        if constexpr (P == Paint::nearest) {
-          const int tx = static_cast<int>(std::clamp(v[1] * t->width, 0.0f, t->width - 1.0f));
-          const int ty = static_cast<int>(std::clamp(v[2] * t->height, 0.0f, t->height - 1.0f));
-          const std::uint8_t* p = t->rgb + 3 * (static_cast<std::ptrdiff_t>(ty) * t->width + tx);
-          base = glm::vec3(p[0], p[1], p[2]) * (1.0f / 255.0f);
+  const Vec key = vec(kKey.x * 255.0f, kKey.y * 255.0f, kKey.z * 255.0f, 0.0f);
+  const Vec color = vec(s.color[0] * 255.0f, s.color[1] * 255.0f, s.color[2] * 255.0f, 0.0f);
+  const Vec alpha = splat(s.alpha), keep = splat(1.0f - s.alpha);
+  const int dw = f.x1 - f.x0;
+  // Each row's span from the edges, walked down the rows: an edge whose function grows to the
+  // right bounds the span on the left at the first pixel it holds, one that falls on the right,
+  // a level one holds a row or not. Exact in integers; a bound moves a pixel at a time, about the
+  // triangle's width in all.
+  int left[3], right[3], level[3], n_left = 0, n_right = 0, n_level = 0;
+  std::int64_t e_bound[3];
+  int bound[3];
+  for (int k = 0; k < 3; ++k) {
+    if (step_x[k] > 0) left[n_left++] = k;
+    if (step_x[k] < 0) right[n_right++] = k;
+    if (step_x[k] == 0) level[n_level++] = k;
+    bound[k] = step_x[k] > 0 ? px0 : px1;
+    e_bound[k] = (step_x[k] > 0 ? e_row[k] : e_row[k] + step_x[k] * (px1 - px0)) - step_y[k];  // a row up
+  }
+  float z_row = z.at, u_row = u.at, v_row = v.at;
+  Vec l_row = l_at;
+  std::uint32_t* depth_row = f.depth + static_cast<std::ptrdiff_t>(py0 - f.y0) * dw - f.x0;
+  std::uint8_t* rgb_row = f.rgb + static_cast<std::ptrdiff_t>(py0) * f.width * 3;
+  for (int py = py0; py <= py1; ++py, depth_row += dw, rgb_row += 3 * f.width) {
+    int xa = px0, xb = px1;
+    for (int i = 0; i < n_left; ++i) {
+      const int k = left[i];
+      const std::int64_t sx = step_x[k];
+      std::int64_t e = e_bound[k] + step_y[k];
+      int x = bound[k];
+      while (e < 0 && x <= px1) ++x, e += sx;
+      while (x > px0 && e - sx >= 0) --x, e -= sx;
+      e_bound[k] = e, bound[k] = x;
+      xa = std::max(xa, x);
+    }
+    for (int i = 0; i < n_right; ++i) {
+      const int k = right[i];
+      const std::int64_t sx = step_x[k];
+      std::int64_t e = e_bound[k] + step_y[k];
+      int x = bound[k];
+      while (e < 0 && x >= px0) --x, e -= sx;
+      while (x < px1 && e + sx >= 0) ++x, e += sx;
+      e_bound[k] = e, bound[k] = x;
+      xb = std::min(xb, x);
+    }
+    for (int i = 0; i < n_level; ++i) {
+      const int k = level[i];
+      if (e_bound[k] + step_y[k] < 0) xb = xa - 1;
+      e_bound[k] += step_y[k];
+    }
+    const float fx = static_cast<float>(xa - px0);
+    float zs = z_row + z.dx * fx, us = u_row + u.dx * fx, vs = v_row + v.dx * fx;
+    Vec l = add(l_row, mul(l_dx, splat(fx)));
+    z_row += z.dy, u_row += u.dy, v_row += v.dy;
+    if constexpr (P != Paint::unlit) l_row = add(l_row, l_dy);
+    std::uint32_t* d = depth_row + xa;
+    std::uint8_t* o = rgb_row + 3 * xa;
+    for (int x = xa; x <= xb; ++x, ++d, o += 3) {
+      const float zf = zs;
+      zs += z.dx;
+      Vec lp = l;
+      float uf = us, vf = vs;
+      if constexpr (P != Paint::unlit) l = add(l, l_dx);
+      if constexpr (textured(P)) us += u.dx, vs += v.dx;
+      // z in 24-bit units, rounded: outside 0..2^24 - 1 it is beyond the near or the far plane.
+      const auto z24 = static_cast<std::uint32_t>(static_cast<int>(std::clamp(zf + 0.5f, -1.0f, 16777216.0f)));
+      if (z24 > 16777215u) continue;
+      const std::uint32_t zb = z24 << 8;  // as GL_UNSIGNED_INT_24_8 reads it, stencil 0
+      if (zb >= *d) continue;
+      if (!Blend) *d = zb;
+      Vec out = color;
+      if constexpr (P != Paint::unlit) {
+        // clamp(base * v_light.rgb + KEY * v_light.a), in 0..255.
+        Vec base = color;
+        if constexpr (P == Paint::nearest_inside) {
+          base = texel(t->rgbx + 4 * (static_cast<std::ptrdiff_t>(vf) * t->width + static_cast<int>(uf)));
+        } else if constexpr (P == Paint::nearest) {
+          const int tx = static_cast<int>(std::clamp(uf, 0.0f, t->width - 1.0f));
+          const int ty = static_cast<int>(std::clamp(vf, 0.0f, t->height - 1.0f));
+          base = texel(t->rgbx + 4 * (static_cast<std::ptrdiff_t>(ty) * t->width + tx));
         } else if constexpr (P == Paint::bilinear) {
-          const float fu = std::clamp(v[1] * t->width - 0.5f, -1.0f, static_cast<float>(t->width));
-          const float fv = std::clamp(v[2] * t->height - 0.5f, -1.0f, static_cast<float>(t->height));
-          const float iu = std::floor(fu), iv = std::floor(fv), wu = fu - iu, wv = fv - iv;
+          const float fu = std::clamp(uf - 0.5f, -1.0f, static_cast<float>(t->width));
+          const float fv = std::clamp(vf - 0.5f, -1.0f, static_cast<float>(t->height));
+          const float iu = std::floor(fu), iv = std::floor(fv);
           const int i = static_cast<int>(iu), j = static_cast<int>(iv);
           const int u0 = std::clamp(i, 0, t->width - 1), u1 = std::clamp(i + 1, 0, t->width - 1);
           const int v0 = std::clamp(j, 0, t->height - 1), v1 = std::clamp(j + 1, 0, t->height - 1);
-          auto texel = [&](int u, int w) {
-            const std::uint8_t* p = t->rgb + 3 * (static_cast<std::ptrdiff_t>(w) * t->width + u);
-            return glm::vec3(p[0], p[1], p[2]);
-          };
-          const glm::vec3 top = glm::mix(texel(u0, v0), texel(u1, v0), wu);
-          const glm::vec3 bottom = glm::mix(texel(u0, v1), texel(u1, v1), wu);
-          base = glm::mix(top, bottom, wv) * (1.0f / 255.0f);
+          const std::uint8_t* r0 = t->rgbx + 4 * static_cast<std::ptrdiff_t>(v0) * t->width;
+          const std::uint8_t* r1 = t->rgbx + 4 * static_cast<std::ptrdiff_t>(v1) * t->width;
+          const Vec wu = splat(fu - iu), wv = splat(fv - iv), nu = splat(1.0f - (fu - iu)),
+                    nv = splat(1.0f - (fv - iv));
+          const Vec top = add(mul(texel(r0 + 4 * u0), nu), mul(texel(r0 + 4 * u1), wu));
+          const Vec bottom = add(mul(texel(r1 + 4 * u0), nu), mul(texel(r1 + 4 * u1), wu));
+          base = add(mul(top, nv), mul(bottom, wv));
         }
-        out = base * glm::vec3(l[0], l[1], l[2]) + kKey * l[3];
+        out = add(mul(base, lp), mul(key, spec(lp)));
       }
-      std::uint8_t* o = rgb + 3 * px;
-      if constexpr (Blend) {
-        const float a = s.alpha, b = (1.0f - s.alpha) * (1.0f / 255.0f);
-        out = glm::clamp(out, 0.0f, 1.0f);
-        o[0] = unorm8(out.x * a + o[0] * b), o[1] = unorm8(out.y * a + o[1] * b), o[2] = unorm8(out.z * a + o[2] * b);
-      } else {
-        o[0] = unorm8(out.x), o[1] = unorm8(out.y), o[2] = unorm8(out.z);
-      }
+      if constexpr (Blend) out = add(mul(clamp255(out), alpha), mul(texel3(o), keep));
+      store(o, out);
     }
-    for (int k = 0; k < 3; ++k) e_row[k] += step_y[k];
   }
 }
 
@@ -202,15 +312,16 @@ void Mesh::draw(Frame& f, const float* normals, const float* uv, const std::int3
     std::fill(lit_.begin(), lit_.end(), 0u);
     stamp_ = 1;
   }
-  const Texture* t = s.kind == 0 && uv && s.texture && s.texture->rgb ? s.texture : nullptr;
+  const Texture* t = s.kind == 0 && uv && s.texture && s.texture->rgbx ? s.texture : nullptr;
   const Paint paint = s.kind == 3 ? Paint::unlit : !t ? Paint::lit : t->nearest ? Paint::nearest : Paint::bilinear;
   const bool blend = s.alpha < 1.0f;
   Shading sh = s;
   sh.texture = t;
-  Fill fn = &fill<Paint::unlit, false>;
+  Fill fn = &fill<Paint::unlit, false>, fn_inside = nullptr;
   switch (paint) {
     case Paint::nearest:
       fn = blend ? &fill<Paint::nearest, true> : &fill<Paint::nearest, false>;
+      fn_inside = blend ? &fill<Paint::nearest_inside, true> : &fill<Paint::nearest_inside, false>;
       break;
     case Paint::bilinear:
       fn = blend ? &fill<Paint::bilinear, true> : &fill<Paint::bilinear, false>;
@@ -218,6 +329,7 @@ void Mesh::draw(Frame& f, const float* normals, const float* uv, const std::int3
     case Paint::lit:
       fn = blend ? &fill<Paint::lit, true> : &fill<Paint::lit, false>;
       break;
+    case Paint::nearest_inside:
     case Paint::unlit:
       fn = blend ? &fill<Paint::unlit, true> : &fill<Paint::unlit, false>;
       break;
@@ -246,16 +358,17 @@ void Mesh::draw(Frame& f, const float* normals, const float* uv, const std::int3
     for (int j = 0; j < 3; ++j) {
       const auto i = static_cast<std::size_t>(tri[j]);
       Corner& c = corners[j];
-      c.a[0] = win_[i].z;
-      int at = 1;
-      if (t) c.a[1] = uv[2 * i], c.a[2] = uv[2 * i + 1], at = 3;
-      if (paint != Paint::unlit) {
-        const glm::vec4& l = light(i, normals, s.specular);
-        c.a[at] = l.x, c.a[at + 1] = l.y, c.a[at + 2] = l.z, c.a[at + 3] = l.w;
-      }
+      c.z = win_[i].z * 16777215.0f;                                       // in 24-bit depth units
+      if (t) c.u = uv[2 * i] * t->width, c.v = uv[2 * i + 1] * t->height;  // in texels
+      if (paint != Paint::unlit) c.light = light(i, normals, s.specular);
     }
     const Corner* cs[3] = {&corners[0], &corners[1], &corners[2]};
-    fn(f, cs, sh);
+    // Every texel the triangle reaches inside the texture: no clamping needed on the way.
+    const float u_max = t ? t->width - 1.0f : 0.0f, v_max = t ? t->height - 1.0f : 0.0f;
+    bool inside = fn_inside != nullptr;
+    for (int j = 0; j < 3 && inside; ++j)
+      inside = corners[j].u >= 0.0f && corners[j].u <= u_max && corners[j].v >= 0.0f && corners[j].v <= v_max;
+    (inside ? fn_inside : fn)(f, cs, sh);
   }
 }
 

@@ -39,10 +39,10 @@ struct Frame {
   int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
 };
 
-// One mip level of an RGB texture (rows top first, v down), sampled at its nearest texel or
-// bilinearly, clamped to the edge.
+// One mip level of a texture (rows top first, v down; four bytes a texel: r, g, b, unused),
+// sampled at its nearest texel or bilinearly, clamped to the edge.
 struct Texture {
-  const std::uint8_t* rgb = nullptr;
+  const std::uint8_t* rgbx = nullptr;
   int width = 0, height = 0;
   bool nearest = true;
 };
