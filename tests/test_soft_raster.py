@@ -42,7 +42,7 @@ def _perspective(fovy=40.0, near=1.0, far=50.0):
     return p
 
 
-def _both(context, meshes, view=None, proj=None, texture=None, level=0, nearest=True):
+def _both(context, meshes, view=None, proj=None, texture=None, level=0, nearest=True, ids=False):
     """The frame of `meshes` (a list of dicts: tris, vertices, kind, color, ...; soft=True: on the
     CPU) drawn by GL alone and with the CPU rasteriser."""
     out = []
@@ -68,6 +68,7 @@ def _both(context, meshes, view=None, proj=None, texture=None, level=0, nearest=
                     r.set_software(i, software and m.get("soft", True))
                     assert r.software(i) == (software and m.get("soft", True))
             r.set_camera(np.eye(4, dtype=np.float32) if view is None else view, _ortho() if proj is None else proj)
+            r.set_ids(ids)
             out.append(r.render([np.asarray(m["vertices"], np.float32) for m in meshes]).astype(int))
         finally:
             r.release()
@@ -168,10 +169,9 @@ def test_the_depth_test_is_against_what_gl_drew(context):
     assert np.array_equal(gl3, cpu3) and np.all(cpu3 == BG)
 
 
-@pytest.mark.parametrize("nearest", [True, False])
-def test_the_lit_textured_colour_is_the_gl_programs(context, nearest):
-    # A sphere in perspective, lit per vertex and textured (KIND 0) at a mip level, and a shaded one
-    # (KIND 2) with a translucent shell over both: the colours within a level or two of GL's.
+def _spheres():
+    """A textured sphere (KIND 0), a shaded one (KIND 2) and a translucent shell over it; the view
+    and the texture."""
     rng = np.random.default_rng(7)
     tex = (rng.uniform(0, 1, (64, 64, 3)) ** 2 * 255).astype(np.uint8)
     tex = np.ascontiguousarray(np.repeat(np.repeat(tex[::4, ::4], 4, 0), 4, 1))  # smooth at level 1
@@ -190,6 +190,14 @@ def test_the_lit_textured_colour_is_the_gl_programs(context, nearest):
         {"tris": tris, "vertices": unit * 2 + (2.5, 0.5, 0), "kind": K.shaded, "cull": True, "color": (0.7, 0.6, 0.5)},
         {"tris": tris, "vertices": unit * 2.2 + (2.5, 0.5, 0), "kind": K.shaded, "alpha": 0.85, "soft": False},
     ]
+    return meshes, eye, tex
+
+
+@pytest.mark.parametrize("nearest", [True, False])
+def test_the_lit_textured_colour_is_the_gl_programs(context, nearest):
+    # Lit per vertex and textured at a mip level, lit with a colour, and blended: the colours within
+    # a level or two of GL's.
+    meshes, eye, tex = _spheres()
     gl, cpu = _both(context, meshes, view=eye, proj=_perspective(), texture=tex, level=1, nearest=nearest)
     d = np.abs(gl - cpu).max(axis=2)
     assert (cpu != BG).any(axis=2).sum() > 0.25 * W * H
@@ -200,7 +208,7 @@ def test_the_lit_textured_colour_is_the_gl_programs(context, nearest):
     assert np.abs(unlit - cpu).max(axis=2).mean() > 10
 
 
-def test_trilinear_and_ids_keep_gl(context):
+def test_set_software_refuses_what_it_cannot_draw(context):
     v, tris = _grid(n=3)
     r = _render.HeadRenderer(context.proc, W, H, 0, (0.1, 0.2, 0.3))
     try:
@@ -216,6 +224,18 @@ def test_trilinear_and_ids_keep_gl(context):
         r.release()
 
 
+def test_ids_and_a_trilinear_texture_keep_gl(context):
+    # What the CPU does not draw: the triangle numbers, and a texture sampled over all its levels.
+    # The same frames as GL's alone, byte for byte (the CPU's differ from GL's by a level here and
+    # there, so its taking over would show).
+    meshes, eye, tex = _spheres()
+    gl, cpu = _both(context, meshes, view=eye, proj=_perspective(), texture=tex, level=1)
+    assert np.any(gl != cpu)
+    for kw in ({"level": -1}, {"level": 1, "ids": True}):
+        gl, cpu = _both(context, meshes, view=eye, proj=_perspective(), texture=tex, **kw)
+        assert np.array_equal(gl, cpu)
+
+
 @pytest.fixture(scope="module")
 def head():
     from thinkhead_native.face.head import load_head_asset
@@ -223,10 +243,17 @@ def head():
     return load_head_asset()
 
 
+def test_the_video_renderer_draws_on_the_cpu_and_msaa_on_gl(head):
+    with HeadRenderer(head, 64, 48) as r:
+        assert r.software
+    with HeadRenderer(head, 64, 48, samples=4) as r:
+        assert not r.software
+
+
 @pytest.mark.parametrize("yaw", [0.0, 30.0])
 def test_the_heads_frames_are_gls_within_a_level(head, yaw):
-    # The video's renderer, all-GL and with the skin on the CPU: at rest and with the mouth open on
-    # TH (the tongue between the teeth), from the front and turned.
+    # The video's renderer, all-GL and with all but the eyes on the CPU: at rest and with the mouth
+    # open on TH (the tongue between the teeth), from the front and turned.
     opened = head.deform({"jawOpen": 0.6})
     frames = {}
     for software in (False, True):
@@ -234,5 +261,6 @@ def test_the_heads_frames_are_gls_within_a_level(head, yaw):
             assert r.software == software
             frames[software] = [r.render(head.vertices).astype(int), r.render(opened, phone="TH").astype(int)]
     for gl, cpu in zip(frames[False], frames[True]):
+        assert np.any(gl != cpu)  # drawn on the CPU indeed
         d = np.abs(gl - cpu).max(axis=2)
         assert d.mean() < 1.0 and np.percentile(d, 99) < 8, (d.mean(), np.percentile(d, 99))

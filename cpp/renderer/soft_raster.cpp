@@ -1,6 +1,7 @@
 #include "soft_raster.h"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <cstring>
 #include <utility>
@@ -19,7 +20,8 @@ const glm::vec3 kKey(0.78f, 0.76f, 0.72f), kFill(0.26f, 0.28f, 0.33f), kAmbient(
 
 constexpr int kSubBits = 8;  // llvmpipe's FIXED_ORDER: vertices snapped to 1/256 pixel
 constexpr float kSub = 1 << kSubBits;
-constexpr float kMaxCoord = 65536.0f;  // window coordinates beyond this: the triangle is skipped
+constexpr float kMaxCoord = 65536.0f;        // window coordinates beyond this: the triangle is skipped
+constexpr std::int32_t kBehind = INT32_MIN;  // Mesh::snap_ of a vertex beyond kMaxCoord or the eye
 
 // What glReadPixels(GL_DEPTH_COMPONENT, GL_UNSIGNED_INT) returns for 24-bit depth z.
 inline std::uint32_t depth_bits(float z) {
@@ -262,6 +264,7 @@ void Box::merge(const Box& b) {
 Box Mesh::project(const glm::mat4& view, const glm::mat4& proj, const float* positions, std::size_t n, int width,
                   int height) {
   win_.resize(n);
+  snap_.resize(n);
   eye_.resize(n);
   light_.resize(n);
   lit_.assign(n, 0);
@@ -273,13 +276,16 @@ Box Mesh::project(const glm::mat4& view, const glm::mat4& proj, const float* pos
     const glm::vec4 p = view * glm::vec4(positions[3 * i], positions[3 * i + 1], positions[3 * i + 2], 1.0f);
     const glm::vec4 c = proj * p;
     eye_[i] = glm::vec3(p);
-    if (!(c.w > 0.0f)) {
-      win_[i] = glm::vec4(0.0f, 0.0f, 0.0f, -1.0f);
-      continue;
-    }
     const float inv_w = 1.0f / c.w;
     const glm::vec4 w(c.x * inv_w * sx + sx, c.y * inv_w * sy + sy, c.z * inv_w * 0.5f + 0.5f, c.w);
     win_[i] = w;
+    // Far out (or behind the eye): its triangles are skipped.
+    if (!(c.w > 0.0f && std::abs(w.x) < kMaxCoord && std::abs(w.y) < kMaxCoord)) {
+      snap_[i] = Snap{kBehind, kBehind};
+      continue;
+    }
+    snap_[i] = Snap{static_cast<std::int32_t>(std::lrint((w.x - 0.5f) * kSub)),
+                    static_cast<std::int32_t>(std::lrint((w.y - 0.5f) * kSub))};
     lo_x = std::min(lo_x, w.x), hi_x = std::max(hi_x, w.x), lo_y = std::min(lo_y, w.y), hi_y = std::max(hi_y, w.y);
   }
   Box b;
@@ -337,19 +343,16 @@ void Mesh::draw(Frame& f, const float* normals, const float* uv, const std::int3
   Corner corners[3];
   for (std::size_t k = 0; k < n_tris; ++k) {
     const std::int32_t* tri = tris + 3 * k;
-    bool ok = true;
-    for (int j = 0; j < 3 && ok; ++j) {
-      const glm::vec4& w = win_[static_cast<std::size_t>(tri[j])];
-      ok = w.w > 0.0f && std::abs(w.x) < kMaxCoord && std::abs(w.y) < kMaxCoord;
-    }
-    if (!ok) continue;
+    const Snap& a = snap_[static_cast<std::size_t>(tri[0])];
+    const Snap& b = snap_[static_cast<std::size_t>(tri[1])];
+    const Snap& d = snap_[static_cast<std::size_t>(tri[2])];
+    if (a.x == kBehind || b.x == kBehind || d.x == kBehind) continue;
     for (int j = 0; j < 3; ++j) {
-      const glm::vec4& w = win_[static_cast<std::size_t>(tri[j])];
+      const Snap& p = j == 0 ? a : j == 1 ? b : d;
       Corner& c = corners[j];
-      c.fx = std::lrint((w.x - 0.5f) * kSub);
-      c.fy = std::lrint((w.y - 0.5f) * kSub);
-      c.x = static_cast<float>(c.fx) * (1.0f / kSub);
-      c.y = static_cast<float>(c.fy) * (1.0f / kSub);
+      c.fx = p.x, c.fy = p.y;
+      c.x = static_cast<float>(p.x) * (1.0f / kSub);
+      c.y = static_cast<float>(p.y) * (1.0f / kSub);
     }
     // Facing first: the far side's vertices are never lit.
     const std::int64_t area = (corners[1].fx - corners[0].fx) * (corners[2].fy - corners[0].fy) -

@@ -78,7 +78,11 @@ class Mesh {
   const glm::vec4& light(std::size_t i, const float* normals, float specular);
 
   glm::mat3 normal_view_{1.0f};
-  std::vector<glm::vec4> win_;    // x, y, z in window coordinates; w of clip space
+  struct Snap {
+    std::int32_t x, y;  // window x - 1/2, y - 1/2 in 1/256 pixel (pixel centres on multiples of 256)
+  };
+  std::vector<glm::vec4> win_;  // x, y, z in window coordinates; w of clip space
+  std::vector<Snap> snap_;
   std::vector<glm::vec3> eye_;    // view-space positions (for the lighting)
   std::vector<glm::vec4> light_;  // the vertex stage's v_light, made when first needed in a draw
   std::vector<std::uint32_t> lit_;

@@ -173,6 +173,10 @@ class HeadRenderer:
         """
         Compute the mesh's vertex normals from these triangles instead of the drawn ones (a level of detail).
         """
+    def set_software(self, mesh: typing.SupportsInt | typing.SupportsIndex, on: bool) -> None:
+        """
+        On: a frame read back without MSAA or ids draws this opaque mesh (skin, shaded or unlit) on the CPU into what GL drew, the translucent meshes after it (faster for many tiny triangles).
+        """
     def set_texture(self, image: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8]) -> None:
         """
         The skin's RGB texture (rows top first, v down).
@@ -183,6 +187,10 @@ class HeadRenderer:
         """
     def set_visible(self, mesh: typing.SupportsInt | typing.SupportsIndex, visible: bool) -> None:
         ...
+    def software(self, mesh: typing.SupportsInt | typing.SupportsIndex) -> bool:
+        """
+        Whether set_software put the mesh on the CPU.
+        """
     @property
     def gl_renderer(self) -> str:
         ...

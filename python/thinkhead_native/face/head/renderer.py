@@ -74,6 +74,8 @@ FOVY_DEG = 24.0
 PARTS = ("skin", "eye_left", "eye_right", "teeth_upper", "teeth_lower", "tongue", "lashes")
 #: The meshes drawn, in order: the asset's parts, then the two made here.
 MESHES = (*PARTS, "cavity", "hair")
+#: The meshes drawn on the CPU (`software`): all but the eyes, whose per-pixel shading stays GL's.
+SOFTWARE = ("skin", "teeth_upper", "teeth_lower", "tongue", "cavity", "hair")
 # Closed meshes wound outward: their far sides are skipped (half the skin's triangles).
 CULLED = ("skin", "eye_left", "eye_right", "tongue")
 #: The skin's level of detail for video (`lod`): its triangles coarsened where no vertex moves by
@@ -444,9 +446,9 @@ class HeadRenderer(GLRenderer):
     never seen (`skin_seen`: behind the eyeballs, under the hair cap, ...) is left out from the
     views it was looked for from; hidden=True draws it too (the same picture, slower: a baseline;
     and what a part hidden with the native `set_visible` covered shows only then).
-    software: draw the skin (and then the lashes) with the C++ rasteriser into what GL drew, on the
-    frames read back without MSAA (`set_software`, docs/rendering.md "The skin on the CPU"); None
-    (default): off.
+    software: draw the SOFTWARE meshes (and then the lashes) with the C++ rasteriser into what GL
+    drew, on the frames read back without MSAA (`set_software`; docs/rendering.md, "The skin on
+    the CPU"); None (default): so without MSAA.
     """
 
     what = "head renderer"
@@ -584,8 +586,6 @@ class HeadRenderer(GLRenderer):
                     alpha,
                     name in CULLED,
                 )
-            self.software = False if software is None else bool(software)
-            r.set_software(self._mesh["skin"], self.software)
             if self.skin_triangles is not self.full_skin_triangles:  # shaded as the full mesh
                 r.set_normal_triangles(self._mesh["skin"], self.full_skin_triangles)
             self._mesh["cavity"] = r.add_mesh(
@@ -594,6 +594,9 @@ class HeadRenderer(GLRenderer):
             self._mesh["hair"] = r.add_mesh(
                 hair_tris, len(self._hair_rows), None, _render.MaterialKind.shaded, HAIR_COLOR, 0.12, 1.0, True
             )
+            self.software = int(samples) == 0 if software is None else bool(software)
+            for name in SOFTWARE:
+                r.set_software(self._mesh[name], self.software)
             self._eye_last: dict = {}  # per side: the eye's last vertices given to set_eye
             self._eye_params = (
                 float(eye["iris_radius_mm"]),
