@@ -207,7 +207,8 @@ def head_times(n: int = 16) -> dict:
     """Per-frame times of the whole head (the CC0 head asset, its own materials) at 640x480:
     drawing with read-back through HeadRenderer.render (the parts placed in Python, then one
     C++ call), the C++ call alone, the drawing's CPU time in turns with the mask's and with the
-    full skin's (lod='full') and with the hidden skin drawn too (hidden=True), and the
+    full skin's (lod='full'), with the hidden skin drawn too (hidden=True) and with every mesh
+    drawn by GL (software=False: the renderer before its CPU rasteriser), and the
     combined retargeting of one frame of motion."""
     import time
 
@@ -249,8 +250,9 @@ def head_times(n: int = 16) -> dict:
             ) as m,
             HeadRenderer(head, W, H, backend="osmesa", lod="full") as f,
             HeadRenderer(head, W, H, backend="osmesa", hidden=True) as hid,
+            HeadRenderer(head, W, H, backend="osmesa", software=False) as gl,
         ):
-            head_cpu = mask_cpu = full_cpu = hidden_cpu = float("inf")
+            head_cpu = mask_cpu = full_cpu = hidden_cpu = gl_cpu = float("inf")
             for _ in range(4):
                 r.open_context()
                 head_cpu = min(head_cpu, best_time(_cycle(lambda v: r.render(v, out=out), seq), 3, 0.2, cpu))
@@ -260,12 +262,15 @@ def head_times(n: int = 16) -> dict:
                 full_cpu = min(full_cpu, best_time(_cycle(lambda v: f.render(v, out=out), seq), 3, 0.2, cpu))
                 hid.open_context()
                 hidden_cpu = min(hidden_cpu, best_time(_cycle(lambda v: hid.render(v, out=out), seq), 3, 0.2, cpu))
+                gl.open_context()
+                gl_cpu = min(gl_cpu, best_time(_cycle(lambda v: gl.render(v, out=out), seq), 3, 0.2, cpu))
         ratio, load = mask_cpu / head_cpu, os.getloadavg()[0]
         times[f"head, CPU time (the mask's, no AA: {1 / mask_cpu:.0f}; head/mask {ratio:.2f}; load {load:.1f})"] = (
             head_cpu
         )
         times[f"head, lod='full', CPU time (head/mask {mask_cpu / full_cpu:.2f})"] = full_cpu
         times[f"head, the hidden skin drawn too, CPU time (head/mask {mask_cpu / hidden_cpu:.2f})"] = hidden_cpu
+        times[f"head, all on GL (software=False), CPU time (head/mask {mask_cpu / gl_cpu:.2f})"] = gl_cpu
     db = MotionDatabase.load(None)
     rt = Retargeter(head)
     db_rest = db.points(db.rest_pcs()[None])[0]

@@ -150,51 +150,59 @@ void fill(Frame& f, const Corner** c, const Shading& s) {
   const Vec color = vec(s.color[0] * 255.0f, s.color[1] * 255.0f, s.color[2] * 255.0f, 0.0f);
   const Vec alpha = splat(s.alpha), keep = splat(1.0f - s.alpha);
   const int dw = f.x1 - f.x0;
-  // Each row's span from the edges, walked down the rows: an edge whose function grows to the
-  // right bounds the span on the left at the first pixel it holds, one that falls on the right,
-  // a level one holds a row or not. Exact in integers; a bound moves a pixel at a time, about the
-  // triangle's width in all.
-  int left[3], right[3], level[3], n_left = 0, n_right = 0, n_level = 0;
-  std::int64_t e_bound[3];
-  int bound[3];
+  // Each row's span from the edges: an edge whose function grows to the right bounds it on the
+  // left at x0 + ceil(-e / step_x), one that falls on the right at x0 + floor(e / -step_x), and a
+  // level one holds a row or not (e: the function at the row's first pixel of the box). Each
+  // quotient is stepped down the rows with its remainder (a digital differential analyser), exact
+  // in integers and without a branch: a row costs a few operations an edge.
+  struct Edge {
+    std::int64_t q, r, dq, dr, den;  // e = q * den + r (0 <= r < den), per row e += dq * den + dr
+  };
+  Edge left[3], right[3], level[3];
+  int n_left = 0, n_right = 0, n_level = 0;
+  auto floor_div = [](std::int64_t a, std::int64_t b) {  // b > 0
+    const std::int64_t q = a / b;
+    return q - (a % b != 0 && a < 0 ? 1 : 0);
+  };
   for (int k = 0; k < 3; ++k) {
-    if (step_x[k] > 0) left[n_left++] = k;
-    if (step_x[k] < 0) right[n_right++] = k;
-    if (step_x[k] == 0) level[n_level++] = k;
-    bound[k] = step_x[k] > 0 ? px0 : px1;
-    e_bound[k] = (step_x[k] > 0 ? e_row[k] : e_row[k] + step_x[k] * (px1 - px0)) - step_y[k];  // a row up
+    const std::int64_t den = step_x[k] != 0 ? (step_x[k] > 0 ? step_x[k] : -step_x[k]) : 1;
+    const std::int64_t q = floor_div(e_row[k], den), dq = floor_div(step_y[k], den);
+    const Edge e{q, e_row[k] - q * den, dq, step_y[k] - dq * den, den};
+    if (step_x[k] > 0)
+      left[n_left++] = e;
+    else if (step_x[k] < 0)
+      right[n_right++] = e;
+    else
+      level[n_level++] = Edge{e_row[k], 0, step_y[k], 0, 1};
   }
   float z_row = z.at, u_row = u.at, v_row = v.at;
   Vec l_row = l_at;
   std::uint32_t* depth_row = f.depth + static_cast<std::ptrdiff_t>(py0 - f.y0) * dw - f.x0;
   std::uint8_t* rgb_row = f.rgb + static_cast<std::ptrdiff_t>(py0) * f.width * 3;
   for (int py = py0; py <= py1; ++py, depth_row += dw, rgb_row += 3 * f.width) {
-    int xa = px0, xb = px1;
+    std::int64_t lo = 0, hi = px1 - px0;  // the span, from the box's first pixel
     for (int i = 0; i < n_left; ++i) {
-      const int k = left[i];
-      const std::int64_t sx = step_x[k];
-      std::int64_t e = e_bound[k] + step_y[k];
-      int x = bound[k];
-      while (e < 0 && x <= px1) ++x, e += sx;
-      while (x > px0 && e - sx >= 0) --x, e -= sx;
-      e_bound[k] = e, bound[k] = x;
-      xa = std::max(xa, x);
+      Edge& e = left[i];
+      // The first pixel x with e + step_x * x >= 0: x = ceil(-e / step_x) = -floor(e / step_x).
+      lo = std::max(lo, -e.q);
+      e.q += e.dq, e.r += e.dr;
+      const bool carry = e.r >= e.den;
+      e.q += carry, e.r -= carry ? e.den : 0;
     }
     for (int i = 0; i < n_right; ++i) {
-      const int k = right[i];
-      const std::int64_t sx = step_x[k];
-      std::int64_t e = e_bound[k] + step_y[k];
-      int x = bound[k];
-      while (e < 0 && x >= px0) --x, e -= sx;
-      while (x < px1 && e + sx >= 0) ++x, e += sx;
-      e_bound[k] = e, bound[k] = x;
-      xb = std::min(xb, x);
+      Edge& e = right[i];
+      hi = std::min(hi, e.q);  // the last pixel x with e - den * x >= 0: floor(e / den)
+      e.q += e.dq, e.r += e.dr;
+      const bool carry = e.r >= e.den;
+      e.q += carry, e.r -= carry ? e.den : 0;
     }
     for (int i = 0; i < n_level; ++i) {
-      const int k = level[i];
-      if (e_bound[k] + step_y[k] < 0) xb = xa - 1;
-      e_bound[k] += step_y[k];
+      Edge& e = level[i];
+      if (e.q < 0) hi = -1;
+      e.q += e.dq;
     }
+    const int xa = px0 + static_cast<int>(std::min<std::int64_t>(lo, px1 - px0 + 1));
+    const int xb = px0 + static_cast<int>(std::max<std::int64_t>(hi, -1));
     const float fx = static_cast<float>(xa - px0);
     float zs = z_row + z.dx * fx, us = u_row + u.dx * fx, vs = v_row + v.dx * fx;
     Vec l = add(l_row, mul(l_dx, splat(fx)));
