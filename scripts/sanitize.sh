@@ -90,7 +90,7 @@ EOF
 
 # 4. The tests that call the C++ code.
 TESTS=(tests/test_spline.py tests/test_index.py tests/test_warp_blend.py tests/test_generator.py
-       tests/test_options.py tests/test_stream.py tests/test_database.py tests/test_render.py tests/test_head_render.py tests/test_head_seen.py tests/test_fuzz.py
+       tests/test_options.py tests/test_stream.py tests/test_database.py tests/test_render.py tests/test_head_render.py tests/test_soft_raster.py tests/test_head_seen.py tests/test_fuzz.py
        tests/test_sliding_window_native.py tests/test_head_retarget.py tests/test_covmatch.py)
 [ $# -gt 0 ] && case "$1" in tests/*) TESTS=() ;; esac
 say "running pytest under ASan+UBSan: ${TESTS[*]} $*"
