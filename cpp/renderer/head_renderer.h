@@ -136,7 +136,7 @@ class HeadRenderer {
   GLuint tex_ = 0;
   bool tex_mipmaps_ = false;  // made on demand: level 0 alone needs none
   // The texture's level sampled, for the CPU (read from GL when first needed after a change).
-  std::vector<std::uint8_t> tex_level_rgb_;
+  std::vector<std::uint8_t> tex_level_rgba_;
   int tex_width_ = 0, tex_height_ = 0, tex_level_ = 0;
   bool tex_nearest_ = false, tex_level_stale_ = true;
   std::vector<std::uint32_t> depth_;  // draw_software's depth box

@@ -23,12 +23,6 @@ constexpr float kSub = 1 << kSubBits;
 constexpr float kMaxCoord = 65536.0f;        // window coordinates beyond this: the triangle is skipped
 constexpr std::int32_t kBehind = INT32_MIN;  // Mesh::snap_ of a vertex beyond kMaxCoord or the eye
 
-// What glReadPixels(GL_DEPTH_COMPONENT, GL_UNSIGNED_INT) returns for 24-bit depth z.
-inline std::uint32_t depth_bits(float z) {
-  const auto z24 = std::min(static_cast<std::uint32_t>(z * 16777215.0f + 0.5f), 16777215u);
-  return z24 << 8 | z24 >> 16;
-}
-
 // Four floats: a colour (r, g, b, unused) in 0..255 or the light (r, g, b, highlight).
 #if defined(__SSE2__)
 using Vec = __m128;
@@ -172,7 +166,7 @@ void fill(Frame& f, const Corner** c, const Shading& s) {
       left[n_left++] = e;
     else if (step_x[k] < 0)
       right[n_right++] = e;
-    else
+    else  // q: the function itself (a row holds pixels while it is >= 0)
       level[n_level++] = Edge{e_row[k], 0, step_y[k], 0, 1};
   }
   float z_row = z.at, u_row = u.at, v_row = v.at;

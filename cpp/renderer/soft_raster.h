@@ -4,7 +4,8 @@
 // llvmpipe spends about 5,400 instructions on each of the skin's tiny triangles (median 14 pixels)
 // in set-up, binning and per-block work; this does the same triangles with the same vertex
 // lighting and fragment colour as the GL programs (head_renderer.cpp, kVertex and kFragment for
-// KIND 0, 2 and 3) in a few hundred. What it replicates of GL:
+// KIND 0, 2 and 3) in about half (docs/rendering.md, "The skin on the CPU"). What it replicates
+// of GL:
 //   - the vertex stage: clip = proj * view * p, window x, y = (ndc + 1) / 2 * size, z = (ndc.z + 1) / 2;
 //     triangles with a vertex at or behind the eye (w <= 0) are skipped (the head's camera never
 //     has one), fragments outside 0 <= z <= 1 are dropped (the near and far planes);
@@ -12,8 +13,8 @@
 //     top-left fill rule (rows counted as GL's, the first row on top as the head renderer reads
 //     them), so that a shared edge's pixels are drawn once; facing from the snapped area, front
 //     clockwise in window coordinates (the head renderer's FrontFace(GL_CW));
-//   - the depth test GL_LESS against 24-bit depth as glReadPixels(GL_DEPTH_COMPONENT,
-//     GL_UNSIGNED_INT) gives it (z24 << 8 | z24 >> 16);
+//   - the depth test GL_LESS against 24-bit depth as glReadPixels(GL_DEPTH_STENCIL,
+//     GL_UNSIGNED_INT_24_8) gives it (z24 << 8, the stencil 0), z rounded to 24 bits;
 //   - colours rounded to 8 bits (c * 255 to nearest); translucent meshes blended
 //     src * alpha + dst * (1 - alpha) without writing depth.
 // Interpolation is affine in screen space: over a triangle of a few pixels on a head half a metre
