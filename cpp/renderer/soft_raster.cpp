@@ -111,10 +111,10 @@ void fill(Frame& f, const Corner** c, const Shading& s) {
     const Corner& b = *c[(k + 1) % 3];
     const std::int64_t dx = b.fx - a.fx, dy = b.fy - a.fy;
     const bool top_left = dy < 0 || (dy == 0 && dx > 0);
-    e_row[k] = dx * ((std::int64_t{py0} << kSubBits) - a.fy) - dy * ((std::int64_t{px0} << kSubBits) - a.fx) -
+    e_row[k] = dx * (std::int64_t{py0} * (1 << kSubBits) - a.fy) - dy * (std::int64_t{px0} * (1 << kSubBits) - a.fx) -
                (top_left ? 0 : 1);
-    step_x[k] = -dy << kSubBits;
-    step_y[k] = dx << kSubBits;
+    step_x[k] = -dy * (1 << kSubBits);  // a pixel to the right (no shift: dy may be negative)
+    step_y[k] = dx * (1 << kSubBits);
   }
   // The attributes' planes over the snapped triangle.
   const float ex1 = c[1]->x - c[0]->x, ey1 = c[1]->y - c[0]->y, ex2 = c[2]->x - c[0]->x, ey2 = c[2]->y - c[0]->y;
