@@ -207,15 +207,28 @@ void GeneratorJob::Run() const {
   std::vector<double> acc(F * K, 0.0), wsum(F, 0.0), cos_u(F);
   detail::window_cosines(b, N, lo.data(), b[0], rate, cos_u.data());
   detail::BlendScratch seg;
-  std::vector<detail::WarpMap> maps, partner;
-  std::vector<double> join_tmp(4 * K);
+  // The maps of the previous, this and (for a join) the next piece: each piece's maps are made
+  // once (make_map is a function of the piece and its entry: the same maps either way).
+  std::vector<detail::WarpMap> prev_maps, maps, next_maps;
+  bool next_ready = false;
+  auto build_maps = [&](std::size_t q, std::vector<detail::WarpMap>& into) {
+    into.clear();
+    const std::int32_t* cq = store.entries_of(pieces[q]);
+    for (std::int32_t s = rank_off[q]; s < rank_off[q + 1]; ++s)
+      into.push_back(detail::make_map(cx, b, pieces[q], cq[ranks[s]]));
+  };
+  // join_mode 1's steps: at the boundary before this piece (computed by the previous piece's
+  // call) and after it (computed by this one's, read by the next piece's).
+  std::vector<double> join_tmp(4 * K), step_prev(2 * K), step_next(2 * K);
   for (std::size_t p = 0; p < P; ++p) {
     const Piece& pc = pieces[p];
-    const std::int32_t* cands = store.entries_of(pc);
-    maps.clear();
-    for (std::int32_t s = rank_off[p]; s < rank_off[p + 1]; ++s) {
-      maps.push_back(detail::make_map(cx, b, pc, cands[ranks[s]]));
+    prev_maps.swap(maps);
+    if (next_ready) {
+      maps.swap(next_maps);
+    } else {
+      build_maps(p, maps);
     }
+    next_ready = false;
     int codes[3];
     for (int j = 0; j < pc.len; ++j) {
       const auto i = static_cast<std::size_t>(pc.first + j);
@@ -226,24 +239,19 @@ void GeneratorJob::Run() const {
     // Joins of spliced monophones: this piece's side of its join with the next piece and with
     // the previous one (after its own blend, as the stream does it).
     if (opt.join_mode != 0 && opt.join_s > 0.0 && pc.len == 1) {
-      auto partner_maps = [&](std::size_t q) {
-        partner.clear();
-        for (std::int32_t s = rank_off[q]; s < rank_off[q + 1]; ++s) {
-          partner.push_back(detail::make_map(cx, b, pieces[q], store.entries_of(pieces[q])[ranks[s]]));
-        }
-      };
       const std::size_t f0 = lo[pc.first], f1 = lo[pc.first + 1];
       if (p + 1 < P && detail::mono_join(pc, pieces[p + 1])) {
-        partner_maps(p + 1);
-        detail::join_correction(cx, b, pc, maps.data(), maps.size(), partner.data(), partner.size(), true, codes[0], f0,
-                                f1, acc.data(), 0, join_tmp.data());
+        build_maps(p + 1, next_maps);
+        next_ready = true;
+        detail::join_correction(cx, b, pc, maps.data(), maps.size(), next_maps.data(), next_maps.size(), true, codes[0],
+                                f0, f1, acc.data(), 0, join_tmp.data(), step_next.data(), false);
       }
       if (p > 0 && detail::mono_join(pieces[p - 1], pc)) {
-        partner_maps(p - 1);
-        detail::join_correction(cx, b, pieces[p - 1], partner.data(), partner.size(), maps.data(), maps.size(), false,
-                                codes[0], f0, f1, acc.data(), 0, join_tmp.data());
+        detail::join_correction(cx, b, pieces[p - 1], prev_maps.data(), prev_maps.size(), maps.data(), maps.size(),
+                                false, codes[0], f0, f1, acc.data(), 0, join_tmp.data(), step_prev.data(), true);
       }
     }
+    step_prev.swap(step_next);  // the step of (p, p + 1), if any, for the next piece's side
   }
   // 6. Normalised (and optionally smoothed, in place in acc) into the caller's floats.
   if (opt.smooth_hz > 0.0) {

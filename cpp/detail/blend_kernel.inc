@@ -1,39 +1,53 @@
 // Internal: the body of detail::blend_phones (pipeline.cpp), included once for the baseline
-// build and once under `#pragma GCC target("avx2")`, each in its own namespace and with its own
-// cvt4 (4 floats as 4 doubles); nothing else differs (8-float vectors are two SSE registers in
-// the baseline build, one in the AVX2 build: the same IEEE operations, no FMA, so the same
-// bits). No std:: templates are instantiated here (an instantiation under the AVX2 pragma
-// could be the one the linker keeps).
+// build and once under `#pragma GCC target("avx2,fma")`, each in its own namespace and with its
+// own cvt4 (4 floats as 4 doubles) and fma8/fma4/fma1 (x * y + z: fused in the AVX2 + FMA
+// build, two roundings in the baseline build, so the two builds' last bits differ; each is
+// within the tolerance of the references). No std:: templates are instantiated here (an
+// instantiation under the AVX2 pragma could be the one the linker keeps).
 
 // out[c] += w * (sum over maps of sample_s[c]) (times inv_n for more than one map), for the
-// 8 W8 + 4 T4 PCs from c0. Each sample a[c] + frac (b[c] - a[c]) and their sum over the maps
-// (in map order) in float32, as the rows are stored; the frac rounded to float; the mean, the
-// weight and the accumulation into out in double. Against the double version this moves the
-// (float32) output by at most 2 of its ulps, about 1e-7 of the PCs' range and 1e-6 mm at the
-// face points (docs/performance.md, tests/test_generator.py).
+// 8 W8 + 4 T4 PCs from c0. Each sample (1 - frac) a[c] + frac b[c], summed over the maps in
+// float32, as the rows are stored: two accumulators a vector (the a terms and the b terms,
+// each in map order, added at the end), each term one multiply-add (fused in the AVX2 + FMA
+// build, a multiplication and an addition in the baseline build); ff/gg the fracs rounded to
+// float and 1 - them (row_positions); the mean, the weight and the accumulation into out in
+// double. Against the double version this moves the (float32) output by a few of its ulps,
+// about 1e-7 of the PCs' range (docs/performance.md, tests/test_generator.py). `pf`: prefetch
+// each map's row kAhead rows ahead of its b row (a map's source advances about a row a frame;
+// its rows lie anywhere in the database).
+constexpr int kAhead = 4;  // rows
 template <int W8, int T4>
-inline __attribute__((always_inline)) void blend_block(const float* const* pa, const float* const* pb, const double* fr,
-                                                       std::size_t n, std::size_t c0, bool mean, double inv_n, double w,
-                                                       double* out) {
-  V8f sum[W8 > 0 ? W8 : 1] = {};
-  V4f tail = {};
+inline __attribute__((always_inline)) void blend_block(const float* const* pa, const float* const* pb, const float* ff,
+                                                       const float* gg, std::size_t n, std::size_t c0, bool mean,
+                                                       double inv_n, double w, double* out, bool pf, std::size_t K) {
+  V8f sa[W8 > 0 ? W8 : 1] = {}, sb[W8 > 0 ? W8 : 1] = {};
+  V4f ta = {}, tb = {};
+  const std::uintptr_t ahead = kAhead * K * sizeof(float), end = (K - 1) * sizeof(float);
+#pragma GCC unroll 2
   for (std::size_t s = 0; s < n; ++s) {
-    const float* a = pa[s] + c0;
-    const float* b = pb[s] + c0;
-    const float f = static_cast<float>(fr[s]);
+    const float* a = pa[s];
+    const float* b = pb[s];
+    if (pf) {  // through an integer: the address may lie beyond the database
+      const std::uintptr_t p = reinterpret_cast<std::uintptr_t>(b) + ahead;
+      __builtin_prefetch(reinterpret_cast<const void*>(p));
+      __builtin_prefetch(reinterpret_cast<const void*>(p + end));
+    }
+    const float f = ff[s], g = gg[s];
+    const V8f f8 = {f, f, f, f, f, f, f, f}, g8 = {g, g, g, g, g, g, g, g};
     for (int q = 0; q < W8; ++q) {
-      const V8f x0 = loadv<V8f>(a + 8 * q);
-      sum[q] += x0 + f * (loadv<V8f>(b + 8 * q) - x0);
+      sa[q] = fma8(loadv<V8f>(a + c0 + 8 * q), g8, sa[q]);
+      sb[q] = fma8(loadv<V8f>(b + c0 + 8 * q), f8, sb[q]);
     }
     if (T4) {
-      const V4f x0 = loadv<V4f>(a + 8 * W8);
-      tail += x0 + f * (loadv<V4f>(b + 8 * W8) - x0);
+      const V4f f4 = __builtin_shufflevector(f8, f8, 0, 1, 2, 3), g4 = __builtin_shufflevector(g8, g8, 0, 1, 2, 3);
+      ta = fma4(loadv<V4f>(a + c0 + 8 * W8), g4, ta);
+      tb = fma4(loadv<V4f>(b + c0 + 8 * W8), f4, tb);
     }
   }
   const double scale = mean ? inv_n : 1.0;
   for (int q = 0; q < W8; ++q) {
-    const V4f h[2] = {__builtin_shufflevector(sum[q], sum[q], 0, 1, 2, 3),
-                      __builtin_shufflevector(sum[q], sum[q], 4, 5, 6, 7)};
+    const V8f sum = sa[q] + sb[q];
+    const V4f h[2] = {__builtin_shufflevector(sum, sum, 0, 1, 2, 3), __builtin_shufflevector(sum, sum, 4, 5, 6, 7)};
     for (int k = 0; k < 2; ++k) {
       double* o = out + c0 + 8 * q + 4 * k;
       const V4d v = cvt4(h[k]);
@@ -42,7 +56,7 @@ inline __attribute__((always_inline)) void blend_block(const float* const* pa, c
   }
   if (T4) {
     double* o = out + c0 + 8 * W8;
-    const V4d v = cvt4(tail);
+    const V4d v = cvt4(ta + tb);
     store4(o, load4d(o) + w * (mean ? v * scale : v));
   }
 }
@@ -61,20 +75,37 @@ inline __attribute__((always_inline)) void blend_one(const float* a, const float
   }
 }
 
-// Each map's source rows from its source time fr[s] (s): row_position's arithmetic (its
-// constants per map precomputed), 4 maps at a time where the row offsets fit 32 bits; the
-// weight replaces the time in fr. The rows a frame or two ahead are prefetched (a map's
-// source advances about a row a frame; its rows lie anywhere in the database).
+// A frame's C1 source times inside a knot interval: h00 y0[s] + h10h m0[s] + h01 y1[s] +
+// h11h m1[s] (WarpBasis::eval's arithmetic, the knots by knot then map), computed in
+// row_positions instead of read from fr.
+struct Hermite {
+  const double *y0, *m0, *y1, *m1;
+  double h00, h10h, h01, h11h;
+  double at(std::size_t s) const { return h00 * y0[s] + h10h * m0[s] + h01 * y1[s] + h11h * m1[s]; }
+};
+
+// Each map's source rows from its source time (s: fr[s], or h->at(s) with h): row_position's
+// arithmetic (its constants per map precomputed), 4 maps at a time where the row offsets fit
+// 32 bits; the weight is written to fr, and ff/gg get it as a float and 1 - it (blend_block's).
 inline void row_positions(const MapsSoA& sm, std::size_t n, double rate, std::size_t K, double* fr, const float** pa,
-                          const float** pb) {
-  constexpr int kAhead = 4;  // rows
+                          const float** pb, float* ff, float* gg, const Hermite* h) {
   std::size_t s = 0;
   if (sm.i0max32) {
     const V4d zero = {}, vrate = {rate, rate, rate, rate};
     const auto k32 = static_cast<std::int32_t>(K);
     const V4i kk = {k32, k32, k32, k32}, one = {1, 1, 1, 1};
+    const V4f onef = {1.0f, 1.0f, 1.0f, 1.0f};
     for (; s + 4 <= n; s += 4) {
-      V4d r = loadv<V4d>(fr + s) * vrate;
+      V4d r;
+      if (h) {
+        const V4d h00 = {h->h00, h->h00, h->h00, h->h00}, h10h = {h->h10h, h->h10h, h->h10h, h->h10h},
+                  h01 = {h->h01, h->h01, h->h01, h->h01}, h11h = {h->h11h, h->h11h, h->h11h, h->h11h};
+        r = h00 * loadv<V4d>(h->y0 + s) + h10h * loadv<V4d>(h->m0 + s) + h01 * loadv<V4d>(h->y1 + s) +
+            h11h * loadv<V4d>(h->m1 + s);
+      } else {
+        r = loadv<V4d>(fr + s);
+      }
+      r *= vrate;
       r = r > zero ? r : zero;  // NaN -> 0
       const V4d last = loadv<V4d>(sm.last + s);
       r = r > last ? last : r;
@@ -83,7 +114,11 @@ inline void row_positions(const MapsSoA& sm, std::size_t n, double rate, std::si
       i0 = i0 > i0max ? i0max : i0;
       const V4i i0n = i0 + one;
       const V4i i1 = i0n < i1max ? i0n : i1max;
-      storev(fr + s, r - __builtin_convertvector(i0, V4d));
+      const V4d frac = r - __builtin_convertvector(i0, V4d);
+      storev(fr + s, frac);
+      const V4f f4 = __builtin_convertvector(frac, V4f);
+      storev(ff + s, f4);
+      storev(gg + s, onef - f4);
       const V4l base = loadv<V4l>(sm.base_addr + s);
       const V4l a = base + __builtin_convertvector(i0 * kk, V4l) * static_cast<std::int64_t>(sizeof(float));
       const V4l b = base + __builtin_convertvector(i1 * kk, V4l) * static_cast<std::int64_t>(sizeof(float));
@@ -92,28 +127,24 @@ inline void row_positions(const MapsSoA& sm, std::size_t n, double rate, std::si
     }
   }
   for (; s < n; ++s) {
-    double r = fr[s] * rate;
+    double r = (h ? h->at(s) : fr[s]) * rate;
     if (!(r > 0.0)) r = 0.0;
     if (r > sm.last[s]) r = sm.last[s];
     std::int64_t i0 = static_cast<std::int64_t>(r);  // == floor(r): r >= 0 here
     if (i0 > sm.i0max[s]) i0 = sm.i0max[s];
     const std::int64_t i1 = i0 + 1 < sm.i1max[s] ? i0 + 1 : sm.i1max[s];
     fr[s] = r - static_cast<double>(i0);
+    ff[s] = static_cast<float>(fr[s]);
+    gg[s] = 1.0f - ff[s];
     pa[s] = sm.base[s] + static_cast<std::size_t>(i0) * K;
     pb[s] = sm.base[s] + static_cast<std::size_t>(i1) * K;
-  }
-  const std::uintptr_t ahead = kAhead * K * sizeof(float), end = (K - 1) * sizeof(float);
-  for (s = 0; s < n; ++s) {
-    const std::uintptr_t q = reinterpret_cast<std::uintptr_t>(pb[s]) + ahead;
-    __builtin_prefetch(reinterpret_cast<const void*>(q));
-    __builtin_prefetch(reinterpret_cast<const void*>(q + end));
   }
 }
 
 inline void blend_body(const Context& cx, const double* bounds, const Piece& pc, const WarpMap* maps,
                        std::size_t n_maps, int j0, int j1, const int* codes, const std::size_t* lo, double* acc,
                        double* wsum, std::size_t base, const MapsSoA& sm, const float** pa, const float** pb,
-                       double* fr, const double* cos_u) {
+                       double* fr, float* ff, float* gg, const double* cos_u) {
   const std::size_t K = cx.K;
   const Warp kind = cx.options.warp;
   const int nk = pc.len + 1;
@@ -134,6 +165,8 @@ inline void blend_body(const Context& cx, const double* bounds, const Piece& pc,
       const int k = wb.k;
       const double* yk = sm.y + static_cast<std::size_t>(k) * n_maps;
       const double* mk = sm.m + static_cast<std::size_t>(k) * n_maps;
+      Hermite herm;
+      const Hermite* hp = nullptr;
       if (wb.mode != 2) {
         const double* ya = sm.y + static_cast<std::size_t>(wb.mode == 0 ? 0 : nk - 1) * n_maps;
         for (std::size_t s = 0; s < n_maps; ++s) fr[s] = ya[s];
@@ -141,16 +174,18 @@ inline void blend_body(const Context& cx, const double* bounds, const Piece& pc,
         const double u = wb.u;
         const double* y1 = yk + n_maps;
         for (std::size_t s = 0; s < n_maps; ++s) fr[s] = yk[s] + u * (y1[s] - yk[s]);
-      } else {
-        const double h00 = wb.h00, h10h = wb.h10h, h01 = wb.h01, h11h = wb.h11h;
-        const double *y1 = yk + n_maps, *m1 = mk + n_maps;
-        for (std::size_t s = 0; s < n_maps; ++s) fr[s] = h00 * yk[s] + h10h * mk[s] + h01 * y1[s] + h11h * m1[s];
+      } else {  // the usual case: the source times inside row_positions' loop
+        herm = Hermite{yk, mk, yk + n_maps, mk + n_maps, wb.h00, wb.h10h, wb.h01, wb.h11h};
+        hp = &herm;
       }
-      row_positions(sm, n_maps, rate, K, fr, pa, pb);
+      row_positions(sm, n_maps, rate, K, fr, pa, pb, ff, gg, hp);
       double* out = acc + (f - base) * K;
       if (n_maps == 1) {
         const float *a = pa[0], *b = pb[0];
         const double fr0 = fr[0];
+        const std::uintptr_t p = reinterpret_cast<std::uintptr_t>(b) + kAhead * K * sizeof(float);
+        __builtin_prefetch(reinterpret_cast<const void*>(p));
+        __builtin_prefetch(reinterpret_cast<const void*>(p + (K - 1) * sizeof(float)));
         std::size_t c0 = 0;
         for (; c0 + 16 <= K; c0 += 16) blend_one<4>(a, b, fr0, c0, w, out);
         for (; c0 + 4 <= K; c0 += 4) blend_one<1>(a, b, fr0, c0, w, out);
@@ -162,45 +197,48 @@ inline void blend_body(const Context& cx, const double* bounds, const Piece& pc,
         continue;
       }
       std::size_t c0 = 0;
-      for (; c0 + 40 <= K; c0 += 40) blend_block<5, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+      bool pf = true;  // the prefetches in the first pass over the maps
+      for (; c0 + 40 <= K; c0 += 40, pf = false)
+        blend_block<5, 0>(pa, pb, ff, gg, n_maps, c0, mean, inv_n, w, out, pf, K);
       switch ((K - c0) / 4) {  // the rest (< 40) in one pass: 8-PC vectors and one of 4
         case 9:
-          blend_block<4, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<4, 1>(pa, pb, ff, gg, n_maps, c0, mean, inv_n, w, out, pf, K);
           break;
         case 8:
-          blend_block<4, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<4, 0>(pa, pb, ff, gg, n_maps, c0, mean, inv_n, w, out, pf, K);
           break;
         case 7:
-          blend_block<3, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<3, 1>(pa, pb, ff, gg, n_maps, c0, mean, inv_n, w, out, pf, K);
           break;
         case 6:
-          blend_block<3, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<3, 0>(pa, pb, ff, gg, n_maps, c0, mean, inv_n, w, out, pf, K);
           break;
         case 5:
-          blend_block<2, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<2, 1>(pa, pb, ff, gg, n_maps, c0, mean, inv_n, w, out, pf, K);
           break;
         case 4:
-          blend_block<2, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<2, 0>(pa, pb, ff, gg, n_maps, c0, mean, inv_n, w, out, pf, K);
           break;
         case 3:
-          blend_block<1, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<1, 1>(pa, pb, ff, gg, n_maps, c0, mean, inv_n, w, out, pf, K);
           break;
         case 2:
-          blend_block<1, 0>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<1, 0>(pa, pb, ff, gg, n_maps, c0, mean, inv_n, w, out, pf, K);
           break;
         case 1:
-          blend_block<0, 1>(pa, pb, fr, n_maps, c0, mean, inv_n, w, out);
+          blend_block<0, 1>(pa, pb, ff, gg, n_maps, c0, mean, inv_n, w, out, pf, K);
           break;
         default:
           break;
       }
       c0 += (K - c0) / 4 * 4;
       for (; c0 < K; ++c0) {  // the last (< 4) PCs: the same arithmetic one at a time
-        float v = 0.0f;
+        float va = 0.0f, vb = 0.0f;
         for (std::size_t s = 0; s < n_maps; ++s) {
-          const float x0 = pa[s][c0];
-          v += x0 + static_cast<float>(fr[s]) * (pb[s][c0] - x0);
+          va = fma1(pa[s][c0], gg[s], va);
+          vb = fma1(pb[s][c0], ff[s], vb);
         }
+        const float v = va + vb;
         out[c0] += w * (mean ? static_cast<double>(v) * inv_n : static_cast<double>(v));
       }
       wsum[f - base] += w;

@@ -221,18 +221,30 @@ inline V4d load4d(const double* p) {
 
 namespace plain {
 inline V4d cvt4(V4f x) { return __builtin_convertvector(x, V4d); }
+inline V8f fma8(V8f x, V8f y, V8f z) { return x * y + z; }
+inline V4f fma4(V4f x, V4f y, V4f z) { return x * y + z; }
+inline float fma1(float x, float y, float z) { return x * y + z; }
 #include "detail/blend_kernel.inc"
 }  // namespace plain
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define THINKHEAD_BLEND_AVX2 1
-// AVX2 without FMA: the same operations, 8 floats (4 doubles) a register, no fused rounding,
-// so the results are those of the baseline build bit for bit.
+// AVX2 + FMA: the same operations, 8 floats (4 doubles) a register, the blend's multiply-adds
+// fused (and whatever else GCC contracts: the warp's Hermite sums, the accumulation).
 #pragma GCC push_options
-#pragma GCC target("avx2")
+#pragma GCC target("avx2,fma")
 namespace avx2 {
 // One vcvtps2pd ymm (GCC's __builtin_convertvector converts the halves one at a time here).
 inline V4d cvt4(V4f x) { return reinterpret_cast<V4d>(_mm256_cvtps_pd(reinterpret_cast<__m128>(x))); }
+inline V8f fma8(V8f x, V8f y, V8f z) {
+  return reinterpret_cast<V8f>(
+      _mm256_fmadd_ps(reinterpret_cast<__m256>(x), reinterpret_cast<__m256>(y), reinterpret_cast<__m256>(z)));
+}
+inline V4f fma4(V4f x, V4f y, V4f z) {
+  return reinterpret_cast<V4f>(
+      _mm_fmadd_ps(reinterpret_cast<__m128>(x), reinterpret_cast<__m128>(y), reinterpret_cast<__m128>(z)));
+}
+inline float fma1(float x, float y, float z) { return __builtin_fmaf(x, y, z); }
 #include "detail/blend_kernel.inc"
 }  // namespace avx2
 #pragma GCC pop_options
@@ -249,6 +261,8 @@ void blend_phones(const Context& cx, const double* bounds, const Piece& pc, cons
   sc.a.resize(n_maps);
   sc.b.resize(n_maps);
   sc.frac.resize(n_maps);
+  sc.ff.resize(n_maps);
+  sc.gg.resize(n_maps);
   const std::size_t nk = static_cast<std::size_t>(pc.len) + 1;
   sc.y.resize(nk * n_maps);
   sc.m.resize(nk * n_maps);
@@ -288,12 +302,15 @@ void blend_phones(const Context& cx, const double* bounds, const Piece& pc, cons
   const float** pa = sc.a.data();
   const float** pb = sc.b.data();
   double* fr = sc.frac.data();
+  float* ff = sc.ff.data();
+  float* gg = sc.gg.data();
 #if THINKHEAD_BLEND_AVX2
-  static const bool avx2 = __builtin_cpu_supports("avx2");
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   if (avx2)
-    return avx2::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, sm, pa, pb, fr, cos_u);
+    return avx2::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, sm, pa, pb, fr, ff, gg,
+                            cos_u);
 #endif
-  plain::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, sm, pa, pb, fr, cos_u);
+  plain::blend_body(cx, bounds, pc, maps, n_maps, j0, j1, codes, lo, acc, wsum, base, sm, pa, pb, fr, ff, gg, cos_u);
 }
 
 namespace {
@@ -304,6 +321,13 @@ namespace {
 void extended_mean(const Context& cx, const WarpMap* maps, std::size_t n, double t, double* out, double* tmp) {
   const std::size_t K = cx.K;
   std::fill(out, out + K, 0.0);
+  if (n == 0) return;
+  // The maps share their target knots (one piece's): inside them, the warp basis at t once
+  // (warp_at's two halves: the same values).
+  const WarpMap& w0 = maps[0];
+  const int e0 = w0.n - 1;
+  const bool inside = !(t > w0.x[e0]) && !(t < w0.x[0]);
+  const WarpBasis wb = inside ? WarpBasis(cx.options.warp, w0.x, w0.n, t, -1) : WarpBasis();
   for (std::size_t s = 0; s < n; ++s) {
     const WarpMap& w = maps[s];
     const int e = w.n - 1;
@@ -313,7 +337,7 @@ void extended_mean(const Context& cx, const WarpMap* maps, std::size_t n, double
     } else if (t < w.x[0]) {
       src = w.y[0] + (w.y[1] - w.y[0]) / (w.x[1] - w.x[0]) * (t - w.x[0]);
     } else {
-      src = warp_at(cx.options.warp, w.x, w.y, w.m, w.n, t);
+      src = wb.eval(cx.options.warp, w.y, w.m, w.n);
     }
     gather(cx, position_at(cx, w, src), tmp);
     for (std::size_t c = 0; c < K; ++c) out[c] += tmp[c];
@@ -326,7 +350,7 @@ void extended_mean(const Context& cx, const WarpMap* maps, std::size_t n, double
 
 void join_correction(const Context& cx, const double* bounds, const Piece& a, const WarpMap* ma, std::size_t na,
                      const WarpMap* mb, std::size_t nb, bool a_side, int code, std::size_t f0, std::size_t f1,
-                     double* acc, std::size_t base, double* tmp) {
+                     double* acc, std::size_t base, double* tmp, double* step, bool step_known) {
   const GeneratorOptions& o = cx.options;
   if (o.join_mode == 0 || !(o.join_s > 0.0) || na == 0 || nb == 0) return;
   constexpr double kPi = 3.14159265358979323846;
@@ -337,10 +361,10 @@ void join_correction(const Context& cx, const double* bounds, const Piece& a, co
   const double lo_t = jb - ea, hi_t = jb + eb;
   const int ph = a_side ? i : i + 1;
   const double p0 = bounds[ph], pinv = 1.0 / (bounds[ph + 1] - bounds[ph]);
-  double* va = tmp;
-  double* vb = tmp + K;
+  double* va = o.join_mode == 1 && step ? step : tmp;
+  double* vb = va + K;
   double* t2 = tmp + 2 * K;
-  if (o.join_mode == 1) {  // the step at the boundary, once
+  if (o.join_mode == 1 && !(step && step_known)) {  // the step at the boundary, once
     extended_mean(cx, ma, na, jb, va, t2);
     extended_mean(cx, mb, nb, jb, vb, t2);
   }

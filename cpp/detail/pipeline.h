@@ -330,6 +330,7 @@ void trace_back(std::size_t last, std::size_t stop, std::size_t r, BackOf&& back
 struct BlendScratch {
   std::vector<const float*> a, b, base;
   std::vector<double> frac, y, m, last;
+  std::vector<float> ff, gg;  // each map's frac as a float, and 1 - it
   std::vector<std::int64_t> i0max, i1max, base_addr;
   std::vector<std::int32_t> i0max32, i1max32;
 };
@@ -370,10 +371,12 @@ inline bool mono_join(const Piece& a, const Piece& b) {
 //     neighbouring rows (the warp continued with its edge phone's secant slope), weight
 //     c(t) of a (a raised cosine from 1 to 0 across the zone) and 1 - c of b; the side already
 //     holds W x its own piece, so W (1 - c) (b - a) is added on a's side, W c (a - b) on b's.
-// Nothing happens for join_mode 0 or join_s 0. `tmp`: 4 K doubles.
+// Nothing happens for join_mode 0 or join_s 0. `tmp`: 4 K doubles. `step` (optional, 2 K
+// doubles): join_mode 1's two means at the boundary, computed into it (step_known false) or
+// read from it (true: the other side's call of the same pair computed them, the same values).
 void join_correction(const Context& cx, const double* bounds, const Piece& a, const WarpMap* ma, std::size_t na,
                      const WarpMap* mb, std::size_t nb, bool a_side, int code, std::size_t f0, std::size_t f1,
-                     double* acc, std::size_t base, double* tmp);
+                     double* acc, std::size_t base, double* tmp, double* step = nullptr, bool step_known = false);
 
 // window_cos of every frame f in [lo[0], lo[n]) of phones 0..n-1 (lo: their first frames, the
 // phones' bounds from bounds[0]; the utterance starts at t0) into out[f - lo[0]]: the frame's
