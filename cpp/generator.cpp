@@ -244,11 +244,12 @@ void GeneratorJob::Run() const {
         build_maps(p + 1, next_maps);
         next_ready = true;
         detail::join_correction(cx, b, pc, maps.data(), maps.size(), next_maps.data(), next_maps.size(), true, codes[0],
-                                f0, f1, acc.data(), 0, join_tmp.data(), step_next.data(), false);
+                                f0, f1, acc.data(), 0, join_tmp.data(), step_next.data(), false, cos_u.data());
       }
       if (p > 0 && detail::mono_join(pieces[p - 1], pc)) {
         detail::join_correction(cx, b, pieces[p - 1], prev_maps.data(), prev_maps.size(), maps.data(), maps.size(),
-                                false, codes[0], f0, f1, acc.data(), 0, join_tmp.data(), step_prev.data(), true);
+                                false, codes[0], f0, f1, acc.data(), 0, join_tmp.data(), step_prev.data(), true,
+                                cos_u.data());
       }
     }
     step_prev.swap(step_next);  // the step of (p, p + 1), if any, for the next piece's side

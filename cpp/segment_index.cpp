@@ -296,7 +296,6 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
                                   std::vector<std::pair<std::int64_t, std::int32_t>>& scratch,
                                   const ContextTerm* context) const {
   using Pair = std::pair<std::int64_t, std::int32_t>;
-  scratch.clear();
   const std::size_t n = std::min(cap, span.size);
   if (n == 0) return 0;
   const bool ctx = context && context->table && (context->weight > 0.0 || context->weight2 > 0.0);
@@ -307,18 +306,21 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
   // can rank (it only improves, and the pairs are distinct, one per entry, so the n kept are the set a full sort's
   // first n would be). Every cost is a sum of terms >= 0, so a lower bound that already ranks after `worst` rules an
   // entry out.
-  scratch.reserve(ctx ? 2 * n : span.size);
+  // The buffer: scratch's first m pairs (grown, never shrunk: no per-call initialisation).
+  if (scratch.size() < (ctx ? 2 * n : span.size)) scratch.resize(ctx ? 2 * n : span.size);
+  Pair* const buf = scratch.data();
+  std::size_t m = 0;
   Pair worst{std::numeric_limits<std::int64_t>::max(), std::numeric_limits<std::int32_t>::max()};
   auto cut = [&] {
-    std::nth_element(scratch.begin(), scratch.begin() + static_cast<std::ptrdiff_t>(n - 1), scratch.end());
-    scratch.resize(n);
-    worst = scratch[n - 1];
+    std::nth_element(buf, buf + (n - 1), buf + m);
+    m = n;
+    worst = buf[n - 1];
   };
   auto offer = [&](std::int64_t q, std::int32_t e) {
     if (!(Pair{q, e} < worst)) return;
-    scratch.emplace_back(q, e);
+    buf[m++] = Pair{q, e};
     // the first cut at n (from then on `worst` bounds the search), the others at 2n
-    if (scratch.size() == (worst.first == std::numeric_limits<std::int64_t>::max() ? n : 2 * n)) cut();
+    if (m == (worst.first == std::numeric_limits<std::int64_t>::max() ? n : 2 * n)) cut();
   };
   std::ptrdiff_t g = group_of(span);
   // A triphone group's buckets are not split by neighbours: with a context term (which the
@@ -335,7 +337,7 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
           g >= 0 ? sorted_vectors_.data() + 3 * (a + i) : db_.seg_vector + 3 * static_cast<std::size_t>(e);
       std::int64_t q = detail::quantise(target_cost(level, ev, tv, tau));
       if (!ctx) {  // every pair kept, cut once at the end: no branch a pair
-        scratch.emplace_back(q, e);
+        buf[m++] = Pair{q, e};
         continue;
       }
       if (!(Pair{q, e} < worst)) continue;
@@ -409,11 +411,11 @@ std::size_t SegmentIndex::nearest(int level, EntrySpan span, const double* tv, d
       }
     }
   }
-  if (scratch.size() > n) cut();
-  std::sort(scratch.begin(), scratch.end());
+  if (m > n) cut();
+  std::sort(buf, buf + m);
   for (std::size_t i = 0; i < n; ++i) {
-    costs.push_back(scratch[i].first);
-    out.push_back(scratch[i].second);
+    costs.push_back(buf[i].first);
+    out.push_back(buf[i].second);
   }
   return n;
 }

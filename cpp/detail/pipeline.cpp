@@ -350,7 +350,7 @@ void extended_mean(const Context& cx, const WarpMap* maps, std::size_t n, double
 
 void join_correction(const Context& cx, const double* bounds, const Piece& a, const WarpMap* ma, std::size_t na,
                      const WarpMap* mb, std::size_t nb, bool a_side, int code, std::size_t f0, std::size_t f1,
-                     double* acc, std::size_t base, double* tmp, double* step, bool step_known) {
+                     double* acc, std::size_t base, double* tmp, double* step, bool step_known, const double* cos_u) {
   const GeneratorOptions& o = cx.options;
   if (o.join_mode == 0 || !(o.join_s > 0.0) || na == 0 || nb == 0) return;
   constexpr double kPi = 3.14159265358979323846;
@@ -371,7 +371,7 @@ void join_correction(const Context& cx, const double* bounds, const Piece& a, co
   for (std::size_t f = f0; f < f1; ++f) {
     const double t = frame_time(bounds[0], f, cx.rate);
     if (a_side ? !(t > lo_t) : !(t < hi_t)) continue;
-    const double w = window_weight(code, (t - p0) * pinv);
+    const double w = cos_u ? window_of_cos(code, cos_u[f - base]) : window_weight(code, (t - p0) * pinv);
     if (w == 0.0) continue;
     double* out = acc + (f - base) * K;
     if (o.join_mode == 1) {

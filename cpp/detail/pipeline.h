@@ -194,6 +194,10 @@ void query_unit(const Context& cx, const std::uint8_t* qids, const double* bound
                 const std::uint8_t* nb, int level, int first, const std::uint8_t* codes, int unit,
                 CandidateStore& store, OnPiece&& on_piece, const std::uint8_t* viseme = nullptr, int N = 0) {
   const GeneratorOptions& o = cx.options;
+  // A split unit's middle phone is a piece of both its halves (the same phones, pool, target
+  // vector and context term: the unit's): its second search is the first's copy.
+  int prev_lev = 0, prev_fst = -1, prev_code = -1;
+  std::size_t prev_begin = 0, prev_count = 0;
   query_cascade(
       cx.index, qids, bounds, o.exact_tol, o.max_level, level, first, codes, store.exact,
       [&](int lev, int fst, const std::uint8_t* cds, int level_code, EntrySpan pool, const double* tv) {
@@ -204,9 +208,25 @@ void query_unit(const Context& cx, const std::uint8_t* qids, const double* bound
         p.level = level_code;
         for (int j = 0; j < lev; ++j) p.codes[j] = cds[j];
         p.cand_begin = store.end();
-        const ContextTerm ctx = piece_context(o, table, nb, fst, lev, first + level);
-        p.cand_count = cx.index.nearest(lev, pool, tv, o.tau, static_cast<std::size_t>(o.cap), store.entries,
-                                        store.costs, store.scratch, &ctx);
+        if (lev == prev_lev && fst == prev_fst && level_code == prev_code) {
+          const std::size_t from = prev_begin - store.base;
+          store.entries.reserve(store.entries.size() + prev_count);
+          store.costs.reserve(store.costs.size() + prev_count);
+          for (std::size_t r = 0; r < prev_count; ++r) {
+            store.entries.push_back(store.entries[from + r]);
+            store.costs.push_back(store.costs[from + r]);
+          }
+          p.cand_count = prev_count;
+        } else {
+          const ContextTerm ctx = piece_context(o, table, nb, fst, lev, first + level);
+          p.cand_count = cx.index.nearest(lev, pool, tv, o.tau, static_cast<std::size_t>(o.cap), store.entries,
+                                          store.costs, store.scratch, &ctx);
+        }
+        prev_lev = lev;
+        prev_fst = fst;
+        prev_code = level_code;
+        prev_begin = p.cand_begin;
+        prev_count = p.cand_count;
         on_piece(static_cast<const Piece&>(p));
       },
       cx.restriction, viseme, N, cx.restriction ? &store.restricted : nullptr);
@@ -374,9 +394,11 @@ inline bool mono_join(const Piece& a, const Piece& b) {
 // Nothing happens for join_mode 0 or join_s 0. `tmp`: 4 K doubles. `step` (optional, 2 K
 // doubles): join_mode 1's two means at the boundary, computed into it (step_known false) or
 // read from it (true: the other side's call of the same pair computed them, the same values).
+// `cos_u` (optional, as blend_phones'): the frames' window cosines (the same values).
 void join_correction(const Context& cx, const double* bounds, const Piece& a, const WarpMap* ma, std::size_t na,
                      const WarpMap* mb, std::size_t nb, bool a_side, int code, std::size_t f0, std::size_t f1,
-                     double* acc, std::size_t base, double* tmp, double* step = nullptr, bool step_known = false);
+                     double* acc, std::size_t base, double* tmp, double* step = nullptr, bool step_known = false,
+                     const double* cos_u = nullptr);
 
 // window_cos of every frame f in [lo[0], lo[n]) of phones 0..n-1 (lo: their first frames, the
 // phones' bounds from bounds[0]; the utterance starts at t0) into out[f - lo[0]]: the frame's
