@@ -364,10 +364,10 @@ struct BlendScratch {
 // mean is summed a block of PCs at a time in registers (in map order; each sample's
 // interpolation and the sum over the maps in float32, as the rows are stored, the mean, weight
 // and accumulation in double: within about 1e-7 of the PCs' range of sample()'s double, see
-// blend_kernel.inc; a frame of one map in sample()'s double) and added once; an AVX2 build of the same code (the same
-// bits) runs where the CPU has it (pipeline.cpp). `cos_u` (optional, indexed from frame `base` like acc): each frame's
-// window_cos of its place in its phone (window_cosines), shared by the pieces that cover the frame; without it each is
-// computed here (the same values).
+// blend_kernel.inc; a frame of one map in sample()'s double) and added once; an AVX2 + FMA build of the same code (its
+// multiply-adds fused: the last bits differ from the baseline build's) runs where the CPU has both (pipeline.cpp).
+// `cos_u` (optional, indexed from frame `base` like acc): each frame's window_cos of its place in its phone
+// (window_cosines), shared by the pieces that cover the frame; without it each is computed here (the same values).
 void blend_phones(const Context& cx, const double* bounds, const Piece& pc, const WarpMap* maps, std::size_t n_maps,
                   int j0, int j1, const int* codes, const std::size_t* lo, double* acc, double* wsum, std::size_t base,
                   BlendScratch& scratch, const double* cos_u = nullptr);
