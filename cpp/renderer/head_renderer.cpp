@@ -405,17 +405,16 @@ bool HeadRenderer::software_frame() const {
 
 void HeadRenderer::draw_software(std::uint8_t* out) {
   // The level sampled, as GL holds it (its mipmaps are GL's own).
+  const int level = std::max(tex_level_, 0);
+  const int tw = std::max(tex_width_ >> level, 1), th = std::max(tex_height_ >> level, 1);
   if (tex_ && tex_level_stale_) {
-    const int level = std::max(tex_level_, 0);
-    const int w = std::max(tex_width_ >> level, 1), h = std::max(tex_height_ >> level, 1);
-    tex_level_rgba_.resize(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4);
+    tex_level_rgba_.resize(static_cast<std::size_t>(tw) * static_cast<std::size_t>(th) * 4);
     gl_.BindTexture(GL_TEXTURE_2D, tex_);
     gl_.PixelStorei(GL_PACK_ALIGNMENT, 4);
     gl_.GetTexImage(GL_TEXTURE_2D, level, GL_RGBA, GL_UNSIGNED_BYTE, tex_level_rgba_.data());
     tex_level_stale_ = false;
   }
-  const soft::Texture texture{tex_level_rgba_.data(), std::max(tex_width_ >> std::max(tex_level_, 0), 1),
-                              std::max(tex_height_ >> std::max(tex_level_, 0), 1), tex_nearest_};
+  const soft::Texture texture{tex_level_rgba_.data(), tw, th, tex_nearest_};
   auto drawn = [&](const Mesh& m) { return m.visible && m.has_vertices && (m.soft || (m.material.alpha < 1.0f)); };
   soft::Box box;
   for (Mesh& m : meshes_)

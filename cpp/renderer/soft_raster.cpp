@@ -87,13 +87,10 @@ struct Plane {
   float at, dx, dy;
 };
 
+// A triangle the caller kept (Mesh::draw: not degenerate, facing as drawn); `area` its snapped
+// signed area, negative for GL's clockwise front (x right, y as GL's rows), which orients it.
 template <Paint P, bool Blend>
-void fill(Frame& f, const Corner** c, const Shading& s) {
-  // Facing and orientation from the snapped area (x right, y as GL's rows); front is clockwise
-  // in GL's window coordinates, a negative area here.
-  const std::int64_t area =
-      (c[1]->fx - c[0]->fx) * (c[2]->fy - c[0]->fy) - (c[2]->fx - c[0]->fx) * (c[1]->fy - c[0]->fy);
-  if (area == 0 || (s.cull && area > 0)) return;
+void fill(Frame& f, const Corner** c, const Shading& s, std::int64_t area) {
   if (area < 0) std::swap(c[1], c[2]);
   const std::int64_t min_x = std::min({c[0]->fx, c[1]->fx, c[2]->fx}), max_x = std::max({c[0]->fx, c[1]->fx, c[2]->fx});
   const std::int64_t min_y = std::min({c[0]->fy, c[1]->fy, c[2]->fy}), max_y = std::max({c[0]->fy, c[1]->fy, c[2]->fy});
@@ -250,7 +247,7 @@ void fill(Frame& f, const Corner** c, const Shading& s) {
   }
 }
 
-using Fill = void (*)(Frame&, const Corner**, const Shading&);
+using Fill = void (*)(Frame&, const Corner**, const Shading&, std::int64_t);
 
 }  // namespace
 
@@ -373,7 +370,7 @@ void Mesh::draw(Frame& f, const float* normals, const float* uv, const std::int3
     bool inside = fn_inside != nullptr;
     for (int j = 0; j < 3 && inside; ++j)
       inside = corners[j].u >= 0.0f && corners[j].u <= u_max && corners[j].v >= 0.0f && corners[j].v <= v_max;
-    (inside ? fn_inside : fn)(f, cs, sh);
+    (inside ? fn_inside : fn)(f, cs, sh, area);
   }
 }
 
