@@ -16,22 +16,24 @@
 // each map's row kAhead rows ahead of its b row (a map's source advances about a row a frame;
 // its rows lie anywhere in the database).
 constexpr int kAhead = 4;  // rows
+// Both ends of the row kAhead rows past `b` (rows of K floats), through an integer: the address
+// may lie beyond the database.
+inline __attribute__((always_inline)) void prefetch_ahead(const float* b, std::size_t K) {
+  const std::uintptr_t p = reinterpret_cast<std::uintptr_t>(b) + kAhead * K * sizeof(float);
+  __builtin_prefetch(reinterpret_cast<const void*>(p));
+  __builtin_prefetch(reinterpret_cast<const void*>(p + (K - 1) * sizeof(float)));
+}
 template <int W8, int T4>
 inline __attribute__((always_inline)) void blend_block(const float* const* pa, const float* const* pb, const float* ff,
                                                        const float* gg, std::size_t n, std::size_t c0, bool mean,
                                                        double inv_n, double w, double* out, bool pf, std::size_t K) {
   V8f sa[W8 > 0 ? W8 : 1] = {}, sb[W8 > 0 ? W8 : 1] = {};
   V4f ta = {}, tb = {};
-  const std::uintptr_t ahead = kAhead * K * sizeof(float), end = (K - 1) * sizeof(float);
 #pragma GCC unroll 2
   for (std::size_t s = 0; s < n; ++s) {
     const float* a = pa[s];
     const float* b = pb[s];
-    if (pf) {  // through an integer: the address may lie beyond the database
-      const std::uintptr_t p = reinterpret_cast<std::uintptr_t>(b) + ahead;
-      __builtin_prefetch(reinterpret_cast<const void*>(p));
-      __builtin_prefetch(reinterpret_cast<const void*>(p + end));
-    }
+    if (pf) prefetch_ahead(b, K);
     const float f = ff[s], g = gg[s];
     const V8f f8 = {f, f, f, f, f, f, f, f}, g8 = {g, g, g, g, g, g, g, g};
     for (int q = 0; q < W8; ++q) {
@@ -183,9 +185,7 @@ inline void blend_body(const Context& cx, const double* bounds, const Piece& pc,
       if (n_maps == 1) {
         const float *a = pa[0], *b = pb[0];
         const double fr0 = fr[0];
-        const std::uintptr_t p = reinterpret_cast<std::uintptr_t>(b) + kAhead * K * sizeof(float);
-        __builtin_prefetch(reinterpret_cast<const void*>(p));
-        __builtin_prefetch(reinterpret_cast<const void*>(p + (K - 1) * sizeof(float)));
+        prefetch_ahead(b, K);
         std::size_t c0 = 0;
         for (; c0 + 16 <= K; c0 += 16) blend_one<4>(a, b, fr0, c0, w, out);
         for (; c0 + 4 <= K; c0 += 4) blend_one<1>(a, b, fr0, c0, w, out);
